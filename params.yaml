@@ -1,0 +1,90 @@
+# ptm parameters. `profile` picks the block of `profiles:` that overrides the base sections below;
+# `dvc exp run -S profile=micro` runs the whole pipeline small. Every verb also takes --profile and
+# --set section.key=value. Numbers from the paper are marked (paper); the rest are our choices.
+profile: tiny
+seed: 0
+
+world:
+  train_houses: 4
+  test_houses: 2
+  min_area_m2: 60.0
+  max_area_m2: 90.0
+  min_rooms: 4
+  max_rooms: 6
+  room_min_side_m: 2.4
+  corridor_width_m: 1.3
+  door_width_m: 1.0
+  extra_door_prob: 0.35
+  wall_height_m: 2.5
+  wall_thickness_m: 0.1
+  furniture_per_room: [1, 3]
+  clutter_per_room: [1, 4]
+  textures_per_split: 24
+  grid_resolution_m: 0.05
+  agent_radius_m: 0.2
+  agent_height_m: 1.0
+  inflation_radius_m: 0.3
+  inflation_weight: 4.0
+
+motion:
+  forward_m: 0.25                 # (paper) forward 25 cm
+  turn_deg: 15.0                  # (paper) left / right 15 degrees
+  actuation_sigma_xy_m: 0.03      # (paper) "variance 0.03 m", read as a standard deviation
+  actuation_sigma_theta_deg: 3.0  # (paper) "variance 3 degree", read as a standard deviation
+  odometry_sigma_xy_m: 0.03
+  odometry_sigma_theta_deg: 3.0
+  collision_substep_m: 0.05
+
+camera:
+  pano_height: 64                 # paper: 128 x 342; tiny keeps the 3:8 aspect at half size
+  pano_width: 171
+  render_views: 4
+  view_size: 64                   # paper: 128 x 128
+  view_fov_deg: 120.0             # (paper) four 120-degree views spaced by 90 degrees
+  network_views: 4
+  sptm_fov_deg: 90.0
+  camera_height_m: 1.0
+  near_m: 0.05
+  far_m: 40.0
+  renderer: tiny
+
+render:
+  lattice_spacing_m: 0.25
+  chunk_size: 128
+  workers: 2
+  compress_level: 1
+
+explore:
+  sequences_per_house: 2
+  sequence_length: 2000           # (paper) exploration lengths 500 / 1000 / 2000
+  lengths: [500, 1000, 2000]
+  explored_radius_m: 1.5
+  trajectories_per_house: 60
+  min_trajectory_distance_m: 4.0
+  max_trajectory_steps: 400
+  goal_tolerance_m: 0.25
+  lookahead_m: 0.5
+
+profiles:
+  micro:
+    world: {train_houses: 1, test_houses: 1, min_area_m2: 24.0, max_area_m2: 30.0, min_rooms: 2, max_rooms: 3,
+            furniture_per_room: [1, 1], clutter_per_room: [0, 1], textures_per_split: 6}
+    motion: {}
+    camera: {pano_height: 32, pano_width: 84, view_size: 32}
+    render: {lattice_spacing_m: 0.5, chunk_size: 32}
+    explore: {sequences_per_house: 1, sequence_length: 300, lengths: [100, 200, 300], trajectories_per_house: 4,
+              min_trajectory_distance_m: 2.5, max_trajectory_steps: 150}
+  tiny:
+    world: {}
+    motion: {}
+    camera: {}
+    render: {}
+    explore: {}
+  paper:
+    world: {train_houses: 20, test_houses: 5, min_area_m2: 220.0, max_area_m2: 370.0, min_rooms: 8, max_rooms: 14,
+            furniture_per_room: [2, 4], clutter_per_room: [2, 6], textures_per_split: 64}
+    motion: {}
+    camera: {pano_height: 128, pano_width: 342, view_size: 128, renderer: egl}
+    render: {lattice_spacing_m: 0.25, chunk_size: 512, workers: 8}
+    explore: {sequences_per_house: 100, trajectories_per_house: 2500, min_trajectory_distance_m: 8.0,
+              max_trajectory_steps: 900}

@@ -1,0 +1,178 @@
+"""The `ptm` command: one verb per pipeline stage, plus previews and benchmarks.
+
+Every verb takes --params FILE, --profile NAME and repeated --set section.key=value, and --data DIR
+(where artifacts land, default ./data). Stage verbs print a JSON summary and write metrics/<stage>.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Any, Callable
+
+from ptm.config import ParamsError, Params, load_params
+from ptm.io import ArtifactError, read_json, remove_other_dirs, write_json_atomic
+
+METRICS_DIR = Path("metrics")
+
+
+def _common() -> argparse.ArgumentParser:
+    parent = argparse.ArgumentParser(add_help=False)
+    parent.add_argument("--params", default="params.yaml", help="params file (default: params.yaml)")
+    parent.add_argument("--profile", default=None, help="profile name (default: the file's `profile`)")
+    parent.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                        help="override one parameter, e.g. --set render.workers=1 (repeatable)")
+    parent.add_argument("--data", default="data", type=Path, help="artifact root (default: ./data)")
+    return parent
+
+
+def _dirs(args: argparse.Namespace) -> dict[str, Path]:
+    return {"envs": args.data / "envs", "obs": args.data / "obs", "explore": args.data / "explore"}
+
+
+def _emit(summary: Any, stage: str | None = None) -> None:
+    if stage is not None:
+        write_json_atomic(METRICS_DIR / f"{stage}.json", summary)
+    print(json.dumps(summary, indent=1, sort_keys=True))
+
+
+def _all_houses(envs_dir: Path) -> list[str]:
+    index = read_json(envs_dir / "index.json", "envs index (run `ptm envs`)")
+    return index["splits"]["train"] + index["splits"]["test"]
+
+
+def cmd_envs(args: argparse.Namespace, params: Params) -> None:
+    """Generate the profile's houses, or import one mesh with --mesh."""
+    from ptm.sim.envs import add_mesh_house, generate_envs
+
+    dirs = _dirs(args)
+    if args.mesh is not None:
+        spec = add_mesh_house(params, dirs["envs"], args.mesh, args.name or args.mesh.stem, args.split, args.floor_z)
+        _emit({"imported": spec["name"], **spec["occupancy"]})
+        return
+    index = generate_envs(params, dirs["envs"])
+    houses = index["houses"]
+    _emit({"profile": params.profile, "houses": len(houses),
+           "mean_navigable_m2": sum(house["navigable_m2"] for house in houses) / len(houses),
+           "min_free_m2": min(house["free_m2"] for house in houses),
+           "regions_at_agent_radius": max(house["regions_at_agent_radius"] for house in houses)}, "envs")
+
+
+def cmd_render(args: argparse.Namespace, params: Params) -> None:
+    """Render every house's observation store (resumes; re-renders damaged chunks)."""
+    from ptm.data.render import render_houses
+
+    dirs = _dirs(args)
+    houses = args.houses or _all_houses(dirs["envs"])
+    if not args.houses:
+        remove_other_dirs(dirs["obs"], houses)
+    summary = render_houses(params, dirs["envs"], dirs["obs"], houses, workers=args.workers)
+    summary.update(profile=params.profile, renderer=params.camera.renderer)
+    summary.pop("seconds")
+    summary.pop("panoramas_per_s")
+    _emit(summary, "render")
+
+
+def cmd_explore(args: argparse.Namespace, params: Params) -> None:
+    """Exploration sequences and expert trajectories for every house."""
+    from ptm.data.explore import explore_houses
+
+    dirs = _dirs(args)
+    houses = args.houses or _all_houses(dirs["envs"])
+    if not args.houses:
+        remove_other_dirs(dirs["explore"], houses)
+    results = explore_houses(params, dirs["envs"], dirs["explore"], houses)
+    rates = [result["trajectory_success"] for result in results if result["trajectory_success"] is not None]
+    _emit({"profile": params.profile, "houses": len(results),
+           "exploration_steps": sum(result["exploration_steps"] for result in results),
+           "trajectories": sum(result["trajectories"] for result in results),
+           "expert_success": sum(rates) / len(rates) if rates else None}, "explore")
+
+
+def cmd_show(args: argparse.Namespace, params: Params) -> None:
+    """Preview pictures: `env` (house from above) or `pano` (panorama and views)."""
+    import pandas as pd
+
+    from ptm.viz.show import show_env, show_pano
+
+    dirs = _dirs(args)
+    house = args.house or _all_houses(dirs["envs"])[0]
+    out = args.out or Path("outputs") / f"{args.what}-{house}.png"
+    if args.what == "env":
+        path = dirs["explore"] / house / "exploration.parquet"
+        trajectory = None
+        if path.is_file():
+            frame = pd.read_parquet(path)
+            trajectory = frame[frame["sequence"] == frame["sequence"].min()]
+        written = show_env(params, dirs["envs"], house, out, trajectory)
+    else:
+        written = show_pano(params, dirs["envs"], house, out, args.x, args.y, math.radians(args.theta_deg))
+    print(written)
+
+
+def cmd_bench(args: argparse.Namespace, params: Params) -> None:
+    """Benchmarks that report ratios measured in one run."""
+    from ptm.bench.render import bench_render
+
+    result = bench_render(params, panoramas=args.panoramas, workers=args.workers or 2)
+    print(json.dumps(result, indent=None if args.json else 1, sort_keys=True))
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of every verb."""
+    common = _common()
+    parser = argparse.ArgumentParser(prog="ptm", description=__doc__.splitlines()[0])
+    verbs = parser.add_subparsers(dest="verb", required=True)
+
+    envs = verbs.add_parser("envs", parents=[common], help="generate train and test houses")
+    envs.add_argument("--mesh", type=Path, default=None, help="import this .obj mesh as a house instead")
+    envs.add_argument("--name", default=None, help="house name for --mesh (default: the file's stem)")
+    envs.add_argument("--split", default="test", choices=["train", "test"], help="split for --mesh")
+    envs.add_argument("--floor-z", type=float, default=None, help="floor height of --mesh (default: its lowest z)")
+    envs.set_defaults(func=cmd_envs)
+
+    render = verbs.add_parser("render", parents=[common], help="render the observation stores")
+    render.add_argument("--houses", nargs="*", default=None, help="only these houses")
+    render.add_argument("--workers", type=int, default=None, help="pool size (default: render.workers)")
+    render.set_defaults(func=cmd_render)
+
+    explore = verbs.add_parser("explore", parents=[common], help="exploration sequences and expert trajectories")
+    explore.add_argument("--houses", nargs="*", default=None, help="only these houses")
+    explore.set_defaults(func=cmd_explore)
+
+    show = verbs.add_parser("show", parents=[common], help="write a preview PNG")
+    show.add_argument("what", choices=["env", "pano"])
+    show.add_argument("--house", default=None, help="house name (default: the first)")
+    show.add_argument("--out", type=Path, default=None, help="PNG path (default: outputs/<what>-<house>.png)")
+    show.add_argument("--x", type=float, default=None, help="pano: position x (default: an open spot)")
+    show.add_argument("--y", type=float, default=None, help="pano: position y")
+    show.add_argument("--theta-deg", type=float, default=0.0, help="pano: heading in degrees")
+    show.set_defaults(func=cmd_show)
+
+    bench = verbs.add_parser("bench", parents=[common], help="benchmarks")
+    bench.add_argument("what", choices=["render"])
+    bench.add_argument("--json", action="store_true", help="print one JSON object on one line")
+    bench.add_argument("--panoramas", type=int, default=240, help="panoramas per measurement")
+    bench.add_argument("--workers", type=int, default=None, help="pool size to compare with one worker")
+    bench.set_defaults(func=cmd_bench)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the `ptm` console script."""
+    args = build_parser().parse_args(argv)
+    handler: Callable[[argparse.Namespace, Params], None] = args.func
+    try:
+        params = load_params(args.params, args.profile, args.overrides)
+        handler(args, params)
+    except (ParamsError, ArtifactError, FileNotFoundError, ValueError) as exc:
+        print(f"ptm: error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

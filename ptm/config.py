@@ -1,0 +1,229 @@
+"""Typed, validated parameters: `params.yaml` base sections, a named profile's overrides, `--set` overrides.
+
+The file holds a top-level `profile` (the one `dvc repro` uses), `seed`, one block per section and a
+`profiles:` block whose entries override the sections. Every error names the file, the key and what was
+expected, and nothing is silently ignored: an unknown key is an error.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+from pathlib import Path
+from typing import Any, Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+SECTIONS = ("world", "motion", "camera", "render", "explore")
+
+
+class ParamsError(ValueError):
+    """A params file or override that does not fit the schema."""
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class WorldParams(_Strict):
+    """Procedural houses, their occupancy grid and the agent's body."""
+
+    train_houses: int = Field(ge=1, description="number of training houses")
+    test_houses: int = Field(ge=1, description="number of test houses, disjoint layouts and textures")
+    min_area_m2: float = Field(gt=4, description="smallest house footprint")
+    max_area_m2: float = Field(gt=4, description="largest house footprint")
+    min_rooms: int = Field(ge=1)
+    max_rooms: int = Field(ge=1)
+    room_min_side_m: float = Field(ge=1.5, description="no room is narrower than this")
+    corridor_width_m: float = Field(ge=0.0, description="0 disables corridors")
+    door_width_m: float = Field(gt=0.4)
+    extra_door_prob: float = Field(ge=0.0, le=1.0, description="chance of a door beyond the spanning tree")
+    wall_height_m: float = Field(gt=1.0)
+    wall_thickness_m: float = Field(gt=0.0, le=0.5)
+    furniture_per_room: tuple[int, int] = Field(description="min and max large pieces per room")
+    clutter_per_room: tuple[int, int] = Field(description="min and max small objects per room")
+    textures_per_split: int = Field(ge=2, description="size of each split's texture bank")
+    grid_resolution_m: float = Field(gt=0.0, le=0.25)
+    agent_radius_m: float = Field(gt=0.0, le=1.0)
+    agent_height_m: float = Field(gt=0.1)
+    inflation_radius_m: float = Field(ge=0.0, description="cost-map inflation beyond the agent radius")
+    inflation_weight: float = Field(ge=0.0, description="extra cost per cell right at the inflation edge")
+
+    @model_validator(mode="after")
+    def _ranges(self) -> "WorldParams":
+        if self.max_area_m2 < self.min_area_m2:
+            raise ValueError("max_area_m2 must be >= min_area_m2")
+        if self.max_rooms < self.min_rooms:
+            raise ValueError("max_rooms must be >= min_rooms")
+        for name in ("furniture_per_room", "clutter_per_room"):
+            low, high = getattr(self, name)
+            if not 0 <= low <= high:
+                raise ValueError(f"{name} must be [min, max] with 0 <= min <= max")
+        return self
+
+
+class MotionParams(_Strict):
+    """Section 3: discrete actions with Gaussian actuation noise and a noisy odometry reading."""
+
+    forward_m: float = Field(gt=0.0)
+    turn_deg: float = Field(gt=0.0, lt=180.0)
+    actuation_sigma_xy_m: float = Field(ge=0.0, description="paper: 'variance 0.03 m', read as std")
+    actuation_sigma_theta_deg: float = Field(ge=0.0, description="paper: 'variance 3 degree', read as std")
+    odometry_sigma_xy_m: float = Field(ge=0.0)
+    odometry_sigma_theta_deg: float = Field(ge=0.0)
+    collision_substep_m: float = Field(gt=0.0, le=0.25)
+
+
+class CameraParams(_Strict):
+    """Panoramic camera (cylindrical, heading at the centre column) and the views cut from it."""
+
+    pano_height: int = Field(ge=8)
+    pano_width: int = Field(ge=16)
+    render_views: int = Field(ge=3, le=12, description="pinhole renders stitched into one panorama")
+    view_size: int = Field(ge=8, description="side of the square 120-degree views the networks see")
+    view_fov_deg: float = Field(gt=0.0, le=180.0)
+    network_views: int = Field(ge=1, le=8, description="paper: 4 views spaced by 90 degrees")
+    sptm_fov_deg: float = Field(gt=0.0, le=180.0, description="the narrow forward view of SPTM")
+    camera_height_m: float = Field(gt=0.0)
+    near_m: float = Field(gt=0.0)
+    far_m: float = Field(gt=0.0)
+    renderer: Literal["tiny", "egl"]
+
+
+class RenderParams(_Strict):
+    """The observation store: one panorama per lattice position."""
+
+    lattice_spacing_m: float = Field(gt=0.0)
+    chunk_size: int = Field(ge=1, description="panoramas per compressed store file")
+    workers: int = Field(ge=1)
+    compress_level: int = Field(ge=0, le=9)
+
+
+class ExploreParams(_Strict):
+    """Section 5: exploration sequences and expert trajectories."""
+
+    sequences_per_house: int = Field(ge=1)
+    sequence_length: int = Field(ge=10)
+    lengths: tuple[int, ...] = Field(min_length=1, description="exploration lengths evaluated (prefixes)")
+    explored_radius_m: float = Field(gt=0.0, description="cells this close to a visited pose count as explored")
+    trajectories_per_house: int = Field(ge=0)
+    min_trajectory_distance_m: float = Field(gt=0.0)
+    max_trajectory_steps: int = Field(ge=10)
+    goal_tolerance_m: float = Field(gt=0.0)
+    lookahead_m: float = Field(gt=0.0, description="the expert steers towards the path point this far ahead")
+
+    @model_validator(mode="after")
+    def _lengths(self) -> "ExploreParams":
+        if max(self.lengths) > self.sequence_length:
+            raise ValueError("every entry of lengths must be <= sequence_length")
+        return self
+
+
+class Params(_Strict):
+    """All parameters of one resolved profile."""
+
+    profile: str
+    seed: int = Field(ge=0)
+    world: WorldParams
+    motion: MotionParams
+    camera: CameraParams
+    render: RenderParams
+    explore: ExploreParams
+
+    def section_hash(self, *names: str) -> str:
+        """A short, stable hash of the named sections (all when none are named)."""
+        data = self.model_dump(mode="json")
+        chosen = {name: data[name] for name in (names or ("seed",) + SECTIONS)}
+        return hashlib.sha256(json.dumps(chosen, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def _deep_merge(base: dict[str, Any], override: dict[str, Any]) -> dict[str, Any]:
+    merged = copy.deepcopy(base)
+    for key, value in override.items():
+        if isinstance(value, dict) and isinstance(merged.get(key), dict):
+            merged[key] = _deep_merge(merged[key], value)
+        else:
+            merged[key] = copy.deepcopy(value)
+    return merged
+
+
+def _parse_set(item: str) -> tuple[list[str], Any]:
+    if "=" not in item:
+        raise ParamsError(f"--set {item!r}: expected key=value, e.g. render.workers=2")
+    key, raw = item.split("=", 1)
+    try:
+        value = yaml.safe_load(raw)
+    except yaml.YAMLError as exc:
+        raise ParamsError(f"--set {key}: value {raw!r} is not valid YAML: {exc}") from exc
+    return key.strip().split("."), value
+
+
+def _apply_set(data: dict[str, Any], path: list[str], value: Any, item: str) -> None:
+    node = data
+    for depth, key in enumerate(path[:-1]):
+        if not isinstance(node.get(key), dict):
+            raise ParamsError(f"--set {item}: unknown section {'.'.join(path[: depth + 1])!r}")
+        node = node[key]
+    if path[-1] not in node:
+        known = ", ".join(sorted(node)) if isinstance(node, dict) else ""
+        raise ParamsError(f"--set {item}: unknown key {'.'.join(path)!r} (known here: {known})")
+    node[path[-1]] = value
+
+
+def _origin(loc: tuple[Any, ...], override: dict[str, Any], profile: str) -> str:
+    node: Any = override
+    for key in loc:
+        if not isinstance(node, dict) or key not in node:
+            return ".".join(str(part) for part in loc)
+        node = node[key]
+    return f"profiles.{profile}." + ".".join(str(part) for part in loc)
+
+
+def _format(exc: ValidationError, source: str, override: dict[str, Any], profile: str) -> ParamsError:
+    lines = []
+    for error in exc.errors():
+        key = _origin(tuple(error["loc"]), override, profile)
+        got = error.get("input")
+        shown = "" if isinstance(got, dict) else f" (got {got!r})"
+        lines.append(f"{source}: {key}: {error['msg']}{shown}")
+    return ParamsError("\n".join(lines))
+
+
+def load_params(
+    path: str | Path = "params.yaml", profile: str | None = None, overrides: list[str] | tuple[str, ...] = ()
+) -> Params:
+    """Read `path`, apply the chosen profile (default: its top-level `profile`) and `--set` overrides."""
+    path = Path(path)
+    try:
+        raw = yaml.safe_load(path.read_text())
+    except FileNotFoundError as exc:
+        raise ParamsError(f"{path}: no such params file") from exc
+    except yaml.YAMLError as exc:
+        raise ParamsError(f"{path}: not valid YAML: {exc}") from exc
+    if not isinstance(raw, dict):
+        raise ParamsError(f"{path}: expected a mapping at the top level")
+    allowed = {"profile", "seed", "profiles", *SECTIONS}
+    for key in raw:
+        if key not in allowed:
+            raise ParamsError(f"{path}: {key}: unknown top-level key (expected one of {sorted(allowed)})")
+    profiles = raw.get("profiles") or {}
+    chosen = profile or raw.get("profile")
+    if not isinstance(chosen, str):
+        raise ParamsError(f"{path}: profile: expected the name of a profile, got {chosen!r}")
+    if chosen not in profiles:
+        raise ParamsError(f"{path}: profiles.{chosen}: no such profile (have {sorted(profiles)})")
+    override = profiles[chosen] or {}
+    if not isinstance(override, dict):
+        raise ParamsError(f"{path}: profiles.{chosen}: expected a mapping of sections")
+    base = {key: value for key, value in raw.items() if key != "profiles"}
+    merged = _deep_merge(base, override)
+    merged["profile"] = chosen
+    for item in overrides:
+        keys, value = _parse_set(item)
+        _apply_set(merged, keys, value, item)
+    try:
+        return Params.model_validate(merged)
+    except ValidationError as exc:
+        raise _format(exc, str(path), override, chosen) from None

@@ -1,0 +1,180 @@
+"""`ptm render`: fill each house's observation store, chunk by chunk, with a process pool.
+
+Each worker holds one pybullet DIRECT client with the house loaded and writes its chunk files itself
+(atomically); the parent records finished chunks in progress.json, so a killed render resumes where it
+stopped, and a chunk whose bytes no longer match is rendered again.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterable
+
+import cv2
+import numpy as np
+from tqdm import tqdm
+
+from ptm.config import Params
+from ptm.data.lattice import build_lattice
+from ptm.data.obs_store import INDEX, LATTICE, PROGRESS, chunk_name, chunk_ranges, valid_chunks
+from ptm.io import read_json, read_npz, write_json_atomic, write_npz_atomic
+from ptm.sim.camera import PanoramaCamera
+from ptm.sim.house import load_house
+from ptm.sim.scene import Scene
+
+
+@dataclass(frozen=True)
+class ChunkTask:
+    """One chunk of one house to render."""
+
+    envs_dir: str
+    obs_dir: str
+    house: str
+    number: int
+    start: int
+    stop: int
+
+
+_WORKER: dict[str, Any] = {}
+
+
+def _worker_setup(params: Params) -> None:
+    cv2.setNumThreads(1)
+    _WORKER.clear()
+    _WORKER["params"] = params
+
+
+def _worker_scene(task: ChunkTask) -> tuple[Scene, PanoramaCamera, np.ndarray]:
+    if _WORKER.get("house") != task.house:
+        if "scene" in _WORKER:
+            _WORKER["scene"].close()
+        params: Params = _WORKER["params"]
+        spec, _ = load_house(Path(task.envs_dir), task.house)
+        _WORKER["scene"] = Scene(spec, Path(task.envs_dir), params.world.agent_radius_m, params.world.agent_height_m,
+                                 params.camera.renderer)
+        _WORKER["camera"] = PanoramaCamera(params.camera)
+        _WORKER["positions"] = read_npz(Path(task.obs_dir) / task.house / LATTICE, ("positions",))["positions"]
+        _WORKER["house"] = task.house
+    return _WORKER["scene"], _WORKER["camera"], _WORKER["positions"]
+
+
+def render_chunk(task: ChunkTask) -> tuple[ChunkTask, str]:
+    """Render and write one chunk; returns the task and the chunk file's sha256."""
+    scene, camera, positions = _worker_scene(task)
+    panoramas = np.stack([camera.panorama(scene, float(x), float(y), 0.0) for x, y in positions[task.start:task.stop]])
+    nodes = np.arange(task.start, task.stop, dtype=np.int64)
+    path = Path(task.obs_dir) / task.house / chunk_name(task.number)
+    digest = write_npz_atomic(path, {"panoramas": panoramas, "nodes": nodes}, _WORKER["params"].render.compress_level)
+    return task, digest
+
+
+def store_key(params: Params, house_spec: dict[str, Any]) -> str:
+    """What a store depends on: the house, the camera and the lattice; a change re-renders it."""
+    digest = params.section_hash("camera") + params.section_hash("render")
+    return f"{house_spec['occupancy_sha256'][:16]}-{digest}-{params.render.lattice_spacing_m}"
+
+
+def _prepare_house(params: Params, envs_dir: Path, obs_dir: Path, house: str,
+                   node_limit: int | None) -> tuple[list[ChunkTask], dict[str, Any]]:
+    """Write the lattice, read what is already done and list the chunks left to render."""
+    spec, grid = load_house(envs_dir, house)
+    house_dir = obs_dir / house
+    key = store_key(params, spec) + (f"-first{node_limit}" if node_limit else "")
+    lattice = build_lattice(grid, params.render.lattice_spacing_m)
+    positions = lattice.positions[:node_limit] if node_limit else lattice.positions
+    state = {"key": key, "house": house, "nodes": len(positions), "chunk_size": params.render.chunk_size,
+             "chunks": {}}
+    previous = None
+    for name in (INDEX, PROGRESS):
+        if (house_dir / name).is_file():
+            try:
+                previous = read_json(house_dir / name)
+            except ValueError:
+                previous = None
+            break
+    if previous is not None and previous.get("key") == key:
+        recorded = previous["chunks"]
+        if isinstance(recorded, list):
+            recorded = {entry["file"]: entry["sha256"] for entry in recorded}
+        state["chunks"] = valid_chunks(house_dir, recorded)
+    else:
+        for stale in house_dir.glob("chunk-*.npz"):
+            stale.unlink()
+    (house_dir / INDEX).unlink(missing_ok=True)
+    write_npz_atomic(house_dir / LATTICE, {"positions": positions})
+    write_json_atomic(house_dir / PROGRESS, state)
+    tasks = [
+        ChunkTask(str(envs_dir), str(obs_dir), house, number, start, stop)
+        for number, (start, stop) in enumerate(chunk_ranges(len(positions), params.render.chunk_size))
+        if chunk_name(number) not in state["chunks"]
+    ]
+    return tasks, state
+
+
+def _finish_house(params: Params, obs_dir: Path, state: dict[str, Any]) -> dict[str, Any]:
+    ranges = chunk_ranges(state["nodes"], state["chunk_size"])
+    index = {
+        "key": state["key"], "house": state["house"], "nodes": state["nodes"], "chunk_size": state["chunk_size"],
+        "lattice_spacing_m": params.render.lattice_spacing_m, "renderer": params.camera.renderer,
+        "pano_shape": [params.camera.pano_height, params.camera.pano_width, 3], "heading_at_centre": 0.0,
+        "chunks": [{"file": chunk_name(number), "start": start, "stop": stop,
+                    "sha256": state["chunks"][chunk_name(number)]} for number, (start, stop) in enumerate(ranges)],
+    }
+    write_json_atomic(obs_dir / state["house"] / INDEX, index)
+    (obs_dir / state["house"] / PROGRESS).unlink(missing_ok=True)
+    return index
+
+
+def pool_context() -> multiprocessing.context.BaseContext:
+    """Worker processes come from a fork server: a plain fork would copy the parent's thread pools
+    (OpenCV's, torch's) mid-use and can deadlock; the server forks from a clean, pre-imported process."""
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        return multiprocessing.get_context("spawn")
+    context = multiprocessing.get_context("forkserver")
+    context.set_forkserver_preload(["ptm.data.render"])
+    return context
+
+
+def _run(tasks: list[ChunkTask], params: Params, workers: int) -> Iterable[tuple[ChunkTask, str]]:
+    if workers <= 1 or len(tasks) <= 1:
+        _worker_setup(params)
+        for task in tasks:
+            yield render_chunk(task)
+        return
+    with pool_context().Pool(workers, initializer=_worker_setup, initargs=(params,)) as pool:
+        yield from pool.imap_unordered(render_chunk, tasks)
+
+
+def render_houses(params: Params, envs_dir: Path, obs_dir: Path, houses: list[str], workers: int | None = None,
+                  node_limit: int | None = None, progress: bool = True) -> dict[str, Any]:
+    """Render every house's store (resuming); returns counts and timing."""
+    workers = workers or params.render.workers
+    started = time.perf_counter()
+    states, tasks = {}, []
+    for house in houses:
+        house_tasks, states[house] = _prepare_house(params, envs_dir, obs_dir, house, node_limit)
+        tasks += house_tasks
+    remaining = {house: sum(1 for task in tasks if task.house == house) for house in houses}
+    for house in houses:
+        if remaining[house] == 0:
+            _finish_house(params, obs_dir, states[house])
+    total = sum(task.stop - task.start for task in tasks)
+    rendered = 0
+    disable = not progress or os.environ.get("PTM_NO_PROGRESS") == "1"
+    with tqdm(total=total, desc="render", unit="pano", disable=disable) as bar:
+        for task, digest in _run(tasks, params, workers):
+            state = states[task.house]
+            state["chunks"][chunk_name(task.number)] = digest
+            write_json_atomic(obs_dir / task.house / PROGRESS, state)
+            remaining[task.house] -= 1
+            if remaining[task.house] == 0:
+                _finish_house(params, obs_dir, state)
+            rendered += task.stop - task.start
+            bar.update(task.stop - task.start)
+    seconds = time.perf_counter() - started
+    return {"houses": len(houses), "panoramas_rendered": rendered, "chunks_rendered": len(tasks),
+            "seconds": seconds, "panoramas_per_s": rendered / seconds if seconds > 0 else 0.0}

@@ -1,0 +1,85 @@
+"""`ptm envs`: the train and test houses of a profile, with their texture banks, resumable house by house."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import cv2
+from tqdm import tqdm
+
+from ptm.config import Params
+from ptm.io import ArtifactError, read_json, write_bytes_atomic, write_json_atomic
+from ptm.sim.house import generate_house, house_name, import_mesh, load_house, save_house
+from ptm.sim.textures import texture_bank
+
+INDEX = "index.json"
+
+
+def write_textures(params: Params, envs_dir: Path) -> dict[str, list[str]]:
+    """Write both splits' texture banks as PNG tiles; returns the file names per split."""
+    names: dict[str, list[str]] = {}
+    for split in ("train", "test"):
+        names[split] = []
+        for number, tile in enumerate(texture_bank(params.seed, split, params.world.textures_per_split)):
+            name = f"{split}_{number:03d}.png"
+            ok, encoded = cv2.imencode(".png", cv2.cvtColor(tile, cv2.COLOR_RGB2BGR))
+            if not ok:
+                raise RuntimeError(f"could not encode texture {name}")
+            path = envs_dir / "textures" / name
+            if not path.is_file() or path.read_bytes() != encoded.tobytes():
+                write_bytes_atomic(path, encoded.tobytes())
+            names[split].append(name)
+    return names
+
+
+def house_names(params: Params) -> dict[str, list[str]]:
+    """The names of a profile's houses per split."""
+    return {"train": [house_name("train", index) for index in range(params.world.train_houses)],
+            "test": [house_name("test", index) for index in range(params.world.test_houses)]}
+
+
+def _is_current(envs_dir: Path, name: str, key: str) -> bool:
+    try:
+        spec, _ = load_house(envs_dir, name)
+    except ArtifactError:
+        return False
+    return spec.get("params_key") == key
+
+
+def generate_envs(params: Params, envs_dir: Path, progress: bool = True) -> dict[str, Any]:
+    """Generate every house of the profile that is not already there with the same parameters."""
+    envs_dir = Path(envs_dir)
+    textures = write_textures(params, envs_dir)
+    key = params.section_hash("seed", "world")
+    names = house_names(params)
+    todo = [(split, index) for split in ("train", "test") for index in range(len(names[split]))]
+    disable = not progress or os.environ.get("PTM_NO_PROGRESS") == "1"
+    summary = []
+    for split, index in tqdm(todo, desc="envs", unit="house", disable=disable):
+        name = house_name(split, index)
+        if not _is_current(envs_dir, name, key):
+            spec, grid = generate_house(params.world, params.seed, split, index, textures[split], envs_dir)
+            spec["params_key"] = key
+            save_house(envs_dir, spec, grid)
+        spec, _ = load_house(envs_dir, name)
+        summary.append({"name": name, "split": split, "rooms": len(spec["rooms"]),
+                        "furniture": len(spec["furniture"]), **spec["occupancy"]})
+    index = {"houses": summary, "splits": names, "params_key": key}
+    write_json_atomic(envs_dir / INDEX, index)
+    return index
+
+
+def add_mesh_house(params: Params, envs_dir: Path, mesh_file: Path, name: str, split: str,
+                   floor_z: float | None) -> dict[str, Any]:
+    """Import a user's .obj as a house and list it in the envs index."""
+    envs_dir = Path(envs_dir)
+    spec, grid = import_mesh(mesh_file, name, split, params.world, envs_dir, floor_z)
+    save_house(envs_dir, spec, grid)
+    index_path = envs_dir / INDEX
+    index = read_json(index_path) if index_path.is_file() else {"houses": [], "splits": {}}
+    index.setdefault("meshes", [])
+    index["meshes"] = sorted(set(index["meshes"]) | {name})
+    write_json_atomic(index_path, index)
+    return spec

@@ -1,0 +1,228 @@
+"""Houses from seeds: a floor plan, textured rooms and furniture, checked connected, saved as JSON + npz.
+
+Furniture goes in one piece at a time; a piece that would block a door, overlap another or split the
+free space (at the agent's radius) is taken out again, so every house is one connected region by
+construction, and the final grid is ray-cast once more to confirm it.
+"""
+
+from __future__ import annotations
+
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ptm.config import WorldParams
+from ptm.io import ArtifactError, read_json, sha256_file, write_json_atomic
+from ptm.sim.layout import FloorPlan, Rect, door_keepouts, generate_plan, wall_boxes
+from ptm.sim.occupancy import OccupancyGrid, grid_frame, navigable_of, occupancy_from_scene, raycast_free
+from ptm.sim.scene import Scene
+
+SPLIT_KEYS = {"train": 0, "test": 1}
+PLACEMENT_TRIES = 12
+
+
+@dataclass(frozen=True)
+class Asset:
+    """A pybullet_data model and the range of scales that give it a household size."""
+
+    path: str
+    loader: str
+    scale: tuple[float, float]
+
+
+FURNITURE = (
+    Asset("table/table.urdf", "urdf", (0.7, 1.1)),
+    Asset("table_square/table_square.urdf", "urdf", (1.0, 1.5)),
+    Asset("kiva_shelf/model.sdf", "sdf", (0.5, 0.8)),
+    Asset("teddy_large.urdf", "urdf", (0.15, 0.25)),
+)
+CLUTTER = (
+    Asset("duck_vhacd.urdf", "urdf", (3.0, 5.0)),
+    Asset("objects/mug.urdf", "urdf", (3.0, 4.5)),
+    *(Asset(f"random_urdfs/{index:03d}/{index:03d}.urdf", "urdf", (2.5, 4.5)) for index in range(0, 1000, 7)),
+)
+
+
+def house_name(split: str, index: int) -> str:
+    """The directory name of a generated house."""
+    return f"{split}_{index:03d}"
+
+
+def _room_specs(plan: FloorPlan, params: WorldParams, textures: list[str], rng: np.random.Generator) -> list[dict]:
+    needed = 3 * len(plan.rooms)
+    picks = rng.choice(len(textures), size=needed, replace=needed > len(textures))
+    rooms = []
+    for index, rect in enumerate(plan.rooms):
+        walls = wall_boxes(plan, index, params.wall_thickness_m)
+        rooms.append({
+            "rect": [rect.x0, rect.y0, rect.x1, rect.y1],
+            "kind": plan.kinds[index],
+            "walls": [[box.x0, box.y0, box.x1, box.y1] for box in walls],
+            "wall_texture": textures[picks[3 * index]],
+            "floor_texture": textures[picks[3 * index + 1]],
+            "ceiling_texture": textures[picks[3 * index + 2]],
+        })
+    return rooms
+
+
+def _overlaps(a: tuple[float, float, float, float], b: Rect) -> bool:
+    return a[0] < b.x1 and b.x0 < a[2] and a[1] < b.y1 and b.y0 < a[3]
+
+
+class _Furnisher:
+    """Places furniture into a loaded scene while keeping the free space one connected region."""
+
+    def __init__(self, scene: Scene, plan: FloorPlan, params: WorldParams, ray_top: float) -> None:
+        self.scene, self.plan, self.params, self.ray_top = scene, plan, params, ray_top
+        footprint = plan.footprint
+        self.origin, rows, cols = grid_frame((footprint.x0, footprint.y0, footprint.x1, footprint.y1),
+                                             params.grid_resolution_m)
+        self.free = raycast_free(scene, self.origin, params.grid_resolution_m, slice(0, rows), slice(0, cols),
+                                 ray_top)
+        self.keepouts = door_keepouts(plan, depth=params.agent_radius_m * 2 + 0.4)
+        self.placed: list[Rect] = []
+
+    def _window(self, low: np.ndarray, high: np.ndarray) -> tuple[slice, slice]:
+        res = self.params.grid_resolution_m
+        rows, cols = self.free.shape
+        c0 = max(0, int((low[0] - self.origin[0]) / res) - 2)
+        c1 = min(cols, int((high[0] - self.origin[0]) / res) + 3)
+        r0 = max(0, int((low[1] - self.origin[1]) / res) - 2)
+        r1 = min(rows, int((high[1] - self.origin[1]) / res) + 3)
+        return slice(r0, r1), slice(c0, c1)
+
+    def try_place(self, asset: Asset, room: Rect, rng: np.random.Generator) -> dict[str, Any] | None:
+        """Put `asset` somewhere in `room`, or leave the scene unchanged and return None."""
+        scale = float(rng.uniform(*asset.scale))
+        yaw = float(rng.uniform(-np.pi, np.pi))
+        margin = self.params.wall_thickness_m / 2 + 0.05
+        for _ in range(PLACEMENT_TRIES):
+            x = float(rng.uniform(room.x0 + margin, room.x1 - margin))
+            y = float(rng.uniform(room.y0 + margin, room.y1 - margin))
+            item = {"asset": asset.path, "loader": asset.loader, "scale": scale, "position": [x, y, 0.0], "yaw": yaw}
+            bodies = self.scene.add_furniture(item)
+            lows, highs = zip(*(self.scene.body_aabb(body) for body in bodies))
+            low, high = np.min(lows, axis=0), np.max(highs, axis=0)
+            box = (low[0], low[1], high[0], high[1])
+            inside = room.x0 + margin <= low[0] and high[0] <= room.x1 - margin and \
+                room.y0 + margin <= low[1] and high[1] <= room.y1 - margin
+            clash = any(_overlaps(box, other) for other in self.keepouts + self.placed)
+            if not inside or clash or high[2] - low[2] < 0.02:
+                self.scene.remove_bodies(bodies)
+                continue
+            item["position"] = [x, y, float(-low[2])]
+            self.scene.remove_bodies(bodies)
+            bodies = self.scene.add_furniture(item)
+            window = self._window(low, high)
+            before = self.free[window].copy()
+            self.free[window] = raycast_free(self.scene, self.origin, self.params.grid_resolution_m, *window,
+                                             self.ray_top)
+            _, _, regions = navigable_of(self.free, self.params.grid_resolution_m, self.params.agent_radius_m)
+            if regions == 1:
+                self.placed.append(Rect(*box))
+                return item
+            self.free[window] = before
+            self.scene.remove_bodies(bodies)
+        return None
+
+
+def generate_house(params: WorldParams, seed: int, split: str, index: int, textures: list[str],
+                   envs_dir: Path) -> tuple[dict[str, Any], OccupancyGrid]:
+    """Build one house from (seed, split, index); returns its JSON spec and its occupancy grid."""
+    rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(11, SPLIT_KEYS[split], index)))
+    plan = generate_plan(params, rng)
+    footprint = plan.footprint
+    spec: dict[str, Any] = {
+        "name": house_name(split, index), "split": split, "kind": "procedural", "seed": seed, "index": index,
+        "footprint": [footprint.x0, footprint.y0, footprint.x1, footprint.y1],
+        "wall_height_m": params.wall_height_m, "ray_top_m": params.wall_height_m + 0.1, "floor_z_m": 0.0,
+        "rooms": _room_specs(plan, params, textures, rng),
+        "doors": [{"rooms": [door.a, door.b], "axis": door.axis, "position": door.position, "centre": door.centre,
+                   "width": door.width} for door in plan.doors],
+        "furniture": [],
+    }
+    with Scene(spec, envs_dir, params.agent_radius_m, params.agent_height_m) as scene:
+        furnisher = _Furnisher(scene, plan, params, spec["ray_top_m"])
+        for room_index, room in enumerate(plan.rooms):
+            if plan.kinds[room_index] == "corridor":
+                continue
+            count = int(rng.integers(params.furniture_per_room[0], params.furniture_per_room[1] + 1))
+            clutter = int(rng.integers(params.clutter_per_room[0], params.clutter_per_room[1] + 1))
+            choices = [FURNITURE[int(rng.integers(len(FURNITURE)))] for _ in range(count)]
+            choices += [CLUTTER[int(rng.integers(len(CLUTTER)))] for _ in range(clutter)]
+            for asset in choices:
+                item = furnisher.try_place(asset, room, rng)
+                if item is not None:
+                    spec["furniture"].append(item)
+        grid, regions = occupancy_from_scene(scene, tuple(spec["footprint"]), params.grid_resolution_m,
+                                             params.agent_radius_m, spec["ray_top_m"])
+    if regions != 1:
+        raise RuntimeError(f"house {spec['name']}: free space has {regions} regions after furnishing")
+    spec["occupancy"] = occupancy_summary(grid, regions)
+    return spec, grid
+
+
+def occupancy_summary(grid: OccupancyGrid, regions: int) -> dict[str, float]:
+    """Areas of a grid, written into the house spec."""
+    cell = grid.resolution**2
+    return {"free_m2": float(grid.free.sum() * cell), "navigable_m2": float(grid.navigable.sum() * cell),
+            "regions_at_agent_radius": regions, "resolution_m": grid.resolution}
+
+
+def import_mesh(mesh_file: Path, name: str, split: str, params: WorldParams, envs_dir: Path,
+                floor_z: float | None = None) -> tuple[dict[str, Any], OccupancyGrid]:
+    """Turn a user's triangle mesh (.obj, z up, metres) into a house; occupancy by ray casting."""
+    import trimesh
+
+    mesh_file = Path(mesh_file)
+    if not mesh_file.is_file():
+        raise FileNotFoundError(f"{mesh_file}: no such mesh file")
+    if mesh_file.suffix.lower() != ".obj":
+        raise ValueError(f"{mesh_file}: expected a Wavefront .obj triangle mesh")
+    try:
+        mesh = trimesh.load(mesh_file, force="mesh", process=False)
+    except Exception as exc:  # trimesh raises many types for unreadable files
+        raise ValueError(f"{mesh_file}: unreadable mesh ({exc})") from exc
+    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
+        raise ValueError(f"{mesh_file}: the mesh has no triangle faces")
+    if not np.isfinite(mesh.vertices).all():
+        raise ValueError(f"{mesh_file}: the mesh has non-finite vertex coordinates")
+    (x0, y0, z0), (x1, y1, _) = mesh.bounds
+    floor = float(z0 if floor_z is None else floor_z)
+    house_dir = envs_dir / name
+    house_dir.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(mesh_file, house_dir / "mesh.obj")
+    spec: dict[str, Any] = {
+        "name": name, "split": split, "kind": "mesh", "mesh": {"file": "mesh.obj", "source": mesh_file.name},
+        "footprint": [float(x0), float(y0), float(x1), float(y1)], "floor_z_m": floor,
+        "ray_top_m": floor + params.agent_height_m, "furniture": [],
+    }
+    with Scene(spec, envs_dir, params.agent_radius_m, params.agent_height_m) as scene:
+        band = tuple(params.agent_height_m * fraction for fraction in (0.15, 0.5, 0.9))
+        spec["band_heights_m"] = list(band)
+        grid, regions = occupancy_from_scene(scene, tuple(spec["footprint"]), params.grid_resolution_m,
+                                             params.agent_radius_m, spec["ray_top_m"], floor, band)
+    if regions == 0:
+        raise ValueError(f"{mesh_file}: no floor where the agent (radius {params.agent_radius_m} m) fits")
+    spec["occupancy"] = occupancy_summary(grid, regions)
+    return spec, grid
+
+
+def save_house(envs_dir: Path, spec: dict[str, Any], grid: OccupancyGrid) -> None:
+    """Write occupancy.npz, then house.json (last, so a house.json means a complete house)."""
+    house_dir = envs_dir / spec["name"]
+    spec = dict(spec, occupancy_sha256=grid.save(house_dir / "occupancy.npz"))
+    write_json_atomic(house_dir / "house.json", spec)
+
+
+def load_house(envs_dir: Path, name: str) -> tuple[dict[str, Any], OccupancyGrid]:
+    """Read a house's spec and grid, checking the grid is the one the spec was written with."""
+    house_dir = Path(envs_dir) / name
+    spec = read_json(house_dir / "house.json", "house spec")
+    grid_path = house_dir / "occupancy.npz"
+    if not grid_path.is_file() or sha256_file(grid_path) != spec.get("occupancy_sha256"):
+        raise ArtifactError(f"{grid_path}: missing or does not match {house_dir / 'house.json'}")
+    return spec, OccupancyGrid.load(grid_path)

@@ -1,0 +1,229 @@
+"""A house loaded into its own pybullet client: textured rooms, furniture, or a user's triangle mesh.
+
+Walls and floors are boxes for collision and textured meshes for looks (texture coordinates in metres,
+so a pattern keeps its real size on any wall). Ceilings are visual only, which lets occupancy rays come
+down from above the walls. The agent is a collision-only cylinder; `collides` asks pybullet whether it
+touches anything at a position.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pybullet as p
+import pybullet_data
+
+FLOOR_TOLERANCE_M = 0.02
+WALL_TILE_M = 1.25
+FLOOR_TILE_M = 1.0
+
+_FACES = (  # (normal axis, sign): the six faces of a box
+    (0, 1), (0, -1), (1, 1), (1, -1), (2, 1), (2, -1),
+)
+
+
+def box_mesh(lo: np.ndarray, hi: np.ndarray, tile: float) -> tuple[list, list, list, list]:
+    """Vertices, triangle indices, uvs and normals of a box with outward faces, uvs in units of `tile` m."""
+    vertices, indices, uvs, normals = [], [], [], []
+    for axis, sign in _FACES:
+        u_axis, v_axis = (axis + 1) % 3, (axis + 2) % 3
+        if sign < 0:
+            u_axis, v_axis = v_axis, u_axis
+        base = len(vertices)
+        for du, dv in ((0, 0), (1, 0), (1, 1), (0, 1)):
+            corner = lo.copy()
+            corner[axis] = hi[axis] if sign > 0 else lo[axis]
+            corner[u_axis] = hi[u_axis] if du else lo[u_axis]
+            corner[v_axis] = hi[v_axis] if dv else lo[v_axis]
+            vertices.append(corner.tolist())
+            uvs.append([corner[u_axis] / tile, corner[v_axis] / tile])
+            normal = [0.0, 0.0, 0.0]
+            normal[axis] = float(sign)
+            normals.append(normal)
+        indices += [base, base + 1, base + 2, base, base + 2, base + 3]
+    return vertices, indices, uvs, normals
+
+
+def _merge(meshes: list[tuple[list, list, list, list]]) -> tuple[list, list, list, list]:
+    vertices, indices, uvs, normals = [], [], [], []
+    for mesh_vertices, mesh_indices, mesh_uvs, mesh_normals in meshes:
+        offset = len(vertices)
+        vertices += mesh_vertices
+        indices += [offset + index for index in mesh_indices]
+        uvs += mesh_uvs
+        normals += mesh_normals
+    return vertices, indices, uvs, normals
+
+
+class Scene:
+    """One house in one pybullet DIRECT client."""
+
+    def __init__(self, spec: dict[str, Any], envs_dir: Path, agent_radius: float, agent_height: float,
+                 renderer: str = "tiny") -> None:
+        self.spec = spec
+        self.client = p.connect(p.DIRECT)
+        p.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=self.client)
+        self.renderer = renderer
+        if renderer == "egl":
+            self._load_egl()
+        self.floor_bodies: set[int] = set()
+        self._textures: dict[str, int] = {}
+        self._envs_dir = Path(envs_dir)
+        if spec["kind"] == "mesh":
+            self._load_mesh(spec["mesh"])
+        else:
+            self._load_rooms(spec)
+            for item in spec["furniture"]:
+                self.add_furniture(item)
+        self.agent_radius = agent_radius
+        self.agent_height = agent_height
+        shape = p.createCollisionShape(p.GEOM_CYLINDER, radius=agent_radius, height=agent_height,
+                                       physicsClientId=self.client)
+        self.agent = p.createMultiBody(0, shape, -1, [0, 0, -10], physicsClientId=self.client)
+
+    def _load_egl(self) -> None:
+        import pkgutil
+
+        loader = pkgutil.get_loader("eglRenderer")
+        if loader is None:
+            raise RuntimeError("renderer 'egl' asked for, but pybullet's eglRenderer plugin is not installed")
+        p.loadPlugin(loader.get_filename(), "_eglRendererPlugin", physicsClientId=self.client)
+
+    def _texture(self, name: str) -> int:
+        if name not in self._textures:
+            path = self._envs_dir / "textures" / name
+            if not path.is_file():
+                raise FileNotFoundError(f"{path}: texture named by house {self.spec['name']} is missing")
+            self._textures[name] = p.loadTexture(str(path), physicsClientId=self.client)
+        return self._textures[name]
+
+    def _static_body(self, boxes: list[tuple[np.ndarray, np.ndarray]], tile: float, texture: str | None,
+                     collide: bool) -> int:
+        vertices, indices, uvs, normals = _merge([box_mesh(lo, hi, tile) for lo, hi in boxes])
+        visual = p.createVisualShape(p.GEOM_MESH, vertices=vertices, indices=indices, uvs=uvs, normals=normals,
+                                     physicsClientId=self.client)
+        collision = -1
+        if collide:
+            collision = p.createCollisionShapeArray(
+                [p.GEOM_BOX] * len(boxes),
+                halfExtents=[((hi - lo) / 2).tolist() for lo, hi in boxes],
+                collisionFramePositions=[((hi + lo) / 2).tolist() for lo, hi in boxes],
+                physicsClientId=self.client,
+            )
+        body = p.createMultiBody(0, collision, visual, [0, 0, 0], physicsClientId=self.client)
+        if texture is not None:
+            p.changeVisualShape(body, -1, textureUniqueId=self._texture(texture), rgbaColor=[1, 1, 1, 1],
+                                physicsClientId=self.client)
+        return body
+
+    def _load_rooms(self, spec: dict[str, Any]) -> None:
+        height = spec["wall_height_m"]
+        for room in spec["rooms"]:
+            x0, y0, x1, y1 = room["rect"]
+            floor = (np.array([x0, y0, -0.05]), np.array([x1, y1, 0.0]))
+            self.floor_bodies.add(self._static_body([floor], FLOOR_TILE_M, room["floor_texture"], collide=True))
+            ceiling = (np.array([x0, y0, height]), np.array([x1, y1, height + 0.05]))
+            self._static_body([ceiling], FLOOR_TILE_M, room["ceiling_texture"], collide=False)
+            walls = [(np.array([a, b, 0.0]), np.array([c, d, height])) for a, b, c, d in room["walls"]]
+            if walls:
+                self._static_body(walls, WALL_TILE_M, room["wall_texture"], collide=True)
+
+    def _load_mesh(self, mesh: dict[str, Any]) -> None:
+        path = str(self._envs_dir / self.spec["name"] / mesh["file"])
+        collision = p.createCollisionShape(p.GEOM_MESH, fileName=path, flags=p.GEOM_FORCE_CONCAVE_TRIMESH,
+                                           physicsClientId=self.client)
+        visual = p.createVisualShape(p.GEOM_MESH, fileName=path, physicsClientId=self.client)
+        if collision < 0 or visual < 0:
+            raise ValueError(f"{path}: pybullet could not load this mesh")
+        p.createMultiBody(0, collision, visual, [0, 0, 0], physicsClientId=self.client)
+
+    def add_furniture(self, item: dict[str, Any]) -> list[int]:
+        """Load one furniture item (urdf or sdf from pybullet_data) at its pose; returns its bodies."""
+        orientation = p.getQuaternionFromEuler([0, 0, item["yaw"]])
+        if item["loader"] == "sdf":
+            bodies = list(p.loadSDF(item["asset"], globalScaling=item["scale"], physicsClientId=self.client))
+        else:
+            bodies = [p.loadURDF(item["asset"], useFixedBase=True, globalScaling=item["scale"],
+                                 physicsClientId=self.client)]
+        for body in bodies:
+            p.resetBasePositionAndOrientation(body, item["position"], orientation, physicsClientId=self.client)
+        return bodies
+
+    def body_aabb(self, body: int) -> tuple[np.ndarray, np.ndarray]:
+        """The world AABB of a body over all its links."""
+        lows, highs = [], []
+        for link in range(-1, p.getNumJoints(body, physicsClientId=self.client)):
+            low, high = p.getAABB(body, link, physicsClientId=self.client)
+            lows.append(low)
+            highs.append(high)
+        return np.min(lows, axis=0), np.max(highs, axis=0)
+
+    def remove_bodies(self, bodies: list[int]) -> None:
+        """Take bodies out of the scene."""
+        for body in bodies:
+            p.removeBody(body, physicsClientId=self.client)
+
+    def collides(self, x: float, y: float) -> bool:
+        """Whether the agent's cylinder, standing at (x, y), touches a wall, furniture or mesh."""
+        z = FLOOR_TOLERANCE_M + self.agent_height / 2
+        p.resetBasePositionAndOrientation(self.agent, [x, y, z], [0, 0, 0, 1], physicsClientId=self.client)
+        r = self.agent_radius
+        nearby = p.getOverlappingObjects([x - r, y - r, FLOOR_TOLERANCE_M], [x + r, y + r, z + self.agent_height / 2],
+                                         physicsClientId=self.client) or []
+        for body in {body for body, _ in nearby}:
+            if body == self.agent or body in self.floor_bodies:
+                continue
+            if p.getClosestPoints(self.agent, body, 0.0, physicsClientId=self.client):
+                return True
+        return False
+
+    def ray_hits(self, starts: np.ndarray, ends: np.ndarray, hit_number: int = 0) -> np.ndarray:
+        """World points (N, 3) where rays from `starts` to `ends` hit something (NaN rows where not).
+
+        `hit_number` k > 0 asks for the k-th hit of all along each ray (pybullet's order, not sorted).
+        """
+        points = np.full((len(starts), 3), np.nan)
+        batch = 16384
+        for first in range(0, len(starts), batch):
+            hits = p.rayTestBatch(starts[first:first + batch].tolist(), ends[first:first + batch].tolist(),
+                                  reportHitNumber=hit_number, physicsClientId=self.client)
+            for offset, hit in enumerate(hits):
+                if hit[0] >= 0 and hit[0] != self.agent:
+                    points[first + offset] = hit[3]
+        return points
+
+    def ray_heights(self, xs: np.ndarray, ys: np.ndarray, top: float, bottom: float = -0.1) -> np.ndarray:
+        """Height of the first surface hit by vertical rays from `top` down to `bottom` (NaN where none)."""
+        starts = np.stack([xs, ys, np.full(len(xs), top)], axis=1)
+        ends = np.stack([xs, ys, np.full(len(xs), bottom)], axis=1)
+        return self.ray_hits(starts, ends)[:, 2]
+
+    def render(self, eye: tuple[float, float, float], yaw: float, width: int, height: int,
+               vertical_fov_deg: float, near: float, far: float) -> np.ndarray:
+        """One pinhole RGB image (height, width, 3) looking along `yaw`, level with the floor."""
+        target = (eye[0] + math.cos(yaw), eye[1] + math.sin(yaw), eye[2])
+        view = p.computeViewMatrix(eye, target, [0, 0, 1], physicsClientId=self.client)
+        projection = p.computeProjectionMatrixFOV(vertical_fov_deg, width / height, near, far,
+                                                  physicsClientId=self.client)
+        renderer = p.ER_BULLET_HARDWARE_OPENGL if self.renderer == "egl" else p.ER_TINY_RENDERER
+        _, _, rgba, _, _ = p.getCameraImage(
+            width, height, view, projection, renderer=renderer, shadow=0, lightDirection=[0.3, 0.5, 1.0],
+            lightAmbientCoeff=0.65, lightDiffuseCoeff=0.4, lightSpecularCoeff=0.0,
+            flags=p.ER_NO_SEGMENTATION_MASK, physicsClientId=self.client,
+        )
+        return np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3]
+
+    def close(self) -> None:
+        """Disconnect the client."""
+        if self.client >= 0:
+            p.disconnect(self.client)
+            self.client = -1
+
+    def __enter__(self) -> "Scene":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

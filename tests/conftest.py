@@ -1,0 +1,35 @@
+"""Shared fixtures: the micro profile's world, built once per test session in a temp folder."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+from ptm.config import Params, load_params
+
+REPO = Path(__file__).resolve().parents[1]
+os.environ.setdefault("PTM_NO_PROGRESS", "1")
+
+
+@pytest.fixture(scope="session")
+def micro() -> Params:
+    """The micro profile of the repository's params.yaml."""
+    return load_params(REPO / "params.yaml", "micro")
+
+
+@pytest.fixture(scope="session")
+def micro_world(tmp_path_factory: pytest.TempPathFactory, micro: Params) -> dict[str, Path]:
+    """envs + render + explore of the micro profile, run through the Python API."""
+    from ptm.data.explore import explore_houses
+    from ptm.data.render import render_houses
+    from ptm.sim.envs import generate_envs
+
+    root = tmp_path_factory.mktemp("micro")
+    dirs = {"envs": root / "envs", "obs": root / "obs", "explore": root / "explore"}
+    index = generate_envs(micro, dirs["envs"], progress=False)
+    houses = index["splits"]["train"] + index["splits"]["test"]
+    render_houses(micro, dirs["envs"], dirs["obs"], houses, progress=False)
+    explore_houses(micro, dirs["envs"], dirs["explore"], houses, progress=False)
+    return {**dirs, "root": root, "houses": houses}

@@ -1,0 +1,62 @@
+import json
+
+import cv2
+import numpy as np
+import pytest
+
+from ptm.cli import main
+from tests.conftest import REPO
+
+
+@pytest.fixture()
+def data_dir(micro_world):
+    return micro_world["root"]
+
+
+def test_show_env_writes_a_top_down_picture(data_dir, tmp_path, capsys):
+    out = tmp_path / "env.png"
+    code = main(["show", "env", "--params", str(REPO / "params.yaml"), "--profile", "micro", "--data", str(data_dir),
+                 "--out", str(out)])
+    assert code == 0 and capsys.readouterr().out.strip() == str(out)
+    image = cv2.imread(str(out))
+    assert image.shape[0] > 300 and image.shape[1] > 300
+    crimson = (image[:, :, 2] > 180) & (image[:, :, 1] < 60) & (image[:, :, 0] < 90)
+    assert crimson.sum() > 200, "the exploration trajectory is drawn"
+
+
+def test_show_pano_writes_panorama_and_views(data_dir, tmp_path):
+    out = tmp_path / "pano.png"
+    assert main(["show", "pano", "--params", str(REPO / "params.yaml"), "--profile", "micro", "--data", str(data_dir),
+                 "--out", str(out), "--theta-deg", "45"]) == 0
+    image = cv2.imread(str(out))
+    assert image.shape[1] > 800 and image.std() > 20
+
+
+def test_bench_render_reports_ratios_from_one_run(capsys):
+    assert main(["bench", "render", "--params", str(REPO / "params.yaml"), "--profile", "micro", "--json",
+                 "--panoramas", "24"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    for key in ("panoramas_per_s", "raw_views_per_s", "views_per_panorama", "overhead_ratio", "pool_speedup",
+                "bytes_per_panorama"):
+        assert result[key] > 0, key
+    assert result["views_per_panorama"] == 4
+    assert result["overhead_ratio"] == pytest.approx(
+        result["panoramas_per_s_one_worker"] * 4 / result["raw_views_per_s"])
+
+
+def test_bad_params_exit_with_a_clear_message(tmp_path, capsys):
+    assert main(["envs", "--params", str(REPO / "params.yaml"), "--profile", "micro", "--data", str(tmp_path),
+                 "--set", "world.agent_radius_m=-1"]) == 2
+    err = capsys.readouterr().err
+    assert "params.yaml: world.agent_radius_m" in err and "greater than 0" in err
+
+
+def test_render_without_envs_says_what_to_run(tmp_path, capsys):
+    assert main(["render", "--params", str(REPO / "params.yaml"), "--profile", "micro", "--data", str(tmp_path)]) == 2
+    assert "run `ptm envs`" in capsys.readouterr().err
+
+
+def test_envs_mesh_import_via_cli(tmp_path, capsys):
+    assert main(["envs", "--params", str(REPO / "params.yaml"), "--profile", "micro", "--data", str(tmp_path),
+                 "--mesh", str(tmp_path / "missing.obj")]) == 2
+    assert "missing.obj: no such mesh file" in capsys.readouterr().err

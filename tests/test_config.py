@@ -1,0 +1,82 @@
+import pytest
+import yaml
+
+from ptm.config import ParamsError, load_params
+from tests.conftest import REPO
+
+
+def _write(tmp_path, mutate):
+    data = yaml.safe_load((REPO / "params.yaml").read_text())
+    mutate(data)
+    path = tmp_path / "params.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def test_every_profile_loads():
+    for profile in ("micro", "tiny", "paper"):
+        params = load_params(REPO / "params.yaml", profile)
+        assert params.profile == profile
+    assert load_params(REPO / "params.yaml").profile == "tiny"
+
+
+def test_paper_profile_keeps_paper_sizes():
+    paper = load_params(REPO / "params.yaml", "paper")
+    assert (paper.camera.pano_height, paper.camera.pano_width, paper.camera.view_size) == (128, 342, 128)
+    assert (paper.world.train_houses, paper.world.test_houses) == (20, 5)
+    assert list(paper.explore.lengths) == [500, 1000, 2000]
+    assert paper.world.min_area_m2 <= 294 <= paper.world.max_area_m2
+    tiny = load_params(REPO / "params.yaml", "tiny")
+    assert list(tiny.explore.lengths) == [500, 1000, 2000]
+    assert tiny.world.train_houses >= 4 and tiny.world.test_houses >= 2 and tiny.world.min_area_m2 >= 60
+
+
+def test_unknown_key_names_file_and_key(tmp_path):
+    path = _write(tmp_path, lambda d: d["world"].update(wal_height_m=3.0))
+    with pytest.raises(ParamsError, match=r"params.yaml: world.wal_height_m: Extra inputs"):
+        load_params(path, "tiny")
+
+
+def test_profile_override_error_points_at_profile(tmp_path):
+    path = _write(tmp_path, lambda d: d["profiles"]["micro"]["render"].update(workers=0))
+    with pytest.raises(ParamsError, match=r"profiles.micro.render.workers: .*greater than or equal to 1"):
+        load_params(path, "micro")
+
+
+def test_wrong_type_is_reported(tmp_path):
+    path = _write(tmp_path, lambda d: d["motion"].update(forward_m="far"))
+    with pytest.raises(ParamsError, match=r"motion.forward_m: .*number.*'far'"):
+        load_params(path, "tiny")
+
+
+def test_cross_field_rule(tmp_path):
+    path = _write(tmp_path, lambda d: d["explore"].update(lengths=[500, 5000]))
+    with pytest.raises(ParamsError, match=r"explore: .*lengths must be <= sequence_length"):
+        load_params(path, "tiny")
+
+
+def test_set_overrides_and_rejects_unknown_keys():
+    params = load_params(REPO / "params.yaml", "micro", ["render.workers=1", "motion.turn_deg=30"])
+    assert params.render.workers == 1 and params.motion.turn_deg == 30
+    with pytest.raises(ParamsError, match=r"--set render.worker=1: unknown key 'render.worker'"):
+        load_params(REPO / "params.yaml", "micro", ["render.worker=1"])
+    with pytest.raises(ParamsError, match=r"expected key=value"):
+        load_params(REPO / "params.yaml", "micro", ["render.workers"])
+
+
+def test_unknown_profile_and_missing_file(tmp_path):
+    with pytest.raises(ParamsError, match=r"profiles.huge: no such profile"):
+        load_params(REPO / "params.yaml", "huge")
+    with pytest.raises(ParamsError, match=r"no such params file"):
+        load_params(tmp_path / "nope.yaml")
+
+
+def test_dvc_stage_params_exist_in_params_file():
+    stages = yaml.safe_load((REPO / "dvc.yaml").read_text())["stages"]
+    data = yaml.safe_load((REPO / "params.yaml").read_text())
+    for name, stage in stages.items():
+        for key in stage.get("params", []):
+            node = data
+            for part in key.split("."):
+                assert isinstance(node, dict) and part in node, f"stage {name}: param {key} missing"
+                node = node[part]

@@ -1,0 +1,81 @@
+import heapq
+import math
+
+import numpy as np
+import pytest
+
+from ptm.sim.geodesic import cost_field, distance_field, inflated_costs, nearest_navigable
+from ptm.sim.occupancy import OccupancyGrid, clearance_of
+
+
+def _grid(navigable: np.ndarray, resolution: float = 0.1) -> OccupancyGrid:
+    return OccupancyGrid((0.0, 0.0), resolution, navigable.copy(), clearance_of(navigable, resolution), navigable)
+
+
+def _brute_force(navigable: np.ndarray, goal: tuple[int, int]) -> np.ndarray:
+    """Plain Dijkstra over the 8-connected cell graph, unit cost per metre of centre-to-centre travel."""
+    rows, cols = navigable.shape
+    best = np.full(navigable.shape, np.inf)
+    best[goal] = 0.0
+    queue = [(0.0, goal)]
+    while queue:
+        cost, (r, c) = heapq.heappop(queue)
+        if cost > best[r, c]:
+            continue
+        for dr in (-1, 0, 1):
+            for dc in (-1, 0, 1):
+                nr, nc = r + dr, c + dc
+                if (dr or dc) and 0 <= nr < rows and 0 <= nc < cols and navigable[nr, nc]:
+                    step = cost + math.hypot(dr, dc)
+                    if step < best[nr, nc]:
+                        best[nr, nc] = step
+                        heapq.heappush(queue, (step, (nr, nc)))
+    return best
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_distance_field_matches_brute_force(seed):
+    rng = np.random.default_rng(seed)
+    navigable = rng.random((14, 17)) > 0.3
+    goal = tuple(np.argwhere(navigable)[0])
+    grid = _grid(navigable)
+    expected = _brute_force(navigable, goal) * grid.resolution
+    got = distance_field(grid, goal)
+    finite = np.isfinite(expected)
+    assert np.array_equal(finite, np.isfinite(got))
+    assert got[finite] == pytest.approx(expected[finite], abs=1e-9)
+
+
+def test_path_is_contiguous_navigable_and_ends_at_goal():
+    navigable = np.ones((20, 20), dtype=bool)
+    navigable[5:15, 10] = False
+    grid = _grid(navigable)
+    field = cost_field(grid, np.where(navigable, 1.0, np.inf), (10, 18))
+    path = field.path_from(10, 2)
+    assert tuple(path[0]) == (10, 2) and tuple(path[-1]) == (10, 18)
+    assert np.abs(np.diff(path, axis=0)).max() == 1
+    assert navigable[path[:, 0], path[:, 1]].all()
+    length = np.hypot(*np.diff(path, axis=0).T).sum()
+    assert length == pytest.approx(field.cost_to_go[10, 2])
+    with pytest.raises(ValueError, match="cannot reach"):
+        blocked = navigable.copy()
+        blocked[:, 10] = False
+        cost_field(grid, np.where(blocked, 1.0, np.inf), (10, 18)).path_from(10, 2)
+
+
+def test_inflation_pushes_paths_off_walls(micro):
+    navigable = np.zeros((40, 60), dtype=bool)
+    navigable[5:35, 5:55] = True
+    grid = _grid(navigable, 0.05)
+    params = micro.world.model_copy(update={"agent_radius_m": 0.0, "inflation_radius_m": 0.5, "inflation_weight": 5})
+    costs = inflated_costs(grid, params)
+    assert costs[20, 30] == pytest.approx(1.0) and costs[5, 30] > 4.0
+    inflated = cost_field(grid, costs, (6, 53)).path_from(6, 6)
+    plain = cost_field(grid, np.where(navigable, 1.0, np.inf), (6, 53)).path_from(6, 6)
+    assert inflated[:, 0].mean() > plain[:, 0].mean() + 3
+
+
+def test_nearest_navigable_snaps_onto_free_cells():
+    navigable = np.zeros((10, 10), dtype=bool)
+    navigable[7, 7] = True
+    assert nearest_navigable(_grid(navigable), 0.05, 0.05) == (7, 7)

@@ -1,0 +1,70 @@
+import math
+
+import numpy as np
+import pytest
+
+from ptm.sim.geometry import Pose, wrap_angle
+from ptm.sim.house import load_house
+from ptm.sim.motion import Action, MotionModel
+from ptm.sim.scene import Scene
+
+
+def _never(x, y):
+    return False
+
+
+def test_actuation_and_odometry_noise_match_params(micro):
+    model = MotionModel(micro.motion, np.random.default_rng(1))
+    start = Pose(0.0, 0.0, 0.0)
+    moved, errors = [], []
+    for _ in range(4000):
+        result = model.step(start, Action.FORWARD, _never)
+        true = result.pose.relative_to(start)
+        moved.append([true.x, true.y, true.theta])
+        errors.append([result.odometry.x - true.x, result.odometry.y - true.y,
+                       wrap_angle(result.odometry.theta - true.theta)])
+    moved, errors = np.array(moved), np.array(errors)
+    sigma = np.array([micro.motion.actuation_sigma_xy_m] * 2 + [math.radians(micro.motion.actuation_sigma_theta_deg)])
+    assert moved.mean(axis=0) == pytest.approx([micro.motion.forward_m, 0.0, 0.0], abs=3 * sigma.max() / 60)
+    assert moved.std(axis=0) == pytest.approx(sigma, rel=0.06)
+    odo_sigma = np.array([micro.motion.odometry_sigma_xy_m] * 2 + [math.radians(micro.motion.odometry_sigma_theta_deg)])
+    assert errors.std(axis=0) == pytest.approx(odo_sigma, rel=0.06)
+    assert np.abs(errors.mean(axis=0)).max() < 0.005
+
+
+def test_turns_rotate_by_fifteen_degrees_on_average(micro):
+    model = MotionModel(micro.motion, np.random.default_rng(2))
+    turns = [model.step(Pose(0, 0, 0), Action.LEFT, _never).pose.theta for _ in range(2000)]
+    assert np.mean(turns) == pytest.approx(math.radians(15), abs=math.radians(0.3))
+    right = [model.step(Pose(0, 0, 0), Action.RIGHT, _never).pose for _ in range(50)]
+    assert all(math.hypot(pose.x, pose.y) < 0.2 for pose in right)
+
+
+def test_noise_free_motion_is_exact(micro):
+    quiet = micro.motion.model_copy(update={"actuation_sigma_xy_m": 0.0, "actuation_sigma_theta_deg": 0.0,
+                                            "odometry_sigma_xy_m": 0.0, "odometry_sigma_theta_deg": 0.0})
+    result = MotionModel(quiet, np.random.default_rng(0)).step(Pose(1, 1, math.pi / 2), Action.FORWARD, _never)
+    assert (result.pose.x, result.pose.y) == pytest.approx((1.0, 1.25))
+    assert (result.odometry.x, result.odometry.y, result.odometry.theta) == pytest.approx((0.25, 0.0, 0.0))
+
+
+def test_collisions_stop_the_agent_at_a_wall(micro, micro_world):
+    spec, grid = load_house(micro_world["envs"], micro_world["houses"][0])
+    with Scene(spec, micro_world["envs"], micro.world.agent_radius_m, micro.world.agent_height_m) as scene:
+        x0, y0, x1, y1 = spec["rooms"][0]["rect"]
+        wall_x = x0 + micro.world.wall_thickness_m / 2
+        # A point in the first room facing its west wall, away from doors along that wall's middle.
+        y = next(y for y in np.linspace(y0 + 0.5, y1 - 0.5, 25)
+                 if scene.collides(wall_x + 0.05, y) and not scene.collides(x0 + 1.0, y))
+        assert scene.collides(wall_x, y)
+        pose = Pose(x0 + 1.0, y, math.pi)
+        model = MotionModel(micro.motion, np.random.default_rng(3))
+        collided = False
+        for _ in range(12):
+            result = model.step(pose, Action.FORWARD, scene.collides)
+            collided |= result.collided
+            pose = Pose(result.pose.x, result.pose.y, math.pi)
+            assert not scene.collides(pose.x, pose.y)
+            assert pose.x - micro.world.agent_radius_m >= wall_x - 1e-6
+        assert collided
+        assert pose.x - micro.world.agent_radius_m < wall_x + micro.motion.collision_substep_m + 0.1

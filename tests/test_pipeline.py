@@ -1,0 +1,49 @@
+"""The DVC stages run for real on the micro profile, in a throwaway git + DVC repository."""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import yaml
+
+from tests.conftest import REPO
+
+
+def _run(command, cwd, env):
+    result = subprocess.run(command, cwd=cwd, env=env, capture_output=True, text=True)
+    assert result.returncode == 0, result.stdout + result.stderr
+    return result.stdout
+
+
+def test_dvc_repro_runs_envs_render_explore_on_micro(tmp_path):
+    bin_dir = Path(sys.executable).parent
+    env = {**os.environ, "PATH": f"{bin_dir}{os.pathsep}{os.environ.get('PATH', '')}", "PTM_NO_PROGRESS": "1",
+           "GIT_AUTHOR_NAME": "t", "GIT_AUTHOR_EMAIL": "t@t", "GIT_COMMITTER_NAME": "t", "GIT_COMMITTER_EMAIL": "t@t"}
+    work = tmp_path / "repo"
+    shutil.copytree(REPO / "ptm", work / "ptm", ignore=shutil.ignore_patterns("__pycache__"))
+    params = yaml.safe_load((REPO / "params.yaml").read_text())
+    params["profile"] = "micro"
+    (work / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
+    shutil.copy(REPO / "dvc.yaml", work / "dvc.yaml")
+    _run(["git", "init", "-q"], work, env)
+    _run([str(bin_dir / "dvc"), "init", "-q"], work, env)
+    _run([str(bin_dir / "dvc"), "config", "core.analytics", "false"], work, env)
+    _run([str(bin_dir / "dvc"), "repro"], work, env)
+    lock = yaml.safe_load((work / "dvc.lock").read_text())
+    assert set(lock["stages"]) == {"envs", "render", "explore"}
+    assert lock["stages"]["envs"]["params"]["params.yaml"]["profile"] == "micro"
+    envs = json.loads((work / "metrics" / "envs.json").read_text())
+    assert envs["houses"] == 2 and envs["regions_at_agent_radius"] == 1
+    assert json.loads((work / "metrics" / "explore.json").read_text())["exploration_steps"] == 600
+    assert (work / "data" / "obs" / "test_000" / "index.json").is_file()
+    again = _run([str(bin_dir / "dvc"), "repro"], work, env)
+    assert all(f"Stage '{stage}' didn't change" in again for stage in ("envs", "render", "explore")), again
+    status = _run([str(bin_dir / "dvc"), "status"], work, env)
+    assert "up to date" in status.lower() or "unchanged" in status.lower(), status
+    params["profiles"]["micro"]["explore"]["trajectories_per_house"] = 3
+    (work / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
+    status = _run([str(bin_dir / "dvc"), "status"], work, env)
+    assert "explore" in status and "envs:" not in status and "render:" not in status, status

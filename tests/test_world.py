@@ -1,0 +1,132 @@
+import json
+
+import numpy as np
+import pytest
+import trimesh
+
+from ptm.io import ArtifactError
+from ptm.sim.envs import generate_envs
+from ptm.sim.house import import_mesh, load_house
+from ptm.sim.layout import generate_plan
+from ptm.sim.occupancy import free_components, occupancy_from_scene
+from ptm.sim.scene import Scene
+from ptm.sim.textures import bank_digests, texture_bank
+
+
+def test_every_house_is_one_connected_region_by_a_fresh_ray_cast(micro, micro_world):
+    for house in micro_world["houses"]:
+        spec, stored = load_house(micro_world["envs"], house)
+        with Scene(spec, micro_world["envs"], micro.world.agent_radius_m, micro.world.agent_height_m) as scene:
+            grid, regions = occupancy_from_scene(scene, tuple(spec["footprint"]), micro.world.grid_resolution_m,
+                                                 micro.world.agent_radius_m, spec["ray_top_m"])
+        assert regions == 1
+        assert np.array_equal(grid.free, stored.free)
+        fits = stored.clearance >= micro.world.agent_radius_m
+        assert free_components(fits)[0] == 1
+        assert np.array_equal(fits, stored.navigable)
+        assert spec["occupancy"]["free_m2"] >= micro.world.min_area_m2 * 0.6
+
+
+def test_houses_have_rooms_doors_furniture_and_meet_the_area(micro, micro_world):
+    for house in micro_world["houses"]:
+        spec, _ = load_house(micro_world["envs"], house)
+        x0, y0, x1, y1 = spec["footprint"]
+        assert micro.world.min_area_m2 - 1e-6 <= (x1 - x0) * (y1 - y0) <= micro.world.max_area_m2 + 1e-6
+        assert len(spec["rooms"]) >= micro.world.min_rooms
+        assert len(spec["doors"]) >= len(spec["rooms"]) - 1
+        assert spec["furniture"], "furniture from pybullet_data is placed"
+
+
+def test_tiny_layouts_have_corridors_and_loops(tmp_path):
+    from ptm.config import load_params
+    from tests.conftest import REPO
+
+    world = load_params(REPO / "params.yaml", "tiny").world
+    plans = [generate_plan(world, np.random.default_rng(seed)) for seed in range(12)]
+    assert any("corridor" in plan.kinds for plan in plans)
+    assert any(len(plan.doors) >= len(plan.rooms) for plan in plans)
+    for plan in plans:
+        assert 2 <= len(plan.rooms) <= world.max_rooms
+        assert sum(room.area for room in plan.rooms) == pytest.approx(plan.footprint.area)
+
+
+def test_same_seed_gives_the_same_bytes(micro, micro_world, tmp_path):
+    again = tmp_path / "envs"
+    generate_envs(micro, again, progress=False)
+    for path in sorted(micro_world["envs"].rglob("*")):
+        if path.is_file():
+            twin = again / path.relative_to(micro_world["envs"])
+            assert twin.read_bytes() == path.read_bytes(), path.name
+
+
+def test_train_and_test_textures_and_layouts_are_disjoint(micro, micro_world):
+    train = texture_bank(micro.seed, "train", micro.world.textures_per_split)
+    test = texture_bank(micro.seed, "test", micro.world.textures_per_split)
+    assert not bank_digests(train) & bank_digests(test)
+    assert len(bank_digests(train)) == len(train)
+    specs = [load_house(micro_world["envs"], house)[0] for house in micro_world["houses"]]
+    for spec in specs:
+        used = {room[key] for room in spec["rooms"] for key in ("wall_texture", "floor_texture", "ceiling_texture")}
+        assert all(name.startswith(spec["split"] + "_") for name in used)
+    layouts = {json.dumps([room["rect"] for room in spec["rooms"]]) for spec in specs}
+    assert len(layouts) == len(specs)
+
+
+def test_a_regenerated_house_with_changed_params_replaces_the_old(micro, tmp_path):
+    envs = tmp_path / "envs"
+    first = generate_envs(micro, envs, progress=False)
+    bigger = micro.model_copy(update={"world": micro.world.model_copy(update={"furniture_per_room": (2, 2)})})
+    second = generate_envs(bigger, envs, progress=False)
+    assert first["params_key"] != second["params_key"]
+    assert load_house(envs, "train_000")[0]["params_key"] == second["params_key"]
+
+
+def test_damaged_occupancy_is_detected(micro, micro_world, tmp_path):
+    import shutil
+
+    copy = tmp_path / "envs"
+    shutil.copytree(micro_world["envs"], copy)
+    path = copy / micro_world["houses"][0] / "occupancy.npz"
+    path.write_bytes(path.read_bytes()[:-10])
+    with pytest.raises(ArtifactError, match="occupancy.npz: missing or does not match"):
+        load_house(copy, micro_world["houses"][0])
+
+
+def _room_mesh(path):
+    floor = trimesh.creation.box(extents=[6, 4, 0.1])
+    floor.apply_translation([3, 2, -0.05])
+    walls = []
+    for extents, centre in (([6, 0.1, 2.4], [3, 0.05, 1.2]), ([6, 0.1, 2.4], [3, 3.95, 1.2]),
+                            ([0.1, 4, 2.4], [0.05, 2, 1.2]), ([0.1, 4, 2.4], [5.95, 2, 1.2]),
+                            ([0.1, 2.6, 2.4], [3, 1.3, 1.2])):
+        wall = trimesh.creation.box(extents=extents)
+        wall.apply_translation(centre)
+        walls.append(wall)
+    ceiling = trimesh.creation.box(extents=[6, 4, 0.1])
+    ceiling.apply_translation([3, 2, 2.45])
+    trimesh.util.concatenate([floor, ceiling, *walls]).export(path)
+
+
+def test_obj_mesh_loads_as_a_scene_with_ray_cast_occupancy(micro, tmp_path):
+    mesh = tmp_path / "flat.obj"
+    _room_mesh(mesh)
+    spec, grid = import_mesh(mesh, "flat", "test", micro.world, tmp_path / "envs", floor_z=0.0)
+    assert spec["kind"] == "mesh" and spec["occupancy"]["regions_at_agent_radius"] == 1
+    assert 12 < spec["occupancy"]["free_m2"] < 24
+    assert grid.is_navigable(1.5, 2.0) and grid.is_navigable(4.5, 2.0)
+    assert not grid.is_navigable(3.0, 1.0)  # the partition wall
+    with Scene(spec, tmp_path / "envs", micro.world.agent_radius_m, micro.world.agent_height_m) as scene:
+        assert scene.collides(3.0, 1.0) and not scene.collides(1.5, 2.0)
+
+
+def test_missing_and_unreadable_meshes_are_clear_errors(micro, tmp_path):
+    with pytest.raises(FileNotFoundError, match="nope.obj: no such mesh file"):
+        import_mesh(tmp_path / "nope.obj", "x", "test", micro.world, tmp_path / "envs")
+    garbage = tmp_path / "garbage.obj"
+    garbage.write_text("this is not a mesh\n")
+    with pytest.raises(ValueError, match="garbage.obj: (the mesh has no triangle faces|unreadable mesh)"):
+        import_mesh(garbage, "x", "test", micro.world, tmp_path / "envs")
+    other = tmp_path / "scene.ply"
+    other.write_text("ply\n")
+    with pytest.raises(ValueError, match="expected a Wavefront .obj"):
+        import_mesh(other, "x", "test", micro.world, tmp_path / "envs")
