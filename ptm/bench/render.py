@@ -46,7 +46,12 @@ def _raw_views_per_s(params: Params, envs_dir: Path, house: str, positions: list
 
 
 def bench_render(params: Params, panoramas: int = 240, workers: int = 2) -> dict[str, Any]:
-    """Measure panoramas/s on one worker and on a pool, raw views/s, and the bytes a panorama takes."""
+    """Measure panoramas/s on one worker and on a pool, raw views/s, and the bytes a panorama takes.
+
+    The pool is timed twice: `pool_speedup_cold` includes starting the fork server (a one-time cost of
+    a whole render, about half a second here); `pool_speedup` reuses the started server, as every render
+    after the first house does. Both include starting the workers and loading the house in each.
+    """
     chunk = max(1, panoramas // (4 * workers))
     params = params.model_copy(update={"render": params.render.model_copy(update={"chunk_size": chunk})})
     with tempfile.TemporaryDirectory(prefix="ptm-bench-render-") as work:
@@ -62,6 +67,8 @@ def bench_render(params: Params, panoramas: int = 240, workers: int = 2) -> dict
                                min(count * views_per_panorama, 400))
         single = render_houses(params, envs_dir, obs_dir / "one", [house], workers=1, node_limit=count,
                                progress=False)
+        cold = render_houses(params, envs_dir, obs_dir / "cold", [house], workers=workers, node_limit=count,
+                             progress=False)
         pooled = render_houses(params, envs_dir, obs_dir / "pool", [house], workers=workers, node_limit=count,
                                progress=False)
         index = read_json(obs_dir / "one" / house / INDEX)
@@ -77,6 +84,7 @@ def bench_render(params: Params, panoramas: int = 240, workers: int = 2) -> dict
         "overhead_ratio": single["panoramas_per_s"] / (raw / views_per_panorama),
         "pool_workers": workers,
         "pool_speedup": pooled["panoramas_per_s"] / single["panoramas_per_s"],
+        "pool_speedup_cold": cold["panoramas_per_s"] / single["panoramas_per_s"],
         "bytes_per_panorama": stored / count,
         "targets": {"overhead_ratio": ">= 0.85", "pool_speedup": ">= 1.7 (2 workers, 2 cores)"},
     }
