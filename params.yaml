@@ -84,7 +84,7 @@ profiles:
     world: {train_houses: 20, test_houses: 5, min_area_m2: 220.0, max_area_m2: 370.0, min_rooms: 8, max_rooms: 14,
             furniture_per_room: [2, 4], clutter_per_room: [2, 6], textures_per_split: 64}
     motion: {}
-    camera: {pano_height: 128, pano_width: 342, view_size: 128, renderer: egl}
+    camera: {pano_height: 128, pano_width: 342, view_size: 128}
     render: {lattice_spacing_m: 0.25, chunk_size: 512, workers: 8}
     explore: {sequences_per_house: 100, trajectories_per_house: 2500, min_trajectory_distance_m: 8.0,
               max_trajectory_steps: 900}

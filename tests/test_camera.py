@@ -62,3 +62,17 @@ def test_panorama_has_the_profile_shape_and_is_not_blank(micro, scene_and_spot):
     pano = PanoramaCamera(micro.camera).panorama(scene, x, y, 0.3)
     assert pano.shape == (micro.camera.pano_height, micro.camera.pano_width, 3) and pano.dtype == np.uint8
     assert pano.std() > 10
+
+
+def test_egl_renderer_option_renders_the_same_scene(micro, micro_world, scene_and_spot):
+    """The EGL option (software EGL here, a GPU elsewhere) sees what TinyRenderer sees, up to shading."""
+    _, x, y = scene_and_spot
+    spec, _ = load_house(micro_world["envs"], micro_world["houses"][0])
+    camera = PanoramaCamera(micro.camera)
+    panoramas = {}
+    for renderer in ("tiny", "egl"):
+        with Scene(spec, micro_world["envs"], micro.world.agent_radius_m, micro.world.agent_height_m,
+                   renderer) as scene:
+            panoramas[renderer] = camera.panorama(scene, x, y, 0.0).astype(float).mean(axis=2)
+    correlation = np.corrcoef(panoramas["tiny"].ravel(), panoramas["egl"].ravel())[0, 1]
+    assert panoramas["egl"].std() > 10 and correlation > 0.7, correlation

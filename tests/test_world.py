@@ -5,6 +5,7 @@ import pytest
 import trimesh
 
 from ptm.io import ArtifactError
+from ptm.sim.camera import PanoramaCamera
 from ptm.sim.envs import generate_envs
 from ptm.sim.house import import_mesh, load_house
 from ptm.sim.layout import generate_plan
@@ -117,6 +118,21 @@ def test_obj_mesh_loads_as_a_scene_with_ray_cast_occupancy(micro, tmp_path):
     assert not grid.is_navigable(3.0, 1.0)  # the partition wall
     with Scene(spec, tmp_path / "envs", micro.world.agent_radius_m, micro.world.agent_height_m) as scene:
         assert scene.collides(3.0, 1.0) and not scene.collides(1.5, 2.0)
+        panorama = PanoramaCamera(micro.camera).panorama(scene, 1.5, 2.0, 0.0)
+    assert panorama.std() > 5, "the mesh is visible to the camera"
+
+
+def test_mesh_materials_travel_with_the_house(micro, tmp_path):
+    mesh = tmp_path / "flat.obj"
+    _room_mesh(mesh)
+    (tmp_path / "flat.mtl").write_text("newmtl wall\nKd 0.8 0.2 0.2\nmap_Kd wall.png\n")
+    (tmp_path / "wall.png").write_bytes(b"not really a png, only copied")
+    mesh.write_text("mtllib flat.mtl\n" + mesh.read_text())
+    import_mesh(mesh, "flat", "test", micro.world, tmp_path / "envs", floor_z=0.0)
+    assert (tmp_path / "envs" / "flat" / "flat.mtl").is_file() and (tmp_path / "envs" / "flat" / "wall.png").is_file()
+    (tmp_path / "flat.mtl").unlink()
+    with pytest.raises(FileNotFoundError, match="names material library flat.mtl, which is missing"):
+        import_mesh(mesh, "flat2", "test", micro.world, tmp_path / "envs", floor_z=0.0)
 
 
 def test_missing_and_unreadable_meshes_are_clear_errors(micro, tmp_path):

@@ -162,7 +162,7 @@ def explore_house(params: Params, envs_dir: Path, out_dir: Path, house: str) -> 
         ):
             return done
     costs = inflated_costs(grid, params.world)
-    split = SPLIT_KEYS[spec["split"]] if spec["split"] in SPLIT_KEYS else 2
+    split = SPLIT_KEYS.get(spec["split"], len(SPLIT_KEYS))
     index = int(spec.get("index", 0))
     sequences, trajectories = [], []
     with Scene(spec, envs_dir, params.world.agent_radius_m, params.world.agent_height_m) as scene:

@@ -18,7 +18,7 @@ from ptm.config import WorldParams
 from ptm.io import ArtifactError, read_json, sha256_file, write_json_atomic
 from ptm.sim.layout import FloorPlan, Rect, door_keepouts, generate_plan, wall_boxes
 from ptm.sim.occupancy import OccupancyGrid, grid_frame, navigable_of, occupancy_from_scene, raycast_free
-from ptm.sim.scene import Scene
+from ptm.sim.scene import Scene, write_room_meshes
 
 SPLIT_KEYS = {"train": 0, "test": 1}
 PLACEMENT_TRIES = 12
@@ -144,6 +144,7 @@ def generate_house(params: WorldParams, seed: int, split: str, index: int, textu
                    "width": door.width} for door in plan.doors],
         "furniture": [],
     }
+    write_room_meshes(spec, envs_dir / spec["name"])
     with Scene(spec, envs_dir, params.agent_radius_m, params.agent_height_m) as scene:
         furnisher = _Furnisher(scene, plan, params, spec["ray_top_m"])
         for room_index, room in enumerate(plan.rooms):
@@ -195,6 +196,7 @@ def import_mesh(mesh_file: Path, name: str, split: str, params: WorldParams, env
     house_dir = envs_dir / name
     house_dir.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(mesh_file, house_dir / "mesh.obj")
+    _copy_materials(mesh_file, house_dir)
     spec: dict[str, Any] = {
         "name": name, "split": split, "kind": "mesh", "mesh": {"file": "mesh.obj", "source": mesh_file.name},
         "footprint": [float(x0), float(y0), float(x1), float(y1)], "floor_z_m": floor,
@@ -209,6 +211,29 @@ def import_mesh(mesh_file: Path, name: str, split: str, params: WorldParams, env
         raise ValueError(f"{mesh_file}: no floor where the agent (radius {params.agent_radius_m} m) fits")
     spec["occupancy"] = occupancy_summary(grid, regions)
     return spec, grid
+
+
+def _referenced(path: Path, keyword: str) -> list[str]:
+    """File names a mesh or material file names after `keyword` (mtllib, map_Kd)."""
+    names = []
+    for line in path.read_text(errors="replace").splitlines():
+        parts = line.strip().split(maxsplit=1)
+        if len(parts) == 2 and parts[0] == keyword:
+            names.append(parts[1].strip())
+    return names
+
+
+def _copy_materials(mesh_file: Path, house_dir: Path) -> None:
+    """Copy the .mtl files a mesh names and the textures they name, so the house renders as the user's."""
+    for library in _referenced(mesh_file, "mtllib"):
+        source = mesh_file.parent / library
+        if not source.is_file():
+            raise FileNotFoundError(f"{mesh_file}: names material library {library}, which is missing")
+        shutil.copyfile(source, house_dir / library)
+        for texture in _referenced(source, "map_Kd"):
+            if (source.parent / texture).is_file():
+                (house_dir / texture).parent.mkdir(parents=True, exist_ok=True)
+                shutil.copyfile(source.parent / texture, house_dir / texture)
 
 
 def save_house(envs_dir: Path, spec: dict[str, Any], grid: OccupancyGrid) -> None:

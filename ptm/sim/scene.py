@@ -16,6 +16,8 @@ import numpy as np
 import pybullet as p
 import pybullet_data
 
+from ptm.io import write_bytes_atomic
+
 FLOOR_TOLERANCE_M = 0.02
 WALL_TILE_M = 1.25
 FLOOR_TILE_M = 1.0
@@ -47,15 +49,49 @@ def box_mesh(lo: np.ndarray, hi: np.ndarray, tile: float) -> tuple[list, list, l
     return vertices, indices, uvs, normals
 
 
-def _merge(meshes: list[tuple[list, list, list, list]]) -> tuple[list, list, list, list]:
-    vertices, indices, uvs, normals = [], [], [], []
-    for mesh_vertices, mesh_indices, mesh_uvs, mesh_normals in meshes:
-        offset = len(vertices)
-        vertices += mesh_vertices
-        indices += [offset + index for index in mesh_indices]
-        uvs += mesh_uvs
-        normals += mesh_normals
-    return vertices, indices, uvs, normals
+def obj_text(boxes: list[tuple[np.ndarray, np.ndarray]], tile: float) -> str:
+    """A Wavefront OBJ of boxes with outward faces and metre-scaled texture coordinates.
+
+    Visual meshes go through files rather than vertex lists: pybullet's EGL renderer crashes on
+    vertex-list meshes, and both renderers then load the very same geometry.
+    """
+    lines, offset = [], 1
+    for lo, hi in boxes:
+        vertices, indices, uvs, normals = box_mesh(lo, hi, tile)
+        lines += [f"v {x:.6f} {y:.6f} {z:.6f}" for x, y, z in vertices]
+        lines += [f"vt {u:.6f} {v:.6f}" for u, v in uvs]
+        lines += [f"vn {x:.1f} {y:.1f} {z:.1f}" for x, y, z in normals]
+        for first in range(0, len(indices), 3):
+            corners = [offset + index for index in indices[first:first + 3]]
+            lines.append("f " + " ".join(f"{corner}/{corner}/{corner}" for corner in corners))
+        offset += len(vertices)
+    return "\n".join(lines) + "\n"
+
+
+def room_boxes(spec: dict[str, Any], room: dict[str, Any]) -> dict[str, list[tuple[np.ndarray, np.ndarray]]]:
+    """The floor, ceiling and wall boxes of one room of a house spec."""
+    x0, y0, x1, y1 = room["rect"]
+    height = spec["wall_height_m"]
+    return {
+        "floor": [(np.array([x0, y0, -0.05]), np.array([x1, y1, 0.0]))],
+        "ceiling": [(np.array([x0, y0, height]), np.array([x1, y1, height + 0.05]))],
+        "walls": [(np.array([a, b, 0.0]), np.array([c, d, height])) for a, b, c, d in room["walls"]],
+    }
+
+
+SURFACE_TILES = {"floor": FLOOR_TILE_M, "ceiling": FLOOR_TILE_M, "walls": WALL_TILE_M}
+SURFACE_TEXTURES = {"floor": "floor_texture", "ceiling": "ceiling_texture", "walls": "wall_texture"}
+
+
+def write_room_meshes(spec: dict[str, Any], house_dir: Path) -> None:
+    """Write each room's floor, ceiling and walls as OBJ files and name them in the spec."""
+    for number, room in enumerate(spec["rooms"]):
+        room["meshes"] = {}
+        for part, boxes in room_boxes(spec, room).items():
+            if boxes:
+                name = f"meshes/room{number:02d}_{part}.obj"
+                write_bytes_atomic(house_dir / name, obj_text(boxes, SURFACE_TILES[part]).encode())
+                room["meshes"][part] = name
 
 
 class Scene:
@@ -100,11 +136,12 @@ class Scene:
             self._textures[name] = p.loadTexture(str(path), physicsClientId=self.client)
         return self._textures[name]
 
-    def _static_body(self, boxes: list[tuple[np.ndarray, np.ndarray]], tile: float, texture: str | None,
+    def _static_body(self, mesh_file: str, boxes: list[tuple[np.ndarray, np.ndarray]], texture: str,
                      collide: bool) -> int:
-        vertices, indices, uvs, normals = _merge([box_mesh(lo, hi, tile) for lo, hi in boxes])
-        visual = p.createVisualShape(p.GEOM_MESH, vertices=vertices, indices=indices, uvs=uvs, normals=normals,
-                                     physicsClientId=self.client)
+        path = self._envs_dir / self.spec["name"] / mesh_file
+        if not path.is_file():
+            raise FileNotFoundError(f"{path}: mesh named by house {self.spec['name']} is missing")
+        visual = p.createVisualShape(p.GEOM_MESH, fileName=str(path), physicsClientId=self.client)
         collision = -1
         if collide:
             collision = p.createCollisionShapeArray(
@@ -114,22 +151,18 @@ class Scene:
                 physicsClientId=self.client,
             )
         body = p.createMultiBody(0, collision, visual, [0, 0, 0], physicsClientId=self.client)
-        if texture is not None:
-            p.changeVisualShape(body, -1, textureUniqueId=self._texture(texture), rgbaColor=[1, 1, 1, 1],
-                                physicsClientId=self.client)
+        p.changeVisualShape(body, -1, textureUniqueId=self._texture(texture), rgbaColor=[1, 1, 1, 1],
+                            physicsClientId=self.client)
         return body
 
     def _load_rooms(self, spec: dict[str, Any]) -> None:
-        height = spec["wall_height_m"]
         for room in spec["rooms"]:
-            x0, y0, x1, y1 = room["rect"]
-            floor = (np.array([x0, y0, -0.05]), np.array([x1, y1, 0.0]))
-            self.floor_bodies.add(self._static_body([floor], FLOOR_TILE_M, room["floor_texture"], collide=True))
-            ceiling = (np.array([x0, y0, height]), np.array([x1, y1, height + 0.05]))
-            self._static_body([ceiling], FLOOR_TILE_M, room["ceiling_texture"], collide=False)
-            walls = [(np.array([a, b, 0.0]), np.array([c, d, height])) for a, b, c, d in room["walls"]]
-            if walls:
-                self._static_body(walls, WALL_TILE_M, room["wall_texture"], collide=True)
+            for part, boxes in room_boxes(spec, room).items():
+                if boxes:
+                    body = self._static_body(room["meshes"][part], boxes, room[SURFACE_TEXTURES[part]],
+                                             collide=part != "ceiling")
+                    if part == "floor":
+                        self.floor_bodies.add(body)
 
     def _load_mesh(self, mesh: dict[str, Any]) -> None:
         path = str(self._envs_dir / self.spec["name"] / mesh["file"])
