@@ -57,6 +57,13 @@ def test_render_without_envs_says_what_to_run(tmp_path, capsys):
 
 
 def test_envs_mesh_import_via_cli(tmp_path, capsys):
-    assert main(["envs", "--params", str(REPO / "params.yaml"), "--profile", "micro", "--data", str(tmp_path),
-                 "--mesh", str(tmp_path / "missing.obj")]) == 2
+    from tests.test_world import _room_mesh
+
+    base = ["envs", "--params", str(REPO / "params.yaml"), "--profile", "micro", "--data", str(tmp_path)]
+    assert main(base + ["--mesh", str(tmp_path / "missing.obj")]) == 2
     assert "missing.obj: no such mesh file" in capsys.readouterr().err
+    _room_mesh(tmp_path / "flat.obj")
+    assert main(base + ["--mesh", str(tmp_path / "flat.obj"), "--name", "flat", "--floor-z", "0"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["imported"] == "flat" and summary["regions_at_agent_radius"] == 1
+    assert json.loads((tmp_path / "envs" / "index.json").read_text())["meshes"] == ["flat"]

@@ -176,5 +176,6 @@ def render_houses(params: Params, envs_dir: Path, obs_dir: Path, houses: list[st
             rendered += task.stop - task.start
             bar.update(task.stop - task.start)
     seconds = time.perf_counter() - started
-    return {"houses": len(houses), "panoramas_rendered": rendered, "chunks_rendered": len(tasks),
+    return {"houses": len(houses), "panoramas_total": sum(state["nodes"] for state in states.values()),
+            "panoramas_rendered": rendered, "chunks_rendered": len(tasks),
             "seconds": seconds, "panoramas_per_s": rendered / seconds if seconds > 0 else 0.0}
