@@ -65,6 +65,36 @@ explore:
   goal_tolerance_m: 0.25
   lookahead_m: 0.5
 
+oracle:
+  reach_m: 4.7                    # L_oracle = 0.5 here; with width 1.0 the curve follows Table 5's C:
+  width_m: 1.0                    #   L(0.5 m) = 0.985, L(1 m) = 0.98, L(3 m) = 0.85, L(5 m) = 0.43
+  occluded_factor: 0.2
+  l_noise_std: 0.0
+  r_noise_deg: 0.0
+
+memory:
+  min_gap: 10
+  shortcut_threshold: 0.9
+  sparsify_threshold: 0.9
+  shortcut_thresholds: [0.8, 0.9, 0.95]   # (paper) Table 2
+  sparsify_thresholds: [0.6, 0.8, 0.9]    # (paper) Table 1
+  sptm_shortcut_threshold: 0.95
+  sptm_min_gap: 5
+  sptm_window: 2
+  sptm_keep_fraction: 0.2                 # (paper) Table 1's p_sparsify = 0.2, read as "keep one in five"
+
+nav:
+  reach_threshold: 0.986          # 0.44 m under the oracle calibration (L = 0.985 at 0.515 m)
+  weight: euclidean
+  mix: 1.0
+  fall_steps: 5                   # (paper) "continuously decreasing for more than 5 time steps"
+  step_budget: 500                # (paper) 90 s; the paper gives no step rate
+  success_radius_m: 0.5           # (paper)
+  goal_distance_m: [4.0, 10.0]    # paper: about 15 m in 294 m^2 houses; tiny houses are smaller
+  episodes_per_house: 20
+  sptm_waypoint_threshold: 0.95
+  sptm_horizon: 5
+
 profiles:
   micro:
     world: {train_houses: 1, test_houses: 1, min_area_m2: 24.0, max_area_m2: 30.0, min_rooms: 2, max_rooms: 3,
@@ -74,12 +104,18 @@ profiles:
     render: {lattice_spacing_m: 0.5, chunk_size: 32}
     explore: {sequences_per_house: 1, sequence_length: 300, lengths: [100, 200, 300], trajectories_per_house: 4,
               min_trajectory_distance_m: 2.5, max_trajectory_steps: 150}
+    oracle: {}
+    memory: {}
+    nav: {goal_distance_m: [2.5, 6.0], episodes_per_house: 6, step_budget: 300}
   tiny:
     world: {}
     motion: {}
     camera: {}
     render: {}
     explore: {}
+    oracle: {}
+    memory: {}
+    nav: {}
   paper:
     world: {train_houses: 20, test_houses: 5, min_area_m2: 220.0, max_area_m2: 370.0, min_rooms: 8, max_rooms: 14,
             furniture_per_room: [2, 4], clutter_per_room: [2, 6], textures_per_split: 64}
@@ -88,3 +124,6 @@ profiles:
     render: {lattice_spacing_m: 0.25, chunk_size: 512, workers: 8}
     explore: {sequences_per_house: 100, trajectories_per_house: 2500, min_trajectory_distance_m: 8.0,
               max_trajectory_steps: 900}
+    oracle: {}
+    memory: {}
+    nav: {goal_distance_m: [13.0, 17.0], episodes_per_house: 500, step_budget: 900}

@@ -16,7 +16,7 @@ from typing import Any, Literal
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-SECTIONS = ("world", "motion", "camera", "render", "explore")
+SECTIONS = ("world", "motion", "camera", "render", "explore", "oracle", "memory", "nav")
 
 
 class ParamsError(ValueError):
@@ -121,6 +121,45 @@ class ExploreParams(_Strict):
         return self
 
 
+class OracleParams(_Strict):
+    """Ground-truth components (ptm.models.oracles); L's curve is calibrated to the paper's Table 5."""
+
+    reach_m: float = Field(gt=0.0, description="geodesic distance where L_oracle = 0.5")
+    width_m: float = Field(gt=0.0, description="logistic width of L_oracle")
+    occluded_factor: float = Field(ge=0.0, le=1.0, description="multiplies L when the straight line is blocked")
+    l_noise_std: float = Field(ge=0.0, le=1.0)
+    r_noise_deg: float = Field(ge=0.0)
+
+
+class MemoryParams(_Strict):
+    """Map building (section 4.2) and the SPTM baseline."""
+
+    min_gap: int = Field(ge=0, description="k: shortcuts only to vertices older than t - k")
+    shortcut_threshold: float = Field(gt=0.0, lt=1.0, description="theta_shortcut where a table does not vary it")
+    sparsify_threshold: float = Field(gt=0.0, lt=1.0, description="theta_sparsify where a table does not vary it")
+    shortcut_thresholds: tuple[float, ...] = Field(min_length=1, description="Table 2's theta_shortcut values")
+    sparsify_thresholds: tuple[float, ...] = Field(min_length=1, description="Table 1's theta_sparsify values")
+    sptm_shortcut_threshold: float = Field(gt=0.0, lt=1.0)
+    sptm_min_gap: int = Field(ge=0)
+    sptm_window: int = Field(ge=0, description="median smoothing half-window of SPTM's shortcut scores")
+    sptm_keep_fraction: float = Field(gt=0.0, le=1.0, description="Table 1's p_sparsify")
+
+
+class NavParams(_Strict):
+    """Navigation episodes (sections 4.3 and 5.1)."""
+
+    reach_threshold: float = Field(gt=0.0, lt=1.0, description="theta_reach")
+    weight: Literal["euclidean", "neglog", "mix"]
+    mix: float = Field(ge=0.0)
+    fall_steps: int = Field(ge=1, description="re-localize after L falls for more than this many steps")
+    step_budget: int = Field(ge=1, description="paper: 90 s; no step rate is given, so we budget steps")
+    success_radius_m: float = Field(gt=0.0)
+    goal_distance_m: tuple[float, float] = Field(description="geodesic start-goal range (paper: about 15 m)")
+    episodes_per_house: int = Field(ge=1)
+    sptm_waypoint_threshold: float = Field(gt=0.0, lt=1.0)
+    sptm_horizon: int = Field(ge=1)
+
+
 class Params(_Strict):
     """All parameters of one resolved profile."""
 
@@ -131,6 +170,9 @@ class Params(_Strict):
     camera: CameraParams
     render: RenderParams
     explore: ExploreParams
+    oracle: OracleParams
+    memory: MemoryParams
+    nav: NavParams
 
     def section_hash(self, *names: str) -> str:
         """A short, stable hash of the named sections (all when none are named)."""

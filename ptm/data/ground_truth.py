@@ -1,0 +1,56 @@
+"""The simulator's answers about space: geodesic distance and line of sight between any points.
+
+Geodesics go through a table over lattice nodes (one Dijkstra per node, computed once per house), so
+oracles and metrics can ask millions of pairs cheaply; a point is snapped to its nearest node, which
+costs at most one lattice half-diagonal at each end. Line of sight walks the segment over the
+navigable grid (the agent's disc fits all along it).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ptm.data.lattice import Lattice
+from ptm.sim.geodesic import distance_field
+from ptm.sim.occupancy import OccupancyGrid
+
+
+@dataclass
+class GroundTruth:
+    """Geodesic and visibility queries on one house."""
+
+    grid: OccupancyGrid
+    lattice: Lattice
+    table: np.ndarray  # (N, N) float32 geodesic metres between lattice nodes (inf: unreachable)
+
+    @classmethod
+    def build(cls, grid: OccupancyGrid, lattice: Lattice) -> "GroundTruth":
+        """One Dijkstra per lattice node over the navigable grid."""
+        nodes = lattice.positions
+        rows, cols = grid.cell_of(nodes[:, 0], nodes[:, 1])
+        table = np.empty((len(nodes), len(nodes)), dtype=np.float32)
+        for index, (row, col) in enumerate(zip(rows, cols)):
+            table[index] = distance_field(grid, (int(row), int(col)))[rows, cols]
+        return cls(grid, lattice, np.minimum(table, table.T))
+
+    def geodesic(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Geodesic metres between points a (M, 2) and b (M, 2), pairwise; Euclidean when it is longer."""
+        a, b = np.atleast_2d(a), np.atleast_2d(b)
+        through_nodes = self.table[self.lattice.nearest(a[:, 0], a[:, 1]), self.lattice.nearest(b[:, 0], b[:, 1])]
+        return np.maximum(through_nodes, np.hypot(*(a - b).T))
+
+    def line_of_sight(self, a: np.ndarray, b: np.ndarray, step: float | None = None) -> np.ndarray:
+        """Whether the straight segment between each pair stays on navigable cells."""
+        a, b = np.atleast_2d(a), np.atleast_2d(b)
+        step = step or self.grid.resolution
+        samples = max(2, int(np.ceil(np.hypot(*(a - b).T).max() / step)) + 1)
+        fractions = np.linspace(0.0, 1.0, samples)[None, :, None]
+        points = a[:, None, :] + (b - a)[:, None, :] * fractions
+        row, col = self.grid.cell_of(points[..., 0], points[..., 1])
+        rows, cols = self.grid.shape
+        inside = (row >= 0) & (row < rows) & (col >= 0) & (col < cols)
+        ok = np.zeros(row.shape, dtype=bool)
+        ok[inside] = self.grid.navigable[row[inside], col[inside]]
+        return ok.all(axis=1)

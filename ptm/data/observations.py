@@ -1,0 +1,53 @@
+"""Observations as the agent receives them, and the exploration sequences that deliver them.
+
+An `Observation` carries the panorama (heading at the centre column) and, beside it, the simulator's
+true pose. Memory and navigation treat observations as opaque and hand them to the components; only
+oracle components and evaluation code read `true_pose`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ptm.data.obs_store import ObservationStore
+from ptm.sim.geometry import Pose
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What the agent sees at one moment (and the truth kept beside it for oracles and evaluation)."""
+
+    panorama: np.ndarray | None
+    true_pose: Pose
+    embedding: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class Step:
+    """One step of an exploration sequence as the agent receives it: observation and odometry."""
+
+    observation: Observation
+    odometry: Pose  # noisy reading of the pose change since the previous step, in its frame
+
+
+def load_sequence(explore_dir: Path, house: str, sequence: int = 0) -> pd.DataFrame:
+    """The rows of one exploration sequence."""
+    frame = pd.read_parquet(Path(explore_dir) / house / "exploration.parquet")
+    chosen = frame[frame["sequence"] == sequence]
+    if chosen.empty:
+        raise ValueError(f"{explore_dir}/{house}/exploration.parquet: no sequence {sequence}")
+    return chosen.reset_index(drop=True)
+
+
+def sequence_steps(rows: pd.DataFrame, store: ObservationStore | None, length: int | None = None) -> list[Step]:
+    """Steps of a sequence (its first `length`); panoramas come from `store` (None: no pixels)."""
+    rows = rows.iloc[:length] if length else rows
+    steps = []
+    for x, y, theta, dx, dy, dtheta in rows[["x", "y", "theta", "odo_dx", "odo_dy", "odo_dtheta"]].to_numpy():
+        panorama = store.observe(x, y, theta) if store is not None else None
+        steps.append(Step(Observation(panorama, Pose(x, y, theta)), Pose(dx, dy, dtheta)))
+    return steps

@@ -1,0 +1,62 @@
+"""The three components the memory and the navigator use, behind one interface each (section 4.1).
+
+C (`Controller`): current observation, target observation, pose hint -> action.
+L (`Reachability`): probability that C can travel between two observations.
+R (`Rotation`): rotation between two panoramas.
+Oracles (ptm.models.oracles) and, later, learned networks implement these; memory and navigation code
+only ever sees these protocols.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Protocol, Sequence
+
+import numpy as np
+
+from ptm.data.observations import Observation
+from ptm.sim.geometry import Pose
+from ptm.sim.motion import Action
+
+
+@dataclass(frozen=True)
+class PoseHint:
+    """Where the controller's target lies in the agent's current frame: bearing (rad, CCW) and distance."""
+
+    bearing: float
+    distance: float
+
+    @classmethod
+    def towards(cls, point: Pose) -> "PoseHint":
+        """The hint pointing at a position expressed in the agent's frame."""
+        return cls(math.atan2(point.y, point.x), math.hypot(point.x, point.y))
+
+    def as_point(self) -> Pose:
+        """The target position in the agent's frame."""
+        return Pose(self.distance * math.cos(self.bearing), self.distance * math.sin(self.bearing), 0.0)
+
+    def after(self, odometry: Pose) -> "PoseHint":
+        """The hint after the agent moved by `odometry` (its own frame before the move)."""
+        return PoseHint.towards(self.as_point().relative_to(odometry))
+
+
+class Reachability(Protocol):
+    """L(O_1, O_2): probability that the controller gets from one observation to the other."""
+
+    def scores(self, query: Observation, candidates: Sequence[Observation]) -> np.ndarray:
+        """L(query, candidate) for every candidate, as a float array."""
+
+
+class Rotation(Protocol):
+    """R(O_1, O_2): the counter-clockwise rotation that turns O_1's heading into O_2's (radians)."""
+
+    def rotation(self, a: Observation, b: Observation) -> float:
+        """The rotation from `a` to `b`."""
+
+
+class Controller(Protocol):
+    """C(O_current, O_target, hint) -> action."""
+
+    def act(self, current: Observation, target: Observation, hint: PoseHint | None) -> Action:
+        """The next action towards `target`."""

@@ -1,0 +1,47 @@
+"""Localization and path planning over a topological map (section 4.3)."""
+
+from __future__ import annotations
+
+import math
+from typing import Callable
+
+import networkx as nx
+import numpy as np
+
+from ptm.data.observations import Observation
+from ptm.memory.graph import TopoMap
+from ptm.models.components import Reachability
+
+WEIGHTS = ("euclidean", "neglog", "mix")
+MIN_EDGE_COST = 1e-3
+
+
+def localize(topo: TopoMap, reach: Reachability, observation: Observation) -> tuple[int, float]:
+    """The vertex with the highest L to `observation`, and that score."""
+    vertices = topo.vertices
+    scores = reach.scores(observation, [topo.observations[vertex] for vertex in vertices])
+    best = int(np.argmax(scores))
+    return vertices[best], float(scores[best])
+
+
+def edge_cost(weight: str, mix: float = 1.0) -> Callable[[int, int, dict], float]:
+    """Dijkstra edge weight: 'euclidean' (D), 'neglog' (-log L) or 'mix' (D + mix * -log L)."""
+    if weight not in WEIGHTS:
+        raise ValueError(f"edge weight {weight!r}: expected one of {WEIGHTS}")
+
+    def cost(u: int, v: int, data: dict) -> float:
+        relative = data["relative"]
+        distance = math.hypot(relative.x, relative.y)
+        surprise = -math.log(max(data["score"], 1e-9))
+        value = {"euclidean": distance, "neglog": surprise, "mix": distance + mix * surprise}[weight]
+        return max(value, MIN_EDGE_COST)
+
+    return cost
+
+
+def plan(topo: TopoMap, start: int, goal: int, weight: str = "euclidean", mix: float = 1.0) -> list[int]:
+    """Vertices of the cheapest path from start to goal (Dijkstra); [] when none."""
+    try:
+        return nx.dijkstra_path(topo.graph, start, goal, weight=edge_cost(weight, mix))
+    except nx.NetworkXNoPath:
+        return []

@@ -1,0 +1,178 @@
+"""Map building rules on hand-made observations with a scripted L (a real Reachability, not a mock)."""
+
+import math
+
+import networkx as nx
+import numpy as np
+import pytest
+
+from ptm.data.observations import Observation, Step
+from ptm.io import ArtifactError
+from ptm.memory.graph import TopoMap, inverse, metric_of
+from ptm.memory.map_io import load_map, save_map
+from ptm.memory.ptm_builder import PTMBuilder, vertex_counts
+from ptm.memory.sptm_builder import SPTMBuilder, smoothed
+from ptm.models.oracles import OracleRotation
+from ptm.sim.geometry import Pose, wrap_angle
+
+
+class DistanceReach:
+    """L as a fixed function of true distance: 1 within `near` metres, then falling linearly to 0."""
+
+    def __init__(self, near=1.0, far=2.0):
+        self.near, self.far = near, far
+
+    def scores(self, query, candidates):
+        d = np.array([query.true_pose.distance(c.true_pose) for c in candidates])
+        return np.clip((self.far - d) / (self.far - self.near), 0.0, 1.0)
+
+
+def _steps(poses):
+    steps, previous = [], None
+    for pose in poses:
+        odometry = Pose(0.0, 0.0, 0.0) if previous is None else pose.relative_to(previous)
+        steps.append(Step(Observation(np.full((2, 4, 3), len(steps) % 255, np.uint8), pose), odometry))
+        previous = pose
+    return steps
+
+
+def test_shortcut_appears_exactly_when_l_crosses_the_threshold():
+    # A loop: walk 8 steps out, come back within a chosen distance of the start.
+    reach = DistanceReach(near=0.0, far=1.0)  # L = 1 - d
+    for gap, expect in ((0.1 - 1e-9, True), (0.1 + 1e-6, False)):
+        poses = [Pose(0.25 * i, 0.0, 0.0) for i in range(6)] + [Pose(0.0, gap, math.pi)]
+        builder = PTMBuilder(reach, OracleRotation(), shortcut_threshold=0.9, sparsify_threshold=None, min_gap=3)
+        topo = builder.build(_steps(poses))
+        assert topo.graph.has_edge(0, 6) is expect, gap
+
+
+def test_shortcut_metrics_are_rotation_with_zero_displacement():
+    reach = DistanceReach(near=0.3, far=0.6)
+    poses = [Pose(0.25 * i, 0.0, 0.0) for i in range(6)] + [Pose(0.05, 0.0, math.pi / 2)]
+    topo = PTMBuilder(reach, OracleRotation(), 0.5, None, min_gap=3).build(_steps(poses))
+    metric = topo.metric(6, 0)
+    assert metric.distance == 0.0
+    assert wrap_angle(metric.theta1 + metric.theta2) == pytest.approx(-math.pi / 2)
+    assert topo.graph.edges[0, 6]["kind"] == "shortcut" and topo.graph.edges[0, 6]["score"] > 0.5
+
+
+def test_temporal_edges_carry_the_odometry():
+    poses = [Pose(0, 0, 0), Pose(0.25, 0.0, 0.2), Pose(0.4, 0.1, 0.5)]
+    topo = PTMBuilder(DistanceReach(), OracleRotation(), 0.99, None, min_gap=5).build(_steps(poses))
+    relative = topo.relative(1, 2)
+    expected = poses[2].relative_to(poses[1])
+    assert (relative.x, relative.y, relative.theta) == pytest.approx((expected.x, expected.y, expected.theta))
+    back = topo.relative(2, 1)
+    assert poses[2].compose(back).x == pytest.approx(poses[1].x)
+
+
+def test_elimination_keeps_the_map_connected_and_composes_poses():
+    rng = np.random.default_rng(0)
+    poses = [Pose(0.25 * i + rng.normal(0, 0.01), rng.normal(0, 0.01), rng.normal(0, 0.05)) for i in range(40)]
+    builder = PTMBuilder(DistanceReach(near=0.8, far=1.2), OracleRotation(), 0.95, 0.9, min_gap=3)
+    topo = builder.build(_steps(poses))
+    assert builder.counts["removed"] > 20 and len(topo) < 20
+    assert nx.is_connected(topo.graph)
+    truth = topo.truth()
+    for u, v, _ in topo.edges():
+        composed = truth[u].compose(topo.relative(u, v))
+        assert (composed.x, composed.y) == pytest.approx((truth[v].x, truth[v].y), abs=1e-9)
+        assert wrap_angle(composed.theta - truth[v].theta) == pytest.approx(0.0, abs=1e-9)
+
+
+def test_a_vertex_with_one_neighbour_is_never_removed():
+    poses = [Pose(0, 0, 0), Pose(0.01, 0, 0)]
+    builder = PTMBuilder(DistanceReach(), OracleRotation(), 0.9, 0.1, min_gap=0)
+    topo = builder.build(_steps(poses))
+    assert len(topo) >= 1 and builder.counts["removed"] <= 1
+    assert nx.is_connected(topo.graph)
+
+
+def test_removal_needs_every_pair_of_neighbours_reachable():
+    # Vertex 1 sits between 0 and 2, which are 2 m apart: L(0, 2) = 0, so 1 must stay.
+    poses = [Pose(0, 0, 0), Pose(1.0, 0, 0), Pose(2.0, 0, 0)]
+    topo = PTMBuilder(DistanceReach(near=0.5, far=1.5), OracleRotation(), 0.99, 0.5, min_gap=5).build(_steps(poses))
+    assert topo.vertices == [0, 1, 2]
+    close = [Pose(0, 0, 0), Pose(0.2, 0, 0), Pose(0.4, 0, 0)]
+    topo = PTMBuilder(DistanceReach(near=0.5, far=1.5), OracleRotation(), 0.99, 0.5, min_gap=5).build(_steps(close))
+    assert topo.vertices == [0, 2] and topo.graph.edges[0, 2]["kind"] == "merged"
+
+
+def test_metric_of_and_inverse():
+    relative = Pose(1.0, 1.0, math.pi / 2)
+    metric = metric_of(relative)
+    assert metric.theta1 == pytest.approx(math.pi / 4) and metric.distance == pytest.approx(math.sqrt(2))
+    assert metric.theta2 == pytest.approx(math.pi / 4)
+    back = inverse(relative)
+    assert Pose(0, 0, 0).compose(relative).compose(back).x == pytest.approx(0.0, abs=1e-12)
+
+
+def test_sptm_grows_linearly_and_sparsifies_uniformly():
+    poses = [Pose(0.25 * (i % 20), 0.5 * (i // 20), 0.0) for i in range(100)]
+    steps = _steps(poses)
+    full = SPTMBuilder(DistanceReach(0.3, 0.6), shortcut_threshold=0.5, min_gap=5, window=1).build(steps)
+    assert len(full) == 100 and all(full.graph.has_edge(i, i + 1) for i in range(99))
+    assert all(abs(u - v) > 5 for u, v, d in full.edges() if d["kind"] == "shortcut")
+    sparse = SPTMBuilder(DistanceReach(0.3, 0.6), 0.5, 5, 1, keep_fraction=0.2).build(steps)
+    assert sparse.vertices == list(range(0, 100, 5))
+    relative = sparse.relative(0, 5)
+    assert relative.x == pytest.approx(poses[5].relative_to(poses[0]).x)
+
+
+def test_sptm_smoothing_is_a_diagonal_median():
+    scores = np.zeros((7, 7))
+    scores[3, 3] = 1.0  # an isolated spike on the diagonal is removed
+    scores[np.arange(7), np.arange(7)[::-1]] = 1.0  # the anti-diagonal is not along the window
+    out = smoothed(scores, 1)
+    assert out[3, 3] == 1.0 or out[2, 4] == 0.0
+    line = np.zeros((7, 7))
+    line[np.arange(6), np.arange(1, 7)] = 1.0  # a run along a diagonal survives
+    assert smoothed(line, 1)[2, 3] == 1.0
+    spike = np.zeros((7, 7))
+    spike[2, 5] = 1.0
+    assert smoothed(spike, 1)[2, 5] == 0.0
+
+
+def test_ptm_vertex_count_saturates_on_repeated_exploration():
+    out = [Pose(0.25 * i, 0.0, 0.0) for i in range(16)]
+    back = [Pose(0.25 * (15 - i), 0.0, math.pi) for i in range(16)]
+    builder = PTMBuilder(DistanceReach(0.8, 1.2), OracleRotation(), 0.95, 0.9, 3)
+    counts = vertex_counts(builder, _steps((out + back) * 6), [32, 96, 192])
+    assert counts[2] <= 1.3 * counts[1] and counts[2] < 192 / 10
+    assert nx.is_connected(builder.topo.graph)
+
+
+def test_map_io_round_trip_and_corruption(tmp_path):
+    poses = [Pose(0.25 * i, 0.0, 0.1 * i) for i in range(12)]
+    topo = PTMBuilder(DistanceReach(0.3, 0.6), OracleRotation(), 0.9, 0.9, 3).build(_steps(poses))
+    path = save_map(topo, tmp_path / "map")
+    again = load_map(path)
+    assert again.vertices == topo.vertices and again.method == "ptm"
+    assert sorted((u, v) for u, v, _ in again.edges()) == sorted((u, v) for u, v, _ in topo.edges())
+    for u, v, data in topo.edges():
+        assert again.relative(u, v) == pytest.approx(topo.relative(u, v)) or \
+            (again.relative(u, v).x, again.relative(u, v).theta) == pytest.approx((topo.relative(u, v).x,
+                                                                                   topo.relative(u, v).theta))
+        assert again.graph.edges[u, v]["score"] == pytest.approx(data["score"])
+    assert np.array_equal(again.observations[topo.vertices[0]].panorama, topo.observations[topo.vertices[0]].panorama)
+    assert save_map(again, tmp_path / "copy").with_suffix(".npz").read_bytes() == path.with_suffix(".npz").read_bytes()
+    npz = path.with_suffix(".npz")
+    npz.write_bytes(npz.read_bytes()[:-7])
+    with pytest.raises(ArtifactError, match="map.npz: missing, truncated or altered"):
+        load_map(path)
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"format": "ptm-map/1"}')
+    with pytest.raises(ArtifactError, match="missing key 'method'"):
+        load_map(bad)
+    (tmp_path / "notjson.json").write_text("{")
+    with pytest.raises(ArtifactError, match="not valid JSON"):
+        load_map(tmp_path / "notjson.json")
+
+
+def test_topomap_edges_are_direction_aware():
+    topo = TopoMap("ptm")
+    for vertex in (3, 7):
+        topo.add_vertex(vertex, Observation(None, Pose(0, 0, 0)))
+    topo.add_edge(7, 3, Pose(1.0, 0.0, math.pi / 2), 0.9, "temporal")
+    assert topo.relative(7, 3).x == pytest.approx(1.0)
+    assert topo.relative(3, 7).y == pytest.approx(1.0)

@@ -1,0 +1,153 @@
+import math
+
+import networkx as nx
+import numpy as np
+import pandas as pd
+import pytest
+
+from ptm.data.observations import Observation
+from ptm.experiments.context import HouseContext
+from ptm.memory.graph import TopoMap
+from ptm.memory.ptm_builder import PTMBuilder
+from ptm.memory.sptm_builder import SPTMBuilder
+from ptm.models.components import PoseHint
+from ptm.nav.episodes import run_episode, sample_episodes
+from ptm.nav.navigators import PTMNavigator, SPTMNavigator
+from ptm.nav.planner import edge_cost, plan
+from ptm.sim.geometry import Pose
+from ptm.sim.motion import Action
+
+
+def test_pose_hint_follows_odometry():
+    hint = PoseHint(0.0, 2.0)
+    moved = hint.after(Pose(1.0, 0.0, 0.0))
+    assert (moved.bearing, moved.distance) == pytest.approx((0.0, 1.0))
+    turned = moved.after(Pose(0.0, 0.0, math.pi / 2))
+    assert turned.bearing == pytest.approx(-math.pi / 2) and turned.distance == pytest.approx(1.0)
+    side = PoseHint(math.pi / 2, 1.0).after(Pose(0.5, 0.0, 0.0))
+    assert side.distance == pytest.approx(math.hypot(0.5, 1.0))
+
+
+def _square() -> TopoMap:
+    topo = TopoMap("ptm")
+    for vertex in range(4):
+        topo.add_vertex(vertex, Observation(None, Pose(0, 0, 0)))
+    topo.add_edge(0, 3, Pose(1.0, 0.0, 0.0), 0.05, "shortcut")  # short but unreliable
+    topo.add_edge(0, 1, Pose(1.0, 0.0, 0.0), 0.99, "temporal")
+    topo.add_edge(1, 2, Pose(1.0, 0.0, 0.0), 0.99, "temporal")
+    topo.add_edge(2, 3, Pose(1.0, 0.0, 0.0), 0.99, "temporal")
+    return topo
+
+
+def test_dijkstra_under_each_weight():
+    topo = _square()
+    assert plan(topo, 0, 3, "euclidean") == [0, 3]
+    assert plan(topo, 0, 3, "neglog") == [0, 1, 2, 3]
+    assert plan(topo, 0, 3, "mix", mix=0.1) == [0, 3]
+    assert plan(topo, 0, 3, "mix", mix=5.0) == [0, 1, 2, 3]
+    topo.add_vertex(9, Observation(None, Pose(0, 0, 0)))
+    assert plan(topo, 0, 9) == []
+    with pytest.raises(ValueError, match="edge weight 'hops'"):
+        edge_cost("hops")
+
+
+def test_shortcut_edges_cost_almost_nothing_by_distance():
+    cost = edge_cost("euclidean")
+    assert 0 < cost(0, 1, {"relative": Pose(0.0, 0.0, 1.0), "score": 0.9}) < 0.01
+
+
+class ScriptedReach:
+    """Localization winners from a script; the score to the current target always falls."""
+
+    def __init__(self, winners):
+        self.winners = list(winners)
+        self.target_calls = 0
+        self.localized_at = []
+        self.world = None
+
+    def scores(self, query, candidates):
+        if len(candidates) == 1:
+            self.target_calls += 1
+            return np.array([0.5 - 0.01 * self.target_calls])
+        winner = self.winners.pop(0)
+        self.localized_at.append(self.world.steps if self.world else None)
+        return np.array([1.0 if index == winner else 0.0 for index in range(len(candidates))])
+
+
+class TurnLeft:
+    def act(self, current, target, hint):
+        return Action.LEFT
+
+
+def test_replanning_triggers_after_the_sixth_falling_step_not_before(micro, micro_world):
+    context = HouseContext.open(micro, micro_world["root"], micro_world["houses"][0], with_pixels=False)
+    try:
+        nodes = context.truth.lattice.positions
+        topo = TopoMap("ptm")
+        for vertex in range(3):
+            topo.add_vertex(vertex, Observation(None, Pose(*nodes[vertex], 0.0)))
+        topo.add_edge(0, 1, Pose(0.5, 0.0, 0.0), 0.9, "temporal")
+        topo.add_edge(1, 2, Pose(0.5, 0.0, 0.0), 0.9, "temporal")
+        reach = ScriptedReach(winners=[2, 0, 1, 1, 1, 1, 1])  # goal, start, then re-localizations
+        world = context.world(0)
+        reach.world = world
+        navigator = PTMNavigator(topo, reach, context.oracle_rotation(), TurnLeft(), reach_threshold=0.99,
+                                 fall_steps=5)
+        start = world.reset(Pose(*nodes[0], 0.0))
+        log = navigator.run(world, start, world.observe_at(Pose(*nodes[2], 0.0)), budget=14)
+        assert reach.localized_at[2] == 7  # the target score fell on steps 2..7: six falls
+        assert reach.localized_at[3] == 14  # the count restarts after a re-plan; same vertex: no re-plan
+        assert log.replans == 1
+    finally:
+        context.close()
+
+
+@pytest.fixture(scope="module")
+def micro_context(micro, micro_world):
+    context = HouseContext.open(micro, micro_world["root"], micro_world["houses"][-1])
+    yield context
+    context.close()
+
+
+def test_oracle_ptm_navigation_succeeds_on_micro(micro, micro_context):
+    context = micro_context
+    steps = context.steps(0)
+    memory = micro.memory
+    topo = PTMBuilder(context.oracle_reach(), context.oracle_rotation(), memory.shortcut_threshold,
+                      memory.sparsify_threshold, memory.min_gap).build(steps)
+    assert nx.is_connected(topo.graph) and len(topo) < len(steps) / 5
+    world = context.world(7)
+    episodes = sample_episodes(context.truth, world, micro.nav.episodes_per_house, micro.nav.goal_distance_m,
+                               np.random.default_rng(0))
+    navigator = PTMNavigator(topo, context.oracle_reach(), context.oracle_rotation(), context.oracle_controller(),
+                             micro.nav.reach_threshold, micro.nav.weight)
+    rows = pd.DataFrame([run_episode(navigator, world, context.truth, episode, micro.nav.step_budget,
+                                     micro.nav.success_radius_m) for episode in episodes])
+    assert rows["success"].mean() >= 0.95
+    assert (rows["spl"] > 0.4).all() and (rows["spl"] <= 1.0).all()
+    assert (rows["success_radius_m"] == 0.5).all() and (rows["step_budget"] == micro.nav.step_budget).all()
+    assert (rows.loc[rows["success"], "final_distance_m"] <= 0.5).all()
+
+
+def test_oracle_sptm_navigation_runs_on_micro(micro, micro_context):
+    context = micro_context
+    steps = context.steps(0)
+    topo = SPTMBuilder(context.oracle_reach(narrow=True), micro.memory.sptm_shortcut_threshold,
+                       micro.memory.sptm_min_gap, micro.memory.sptm_window).build(steps)
+    assert len(topo) == len(steps)
+    world = context.world(8)
+    episodes = sample_episodes(context.truth, world, 3, micro.nav.goal_distance_m, np.random.default_rng(1))
+    navigator = SPTMNavigator(topo, context.oracle_reach(narrow=True), context.oracle_controller(),
+                              micro.nav.reach_threshold, micro.nav.sptm_waypoint_threshold, micro.nav.sptm_horizon)
+    rows = pd.DataFrame([run_episode(navigator, world, context.truth, episode, micro.nav.step_budget,
+                                     micro.nav.success_radius_m) for episode in episodes])
+    assert rows["success"].mean() >= 2 / 3
+    assert (rows["path_length_m"] > 0).all()
+
+
+def test_episodes_respect_the_distance_range(micro, micro_context):
+    world = micro_context.world(0)
+    episodes = sample_episodes(micro_context.truth, world, 5, (3.0, 5.0), np.random.default_rng(3))
+    assert all(3.0 <= episode.geodesic_m <= 5.0 for episode in episodes)
+    with pytest.raises(ValueError, match="episodes with geodesic distance"):
+        sample_episodes(micro_context.truth, world, 2, (500.0, 600.0), np.random.default_rng(3))
