@@ -79,3 +79,42 @@ stages:
     metrics:
       - metrics/explore.json:
           cache: false
+
+  evaluate:
+    foreach: [table1, table2, table3, table4, figure5]
+    do:
+      cmd: ptm evaluate ${item}
+      deps:
+        - data/envs
+        - data/explore
+        - ptm/data/ground_truth.py
+        - ptm/experiments
+        - ptm/memory
+        - ptm/models
+        - ptm/nav
+      params:
+        - profile
+        - seed
+        - explore.lengths
+        - explore.sequences_per_house
+        - oracle
+        - memory
+        - nav
+        - profiles.micro.explore
+        - profiles.tiny.explore
+        - profiles.paper.explore
+        - profiles.micro.oracle
+        - profiles.tiny.oracle
+        - profiles.paper.oracle
+        - profiles.micro.memory
+        - profiles.tiny.memory
+        - profiles.paper.memory
+        - profiles.micro.nav
+        - profiles.tiny.nav
+        - profiles.paper.nav
+      metrics:
+        - metrics/${item}.json:
+            cache: false
+      plots:
+        - results/${item}.csv:
+            cache: false

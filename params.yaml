@@ -65,17 +65,18 @@ explore:
   goal_tolerance_m: 0.25
   lookahead_m: 0.5
 
-oracle:
-  reach_m: 4.7                    # L_oracle = 0.5 here; with width 1.0 the curve follows Table 5's C:
-  width_m: 1.0                    #   L(0.5 m) = 0.985, L(1 m) = 0.98, L(3 m) = 0.85, L(5 m) = 0.43
-  occluded_factor: 0.2
+oracle:                           # L_oracle = p_max * sigmoid((reach - d) / width) * exp(-detour / detour_scale)
+  max_probability: 1.0            # matches Table 5's "C w/o dp" row (L sees no pose) up to 1 m: L(0.5 m) = 0.968,
+  reach_m: 2.2                    #   L(1 m) = 0.917 (paper 98.0%, 93.5%); sharper beyond (L(3 m) = 0.17, paper 42%).
+  width_m: 0.5                    #   Thresholds as radii: 0.95 -> 0.73 m, 0.9 -> 1.10 m, 0.8 -> 1.51 m, 0.6 -> 2.0 m
+  detour_scale_m: 1.0             # a detour of g - e metres over the straight line multiplies L by exp(-(g - e))
   l_noise_std: 0.0
   r_noise_deg: 0.0
 
 memory:
   min_gap: 10
-  shortcut_threshold: 0.9
-  sparsify_threshold: 0.9
+  shortcut_threshold: 0.95              # theta_shortcut where a table does not vary it (the paper does not say)
+  sparsify_threshold: 0.8              # theta_sparsify likewise; the rule saturates when 2 r(shortcut) < r(sparsify)
   shortcut_thresholds: [0.8, 0.9, 0.95]   # (paper) Table 2
   sparsify_thresholds: [0.6, 0.8, 0.9]    # (paper) Table 1
   sptm_shortcut_threshold: 0.95
@@ -84,7 +85,7 @@ memory:
   sptm_keep_fraction: 0.2                 # (paper) Table 1's p_sparsify = 0.2, read as "keep one in five"
 
 nav:
-  reach_threshold: 0.986          # 0.44 m under the oracle calibration (L = 0.985 at 0.515 m)
+  reach_threshold: 0.972          # 0.43 m under the oracle calibration (L(0) = 0.988)
   weight: euclidean
   mix: 1.0
   fall_steps: 5                   # (paper) "continuously decreasing for more than 5 time steps"
@@ -94,6 +95,10 @@ nav:
   episodes_per_house: 20
   sptm_waypoint_threshold: 0.95
   sptm_horizon: 5
+  localization_samples: 200       # paper: 500
+  localization_radius_m: 1.5      # (paper)
+  cross_check_tolerance_deg: 10.0
+  cross_check_candidates: 5
 
 profiles:
   micro:
@@ -106,7 +111,7 @@ profiles:
               min_trajectory_distance_m: 2.5, max_trajectory_steps: 150}
     oracle: {}
     memory: {}
-    nav: {goal_distance_m: [2.5, 6.0], episodes_per_house: 6, step_budget: 300}
+    nav: {goal_distance_m: [2.5, 6.0], episodes_per_house: 6, step_budget: 300, localization_samples: 40}
   tiny:
     world: {}
     motion: {}
@@ -126,4 +131,4 @@ profiles:
               max_trajectory_steps: 900}
     oracle: {}
     memory: {}
-    nav: {goal_distance_m: [13.0, 17.0], episodes_per_house: 500, step_budget: 900}
+    nav: {goal_distance_m: [13.0, 17.0], episodes_per_house: 500, step_budget: 900, localization_samples: 500}

@@ -17,6 +17,7 @@ from ptm.config import ParamsError, Params, load_params
 from ptm.io import ArtifactError, read_json, remove_other_dirs, write_json_atomic
 
 METRICS_DIR = Path("metrics")
+RESULTS_DIR = Path("results")
 
 
 def _common() -> argparse.ArgumentParser:
@@ -113,6 +114,29 @@ def cmd_show(args: argparse.Namespace, params: Params) -> None:
     print(written)
 
 
+def cmd_evaluate(args: argparse.Namespace, params: Params) -> None:
+    """Compute one paper table or figure; write metrics/<name>.json and results/<name>.csv; log to MLflow."""
+    from ptm.experiments.registry import evaluator, figure_of, headline
+    from ptm.io import atomic_path
+
+    table = evaluator(args.table)(params, args.data)
+    summary = headline(args.table, table)
+    write_json_atomic(METRICS_DIR / f"{args.table}.json", summary)
+    with atomic_path(RESULTS_DIR / f"{args.table}.csv") as tmp:
+        table.to_csv(tmp, index=False)
+    figure = figure_of(args.table, table)
+    if figure is not None:
+        with atomic_path(RESULTS_DIR / f"{args.table}.png") as tmp:
+            figure.savefig(tmp, format="png")
+    if not args.no_mlflow:
+        from ptm.tracking.runs import log_stage
+
+        flat = {f"{method}/{key}": value for method, row in summary.items() for key, value in row.items()}
+        log_stage(f"evaluate-{args.table}", params, table, flat,
+                  {f"{args.table}.png": figure} if figure is not None else None)
+    print(table.to_json(orient="records", indent=1) if args.json else table.to_string(index=False))
+
+
 def cmd_bench(args: argparse.Namespace, params: Params) -> None:
     """Benchmarks that report ratios measured in one run."""
     from ptm.bench.render import bench_render
@@ -151,6 +175,12 @@ def build_parser() -> argparse.ArgumentParser:
     show.add_argument("--y", type=float, default=None, help="pano: position y")
     show.add_argument("--theta-deg", type=float, default=0.0, help="pano: heading in degrees")
     show.set_defaults(func=cmd_show)
+
+    evaluate = verbs.add_parser("evaluate", parents=[common], help="compute a paper table or figure")
+    evaluate.add_argument("table", choices=["table1", "table2", "table3", "table4", "figure5"])
+    evaluate.add_argument("--json", action="store_true", help="print the table as JSON records")
+    evaluate.add_argument("--no-mlflow", action="store_true", help="do not log the run to MLflow")
+    evaluate.set_defaults(func=cmd_evaluate)
 
     bench = verbs.add_parser("bench", parents=[common], help="benchmarks")
     bench.add_argument("what", choices=["render"])

@@ -124,9 +124,10 @@ class ExploreParams(_Strict):
 class OracleParams(_Strict):
     """Ground-truth components (ptm.models.oracles); L's curve is calibrated to the paper's Table 5."""
 
-    reach_m: float = Field(gt=0.0, description="geodesic distance where L_oracle = 0.5")
+    max_probability: float = Field(gt=0.0, le=1.0, description="L_oracle's ceiling p_max")
+    reach_m: float = Field(gt=0.0, description="geodesic distance where L_oracle = p_max / 2")
     width_m: float = Field(gt=0.0, description="logistic width of L_oracle")
-    occluded_factor: float = Field(ge=0.0, le=1.0, description="multiplies L when the straight line is blocked")
+    detour_scale_m: float = Field(gt=0.0, description="L falls by e for each such metre of detour over the straight line")
     l_noise_std: float = Field(ge=0.0, le=1.0)
     r_noise_deg: float = Field(ge=0.0)
 
@@ -158,6 +159,10 @@ class NavParams(_Strict):
     episodes_per_house: int = Field(ge=1)
     sptm_waypoint_threshold: float = Field(gt=0.0, lt=1.0)
     sptm_horizon: int = Field(ge=1)
+    localization_samples: int = Field(ge=1, description="Table 4: query locations per house and length")
+    localization_radius_m: float = Field(gt=0.0, description="Table 4: a localization within this is correct")
+    cross_check_tolerance_deg: float = Field(gt=0.0, description="Table 4: R estimates must agree this well")
+    cross_check_candidates: int = Field(ge=1, description="Table 4: best-L vertices tried in turn")
 
 
 class Params(_Strict):

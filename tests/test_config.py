@@ -75,6 +75,7 @@ def test_dvc_stage_params_exist_in_params_file():
     stages = yaml.safe_load((REPO / "dvc.yaml").read_text())["stages"]
     data = yaml.safe_load((REPO / "params.yaml").read_text())
     for name, stage in stages.items():
+        stage = stage.get("do", stage)
         for key in stage.get("params", []):
             node = data
             for part in key.split("."):

@@ -18,9 +18,10 @@ def _run(command, cwd, env):
     return result.stdout
 
 
-def test_dvc_repro_runs_envs_render_explore_on_micro(tmp_path):
+def test_dvc_repro_runs_every_stage_on_micro(tmp_path):
     bin_dir = Path(sys.executable).parent
     env = {**os.environ, "PATH": f"{bin_dir}{os.pathsep}{os.environ.get('PATH', '')}", "PTM_NO_PROGRESS": "1",
+           "MLFLOW_TRACKING_URI": f"sqlite:///{tmp_path / 'mlflow.db'}",
            "GIT_AUTHOR_NAME": "t", "GIT_AUTHOR_EMAIL": "t@t", "GIT_COMMITTER_NAME": "t", "GIT_COMMITTER_EMAIL": "t@t"}
     work = tmp_path / "repo"
     shutil.copytree(REPO / "ptm", work / "ptm", ignore=shutil.ignore_patterns("__pycache__"))
@@ -33,12 +34,22 @@ def test_dvc_repro_runs_envs_render_explore_on_micro(tmp_path):
     _run([str(bin_dir / "dvc"), "config", "core.analytics", "false"], work, env)
     _run([str(bin_dir / "dvc"), "repro"], work, env)
     lock = yaml.safe_load((work / "dvc.lock").read_text())
-    assert set(lock["stages"]) == {"envs", "render", "explore"}
+    tables = ("table1", "table2", "table3", "table4", "figure5")
+    assert set(lock["stages"]) == {"envs", "render", "explore", *(f"evaluate@{name}" for name in tables)}
     assert lock["stages"]["envs"]["params"]["params.yaml"]["profile"] == "micro"
     envs = json.loads((work / "metrics" / "envs.json").read_text())
     assert envs["houses"] == 2 and envs["regions_at_agent_radius"] == 1
     assert json.loads((work / "metrics" / "explore.json").read_text())["exploration_steps"] == 600
     assert (work / "data" / "obs" / "test_000" / "index.json").is_file()
+    table1 = json.loads((work / "metrics" / "table1.json").read_text())
+    assert set(table1) >= {"SPTM", "Ours theta_sparsify=0.8"} and table1["Ours theta_sparsify=0.8"]["length=300"] >= 90
+    assert (work / "results" / "figure5.csv").is_file() and (work / "results" / "figure5.png").is_file()
+    from mlflow.tracking import MlflowClient
+
+    client = MlflowClient(tracking_uri=env["MLFLOW_TRACKING_URI"])
+    runs = client.search_runs([client.get_experiment_by_name("ptm").experiment_id])
+    assert {run.data.tags["stage"] for run in runs} == {f"evaluate-{name}" for name in tables}
+    assert all(run.data.tags["profile"] == "micro" and run.data.tags["git_commit"] for run in runs)
     again = _run([str(bin_dir / "dvc"), "repro"], work, env)
     assert all(f"Stage '{stage}' didn't change" in again for stage in ("envs", "render", "explore")), again
     status = _run([str(bin_dir / "dvc"), "status"], work, env)

@@ -1,9 +1,9 @@
 """The simulator's answers about space: geodesic distance and line of sight between any points.
 
-Geodesics go through a table over lattice nodes (one Dijkstra per node, computed once per house), so
-oracles and metrics can ask millions of pairs cheaply; a point is snapped to its nearest node, which
-costs at most one lattice half-diagonal at each end. Line of sight walks the segment over the
-navigable grid (the agent's disc fits all along it).
+Geodesics and line of sight go through tables over lattice nodes (one Dijkstra and one sweep of
+segments per node, computed once per house), so oracles and metrics can ask millions of pairs cheaply;
+a point is snapped to its nearest node, which costs at most one lattice half-diagonal at each end.
+Line of sight walks the segment over the navigable grid (the agent's disc fits all along it).
 """
 
 from __future__ import annotations
@@ -24,6 +24,7 @@ class GroundTruth:
     grid: OccupancyGrid
     lattice: Lattice
     table: np.ndarray  # (N, N) float32 geodesic metres between lattice nodes (inf: unreachable)
+    visible: np.ndarray  # (N, N) bool: the straight segment between two nodes stays navigable
 
     @classmethod
     def build(cls, grid: OccupancyGrid, lattice: Lattice) -> "GroundTruth":
@@ -33,7 +34,16 @@ class GroundTruth:
         table = np.empty((len(nodes), len(nodes)), dtype=np.float32)
         for index, (row, col) in enumerate(zip(rows, cols)):
             table[index] = distance_field(grid, (int(row), int(col)))[rows, cols]
-        return cls(grid, lattice, np.minimum(table, table.T))
+        truth = cls(grid, lattice, np.minimum(table, table.T), np.zeros((len(nodes), len(nodes)), dtype=bool))
+        for index in range(len(nodes)):
+            truth.visible[index] = truth.line_of_sight(np.repeat(nodes[index : index + 1], len(nodes), axis=0), nodes)
+        truth.visible &= truth.visible.T
+        return truth
+
+    def nodes_visible(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Line of sight between the lattice nodes nearest each pair (a table look-up)."""
+        a, b = np.atleast_2d(a), np.atleast_2d(b)
+        return self.visible[self.lattice.nearest(a[:, 0], a[:, 1]), self.lattice.nearest(b[:, 0], b[:, 1])]
 
     def geodesic(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """Geodesic metres between points a (M, 2) and b (M, 2), pairwise; Euclidean when it is longer."""

@@ -47,13 +47,14 @@ class HouseContext:
     def oracle_reach(self, narrow: bool = False, seed: int = 0) -> OracleReachability:
         """L_oracle for panoramas, or for SPTM's narrow view."""
         oracle = self.params.oracle
-        return OracleReachability(self.truth, oracle.reach_m, oracle.width_m, oracle.occluded_factor,
+        return OracleReachability(self.truth, oracle.reach_m, oracle.width_m, oracle.max_probability,
+                                  oracle.detour_scale_m,
                                   self.params.camera.sptm_fov_deg if narrow else None, oracle.l_noise_std,
                                   np.random.default_rng(seed))
 
     def oracle_rotation(self, seed: int = 0) -> OracleRotation:
         """R_oracle."""
-        return OracleRotation(self.params.oracle.r_noise_deg, np.random.default_rng(seed))
+        return OracleRotation(noise_deg=self.params.oracle.r_noise_deg, rng=np.random.default_rng(seed))
 
     def oracle_controller(self) -> OracleController:
         """C_oracle."""

@@ -2,9 +2,14 @@
 
 They test the memory and navigation code before any network exists, and bound what networks could do.
 
-L_oracle(a, b) = sigmoid((reach_m - g) / width_m) * (1 if the straight segment is navigable else
-occluded_factor), with g the geodesic distance (the straight distance when the segment is navigable,
-else the lattice geodesic table); optional Gaussian noise on the probability. For SPTM's
+L_oracle(a, b) = p_max * sigmoid((reach_m - g) / width_m) * exp(-(g - e) / detour_scale_m), with g the
+geodesic distance (the straight distance e when the segment is navigable, i.e. in line of sight, else
+the lattice geodesic table): a local controller gets around a chair, not round the house. Optional
+Gaussian noise on the probability. The default curve (p_max 1, reach 2.2 m, width
+0.5 m) follows the near range of Table 5's "C w/o dp" row, since L sees no pose: L(0.5 m) = 0.968 and
+L(1 m) = 0.917 against the paper's 98.0% and 93.5%; it is sharper further out (L(3 m) = 0.17 against
+42%), which keeps the paper's thresholds at radii a panorama map can use (0.95: 0.73 m, 0.9: 1.10 m,
+0.8: 1.51 m, 0.6: 2.0 m). For SPTM's
 narrow view (fov_deg set) the headings must also agree within half the field of view, else L = 0:
 two narrow views looking different ways share nothing, which is the limit panoramas remove.
 R_oracle is the exact heading difference (optional Gaussian noise). C_oracle drives the expert along
@@ -42,17 +47,18 @@ class OracleReachability:
     """Ground-truth L: close (geodesic) and in line of sight."""
 
     truth: GroundTruth
-    reach_m: float = 1.5
-    width_m: float = 0.25
-    occluded_factor: float = 0.2
+    reach_m: float = 2.2
+    width_m: float = 0.5
+    max_probability: float = 1.0
+    detour_scale_m: float = 1.0
     fov_deg: float | None = None
     noise_std: float = 0.0
     rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng(0))
 
-    def probability(self, geodesic: np.ndarray, visible: np.ndarray) -> np.ndarray:
-        """The calibration curve: L as a function of geodesic distance and visibility."""
-        base = 1.0 / (1.0 + np.exp((geodesic - self.reach_m) / self.width_m))
-        return base * np.where(visible, 1.0, self.occluded_factor)
+    def probability(self, geodesic: np.ndarray, straight: np.ndarray) -> np.ndarray:
+        """The calibration curve: L from the geodesic distance and the detour it takes over the straight one."""
+        base = self.max_probability / (1.0 + np.exp((geodesic - self.reach_m) / self.width_m))
+        return base * np.exp(-(geodesic - straight) / self.detour_scale_m)
 
     def scores(self, query: Observation, candidates: Sequence[Observation]) -> np.ndarray:
         """L(query, candidate) for every candidate."""
@@ -69,9 +75,9 @@ class OracleReachability:
         euclidean = np.hypot(*(others - here).T)
         near = seen & (euclidean < self.reach_m + NEGLIGIBLE_WIDTHS * self.width_m)
         if near.any():
-            visible = self.truth.line_of_sight(here[near], others[near])
+            visible = self.truth.nodes_visible(here[near], others[near])
             geodesic = np.where(visible, euclidean[near], self.truth.geodesic(here[near], others[near]))
-            score[near] = self.probability(geodesic, visible)
+            score[near] = self.probability(geodesic, euclidean[near])
         if self.noise_std > 0:
             score = np.clip(score + self.rng.normal(0.0, self.noise_std, len(score)), 0.0, 1.0)
         return score
@@ -79,13 +85,20 @@ class OracleReachability:
 
 @dataclass
 class OracleRotation:
-    """Ground-truth R: the exact heading difference, optionally noisy."""
+    """Ground-truth R: the exact heading difference for panoramas of one place (optionally noisy).
+
+    Panoramas more than `same_place_m` apart share no view to align, so R answers a random angle, as a
+    network would; that is what lets the cross-checks of Table 4 reject a wrong localization.
+    """
 
     noise_deg: float = 0.0
+    same_place_m: float = 1.5
     rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng(0))
 
     def rotation(self, a: Observation, b: Observation) -> float:
         """The counter-clockwise rotation from a's heading to b's."""
+        if a.true_pose.distance(b.true_pose) > self.same_place_m:
+            return float(self.rng.uniform(-math.pi, math.pi))
         noise = self.rng.normal(0.0, math.radians(self.noise_deg)) if self.noise_deg > 0 else 0.0
         return wrap_angle(b.true_pose.theta - a.true_pose.theta + noise)
 

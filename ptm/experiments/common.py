@@ -1,0 +1,98 @@
+"""What the table modules share: test houses opened once, maps built once per setting, episodes fixed.
+
+Maps of the shorter exploration lengths are snapshots of one incremental PTM build (PTM) or builds on
+the sequence's prefix (SPTM), so every length sees the same first steps.
+"""
+
+from __future__ import annotations
+
+import copy
+import zlib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterator
+
+import numpy as np
+
+from ptm.config import Params
+from ptm.data.observations import Step
+from ptm.experiments.context import HouseContext
+from ptm.io import read_json
+from ptm.memory.graph import TopoMap
+from ptm.memory.ptm_builder import PTMBuilder
+from ptm.memory.sptm_builder import SPTMBuilder
+from ptm.nav.episodes import EpisodeSpec, sample_episodes
+from ptm.nav.navigators import PTMNavigator, SPTMNavigator
+
+
+def test_houses(data_dir: Path) -> list[str]:
+    """The test split's houses, from the envs index."""
+    return read_json(Path(data_dir) / "envs" / "index.json", "envs index (run `ptm envs`)")["splits"]["test"]
+
+
+def ptm_snapshots(context: HouseContext, steps: list[Step], shortcut: float, sparsify: float | None,
+                  lengths: list[int]) -> dict[int, TopoMap]:
+    """PTM maps after each of `lengths` steps, from one incremental build."""
+    params = context.params
+    builder = PTMBuilder(context.oracle_reach(), context.oracle_rotation(), shortcut, sparsify, params.memory.min_gap)
+    snapshots = {}
+    for index, step in enumerate(steps[: max(lengths)], start=1):
+        builder.add(step)
+        if index in lengths:
+            snapshot = TopoMap("ptm", builder.topo.graph.copy(), dict(builder.topo.observations),
+                               copy.deepcopy(builder.counts))
+            snapshot.info.update(shortcut_threshold=shortcut, sparsify_threshold=sparsify, length=index)
+            snapshots[index] = snapshot
+    return snapshots
+
+
+def sptm_map(context: HouseContext, steps: list[Step], keep_fraction: float) -> TopoMap:
+    """SPTM's graph over `steps` (narrow-view oracle L)."""
+    memory = context.params.memory
+    return SPTMBuilder(context.oracle_reach(narrow=True), memory.sptm_shortcut_threshold, memory.sptm_min_gap,
+                       memory.sptm_window, keep_fraction).build(steps)
+
+
+@dataclass
+class Evaluation:
+    """The test houses of a profile, opened for the oracle experiments."""
+
+    params: Params
+    data_dir: Path
+    contexts: dict[str, HouseContext] = field(default_factory=dict)
+
+    def houses(self) -> Iterator[HouseContext]:
+        """Each test house, opened on first use."""
+        for name in test_houses(self.data_dir):
+            if name not in self.contexts:
+                self.contexts[name] = HouseContext.open(self.params, self.data_dir, name, with_pixels=False)
+            yield self.contexts[name]
+
+    def sequences(self, context: HouseContext) -> Iterator[tuple[int, list[Step]]]:
+        """(number, steps) of each exploration sequence of a house."""
+        for number in range(self.params.explore.sequences_per_house):
+            yield number, context.steps(number)
+
+    def episodes(self, context: HouseContext) -> list[EpisodeSpec]:
+        """The house's fixed episodes (the same for every method)."""
+        rng = np.random.default_rng(np.random.SeedSequence(self.params.seed, spawn_key=(31, zlib.crc32(context.name.encode()))))
+        return sample_episodes(context.truth, context.world(0), self.params.nav.episodes_per_house,
+                               self.params.nav.goal_distance_m, rng)
+
+    def ptm_navigator(self, context: HouseContext, topo: TopoMap) -> PTMNavigator:
+        """Section 4.3's agent on `topo` with oracle components."""
+        nav = self.params.nav
+        return PTMNavigator(topo, context.oracle_reach(), context.oracle_rotation(), context.oracle_controller(),
+                            nav.reach_threshold, nav.weight, nav.mix, nav.fall_steps)
+
+    def sptm_navigator(self, context: HouseContext, topo: TopoMap) -> SPTMNavigator:
+        """SPTM's agent on `topo` with oracle components (narrow-view L)."""
+        nav = self.params.nav
+        return SPTMNavigator(topo, context.oracle_reach(narrow=True), context.oracle_controller(),
+                             nav.reach_threshold, nav.sptm_waypoint_threshold, nav.sptm_horizon)
+
+    def close(self) -> None:
+        """Release every house's pybullet client."""
+        for context in self.contexts.values():
+            context.close()
+        self.contexts.clear()
