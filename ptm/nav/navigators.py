@@ -7,9 +7,10 @@ L(O_current, O_next) has fallen for more than `fall_steps` consecutive steps the
 and re-plans if its vertex changed. After the goal vertex the target is the goal observation itself,
 with no metric hint; the episode ends when L(O_current, O_goal) > theta_reach or the budget runs out.
 
-SPTM: every step, localize, take the shortest path (in hops) to the goal vertex and pick as waypoint
+SPTM: every step, localize (among vertices a few hops from the last one while one of them matches,
+as SPTM does against erratic jumps; over the whole map otherwise), take the shortest path (in hops) to the goal vertex and pick as waypoint
 the farthest of the next `horizon` path vertices whose L exceeds `waypoint_threshold` (the next one
-otherwise); C steers to it from images alone (no hint). SPTM re-plans every step by design, so its
+otherwise, and the one after it once that is reached); C steers to it from images alone (no hint). SPTM re-plans every step by design, so its
 log counts waypoint switches (as vertices reached), not re-plans.
 """
 
@@ -18,6 +19,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import networkx as nx
+import numpy as np
 
 from ptm.data.observations import Observation
 from ptm.memory.graph import TopoMap
@@ -106,8 +108,20 @@ class SPTMNavigator:
     waypoint_threshold: float = 0.95
     horizon: int = 5
 
+    def _localize(self, observation: Observation) -> int:
+        """Near the previous vertex (within `horizon` hops) when that still matches; anywhere otherwise."""
+        if self._previous is not None:
+            nearby = sorted(nx.single_source_shortest_path_length(self.topo.graph, self._previous, self.horizon))
+            scores = self.reach.scores(observation, [self.topo.observations[v] for v in nearby])
+            best = int(np.argmax(scores))
+            if scores[best] > self.waypoint_threshold:
+                self._previous = nearby[best]
+                return self._previous
+        self._previous, _ = localize(self.topo, self.reach, observation)
+        return self._previous
+
     def _waypoint(self, observation: Observation, goal_vertex: int) -> int | None:
-        vertex, _ = localize(self.topo, self.reach, observation)
+        vertex = self._localize(observation)
         try:
             path = nx.shortest_path(self.topo.graph, vertex, goal_vertex)
         except nx.NetworkXNoPath:
@@ -116,13 +130,17 @@ class SPTMNavigator:
         if not ahead:
             return None
         scores = self.reach.scores(observation, [self.topo.observations[v] for v in ahead])
-        good = [v for v, score in zip(ahead, scores) if score > self.waypoint_threshold]
-        return good[-1] if good else ahead[0]
+        recognised = [index for index, score in enumerate(scores) if score > self.waypoint_threshold]
+        index = recognised[-1] if recognised else 0
+        if scores[index] > self.reach_threshold and index + 1 < len(ahead):
+            index += 1  # already at the farthest recognised vertex: head for the one after it
+        return ahead[index]
 
     def run(self, world: NavWorld, observation: Observation, goal: Observation, budget: int) -> NavLog:
         """Navigate from `observation` to `goal` within `budget` steps."""
         log = NavLog()
         goal_vertex, _ = localize(self.topo, self.reach, goal)
+        self._previous: int | None = None
         previous = None
         while world.steps < budget:
             if float(self.reach.scores(observation, [goal])[0]) > self.reach_threshold:
