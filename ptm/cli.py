@@ -100,9 +100,13 @@ def cmd_show(args: argparse.Namespace, params: Params) -> None:
     from ptm.viz.show import show_env, show_pano
 
     dirs = _dirs(args)
-    house = args.house or _all_houses(dirs["envs"])[0]
+    house = args.house or (_all_houses(dirs["envs"])[-1] if args.what == "map" else _all_houses(dirs["envs"])[0])
     out = args.out or Path("outputs") / f"{args.what}-{house}.png"
-    if args.what == "env":
+    if args.what == "map":
+        from ptm.viz.map_view import show_map
+
+        written = show_map(params, args.data, house, out, args.sequence, args.length)
+    elif args.what == "env":
         path = dirs["explore"] / house / "exploration.parquet"
         trajectory = None
         if path.is_file():
@@ -139,9 +143,18 @@ def cmd_evaluate(args: argparse.Namespace, params: Params) -> None:
 
 def cmd_bench(args: argparse.Namespace, params: Params) -> None:
     """Benchmarks that report ratios measured in one run."""
-    from ptm.bench.render import bench_render
+    if args.what == "render":
+        from ptm.bench.render import bench_render
 
-    result = bench_render(params, panoramas=args.panoramas, workers=args.workers or 2)
+        result = bench_render(params, panoramas=args.panoramas, workers=args.workers or 2)
+    elif args.what == "localize":
+        from ptm.bench.localize import bench_localize
+
+        result = bench_localize(params, vertices=args.vertices)
+    else:
+        from ptm.bench.build_map import bench_build_map
+
+        result = bench_build_map(params, steps=args.steps)
     print(json.dumps(result, indent=None if args.json else 1, sort_keys=True))
 
 
@@ -168,12 +181,14 @@ def build_parser() -> argparse.ArgumentParser:
     explore.set_defaults(func=cmd_explore)
 
     show = verbs.add_parser("show", parents=[common], help="write a preview PNG")
-    show.add_argument("what", choices=["env", "pano"])
+    show.add_argument("what", choices=["env", "pano", "map"])
     show.add_argument("--house", default=None, help="house name (default: the first)")
     show.add_argument("--out", type=Path, default=None, help="PNG path (default: outputs/<what>-<house>.png)")
     show.add_argument("--x", type=float, default=None, help="pano: position x (default: an open spot)")
     show.add_argument("--y", type=float, default=None, help="pano: position y")
     show.add_argument("--theta-deg", type=float, default=0.0, help="pano: heading in degrees")
+    show.add_argument("--sequence", type=int, default=0, help="map: exploration sequence")
+    show.add_argument("--length", type=int, default=None, help="map: exploration steps (default: the longest)")
     show.set_defaults(func=cmd_show)
 
     evaluate = verbs.add_parser("evaluate", parents=[common], help="compute a paper table or figure")
@@ -183,10 +198,12 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.set_defaults(func=cmd_evaluate)
 
     bench = verbs.add_parser("bench", parents=[common], help="benchmarks")
-    bench.add_argument("what", choices=["render"])
+    bench.add_argument("what", choices=["render", "localize", "build-map"])
     bench.add_argument("--json", action="store_true", help="print one JSON object on one line")
-    bench.add_argument("--panoramas", type=int, default=240, help="panoramas per measurement")
-    bench.add_argument("--workers", type=int, default=None, help="pool size to compare with one worker")
+    bench.add_argument("--panoramas", type=int, default=240, help="render: panoramas per measurement")
+    bench.add_argument("--workers", type=int, default=None, help="render: pool size to compare with one worker")
+    bench.add_argument("--vertices", type=int, default=2000, help="localize: vertices in the map")
+    bench.add_argument("--steps", type=int, default=2000, help="build-map: exploration length")
     bench.set_defaults(func=cmd_bench)
     return parser
 

@@ -67,3 +67,39 @@ def test_envs_mesh_import_via_cli(tmp_path, capsys):
     summary = json.loads(capsys.readouterr().out)
     assert summary["imported"] == "flat" and summary["regions_at_agent_radius"] == 1
     assert json.loads((tmp_path / "envs" / "index.json").read_text())["meshes"] == ["flat"]
+
+
+def test_evaluate_prints_json_records_and_writes_metrics(data_dir, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(["evaluate", "figure5", "--params", str(REPO / "params.yaml"), "--profile", "micro",
+                 "--data", str(data_dir), "--json", "--no-mlflow"]) == 0
+    records = json.loads(capsys.readouterr().out)
+    methods = {record["method"] for record in records}
+    assert methods == {"Ours theta_sparsify=0.8", "SPTM", "SPTM p_sparsify=0.2"}
+    sptm = [record for record in records if record["method"] == "SPTM"]
+    assert all(record["vertices_mean"] == record["length"] for record in sptm)
+    metrics = json.loads((tmp_path / "metrics" / "figure5.json").read_text())
+    assert metrics["SPTM"]["length=300"] == 300
+    assert (tmp_path / "results" / "figure5.png").stat().st_size > 1000
+
+
+def test_show_map_draws_both_maps_and_saves_them(data_dir, tmp_path):
+    out = tmp_path / "map.png"
+    assert main(["show", "map", "--params", str(REPO / "params.yaml"), "--profile", "micro", "--data", str(data_dir),
+                 "--out", str(out)]) == 0
+    assert cv2.imread(str(out)).shape[1] > 1000
+    from ptm.memory.map_io import load_map
+
+    assert len(load_map(tmp_path / "map-sptm.json")) == 300
+    assert 1 <= len(load_map(tmp_path / "map-ptm.json")) < 300
+
+
+def test_bench_localize_and_build_map_report_their_numbers(capsys):
+    assert main(["bench", "localize", "--params", str(REPO / "params.yaml"), "--profile", "micro", "--json",
+                 "--vertices", "40"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["speedup"] > 1 and result["max_abs_difference"] < 1e-4
+    assert main(["bench", "build-map", "--params", str(REPO / "params.yaml"), "--profile", "micro", "--json",
+                 "--steps", "120"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["sptm_vertices"] == 120 and 1 <= result["vertices"] < 120 and result["seconds"] > 0

@@ -1,0 +1,66 @@
+"""`ptm show map`: a PTM and SPTM's graph over the house seen from above, side by side (Figure 4)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.collections import LineCollection  # noqa: E402
+
+from ptm.config import Params  # noqa: E402
+from ptm.experiments.common import ptm_snapshots, sptm_map  # noqa: E402
+from ptm.experiments.context import HouseContext  # noqa: E402
+from ptm.memory.graph import TopoMap  # noqa: E402
+from ptm.memory.map_io import save_map  # noqa: E402
+from ptm.sim.house import load_house  # noqa: E402
+from ptm.viz.show import _floor_image, _save  # noqa: E402
+
+EDGE_COLOURS = {"temporal": "#555555", "shortcut": "#1f77b4", "merged": "#2ca02c"}
+
+
+def _draw(axes: plt.Axes, topo: TopoMap, title: str) -> None:
+    truth = topo.truth()
+    for kind, colour in EDGE_COLOURS.items():
+        segments = [[(truth[u].x, truth[u].y), (truth[v].x, truth[v].y)] for u, v, data in topo.edges()
+                    if data["kind"] == kind]
+        if segments:
+            axes.add_collection(LineCollection(segments, colors=colour, linewidths=0.6, alpha=0.7, label=kind))
+    xs = [truth[v].x for v in topo.vertices]
+    ys = [truth[v].y for v in topo.vertices]
+    axes.scatter(xs, ys, s=8 if len(xs) > 300 else 22, color="crimson", zorder=3, label="vertex")
+    axes.set_title(f"{title}: {len(topo)} vertices, {topo.graph.number_of_edges()} edges", fontsize=9)
+    axes.legend(loc="upper right", fontsize=7)
+
+
+def show_map(params: Params, data_dir: Path, house: str, out: Path, sequence: int = 0,
+             length: int | None = None) -> Path:
+    """Build both maps from one exploration (oracle components), save them beside the PNG and draw them."""
+    length = length or max(params.explore.lengths)
+    context = HouseContext.open(params, data_dir, house, with_pixels=False)
+    try:
+        steps = context.steps(sequence, length)
+        memory = params.memory
+        ptm = ptm_snapshots(context, steps, memory.shortcut_threshold, memory.sparsify_threshold, [len(steps)])
+        maps = {"PTM": ptm[len(steps)], "SPTM": sptm_map(context, steps, 1.0)}
+    finally:
+        context.close()
+    out = Path(out)
+    for name, topo in maps.items():
+        save_map(topo, out.with_name(f"{out.stem}-{name.lower()}"))
+    spec, grid = load_house(Path(data_dir) / "envs", house)
+    image = _floor_image(spec, grid, Path(data_dir) / "envs")
+    rows, cols = grid.shape
+    x0, y0 = grid.origin
+    extent = (x0, x0 + cols * grid.resolution, y0, y0 + rows * grid.resolution)
+    figure, axes = plt.subplots(1, 2, figsize=(13, 6.5 * rows / cols + 1.0), dpi=110)
+    labels = {"PTM": f"PTM (theta_shortcut {memory.shortcut_threshold:g}, theta_sparsify "
+                     f"{memory.sparsify_threshold:g})", "SPTM": "SPTM"}
+    for axis, (name, topo) in zip(axes, maps.items()):
+        axis.imshow(image, origin="lower", extent=extent, interpolation="nearest")
+        _draw(axis, topo, labels[name])
+        axis.set_xlabel("x (m)")
+    figure.suptitle(f"{house}: maps from exploration sequence {sequence}, {len(steps)} steps (oracle L, R)")
+    return _save(figure, out)
