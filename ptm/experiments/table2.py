@@ -27,7 +27,7 @@ def pair_connectivity(topo: TopoMap, radii: tuple[float, ...] = RADII_M) -> list
     xy = positions(topo)
     distance = np.hypot(*(xy[:, None, :] - xy[None, :, :]).transpose(2, 0, 1))
     adjacency = nx.to_numpy_array(topo.graph, nodelist=vertices, weight=None) > 0
-    two_hops = adjacency | ((adjacency.astype(np.int32) @ adjacency.astype(np.int32)) > 0)
+    two_hops = adjacency | ((adjacency.astype(np.float32) @ adjacency.astype(np.float32)) > 0)
     upper = np.triu(np.ones_like(adjacency), k=1)
     rows = []
     for radius in radii:
