@@ -78,6 +78,9 @@ def test_evaluate_prints_json_records_and_writes_metrics(data_dir, tmp_path, cap
     assert methods == {"Ours theta_sparsify=0.8", "SPTM", "SPTM p_sparsify=0.2"}
     sptm = [record for record in records if record["method"] == "SPTM"]
     assert all(record["vertices_mean"] == record["length"] for record in sptm)
+    ours = [(record["length"], record["vertices_mean"]) for record in records if record["method"].startswith("Ours")]
+    first = max(count for length, count in ours if length <= 150)
+    assert max(count for length, count in ours if length > 150) <= 1.3 * first, ours  # saturates
     metrics = json.loads((tmp_path / "metrics" / "figure5.json").read_text())
     assert metrics["SPTM"]["length=300"] == 300
     assert (tmp_path / "results" / "figure5.png").stat().st_size > 1000

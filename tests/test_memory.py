@@ -113,7 +113,9 @@ def test_sptm_grows_linearly_and_sparsifies_uniformly():
     full = SPTMBuilder(DistanceReach(0.3, 0.6), shortcut_threshold=0.5, min_gap=5, window=1).build(steps)
     assert len(full) == 100 and all(full.graph.has_edge(i, i + 1) for i in range(99))
     assert all(abs(u - v) > 5 for u, v, d in full.edges() if d["kind"] == "shortcut")
-    sparse = SPTMBuilder(DistanceReach(0.3, 0.6), 0.5, 5, 1, keep_fraction=0.2).build(steps)
+    sparse = SPTMBuilder(DistanceReach(0.3, 0.6), 0.5, 5, 1, keep_fraction=0.2,
+                         narrow_view=lambda panorama: panorama[:, :2]).build(steps)
+    assert sparse.observations[0].panorama.shape == (2, 2, 3)  # vertices keep the narrow view
     assert sparse.vertices == list(range(0, 100, 5))
     relative = sparse.relative(0, 5)
     assert relative.x == pytest.approx(poses[5].relative_to(poses[0]).x)

@@ -23,6 +23,7 @@ from ptm.memory.ptm_builder import PTMBuilder
 from ptm.memory.sptm_builder import SPTMBuilder
 from ptm.nav.episodes import EpisodeSpec, sample_episodes
 from ptm.nav.navigators import PTMNavigator, SPTMNavigator
+from ptm.sim.camera import ViewCutter
 
 
 def test_houses(data_dir: Path) -> list[str]:
@@ -50,7 +51,7 @@ def sptm_map(context: HouseContext, steps: list[Step], keep_fraction: float) -> 
     """SPTM's graph over `steps` (narrow-view oracle L)."""
     memory = context.params.memory
     return SPTMBuilder(context.oracle_reach(narrow=True), memory.sptm_shortcut_threshold, memory.sptm_min_gap,
-                       memory.sptm_window, keep_fraction).build(steps)
+                       memory.sptm_window, keep_fraction, ViewCutter(context.params.camera).narrow).build(steps)
 
 
 @dataclass

@@ -1,6 +1,7 @@
 """The SPTM baseline's graph (Savinov et al., 2018), built the way SPTM builds it.
 
-Every observation of the exploration sequence is a vertex (SPTM keeps its narrow forward view);
+Every observation of the exploration sequence is a vertex, holding its narrow forward view (cut from
+the panorama by `narrow_view`);
 consecutive ones are joined by temporal edges. A shortcut joins i and j when |i - j| > min_gap and
 the retrieval score, smoothed by the median over a temporal window (L(O_{i+d}, O_{j+d}) for
 d in [-w, w]), exceeds the shortcut threshold. Uniform sparsification keeps one vertex in round(1/p)
@@ -11,7 +12,8 @@ one type, but SPTM's navigator never reads them.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from typing import Callable
 
 import numpy as np
 from scipy.ndimage import median_filter
@@ -45,6 +47,7 @@ class SPTMBuilder:
     min_gap: int = 5
     window: int = 2
     keep_fraction: float = 1.0
+    narrow_view: Callable[[np.ndarray], np.ndarray] | None = None
 
     def build(self, steps: list[Step]) -> TopoMap:
         """The graph over the steps (every one, or the uniformly sparsified subset)."""
@@ -60,7 +63,10 @@ class SPTMBuilder:
                 since = since.compose(step.odometry)
             if index % stride:
                 continue
-            topo.add_vertex(index, step.observation)
+            observation = step.observation
+            if self.narrow_view is not None and observation.panorama is not None:
+                observation = replace(observation, panorama=self.narrow_view(observation.panorama))
+            topo.add_vertex(index, observation)
             if previous is not None:
                 topo.add_edge(previous, index, since, scores[previous, index], "temporal")
             previous, since = index, Pose(0.0, 0.0, 0.0)
