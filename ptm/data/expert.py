@@ -8,6 +8,7 @@ heading, then goes forward.
 from __future__ import annotations
 
 import math
+from collections import OrderedDict
 
 import numpy as np
 
@@ -21,16 +22,26 @@ from ptm.sim.occupancy import OccupancyGrid
 class Expert:
     """Path-following policy over one house's grid and cost map."""
 
-    def __init__(self, grid: OccupancyGrid, costs: np.ndarray, explore: ExploreParams, motion: MotionParams) -> None:
+    def __init__(self, grid: OccupancyGrid, costs: np.ndarray, explore: ExploreParams, motion: MotionParams,
+                 cached_goals: int = 64) -> None:
         self.grid, self.costs, self.explore = grid, costs, explore
         self.half_turn = math.radians(motion.turn_deg) / 2
         self.field: CostField | None = None
         self.goal: tuple[float, float] | None = None
+        self._fields: OrderedDict[tuple[int, int], CostField] = OrderedDict()
+        self._cached_goals = cached_goals
 
     def set_goal(self, x: float, y: float) -> None:
-        """Plan towards a new goal (one Dijkstra run)."""
+        """Plan towards a new goal (one Dijkstra run, reused for the last `cached_goals` goal cells)."""
         self.goal = (x, y)
-        self.field = cost_field(self.grid, self.costs, nearest_navigable(self.grid, x, y))
+        cell = nearest_navigable(self.grid, x, y)
+        if cell in self._fields:
+            self._fields.move_to_end(cell)
+        else:
+            self._fields[cell] = cost_field(self.grid, self.costs, cell)
+            if len(self._fields) > self._cached_goals:
+                self._fields.popitem(last=False)
+        self.field = self._fields[cell]
 
     def reached(self, pose: Pose) -> bool:
         """Within goal_tolerance_m (Euclidean) of the goal."""
