@@ -75,8 +75,8 @@ oracle:                           # L_oracle = p_max * sigmoid((reach - d) / wid
 
 memory:
   min_gap: 10
-  shortcut_threshold: 0.95              # theta_shortcut where a table does not vary it (the paper does not say)
-  sparsify_threshold: 0.8              # theta_sparsify likewise; the rule saturates when 2 r(shortcut) < r(sparsify)
+  shortcut_threshold: 0.95                # theta_shortcut where a table does not vary it (the paper does not say)
+  sparsify_threshold: 0.8                 # likewise; the rule saturates when 2 r(shortcut) < r(sparsify)
   shortcut_thresholds: [0.8, 0.9, 0.95]   # (paper) Table 2
   sparsify_thresholds: [0.6, 0.8, 0.9]    # (paper) Table 1
   sptm_shortcut_threshold: 0.95

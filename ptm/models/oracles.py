@@ -2,19 +2,21 @@
 
 They test the memory and navigation code before any network exists, and bound what networks could do.
 
-L_oracle(a, b) = p_max * sigmoid((reach_m - g) / width_m) * exp(-(g - e) / detour_scale_m), with g the
-geodesic distance (the straight distance e when the segment is navigable, i.e. in line of sight, else
-the lattice geodesic table): a local controller gets around a chair, not round the house. Optional
-Gaussian noise on the probability. The default curve (p_max 1, reach 2.2 m, width
-0.5 m) follows the near range of Table 5's "C w/o dp" row, since L sees no pose: L(0.5 m) = 0.968 and
-L(1 m) = 0.917 against the paper's 98.0% and 93.5%; it is sharper further out (L(3 m) = 0.17 against
-42%), which keeps the paper's thresholds at radii a panorama map can use (0.95: 0.73 m, 0.9: 1.10 m,
-0.8: 1.51 m, 0.6: 2.0 m). For SPTM's
-narrow view (fov_deg set) the headings must also agree within half the field of view, else L = 0:
-two narrow views looking different ways share nothing, which is the limit panoramas remove.
-R_oracle is the exact heading difference (optional Gaussian noise). C_oracle drives the expert along
-the optimal path to the target's true position, ignoring the hint, and once there turns to the
-target's heading (a narrow view is only recognised facing the same way).
+L_oracle(a, b) = p_max * sigmoid((reach_m - g) / width_m) * exp(-(g - e) / detour_scale_m), with e the
+straight distance and g the geodesic one (g = e when the segment is navigable, i.e. in line of sight,
+else the lattice geodesic table): a local controller gets round a chair, not round the house. Optional
+Gaussian noise on the probability. The default curve (p_max 1, reach 2.2 m, width 0.5 m) follows the
+near range of Table 5's "C w/o dp" row, since L sees no pose: L(0.5 m) = 0.968 and L(1 m) = 0.917
+against the paper's 98.0% and 93.5%. It is sharper further out (L(3 m) = 0.17 against 42%), which puts
+the paper's thresholds at radii a panorama map can use (0.95: 0.73 m, 0.9: 1.10 m, 0.8: 1.51 m,
+0.6: 2.0 m). For SPTM's narrow view (fov_deg set) the headings must also agree within half the field
+of view, else L = 0: two narrow views looking different ways share nothing, which is the limit
+panoramas remove.
+
+R_oracle is the exact heading difference (optional Gaussian noise) for panoramas of one place and a
+random angle for unrelated ones. C_oracle drives the expert along the optimal path to the target's true
+position, ignoring the hint, and once there turns to the target's heading (a narrow view is only
+recognised facing the same way).
 """
 
 from __future__ import annotations
