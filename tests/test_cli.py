@@ -86,15 +86,19 @@ def test_evaluate_prints_json_records_and_writes_metrics(data_dir, tmp_path, cap
     assert (tmp_path / "results" / "figure5.png").stat().st_size > 1000
 
 
-def test_show_map_draws_both_maps_and_saves_them(data_dir, tmp_path):
+def test_show_map_draws_both_maps_and_saves_them(micro, data_dir, tmp_path):
     out = tmp_path / "map.png"
     assert main(["show", "map", "--params", str(REPO / "params.yaml"), "--profile", "micro", "--data", str(data_dir),
                  "--out", str(out)]) == 0
     assert cv2.imread(str(out)).shape[1] > 1000
     from ptm.memory.map_io import load_map
 
-    assert len(load_map(tmp_path / "map-sptm.json")) == 300
-    assert 1 <= len(load_map(tmp_path / "map-ptm.json")) < 300
+    sptm = load_map(tmp_path / "map-sptm.json")
+    ptm = load_map(tmp_path / "map-ptm.json")
+    assert len(sptm) == 300 and 1 <= len(ptm) < 300
+    camera = micro.camera
+    assert sptm.observations[0].panorama.shape == (camera.view_size, camera.view_size, 3)  # the narrow view
+    assert ptm.observations[ptm.vertices[0]].panorama.shape == (camera.pano_height, camera.pano_width, 3)
 
 
 def test_bench_localize_and_build_map_report_their_numbers(capsys):

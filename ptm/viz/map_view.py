@@ -37,9 +37,13 @@ def _draw(axes: plt.Axes, topo: TopoMap, title: str) -> None:
 
 def show_map(params: Params, data_dir: Path, house: str, out: Path, sequence: int = 0,
              length: int | None = None) -> Path:
-    """Build both maps from one exploration (oracle components), save them beside the PNG and draw them."""
+    """Build both maps from one exploration (oracle components), save them beside the PNG and draw them.
+
+    The saved maps hold each vertex's panorama (PTM) or narrow view (SPTM) when the house is rendered.
+    """
     length = length or max(params.explore.lengths)
-    context = HouseContext.open(params, data_dir, house, with_pixels=False)
+    rendered = (Path(data_dir) / "obs" / house / "index.json").is_file()
+    context = HouseContext.open(params, data_dir, house, with_pixels=rendered)
     try:
         steps = context.steps(sequence, length)
         memory = params.memory
