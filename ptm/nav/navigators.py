@@ -16,7 +16,7 @@ log counts waypoint switches (as vertices reached), not re-plans.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import networkx as nx
 import numpy as np
@@ -107,6 +107,7 @@ class SPTMNavigator:
     reach_threshold: float
     waypoint_threshold: float = 0.95
     horizon: int = 5
+    _previous: int | None = field(default=None, init=False, repr=False)
 
     def _localize(self, observation: Observation) -> int:
         """Near the previous vertex (within `horizon` hops) when that still matches; anywhere otherwise."""
@@ -140,16 +141,16 @@ class SPTMNavigator:
         """Navigate from `observation` to `goal` within `budget` steps."""
         log = NavLog()
         goal_vertex, _ = localize(self.topo, self.reach, goal)
-        self._previous: int | None = None
-        previous = None
+        self._previous = None
+        last_waypoint = None
         while world.steps < budget:
             if float(self.reach.scores(observation, [goal])[0]) > self.reach_threshold:
                 log.stopped = True
                 return log
             waypoint = self._waypoint(observation, goal_vertex)
             target = goal if waypoint is None else self.topo.observations[waypoint]
-            if waypoint != previous:
-                log.vertices_reached += previous is not None
-                previous = waypoint
+            if waypoint != last_waypoint:
+                log.vertices_reached += last_waypoint is not None
+                last_waypoint = waypoint
             observation, _ = world.step(self.controller.act(observation, target, None))
         return log
