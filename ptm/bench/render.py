@@ -53,6 +53,7 @@ def bench_render(params: Params, panoramas: int = 240, workers: int = 2) -> dict
     after the first house does. Both include starting the workers and loading the house in each.
     """
     chunk = max(1, panoramas // (4 * workers))
+    camera = PanoramaCamera(params.camera)
     params = params.model_copy(update={"render": params.render.model_copy(update={"chunk_size": chunk})})
     with tempfile.TemporaryDirectory(prefix="ptm-bench-render-") as work:
         envs_dir, obs_dir = Path(work) / "envs", Path(work) / "obs"
@@ -76,7 +77,7 @@ def bench_render(params: Params, panoramas: int = 240, workers: int = 2) -> dict
     return {
         "profile": params.profile, "renderer": params.camera.renderer,
         "pano_shape": [params.camera.pano_height, params.camera.pano_width, 3],
-        "view_shape": [PanoramaCamera(params.camera).view_height, PanoramaCamera(params.camera).view_width],
+        "view_shape": [camera.view_height, camera.view_width],
         "panoramas": count, "views_per_panorama": views_per_panorama,
         "raw_views_per_s": raw,
         "panoramas_per_s": pooled["panoramas_per_s"],

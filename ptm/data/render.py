@@ -78,6 +78,22 @@ def store_key(params: Params, house_spec: dict[str, Any]) -> str:
     return f"{house_spec['occupancy_sha256'][:16]}-{digest}-{params.render.lattice_spacing_m}"
 
 
+def _finished_chunks(house_dir: Path, key: str) -> dict[str, str]:
+    """Chunks recorded by the index (finished store) or progress file (interrupted one) under the same
+    key whose bytes still match."""
+    name = INDEX if (house_dir / INDEX).is_file() else PROGRESS
+    try:
+        previous = read_json(house_dir / name)
+    except ValueError:
+        return {}
+    if previous.get("key") != key:
+        return {}
+    recorded = previous["chunks"]
+    if isinstance(recorded, list):
+        recorded = {entry["file"]: entry["sha256"] for entry in recorded}
+    return valid_chunks(house_dir, recorded)
+
+
 def _prepare_house(params: Params, envs_dir: Path, obs_dir: Path, house: str,
                    node_limit: int | None) -> tuple[list[ChunkTask], dict[str, Any]]:
     """Write the lattice, read what is already done and list the chunks left to render."""
@@ -87,21 +103,8 @@ def _prepare_house(params: Params, envs_dir: Path, obs_dir: Path, house: str,
     lattice = build_lattice(grid, params.render.lattice_spacing_m)
     positions = lattice.positions[:node_limit] if node_limit else lattice.positions
     state = {"key": key, "house": house, "nodes": len(positions), "chunk_size": params.render.chunk_size,
-             "chunks": {}}
-    previous = None
-    for name in (INDEX, PROGRESS):
-        if (house_dir / name).is_file():
-            try:
-                previous = read_json(house_dir / name)
-            except ValueError:
-                previous = None
-            break
-    if previous is not None and previous.get("key") == key:
-        recorded = previous["chunks"]
-        if isinstance(recorded, list):
-            recorded = {entry["file"]: entry["sha256"] for entry in recorded}
-        state["chunks"] = valid_chunks(house_dir, recorded)
-    else:
+             "chunks": _finished_chunks(house_dir, key)}
+    if not state["chunks"]:
         for stale in house_dir.glob("chunk-*.npz"):
             stale.unlink()
     (house_dir / INDEX).unlink(missing_ok=True)

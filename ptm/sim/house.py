@@ -114,8 +114,7 @@ class _Furnisher:
                 self.scene.remove_bodies(bodies)
                 continue
             item["position"] = [x, y, float(-low[2])]
-            self.scene.remove_bodies(bodies)
-            bodies = self.scene.add_furniture(item)
+            self.scene.place(bodies, item["position"], yaw)
             window = self._window(low, high)
             before = self.free[window].copy()
             self.free[window] = raycast_free(self.scene, self.origin, self.params.grid_resolution_m, *window,

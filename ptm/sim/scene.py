@@ -175,15 +175,19 @@ class Scene:
 
     def add_furniture(self, item: dict[str, Any]) -> list[int]:
         """Load one furniture item (urdf or sdf from pybullet_data) at its pose; returns its bodies."""
-        orientation = p.getQuaternionFromEuler([0, 0, item["yaw"]])
         if item["loader"] == "sdf":
             bodies = list(p.loadSDF(item["asset"], globalScaling=item["scale"], physicsClientId=self.client))
         else:
             bodies = [p.loadURDF(item["asset"], useFixedBase=True, globalScaling=item["scale"],
                                  physicsClientId=self.client)]
-        for body in bodies:
-            p.resetBasePositionAndOrientation(body, item["position"], orientation, physicsClientId=self.client)
+        self.place(bodies, item["position"], item["yaw"])
         return bodies
+
+    def place(self, bodies: list[int], position: list[float], yaw: float) -> None:
+        """Put bodies at a position with a heading."""
+        orientation = p.getQuaternionFromEuler([0, 0, yaw])
+        for body in bodies:
+            p.resetBasePositionAndOrientation(body, position, orientation, physicsClientId=self.client)
 
     def body_aabb(self, body: int) -> tuple[np.ndarray, np.ndarray]:
         """The world AABB of a body over all its links."""
