@@ -80,6 +80,35 @@ stages:
       - metrics/explore.json:
           cache: false
 
+  calibrate:
+    cmd: ptm calibrate
+    deps:
+      - data/envs
+      - data/explore
+      - ptm/data/ground_truth.py
+      - ptm/models/calibration.py
+      - ptm/models/oracles.py
+    params:
+      - profile
+      - seed
+      - oracle
+      - motion
+      - nav.success_radius_m
+      - profiles.micro.oracle
+      - profiles.tiny.oracle
+      - profiles.paper.oracle
+      - profiles.micro.motion
+      - profiles.tiny.motion
+      - profiles.paper.motion
+    outs:
+      - data/calibration
+    metrics:
+      - metrics/calibrate.json:
+          cache: false
+    plots:
+      - results/calibration.csv:
+          cache: false
+
   evaluate:
     foreach: [table1, table2, table3, table4, figure5]
     do:
@@ -87,6 +116,7 @@ stages:
       deps:
         - data/envs
         - data/explore
+        - data/calibration
         - ptm/data/ground_truth.py
         - ptm/experiments
         - ptm/memory

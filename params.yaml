@@ -65,27 +65,39 @@ explore:
   goal_tolerance_m: 0.25
   lookahead_m: 0.5
 
-oracle:                           # L_oracle = p_max * sigmoid((reach - d) / width) * exp(-detour / detour_scale)
-  max_probability: 1.0            # matches Table 5's "C w/o dp" row (L sees no pose) up to 1 m: L(0.5 m) = 0.968,
-  reach_m: 2.2                    #   L(1 m) = 0.917 (paper 98.0%, 93.5%); sharper beyond (L(3 m) = 0.17, paper 42%).
-  width_m: 0.5                    #   Thresholds as radii: 0.95 -> 0.73 m, 0.9 -> 1.10 m, 0.8 -> 1.51 m, 0.6 -> 2.0 m
-  detour_scale_m: 1.0             # a detour of g - e metres over the straight line multiplies L by exp(-(g - e))
+oracle:                           # each oracle is as limited as the network it stands for (ptm/models/oracles.py)
+  l_curve: fitted                 # L follows the local oracle C's measured success (`ptm calibrate`); `params`: the curve below
+  max_probability: 1.0            # params curve, used by benches and `l_curve: params` (and the fit's start):
+  reach_m: 3.5                    #   L = p_max * sigmoid((reach - g) / width) * exp(-detour / detour_scale);
+  width_m: 0.47                   #   these are `ptm calibrate`'s fit on tiny (800 pairs, 2026-12-13),
+  detour_scale_m: 0.77            #   p_max is held at 1 (C starting on its target has reached it)
+  nohint_reach_m: 1.46            # L for C without the hint (SPTM's controller): tiny's fit likewise
+  nohint_width_m: 0.11
   l_noise_std: 0.0
   r_noise_deg: 0.0
+  r_overlap_m: 3.0                # R is exact for panoramas in line of sight within 3 m, random otherwise
+  c_sense_m: 2.0                  # C knows the occupancy within 2 m of itself
+  c_sight_m: 1.5                  # C sees its target (in line of sight) within 1.5 m; beyond it follows the hint
+  calibration_pairs_per_house: 300
+  calibration_budget_steps: 30    # (paper) Table 5: success within 0.5 m in 30 steps
+  calibration_max_distance_m: 6.0
+  calibration_max_gap_steps: 80
 
 memory:
   min_gap: 10
-  shortcut_threshold: 0.95                # theta_shortcut where a table does not vary it (the paper does not say)
-  sparsify_threshold: 0.8                 # likewise; the rule saturates when 2 r(shortcut) < r(sparsify)
+  shortcut_threshold: 0.998               # theta_shortcut where a table does not vary it (the paper does not say);
+  sparsify_threshold: 0.995               #   0.6 m and 1.0 m under tiny's fitted L (data/calibration/oracle_l.json)
   shortcut_thresholds: [0.8, 0.9, 0.95]   # (paper) Table 2
   sparsify_thresholds: [0.6, 0.8, 0.9]    # (paper) Table 1
-  sptm_shortcut_threshold: 0.95
-  sptm_min_gap: 5
-  sptm_window: 2
-  sptm_keep_fraction: 0.2                 # (paper) Table 1's p_sparsify = 0.2, read as "keep one in five"
+  elimination: coverage                   # a neighbour must stand in for a removed vertex; `literal`: section 4.2 as written
+  sptm_subsampling: 4                     # SPTM's MEMORY_SUBSAMPLING
+  sptm_shortcuts_per_vertex: 0.8          # SPTM keeps its top 2000 shortcuts for memories of ~2500 frames
+  sptm_min_gap: 5                         # SPTM's MIN_SHORTCUT_DISTANCE (memory entries)
+  sptm_window: 10                         # SPTM's SHORTCUT_WINDOW (memory entries)
+  sptm_keep_fraction: 0.2                 # (paper) Table 1's p_sparsify = 0.2: one in five of SPTM's memory kept
 
 nav:
-  reach_threshold: 0.972          # 0.43 m under the oracle calibration (L(0) = 0.988)
+  reach_threshold: 0.995          # theta_reach: 1.0 m under tiny's fitted L
   weight: euclidean
   mix: 1.0
   fall_steps: 5                   # (paper) "continuously decreasing for more than 5 time steps"
@@ -93,8 +105,10 @@ nav:
   success_radius_m: 0.5           # (paper)
   goal_distance_m: [4.0, 10.0]    # paper: about 15 m in 294 m^2 houses; tiny houses are smaller
   episodes_per_house: 20
-  sptm_waypoint_threshold: 0.95
-  sptm_horizon: 5
+  sptm_waypoint_threshold: 0.95   # SPTM's s_reach (INTERMEDIATE_REACHABLE_GOAL_THRESHOLD)
+  sptm_local_threshold: 0.7       # SPTM's s_local (WEAK_INTERMEDIATE_REACHABLE_GOAL_THRESHOLD)
+  sptm_horizon: 7                 # SPTM's MAX_LOOK_AHEAD
+  sptm_neighbours: 5              # SPTM's NUMBER_OF_NEAREST_NEIGHBOURS
   localization_samples: 200       # paper: 500
   localization_radius_m: 1.5      # (paper)
   cross_check_tolerance_deg: 10.0
@@ -109,9 +123,9 @@ profiles:
     render: {lattice_spacing_m: 0.5, chunk_size: 32}
     explore: {sequences_per_house: 1, sequence_length: 300, lengths: [100, 200, 300], trajectories_per_house: 4,
               min_trajectory_distance_m: 2.5, max_trajectory_steps: 150}
-    oracle: {}
-    memory: {}
-    nav: {goal_distance_m: [2.5, 6.0], episodes_per_house: 6, step_budget: 300, localization_samples: 40}
+    oracle: {calibration_pairs_per_house: 120}
+    memory: {shortcut_threshold: 0.995, sparsify_threshold: 0.99}   # micro's fitted L is flatter near 0
+    nav: {reach_threshold: 0.99, goal_distance_m: [2.5, 6.0], episodes_per_house: 6, step_budget: 300, localization_samples: 40}
   tiny:
     world: {}
     motion: {}

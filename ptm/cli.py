@@ -93,6 +93,24 @@ def cmd_explore(args: argparse.Namespace, params: Params) -> None:
            "expert_success": sum(rates) / len(rates) if rates else None}, "explore")
 
 
+def cmd_calibrate(args: argparse.Namespace, params: Params) -> None:
+    """Measure the local oracle C on the training houses and fit oracle L's curve to its success."""
+    from ptm.io import atomic_path
+    from ptm.models.calibration import calibrate, success_by_distance_figure
+
+    result = calibrate(params, args.data)
+    summary = result["summary"]
+    with atomic_path(RESULTS_DIR / "calibration.csv") as tmp:
+        result["pairs"].to_csv(tmp, index=False)
+    figure = success_by_distance_figure(result["pairs"], result["curves"])
+    with atomic_path(RESULTS_DIR / "calibration.png") as tmp:
+        figure.savefig(tmp, format="png")
+    metrics = {"pairs": summary["pairs"], **{f"curve_{key}": value for key, value in summary["curve"].items()},
+               **{f"curve_without_hint_{key}": value for key, value in summary["curve_without_hint"].items()},
+               **{f"radius_m_at_{key}": value for key, value in summary["radius_m_at_threshold"].items()}}
+    _emit(metrics, "calibrate")
+
+
 def cmd_show(args: argparse.Namespace, params: Params) -> None:
     """Preview pictures: `env` (house from above) or `pano` (panorama and views)."""
     import pandas as pd
@@ -179,6 +197,10 @@ def build_parser() -> argparse.ArgumentParser:
     explore = verbs.add_parser("explore", parents=[common], help="exploration sequences and expert trajectories")
     explore.add_argument("--houses", nargs="*", default=None, help="only these houses")
     explore.set_defaults(func=cmd_explore)
+
+    calibrate = verbs.add_parser("calibrate", parents=[common],
+                                 help="fit oracle L's curve to the local oracle C's measured success")
+    calibrate.set_defaults(func=cmd_calibrate)
 
     show = verbs.add_parser("show", parents=[common], help="write a preview PNG")
     show.add_argument("what", choices=["env", "pano", "map"])

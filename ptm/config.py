@@ -122,14 +122,25 @@ class ExploreParams(_Strict):
 
 
 class OracleParams(_Strict):
-    """Ground-truth components (ptm.models.oracles); L's curve is calibrated to the paper's Table 5."""
+    """Ground-truth components (ptm.models.oracles), each as limited as the network it stands for."""
 
-    max_probability: float = Field(gt=0.0, le=1.0, description="L_oracle's ceiling p_max")
-    reach_m: float = Field(gt=0.0, description="geodesic distance where L_oracle = p_max / 2")
-    width_m: float = Field(gt=0.0, description="logistic width of L_oracle")
+    l_curve: Literal["fitted", "params"] = Field(
+        description="L's curve: fitted to the local oracle C's success by `ptm calibrate`, or the one below")
+    max_probability: float = Field(gt=0.0, le=1.0, description="params curve: L's ceiling p_max (and the fit's start)")
+    reach_m: float = Field(gt=0.0, description="params curve: geodesic distance where L = p_max / 2")
+    width_m: float = Field(gt=0.0, description="params curve: logistic width")
     detour_scale_m: float = Field(gt=0.0, description="L falls by e for each such metre of detour over the straight line")
+    nohint_reach_m: float = Field(gt=0.0, description="params curve of L for C without the hint (SPTM's)")
+    nohint_width_m: float = Field(gt=0.0, description="its logistic width")
     l_noise_std: float = Field(ge=0.0, le=1.0)
     r_noise_deg: float = Field(ge=0.0)
+    r_overlap_m: float = Field(gt=0.0, description="R is exact only for panoramas in line of sight this close")
+    c_sense_m: float = Field(gt=0.0, description="C knows the occupancy within this radius of itself")
+    c_sight_m: float = Field(gt=0.0, description="C places a target in line of sight this close (a visual match)")
+    calibration_pairs_per_house: int = Field(ge=1, description="start/target pairs per training house")
+    calibration_budget_steps: int = Field(ge=1, description="steps C gets per pair (Table 5: 30)")
+    calibration_max_distance_m: float = Field(gt=0.0, description="pairs are drawn up to this straight distance")
+    calibration_max_gap_steps: int = Field(ge=1, description="pairs lie at most this many exploration steps apart")
 
 
 class MemoryParams(_Strict):
@@ -140,9 +151,13 @@ class MemoryParams(_Strict):
     sparsify_threshold: float = Field(gt=0.0, lt=1.0, description="theta_sparsify where a table does not vary it")
     shortcut_thresholds: tuple[float, ...] = Field(min_length=1, description="Table 2's theta_shortcut values")
     sparsify_thresholds: tuple[float, ...] = Field(min_length=1, description="Table 1's theta_sparsify values")
-    sptm_shortcut_threshold: float = Field(gt=0.0, lt=1.0)
-    sptm_min_gap: int = Field(ge=0)
-    sptm_window: int = Field(ge=0, description="median smoothing half-window of SPTM's shortcut scores")
+    elimination: Literal["coverage", "literal"] = Field(
+        description="vertex elimination: a neighbour stands in for the vertex (coverage) or section 4.2 read literally")
+    sptm_subsampling: int = Field(ge=1, description="SPTM keeps every n-th exploration frame (SPTM: 4)")
+    sptm_shortcuts_per_vertex: float = Field(ge=0.0, description="SPTM keeps the top N = this x memory size "
+                                                                 "smoothed scores as shortcuts (SPTM: 2000 of ~2500)")
+    sptm_min_gap: int = Field(ge=0, description="SPTM: no shortcut between memory entries this close in time")
+    sptm_window: int = Field(ge=0, description="median smoothing half-window of SPTM's shortcut scores (memory entries)")
     sptm_keep_fraction: float = Field(gt=0.0, le=1.0, description="Table 1's p_sparsify")
 
 
@@ -157,8 +172,10 @@ class NavParams(_Strict):
     success_radius_m: float = Field(gt=0.0)
     goal_distance_m: tuple[float, float] = Field(description="geodesic start-goal range (paper: about 15 m)")
     episodes_per_house: int = Field(ge=1)
-    sptm_waypoint_threshold: float = Field(gt=0.0, lt=1.0)
-    sptm_horizon: int = Field(ge=1)
+    sptm_waypoint_threshold: float = Field(gt=0.0, lt=1.0, description="SPTM: s_reach, a waypoint must score this")
+    sptm_local_threshold: float = Field(gt=0.0, lt=1.0, description="SPTM: s_local, localization along the last path")
+    sptm_horizon: int = Field(ge=1, description="SPTM: waypoints up to this many path vertices ahead (SPTM: 7)")
+    sptm_neighbours: int = Field(ge=1, description="SPTM: global localization takes the median of this many best")
     localization_samples: int = Field(ge=1, description="Table 4: query locations per house and length")
     localization_radius_m: float = Field(gt=0.0, description="Table 4: a localization within this is correct")
     cross_check_tolerance_deg: float = Field(gt=0.0, description="Table 4: R estimates must agree this well")

@@ -21,9 +21,10 @@ def micro() -> Params:
 
 @pytest.fixture(scope="session")
 def micro_world(tmp_path_factory: pytest.TempPathFactory, micro: Params) -> dict[str, Path]:
-    """envs + render + explore of the micro profile, run through the Python API."""
+    """envs + render + explore + calibrate of the micro profile, run through the Python API."""
     from ptm.data.explore import explore_houses
     from ptm.data.render import render_houses
+    from ptm.models.calibration import calibrate
     from ptm.sim.envs import generate_envs
 
     root = tmp_path_factory.mktemp("micro")
@@ -32,4 +33,5 @@ def micro_world(tmp_path_factory: pytest.TempPathFactory, micro: Params) -> dict
     houses = index["splits"]["train"] + index["splits"]["test"]
     render_houses(micro, dirs["envs"], dirs["obs"], houses, progress=False)
     explore_houses(micro, dirs["envs"], dirs["explore"], houses, progress=False)
+    calibrate(micro, root, progress=False)
     return {**dirs, "root": root, "houses": houses}

@@ -69,20 +69,22 @@ def test_envs_mesh_import_via_cli(tmp_path, capsys):
     assert json.loads((tmp_path / "envs" / "index.json").read_text())["meshes"] == ["flat"]
 
 
-def test_evaluate_prints_json_records_and_writes_metrics(data_dir, tmp_path, capsys, monkeypatch):
+def test_evaluate_prints_json_records_and_writes_metrics(micro, data_dir, tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
     assert main(["evaluate", "figure5", "--params", str(REPO / "params.yaml"), "--profile", "micro",
                  "--data", str(data_dir), "--json", "--no-mlflow"]) == 0
     records = json.loads(capsys.readouterr().out)
     methods = {record["method"] for record in records}
-    assert methods == {"Ours theta_sparsify=0.8", "SPTM", "SPTM p_sparsify=0.2"}
+    assert methods == {f"Ours theta_sparsify={micro.memory.sparsify_threshold:g}", "SPTM", "SPTM p_sparsify=0.2"}
     sptm = [record for record in records if record["method"] == "SPTM"]
-    assert all(record["vertices_mean"] == record["length"] for record in sptm)
-    ours = [(record["length"], record["vertices_mean"]) for record in records if record["method"].startswith("Ours")]
-    first = max(count for length, count in ours if length <= 150)
-    assert max(count for length, count in ours if length > 150) <= 1.3 * first, ours  # saturates
+    assert all(record["vertices_mean"] == -(-record["length"] // 4) for record in sptm)
+    ours = [record for record in records if record["method"].startswith("Ours")]
+    counts = {record["length"]: record["vertices_mean"] for record in ours}
+    middle, longest = micro.explore.lengths[1], micro.explore.lengths[2]
+    assert counts[longest] <= 1.3 * counts[middle], counts  # saturates
+    assert min(record["coverage_pct"] for record in ours if record["length"] >= middle) >= 90, ours  # and covers
     metrics = json.loads((tmp_path / "metrics" / "figure5.json").read_text())
-    assert metrics["SPTM"]["length=300"] == 300
+    assert metrics["SPTM"]["length=300"] == 75
     assert (tmp_path / "results" / "figure5.png").stat().st_size > 1000
 
 
@@ -95,7 +97,7 @@ def test_show_map_draws_both_maps_and_saves_them(micro, data_dir, tmp_path):
 
     sptm = load_map(tmp_path / "map-sptm.json")
     ptm = load_map(tmp_path / "map-ptm.json")
-    assert len(sptm) == 300 and 1 <= len(ptm) < 300
+    assert len(sptm) == 75 and 1 <= len(ptm) < 300
     camera = micro.camera
     assert sptm.observations[0].panorama.shape == (camera.view_size, camera.view_size, 3)  # the narrow view
     assert ptm.observations[ptm.vertices[0]].panorama.shape == (camera.pano_height, camera.pano_width, 3)
@@ -109,4 +111,4 @@ def test_bench_localize_and_build_map_report_their_numbers(capsys):
     assert main(["bench", "build-map", "--params", str(REPO / "params.yaml"), "--profile", "micro", "--json",
                  "--steps", "120"]) == 0
     result = json.loads(capsys.readouterr().out)
-    assert result["sptm_vertices"] == 120 and 1 <= result["vertices"] < 120 and result["seconds"] > 0
+    assert result["sptm_vertices"] == 30 and 1 <= result["vertices"] < 120 and result["seconds"] > 0

@@ -11,8 +11,8 @@ from ptm.io import ArtifactError
 from ptm.memory.graph import TopoMap, inverse, metric_of
 from ptm.memory.map_io import load_map, save_map
 from ptm.memory.ptm_builder import PTMBuilder, vertex_counts
-from ptm.memory.sptm_builder import SPTMBuilder, smoothed
-from ptm.models.oracles import OracleRotation
+from ptm.memory.sptm_builder import SPTMBuilder, smoothed, top_pairs
+from ptm.experiments.measures import covered_mask
 from ptm.sim.geometry import Pose, wrap_angle
 
 
@@ -25,6 +25,17 @@ class DistanceReach:
     def scores(self, query, candidates):
         d = np.array([query.true_pose.distance(c.true_pose) for c in candidates])
         return np.clip((self.far - d) / (self.far - self.near), 0.0, 1.0)
+
+
+class ExactRotation:
+    """R as the true heading difference (a real Rotation for hand-made observations)."""
+
+    def rotation(self, a, b):
+        return wrap_angle(b.true_pose.theta - a.true_pose.theta)
+
+
+def OracleRotation():
+    return ExactRotation()
 
 
 def _steps(poses):
@@ -66,10 +77,11 @@ def test_temporal_edges_carry_the_odometry():
     assert poses[2].compose(back).x == pytest.approx(poses[1].x)
 
 
-def test_elimination_keeps_the_map_connected_and_composes_poses():
+@pytest.mark.parametrize("rule", ["coverage", "literal"])
+def test_elimination_keeps_the_map_connected_and_composes_poses(rule):
     rng = np.random.default_rng(0)
     poses = [Pose(0.25 * i + rng.normal(0, 0.01), rng.normal(0, 0.01), rng.normal(0, 0.05)) for i in range(40)]
-    builder = PTMBuilder(DistanceReach(near=0.8, far=1.2), OracleRotation(), 0.95, 0.9, min_gap=3)
+    builder = PTMBuilder(DistanceReach(near=0.8, far=1.2), OracleRotation(), 0.95, 0.9, min_gap=3, elimination=rule)
     topo = builder.build(_steps(poses))
     assert builder.counts["removed"] > 20 and len(topo) < 20
     assert nx.is_connected(topo.graph)
@@ -78,24 +90,43 @@ def test_elimination_keeps_the_map_connected_and_composes_poses():
         composed = truth[u].compose(topo.relative(u, v))
         assert (composed.x, composed.y) == pytest.approx((truth[v].x, truth[v].y), abs=1e-9)
         assert wrap_angle(composed.theta - truth[v].theta) == pytest.approx(0.0, abs=1e-9)
+    represents = topo.represents
+    assert sorted(represents) == list(range(40)) and set(represents.values()) == set(topo.vertices)
 
 
-def test_a_vertex_with_one_neighbour_is_never_removed():
-    poses = [Pose(0, 0, 0), Pose(0.01, 0, 0)]
-    builder = PTMBuilder(DistanceReach(), OracleRotation(), 0.9, 0.1, min_gap=0)
+@pytest.mark.parametrize("rule", ["coverage", "literal"])
+def test_a_vertex_with_one_neighbour_is_never_removed(rule):
+    poses = [Pose(0, 0, 0), Pose(0.01, 0, 0)]  # each has one neighbour, and L says each reaches the other
+    builder = PTMBuilder(DistanceReach(), OracleRotation(), 0.9, 0.1, min_gap=0, elimination=rule)
     topo = builder.build(_steps(poses))
-    assert len(topo) >= 1 and builder.counts["removed"] <= 1
-    assert nx.is_connected(topo.graph)
+    assert topo.vertices == [0, 1] and builder.counts["removed"] == 0
 
 
-def test_removal_needs_every_pair_of_neighbours_reachable():
+def test_literal_rule_needs_every_pair_of_neighbours_reachable():
     # Vertex 1 sits between 0 and 2, which are 2 m apart: L(0, 2) = 0, so 1 must stay.
     poses = [Pose(0, 0, 0), Pose(1.0, 0, 0), Pose(2.0, 0, 0)]
-    topo = PTMBuilder(DistanceReach(near=0.5, far=1.5), OracleRotation(), 0.99, 0.5, min_gap=5).build(_steps(poses))
+    reach = DistanceReach(near=0.5, far=1.5)
+    topo = PTMBuilder(reach, OracleRotation(), 0.99, 0.5, min_gap=5, elimination="literal").build(_steps(poses))
     assert topo.vertices == [0, 1, 2]
     close = [Pose(0, 0, 0), Pose(0.2, 0, 0), Pose(0.4, 0, 0)]
-    topo = PTMBuilder(DistanceReach(near=0.5, far=1.5), OracleRotation(), 0.99, 0.5, min_gap=5).build(_steps(close))
+    topo = PTMBuilder(reach, OracleRotation(), 0.99, 0.5, min_gap=5, elimination="literal").build(_steps(close))
     assert topo.vertices == [0, 2] and topo.graph.edges[0, 2]["kind"] == "merged"
+
+
+def test_only_the_coverage_rule_keeps_a_place_its_neighbours_cannot_reach():
+    # 0 and 2 are 0.1 m apart, 1 lies 1 m away: its neighbours reach each other but not it.
+    poses = [Pose(0, 0, 0), Pose(1.0, 0, 0), Pose(0.1, 0, 0)]
+    reach = DistanceReach(near=0.5, far=1.5)  # L(1 m) = 0.5 < 0.6
+    literal = PTMBuilder(reach, OracleRotation(), 0.99, 0.6, min_gap=5, elimination="literal").build(_steps(poses))
+    coverage = PTMBuilder(reach, OracleRotation(), 0.99, 0.6, min_gap=5, elimination="coverage").build(_steps(poses))
+    assert literal.vertices == [0, 2]
+    assert coverage.vertices == [0, 1, 2]
+    near = [Pose(0, 0, 0), Pose(0.3, 0, 0), Pose(0.1, 0, 0)]  # now 0 (best) can stand in for 1
+    builder = PTMBuilder(reach, OracleRotation(), 0.99, 0.6, min_gap=5, elimination="coverage")
+    topo = builder.build(_steps(near))
+    assert topo.vertices == [0, 2] and topo.represents[1] == 0
+    with pytest.raises(ValueError, match="elimination 'sometimes'"):
+        PTMBuilder(reach, OracleRotation(), 0.99, 0.6, elimination="sometimes")
 
 
 def test_metric_of_and_inverse():
@@ -107,18 +138,29 @@ def test_metric_of_and_inverse():
     assert Pose(0, 0, 0).compose(relative).compose(back).x == pytest.approx(0.0, abs=1e-12)
 
 
-def test_sptm_grows_linearly_and_sparsifies_uniformly():
+def test_sptm_subsamples_memory_and_sparsifies_uniformly():
     poses = [Pose(0.25 * (i % 20), 0.5 * (i // 20), 0.0) for i in range(100)]
     steps = _steps(poses)
-    full = SPTMBuilder(DistanceReach(0.3, 0.6), shortcut_threshold=0.5, min_gap=5, window=1).build(steps)
-    assert len(full) == 100 and all(full.graph.has_edge(i, i + 1) for i in range(99))
-    assert all(abs(u - v) > 5 for u, v, d in full.edges() if d["kind"] == "shortcut")
-    sparse = SPTMBuilder(DistanceReach(0.3, 0.6), 0.5, 5, 1, keep_fraction=0.2,
+    full = SPTMBuilder(DistanceReach(0.3, 0.6), subsampling=4, shortcuts_per_vertex=0.5, min_gap=5,
+                       window=1).build(steps)
+    assert full.vertices == list(range(0, 100, 4))
+    assert all(full.graph.has_edge(i, i + 4) for i in range(0, 96, 4))
+    assert all(abs(u - v) > 5 * 4 for u, v, d in full.edges() if d["kind"] == "shortcut")
+    assert full.represents[5] == 4 and full.represents[99] == 96
+    sparse = SPTMBuilder(DistanceReach(0.3, 0.6), 4, 0.5, 1, 1, keep_fraction=0.2,
                          narrow_view=lambda panorama: panorama[:, :2]).build(steps)
     assert sparse.observations[0].panorama.shape == (2, 2, 3)  # vertices keep the narrow view
-    assert sparse.vertices == list(range(0, 100, 5))
-    relative = sparse.relative(0, 5)
-    assert relative.x == pytest.approx(poses[5].relative_to(poses[0]).x)
+    assert sparse.vertices == list(range(0, 100, 20))
+    relative = sparse.relative(0, 20)
+    assert relative.x == pytest.approx(poses[20].relative_to(poses[0]).x)
+
+
+def test_sptm_keeps_the_top_n_smoothed_scores_as_shortcuts():
+    quality = np.zeros((8, 8))
+    quality[0, 7], quality[1, 7], quality[0, 6], quality[2, 3] = 0.9, 0.8, 0.3, 1.0  # (2, 3) is too close in time
+    assert top_pairs(quality, min_gap=2, count=2) == [(0, 7), (1, 7)]
+    assert top_pairs(quality, min_gap=2, count=0) == []
+    assert len(top_pairs(quality, min_gap=2, count=3)) >= 3
 
 
 def test_sptm_smoothing_is_a_diagonal_median():
@@ -126,22 +168,29 @@ def test_sptm_smoothing_is_a_diagonal_median():
     scores[3, 3] = 1.0  # an isolated spike on the diagonal is removed
     scores[np.arange(7), np.arange(7)[::-1]] = 1.0  # the anti-diagonal is not along the window
     out = smoothed(scores, 1)
-    assert out[3, 3] == 1.0 or out[2, 4] == 0.0
+    assert out[3, 3] == 0.0 and out[2, 4] == 0.0
     line = np.zeros((7, 7))
     line[np.arange(6), np.arange(1, 7)] = 1.0  # a run along a diagonal survives
     assert smoothed(line, 1)[2, 3] == 1.0
     spike = np.zeros((7, 7))
     spike[2, 5] = 1.0
     assert smoothed(spike, 1)[2, 5] == 0.0
+    end = np.zeros((5, 5))
+    end[0, 1] = end[1, 2] = 1.0  # at the corner the window is truncated, not padded: median of (1, 1)
+    assert smoothed(end, 1)[0, 1] == 1.0
 
 
-def test_ptm_vertex_count_saturates_on_repeated_exploration():
+@pytest.mark.parametrize("rule, covers", [("coverage", True), ("literal", False)])
+def test_ptm_vertex_count_saturates_and_only_the_coverage_rule_keeps_covering(rule, covers):
     out = [Pose(0.25 * i, 0.0, 0.0) for i in range(16)]
     back = [Pose(0.25 * (15 - i), 0.0, math.pi) for i in range(16)]
-    builder = PTMBuilder(DistanceReach(0.8, 1.2), OracleRotation(), 0.95, 0.9, 3)
-    counts = vertex_counts(builder, _steps((out + back) * 6), [32, 96, 192])
+    builder = PTMBuilder(DistanceReach(0.8, 1.2), OracleRotation(), 0.95, 0.9, 3, elimination=rule)
+    steps = _steps((out + back) * 6)
+    counts = vertex_counts(builder, steps, [32, 96, 192])
     assert counts[2] <= 1.3 * counts[1] and counts[2] < 192 / 10
     assert nx.is_connected(builder.topo.graph)
+    places = np.array([[pose.x, pose.y] for pose in out])
+    assert covered_mask(builder.topo, places, 1.0).all() == covers  # every place keeps a vertex within 1 m
 
 
 def test_map_io_round_trip_and_corruption(tmp_path):
@@ -152,9 +201,8 @@ def test_map_io_round_trip_and_corruption(tmp_path):
     assert again.vertices == topo.vertices and again.method == "ptm"
     assert sorted((u, v) for u, v, _ in again.edges()) == sorted((u, v) for u, v, _ in topo.edges())
     for u, v, data in topo.edges():
-        assert again.relative(u, v) == pytest.approx(topo.relative(u, v)) or \
-            (again.relative(u, v).x, again.relative(u, v).theta) == pytest.approx((topo.relative(u, v).x,
-                                                                                   topo.relative(u, v).theta))
+        stored, loaded = topo.relative(u, v), again.relative(u, v)
+        assert (loaded.x, loaded.y, loaded.theta) == pytest.approx((stored.x, stored.y, stored.theta), abs=1e-12)
         assert again.graph.edges[u, v]["score"] == pytest.approx(data["score"])
     assert np.array_equal(again.observations[topo.vertices[0]].panorama, topo.observations[topo.vertices[0]].panorama)
     assert save_map(again, tmp_path / "copy").with_suffix(".npz").read_bytes() == path.with_suffix(".npz").read_bytes()

@@ -109,42 +109,86 @@ def micro_context(micro, micro_world):
     context.close()
 
 
-def test_oracle_ptm_navigation_succeeds_on_micro(micro, micro_context):
-    context = micro_context
-    steps = context.steps(0)
+def _edgeless(topo: TopoMap) -> TopoMap:
+    bare = TopoMap(topo.method, topo.graph.copy(), dict(topo.observations), dict(topo.info))
+    bare.graph.remove_edges_from(list(bare.graph.edges))
+    return bare
+
+
+def _run_all(navigator, context, world, episodes, budget, radius):
+    return pd.DataFrame([run_episode(navigator, world, context.truth, episode, budget, radius)
+                         for episode in episodes])
+
+
+@pytest.fixture(scope="module")
+def micro_episodes(micro, micro_context):
+    return sample_episodes(micro_context.truth, micro_context.world(0), micro.nav.episodes_per_house,
+                           micro.nav.goal_distance_m, np.random.default_rng(0))
+
+
+def test_ptm_navigation_needs_a_path_in_the_map(micro, micro_context, micro_episodes):
+    context, nav = micro_context, micro.nav
     memory = micro.memory
     topo = PTMBuilder(context.oracle_reach(), context.oracle_rotation(), memory.shortcut_threshold,
-                      memory.sparsify_threshold, memory.min_gap).build(steps)
-    assert nx.is_connected(topo.graph) and len(topo) < len(steps) / 5
-    world = context.world(7)
-    episodes = sample_episodes(context.truth, world, micro.nav.episodes_per_house, micro.nav.goal_distance_m,
-                               np.random.default_rng(0))
-    navigator = PTMNavigator(topo, context.oracle_reach(), context.oracle_rotation(), context.oracle_controller(),
-                             micro.nav.reach_threshold, micro.nav.weight)
-    rows = pd.DataFrame([run_episode(navigator, world, context.truth, episode, micro.nav.step_budget,
-                                     micro.nav.success_radius_m) for episode in episodes])
-    assert rows["success"].mean() >= 0.95
-    assert (rows["spl"] > 0.4).all() and (rows["spl"] <= 1.0).all()
-    assert (rows["success_radius_m"] == 0.5).all() and (rows["step_budget"] == micro.nav.step_budget).all()
-    assert (rows.loc[rows["success"], "final_distance_m"] <= 0.5).all()
+                      memory.sparsify_threshold, memory.min_gap, memory.elimination).build(context.steps(0))
+    assert nx.is_connected(topo.graph) and len(topo) < 300 / 3
+    rows = {}
+    for name, shown in (("full", topo), ("edgeless", _edgeless(topo))):
+        navigator = PTMNavigator(shown, context.oracle_reach(), context.oracle_rotation(),
+                                 context.oracle_controller(), nav.reach_threshold, nav.weight)
+        rows[name] = _run_all(navigator, context, context.world(7), micro_episodes, nav.step_budget,
+                              nav.success_radius_m)
+    full, edgeless = rows["full"], rows["edgeless"]
+    assert full["success"].mean() >= 0.8, full[["success", "final_distance_m", "steps"]]
+    assert edgeless["success"].sum() == 0, edgeless[["success", "final_distance_m"]]
+    assert (full["spl"] <= 1.0).all() and (full.loc[full["success"], "spl"] > 0.3).all()
+    assert (full["success_radius_m"] == 0.5).all() and (full["step_budget"] == nav.step_budget).all()
+    assert (full.loc[full["success"], "steps"] < nav.step_budget).all()
+    assert (full.loc[~full["success"], "steps"] == nav.step_budget).all()
 
 
-def test_oracle_sptm_navigation_runs_on_micro(micro, micro_context):
+def test_sptm_navigation_needs_its_graph(micro, micro_context, micro_episodes):
+    context, nav = micro_context, micro.nav
+    memory = micro.memory
+    topo = SPTMBuilder(context.oracle_reach(narrow=True), memory.sptm_subsampling, memory.sptm_shortcuts_per_vertex,
+                       memory.sptm_min_gap, memory.sptm_window).build(context.steps(0))
+    assert len(topo) == 300 // memory.sptm_subsampling
+    rows = {}
+    for name, shown in (("full", topo), ("edgeless", _edgeless(topo))):
+        navigator = SPTMNavigator(shown, context.oracle_reach(narrow=True), context.oracle_controller(narrow=True),
+                                  nav.sptm_waypoint_threshold, nav.sptm_local_threshold, nav.sptm_horizon,
+                                  nav.sptm_neighbours)
+        rows[name] = _run_all(navigator, context, context.world(8), micro_episodes, nav.step_budget,
+                              nav.success_radius_m)
+    assert rows["full"]["success"].mean() > rows["edgeless"]["success"].mean() + 0.3, rows
+    assert (rows["full"].loc[rows["full"]["success"], "final_distance_m"] <= nav.success_radius_m).all()
+
+
+def test_local_oracle_controller_only_knows_what_it_sees_or_is_told(micro, micro_context):
     context = micro_context
-    steps = context.steps(0)
-    topo = SPTMBuilder(context.oracle_reach(narrow=True), micro.memory.sptm_shortcut_threshold,
-                       micro.memory.sptm_min_gap, micro.memory.sptm_window).build(steps)
-    assert len(topo) == len(steps)
-    world = context.world(8)
-    episodes = sample_episodes(context.truth, world, 6, micro.nav.goal_distance_m, np.random.default_rng(1))
-    navigator = SPTMNavigator(topo, context.oracle_reach(narrow=True), context.oracle_controller(),
-                              micro.nav.reach_threshold, micro.nav.sptm_waypoint_threshold, micro.nav.sptm_horizon)
-    budget = 2 * micro.nav.step_budget
-    rows = pd.DataFrame([run_episode(navigator, world, context.truth, episode, budget, micro.nav.success_radius_m)
-                         for episode in episodes])
-    assert rows["success"].sum() >= 2
-    assert (rows.loc[~rows["stopped"], "steps"] == budget).all()
-    assert (rows.loc[rows["success"], "final_distance_m"] <= micro.nav.success_radius_m).all()
+    controller = context.oracle_controller()
+    nodes = context.truth.lattice.positions
+    here = Pose(*nodes[0], 0.0)
+    far = int(np.argmax(np.hypot(*(nodes - nodes[0]).T)))
+    there = Pose(*nodes[far], 0.0)
+    assert not controller.sees(here, there)
+    goal, seen = controller.belief(Observation(None, here), Observation(None, there), None)
+    assert goal is None and not seen  # no hint, not in sight: no idea where the target is
+    wrong = PoseHint(0.0, 1.0)
+    goal, seen = controller.belief(Observation(None, here), Observation(None, there), wrong)
+    assert not seen and goal == pytest.approx((here.x + 1.0, here.y))  # follows the hint, right or wrong
+    near = Pose(here.x + 0.5, here.y, 1.0)
+    if context.truth.line_of_sight(np.array([[here.x, here.y]]), np.array([[near.x, near.y]]))[0]:
+        goal, seen = controller.belief(Observation(None, here), Observation(None, near), wrong)
+        assert seen and goal == pytest.approx((near.x, near.y))  # a visual match beats the hint
+    narrow = context.oracle_controller(narrow=True)
+    assert not narrow.sees(here, Pose(here.x + 0.3, here.y, math.pi))  # facing away: nothing shared
+
+
+def test_pose_hint_bearing_is_wrapped():
+    assert PoseHint(3 * math.pi / 2, 1.0).bearing == pytest.approx(-math.pi / 2)
+    assert PoseHint(-math.pi, 1.0).bearing == pytest.approx(math.pi)
+    assert -math.pi < PoseHint(-7.0, 2.0).after(Pose(0.1, 0.0, 0.3)).bearing <= math.pi
 
 
 def test_episodes_respect_the_distance_range(micro, micro_context):

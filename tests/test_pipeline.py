@@ -35,14 +35,19 @@ def test_dvc_repro_runs_every_stage_on_micro(tmp_path):
     _run([str(bin_dir / "dvc"), "repro"], work, env)
     lock = yaml.safe_load((work / "dvc.lock").read_text())
     tables = ("table1", "table2", "table3", "table4", "figure5")
-    assert set(lock["stages"]) == {"envs", "render", "explore", *(f"evaluate@{name}" for name in tables)}
+    assert set(lock["stages"]) == {"envs", "render", "explore", "calibrate", *(f"evaluate@{name}" for name in tables)}
     assert lock["stages"]["envs"]["params"]["params.yaml"]["profile"] == "micro"
     envs = json.loads((work / "metrics" / "envs.json").read_text())
     assert envs["houses"] == 2 and envs["regions_at_agent_radius"] == 1
     assert json.loads((work / "metrics" / "explore.json").read_text())["exploration_steps"] == 600
     assert (work / "data" / "obs" / "test_000" / "index.json").is_file()
-    table1 = json.loads((work / "metrics" / "table1.json").read_text())
-    assert set(table1) >= {"SPTM", "Ours theta_sparsify=0.8"} and table1["Ours theta_sparsify=0.8"]["length=300"] >= 90
+    calibration = json.loads((work / "metrics" / "calibrate.json").read_text())
+    assert calibration["pairs"] == 120 and 0.5 < calibration["curve_reach_m"] < 10
+    import pandas as pd
+
+    table1 = pd.read_csv(work / "results" / "table1.csv")
+    assert len(table1) == 5 * 3 and (table1["episodes"] == 6).all()  # methods x lengths, every episode run
+    assert table1["coverage_pct"].between(0, 100).all() and table1["success_pct"].between(0, 100).all()
     assert (work / "results" / "figure5.csv").is_file() and (work / "results" / "figure5.png").is_file()
     from mlflow.tracking import MlflowClient
 

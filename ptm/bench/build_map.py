@@ -9,15 +9,15 @@ from typing import Any
 
 from ptm.config import Params
 from ptm.data.explore import explore_house
+from ptm.experiments.common import ptm_builder, sptm_map
 from ptm.experiments.context import HouseContext
-from ptm.memory.ptm_builder import PTMBuilder
-from ptm.memory.sptm_builder import SPTMBuilder
+from ptm.models.calibration import params_curve
 from ptm.sim.envs import write_textures
 from ptm.sim.house import generate_house, house_name, save_house
 
 
 def bench_build_map(params: Params, steps: int) -> dict[str, Any]:
-    """Seconds to build each map from a `steps`-long exploration (oracle L and R), with the sizes."""
+    """Seconds to build each map from a `steps`-long exploration (oracle L on the params curve, R), with the sizes."""
     params = params.model_copy(update={"explore": params.explore.model_copy(update={
         "sequence_length": steps, "lengths": (steps,), "sequences_per_house": 1, "trajectories_per_house": 0})})
     with tempfile.TemporaryDirectory(prefix="ptm-bench-map-") as work:
@@ -27,21 +27,20 @@ def bench_build_map(params: Params, steps: int) -> dict[str, Any]:
         spec, grid = generate_house(params.world, params.seed, "test", 0, textures["test"], data / "envs")
         save_house(data / "envs", spec, grid)
         explore_house(params, data / "envs", data / "explore", name)
-        context = HouseContext.open(params, data, name, with_pixels=False)
+        context = HouseContext.open(params, data, name, with_pixels=False,
+                                    curves=(params_curve(params), params_curve(params, hint=False)))
         try:
             sequence = context.steps(0)
             memory = params.memory
             started = time.perf_counter()
-            ptm = PTMBuilder(context.oracle_reach(), context.oracle_rotation(), memory.shortcut_threshold,
-                             memory.sparsify_threshold, memory.min_gap).build(sequence)
+            ptm = ptm_builder(context, memory.shortcut_threshold, memory.sparsify_threshold).build(sequence)
             ptm_seconds = time.perf_counter() - started
             started = time.perf_counter()
-            sptm = SPTMBuilder(context.oracle_reach(narrow=True), memory.sptm_shortcut_threshold,
-                               memory.sptm_min_gap, memory.sptm_window).build(sequence)
+            sptm = sptm_map(context, sequence, 1.0)
             sptm_seconds = time.perf_counter() - started
         finally:
             context.close()
     return {"profile": params.profile, "steps": steps, "seconds": ptm_seconds, "vertices": len(ptm),
             "edges": ptm.graph.number_of_edges(), "sptm_seconds": sptm_seconds, "sptm_vertices": len(sptm),
-            "sptm_edges": sptm.graph.number_of_edges(), "components": "oracle L, R",
+            "sptm_edges": sptm.graph.number_of_edges(), "components": "oracle L (params curve), R",
             "target": {"seconds": "<= 60 for 2000 steps on tiny"}}

@@ -1,12 +1,12 @@
 """What the table modules share: test houses opened once, maps built once per setting, episodes fixed.
 
 Maps of the shorter exploration lengths are snapshots of one incremental PTM build (PTM) or builds on
-the sequence's prefix (SPTM), so every length sees the same first steps.
+the sequence's prefix (SPTM), so every length sees the same first steps. Components are oracles
+(ptm.models.oracles), each as limited as the network it stands for.
 """
 
 from __future__ import annotations
 
-import copy
 import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -31,27 +31,31 @@ def test_houses(data_dir: Path) -> list[str]:
     return read_json(Path(data_dir) / "envs" / "index.json", "envs index (run `ptm envs`)")["splits"]["test"]
 
 
+def ptm_builder(context: HouseContext, shortcut: float, sparsify: float | None) -> PTMBuilder:
+    """A PTM builder with the house's oracle L and R and the params' elimination rule."""
+    memory = context.params.memory
+    return PTMBuilder(context.oracle_reach(), context.oracle_rotation(), shortcut, sparsify, memory.min_gap,
+                      memory.elimination)
+
+
 def ptm_snapshots(context: HouseContext, steps: list[Step], shortcut: float, sparsify: float | None,
                   lengths: list[int]) -> dict[int, TopoMap]:
     """PTM maps after each of `lengths` steps, from one incremental build."""
-    params = context.params
-    builder = PTMBuilder(context.oracle_reach(), context.oracle_rotation(), shortcut, sparsify, params.memory.min_gap)
+    builder = ptm_builder(context, shortcut, sparsify)
     snapshots = {}
     for index, step in enumerate(steps[: max(lengths)], start=1):
         builder.add(step)
         if index in lengths:
-            snapshot = TopoMap("ptm", builder.topo.graph.copy(), dict(builder.topo.observations),
-                               copy.deepcopy(builder.counts))
-            snapshot.info.update(shortcut_threshold=shortcut, sparsify_threshold=sparsify, length=index)
-            snapshots[index] = snapshot
+            snapshots[index] = builder.snapshot()
     return snapshots
 
 
 def sptm_map(context: HouseContext, steps: list[Step], keep_fraction: float) -> TopoMap:
-    """SPTM's graph over `steps` (narrow-view oracle L)."""
+    """SPTM's graph over `steps` (narrow-view oracle L), built as SPTM's code builds it."""
     memory = context.params.memory
-    return SPTMBuilder(context.oracle_reach(narrow=True), memory.sptm_shortcut_threshold, memory.sptm_min_gap,
-                       memory.sptm_window, keep_fraction, ViewCutter(context.params.camera).narrow).build(steps)
+    return SPTMBuilder(context.oracle_reach(narrow=True), memory.sptm_subsampling, memory.sptm_shortcuts_per_vertex,
+                       memory.sptm_min_gap, memory.sptm_window, keep_fraction,
+                       ViewCutter(context.params.camera).narrow).build(steps)
 
 
 @dataclass
@@ -87,10 +91,11 @@ class Evaluation:
                             nav.reach_threshold, nav.weight, nav.mix, nav.fall_steps)
 
     def sptm_navigator(self, context: HouseContext, topo: TopoMap) -> SPTMNavigator:
-        """SPTM's agent on `topo` with oracle components (narrow-view L)."""
+        """SPTM's agent on `topo` with oracle components (narrow-view L and C)."""
         nav = self.params.nav
-        return SPTMNavigator(topo, context.oracle_reach(narrow=True), context.oracle_controller(),
-                             nav.reach_threshold, nav.sptm_waypoint_threshold, nav.sptm_horizon)
+        return SPTMNavigator(topo, context.oracle_reach(narrow=True), context.oracle_controller(narrow=True),
+                             nav.sptm_waypoint_threshold, nav.sptm_local_threshold, nav.sptm_horizon,
+                             nav.sptm_neighbours, seed=self.params.seed)
 
     def close(self) -> None:
         """Release every house's pybullet client."""

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -12,7 +13,10 @@ from ptm.data.ground_truth import GroundTruth
 from ptm.data.lattice import build_lattice
 from ptm.data.obs_store import ObservationStore
 from ptm.data.observations import Step, load_sequence, sequence_steps
-from ptm.models.oracles import OracleController, OracleReachability, OracleRotation
+from ptm.experiments.measures import map_measures
+from ptm.memory.graph import TopoMap
+from ptm.models.calibration import load_curve
+from ptm.models.oracles import LCurve, LocalOracleController, OracleReachability, OracleRotation
 from ptm.nav.world import NavWorld
 from ptm.sim.house import load_house
 from ptm.sim.motion import MotionModel
@@ -29,36 +33,47 @@ class HouseContext:
     truth: GroundTruth
     store: ObservationStore | None
     explore_dir: Path
+    curves: tuple[LCurve, LCurve]  # oracle L for C with the hint (PTM) and without it (SPTM)
+    rooms: list[list[float]]  # room rectangles (x0, y0, x1, y1); none for an imported mesh
 
     @classmethod
-    def open(cls, params: Params, data_dir: Path, name: str, with_pixels: bool = True) -> "HouseContext":
-        """Load the house, its store (when `with_pixels`) and the geodesic table."""
+    def open(cls, params: Params, data_dir: Path, name: str, with_pixels: bool = True,
+             curves: tuple[LCurve, LCurve] | None = None) -> "HouseContext":
+        """Load the house, its store (when `with_pixels`), the geodesic table and oracle L's curve."""
         envs = Path(data_dir) / "envs"
         spec, grid = load_house(envs, name)
         scene = Scene(spec, envs, params.world.agent_radius_m, params.world.agent_height_m, params.camera.renderer)
         store = ObservationStore.open(Path(data_dir) / "obs" / name) if with_pixels else None
         lattice = store.lattice if store is not None else build_lattice(grid, params.render.lattice_spacing_m)
-        return cls(params, name, scene, GroundTruth.build(grid, lattice), store, Path(data_dir) / "explore")
+        return cls(params, name, scene, GroundTruth.build(grid, lattice), store, Path(data_dir) / "explore",
+                   curves or (load_curve(params, Path(data_dir)), load_curve(params, Path(data_dir), hint=False)),
+                   [room["rect"] for room in spec.get("rooms", [])])
 
     def steps(self, sequence: int, length: int | None = None) -> list[Step]:
         """The first `length` steps of an exploration sequence, with observations."""
         return sequence_steps(load_sequence(self.explore_dir, self.name, sequence), self.store, length)
 
     def oracle_reach(self, narrow: bool = False, seed: int = 0) -> OracleReachability:
-        """L_oracle for panoramas, or for SPTM's narrow view."""
-        oracle = self.params.oracle
-        return OracleReachability(self.truth, oracle.reach_m, oracle.width_m, oracle.max_probability,
-                                  oracle.detour_scale_m,
-                                  self.params.camera.sptm_fov_deg if narrow else None, oracle.l_noise_std,
-                                  np.random.default_rng(seed))
+        """L_oracle for PTM (C with the hint, panoramas), or for SPTM (C without it, narrow view)."""
+        return OracleReachability(self.truth, self.curves[1 if narrow else 0],
+                                  self.params.camera.sptm_fov_deg if narrow else None,
+                                  self.params.oracle.l_noise_std, np.random.default_rng(seed))
 
     def oracle_rotation(self, seed: int = 0) -> OracleRotation:
-        """R_oracle."""
-        return OracleRotation(noise_deg=self.params.oracle.r_noise_deg, rng=np.random.default_rng(seed))
+        """R_oracle: exact while the views overlap."""
+        oracle = self.params.oracle
+        return OracleRotation(self.truth, oracle.r_overlap_m, oracle.r_noise_deg, np.random.default_rng(seed))
 
-    def oracle_controller(self) -> OracleController:
-        """C_oracle."""
-        return OracleController(self.truth, self.params.world, self.params.explore, self.params.motion)
+    def oracle_controller(self, narrow: bool = False) -> LocalOracleController:
+        """C_oracle: a local controller (for SPTM's narrow view it must face its target to see it)."""
+        params = self.params
+        return LocalOracleController(self.truth, params.world, params.explore, params.motion, params.oracle.c_sense_m,
+                                     params.oracle.c_sight_m, params.camera.sptm_fov_deg if narrow else None)
+
+    def measures(self, topo: TopoMap, steps: list[Step]) -> dict[str, Any]:
+        """Size, coverage and edge error of a map built from `steps` (ptm.experiments.measures)."""
+        return map_measures(topo, self.truth.lattice.positions, steps, self.rooms,
+                            self.params.explore.explored_radius_m, self.params.nav.localization_radius_m)
 
     def world(self, seed: int) -> NavWorld:
         """A navigation world with its own motion noise stream."""

@@ -1,4 +1,4 @@
-"""Figure 5: vertices in memory as the exploration sequence grows, PTM against SPTM."""
+"""Figure 5: vertices in memory (and the share of explored space they cover) as exploration grows, PTM and SPTM."""
 
 from __future__ import annotations
 
@@ -8,38 +8,62 @@ import numpy as np
 import pandas as pd
 
 from ptm.config import Params
-from ptm.experiments.common import Evaluation
-from ptm.memory.ptm_builder import PTMBuilder, vertex_counts
+from ptm.data.observations import Step
+from ptm.experiments.common import Evaluation, ptm_builder
+from ptm.memory.graph import TopoMap
 
 MARKS = 20  # points on the curve
 
 
 def figure5(params: Params, data_dir: Path) -> pd.DataFrame:
-    """Mean and spread of the vertex count at evenly spaced exploration lengths, for both methods."""
+    """Mean and spread of the vertex count and the coverage at evenly spaced exploration lengths, both methods.
+
+    SPTM's memory is every `sptm_subsampling`-th frame (and one in round(1/p) of that when sparsified):
+    its size and coverage follow from the kept frames, without building its shortcuts.
+    """
     evaluation = Evaluation(params, Path(data_dir))
     longest = params.explore.sequence_length
     marks = sorted(set(np.linspace(longest / MARKS, longest, MARKS).round().astype(int).tolist())
                    | set(params.explore.lengths))
     rows = []
     memory = params.memory
+    strides = {"SPTM": memory.sptm_subsampling,
+               f"SPTM p_sparsify={memory.sptm_keep_fraction:g}":
+                   memory.sptm_subsampling * max(1, round(1.0 / memory.sptm_keep_fraction))}
+    ours = f"Ours theta_sparsify={memory.sparsify_threshold:g}"
     try:
         for context in evaluation.houses():
             for sequence, steps in evaluation.sequences(context):
-                builder = PTMBuilder(context.oracle_reach(), context.oracle_rotation(), memory.shortcut_threshold,
-                                     memory.sparsify_threshold, memory.min_gap)
-                for length, count in zip(marks, vertex_counts(builder, steps, marks)):
-                    rows.append({"method": f"Ours theta_sparsify={memory.sparsify_threshold:g}", "length": length,
-                                 "vertices": count, "house": context.name, "sequence": sequence})
-                    rows.append({"method": "SPTM", "length": length, "vertices": length,
-                                 "house": context.name, "sequence": sequence})
-                    stride = max(1, round(1.0 / memory.sptm_keep_fraction))
-                    rows.append({"method": f"SPTM p_sparsify={memory.sptm_keep_fraction:g}", "length": length,
-                                 "vertices": -(-length // stride), "house": context.name, "sequence": sequence})
+                builder = ptm_builder(context, memory.shortcut_threshold, memory.sparsify_threshold)
+                for index, step in enumerate(steps[: marks[-1]], start=1):
+                    builder.add(step)
+                    if index not in marks:
+                        continue
+                    maps = {ours: builder.topo}
+                    maps.update({method: frames_map(steps[:index], stride) for method, stride in strides.items()})
+                    for method, topo in maps.items():
+                        measures = context.measures(topo, steps[:index])
+                        rows.append({"method": method, "length": index, "house": context.name, "sequence": sequence,
+                                     "vertices": measures["vertices"], "coverage_pct": measures["coverage_pct"],
+                                     "rooms_without_vertex": measures["rooms_without_vertex"]})
     finally:
         evaluation.close()
     frame = pd.DataFrame(rows)
-    table = frame.groupby(["method", "length"], sort=False)["vertices"].agg(["mean", "std", "min", "max"])
-    table = table.reset_index().rename(columns={"mean": "vertices_mean", "std": "vertices_std",
-                                                "min": "vertices_min", "max": "vertices_max"})
+    grouped = frame.groupby(["method", "length"], sort=False)
+    table = grouped["vertices"].agg(["mean", "std", "min", "max"]).reset_index()
+    table = table.rename(columns={"mean": "vertices_mean", "std": "vertices_std", "min": "vertices_min",
+                                  "max": "vertices_max"})
+    table["coverage_pct"] = grouped["coverage_pct"].mean().to_numpy()
+    table["coverage_min_pct"] = grouped["coverage_pct"].min().to_numpy()
+    table["rooms_without_vertex"] = grouped["rooms_without_vertex"].sum().to_numpy()
+    table["elimination"] = memory.elimination
     table["components"] = "oracle L, R"
     return table
+
+
+def frames_map(steps: list[Step], stride: int) -> TopoMap:
+    """A map of every `stride`-th frame's observation, without edges (for size and coverage only)."""
+    topo = TopoMap("sptm")
+    for index in range(0, len(steps), stride):
+        topo.add_vertex(index, steps[index].observation)
+    return topo

@@ -21,7 +21,7 @@ PAPER = {  # success rate (%) at exploration lengths 500 / 1000 / 2000
 
 
 def episode_rows(evaluation: Evaluation, progress: bool = False) -> pd.DataFrame:
-    """Every episode of every method, house, sequence and exploration length."""
+    """Every episode of every method, house, sequence and exploration length (with the map's measures)."""
     params = evaluation.params
     lengths = list(params.explore.lengths)
     nav = params.nav
@@ -42,11 +42,11 @@ def episode_rows(evaluation: Evaluation, progress: bool = False) -> pd.DataFrame
             label = f"{context.name}/{sequence}"
             for (method, length), navigator in tqdm(methods.items(), desc=f"table1 {label}", disable=not progress):
                 world = context.world(sequence)
+                measures = context.measures(navigator.topo, steps[:length])
                 for episode in episodes:
                     row = run_episode(navigator, world, context.truth, episode, nav.step_budget, nav.success_radius_m)
-                    vertices = len(navigator.topo)
                     rows.append({"method": method, "length": length, "house": context.name, "sequence": sequence,
-                                 "vertices": vertices, **row})
+                                 "vertices": measures["vertices"], "coverage_pct": measures["coverage_pct"], **row})
     return pd.DataFrame(rows)
 
 
@@ -55,7 +55,8 @@ def summarize(rows: pd.DataFrame) -> pd.DataFrame:
     table = rows.groupby(["method", "length"], sort=False).agg(
         success_pct=("success", lambda s: 100.0 * s.mean()), spl=("spl", "mean"), soft_spl=("soft_spl", "mean"),
         path_length_m=("path_length_m", "mean"), steps=("steps", "mean"), replans=("replans", "mean"),
-        vertices=("vertices", "mean"), episodes=("success", "size")).reset_index()
+        vertices=("vertices", "mean"), coverage_pct=("coverage_pct", "mean"),
+        episodes=("success", "size")).reset_index()
     lengths = sorted(rows["length"].unique())
     table["paper_success_pct"] = [
         PAPER.get(method, (None,) * 3)[lengths.index(length)] if len(lengths) == 3 else None

@@ -1,4 +1,12 @@
-"""Table 2: connectivity of vertex pairs that are close in space (within r), by one edge and by two hops."""
+"""Table 2: connectivity of places that are close in space (within r), by one edge and by two hops.
+
+Pairs are exploration observations (steps more than `memory.min_gap` apart, so temporal neighbours do
+not count) whose true positions are at most r apart; each is mapped to the vertex that now stands for
+it (PTM: the vertex it was merged into; SPTM: its memory entry). A pair is connected when both map to
+one vertex or an edge joins their vertices. PTM is measured on the map as navigation uses it
+(sparsified with the default theta_sparsify) and, as a separate row, on the unsparsified map (every
+observation a vertex, shortcuts only), which is the graph the paper's sentence describes most directly.
+"""
 
 from __future__ import annotations
 
@@ -7,10 +15,12 @@ from pathlib import Path
 import networkx as nx
 import numpy as np
 import pandas as pd
+from scipy.spatial import cKDTree
 
 from ptm.config import Params
+from ptm.data.observations import Step
 from ptm.experiments.common import Evaluation, ptm_snapshots, sptm_map
-from ptm.memory.graph import TopoMap, positions
+from ptm.memory.graph import TopoMap
 
 RADII_M = (0.2, 0.5, 1.0)
 PAPER = {  # connected pairs (%) at r = 0.2 / 0.5 / 1.0 m
@@ -19,23 +29,28 @@ PAPER = {  # connected pairs (%) at r = 0.2 / 0.5 / 1.0 m
     "Ours theta_shortcut=0.9": (96.8, 87.5, 64.2),
     "Ours theta_shortcut=0.95": (96.3, 81.5, 42.0),
 }
+UNSPARSIFIED = " (unsparsified)"
 
 
-def pair_connectivity(topo: TopoMap, radii: tuple[float, ...] = RADII_M) -> list[dict]:
-    """For each r: pairs of vertices at most r apart (true positions), and how many an edge / two hops join."""
+def pair_connectivity(topo: TopoMap, steps: list[Step], min_gap: int,
+                      radii: tuple[float, ...] = RADII_M) -> list[dict]:
+    """For each r: close observation pairs, and the shares that one vertex, an edge or two hops join."""
+    xy = np.array([[step.observation.true_pose.x, step.observation.true_pose.y] for step in steps])
     vertices = topo.vertices
-    xy = positions(topo)
-    distance = np.hypot(*(xy[:, None, :] - xy[None, :, :]).transpose(2, 0, 1))
+    column = {vertex: index for index, vertex in enumerate(vertices)}
+    represents = topo.represents or {index: index for index in range(len(steps))}
+    rep = np.array([column[represents[index]] for index in range(len(steps))])
     adjacency = nx.to_numpy_array(topo.graph, nodelist=vertices, weight=None) > 0
-    two_hops = adjacency | ((adjacency.astype(np.float32) @ adjacency.astype(np.float32)) > 0)
-    upper = np.triu(np.ones_like(adjacency), k=1)
+    np.fill_diagonal(adjacency, True)
+    two_hops = (adjacency.astype(np.float32) @ adjacency.astype(np.float32)) > 0
+    tree = cKDTree(xy)
     rows = []
     for radius in radii:
-        pairs = upper & (distance <= radius)
-        count = int(pairs.sum())
-        rows.append({"r_m": radius, "pairs": count,
-                     "connected_pct": 100.0 * adjacency[pairs].mean() if count else float("nan"),
-                     "two_hop_pct": 100.0 * two_hops[pairs].mean() if count else float("nan")})
+        pairs = tree.query_pairs(radius, output_type="ndarray")
+        pairs = pairs[np.abs(pairs[:, 0] - pairs[:, 1]) > min_gap] if len(pairs) else pairs.reshape(0, 2)
+        a, b = rep[pairs[:, 0]], rep[pairs[:, 1]]
+        rows.append({"r_m": radius, "pairs": int(len(pairs)), "same_vertex": int((a == b).sum()),
+                     "connected": int(adjacency[a, b].sum()), "two_hop": int(two_hops[a, b].sum())})
     return rows
 
 
@@ -49,21 +64,24 @@ def table2(params: Params, data_dir: Path) -> pd.DataFrame:
             for sequence, steps in evaluation.sequences(context):
                 maps = {"SPTM": sptm_map(context, steps[:length], 1.0)}
                 for shortcut in params.memory.shortcut_thresholds:
-                    maps[f"Ours theta_shortcut={shortcut:g}"] = ptm_snapshots(
-                        context, steps, shortcut, params.memory.sparsify_threshold, [length])[length]
+                    label = f"Ours theta_shortcut={shortcut:g}"
+                    maps[label] = ptm_snapshots(context, steps, shortcut, params.memory.sparsify_threshold,
+                                                [length])[length]
+                    maps[label + UNSPARSIFIED] = ptm_snapshots(context, steps, shortcut, None, [length])[length]
                 for method, topo in maps.items():
-                    for row in pair_connectivity(topo):
+                    for row in pair_connectivity(topo, steps[:length], params.memory.min_gap):
                         rows.append({"method": method, "house": context.name, "sequence": sequence, **row})
     finally:
         evaluation.close()
     frame = pd.DataFrame(rows)
-    frame["connected"] = frame["connected_pct"] * frame["pairs"] / 100.0
-    frame["two_hop"] = frame["two_hop_pct"] * frame["pairs"] / 100.0
-    table = frame.groupby(["method", "r_m"], sort=False)[["pairs", "connected", "two_hop"]].sum().reset_index()
-    table["connected_pct"] = 100.0 * table["connected"] / table["pairs"].where(table["pairs"] > 0)
-    table["two_hop_pct"] = 100.0 * table["two_hop"] / table["pairs"].where(table["pairs"] > 0)
+    table = frame.groupby(["method", "r_m"], sort=False)[["pairs", "same_vertex", "connected", "two_hop"]].sum()
+    table = table.reset_index()
+    pairs = table["pairs"].where(table["pairs"] > 0)
+    for column in ("connected", "same_vertex", "two_hop"):
+        table[f"{column}_pct"] = 100.0 * table[column] / pairs
     table["paper_connected_pct"] = [PAPER.get(method, (None,) * 3)[RADII_M.index(r)]
                                     for method, r in zip(table["method"], table["r_m"])]
     table["exploration_length"] = length
+    table["pairs_min_gap_steps"] = params.memory.min_gap
     table["components"] = "oracle L, R"
-    return table.drop(columns=["connected", "two_hop"])
+    return table.drop(columns=["connected", "two_hop", "same_vertex"])

@@ -16,6 +16,7 @@ import pandas as pd
 from ptm.config import Params
 from ptm.data.observations import Observation
 from ptm.experiments.common import Evaluation, ptm_snapshots, sptm_map
+from ptm.experiments.measures import explored_mask
 from ptm.memory.graph import TopoMap
 from ptm.models.components import Reachability, Rotation
 from ptm.sim.camera import roll
@@ -54,7 +55,12 @@ def localize_checked(topo: TopoMap, reach: Reachability, rotation: Rotation, que
 
 
 def table4(params: Params, data_dir: Path) -> pd.DataFrame:
-    """Table 4 as a DataFrame (one row per method and exploration length)."""
+    """Table 4 as a DataFrame (one row per method and exploration length).
+
+    Queries are lattice nodes at random headings, drawn among the places the exploration prefix has
+    explored (accuracy_pct, the paper's setting as we read it) and over the whole house
+    (accuracy_house_pct); the map's coverage of explored space sits beside them.
+    """
     evaluation = Evaluation(params, Path(data_dir))
     nav, lengths = params.nav, list(params.explore.lengths)
     tolerance = math.radians(nav.cross_check_tolerance_deg)
@@ -64,31 +70,39 @@ def table4(params: Params, data_dir: Path) -> pd.DataFrame:
             nodes = context.truth.lattice.positions
             for sequence, steps in evaluation.sequences(context):
                 rng = np.random.default_rng(np.random.SeedSequence(params.seed, spawn_key=(37, sequence)))
-                picks = rng.integers(len(nodes), size=nav.localization_samples)
-                queries = [Observation(None, Pose(*nodes[pick], rng.uniform(-math.pi, math.pi))) for pick in picks]
                 snapshots = ptm_snapshots(context, steps, params.memory.shortcut_threshold,
                                           params.memory.sparsify_threshold, lengths)
                 for length in lengths:
+                    explored = np.flatnonzero(explored_mask(nodes, steps[:length], params.explore.explored_radius_m))
+                    picks = {"explored": rng.choice(explored, size=nav.localization_samples),
+                             "house": rng.integers(len(nodes), size=nav.localization_samples)}
                     setups = {"SPTM": (sptm_map(context, steps[:length], 1.0), context.oracle_reach(narrow=True), 1)}
                     for label, ways in (("Ours", 1), ("Ours 2-way crs-vali", 2), ("Ours 4-way crs-vali", 4)):
                         setups[label] = (snapshots[length], context.oracle_reach(), ways)
                     for method, (topo, reach, ways) in setups.items():
                         rotation = context.oracle_rotation(seed=sequence)
-                        for query in queries:
-                            vertex = localize_checked(topo, reach, rotation, query, ways, tolerance,
-                                                      nav.cross_check_candidates)
-                            error = topo.observations[vertex].true_pose.distance(query.true_pose)
-                            rows.append({"method": method, "length": length, "house": context.name,
-                                         "correct": error <= nav.localization_radius_m, "error_m": error,
-                                         "vertices": len(topo)})
+                        coverage = context.measures(topo, steps[:length])["coverage_pct"]
+                        for space, chosen in picks.items():
+                            for pick in chosen:
+                                query = Observation(None, Pose(*nodes[pick], rng.uniform(-math.pi, math.pi)))
+                                vertex = localize_checked(topo, reach, rotation, query, ways, tolerance,
+                                                          nav.cross_check_candidates)
+                                error = topo.observations[vertex].true_pose.distance(query.true_pose)
+                                rows.append({"method": method, "length": length, "house": context.name,
+                                             "space": space, "correct": error <= nav.localization_radius_m,
+                                             "error_m": error, "vertices": len(topo), "coverage_pct": coverage})
     finally:
         evaluation.close()
     frame = pd.DataFrame(rows)
-    table = frame.groupby(["method", "length"], sort=False).agg(
+    explored, house = frame[frame["space"] == "explored"], frame[frame["space"] == "house"]
+    table = explored.groupby(["method", "length"], sort=False).agg(
         accuracy_pct=("correct", lambda s: 100.0 * s.mean()), median_error_m=("error_m", "median"),
-        vertices=("vertices", "mean"), queries=("correct", "size")).reset_index()
+        vertices=("vertices", "mean"), coverage_pct=("coverage_pct", "mean"),
+        queries=("correct", "size")).reset_index()
+    table["accuracy_house_pct"] = house.groupby(["method", "length"], sort=False)["correct"].mean().to_numpy() * 100
     table["paper_accuracy_pct"] = [PAPER[method][lengths.index(length)] if len(lengths) == 3 else None
                                    for method, length in zip(table["method"], table["length"])]
     table["radius_m"] = nav.localization_radius_m
+    table["queries_in"] = "explored space (accuracy_pct); whole house (accuracy_house_pct)"
     table["components"] = "oracle L, R"
     return table

@@ -48,6 +48,7 @@ class TopoMap:
     graph: nx.Graph = field(default_factory=nx.Graph)
     observations: dict[int, Observation] = field(default_factory=dict)
     info: dict[str, Any] = field(default_factory=dict)
+    represents: dict[int, int] = field(default_factory=dict)  # exploration step -> vertex standing for it (evaluation)
 
     def add_vertex(self, vertex: int, observation: Observation) -> None:
         """Add a vertex holding `observation`."""

@@ -2,24 +2,28 @@
 
 Each new observation O_t becomes a vertex joined to the previous one by the odometry's pose change.
 Shortcuts go to every vertex older than t - k with L(O_t, O_i) > theta_shortcut, with rotation R(O_t,
-O_i) and displacement 0. Then the new vertex and each of its direct neighbours are tested: a vertex
-with two or more neighbours, every pair of which has L > theta_sparsify, is removed.
+O_i) and displacement 0 (as the paper says: merged edges that compose through a shortcut therefore
+carry a displacement error of up to the shortcut's true length). Then the new vertex and each of its
+direct neighbours are tested for elimination, by one of two rules (`memory.elimination`):
 
-Our choices where the paper is silent (also in the report):
-- a vertex with fewer than two neighbours is never removed (the rule would hold vacuously and the map
-  would never grow);
+- `literal`, section 4.2 as written: V_i goes when L(O_j, O_k) > theta_sparsify for every pair of its
+  neighbours. The rule never asks whether V_i's own place stays represented, and it empties rooms:
+  a vertex whose neighbours reach each other goes even when nothing else covers its place.
+- `coverage` (default), our reading: V_i goes only when one neighbour j can stand in for it,
+  L(O_j, O_i) > theta_sparsify and L(O_j, O_k) > theta_sparsify for every other neighbour k; V_i is
+  contracted into j (its edges move to j, poses composed through V_i). The best-scoring stand-in wins.
+
+Choices where the paper is silent (also in the report):
+- a vertex with fewer than two neighbours is never removed (the rule would hold vacuously);
 - neighbours are tested oldest first, the new vertex last, each once;
-- the neighbours of a removed vertex are joined pairwise (where not already joined), the pose change
-  composed through the removed vertex, the score L(O_j, O_k) that the rule just computed, so the map
-  stays connected;
-- the "previous vertex" of the next temporal edge is the last surviving one: when it is removed, its
-  best-scoring neighbour takes over, with the odometry composed through the removed vertex.
+- edges that a removal adds are "merged" edges, scored with the L that the rule just computed;
+- the "previous vertex" of the next temporal edge is the last surviving one: when it goes, its stand-in
+  (literal: its best-scoring neighbour) takes over, with the odometry composed through it;
+- every exploration step keeps a representative, the vertex that now stands for it (`represents`),
+  so evaluation can ask which vertex holds a place that the map has merged away.
 
-Measured, not settled: a new vertex's shortcut partners lie within r(theta_shortcut) of it, so two of
-them can be 2 r(theta_shortcut) apart; the rule can only remove it when that is below
-r(theta_sparsify). Where 2 r(theta_shortcut) > r(theta_sparsify) the count keeps growing on long 2-D
-explorations (oracle L on a tiny house, theta_shortcut 0.95 / theta_sparsify 0.9: 61 vertices at
-1000 steps, 411 at 2000); with 0.99 / 0.9 it saturates (28 -> 47).
+Map sizes and coverage come from measurement, not from this docstring: `ptm evaluate figure5` (and
+`ptm bench build-map`) report them for the current params.
 """
 
 from __future__ import annotations
@@ -31,6 +35,8 @@ from ptm.memory.graph import TopoMap
 from ptm.models.components import Reachability, Rotation
 from ptm.sim.geometry import Pose
 
+ELIMINATION_RULES = ("coverage", "literal")
+
 
 @dataclass
 class PTMBuilder:
@@ -41,10 +47,16 @@ class PTMBuilder:
     shortcut_threshold: float
     sparsify_threshold: float | None
     min_gap: int = 10
+    elimination: str = "coverage"
     topo: TopoMap = field(default_factory=lambda: TopoMap("ptm"))
     anchor: int | None = None
     since_anchor: Pose = field(default_factory=lambda: Pose(0.0, 0.0, 0.0))
     counts: dict[str, int] = field(default_factory=lambda: {"steps": 0, "shortcuts": 0, "removed": 0})
+    members: dict[int, list[int]] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.elimination not in ELIMINATION_RULES:
+            raise ValueError(f"elimination {self.elimination!r}: expected one of {ELIMINATION_RULES}")
 
     def add(self, step: Step) -> None:
         """Take one exploration step: its observation and the odometry since the previous step."""
@@ -52,6 +64,7 @@ class PTMBuilder:
         self.counts["steps"] += 1
         topo = self.topo
         topo.add_vertex(t, step.observation)
+        self.members[t] = [t]
         if self.anchor is not None:
             relative = self.since_anchor.compose(step.odometry)
             score = self.reach.scores(topo.observations[self.anchor], [step.observation])[0]
@@ -70,35 +83,67 @@ class PTMBuilder:
                 if vertex in topo.graph:
                     self._maybe_remove(vertex)
 
+    def _literal_plan(self, vertex: int, around: list[int]) -> tuple[int, dict[tuple[int, int], float]] | None:
+        """Section 4.2: every pair of neighbours mutually reachable; the heir is the best-scoring neighbour."""
+        topo, pair_scores = self.topo, {}
+        for index, j in enumerate(around[:-1]):
+            later = around[index + 1:]
+            scores = self.reach.scores(topo.observations[j], [topo.observations[k] for k in later])
+            if (scores <= self.sparsify_threshold).any():
+                return None
+            pair_scores.update({(j, k): float(score) for k, score in zip(later, scores)})
+        heir = max(around, key=lambda other: topo.graph.edges[vertex, other]["score"])
+        return heir, pair_scores
+
+    def _coverage_plan(self, vertex: int, around: list[int]) -> tuple[int, dict[tuple[int, int], float]] | None:
+        """One neighbour j reaches the vertex and every other neighbour: the best such j stands in."""
+        topo, best = self.topo, None
+        for j in around:
+            others = [k for k in around if k != j]
+            scores = self.reach.scores(topo.observations[j], [topo.observations[vertex]] +
+                                       [topo.observations[k] for k in others])
+            if (scores > self.sparsify_threshold).all() and (best is None or scores[0] > best[0]):
+                best = (float(scores[0]), j, {(j, k): float(score) for k, score in zip(others, scores[1:])})
+        return None if best is None else (best[1], best[2])
+
     def _maybe_remove(self, vertex: int) -> bool:
         topo = self.topo
         around = topo.neighbours(vertex)
         if len(around) < 2:
             return False
-        pair_scores = {}
-        for index, j in enumerate(around[:-1]):
-            later = around[index + 1:]
-            scores = self.reach.scores(topo.observations[j], [topo.observations[k] for k in later])
-            if (scores <= self.sparsify_threshold).any():
-                return False
-            pair_scores.update({(j, k): float(score) for k, score in zip(later, scores)})
+        plan = (self._coverage_plan if self.elimination == "coverage" else self._literal_plan)(vertex, around)
+        if plan is None:
+            return False
+        heir, pair_scores = plan
         for (j, k), score in pair_scores.items():
             if not topo.graph.has_edge(j, k):
                 topo.add_edge(j, k, topo.relative(j, vertex).compose(topo.relative(vertex, k)), score, "merged")
         if vertex == self.anchor:
-            best = max(around, key=lambda other: topo.graph.edges[vertex, other]["score"])
-            self.since_anchor = topo.relative(best, vertex).compose(self.since_anchor)
-            self.anchor = best
+            self.since_anchor = topo.relative(heir, vertex).compose(self.since_anchor)
+            self.anchor = heir
+        self.members[heir].extend(self.members.pop(vertex))
         topo.remove_vertex(vertex)
         self.counts["removed"] += 1
         return True
+
+    def represents(self) -> dict[int, int]:
+        """Exploration step -> the vertex that now stands for it."""
+        return {step: vertex for vertex, steps in self.members.items() for step in steps}
+
+    def snapshot(self) -> TopoMap:
+        """A copy of the map as it is now (later steps do not change it), with its settings and counts."""
+        snapshot = TopoMap("ptm", self.topo.graph.copy(), dict(self.topo.observations), dict(self.counts),
+                           self.represents())
+        snapshot.info.update(shortcut_threshold=self.shortcut_threshold, sparsify_threshold=self.sparsify_threshold,
+                             min_gap=self.min_gap, elimination=self.elimination, length=self.counts["steps"])
+        return snapshot
 
     def build(self, steps: list[Step]) -> TopoMap:
         """Add every step and return the map."""
         for step in steps:
             self.add(step)
-        self.topo.info.update(self.counts, shortcut_threshold=self.shortcut_threshold,
-                              sparsify_threshold=self.sparsify_threshold, min_gap=self.min_gap)
+        self.topo.info.update(self.snapshot().info)
+        self.topo.represents = self.represents()
         return self.topo
 
 
@@ -111,4 +156,3 @@ def vertex_counts(builder: PTMBuilder, steps: list[Step], lengths: list[int]) ->
             counts.append(len(builder.topo))
             marks.pop(0)
     return counts + [len(builder.topo)] * len(marks)
-

@@ -22,10 +22,13 @@ from ptm.sim.motion import Action
 
 @dataclass(frozen=True)
 class PoseHint:
-    """Where the controller's target lies in the agent's current frame: bearing (rad, CCW) and distance."""
+    """Where the controller's target lies in the agent's current frame: bearing (rad, CCW, in (-pi, pi]) and distance."""
 
     bearing: float
     distance: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "bearing", math.pi - (math.pi - self.bearing) % (2.0 * math.pi))
 
     @classmethod
     def towards(cls, point: Pose) -> "PoseHint":

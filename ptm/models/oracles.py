@@ -1,22 +1,24 @@
-"""Oracle components: the simulator's ground truth behind the C, L and R interfaces.
+"""Oracle components: the simulator's ground truth behind the C, L and R interfaces, each as limited
+as the network it stands for (ARCHITECTURE.md section 4).
 
-They test the memory and navigation code before any network exists, and bound what networks could do.
+C (`LocalOracleController`): knows its own true pose and the occupancy within `sense_m` of it, plans
+on that local map (unknown cells count as free) and steers like the expert. It learns where its target
+is only the way a learned C could: the target's true position when the target is in sight (line of
+sight, within `sight_m`, and for a narrow view facing within half the field of view of the target's
+heading: what a visual match gives), the pose hint otherwise, and nothing at all without a hint (it
+then turns in place, scanning). So it fails for a bad hint, an unseen target or an obstacle it meets
+too late, and a map that gives no path gives it nothing to follow.
 
-L_oracle(a, b) = p_max * sigmoid((reach_m - g) / width_m) * exp(-(g - e) / detour_scale_m), with e the
-straight distance and g the geodesic one (g = e when the segment is navigable, i.e. in line of sight,
-else the lattice geodesic table): a local controller gets round a chair, not round the house. Optional
-Gaussian noise on the probability. The default curve (p_max 1, reach 2.2 m, width 0.5 m) follows the
-near range of Table 5's "C w/o dp" row, since L sees no pose: L(0.5 m) = 0.968 and L(1 m) = 0.917
-against the paper's 98.0% and 93.5%. It is sharper further out (L(3 m) = 0.17 against 42%), which puts
-the paper's thresholds at radii a panorama map can use (0.95: 0.73 m, 0.9: 1.10 m, 0.8: 1.51 m,
-0.6: 2.0 m). For SPTM's narrow view (fov_deg set) the headings must also agree within half the field
-of view, else L = 0: two narrow views looking different ways share nothing, which is the limit
-panoramas remove.
+L (`OracleReachability`): L(a, b) = p_max * sigmoid((reach_m - g) / width_m) * exp(-(g - e) /
+detour_scale_m), e the straight distance, g the geodesic one (g = e in line of sight, else the lattice
+geodesic table). The curve (`LCurve`) is fitted to the local oracle C's own measured success against
+distance (`ptm calibrate`, ptm.models.calibration), as section 4.1.2 labels L by C's success; the params
+curve is the fallback (`oracle.l_curve: params`). For SPTM's narrow view the headings must also agree
+within half the field of view, else L = 0.
 
-R_oracle is the exact heading difference (optional Gaussian noise) for panoramas of one place and a
-random angle for unrelated ones. C_oracle drives the expert along the optimal path to the target's true
-position, ignoring the hint, and once there turns to the target's heading (a narrow view is only
-recognised facing the same way).
+R (`OracleRotation`): the exact heading difference (optional Gaussian noise) while the two panoramas
+overlap, i.e. their positions are in line of sight and at most `overlap_m` apart; a random angle
+otherwise. Its failure follows view overlap, not Table 4's 1.5 m success radius.
 """
 
 from __future__ import annotations
@@ -33,9 +35,9 @@ from ptm.data.ground_truth import GroundTruth
 from ptm.data.observations import Observation
 from ptm.models.components import PoseHint
 from ptm.sim.geodesic import inflated_costs
-from ptm.sim.geometry import wrap_angle
+from ptm.sim.geometry import Pose, wrap_angle
 from ptm.sim.motion import Action
-
+from ptm.sim.occupancy import OccupancyGrid
 
 NEGLIGIBLE_WIDTHS = 7.0  # beyond reach + 7 widths L < 0.001: scored 0 without a line-of-sight test
 
@@ -44,23 +46,49 @@ def _positions(observations: Sequence[Observation]) -> np.ndarray:
     return np.array([[obs.true_pose.x, obs.true_pose.y] for obs in observations], dtype=np.float64)
 
 
+def headings_agree(a: np.ndarray, b: np.ndarray, fov_deg: float) -> np.ndarray:
+    """Whether headings a and b (radians) lie within half a field of view of each other."""
+    gap = np.abs((np.asarray(b) - np.asarray(a) + math.pi) % (2 * math.pi) - math.pi)
+    return gap <= math.radians(fov_deg) / 2
+
+
+def travel_distances(truth: GroundTruth, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(g, e) per pair: the geodesic metres a controller must cover (straight in line of sight) and the straight ones."""
+    a, b = np.atleast_2d(a), np.atleast_2d(b)
+    straight = np.hypot(*(b - a).T)
+    visible = truth.nodes_visible(a, b)
+    return np.where(visible, straight, truth.geodesic(a, b)), straight
+
+
+@dataclass(frozen=True)
+class LCurve:
+    """The oracle L's calibration curve: L from the geodesic distance and the detour over the straight one."""
+
+    max_probability: float
+    reach_m: float
+    width_m: float
+    detour_scale_m: float
+
+    def __call__(self, geodesic: np.ndarray, straight: np.ndarray) -> np.ndarray:
+        base = self.max_probability / (1.0 + np.exp((np.asarray(geodesic) - self.reach_m) / self.width_m))
+        return base * np.exp(-(np.asarray(geodesic) - np.asarray(straight)) / self.detour_scale_m)
+
+    def radius(self, threshold: float) -> float:
+        """The straight-line distance (no detour) where L falls to `threshold` (0 when L(0) is below it)."""
+        if threshold >= self.max_probability:
+            return 0.0
+        return max(0.0, self.reach_m + self.width_m * math.log(self.max_probability / threshold - 1.0))
+
+
 @dataclass
 class OracleReachability:
-    """Ground-truth L: close (geodesic) and in line of sight."""
+    """Ground-truth L: close (geodesic) and in line of sight, on the calibration curve."""
 
     truth: GroundTruth
-    reach_m: float = 2.2
-    width_m: float = 0.5
-    max_probability: float = 1.0
-    detour_scale_m: float = 1.0
+    curve: LCurve
     fov_deg: float | None = None
     noise_std: float = 0.0
     rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng(0))
-
-    def probability(self, geodesic: np.ndarray, straight: np.ndarray) -> np.ndarray:
-        """The calibration curve: L from the geodesic distance and the detour it takes over the straight one."""
-        base = self.max_probability / (1.0 + np.exp((geodesic - self.reach_m) / self.width_m))
-        return base * np.exp(-(geodesic - straight) / self.detour_scale_m)
 
     def scores(self, query: Observation, candidates: Sequence[Observation]) -> np.ndarray:
         """L(query, candidate) for every candidate."""
@@ -72,14 +100,11 @@ class OracleReachability:
         seen = np.ones(len(others), dtype=bool)
         if self.fov_deg is not None:
             headings = np.array([obs.true_pose.theta for obs in candidates])
-            gap = np.abs((headings - query.true_pose.theta + math.pi) % (2 * math.pi) - math.pi)
-            seen = gap <= math.radians(self.fov_deg) / 2
+            seen = headings_agree(query.true_pose.theta, headings, self.fov_deg)
         euclidean = np.hypot(*(others - here).T)
-        near = seen & (euclidean < self.reach_m + NEGLIGIBLE_WIDTHS * self.width_m)
+        near = seen & (euclidean < self.curve.reach_m + NEGLIGIBLE_WIDTHS * self.curve.width_m)
         if near.any():
-            visible = self.truth.nodes_visible(here[near], others[near])
-            geodesic = np.where(visible, euclidean[near], self.truth.geodesic(here[near], others[near]))
-            score[near] = self.probability(geodesic, euclidean[near])
+            score[near] = self.curve(*travel_distances(self.truth, here[near], others[near]))
         if self.noise_std > 0:
             score = np.clip(score + self.rng.normal(0.0, self.noise_std, len(score)), 0.0, 1.0)
         return score
@@ -87,46 +112,107 @@ class OracleReachability:
 
 @dataclass
 class OracleRotation:
-    """Ground-truth R: the exact heading difference for panoramas of one place (optionally noisy).
+    """Ground-truth R: the exact heading difference while two panoramas overlap, a random angle otherwise."""
 
-    Panoramas more than `same_place_m` apart share no view to align, so R answers a random angle, as a
-    network would; that is what lets the cross-checks of Table 4 reject a wrong localization.
-    """
-
+    truth: GroundTruth
+    overlap_m: float = 3.0
     noise_deg: float = 0.0
-    same_place_m: float = 1.5
     rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng(0))
+
+    def overlaps(self, a: Pose, b: Pose) -> bool:
+        """Whether the views from a and b share what they see: in line of sight and close enough."""
+        if a.distance(b) > self.overlap_m:
+            return False
+        return bool(self.truth.line_of_sight(np.array([[a.x, a.y]]), np.array([[b.x, b.y]]))[0])
 
     def rotation(self, a: Observation, b: Observation) -> float:
         """The counter-clockwise rotation from a's heading to b's."""
-        if a.true_pose.distance(b.true_pose) > self.same_place_m:
+        if not self.overlaps(a.true_pose, b.true_pose):
             return float(self.rng.uniform(-math.pi, math.pi))
         noise = self.rng.normal(0.0, math.radians(self.noise_deg)) if self.noise_deg > 0 else 0.0
         return wrap_angle(b.true_pose.theta - a.true_pose.theta + noise)
 
 
-class OracleController:
-    """Ground-truth C: the expert's optimal-path policy towards the target's true position."""
+def local_window(grid: OccupancyGrid, costs: np.ndarray, centre: Pose, sense_m: float,
+                 goal: tuple[float, float]) -> tuple[OccupancyGrid, np.ndarray]:
+    """The grid as a local controller knows it: true occupancy within `sense_m` of `centre`, free beyond.
 
-    def __init__(self, truth: GroundTruth, world: WorldParams, explore: ExploreParams, motion: MotionParams) -> None:
-        self.expert = Expert(truth.grid, inflated_costs(truth.grid, world), explore, motion)
-        self._goal: tuple[float, float] | None = None
+    The window spans the sensed disc and the goal (with half a metre around it), clipped to the grid.
+    """
+    res = grid.resolution
+    margin = 0.5
+    xs = (min(centre.x - sense_m, goal[0] - margin), max(centre.x + sense_m, goal[0] + margin))
+    ys = (min(centre.y - sense_m, goal[1] - margin), max(centre.y + sense_m, goal[1] + margin))
+    rows, cols = grid.shape
+    (r0, r1), (c0, c1) = grid.cell_of(np.array(xs), np.array(ys))
+    r0, r1 = int(np.clip(r0, 0, rows - 1)), int(np.clip(r1, 0, rows - 1)) + 1
+    c0, c1 = int(np.clip(c0, 0, cols - 1)), int(np.clip(c1, 0, cols - 1)) + 1
+    cx, cy = grid.centre_of(np.arange(r0, r1)[:, None], np.arange(c0, c1)[None, :])
+    unknown = np.hypot(cx - centre.x, cy - centre.y) > sense_m
+    navigable = grid.navigable[r0:r1, c0:c1] | unknown
+    window_costs = np.where(unknown, 1.0, costs[r0:r1, c0:c1])
+    origin = (grid.origin[0] + c0 * res, grid.origin[1] + r0 * res)
+    window = OccupancyGrid(origin, res, grid.free[r0:r1, c0:c1] | unknown, grid.clearance[r0:r1, c0:c1], navigable)
+    return window, window_costs
+
+
+class LocalOracleController:
+    """C with a local controller's knowledge: own pose, nearby occupancy, the target only in sight or by hint."""
+
+    def __init__(self, truth: GroundTruth, world: WorldParams, explore: ExploreParams, motion: MotionParams,
+                 sense_m: float, sight_m: float, fov_deg: float | None = None, replan_steps: int = 4) -> None:
+        self.truth, self.explore, self.motion = truth, explore, motion
+        self.sense_m, self.sight_m, self.fov_deg, self.replan_steps = sense_m, sight_m, fov_deg, replan_steps
+        self.costs = inflated_costs(truth.grid, world)
+        self.half_turn = math.radians(motion.turn_deg) / 2
+        self._expert: Expert | None = None
+        self._planned: tuple[float, float, float, float, int] | None = None  # goal x, y, centre x, y, age
         self._last: tuple[float, float, Action] | None = None
 
+    def sees(self, here: Pose, there: Pose) -> bool:
+        """Whether a visual match would place the target: in line of sight, close, facing alike for a narrow view."""
+        if here.distance(there) > self.sight_m:
+            return False
+        if self.fov_deg is not None and not headings_agree(here.theta, there.theta, self.fov_deg):
+            return False
+        return bool(self.truth.line_of_sight(np.array([[here.x, here.y]]), np.array([[there.x, there.y]]))[0])
+
+    def belief(self, current: Observation, target: Observation, hint: PoseHint | None) -> tuple[tuple[float, float] | None, bool]:
+        """Where C thinks the target is (world x, y; None: no idea) and whether it sees it."""
+        here, there = current.true_pose, target.true_pose
+        if self.sees(here, there):
+            return (there.x, there.y), True
+        if hint is None:
+            return None, False
+        point = here.compose(hint.as_point())
+        return (point.x, point.y), False
+
+    def _plan(self, pose: Pose, goal: tuple[float, float], blocked: bool) -> Expert:
+        planned = self._planned
+        stale = (planned is None or blocked or planned[4] >= self.replan_steps
+                 or math.hypot(goal[0] - planned[0], goal[1] - planned[1]) > 0.2
+                 or math.hypot(pose.x - planned[2], pose.y - planned[3]) > self.sense_m / 2)
+        if stale or self._expert is None:
+            window, costs = local_window(self.truth.grid, self.costs, pose, self.sense_m, goal)
+            self._expert = Expert(window, costs, self.explore, self.motion, cached_goals=1)
+            self._expert.set_goal(*goal)
+            self._planned = (goal[0], goal[1], pose.x, pose.y, 0)
+        else:
+            self._planned = planned[:4] + (planned[4] + 1,)
+        return self._expert
+
     def act(self, current: Observation, target: Observation, hint: PoseHint | None) -> Action:
-        """Step along the optimal path to `target` (the hint is not needed with ground truth)."""
-        goal = (target.true_pose.x, target.true_pose.y)
-        if goal != self._goal:
-            self.expert.set_goal(*goal)
-            self._goal = goal
+        """The next action towards `target`."""
         pose = current.true_pose
-        if self.expert.reached(pose):
-            error = wrap_angle(target.true_pose.theta - pose.theta)
-            action = Action.LEFT if error >= 0 else Action.RIGHT
-            self._last = (pose.x, pose.y, action)
-            return action
+        goal, seen = self.belief(current, target, hint)
         blocked = self._last is not None and self._last[2] == Action.FORWARD and \
             math.hypot(pose.x - self._last[0], pose.y - self._last[1]) < 0.01
-        action = self.expert.act(pose, blocked)
+        if goal is None:
+            action = Action.LEFT
+        elif math.hypot(goal[0] - pose.x, goal[1] - pose.y) <= self.explore.goal_tolerance_m:
+            error = wrap_angle(target.true_pose.theta - pose.theta) if seen else 1.0
+            action = Action.LEFT if error >= 0 else Action.RIGHT
+        else:
+            action = self._plan(pose, goal, blocked).act(pose, blocked)
         self._last = (pose.x, pose.y, action)
         return action

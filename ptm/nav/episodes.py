@@ -1,6 +1,7 @@
 """Navigation episodes: start and goal a set geodesic distance apart, run, measure.
 
-Every result row carries the success radius, the distance type and the step budget it was judged by.
+Every result row carries the success radius, the distance type and the step budget it was judged by
+(definitions in ptm.nav.metrics).
 """
 
 from __future__ import annotations
@@ -63,19 +64,20 @@ def run_episode(navigator: Navigator, world: NavWorld, truth: GroundTruth, episo
                 radius_m: float) -> dict[str, Any]:
     """Run one episode and measure it."""
     goal = world.observe_at(episode.goal)
-    start = world.reset(episode.start)
+    start = world.reset(episode.start, episode.goal, radius_m)
     log = navigator.run(world, start, goal, budget)
     final = world.pose
     final_euclid = math.hypot(final.x - episode.goal.x, final.y - episode.goal.y)
     final_geodesic = float(truth.geodesic(np.array([[final.x, final.y]]), np.array([[episode.goal.x, episode.goal.y]]))[0])
-    succeeded = metrics.success(final_euclid, radius_m)
+    succeeded = world.reached
     return {
         "episode": episode.number, "success": succeeded,
         "spl": metrics.spl(succeeded, episode.geodesic_m, world.travelled),
         "soft_spl": metrics.soft_spl(episode.geodesic_m, final_geodesic, episode.geodesic_m, world.travelled),
         "path_length_m": world.travelled, "shortest_m": episode.geodesic_m, "steps": world.steps,
         "replans": log.replans, "vertices_reached": log.vertices_reached, "planned_vertices": log.planned_vertices,
-        "stopped": log.stopped, "collisions": world.collisions, "final_distance_m": final_euclid,
-        "success_radius_m": radius_m, "distance_type": "euclidean to goal; SPL over geodesic shortest path",
+        "collisions": world.collisions, "final_distance_m": final_euclid,
+        "success_radius_m": radius_m,
+        "distance_type": "euclidean, reached at any step (episode ends there); SPL over geodesic shortest path",
         "step_budget": budget,
     }

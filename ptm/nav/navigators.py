@@ -1,17 +1,22 @@
-"""Navigation with a map: PTM's (section 4.3) and SPTM's.
+"""Navigation with a map: PTM's (section 4.3) and SPTM's (Savinov et al., 2018, as its code does it).
+
+Both run until the world says the episode is over (goal reached or budget spent, ptm.nav.world).
 
 PTM: localize start and goal by argmax L; plan with Dijkstra; follow the path with C, feeding the pose
 hint (theta_i + theta1_{i,i+1}, D_{i,i+1}) that odometry updates every step; a vertex is reached when
 L(O_current, O_next) > theta_reach, and R(O_current, O_vertex) re-anchors the heading there; when
 L(O_current, O_next) has fallen for more than `fall_steps` consecutive steps the agent re-localizes
 and re-plans if its vertex changed. After the goal vertex the target is the goal observation itself,
-with no metric hint; the episode ends when L(O_current, O_goal) > theta_reach or the budget runs out.
+with no metric hint. With no path to the goal vertex the agent has nothing to follow but the goal
+observation.
 
-SPTM: every step, localize (among vertices a few hops from the last one while one of them matches,
-as SPTM does against erratic jumps; over the whole map otherwise), take the shortest path (in hops) to the goal vertex and pick as waypoint
-the farthest of the next `horizon` path vertices whose L exceeds `waypoint_threshold` (the next one
-otherwise, and the one after it once that is reached); C steers to it from images alone (no hint). SPTM re-plans every step by design, so its
-log counts waypoint switches (as vertices reached), not re-plans.
+SPTM: the goal is localized as the median (by memory index) of the `neighbours` best-scoring vertices
+and joined to the graph; every step the agent localizes along the prefix of its last shortest path
+(`horizon` + 1 vertices) when one of them scores `local_threshold` (SPTM's s_local), else as the median
+of the vertices above max(`waypoint_threshold`, the k-th best score); paths are shortest in hops. The
+waypoint is the farthest of the next 1..`horizon` path vertices scoring `waypoint_threshold` (s_reach),
+else the next one. C steers to it from images alone (no hint). Not localized: a few random actions, as
+SPTM's navigator does. SPTM re-plans every step by design, so its log counts waypoint switches.
 """
 
 from __future__ import annotations
@@ -26,13 +31,15 @@ from ptm.memory.graph import TopoMap
 from ptm.models.components import Controller, PoseHint, Reachability, Rotation
 from ptm.nav.planner import localize, plan
 from ptm.nav.world import NavWorld
+from ptm.sim.motion import Action
+
+GOAL = -1  # SPTM's goal node, joined to the graph for the episode
 
 
 @dataclass
 class NavLog:
     """What happened in one episode, as the agent saw it."""
 
-    stopped: bool = False
     replans: int = 0
     vertices_reached: int = 0
     planned_vertices: int = 0
@@ -69,16 +76,15 @@ class PTMNavigator:
         index = 0
         hint = self._hint(observation, path, index)
         previous_score, falling = -1.0, 0
-        while world.steps < budget:
+        while not world.done(budget):
             at_goal_vertex = index + 1 >= len(path)
             target = goal if at_goal_vertex else self.topo.observations[path[index + 1]]
             observation, odometry = world.step(self.controller.act(observation, target, hint))
             hint = hint.after(odometry) if hint is not None else None
+            if at_goal_vertex:
+                continue
             score = float(self.reach.scores(observation, [target])[0])
             if score > self.reach_threshold:
-                if at_goal_vertex:
-                    log.stopped = True
-                    return log
                 index += 1
                 log.vertices_reached += 1
                 hint = self._hint(observation, path, index)
@@ -104,53 +110,70 @@ class SPTMNavigator:
     topo: TopoMap
     reach: Reachability
     controller: Controller
-    reach_threshold: float
     waypoint_threshold: float = 0.95
-    horizon: int = 5
-    _previous: int | None = field(default=None, init=False, repr=False)
+    local_threshold: float = 0.7
+    horizon: int = 7
+    neighbours: int = 5
+    explore_actions: int = 5
+    seed: int = 0
+    _paths: dict[int, list[int]] = field(default_factory=dict, init=False, repr=False)
+    _last: int | None = field(default=None, init=False, repr=False)
 
-    def _localize(self, observation: Observation) -> int:
-        """Near the previous vertex (within `horizon` hops) when that still matches; anywhere otherwise."""
-        if self._previous is not None:
-            nearby = sorted(nx.single_source_shortest_path_length(self.topo.graph, self._previous, self.horizon))
-            scores = self.reach.scores(observation, [self.topo.observations[v] for v in nearby])
-            best = int(np.argmax(scores))
-            if scores[best] > self.waypoint_threshold:
-                self._previous = nearby[best]
-                return self._previous
-        self._previous, _ = localize(self.topo, self.reach, observation)
-        return self._previous
+    def _median_of_best(self, scores: np.ndarray, vertices: list[int], floor: float) -> int | None:
+        """SPTM's knn-median: the median (by memory index) of the vertices scoring at least max(floor, k-th best)."""
+        k = min(self.neighbours, len(scores))
+        threshold = max(floor, float(np.partition(scores, len(scores) - k)[len(scores) - k]))
+        chosen = sorted(vertex for vertex, score in zip(vertices, scores) if score >= threshold)
+        return chosen[len(chosen) // 2] if chosen else None
 
-    def _waypoint(self, observation: Observation, goal_vertex: int) -> int | None:
-        vertex = self._localize(observation)
-        try:
-            path = nx.shortest_path(self.topo.graph, vertex, goal_vertex)
-        except nx.NetworkXNoPath:
-            return None
-        ahead = path[1 : 1 + self.horizon]
-        if not ahead:
-            return None
-        scores = self.reach.scores(observation, [self.topo.observations[v] for v in ahead])
-        recognised = [index for index, score in enumerate(scores) if score > self.waypoint_threshold]
-        index = recognised[-1] if recognised else 0
-        if scores[index] > self.reach_threshold and index + 1 < len(ahead):
-            index += 1  # already at the farthest recognised vertex: head for the one after it
-        return ahead[index]
+    def _localize(self, scores: dict[int, float]) -> int | None:
+        if self._last is not None:
+            prefix = [vertex for vertex in self._paths[self._last][: self.horizon + 1] if vertex != GOAL]
+            if prefix:
+                best = max(prefix, key=lambda vertex: scores[vertex])
+                if scores[best] >= self.local_threshold:
+                    return best
+        vertices = self.topo.vertices
+        return self._median_of_best(np.array([scores[v] for v in vertices]), vertices, self.waypoint_threshold)
+
+    def _waypoint(self, vertex: int, scores: dict[int, float]) -> int:
+        path = self._paths[vertex]
+        upper = len(path) - 1
+        best = min(1, upper)
+        for ahead in range(min(1, upper), min(self.horizon, upper) + 1):
+            if scores[path[ahead]] >= self.waypoint_threshold:
+                best = ahead
+        return path[best]
 
     def run(self, world: NavWorld, observation: Observation, goal: Observation, budget: int) -> NavLog:
         """Navigate from `observation` to `goal` within `budget` steps."""
         log = NavLog()
-        goal_vertex, _ = localize(self.topo, self.reach, goal)
-        self._previous = None
+        rng = np.random.default_rng(self.seed)
+        vertices = self.topo.vertices
+        observations = [self.topo.observations[vertex] for vertex in vertices]
+        goal_scores = self.reach.scores(goal, observations)
+        goal_vertex = self._median_of_best(goal_scores, vertices, 0.0)
+        graph = self.topo.graph.copy()
+        graph.add_edge(goal_vertex, GOAL)
+        self._paths = nx.shortest_path(graph, target=GOAL)
+        self._last = None
         last_waypoint = None
-        while world.steps < budget:
-            if float(self.reach.scores(observation, [goal])[0]) > self.reach_threshold:
-                log.stopped = True
-                return log
-            waypoint = self._waypoint(observation, goal_vertex)
-            target = goal if waypoint is None else self.topo.observations[waypoint]
+        while not world.done(budget):
+            scores = dict(zip(vertices, self.reach.scores(observation, observations).tolist()))
+            scores[GOAL] = float(self.reach.scores(observation, [goal])[0])
+            vertex = self._localize(scores)
+            self._last = vertex if vertex in self._paths else None
+            if self._last is None:
+                for _ in range(self.explore_actions):
+                    if world.done(budget):
+                        break
+                    observation, _ = world.step(Action(int(rng.integers(len(Action)))))
+                continue
+            waypoint = self._waypoint(self._last, scores)
+            target = goal if waypoint == GOAL else self.topo.observations[waypoint]
             if waypoint != last_waypoint:
                 log.vertices_reached += last_waypoint is not None
                 last_waypoint = waypoint
+            log.planned_vertices = max(log.planned_vertices, len(self._paths[self._last]) - 1)
             observation, _ = world.step(self.controller.act(observation, target, None))
         return log

@@ -1,4 +1,9 @@
-"""The world as the navigator meets it: act, then observe and read the odometry."""
+"""The world as the navigator meets it: act, then observe and read the odometry.
+
+The world also holds the episode's goal and ends the episode once the agent has come within the
+success radius of it (the simulator's check, as SPTM's evaluation does: the paper's action space has
+no stop action). Navigators read only `done`, never the goal's position.
+"""
 
 from __future__ import annotations
 
@@ -6,6 +11,7 @@ from dataclasses import dataclass, field
 
 from ptm.data.obs_store import ObservationStore
 from ptm.data.observations import Observation
+from ptm.nav import metrics
 from ptm.sim.geometry import Pose
 from ptm.sim.motion import Action, MotionModel
 from ptm.sim.scene import Scene
@@ -22,16 +28,29 @@ class NavWorld:
     travelled: float = 0.0
     steps: int = 0
     collisions: int = 0
+    goal: Pose | None = None
+    success_radius_m: float = 0.5
+    reached: bool = False
 
     def observe_at(self, pose: Pose) -> Observation:
         """The observation at any pose (panorama from the store, or none without one)."""
         panorama = self.store.observe(pose.x, pose.y, pose.theta) if self.store is not None else None
         return Observation(panorama, pose)
 
-    def reset(self, pose: Pose) -> Observation:
-        """Put the agent at `pose` and return what it sees."""
+    def _check(self) -> None:
+        if self.goal is not None and metrics.success(self.pose.distance(self.goal), self.success_radius_m):
+            self.reached = True
+
+    def reset(self, pose: Pose, goal: Pose | None = None, success_radius_m: float = 0.5) -> Observation:
+        """Put the agent at `pose` (with the episode's goal, if any) and return what it sees."""
         self.pose, self.travelled, self.steps, self.collisions = pose, 0.0, 0, 0
+        self.goal, self.success_radius_m, self.reached = goal, success_radius_m, False
+        self._check()
         return self.observe_at(pose)
+
+    def done(self, budget: int) -> bool:
+        """Whether the episode is over: the goal reached or the step budget spent."""
+        return self.reached or self.steps >= budget
 
     def step(self, action: Action) -> tuple[Observation, Pose]:
         """Execute an action; the new observation and the odometry reading."""
@@ -40,4 +59,5 @@ class NavWorld:
         self.pose = result.pose
         self.steps += 1
         self.collisions += int(result.collided)
+        self._check()
         return self.observe_at(self.pose), result.odometry

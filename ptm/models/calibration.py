@@ -1,0 +1,232 @@
+"""Oracle L's curve fitted to the local oracle C's own measured success against distance.
+
+Section 4.1.2 labels L by the trained C's rollouts (1 = C reached the target), so the oracle L must
+predict the oracle C it stands beside. On the training houses, start/target pairs are drawn on the
+exploration sequences (targets at a uniform straight distance up to `calibration_max_distance_m`, at
+most `calibration_max_gap_steps` steps apart); C starts at the start's true pose with the hint that the
+map's temporal chain would give (the noisy odometry composed from start to target), and succeeds when
+it comes within the success radius in `calibration_budget_steps` steps (Table 5's protocol). The
+curve's reach, width and detour scale are the maximum-likelihood fit of those outcomes against the
+travel distance g and the detour g - e (ptm.models.oracles.LCurve); its ceiling p_max stays at
+`oracle.max_probability` (1: a controller that starts on its target has reached it).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import zlib
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from scipy.optimize import minimize
+from tqdm import tqdm
+
+from ptm.config import Params
+from ptm.data.observations import Observation, load_sequence
+from ptm.io import ArtifactError, read_json, write_json_atomic
+from ptm.models.components import PoseHint
+from ptm.models.oracles import LCurve, LocalOracleController, travel_distances
+from ptm.sim.geometry import Pose
+
+LOG = logging.getLogger(__name__)
+CURVE_FILE = "oracle_l.json"
+BIN_EDGES_M = (0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 4.0, 5.0, 6.0, 8.0)
+
+
+def params_curve(params: Params, hint: bool = True) -> LCurve:
+    """The curve written in params.yaml (`oracle.*`): for C with the hint (PTM) or without (SPTM)."""
+    oracle = params.oracle
+    if hint:
+        return LCurve(oracle.max_probability, oracle.reach_m, oracle.width_m, oracle.detour_scale_m)
+    return LCurve(oracle.max_probability, oracle.nohint_reach_m, oracle.nohint_width_m, oracle.detour_scale_m)
+
+
+def curve_fields(curve: LCurve) -> dict[str, float]:
+    """The curve as JSON fields."""
+    return {"max_probability": curve.max_probability, "reach_m": curve.reach_m, "width_m": curve.width_m,
+            "detour_scale_m": curve.detour_scale_m}
+
+
+def odometry_between(rows: pd.DataFrame, start: int, end: int) -> Pose:
+    """The target's pose in the start's frame as the noisy odometry from step `start` to `end` tells it."""
+    low, high = min(start, end), max(start, end)
+    delta = Pose(0.0, 0.0, 0.0)
+    for dx, dy, dtheta in rows[["odo_dx", "odo_dy", "odo_dtheta"]].to_numpy()[low + 1 : high + 1]:
+        delta = delta.compose(Pose(dx, dy, dtheta))
+    return delta if end >= start else Pose(0.0, 0.0, 0.0).relative_to(delta)
+
+
+def sample_pairs(rows: pd.DataFrame, count: int, max_distance: float, max_gap: int,
+                 rng: np.random.Generator) -> list[tuple[int, int]]:
+    """`count` (start, target) step pairs of one sequence, straight distances spread evenly up to `max_distance`."""
+    xy = rows[["x", "y"]].to_numpy()
+    pairs = []
+    for _ in range(count):
+        start = int(rng.integers(len(xy)))
+        lo, hi = max(0, start - max_gap), min(len(xy), start + max_gap + 1)
+        candidates = np.array([index for index in range(lo, hi) if index != start])
+        distances = np.hypot(*(xy[candidates] - xy[start]).T)
+        wanted = rng.uniform(0.0, max_distance)
+        pairs.append((start, int(candidates[np.argmin(np.abs(distances - wanted))])))
+    return pairs
+
+
+def rollout(context: Any, controller: LocalOracleController, start: Pose, target: Pose, hint: PoseHint | None,
+            budget: int, radius: float, seed: int) -> tuple[bool, int]:
+    """Run C from `start` towards `target` for at most `budget` steps: (came within `radius`, steps taken)."""
+    world = context.world(seed)
+    observation = world.reset(start)
+    goal = Observation(None, target)
+    for _ in range(budget):
+        if world.pose.distance(target) <= radius:
+            return True, world.steps
+        observation, odometry = world.step(controller.act(observation, goal, hint))
+        hint = hint.after(odometry) if hint is not None else None
+    return world.pose.distance(target) <= radius, world.steps
+
+
+def measure_success(params: Params, data_dir: Path, houses: list[str], progress: bool = True) -> pd.DataFrame:
+    """One row per pair: house, distances, with and without the hint, and whether C reached the target."""
+    from ptm.experiments.context import HouseContext
+
+    oracle, rows_out = params.oracle, []
+    bar = tqdm(total=len(houses) * oracle.calibration_pairs_per_house, desc="calibrate C", disable=not progress)
+    for house in houses:
+        context = HouseContext.open(params, data_dir, house, with_pixels=False,
+                                    curves=(params_curve(params), params_curve(params, hint=False)))
+        try:
+            sequences = params.explore.sequences_per_house
+            rng = np.random.default_rng(np.random.SeedSequence(params.seed, spawn_key=(41, zlib.crc32(house.encode()))))
+            for number in range(oracle.calibration_pairs_per_house):
+                sequence = number % sequences
+                rows = load_sequence(context.explore_dir, house, sequence)
+                (start, end), = sample_pairs(rows, 1, oracle.calibration_max_distance_m,
+                                             oracle.calibration_max_gap_steps, rng)
+                here, there = (Pose(*rows.loc[index, ["x", "y", "theta"]].to_numpy()) for index in (start, end))
+                g, e = travel_distances(context.truth, np.array([[here.x, here.y]]), np.array([[there.x, there.y]]))
+                relative = odometry_between(rows, start, end)
+                for with_hint in (True, False):
+                    hint = PoseHint.towards(relative) if with_hint else None
+                    reached, steps = rollout(context, context.oracle_controller(), here, there, hint,
+                                             oracle.calibration_budget_steps, params.nav.success_radius_m,
+                                             seed=number)
+                    rows_out.append({"house": house, "pair": number, "start": start, "target": end,
+                                     "geodesic_m": float(g[0]), "straight_m": float(e[0]), "hint": with_hint,
+                                     "reached": reached, "steps": steps})
+                bar.update()
+        finally:
+            context.close()
+    bar.close()
+    return pd.DataFrame(rows_out)
+
+
+def fit_curve(geodesic: np.ndarray, straight: np.ndarray, reached: np.ndarray, start: LCurve) -> LCurve:
+    """Maximum-likelihood reach, width and detour scale for binary outcomes; p_max held at start's."""
+    y = np.asarray(reached, dtype=float)
+
+    def negative_log_likelihood(theta: np.ndarray) -> float:
+        p = np.clip(LCurve(start.max_probability, *theta)(geodesic, straight), 1e-6, 1 - 1e-6)
+        return float(-(y * np.log(p) + (1 - y) * np.log(1 - p)).sum())
+
+    bounds = [(0.05, 30.0), (0.05, 10.0), (0.05, 50.0)]
+    x0 = [min(max(value, low), high) for value, (low, high) in
+          zip((start.reach_m, start.width_m, start.detour_scale_m), bounds)]
+    result = minimize(negative_log_likelihood, x0, method="L-BFGS-B", bounds=bounds)
+    return LCurve(start.max_probability, *(float(value) for value in result.x))
+
+
+def binned(frame: pd.DataFrame, curve: LCurve | None = None) -> pd.DataFrame:
+    """Success rate per distance bin (and the curve's mean prediction there)."""
+    frame = frame.assign(bin=pd.cut(frame["geodesic_m"], BIN_EDGES_M, right=False))
+    table = frame.groupby("bin", observed=True).agg(pairs=("reached", "size"), success=("reached", "mean"),
+                                                    mean_geodesic_m=("geodesic_m", "mean")).reset_index()
+    if curve is not None:
+        predicted = curve(frame["geodesic_m"].to_numpy(), frame["straight_m"].to_numpy())
+        table["predicted"] = frame.assign(p=predicted).groupby("bin", observed=True)["p"].mean().to_numpy()
+    table["bin"] = table["bin"].astype(str)
+    return table
+
+
+def calibrate(params: Params, data_dir: Path, progress: bool = True) -> dict[str, Any]:
+    """Measure C on the training houses, fit L's curve, write `<data>/calibration/oracle_l.json`; the summary."""
+    index = read_json(Path(data_dir) / "envs" / "index.json", "envs index (run `ptm envs`)")
+    frame = measure_success(params, Path(data_dir), index["splits"]["train"], progress)
+    hinted, blind = frame[frame["hint"]], frame[~frame["hint"]]
+    curve = fit_curve(hinted["geodesic_m"].to_numpy(), hinted["straight_m"].to_numpy(),
+                      hinted["reached"].to_numpy(), params_curve(params))
+    unhinted = fit_curve(blind["geodesic_m"].to_numpy(), blind["straight_m"].to_numpy(),
+                         blind["reached"].to_numpy(), params_curve(params, hint=False))
+    thresholds = sorted({params.memory.shortcut_threshold, params.memory.sparsify_threshold,
+                         *params.memory.shortcut_thresholds, *params.memory.sparsify_thresholds,
+                         params.nav.reach_threshold, params.nav.sptm_waypoint_threshold})
+    summary: dict[str, Any] = {
+        "curve": curve_fields(curve), "curve_without_hint": curve_fields(unhinted),
+        "pairs": int(len(hinted)), "houses": index["splits"]["train"],
+        "budget_steps": params.oracle.calibration_budget_steps, "success_radius_m": params.nav.success_radius_m,
+        "radius_m_at_threshold": {f"{threshold:g}": round(curve.radius(threshold), 3) for threshold in thresholds},
+        "success_with_hint": binned(hinted, curve).to_dict(orient="records"),
+        "success_without_hint": binned(blind, unhinted).to_dict(orient="records"),
+        "table5_like": table5_like(frame),
+    }
+    write_json_atomic(Path(data_dir) / "calibration" / CURVE_FILE, summary)
+    LOG.info("oracle L fitted on %d pairs: %s", len(hinted), summary["curve"])
+    return {"summary": summary, "pairs": frame, "curves": (curve, unhinted)}
+
+
+def table5_like(frame: pd.DataFrame, centres: tuple[float, ...] = (0.5, 1.0, 3.0, 5.0),
+                tolerance: float = 0.2) -> list[dict[str, Any]]:
+    """Success with and without the hint for straight distances within +-0.2 m of Table 5's goal distances."""
+    out = []
+    for centre in centres:
+        near = frame[(frame["straight_m"] - centre).abs() <= tolerance]
+        for with_hint in (True, False):
+            chosen = near[near["hint"] == with_hint]
+            out.append({"distance_m": centre, "hint": with_hint, "pairs": int(len(chosen)),
+                        "success": float(chosen["reached"].mean()) if len(chosen) else None})
+    return out
+
+
+def load_curve(params: Params, data_dir: Path, hint: bool = True) -> LCurve:
+    """The curve the oracle L uses: the fitted one (`oracle.l_curve: fitted`) or params'.
+
+    `hint` picks L for C with the pose hint (PTM) or without it (SPTM's image-only controller).
+    """
+    if params.oracle.l_curve == "params":
+        return params_curve(params, hint)
+    path = Path(data_dir) / "calibration" / CURVE_FILE
+    stored = read_json(path, "oracle L calibration (run `ptm calibrate`)")
+    key = "curve" if hint else "curve_without_hint"
+    try:
+        curve = stored[key]
+        return LCurve(float(curve["max_probability"]), float(curve["reach_m"]), float(curve["width_m"]),
+                      float(curve["detour_scale_m"]))
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ArtifactError(f"{path}: {key}: expected max_probability, reach_m, width_m, detour_scale_m "
+                            f"({exc!r})") from exc
+
+
+def success_by_distance_figure(frame: pd.DataFrame, curves: tuple[LCurve, LCurve]) -> Any:
+    """Measured success of C (with and without the hint) against distance, and the fitted L curve."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, axes = plt.subplots(figsize=(6, 4), dpi=110)
+    grid = np.linspace(0.0, BIN_EDGES_M[-1], 200)
+    for with_hint, label, fitted in ((True, "C with hint: PTM's L", curves[0]), (False, "C without hint: SPTM's L",
+                                                                                 curves[1])):
+        table = binned(frame[frame["hint"] == with_hint])
+        line, = axes.plot(table["mean_geodesic_m"], table["success"], marker="o", linestyle="none",
+                          label=f"measured, {label}")
+        axes.plot(grid, fitted(grid, grid), color=line.get_color(), label="fitted curve (no detour)")
+    axes.set_xlabel("travel distance to target (m)")
+    axes.set_ylabel("success within budget")
+    axes.set_ylim(-0.02, 1.02)
+    axes.set_title("Oracle L calibrated to the local oracle C")
+    axes.legend(fontsize=8)
+    figure.tight_layout()
+    return figure
