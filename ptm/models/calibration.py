@@ -14,7 +14,7 @@ travel distance g and the detour g - e (ptm.models.oracles.LCurve); its ceiling 
 from __future__ import annotations
 
 import logging
-import math
+import os
 import zlib
 from pathlib import Path
 from typing import Any
@@ -93,7 +93,8 @@ def measure_success(params: Params, data_dir: Path, houses: list[str], progress:
     from ptm.experiments.context import HouseContext
 
     oracle, rows_out = params.oracle, []
-    bar = tqdm(total=len(houses) * oracle.calibration_pairs_per_house, desc="calibrate C", disable=not progress)
+    disable = not progress or os.environ.get("PTM_NO_PROGRESS") == "1"
+    bar = tqdm(total=len(houses) * oracle.calibration_pairs_per_house, desc="calibrate C", disable=disable)
     for house in houses:
         context = HouseContext.open(params, data_dir, house, with_pixels=False,
                                     curves=(params_curve(params), params_curve(params, hint=False)))

@@ -213,6 +213,9 @@ class LocalOracleController:
             error = wrap_angle(target.true_pose.theta - pose.theta) if seen else 1.0
             action = Action.LEFT if error >= 0 else Action.RIGHT
         else:
-            action = self._plan(pose, goal, blocked).act(pose, blocked)
+            try:
+                action = self._plan(pose, goal, blocked).act(pose, blocked)
+            except ValueError:  # walled off from the believed goal within what it knows: turn and look again
+                self._planned, action = None, Action.LEFT
         self._last = (pose.x, pose.y, action)
         return action
