@@ -85,8 +85,8 @@ oracle:                           # each oracle is as limited as the network it 
 
 memory:
   min_gap: 10
-  shortcut_threshold: 0.998               # theta_shortcut where a table does not vary it (the paper does not say);
-  sparsify_threshold: 0.995               #   0.6 m and 1.0 m under tiny's fitted L (data/calibration/oracle_l.json)
+  shortcut_threshold: 0.999               # theta_shortcut where a table does not vary it (the paper does not say);
+  sparsify_threshold: 0.997               #   0.25 m and 0.8 m under tiny's fitted L (data/calibration/oracle_l.json)
   shortcut_thresholds: [0.8, 0.9, 0.95]   # (paper) Table 2
   sparsify_thresholds: [0.6, 0.8, 0.9]    # (paper) Table 1
   elimination: coverage                   # a neighbour must stand in for a removed vertex; `literal`: section 4.2 as written
@@ -97,7 +97,7 @@ memory:
   sptm_keep_fraction: 0.2                 # (paper) Table 1's p_sparsify = 0.2: one in five of SPTM's memory kept
 
 nav:
-  reach_threshold: 0.995          # theta_reach: 1.0 m under tiny's fitted L
+  reach_threshold: 0.9985         # theta_reach: 0.45 m under tiny's fitted L
   weight: euclidean
   mix: 1.0
   fall_steps: 5                   # (paper) "continuously decreasing for more than 5 time steps"
@@ -123,9 +123,9 @@ profiles:
     render: {lattice_spacing_m: 0.5, chunk_size: 32}
     explore: {sequences_per_house: 1, sequence_length: 300, lengths: [100, 200, 300], trajectories_per_house: 4,
               min_trajectory_distance_m: 2.5, max_trajectory_steps: 150}
-    oracle: {calibration_pairs_per_house: 120}
-    memory: {shortcut_threshold: 0.995, sparsify_threshold: 0.99}   # micro's fitted L is flatter near 0
-    nav: {reach_threshold: 0.99, goal_distance_m: [2.5, 6.0], episodes_per_house: 6, step_budget: 300, localization_samples: 40}
+    oracle: {calibration_pairs_per_house: 120, l_curve: params}  # 120 pairs fit a noisy tail: evaluate on tiny's fit
+    memory: {}
+    nav: {goal_distance_m: [2.5, 6.0], episodes_per_house: 6, step_budget: 300, localization_samples: 40}
   tiny:
     world: {}
     motion: {}

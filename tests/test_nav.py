@@ -75,6 +75,9 @@ class ScriptedReach:
 
 
 class TurnLeft:
+    def reset(self):
+        pass
+
     def act(self, current, target, hint):
         return Action.LEFT
 

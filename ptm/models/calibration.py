@@ -79,6 +79,7 @@ def rollout(context: Any, controller: LocalOracleController, start: Pose, target
     """Run C from `start` towards `target` for at most `budget` steps: (came within `radius`, steps taken)."""
     world = context.world(seed)
     observation = world.reset(start)
+    controller.reset()
     goal = Observation(None, target)
     for _ in range(budget):
         if world.pose.distance(target) <= radius:

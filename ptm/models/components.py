@@ -61,5 +61,8 @@ class Rotation(Protocol):
 class Controller(Protocol):
     """C(O_current, O_target, hint) -> action."""
 
+    def reset(self) -> None:
+        """Forget what the last episode left (called when an episode starts)."""
+
     def act(self, current: Observation, target: Observation, hint: PoseHint | None) -> Action:
         """The next action towards `target`."""

@@ -5,8 +5,8 @@ C (`LocalOracleController`): knows its own true pose and the occupancy within `s
 on that local map (unknown cells count as free) and steers like the expert. It learns where its target
 is only the way a learned C could: the target's true position when the target is in sight (line of
 sight, within `sight_m`, and for a narrow view facing within half the field of view of the target's
-heading: what a visual match gives), the pose hint otherwise, and nothing at all without a hint (it
-then turns in place, scanning). So it fails for a bad hint, an unseen target or an obstacle it meets
+heading: what a visual match gives, kept for the episode once made), the pose hint otherwise, and
+nothing at all without a hint (it then turns in place, scanning). So it fails for a bad hint, an unseen target or an obstacle it meets
 too late, and a map that gives no path gives it nothing to follow.
 
 L (`OracleReachability`): L(a, b) = p_max * sigmoid((reach_m - g) / width_m) * exp(-(g - e) /
@@ -123,7 +123,7 @@ class OracleRotation:
         """Whether the views from a and b share what they see: in line of sight and close enough."""
         if a.distance(b) > self.overlap_m:
             return False
-        return bool(self.truth.line_of_sight(np.array([[a.x, a.y]]), np.array([[b.x, b.y]]))[0])
+        return bool(self.truth.nodes_visible(np.array([a.x, a.y]), np.array([b.x, b.y]))[0])
 
     def rotation(self, a: Observation, b: Observation) -> float:
         """The counter-clockwise rotation from a's heading to b's."""
@@ -168,6 +168,12 @@ class LocalOracleController:
         self._expert: Expert | None = None
         self._planned: tuple[float, float, float, float, int] | None = None  # goal x, y, centre x, y, age
         self._last: tuple[float, float, Action] | None = None
+        self._fixes: dict[tuple[float, float, float], tuple[float, float]] = {}
+
+    def reset(self) -> None:
+        """Forget the last episode's visual fixes, plan and last move."""
+        self._fixes.clear()
+        self._expert, self._planned, self._last = None, None, None
 
     def sees(self, here: Pose, there: Pose) -> bool:
         """Whether a visual match would place the target: in line of sight, close, facing alike for a narrow view."""
@@ -178,10 +184,18 @@ class LocalOracleController:
         return bool(self.truth.line_of_sight(np.array([[here.x, here.y]]), np.array([[there.x, there.y]]))[0])
 
     def belief(self, current: Observation, target: Observation, hint: PoseHint | None) -> tuple[tuple[float, float] | None, bool]:
-        """Where C thinks the target is (world x, y; None: no idea) and whether it sees it."""
+        """Where C thinks the target is (world x, y; None: no idea) and whether it sees it.
+
+        A target once seen keeps its fix for the episode (C tracks its own motion), so turning away
+        from a narrow-view target while steering to it does not lose it.
+        """
         here, there = current.true_pose, target.true_pose
+        key = (there.x, there.y, there.theta)
         if self.sees(here, there):
+            self._fixes[key] = (there.x, there.y)
             return (there.x, there.y), True
+        if key in self._fixes:
+            return self._fixes[key], False
         if hint is None:
             return None, False
         point = here.compose(hint.as_point())

@@ -69,6 +69,7 @@ class PTMNavigator:
     def run(self, world: NavWorld, observation: Observation, goal: Observation, budget: int) -> NavLog:
         """Navigate from `observation` (the world's current one) to `goal` within `budget` steps."""
         log = NavLog()
+        self.controller.reset()
         goal_vertex, _ = localize(self.topo, self.reach, goal)
         vertex, _ = localize(self.topo, self.reach, observation)
         path = plan(self.topo, vertex, goal_vertex, self.weight, self.mix) or [vertex]
@@ -148,6 +149,7 @@ class SPTMNavigator:
     def run(self, world: NavWorld, observation: Observation, goal: Observation, budget: int) -> NavLog:
         """Navigate from `observation` to `goal` within `budget` steps."""
         log = NavLog()
+        self.controller.reset()
         rng = np.random.default_rng(self.seed)
         vertices = self.topo.vertices
         observations = [self.topo.observations[vertex] for vertex in vertices]

@@ -1,0 +1,72 @@
+"""Oracle components are as limited as the networks they stand for; L is fitted to C's measured success."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from ptm.data.observations import Observation
+from ptm.experiments.context import HouseContext
+from ptm.io import ArtifactError
+from ptm.models.calibration import fit_curve, load_curve, params_curve
+from ptm.models.oracles import LCurve
+from ptm.sim.geometry import Pose
+
+
+def test_fit_recovers_a_known_curve_from_binary_outcomes():
+    truth = LCurve(1.0, 3.0, 0.4, 0.8)
+    rng = np.random.default_rng(0)
+    straight = rng.uniform(0.0, 6.0, 4000)
+    geodesic = straight + rng.exponential(0.3, 4000) * (rng.random(4000) < 0.3)
+    reached = rng.random(4000) < truth(geodesic, straight)
+    fitted = fit_curve(geodesic, straight, reached, LCurve(1.0, 2.0, 1.0, 2.0))
+    assert fitted.reach_m == pytest.approx(3.0, abs=0.1) and fitted.width_m == pytest.approx(0.4, abs=0.08)
+    assert fitted.max_probability == 1.0  # held, not fitted
+    assert truth.radius(0.5) == pytest.approx(3.0) and truth.radius(0.9) < truth.radius(0.5)
+
+
+def test_calibration_follows_the_controllers_measured_success(micro, micro_world):
+    stored = json.loads((micro_world["root"] / "calibration" / "oracle_l.json").read_text())
+    assert stored["pairs"] == micro.oracle.calibration_pairs_per_house * micro.world.train_houses
+    for key in ("success_with_hint", "success_without_hint"):
+        for row in stored[key]:
+            if row["pairs"] >= 15:  # the fit follows the measured rate where there is data
+                assert abs(row["predicted"] - row["success"]) < 0.25, (key, row)
+    hinted = {row["bin"]: row["success"] for row in stored["success_with_hint"]}
+    blind = {row["bin"]: row["success"] for row in stored["success_without_hint"]}
+    far = [bin_ for bin_ in hinted if bin_.startswith(("[2.0", "[2.5", "[3.0")) and bin_ in blind]
+    assert far and sum(hinted[bin_] for bin_ in far) > sum(blind[bin_] for bin_ in far) + 0.5  # the hint helps beyond sight
+    fitted = micro.model_copy(update={"oracle": micro.oracle.model_copy(update={"l_curve": "fitted"})})
+    curve = load_curve(fitted, micro_world["root"])
+    assert curve.reach_m == pytest.approx(stored["curve"]["reach_m"])
+    assert load_curve(fitted, micro_world["root"], hint=False).reach_m < curve.reach_m
+    assert load_curve(micro, micro_world["root"]) == params_curve(micro)  # micro evaluates on the params curve
+
+
+def test_bad_calibration_files_are_named(micro, tmp_path):
+    fitted = micro.model_copy(update={"oracle": micro.oracle.model_copy(update={"l_curve": "fitted"})})
+    with pytest.raises(ArtifactError, match="run `ptm calibrate`"):
+        load_curve(fitted, tmp_path)
+    (tmp_path / "calibration").mkdir()
+    (tmp_path / "calibration" / "oracle_l.json").write_text('{"curve": {"reach_m": 1.0}}')
+    with pytest.raises(ArtifactError, match="oracle_l.json: curve: expected"):
+        load_curve(fitted, tmp_path)
+
+
+def test_rotation_is_exact_only_while_views_overlap(micro, micro_world):
+    context = HouseContext.open(micro, micro_world["root"], micro_world["houses"][-1], with_pixels=False)
+    try:
+        rotation = context.oracle_rotation()
+        nodes = context.truth.lattice.positions
+        here = Pose(*nodes[0], 0.3)
+        near = next(Pose(*node, -1.0) for node in nodes[1:]
+                    if 0.3 < math.dist(node, nodes[0]) < 1.0 and rotation.overlaps(here, Pose(*node, 0.0)))
+        assert rotation.rotation(Observation(None, here), Observation(None, near)) == pytest.approx(-1.3)
+        far = max(nodes, key=lambda node: math.dist(node, nodes[0]))
+        assert math.dist(far, nodes[0]) > micro.oracle.r_overlap_m
+        answers = {round(rotation.rotation(Observation(None, here), Observation(None, Pose(*far, -1.0))), 6)
+                   for _ in range(5)}
+        assert len(answers) == 5  # no overlap: a guess, not the truth
+    finally:
+        context.close()
