@@ -29,6 +29,7 @@ Map sizes and coverage come from measurement, not from this docstring: `ptm eval
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 from ptm.data.observations import Step
 from ptm.memory.graph import TopoMap
@@ -130,19 +131,20 @@ class PTMBuilder:
         """Exploration step -> the vertex that now stands for it."""
         return {step: vertex for vertex, steps in self.members.items() for step in steps}
 
+    def _info(self) -> dict[str, Any]:
+        return {**self.counts, "shortcut_threshold": self.shortcut_threshold,
+                "sparsify_threshold": self.sparsify_threshold, "min_gap": self.min_gap,
+                "elimination": self.elimination, "length": self.counts["steps"]}
+
     def snapshot(self) -> TopoMap:
         """A copy of the map as it is now (later steps do not change it), with its settings and counts."""
-        snapshot = TopoMap("ptm", self.topo.graph.copy(), dict(self.topo.observations), dict(self.counts),
-                           self.represents())
-        snapshot.info.update(shortcut_threshold=self.shortcut_threshold, sparsify_threshold=self.sparsify_threshold,
-                             min_gap=self.min_gap, elimination=self.elimination, length=self.counts["steps"])
-        return snapshot
+        return TopoMap("ptm", self.topo.graph.copy(), dict(self.topo.observations), self._info(), self.represents())
 
     def build(self, steps: list[Step]) -> TopoMap:
         """Add every step and return the map."""
         for step in steps:
             self.add(step)
-        self.topo.info.update(self.snapshot().info)
+        self.topo.info.update(self._info())
         self.topo.represents = self.represents()
         return self.topo
 

@@ -89,6 +89,22 @@ def rollout(context: Any, controller: LocalOracleController, start: Pose, target
     return world.pose.distance(target) <= radius, world.steps
 
 
+def pair_outcomes(params: Params, context: Any, controller: LocalOracleController, rows: pd.DataFrame,
+                  start: int, end: int, seed: int) -> list[dict[str, Any]]:
+    """C's rollouts from step `start` to step `end` of a sequence, with the odometry hint and without it."""
+    here, there = (Pose(*rows.loc[index, ["x", "y", "theta"]].to_numpy()) for index in (start, end))
+    g, e = travel_distances(context.truth, np.array([[here.x, here.y]]), np.array([[there.x, there.y]]))
+    relative = odometry_between(rows, start, end)
+    out = []
+    for with_hint in (True, False):
+        hint = PoseHint.towards(relative) if with_hint else None
+        reached, steps = rollout(context, controller, here, there, hint, params.oracle.calibration_budget_steps,
+                                 params.nav.success_radius_m, seed)
+        out.append({"house": context.name, "pair": seed, "start": start, "target": end, "geodesic_m": float(g[0]),
+                    "straight_m": float(e[0]), "hint": with_hint, "reached": reached, "steps": steps})
+    return out
+
+
 def measure_success(params: Params, data_dir: Path, houses: list[str], progress: bool = True) -> pd.DataFrame:
     """One row per pair: house, distances, with and without the hint, and whether C reached the target."""
     from ptm.experiments.context import HouseContext
@@ -100,25 +116,18 @@ def measure_success(params: Params, data_dir: Path, houses: list[str], progress:
         context = HouseContext.open(params, data_dir, house, with_pixels=False,
                                     curves=(params_curve(params), params_curve(params, hint=False)))
         try:
-            sequences = params.explore.sequences_per_house
             rng = np.random.default_rng(np.random.SeedSequence(params.seed, spawn_key=(41, zlib.crc32(house.encode()))))
-            for number in range(oracle.calibration_pairs_per_house):
-                sequence = number % sequences
+            controller = context.oracle_controller()
+            sequences = params.explore.sequences_per_house
+            number = 0
+            for sequence in range(sequences):
                 rows = load_sequence(context.explore_dir, house, sequence)
-                (start, end), = sample_pairs(rows, 1, oracle.calibration_max_distance_m,
-                                             oracle.calibration_max_gap_steps, rng)
-                here, there = (Pose(*rows.loc[index, ["x", "y", "theta"]].to_numpy()) for index in (start, end))
-                g, e = travel_distances(context.truth, np.array([[here.x, here.y]]), np.array([[there.x, there.y]]))
-                relative = odometry_between(rows, start, end)
-                for with_hint in (True, False):
-                    hint = PoseHint.towards(relative) if with_hint else None
-                    reached, steps = rollout(context, context.oracle_controller(), here, there, hint,
-                                             oracle.calibration_budget_steps, params.nav.success_radius_m,
-                                             seed=number)
-                    rows_out.append({"house": house, "pair": number, "start": start, "target": end,
-                                     "geodesic_m": float(g[0]), "straight_m": float(e[0]), "hint": with_hint,
-                                     "reached": reached, "steps": steps})
-                bar.update()
+                count = len(range(sequence, oracle.calibration_pairs_per_house, sequences))
+                for start, end in sample_pairs(rows, count, oracle.calibration_max_distance_m,
+                                               oracle.calibration_max_gap_steps, rng):
+                    rows_out += pair_outcomes(params, context, controller, rows, start, end, seed=number)
+                    number += 1
+                    bar.update()
         finally:
             context.close()
     bar.close()

@@ -6,8 +6,8 @@ on that local map (unknown cells count as free) and steers like the expert. It l
 is only the way a learned C could: the target's true position when the target is in sight (line of
 sight, within `sight_m`, and for a narrow view facing within half the field of view of the target's
 heading: what a visual match gives, kept for the episode once made), the pose hint otherwise, and
-nothing at all without a hint (it then turns in place, scanning). So it fails for a bad hint, an unseen target or an obstacle it meets
-too late, and a map that gives no path gives it nothing to follow.
+nothing at all without a hint (it then turns in place, scanning). So it fails for a bad hint, an unseen
+target or an obstacle it meets too late, and a map that gives no path gives it nothing to follow.
 
 L (`OracleReachability`): L(a, b) = p_max * sigmoid((reach_m - g) / width_m) * exp(-(g - e) /
 detour_scale_m), e the straight distance, g the geodesic one (g = e in line of sight, else the lattice
@@ -164,7 +164,6 @@ class LocalOracleController:
         self.truth, self.explore, self.motion = truth, explore, motion
         self.sense_m, self.sight_m, self.fov_deg, self.replan_steps = sense_m, sight_m, fov_deg, replan_steps
         self.costs = inflated_costs(truth.grid, world)
-        self.half_turn = math.radians(motion.turn_deg) / 2
         self._expert: Expert | None = None
         self._planned: tuple[float, float, float, float, int] | None = None  # goal x, y, centre x, y, age
         self._last: tuple[float, float, Action] | None = None
