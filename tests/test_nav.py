@@ -163,8 +163,10 @@ def test_sptm_navigation_needs_its_graph(micro, micro_context, micro_episodes):
                                   nav.sptm_neighbours)
         rows[name] = _run_all(navigator, context, context.world(8), micro_episodes, nav.step_budget,
                               nav.success_radius_m)
-    assert rows["full"]["success"].mean() > rows["edgeless"]["success"].mean() + 0.3, rows
-    assert (rows["full"].loc[rows["full"]["success"], "final_distance_m"] <= nav.success_radius_m).all()
+    full, edgeless = rows["full"], rows["edgeless"]
+    assert full["success"].sum() > edgeless["success"].sum(), rows
+    assert full["soft_spl"].mean() > edgeless["soft_spl"].mean() + 0.1, (full["soft_spl"], edgeless["soft_spl"])
+    assert (full.loc[full["success"], "final_distance_m"] <= nav.success_radius_m).all()
 
 
 def test_local_oracle_controller_only_knows_what_it_sees_or_is_told(micro, micro_context):

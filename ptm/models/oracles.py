@@ -4,8 +4,8 @@ as the network it stands for (ARCHITECTURE.md section 4).
 C (`LocalOracleController`): knows its own true pose and the occupancy within `sense_m` of it, plans
 on that local map (unknown cells count as free) and steers like the expert. It learns where its target
 is only the way a learned C could: the target's true position when the target is in sight (line of
-sight, within `sight_m`, and for a narrow view facing within half the field of view of the target's
-heading: what a visual match gives, kept for the episode once made), the pose hint otherwise, and
+sight, within `sight_m`, and for a narrow view sharing part of the target's view (headings less than
+one field of view apart): what a visual match gives, kept for the episode once made), the pose hint otherwise, and
 nothing at all without a hint (it then turns in place, scanning). So it fails for a bad hint, an unseen
 target or an obstacle it meets too late, and a map that gives no path gives it nothing to follow.
 
@@ -13,8 +13,8 @@ L (`OracleReachability`): L(a, b) = p_max * sigmoid((reach_m - g) / width_m) * e
 detour_scale_m), e the straight distance, g the geodesic one (g = e in line of sight, else the lattice
 geodesic table). The curve (`LCurve`) is fitted to the local oracle C's own measured success against
 distance (`ptm calibrate`, ptm.models.calibration), as section 4.1.2 labels L by C's success; the params
-curve is the fallback (`oracle.l_curve: params`). For SPTM's narrow view the headings must also agree
-within half the field of view, else L = 0.
+curve is the fallback (`oracle.l_curve: params`). For SPTM's narrow view the two views must also
+overlap (headings less than one field of view apart), else L = 0.
 
 R (`OracleRotation`): the exact heading difference (optional Gaussian noise) while the two panoramas
 overlap, i.e. their positions are in line of sight and at most `overlap_m` apart; a random angle
@@ -46,10 +46,14 @@ def _positions(observations: Sequence[Observation]) -> np.ndarray:
     return np.array([[obs.true_pose.x, obs.true_pose.y] for obs in observations], dtype=np.float64)
 
 
-def headings_agree(a: np.ndarray, b: np.ndarray, fov_deg: float) -> np.ndarray:
-    """Whether headings a and b (radians) lie within half a field of view of each other."""
+def views_overlap(a: np.ndarray, b: np.ndarray, fov_deg: float) -> np.ndarray:
+    """Whether two narrow views with headings a and b (radians) share part of what they see.
+
+    Two views of `fov_deg` share a fraction 1 - |a - b| / fov of their field, so anything closer than
+    one field of view apart (90 degrees for SPTM's view) overlaps.
+    """
     gap = np.abs((np.asarray(b) - np.asarray(a) + math.pi) % (2 * math.pi) - math.pi)
-    return gap <= math.radians(fov_deg) / 2
+    return gap < math.radians(fov_deg)
 
 
 def travel_distances(truth: GroundTruth, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -100,7 +104,7 @@ class OracleReachability:
         seen = np.ones(len(others), dtype=bool)
         if self.fov_deg is not None:
             headings = np.array([obs.true_pose.theta for obs in candidates])
-            seen = headings_agree(query.true_pose.theta, headings, self.fov_deg)
+            seen = views_overlap(query.true_pose.theta, headings, self.fov_deg)
         euclidean = np.hypot(*(others - here).T)
         near = seen & (euclidean < self.curve.reach_m + NEGLIGIBLE_WIDTHS * self.curve.width_m)
         if near.any():
@@ -178,7 +182,7 @@ class LocalOracleController:
         """Whether a visual match would place the target: in line of sight, close, facing alike for a narrow view."""
         if here.distance(there) > self.sight_m:
             return False
-        if self.fov_deg is not None and not headings_agree(here.theta, there.theta, self.fov_deg):
+        if self.fov_deg is not None and not views_overlap(here.theta, there.theta, self.fov_deg):
             return False
         return bool(self.truth.line_of_sight(np.array([[here.x, here.y]]), np.array([[there.x, there.y]]))[0])
 
