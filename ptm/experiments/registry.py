@@ -49,16 +49,21 @@ def figure_of(name: str, table: pd.DataFrame) -> Any | None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    figure, axes = plt.subplots(figsize=(6, 4), dpi=110)
+    figure, (axes, cover) = plt.subplots(1, 2, figsize=(11, 4), dpi=110)
     for method, rows in table.groupby("method", sort=False):
-        axes.plot(rows["length"], rows["vertices_mean"], marker="o", markersize=3, label=method)
+        line, = axes.plot(rows["length"], rows["vertices_mean"], marker="o", markersize=3, label=method)
         if rows["vertices_std"].notna().any():
             axes.fill_between(rows["length"], rows["vertices_mean"] - rows["vertices_std"].fillna(0),
                               rows["vertices_mean"] + rows["vertices_std"].fillna(0), alpha=0.2)
+        cover.plot(rows["length"], rows["coverage_pct"], marker="o", markersize=3, color=line.get_color(), label=method)
     axes.set_xlabel("exploration length (steps)")
     axes.set_ylabel("vertices in memory")
     axes.set_yscale("log")
-    axes.set_title("Figure 5: map size against exploration length (oracle L, R)")
+    axes.set_title("Figure 5: map size against exploration length")
     axes.legend(fontsize=8)
-    figure.tight_layout()
+    cover.set_xlabel("exploration length (steps)")
+    cover.set_ylabel("coverage (%)")
+    cover.set_title("explored places with a vertex within the localization radius")
+    figure.suptitle(f"oracle L, R; elimination: {table['elimination'].iloc[0]}", fontsize=9)
+    figure.tight_layout(rect=(0, 0, 1, 0.95))
     return figure
