@@ -91,9 +91,17 @@ stages:
     params:
       - profile
       - seed
+      - world
       - oracle
       - motion
+      - explore
       - nav.success_radius_m
+      - profiles.micro.world
+      - profiles.tiny.world
+      - profiles.paper.world
+      - profiles.micro.explore
+      - profiles.tiny.explore
+      - profiles.paper.explore
       - profiles.micro.oracle
       - profiles.tiny.oracle
       - profiles.paper.oracle
@@ -125,11 +133,26 @@ stages:
       params:
         - profile
         - seed
+        - world
+        - motion
+        - camera.sptm_fov_deg
         - explore.lengths
         - explore.sequences_per_house
+        - explore.explored_radius_m
+        - explore.goal_tolerance_m
+        - explore.lookahead_m
         - oracle
         - memory
         - nav
+        - profiles.micro.world
+        - profiles.tiny.world
+        - profiles.paper.world
+        - profiles.micro.motion
+        - profiles.tiny.motion
+        - profiles.paper.motion
+        - profiles.micro.camera
+        - profiles.tiny.camera
+        - profiles.paper.camera
         - profiles.micro.explore
         - profiles.tiny.explore
         - profiles.paper.explore

@@ -34,6 +34,7 @@ from ptm.sim.geometry import Pose
 LOG = logging.getLogger(__name__)
 CURVE_FILE = "oracle_l.json"
 BIN_EDGES_M = (0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 4.0, 5.0, 6.0, 8.0)
+THRESHOLDS = (0.6, 0.7, 0.8, 0.9, 0.95, 0.99, 0.995, 0.997, 0.998, 0.9985, 0.999)  # the paper's, and ours
 
 
 def params_curve(params: Params, hint: bool = True) -> LCurve:
@@ -170,14 +171,11 @@ def calibrate(params: Params, data_dir: Path, progress: bool = True) -> dict[str
                       hinted["reached"].to_numpy(), params_curve(params))
     unhinted = fit_curve(blind["geodesic_m"].to_numpy(), blind["straight_m"].to_numpy(),
                          blind["reached"].to_numpy(), params_curve(params, hint=False))
-    thresholds = sorted({params.memory.shortcut_threshold, params.memory.sparsify_threshold,
-                         *params.memory.shortcut_thresholds, *params.memory.sparsify_thresholds,
-                         params.nav.reach_threshold, params.nav.sptm_waypoint_threshold})
     summary: dict[str, Any] = {
         "curve": curve_fields(curve), "curve_without_hint": curve_fields(unhinted),
         "pairs": int(len(hinted)), "houses": index["splits"]["train"],
         "budget_steps": params.oracle.calibration_budget_steps, "success_radius_m": params.nav.success_radius_m,
-        "radius_m_at_threshold": {f"{threshold:g}": round(curve.radius(threshold), 3) for threshold in thresholds},
+        "radius_m_at_threshold": {f"{threshold:g}": round(curve.radius(threshold), 3) for threshold in THRESHOLDS},
         "success_with_hint": binned(hinted, curve).to_dict(orient="records"),
         "success_without_hint": binned(blind, unhinted).to_dict(orient="records"),
         "table5_like": table5_like(frame),
