@@ -226,3 +226,19 @@ def test_topomap_edges_are_direction_aware():
     topo.add_edge(7, 3, Pose(1.0, 0.0, math.pi / 2), 0.9, "temporal")
     assert topo.relative(7, 3).x == pytest.approx(1.0)
     assert topo.relative(3, 7).y == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("rule", ["coverage", "literal"])
+def test_retesting_only_what_is_new_gives_the_full_rules_map(rule):
+    rng = np.random.default_rng(3)
+    poses = [Pose(*rng.uniform(0.0, 3.0, 2), rng.uniform(-math.pi, math.pi)) for _ in range(120)]
+    maps = []
+    for remember in (True, False):
+        builder = PTMBuilder(DistanceReach(0.6, 1.6), OracleRotation(), 0.7, 0.5, min_gap=3, elimination=rule)
+        for step in _steps(poses):
+            builder.add(step)
+            if not remember:
+                builder.failed.clear()  # forget every failed test: each one is redone in full
+        maps.append((builder.topo.vertices, sorted((u, v) for u, v, _ in builder.topo.edges()), builder.represents()))
+    assert maps[0] == maps[1]
+    assert 1 < len(maps[0][0]) < 120

@@ -20,7 +20,10 @@ Choices where the paper is silent (also in the report):
 - the "previous vertex" of the next temporal edge is the last surviving one: when it goes, its stand-in
   (literal: its best-scoring neighbour) takes over, with the odometry composed through it;
 - every exploration step keeps a representative, the vertex that now stands for it (`represents`),
-  so evaluation can ask which vertex holds a place that the map has merged away.
+  so evaluation can ask which vertex holds a place that the map has merged away;
+- a vertex whose test failed is re-tested against only what is new when its neighbourhood has only
+  grown since (L between two observations does not change): under either rule, neighbours that failed
+  before still fail, so the result is the same as testing everything, at a fraction of the L calls.
 
 Map sizes and coverage come from measurement, not from this docstring: `ptm evaluate figure5` (and
 `ptm bench build-map`) report them for the current params.
@@ -54,6 +57,7 @@ class PTMBuilder:
     since_anchor: Pose = field(default_factory=lambda: Pose(0.0, 0.0, 0.0))
     counts: dict[str, int] = field(default_factory=lambda: {"steps": 0, "shortcuts": 0, "removed": 0})
     members: dict[int, list[int]] = field(default_factory=dict)
+    failed: dict[int, frozenset[int]] = field(default_factory=dict)  # neighbourhood at a vertex's last failed test
 
     def __post_init__(self) -> None:
         if self.elimination not in ELIMINATION_RULES:
@@ -84,8 +88,11 @@ class PTMBuilder:
                 if vertex in topo.graph:
                     self._maybe_remove(vertex)
 
-    def _literal_plan(self, vertex: int, around: list[int]) -> tuple[int, dict[tuple[int, int], float]] | None:
+    def _literal_plan(self, vertex: int, around: list[int], fresh: set[int] | None
+                      ) -> tuple[int, dict[tuple[int, int], float]] | None:
         """Section 4.2: every pair of neighbours mutually reachable; the heir is the best-scoring neighbour."""
+        if fresh is not None:
+            return None  # a superset of neighbours that already failed: some pair still fails
         topo, pair_scores = self.topo, {}
         for index, j in enumerate(around[:-1]):
             later = around[index + 1:]
@@ -96,10 +103,20 @@ class PTMBuilder:
         heir = max(around, key=lambda other: topo.graph.edges[vertex, other]["score"])
         return heir, pair_scores
 
-    def _coverage_plan(self, vertex: int, around: list[int]) -> tuple[int, dict[tuple[int, int], float]] | None:
-        """One neighbour j reaches the vertex and every other neighbour: the best such j stands in."""
+    def _coverage_plan(self, vertex: int, around: list[int], fresh: set[int] | None
+                       ) -> tuple[int, dict[tuple[int, int], float]] | None:
+        """One neighbour j reaches the vertex and every other neighbour: the best such j stands in.
+
+        Only neighbours in `fresh` can newly stand in when the neighbourhood grew from one that failed.
+        """
         topo, best = self.topo, None
-        for j in around:
+        candidates = around if fresh is None else [j for j in around if j in fresh]
+        if not candidates:
+            return None
+        reach_vertex = self.reach.scores(topo.observations[vertex], [topo.observations[j] for j in candidates])
+        for j, to_vertex in zip(candidates, reach_vertex):
+            if to_vertex <= self.sparsify_threshold:
+                continue
             others = [k for k in around if k != j]
             scores = self.reach.scores(topo.observations[j], [topo.observations[vertex]] +
                                        [topo.observations[k] for k in others])
@@ -112,8 +129,11 @@ class PTMBuilder:
         around = topo.neighbours(vertex)
         if len(around) < 2:
             return False
-        plan = (self._coverage_plan if self.elimination == "coverage" else self._literal_plan)(vertex, around)
+        failed = self.failed.get(vertex)
+        fresh = set(around) - failed if failed is not None and failed <= set(around) else None
+        plan = (self._coverage_plan if self.elimination == "coverage" else self._literal_plan)(vertex, around, fresh)
         if plan is None:
+            self.failed[vertex] = frozenset(around)
             return False
         heir, pair_scores = plan
         for (j, k), score in pair_scores.items():
@@ -123,6 +143,7 @@ class PTMBuilder:
             self.since_anchor = topo.relative(heir, vertex).compose(self.since_anchor)
             self.anchor = heir
         self.members[heir].extend(self.members.pop(vertex))
+        self.failed.pop(vertex, None)
         topo.remove_vertex(vertex)
         self.counts["removed"] += 1
         return True
