@@ -40,16 +40,28 @@ class GroundTruth:
         truth.visible &= truth.visible.T
         return truth
 
+    def _nodes(self, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Nearest lattice nodes of each pair's ends, in one tree query."""
+        both = self.lattice.nearest(*np.concatenate([a, b]).T)
+        return both[: len(a)], both[len(a):]
+
     def nodes_visible(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """Line of sight between the lattice nodes nearest each pair (a table look-up)."""
         a, b = np.atleast_2d(a), np.atleast_2d(b)
-        return self.visible[self.lattice.nearest(a[:, 0], a[:, 1]), self.lattice.nearest(b[:, 0], b[:, 1])]
+        return self.visible[self._nodes(a, b)]
 
     def geodesic(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """Geodesic metres between points a (M, 2) and b (M, 2), pairwise; Euclidean when it is longer."""
         a, b = np.atleast_2d(a), np.atleast_2d(b)
-        through_nodes = self.table[self.lattice.nearest(a[:, 0], a[:, 1]), self.lattice.nearest(b[:, 0], b[:, 1])]
-        return np.maximum(through_nodes, np.hypot(*(a - b).T))
+        return np.maximum(self.table[self._nodes(a, b)], np.hypot(*(a - b).T))
+
+    def travel_distances(self, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(g, e) per pair: the metres a local controller must cover (straight in line of sight, else the
+        geodesic) and the straight ones."""
+        a, b = np.atleast_2d(a), np.atleast_2d(b)
+        nodes = self._nodes(a, b)
+        straight = np.hypot(*(b - a).T)
+        return np.where(self.visible[nodes], straight, np.maximum(self.table[nodes], straight)), straight
 
     def line_of_sight(self, a: np.ndarray, b: np.ndarray, step: float | None = None) -> np.ndarray:
         """Whether the straight segment between each pair stays on navigable cells."""

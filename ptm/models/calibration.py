@@ -28,7 +28,7 @@ from ptm.config import Params
 from ptm.data.observations import Observation, load_sequence
 from ptm.io import ArtifactError, read_json, write_json_atomic
 from ptm.models.components import PoseHint
-from ptm.models.oracles import LCurve, LocalOracleController, travel_distances
+from ptm.models.oracles import LCurve, LocalOracleController
 from ptm.sim.geometry import Pose
 
 LOG = logging.getLogger(__name__)
@@ -94,7 +94,7 @@ def pair_outcomes(params: Params, context: Any, controller: LocalOracleControlle
                   start: int, end: int, seed: int) -> list[dict[str, Any]]:
     """C's rollouts from step `start` to step `end` of a sequence, with the odometry hint and without it."""
     here, there = (Pose(*rows.loc[index, ["x", "y", "theta"]].to_numpy()) for index in (start, end))
-    g, e = travel_distances(context.truth, np.array([[here.x, here.y]]), np.array([[there.x, there.y]]))
+    g, e = context.truth.travel_distances(np.array([[here.x, here.y]]), np.array([[there.x, there.y]]))
     relative = odometry_between(rows, start, end)
     out = []
     for with_hint in (True, False):

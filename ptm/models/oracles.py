@@ -56,14 +56,6 @@ def views_overlap(a: np.ndarray, b: np.ndarray, fov_deg: float) -> np.ndarray:
     return gap < math.radians(fov_deg)
 
 
-def travel_distances(truth: GroundTruth, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(g, e) per pair: the geodesic metres a controller must cover (straight in line of sight) and the straight ones."""
-    a, b = np.atleast_2d(a), np.atleast_2d(b)
-    straight = np.hypot(*(b - a).T)
-    visible = truth.nodes_visible(a, b)
-    return np.where(visible, straight, truth.geodesic(a, b)), straight
-
-
 @dataclass(frozen=True)
 class LCurve:
     """The oracle L's calibration curve: L from the geodesic distance and the detour over the straight one."""
@@ -108,7 +100,7 @@ class OracleReachability:
         euclidean = np.hypot(*(others - here).T)
         near = seen & (euclidean < self.curve.reach_m + NEGLIGIBLE_WIDTHS * self.curve.width_m)
         if near.any():
-            score[near] = self.curve(*travel_distances(self.truth, here[near], others[near]))
+            score[near] = self.curve(*self.truth.travel_distances(here[near], others[near]))
         if self.noise_std > 0:
             score = np.clip(score + self.rng.normal(0.0, self.noise_std, len(score)), 0.0, 1.0)
         return score
