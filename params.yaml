@@ -98,7 +98,8 @@ memory:
 
 nav:
   reach_threshold: 0.9985         # theta_reach: 0.6 m under tiny's fitted L
-  weight: euclidean
+  weight: mix                     # D + mix * -log L: shortcuts store D = 0, so plain Euclidean planning
+                                  #   rides long shortcuts blind (measured: README, "Choices")
   mix: 1.0
   fall_steps: 5                   # (paper) "continuously decreasing for more than 5 time steps"
   step_budget: 500                # (paper) 90 s; the paper gives no step rate
