@@ -10,6 +10,9 @@ from scipy.spatial import cKDTree
 from ptm.sim.occupancy import OccupancyGrid
 
 
+KNOWN_POINTS = 500_000
+
+
 @dataclass
 class Lattice:
     """Navigable points of a square lattice with `spacing` metres between neighbours."""
@@ -19,15 +22,29 @@ class Lattice:
 
     def __post_init__(self) -> None:
         self._tree = cKDTree(self.positions)
+        self._known: dict[tuple[float, float], int] = {}
 
     def __len__(self) -> int:
         return len(self.positions)
 
     def nearest(self, x: np.ndarray | float, y: np.ndarray | float) -> np.ndarray:
-        """Index of the lattice node nearest each query point."""
-        points = np.stack([np.atleast_1d(x), np.atleast_1d(y)], axis=1)
-        _, index = self._tree.query(points)
-        return np.asarray(index, dtype=np.int64)
+        """Index of the lattice node nearest each query point.
+
+        Answers are remembered per exact point (maps and navigation ask about the same observations
+        over and over; a dictionary look-up is several times cheaper than a tree query), up to
+        `KNOWN_POINTS` points, after which the memory starts afresh.
+        """
+        keys = list(zip(np.atleast_1d(x).tolist(), np.atleast_1d(y).tolist()))
+        known = self._known
+        index = np.fromiter((known.get(key, -1) for key in keys), dtype=np.int64, count=len(keys))
+        missing = np.flatnonzero(index < 0)
+        if len(missing):
+            if len(known) > KNOWN_POINTS:
+                known.clear()
+            _, found = self._tree.query(np.array([keys[i] for i in missing], dtype=np.float64))
+            index[missing] = found
+            known.update(zip((keys[i] for i in missing), np.asarray(found).tolist()))
+        return index
 
 
 def build_lattice(grid: OccupancyGrid, spacing: float) -> Lattice:
