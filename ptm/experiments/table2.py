@@ -1,11 +1,11 @@
 """Table 2: connectivity of places that are close in space (within r), by one edge and by two hops.
 
 Pairs are exploration observations (steps more than `memory.min_gap` apart, so temporal neighbours do
-not count) whose true positions are at most r apart; each is mapped to the vertex that now stands for
-it (PTM: the vertex it was merged into; SPTM: its memory entry). A pair is connected when both map to
-one vertex or an edge joins their vertices. PTM is measured on the map as navigation uses it
-(sparsified with the default theta_sparsify) and, as a separate row, on the unsparsified map (every
-observation a vertex, shortcuts only), which is the graph the paper's sentence describes most directly.
+not count) whose true positions are at most r apart; each is mapped to the vertex that stands for it
+(SPTM: its memory entry, one frame in four). A pair is connected when both map to one vertex or an
+edge joins their vertices. PTM is measured on its unsparsified map (every observation a vertex,
+temporal edges and shortcuts only), the graph whose shortcuts theta_shortcut decides: on a sparsified
+map most close pairs collapse into one vertex and the table would measure sparsification instead.
 """
 
 from __future__ import annotations
@@ -29,7 +29,6 @@ PAPER = {  # connected pairs (%) at r = 0.2 / 0.5 / 1.0 m
     "Ours theta_shortcut=0.9": (96.8, 87.5, 64.2),
     "Ours theta_shortcut=0.95": (96.3, 81.5, 42.0),
 }
-UNSPARSIFIED = " (unsparsified)"
 
 
 def pair_connectivity(topo: TopoMap, steps: list[Step], min_gap: int,
@@ -64,10 +63,8 @@ def table2(params: Params, data_dir: Path) -> pd.DataFrame:
             for sequence, steps in evaluation.sequences(context):
                 maps = {"SPTM": sptm_map(context, steps[:length], 1.0)}
                 for shortcut in params.memory.shortcut_thresholds:
-                    label = f"Ours theta_shortcut={shortcut:g}"
-                    maps[label] = ptm_snapshots(context, steps, shortcut, params.memory.sparsify_threshold,
-                                                [length])[length]
-                    maps[label + UNSPARSIFIED] = ptm_snapshots(context, steps, shortcut, None, [length])[length]
+                    maps[f"Ours theta_shortcut={shortcut:g}"] = ptm_snapshots(context, steps, shortcut, None,
+                                                                              [length])[length]
                 for method, topo in maps.items():
                     for row in pair_connectivity(topo, steps[:length], params.memory.min_gap):
                         rows.append({"method": method, "house": context.name, "sequence": sequence, **row})
@@ -83,5 +80,6 @@ def table2(params: Params, data_dir: Path) -> pd.DataFrame:
                                     for method, r in zip(table["method"], table["r_m"])]
     table["exploration_length"] = length
     table["pairs_min_gap_steps"] = params.memory.min_gap
+    table["ptm_map"] = "unsparsified (temporal edges and shortcuts)"
     table["components"] = "oracle L, R"
     return table.drop(columns=["connected", "two_hop", "same_vertex"])
