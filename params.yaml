@@ -68,11 +68,11 @@ explore:
 oracle:                           # each oracle is as limited as the network it stands for (ptm/models/oracles.py)
   l_curve: fitted                 # L follows the local oracle C's measured success (`ptm calibrate`); `params`: the curve below
   max_probability: 1.0            # params curve, used by benches and `l_curve: params` (and the fit's start):
-  reach_m: 3.59                   #   L = p_max * sigmoid((reach - g) / width) * exp(-detour / detour_scale);
-  width_m: 0.463                  #   these are `ptm calibrate`'s fit on tiny (1200 pairs, 2026-12-13),
-  detour_scale_m: 0.85            #   p_max is held at 1 (C starting on its target has reached it)
+  reach_m: 3.34                   #   L = p_max * sigmoid((reach - g) / width) * exp(-detour / detour_scale);
+  width_m: 0.43                   #   these are `ptm calibrate`'s fit on tiny (1200 pairs, 2026-12-13),
+  detour_scale_m: 1.30            #   p_max is held at 1 (C starting on its target has reached it)
   nohint_reach_m: 1.51            # L for C without the hint (SPTM's controller): tiny's fit likewise
-  nohint_width_m: 0.118
+  nohint_width_m: 0.104
   l_noise_std: 0.0
   r_noise_deg: 0.0
   r_overlap_m: 3.0                # R is exact for panoramas in line of sight within 3 m, random otherwise
@@ -86,7 +86,7 @@ oracle:                           # each oracle is as limited as the network it 
 memory:
   min_gap: 10
   shortcut_threshold: 0.999               # theta_shortcut where a table does not vary it (the paper does not say);
-  sparsify_threshold: 0.997               #   0.4 m and 0.9 m under tiny's fitted L (data/calibration/oracle_l.json)
+  sparsify_threshold: 0.997               #   0.4 m and 0.85 m under tiny's fitted L (data/calibration/oracle_l.json)
   shortcut_thresholds: [0.8, 0.9, 0.95]   # (paper) Table 2
   sparsify_thresholds: [0.6, 0.8, 0.9]    # (paper) Table 1
   elimination: coverage                   # a neighbour must stand in for a removed vertex; `literal`: section 4.2 as written
@@ -97,7 +97,7 @@ memory:
   sptm_keep_fraction: 0.2                 # (paper) Table 1's p_sparsify = 0.2: one in five of SPTM's memory kept
 
 nav:
-  reach_threshold: 0.9985         # theta_reach: 0.6 m under tiny's fitted L
+  reach_threshold: 0.9985         # theta_reach: 0.55 m under tiny's fitted L
   weight: mix                     # D + mix * -log L: shortcuts store D = 0, so plain Euclidean planning
                                   #   rides long shortcuts blind (measured: README, "Choices")
   mix: 1.0
