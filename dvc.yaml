@@ -117,22 +117,295 @@ stages:
       - results/calibration.csv:
           cache: false
 
+  train-encoder:
+    cmd: ptm train encoder
+    deps:
+      - data/envs
+      - data/obs
+      - ptm/learn
+      - ptm/models/networks.py
+    params:
+      - profile
+      - seed
+      - camera
+      - profiles.micro.camera
+      - profiles.tiny.camera
+      - profiles.paper.camera
+      - networks
+      - profiles.micro.networks
+      - profiles.tiny.networks
+      - profiles.paper.networks
+      - training
+      - profiles.micro.training
+      - profiles.tiny.training
+      - profiles.paper.training
+    outs:
+      - data/models/encoder:
+          persist: true  # resumes from last.ckpt
+    metrics:
+      - metrics/train-encoder.json:
+          cache: false
+
+  embeddings:
+    cmd: ptm train embeddings
+    deps:
+      - data/obs
+      - data/models/encoder
+      - ptm/learn
+      - ptm/models/networks.py
+    params:
+      - profile
+      - seed
+      - camera
+      - profiles.micro.camera
+      - profiles.tiny.camera
+      - profiles.paper.camera
+      - networks
+      - profiles.micro.networks
+      - profiles.tiny.networks
+      - profiles.paper.networks
+    outs:
+      - data/embeddings:
+          persist: true  # houses already cached with this encoder are kept
+    metrics:
+      - metrics/train-embeddings.json:
+          cache: false
+
+  train-c:
+    cmd: ptm train c
+    deps:
+      - data/envs
+      - data/explore
+      - data/embeddings
+      - ptm/learn
+      - ptm/models/networks.py
+    params:
+      - profile
+      - seed
+      - oracle.calibration_max_gap_steps
+      - nav.success_radius_m
+      - motion
+      - profiles.micro.motion
+      - profiles.tiny.motion
+      - profiles.paper.motion
+      - camera
+      - profiles.micro.camera
+      - profiles.tiny.camera
+      - profiles.paper.camera
+      - networks
+      - profiles.micro.networks
+      - profiles.tiny.networks
+      - profiles.paper.networks
+      - training
+      - profiles.micro.training
+      - profiles.tiny.training
+      - profiles.paper.training
+    outs:
+      - data/models/c:
+          persist: true  # resumes from last.ckpt
+      - data/models/c_warm:
+          persist: true  # resumes from last.ckpt
+    metrics:
+      - metrics/train-c.json:
+          cache: false
+
+  train-c_nohint:
+    cmd: ptm train c_nohint
+    deps:
+      - data/envs
+      - data/explore
+      - data/embeddings
+      - ptm/learn
+      - ptm/models/networks.py
+    params:
+      - profile
+      - seed
+      - oracle.calibration_max_gap_steps
+      - nav.success_radius_m
+      - motion
+      - profiles.micro.motion
+      - profiles.tiny.motion
+      - profiles.paper.motion
+      - camera
+      - profiles.micro.camera
+      - profiles.tiny.camera
+      - profiles.paper.camera
+      - networks
+      - profiles.micro.networks
+      - profiles.tiny.networks
+      - profiles.paper.networks
+      - training
+      - profiles.micro.training
+      - profiles.tiny.training
+      - profiles.paper.training
+    outs:
+      - data/models/c_nohint:
+          persist: true  # resumes from last.ckpt
+      - data/models/c_nohint_warm:
+          persist: true  # resumes from last.ckpt
+    metrics:
+      - metrics/train-c_nohint.json:
+          cache: false
+
+  train-l:
+    cmd: ptm train l
+    deps:
+      - data/envs
+      - data/explore
+      - data/embeddings
+      - data/models/c
+      - ptm/learn
+      - ptm/models/networks.py
+    params:
+      - profile
+      - seed
+      - oracle.calibration_max_gap_steps
+      - oracle.calibration_max_distance_m
+      - nav.success_radius_m
+      - motion
+      - profiles.micro.motion
+      - profiles.tiny.motion
+      - profiles.paper.motion
+      - camera
+      - profiles.micro.camera
+      - profiles.tiny.camera
+      - profiles.paper.camera
+      - networks
+      - profiles.micro.networks
+      - profiles.tiny.networks
+      - profiles.paper.networks
+      - training
+      - profiles.micro.training
+      - profiles.tiny.training
+      - profiles.paper.training
+    outs:
+      - data/models/l:
+          persist: true  # resumes from last.ckpt
+    metrics:
+      - metrics/train-l.json:
+          cache: false
+
+  train-r:
+    cmd: ptm train r
+    deps:
+      - data/envs
+      - data/obs
+      - data/embeddings
+      - ptm/learn
+      - ptm/models/networks.py
+    params:
+      - profile
+      - seed
+      - camera
+      - profiles.micro.camera
+      - profiles.tiny.camera
+      - profiles.paper.camera
+      - networks
+      - profiles.micro.networks
+      - profiles.tiny.networks
+      - profiles.paper.networks
+      - training
+      - profiles.micro.training
+      - profiles.tiny.training
+      - profiles.paper.training
+    outs:
+      - data/models/r:
+          persist: true  # resumes from last.ckpt
+    metrics:
+      - metrics/train-r.json:
+          cache: false
+
+  train-sptm_retrieval:
+    cmd: ptm train sptm_retrieval
+    deps:
+      - data/envs
+      - data/explore
+      - data/embeddings
+      - ptm/learn
+      - ptm/models/networks.py
+    params:
+      - profile
+      - seed
+      - camera
+      - profiles.micro.camera
+      - profiles.tiny.camera
+      - profiles.paper.camera
+      - networks
+      - profiles.micro.networks
+      - profiles.tiny.networks
+      - profiles.paper.networks
+      - training
+      - profiles.micro.training
+      - profiles.tiny.training
+      - profiles.paper.training
+    outs:
+      - data/models/sptm_retrieval:
+          persist: true  # resumes from last.ckpt
+    metrics:
+      - metrics/train-sptm_retrieval.json:
+          cache: false
+
+  train-sptm_locomotion:
+    cmd: ptm train sptm_locomotion
+    deps:
+      - data/envs
+      - data/explore
+      - data/embeddings
+      - ptm/learn
+      - ptm/models/networks.py
+    params:
+      - profile
+      - seed
+      - camera
+      - profiles.micro.camera
+      - profiles.tiny.camera
+      - profiles.paper.camera
+      - networks
+      - profiles.micro.networks
+      - profiles.tiny.networks
+      - profiles.paper.networks
+      - training
+      - profiles.micro.training
+      - profiles.tiny.training
+      - profiles.paper.training
+    outs:
+      - data/models/sptm_locomotion:
+          persist: true  # resumes from last.ckpt
+    metrics:
+      - metrics/train-sptm_locomotion.json:
+          cache: false
+
   evaluate:
-    foreach: [table1, table2, table3, table4, figure5]
+    foreach: [table1, table2, table3, table4, table5, figure5]
     do:
       cmd: ptm evaluate ${item}
       deps:
         - data/envs
         - data/explore
         - data/calibration
+        - data/embeddings
+        - data/models/c
+        - data/models/c_nohint
+        - data/models/l
+        - data/models/r
+        - data/models/sptm_retrieval
+        - data/models/sptm_locomotion
         - ptm/data/ground_truth.py
         - ptm/experiments
         - ptm/memory
         - ptm/models
         - ptm/nav
+        - ptm/learn
       params:
         - profile
         - seed
+        - components
+        - training.encoder
+        - training.c_budget_steps
+        - training.table5_pairs_per_house
+        - profiles.micro.training
+        - profiles.tiny.training
+        - profiles.paper.training
         - world
         - motion
         - camera.sptm_fov_deg

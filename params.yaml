@@ -3,6 +3,7 @@
 # --set section.key=value. Numbers from the paper are marked (paper); the rest are our choices.
 profile: tiny
 seed: 0
+components: learned               # what plays C, L and R everywhere: learned networks, or `oracle` (upper bounds, tests)
 
 world:
   train_houses: 4
@@ -83,6 +84,43 @@ oracle:                           # each oracle is as limited as the network it 
   calibration_max_distance_m: 6.0
   calibration_max_gap_steps: 80
 
+networks:                         # section 4.1; paper sizes on the `paper` profile
+  embedding: 128                  # per view (paper: 1024)
+  encoder_width: 16               # first of the five convolutions
+  hidden: 256                     # the heads' fully connected width (the paper does not say)
+  heading_bins: 64                # embedding cache: 5.6-degree view directions (heading error <= 2.8 deg)
+  r_rounds: 3                     # (paper) three rounds of 4-way narrowing
+  r_pair_distance_m: 1.0          # R's pairs: "close by" (nearer than 1 m: parallax stays small)
+  contrastive_weight: 1.0         # the encoder also learns to match R's views across a batch (InfoNCE)
+  sptm_horizon_steps: 20          # SPTM: frames within 20 steps are "reachable" (retrieval positives)
+  sptm_negative_gap_steps: 100    # SPTM: negatives at least 5 x 20 steps apart
+  sptm_action_horizon: 5          # SPTM: locomotion learns the action towards a frame up to 5 steps ahead
+
+training:
+  encoder: frozen                 # frozen encoder + cached embeddings (CPU); end_to_end on GPU machines
+  encoder_samples: 3000
+  encoder_epochs: 3
+  head_samples: 20000
+  head_epochs: 6
+  batch_size: 256
+  learning_rate: 0.001
+  c_warm_start_samples: 20000     # warm start of C from the expert's actions (reported)
+  c_warm_start_epochs: 4
+  c_envs: 32
+  c_updates: 300
+  c_rollout_steps: 10
+  c_budget_steps: 30              # (paper) Table 5: 30 steps
+  c_max_distance_m: 5.0
+  c_gamma: 0.95
+  c_entropy: 0.01
+  l_label_pairs: 4000
+  table5_pairs_per_house: 400     # paper: 2,000 per test house
+  accelerator: cpu
+  devices: 1
+  strategy: auto
+  num_nodes: 1
+  precision: 32-true
+
 memory:
   min_gap: 10
   shortcut_threshold: 0.999               # theta_shortcut where a table does not vary it (the paper does not say);
@@ -125,6 +163,9 @@ profiles:
     explore: {sequences_per_house: 1, sequence_length: 300, lengths: [100, 200, 300], trajectories_per_house: 4,
               min_trajectory_distance_m: 2.5, max_trajectory_steps: 150}
     oracle: {calibration_pairs_per_house: 120, l_curve: params}  # 120 pairs fit a noisy tail: evaluate on tiny's fit
+    networks: {embedding: 32, encoder_width: 8, hidden: 64, heading_bins: 16, r_rounds: 2}
+    training: {encoder_samples: 800, encoder_epochs: 2, head_samples: 1000, head_epochs: 2, batch_size: 64, c_warm_start_samples: 1000,
+              c_warm_start_epochs: 1, c_envs: 8, c_updates: 20, l_label_pairs: 200, table5_pairs_per_house: 40}
     memory: {}
     nav: {goal_distance_m: [2.5, 6.0], episodes_per_house: 6, step_budget: 300, localization_samples: 40}
   tiny:
@@ -134,6 +175,8 @@ profiles:
     render: {}
     explore: {}
     oracle: {}
+    networks: {}
+    training: {}
     memory: {}
     nav: {}
   paper:
@@ -145,5 +188,9 @@ profiles:
     explore: {sequences_per_house: 100, trajectories_per_house: 2500, min_trajectory_distance_m: 8.0,
               max_trajectory_steps: 900}
     oracle: {}
+    networks: {embedding: 1024, encoder_width: 32, hidden: 512}
+    training: {encoder: end_to_end, encoder_samples: 500000, encoder_epochs: 10, head_samples: 1000000, head_epochs: 10,
+              c_warm_start_samples: 200000, c_envs: 128, c_updates: 20000, l_label_pairs: 200000,
+              table5_pairs_per_house: 2000, accelerator: auto, devices: auto}
     memory: {}
     nav: {goal_distance_m: [13.0, 17.0], episodes_per_house: 500, step_budget: 900, localization_samples: 500}

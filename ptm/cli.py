@@ -111,6 +111,16 @@ def cmd_calibrate(args: argparse.Namespace, params: Params) -> None:
     _emit(metrics, "calibrate")
 
 
+TRAINABLE = ("encoder", "embeddings", "c", "c_nohint", "l", "r", "sptm_retrieval", "sptm_locomotion")
+
+
+def cmd_train(args: argparse.Namespace, params: Params) -> None:
+    """Train one network (or build the embedding cache); write metrics/train-<net>.json."""
+    from ptm.learn.train import train
+
+    _emit(train(params, args.data, args.network), f"train-{args.network}")
+
+
 def cmd_show(args: argparse.Namespace, params: Params) -> None:
     """Preview pictures: `env` (house from above) or `pano` (panorama and views)."""
     import pandas as pd
@@ -168,7 +178,7 @@ def cmd_bench(args: argparse.Namespace, params: Params) -> None:
     elif args.what == "localize":
         from ptm.bench.localize import bench_localize
 
-        result = bench_localize(params, vertices=args.vertices)
+        result = bench_localize(params, args.data, vertices=args.vertices)
     else:
         from ptm.bench.build_map import bench_build_map
 
@@ -202,6 +212,11 @@ def build_parser() -> argparse.ArgumentParser:
                                  help="fit oracle L's curve to the local oracle C's measured success")
     calibrate.set_defaults(func=cmd_calibrate)
 
+    trainer = verbs.add_parser("train", parents=[common], help="train one network of section 4.1 (Lightning)")
+    trainer.add_argument("network", choices=TRAINABLE,
+                         help="in pipeline order: encoder, embeddings, c, c_nohint, l, r, sptm_retrieval, sptm_locomotion")
+    trainer.set_defaults(func=cmd_train)
+
     show = verbs.add_parser("show", parents=[common], help="write a preview PNG")
     show.add_argument("what", choices=["env", "pano", "map"])
     show.add_argument("--house", default=None, help="house name (default: the first)")
@@ -214,7 +229,7 @@ def build_parser() -> argparse.ArgumentParser:
     show.set_defaults(func=cmd_show)
 
     evaluate = verbs.add_parser("evaluate", parents=[common], help="compute a paper table or figure")
-    evaluate.add_argument("table", choices=["table1", "table2", "table3", "table4", "figure5"])
+    evaluate.add_argument("table", choices=["table1", "table2", "table3", "table4", "table5", "figure5"])
     evaluate.add_argument("--json", action="store_true", help="print the table as JSON records")
     evaluate.add_argument("--no-mlflow", action="store_true", help="do not log the run to MLflow")
     evaluate.set_defaults(func=cmd_evaluate)

@@ -16,7 +16,7 @@ from typing import Any, Literal
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-SECTIONS = ("world", "motion", "camera", "render", "explore", "oracle", "memory", "nav")
+SECTIONS = ("world", "motion", "camera", "render", "explore", "oracle", "networks", "training", "memory", "nav")
 
 
 class ParamsError(ValueError):
@@ -143,6 +143,66 @@ class OracleParams(_Strict):
     calibration_max_gap_steps: int = Field(ge=1, description="pairs lie at most this many exploration steps apart")
 
 
+class NetworkParams(_Strict):
+    """Sizes of the networks of section 4.1 (paper: 128 x 128 views, 1024-d embeddings)."""
+
+    embedding: int = Field(ge=8, description="encoder output per view (paper: 1024)")
+    encoder_width: int = Field(ge=4, description="channels of the first of the five convolutions")
+    hidden: int = Field(ge=8, description="width of the heads' fully connected layers (the paper does not say)")
+    heading_bins: int = Field(ge=4, description="embedding cache: view directions per lattice node (a multiple of "
+                                                "4); 64 = 5.6 degrees, R's third-round spacing")
+    r_rounds: int = Field(ge=1, le=4, description="R's narrowing rounds (paper: 3, to about 3 degrees)")
+    r_pair_distance_m: float = Field(gt=0.0, description="R (and the encoder) train on pairs in line of sight this "
+                                                         "close (paper: 'close by')")
+    contrastive_weight: float = Field(ge=0.0, description="encoder training: weight of the InfoNCE loss that pulls "
+                                                          "R's matching views together (0: R's loss alone)")
+    sptm_horizon_steps: int = Field(ge=1, description="SPTM retrieval: frames this close in time are positives "
+                                                      "(SPTM: 20)")
+    sptm_negative_gap_steps: int = Field(ge=1, description="SPTM retrieval: negatives at least this far apart "
+                                                           "(SPTM: 100)")
+    sptm_action_horizon: int = Field(ge=1, description="SPTM locomotion: the waypoint frame is up to this many "
+                                                       "steps ahead (SPTM: 5)")
+
+    @model_validator(mode="after")
+    def _bins(self) -> "NetworkParams":
+        if self.heading_bins % 4:
+            raise ValueError("heading_bins must be a multiple of 4 (the four views lie 90 degrees apart)")
+        if self.heading_bins % 4 ** self.r_rounds:
+            raise ValueError(f"heading_bins must be a multiple of 4 ** r_rounds = {4 ** self.r_rounds} (each round "
+                             "narrows by 4)")
+        return self
+
+
+class TrainingParams(_Strict):
+    """How the networks are trained (Lightning): data sizes, optimisation and the hardware."""
+
+    encoder: Literal["frozen", "end_to_end"] = Field(
+        description="frozen: train the encoder once, cache embeddings, train heads on them; end_to_end: heads "
+                    "train through the encoder on pixels (GPU machines)")
+    encoder_samples: int = Field(ge=8, description="pixel pairs per encoder epoch")
+    encoder_epochs: int = Field(ge=1)
+    head_samples: int = Field(ge=8, description="pairs per epoch for the R, L and SPTM heads")
+    head_epochs: int = Field(ge=1)
+    batch_size: int = Field(ge=2)
+    learning_rate: float = Field(gt=0.0)
+    c_warm_start_samples: int = Field(ge=0, description="expert (state, action) pairs for C's warm start; 0: none")
+    c_warm_start_epochs: int = Field(ge=0)
+    c_envs: int = Field(ge=1, description="local-control tasks run side by side in actor-critic")
+    c_updates: int = Field(ge=1, description="actor-critic updates (each over c_rollout_steps x c_envs steps)")
+    c_rollout_steps: int = Field(ge=1)
+    c_budget_steps: int = Field(ge=1, description="steps per local-control task (Table 5: 30)")
+    c_max_distance_m: float = Field(gt=0.0, description="start and target lie at most this far apart")
+    c_gamma: float = Field(gt=0.0, le=1.0)
+    c_entropy: float = Field(ge=0.0)
+    l_label_pairs: int = Field(ge=8, description="pairs rolled out with the trained C to label L")
+    table5_pairs_per_house: int = Field(ge=1, description="Table 5 (paper: 2,000 per test house)")
+    accelerator: str = Field(description="Lightning accelerator: cpu, gpu, auto")
+    devices: int | str = Field(description="Lightning devices: a count or 'auto'")
+    strategy: str = Field(description="Lightning strategy: auto, ddp, ...")
+    num_nodes: int = Field(ge=1)
+    precision: str = Field(description="Lightning precision: 32-true, 16-mixed, bf16-mixed")
+
+
 class MemoryParams(_Strict):
     """Map building (section 4.2) and the SPTM baseline."""
 
@@ -187,19 +247,22 @@ class Params(_Strict):
 
     profile: str
     seed: int = Field(ge=0)
+    components: Literal["oracle", "learned"] = Field(description="what plays C, L and R in every experiment")
     world: WorldParams
     motion: MotionParams
     camera: CameraParams
     render: RenderParams
     explore: ExploreParams
     oracle: OracleParams
+    networks: NetworkParams
+    training: TrainingParams
     memory: MemoryParams
     nav: NavParams
 
     def section_hash(self, *names: str) -> str:
         """A short, stable hash of the named sections (all when none are named)."""
         data = self.model_dump(mode="json")
-        chosen = {name: data[name] for name in (names or ("seed",) + SECTIONS)}
+        chosen = {name: data[name] for name in (names or ("seed", "components") + SECTIONS)}
         return hashlib.sha256(json.dumps(chosen, sort_keys=True).encode()).hexdigest()[:16]
 
 
@@ -268,7 +331,7 @@ def load_params(
         raise ParamsError(f"{path}: not valid YAML: {exc}") from exc
     if not isinstance(raw, dict):
         raise ParamsError(f"{path}: expected a mapping at the top level")
-    allowed = {"profile", "seed", "profiles", *SECTIONS}
+    allowed = {"profile", "seed", "components", "profiles", *SECTIONS}
     for key in raw:
         if key not in allowed:
             raise ParamsError(f"{path}: {key}: unknown top-level key (expected one of {sorted(allowed)})")

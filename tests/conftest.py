@@ -15,8 +15,8 @@ os.environ.setdefault("PTM_NO_PROGRESS", "1")
 
 @pytest.fixture(scope="session")
 def micro() -> Params:
-    """The micro profile of the repository's params.yaml."""
-    return load_params(REPO / "params.yaml", "micro")
+    """The micro profile of the repository's params.yaml, on oracle components (memory and navigation tests)."""
+    return load_params(REPO / "params.yaml", "micro", ["components=oracle"])
 
 
 @pytest.fixture(scope="session")
@@ -35,3 +35,31 @@ def micro_world(tmp_path_factory: pytest.TempPathFactory, micro: Params) -> dict
     explore_houses(micro, dirs["envs"], dirs["explore"], houses, progress=False)
     calibrate(micro, root, progress=False)
     return {**dirs, "root": root, "houses": houses}
+
+
+@pytest.fixture(scope="session")
+def micro_learned() -> Params:
+    """The micro profile with its default (learned) components."""
+    return load_params(REPO / "params.yaml", "micro")
+
+
+@pytest.fixture(scope="session")
+def micro_trained(tmp_path_factory: pytest.TempPathFactory, micro_world: dict[str, Path],
+                  micro_learned: Params) -> dict[str, Path]:
+    """Every network of the micro profile trained on micro_world (MLflow on a throwaway sqlite file)."""
+    from ptm.learn.train import train
+
+    saved = os.environ.get("MLFLOW_TRACKING_URI")
+    uri = f"sqlite:///{tmp_path_factory.mktemp('mlflow') / 'mlflow.db'}"
+    os.environ["MLFLOW_TRACKING_URI"] = uri
+    try:
+        summaries = {network: train(micro_learned, micro_world["root"], network) for network in NETWORK_ORDER}
+    finally:
+        if saved is None:
+            os.environ.pop("MLFLOW_TRACKING_URI")
+        else:
+            os.environ["MLFLOW_TRACKING_URI"] = saved
+    return {**micro_world, "summaries": summaries, "tracking_uri": uri}
+
+
+NETWORK_ORDER = ("encoder", "embeddings", "c", "c_nohint", "l", "r", "sptm_retrieval", "sptm_locomotion")

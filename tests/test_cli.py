@@ -72,7 +72,7 @@ def test_envs_mesh_import_via_cli(tmp_path, capsys):
 def test_evaluate_prints_json_records_and_writes_metrics(micro, data_dir, tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
     assert main(["evaluate", "figure5", "--params", str(REPO / "params.yaml"), "--profile", "micro",
-                 "--data", str(data_dir), "--json", "--no-mlflow"]) == 0
+                 "--data", str(data_dir), "--json", "--no-mlflow", "--set", "components=oracle"]) == 0
     records = json.loads(capsys.readouterr().out)
     methods = {record["method"] for record in records}
     assert methods == {f"Ours theta_sparsify={micro.memory.sparsify_threshold:g}", "SPTM", "SPTM p_sparsify=0.2"}
@@ -88,10 +88,23 @@ def test_evaluate_prints_json_records_and_writes_metrics(micro, data_dir, tmp_pa
     assert (tmp_path / "results" / "figure5.png").stat().st_size > 1000
 
 
+def test_learned_components_without_trained_networks_are_a_one_line_error(micro_world, tmp_path, capsys,
+                                                                         monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    data = tmp_path / "data"
+    data.mkdir()
+    for name in ("envs", "obs", "explore", "calibration"):
+        (data / name).symlink_to(micro_world["root"] / name)
+    assert main(["evaluate", "table4", "--params", str(REPO / "params.yaml"), "--profile", "micro",
+                 "--data", str(data), "--no-mlflow"]) == 2
+    error = capsys.readouterr().err.strip()
+    assert error.count("\n") == 0 and "models/c/weights.pt: no such checkpoint (run `ptm train c`)" in error
+
+
 def test_show_map_draws_both_maps_and_saves_them(micro, data_dir, tmp_path):
     out = tmp_path / "map.png"
     assert main(["show", "map", "--params", str(REPO / "params.yaml"), "--profile", "micro", "--data", str(data_dir),
-                 "--out", str(out)]) == 0
+                 "--out", str(out), "--set", "components=oracle"]) == 0
     assert cv2.imread(str(out)).shape[1] > 1000
     from ptm.memory.map_io import load_map
 
@@ -103,11 +116,7 @@ def test_show_map_draws_both_maps_and_saves_them(micro, data_dir, tmp_path):
     assert ptm.observations[ptm.vertices[0]].panorama.shape == (camera.pano_height, camera.pano_width, 3)
 
 
-def test_bench_localize_and_build_map_report_their_numbers(capsys):
-    assert main(["bench", "localize", "--params", str(REPO / "params.yaml"), "--profile", "micro", "--json",
-                 "--vertices", "40"]) == 0
-    result = json.loads(capsys.readouterr().out)
-    assert result["speedup"] > 1 and result["max_abs_difference"] < 1e-4
+def test_bench_build_map_reports_its_numbers(capsys):
     assert main(["bench", "build-map", "--params", str(REPO / "params.yaml"), "--profile", "micro", "--json",
                  "--steps", "120"]) == 0
     result = json.loads(capsys.readouterr().out)

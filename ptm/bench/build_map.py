@@ -11,6 +11,7 @@ from ptm.config import Params
 from ptm.data.explore import explore_house
 from ptm.experiments.common import ptm_builder, sptm_map
 from ptm.experiments.context import HouseContext
+from ptm.models.factory import OracleComponents
 from ptm.models.calibration import params_curve
 from ptm.sim.envs import write_textures
 from ptm.sim.house import generate_house, house_name, save_house
@@ -28,7 +29,8 @@ def bench_build_map(params: Params, steps: int) -> dict[str, Any]:
         save_house(data / "envs", spec, grid)
         explore_house(params, data / "envs", data / "explore", name)
         context = HouseContext.open(params, data, name, with_pixels=False,
-                                    curves=(params_curve(params), params_curve(params, hint=False)))
+                                    curves=(params_curve(params), params_curve(params, hint=False)),
+                                    components=OracleComponents(params))
         try:
             sequence = context.steps(0)
             memory = params.memory

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 import pandas as pd
@@ -24,6 +25,32 @@ class Observation:
     panorama: np.ndarray | None
     true_pose: Pose
     embedding: np.ndarray | None = None
+
+
+class Observer(Protocol):
+    """What an agent at a pose receives: pixels, cached embeddings or (for oracles) nothing but the truth."""
+
+    def observe(self, pose: Pose) -> Observation:
+        """The observation at `pose`."""
+
+
+class BlindObserver:
+    """Observations without pixels (oracle components read only the true pose)."""
+
+    def observe(self, pose: Pose) -> Observation:
+        """The true pose alone."""
+        return Observation(None, pose)
+
+
+@dataclass
+class PanoramaObserver:
+    """Panoramas from the observation store."""
+
+    store: ObservationStore
+
+    def observe(self, pose: Pose) -> Observation:
+        """The stored panorama nearest `pose`, rolled to its heading."""
+        return Observation(self.store.observe(pose.x, pose.y, pose.theta), pose)
 
 
 @dataclass(frozen=True)
@@ -43,11 +70,8 @@ def load_sequence(explore_dir: Path, house: str, sequence: int = 0) -> pd.DataFr
     return chosen.reset_index(drop=True)
 
 
-def sequence_steps(rows: pd.DataFrame, store: ObservationStore | None, length: int | None = None) -> list[Step]:
-    """Steps of a sequence (its first `length`); panoramas come from `store` (None: no pixels)."""
+def sequence_steps(rows: pd.DataFrame, observer: Observer, length: int | None = None) -> list[Step]:
+    """Steps of a sequence (its first `length`), each observation from `observer`."""
     rows = rows.iloc[:length] if length else rows
-    steps = []
-    for x, y, theta, dx, dy, dtheta in rows[["x", "y", "theta", "odo_dx", "odo_dy", "odo_dtheta"]].to_numpy():
-        panorama = store.observe(x, y, theta) if store is not None else None
-        steps.append(Step(Observation(panorama, Pose(x, y, theta)), Pose(dx, dy, dtheta)))
-    return steps
+    return [Step(observer.observe(Pose(x, y, theta)), Pose(dx, dy, dtheta))
+            for x, y, theta, dx, dy, dtheta in rows[["x", "y", "theta", "odo_dx", "odo_dy", "odo_dtheta"]].to_numpy()]

@@ -1,8 +1,8 @@
 """What the table modules share: test houses opened once, maps built once per setting, episodes fixed.
 
 Maps of the shorter exploration lengths are snapshots of one incremental PTM build (PTM) or builds on
-the sequence's prefix (SPTM), so every length sees the same first steps. Components are oracles
-(ptm.models.oracles), each as limited as the network it stands for.
+the sequence's prefix (SPTM), so every length sees the same first steps. Components are the ones
+params select (`components: oracle | learned`, ptm.models.factory); every table records them in `components`.
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ from ptm.io import read_json
 from ptm.memory.graph import TopoMap
 from ptm.memory.ptm_builder import PTMBuilder
 from ptm.memory.sptm_builder import SPTMBuilder
+from ptm.models.factory import LearnedComponents, OracleComponents, make_components
 from ptm.nav.episodes import EpisodeSpec, sample_episodes
 from ptm.nav.navigators import PTMNavigator, SPTMNavigator
 from ptm.sim.camera import ViewCutter
@@ -32,9 +33,9 @@ def test_houses(data_dir: Path) -> list[str]:
 
 
 def ptm_builder(context: HouseContext, shortcut: float, sparsify: float | None) -> PTMBuilder:
-    """A PTM builder with the house's oracle L and R and the params' elimination rule."""
+    """A PTM builder with the house's L and R and the params' elimination rule."""
     memory = context.params.memory
-    return PTMBuilder(context.oracle_reach(), context.oracle_rotation(), shortcut, sparsify, memory.min_gap,
+    return PTMBuilder(context.reach(), context.rotation(), shortcut, sparsify, memory.min_gap,
                       memory.elimination)
 
 
@@ -51,26 +52,36 @@ def ptm_snapshots(context: HouseContext, steps: list[Step], shortcut: float, spa
 
 
 def sptm_map(context: HouseContext, steps: list[Step], keep_fraction: float) -> TopoMap:
-    """SPTM's graph over `steps` (narrow-view oracle L), built as SPTM's code builds it."""
+    """SPTM's graph over `steps` (its own L), built as SPTM's code builds it."""
     memory = context.params.memory
-    return SPTMBuilder(context.oracle_reach(narrow=True), memory.sptm_subsampling, memory.sptm_shortcuts_per_vertex,
+    return SPTMBuilder(context.reach(sptm=True), memory.sptm_subsampling, memory.sptm_shortcuts_per_vertex,
                        memory.sptm_min_gap, memory.sptm_window, keep_fraction,
                        ViewCutter(context.params.camera).narrow).build(steps)
 
 
 @dataclass
 class Evaluation:
-    """The test houses of a profile, opened for the oracle experiments."""
+    """The test houses of a profile, opened once, with the components params select."""
 
     params: Params
     data_dir: Path
     contexts: dict[str, HouseContext] = field(default_factory=dict)
+    components: OracleComponents | LearnedComponents | None = None
+
+    def __post_init__(self) -> None:
+        self.components = self.components or make_components(self.params, self.data_dir)
+
+    @property
+    def label(self) -> str:
+        """Which components produce this evaluation's rows."""
+        return self.components.label
 
     def houses(self) -> Iterator[HouseContext]:
         """Each test house, opened on first use."""
         for name in test_houses(self.data_dir):
             if name not in self.contexts:
-                self.contexts[name] = HouseContext.open(self.params, self.data_dir, name, with_pixels=False)
+                self.contexts[name] = HouseContext.open(self.params, self.data_dir, name, with_pixels=False,
+                                                        components=self.components)
             yield self.contexts[name]
 
     def sequences(self, context: HouseContext) -> Iterator[tuple[int, list[Step]]]:
@@ -85,15 +96,15 @@ class Evaluation:
                                self.params.nav.goal_distance_m, rng)
 
     def ptm_navigator(self, context: HouseContext, topo: TopoMap) -> PTMNavigator:
-        """Section 4.3's agent on `topo` with oracle components."""
+        """Section 4.3's agent on `topo`."""
         nav = self.params.nav
-        return PTMNavigator(topo, context.oracle_reach(), context.oracle_rotation(), context.oracle_controller(),
+        return PTMNavigator(topo, context.reach(), context.rotation(), context.controller(),
                             nav.reach_threshold, nav.weight, nav.mix, nav.fall_steps)
 
     def sptm_navigator(self, context: HouseContext, topo: TopoMap) -> SPTMNavigator:
-        """SPTM's agent on `topo` with oracle components (narrow-view L and C)."""
+        """SPTM's agent on `topo` with SPTM's L and C."""
         nav = self.params.nav
-        return SPTMNavigator(topo, context.oracle_reach(narrow=True), context.oracle_controller(narrow=True),
+        return SPTMNavigator(topo, context.reach(sptm=True), context.controller(sptm=True),
                              nav.sptm_waypoint_threshold, nav.sptm_local_threshold, nav.sptm_horizon,
                              nav.sptm_neighbours, seed=self.params.seed)
 

@@ -1,4 +1,8 @@
-"""Everything an experiment needs about one house: scene, truth, observations, oracle components."""
+"""Everything an experiment needs about one house: scene, truth, observations and its components.
+
+The components (`ptm.models.factory`) decide what observations carry: nothing but the truth for
+oracles, panoramas when pixels are asked for, the cached embeddings for learned networks.
+"""
 
 from __future__ import annotations
 
@@ -12,14 +16,17 @@ from ptm.config import Params
 from ptm.data.ground_truth import GroundTruth
 from ptm.data.lattice import build_lattice
 from ptm.data.obs_store import ObservationStore
-from ptm.data.observations import Step, load_sequence, sequence_steps
+from ptm.data.observations import Observation, Observer, PanoramaObserver, Step, load_sequence, sequence_steps
 from ptm.experiments.measures import map_measures
 from ptm.memory.graph import TopoMap
 from ptm.models.calibration import load_curve
+from ptm.models.components import Controller, Reachability, Rotation
+from ptm.models.factory import LearnedComponents, OracleComponents, make_components
 from ptm.models.oracles import LCurve, LocalOracleController, OracleReachability, OracleRotation
 from ptm.nav.world import NavWorld
 from ptm.sim.house import load_house
 from ptm.sim.motion import MotionModel
+from ptm.sim.geometry import Pose
 from ptm.sim.scene import Scene
 
 
@@ -35,23 +42,48 @@ class HouseContext:
     explore_dir: Path
     curves: tuple[LCurve, LCurve]  # oracle L for C with the hint (PTM) and without it (SPTM)
     rooms: list[list[float]]  # room rectangles (x0, y0, x1, y1); none for an imported mesh
+    components: OracleComponents | LearnedComponents
+    observer: Observer
 
     @classmethod
     def open(cls, params: Params, data_dir: Path, name: str, with_pixels: bool = True,
-             curves: tuple[LCurve, LCurve] | None = None) -> "HouseContext":
-        """Load the house, its store (when `with_pixels`), the geodesic table and oracle L's curve."""
+             curves: tuple[LCurve, LCurve] | None = None,
+             components: OracleComponents | LearnedComponents | None = None) -> "HouseContext":
+        """Load the house, its store (when `with_pixels`), the geodesic table, oracle L's curve and the
+        components (default: the ones params select)."""
         envs = Path(data_dir) / "envs"
         spec, grid = load_house(envs, name)
         scene = Scene(spec, envs, params.world.agent_radius_m, params.world.agent_height_m, params.camera.renderer)
         store = ObservationStore.open(Path(data_dir) / "obs" / name) if with_pixels else None
         lattice = store.lattice if store is not None else build_lattice(grid, params.render.lattice_spacing_m)
-        return cls(params, name, scene, GroundTruth.build(grid, lattice), store, Path(data_dir) / "explore",
-                   curves or (load_curve(params, Path(data_dir)), load_curve(params, Path(data_dir), hint=False)),
-                   [room["rect"] for room in spec.get("rooms", [])])
+        components = components or make_components(params, Path(data_dir))
+        context = cls(params, name, scene, GroundTruth.build(grid, lattice), store, Path(data_dir) / "explore",
+                      curves or (load_curve(params, Path(data_dir)), load_curve(params, Path(data_dir), hint=False)),
+                      [room["rect"] for room in spec.get("rooms", [])], components, PanoramaObserver(store)
+                      if store is not None else OracleComponents(params).observer(None))
+        if components.kind == "learned":
+            context.observer = components.observer(context)
+        return context
+
+    def observe(self, pose: Pose) -> Observation:
+        """What the agent sees at `pose` (as the components need it)."""
+        return self.observer.observe(pose)
 
     def steps(self, sequence: int, length: int | None = None) -> list[Step]:
         """The first `length` steps of an exploration sequence, with observations."""
-        return sequence_steps(load_sequence(self.explore_dir, self.name, sequence), self.store, length)
+        return sequence_steps(load_sequence(self.explore_dir, self.name, sequence), self.observer, length)
+
+    def reach(self, sptm: bool = False, seed: int = 0) -> Reachability:
+        """The selected L for PTM, or SPTM's (its retrieval network, or the narrow-view oracle)."""
+        return self.components.reach(self, sptm, seed)
+
+    def rotation(self, seed: int = 0) -> Rotation:
+        """The selected R."""
+        return self.components.rotation(self, seed)
+
+    def controller(self, sptm: bool = False) -> Controller:
+        """The selected C for PTM, or SPTM's (its locomotion network, or the narrow-view oracle)."""
+        return self.components.controller(self, sptm)
 
     def oracle_reach(self, narrow: bool = False, seed: int = 0) -> OracleReachability:
         """L_oracle for PTM (C with the hint, panoramas), or for SPTM (C without it, narrow view)."""
@@ -77,7 +109,7 @@ class HouseContext:
 
     def world(self, seed: int) -> NavWorld:
         """A navigation world with its own motion noise stream."""
-        return NavWorld(self.scene, MotionModel(self.params.motion, np.random.default_rng(seed)), self.store)
+        return NavWorld(self.scene, MotionModel(self.params.motion, np.random.default_rng(seed)), self.observer)
 
     def close(self) -> None:
         """Release the pybullet client."""

@@ -57,7 +57,7 @@ def figure5(params: Params, data_dir: Path) -> pd.DataFrame:
     table["coverage_min_pct"] = grouped["coverage_pct"].min().to_numpy()
     table["rooms_without_vertex"] = grouped["rooms_without_vertex"].sum().to_numpy()
     table["elimination"] = memory.elimination
-    table["components"] = "oracle L, R"
+    table["components"] = evaluation.label
     return table
 
 

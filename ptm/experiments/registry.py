@@ -10,8 +10,9 @@ import pandas as pd
 from ptm.config import Params
 
 VALUE_COLUMNS = {"table1": "success_pct", "table2": "connected_pct", "table3": "relative_path_pct",
-                 "table4": "accuracy_pct", "figure5": "vertices_mean"}
-KEY_COLUMNS = {"table1": "length", "table2": "r_m", "table3": "length", "table4": "length", "figure5": "length"}
+                 "table4": "accuracy_pct", "table5": "success_pct", "figure5": "vertices_mean"}
+KEY_COLUMNS = {"table1": "length", "table2": "r_m", "table3": "length", "table4": "length", "table5": "distance_m",
+               "figure5": "length"}
 
 
 def evaluator(name: str) -> Callable[[Params, Path], pd.DataFrame]:
@@ -24,6 +25,8 @@ def evaluator(name: str) -> Callable[[Params, Path], pd.DataFrame]:
         from ptm.experiments.table3 import table3 as function
     elif name == "table4":
         from ptm.experiments.table4 import table4 as function
+    elif name == "table5":
+        from ptm.experiments.table5 import table5 as function
     elif name == "figure5":
         from ptm.experiments.figure5 import figure5 as function
     else:

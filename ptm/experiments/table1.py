@@ -46,7 +46,8 @@ def episode_rows(evaluation: Evaluation, progress: bool = False) -> pd.DataFrame
                 for episode in episodes:
                     row = run_episode(navigator, world, context.truth, episode, nav.step_budget, nav.success_radius_m)
                     rows.append({"method": method, "length": length, "house": context.name, "sequence": sequence,
-                                 "vertices": measures["vertices"], "coverage_pct": measures["coverage_pct"], **row})
+                                 "vertices": measures["vertices"], "coverage_pct": measures["coverage_pct"],
+                                 "components": evaluation.label, **row})
     return pd.DataFrame(rows)
 
 
@@ -65,7 +66,7 @@ def summarize(rows: pd.DataFrame) -> pd.DataFrame:
     for key in ("success_radius_m", "step_budget"):
         table[key] = rows[key].iloc[0]
     table["distance_type"] = rows["distance_type"].iloc[0]
-    table["components"] = "oracle C, L, R"
+    table["components"] = rows["components"].iloc[0]
     return table
 
 

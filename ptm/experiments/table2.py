@@ -81,5 +81,5 @@ def table2(params: Params, data_dir: Path) -> pd.DataFrame:
     table["exploration_length"] = length
     table["pairs_min_gap_steps"] = params.memory.min_gap
     table["ptm_map"] = "unsparsified (temporal edges and shortcuts)"
-    table["components"] = "oracle L, R"
+    table["components"] = evaluation.label
     return table.drop(columns=["connected", "two_hop", "same_vertex"])

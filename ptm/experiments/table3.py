@@ -54,7 +54,7 @@ def table3(params: Params, data_dir: Path) -> pd.DataFrame:
                           "paper_relative_path_pct": PAPER[method][lengths.index(length)] if len(lengths) == 3
                           else None})
     result = pd.DataFrame(table)
-    result["components"] = "oracle C, L, R"
+    result["components"] = evaluation.label
     result["success_radius_m"] = nav.success_radius_m
     result["step_budget"] = nav.step_budget
     return result

@@ -31,10 +31,13 @@ PAPER = {  # localization accuracy (%) at exploration lengths 500 / 1000 / 2000
 
 
 def rotated(observation: Observation, angle: float) -> Observation:
-    """The observation after turning in place by `angle` (its panorama rolled)."""
+    """The observation after turning in place by `angle` (its panorama and embedding row rolled)."""
     pose = observation.true_pose
     panorama = roll(observation.panorama, angle) if observation.panorama is not None else None
-    return Observation(panorama, Pose(pose.x, pose.y, wrap_angle(pose.theta + angle)))
+    embedding = observation.embedding
+    if embedding is not None:
+        embedding = np.roll(embedding, -int(round(angle / (2 * math.pi) * len(embedding))), axis=0)
+    return Observation(panorama, Pose(pose.x, pose.y, wrap_angle(pose.theta + angle)), embedding)
 
 
 def localize_checked(topo: TopoMap, reach: Reachability, rotation: Rotation, query: Observation, ways: int,
@@ -76,15 +79,15 @@ def table4(params: Params, data_dir: Path) -> pd.DataFrame:
                     explored = np.flatnonzero(explored_mask(nodes, steps[:length], params.explore.explored_radius_m))
                     picks = {"explored": rng.choice(explored, size=nav.localization_samples),
                              "house": rng.integers(len(nodes), size=nav.localization_samples)}
-                    setups = {"SPTM": (sptm_map(context, steps[:length], 1.0), context.oracle_reach(narrow=True), 1)}
+                    setups = {"SPTM": (sptm_map(context, steps[:length], 1.0), context.reach(sptm=True), 1)}
                     for label, ways in (("Ours", 1), ("Ours 2-way crs-vali", 2), ("Ours 4-way crs-vali", 4)):
-                        setups[label] = (snapshots[length], context.oracle_reach(), ways)
+                        setups[label] = (snapshots[length], context.reach(), ways)
                     for method, (topo, reach, ways) in setups.items():
-                        rotation = context.oracle_rotation(seed=sequence)
+                        rotation = context.rotation(seed=sequence)
                         coverage = context.measures(topo, steps[:length])["coverage_pct"]
                         for space, chosen in picks.items():
                             for pick in chosen:
-                                query = Observation(None, Pose(*nodes[pick], rng.uniform(-math.pi, math.pi)))
+                                query = context.observe(Pose(*nodes[pick], rng.uniform(-math.pi, math.pi)))
                                 vertex = localize_checked(topo, reach, rotation, query, ways, tolerance,
                                                           nav.cross_check_candidates)
                                 error = topo.observations[vertex].true_pose.distance(query.true_pose)
@@ -104,5 +107,5 @@ def table4(params: Params, data_dir: Path) -> pd.DataFrame:
                                    for method, length in zip(table["method"], table["length"])]
     table["radius_m"] = nav.localization_radius_m
     table["queries_in"] = "explored space (accuracy_pct); whole house (accuracy_house_pct)"
-    table["components"] = "oracle L, R"
+    table["components"] = evaluation.label
     return table

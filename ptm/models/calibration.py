@@ -25,9 +25,9 @@ from scipy.optimize import minimize
 from tqdm import tqdm
 
 from ptm.config import Params
-from ptm.data.observations import Observation, load_sequence
+from ptm.data.observations import load_sequence
 from ptm.io import ArtifactError, read_json, write_json_atomic
-from ptm.models.components import PoseHint
+from ptm.models.components import Controller, PoseHint
 from ptm.models.oracles import LCurve, LocalOracleController
 from ptm.sim.geometry import Pose
 
@@ -75,13 +75,13 @@ def sample_pairs(rows: pd.DataFrame, count: int, max_distance: float, max_gap: i
     return pairs
 
 
-def rollout(context: Any, controller: LocalOracleController, start: Pose, target: Pose, hint: PoseHint | None,
+def rollout(context: Any, controller: Controller, start: Pose, target: Pose, hint: PoseHint | None,
             budget: int, radius: float, seed: int) -> tuple[bool, int]:
     """Run C from `start` towards `target` for at most `budget` steps: (came within `radius`, steps taken)."""
     world = context.world(seed)
     observation = world.reset(start)
     controller.reset()
-    goal = Observation(None, target)
+    goal = context.observe(target)
     for _ in range(budget):
         if world.pose.distance(target) <= radius:
             return True, world.steps
@@ -109,13 +109,15 @@ def pair_outcomes(params: Params, context: Any, controller: LocalOracleControlle
 def measure_success(params: Params, data_dir: Path, houses: list[str], progress: bool = True) -> pd.DataFrame:
     """One row per pair: house, distances, with and without the hint, and whether C reached the target."""
     from ptm.experiments.context import HouseContext
+    from ptm.models.factory import OracleComponents
 
     oracle, rows_out = params.oracle, []
     disable = not progress or os.environ.get("PTM_NO_PROGRESS") == "1"
     bar = tqdm(total=len(houses) * oracle.calibration_pairs_per_house, desc="calibrate C", disable=disable)
     for house in houses:
         context = HouseContext.open(params, data_dir, house, with_pixels=False,
-                                    curves=(params_curve(params), params_curve(params, hint=False)))
+                                    curves=(params_curve(params), params_curve(params, hint=False)),
+                                    components=OracleComponents(params))
         try:
             rng = np.random.default_rng(np.random.SeedSequence(params.seed, spawn_key=(41, zlib.crc32(house.encode()))))
             controller = context.oracle_controller()

@@ -1,15 +1,22 @@
-"""The paper's networks (section 4.1): a 5-layer CNN view encoder and the pair heads of C, L and R.
+"""The paper's networks (section 4.1) as plain torch modules: the view encoder and the heads.
 
-A panorama enters as its `network_views` 120-degree views; each is encoded to `embedding` features and
-the head takes the concatenated embeddings of both panoramas (C adds the pose hint). Localization over
-N vertices needs one encoder pass, not N: the head's first layer splits, W [e_cur; e_v] = W1 e_cur +
-W2 e_v, so W2 e_v is computed once per vertex (`FactorizedReachability`).
+A panorama enters as its network views (four 120-degree crops, 90 degrees apart). The 5-layer CNN
+encoder turns each view into an embedding; the heads take concatenated embeddings:
+- C: [4 views now; 4 views of the target; pose hint] -> 4 FC layers with batch norm -> 3 action logits
+  (and, for actor-critic, one value);
+- L: the same trunk without the pose -> one logit;
+- R: [4 views of one panorama at candidate rotations; the front view of the other; round] -> 4 logits;
+- SPTM's retrieval and locomotion networks: [front view now; front view of the other] -> 1 or 3 logits.
+Localization over N vertices needs one encoder pass, not N: the first layer splits,
+W [e_cur; e_v] = W1 e_cur + W2 e_v, so W2 e_v is computed once per vertex (`PairHead.split_first`).
 """
 
 from __future__ import annotations
 
 import torch
 from torch import nn
+
+POSE_FEATURES = 3  # cos(bearing), sin(bearing), distance (m) of the hint; zeros for C without delta p
 
 
 class ViewEncoder(nn.Module):
@@ -31,23 +38,28 @@ class ViewEncoder(nn.Module):
         return self.project(features.flatten(1))
 
 
+def fc_trunk(hidden: int, outputs: int) -> nn.Sequential:
+    """Layers 2-4 of a head (batch norm and ReLU after each hidden layer); layer 1 is the caller's."""
+    return nn.Sequential(
+        nn.BatchNorm1d(hidden), nn.ReLU(inplace=True),
+        nn.Linear(hidden, hidden), nn.BatchNorm1d(hidden), nn.ReLU(inplace=True),
+        nn.Linear(hidden, hidden), nn.BatchNorm1d(hidden), nn.ReLU(inplace=True),
+        nn.Linear(hidden, outputs),
+    )
+
+
 class PairHead(nn.Module):
-    """Four fully connected layers with batch norm over [views of A; views of B (; extra)] -> `outputs`."""
+    """Four fully connected layers over [views of A; views of B (; extra)] -> `outputs` logits."""
 
     def __init__(self, views: int, embedding: int, outputs: int, extra: int = 0, hidden: int = 512) -> None:
         super().__init__()
-        self.views, self.embedding = views, embedding
+        self.views, self.embedding, self.extra = views, embedding, extra
         self.first = nn.Linear(2 * views * embedding + extra, hidden)
-        self.rest = nn.Sequential(
-            nn.BatchNorm1d(hidden), nn.ReLU(inplace=True),
-            nn.Linear(hidden, hidden), nn.BatchNorm1d(hidden), nn.ReLU(inplace=True),
-            nn.Linear(hidden, hidden), nn.BatchNorm1d(hidden), nn.ReLU(inplace=True),
-            nn.Linear(hidden, outputs),
-        )
+        self.rest = fc_trunk(hidden, outputs)
 
     def forward(self, a: torch.Tensor, b: torch.Tensor, extra: torch.Tensor | None = None) -> torch.Tensor:
-        """Logits for pairs: a and b are (B, views * embedding)."""
-        parts = [a, b] + ([extra] if extra is not None else [])
+        """Logits for pairs: a and b are (B, views, embedding) or (B, views * embedding)."""
+        parts = [a.flatten(1), b.flatten(1)] + ([extra] if extra is not None else [])
         return self.rest(self.first(torch.cat(parts, dim=1)))
 
     def split_first(self) -> tuple[torch.Tensor, torch.Tensor]:
@@ -56,39 +68,29 @@ class PairHead(nn.Module):
         return self.first.weight[:, :width], self.first.weight[:, width : 2 * width]
 
 
-class ReachabilityNet(nn.Module):
-    """L(O_1, O_2): encoder + pair head with one logit."""
+class RotationHead(nn.Module):
+    """R's narrowing step: which of 4 candidate views of A shows what B's front view shows (4 logits).
 
-    def __init__(self, views: int = 4, embedding: int = 1024, width: int = 32, hidden: int = 512) -> None:
+    Our reading of "stacked, then through FC ended with 4-way softmax": the same four FC layers score
+    each stacked (candidate, front) pair, [c; f; c * f; |c - f|; round], and the softmax runs over the
+    four scores. Sharing the layers over candidates makes the choice independent of their order and
+    learns from a quarter of the samples a head over all five views at once would need.
+    """
+
+    def __init__(self, embedding: int, rounds: int, hidden: int = 512) -> None:
         super().__init__()
-        self.views = views
-        self.encoder = ViewEncoder(embedding, width)
-        self.head = PairHead(views, embedding, 1, hidden=hidden)
+        self.rounds = rounds
+        self.first = nn.Linear(4 * embedding + rounds, hidden)
+        self.rest = fc_trunk(hidden, 1)
 
-    def embed(self, views: torch.Tensor) -> torch.Tensor:
-        """(B, views, 3, S, S) -> (B, views * embedding)."""
-        batch = views.shape[0]
-        return self.encoder(views.flatten(0, 1)).reshape(batch, -1)
-
-    def forward(self, a_views: torch.Tensor, b_views: torch.Tensor) -> torch.Tensor:
-        """Probabilities for pairs of panoramas given as their views."""
-        return torch.sigmoid(self.head(self.embed(a_views), self.embed(b_views))).squeeze(1)
+    def forward(self, candidates: torch.Tensor, front: torch.Tensor, round_index: torch.Tensor) -> torch.Tensor:
+        """candidates (B, 4, D), front (B, D), round_index (B,) in [0, rounds)."""
+        front = front.unsqueeze(1).expand_as(candidates)
+        rounds = nn.functional.one_hot(round_index.long(), self.rounds).float().unsqueeze(1).expand(-1, 4, -1)
+        stacked = torch.cat([candidates, front, candidates * front, (candidates - front).abs(), rounds], dim=2)
+        return self.rest(self.first(stacked.flatten(0, 1))).reshape(len(candidates), 4)
 
 
-class FactorizedReachability:
-    """L of one observation against N fixed vertices with a single encoder pass per query."""
-
-    def __init__(self, net: ReachabilityNet, vertex_views: torch.Tensor, batch: int = 256) -> None:
-        self.net = net.eval()
-        with torch.no_grad():
-            embeddings = torch.cat([net.embed(vertex_views[i : i + batch]) for i in range(0, len(vertex_views), batch)])
-            _, w_vertex = net.head.split_first()
-            self.vertex_part = embeddings @ w_vertex.T  # (N, hidden): W2 e_v, once
-            self.vertex_embeddings = embeddings
-
-    def scores(self, query_views: torch.Tensor) -> torch.Tensor:
-        """L(query, v) for every vertex: query_views is (views, 3, S, S)."""
-        with torch.no_grad():
-            w_query, _ = self.net.head.split_first()
-            query_part = self.net.embed(query_views.unsqueeze(0)) @ w_query.T + self.net.head.first.bias
-            return torch.sigmoid(self.net.head.rest(self.vertex_part + query_part)).squeeze(1)
+def hint_features(bearing: torch.Tensor, distance: torch.Tensor) -> torch.Tensor:
+    """The hint as C's pose input: (B, 3)."""
+    return torch.stack([torch.cos(bearing), torch.sin(bearing), distance], dim=1)

@@ -9,8 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from ptm.data.obs_store import ObservationStore
-from ptm.data.observations import Observation
+from ptm.data.observations import BlindObserver, Observation, Observer
 from ptm.nav import metrics
 from ptm.sim.geometry import Pose
 from ptm.sim.motion import Action, MotionModel
@@ -19,11 +18,11 @@ from ptm.sim.scene import Scene
 
 @dataclass
 class NavWorld:
-    """One agent in one house: noisy motion against pybullet collisions, observations from the store."""
+    """One agent in one house: noisy motion against pybullet collisions, observations from an observer."""
 
     scene: Scene
     motion: MotionModel
-    store: ObservationStore | None
+    observer: Observer = field(default_factory=BlindObserver)
     pose: Pose = field(default_factory=lambda: Pose(0.0, 0.0, 0.0))
     travelled: float = 0.0
     steps: int = 0
@@ -33,9 +32,8 @@ class NavWorld:
     reached: bool = False
 
     def observe_at(self, pose: Pose) -> Observation:
-        """The observation at any pose (panorama from the store, or none without one)."""
-        panorama = self.store.observe(pose.x, pose.y, pose.theta) if self.store is not None else None
-        return Observation(panorama, pose)
+        """The observation at any pose."""
+        return self.observer.observe(pose)
 
     def _check(self) -> None:
         if self.goal is not None and metrics.success(self.pose.distance(self.goal), self.success_radius_m):

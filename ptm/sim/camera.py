@@ -108,6 +108,10 @@ class ViewCutter:
         """The network views (network_views, size, size, 3): front, then 90-degree steps clockwise."""
         return np.stack([self._cut(panorama, maps) for maps in self._maps])
 
+    def front(self, panorama: np.ndarray) -> np.ndarray:
+        """The front network view alone (size, size, 3)."""
+        return self._cut(panorama, self._maps[0])
+
     def narrow(self, panorama: np.ndarray) -> np.ndarray:
         """The narrow forward view of the SPTM baseline (size, size, 3)."""
         return self._cut(panorama, self._narrow)

@@ -1,0 +1,100 @@
+"""C trained with actor-critic (section 4.1.1) as a LightningModule driving `LocalControlEnv`s.
+
+Each training step is one advantage actor-critic update: every env runs `rollout_steps` actions sampled
+from the policy, returns are discounted rewards (reward = reduction of the distance to the target), the
+loss is policy gradient with the value as baseline, plus value regression, minus an entropy bonus. The
+policy is a `PairModule` (3 action logits and one value), so the network saved is the same one a
+warm start from the expert's actions trained first.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytorch_lightning as pl
+import torch
+from torch.utils.data import DataLoader
+
+from ptm.learn.control_env import LocalControlEnv
+from ptm.learn.modules import PairModule, _Indices
+from ptm.models.networks import POSE_FEATURES
+
+
+def split_observation(observations: torch.Tensor, views: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """Flat env observations -> (views (B, 2 * views, D), hint (B, 3))."""
+    flat = observations[:, :-POSE_FEATURES]
+    return flat.reshape(len(observations), 2 * views, -1), observations[:, -POSE_FEATURES:]
+
+
+class ActorCriticModule(pl.LightningModule):
+    """Advantage actor-critic over a list of envs."""
+
+    def __init__(self, policy: PairModule, envs: list[LocalControlEnv], updates: int, rollout_steps: int,
+                 gamma: float, entropy: float, learning_rate: float, seed: int = 0) -> None:
+        super().__init__()
+        self.save_hyperparameters(ignore=["policy", "envs"])
+        self.policy, self.envs = policy, envs
+        self.updates, self.rollout_steps, self.gamma, self.entropy = updates, rollout_steps, gamma, entropy
+        self.learning_rate = learning_rate
+        self._observations = torch.from_numpy(np.stack([env.reset(seed=seed + index)[0]
+                                                        for index, env in enumerate(envs)]))
+        self._finished: list[float] = []
+
+    def _logits(self, observations: torch.Tensor) -> torch.Tensor:
+        views, hint = split_observation(observations, self.policy.hparams.views)
+        return self.policy(views, hint)
+
+    def _rollout(self) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+        states, actions, rewards, dones = [], [], [], []
+        self.policy.eval()
+        with torch.no_grad():
+            for _ in range(self.rollout_steps):
+                logits = self._logits(self._observations)[:, :3]
+                action = torch.distributions.Categorical(logits=logits).sample()
+                step_rewards, step_dones, following = [], [], []
+                for env, chosen in zip(self.envs, action.tolist()):
+                    observation, reward, terminated, truncated, info = env.step(chosen)
+                    if terminated or truncated:
+                        self._finished.append(float(info["reached"]))
+                        observation, _ = env.reset()
+                    step_rewards.append(reward)
+                    step_dones.append(float(terminated or truncated))
+                    following.append(observation)
+                states.append(self._observations)
+                actions.append(action)
+                rewards.append(torch.tensor(step_rewards))
+                dones.append(torch.tensor(step_dones))
+                self._observations = torch.from_numpy(np.stack(following))
+            bootstrap = self._logits(self._observations)[:, 3]
+        self.policy.train()
+        returns, running = [], bootstrap
+        for reward, done in zip(reversed(rewards), reversed(dones)):
+            running = reward + self.gamma * running * (1.0 - done)
+            returns.append(running)
+        returns.reverse()
+        return torch.cat(states), torch.cat(actions), torch.cat(returns).float(), torch.stack(rewards)
+
+    def training_step(self, batch: torch.Tensor, batch_index: int) -> torch.Tensor:
+        """One update over a fresh rollout of every env."""
+        states, actions, returns, rewards = self._rollout()
+        outputs = self._logits(states)
+        distribution = torch.distributions.Categorical(logits=outputs[:, :3])
+        values = outputs[:, 3]
+        advantage = returns - values
+        policy_loss = -(distribution.log_prob(actions) * advantage.detach()).mean()
+        value_loss = advantage.pow(2).mean()
+        entropy = distribution.entropy().mean()
+        loss = policy_loss + 0.5 * value_loss - self.entropy * entropy
+        self.log("train_loss", loss, prog_bar=True)
+        self.log("reward_per_step", rewards.mean(), prog_bar=True)
+        self.log("entropy", entropy)
+        if self._finished:
+            self.log("success", float(np.mean(self._finished[-200:])), prog_bar=True)
+        return loss
+
+    def train_dataloader(self) -> DataLoader:
+        """One item per update."""
+        return DataLoader(_Indices(self.updates), batch_size=1)
+
+    def configure_optimizers(self) -> torch.optim.Optimizer:
+        """Adam over the policy."""
+        return torch.optim.Adam(self.policy.parameters(), lr=self.learning_rate)

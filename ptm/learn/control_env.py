@@ -1,0 +1,146 @@
+"""The local-control task of section 4.1.1 as a registered `gymnasium.Env` ("ptm/LocalControl-v0").
+
+Start and target are frames of the training houses' exploration sequences (at most
+`training.c_max_distance_m` apart and `oracle.calibration_max_gap_steps` steps apart, as for Table 5);
+the hint is the noisy odometry composed from start to target, updated by each step's odometry; motion is
+noisy against pybullet collisions. The reward is the reduction of the Euclidean distance to the target;
+an episode ends within `nav.success_radius_m` of the target (terminated) or after
+`training.c_budget_steps` steps (truncated). The observation is the flat vector
+[4 view embeddings now; 4 of the target; cos, sin of the hint's bearing, its distance] (zeros for the
+hint of C without delta p).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pandas as pd
+
+from ptm.config import Params
+from ptm.data.observations import load_sequence
+from ptm.learn.embeddings import EmbeddingTable
+from ptm.models.calibration import odometry_between, sample_pairs
+from ptm.models.components import PoseHint
+from ptm.models.networks import POSE_FEATURES
+from ptm.nav.world import NavWorld
+from ptm.sim.geometry import Pose
+from ptm.sim.motion import Action, MotionModel
+from ptm.sim.scene import Scene
+
+ENV_ID = "ptm/LocalControl-v0"
+
+
+@dataclass
+class ControlHouse:
+    """What the task needs of one training house (shared by every env of a process)."""
+
+    scene: Scene
+    table: EmbeddingTable
+    sequences: list[pd.DataFrame]
+
+
+def hint_vector(hint: PoseHint | None) -> np.ndarray:
+    """C's pose input for a hint (zeros without one)."""
+    if hint is None:
+        return np.zeros(POSE_FEATURES, np.float32)
+    return np.array([math.cos(hint.bearing), math.sin(hint.bearing), hint.distance], np.float32)
+
+
+class LocalControlEnv(gym.Env):
+    """Drive from a start frame to a target frame with the three actions."""
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, params: Params, houses: list[ControlHouse], with_hint: bool = True, seed: int = 0) -> None:
+        self.params, self.houses, self.with_hint = params, houses, with_hint
+        views, dim = params.camera.network_views, houses[0].table.embeddings.shape[2]
+        size = 2 * views * dim + POSE_FEATURES
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (size,), np.float32)
+        self.action_space = gym.spaces.Discrete(len(Action))
+        self._rng = np.random.default_rng(seed)
+        self._world: NavWorld | None = None
+        self._house: ControlHouse | None = None
+        self._target = Pose(0.0, 0.0, 0.0)
+        self._target_views = np.zeros(0, np.float32)
+        self._hint: PoseHint | None = None
+        self._distance = 0.0
+
+    def _observation(self) -> np.ndarray:
+        pose = self._world.pose
+        current = self._house.table.lookup(pose.x, pose.y, pose.theta).ravel()
+        return np.concatenate([current, self._target_views, hint_vector(self._hint)])
+
+    def start(self, house: int, start: Pose, target: Pose, relative: Pose | None) -> np.ndarray:
+        """Begin a task with a chosen start, target and hint source (the odometry estimate of target in start)."""
+        self._house = self.houses[house]
+        motion = MotionModel(self.params.motion, np.random.default_rng(int(self._rng.integers(2**31))))
+        self._world = NavWorld(self._house.scene, motion)
+        self._world.reset(start)
+        self._target = target
+        self._target_views = self._house.table.lookup(target.x, target.y, target.theta).ravel()
+        self._hint = PoseHint.towards(relative) if (self.with_hint and relative is not None) else None
+        self._distance = start.distance(target)
+        return self._observation()
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
+        """A new task: a random training house, start and target frames of one of its sequences."""
+        super().reset(seed=seed)
+        if seed is not None:
+            self._rng = np.random.default_rng(seed)
+        house = int(self._rng.integers(len(self.houses)))
+        sequences = self.houses[house].sequences
+        rows = sequences[int(self._rng.integers(len(sequences)))]
+        oracle = self.params.oracle
+        (first, second), = sample_pairs(rows, 1, self.params.training.c_max_distance_m,
+                                        oracle.calibration_max_gap_steps, self._rng)
+        start, target = (Pose(*rows.loc[index, ["x", "y", "theta"]].to_numpy()) for index in (first, second))
+        return self.start(house, start, target, odometry_between(rows, first, second)), {"distance_m": self._distance}
+
+    def step(self, action: int) -> tuple[np.ndarray, float, bool, bool, dict]:
+        """One action: reward = reduction of the distance to the target."""
+        _, odometry = self._world.step(Action(int(action)))
+        if self._hint is not None:
+            self._hint = self._hint.after(odometry)
+        distance = self._world.pose.distance(self._target)
+        reward, self._distance = self._distance - distance, distance
+        reached = distance <= self.params.nav.success_radius_m
+        truncated = self._world.steps >= self.params.training.c_budget_steps
+        return self._observation(), float(reward), bool(reached), bool(truncated and not reached), {"reached": reached}
+
+
+def open_control_houses(params: Params, data_dir: Path, houses: list[str], tables: dict[str, EmbeddingTable]
+                        ) -> list[ControlHouse]:
+    """Scenes, caches and exploration sequences of `houses`."""
+    from ptm.sim.house import load_house
+
+    out = []
+    for name in houses:
+        spec, _ = load_house(Path(data_dir) / "envs", name)
+        scene = Scene(spec, Path(data_dir) / "envs", params.world.agent_radius_m, params.world.agent_height_m,
+                      params.camera.renderer)
+        sequences = [load_sequence(Path(data_dir) / "explore", name, number)
+                     for number in range(params.explore.sequences_per_house)]
+        out.append(ControlHouse(scene, tables[name], sequences))
+    return out
+
+
+def make_env(params_path: str = "params.yaml", data_dir: str = "data", split: str = "train", with_hint: bool = True,
+             seed: int = 0, profile: str | None = None) -> LocalControlEnv:
+    """The registered entry point: the task on a data directory's houses of `split`, from its caches."""
+    from ptm.config import load_params
+    from ptm.learn.store import embedding_tables, split_houses
+
+    params = load_params(params_path, profile)
+    names = split_houses(Path(data_dir), split)
+    return LocalControlEnv(params, open_control_houses(params, Path(data_dir), names,
+                                                       embedding_tables(params, Path(data_dir), names)),
+                           with_hint, seed)
+
+
+if ENV_ID not in gym.registry:
+    gym.register(ENV_ID, entry_point="ptm.learn.control_env:make_env")

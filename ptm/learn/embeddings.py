@@ -1,0 +1,119 @@
+"""The embedding cache: the frozen encoder's output for every lattice node and view direction.
+
+A panorama's four network views are 120-degree crops centred 90 degrees apart (front, then clockwise),
+so the view a heading theta shows as view i is the front view of heading theta - i * 90 degrees. The
+cache therefore holds, for each lattice node, the embedding of the front view at `heading_bins`
+directions spaced 360 / bins degrees; an observation's four view embeddings are four look-ups. The
+heading is rounded to the nearest bin: with 64 bins the added heading error is at most 2.8 degrees.
+
+Layout of `embeddings/<house>.npz`: `embeddings` (nodes, bins, D) float16 and `encoder_sha256`, the
+checkpoint the table was computed with (a table from another encoder is refused).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from ptm.data.lattice import Lattice
+from ptm.data.obs_store import ObservationStore
+from ptm.data.observations import Observation
+from ptm.io import ArtifactError, read_npz, write_npz_atomic
+from ptm.sim.camera import ViewCutter, roll
+from ptm.sim.geometry import Pose
+
+
+def view_bins(heading: float, bins: int, views: int) -> np.ndarray:
+    """Cache bins of the `views` network views at `heading` (radians)."""
+    front = int(round(heading / (2 * math.pi) * bins)) % bins
+    return (front - np.arange(views) * (bins // views)) % bins
+
+
+@dataclass
+class EmbeddingTable:
+    """Cached view embeddings of one house, looked up by pose."""
+
+    lattice: Lattice
+    embeddings: np.ndarray  # (nodes, bins, D) float16
+    views: int
+
+    @property
+    def bins(self) -> int:
+        """View directions per node."""
+        return self.embeddings.shape[1]
+
+    def row(self, x: float, y: float, theta: float) -> np.ndarray:
+        """(bins, D) float16: the embeddings of the panorama at the pose, index 0 at its heading, then CCW."""
+        node = int(self.lattice.nearest(x, y)[0])
+        front = view_bins(theta, self.bins, 1)[0]
+        return self.embeddings[node, (front + np.arange(self.bins)) % self.bins]
+
+    def lookup(self, x: float, y: float, theta: float) -> np.ndarray:
+        """The (views, D) float32 network-view embeddings of the observation at pose (x, y, theta)."""
+        return self.row(x, y, theta)[network_view_indices(self.bins, self.views)].astype(np.float32)
+
+    @classmethod
+    def load(cls, path: Path, lattice: Lattice, views: int, encoder_sha256: str) -> "EmbeddingTable":
+        """Read a cache written by `encode_house`, checking it belongs to this lattice and encoder."""
+        arrays = read_npz(path, ("embeddings", "encoder_sha256"))
+        stored = str(arrays["encoder_sha256"])
+        if stored != encoder_sha256:
+            raise ArtifactError(f"{path}: computed with encoder {stored[:12]}, the checkpoint is "
+                                f"{encoder_sha256[:12]} (run `ptm train embeddings`)")
+        if arrays["embeddings"].shape[0] != len(lattice):
+            raise ArtifactError(f"{path}: {arrays['embeddings'].shape[0]} nodes, the lattice has {len(lattice)}")
+        return cls(lattice, arrays["embeddings"], views)
+
+
+@dataclass
+class EmbeddingObserver:
+    """Observations as the frozen encoder sees them: each carries its embedding row (`EmbeddingTable.row`)."""
+
+    table: EmbeddingTable
+
+    def observe(self, pose: Pose) -> Observation:
+        """The observation at `pose`, without pixels."""
+        return Observation(None, pose, self.table.row(pose.x, pose.y, pose.theta))
+
+
+def network_view_indices(bins: int, views: int) -> np.ndarray:
+    """Indices of the network views in an embedding row: view i lies i quarter turns clockwise."""
+    return (-np.arange(views) * (bins // views)) % bins
+
+
+def node_front_views(store: ObservationStore, cutter: ViewCutter, node: int, bins: int) -> np.ndarray:
+    """(bins, S, S, 3) front views of one node at every cache direction (bins / views renders of 4 views)."""
+    views = cutter.params.network_views
+    out = np.empty((bins, cutter.params.view_size, cutter.params.view_size, 3), dtype=np.uint8)
+    panorama = store.panorama(node)
+    for step in range(bins // views):
+        heading = 2 * math.pi * step / bins
+        out[view_bins(heading, bins, views)] = cutter.views(roll(panorama, heading))
+    return out
+
+
+def to_tensor(views: np.ndarray) -> torch.Tensor:
+    """(..., S, S, 3) uint8 views -> (..., 3, S, S) uint8 tensor."""
+    return torch.from_numpy(np.ascontiguousarray(np.moveaxis(views, -1, -3)))
+
+
+def encode_house(encoder: torch.nn.Module, store: ObservationStore, cutter: ViewCutter, bins: int, path: Path,
+                 encoder_sha256: str, batch_nodes: int = 16, progress=None) -> None:
+    """Compute and write the cache of one house (atomically)."""
+    nodes = store.index["nodes"]
+    chunks = []
+    encoder.eval()
+    with torch.no_grad():
+        for start in range(0, nodes, batch_nodes):
+            stop = min(nodes, start + batch_nodes)
+            views = np.stack([node_front_views(store, cutter, node, bins) for node in range(start, stop)])
+            encoded = encoder(to_tensor(views).flatten(0, 1)).reshape(stop - start, bins, -1)
+            chunks.append(encoded.numpy().astype(np.float16))
+            if progress is not None:
+                progress.update(stop - start)
+    write_npz_atomic(path, {"embeddings": np.concatenate(chunks), "encoder_sha256": np.array(encoder_sha256)},
+                     compress_level=1)

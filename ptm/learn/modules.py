@@ -1,0 +1,177 @@
+"""The networks as LightningModules, and one LightningDataModule for samples given as view requests.
+
+Every module takes its views as embeddings (frozen, cached encoder) or as pixels; with `end_to_end`
+it carries a `ViewEncoder` of its own and trains through it. Modules record `network` in their hyper-
+parameters, so a checkpoint says which network it holds.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytorch_lightning as pl
+import torch
+from torch import nn
+from torch.utils.data import DataLoader, Dataset
+
+from ptm.learn.samples import Samples
+from ptm.learn.views import ViewSource
+from ptm.models.networks import POSE_FEATURES, PairHead, RotationHead, ViewEncoder
+
+
+class _Indices(Dataset):
+    def __init__(self, size: int) -> None:
+        self.size = size
+
+    def __len__(self) -> int:
+        return self.size
+
+    def __getitem__(self, index: int) -> int:
+        return index
+
+
+class SamplesDataModule(pl.LightningDataModule):
+    """Train / validation batches of `Samples`, views gathered from a `ViewSource` per batch."""
+
+    def __init__(self, samples: Samples, source: ViewSource, batch_size: int, validation: Samples | None = None,
+                 seed: int = 0, validation_source: ViewSource | None = None) -> None:
+        super().__init__()
+        self.samples, self.validation, self.source = samples, validation, source
+        self.validation_source = validation_source or source
+        self.batch_size, self.seed = batch_size, seed
+
+    @staticmethod
+    def _batch(samples: Samples, source: ViewSource):
+        def collate(indices: list[int]) -> dict[str, torch.Tensor]:
+            chosen = np.asarray(indices)
+            return {"views": source.gather(samples.requests[chosen]),
+                    "extra": torch.from_numpy(samples.extra[chosen]),
+                    "label": torch.from_numpy(samples.labels[chosen]),
+                    "round": torch.from_numpy(samples.rounds[chosen])}
+        return collate
+
+    def train_dataloader(self) -> DataLoader:
+        """Shuffled, seeded, last partial batch dropped (batch norm needs two samples)."""
+        generator = torch.Generator().manual_seed(self.seed)
+        return DataLoader(_Indices(len(self.samples)), batch_size=self.batch_size, shuffle=True, drop_last=True,
+                          collate_fn=self._batch(self.samples, self.source), generator=generator)
+
+    def val_dataloader(self) -> DataLoader | list:
+        """Held-out samples in order (none: no validation)."""
+        if self.validation is None:
+            return []
+        return DataLoader(_Indices(len(self.validation)), batch_size=self.batch_size,
+                          collate_fn=self._batch(self.validation, self.validation_source))
+
+
+class ViewsModule(pl.LightningModule):
+    """Shared parts: the optional own encoder and the optimizer."""
+
+    network = "views"
+
+    def __init__(self, embedding: int, encoder_width: int, end_to_end: bool, learning_rate: float) -> None:
+        super().__init__()
+        self.encoder = ViewEncoder(embedding, encoder_width) if end_to_end else None
+
+    def embed(self, views: torch.Tensor, augment: bool = False) -> torch.Tensor:
+        """(B, K, D) embeddings: cached ones as they are, pixels (B, K, 3, S, S) through the encoder.
+
+        `augment` (training only) jitters each view's colour (gain 0.7-1.3 and offset +-20 per channel), so
+        the encoder cannot lean on the training houses' textures.
+        """
+        if views.dtype != torch.uint8:
+            return views
+        if self.encoder is None:
+            raise ValueError(f"{self.network}: got pixels but has no encoder (training.encoder: frozen)")
+        images = views.flatten(0, 1).float()
+        if augment:
+            gain = torch.empty(len(images), 3, 1, 1, device=images.device).uniform_(0.7, 1.3)
+            offset = torch.empty(len(images), 3, 1, 1, device=images.device).uniform_(-20.0, 20.0)
+            images = (images * gain + offset).clamp(0.0, 255.0)
+        return self.encoder(images).reshape(views.shape[0], views.shape[1], -1)
+
+    def configure_optimizers(self) -> torch.optim.Optimizer:
+        """Adam at the params' learning rate."""
+        return torch.optim.Adam(self.parameters(), lr=self.hparams.learning_rate)
+
+    def _log_step(self, stage: str, loss: torch.Tensor, accuracy: torch.Tensor) -> None:
+        self.log(f"{stage}_loss", loss, prog_bar=True, on_epoch=True, on_step=stage == "train")
+        self.log(f"{stage}_accuracy", accuracy, prog_bar=True, on_epoch=True, on_step=False)
+
+
+class RotationModule(ViewsModule):
+    """R (section 4.1.3): one narrowing round as a 4-way choice; `estimate` runs all rounds."""
+
+    network = "R"
+
+    def __init__(self, embedding: int, hidden: int, rounds: int, bins: int, encoder_width: int = 16,
+                 end_to_end: bool = False, learning_rate: float = 1e-3, contrastive: float = 0.0,
+                 augment: bool = False, temperature: float = 0.1) -> None:
+        super().__init__(embedding, encoder_width, end_to_end, learning_rate)
+        self.save_hyperparameters()
+        self.head = RotationHead(embedding, rounds, hidden)
+
+    def forward(self, views: torch.Tensor, round_index: torch.Tensor) -> torch.Tensor:
+        """Logits (B, 4) from views (B, 5, ...): four candidates of A, then B's front view."""
+        embedded = self.embed(views)
+        return self.head(embedded[:, :4], embedded[:, 4], round_index)
+
+    def _step(self, batch: dict[str, torch.Tensor], stage: str) -> torch.Tensor:
+        embedded = self.embed(batch["views"], augment=self.hparams.augment and stage == "train")
+        logits = self.head(embedded[:, :4], embedded[:, 4], batch["round"])
+        loss = nn.functional.cross_entropy(logits, batch["label"])
+        if self.hparams.contrastive > 0:
+            matching = embedded[torch.arange(len(embedded)), batch["label"]]
+            similarity = nn.functional.normalize(embedded[:, 4], dim=1) @ nn.functional.normalize(matching, dim=1).T
+            contrast = nn.functional.cross_entropy(similarity / self.hparams.temperature,
+                                                   torch.arange(len(embedded), device=similarity.device))
+            self.log(f"{stage}_contrastive_loss", contrast, on_epoch=True, on_step=False)
+            loss = loss + self.hparams.contrastive * contrast
+        self._log_step(stage, loss, (logits.argmax(1) == batch["label"]).float().mean())
+        return loss
+
+    def training_step(self, batch: dict[str, torch.Tensor], batch_index: int) -> torch.Tensor:
+        """Cross-entropy of the round's choice."""
+        return self._step(batch, "train")
+
+    def validation_step(self, batch: dict[str, torch.Tensor], batch_index: int) -> None:
+        """Held-out loss and accuracy."""
+        self._step(batch, "val")
+
+
+class PairModule(ViewsModule):
+    """A pair head over two observations' views: L (one logit), SPTM's nets, or C's policy and value."""
+
+    network = "pair"
+
+    def __init__(self, network: str, views: int, embedding: int, hidden: int, outputs: int, pose: bool = False,
+                 encoder_width: int = 16, end_to_end: bool = False, learning_rate: float = 1e-3) -> None:
+        super().__init__(embedding, encoder_width, end_to_end, learning_rate)
+        self.save_hyperparameters()
+        self.network = network
+        self.head = PairHead(views, embedding, outputs, POSE_FEATURES if pose else 0, hidden)
+
+    def forward(self, views: torch.Tensor, extra: torch.Tensor | None = None) -> torch.Tensor:
+        """Logits from views (B, 2 * views, ...): the first observation's, then the other's."""
+        embedded = self.embed(views)
+        half = self.hparams.views
+        return self.head(embedded[:, :half], embedded[:, half:], extra if self.hparams.pose else None)
+
+    def _step(self, batch: dict[str, torch.Tensor], stage: str) -> torch.Tensor:
+        logits = self(batch["views"], batch["extra"])
+        if self.hparams.outputs == 1:
+            loss = nn.functional.binary_cross_entropy_with_logits(logits[:, 0], batch["label"].float())
+            accuracy = ((logits[:, 0] > 0).float() == batch["label"].float()).float().mean()
+        else:
+            actions = logits[:, :3]
+            loss = nn.functional.cross_entropy(actions, batch["label"])
+            accuracy = (actions.argmax(1) == batch["label"]).float().mean()
+        self._log_step(stage, loss, accuracy)
+        return loss
+
+    def training_step(self, batch: dict[str, torch.Tensor], batch_index: int) -> torch.Tensor:
+        """Binary cross-entropy (one logit) or cross-entropy over the three actions."""
+        return self._step(batch, "train")
+
+    def validation_step(self, batch: dict[str, torch.Tensor], batch_index: int) -> None:
+        """Held-out loss and accuracy."""
+        self._step(batch, "val")

@@ -1,0 +1,62 @@
+"""Held-out quality of the trained networks: R's angle error, L's ROC AUC (the issue's targets)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from sklearn.metrics import roc_auc_score
+
+from ptm.config import Params
+from ptm.data.ground_truth import GroundTruth
+from ptm.data.observations import Observation
+from ptm.learn.embeddings import EmbeddingTable
+from ptm.learn.modules import PairModule, RotationModule
+from ptm.learn.samples import nearby_pair
+from ptm.models.learned import LearnedReachability, LearnedRotation
+from ptm.sim.geometry import Pose, wrap_angle
+
+
+def rotation_errors(module: RotationModule, truth: GroundTruth, table: EmbeddingTable, count: int,
+                    max_distance_m: float, rng: np.random.Generator) -> pd.DataFrame:
+    """R on `count` pairs of nodes in line of sight within `max_distance_m`, at random headings: errors in degrees."""
+    rotation = LearnedRotation(module)
+    nodes = truth.lattice.positions
+    rows = []
+    while len(rows) < count:
+        a, b = nearby_pair(truth, max_distance_m, rng)
+        poses = [Pose(*nodes[index], rng.uniform(-math.pi, math.pi)) for index in (a, b)]
+        first, second = (Observation(None, pose, table.row(pose.x, pose.y, pose.theta)) for pose in poses)
+        estimate = rotation.rotation(first, second)
+        error = wrap_angle(estimate - (poses[1].theta - poses[0].theta))
+        rows.append({"distance_m": float(np.hypot(*(nodes[a] - nodes[b]))), "error_deg": abs(math.degrees(error))})
+    return pd.DataFrame(rows)
+
+
+def rotation_quality(module: RotationModule, truths: list[GroundTruth], tables: list[EmbeddingTable],
+                     params: Params, count: int = 400) -> dict[str, Any]:
+    """Median and 90th-percentile absolute error of R over houses (the target: median <= 3 degrees)."""
+    rng = np.random.default_rng(params.seed + 17)
+    frames = [rotation_errors(module, truth, table, count // len(truths), params.networks.r_pair_distance_m, rng)
+              for truth, table in zip(truths, tables)]
+    errors = pd.concat(frames)["error_deg"]
+    return {"pairs": int(len(errors)), "median_error_deg": float(errors.median()),
+            "p90_error_deg": float(errors.quantile(0.9)), "within_10_deg": float((errors <= 10).mean())}
+
+
+def reachability_auc(module: PairModule, labels: pd.DataFrame, tables: list[EmbeddingTable]) -> dict[str, Any]:
+    """ROC AUC of L's scores against the controller's outcomes on held-out pairs."""
+    reach = LearnedReachability(module)
+    scores = []
+    for row in labels.itertuples():
+        table = tables[row.house]
+        starts = table.embeddings[row.node_start]
+        first = Observation(None, Pose(0, 0, 0), np.roll(starts, -row.front_start, axis=0))
+        second = Observation(None, Pose(0, 0, 0), np.roll(table.embeddings[row.node_target], -row.front_target, axis=0))
+        scores.append(float(reach.scores(first, [second])[0]))
+    reached = labels["reached"].to_numpy().astype(bool)
+    auc = float(roc_auc_score(reached, scores)) if 0 < reached.mean() < 1 else float("nan")
+    return {"pairs": int(len(labels)), "roc_auc": auc, "positive_fraction": float(reached.mean())}

@@ -1,0 +1,96 @@
+"""Many local-control tasks run side by side with one network: L's labels (section 4.1.2) and Table 5.
+
+Pairs are (start, target) frames of exploration sequences drawn as for the oracle's calibration
+(`ptm.models.calibration.sample_pairs`); the hint is the noisy odometry composed between them. C acts
+greedily (the highest-probability action, as the paper executes it) for at most `budget` steps.
+"""
+
+from __future__ import annotations
+
+import zlib
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+import torch
+from tqdm import tqdm
+
+from ptm.config import Params
+from ptm.data.ground_truth import GroundTruth
+from ptm.learn.actor_critic import split_observation
+from ptm.learn.control_env import ControlHouse, LocalControlEnv
+from ptm.learn.modules import PairModule
+from ptm.learn.samples import front_bin
+from ptm.models.calibration import odometry_between, sample_pairs
+from ptm.sim.geometry import Pose
+
+
+@dataclass(frozen=True)
+class Pair:
+    """One task: house index, sequence, start and target steps."""
+
+    house: int
+    sequence: int
+    start: int
+    target: int
+
+
+def draw_pairs(params: Params, houses: list[ControlHouse], names: list[str], per_house: int, max_distance_m: float,
+               salt: int) -> list[Pair]:
+    """`per_house` pairs in each house, spread over its sequences, seeded by house name."""
+    pairs = []
+    for index, (house, name) in enumerate(zip(houses, names)):
+        rng = np.random.default_rng(np.random.SeedSequence(params.seed, spawn_key=(salt, zlib.crc32(name.encode()))))
+        for sequence, rows in enumerate(house.sequences):
+            count = len(range(sequence, per_house, len(house.sequences)))
+            pairs += [Pair(index, sequence, start, target) for start, target in
+                      sample_pairs(rows, count, max_distance_m, params.oracle.calibration_max_gap_steps, rng)]
+    return pairs
+
+
+def run_pairs(params: Params, houses: list[ControlHouse], truths: list[GroundTruth], policy: PairModule,
+              pairs: list[Pair], budget: int, with_hint: bool, batch: int = 128, progress: bool = True,
+              desc: str = "rollouts") -> pd.DataFrame:
+    """Roll C out on every pair; one row per pair with distances, lattice nodes, front bins and the outcome."""
+    policy.eval()
+    bins = houses[0].table.bins
+    rows_out = []
+    bar = tqdm(total=len(pairs), desc=desc, disable=not progress)
+    for first in range(0, len(pairs), batch):
+        chunk = pairs[first : first + batch]
+        envs = [LocalControlEnv(params, houses, with_hint, seed=params.seed + first + offset)
+                for offset in range(len(chunk))]
+        observations, infos = [], []
+        for env, pair in zip(envs, chunk):
+            rows = houses[pair.house].sequences[pair.sequence]
+            start, target = (Pose(*rows.loc[index, ["x", "y", "theta"]].to_numpy()) for index in (pair.start, pair.target))
+            observations.append(env.start(pair.house, start, target, odometry_between(rows, pair.start, pair.target)))
+            truth = truths[pair.house]
+            g, e = truth.travel_distances(np.array([[start.x, start.y]]), np.array([[target.x, target.y]]))
+            infos.append({"house": pair.house, "sequence": pair.sequence, "start": pair.start, "target": pair.target,
+                          "geodesic_m": float(g[0]), "straight_m": float(e[0]),
+                          "node_start": int(truth.lattice.nearest(start.x, start.y)[0]),
+                          "front_start": int(front_bin(start.theta, bins)),
+                          "node_target": int(truth.lattice.nearest(target.x, target.y)[0]),
+                          "front_target": int(front_bin(target.theta, bins)),
+                          "reached": start.distance(target) <= params.nav.success_radius_m, "steps": 0})
+        active = [not info["reached"] for info in infos]
+        state = np.stack(observations)
+        for _ in range(budget):
+            if not any(active):
+                break
+            with torch.no_grad():
+                views, hint = split_observation(torch.from_numpy(state), policy.hparams.views)
+                actions = policy(views, hint)[:, :3].argmax(1).tolist()
+            for index, env in enumerate(envs):
+                if not active[index]:
+                    continue
+                state[index], _, reached, truncated, _ = env.step(actions[index])
+                infos[index]["steps"] += 1
+                if reached or truncated:
+                    infos[index]["reached"] = bool(reached)
+                    active[index] = False
+        rows_out += infos
+        bar.update(len(chunk))
+    bar.close()
+    return pd.DataFrame(rows_out)

@@ -1,0 +1,177 @@
+"""Training samples for the heads, as view requests (house, node, direction bin) with inputs and labels.
+
+- R (section 4.1.3): pairs of nearby nodes in line of sight at random headings; the label of each
+  narrowing round is the candidate rotation nearest the true one (labels come free from panorama rolls).
+- SPTM's retrieval network: frames of one exploration sequence within `sptm_horizon_steps` are
+  positives, frames at least `sptm_negative_gap_steps` apart negatives (SPTM's rule).
+- SPTM's locomotion network: the action taken at a frame, given the frame and one up to
+  `sptm_action_horizon` steps later (SPTM's self-supervised rule).
+- C's warm start: expert trajectory frames, a target up to 30 steps ahead, the odometry hint, the
+  expert's action.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from ptm.data.ground_truth import GroundTruth
+from ptm.models.calibration import odometry_between
+from ptm.models.components import PoseHint
+
+
+@dataclass
+class Samples:
+    """requests (N, K, 3) int64, extra (N, E) float32 (E may be 0), labels (N,) (int64 or float32), rounds (N,)."""
+
+    requests: np.ndarray
+    extra: np.ndarray
+    labels: np.ndarray
+    rounds: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.labels)
+
+    @staticmethod
+    def concat(parts: list["Samples"]) -> "Samples":
+        """One set from several (houses)."""
+        return Samples(*(np.concatenate([getattr(part, name) for part in parts])
+                         for name in ("requests", "extra", "labels", "rounds")))
+
+
+def front_bin(theta: float | np.ndarray, bins: int) -> np.ndarray:
+    """The cache bin of a heading."""
+    return np.rint(np.asarray(theta) / (2 * math.pi) * bins).astype(np.int64) % bins
+
+
+def panorama_requests(house: int, node: int, front: int, bins: int, views: int) -> np.ndarray:
+    """(views, 3) requests of an observation's network views: view i looks i quarter turns clockwise."""
+    directions = (front - np.arange(views) * (bins // views)) % bins
+    return np.stack([np.full(views, house), np.full(views, node), directions], axis=1)
+
+
+def round_spacing(round_index: int, bins: int) -> int:
+    """Bins between the candidates of a narrowing round: a quarter turn, then a quarter of the last spacing."""
+    return bins // 4 ** (round_index + 1)
+
+
+def round_offsets(round_index: int, bins: int) -> np.ndarray:
+    """Candidate rotations (bins) of one narrowing round, relative to the previous round's choice.
+
+    Each candidate stands for the half-open interval [c - s/2, c + s/2) of its spacing s, and the four
+    candidates of the next round tile the chosen interval exactly, so every rotation is reachable.
+    """
+    spacing = round_spacing(round_index, bins)
+    if round_index == 0:
+        return np.arange(4) * spacing
+    return -2 * spacing + np.arange(4) * spacing + spacing // 2
+
+
+def correct_choice(rotation: int, centre: int, round_index: int, bins: int) -> int:
+    """The candidate whose interval holds `rotation` (all bins)."""
+    spacing = round_spacing(round_index, bins)
+    shifted = (rotation - centre - round_offsets(round_index, bins)[0] + spacing // 2) % bins
+    return min(int(shifted // spacing), 3)
+
+
+def teacher_path(rotation: int, bins: int, rounds: int) -> tuple[list[int], list[int]]:
+    """Centres before each round and correct choices when every earlier round chose right."""
+    centre, centres, choices = 0, [], []
+    for round_index in range(rounds):
+        choice = correct_choice(rotation, centre, round_index, bins)
+        centres.append(centre)
+        choices.append(choice)
+        centre = int(centre + round_offsets(round_index, bins)[choice])
+    return centres, choices
+
+
+def nearby_pair(truth: GroundTruth, max_distance_m: float, rng: np.random.Generator) -> tuple[int, int]:
+    """Two lattice nodes (possibly the same) in line of sight within `max_distance_m`: R's "close by" pairs."""
+    nodes = truth.lattice.positions
+    while True:
+        a = int(rng.integers(len(nodes)))
+        b = int(rng.choice(np.flatnonzero(np.hypot(*(nodes - nodes[a]).T) <= max_distance_m)))
+        if b == a or truth.nodes_visible(nodes[a], nodes[b : b + 1])[0]:
+            return a, b
+
+
+def rotation_samples(truth: GroundTruth, house: int, count: int, bins: int, rounds: int, max_distance_m: float,
+                     rng: np.random.Generator) -> Samples:
+    """R's samples in one house: A's four candidate views, B's front view, the round and its label."""
+    requests, labels, round_of = [], [], []
+    while len(labels) < count:
+        a, b = nearby_pair(truth, max_distance_m, rng)
+        front_a, front_b = (int(value) for value in rng.integers(bins, size=2))
+        rotation = (front_b - front_a) % bins
+        centres, choices = teacher_path(rotation, bins, rounds)
+        round_index = int(rng.integers(rounds))
+        directions = (front_a + centres[round_index] + round_offsets(round_index, bins)) % bins
+        candidate = np.stack([np.full(4, house), np.full(4, a), directions], axis=1)
+        requests.append(np.concatenate([candidate, [[house, b, front_b]]]))
+        labels.append(choices[round_index])
+        round_of.append(round_index)
+    return Samples(np.array(requests, dtype=np.int64), np.zeros((count, 0), np.float32),
+                   np.array(labels, dtype=np.int64), np.array(round_of, dtype=np.int64))
+
+
+def sequence_nodes(truth: GroundTruth, rows: pd.DataFrame, bins: int) -> tuple[np.ndarray, np.ndarray]:
+    """Lattice node and front bin of every frame of a sequence."""
+    return truth.lattice.nearest(rows["x"].to_numpy(), rows["y"].to_numpy()), front_bin(rows["theta"].to_numpy(), bins)
+
+
+def sptm_retrieval_samples(truth: GroundTruth, house: int, rows: pd.DataFrame, count: int, bins: int,
+                           positive_steps: int, negative_steps: int, rng: np.random.Generator) -> Samples:
+    """SPTM's retrieval pairs from one exploration sequence, half positive, half negative."""
+    nodes, fronts = sequence_nodes(truth, rows, bins)
+    frames = len(rows)
+    requests, labels = [], []
+    for index in range(count):
+        first = int(rng.integers(frames))
+        if index % 2 == 0:
+            second = int(np.clip(first + rng.integers(-positive_steps, positive_steps + 1), 0, frames - 1))
+        else:
+            far = np.concatenate([np.arange(0, max(0, first - negative_steps + 1)),
+                                  np.arange(min(frames, first + negative_steps), frames)])
+            if not len(far):
+                continue
+            second = int(rng.choice(far))
+        requests.append([[house, nodes[first], fronts[first]], [house, nodes[second], fronts[second]]])
+        labels.append(float(index % 2 == 0))
+    return Samples(np.array(requests, dtype=np.int64), np.zeros((len(labels), 0), np.float32),
+                   np.array(labels, dtype=np.float32), np.zeros(len(labels), np.int64))
+
+
+def sptm_locomotion_samples(truth: GroundTruth, house: int, rows: pd.DataFrame, count: int, bins: int,
+                            horizon: int, rng: np.random.Generator) -> Samples:
+    """SPTM's locomotion samples: (frame t, frame t + k), k in 1..horizon -> the action taken at t."""
+    nodes, fronts = sequence_nodes(truth, rows, bins)
+    actions = rows["action"].to_numpy()
+    starts = rng.integers(len(rows) - 1, size=count)
+    leads = np.minimum(starts + rng.integers(1, horizon + 1, size=count), len(rows) - 1)
+    requests = np.stack([np.stack([np.full(count, house), nodes[starts], fronts[starts]], axis=1),
+                         np.stack([np.full(count, house), nodes[leads], fronts[leads]], axis=1)], axis=1)
+    return Samples(requests.astype(np.int64), np.zeros((count, 0), np.float32),
+                   actions[starts + 1].astype(np.int64), np.zeros(count, np.int64))
+
+
+def warm_start_samples(truth: GroundTruth, house: int, trajectories: pd.DataFrame, count: int, bins: int,
+                       views: int, max_lead: int, rng: np.random.Generator, with_hint: bool = True) -> Samples:
+    """Expert frames with a target up to `max_lead` steps ahead, the odometry hint and the expert's next action."""
+    groups = [group.reset_index(drop=True) for _, group in trajectories.groupby("trajectory", sort=True)]
+    groups = [group for group in groups if len(group) > 2]
+    requests, extra, labels = [], [], []
+    for _ in range(count):
+        rows = groups[int(rng.integers(len(groups)))]
+        start = int(rng.integers(len(rows) - 1))
+        end = int(min(len(rows) - 1, start + rng.integers(1, max_lead + 1)))
+        nodes, fronts = sequence_nodes(truth, rows.iloc[[start, end]], bins)
+        hint = PoseHint.towards(odometry_between(rows, start, end))
+        requests.append(np.concatenate([panorama_requests(house, nodes[0], fronts[0], bins, views),
+                                        panorama_requests(house, nodes[1], fronts[1], bins, views)]))
+        extra.append([math.cos(hint.bearing), math.sin(hint.bearing), hint.distance] if with_hint else [0.0] * 3)
+        labels.append(int(rows.loc[start + 1, "action"]))
+    return Samples(np.array(requests, dtype=np.int64), np.array(extra, dtype=np.float32),
+                   np.array(labels, dtype=np.int64), np.zeros(count, np.int64))

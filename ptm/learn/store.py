@@ -1,0 +1,95 @@
+"""Where trained networks and embedding caches live, and loading them safely.
+
+`<data>/models/<net>/` holds Lightning's checkpoints (`last.ckpt`, for resuming) and `weights.pt`, the
+finished network: {"network", "hparams", "state_dict"} written atomically and read back with
+`torch.load(weights_only=True)`. `<data>/embeddings/<house>.npz` are the encoder's caches.
+"""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+from typing import Any, TypeVar
+
+import torch
+
+from ptm.config import Params
+from ptm.io import ArtifactError, read_json, sha256_file, write_bytes_atomic
+
+NETWORKS = ("encoder", "c", "c_nohint", "l", "r", "sptm_retrieval", "sptm_locomotion")
+WEIGHTS = "weights.pt"
+
+Module = TypeVar("Module", bound=torch.nn.Module)
+
+
+def split_houses(data_dir: Path, split: str) -> list[str]:
+    """The houses of a split, from the envs index."""
+    splits = read_json(Path(data_dir) / "envs" / "index.json", "envs index (run `ptm envs`)")["splits"]
+    if split not in splits:
+        raise ArtifactError(f"{Path(data_dir) / 'envs' / 'index.json'}: no split {split!r} (have {sorted(splits)})")
+    return splits[split]
+
+
+def model_dir(data_dir: Path, network: str) -> Path:
+    """`<data>/models/<network>`."""
+    return Path(data_dir) / "models" / network
+
+
+def weights_path(data_dir: Path, network: str) -> Path:
+    """The finished network's file."""
+    return model_dir(data_dir, network) / WEIGHTS
+
+
+def save_weights(module: torch.nn.Module, network: str, hparams: dict[str, Any], path: Path) -> None:
+    """Write a finished network atomically."""
+    buffer = io.BytesIO()
+    torch.save({"network": network, "hparams": dict(hparams), "state_dict": module.state_dict()}, buffer)
+    write_bytes_atomic(path, buffer.getvalue())
+
+
+def load_weights(path: Path, network: str, cls: type[Module]) -> Module:
+    """The network in `path`, rebuilt as `cls(**hparams)`; a one-line error for a missing, broken or wrong file."""
+    path = Path(path)
+    if not path.is_file():
+        raise ArtifactError(f"{path}: no such checkpoint (run `ptm train {network}`)")
+    try:
+        stored = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # torch raises several types for truncated or foreign files
+        raise ArtifactError(f"{path}: not a readable checkpoint ({type(exc).__name__}: {str(exc)[:120]})") from None
+    if not isinstance(stored, dict) or "state_dict" not in stored or "network" not in stored:
+        raise ArtifactError(f"{path}: not a ptm network checkpoint (expected network, hparams, state_dict)")
+    if stored["network"] != network:
+        raise ArtifactError(f"{path}: holds network {stored['network']!r}, expected {network!r}")
+    module = cls(**stored["hparams"])
+    try:
+        module.load_state_dict(stored["state_dict"])
+    except RuntimeError as exc:
+        raise ArtifactError(f"{path}: weights do not fit {cls.__name__} ({str(exc)[:160]})") from None
+    return module.eval()
+
+
+def encoder_digest(data_dir: Path) -> str:
+    """sha256 of the encoder's weights file (embedding caches record it)."""
+    path = weights_path(data_dir, "encoder")
+    if not path.is_file():
+        raise ArtifactError(f"{path}: no such checkpoint (run `ptm train encoder`)")
+    return sha256_file(path)
+
+
+def embedding_path(data_dir: Path, house: str) -> Path:
+    """`<data>/embeddings/<house>.npz`."""
+    return Path(data_dir) / "embeddings" / f"{house}.npz"
+
+
+def embedding_tables(params: Params, data_dir: Path, houses: list[str]) -> dict:
+    """The embedding caches of `houses`, checked against the encoder checkpoint."""
+    from ptm.data.obs_store import ObservationStore
+    from ptm.learn.embeddings import EmbeddingTable
+
+    digest = encoder_digest(data_dir)
+    tables = {}
+    for house in houses:
+        lattice = ObservationStore.open(Path(data_dir) / "obs" / house).lattice
+        tables[house] = EmbeddingTable.load(embedding_path(data_dir, house), lattice, params.camera.network_views,
+                                            digest)
+    return tables

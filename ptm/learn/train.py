@@ -1,0 +1,357 @@
+"""`ptm train <net>`: each network of section 4.1 trained with Lightning, in the pipeline's order.
+
+encoder (R's rotation task on pixels, end to end) -> embeddings (the frozen encoder's cache of every
+lattice node and direction) -> c, c_nohint (warm start from the expert's actions, then actor-critic in
+the simulator) -> l (labels from the trained C's own rollouts) ; r ; sptm_retrieval ; sptm_locomotion.
+Every fit is seeded, logs to MLflow (the pipeline's sqlite store), checkpoints `last.ckpt` and resumes
+from it when a killed stage runs again; the finished network is `<data>/models/<net>/weights.pt`.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+import shutil
+import zlib
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import pytorch_lightning as pl
+from pytorch_lightning.callbacks import ModelCheckpoint
+from pytorch_lightning.loggers import MLFlowLogger
+from tqdm import tqdm
+
+from ptm.config import Params
+from ptm.data.ground_truth import GroundTruth
+from ptm.data.obs_store import ObservationStore
+from ptm.data.observations import load_sequence
+from ptm.io import ArtifactError, read_json, sha256_file, write_bytes_atomic, write_json_atomic
+from ptm.learn import samples as sampling
+from ptm.learn.actor_critic import ActorCriticModule
+from ptm.learn.control_env import LocalControlEnv, open_control_houses
+from ptm.learn.embeddings import encode_house
+from ptm.learn.modules import PairModule, RotationModule, SamplesDataModule
+from ptm.learn.rollouts import draw_pairs, run_pairs
+from ptm.learn.store import (embedding_path, embedding_tables, encoder_digest, load_weights, model_dir,
+                             save_weights, split_houses, weights_path)
+from ptm.learn.views import CachedViews, PixelViews, ViewSource
+from ptm.models.networks import ViewEncoder
+from ptm.sim.camera import ViewCutter
+from ptm.sim.house import load_house
+from ptm.tracking.runs import EXPERIMENT, git_commit, tracking_uri
+
+LOG = logging.getLogger(__name__)
+LABELS = "l_labels.parquet"
+
+
+def quiet() -> bool:
+    """Progress bars off (PTM_NO_PROGRESS=1, as in CI)."""
+    return os.environ.get("PTM_NO_PROGRESS") == "1"
+
+
+def rng_for(params: Params, network: str, salt: str = "") -> np.random.Generator:
+    """A generator seeded by the run's seed and the network's name."""
+    return np.random.default_rng(np.random.SeedSequence(params.seed, spawn_key=(zlib.crc32(f"{network}{salt}".encode()),)))
+
+
+def make_trainer(params: Params, data_dir: Path, network: str, max_epochs: int = 1,
+                 every_n_train_steps: int | None = None, callbacks: list[pl.Callback] | None = None) -> pl.Trainer:
+    """A Trainer with the params' hardware, MLflow logging and resumable checkpoints in `models/<net>/`."""
+    training = params.training
+    logger = MLFlowLogger(experiment_name=EXPERIMENT, tracking_uri=tracking_uri(), run_name=f"train-{network}-{params.profile}",
+                          tags={"stage": f"train@{network}", "profile": params.profile, "git_commit": git_commit(),
+                                "params_hash": params.section_hash(), "components": "learned",
+                                "encoder": training.encoder})
+    checkpoint = ModelCheckpoint(dirpath=model_dir(data_dir, network) / "checkpoints", save_last=True,
+                                 save_top_k=0, every_n_train_steps=every_n_train_steps)
+    return pl.Trainer(accelerator=training.accelerator, devices=training.devices, strategy=training.strategy,
+                      num_nodes=training.num_nodes, precision=training.precision, max_epochs=max_epochs,
+                      logger=logger, callbacks=[checkpoint, *(callbacks or [])], deterministic=True, enable_progress_bar=not quiet(),
+                      enable_model_summary=False, log_every_n_steps=5, default_root_dir=str(model_dir(data_dir, network)))
+
+
+def training_key(params: Params, data_dir: Path, network: str, module: pl.LightningModule) -> str:
+    """What a checkpoint was trained under: the params that shape training, the module's own hyper-parameters
+    and the encoder it builds on."""
+    encoder = encoder_digest(data_dir) if network != "encoder" else ""
+    architecture = hashlib.sha256(json.dumps(dict(module.hparams), sort_keys=True, default=str).encode()).hexdigest()
+    return (f"{params.section_hash('seed', 'camera', 'networks', 'training', 'oracle', 'motion')}-"
+            f"{architecture[:16]}-{encoder[:16]}")
+
+
+def resumable_checkpoint(params: Params, data_dir: Path, network: str, module: pl.LightningModule) -> Path | None:
+    """`last.ckpt` of an interrupted run under the same training key; stale checkpoints are removed.
+
+    A finished fit removes its checkpoints (`finish`), so only an interrupted one is ever resumed.
+    """
+    folder = model_dir(data_dir, network) / "checkpoints"
+    key_file, key = folder / "key.json", training_key(params, data_dir, network, module)
+    if folder.is_dir() and (not key_file.is_file() or read_json(key_file).get("key") != key):
+        shutil.rmtree(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(key_file, {"key": key})
+    last = folder / "last.ckpt"
+    return last if last.is_file() else None
+
+
+def fit(params: Params, data_dir: Path, network: str, module: pl.LightningModule, datamodule=None,
+        max_epochs: int = 1, every_n_train_steps: int | None = None,
+        callbacks: list[pl.Callback] | None = None) -> pl.Trainer:
+    """Fit, resuming from `last.ckpt` when an interrupted run of this stage (same params) left one."""
+    pl.seed_everything(params.seed, workers=True, verbose=False)
+    last = resumable_checkpoint(params, data_dir, network, module)
+    trainer = make_trainer(params, data_dir, network, max_epochs, every_n_train_steps, callbacks)
+    if last is not None:
+        LOG.info("%s: resuming from %s", network, last)
+    trainer.fit(module, datamodule=datamodule, ckpt_path=str(last) if last is not None else None, weights_only=True)
+    shutil.rmtree(model_dir(data_dir, network) / "checkpoints", ignore_errors=True)
+    return trainer
+
+
+def finish(data_dir: Path, network: str, module: Any, hparams: dict[str, Any], summary: dict[str, Any]) -> dict[str, Any]:
+    """Write the network's weights and its summary (`models/<net>/summary.json`)."""
+    save_weights(module, network, hparams, weights_path(data_dir, network))
+    write_json_atomic(model_dir(data_dir, network) / "summary.json", summary)
+    return summary
+
+
+def last_metrics(trainer: pl.Trainer) -> dict[str, float]:
+    """The trainer's last logged values."""
+    return {key: float(value) for key, value in trainer.callback_metrics.items()}
+
+
+def _truths(params: Params, data_dir: Path, houses: list[str]) -> list[GroundTruth]:
+    out = []
+    for name in houses:
+        _, grid = load_house(Path(data_dir) / "envs", name)
+        out.append(GroundTruth.build(grid, ObservationStore.open(Path(data_dir) / "obs" / name).lattice))
+    return out
+
+
+def _source(params: Params, data_dir: Path, houses: list[str], pixels: bool) -> ViewSource:
+    if pixels:
+        return PixelViews([ObservationStore.open(Path(data_dir) / "obs" / name) for name in houses],
+                          ViewCutter(params.camera), params.networks.heading_bins)
+    tables = embedding_tables(params, data_dir, houses)
+    return CachedViews([tables[name] for name in houses])
+
+
+def _end_to_end(params: Params) -> bool:
+    return params.training.encoder == "end_to_end"
+
+
+def _initial_encoder(params: Params, data_dir: Path, module: Any) -> None:
+    if module.encoder is not None:
+        module.encoder.load_state_dict(load_weights(weights_path(data_dir, "encoder"), "encoder", ViewEncoder).state_dict())
+
+
+def _rotation_set(params: Params, data_dir: Path, split: str, count: int, salt: str) -> tuple[list[str], sampling.Samples]:
+    houses = split_houses(data_dir, split)
+    rng = rng_for(params, "r", salt)
+    truths = _truths(params, data_dir, houses)
+    per_house = [len(range(index, count, len(houses))) for index in range(len(houses))]
+    parts = [sampling.rotation_samples(truth, index, size, params.networks.heading_bins, params.networks.r_rounds,
+                                       params.networks.r_pair_distance_m, rng)
+             for index, (truth, size) in enumerate(zip(truths, per_house))]
+    return houses, sampling.Samples.concat(parts)
+
+
+def _rotation_module(params: Params, end_to_end: bool, pretrain: bool) -> RotationModule:
+    networks = params.networks
+    return RotationModule(networks.embedding, networks.hidden, networks.r_rounds, networks.heading_bins,
+                          networks.encoder_width, end_to_end, params.training.learning_rate,
+                          contrastive=networks.contrastive_weight if pretrain else 0.0, augment=pretrain)
+
+
+def train_rotation(params: Params, data_dir: Path, network: str) -> dict[str, Any]:
+    """R (and, as `encoder`, R's task on pixels training the shared encoder)."""
+    training = params.training
+    pretrain = network == "encoder"
+    pixels = pretrain or _end_to_end(params)
+    count, epochs = ((training.encoder_samples, training.encoder_epochs) if pretrain
+                     else (training.head_samples, training.head_epochs))
+    houses, train_set = _rotation_set(params, data_dir, "train", count, "train")
+    test_houses, val_set = _rotation_set(params, data_dir, "test", max(training.batch_size, count // 10), "val")
+    module = _rotation_module(params, pixels, pretrain)
+    if not pretrain:
+        _initial_encoder(params, data_dir, module)
+    data = SamplesDataModule(train_set, _source(params, data_dir, houses, pixels), training.batch_size, val_set,
+                             params.seed, _source(params, data_dir, test_houses, pixels))
+    trainer = fit(params, data_dir, network, module, data, epochs)
+    summary = {"network": network, "samples": len(train_set), "epochs": epochs, "pixels": pixels, **last_metrics(trainer)}
+    if pretrain:
+        encoder = module.encoder
+        return finish(data_dir, "encoder", encoder, {"embedding": params.networks.embedding,
+                                                      "width": params.networks.encoder_width}, summary)
+    return finish(data_dir, "r", module, dict(module.hparams), summary)
+
+
+def build_embeddings(params: Params, data_dir: Path) -> dict[str, Any]:
+    """The frozen encoder's cache for every house (a house already cached with this encoder is kept)."""
+    encoder = load_weights(weights_path(data_dir, "encoder"), "encoder", ViewEncoder)
+    digest = encoder_digest(data_dir)
+    houses = split_houses(data_dir, "train") + split_houses(data_dir, "test")
+    cutter, bins = ViewCutter(params.camera), params.networks.heading_bins
+    stores = {name: ObservationStore.open(Path(data_dir) / "obs" / name) for name in houses}
+    bar = tqdm(total=sum(store.index["nodes"] for store in stores.values()), desc="embed", unit="node",
+               disable=quiet())
+    done = []
+    for name, store in stores.items():
+        path = embedding_path(data_dir, name)
+        try:
+            embedding_tables(params, data_dir, [name])
+            bar.update(store.index["nodes"])
+        except (ArtifactError, FileNotFoundError, KeyError, ValueError):
+            encode_house(encoder, store, cutter, bins, path, digest, progress=bar)
+            done.append(name)
+    bar.close()
+    return {"houses": len(houses), "encoded": done, "bins": bins,
+            "views": int(sum(store.index["nodes"] for store in stores.values()) * bins)}
+
+
+def _control_houses(params: Params, data_dir: Path, split: str):
+    names = split_houses(data_dir, split)
+    return names, open_control_houses(params, data_dir, names, embedding_tables(params, data_dir, names))
+
+
+def _controller_module(params: Params, network: str, pixels: bool) -> PairModule:
+    networks = params.networks
+    return PairModule(network, params.camera.network_views, networks.embedding, networks.hidden, 4, pose=True,
+                      encoder_width=networks.encoder_width, end_to_end=pixels,
+                      learning_rate=params.training.learning_rate)
+
+
+def train_controller(params: Params, data_dir: Path, network: str) -> dict[str, Any]:
+    """C (`c`) or C without delta p (`c_nohint`): warm start from the expert, then actor-critic."""
+    training, bins, views = params.training, params.networks.heading_bins, params.camera.network_views
+    with_hint = network == "c"
+    names, houses = _control_houses(params, data_dir, "train")
+    policy = _controller_module(params, network, pixels=False)
+    summary: dict[str, Any] = {"network": network, "hint": with_hint}
+    if training.c_warm_start_samples and training.c_warm_start_epochs:
+        rng = rng_for(params, network, "warm")
+        truths = _truths(params, data_dir, names)
+        parts = [sampling.warm_start_samples(truth, index, pd.read_parquet(Path(data_dir) / "explore" / name /
+                                                                          "trajectories.parquet"),
+                                             len(range(index, training.c_warm_start_samples, len(names))), bins,
+                                             views, training.c_budget_steps, rng, with_hint)
+                 for index, (truth, name) in enumerate(zip(truths, names))]
+        warm = sampling.Samples.concat(parts)
+        source = CachedViews([house.table for house in houses])
+        trainer = fit(params, data_dir, f"{network}_warm", policy, SamplesDataModule(warm, source, training.batch_size,
+                                                                                     seed=params.seed),
+                      training.c_warm_start_epochs)
+        summary["warm_start"] = {"samples": len(warm), "epochs": training.c_warm_start_epochs, **last_metrics(trainer)}
+    envs = [LocalControlEnv(params, houses, with_hint, seed=params.seed * 1000 + index) for index in range(training.c_envs)]
+    module = ActorCriticModule(policy, envs, training.c_updates, training.c_rollout_steps, training.c_gamma,
+                               training.c_entropy, training.learning_rate, seed=params.seed)
+    trainer = fit(params, data_dir, network, module, max_epochs=1, every_n_train_steps=25)
+    summary["actor_critic"] = {"updates": training.c_updates, "env_steps": training.c_updates * training.c_rollout_steps
+                               * training.c_envs, **last_metrics(trainer)}
+    return finish(data_dir, network, policy, dict(policy.hparams), summary)
+
+
+def label_reachability(params: Params, data_dir: Path) -> pd.DataFrame:
+    """L's training labels: the trained C's rollouts between sampled exploration pairs (1 = reached)."""
+    names, houses = _control_houses(params, data_dir, "train")
+    policy = load_weights(weights_path(data_dir, "c"), "c", PairModule)
+    pairs = draw_pairs(params, houses, names, max(1, params.training.l_label_pairs // len(names)),
+                       params.oracle.calibration_max_distance_m, salt=43)
+    frame = run_pairs(params, houses, _truths(params, data_dir, names), policy, pairs,
+                      params.training.c_budget_steps, True, progress=not quiet(), desc="label L")
+    frame["house_name"] = [names[index] for index in frame["house"]]
+    path = model_dir(data_dir, "l") / LABELS
+    path.parent.mkdir(parents=True, exist_ok=True)
+    write_bytes_atomic(path, frame.to_parquet(index=False))
+    return frame
+
+
+def _pair_samples(frame: pd.DataFrame, bins: int, views: int) -> sampling.Samples:
+    requests = [np.concatenate([sampling.panorama_requests(row.house, row.node_start, row.front_start, bins, views),
+                                sampling.panorama_requests(row.house, row.node_target, row.front_target, bins, views)])
+                for row in frame.itertuples()]
+    return sampling.Samples(np.array(requests, dtype=np.int64), np.zeros((len(frame), 0), np.float32),
+                            frame["reached"].to_numpy().astype(np.float32), np.zeros(len(frame), np.int64))
+
+
+def train_reachability(params: Params, data_dir: Path) -> dict[str, Any]:
+    """L on the trained C's labels (a tenth held out, by pair)."""
+    training, networks = params.training, params.networks
+    names = split_houses(data_dir, "train")
+    path = model_dir(data_dir, "l") / LABELS
+    labelled_by = model_dir(data_dir, "l") / "labels.json"
+    controller = sha256_file(weights_path(data_dir, "c"))
+    if path.is_file() and labelled_by.is_file() and read_json(labelled_by).get("c_sha256") == controller:
+        frame = pd.read_parquet(path)
+    else:
+        frame = label_reachability(params, data_dir)
+        write_json_atomic(labelled_by, {"c_sha256": controller, "pairs": len(frame)})
+    order = rng_for(params, "l", "split").permutation(len(frame))
+    held = max(1, len(frame) // 10)
+    samples = _pair_samples(frame, networks.heading_bins, params.camera.network_views)
+    train_set, val_set = (sampling.Samples(*(getattr(samples, name)[part] for name in
+                                             ("requests", "extra", "labels", "rounds")))
+                          for part in (order[held:], order[:held]))
+    module = PairModule("l", params.camera.network_views, networks.embedding, networks.hidden, 1,
+                        encoder_width=networks.encoder_width, end_to_end=_end_to_end(params),
+                        learning_rate=training.learning_rate)
+    _initial_encoder(params, data_dir, module)
+    source = _source(params, data_dir, names, _end_to_end(params))
+    trainer = fit(params, data_dir, "l", module, SamplesDataModule(train_set, source, training.batch_size, val_set,
+                                                                  params.seed), training.head_epochs)
+    summary = {"network": "l", "labels": len(frame), "positive_fraction": float(frame["reached"].mean()),
+               **last_metrics(trainer)}
+    return finish(data_dir, "l", module, dict(module.hparams), summary)
+
+
+def train_sptm(params: Params, data_dir: Path, network: str) -> dict[str, Any]:
+    """SPTM's retrieval (temporal closeness) or locomotion (action to a frame ahead) network on forward views."""
+    training, networks = params.training, params.networks
+    names = split_houses(data_dir, "train")
+    truths = _truths(params, data_dir, names)
+    rng = rng_for(params, network)
+    parts = []
+    for index, (truth, name) in enumerate(zip(truths, names)):
+        rows = load_sequence(Path(data_dir) / "explore", name, 0)
+        count = len(range(index, training.head_samples, len(names)))
+        if network == "sptm_retrieval":
+            parts.append(sampling.sptm_retrieval_samples(truth, index, rows, count, networks.heading_bins,
+                                                         networks.sptm_horizon_steps, networks.sptm_negative_gap_steps,
+                                                         rng))
+        else:
+            parts.append(sampling.sptm_locomotion_samples(truth, index, rows, count, networks.heading_bins,
+                                                          networks.sptm_action_horizon, rng))
+    samples = sampling.Samples.concat(parts)
+    module = PairModule(network, 1, networks.embedding, networks.hidden, 1 if network == "sptm_retrieval" else 3,
+                        encoder_width=networks.encoder_width, end_to_end=_end_to_end(params),
+                        learning_rate=training.learning_rate)
+    _initial_encoder(params, data_dir, module)
+    source = _source(params, data_dir, names, _end_to_end(params))
+    trainer = fit(params, data_dir, network, module, SamplesDataModule(samples, source, training.batch_size,
+                                                                      seed=params.seed), training.head_epochs)
+    return finish(data_dir, network, module, dict(module.hparams),
+                  {"network": network, "samples": len(samples), **last_metrics(trainer)})
+
+
+def train(params: Params, data_dir: Path, network: str) -> dict[str, Any]:
+    """Train one network (or build the embedding cache) and return its summary."""
+    if network in ("encoder", "r"):
+        return train_rotation(params, data_dir, network)
+    if network == "embeddings":
+        return build_embeddings(params, data_dir)
+    if network in ("c", "c_nohint"):
+        return train_controller(params, data_dir, network)
+    if network == "l":
+        return train_reachability(params, data_dir)
+    if network in ("sptm_retrieval", "sptm_locomotion"):
+        return train_sptm(params, data_dir, network)
+    raise ValueError(f"unknown network {network!r}")
+
+
+def read_summary(data_dir: Path, network: str) -> dict[str, Any]:
+    """A finished network's summary."""
+    return read_json(model_dir(data_dir, network) / "summary.json", f"{network} summary (run `ptm train {network}`)")

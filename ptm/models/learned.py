@@ -1,0 +1,121 @@
+"""The learned components: trained networks behind the same interfaces as the oracles.
+
+Observations carry their embedding row (`ptm.learn.embeddings.EmbeddingObserver`): the frozen
+encoder's output at every cache direction, index 0 at the observation's heading. A network takes the
+rows it needs: the four network views (PTM's C and L), the front view (SPTM's networks) or any
+direction (R's candidate rotations).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import numpy as np
+import torch
+
+from ptm.data.observations import Observation
+from ptm.learn.control_env import hint_vector
+from ptm.learn.embeddings import network_view_indices
+from ptm.learn.modules import PairModule, RotationModule
+from ptm.learn.samples import round_offsets
+from ptm.models.components import PoseHint
+from ptm.sim.geometry import wrap_angle
+from ptm.sim.motion import Action
+
+
+def _embedding(observation: Observation) -> np.ndarray:
+    if observation.embedding is None:
+        raise ValueError("learned components need observations with embeddings (components: learned opens the "
+                         "embedding cache; an oracle-only context has none)")
+    return observation.embedding
+
+
+def view_indices(module: PairModule, bins: int) -> np.ndarray:
+    """Which entries of an embedding row the pair network takes (4 network views, or the front view)."""
+    views = module.hparams.views
+    return network_view_indices(bins, views) if views > 1 else np.zeros(1, dtype=np.int64)
+
+
+class LearnedReachability:
+    """L (or SPTM's retrieval network): scores against candidates with the first layer's candidate half cached.
+
+    W [e_q; e_v] = W1 e_q + W2 e_v: W2 e_v is computed once per candidate observation and kept, so a map
+    growing during exploration or localization over N vertices costs one small batched pass per query.
+    """
+
+    def __init__(self, module: PairModule) -> None:
+        self.module = module.eval()
+        self._parts: dict[int, tuple[Observation, torch.Tensor]] = {}
+        self._indices: np.ndarray | None = None
+
+    def _views(self, observation: Observation) -> torch.Tensor:
+        row = _embedding(observation)
+        if self._indices is None:
+            self._indices = view_indices(self.module, len(row))
+        return torch.from_numpy(row[self._indices].astype(np.float32)).flatten()
+
+    def _candidate_parts(self, candidates: Sequence[Observation]) -> torch.Tensor:
+        missing = [obs for obs in candidates if id(obs) not in self._parts]
+        if missing:
+            _, w_candidate = self.module.head.split_first()
+            with torch.no_grad():
+                parts = torch.stack([self._views(obs) for obs in missing]) @ w_candidate.T
+            for obs, part in zip(missing, parts):
+                self._parts[id(obs)] = (obs, part)
+        return torch.stack([self._parts[id(obs)][1] for obs in candidates])
+
+    def scores(self, query: Observation, candidates: Sequence[Observation]) -> np.ndarray:
+        """L(query, candidate) for every candidate."""
+        if not len(candidates):
+            return np.zeros(0)
+        head = self.module.head
+        with torch.no_grad():
+            w_query, _ = head.split_first()
+            query_part = self._views(query) @ w_query.T + head.first.bias
+            logits = head.rest(self._candidate_parts(candidates) + query_part)
+        return torch.sigmoid(logits[:, 0]).numpy().astype(np.float64)
+
+
+class LearnedRotation:
+    """R: three rounds of 4-way narrowing over the candidate rotations of one panorama (section 4.1.3)."""
+
+    def __init__(self, module: RotationModule) -> None:
+        self.module = module.eval()
+        self.bins, self.rounds = module.hparams.bins, module.hparams.rounds
+
+    def rotation(self, a: Observation, b: Observation) -> float:
+        """The counter-clockwise rotation from a's heading to b's."""
+        row_a, row_b = _embedding(a), _embedding(b)
+        front = torch.from_numpy(row_b[:1].astype(np.float32))
+        centre = 0
+        with torch.no_grad():
+            for round_index in range(self.rounds):
+                candidates = centre + round_offsets(round_index, self.bins)
+                views = torch.from_numpy(row_a[candidates % self.bins].astype(np.float32)).unsqueeze(0)
+                logits = self.module.head(views, front, torch.tensor([round_index]))
+                centre = int(candidates[int(logits.argmax(1))])
+        return wrap_angle(2 * math.pi * centre / self.bins)
+
+
+class LearnedController:
+    """C (with or without the pose hint) or SPTM's locomotion network: the most probable action."""
+
+    def __init__(self, module: PairModule) -> None:
+        self.module = module.eval()
+        self._indices: np.ndarray | None = None
+
+    def reset(self) -> None:
+        """Nothing is kept between steps."""
+
+    def act(self, current: Observation, target: Observation, hint: PoseHint | None) -> Action:
+        """argmax of the policy."""
+        rows = [_embedding(current), _embedding(target)]
+        if self._indices is None:
+            self._indices = view_indices(self.module, len(rows[0]))
+        views = torch.from_numpy(np.concatenate([row[self._indices] for row in rows]).astype(np.float32))
+        uses_hint = self.module.hparams.network == "c"
+        pose = torch.from_numpy(hint_vector(hint if uses_hint else None)).unsqueeze(0)
+        with torch.no_grad():
+            logits = self.module(views.unsqueeze(0), pose)
+        return Action(int(logits[0, :3].argmax()))

@@ -1,0 +1,267 @@
+"""The learned networks on the micro world: cache, shapes, training, checkpoints, the control task."""
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pandas as pd
+import pytest
+import pytorch_lightning as pl
+import torch
+
+from ptm.data.obs_store import ObservationStore
+from ptm.data.observations import Observation
+from ptm.io import ArtifactError
+from ptm.learn.control_env import ENV_ID, LocalControlEnv
+from ptm.learn.embeddings import EmbeddingObserver, network_view_indices, to_tensor
+from ptm.learn.modules import PairModule, RotationModule, SamplesDataModule
+from ptm.learn.rollouts import draw_pairs, run_pairs
+from ptm.learn.samples import round_offsets, teacher_path
+from ptm.learn.store import embedding_tables, load_weights, model_dir, split_houses, weights_path
+from ptm.learn.train import _control_houses, _truths, fit, label_reachability, train
+from ptm.learn.views import CachedViews
+from ptm.models.learned import LearnedRotation
+from ptm.models.networks import ViewEncoder
+from ptm.sim.camera import ViewCutter, roll
+from ptm.sim.geometry import Pose
+from tests.conftest import REPO
+
+
+def test_cache_lookup_is_the_encoder_on_the_rolled_panorama(micro_learned, micro_trained):
+    root, house = micro_trained["root"], micro_trained["houses"][-1]
+    table = embedding_tables(micro_learned, root, [house])[house]
+    encoder = load_weights(weights_path(root, "encoder"), "encoder", ViewEncoder)
+    store = ObservationStore.open(root / "obs" / house)
+    cutter, bins = ViewCutter(micro_learned.camera), table.bins
+    for node, step in ((0, 3), (len(table.lattice) - 1, bins - 5)):
+        x, y = table.lattice.positions[node]
+        heading = 2 * math.pi * step / bins
+        views = cutter.views(roll(store.panorama(node), heading))
+        with torch.no_grad():
+            direct = encoder(to_tensor(views)).numpy()
+        assert np.allclose(table.lookup(x, y, heading), direct, atol=2e-2 * np.abs(direct).max())
+        row = EmbeddingObserver(table).observe(Pose(x, y, heading)).embedding
+        assert np.allclose(row[network_view_indices(bins, 4)].astype(np.float32), table.lookup(x, y, heading))
+
+
+@pytest.mark.parametrize("bins,rounds", [(16, 2), (64, 3)])
+def test_narrowing_reaches_every_rotation_within_half_a_bin(bins, rounds):
+    for rotation in range(bins):
+        centres, choices = teacher_path(rotation, bins, rounds)
+        final = centres[-1] + round_offsets(rounds - 1, bins)[choices[-1]]
+        gap = abs(final - rotation) % bins
+        assert min(gap, bins - gap) == 0, (rotation, centres, choices)
+
+
+class _MatchingHead(torch.nn.Module):
+    """R's head as it would be if perfect, on rows of (cos, sin) of the view direction: the candidate nearest
+    the front view's direction, a hair counter-clockwise of it (candidates stand for half-open intervals)."""
+
+    def forward(self, candidates, front, round_index):
+        turn = torch.tensor([[np.cos(1e-3), np.sin(1e-3)], [-np.sin(1e-3), np.cos(1e-3)]], dtype=front.dtype)
+        nudged = (front.reshape(len(front), -1, 2) @ turn).reshape(front.shape)
+        return -((candidates - nudged.unsqueeze(1)) ** 2).sum(-1)
+
+
+def test_learned_rotation_recovers_known_rolls_exactly():
+    bins = 64
+    module = RotationModule(embedding=8, hidden=8, rounds=3, bins=bins)
+    module.head = _MatchingHead()
+    rotation = LearnedRotation(module)
+    angles = 2 * np.pi * np.arange(bins) / bins  # a row whose views change smoothly with direction, as real ones do
+    panorama = np.stack([np.cos(angles), np.sin(angles)] * 4, axis=1).astype(np.float32)
+    a = Observation(None, Pose(0, 0, 0), panorama)
+    for shift in (0, 1, 7, 16, 33, 63):
+        b = Observation(None, Pose(0, 0, 0), np.roll(panorama, -shift, axis=0))
+        assert math.isclose(rotation.rotation(a, b) % (2 * math.pi), 2 * math.pi * shift / bins, abs_tol=1e-9)
+
+
+def _loss(module, data):
+    """Mean training loss over the samples, batch norm on batch statistics (as in the optimiser's steps)."""
+    module.train()
+    with torch.no_grad():
+        losses = [module._step(batch, "val") for batch in data.train_dataloader()]
+    return float(np.mean([loss.item() for loss in losses]))
+
+
+@pytest.mark.parametrize("network", ["r", "l", "sptm_retrieval", "sptm_locomotion", "c"])
+def test_each_network_has_its_shapes_and_a_falling_loss(micro_learned, micro_trained, tmp_path, network):
+    root = micro_trained["root"]
+    trained = load_weights(weights_path(root, network), network, RotationModule if network == "r" else PairModule)
+    fresh = type(trained)(**dict(trained.hparams))
+    houses = split_houses(root, "train")
+    source = CachedViews([embedding_tables(micro_learned, root, houses)[name] for name in houses])
+    if network == "r":
+        from ptm.learn.train import _rotation_set
+
+        _, samples = _rotation_set(micro_learned, root, "train", 256, "loss-test")
+    else:
+        from ptm.learn import samples as sampling
+
+        truth = _truths(micro_learned, root, houses)[0]
+        rows = pd.read_parquet(root / "explore" / houses[0] / "exploration.parquet")
+        rng = np.random.default_rng(5)
+        if network == "sptm_retrieval":
+            samples = sampling.sptm_retrieval_samples(truth, 0, rows, 256, 16, 20, 100, rng)
+        elif network == "sptm_locomotion":
+            samples = sampling.sptm_locomotion_samples(truth, 0, rows, 256, 16, 5, rng)
+        elif network == "c":
+            samples = sampling.warm_start_samples(truth, 0, pd.read_parquet(root / "explore" / houses[0] /
+                                                                             "trajectories.parquet"),
+                                                  256, 16, 4, 30, rng)
+        else:
+            from ptm.learn.train import _pair_samples
+
+            samples = _pair_samples(pd.read_parquet(model_dir(root, "l") / "l_labels.parquet"), 16, 4)
+    data = SamplesDataModule(samples, source, 64, seed=0)
+    batch = next(iter(data.train_dataloader()))
+    views = batch["views"]
+    outputs = fresh(views, batch["round"]) if network == "r" else fresh(views, batch["extra"])
+    assert outputs.shape == (64, {"r": 4, "l": 1, "sptm_retrieval": 1, "sptm_locomotion": 3, "c": 4}[network])
+    before = _loss(fresh, data)
+    optimiser = torch.optim.Adam(fresh.parameters(), lr=3e-3)
+    fresh.train()
+    for _ in range(16):
+        for batch in data.train_dataloader():
+            optimiser.zero_grad()
+            fresh._step(batch, "train").backward()
+            optimiser.step()
+    assert _loss(fresh, data) < 0.85 * before
+
+
+def test_actor_critic_beats_a_random_policy(micro_learned, micro_trained):
+    root = micro_trained["root"]
+    names, houses = _control_houses(micro_learned, root, "train")
+    truths = _truths(micro_learned, root, names)
+    pairs = draw_pairs(micro_learned, houses, names, 60, 3.0, salt=99)
+    trained = load_weights(weights_path(root, "c"), "c", PairModule)
+    random_policy = _RandomPolicy(trained)
+    ours = run_pairs(micro_learned, houses, truths, trained, pairs, 30, True, progress=False)
+    chance = run_pairs(micro_learned, houses, truths, random_policy, pairs, 30, True, progress=False)
+    assert ours["reached"].mean() > chance["reached"].mean() + 0.1, (ours["reached"].mean(), chance["reached"].mean())
+    assert micro_trained["summaries"]["c"]["actor_critic"]["updates"] == micro_learned.training.c_updates
+
+
+class _RandomPolicy(torch.nn.Module):
+    """Uniformly random actions, with the interface of a trained C."""
+
+    def __init__(self, like: PairModule) -> None:
+        super().__init__()
+        self.hparams = like.hparams
+        self._generator = torch.Generator().manual_seed(0)
+
+    def forward(self, views, extra=None):
+        return torch.rand(len(views), 4, generator=self._generator)
+
+
+def test_l_labels_are_the_trained_controllers_own_rollouts(micro_learned, micro_trained):
+    root = micro_trained["root"]
+    labels = pd.read_parquet(model_dir(root, "l") / "l_labels.parquet")
+    assert len(labels) >= micro_learned.training.l_label_pairs - 1
+    assert 0 < labels["reached"].mean() < 1  # both outcomes occur
+    again = label_reachability(micro_learned, root)
+    assert again["reached"].tolist() == labels["reached"].tolist()  # the same C, pairs and noise: the same labels
+    near, far = labels[labels["straight_m"] < 1.0], labels[labels["straight_m"] > 3.0]
+    assert near["reached"].mean() > far["reached"].mean()
+
+
+def _data_with_encoder(root, tmp_path):
+    """A data directory sharing micro's world, encoder and cache, with no other network trained."""
+    data_dir = tmp_path / "data"
+    (data_dir / "models").mkdir(parents=True)
+    for name in ("envs", "obs", "explore", "embeddings"):
+        (data_dir / name).symlink_to(root / name)
+    (data_dir / "models" / "encoder").symlink_to(root / "models" / "encoder")
+    return data_dir
+
+
+def test_checkpoints_resume_and_reload(micro_learned, micro_trained, tmp_path):
+    root = micro_trained["root"]
+    data_dir = _data_with_encoder(root, tmp_path)
+    houses = split_houses(root, "train")
+    source = CachedViews([embedding_tables(micro_learned, root, houses)[name] for name in houses])
+    from ptm.learn.train import _rotation_set
+
+    _, samples = _rotation_set(micro_learned, root, "train", 256, "resume")
+    crash = _CrashAfter(2)
+    with pytest.raises(RuntimeError, match="killed"):
+        fit(micro_learned, data_dir, "r", RotationModule(32, 16, 2, 16), SamplesDataModule(samples, source, 64),
+            max_epochs=2, every_n_train_steps=1, callbacks=[crash])
+    assert (model_dir(data_dir, "r") / "checkpoints" / "last.ckpt").is_file()
+    counter = _CrashAfter(None)
+    resumed = fit(micro_learned, data_dir, "r", RotationModule(32, 16, 2, 16), SamplesDataModule(samples, source, 64),
+                  max_epochs=2, every_n_train_steps=1, callbacks=[counter])
+    assert resumed.global_step == 8 and counter.batches < 8  # went on from step 2: a fresh fit takes 8 batches
+    assert not (model_dir(data_dir, "r") / "checkpoints").exists()  # a finished fit leaves nothing to resume
+
+
+class _CrashAfter(pl.Callback):
+    """Counts training batches; raises after `steps` of them (a killed stage)."""
+
+    def __init__(self, steps):
+        self.steps, self.batches = steps, 0
+
+    def on_train_batch_end(self, trainer, *args):
+        self.batches += 1
+        if self.steps is not None and trainer.global_step >= self.steps:
+            raise RuntimeError("killed")
+
+
+def test_the_same_seed_gives_the_same_weights(micro_learned, micro_trained, tmp_path):
+    root = micro_trained["root"]
+    data_dir = _data_with_encoder(root, tmp_path)
+    train(micro_learned, data_dir, "sptm_locomotion")
+    again = load_weights(weights_path(data_dir, "sptm_locomotion"), "sptm_locomotion", PairModule).state_dict()
+    reference = load_weights(weights_path(root, "sptm_locomotion"), "sptm_locomotion", PairModule).state_dict()
+    assert all(torch.equal(again[key], reference[key]) for key in reference)
+
+
+def test_bad_checkpoints_are_one_line_errors_naming_the_file(micro_trained, tmp_path):
+    root = micro_trained["root"]
+    with pytest.raises(ArtifactError, match=r"missing\.pt: no such checkpoint"):
+        load_weights(tmp_path / "missing.pt", "l", PairModule)
+    truncated = tmp_path / "truncated.pt"
+    truncated.write_bytes(weights_path(root, "l").read_bytes()[:500])
+    with pytest.raises(ArtifactError, match=r"truncated\.pt: not a readable checkpoint") as caught:
+        load_weights(truncated, "l", PairModule)
+    assert "\n" not in str(caught.value)
+    with pytest.raises(ArtifactError, match=r"weights\.pt: holds network 'l', expected 'r'"):
+        load_weights(weights_path(root, "l"), "r", RotationModule)
+
+
+def test_the_control_task_is_a_registered_gymnasium_env(micro_trained):
+    from gymnasium.utils.env_checker import check_env
+
+    env = gym.make(ENV_ID, params_path=str(REPO / "params.yaml"), data_dir=str(micro_trained["root"]),
+                   profile="micro", seed=3)
+    check_env(env.unwrapped, skip_render_check=True)
+    observation, info = env.reset(seed=4)
+    assert observation.shape == env.observation_space.shape and info["distance_m"] > 0
+    total, steps = 0.0, 0
+    for _ in range(40):
+        observation, reward, terminated, truncated, _ = env.step(env.action_space.sample())
+        total, steps = total + reward, steps + 1
+        if terminated or truncated:
+            break
+    assert steps <= 30  # the task's budget (training.c_budget_steps)
+    assert isinstance(env.unwrapped, LocalControlEnv)
+
+
+def test_learned_components_run_an_evaluation_and_say_so(micro_learned, micro_trained):
+    from ptm.experiments.table4 import table4
+
+    table = table4(micro_learned, micro_trained["root"])
+    assert (table["components"] == "learned C, L, R (frozen encoder)").all()
+    assert table["accuracy_pct"].between(0, 100).all() and (table["queries"] == micro_learned.nav.localization_samples).all()
+
+
+def test_bench_localize_runs_the_trained_l_both_ways(micro_trained, capsys):
+    import json
+
+    from ptm.cli import main
+
+    assert main(["bench", "localize", "--params", str(REPO / "params.yaml"), "--profile", "micro", "--json",
+                 "--data", str(micro_trained["root"]), "--vertices", "60"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["network"].endswith("models/l/weights.pt")
+    assert result["max_abs_difference"] < 1e-4 and result["speedup"] > 1
