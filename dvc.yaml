@@ -415,8 +415,12 @@ stages:
         - explore.goal_tolerance_m
         - explore.lookahead_m
         - oracle
+        - thresholds
         - memory
         - nav
+        - profiles.micro.thresholds
+        - profiles.tiny.thresholds
+        - profiles.paper.thresholds
         - profiles.micro.world
         - profiles.tiny.world
         - profiles.paper.world

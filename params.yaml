@@ -121,10 +121,18 @@ training:
   num_nodes: 1
   precision: 32-true
 
+thresholds:                       # theta where a table does not vary it (the paper does not say), per component kind:
+  oracle:                         #   the fitted oracle L is flat near 1, so its thresholds sit close to 1:
+    shortcut: 0.999               #   0.4 m under tiny's fit (data/calibration/oracle_l.json)
+    sparsify: 0.997               #   0.85 m
+    reach: 0.9985                 #   0.55 m
+  learned:                        # the learned L: the paper's own values (Table 2's strictest theta_shortcut,
+    shortcut: 0.95                #   Table 1's best theta_sparsify; theta_reach is not given)
+    sparsify: 0.9
+    reach: 0.9
+
 memory:
   min_gap: 10
-  shortcut_threshold: 0.999               # theta_shortcut where a table does not vary it (the paper does not say);
-  sparsify_threshold: 0.997               #   0.4 m and 0.85 m under tiny's fitted L (data/calibration/oracle_l.json)
   shortcut_thresholds: [0.8, 0.9, 0.95]   # (paper) Table 2
   sparsify_thresholds: [0.6, 0.8, 0.9]    # (paper) Table 1
   elimination: coverage                   # a neighbour must stand in for a removed vertex; `literal`: section 4.2 as written
@@ -135,7 +143,6 @@ memory:
   sptm_keep_fraction: 0.2                 # (paper) Table 1's p_sparsify = 0.2: one in five of SPTM's memory kept
 
 nav:
-  reach_threshold: 0.9985         # theta_reach: 0.55 m under tiny's fitted L
   weight: mix                     # D + mix * -log L: shortcuts store D = 0, so plain Euclidean planning
                                   #   rides long shortcuts blind (measured: README, "Choices")
   mix: 1.0
@@ -166,6 +173,7 @@ profiles:
     networks: {embedding: 32, encoder_width: 8, hidden: 64, heading_bins: 16, r_rounds: 2}
     training: {encoder_samples: 800, encoder_epochs: 2, head_samples: 1000, head_epochs: 2, batch_size: 64, c_warm_start_samples: 1000,
               c_warm_start_epochs: 1, c_envs: 8, c_updates: 20, l_label_pairs: 200, table5_pairs_per_house: 40}
+    thresholds: {}
     memory: {}
     nav: {goal_distance_m: [2.5, 6.0], episodes_per_house: 6, step_budget: 300, localization_samples: 40}
   tiny:
@@ -177,6 +185,7 @@ profiles:
     oracle: {}
     networks: {}
     training: {}
+    thresholds: {}
     memory: {}
     nav: {}
   paper:
@@ -192,5 +201,6 @@ profiles:
     training: {encoder: end_to_end, encoder_samples: 500000, encoder_epochs: 10, head_samples: 1000000, head_epochs: 10,
               c_warm_start_samples: 200000, c_envs: 128, c_updates: 20000, l_label_pairs: 200000,
               table5_pairs_per_house: 2000, accelerator: auto, devices: auto}
+    thresholds: {}
     memory: {}
     nav: {goal_distance_m: [13.0, 17.0], episodes_per_house: 500, step_budget: 900, localization_samples: 500}

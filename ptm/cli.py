@@ -179,6 +179,14 @@ def cmd_bench(args: argparse.Namespace, params: Params) -> None:
         from ptm.bench.localize import bench_localize
 
         result = bench_localize(params, args.data, vertices=args.vertices)
+    elif args.what == "control":
+        from ptm.bench.control import bench_control
+
+        result = bench_control(params, args.data)
+    elif args.what == "train":
+        from ptm.bench.train import bench_train
+
+        result = bench_train(params, args.data, steps=args.train_steps)
     else:
         from ptm.bench.build_map import bench_build_map
 
@@ -235,12 +243,13 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.set_defaults(func=cmd_evaluate)
 
     bench = verbs.add_parser("bench", parents=[common], help="benchmarks")
-    bench.add_argument("what", choices=["render", "localize", "build-map"])
+    bench.add_argument("what", choices=["render", "localize", "build-map", "train", "control"])
     bench.add_argument("--json", action="store_true", help="print one JSON object on one line")
     bench.add_argument("--panoramas", type=int, default=240, help="render: panoramas per measurement")
     bench.add_argument("--workers", type=int, default=None, help="render: pool size to compare with one worker")
     bench.add_argument("--vertices", type=int, default=2000, help="localize: vertices in the map")
     bench.add_argument("--steps", type=int, default=2000, help="build-map: exploration length")
+    bench.add_argument("--train-steps", type=int, default=10, help="train: optimiser steps per measurement")
     bench.set_defaults(func=cmd_bench)
     return parser
 

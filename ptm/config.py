@@ -16,7 +16,8 @@ from typing import Any, Literal
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-SECTIONS = ("world", "motion", "camera", "render", "explore", "oracle", "networks", "training", "memory", "nav")
+SECTIONS = ("world", "motion", "camera", "render", "explore", "oracle", "networks", "training", "thresholds", "memory",
+            "nav")
 
 
 class ParamsError(ValueError):
@@ -203,12 +204,25 @@ class TrainingParams(_Strict):
     precision: str = Field(description="Lightning precision: 32-true, 16-mixed, bf16-mixed")
 
 
+class Thresholds(_Strict):
+    """theta_shortcut, theta_sparsify and theta_reach where a table does not vary them (in L's units)."""
+
+    shortcut: float = Field(gt=0.0, lt=1.0, description="theta_shortcut")
+    sparsify: float = Field(gt=0.0, lt=1.0, description="theta_sparsify")
+    reach: float = Field(gt=0.0, lt=1.0, description="theta_reach")
+
+
+class ThresholdParams(_Strict):
+    """One set of thresholds per component kind: an L's probabilities mean different distances."""
+
+    oracle: Thresholds
+    learned: Thresholds
+
+
 class MemoryParams(_Strict):
     """Map building (section 4.2) and the SPTM baseline."""
 
     min_gap: int = Field(ge=0, description="k: shortcuts only to vertices older than t - k")
-    shortcut_threshold: float = Field(gt=0.0, lt=1.0, description="theta_shortcut where a table does not vary it")
-    sparsify_threshold: float = Field(gt=0.0, lt=1.0, description="theta_sparsify where a table does not vary it")
     shortcut_thresholds: tuple[float, ...] = Field(min_length=1, description="Table 2's theta_shortcut values")
     sparsify_thresholds: tuple[float, ...] = Field(min_length=1, description="Table 1's theta_sparsify values")
     elimination: Literal["coverage", "literal"] = Field(
@@ -224,7 +238,6 @@ class MemoryParams(_Strict):
 class NavParams(_Strict):
     """Navigation episodes (sections 4.3 and 5.1)."""
 
-    reach_threshold: float = Field(gt=0.0, lt=1.0, description="theta_reach")
     weight: Literal["euclidean", "neglog", "mix"]
     mix: float = Field(ge=0.0)
     fall_steps: int = Field(ge=1, description="re-localize after L falls for more than this many steps")
@@ -256,8 +269,14 @@ class Params(_Strict):
     oracle: OracleParams
     networks: NetworkParams
     training: TrainingParams
+    thresholds: ThresholdParams
     memory: MemoryParams
     nav: NavParams
+
+    @property
+    def theta(self) -> Thresholds:
+        """The thresholds of the selected components."""
+        return getattr(self.thresholds, self.components)
 
     def section_hash(self, *names: str) -> str:
         """A short, stable hash of the named sections (all when none are named)."""

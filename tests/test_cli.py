@@ -75,7 +75,7 @@ def test_evaluate_prints_json_records_and_writes_metrics(micro, data_dir, tmp_pa
                  "--data", str(data_dir), "--json", "--no-mlflow", "--set", "components=oracle"]) == 0
     records = json.loads(capsys.readouterr().out)
     methods = {record["method"] for record in records}
-    assert methods == {f"Ours theta_sparsify={micro.memory.sparsify_threshold:g}", "SPTM", "SPTM p_sparsify=0.2"}
+    assert methods == {f"Ours theta_sparsify={micro.theta.sparsify:g}", "SPTM", "SPTM p_sparsify=0.2"}
     sptm = [record for record in records if record["method"] == "SPTM"]
     assert all(record["vertices_mean"] == -(-record["length"] // 4) for record in sptm)
     ours = [record for record in records if record["method"].startswith("Ours")]

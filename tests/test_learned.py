@@ -71,9 +71,11 @@ def test_learned_rotation_recovers_known_rolls_exactly():
     angles = 2 * np.pi * np.arange(bins) / bins  # a row whose views change smoothly with direction, as real ones do
     panorama = np.stack([np.cos(angles), np.sin(angles)] * 4, axis=1).astype(np.float32)
     a = Observation(None, Pose(0, 0, 0), panorama)
-    for shift in (0, 1, 7, 16, 33, 63):
-        b = Observation(None, Pose(0, 0, 0), np.roll(panorama, -shift, axis=0))
+    shifts = (0, 1, 7, 16, 33, 63)
+    others = [Observation(None, Pose(0, 0, 0), np.roll(panorama, -shift, axis=0)) for shift in shifts]
+    for shift, b in zip(shifts, others):
         assert math.isclose(rotation.rotation(a, b) % (2 * math.pi), 2 * math.pi * shift / bins, abs_tol=1e-9)
+    assert rotation.rotations([(a, b) for b in others]) == [rotation.rotation(a, b) for b in others]  # batched
 
 
 def _loss(module, data):
@@ -129,17 +131,22 @@ def test_each_network_has_its_shapes_and_a_falling_loss(micro_learned, micro_tra
     assert _loss(fresh, data) < 0.85 * before
 
 
-def test_actor_critic_beats_a_random_policy(micro_learned, micro_trained):
+def test_actor_critic_beats_a_random_policy(micro_trained, tmp_path):
+    from ptm.config import load_params
+
+    params = load_params(REPO / "params.yaml", "micro", ["training.c_warm_start_samples=0", "training.c_updates=150",
+                                                          "training.c_max_distance_m=2.0"])
     root = micro_trained["root"]
-    names, houses = _control_houses(micro_learned, root, "train")
-    truths = _truths(micro_learned, root, names)
-    pairs = draw_pairs(micro_learned, houses, names, 60, 3.0, salt=99)
-    trained = load_weights(weights_path(root, "c"), "c", PairModule)
-    random_policy = _RandomPolicy(trained)
-    ours = run_pairs(micro_learned, houses, truths, trained, pairs, 30, True, progress=False)
-    chance = run_pairs(micro_learned, houses, truths, random_policy, pairs, 30, True, progress=False)
+    data_dir = _data_with_encoder(root, tmp_path)
+    summary = train(params, data_dir, "c")  # actor-critic alone, no warm start
+    assert "warm_start" not in summary and summary["actor_critic"]["updates"] == 150
+    names, houses = _control_houses(params, root, "train")
+    truths = _truths(params, root, names)
+    pairs = draw_pairs(params, houses, names, 80, 2.0, salt=99)
+    trained = load_weights(weights_path(data_dir, "c"), "c", PairModule)
+    ours = run_pairs(params, houses, truths, trained, pairs, 30, True, progress=False)
+    chance = run_pairs(params, houses, truths, _RandomPolicy(trained), pairs, 30, True, progress=False)
     assert ours["reached"].mean() > chance["reached"].mean() + 0.1, (ours["reached"].mean(), chance["reached"].mean())
-    assert micro_trained["summaries"]["c"]["actor_critic"]["updates"] == micro_learned.training.c_updates
 
 
 class _RandomPolicy(torch.nn.Module):

@@ -35,7 +35,7 @@ def bench_build_map(params: Params, steps: int) -> dict[str, Any]:
             sequence = context.steps(0)
             memory = params.memory
             started = time.perf_counter()
-            ptm = ptm_builder(context, memory.shortcut_threshold, memory.sparsify_threshold).build(sequence)
+            ptm = ptm_builder(context, params.theta.shortcut, params.theta.sparsify).build(sequence)
             ptm_seconds = time.perf_counter() - started
             started = time.perf_counter()
             sptm = sptm_map(context, sequence, 1.0)

@@ -99,7 +99,7 @@ class Evaluation:
         """Section 4.3's agent on `topo`."""
         nav = self.params.nav
         return PTMNavigator(topo, context.reach(), context.rotation(), context.controller(),
-                            nav.reach_threshold, nav.weight, nav.mix, nav.fall_steps)
+                            self.params.theta.reach, nav.weight, nav.mix, nav.fall_steps)
 
     def sptm_navigator(self, context: HouseContext, topo: TopoMap) -> SPTMNavigator:
         """SPTM's agent on `topo` with SPTM's L and C."""

@@ -30,11 +30,11 @@ def figure5(params: Params, data_dir: Path) -> pd.DataFrame:
     strides = {"SPTM": memory.sptm_subsampling,
                f"SPTM p_sparsify={memory.sptm_keep_fraction:g}":
                    memory.sptm_subsampling * max(1, round(1.0 / memory.sptm_keep_fraction))}
-    ours = f"Ours theta_sparsify={memory.sparsify_threshold:g}"
+    ours = f"Ours theta_sparsify={params.theta.sparsify:g}"
     try:
         for context in evaluation.houses():
             for sequence, steps in evaluation.sequences(context):
-                builder = ptm_builder(context, memory.shortcut_threshold, memory.sparsify_threshold)
+                builder = ptm_builder(context, params.theta.shortcut, params.theta.sparsify)
                 for index, step in enumerate(steps[: marks[-1]], start=1):
                     builder.add(step)
                     if index not in marks:

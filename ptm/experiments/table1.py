@@ -31,7 +31,7 @@ def episode_rows(evaluation: Evaluation, progress: bool = False) -> pd.DataFrame
         for sequence, steps in evaluation.sequences(context):
             methods = {}
             for sparsify in params.memory.sparsify_thresholds:
-                for length, topo in ptm_snapshots(context, steps, params.memory.shortcut_threshold, sparsify,
+                for length, topo in ptm_snapshots(context, steps, params.theta.shortcut, sparsify,
                                                   lengths).items():
                     methods[(f"Ours theta_sparsify={sparsify:g}", length)] = evaluation.ptm_navigator(context, topo)
             for length in lengths:

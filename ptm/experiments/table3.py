@@ -25,7 +25,7 @@ def table3(params: Params, data_dir: Path) -> pd.DataFrame:
         for context in evaluation.houses():
             episodes = evaluation.episodes(context)
             for sequence, steps in evaluation.sequences(context):
-                snapshots = ptm_snapshots(context, steps, SHORTCUT, params.memory.sparsify_threshold, lengths)
+                snapshots = ptm_snapshots(context, steps, SHORTCUT, params.theta.sparsify, lengths)
                 for length in lengths:
                     navigators = {"SPTM": evaluation.sptm_navigator(context, sptm_map(context, steps[:length], 1.0)),
                                   ours: evaluation.ptm_navigator(context, snapshots[length])}

@@ -51,7 +51,8 @@ def localize_checked(topo: TopoMap, reach: Reachability, rotation: Rotation, que
     angles = [2 * math.pi * k / ways for k in range(ways)]
     for vertex in order:
         target = topo.observations[vertex]
-        estimates = [wrap_angle(rotation.rotation(rotated(query, angle), target) + angle) for angle in angles]
+        turned = rotation.rotations([(rotated(query, angle), target) for angle in angles])
+        estimates = [wrap_angle(estimate + angle) for estimate, angle in zip(turned, angles)]
         if all(abs(wrap_angle(estimate - estimates[0])) <= tolerance for estimate in estimates[1:]):
             return vertex
     return order[0]
@@ -73,8 +74,8 @@ def table4(params: Params, data_dir: Path) -> pd.DataFrame:
             nodes = context.truth.lattice.positions
             for sequence, steps in evaluation.sequences(context):
                 rng = np.random.default_rng(np.random.SeedSequence(params.seed, spawn_key=(37, sequence)))
-                snapshots = ptm_snapshots(context, steps, params.memory.shortcut_threshold,
-                                          params.memory.sparsify_threshold, lengths)
+                snapshots = ptm_snapshots(context, steps, params.theta.shortcut,
+                                          params.theta.sparsify, lengths)
                 for length in lengths:
                     explored = np.flatnonzero(explored_mask(nodes, steps[:length], params.explore.explored_radius_m))
                     picks = {"explored": rng.choice(explored, size=nav.localization_samples),

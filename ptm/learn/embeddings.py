@@ -71,13 +71,16 @@ class EmbeddingTable:
 
 @dataclass
 class EmbeddingObserver:
-    """Observations as the frozen encoder sees them: each carries its embedding row (`EmbeddingTable.row`)."""
+    """Observations as the frozen encoder sees them: each carries its embedding row (`EmbeddingTable.row`),
+    and its panorama too when a store is given (for saved maps and pictures)."""
 
     table: EmbeddingTable
+    store: ObservationStore | None = None
 
     def observe(self, pose: Pose) -> Observation:
-        """The observation at `pose`, without pixels."""
-        return Observation(None, pose, self.table.row(pose.x, pose.y, pose.theta))
+        """The observation at `pose`."""
+        panorama = self.store.observe(pose.x, pose.y, pose.theta) if self.store is not None else None
+        return Observation(panorama, pose, self.table.row(pose.x, pose.y, pose.theta))
 
 
 def network_view_indices(bins: int, views: int) -> np.ndarray:

@@ -35,6 +35,7 @@ from ptm.learn.actor_critic import ActorCriticModule
 from ptm.learn.control_env import LocalControlEnv, open_control_houses
 from ptm.learn.embeddings import encode_house
 from ptm.learn.modules import PairModule, RotationModule, SamplesDataModule
+from ptm.learn.quality import reachability_auc, rotation_quality
 from ptm.learn.rollouts import draw_pairs, run_pairs
 from ptm.learn.store import (embedding_path, embedding_tables, encoder_digest, load_weights, model_dir,
                              save_weights, split_houses, weights_path)
@@ -183,6 +184,10 @@ def train_rotation(params: Params, data_dir: Path, network: str) -> dict[str, An
                              params.seed, _source(params, data_dir, test_houses, pixels))
     trainer = fit(params, data_dir, network, module, data, epochs)
     summary = {"network": network, "samples": len(train_set), "epochs": epochs, "pixels": pixels, **last_metrics(trainer)}
+    if not pixels:
+        tables = embedding_tables(params, data_dir, test_houses)
+        summary["test_houses"] = rotation_quality(module, _truths(params, data_dir, test_houses),
+                                                  [tables[name] for name in test_houses], params)
     if pretrain:
         encoder = module.encoder
         return finish(data_dir, "encoder", encoder, {"embedding": params.networks.embedding,
@@ -305,7 +310,23 @@ def train_reachability(params: Params, data_dir: Path) -> dict[str, Any]:
                                                                   params.seed), training.head_epochs)
     summary = {"network": "l", "labels": len(frame), "positive_fraction": float(frame["reached"].mean()),
                **last_metrics(trainer)}
+    if not _end_to_end(params):
+        tables = embedding_tables(params, data_dir, names)
+        summary["held_out_train_pairs"] = reachability_auc(module, frame.iloc[order[:held]], [tables[n] for n in names])
+        summary["test_houses"] = reachability_on_test_houses(params, data_dir, module)
     return finish(data_dir, "l", module, dict(module.hparams), summary)
+
+
+def reachability_on_test_houses(params: Params, data_dir: Path, module: PairModule) -> dict[str, Any]:
+    """L's ROC AUC on the test houses: pairs rolled out there with the trained C, scored by L."""
+    names, houses = _control_houses(params, data_dir, "test")
+    policy = load_weights(weights_path(data_dir, "c"), "c", PairModule)
+    count = max(len(names), params.training.l_label_pairs // 10)
+    pairs = draw_pairs(params, houses, names, max(1, count // len(names)), params.oracle.calibration_max_distance_m,
+                       salt=53)
+    frame = run_pairs(params, houses, _truths(params, data_dir, names), policy, pairs, params.training.c_budget_steps,
+                      True, progress=not quiet(), desc="L on test houses")
+    return reachability_auc(module, frame, [house.table for house in houses])
 
 
 def train_sptm(params: Params, data_dir: Path, network: str) -> dict[str, Any]:

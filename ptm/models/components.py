@@ -57,6 +57,9 @@ class Rotation(Protocol):
     def rotation(self, a: Observation, b: Observation) -> float:
         """The rotation from `a` to `b`."""
 
+    def rotations(self, pairs: Sequence[tuple[Observation, Observation]]) -> list[float]:
+        """`rotation` of each pair (networks answer them in one batch)."""
+
 
 class Controller(Protocol):
     """C(O_current, O_target, hint) -> action."""

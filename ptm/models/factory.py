@@ -76,11 +76,12 @@ class LearnedComponents:
         self.nets = _networks(str(Path(self.data_dir).resolve()), _weights_key(Path(self.data_dir)))
 
     def observer(self, context: Any) -> Observer:
-        """Observations carry the house's cached embeddings."""
+        """Observations carry the house's cached embeddings (and panoramas when the context has the store open)."""
         from ptm.learn.embeddings import EmbeddingObserver
         from ptm.learn.store import embedding_tables
 
-        return EmbeddingObserver(embedding_tables(self.params, self.data_dir, [context.name])[context.name])
+        table = embedding_tables(self.params, self.data_dir, [context.name])[context.name]
+        return EmbeddingObserver(table, context.store)
 
     def reach(self, context: Any, sptm: bool = False, seed: int = 0) -> Reachability:
         """L (PTM) or SPTM's retrieval network."""

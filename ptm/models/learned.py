@@ -86,16 +86,20 @@ class LearnedRotation:
 
     def rotation(self, a: Observation, b: Observation) -> float:
         """The counter-clockwise rotation from a's heading to b's."""
-        row_a, row_b = _embedding(a), _embedding(b)
-        front = torch.from_numpy(row_b[:1].astype(np.float32))
-        centre = 0
+        return self.rotations([(a, b)])[0]
+
+    def rotations(self, pairs: Sequence[tuple[Observation, Observation]]) -> list[float]:
+        """`rotation` of many pairs, narrowed side by side (one head pass per round for all of them)."""
+        rows_a = np.stack([_embedding(a) for a, _ in pairs]).astype(np.float32)
+        front = torch.from_numpy(np.stack([_embedding(b)[0] for _, b in pairs]).astype(np.float32))
+        centres = np.zeros(len(pairs), dtype=np.int64)
         with torch.no_grad():
             for round_index in range(self.rounds):
-                candidates = centre + round_offsets(round_index, self.bins)
-                views = torch.from_numpy(row_a[candidates % self.bins].astype(np.float32)).unsqueeze(0)
-                logits = self.module.head(views, front, torch.tensor([round_index]))
-                centre = int(candidates[int(logits.argmax(1))])
-        return wrap_angle(2 * math.pi * centre / self.bins)
+                candidates = centres[:, None] + round_offsets(round_index, self.bins)[None, :]
+                views = torch.from_numpy(rows_a[np.arange(len(pairs))[:, None], candidates % self.bins])
+                logits = self.module.head(views, front, torch.full((len(pairs),), round_index))
+                centres = candidates[np.arange(len(pairs)), logits.argmax(1).numpy()]
+        return [wrap_angle(2 * math.pi * int(centre) / self.bins) for centre in centres]
 
 
 class LearnedController:

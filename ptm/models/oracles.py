@@ -128,6 +128,10 @@ class OracleRotation:
         noise = self.rng.normal(0.0, math.radians(self.noise_deg)) if self.noise_deg > 0 else 0.0
         return wrap_angle(b.true_pose.theta - a.true_pose.theta + noise)
 
+    def rotations(self, pairs: list[tuple[Observation, Observation]]) -> list[float]:
+        """`rotation` of many pairs."""
+        return [self.rotation(a, b) for a, b in pairs]
+
 
 def local_window(grid: OccupancyGrid, costs: np.ndarray, centre: Pose, sense_m: float,
                  goal: tuple[float, float]) -> tuple[OccupancyGrid, np.ndarray]:

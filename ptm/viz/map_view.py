@@ -37,17 +37,18 @@ def _draw(axes: plt.Axes, topo: TopoMap, title: str) -> None:
 
 def show_map(params: Params, data_dir: Path, house: str, out: Path, sequence: int = 0,
              length: int | None = None) -> Path:
-    """Build both maps from one exploration (oracle components), save them beside the PNG and draw them.
+    """Build both maps from one exploration (the components params select), save them beside the PNG, draw them.
 
     The saved maps hold each vertex's panorama (PTM) or narrow view (SPTM) when the house is rendered.
     """
     length = length or max(params.explore.lengths)
     rendered = (Path(data_dir) / "obs" / house / "index.json").is_file()
     context = HouseContext.open(params, data_dir, house, with_pixels=rendered)
+    components = context.components.label
     try:
         steps = context.steps(sequence, length)
         memory = params.memory
-        ptm = ptm_snapshots(context, steps, memory.shortcut_threshold, memory.sparsify_threshold, [len(steps)])
+        ptm = ptm_snapshots(context, steps, params.theta.shortcut, params.theta.sparsify, [len(steps)])
         maps = {"PTM": ptm[len(steps)], "SPTM": sptm_map(context, steps, 1.0)}
     finally:
         context.close()
@@ -60,11 +61,11 @@ def show_map(params: Params, data_dir: Path, house: str, out: Path, sequence: in
     x0, y0 = grid.origin
     extent = (x0, x0 + cols * grid.resolution, y0, y0 + rows * grid.resolution)
     figure, axes = plt.subplots(1, 2, figsize=(13, 6.5 * rows / cols + 1.0), dpi=110)
-    labels = {"PTM": f"PTM (theta_shortcut {memory.shortcut_threshold:g}, theta_sparsify "
-                     f"{memory.sparsify_threshold:g})", "SPTM": "SPTM"}
+    labels = {"PTM": f"PTM (theta_shortcut {params.theta.shortcut:g}, theta_sparsify "
+                     f"{params.theta.sparsify:g})", "SPTM": "SPTM"}
     for axis, (name, topo) in zip(axes, maps.items()):
         axis.imshow(image, origin="lower", extent=extent, interpolation="nearest")
         _draw(axis, topo, labels[name])
         axis.set_xlabel("x (m)")
-    figure.suptitle(f"{house}: maps from exploration sequence {sequence}, {len(steps)} steps (oracle L, R)")
+    figure.suptitle(f"{house}: maps from exploration sequence {sequence}, {len(steps)} steps ({components})")
     return _save(figure, out)
