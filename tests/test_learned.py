@@ -53,21 +53,23 @@ def test_narrowing_reaches_every_rotation_within_half_a_bin(bins, rounds):
         assert min(gap, bins - gap) == 0, (rotation, centres, choices)
 
 
-class _MatchingHead(torch.nn.Module):
-    """R's head as it would be if perfect, on rows of (cos, sin) of the view direction: the candidate nearest
-    the front view's direction, a hair counter-clockwise of it (candidates stand for half-open intervals)."""
+def _matching_scorer(dim):
+    """R's head as it would be if perfect, on rows of (cos, sin) of the view direction: scores each stacked
+    [candidate; front; ...] row by how near the candidate lies to the front view's direction, a hair
+    counter-clockwise of it (candidates stand for half-open intervals)."""
+    turn = np.array([[np.cos(1e-3), np.sin(1e-3)], [-np.sin(1e-3), np.cos(1e-3)]])
 
-    def forward(self, candidates, front, round_index):
-        turn = torch.tensor([[np.cos(1e-3), np.sin(1e-3)], [-np.sin(1e-3), np.cos(1e-3)]], dtype=front.dtype)
+    def score(stacked):
+        candidate, front = stacked[:, :dim], stacked[:, dim : 2 * dim]
         nudged = (front.reshape(len(front), -1, 2) @ turn).reshape(front.shape)
-        return -((candidates - nudged.unsqueeze(1)) ** 2).sum(-1)
+        return -((candidate - nudged) ** 2).sum(1, keepdims=True)
+    return score
 
 
 def test_learned_rotation_recovers_known_rolls_exactly():
     bins = 64
-    module = RotationModule(embedding=8, hidden=8, rounds=3, bins=bins)
-    module.head = _MatchingHead()
-    rotation = LearnedRotation(module)
+    rotation = LearnedRotation(RotationModule(embedding=8, hidden=8, rounds=3, bins=bins))
+    rotation.scorer = _matching_scorer(8)
     angles = 2 * np.pi * np.arange(bins) / bins  # a row whose views change smoothly with direction, as real ones do
     panorama = np.stack([np.cos(angles), np.sin(angles)] * 4, axis=1).astype(np.float32)
     a = Observation(None, Pose(0, 0, 0), panorama)
@@ -272,3 +274,47 @@ def test_bench_localize_runs_the_trained_l_both_ways(micro_trained, capsys):
     result = json.loads(capsys.readouterr().out)
     assert result["network"].endswith("models/l/weights.pt")
     assert result["max_abs_difference"] < 1e-4 and result["speedup"] > 1
+
+
+def test_end_to_end_training_trains_the_heads_through_their_own_encoder(micro_trained, tmp_path):
+    from ptm.config import load_params
+
+    params = load_params(REPO / "params.yaml", "micro", ["training.encoder=end_to_end", "training.head_samples=256",
+                                                          "training.head_epochs=1"])
+    data_dir = _data_with_encoder(micro_trained["root"], tmp_path)
+    summary = train(params, data_dir, "r")
+    assert summary["pixels"] is True and "test_houses" not in summary
+    module = load_weights(weights_path(data_dir, "r"), "r", RotationModule)
+    encoder = load_weights(weights_path(data_dir, "encoder"), "encoder", ViewEncoder)
+    assert module.encoder is not None
+    trained, shared = module.encoder.convs[0].weight, encoder.convs[0].weight
+    fresh = ViewEncoder(params.networks.embedding, params.networks.encoder_width).convs[0].weight
+    assert not torch.equal(trained, shared)  # trained further ...
+    assert (trained - shared).abs().mean() < 0.2 * (fresh - shared).abs().mean()  # ... from the shared encoder
+
+
+def test_paper_sizes_build_and_take_one_step():
+    from ptm.config import load_params
+
+    params = load_params(REPO / "params.yaml", "paper")
+    networks, camera = params.networks, params.camera
+    assert (networks.embedding, camera.view_size) == (1024, 128)  # (paper)
+    torch.manual_seed(0)
+    modules = {
+        "r": RotationModule(networks.embedding, networks.hidden, networks.r_rounds, networks.heading_bins,
+                            networks.encoder_width, end_to_end=True),
+        "c": PairModule("c", 4, networks.embedding, networks.hidden, 4, pose=True,
+                        encoder_width=networks.encoder_width, end_to_end=True),
+    }
+    pixels = {"r": torch.randint(0, 256, (2, 5, 3, 128, 128), dtype=torch.uint8),
+              "c": torch.randint(0, 256, (2, 8, 3, 128, 128), dtype=torch.uint8)}
+    batches = {"r": {"views": pixels["r"], "label": torch.tensor([0, 3]), "round": torch.tensor([0, 2]),
+                     "extra": torch.zeros(2, 0)},
+               "c": {"views": pixels["c"], "label": torch.tensor([1, 2]), "round": torch.zeros(2, dtype=torch.long),
+                     "extra": torch.randn(2, 3)}}
+    for name, module in modules.items():
+        optimiser = torch.optim.SGD(module.parameters(), lr=0.01)
+        before = module.encoder.convs[0].weight.detach().clone()
+        module._step(batches[name], "train").backward()
+        optimiser.step()
+        assert not torch.equal(before, module.encoder.convs[0].weight), name

@@ -33,3 +33,40 @@ def test_reachability_is_a_probability_per_pair():
     query, *vertices = _observations(4, bins=8, dim=8, seed=3)
     out = LearnedReachability(module).scores(query, vertices)
     assert out.shape == (3,) and ((out > 0) & (out < 1)).all()
+
+
+def test_folded_heads_act_as_the_torch_modules_do():
+    from ptm.learn.modules import RotationModule
+    from ptm.models.learned import LearnedController, LearnedRotation
+    from ptm.models.components import PoseHint
+
+    torch.manual_seed(0)
+    controller = PairModule("c", views=4, embedding=16, hidden=32, outputs=4, pose=True)
+    rotation = RotationModule(embedding=16, hidden=32, rounds=2, bins=16)
+    for module in (controller, rotation):  # batch norm with statistics of its own, as after training
+        for norm in (m for m in module.modules() if isinstance(m, torch.nn.BatchNorm1d)):
+            norm.running_mean.normal_()
+            norm.running_var.uniform_(0.5, 2.0)
+        module.eval()
+    observations = _observations(12, bins=16, dim=16, seed=4)
+    act = LearnedController(controller)
+    for now, target in zip(observations[::2], observations[1::2]):
+        hint = PoseHint(0.7, 2.0)
+        views = torch.from_numpy(np.concatenate([now.embedding[[0, 12, 8, 4]], target.embedding[[0, 12, 8, 4]]])
+                                 .astype(np.float32)).unsqueeze(0)
+        with torch.no_grad():
+            expected = controller(views, torch.tensor([[np.cos(0.7), np.sin(0.7), 2.0]], dtype=torch.float32))
+        assert int(act.act(now, target, hint)) == int(expected[0, :3].argmax())
+    learned = LearnedRotation(rotation)
+    pairs = list(zip(observations[::2], observations[1::2]))
+    for (a, b), estimate in zip(pairs, learned.rotations(pairs)):
+        centre = 0
+        for round_index in range(2):
+            from ptm.learn.samples import round_offsets
+
+            candidates = centre + round_offsets(round_index, 16)
+            with torch.no_grad():
+                logits = rotation.head(torch.from_numpy(a.embedding[candidates % 16].astype(np.float32)).unsqueeze(0),
+                                       torch.from_numpy(b.embedding[:1].astype(np.float32)), torch.tensor([round_index]))
+            centre = int(candidates[int(logits.argmax())])
+        assert np.isclose(np.cos(estimate), np.cos(2 * np.pi * centre / 16))

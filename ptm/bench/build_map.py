@@ -33,9 +33,9 @@ def bench_build_map(params: Params, steps: int) -> dict[str, Any]:
                                     components=OracleComponents(params))
         try:
             sequence = context.steps(0)
-            memory = params.memory
+            theta = params.thresholds.oracle
             started = time.perf_counter()
-            ptm = ptm_builder(context, params.theta.shortcut, params.theta.sparsify).build(sequence)
+            ptm = ptm_builder(context, theta.shortcut, theta.sparsify).build(sequence)
             ptm_seconds = time.perf_counter() - started
             started = time.perf_counter()
             sptm = sptm_map(context, sequence, 1.0)

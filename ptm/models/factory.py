@@ -51,6 +51,11 @@ def _networks(data_dir: str, mtime_key: str) -> dict[str, Any]:
     nets = {name: load_weights(weights_path(root, name), name, PairModule)
             for name in ("c", "c_nohint", "l", "sptm_retrieval", "sptm_locomotion")}
     nets["r"] = load_weights(weights_path(root, "r"), "r", RotationModule)
+    for name, net in nets.items():
+        if net.encoder is not None:
+            raise ValueError(f"{weights_path(root, name)}: trained end to end (its own encoder); navigating with it "
+                             "needs its encoder run on pixels, which the learned components do not do yet: evaluate "
+                             "with training.encoder: frozen")
     return nets
 
 

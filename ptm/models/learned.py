@@ -12,7 +12,6 @@ import math
 from typing import Sequence
 
 import numpy as np
-import torch
 
 from ptm.data.observations import Observation
 from ptm.learn.control_env import hint_vector
@@ -20,6 +19,7 @@ from ptm.learn.embeddings import network_view_indices
 from ptm.learn.modules import PairModule, RotationModule
 from ptm.learn.samples import round_offsets
 from ptm.models.components import PoseHint
+from ptm.models.networks import FoldedHead
 from ptm.sim.geometry import wrap_angle
 from ptm.sim.motion import Action
 
@@ -46,35 +46,34 @@ class LearnedReachability:
 
     def __init__(self, module: PairModule) -> None:
         self.module = module.eval()
-        self._parts: dict[int, tuple[Observation, torch.Tensor]] = {}
+        self.head = FoldedHead(module.head.first, module.head.rest)
+        width = module.hparams.views * module.hparams.embedding
+        first, self._bias = self.head.layers[0]
+        self._w_query, self._w_candidate = first[:width], first[width : 2 * width]
+        self._parts: dict[int, tuple[Observation, np.ndarray]] = {}
         self._indices: np.ndarray | None = None
 
-    def _views(self, observation: Observation) -> torch.Tensor:
+    def _views(self, observation: Observation) -> np.ndarray:
         row = _embedding(observation)
         if self._indices is None:
             self._indices = view_indices(self.module, len(row))
-        return torch.from_numpy(row[self._indices].astype(np.float32)).flatten()
+        return row[self._indices].astype(np.float32).ravel()
 
-    def _candidate_parts(self, candidates: Sequence[Observation]) -> torch.Tensor:
+    def _candidate_parts(self, candidates: Sequence[Observation]) -> np.ndarray:
         missing = [obs for obs in candidates if id(obs) not in self._parts]
         if missing:
-            _, w_candidate = self.module.head.split_first()
-            with torch.no_grad():
-                parts = torch.stack([self._views(obs) for obs in missing]) @ w_candidate.T
+            parts = np.stack([self._views(obs) for obs in missing]) @ self._w_candidate
             for obs, part in zip(missing, parts):
                 self._parts[id(obs)] = (obs, part)
-        return torch.stack([self._parts[id(obs)][1] for obs in candidates])
+        return np.stack([self._parts[id(obs)][1] for obs in candidates])
 
     def scores(self, query: Observation, candidates: Sequence[Observation]) -> np.ndarray:
         """L(query, candidate) for every candidate."""
         if not len(candidates):
             return np.zeros(0)
-        head = self.module.head
-        with torch.no_grad():
-            w_query, _ = head.split_first()
-            query_part = self._views(query) @ w_query.T + head.first.bias
-            logits = head.rest(self._candidate_parts(candidates) + query_part)
-        return torch.sigmoid(logits[:, 0]).numpy().astype(np.float64)
+        query_part = self._views(query) @ self._w_query + self._bias
+        logits = self.head.after_first(self._candidate_parts(candidates) + query_part)[:, 0].astype(np.float64)
+        return 1.0 / (1.0 + np.exp(-logits))
 
 
 class LearnedRotation:
@@ -83,6 +82,7 @@ class LearnedRotation:
     def __init__(self, module: RotationModule) -> None:
         self.module = module.eval()
         self.bins, self.rounds = module.hparams.bins, module.hparams.rounds
+        self.scorer = FoldedHead(module.head.first, module.head.rest)  # stacked (candidate, front) rows -> score
 
     def rotation(self, a: Observation, b: Observation) -> float:
         """The counter-clockwise rotation from a's heading to b's."""
@@ -91,14 +91,16 @@ class LearnedRotation:
     def rotations(self, pairs: Sequence[tuple[Observation, Observation]]) -> list[float]:
         """`rotation` of many pairs, narrowed side by side (one head pass per round for all of them)."""
         rows_a = np.stack([_embedding(a) for a, _ in pairs]).astype(np.float32)
-        front = torch.from_numpy(np.stack([_embedding(b)[0] for _, b in pairs]).astype(np.float32))
-        centres = np.zeros(len(pairs), dtype=np.int64)
-        with torch.no_grad():
-            for round_index in range(self.rounds):
-                candidates = centres[:, None] + round_offsets(round_index, self.bins)[None, :]
-                views = torch.from_numpy(rows_a[np.arange(len(pairs))[:, None], candidates % self.bins])
-                logits = self.module.head(views, front, torch.full((len(pairs),), round_index))
-                centres = candidates[np.arange(len(pairs)), logits.argmax(1).numpy()]
+        front = np.stack([_embedding(b)[0] for _, b in pairs]).astype(np.float32)[:, None, :].repeat(4, axis=1)
+        centres, every = np.zeros(len(pairs), dtype=np.int64), np.arange(len(pairs))
+        for round_index in range(self.rounds):
+            candidates = centres[:, None] + round_offsets(round_index, self.bins)[None, :]
+            views = rows_a[every[:, None], candidates % self.bins]
+            rounds = np.zeros((len(pairs), 4, self.rounds), np.float32)
+            rounds[:, :, round_index] = 1.0
+            stacked = np.concatenate([views, front, views * front, np.abs(views - front), rounds], axis=2)
+            scores = self.scorer(stacked.reshape(len(pairs) * 4, -1)).reshape(len(pairs), 4)
+            centres = candidates[every, scores.argmax(1)]
         return [wrap_angle(2 * math.pi * int(centre) / self.bins) for centre in centres]
 
 
@@ -107,6 +109,8 @@ class LearnedController:
 
     def __init__(self, module: PairModule) -> None:
         self.module = module.eval()
+        self.head = FoldedHead(module.head.first, module.head.rest)
+        self.uses_hint = module.hparams.network == "c"
         self._indices: np.ndarray | None = None
 
     def reset(self) -> None:
@@ -117,9 +121,8 @@ class LearnedController:
         rows = [_embedding(current), _embedding(target)]
         if self._indices is None:
             self._indices = view_indices(self.module, len(rows[0]))
-        views = torch.from_numpy(np.concatenate([row[self._indices] for row in rows]).astype(np.float32))
-        uses_hint = self.module.hparams.network == "c"
-        pose = torch.from_numpy(hint_vector(hint if uses_hint else None)).unsqueeze(0)
-        with torch.no_grad():
-            logits = self.module(views.unsqueeze(0), pose)
+        parts = [np.concatenate([row[self._indices] for row in rows]).astype(np.float32).ravel()]
+        if self.module.hparams.pose:
+            parts.append(hint_vector(hint if self.uses_hint else None))
+        logits = self.head(np.concatenate(parts)[None, :])
         return Action(int(logits[0, :3].argmax()))

@@ -13,6 +13,7 @@ W [e_cur; e_v] = W1 e_cur + W2 e_v, so W2 e_v is computed once per vertex (`Pair
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 from torch import nn
 
@@ -94,3 +95,38 @@ class RotationHead(nn.Module):
 def hint_features(bearing: torch.Tensor, distance: torch.Tensor) -> torch.Tensor:
     """The hint as C's pose input: (B, 3)."""
     return torch.stack([torch.cos(bearing), torch.sin(bearing), distance], dim=1)
+
+
+class FoldedHead:
+    """An eval-mode head (its first layer, then `fc_trunk`) as numpy matrices with batch norm folded in.
+
+    In eval mode each batch norm is affine, so it folds into the linear layer before it; navigation
+    then calls a few float32 matrix products instead of a dozen torch modules per step (the same numbers
+    to float precision).
+    """
+
+    def __init__(self, first: nn.Linear, rest: nn.Sequential) -> None:
+        layers = list(rest)
+        weight, bias = first.weight.detach(), first.bias.detach()
+        folded = []
+        for index in range(0, len(layers) - 1, 3):
+            norm, linear = layers[index], layers[index + 2]
+            scale = norm.weight.detach() / torch.sqrt(norm.running_var + norm.eps)
+            folded.append((scale[:, None] * weight, scale * bias + norm.bias.detach() - norm.running_mean * scale))
+            weight, bias = linear.weight.detach(), linear.bias.detach()
+        folded.append((weight, bias))
+        self.layers = [(w.T.contiguous().numpy().astype(np.float32), b.numpy().astype(np.float32)) for w, b in folded]
+
+    def after_first(self, hidden: np.ndarray) -> np.ndarray:
+        """The outputs from the first layer's pre-activation (B, hidden)."""
+        out = np.maximum(hidden, 0.0)
+        for number, (weight, bias) in enumerate(self.layers[1:], start=1):
+            out = out @ weight + bias
+            if number < len(self.layers) - 1:
+                np.maximum(out, 0.0, out=out)
+        return out
+
+    def __call__(self, inputs: np.ndarray) -> np.ndarray:
+        """The head's outputs for (B, inputs) rows."""
+        weight, bias = self.layers[0]
+        return self.after_first(inputs @ weight + bias)

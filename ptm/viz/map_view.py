@@ -47,7 +47,6 @@ def show_map(params: Params, data_dir: Path, house: str, out: Path, sequence: in
     components = context.components.label
     try:
         steps = context.steps(sequence, length)
-        memory = params.memory
         ptm = ptm_snapshots(context, steps, params.theta.shortcut, params.theta.sparsify, [len(steps)])
         maps = {"PTM": ptm[len(steps)], "SPTM": sptm_map(context, steps, 1.0)}
     finally:
