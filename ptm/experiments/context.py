@@ -16,7 +16,7 @@ from ptm.config import Params
 from ptm.data.ground_truth import GroundTruth
 from ptm.data.lattice import build_lattice
 from ptm.data.obs_store import ObservationStore
-from ptm.data.observations import Observation, Observer, PanoramaObserver, Step, load_sequence, sequence_steps
+from ptm.data.observations import BlindObserver, Observation, Observer, PanoramaObserver, Step, load_sequence, sequence_steps
 from ptm.experiments.measures import map_measures
 from ptm.memory.graph import TopoMap
 from ptm.models.calibration import load_curve
@@ -60,7 +60,7 @@ class HouseContext:
         context = cls(params, name, scene, GroundTruth.build(grid, lattice), store, Path(data_dir) / "explore",
                       curves or (load_curve(params, Path(data_dir)), load_curve(params, Path(data_dir), hint=False)),
                       [room["rect"] for room in spec.get("rooms", [])], components, PanoramaObserver(store)
-                      if store is not None else OracleComponents(params).observer(None))
+                      if store is not None else BlindObserver())
         if components.kind == "learned":
             context.observer = components.observer(context)
         return context

@@ -27,10 +27,14 @@ from ptm.sim.camera import ViewCutter, roll
 from ptm.sim.geometry import Pose
 
 
-def view_bins(heading: float, bins: int, views: int) -> np.ndarray:
-    """Cache bins of the `views` network views at `heading` (radians)."""
-    front = int(round(heading / (2 * math.pi) * bins)) % bins
-    return (front - np.arange(views) * (bins // views)) % bins
+def front_bin(theta: float | np.ndarray, bins: int) -> np.ndarray:
+    """The cache bin of a heading (radians): the nearest of `bins` directions."""
+    return np.rint(np.asarray(theta) / (2 * math.pi) * bins).astype(np.int64) % bins
+
+
+def view_bins(front: int, bins: int, views: int) -> np.ndarray:
+    """Cache bins of the `views` network views of an observation whose front view is bin `front`."""
+    return (front + network_view_indices(bins, views)) % bins
 
 
 @dataclass
@@ -46,11 +50,13 @@ class EmbeddingTable:
         """View directions per node."""
         return self.embeddings.shape[1]
 
-    def row(self, x: float, y: float, theta: float) -> np.ndarray:
-        """(bins, D) float16: the embeddings of the panorama at the pose, index 0 at its heading, then CCW."""
-        node = int(self.lattice.nearest(x, y)[0])
-        front = view_bins(theta, self.bins, 1)[0]
+    def row_at(self, node: int, front: int) -> np.ndarray:
+        """(bins, D) float16: the embeddings of a node's panorama, index 0 at bin `front`, then CCW."""
         return self.embeddings[node, (front + np.arange(self.bins)) % self.bins]
+
+    def row(self, x: float, y: float, theta: float) -> np.ndarray:
+        """`row_at` the lattice node nearest the pose and the heading's bin."""
+        return self.row_at(int(self.lattice.nearest(x, y)[0]), int(front_bin(theta, self.bins)))
 
     def lookup(self, x: float, y: float, theta: float) -> np.ndarray:
         """The (views, D) float32 network-view embeddings of the observation at pose (x, y, theta)."""
@@ -94,8 +100,7 @@ def node_front_views(store: ObservationStore, cutter: ViewCutter, node: int, bin
     out = np.empty((bins, cutter.params.view_size, cutter.params.view_size, 3), dtype=np.uint8)
     panorama = store.panorama(node)
     for step in range(bins // views):
-        heading = 2 * math.pi * step / bins
-        out[view_bins(heading, bins, views)] = cutter.views(roll(panorama, heading))
+        out[view_bins(step, bins, views)] = cutter.views(roll(panorama, 2 * math.pi * step / bins))
     return out
 
 

@@ -52,9 +52,8 @@ def reachability_auc(module: PairModule, labels: pd.DataFrame, tables: list[Embe
     scores = []
     for row in labels.itertuples():
         table = tables[row.house]
-        starts = table.embeddings[row.node_start]
-        first = Observation(None, Pose(0, 0, 0), np.roll(starts, -row.front_start, axis=0))
-        second = Observation(None, Pose(0, 0, 0), np.roll(table.embeddings[row.node_target], -row.front_target, axis=0))
+        first = Observation(None, Pose(0, 0, 0), table.row_at(row.node_start, row.front_start))
+        second = Observation(None, Pose(0, 0, 0), table.row_at(row.node_target, row.front_target))
         scores.append(float(reach.scores(first, [second])[0]))
     reached = labels["reached"].to_numpy().astype(bool)
     auc = float(roc_auc_score(reached, scores)) if 0 < reached.mean() < 1 else float("nan")

@@ -20,7 +20,7 @@ from ptm.data.ground_truth import GroundTruth
 from ptm.learn.actor_critic import split_observation
 from ptm.learn.control_env import ControlHouse, LocalControlEnv
 from ptm.learn.modules import PairModule
-from ptm.learn.samples import front_bin
+from ptm.learn.embeddings import front_bin
 from ptm.models.calibration import odometry_between, sample_pairs
 from ptm.sim.geometry import Pose
 

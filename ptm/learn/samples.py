@@ -19,6 +19,7 @@ import numpy as np
 import pandas as pd
 
 from ptm.data.ground_truth import GroundTruth
+from ptm.learn.embeddings import front_bin, view_bins
 from ptm.models.calibration import odometry_between
 from ptm.models.components import PoseHint
 
@@ -42,15 +43,9 @@ class Samples:
                          for name in ("requests", "extra", "labels", "rounds")))
 
 
-def front_bin(theta: float | np.ndarray, bins: int) -> np.ndarray:
-    """The cache bin of a heading."""
-    return np.rint(np.asarray(theta) / (2 * math.pi) * bins).astype(np.int64) % bins
-
-
 def panorama_requests(house: int, node: int, front: int, bins: int, views: int) -> np.ndarray:
     """(views, 3) requests of an observation's network views: view i looks i quarter turns clockwise."""
-    directions = (front - np.arange(views) * (bins // views)) % bins
-    return np.stack([np.full(views, house), np.full(views, node), directions], axis=1)
+    return np.stack([np.full(views, house), np.full(views, node), view_bins(front, bins, views)], axis=1)
 
 
 def round_spacing(round_index: int, bins: int) -> int:

@@ -16,7 +16,6 @@ import torch
 from ptm.config import Params
 from ptm.io import ArtifactError, read_json, sha256_file, write_bytes_atomic
 
-NETWORKS = ("encoder", "c", "c_nohint", "l", "r", "sptm_retrieval", "sptm_locomotion")
 WEIGHTS = "weights.pt"
 
 Module = TypeVar("Module", bound=torch.nn.Module)

@@ -150,10 +150,11 @@ def _initial_encoder(params: Params, data_dir: Path, module: Any) -> None:
         module.encoder.load_state_dict(load_weights(weights_path(data_dir, "encoder"), "encoder", ViewEncoder).state_dict())
 
 
-def _rotation_set(params: Params, data_dir: Path, split: str, count: int, salt: str) -> tuple[list[str], sampling.Samples]:
+def _rotation_set(params: Params, data_dir: Path, split: str, count: int, salt: str,
+                  truths: list[GroundTruth] | None = None) -> tuple[list[str], sampling.Samples]:
     houses = split_houses(data_dir, split)
     rng = rng_for(params, "r", salt)
-    truths = _truths(params, data_dir, houses)
+    truths = truths or _truths(params, data_dir, houses)
     per_house = [len(range(index, count, len(houses))) for index in range(len(houses))]
     parts = [sampling.rotation_samples(truth, index, size, params.networks.heading_bins, params.networks.r_rounds,
                                        params.networks.r_pair_distance_m, rng)
@@ -176,7 +177,9 @@ def train_rotation(params: Params, data_dir: Path, network: str) -> dict[str, An
     count, epochs = ((training.encoder_samples, training.encoder_epochs) if pretrain
                      else (training.head_samples, training.head_epochs))
     houses, train_set = _rotation_set(params, data_dir, "train", count, "train")
-    test_houses, val_set = _rotation_set(params, data_dir, "test", max(training.batch_size, count // 10), "val")
+    test_truths = _truths(params, data_dir, split_houses(data_dir, "test"))
+    test_houses, val_set = _rotation_set(params, data_dir, "test", max(training.batch_size, count // 10), "val",
+                                         test_truths)
     module = _rotation_module(params, pixels, pretrain)
     if not pretrain:
         _initial_encoder(params, data_dir, module)
@@ -186,7 +189,7 @@ def train_rotation(params: Params, data_dir: Path, network: str) -> dict[str, An
     summary = {"network": network, "samples": len(train_set), "epochs": epochs, "pixels": pixels, **last_metrics(trainer)}
     if not pixels:
         tables = embedding_tables(params, data_dir, test_houses)
-        summary["test_houses"] = rotation_quality(module, _truths(params, data_dir, test_houses),
+        summary["test_houses"] = rotation_quality(module, test_truths,
                                                   [tables[name] for name in test_houses], params)
     if pretrain:
         encoder = module.encoder

@@ -73,12 +73,15 @@ class LearnedComponents:
     params: Params
     data_dir: Path
     kind: str = "learned"
-    label: str = field(default="")
     nets: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        self.label = f"learned C, L, R ({self.params.training.encoder} encoder)"
         self.nets = _networks(str(Path(self.data_dir).resolve()), _weights_key(Path(self.data_dir)))
+
+    @property
+    def label(self) -> str:
+        """What result rows record."""
+        return f"learned C, L, R ({self.params.training.encoder} encoder)"
 
     def observer(self, context: Any) -> Observer:
         """Observations carry the house's cached embeddings (and panoramas when the context has the store open)."""
