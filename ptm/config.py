@@ -196,6 +196,8 @@ class TrainingParams(_Strict):
     c_gamma: float = Field(gt=0.0, le=1.0)
     c_entropy: float = Field(ge=0.0)
     l_label_pairs: int = Field(ge=8, description="pairs rolled out with the trained C to label L")
+    l_far_fraction: float = Field(ge=0.0, le=1.0, description="share of L's pairs joining any two frames of a "
+                                                               "sequence, not only nearby ones")
     table5_pairs_per_house: int = Field(ge=1, description="Table 5 (paper: 2,000 per test house)")
     accelerator: str = Field(description="Lightning accelerator: cpu, gpu, auto")
     devices: int | str = Field(description="Lightning devices: a count or 'auto'")

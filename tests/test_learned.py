@@ -9,6 +9,7 @@ import pytest
 import pytorch_lightning as pl
 import torch
 
+from ptm.config import load_params
 from ptm.data.obs_store import ObservationStore
 from ptm.data.observations import Observation
 from ptm.io import ArtifactError
@@ -134,8 +135,6 @@ def test_each_network_has_its_shapes_and_a_falling_loss(micro_learned, micro_tra
 
 
 def test_actor_critic_beats_a_random_policy(micro_trained, tmp_path):
-    from ptm.config import load_params
-
     params = load_params(REPO / "params.yaml", "micro", ["training.c_warm_start_samples=0", "training.c_updates=150",
                                                           "training.c_max_distance_m=2.0"])
     root = micro_trained["root"]
@@ -172,6 +171,31 @@ def test_l_labels_are_the_trained_controllers_own_rollouts(micro_learned, micro_
     assert again["reached"].tolist() == labels["reached"].tolist()  # the same C, pairs and noise: the same labels
     near, far = labels[labels["straight_m"] < 1.0], labels[labels["straight_m"] > 3.0]
     assert near["reached"].mean() > far["reached"].mean()
+
+
+def test_far_pairs_join_frames_beyond_the_nearby_gap(micro_learned, micro_trained):
+    names, houses = _control_houses(micro_learned, micro_trained["root"], "train")
+    gap = micro_learned.oracle.calibration_max_gap_steps
+    near = draw_pairs(micro_learned, houses, names, 40, 6.0, salt=7)
+    mixed = draw_pairs(micro_learned, houses, names, 40, 6.0, salt=7, far_fraction=0.5)
+
+    def gaps(pairs):
+        return np.array([abs(pair.target - pair.start) for pair in pairs])
+
+    assert len(mixed) == len(near) == 40
+    assert (gaps(near) <= gap).all() and (gaps(near) > 0).all()
+    assert (gaps(mixed) > gap).sum() >= 5 and (gaps(mixed) > 0).all()
+
+
+def test_l_is_relabelled_when_the_labelling_params_change(micro_learned, micro_trained, tmp_path):
+    data_dir = _data_with_encoder(micro_trained["root"], tmp_path)
+    (data_dir / "models" / "c").symlink_to(micro_trained["root"] / "models" / "c")
+    labels = data_dir / "models" / "l" / "l_labels.parquet"
+    train(micro_learned, data_dir, "l")
+    first = pd.read_parquet(labels)
+    fewer = load_params(REPO / "params.yaml", "micro", ["training.l_label_pairs=120"])
+    train(fewer, data_dir, "l")
+    assert len(pd.read_parquet(labels)) < len(first)
 
 
 def _data_with_encoder(root, tmp_path):

@@ -33,6 +33,9 @@ class ExactRotation:
     def rotation(self, a, b):
         return wrap_angle(b.true_pose.theta - a.true_pose.theta)
 
+    def rotations(self, pairs):
+        return [self.rotation(a, b) for a, b in pairs]
+
 
 def OracleRotation():
     return ExactRotation()

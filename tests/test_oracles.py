@@ -61,8 +61,13 @@ def test_rotation_is_exact_only_while_views_overlap(micro, micro_world):
         nodes = context.truth.lattice.positions
         here = Pose(*nodes[0], 0.3)
         near = next(Pose(*node, -1.0) for node in nodes[1:]
-                    if 0.3 < math.dist(node, nodes[0]) < 1.0 and rotation.overlaps(here, Pose(*node, 0.0)))
+                    if 0.3 < math.dist(node, nodes[0]) < 1.0 and rotation.overlaps(nodes[:1], node[None, :])[0])
         assert rotation.rotation(Observation(None, here), Observation(None, near)) == pytest.approx(-1.3)
+        far_node = max(nodes, key=lambda node: math.dist(node, nodes[0]))
+        batch = [(Observation(None, here), Observation(None, near)),
+                 (Observation(None, here), Observation(None, Pose(*far_node, -1.0)))] * 2
+        turns = rotation.rotations(batch)
+        assert turns[0] == turns[2] == pytest.approx(-1.3) and turns[1] != turns[3]  # exact, guesses drawn anew
         far = max(nodes, key=lambda node: math.dist(node, nodes[0]))
         assert math.dist(far, nodes[0]) > micro.oracle.r_overlap_m
         answers = {round(rotation.rotation(Observation(None, here), Observation(None, Pose(*far, -1.0))), 6)

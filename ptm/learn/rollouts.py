@@ -36,15 +36,23 @@ class Pair:
 
 
 def draw_pairs(params: Params, houses: list[ControlHouse], names: list[str], per_house: int, max_distance_m: float,
-               salt: int) -> list[Pair]:
-    """`per_house` pairs in each house, spread over its sequences, seeded by house name."""
+               salt: int, far_fraction: float = 0.0) -> list[Pair]:
+    """`per_house` pairs in each house, spread over its sequences, seeded by house name.
+
+    A `far_fraction` of them join any two frames of a sequence (anywhere in the house), the rest lie
+    within `max_distance_m` and the calibration's step gap.
+    """
     pairs = []
     for index, (house, name) in enumerate(zip(houses, names)):
         rng = np.random.default_rng(np.random.SeedSequence(params.seed, spawn_key=(salt, zlib.crc32(name.encode()))))
         for sequence, rows in enumerate(house.sequences):
             count = len(range(sequence, per_house, len(house.sequences)))
+            far = int(round(count * far_fraction))
             pairs += [Pair(index, sequence, start, target) for start, target in
-                      sample_pairs(rows, count, max_distance_m, params.oracle.calibration_max_gap_steps, rng)]
+                      sample_pairs(rows, count - far, max_distance_m, params.oracle.calibration_max_gap_steps, rng)]
+            starts = rng.integers(len(rows), size=far)
+            targets = (starts + rng.integers(1, len(rows), size=far)) % len(rows)
+            pairs += [Pair(index, sequence, int(start), int(target)) for start, target in zip(starts, targets)]
     return pairs
 
 

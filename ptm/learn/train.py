@@ -268,7 +268,7 @@ def label_reachability(params: Params, data_dir: Path) -> pd.DataFrame:
     names, houses = _control_houses(params, data_dir, "train")
     policy = load_weights(weights_path(data_dir, "c"), "c", PairModule)
     pairs = draw_pairs(params, houses, names, max(1, params.training.l_label_pairs // len(names)),
-                       params.oracle.calibration_max_distance_m, salt=43)
+                       params.oracle.calibration_max_distance_m, salt=43, far_fraction=params.training.l_far_fraction)
     frame = run_pairs(params, houses, _truths(params, data_dir, names), policy, pairs,
                       params.training.c_budget_steps, True, progress=not quiet(), desc="label L")
     frame["house_name"] = [names[index] for index in frame["house"]]
@@ -292,12 +292,18 @@ def train_reachability(params: Params, data_dir: Path) -> dict[str, Any]:
     names = split_houses(data_dir, "train")
     path = model_dir(data_dir, "l") / LABELS
     labelled_by = model_dir(data_dir, "l") / "labels.json"
-    controller = sha256_file(weights_path(data_dir, "c"))
-    if path.is_file() and labelled_by.is_file() and read_json(labelled_by).get("c_sha256") == controller:
+    labelling = {"c_sha256": sha256_file(weights_path(data_dir, "c")),
+                 "params": {"seed": params.seed, "pairs": params.training.l_label_pairs,
+                            "far_fraction": params.training.l_far_fraction,
+                            "budget_steps": params.training.c_budget_steps,
+                            "max_distance_m": params.oracle.calibration_max_distance_m,
+                            "max_gap_steps": params.oracle.calibration_max_gap_steps,
+                            "success_radius_m": params.nav.success_radius_m, "motion": params.motion.model_dump()}}
+    if path.is_file() and labelled_by.is_file() and {key: read_json(labelled_by).get(key) for key in labelling} == labelling:
         frame = pd.read_parquet(path)
     else:
         frame = label_reachability(params, data_dir)
-        write_json_atomic(labelled_by, {"c_sha256": controller, "pairs": len(frame)})
+        write_json_atomic(labelled_by, {**labelling, "pairs": len(frame)})
     order = rng_for(params, "l", "split").permutation(len(frame))
     held = max(1, len(frame) // 10)
     samples = _pair_samples(frame, networks.heading_bins, params.camera.network_views)
@@ -321,15 +327,23 @@ def train_reachability(params: Params, data_dir: Path) -> dict[str, Any]:
 
 
 def reachability_on_test_houses(params: Params, data_dir: Path, module: PairModule) -> dict[str, Any]:
-    """L's ROC AUC on the test houses: pairs rolled out there with the trained C, scored by L."""
+    """L's ROC AUC on the test houses: pairs rolled out there with the trained C, scored by L.
+
+    Drawn as L's labels are (with the far pairs) and, under `near_pairs_only`, within the calibration's
+    distance and step gap alone, where telling reachable from not is hardest.
+    """
     names, houses = _control_houses(params, data_dir, "test")
     policy = load_weights(weights_path(data_dir, "c"), "c", PairModule)
-    count = max(len(names), params.training.l_label_pairs // 10)
-    pairs = draw_pairs(params, houses, names, max(1, count // len(names)), params.oracle.calibration_max_distance_m,
-                       salt=53)
-    frame = run_pairs(params, houses, _truths(params, data_dir, names), policy, pairs, params.training.c_budget_steps,
-                      True, progress=not quiet(), desc="L on test houses")
-    return reachability_auc(module, frame, [house.table for house in houses])
+    per_house = max(1, max(len(names), params.training.l_label_pairs // 10) // len(names))
+    tables, truths = [house.table for house in houses], _truths(params, data_dir, names)
+    quality = {}
+    for name, far_fraction, salt in (("as_labelled", params.training.l_far_fraction, 53), ("near_pairs_only", 0.0, 54)):
+        pairs = draw_pairs(params, houses, names, per_house, params.oracle.calibration_max_distance_m, salt=salt,
+                           far_fraction=far_fraction)
+        frame = run_pairs(params, houses, truths, policy, pairs, params.training.c_budget_steps, True,
+                          progress=not quiet(), desc=f"L on test houses ({name})")
+        quality[name] = reachability_auc(module, frame, tables)
+    return quality
 
 
 def train_sptm(params: Params, data_dir: Path, network: str) -> dict[str, Any]:

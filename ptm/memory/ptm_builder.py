@@ -77,11 +77,13 @@ class PTMBuilder:
         older = [vertex for vertex in topo.vertices if vertex < t - self.min_gap]
         if older:
             scores = self.reach.scores(step.observation, [topo.observations[vertex] for vertex in older])
-            for vertex, score in zip(older, scores):
-                if score > self.shortcut_threshold and not topo.graph.has_edge(t, vertex):
-                    turn = self.rotation.rotation(step.observation, topo.observations[vertex])
+            linked = [(vertex, score) for vertex, score in zip(older, scores)
+                      if score > self.shortcut_threshold and not topo.graph.has_edge(t, vertex)]
+            if linked:
+                turns = self.rotation.rotations([(step.observation, topo.observations[vertex]) for vertex, _ in linked])
+                for (vertex, score), turn in zip(linked, turns):
                     topo.add_edge(t, vertex, Pose(0.0, 0.0, turn), score, "shortcut")
-                    self.counts["shortcuts"] += 1
+                self.counts["shortcuts"] += len(linked)
         self.anchor, self.since_anchor = t, Pose(0.0, 0.0, 0.0)
         if self.sparsify_threshold is not None:
             for vertex in topo.neighbours(t) + [t]:

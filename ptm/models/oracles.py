@@ -115,22 +115,31 @@ class OracleRotation:
     noise_deg: float = 0.0
     rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng(0))
 
-    def overlaps(self, a: Pose, b: Pose) -> bool:
-        """Whether the views from a and b share what they see: in line of sight and close enough."""
-        if a.distance(b) > self.overlap_m:
-            return False
-        return bool(self.truth.nodes_visible(np.array([a.x, a.y]), np.array([b.x, b.y]))[0])
+    def overlaps(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Whether the views from positions a and b (M, 2) share what they see: in line of sight and close enough."""
+        close = np.hypot(*(a - b).T) <= self.overlap_m
+        seen = np.zeros(len(a), dtype=bool)
+        if close.any():
+            seen[close] = self.truth.nodes_visible(a[close], b[close])
+        return seen
 
     def rotation(self, a: Observation, b: Observation) -> float:
         """The counter-clockwise rotation from a's heading to b's."""
-        if not self.overlaps(a.true_pose, b.true_pose):
-            return float(self.rng.uniform(-math.pi, math.pi))
-        noise = self.rng.normal(0.0, math.radians(self.noise_deg)) if self.noise_deg > 0 else 0.0
-        return wrap_angle(b.true_pose.theta - a.true_pose.theta + noise)
+        return self.rotations([(a, b)])[0]
 
-    def rotations(self, pairs: list[tuple[Observation, Observation]]) -> list[float]:
-        """`rotation` of many pairs."""
-        return [self.rotation(a, b) for a, b in pairs]
+    def rotations(self, pairs: Sequence[tuple[Observation, Observation]]) -> list[float]:
+        """`rotation` of many pairs, their overlap tested in one batch (random draws in pair order)."""
+        if not pairs:
+            return []
+        poses = np.array([[[obs.true_pose.x, obs.true_pose.y, obs.true_pose.theta] for obs in pair] for pair in pairs])
+        turns = []
+        for overlap, (a, b) in zip(self.overlaps(poses[:, 0, :2], poses[:, 1, :2]), poses[:, :, 2]):
+            if not overlap:
+                turns.append(float(self.rng.uniform(-math.pi, math.pi)))
+                continue
+            noise = self.rng.normal(0.0, math.radians(self.noise_deg)) if self.noise_deg > 0 else 0.0
+            turns.append(wrap_angle(b - a + noise))
+        return turns
 
 
 def local_window(grid: OccupancyGrid, costs: np.ndarray, centre: Pose, sense_m: float,
