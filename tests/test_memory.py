@@ -245,3 +245,33 @@ def test_retesting_only_what_is_new_gives_the_full_rules_map(rule):
         maps.append((builder.topo.vertices, sorted((u, v) for u, v, _ in builder.topo.edges()), builder.represents()))
     assert maps[0] == maps[1]
     assert 1 < len(maps[0][0]) < 120
+
+
+class CountingReach(DistanceReach):
+    """DistanceReach that records every (query, candidate) pair of step numbers it is asked."""
+
+    def __init__(self, *args):
+        super().__init__(*args)
+        self.asked = []
+
+    def scores(self, query, candidates):
+        self.asked += [(int(query.panorama[0, 0, 0]), int(c.panorama[0, 0, 0])) for c in candidates]
+        return super().scores(query, candidates)
+
+
+@pytest.mark.parametrize("rule", ["coverage", "literal"])
+def test_l_between_two_vertices_is_asked_once_and_the_map_is_unchanged(rule):
+    rng = np.random.default_rng(5)
+    poses = [Pose(*rng.uniform(0.0, 3.0, 2), rng.uniform(-math.pi, math.pi)) for _ in range(120)]
+    maps, asked = [], []
+    for remember in (True, False):
+        reach = CountingReach(0.6, 1.6)
+        builder = PTMBuilder(reach, OracleRotation(), 0.7, 0.5, min_gap=3, elimination=rule)
+        for step in _steps(poses):
+            builder.add(step)
+            if not remember:
+                builder.known_scores.clear()
+        maps.append((builder.topo.vertices, sorted((u, v) for u, v, _ in builder.topo.edges()), builder.represents()))
+        asked.append(reach.asked)
+    assert maps[0] == maps[1]
+    assert len(asked[0]) == len(set(asked[0])) and len(asked[1]) > len(asked[0])

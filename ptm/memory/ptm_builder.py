@@ -23,7 +23,9 @@ Choices where the paper is silent (also in the report):
   so evaluation can ask which vertex holds a place that the map has merged away;
 - a vertex whose test failed is re-tested against only what is new when its neighbourhood has only
   grown since (L between two observations does not change): under either rule, neighbours that failed
-  before still fail, so the result is the same as testing everything, at a fraction of the L calls.
+  before still fail, so the result is the same as testing everything, at a fraction of the L calls;
+- for the same reason, L between two map vertices is computed once and remembered (`_scores`) while
+  both stay in the map: elimination tests ask the same pairs again and again as neighbourhoods change.
 
 Map sizes and coverage come from measurement, not from this docstring: `ptm evaluate figure5` (and
 `ptm bench build-map`) report them for the current params.
@@ -33,6 +35,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from typing import Any
+
+import numpy as np
 
 from ptm.data.observations import Step
 from ptm.memory.graph import TopoMap
@@ -58,6 +62,7 @@ class PTMBuilder:
     counts: dict[str, int] = field(default_factory=lambda: {"steps": 0, "shortcuts": 0, "removed": 0})
     members: dict[int, list[int]] = field(default_factory=dict)
     failed: dict[int, frozenset[int]] = field(default_factory=dict)  # neighbourhood at a vertex's last failed test
+    known_scores: dict[int, dict[int, float]] = field(default_factory=dict)  # L(O_j, O_k) by j, then k
 
     def __post_init__(self) -> None:
         if self.elimination not in ELIMINATION_RULES:
@@ -72,11 +77,11 @@ class PTMBuilder:
         self.members[t] = [t]
         if self.anchor is not None:
             relative = self.since_anchor.compose(step.odometry)
-            score = self.reach.scores(topo.observations[self.anchor], [step.observation])[0]
+            score = self._scores(self.anchor, [t])[0]
             topo.add_edge(self.anchor, t, relative, score, "temporal")
         older = [vertex for vertex in topo.vertices if vertex < t - self.min_gap]
         if older:
-            scores = self.reach.scores(step.observation, [topo.observations[vertex] for vertex in older])
+            scores = self._scores(t, older)
             linked = [(vertex, score) for vertex, score in zip(older, scores)
                       if score > self.shortcut_threshold and not topo.graph.has_edge(t, vertex)]
             if linked:
@@ -98,7 +103,7 @@ class PTMBuilder:
         topo, pair_scores = self.topo, {}
         for index, j in enumerate(around[:-1]):
             later = around[index + 1:]
-            scores = self.reach.scores(topo.observations[j], [topo.observations[k] for k in later])
+            scores = self._scores(j, later)
             if (scores <= self.sparsify_threshold).any():
                 return None
             pair_scores.update({(j, k): float(score) for k, score in zip(later, scores)})
@@ -111,20 +116,29 @@ class PTMBuilder:
 
         Only neighbours in `fresh` can newly stand in when the neighbourhood grew from one that failed.
         """
-        topo, best = self.topo, None
+        best = None
         candidates = around if fresh is None else [j for j in around if j in fresh]
         if not candidates:
             return None
-        reach_vertex = self.reach.scores(topo.observations[vertex], [topo.observations[j] for j in candidates])
+        reach_vertex = self._scores(vertex, candidates)
         for j, to_vertex in zip(candidates, reach_vertex):
             if to_vertex <= self.sparsify_threshold:
                 continue
             others = [k for k in around if k != j]
-            scores = self.reach.scores(topo.observations[j], [topo.observations[vertex]] +
-                                       [topo.observations[k] for k in others])
+            scores = self._scores(j, [vertex] + others)
             if (scores > self.sparsify_threshold).all() and (best is None or scores[0] > best[0]):
                 best = (float(scores[0]), j, {(j, k): float(score) for k, score in zip(others, scores[1:])})
         return None if best is None else (best[1], best[2])
+
+    def _scores(self, vertex: int, others: list[int]) -> np.ndarray:
+        """L(O_vertex, O_k) for each k, asking L only for pairs not already known."""
+        known = self.known_scores.setdefault(vertex, {})
+        missing = [k for k in others if k not in known]
+        if missing:
+            observations = self.topo.observations
+            scores = self.reach.scores(observations[vertex], [observations[k] for k in missing])
+            known.update(zip(missing, (float(score) for score in scores)))
+        return np.array([known[k] for k in others])
 
     def _maybe_remove(self, vertex: int) -> bool:
         topo = self.topo
@@ -146,6 +160,7 @@ class PTMBuilder:
             self.anchor = heir
         self.members[heir].extend(self.members.pop(vertex))
         self.failed.pop(vertex, None)
+        self.known_scores.pop(vertex, None)
         topo.remove_vertex(vertex)
         self.counts["removed"] += 1
         return True
