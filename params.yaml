@@ -113,6 +113,7 @@ training:
   c_max_distance_m: 5.0
   c_gamma: 0.95
   c_entropy: 0.01
+  l_target_headings: 4            # each label 4 more times with the target turned at random: C need only come near it
   l_far_fraction: 0.25            # "random sampling observations from space": a quarter of L's pairs anywhere in the house
   l_label_pairs: 20000           # C rollouts labelling L (test-house AUC 0.75 at 4000, 0.80 at 12000, 0.82 at 40000 labels)
   table5_pairs_per_house: 400     # paper: 2,000 per test house

@@ -19,7 +19,7 @@ from ptm.learn.modules import PairModule, RotationModule, SamplesDataModule
 from ptm.learn.rollouts import draw_pairs, run_pairs
 from ptm.learn.samples import round_offsets, teacher_path
 from ptm.learn.store import embedding_tables, load_weights, model_dir, split_houses, weights_path
-from ptm.learn.train import _control_houses, _truths, fit, label_reachability, train
+from ptm.learn.train import _control_houses, _pair_samples, _truths, fit, label_reachability, train
 from ptm.learn.views import CachedViews
 from ptm.models.learned import LearnedRotation
 from ptm.models.networks import ViewEncoder
@@ -115,8 +115,6 @@ def test_each_network_has_its_shapes_and_a_falling_loss(micro_learned, micro_tra
                                                                              "trajectories.parquet"),
                                                   256, 16, 4, 30, rng)
         else:
-            from ptm.learn.train import _pair_samples
-
             samples = _pair_samples(pd.read_parquet(model_dir(root, "l") / "l_labels.parquet"), 16, 4)
     data = SamplesDataModule(samples, source, 64, seed=0)
     batch = next(iter(data.train_dataloader()))
@@ -185,6 +183,30 @@ def test_far_pairs_join_frames_beyond_the_nearby_gap(micro_learned, micro_traine
     assert len(mixed) == len(near) == 40
     assert (gaps(near) <= gap).all() and (gaps(near) > 0).all()
     assert (gaps(mixed) > gap).sum() >= 5 and (gaps(mixed) > 0).all()
+
+
+def test_pairs_out_of_the_budgets_reach_fail_without_stepping(micro_learned, micro_trained):
+    root = micro_trained["root"]
+    names, houses = _control_houses(micro_learned, root, "train")
+    pairs = draw_pairs(micro_learned, houses, names, 60, 6.0, salt=11)
+    policy = load_weights(weights_path(root, "c"), "c", PairModule)
+    frame = run_pairs(micro_learned, houses, _truths(micro_learned, root, names), policy, pairs, 4, True,
+                      progress=False)
+    motion = micro_learned.motion
+    farthest = 4 * motion.forward_m + micro_learned.nav.success_radius_m + 3 * motion.actuation_sigma_xy_m * 2
+    beyond, within = frame[frame["straight_m"] > farthest], frame[frame["straight_m"] <= farthest]
+    assert len(beyond) and len(within)
+    assert (beyond["steps"] == 0).all() and not beyond["reached"].any()
+    assert (within[within["straight_m"] > micro_learned.nav.success_radius_m]["steps"] > 0).all()
+
+
+def test_l_labels_hold_for_any_target_heading():
+    frame = pd.DataFrame({"house": [0, 0], "node_start": [3, 5], "front_start": [1, 2], "node_target": [4, 6],
+                          "front_target": [0, 7], "reached": [True, False]})
+    samples = _pair_samples(frame, 16, 4, target_headings=3, rng=np.random.default_rng(1))
+    assert len(samples) == 8 and samples.labels.tolist() == [1.0, 0.0] * 4
+    assert (samples.requests[:, :4] == np.tile(samples.requests[:2, :4], (4, 1, 1))).all()  # the start stays
+    assert len({int(front) for front in samples.requests[::2, 4, 2]}) > 1  # the target turns
 
 
 def test_l_is_relabelled_when_the_labelling_params_change(micro_learned, micro_trained, tmp_path):

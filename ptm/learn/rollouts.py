@@ -59,7 +59,11 @@ def draw_pairs(params: Params, houses: list[ControlHouse], names: list[str], per
 def run_pairs(params: Params, houses: list[ControlHouse], truths: list[GroundTruth], policy: PairModule,
               pairs: list[Pair], budget: int, with_hint: bool, batch: int = 128, progress: bool = True,
               desc: str = "rollouts") -> pd.DataFrame:
-    """Roll C out on every pair; one row per pair with distances, lattice nodes, front bins and the outcome."""
+    """Roll C out on every pair; one row per pair with distances, lattice nodes, front bins and the outcome.
+
+    A pair farther apart than `budget` forward steps, the success radius and three standard deviations of
+    the accumulated motion noise is failed without stepping: no sequence of actions reaches it.
+    """
     policy.eval()
     bins = houses[0].table.bins
     rows_out = []
@@ -82,7 +86,9 @@ def run_pairs(params: Params, houses: list[ControlHouse], truths: list[GroundTru
                           "node_target": int(truth.lattice.nearest(target.x, target.y)[0]),
                           "front_target": int(front_bin(target.theta, bins)),
                           "reached": start.distance(target) <= params.nav.success_radius_m, "steps": 0})
-        active = [not info["reached"] for info in infos]
+        farthest = (budget * params.motion.forward_m + params.nav.success_radius_m
+                    + 3.0 * params.motion.actuation_sigma_xy_m * budget ** 0.5)
+        active = [not info["reached"] and info["straight_m"] <= farthest for info in infos]
         state = np.stack(observations)
         for _ in range(budget):
             if not any(active):

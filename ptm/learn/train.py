@@ -278,12 +278,20 @@ def label_reachability(params: Params, data_dir: Path) -> pd.DataFrame:
     return frame
 
 
-def _pair_samples(frame: pd.DataFrame, bins: int, views: int) -> sampling.Samples:
+def _pair_samples(frame: pd.DataFrame, bins: int, views: int, target_headings: int = 0,
+                  rng: np.random.Generator | None = None) -> sampling.Samples:
+    """L's samples from labelled rollouts; with `target_headings`, each label again that many times with the
+    target's heading redrawn (C's success asks only to come near the target's position, so the label holds)."""
+    fronts = [frame["front_target"].to_numpy()]
+    if target_headings:
+        fronts += list((rng or np.random.default_rng(0)).integers(bins, size=(target_headings, len(frame))))
     requests = [np.concatenate([sampling.panorama_requests(row.house, row.node_start, row.front_start, bins, views),
-                                sampling.panorama_requests(row.house, row.node_target, row.front_target, bins, views)])
-                for row in frame.itertuples()]
-    return sampling.Samples(np.array(requests, dtype=np.int64), np.zeros((len(frame), 0), np.float32),
-                            frame["reached"].to_numpy().astype(np.float32), np.zeros(len(frame), np.int64))
+                                sampling.panorama_requests(row.house, row.node_target, front, bins, views)])
+                for target_fronts in fronts for row, front in zip(frame.itertuples(), target_fronts)]
+    count = len(frame) * len(fronts)
+    return sampling.Samples(np.array(requests, dtype=np.int64), np.zeros((count, 0), np.float32),
+                            np.tile(frame["reached"].to_numpy().astype(np.float32), len(fronts)),
+                            np.zeros(count, np.int64))
 
 
 def train_reachability(params: Params, data_dir: Path) -> dict[str, Any]:
@@ -306,10 +314,10 @@ def train_reachability(params: Params, data_dir: Path) -> dict[str, Any]:
         write_json_atomic(labelled_by, {**labelling, "pairs": len(frame)})
     order = rng_for(params, "l", "split").permutation(len(frame))
     held = max(1, len(frame) // 10)
-    samples = _pair_samples(frame, networks.heading_bins, params.camera.network_views)
-    train_set, val_set = (sampling.Samples(*(getattr(samples, name)[part] for name in
-                                             ("requests", "extra", "labels", "rounds")))
-                          for part in (order[held:], order[:held]))
+    bins, views = networks.heading_bins, params.camera.network_views
+    train_set = _pair_samples(frame.iloc[order[held:]], bins, views, training.l_target_headings,
+                              rng_for(params, "l", "headings"))
+    val_set = _pair_samples(frame.iloc[order[:held]], bins, views)
     module = PairModule("l", params.camera.network_views, networks.embedding, networks.hidden, 1,
                         encoder_width=networks.encoder_width, end_to_end=_end_to_end(params),
                         learning_rate=training.learning_rate)

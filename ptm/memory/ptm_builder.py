@@ -125,6 +125,9 @@ class PTMBuilder:
             if to_vertex <= self.sparsify_threshold:
                 continue
             others = [k for k in around if k != j]
+            known = self.known_scores.get(j, {})
+            if any(known.get(k, 1.0) <= self.sparsify_threshold for k in others):
+                continue  # a pair already known to fail: j cannot stand in, whatever the others score
             scores = self._scores(j, [vertex] + others)
             if (scores > self.sparsify_threshold).all() and (best is None or scores[0] > best[0]):
                 best = (float(scores[0]), j, {(j, k): float(score) for k, score in zip(others, scores[1:])})
