@@ -51,7 +51,8 @@ def cmd_envs(args: argparse.Namespace, params: Params) -> None:
 
     dirs = _dirs(args)
     if args.mesh is not None:
-        spec = add_mesh_house(params, dirs["envs"], args.mesh, args.name or args.mesh.stem, args.split, args.floor_z)
+        spec = add_mesh_house(params, dirs["envs"], args.mesh, args.name or args.mesh.stem, args.split, args.floor_z,
+                              args.up)
         _emit({"imported": spec["name"], **spec["occupancy"]})
         return
     index = generate_envs(params, dirs["envs"])
@@ -205,6 +206,8 @@ def build_parser() -> argparse.ArgumentParser:
     envs.add_argument("--name", default=None, help="house name for --mesh (default: the file's stem)")
     envs.add_argument("--split", default="test", choices=["train", "test"], help="split for --mesh")
     envs.add_argument("--floor-z", type=float, default=None, help="floor height of --mesh (default: its lowest z)")
+    envs.add_argument("--up", default="z", choices=["z", "y"],
+                      help="which axis of --mesh points up (OBJ files often use y; default z)")
     envs.set_defaults(func=cmd_envs)
 
     render = verbs.add_parser("render", parents=[common], help="render the observation stores")

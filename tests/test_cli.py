@@ -4,6 +4,7 @@ import cv2
 import pytest
 
 from ptm.cli import main
+from ptm.sim.house import load_house
 from tests.conftest import REPO
 
 
@@ -65,7 +66,34 @@ def test_envs_mesh_import_via_cli(tmp_path, capsys):
     assert main(base + ["--mesh", str(tmp_path / "flat.obj"), "--name", "flat", "--floor-z", "0"]) == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["imported"] == "flat" and summary["regions_at_agent_radius"] == 1
-    assert json.loads((tmp_path / "envs" / "index.json").read_text())["meshes"] == ["flat"]
+    index = json.loads((tmp_path / "envs" / "index.json").read_text())
+    assert index["meshes"] == ["flat"] and index["splits"] == {"train": [], "test": ["flat"]}
+
+
+def test_an_imported_y_up_mesh_renders_and_explores_in_its_own_data_dir(tmp_path, capsys, monkeypatch):
+    import trimesh
+
+    from tests.test_world import _room_mesh
+
+    monkeypatch.chdir(tmp_path)
+    _room_mesh(tmp_path / "z_up.obj")
+    mesh = trimesh.load(tmp_path / "z_up.obj", force="mesh", process=False)
+    mesh.vertices = mesh.vertices[:, [0, 2, 1]] * [1.0, 1.0, -1.0]  # (x, y, z) -> (x, z, -y): y up
+    mesh.export(tmp_path / "y_up.obj")
+    base = ["--params", str(REPO / "params.yaml"), "--profile", "micro", "--data", str(tmp_path / "data")]
+    assert main(["envs", *base, "--mesh", str(tmp_path / "y_up.obj"), "--name", "room", "--up", "y",
+                 "--floor-z", "0"]) == 0
+    imported = json.loads(capsys.readouterr().out)
+    assert imported["regions_at_agent_radius"] == 1 and 12 < imported["free_m2"] < 24
+    spec, grid = load_house(tmp_path / "data" / "envs", "room")
+    assert spec["footprint"] == pytest.approx([0.0, 0.0, 6.0, 4.0], abs=0.06)  # 6 x 4 m on the floor, as z-up
+    assert grid.is_navigable(1.5, 2.0) and not grid.is_navigable(3.0, 1.0)  # the partition wall stands
+    assert main(["render", *base]) == 0
+    rendered = json.loads(capsys.readouterr().out)
+    assert (tmp_path / "data" / "obs" / "room" / "index.json").is_file(), rendered
+    assert main(["explore", *base]) == 0
+    explored = json.loads(capsys.readouterr().out)
+    assert explored["houses"] == 1 and explored["exploration_steps"] > 0
 
 
 def test_evaluate_prints_json_records_and_writes_metrics(micro, data_dir, tmp_path, capsys, monkeypatch):

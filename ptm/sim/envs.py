@@ -72,14 +72,22 @@ def generate_envs(params: Params, envs_dir: Path, progress: bool = True) -> dict
 
 
 def add_mesh_house(params: Params, envs_dir: Path, mesh_file: Path, name: str, split: str,
-                   floor_z: float | None) -> dict[str, Any]:
-    """Import a user's .obj as a house and list it in the envs index."""
+                   floor_z: float | None, up_axis: str = "z") -> dict[str, Any]:
+    """Import a user's .obj as a house and register it in a split of the envs index (a fresh index when
+    the data directory has none), so render, explore and the experiments take it like a generated house."""
     envs_dir = Path(envs_dir)
-    spec, grid = import_mesh(mesh_file, name, split, params.world, envs_dir, floor_z)
+    spec, grid = import_mesh(mesh_file, name, split, params.world, envs_dir, floor_z, up_axis)
     save_house(envs_dir, spec, grid)
     index_path = envs_dir / INDEX
     index = read_json(index_path) if index_path.is_file() else {"houses": [], "splits": {}}
-    index.setdefault("meshes", [])
-    index["meshes"] = sorted(set(index["meshes"]) | {name})
+    for names in index["splits"].values():
+        if name in names:
+            names.remove(name)
+    for other in ("train", "test"):
+        index["splits"].setdefault(other, [])
+    index["splits"][split].append(name)
+    index["houses"] = [house for house in index["houses"] if house["name"] != name] + [
+        {"name": name, "split": split, "rooms": 0, "furniture": 0, **spec["occupancy"]}]
+    index["meshes"] = sorted(set(index.get("meshes", [])) | {name})
     write_json_atomic(index_path, index)
     return spec

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from ptm.config import WorldParams
-from ptm.io import ArtifactError, read_json, sha256_file, write_json_atomic
+from ptm.io import ArtifactError, read_json, sha256_file, write_bytes_atomic, write_json_atomic
 from ptm.sim.layout import FloorPlan, Rect, door_keepouts, generate_plan, wall_boxes
 from ptm.sim.occupancy import OccupancyGrid, grid_frame, navigable_of, occupancy_from_scene, raycast_free
 from ptm.sim.scene import Scene, write_room_meshes
@@ -172,18 +172,41 @@ def occupancy_summary(grid: OccupancyGrid, regions: int) -> dict[str, float]:
             "regions_at_agent_radius": regions, "resolution_m": grid.resolution}
 
 
+UP_AXES = ("z", "y")
+
+
+def z_up_obj(text: str, up_axis: str) -> str:
+    """An OBJ's text with z up: y-up vertices and normals (x, y, z) turn to (x, -z, y); all else is kept."""
+    if up_axis == "z":
+        return text
+    lines = []
+    for line in text.splitlines():
+        parts = line.split()
+        if len(parts) >= 4 and parts[0] in ("v", "vn"):
+            x, y, z = parts[1:4]
+            negated = z[1:] if z.startswith("-") else "-" + z.lstrip("+")
+            line = " ".join([parts[0], x, negated, y, *parts[4:]])
+        lines.append(line)
+    return "\n".join(lines) + "\n"
+
+
 def import_mesh(mesh_file: Path, name: str, split: str, params: WorldParams, envs_dir: Path,
-                floor_z: float | None = None) -> tuple[dict[str, Any], OccupancyGrid]:
-    """Turn a user's triangle mesh (.obj, z up, metres) into a house; occupancy by ray casting."""
+                floor_z: float | None = None, up_axis: str = "z") -> tuple[dict[str, Any], OccupancyGrid]:
+    """Turn a user's triangle mesh (.obj in metres, z or y up) into a house; occupancy by ray casting."""
     import trimesh
 
     mesh_file = Path(mesh_file)
+    if up_axis not in UP_AXES:
+        raise ValueError(f"{mesh_file}: up axis {up_axis!r}, expected one of {UP_AXES}")
     if not mesh_file.is_file():
         raise FileNotFoundError(f"{mesh_file}: no such mesh file")
     if mesh_file.suffix.lower() != ".obj":
         raise ValueError(f"{mesh_file}: expected a Wavefront .obj triangle mesh")
+    house_dir = envs_dir / name
+    house_dir.mkdir(parents=True, exist_ok=True)
+    write_bytes_atomic(house_dir / "mesh.obj", z_up_obj(mesh_file.read_text(errors="replace"), up_axis).encode())
     try:
-        mesh = trimesh.load(mesh_file, force="mesh", process=False)
+        mesh = trimesh.load(house_dir / "mesh.obj", force="mesh", process=False)
     except Exception as exc:  # trimesh raises many types for unreadable files
         raise ValueError(f"{mesh_file}: unreadable mesh ({exc})") from exc
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
@@ -192,12 +215,10 @@ def import_mesh(mesh_file: Path, name: str, split: str, params: WorldParams, env
         raise ValueError(f"{mesh_file}: the mesh has non-finite vertex coordinates")
     (x0, y0, z0), (x1, y1, _) = mesh.bounds
     floor = float(z0 if floor_z is None else floor_z)
-    house_dir = envs_dir / name
-    house_dir.mkdir(parents=True, exist_ok=True)
-    shutil.copyfile(mesh_file, house_dir / "mesh.obj")
     _copy_materials(mesh_file, house_dir)
     spec: dict[str, Any] = {
-        "name": name, "split": split, "kind": "mesh", "mesh": {"file": "mesh.obj", "source": mesh_file.name},
+        "name": name, "split": split, "kind": "mesh",
+        "mesh": {"file": "mesh.obj", "source": mesh_file.name, "up_axis": up_axis},
         "footprint": [float(x0), float(y0), float(x1), float(y1)], "floor_z_m": floor,
         "ray_top_m": floor + params.agent_height_m, "furniture": [],
     }
@@ -207,7 +228,8 @@ def import_mesh(mesh_file: Path, name: str, split: str, params: WorldParams, env
         grid, regions = occupancy_from_scene(scene, tuple(spec["footprint"]), params.grid_resolution_m,
                                              params.agent_radius_m, spec["ray_top_m"], floor, band)
     if regions == 0:
-        raise ValueError(f"{mesh_file}: no floor where the agent (radius {params.agent_radius_m} m) fits")
+        hint = " (is it y-up? try --up y)" if up_axis == "z" else ""
+        raise ValueError(f"{mesh_file}: no floor where the agent (radius {params.agent_radius_m} m) fits{hint}")
     spec["occupancy"] = occupancy_summary(grid, regions)
     return spec, grid
 
