@@ -15,6 +15,7 @@ from typing import Any, Callable
 
 from ptm.config import ParamsError, Params, load_params
 from ptm.io import ArtifactError, read_json, remove_other_dirs, write_json_atomic
+from ptm.progress import quiet, quiet_if
 
 METRICS_DIR = Path("metrics")
 RESULTS_DIR = Path("results")
@@ -27,6 +28,7 @@ def _common() -> argparse.ArgumentParser:
     parent.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                         help="override one parameter, e.g. --set render.workers=1 (repeatable)")
     parent.add_argument("--data", default="data", type=Path, help="artifact root (default: ./data)")
+    parent.add_argument("--quiet", action="store_true", help="no progress bars (as PTM_NO_PROGRESS=1 does)")
     return parent
 
 
@@ -152,7 +154,7 @@ def cmd_evaluate(args: argparse.Namespace, params: Params) -> None:
     from ptm.experiments.registry import evaluator, figure_of, headline
     from ptm.io import atomic_path
 
-    table = evaluator(args.table)(params, args.data)
+    table = evaluator(args.table)(params, args.data, progress=not quiet())
     summary = headline(args.table, table)
     write_json_atomic(METRICS_DIR / f"{args.table}.json", summary)
     with atomic_path(RESULTS_DIR / f"{args.table}.csv") as tmp:
@@ -263,7 +265,8 @@ def main(argv: list[str] | None = None) -> int:
     handler: Callable[[argparse.Namespace, Params], None] = args.func
     try:
         params = load_params(args.params, args.profile, args.overrides)
-        handler(args, params)
+        with quiet_if(args.quiet):
+            handler(args, params)
     except (ParamsError, ArtifactError, FileNotFoundError, ValueError) as exc:
         print(f"ptm: error: {exc}", file=sys.stderr)
         return 2

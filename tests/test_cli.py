@@ -1,4 +1,5 @@
 import json
+import os
 
 import cv2
 import pytest
@@ -94,6 +95,18 @@ def test_an_imported_y_up_mesh_renders_and_explores_in_its_own_data_dir(tmp_path
     assert main(["explore", *base]) == 0
     explored = json.loads(capsys.readouterr().out)
     assert explored["houses"] == 1 and explored["exploration_steps"] > 0
+
+
+@pytest.mark.parametrize("quiet", [False, True])
+def test_evaluation_shows_a_progress_bar_unless_quiet(data_dir, tmp_path, capsys, monkeypatch, quiet):
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.delenv("PTM_NO_PROGRESS", raising=False)
+    argv = ["evaluate", "table5", "--params", str(REPO / "params.yaml"), "--profile", "micro", "--data",
+            str(data_dir), "--no-mlflow", "--set", "components=oracle"]
+    assert main(argv + (["--quiet"] if quiet else [])) == 0
+    err = capsys.readouterr().err
+    assert ("table5" in err and "rollout" in err and "100%" in err) != quiet, err
+    assert "PTM_NO_PROGRESS" not in os.environ  # --quiet holds for the verb only
 
 
 def test_evaluate_prints_json_records_and_writes_metrics(micro, data_dir, tmp_path, capsys, monkeypatch):

@@ -13,7 +13,6 @@ Row t = 0 is the start: action -1, odometry 0.
 from __future__ import annotations
 
 import math
-import os
 from pathlib import Path
 from typing import Any
 
@@ -25,6 +24,7 @@ from tqdm import tqdm
 from ptm.config import Params
 from ptm.data.expert import Expert
 from ptm.io import atomic_path, read_json, sha256_file, write_json_atomic
+from ptm.progress import quiet
 from ptm.sim.geodesic import distance_field, inflated_costs, nearest_navigable
 from ptm.sim.geometry import Pose
 from ptm.sim.house import SPLIT_KEYS, load_house
@@ -189,5 +189,5 @@ def explore_house(params: Params, envs_dir: Path, out_dir: Path, house: str) -> 
 def explore_houses(params: Params, envs_dir: Path, out_dir: Path, houses: list[str],
                    progress: bool = True) -> list[dict[str, Any]]:
     """Explore every house (resuming house by house)."""
-    disable = not progress or os.environ.get("PTM_NO_PROGRESS") == "1"
+    disable = not progress or quiet()
     return [explore_house(params, envs_dir, out_dir, house) for house in tqdm(houses, desc="explore", disable=disable)]

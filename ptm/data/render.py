@@ -8,7 +8,6 @@ stopped, and a chunk whose bytes no longer match is rendered again.
 from __future__ import annotations
 
 import multiprocessing
-import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,6 +21,7 @@ from ptm.config import Params
 from ptm.data.lattice import build_lattice
 from ptm.data.obs_store import INDEX, LATTICE, PROGRESS, chunk_name, chunk_ranges, valid_chunks
 from ptm.io import read_json, read_npz, write_json_atomic, write_npz_atomic
+from ptm.progress import quiet
 from ptm.sim.camera import PanoramaCamera
 from ptm.sim.house import load_house
 from ptm.sim.scene import Scene
@@ -167,7 +167,7 @@ def render_houses(params: Params, envs_dir: Path, obs_dir: Path, houses: list[st
             _finish_house(params, obs_dir, states[house])
     total = sum(task.stop - task.start for task in tasks)
     rendered = 0
-    disable = not progress or os.environ.get("PTM_NO_PROGRESS") == "1"
+    disable = not progress or quiet()
     with tqdm(total=total, desc="render", unit="pano", disable=disable) as bar:
         for task, digest in _run(tasks, params, workers):
             state = states[task.house]

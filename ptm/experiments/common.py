@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Iterator
 
 import numpy as np
+from tqdm import tqdm
 
 from ptm.config import Params
 from ptm.data.observations import Step
@@ -24,6 +25,7 @@ from ptm.memory.sptm_builder import SPTMBuilder
 from ptm.models.factory import LearnedComponents, OracleComponents, make_components
 from ptm.nav.episodes import EpisodeSpec, sample_episodes
 from ptm.nav.navigators import PTMNavigator, SPTMNavigator
+from ptm.progress import bar
 from ptm.sim.camera import ViewCutter
 
 
@@ -67,9 +69,21 @@ class Evaluation:
     data_dir: Path
     contexts: dict[str, HouseContext] = field(default_factory=dict)
     components: OracleComponents | LearnedComponents | None = None
+    progress: bool = False
+    _bar: tqdm | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
         self.components = self.components or make_components(self.params, self.data_dir)
+
+    def expect(self, name: str, per_house: int, unit: str) -> None:
+        """Start the evaluation's progress bar: `per_house` units (episodes, queries, ...) in each test house."""
+        self._bar = bar(total=per_house * len(test_houses(self.data_dir)), desc=name, unit=unit,
+                        progress=self.progress)
+
+    def advance(self, count: int = 1) -> None:
+        """`count` more units done."""
+        if self._bar is not None:
+            self._bar.update(count)
 
     @property
     def label(self) -> str:
@@ -109,7 +123,9 @@ class Evaluation:
                              nav.sptm_neighbours, seed=self.params.seed)
 
     def close(self) -> None:
-        """Release every house's pybullet client."""
+        """Release every house's pybullet client and end the progress bar."""
         for context in self.contexts.values():
             context.close()
         self.contexts.clear()
+        if self._bar is not None:
+            self._bar.close()

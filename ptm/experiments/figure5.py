@@ -15,13 +15,13 @@ from ptm.memory.graph import TopoMap
 MARKS = 20  # points on the curve
 
 
-def figure5(params: Params, data_dir: Path) -> pd.DataFrame:
+def figure5(params: Params, data_dir: Path, progress: bool = False) -> pd.DataFrame:
     """Mean and spread of the vertex count and the coverage at evenly spaced exploration lengths, both methods.
 
     SPTM's memory is every `sptm_subsampling`-th frame (and one in round(1/p) of that when sparsified):
     its size and coverage follow from the kept frames, without building its shortcuts.
     """
-    evaluation = Evaluation(params, Path(data_dir))
+    evaluation = Evaluation(params, Path(data_dir), progress=progress)
     longest = params.explore.sequence_length
     marks = sorted(set(np.linspace(longest / MARKS, longest, MARKS).round().astype(int).tolist())
                    | set(params.explore.lengths))
@@ -31,12 +31,14 @@ def figure5(params: Params, data_dir: Path) -> pd.DataFrame:
                f"SPTM p_sparsify={memory.sptm_keep_fraction:g}":
                    memory.sptm_subsampling * max(1, round(1.0 / memory.sptm_keep_fraction))}
     ours = f"Ours theta_sparsify={params.theta.sparsify:g}"
+    evaluation.expect("figure5", params.explore.sequences_per_house * marks[-1], "step")
     try:
         for context in evaluation.houses():
             for sequence, steps in evaluation.sequences(context):
                 builder = ptm_builder(context, params.theta.shortcut, params.theta.sparsify)
                 for index, step in enumerate(steps[: marks[-1]], start=1):
                     builder.add(step)
+                    evaluation.advance()
                     if index not in marks:
                         continue
                     maps = {ours: builder.topo}

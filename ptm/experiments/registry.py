@@ -2,12 +2,9 @@
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Any, Callable
 
 import pandas as pd
-
-from ptm.config import Params
 
 VALUE_COLUMNS = {"table1": "success_pct", "table2": "connected_pct", "table3": "relative_path_pct",
                  "table4": "accuracy_pct", "table5": "success_pct", "figure5": "vertices_mean"}
@@ -15,7 +12,7 @@ KEY_COLUMNS = {"table1": "length", "table2": "r_m", "table3": "length", "table4"
                "figure5": "length"}
 
 
-def evaluator(name: str) -> Callable[[Params, Path], pd.DataFrame]:
+def evaluator(name: str) -> Callable[..., pd.DataFrame]:
     """The function that computes table or figure `name`."""
     if name == "table1":
         from ptm.experiments.table1 import table1 as function

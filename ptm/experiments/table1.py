@@ -5,7 +5,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import pandas as pd
-from tqdm import tqdm
 
 from ptm.config import Params
 from ptm.experiments.common import Evaluation, ptm_snapshots, sptm_map
@@ -20,11 +19,14 @@ PAPER = {  # success rate (%) at exploration lengths 500 / 1000 / 2000
 }
 
 
-def episode_rows(evaluation: Evaluation, progress: bool = False) -> pd.DataFrame:
+def episode_rows(evaluation: Evaluation) -> pd.DataFrame:
     """Every episode of every method, house, sequence and exploration length (with the map's measures)."""
     params = evaluation.params
     lengths = list(params.explore.lengths)
     nav = params.nav
+    methods_per_length = len(params.memory.sparsify_thresholds) + 2
+    evaluation.expect("table1", params.explore.sequences_per_house * methods_per_length * len(lengths)
+                      * nav.episodes_per_house, "episode")
     rows = []
     for context in evaluation.houses():
         episodes = evaluation.episodes(context)
@@ -39,8 +41,7 @@ def episode_rows(evaluation: Evaluation, progress: bool = False) -> pd.DataFrame
                 keep = params.memory.sptm_keep_fraction
                 methods[(f"SPTM p_sparsify={keep:g}", length)] = evaluation.sptm_navigator(
                     context, sptm_map(context, steps[:length], keep))
-            label = f"{context.name}/{sequence}"
-            for (method, length), navigator in tqdm(methods.items(), desc=f"table1 {label}", disable=not progress):
+            for (method, length), navigator in methods.items():
                 world = context.world(sequence)
                 measures = context.measures(navigator.topo, steps[:length])
                 for episode in episodes:
@@ -48,6 +49,7 @@ def episode_rows(evaluation: Evaluation, progress: bool = False) -> pd.DataFrame
                     rows.append({"method": method, "length": length, "house": context.name, "sequence": sequence,
                                  "vertices": measures["vertices"], "coverage_pct": measures["coverage_pct"],
                                  "components": evaluation.label, **row})
+                    evaluation.advance()
     return pd.DataFrame(rows)
 
 
@@ -72,8 +74,8 @@ def summarize(rows: pd.DataFrame) -> pd.DataFrame:
 
 def table1(params: Params, data_dir: Path, progress: bool = False) -> pd.DataFrame:
     """Table 1 as a DataFrame (one row per method and exploration length)."""
-    evaluation = Evaluation(params, Path(data_dir))
+    evaluation = Evaluation(params, Path(data_dir), progress=progress)
     try:
-        return summarize(episode_rows(evaluation, progress))
+        return summarize(episode_rows(evaluation))
     finally:
         evaluation.close()

@@ -53,18 +53,21 @@ def pair_connectivity(topo: TopoMap, steps: list[Step], min_gap: int,
     return rows
 
 
-def table2(params: Params, data_dir: Path) -> pd.DataFrame:
+def table2(params: Params, data_dir: Path, progress: bool = False) -> pd.DataFrame:
     """Table 2 as a DataFrame: maps from the longest exploration, pairs pooled over houses and sequences."""
-    evaluation = Evaluation(params, Path(data_dir))
+    evaluation = Evaluation(params, Path(data_dir), progress=progress)
     length = max(params.explore.lengths)
+    evaluation.expect("table2", params.explore.sequences_per_house * (len(params.memory.shortcut_thresholds) + 1), "map")
     rows = []
     try:
         for context in evaluation.houses():
             for sequence, steps in evaluation.sequences(context):
                 maps = {"SPTM": sptm_map(context, steps[:length], 1.0)}
+                evaluation.advance()
                 for shortcut in params.memory.shortcut_thresholds:
                     maps[f"Ours theta_shortcut={shortcut:g}"] = ptm_snapshots(context, steps, shortcut, None,
                                                                               [length])[length]
+                    evaluation.advance()
                 for method, topo in maps.items():
                     for row in pair_connectivity(topo, steps[:length], params.memory.min_gap):
                         rows.append({"method": method, "house": context.name, "sequence": sequence, **row})

@@ -14,11 +14,12 @@ SHORTCUT = 0.9  # the paper's row: "Ours theta_shortcut = 0.9"
 PAPER = {"SPTM": (100.0, 100.0, 100.0), f"Ours theta_shortcut={SHORTCUT:g}": (73.7, 84.6, 91.0)}
 
 
-def table3(params: Params, data_dir: Path) -> pd.DataFrame:
+def table3(params: Params, data_dir: Path, progress: bool = False) -> pd.DataFrame:
     """Mean path length of PTM (theta_shortcut 0.9) as a percentage of SPTM's, per exploration length."""
-    evaluation = Evaluation(params, Path(data_dir))
+    evaluation = Evaluation(params, Path(data_dir), progress=progress)
     lengths = list(params.explore.lengths)
     nav = params.nav
+    evaluation.expect("table3", params.explore.sequences_per_house * len(lengths) * 2 * nav.episodes_per_house, "episode")
     rows = []
     ours = f"Ours theta_shortcut={SHORTCUT:g}"
     try:
@@ -36,6 +37,7 @@ def table3(params: Params, data_dir: Path) -> pd.DataFrame:
                                               nav.success_radius_m)
                             rows.append({"method": method, "length": length, "house": context.name,
                                          "sequence": sequence, **row})
+                            evaluation.advance()
     finally:
         evaluation.close()
     frame = pd.DataFrame(rows)

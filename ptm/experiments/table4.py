@@ -58,15 +58,17 @@ def localize_checked(topo: TopoMap, reach: Reachability, rotation: Rotation, que
     return order[0]
 
 
-def table4(params: Params, data_dir: Path) -> pd.DataFrame:
+def table4(params: Params, data_dir: Path, progress: bool = False) -> pd.DataFrame:
     """Table 4 as a DataFrame (one row per method and exploration length).
 
     Queries are lattice nodes at random headings, drawn among the places the exploration prefix has
     explored (accuracy_pct, the paper's setting as we read it) and over the whole house
     (accuracy_house_pct); the map's coverage of explored space sits beside them.
     """
-    evaluation = Evaluation(params, Path(data_dir))
+    evaluation = Evaluation(params, Path(data_dir), progress=progress)
     nav, lengths = params.nav, list(params.explore.lengths)
+    evaluation.expect("table4", params.explore.sequences_per_house * len(lengths) * 4 * 2 * nav.localization_samples,
+                      "query")
     tolerance = math.radians(nav.cross_check_tolerance_deg)
     rows = []
     try:
@@ -95,6 +97,7 @@ def table4(params: Params, data_dir: Path) -> pd.DataFrame:
                                 rows.append({"method": method, "length": length, "house": context.name,
                                              "space": space, "correct": error <= nav.localization_radius_m,
                                              "error_m": error, "vertices": len(topo), "coverage_pct": coverage})
+                                evaluation.advance()
     finally:
         evaluation.close()
     frame = pd.DataFrame(rows)

@@ -14,7 +14,6 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from tqdm import tqdm
 
 from ptm.config import Params
 from ptm.data.observations import load_sequence
@@ -48,8 +47,9 @@ def distance_pairs(rows: pd.DataFrame, count: int, centre: float, max_gap: int,
 
 def table5(params: Params, data_dir: Path, progress: bool = False) -> pd.DataFrame:
     """Table 5 as a DataFrame: success per controller and goal distance, with the pair counts."""
-    evaluation = Evaluation(params, Path(data_dir))
+    evaluation = Evaluation(params, Path(data_dir), progress=progress)
     per_distance = max(1, params.training.table5_pairs_per_house // len(DISTANCES_M))
+    evaluation.expect("table5", 2 * per_distance * len(DISTANCES_M), "rollout")
     rows = []
     try:
         for context in evaluation.houses():
@@ -62,8 +62,7 @@ def table5(params: Params, data_dir: Path, progress: bool = False) -> pd.DataFra
                     frame = load_sequence(context.explore_dir, context.name, sequence)
                     count = len(range(sequence, per_distance, sequences))
                     pairs = distance_pairs(frame, count, centre, params.oracle.calibration_max_gap_steps, rng)
-                    for number, (start, end) in enumerate(tqdm(pairs, desc=f"table5 {context.name} {centre:g} m",
-                                                               disable=not progress)):
+                    for number, (start, end) in enumerate(pairs):
                         here, there = (Pose(*frame.loc[index, ["x", "y", "theta"]].to_numpy()) for index in (start, end))
                         for method, (controller, with_hint) in controllers.items():
                             hint = PoseHint.towards(odometry_between(frame, start, end)) if with_hint else None
@@ -73,6 +72,7 @@ def table5(params: Params, data_dir: Path, progress: bool = False) -> pd.DataFra
                             rows.append({"method": method, "distance_m": centre, "house": context.name,
                                          "sequence": sequence, "straight_m": here.distance(there),
                                          "reached": reached, "steps": steps})
+                            evaluation.advance()
     finally:
         evaluation.close()
     frame = pd.DataFrame(rows)

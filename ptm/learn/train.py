@@ -12,7 +12,6 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
-import os
 import shutil
 import zlib
 from pathlib import Path
@@ -41,17 +40,13 @@ from ptm.learn.store import (embedding_path, embedding_tables, encoder_digest, l
                              save_weights, split_houses, weights_path)
 from ptm.learn.views import CachedViews, PixelViews, ViewSource
 from ptm.models.networks import ViewEncoder
+from ptm.progress import quiet
 from ptm.sim.camera import ViewCutter
 from ptm.sim.house import load_house
 from ptm.tracking.runs import EXPERIMENT, git_commit, tracking_uri
 
 LOG = logging.getLogger(__name__)
 LABELS = "l_labels.parquet"
-
-
-def quiet() -> bool:
-    """Progress bars off (PTM_NO_PROGRESS=1, as in CI)."""
-    return os.environ.get("PTM_NO_PROGRESS") == "1"
 
 
 def rng_for(params: Params, network: str, salt: str = "") -> np.random.Generator:

@@ -14,7 +14,6 @@ travel distance g and the detour g - e (ptm.models.oracles.LCurve); its ceiling 
 from __future__ import annotations
 
 import logging
-import os
 import zlib
 from pathlib import Path
 from typing import Any
@@ -29,6 +28,7 @@ from ptm.data.observations import load_sequence
 from ptm.io import ArtifactError, read_json, write_json_atomic
 from ptm.models.components import Controller, PoseHint
 from ptm.models.oracles import LCurve, LocalOracleController
+from ptm.progress import quiet
 from ptm.sim.geometry import Pose
 
 LOG = logging.getLogger(__name__)
@@ -112,7 +112,7 @@ def measure_success(params: Params, data_dir: Path, houses: list[str], progress:
     from ptm.models.factory import OracleComponents
 
     oracle, rows_out = params.oracle, []
-    disable = not progress or os.environ.get("PTM_NO_PROGRESS") == "1"
+    disable = not progress or quiet()
     bar = tqdm(total=len(houses) * oracle.calibration_pairs_per_house, desc="calibrate C", disable=disable)
     for house in houses:
         context = HouseContext.open(params, data_dir, house, with_pixels=False,

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import Any
 
@@ -11,6 +10,7 @@ from tqdm import tqdm
 
 from ptm.config import Params
 from ptm.io import ArtifactError, read_json, write_bytes_atomic, write_json_atomic
+from ptm.progress import quiet
 from ptm.sim.house import generate_house, house_name, import_mesh, load_house, save_house
 from ptm.sim.textures import texture_bank
 
@@ -55,7 +55,7 @@ def generate_envs(params: Params, envs_dir: Path, progress: bool = True) -> dict
     key = params.section_hash("seed", "world")
     names = house_names(params)
     todo = [(split, index) for split in ("train", "test") for index in range(len(names[split]))]
-    disable = not progress or os.environ.get("PTM_NO_PROGRESS") == "1"
+    disable = not progress or quiet()
     summary = []
     for split, index in tqdm(todo, desc="envs", unit="house", disable=disable):
         name = house_name(split, index)

@@ -1,0 +1,36 @@
+"""Progress bars for long work: on by default, off with PTM_NO_PROGRESS=1 (CI) or a verb's --quiet."""
+
+from __future__ import annotations
+
+import os
+from contextlib import contextmanager
+from typing import Any, Iterator
+
+from tqdm import tqdm
+
+QUIET_ENV = "PTM_NO_PROGRESS"
+
+
+def quiet() -> bool:
+    """Whether progress bars are off for this process."""
+    return os.environ.get(QUIET_ENV) == "1"
+
+
+@contextmanager
+def quiet_if(silent: bool) -> Iterator[None]:
+    """Progress bars off inside the block when `silent` (a verb's --quiet), also for processes it starts."""
+    saved = os.environ.get(QUIET_ENV)
+    if silent:
+        os.environ[QUIET_ENV] = "1"
+    try:
+        yield
+    finally:
+        if saved is None:
+            os.environ.pop(QUIET_ENV, None)
+        else:
+            os.environ[QUIET_ENV] = saved
+
+
+def bar(*args: Any, progress: bool = True, **kwargs: Any) -> tqdm:
+    """A tqdm bar, silent when `progress` is False or bars are off."""
+    return tqdm(*args, disable=not progress or quiet(), **kwargs)
