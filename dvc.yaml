@@ -253,14 +253,18 @@ stages:
       - data/envs
       - data/explore
       - data/embeddings
+      - data/calibration
       - data/models/c
       - ptm/learn
+      - ptm/models/calibration.py
       - ptm/models/networks.py
     params:
       - profile
       - seed
-      - oracle.calibration_max_gap_steps
-      - oracle.calibration_max_distance_m
+      - oracle
+      - profiles.micro.oracle
+      - profiles.tiny.oracle
+      - profiles.paper.oracle
       - nav.success_radius_m
       - motion
       - profiles.micro.motion

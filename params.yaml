@@ -113,6 +113,8 @@ training:
   c_max_distance_m: 5.0
   c_gamma: 0.95
   c_entropy: 0.01
+  l_pretrain_samples: 200000      # our choice (the paper had 1M labelled pairs): L first learns the oracle L's curve on
+                                  #   free lattice pairs, then C's own rollouts (data/calibration's fitted curve)
   l_target_headings: 4            # each label 4 more times with the target turned at random: C need only come near it
   l_far_fraction: 0.25            # "random sampling observations from space": a quarter of L's pairs anywhere in the house
   l_label_pairs: 20000           # C rollouts labelling L (test-house AUC 0.75 at 4000, 0.80 at 12000, 0.82 at 40000 labels)
@@ -174,7 +176,8 @@ profiles:
     oracle: {calibration_pairs_per_house: 120, l_curve: params}  # 120 pairs fit a noisy tail: evaluate on tiny's fit
     networks: {embedding: 32, encoder_width: 8, hidden: 64, heading_bins: 16, r_rounds: 2}
     training: {encoder_samples: 800, encoder_epochs: 2, head_samples: 1000, head_epochs: 2, batch_size: 64, c_warm_start_samples: 1000,
-              c_warm_start_epochs: 1, c_envs: 8, c_updates: 20, l_label_pairs: 200, table5_pairs_per_house: 40}
+              c_warm_start_epochs: 1, c_envs: 8, c_updates: 20, l_label_pairs: 200, l_pretrain_samples: 2000,
+              table5_pairs_per_house: 40}
     thresholds: {}
     memory: {}
     nav: {goal_distance_m: [2.5, 6.0], episodes_per_house: 6, step_budget: 300, localization_samples: 40}

@@ -196,6 +196,8 @@ class TrainingParams(_Strict):
     c_gamma: float = Field(gt=0.0, le=1.0)
     c_entropy: float = Field(ge=0.0)
     l_label_pairs: int = Field(ge=8, description="pairs rolled out with the trained C to label L")
+    l_pretrain_samples: int = Field(ge=0, description="pairs labelled by the oracle L's curve that L learns "
+                                                       "from before C's own labels (0: none)")
     l_target_headings: int = Field(ge=0, description="extra copies of each L label with the target's heading "
                                                       "redrawn (the label does not depend on it)")
     l_far_fraction: float = Field(ge=0.0, le=1.0, description="share of L's pairs joining any two frames of a "

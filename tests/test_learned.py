@@ -17,10 +17,11 @@ from ptm.learn.control_env import ENV_ID, LocalControlEnv
 from ptm.learn.embeddings import EmbeddingObserver, network_view_indices, to_tensor
 from ptm.learn.modules import PairModule, RotationModule, SamplesDataModule
 from ptm.learn.rollouts import draw_pairs, run_pairs
-from ptm.learn.samples import round_offsets, teacher_path
+from ptm.learn.samples import panorama_requests, reach_curve_samples, round_offsets, teacher_path
 from ptm.learn.store import embedding_tables, load_weights, model_dir, split_houses, weights_path
 from ptm.learn.train import _control_houses, _pair_samples, _truths, fit, label_reachability, train
 from ptm.learn.views import CachedViews
+from ptm.models.calibration import load_curve
 from ptm.models.learned import LearnedRotation
 from ptm.models.networks import ViewEncoder
 from ptm.sim.camera import ViewCutter, roll
@@ -198,6 +199,20 @@ def test_pairs_out_of_the_budgets_reach_fail_without_stepping(micro_learned, mic
     assert len(beyond) and len(within)
     assert (beyond["steps"] == 0).all() and not beyond["reached"].any()
     assert (within[within["straight_m"] > micro_learned.nav.success_radius_m]["steps"] > 0).all()
+
+
+def test_l_pretraining_pairs_carry_the_oracle_curve(micro_learned, micro_trained):
+    root = micro_trained["root"]
+    truth = _truths(micro_learned, root, split_houses(root, "train"))[0]
+    curve = load_curve(micro_learned, root)
+    samples = reach_curve_samples(truth, 0, 40, 16, 4, curve, 2.0, np.random.default_rng(2))
+    nodes = truth.lattice.positions
+    a, b = samples.requests[:, 0, 1], samples.requests[:, 4, 1]
+    assert np.allclose(samples.labels, curve(*truth.travel_distances(nodes[a], nodes[b])))
+    assert (np.hypot(*(nodes[a] - nodes[b]).T)[::2] <= 2.0).all()  # half the pairs nearby
+    assert samples.labels.min() < 0.1 and samples.labels.max() > 0.9
+    assert (samples.requests[3, 4:] == panorama_requests(0, b[3], samples.requests[3, 4, 2], 16, 4)).all()
+    assert micro_trained["summaries"]["l"]["pretraining"]["samples"] == micro_learned.training.l_pretrain_samples
 
 
 def test_l_labels_hold_for_any_target_heading():

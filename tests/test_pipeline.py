@@ -63,7 +63,8 @@ def test_dvc_repro_runs_every_stage_on_micro(tmp_path):
     runs = client.search_runs([client.get_experiment_by_name("ptm").experiment_id])
     assert {run.data.tags["stage"] for run in runs} == ({f"evaluate-{name}" for name in tables} |
                                                          {f"train@{name}" for name in ("encoder", "c", "c_warm",
-                                                          "c_nohint", "c_nohint_warm", "l", "r", "sptm_retrieval",
+                                                          "c_nohint", "c_nohint_warm", "l_pretrain", "l", "r",
+                                                          "sptm_retrieval",
                                                           "sptm_locomotion")})
     curves = client.get_metric_history(next(run.info.run_id for run in runs
                                             if run.data.tags["stage"] == "train@r"), "train_loss_step")

@@ -160,7 +160,7 @@ class PairModule(ViewsModule):
         logits = self(batch["views"], batch["extra"])
         if self.hparams.outputs == 1:
             loss = nn.functional.binary_cross_entropy_with_logits(logits[:, 0], batch["label"].float())
-            accuracy = ((logits[:, 0] > 0).float() == batch["label"].float()).float().mean()
+            accuracy = ((logits[:, 0] > 0) == (batch["label"] > 0.5)).float().mean()  # labels may be soft
         else:
             actions = logits[:, :3]
             loss = nn.functional.cross_entropy(actions, batch["label"])

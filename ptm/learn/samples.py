@@ -8,18 +8,21 @@
   `sptm_action_horizon` steps later (SPTM's self-supervised rule).
 - C's warm start: expert trajectory frames, a target up to 30 steps ahead, the odometry hint, the
   expert's action.
+- L's pretraining: lattice node pairs at random headings, soft-labelled by the oracle L's calibrated
+  curve (the local oracle C's measured success against distance).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 import pandas as pd
 
 from ptm.data.ground_truth import GroundTruth
-from ptm.learn.embeddings import front_bin, view_bins
+from ptm.learn.embeddings import front_bin, network_view_indices, view_bins
 from ptm.models.calibration import odometry_between
 from ptm.models.components import PoseHint
 
@@ -170,3 +173,21 @@ def warm_start_samples(truth: GroundTruth, house: int, trajectories: pd.DataFram
         labels.append(int(rows.loc[start + 1, "action"]))
     return Samples(np.array(requests, dtype=np.int64), np.array(extra, dtype=np.float32),
                    np.array(labels, dtype=np.int64), np.zeros(count, np.int64))
+
+
+def reach_curve_samples(truth: GroundTruth, house: int, count: int, bins: int, views: int,
+                        curve: Callable[[np.ndarray, np.ndarray], np.ndarray], max_distance_m: float,
+                        rng: np.random.Generator) -> Samples:
+    """L's pretraining pairs: half within `max_distance_m`, half anywhere, labelled curve(travel, straight)."""
+    nodes = truth.lattice.positions
+    first = rng.integers(len(nodes), size=count)
+    second = rng.integers(len(nodes), size=count)
+    for index in range(0, count, 2):
+        near = np.flatnonzero(np.hypot(*(nodes - nodes[first[index]]).T) <= max_distance_m)
+        second[index] = int(rng.choice(near))
+    labels = curve(*truth.travel_distances(nodes[first], nodes[second])).astype(np.float32)
+    fronts = rng.integers(bins, size=(count, 2))
+    directions = (fronts[:, :, None] + network_view_indices(bins, views)[None, None, :]) % bins  # (count, 2, views)
+    ends = np.repeat(np.stack([first, second], axis=1)[:, :, None], views, axis=2)
+    requests = np.stack([np.full(ends.shape, house), ends, directions], axis=3).reshape(count, 2 * views, 3)
+    return Samples(requests.astype(np.int64), np.zeros((count, 0), np.float32), labels, np.zeros(count, np.int64))

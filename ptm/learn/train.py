@@ -39,6 +39,7 @@ from ptm.learn.rollouts import draw_pairs, run_pairs
 from ptm.learn.store import (embedding_path, embedding_tables, encoder_digest, load_weights, model_dir,
                              save_weights, split_houses, weights_path)
 from ptm.learn.views import CachedViews, PixelViews, ViewSource
+from ptm.models.calibration import load_curve
 from ptm.models.networks import ViewEncoder
 from ptm.progress import quiet
 from ptm.sim.camera import ViewCutter
@@ -318,15 +319,30 @@ def train_reachability(params: Params, data_dir: Path) -> dict[str, Any]:
                         learning_rate=training.learning_rate)
     _initial_encoder(params, data_dir, module)
     source = _source(params, data_dir, names, _end_to_end(params))
+    summary: dict[str, Any] = {"network": "l", "labels": len(frame), "positive_fraction": float(frame["reached"].mean())}
+    if training.l_pretrain_samples:
+        pretraining = _reach_curve_set(params, data_dir, names, training.l_pretrain_samples)
+        trainer = fit(params, data_dir, "l_pretrain", module,
+                      SamplesDataModule(pretraining, source, training.batch_size, val_set, params.seed),
+                      training.head_epochs)
+        summary["pretraining"] = {"samples": len(pretraining), **last_metrics(trainer)}
     trainer = fit(params, data_dir, "l", module, SamplesDataModule(train_set, source, training.batch_size, val_set,
                                                                   params.seed), training.head_epochs)
-    summary = {"network": "l", "labels": len(frame), "positive_fraction": float(frame["reached"].mean()),
-               **last_metrics(trainer)}
+    summary.update(last_metrics(trainer))
     if not _end_to_end(params):
         tables = embedding_tables(params, data_dir, names)
         summary["held_out_train_pairs"] = reachability_auc(module, frame.iloc[order[:held]], [tables[n] for n in names])
         summary["test_houses"] = reachability_on_test_houses(params, data_dir, module)
     return finish(data_dir, "l", module, dict(module.hparams), summary)
+
+
+def _reach_curve_set(params: Params, data_dir: Path, names: list[str], count: int) -> sampling.Samples:
+    """L's pretraining pairs over the training houses, soft-labelled by the oracle L's calibrated curve."""
+    curve, rng, truths = load_curve(params, data_dir), rng_for(params, "l", "pretrain"), _truths(params, data_dir, names)
+    return sampling.Samples.concat([
+        sampling.reach_curve_samples(truth, index, count // len(names), params.networks.heading_bins,
+                                     params.camera.network_views, curve, params.oracle.calibration_max_distance_m, rng)
+        for index, truth in enumerate(truths)])
 
 
 def reachability_on_test_houses(params: Params, data_dir: Path, module: PairModule) -> dict[str, Any]:
