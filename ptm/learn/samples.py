@@ -51,6 +51,16 @@ def panorama_requests(house: int, node: int, front: int, bins: int, views: int) 
     return np.stack([np.full(views, house), np.full(views, node), view_bins(front, bins, views)], axis=1)
 
 
+def pair_requests(house: int | np.ndarray, first: np.ndarray, front_first: np.ndarray, second: np.ndarray,
+                  front_second: np.ndarray, bins: int, views: int) -> np.ndarray:
+    """(N, 2 * views, 3) requests of N observation pairs: `panorama_requests` of each end, side by side."""
+    nodes = np.stack([first, second], axis=1)
+    directions = (np.stack([front_first, front_second], axis=1)[:, :, None] + network_view_indices(bins, views)) % bins
+    ends = np.repeat(nodes[:, :, None], views, axis=2)
+    houses = np.broadcast_to(np.asarray(house).reshape(-1, 1, 1), ends.shape)
+    return np.stack([houses, ends, directions], axis=3).reshape(len(nodes), 2 * views, 3).astype(np.int64)
+
+
 def round_spacing(round_index: int, bins: int) -> int:
     """Bins between the candidates of a narrowing round: a quarter turn, then a quarter of the last spacing."""
     return bins // 4 ** (round_index + 1)
@@ -187,7 +197,5 @@ def reach_curve_samples(truth: GroundTruth, house: int, count: int, bins: int, v
         second[index] = int(rng.choice(near))
     labels = curve(*truth.travel_distances(nodes[first], nodes[second])).astype(np.float32)
     fronts = rng.integers(bins, size=(count, 2))
-    directions = (fronts[:, :, None] + network_view_indices(bins, views)[None, None, :]) % bins  # (count, 2, views)
-    ends = np.repeat(np.stack([first, second], axis=1)[:, :, None], views, axis=2)
-    requests = np.stack([np.full(ends.shape, house), ends, directions], axis=3).reshape(count, 2 * views, 3)
-    return Samples(requests.astype(np.int64), np.zeros((count, 0), np.float32), labels, np.zeros(count, np.int64))
+    requests = pair_requests(house, first, fronts[:, 0], second, fronts[:, 1], bins, views)
+    return Samples(requests, np.zeros((count, 0), np.float32), labels, np.zeros(count, np.int64))

@@ -281,11 +281,11 @@ def _pair_samples(frame: pd.DataFrame, bins: int, views: int, target_headings: i
     fronts = [frame["front_target"].to_numpy()]
     if target_headings:
         fronts += list((rng or np.random.default_rng(0)).integers(bins, size=(target_headings, len(frame))))
-    requests = [np.concatenate([sampling.panorama_requests(row.house, row.node_start, row.front_start, bins, views),
-                                sampling.panorama_requests(row.house, row.node_target, front, bins, views)])
-                for target_fronts in fronts for row, front in zip(frame.itertuples(), target_fronts)]
+    requests = np.concatenate([sampling.pair_requests(frame["house"].to_numpy(), frame["node_start"].to_numpy(),
+                                                      frame["front_start"].to_numpy(), frame["node_target"].to_numpy(),
+                                                      target_fronts, bins, views) for target_fronts in fronts])
     count = len(frame) * len(fronts)
-    return sampling.Samples(np.array(requests, dtype=np.int64), np.zeros((count, 0), np.float32),
+    return sampling.Samples(requests, np.zeros((count, 0), np.float32),
                             np.tile(frame["reached"].to_numpy().astype(np.float32), len(fronts)),
                             np.zeros(count, np.int64))
 
