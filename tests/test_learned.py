@@ -277,12 +277,18 @@ class _CrashAfter(pl.Callback):
             raise RuntimeError("killed")
 
 
-def test_the_same_seed_gives_the_same_weights(micro_learned, micro_trained, tmp_path):
+@pytest.mark.parametrize("network", ["c", "l", "r", "sptm_locomotion"])
+def test_the_same_seed_gives_the_same_weights(micro_learned, micro_trained, tmp_path, network):
     root = micro_trained["root"]
     data_dir = _data_with_encoder(root, tmp_path)
-    train(micro_learned, data_dir, "sptm_locomotion")
-    again = load_weights(weights_path(data_dir, "sptm_locomotion"), "sptm_locomotion", PairModule).state_dict()
-    reference = load_weights(weights_path(root, "sptm_locomotion"), "sptm_locomotion", PairModule).state_dict()
+    if network == "l":
+        for name in ("calibration", "models/c"):
+            (data_dir / name).symlink_to(root / name)
+    torch.seed()
+    train(micro_learned, data_dir, network)
+    module = RotationModule if network == "r" else PairModule
+    again = load_weights(weights_path(data_dir, network), network, module).state_dict()
+    reference = load_weights(weights_path(root, network), network, module).state_dict()
     assert all(torch.equal(again[key], reference[key]) for key in reference)
 
 

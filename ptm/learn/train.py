@@ -395,7 +395,12 @@ def train_sptm(params: Params, data_dir: Path, network: str) -> dict[str, Any]:
 
 
 def train(params: Params, data_dir: Path, network: str) -> dict[str, Any]:
-    """Train one network (or build the embedding cache) and return its summary."""
+    """Train one network (or build the embedding cache) and return its summary.
+
+    Torch's global generator is seeded first: modules draw their initial weights when they are built,
+    before `fit` seeds again for the data order.
+    """
+    pl.seed_everything(params.seed, workers=True, verbose=False)
     if network in ("encoder", "r"):
         return train_rotation(params, data_dir, network)
     if network == "embeddings":
