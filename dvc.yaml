@@ -380,11 +380,23 @@ stages:
           cache: false
 
   evaluate:
-    foreach: [table1, table2, table3, table4, table5, figure5]
+    # one stage per experiments/<name>.yaml (tests check this list against the folder); each depends on
+    # its own YAML, the evaluator it names and the shared evaluation code, not on the other experiments
+    foreach:
+      table1: {evaluator: navigation}
+      table2: {evaluator: connectivity}
+      table3: {evaluator: navigation}
+      table4: {evaluator: localization}
+      table5: {evaluator: controller}
+      figure4: {evaluator: maps}
+      figure5: {evaluator: map_size}
     do:
-      cmd: ptm evaluate ${item}
+      cmd: ptm evaluate ${key} --quiet
       deps:
+        - experiments/${key}.yaml
+        - reports/paper.yaml
         - data/envs
+        - data/obs
         - data/explore
         - data/calibration
         - data/embeddings
@@ -395,11 +407,20 @@ stages:
         - data/models/sptm_retrieval
         - data/models/sptm_locomotion
         - ptm/data/ground_truth.py
-        - ptm/experiments
+        - ptm/experiments/${item.evaluator}.py
+        - ptm/experiments/common.py
+        - ptm/experiments/context.py
+        - ptm/experiments/measures.py
+        - ptm/experiments/paper.py
+        - ptm/experiments/registry.py
+        - ptm/experiments/result.py
+        - ptm/experiments/spec.py
         - ptm/memory
         - ptm/models
         - ptm/nav
         - ptm/learn
+        - ptm/tracking
+        - ptm/viz
       params:
         - profile
         - seed
@@ -447,8 +468,33 @@ stages:
         - profiles.tiny.nav
         - profiles.paper.nav
       metrics:
-        - metrics/${item}.json:
+        - metrics/${key}.json:
             cache: false
       plots:
-        - results/${item}.csv:
+        - results/${key}.csv:
             cache: false
+
+  report:
+    cmd: ptm report --quiet
+    deps:
+      - reports/paper.yaml
+      - ptm/report
+      - metrics/table1.json
+      - metrics/table2.json
+      - metrics/table3.json
+      - metrics/table4.json
+      - metrics/table5.json
+      - metrics/figure4.json
+      - metrics/figure5.json
+    params:
+      - profile
+    outs:
+      - reports/report.md:
+          cache: false
+      - reports/report.html:
+          cache: false
+      - reports/report-figures:
+          cache: false
+    metrics:
+      - metrics/report.json:
+          cache: false

@@ -9,11 +9,13 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 from pathlib import Path
 from typing import Any, Callable
 
 from ptm.config import ParamsError, Params, load_params
+from ptm.experiments.spec import SpecError
 from ptm.io import ArtifactError, read_json, remove_other_dirs, write_json_atomic
 from ptm.progress import quiet, quiet_if
 
@@ -29,6 +31,8 @@ def _common() -> argparse.ArgumentParser:
                         help="override one parameter, e.g. --set render.workers=1 (repeatable)")
     parent.add_argument("--data", default="data", type=Path, help="artifact root (default: ./data)")
     parent.add_argument("--quiet", action="store_true", help="no progress bars (as PTM_NO_PROGRESS=1 does)")
+    parent.add_argument("--tracking-uri", default=None,
+                        help="MLflow tracking URI (default: MLFLOW_TRACKING_URI, else sqlite:///./mlflow.db)")
     return parent
 
 
@@ -150,26 +154,34 @@ def cmd_show(args: argparse.Namespace, params: Params) -> None:
 
 
 def cmd_evaluate(args: argparse.Namespace, params: Params) -> None:
-    """Compute one paper table or figure; write metrics/<name>.json and results/<name>.csv; log to MLflow."""
-    from ptm.experiments.registry import evaluator, figure_of, headline
+    """Run one experiment (`experiments/<name>.yaml` or a YAML path); write metrics/<name>.json,
+    results/<name>.csv and its figures; log the run to MLflow."""
+    from ptm.experiments.paper import load_paper, paper_path
+    from ptm.experiments.registry import evaluate
+    from ptm.experiments.spec import experiments_dir, find_experiment
     from ptm.io import atomic_path
 
-    table = evaluator(args.table)(params, args.data, progress=not quiet())
-    summary = headline(args.table, table)
-    write_json_atomic(METRICS_DIR / f"{args.table}.json", summary)
-    with atomic_path(RESULTS_DIR / f"{args.table}.csv") as tmp:
-        table.to_csv(tmp, index=False)
-    figure = figure_of(args.table, table)
-    if figure is not None:
-        with atomic_path(RESULTS_DIR / f"{args.table}.png") as tmp:
+    spec = find_experiment(args.experiment, args.experiments or experiments_dir(args.params))
+    result = evaluate(spec, params, args.data, load_paper(paper_path(args.params)), progress=not quiet())
+    write_json_atomic(METRICS_DIR / f"{spec.name}.json", result.metrics())
+    with atomic_path(RESULTS_DIR / f"{spec.name}.csv") as tmp:
+        result.table.to_csv(tmp, index=False)
+    for name, figure in result.figures.items():
+        with atomic_path(RESULTS_DIR / name) as tmp:
             figure.savefig(tmp, format="png")
     if not args.no_mlflow:
-        from ptm.tracking.runs import log_stage
+        from ptm.tracking.runs import log_result
 
-        flat = {f"{method}/{key}": value for method, row in summary.items() for key, value in row.items()}
-        log_stage(f"evaluate-{args.table}", params, table, flat,
-                  {f"{args.table}.png": figure} if figure is not None else None)
-    print(table.to_json(orient="records", indent=1) if args.json else table.to_string(index=False))
+        log_result(result, params)
+    print(result.table.to_json(orient="records", indent=1) if args.json else result.table.to_string(index=False))
+
+
+def cmd_report(args: argparse.Namespace, params: Params) -> None:
+    """Write reports/report.md and reports/report.html from the MLflow store alone."""
+    from ptm.experiments.paper import load_paper, paper_path
+    from ptm.report.build import write_report
+
+    _emit(write_report(params.profile, load_paper(paper_path(args.params)), args.out), "report")
 
 
 def cmd_bench(args: argparse.Namespace, params: Params) -> None:
@@ -186,6 +198,15 @@ def cmd_bench(args: argparse.Namespace, params: Params) -> None:
         from ptm.bench.control import bench_control
 
         result = bench_control(params, args.data)
+    elif args.what == "evaluate":
+        from ptm.bench.evaluate import bench_evaluate
+        from ptm.experiments.paper import load_paper, paper_path
+        from ptm.experiments.spec import experiment_names, experiments_dir, find_experiment
+
+        folder = experiments_dir(args.params)
+        names = args.only.split(",") if args.only else experiment_names(folder)
+        result = bench_evaluate(params, args.data, [find_experiment(name, folder) for name in names],
+                                load_paper(paper_path(args.params)))
     elif args.what == "train":
         from ptm.bench.train import bench_train
 
@@ -241,19 +262,27 @@ def build_parser() -> argparse.ArgumentParser:
     show.add_argument("--length", type=int, default=None, help="map: exploration steps (default: the longest)")
     show.set_defaults(func=cmd_show)
 
-    evaluate = verbs.add_parser("evaluate", parents=[common], help="compute a paper table or figure")
-    evaluate.add_argument("table", choices=["table1", "table2", "table3", "table4", "table5", "figure5"])
+    evaluate = verbs.add_parser("evaluate", parents=[common], help="run an experiment: a paper table or figure")
+    evaluate.add_argument("experiment", help="a name from experiments/ (table1 ... table5, figure4, figure5) "
+                                             "or the path of an experiment YAML")
+    evaluate.add_argument("--experiments", type=Path, default=None,
+                          help="experiments folder (default: experiments/ beside --params)")
     evaluate.add_argument("--json", action="store_true", help="print the table as JSON records")
     evaluate.add_argument("--no-mlflow", action="store_true", help="do not log the run to MLflow")
     evaluate.set_defaults(func=cmd_evaluate)
 
+    report = verbs.add_parser("report", parents=[common], help="write the report from MLflow (md + html)")
+    report.add_argument("--out", type=Path, default=Path("reports"), help="folder (default: reports/)")
+    report.set_defaults(func=cmd_report)
+
     bench = verbs.add_parser("bench", parents=[common], help="benchmarks")
-    bench.add_argument("what", choices=["render", "localize", "build-map", "train", "control"])
+    bench.add_argument("what", choices=["render", "localize", "build-map", "train", "control", "evaluate"])
     bench.add_argument("--json", action="store_true", help="print one JSON object on one line")
     bench.add_argument("--panoramas", type=int, default=240, help="render: panoramas per measurement")
     bench.add_argument("--workers", type=int, default=None, help="render: pool size to compare with one worker")
     bench.add_argument("--vertices", type=int, default=2000, help="localize: vertices in the map")
     bench.add_argument("--steps", type=int, default=2000, help="build-map: exploration length")
+    bench.add_argument("--only", default=None, help="evaluate: comma-separated experiments (default: all)")
     bench.add_argument("--train-steps", type=int, default=10, help="train: optimiser steps per measurement")
     bench.set_defaults(func=cmd_bench)
     return parser
@@ -263,13 +292,21 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the `ptm` console script."""
     args = build_parser().parse_args(argv)
     handler: Callable[[argparse.Namespace, Params], None] = args.func
+    saved_uri = os.environ.get("MLFLOW_TRACKING_URI")
+    if args.tracking_uri:
+        os.environ["MLFLOW_TRACKING_URI"] = args.tracking_uri
     try:
         params = load_params(args.params, args.profile, args.overrides)
         with quiet_if(args.quiet):
             handler(args, params)
-    except (ParamsError, ArtifactError, FileNotFoundError, ValueError) as exc:
+    except (ParamsError, ArtifactError, SpecError, FileNotFoundError, ValueError) as exc:
         print(f"ptm: error: {exc}", file=sys.stderr)
         return 2
+    finally:
+        if saved_uri is None:
+            os.environ.pop("MLFLOW_TRACKING_URI", None)
+        else:
+            os.environ["MLFLOW_TRACKING_URI"] = saved_uri
     return 0
 
 

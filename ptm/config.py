@@ -105,7 +105,7 @@ class RenderParams(_Strict):
 class ExploreParams(_Strict):
     """Section 5: exploration sequences and expert trajectories."""
 
-    sequences_per_house: int = Field(ge=1)
+    sequences_per_house: int = Field(ge=1, description="exploration sequences per house (paper: 100 per test house)")
     sequence_length: int = Field(ge=10)
     lengths: tuple[int, ...] = Field(min_length=1, description="exploration lengths evaluated (prefixes)")
     explored_radius_m: float = Field(gt=0.0, description="cells this close to a visited pose count as explored")
@@ -244,13 +244,14 @@ class MemoryParams(_Strict):
 class NavParams(_Strict):
     """Navigation episodes (sections 4.3 and 5.1)."""
 
-    weight: Literal["euclidean", "neglog", "mix"]
-    mix: float = Field(ge=0.0)
+    weight: Literal["euclidean", "neglog", "mix"] = Field(
+        description="edge weight for planning: D, -log L, or D + mix x -log L (section 4.3 leaves the mix open)")
+    mix: float = Field(ge=0.0, description="the weight given to -log L in `mix`")
     fall_steps: int = Field(ge=1, description="re-localize after L falls for more than this many steps")
     step_budget: int = Field(ge=1, description="paper: 90 s; no step rate is given, so we budget steps")
     success_radius_m: float = Field(gt=0.0)
     goal_distance_m: tuple[float, float] = Field(description="geodesic start-goal range (paper: about 15 m)")
-    episodes_per_house: int = Field(ge=1)
+    episodes_per_house: int = Field(ge=1, description="navigation episodes per house (paper: 500 per test house)")
     sptm_waypoint_threshold: float = Field(gt=0.0, lt=1.0, description="SPTM: s_reach, a waypoint must score this")
     sptm_local_threshold: float = Field(gt=0.0, lt=1.0, description="SPTM: s_local, localization along the last path")
     sptm_horizon: int = Field(ge=1, description="SPTM: waypoints up to this many path vertices ahead (SPTM: 7)")

@@ -114,18 +114,49 @@ def test_evaluate_prints_json_records_and_writes_metrics(micro, data_dir, tmp_pa
     assert main(["evaluate", "figure5", "--params", str(REPO / "params.yaml"), "--profile", "micro",
                  "--data", str(data_dir), "--json", "--no-mlflow", "--set", "components=oracle"]) == 0
     records = json.loads(capsys.readouterr().out)
-    methods = {record["method"] for record in records}
-    assert methods == {f"Ours theta_sparsify={micro.theta.sparsify:g}", "SPTM", "SPTM p_sparsify=0.2"}
-    sptm = [record for record in records if record["method"] == "SPTM"]
+    assert {record["method"] for record in records} == {"ptm", "sptm", "sptm_sparse"}
+    assert {record["label"] for record in records} == {"Ours", "SPTM", "SPTM p_sparsify=0.2"}
+    sptm = [record for record in records if record["method"] == "sptm"]
     assert all(record["vertices_mean"] == -(-record["length"] // 4) for record in sptm)
-    ours = [record for record in records if record["method"].startswith("Ours")]
+    ours = [record for record in records if record["method"] == "ptm"]
     counts = {record["length"]: record["vertices_mean"] for record in ours}
     middle, longest = micro.explore.lengths[1], micro.explore.lengths[2]
     assert counts[longest] <= 1.3 * counts[middle], counts  # saturates
     assert min(record["coverage_pct"] for record in ours if record["length"] >= middle) >= 90, ours  # and covers
     metrics = json.loads((tmp_path / "metrics" / "figure5.json").read_text())
-    assert metrics["SPTM"]["length=300"] == 75
+    assert metrics["figure5"]["sptm"]["vertices_mean"]["300"] == 75  # <experiment>.<method id>.<metric>.<setting>
     assert (tmp_path / "results" / "figure5.png").stat().st_size > 1000
+
+
+def test_paper_numbers_match_by_setting_only(data_dir, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    argv = ["--params", str(REPO / "params.yaml"), "--profile", "micro", "--data", str(data_dir), "--json",
+            "--no-mlflow", "--set", "components=oracle"]
+    assert main(["evaluate", "table5", *argv]) == 0
+    table5 = {(row["method"], row["distance_m"]): row["paper_success_pct"] for row in json.loads(capsys.readouterr().out)}
+    assert table5[("c", 3.0)] == 82.8 and table5[("c_no_hint", 0.5)] == 98.0  # same distances as the paper's
+    assert main(["evaluate", "table4", *argv]) == 0
+    table4 = json.loads(capsys.readouterr().out)
+    assert {row["length"] for row in table4} == {100, 200, 300}
+    assert all(row["paper_accuracy_pct"] is None for row in table4)  # micro's lengths are not the paper's
+
+
+def test_a_bad_experiment_file_is_a_one_line_error_naming_file_and_key(data_dir, tmp_path, capsys):
+    cases = {"evaluator: navigatoin": "evaluator: Input should be",
+             "methods:\n  - {id: sptm, label: SPTM, builder: sptm, shortcutt: 0.9}": "methods[0].shortcutt: unknown field",
+             "methods:\n  - {id: c, label: C, builder: c}": "methods[0].builder: navigation takes ptm or sptm"}
+    base = (REPO / "experiments" / "table1.yaml").read_text()
+    for number, (change, expected) in enumerate(cases.items()):
+        key = change.split(":")[0]
+        kept = [line for line in base.splitlines() if not line.startswith(key) and not line.startswith("  - ")]
+        path = tmp_path / f"bad{number}.yaml"
+        path.write_text("\n".join(kept) + "\n" + change + "\n")
+        assert main(["evaluate", str(path), "--params", str(REPO / "params.yaml"), "--profile", "micro",
+                     "--data", str(data_dir), "--no-mlflow"]) == 2
+        error = capsys.readouterr().err.strip()
+        assert error.count("\n") == 0 and str(path) in error and expected in error, error
+    assert main(["evaluate", "table9", "--params", str(REPO / "params.yaml"), "--data", str(data_dir)]) == 2
+    assert "table9.yaml: no such experiment (known: figure4, figure5, table1" in capsys.readouterr().err
 
 
 def test_learned_components_without_trained_networks_are_a_one_line_error(micro_world, tmp_path, capsys,
@@ -161,3 +192,12 @@ def test_bench_build_map_reports_its_numbers(capsys):
                  "--steps", "120"]) == 0
     result = json.loads(capsys.readouterr().out)
     assert result["sptm_vertices"] == 30 and 1 <= result["vertices"] < 120 and result["seconds"] > 0
+
+
+def test_bench_evaluate_times_each_experiment_in_one_run(data_dir, capsys):
+    assert main(["bench", "evaluate", "--params", str(REPO / "params.yaml"), "--profile", "micro", "--json",
+                 "--data", str(data_dir), "--set", "components=oracle", "--only", "table1,table5"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert set(result["seconds"]) == {"table1", "table5"} and all(value > 0 for value in result["seconds"].values())
+    assert result["total_seconds"] == pytest.approx(sum(result["seconds"].values()), abs=0.02)
+    assert result["navigation_steps_per_s"] > 0 and result["components"] == "oracle"

@@ -18,9 +18,13 @@ from ptm.learn.embeddings import EmbeddingObserver, network_view_indices, to_ten
 from ptm.learn.modules import PairModule, RotationModule, SamplesDataModule
 from ptm.learn.rollouts import draw_pairs, run_pairs
 from ptm.learn.samples import panorama_requests, reach_curve_samples, round_offsets, teacher_path
-from ptm.learn.store import embedding_tables, load_weights, model_dir, split_houses, weights_path
+from ptm.learn.store import embedding_tables, load_weights, model_dir, weights_path
 from ptm.learn.train import _control_houses, _pair_samples, _truths, fit, label_reachability, train
+from ptm.experiments.paper import load_paper
+from ptm.experiments.registry import evaluate
+from ptm.experiments.spec import load_experiment
 from ptm.learn.views import CachedViews
+from ptm.sim.house import split_houses
 from ptm.models.calibration import load_curve
 from ptm.models.learned import LearnedRotation
 from ptm.models.networks import ViewEncoder
@@ -324,9 +328,8 @@ def test_the_control_task_is_a_registered_gymnasium_env(micro_trained):
 
 
 def test_learned_components_run_an_evaluation_and_say_so(micro_learned, micro_trained):
-    from ptm.experiments.table4 import table4
-
-    table = table4(micro_learned, micro_trained["root"])
+    table = evaluate(load_experiment(REPO / "experiments" / "table4.yaml"), micro_learned, micro_trained["root"],
+                     load_paper(REPO / "reports" / "paper.yaml")).table
     assert (table["components"] == "learned C, L, R (frozen encoder)").all()
     assert table["accuracy_pct"].between(0, 100).all() and (table["queries"] == micro_learned.nav.localization_samples).all()
 

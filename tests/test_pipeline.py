@@ -9,6 +9,7 @@ from pathlib import Path
 
 import yaml
 
+from ptm.experiments.spec import experiment_names, load_experiment
 from tests.conftest import REPO
 
 
@@ -29,16 +30,19 @@ def test_dvc_repro_runs_every_stage_on_micro(tmp_path):
     params["profile"] = "micro"
     (work / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
     shutil.copy(REPO / "dvc.yaml", work / "dvc.yaml")
+    shutil.copytree(REPO / "experiments", work / "experiments")
+    (work / "reports").mkdir()
+    shutil.copy(REPO / "reports" / "paper.yaml", work / "reports" / "paper.yaml")
     _run(["git", "init", "-q"], work, env)
     _run([str(bin_dir / "dvc"), "init", "-q"], work, env)
     _run([str(bin_dir / "dvc"), "config", "core.analytics", "false"], work, env)
     _run([str(bin_dir / "dvc"), "repro"], work, env)
     lock = yaml.safe_load((work / "dvc.lock").read_text())
-    tables = ("table1", "table2", "table3", "table4", "table5", "figure5")
+    tables = experiment_names(REPO / "experiments")
     training = ("train-encoder", "embeddings", "train-c", "train-c_nohint", "train-l", "train-r",
                 "train-sptm_retrieval", "train-sptm_locomotion")
     assert set(lock["stages"]) == {"envs", "render", "explore", "calibrate", *training,
-                                   *(f"evaluate@{name}" for name in tables)}
+                                   *(f"evaluate@{name}" for name in tables), "report"}
     assert lock["stages"]["envs"]["params"]["params.yaml"]["profile"] == "micro"
     envs = json.loads((work / "metrics" / "envs.json").read_text())
     assert envs["houses"] == 2 and envs["regions_at_agent_radius"] == 1
@@ -54,14 +58,14 @@ def test_dvc_repro_runs_every_stage_on_micro(tmp_path):
     assert (table1["components"] == "learned C, L, R (frozen encoder)").all()  # the default components
     assert (work / "results" / "figure5.csv").is_file() and (work / "results" / "figure5.png").is_file()
     table5 = pd.read_csv(work / "results" / "table5.csv")
-    assert set(table5["method"]) == {"C", "C w/o delta p"} and table5["pairs"].sum() > 0
+    assert set(table5["method"]) == {"c", "c_no_hint"} and table5["pairs"].sum() > 0
     for network in ("encoder", "c", "c_nohint", "l", "r", "sptm_retrieval", "sptm_locomotion"):
         assert (work / "data" / "models" / network / "weights.pt").is_file(), network
     from mlflow.tracking import MlflowClient
 
     client = MlflowClient(tracking_uri=env["MLFLOW_TRACKING_URI"])
     runs = client.search_runs([client.get_experiment_by_name("ptm").experiment_id])
-    assert {run.data.tags["stage"] for run in runs} == ({f"evaluate-{name}" for name in tables} |
+    assert {run.data.tags["stage"] for run in runs} == ({f"evaluate@{name}" for name in tables} |
                                                          {f"train@{name}" for name in ("encoder", "c", "c_warm",
                                                           "c_nohint", "c_nohint_warm", "l_pretrain", "l", "r",
                                                           "sptm_retrieval",
@@ -70,11 +74,31 @@ def test_dvc_repro_runs_every_stage_on_micro(tmp_path):
                                             if run.data.tags["stage"] == "train@r"), "train_loss_step")
     assert len(curves) >= 2  # training curves reach MLflow step by step
     assert all(run.data.tags["profile"] == "micro" and run.data.tags["git_commit"] for run in runs)
+    markdown = (work / "reports" / "report.md").read_text()
+    evaluations = [run for run in runs if run.data.tags["stage"].startswith("evaluate@")]
+    assert all(run.info.run_id in markdown for run in evaluations)  # the report is this run's MLflow store
+    assert "learned C, L, R (frozen encoder)" in markdown and "## Training curves" in markdown
+    assert (work / "reports" / "report.html").stat().st_size > 50_000  # figures embedded
     again = _run([str(bin_dir / "dvc"), "repro"], work, env)
     assert all(f"Stage '{stage}' didn't change" in again for stage in ("envs", "render", "explore", "train-c")), again
     status = _run([str(bin_dir / "dvc"), "status"], work, env)
     assert "up to date" in status.lower() or "unchanged" in status.lower(), status
+    spec = work / "experiments" / "table5.yaml"
+    spec.write_text(spec.read_text().replace("tolerance_m: 0.2", "tolerance_m: 0.25"))
+    status = _run([str(bin_dir / "dvc"), "status"], work, env)
+    stale = {line.strip().rstrip(":") for line in status.splitlines() if line and not line.startswith("\t")}
+    assert stale == {"evaluate@table5"}, status  # one experiment's YAML re-runs that experiment (and then the report)
+    spec.write_text(spec.read_text().replace("tolerance_m: 0.25", "tolerance_m: 0.2"))
     params["profiles"]["micro"]["explore"]["trajectories_per_house"] = 3
     (work / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
     status = _run([str(bin_dir / "dvc"), "status"], work, env)
     assert "explore" in status and "envs:" not in status and "render:" not in status, status
+
+
+def test_the_pipeline_runs_every_shipped_experiment_with_its_own_evaluator():
+    stages = yaml.safe_load((REPO / "dvc.yaml").read_text())["stages"]
+    foreach = stages["evaluate"]["foreach"]
+    assert sorted(foreach) == experiment_names(REPO / "experiments")
+    for name, item in foreach.items():
+        assert load_experiment(REPO / "experiments" / f"{name}.yaml").evaluator == item["evaluator"], name
+    assert {f"metrics/{name}.json" for name in foreach} <= set(stages["report"]["deps"])

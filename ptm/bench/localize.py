@@ -13,7 +13,8 @@ from ptm.config import Params
 from ptm.data.observations import Observation
 from ptm.learn.embeddings import network_view_indices
 from ptm.learn.modules import PairModule
-from ptm.learn.store import embedding_tables, load_weights, split_houses, weights_path
+from ptm.learn.store import embedding_tables, load_weights, weights_path
+from ptm.sim.house import split_houses
 from ptm.models.learned import LearnedReachability
 from ptm.sim.geometry import Pose
 

@@ -10,7 +10,8 @@ import torch
 
 from ptm.config import Params
 from ptm.learn.modules import RotationModule, SamplesDataModule
-from ptm.learn.store import embedding_tables, split_houses
+from ptm.learn.store import embedding_tables
+from ptm.sim.house import split_houses
 from ptm.learn.train import _rotation_set, _source
 
 

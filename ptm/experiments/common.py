@@ -1,4 +1,4 @@
-"""What the table modules share: test houses opened once, maps built once per setting, episodes fixed.
+"""What the evaluators share: houses opened once, maps built once per setting, episodes fixed.
 
 Maps of the shorter exploration lengths are snapshots of one incremental PTM build (PTM) or builds on
 the sequence's prefix (SPTM), so every length sees the same first steps. Components are the ones
@@ -10,7 +10,7 @@ from __future__ import annotations
 import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterator
+from typing import Any, Iterator
 
 import numpy as np
 from tqdm import tqdm
@@ -18,6 +18,7 @@ from tqdm import tqdm
 from ptm.config import Params
 from ptm.data.observations import Step
 from ptm.experiments.context import HouseContext
+from ptm.experiments.spec import MethodSpec
 from ptm.io import read_json
 from ptm.memory.graph import TopoMap
 from ptm.memory.ptm_builder import PTMBuilder
@@ -26,12 +27,44 @@ from ptm.models.factory import LearnedComponents, OracleComponents, make_compone
 from ptm.nav.episodes import EpisodeSpec, sample_episodes
 from ptm.nav.navigators import PTMNavigator, SPTMNavigator
 from ptm.progress import bar
+from ptm.sim.house import split_houses
 from ptm.sim.camera import ViewCutter
 
 
-def test_houses(data_dir: Path) -> list[str]:
-    """The test split's houses, from the envs index."""
-    return read_json(Path(data_dir) / "envs" / "index.json", "envs index (run `ptm envs`)")["splits"]["test"]
+def scene_houses(data_dir: Path, scenes: str | list[str]) -> list[str]:
+    """An experiment's houses: a split's, or the ones it names (generated houses or imported meshes)."""
+    if isinstance(scenes, str):
+        return split_houses(data_dir, scenes)
+    known = {name for names in read_json(Path(data_dir) / "envs" / "index.json")["splits"].values() for name in names}
+    missing = [name for name in scenes if name not in known]
+    if missing:
+        raise ValueError(f"{Path(data_dir) / 'envs' / 'index.json'}: no house {missing[0]!r} (have {sorted(known)})")
+    return list(scenes)
+
+
+def method_thresholds(params: Params, method: MethodSpec) -> tuple[float, float | None]:
+    """(theta_shortcut, theta_sparsify or None when unsparsified) of a PTM method; params fill what it leaves out."""
+    shortcut = method.shortcut if method.shortcut is not None else params.theta.shortcut
+    if method.unsparsified:
+        return shortcut, None
+    return shortcut, method.sparsify if method.sparsify is not None else params.theta.sparsify
+
+
+def method_maps(context: HouseContext, steps: list[Step], methods: list[MethodSpec],
+                lengths: list[int]) -> dict[tuple[str, int], TopoMap]:
+    """{(method id, length): map} for the map-building methods; PTM methods with equal thresholds share a build."""
+    builds: dict[tuple[float, float | None], dict[int, TopoMap]] = {}
+    maps = {}
+    for method in methods:
+        if method.builder == "ptm":
+            thresholds = method_thresholds(context.params, method)
+            if thresholds not in builds:
+                builds[thresholds] = ptm_snapshots(context, steps, *thresholds, lengths)
+            maps.update({(method.id, length): builds[thresholds][length] for length in lengths})
+        elif method.builder == "sptm":
+            maps.update({(method.id, length): sptm_map(context, steps[:length], method.keep_fraction)
+                         for length in lengths})
+    return maps
 
 
 def ptm_builder(context: HouseContext, shortcut: float, sparsify: float | None) -> PTMBuilder:
@@ -67,18 +100,22 @@ class Evaluation:
 
     params: Params
     data_dir: Path
+    scenes: str | list[str] = "test"
     contexts: dict[str, HouseContext] = field(default_factory=dict)
     components: OracleComponents | LearnedComponents | None = None
     progress: bool = False
+    figures: dict[str, Any] = field(default_factory=dict)
     _bar: tqdm | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
         self.components = self.components or make_components(self.params, self.data_dir)
+        self.names = scene_houses(self.data_dir, self.scenes)
 
     def expect(self, name: str, per_house: int, unit: str) -> None:
-        """Start the evaluation's progress bar: `per_house` units (episodes, queries, ...) in each test house."""
-        self._bar = bar(total=per_house * len(test_houses(self.data_dir)), desc=name, unit=unit,
-                        progress=self.progress)
+        """Start the evaluation's progress bar: `per_house` units (episodes, queries, ...) in each house."""
+        if self._bar is not None:
+            self._bar.close()
+        self._bar = bar(total=per_house * len(self.names), desc=name, unit=unit, progress=self.progress)
 
     def advance(self, count: int = 1) -> None:
         """`count` more units done."""
@@ -91,8 +128,8 @@ class Evaluation:
         return self.components.label
 
     def houses(self) -> Iterator[HouseContext]:
-        """Each test house, opened on first use."""
-        for name in test_houses(self.data_dir):
+        """Each house of the evaluation, opened on first use."""
+        for name in self.names:
             if name not in self.contexts:
                 self.contexts[name] = HouseContext.open(self.params, self.data_dir, name, with_pixels=False,
                                                         components=self.components)

@@ -1,69 +1,91 @@
-"""The paper's tables and figures: name -> function, headline metrics and pictures of each."""
+"""The evaluators by name, and one entry point that runs an experiment spec on an open evaluation.
+
+An evaluator takes (evaluation, spec, lengths) and returns (table, units); the rows' `method` is the
+method id. `run_experiment` runs a subset of methods when asked (the sweeps call it in-process on one
+open `Evaluation`), then adds labels, the paper's numbers and the pictures.
+"""
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any, Callable
 
 import pandas as pd
 
-VALUE_COLUMNS = {"table1": "success_pct", "table2": "connected_pct", "table3": "relative_path_pct",
-                 "table4": "accuracy_pct", "table5": "success_pct", "figure5": "vertices_mean"}
-KEY_COLUMNS = {"table1": "length", "table2": "r_m", "table3": "length", "table4": "length", "table5": "distance_m",
-               "figure5": "length"}
+from ptm.config import Params
+from ptm.experiments.common import Evaluation
+from ptm.experiments.paper import Paper
+from ptm.experiments.result import Result, with_labels
+from ptm.experiments.spec import ExperimentSpec
+
+Evaluator = Callable[[Evaluation, ExperimentSpec, list[int]], tuple[pd.DataFrame, pd.DataFrame]]
 
 
-def evaluator(name: str) -> Callable[..., pd.DataFrame]:
-    """The function that computes table or figure `name`."""
-    if name == "table1":
-        from ptm.experiments.table1 import table1 as function
-    elif name == "table2":
-        from ptm.experiments.table2 import table2 as function
-    elif name == "table3":
-        from ptm.experiments.table3 import table3 as function
-    elif name == "table4":
-        from ptm.experiments.table4 import table4 as function
-    elif name == "table5":
-        from ptm.experiments.table5 import table5 as function
-    elif name == "figure5":
-        from ptm.experiments.figure5 import figure5 as function
+def evaluator(kind: str) -> Evaluator:
+    """The function behind an evaluator name."""
+    if kind == "navigation":
+        from ptm.experiments.navigation import navigation as function
+    elif kind == "connectivity":
+        from ptm.experiments.connectivity import connectivity as function
+    elif kind == "localization":
+        from ptm.experiments.localization import localization as function
+    elif kind == "controller":
+        from ptm.experiments.controller import controller as function
+    elif kind == "map_size":
+        from ptm.experiments.map_size import map_size as function
+    elif kind == "maps":
+        from ptm.experiments.maps import maps as function
     else:
-        raise ValueError(f"unknown table {name!r}: expected one of {sorted(VALUE_COLUMNS)}")
+        raise ValueError(f"unknown evaluator {kind!r}")
     return function
 
 
-def headline(name: str, table: pd.DataFrame) -> dict[str, dict[str, float]]:
-    """{method: {key: value}}: the numbers a reader compares with the paper (DVC metrics)."""
-    value, key = VALUE_COLUMNS[name], KEY_COLUMNS[name]
-    out: dict[str, dict[str, float]] = {}
-    for method, row_key, number in zip(table["method"], table[key], table[value]):
-        out.setdefault(str(method), {})[f"{key}={row_key:g}"] = None if number != number else round(float(number), 4)
-    return out
+def run_experiment(spec: ExperimentSpec, evaluation: Evaluation, paper: Paper,
+                   methods: list[str] | None = None) -> Result:
+    """Run `spec` (or only the named methods of it) on an open evaluation."""
+    if methods is not None:
+        spec = spec.model_copy(update={"methods": [spec.method(method) for method in methods]})
+    lengths = list(spec.lengths or evaluation.params.explore.lengths)
+    evaluation.figures = {}
+    table, units = evaluator(spec.evaluator)(evaluation, spec, lengths)
+    table = with_labels(table, spec, paper, evaluation.label)
+    figures = dict(evaluation.figures)
+    if spec.evaluator == "map_size":
+        figures[f"{spec.name}.png"] = map_size_figure(table, spec)
+    return Result(spec, table, units, figures)
 
 
-def figure_of(name: str, table: pd.DataFrame) -> Any | None:
-    """A matplotlib figure for the figures (Figure 5), None for tables."""
-    if name != "figure5":
-        return None
+def evaluate(spec: ExperimentSpec, params: Params, data_dir: Path, paper: Paper, progress: bool = False) -> Result:
+    """Open the spec's houses, run it, close them."""
+    evaluation = Evaluation(params, Path(data_dir), spec.scenes, progress=progress)
+    try:
+        return run_experiment(spec, evaluation, paper)
+    finally:
+        evaluation.close()
+
+
+def map_size_figure(table: pd.DataFrame, spec: ExperimentSpec) -> Any:
+    """Figure 5: vertices (log scale, +-1 std) and coverage against exploration length, one line per method."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     figure, (axes, cover) = plt.subplots(1, 2, figsize=(11, 4), dpi=110)
-    for method, rows in table.groupby("method", sort=False):
-        line, = axes.plot(rows["length"], rows["vertices_mean"], marker="o", markersize=3, label=method)
+    for label, rows in table.groupby("label", sort=False):
+        line, = axes.plot(rows["length"], rows["vertices_mean"], marker="o", markersize=3, label=label)
         if rows["vertices_std"].notna().any():
             axes.fill_between(rows["length"], rows["vertices_mean"] - rows["vertices_std"].fillna(0),
                               rows["vertices_mean"] + rows["vertices_std"].fillna(0), alpha=0.2)
-        cover.plot(rows["length"], rows["coverage_pct"], marker="o", markersize=3, color=line.get_color(), label=method)
+        cover.plot(rows["length"], rows["coverage_pct"], marker="o", markersize=3, color=line.get_color(), label=label)
     axes.set_xlabel("exploration length (steps)")
     axes.set_ylabel("vertices in memory")
     axes.set_yscale("log")
-    axes.set_title("Figure 5: map size against exploration length")
+    axes.set_title(spec.title)
     axes.legend(fontsize=8)
     cover.set_xlabel("exploration length (steps)")
     cover.set_ylabel("coverage (%)")
     cover.set_title("explored places with a vertex within the localization radius")
-    figure.suptitle(f"oracle L, R; elimination: {table['elimination'].iloc[0]}", fontsize=9)
+    figure.suptitle(f"{table['components'].iloc[0]}; elimination: {table['elimination'].iloc[0]}", fontsize=9)
     figure.tight_layout(rect=(0, 0, 1, 0.95))
     return figure

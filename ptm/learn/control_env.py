@@ -133,7 +133,8 @@ def make_env(params_path: str = "params.yaml", data_dir: str = "data", split: st
              seed: int = 0, profile: str | None = None) -> LocalControlEnv:
     """The registered entry point: the task on a data directory's houses of `split`, from its caches."""
     from ptm.config import load_params
-    from ptm.learn.store import embedding_tables, split_houses
+    from ptm.learn.store import embedding_tables
+    from ptm.sim.house import split_houses
 
     params = load_params(params_path, profile)
     names = split_houses(Path(data_dir), split)

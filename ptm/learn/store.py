@@ -14,19 +14,11 @@ from typing import Any, TypeVar
 import torch
 
 from ptm.config import Params
-from ptm.io import ArtifactError, read_json, sha256_file, write_bytes_atomic
+from ptm.io import ArtifactError, sha256_file, write_bytes_atomic
 
 WEIGHTS = "weights.pt"
 
 Module = TypeVar("Module", bound=torch.nn.Module)
-
-
-def split_houses(data_dir: Path, split: str) -> list[str]:
-    """The houses of a split, from the envs index."""
-    splits = read_json(Path(data_dir) / "envs" / "index.json", "envs index (run `ptm envs`)")["splits"]
-    if split not in splits:
-        raise ArtifactError(f"{Path(data_dir) / 'envs' / 'index.json'}: no split {split!r} (have {sorted(splits)})")
-    return splits[split]
 
 
 def model_dir(data_dir: Path, network: str) -> Path:

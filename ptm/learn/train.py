@@ -37,14 +37,14 @@ from ptm.learn.modules import PairModule, RotationModule, SamplesDataModule
 from ptm.learn.quality import reachability_auc, rotation_quality
 from ptm.learn.rollouts import draw_pairs, run_pairs
 from ptm.learn.store import (embedding_path, embedding_tables, encoder_digest, load_weights, model_dir,
-                             save_weights, split_houses, weights_path)
+                             save_weights, weights_path)
 from ptm.learn.views import CachedViews, PixelViews, ViewSource
 from ptm.models.calibration import load_curve
 from ptm.models.networks import ViewEncoder
 from ptm.progress import quiet
 from ptm.sim.camera import ViewCutter
-from ptm.sim.house import load_house
-from ptm.tracking.runs import EXPERIMENT, git_commit, tracking_uri
+from ptm.sim.house import load_house, split_houses
+from ptm.tracking.runs import EXPERIMENT, run_tags, tracking_uri
 
 LOG = logging.getLogger(__name__)
 LABELS = "l_labels.parquet"
@@ -60,9 +60,7 @@ def make_trainer(params: Params, data_dir: Path, network: str, max_epochs: int =
     """A Trainer with the params' hardware, MLflow logging and resumable checkpoints in `models/<net>/`."""
     training = params.training
     logger = MLFlowLogger(experiment_name=EXPERIMENT, tracking_uri=tracking_uri(), run_name=f"train-{network}-{params.profile}",
-                          tags={"stage": f"train@{network}", "profile": params.profile, "git_commit": git_commit(),
-                                "params_hash": params.section_hash(), "components": "learned",
-                                "encoder": training.encoder})
+                          tags={**run_tags(f"train@{network}", params, "learned"), "encoder": training.encoder})
     checkpoint = ModelCheckpoint(dirpath=model_dir(data_dir, network) / "checkpoints", save_last=True,
                                  save_top_k=0, every_n_train_steps=every_n_train_steps)
     return pl.Trainer(accelerator=training.accelerator, devices=training.devices, strategy=training.strategy,

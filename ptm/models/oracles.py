@@ -1,5 +1,5 @@
 """Oracle components: the simulator's ground truth behind the C, L and R interfaces, each as limited
-as the network it stands for (ARCHITECTURE.md section 4).
+as the network it stands for (docs/ARCHITECTURE.md section 4).
 
 C (`LocalOracleController`): knows its own true pose and the occupancy within `sense_m` of it, plans
 on that local map (unknown cells count as free) and steers like the expert. It learns where its target

@@ -272,3 +272,11 @@ def load_house(envs_dir: Path, name: str) -> tuple[dict[str, Any], OccupancyGrid
     if not grid_path.is_file() or sha256_file(grid_path) != spec.get("occupancy_sha256"):
         raise ArtifactError(f"{grid_path}: missing or does not match {house_dir / 'house.json'}")
     return spec, OccupancyGrid.load(grid_path)
+
+
+def split_houses(data_dir: Path, split: str) -> list[str]:
+    """The houses of a split, from the envs index."""
+    splits = read_json(Path(data_dir) / "envs" / "index.json", "envs index (run `ptm envs`)")["splits"]
+    if split not in splits:
+        raise ArtifactError(f"{Path(data_dir) / 'envs' / 'index.json'}: no split {split!r} (have {sorted(splits)})")
+    return splits[split]

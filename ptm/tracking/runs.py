@@ -1,4 +1,5 @@
-"""MLflow: one run per stage, tagged with commit, profile, params hash and stage; tables, metrics, figures.
+"""MLflow: one run per stage, tagged with commit, profile, params hash, stage and components; tables, metrics
+(curves with step), units and figures.
 
 The tracking URI defaults to an absolute sqlite file (`mlflow.db` in the working directory), since MLflow
 refuses the old ./mlruns file store; MLFLOW_TRACKING_URI overrides it.
@@ -6,15 +7,17 @@ refuses the old ./mlruns file store; MLFLOW_TRACKING_URI overrides it.
 
 from __future__ import annotations
 
+import json
 import os
-import re
 import subprocess
+import time
 from pathlib import Path
 from typing import Any
 
 import pandas as pd
 
 from ptm.config import Params
+from ptm.experiments.result import Result, setting_label
 
 EXPERIMENT = "ptm"
 
@@ -33,27 +36,69 @@ def git_commit() -> str:
         return "unknown"
 
 
-def metric_key(*parts: Any) -> str:
-    """An MLflow-safe metric name from parts."""
-    return re.sub(r"[^A-Za-z0-9_\-./ ]", "_", "/".join(str(part) for part in parts))
+def run_tags(stage: str, params: Params, components: str) -> dict[str, str]:
+    """The tags every run of the project carries."""
+    return {"stage": stage, "profile": params.profile, "params_hash": params.section_hash(), "git_commit": git_commit(),
+            "components": components}
 
 
-def log_stage(stage: str, params: Params, table: pd.DataFrame, metrics: dict[str, float],
-              figures: dict[str, Any] | None = None) -> str:
-    """Log one stage's table, metrics and figures as a new MLflow run; returns the run id."""
+def flat_params(params: Params) -> dict[str, Any]:
+    """Every parameter of the resolved profile as `section.key` (lists as their JSON text)."""
+    out: dict[str, Any] = {}
+
+    def walk(prefix: str, value: Any) -> None:
+        if isinstance(value, dict):
+            for key, inner in value.items():
+                walk(f"{prefix}.{key}" if prefix else str(key), inner)
+        else:
+            out[prefix] = json.dumps(value) if isinstance(value, (list, tuple)) else value
+    walk("", params.model_dump(mode="json"))
+    return out
+
+
+def result_metrics(result: Result) -> list[tuple[str, float, int]]:
+    """(key, value, step) for every numeric cell: `<experiment>.<method id>.<column>`, with step = exploration
+    length where the experiment varies it, else the setting in the key (`...connected_pct.r_m_0.2`)."""
+    spec, table = result.spec, result.table
+    columns = [column for column in table.columns if column not in ("method", spec.key)
+               and pd.api.types.is_numeric_dtype(table[column]) and not column.startswith("paper_")]
+    out = []
+    for row in table.to_dict("records"):
+        setting = row[spec.key]
+        for column in columns:
+            value = row[column]
+            if value is None or value != value:
+                continue
+            key = f"{spec.name}.{row['method']}.{column}"
+            if spec.key == "length":
+                out.append((key, float(value), int(setting)))
+            else:
+                out.append((f"{key}.{spec.key}_{setting_label(setting)}", float(value), 0))
+    return out
+
+
+def log_result(result: Result, params: Params) -> str:
+    """One MLflow run for an evaluation: tags, flat params, metrics (curves with step), the table (log_table
+    and CSV), its units, the spec and every figure; returns the run id."""
     import mlflow
+    from mlflow.entities import Metric
 
     mlflow.set_tracking_uri(tracking_uri())
     mlflow.set_experiment(EXPERIMENT)
-    tags = {"stage": stage, "profile": params.profile, "params_hash": params.section_hash(),
-            "git_commit": git_commit(), "components": str(table["components"].iloc[0]) if "components" in table else ""}
-    with mlflow.start_run(run_name=f"{stage}-{params.profile}", tags=tags) as run:
-        mlflow.log_params({"profile": params.profile, "seed": params.seed,
-                           **{f"memory.{k}": v for k, v in params.memory.model_dump().items()},
-                           **{f"nav.{k}": v for k, v in params.nav.model_dump().items()}})
-        mlflow.log_table(table, artifact_file=f"{stage}.json")
-        mlflow.log_metrics({metric_key(key): float(value) for key, value in metrics.items()
-                            if value is not None and value == value})
-        for name, figure in (figures or {}).items():
-            mlflow.log_figure(figure, name)
+    spec = result.spec
+    tags = {**run_tags(f"evaluate@{spec.name}", params, str(result.table["components"].iloc[0])),
+            "experiment": spec.name, "evaluator": spec.evaluator, "components_kind": params.components}
+    with mlflow.start_run(run_name=f"evaluate-{spec.name}-{params.profile}", tags=tags) as run:
+        mlflow.log_params(flat_params(params))
+        stamp = int(time.time() * 1000)
+        metrics = [Metric(key, value, stamp, step) for key, value, step in result_metrics(result)]
+        client = mlflow.tracking.MlflowClient()
+        for start in range(0, len(metrics), 500):
+            client.log_batch(run.info.run_id, metrics=metrics[start:start + 500])
+        mlflow.log_table(result.table, artifact_file=f"tables/{spec.name}.json")
+        mlflow.log_text(result.table.to_csv(index=False), f"tables/{spec.name}.csv")
+        mlflow.log_text(result.units.to_csv(index=False), f"units/{spec.name}.csv")
+        mlflow.log_dict(spec.model_dump(mode="json"), f"spec/{spec.name}.json")
+        for name, figure in result.figures.items():
+            mlflow.log_figure(figure, f"figures/{name}")
         return run.info.run_id

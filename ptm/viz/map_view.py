@@ -54,17 +54,26 @@ def show_map(params: Params, data_dir: Path, house: str, out: Path, sequence: in
     out = Path(out)
     for name, topo in maps.items():
         save_map(topo, out.with_name(f"{out.stem}-{name.lower()}"))
+    labels = {"PTM": f"PTM (theta_shortcut {params.theta.shortcut:g}, theta_sparsify "
+                     f"{params.theta.sparsify:g})", "SPTM": "SPTM"}
+    figure = maps_figure(data_dir, house, {labels[name]: topo for name, topo in maps.items()},
+                         f"{house}: maps from exploration sequence {sequence}, {len(steps)} steps ({components})")
+    return _save(figure, out)
+
+
+def maps_figure(data_dir: Path, house: str, maps: dict[str, TopoMap], title: str) -> plt.Figure:
+    """The maps side by side over the house's floor plan (Figure 4's picture)."""
     spec, grid = load_house(Path(data_dir) / "envs", house)
     image = _floor_image(spec, grid, Path(data_dir) / "envs")
     rows, cols = grid.shape
     x0, y0 = grid.origin
     extent = (x0, x0 + cols * grid.resolution, y0, y0 + rows * grid.resolution)
-    figure, axes = plt.subplots(1, 2, figsize=(13, 6.5 * rows / cols + 1.0), dpi=110)
-    labels = {"PTM": f"PTM (theta_shortcut {params.theta.shortcut:g}, theta_sparsify "
-                     f"{params.theta.sparsify:g})", "SPTM": "SPTM"}
-    for axis, (name, topo) in zip(axes, maps.items()):
+    figure, axes = plt.subplots(1, len(maps), figsize=(6.5 * len(maps), 6.5 * rows / cols + 1.0), dpi=110,
+                                squeeze=False)
+    for axis, (label, topo) in zip(axes[0], maps.items()):
         axis.imshow(image, origin="lower", extent=extent, interpolation="nearest")
-        _draw(axis, topo, labels[name])
+        _draw(axis, topo, label)
         axis.set_xlabel("x (m)")
-    figure.suptitle(f"{house}: maps from exploration sequence {sequence}, {len(steps)} steps ({components})")
-    return _save(figure, out)
+    figure.suptitle(title)
+    figure.tight_layout()
+    return figure

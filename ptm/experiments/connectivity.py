@@ -1,4 +1,4 @@
-"""Table 2: connectivity of places that are close in space (within r), by one edge and by two hops.
+"""Connectivity experiments (Table 2): connectivity of places that are close in space (within r), by one edge and by two hops.
 
 Pairs are exploration observations (steps more than `memory.min_gap` apart, so temporal neighbours do
 not count) whose true positions are at most r apart; each is mapped to the vertex that stands for it
@@ -10,29 +10,20 @@ map most close pairs collapse into one vertex and the table would measure sparsi
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import networkx as nx
 import numpy as np
 import pandas as pd
 from scipy.spatial import cKDTree
 
-from ptm.config import Params
 from ptm.data.observations import Step
-from ptm.experiments.common import Evaluation, ptm_snapshots, sptm_map
+from ptm.experiments.common import Evaluation, method_maps
+from ptm.experiments.result import units_frame
+from ptm.experiments.spec import ExperimentSpec
 from ptm.memory.graph import TopoMap
-
-RADII_M = (0.2, 0.5, 1.0)
-PAPER = {  # connected pairs (%) at r = 0.2 / 0.5 / 1.0 m
-    "SPTM": (32.3, 21.0, 3.5),
-    "Ours theta_shortcut=0.8": (97.5, 89.0, 78.3),
-    "Ours theta_shortcut=0.9": (96.8, 87.5, 64.2),
-    "Ours theta_shortcut=0.95": (96.3, 81.5, 42.0),
-}
 
 
 def pair_connectivity(topo: TopoMap, steps: list[Step], min_gap: int,
-                      radii: tuple[float, ...] = RADII_M) -> list[dict]:
+                      radii: list[float]) -> list[dict]:
     """For each r: close observation pairs, and the shares that one vertex, an edge or two hops join."""
     xy = np.array([[step.observation.true_pose.x, step.observation.true_pose.y] for step in steps])
     vertices = topo.vertices
@@ -53,36 +44,31 @@ def pair_connectivity(topo: TopoMap, steps: list[Step], min_gap: int,
     return rows
 
 
-def table2(params: Params, data_dir: Path, progress: bool = False) -> pd.DataFrame:
-    """Table 2 as a DataFrame: maps from the longest exploration, pairs pooled over houses and sequences."""
-    evaluation = Evaluation(params, Path(data_dir), progress=progress)
-    length = max(params.explore.lengths)
-    evaluation.expect("table2", params.explore.sequences_per_house * (len(params.memory.shortcut_thresholds) + 1), "map")
+def connectivity(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int]) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """The table (pairs pooled over houses and sequences, maps from the longest exploration) and its units
+    (one block of pairs per house, sequence, method and r)."""
+    params = evaluation.params
+    length = max(lengths)
+    evaluation.expect(spec.name, params.explore.sequences_per_house * len(spec.methods), "map")
     rows = []
-    try:
-        for context in evaluation.houses():
-            for sequence, steps in evaluation.sequences(context):
-                maps = {"SPTM": sptm_map(context, steps[:length], 1.0)}
+    for context in evaluation.houses():
+        for sequence, steps in evaluation.sequences(context):
+            maps = method_maps(context, steps, spec.methods, [length])
+            for method in spec.methods:
+                for row in pair_connectivity(maps[(method.id, length)], steps[:length], params.memory.min_gap,
+                                             spec.radii_m):
+                    rows.append({"method": method.id, "house": context.name, "sequence": sequence, **row})
                 evaluation.advance()
-                for shortcut in params.memory.shortcut_thresholds:
-                    maps[f"Ours theta_shortcut={shortcut:g}"] = ptm_snapshots(context, steps, shortcut, None,
-                                                                              [length])[length]
-                    evaluation.advance()
-                for method, topo in maps.items():
-                    for row in pair_connectivity(topo, steps[:length], params.memory.min_gap):
-                        rows.append({"method": method, "house": context.name, "sequence": sequence, **row})
-    finally:
-        evaluation.close()
     frame = pd.DataFrame(rows)
     table = frame.groupby(["method", "r_m"], sort=False)[["pairs", "same_vertex", "connected", "two_hop"]].sum()
     table = table.reset_index()
     pairs = table["pairs"].where(table["pairs"] > 0)
     for column in ("connected", "same_vertex", "two_hop"):
         table[f"{column}_pct"] = 100.0 * table[column] / pairs
-    table["paper_connected_pct"] = [PAPER.get(method, (None,) * 3)[RADII_M.index(r)]
-                                    for method, r in zip(table["method"], table["r_m"])]
     table["exploration_length"] = length
     table["pairs_min_gap_steps"] = params.memory.min_gap
     table["ptm_map"] = "unsparsified (temporal edges and shortcuts)"
-    table["components"] = evaluation.label
-    return table.drop(columns=["connected", "two_hop", "same_vertex"])
+    units = units_frame([{"method": row.method, "setting": row.r_m, "house": row.house, "unit": str(row.sequence),
+                          "value": 100.0 * row.connected / row.pairs, "n": row.pairs}
+                         for row in frame.itertuples() if row.pairs > 0])
+    return table.drop(columns=["connected", "two_hop", "same_vertex"]), units

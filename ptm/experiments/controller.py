@@ -1,0 +1,82 @@
+"""Controller experiments (Table 5): the local controller with and without the pose hint delta p (section 5.5).
+
+Start and target are frames of the test houses' exploration sequences whose straight distance lies
+within the spec's tolerance of each of its distances (paper: 0.2 m of 0.5, 1, 3 or 5 m) (and at most `oracle.calibration_max_gap_steps` steps apart); the
+hint is the noisy odometry composed between them. Success: within `nav.success_radius_m` of the target
+in `training.c_budget_steps` steps (paper: 0.5 m in 30 steps, 2,000 pairs per test house; here
+`training.table5_pairs_per_house`, spread evenly over the four distances).
+"""
+
+from __future__ import annotations
+
+import zlib
+
+import numpy as np
+import pandas as pd
+
+from ptm.data.observations import load_sequence
+from ptm.experiments.common import Evaluation
+from ptm.experiments.result import units_frame
+from ptm.experiments.spec import ExperimentSpec
+from ptm.models.calibration import odometry_between, rollout
+from ptm.models.components import PoseHint
+from ptm.sim.geometry import Pose
+
+ATTEMPTS = 50  # starts tried per pair before a distance is given up in a sequence
+
+
+def distance_pairs(rows: pd.DataFrame, count: int, centre: float, tolerance: float, max_gap: int,
+                   rng: np.random.Generator) -> list[tuple[int, int]]:
+    """Up to `count` (start, target) steps of a sequence whose straight distance is centre +- tolerance."""
+    xy = rows[["x", "y"]].to_numpy()
+    pairs: list[tuple[int, int]] = []
+    for _ in range(count * ATTEMPTS):
+        if len(pairs) == count:
+            break
+        start = int(rng.integers(len(xy)))
+        lo, hi = max(0, start - max_gap), min(len(xy), start + max_gap + 1)
+        gaps = np.abs(np.hypot(*(xy[lo:hi] - xy[start]).T) - centre)
+        choices = np.flatnonzero(gaps <= tolerance)
+        if len(choices):
+            pairs.append((start, lo + int(rng.choice(choices))))
+    return pairs
+
+
+def controller(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int]) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Success per controller and goal distance, with the pair counts; units: one per rollout."""
+    params = evaluation.params
+    distances = spec.distances_m
+    per_distance = max(1, params.training.table5_pairs_per_house // len(distances))
+    evaluation.expect(spec.name, len(spec.methods) * per_distance * len(distances), "rollout")
+    rows = []
+    for context in evaluation.houses():
+        controllers = {method.id: (context.components.controller(context, hint=method.hint), method.hint)
+                       for method in spec.methods}
+        rng = np.random.default_rng(np.random.SeedSequence(params.seed, spawn_key=(47, zlib.crc32(context.name.encode()))))
+        sequences = params.explore.sequences_per_house
+        for centre in distances:
+            for sequence in range(sequences):
+                frame = load_sequence(context.explore_dir, context.name, sequence)
+                count = len(range(sequence, per_distance, sequences))
+                pairs = distance_pairs(frame, count, centre, spec.tolerance_m, params.oracle.calibration_max_gap_steps,
+                                       rng)
+                for number, (start, end) in enumerate(pairs):
+                    here, there = (Pose(*frame.loc[index, ["x", "y", "theta"]].to_numpy()) for index in (start, end))
+                    for method, (policy, with_hint) in controllers.items():
+                        hint = PoseHint.towards(odometry_between(frame, start, end)) if with_hint else None
+                        reached, steps = rollout(context, policy, here, there, hint, params.training.c_budget_steps,
+                                                 params.nav.success_radius_m, seed=number)
+                        rows.append({"method": method, "distance_m": centre, "house": context.name,
+                                     "sequence": sequence, "pair": number, "straight_m": here.distance(there),
+                                     "reached": reached, "steps": steps})
+                        evaluation.advance()
+    frame = pd.DataFrame(rows)
+    table = frame.groupby(["method", "distance_m"], sort=False).agg(
+        success_pct=("reached", lambda s: 100.0 * s.mean()), pairs=("reached", "size"),
+        mean_steps=("steps", "mean")).reset_index()
+    table["tolerance_m"] = spec.tolerance_m
+    table["budget_steps"] = params.training.c_budget_steps
+    units = units_frame([{"method": row.method, "setting": row.distance_m, "house": row.house,
+                          "unit": f"{row.sequence}/{row.pair}", "value": 100.0 * float(row.reached)}
+                         for row in frame.itertuples()])
+    return table, units

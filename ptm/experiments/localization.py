@@ -1,0 +1,106 @@
+"""Localization experiments (Table 4): localization accuracy (the chosen vertex within 1.5 m), plain and with R cross-checks.
+
+A k-way cross-check rolls the query panorama by k equally spaced angles; a candidate vertex is accepted
+when R's estimates, corrected by the roll, agree within the tolerance (a correct localization aligns in
+every direction). Candidates are tried in order of L; when none agrees, the best-L vertex stands.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+
+from ptm.data.observations import Observation
+from ptm.experiments.common import Evaluation, method_maps
+from ptm.experiments.measures import explored_mask
+from ptm.experiments.result import units_frame
+from ptm.experiments.spec import ExperimentSpec
+from ptm.memory.graph import TopoMap
+from ptm.models.components import Reachability, Rotation
+from ptm.sim.camera import roll
+from ptm.sim.geometry import Pose, wrap_angle
+
+
+def rotated(observation: Observation, angle: float) -> Observation:
+    """The observation after turning in place by `angle` (its panorama and embedding row rolled)."""
+    pose = observation.true_pose
+    panorama = roll(observation.panorama, angle) if observation.panorama is not None else None
+    embedding = observation.embedding
+    if embedding is not None:
+        embedding = np.roll(embedding, -int(round(angle / (2 * math.pi) * len(embedding))), axis=0)
+    return Observation(panorama, Pose(pose.x, pose.y, wrap_angle(pose.theta + angle)), embedding)
+
+
+def localize_checked(topo: TopoMap, reach: Reachability, rotation: Rotation, query: Observation, ways: int,
+                     tolerance: float, candidates: int) -> int:
+    """The best-L vertex whose R estimates agree over `ways` rolls of the query (ways = 1: plain argmax)."""
+    vertices = topo.vertices
+    scores = reach.scores(query, [topo.observations[vertex] for vertex in vertices])
+    order = [vertices[index] for index in np.argsort(-scores, kind="stable")[:candidates]]
+    if ways <= 1:
+        return order[0]
+    angles = [2 * math.pi * k / ways for k in range(ways)]
+    for vertex in order:
+        target = topo.observations[vertex]
+        turned = rotation.rotations([(rotated(query, angle), target) for angle in angles])
+        estimates = [wrap_angle(estimate + angle) for estimate, angle in zip(turned, angles)]
+        if all(abs(wrap_angle(estimate - estimates[0])) <= tolerance for estimate in estimates[1:]):
+            return vertex
+    return order[0]
+
+
+def localization(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int]) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """The table (one row per method and exploration length) and its units (one per query in explored space).
+
+    Queries are lattice nodes at random headings, drawn among the places the exploration prefix has
+    explored (accuracy_pct, the paper's setting as we read it) and over the whole house
+    (accuracy_house_pct); every method answers the same queries. The map's coverage of explored
+    space sits beside them.
+    """
+    params = evaluation.params
+    nav = params.nav
+    evaluation.expect(spec.name, params.explore.sequences_per_house * len(lengths) * len(spec.methods) * 2
+                      * nav.localization_samples, "query")
+    tolerance = math.radians(nav.cross_check_tolerance_deg)
+    rows = []
+    for context in evaluation.houses():
+        nodes = context.truth.lattice.positions
+        for sequence, steps in evaluation.sequences(context):
+            rng = np.random.default_rng(np.random.SeedSequence(params.seed, spawn_key=(37, sequence)))
+            maps = method_maps(context, steps, spec.methods, lengths)
+            for length in lengths:
+                explored = np.flatnonzero(explored_mask(nodes, steps[:length], params.explore.explored_radius_m))
+                picks = {"explored": rng.choice(explored, size=nav.localization_samples),
+                         "house": rng.integers(len(nodes), size=nav.localization_samples)}
+                queries = {space: [context.observe(Pose(*nodes[pick], rng.uniform(-math.pi, math.pi)))
+                                   for pick in chosen] for space, chosen in picks.items()}
+                for method in spec.methods:
+                    topo = maps[(method.id, length)]
+                    reach = context.reach(sptm=method.builder == "sptm")
+                    rotation = context.rotation(seed=sequence)
+                    coverage = context.measures(topo, steps[:length])["coverage_pct"]
+                    for space, chosen in queries.items():
+                        for number, query in enumerate(chosen):
+                            vertex = localize_checked(topo, reach, rotation, query, method.ways, tolerance,
+                                                      nav.cross_check_candidates)
+                            error = topo.observations[vertex].true_pose.distance(query.true_pose)
+                            rows.append({"method": method.id, "length": length, "house": context.name,
+                                         "sequence": sequence, "query": number, "space": space,
+                                         "correct": error <= nav.localization_radius_m, "error_m": error,
+                                         "vertices": len(topo), "coverage_pct": coverage})
+                            evaluation.advance()
+    frame = pd.DataFrame(rows)
+    explored, house = frame[frame["space"] == "explored"], frame[frame["space"] == "house"]
+    table = explored.groupby(["method", "length"], sort=False).agg(
+        accuracy_pct=("correct", lambda s: 100.0 * s.mean()), median_error_m=("error_m", "median"),
+        vertices=("vertices", "mean"), coverage_pct=("coverage_pct", "mean"),
+        queries=("correct", "size")).reset_index()
+    table["accuracy_house_pct"] = house.groupby(["method", "length"], sort=False)["correct"].mean().to_numpy() * 100
+    table["radius_m"] = nav.localization_radius_m
+    table["queries_in"] = "explored space (accuracy_pct); whole house (accuracy_house_pct)"
+    units = units_frame([{"method": row.method, "setting": row.length, "house": row.house,
+                          "unit": f"{row.sequence}/{row.query}", "value": 100.0 * float(row.correct)}
+                         for row in explored.itertuples()])
+    return table, units

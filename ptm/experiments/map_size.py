@@ -1,0 +1,68 @@
+"""Map-size experiments (Figure 5): vertices in memory, and the share of explored space they cover, as exploration grows."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from ptm.data.observations import Step
+from ptm.experiments.common import Evaluation, method_thresholds, ptm_builder
+from ptm.experiments.result import units_frame
+from ptm.experiments.spec import ExperimentSpec
+from ptm.memory.graph import TopoMap
+
+
+def frames_map(steps: list[Step], stride: int) -> TopoMap:
+    """A map of every `stride`-th frame's observation, without edges (for size and coverage only)."""
+    topo = TopoMap("sptm")
+    for index in range(0, len(steps), stride):
+        topo.add_vertex(index, steps[index].observation)
+    return topo
+
+
+def curve_marks(longest: int, marks: int, lengths: list[int]) -> list[int]:
+    """Evenly spaced exploration lengths up to `longest`, with the tables' lengths among them."""
+    return sorted(set(np.linspace(longest / marks, longest, marks).round().astype(int).tolist()) | set(lengths))
+
+
+def map_size(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int]) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Mean and spread of the vertex count and the coverage at each mark, per method; units: one per sequence.
+
+    SPTM's memory is every `sptm_subsampling`-th frame (and one in round(1/keep_fraction) of that when
+    sparsified): its size and coverage follow from the kept frames, without building its shortcuts.
+    """
+    params = evaluation.params
+    marks = curve_marks(params.explore.sequence_length, spec.marks, lengths)
+    strides = {method.id: params.memory.sptm_subsampling * max(1, round(1.0 / method.keep_fraction))
+               for method in spec.methods if method.builder == "sptm"}
+    evaluation.expect(spec.name, params.explore.sequences_per_house * marks[-1], "step")
+    rows = []
+    for context in evaluation.houses():
+        for sequence, steps in evaluation.sequences(context):
+            builders = {method.id: ptm_builder(context, *method_thresholds(params, method))
+                        for method in spec.methods if method.builder == "ptm"}
+            for index, step in enumerate(steps[: marks[-1]], start=1):
+                for builder in builders.values():
+                    builder.add(step)
+                evaluation.advance()
+                if index not in marks:
+                    continue
+                maps = {method: builder.topo for method, builder in builders.items()}
+                maps.update({method: frames_map(steps[:index], stride) for method, stride in strides.items()})
+                for method, topo in maps.items():
+                    measures = context.measures(topo, steps[:index])
+                    rows.append({"method": method, "length": index, "house": context.name, "sequence": sequence,
+                                 "vertices": measures["vertices"], "coverage_pct": measures["coverage_pct"],
+                                 "rooms_without_vertex": measures["rooms_without_vertex"]})
+    frame = pd.DataFrame(rows)
+    grouped = frame.groupby(["method", "length"], sort=False)
+    table = grouped["vertices"].agg(["mean", "std", "min", "max"]).reset_index()
+    table = table.rename(columns={"mean": "vertices_mean", "std": "vertices_std", "min": "vertices_min",
+                                  "max": "vertices_max"})
+    table["coverage_pct"] = grouped["coverage_pct"].mean().to_numpy()
+    table["coverage_min_pct"] = grouped["coverage_pct"].min().to_numpy()
+    table["rooms_without_vertex"] = grouped["rooms_without_vertex"].sum().to_numpy()
+    table["elimination"] = params.memory.elimination
+    units = units_frame([{"method": row.method, "setting": row.length, "house": row.house, "unit": str(row.sequence),
+                          "value": float(row.vertices)} for row in frame.itertuples()])
+    return table, units

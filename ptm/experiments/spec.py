@@ -1,0 +1,140 @@
+"""Experiments as data: `experiments/<name>.yaml` says which evaluator runs, on which methods and settings.
+
+A method has a stable `id` (metric keys, the paper's numbers and sweeps refer to it) and a display
+`label`; its builder and thresholds say what it is. A threshold left out takes the components' value
+from params (`thresholds.<components>`), so one spec serves oracle and learned runs. The experiments
+live beside params.yaml (`experiments/`), and so does `reports/paper.yaml`.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+EVALUATORS = ("navigation", "connectivity", "localization", "controller", "map_size", "maps")
+BUILDERS = {"navigation": ("ptm", "sptm"), "connectivity": ("ptm", "sptm"), "localization": ("ptm", "sptm"),
+            "controller": ("c",), "map_size": ("ptm", "sptm"), "maps": ("ptm", "sptm")}
+
+
+class SpecError(ValueError):
+    """An experiment or paper file that does not fit its schema (one line: file, key, what was expected)."""
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class MethodSpec(_Strict):
+    """One row family of a table: a map builder (or controller) and its thresholds."""
+
+    id: str = Field(pattern=r"^[a-z][a-z0-9_]*$", description="stable key: metrics, paper numbers, sweeps")
+    label: str = Field(min_length=1, description="what the report and the CSV call it")
+    builder: Literal["ptm", "sptm", "c"]
+    shortcut: float | None = Field(default=None, gt=0.0, lt=1.0, description="theta_shortcut (default: params)")
+    sparsify: float | None = Field(default=None, gt=0.0, lt=1.0, description="theta_sparsify (default: params)")
+    unsparsified: bool = Field(default=False, description="PTM with every observation kept (Table 2)")
+    keep_fraction: float = Field(default=1.0, gt=0.0, le=1.0, description="SPTM: share of its memory kept")
+    ways: int = Field(default=1, ge=1, description="localization: k-way cross-check with R (1: none)")
+    hint: bool = Field(default=True, description="controller: with the pose hint delta p")
+
+
+class ExperimentSpec(_Strict):
+    """One table or figure of the paper."""
+
+    name: str
+    title: str
+    evaluator: Literal["navigation", "connectivity", "localization", "controller", "map_size", "maps"]
+    paper: str = Field(description="where in the paper it comes from")
+    key: Literal["length", "r_m", "distance_m"] = Field(description="the column that varies along a row family")
+    headline: str = Field(description="the column compared with the paper")
+    higher_is_better: bool = True
+    scenes: Literal["test"] | list[str] = Field(default="test", description="a split or house names (meshes too)")
+    methods: list[MethodSpec] = Field(min_length=1)
+    lengths: list[int] | None = Field(default=None, description="exploration lengths (default: explore.lengths)")
+    summary: Literal["success", "relative_path"] = "success"
+    reference: str | None = Field(default=None, description="relative_path: the method others are relative to")
+    radii_m: list[float] = Field(default=[0.2, 0.5, 1.0])
+    distances_m: list[float] = Field(default=[0.5, 1.0, 3.0, 5.0])
+    tolerance_m: float = Field(default=0.2, gt=0.0)
+    marks: int = Field(default=20, ge=2, description="map_size: points on the curve")
+
+    def method(self, method_id: str) -> MethodSpec:
+        """The method with this id."""
+        for method in self.methods:
+            if method.id == method_id:
+                return method
+        raise KeyError(f"{self.name}: no method {method_id!r}")
+
+
+def experiments_dir(params_path: str | Path) -> Path:
+    """`experiments/` beside the params file."""
+    return Path(params_path).resolve().parent / "experiments"
+
+
+def experiment_names(folder: str | Path) -> list[str]:
+    """Every experiment in `folder`, by file stem."""
+    return sorted(path.stem for path in Path(folder).glob("*.yaml"))
+
+
+def _location(loc: tuple) -> str:
+    out = ""
+    for part in loc:
+        out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
+    return out
+
+
+def spec_error(path: Path, exc: ValidationError) -> SpecError:
+    """The first schema error as one line: file, key, what was wrong."""
+    error = exc.errors()[0]
+    got = error.get("input")
+    shown = "" if isinstance(got, (dict, list)) else f" (got {got!r})"
+    message = "unknown field" if error["type"] == "extra_forbidden" else error["msg"]
+    return SpecError(f"{path}: {_location(tuple(error['loc']))}: {message}{shown}")
+
+
+def read_yaml(path: Path, what: str) -> dict:
+    """A YAML mapping, with errors that name the file."""
+    try:
+        raw = yaml.safe_load(path.read_text())
+    except FileNotFoundError:
+        raise SpecError(f"{path}: no such {what}") from None
+    except yaml.YAMLError as exc:
+        raise SpecError(f"{path}: not valid YAML: {' '.join(str(exc).split())}") from None
+    if not isinstance(raw, dict):
+        raise SpecError(f"{path}: expected a mapping at the top level")
+    return raw
+
+
+def load_experiment(path: str | Path) -> ExperimentSpec:
+    """Read and check one experiment file; every problem is one line naming the file and key."""
+    path = Path(path)
+    raw = read_yaml(path, "experiment (see experiments/ for the shipped ones)")
+    raw.setdefault("name", path.stem)
+    try:
+        spec = ExperimentSpec.model_validate(raw)
+    except ValidationError as exc:
+        raise spec_error(path, exc) from None
+    for index, method in enumerate(spec.methods):
+        if method.builder not in BUILDERS[spec.evaluator]:
+            raise SpecError(f"{path}: methods[{index}].builder: {spec.evaluator} takes "
+                            f"{' or '.join(BUILDERS[spec.evaluator])} (got {method.builder!r})")
+    ids = [method.id for method in spec.methods]
+    if len(set(ids)) != len(ids):
+        raise SpecError(f"{path}: methods: ids must be unique (got {ids})")
+    if spec.summary == "relative_path" and spec.reference not in ids:
+        raise SpecError(f"{path}: reference: expected one of the method ids {ids} (got {spec.reference!r})")
+    return spec
+
+
+def find_experiment(name_or_path: str, folder: str | Path) -> ExperimentSpec:
+    """An experiment by name (a file of `folder`) or by path."""
+    candidate = Path(name_or_path)
+    if candidate.suffix in (".yaml", ".yml"):
+        return load_experiment(candidate)
+    path = Path(folder) / f"{name_or_path}.yaml"
+    if not path.is_file():
+        raise SpecError(f"{path}: no such experiment (known: {', '.join(experiment_names(folder)) or 'none'})")
+    return load_experiment(path)

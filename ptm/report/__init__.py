@@ -1,0 +1,1 @@
+"""The generated report: MLflow runs back into the paper's tables, figures and claims."""

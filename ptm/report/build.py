@@ -1,0 +1,196 @@
+"""`ptm report`: the paper's tables, figures and claims rebuilt from MLflow, with the paper's numbers beside ours.
+
+Everything comes from the tracking store (`collect`): tables, units and figures are run artifacts,
+curves are metric histories. Only the paper's own numbers and claims come from `reports/paper.yaml`.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+from pathlib import Path
+
+import pandas as pd
+
+from ptm.experiments.paper import Paper
+from ptm.experiments.result import setting_label
+from ptm.report.collect import EvaluationRun, Record, collect, metric_curve
+from ptm.report.differences import CHOICES, SCALE, description, evaluator_reading
+from ptm.report.document import Block, Heading, Image, Paragraph, Table, write_html, write_markdown
+from ptm.report.stats import cell_intervals, decide
+
+ORDER = ("table1", "table2", "table3", "table4", "table5", "figure4", "figure5")
+TITLE = "Factoring Metrics into Panoramic Topological Memory for Navigation: reproduction report"
+
+
+def _png(figure) -> bytes:
+    import matplotlib.pyplot as plt
+
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png")
+    plt.close(figure)
+    return buffer.getvalue()
+
+
+def _number(value: float | None, digits: int = 1) -> str:
+    return "" if value is None or (isinstance(value, float) and math.isnan(value)) else f"{value:.{digits}f}"
+
+
+def comparison(runs: list[EvaluationRun], paper: Paper) -> pd.DataFrame:
+    """Method x setting: the paper's number, then ours, its 95% CI and n for each run (components)."""
+    spec = runs[0].spec
+    labels = {method["id"]: method["label"] for method in spec["methods"]}
+    key = spec["key"]
+    cells = {run.components: cell_intervals(run.units).set_index(["method", "setting"]) for run in runs}
+    rows = []
+    for method in labels:
+        settings = sorted({float(setting) for run in runs for setting in
+                           run.table.loc[run.table["method"] == method, key]})
+        for setting in settings:
+            row = {"method": labels[method], key: setting_label(setting),
+                   "paper": _number(paper.value(spec["name"], method, setting))}
+            for run in runs:
+                table = run.table[(run.table["method"] == method) & (run.table[key].astype(float) == setting)]
+                ours = float(table[spec["headline"]].iloc[0]) if len(table) else None
+                cell = cells[run.components].loc[(method, setting)] if (method, setting) in cells[run.components].index \
+                    else None
+                row[f"ours ({run.components})"] = _number(ours)
+                row[f"95% CI ({run.components})"] = ("" if cell is None or math.isnan(cell["ci_low"])
+                                                     else f"{cell['ci_low']:.1f} to {cell['ci_high']:.1f}")
+                row[f"n ({run.components})"] = "" if cell is None else str(int(cell["n"]))
+            rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def claims_table(record: Record, paper: Paper) -> pd.DataFrame:
+    """Each claim of the paper, decided per components from our intervals."""
+    components = sorted({run.components for run in record.evaluations})
+    rows = []
+    for claim in paper.claims:
+        row = {"claim": claim.text, "table": claim.experiment}
+        for label in components:
+            run = next((run for run in record.runs_of(claim.experiment) if run.components == label), None)
+            verdict = decide(claim, run.units if run else None, run.spec.get("higher_is_better", True) if run else True)
+            row[label] = verdict.status
+            row[f"evidence ({label})"] = verdict.detail
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def curve_figure(record: Record, runs: list[EvaluationRun], metric: str, ylabel: str, title: str):
+    """One line per method and components from the runs' metric histories (step = exploration length)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, axes = plt.subplots(figsize=(8, 4), dpi=110)
+    for run in runs:
+        for method in run.spec["methods"]:
+            curve = metric_curve(record.uri, run.run_id, f"{run.spec['name']}.{method['id']}.{metric}")
+            if curve:
+                steps, values = zip(*curve)
+                axes.plot(steps, values, marker="o", markersize=3, label=f"{method['label']} ({run.components})")
+    axes.set_xlabel("exploration length (steps)")
+    axes.set_ylabel(ylabel)
+    axes.set_title(title)
+    axes.legend(fontsize=7)
+    figure.tight_layout()
+    return figure
+
+
+def training_figure(record: Record):
+    """Each network's training loss against its step, from MLflow."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    curves = [run for run in record.training if run.curve]
+    columns = min(4, len(curves))
+    rows = math.ceil(len(curves) / columns)
+    figure, axes = plt.subplots(rows, columns, figsize=(3.2 * columns, 2.6 * rows), dpi=110, squeeze=False)
+    for axis, run in zip(axes.flat, curves):
+        steps, values = zip(*run.curve)
+        axis.plot(steps, values, linewidth=1)
+        axis.set_title(f"{run.network} ({run.metric})", fontsize=8)
+        axis.set_xlabel("step", fontsize=7)
+        axis.tick_params(labelsize=7)
+    for axis in list(axes.flat)[len(curves):]:
+        axis.axis("off")
+    figure.tight_layout()
+    return figure
+
+
+def _experiment_blocks(record: Record, name: str, paper: Paper) -> list[Block]:
+    runs = record.runs_of(name)
+    spec = runs[0].spec
+    source = paper.experiments[name].source if name in paper.experiments else f"{spec['paper']} (a figure)"
+    blocks: list[Block] = [Heading(2, spec["title"]),
+                           Paragraph(f"Paper: {source}. Ours: {spec['headline']} by {spec['key']}, from MLflow runs "
+                                     + ", ".join(f"{run.run_id} ({run.components})" for run in runs) + "."),
+                           Paragraph(evaluator_reading(spec["evaluator"]))]
+    if spec["evaluator"] != "maps":
+        blocks.append(Table(comparison(runs, paper)))
+    if spec["evaluator"] == "map_size":
+        for metric, ylabel in (("vertices_mean", "vertices in memory"), ("coverage_pct", "coverage of explored space (%)")):
+            blocks.append(Image(f"{name}-{metric}.png", _png(curve_figure(record, runs, metric, ylabel, spec["title"])),
+                                f"{spec['title']}: {ylabel} (MLflow metric history)"))
+    elif spec["key"] == "length" and spec["evaluator"] == "navigation" and spec.get("summary") == "success":
+        blocks.append(Image(f"{name}-success.png", _png(curve_figure(record, runs, "success_pct", "success (%)",
+                                                                      spec["title"])),
+                            f"{spec['title']}: success against exploration length (MLflow metric history)"))
+    for run in runs:
+        for figure_name, png in sorted(run.figures.items()):
+            if spec["evaluator"] != "map_size":
+                blocks.append(Image(f"{run.components.split()[0]}-{figure_name}", png,
+                                    f"{figure_name} ({run.components})"))
+    return blocks
+
+
+def _differences(record: Record) -> list[Block]:
+    first = record.evaluations[0]
+    rows = [{"parameter": key, "value": first.params.get(key, ""), "what it is": description(key)}
+            for key in CHOICES]
+    kinds = sorted({run.components for run in record.evaluations})
+    return [Heading(2, "Where we differ"), Paragraph(SCALE),
+            Paragraph(f"Noise: {description('motion.actuation_sigma_xy_m')}; odometry likewise "
+                      f"({first.params.get('motion.odometry_sigma_xy_m', '')} m, "
+                      f"{first.params.get('motion.odometry_sigma_theta_deg', '')} degrees)."),
+            Paragraph("Components in this report: " + "; ".join(kinds) + ". Oracle rows are upper bounds: each "
+                      "oracle is as limited as the network it stands for (ptm/models/oracles.py)."),
+            Table(pd.DataFrame(rows)),
+            Paragraph("How each table reads the paper where it is silent: under each table above.")]
+
+
+def build_blocks(record: Record, paper: Paper) -> list[Block]:
+    """The whole report."""
+    commits = sorted({run.tags.get("git_commit", "") for run in record.evaluations})
+    profiles = sorted({run.tags.get("profile", "") for run in record.evaluations})
+    blocks: list[Block] = [
+        Heading(1, TITLE),
+        Paragraph(f"Profile {', '.join(profiles)}; git commit {', '.join(commits)}; MLflow store {record.uri}. "
+                  "Every number below is read back from MLflow; the paper's numbers come from reports/paper.yaml. "
+                  "Intervals: 95% bootstrap over episodes (queries, pairs, sequences), resampled within houses."),
+        Heading(2, "The paper's claims"), Table(claims_table(record, paper))]
+    names = [name for name in ORDER if record.runs_of(name)]
+    names += sorted({run.experiment for run in record.evaluations} - set(names))
+    for name in names:
+        blocks += _experiment_blocks(record, name, paper)
+    if any(run.curve for run in record.training):
+        blocks += [Heading(2, "Training curves"),
+                   Image("training.png", _png(training_figure(record)), "training loss per network (MLflow)"),
+                   Paragraph("Training runs: " + ", ".join(f"{run.network} {run.run_id}" for run in record.training))]
+    return blocks + _differences(record)
+
+
+def write_report(profile: str, paper: Paper, out_dir: Path, uri: str | None = None) -> dict[str, str]:
+    """Write `report.md` (figures beside it) and a self-contained `report.html` into `out_dir`."""
+    record = collect(profile, uri)
+    blocks = build_blocks(record, paper)
+    out_dir = Path(out_dir)
+    markdown, page = out_dir / "report.md", out_dir / "report.html"
+    write_markdown(blocks, markdown)
+    write_html(blocks, page, TITLE)
+    return {"markdown": str(markdown), "html": str(page), "experiments": str(len({r.experiment for r in record.evaluations})),
+            "runs": str(len(record.evaluations))}

@@ -1,0 +1,121 @@
+"""What the report knows, read from MLflow alone: the latest evaluation run of each experiment per components,
+its table, units, spec and figures (artifacts), its curves (metric history), and the training runs."""
+
+from __future__ import annotations
+
+import io
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from ptm.tracking.runs import EXPERIMENT, tracking_uri
+
+LOSS_METRICS = ("train_loss_step", "train_loss")
+
+
+@dataclass
+class EvaluationRun:
+    """One `evaluate@<experiment>` run as the report uses it."""
+
+    experiment: str
+    components: str
+    run_id: str
+    tags: dict[str, str]
+    params: dict[str, str]
+    spec: dict[str, Any]
+    table: pd.DataFrame
+    units: pd.DataFrame
+    figures: dict[str, bytes] = field(default_factory=dict)
+
+
+@dataclass
+class TrainingRun:
+    """One `train@<network>` run: its loss curve (step, value) and its tags."""
+
+    network: str
+    run_id: str
+    metric: str
+    curve: list[tuple[int, float]]
+    tags: dict[str, str]
+
+
+@dataclass
+class Record:
+    """Everything the report reads."""
+
+    uri: str
+    evaluations: list[EvaluationRun]
+    training: list[TrainingRun]
+
+    def runs_of(self, experiment: str) -> list[EvaluationRun]:
+        """The experiment's runs, oracle components first."""
+        return sorted((run for run in self.evaluations if run.experiment == experiment),
+                      key=lambda run: (run.tags.get("components_kind") != "oracle", run.components))
+
+
+def _text(client: Any, run_id: str, path: str) -> str:
+    with tempfile.TemporaryDirectory() as folder:
+        return Path(client.download_artifacts(run_id, path, folder)).read_text()
+
+
+def _figures(client: Any, run_id: str) -> dict[str, bytes]:
+    out = {}
+    with tempfile.TemporaryDirectory() as folder:
+        for entry in client.list_artifacts(run_id, "figures"):
+            out[Path(entry.path).name] = Path(client.download_artifacts(run_id, entry.path, folder)).read_bytes()
+    return out
+
+
+def collect(profile: str, uri: str | None = None) -> Record:
+    """The latest run of every evaluation (per experiment and components) and training stage of `profile`."""
+    import json
+
+    from mlflow.tracking import MlflowClient
+
+    uri = uri or tracking_uri()
+    os.environ.setdefault("MLFLOW_ENABLE_ARTIFACTS_PROGRESS_BAR", "false")
+    client = MlflowClient(tracking_uri=uri)
+    experiment = client.get_experiment_by_name(EXPERIMENT)
+    if experiment is None:
+        raise ValueError(f"{uri}: no MLflow experiment {EXPERIMENT!r} (run `dvc repro` or `ptm evaluate` first)")
+    runs = client.search_runs([experiment.experiment_id], filter_string=f"tags.profile = '{profile}'",
+                              order_by=["attributes.start_time DESC"], max_results=5000)
+    evaluations, training, seen = [], [], set()
+    for run in runs:
+        tags, stage = run.data.tags, run.data.tags.get("stage", "")
+        if run.info.status != "FINISHED":
+            continue
+        if stage.startswith("evaluate@"):
+            key = (stage, tags.get("components"))
+            if key in seen:
+                continue
+            seen.add(key)
+            name = stage.split("@", 1)[1]
+            run_id = run.info.run_id
+            evaluations.append(EvaluationRun(
+                name, tags.get("components", ""), run_id, dict(tags), dict(run.data.params),
+                json.loads(_text(client, run_id, f"spec/{name}.json")),
+                pd.read_csv(io.StringIO(_text(client, run_id, f"tables/{name}.csv"))),
+                pd.read_csv(io.StringIO(_text(client, run_id, f"units/{name}.csv")), dtype={"unit": str}),
+                _figures(client, run.info.run_id)))
+        elif stage.startswith("train@") and stage not in seen:
+            seen.add(stage)
+            metric = next((name for name in LOSS_METRICS if name in run.data.metrics), None)
+            curve = ([(point.step, point.value) for point in client.get_metric_history(run.info.run_id, metric)]
+                     if metric else [])
+            training.append(TrainingRun(stage.split("@", 1)[1], run.info.run_id, metric or "", sorted(curve),
+                                        dict(tags)))
+    if not evaluations:
+        raise ValueError(f"{uri}: no finished evaluation runs for profile {profile!r} (run `dvc repro` first)")
+    return Record(uri, evaluations, sorted(training, key=lambda run: run.network))
+
+
+def metric_curve(uri: str, run_id: str, key: str) -> list[tuple[int, float]]:
+    """A metric's history as (step, value), by step."""
+    from mlflow.tracking import MlflowClient
+
+    return sorted((point.step, point.value) for point in MlflowClient(tracking_uri=uri).get_metric_history(run_id, key))

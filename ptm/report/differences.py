@@ -1,0 +1,38 @@
+"""Where we differ from the paper: the scale, the noise reading and the parameters that carry a choice.
+
+A parameter's explanation is its schema description (ptm.config), its value the one the run logged;
+each evaluator's reading of its table is its module's docstring. Nothing here restates either.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+from ptm.config import Params
+
+SCALE = ("Simulator: procedurally generated houses rendered with pybullet's TinyRenderer, not Gibson / "
+         "Stanford2D3DS reconstructions; houses, sequences, episodes and networks are smaller than the "
+         "paper's on the CPU profiles (the `paper` profile restores its sizes).")
+
+CHOICES = ("components", "world.test_houses", "explore.sequences_per_house", "nav.episodes_per_house",
+           "nav.goal_distance_m", "nav.step_budget", "nav.localization_samples", "nav.weight", "nav.mix",
+           "nav.cross_check_tolerance_deg", "memory.elimination", "memory.min_gap", "motion.actuation_sigma_xy_m",
+           "motion.odometry_sigma_xy_m", "networks.embedding", "networks.heading_bins", "training.encoder",
+           "training.l_label_pairs", "training.l_pretrain_samples", "training.table5_pairs_per_house",
+           "oracle.l_curve", "oracle.r_overlap_m", "oracle.c_sight_m")
+
+
+def description(key: str) -> str:
+    """A parameter's schema description (`section.key`)."""
+    model: Any = Params
+    parts = key.split(".")
+    for part in parts[:-1]:
+        model = model.model_fields[part].annotation
+    return model.model_fields[parts[-1]].description or ""
+
+
+def evaluator_reading(evaluator: str) -> str:
+    """The evaluator module's docstring, joined into one paragraph per blank line."""
+    doc = importlib.import_module(f"ptm.experiments.{evaluator}").__doc__ or ""
+    return "\n\n".join(" ".join(block.split()) for block in doc.strip().split("\n\n"))

@@ -1,0 +1,133 @@
+"""Bootstrap intervals over an evaluation's units, resampled within houses, and the paper's claims decided from them.
+
+Units of one cell (method, setting) are resampled with replacement inside each house, so every
+resample keeps each house's share of the episodes (a stratified bootstrap: with two test houses, a
+bootstrap over houses would have two clusters to draw from). A unit that stands for a block of `n`
+binary outcomes (Table 2's pairs of one sequence) is resampled as Binomial(n, its share). Intervals
+are the 2.5 and 97.5 percentiles of `RESAMPLES` resamples, seeded.
+"""
+
+from __future__ import annotations
+
+import zlib
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from ptm.experiments.paper import Claim
+
+RESAMPLES = 2000
+LEVEL = 0.95
+HOLDS, FAILS, UNMEASURED = "holds", "does not hold", "not measured"
+
+
+def _cell(units: pd.DataFrame, method: str, setting: float) -> pd.DataFrame:
+    return units[(units["method"] == method) & np.isclose(units["setting"].astype(float), float(setting))]
+
+
+def resample_means(cell: pd.DataFrame, rng: np.random.Generator, resamples: int = RESAMPLES) -> np.ndarray:
+    """`resamples` bootstrap means of one cell's units (weighted by n), stratified by house."""
+    totals, weights = np.zeros(resamples), 0.0
+    for _, rows in cell.groupby("house", sort=True):
+        values, counts = rows["value"].to_numpy(float), rows["n"].to_numpy(int)
+        if (counts > 1).any():
+            successes = rng.binomial(counts, np.clip(values / 100.0, 0.0, 1.0), size=(resamples, len(rows)))
+            totals += 100.0 * successes.sum(axis=1)
+            weights += counts.sum()
+        else:
+            picks = rng.integers(len(rows), size=(resamples, len(rows)))
+            totals += values[picks].sum(axis=1)
+            weights += len(rows)
+    return totals / weights if weights else np.full(resamples, np.nan)
+
+
+def interval(samples: np.ndarray) -> tuple[float, float]:
+    """The central LEVEL percentile interval."""
+    if np.isnan(samples).all():
+        return float("nan"), float("nan")
+    tail = 100.0 * (1.0 - LEVEL) / 2.0
+    low, high = np.nanpercentile(samples, [tail, 100.0 - tail])
+    return float(low), float(high)
+
+
+def cell_intervals(units: pd.DataFrame, seed: int = 0) -> pd.DataFrame:
+    """method, setting, mean, ci_low, ci_high, n for every cell of an evaluation's units."""
+    rows = []
+    for (method, setting), cell in units.groupby(["method", "setting"], sort=False):
+        rng = np.random.default_rng([seed, zlib.crc32(str(method).encode()), int(round(float(setting) * 1000))])
+        low, high = interval(resample_means(cell, rng))
+        mean = float((cell["value"] * cell["n"]).sum() / cell["n"].sum())
+        rows.append({"method": method, "setting": float(setting), "mean": mean, "ci_low": low, "ci_high": high,
+                     "n": int(cell["n"].sum())})
+    return pd.DataFrame(rows, columns=["method", "setting", "mean", "ci_low", "ci_high", "n"])
+
+
+def growth_samples(units: pd.DataFrame, method: str, rng: np.random.Generator) -> np.ndarray:
+    """Bootstrap ratios of mean vertices at the longest length to those at (about) half of it, resampling
+    exploration sequences within houses (both lengths from the same resample)."""
+    rows = units[units["method"] == method]
+    settings = np.sort(rows["setting"].astype(float).unique())
+    if len(settings) < 2:
+        return np.full(RESAMPLES, np.nan)
+    last = settings[-1]
+    half = settings[np.argmin(np.abs(settings - last / 2.0))]
+    table = rows.pivot_table(index=["house", "unit"], columns="setting", values="value", aggfunc="first")
+    ends, middles = np.zeros(RESAMPLES), np.zeros(RESAMPLES)
+    for _, block in table.groupby(level="house"):
+        picks = rng.integers(len(block), size=(RESAMPLES, len(block)))
+        ends += block[last].to_numpy()[picks].sum(axis=1)
+        middles += block[half].to_numpy()[picks].sum(axis=1)
+    return ends / middles
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """A claim's outcome on one set of runs, with the evidence."""
+
+    status: str
+    detail: str
+
+
+def _format_interval(low: float, high: float) -> str:
+    return f"[{low:+.1f}, {high:+.1f}]"
+
+
+def decide(claim: Claim, units: pd.DataFrame | None, higher_is_better: bool, seed: int = 0) -> Verdict:
+    """Decide one claim from an evaluation's units (None: the experiment did not run)."""
+    if units is None or units.empty:
+        return Verdict(UNMEASURED, f"no {claim.experiment} run")
+    methods = set(units["method"])
+    if not {claim.first, claim.second} <= methods:
+        return Verdict(UNMEASURED, f"{claim.experiment} has no {claim.first!r} or {claim.second!r} rows")
+    rng = np.random.default_rng(seed)
+    if claim.kind == "slower_growth":
+        first, second = growth_samples(units, claim.first, rng), growth_samples(units, claim.second, rng)
+        low, high = interval(second - first)
+        if np.isnan(low):
+            return Verdict(UNMEASURED, "fewer than two exploration lengths")
+        status = HOLDS if low > 0 else FAILS
+        return Verdict(status, f"growth from half to full length: {claim.first} x{np.nanmean(first):.2f}, "
+                               f"{claim.second} x{np.nanmean(second):.2f}; difference {_format_interval(low, high)}")
+    measured = sorted(set(units.loc[units["method"] == claim.first, "setting"].astype(float))
+                      & set(units.loc[units["method"] == claim.second, "setting"].astype(float)))
+    settings = measured if claim.at is None else [s for s in claim.at if any(np.isclose(s, measured))]
+    if not settings:
+        return Verdict(UNMEASURED, f"none of the settings {claim.at} was measured")
+    sign = 1.0 if higher_is_better else -1.0
+    parts, shown, reversed_at = [], 0, []
+    for setting in settings:
+        first = resample_means(_cell(units, claim.first, setting), rng)
+        second = resample_means(_cell(units, claim.second, setting), rng)
+        low, high = interval(sign * (first - second))
+        if np.isnan(low):
+            return Verdict(UNMEASURED, f"no units at {setting:g}")
+        shown += low > 0
+        if high < 0:
+            reversed_at.append(f"{setting:g}")
+        parts.append(f"{setting:g}: {sign * (np.nanmean(first) - np.nanmean(second)):+.1f} {_format_interval(low, high)}")
+    detail = f"{claim.first} over {claim.second}, advantage (95% CI) at " + "; ".join(parts)
+    if shown == len(settings):
+        return Verdict(HOLDS, detail)
+    why = f"reversed at {', '.join(reversed_at)}" if reversed_at else "elsewhere the interval includes 0"
+    return Verdict(FAILS, f"{detail} (shown at {shown} of {len(settings)} settings; {why})")

@@ -1,0 +1,149 @@
+"""The report: bootstrap intervals within houses, claims decided from known inputs, and a report rebuilt
+from a real MLflow store (rendered in headless Chromium where it is installed; CI installs it)."""
+
+import base64
+import os
+import re
+import shutil
+import subprocess
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from ptm.cli import main
+from ptm.experiments.paper import Claim, load_paper
+from ptm.experiments.result import units_frame
+from ptm.report.stats import FAILS, HOLDS, UNMEASURED, cell_intervals, decide, resample_means
+from tests.conftest import REPO
+
+
+def _units(method, share, episodes=40, houses=("a", "b"), settings=(500.0,)):
+    rng = np.random.default_rng(len(method))
+    return units_frame([{"method": method, "setting": setting, "house": house, "unit": f"{index}",
+                         "value": 100.0 * float(rng.random() < share)}
+                        for setting in settings for house in houses for index in range(episodes)])
+
+
+def _claim(kind="better", **fields):
+    return Claim(**{"id": "x", "text": "x", "experiment": "table1", "kind": kind, "first": "ptm", "second": "sptm",
+                    **fields})
+
+
+def test_bootstrap_resamples_within_houses():
+    units = units_frame([{"method": "m", "setting": 1.0, "house": house, "unit": str(index), "value": value}
+                         for house, value in (("a", 100.0), ("b", 0.0)) for index in range(10)])
+    means = resample_means(units, np.random.default_rng(0))
+    assert np.allclose(means, 50.0)  # each house keeps its 10 units: no resample can tilt towards one house
+    blocks = units_frame([{"method": "m", "setting": 1.0, "house": "a", "unit": "0", "value": 30.0, "n": 1000}])
+    low, high = cell_intervals(blocks).loc[0, ["ci_low", "ci_high"]]
+    assert 25 < low < 30 < high < 35  # a block of 1000 binary outcomes at 30 %: binomial width
+
+
+def test_claims_are_decided_from_the_intervals():
+    clear = pd.concat([_units("ptm", 0.9), _units("sptm", 0.2)])
+    assert decide(_claim(), clear, higher_is_better=True).status == HOLDS
+    assert decide(_claim(), clear, higher_is_better=False).status == FAILS  # the same numbers, lower is better
+    reversed_ = pd.concat([_units("ptm", 0.1), _units("sptm", 0.8)])
+    verdict = decide(_claim(), reversed_, higher_is_better=True)
+    assert verdict.status == FAILS and "reversed at 500" in verdict.detail
+    close = pd.concat([_units("ptm", 0.5, episodes=5), _units("sptm", 0.45, episodes=5)])
+    assert decide(_claim(), close, higher_is_better=True).status == FAILS  # not shown: the interval includes 0
+    assert decide(_claim(), None, True).status == UNMEASURED
+    assert decide(_claim(at=[1000.0]), clear, True).status == UNMEASURED  # a setting that was not run
+    assert decide(_claim(second="nobody"), clear, True).status == UNMEASURED
+
+
+def test_map_growth_claim_compares_growth_from_half_to_full_length():
+    rows = []
+    for house in ("a", "b"):
+        for sequence in range(3):
+            for length in (100.0, 200.0):
+                rows.append({"method": "ptm", "setting": length, "house": house, "unit": str(sequence),
+                             "value": 20.0 + sequence + (1.0 if length == 200 else 0.0)})
+                rows.append({"method": "sptm", "setting": length, "house": house, "unit": str(sequence),
+                             "value": length / 4 + sequence})
+    units = units_frame(rows)
+    assert decide(_claim("slower_growth"), units, False).status == HOLDS
+    swapped = units.assign(method=units["method"].map({"ptm": "sptm", "sptm": "ptm"}))
+    assert decide(_claim("slower_growth"), swapped, False).status == FAILS
+
+
+def test_every_claim_of_the_paper_file_names_a_shipped_experiment_and_its_methods():
+    from ptm.experiments.spec import experiment_names, load_experiment
+
+    paper = load_paper(REPO / "reports" / "paper.yaml")
+    names = experiment_names(REPO / "experiments")
+    for claim in paper.claims:
+        assert claim.experiment in names, claim.id
+        ids = {method.id for method in load_experiment(REPO / "experiments" / f"{claim.experiment}.yaml").methods}
+        assert {claim.first, claim.second} <= ids, claim.id
+    for experiment, table in paper.experiments.items():
+        ids = {method.id for method in load_experiment(REPO / "experiments" / f"{experiment}.yaml").methods}
+        assert set(table.values) <= ids, experiment
+
+
+@pytest.fixture(scope="module")
+def report(micro_world, tmp_path_factory):
+    """table5, table2 and figure5 on oracle components logged to a fresh sqlite MLflow store, then `ptm report`."""
+    work = tmp_path_factory.mktemp("report")
+    uri = f"sqlite:///{work / 'mlflow.db'}"
+    common = ["--params", str(REPO / "params.yaml"), "--profile", "micro", "--data", str(micro_world["root"]),
+              "--tracking-uri", uri, "--quiet"]
+    cwd = os.getcwd()
+    os.chdir(work)
+    try:
+        for experiment in ("table5", "table2", "figure5"):
+            assert main(["evaluate", experiment, *common, "--set", "components=oracle"]) == 0
+        assert main(["report", *common, "--out", str(work / "reports")]) == 0
+    finally:
+        os.chdir(cwd)
+    return {"dir": work / "reports", "uri": uri}
+
+
+def test_report_is_rebuilt_from_mlflow_alone(report):
+    from mlflow.tracking import MlflowClient
+
+    client = MlflowClient(tracking_uri=report["uri"])
+    runs = client.search_runs([client.get_experiment_by_name("ptm").experiment_id])
+    markdown = (report["dir"] / "report.md").read_text()
+    for run in runs:
+        assert run.info.run_id in markdown  # provenance: every evaluation run is cited
+        assert run.data.tags["stage"].startswith("evaluate@") and run.data.tags["git_commit"]
+    table5 = next(run for run in runs if run.data.tags["stage"] == "evaluate@table5")
+    success = table5.data.metrics["table5.c.success_pct.distance_m_0.5"]
+    assert re.search(rf"\| C \| 0.5 \| 97.9 \| {success:.1f} \| [0-9.]+ to [0-9.]+ \| \d+ \|", markdown), markdown
+    figure5 = next(run for run in runs if run.data.tags["stage"] == "evaluate@figure5")
+    curve = client.get_metric_history(figure5.info.run_id, "figure5.sptm.vertices_mean")
+    assert len(curve) >= 10 and sorted(point.step for point in curve)[-1] == 300  # one metric, step = length
+    assert re.search(r"the pose hint delta p helps C at 3 and 5 m \| table5 \| (holds|does not hold) \| c over c_no_hint",
+                     markdown)
+    assert "PTM navigates more successfully than SPTM at every exploration length | table1 | not measured" in markdown
+    assert "## Where we differ" in markdown and "| nav.step_budget | 300 |" in markdown
+    page = (report["dir"] / "report.html").read_text()
+    images = re.findall(r'src="data:image/png;base64,([A-Za-z0-9+/=]+)"', page)
+    assert len(images) >= 2 and all(base64.b64decode(image)[:4] == b"\x89PNG" for image in images)
+    assert 'src="http' not in page and "<link" not in page  # self-contained
+
+
+def _chromium():
+    return shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+@pytest.mark.skipif(_chromium() is None and not os.environ.get("CI"),
+                    reason="needs Debian's chromium (.ci/run installs it)")
+def test_report_renders_in_headless_chromium(report, tmp_path):
+    browser = _chromium()
+    assert browser, "chromium is missing: .ci/run installs it with apt-get"
+    page = report["dir"] / "report.html"
+    flags = [browser, "--headless", "--no-sandbox", "--disable-gpu", "--virtual-time-budget=5000"]
+    dom = subprocess.run([*flags, "--dump-dom", page.as_uri()], capture_output=True, text=True, timeout=120).stdout
+    assert dom.count("<table") >= 4 and dom.count("<img") >= 2 and "Table 5: local controller" in dom
+    shot = tmp_path / "report.png"
+    subprocess.run([*flags, f"--screenshot={shot}", "--window-size=1200,2400", page.as_uri()], capture_output=True,
+                   timeout=120)
+    import cv2
+
+    image = cv2.imread(str(shot))
+    assert image is not None and image.shape[:2] == (2400, 1200)
+    assert (image.reshape(-1, 3).std(axis=0) > 10).all()  # not a blank page: text, tables and figures drawn
