@@ -11,6 +11,7 @@ stages:
       - ptm/sim/occupancy.py
       - ptm/sim/scene.py
       - ptm/sim/textures.py
+      - scenes
     params:
       - profile
       - seed
@@ -390,6 +391,7 @@ stages:
       table5: {evaluator: controller}
       figure4: {evaluator: maps}
       figure5: {evaluator: map_size}
+      mesh_navigation: {evaluator: navigation}
     do:
       cmd: ptm evaluate ${key} --quiet
       deps:
@@ -486,6 +488,7 @@ stages:
       - metrics/table5.json
       - metrics/figure4.json
       - metrics/figure5.json
+      - metrics/mesh_navigation.json
     params:
       - profile
     outs:

@@ -26,6 +26,8 @@ world:
   agent_height_m: 1.0
   inflation_radius_m: 0.3
   inflation_weight: 4.0
+  meshes:                         # imported beside the generated houses, into a split of their own (scenes/)
+    - {file: scenes/apartment/apartment.obj, name: apartment, up: y, split: mesh, floor_z: 0.0}
 
 motion:
   forward_m: 0.25                 # (paper) forward 25 cm

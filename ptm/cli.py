@@ -16,7 +16,7 @@ from typing import Any, Callable
 
 from ptm.config import ParamsError, Params, load_params
 from ptm.experiments.spec import SpecError
-from ptm.io import ArtifactError, read_json, remove_other_dirs, write_json_atomic
+from ptm.io import ArtifactError, remove_other_dirs, write_json_atomic
 from ptm.progress import quiet, quiet_if
 
 METRICS_DIR = Path("metrics")
@@ -47,8 +47,9 @@ def _emit(summary: Any, stage: str | None = None) -> None:
 
 
 def _all_houses(envs_dir: Path) -> list[str]:
-    index = read_json(envs_dir / "index.json", "envs index (run `ptm envs`)")
-    return index["splits"]["train"] + index["splits"]["test"]
+    from ptm.sim.house import all_houses
+
+    return all_houses(envs_dir.parent)
 
 
 def cmd_envs(args: argparse.Namespace, params: Params) -> None:
@@ -61,9 +62,9 @@ def cmd_envs(args: argparse.Namespace, params: Params) -> None:
                               args.up)
         _emit({"imported": spec["name"], **spec["occupancy"]})
         return
-    index = generate_envs(params, dirs["envs"])
+    index = generate_envs(params, dirs["envs"], base_dir=Path(args.params).resolve().parent)
     houses = index["houses"]
-    _emit({"profile": params.profile, "houses": len(houses),
+    _emit({"profile": params.profile, "houses": len(houses), "meshes": index.get("meshes", []),
            "mean_navigable_m2": sum(house["navigable_m2"] for house in houses) / len(houses),
            "min_free_m2": min(house["free_m2"] for house in houses),
            "regions_at_agent_radius": max(house["regions_at_agent_radius"] for house in houses)}, "envs")
@@ -227,7 +228,7 @@ def build_parser() -> argparse.ArgumentParser:
     envs = verbs.add_parser("envs", parents=[common], help="generate train and test houses")
     envs.add_argument("--mesh", type=Path, default=None, help="import this .obj mesh as a house instead")
     envs.add_argument("--name", default=None, help="house name for --mesh (default: the file's stem)")
-    envs.add_argument("--split", default="test", choices=["train", "test"], help="split for --mesh")
+    envs.add_argument("--split", default="test", help="split for --mesh (train, test, or a name of its own)")
     envs.add_argument("--floor-z", type=float, default=None, help="floor height of --mesh (default: its lowest z)")
     envs.add_argument("--up", default="z", choices=["z", "y"],
                       help="which axis of --mesh points up (OBJ files often use y; default z)")

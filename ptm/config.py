@@ -28,8 +28,18 @@ class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
 
+class MeshScene(_Strict):
+    """A user's triangle mesh imported as a house by `ptm envs` (experiments name it in `scenes`)."""
+
+    file: str = Field(description="the .obj file, relative to the params file's folder")
+    name: str = Field(pattern=r"^[a-z][a-z0-9_]*$", description="the house name it gets")
+    up: Literal["z", "y"] = Field(default="z", description="which axis of the file points up")
+    split: str = Field(default="mesh", pattern=r"^[a-z]+$", description="the envs index split it joins")
+    floor_z: float | None = Field(default=None, description="floor height in the file (default: its lowest z)")
+
+
 class WorldParams(_Strict):
-    """Procedural houses, their occupancy grid and the agent's body."""
+    """Procedural houses, their occupancy grid and the agent's body (and imported meshes)."""
 
     train_houses: int = Field(ge=1, description="number of training houses")
     test_houses: int = Field(ge=1, description="number of test houses, disjoint layouts and textures")
@@ -51,6 +61,7 @@ class WorldParams(_Strict):
     agent_height_m: float = Field(gt=0.1)
     inflation_radius_m: float = Field(ge=0.0, description="cost-map inflation beyond the agent radius")
     inflation_weight: float = Field(ge=0.0, description="extra cost per cell right at the inflation edge")
+    meshes: tuple[MeshScene, ...] = Field(default=(), description="meshes imported beside the generated houses")
 
     @model_validator(mode="after")
     def _ranges(self) -> "WorldParams":

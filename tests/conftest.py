@@ -21,7 +21,8 @@ def micro() -> Params:
 
 @pytest.fixture(scope="session")
 def micro_world(tmp_path_factory: pytest.TempPathFactory, micro: Params) -> dict[str, Path]:
-    """envs + render + explore + calibrate of the micro profile, run through the Python API."""
+    """envs + render + explore + calibrate of the micro profile, run through the Python API; `houses` are the
+    generated ones, `meshes` the imported scenes (`world.meshes`), rendered and explored like them."""
     from ptm.data.explore import explore_houses
     from ptm.data.render import render_houses
     from ptm.models.calibration import calibrate
@@ -29,12 +30,13 @@ def micro_world(tmp_path_factory: pytest.TempPathFactory, micro: Params) -> dict
 
     root = tmp_path_factory.mktemp("micro")
     dirs = {"envs": root / "envs", "obs": root / "obs", "explore": root / "explore"}
-    index = generate_envs(micro, dirs["envs"], progress=False)
+    index = generate_envs(micro, dirs["envs"], progress=False, base_dir=REPO)
     houses = index["splits"]["train"] + index["splits"]["test"]
-    render_houses(micro, dirs["envs"], dirs["obs"], houses, progress=False)
-    explore_houses(micro, dirs["envs"], dirs["explore"], houses, progress=False)
+    every = [name for names in index["splits"].values() for name in names]
+    render_houses(micro, dirs["envs"], dirs["obs"], every, progress=False)
+    explore_houses(micro, dirs["envs"], dirs["explore"], every, progress=False)
     calibrate(micro, root, progress=False)
-    return {**dirs, "root": root, "houses": houses}
+    return {**dirs, "root": root, "houses": houses, "meshes": index["splits"]["mesh"]}
 
 
 @pytest.fixture(scope="session")

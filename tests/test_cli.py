@@ -156,7 +156,7 @@ def test_a_bad_experiment_file_is_a_one_line_error_naming_file_and_key(data_dir,
         error = capsys.readouterr().err.strip()
         assert error.count("\n") == 0 and str(path) in error and expected in error, error
     assert main(["evaluate", "table9", "--params", str(REPO / "params.yaml"), "--data", str(data_dir)]) == 2
-    assert "table9.yaml: no such experiment (known: figure4, figure5, table1" in capsys.readouterr().err
+    assert "table9.yaml: no such experiment (known: figure4, figure5, mesh_navigation, table1" in capsys.readouterr().err
 
 
 def test_learned_components_without_trained_networks_are_a_one_line_error(micro_world, tmp_path, capsys,
@@ -201,3 +201,13 @@ def test_bench_evaluate_times_each_experiment_in_one_run(data_dir, capsys):
     assert set(result["seconds"]) == {"table1", "table5"} and all(value > 0 for value in result["seconds"].values())
     assert result["total_seconds"] == pytest.approx(sum(result["seconds"].values()), abs=0.02)
     assert result["navigation_steps_per_s"] > 0 and result["components"] == "oracle"
+
+
+def test_an_experiment_runs_on_an_imported_mesh_scene(micro, micro_world, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(["evaluate", "mesh_navigation", "--params", str(REPO / "params.yaml"), "--profile", "micro",
+                 "--data", str(micro_world["root"]), "--json", "--no-mlflow", "--set", "components=oracle"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert {row["method"] for row in rows} == {"ptm", "sptm"}
+    assert all(row["episodes"] == micro.nav.episodes_per_house for row in rows)  # one house: the apartment
+    assert max(row["success_pct"] for row in rows) > 0 and all(row["coverage_pct"] > 0 for row in rows)

@@ -31,6 +31,7 @@ def test_dvc_repro_runs_every_stage_on_micro(tmp_path):
     (work / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
     shutil.copy(REPO / "dvc.yaml", work / "dvc.yaml")
     shutil.copytree(REPO / "experiments", work / "experiments")
+    shutil.copytree(REPO / "scenes", work / "scenes")
     (work / "reports").mkdir()
     shutil.copy(REPO / "reports" / "paper.yaml", work / "reports" / "paper.yaml")
     _run(["git", "init", "-q"], work, env)
@@ -45,8 +46,8 @@ def test_dvc_repro_runs_every_stage_on_micro(tmp_path):
                                    *(f"evaluate@{name}" for name in tables), "report"}
     assert lock["stages"]["envs"]["params"]["params.yaml"]["profile"] == "micro"
     envs = json.loads((work / "metrics" / "envs.json").read_text())
-    assert envs["houses"] == 2 and envs["regions_at_agent_radius"] == 1
-    assert json.loads((work / "metrics" / "explore.json").read_text())["exploration_steps"] == 600
+    assert envs["houses"] == 3 and envs["meshes"] == ["apartment"] and envs["regions_at_agent_radius"] == 1
+    assert json.loads((work / "metrics" / "explore.json").read_text())["exploration_steps"] == 900
     assert (work / "data" / "obs" / "test_000" / "index.json").is_file()
     calibration = json.loads((work / "metrics" / "calibrate.json").read_text())
     assert calibration["pairs"] == 120 and 0.5 < calibration["curve_reach_m"] < 10

@@ -12,6 +12,7 @@ from ptm.sim.layout import generate_plan
 from ptm.sim.occupancy import free_components, occupancy_from_scene
 from ptm.sim.scene import Scene
 from ptm.sim.textures import bank_digests, texture_bank
+from tests.conftest import REPO
 
 
 def test_every_house_is_one_connected_region_by_a_fresh_ray_cast(micro, micro_world):
@@ -146,3 +147,15 @@ def test_missing_and_unreadable_meshes_are_clear_errors(micro, tmp_path):
     other.write_text("ply\n")
     with pytest.raises(ValueError, match="expected a Wavefront .obj"):
         import_mesh(other, "x", "test", micro.world, tmp_path / "envs")
+
+
+def test_the_params_meshes_are_imported_beside_the_generated_houses_on_every_run(micro, micro_world, tmp_path):
+    assert micro_world["meshes"] == ["apartment"]
+    spec, grid = load_house(micro_world["envs"], "apartment")
+    assert spec["kind"] == "mesh" and spec["mesh"]["up_axis"] == "y" and spec["occupancy"]["regions_at_agent_radius"] == 1
+    assert spec["footprint"] == pytest.approx([0.0, 0.0, 8.0, 6.0], abs=0.06)  # 8 x 6 m, y-up file read as z-up
+    assert grid.is_navigable(2.0, 2.0) and not grid.is_navigable(4.0, 4.0)  # a room, and the wall at x = 4
+    index = generate_envs(micro, tmp_path / "envs", progress=False, base_dir=REPO)
+    again = generate_envs(micro, tmp_path / "envs", progress=False, base_dir=REPO)
+    assert index["splits"]["mesh"] == again["splits"]["mesh"] == ["apartment"]  # a re-run keeps the mesh
+    assert (tmp_path / "envs" / "apartment" / "atlas.png").is_file()  # its texture came along

@@ -51,7 +51,7 @@ class ExperimentSpec(_Strict):
     key: Literal["length", "r_m", "distance_m"] = Field(description="the column that varies along a row family")
     headline: str = Field(description="the column compared with the paper")
     higher_is_better: bool = True
-    scenes: Literal["test"] | list[str] = Field(default="test", description="a split or house names (meshes too)")
+    scenes: str | list[str] = Field(default="test", description="a split's name, or house names (meshes too)")
     methods: list[MethodSpec] = Field(min_length=1)
     lengths: list[int] | None = Field(default=None, description="exploration lengths (default: explore.lengths)")
     summary: Literal["success", "relative_path"] = "success"

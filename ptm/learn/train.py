@@ -43,7 +43,7 @@ from ptm.models.calibration import load_curve
 from ptm.models.networks import ViewEncoder
 from ptm.progress import quiet
 from ptm.sim.camera import ViewCutter
-from ptm.sim.house import load_house, split_houses
+from ptm.sim.house import all_houses, load_house, split_houses
 from ptm.tracking.runs import EXPERIMENT, run_tags, tracking_uri
 
 LOG = logging.getLogger(__name__)
@@ -196,7 +196,7 @@ def build_embeddings(params: Params, data_dir: Path) -> dict[str, Any]:
     """The frozen encoder's cache for every house (a house already cached with this encoder is kept)."""
     encoder = load_weights(weights_path(data_dir, "encoder"), "encoder", ViewEncoder)
     digest = encoder_digest(data_dir)
-    houses = split_houses(data_dir, "train") + split_houses(data_dir, "test")
+    houses = all_houses(data_dir)
     cutter, bins = ViewCutter(params.camera), params.networks.heading_bins
     stores = {name: ObservationStore.open(Path(data_dir) / "obs" / name) for name in houses}
     bar = tqdm(total=sum(store.index["nodes"] for store in stores.values()), desc="embed", unit="node",

@@ -19,7 +19,7 @@ from ptm.report.differences import CHOICES, SCALE, description, evaluator_readin
 from ptm.report.document import Block, Heading, Image, Paragraph, Table, write_html, write_markdown
 from ptm.report.stats import cell_intervals, decide
 
-ORDER = ("table1", "table2", "table3", "table4", "table5", "figure4", "figure5")
+ORDER = ("table1", "table2", "table3", "table4", "table5", "figure4", "figure5", "mesh_navigation")
 TITLE = "Factoring Metrics into Panoramic Topological Memory for Navigation: reproduction report"
 
 

@@ -1,7 +1,10 @@
-"""`ptm envs`: the train and test houses of a profile, with their texture banks, resumable house by house."""
+"""`ptm envs`: the train and test houses of a profile, with their texture banks, resumable house by house,
+and the meshes params name (`world.meshes`), imported into their split."""
 
 from __future__ import annotations
 
+import hashlib
+import json
 from pathlib import Path
 from typing import Any
 
@@ -48,11 +51,18 @@ def _is_current(envs_dir: Path, name: str, key: str) -> bool:
     return spec.get("params_key") == key
 
 
-def generate_envs(params: Params, envs_dir: Path, progress: bool = True) -> dict[str, Any]:
-    """Generate every house of the profile that is not already there with the same parameters."""
+def generated_key(params: Params) -> str:
+    """What a generated house depends on: the seed and the world section, imported meshes aside."""
+    world = params.world.model_dump(mode="json", exclude={"meshes"})
+    return hashlib.sha256(json.dumps({"seed": params.seed, "world": world}, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def generate_envs(params: Params, envs_dir: Path, progress: bool = True, base_dir: Path | None = None) -> dict[str, Any]:
+    """Generate every house of the profile that is not already there with the same parameters, then import
+    the meshes of `world.meshes` (their paths relative to `base_dir`, default the working directory)."""
     envs_dir = Path(envs_dir)
     textures = write_textures(params, envs_dir)
-    key = params.section_hash("seed", "world")
+    key = generated_key(params)
     names = house_names(params)
     todo = [(split, index) for split in ("train", "test") for index in range(len(names[split]))]
     disable = not progress or quiet()
@@ -68,7 +78,10 @@ def generate_envs(params: Params, envs_dir: Path, progress: bool = True) -> dict
                         "furniture": len(spec["furniture"]), **spec["occupancy"]})
     index = {"houses": summary, "splits": names, "params_key": key}
     write_json_atomic(envs_dir / INDEX, index)
-    return index
+    for mesh in params.world.meshes:
+        add_mesh_house(params, envs_dir, Path(base_dir or Path.cwd()) / mesh.file, mesh.name, mesh.split,
+                       mesh.floor_z, mesh.up)
+    return read_json(envs_dir / INDEX)
 
 
 def add_mesh_house(params: Params, envs_dir: Path, mesh_file: Path, name: str, split: str,
@@ -83,7 +96,7 @@ def add_mesh_house(params: Params, envs_dir: Path, mesh_file: Path, name: str, s
     for names in index["splits"].values():
         if name in names:
             names.remove(name)
-    for other in ("train", "test"):
+    for other in ("train", "test", split):
         index["splits"].setdefault(other, [])
     index["splits"][split].append(name)
     index["houses"] = [house for house in index["houses"] if house["name"] != name] + [

@@ -280,3 +280,9 @@ def split_houses(data_dir: Path, split: str) -> list[str]:
     if split not in splits:
         raise ArtifactError(f"{Path(data_dir) / 'envs' / 'index.json'}: no split {split!r} (have {sorted(splits)})")
     return splits[split]
+
+
+def all_houses(data_dir: Path) -> list[str]:
+    """Every house of the envs index, split by split (generated houses and imported meshes)."""
+    splits = read_json(Path(data_dir) / "envs" / "index.json", "envs index (run `ptm envs`)")["splits"]
+    return [name for names in splits.values() for name in names]

@@ -19,6 +19,7 @@ import pybullet_data
 from ptm.io import write_bytes_atomic
 
 FLOOR_TOLERANCE_M = 0.02
+CLOSEST = -1  # pybullet's reportHitNumber for the nearest hit
 WALL_TILE_M = 1.25
 FLOOR_TILE_M = 1.0
 
@@ -220,7 +221,8 @@ class Scene:
     def ray_hits(self, starts: np.ndarray, ends: np.ndarray, hit_number: int = 0) -> np.ndarray:
         """World points (N, 3) where rays from `starts` to `ends` hit something (NaN rows where not).
 
-        `hit_number` k > 0 asks for the k-th hit of all along each ray (pybullet's order, not sorted).
+        `hit_number` k >= 0 asks for the k-th hit of all along each ray (pybullet's order, not sorted);
+        CLOSEST asks for the nearest.
         """
         points = np.full((len(starts), 3), np.nan)
         batch = 16384
@@ -233,10 +235,14 @@ class Scene:
         return points
 
     def ray_heights(self, xs: np.ndarray, ys: np.ndarray, top: float, bottom: float = -0.1) -> np.ndarray:
-        """Height of the first surface hit by vertical rays from `top` down to `bottom` (NaN where none)."""
+        """Height of the highest surface hit by vertical rays from `top` down to `bottom` (NaN where none).
+
+        The closest hit, not pybullet's first-reported one: a mesh whose floor is a slab has two faces on
+        each ray, reported in no fixed order.
+        """
         starts = np.stack([xs, ys, np.full(len(xs), top)], axis=1)
         ends = np.stack([xs, ys, np.full(len(xs), bottom)], axis=1)
-        return self.ray_hits(starts, ends)[:, 2]
+        return self.ray_hits(starts, ends, CLOSEST)[:, 2]
 
     def render(self, eye: tuple[float, float, float], yaw: float, width: int, height: int,
                vertical_fov_deg: float, near: float, far: float) -> np.ndarray:
