@@ -31,6 +31,7 @@ def _common() -> argparse.ArgumentParser:
                         help="override one parameter, e.g. --set render.workers=1 (repeatable)")
     parent.add_argument("--data", default="data", type=Path, help="artifact root (default: ./data)")
     parent.add_argument("--quiet", action="store_true", help="no progress bars (as PTM_NO_PROGRESS=1 does)")
+    parent.add_argument("--no-mlflow", action="store_true", help="do not log this run to MLflow")
     parent.add_argument("--tracking-uri", default=None,
                         help="MLflow tracking URI (default: MLFLOW_TRACKING_URI, else sqlite:///./mlflow.db)")
     return parent
@@ -40,9 +41,15 @@ def _dirs(args: argparse.Namespace) -> dict[str, Path]:
     return {"envs": args.data / "envs", "obs": args.data / "obs", "explore": args.data / "explore"}
 
 
-def _emit(summary: Any, stage: str | None = None) -> None:
+def _emit(summary: Any, stage: str | None = None, logged: tuple[argparse.Namespace, Params] | None = None,
+          artifacts: tuple[Path, ...] = ()) -> None:
+    """Print a stage's summary, write it to metrics/<stage>.json and (with `logged`) log it as an MLflow run."""
     if stage is not None:
         write_json_atomic(METRICS_DIR / f"{stage}.json", summary)
+    if logged is not None and not logged[0].no_mlflow:
+        from ptm.tracking.runs import log_summary
+
+        log_summary(stage or "", logged[1], summary, artifacts)
     print(json.dumps(summary, indent=1, sort_keys=True))
 
 
@@ -67,7 +74,7 @@ def cmd_envs(args: argparse.Namespace, params: Params) -> None:
     _emit({"profile": params.profile, "houses": len(houses), "meshes": index.get("meshes", []),
            "mean_navigable_m2": sum(house["navigable_m2"] for house in houses) / len(houses),
            "min_free_m2": min(house["free_m2"] for house in houses),
-           "regions_at_agent_radius": max(house["regions_at_agent_radius"] for house in houses)}, "envs")
+           "regions_at_agent_radius": max(house["regions_at_agent_radius"] for house in houses)}, "envs", (args, params))
 
 
 def cmd_render(args: argparse.Namespace, params: Params) -> None:
@@ -82,7 +89,7 @@ def cmd_render(args: argparse.Namespace, params: Params) -> None:
     summary.update(profile=params.profile, renderer=params.camera.renderer)
     summary.pop("seconds")
     summary.pop("panoramas_per_s")
-    _emit(summary, "render")
+    _emit(summary, "render", (args, params))
 
 
 def cmd_explore(args: argparse.Namespace, params: Params) -> None:
@@ -98,7 +105,7 @@ def cmd_explore(args: argparse.Namespace, params: Params) -> None:
     _emit({"profile": params.profile, "houses": len(results),
            "exploration_steps": sum(result["exploration_steps"] for result in results),
            "trajectories": sum(result["trajectories"] for result in results),
-           "expert_success": sum(rates) / len(rates) if rates else None}, "explore")
+           "expert_success": sum(rates) / len(rates) if rates else None}, "explore", (args, params))
 
 
 def cmd_calibrate(args: argparse.Namespace, params: Params) -> None:
@@ -116,7 +123,7 @@ def cmd_calibrate(args: argparse.Namespace, params: Params) -> None:
     metrics = {"pairs": summary["pairs"], **{f"curve_{key}": value for key, value in summary["curve"].items()},
                **{f"curve_without_hint_{key}": value for key, value in summary["curve_without_hint"].items()},
                **{f"radius_m_at_{key}": value for key, value in summary["radius_m_at_threshold"].items()}}
-    _emit(metrics, "calibrate")
+    _emit(metrics, "calibrate", (args, params))
 
 
 TRAINABLE = ("encoder", "embeddings", "c", "c_nohint", "l", "r", "sptm_retrieval", "sptm_locomotion")
@@ -182,7 +189,8 @@ def cmd_report(args: argparse.Namespace, params: Params) -> None:
     from ptm.experiments.paper import load_paper, paper_path
     from ptm.report.build import write_report
 
-    _emit(write_report(params.profile, load_paper(paper_path(args.params)), args.out), "report")
+    written = write_report(params.profile, load_paper(paper_path(args.params)), args.out)
+    _emit(written, "report", (args, params), (Path(written["markdown"]), Path(written["html"])))
 
 
 def cmd_bench(args: argparse.Namespace, params: Params) -> None:
@@ -269,7 +277,6 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--experiments", type=Path, default=None,
                           help="experiments folder (default: experiments/ beside --params)")
     evaluate.add_argument("--json", action="store_true", help="print the table as JSON records")
-    evaluate.add_argument("--no-mlflow", action="store_true", help="do not log the run to MLflow")
     evaluate.set_defaults(func=cmd_evaluate)
 
     report = verbs.add_parser("report", parents=[common], help="write the report from MLflow (md + html)")

@@ -67,6 +67,7 @@ def test_dvc_repro_runs_every_stage_on_micro(tmp_path):
     client = MlflowClient(tracking_uri=env["MLFLOW_TRACKING_URI"])
     runs = client.search_runs([client.get_experiment_by_name("ptm").experiment_id])
     assert {run.data.tags["stage"] for run in runs} == ({f"evaluate@{name}" for name in tables} |
+                                                         {"envs", "render", "explore", "calibrate", "report"} |
                                                          {f"train@{name}" for name in ("encoder", "c", "c_warm",
                                                           "c_nohint", "c_nohint_warm", "l_pretrain", "l", "r",
                                                           "sptm_retrieval",

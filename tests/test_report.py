@@ -106,10 +106,15 @@ def test_report_is_rebuilt_from_mlflow_alone(report):
 
     client = MlflowClient(tracking_uri=report["uri"])
     runs = client.search_runs([client.get_experiment_by_name("ptm").experiment_id])
+    assert {run.data.tags["stage"] for run in runs} == {"evaluate@table5", "evaluate@table2", "evaluate@figure5",
+                                                        "report"}
     markdown = (report["dir"] / "report.md").read_text()
+    report_run = next(run for run in runs if run.data.tags["stage"] == "report")
+    assert {entry.path for entry in client.list_artifacts(report_run.info.run_id)} >= {"report.md", "report.html"}
+    runs = [run for run in runs if run.data.tags["stage"].startswith("evaluate@")]
     for run in runs:
         assert run.info.run_id in markdown  # provenance: every evaluation run is cited
-        assert run.data.tags["stage"].startswith("evaluate@") and run.data.tags["git_commit"]
+        assert run.data.tags["git_commit"]
     table5 = next(run for run in runs if run.data.tags["stage"] == "evaluate@table5")
     success = table5.data.metrics["table5.c.success_pct.distance_m_0.5"]
     assert re.search(rf"\| C \| 0.5 \| 97.9 \| {success:.1f} \| [0-9.]+ to [0-9.]+ \| \d+ \|", markdown), markdown

@@ -10,9 +10,6 @@ from scipy.spatial import cKDTree
 from ptm.sim.occupancy import OccupancyGrid
 
 
-KNOWN_POINTS = 500_000
-
-
 @dataclass
 class Lattice:
     """Navigable points of a square lattice with `spacing` metres between neighbours."""
@@ -22,7 +19,18 @@ class Lattice:
 
     def __post_init__(self) -> None:
         self._tree = cKDTree(self.positions)
-        self._known: dict[tuple[float, float], int] = {}
+        self._origin = self.positions.min(axis=0)
+        steps = np.rint((self.positions - self._origin) / self.spacing).astype(np.int64)
+        self._index = np.full(tuple(steps.max(axis=0) + 1), -1, dtype=np.int64)
+        self._index[steps[:, 0], steps[:, 1]] = np.arange(len(self.positions))
+        self._table = self._index.tolist()
+        self._corner = (float(self._origin[0]), float(self._origin[1]))
+
+    def _nearest_one(self, x: float, y: float) -> int:
+        i, j = round((x - self._corner[0]) / self.spacing), round((y - self._corner[1]) / self.spacing)
+        if 0 <= i < len(self._table) and 0 <= j < len(self._table[0]) and self._table[i][j] >= 0:
+            return self._table[i][j]
+        return int(self._tree.query((x, y))[1])
 
     def __len__(self) -> int:
         return len(self.positions)
@@ -30,20 +38,20 @@ class Lattice:
     def nearest(self, x: np.ndarray | float, y: np.ndarray | float) -> np.ndarray:
         """Index of the lattice node nearest each query point.
 
-        Answers are remembered per exact point (maps and navigation ask about the same observations
-        over and over; a dictionary look-up is several times cheaper than a tree query), up to
-        `KNOWN_POINTS` points, after which the memory starts afresh.
+        The full square lattice's nearest point is found by rounding; when a node stands there it is the
+        nearest one (the nodes are a subset of that lattice), otherwise the k-d tree answers.
         """
-        keys = list(zip(np.atleast_1d(x).tolist(), np.atleast_1d(y).tolist()))
-        known = self._known
-        index = np.fromiter((known.get(key, -1) for key in keys), dtype=np.int64, count=len(keys))
+        if np.ndim(x) == 0 and np.ndim(y) == 0:
+            return np.array([self._nearest_one(float(x), float(y))])
+        points = np.stack([np.atleast_1d(x), np.atleast_1d(y)], axis=1).astype(np.float64)
+        steps = np.rint((points - self._origin) / self.spacing).astype(np.int64)
+        shape = self._index.shape
+        inside = (steps[:, 0] >= 0) & (steps[:, 0] < shape[0]) & (steps[:, 1] >= 0) & (steps[:, 1] < shape[1])
+        index = np.full(len(points), -1, dtype=np.int64)
+        index[inside] = self._index[steps[inside, 0], steps[inside, 1]]
         missing = np.flatnonzero(index < 0)
         if len(missing):
-            if len(known) > KNOWN_POINTS:
-                known.clear()
-            _, found = self._tree.query(np.array([keys[i] for i in missing], dtype=np.float64))
-            index[missing] = found
-            known.update(zip((keys[i] for i in missing), np.asarray(found).tolist()))
+            index[missing] = self._tree.query(points[missing])[1]
         return index
 
 

@@ -24,6 +24,7 @@ otherwise. Its failure follows view overlap, not Table 4's 1.5 m success radius.
 from __future__ import annotations
 
 import math
+from itertools import chain
 from dataclasses import dataclass, field
 from typing import Sequence
 
@@ -43,7 +44,9 @@ NEGLIGIBLE_WIDTHS = 7.0  # beyond reach + 7 widths L < 0.001: scored 0 without a
 
 
 def _positions(observations: Sequence[Observation]) -> np.ndarray:
-    return np.array([[obs.true_pose.x, obs.true_pose.y] for obs in observations], dtype=np.float64)
+    poses = [obs.true_pose for obs in observations]
+    return np.fromiter(chain.from_iterable((pose.x, pose.y) for pose in poses), np.float64,
+                       2 * len(poses)).reshape(-1, 2)
 
 
 def views_overlap(a: np.ndarray, b: np.ndarray, fov_deg: float) -> np.ndarray:

@@ -77,6 +77,23 @@ def result_metrics(result: Result) -> list[tuple[str, float, int]]:
     return out
 
 
+def log_summary(stage: str, params: Params, summary: dict[str, Any], artifacts: tuple[Path, ...] = ()) -> str:
+    """One MLflow run for a data or report stage: tags, flat params, its numeric summary as metrics, the
+    whole summary as `summary.json` and any files; returns the run id."""
+    import mlflow
+
+    mlflow.set_tracking_uri(tracking_uri())
+    mlflow.set_experiment(EXPERIMENT)
+    with mlflow.start_run(run_name=f"{stage}-{params.profile}", tags=run_tags(stage, params, params.components)) as run:
+        mlflow.log_params(flat_params(params))
+        mlflow.log_metrics({key: float(value) for key, value in summary.items()
+                            if isinstance(value, (int, float)) and not isinstance(value, bool) and value == value})
+        mlflow.log_dict(summary, "summary.json")
+        for path in artifacts:
+            mlflow.log_artifact(str(path))
+        return run.info.run_id
+
+
 def log_result(result: Result, params: Params) -> str:
     """One MLflow run for an evaluation: tags, flat params, metrics (curves with step), the table (log_table
     and CSV), its units, the spec and every figure; returns the run id."""
