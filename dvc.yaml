@@ -423,7 +423,7 @@ stages:
         - ptm/learn
         - ptm/tracking
         - ptm/viz
-      params:
+      params: &evaluation_params
         - profile
         - seed
         - components
@@ -476,6 +476,72 @@ stages:
         - results/${key}.csv:
             cache: false
 
+  sweep:
+    # a small Optuna study on the validation houses (sweeps/pipeline.yaml); resumable from its sqlite file
+    cmd: ptm sweep sweeps/pipeline.yaml --quiet
+    deps:
+      - sweeps/pipeline.yaml
+      - experiments/table1.yaml
+      - data/envs
+      - data/obs
+      - data/explore
+      - data/calibration
+      - data/embeddings
+      - data/models/c
+      - data/models/l
+      - data/models/r
+      - ptm/sweeps
+      - ptm/experiments
+      - ptm/memory
+      - ptm/models
+      - ptm/nav
+      - ptm/learn
+    params: *evaluation_params
+    outs:
+      - sweeps/pipeline/best.yaml:
+          cache: false
+      - sweeps/pipeline.db:
+          cache: false
+          persist: true  # a killed study resumes; a study's name carries its spec and params hash
+    metrics:
+      - metrics/sweep-pipeline.json:
+          cache: false
+
+  evaluate_swept:
+    # experiments that take a sweep's best thresholds (their own stage: they depend on best.yaml)
+    foreach:
+      table1_swept: {evaluator: navigation}
+    do:
+      cmd: ptm evaluate ${key} --quiet
+      deps:
+        - experiments/${key}.yaml
+        - sweeps/pipeline/best.yaml
+        - reports/paper.yaml
+        - data/envs
+        - data/obs
+        - data/explore
+        - data/calibration
+        - data/embeddings
+        - data/models/c
+        - data/models/c_nohint
+        - data/models/l
+        - data/models/r
+        - data/models/sptm_retrieval
+        - data/models/sptm_locomotion
+        - ptm/experiments
+        - ptm/memory
+        - ptm/models
+        - ptm/nav
+        - ptm/learn
+        - ptm/tracking
+      params: *evaluation_params
+      metrics:
+        - metrics/${key}.json:
+            cache: false
+      plots:
+        - results/${key}.csv:
+            cache: false
+
   report:
     cmd: ptm report --quiet
     deps:
@@ -489,6 +555,8 @@ stages:
       - metrics/figure4.json
       - metrics/figure5.json
       - metrics/mesh_navigation.json
+      - metrics/table1_swept.json
+      - metrics/sweep-pipeline.json
     params:
       - profile
     outs:

@@ -8,6 +8,7 @@ components: learned               # what plays C, L and R everywhere: learned ne
 world:
   train_houses: 4
   test_houses: 2
+  validation_houses: 1            # the `val` split: threshold sweeps evaluate here, never on the test houses
   min_area_m2: 60.0
   max_area_m2: 90.0
   min_rooms: 4

@@ -193,6 +193,34 @@ def cmd_report(args: argparse.Namespace, params: Params) -> None:
     _emit(written, "report", (args, params), (Path(written["markdown"]), Path(written["html"])))
 
 
+def cmd_sweep(args: argparse.Namespace, params: Params) -> None:
+    """Run (or resume) an Optuna study on the validation houses; write sweeps/<name>/best.yaml."""
+    from ptm.experiments.paper import load_paper, paper_path
+    from ptm.experiments.spec import experiments_dir, find_experiment
+    from ptm.sweeps.run import default_storage, run_sweep
+    from ptm.sweeps.spec import load_sweep
+    from ptm.tracking.runs import log_sweep
+
+    import yaml
+
+    sweep = load_sweep(args.spec)
+    experiment = find_experiment(sweep.experiment, experiments_dir(args.params))
+    experiment.method(sweep.method)
+    folder = Path(args.spec).resolve().parent
+    storage = args.storage or default_storage(folder, sweep.name)
+    paper = load_paper(paper_path(args.params))
+
+    def run(parent: str | None):
+        return run_sweep(sweep, experiment, params, args.data, paper, storage, args.workers, folder, parent,
+                         os.environ.get("MLFLOW_TRACKING_URI"))
+
+    study = run(None) if args.no_mlflow else log_sweep(sweep, params, run)
+    best = yaml.safe_load((folder / sweep.name / "best.yaml").read_text())
+    _emit({"study": study.study_name, "storage": storage, "trials": len(study.trials),
+           "states": {state.name: sum(trial.state == state for trial in study.trials)
+                      for state in {trial.state for trial in study.trials}}, "best": best}, f"sweep-{sweep.name}")
+
+
 def cmd_bench(args: argparse.Namespace, params: Params) -> None:
     """Benchmarks that report ratios measured in one run."""
     if args.what == "render":
@@ -216,6 +244,15 @@ def cmd_bench(args: argparse.Namespace, params: Params) -> None:
         names = args.only.split(",") if args.only else experiment_names(folder)
         result = bench_evaluate(params, args.data, [find_experiment(name, folder) for name in names],
                                 load_paper(paper_path(args.params)))
+    elif args.what == "sweep":
+        from ptm.bench.sweep import bench_sweep
+        from ptm.experiments.paper import load_paper, paper_path
+        from ptm.experiments.spec import experiments_dir, find_experiment
+        from ptm.sweeps.spec import load_sweep
+
+        sweep = load_sweep(args.sweep)
+        result = bench_sweep(sweep, find_experiment(sweep.experiment, experiments_dir(args.params)), params,
+                             args.data, load_paper(paper_path(args.params)), args.trials)
     elif args.what == "train":
         from ptm.bench.train import bench_train
 
@@ -283,13 +320,23 @@ def build_parser() -> argparse.ArgumentParser:
     report.add_argument("--out", type=Path, default=Path("reports"), help="folder (default: reports/)")
     report.set_defaults(func=cmd_report)
 
+    sweep = verbs.add_parser("sweep", parents=[common], help="an Optuna study of the thresholds (sweeps/*.yaml)")
+    sweep.add_argument("spec", type=Path, help="the study spec, e.g. sweeps/ptm_success.yaml")
+    sweep.add_argument("--storage", default=None,
+                       help="any SQLAlchemy URL (postgresql://... for many machines) or a journal file (*.log); "
+                            "default: sqlite:///sweeps/<name>.db")
+    sweep.add_argument("--workers", type=int, default=1, help="worker processes on this machine (default 1)")
+    sweep.set_defaults(func=cmd_sweep)
+
     bench = verbs.add_parser("bench", parents=[common], help="benchmarks")
-    bench.add_argument("what", choices=["render", "localize", "build-map", "train", "control", "evaluate"])
+    bench.add_argument("what", choices=["render", "localize", "build-map", "train", "control", "evaluate", "sweep"])
     bench.add_argument("--json", action="store_true", help="print one JSON object on one line")
     bench.add_argument("--panoramas", type=int, default=240, help="render: panoramas per measurement")
     bench.add_argument("--workers", type=int, default=None, help="render: pool size to compare with one worker")
     bench.add_argument("--vertices", type=int, default=2000, help="localize: vertices in the map")
     bench.add_argument("--steps", type=int, default=2000, help="build-map: exploration length")
+    bench.add_argument("--sweep", type=Path, default=Path("sweeps/ptm_success.yaml"), help="sweep: the study spec")
+    bench.add_argument("--trials", type=int, default=4, help="sweep: trials per measurement")
     bench.add_argument("--only", default=None, help="evaluate: comma-separated experiments (default: all)")
     bench.add_argument("--train-steps", type=int, default=10, help="train: optimiser steps per measurement")
     bench.set_defaults(func=cmd_bench)

@@ -43,6 +43,8 @@ class WorldParams(_Strict):
 
     train_houses: int = Field(ge=1, description="number of training houses")
     test_houses: int = Field(ge=1, description="number of test houses, disjoint layouts and textures")
+    validation_houses: int = Field(ge=0, description="houses of the `val` split (sweeps tune on them, never on "
+                                                     "the test houses), disjoint layouts and textures")
     min_area_m2: float = Field(gt=4, description="smallest house footprint")
     max_area_m2: float = Field(gt=4, description="largest house footprint")
     min_rooms: int = Field(ge=1)

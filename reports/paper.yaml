@@ -10,6 +10,9 @@ experiments:
       ptm_sparsify_06: {500: 64.9, 1000: 79.1, 2000: 82.3}
       ptm_sparsify_08: {500: 81.8, 1000: 89.0, 2000: 91.2}
       ptm_sparsify_09: {500: 82.5, 1000: 92.4, 2000: 93.9}
+  table1_swept:
+    source: "Table 1: navigation success rate (%), the theta_sparsify = 0.9 row"
+    same_as: table1
   table2:
     source: "Table 2: learned map connectivity (%), r = 0.2 / 0.5 / 1.0 m, exploration length 2000"
     values:

@@ -21,8 +21,11 @@ def micro() -> Params:
 
 @pytest.fixture(scope="session")
 def micro_world(tmp_path_factory: pytest.TempPathFactory, micro: Params) -> dict[str, Path]:
-    """envs + render + explore + calibrate of the micro profile, run through the Python API; `houses` are the
-    generated ones, `meshes` the imported scenes (`world.meshes`), rendered and explored like them."""
+    """envs + render + explore + calibrate of the micro profile, run through the Python API.
+
+    `houses` are the generated train and test houses, `validation` the `val` split's, `meshes` the imported
+    scenes (`world.meshes`); all are rendered and explored.
+    """
     from ptm.data.explore import explore_houses
     from ptm.data.render import render_houses
     from ptm.models.calibration import calibrate
@@ -36,7 +39,8 @@ def micro_world(tmp_path_factory: pytest.TempPathFactory, micro: Params) -> dict
     render_houses(micro, dirs["envs"], dirs["obs"], every, progress=False)
     explore_houses(micro, dirs["envs"], dirs["explore"], every, progress=False)
     calibrate(micro, root, progress=False)
-    return {**dirs, "root": root, "houses": houses, "meshes": index["splits"]["mesh"]}
+    return {**dirs, "root": root, "houses": houses, "validation": index["splits"]["val"],
+            "meshes": index["splits"]["mesh"]}
 
 
 @pytest.fixture(scope="session")

@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 import yaml
 
 from ptm.experiments.spec import experiment_names, load_experiment
@@ -32,6 +33,8 @@ def test_dvc_repro_runs_every_stage_on_micro(tmp_path):
     shutil.copy(REPO / "dvc.yaml", work / "dvc.yaml")
     shutil.copytree(REPO / "experiments", work / "experiments")
     shutil.copytree(REPO / "scenes", work / "scenes")
+    (work / "sweeps").mkdir()
+    shutil.copy(REPO / "sweeps" / "pipeline.yaml", work / "sweeps" / "pipeline.yaml")
     (work / "reports").mkdir()
     shutil.copy(REPO / "reports" / "paper.yaml", work / "reports" / "paper.yaml")
     _run(["git", "init", "-q"], work, env)
@@ -43,11 +46,12 @@ def test_dvc_repro_runs_every_stage_on_micro(tmp_path):
     training = ("train-encoder", "embeddings", "train-c", "train-c_nohint", "train-l", "train-r",
                 "train-sptm_retrieval", "train-sptm_locomotion")
     assert set(lock["stages"]) == {"envs", "render", "explore", "calibrate", *training,
-                                   *(f"evaluate@{name}" for name in tables), "report"}
+                                   *(f"evaluate@{name}" for name in tables if name != "table1_swept"),
+                                   "sweep", "evaluate_swept@table1_swept", "report"}
     assert lock["stages"]["envs"]["params"]["params.yaml"]["profile"] == "micro"
     envs = json.loads((work / "metrics" / "envs.json").read_text())
-    assert envs["houses"] == 3 and envs["meshes"] == ["apartment"] and envs["regions_at_agent_radius"] == 1
-    assert json.loads((work / "metrics" / "explore.json").read_text())["exploration_steps"] == 900
+    assert envs["houses"] == 4 and envs["meshes"] == ["apartment"] and envs["regions_at_agent_radius"] == 1
+    assert json.loads((work / "metrics" / "explore.json").read_text())["exploration_steps"] == 1200
     assert (work / "data" / "obs" / "test_000" / "index.json").is_file()
     calibration = json.loads((work / "metrics" / "calibrate.json").read_text())
     assert calibration["pairs"] == 120 and 0.5 < calibration["curve_reach_m"] < 10
@@ -67,7 +71,8 @@ def test_dvc_repro_runs_every_stage_on_micro(tmp_path):
     client = MlflowClient(tracking_uri=env["MLFLOW_TRACKING_URI"])
     runs = client.search_runs([client.get_experiment_by_name("ptm").experiment_id])
     assert {run.data.tags["stage"] for run in runs} == ({f"evaluate@{name}" for name in tables} |
-                                                         {"envs", "render", "explore", "calibrate", "report"} |
+                                                         {"envs", "render", "explore", "calibrate", "report",
+                                                          "sweep@pipeline"} |
                                                          {f"train@{name}" for name in ("encoder", "c", "c_warm",
                                                           "c_nohint", "c_nohint_warm", "l_pretrain", "l", "r",
                                                           "sptm_retrieval",
@@ -80,6 +85,11 @@ def test_dvc_repro_runs_every_stage_on_micro(tmp_path):
     evaluations = [run for run in runs if run.data.tags["stage"].startswith("evaluate@")]
     assert all(run.info.run_id in markdown for run in evaluations)  # the report is this run's MLflow store
     assert "learned C, L, R (frozen encoder)" in markdown and "## Training curves" in markdown
+    assert "## Threshold sweeps (validation houses)" in markdown and "## Table 1 with swept thresholds" in markdown
+    best = yaml.safe_load((work / "sweeps" / "pipeline" / "best.yaml").read_text())
+    swept = pd.read_csv(work / "results" / "table1_swept.csv")
+    ours = swept[swept["method"] == "ptm_swept"]
+    assert ours["theta_sparsify"].tolist() == pytest.approx([best["thresholds"]["sparsify"]] * len(ours))
     assert (work / "reports" / "report.html").stat().st_size > 50_000  # figures embedded
     again = _run([str(bin_dir / "dvc"), "repro"], work, env)
     assert all(f"Stage '{stage}' didn't change" in again for stage in ("envs", "render", "explore", "train-c")), again
@@ -99,8 +109,12 @@ def test_dvc_repro_runs_every_stage_on_micro(tmp_path):
 
 def test_the_pipeline_runs_every_shipped_experiment_with_its_own_evaluator():
     stages = yaml.safe_load((REPO / "dvc.yaml").read_text())["stages"]
-    foreach = stages["evaluate"]["foreach"]
+    foreach = {**stages["evaluate"]["foreach"], **stages["evaluate_swept"]["foreach"]}
     assert sorted(foreach) == experiment_names(REPO / "experiments")
+    for name in stages["evaluate_swept"]["foreach"]:
+        spec = load_experiment(REPO / "experiments" / f"{name}.yaml")
+        assert spec.thresholds_from.endswith("sweeps/pipeline/best.yaml") and "sweeps/pipeline/best.yaml" in \
+            stages["evaluate_swept"]["do"]["deps"]
     for name, item in foreach.items():
         assert load_experiment(REPO / "experiments" / f"{name}.yaml").evaluator == item["evaluator"], name
     assert {f"metrics/{name}.json" for name in foreach} <= set(stages["report"]["deps"])

@@ -61,12 +61,13 @@ def test_same_seed_gives_the_same_bytes(micro, micro_world, tmp_path):
             assert twin.read_bytes() == path.read_bytes(), path.name
 
 
-def test_train_and_test_textures_and_layouts_are_disjoint(micro, micro_world):
-    train = texture_bank(micro.seed, "train", micro.world.textures_per_split)
-    test = texture_bank(micro.seed, "test", micro.world.textures_per_split)
-    assert not bank_digests(train) & bank_digests(test)
-    assert len(bank_digests(train)) == len(train)
-    specs = [load_house(micro_world["envs"], house)[0] for house in micro_world["houses"]]
+def test_train_validation_and_test_textures_and_layouts_are_disjoint(micro, micro_world):
+    banks = {split: bank_digests(texture_bank(micro.seed, split, micro.world.textures_per_split))
+             for split in ("train", "test", "val")}
+    assert not banks["train"] & banks["test"] and not banks["val"] & (banks["train"] | banks["test"])
+    assert len(banks["train"]) == micro.world.textures_per_split
+    specs = [load_house(micro_world["envs"], house)[0] for house in micro_world["houses"] + micro_world["validation"]]
+    assert [spec["split"] for spec in specs].count("val") == micro.world.validation_houses == 1
     for spec in specs:
         used = {room[key] for room in spec["rooms"] for key in ("wall_texture", "floor_texture", "ceiling_texture")}
         assert all(name.startswith(spec["split"] + "_") for name in used)

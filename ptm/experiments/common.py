@@ -146,11 +146,11 @@ class Evaluation:
         return sample_episodes(context.truth, context.world(0), self.params.nav.episodes_per_house,
                                self.params.nav.goal_distance_m, rng)
 
-    def ptm_navigator(self, context: HouseContext, topo: TopoMap) -> PTMNavigator:
-        """Section 4.3's agent on `topo`."""
+    def ptm_navigator(self, context: HouseContext, topo: TopoMap, reach: float | None = None) -> PTMNavigator:
+        """Section 4.3's agent on `topo` (theta_reach: `reach`, else the params')."""
         nav = self.params.nav
         return PTMNavigator(topo, context.reach(), context.rotation(), context.controller(),
-                            self.params.theta.reach, nav.weight, nav.mix, nav.fall_steps)
+                            self.params.theta.reach if reach is None else reach, nav.weight, nav.mix, nav.fall_steps)
 
     def sptm_navigator(self, context: HouseContext, topo: TopoMap) -> SPTMNavigator:
         """SPTM's agent on `topo` with SPTM's L and C."""

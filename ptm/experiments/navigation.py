@@ -30,7 +30,7 @@ def episode_rows(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int
                 thresholds = method_thresholds(params, method) if method.builder == "ptm" else (None, None)
                 for length in lengths:
                     topo = maps[(method.id, length)]
-                    navigator = (evaluation.ptm_navigator(context, topo) if method.builder == "ptm"
+                    navigator = (evaluation.ptm_navigator(context, topo, method.reach) if method.builder == "ptm"
                                  else evaluation.sptm_navigator(context, topo))
                     world = context.world(sequence)
                     measures = context.measures(topo, steps[:length])

@@ -15,10 +15,11 @@ class _Strict(BaseModel):
 
 
 class PaperTable(_Strict):
-    """One table's numbers: method id -> setting -> value."""
+    """One table's numbers: method id -> setting -> value (or, with `same_as`, another table's)."""
 
     source: str
-    values: dict[str, dict[float, float]]
+    values: dict[str, dict[float, float]] = Field(default_factory=dict)
+    same_as: str | None = None
 
 
 class Claim(_Strict):
@@ -44,6 +45,8 @@ class Paper(_Strict):
         table = self.experiments.get(experiment)
         if table is None:
             return None
+        if table.same_as is not None:
+            return self.value(table.same_as, method, setting)
         row = table.values.get(method, {})
         return next((value for key, value in row.items() if abs(key - float(setting)) < 1e-9), None)
 

@@ -16,7 +16,7 @@ from ptm.config import Params
 from ptm.experiments.common import Evaluation
 from ptm.experiments.paper import Paper
 from ptm.experiments.result import Result, with_labels
-from ptm.experiments.spec import ExperimentSpec
+from ptm.experiments.spec import ExperimentSpec, with_swept_thresholds
 
 Evaluator = Callable[[Evaluation, ExperimentSpec, list[int]], tuple[pd.DataFrame, pd.DataFrame]]
 
@@ -43,6 +43,7 @@ def evaluator(kind: str) -> Evaluator:
 def run_experiment(spec: ExperimentSpec, evaluation: Evaluation, paper: Paper,
                    methods: list[str] | None = None) -> Result:
     """Run `spec` (or only the named methods of it) on an open evaluation."""
+    spec = with_swept_thresholds(spec)
     if methods is not None:
         spec = spec.model_copy(update={"methods": [spec.method(method) for method in methods]})
     lengths = list(spec.lengths or evaluation.params.explore.lengths)

@@ -9,7 +9,7 @@ live beside params.yaml (`experiments/`), and so does `reports/paper.yaml`.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Literal
+from typing import Literal, TypeVar
 
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
@@ -35,10 +35,12 @@ class MethodSpec(_Strict):
     builder: Literal["ptm", "sptm", "c"]
     shortcut: float | None = Field(default=None, gt=0.0, lt=1.0, description="theta_shortcut (default: params)")
     sparsify: float | None = Field(default=None, gt=0.0, lt=1.0, description="theta_sparsify (default: params)")
+    reach: float | None = Field(default=None, gt=0.0, lt=1.0, description="theta_reach (default: params)")
     unsparsified: bool = Field(default=False, description="PTM with every observation kept (Table 2)")
     keep_fraction: float = Field(default=1.0, gt=0.0, le=1.0, description="SPTM: share of its memory kept")
     ways: int = Field(default=1, ge=1, description="localization: k-way cross-check with R (1: none)")
     hint: bool = Field(default=True, description="controller: with the pose hint delta p")
+    swept: bool = Field(default=False, description="takes the thresholds it leaves out from `thresholds_from`")
 
 
 class ExperimentSpec(_Strict):
@@ -60,6 +62,8 @@ class ExperimentSpec(_Strict):
     distances_m: list[float] = Field(default=[0.5, 1.0, 3.0, 5.0])
     tolerance_m: float = Field(default=0.2, gt=0.0)
     marks: int = Field(default=20, ge=2, description="map_size: points on the curve")
+    thresholds_from: str | None = Field(default=None, description="a sweep's best.yaml, for the methods marked "
+                                                                  "`swept`")
 
     def method(self, method_id: str) -> MethodSpec:
         """The method with this id."""
@@ -67,6 +71,25 @@ class ExperimentSpec(_Strict):
             if method.id == method_id:
                 return method
         raise KeyError(f"{self.name}: no method {method_id!r}")
+
+
+def with_swept_thresholds(spec: ExperimentSpec) -> ExperimentSpec:
+    """The spec with its `thresholds_from` file's thresholds in each `swept` method, where it leaves them out."""
+    if spec.thresholds_from is None:
+        return spec
+    path = Path(spec.thresholds_from)
+    best = read_yaml(path, "best thresholds (run the sweep that writes them: `ptm sweep sweeps/<name>.yaml`)")
+    try:
+        thresholds = {name: float(value) for name, value in best["thresholds"].items()}
+    except (KeyError, AttributeError, TypeError, ValueError):
+        raise SpecError(f"{path}: thresholds: expected a mapping of threshold names to numbers") from None
+    unknown = set(thresholds) - {"shortcut", "sparsify", "reach"}
+    if unknown:
+        raise SpecError(f"{path}: thresholds: unknown {sorted(unknown)} (expected shortcut, sparsify, reach)")
+    methods = [method.model_copy(update={name: value for name, value in thresholds.items()
+                                         if getattr(method, name) is None}) if method.swept else method
+               for method in spec.methods]
+    return spec.model_copy(update={"methods": methods})
 
 
 def experiments_dir(params_path: str | Path) -> Path:
@@ -108,19 +131,32 @@ def read_yaml(path: Path, what: str) -> dict:
     return raw
 
 
+Model = TypeVar("Model", bound=BaseModel)
+
+
+def load_named_spec(path: str | Path, model: type[Model], what: str) -> Model:
+    """A YAML spec named by its file stem (unless it says `name`), checked against `model`; one-line errors."""
+    path = Path(path)
+    raw = read_yaml(path, what)
+    raw.setdefault("name", path.stem)
+    try:
+        return model.model_validate(raw)
+    except ValidationError as exc:
+        raise spec_error(path, exc) from None
+
+
 def load_experiment(path: str | Path) -> ExperimentSpec:
     """Read and check one experiment file; every problem is one line naming the file and key."""
     path = Path(path)
-    raw = read_yaml(path, "experiment (see experiments/ for the shipped ones)")
-    raw.setdefault("name", path.stem)
-    try:
-        spec = ExperimentSpec.model_validate(raw)
-    except ValidationError as exc:
-        raise spec_error(path, exc) from None
+    spec = load_named_spec(path, ExperimentSpec, "experiment (see experiments/ for the shipped ones)")
     for index, method in enumerate(spec.methods):
         if method.builder not in BUILDERS[spec.evaluator]:
             raise SpecError(f"{path}: methods[{index}].builder: {spec.evaluator} takes "
                             f"{' or '.join(BUILDERS[spec.evaluator])} (got {method.builder!r})")
+    if (spec.thresholds_from is not None) != any(method.swept for method in spec.methods):
+        raise SpecError(f"{path}: thresholds_from: needed by, and only by, methods marked `swept`")
+    if spec.thresholds_from is not None:
+        spec = spec.model_copy(update={"thresholds_from": str((path.resolve().parent.parent / spec.thresholds_from))})
     ids = [method.id for method in spec.methods]
     if len(set(ids)) != len(ids):
         raise SpecError(f"{path}: methods: ids must be unique (got {ids})")

@@ -50,13 +50,18 @@ class EmbeddingTable:
         """View directions per node."""
         return self.embeddings.shape[1]
 
+    def __post_init__(self) -> None:
+        bins = self.bins
+        self._turns = (np.arange(bins)[:, None] + np.arange(bins)[None, :]) % bins  # row f: bins from f on
+
     def row_at(self, node: int, front: int) -> np.ndarray:
         """(bins, D) float16: the embeddings of a node's panorama, index 0 at bin `front`, then CCW."""
-        return self.embeddings[node, (front + np.arange(self.bins)) % self.bins]
+        return self.embeddings[node][self._turns[front]]
 
     def row(self, x: float, y: float, theta: float) -> np.ndarray:
         """`row_at` the lattice node nearest the pose and the heading's bin."""
-        return self.row_at(int(self.lattice.nearest(x, y)[0]), int(front_bin(theta, self.bins)))
+        front = round(float(theta) / (2 * math.pi) * self.bins) % self.bins  # as front_bin, for one heading
+        return self.row_at(int(self.lattice.nearest(x, y)[0]), front)
 
     def lookup(self, x: float, y: float, theta: float) -> np.ndarray:
         """The (views, D) float32 network-view embeddings of the observation at pose (x, y, theta)."""

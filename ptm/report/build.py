@@ -19,7 +19,7 @@ from ptm.report.differences import CHOICES, SCALE, description, evaluator_readin
 from ptm.report.document import Block, Heading, Image, Paragraph, Table, write_html, write_markdown
 from ptm.report.stats import cell_intervals, decide
 
-ORDER = ("table1", "table2", "table3", "table4", "table5", "figure4", "figure5", "mesh_navigation")
+ORDER = ("table1", "table2", "table3", "table4", "table5", "figure4", "figure5", "mesh_navigation", "table1_swept")
 TITLE = "Factoring Metrics into Panoramic Topological Memory for Navigation: reproduction report"
 
 
@@ -148,6 +148,31 @@ def _experiment_blocks(record: Record, name: str, paper: Paper) -> list[Block]:
     return blocks
 
 
+def _sweep_blocks(record: Record) -> list[Block]:
+    """Each sweep: its best thresholds beside the params' (the paper's where it gives them), its trials, figures."""
+    if not record.sweeps:
+        return []
+    first = record.evaluations[0]
+    kind = first.params.get("components", "learned")
+    blocks: list[Block] = [Heading(2, "Threshold sweeps (validation houses)")]
+    for sweep in record.sweeps:
+        spec = sweep.spec
+        rows = [{"threshold": f"theta_{name}", "best (validation houses)": f"{value:.4f}",
+                 "params / paper": first.params.get(f"thresholds.{kind}.{name}", "")}
+                for name, value in sorted(sweep.best.get("thresholds", {}).items())]
+        values = ", ".join(f"{metric} {value:.1f}" for metric, value in zip(
+            [objective["metric"] for objective in spec.get("objectives", [])], sweep.best.get("values", [])))
+        states = sweep.trials["state"].value_counts().to_dict() if "state" in sweep.trials else {}
+        blocks += [Heading(3, f"{sweep.name}: {spec.get('experiment')} / {spec.get('method')}"),
+                   Paragraph(f"MLflow run {sweep.run_id}; {len(sweep.trials)} trials ({states}); best trial "
+                             f"{sweep.best.get('trial')}: {values}. Test-house results with these thresholds, if "
+                             "an experiment takes them (`thresholds_from`), are under that experiment above."),
+                   Table(pd.DataFrame(rows))]
+        blocks += [Image(f"{sweep.name}-{name}", png, f"{sweep.name}: {name} (Optuna)")
+                   for name, png in sorted(sweep.figures.items())]
+    return blocks
+
+
 def _differences(record: Record) -> list[Block]:
     first = record.evaluations[0]
     rows = [{"parameter": key, "value": first.params.get(key, ""), "what it is": description(key)}
@@ -181,7 +206,7 @@ def build_blocks(record: Record, paper: Paper) -> list[Block]:
         blocks += [Heading(2, "Training curves"),
                    Image("training.png", _png(training_figure(record)), "training loss per network (MLflow)"),
                    Paragraph("Training runs: " + ", ".join(f"{run.network} {run.run_id}" for run in record.training))]
-    return blocks + _differences(record)
+    return blocks + _sweep_blocks(record) + _differences(record)
 
 
 def write_report(profile: str, paper: Paper, out_dir: Path, uri: str | None = None) -> dict[str, str]:

@@ -1,5 +1,5 @@
 """What the report knows, read from MLflow alone: the latest evaluation run of each experiment per components,
-its table, units, spec and figures (artifacts), its curves (metric history), and the training runs."""
+its table, units, spec and figures (artifacts), its curves (metric history), the training runs and the sweeps."""
 
 from __future__ import annotations
 
@@ -44,12 +44,25 @@ class TrainingRun:
 
 
 @dataclass
+class SweepRun:
+    """A sweep's parent run: its spec, best trial, trials table and Optuna's figures."""
+
+    name: str
+    run_id: str
+    spec: dict[str, Any]
+    best: dict[str, Any]
+    trials: pd.DataFrame
+    figures: dict[str, bytes]
+
+
+@dataclass
 class Record:
     """Everything the report reads."""
 
     uri: str
     evaluations: list[EvaluationRun]
     training: list[TrainingRun]
+    sweeps: list[SweepRun] = field(default_factory=list)
 
     def runs_of(self, experiment: str) -> list[EvaluationRun]:
         """The experiment's runs, oracle components first."""
@@ -84,7 +97,7 @@ def collect(profile: str, uri: str | None = None) -> Record:
         raise ValueError(f"{uri}: no MLflow experiment {EXPERIMENT!r} (run `dvc repro` or `ptm evaluate` first)")
     runs = client.search_runs([experiment.experiment_id], filter_string=f"tags.profile = '{profile}'",
                               order_by=["attributes.start_time DESC"], max_results=5000)
-    evaluations, training, seen = [], [], set()
+    evaluations, training, sweeps, seen = [], [], [], set()
     for run in runs:
         tags, stage = run.data.tags, run.data.tags.get("stage", "")
         if run.info.status != "FINISHED":
@@ -102,6 +115,13 @@ def collect(profile: str, uri: str | None = None) -> Record:
                 pd.read_csv(io.StringIO(_text(client, run_id, f"tables/{name}.csv"))),
                 pd.read_csv(io.StringIO(_text(client, run_id, f"units/{name}.csv")), dtype={"unit": str}),
                 _figures(client, run.info.run_id)))
+        elif stage.startswith("sweep@") and "mlflow.parentRunId" not in tags and stage not in seen:
+            seen.add(stage)
+            name = stage.split("@", 1)[1]
+            sweeps.append(SweepRun(name, run.info.run_id, json.loads(run.data.params.get("sweep.spec", "{}")),
+                                   json.loads(_text(client, run.info.run_id, "best.json")),
+                                   pd.read_csv(io.StringIO(_text(client, run.info.run_id, f"sweeps/{name}-trials.csv"))),
+                                   _figures(client, run.info.run_id)))
         elif stage.startswith("train@") and stage not in seen:
             seen.add(stage)
             metric = next((name for name in LOSS_METRICS if name in run.data.metrics), None)
@@ -111,7 +131,7 @@ def collect(profile: str, uri: str | None = None) -> Record:
                                         dict(tags)))
     if not evaluations:
         raise ValueError(f"{uri}: no finished evaluation runs for profile {profile!r} (run `dvc repro` first)")
-    return Record(uri, evaluations, sorted(training, key=lambda run: run.network))
+    return Record(uri, evaluations, sorted(training, key=lambda run: run.network), sweeps)
 
 
 def metric_curve(uri: str, run_id: str, key: str) -> list[tuple[int, float]]:

@@ -14,16 +14,16 @@ from tqdm import tqdm
 from ptm.config import Params
 from ptm.io import ArtifactError, read_json, write_bytes_atomic, write_json_atomic
 from ptm.progress import quiet
-from ptm.sim.house import generate_house, house_name, import_mesh, load_house, save_house
+from ptm.sim.house import GENERATED_SPLITS, generate_house, house_name, import_mesh, load_house, save_house
 from ptm.sim.textures import texture_bank
 
 INDEX = "index.json"
 
 
 def write_textures(params: Params, envs_dir: Path) -> dict[str, list[str]]:
-    """Write both splits' texture banks as PNG tiles; returns the file names per split."""
+    """Write every generated split's texture bank as PNG tiles; returns the file names per split."""
     names: dict[str, list[str]] = {}
-    for split in ("train", "test"):
+    for split in GENERATED_SPLITS:
         names[split] = []
         for number, tile in enumerate(texture_bank(params.seed, split, params.world.textures_per_split)):
             name = f"{split}_{number:03d}.png"
@@ -39,8 +39,9 @@ def write_textures(params: Params, envs_dir: Path) -> dict[str, list[str]]:
 
 def house_names(params: Params) -> dict[str, list[str]]:
     """The names of a profile's houses per split."""
-    return {"train": [house_name("train", index) for index in range(params.world.train_houses)],
-            "test": [house_name("test", index) for index in range(params.world.test_houses)]}
+    counts = {"train": params.world.train_houses, "test": params.world.test_houses,
+              "val": params.world.validation_houses}
+    return {split: [house_name(split, index) for index in range(counts[split])] for split in GENERATED_SPLITS}
 
 
 def _is_current(envs_dir: Path, name: str, key: str) -> bool:
@@ -64,7 +65,7 @@ def generate_envs(params: Params, envs_dir: Path, progress: bool = True, base_di
     textures = write_textures(params, envs_dir)
     key = generated_key(params)
     names = house_names(params)
-    todo = [(split, index) for split in ("train", "test") for index in range(len(names[split]))]
+    todo = [(split, index) for split in GENERATED_SPLITS for index in range(len(names[split]))]
     disable = not progress or quiet()
     summary = []
     for split, index in tqdm(todo, desc="envs", unit="house", disable=disable):

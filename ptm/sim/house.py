@@ -20,7 +20,8 @@ from ptm.sim.layout import FloorPlan, Rect, door_keepouts, generate_plan, wall_b
 from ptm.sim.occupancy import OccupancyGrid, grid_frame, navigable_of, occupancy_from_scene, raycast_free
 from ptm.sim.scene import Scene, write_room_meshes
 
-SPLIT_KEYS = {"train": 0, "test": 1}
+SPLIT_KEYS = {"train": 0, "test": 1, "val": 2}  # generated splits: own layouts, own textures
+GENERATED_SPLITS = tuple(SPLIT_KEYS)
 PLACEMENT_TRIES = 12
 
 

@@ -86,7 +86,7 @@ def make_texture(seed_sequence: np.random.SeedSequence) -> np.ndarray:
 
 def texture_bank(seed: int, split: str, count: int) -> list[np.ndarray]:
     """The `count` tiles of a split's bank; banks of different splits never share a seed stream."""
-    split_key = {"train": 0, "test": 1}[split]
+    split_key = {"train": 0, "test": 1, "val": 2}[split]
     root = np.random.SeedSequence(seed, spawn_key=(7, split_key))
     return [make_texture(child) for child in root.spawn(count)]
 

@@ -1,0 +1,30 @@
+"""`ptm bench sweep`: seconds per trial with one worker, and the speed-up of two workers, in one run."""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+from ptm.config import Params
+from ptm.experiments.paper import Paper
+from ptm.experiments.spec import ExperimentSpec
+from ptm.sweeps.run import run_sweep
+from ptm.sweeps.spec import SweepSpec
+
+
+def bench_sweep(sweep: SweepSpec, experiment: ExperimentSpec, params: Params, data_dir: Path, paper: Paper,
+                trials: int) -> dict[str, Any]:
+    """The same `trials`-trial study on a fresh sqlite file with 1 worker, then with 2 (worker start-up included)."""
+    sweep = sweep.model_copy(update={"trials": trials})
+    seconds = {}
+    with tempfile.TemporaryDirectory(prefix="ptm-bench-sweep-") as folder:
+        for workers in (1, 2):
+            storage = f"sqlite:///{Path(folder) / f'workers{workers}.db'}"
+            start = time.perf_counter()
+            run_sweep(sweep, experiment, params, data_dir, paper, storage, workers)
+            seconds[workers] = time.perf_counter() - start
+    return {"study": sweep.name, "trials": trials, "components": params.components,
+            "trial_seconds": round(seconds[1] / trials, 2), "seconds_1_worker": round(seconds[1], 2),
+            "seconds_2_workers": round(seconds[2], 2), "speedup_2_workers": round(seconds[1] / seconds[2], 2)}

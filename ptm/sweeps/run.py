@@ -1,0 +1,213 @@
+"""`ptm sweep`: an Optuna study over one method's thresholds, run by N worker processes on one storage.
+
+Each worker opens the validation houses once (ground truth, observations, networks) and then only builds
+maps and navigates per trial. The study is resumable (`load_if_exists`); on RDB storage workers send
+heartbeats, so a trial left RUNNING by a dead worker is failed and retried; a trial that raises is
+recorded as failed with its error and the sweep goes on. MLflow gets one parent run per sweep and one
+nested run per trial.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import multiprocessing
+import warnings
+from pathlib import Path
+from typing import Any
+
+import optuna
+import pandas as pd
+
+from ptm.config import Params
+from ptm.experiments.common import Evaluation, scene_houses
+from ptm.experiments.paper import Paper
+from ptm.experiments.registry import run_experiment
+from ptm.experiments.spec import ExperimentSpec
+from ptm.io import write_bytes_atomic
+from ptm.sweeps.spec import SweepSpec
+
+warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)  # heartbeats, retries, plots
+FINISHED = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED, optuna.trial.TrialState.FAIL)
+
+
+def study_name(sweep: SweepSpec, params: Params) -> str:
+    """`<spec name>-<hash>`: one study per spec and params, so a resumed study never mixes settings and every
+    machine running the same spec and params joins the same study."""
+    digest = hashlib.sha256(json.dumps([sweep.model_dump(mode="json", exclude={"trials"}), params.section_hash()],
+                                       sort_keys=True).encode()).hexdigest()
+    return f"{sweep.name}-{digest[:10]}"
+
+
+def default_storage(sweeps_dir: Path, name: str) -> str:
+    """sqlite under `sweeps/`."""
+    return f"sqlite:///{(Path(sweeps_dir) / f'{name}.db').resolve()}"
+
+
+def open_storage(url: str, sweep: SweepSpec) -> Any:
+    """An Optuna storage: a journal file (`*.log`, `journal:PATH`) or any SQLAlchemy URL, with heartbeats."""
+    if url.startswith("journal:") or url.endswith(".log"):
+        from optuna.storages.journal import JournalFileBackend
+
+        return optuna.storages.JournalStorage(JournalFileBackend(url.removeprefix("journal:")))
+    return optuna.storages.RDBStorage(url, heartbeat_interval=sweep.heartbeat.interval_s,
+                                      grace_period=sweep.heartbeat.grace_s,
+                                      heartbeat_stale_trial_callback=optuna.storages.RetryFailedTrialCallback(max_retry=1))
+
+
+def make_sampler(spec: SweepSpec) -> optuna.samplers.BaseSampler:
+    """The spec's sampler, seeded."""
+    seed = spec.sampler.seed
+    if spec.sampler.name == "random":
+        return optuna.samplers.RandomSampler(seed=seed)
+    if spec.sampler.name == "nsga2":
+        return optuna.samplers.NSGAIISampler(seed=seed)
+    return optuna.samplers.TPESampler(seed=seed, multivariate=True)
+
+
+def make_pruner(spec: SweepSpec) -> optuna.pruners.BasePruner:
+    """Median pruning over houses, or none."""
+    return optuna.pruners.MedianPruner(n_startup_trials=2) if spec.pruner.name == "median" else optuna.pruners.NopPruner()
+
+
+def counted(study: optuna.Study) -> int:
+    """Trials that count towards the study's total: finished ones, less those a retry replaced."""
+    trials = study.get_trials(deepcopy=False)
+    retried = {optuna.storages.RetryFailedTrialCallback.retried_trial_number(trial) for trial in trials} - {None}
+    return sum(trial.state in FINISHED and trial.number not in retried for trial in trials)
+
+
+def trial_spec(sweep: SweepSpec, experiment: ExperimentSpec, values: dict[str, float],
+               params: Params) -> ExperimentSpec:
+    """The experiment with only the swept method, its thresholds set to `values`."""
+    method = experiment.method(sweep.method).model_copy(update=values)
+    lengths = [max(params.explore.lengths)] if sweep.lengths == "longest" else (sweep.lengths or experiment.lengths)
+    return experiment.model_copy(update={"methods": [method], "lengths": lengths})
+
+
+class Objective:
+    """Runs one trial on the worker's open houses (one `Evaluation` per house, so a pruner sees each)."""
+
+    def __init__(self, sweep: SweepSpec, experiment: ExperimentSpec, evaluations: dict[str, Evaluation],
+                 paper: Paper, parent_run: str | None) -> None:
+        self.sweep, self.experiment, self.evaluations = sweep, experiment, evaluations
+        self.paper, self.parent_run = paper, parent_run
+
+    def __call__(self, trial: optuna.Trial) -> float | tuple[float, ...]:
+        try:
+            return self._run(trial)
+        except optuna.TrialPruned:
+            raise
+        except Exception as exc:  # recorded with the trial; Optuna marks it failed and the study goes on
+            trial.set_user_attr("error", f"{type(exc).__name__}: {exc}")
+            raise
+
+    def _run(self, trial: optuna.Trial) -> float | tuple[float, ...]:
+        values = {name: trial.suggest_float(name, bounds.low, bounds.high, log=bounds.log)
+                  for name, bounds in self.sweep.search.ranges().items()}
+        spec = trial_spec(self.sweep, self.experiment, values, next(iter(self.evaluations.values())).params)
+        per_house = []
+        for step, (house, evaluation) in enumerate(self.evaluations.items()):
+            table = run_experiment(spec, evaluation, self.paper).table
+            per_house.append([float(table[objective.metric].mean()) for objective in self.sweep.objectives])
+            trial.set_user_attr(f"house.{house}", per_house[-1])
+            if len(self.sweep.objectives) == 1:
+                trial.report(sum(row[0] for row in per_house) / len(per_house), step)
+                if trial.should_prune():
+                    raise optuna.TrialPruned(f"pruned after {house}")
+        means = tuple(sum(row[index] for row in per_house) / len(per_house)
+                      for index in range(len(self.sweep.objectives)))
+        self._log(trial, values, means)
+        return means[0] if len(means) == 1 else means
+
+    def _log(self, trial: optuna.Trial, values: dict[str, float], means: tuple[float, ...]) -> None:
+        if self.parent_run is None:
+            return
+        import mlflow
+
+        from ptm.tracking.runs import run_tags
+
+        params = next(iter(self.evaluations.values())).params
+        tags = {**run_tags(f"sweep@{self.sweep.name}", params, params.components), "trial": str(trial.number)}
+        with mlflow.start_run(run_name=f"{self.sweep.name}-trial-{trial.number}", parent_run_id=self.parent_run,
+                              nested=True, tags=tags):
+            mlflow.log_params({f"theta_{name}": value for name, value in values.items()})
+            mlflow.log_metrics({objective.metric: value for objective, value in zip(self.sweep.objectives, means)})
+
+
+def work(sweep: SweepSpec, experiment: ExperimentSpec, params: Params, data_dir: Path, paper: Paper, storage: str,
+         trials: int, parent_run: str | None, tracking: str | None) -> None:
+    """One worker: open the houses once, then run up to `trials` trials of the shared study."""
+    import os
+
+    if tracking:
+        os.environ["MLFLOW_TRACKING_URI"] = tracking
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    study = optuna.load_study(study_name=study_name(sweep, params), storage=open_storage(storage, sweep),
+                              sampler=make_sampler(sweep), pruner=make_pruner(sweep))
+    houses = scene_houses(data_dir, sweep.scenes)
+    evaluations = {house: Evaluation(params, data_dir, [house]) for house in houses}
+    try:
+        study.optimize(Objective(sweep, experiment, evaluations, paper, parent_run), n_trials=trials,
+                       catch=(Exception,))
+    finally:
+        for evaluation in evaluations.values():
+            evaluation.close()
+
+
+def _shares(total: int, workers: int) -> list[int]:
+    return [len(range(index, total, workers)) for index in range(workers)]
+
+
+def run_sweep(sweep: SweepSpec, experiment: ExperimentSpec, params: Params, data_dir: Path, paper: Paper,
+              storage: str, workers: int = 1, out_dir: Path | None = None, parent_run: str | None = None,
+              tracking: str | None = None) -> optuna.Study:
+    """Create or resume the study, run the trials still owed with `workers` processes, write best.yaml."""
+    study = optuna.create_study(study_name=study_name(sweep, params), storage=open_storage(storage, sweep),
+                                directions=sweep.directions, sampler=make_sampler(sweep), pruner=make_pruner(sweep),
+                                load_if_exists=True)
+    owed = max(0, sweep.trials - counted(study))
+    shares = [share for share in _shares(owed, max(1, workers)) if share]
+    if len(shares) <= 1:
+        if shares:
+            work(sweep, experiment, params, data_dir, paper, storage, shares[0], parent_run, tracking)
+    else:
+        context = multiprocessing.get_context("spawn")
+        processes = [context.Process(target=work, args=(sweep, experiment, params, data_dir, paper, storage, share,
+                                                        parent_run, tracking)) for share in shares]
+        for process in processes:
+            process.start()
+        for process in processes:
+            process.join()
+        failed = [process.exitcode for process in processes if process.exitcode]
+        if failed:
+            raise RuntimeError(f"{sweep.name}: {len(failed)} worker(s) exited with {failed}; run again to resume")
+    study = optuna.load_study(study_name=study_name(sweep, params), storage=open_storage(storage, sweep))
+    if out_dir is not None:
+        write_best(study, sweep, Path(out_dir) / sweep.name / "best.yaml")
+    return study
+
+
+def best_trial(study: optuna.Study, sweep: SweepSpec) -> optuna.trial.FrozenTrial:
+    """The best trial; with two objectives, the Pareto trial best on the first."""
+    if len(sweep.objectives) == 1:
+        return study.best_trial
+    sign = 1.0 if sweep.objectives[0].direction == "maximize" else -1.0
+    return max(study.best_trials, key=lambda trial: sign * trial.values[0])
+
+
+def write_best(study: optuna.Study, sweep: SweepSpec, path: Path) -> dict[str, Any]:
+    """`best.yaml`: the method and thresholds an experiment can take, with the trial and its values."""
+    import yaml
+
+    trial = best_trial(study, sweep)
+    best = {"study": study.study_name, "experiment": sweep.experiment, "method": sweep.method, "trial": trial.number,
+            "thresholds": {name: float(value) for name, value in sorted(trial.params.items())},
+            "values": {objective.metric: float(value) for objective, value in zip(sweep.objectives, trial.values)}}
+    write_bytes_atomic(path, yaml.safe_dump(best, sort_keys=True).encode())
+    return best
+
+
+def trials_table(study: optuna.Study) -> pd.DataFrame:
+    """Every trial: number, state, values, params and error."""
+    return study.trials_dataframe(attrs=("number", "state", "values", "params", "user_attrs", "duration"))

@@ -1,0 +1,16 @@
+# The pipeline's small study (DVC stage `sweep`, default profile): Table 1's PTM on the validation
+# houses at the longest exploration length, four trials; experiments/table1_swept.yaml takes its result
+# to the test houses, beside the paper's thresholds.
+experiment: table1
+method: ptm_sparsify_09
+scenes: val
+lengths: longest
+search:
+  shortcut: {low: 0.8, high: 0.99}
+  sparsify: {low: 0.6, high: 0.99}
+  reach: {low: 0.6, high: 0.99}
+objectives:
+  - {metric: success_pct, direction: maximize}
+sampler: {name: tpe, seed: 0}
+pruner: {name: none}
+trials: 4

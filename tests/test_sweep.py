@@ -1,0 +1,169 @@
+"""Optuna sweeps on micro's validation house: two workers on one sqlite file, failures, resume, best.yaml."""
+
+import optuna
+import pytest
+import yaml
+
+from ptm.cli import main
+from ptm.experiments.common import Evaluation
+from ptm.experiments.paper import load_paper
+from ptm.experiments.registry import run_experiment
+from ptm.experiments.spec import load_experiment
+from ptm.sweeps import run as sweep_run
+from ptm.sweeps.run import counted, run_sweep, study_name
+from ptm.sweeps.spec import load_sweep
+from tests.conftest import REPO
+
+PAPER = load_paper(REPO / "reports" / "paper.yaml")
+TABLE1 = load_experiment(REPO / "experiments" / "table1.yaml")
+
+
+def _spec(tmp_path, trials, **changes):
+    raw = yaml.safe_load((REPO / "sweeps" / "ptm_success.yaml").read_text())
+    raw.update({"name": "study", "trials": trials, "lengths": [200], **changes})
+    path = tmp_path / f"study{trials}.yaml"
+    path.write_text(yaml.safe_dump(raw))
+    return load_sweep(path)
+
+
+def test_two_workers_share_one_sqlite_study_and_best_thresholds_round_trip(micro, micro_world, tmp_path):
+    sweep = _spec(tmp_path, 4)
+    storage = f"sqlite:///{tmp_path / 'study.db'}"
+    study = run_sweep(sweep, TABLE1, micro, micro_world["root"], PAPER, storage, workers=2, out_dir=tmp_path)
+    numbers = [trial.number for trial in study.trials]
+    assert sorted(numbers) == list(range(4)) and counted(study) == 4  # every trial once, none lost or doubled
+    assert all(trial.state == optuna.trial.TrialState.COMPLETE for trial in study.trials)
+    assert all(set(trial.params) == {"shortcut", "sparsify", "reach"} for trial in study.trials)
+    best = yaml.safe_load((tmp_path / sweep.name / "best.yaml").read_text())
+    assert best["values"]["success_pct"] == max(trial.value for trial in study.trials)
+    (tmp_path / "experiments").mkdir()
+    tuned = tmp_path / "experiments" / "tuned.yaml"
+    tuned.write_text(yaml.safe_dump({**yaml.safe_load((REPO / "experiments" / "table1.yaml").read_text()),
+                                     "scenes": "val", "lengths": [200], "thresholds_from": f"{sweep.name}/best.yaml",
+                                     "methods": [{"id": "ptm", "label": "Ours, swept", "builder": "ptm", "swept": True}]}))
+    evaluation = Evaluation(micro, micro_world["root"], "val")
+    try:  # an experiment taking the best thresholds gives the best trial's number back
+        table = run_experiment(load_experiment(tuned), evaluation, PAPER).table
+    finally:
+        evaluation.close()
+    assert table["success_pct"].mean() == pytest.approx(best["values"]["success_pct"])
+    assert table["theta_sparsify"].tolist() == pytest.approx([best["thresholds"]["sparsify"]] * len(table))
+    assert table["theta_shortcut"].tolist() == pytest.approx([best["thresholds"]["shortcut"]] * len(table))
+    again = run_sweep(_spec(tmp_path, 6), TABLE1, micro, micro_world["root"], PAPER, storage, workers=1)
+    assert sorted(trial.number for trial in again.trials) == list(range(6))  # resumed: two more, not six
+
+
+def test_a_failing_trial_is_recorded_and_the_sweep_goes_on(micro, micro_world, tmp_path, monkeypatch):
+    real = sweep_run.run_experiment
+    calls = []
+
+    def flaky(spec, evaluation, paper):
+        calls.append(1)
+        if len(calls) == 2:
+            raise RuntimeError("the map builder fell over")
+        return real(spec, evaluation, paper)
+
+    monkeypatch.setattr(sweep_run, "run_experiment", flaky)
+    study = run_sweep(_spec(tmp_path, 3), TABLE1, micro, micro_world["root"], PAPER,
+                      f"sqlite:///{tmp_path / 'fail.db'}", workers=1)
+    states = [trial.state for trial in sorted(study.trials, key=lambda trial: trial.number)]
+    assert states.count(optuna.trial.TrialState.FAIL) == 1 and states.count(optuna.trial.TrialState.COMPLETE) == 2
+    failed = next(trial for trial in study.trials if trial.state == optuna.trial.TrialState.FAIL)
+    assert failed.user_attrs["error"] == "RuntimeError: the map builder fell over"
+
+
+@pytest.mark.parametrize("change, expected", [
+    ({"search": {"theta_x": {"low": 0.5, "high": 0.9}}}, "search.theta_x: unknown field"),
+    ({"search": {"shortcut": {"low": 0.9, "high": 0.5}}}, "search.shortcut: Value error, empty or inverted range"),
+    ({"search": {"shortcut": {"low": 0.5, "high": 0.5}}}, "search.shortcut: Value error, empty or inverted range"),
+    ({"sampler": {"name": "grid"}}, "sampler.name: Input should be 'tpe', 'random' or 'nsga2'"),
+    ({"objectives": [{"metric": "spl", "direction": "maximize"}]}, "objectives[0].metric: Input should be"),
+    ({"scenes": "test"}, "scenes: trials never run on the test houses"),
+])
+def test_a_bad_study_spec_is_a_one_line_error_naming_file_and_key(tmp_path, capsys, change, expected):
+    raw = yaml.safe_load((REPO / "sweeps" / "ptm_success.yaml").read_text())
+    raw.update(change)
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump(raw))
+    assert main(["sweep", str(path), "--params", str(REPO / "params.yaml"), "--no-mlflow"]) == 2
+    error = capsys.readouterr().err.strip()
+    assert error.count("\n") == 0 and str(path) in error and expected in error, error
+
+
+def test_the_shipped_studies_name_real_experiments_and_methods():
+    for name in ("ptm_success", "ptm_pareto"):
+        sweep = load_sweep(REPO / "sweeps" / f"{name}.yaml")
+        method = load_experiment(REPO / "experiments" / f"{sweep.experiment}.yaml").method(sweep.method)
+        assert method.builder == "ptm" and sweep.scenes == "val"
+    assert len(load_sweep(REPO / "sweeps" / "ptm_pareto.yaml").objectives) == 2
+
+
+def test_a_sweep_logs_a_parent_run_with_one_nested_run_per_trial(micro_world, tmp_path, monkeypatch):
+    from mlflow.tracking import MlflowClient
+
+    monkeypatch.chdir(tmp_path)
+    raw = yaml.safe_load((REPO / "sweeps" / "ptm_pareto.yaml").read_text())
+    path = tmp_path / "pareto.yaml"
+    path.write_text(yaml.safe_dump({**raw, "trials": 3, "lengths": [200]}))
+    uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
+    assert main(["sweep", str(path), "--params", str(REPO / "params.yaml"), "--profile", "micro", "--data",
+                 str(micro_world["root"]), "--set", "components=oracle", "--tracking-uri", uri, "--quiet"]) == 0
+    client = MlflowClient(tracking_uri=uri)
+    runs = client.search_runs([client.get_experiment_by_name("ptm").experiment_id])
+    parent = next(run for run in runs if "mlflow.parentRunId" not in run.data.tags)
+    children = [run for run in runs if run.data.tags.get("mlflow.parentRunId") == parent.info.run_id]
+    assert len(runs) == 4 and len(children) == 3 and parent.data.tags["stage"] == "sweep@pareto"
+    assert all({"theta_shortcut", "theta_sparsify"} <= set(run.data.params) for run in children)
+    assert {"best.json", "sweeps/pareto-trials.csv", "figures/pareto_front.png"} <= {
+        entry.path for folder in ("", "sweeps", "figures") for entry in client.list_artifacts(parent.info.run_id, folder)}
+    assert (tmp_path / "pareto" / "best.yaml").is_file() and (tmp_path / "pareto.db").is_file()
+
+
+def test_a_worker_killed_mid_trial_is_failed_retried_and_the_study_completes(micro, micro_world, tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    raw = yaml.safe_load((REPO / "sweeps" / "ptm_success.yaml").read_text())
+    path = tmp_path / "killed.yaml"
+    path.write_text(yaml.safe_dump({**raw, "trials": 3, "lengths": [200], "heartbeat": {"interval_s": 1, "grace_s": 2}}))
+    sweep = load_sweep(path)
+    storage = f"sqlite:///{tmp_path / 'killed.db'}"
+    worker = subprocess.Popen([str(Path(sys.executable).parent / "ptm"), "sweep", str(path), "--params",
+                               str(REPO / "params.yaml"), "--profile", "micro", "--data", str(micro_world["root"]),
+                               "--set", "components=oracle", "--no-mlflow", "--quiet", "--storage", storage],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    running = False
+    for _ in range(600):  # bounded: at most a minute
+        time.sleep(0.1)
+        try:
+            trials = optuna.load_study(study_name=study_name(sweep, micro), storage=storage).trials
+        except (KeyError, Exception):
+            continue
+        if any(trial.state == optuna.trial.TrialState.RUNNING for trial in trials):
+            running = True
+            break
+    os.kill(worker.pid, signal.SIGKILL)
+    worker.wait(timeout=30)
+    assert running, "no trial started within a minute"
+    time.sleep(sweep.heartbeat.grace_s + 1)  # the dead worker's heartbeat goes stale
+    study = run_sweep(sweep, TABLE1, micro, micro_world["root"], PAPER, storage, workers=1)
+    states = [trial.state for trial in study.trials]
+    assert counted(study) == 3 and states.count(optuna.trial.TrialState.COMPLETE) == 3
+    assert states.count(optuna.trial.TrialState.FAIL) == 1  # the killed trial, failed by its stale heartbeat
+    assert any(optuna.storages.RetryFailedTrialCallback.retried_trial_number(trial) is not None for trial in study.trials)
+
+
+def test_bench_sweep_reports_trial_seconds_and_the_two_worker_speedup(micro_world, capsys):
+    import json
+
+    assert main(["bench", "sweep", "--params", str(REPO / "params.yaml"), "--profile", "micro", "--json", "--data",
+                 str(micro_world["root"]), "--set", "components=oracle", "--sweep",
+                 str(REPO / "sweeps" / "ptm_success.yaml"), "--trials", "2"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["trials"] == 2 and result["trial_seconds"] > 0 and result["speedup_2_workers"] > 0
+    assert result["speedup_2_workers"] == pytest.approx(result["seconds_1_worker"] / result["seconds_2_workers"],
+                                                        rel=0.02)
