@@ -50,6 +50,8 @@ def test_claims_are_decided_from_the_intervals():
     close = pd.concat([_units("ptm", 0.5, episodes=5), _units("sptm", 0.45, episodes=5)])
     assert decide(_claim(), close, higher_is_better=True).status == FAILS  # not shown: the interval includes 0
     assert decide(_claim(), None, True).status == UNMEASURED
+    empty = decide(_claim(), clear.iloc[:0], True)
+    assert empty.status == UNMEASURED and "has no units" in empty.detail
     assert decide(_claim(at=[1000.0]), clear, True).status == UNMEASURED  # a setting that was not run
     assert decide(_claim(second="nobody"), clear, True).status == UNMEASURED
 

@@ -95,8 +95,10 @@ def _format_interval(low: float, high: float) -> str:
 
 def decide(claim: Claim, units: pd.DataFrame | None, higher_is_better: bool, seed: int = 0) -> Verdict:
     """Decide one claim from an evaluation's units (None: the experiment did not run)."""
-    if units is None or units.empty:
+    if units is None:
         return Verdict(UNMEASURED, f"no {claim.experiment} run")
+    if units.empty:
+        return Verdict(UNMEASURED, f"the {claim.experiment} run has no units (e.g. no episode every method succeeded in)")
     methods = set(units["method"])
     if not {claim.first, claim.second} <= methods:
         return Verdict(UNMEASURED, f"{claim.experiment} has no {claim.first!r} or {claim.second!r} rows")
