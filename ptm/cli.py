@@ -18,6 +18,7 @@ from ptm.config import ParamsError, Params, load_params
 from ptm.experiments.spec import SpecError
 from ptm.io import ArtifactError, remove_other_dirs, write_json_atomic
 from ptm.progress import quiet, quiet_if
+from ptm.sim.house import all_houses
 
 METRICS_DIR = Path("metrics")
 RESULTS_DIR = Path("results")
@@ -53,10 +54,11 @@ def _emit(summary: Any, stage: str | None = None, logged: tuple[argparse.Namespa
     print(json.dumps(summary, indent=1, sort_keys=True))
 
 
-def _all_houses(envs_dir: Path) -> list[str]:
-    from ptm.sim.house import all_houses
+def _paper(args: argparse.Namespace) -> Any:
+    """`reports/paper.yaml` beside the params file."""
+    from ptm.experiments.paper import load_paper, paper_path
 
-    return all_houses(envs_dir.parent)
+    return load_paper(paper_path(args.params))
 
 
 def cmd_envs(args: argparse.Namespace, params: Params) -> None:
@@ -82,7 +84,7 @@ def cmd_render(args: argparse.Namespace, params: Params) -> None:
     from ptm.data.render import render_houses
 
     dirs = _dirs(args)
-    houses = args.houses or _all_houses(dirs["envs"])
+    houses = args.houses or all_houses(args.data)
     if not args.houses:
         remove_other_dirs(dirs["obs"], houses)
     summary = render_houses(params, dirs["envs"], dirs["obs"], houses, workers=args.workers)
@@ -97,7 +99,7 @@ def cmd_explore(args: argparse.Namespace, params: Params) -> None:
     from ptm.data.explore import explore_houses
 
     dirs = _dirs(args)
-    houses = args.houses or _all_houses(dirs["envs"])
+    houses = args.houses or all_houses(args.data)
     if not args.houses:
         remove_other_dirs(dirs["explore"], houses)
     results = explore_houses(params, dirs["envs"], dirs["explore"], houses)
@@ -143,7 +145,7 @@ def cmd_show(args: argparse.Namespace, params: Params) -> None:
     from ptm.viz.show import show_env, show_pano
 
     dirs = _dirs(args)
-    house = args.house or (_all_houses(dirs["envs"])[-1] if args.what == "map" else _all_houses(dirs["envs"])[0])
+    house = args.house or (all_houses(args.data)[-1] if args.what == "map" else all_houses(args.data)[0])
     out = args.out or Path("outputs") / f"{args.what}-{house}.png"
     if args.what == "map":
         from ptm.viz.map_view import show_map
@@ -164,13 +166,12 @@ def cmd_show(args: argparse.Namespace, params: Params) -> None:
 def cmd_evaluate(args: argparse.Namespace, params: Params) -> None:
     """Run one experiment (`experiments/<name>.yaml` or a YAML path); write metrics/<name>.json,
     results/<name>.csv and its figures; log the run to MLflow."""
-    from ptm.experiments.paper import load_paper, paper_path
     from ptm.experiments.registry import evaluate
     from ptm.experiments.spec import experiments_dir, find_experiment
     from ptm.io import atomic_path
 
     spec = find_experiment(args.experiment, args.experiments or experiments_dir(args.params))
-    result = evaluate(spec, params, args.data, load_paper(paper_path(args.params)), progress=not quiet())
+    result = evaluate(spec, params, args.data, _paper(args), progress=not quiet())
     write_json_atomic(METRICS_DIR / f"{spec.name}.json", result.metrics())
     with atomic_path(RESULTS_DIR / f"{spec.name}.csv") as tmp:
         result.table.to_csv(tmp, index=False)
@@ -186,16 +187,14 @@ def cmd_evaluate(args: argparse.Namespace, params: Params) -> None:
 
 def cmd_report(args: argparse.Namespace, params: Params) -> None:
     """Write reports/report.md and reports/report.html from the MLflow store alone."""
-    from ptm.experiments.paper import load_paper, paper_path
     from ptm.report.build import write_report
 
-    written = write_report(params.profile, load_paper(paper_path(args.params)), args.out)
+    written = write_report(params.profile, _paper(args), args.out)
     _emit(written, "report", (args, params), (Path(written["markdown"]), Path(written["html"])))
 
 
 def cmd_sweep(args: argparse.Namespace, params: Params) -> None:
     """Run (or resume) an Optuna study on the validation houses; write sweeps/<name>/best.yaml."""
-    from ptm.experiments.paper import load_paper, paper_path
     from ptm.experiments.spec import experiments_dir, find_experiment
     from ptm.sweeps.run import default_storage, run_sweep
     from ptm.sweeps.spec import load_sweep
@@ -208,7 +207,7 @@ def cmd_sweep(args: argparse.Namespace, params: Params) -> None:
     experiment.method(sweep.method)
     folder = Path(args.spec).resolve().parent
     storage = args.storage or default_storage(folder, sweep.name)
-    paper = load_paper(paper_path(args.params))
+    paper = _paper(args)
 
     def run(parent: str | None):
         return run_sweep(sweep, experiment, params, args.data, paper, storage, args.workers, folder, parent,
@@ -237,22 +236,20 @@ def cmd_bench(args: argparse.Namespace, params: Params) -> None:
         result = bench_control(params, args.data)
     elif args.what == "evaluate":
         from ptm.bench.evaluate import bench_evaluate
-        from ptm.experiments.paper import load_paper, paper_path
         from ptm.experiments.spec import experiment_names, experiments_dir, find_experiment
 
         folder = experiments_dir(args.params)
         names = args.only.split(",") if args.only else experiment_names(folder)
         result = bench_evaluate(params, args.data, [find_experiment(name, folder) for name in names],
-                                load_paper(paper_path(args.params)))
+                                _paper(args))
     elif args.what == "sweep":
         from ptm.bench.sweep import bench_sweep
-        from ptm.experiments.paper import load_paper, paper_path
         from ptm.experiments.spec import experiments_dir, find_experiment
         from ptm.sweeps.spec import load_sweep
 
         sweep = load_sweep(args.sweep)
         result = bench_sweep(sweep, find_experiment(sweep.experiment, experiments_dir(args.params)), params,
-                             args.data, load_paper(paper_path(args.params)), args.trials)
+                             args.data, _paper(args), args.trials)
     elif args.what == "train":
         from ptm.bench.train import bench_train
 

@@ -76,11 +76,14 @@ def localization(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int
                          "house": rng.integers(len(nodes), size=nav.localization_samples)}
                 queries = {space: [context.observe(Pose(*nodes[pick], rng.uniform(-math.pi, math.pi)))
                                    for pick in chosen] for space, chosen in picks.items()}
+                coverages: dict[int, float] = {}  # methods sharing a map (the cross-checks) measure it once
                 for method in spec.methods:
                     topo = maps[(method.id, length)]
                     reach = context.reach(sptm=method.builder == "sptm")
                     rotation = context.rotation(seed=sequence)
-                    coverage = context.measures(topo, steps[:length])["coverage_pct"]
+                    if id(topo) not in coverages:
+                        coverages[id(topo)] = context.measures(topo, steps[:length])["coverage_pct"]
+                    coverage = coverages[id(topo)]
                     for space, chosen in queries.items():
                         for number, query in enumerate(chosen):
                             vertex = localize_checked(topo, reach, rotation, query, method.ways, tolerance,

@@ -92,6 +92,7 @@ class Objective:
                  paper: Paper, parent_run: str | None) -> None:
         self.sweep, self.experiment, self.evaluations = sweep, experiment, evaluations
         self.paper, self.parent_run = paper, parent_run
+        self.params = next(iter(evaluations.values())).params
 
     def __call__(self, trial: optuna.Trial) -> float | tuple[float, ...]:
         try:
@@ -105,7 +106,7 @@ class Objective:
     def _run(self, trial: optuna.Trial) -> float | tuple[float, ...]:
         values = {name: trial.suggest_float(name, bounds.low, bounds.high, log=bounds.log)
                   for name, bounds in self.sweep.search.ranges().items()}
-        spec = trial_spec(self.sweep, self.experiment, values, next(iter(self.evaluations.values())).params)
+        spec = trial_spec(self.sweep, self.experiment, values, self.params)
         per_house = []
         for step, (house, evaluation) in enumerate(self.evaluations.items()):
             table = run_experiment(spec, evaluation, self.paper).table
@@ -127,8 +128,8 @@ class Objective:
 
         from ptm.tracking.runs import run_tags
 
-        params = next(iter(self.evaluations.values())).params
-        tags = {**run_tags(f"sweep@{self.sweep.name}", params, params.components), "trial": str(trial.number)}
+        tags = {**run_tags(f"sweep@{self.sweep.name}", self.params, self.params.components),
+                "trial": str(trial.number)}
         with mlflow.start_run(run_name=f"{self.sweep.name}-trial-{trial.number}", parent_run_id=self.parent_run,
                               nested=True, tags=tags):
             mlflow.log_params({f"theta_{name}": value for name, value in values.items()})

@@ -11,8 +11,9 @@ import json
 import os
 import subprocess
 import time
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterator
 
 import pandas as pd
 
@@ -56,6 +57,21 @@ def flat_params(params: Params) -> dict[str, Any]:
     return out
 
 
+@contextmanager
+def stage_run(stage: str, params: Params, components: str, extra_tags: dict[str, str] | None = None,
+              extra_params: dict[str, Any] | None = None) -> Iterator[Any]:
+    """An MLflow run `<stage>-<profile>` in the project's experiment, tagged (`run_tags`) and with every
+    parameter logged flat; yields the active run."""
+    import mlflow
+
+    mlflow.set_tracking_uri(tracking_uri())
+    mlflow.set_experiment(EXPERIMENT)
+    tags = {**run_tags(stage, params, components), **(extra_tags or {})}
+    with mlflow.start_run(run_name=f"{stage.replace('@', '-')}-{params.profile}", tags=tags) as run:
+        mlflow.log_params({**flat_params(params), **(extra_params or {})})
+        yield run
+
+
 def result_metrics(result: Result) -> list[tuple[str, float, int]]:
     """(key, value, step) for every numeric cell: `<experiment>.<method id>.<column>`, with step = exploration
     length where the experiment varies it, else the setting in the key (`...connected_pct.r_m_0.2`)."""
@@ -82,10 +98,7 @@ def log_summary(stage: str, params: Params, summary: dict[str, Any], artifacts: 
     whole summary as `summary.json` and any files; returns the run id."""
     import mlflow
 
-    mlflow.set_tracking_uri(tracking_uri())
-    mlflow.set_experiment(EXPERIMENT)
-    with mlflow.start_run(run_name=f"{stage}-{params.profile}", tags=run_tags(stage, params, params.components)) as run:
-        mlflow.log_params(flat_params(params))
+    with stage_run(stage, params, params.components) as run:
         mlflow.log_metrics({key: float(value) for key, value in summary.items()
                             if isinstance(value, (int, float)) and not isinstance(value, bool) and value == value})
         mlflow.log_dict(summary, "summary.json")
@@ -100,13 +113,9 @@ def log_result(result: Result, params: Params) -> str:
     import mlflow
     from mlflow.entities import Metric
 
-    mlflow.set_tracking_uri(tracking_uri())
-    mlflow.set_experiment(EXPERIMENT)
     spec = result.spec
-    tags = {**run_tags(f"evaluate@{spec.name}", params, str(result.table["components"].iloc[0])),
-            "experiment": spec.name, "evaluator": spec.evaluator, "components_kind": params.components}
-    with mlflow.start_run(run_name=f"evaluate-{spec.name}-{params.profile}", tags=tags) as run:
-        mlflow.log_params(flat_params(params))
+    tags = {"experiment": spec.name, "evaluator": spec.evaluator, "components_kind": params.components}
+    with stage_run(f"evaluate@{spec.name}", params, str(result.table["components"].iloc[0]), tags) as run:
         stamp = int(time.time() * 1000)
         metrics = [Metric(key, value, stamp, step) for key, value, step in result_metrics(result)]
         client = mlflow.tracking.MlflowClient()
@@ -128,11 +137,8 @@ def log_sweep(sweep: Any, params: Params, run: Any) -> Any:
 
     from ptm.sweeps.run import best_trial, trials_table
 
-    mlflow.set_tracking_uri(tracking_uri())
-    mlflow.set_experiment(EXPERIMENT)
-    with mlflow.start_run(run_name=f"sweep-{sweep.name}-{params.profile}",
-                          tags=run_tags(f"sweep@{sweep.name}", params, params.components)) as parent:
-        mlflow.log_params({**flat_params(params), "sweep.spec": json.dumps(sweep.model_dump(mode="json"))})
+    with stage_run(f"sweep@{sweep.name}", params, params.components,
+                   extra_params={"sweep.spec": json.dumps(sweep.model_dump(mode="json"))}) as parent:
         study = run(parent.info.run_id)
         table = trials_table(study)
         mlflow.log_text(table.to_csv(index=False), f"sweeps/{sweep.name}-trials.csv")
