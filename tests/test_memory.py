@@ -10,7 +10,7 @@ from ptm.data.observations import Observation, Step
 from ptm.io import ArtifactError
 from ptm.memory.graph import TopoMap, inverse, metric_of
 from ptm.memory.map_io import load_map, save_map
-from ptm.memory.ptm_builder import PTMBuilder, vertex_counts
+from ptm.memory.ptm_builder import PTMBuilder, raised_shortcut_threshold, vertex_counts
 from ptm.memory.sptm_builder import SPTMBuilder, smoothed, top_pairs
 from ptm.experiments.measures import covered_mask
 from ptm.sim.geometry import Pose, wrap_angle
@@ -275,3 +275,26 @@ def test_l_between_two_vertices_is_asked_once_and_the_map_is_unchanged(rule):
         asked.append(reach.asked)
     assert maps[0] == maps[1]
     assert len(asked[0]) == len(set(asked[0])) and len(asked[1]) > len(asked[0])
+
+
+def _edge_table(topo):
+    return sorted((u, v, data["kind"], round(data["score"], 12), data["relative"])
+                  for u, v, data in topo.edges())
+
+
+def test_an_unsparsified_map_at_a_higher_shortcut_threshold_is_the_lower_ones_less_its_weaker_shortcuts():
+    rng = np.random.default_rng(7)
+    poses = [Pose(*rng.uniform(0.0, 3.0, 2), rng.uniform(-math.pi, math.pi)) for _ in range(150)]
+    steps = _steps(poses)
+    low = PTMBuilder(DistanceReach(0.4, 1.6), OracleRotation(), 0.5, None, min_gap=3).build(steps)
+    for threshold in (0.5, 0.7, 0.9):
+        built = PTMBuilder(DistanceReach(0.4, 1.6), OracleRotation(), threshold, None, min_gap=3).build(steps)
+        derived = raised_shortcut_threshold(low, threshold)
+        assert _edge_table(derived) == _edge_table(built)
+        assert derived.info == built.info and derived.represents == built.represents
+    assert raised_shortcut_threshold(low, 0.9).info["shortcuts"] < low.info["shortcuts"]
+    with pytest.raises(ValueError, match="below the map's 0.5"):
+        raised_shortcut_threshold(low, 0.4)
+    sparsified = PTMBuilder(DistanceReach(0.4, 1.6), OracleRotation(), 0.5, 0.5, min_gap=3).build(steps)
+    with pytest.raises(ValueError, match="only an unsparsified PTM"):
+        raised_shortcut_threshold(sparsified, 0.7)

@@ -21,7 +21,7 @@ from ptm.experiments.context import HouseContext
 from ptm.experiments.spec import MethodSpec
 from ptm.io import read_json
 from ptm.memory.graph import TopoMap
-from ptm.memory.ptm_builder import PTMBuilder
+from ptm.memory.ptm_builder import PTMBuilder, raised_shortcut_threshold
 from ptm.memory.sptm_builder import SPTMBuilder
 from ptm.models.factory import LearnedComponents, OracleComponents, make_components
 from ptm.nav.episodes import EpisodeSpec, sample_episodes
@@ -52,12 +52,24 @@ def method_thresholds(params: Params, method: MethodSpec) -> tuple[float, float 
 
 def method_maps(context: HouseContext, steps: list[Step], methods: list[MethodSpec],
                 lengths: list[int]) -> dict[tuple[str, int], TopoMap]:
-    """{(method id, length): map} for the map-building methods; PTM methods with equal thresholds share a build."""
+    """{(method id, length): map} for the map-building methods.
+
+    PTM methods with equal thresholds share a build, and unsparsified PTMs share the build at their
+    lowest theta_shortcut (the others are that map less its weaker shortcuts: `raised_shortcut_threshold`).
+    """
     builds: dict[tuple[float, float | None], dict[int, TopoMap]] = {}
+    unsparsified = [method_thresholds(context.params, method)[0] for method in methods
+                    if method.builder == "ptm" and method.unsparsified]
     maps = {}
     for method in methods:
         if method.builder == "ptm":
             thresholds = method_thresholds(context.params, method)
+            if thresholds not in builds and method.unsparsified and thresholds[0] > min(unsparsified):
+                lowest = (min(unsparsified), None)
+                if lowest not in builds:
+                    builds[lowest] = ptm_snapshots(context, steps, *lowest, lengths)
+                builds[thresholds] = {length: raised_shortcut_threshold(topo, thresholds[0])
+                                      for length, topo in builds[lowest].items()}
             if thresholds not in builds:
                 builds[thresholds] = ptm_snapshots(context, steps, *thresholds, lengths)
             maps.update({(method.id, length): builds[thresholds][length] for length in lengths})

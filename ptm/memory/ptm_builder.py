@@ -190,6 +190,27 @@ class PTMBuilder:
         return self.topo
 
 
+def raised_shortcut_threshold(topo: TopoMap, threshold: float) -> TopoMap:
+    """The unsparsified PTM that `threshold` would build, from one built at a lower theta_shortcut.
+
+    Without elimination every step stays a vertex, the temporal edges do not depend on theta_shortcut,
+    and step t links vertex i exactly when L(O_t, O_i) > theta_shortcut (with the same R): the map at a
+    higher threshold is the lower one's map less the shortcuts scoring at most `threshold`.
+    """
+    info = topo.info
+    if info.get("sparsify_threshold") is not None or info.get("removed", 0):
+        raise ValueError("only an unsparsified PTM can be re-thresholded (elimination depends on its shortcuts)")
+    if threshold < info["shortcut_threshold"]:
+        raise ValueError(f"theta_shortcut {threshold} is below the map's {info['shortcut_threshold']}: "
+                         "dropped pairs cannot be recovered")
+    graph = topo.graph.copy()
+    graph.remove_edges_from([(u, v) for u, v, data in topo.graph.edges(data=True)
+                             if data["kind"] == "shortcut" and data["score"] <= threshold])
+    shortcuts = sum(1 for *_, kind in graph.edges(data="kind") if kind == "shortcut")
+    return TopoMap("ptm", graph, dict(topo.observations),
+                   {**info, "shortcut_threshold": threshold, "shortcuts": shortcuts}, dict(topo.represents))
+
+
 def vertex_counts(builder: PTMBuilder, steps: list[Step], lengths: list[int]) -> list[int]:
     """Vertex count after each of `lengths` steps (Figure 5), building once."""
     marks, counts = sorted(lengths), []
