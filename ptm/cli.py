@@ -17,6 +17,7 @@ from typing import Any, Callable
 from ptm.config import ParamsError, Params, load_params
 from ptm.experiments.spec import SpecError
 from ptm.io import ArtifactError, remove_other_dirs, write_json_atomic
+from ptm.parallel import cpu_workers
 from ptm.progress import quiet, quiet_if
 from ptm.sim.house import all_houses
 
@@ -171,7 +172,7 @@ def cmd_evaluate(args: argparse.Namespace, params: Params) -> None:
     from ptm.io import atomic_path
 
     spec = find_experiment(args.experiment, args.experiments or experiments_dir(args.params))
-    result = evaluate(spec, params, args.data, _paper(args), progress=not quiet())
+    result = evaluate(spec, params, args.data, _paper(args), progress=not quiet(), workers=args.workers or cpu_workers())
     write_json_atomic(METRICS_DIR / f"{spec.name}.json", result.metrics())
     with atomic_path(RESULTS_DIR / f"{spec.name}.csv") as tmp:
         result.table.to_csv(tmp, index=False)
@@ -241,7 +242,7 @@ def cmd_bench(args: argparse.Namespace, params: Params) -> None:
         folder = experiments_dir(args.params)
         names = args.only.split(",") if args.only else experiment_names(folder)
         result = bench_evaluate(params, args.data, [find_experiment(name, folder) for name in names],
-                                _paper(args))
+                                _paper(args), workers=args.workers or cpu_workers())
     elif args.what == "sweep":
         from ptm.bench.sweep import bench_sweep
         from ptm.experiments.spec import experiments_dir, find_experiment
@@ -311,6 +312,8 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--experiments", type=Path, default=None,
                           help="experiments folder (default: experiments/ beside --params)")
     evaluate.add_argument("--json", action="store_true", help="print the table as JSON records")
+    evaluate.add_argument("--workers", type=int, default=None,
+                          help="processes, one house each (default: one per core; the rows do not depend on it)")
     evaluate.set_defaults(func=cmd_evaluate)
 
     report = verbs.add_parser("report", parents=[common], help="write the report from MLflow (md + html)")
@@ -329,7 +332,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("what", choices=["render", "localize", "build-map", "train", "control", "evaluate", "sweep"])
     bench.add_argument("--json", action="store_true", help="print one JSON object on one line")
     bench.add_argument("--panoramas", type=int, default=240, help="render: panoramas per measurement")
-    bench.add_argument("--workers", type=int, default=None, help="render: pool size to compare with one worker")
+    bench.add_argument("--workers", type=int, default=None, help="render: pool size to compare with one worker; evaluate: processes (default: one per core)")
     bench.add_argument("--vertices", type=int, default=2000, help="localize: vertices in the map")
     bench.add_argument("--steps", type=int, default=2000, help="build-map: exploration length")
     bench.add_argument("--sweep", type=Path, default=Path("sweeps/ptm_success.yaml"), help="sweep: the study spec")

@@ -13,16 +13,18 @@ from ptm.experiments.registry import evaluate
 from ptm.experiments.spec import ExperimentSpec
 
 
-def bench_evaluate(params: Params, data_dir: Path, specs: list[ExperimentSpec], paper: Paper) -> dict[str, Any]:
-    """Time each experiment; navigation steps/s counts every step of the navigation experiments' episodes."""
+def bench_evaluate(params: Params, data_dir: Path, specs: list[ExperimentSpec], paper: Paper,
+                   workers: int = 1) -> dict[str, Any]:
+    """Time each experiment (houses over `workers` processes); navigation steps/s counts every step of the
+    navigation experiments' episodes."""
     seconds, steps, navigating = {}, 0.0, 0.0
     for spec in specs:
         start = time.perf_counter()
-        result = evaluate(spec, params, data_dir, paper)
+        result = evaluate(spec, params, data_dir, paper, workers=workers)
         seconds[spec.name] = round(time.perf_counter() - start, 2)
         if spec.evaluator == "navigation" and spec.summary == "success":
             steps += float((result.table["steps"] * result.table["episodes"]).sum())
             navigating += seconds[spec.name]
-    return {"profile": params.profile, "components": params.components, "seconds": seconds,
+    return {"profile": params.profile, "components": params.components, "workers": workers, "seconds": seconds,
             "total_seconds": round(sum(seconds.values()), 2),
             "navigation_steps_per_s": round(steps / navigating, 1) if navigating else None}

@@ -7,7 +7,6 @@ stopped, and a chunk whose bytes no longer match is rendered again.
 
 from __future__ import annotations
 
-import multiprocessing
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,6 +20,7 @@ from ptm.config import Params
 from ptm.data.lattice import build_lattice
 from ptm.data.obs_store import INDEX, LATTICE, PROGRESS, chunk_name, chunk_ranges, valid_chunks
 from ptm.io import read_json, read_npz, write_json_atomic, write_npz_atomic
+from ptm.parallel import pool_context
 from ptm.progress import quiet
 from ptm.sim.camera import PanoramaCamera
 from ptm.sim.house import load_house
@@ -132,23 +132,13 @@ def _finish_house(params: Params, obs_dir: Path, state: dict[str, Any]) -> dict[
     return index
 
 
-def pool_context() -> multiprocessing.context.BaseContext:
-    """Worker processes come from a fork server: a plain fork would copy the parent's thread pools
-    (OpenCV's, torch's) mid-use and can deadlock; the server forks from a clean, pre-imported process."""
-    if "forkserver" not in multiprocessing.get_all_start_methods():
-        return multiprocessing.get_context("spawn")
-    context = multiprocessing.get_context("forkserver")
-    context.set_forkserver_preload(["ptm.data.render"])
-    return context
-
-
 def _run(tasks: list[ChunkTask], params: Params, workers: int) -> Iterable[tuple[ChunkTask, str]]:
     if workers <= 1 or len(tasks) <= 1:
         _worker_setup(params)
         for task in tasks:
             yield render_chunk(task)
         return
-    with pool_context().Pool(workers, initializer=_worker_setup, initargs=(params,)) as pool:
+    with pool_context(["ptm.data.render"]).Pool(workers, initializer=_worker_setup, initargs=(params,)) as pool:
         yield from pool.imap_unordered(render_chunk, tasks)
 
 

@@ -1,5 +1,8 @@
 """What the evaluators share: houses opened once, maps built once per setting, episodes fixed.
 
+Houses are independent: with `workers` > 1 each house runs in a worker process of its own (`per_house`),
+and the rows come back in house order, the same rows as one process gives.
+
 Maps of the shorter exploration lengths are snapshots of one incremental PTM build (PTM) or builds on
 the sequence's prefix (SPTM), so every length sees the same first steps. Components are the ones
 params select (`components: oracle | learned`, ptm.models.factory); every table records them in `components`.
@@ -7,10 +10,12 @@ params select (`components: oracle | learned`, ptm.models.factory); every table 
 
 from __future__ import annotations
 
+import queue
 import zlib
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any, Callable, Iterator
 
 import numpy as np
 from tqdm import tqdm
@@ -26,6 +31,7 @@ from ptm.memory.sptm_builder import SPTMBuilder
 from ptm.models.factory import LearnedComponents, OracleComponents, make_components
 from ptm.nav.episodes import EpisodeSpec, sample_episodes
 from ptm.nav.navigators import PTMNavigator, SPTMNavigator
+from ptm.parallel import limit_threads, pool_context, threads_per_worker
 from ptm.progress import bar
 from ptm.sim.house import split_houses
 from ptm.sim.camera import ViewCutter
@@ -116,7 +122,9 @@ class Evaluation:
     contexts: dict[str, HouseContext] = field(default_factory=dict)
     components: OracleComponents | LearnedComponents | None = None
     progress: bool = False
+    workers: int = 1
     figures: dict[str, Any] = field(default_factory=dict)
+    updates: Any = None  # a worker's queue of finished-unit counts for the parent's progress bar
     _bar: tqdm | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -131,8 +139,42 @@ class Evaluation:
 
     def advance(self, count: int = 1) -> None:
         """`count` more units done."""
+        if self.updates is not None:
+            self.updates.put(count)
         if self._bar is not None:
             self._bar.update(count)
+
+    def per_house(self, work: HouseWork, *args: Any) -> list[dict[str, Any]]:
+        """The rows of `work(evaluation, context, *args)` for every house, in house order.
+
+        With more than one worker and house, houses run in worker processes (each opens its house and
+        components once); `work` must then be a module-level function and its rows and figures picklable.
+        """
+        workers = min(self.workers, len(self.names))
+        if workers <= 1:
+            return [row for context in self.houses() for row in work(self, context, *args)]
+        context = pool_context(["ptm.experiments.common"])
+        updates = context.Queue()
+        with ProcessPoolExecutor(workers, mp_context=context, initializer=_start_worker,
+                                 initargs=(updates, threads_per_worker(workers))) as pool:
+            futures = [pool.submit(_house_rows, self.params, self.data_dir, name, work, args) for name in self.names]
+            while not all(future.done() for future in futures):
+                self._drain(updates, wait_s=0.2)
+                if any(future.done() and future.exception() is not None for future in futures):
+                    break
+            results = [future.result() for future in futures]
+        self._drain(updates, wait_s=0.0)
+        for _, figures in results:
+            self.figures.update(figures)
+        return [row for rows, _ in results for row in rows]
+
+    def _drain(self, updates: Any, wait_s: float) -> None:
+        try:
+            self.advance(updates.get(timeout=wait_s) if wait_s else updates.get_nowait())
+            while True:
+                self.advance(updates.get_nowait())
+        except queue.Empty:
+            pass
 
     @property
     def label(self) -> str:
@@ -178,3 +220,25 @@ class Evaluation:
         self.contexts.clear()
         if self._bar is not None:
             self._bar.close()
+
+
+HouseWork = Callable[..., list[dict[str, Any]]]
+_WORKER: dict[str, Any] = {}
+
+
+def _start_worker(updates: Any, threads: int) -> None:
+    limit_threads(threads)
+    _WORKER.clear()
+    _WORKER["updates"] = updates
+
+
+def _house_rows(params: Params, data_dir: Path, name: str, work: HouseWork,
+                args: tuple[Any, ...]) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+    """One house's rows and figures, in a worker (its components are loaded once per worker)."""
+    if "components" not in _WORKER:
+        _WORKER["components"] = make_components(params, data_dir)
+    evaluation = Evaluation(params, data_dir, [name], components=_WORKER["components"], updates=_WORKER["updates"])
+    try:
+        return [row for context in evaluation.houses() for row in work(evaluation, context, *args)], evaluation.figures
+    finally:
+        evaluation.close()

@@ -17,6 +17,7 @@ from scipy.spatial import cKDTree
 
 from ptm.data.observations import Step
 from ptm.experiments.common import Evaluation, method_maps
+from ptm.experiments.context import HouseContext
 from ptm.experiments.result import units_frame
 from ptm.experiments.spec import ExperimentSpec
 from ptm.memory.graph import TopoMap
@@ -44,22 +45,26 @@ def pair_connectivity(topo: TopoMap, steps: list[Step], min_gap: int,
     return rows
 
 
+def house_pairs(evaluation: Evaluation, context: HouseContext, spec: ExperimentSpec, length: int) -> list[dict]:
+    """One house's blocks of pairs: per sequence, method and r."""
+    rows = []
+    for sequence, steps in evaluation.sequences(context):
+        maps = method_maps(context, steps, spec.methods, [length])
+        for method in spec.methods:
+            for row in pair_connectivity(maps[(method.id, length)], steps[:length], evaluation.params.memory.min_gap,
+                                         spec.radii_m):
+                rows.append({"method": method.id, "house": context.name, "sequence": sequence, **row})
+            evaluation.advance()
+    return rows
+
+
 def connectivity(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int]) -> tuple[pd.DataFrame, pd.DataFrame]:
     """The table (pairs pooled over houses and sequences, maps from the longest exploration) and its units
     (one block of pairs per house, sequence, method and r)."""
     params = evaluation.params
     length = max(lengths)
     evaluation.expect(spec.name, params.explore.sequences_per_house * len(spec.methods), "map")
-    rows = []
-    for context in evaluation.houses():
-        for sequence, steps in evaluation.sequences(context):
-            maps = method_maps(context, steps, spec.methods, [length])
-            for method in spec.methods:
-                for row in pair_connectivity(maps[(method.id, length)], steps[:length], params.memory.min_gap,
-                                             spec.radii_m):
-                    rows.append({"method": method.id, "house": context.name, "sequence": sequence, **row})
-                evaluation.advance()
-    frame = pd.DataFrame(rows)
+    frame = pd.DataFrame(evaluation.per_house(house_pairs, spec, length))
     table = frame.groupby(["method", "r_m"], sort=False)[["pairs", "same_vertex", "connected", "two_hop"]].sum()
     table = table.reset_index()
     pairs = table["pairs"].where(table["pairs"] > 0)

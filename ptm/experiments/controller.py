@@ -16,6 +16,7 @@ import pandas as pd
 
 from ptm.data.observations import load_sequence
 from ptm.experiments.common import Evaluation
+from ptm.experiments.context import HouseContext
 from ptm.experiments.result import units_frame
 from ptm.experiments.spec import ExperimentSpec
 from ptm.models.calibration import odometry_between, rollout
@@ -42,35 +43,40 @@ def distance_pairs(rows: pd.DataFrame, count: int, centre: float, tolerance: flo
     return pairs
 
 
+def house_rollouts(evaluation: Evaluation, context: HouseContext, spec: ExperimentSpec, per_distance: int) -> list[dict]:
+    """One house's rollouts: every controller from the same starts to the same targets."""
+    params, distances = evaluation.params, spec.distances_m
+    rows = []
+    controllers = {method.id: (context.components.controller(context, hint=method.hint), method.hint)
+                   for method in spec.methods}
+    rng = np.random.default_rng(np.random.SeedSequence(params.seed, spawn_key=(47, zlib.crc32(context.name.encode()))))
+    sequences = params.explore.sequences_per_house
+    for centre in distances:
+        for sequence in range(sequences):
+            frame = load_sequence(context.explore_dir, context.name, sequence)
+            count = len(range(sequence, per_distance, sequences))
+            pairs = distance_pairs(frame, count, centre, spec.tolerance_m, params.oracle.calibration_max_gap_steps,
+                                   rng)
+            for number, (start, end) in enumerate(pairs):
+                here, there = (Pose(*frame.loc[index, ["x", "y", "theta"]].to_numpy()) for index in (start, end))
+                for method, (policy, with_hint) in controllers.items():
+                    hint = PoseHint.towards(odometry_between(frame, start, end)) if with_hint else None
+                    reached, steps = rollout(context, policy, here, there, hint, params.training.c_budget_steps,
+                                             params.nav.success_radius_m, seed=number)
+                    rows.append({"method": method, "distance_m": centre, "house": context.name,
+                                 "sequence": sequence, "pair": number, "straight_m": here.distance(there),
+                                 "reached": reached, "steps": steps})
+                    evaluation.advance()
+    return rows
+
+
 def controller(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int]) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Success per controller and goal distance, with the pair counts; units: one per rollout."""
     params = evaluation.params
     distances = spec.distances_m
     per_distance = max(1, params.training.table5_pairs_per_house // len(distances))
     evaluation.expect(spec.name, len(spec.methods) * per_distance * len(distances), "rollout")
-    rows = []
-    for context in evaluation.houses():
-        controllers = {method.id: (context.components.controller(context, hint=method.hint), method.hint)
-                       for method in spec.methods}
-        rng = np.random.default_rng(np.random.SeedSequence(params.seed, spawn_key=(47, zlib.crc32(context.name.encode()))))
-        sequences = params.explore.sequences_per_house
-        for centre in distances:
-            for sequence in range(sequences):
-                frame = load_sequence(context.explore_dir, context.name, sequence)
-                count = len(range(sequence, per_distance, sequences))
-                pairs = distance_pairs(frame, count, centre, spec.tolerance_m, params.oracle.calibration_max_gap_steps,
-                                       rng)
-                for number, (start, end) in enumerate(pairs):
-                    here, there = (Pose(*frame.loc[index, ["x", "y", "theta"]].to_numpy()) for index in (start, end))
-                    for method, (policy, with_hint) in controllers.items():
-                        hint = PoseHint.towards(odometry_between(frame, start, end)) if with_hint else None
-                        reached, steps = rollout(context, policy, here, there, hint, params.training.c_budget_steps,
-                                                 params.nav.success_radius_m, seed=number)
-                        rows.append({"method": method, "distance_m": centre, "house": context.name,
-                                     "sequence": sequence, "pair": number, "straight_m": here.distance(there),
-                                     "reached": reached, "steps": steps})
-                        evaluation.advance()
-    frame = pd.DataFrame(rows)
+    frame = pd.DataFrame(evaluation.per_house(house_rollouts, spec, per_distance))
     table = frame.groupby(["method", "distance_m"], sort=False).agg(
         success_pct=("reached", lambda s: 100.0 * s.mean()), pairs=("reached", "size"),
         mean_steps=("steps", "mean")).reset_index()

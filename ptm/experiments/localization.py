@@ -14,6 +14,7 @@ import pandas as pd
 
 from ptm.data.observations import Observation
 from ptm.experiments.common import Evaluation, method_maps
+from ptm.experiments.context import HouseContext
 from ptm.experiments.measures import explored_mask
 from ptm.experiments.result import units_frame
 from ptm.experiments.spec import ExperimentSpec
@@ -51,6 +52,44 @@ def localize_checked(topo: TopoMap, reach: Reachability, rotation: Rotation, que
     return order[0]
 
 
+def house_queries(evaluation: Evaluation, context: HouseContext, spec: ExperimentSpec,
+                  lengths: list[int]) -> list[dict]:
+    """One house's queries: every method at every length answers the same ones."""
+    params = evaluation.params
+    nav = params.nav
+    tolerance = math.radians(nav.cross_check_tolerance_deg)
+    rows = []
+    nodes = context.truth.lattice.positions
+    for sequence, steps in evaluation.sequences(context):
+        rng = np.random.default_rng(np.random.SeedSequence(params.seed, spawn_key=(37, sequence)))
+        maps = method_maps(context, steps, spec.methods, lengths)
+        for length in lengths:
+            explored = np.flatnonzero(explored_mask(nodes, steps[:length], params.explore.explored_radius_m))
+            picks = {"explored": rng.choice(explored, size=nav.localization_samples),
+                     "house": rng.integers(len(nodes), size=nav.localization_samples)}
+            queries = {space: [context.observe(Pose(*nodes[pick], rng.uniform(-math.pi, math.pi)))
+                               for pick in chosen] for space, chosen in picks.items()}
+            coverages: dict[int, float] = {}  # methods sharing a map (the cross-checks) measure it once
+            for method in spec.methods:
+                topo = maps[(method.id, length)]
+                reach = context.reach(sptm=method.builder == "sptm")
+                rotation = context.rotation(seed=sequence)
+                if id(topo) not in coverages:
+                    coverages[id(topo)] = context.measures(topo, steps[:length])["coverage_pct"]
+                coverage = coverages[id(topo)]
+                for space, chosen in queries.items():
+                    for number, query in enumerate(chosen):
+                        vertex = localize_checked(topo, reach, rotation, query, method.ways, tolerance,
+                                                  nav.cross_check_candidates)
+                        error = topo.observations[vertex].true_pose.distance(query.true_pose)
+                        rows.append({"method": method.id, "length": length, "house": context.name,
+                                     "sequence": sequence, "query": number, "space": space,
+                                     "correct": error <= nav.localization_radius_m, "error_m": error,
+                                     "vertices": len(topo), "coverage_pct": coverage})
+                        evaluation.advance()
+    return rows
+
+
 def localization(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int]) -> tuple[pd.DataFrame, pd.DataFrame]:
     """The table (one row per method and exploration length) and its units (one per query in explored space).
 
@@ -63,38 +102,7 @@ def localization(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int
     nav = params.nav
     evaluation.expect(spec.name, params.explore.sequences_per_house * len(lengths) * len(spec.methods) * 2
                       * nav.localization_samples, "query")
-    tolerance = math.radians(nav.cross_check_tolerance_deg)
-    rows = []
-    for context in evaluation.houses():
-        nodes = context.truth.lattice.positions
-        for sequence, steps in evaluation.sequences(context):
-            rng = np.random.default_rng(np.random.SeedSequence(params.seed, spawn_key=(37, sequence)))
-            maps = method_maps(context, steps, spec.methods, lengths)
-            for length in lengths:
-                explored = np.flatnonzero(explored_mask(nodes, steps[:length], params.explore.explored_radius_m))
-                picks = {"explored": rng.choice(explored, size=nav.localization_samples),
-                         "house": rng.integers(len(nodes), size=nav.localization_samples)}
-                queries = {space: [context.observe(Pose(*nodes[pick], rng.uniform(-math.pi, math.pi)))
-                                   for pick in chosen] for space, chosen in picks.items()}
-                coverages: dict[int, float] = {}  # methods sharing a map (the cross-checks) measure it once
-                for method in spec.methods:
-                    topo = maps[(method.id, length)]
-                    reach = context.reach(sptm=method.builder == "sptm")
-                    rotation = context.rotation(seed=sequence)
-                    if id(topo) not in coverages:
-                        coverages[id(topo)] = context.measures(topo, steps[:length])["coverage_pct"]
-                    coverage = coverages[id(topo)]
-                    for space, chosen in queries.items():
-                        for number, query in enumerate(chosen):
-                            vertex = localize_checked(topo, reach, rotation, query, method.ways, tolerance,
-                                                      nav.cross_check_candidates)
-                            error = topo.observations[vertex].true_pose.distance(query.true_pose)
-                            rows.append({"method": method.id, "length": length, "house": context.name,
-                                         "sequence": sequence, "query": number, "space": space,
-                                         "correct": error <= nav.localization_radius_m, "error_m": error,
-                                         "vertices": len(topo), "coverage_pct": coverage})
-                            evaluation.advance()
-    frame = pd.DataFrame(rows)
+    frame = pd.DataFrame(evaluation.per_house(house_queries, spec, lengths))
     explored, house = frame[frame["space"] == "explored"], frame[frame["space"] == "house"]
     table = explored.groupby(["method", "length"], sort=False).agg(
         accuracy_pct=("correct", lambda s: 100.0 * s.mean()), median_error_m=("error_m", "median"),

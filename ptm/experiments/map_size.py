@@ -7,6 +7,7 @@ import pandas as pd
 
 from ptm.data.observations import Step
 from ptm.experiments.common import Evaluation, method_thresholds, ptm_builder
+from ptm.experiments.context import HouseContext
 from ptm.experiments.result import units_frame
 from ptm.experiments.spec import ExperimentSpec
 from ptm.memory.graph import TopoMap
@@ -25,6 +26,30 @@ def curve_marks(longest: int, marks: int, lengths: list[int]) -> list[int]:
     return sorted(set(np.linspace(longest / marks, longest, marks).round().astype(int).tolist()) | set(lengths))
 
 
+def house_sizes(evaluation: Evaluation, context: HouseContext, spec: ExperimentSpec, marks: list[int],
+                strides: dict[str, int]) -> list[dict]:
+    """One house's map sizes and coverages at every mark, per sequence and method."""
+    params = evaluation.params
+    rows = []
+    for sequence, steps in evaluation.sequences(context):
+        builders = {method.id: ptm_builder(context, *method_thresholds(params, method))
+                    for method in spec.methods if method.builder == "ptm"}
+        for index, step in enumerate(steps[: marks[-1]], start=1):
+            for builder in builders.values():
+                builder.add(step)
+            evaluation.advance()
+            if index not in marks:
+                continue
+            maps = {method: builder.topo for method, builder in builders.items()}
+            maps.update({method: frames_map(steps[:index], stride) for method, stride in strides.items()})
+            for method, topo in maps.items():
+                measures = context.measures(topo, steps[:index])
+                rows.append({"method": method, "length": index, "house": context.name, "sequence": sequence,
+                             "vertices": measures["vertices"], "coverage_pct": measures["coverage_pct"],
+                             "rooms_without_vertex": measures["rooms_without_vertex"]})
+    return rows
+
+
 def map_size(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int]) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Mean and spread of the vertex count and the coverage at each mark, per method; units: one per sequence.
 
@@ -36,25 +61,7 @@ def map_size(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int]) -
     strides = {method.id: params.memory.sptm_subsampling * max(1, round(1.0 / method.keep_fraction))
                for method in spec.methods if method.builder == "sptm"}
     evaluation.expect(spec.name, params.explore.sequences_per_house * marks[-1], "step")
-    rows = []
-    for context in evaluation.houses():
-        for sequence, steps in evaluation.sequences(context):
-            builders = {method.id: ptm_builder(context, *method_thresholds(params, method))
-                        for method in spec.methods if method.builder == "ptm"}
-            for index, step in enumerate(steps[: marks[-1]], start=1):
-                for builder in builders.values():
-                    builder.add(step)
-                evaluation.advance()
-                if index not in marks:
-                    continue
-                maps = {method: builder.topo for method, builder in builders.items()}
-                maps.update({method: frames_map(steps[:index], stride) for method, stride in strides.items()})
-                for method, topo in maps.items():
-                    measures = context.measures(topo, steps[:index])
-                    rows.append({"method": method, "length": index, "house": context.name, "sequence": sequence,
-                                 "vertices": measures["vertices"], "coverage_pct": measures["coverage_pct"],
-                                 "rooms_without_vertex": measures["rooms_without_vertex"]})
-    frame = pd.DataFrame(rows)
+    frame = pd.DataFrame(evaluation.per_house(house_sizes, spec, marks, strides))
     grouped = frame.groupby(["method", "length"], sort=False)
     table = grouped["vertices"].agg(["mean", "std", "min", "max"]).reset_index()
     table = table.rename(columns={"mean": "vertices_mean", "std": "vertices_std", "min": "vertices_min",

@@ -10,6 +10,7 @@ import pandas as pd
 
 from ptm.data.obs_store import ObservationStore
 from ptm.experiments.common import Evaluation, method_maps
+from ptm.experiments.context import HouseContext
 from ptm.experiments.result import units_frame
 from ptm.experiments.spec import ExperimentSpec
 
@@ -31,31 +32,35 @@ def panoramas_figure(store: ObservationStore, house: str, count: int = SAMPLE_PA
     return figure
 
 
-def maps(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int]) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """Each method's map from each house's first exploration sequence at the longest length, drawn per house."""
+def house_maps(evaluation: Evaluation, context: HouseContext, spec: ExperimentSpec, length: int) -> list[dict]:
+    """One house's maps from its first sequence: their sizes, and their picture in `evaluation.figures`."""
     from ptm.viz.map_view import maps_figure
 
+    rows = []
+    steps = context.steps(0, length)
+    built = method_maps(context, steps, spec.methods, [length])
+    labels = {method.id: method.label for method in spec.methods}
+    for method in spec.methods:
+        topo = built[(method.id, length)]
+        measures = context.measures(topo, steps)
+        rows.append({"method": method.id, "length": length, "house": context.name, "vertices": len(topo),
+                     "edges": topo.graph.number_of_edges(), "coverage_pct": measures["coverage_pct"]})
+    evaluation.figures[f"{spec.name}-{context.name}.png"] = maps_figure(
+        evaluation.data_dir, context.name, {labels[key[0]]: topo for key, topo in built.items()},
+        f"{context.name}: maps from exploration sequence 0, {length} steps ({evaluation.label})")
+    obs = Path(evaluation.data_dir) / "obs" / context.name
+    if (obs / "index.json").is_file():
+        evaluation.figures[f"panoramas-{context.name}.png"] = panoramas_figure(ObservationStore.open(obs),
+                                                                              context.name)
+    evaluation.advance()
+    return rows
+
+
+def maps(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int]) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Each method's map from each house's first exploration sequence at the longest length, drawn per house."""
     length = max(lengths)
     evaluation.expect(spec.name, 1, "house")
-    rows = []
-    for context in evaluation.houses():
-        steps = context.steps(0, length)
-        built = method_maps(context, steps, spec.methods, [length])
-        labels = {method.id: method.label for method in spec.methods}
-        for method in spec.methods:
-            topo = built[(method.id, length)]
-            measures = context.measures(topo, steps)
-            rows.append({"method": method.id, "length": length, "house": context.name, "vertices": len(topo),
-                         "edges": topo.graph.number_of_edges(), "coverage_pct": measures["coverage_pct"]})
-        evaluation.figures[f"{spec.name}-{context.name}.png"] = maps_figure(
-            evaluation.data_dir, context.name, {labels[key[0]]: topo for key, topo in built.items()},
-            f"{context.name}: maps from exploration sequence 0, {length} steps ({evaluation.label})")
-        obs = Path(evaluation.data_dir) / "obs" / context.name
-        if (obs / "index.json").is_file():
-            evaluation.figures[f"panoramas-{context.name}.png"] = panoramas_figure(ObservationStore.open(obs),
-                                                                                  context.name)
-        evaluation.advance()
-    frame = pd.DataFrame(rows)
+    frame = pd.DataFrame(evaluation.per_house(house_maps, spec, length))
     table = frame.groupby(["method", "length"], sort=False).agg(
         vertices=("vertices", "mean"), edges=("edges", "mean"), coverage_pct=("coverage_pct", "mean"),
         houses=("house", "size")).reset_index()

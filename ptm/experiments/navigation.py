@@ -11,6 +11,7 @@ from __future__ import annotations
 import pandas as pd
 
 from ptm.experiments.common import Evaluation, method_maps, method_thresholds
+from ptm.experiments.context import HouseContext
 from ptm.experiments.spec import ExperimentSpec
 from ptm.experiments.result import units_frame
 from ptm.nav.episodes import run_episode
@@ -21,28 +22,34 @@ def episode_rows(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int
     params, nav = evaluation.params, evaluation.params.nav
     evaluation.expect(spec.name, params.explore.sequences_per_house * len(spec.methods) * len(lengths)
                       * nav.episodes_per_house, "episode")
+    return pd.DataFrame(evaluation.per_house(house_episodes, spec, lengths))
+
+
+def house_episodes(evaluation: Evaluation, context: HouseContext, spec: ExperimentSpec,
+                   lengths: list[int]) -> list[dict]:
+    """`episode_rows` of one house."""
+    params, nav = evaluation.params, evaluation.params.nav
     rows = []
-    for context in evaluation.houses():
-        episodes = evaluation.episodes(context)
-        for sequence, steps in evaluation.sequences(context):
-            maps = method_maps(context, steps, spec.methods, lengths)
-            for method in spec.methods:
-                thresholds = method_thresholds(params, method) if method.builder == "ptm" else (None, None)
-                for length in lengths:
-                    topo = maps[(method.id, length)]
-                    navigator = (evaluation.ptm_navigator(context, topo, method.reach) if method.builder == "ptm"
-                                 else evaluation.sptm_navigator(context, topo))
-                    world = context.world(sequence)
-                    measures = context.measures(topo, steps[:length])
-                    for episode in episodes:
-                        row = run_episode(navigator, world, context.truth, episode, nav.step_budget,
-                                          nav.success_radius_m)
-                        rows.append({"method": method.id, "length": length, "house": context.name,
-                                     "sequence": sequence, "theta_shortcut": thresholds[0],
-                                     "theta_sparsify": thresholds[1], "vertices": measures["vertices"],
-                                     "coverage_pct": measures["coverage_pct"], **row})
-                        evaluation.advance()
-    return pd.DataFrame(rows)
+    episodes = evaluation.episodes(context)
+    for sequence, steps in evaluation.sequences(context):
+        maps = method_maps(context, steps, spec.methods, lengths)
+        for method in spec.methods:
+            thresholds = method_thresholds(params, method) if method.builder == "ptm" else (None, None)
+            for length in lengths:
+                topo = maps[(method.id, length)]
+                navigator = (evaluation.ptm_navigator(context, topo, method.reach) if method.builder == "ptm"
+                             else evaluation.sptm_navigator(context, topo))
+                world = context.world(sequence)
+                measures = context.measures(topo, steps[:length])
+                for episode in episodes:
+                    row = run_episode(navigator, world, context.truth, episode, nav.step_budget,
+                                      nav.success_radius_m)
+                    rows.append({"method": method.id, "length": length, "house": context.name,
+                                 "sequence": sequence, "theta_shortcut": thresholds[0],
+                                 "theta_sparsify": thresholds[1], "vertices": measures["vertices"],
+                                 "coverage_pct": measures["coverage_pct"], **row})
+                    evaluation.advance()
+    return rows
 
 
 def success_table(rows: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:

@@ -56,9 +56,10 @@ def run_experiment(spec: ExperimentSpec, evaluation: Evaluation, paper: Paper,
     return Result(spec, table, units, figures)
 
 
-def evaluate(spec: ExperimentSpec, params: Params, data_dir: Path, paper: Paper, progress: bool = False) -> Result:
-    """Open the spec's houses, run it, close them."""
-    evaluation = Evaluation(params, Path(data_dir), spec.scenes, progress=progress)
+def evaluate(spec: ExperimentSpec, params: Params, data_dir: Path, paper: Paper, progress: bool = False,
+             workers: int = 1) -> Result:
+    """Open the spec's houses (in `workers` processes when there are several houses), run it, close them."""
+    evaluation = Evaluation(params, Path(data_dir), spec.scenes, progress=progress, workers=workers)
     try:
         return run_experiment(spec, evaluation, paper)
     finally:
