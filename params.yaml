@@ -104,7 +104,8 @@ training:
   encoder_samples: 3000
   encoder_epochs: 3
   head_samples: 20000
-  head_epochs: 6
+  head_epochs: 6                  # at most: a head stops when its validation loss has not fallen for `patience`
+  patience: 1                     #   epochs, keeping its best epoch (0: all epochs, the last kept)
   batch_size: 256
   learning_rate: 0.001
   c_warm_start_samples: 20000     # warm start of C from the expert's actions (reported)

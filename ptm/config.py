@@ -197,6 +197,8 @@ class TrainingParams(_Strict):
     encoder_epochs: int = Field(ge=1)
     head_samples: int = Field(ge=8, description="pairs per epoch for the R, L and SPTM heads")
     head_epochs: int = Field(ge=1)
+    patience: int = Field(default=1, ge=0, description="epochs without a lower validation loss before a network with a "
+                          "validation set stops; the best epoch's weights are kept (0: every epoch, the last kept)")
     batch_size: int = Field(ge=2)
     learning_rate: float = Field(gt=0.0)
     c_warm_start_samples: int = Field(ge=0, description="expert (state, action) pairs for C's warm start; 0: none")

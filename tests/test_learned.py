@@ -269,6 +269,25 @@ def test_checkpoints_resume_and_reload(micro_learned, micro_trained, tmp_path):
     assert not (model_dir(data_dir, "r") / "checkpoints").exists()  # a finished fit leaves nothing to resume
 
 
+def test_a_fit_with_validation_stops_early_and_keeps_its_best_epoch(micro_learned, micro_trained, tmp_path):
+    root = micro_trained["root"]
+    data_dir = _data_with_encoder(root, tmp_path)
+    houses = split_houses(root, "train")
+    source = CachedViews([embedding_tables(micro_learned, root, houses)[name] for name in houses])
+    from ptm.learn.train import _rotation_set
+
+    _, samples = _rotation_set(micro_learned, root, "train", 512, "early")
+    opposite = type(samples)(samples.requests, samples.extra, (samples.labels + 2) % 4, samples.rounds)
+    data = SamplesDataModule(samples, source, 64, opposite)  # learning the training set raises this validation loss
+    module = RotationModule(32, 16, 2, 16)
+    trainer = fit(micro_learned, data_dir, "r", module, data, max_epochs=6)
+    kept, best, last = (float(trainer.callback_metrics[key]) for key in ("kept_epoch", "kept_val_loss", "val_loss"))
+    assert trainer.current_epoch == kept + micro_learned.training.patience < 6  # stopped early
+    assert best < last
+    again = trainer.validate(module, datamodule=data, verbose=False)[0]["val_loss"]
+    assert again == pytest.approx(best, rel=1e-5)  # the module holds the best epoch's weights
+
+
 class _CrashAfter(pl.Callback):
     """Counts training batches; raises after `steps` of them (a killed stage)."""
 

@@ -5,6 +5,10 @@ lattice node and direction) -> c, c_nohint (warm start from the expert's actions
 the simulator) -> l (labels from the trained C's own rollouts) ; r ; sptm_retrieval ; sptm_locomotion.
 Every fit is seeded, logs to MLflow (the pipeline's sqlite store), checkpoints `last.ckpt` and resumes
 from it when a killed stage runs again; the finished network is `<data>/models/<net>/weights.pt`.
+A fit with a validation set (R and the encoder: the `val` houses' pairs; L: a tenth of its labels, by pair)
+stops once its validation loss has not fallen for `training.patience` epochs and keeps its best epoch's
+weights (`kept_epoch` in the summary): on tiny, L's and R's validation losses were lowest after the first
+of six epochs and rose after it.
 """
 
 from __future__ import annotations
@@ -20,8 +24,9 @@ from typing import Any
 import numpy as np
 import pandas as pd
 import pytorch_lightning as pl
-from pytorch_lightning.callbacks import ModelCheckpoint
+from pytorch_lightning.callbacks import EarlyStopping, ModelCheckpoint
 from pytorch_lightning.loggers import MLFlowLogger
+import torch
 from tqdm import tqdm
 
 from ptm.config import Params
@@ -99,10 +104,23 @@ def fit(params: Params, data_dir: Path, network: str, module: pl.LightningModule
     """Fit, resuming from `last.ckpt` when an interrupted run of this stage (same params) left one."""
     pl.seed_everything(params.seed, workers=True, verbose=False)
     last = resumable_checkpoint(params, data_dir, network, module)
-    trainer = make_trainer(params, data_dir, network, max_epochs, every_n_train_steps, callbacks)
+    selecting = (params.training.patience > 0 and max_epochs > 1
+                 and getattr(datamodule, "validation", None) is not None)
+    best = ModelCheckpoint(dirpath=model_dir(data_dir, network) / "checkpoints", filename="best", monitor="val_loss",
+                           mode="min", save_top_k=1)
+    stopping = EarlyStopping(monitor="val_loss", mode="min", patience=params.training.patience)
+    trainer = make_trainer(params, data_dir, network, max_epochs, every_n_train_steps,
+                           [*(callbacks or []), *((best, stopping) if selecting else ())])
     if last is not None:
         LOG.info("%s: resuming from %s", network, last)
     trainer.fit(module, datamodule=datamodule, ckpt_path=str(last) if last is not None else None, weights_only=True)
+    if selecting:
+        kept = torch.load(best.best_model_path, weights_only=True)
+        module.load_state_dict(kept["state_dict"])
+        trainer.callback_metrics.update({"kept_epoch": torch.tensor(float(kept["epoch"] + 1)),
+                                         "kept_val_loss": best.best_model_score.detach().cpu()})
+        LOG.info("%s: kept epoch %d of %d (lowest val_loss %.4f)", network, kept["epoch"] + 1, trainer.current_epoch,
+                 float(best.best_model_score))
     shutil.rmtree(model_dir(data_dir, network) / "checkpoints", ignore_errors=True)
     return trainer
 
@@ -171,19 +189,18 @@ def train_rotation(params: Params, data_dir: Path, network: str) -> dict[str, An
     count, epochs = ((training.encoder_samples, training.encoder_epochs) if pretrain
                      else (training.head_samples, training.head_epochs))
     houses, train_set = _rotation_set(params, data_dir, "train", count, "train")
-    test_truths = _truths(params, data_dir, split_houses(data_dir, "test"))
-    test_houses, val_set = _rotation_set(params, data_dir, "test", max(training.batch_size, count // 10), "val",
-                                         test_truths)
+    val_houses, val_set = _rotation_set(params, data_dir, "val", max(training.batch_size, count // 10), "val")
     module = _rotation_module(params, pixels, pretrain)
     if not pretrain:
         _initial_encoder(params, data_dir, module)
     data = SamplesDataModule(train_set, _source(params, data_dir, houses, pixels), training.batch_size, val_set,
-                             params.seed, _source(params, data_dir, test_houses, pixels))
+                             params.seed, _source(params, data_dir, val_houses, pixels))
     trainer = fit(params, data_dir, network, module, data, epochs)
     summary = {"network": network, "samples": len(train_set), "epochs": epochs, "pixels": pixels, **last_metrics(trainer)}
     if not pixels:
+        test_houses = split_houses(data_dir, "test")
         tables = embedding_tables(params, data_dir, test_houses)
-        summary["test_houses"] = rotation_quality(module, test_truths,
+        summary["test_houses"] = rotation_quality(module, _truths(params, data_dir, test_houses),
                                                   [tables[name] for name in test_houses], params)
     if pretrain:
         encoder = module.encoder
