@@ -249,14 +249,17 @@ def _data_with_encoder(root, tmp_path):
     return data_dir
 
 
-def test_checkpoints_resume_and_reload(micro_learned, micro_trained, tmp_path):
-    root = micro_trained["root"]
-    data_dir = _data_with_encoder(root, tmp_path)
-    houses = split_houses(root, "train")
-    source = CachedViews([embedding_tables(micro_learned, root, houses)[name] for name in houses])
+def _rotation_fit_inputs(params, root, tmp_path, count, salt):
+    """A data directory with micro's encoder, R's training pairs on the train houses and their cached views."""
     from ptm.learn.train import _rotation_set
 
-    _, samples = _rotation_set(micro_learned, root, "train", 256, "resume")
+    houses = split_houses(root, "train")
+    source = CachedViews([embedding_tables(params, root, houses)[name] for name in houses])
+    return _data_with_encoder(root, tmp_path), _rotation_set(params, root, "train", count, salt)[1], source
+
+
+def test_checkpoints_resume_and_reload(micro_learned, micro_trained, tmp_path):
+    data_dir, samples, source = _rotation_fit_inputs(micro_learned, micro_trained["root"], tmp_path, 256, "resume")
     crash = _CrashAfter(2)
     with pytest.raises(RuntimeError, match="killed"):
         fit(micro_learned, data_dir, "r", RotationModule(32, 16, 2, 16), SamplesDataModule(samples, source, 64),
@@ -270,13 +273,7 @@ def test_checkpoints_resume_and_reload(micro_learned, micro_trained, tmp_path):
 
 
 def test_a_fit_with_validation_stops_early_and_keeps_its_best_epoch(micro_learned, micro_trained, tmp_path):
-    root = micro_trained["root"]
-    data_dir = _data_with_encoder(root, tmp_path)
-    houses = split_houses(root, "train")
-    source = CachedViews([embedding_tables(micro_learned, root, houses)[name] for name in houses])
-    from ptm.learn.train import _rotation_set
-
-    _, samples = _rotation_set(micro_learned, root, "train", 512, "early")
+    data_dir, samples, source = _rotation_fit_inputs(micro_learned, micro_trained["root"], tmp_path, 512, "early")
     opposite = type(samples)(samples.requests, samples.extra, (samples.labels + 2) % 4, samples.rounds)
     data = SamplesDataModule(samples, source, 64, opposite)  # learning the training set raises this validation loss
     module = RotationModule(32, 16, 2, 16)
