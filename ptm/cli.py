@@ -236,13 +236,13 @@ def cmd_bench(args: argparse.Namespace, params: Params) -> None:
 
         result = bench_control(params, args.data)
     elif args.what == "evaluate":
-        from ptm.bench.evaluate import bench_evaluate
-        from ptm.experiments.spec import experiment_names, experiments_dir, find_experiment
+        from ptm.bench.evaluate import bench_evaluate, benched_experiments
+        from ptm.experiments.spec import experiments_dir, find_experiment
 
         folder = experiments_dir(args.params)
-        names = args.only.split(",") if args.only else experiment_names(folder)
-        result = bench_evaluate(params, args.data, [find_experiment(name, folder) for name in names],
-                                _paper(args), workers=args.workers or cpu_workers())
+        specs = ([find_experiment(name, folder) for name in args.only.split(",")] if args.only
+                 else benched_experiments(folder))
+        result = bench_evaluate(params, args.data, specs, _paper(args), workers=args.workers or cpu_workers())
     elif args.what == "sweep":
         from ptm.bench.sweep import bench_sweep
         from ptm.experiments.spec import experiments_dir, find_experiment
@@ -337,7 +337,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--steps", type=int, default=2000, help="build-map: exploration length")
     bench.add_argument("--sweep", type=Path, default=Path("sweeps/ptm_success.yaml"), help="sweep: the study spec")
     bench.add_argument("--trials", type=int, default=4, help="sweep: trials per measurement")
-    bench.add_argument("--only", default=None, help="evaluate: comma-separated experiments (default: all)")
+    bench.add_argument("--only", default=None, help="evaluate: comma-separated experiments (default: all but the swept ones)")
     bench.add_argument("--train-steps", type=int, default=10, help="train: optimiser steps per measurement")
     bench.set_defaults(func=cmd_bench)
     return parser

@@ -203,6 +203,14 @@ def test_bench_evaluate_times_each_experiment_in_one_run(data_dir, capsys):
     assert result["navigation_steps_per_s"] > 0 and result["components"] == "oracle"
 
 
+def test_bench_evaluate_times_every_experiment_but_the_swept_ones_by_default():
+    from ptm.bench.evaluate import benched_experiments
+
+    names = [spec.name for spec in benched_experiments(REPO / "experiments")]
+    assert {"table1", "table2", "table3", "table4", "table5", "figure4", "figure5", "mesh_navigation"} <= set(names)
+    assert "table1_swept" not in names
+
+
 def test_an_experiment_runs_on_an_imported_mesh_scene(micro, micro_world, tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
     assert main(["evaluate", "mesh_navigation", "--params", str(REPO / "params.yaml"), "--profile", "micro",

@@ -10,7 +10,7 @@ from ptm.experiments.paper import load_paper
 from ptm.experiments.registry import run_experiment
 from ptm.experiments.spec import load_experiment
 from ptm.sweeps import run as sweep_run
-from ptm.sweeps.run import counted, run_sweep, study_name
+from ptm.sweeps.run import counted, open_storage, run_sweep, study_name
 from ptm.sweeps.spec import load_sweep
 from tests.conftest import REPO
 
@@ -119,7 +119,8 @@ def test_a_sweep_logs_a_parent_run_with_one_nested_run_per_trial(micro_world, tm
     assert (tmp_path / "pareto" / "best.yaml").is_file() and (tmp_path / "pareto.db").is_file()
 
 
-def test_a_worker_killed_mid_trial_is_failed_retried_and_the_study_completes(micro, micro_world, tmp_path):
+@pytest.mark.parametrize("kind", ["sqlite", "journal"])
+def test_a_worker_killed_mid_trial_is_failed_retried_and_the_study_completes(micro, micro_world, tmp_path, kind):
     import os
     import signal
     import subprocess
@@ -131,7 +132,7 @@ def test_a_worker_killed_mid_trial_is_failed_retried_and_the_study_completes(mic
     path = tmp_path / "killed.yaml"
     path.write_text(yaml.safe_dump({**raw, "trials": 3, "lengths": [200], "heartbeat": {"interval_s": 1, "grace_s": 2}}))
     sweep = load_sweep(path)
-    storage = f"sqlite:///{tmp_path / 'killed.db'}"
+    storage = f"sqlite:///{tmp_path / 'killed.db'}" if kind == "sqlite" else f"journal:{tmp_path / 'killed.log'}"
     worker = subprocess.Popen([str(Path(sys.executable).parent / "ptm"), "sweep", str(path), "--params",
                                str(REPO / "params.yaml"), "--profile", "micro", "--data", str(micro_world["root"]),
                                "--set", "components=oracle", "--no-mlflow", "--quiet", "--storage", storage],
@@ -140,7 +141,7 @@ def test_a_worker_killed_mid_trial_is_failed_retried_and_the_study_completes(mic
     for _ in range(600):  # bounded: at most a minute
         time.sleep(0.1)
         try:
-            trials = optuna.load_study(study_name=study_name(sweep, micro), storage=storage).trials
+            trials = optuna.load_study(study_name=study_name(sweep, micro), storage=open_storage(storage, sweep)).trials
         except (KeyError, Exception):
             continue
         if any(trial.state == optuna.trial.TrialState.RUNNING for trial in trials):
@@ -149,12 +150,12 @@ def test_a_worker_killed_mid_trial_is_failed_retried_and_the_study_completes(mic
     os.kill(worker.pid, signal.SIGKILL)
     worker.wait(timeout=30)
     assert running, "no trial started within a minute"
-    time.sleep(sweep.heartbeat.grace_s + 1)  # the dead worker's heartbeat goes stale
+    time.sleep(sweep.heartbeat.grace_s + 1)  # the dead worker's heartbeat goes stale (journal: its pid is gone)
     study = run_sweep(sweep, TABLE1, micro, micro_world["root"], PAPER, storage, workers=1)
     states = [trial.state for trial in study.trials]
     assert counted(study) == 3 and states.count(optuna.trial.TrialState.COMPLETE) == 3
-    assert states.count(optuna.trial.TrialState.FAIL) == 1  # the killed trial, failed by its stale heartbeat
-    assert any(optuna.storages.RetryFailedTrialCallback.retried_trial_number(trial) is not None for trial in study.trials)
+    assert states.count(optuna.trial.TrialState.FAIL) == 1  # the killed trial
+    assert any(optuna.storages.RetryHeartbeatStaleTrialCallback.retried_trial_number(trial) is not None for trial in study.trials)
 
 
 def test_bench_sweep_reports_trial_seconds_and_the_two_worker_speedup(micro_world, capsys):

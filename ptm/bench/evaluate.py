@@ -10,7 +10,13 @@ from typing import Any
 from ptm.config import Params
 from ptm.experiments.paper import Paper
 from ptm.experiments.registry import evaluate
-from ptm.experiments.spec import ExperimentSpec
+from ptm.experiments.spec import ExperimentSpec, experiment_names, find_experiment
+
+
+def benched_experiments(folder: Path) -> list[ExperimentSpec]:
+    """Every experiment of the folder but the swept ones (they repeat an evaluator and need a sweep's best.yaml)."""
+    specs = [find_experiment(name, folder) for name in experiment_names(folder)]
+    return [spec for spec in specs if spec.thresholds_from is None]
 
 
 def bench_evaluate(params: Params, data_dir: Path, specs: list[ExperimentSpec], paper: Paper,

@@ -2,7 +2,9 @@
 
 Each worker opens the validation houses once (ground truth, observations, networks) and then only builds
 maps and navigates per trial. The study is resumable (`load_if_exists`); on RDB storage workers send
-heartbeats, so a trial left RUNNING by a dead worker is failed and retried; a trial that raises is
+heartbeats, so a trial left RUNNING by a dead worker is failed and retried; a journal file has no
+heartbeat, so each trial records its worker (`host:pid`) and a sweep starting on that host fails and
+retries the trials whose worker process is gone (`reclaim_dead_workers`). A trial that raises is
 recorded as failed with its error and the sweep goes on. MLflow gets one parent run per sweep and one
 nested run per trial.
 """
@@ -12,6 +14,8 @@ from __future__ import annotations
 import hashlib
 import json
 import multiprocessing
+import os
+import socket
 import warnings
 from pathlib import Path
 from typing import Any
@@ -44,15 +48,20 @@ def default_storage(sweeps_dir: Path, name: str) -> str:
     return f"sqlite:///{(Path(sweeps_dir) / f'{name}.db').resolve()}"
 
 
+def is_journal(url: str) -> bool:
+    """Whether a storage URL names a journal file."""
+    return url.startswith("journal:") or url.endswith(".log")
+
+
 def open_storage(url: str, sweep: SweepSpec) -> Any:
     """An Optuna storage: a journal file (`*.log`, `journal:PATH`) or any SQLAlchemy URL, with heartbeats."""
-    if url.startswith("journal:") or url.endswith(".log"):
+    if is_journal(url):
         from optuna.storages.journal import JournalFileBackend
 
         return optuna.storages.JournalStorage(JournalFileBackend(url.removeprefix("journal:")))
     return optuna.storages.RDBStorage(url, heartbeat_interval=sweep.heartbeat.interval_s,
                                       grace_period=sweep.heartbeat.grace_s,
-                                      heartbeat_stale_trial_callback=optuna.storages.RetryFailedTrialCallback(max_retry=1))
+                                      heartbeat_stale_trial_callback=optuna.storages.RetryHeartbeatStaleTrialCallback(max_retry=1))
 
 
 def make_sampler(spec: SweepSpec) -> optuna.samplers.BaseSampler:
@@ -73,8 +82,38 @@ def make_pruner(spec: SweepSpec) -> optuna.pruners.BasePruner:
 def counted(study: optuna.Study) -> int:
     """Trials that count towards the study's total: finished ones, less those a retry replaced."""
     trials = study.get_trials(deepcopy=False)
-    retried = {optuna.storages.RetryFailedTrialCallback.retried_trial_number(trial) for trial in trials} - {None}
+    retried = {optuna.storages.RetryHeartbeatStaleTrialCallback.retried_trial_number(trial) for trial in trials} - {None}
     return sum(trial.state in FINISHED and trial.number not in retried for trial in trials)
+
+
+def worker_id() -> str:
+    """`host:pid` of this process: whose trial a RUNNING trial is."""
+    return f"{socket.gethostname()}:{os.getpid()}"
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def reclaim_dead_workers(study: optuna.Study) -> list[int]:
+    """The journal's heartbeat: trials left RUNNING by a worker of this host whose process is gone are failed
+    and retried once (as RDB heartbeats do); numbers of the failed trials. Other hosts' trials are left alone."""
+    host, retry = socket.gethostname(), optuna.storages.RetryHeartbeatStaleTrialCallback(max_retry=1)
+    storage, reclaimed = study._storage, []  # Optuna's own fail_stale_trials works on the study's storage too
+    for trial in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
+        name, _, pid = str(trial.user_attrs.get("worker", "")).rpartition(":")
+        if name != host or not pid.isdigit() or _alive(int(pid)):
+            continue
+        if storage.set_trial_state_values(trial._trial_id, optuna.trial.TrialState.FAIL):
+            retry(study, storage.get_trial(trial._trial_id))
+            reclaimed.append(trial.number)
+    return reclaimed
 
 
 def trial_spec(sweep: SweepSpec, experiment: ExperimentSpec, values: dict[str, float],
@@ -95,6 +134,7 @@ class Objective:
         self.params = next(iter(evaluations.values())).params
 
     def __call__(self, trial: optuna.Trial) -> float | tuple[float, ...]:
+        trial.set_user_attr("worker", worker_id())
         try:
             return self._run(trial)
         except optuna.TrialPruned:
@@ -167,6 +207,8 @@ def run_sweep(sweep: SweepSpec, experiment: ExperimentSpec, params: Params, data
     study = optuna.create_study(study_name=study_name(sweep, params), storage=open_storage(storage, sweep),
                                 directions=sweep.directions, sampler=make_sampler(sweep), pruner=make_pruner(sweep),
                                 load_if_exists=True)
+    if is_journal(storage):
+        reclaim_dead_workers(study)
     owed = max(0, sweep.trials - counted(study))
     shares = [share for share in _shares(owed, max(1, workers)) if share]
     if len(shares) <= 1:
