@@ -40,7 +40,9 @@ experiments:
 
 # The paper's qualitative claims. `better` holds when the 95% bootstrap interval of
 # (first - second) lies wholly on the experiment's better side at every listed setting (all: every
-# setting measured); `slower_growth` compares vertex growth from half to full exploration length.
+# setting measured); `slower_growth` compares vertex growth from half to full exploration length, and with
+# `max_growth` the first method's growth interval must also end below it: "converges" is read as the second
+# half of the exploration adding at most half as many vertices as the first (x1.5; SPTM's memory grows x2).
 claims:
   - {id: ptm_above_sptm, text: "PTM navigates more successfully than SPTM at every exploration length",
      experiment: table1, kind: better, first: ptm_sparsify_09, second: sptm}
@@ -61,4 +63,4 @@ claims:
   - {id: delta_p_helps_far, text: "the pose hint delta p helps C at 3 and 5 m",
      experiment: table5, kind: better, first: c, second: c_no_hint, at: [3.0, 5.0]}
   - {id: ptm_map_converges, text: "PTM's map size converges while SPTM's keeps growing",
-     experiment: figure5, kind: slower_growth, first: ptm, second: sptm}
+     experiment: figure5, kind: slower_growth, first: ptm, second: sptm, max_growth: 1.5}

@@ -69,6 +69,12 @@ def test_map_growth_claim_compares_growth_from_half_to_full_length():
     assert decide(_claim("slower_growth"), units, False).status == HOLDS
     swapped = units.assign(method=units["method"].map({"ptm": "sptm", "sptm": "ptm"}))
     assert decide(_claim("slower_growth"), swapped, False).status == FAILS
+    assert decide(_claim("slower_growth", max_growth=1.5), units, False).status == HOLDS  # ptm grows about x1.05
+    slower = units.assign(value=np.where((units["method"] == "ptm") & (units["setting"] == 200.0),
+                                         units["value"] * 1.7, units["value"]))
+    assert decide(_claim("slower_growth"), slower, False).status == HOLDS  # x1.8 is still slower than SPTM's x2 ...
+    verdict = decide(_claim("slower_growth", max_growth=1.5), slower, False)
+    assert verdict.status == FAILS and "converging: below x1.5" in verdict.detail  # ... but does not converge
 
 
 def test_every_claim_of_the_paper_file_names_a_shipped_experiment_and_its_methods():

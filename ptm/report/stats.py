@@ -108,9 +108,13 @@ def decide(claim: Claim, units: pd.DataFrame | None, higher_is_better: bool, see
         low, high = interval(second - first)
         if np.isnan(low):
             return Verdict(UNMEASURED, "fewer than two exploration lengths")
-        status = HOLDS if low > 0 else FAILS
+        growth_high = interval(first)[1]
+        bounded = claim.max_growth is None or growth_high < claim.max_growth
+        status = HOLDS if low > 0 and bounded else FAILS
+        bound = "" if claim.max_growth is None else (f"; {claim.first}'s growth interval ends at x{growth_high:.2f} "
+                                                     f"(converging: below x{claim.max_growth:g})")
         return Verdict(status, f"growth from half to full length: {claim.first} x{np.nanmean(first):.2f}, "
-                               f"{claim.second} x{np.nanmean(second):.2f}; difference {_format_interval(low, high)}")
+                               f"{claim.second} x{np.nanmean(second):.2f}; difference {_format_interval(low, high)}{bound}")
     measured = sorted(set(units.loc[units["method"] == claim.first, "setting"].astype(float))
                       & set(units.loc[units["method"] == claim.second, "setting"].astype(float)))
     settings = measured if claim.at is None else [s for s in claim.at if any(np.isclose(s, measured))]
