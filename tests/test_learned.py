@@ -29,7 +29,7 @@ from ptm.models.calibration import load_curve
 from ptm.models.learned import LearnedRotation
 from ptm.models.networks import ViewEncoder
 from ptm.sim.camera import ViewCutter, roll
-from ptm.sim.geometry import Pose
+from ptm.sim.geometry import Pose, wrap_angle
 from tests.conftest import REPO
 
 
@@ -404,3 +404,28 @@ def test_paper_sizes_build_and_take_one_step():
         module._step(batches[name], "train").backward()
         optimiser.step()
         assert not torch.equal(before, module.encoder.convs[0].weight), name
+
+
+def test_the_trained_rs_cross_check_can_fail_within_a_sector_but_not_over_half_turns(micro_learned, micro_trained):
+    from ptm.experiments.localization import cross_check_angles, rotated
+
+    root, house = micro_trained["root"], micro_trained["houses"][-1]
+    table = embedding_tables(micro_learned, root, [house])[house]
+    rotation = LearnedRotation(load_weights(weights_path(root, "r"), "r", RotationModule))
+    observer, nodes = EmbeddingObserver(table), table.lattice.positions
+    rng = np.random.default_rng(4)
+    pairs = [(observer.observe(Pose(*nodes[a], rng.uniform(-math.pi, math.pi))),
+              observer.observe(Pose(*nodes[b], rng.uniform(-math.pi, math.pi))))
+             for a, b in rng.integers(len(nodes), size=(40, 2))]
+
+    def spread(angles):
+        """Per pair, how far R's roll-corrected estimates fall apart (radians)."""
+        estimates = [[wrap_angle(estimate + angle) for estimate in rotation.rotations([(rotated(q, angle), v)
+                                                                                       for q, v in pairs])]
+                     for angle in angles]
+        return [max(abs(wrap_angle(other[index] - estimates[0][index])) for other in estimates[1:])
+                for index in range(len(pairs))]
+
+    assert max(spread([0.0, math.pi])) < 1e-9  # half turns: the same first-round views, the check is vacuous
+    assert max(spread(cross_check_angles(2))) > math.radians(micro_learned.nav.cross_check_tolerance_deg)
+    assert cross_check_angles(4)[:2] == pytest.approx([0.0, math.pi / 8])

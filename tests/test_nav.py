@@ -14,7 +14,7 @@ from ptm.models.components import PoseHint
 from ptm.nav.episodes import run_episode, sample_episodes
 from ptm.nav.navigators import PTMNavigator, SPTMNavigator
 from ptm.nav.planner import edge_cost, plan
-from ptm.sim.geometry import Pose
+from ptm.sim.geometry import Pose, wrap_angle
 from ptm.sim.motion import Action
 
 
@@ -202,3 +202,36 @@ def test_episodes_respect_the_distance_range(micro, micro_context):
     assert all(3.0 <= episode.geodesic_m <= 5.0 for episode in episodes)
     with pytest.raises(ValueError, match="episodes with geodesic distance"):
         sample_episodes(micro_context.truth, world, 2, (500.0, 600.0), np.random.default_rng(3))
+
+
+class _OverlapRotation:
+    """R that is exact for panoramas within 1 m and answers 0 whatever it is shown beyond (no shared view)."""
+
+    def rotations(self, pairs):
+        return [wrap_angle(b.true_pose.theta - a.true_pose.theta) if a.true_pose.distance(b.true_pose) <= 1.0 else 0.0
+                for a, b in pairs]
+
+
+class _TableReach:
+    """L from a fixed score per vertex position (x)."""
+
+    def __init__(self, by_x):
+        self.by_x = by_x
+
+    def scores(self, query, candidates):
+        return np.array([self.by_x[candidate.true_pose.x] for candidate in candidates])
+
+
+def test_a_cross_check_rejects_a_best_scoring_vertex_whose_rotation_does_not_follow_the_rolls():
+    from ptm.experiments.localization import localize_checked
+
+    topo = TopoMap("ptm")
+    for vertex, x in ((0, 3.0), (1, 0.5), (2, 6.0)):
+        topo.add_vertex(vertex, Observation(None, Pose(x, 0.0, 0.3)))
+    reach = _TableReach({3.0: 0.99, 0.5: 0.9, 6.0: 0.8})  # L prefers the far vertex 0
+    query = Observation(None, Pose(0.0, 0.0, 1.0))
+    tolerance = math.radians(10.0)
+    assert localize_checked(topo, reach, _OverlapRotation(), query, 1, tolerance, 3) == 0
+    for ways in (2, 4):
+        assert localize_checked(topo, reach, _OverlapRotation(), query, ways, tolerance, 3) == 1
+    assert localize_checked(topo, reach, _OverlapRotation(), query, 2, tolerance, 1) == 0  # none agrees: best L stands

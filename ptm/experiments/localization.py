@@ -1,8 +1,15 @@
 """Localization experiments (Table 4): localization accuracy (the chosen vertex within 1.5 m), plain and with R cross-checks.
 
-A k-way cross-check rolls the query panorama by k equally spaced angles; a candidate vertex is accepted
-when R's estimates, corrected by the roll, agree within the tolerance (a correct localization aligns in
-every direction). Candidates are tried in order of L; when none agrees, the best-L vertex stands.
+A k-way cross-check rolls the query panorama by k angles and asks R each time; a candidate vertex is
+accepted when R's estimates, corrected by the roll, agree within the tolerance (a correct localization
+aligns in every direction). Candidates are tried in order of L; when none agrees, the best-L vertex stands.
+
+The k rolls are spaced evenly within one of R's first-round sectors (90 degrees / k apart: 0 and 45
+degrees for 2-way; 0, 22.5, 45 and 67.5 for 4-way), our reading of "2-way and 4-way cross matching":
+rolls spread over the whole circle (0 and 180 degrees) would show R its four first-round views again in
+another order, and an R that scores each candidate view with one shared head (the paper's, and ours)
+then shifts its estimate by exactly the roll, so the check could never fail. Rolls within a sector show
+R other views in every round.
 """
 
 from __future__ import annotations
@@ -34,6 +41,11 @@ def rotated(observation: Observation, angle: float) -> Observation:
     return Observation(panorama, Pose(pose.x, pose.y, wrap_angle(pose.theta + angle)), embedding)
 
 
+def cross_check_angles(ways: int) -> list[float]:
+    """The query's rolls for a `ways`-way cross-check: evenly spaced within one 90-degree first-round sector."""
+    return [0.5 * math.pi * k / ways for k in range(ways)]
+
+
 def localize_checked(topo: TopoMap, reach: Reachability, rotation: Rotation, query: Observation, ways: int,
                      tolerance: float, candidates: int) -> int:
     """The best-L vertex whose R estimates agree over `ways` rolls of the query (ways = 1: plain argmax)."""
@@ -42,7 +54,7 @@ def localize_checked(topo: TopoMap, reach: Reachability, rotation: Rotation, que
     order = [vertices[index] for index in np.argsort(-scores, kind="stable")[:candidates]]
     if ways <= 1:
         return order[0]
-    angles = [2 * math.pi * k / ways for k in range(ways)]
+    angles = cross_check_angles(ways)
     for vertex in order:
         target = topo.observations[vertex]
         turned = rotation.rotations([(rotated(query, angle), target) for angle in angles])
