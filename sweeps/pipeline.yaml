@@ -1,6 +1,7 @@
 # The pipeline's small study (DVC stage `sweep`, default profile): Table 1's PTM on the validation
-# houses at the longest exploration length, four trials; experiments/table1_swept.yaml takes its result
-# to the test houses, beside the paper's thresholds.
+# houses at the longest exploration length, four trials, two objectives (success up, map size down), so
+# the report shows a Pareto front of success against vertices; best.yaml holds the Pareto trial with the
+# highest success, which experiments/table1_swept.yaml takes to the test houses beside the paper's thresholds.
 experiment: table1
 method: ptm_sparsify_09
 scenes: val
@@ -11,6 +12,7 @@ search:
   reach: {low: 0.6, high: 0.99}
 objectives:
   - {metric: success_pct, direction: maximize}
-sampler: {name: tpe, seed: 0}
+  - {metric: vertices, direction: minimize}
+sampler: {name: nsga2, seed: 0}
 pruner: {name: none}
 trials: 4

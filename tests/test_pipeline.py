@@ -86,6 +86,7 @@ def test_dvc_repro_runs_every_stage_on_micro(tmp_path):
     assert all(run.info.run_id in markdown for run in evaluations)  # the report is this run's MLflow store
     assert "learned C, L, R (frozen encoder)" in markdown and "## Training curves" in markdown
     assert "## Threshold sweeps (validation houses)" in markdown and "## Table 1 with swept thresholds" in markdown
+    assert "pipeline-pareto_front.png" in markdown  # the pipeline's two-objective study: success against vertices
     best = yaml.safe_load((work / "sweeps" / "pipeline" / "best.yaml").read_text())
     swept = pd.read_csv(work / "results" / "table1_swept.csv")
     ours = swept[swept["method"] == "ptm_swept"]

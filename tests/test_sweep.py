@@ -10,7 +10,7 @@ from ptm.experiments.paper import load_paper
 from ptm.experiments.registry import run_experiment
 from ptm.experiments.spec import load_experiment
 from ptm.sweeps import run as sweep_run
-from ptm.sweeps.run import counted, open_storage, run_sweep, study_name
+from ptm.sweeps.run import StopAtTotal, counted, open_storage, run_sweep, study_name
 from ptm.sweeps.spec import load_sweep
 from tests.conftest import REPO
 
@@ -168,3 +168,13 @@ def test_bench_sweep_reports_trial_seconds_and_the_two_worker_speedup(micro_worl
     assert result["trials"] == 2 and result["trial_seconds"] > 0 and result["speedup_2_workers"] > 0
     assert result["speedup_2_workers"] == pytest.approx(result["seconds_1_worker"] / result["seconds_2_workers"],
                                                         rel=0.02)
+
+
+def test_a_worker_stops_once_the_study_has_its_total_whoever_ran_the_trials():
+    study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0))
+    study.optimize(lambda trial: trial.suggest_float("x", 0, 1), n_trials=2)  # another machine's finished trials
+    elsewhere = study.ask()  # ... and one it is still running
+    study.optimize(lambda trial: trial.suggest_float("x", 0, 1), n_trials=10, callbacks=[StopAtTotal(6)])
+    assert len(study.trials) == 6 and counted(study) == 5
+    study.tell(elsewhere, 0.5)
+    assert counted(study) == 6

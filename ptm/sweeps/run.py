@@ -16,6 +16,7 @@ import json
 import multiprocessing
 import os
 import socket
+import time
 import warnings
 from pathlib import Path
 from typing import Any
@@ -33,6 +34,7 @@ from ptm.sweeps.spec import SweepSpec
 
 warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)  # heartbeats, retries, plots
 FINISHED = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED, optuna.trial.TrialState.FAIL)
+SCHEMA_ATTEMPTS = 3
 
 
 def study_name(sweep: SweepSpec, params: Params) -> str:
@@ -59,9 +61,19 @@ def open_storage(url: str, sweep: SweepSpec) -> Any:
         from optuna.storages.journal import JournalFileBackend
 
         return optuna.storages.JournalStorage(JournalFileBackend(url.removeprefix("journal:")))
-    return optuna.storages.RDBStorage(url, heartbeat_interval=sweep.heartbeat.interval_s,
-                                      grace_period=sweep.heartbeat.grace_s,
-                                      heartbeat_stale_trial_callback=optuna.storages.RetryHeartbeatStaleTrialCallback(max_retry=1))
+    import sqlalchemy.exc
+
+    attempt = 0
+    while True:
+        try:
+            return optuna.storages.RDBStorage(
+                url, heartbeat_interval=sweep.heartbeat.interval_s, grace_period=sweep.heartbeat.grace_s,
+                heartbeat_stale_trial_callback=optuna.storages.RetryHeartbeatStaleTrialCallback(max_retry=1))
+        except (sqlalchemy.exc.IntegrityError, sqlalchemy.exc.ProgrammingError, sqlalchemy.exc.OperationalError):
+            attempt += 1  # machines starting together on an empty database race to create Optuna's tables
+            if attempt == SCHEMA_ATTEMPTS:  # (optuna#1092); a moment later the tables are there
+                raise
+            time.sleep(attempt)
 
 
 def make_sampler(spec: SweepSpec) -> optuna.samplers.BaseSampler:
@@ -114,6 +126,19 @@ def reclaim_dead_workers(study: optuna.Study) -> list[int]:
             retry(study, storage.get_trial(trial._trial_id))
             reclaimed.append(trial.number)
     return reclaimed
+
+
+class StopAtTotal:
+    """Stops a worker once the study's finished trials (`counted`) and those still running elsewhere make the
+    spec's total, whoever runs them: machines that joined one study each began with the trials then owed."""
+
+    def __init__(self, total: int) -> None:
+        self.total = total
+
+    def __call__(self, study: optuna.Study, trial: optuna.trial.FrozenTrial) -> None:
+        running = len(study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)))
+        if counted(study) + running >= self.total:
+            study.stop()
 
 
 def trial_spec(sweep: SweepSpec, experiment: ExperimentSpec, values: dict[str, float],
@@ -190,7 +215,7 @@ def work(sweep: SweepSpec, experiment: ExperimentSpec, params: Params, data_dir:
     evaluations = {house: Evaluation(params, data_dir, [house]) for house in houses}
     try:
         study.optimize(Objective(sweep, experiment, evaluations, paper, parent_run), n_trials=trials,
-                       catch=(Exception,))
+                       catch=(Exception,), callbacks=[StopAtTotal(sweep.trials)])
     finally:
         for evaluation in evaluations.values():
             evaluation.close()
