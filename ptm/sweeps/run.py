@@ -30,6 +30,7 @@ from ptm.experiments.paper import Paper
 from ptm.experiments.registry import run_experiment
 from ptm.experiments.spec import ExperimentSpec
 from ptm.io import write_bytes_atomic
+from ptm.parallel import limit_threads, threads_per_worker
 from ptm.sweeps.spec import SweepSpec
 
 warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)  # heartbeats, retries, plots
@@ -202,10 +203,11 @@ class Objective:
 
 
 def work(sweep: SweepSpec, experiment: ExperimentSpec, params: Params, data_dir: Path, paper: Paper, storage: str,
-         trials: int, parent_run: str | None, tracking: str | None) -> None:
-    """One worker: open the houses once, then run up to `trials` trials of the shared study."""
-    import os
-
+         trials: int, parent_run: str | None, tracking: str | None, threads: int | None = None) -> None:
+    """One worker: open the houses once, then run up to `trials` trials of the shared study (its math
+    libraries capped at `threads`, so workers sharing the machine's cores do not oversubscribe them)."""
+    if threads is not None:
+        limit_threads(threads)
     if tracking:
         os.environ["MLFLOW_TRACKING_URI"] = tracking
     optuna.logging.set_verbosity(optuna.logging.WARNING)
@@ -241,8 +243,9 @@ def run_sweep(sweep: SweepSpec, experiment: ExperimentSpec, params: Params, data
             work(sweep, experiment, params, data_dir, paper, storage, shares[0], parent_run, tracking)
     else:
         context = multiprocessing.get_context("spawn")
+        threads = threads_per_worker(len(shares))
         processes = [context.Process(target=work, args=(sweep, experiment, params, data_dir, paper, storage, share,
-                                                        parent_run, tracking)) for share in shares]
+                                                        parent_run, tracking, threads)) for share in shares]
         for process in processes:
             process.start()
         for process in processes:
