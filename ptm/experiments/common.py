@@ -64,20 +64,20 @@ def method_maps(context: HouseContext, steps: list[Step], methods: list[MethodSp
     lowest theta_shortcut (the others are that map less its weaker shortcuts: `raised_shortcut_threshold`).
     """
     builds: dict[tuple[float, float | None], dict[int, TopoMap]] = {}
-    unsparsified = [method_thresholds(context.params, method)[0] for method in methods
-                    if method.builder == "ptm" and method.unsparsified]
+    lowest = (min((method_thresholds(context.params, method)[0] for method in methods
+                   if method.builder == "ptm" and method.unsparsified), default=0.0), None)
     maps = {}
     for method in methods:
         if method.builder == "ptm":
             thresholds = method_thresholds(context.params, method)
-            if thresholds not in builds and method.unsparsified and thresholds[0] > min(unsparsified):
-                lowest = (min(unsparsified), None)
-                if lowest not in builds:
-                    builds[lowest] = ptm_snapshots(context, steps, *lowest, lengths)
-                builds[thresholds] = {length: raised_shortcut_threshold(topo, thresholds[0])
-                                      for length, topo in builds[lowest].items()}
             if thresholds not in builds:
-                builds[thresholds] = ptm_snapshots(context, steps, *thresholds, lengths)
+                if method.unsparsified and thresholds != lowest:
+                    if lowest not in builds:
+                        builds[lowest] = ptm_snapshots(context, steps, *lowest, lengths)
+                    builds[thresholds] = {length: raised_shortcut_threshold(topo, thresholds[0])
+                                          for length, topo in builds[lowest].items()}
+                else:
+                    builds[thresholds] = ptm_snapshots(context, steps, *thresholds, lengths)
             maps.update({(method.id, length): builds[thresholds][length] for length in lengths})
         elif method.builder == "sptm":
             maps.update({(method.id, length): sptm_map(context, steps[:length], method.keep_fraction)

@@ -106,11 +106,12 @@ def fit(params: Params, data_dir: Path, network: str, module: pl.LightningModule
     last = resumable_checkpoint(params, data_dir, network, module)
     selecting = (params.training.patience > 0 and max_epochs > 1
                  and getattr(datamodule, "validation", None) is not None)
-    best = ModelCheckpoint(dirpath=model_dir(data_dir, network) / "checkpoints", filename="best", monitor="val_loss",
-                           mode="min", save_top_k=1)
-    stopping = EarlyStopping(monitor="val_loss", mode="min", patience=params.training.patience)
-    trainer = make_trainer(params, data_dir, network, max_epochs, every_n_train_steps,
-                           [*(callbacks or []), *((best, stopping) if selecting else ())])
+    extra = list(callbacks or [])
+    if selecting:
+        best = ModelCheckpoint(dirpath=model_dir(data_dir, network) / "checkpoints", filename="best",
+                               monitor="val_loss", mode="min", save_top_k=1)
+        extra += [best, EarlyStopping(monitor="val_loss", mode="min", patience=params.training.patience)]
+    trainer = make_trainer(params, data_dir, network, max_epochs, every_n_train_steps, extra)
     if last is not None:
         LOG.info("%s: resuming from %s", network, last)
     trainer.fit(module, datamodule=datamodule, ckpt_path=str(last) if last is not None else None, weights_only=True)

@@ -51,6 +51,11 @@ def default_storage(sweeps_dir: Path, name: str) -> str:
     return f"sqlite:///{(Path(sweeps_dir) / f'{name}.db').resolve()}"
 
 
+def retry_once() -> optuna.storages.RetryHeartbeatStaleTrialCallback:
+    """What a dead worker's trial gets, on either storage: one more run with the same parameters."""
+    return optuna.storages.RetryHeartbeatStaleTrialCallback(max_retry=1)
+
+
 def is_journal(url: str) -> bool:
     """Whether a storage URL names a journal file."""
     return url.startswith("journal:") or url.endswith(".log")
@@ -69,7 +74,7 @@ def open_storage(url: str, sweep: SweepSpec) -> Any:
         try:
             return optuna.storages.RDBStorage(
                 url, heartbeat_interval=sweep.heartbeat.interval_s, grace_period=sweep.heartbeat.grace_s,
-                heartbeat_stale_trial_callback=optuna.storages.RetryHeartbeatStaleTrialCallback(max_retry=1))
+                heartbeat_stale_trial_callback=retry_once())
         except (sqlalchemy.exc.IntegrityError, sqlalchemy.exc.ProgrammingError, sqlalchemy.exc.OperationalError):
             attempt += 1  # machines starting together on an empty database race to create Optuna's tables
             if attempt == SCHEMA_ATTEMPTS:  # (optuna#1092); a moment later the tables are there
@@ -110,14 +115,14 @@ def _alive(pid: int) -> bool:
     except ProcessLookupError:
         return False
     except PermissionError:
-        return True
+        pass  # someone else's process: alive
     return True
 
 
 def reclaim_dead_workers(study: optuna.Study) -> list[int]:
     """The journal's heartbeat: trials left RUNNING by a worker of this host whose process is gone are failed
     and retried once (as RDB heartbeats do); numbers of the failed trials. Other hosts' trials are left alone."""
-    host, retry = socket.gethostname(), optuna.storages.RetryHeartbeatStaleTrialCallback(max_retry=1)
+    host, retry = socket.gethostname(), retry_once()
     storage, reclaimed = study._storage, []  # Optuna's own fail_stale_trials works on the study's storage too
     for trial in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
         name, _, pid = str(trial.user_attrs.get("worker", "")).rpartition(":")
