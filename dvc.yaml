@@ -117,6 +117,11 @@ stages:
     plots:
       - results/calibration.csv:
           cache: false
+          x: geodesic_m
+          y: steps
+          template: scatter
+      - results/calibration.png:
+          cache: false
 
   train-encoder:
     cmd: ptm train encoder
@@ -384,14 +389,14 @@ stages:
     # one stage per experiments/<name>.yaml (tests check this list against the folder); each depends on
     # its own YAML, the evaluator it names and the shared evaluation code, not on the other experiments
     foreach:
-      table1: {evaluator: navigation}
-      table2: {evaluator: connectivity}
-      table3: {evaluator: navigation}
-      table4: {evaluator: localization}
-      table5: {evaluator: controller}
-      figure4: {evaluator: maps}
-      figure5: {evaluator: map_size}
-      mesh_navigation: {evaluator: navigation}
+      table1: {evaluator: navigation, x: length, y: success_pct}
+      table2: {evaluator: connectivity, x: r_m, y: connected_pct}
+      table3: {evaluator: navigation, x: length, y: relative_path_pct}
+      table4: {evaluator: localization, x: length, y: accuracy_pct}
+      table5: {evaluator: controller, x: distance_m, y: success_pct}
+      figure4: {evaluator: maps, x: length, y: vertices}
+      figure5: {evaluator: map_size, x: length, y: vertices_mean}
+      mesh_navigation: {evaluator: navigation, x: length, y: success_pct}
     do:
       cmd: ptm evaluate ${key} --quiet
       deps:
@@ -475,6 +480,9 @@ stages:
       plots:
         - results/${key}.csv:
             cache: false
+            x: ${item.x}
+            y: ${item.y}
+            template: by_method  # .dvc/plots/by_method.json: one line per method
 
   sweep:
     # a small Optuna study on the validation houses (sweeps/pipeline.yaml); resumable from its sqlite file
@@ -510,7 +518,7 @@ stages:
   evaluate_swept:
     # experiments that take a sweep's best thresholds (their own stage: they depend on best.yaml)
     foreach:
-      table1_swept: {evaluator: navigation}
+      table1_swept: {evaluator: navigation, x: length, y: success_pct}
     do:
       cmd: ptm evaluate ${key} --quiet
       deps:
@@ -541,6 +549,9 @@ stages:
       plots:
         - results/${key}.csv:
             cache: false
+            x: ${item.x}
+            y: ${item.y}
+            template: by_method  # .dvc/plots/by_method.json: one line per method
 
   report:
     cmd: ptm report --quiet

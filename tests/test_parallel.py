@@ -26,10 +26,11 @@ def test_houses_in_two_worker_processes_give_one_process_rows_and_figures(micro,
         evaluation = Evaluation(micro, micro_world["root"], spec.scenes, workers=workers)
         try:
             results[workers] = run_experiment(spec, evaluation, PAPER)
-            opened[workers] = sorted(evaluation.contexts)
+            opened[workers] = (sorted(evaluation.contexts), evaluation.components is not None)
         finally:
             evaluation.close()
-    assert opened == {1: sorted(spec.scenes), 2: []}  # with two workers the parent opens no house
+    assert opened == {1: (sorted(spec.scenes), True), 2: ([], False)}  # with two workers the parent opens no
+    # house and loads no components: the rows' label comes from params
     pd.testing.assert_frame_equal(results[1].table, results[2].table)
     pd.testing.assert_frame_equal(results[1].units, results[2].units)
     assert list(results[2].units["house"].unique()) == spec.scenes  # rows in house order

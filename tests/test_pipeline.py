@@ -40,6 +40,7 @@ def test_dvc_repro_runs_every_stage_on_micro(tmp_path):
     _run(["git", "init", "-q"], work, env)
     _run([str(bin_dir / "dvc"), "init", "-q"], work, env)
     _run([str(bin_dir / "dvc"), "config", "core.analytics", "false"], work, env)
+    shutil.copytree(REPO / ".dvc" / "plots", work / ".dvc" / "plots")
     _run([str(bin_dir / "dvc"), "repro"], work, env)
     lock = yaml.safe_load((work / "dvc.lock").read_text())
     tables = experiment_names(REPO / "experiments")
@@ -92,6 +93,10 @@ def test_dvc_repro_runs_every_stage_on_micro(tmp_path):
     ours = swept[swept["method"] == "ptm_swept"]
     assert ours["theta_sparsify"].tolist() == pytest.approx([best["thresholds"]["sparsify"]] * len(ours))
     assert (work / "reports" / "report.html").stat().st_size > 50_000  # figures embedded
+    plots = json.loads(_run([str(bin_dir / "dvc"), "plots", "show", "--json"], work, env))["data"]
+    success = plots["results/table1.csv"][0]["content"]
+    assert success["encoding"]["x"]["field"] == "length" and success["encoding"]["color"]["field"] == "method"
+    assert {row["method"] for row in success["data"]["values"]} == set(table1["method"])  # one line per method
     again = _run([str(bin_dir / "dvc"), "repro"], work, env)
     assert all(f"Stage '{stage}' didn't change" in again for stage in ("envs", "render", "explore", "train-c")), again
     status = _run([str(bin_dir / "dvc"), "status"], work, env)

@@ -28,7 +28,7 @@ from ptm.io import read_json
 from ptm.memory.graph import TopoMap
 from ptm.memory.ptm_builder import PTMBuilder, raised_shortcut_threshold
 from ptm.memory.sptm_builder import SPTMBuilder
-from ptm.models.factory import LearnedComponents, OracleComponents, make_components
+from ptm.models.factory import LearnedComponents, OracleComponents, components_label, make_components
 from ptm.nav.episodes import EpisodeSpec, sample_episodes
 from ptm.nav.navigators import PTMNavigator, SPTMNavigator
 from ptm.parallel import limit_threads, pool_context, threads_per_worker
@@ -128,7 +128,6 @@ class Evaluation:
     _bar: tqdm | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
-        self.components = self.components or make_components(self.params, self.data_dir)
         self.names = scene_houses(self.data_dir, self.scenes)
 
     def expect(self, name: str, per_house: int, unit: str) -> None:
@@ -178,13 +177,14 @@ class Evaluation:
 
     @property
     def label(self) -> str:
-        """Which components produce this evaluation's rows."""
-        return self.components.label
+        """Which components produce this evaluation's rows (read from params: nothing is loaded for it)."""
+        return components_label(self.params)
 
     def houses(self) -> Iterator[HouseContext]:
-        """Each house of the evaluation, opened on first use."""
+        """Each house of the evaluation, opened on first use (the components are loaded with the first)."""
         for name in self.names:
             if name not in self.contexts:
+                self.components = self.components or make_components(self.params, self.data_dir)
                 self.contexts[name] = HouseContext.open(self.params, self.data_dir, name, with_pixels=False,
                                                         components=self.components)
             yield self.contexts[name]

@@ -17,13 +17,24 @@ from ptm.data.observations import BlindObserver, Observer
 from ptm.models.components import Controller, Reachability, Rotation
 
 
+def components_label(params: Params) -> str:
+    """What result rows record as their components, from params alone (no network is loaded)."""
+    if params.components == "oracle":
+        return "oracle C, L, R"
+    return f"learned C, L, R ({params.training.encoder} encoder)"
+
+
 @dataclass
 class OracleComponents:
     """Ground-truth components, each as limited as the network it stands for."""
 
     params: Params
     kind: str = "oracle"
-    label: str = "oracle C, L, R"
+
+    @property
+    def label(self) -> str:
+        """What result rows record."""
+        return components_label(self.params)
 
     def observer(self, context: Any) -> Observer:
         """Oracles need no pixels."""
@@ -81,7 +92,7 @@ class LearnedComponents:
     @property
     def label(self) -> str:
         """What result rows record."""
-        return f"learned C, L, R ({self.params.training.encoder} encoder)"
+        return components_label(self.params)
 
     def observer(self, context: Any) -> Observer:
         """Observations carry the house's cached embeddings (and panoramas when the context has the store open)."""
