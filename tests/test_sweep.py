@@ -1,5 +1,9 @@
 """Optuna sweeps on micro's validation house: two workers on one sqlite file, failures, resume, best.yaml."""
 
+import sqlite3
+import threading
+import time
+
 import optuna
 import pytest
 import yaml
@@ -11,6 +15,7 @@ from ptm.experiments.registry import run_experiment
 from ptm.experiments.spec import load_experiment
 from ptm.sweeps import run as sweep_run
 from ptm.sweeps.run import StopAtTotal, counted, open_storage, run_sweep, study_name
+from ptm.sweeps.samplers import make_sampler
 from ptm.sweeps.spec import load_sweep
 from tests.conftest import REPO
 
@@ -32,10 +37,12 @@ def test_two_workers_share_one_sqlite_study_and_best_thresholds_round_trip(micro
     study = run_sweep(sweep, TABLE1, micro, micro_world["root"], PAPER, storage, workers=2, out_dir=tmp_path)
     numbers = [trial.number for trial in study.trials]
     assert sorted(numbers) == list(range(4)) and counted(study) == 4  # every trial once, none lost or doubled
-    assert all(trial.state == optuna.trial.TrialState.COMPLETE for trial in study.trials)
+    states = optuna.trial.TrialState
+    assert {trial.state for trial in study.trials} <= {states.COMPLETE, states.PRUNED}  # the median pruner may stop some
     assert all(set(trial.params) == {"shortcut", "sparsify", "reach"} for trial in study.trials)
+    assert len({tuple(sorted(trial.params.items())) for trial in study.trials}) == 4  # the workers drew apart
     best = yaml.safe_load((tmp_path / sweep.name / "best.yaml").read_text())
-    assert best["values"]["success_pct"] == max(trial.value for trial in study.trials)
+    assert best["values"]["success_pct"] == max(trial.value for trial in study.trials if trial.state == states.COMPLETE)
     (tmp_path / "experiments").mkdir()
     tuned = tmp_path / "experiments" / "tuned.yaml"
     tuned.write_text(yaml.safe_dump({**yaml.safe_load((REPO / "experiments" / "table1.yaml").read_text()),
@@ -178,3 +185,44 @@ def test_a_worker_stops_once_the_study_has_its_total_whoever_ran_the_trials():
     assert len(study.trials) == 6 and counted(study) == 5
     study.tell(elsewhere, 0.5)
     assert counted(study) == 6
+
+
+def test_a_storage_busy_while_another_machine_creates_the_tables_is_retried(tmp_path):
+    """A worker that meets the database locked by another's table creation (optuna#1092) tries again."""
+    database, held = tmp_path / "shared.db", threading.Event()
+
+    def other_machine() -> None:
+        connection = sqlite3.connect(database, isolation_level=None)
+        connection.execute("BEGIN EXCLUSIVE")
+        held.set()
+        time.sleep(1.0)  # longer than the worker's 0.3 s busy timeout: its first attempt fails
+        connection.execute("COMMIT")
+        connection.close()
+
+    holder = threading.Thread(target=other_machine)
+    holder.start()
+    held.wait()
+    try:
+        storage = open_storage(f"sqlite:///{database}?timeout=0.3", _spec(tmp_path, 1))
+    finally:
+        holder.join()
+    assert optuna.create_study(storage=storage, study_name="after").study_name == "after"
+
+
+@pytest.mark.parametrize("sampler", ["random", "tpe", "nsga2"])
+def test_workers_sharing_a_study_never_draw_the_same_thresholds(tmp_path, sampler):
+    """Two workers, each with the spec's seeded sampler, asking in turn (optuna#4714: seeded alike, they drew alike)."""
+    sweep = _spec(tmp_path, 6, sampler={"name": sampler, "seed": 0})
+    storage = f"sqlite:///{tmp_path / 'shared.db'}"
+    workers = [optuna.create_study(study_name="shared", storage=storage, sampler=make_sampler(sweep),
+                                   directions=sweep.directions, load_if_exists=True) for _ in range(2)]
+    drawn = []
+    for number in range(6):
+        trial = workers[number % 2].ask()
+        drawn.append(tuple(trial.suggest_float(name, 0.5, 0.99) for name in ("shortcut", "sparsify", "reach")))
+        workers[number % 2].tell(trial, sum(drawn[-1]))
+    assert len(set(drawn)) == 6
+    alone = optuna.create_study(study_name="alone", storage=storage, sampler=make_sampler(sweep),
+                                directions=sweep.directions)
+    trial = alone.ask()
+    assert tuple(trial.suggest_float(name, 0.5, 0.99) for name in ("shortcut", "sparsify", "reach")) == drawn[0]

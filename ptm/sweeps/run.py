@@ -31,6 +31,7 @@ from ptm.experiments.registry import run_experiment
 from ptm.experiments.spec import ExperimentSpec
 from ptm.io import write_bytes_atomic
 from ptm.parallel import limit_threads, threads_per_worker
+from ptm.sweeps.samplers import make_pruner, make_sampler
 from ptm.sweeps.spec import SweepSpec
 
 warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)  # heartbeats, retries, plots
@@ -80,21 +81,6 @@ def open_storage(url: str, sweep: SweepSpec) -> Any:
             if attempt == SCHEMA_ATTEMPTS:  # (optuna#1092); a moment later the tables are there
                 raise
             time.sleep(attempt)
-
-
-def make_sampler(spec: SweepSpec) -> optuna.samplers.BaseSampler:
-    """The spec's sampler, seeded."""
-    seed = spec.sampler.seed
-    if spec.sampler.name == "random":
-        return optuna.samplers.RandomSampler(seed=seed)
-    if spec.sampler.name == "nsga2":
-        return optuna.samplers.NSGAIISampler(seed=seed)
-    return optuna.samplers.TPESampler(seed=seed, multivariate=True)
-
-
-def make_pruner(spec: SweepSpec) -> optuna.pruners.BasePruner:
-    """Median pruning over houses, or none."""
-    return optuna.pruners.MedianPruner(n_startup_trials=2) if spec.pruner.name == "median" else optuna.pruners.NopPruner()
 
 
 def counted(study: optuna.Study) -> int:
