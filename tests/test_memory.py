@@ -132,6 +132,26 @@ def test_only_the_coverage_rule_keeps_a_place_its_neighbours_cannot_reach():
         PTMBuilder(reach, OracleRotation(), 0.99, 0.6, elimination="sometimes")
 
 
+class OneWayReach(DistanceReach):
+    """DistanceReach, except that nothing is reachable *from* the observation of step `blind`."""
+
+    def __init__(self, blind, *args):
+        super().__init__(*args)
+        self.blind = blind
+
+    def scores(self, query, candidates):
+        scores = super().scores(query, candidates)
+        return np.zeros_like(scores) if int(query.panorama[0, 0, 0]) == self.blind else scores
+
+
+def test_a_stand_in_must_be_reachable_from_the_vertex_it_replaces_as_well_as_reach_it():
+    near = [Pose(0, 0, 0), Pose(0.3, 0, 0), Pose(0.1, 0, 0)]  # 0 and 2 reach 1 and each other
+    symmetric = PTMBuilder(DistanceReach(0.5, 1.5), OracleRotation(), 0.99, 0.6, min_gap=5).build(_steps(near))
+    one_way = PTMBuilder(OneWayReach(1, 0.5, 1.5), OracleRotation(), 0.99, 0.6, min_gap=5).build(_steps(near))
+    assert symmetric.vertices == [0, 2]
+    assert one_way.vertices == [0, 1, 2]  # from 1's place C reaches neither: 1 stays
+
+
 def test_metric_of_and_inverse():
     relative = Pose(1.0, 1.0, math.pi / 2)
     metric = metric_of(relative)
@@ -270,7 +290,7 @@ def test_l_between_two_vertices_is_asked_once_and_the_map_is_unchanged(rule):
         for step in _steps(poses):
             builder.add(step)
             if not remember:
-                builder.known_scores.clear()
+                builder.forget_scores()
         maps.append((builder.topo.vertices, sorted((u, v) for u, v, _ in builder.topo.edges()), builder.represents()))
         asked.append(reach.asked)
     assert maps[0] == maps[1]

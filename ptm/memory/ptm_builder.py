@@ -10,8 +10,9 @@ direct neighbours are tested for elimination, by one of two rules (`memory.elimi
   neighbours. The rule never asks whether V_i's own place stays represented, and it empties rooms:
   a vertex whose neighbours reach each other goes even when nothing else covers its place.
 - `coverage` (default), our reading: V_i goes only when one neighbour j can stand in for it,
-  L(O_j, O_i) > theta_sparsify and L(O_j, O_k) > theta_sparsify for every other neighbour k; V_i is
-  contracted into j (its edges move to j, poses composed through V_i). The best-scoring stand-in wins.
+  L(O_i, O_j) and L(O_j, O_i) > theta_sparsify (C gets from V_i's place to j and back) and
+  L(O_j, O_k) > theta_sparsify for every other neighbour k; V_i is contracted into j (its edges move
+  to j, poses composed through V_i). The stand-in with the highest L(O_j, O_i) wins.
 
 Choices where the paper is silent (also in the report):
 - a vertex with fewer than two neighbours is never removed (the rule would hold vacuously);
@@ -24,8 +25,9 @@ Choices where the paper is silent (also in the report):
 - a vertex whose test failed is re-tested against only what is new when its neighbourhood has only
   grown since (L between two observations does not change): under either rule, neighbours that failed
   before still fail, so the result is the same as testing everything, at a fraction of the L calls;
-- for the same reason, L between two map vertices is computed once and remembered (`_scores`) while
-  both stay in the map: elimination tests ask the same pairs again and again as neighbourhoods change.
+- for the same reason, L between two map vertices is computed once and remembered (`_scores`, a dense
+  matrix over step numbers, NaN where not asked yet): elimination tests ask the same pairs again and
+  again as neighbourhoods change, and a matrix answers a whole neighbourhood in one look-up.
 
 Map sizes and coverage come from measurement, not from this docstring: `ptm evaluate figure5` (and
 `ptm bench build-map`) report them for the current params.
@@ -62,7 +64,7 @@ class PTMBuilder:
     counts: dict[str, int] = field(default_factory=lambda: {"steps": 0, "shortcuts": 0, "removed": 0})
     members: dict[int, list[int]] = field(default_factory=dict)
     failed: dict[int, frozenset[int]] = field(default_factory=dict)  # neighbourhood at a vertex's last failed test
-    known_scores: dict[int, dict[int, float]] = field(default_factory=dict)  # L(O_j, O_k) by j, then k
+    known_scores: np.ndarray = field(default_factory=lambda: np.full((0, 0), np.nan))  # L(O_j, O_k) at [j, k]
 
     def __post_init__(self) -> None:
         if self.elimination not in ELIMINATION_RULES:
@@ -72,6 +74,7 @@ class PTMBuilder:
         """Take one exploration step: its observation and the odometry since the previous step."""
         t = self.counts["steps"]
         self.counts["steps"] += 1
+        self._make_room(t + 1)
         topo = self.topo
         topo.add_vertex(t, step.observation)
         self.members[t] = [t]
@@ -117,39 +120,58 @@ class PTMBuilder:
         Only neighbours in `fresh` can newly stand in when the neighbourhood grew from one that failed.
         """
         best = None
-        candidates = around if fresh is None else [j for j in around if j in fresh]
+        candidates = around if fresh is None else sorted(fresh)
         if not candidates:
             return None
-        reach_vertex = self._scores(vertex, candidates)
-        for j, to_vertex in zip(candidates, reach_vertex):
+        neighbours, viable = np.array(around), []
+        for j in candidates:
+            asked = np.concatenate([[vertex], neighbours[neighbours != j]])
+            if not (self.known_scores[j, asked] <= self.sparsify_threshold).any():
+                viable.append((j, asked))  # no pair of j's already known to fail (unknown pairs are NaN)
+        if not viable:
+            return None
+        reach_vertex = self._scores(vertex, [j for j, _ in viable])
+        for (j, asked), to_vertex in zip(viable, reach_vertex):
             if to_vertex <= self.sparsify_threshold:
                 continue
-            others = [k for k in around if k != j]
-            known = self.known_scores.get(j, {})
-            if any(known.get(k, 1.0) <= self.sparsify_threshold for k in others):
-                continue  # a pair already known to fail: j cannot stand in, whatever the others score
-            scores = self._scores(j, [vertex] + others)
+            others = asked[1:]
+            scores = self._scores(j, asked)
             if (scores > self.sparsify_threshold).all() and (best is None or scores[0] > best[0]):
-                best = (float(scores[0]), j, {(j, k): float(score) for k, score in zip(others, scores[1:])})
+                best = (float(scores[0]), j, {(j, int(k)): float(score) for k, score in zip(others, scores[1:])})
         return None if best is None else (best[1], best[2])
 
-    def _scores(self, vertex: int, others: list[int]) -> np.ndarray:
+    def _make_room(self, steps: int) -> None:
+        """Grow the score matrix (doubling) to hold `steps` step numbers."""
+        size = len(self.known_scores)
+        if steps > size:
+            grown = np.full((max(steps, 2 * size), max(steps, 2 * size)), np.nan)
+            grown[:size, :size] = self.known_scores
+            self.known_scores = grown
+
+    def forget_scores(self) -> None:
+        """Drop every remembered L (the map does not change: L is asked again when needed)."""
+        self.known_scores = np.full(self.known_scores.shape, np.nan)
+
+    def _scores(self, vertex: int, others: list[int] | np.ndarray) -> np.ndarray:
         """L(O_vertex, O_k) for each k, asking L only for pairs not already known."""
-        known = self.known_scores.setdefault(vertex, {})
-        missing = [k for k in others if k not in known]
-        if missing:
+        others = np.asarray(others, dtype=np.int64)
+        row = self.known_scores[vertex]
+        known = row[others]
+        missing = np.isnan(known)
+        if missing.any():
             observations = self.topo.observations
-            scores = self.reach.scores(observations[vertex], [observations[k] for k in missing])
-            known.update(zip(missing, (float(score) for score in scores)))
-        return np.array([known[k] for k in others])
+            asked = others[missing]
+            row[asked] = self.reach.scores(observations[vertex], [observations[k] for k in asked.tolist()])
+            known = row[others]
+        return known
 
     def _maybe_remove(self, vertex: int) -> bool:
         topo = self.topo
         around = topo.neighbours(vertex)
         if len(around) < 2:
             return False
-        failed = self.failed.get(vertex)
-        fresh = set(around) - failed if failed is not None and failed <= set(around) else None
+        failed, present = self.failed.get(vertex), set(around)
+        fresh = present - failed if failed is not None and failed <= present else None
         plan = (self._coverage_plan if self.elimination == "coverage" else self._literal_plan)(vertex, around, fresh)
         if plan is None:
             self.failed[vertex] = frozenset(around)
@@ -163,7 +185,6 @@ class PTMBuilder:
             self.anchor = heir
         self.members[heir].extend(self.members.pop(vertex))
         self.failed.pop(vertex, None)
-        self.known_scores.pop(vertex, None)
         topo.remove_vertex(vertex)
         self.counts["removed"] += 1
         return True
