@@ -81,11 +81,35 @@ stages:
       - metrics/explore.json:
           cache: false
 
+  truth:
+    # geodesic and line-of-sight tables per house, computed once for every later stage (resumable)
+    cmd: ptm truth
+    deps:
+      - data/envs
+      - ptm/data/ground_truth.py
+      - ptm/data/lattice.py
+      - ptm/data/truth.py
+      - ptm/sim/geodesic.py
+      - ptm/sim/occupancy.py
+    params:
+      - profile
+      - render.lattice_spacing_m
+      - profiles.micro.render
+      - profiles.tiny.render
+      - profiles.paper.render
+    outs:
+      - data/truth:
+          persist: true  # a house whose tables are current is not rebuilt
+    metrics:
+      - metrics/truth.json:
+          cache: false
+
   calibrate:
     cmd: ptm calibrate
     deps:
       - data/envs
       - data/explore
+      - data/truth
       - ptm/data/ground_truth.py
       - ptm/models/calibration.py
       - ptm/models/oracles.py
@@ -127,6 +151,7 @@ stages:
     cmd: ptm train encoder
     deps:
       - data/envs
+      - data/truth
       - data/obs
       - ptm/learn
       - ptm/models/networks.py
@@ -181,6 +206,7 @@ stages:
     cmd: ptm train c
     deps:
       - data/envs
+      - data/truth
       - data/explore
       - data/embeddings
       - ptm/learn
@@ -219,6 +245,7 @@ stages:
     cmd: ptm train c_nohint
     deps:
       - data/envs
+      - data/truth
       - data/explore
       - data/embeddings
       - ptm/learn
@@ -257,6 +284,7 @@ stages:
     cmd: ptm train l
     deps:
       - data/envs
+      - data/truth
       - data/explore
       - data/embeddings
       - data/calibration
@@ -299,6 +327,7 @@ stages:
     cmd: ptm train r
     deps:
       - data/envs
+      - data/truth
       - data/obs
       - data/embeddings
       - ptm/learn
@@ -329,6 +358,7 @@ stages:
     cmd: ptm train sptm_retrieval
     deps:
       - data/envs
+      - data/truth
       - data/explore
       - data/embeddings
       - ptm/learn
@@ -359,6 +389,7 @@ stages:
     cmd: ptm train sptm_locomotion
     deps:
       - data/envs
+      - data/truth
       - data/explore
       - data/embeddings
       - ptm/learn
@@ -405,6 +436,7 @@ stages:
         - data/envs
         - data/obs
         - data/explore
+        - data/truth
         - data/calibration
         - data/embeddings
         - data/models/c
@@ -493,6 +525,7 @@ stages:
       - data/envs
       - data/obs
       - data/explore
+      - data/truth
       - data/calibration
       - data/embeddings
       - data/models/c
@@ -528,6 +561,7 @@ stages:
         - data/envs
         - data/obs
         - data/explore
+        - data/truth
         - data/calibration
         - data/embeddings
         - data/models/c

@@ -111,6 +111,17 @@ def cmd_explore(args: argparse.Namespace, params: Params) -> None:
            "expert_success": sum(rates) / len(rates) if rates else None}, "explore", (args, params))
 
 
+def cmd_truth(args: argparse.Namespace, params: Params) -> None:
+    """Every house's geodesic and line-of-sight tables (resumes: current ones are kept)."""
+    from ptm.data.truth import remove_other_truths, write_truths
+
+    houses = args.houses or all_houses(args.data)
+    if not args.houses:
+        remove_other_truths(args.data, houses)
+    summary = write_truths(params, args.data, houses, workers=args.workers or cpu_workers())
+    _emit({"profile": params.profile, **summary}, "truth", (args, params))
+
+
 def cmd_calibrate(args: argparse.Namespace, params: Params) -> None:
     """Measure the local oracle C on the training houses and fit oracle L's curve to its success."""
     from ptm.io import atomic_path
@@ -285,6 +296,11 @@ def build_parser() -> argparse.ArgumentParser:
     explore = verbs.add_parser("explore", parents=[common], help="exploration sequences and expert trajectories")
     explore.add_argument("--houses", nargs="*", default=None, help="only these houses")
     explore.set_defaults(func=cmd_explore)
+
+    truth = verbs.add_parser("truth", parents=[common], help="geodesic and line-of-sight tables of every house")
+    truth.add_argument("--houses", nargs="*", default=None, help="only these houses")
+    truth.add_argument("--workers", type=int, default=None, help="processes, one house each (default: one per core)")
+    truth.set_defaults(func=cmd_truth)
 
     calibrate = verbs.add_parser("calibrate", parents=[common],
                                  help="fit oracle L's curve to the local oracle C's measured success")

@@ -21,13 +21,14 @@ def micro() -> Params:
 
 @pytest.fixture(scope="session")
 def micro_world(tmp_path_factory: pytest.TempPathFactory, micro: Params) -> dict[str, Path]:
-    """envs + render + explore + calibrate of the micro profile, run through the Python API.
+    """envs + render + explore + truth + calibrate of the micro profile, run through the Python API.
 
     `houses` are the generated train and test houses, `validation` the `val` split's, `meshes` the imported
     scenes (`world.meshes`); all are rendered and explored.
     """
     from ptm.data.explore import explore_houses
     from ptm.data.render import render_houses
+    from ptm.data.truth import write_truths
     from ptm.models.calibration import calibrate
     from ptm.sim.envs import generate_envs
 
@@ -38,6 +39,7 @@ def micro_world(tmp_path_factory: pytest.TempPathFactory, micro: Params) -> dict
     every = [name for names in index["splits"].values() for name in names]
     render_houses(micro, dirs["envs"], dirs["obs"], every, progress=False)
     explore_houses(micro, dirs["envs"], dirs["explore"], every, progress=False)
+    write_truths(micro, root, every, workers=2, progress=False)
     calibrate(micro, root, progress=False)
     return {**dirs, "root": root, "houses": houses, "validation": index["splits"]["val"],
             "meshes": index["splits"]["mesh"]}

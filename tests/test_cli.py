@@ -164,7 +164,7 @@ def test_learned_components_without_trained_networks_are_a_one_line_error(micro_
     monkeypatch.chdir(tmp_path)
     data = tmp_path / "data"
     data.mkdir()
-    for name in ("envs", "obs", "explore", "calibration"):
+    for name in ("envs", "obs", "explore", "truth", "calibration"):
         (data / name).symlink_to(micro_world["root"] / name)
     assert main(["evaluate", "table4", "--params", str(REPO / "params.yaml"), "--profile", "micro",
                  "--data", str(data), "--no-mlflow"]) == 2

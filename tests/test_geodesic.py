@@ -79,3 +79,31 @@ def test_nearest_navigable_snaps_onto_free_cells():
     navigable = np.zeros((10, 10), dtype=bool)
     navigable[7, 7] = True
     assert nearest_navigable(_grid(navigable), 0.05, 0.05) == (7, 7)
+
+
+def test_truth_tables_are_kept_reused_and_refused_when_stale(micro, micro_world, tmp_path):
+    """`ptm truth` writes what GroundTruth.build gives, keeps current files, and a stale file is a clear error."""
+    import shutil
+
+    from ptm.data.ground_truth import GroundTruth, truth_path
+    from ptm.data.lattice import build_lattice
+    from ptm.data.truth import house_truth, load_truth
+    from ptm.io import ArtifactError
+    from ptm.sim.house import load_house
+
+    house = micro_world["houses"][-1]
+    shutil.copytree(micro_world["envs"], tmp_path / "envs")
+    spec, grid = load_house(tmp_path / "envs", house)
+    lattice = build_lattice(grid, micro.render.lattice_spacing_m)
+    with pytest.raises(ArtifactError, match=f"{house}.npz: missing; run `ptm truth`"):
+        load_truth(micro, tmp_path, house, spec, grid, lattice)
+    assert house_truth(micro, tmp_path, house) == (house, len(lattice), True)
+    first = truth_path(tmp_path, house).read_bytes()
+    assert house_truth(micro, tmp_path, house)[2] is False  # current: kept, not rebuilt
+    loaded, built = load_truth(micro, tmp_path, house, spec, grid, lattice), GroundTruth.build(grid, lattice)
+    assert np.array_equal(loaded.table, built.table) and np.array_equal(loaded.visible, built.visible)
+    truth_path(tmp_path, house).unlink()
+    house_truth(micro, tmp_path, house)
+    assert truth_path(tmp_path, house).read_bytes() == first  # the same bytes again
+    with pytest.raises(ArtifactError, match="built from .* expected .*; run `ptm truth` again"):
+        load_truth(micro, tmp_path, house, {**spec, "occupancy_sha256": "0" * 64}, grid, lattice)

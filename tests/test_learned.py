@@ -243,7 +243,7 @@ def _data_with_encoder(root, tmp_path):
     """A data directory sharing micro's world, encoder and cache, with no other network trained."""
     data_dir = tmp_path / "data"
     (data_dir / "models").mkdir(parents=True)
-    for name in ("envs", "obs", "explore", "embeddings"):
+    for name in ("envs", "obs", "explore", "truth", "embeddings"):
         (data_dir / name).symlink_to(root / name)
     (data_dir / "models" / "encoder").symlink_to(root / "models" / "encoder")
     return data_dir

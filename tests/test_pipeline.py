@@ -46,7 +46,7 @@ def test_dvc_repro_runs_every_stage_on_micro(tmp_path):
     tables = experiment_names(REPO / "experiments")
     training = ("train-encoder", "embeddings", "train-c", "train-c_nohint", "train-l", "train-r",
                 "train-sptm_retrieval", "train-sptm_locomotion")
-    assert set(lock["stages"]) == {"envs", "render", "explore", "calibrate", *training,
+    assert set(lock["stages"]) == {"envs", "render", "explore", "truth", "calibrate", *training,
                                    *(f"evaluate@{name}" for name in tables if name != "table1_swept"),
                                    "sweep", "evaluate_swept@table1_swept", "report"}
     assert lock["stages"]["envs"]["params"]["params.yaml"]["profile"] == "micro"
@@ -72,7 +72,7 @@ def test_dvc_repro_runs_every_stage_on_micro(tmp_path):
     client = MlflowClient(tracking_uri=env["MLFLOW_TRACKING_URI"])
     runs = client.search_runs([client.get_experiment_by_name("ptm").experiment_id])
     assert {run.data.tags["stage"] for run in runs} == ({f"evaluate@{name}" for name in tables} |
-                                                         {"envs", "render", "explore", "calibrate", "report",
+                                                         {"envs", "render", "explore", "truth", "calibrate", "report",
                                                           "sweep@pipeline"} |
                                                          {f"train@{name}" for name in ("encoder", "c", "c_warm",
                                                           "c_nohint", "c_nohint_warm", "l_pretrain", "l", "r",

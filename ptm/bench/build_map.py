@@ -9,6 +9,7 @@ from typing import Any
 
 from ptm.config import Params
 from ptm.data.explore import explore_house
+from ptm.data.truth import house_truth
 from ptm.experiments.common import ptm_builder, sptm_map
 from ptm.experiments.context import HouseContext
 from ptm.models.factory import OracleComponents
@@ -28,6 +29,7 @@ def bench_build_map(params: Params, steps: int) -> dict[str, Any]:
         spec, grid = generate_house(params.world, params.seed, "test", 0, textures["test"], data / "envs")
         save_house(data / "envs", spec, grid)
         explore_house(params, data / "envs", data / "explore", name)
+        house_truth(params, data, name)
         context = HouseContext.open(params, data, name, with_pixels=False,
                                     curves=(params_curve(params), params_curve(params, hint=False)),
                                     components=OracleComponents(params))

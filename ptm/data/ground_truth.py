@@ -1,18 +1,21 @@
 """The simulator's answers about space: geodesic distance and line of sight between any points.
 
 Geodesics and line of sight go through tables over lattice nodes (one Dijkstra and one sweep of
-segments per node, computed once per house), so oracles and metrics can ask millions of pairs cheaply;
-a point is snapped to its nearest node, which costs at most one lattice half-diagonal at each end.
-Line of sight walks the segment over the navigable grid (the agent's disc fits all along it).
+segments per node), so oracles and metrics can ask millions of pairs cheaply; a point is snapped to
+its nearest node, which costs at most one lattice half-diagonal at each end. Line of sight walks the
+segment over the navigable grid (the agent's disc fits all along it). The tables are computed once per
+house by `ptm truth` (`data/truth/<house>.npz`, byte-stable) and loaded by every later stage.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
 from ptm.data.lattice import Lattice
+from ptm.io import ArtifactError, read_npz, write_npz_atomic
 from ptm.sim.geodesic import distance_field
 from ptm.sim.occupancy import OccupancyGrid
 
@@ -39,6 +42,23 @@ class GroundTruth:
             truth.visible[index] = truth.line_of_sight(np.repeat(nodes[index : index + 1], len(nodes), axis=0), nodes)
         truth.visible &= truth.visible.T
         return truth
+
+    def save(self, path: Path, source: str) -> None:
+        """Write the tables, the lattice they index and `source` (what they were built from), byte-stable and atomic."""
+        write_npz_atomic(path, {"positions": self.lattice.positions, "table": self.table, "visible": self.visible,
+                                "source": np.array(source)})
+
+    @classmethod
+    def load(cls, path: Path, grid: OccupancyGrid, lattice: Lattice, source: str) -> "GroundTruth":
+        """The tables `ptm truth` wrote from `source` (`truth_source`) for this house's grid and lattice."""
+        if not Path(path).is_file():
+            raise ArtifactError(f"{path}: missing; run `ptm truth` (DVC stage truth) after `ptm envs`")
+        arrays = read_npz(path, ("positions", "table", "visible", "source"))
+        if str(arrays["source"]) != source or arrays["positions"].shape != lattice.positions.shape or \
+                not np.array_equal(arrays["positions"], lattice.positions):
+            raise ArtifactError(f"{path}: built from {str(arrays['source'])!r} with {len(arrays['positions'])} "
+                                f"lattice nodes, expected {source!r} with {len(lattice)}; run `ptm truth` again")
+        return cls(grid, lattice, arrays["table"], arrays["visible"])
 
     def _nodes(self, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Nearest lattice nodes of each pair's ends, in one tree query."""
@@ -76,3 +96,13 @@ class GroundTruth:
         ok = np.zeros(row.shape, dtype=bool)
         ok[inside] = self.grid.navigable[row[inside], col[inside]]
         return ok.all(axis=1)
+
+
+def truth_path(data_dir: Path, house: str) -> Path:
+    """Where `ptm truth` keeps a house's tables."""
+    return Path(data_dir) / "truth" / f"{house}.npz"
+
+
+def truth_source(house_spec: dict, spacing: float) -> str:
+    """What a house's tables depend on: its occupancy grid (by checksum) and the lattice spacing."""
+    return f"{house_spec['occupancy_sha256']}@{spacing:g}m"

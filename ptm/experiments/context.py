@@ -15,6 +15,7 @@ import numpy as np
 from ptm.config import Params
 from ptm.data.ground_truth import GroundTruth
 from ptm.data.lattice import build_lattice
+from ptm.data.truth import load_truth
 from ptm.data.obs_store import ObservationStore
 from ptm.data.observations import BlindObserver, Observation, Observer, PanoramaObserver, Step, load_sequence, sequence_steps
 from ptm.experiments.measures import map_measures
@@ -49,15 +50,16 @@ class HouseContext:
     def open(cls, params: Params, data_dir: Path, name: str, with_pixels: bool = True,
              curves: tuple[LCurve, LCurve] | None = None,
              components: OracleComponents | LearnedComponents | None = None) -> "HouseContext":
-        """Load the house, its store (when `with_pixels`), the geodesic table, oracle L's curve and the
-        components (default: the ones params select)."""
+        """Load the house, its store (when `with_pixels`), its geodesic tables (`ptm truth`), oracle L's curve
+        and the components (default: the ones params select)."""
         envs = Path(data_dir) / "envs"
         spec, grid = load_house(envs, name)
         scene = Scene(spec, envs, params.world.agent_radius_m, params.world.agent_height_m, params.camera.renderer)
         store = ObservationStore.open(Path(data_dir) / "obs" / name) if with_pixels else None
         lattice = store.lattice if store is not None else build_lattice(grid, params.render.lattice_spacing_m)
         components = components or make_components(params, Path(data_dir))
-        context = cls(params, name, scene, GroundTruth.build(grid, lattice), store, Path(data_dir) / "explore",
+        context = cls(params, name, scene, load_truth(params, data_dir, name, spec, grid, lattice), store,
+                      Path(data_dir) / "explore",
                       curves or (load_curve(params, Path(data_dir)), load_curve(params, Path(data_dir), hint=False)),
                       [room["rect"] for room in spec.get("rooms", [])], components, PanoramaObserver(store)
                       if store is not None else BlindObserver())

@@ -33,6 +33,7 @@ from ptm.config import Params
 from ptm.data.ground_truth import GroundTruth
 from ptm.data.obs_store import ObservationStore
 from ptm.data.observations import load_sequence
+from ptm.data.truth import load_truth
 from ptm.io import ArtifactError, read_json, sha256_file, write_bytes_atomic, write_json_atomic
 from ptm.learn import samples as sampling
 from ptm.learn.actor_critic import ActorCriticModule
@@ -141,8 +142,9 @@ def last_metrics(trainer: pl.Trainer) -> dict[str, float]:
 def _truths(params: Params, data_dir: Path, houses: list[str]) -> list[GroundTruth]:
     out = []
     for name in houses:
-        _, grid = load_house(Path(data_dir) / "envs", name)
-        out.append(GroundTruth.build(grid, ObservationStore.open(Path(data_dir) / "obs" / name).lattice))
+        spec, grid = load_house(Path(data_dir) / "envs", name)
+        lattice = ObservationStore.open(Path(data_dir) / "obs" / name).lattice
+        out.append(load_truth(params, data_dir, name, spec, grid, lattice))
     return out
 
 

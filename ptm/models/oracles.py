@@ -134,7 +134,9 @@ class OracleRotation:
         """`rotation` of many pairs, their overlap tested in one batch (random draws in pair order)."""
         if not pairs:
             return []
-        poses = np.array([[[obs.true_pose.x, obs.true_pose.y, obs.true_pose.theta] for obs in pair] for pair in pairs])
+        truths = [obs.true_pose for pair in pairs for obs in pair]
+        poses = np.fromiter(chain.from_iterable((pose.x, pose.y, pose.theta) for pose in truths), np.float64,
+                            3 * len(truths)).reshape(len(pairs), 2, 3)
         turns = []
         for overlap, (a, b) in zip(self.overlaps(poses[:, 0, :2], poses[:, 1, :2]), poses[:, :, 2]):
             if not overlap:

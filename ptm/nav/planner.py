@@ -3,10 +3,14 @@
 from __future__ import annotations
 
 import math
+import weakref
+from dataclasses import dataclass
 from typing import Callable
 
 import networkx as nx
 import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
 
 from ptm.data.observations import Observation
 from ptm.memory.graph import TopoMap
@@ -53,9 +57,47 @@ def _cost_attribute(topo: TopoMap, weight: str, mix: float) -> str:
     return name
 
 
+@dataclass(frozen=True)
+class CostMatrix:
+    """A map's edge costs as a sparse matrix over its vertices (for scipy's Dijkstra), with the graph's size."""
+
+    nodes: int
+    edges: int
+    vertices: list[int]
+    index: dict[int, int]
+    costs: csr_matrix
+
+
+_MATRICES: "weakref.WeakKeyDictionary[nx.Graph, dict[str, CostMatrix]]" = weakref.WeakKeyDictionary()
+
+
+def cost_matrix(topo: TopoMap, weight: str, mix: float) -> CostMatrix:
+    """The map's cost matrix for this weight, built once per map (again if its vertices or edges changed)."""
+    graph, name = topo.graph, f"{weight}:{mix:g}"
+    cached = _MATRICES.setdefault(graph, {}).get(name)
+    if cached is None or (cached.nodes, cached.edges) != (graph.number_of_nodes(), graph.number_of_edges()):
+        attribute = _cost_attribute(topo, weight, mix)
+        vertices = sorted(graph.nodes)
+        index = {vertex: number for number, vertex in enumerate(vertices)}
+        rows, cols, costs = [], [], []
+        for u, v, data in graph.edges(data=True):
+            rows.append(index[u])
+            cols.append(index[v])
+            costs.append(data[attribute])
+        matrix = csr_matrix((costs, (rows, cols)), shape=(len(vertices), len(vertices)))
+        cached = CostMatrix(graph.number_of_nodes(), graph.number_of_edges(), vertices, index, matrix)
+        _MATRICES[graph][name] = cached
+    return cached
+
+
 def plan(topo: TopoMap, start: int, goal: int, weight: str = "euclidean", mix: float = 1.0) -> list[int]:
-    """Vertices of the cheapest path from start to goal (Dijkstra); [] when none."""
-    try:
-        return nx.dijkstra_path(topo.graph, start, goal, weight=_cost_attribute(topo, weight, mix))
-    except nx.NetworkXNoPath:
+    """Vertices of the cheapest path from start to goal (Dijkstra, scipy's); [] when none."""
+    matrix = cost_matrix(topo, weight, mix)
+    source, target = matrix.index[start], matrix.index[goal]
+    _, previous = dijkstra(matrix.costs, directed=False, indices=source, return_predecessors=True)
+    if source != target and previous[target] < 0:
         return []
+    path = [target]
+    while path[-1] != source:
+        path.append(int(previous[path[-1]]))
+    return [matrix.vertices[number] for number in reversed(path)]
