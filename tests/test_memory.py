@@ -251,20 +251,23 @@ def test_topomap_edges_are_direction_aware():
     assert topo.relative(3, 7).y == pytest.approx(1.0)
 
 
-@pytest.mark.parametrize("rule", ["coverage", "literal"])
-def test_retesting_only_what_is_new_gives_the_full_rules_map(rule):
-    rng = np.random.default_rng(3)
-    poses = [Pose(*rng.uniform(0.0, 3.0, 2), rng.uniform(-math.pi, math.pi)) for _ in range(120)]
+@pytest.mark.parametrize(("rule", "seed", "count", "min_gap"),
+                         [("coverage", 3, 120, 3), ("literal", 3, 120, 3), ("literal", 17, 150, 1)])
+def test_retesting_only_what_is_new_gives_the_full_rules_map(rule, seed, count, min_gap):
+    # (seed 17: a removal hands a neighbour a new neighbour in place of the removed one, so its record
+    # no longer describes its neighbourhood: skipping its test there would keep a vertex the rule removes)
+    rng = np.random.default_rng(seed)
+    poses = [Pose(*rng.uniform(0.0, 3.0, 2), rng.uniform(-math.pi, math.pi)) for _ in range(count)]
     maps = []
     for remember in (True, False):
-        builder = PTMBuilder(DistanceReach(0.6, 1.6), OracleRotation(), 0.7, 0.5, min_gap=3, elimination=rule)
+        builder = PTMBuilder(DistanceReach(0.6, 1.6), OracleRotation(), 0.7, 0.5, min_gap=min_gap, elimination=rule)
         for step in _steps(poses):
             builder.add(step)
             if not remember:
                 builder.failed.clear()  # forget every failed test: each one is redone in full
         maps.append((builder.topo.vertices, sorted((u, v) for u, v, _ in builder.topo.edges()), builder.represents()))
     assert maps[0] == maps[1]
-    assert 1 < len(maps[0][0]) < 120
+    assert 1 < len(maps[0][0]) < count
 
 
 class CountingReach(DistanceReach):

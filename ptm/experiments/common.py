@@ -125,6 +125,7 @@ class Evaluation:
     workers: int = 1
     figures: dict[str, Any] = field(default_factory=dict)
     updates: Any = None  # a worker's queue of finished-unit counts for the parent's progress bar
+    sequence: int | None = None  # a worker's share: only this exploration sequence of each house
     _bar: tqdm | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -143,20 +144,26 @@ class Evaluation:
         if self._bar is not None:
             self._bar.update(count)
 
-    def per_house(self, work: HouseWork, *args: Any) -> list[dict[str, Any]]:
+    def per_house(self, work: HouseWork, *args: Any, by_sequence: bool = False) -> list[dict[str, Any]]:
         """The rows of `work(evaluation, context, *args)` for every house, in house order.
 
-        With more than one worker and house, houses run in worker processes (each opens its house and
-        components once); `work` must then be a module-level function and its rows and figures picklable.
+        With more than one worker, houses run in worker processes (each opens a house and the components
+        once); `work` must then be a module-level function and its rows and figures picklable. With
+        `by_sequence` (for work that reads a house's sequences through `sequences` and treats each on its
+        own), every exploration sequence of every house is a share of its own, so one house keeps two
+        workers busy; the rows come back in house, then sequence order either way.
         """
-        workers = min(self.workers, len(self.names))
+        sequences = range(self.params.explore.sequences_per_house) if by_sequence else [None]
+        shares = [(name, sequence) for name in self.names for sequence in sequences]
+        workers = min(self.workers, len(shares))
         if workers <= 1:
             return [row for context in self.houses() for row in work(self, context, *args)]
         context = pool_context(["ptm.experiments.common"])
         updates = context.Queue()
         with ProcessPoolExecutor(workers, mp_context=context, initializer=_start_worker,
                                  initargs=(updates, threads_per_worker(workers))) as pool:
-            futures = [pool.submit(_house_rows, self.params, self.data_dir, name, work, args) for name in self.names]
+            futures = [pool.submit(_share_rows, self.params, self.data_dir, name, sequence, work, args)
+                       for name, sequence in shares]
             while not all(future.done() for future in futures):
                 self._drain(updates, wait_s=0.2)
                 if any(future.done() and future.exception() is not None for future in futures):
@@ -190,9 +197,10 @@ class Evaluation:
             yield self.contexts[name]
 
     def sequences(self, context: HouseContext) -> Iterator[tuple[int, list[Step]]]:
-        """(number, steps) of each exploration sequence of a house."""
+        """(number, steps) of each exploration sequence of a house (of `sequence` alone in a worker's share)."""
         for number in range(self.params.explore.sequences_per_house):
-            yield number, context.steps(number)
+            if self.sequence is None or number == self.sequence:
+                yield number, context.steps(number)
 
     def episodes(self, context: HouseContext) -> list[EpisodeSpec]:
         """The house's fixed episodes (the same for every method)."""
@@ -232,13 +240,16 @@ def _start_worker(updates: Any, threads: int) -> None:
     _WORKER["updates"] = updates
 
 
-def _house_rows(params: Params, data_dir: Path, name: str, work: HouseWork,
+def _share_rows(params: Params, data_dir: Path, name: str, sequence: int | None, work: HouseWork,
                 args: tuple[Any, ...]) -> tuple[list[dict[str, Any]], dict[str, Any]]:
-    """One house's rows and figures, in a worker (its components are loaded once per worker)."""
+    """One house's (or one of its sequences') rows and figures, in a worker: the components and each house
+    are opened once per worker and kept for its next shares (the pool's end closes them)."""
     if "components" not in _WORKER:
         _WORKER["components"] = make_components(params, data_dir)
-    evaluation = Evaluation(params, data_dir, [name], components=_WORKER["components"], updates=_WORKER["updates"])
-    try:
-        return [row for context in evaluation.houses() for row in work(evaluation, context, *args)], evaluation.figures
-    finally:
-        evaluation.close()
+    evaluations = _WORKER.setdefault("evaluations", {})
+    if name not in evaluations:
+        evaluations[name] = Evaluation(params, data_dir, [name], components=_WORKER["components"],
+                                       updates=_WORKER["updates"])
+    evaluation = evaluations[name]
+    evaluation.sequence, evaluation.figures = sequence, {}
+    return [row for context in evaluation.houses() for row in work(evaluation, context, *args)], evaluation.figures

@@ -64,7 +64,7 @@ def connectivity(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int
     params = evaluation.params
     length = max(lengths)
     evaluation.expect(spec.name, params.explore.sequences_per_house * len(spec.methods), "map")
-    frame = pd.DataFrame(evaluation.per_house(house_pairs, spec, length))
+    frame = pd.DataFrame(evaluation.per_house(house_pairs, spec, length, by_sequence=True))
     table = frame.groupby(["method", "r_m"], sort=False)[["pairs", "same_vertex", "connected", "two_hop"]].sum()
     table = table.reset_index()
     pairs = table["pairs"].where(table["pairs"] > 0)

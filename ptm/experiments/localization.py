@@ -114,7 +114,7 @@ def localization(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int
     nav = params.nav
     evaluation.expect(spec.name, params.explore.sequences_per_house * len(lengths) * len(spec.methods) * 2
                       * nav.localization_samples, "query")
-    frame = pd.DataFrame(evaluation.per_house(house_queries, spec, lengths))
+    frame = pd.DataFrame(evaluation.per_house(house_queries, spec, lengths, by_sequence=True))
     explored, house = frame[frame["space"] == "explored"], frame[frame["space"] == "house"]
     table = explored.groupby(["method", "length"], sort=False).agg(
         accuracy_pct=("correct", lambda s: 100.0 * s.mean()), median_error_m=("error_m", "median"),

@@ -61,7 +61,7 @@ def map_size(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int]) -
     strides = {method.id: params.memory.sptm_subsampling * max(1, round(1.0 / method.keep_fraction))
                for method in spec.methods if method.builder == "sptm"}
     evaluation.expect(spec.name, params.explore.sequences_per_house * marks[-1], "step")
-    frame = pd.DataFrame(evaluation.per_house(house_sizes, spec, marks, strides))
+    frame = pd.DataFrame(evaluation.per_house(house_sizes, spec, marks, strides, by_sequence=True))
     grouped = frame.groupby(["method", "length"], sort=False)
     table = grouped["vertices"].agg(["mean", "std", "min", "max"]).reset_index()
     table = table.rename(columns={"mean": "vertices_mean", "std": "vertices_std", "min": "vertices_min",

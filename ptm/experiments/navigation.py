@@ -22,7 +22,7 @@ def episode_rows(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int
     params, nav = evaluation.params, evaluation.params.nav
     evaluation.expect(spec.name, params.explore.sequences_per_house * len(spec.methods) * len(lengths)
                       * nav.episodes_per_house, "episode")
-    return pd.DataFrame(evaluation.per_house(house_episodes, spec, lengths))
+    return pd.DataFrame(evaluation.per_house(house_episodes, spec, lengths, by_sequence=True))
 
 
 def house_episodes(evaluation: Evaluation, context: HouseContext, spec: ExperimentSpec,

@@ -25,6 +25,10 @@ Choices where the paper is silent (also in the report):
 - a vertex whose test failed is re-tested against only what is new when its neighbourhood has only
   grown since (L between two observations does not change): under either rule, neighbours that failed
   before still fail, so the result is the same as testing everything, at a fraction of the L calls;
+  a removal forgets its neighbours' failed tests, so a kept record always lies inside the current
+  neighbourhood, and a neighbour that gained only the new vertex, which cannot stand in for it (L
+  from the new vertex already known to fail, or any incremental test under `literal`), is not
+  re-tested at all;
 - for the same reason, L between two map vertices is computed once and remembered (`_scores`, a dense
   matrix over step numbers, NaN where not asked yet): elimination tests ask the same pairs again and
   again as neighbourhoods change, and a matrix answers a whole neighbourhood in one look-up.
@@ -63,7 +67,7 @@ class PTMBuilder:
     since_anchor: Pose = field(default_factory=lambda: Pose(0.0, 0.0, 0.0))
     counts: dict[str, int] = field(default_factory=lambda: {"steps": 0, "shortcuts": 0, "removed": 0})
     members: dict[int, list[int]] = field(default_factory=dict)
-    failed: dict[int, frozenset[int]] = field(default_factory=dict)  # neighbourhood at a vertex's last failed test
+    failed: dict[int, set[int]] = field(default_factory=dict)  # neighbourhood at a vertex's last failed test
     known_scores: np.ndarray = field(default_factory=lambda: np.full((0, 0), np.nan))  # L(O_j, O_k) at [j, k]
 
     def __post_init__(self) -> None:
@@ -95,8 +99,19 @@ class PTMBuilder:
         self.anchor, self.since_anchor = t, Pose(0.0, 0.0, 0.0)
         if self.sparsify_threshold is not None:
             for vertex in topo.neighbours(t) + [t]:
-                if vertex in topo.graph:
+                if vertex in topo.graph and not self._sure_to_stay(vertex, t):
                     self._maybe_remove(vertex)
+
+    def _sure_to_stay(self, vertex: int, newcomer: int) -> bool:
+        """Whether `vertex` failed its last test and has gained only `newcomer`, which cannot stand in for it
+        (then its test would fail: the newcomer joins its failed record as that test would have recorded)."""
+        failed = self.failed.get(vertex)
+        if failed is None or vertex == newcomer or self.topo.graph.degree(vertex) != len(failed) + 1:
+            return False
+        if self.elimination == "literal" or self.known_scores[newcomer, vertex] <= self.sparsify_threshold:
+            failed.add(newcomer)
+            return True
+        return False
 
     def _literal_plan(self, vertex: int, around: list[int], fresh: set[int] | None
                       ) -> tuple[int, dict[tuple[int, int], float]] | None:
@@ -174,7 +189,7 @@ class PTMBuilder:
         fresh = present - failed if failed is not None and failed <= present else None
         plan = (self._coverage_plan if self.elimination == "coverage" else self._literal_plan)(vertex, around, fresh)
         if plan is None:
-            self.failed[vertex] = frozenset(around)
+            self.failed[vertex] = present
             return False
         heir, pair_scores = plan
         for (j, k), score in pair_scores.items():
@@ -184,7 +199,8 @@ class PTMBuilder:
             self.since_anchor = topo.relative(heir, vertex).compose(self.since_anchor)
             self.anchor = heir
         self.members[heir].extend(self.members.pop(vertex))
-        self.failed.pop(vertex, None)
+        for gone in [vertex, *topo.neighbours(vertex)]:
+            self.failed.pop(gone, None)  # their neighbourhoods lose `vertex`: their next test is a full one
         topo.remove_vertex(vertex)
         self.counts["removed"] += 1
         return True
