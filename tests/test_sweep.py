@@ -71,7 +71,7 @@ def test_a_failing_trial_is_recorded_and_the_sweep_goes_on(micro, micro_world, t
         return real(spec, evaluation, paper)
 
     monkeypatch.setattr(sweep_run, "run_experiment", flaky)
-    study = run_sweep(_spec(tmp_path, 3), TABLE1, micro, micro_world["root"], PAPER,
+    study = run_sweep(_spec(tmp_path, 3, pruner={"name": "none"}), TABLE1, micro, micro_world["root"], PAPER,
                       f"sqlite:///{tmp_path / 'fail.db'}", workers=1)
     states = [trial.state for trial in sorted(study.trials, key=lambda trial: trial.number)]
     assert states.count(optuna.trial.TrialState.FAIL) == 1 and states.count(optuna.trial.TrialState.COMPLETE) == 2
@@ -137,7 +137,8 @@ def test_a_worker_killed_mid_trial_is_failed_retried_and_the_study_completes(mic
 
     raw = yaml.safe_load((REPO / "sweeps" / "ptm_success.yaml").read_text())
     path = tmp_path / "killed.yaml"
-    path.write_text(yaml.safe_dump({**raw, "trials": 3, "lengths": [200], "heartbeat": {"interval_s": 1, "grace_s": 2}}))
+    path.write_text(yaml.safe_dump({**raw, "trials": 3, "lengths": [200], "pruner": {"name": "none"},  # every trial
+                                    "heartbeat": {"interval_s": 1, "grace_s": 2}}))  # runs to its end
     sweep = load_sweep(path)
     storage = f"sqlite:///{tmp_path / 'killed.db'}" if kind == "sqlite" else f"journal:{tmp_path / 'killed.log'}"
     worker = subprocess.Popen([str(Path(sys.executable).parent / "ptm"), "sweep", str(path), "--params",
