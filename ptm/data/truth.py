@@ -36,12 +36,11 @@ def house_truth(params: Params, data_dir: Path, house: str) -> tuple[str, int, b
     spacing = params.render.lattice_spacing_m
     spec, grid = load_house(Path(data_dir) / "envs", house)
     lattice, source, path = build_lattice(grid, spacing), truth_source(spec, spacing), truth_path(data_dir, house)
-    if path.is_file():
-        try:
-            load_truth(params, data_dir, house, spec, grid, lattice)
-            return house, len(lattice), False
-        except ArtifactError:
-            pass  # stale or damaged: built again below
+    try:
+        load_truth(params, data_dir, house, spec, grid, lattice)
+        return house, len(lattice), False
+    except ArtifactError:
+        pass  # missing, stale or damaged: built below
     GroundTruth.build(grid, lattice).save(path, source)
     return house, len(lattice), True
 

@@ -186,7 +186,7 @@ class PTMBuilder:
         if len(around) < 2:
             return False
         failed, present = self.failed.get(vertex), set(around)
-        fresh = present - failed if failed is not None and failed <= present else None
+        fresh = None if failed is None else present - failed  # a kept record lies inside `present` (removals drop them)
         plan = (self._coverage_plan if self.elimination == "coverage" else self._literal_plan)(vertex, around, fresh)
         if plan is None:
             self.failed[vertex] = present

@@ -45,18 +45,6 @@ def edge_cost(weight: str, mix: float = 1.0) -> Callable[[int, int, dict], float
     return cost
 
 
-def _cost_attribute(topo: TopoMap, weight: str, mix: float) -> str:
-    """The edge attribute holding this weight's cost, computed once per map (again if its edges changed)."""
-    name = f"cost:{weight}:{mix:g}"
-    graph = topo.graph
-    if graph.graph.get(name) != graph.number_of_edges():
-        cost = edge_cost(weight, mix)
-        for u, v, data in graph.edges(data=True):
-            data[name] = cost(u, v, data)
-        graph.graph[name] = graph.number_of_edges()
-    return name
-
-
 @dataclass(frozen=True)
 class CostMatrix:
     """A map's edge costs as a sparse matrix over its vertices (for scipy's Dijkstra), with the graph's size."""
@@ -76,14 +64,14 @@ def cost_matrix(topo: TopoMap, weight: str, mix: float) -> CostMatrix:
     graph, name = topo.graph, f"{weight}:{mix:g}"
     cached = _MATRICES.setdefault(graph, {}).get(name)
     if cached is None or (cached.nodes, cached.edges) != (graph.number_of_nodes(), graph.number_of_edges()):
-        attribute = _cost_attribute(topo, weight, mix)
+        cost = edge_cost(weight, mix)
         vertices = sorted(graph.nodes)
         index = {vertex: number for number, vertex in enumerate(vertices)}
         rows, cols, costs = [], [], []
         for u, v, data in graph.edges(data=True):
             rows.append(index[u])
             cols.append(index[v])
-            costs.append(data[attribute])
+            costs.append(cost(u, v, data))
         matrix = csr_matrix((costs, (rows, cols)), shape=(len(vertices), len(vertices)))
         cached = CostMatrix(graph.number_of_nodes(), graph.number_of_edges(), vertices, index, matrix)
         _MATRICES[graph][name] = cached
