@@ -14,7 +14,7 @@ from ptm.experiments.paper import load_paper
 from ptm.experiments.registry import run_experiment
 from ptm.experiments.spec import load_experiment
 from ptm.sweeps import run as sweep_run
-from ptm.sweeps.run import StopAtTotal, counted, open_storage, run_sweep, study_name
+from ptm.sweeps.run import StopAtTotal, counted, open_storage, reclaim_dead_workers, run_sweep, study_name, worker_id
 from ptm.sweeps.samplers import make_sampler
 from ptm.sweeps.spec import load_sweep
 from tests.conftest import REPO
@@ -186,6 +186,28 @@ def test_a_worker_stops_once_the_study_has_its_total_whoever_ran_the_trials():
     assert len(study.trials) == 6 and counted(study) == 5
     study.tell(elsewhere, 0.5)
     assert counted(study) == 6
+
+
+def test_a_trial_taken_by_a_worker_killed_before_its_first_heartbeat_is_failed_and_retried(tmp_path):
+    """Optuna calls a RUNNING trial stale only after a heartbeat; one taken by a worker killed before its first
+    (a CI run killed one there) is failed and retried once it is older than the grace, and a live one is kept."""
+    x = {"x": optuna.distributions.FloatDistribution(0.0, 1.0)}
+    storage = open_storage(f"sqlite:///{tmp_path / 'taken.db'}", _spec(tmp_path, 3, heartbeat={"interval_s": 1,
+                                                                                               "grace_s": 2}))
+    study = optuna.create_study(storage=storage, study_name="taken")
+    taken = study.ask(x)  # its worker died before reaching the objective
+    live = study.ask(x)
+    live.set_user_attr("worker", worker_id())  # this process: alive
+    assert reclaim_dead_workers(study, grace_s=2) == []  # younger than the grace: its worker may be starting
+    time.sleep(2.5)
+    optuna.storages.fail_stale_trials(study)
+    assert study.trials[taken.number].state == optuna.trial.TrialState.RUNNING  # Optuna alone leaves it
+    assert reclaim_dead_workers(study, grace_s=2) == [taken.number]
+    states = {trial.number: trial.state for trial in study.trials}
+    assert states[taken.number] == optuna.trial.TrialState.FAIL and states[live.number] == optuna.trial.TrialState.RUNNING
+    retried = [trial for trial in study.trials if trial.state == optuna.trial.TrialState.WAITING]
+    assert [optuna.storages.RetryHeartbeatStaleTrialCallback.retried_trial_number(trial) for trial in retried] == [
+        taken.number]
 
 
 def test_a_storage_busy_while_another_machine_creates_the_tables_is_retried(tmp_path):

@@ -4,13 +4,15 @@ Each worker opens the validation houses once (ground truth, observations, networ
 maps and navigates per trial. The study is resumable (`load_if_exists`); on RDB storage workers send
 heartbeats, so a trial left RUNNING by a dead worker is failed and retried; a journal file has no
 heartbeat, so each trial records its worker (`host:pid`) and a sweep starting on that host fails and
-retries the trials whose worker process is gone (`reclaim_dead_workers`). A trial that raises is
+retries the trials whose worker process is gone (`reclaim_dead_workers`), and on any storage the trials a
+worker took but never started (killed before its first heartbeat, which Optuna never calls stale). A trial that raises is
 recorded as failed with its error and the sweep goes on. MLflow gets one parent run per sweep and one
 nested run per trial.
 """
 
 from __future__ import annotations
 
+import datetime
 import hashlib
 import json
 import multiprocessing
@@ -105,16 +107,30 @@ def _alive(pid: int) -> bool:
     return True
 
 
-def reclaim_dead_workers(study: optuna.Study) -> list[int]:
-    """The journal's heartbeat: trials left RUNNING by a worker of this host whose process is gone are failed
-    and retried once (as RDB heartbeats do); numbers of the failed trials. Other hosts' trials are left alone."""
+def _is_dead(trial: optuna.trial.FrozenTrial, host: str, grace_s: float) -> bool:
+    """Whether a RUNNING trial's worker is gone: one of this host's that exited, or one that took the trial
+    and never reached the objective (no `worker` attribute) `grace_s` after taking it."""
+    owner = trial.user_attrs.get("worker")
+    if owner is None:
+        started = trial.datetime_start or datetime.datetime.now()
+        return (datetime.datetime.now() - started).total_seconds() > grace_s
+    name, _, pid = str(owner).rpartition(":")
+    return name == host and pid.isdigit() and not _alive(int(pid))
+
+
+def reclaim_dead_workers(study: optuna.Study, grace_s: float) -> list[int]:
+    """Trials left RUNNING by a dead worker (`_is_dead`) are failed and retried once, as RDB heartbeats do for
+    the trials they see; numbers of the failed trials. Other hosts' started trials are left to heartbeats."""
     host, retry = socket.gethostname(), retry_once()
     storage, reclaimed = study._storage, []  # Optuna's own fail_stale_trials works on the study's storage too
     for trial in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
-        name, _, pid = str(trial.user_attrs.get("worker", "")).rpartition(":")
-        if name != host or not pid.isdigit() or _alive(int(pid)):
+        if not _is_dead(trial, host, grace_s):
             continue
-        if storage.set_trial_state_values(trial._trial_id, optuna.trial.TrialState.FAIL):
+        try:
+            failed = storage.set_trial_state_values(trial._trial_id, optuna.trial.TrialState.FAIL)
+        except optuna.exceptions.UpdateFinishedTrialError:
+            continue  # another machine's heartbeat check failed it first
+        if failed:
             retry(study, storage.get_trial(trial._trial_id))
             reclaimed.append(trial.number)
     return reclaimed
@@ -225,8 +241,7 @@ def run_sweep(sweep: SweepSpec, experiment: ExperimentSpec, params: Params, data
     study = optuna.create_study(study_name=study_name(sweep, params), storage=open_storage(storage, sweep),
                                 directions=sweep.directions, sampler=make_sampler(sweep), pruner=make_pruner(sweep),
                                 load_if_exists=True)
-    if is_journal(storage):
-        reclaim_dead_workers(study)
+    reclaim_dead_workers(study, sweep.heartbeat.grace_s)
     owed = max(0, sweep.trials - counted(study))
     shares = [share for share in _shares(owed, max(1, workers)) if share]
     if len(shares) <= 1:
