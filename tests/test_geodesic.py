@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from ptm.sim.geodesic import cost_field, distance_field, inflated_costs, nearest_navigable
+from ptm.sim.geodesic import CostField, distance_field, inflated_costs, nearest_navigable
 from ptm.sim.occupancy import OccupancyGrid, clearance_of
 
 
@@ -46,21 +46,45 @@ def test_distance_field_matches_brute_force(seed):
     assert got[finite] == pytest.approx(expected[finite], abs=1e-9)
 
 
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_cost_field_searched_only_as_far_as_asked_gives_the_full_search_costs_and_paths(seed):
+    """Cells asked in a random order (near, far, walled off): the same costs and paths as one full Dijkstra."""
+    from skimage.graph import MCP_Geometric
+
+    rng = np.random.default_rng(seed)
+    navigable = rng.random((30, 40)) > 0.35
+    costs = np.where(navigable, 1.0 + rng.random(navigable.shape), np.inf)
+    goal = tuple(int(v) for v in np.argwhere(navigable)[len(np.argwhere(navigable)) // 2])
+    full = MCP_Geometric(costs, fully_connected=True)
+    expected, _ = full.find_costs([goal])
+    field = CostField(_grid(navigable), costs, goal)
+    cells, walled_off = np.argwhere(navigable), 0
+    for row, col in cells[rng.permutation(len(cells))]:
+        assert field.cost_from(row, col) == expected[row, col]
+        walled_off += not np.isfinite(expected[row, col])
+        if np.isfinite(expected[row, col]):
+            assert np.array_equal(field.path_from(row, col), np.asarray(full.traceback((row, col)))[::-1])
+        else:
+            with pytest.raises(ValueError, match="cannot reach"):
+                field.path_from(row, col)
+    assert 0 < walled_off < len(cells)
+
+
 def test_path_is_contiguous_navigable_and_ends_at_goal():
     navigable = np.ones((20, 20), dtype=bool)
     navigable[5:15, 10] = False
     grid = _grid(navigable)
-    field = cost_field(grid, np.where(navigable, 1.0, np.inf), (10, 18))
+    field = CostField(grid, np.where(navigable, 1.0, np.inf), (10, 18))
     path = field.path_from(10, 2)
     assert tuple(path[0]) == (10, 2) and tuple(path[-1]) == (10, 18)
     assert np.abs(np.diff(path, axis=0)).max() == 1
     assert navigable[path[:, 0], path[:, 1]].all()
     length = np.hypot(*np.diff(path, axis=0).T).sum()
-    assert length == pytest.approx(field.cost_to_go[10, 2])
+    assert length == pytest.approx(field.cost_from(10, 2))
     with pytest.raises(ValueError, match="cannot reach"):
         blocked = navigable.copy()
         blocked[:, 10] = False
-        cost_field(grid, np.where(blocked, 1.0, np.inf), (10, 18)).path_from(10, 2)
+        CostField(grid, np.where(blocked, 1.0, np.inf), (10, 18)).path_from(10, 2)
 
 
 def test_inflation_pushes_paths_off_walls(micro):
@@ -70,8 +94,8 @@ def test_inflation_pushes_paths_off_walls(micro):
     params = micro.world.model_copy(update={"agent_radius_m": 0.0, "inflation_radius_m": 0.5, "inflation_weight": 5})
     costs = inflated_costs(grid, params)
     assert costs[20, 30] == pytest.approx(1.0) and costs[5, 30] > 4.0
-    inflated = cost_field(grid, costs, (6, 53)).path_from(6, 6)
-    plain = cost_field(grid, np.where(navigable, 1.0, np.inf), (6, 53)).path_from(6, 6)
+    inflated = CostField(grid, costs, (6, 53)).path_from(6, 6)
+    plain = CostField(grid, np.where(navigable, 1.0, np.inf), (6, 53)).path_from(6, 6)
     assert inflated[:, 0].mean() > plain[:, 0].mean() + 3
 
 

@@ -13,7 +13,7 @@ from collections import OrderedDict
 import numpy as np
 
 from ptm.config import ExploreParams, MotionParams
-from ptm.sim.geodesic import CostField, cost_field, nearest_navigable
+from ptm.sim.geodesic import CostField, nearest_navigable
 from ptm.sim.geometry import Pose, wrap_angle
 from ptm.sim.motion import Action
 from ptm.sim.occupancy import OccupancyGrid
@@ -38,7 +38,7 @@ class Expert:
         if cell in self._fields:
             self._fields.move_to_end(cell)
         else:
-            self._fields[cell] = cost_field(self.grid, self.costs, cell)
+            self._fields[cell] = CostField(self.grid, self.costs, cell)
             if len(self._fields) > self._cached_goals:
                 self._fields.popitem(last=False)
         self.field = self._fields[cell]
@@ -51,7 +51,7 @@ class Expert:
     def remaining(self, pose: Pose) -> float:
         """Planner cost still to go from the agent's cell (inflated cells; decreases along the path)."""
         assert self.field is not None, "set_goal first"
-        return float(self.field.cost_to_go[nearest_navigable(self.grid, pose.x, pose.y)])
+        return self.field.cost_from(*nearest_navigable(self.grid, pose.x, pose.y))
 
     def steer_point(self, pose: Pose) -> tuple[float, float]:
         """The path point `lookahead_m` ahead of the agent's cell (the goal itself when closer)."""

@@ -6,8 +6,6 @@ near obstacles, section 5's "costmap optimization"), so expert paths keep off th
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 from skimage.graph import MCP_Geometric
 
@@ -27,33 +25,41 @@ def inflated_costs(grid: OccupancyGrid, params: WorldParams) -> np.ndarray:
     return costs
 
 
-@dataclass
 class CostField:
-    """Dijkstra from one goal cell over a cost map: cost-to-go everywhere and path extraction."""
+    """Dijkstra from one goal cell over a cost map, run only as far as the cells asked about.
 
-    grid: OccupancyGrid
-    goal: tuple[int, int]
-    cost_to_go: np.ndarray
-    _mcp: MCP_Geometric
+    skimage's MCP records a cell's cost when it settles it and stops once the asked-for cell settles, so
+    every recorded cost and path is what a full run gives; a cell not yet settled runs the search again
+    until it is. A controller asking about the few cells it passes thus spares the rest of the map.
+    """
+
+    def __init__(self, grid: OccupancyGrid, costs: np.ndarray, goal: tuple[int, int]) -> None:
+        self.grid, self.goal, self._costs = grid, goal, costs
+        self._mcp: MCP_Geometric | None = None
+        self._settled = np.full(costs.shape, np.inf)
+        self._exhausted = False
+
+    def cost_from(self, row: int, col: int) -> float:
+        """Planner cost from (row, col) to the goal (inf where it cannot reach the goal)."""
+        if not np.isfinite(self._settled[row, col]) and not self._exhausted:
+            # a fresh MCP each time: skimage 0.26 reusing one after a search that stopped early gets costs wrong
+            self._mcp = MCP_Geometric(self._costs, fully_connected=True)
+            self._settled, _ = self._mcp.find_costs([self.goal], ends=[(row, col)])
+            self._exhausted = not np.isfinite(self._settled[row, col])  # the search ran out without it
+        return float(self._settled[row, col])
 
     def path_from(self, row: int, col: int) -> np.ndarray:
         """Cells (K, 2) of the optimal path from (row, col) to the goal, inclusive."""
-        if not np.isfinite(self.cost_to_go[row, col]):
+        if not np.isfinite(self.cost_from(row, col)):
             raise ValueError(f"cell {(row, col)} cannot reach the goal {self.goal}")
+        assert self._mcp is not None
         return np.asarray(self._mcp.traceback((row, col)), dtype=int)[::-1]
-
-
-def cost_field(grid: OccupancyGrid, costs: np.ndarray, goal_cell: tuple[int, int]) -> CostField:
-    """Run Dijkstra from `goal_cell` over `costs` (inf = impassable)."""
-    mcp = MCP_Geometric(costs, fully_connected=True)
-    cumulative, _ = mcp.find_costs([goal_cell])
-    return CostField(grid, goal_cell, cumulative, mcp)
 
 
 def distance_field(grid: OccupancyGrid, goal_cell: tuple[int, int]) -> np.ndarray:
     """Geodesic distance in metres from every cell to `goal_cell` (inf where unreachable)."""
-    costs = np.where(grid.navigable, 1.0, np.inf)
-    return cost_field(grid, costs, goal_cell).cost_to_go * grid.resolution
+    mcp = MCP_Geometric(np.where(grid.navigable, 1.0, np.inf), fully_connected=True)
+    return mcp.find_costs([goal_cell])[0] * grid.resolution
 
 
 def nearest_navigable(grid: OccupancyGrid, x: float, y: float) -> tuple[int, int]:
