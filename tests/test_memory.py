@@ -315,6 +315,11 @@ def test_an_unsparsified_map_at_a_higher_shortcut_threshold_is_the_lower_ones_le
         derived = raised_shortcut_threshold(low, threshold)
         assert _edge_table(derived) == _edge_table(built)
         assert derived.info == built.info and derived.represents == built.represents
+        copied = low.graph.copy()  # what it stands for, neighbour order included (ties in path search follow it)
+        copied.remove_edges_from([(u, v) for u, v, data in low.graph.edges(data=True)
+                                  if data["kind"] == "shortcut" and data["score"] <= threshold])
+        assert [list(derived.graph.adj[vertex]) for vertex in derived.graph] == \
+            [list(copied.adj[vertex]) for vertex in copied]
     assert raised_shortcut_threshold(low, 0.9).info["shortcuts"] < low.info["shortcuts"]
     with pytest.raises(ValueError, match="below the map's 0.5"):
         raised_shortcut_threshold(low, 0.4)

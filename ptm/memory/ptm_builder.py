@@ -42,6 +42,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
+import networkx as nx
 import numpy as np
 
 from ptm.data.observations import Step
@@ -240,9 +241,11 @@ def raised_shortcut_threshold(topo: TopoMap, threshold: float) -> TopoMap:
     if threshold < info["shortcut_threshold"]:
         raise ValueError(f"theta_shortcut {threshold} is below the map's {info['shortcut_threshold']}: "
                          "dropped pairs cannot be recovered")
-    graph = topo.graph.copy()
-    graph.remove_edges_from([(u, v) for u, v, data in topo.graph.edges(data=True)
-                             if data["kind"] == "shortcut" and data["score"] <= threshold])
+    graph = nx.Graph()  # what graph.copy() less the weak shortcuts gives (same adjacency order), in one pass
+    graph.add_nodes_from(topo.graph.nodes(data=True))
+    graph.add_edges_from((u, v, data.copy()) for u, neighbours in topo.graph.adjacency()
+                         for v, data in neighbours.items()
+                         if data["kind"] != "shortcut" or data["score"] > threshold)
     shortcuts = sum(1 for *_, kind in graph.edges(data="kind") if kind == "shortcut")
     return TopoMap("ptm", graph, dict(topo.observations),
                    {**info, "shortcut_threshold": threshold, "shortcuts": shortcuts}, dict(topo.represents))
