@@ -131,3 +131,27 @@ def test_truth_tables_are_kept_reused_and_refused_when_stale(micro, micro_world,
     assert truth_path(tmp_path, house).read_bytes() == first  # the same bytes again
     with pytest.raises(ArtifactError, match="built from .* expected .*; run `ptm truth` again"):
         load_truth(micro, tmp_path, house, {**spec, "occupancy_sha256": "0" * 64}, grid, lattice)
+
+
+def test_the_expert_steers_as_a_fresh_one_after_turning_in_place_and_after_a_new_goal(micro):
+    """Its kept steer point is read again only for the same field, goal and cell."""
+    from ptm.data.expert import Expert
+    from ptm.sim.geometry import Pose
+
+    navigable = np.ones((40, 60), dtype=bool)
+    navigable[5:35, 30] = False
+    grid = _grid(navigable, 0.05)
+    costs = np.where(navigable, 1.0, np.inf)
+
+    def fresh(goal, pose):
+        expert = Expert(grid, costs, micro.explore, micro.motion)
+        expert.set_goal(*goal)
+        return expert.steer_point(pose)
+
+    expert = Expert(grid, costs, micro.explore, micro.motion)
+    here, turned = Pose(0.5, 1.0, 0.0), Pose(0.5, 1.0, 2.0)
+    for goal in [(2.5, 1.0), (2.5, 0.1), (0.5, 1.9)]:
+        expert.set_goal(*goal)
+        assert expert.steer_point(here) == fresh(goal, here)
+        assert expert.steer_point(turned) == fresh(goal, turned)
+    assert len({fresh(goal, here) for goal in [(2.5, 1.0), (2.5, 0.1), (0.5, 1.9)]}) == 3

@@ -30,6 +30,7 @@ class Expert:
         self.goal: tuple[float, float] | None = None
         self._fields: OrderedDict[tuple[int, int], CostField] = OrderedDict()
         self._cached_goals = cached_goals
+        self._steered: tuple[tuple[CostField, tuple[float, float], tuple[int, int]], tuple[float, float]] | None = None
 
     def set_goal(self, x: float, y: float) -> None:
         """Plan towards a new goal (one Dijkstra run, reused for the last `cached_goals` goal cells)."""
@@ -54,9 +55,17 @@ class Expert:
         return self.field.cost_from(*nearest_navigable(self.grid, pose.x, pose.y))
 
     def steer_point(self, pose: Pose) -> tuple[float, float]:
-        """The path point `lookahead_m` ahead of the agent's cell (the goal itself when closer)."""
+        """The path point `lookahead_m` ahead of the agent's cell (the goal itself when closer); the last
+        answer is kept, so turning in place reads it again instead of tracing the path anew."""
         assert self.field is not None and self.goal is not None, "set_goal first"
-        path = self.field.path_from(*nearest_navigable(self.grid, pose.x, pose.y))
+        key = (self.field, self.goal, nearest_navigable(self.grid, pose.x, pose.y))
+        if self._steered is None or self._steered[0] != key:
+            self._steered = (key, self._steer_point(key[2]))
+        return self._steered[1]
+
+    def _steer_point(self, cell: tuple[int, int]) -> tuple[float, float]:
+        assert self.field is not None and self.goal is not None
+        path = self.field.path_from(*cell)
         if len(path) < 2:
             return self.goal
         steps = np.hypot(*np.diff(path, axis=0).T) * self.grid.resolution

@@ -77,7 +77,7 @@ class GroundTruth:
 
     def travel_distances(self, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(g, e) per pair: the metres a local controller must cover (straight in line of sight, else the
-        geodesic) and the straight ones."""
+        geodesic) and the straight ones; one point a (1, 2) pairs with every b."""
         a, b = np.atleast_2d(a), np.atleast_2d(b)
         nodes = self._nodes(a, b)
         straight = np.hypot(*(b - a).T)

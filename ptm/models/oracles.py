@@ -93,8 +93,7 @@ class OracleReachability:
         """L(query, candidate) for every candidate."""
         if not candidates:
             return np.zeros(0)
-        others = _positions(candidates)
-        here = np.repeat(_positions([query]), len(others), axis=0)
+        others, here = _positions(candidates), _positions([query])  # here (1, 2) broadcasts over the others
         score = np.zeros(len(others))
         seen = np.ones(len(others), dtype=bool)
         if self.fov_deg is not None:
@@ -103,7 +102,7 @@ class OracleReachability:
         euclidean = np.hypot(*(others - here).T)
         near = seen & (euclidean < self.curve.reach_m + NEGLIGIBLE_WIDTHS * self.curve.width_m)
         if near.any():
-            score[near] = self.curve(*self.truth.travel_distances(here[near], others[near]))
+            score[near] = self.curve(*self.truth.travel_distances(here, others[near]))
         if self.noise_std > 0:
             score = np.clip(score + self.rng.normal(0.0, self.noise_std, len(score)), 0.0, 1.0)
         return score

@@ -160,9 +160,9 @@ class SPTMNavigator:
         self._paths = nx.shortest_path(graph, target=GOAL)
         self._last = None
         last_waypoint = None
+        candidates = observations + [goal]
         while not world.done(budget):
-            scores = dict(zip(vertices, self.reach.scores(observation, observations).tolist()))
-            scores[GOAL] = float(self.reach.scores(observation, [goal])[0])
+            scores = dict(zip(vertices + [GOAL], self.reach.scores(observation, candidates).tolist()))
             vertex = self._localize(scores)
             self._last = vertex if vertex in self._paths else None
             if self._last is None:
