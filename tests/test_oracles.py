@@ -75,3 +75,22 @@ def test_rotation_is_exact_only_while_views_overlap(micro, micro_world):
         assert len(answers) == 5  # no overlap: a guess, not the truth
     finally:
         context.close()
+
+
+@pytest.mark.parametrize("narrow", [False, True])
+def test_the_oracle_l_reads_a_kept_candidate_tuple_only_for_that_very_tuple(micro, micro_world, narrow):
+    """Asked about tuples in turn (a kept one, another, the first again), it scores as it does lists."""
+    context = HouseContext.open(micro, micro_world["root"], micro_world["houses"][-1], with_pixels=False)
+    try:
+        reach, fresh = context.oracle_reach(narrow=narrow), context.oracle_reach(narrow=narrow)  # fresh: lists only
+        nodes = context.truth.lattice.positions
+        rng = np.random.default_rng(3)
+        observations = [Observation(None, Pose(*nodes[index], float(rng.uniform(-math.pi, math.pi))))
+                        for index in rng.choice(len(nodes), 40, replace=False)]
+        first, second = tuple(observations[:20]), tuple(observations[20:])
+        query = Observation(None, Pose(*nodes[0], 0.2))
+        for candidates in (first, first, second, first):
+            assert np.array_equal(reach.scores(query, candidates), fresh.scores(query, list(candidates)))
+        assert not np.array_equal(fresh.scores(query, list(first)), fresh.scores(query, list(second)))
+    finally:
+        context.close()

@@ -75,11 +75,13 @@ class GroundTruth:
         a, b = np.atleast_2d(a), np.atleast_2d(b)
         return np.maximum(self.table[self._nodes(a, b)], np.hypot(*(a - b).T))
 
-    def travel_distances(self, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def travel_distances(self, a: np.ndarray, b: np.ndarray,
+                         nodes: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray]:
         """(g, e) per pair: the metres a local controller must cover (straight in line of sight, else the
-        geodesic) and the straight ones; one point a (1, 2) pairs with every b."""
+        geodesic) and the straight ones; one point a (1, 2) pairs with every b. `nodes`: the lattice nodes
+        of a and b when the caller has them."""
         a, b = np.atleast_2d(a), np.atleast_2d(b)
-        nodes = self._nodes(a, b)
+        nodes = self._nodes(a, b) if nodes is None else nodes
         straight = np.hypot(*(b - a).T)
         return np.where(self.visible[nodes], straight, np.maximum(self.table[nodes], straight)), straight
 

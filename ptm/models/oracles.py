@@ -88,21 +88,37 @@ class OracleReachability:
     fov_deg: float | None = None
     noise_std: float = 0.0
     rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng(0))
+    _kept: tuple[tuple[Observation, ...], np.ndarray, np.ndarray | None, np.ndarray] | None = field(
+        default=None, init=False, repr=False)
+
+    def _candidates(self, candidates: Sequence[Observation]) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
+        """Positions, headings (for a narrow view) and lattice nodes of the candidates; those of a tuple are
+        kept for the next call, so asking about the same tuple every step (SPTM's vertices) reads them again."""
+        if self._kept is not None and self._kept[0] is candidates:
+            return self._kept[1:]
+        positions, headings = _positions(candidates), None
+        if self.fov_deg is not None:
+            headings = np.fromiter((obs.true_pose.theta for obs in candidates), np.float64, len(candidates))
+        nodes = self.truth.lattice.nearest(*positions.T)
+        if isinstance(candidates, tuple):
+            self._kept = (candidates, positions, headings, nodes)
+        return positions, headings, nodes
 
     def scores(self, query: Observation, candidates: Sequence[Observation]) -> np.ndarray:
         """L(query, candidate) for every candidate."""
         if not candidates:
             return np.zeros(0)
-        others, here = _positions(candidates), _positions([query])  # here (1, 2) broadcasts over the others
+        others, headings, nodes = self._candidates(candidates)
+        here = _positions([query])  # (1, 2): broadcasts over the others
         score = np.zeros(len(others))
         seen = np.ones(len(others), dtype=bool)
-        if self.fov_deg is not None:
-            headings = np.array([obs.true_pose.theta for obs in candidates])
+        if headings is not None:
             seen = views_overlap(query.true_pose.theta, headings, self.fov_deg)
         euclidean = np.hypot(*(others - here).T)
         near = seen & (euclidean < self.curve.reach_m + NEGLIGIBLE_WIDTHS * self.curve.width_m)
         if near.any():
-            score[near] = self.curve(*self.truth.travel_distances(here, others[near]))
+            pairs = (self.truth.lattice.nearest(*here.T), nodes[near])
+            score[near] = self.curve(*self.truth.travel_distances(here, others[near], pairs))
         if self.noise_std > 0:
             score = np.clip(score + self.rng.normal(0.0, self.noise_std, len(score)), 0.0, 1.0)
         return score

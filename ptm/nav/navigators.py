@@ -160,7 +160,7 @@ class SPTMNavigator:
         self._paths = nx.shortest_path(graph, target=GOAL)
         self._last = None
         last_waypoint = None
-        candidates = observations + [goal]
+        candidates = tuple(observations + [goal])  # the same tuple every step: L may keep what it read of them
         while not world.done(budget):
             scores = dict(zip(vertices + [GOAL], self.reach.scores(observation, candidates).tolist()))
             vertex = self._localize(scores)
