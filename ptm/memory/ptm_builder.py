@@ -139,11 +139,12 @@ class PTMBuilder:
         candidates = around if fresh is None else sorted(fresh)
         if not candidates:
             return None
-        neighbours, viable = np.array(around), []
-        for j in candidates:
-            asked = np.concatenate([[vertex], neighbours[neighbours != j]])
-            if not (self.known_scores[j, asked] <= self.sparsify_threshold).any():
-                viable.append((j, asked))  # no pair of j's already known to fail (unknown pairs are NaN)
+        neighbours, standing = np.array(around), np.array(candidates)
+        columns = np.concatenate([[vertex], neighbours])
+        known_to_fail = self.known_scores[np.ix_(standing, columns)] <= self.sparsify_threshold  # NaN: unknown
+        known_to_fail[standing[:, None] == columns[None, :]] = False  # j is not asked about itself
+        viable = [(int(j), np.concatenate([[vertex], neighbours[neighbours != j]]))
+                  for j in standing[~known_to_fail.any(axis=1)]]  # no pair of j's already known to fail
         if not viable:
             return None
         reach_vertex = self._scores(vertex, [j for j, _ in viable])
