@@ -326,3 +326,42 @@ def test_an_unsparsified_map_at_a_higher_shortcut_threshold_is_the_lower_ones_le
     sparsified = PTMBuilder(DistanceReach(0.4, 1.6), OracleRotation(), 0.5, 0.5, min_gap=3).build(steps)
     with pytest.raises(ValueError, match="only an unsparsified PTM"):
         raised_shortcut_threshold(sparsified, 0.7)
+
+
+def test_maps_built_over_a_houses_steps_share_their_l_matrix_and_stay_the_maps_built_alone(micro, micro_world):
+    """L does not depend on the thresholds: a second build over the same steps asks L only for new pairs."""
+    from ptm.experiments.common import ptm_snapshots
+    from ptm.experiments.context import HouseContext
+
+    context = HouseContext.open(micro, micro_world["root"], micro_world["houses"][-1], with_pixels=False)
+    asked = []
+
+    class Counting:
+        def __init__(self, reach):
+            self.inner = reach
+
+        def scores(self, query, candidates):
+            asked.append(len(candidates))
+            return self.inner.scores(query, candidates)
+
+    selected = context.reach
+    context.reach = lambda sptm=False, seed=0: Counting(selected(sptm, seed))
+    try:
+        steps = context.steps(0)
+        assert context.steps(0) is steps
+        length = len(steps)
+        alone = {}
+        for sparsify in (0.9, 0.6):
+            builder = PTMBuilder(selected(), context.rotation(), 0.9, sparsify, micro.memory.min_gap,
+                                 micro.memory.elimination)
+            alone[sparsify] = builder.build(steps)
+        counts = []
+        for sparsify in (0.9, 0.9, 0.6):
+            asked.clear()
+            shared = ptm_snapshots(context, steps, 0.9, sparsify, [length])[length]
+            counts.append(sum(asked))
+            assert _edge_table(shared) == _edge_table(alone[sparsify])
+        assert counts[0] > 0 and counts[1] == 0 and counts[2] < counts[0]
+        assert np.isnan(context.pair_scores(list(steps))).all()  # a list of its own: a matrix of its own
+    finally:
+        context.close()

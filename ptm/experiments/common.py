@@ -85,17 +85,21 @@ def method_maps(context: HouseContext, steps: list[Step], methods: list[MethodSp
     return maps
 
 
-def ptm_builder(context: HouseContext, shortcut: float, sparsify: float | None) -> PTMBuilder:
-    """A PTM builder with the house's L and R and the params' elimination rule."""
+def ptm_builder(context: HouseContext, shortcut: float, sparsify: float | None,
+                steps: list[Step] | None = None) -> PTMBuilder:
+    """A PTM builder with the house's L and R and the params' elimination rule; given the `steps` it will
+    be fed (a list from `context.steps`), it reads and fills their L matrix, shared by every build over them."""
     memory = context.params.memory
-    return PTMBuilder(context.reach(), context.rotation(), shortcut, sparsify, memory.min_gap,
-                      memory.elimination)
+    builder = PTMBuilder(context.reach(), context.rotation(), shortcut, sparsify, memory.min_gap, memory.elimination)
+    if steps is not None:
+        builder.known_scores = context.pair_scores(steps)
+    return builder
 
 
 def ptm_snapshots(context: HouseContext, steps: list[Step], shortcut: float, sparsify: float | None,
                   lengths: list[int]) -> dict[int, TopoMap]:
     """PTM maps after each of `lengths` steps, from one incremental build."""
-    builder = ptm_builder(context, shortcut, sparsify)
+    builder = ptm_builder(context, shortcut, sparsify, steps)
     snapshots = {}
     for index, step in enumerate(steps[: max(lengths)], start=1):
         builder.add(step)

@@ -6,7 +6,7 @@ oracles, panoramas when pixels are asked for, the cached embeddings for learned 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -45,6 +45,8 @@ class HouseContext:
     rooms: list[list[float]]  # room rectangles (x0, y0, x1, y1); none for an imported mesh
     components: OracleComponents | LearnedComponents
     observer: Observer
+    _steps: dict[tuple[int, int | None], list[Step]] = field(default_factory=dict, repr=False)
+    _pair_scores: dict[tuple[int, int | None], np.ndarray] = field(default_factory=dict, repr=False)
 
     @classmethod
     def open(cls, params: Params, data_dir: Path, name: str, with_pixels: bool = True,
@@ -72,8 +74,24 @@ class HouseContext:
         return self.observer.observe(pose)
 
     def steps(self, sequence: int, length: int | None = None) -> list[Step]:
-        """The first `length` steps of an exploration sequence, with observations."""
-        return sequence_steps(load_sequence(self.explore_dir, self.name, sequence), self.observer, length)
+        """The first `length` steps of an exploration sequence, with observations (read once, then kept)."""
+        key = (sequence, length)
+        if key not in self._steps:
+            self._steps[key] = sequence_steps(load_sequence(self.explore_dir, self.name, sequence), self.observer,
+                                              length)
+        return self._steps[key]
+
+    def pair_scores(self, steps: list[Step]) -> np.ndarray:
+        """PTM's L between the observations of `steps` by step number (NaN: not asked yet), for steps this
+        context gave out: one matrix per step list, which every PTM built over those steps reads and fills,
+        since L does not depend on the thresholds (an oracle L with noise then draws once per pair for all of
+        them). Other steps get a matrix of their own."""
+        key = next((key for key, kept in self._steps.items() if kept is steps), None)
+        if key is None:
+            return np.full((len(steps), len(steps)), np.nan)
+        if key not in self._pair_scores:
+            self._pair_scores[key] = np.full((len(steps), len(steps)), np.nan)
+        return self._pair_scores[key]
 
     def reach(self, sptm: bool = False, seed: int = 0) -> Reachability:
         """The selected L for PTM, or SPTM's (its retrieval network, or the narrow-view oracle)."""

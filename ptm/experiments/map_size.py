@@ -32,7 +32,7 @@ def house_sizes(evaluation: Evaluation, context: HouseContext, spec: ExperimentS
     params = evaluation.params
     rows = []
     for sequence, steps in evaluation.sequences(context):
-        builders = {method.id: ptm_builder(context, *method_thresholds(params, method))
+        builders = {method.id: ptm_builder(context, *method_thresholds(params, method), steps)
                     for method in spec.methods if method.builder == "ptm"}
         for index, step in enumerate(steps[: marks[-1]], start=1):
             for builder in builders.values():
