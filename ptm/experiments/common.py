@@ -90,10 +90,9 @@ def ptm_builder(context: HouseContext, shortcut: float, sparsify: float | None,
     """A PTM builder with the house's L and R and the params' elimination rule; given the `steps` it will
     be fed (a list from `context.steps`), it reads and fills their L matrix, shared by every build over them."""
     memory = context.params.memory
-    builder = PTMBuilder(context.reach(), context.rotation(), shortcut, sparsify, memory.min_gap, memory.elimination)
-    if steps is not None:
-        builder.known_scores = context.pair_scores(steps)
-    return builder
+    shared = {} if steps is None else {"known_scores": context.pair_scores(steps)}
+    return PTMBuilder(context.reach(), context.rotation(), shortcut, sparsify, memory.min_gap, memory.elimination,
+                      **shared)
 
 
 def ptm_snapshots(context: HouseContext, steps: list[Step], shortcut: float, sparsify: float | None,

@@ -161,8 +161,9 @@ class SPTMNavigator:
         self._last = None
         last_waypoint = None
         candidates = tuple(observations + [goal])  # the same tuple every step: L may keep what it read of them
+        names = vertices + [GOAL]
         while not world.done(budget):
-            scores = dict(zip(vertices + [GOAL], self.reach.scores(observation, candidates).tolist()))
+            scores = dict(zip(names, self.reach.scores(observation, candidates).tolist()))
             vertex = self._localize(scores)
             self._last = vertex if vertex in self._paths else None
             if self._last is None:

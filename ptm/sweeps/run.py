@@ -4,10 +4,10 @@ Each worker opens the validation houses once (ground truth, observations, networ
 maps and navigates per trial. The study is resumable (`load_if_exists`); on RDB storage workers send
 heartbeats, so a trial left RUNNING by a dead worker is failed and retried; a journal file has no
 heartbeat, so each trial records its worker (`host:pid`) and a sweep starting on that host fails and
-retries the trials whose worker process is gone (`reclaim_dead_workers`), and on any storage the trials a
-worker took but never started (killed before its first heartbeat, which Optuna never calls stale). A trial that raises is
-recorded as failed with its error and the sweep goes on. MLflow gets one parent run per sweep and one
-nested run per trial.
+retries the trials whose worker process is gone (`reclaim_dead_workers`), as it does on any storage for
+trials a worker took but never started (killed before its first heartbeat, which Optuna never calls
+stale). A trial that raises is recorded as failed with its error and the sweep goes on. MLflow gets one
+parent run per sweep and one nested run per trial.
 """
 
 from __future__ import annotations
