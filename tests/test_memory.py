@@ -328,40 +328,50 @@ def test_an_unsparsified_map_at_a_higher_shortcut_threshold_is_the_lower_ones_le
         raised_shortcut_threshold(sparsified, 0.7)
 
 
-def test_maps_built_over_a_houses_steps_share_their_l_matrix_and_stay_the_maps_built_alone(micro, micro_world):
-    """L does not depend on the thresholds: a second build over the same steps asks L only for new pairs."""
+def test_maps_built_over_a_houses_steps_share_their_l_and_r_matrices_and_stay_the_maps_built_alone(micro, micro_world):
+    """L and R do not depend on the thresholds: a second build over the same steps asks them only for new pairs."""
     from ptm.experiments.common import ptm_snapshots
     from ptm.experiments.context import HouseContext
 
     context = HouseContext.open(micro, micro_world["root"], micro_world["houses"][-1], with_pixels=False)
-    asked = []
+    asked = {"L": [], "R": []}
 
     class Counting:
-        def __init__(self, reach):
-            self.inner = reach
+        def __init__(self, inner):
+            self.inner = inner
 
         def scores(self, query, candidates):
-            asked.append(len(candidates))
+            asked["L"].append(len(candidates))
             return self.inner.scores(query, candidates)
 
-    selected = context.reach
-    context.reach = lambda sptm=False, seed=0: Counting(selected(sptm, seed))
+        def rotations(self, pairs):
+            asked["R"].append(len(pairs))
+            return self.inner.rotations(pairs)
+
+    selected_reach, selected_rotation = context.reach, context.rotation
+    context.reach = lambda sptm=False, seed=0: Counting(selected_reach(sptm, seed))
+    context.rotation = lambda seed=0: Counting(selected_rotation(seed))
     try:
         steps = context.steps(0)
         assert context.steps(0) is steps
         length = len(steps)
         alone = {}
-        for sparsify in (0.9, 0.6):
-            builder = PTMBuilder(selected(), context.rotation(), 0.9, sparsify, micro.memory.min_gap,
+        for shortcut, sparsify in ((0.9, 0.9), (0.9, 0.6), (0.8, 0.9)):
+            builder = PTMBuilder(selected_reach(), selected_rotation(), shortcut, sparsify, micro.memory.min_gap,
                                  micro.memory.elimination)
-            alone[sparsify] = builder.build(steps)
+            alone[shortcut, sparsify] = builder.build(steps)
         counts = []
-        for sparsify in (0.9, 0.9, 0.6):
-            asked.clear()
-            shared = ptm_snapshots(context, steps, 0.9, sparsify, [length])[length]
-            counts.append(sum(asked))
-            assert _edge_table(shared) == _edge_table(alone[sparsify])
-        assert counts[0] > 0 and counts[1] == 0 and counts[2] < counts[0]
-        assert np.isnan(context.pair_scores(list(steps))).all()  # a list of its own: a matrix of its own
+        for shortcut, sparsify in ((0.9, 0.9), (0.9, 0.9), (0.9, 0.6), (0.8, 0.9)):
+            for kind in asked:
+                asked[kind].clear()
+            shared = ptm_snapshots(context, steps, shortcut, sparsify, [length])[length]
+            counts.append({kind: sum(sizes) for kind, sizes in asked.items()})
+            assert _edge_table(shared) == _edge_table(alone[shortcut, sparsify])
+        assert counts[0]["L"] > 0 and counts[1]["L"] == 0 and counts[2]["L"] < counts[0]["L"]
+        assert counts[0]["R"] == alone[0.9, 0.9].info["shortcuts"] > 0 and counts[1]["R"] == 0
+        for index, thresholds in ((2, (0.9, 0.6)), (3, (0.8, 0.9))):  # only shortcuts no earlier build made
+            assert 0 < counts[index]["R"] < alone[thresholds].info["shortcuts"]
+        tables = context.pair_tables(list(steps))  # a list of its own: matrices of their own
+        assert np.isnan(tables.scores).all() and np.isnan(tables.turns).all()
     finally:
         context.close()

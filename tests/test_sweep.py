@@ -14,7 +14,7 @@ from ptm.experiments.paper import load_paper
 from ptm.experiments.registry import run_experiment
 from ptm.experiments.spec import load_experiment
 from ptm.sweeps import run as sweep_run
-from ptm.sweeps.run import StopAtTotal, counted, open_storage, reclaim_dead_workers, run_sweep, study_name, worker_id
+from ptm.sweeps.run import counted, open_storage, reclaim_dead_workers, run_sweep, study_name, take_trials, worker_id
 from ptm.sweeps.samplers import make_sampler
 from ptm.sweeps.spec import load_sweep
 from tests.conftest import REPO
@@ -182,10 +182,35 @@ def test_a_worker_stops_once_the_study_has_its_total_whoever_ran_the_trials():
     study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0))
     study.optimize(lambda trial: trial.suggest_float("x", 0, 1), n_trials=2)  # another machine's finished trials
     elsewhere = study.ask()  # ... and one it is still running
-    study.optimize(lambda trial: trial.suggest_float("x", 0, 1), n_trials=10, callbacks=[StopAtTotal(6)])
+    assert take_trials(study, lambda trial: trial.suggest_float("x", 0, 1), 6, threading.Lock()) == 3
     assert len(study.trials) == 6 and counted(study) == 5
     study.tell(elsewhere, 0.5)
     assert counted(study) == 6
+
+
+def test_a_worker_that_finishes_early_takes_the_next_trial_and_the_total_is_never_passed():
+    """One machine's workers take trials one at a time under one lock: no fixed shares, no trial too many."""
+    study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0))
+    lock, fast_done, ran = threading.Lock(), threading.Event(), {"slow": 0, "fast": 0}
+
+    def objective(name):
+        def run(trial):
+            ran[name] += 1
+            if name == "slow":
+                assert fast_done.wait(30)  # holds its first trial until the fast worker has started five
+            elif ran["fast"] == 5:
+                fast_done.set()
+            return trial.suggest_float("x", 0, 1)
+        return run
+
+    slow = threading.Thread(target=take_trials, args=(study, objective("slow"), 6, lock))
+    slow.start()
+    while not study.trials:
+        time.sleep(0.01)
+    take_trials(study, objective("fast"), 6, lock)
+    slow.join(30)
+    assert ran == {"slow": 1, "fast": 5}
+    assert len(study.trials) == 6 and counted(study) == 6
 
 
 def test_a_trial_taken_by_a_worker_killed_before_its_first_heartbeat_is_failed_and_retried(tmp_path):

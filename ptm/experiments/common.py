@@ -88,9 +88,10 @@ def method_maps(context: HouseContext, steps: list[Step], methods: list[MethodSp
 def ptm_builder(context: HouseContext, shortcut: float, sparsify: float | None,
                 steps: list[Step] | None = None) -> PTMBuilder:
     """A PTM builder with the house's L and R and the params' elimination rule; given the `steps` it will
-    be fed (a list from `context.steps`), it reads and fills their L matrix, shared by every build over them."""
+    be fed (a list from `context.steps`), it reads and fills their L and R matrices, shared by every build over them."""
     memory = context.params.memory
-    shared = {} if steps is None else {"known_scores": context.pair_scores(steps)}
+    tables = context.pair_tables(steps) if steps is not None else None
+    shared = {"known_scores": tables.scores, "known_turns": tables.turns} if tables is not None else {}
     return PTMBuilder(context.reach(), context.rotation(), shortcut, sparsify, memory.min_gap, memory.elimination,
                       **shared)
 

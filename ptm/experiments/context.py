@@ -31,6 +31,19 @@ from ptm.sim.geometry import Pose
 from ptm.sim.scene import Scene
 
 
+@dataclass(frozen=True)
+class PairTables:
+    """L (`scores`) and R (`turns`) between the steps of one exploration sequence, by step number; NaN: not asked."""
+
+    scores: np.ndarray
+    turns: np.ndarray
+
+    @classmethod
+    def empty(cls, steps: int) -> "PairTables":
+        """Nothing asked yet, for `steps` steps."""
+        return cls(np.full((steps, steps), np.nan), np.full((steps, steps), np.nan))
+
+
 @dataclass
 class HouseContext:
     """One test house, opened for experiments."""
@@ -46,7 +59,7 @@ class HouseContext:
     components: OracleComponents | LearnedComponents
     observer: Observer
     _steps: dict[tuple[int, int | None], list[Step]] = field(default_factory=dict, repr=False)
-    _pair_scores: dict[tuple[int, int | None], np.ndarray] = field(default_factory=dict, repr=False)
+    _pair_tables: dict[tuple[int, int | None], PairTables] = field(default_factory=dict, repr=False)
 
     @classmethod
     def open(cls, params: Params, data_dir: Path, name: str, with_pixels: bool = True,
@@ -81,17 +94,17 @@ class HouseContext:
                                               length)
         return self._steps[key]
 
-    def pair_scores(self, steps: list[Step]) -> np.ndarray:
-        """PTM's L between the observations of `steps` by step number (NaN: not asked yet), for steps this
-        context gave out: one matrix per step list, which every PTM built over those steps reads and fills,
-        since L does not depend on the thresholds (an oracle L with noise then draws once per pair for all of
-        them). Other steps get a matrix of their own."""
+    def pair_tables(self, steps: list[Step]) -> PairTables:
+        """PTM's L and R between the observations of `steps` by step number (NaN: not asked yet), for steps
+        this context gave out: one pair of matrices per step list, which every PTM built over those steps
+        reads and fills, since neither network depends on the thresholds (a noisy oracle then draws once per
+        pair for all of them). Other steps get matrices of their own."""
         key = next((key for key, kept in self._steps.items() if kept is steps), None)
         if key is None:
-            return np.full((len(steps), len(steps)), np.nan)
-        if key not in self._pair_scores:
-            self._pair_scores[key] = np.full((len(steps), len(steps)), np.nan)
-        return self._pair_scores[key]
+            return PairTables.empty(len(steps))
+        if key not in self._pair_tables:
+            self._pair_tables[key] = PairTables.empty(len(steps))
+        return self._pair_tables[key]
 
     def reach(self, sptm: bool = False, seed: int = 0) -> Reachability:
         """The selected L for PTM, or SPTM's (its retrieval network, or the narrow-view oracle)."""

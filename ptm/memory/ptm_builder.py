@@ -31,7 +31,9 @@ Choices where the paper is silent (also in the report):
   re-tested at all;
 - for the same reason, L between two map vertices is computed once and remembered (`_scores`, a dense
   matrix over step numbers, NaN where not asked yet): elimination tests ask the same pairs again and
-  again as neighbourhoods change, and a matrix answers a whole neighbourhood in one look-up.
+  again as neighbourhoods change, and a matrix answers a whole neighbourhood in one look-up; a shortcut's
+  R is remembered the same way (`_turns`), so builds handed the same matrices (one per exploration
+  sequence, `HouseContext.pair_tables`) ask L and R only for pairs none of them asked before.
 
 Map sizes and coverage come from measurement, not from this docstring: `ptm evaluate figure5` (and
 `ptm bench build-map`) report them for the current params.
@@ -70,6 +72,7 @@ class PTMBuilder:
     members: dict[int, list[int]] = field(default_factory=dict)
     failed: dict[int, set[int]] = field(default_factory=dict)  # neighbourhood at a vertex's last failed test
     known_scores: np.ndarray = field(default_factory=lambda: np.full((0, 0), np.nan))  # L(O_j, O_k) at [j, k]
+    known_turns: np.ndarray = field(default_factory=lambda: np.full((0, 0), np.nan))  # R(O_j, O_k) at [j, k]
 
     def __post_init__(self) -> None:
         if self.elimination not in ELIMINATION_RULES:
@@ -93,7 +96,7 @@ class PTMBuilder:
             linked = [(vertex, score) for vertex, score in zip(older, scores)
                       if score > self.shortcut_threshold and not topo.graph.has_edge(t, vertex)]
             if linked:
-                turns = self.rotation.rotations([(step.observation, topo.observations[vertex]) for vertex, _ in linked])
+                turns = self._turns(t, [vertex for vertex, _ in linked])
                 for (vertex, score), turn in zip(linked, turns):
                     topo.add_edge(t, vertex, Pose(0.0, 0.0, turn), score, "shortcut")
                 self.counts["shortcuts"] += len(linked)
@@ -158,12 +161,8 @@ class PTMBuilder:
         return None if best is None else (best[1], best[2])
 
     def _make_room(self, steps: int) -> None:
-        """Grow the score matrix (doubling) to hold `steps` step numbers."""
-        size = len(self.known_scores)
-        if steps > size:
-            grown = np.full((max(steps, 2 * size), max(steps, 2 * size)), np.nan)
-            grown[:size, :size] = self.known_scores
-            self.known_scores = grown
+        """Grow the score and rotation matrices (doubling) to hold `steps` step numbers."""
+        self.known_scores, self.known_turns = (_grown(known, steps) for known in (self.known_scores, self.known_turns))
 
     def forget_scores(self) -> None:
         """Drop every remembered L (the map does not change: L is asked again when needed)."""
@@ -181,6 +180,16 @@ class PTMBuilder:
             row[asked] = self.reach.scores(observations[vertex], [observations[k] for k in asked.tolist()])
             known = row[others]
         return known
+
+    def _turns(self, vertex: int, others: list[int]) -> np.ndarray:
+        """R(O_vertex, O_k) for each k, asking R only for pairs not already known."""
+        others = np.asarray(others, dtype=np.int64)
+        row = self.known_turns[vertex]
+        asked = others[np.isnan(row[others])]
+        if len(asked):
+            observations = self.topo.observations
+            row[asked] = self.rotation.rotations([(observations[vertex], observations[k]) for k in asked.tolist()])
+        return row[others]
 
     def _maybe_remove(self, vertex: int) -> bool:
         topo = self.topo
@@ -227,6 +236,16 @@ class PTMBuilder:
         self.topo.info.update(self._info())
         self.topo.represents = self.represents()
         return self.topo
+
+
+def _grown(known: np.ndarray, steps: int) -> np.ndarray:
+    """`known`, or a copy doubled (NaN-padded) when it cannot hold `steps` step numbers."""
+    size = len(known)
+    if steps <= size:
+        return known
+    grown = np.full((max(steps, 2 * size), max(steps, 2 * size)), np.nan)
+    grown[:size, :size] = known
+    return grown
 
 
 def raised_shortcut_threshold(topo: TopoMap, threshold: float) -> TopoMap:

@@ -1,7 +1,9 @@
 """`ptm sweep`: an Optuna study over one method's thresholds, run by N worker processes on one storage.
 
 Each worker opens the validation houses once (ground truth, observations, networks) and then only builds
-maps and navigates per trial. The study is resumable (`load_if_exists`); on RDB storage workers send
+maps and navigates per trial, reading and filling one L and one R matrix per exploration sequence that all
+its trials share. One machine's workers take trials one at a time under one lock (`take_trials`), so
+a worker that finishes early takes the next trial. The study is resumable (`load_if_exists`); on RDB storage workers send
 heartbeats, so a trial left RUNNING by a dead worker is failed and retried; a journal file has no
 heartbeat, so each trial records its worker (`host:pid`) and a sweep starting on that host fails and
 retries the trials whose worker process is gone (`reclaim_dead_workers`), as it does on any storage for
@@ -18,6 +20,7 @@ import json
 import multiprocessing
 import os
 import socket
+import threading
 import time
 import warnings
 from pathlib import Path
@@ -136,17 +139,48 @@ def reclaim_dead_workers(study: optuna.Study, grace_s: float) -> list[int]:
     return reclaimed
 
 
-class StopAtTotal:
-    """Stops a worker once the study's finished trials (`counted`) and those still running elsewhere make the
-    spec's total, whoever runs them: machines that joined one study each began with the trials then owed."""
+def owed_now(study: optuna.Study, total: int) -> int:
+    """Trials still to start for the study to reach `total`: less those finished (`counted`) and those running."""
+    running = len(study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)))
+    return total - counted(study) - running
 
-    def __init__(self, total: int) -> None:
-        self.total = total
 
-    def __call__(self, study: optuna.Study, trial: optuna.trial.FrozenTrial) -> None:
-        running = len(study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)))
-        if counted(study) + running >= self.total:
-            study.stop()
+class _Turn:
+    """The objective behind a lock held from the check of what is owed until its trial is RUNNING."""
+
+    def __init__(self, objective: Any, lock: Any) -> None:
+        self.objective, self.lock, self.held = objective, lock, True
+
+    def release(self) -> None:
+        """Let the next worker check (once)."""
+        if self.held:
+            self.held = False
+            self.lock.release()
+
+    def __call__(self, trial: optuna.Trial) -> Any:
+        self.release()
+        return self.objective(trial)
+
+
+def take_trials(study: optuna.Study, objective: Any, total: int, lock: Any) -> int:
+    """Run trials one at a time until the study has `total`, whoever runs them; the number this worker ran.
+
+    Each check of what is owed and the start of the trial it allows happen under `lock`, so workers sharing
+    the lock (one machine's) never start more than the total, and a worker that finishes early takes the
+    next trial instead of idling while another works through a fixed share. Machines that share a storage
+    check without a common lock: two of them may start the last owed trial together.
+    """
+    taken = 0
+    while True:
+        lock.acquire()
+        turn = _Turn(objective, lock)
+        try:
+            if owed_now(study, total) <= 0:
+                return taken
+            study.optimize(turn, n_trials=1, catch=(Exception,))
+            taken += 1
+        finally:
+            turn.release()
 
 
 def trial_spec(sweep: SweepSpec, experiment: ExperimentSpec, values: dict[str, float],
@@ -210,9 +244,10 @@ class Objective:
 
 
 def work(sweep: SweepSpec, experiment: ExperimentSpec, params: Params, data_dir: Path, paper: Paper, storage: str,
-         trials: int, parent_run: str | None, tracking: str | None, threads: int | None = None) -> None:
-    """One worker: open the houses once, then run up to `trials` trials of the shared study (its math
-    libraries capped at `threads`, so workers sharing the machine's cores do not oversubscribe them)."""
+         lock: Any, parent_run: str | None, tracking: str | None, threads: int | None = None) -> None:
+    """One worker: open the houses once, then take trials of the shared study until it has its total
+    (`take_trials` under this machine's `lock`), its math libraries capped at `threads`, so workers
+    sharing the machine's cores do not oversubscribe them."""
     if threads is not None:
         limit_threads(threads)
     if tracking:
@@ -223,15 +258,10 @@ def work(sweep: SweepSpec, experiment: ExperimentSpec, params: Params, data_dir:
     houses = scene_houses(data_dir, sweep.scenes)
     evaluations = {house: Evaluation(params, data_dir, [house]) for house in houses}
     try:
-        study.optimize(Objective(sweep, experiment, evaluations, paper, parent_run), n_trials=trials,
-                       catch=(Exception,), callbacks=[StopAtTotal(sweep.trials)])
+        take_trials(study, Objective(sweep, experiment, evaluations, paper, parent_run), sweep.trials, lock)
     finally:
         for evaluation in evaluations.values():
             evaluation.close()
-
-
-def _shares(total: int, workers: int) -> list[int]:
-    return [len(range(index, total, workers)) for index in range(workers)]
 
 
 def run_sweep(sweep: SweepSpec, experiment: ExperimentSpec, params: Params, data_dir: Path, paper: Paper,
@@ -242,16 +272,14 @@ def run_sweep(sweep: SweepSpec, experiment: ExperimentSpec, params: Params, data
                                 directions=sweep.directions, sampler=make_sampler(sweep), pruner=make_pruner(sweep),
                                 load_if_exists=True)
     reclaim_dead_workers(study, sweep.heartbeat.grace_s)
-    owed = max(0, sweep.trials - counted(study))
-    shares = [share for share in _shares(owed, max(1, workers)) if share]
-    if len(shares) <= 1:
-        if shares:
-            work(sweep, experiment, params, data_dir, paper, storage, shares[0], parent_run, tracking)
-    else:
+    workers = min(max(1, workers), owed_now(study, sweep.trials))
+    if workers == 1:
+        work(sweep, experiment, params, data_dir, paper, storage, threading.Lock(), parent_run, tracking)
+    elif workers > 1:
         context = multiprocessing.get_context("spawn")
-        threads = threads_per_worker(len(shares))
-        processes = [context.Process(target=work, args=(sweep, experiment, params, data_dir, paper, storage, share,
-                                                        parent_run, tracking, threads)) for share in shares]
+        lock, threads = context.Lock(), threads_per_worker(workers)
+        processes = [context.Process(target=work, args=(sweep, experiment, params, data_dir, paper, storage, lock,
+                                                        parent_run, tracking, threads)) for _ in range(workers)]
         for process in processes:
             process.start()
         for process in processes:
