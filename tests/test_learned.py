@@ -16,6 +16,7 @@ from ptm.io import ArtifactError
 from ptm.learn.control_env import ENV_ID, LocalControlEnv
 from ptm.learn.embeddings import EmbeddingObserver, network_view_indices, to_tensor
 from ptm.learn.modules import PairModule, RotationModule, SamplesDataModule
+from ptm.learn.quality import error_by_distance
 from ptm.learn.rollouts import draw_pairs, run_pairs
 from ptm.learn.samples import panorama_requests, reach_curve_samples, round_offsets, teacher_path
 from ptm.learn.store import embedding_tables, load_weights, model_dir, weights_path
@@ -84,6 +85,16 @@ def test_learned_rotation_recovers_known_rolls_exactly():
     for shift, b in zip(shifts, others):
         assert math.isclose(rotation.rotation(a, b) % (2 * math.pi), 2 * math.pi * shift / bins, abs_tol=1e-9)
     assert rotation.rotations([(a, b) for b in others]) == [rotation.rotation(a, b) for b in others]  # batched
+
+
+def test_rotation_errors_are_split_by_how_far_apart_the_panoramas_are():
+    errors = pd.DataFrame({"distance_m": [0.0, 0.0, 0.25, 0.3, 0.5, 0.9, 1.0],
+                           "error_deg": [1.0, 3.0, 10.0, 20.0, 7.0, 40.0, 60.0]})
+    bands = error_by_distance(errors)
+    assert list(bands) == ["0 m", "(0, 0.3] m", "(0.3, 0.6] m", "(0.6, 1] m"]
+    assert [band["pairs"] for band in bands.values()] == [2, 2, 1, 2]
+    assert [band["median_error_deg"] for band in bands.values()] == [2.0, 15.0, 7.0, 50.0]
+    assert error_by_distance(errors[errors.distance_m > 0])["0 m"] == {"pairs": 0, "median_error_deg": None}
 
 
 def _loss(module, data):

@@ -35,15 +35,31 @@ def rotation_errors(module: RotationModule, truth: GroundTruth, table: Embedding
     return pd.DataFrame(rows)
 
 
+DISTANCE_BANDS_M = (0.0, 0.3, 0.6, 1.0)  # R's error by how far apart the two panoramas are (0: the same node)
+
+
+def error_by_distance(errors: pd.DataFrame, bands_m: tuple[float, ...] = DISTANCE_BANDS_M) -> dict[str, Any]:
+    """Pairs and median error per distance band: `0 m` (one node), then `(a, b] m` up to the last bound."""
+    out, distance, edges = {}, errors["distance_m"], (-1.0, *bands_m)  # the first band: distance 0 only
+    for low, high in zip(edges, edges[1:]):
+        inside = (distance > low + 1e-9) & (distance <= high + 1e-9)
+        label = f"{high:g} m" if low < 0 else f"({low:g}, {high:g}] m"
+        out[label] = {"pairs": int(inside.sum()),
+                      "median_error_deg": float(errors.loc[inside, "error_deg"].median()) if inside.any() else None}
+    return out
+
+
 def rotation_quality(module: RotationModule, truths: list[GroundTruth], tables: list[EmbeddingTable],
                      params: Params, count: int = 400) -> dict[str, Any]:
-    """Median and 90th-percentile absolute error of R over houses (the target: median <= 3 degrees)."""
+    """Median and 90th-percentile absolute error of R over houses (the target: median <= 3 degrees), and the
+    median by distance between the panoramas (parallax grows with it)."""
     rng = np.random.default_rng(params.seed + 17)
-    frames = [rotation_errors(module, truth, table, count // len(truths), params.networks.r_pair_distance_m, rng)
-              for truth, table in zip(truths, tables)]
-    errors = pd.concat(frames)["error_deg"]
+    frames = pd.concat([rotation_errors(module, truth, table, count // len(truths), params.networks.r_pair_distance_m,
+                                        rng) for truth, table in zip(truths, tables)])
+    errors = frames["error_deg"]
     return {"pairs": int(len(errors)), "median_error_deg": float(errors.median()),
-            "p90_error_deg": float(errors.quantile(0.9)), "within_10_deg": float((errors <= 10).mean())}
+            "p90_error_deg": float(errors.quantile(0.9)), "within_10_deg": float((errors <= 10).mean()),
+            "by_distance": error_by_distance(frames)}
 
 
 def reachability_auc(module: PairModule, labels: pd.DataFrame, tables: list[EmbeddingTable]) -> dict[str, Any]:
