@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import statistics
 import tempfile
 import time
 from pathlib import Path
@@ -16,15 +17,19 @@ from ptm.sweeps.spec import SweepSpec
 
 def bench_sweep(sweep: SweepSpec, experiment: ExperimentSpec, params: Params, data_dir: Path, paper: Paper,
                 trials: int) -> dict[str, Any]:
-    """The same `trials`-trial study on a fresh sqlite file with 1 worker, then with 2 (worker start-up included)."""
+    """The same `trials`-trial study on a fresh sqlite file with 1 worker, then with 2 (worker start-up included);
+    with the 1-worker study's median and longest trial, since a trial's cost follows its thresholds."""
     sweep = sweep.model_copy(update={"trials": trials})
-    seconds = {}
+    seconds, durations = {}, []
     with tempfile.TemporaryDirectory(prefix="ptm-bench-sweep-") as folder:
         for workers in (1, 2):
             storage = f"sqlite:///{Path(folder) / f'workers{workers}.db'}"
             start = time.perf_counter()
-            run_sweep(sweep, experiment, params, data_dir, paper, storage, workers)
+            study = run_sweep(sweep, experiment, params, data_dir, paper, storage, workers)
             seconds[workers] = time.perf_counter() - start
+            durations = durations or [trial.duration.total_seconds() for trial in study.trials]
     return {"study": sweep.name, "trials": trials, "components": params.components,
             "trial_seconds": round(seconds[1] / trials, 2), "seconds_1_worker": round(seconds[1], 2),
+            "trial_seconds_median": round(statistics.median(durations), 2),
+            "trial_seconds_max": round(max(durations), 2),
             "seconds_2_workers": round(seconds[2], 2), "speedup_2_workers": round(seconds[1] / seconds[2], 2)}
