@@ -223,7 +223,7 @@ def cmd_sweep(args: argparse.Namespace, params: Params) -> None:
 
     def run(parent: str | None):
         return run_sweep(sweep, experiment, params, args.data, paper, storage, args.workers, folder, parent,
-                         os.environ.get("MLFLOW_TRACKING_URI"))
+                         os.environ.get("MLFLOW_TRACKING_URI"), progress=not quiet())
 
     study = run(None) if args.no_mlflow else log_sweep(sweep, params, run)
     best = yaml.safe_load((folder / sweep.name / "best.yaml").read_text())

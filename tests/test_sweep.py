@@ -31,10 +31,15 @@ def _spec(tmp_path, trials, **changes):
     return load_sweep(path)
 
 
-def test_two_workers_share_one_sqlite_study_and_best_thresholds_round_trip(micro, micro_world, tmp_path):
+def test_two_workers_share_one_sqlite_study_and_best_thresholds_round_trip(micro, micro_world, tmp_path, capfd,
+                                                                          monkeypatch):
+    monkeypatch.delenv("PTM_NO_PROGRESS")
     sweep = _spec(tmp_path, 4)
     storage = f"sqlite:///{tmp_path / 'study.db'}"
-    study = run_sweep(sweep, TABLE1, micro, micro_world["root"], PAPER, storage, workers=2, out_dir=tmp_path)
+    study = run_sweep(sweep, TABLE1, micro, micro_world["root"], PAPER, storage, workers=2, out_dir=tmp_path,
+                      progress=True)
+    shown = capfd.readouterr().err
+    assert f"sweep {sweep.name}: 100%" in shown and "4/4 [" in shown  # the bar followed the workers' trials
     numbers = [trial.number for trial in study.trials]
     assert sorted(numbers) == list(range(4)) and counted(study) == 4  # every trial once, none lost or doubled
     states = optuna.trial.TrialState

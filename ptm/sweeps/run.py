@@ -18,13 +18,14 @@ import datetime
 import hashlib
 import json
 import multiprocessing
+import multiprocessing.connection
 import os
 import socket
 import threading
 import time
 import warnings
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import optuna
 import pandas as pd
@@ -36,6 +37,7 @@ from ptm.experiments.registry import run_experiment
 from ptm.experiments.spec import ExperimentSpec
 from ptm.io import write_bytes_atomic
 from ptm.parallel import limit_threads, threads_per_worker
+from ptm.progress import bar
 from ptm.sweeps.samplers import make_pruner, make_sampler
 from ptm.sweeps.spec import SweepSpec
 
@@ -162,7 +164,8 @@ class _Turn:
         return self.objective(trial)
 
 
-def take_trials(study: optuna.Study, objective: Any, total: int, lock: Any) -> int:
+def take_trials(study: optuna.Study, objective: Any, total: int, lock: Any,
+                after_trial: Callable[[], None] | None = None) -> int:
     """Run trials one at a time until the study has `total`, whoever runs them; the number this worker ran.
 
     Each check of what is owed and the start of the trial it allows happen under `lock`, so workers sharing
@@ -181,6 +184,8 @@ def take_trials(study: optuna.Study, objective: Any, total: int, lock: Any) -> i
             taken += 1
         finally:
             turn.release()
+        if after_trial is not None:
+            after_trial()
 
 
 def trial_spec(sweep: SweepSpec, experiment: ExperimentSpec, values: dict[str, float],
@@ -244,7 +249,8 @@ class Objective:
 
 
 def work(sweep: SweepSpec, experiment: ExperimentSpec, params: Params, data_dir: Path, paper: Paper, storage: str,
-         lock: Any, parent_run: str | None, tracking: str | None, threads: int | None = None) -> None:
+         lock: Any, parent_run: str | None, tracking: str | None, threads: int | None = None,
+         after_trial: Callable[[], None] | None = None) -> None:
     """One worker: open the houses once, then take trials of the shared study until it has its total
     (`take_trials` under this machine's `lock`), its math libraries capped at `threads`, so workers
     sharing the machine's cores do not oversubscribe them."""
@@ -258,35 +264,52 @@ def work(sweep: SweepSpec, experiment: ExperimentSpec, params: Params, data_dir:
     houses = scene_houses(data_dir, sweep.scenes)
     evaluations = {house: Evaluation(params, data_dir, [house]) for house in houses}
     try:
-        take_trials(study, Objective(sweep, experiment, evaluations, paper, parent_run), sweep.trials, lock)
+        take_trials(study, Objective(sweep, experiment, evaluations, paper, parent_run), sweep.trials, lock,
+                    after_trial)
     finally:
         for evaluation in evaluations.values():
             evaluation.close()
 
 
+def _run_workers(sweep: SweepSpec, experiment: ExperimentSpec, params: Params, data_dir: Path, paper: Paper,
+                 storage: str, workers: int, parent_run: str | None, tracking: str | None,
+                 tick: Callable[[], None]) -> None:
+    """`workers` processes of `work` sharing one lock, `tick` called every few seconds until all exit."""
+    context = multiprocessing.get_context("spawn")
+    lock, threads = context.Lock(), threads_per_worker(workers)
+    processes = [context.Process(target=work, args=(sweep, experiment, params, data_dir, paper, storage, lock,
+                                                    parent_run, tracking, threads)) for _ in range(workers)]
+    for process in processes:
+        process.start()
+    while alive := [process.sentinel for process in processes if process.is_alive()]:
+        multiprocessing.connection.wait(alive, timeout=2.0)
+        tick()
+    tick()
+    failed = [process.exitcode for process in processes if process.exitcode]
+    if failed:
+        raise RuntimeError(f"{sweep.name}: {len(failed)} worker(s) exited with {failed}; run again to resume")
+
+
 def run_sweep(sweep: SweepSpec, experiment: ExperimentSpec, params: Params, data_dir: Path, paper: Paper,
               storage: str, workers: int = 1, out_dir: Path | None = None, parent_run: str | None = None,
-              tracking: str | None = None) -> optuna.Study:
-    """Create or resume the study, run the trials still owed with `workers` processes, write best.yaml."""
+              tracking: str | None = None, progress: bool = False) -> optuna.Study:
+    """Create or resume the study, run the trials still owed with `workers` processes (a progress bar of the
+    study's finished trials when `progress`), write best.yaml."""
     study = optuna.create_study(study_name=study_name(sweep, params), storage=open_storage(storage, sweep),
                                 directions=sweep.directions, sampler=make_sampler(sweep), pruner=make_pruner(sweep),
                                 load_if_exists=True)
     reclaim_dead_workers(study, sweep.heartbeat.grace_s)
-    workers = min(max(1, workers), owed_now(study, sweep.trials))
-    if workers == 1:
-        work(sweep, experiment, params, data_dir, paper, storage, threading.Lock(), parent_run, tracking)
-    elif workers > 1:
-        context = multiprocessing.get_context("spawn")
-        lock, threads = context.Lock(), threads_per_worker(workers)
-        processes = [context.Process(target=work, args=(sweep, experiment, params, data_dir, paper, storage, lock,
-                                                        parent_run, tracking, threads)) for _ in range(workers)]
-        for process in processes:
-            process.start()
-        for process in processes:
-            process.join()
-        failed = [process.exitcode for process in processes if process.exitcode]
-        if failed:
-            raise RuntimeError(f"{sweep.name}: {len(failed)} worker(s) exited with {failed}; run again to resume")
+    owed, before = owed_now(study, sweep.trials), counted(study)
+    workers = min(max(1, workers), owed)
+    with bar(total=max(0, owed), desc=f"sweep {sweep.name}", unit="trial", progress=progress) as trials:
+        def advance() -> None:
+            trials.update(counted(study) - before - trials.n)
+
+        if workers == 1:
+            work(sweep, experiment, params, data_dir, paper, storage, threading.Lock(), parent_run, tracking,
+                 after_trial=advance)
+        elif workers > 1:
+            _run_workers(sweep, experiment, params, data_dir, paper, storage, workers, parent_run, tracking, advance)
     study = optuna.load_study(study_name=study_name(sweep, params), storage=open_storage(storage, sweep))
     if out_dir is not None:
         write_best(study, sweep, Path(out_dir) / sweep.name / "best.yaml")
