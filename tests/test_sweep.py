@@ -219,6 +219,14 @@ def test_a_worker_that_finishes_early_takes_the_next_trial_and_the_total_is_neve
     assert len(study.trials) == 6 and counted(study) == 6
 
 
+def test_a_lock_left_held_by_a_killed_worker_is_passed_by(monkeypatch):
+    monkeypatch.setattr(sweep_run, "LOCK_WAIT_S", 0.1)
+    study, lock = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0)), threading.Lock()
+    lock.acquire()  # its holder died between its check and its trial's start
+    assert take_trials(study, lambda trial: trial.suggest_float("x", 0, 1), 2, lock) == 2
+    assert counted(study) == 2
+
+
 def test_a_trial_taken_by_a_worker_killed_before_its_first_heartbeat_is_failed_and_retried(tmp_path):
     """Optuna calls a RUNNING trial stale only after a heartbeat; one taken by a worker killed before its first
     (a CI run killed one there) is failed and retried once it is older than the grace, and a live one is kept."""

@@ -44,6 +44,7 @@ from ptm.sweeps.spec import SweepSpec
 warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)  # heartbeats, retries, plots
 FINISHED = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED, optuna.trial.TrialState.FAIL)
 SCHEMA_ATTEMPTS = 3
+LOCK_WAIT_S = 60.0  # a check and a trial's start take well under a second; longer means the holder died
 
 
 def study_name(sweep: SweepSpec, params: Params) -> str:
@@ -150,8 +151,8 @@ def owed_now(study: optuna.Study, total: int) -> int:
 class _Turn:
     """The objective behind a lock held from the check of what is owed until its trial is RUNNING."""
 
-    def __init__(self, objective: Any, lock: Any) -> None:
-        self.objective, self.lock, self.held = objective, lock, True
+    def __init__(self, objective: Any, lock: Any, held: bool) -> None:
+        self.objective, self.lock, self.held = objective, lock, held
 
     def release(self) -> None:
         """Let the next worker check (once)."""
@@ -171,12 +172,13 @@ def take_trials(study: optuna.Study, objective: Any, total: int, lock: Any,
     Each check of what is owed and the start of the trial it allows happen under `lock`, so workers sharing
     the lock (one machine's) never start more than the total, and a worker that finishes early takes the
     next trial instead of idling while another works through a fixed share. Machines that share a storage
-    check without a common lock: two of them may start the last owed trial together.
+    check without a common lock: two of them may start the last owed trial together. A lock not released
+    within `LOCK_WAIT_S` (its holder was killed between its check and its trial's start) is passed by, at
+    the same risk.
     """
     taken = 0
     while True:
-        lock.acquire()
-        turn = _Turn(objective, lock)
+        turn = _Turn(objective, lock, lock.acquire(timeout=LOCK_WAIT_S))
         try:
             if owed_now(study, total) <= 0:
                 return taken
