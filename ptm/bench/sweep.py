@@ -27,7 +27,8 @@ def bench_sweep(sweep: SweepSpec, experiment: ExperimentSpec, params: Params, da
             start = time.perf_counter()
             study = run_sweep(sweep, experiment, params, data_dir, paper, storage, workers)
             seconds[workers] = time.perf_counter() - start
-            durations = durations or [trial.duration.total_seconds() for trial in study.trials]
+            if workers == 1:
+                durations = [trial.duration.total_seconds() for trial in study.trials]
     return {"study": sweep.name, "trials": trials, "components": params.components,
             "trial_seconds": round(seconds[1] / trials, 2), "seconds_1_worker": round(seconds[1], 2),
             "trial_seconds_median": round(statistics.median(durations), 2),

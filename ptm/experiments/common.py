@@ -90,8 +90,10 @@ def ptm_builder(context: HouseContext, shortcut: float, sparsify: float | None,
     """A PTM builder with the house's L and R and the params' elimination rule; given the `steps` it will
     be fed (a list from `context.steps`), it reads and fills their L and R matrices, shared by every build over them."""
     memory = context.params.memory
-    tables = context.pair_tables(steps) if steps is not None else None
-    shared = {"known_scores": tables.scores, "known_turns": tables.turns} if tables is not None else {}
+    shared = {}
+    if steps is not None:
+        tables = context.pair_tables(steps)
+        shared = {"known_scores": tables.scores, "known_turns": tables.turns}
     return PTMBuilder(context.reach(), context.rotation(), shortcut, sparsify, memory.min_gap, memory.elimination,
                       **shared)
 

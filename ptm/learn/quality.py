@@ -54,12 +54,12 @@ def rotation_quality(module: RotationModule, truths: list[GroundTruth], tables: 
     """Median and 90th-percentile absolute error of R over houses (the target: median <= 3 degrees), and the
     median by distance between the panoramas (parallax grows with it)."""
     rng = np.random.default_rng(params.seed + 17)
-    frames = pd.concat([rotation_errors(module, truth, table, count // len(truths), params.networks.r_pair_distance_m,
+    pairs = pd.concat([rotation_errors(module, truth, table, count // len(truths), params.networks.r_pair_distance_m,
                                         rng) for truth, table in zip(truths, tables)])
-    errors = frames["error_deg"]
+    errors = pairs["error_deg"]
     return {"pairs": int(len(errors)), "median_error_deg": float(errors.median()),
             "p90_error_deg": float(errors.quantile(0.9)), "within_10_deg": float((errors <= 10).mean()),
-            "by_distance": error_by_distance(frames)}
+            "by_distance": error_by_distance(pairs)}
 
 
 def reachability_auc(module: PairModule, labels: pd.DataFrame, tables: list[EmbeddingTable]) -> dict[str, Any]:

@@ -42,12 +42,12 @@ Map sizes and coverage come from measurement, not from this docstring: `ptm eval
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Callable
 
 import networkx as nx
 import numpy as np
 
-from ptm.data.observations import Step
+from ptm.data.observations import Observation, Step
 from ptm.memory.graph import TopoMap
 from ptm.models.components import Reachability, Rotation
 from ptm.sim.geometry import Pose
@@ -170,25 +170,22 @@ class PTMBuilder:
 
     def _scores(self, vertex: int, others: list[int] | np.ndarray) -> np.ndarray:
         """L(O_vertex, O_k) for each k, asking L only for pairs not already known."""
-        others = np.asarray(others, dtype=np.int64)
-        row = self.known_scores[vertex]
-        known = row[others]
-        missing = np.isnan(known)
-        if missing.any():
-            observations = self.topo.observations
-            asked = others[missing]
-            row[asked] = self.reach.scores(observations[vertex], [observations[k] for k in asked.tolist()])
-            known = row[others]
-        return known
+        return self._remembered(self.known_scores, vertex, others, self.reach.scores)
 
     def _turns(self, vertex: int, others: list[int]) -> np.ndarray:
         """R(O_vertex, O_k) for each k, asking R only for pairs not already known."""
+        return self._remembered(self.known_turns, vertex, others, lambda query, candidates: self.rotation.rotations(
+            [(query, candidate) for candidate in candidates]))
+
+    def _remembered(self, known: np.ndarray, vertex: int, others: list[int] | np.ndarray,
+                    ask: Callable[[Observation, list[Observation]], Any]) -> np.ndarray:
+        """Row `vertex` of `known` at `others`, filled first by `ask(O_vertex, [O_k ...])` where still NaN."""
         others = np.asarray(others, dtype=np.int64)
-        row = self.known_turns[vertex]
+        row = known[vertex]
         asked = others[np.isnan(row[others])]
         if len(asked):
             observations = self.topo.observations
-            row[asked] = self.rotation.rotations([(observations[vertex], observations[k]) for k in asked.tolist()])
+            row[asked] = ask(observations[vertex], [observations[k] for k in asked.tolist()])
         return row[others]
 
     def _maybe_remove(self, vertex: int) -> bool:
