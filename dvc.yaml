@@ -466,6 +466,7 @@ stages:
         - components
         - training.encoder
         - training.c_budget_steps
+        - training.c_actions
         - training.table5_pairs_per_house
         - profiles.micro.training
         - profiles.tiny.training

@@ -117,6 +117,7 @@ training:
   c_max_distance_m: 5.0
   c_gamma: 0.95
   c_entropy: 0.01
+  c_actions: sample               # C acts by drawing from its softmax (seeded per episode); `argmax`: greedy
   l_pretrain_samples: 200000      # our choice (the paper had 1M labelled pairs): L first learns the oracle L's curve on
                                   #   free lattice pairs, then C's own rollouts (data/calibration's fitted curve)
   l_target_headings: 4            # each label 4 more times with the target turned at random: C need only come near it

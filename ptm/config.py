@@ -210,6 +210,9 @@ class TrainingParams(_Strict):
     c_max_distance_m: float = Field(gt=0.0, description="start and target lie at most this far apart")
     c_gamma: float = Field(gt=0.0, le=1.0)
     c_entropy: float = Field(ge=0.0)
+    c_actions: Literal["sample", "argmax"] = Field(
+        description="how a learned C (and SPTM's locomotion network) acts wherever it runs (navigation, Table 5, "
+                    "L's labels): an action drawn from its softmax, as actor-critic trained it, or the most probable")
     l_label_pairs: int = Field(ge=8, description="pairs rolled out with the trained C to label L")
     l_pretrain_samples: int = Field(ge=0, description="pairs labelled by the oracle L's curve that L learns "
                                                        "from before C's own labels (0: none)")

@@ -216,6 +216,24 @@ def test_pairs_out_of_the_budgets_reach_fail_without_stepping(micro_learned, mic
     assert (within[within["straight_m"] > micro_learned.nav.success_radius_m]["steps"] > 0).all()
 
 
+def test_rollouts_draw_c_actions_reproducibly_or_take_the_argmax(micro_learned, micro_trained):
+    root = micro_trained["root"]
+    names, houses = _control_houses(micro_learned, root, "train")
+    truths = _truths(micro_learned, root, names)
+    pairs = draw_pairs(micro_learned, houses, names, 40, 2.0, salt=13)
+    policy = load_weights(weights_path(root, "c"), "c", PairModule)
+    greedy_params = micro_learned.model_copy(update={"training": micro_learned.training.model_copy(
+        update={"c_actions": "argmax"})})
+    assert micro_learned.training.c_actions == "sample"
+
+    def steps(params) -> list[int]:
+        return run_pairs(params, houses, truths, policy, pairs, 12, True, progress=False)["steps"].tolist()
+
+    sampled = steps(micro_learned)
+    assert steps(micro_learned) == sampled  # seeded: the same draws again
+    assert steps(greedy_params) == steps(greedy_params) != sampled
+
+
 def test_l_pretraining_pairs_carry_the_oracle_curve(micro_learned, micro_trained):
     root = micro_trained["root"]
     truth = _truths(micro_learned, root, split_houses(root, "train"))[0]

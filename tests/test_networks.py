@@ -70,3 +70,30 @@ def test_folded_heads_act_as_the_torch_modules_do():
                                        torch.from_numpy(b.embedding[:1].astype(np.float32)), torch.tensor([round_index]))
             centre = int(candidates[int(logits.argmax())])
         assert np.isclose(np.cos(estimate), np.cos(2 * np.pi * centre / 16))
+
+
+def test_a_sampling_controller_draws_from_its_softmax_seeded_by_the_episode_start():
+    from ptm.models.learned import LearnedController
+
+    torch.manual_seed(0)
+    controller = PairModule("c", views=4, embedding=16, hidden=32, outputs=4, pose=True).eval()
+    now, target = _observations(2, bins=16, dim=16, seed=5)
+    views = torch.from_numpy(np.concatenate([now.embedding[[0, 12, 8, 4]], target.embedding[[0, 12, 8, 4]]])
+                             .astype(np.float32)).unsqueeze(0)
+    with torch.no_grad():
+        probabilities = torch.softmax(controller(views, torch.zeros(1, 3))[0, :3].double(), 0).numpy()
+    sampling = LearnedController(controller, sampled=True, seed=3)
+
+    def episode(start: Pose, steps: int = 3000) -> np.ndarray:
+        sampling.reset()
+        first = Observation(None, start, now.embedding)
+        return np.array([int(sampling.act(first, target, None)) for _ in range(steps)])
+
+    drawn = episode(Pose(1.0, 2.0, 0.5))
+    frequencies = np.bincount(drawn, minlength=3) / len(drawn)
+    assert np.abs(frequencies - probabilities).max() < 0.03, (frequencies, probabilities)
+    assert (frequencies > 0).sum() >= 2  # not the argmax every time
+    assert (episode(Pose(1.0, 2.0, 0.5)) == drawn).all()  # the same start draws the same actions
+    assert (episode(Pose(1.5, 2.0, 0.5)) != drawn).any()  # another start, other draws
+    greedy = LearnedController(controller)
+    assert {int(greedy.act(now, target, None)) for _ in range(20)} == {int(probabilities.argmax())}

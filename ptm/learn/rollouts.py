@@ -1,8 +1,9 @@
 """Many local-control tasks run side by side with one network: L's labels (section 4.1.2) and Table 5.
 
 Pairs are (start, target) frames of exploration sequences drawn as for the oracle's calibration
-(`ptm.models.calibration.sample_pairs`); the hint is the noisy odometry composed between them. C acts
-greedily (the highest-probability action, as the paper executes it) for at most `budget` steps.
+(`ptm.models.calibration.sample_pairs`); the hint is the noisy odometry composed between them. C acts as
+`training.c_actions` says (drawn from its softmax, seeded per batch of pairs, or the most probable action),
+as it does in navigation, for at most `budget` steps.
 """
 
 from __future__ import annotations
@@ -65,7 +66,7 @@ def run_pairs(params: Params, houses: list[ControlHouse], truths: list[GroundTru
     the accumulated motion noise is failed without stepping: no sequence of actions reaches it.
     """
     policy.eval()
-    bins = houses[0].table.bins
+    bins, sampled = houses[0].table.bins, params.training.c_actions == "sample"
     rows_out = []
     bar = tqdm(total=len(pairs), desc=desc, disable=not progress)
     for first in range(0, len(pairs), batch):
@@ -90,12 +91,15 @@ def run_pairs(params: Params, houses: list[ControlHouse], truths: list[GroundTru
                     + 3.0 * params.motion.actuation_sigma_xy_m * budget ** 0.5)
         active = [not info["reached"] and info["straight_m"] <= farthest for info in infos]
         state = np.stack(observations)
+        draws = torch.Generator().manual_seed(params.seed * 1_000_003 + first)
         for _ in range(budget):
             if not any(active):
                 break
             with torch.no_grad():
                 views, hint = split_observation(torch.from_numpy(state), policy.hparams.views)
-                actions = policy(views, hint)[:, :3].argmax(1).tolist()
+                logits = policy(views, hint)[:, :3]
+                actions = (torch.multinomial(torch.softmax(logits, 1), 1, generator=draws)[:, 0] if sampled
+                           else logits.argmax(1)).tolist()
             for index, env in enumerate(envs):
                 if not active[index]:
                     continue

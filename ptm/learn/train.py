@@ -317,7 +317,7 @@ def train_reachability(params: Params, data_dir: Path) -> dict[str, Any]:
     labelling = {"c_sha256": sha256_file(weights_path(data_dir, "c")),
                  "params": {"seed": params.seed, "pairs": params.training.l_label_pairs,
                             "far_fraction": params.training.l_far_fraction,
-                            "budget_steps": params.training.c_budget_steps,
+                            "budget_steps": params.training.c_budget_steps, "c_actions": params.training.c_actions,
                             "max_distance_m": params.oracle.calibration_max_distance_m,
                             "max_gap_steps": params.oracle.calibration_max_gap_steps,
                             "success_radius_m": params.nav.success_radius_m, "motion": params.motion.model_dump()}}

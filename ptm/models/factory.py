@@ -118,7 +118,8 @@ class LearnedComponents:
         """C (PTM), C trained without delta p (`hint=False`) or SPTM's locomotion network."""
         from ptm.models.learned import LearnedController
 
-        return LearnedController(self.nets["sptm_locomotion" if sptm else ("c" if hint else "c_nohint")])
+        return LearnedController(self.nets["sptm_locomotion" if sptm else ("c" if hint else "c_nohint")],
+                                 self.params.training.c_actions == "sample", self.params.seed)
 
 
 def make_components(params: Params, data_dir: Path) -> OracleComponents | LearnedComponents:

@@ -20,7 +20,7 @@ from ptm.learn.modules import PairModule, RotationModule
 from ptm.learn.samples import round_offsets
 from ptm.models.components import PoseHint
 from ptm.models.networks import FoldedHead
-from ptm.sim.geometry import wrap_angle
+from ptm.sim.geometry import Pose, wrap_angle
 from ptm.sim.motion import Action
 
 
@@ -105,24 +105,39 @@ class LearnedRotation:
 
 
 class LearnedController:
-    """C (with or without the pose hint) or SPTM's locomotion network: the most probable action."""
+    """C (with or without the pose hint) or SPTM's locomotion network.
 
-    def __init__(self, module: PairModule) -> None:
+    With `sampled`, each action is drawn from the policy's softmax, as actor-critic trained it; otherwise
+    it is the most probable one. An episode's draws are seeded by `seed` and the episode's first pose, so
+    they do not depend on which episodes ran before it in the same process.
+    """
+
+    def __init__(self, module: PairModule, sampled: bool = False, seed: int = 0) -> None:
         self.module = module.eval()
         self.head = FoldedHead(module.head.first, module.head.rest)
         self.uses_hint = module.hparams.network == "c"
+        self.sampled, self.seed = sampled, seed
         self._indices: np.ndarray | None = None
+        self._rng: np.random.Generator | None = None
 
     def reset(self) -> None:
-        """Nothing is kept between steps."""
+        """A new episode: its draws are seeded by its first pose."""
+        self._rng = None
+
+    def _draw(self, logits: np.ndarray, pose: Pose) -> int:
+        if self._rng is None:
+            start = (round(value * 1000) % 2**32 for value in (pose.x, pose.y, pose.theta))  # mm, mrad
+            self._rng = np.random.default_rng([self.seed, *start])
+        weights = np.exp(logits - logits.max())
+        return int(self._rng.choice(len(weights), p=weights / weights.sum()))
 
     def act(self, current: Observation, target: Observation, hint: PoseHint | None) -> Action:
-        """argmax of the policy."""
+        """An action drawn from the policy (`sampled`) or its most probable one."""
         rows = [_embedding(current), _embedding(target)]
         if self._indices is None:
             self._indices = view_indices(self.module, len(rows[0]))
         parts = [np.concatenate([row[self._indices] for row in rows]).astype(np.float32).ravel()]
         if self.module.hparams.pose:
             parts.append(hint_vector(hint if self.uses_hint else None))
-        logits = self.head(np.concatenate(parts)[None, :])
-        return Action(int(logits[0, :3].argmax()))
+        logits = self.head(np.concatenate(parts)[None, :])[0, :3].astype(np.float64)
+        return Action(self._draw(logits, current.true_pose) if self.sampled else int(logits.argmax()))
