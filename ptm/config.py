@@ -227,6 +227,11 @@ class TrainingParams(_Strict):
     num_nodes: int = Field(ge=1)
     precision: str = Field(description="Lightning precision: 32-true, 16-mixed, bf16-mixed")
 
+    @property
+    def samples_actions(self) -> bool:
+        """Whether a learned C draws its actions from its softmax (`c_actions: sample`)."""
+        return self.c_actions == "sample"
+
 
 class Thresholds(_Strict):
     """theta_shortcut, theta_sparsify and theta_reach where a table does not vary them (in L's units)."""

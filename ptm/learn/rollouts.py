@@ -66,7 +66,7 @@ def run_pairs(params: Params, houses: list[ControlHouse], truths: list[GroundTru
     the accumulated motion noise is failed without stepping: no sequence of actions reaches it.
     """
     policy.eval()
-    bins, sampled = houses[0].table.bins, params.training.c_actions == "sample"
+    bins, sampled = houses[0].table.bins, params.training.samples_actions
     rows_out = []
     bar = tqdm(total=len(pairs), desc=desc, disable=not progress)
     for first in range(0, len(pairs), batch):

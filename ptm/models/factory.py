@@ -119,7 +119,7 @@ class LearnedComponents:
         from ptm.models.learned import LearnedController
 
         return LearnedController(self.nets["sptm_locomotion" if sptm else ("c" if hint else "c_nohint")],
-                                 self.params.training.c_actions == "sample", self.params.seed)
+                                 self.params.training.samples_actions, self.params.seed)
 
 
 def make_components(params: Params, data_dir: Path) -> OracleComponents | LearnedComponents:
