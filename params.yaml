@@ -38,6 +38,7 @@ motion:
   odometry_sigma_xy_m: 0.03
   odometry_sigma_theta_deg: 3.0
   collision_substep_m: 0.05
+  contact: slide                  # our choice: a blocked sub-step keeps its free axis (stop: halt at contact)
 
 camera:
   pano_height: 64                 # paper: 128 x 342; tiny keeps the 3:8 aspect at half size

@@ -88,6 +88,8 @@ class MotionParams(_Strict):
     odometry_sigma_xy_m: float = Field(ge=0.0)
     odometry_sigma_theta_deg: float = Field(ge=0.0)
     collision_substep_m: float = Field(gt=0.0, le=0.25)
+    contact: Literal["stop", "slide"] = Field(
+        description="at contact forward motion stops, or slides along the blocking axis (habitat-sim's default)")
 
 
 class CameraParams(_Strict):

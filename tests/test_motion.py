@@ -68,3 +68,31 @@ def test_collisions_stop_the_agent_at_a_wall(micro, micro_world):
             assert pose.x - micro.world.agent_radius_m >= wall_x - 1e-6
         assert collided
         assert pose.x - micro.world.agent_radius_m < wall_x + micro.motion.collision_substep_m + 0.1
+
+
+@pytest.mark.parametrize("contact", ["slide", "stop"])
+def test_a_wall_met_at_an_angle_is_slid_along_or_stops_the_agent(micro, micro_world, contact):
+    spec, grid = load_house(micro_world["envs"], micro_world["houses"][0])
+    quiet = micro.motion.model_copy(update={"actuation_sigma_xy_m": 0.0, "actuation_sigma_theta_deg": 0.0,
+                                            "odometry_sigma_xy_m": 0.0, "contact": contact})
+    with Scene(spec, micro_world["envs"], micro.world.agent_radius_m, micro.world.agent_height_m) as scene:
+        x0, y0, x1, y1 = spec["rooms"][0]["rect"]
+        wall_x = x0 + micro.world.wall_thickness_m / 2
+        # Along the west wall, a stretch of 1 m free of doors and furniture for a cylinder touching the wall.
+        touching = wall_x + micro.world.agent_radius_m + 0.01
+        y = next(y for y in np.linspace(y0 + 0.4, y1 - 1.4, 25)
+                 if all(not scene.collides(touching, y + d) for d in np.linspace(0.0, 1.0, 21)))
+        pose = Pose(touching, y, math.radians(150.0))
+        model = MotionModel(quiet, np.random.default_rng(4))
+        results = []
+        for _ in range(4):
+            results.append(model.step(pose, Action.FORWARD, scene.collides))
+            pose = results[-1].pose
+        assert all(result.collided for result in results)
+        assert not scene.collides(pose.x, pose.y)
+        assert pose.x - micro.world.agent_radius_m >= wall_x - 1e-6
+        if contact == "slide":
+            assert pose.y - y == pytest.approx(4 * micro.motion.forward_m * math.sin(math.radians(150.0)), abs=0.06)
+            assert abs(results[-1].odometry.y) > 0.05
+        else:
+            assert abs(pose.y - y) < 0.02

@@ -1,8 +1,11 @@
 """Section 3's motion: forward 0.25 m, turn 15 degrees, Gaussian actuation noise, noisy odometry.
 
 The executed motion is the commanded one plus N(0, sigma) on x, y and theta (in the agent's frame);
-forward motion advances in sub-steps and stops at the last one where the agent's cylinder touches
-nothing. The odometry reading is the true pose change plus independent N(0, sigma) noise.
+forward motion advances in sub-steps. A sub-step that would make the agent's cylinder touch something
+either stops the motion there (`motion.contact: stop`) or keeps the part of it along one world axis
+that stays free, larger part first (`slide`): the agent glides along a wall it meets at an angle, as
+habitat-sim's agents do and Gibson's physical robots roughly do. The odometry reading is the true
+pose change plus independent N(0, sigma) noise.
 """
 
 from __future__ import annotations
@@ -56,19 +59,32 @@ class MotionModel:
         command = self.commanded(action)
         noise = self._noise(self.params.actuation_sigma_xy_m, self.params.actuation_sigma_theta_deg)
         target = pose.compose(Pose(command.x + noise[0], command.y + noise[1], command.theta + noise[2]))
-        distance = pose.distance(target)
-        substeps = max(1, math.ceil(distance / self.params.collision_substep_m))
-        reached, collided = pose, False
-        for index in range(1, substeps + 1):
-            fraction = index / substeps
-            x = pose.x + (target.x - pose.x) * fraction
-            y = pose.y + (target.y - pose.y) * fraction
-            if distance > 1e-9 and collides(x, y):
-                collided = True
-                break
-            reached = Pose(x, y, pose.theta)
-        final = Pose(reached.x, reached.y, target.theta)
+        x, y, collided = self._translate(pose, target, collides)
+        final = Pose(x, y, target.theta)
         true_delta = final.relative_to(pose)
         reading = self._noise(self.params.odometry_sigma_xy_m, self.params.odometry_sigma_theta_deg)
         odometry = Pose(true_delta.x + reading[0], true_delta.y + reading[1], wrap_angle(true_delta.theta + reading[2]))
         return StepResult(final, odometry, collided)
+
+    def _translate(self, pose: Pose, target: Pose, collides: Callable[[float, float], bool]
+                   ) -> tuple[float, float, bool]:
+        """Where the agent's centre ends moving from `pose` towards `target`, and whether it met anything."""
+        distance = pose.distance(target)
+        if distance <= 1e-9:
+            return pose.x, pose.y, False
+        substeps = max(1, math.ceil(distance / self.params.collision_substep_m))
+        dx, dy = (target.x - pose.x) / substeps, (target.y - pose.y) / substeps
+        along_axes = ((dx, 0.0), (0.0, dy)) if abs(dx) >= abs(dy) else ((0.0, dy), (dx, 0.0))
+        x, y, collided = pose.x, pose.y, False
+        for _ in range(substeps):
+            if not collides(x + dx, y + dy):
+                x, y = x + dx, y + dy
+                continue
+            collided = True
+            if self.params.contact == "stop":
+                break
+            free = next(((ax, ay) for ax, ay in along_axes if (ax or ay) and not collides(x + ax, y + ay)), None)
+            if free is None:
+                break
+            x, y = x + free[0], y + free[1]
+        return x, y, collided
