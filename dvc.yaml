@@ -113,6 +113,7 @@ stages:
       - ptm/data/ground_truth.py
       - ptm/models/calibration.py
       - ptm/models/oracles.py
+      - ptm/sim/motion.py
     params:
       - profile
       - seed
@@ -211,6 +212,7 @@ stages:
       - data/embeddings
       - ptm/learn
       - ptm/models/networks.py
+      - ptm/sim/motion.py
     params:
       - profile
       - seed
@@ -250,6 +252,7 @@ stages:
       - data/embeddings
       - ptm/learn
       - ptm/models/networks.py
+      - ptm/sim/motion.py
     params:
       - profile
       - seed
@@ -292,6 +295,7 @@ stages:
       - ptm/learn
       - ptm/models/calibration.py
       - ptm/models/networks.py
+      - ptm/sim/motion.py
     params:
       - profile
       - seed
@@ -460,6 +464,7 @@ stages:
         - ptm/learn
         - ptm/tracking
         - ptm/viz
+        - ptm/sim/motion.py
       params: &evaluation_params
         - profile
         - seed
@@ -538,6 +543,7 @@ stages:
       - ptm/models
       - ptm/nav
       - ptm/learn
+      - ptm/sim/motion.py
     params: *evaluation_params
     outs:
       - sweeps/pipeline/best.yaml:
@@ -577,6 +583,7 @@ stages:
         - ptm/nav
         - ptm/learn
         - ptm/tracking
+        - ptm/sim/motion.py
       params: *evaluation_params
       metrics:
         - metrics/${key}.json:

@@ -72,7 +72,7 @@ class MotionModel:
         distance = pose.distance(target)
         if distance <= 1e-9:
             return pose.x, pose.y, False
-        substeps = max(1, math.ceil(distance / self.params.collision_substep_m))
+        substeps = math.ceil(distance / self.params.collision_substep_m)
         dx, dy = (target.x - pose.x) / substeps, (target.y - pose.y) / substeps
         along_axes = ((dx, 0.0), (0.0, dy)) if abs(dx) >= abs(dy) else ((0.0, dy), (dx, 0.0))
         x, y, collided = pose.x, pose.y, False
