@@ -112,7 +112,7 @@ training:
   c_warm_start_samples: 20000     # warm start of C from the expert's actions (reported)
   c_warm_start_epochs: 4
   c_envs: 32
-  c_updates: 300
+  c_updates: 900                  # actor-critic updates: Table 5's C at 3 m 18 % after 300, 28 % after 900
   c_rollout_steps: 10
   c_budget_steps: 30              # (paper) Table 5: 30 steps
   c_max_distance_m: 5.0
