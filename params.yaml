@@ -132,10 +132,10 @@ training:
   precision: 32-true
 
 thresholds:                       # theta where a table does not vary it (the paper does not say), per component kind:
-  oracle:                         #   the fitted oracle L is flat near 1, so its thresholds sit close to 1:
-    shortcut: 0.999               #   0.4 m under tiny's fit (data/calibration/oracle_l.json)
-    sparsify: 0.997               #   0.85 m
-    reach: 0.9985                 #   0.55 m
+  oracle:                         #   as distances: theta = the fitted oracle L at that straight-line distance (its curve
+    shortcut_m: 0.4               #   is flat near 1, so the values sit close to 1 and move with every refit;
+    sparsify_m: 0.85              #   data/calibration/oracle_l.json has the curve)
+    reach_m: 0.55
   learned:                        # the learned L: the paper's own values (Table 2's strictest theta_shortcut,
     shortcut: 0.95                #   Table 1's best theta_sparsify; theta_reach is not given)
     sparsify: 0.9

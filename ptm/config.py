@@ -243,10 +243,19 @@ class Thresholds(_Strict):
     reach: float = Field(gt=0.0, lt=1.0, description="theta_reach")
 
 
+class RadiusThresholds(_Strict):
+    """The oracle's thresholds as distances: each becomes the fitted oracle L's value at that straight-line
+    distance (`HouseContext.thresholds`), so a refit of the curve keeps what they mean."""
+
+    shortcut_m: float = Field(gt=0.0, description="theta_shortcut: L at this distance")
+    sparsify_m: float = Field(gt=0.0, description="theta_sparsify: L at this distance")
+    reach_m: float = Field(gt=0.0, description="theta_reach: L at this distance")
+
+
 class ThresholdParams(_Strict):
     """One set of thresholds per component kind: an L's probabilities mean different distances."""
 
-    oracle: Thresholds
+    oracle: RadiusThresholds
     learned: Thresholds
 
 
@@ -304,11 +313,6 @@ class Params(_Strict):
     thresholds: ThresholdParams
     memory: MemoryParams
     nav: NavParams
-
-    @property
-    def theta(self) -> Thresholds:
-        """The thresholds of the selected components."""
-        return getattr(self.thresholds, self.components)
 
     def section_hash(self, *names: str) -> str:
         """A short, stable hash of the named sections (all when none are named)."""

@@ -131,14 +131,14 @@ def micro_episodes(micro, micro_context):
 
 def test_ptm_navigation_needs_a_path_in_the_map(micro, micro_context, micro_episodes):
     context, nav = micro_context, micro.nav
-    memory = micro.memory
-    topo = PTMBuilder(context.oracle_reach(), context.oracle_rotation(), micro.theta.shortcut,
-                      micro.theta.sparsify, memory.min_gap, memory.elimination).build(context.steps(0))
+    memory, theta = micro.memory, context.thresholds
+    topo = PTMBuilder(context.oracle_reach(), context.oracle_rotation(), theta.shortcut,
+                      theta.sparsify, memory.min_gap, memory.elimination).build(context.steps(0))
     assert nx.is_connected(topo.graph) and len(topo) < 300 / 3
     rows = {}
     for name, shown in (("full", topo), ("edgeless", _edgeless(topo))):
         navigator = PTMNavigator(shown, context.oracle_reach(), context.oracle_rotation(),
-                                 context.oracle_controller(), micro.theta.reach, nav.weight)
+                                 context.oracle_controller(), theta.reach, nav.weight)
         rows[name] = _run_all(navigator, context, context.world(7), micro_episodes, nav.step_budget,
                               nav.success_radius_m)
     full, edgeless = rows["full"], rows["edgeless"]

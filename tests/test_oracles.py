@@ -94,3 +94,35 @@ def test_the_oracle_l_reads_a_kept_candidate_tuple_only_for_that_very_tuple(micr
         assert not np.array_equal(fresh.scores(query, list(first)), fresh.scores(query, list(second)))
     finally:
         context.close()
+
+
+def test_the_oracles_default_thresholds_keep_their_distances_when_the_curve_is_refit(micro, micro_world):
+    """thresholds.oracle are radii: each curve turns them into its own L values, which fall at those radii."""
+    radii = micro.thresholds.oracle
+    kept = {}
+    for curve in (LCurve(1.0, 3.3, 0.43, 1.3), LCurve(1.0, 3.6, 0.41, 0.87)):
+        context = HouseContext.open(micro, micro_world["root"], micro_world["houses"][-1], with_pixels=False,
+                                    curves=(curve, curve))
+        try:
+            theta = context.thresholds
+        finally:
+            context.close()
+        for name in ("shortcut", "sparsify", "reach"):
+            assert curve.radius(getattr(theta, name)) == pytest.approx(getattr(radii, f"{name}_m"), abs=1e-6)
+        assert theta.shortcut > theta.reach > theta.sparsify  # nearer means likelier
+        kept[curve] = theta
+    first, second = kept.values()
+    assert first.shortcut != pytest.approx(second.shortcut, abs=1e-6)  # one radius, two L values
+
+
+def test_an_oracle_radius_where_the_curve_is_still_1_is_a_clear_error(micro, micro_world):
+    steep = LCurve(1.0, 3.0, 0.01, 1.0)  # L rounds to exactly 1 well inside 3 m
+    near = micro.model_copy(update={"thresholds": micro.thresholds.model_copy(update={
+        "oracle": micro.thresholds.oracle.model_copy(update={"shortcut_m": 0.2})})})
+    context = HouseContext.open(near, micro_world["root"], micro_world["houses"][-1], with_pixels=False,
+                                curves=(steep, steep))
+    try:
+        with pytest.raises(ValueError, match=r"thresholds.oracle.shortcut_m: .* is 1 at 0.2 m"):
+            context.thresholds
+    finally:
+        context.close()

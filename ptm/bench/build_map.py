@@ -35,7 +35,7 @@ def bench_build_map(params: Params, steps: int) -> dict[str, Any]:
                                     components=OracleComponents(params))
         try:
             sequence = context.steps(0)
-            theta = params.thresholds.oracle
+            theta = context.thresholds
             started = time.perf_counter()
             ptm = ptm_builder(context, theta.shortcut, theta.sparsify).build(sequence)
             ptm_seconds = time.perf_counter() - started

@@ -20,7 +20,7 @@ from typing import Any, Callable, Iterator
 import numpy as np
 from tqdm import tqdm
 
-from ptm.config import Params
+from ptm.config import Params, Thresholds
 from ptm.data.observations import Step
 from ptm.experiments.context import HouseContext
 from ptm.experiments.spec import MethodSpec
@@ -48,12 +48,13 @@ def scene_houses(data_dir: Path, scenes: str | list[str]) -> list[str]:
     return list(scenes)
 
 
-def method_thresholds(params: Params, method: MethodSpec) -> tuple[float, float | None]:
-    """(theta_shortcut, theta_sparsify or None when unsparsified) of a PTM method; params fill what it leaves out."""
-    shortcut = method.shortcut if method.shortcut is not None else params.theta.shortcut
+def method_thresholds(defaults: Thresholds, method: MethodSpec) -> tuple[float, float | None]:
+    """(theta_shortcut, theta_sparsify or None when unsparsified) of a PTM method; `defaults` (the house
+    context's `thresholds`) fill what it leaves out."""
+    shortcut = method.shortcut if method.shortcut is not None else defaults.shortcut
     if method.unsparsified:
         return shortcut, None
-    return shortcut, method.sparsify if method.sparsify is not None else params.theta.sparsify
+    return shortcut, method.sparsify if method.sparsify is not None else defaults.sparsify
 
 
 def method_maps(context: HouseContext, steps: list[Step], methods: list[MethodSpec],
@@ -64,12 +65,12 @@ def method_maps(context: HouseContext, steps: list[Step], methods: list[MethodSp
     lowest theta_shortcut (the others are that map less its weaker shortcuts: `raised_shortcut_threshold`).
     """
     builds: dict[tuple[float, float | None], dict[int, TopoMap]] = {}
-    lowest = (min((method_thresholds(context.params, method)[0] for method in methods
+    lowest = (min((method_thresholds(context.thresholds, method)[0] for method in methods
                    if method.builder == "ptm" and method.unsparsified), default=0.0), None)
     maps = {}
     for method in methods:
         if method.builder == "ptm":
-            thresholds = method_thresholds(context.params, method)
+            thresholds = method_thresholds(context.thresholds, method)
             if thresholds not in builds:
                 if method.unsparsified and thresholds != lowest:
                     if lowest not in builds:
@@ -218,7 +219,7 @@ class Evaluation:
         """Section 4.3's agent on `topo` (theta_reach: `reach`, else the params')."""
         nav = self.params.nav
         return PTMNavigator(topo, context.reach(), context.rotation(), context.controller(),
-                            self.params.theta.reach if reach is None else reach, nav.weight, nav.mix, nav.fall_steps)
+                            context.thresholds.reach if reach is None else reach, nav.weight, nav.mix, nav.fall_steps)
 
     def sptm_navigator(self, context: HouseContext, topo: TopoMap) -> SPTMNavigator:
         """SPTM's agent on `topo` with SPTM's L and C."""

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from ptm.config import Params
+from ptm.config import Params, Thresholds
 from ptm.data.ground_truth import GroundTruth
 from ptm.data.lattice import build_lattice
 from ptm.data.truth import load_truth
@@ -81,6 +81,20 @@ class HouseContext:
         if components.kind == "learned":
             context.observer = components.observer(context)
         return context
+
+    @property
+    def thresholds(self) -> Thresholds:
+        """theta_shortcut, theta_sparsify and theta_reach where a method leaves them out: the learned L's as
+        params give them, the oracle's radii read off its fitted curve."""
+        if self.components.kind == "learned":
+            return self.params.thresholds.learned
+        radii, curve = self.params.thresholds.oracle, self.curves[0]
+        values = {name: curve.at(getattr(radii, f"{name}_m")) for name in ("shortcut", "sparsify", "reach")}
+        at_one = [name for name, value in values.items() if value >= 1.0]
+        if at_one:
+            raise ValueError(f"thresholds.oracle.{at_one[0]}_m: the oracle L curve is 1 at "
+                             f"{getattr(radii, f'{at_one[0]}_m')} m (expected a radius where it falls below 1)")
+        return Thresholds(**values)
 
     def observe(self, pose: Pose) -> Observation:
         """What the agent sees at `pose` (as the components need it)."""

@@ -29,10 +29,9 @@ def curve_marks(longest: int, marks: int, lengths: list[int]) -> list[int]:
 def house_sizes(evaluation: Evaluation, context: HouseContext, spec: ExperimentSpec, marks: list[int],
                 strides: dict[str, int]) -> list[dict]:
     """One house's map sizes and coverages at every mark, per sequence and method."""
-    params = evaluation.params
     rows = []
     for sequence, steps in evaluation.sequences(context):
-        builders = {method.id: ptm_builder(context, *method_thresholds(params, method), steps)
+        builders = {method.id: ptm_builder(context, *method_thresholds(context.thresholds, method), steps)
                     for method in spec.methods if method.builder == "ptm"}
         for index, step in enumerate(steps[: marks[-1]], start=1):
             for builder in builders.values():

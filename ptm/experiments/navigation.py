@@ -28,13 +28,13 @@ def episode_rows(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int
 def house_episodes(evaluation: Evaluation, context: HouseContext, spec: ExperimentSpec,
                    lengths: list[int]) -> list[dict]:
     """`episode_rows` of one house."""
-    params, nav = evaluation.params, evaluation.params.nav
+    nav = evaluation.params.nav
     rows = []
     episodes = evaluation.episodes(context)
     for sequence, steps in evaluation.sequences(context):
         maps = method_maps(context, steps, spec.methods, lengths)
         for method in spec.methods:
-            thresholds = method_thresholds(params, method) if method.builder == "ptm" else (None, None)
+            thresholds = method_thresholds(context.thresholds, method) if method.builder == "ptm" else (None, None)
             for length in lengths:
                 topo = maps[(method.id, length)]
                 navigator = (evaluation.ptm_navigator(context, topo, method.reach) if method.builder == "ptm"

@@ -72,6 +72,10 @@ class LCurve:
         base = self.max_probability / (1.0 + np.exp((np.asarray(geodesic) - self.reach_m) / self.width_m))
         return base * np.exp(-(np.asarray(geodesic) - np.asarray(straight)) / self.detour_scale_m)
 
+    def at(self, distance_m: float) -> float:
+        """L at this straight-line distance with no detour."""
+        return float(self(distance_m, distance_m))
+
     def radius(self, threshold: float) -> float:
         """The straight-line distance (no detour) where L falls to `threshold` (0 when L(0) is below it)."""
         if threshold >= self.max_probability:

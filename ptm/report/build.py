@@ -158,7 +158,8 @@ def _sweep_blocks(record: Record) -> list[Block]:
     for sweep in record.sweeps:
         spec = sweep.spec
         rows = [{"threshold": f"theta_{name}", "best (validation houses)": f"{value:.4f}",
-                 "params / paper": first.params.get(f"thresholds.{kind}.{name}", "")}
+                 "params / paper": first.params.get(f"thresholds.{kind}.{name}",
+                                                    f"L at {first.params.get(f'thresholds.{kind}.{name}_m', '?')} m")}
                 for name, value in sorted(sweep.best.get("thresholds", {}).items())]
         values = ", ".join(f"{metric} {value:.1f}" for metric, value in zip(
             [objective["metric"] for objective in spec.get("objectives", [])], sweep.best.get("values", [])))

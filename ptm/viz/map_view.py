@@ -47,15 +47,15 @@ def show_map(params: Params, data_dir: Path, house: str, out: Path, sequence: in
     components = context.components.label
     try:
         steps = context.steps(sequence, length)
-        ptm = ptm_snapshots(context, steps, params.theta.shortcut, params.theta.sparsify, [len(steps)])
+        theta = context.thresholds
+        ptm = ptm_snapshots(context, steps, theta.shortcut, theta.sparsify, [len(steps)])
         maps = {"PTM": ptm[len(steps)], "SPTM": sptm_map(context, steps, 1.0)}
     finally:
         context.close()
     out = Path(out)
     for name, topo in maps.items():
         save_map(topo, out.with_name(f"{out.stem}-{name.lower()}"))
-    labels = {"PTM": f"PTM (theta_shortcut {params.theta.shortcut:g}, theta_sparsify "
-                     f"{params.theta.sparsify:g})", "SPTM": "SPTM"}
+    labels = {"PTM": f"PTM (theta_shortcut {theta.shortcut:.4g}, theta_sparsify {theta.sparsify:.4g})", "SPTM": "SPTM"}
     figure = maps_figure(data_dir, house, {labels[name]: topo for name, topo in maps.items()},
                          f"{house}: maps from exploration sequence {sequence}, {len(steps)} steps ({components})")
     return _save(figure, out)
