@@ -181,7 +181,7 @@ def test_bench_sweep_reports_trial_seconds_and_the_two_worker_speedup(micro_worl
     assert result["trials"] == 2 and result["trial_seconds"] > 0 and result["speedup_2_workers"] > 0
     assert 0 < result["trial_seconds_median"] <= result["trial_seconds_max"] <= result["seconds_1_worker"]
     assert result["speedup_2_workers"] == pytest.approx(result["seconds_1_worker"] / result["seconds_2_workers"],
-                                                        rel=0.02)
+                                                        rel=0.02, abs=0.006)  # each figure is rounded to 0.01
 
 
 def test_a_worker_stops_once_the_study_has_its_total_whoever_ran_the_trials():
