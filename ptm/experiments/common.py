@@ -216,7 +216,7 @@ class Evaluation:
                                self.params.nav.goal_distance_m, rng)
 
     def ptm_navigator(self, context: HouseContext, topo: TopoMap, reach: float | None = None) -> PTMNavigator:
-        """Section 4.3's agent on `topo` (theta_reach: `reach`, else the params')."""
+        """Section 4.3's agent on `topo` (theta_reach: `reach`, else the house context's default)."""
         nav = self.params.nav
         return PTMNavigator(topo, context.reach(), context.rotation(), context.controller(),
                             context.thresholds.reach if reach is None else reach, nav.weight, nav.mix, nav.fall_steps)
