@@ -432,6 +432,7 @@ stages:
       figure4: {evaluator: maps, x: length, y: vertices}
       figure5: {evaluator: map_size, x: length, y: vertices_mean}
       mesh_navigation: {evaluator: navigation, x: length, y: success_pct}
+      ablation: {evaluator: navigation, x: length, y: success_pct}
     do:
       cmd: ptm evaluate ${key} --quiet
       deps:
@@ -608,6 +609,7 @@ stages:
       - metrics/figure4.json
       - metrics/figure5.json
       - metrics/mesh_navigation.json
+      - metrics/ablation.json
       - metrics/table1_swept.json
       - metrics/sweep-pipeline.json
     params:

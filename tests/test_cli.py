@@ -156,7 +156,15 @@ def test_a_bad_experiment_file_is_a_one_line_error_naming_file_and_key(data_dir,
         error = capsys.readouterr().err.strip()
         assert error.count("\n") == 0 and str(path) in error and expected in error, error
     assert main(["evaluate", "table9", "--params", str(REPO / "params.yaml"), "--data", str(data_dir)]) == 2
-    assert "table9.yaml: no such experiment (known: figure4, figure5, mesh_navigation, table1" in capsys.readouterr().err
+    assert "table9.yaml: no such experiment (known: ablation, figure4, figure5, mesh_navigation, table1" in \
+        capsys.readouterr().err
+    localization = (REPO / "experiments" / "table4.yaml").read_text().replace("builder: ptm}", "builder: ptm, oracles: [l]}", 1)
+    path = tmp_path / "handed.yaml"
+    path.write_text(localization)
+    assert main(["evaluate", str(path), "--params", str(REPO / "params.yaml"), "--profile", "micro",
+                 "--data", str(data_dir), "--no-mlflow"]) == 2
+    error = capsys.readouterr().err.strip()
+    assert error.count("\n") == 0 and "oracles: only the navigation evaluator" in error and str(path) in error, error
 
 
 def test_learned_components_without_trained_networks_are_a_one_line_error(micro_world, tmp_path, capsys,

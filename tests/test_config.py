@@ -81,3 +81,12 @@ def test_dvc_stage_params_exist_in_params_file():
             for part in key.split("."):
                 assert isinstance(node, dict) and part in node, f"stage {name}: param {key} missing"
                 node = node[part]
+
+
+def test_components_are_named_by_the_roles_a_learned_run_hands_to_the_oracles(micro, micro_learned):
+    from ptm.models.factory import components_label
+
+    assert components_label(micro_learned) == "learned C, L, R (frozen encoder)"
+    assert components_label(micro_learned, ["r", "c"]) == "learned L (frozen encoder); oracle C, R"
+    assert components_label(micro_learned, ["c", "l", "r"]) == "oracle C, L, R"
+    assert components_label(micro, ["l"]) == "oracle C, L, R"

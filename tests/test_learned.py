@@ -458,3 +458,44 @@ def test_the_trained_rs_cross_check_can_fail_within_a_sector_but_not_over_half_t
     assert max(spread([0.0, math.pi])) < 1e-9  # half turns: the same first-round views, the check is vacuous
     assert max(spread(cross_check_angles(2))) > math.radians(micro_learned.nav.cross_check_tolerance_deg)
     assert cross_check_angles(4)[:2] == pytest.approx([0.0, math.pi / 8])
+
+
+def test_the_ablation_hands_networks_to_their_oracles_and_all_three_give_the_oracle_row(micro, micro_learned,
+                                                                                         micro_trained):
+    paper = load_paper(REPO / "reports" / "paper.yaml")
+    ablation = load_experiment(REPO / "experiments" / "ablation.yaml")
+    spec = ablation.model_copy(update={"methods": [ablation.method(name) for name in ("ptm", "ptm_oracle_l",
+                                                                                       "ptm_oracle_clr")]})
+    table = evaluate(spec, micro_learned, micro_trained["root"], paper).table.set_index("method")
+    assert table.loc["ptm", "components"] == "learned C, L, R (frozen encoder)"
+    assert table.loc["ptm_oracle_l", "components"] == "learned C, R (frozen encoder); oracle L"
+    assert table.loc["ptm_oracle_clr", "components"] == "oracle C, L, R"
+    assert (table["length"] == max(micro_learned.explore.lengths)).all()
+    table1 = load_experiment(REPO / "experiments" / "table1.yaml")
+    oracle_spec = table1.model_copy(update={"methods": [table1.method("ptm_sparsify_09")], "lengths": "longest"})
+    oracle_row = evaluate(oracle_spec, micro, micro_trained["root"], paper).table.iloc[0]
+    for column in ("success_pct", "path_length_m", "steps", "vertices"):
+        assert table.loc["ptm_oracle_clr", column] == pytest.approx(oracle_row[column]), column
+
+
+def test_a_house_with_l_handed_to_the_oracle_takes_its_thresholds_and_keeps_its_own_scores(micro_learned,
+                                                                                          micro_trained):
+    from ptm.experiments.context import HouseContext
+    from ptm.models.learned import LearnedReachability, LearnedRotation
+    from ptm.models.oracles import OracleReachability
+
+    name = split_houses(micro_trained["root"], "test")[0]
+    context = HouseContext.open(micro_learned, micro_trained["root"], name, with_pixels=False)
+    try:
+        handed = context.with_oracles(["l"])
+        assert context.with_oracles([]) is context and context.with_oracles(["l"]) is handed
+        assert isinstance(handed.reach(), OracleReachability) and isinstance(context.reach(), LearnedReachability)
+        assert isinstance(handed.rotation(), LearnedRotation)
+        radius = micro_learned.thresholds.oracle.reach_m
+        assert handed.thresholds.reach == pytest.approx(handed.curves[0].at(radius))
+        assert context.thresholds == micro_learned.thresholds.learned
+        steps = context.steps(0, 20)
+        assert handed.steps(0, 20) is steps
+        assert handed.pair_tables(steps) is not context.pair_tables(steps)
+    finally:
+        context.close()

@@ -59,7 +59,18 @@ def method_thresholds(defaults: Thresholds, method: MethodSpec) -> tuple[float, 
 
 def method_maps(context: HouseContext, steps: list[Step], methods: list[MethodSpec],
                 lengths: list[int]) -> dict[tuple[str, int], TopoMap]:
-    """{(method id, length): map} for the map-building methods.
+    """{(method id, length): map} for the map-building methods, each built with its own components (methods
+    that hand networks to the oracles build on `context.with_oracles`)."""
+    maps = {}
+    for roles in dict.fromkeys(frozenset(method.oracles) for method in methods):
+        group = [method for method in methods if frozenset(method.oracles) == roles]
+        maps.update(_component_maps(context.with_oracles(roles), steps, group, lengths))
+    return maps
+
+
+def _component_maps(context: HouseContext, steps: list[Step], methods: list[MethodSpec],
+                    lengths: list[int]) -> dict[tuple[str, int], TopoMap]:
+    """`method_maps` of methods on one context's components.
 
     PTM methods with equal thresholds share a build, and unsparsified PTMs share the build at their
     lowest theta_shortcut (the others are that map less its weaker shortcuts: `raised_shortcut_threshold`).
@@ -193,6 +204,10 @@ class Evaluation:
     def label(self) -> str:
         """Which components produce this evaluation's rows (read from params: nothing is loaded for it)."""
         return components_label(self.params)
+
+    def label_for(self, oracles: list[str]) -> str:
+        """`label` for a method that hands the `oracles` roles to the oracles."""
+        return components_label(self.params, frozenset(oracles))
 
     def houses(self) -> Iterator[HouseContext]:
         """Each house of the evaluation, opened on first use (the components are loaded with the first)."""

@@ -6,7 +6,7 @@ oracles, panoramas when pixels are asked for, the cached embeddings for learned 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -60,6 +60,7 @@ class HouseContext:
     observer: Observer
     _steps: dict[tuple[int, int | None], list[Step]] = field(default_factory=dict, repr=False)
     _pair_tables: dict[tuple[int, int | None], PairTables] = field(default_factory=dict, repr=False)
+    _variants: dict[frozenset[str], "HouseContext"] = field(default_factory=dict, repr=False)
 
     @classmethod
     def open(cls, params: Params, data_dir: Path, name: str, with_pixels: bool = True,
@@ -86,7 +87,7 @@ class HouseContext:
     def thresholds(self) -> Thresholds:
         """theta_shortcut, theta_sparsify and theta_reach where a method leaves them out: the learned L's as
         params give them, the oracle's radii read off its fitted curve."""
-        if self.components.kind == "learned":
+        if self.components.l_kind == "learned":
             return self.params.thresholds.learned
         radii, curve = self.params.thresholds.oracle, self.curves[0]
         values = {name: curve.at(getattr(radii, f"{name}_m")) for name in ("shortcut", "sparsify", "reach")}
@@ -95,6 +96,17 @@ class HouseContext:
             raise ValueError(f"thresholds.oracle.{at_one[0]}_m: the oracle L curve is 1 at "
                              f"{getattr(radii, f'{at_one[0]}_m')} m (expected a radius where it falls below 1)")
         return Thresholds(**values)
+
+    def with_oracles(self, roles: frozenset[str] | list[str]) -> "HouseContext":
+        """This house with `roles` of its components handed to the oracles (itself when none): the same scene,
+        observations and exploration steps, but L and R matrices of its own, since they hold other scores."""
+        roles = frozenset(roles)
+        if not roles or self.components.with_oracles(roles) is self.components:
+            return self
+        if roles not in self._variants:
+            self._variants[roles] = replace(self, components=self.components.with_oracles(roles), _pair_tables={},
+                                            _variants={})
+        return self._variants[roles]
 
     def observe(self, pose: Pose) -> Observation:
         """What the agent sees at `pose` (as the components need it)."""

@@ -4,6 +4,10 @@
 `summary: relative_path` gives, on the episodes where every method succeeded, the mean over episodes
 of 100 x path / the reference method's path (Table 3; our reading of "length of executed path compared
 to the baseline": a per-episode ratio, so long episodes do not dominate).
+
+A method of a learned run may hand some of its networks to their oracles (`oracles: [c, l, r]`, the
+ablation experiment): it then builds its map and navigates with those oracles and the rest learned, on
+the same episodes, and its rows name the mix in `components`.
 """
 
 from __future__ import annotations
@@ -34,11 +38,12 @@ def house_episodes(evaluation: Evaluation, context: HouseContext, spec: Experime
     for sequence, steps in evaluation.sequences(context):
         maps = method_maps(context, steps, spec.methods, lengths)
         for method in spec.methods:
-            thresholds = method_thresholds(context.thresholds, method) if method.builder == "ptm" else (None, None)
+            method_context = context.with_oracles(method.oracles)
+            thresholds = method_thresholds(method_context.thresholds, method) if method.builder == "ptm" else (None, None)
             for length in lengths:
                 topo = maps[(method.id, length)]
-                navigator = (evaluation.ptm_navigator(context, topo, method.reach) if method.builder == "ptm"
-                             else evaluation.sptm_navigator(context, topo))
+                navigator = (evaluation.ptm_navigator(method_context, topo, method.reach) if method.builder == "ptm"
+                             else evaluation.sptm_navigator(method_context, topo))
                 world = context.world(sequence)
                 measures = context.measures(topo, steps[:length])
                 for episode in episodes:

@@ -16,7 +16,7 @@ from ptm.config import Params
 from ptm.experiments.common import Evaluation
 from ptm.experiments.paper import Paper
 from ptm.experiments.result import Result, with_labels
-from ptm.experiments.spec import ExperimentSpec, with_swept_thresholds
+from ptm.experiments.spec import ExperimentSpec, resolve_lengths, with_swept_thresholds
 
 Evaluator = Callable[[Evaluation, ExperimentSpec, list[int]], tuple[pd.DataFrame, pd.DataFrame]]
 
@@ -46,10 +46,10 @@ def run_experiment(spec: ExperimentSpec, evaluation: Evaluation, paper: Paper,
     spec = with_swept_thresholds(spec)
     if methods is not None:
         spec = spec.model_copy(update={"methods": [spec.method(method) for method in methods]})
-    lengths = list(spec.lengths or evaluation.params.explore.lengths)
+    lengths = resolve_lengths(spec.lengths, evaluation.params.explore.lengths)
     evaluation.figures = {}
     table, units = evaluator(spec.evaluator)(evaluation, spec, lengths)
-    table = with_labels(table, spec, paper, evaluation.label)
+    table = with_labels(table, spec, paper, evaluation.label_for)
     figures = dict(evaluation.figures)
     if spec.evaluator == "map_size":
         figures[f"{spec.name}.png"] = map_size_figure(table, spec)

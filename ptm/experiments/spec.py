@@ -41,6 +41,8 @@ class MethodSpec(_Strict):
     ways: int = Field(default=1, ge=1, description="localization: k-way cross-check with R (1: none)")
     hint: bool = Field(default=True, description="controller: with the pose hint delta p")
     swept: bool = Field(default=False, description="takes the thresholds it leaves out from `thresholds_from`")
+    oracles: list[Literal["c", "l", "r"]] = Field(default=[], description="navigation, learned runs: these "
+                                                  "networks handed to their oracles (an ablation)")
 
 
 class ExperimentSpec(_Strict):
@@ -55,7 +57,8 @@ class ExperimentSpec(_Strict):
     higher_is_better: bool = True
     scenes: str | list[str] = Field(default="test", description="a split's name, or house names (meshes too)")
     methods: list[MethodSpec] = Field(min_length=1)
-    lengths: list[int] | None = Field(default=None, description="exploration lengths (default: explore.lengths)")
+    lengths: list[int] | Literal["longest"] | None = Field(default=None, description="exploration lengths "
+                                                           "(default: explore.lengths; `longest`: its last)")
     summary: Literal["success", "relative_path"] = "success"
     reference: str | None = Field(default=None, description="relative_path: the method others are relative to")
     radii_m: list[float] = Field(default=[0.2, 0.5, 1.0])
@@ -71,6 +74,13 @@ class ExperimentSpec(_Strict):
             if method.id == method_id:
                 return method
         raise KeyError(f"{self.name}: no method {method_id!r}")
+
+
+def resolve_lengths(lengths: list[int] | str | None, profile_lengths: list[int]) -> list[int]:
+    """Exploration lengths as a spec gives them (a list, `longest` or None: the profile's) made a list."""
+    if lengths == "longest":
+        return [max(profile_lengths)]
+    return list(lengths or profile_lengths)
 
 
 def with_swept_thresholds(spec: ExperimentSpec) -> ExperimentSpec:
@@ -153,6 +163,9 @@ def load_experiment(path: str | Path) -> ExperimentSpec:
         if method.builder not in BUILDERS[spec.evaluator]:
             raise SpecError(f"{path}: methods[{index}].builder: {spec.evaluator} takes "
                             f"{' or '.join(BUILDERS[spec.evaluator])} (got {method.builder!r})")
+        if method.oracles and spec.evaluator != "navigation":
+            raise SpecError(f"{path}: methods[{index}].oracles: only the navigation evaluator hands networks to "
+                            f"the oracles (this is {spec.evaluator})")
     if (spec.thresholds_from is not None) != any(method.swept for method in spec.methods):
         raise SpecError(f"{path}: thresholds_from: needed by, and only by, methods marked `swept`")
     if spec.thresholds_from is not None:

@@ -2,12 +2,15 @@
 
 Every experiment, `ptm show map`, the benches and the navigators take their components from here, and
 every result row records `label`. Oracles read the true pose (ptm.models.oracles); learned components
-read the observations' embeddings and need the trained networks (`ptm train ...`).
+read the observations' embeddings and need the trained networks (`ptm train ...`). For an ablation,
+learned components can hand some of their roles (C, L, R) to the oracles (`with_oracles`): each such
+oracle reads the true pose, and PTM's oracle L is the one fitted to the local oracle C, not to the
+learned C beside it.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from pathlib import Path
 from typing import Any
@@ -17,11 +20,18 @@ from ptm.data.observations import BlindObserver, Observer
 from ptm.models.components import Controller, Reachability, Rotation
 
 
-def components_label(params: Params) -> str:
-    """What result rows record as their components, from params alone (no network is loaded)."""
-    if params.components == "oracle":
+ROLES = ("c", "l", "r")  # the networks a learned run may hand to the oracles (SPTM's L and C included)
+
+
+def components_label(params: Params, oracles: frozenset[str] | list[str] = frozenset()) -> str:
+    """What result rows record as their components, from params alone (no network is loaded); `oracles`:
+    the roles a learned run hands to the oracles."""
+    learned = [role.upper() for role in ROLES if role not in oracles]
+    if params.components == "oracle" or not learned:
         return "oracle C, L, R"
-    return f"learned C, L, R ({params.training.encoder} encoder)"
+    label = f"learned {', '.join(learned)} ({params.training.encoder} encoder)"
+    swapped = [role.upper() for role in ROLES if role in oracles]
+    return f"{label}; oracle {', '.join(swapped)}" if swapped else label
 
 
 @dataclass
@@ -35,6 +45,15 @@ class OracleComponents:
     def label(self) -> str:
         """What result rows record."""
         return components_label(self.params)
+
+    @property
+    def l_kind(self) -> str:
+        """Whose thresholds PTM's L takes (`thresholds.oracle`)."""
+        return "oracle"
+
+    def with_oracles(self, roles: frozenset[str]) -> "OracleComponents":
+        """Every role is an oracle already."""
+        return self
 
     def observer(self, context: Any) -> Observer:
         """Oracles need no pixels."""
@@ -85,14 +104,28 @@ class LearnedComponents:
     data_dir: Path
     kind: str = "learned"
     nets: dict[str, Any] = field(default_factory=dict)
+    oracles: frozenset[str] = frozenset()  # roles handed to the oracles (an ablation)
 
     def __post_init__(self) -> None:
+        unknown = set(self.oracles) - set(ROLES)
+        if unknown:
+            raise ValueError(f"oracles: unknown role {sorted(unknown)[0]!r} (expected some of {list(ROLES)})")
         self.nets = _networks(str(Path(self.data_dir).resolve()), _weights_key(Path(self.data_dir)))
+        self._oracle = OracleComponents(self.params)
 
     @property
     def label(self) -> str:
         """What result rows record."""
-        return components_label(self.params)
+        return components_label(self.params, self.oracles)
+
+    @property
+    def l_kind(self) -> str:
+        """Whose thresholds PTM's L takes: `thresholds.learned`, or the oracle's radii when L is handed over."""
+        return "oracle" if "l" in self.oracles else "learned"
+
+    def with_oracles(self, roles: frozenset[str]) -> "LearnedComponents":
+        """The same networks with `roles` handed to the oracles."""
+        return self if frozenset(roles) == self.oracles else replace(self, oracles=frozenset(roles))
 
     def observer(self, context: Any) -> Observer:
         """Observations carry the house's cached embeddings (and panoramas when the context has the store open)."""
@@ -106,18 +139,24 @@ class LearnedComponents:
         """L (PTM) or SPTM's retrieval network."""
         from ptm.models.learned import LearnedReachability
 
+        if "l" in self.oracles:
+            return self._oracle.reach(context, sptm, seed)
         return LearnedReachability(self.nets["sptm_retrieval" if sptm else "l"])
 
     def rotation(self, context: Any, seed: int = 0) -> Rotation:
         """R."""
         from ptm.models.learned import LearnedRotation
 
+        if "r" in self.oracles:
+            return self._oracle.rotation(context, seed)
         return LearnedRotation(self.nets["r"])
 
     def controller(self, context: Any, sptm: bool = False, hint: bool = True) -> Controller:
         """C (PTM), C trained without delta p (`hint=False`) or SPTM's locomotion network."""
         from ptm.models.learned import LearnedController
 
+        if "c" in self.oracles:
+            return self._oracle.controller(context, sptm, hint)
         return LearnedController(self.nets["sptm_locomotion" if sptm else ("c" if hint else "c_nohint")],
                                  self.params.training.samples_actions, self.params.seed)
 

@@ -19,7 +19,8 @@ from ptm.report.differences import CHOICES, SCALE, description, evaluator_readin
 from ptm.report.document import Block, Heading, Image, Paragraph, Table, write_html, write_markdown
 from ptm.report.stats import cell_intervals, decide
 
-ORDER = ("table1", "table2", "table3", "table4", "table5", "figure4", "figure5", "mesh_navigation", "table1_swept")
+ORDER = ("table1", "table2", "table3", "table4", "table5", "figure4", "figure5", "mesh_navigation", "ablation",
+         "table1_swept")
 TITLE = "Factoring Metrics into Panoramic Topological Memory for Navigation: reproduction report"
 
 
@@ -125,7 +126,7 @@ def training_figure(record: Record):
 def _experiment_blocks(record: Record, name: str, paper: Paper) -> list[Block]:
     runs = record.runs_of(name)
     spec = runs[0].spec
-    source = paper.experiments[name].source if name in paper.experiments else f"{spec['paper']} (a figure)"
+    source = paper.experiments[name].source if name in paper.experiments else f"{spec['paper']} (no numbers to compare)"
     blocks: list[Block] = [Heading(2, spec["title"]),
                            Paragraph(f"Paper: {source}. Ours: {spec['headline']} by {spec['key']}, from MLflow runs "
                                      + ", ".join(f"{run.run_id} ({run.components})" for run in runs) + "."),

@@ -34,7 +34,7 @@ from ptm.config import Params
 from ptm.experiments.common import Evaluation, scene_houses
 from ptm.experiments.paper import Paper
 from ptm.experiments.registry import run_experiment
-from ptm.experiments.spec import ExperimentSpec
+from ptm.experiments.spec import ExperimentSpec, resolve_lengths
 from ptm.io import write_bytes_atomic
 from ptm.parallel import limit_threads, threads_per_worker
 from ptm.progress import bar
@@ -194,7 +194,7 @@ def trial_spec(sweep: SweepSpec, experiment: ExperimentSpec, values: dict[str, f
                params: Params) -> ExperimentSpec:
     """The experiment with only the swept method, its thresholds set to `values`."""
     method = experiment.method(sweep.method).model_copy(update=values)
-    lengths = [max(params.explore.lengths)] if sweep.lengths == "longest" else (sweep.lengths or experiment.lengths)
+    lengths = resolve_lengths(sweep.lengths or experiment.lengths, params.explore.lengths)
     return experiment.model_copy(update={"methods": [method], "lengths": lengths})
 
 

@@ -1,0 +1,21 @@
+# Which learned network costs PTM its success: Table 1's theta_sparsify 0.9 row at the longest exploration
+# length, with each subset of C, L and R handed to its oracle (learned runs; the rest stay learned).
+# A handed-over L takes the oracle's thresholds (thresholds.oracle) where the method leaves them out, and
+# it is the oracle L fitted to the local oracle C, not to the learned C it may sit beside. With all three
+# handed over, the row is the oracle run's Table 1 row.
+title: "Ablation: learned PTM with networks handed to their oracles"
+evaluator: navigation
+paper: "none (ours): Table 1's theta_sparsify = 0.9 row, components swapped one by one"
+key: length
+headline: success_pct
+summary: success
+lengths: longest
+methods:
+  - {id: ptm, label: "Ours, learned C, L, R", builder: ptm, sparsify: 0.9}
+  - {id: ptm_oracle_c, label: "Ours, oracle C", builder: ptm, sparsify: 0.9, oracles: [c]}
+  - {id: ptm_oracle_l, label: "Ours, oracle L", builder: ptm, sparsify: 0.9, oracles: [l]}
+  - {id: ptm_oracle_r, label: "Ours, oracle R", builder: ptm, sparsify: 0.9, oracles: [r]}
+  - {id: ptm_oracle_cl, label: "Ours, oracle C and L", builder: ptm, sparsify: 0.9, oracles: [c, l]}
+  - {id: ptm_oracle_lr, label: "Ours, oracle L and R", builder: ptm, sparsify: 0.9, oracles: [l, r]}
+  - {id: ptm_oracle_cr, label: "Ours, oracle C and R", builder: ptm, sparsify: 0.9, oracles: [c, r]}
+  - {id: ptm_oracle_clr, label: "Ours, oracle C, L and R", builder: ptm, sparsify: 0.9, oracles: [c, l, r]}
