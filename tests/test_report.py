@@ -160,3 +160,31 @@ def test_report_renders_in_headless_chromium(report, tmp_path):
     image = cv2.imread(str(shot))
     assert image is not None and image.shape[:2] == (2400, 1200)
     assert (image.reshape(-1, 3).std(axis=0) > 10).all()  # not a blank page: text, tables and figures drawn
+
+
+def test_a_single_length_is_drawn_as_bars_and_several_as_lines(tmp_path):
+    from mlflow.tracking import MlflowClient
+
+    from ptm.report.build import curve_figure
+    from ptm.report.collect import EvaluationRun, Record
+
+    uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
+    client = MlflowClient(tracking_uri=uri)
+    experiment = client.create_experiment("ptm")
+    methods = [{"id": "ptm", "label": "Ours"}, {"id": "ptm_oracle_l", "label": "Ours, oracle L"}]
+    runs = []
+    for name, lengths in (("ablation", [2000]), ("table1", [500, 1000, 2000])):
+        run_id = client.create_run(experiment).info.run_id
+        for number, method in enumerate(methods):
+            for length in lengths:
+                client.log_metric(run_id, f"{name}.{method['id']}.success_pct", 10.0 * number + length / 1000,
+                                  step=length)
+        runs.append(EvaluationRun(name, "learned C, L, R", run_id, {}, {}, {"name": name, "methods": methods},
+                                  pd.DataFrame(), pd.DataFrame()))
+    record = Record(uri, runs, [])
+    bars = curve_figure(record, runs[:1], "success_pct", "success (%)", "ablation").axes[0]
+    assert [patch.get_width() for patch in bars.patches] == [2.0, 12.0] and not bars.lines
+    assert "2000 steps" in bars.get_title()
+    lines = curve_figure(record, runs[1:], "success_pct", "success (%)", "table1").axes[0]
+    assert len(lines.lines) == 2 and not lines.patches
+    assert list(lines.lines[1].get_xdata()) == [500, 1000, 2000]

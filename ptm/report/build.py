@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import io
 import math
+import textwrap
 from pathlib import Path
 
 import pandas as pd
@@ -79,19 +80,33 @@ def claims_table(record: Record, paper: Paper) -> pd.DataFrame:
 
 
 def curve_figure(record: Record, runs: list[EvaluationRun], metric: str, ylabel: str, title: str):
-    """One line per method and components from the runs' metric histories (step = exploration length)."""
+    """One line per method and components from the runs' metric histories (step = exploration length);
+    one bar each where every history holds a single length (nothing to draw a line through)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    curves = [(method["label"] if len(runs) == 1 else f"{method['label']} ({run.components})", curve)
+              for run in runs for method in run.spec["methods"]
+              if (curve := metric_curve(record.uri, run.run_id, f"{run.spec['name']}.{method['id']}.{metric}"))]
+    if curves and all(len(curve) == 1 for _, curve in curves):
+        figure, axes = plt.subplots(figsize=(8, 1.2 + 0.35 * len(curves)), dpi=110)
+        values = [curve[0][1] for _, curve in curves]
+        axes.barh(range(len(curves)), values)
+        axes.set_yticks(range(len(curves)), [label for label, _ in curves], fontsize=7)
+        axes.invert_yaxis()
+        for row, value in enumerate(values):
+            axes.text(value, row, f" {value:.1f}", va="center", fontsize=7)
+        lengths = sorted({curve[0][0] for _, curve in curves})
+        axes.set_xlabel(ylabel)
+        axes.set_title(textwrap.fill(f"{title} ({', '.join(map(str, lengths))} steps)", 90), fontsize=9)
+        figure.tight_layout()
+        return figure
     figure, axes = plt.subplots(figsize=(8, 4), dpi=110)
-    for run in runs:
-        for method in run.spec["methods"]:
-            curve = metric_curve(record.uri, run.run_id, f"{run.spec['name']}.{method['id']}.{metric}")
-            if curve:
-                steps, values = zip(*curve)
-                axes.plot(steps, values, marker="o", markersize=3, label=f"{method['label']} ({run.components})")
+    for label, curve in curves:
+        steps, values = zip(*curve)
+        axes.plot(steps, values, marker="o", markersize=3, label=label)
     axes.set_xlabel("exploration length (steps)")
     axes.set_ylabel(ylabel)
     axes.set_title(title)
@@ -138,9 +153,10 @@ def _experiment_blocks(record: Record, name: str, paper: Paper) -> list[Block]:
             blocks.append(Image(f"{name}-{metric}.png", _png(curve_figure(record, runs, metric, ylabel, spec["title"])),
                                 f"{spec['title']}: {ylabel} (MLflow metric history)"))
     elif spec["key"] == "length" and spec["evaluator"] == "navigation" and spec.get("summary") == "success":
+        against = "by method" if spec.get("lengths") == "longest" else "against exploration length"
         blocks.append(Image(f"{name}-success.png", _png(curve_figure(record, runs, "success_pct", "success (%)",
                                                                       spec["title"])),
-                            f"{spec['title']}: success against exploration length (MLflow metric history)"))
+                            f"{spec['title']}: success {against} (MLflow metric history)"))
     for run in runs:
         for figure_name, png in sorted(run.figures.items()):
             if spec["evaluator"] != "map_size":
