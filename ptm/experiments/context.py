@@ -101,11 +101,10 @@ class HouseContext:
         """This house with `roles` of its components handed to the oracles (itself when none): the same scene,
         observations and exploration steps, but L and R matrices of its own, since they hold other scores."""
         roles = frozenset(roles)
-        if not roles or self.components.with_oracles(roles) is self.components:
-            return self
         if roles not in self._variants:
-            self._variants[roles] = replace(self, components=self.components.with_oracles(roles), _pair_tables={},
-                                            _variants={})
+            components = self.components.with_oracles(roles)
+            self._variants[roles] = (self if components is self.components else
+                                     replace(self, components=components, _pair_tables={}, _variants={}))
         return self._variants[roles]
 
     def observe(self, pose: Pose) -> Observation:

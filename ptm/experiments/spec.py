@@ -58,7 +58,7 @@ class ExperimentSpec(_Strict):
     scenes: str | list[str] = Field(default="test", description="a split's name, or house names (meshes too)")
     methods: list[MethodSpec] = Field(min_length=1)
     lengths: list[int] | Literal["longest"] | None = Field(default=None, description="exploration lengths "
-                                                           "(default: explore.lengths; `longest`: its last)")
+                                                           "(default: explore.lengths; `longest`: its longest)")
     summary: Literal["success", "relative_path"] = "success"
     reference: str | None = Field(default=None, description="relative_path: the method others are relative to")
     radii_m: list[float] = Field(default=[0.2, 0.5, 1.0])
