@@ -295,6 +295,7 @@ stages:
       - ptm/learn
       - ptm/models/calibration.py
       - ptm/models/networks.py
+      - ptm/models/learned.py  # the test-house quality in its metrics
       - ptm/sim/motion.py
     params:
       - profile
@@ -336,6 +337,7 @@ stages:
       - data/embeddings
       - ptm/learn
       - ptm/models/networks.py
+      - ptm/models/learned.py  # the test-house quality in its metrics
     params:
       - profile
       - seed

@@ -93,6 +93,7 @@ networks:                         # section 4.1; paper sizes on the `paper` prof
   encoder_width: 16               # first of the five convolutions
   hidden: 256                     # the heads' fully connected width (the paper does not say)
   heading_bins: 64                # embedding cache: 5.6-degree view directions (heading error <= 2.8 deg)
+  l_directions: 16                # L compares panoramas by their mean embedding over 16 directions (our choice)
   r_rounds: 3                     # (paper) three rounds of 4-way narrowing
   r_pair_distance_m: 1.0          # R's pairs: "close by" (nearer than 1 m: parallax stays small)
   contrastive_weight: 1.0         # the encoder also learns to match R's views across a batch (InfoNCE)
@@ -121,9 +122,10 @@ training:
   c_actions: sample               # C acts by drawing from its softmax (seeded per episode); `argmax`: greedy
   l_pretrain_samples: 200000      # our choice (the paper had 1M labelled pairs): L first learns the oracle L's curve on
                                   #   free lattice pairs, then C's own rollouts (data/calibration's fitted curve)
-  l_target_headings: 4            # each label 4 more times with the target turned at random: C need only come near it
+  l_target_headings: 0            # each label again this many times with the target turned at random (L's panorama
+                                  #   descriptors barely change with the heading; 4 copies made it more sure of near pairs)
   l_far_fraction: 0.25            # "random sampling observations from space": a quarter of L's pairs anywhere in the house
-  l_label_pairs: 20000           # C rollouts labelling L (test-house AUC 0.75 at 4000, 0.80 at 12000, 0.82 at 40000 labels)
+  l_label_pairs: 20000            # C rollouts labelling L (raw-view L, test-house AUC 0.75 at 4000, 0.80 at 12000, 0.82 at 40000)
   table5_pairs_per_house: 400     # paper: 2,000 per test house
   accelerator: cpu
   devices: 1

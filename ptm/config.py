@@ -167,6 +167,8 @@ class NetworkParams(_Strict):
     hidden: int = Field(ge=8, description="width of the heads' fully connected layers (the paper does not say)")
     heading_bins: int = Field(ge=4, description="embedding cache: view directions per lattice node (a multiple of "
                                                 "4); 64 = 5.6 degrees, R's third-round spacing")
+    l_directions: int = Field(ge=1, description="L compares two panoramas' mean embeddings over this many evenly "
+                                                "spaced view directions (a divisor of heading_bins)")
     r_rounds: int = Field(ge=1, le=4, description="R's narrowing rounds (paper: 3, to about 3 degrees)")
     r_pair_distance_m: float = Field(gt=0.0, description="R (and the encoder) train on pairs in line of sight this "
                                                          "close (paper: 'close by')")
@@ -183,6 +185,8 @@ class NetworkParams(_Strict):
     def _bins(self) -> "NetworkParams":
         if self.heading_bins % 4:
             raise ValueError("heading_bins must be a multiple of 4 (the four views lie 90 degrees apart)")
+        if self.heading_bins % self.l_directions:
+            raise ValueError(f"l_directions ({self.l_directions}) must divide heading_bins ({self.heading_bins})")
         if self.heading_bins % 4 ** self.r_rounds:
             raise ValueError(f"heading_bins must be a multiple of 4 ** r_rounds = {4 ** self.r_rounds} (each round "
                              "narrows by 4)")

@@ -55,6 +55,12 @@ def test_cross_field_rule(tmp_path):
         load_params(path, "tiny")
 
 
+def test_l_directions_must_divide_the_heading_bins(tmp_path):
+    path = _write(tmp_path, lambda d: d["networks"].update(l_directions=24))
+    with pytest.raises(ParamsError, match=r"networks: .*l_directions \(24\) must divide heading_bins \(64\)"):
+        load_params(path, "tiny")
+
+
 def test_set_overrides_and_rejects_unknown_keys():
     params = load_params(REPO / "params.yaml", "micro", ["render.workers=1", "motion.turn_deg=30"])
     assert params.render.workers == 1 and params.motion.turn_deg == 30

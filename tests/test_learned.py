@@ -131,7 +131,8 @@ def test_each_network_has_its_shapes_and_a_falling_loss(micro_learned, micro_tra
                                                                              "trajectories.parquet"),
                                                   256, 16, 4, 30, rng)
         else:
-            samples = _pair_samples(pd.read_parquet(model_dir(root, "l") / "l_labels.parquet"), 16, 4)
+            samples = _pair_samples(pd.read_parquet(model_dir(root, "l") / "l_labels.parquet"), 16,
+                                    trained.hparams.views)
     data = SamplesDataModule(samples, source, 64, seed=0)
     batch = next(iter(data.train_dataloader()))
     views = batch["views"]

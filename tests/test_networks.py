@@ -1,4 +1,5 @@
 import numpy as np
+import pytest
 import torch
 
 from ptm.data.observations import Observation
@@ -14,9 +15,10 @@ def _observations(count: int, bins: int, dim: int, seed: int) -> list[Observatio
             for _ in range(count)]
 
 
-def test_factorized_localization_equals_the_whole_network_on_every_pair():
+@pytest.mark.parametrize("compare", [False, True])
+def test_factorized_localization_equals_the_whole_network_on_every_pair(compare):
     torch.manual_seed(0)
-    module = PairModule("l", views=4, embedding=16, hidden=32, outputs=1).eval()
+    module = PairModule("l", views=4, embedding=16, hidden=32, outputs=1, compare=compare).eval()
     query, *vertices = _observations(38, bins=16, dim=16, seed=1)
     naive = naive_scores(module, query, vertices, batch=10)
     reach = LearnedReachability(module)
@@ -26,6 +28,16 @@ def test_factorized_localization_equals_the_whole_network_on_every_pair():
     assert naive.std() > 0  # the vertices really score differently
     grown = reach.scores(query, vertices + _observations(3, 16, 16, seed=2))  # a growing candidate list
     assert np.allclose(grown[:37], fast, atol=1e-6) and len(grown) == 40
+
+
+def test_comparison_l_sees_a_panorama_the_same_whatever_its_heading():
+    torch.manual_seed(0)
+    module = PairModule("l", views=4, embedding=16, hidden=32, outputs=1, compare=True).eval()
+    query, vertex, other = _observations(3, bins=16, dim=16, seed=5)
+    turned = Observation(None, Pose(0.0, 0.0, 1.0), np.roll(vertex.embedding, 4, axis=0))  # a quarter turn
+    scores = LearnedReachability(module).scores(query, [vertex, turned, other])
+    assert scores[0] == pytest.approx(scores[1], abs=1e-6)
+    assert abs(scores[0] - scores[2]) > 1e-4  # another panorama scores differently
 
 
 def test_reachability_is_a_probability_per_pair():
@@ -97,3 +109,9 @@ def test_a_sampling_controller_draws_from_its_softmax_seeded_by_the_episode_star
     assert (episode(Pose(1.5, 2.0, 0.5)) != drawn).any()  # another start, other draws
     greedy = LearnedController(controller)
     assert {int(greedy.act(now, target, None)) for _ in range(20)} == {int(probabilities.argmax())}
+
+
+def test_a_pair_network_rejects_a_wrong_number_of_views():
+    module = PairModule("l", views=4, embedding=8, hidden=8, outputs=1, compare=True).eval()
+    with pytest.raises(ValueError, match=r"l: got 6 views per pair, expected 2 x 4"):
+        module(torch.zeros(2, 6, 8))

@@ -15,7 +15,7 @@ from torch.utils.data import DataLoader, Dataset
 
 from ptm.learn.samples import Samples
 from ptm.learn.views import ViewSource
-from ptm.models.networks import POSE_FEATURES, PairHead, RotationHead, ViewEncoder
+from ptm.models.networks import POSE_FEATURES, ComparisonHead, PairHead, RotationHead, ViewEncoder
 
 
 class _Indices(Dataset):
@@ -139,21 +139,33 @@ class RotationModule(ViewsModule):
 
 
 class PairModule(ViewsModule):
-    """A pair head over two observations' views: L (one logit), SPTM's nets, or C's policy and value."""
+    """A pair head over two observations' views: L (one logit), SPTM's nets, or C's policy and value.
+
+    With `compare`, the head is a `ComparisonHead` over the two panoramas' descriptors (L), and `views`
+    counts the evenly spaced directions each descriptor averages.
+    """
 
     network = "pair"
 
     def __init__(self, network: str, views: int, embedding: int, hidden: int, outputs: int, pose: bool = False,
-                 encoder_width: int = 16, end_to_end: bool = False, learning_rate: float = 1e-3) -> None:
+                 encoder_width: int = 16, end_to_end: bool = False, learning_rate: float = 1e-3,
+                 compare: bool = False) -> None:
         super().__init__(embedding, encoder_width, end_to_end, learning_rate)
         self.save_hyperparameters()
         self.network = network
-        self.head = PairHead(views, embedding, outputs, POSE_FEATURES if pose else 0, hidden)
+        if compare and pose:
+            raise ValueError("a comparison head takes no pose input")
+        self.head = (ComparisonHead(embedding, outputs, hidden) if compare
+                     else PairHead(views, embedding, outputs, POSE_FEATURES if pose else 0, hidden))
 
     def forward(self, views: torch.Tensor, extra: torch.Tensor | None = None) -> torch.Tensor:
         """Logits from views (B, 2 * views, ...): the first observation's, then the other's."""
         embedded = self.embed(views)
         half = self.hparams.views
+        if embedded.shape[1] != 2 * half:
+            raise ValueError(f"{self.network}: got {embedded.shape[1]} views per pair, expected 2 x {half}")
+        if self.hparams.compare:
+            return self.head(embedded[:, :half], embedded[:, half:])
         return self.head(embedded[:, :half], embedded[:, half:], extra if self.hparams.pose else None)
 
     def _step(self, batch: dict[str, torch.Tensor], stage: str) -> torch.Tensor:

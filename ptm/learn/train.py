@@ -328,13 +328,12 @@ def train_reachability(params: Params, data_dir: Path) -> dict[str, Any]:
         write_json_atomic(labelled_by, {**labelling, "pairs": len(frame)})
     order = rng_for(params, "l", "split").permutation(len(frame))
     held = max(1, len(frame) // 10)
-    bins, views = networks.heading_bins, params.camera.network_views
+    bins, views = networks.heading_bins, networks.l_directions
     train_set = _pair_samples(frame.iloc[order[held:]], bins, views, training.l_target_headings,
                               rng_for(params, "l", "headings"))
     val_set = _pair_samples(frame.iloc[order[:held]], bins, views)
-    module = PairModule("l", params.camera.network_views, networks.embedding, networks.hidden, 1,
-                        encoder_width=networks.encoder_width, end_to_end=_end_to_end(params),
-                        learning_rate=training.learning_rate)
+    module = PairModule("l", views, networks.embedding, networks.hidden, 1, encoder_width=networks.encoder_width,
+                        end_to_end=_end_to_end(params), learning_rate=training.learning_rate, compare=True)
     _initial_encoder(params, data_dir, module)
     source = _source(params, data_dir, names, _end_to_end(params))
     summary: dict[str, Any] = {"network": "l", "labels": len(frame), "positive_fraction": float(frame["reached"].mean())}
@@ -359,7 +358,7 @@ def _reach_curve_set(params: Params, data_dir: Path, names: list[str], count: in
     curve, rng, truths = load_curve(params, data_dir), rng_for(params, "l", "pretrain"), _truths(params, data_dir, names)
     return sampling.Samples.concat([
         sampling.reach_curve_samples(truth, index, count // len(names), params.networks.heading_bins,
-                                     params.camera.network_views, curve, params.oracle.calibration_max_distance_m, rng)
+                                     params.networks.l_directions, curve, params.oracle.calibration_max_distance_m, rng)
         for index, truth in enumerate(truths)])
 
 

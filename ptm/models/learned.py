@@ -12,6 +12,7 @@ import math
 from typing import Sequence
 
 import numpy as np
+import torch
 
 from ptm.data.observations import Observation
 from ptm.learn.control_env import hint_vector
@@ -19,7 +20,7 @@ from ptm.learn.embeddings import network_view_indices
 from ptm.learn.modules import PairModule, RotationModule
 from ptm.learn.samples import round_offsets
 from ptm.models.components import PoseHint
-from ptm.models.networks import FoldedHead
+from ptm.models.networks import FoldedHead, comparison_features, panorama_descriptor
 from ptm.sim.geometry import Pose, wrap_angle
 from ptm.sim.motion import Action
 
@@ -38,18 +39,20 @@ def view_indices(module: PairModule, bins: int) -> np.ndarray:
 
 
 class LearnedReachability:
-    """L (or SPTM's retrieval network): scores against candidates with the first layer's candidate half cached.
+    """L (or SPTM's retrieval network): scores against candidates, each candidate's own part computed once.
 
-    W [e_q; e_v] = W1 e_q + W2 e_v: W2 e_v is computed once per candidate observation and kept, so a map
-    growing during exploration or localization over N vertices costs one small batched pass per query.
+    A candidate's part is kept per observation, so a map growing during exploration or localization over
+    N vertices costs one small batched pass per query: for a split first layer, W [e_q; e_v] = W1 e_q +
+    W2 e_v, the part is W2 e_v; for L's comparison head, the candidate's panorama descriptor.
     """
 
     def __init__(self, module: PairModule) -> None:
         self.module = module.eval()
         self.head = FoldedHead(module.head.first, module.head.rest)
+        self.compares = bool(module.hparams.compare)
         width = module.hparams.views * module.hparams.embedding
         first, self._bias = self.head.layers[0]
-        self._w_query, self._w_candidate = first[:width], first[width : 2 * width]
+        self._w_query, self._w_candidate = first[:width], first[width : 2 * width]  # unused when comparing
         self._parts: dict[int, tuple[Observation, np.ndarray]] = {}
         self._indices: np.ndarray | None = None
 
@@ -57,12 +60,17 @@ class LearnedReachability:
         row = _embedding(observation)
         if self._indices is None:
             self._indices = view_indices(self.module, len(row))
-        return row[self._indices].astype(np.float32).ravel()
+        return row[self._indices].astype(np.float32)
+
+    def _descriptors(self, observations: Sequence[Observation]) -> np.ndarray:
+        views = torch.from_numpy(np.stack([self._views(obs) for obs in observations]))
+        return panorama_descriptor(views).numpy()
 
     def _candidate_parts(self, candidates: Sequence[Observation]) -> np.ndarray:
         missing = [obs for obs in candidates if id(obs) not in self._parts]
         if missing:
-            parts = np.stack([self._views(obs) for obs in missing]) @ self._w_candidate
+            parts = (self._descriptors(missing) if self.compares
+                     else np.stack([self._views(obs).ravel() for obs in missing]) @ self._w_candidate)
             for obs, part in zip(missing, parts):
                 self._parts[id(obs)] = (obs, part)
         return np.stack([self._parts[id(obs)][1] for obs in candidates])
@@ -71,9 +79,13 @@ class LearnedReachability:
         """L(query, candidate) for every candidate."""
         if not len(candidates):
             return np.zeros(0)
-        query_part = self._views(query) @ self._w_query + self._bias
-        logits = self.head.after_first(self._candidate_parts(candidates) + query_part)[:, 0].astype(np.float64)
-        return 1.0 / (1.0 + np.exp(-logits))
+        parts = self._candidate_parts(candidates)
+        if self.compares:
+            query_part = torch.from_numpy(self._descriptors([query]))  # (1, D), broadcast over the candidates
+            logits = self.head(comparison_features(query_part, torch.from_numpy(parts)).numpy())
+        else:
+            logits = self.head.after_first(parts + self._views(query).ravel() @ self._w_query + self._bias)
+        return 1.0 / (1.0 + np.exp(-logits[:, 0].astype(np.float64)))
 
 
 class LearnedRotation:

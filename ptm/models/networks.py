@@ -4,11 +4,12 @@ A panorama enters as its network views (four 120-degree crops, 90 degrees apart)
 encoder turns each view into an embedding; the heads take concatenated embeddings:
 - C: [4 views now; 4 views of the target; pose hint] -> 4 FC layers with batch norm -> 3 action logits
   (and, for actor-critic, one value);
-- L: the same trunk without the pose -> one logit;
+- L: the same trunk without the pose -> one logit, over a comparison of the two panoramas (`ComparisonHead`);
 - R: [4 views of one panorama at candidate rotations; the front view of the other; round] -> 4 logits;
 - SPTM's retrieval and locomotion networks: [front view now; front view of the other] -> 1 or 3 logits.
-Localization over N vertices needs one encoder pass, not N: the first layer splits,
-W [e_cur; e_v] = W1 e_cur + W2 e_v, so W2 e_v is computed once per vertex (`PairHead.split_first`).
+Localization over N vertices needs one encoder pass, not N: each vertex's panorama is encoded once and
+its part kept (C's and SPTM's first layer splits, W [e_cur; e_v] = W1 e_cur + W2 e_v, so W2 e_v is kept
+per vertex, `PairHead.split_first`; L keeps each vertex's panorama descriptor).
 """
 
 from __future__ import annotations
@@ -67,6 +68,37 @@ class PairHead(nn.Module):
         """The first layer's weight halves acting on A and on B."""
         width = self.views * self.embedding
         return self.first.weight[:, :width], self.first.weight[:, width : 2 * width]
+
+
+def panorama_descriptor(views: torch.Tensor) -> torch.Tensor:
+    """(B, K, D) embeddings of K evenly spaced directions of each panorama -> (B, D) unit mean, which the
+    agent's heading does not change (to within one direction's spacing)."""
+    return nn.functional.normalize(views.mean(1), dim=1)
+
+
+def comparison_features(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """Two panoramas' descriptors (B, D) compared: [a * b; |a - b|; cosine] (B, 2 D + 1); either may be (1, D)."""
+    product = a * b
+    return torch.cat([product, (a - b).abs(), product.sum(1, keepdim=True)], dim=1)
+
+
+class ComparisonHead(nn.Module):
+    """L's four fully connected layers over `comparison_features` of the two panoramas' descriptors.
+
+    Our departure from "the same trunk" on the eight raw views: fed the raw views, the trunk fits the
+    training houses' appearance and, on unseen houses, ranks pairs by nearness worse than the plain
+    cosine of the descriptors does (README, "Choices"); comparing heading-invariant descriptors gives it
+    what generalizes, the likeness of the two places, whatever the two headings.
+    """
+
+    def __init__(self, embedding: int, outputs: int, hidden: int = 512) -> None:
+        super().__init__()
+        self.first = nn.Linear(2 * embedding + 1, hidden)
+        self.rest = fc_trunk(hidden, outputs)
+
+    def forward(self, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+        """Logits for pairs of (B, K, D) direction embeddings."""
+        return self.rest(self.first(comparison_features(panorama_descriptor(a), panorama_descriptor(b))))
 
 
 class RotationHead(nn.Module):
