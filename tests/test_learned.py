@@ -1,6 +1,7 @@
 """The learned networks on the micro world: cache, shapes, training, checkpoints, the control task."""
 
 import math
+import shutil
 
 import gymnasium as gym
 import numpy as np
@@ -339,6 +340,21 @@ def test_the_same_seed_gives_the_same_weights(micro_learned, micro_trained, tmp_
     module = RotationModule if network == "r" else PairModule
     again = load_weights(weights_path(data_dir, network), network, module).state_dict()
     reference = load_weights(weights_path(root, network), network, module).state_dict()
+    assert all(torch.equal(again[key], reference[key]) for key in reference)
+
+
+def test_l_comes_out_the_same_whether_its_labels_are_rolled_out_or_read_back(micro_learned, micro_trained, tmp_path):
+    root = micro_trained["root"]  # its L labelled in the same process (building C draws initial weights)
+    data_dir = _data_with_encoder(root, tmp_path)
+    for name in ("calibration", "models/c"):
+        (data_dir / name).symlink_to(root / name)
+    (data_dir / "models" / "l").mkdir()
+    for name in ("l_labels.parquet", "labels.json"):
+        shutil.copy(root / "models" / "l" / name, data_dir / "models" / "l" / name)
+    torch.seed()
+    train(micro_learned, data_dir, "l")
+    again = load_weights(weights_path(data_dir, "l"), "l", PairModule).state_dict()
+    reference = load_weights(weights_path(root, "l"), "l", PairModule).state_dict()
     assert all(torch.equal(again[key], reference[key]) for key in reference)
 
 

@@ -288,3 +288,13 @@ def test_workers_sharing_a_study_never_draw_the_same_thresholds(tmp_path, sample
                                 directions=sweep.directions)
     trial = alone.ask()
     assert tuple(trial.suggest_float(name, 0.5, 0.99) for name in ("shortcut", "sparsify", "reach")) == drawn[0]
+
+
+@pytest.mark.parametrize("name", sorted(path.name for path in (REPO / "sweeps").glob("*.yaml")))
+def test_every_shipped_study_names_a_method_of_its_experiment(name):
+    from ptm.experiments.spec import find_experiment
+    from ptm.sweeps.spec import load_sweep
+
+    sweep = load_sweep(REPO / "sweeps" / name)
+    experiment = find_experiment(sweep.experiment, REPO / "experiments")
+    assert experiment.method(sweep.method).builder == "ptm"

@@ -326,6 +326,7 @@ def train_reachability(params: Params, data_dir: Path) -> dict[str, Any]:
     else:
         frame = label_reachability(params, data_dir)
         write_json_atomic(labelled_by, {**labelling, "pairs": len(frame)})
+        pl.seed_everything(params.seed, workers=True, verbose=False)  # building C drew from the generator
     order = rng_for(params, "l", "split").permutation(len(frame))
     held = max(1, len(frame) // 10)
     bins, views = networks.heading_bins, networks.l_directions

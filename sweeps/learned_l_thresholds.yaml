@@ -1,0 +1,18 @@
+# The learned L's thresholds with the oracle C and R beside it: the ablation's "oracle C and R" row on the
+# validation houses, over theta_shortcut, theta_sparsify and theta_reach. The learned L saturates near 1
+# within about half a metre, so the paper's 0.95 / 0.9 admit pairs too far apart for a shortcut (stored
+# with D = 0) or an arrival; this study asks which values serve the learned L where C and R cannot fail
+# it. At e6fb4f1 (tiny, 12 trials) its best was 0.9835 / 0.811 / 0.982 (README).
+experiment: ablation
+method: ptm_oracle_cr
+scenes: val
+lengths: longest
+search:
+  shortcut: {low: 0.9, high: 0.9995}
+  sparsify: {low: 0.8, high: 0.999}
+  reach: {low: 0.8, high: 0.999}
+objectives:
+  - {metric: success_pct, direction: maximize}
+sampler: {name: tpe, seed: 0}
+pruner: {name: none}
+trials: 12
