@@ -50,9 +50,10 @@ class LearnedReachability:
         self.module = module.eval()
         self.head = FoldedHead(module.head.first, module.head.rest)
         self.compares = bool(module.hparams.compare)
-        width = module.hparams.views * module.hparams.embedding
-        first, self._bias = self.head.layers[0]
-        self._w_query, self._w_candidate = first[:width], first[width : 2 * width]  # unused when comparing
+        if not self.compares:  # the split first layer: query and candidate halves, and its bias
+            width = module.hparams.views * module.hparams.embedding
+            first, self._bias = self.head.layers[0]
+            self._w_query, self._w_candidate = first[:width], first[width : 2 * width]
         self._parts: dict[int, tuple[Observation, np.ndarray]] = {}
         self._indices: np.ndarray | None = None
 
