@@ -138,10 +138,10 @@ thresholds:                       # theta where a table does not vary it (the pa
     shortcut_m: 0.4               #   is flat near 1, so the values sit close to 1 and move with every refit;
     sparsify_m: 0.85              #   data/calibration/oracle_l.json has the curve)
     reach_m: 0.55
-  learned:                        # the learned L: the paper's own values (Table 2's strictest theta_shortcut,
-    shortcut: 0.95                #   Table 1's best theta_sparsify; theta_reach is not given)
-    sparsify: 0.9
-    reach: 0.9
+  learned:                        # the learned L: chosen on the validation house by sweeps/learned_l_thresholds.yaml
+    shortcut: 0.9876              #   (30 TPE trials, tiny, f0bb611's L: the best trial's values to 4 places); the
+    sparsify: 0.8242              #   paper's 0.95 / 0.9 (and 0.9 for theta_reach, which it does not give) admit
+    reach: 0.9556                 #   pairs too far apart for a shortcut with D = 0 or an arrival
 
 memory:
   min_gap: 10

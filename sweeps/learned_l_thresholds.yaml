@@ -2,7 +2,8 @@
 # validation houses, over theta_shortcut, theta_sparsify and theta_reach. The learned L saturates near 1
 # within about half a metre, so the paper's 0.95 / 0.9 admit pairs too far apart for a shortcut (stored
 # with D = 0) or an arrival; this study asks which values serve the learned L where C and R cannot fail
-# it. At e6fb4f1 (tiny, 12 trials) its best was 0.9835 / 0.811 / 0.982 (README).
+# it. At f0bb611 (tiny, 30 trials) its best was 0.9876 / 0.8242 / 0.9556 (47.5 % on the validation house):
+# thresholds.learned in params.yaml.
 experiment: ablation
 method: ptm_oracle_cr
 scenes: val
@@ -15,4 +16,4 @@ objectives:
   - {metric: success_pct, direction: maximize}
 sampler: {name: tpe, seed: 0}
 pruner: {name: none}
-trials: 12
+trials: 30
