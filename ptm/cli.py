@@ -273,6 +273,14 @@ def cmd_bench(args: argparse.Namespace, params: Params) -> None:
     print(json.dumps(result, indent=None if args.json else 1, sort_keys=True))
 
 
+def cmd_diagnose(args: argparse.Namespace, params: Params) -> None:
+    """What limits a learned network: `l-ceiling` (how well any L could predict C's repeated outcomes)."""
+    from ptm.learn.ceiling import outcome_ceiling
+
+    result = outcome_ceiling(params, args.data, args.repeats)
+    print(json.dumps(result, indent=None if args.json else 1, sort_keys=True))
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every verb."""
     common = _common()
@@ -343,6 +351,14 @@ def build_parser() -> argparse.ArgumentParser:
                             "default: sqlite:///sweeps/<name>.db")
     sweep.add_argument("--workers", type=int, default=1, help="worker processes on this machine (default 1)")
     sweep.set_defaults(func=cmd_sweep)
+
+    diagnose = verbs.add_parser("diagnose", parents=[common], help="what limits a learned network (prints JSON)")
+    diagnose.add_argument("what", choices=["l-ceiling"],
+                          help="l-ceiling: C rolled out again on L's test-house pairs; how well its outcomes predict "
+                               "each other, beside L")
+    diagnose.add_argument("--repeats", type=int, default=6, help="l-ceiling: runs of C on every pair (at least 2)")
+    diagnose.add_argument("--json", action="store_true", help="print one JSON object on one line")
+    diagnose.set_defaults(func=cmd_diagnose)
 
     bench = verbs.add_parser("bench", parents=[common], help="benchmarks")
     bench.add_argument("what", choices=["render", "localize", "build-map", "train", "control", "evaluate", "sweep"])

@@ -1,5 +1,6 @@
 """The learned networks on the micro world: cache, shapes, training, checkpoints, the control task."""
 
+import json
 import math
 import shutil
 
@@ -10,10 +11,12 @@ import pytest
 import pytorch_lightning as pl
 import torch
 
+from ptm.cli import main
 from ptm.config import load_params
 from ptm.data.obs_store import ObservationStore
 from ptm.data.observations import Observation
 from ptm.io import ArtifactError
+from ptm.learn.ceiling import outcome_ceiling
 from ptm.learn.control_env import ENV_ID, LocalControlEnv
 from ptm.learn.embeddings import EmbeddingObserver, network_view_indices, to_tensor
 from ptm.learn.modules import PairModule, RotationModule, SamplesDataModule
@@ -516,3 +519,28 @@ def test_a_house_with_l_handed_to_the_oracle_takes_its_thresholds_and_keeps_its_
         assert handed.pair_tables(steps) is not context.pair_tables(steps)
     finally:
         context.close()
+
+
+def test_l_ceiling_reruns_the_pairs_l_was_scored_on(micro_learned, micro_trained, capsys):
+    """Run 0 of `ptm diagnose l-ceiling` is the rollout `ptm train l` scored L on (the same AUC); a greedy C
+    without motion noise never disagrees with itself, so its runs predict each other perfectly."""
+    root = micro_trained["root"]
+    micro_args = ["--params", str(REPO / "params.yaml"), "--profile", "micro", "--data", str(root), "--quiet"]
+    assert main(["diagnose", "l-ceiling", "--repeats", "2", "--json", *micro_args]) == 0
+    result = json.loads(capsys.readouterr().out)
+    scored = micro_trained["summaries"]["l"]["test_houses"]
+    for name in ("as_labelled", "near_pairs_only"):
+        assert 0.0 < result[name]["positive_fraction"] < 1.0
+        assert result[name]["l_auc_per_run"][0] == pytest.approx(scored[name]["roc_auc"])
+        assert result[name]["pairs"] == scored[name]["pairs"]
+        assert (result[name]["mixed_outcome_fraction"] > 0) == (result[name]["leave_one_out_auc"] < 1)  # 2 runs
+    still = load_params(REPO / "params.yaml", "micro", ["training.c_actions=argmax", *(
+        f"motion.{key}=0" for key in ("actuation_sigma_xy_m", "actuation_sigma_theta_deg", "odometry_sigma_xy_m",
+                                      "odometry_sigma_theta_deg"))])
+    steady = outcome_ceiling(still, root, repeats=3)
+    for name in ("as_labelled", "near_pairs_only"):
+        assert 0.0 < steady[name]["positive_fraction"] < 1.0
+        assert steady[name]["mixed_outcome_fraction"] == 0.0
+        assert steady[name]["leave_one_out_auc"] == 1.0
+    assert main(["diagnose", "l-ceiling", "--repeats", "1", *micro_args]) == 2
+    assert "repeats 1: expected at least 2" in capsys.readouterr().err

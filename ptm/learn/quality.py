@@ -62,8 +62,8 @@ def rotation_quality(module: RotationModule, truths: list[GroundTruth], tables: 
             "by_distance": error_by_distance(pairs)}
 
 
-def reachability_auc(module: PairModule, labels: pd.DataFrame, tables: list[EmbeddingTable]) -> dict[str, Any]:
-    """ROC AUC of L's scores against the controller's outcomes on held-out pairs."""
+def reachability_scores(module: PairModule, labels: pd.DataFrame, tables: list[EmbeddingTable]) -> np.ndarray:
+    """L's score of each labelled pair (start and target panoramas from the embedding cache)."""
     reach = LearnedReachability(module)
     scores = []
     for row in labels.itertuples():
@@ -71,6 +71,12 @@ def reachability_auc(module: PairModule, labels: pd.DataFrame, tables: list[Embe
         first = Observation(None, Pose(0, 0, 0), table.row_at(row.node_start, row.front_start))
         second = Observation(None, Pose(0, 0, 0), table.row_at(row.node_target, row.front_target))
         scores.append(float(reach.scores(first, [second])[0]))
+    return np.array(scores)
+
+
+def reachability_auc(module: PairModule, labels: pd.DataFrame, tables: list[EmbeddingTable]) -> dict[str, Any]:
+    """ROC AUC of L's scores against the controller's outcomes on held-out pairs."""
+    scores = reachability_scores(module, labels, tables)
     reached = labels["reached"].to_numpy().astype(bool)
     auc = float(roc_auc_score(reached, scores)) if 0 < reached.mean() < 1 else float("nan")
     return {"pairs": int(len(labels)), "roc_auc": auc, "positive_fraction": float(reached.mean())}

@@ -18,6 +18,7 @@ import json
 import logging
 import shutil
 import zlib
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -37,11 +38,11 @@ from ptm.data.truth import load_truth
 from ptm.io import ArtifactError, read_json, sha256_file, write_bytes_atomic, write_json_atomic
 from ptm.learn import samples as sampling
 from ptm.learn.actor_critic import ActorCriticModule
-from ptm.learn.control_env import LocalControlEnv, open_control_houses
+from ptm.learn.control_env import ControlHouse, LocalControlEnv, open_control_houses
 from ptm.learn.embeddings import encode_house
 from ptm.learn.modules import PairModule, RotationModule, SamplesDataModule
 from ptm.learn.quality import reachability_auc, rotation_quality
-from ptm.learn.rollouts import draw_pairs, run_pairs
+from ptm.learn.rollouts import Pair, draw_pairs, run_pairs
 from ptm.learn.store import (embedding_path, embedding_tables, encoder_digest, load_weights, model_dir,
                              save_weights, weights_path)
 from ptm.learn.views import CachedViews, PixelViews, ViewSource
@@ -363,24 +364,42 @@ def _reach_curve_set(params: Params, data_dir: Path, names: list[str], count: in
         for index, truth in enumerate(truths)])
 
 
-def reachability_on_test_houses(params: Params, data_dir: Path, module: PairModule) -> dict[str, Any]:
-    """L's ROC AUC on the test houses: pairs rolled out there with the trained C, scored by L.
+@dataclass
+class TestHousePairs:
+    """The test houses and L's quality pairs on them, by set name.
 
-    Drawn as L's labels are (with the far pairs) and, under `near_pairs_only`, within the calibration's
-    distance and step gap alone, where telling reachable from not is hardest.
+    `as_labelled` is drawn as L's labels are (with the far pairs), `near_pairs_only` within the
+    calibration's distance and step gap alone, where telling reachable from not is hardest.
     """
-    names, houses = _control_houses(params, data_dir, "test")
+
+    houses: list[ControlHouse]
+    truths: list[GroundTruth]
+    pair_sets: dict[str, list[Pair]]
+
+    @classmethod
+    def open(cls, params: Params, data_dir: Path) -> "TestHousePairs":
+        """Open the test houses and draw both pair sets (seeded: the same pairs every time)."""
+        names, houses = _control_houses(params, data_dir, "test")
+        per_house = max(1, max(len(names), params.training.l_label_pairs // 10) // len(names))
+        pair_sets = {name: draw_pairs(params, houses, names, per_house, params.oracle.calibration_max_distance_m,
+                                      salt=salt, far_fraction=far_fraction)
+                     for name, far_fraction, salt in (("as_labelled", params.training.l_far_fraction, 53),
+                                                      ("near_pairs_only", 0.0, 54))}
+        return cls(houses, _truths(params, data_dir, names), pair_sets)
+
+    def roll_out(self, params: Params, policy: PairModule, name: str, desc: str) -> pd.DataFrame:
+        """C (with the hint) rolled out on pair set `name`, as `run_pairs` does under `params`."""
+        return run_pairs(params, self.houses, self.truths, policy, self.pair_sets[name], params.training.c_budget_steps,
+                         True, progress=not quiet(), desc=desc)
+
+
+def reachability_on_test_houses(params: Params, data_dir: Path, module: PairModule) -> dict[str, Any]:
+    """L's ROC AUC on the test houses: `TestHousePairs` rolled out there with the trained C, scored by L."""
+    test = TestHousePairs.open(params, data_dir)
     policy = load_weights(weights_path(data_dir, "c"), "c", PairModule)
-    per_house = max(1, max(len(names), params.training.l_label_pairs // 10) // len(names))
-    tables, truths = [house.table for house in houses], _truths(params, data_dir, names)
-    quality = {}
-    for name, far_fraction, salt in (("as_labelled", params.training.l_far_fraction, 53), ("near_pairs_only", 0.0, 54)):
-        pairs = draw_pairs(params, houses, names, per_house, params.oracle.calibration_max_distance_m, salt=salt,
-                           far_fraction=far_fraction)
-        frame = run_pairs(params, houses, truths, policy, pairs, params.training.c_budget_steps, True,
-                          progress=not quiet(), desc=f"L on test houses ({name})")
-        quality[name] = reachability_auc(module, frame, tables)
-    return quality
+    tables = [house.table for house in test.houses]
+    return {name: reachability_auc(module, test.roll_out(params, policy, name, f"L on test houses ({name})"), tables)
+            for name in test.pair_sets}
 
 
 def train_sptm(params: Params, data_dir: Path, network: str) -> dict[str, Any]:
