@@ -89,7 +89,7 @@ def test_a_failing_trial_is_recorded_and_the_sweep_goes_on(micro, micro_world, t
     ({"search": {"shortcut": {"low": 0.9, "high": 0.5}}}, "search.shortcut: Value error, empty or inverted range"),
     ({"search": {"shortcut": {"low": 0.5, "high": 0.5}}}, "search.shortcut: Value error, empty or inverted range"),
     ({"sampler": {"name": "grid"}}, "sampler.name: Input should be 'tpe', 'random' or 'nsga2'"),
-    ({"objectives": [{"metric": "spl", "direction": "maximize"}]}, "objectives[0].metric: Input should be"),
+    ({"objectives": [{"metric": "path_length_m", "direction": "maximize"}]}, "objectives[0].metric: Input should be"),
     ({"scenes": "test"}, "scenes: trials never run on the test houses"),
 ])
 def test_a_bad_study_spec_is_a_one_line_error_naming_file_and_key(tmp_path, capsys, change, expected):
@@ -129,6 +129,24 @@ def test_a_sweep_logs_a_parent_run_with_one_nested_run_per_trial(micro_world, tm
     assert {"best.json", "sweeps/pareto-trials.csv", "figures/pareto_front.png"} <= {
         entry.path for folder in ("", "sweeps", "figures") for entry in client.list_artifacts(parent.info.run_id, folder)}
     assert (tmp_path / "pareto" / "best.yaml").is_file() and (tmp_path / "pareto.db").is_file()
+
+
+def test_a_study_can_rank_trials_by_soft_spl(micro_world, tmp_path, monkeypatch):
+    """Soft SPL (a fraction, the mean over episodes) is a trial's value; success_pct beside it is a percentage."""
+    monkeypatch.chdir(tmp_path)
+    raw = yaml.safe_load((REPO / "sweeps" / "ptm_success.yaml").read_text())
+    path = tmp_path / "soft.yaml"
+    path.write_text(yaml.safe_dump({**raw, "trials": 2, "lengths": [200], "pruner": {"name": "none"},
+                                    "objectives": [{"metric": "soft_spl", "direction": "maximize"},
+                                                   {"metric": "success_pct", "direction": "maximize"}],
+                                    "sampler": {"name": "nsga2", "seed": 0}}))
+    assert main(["sweep", str(path), "--params", str(REPO / "params.yaml"), "--profile", "micro", "--data",
+                 str(micro_world["root"]), "--set", "components=oracle", "--no-mlflow", "--quiet"]) == 0
+    trials = optuna.load_study(study_name=None, storage=f"sqlite:///{tmp_path / 'soft.db'}").trials
+    values = [trial.values for trial in trials if trial.state == optuna.trial.TrialState.COMPLETE]
+    assert len(values) == 2
+    assert any(success > 1.0 for _, success in values)  # a percentage, where a fraction could not be
+    assert all(0.0 <= soft_spl <= 1.0 for soft_spl, _ in values)
 
 
 @pytest.mark.parametrize("kind", ["sqlite", "journal"])

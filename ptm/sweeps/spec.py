@@ -53,9 +53,11 @@ class Search(_Strict):
 
 
 class Objective(_Strict):
-    """One value a trial returns: the mean over houses and lengths of a column of the experiment's table."""
+    """One value a trial returns: the mean over houses and lengths of a column of the experiment's table
+    (`spl` and `soft_spl` are fractions; soft SPL credits progress towards the goal, so it still ranks
+    trials where few episodes succeed)."""
 
-    metric: Literal["success_pct", "vertices"]
+    metric: Literal["success_pct", "spl", "soft_spl", "vertices"]
     direction: Literal["maximize", "minimize"]
 
 
