@@ -47,7 +47,8 @@ def outcome_ceiling(params: Params, data_dir: Path, repeats: int = 6) -> dict[st
                               f"C on {name}, run {k + 1} of {repeats}") for k in range(repeats)]
         outcomes = np.stack([run["reached"].to_numpy().astype(bool) for run in runs])
         scores = reachability_scores(l_module, runs[0], tables)  # the same pairs (and panoramas) in every run
-        leave_one_out = _auc_per_run(outcomes, lambda k: (outcomes.sum(axis=0) - outcomes[k]) / (repeats - 1))
+        totals = outcomes.sum(axis=0)  # successes per pair over all runs, summed once
+        leave_one_out = _auc_per_run(outcomes, lambda k: (totals - outcomes[k]) / (repeats - 1))
         by_l = _auc_per_run(outcomes, lambda k: scores)
         out[name] = {"pairs": int(outcomes.shape[1]), "positive_fraction": float(outcomes.mean()),
                      "mixed_outcome_fraction": float((outcomes.any(axis=0) & ~outcomes.all(axis=0)).mean()),
