@@ -40,6 +40,16 @@ def test_comparison_l_sees_a_panorama_the_same_whatever_its_heading():
     assert abs(scores[0] - scores[2]) > 1e-4  # another panorama scores differently
 
 
+@pytest.mark.parametrize("compare", [False, True])
+def test_a_kept_candidate_tuple_scores_as_a_fresh_list_of_it_does(compare):
+    module = PairModule("l", views=4, embedding=8, hidden=8, outputs=1, compare=compare).eval()
+    query, *others = _observations(7, bins=8, dim=8, seed=6)
+    first, second = tuple(others[:3]), tuple(others[3:])
+    reach, fresh = LearnedReachability(module), LearnedReachability(module)
+    for candidates in (first, first, second, first):
+        assert np.array_equal(reach.scores(query, candidates), fresh.scores(query, list(candidates)))
+
+
 def test_reachability_is_a_probability_per_pair():
     module = PairModule("l", views=4, embedding=8, hidden=8, outputs=1).eval()
     query, *vertices = _observations(4, bins=8, dim=8, seed=3)
@@ -102,6 +112,8 @@ def test_a_sampling_controller_draws_from_its_softmax_seeded_by_the_episode_star
         return np.array([int(sampling.act(first, target, None)) for _ in range(steps)])
 
     drawn = episode(Pose(1.0, 2.0, 0.5))
+    library = np.random.default_rng([3, 1000, 2000, 500])  # seed, then the start in mm and mrad
+    assert (drawn == [library.choice(3, p=probabilities) for _ in range(len(drawn))]).all()  # numpy's own draws
     frequencies = np.bincount(drawn, minlength=3) / len(drawn)
     assert np.abs(frequencies - probabilities).max() < 0.03, (frequencies, probabilities)
     assert (frequencies > 0).sum() >= 2  # not the argmax every time

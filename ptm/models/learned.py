@@ -12,7 +12,6 @@ import math
 from typing import Sequence
 
 import numpy as np
-import torch
 
 from ptm.data.observations import Observation
 from ptm.learn.control_env import hint_vector
@@ -20,7 +19,7 @@ from ptm.learn.embeddings import network_view_indices
 from ptm.learn.modules import PairModule, RotationModule
 from ptm.learn.samples import round_offsets
 from ptm.models.components import PoseHint
-from ptm.models.networks import FoldedHead, comparison_features, panorama_descriptor
+from ptm.models.networks import FoldedHead
 from ptm.sim.geometry import Pose, wrap_angle
 from ptm.sim.motion import Action
 
@@ -55,6 +54,7 @@ class LearnedReachability:
             first, self._bias = self.head.layers[0]
             self._w_query, self._w_candidate = first[:width], first[width : 2 * width]
         self._parts: dict[int, tuple[Observation, np.ndarray]] = {}
+        self._stacked: tuple[tuple[Observation, ...] | None, np.ndarray | None] = (None, None)  # last tuple's parts
         self._indices: np.ndarray | None = None
 
     def _views(self, observation: Observation) -> np.ndarray:
@@ -64,26 +64,34 @@ class LearnedReachability:
         return row[self._indices].astype(np.float32)
 
     def _descriptors(self, observations: Sequence[Observation]) -> np.ndarray:
-        views = torch.from_numpy(np.stack([self._views(obs) for obs in observations]))
-        return panorama_descriptor(views).numpy()
+        """`panorama_descriptor` of each observation, in numpy (one query per navigation step: no torch call)."""
+        means = np.stack([self._views(obs) for obs in observations]).mean(axis=1)
+        return means / np.maximum(np.linalg.norm(means, axis=1, keepdims=True), 1e-12)
 
     def _candidate_parts(self, candidates: Sequence[Observation]) -> np.ndarray:
+        if candidates is self._stacked[0]:  # SPTM's navigator hands the same tuple every step
+            return self._stacked[1]
         missing = [obs for obs in candidates if id(obs) not in self._parts]
         if missing:
             parts = (self._descriptors(missing) if self.compares
                      else np.stack([self._views(obs).ravel() for obs in missing]) @ self._w_candidate)
             for obs, part in zip(missing, parts):
                 self._parts[id(obs)] = (obs, part)
-        return np.stack([self._parts[id(obs)][1] for obs in candidates])
+        stacked = np.stack([self._parts[id(obs)][1] for obs in candidates])
+        if isinstance(candidates, tuple):
+            self._stacked = (candidates, stacked)
+        return stacked
 
     def scores(self, query: Observation, candidates: Sequence[Observation]) -> np.ndarray:
         """L(query, candidate) for every candidate."""
         if not len(candidates):
             return np.zeros(0)
         parts = self._candidate_parts(candidates)
-        if self.compares:
-            query_part = torch.from_numpy(self._descriptors([query]))  # (1, D), broadcast over the candidates
-            logits = self.head(comparison_features(query_part, torch.from_numpy(parts)).numpy())
+        if self.compares:  # `comparison_features` of the query's descriptor and each candidate's, in numpy
+            query_part = self._descriptors([query])
+            product = query_part * parts
+            logits = self.head(np.concatenate([product, np.abs(query_part - parts), product.sum(1, keepdims=True)],
+                                              axis=1))
         else:
             logits = self.head.after_first(parts + self._views(query).ravel() @ self._w_query + self._bias)
         return 1.0 / (1.0 + np.exp(-logits[:, 0].astype(np.float64)))
@@ -142,7 +150,8 @@ class LearnedController:
             start = (round(value * 1000) % 2**32 for value in (pose.x, pose.y, pose.theta))  # mm, mrad
             self._rng = np.random.default_rng([self.seed, *start])
         weights = np.exp(logits - logits.max())
-        return int(self._rng.choice(len(weights), p=weights / weights.sum()))
+        cumulative = (weights / weights.sum()).cumsum()  # Generator.choice(p=...)'s own draw, without its checks
+        return int((cumulative / cumulative[-1]).searchsorted(self._rng.random(), side="right"))
 
     def act(self, current: Observation, target: Observation, hint: PoseHint | None) -> Action:
         """An action drawn from the policy (`sampled`) or its most probable one."""
