@@ -15,13 +15,13 @@ import numpy as np
 import pandas as pd
 
 from ptm.data.observations import load_sequence
+from ptm.data.track import Track
 from ptm.experiments.common import Evaluation
 from ptm.experiments.context import HouseContext
 from ptm.experiments.result import units_frame
 from ptm.experiments.spec import ExperimentSpec
-from ptm.models.calibration import odometry_between, rollout
+from ptm.models.calibration import rollout
 from ptm.models.components import PoseHint
-from ptm.sim.geometry import Pose
 
 ATTEMPTS = 50  # starts tried per pair before a distance is given up in a sequence
 
@@ -54,13 +54,14 @@ def house_rollouts(evaluation: Evaluation, context: HouseContext, spec: Experime
     for centre in distances:
         for sequence in range(sequences):
             frame = load_sequence(context.explore_dir, context.name, sequence)
+            track = Track.of(frame)
             count = len(range(sequence, per_distance, sequences))
             pairs = distance_pairs(frame, count, centre, spec.tolerance_m, params.oracle.calibration_max_gap_steps,
                                    rng)
             for number, (start, end) in enumerate(pairs):
-                here, there = (Pose(*frame.loc[index, ["x", "y", "theta"]].to_numpy()) for index in (start, end))
+                here, there = track.pose(start), track.pose(end)
                 for method, (policy, with_hint) in controllers.items():
-                    hint = PoseHint.towards(odometry_between(frame, start, end)) if with_hint else None
+                    hint = PoseHint.towards(track.odometry_between(start, end)) if with_hint else None
                     reached, steps = rollout(context, policy, here, there, hint, params.training.c_budget_steps,
                                              params.nav.success_radius_m, seed=number)
                     rows.append({"method": method, "distance_m": centre, "house": context.name,

@@ -13,7 +13,7 @@ hint of C without delta p).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -23,8 +23,9 @@ import pandas as pd
 
 from ptm.config import Params
 from ptm.data.observations import load_sequence
+from ptm.data.track import Track
 from ptm.learn.embeddings import EmbeddingTable
-from ptm.models.calibration import odometry_between, sample_pairs
+from ptm.models.calibration import sample_pairs
 from ptm.models.components import PoseHint
 from ptm.models.networks import POSE_FEATURES
 from ptm.nav.world import NavWorld
@@ -42,6 +43,10 @@ class ControlHouse:
     scene: Scene
     table: EmbeddingTable
     sequences: list[pd.DataFrame]
+    tracks: list[Track] = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.tracks = [Track.of(rows) for rows in self.sequences]
 
 
 def hint_vector(hint: PoseHint | None) -> np.ndarray:
@@ -93,13 +98,13 @@ class LocalControlEnv(gym.Env):
         if seed is not None:
             self._rng = np.random.default_rng(seed)
         house = int(self._rng.integers(len(self.houses)))
-        sequences = self.houses[house].sequences
-        rows = sequences[int(self._rng.integers(len(sequences)))]
+        tracks = self.houses[house].tracks
+        track = tracks[int(self._rng.integers(len(tracks)))]
         oracle = self.params.oracle
-        (first, second), = sample_pairs(rows, 1, self.params.training.c_max_distance_m,
+        (first, second), = sample_pairs(track, 1, self.params.training.c_max_distance_m,
                                         oracle.calibration_max_gap_steps, self._rng)
-        start, target = (Pose(*rows.loc[index, ["x", "y", "theta"]].to_numpy()) for index in (first, second))
-        return self.start(house, start, target, odometry_between(rows, first, second)), {"distance_m": self._distance}
+        return (self.start(house, track.pose(first), track.pose(second), track.odometry_between(first, second)),
+                {"distance_m": self._distance})
 
     def step(self, action: int) -> tuple[np.ndarray, float, bool, bool, dict]:
         """One action: reward = reduction of the distance to the target."""

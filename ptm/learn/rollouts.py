@@ -22,8 +22,7 @@ from ptm.learn.actor_critic import split_observation
 from ptm.learn.control_env import ControlHouse, LocalControlEnv
 from ptm.learn.modules import PairModule
 from ptm.learn.embeddings import front_bin
-from ptm.models.calibration import odometry_between, sample_pairs
-from ptm.sim.geometry import Pose
+from ptm.models.calibration import sample_pairs
 
 
 @dataclass(frozen=True)
@@ -46,13 +45,13 @@ def draw_pairs(params: Params, houses: list[ControlHouse], names: list[str], per
     pairs = []
     for index, (house, name) in enumerate(zip(houses, names)):
         rng = np.random.default_rng(np.random.SeedSequence(params.seed, spawn_key=(salt, zlib.crc32(name.encode()))))
-        for sequence, rows in enumerate(house.sequences):
-            count = len(range(sequence, per_house, len(house.sequences)))
+        for sequence, track in enumerate(house.tracks):
+            count = len(range(sequence, per_house, len(house.tracks)))
             far = int(round(count * far_fraction))
             pairs += [Pair(index, sequence, start, target) for start, target in
-                      sample_pairs(rows, count - far, max_distance_m, params.oracle.calibration_max_gap_steps, rng)]
-            starts = rng.integers(len(rows), size=far)
-            targets = (starts + rng.integers(1, len(rows), size=far)) % len(rows)
+                      sample_pairs(track, count - far, max_distance_m, params.oracle.calibration_max_gap_steps, rng)]
+            starts = rng.integers(len(track), size=far)
+            targets = (starts + rng.integers(1, len(track), size=far)) % len(track)
             pairs += [Pair(index, sequence, int(start), int(target)) for start, target in zip(starts, targets)]
     return pairs
 
@@ -75,9 +74,9 @@ def run_pairs(params: Params, houses: list[ControlHouse], truths: list[GroundTru
                 for offset in range(len(chunk))]
         observations, infos = [], []
         for env, pair in zip(envs, chunk):
-            rows = houses[pair.house].sequences[pair.sequence]
-            start, target = (Pose(*rows.loc[index, ["x", "y", "theta"]].to_numpy()) for index in (pair.start, pair.target))
-            observations.append(env.start(pair.house, start, target, odometry_between(rows, pair.start, pair.target)))
+            track = houses[pair.house].tracks[pair.sequence]
+            start, target = track.pose(pair.start), track.pose(pair.target)
+            observations.append(env.start(pair.house, start, target, track.odometry_between(pair.start, pair.target)))
             truth = truths[pair.house]
             g, e = truth.travel_distances(np.array([[start.x, start.y]]), np.array([[target.x, target.y]]))
             infos.append({"house": pair.house, "sequence": pair.sequence, "start": pair.start, "target": pair.target,

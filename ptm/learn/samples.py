@@ -22,8 +22,8 @@ import numpy as np
 import pandas as pd
 
 from ptm.data.ground_truth import GroundTruth
+from ptm.data.track import Track
 from ptm.learn.embeddings import front_bin, network_view_indices, view_bins
-from ptm.models.calibration import odometry_between
 from ptm.models.components import PoseHint
 
 
@@ -170,13 +170,15 @@ def warm_start_samples(truth: GroundTruth, house: int, trajectories: pd.DataFram
     """Expert frames with a target up to `max_lead` steps ahead, the odometry hint and the expert's next action."""
     groups = [group.reset_index(drop=True) for _, group in trajectories.groupby("trajectory", sort=True)]
     groups = [group for group in groups if len(group) > 2]
+    tracks = [Track.of(group) for group in groups]
     requests, extra, labels = [], [], []
     for _ in range(count):
-        rows = groups[int(rng.integers(len(groups)))]
+        chosen = int(rng.integers(len(groups)))
+        rows = groups[chosen]
         start = int(rng.integers(len(rows) - 1))
         end = int(min(len(rows) - 1, start + rng.integers(1, max_lead + 1)))
         nodes, fronts = sequence_nodes(truth, rows.iloc[[start, end]], bins)
-        hint = PoseHint.towards(odometry_between(rows, start, end))
+        hint = PoseHint.towards(tracks[chosen].odometry_between(start, end))
         requests.append(np.concatenate([panorama_requests(house, nodes[0], fronts[0], bins, views),
                                         panorama_requests(house, nodes[1], fronts[1], bins, views)]))
         extra.append([math.cos(hint.bearing), math.sin(hint.bearing), hint.distance] if with_hint else [0.0] * 3)

@@ -25,6 +25,7 @@ from tqdm import tqdm
 
 from ptm.config import Params
 from ptm.data.observations import load_sequence
+from ptm.data.track import Track
 from ptm.io import ArtifactError, read_json, write_json_atomic
 from ptm.models.components import Controller, PoseHint
 from ptm.models.oracles import LCurve, LocalOracleController
@@ -51,19 +52,10 @@ def curve_fields(curve: LCurve) -> dict[str, float]:
             "detour_scale_m": curve.detour_scale_m}
 
 
-def odometry_between(rows: pd.DataFrame, start: int, end: int) -> Pose:
-    """The target's pose in the start's frame as the noisy odometry from step `start` to `end` tells it."""
-    low, high = min(start, end), max(start, end)
-    delta = Pose(0.0, 0.0, 0.0)
-    for dx, dy, dtheta in rows[["odo_dx", "odo_dy", "odo_dtheta"]].to_numpy()[low + 1 : high + 1]:
-        delta = delta.compose(Pose(dx, dy, dtheta))
-    return delta if end >= start else Pose(0.0, 0.0, 0.0).relative_to(delta)
-
-
-def sample_pairs(rows: pd.DataFrame, count: int, max_distance: float, max_gap: int,
+def sample_pairs(track: Track, count: int, max_distance: float, max_gap: int,
                  rng: np.random.Generator) -> list[tuple[int, int]]:
     """`count` (start, target) step pairs of one sequence, straight distances spread evenly up to `max_distance`."""
-    xy = rows[["x", "y"]].to_numpy()
+    xy = track.poses[:, :2]
     pairs = []
     for _ in range(count):
         start = int(rng.integers(len(xy)))
@@ -90,12 +82,12 @@ def rollout(context: Any, controller: Controller, start: Pose, target: Pose, hin
     return world.pose.distance(target) <= radius, world.steps
 
 
-def pair_outcomes(params: Params, context: Any, controller: LocalOracleController, rows: pd.DataFrame,
+def pair_outcomes(params: Params, context: Any, controller: LocalOracleController, track: Track,
                   start: int, end: int, seed: int) -> list[dict[str, Any]]:
     """C's rollouts from step `start` to step `end` of a sequence, with the odometry hint and without it."""
-    here, there = (Pose(*rows.loc[index, ["x", "y", "theta"]].to_numpy()) for index in (start, end))
+    here, there = track.pose(start), track.pose(end)
     g, e = context.truth.travel_distances(np.array([[here.x, here.y]]), np.array([[there.x, there.y]]))
-    relative = odometry_between(rows, start, end)
+    relative = track.odometry_between(start, end)
     out = []
     for with_hint in (True, False):
         hint = PoseHint.towards(relative) if with_hint else None
@@ -124,11 +116,11 @@ def measure_success(params: Params, data_dir: Path, houses: list[str], progress:
             sequences = params.explore.sequences_per_house
             number = 0
             for sequence in range(sequences):
-                rows = load_sequence(context.explore_dir, house, sequence)
+                track = Track.of(load_sequence(context.explore_dir, house, sequence))
                 count = len(range(sequence, oracle.calibration_pairs_per_house, sequences))
-                for start, end in sample_pairs(rows, count, oracle.calibration_max_distance_m,
+                for start, end in sample_pairs(track, count, oracle.calibration_max_distance_m,
                                                oracle.calibration_max_gap_steps, rng):
-                    rows_out += pair_outcomes(params, context, controller, rows, start, end, seed=number)
+                    rows_out += pair_outcomes(params, context, controller, track, start, end, seed=number)
                     number += 1
                     bar.update()
         finally:

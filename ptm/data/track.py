@@ -1,0 +1,43 @@
+"""A sequence's poses and odometry as arrays, for look-ups per pair of steps.
+
+Pair sampling asks a sequence for two poses and the odometry between them thousands of times (C's
+warm start and resets, L's labels, Table 5, the oracle's calibration); pandas row and column selection
+costs about a millisecond each time, an array row a microsecond. The values are the frame's own.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from ptm.sim.geometry import Pose
+
+
+@dataclass(frozen=True)
+class Track:
+    """True poses and noisy odometry of each step of an exploration sequence or expert trajectory."""
+
+    poses: np.ndarray  # (N, 3) x, y, theta
+    odometry: np.ndarray  # (N, 3) the reading of the pose change into step i, in step i-1's frame
+
+    @classmethod
+    def of(cls, rows: pd.DataFrame) -> "Track":
+        """The arrays of a sequence's rows (columns x, y, theta, odo_dx, odo_dy, odo_dtheta)."""
+        return cls(rows[["x", "y", "theta"]].to_numpy(), rows[["odo_dx", "odo_dy", "odo_dtheta"]].to_numpy())
+
+    def __len__(self) -> int:
+        return len(self.poses)
+
+    def pose(self, step: int) -> Pose:
+        """The true pose at `step`."""
+        return Pose(*self.poses[step])
+
+    def odometry_between(self, start: int, end: int) -> Pose:
+        """The pose at `end` in the frame of `start` as the noisy odometry from one to the other tells it."""
+        low, high = min(start, end), max(start, end)
+        delta = Pose(0.0, 0.0, 0.0)
+        for dx, dy, dtheta in self.odometry[low + 1 : high + 1]:
+            delta = delta.compose(Pose(dx, dy, dtheta))
+        return delta if end >= start else Pose(0.0, 0.0, 0.0).relative_to(delta)
