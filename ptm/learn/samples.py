@@ -171,18 +171,19 @@ def warm_start_samples(truth: GroundTruth, house: int, trajectories: pd.DataFram
     groups = [group.reset_index(drop=True) for _, group in trajectories.groupby("trajectory", sort=True)]
     groups = [group for group in groups if len(group) > 2]
     tracks = [Track.of(group) for group in groups]
+    located = [sequence_nodes(truth, group, bins) for group in groups]
+    actions = [group["action"].to_numpy() for group in groups]
     requests, extra, labels = [], [], []
     for _ in range(count):
         chosen = int(rng.integers(len(groups)))
-        rows = groups[chosen]
-        start = int(rng.integers(len(rows) - 1))
-        end = int(min(len(rows) - 1, start + rng.integers(1, max_lead + 1)))
-        nodes, fronts = sequence_nodes(truth, rows.iloc[[start, end]], bins)
+        (nodes, fronts), frames = located[chosen], len(groups[chosen])
+        start = int(rng.integers(frames - 1))
+        end = int(min(frames - 1, start + rng.integers(1, max_lead + 1)))
         hint = PoseHint.towards(tracks[chosen].odometry_between(start, end))
-        requests.append(np.concatenate([panorama_requests(house, nodes[0], fronts[0], bins, views),
-                                        panorama_requests(house, nodes[1], fronts[1], bins, views)]))
+        requests.append(np.concatenate([panorama_requests(house, nodes[start], fronts[start], bins, views),
+                                        panorama_requests(house, nodes[end], fronts[end], bins, views)]))
         extra.append([math.cos(hint.bearing), math.sin(hint.bearing), hint.distance] if with_hint else [0.0] * 3)
-        labels.append(int(rows.loc[start + 1, "action"]))
+        labels.append(int(actions[chosen][start + 1]))
     return Samples(np.array(requests, dtype=np.int64), np.array(extra, dtype=np.float32),
                    np.array(labels, dtype=np.int64), np.zeros(count, np.int64))
 
