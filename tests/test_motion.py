@@ -96,3 +96,36 @@ def test_a_wall_met_at_an_angle_is_slid_along_or_stops_the_agent(micro, micro_wo
             assert abs(results[-1].odometry.y) > 0.05
         else:
             assert abs(pose.y - y) < 0.02
+
+
+def test_clear_within_sees_a_wall_only_within_its_reach(micro, micro_world):
+    spec, grid = load_house(micro_world["envs"], micro_world["houses"][0])
+    with Scene(spec, micro_world["envs"], micro.world.agent_radius_m, micro.world.agent_height_m) as scene:
+        x0, y0, x1, y1 = spec["rooms"][0]["rect"]
+        wall_x = x0 + micro.world.wall_thickness_m / 2
+        y = next(y for y in np.linspace(y0 + 0.5, y1 - 0.5, 25)
+                 if scene.collides(wall_x + 0.05, y) and not scene.collides(x0 + 1.0, y))
+        x = next(x for x in np.linspace(x0 + 0.3, x0 + 1.0, 15) if not scene.collides(x, y))  # nearest free spot
+        gap = x - micro.world.agent_radius_m - wall_x  # what lies between the cylinder and the wall's face
+        assert scene.clear_within(x, y, 0.0) and scene.clear_within(x, y, max(gap - 0.03, 0.0))
+        assert not scene.clear_within(x, y, gap + 0.03)
+        assert not scene.clear_within(wall_x, y, 0.0)
+
+
+def test_moves_that_skip_the_sub_step_checks_where_clear_end_where_checked_moves_end(micro, micro_world):
+    spec, grid = load_house(micro_world["envs"], micro_world["houses"][0])
+    cells = np.argwhere(grid.navigable)
+    picks = np.random.default_rng(7).choice(len(cells), size=300, replace=False)
+    with Scene(spec, micro_world["envs"], micro.world.agent_radius_m, micro.world.agent_height_m) as scene:
+        checked, skipping = (MotionModel(micro.motion, np.random.default_rng(8)) for _ in range(2))
+        collisions = 0
+        for row, col in cells[picks]:
+            x, y = grid.centre_of(row, col)
+            pose = Pose(float(x), float(y), float(np.random.default_rng(int(row * 1000 + col)).uniform(-math.pi, math.pi)))
+            for _ in range(6):
+                slow = checked.step(pose, Action.FORWARD, scene.collides)
+                fast = skipping.step(pose, Action.FORWARD, scene.collides, scene.clear_within)
+                assert (fast.pose, fast.odometry, fast.collided) == (slow.pose, slow.odometry, slow.collided)
+                collisions += slow.collided
+                pose = slow.pose
+        assert collisions > 20  # many of the moves met a wall or furniture

@@ -6,6 +6,10 @@ either stops the motion there (`motion.contact: stop`) or keeps the part of it a
 that stays free, larger part first (`slide`): the agent glides along a wall it meets at an angle, as
 habitat-sim's agents do and Gibson's physical robots roughly do. The odometry reading is the true
 pose change plus independent N(0, sigma) noise.
+
+Given a clearance test (`Scene.clear_within`), a move whose whole length stays clear of everything
+(with a centimetre to spare) takes its sub-steps without asking about each: the same poses, one
+distance query instead of one contact query per sub-step.
 """
 
 from __future__ import annotations
@@ -19,6 +23,8 @@ import numpy as np
 
 from ptm.config import MotionParams
 from ptm.sim.geometry import Pose, wrap_angle
+
+CLEAR_MARGIN_M = 0.01  # spare clearance before a move's sub-steps go unchecked
 
 
 class Action(IntEnum):
@@ -54,20 +60,21 @@ class MotionModel:
     def _noise(self, sigma_xy: float, sigma_theta_deg: float) -> np.ndarray:
         return self.rng.normal(0.0, 1.0, 3) * np.array([sigma_xy, sigma_xy, math.radians(sigma_theta_deg)])
 
-    def step(self, pose: Pose, action: Action, collides: Callable[[float, float], bool]) -> StepResult:
-        """Execute `action` from `pose`."""
+    def step(self, pose: Pose, action: Action, collides: Callable[[float, float], bool],
+             clear: Callable[[float, float, float], bool] | None = None) -> StepResult:
+        """Execute `action` from `pose`; `clear(x, y, reach)`, when given, says nothing lies within `reach` of (x, y)."""
         command = self.commanded(action)
         noise = self._noise(self.params.actuation_sigma_xy_m, self.params.actuation_sigma_theta_deg)
         target = pose.compose(Pose(command.x + noise[0], command.y + noise[1], command.theta + noise[2]))
-        x, y, collided = self._translate(pose, target, collides)
+        x, y, collided = self._translate(pose, target, collides, clear)
         final = Pose(x, y, target.theta)
         true_delta = final.relative_to(pose)
         reading = self._noise(self.params.odometry_sigma_xy_m, self.params.odometry_sigma_theta_deg)
         odometry = Pose(true_delta.x + reading[0], true_delta.y + reading[1], wrap_angle(true_delta.theta + reading[2]))
         return StepResult(final, odometry, collided)
 
-    def _translate(self, pose: Pose, target: Pose, collides: Callable[[float, float], bool]
-                   ) -> tuple[float, float, bool]:
+    def _translate(self, pose: Pose, target: Pose, collides: Callable[[float, float], bool],
+                   clear: Callable[[float, float, float], bool] | None) -> tuple[float, float, bool]:
         """Where the agent's centre ends moving from `pose` towards `target`, and whether it met anything."""
         distance = pose.distance(target)
         if distance <= 1e-9:
@@ -76,6 +83,10 @@ class MotionModel:
         dx, dy = (target.x - pose.x) / substeps, (target.y - pose.y) / substeps
         along_axes = ((dx, 0.0), (0.0, dy)) if abs(dx) >= abs(dy) else ((0.0, dy), (dx, 0.0))
         x, y, collided = pose.x, pose.y, False
+        if clear is not None and clear(pose.x, pose.y, distance + CLEAR_MARGIN_M):
+            for _ in range(substeps):
+                x, y = x + dx, y + dy
+            return x, y, False
         for _ in range(substeps):
             if not collides(x + dx, y + dy):
                 x, y = x + dx, y + dy
