@@ -48,14 +48,20 @@ def test_noise_free_motion_is_exact(micro):
     assert (result.odometry.x, result.odometry.y, result.odometry.theta) == pytest.approx((0.25, 0.0, 0.0))
 
 
+def _west_wall(micro, spec: dict, scene: Scene) -> tuple[float, float, float]:
+    """The first room's west edge x0, its west wall's centre line and a y where that wall stands, away from
+    doors, with the agent free 1 m into the room."""
+    x0, y0, x1, y1 = spec["rooms"][0]["rect"]
+    wall_x = x0 + micro.world.wall_thickness_m / 2
+    y = next(y for y in np.linspace(y0 + 0.5, y1 - 0.5, 25)
+             if scene.collides(wall_x + 0.05, y) and not scene.collides(x0 + 1.0, y))
+    return x0, wall_x, y
+
+
 def test_collisions_stop_the_agent_at_a_wall(micro, micro_world):
     spec, grid = load_house(micro_world["envs"], micro_world["houses"][0])
     with Scene(spec, micro_world["envs"], micro.world.agent_radius_m, micro.world.agent_height_m) as scene:
-        x0, y0, x1, y1 = spec["rooms"][0]["rect"]
-        wall_x = x0 + micro.world.wall_thickness_m / 2
-        # A point in the first room facing its west wall, away from doors along that wall's middle.
-        y = next(y for y in np.linspace(y0 + 0.5, y1 - 0.5, 25)
-                 if scene.collides(wall_x + 0.05, y) and not scene.collides(x0 + 1.0, y))
+        x0, wall_x, y = _west_wall(micro, spec, scene)
         assert scene.collides(wall_x, y)
         pose = Pose(x0 + 1.0, y, math.pi)
         model = MotionModel(micro.motion, np.random.default_rng(3))
@@ -101,10 +107,7 @@ def test_a_wall_met_at_an_angle_is_slid_along_or_stops_the_agent(micro, micro_wo
 def test_clear_within_sees_a_wall_only_within_its_reach(micro, micro_world):
     spec, grid = load_house(micro_world["envs"], micro_world["houses"][0])
     with Scene(spec, micro_world["envs"], micro.world.agent_radius_m, micro.world.agent_height_m) as scene:
-        x0, y0, x1, y1 = spec["rooms"][0]["rect"]
-        wall_x = x0 + micro.world.wall_thickness_m / 2
-        y = next(y for y in np.linspace(y0 + 0.5, y1 - 0.5, 25)
-                 if scene.collides(wall_x + 0.05, y) and not scene.collides(x0 + 1.0, y))
+        x0, wall_x, y = _west_wall(micro, spec, scene)
         x = next(x for x in np.linspace(x0 + 0.3, x0 + 1.0, 15) if not scene.collides(x, y))  # nearest free spot
         gap = x - micro.world.agent_radius_m - wall_x  # what lies between the cylinder and the wall's face
         assert scene.clear_within(x, y, 0.0) and scene.clear_within(x, y, max(gap - 0.03, 0.0))

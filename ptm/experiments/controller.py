@@ -26,10 +26,10 @@ from ptm.models.components import PoseHint
 ATTEMPTS = 50  # starts tried per pair before a distance is given up in a sequence
 
 
-def distance_pairs(rows: pd.DataFrame, count: int, centre: float, tolerance: float, max_gap: int,
+def distance_pairs(track: Track, count: int, centre: float, tolerance: float, max_gap: int,
                    rng: np.random.Generator) -> list[tuple[int, int]]:
     """Up to `count` (start, target) steps of a sequence whose straight distance is centre +- tolerance."""
-    xy = rows[["x", "y"]].to_numpy()
+    xy = track.poses[:, :2]
     pairs: list[tuple[int, int]] = []
     for _ in range(count * ATTEMPTS):
         if len(pairs) == count:
@@ -53,10 +53,9 @@ def house_rollouts(evaluation: Evaluation, context: HouseContext, spec: Experime
     sequences = params.explore.sequences_per_house
     for centre in distances:
         for sequence in range(sequences):
-            frame = load_sequence(context.explore_dir, context.name, sequence)
-            track = Track.of(frame)
+            track = Track.of(load_sequence(context.explore_dir, context.name, sequence))
             count = len(range(sequence, per_distance, sequences))
-            pairs = distance_pairs(frame, count, centre, spec.tolerance_m, params.oracle.calibration_max_gap_steps,
+            pairs = distance_pairs(track, count, centre, spec.tolerance_m, params.oracle.calibration_max_gap_steps,
                                    rng)
             for number, (start, end) in enumerate(pairs):
                 here, there = track.pose(start), track.pose(end)

@@ -13,13 +13,12 @@ hint of C without delta p).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
-import pandas as pd
 
 from ptm.config import Params
 from ptm.data.observations import load_sequence
@@ -42,11 +41,7 @@ class ControlHouse:
 
     scene: Scene
     table: EmbeddingTable
-    sequences: list[pd.DataFrame]
-    tracks: list[Track] = field(init=False)
-
-    def __post_init__(self) -> None:
-        self.tracks = [Track.of(rows) for rows in self.sequences]
+    tracks: list[Track]  # its exploration sequences
 
 
 def hint_vector(hint: PoseHint | None) -> np.ndarray:
@@ -128,9 +123,9 @@ def open_control_houses(params: Params, data_dir: Path, houses: list[str], table
         spec, _ = load_house(Path(data_dir) / "envs", name)
         scene = Scene(spec, Path(data_dir) / "envs", params.world.agent_radius_m, params.world.agent_height_m,
                       params.camera.renderer)
-        sequences = [load_sequence(Path(data_dir) / "explore", name, number)
-                     for number in range(params.explore.sequences_per_house)]
-        out.append(ControlHouse(scene, tables[name], sequences))
+        tracks = [Track.of(load_sequence(Path(data_dir) / "explore", name, number))
+                  for number in range(params.explore.sequences_per_house)]
+        out.append(ControlHouse(scene, tables[name], tracks))
     return out
 
 

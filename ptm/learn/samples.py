@@ -176,7 +176,7 @@ def warm_start_samples(truth: GroundTruth, house: int, trajectories: pd.DataFram
     requests, extra, labels = [], [], []
     for _ in range(count):
         chosen = int(rng.integers(len(groups)))
-        (nodes, fronts), frames = located[chosen], len(groups[chosen])
+        (nodes, fronts), frames = located[chosen], len(tracks[chosen])
         start = int(rng.integers(frames - 1))
         end = int(min(frames - 1, start + rng.integers(1, max_lead + 1)))
         hint = PoseHint.towards(tracks[chosen].odometry_between(start, end))
