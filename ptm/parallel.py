@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import queue
+from contextlib import contextmanager
+from typing import Any, Callable, Iterator
 
 
 def pool_context(preload: list[str]) -> multiprocessing.context.BaseContext:
@@ -36,3 +39,26 @@ def limit_threads(threads: int) -> None:
 
     threadpool_limits(threads)
     torch.set_num_threads(threads)
+
+
+@contextmanager
+def torch_threads(threads: int) -> Iterator[None]:
+    """Run torch's operators on `threads` threads inside the block (its own count again after it)."""
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
+
+
+def drain_updates(updates: Any, advance: Callable[[int], None], wait_s: float) -> None:
+    """Pass every count the workers have put on `updates` to `advance`, waiting up to `wait_s` for the first."""
+    try:
+        advance(updates.get(timeout=wait_s) if wait_s else updates.get_nowait())
+        while True:
+            advance(updates.get_nowait())
+    except queue.Empty:
+        pass

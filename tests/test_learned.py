@@ -15,16 +15,18 @@ from ptm.cli import main
 from ptm.config import load_params
 from ptm.data.obs_store import ObservationStore
 from ptm.data.observations import Observation
+from ptm.data.truth import load_truths
 from ptm.io import ArtifactError
 from ptm.learn.ceiling import outcome_ceiling
 from ptm.learn.control_env import ENV_ID, LocalControlEnv
 from ptm.learn.embeddings import EmbeddingObserver, network_view_indices, to_tensor
 from ptm.learn.modules import PairModule, RotationModule, SamplesDataModule
 from ptm.learn.quality import error_by_distance
+from ptm.learn.parallel_rollouts import RolloutSetting, run_pairs_in_workers
 from ptm.learn.rollouts import draw_pairs, run_pairs
 from ptm.learn.samples import panorama_requests, reach_curve_samples, round_offsets, teacher_path
 from ptm.learn.store import embedding_tables, load_weights, model_dir, weights_path
-from ptm.learn.train import _control_houses, _pair_samples, _truths, fit, label_reachability, train
+from ptm.learn.train import _control_houses, _pair_samples, fit, label_reachability, train
 from ptm.experiments.paper import load_paper
 from ptm.experiments.registry import evaluate
 from ptm.experiments.spec import load_experiment
@@ -123,7 +125,7 @@ def test_each_network_has_its_shapes_and_a_falling_loss(micro_learned, micro_tra
     else:
         from ptm.learn import samples as sampling
 
-        truth = _truths(micro_learned, root, houses)[0]
+        truth = load_truths(micro_learned, root, houses)[0]
         rows = pd.read_parquet(root / "explore" / houses[0] / "exploration.parquet")
         rng = np.random.default_rng(5)
         if network == "sptm_retrieval":
@@ -161,7 +163,7 @@ def test_actor_critic_beats_a_random_policy(micro_trained, tmp_path):
     summary = train(params, data_dir, "c")  # actor-critic alone, no warm start
     assert "warm_start" not in summary and summary["actor_critic"]["updates"] == 150
     names, houses = _control_houses(params, root, "train")
-    truths = _truths(params, root, names)
+    truths = load_truths(params, root, names)
     pairs = draw_pairs(params, houses, names, 80, 2.0, salt=99)
     trained = load_weights(weights_path(data_dir, "c"), "c", PairModule)
     ours = run_pairs(params, houses, truths, trained, pairs, 30, True, progress=False)
@@ -211,7 +213,7 @@ def test_pairs_out_of_the_budgets_reach_fail_without_stepping(micro_learned, mic
     names, houses = _control_houses(micro_learned, root, "train")
     pairs = draw_pairs(micro_learned, houses, names, 60, 6.0, salt=11)
     policy = load_weights(weights_path(root, "c"), "c", PairModule)
-    frame = run_pairs(micro_learned, houses, _truths(micro_learned, root, names), policy, pairs, 4, True,
+    frame = run_pairs(micro_learned, houses, load_truths(micro_learned, root, names), policy, pairs, 4, True,
                       progress=False)
     motion = micro_learned.motion
     farthest = 4 * motion.forward_m + micro_learned.nav.success_radius_m + 3 * motion.actuation_sigma_xy_m * 2
@@ -224,7 +226,7 @@ def test_pairs_out_of_the_budgets_reach_fail_without_stepping(micro_learned, mic
 def test_rollouts_draw_c_actions_reproducibly_or_take_the_argmax(micro_learned, micro_trained):
     root = micro_trained["root"]
     names, houses = _control_houses(micro_learned, root, "train")
-    truths = _truths(micro_learned, root, names)
+    truths = load_truths(micro_learned, root, names)
     pairs = draw_pairs(micro_learned, houses, names, 40, 2.0, salt=13)
     policy = load_weights(weights_path(root, "c"), "c", PairModule)
     greedy_params = micro_learned.model_copy(update={"training": micro_learned.training.model_copy(
@@ -239,9 +241,21 @@ def test_rollouts_draw_c_actions_reproducibly_or_take_the_argmax(micro_learned, 
     assert steps(greedy_params) == steps(greedy_params) != sampled
 
 
+def test_rollouts_shared_out_to_workers_give_the_rows_of_one_process(micro_learned, micro_trained):
+    root = micro_trained["root"]
+    names, houses = _control_houses(micro_learned, root, "train")
+    pairs = draw_pairs(micro_learned, houses, names, 30, 3.0, salt=17)
+    setting = RolloutSetting(micro_learned, root, tuple(names))
+    alone = run_pairs_in_workers(setting, pairs, 12, True, workers=1, progress=False, batch=4)
+    shared = run_pairs_in_workers(setting, pairs, 12, True, workers=2, progress=False, batch=4, batches_per_share=2)
+    assert len(pairs) > 4 * 2 * 2  # more shares than workers, each of several batches
+    assert alone["steps"].sum() > 0 and 0 < alone["reached"].mean() < 1
+    pd.testing.assert_frame_equal(shared, alone)
+
+
 def test_l_pretraining_pairs_carry_the_oracle_curve(micro_learned, micro_trained):
     root = micro_trained["root"]
-    truth = _truths(micro_learned, root, split_houses(root, "train"))[0]
+    truth = load_truths(micro_learned, root, split_houses(root, "train"))[0]
     curve = load_curve(micro_learned, root)
     samples = reach_curve_samples(truth, 0, 40, 16, 4, curve, 2.0, np.random.default_rng(2))
     nodes = truth.lattice.positions

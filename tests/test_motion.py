@@ -104,15 +104,15 @@ def test_a_wall_met_at_an_angle_is_slid_along_or_stops_the_agent(micro, micro_wo
             assert abs(pose.y - y) < 0.02
 
 
-def test_clear_within_sees_a_wall_only_within_its_reach(micro, micro_world):
+def test_clearance_measures_the_gap_to_a_wall_only_within_its_reach(micro, micro_world):
     spec, grid = load_house(micro_world["envs"], micro_world["houses"][0])
     with Scene(spec, micro_world["envs"], micro.world.agent_radius_m, micro.world.agent_height_m) as scene:
         x0, wall_x, y = _west_wall(micro, spec, scene)
         x = next(x for x in np.linspace(x0 + 0.3, x0 + 1.0, 15) if not scene.collides(x, y))  # nearest free spot
         gap = x - micro.world.agent_radius_m - wall_x  # what lies between the cylinder and the wall's face
-        assert scene.clear_within(x, y, 0.0) and scene.clear_within(x, y, max(gap - 0.03, 0.0))
-        assert not scene.clear_within(x, y, gap + 0.03)
-        assert not scene.clear_within(wall_x, y, 0.0)
+        assert scene.clearance(x, y, gap + 0.1) == pytest.approx(gap, abs=0.005)
+        assert scene.clearance(x, y, gap - 0.03) == gap - 0.03  # the wall lies beyond the reach: nothing nearer
+        assert scene.clearance(wall_x, y, 0.0) <= 0.0 and scene.collides(wall_x, y)
 
 
 def test_moves_that_skip_the_sub_step_checks_where_clear_end_where_checked_moves_end(micro, micro_world):
@@ -127,7 +127,7 @@ def test_moves_that_skip_the_sub_step_checks_where_clear_end_where_checked_moves
             pose = Pose(float(x), float(y), float(np.random.default_rng(int(row * 1000 + col)).uniform(-math.pi, math.pi)))
             for _ in range(6):
                 slow = checked.step(pose, Action.FORWARD, scene.collides)
-                fast = skipping.step(pose, Action.FORWARD, scene.collides, scene.clear_within)
+                fast = skipping.step(pose, Action.FORWARD, scene.collides, scene.clearance)
                 assert (fast.pose, fast.odometry, fast.collided) == (slow.pose, slow.odometry, slow.collided)
                 collisions += slow.collided
                 pose = slow.pose

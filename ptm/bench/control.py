@@ -16,11 +16,12 @@ from typing import Any
 import torch
 
 from ptm.config import Params
+from ptm.data.truth import load_truths
 from ptm.learn.control_env import LocalControlEnv
 from ptm.learn.modules import PairModule
 from ptm.learn.rollouts import draw_pairs, run_pairs
 from ptm.learn.store import load_weights, weights_path
-from ptm.learn.train import _control_houses, _truths
+from ptm.learn.train import _control_houses
 
 
 class PolicyAdapter(torch.nn.Module):
@@ -55,7 +56,7 @@ def bench_control(params: Params, data_dir: Path, pairs_per_house: int = 100) ->
     agent.learn(total_timesteps=steps)
     sb3_seconds = time.perf_counter() - started
     names, houses = _control_houses(params, data_dir, "test")
-    truths = _truths(params, data_dir, names)
+    truths = load_truths(params, data_dir, names)
     pairs = draw_pairs(params, houses, names, pairs_per_house, training.c_max_distance_m, salt=59)
     generator = torch.Generator().manual_seed(params.seed)
 

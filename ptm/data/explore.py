@@ -74,7 +74,7 @@ def _follow(expert: Expert, motion: MotionModel, scene: Scene, recorder: _Record
         if expert.reached(recorder.pose):
             return True
         action = expert.act(recorder.pose, blocked)
-        result = motion.step(recorder.pose, action, scene.collides, scene.clear_within)
+        result = motion.step(recorder.pose, action, scene.collides, scene.clearance)
         recorder.add(action, result.pose, result.odometry, result.collided)
         blocked = result.collided
         remaining = expert.remaining(result.pose)

@@ -17,6 +17,7 @@ from tqdm import tqdm
 from ptm.config import Params
 from ptm.data.ground_truth import GroundTruth, truth_path, truth_source
 from ptm.data.lattice import Lattice, build_lattice
+from ptm.data.obs_store import ObservationStore
 from ptm.io import ArtifactError
 from ptm.parallel import limit_threads, pool_context
 from ptm.progress import quiet
@@ -29,6 +30,16 @@ def load_truth(params: Params, data_dir: Path, house: str, spec: dict[str, Any],
     """A house's tables as `ptm truth` wrote them (a clear error when missing or built from another grid)."""
     return GroundTruth.load(truth_path(data_dir, house), grid, lattice,
                             truth_source(spec, params.render.lattice_spacing_m))
+
+
+def load_truths(params: Params, data_dir: Path, houses: list[str]) -> list[GroundTruth]:
+    """`load_truth` of each of `houses`, on the lattice of its observation store."""
+    out = []
+    for name in houses:
+        spec, grid = load_house(Path(data_dir) / "envs", name)
+        lattice = ObservationStore.open(Path(data_dir) / "obs" / name).lattice
+        out.append(load_truth(params, data_dir, name, spec, grid, lattice))
+    return out
 
 
 def house_truth(params: Params, data_dir: Path, house: str) -> tuple[str, int, bool]:

@@ -10,7 +10,6 @@ params select (`components: oracle | learned`, ptm.models.factory); every table 
 
 from __future__ import annotations
 
-import queue
 import zlib
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
@@ -31,7 +30,7 @@ from ptm.memory.sptm_builder import SPTMBuilder
 from ptm.models.factory import LearnedComponents, OracleComponents, components_label, make_components
 from ptm.nav.episodes import EpisodeSpec, sample_episodes
 from ptm.nav.navigators import PTMNavigator, SPTMNavigator
-from ptm.parallel import limit_threads, pool_context, threads_per_worker
+from ptm.parallel import drain_updates, limit_threads, pool_context, threads_per_worker
 from ptm.progress import bar
 from ptm.sim.house import split_houses
 from ptm.sim.camera import ViewCutter
@@ -183,22 +182,14 @@ class Evaluation:
             futures = [pool.submit(_share_rows, self.params, self.data_dir, name, sequence, work, args)
                        for name, sequence in shares]
             while not all(future.done() for future in futures):
-                self._drain(updates, wait_s=0.2)
+                drain_updates(updates, self.advance, wait_s=0.2)
                 if any(future.done() and future.exception() is not None for future in futures):
                     break
             results = [future.result() for future in futures]
-        self._drain(updates, wait_s=0.0)
+        drain_updates(updates, self.advance, wait_s=0.0)
         for _, figures in results:
             self.figures.update(figures)
         return [row for rows, _ in results for row in rows]
-
-    def _drain(self, updates: Any, wait_s: float) -> None:
-        try:
-            self.advance(updates.get(timeout=wait_s) if wait_s else updates.get_nowait())
-            while True:
-                self.advance(updates.get_nowait())
-        except queue.Empty:
-            pass
 
     @property
     def label(self) -> str:

@@ -38,12 +38,11 @@ def outcome_ceiling(params: Params, data_dir: Path, repeats: int = 6) -> dict[st
     if repeats < 2:
         raise ValueError(f"repeats {repeats}: expected at least 2 (each run is predicted by the others)")
     test = TestHousePairs.open(params, data_dir)
-    policy = load_weights(weights_path(data_dir, "c"), "c", PairModule)
     l_module = load_weights(weights_path(data_dir, "l"), "l", PairModule)
     tables = [house.table for house in test.houses]
     out: dict[str, Any] = {"repeats": repeats, "seeds": [params.seed + k for k in range(repeats)]}
     for name in test.pair_sets:
-        runs = [test.roll_out(params.model_copy(update={"seed": params.seed + k}), policy, name,
+        runs = [test.roll_out(params.model_copy(update={"seed": params.seed + k}), name,
                               f"C on {name}, run {k + 1} of {repeats}") for k in range(repeats)]
         outcomes = np.stack([run["reached"].to_numpy().astype(bool) for run in runs])
         scores = reachability_scores(l_module, runs[0], tables)  # the same pairs (and panoramas) in every run

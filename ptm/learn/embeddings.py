@@ -53,19 +53,25 @@ class EmbeddingTable:
     def __post_init__(self) -> None:
         bins = self.bins
         self._turns = (np.arange(bins)[:, None] + np.arange(bins)[None, :]) % bins  # row f: bins from f on
+        self._view_offsets = network_view_indices(bins, self.views)
 
     def row_at(self, node: int, front: int) -> np.ndarray:
         """(bins, D) float16: the embeddings of a node's panorama, index 0 at bin `front`, then CCW."""
         return self.embeddings[node][self._turns[front]]
 
+    def _node_front(self, x: float, y: float, theta: float) -> tuple[int, int]:
+        """The lattice node nearest (x, y) and the heading's bin (as `front_bin`, for one heading)."""
+        return int(self.lattice.nearest(x, y)[0]), round(float(theta) / (2 * math.pi) * self.bins) % self.bins
+
     def row(self, x: float, y: float, theta: float) -> np.ndarray:
         """`row_at` the lattice node nearest the pose and the heading's bin."""
-        front = round(float(theta) / (2 * math.pi) * self.bins) % self.bins  # as front_bin, for one heading
-        return self.row_at(int(self.lattice.nearest(x, y)[0]), front)
+        return self.row_at(*self._node_front(x, y, theta))
 
     def lookup(self, x: float, y: float, theta: float) -> np.ndarray:
-        """The (views, D) float32 network-view embeddings of the observation at pose (x, y, theta)."""
-        return self.row(x, y, theta)[network_view_indices(self.bins, self.views)].astype(np.float32)
+        """The (views, D) float32 network-view embeddings of the observation at pose (x, y, theta): `row`'s
+        entries at the network views, read without the rest of the row."""
+        node, front = self._node_front(x, y, theta)
+        return self.embeddings[node, (front + self._view_offsets) % self.bins].astype(np.float32)
 
     @classmethod
     def load(cls, path: Path, lattice: Lattice, views: int, encoder_sha256: str) -> "EmbeddingTable":

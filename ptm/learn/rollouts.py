@@ -23,6 +23,10 @@ from ptm.learn.control_env import ControlHouse, LocalControlEnv
 from ptm.learn.modules import PairModule
 from ptm.learn.embeddings import front_bin
 from ptm.models.calibration import sample_pairs
+from ptm.parallel import torch_threads
+
+BATCH_PAIRS = 128  # pairs stepped side by side, C acting on all of them at once
+ROLLOUT_THREADS = 1  # torch threads C acts on in rollouts, in this process or a worker (rows do not depend on workers)
 
 
 @dataclass(frozen=True)
@@ -57,57 +61,64 @@ def draw_pairs(params: Params, houses: list[ControlHouse], names: list[str], per
 
 
 def run_pairs(params: Params, houses: list[ControlHouse], truths: list[GroundTruth], policy: PairModule,
-              pairs: list[Pair], budget: int, with_hint: bool, batch: int = 128, progress: bool = True,
+              pairs: list[Pair], budget: int, with_hint: bool, batch: int = BATCH_PAIRS, progress: bool = True,
               desc: str = "rollouts") -> pd.DataFrame:
     """Roll C out on every pair; one row per pair with distances, lattice nodes, front bins and the outcome.
 
     A pair farther apart than `budget` forward steps, the success radius and three standard deviations of
-    the accumulated motion noise is failed without stepping: no sequence of actions reaches it.
+    the accumulated motion noise is failed without stepping: no sequence of actions reaches it. Pairs
+    run `batch` at a time, each batch seeded by its first pair's position alone, and C acts on one torch
+    thread (`ROLLOUT_THREADS`): its sums round the same way in every process, whatever the cores.
     """
+    rows_out = []
+    with tqdm(total=len(pairs), desc=desc, disable=not progress) as bar, torch_threads(ROLLOUT_THREADS):
+        for first in range(0, len(pairs), batch):
+            rows_out += roll_batch(params, houses, truths, policy, pairs[first : first + batch], first, budget,
+                                   with_hint)
+            bar.update(len(pairs[first : first + batch]))
+    return pd.DataFrame(rows_out)
+
+
+def roll_batch(params: Params, houses: list[ControlHouse], truths: list[GroundTruth], policy: PairModule,
+               chunk: list[Pair], first: int, budget: int, with_hint: bool) -> list[dict]:
+    """`run_pairs`'s rows for the batch of pairs that starts at position `first`."""
     policy.eval()
     bins, sampled = houses[0].table.bins, params.training.samples_actions
-    rows_out = []
-    bar = tqdm(total=len(pairs), desc=desc, disable=not progress)
-    for first in range(0, len(pairs), batch):
-        chunk = pairs[first : first + batch]
-        envs = [LocalControlEnv(params, houses, with_hint, seed=params.seed + first + offset)
-                for offset in range(len(chunk))]
-        observations, infos = [], []
-        for env, pair in zip(envs, chunk):
-            track = houses[pair.house].tracks[pair.sequence]
-            start, target = track.pose(pair.start), track.pose(pair.target)
-            observations.append(env.start(pair.house, start, target, track.odometry_between(pair.start, pair.target)))
-            truth = truths[pair.house]
-            g, e = truth.travel_distances(np.array([[start.x, start.y]]), np.array([[target.x, target.y]]))
-            infos.append({"house": pair.house, "sequence": pair.sequence, "start": pair.start, "target": pair.target,
-                          "geodesic_m": float(g[0]), "straight_m": float(e[0]),
-                          "node_start": int(truth.lattice.nearest(start.x, start.y)[0]),
-                          "front_start": int(front_bin(start.theta, bins)),
-                          "node_target": int(truth.lattice.nearest(target.x, target.y)[0]),
-                          "front_target": int(front_bin(target.theta, bins)),
-                          "reached": start.distance(target) <= params.nav.success_radius_m, "steps": 0})
-        farthest = (budget * params.motion.forward_m + params.nav.success_radius_m
-                    + 3.0 * params.motion.actuation_sigma_xy_m * budget ** 0.5)
-        active = [not info["reached"] and info["straight_m"] <= farthest for info in infos]
-        state = np.stack(observations)
-        draws = torch.Generator().manual_seed(params.seed * 1_000_003 + first)
-        for _ in range(budget):
-            if not any(active):
-                break
-            with torch.no_grad():
-                views, hint = split_observation(torch.from_numpy(state), policy.hparams.views)
-                logits = policy(views, hint)[:, :3]
-                actions = (torch.multinomial(torch.softmax(logits, 1), 1, generator=draws)[:, 0] if sampled
-                           else logits.argmax(1)).tolist()
-            for index, env in enumerate(envs):
-                if not active[index]:
-                    continue
-                state[index], _, reached, truncated, _ = env.step(actions[index])
-                infos[index]["steps"] += 1
-                if reached or truncated:
-                    infos[index]["reached"] = bool(reached)
-                    active[index] = False
-        rows_out += infos
-        bar.update(len(chunk))
-    bar.close()
-    return pd.DataFrame(rows_out)
+    envs = [LocalControlEnv(params, houses, with_hint, seed=params.seed + first + offset)
+            for offset in range(len(chunk))]
+    observations, infos = [], []
+    for env, pair in zip(envs, chunk):
+        track = houses[pair.house].tracks[pair.sequence]
+        start, target = track.pose(pair.start), track.pose(pair.target)
+        observations.append(env.start(pair.house, start, target, track.odometry_between(pair.start, pair.target)))
+        truth = truths[pair.house]
+        g, e = truth.travel_distances(np.array([[start.x, start.y]]), np.array([[target.x, target.y]]))
+        infos.append({"house": pair.house, "sequence": pair.sequence, "start": pair.start, "target": pair.target,
+                      "geodesic_m": float(g[0]), "straight_m": float(e[0]),
+                      "node_start": int(truth.lattice.nearest(start.x, start.y)[0]),
+                      "front_start": int(front_bin(start.theta, bins)),
+                      "node_target": int(truth.lattice.nearest(target.x, target.y)[0]),
+                      "front_target": int(front_bin(target.theta, bins)),
+                      "reached": start.distance(target) <= params.nav.success_radius_m, "steps": 0})
+    farthest = (budget * params.motion.forward_m + params.nav.success_radius_m
+                + 3.0 * params.motion.actuation_sigma_xy_m * budget ** 0.5)
+    active = [not info["reached"] and info["straight_m"] <= farthest for info in infos]
+    state = np.stack(observations)
+    draws = torch.Generator().manual_seed(params.seed * 1_000_003 + first)
+    for _ in range(budget):
+        if not any(active):
+            break
+        with torch.no_grad():
+            views, hint = split_observation(torch.from_numpy(state), policy.hparams.views)
+            logits = policy(views, hint)[:, :3]
+            actions = (torch.multinomial(torch.softmax(logits, 1), 1, generator=draws)[:, 0] if sampled
+                       else logits.argmax(1)).tolist()
+        for index, env in enumerate(envs):
+            if not active[index]:
+                continue
+            state[index], _, reached, truncated, _ = env.step(actions[index])
+            infos[index]["steps"] += 1
+            if reached or truncated:
+                infos[index]["reached"] = bool(reached)
+                active[index] = False
+    return infos

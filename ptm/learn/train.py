@@ -34,7 +34,7 @@ from ptm.config import Params
 from ptm.data.ground_truth import GroundTruth
 from ptm.data.obs_store import ObservationStore
 from ptm.data.observations import load_sequence
-from ptm.data.truth import load_truth
+from ptm.data.truth import load_truths
 from ptm.io import ArtifactError, read_json, sha256_file, write_bytes_atomic, write_json_atomic
 from ptm.learn import samples as sampling
 from ptm.learn.actor_critic import ActorCriticModule
@@ -42,15 +42,17 @@ from ptm.learn.control_env import ControlHouse, LocalControlEnv, open_control_ho
 from ptm.learn.embeddings import encode_house
 from ptm.learn.modules import PairModule, RotationModule, SamplesDataModule
 from ptm.learn.quality import reachability_auc, rotation_quality
-from ptm.learn.rollouts import Pair, draw_pairs, run_pairs
+from ptm.learn.parallel_rollouts import RolloutSetting, run_pairs_in_workers
+from ptm.learn.rollouts import Pair, draw_pairs
 from ptm.learn.store import (embedding_path, embedding_tables, encoder_digest, load_weights, model_dir,
                              save_weights, weights_path)
 from ptm.learn.views import CachedViews, PixelViews, ViewSource
 from ptm.models.calibration import load_curve
 from ptm.models.networks import ViewEncoder
+from ptm.parallel import cpu_workers
 from ptm.progress import quiet
 from ptm.sim.camera import ViewCutter
-from ptm.sim.house import all_houses, load_house, split_houses
+from ptm.sim.house import all_houses, split_houses
 from ptm.tracking.runs import EXPERIMENT, run_tags, tracking_uri
 
 LOG = logging.getLogger(__name__)
@@ -140,15 +142,6 @@ def last_metrics(trainer: pl.Trainer) -> dict[str, float]:
     return {key: float(value) for key, value in trainer.callback_metrics.items()}
 
 
-def _truths(params: Params, data_dir: Path, houses: list[str]) -> list[GroundTruth]:
-    out = []
-    for name in houses:
-        spec, grid = load_house(Path(data_dir) / "envs", name)
-        lattice = ObservationStore.open(Path(data_dir) / "obs" / name).lattice
-        out.append(load_truth(params, data_dir, name, spec, grid, lattice))
-    return out
-
-
 def _source(params: Params, data_dir: Path, houses: list[str], pixels: bool) -> ViewSource:
     if pixels:
         return PixelViews([ObservationStore.open(Path(data_dir) / "obs" / name) for name in houses],
@@ -170,7 +163,7 @@ def _rotation_set(params: Params, data_dir: Path, split: str, count: int, salt: 
                   truths: list[GroundTruth] | None = None) -> tuple[list[str], sampling.Samples]:
     houses = split_houses(data_dir, split)
     rng = rng_for(params, "r", salt)
-    truths = truths or _truths(params, data_dir, houses)
+    truths = truths or load_truths(params, data_dir, houses)
     per_house = [len(range(index, count, len(houses))) for index in range(len(houses))]
     parts = [sampling.rotation_samples(truth, index, size, params.networks.heading_bins, params.networks.r_rounds,
                                        params.networks.r_pair_distance_m, rng)
@@ -204,7 +197,7 @@ def train_rotation(params: Params, data_dir: Path, network: str) -> dict[str, An
     if not pixels:
         test_houses = split_houses(data_dir, "test")
         tables = embedding_tables(params, data_dir, test_houses)
-        summary["test_houses"] = rotation_quality(module, _truths(params, data_dir, test_houses),
+        summary["test_houses"] = rotation_quality(module, load_truths(params, data_dir, test_houses),
                                                   [tables[name] for name in test_houses], params)
     if pretrain:
         encoder = module.encoder
@@ -257,7 +250,7 @@ def train_controller(params: Params, data_dir: Path, network: str) -> dict[str, 
     summary: dict[str, Any] = {"network": network, "hint": with_hint}
     if training.c_warm_start_samples and training.c_warm_start_epochs:
         rng = rng_for(params, network, "warm")
-        truths = _truths(params, data_dir, names)
+        truths = load_truths(params, data_dir, names)
         parts = [sampling.warm_start_samples(truth, index, pd.read_parquet(Path(data_dir) / "explore" / name /
                                                                           "trajectories.parquet"),
                                              len(range(index, training.c_warm_start_samples, len(names))), bins,
@@ -281,11 +274,10 @@ def train_controller(params: Params, data_dir: Path, network: str) -> dict[str, 
 def label_reachability(params: Params, data_dir: Path) -> pd.DataFrame:
     """L's training labels: the trained C's rollouts between sampled exploration pairs (1 = reached)."""
     names, houses = _control_houses(params, data_dir, "train")
-    policy = load_weights(weights_path(data_dir, "c"), "c", PairModule)
     pairs = draw_pairs(params, houses, names, max(1, params.training.l_label_pairs // len(names)),
                        params.oracle.calibration_max_distance_m, salt=43, far_fraction=params.training.l_far_fraction)
-    frame = run_pairs(params, houses, _truths(params, data_dir, names), policy, pairs,
-                      params.training.c_budget_steps, True, progress=not quiet(), desc="label L")
+    frame = run_pairs_in_workers(RolloutSetting(params, data_dir, tuple(names)), pairs, params.training.c_budget_steps,
+                                 True, cpu_workers(), progress=not quiet(), desc="label L")
     frame["house_name"] = [names[index] for index in frame["house"]]
     path = model_dir(data_dir, "l") / LABELS
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -357,7 +349,7 @@ def train_reachability(params: Params, data_dir: Path) -> dict[str, Any]:
 
 def _reach_curve_set(params: Params, data_dir: Path, names: list[str], count: int) -> sampling.Samples:
     """L's pretraining pairs over the training houses, soft-labelled by the oracle L's calibrated curve."""
-    curve, rng, truths = load_curve(params, data_dir), rng_for(params, "l", "pretrain"), _truths(params, data_dir, names)
+    curve, rng, truths = load_curve(params, data_dir), rng_for(params, "l", "pretrain"), load_truths(params, data_dir, names)
     return sampling.Samples.concat([
         sampling.reach_curve_samples(truth, index, count // len(names), params.networks.heading_bins,
                                      params.networks.l_directions, curve, params.oracle.calibration_max_distance_m, rng)
@@ -372,8 +364,9 @@ class TestHousePairs:
     calibration's distance and step gap alone, where telling reachable from not is hardest.
     """
 
+    data_dir: Path
+    names: list[str]
     houses: list[ControlHouse]
-    truths: list[GroundTruth]
     pair_sets: dict[str, list[Pair]]
 
     @classmethod
@@ -385,20 +378,19 @@ class TestHousePairs:
                                       salt=salt, far_fraction=far_fraction)
                      for name, far_fraction, salt in (("as_labelled", params.training.l_far_fraction, 53),
                                                       ("near_pairs_only", 0.0, 54))}
-        return cls(houses, _truths(params, data_dir, names), pair_sets)
+        return cls(Path(data_dir), names, houses, pair_sets)
 
-    def roll_out(self, params: Params, policy: PairModule, name: str, desc: str) -> pd.DataFrame:
-        """C (with the hint) rolled out on pair set `name`, as `run_pairs` does under `params`."""
-        return run_pairs(params, self.houses, self.truths, policy, self.pair_sets[name], params.training.c_budget_steps,
-                         True, progress=not quiet(), desc=desc)
+    def roll_out(self, params: Params, name: str, desc: str) -> pd.DataFrame:
+        """The trained C (with the hint) rolled out on pair set `name`, as `run_pairs` does under `params`."""
+        return run_pairs_in_workers(RolloutSetting(params, self.data_dir, tuple(self.names)), self.pair_sets[name],
+                                    params.training.c_budget_steps, True, cpu_workers(), progress=not quiet(), desc=desc)
 
 
 def reachability_on_test_houses(params: Params, data_dir: Path, module: PairModule) -> dict[str, Any]:
     """L's ROC AUC on the test houses: `TestHousePairs` rolled out there with the trained C, scored by L."""
     test = TestHousePairs.open(params, data_dir)
-    policy = load_weights(weights_path(data_dir, "c"), "c", PairModule)
     tables = [house.table for house in test.houses]
-    return {name: reachability_auc(module, test.roll_out(params, policy, name, f"L on test houses ({name})"), tables)
+    return {name: reachability_auc(module, test.roll_out(params, name, f"L on test houses ({name})"), tables)
             for name in test.pair_sets}
 
 
@@ -406,7 +398,7 @@ def train_sptm(params: Params, data_dir: Path, network: str) -> dict[str, Any]:
     """SPTM's retrieval (temporal closeness) or locomotion (action to a frame ahead) network on forward views."""
     training, networks = params.training, params.networks
     names = split_houses(data_dir, "train")
-    truths = _truths(params, data_dir, names)
+    truths = load_truths(params, data_dir, names)
     rng = rng_for(params, network)
     parts = []
     for index, (truth, name) in enumerate(zip(truths, names)):

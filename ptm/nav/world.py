@@ -52,7 +52,7 @@ class NavWorld:
 
     def step(self, action: Action) -> tuple[Observation, Pose]:
         """Execute an action; the new observation and the odometry reading."""
-        result = self.motion.step(self.pose, action, self.scene.collides, self.scene.clear_within)
+        result = self.motion.step(self.pose, action, self.scene.collides, self.scene.clearance)
         self.travelled += result.pose.distance(self.pose)
         self.pose = result.pose
         self.steps += 1

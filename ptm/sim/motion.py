@@ -7,9 +7,9 @@ that stays free, larger part first (`slide`): the agent glides along a wall it m
 habitat-sim's agents do and Gibson's physical robots roughly do. The odometry reading is the true
 pose change plus independent N(0, sigma) noise.
 
-Given a clearance test (`Scene.clear_within`), a move whose whole length stays clear of everything
-(with a centimetre to spare) takes its sub-steps without asking about each: the same poses, one
-distance query instead of one contact query per sub-step.
+Given the clearance around the start (`Scene.clearance`), the sub-steps that stay within it (with a
+centimetre to spare) are taken without asking about each, and only the rest are checked: the same
+poses, one distance query instead of a contact query for each of those sub-steps.
 """
 
 from __future__ import annotations
@@ -61,12 +61,13 @@ class MotionModel:
         return self.rng.normal(0.0, 1.0, 3) * np.array([sigma_xy, sigma_xy, math.radians(sigma_theta_deg)])
 
     def step(self, pose: Pose, action: Action, collides: Callable[[float, float], bool],
-             clear: Callable[[float, float, float], bool] | None = None) -> StepResult:
-        """Execute `action` from `pose`; `clear(x, y, reach)`, when given, says nothing lies within `reach` of (x, y)."""
+             clearance: Callable[[float, float, float], float] | None = None) -> StepResult:
+        """Execute `action` from `pose`; `clearance(x, y, reach)`, when given, is how far (x, y) is from anything,
+        up to `reach`."""
         command = self.commanded(action)
         noise = self._noise(self.params.actuation_sigma_xy_m, self.params.actuation_sigma_theta_deg)
         target = pose.compose(Pose(command.x + noise[0], command.y + noise[1], command.theta + noise[2]))
-        x, y, collided = self._translate(pose, target, collides, clear)
+        x, y, collided = self._translate(pose, target, collides, clearance)
         final = Pose(x, y, target.theta)
         true_delta = final.relative_to(pose)
         reading = self._noise(self.params.odometry_sigma_xy_m, self.params.odometry_sigma_theta_deg)
@@ -74,7 +75,7 @@ class MotionModel:
         return StepResult(final, odometry, collided)
 
     def _translate(self, pose: Pose, target: Pose, collides: Callable[[float, float], bool],
-                   clear: Callable[[float, float, float], bool] | None) -> tuple[float, float, bool]:
+                   clearance: Callable[[float, float, float], float] | None) -> tuple[float, float, bool]:
         """Where the agent's centre ends moving from `pose` towards `target`, and whether it met anything."""
         distance = pose.distance(target)
         if distance <= 1e-9:
@@ -83,19 +84,23 @@ class MotionModel:
         dx, dy = (target.x - pose.x) / substeps, (target.y - pose.y) / substeps
         along_axes = ((dx, 0.0), (0.0, dy)) if abs(dx) >= abs(dy) else ((0.0, dy), (dx, 0.0))
         x, y, collided = pose.x, pose.y, False
-        if clear is not None and clear(pose.x, pose.y, distance + CLEAR_MARGIN_M):
-            for _ in range(substeps):
-                x, y = x + dx, y + dy
-            return x, y, False
-        for _ in range(substeps):
+        unchecked = 0
+        if clearance is not None:
+            reach = distance + CLEAR_MARGIN_M
+            free = clearance(pose.x, pose.y, reach)
+            unchecked = substeps if free >= reach else min(substeps, max(0, math.floor(
+                (free - CLEAR_MARGIN_M) / (distance / substeps))))
+        for _ in range(unchecked):
+            x, y = x + dx, y + dy
+        for _ in range(substeps - unchecked):
             if not collides(x + dx, y + dy):
                 x, y = x + dx, y + dy
                 continue
             collided = True
             if self.params.contact == "stop":
                 break
-            free = next(((ax, ay) for ax, ay in along_axes if (ax or ay) and not collides(x + ax, y + ay)), None)
-            if free is None:
+            free_axis = next(((ax, ay) for ax, ay in along_axes if (ax or ay) and not collides(x + ax, y + ay)), None)
+            if free_axis is None:
                 break
-            x, y = x + free[0], y + free[1]
+            x, y = x + free_axis[0], y + free_axis[1]
         return x, y, collided

@@ -206,22 +206,24 @@ class Scene:
 
     def collides(self, x: float, y: float) -> bool:
         """Whether the agent's cylinder, standing at (x, y), touches a wall, furniture or mesh."""
-        return not self.clear_within(x, y, 0.0)
+        return any(p.getClosestPoints(self.agent, body, 0.0, physicsClientId=self.client)
+                   for body in self._bodies_near(x, y, 0.0))
 
-    def clear_within(self, x: float, y: float, reach: float) -> bool:
-        """Whether nothing the agent can touch comes within `reach` metres of its cylinder standing at (x, y)
-        (0: whether it stands free); the cylinder then moves up to `reach` sideways without touching anything."""
+    def clearance(self, x: float, y: float, reach: float) -> float:
+        """How far the agent's cylinder, standing at (x, y), is from the nearest thing it can touch, or `reach`
+        when nothing comes within `reach` metres: the cylinder moves that far sideways without touching anything."""
+        return min((point[8] for body in self._bodies_near(x, y, reach)
+                    for point in p.getClosestPoints(self.agent, body, reach, physicsClientId=self.client)),
+                   default=reach)
+
+    def _bodies_near(self, x: float, y: float, reach: float) -> set[int]:
+        """Stand the agent at (x, y); the bodies (floors aside) whose bounding boxes come within `reach` of it."""
         z = FLOOR_TOLERANCE_M + self.agent_height / 2
         p.resetBasePositionAndOrientation(self.agent, [x, y, z], [0, 0, 0, 1], physicsClientId=self.client)
         r = self.agent_radius + reach
         nearby = p.getOverlappingObjects([x - r, y - r, FLOOR_TOLERANCE_M], [x + r, y + r, z + self.agent_height / 2],
                                          physicsClientId=self.client) or []
-        for body in {body for body, _ in nearby}:
-            if body == self.agent or body in self.floor_bodies:
-                continue
-            if p.getClosestPoints(self.agent, body, reach, physicsClientId=self.client):
-                return False
-        return True
+        return {body for body, _ in nearby} - {self.agent} - self.floor_bodies
 
     def ray_hits(self, starts: np.ndarray, ends: np.ndarray, hit_number: int = 0) -> np.ndarray:
         """World points (N, 3) where rays from `starts` to `ends` hit something (NaN rows where not).

@@ -1,0 +1,96 @@
+"""`run_pairs` spread over worker processes: each opens the houses and C once, then rolls out whole batches.
+
+A batch is seeded by its first pair's position alone and C acts on `ROLLOUT_THREADS` torch threads
+everywhere, so the rows are the same bytes however the batches are shared out (one process included).
+"""
+
+from __future__ import annotations
+
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+from tqdm import tqdm
+
+from ptm.config import Params
+from ptm.data.truth import load_truths
+from ptm.learn.control_env import open_control_houses
+from ptm.learn.modules import PairModule
+from ptm.learn.rollouts import BATCH_PAIRS, ROLLOUT_THREADS, Pair, roll_batch, run_pairs
+from ptm.learn.store import embedding_tables, load_weights, weights_path
+from ptm.parallel import drain_updates, limit_threads, pool_context
+
+BATCHES_PER_SHARE = 4  # a worker's unit of work: small enough to keep every worker busy to the end
+
+
+@dataclass(frozen=True)
+class RolloutSetting:
+    """What every process opens to roll C out: `network`'s weights and the houses `names` of a data directory."""
+
+    params: Params
+    data_dir: Path
+    names: tuple[str, ...]
+    network: str = "c"
+
+    def open(self) -> tuple[list, list, PairModule]:
+        """The control houses, their truths and the policy."""
+        houses = open_control_houses(self.params, self.data_dir, list(self.names),
+                                     embedding_tables(self.params, self.data_dir, list(self.names)))
+        policy = load_weights(weights_path(self.data_dir, self.network), self.network, PairModule)
+        return houses, load_truths(self.params, self.data_dir, list(self.names)), policy
+
+
+def run_pairs_in_workers(setting: RolloutSetting, pairs: list[Pair], budget: int, with_hint: bool, workers: int,
+                         progress: bool = True, desc: str = "rollouts", batch: int = BATCH_PAIRS,
+                         batches_per_share: int = BATCHES_PER_SHARE) -> pd.DataFrame:
+    """`run_pairs` on `pairs` with C from `setting`, over `workers` processes (in this one for 1, or for pairs that
+    make one share alone: starting workers would cost more than it saves)."""
+    size = batch * batches_per_share
+    if workers <= 1 or len(pairs) <= size:
+        houses, truths, policy = setting.open()
+        try:
+            return run_pairs(setting.params, houses, truths, policy, pairs, budget, with_hint, batch, progress, desc)
+        finally:
+            for house in houses:
+                house.scene.close()
+    firsts = range(0, len(pairs), size)
+    context = pool_context(["ptm.learn.parallel_rollouts"])
+    updates = context.Queue()
+    with tqdm(total=len(pairs), desc=desc, disable=not progress) as bar, \
+            ProcessPoolExecutor(min(workers, len(firsts)), mp_context=context, initializer=_start_worker,
+                                initargs=(updates, ROLLOUT_THREADS)) as pool:
+        futures = [pool.submit(_share_rows, setting, pairs[first : first + size], first, batch, budget, with_hint)
+                   for first in firsts]
+        while not all(future.done() for future in futures):
+            drain_updates(updates, bar.update, wait_s=0.2)
+            if any(future.done() and future.exception() is not None for future in futures):
+                break
+        rows = [row for future in futures for row in future.result()]
+        drain_updates(updates, bar.update, wait_s=0.0)
+    return pd.DataFrame(rows)
+
+
+_WORKER: dict[str, Any] = {}
+
+
+def _start_worker(updates: Any, threads: int) -> None:
+    limit_threads(threads)
+    _WORKER.clear()
+    _WORKER["updates"] = updates
+
+
+def _share_rows(setting: RolloutSetting, share: list[Pair], first: int, batch: int, budget: int,
+                with_hint: bool) -> list[dict]:
+    """The rows of one share of pairs (from position `first`, `batch` at a time), in a worker that keeps what it
+    opened."""
+    if _WORKER.get("setting") != setting:
+        _WORKER["setting"], _WORKER["opened"] = setting, setting.open()
+    houses, truths, policy = _WORKER["opened"]
+    rows = []
+    for offset in range(0, len(share), batch):
+        chunk = share[offset : offset + batch]
+        rows += roll_batch(setting.params, houses, truths, policy, chunk, first + offset, budget, with_hint)
+        _WORKER["updates"].put(len(chunk))
+    return rows
