@@ -15,8 +15,9 @@ import pandas as pd
 from tqdm import tqdm
 
 from ptm.config import Params
+from ptm.data.ground_truth import GroundTruth
 from ptm.data.truth import load_truths
-from ptm.learn.control_env import open_control_houses
+from ptm.learn.control_env import ControlHouse, open_control_houses
 from ptm.learn.modules import PairModule
 from ptm.learn.rollouts import BATCH_PAIRS, ROLLOUT_THREADS, Pair, roll_batch, run_pairs
 from ptm.learn.store import embedding_tables, load_weights, weights_path
@@ -34,7 +35,7 @@ class RolloutSetting:
     names: tuple[str, ...]
     network: str = "c"
 
-    def open(self) -> tuple[list, list, PairModule]:
+    def open(self) -> tuple[list[ControlHouse], list[GroundTruth], PairModule]:
         """The control houses, their truths and the policy."""
         houses = open_control_houses(self.params, self.data_dir, list(self.names),
                                      embedding_tables(self.params, self.data_dir, list(self.names)))
