@@ -5,6 +5,7 @@ from __future__ import annotations
 import multiprocessing
 import os
 import queue
+from concurrent.futures import ProcessPoolExecutor
 from contextlib import contextmanager
 from typing import Any, Callable, Iterator
 
@@ -54,7 +55,41 @@ def torch_threads(threads: int) -> Iterator[None]:
         torch.set_num_threads(before)
 
 
-def drain_updates(updates: Any, advance: Callable[[int], None], wait_s: float) -> None:
+def pool_results(function: Callable[..., Any], calls: list[tuple[Any, ...]], workers: int, preload: list[str],
+                 threads: int, advance: Callable[[int], None]) -> list[Any]:
+    """`function(*call)` for every call, in call order, over `workers` processes of `pool_context(preload)`.
+
+    Each worker runs its math libraries on `threads` threads; the counts it puts on `worker_updates()`
+    go to `advance` while this process waits. The first call that fails stops the wait and raises.
+    """
+    context = pool_context(preload)
+    updates = context.Queue()
+    with ProcessPoolExecutor(min(workers, len(calls)), mp_context=context, initializer=_start_pool_worker,
+                             initargs=(updates, threads)) as pool:
+        futures = [pool.submit(function, *call) for call in calls]
+        while not all(future.done() for future in futures):
+            _drain_updates(updates, advance, wait_s=0.2)
+            if any(future.done() and future.exception() is not None for future in futures):
+                break
+        results = [future.result() for future in futures]
+    _drain_updates(updates, advance, wait_s=0.0)
+    return results
+
+
+_POOL_WORKER: dict[str, Any] = {}
+
+
+def _start_pool_worker(updates: Any, threads: int) -> None:
+    limit_threads(threads)
+    _POOL_WORKER["updates"] = updates
+
+
+def worker_updates() -> Any:
+    """In a `pool_results` worker, the queue its finished-unit counts go on."""
+    return _POOL_WORKER["updates"]
+
+
+def _drain_updates(updates: Any, advance: Callable[[int], None], wait_s: float) -> None:
     """Pass every count the workers have put on `updates` to `advance`, waiting up to `wait_s` for the first."""
     try:
         advance(updates.get(timeout=wait_s) if wait_s else updates.get_nowait())

@@ -11,7 +11,6 @@ params select (`components: oracle | learned`, ptm.models.factory); every table 
 from __future__ import annotations
 
 import zlib
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Iterator
@@ -30,7 +29,7 @@ from ptm.memory.sptm_builder import SPTMBuilder
 from ptm.models.factory import LearnedComponents, OracleComponents, components_label, make_components
 from ptm.nav.episodes import EpisodeSpec, sample_episodes
 from ptm.nav.navigators import PTMNavigator, SPTMNavigator
-from ptm.parallel import drain_updates, limit_threads, pool_context, threads_per_worker
+from ptm.parallel import pool_results, threads_per_worker, worker_updates
 from ptm.progress import bar
 from ptm.sim.house import split_houses
 from ptm.sim.camera import ViewCutter
@@ -175,18 +174,9 @@ class Evaluation:
         workers = min(self.workers, len(shares))
         if workers <= 1:
             return [row for context in self.houses() for row in work(self, context, *args)]
-        context = pool_context(["ptm.experiments.common"])
-        updates = context.Queue()
-        with ProcessPoolExecutor(workers, mp_context=context, initializer=_start_worker,
-                                 initargs=(updates, threads_per_worker(workers))) as pool:
-            futures = [pool.submit(_share_rows, self.params, self.data_dir, name, sequence, work, args)
-                       for name, sequence in shares]
-            while not all(future.done() for future in futures):
-                drain_updates(updates, self.advance, wait_s=0.2)
-                if any(future.done() and future.exception() is not None for future in futures):
-                    break
-            results = [future.result() for future in futures]
-        drain_updates(updates, self.advance, wait_s=0.0)
+        results = pool_results(_share_rows, [(self.params, self.data_dir, name, sequence, work, args)
+                                             for name, sequence in shares],
+                               workers, ["ptm.experiments.common"], threads_per_worker(workers), self.advance)
         for _, figures in results:
             self.figures.update(figures)
         return [row for rows, _ in results for row in rows]
@@ -247,12 +237,6 @@ HouseWork = Callable[..., list[dict[str, Any]]]
 _WORKER: dict[str, Any] = {}
 
 
-def _start_worker(updates: Any, threads: int) -> None:
-    limit_threads(threads)
-    _WORKER.clear()
-    _WORKER["updates"] = updates
-
-
 def _share_rows(params: Params, data_dir: Path, name: str, sequence: int | None, work: HouseWork,
                 args: tuple[Any, ...]) -> tuple[list[dict[str, Any]], dict[str, Any]]:
     """One house's (or one of its sequences') rows and figures, in a worker: the components and each house
@@ -262,7 +246,7 @@ def _share_rows(params: Params, data_dir: Path, name: str, sequence: int | None,
     evaluations = _WORKER.setdefault("evaluations", {})
     if name not in evaluations:
         evaluations[name] = Evaluation(params, data_dir, [name], components=_WORKER["components"],
-                                       updates=_WORKER["updates"])
+                                       updates=worker_updates())
     evaluation = evaluations[name]
     evaluation.sequence, evaluation.figures = sequence, {}
     return [row for context in evaluation.houses() for row in work(evaluation, context, *args)], evaluation.figures

@@ -6,7 +6,6 @@ everywhere, so the rows are the same bytes however the batches are shared out (o
 
 from __future__ import annotations
 
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -21,7 +20,7 @@ from ptm.learn.control_env import ControlHouse, open_control_houses
 from ptm.learn.modules import PairModule
 from ptm.learn.rollouts import BATCH_PAIRS, ROLLOUT_THREADS, Pair, roll_batch, run_pairs
 from ptm.learn.store import embedding_tables, load_weights, weights_path
-from ptm.parallel import drain_updates, limit_threads, pool_context
+from ptm.parallel import pool_results, worker_updates
 
 BATCHES_PER_SHARE = 4  # a worker's unit of work: small enough to keep every worker busy to the end
 
@@ -56,30 +55,15 @@ def run_pairs_in_workers(setting: RolloutSetting, pairs: list[Pair], budget: int
         finally:
             for house in houses:
                 house.scene.close()
-    firsts = range(0, len(pairs), size)
-    context = pool_context(["ptm.learn.parallel_rollouts"])
-    updates = context.Queue()
-    with tqdm(total=len(pairs), desc=desc, disable=not progress) as bar, \
-            ProcessPoolExecutor(min(workers, len(firsts)), mp_context=context, initializer=_start_worker,
-                                initargs=(updates, ROLLOUT_THREADS)) as pool:
-        futures = [pool.submit(_share_rows, setting, pairs[first : first + size], first, batch, budget, with_hint)
-                   for first in firsts]
-        while not all(future.done() for future in futures):
-            drain_updates(updates, bar.update, wait_s=0.2)
-            if any(future.done() and future.exception() is not None for future in futures):
-                break
-        rows = [row for future in futures for row in future.result()]
-        drain_updates(updates, bar.update, wait_s=0.0)
-    return pd.DataFrame(rows)
+    calls = [(setting, pairs[first : first + size], first, batch, budget, with_hint)
+             for first in range(0, len(pairs), size)]
+    with tqdm(total=len(pairs), desc=desc, disable=not progress) as bar:
+        shares = pool_results(_share_rows, calls, workers, ["ptm.learn.parallel_rollouts"], ROLLOUT_THREADS,
+                              bar.update)
+    return pd.DataFrame([row for rows in shares for row in rows])
 
 
 _WORKER: dict[str, Any] = {}
-
-
-def _start_worker(updates: Any, threads: int) -> None:
-    limit_threads(threads)
-    _WORKER.clear()
-    _WORKER["updates"] = updates
 
 
 def _share_rows(setting: RolloutSetting, share: list[Pair], first: int, batch: int, budget: int,
@@ -93,5 +77,5 @@ def _share_rows(setting: RolloutSetting, share: list[Pair], first: int, batch: i
     for offset in range(0, len(share), batch):
         chunk = share[offset : offset + batch]
         rows += roll_batch(setting.params, houses, truths, policy, chunk, first + offset, budget, with_hint)
-        _WORKER["updates"].put(len(chunk))
+        worker_updates().put(len(chunk))
     return rows
