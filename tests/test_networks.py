@@ -50,6 +50,35 @@ def test_a_kept_candidate_tuple_scores_as_a_fresh_list_of_it_does(compare):
         assert np.array_equal(reach.scores(query, candidates), fresh.scores(query, list(candidates)))
 
 
+@pytest.mark.parametrize("compare", [False, True])
+def test_a_kept_tuple_answers_a_query_seen_before_without_a_pass_and_a_new_one_afresh(compare):
+    module = PairModule("l", views=4, embedding=8, hidden=8, outputs=1, compare=compare).eval()
+    first_query, second_query, *others = _observations(8, bins=8, dim=8, seed=7)
+    same_views = Observation(None, Pose(1.0, 0.0, 0.0), first_query.embedding.copy())  # another pose, one cache row
+    candidates = tuple(others)
+    reach, fresh = LearnedReachability(module), LearnedReachability(module)
+    passes, after_first = [], reach.head.after_first
+    reach.head.after_first = lambda hidden: passes.append(len(hidden)) or after_first(hidden)
+    for query in (first_query, second_query, same_views, first_query, second_query):
+        scores = reach.scores(query, candidates)
+        assert np.array_equal(scores, fresh.scores(query, list(candidates)))
+        scores[:] = 0.0  # what a caller does with its answer does not reach the kept one
+    assert len(passes) == 2
+    shorter = tuple(others[:4])  # another tuple: its own scores, from a pass of its own
+    assert np.array_equal(reach.scores(first_query, shorter), fresh.scores(first_query, list(shorter)))
+    assert len(passes) == 3
+
+
+def test_a_candidate_asking_about_the_others_scores_as_a_stranger_with_its_views_does():
+    module = PairModule("l", views=4, embedding=8, hidden=8, outputs=1, compare=True).eval()
+    observations = _observations(6, bins=8, dim=8, seed=8)
+    reach = LearnedReachability(module)
+    reach.scores(observations[0], observations[1:])  # every other observation's descriptor is kept now
+    stranger = Observation(None, Pose(1.0, 0.0, 0.0), observations[2].embedding.copy())
+    others = observations[:2] + observations[3:]
+    assert np.array_equal(reach.scores(observations[2], others), reach.scores(stranger, others))
+
+
 def test_reachability_is_a_probability_per_pair():
     module = PairModule("l", views=4, embedding=8, hidden=8, outputs=1).eval()
     query, *vertices = _observations(4, bins=8, dim=8, seed=3)

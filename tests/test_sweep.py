@@ -65,6 +65,19 @@ def test_two_workers_share_one_sqlite_study_and_best_thresholds_round_trip(micro
     assert sorted(trial.number for trial in again.trials) == list(range(6))  # resumed: two more, not six
 
 
+def test_the_pipeline_study_runs_the_same_trials_in_two_workers_as_in_one(micro, micro_world, tmp_path):
+    """Trial k draws what it draws on one worker: NSGA-II's first generation seeds each trial by its number."""
+    sweep = load_sweep(REPO / "sweeps" / "pipeline.yaml")
+    outcomes = []
+    for workers in (1, 2):
+        study = run_sweep(sweep, TABLE1, micro, micro_world["root"], PAPER, f"sqlite:///{tmp_path / f'{workers}.db'}",
+                          workers=workers)
+        outcomes.append({trial.number: (trial.params, trial.values) for trial in study.trials})
+    assert sorted(outcomes[0]) == list(range(sweep.trials))
+    assert len({tuple(sorted(params.items())) for params, _ in outcomes[0].values()}) == sweep.trials  # drawn apart
+    assert outcomes[1] == outcomes[0]
+
+
 def test_a_failing_trial_is_recorded_and_the_sweep_goes_on(micro, micro_world, tmp_path, monkeypatch):
     real = sweep_run.run_experiment
     calls = []

@@ -43,6 +43,10 @@ class LearnedReachability:
     A candidate's part is kept per observation, so a map growing during exploration or localization over
     N vertices costs one small batched pass per query: for a split first layer, W [e_q; e_v] = W1 e_q +
     W2 e_v, the part is W2 e_v; for L's comparison head, the candidate's panorama descriptor.
+
+    Candidates handed as one tuple again and again (SPTM's navigator, every step) also keep their scores
+    per query, by the query's network-view embeddings: an agent standing, turning back or stuck against a
+    wall sees a lattice node's cached view again, and gets the same scores without a second pass.
     """
 
     def __init__(self, module: PairModule) -> None:
@@ -55,6 +59,7 @@ class LearnedReachability:
             self._w_query, self._w_candidate = first[:width], first[width : 2 * width]
         self._parts: dict[int, tuple[Observation, np.ndarray]] = {}
         self._stacked: tuple[tuple[Observation, ...] | None, np.ndarray | None] = (None, None)  # last tuple's parts
+        self._answers: dict[bytes, np.ndarray] = {}  # the last tuple's scores, by the query's view embeddings
         self._indices: np.ndarray | None = None
 
     def _views(self, observation: Observation) -> np.ndarray:
@@ -79,7 +84,7 @@ class LearnedReachability:
                 self._parts[id(obs)] = (obs, part)
         stacked = np.stack([self._parts[id(obs)][1] for obs in candidates])
         if isinstance(candidates, tuple):
-            self._stacked = (candidates, stacked)
+            self._stacked, self._answers = (candidates, stacked), {}
         return stacked
 
     def scores(self, query: Observation, candidates: Sequence[Observation]) -> np.ndarray:
@@ -87,14 +92,21 @@ class LearnedReachability:
         if not len(candidates):
             return np.zeros(0)
         parts = self._candidate_parts(candidates)
+        key = self._views(query).tobytes() if candidates is self._stacked[0] else None
+        if key in self._answers:
+            return self._answers[key].copy()
         if self.compares:  # `comparison_features` of the query's descriptor and each candidate's, in numpy
-            query_part = self._descriptors([query])
+            known = self._parts.get(id(query))  # a map vertex asking about others: its descriptor is kept
+            query_part = known[1][None] if known is not None else self._descriptors([query])
             product = query_part * parts
             logits = self.head(np.concatenate([product, np.abs(query_part - parts), product.sum(1, keepdims=True)],
                                               axis=1))
         else:
             logits = self.head.after_first(parts + self._views(query).ravel() @ self._w_query + self._bias)
-        return 1.0 / (1.0 + np.exp(-logits[:, 0].astype(np.float64)))
+        scores = 1.0 / (1.0 + np.exp(-logits[:, 0].astype(np.float64)))
+        if key is not None:
+            self._answers[key] = scores.copy()
+        return scores
 
 
 class LearnedRotation:
