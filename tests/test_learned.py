@@ -535,6 +535,32 @@ def test_a_house_with_l_handed_to_the_oracle_takes_its_thresholds_and_keeps_its_
         context.close()
 
 
+def test_ablation_methods_that_differ_only_in_c_share_the_map_their_own_l_and_r_build(micro_learned, micro_trained):
+    from ptm.experiments.common import _component_maps, method_maps
+    from ptm.experiments.context import HouseContext
+
+    ablation = load_experiment(REPO / "experiments" / "ablation.yaml")
+    methods = [ablation.method(name) for name in ("ptm", "ptm_oracle_c", "ptm_oracle_l", "ptm_oracle_cl")]
+    length = max(micro_learned.explore.lengths)
+    context = HouseContext.open(micro_learned, micro_trained["root"], split_houses(micro_trained["root"], "test")[0],
+                                with_pixels=False)
+    try:
+        steps = context.steps(0)
+        maps = method_maps(context, steps, methods, [length])
+        assert maps[("ptm_oracle_c", length)] is maps[("ptm", length)]
+        assert maps[("ptm_oracle_cl", length)] is maps[("ptm_oracle_l", length)]
+        for method, shared in (("ptm_oracle_c", "ptm"), ("ptm_oracle_cl", "ptm_oracle_l")):
+            handed = ablation.method(method)  # built apart, on the context that also hands C over: the same map
+            alone = _component_maps(context.with_oracles(handed.oracles), steps, [handed], [length])[(method, length)]
+            edges = [sorted((u, v, data["kind"], round(data["score"], 12)) for u, v, data in topo.graph.edges(data=True))
+                     for topo in (alone, maps[(shared, length)])]
+            assert edges[0] == edges[1] and sorted(alone.vertices) == sorted(maps[(shared, length)].vertices)
+        learned, oracle = (maps[(name, length)] for name in ("ptm", "ptm_oracle_l"))
+        assert sorted(learned.graph.edges) != sorted(oracle.graph.edges)  # a handed L builds another map
+    finally:
+        context.close()
+
+
 def test_l_ceiling_reruns_the_pairs_l_was_scored_on(micro_learned, micro_trained, capsys):
     """Run 0 of `ptm diagnose l-ceiling` is the rollout `ptm train l` scored L on (the same AUC); a greedy C
     without motion noise never disagrees with itself, so its runs predict each other perfectly."""

@@ -55,13 +55,17 @@ def method_thresholds(defaults: Thresholds, method: MethodSpec) -> tuple[float, 
     return shortcut, method.sparsify if method.sparsify is not None else defaults.sparsify
 
 
+MAP_ROLES = frozenset({"l", "r"})  # what a map is built with (and its default thresholds); C only drives on it
+
+
 def method_maps(context: HouseContext, steps: list[Step], methods: list[MethodSpec],
                 lengths: list[int]) -> dict[tuple[str, int], TopoMap]:
-    """{(method id, length): map} for the map-building methods, each built with its own components (methods
-    that hand networks to the oracles build on `context.with_oracles`)."""
+    """{(method id, length): map} for the map-building methods, each built with its own L and R (methods
+    that hand L or R to the oracles build on `context.with_oracles`; methods that differ only in C share
+    their maps, which C does not touch)."""
     maps = {}
-    for roles in dict.fromkeys(frozenset(method.oracles) for method in methods):
-        group = [method for method in methods if frozenset(method.oracles) == roles]
+    for roles in dict.fromkeys(frozenset(method.oracles) & MAP_ROLES for method in methods):
+        group = [method for method in methods if frozenset(method.oracles) & MAP_ROLES == roles]
         maps.update(_component_maps(context.with_oracles(roles), steps, group, lengths))
     return maps
 
