@@ -63,11 +63,13 @@ class ScriptedReach:
         self.winners = list(winners)
         self.target_calls = 0
         self.localized_at = []
+        self.asked = []  # what each target check handed over
         self.world = None
 
     def scores(self, query, candidates):
         if len(candidates) == 1:
             self.target_calls += 1
+            self.asked.append(candidates)
             return np.array([0.5 - 0.01 * self.target_calls])
         winner = self.winners.pop(0)
         self.localized_at.append(self.world.steps if self.world else None)
@@ -101,6 +103,10 @@ def test_replanning_triggers_after_the_sixth_falling_step_not_before(micro, micr
         assert reach.localized_at[2] == 7  # the target score fell on steps 2..7: six falls
         assert reach.localized_at[3] == 14  # the count restarts after a re-plan; same vertex: no re-plan
         assert log.replans == 1
+        first, asked = reach.asked[0], reach.asked  # one tuple per target, so a learned L keeps its scores
+        switch = next(index for index, candidates in enumerate(asked) if candidates is not first)
+        assert switch == 7 and isinstance(first, tuple) and all(candidates is first for candidates in asked[:switch])
+        assert all(candidates is asked[switch] for candidates in asked[switch:]) and len(asked) == 14
     finally:
         context.close()
 

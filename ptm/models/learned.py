@@ -44,9 +44,10 @@ class LearnedReachability:
     N vertices costs one small batched pass per query: for a split first layer, W [e_q; e_v] = W1 e_q +
     W2 e_v, the part is W2 e_v; for L's comparison head, the candidate's panorama descriptor.
 
-    Candidates handed as one tuple again and again (SPTM's navigator, every step) also keep their scores
-    per query, by the query's network-view embeddings: an agent standing, turning back or stuck against a
-    wall sees a lattice node's cached view again, and gets the same scores without a second pass.
+    Candidates handed as one tuple again and again (SPTM's navigator its memory, PTM's its next vertex,
+    every step) also keep their scores per query, by the query's network-view embeddings: an agent
+    standing, turning back or stuck against a wall sees a lattice node's cached view again, and gets the
+    same scores without a second pass.
     """
 
     def __init__(self, module: PairModule) -> None:

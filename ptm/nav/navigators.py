@@ -77,6 +77,7 @@ class PTMNavigator:
         index = 0
         hint = self._hint(observation, path, index)
         previous_score, falling = -1.0, 0
+        asked: tuple[Observation, ...] = ()  # one tuple per target: L keeps its scores for the views it has seen
         while not world.done(budget):
             at_goal_vertex = index + 1 >= len(path)
             target = goal if at_goal_vertex else self.topo.observations[path[index + 1]]
@@ -84,7 +85,9 @@ class PTMNavigator:
             hint = hint.after(odometry) if hint is not None else None
             if at_goal_vertex:
                 continue
-            score = float(self.reach.scores(observation, [target])[0])
+            if not asked or asked[0] is not target:
+                asked = (target,)
+            score = float(self.reach.scores(observation, asked)[0])
             if score > self.reach_threshold:
                 index += 1
                 log.vertices_reached += 1
