@@ -69,9 +69,10 @@ class LearnedReachability:
             self._indices = view_indices(self.module, len(row))
         return row[self._indices].astype(np.float32)
 
-    def _descriptors(self, observations: Sequence[Observation]) -> np.ndarray:
-        """`panorama_descriptor` of each observation, in numpy (one query per navigation step: no torch call)."""
-        means = np.stack([self._views(obs) for obs in observations]).mean(axis=1)
+    @staticmethod
+    def _descriptors(views: np.ndarray) -> np.ndarray:
+        """`panorama_descriptor` of each observation's (views, D) row of `views`, in numpy (no torch call)."""
+        means = views.mean(axis=1)
         return means / np.maximum(np.linalg.norm(means, axis=1, keepdims=True), 1e-12)
 
     def _candidate_parts(self, candidates: Sequence[Observation]) -> np.ndarray:
@@ -79,8 +80,9 @@ class LearnedReachability:
             return self._stacked[1]
         missing = [obs for obs in candidates if id(obs) not in self._parts]
         if missing:
-            parts = (self._descriptors(missing) if self.compares
-                     else np.stack([self._views(obs).ravel() for obs in missing]) @ self._w_candidate)
+            views = np.stack([self._views(obs) for obs in missing])
+            parts = (self._descriptors(views) if self.compares
+                     else views.reshape(len(missing), -1) @ self._w_candidate)
             for obs, part in zip(missing, parts):
                 self._parts[id(obs)] = (obs, part)
         stacked = np.stack([self._parts[id(obs)][1] for obs in candidates])
@@ -93,17 +95,18 @@ class LearnedReachability:
         if not len(candidates):
             return np.zeros(0)
         parts = self._candidate_parts(candidates)
-        key = self._views(query).tobytes() if candidates is self._stacked[0] else None
+        views = self._views(query)
+        key = views.tobytes() if candidates is self._stacked[0] else None
         if key in self._answers:
             return self._answers[key].copy()
         if self.compares:  # `comparison_features` of the query's descriptor and each candidate's, in numpy
             known = self._parts.get(id(query))  # a map vertex asking about others: its descriptor is kept
-            query_part = known[1][None] if known is not None else self._descriptors([query])
+            query_part = known[1][None] if known is not None else self._descriptors(views[None])
             product = query_part * parts
             logits = self.head(np.concatenate([product, np.abs(query_part - parts), product.sum(1, keepdims=True)],
                                               axis=1))
         else:
-            logits = self.head.after_first(parts + self._views(query).ravel() @ self._w_query + self._bias)
+            logits = self.head.after_first(parts + views.ravel() @ self._w_query + self._bias)
         scores = 1.0 / (1.0 + np.exp(-logits[:, 0].astype(np.float64)))
         if key is not None:
             self._answers[key] = scores.copy()
