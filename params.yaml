@@ -95,6 +95,7 @@ networks:                         # section 4.1; paper sizes on the `paper` prof
   heading_bins: 64                # embedding cache: 5.6-degree view directions (heading error <= 2.8 deg)
   l_directions: 16                # L compares panoramas by their mean embedding over 16 directions (our choice)
   r_rounds: 3                     # (paper) three rounds of 4-way narrowing
+  r_matched_views: 4              # R matches 4 of the other panorama's views each round (paper: 1; README)
   r_pair_distance_m: 1.0          # R's pairs: "close by" (nearer than 1 m: parallax stays small)
   contrastive_weight: 1.0         # the encoder also learns to match R's views across a batch (InfoNCE)
   sptm_horizon_steps: 20          # SPTM: frames within 20 steps are "reachable" (retrieval positives)

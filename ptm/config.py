@@ -170,6 +170,9 @@ class NetworkParams(_Strict):
     l_directions: int = Field(ge=1, description="L compares two panoramas' mean embeddings over this many evenly "
                                                 "spaced view directions (a divisor of heading_bins)")
     r_rounds: int = Field(ge=1, le=4, description="R's narrowing rounds (paper: 3, to about 3 degrees)")
+    r_matched_views: int = Field(ge=1, description="R estimates by matching this many evenly spaced views of the "
+                                                   "other panorama each round, their scores summed (paper: 1, "
+                                                   "'1 from the other'; it trains on 1; a divisor of heading_bins)")
     r_pair_distance_m: float = Field(gt=0.0, description="R (and the encoder) train on pairs in line of sight this "
                                                          "close (paper: 'close by')")
     contrastive_weight: float = Field(ge=0.0, description="encoder training: weight of the InfoNCE loss that pulls "
@@ -187,6 +190,8 @@ class NetworkParams(_Strict):
             raise ValueError("heading_bins must be a multiple of 4 (the four views lie 90 degrees apart)")
         if self.heading_bins % self.l_directions:
             raise ValueError(f"l_directions ({self.l_directions}) must divide heading_bins ({self.heading_bins})")
+        if self.heading_bins % self.r_matched_views:
+            raise ValueError(f"r_matched_views ({self.r_matched_views}) must divide heading_bins ({self.heading_bins})")
         if self.heading_bins % 4 ** self.r_rounds:
             raise ValueError(f"heading_bins must be a multiple of 4 ** r_rounds = {4 ** self.r_rounds} (each round "
                              "narrows by 4)")

@@ -55,9 +55,10 @@ def test_cross_field_rule(tmp_path):
         load_params(path, "tiny")
 
 
-def test_l_directions_must_divide_the_heading_bins(tmp_path):
-    path = _write(tmp_path, lambda d: d["networks"].update(l_directions=24))
-    with pytest.raises(ParamsError, match=r"networks: .*l_directions \(24\) must divide heading_bins \(64\)"):
+@pytest.mark.parametrize("key,value", [("l_directions", 24), ("r_matched_views", 3)])
+def test_view_counts_must_divide_the_heading_bins(tmp_path, key, value):
+    path = _write(tmp_path, lambda d: d["networks"].update({key: value}))
+    with pytest.raises(ParamsError, match=rf"networks: .*{key} \({value}\) must divide heading_bins \(64\)"):
         load_params(path, "tiny")
 
 

@@ -79,9 +79,10 @@ def _matching_scorer(dim):
     return score
 
 
-def test_learned_rotation_recovers_known_rolls_exactly():
+@pytest.mark.parametrize("matched", [1, 2, 4])
+def test_learned_rotation_recovers_known_rolls_exactly(matched):
     bins = 64
-    rotation = LearnedRotation(RotationModule(embedding=8, hidden=8, rounds=3, bins=bins))
+    rotation = LearnedRotation(RotationModule(embedding=8, hidden=8, rounds=3, bins=bins, matched_views=matched))
     rotation.scorer = _matching_scorer(8)
     angles = 2 * np.pi * np.arange(bins) / bins  # a row whose views change smoothly with direction, as real ones do
     panorama = np.stack([np.cos(angles), np.sin(angles)] * 4, axis=1).astype(np.float32)
@@ -91,6 +92,32 @@ def test_learned_rotation_recovers_known_rolls_exactly():
     for shift, b in zip(shifts, others):
         assert math.isclose(rotation.rotation(a, b) % (2 * math.pi), 2 * math.pi * shift / bins, abs_tol=1e-9)
     assert rotation.rotations([(a, b) for b in others]) == [rotation.rotation(a, b) for b in others]  # batched
+
+
+def test_matched_views_find_a_roll_that_b_s_front_view_alone_cannot_show():
+    bins = 64
+    angles = 2 * np.pi * np.arange(bins) / bins
+    panorama = np.stack([np.cos(angles), np.sin(angles)] * 4, axis=1).astype(np.float32)
+    a = Observation(None, Pose(0, 0, 0), panorama)
+    shifts = (1, 7, 16, 33, 63)
+    others = []
+    for shift in shifts:
+        row = np.roll(panorama, -shift, axis=0)
+        row[0] = 0.0  # B's front view shows nothing: every candidate matches it equally badly
+        others.append(Observation(None, Pose(0, 0, 0), row))
+    estimates = {}
+    for matched in (1, 4):
+        rotation = LearnedRotation(RotationModule(embedding=8, hidden=8, rounds=3, bins=bins, matched_views=matched))
+        rotation.scorer = _matching_scorer(8)
+        estimates[matched] = [estimate % (2 * math.pi) for estimate in rotation.rotations([(a, b) for b in others])]
+    truth = [2 * math.pi * shift / bins for shift in shifts]
+    assert np.allclose(estimates[4], truth, atol=1e-9)
+    assert not np.isclose(estimates[1], truth, atol=1e-9).any()
+
+
+def test_r_matched_views_must_divide_the_heading_bins():
+    with pytest.raises(ValueError, match="matched_views"):
+        RotationModule(embedding=8, hidden=8, rounds=2, bins=16, matched_views=3)
 
 
 def test_rotation_errors_are_split_by_how_far_apart_the_panoramas_are():
@@ -121,6 +148,7 @@ def test_each_network_has_its_shapes_and_a_falling_loss(micro_learned, micro_tra
     if network == "r":
         from ptm.learn.train import _rotation_set
 
+        assert trained.hparams.matched_views == micro_learned.networks.r_matched_views == 4  # estimates as params say
         _, samples = _rotation_set(micro_learned, root, "train", 256, "loss-test")
     else:
         from ptm.learn import samples as sampling

@@ -86,14 +86,16 @@ def test_reachability_is_a_probability_per_pair():
     assert out.shape == (3,) and ((out > 0) & (out < 1)).all()
 
 
-def test_folded_heads_act_as_the_torch_modules_do():
+@pytest.mark.parametrize("matched", [1, 4])
+def test_folded_heads_act_as_the_torch_modules_do(matched):
     from ptm.learn.modules import RotationModule
+    from ptm.learn.samples import round_offsets
     from ptm.models.learned import LearnedController, LearnedRotation
     from ptm.models.components import PoseHint
 
     torch.manual_seed(0)
     controller = PairModule("c", views=4, embedding=16, hidden=32, outputs=4, pose=True)
-    rotation = RotationModule(embedding=16, hidden=32, rounds=2, bins=16)
+    rotation = RotationModule(embedding=16, hidden=32, rounds=2, bins=16, matched_views=matched)
     for module in (controller, rotation):  # batch norm with statistics of its own, as after training
         for norm in (m for m in module.modules() if isinstance(m, torch.nn.BatchNorm1d)):
             norm.running_mean.normal_()
@@ -110,15 +112,15 @@ def test_folded_heads_act_as_the_torch_modules_do():
         assert int(act.act(now, target, hint)) == int(expected[0, :3].argmax())
     learned = LearnedRotation(rotation)
     pairs = list(zip(observations[::2], observations[1::2]))
+    turns = np.arange(matched) * (16 // matched)  # B's matched views, each against A's candidates turned as far
     for (a, b), estimate in zip(pairs, learned.rotations(pairs)):
         centre = 0
         for round_index in range(2):
-            from ptm.learn.samples import round_offsets
-
             candidates = centre + round_offsets(round_index, 16)
             with torch.no_grad():
-                logits = rotation.head(torch.from_numpy(a.embedding[candidates % 16].astype(np.float32)).unsqueeze(0),
-                                       torch.from_numpy(b.embedding[:1].astype(np.float32)), torch.tensor([round_index]))
+                logits = sum(rotation.head(torch.from_numpy(a.embedding[(candidates + turn) % 16].astype(np.float32))
+                                           .unsqueeze(0), torch.from_numpy(b.embedding[[turn]].astype(np.float32)),
+                                           torch.tensor([round_index])) for turn in turns)
             centre = int(candidates[int(logits.argmax())])
         assert np.isclose(np.cos(estimate), np.cos(2 * np.pi * centre / 16))
 

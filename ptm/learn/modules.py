@@ -99,14 +99,20 @@ class ViewsModule(pl.LightningModule):
 
 
 class RotationModule(ViewsModule):
-    """R (section 4.1.3): one narrowing round as a 4-way choice; `estimate` runs all rounds."""
+    """R (section 4.1.3): one narrowing round as a 4-way choice; `estimate` runs all rounds.
+
+    It trains on the paper's rounds (A's four candidates against B's front view); `matched_views` is
+    how many of B's views `ptm.models.learned.LearnedRotation` matches each round when it estimates.
+    """
 
     network = "R"
 
     def __init__(self, embedding: int, hidden: int, rounds: int, bins: int, encoder_width: int = 16,
                  end_to_end: bool = False, learning_rate: float = 1e-3, contrastive: float = 0.0,
-                 augment: bool = False, temperature: float = 0.1) -> None:
+                 augment: bool = False, temperature: float = 0.1, matched_views: int = 1) -> None:
         super().__init__(embedding, encoder_width, end_to_end, learning_rate)
+        if matched_views < 1 or bins % matched_views:
+            raise ValueError(f"R: matched_views {matched_views} must be at least 1 and divide its {bins} bins")
         self.save_hyperparameters()
         self.head = RotationHead(embedding, rounds, hidden)
 

@@ -175,7 +175,8 @@ def _rotation_module(params: Params, end_to_end: bool, pretrain: bool) -> Rotati
     networks = params.networks
     return RotationModule(networks.embedding, networks.hidden, networks.r_rounds, networks.heading_bins,
                           networks.encoder_width, end_to_end, params.training.learning_rate,
-                          contrastive=networks.contrastive_weight if pretrain else 0.0, augment=pretrain)
+                          contrastive=networks.contrastive_weight if pretrain else 0.0, augment=pretrain,
+                          matched_views=1 if pretrain else networks.r_matched_views)
 
 
 def train_rotation(params: Params, data_dir: Path, network: str) -> dict[str, Any]:

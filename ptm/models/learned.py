@@ -114,12 +114,20 @@ class LearnedReachability:
 
 
 class LearnedRotation:
-    """R: three rounds of 4-way narrowing over the candidate rotations of one panorama (section 4.1.3)."""
+    """R: three rounds of 4-way narrowing over the candidate rotations of one panorama (section 4.1.3).
+
+    The paper matches A's four candidate views with one view of B (its front). With the module's
+    `matched_views` m above 1, each round also matches B's other views, m evenly spaced ones, each with
+    A's candidates turned by as much, and a candidate's score is the sum of its m scores (the product of
+    the m softmaxes): our departure, read from the paper's "4-way cross matching ... more reliable".
+    """
 
     def __init__(self, module: RotationModule) -> None:
         self.module = module.eval()
         self.bins, self.rounds = module.hparams.bins, module.hparams.rounds
-        self.scorer = FoldedHead(module.head.first, module.head.rest)  # stacked (candidate, front) rows -> score
+        matched = module.hparams.matched_views
+        self.matched = np.arange(matched) * (self.bins // matched)  # B's directions, in bins
+        self.scorer = FoldedHead(module.head.first, module.head.rest)  # stacked (candidate, B view) rows -> score
 
     def rotation(self, a: Observation, b: Observation) -> float:
         """The counter-clockwise rotation from a's heading to b's."""
@@ -128,16 +136,19 @@ class LearnedRotation:
     def rotations(self, pairs: Sequence[tuple[Observation, Observation]]) -> list[float]:
         """`rotation` of many pairs, narrowed side by side (one head pass per round for all of them)."""
         rows_a = np.stack([_embedding(a) for a, _ in pairs]).astype(np.float32)
-        front = np.stack([_embedding(b)[0] for _, b in pairs]).astype(np.float32)[:, None, :].repeat(4, axis=1)
+        matched = len(self.matched)
+        views_b = np.stack([_embedding(b)[self.matched] for _, b in pairs]).astype(np.float32)[:, None]
+        views_b = views_b.repeat(4, axis=1)  # (pairs, 4 candidates, matched, D)
         centres, every = np.zeros(len(pairs), dtype=np.int64), np.arange(len(pairs))
         for round_index in range(self.rounds):
             candidates = centres[:, None] + round_offsets(round_index, self.bins)[None, :]
-            views = rows_a[every[:, None], candidates % self.bins]
-            rounds = np.zeros((len(pairs), 4, self.rounds), np.float32)
-            rounds[:, :, round_index] = 1.0
-            stacked = np.concatenate([views, front, views * front, np.abs(views - front), rounds], axis=2)
-            scores = self.scorer(stacked.reshape(len(pairs) * 4, -1)).reshape(len(pairs), 4)
-            centres = candidates[every, scores.argmax(1)]
+            directions = (candidates[:, :, None] + self.matched[None, None, :]) % self.bins
+            views = rows_a[every[:, None, None], directions]
+            rounds = np.zeros((len(pairs), 4, matched, self.rounds), np.float32)
+            rounds[..., round_index] = 1.0
+            stacked = np.concatenate([views, views_b, views * views_b, np.abs(views - views_b), rounds], axis=3)
+            scores = self.scorer(stacked.reshape(len(pairs) * 4 * matched, -1)).reshape(len(pairs), 4, matched)
+            centres = candidates[every, scores.sum(axis=2).argmax(1)]
         return [wrap_angle(2 * math.pi * int(centre) / self.bins) for centre in centres]
 
 
