@@ -118,6 +118,8 @@ training:
   c_rollout_steps: 10
   c_budget_steps: 30              # (paper) Table 5: 30 steps
   c_max_distance_m: 5.0
+  c_hint_noise_deg: 0.0           # actor-critic's tasks keep the odometry's hint as it is (no turn,
+  c_hint_offset_m: 0.0            #   no offset)
   c_gamma: 0.95
   c_entropy: 0.01
   c_actions: sample               # C acts by drawing from its softmax (seeded per episode); `argmax`: greedy

@@ -219,6 +219,10 @@ class TrainingParams(_Strict):
     c_rollout_steps: int = Field(ge=1)
     c_budget_steps: int = Field(ge=1, description="steps per local-control task (Table 5: 30)")
     c_max_distance_m: float = Field(gt=0.0, description="start and target lie at most this far apart")
+    c_hint_noise_deg: float = Field(ge=0.0, description="actor-critic's tasks: the hint's first bearing is turned by "
+                                                         "Gaussian noise of this deviation (0: odometry's alone)")
+    c_hint_offset_m: float = Field(ge=0.0, description="actor-critic's tasks: the hint's first estimate is measured "
+                                                        "from a point this far off the agent per axis (Gaussian)")
     c_gamma: float = Field(gt=0.0, le=1.0)
     c_entropy: float = Field(ge=0.0)
     c_actions: Literal["sample", "argmax"] = Field(

@@ -3,6 +3,7 @@
 import json
 import math
 import shutil
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -432,6 +433,31 @@ def test_the_control_task_is_a_registered_gymnasium_env(micro_trained):
             break
     assert steps <= 30  # the task's budget (training.c_budget_steps)
     assert isinstance(env.unwrapped, LocalControlEnv)
+
+
+def _first_hints(root: Path, overrides: list[str], tasks: int = 200) -> np.ndarray:
+    """The hint (as a point in the agent's frame) at the start of actor-critic's first `tasks` tasks."""
+    from ptm.config import load_params
+    from ptm.learn.control_env import open_control_houses
+
+    params = load_params(REPO / "params.yaml", "micro", overrides)
+    names = split_houses(root, "train")
+    env = LocalControlEnv(params, open_control_houses(params, root, names, embedding_tables(params, root, names)))
+    hints = np.array([env.reset(seed=task)[0][-3:] for task in range(tasks)])  # cos, sin of the bearing, distance
+    return hints[:, :2] * hints[:, 2:]
+
+
+def test_c_s_training_tasks_misplace_the_hint_as_much_as_asked(micro_trained):
+    root = micro_trained["root"]
+    plain = _first_hints(root, [])
+    turned = _first_hints(root, ["training.c_hint_noise_deg=30"])
+    moved = _first_hints(root, ["training.c_hint_offset_m=0.3"])
+    assert np.allclose(np.hypot(*turned.T), np.hypot(*plain.T), atol=1e-5)  # the same tasks, turned only
+    turns = np.degrees(np.angle((turned[:, 0] + 1j * turned[:, 1]) / (plain[:, 0] + 1j * plain[:, 1])))
+    assert 22.0 < turns.std() < 38.0 and abs(np.median(turns)) < 6.0
+    shifts = moved - plain  # the same tasks, measured from a point off the agent
+    assert (0.24 < shifts.std(axis=0)).all() and (shifts.std(axis=0) < 0.36).all()
+    assert np.abs(np.median(shifts, axis=0)).max() < 0.06
 
 
 def test_learned_components_run_an_evaluation_and_say_so(micro_learned, micro_trained):

@@ -95,11 +95,23 @@ class LocalControlEnv(gym.Env):
         house = int(self._rng.integers(len(self.houses)))
         tracks = self.houses[house].tracks
         track = tracks[int(self._rng.integers(len(tracks)))]
-        oracle = self.params.oracle
-        (first, second), = sample_pairs(track, 1, self.params.training.c_max_distance_m,
+        oracle, training = self.params.oracle, self.params.training
+        (first, second), = sample_pairs(track, 1, training.c_max_distance_m,
                                         oracle.calibration_max_gap_steps, self._rng)
-        return (self.start(house, track.pose(first), track.pose(second), track.odometry_between(first, second)),
-                {"distance_m": self._distance})
+        observation = self.start(house, track.pose(first), track.pose(second), track.odometry_between(first, second))
+        if self._hint is not None and (training.c_hint_noise_deg > 0 or training.c_hint_offset_m > 0):
+            self._hint = self._misplaced(self._hint)
+            observation = self._observation()
+        return observation, {"distance_m": self._distance}
+
+    def _misplaced(self, hint: PoseHint) -> PoseHint:
+        """The hint as navigation hands it over: measured from a point off the agent and turned a little."""
+        training = self.params.training
+        offset = self._rng.normal(0.0, training.c_hint_offset_m, size=2) if training.c_hint_offset_m > 0 else (0, 0)
+        turn = math.radians(self._rng.normal(0.0, training.c_hint_noise_deg)) if training.c_hint_noise_deg > 0 else 0
+        point = hint.as_point()
+        moved = PoseHint.towards(Pose(point.x - offset[0], point.y - offset[1], 0.0))
+        return PoseHint(moved.bearing + turn, moved.distance)
 
     def step(self, action: int) -> tuple[np.ndarray, float, bool, bool, dict]:
         """One action: reward = reduction of the distance to the target."""
