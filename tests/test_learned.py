@@ -67,6 +67,12 @@ def test_narrowing_reaches_every_rotation_within_half_a_bin(bins, rounds):
         assert min(gap, bins - gap) == 0, (rotation, centres, choices)
 
 
+def _smooth_row(bins: int) -> np.ndarray:
+    """An embedding row whose views change smoothly with direction, as real ones do: (cos, sin) of it, 4 times."""
+    angles = 2 * np.pi * np.arange(bins) / bins
+    return np.stack([np.cos(angles), np.sin(angles)] * 4, axis=1).astype(np.float32)
+
+
 def _matching_scorer(dim):
     """R's head as it would be if perfect, on rows of (cos, sin) of the view direction: scores each stacked
     [candidate; front; ...] row by how near the candidate lies to the front view's direction, a hair
@@ -85,8 +91,7 @@ def test_learned_rotation_recovers_known_rolls_exactly(matched):
     bins = 64
     rotation = LearnedRotation(RotationModule(embedding=8, hidden=8, rounds=3, bins=bins, matched_views=matched))
     rotation.scorer = _matching_scorer(8)
-    angles = 2 * np.pi * np.arange(bins) / bins  # a row whose views change smoothly with direction, as real ones do
-    panorama = np.stack([np.cos(angles), np.sin(angles)] * 4, axis=1).astype(np.float32)
+    panorama = _smooth_row(bins)
     a = Observation(None, Pose(0, 0, 0), panorama)
     shifts = (0, 1, 7, 16, 33, 63)
     others = [Observation(None, Pose(0, 0, 0), np.roll(panorama, -shift, axis=0)) for shift in shifts]
@@ -97,8 +102,7 @@ def test_learned_rotation_recovers_known_rolls_exactly(matched):
 
 def test_matched_views_find_a_roll_that_b_s_front_view_alone_cannot_show():
     bins = 64
-    angles = 2 * np.pi * np.arange(bins) / bins
-    panorama = np.stack([np.cos(angles), np.sin(angles)] * 4, axis=1).astype(np.float32)
+    panorama = _smooth_row(bins)
     a = Observation(None, Pose(0, 0, 0), panorama)
     shifts = (1, 7, 16, 33, 63)
     others = []
