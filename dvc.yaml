@@ -154,11 +154,17 @@ stages:
       - data/envs
       - data/truth
       - data/obs
+      - data/calibration  # the reach task's labels (networks.encoder_reach_weight)
       - ptm/learn
       - ptm/models/networks.py
+      - ptm/models/calibration.py
     params:
       - profile
       - seed
+      - oracle
+      - profiles.micro.oracle
+      - profiles.tiny.oracle
+      - profiles.paper.oracle
       - camera
       - profiles.micro.camera
       - profiles.tiny.camera

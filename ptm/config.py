@@ -177,6 +177,9 @@ class NetworkParams(_Strict):
                                                          "close (paper: 'close by')")
     contrastive_weight: float = Field(ge=0.0, description="encoder training: weight of the InfoNCE loss that pulls "
                                                           "R's matching views together (0: R's loss alone)")
+    encoder_reach_weight: float = Field(ge=0.0, description="encoder training: weight of a second task, L's "
+                                                            "pretraining curve on lattice pairs through a comparison "
+                                                            "head that is then dropped (0: off, our addition)")
     sptm_horizon_steps: int = Field(ge=1, description="SPTM retrieval: frames this close in time are positives "
                                                       "(SPTM: 20)")
     sptm_negative_gap_steps: int = Field(ge=1, description="SPTM retrieval: negatives at least this far apart "

@@ -188,6 +188,66 @@ def test_each_network_has_its_shapes_and_a_falling_loss(micro_learned, micro_tra
     assert _loss(fresh, data) < 0.85 * before
 
 
+def _reach_joined(params, root, count, salt):
+    """R's training samples on micro's train houses with the encoder's reach pairs appended, and their views."""
+    from ptm.learn.train import _rotation_set, _with_reach_pairs
+
+    houses, samples = _rotation_set(params, root, "train", count, salt)
+    source = CachedViews([embedding_tables(params, root, houses)[name] for name in houses])
+    return houses, samples, _with_reach_pairs(params, root, houses, samples, salt), source
+
+
+def test_the_encoder_s_reach_task_adds_a_lattice_pair_with_its_curve_label_to_each_r_sample(micro_learned,
+                                                                                           micro_trained):
+    root = micro_trained["root"]
+    houses, samples, joined, _ = _reach_joined(micro_learned, root, 300, "reach-pairs")
+    assert (joined.requests[:, :5] == samples.requests).all()  # R's sample as it was
+    assert (joined.labels == samples.labels).all() and (joined.rounds == samples.rounds).all()
+    bins = micro_learned.networks.heading_bins
+    ends = joined.requests[:, 5:].reshape(len(joined), 2, 4, 3)  # two panoramas, four views each
+    assert (ends[..., :2] == ends[:, :, :1, :2]).all()  # one house and node per panorama
+    assert ((ends[..., 2] - ends[:, :, :1, 2]) % bins == network_view_indices(bins, 4)).all()  # its network views
+    curve, truths = load_curve(micro_learned, root), load_truths(micro_learned, root, houses)
+    expected = np.array([curve(*truths[house].travel_distances(truths[house].lattice.positions[[a]],
+                                                               truths[house].lattice.positions[[b]]))[0]
+                         for house, a, b in zip(ends[:, 0, 0, 0], ends[:, 0, 0, 1], ends[:, 1, 0, 1])])
+    assert joined.extra.shape == (300, 1) and np.allclose(joined.extra[:, 0], expected)
+    assert joined.extra.min() < 0.2 < 0.8 < joined.extra.max()  # near and far pairs both
+
+
+def test_r_with_a_reach_weight_adds_the_comparison_head_s_loss(micro_learned, micro_trained):
+    _, samples, joined, source = _reach_joined(micro_learned, micro_trained["root"], 128, "reach-loss")
+    networks = micro_learned.networks
+    module = RotationModule(networks.embedding, networks.hidden, networks.r_rounds, networks.heading_bins,
+                            reach=0.5).eval()
+    batch = next(iter(SamplesDataModule(joined, source, 64).train_dataloader()))
+    views = batch["views"]
+    with torch.no_grad():
+        total = module._step(batch, "val")
+        rotation = torch.nn.functional.cross_entropy(module(views[:, :5], batch["round"]), batch["label"])
+        reach = torch.nn.functional.binary_cross_entropy_with_logits(module.reach_head(views[:, 5:9], views[:, 9:])[:, 0],
+                                                                     batch["extra"][:, 0])
+    assert float(total) == pytest.approx(float(rotation + 0.5 * reach), rel=1e-5)
+    plain = next(iter(SamplesDataModule(samples, source, 64).train_dataloader()))
+    with pytest.raises(ValueError, match=r"got 5 views and 0 extra values per sample, expected 5 \+ 2 x 4 views"):
+        module._step(plain, "val")
+
+
+def test_a_reach_weight_trains_the_encoder_on_both_tasks(micro_trained, tmp_path):
+    params = load_params(REPO / "params.yaml", "micro", ["networks.encoder_reach_weight=1.0"])
+    root = micro_trained["root"]
+    data_dir = tmp_path / "data"
+    data_dir.mkdir()
+    for name in ("envs", "obs", "explore", "truth"):
+        (data_dir / name).symlink_to(root / name)
+    summary = train(params, data_dir, "encoder")
+    assert {"train_reach_loss", "val_reach_loss"} <= set(summary)
+    both = load_weights(weights_path(data_dir, "encoder"), "encoder", ViewEncoder).state_dict()
+    rotation_only = load_weights(weights_path(root, "encoder"), "encoder", ViewEncoder).state_dict()
+    assert set(both) == set(rotation_only)  # the comparison head is dropped: the same encoder shapes
+    assert not all(torch.equal(both[key], rotation_only[key]) for key in both)
+
+
 def test_actor_critic_beats_a_random_policy(micro_trained, tmp_path):
     params = load_params(REPO / "params.yaml", "micro", ["training.c_warm_start_samples=0", "training.c_updates=150",
                                                           "training.c_max_distance_m=2.0"])

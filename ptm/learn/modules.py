@@ -18,6 +18,10 @@ from ptm.learn.views import ViewSource
 from ptm.models.networks import POSE_FEATURES, ComparisonHead, PairHead, RotationHead, ViewEncoder
 
 
+R_VIEWS = 5  # an R sample's views: A's four candidates, then B's front view
+REACH_VIEWS = 4  # the encoder's reach task: each panorama of the pair as its four network views
+
+
 class _Indices(Dataset):
     def __init__(self, size: int) -> None:
         self.size = size
@@ -103,18 +107,22 @@ class RotationModule(ViewsModule):
 
     It trains on the paper's rounds (A's four candidates against B's front view); `matched_views` is
     how many of B's views `ptm.models.learned.LearnedRotation` matches each round when it estimates.
+    With `reach` above 0 (the encoder's training), each sample also carries a lattice pair's two
+    panoramas (four network views each, after R's five) and their soft label (`extra`), and a
+    `ComparisonHead` learns L's pretraining curve on them beside R's task, weighted by `reach`.
     """
 
     network = "R"
 
     def __init__(self, embedding: int, hidden: int, rounds: int, bins: int, encoder_width: int = 16,
                  end_to_end: bool = False, learning_rate: float = 1e-3, contrastive: float = 0.0,
-                 augment: bool = False, temperature: float = 0.1, matched_views: int = 1) -> None:
+                 augment: bool = False, temperature: float = 0.1, matched_views: int = 1, reach: float = 0.0) -> None:
         super().__init__(embedding, encoder_width, end_to_end, learning_rate)
         if matched_views < 1 or bins % matched_views:
             raise ValueError(f"R: matched_views {matched_views} must be at least 1 and divide its {bins} bins")
         self.save_hyperparameters()
         self.head = RotationHead(embedding, rounds, hidden)
+        self.reach_head = ComparisonHead(embedding, 1, hidden) if reach > 0 else None
 
     def forward(self, views: torch.Tensor, round_index: torch.Tensor) -> torch.Tensor:
         """Logits (B, 4) from views (B, 5, ...): four candidates of A, then B's front view."""
@@ -125,6 +133,8 @@ class RotationModule(ViewsModule):
         embedded = self.embed(batch["views"], augment=self.hparams.augment and stage == "train")
         logits = self.head(embedded[:, :4], embedded[:, 4], batch["round"])
         loss = nn.functional.cross_entropy(logits, batch["label"])
+        if self.reach_head is not None:
+            loss = loss + self.hparams.reach * self._reach_loss(embedded, batch["extra"], stage)
         if self.hparams.contrastive > 0:
             matching = embedded[torch.arange(len(embedded)), batch["label"]]
             similarity = nn.functional.normalize(embedded[:, 4], dim=1) @ nn.functional.normalize(matching, dim=1).T
@@ -135,8 +145,19 @@ class RotationModule(ViewsModule):
         self._log_step(stage, loss, (logits.argmax(1) == batch["label"]).float().mean())
         return loss
 
+    def _reach_loss(self, embedded: torch.Tensor, labels: torch.Tensor, stage: str) -> torch.Tensor:
+        """Binary cross-entropy of the comparison head on the lattice pair after R's views, against its soft label."""
+        if embedded.shape[1] != R_VIEWS + 2 * REACH_VIEWS or labels.shape[1] != 1:
+            raise ValueError(f"R with reach > 0: got {embedded.shape[1]} views and {labels.shape[1]} extra values per "
+                             f"sample, expected {R_VIEWS} + 2 x {REACH_VIEWS} views and one soft label")
+        pair = embedded[:, R_VIEWS:]
+        logits = self.reach_head(pair[:, :REACH_VIEWS], pair[:, REACH_VIEWS:])[:, 0]
+        reach_loss = nn.functional.binary_cross_entropy_with_logits(logits, labels[:, 0])
+        self.log(f"{stage}_reach_loss", reach_loss, on_epoch=True, on_step=False)
+        return reach_loss
+
     def training_step(self, batch: dict[str, torch.Tensor], batch_index: int) -> torch.Tensor:
-        """Cross-entropy of the round's choice."""
+        """Cross-entropy of the round's choice (and, with `reach`, the lattice pair's binary cross-entropy)."""
         return self._step(batch, "train")
 
     def validation_step(self, batch: dict[str, torch.Tensor], batch_index: int) -> None:

@@ -40,7 +40,7 @@ from ptm.learn import samples as sampling
 from ptm.learn.actor_critic import ActorCriticModule
 from ptm.learn.control_env import ControlHouse, LocalControlEnv, open_control_houses
 from ptm.learn.embeddings import encode_house
-from ptm.learn.modules import PairModule, RotationModule, SamplesDataModule
+from ptm.learn.modules import REACH_VIEWS, PairModule, RotationModule, SamplesDataModule
 from ptm.learn.quality import reachability_auc, rotation_quality
 from ptm.learn.parallel_rollouts import RolloutSetting, run_pairs_in_workers
 from ptm.learn.rollouts import Pair, draw_pairs
@@ -171,12 +171,28 @@ def _rotation_set(params: Params, data_dir: Path, split: str, count: int, salt: 
     return houses, sampling.Samples.concat(parts)
 
 
+def _with_reach_pairs(params: Params, data_dir: Path, houses: list[str], samples: sampling.Samples,
+                      salt: str) -> sampling.Samples:
+    """R's samples, each with a lattice pair of the same houses appended for the encoder's reach task:
+    its two panoramas' network views after R's five, and the oracle L's calibrated curve as its label."""
+    curve, rng, truths = load_curve(params, data_dir), rng_for(params, "encoder", f"reach{salt}"), load_truths(
+        params, data_dir, houses)
+    per_house = [len(range(index, len(samples), len(houses))) for index in range(len(houses))]
+    pairs = sampling.Samples.concat([
+        sampling.reach_curve_samples(truth, index, size, params.networks.heading_bins, REACH_VIEWS, curve,
+                                     params.oracle.calibration_max_distance_m, rng)
+        for index, (truth, size) in enumerate(zip(truths, per_house))])
+    return sampling.Samples(np.concatenate([samples.requests, pairs.requests], axis=1), pairs.labels[:, None],
+                            samples.labels, samples.rounds)
+
+
 def _rotation_module(params: Params, end_to_end: bool, pretrain: bool) -> RotationModule:
     networks = params.networks
     return RotationModule(networks.embedding, networks.hidden, networks.r_rounds, networks.heading_bins,
                           networks.encoder_width, end_to_end, params.training.learning_rate,
                           contrastive=networks.contrastive_weight if pretrain else 0.0, augment=pretrain,
-                          matched_views=1 if pretrain else networks.r_matched_views)
+                          matched_views=1 if pretrain else networks.r_matched_views,
+                          reach=networks.encoder_reach_weight if pretrain else 0.0)
 
 
 def train_rotation(params: Params, data_dir: Path, network: str) -> dict[str, Any]:
@@ -188,6 +204,9 @@ def train_rotation(params: Params, data_dir: Path, network: str) -> dict[str, An
                      else (training.head_samples, training.head_epochs))
     houses, train_set = _rotation_set(params, data_dir, "train", count, "train")
     val_houses, val_set = _rotation_set(params, data_dir, "val", max(training.batch_size, count // 10), "val")
+    if pretrain and params.networks.encoder_reach_weight > 0:
+        train_set = _with_reach_pairs(params, data_dir, houses, train_set, "train")
+        val_set = _with_reach_pairs(params, data_dir, val_houses, val_set, "val")
     module = _rotation_module(params, pixels, pretrain)
     if not pretrain:
         _initial_encoder(params, data_dir, module)
