@@ -98,7 +98,7 @@ networks:                         # section 4.1; paper sizes on the `paper` prof
   r_matched_views: 4              # R matches 4 of the other panorama's views each round (paper: 1; README)
   r_pair_distance_m: 1.0          # R's pairs: "close by" (nearer than 1 m: parallax stays small)
   contrastive_weight: 1.0         # the encoder also learns to match R's views across a batch (InfoNCE)
-  encoder_reach_weight: 0.0       # the encoder also learns L's pretraining curve on lattice pairs (0: off)
+  encoder_reach_weight: 0.0       # the encoder also learns L's pretraining curve on lattice pairs (0: off; 1.0 measured, README)
   sptm_horizon_steps: 20          # SPTM: frames within 20 steps are "reachable" (retrieval positives)
   sptm_negative_gap_steps: 100    # SPTM: negatives at least 5 x 20 steps apart
   sptm_action_horizon: 5          # SPTM: locomotion learns the action towards a frame up to 5 steps ahead
