@@ -190,11 +190,11 @@ def test_each_network_has_its_shapes_and_a_falling_loss(micro_learned, micro_tra
 
 def _reach_joined(params, root, count, salt):
     """R's training samples on micro's train houses with the encoder's reach pairs appended, and their views."""
-    from ptm.learn.train import _rotation_set, _with_reach_pairs
+    from ptm.learn.train import _rotation_set
 
     houses, samples = _rotation_set(params, root, "train", count, salt)
     source = CachedViews([embedding_tables(params, root, houses)[name] for name in houses])
-    return houses, samples, _with_reach_pairs(params, root, houses, samples, salt), source
+    return houses, samples, _rotation_set(params, root, "train", count, salt, reach=True)[1], source
 
 
 def test_the_encoder_s_reach_task_adds_a_lattice_pair_with_its_curve_label_to_each_r_sample(micro_learned,

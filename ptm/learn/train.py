@@ -159,29 +159,33 @@ def _initial_encoder(params: Params, data_dir: Path, module: Any) -> None:
         module.encoder.load_state_dict(load_weights(weights_path(data_dir, "encoder"), "encoder", ViewEncoder).state_dict())
 
 
+def _per_house(count: int, houses: int) -> list[int]:
+    """`count` samples dealt round `houses` houses: how many each gets."""
+    return [len(range(index, count, houses)) for index in range(houses)]
+
+
 def _rotation_set(params: Params, data_dir: Path, split: str, count: int, salt: str,
-                  truths: list[GroundTruth] | None = None) -> tuple[list[str], sampling.Samples]:
+                  truths: list[GroundTruth] | None = None, reach: bool = False) -> tuple[list[str], sampling.Samples]:
+    """R's samples over a split's houses; with `reach`, each carries the encoder's reach pair too."""
     houses = split_houses(data_dir, split)
     rng = rng_for(params, "r", salt)
     truths = truths or load_truths(params, data_dir, houses)
-    per_house = [len(range(index, count, len(houses))) for index in range(len(houses))]
     parts = [sampling.rotation_samples(truth, index, size, params.networks.heading_bins, params.networks.r_rounds,
                                        params.networks.r_pair_distance_m, rng)
-             for index, (truth, size) in enumerate(zip(truths, per_house))]
-    return houses, sampling.Samples.concat(parts)
+             for index, (truth, size) in enumerate(zip(truths, _per_house(count, len(houses))))]
+    samples = sampling.Samples.concat(parts)
+    return houses, _with_reach_pairs(params, data_dir, truths, samples, salt) if reach else samples
 
 
-def _with_reach_pairs(params: Params, data_dir: Path, houses: list[str], samples: sampling.Samples,
+def _with_reach_pairs(params: Params, data_dir: Path, truths: list[GroundTruth], samples: sampling.Samples,
                       salt: str) -> sampling.Samples:
     """R's samples, each with a lattice pair of the same houses appended for the encoder's reach task:
     its two panoramas' network views after R's five, and the oracle L's calibrated curve as its label."""
-    curve, rng, truths = load_curve(params, data_dir), rng_for(params, "encoder", f"reach{salt}"), load_truths(
-        params, data_dir, houses)
-    per_house = [len(range(index, len(samples), len(houses))) for index in range(len(houses))]
+    curve, rng = load_curve(params, data_dir), rng_for(params, "encoder", f"reach{salt}")
     pairs = sampling.Samples.concat([
         sampling.reach_curve_samples(truth, index, size, params.networks.heading_bins, REACH_VIEWS, curve,
                                      params.oracle.calibration_max_distance_m, rng)
-        for index, (truth, size) in enumerate(zip(truths, per_house))])
+        for index, (truth, size) in enumerate(zip(truths, _per_house(len(samples), len(truths))))])
     return sampling.Samples(np.concatenate([samples.requests, pairs.requests], axis=1), pairs.labels[:, None],
                             samples.labels, samples.rounds)
 
@@ -202,11 +206,10 @@ def train_rotation(params: Params, data_dir: Path, network: str) -> dict[str, An
     pixels = pretrain or _end_to_end(params)
     count, epochs = ((training.encoder_samples, training.encoder_epochs) if pretrain
                      else (training.head_samples, training.head_epochs))
-    houses, train_set = _rotation_set(params, data_dir, "train", count, "train")
-    val_houses, val_set = _rotation_set(params, data_dir, "val", max(training.batch_size, count // 10), "val")
-    if pretrain and params.networks.encoder_reach_weight > 0:
-        train_set = _with_reach_pairs(params, data_dir, houses, train_set, "train")
-        val_set = _with_reach_pairs(params, data_dir, val_houses, val_set, "val")
+    reach = pretrain and params.networks.encoder_reach_weight > 0
+    houses, train_set = _rotation_set(params, data_dir, "train", count, "train", reach=reach)
+    val_houses, val_set = _rotation_set(params, data_dir, "val", max(training.batch_size, count // 10), "val",
+                                        reach=reach)
     module = _rotation_module(params, pixels, pretrain)
     if not pretrain:
         _initial_encoder(params, data_dir, module)
