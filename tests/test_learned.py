@@ -14,10 +14,10 @@ import torch
 
 from ptm.cli import main
 from ptm.config import load_params
-from ptm.data.obs_store import ObservationStore
+from ptm.data.obs_store import INDEX, ObservationStore
 from ptm.data.observations import Observation
 from ptm.data.truth import load_truths
-from ptm.io import ArtifactError
+from ptm.io import ArtifactError, read_json, read_npz, write_json_atomic, write_npz_atomic
 from ptm.learn.ceiling import outcome_ceiling
 from ptm.learn.control_env import ENV_ID, LocalControlEnv
 from ptm.learn.embeddings import EmbeddingObserver, network_view_indices, to_tensor
@@ -378,6 +378,31 @@ def test_l_is_relabelled_when_the_labelling_params_change(micro_learned, micro_t
     fewer = load_params(REPO / "params.yaml", "micro", ["training.l_label_pairs=120"])
     train(fewer, data_dir, "l")
     assert len(pd.read_parquet(labels)) < len(first)
+
+
+def test_a_cache_from_other_panoramas_is_refused_and_computed_again(micro_learned, micro_trained, tmp_path):
+    root, house = micro_trained["root"], micro_trained["houses"][-1]
+    data_dir = tmp_path / "data"
+    (data_dir / "models").mkdir(parents=True)
+    for name in ("envs", "explore", "truth"):
+        (data_dir / name).symlink_to(root / name)
+    (data_dir / "models" / "encoder").symlink_to(root / "models" / "encoder")
+    shutil.copytree(root / "obs", data_dir / "obs", symlinks=True)
+    shutil.copytree(root / "embeddings", data_dir / "embeddings")
+    before = embedding_tables(micro_learned, data_dir, [house])[house].embeddings
+    store_dir = data_dir / "obs" / house
+    index = read_json(store_dir / INDEX)
+    first = index["chunks"][0]
+    panoramas = read_npz(store_dir / first["file"], ("panoramas",))["panoramas"]
+    nodes = np.arange(first["start"], first["stop"], dtype=np.int64)
+    first["sha256"] = write_npz_atomic(store_dir / first["file"], {"panoramas": 255 - panoramas, "nodes": nodes})
+    write_json_atomic(store_dir / INDEX, index)
+    with pytest.raises(ArtifactError, match=f"{house}.npz: computed from observation store"):
+        embedding_tables(micro_learned, data_dir, [house])
+    assert train(micro_learned, data_dir, "embeddings")["encoded"] == [house]
+    after = embedding_tables(micro_learned, data_dir, [house])[house].embeddings
+    assert not np.array_equal(after[first["start"]], before[first["start"]])
+    assert np.array_equal(after[first["stop"]:], before[first["stop"]:])
 
 
 def _data_with_encoder(root, tmp_path):

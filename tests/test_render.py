@@ -11,7 +11,7 @@ import pytest
 from ptm.data.lattice import build_lattice
 from ptm.data.obs_store import INDEX, PROGRESS, ObservationStore
 from ptm.data.render import render_houses
-from ptm.io import ArtifactError, read_json
+from ptm.io import ArtifactError, read_json, write_json_atomic
 from ptm.sim.camera import PanoramaCamera, roll
 from ptm.sim.house import load_house
 from ptm.sim.scene import Scene
@@ -108,3 +108,20 @@ def test_killed_render_resumes_where_it_stopped(micro_world, tmp_path):
     render_houses(params, micro_world["envs"], fresh, [house], workers=1, progress=False)
     for path in fresh.joinpath(house).iterdir():
         assert (store_dir / path.name).read_bytes() == path.read_bytes(), path.name
+
+
+def test_a_re_textured_house_is_rendered_again(micro, micro_world, tmp_path):
+    house = micro_world["houses"][0]
+    envs = tmp_path / "envs"
+    shutil.copytree(micro_world["envs"], envs)
+    shutil.copytree(micro_world["obs"] / house, tmp_path / "obs" / house)
+    spec_path = envs / house / "house.json"
+    spec = read_json(spec_path)
+    bank = sorted(path.name for path in (envs / "textures").glob(f"{spec['split']}_*.png"))
+    for room in spec["rooms"]:
+        room["wall_texture"] = bank[(bank.index(room["wall_texture"]) + 1) % len(bank)]
+    write_json_atomic(spec_path, spec)
+    summary = render_houses(micro, envs, tmp_path / "obs", [house], workers=1, progress=False)
+    assert summary["chunks_rendered"] == len(read_json(tmp_path / "obs" / house / INDEX)["chunks"])
+    before, after = (ObservationStore.open(root / house) for root in (micro_world["obs"], tmp_path / "obs"))
+    assert not np.array_equal(before.panorama(0), after.panorama(0))

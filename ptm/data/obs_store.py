@@ -8,6 +8,7 @@ panorama (`ptm.sim.camera.roll`).
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -82,6 +83,11 @@ class ObservationStore:
         """The panorama at the lattice node nearest (x, y), rolled to heading `theta`."""
         node = int(self.lattice.nearest(x, y)[0])
         return roll(self.panorama(node), theta)
+
+    def content_digest(self) -> str:
+        """sha256 of the recorded chunks (names and digests): what a cache computed from this store depends on."""
+        chunks = "".join(f"{entry['file']}\0{entry['sha256']}\n" for entry in self.index["chunks"])
+        return hashlib.sha256(chunks.encode()).hexdigest()
 
     def verify(self) -> list[str]:
         """Names of chunk files that are missing or whose bytes changed since they were written."""

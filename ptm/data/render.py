@@ -7,6 +7,7 @@ stopped, and a chunk whose bytes no longer match is rendered again.
 
 from __future__ import annotations
 
+import hashlib
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,12 +20,12 @@ from tqdm import tqdm
 from ptm.config import Params
 from ptm.data.lattice import build_lattice
 from ptm.data.obs_store import INDEX, LATTICE, PROGRESS, chunk_name, chunk_ranges, valid_chunks
-from ptm.io import read_json, read_npz, write_json_atomic, write_npz_atomic
+from ptm.io import read_json, read_npz, sha256_file, write_json_atomic, write_npz_atomic
 from ptm.parallel import pool_context
 from ptm.progress import quiet
 from ptm.sim.camera import PanoramaCamera
 from ptm.sim.house import load_house
-from ptm.sim.scene import Scene
+from ptm.sim.scene import SURFACE_TEXTURES, Scene
 
 
 @dataclass(frozen=True)
@@ -72,10 +73,23 @@ def render_chunk(task: ChunkTask) -> tuple[ChunkTask, str]:
     return task, digest
 
 
-def store_key(params: Params, house_spec: dict[str, Any]) -> str:
-    """What a store depends on: the house, the camera and the lattice; a change re-renders it."""
+def appearance_digest(envs_dir: Path, house: str, spec: dict[str, Any]) -> str:
+    """sha256 of what a house looks like: every file of its folder (spec, occupancy, meshes, a mesh's own
+    materials) and the bank textures its rooms name, so a re-textured house is rendered again."""
+    house_dir = Path(envs_dir) / house
+    textures = sorted({room[key] for room in spec.get("rooms", []) for key in SURFACE_TEXTURES.values() if key in room})
+    files = [(path.relative_to(house_dir).as_posix(), path) for path in sorted(house_dir.rglob("*")) if path.is_file()]
+    files += [(f"textures/{name}", Path(envs_dir) / "textures" / name) for name in textures]
+    digest = hashlib.sha256()
+    for name, path in files:
+        digest.update(f"{name}\0{sha256_file(path)}\n".encode())
+    return digest.hexdigest()
+
+
+def store_key(params: Params, envs_dir: Path, house: str, spec: dict[str, Any]) -> str:
+    """What a store depends on: the house's looks, the camera and the lattice; a change re-renders it."""
     digest = params.section_hash("camera") + params.section_hash("render")
-    return f"{house_spec['occupancy_sha256'][:16]}-{digest}-{params.render.lattice_spacing_m}"
+    return f"{appearance_digest(envs_dir, house, spec)[:16]}-{digest}-{params.render.lattice_spacing_m}"
 
 
 def _finished_chunks(house_dir: Path, key: str) -> dict[str, str]:
@@ -99,7 +113,7 @@ def _prepare_house(params: Params, envs_dir: Path, obs_dir: Path, house: str,
     """Write the lattice, read what is already done and list the chunks left to render."""
     spec, grid = load_house(envs_dir, house)
     house_dir = obs_dir / house
-    key = store_key(params, spec) + (f"-first{node_limit}" if node_limit else "")
+    key = store_key(params, envs_dir, house, spec) + (f"-first{node_limit}" if node_limit else "")
     lattice = build_lattice(grid, params.render.lattice_spacing_m)
     positions = lattice.positions[:node_limit] if node_limit else lattice.positions
     state = {"key": key, "house": house, "nodes": len(positions), "chunk_size": params.render.chunk_size,

@@ -7,7 +7,8 @@ directions spaced 360 / bins degrees; an observation's four view embeddings are 
 heading is rounded to the nearest bin: with 64 bins the added heading error is at most 2.8 degrees.
 
 Layout of `embeddings/<house>.npz`: `embeddings` (nodes, bins, D) float16 and `encoder_sha256`, the
-checkpoint the table was computed with (a table from another encoder is refused).
+checkpoint the table was computed with, and `store_sha256`, the observation store's `content_digest` (a
+table from another encoder or from other panoramas is refused).
 """
 
 from __future__ import annotations
@@ -74,13 +75,14 @@ class EmbeddingTable:
         return self.embeddings[node, (front + self._view_offsets) % self.bins].astype(np.float32)
 
     @classmethod
-    def load(cls, path: Path, lattice: Lattice, views: int, encoder_sha256: str) -> "EmbeddingTable":
-        """Read a cache written by `encode_house`, checking it belongs to this lattice and encoder."""
-        arrays = read_npz(path, ("embeddings", "encoder_sha256"))
-        stored = str(arrays["encoder_sha256"])
-        if stored != encoder_sha256:
-            raise ArtifactError(f"{path}: computed with encoder {stored[:12]}, the checkpoint is "
-                                f"{encoder_sha256[:12]} (run `ptm train embeddings`)")
+    def load(cls, path: Path, lattice: Lattice, views: int, encoder_sha256: str, store_sha256: str) -> "EmbeddingTable":
+        """Read a cache written by `encode_house`, checking it belongs to this lattice, encoder and store."""
+        arrays = read_npz(path, ("embeddings", "encoder_sha256", "store_sha256"))
+        for what, stored, current in (("encoder", str(arrays["encoder_sha256"]), encoder_sha256),
+                                      ("observation store", str(arrays["store_sha256"]), store_sha256)):
+            if stored != current:
+                raise ArtifactError(f"{path}: computed from {what} {stored[:12]}, the current one is "
+                                    f"{current[:12]} (run `ptm train embeddings`)")
         if arrays["embeddings"].shape[0] != len(lattice):
             raise ArtifactError(f"{path}: {arrays['embeddings'].shape[0]} nodes, the lattice has {len(lattice)}")
         return cls(lattice, arrays["embeddings"], views)
@@ -134,5 +136,5 @@ def encode_house(encoder: torch.nn.Module, store: ObservationStore, cutter: View
             chunks.append(encoded.numpy().astype(np.float16))
             if progress is not None:
                 progress.update(stop - start)
-    write_npz_atomic(path, {"embeddings": np.concatenate(chunks), "encoder_sha256": np.array(encoder_sha256)},
-                     compress_level=1)
+    write_npz_atomic(path, {"embeddings": np.concatenate(chunks), "encoder_sha256": np.array(encoder_sha256),
+                            "store_sha256": np.array(store.content_digest())}, compress_level=1)

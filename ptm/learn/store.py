@@ -73,14 +73,14 @@ def embedding_path(data_dir: Path, house: str) -> Path:
 
 
 def embedding_tables(params: Params, data_dir: Path, houses: list[str]) -> dict:
-    """The embedding caches of `houses`, checked against the encoder checkpoint."""
+    """The embedding caches of `houses`, checked against the encoder checkpoint and the observation stores."""
     from ptm.data.obs_store import ObservationStore
     from ptm.learn.embeddings import EmbeddingTable
 
     digest = encoder_digest(data_dir)
     tables = {}
     for house in houses:
-        lattice = ObservationStore.open(Path(data_dir) / "obs" / house).lattice
-        tables[house] = EmbeddingTable.load(embedding_path(data_dir, house), lattice, params.camera.network_views,
-                                            digest)
+        store = ObservationStore.open(Path(data_dir) / "obs" / house)
+        tables[house] = EmbeddingTable.load(embedding_path(data_dir, house), store.lattice, params.camera.network_views,
+                                            digest, store.content_digest())
     return tables
