@@ -274,10 +274,16 @@ def cmd_bench(args: argparse.Namespace, params: Params) -> None:
 
 
 def cmd_diagnose(args: argparse.Namespace, params: Params) -> None:
-    """What limits a learned network: `l-ceiling` (how well any L could predict C's repeated outcomes)."""
-    from ptm.learn.ceiling import outcome_ceiling
+    """What limits a learned network: `l-ceiling` (how well any L could predict C's repeated outcomes) or
+    `r-alignment` (R beside the best-aligned roll of the embeddings, on training and test houses)."""
+    if args.what == "l-ceiling":
+        from ptm.learn.ceiling import outcome_ceiling
 
-    result = outcome_ceiling(params, args.data, args.repeats)
+        result = outcome_ceiling(params, args.data, args.repeats)
+    else:
+        from ptm.learn.alignment import alignment_diagnosis
+
+        result = alignment_diagnosis(params, args.data)
     print(json.dumps(result, indent=None if args.json else 1, sort_keys=True))
 
 
@@ -353,9 +359,10 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.set_defaults(func=cmd_sweep)
 
     diagnose = verbs.add_parser("diagnose", parents=[common], help="what limits a learned network (prints JSON)")
-    diagnose.add_argument("what", choices=["l-ceiling"],
+    diagnose.add_argument("what", choices=["l-ceiling", "r-alignment"],
                           help="l-ceiling: C rolled out again on L's test-house pairs; how well its outcomes predict "
-                               "each other, beside L")
+                               "each other, beside L. r-alignment: R's error beside the roll that best aligns the "
+                               "two panoramas' cached embeddings, on the same pairs of training and test houses")
     diagnose.add_argument("--repeats", type=int, default=6, help="l-ceiling: runs of C on every pair (at least 2)")
     diagnose.add_argument("--json", action="store_true", help="print one JSON object on one line")
     diagnose.set_defaults(func=cmd_diagnose)

@@ -18,6 +18,7 @@ from ptm.data.obs_store import INDEX, ObservationStore
 from ptm.data.observations import Observation
 from ptm.data.truth import load_truths
 from ptm.io import ArtifactError, read_json, read_npz, write_json_atomic, write_npz_atomic
+from ptm.learn.alignment import aligned_rotation, pixel_aligned_rotation
 from ptm.learn.ceiling import outcome_ceiling
 from ptm.learn.control_env import ENV_ID, LocalControlEnv
 from ptm.learn.embeddings import EmbeddingObserver, network_view_indices, to_tensor
@@ -727,3 +728,36 @@ def test_l_ceiling_reruns_the_pairs_l_was_scored_on(micro_learned, micro_trained
         assert steady[name]["leave_one_out_auc"] == 1.0
     assert main(["diagnose", "l-ceiling", "--repeats", "1", *micro_args]) == 2
     assert "repeats 1: expected at least 2" in capsys.readouterr().err
+
+
+def test_both_aligned_rolls_recover_a_turn_at_one_node_exactly(micro_learned, micro_trained):
+    root, house = micro_trained["root"], micro_trained["houses"][-1]
+    table = embedding_tables(micro_learned, root, [house])[house]
+    store = ObservationStore.open(root / "obs" / house)
+    bins, width = table.bins, store.index["pano_shape"][1]
+    x, y = table.lattice.positions[len(table.lattice) // 2]
+    for first_bin, turn_bins in ((0, 5), (3, bins - 7), (bins - 2, bins // 2)):
+        first, second = (Pose(x, y, 2 * math.pi * step / bins) for step in (first_bin, first_bin + turn_bins))
+        a, b = (Observation(None, pose, table.row(pose.x, pose.y, pose.theta)) for pose in (first, second))
+        assert aligned_rotation(a, b) == pytest.approx(2 * math.pi * turn_bins / bins)
+    for turn_columns in (9, width - 31):
+        first, second = Pose(x, y, 0.4), Pose(x, y, 0.4 + 2 * math.pi * turn_columns / width)
+        a, b = (Observation(store.observe(pose.x, pose.y, pose.theta), pose)
+                for pose in (first, second))
+        assert pixel_aligned_rotation(a, b) == pytest.approx(2 * math.pi * turn_columns / width)
+
+
+def test_r_alignment_scores_r_on_the_pairs_its_summary_was_measured_on(micro_learned, micro_trained, capsys):
+    """`ptm diagnose r-alignment`'s R on the test houses is R's summary (the same pairs); both aligned rolls
+    are scored on them, on training and test houses."""
+    root = micro_trained["root"]
+    micro_args = ["--params", str(REPO / "params.yaml"), "--profile", "micro", "--data", str(root), "--quiet"]
+    assert main(["diagnose", "r-alignment", "--json", *micro_args]) == 0
+    result = json.loads(capsys.readouterr().out)
+    scored = micro_trained["summaries"]["r"]["test_houses"]
+    assert result["test"]["r"]["median_error_deg"] == pytest.approx(scored["median_error_deg"])
+    for split in ("train", "test"):
+        for estimate in ("r", "aligned_embeddings", "aligned_pixels"):
+            entry = result[split][estimate]
+            assert 0.0 <= entry["median_error_deg"] <= 180.0 and 0.0 <= entry["within_10_deg"] <= 1.0
+            assert set(entry["by_distance"]) == {"0 m", "(0, 0.3] m", "(0.3, 0.6] m", "(0.6, 1] m"}

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 import pandas as pd
@@ -11,6 +11,7 @@ from sklearn.metrics import roc_auc_score
 
 from ptm.config import Params
 from ptm.data.ground_truth import GroundTruth
+from ptm.data.obs_store import ObservationStore
 from ptm.data.observations import Observation
 from ptm.learn.embeddings import EmbeddingTable
 from ptm.learn.modules import PairModule, RotationModule
@@ -19,18 +20,23 @@ from ptm.models.learned import LearnedReachability, LearnedRotation
 from ptm.sim.geometry import Pose, wrap_angle
 
 
-def rotation_errors(module: RotationModule, truth: GroundTruth, table: EmbeddingTable, count: int,
-                    max_distance_m: float, rng: np.random.Generator) -> pd.DataFrame:
-    """R on `count` pairs of nodes in line of sight within `max_distance_m`, at random headings: errors in degrees."""
-    rotation = LearnedRotation(module)
+RotationEstimate = Callable[[Observation, Observation], float]  # (a, b) -> the rotation from a's heading to b's
+
+
+def rotation_errors(estimate: RotationEstimate, truth: GroundTruth, table: EmbeddingTable, count: int,
+                    max_distance_m: float, rng: np.random.Generator,
+                    store: ObservationStore | None = None) -> pd.DataFrame:
+    """`estimate` on `count` pairs of nodes in line of sight within `max_distance_m`, at random headings: errors
+    in degrees. The pairs depend on `rng` alone, so two estimators given equal generators see the same pairs;
+    with a `store` the observations carry their panoramas too."""
     nodes = truth.lattice.positions
     rows = []
     while len(rows) < count:
         a, b = nearby_pair(truth, max_distance_m, rng)
         poses = [Pose(*nodes[index], rng.uniform(-math.pi, math.pi)) for index in (a, b)]
-        first, second = (Observation(None, pose, table.row(pose.x, pose.y, pose.theta)) for pose in poses)
-        estimate = rotation.rotation(first, second)
-        error = wrap_angle(estimate - (poses[1].theta - poses[0].theta))
+        first, second = (Observation(None if store is None else store.observe(pose.x, pose.y, pose.theta), pose,
+                                     table.row(pose.x, pose.y, pose.theta)) for pose in poses)
+        error = wrap_angle(estimate(first, second) - (poses[1].theta - poses[0].theta))
         rows.append({"distance_m": float(np.hypot(*(nodes[a] - nodes[b]))), "error_deg": abs(math.degrees(error))})
     return pd.DataFrame(rows)
 
@@ -53,9 +59,18 @@ def rotation_quality(module: RotationModule, truths: list[GroundTruth], tables: 
                      params: Params, count: int = 400) -> dict[str, Any]:
     """Median and 90th-percentile absolute error of R over houses (the target: median <= 3 degrees), and the
     median by distance between the panoramas (parallax grows with it)."""
+    return estimate_quality(LearnedRotation(module).rotation, truths, tables, params, count)
+
+
+def estimate_quality(estimate: RotationEstimate, truths: list[GroundTruth], tables: list[EmbeddingTable],
+                     params: Params, count: int = 400,
+                     stores: list[ObservationStore] | None = None) -> dict[str, Any]:
+    """`rotation_quality` of any rotation estimate, on the same pairs (seeded by `params.seed`); `stores` give
+    the observations their panoramas."""
     rng = np.random.default_rng(params.seed + 17)
-    pairs = pd.concat([rotation_errors(module, truth, table, count // len(truths), params.networks.r_pair_distance_m,
-                                        rng) for truth, table in zip(truths, tables)])
+    pairs = pd.concat([rotation_errors(estimate, truth, table, count // len(truths), params.networks.r_pair_distance_m,
+                                       rng, None if stores is None else stores[index])
+                       for index, (truth, table) in enumerate(zip(truths, tables))])
     errors = pairs["error_deg"]
     return {"pairs": int(len(errors)), "median_error_deg": float(errors.median()),
             "p90_error_deg": float(errors.quantile(0.9)), "within_10_deg": float((errors <= 10).mean()),
