@@ -63,7 +63,7 @@ def _summary(quality: dict[str, Any]) -> dict[str, Any]:
 
 def alignment_diagnosis(params: Params, data_dir: Path, splits: tuple[str, ...] = ("train", "test"),
                         count: int = 400) -> dict[str, Any]:
-    """Per split: R's error and the aligned roll's on the same pairs, overall and by distance band."""
+    """Per split: R's error and both aligned rolls' on the same pairs, overall and by distance band."""
     module = load_weights(weights_path(data_dir, "r"), "r", RotationModule)
     out: dict[str, Any] = {"pairs_per_split": count, "heading_bins": params.networks.heading_bins}
     for split in splits:
