@@ -124,7 +124,7 @@ def cmd_truth(args: argparse.Namespace, params: Params) -> None:
 
 def cmd_calibrate(args: argparse.Namespace, params: Params) -> None:
     """Measure the local oracle C on the training houses and fit oracle L's curve to its success."""
-    from ptm.io import atomic_path
+    from ptm.io import atomic_path, write_png_atomic
     from ptm.models.calibration import calibrate, success_by_distance_figure
 
     result = calibrate(params, args.data)
@@ -132,8 +132,7 @@ def cmd_calibrate(args: argparse.Namespace, params: Params) -> None:
     with atomic_path(RESULTS_DIR / "calibration.csv") as tmp:
         result["pairs"].to_csv(tmp, index=False)
     figure = success_by_distance_figure(result["pairs"], result["curves"])
-    with atomic_path(RESULTS_DIR / "calibration.png") as tmp:
-        figure.savefig(tmp, format="png")
+    write_png_atomic(figure, RESULTS_DIR / "calibration.png")
     metrics = {"pairs": summary["pairs"], **{f"curve_{key}": value for key, value in summary["curve"].items()},
                **{f"curve_without_hint_{key}": value for key, value in summary["curve_without_hint"].items()},
                **{f"radius_m_at_{key}": value for key, value in summary["radius_m_at_threshold"].items()}}
@@ -180,7 +179,7 @@ def cmd_evaluate(args: argparse.Namespace, params: Params) -> None:
     results/<name>.csv and its figures; log the run to MLflow."""
     from ptm.experiments.registry import evaluate
     from ptm.experiments.spec import experiments_dir, find_experiment
-    from ptm.io import atomic_path
+    from ptm.io import atomic_path, write_png_atomic
 
     spec = find_experiment(args.experiment, args.experiments or experiments_dir(args.params))
     result = evaluate(spec, params, args.data, _paper(args), progress=not quiet(), workers=args.workers or cpu_workers())
@@ -188,8 +187,7 @@ def cmd_evaluate(args: argparse.Namespace, params: Params) -> None:
     with atomic_path(RESULTS_DIR / f"{spec.name}.csv") as tmp:
         result.table.to_csv(tmp, index=False)
     for name, figure in result.figures.items():
-        with atomic_path(RESULTS_DIR / name) as tmp:
-            figure.savefig(tmp, format="png")
+        write_png_atomic(figure, RESULTS_DIR / name)
     if not args.no_mlflow:
         from ptm.tracking.runs import log_result
 
@@ -281,9 +279,12 @@ def cmd_diagnose(args: argparse.Namespace, params: Params) -> None:
 
         result = outcome_ceiling(params, args.data, args.repeats)
     else:
-        from ptm.learn.alignment import alignment_diagnosis
+        from ptm.learn.alignment import alignment_diagnosis, alignment_figure
+        from ptm.io import write_png_atomic
 
         result = alignment_diagnosis(params, args.data)
+        if args.plot is not None:
+            write_png_atomic(alignment_figure(result), args.plot)
     print(json.dumps(result, indent=None if args.json else 1, sort_keys=True))
 
 
@@ -364,6 +365,8 @@ def build_parser() -> argparse.ArgumentParser:
                                "each other, beside L. r-alignment: R's error beside the roll that best aligns the "
                                "two panoramas' cached embeddings, on the same pairs of training and test houses")
     diagnose.add_argument("--repeats", type=int, default=6, help="l-ceiling: runs of C on every pair (at least 2)")
+    diagnose.add_argument("--plot", type=Path, default=None,
+                          help="r-alignment: also write a PNG of the median errors by distance band here")
     diagnose.add_argument("--json", action="store_true", help="print one JSON object on one line")
     diagnose.set_defaults(func=cmd_diagnose)
 

@@ -76,6 +76,13 @@ def npz_bytes(arrays: dict[str, np.ndarray], compress_level: int = 6) -> bytes:
     return buffer.getvalue()
 
 
+def write_png_atomic(figure: Any, path: str | Path) -> Path:
+    """Save a matplotlib figure as a PNG atomically; returns the path."""
+    with atomic_path(path) as tmp:
+        figure.savefig(tmp, format="png")
+    return Path(path)
+
+
 def write_npz_atomic(path: str | Path, arrays: dict[str, np.ndarray], compress_level: int = 6) -> str:
     """Write a byte-stable .npz atomically and return its sha256."""
     data = npz_bytes(arrays, compress_level)

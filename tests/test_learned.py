@@ -747,12 +747,15 @@ def test_both_aligned_rolls_recover_a_turn_at_one_node_exactly(micro_learned, mi
         assert pixel_aligned_rotation(a, b) == pytest.approx(2 * math.pi * turn_columns / width)
 
 
-def test_r_alignment_scores_r_on_the_pairs_its_summary_was_measured_on(micro_learned, micro_trained, capsys):
+def test_r_alignment_scores_r_on_the_pairs_its_summary_was_measured_on(micro_learned, micro_trained, capsys,
+                                                                       tmp_path):
     """`ptm diagnose r-alignment`'s R on the test houses is R's summary (the same pairs); both aligned rolls
-    are scored on them, on training and test houses."""
+    are scored on them, on training and test houses, and `--plot` draws them."""
     root = micro_trained["root"]
     micro_args = ["--params", str(REPO / "params.yaml"), "--profile", "micro", "--data", str(root), "--quiet"]
-    assert main(["diagnose", "r-alignment", "--json", *micro_args]) == 0
+    plot = tmp_path / "figures" / "r-alignment.png"
+    assert main(["diagnose", "r-alignment", "--json", "--plot", str(plot), *micro_args]) == 0
+    assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     result = json.loads(capsys.readouterr().out)
     scored = micro_trained["summaries"]["r"]["test_houses"]
     assert result["test"]["r"]["median_error_deg"] == pytest.approx(scored["median_error_deg"])

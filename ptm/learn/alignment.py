@@ -61,7 +61,10 @@ def _summary(quality: dict[str, Any]) -> dict[str, Any]:
             "by_distance": {band: entry["median_error_deg"] for band, entry in quality["by_distance"].items()}}
 
 
-def alignment_diagnosis(params: Params, data_dir: Path, splits: tuple[str, ...] = ("train", "test"),
+SPLITS = ("train", "test", "val")  # the generated splits, in the order they are reported
+
+
+def alignment_diagnosis(params: Params, data_dir: Path, splits: tuple[str, ...] = SPLITS[:2],
                         count: int = 400) -> dict[str, Any]:
     """Per split: R's error and both aligned rolls' on the same pairs, overall and by distance band."""
     module = load_weights(weights_path(data_dir, "r"), "r", RotationModule)
@@ -76,3 +79,32 @@ def alignment_diagnosis(params: Params, data_dir: Path, splits: tuple[str, ...] 
                       "aligned_pixels": _summary(estimate_quality(pixel_aligned_rotation, truths, ordered, params,
                                                                   count, stores))}
     return out
+
+
+ESTIMATES = {"r": "R (learned)", "aligned_embeddings": "embeddings' best roll", "aligned_pixels": "pixels' best roll"}
+
+
+def alignment_figure(diagnosis: dict[str, Any]) -> Any:
+    """Median error by distance band of R and both aligned rolls, one panel per split, the 3-degree target drawn."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    splits = [split for split in SPLITS if split in diagnosis]
+    figure, panels = plt.subplots(1, len(splits), figsize=(5 * len(splits), 3.8), dpi=110, sharey=True, squeeze=False)
+    width = 0.8 / len(ESTIMATES)
+    for axes, split in zip(panels[0], splits):
+        bands = list(diagnosis[split]["r"]["by_distance"])
+        for number, (key, label) in enumerate(ESTIMATES.items()):
+            medians = [diagnosis[split][key]["by_distance"][band] or 0.0 for band in bands]
+            axes.bar(np.arange(len(bands)) + (number - 1) * width, medians, width,
+                     label=f"{label}: {diagnosis[split][key]['median_error_deg']:.1f} overall")
+        axes.axhline(3.0, color="black", linestyle="--", linewidth=0.8, label="3 degrees")
+        axes.set_xticks(np.arange(len(bands)), bands)
+        axes.set_xlabel("distance between the two panoramas")
+        axes.set_title(f"{split} houses ({diagnosis['pairs_per_split']} pairs)")
+        axes.legend(fontsize=7)
+    panels[0][0].set_ylabel("median absolute error (degrees)")
+    figure.tight_layout()
+    return figure

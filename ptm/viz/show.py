@@ -14,7 +14,7 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from ptm.config import Params  # noqa: E402
-from ptm.io import atomic_path  # noqa: E402
+from ptm.io import write_png_atomic  # noqa: E402
 from ptm.sim.camera import PanoramaCamera, ViewCutter  # noqa: E402
 from ptm.sim.house import load_house  # noqa: E402
 from ptm.sim.occupancy import OccupancyGrid  # noqa: E402
@@ -101,7 +101,6 @@ def show_pano(params: Params, envs_dir: Path, house: str, out: Path, x: float | 
 def _save(figure: plt.Figure, out: Path) -> Path:
     out = Path(out)
     figure.tight_layout()
-    with atomic_path(out) as tmp:
-        figure.savefig(tmp, format="png")
+    write_png_atomic(figure, out)
     plt.close(figure)
     return out
