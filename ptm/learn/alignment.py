@@ -23,18 +23,14 @@ from ptm.data.truth import load_truths
 from ptm.learn.modules import RotationModule
 from ptm.learn.quality import estimate_quality, rotation_quality
 from ptm.learn.store import embedding_tables, load_weights, weights_path
+from ptm.models.learned import unit_rows
 from ptm.sim.house import split_houses
-
-
-def _unit_rows(observation: Observation) -> np.ndarray:
-    row = np.asarray(observation.embedding, dtype=np.float32)
-    return row / np.maximum(np.linalg.norm(row, axis=1, keepdims=True), 1e-12)
 
 
 def aligned_rotation(a: Observation, b: Observation) -> float:
     """The counter-clockwise rotation from a's heading to b's: the roll k (in bins) of b's row that best
     matches a's, since b's direction j shows what a's direction j + k does when b is turned k bins."""
-    row_a, row_b = _unit_rows(a), _unit_rows(b)
+    row_a, row_b = (unit_rows(np.asarray(observation.embedding, dtype=np.float32)) for observation in (a, b))
     bins = len(row_a)
     scores = [float((np.roll(row_a, -shift, axis=0) * row_b).sum()) for shift in range(bins)]
     return 2 * math.pi * int(np.argmax(scores)) / bins

@@ -68,9 +68,9 @@ def estimate_quality(estimate: RotationEstimate, truths: list[GroundTruth], tabl
     """`rotation_quality` of any rotation estimate, on the same pairs (seeded by `params.seed`); `stores` give
     the observations their panoramas."""
     rng = np.random.default_rng(params.seed + 17)
+    stores = stores or [None] * len(truths)
     pairs = pd.concat([rotation_errors(estimate, truth, table, count // len(truths), params.networks.r_pair_distance_m,
-                                       rng, None if stores is None else stores[index])
-                       for index, (truth, table) in enumerate(zip(truths, tables))])
+                                       rng, store) for truth, table, store in zip(truths, tables, stores)])
     errors = pairs["error_deg"]
     return {"pairs": int(len(errors)), "median_error_deg": float(errors.median()),
             "p90_error_deg": float(errors.quantile(0.9)), "within_10_deg": float((errors <= 10).mean()),

@@ -31,6 +31,11 @@ def _embedding(observation: Observation) -> np.ndarray:
     return observation.embedding
 
 
+def unit_rows(vectors: np.ndarray) -> np.ndarray:
+    """Each row of a 2-D array scaled to unit length (a zero row stays zero)."""
+    return vectors / np.maximum(np.linalg.norm(vectors, axis=1, keepdims=True), 1e-12)
+
+
 def view_indices(module: PairModule, bins: int) -> np.ndarray:
     """Which entries of an embedding row the pair network takes (4 network views, or the front view)."""
     views = module.hparams.views
@@ -72,8 +77,7 @@ class LearnedReachability:
     @staticmethod
     def _descriptors(views: np.ndarray) -> np.ndarray:
         """`panorama_descriptor` of each observation's (views, D) row of `views`, in numpy (no torch call)."""
-        means = views.mean(axis=1)
-        return means / np.maximum(np.linalg.norm(means, axis=1, keepdims=True), 1e-12)
+        return unit_rows(views.mean(axis=1))
 
     def _candidate_parts(self, candidates: Sequence[Observation]) -> np.ndarray:
         if candidates is self._stacked[0]:  # SPTM's navigator hands the same tuple every step
