@@ -218,11 +218,26 @@ stages:
       - data/embeddings
       - ptm/learn
       - ptm/models/networks.py
+      - ptm/models/oracles.py  # the teacher C imitates
+      - ptm/data/expert.py
+      - ptm/sim/geodesic.py
       - ptm/sim/motion.py
     params:
       - profile
       - seed
-      - oracle.calibration_max_gap_steps
+      - oracle
+      - profiles.micro.oracle
+      - profiles.tiny.oracle
+      - profiles.paper.oracle
+      - world
+      - profiles.micro.world
+      - profiles.tiny.world
+      - profiles.paper.world
+      - explore.goal_tolerance_m
+      - explore.lookahead_m
+      - profiles.micro.explore
+      - profiles.tiny.explore
+      - profiles.paper.explore
       - nav.success_radius_m
       - motion
       - profiles.micro.motion
@@ -243,8 +258,8 @@ stages:
     outs:
       - data/models/c:
           persist: true  # resumes from last.ckpt
-      - data/models/c_warm:
-          persist: true  # resumes from last.ckpt
+      - data/models/c_imitation:
+          persist: true  # resumes from last.ckpt and the rounds it kept
     metrics:
       - metrics/train-c.json:
           cache: false
@@ -258,11 +273,26 @@ stages:
       - data/embeddings
       - ptm/learn
       - ptm/models/networks.py
+      - ptm/models/oracles.py  # the teacher C imitates
+      - ptm/data/expert.py
+      - ptm/sim/geodesic.py
       - ptm/sim/motion.py
     params:
       - profile
       - seed
-      - oracle.calibration_max_gap_steps
+      - oracle
+      - profiles.micro.oracle
+      - profiles.tiny.oracle
+      - profiles.paper.oracle
+      - world
+      - profiles.micro.world
+      - profiles.tiny.world
+      - profiles.paper.world
+      - explore.goal_tolerance_m
+      - explore.lookahead_m
+      - profiles.micro.explore
+      - profiles.tiny.explore
+      - profiles.paper.explore
       - nav.success_radius_m
       - motion
       - profiles.micro.motion
@@ -283,8 +313,8 @@ stages:
     outs:
       - data/models/c_nohint:
           persist: true  # resumes from last.ckpt
-      - data/models/c_nohint_warm:
-          persist: true  # resumes from last.ckpt
+      - data/models/c_nohint_imitation:
+          persist: true  # resumes from last.ckpt and the rounds it kept
     metrics:
       - metrics/train-c_nohint.json:
           cache: false
@@ -437,6 +467,7 @@ stages:
       table3: {evaluator: navigation, x: length, y: relative_path_pct}
       table4: {evaluator: localization, x: length, y: accuracy_pct}
       table5: {evaluator: controller, x: distance_m, y: success_pct}
+      c_vision: {evaluator: vision, x: distance_m, y: success_pct}
       figure4: {evaluator: maps, x: length, y: vertices}
       figure5: {evaluator: map_size, x: length, y: vertices_mean}
       mesh_navigation: {evaluator: navigation, x: length, y: success_pct}
@@ -482,6 +513,10 @@ stages:
         - training.c_budget_steps
         - training.c_actions
         - training.table5_pairs_per_house
+        - networks.c_directions
+        - profiles.micro.networks
+        - profiles.tiny.networks
+        - profiles.paper.networks
         - profiles.micro.training
         - profiles.tiny.training
         - profiles.paper.training
@@ -614,6 +649,7 @@ stages:
       - metrics/table3.json
       - metrics/table4.json
       - metrics/table5.json
+      - metrics/c_vision.json
       - metrics/figure4.json
       - metrics/figure5.json
       - metrics/mesh_navigation.json

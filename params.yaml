@@ -93,6 +93,8 @@ networks:                         # section 4.1; paper sizes on the `paper` prof
   encoder_width: 16               # first of the five convolutions
   hidden: 256                     # the heads' fully connected width (the paper does not say)
   heading_bins: 64                # embedding cache: 5.6-degree view directions (heading error <= 2.8 deg)
+  c_directions: 16                # C compares its panorama with the target's over 16 directions (our addition)
+  c_raw_views: true               # C also takes the four network views of each as they are (the paper's input)
   l_directions: 16                # L compares panoramas by their mean embedding over 16 directions (our choice)
   r_rounds: 3                     # (paper) three rounds of 4-way narrowing
   r_matched_views: 4              # R matches 4 of the other panorama's views each round (paper: 1; README)
@@ -112,10 +114,16 @@ training:
   patience: 1                     #   epochs, keeping its best epoch (0: all epochs, the last kept)
   batch_size: 256
   learning_rate: 0.001
-  c_warm_start_samples: 20000     # warm start of C from the expert's actions (reported)
-  c_warm_start_epochs: 4
+  c_imitation_rounds: 8           # C first imitates the local oracle C (DAgger; our addition, docs/choices.md)
+  c_imitation_steps: 8000         #   teacher-labelled env steps per round
+  c_imitation_epochs: 4           #   passes over every round's labels so far, per round
+  c_imitation_mix: 0.5            #   round r: the teacher drives a step with probability 0.5 ** r
   c_envs: 32
-  c_updates: 900                  # actor-critic updates: Table 5's C at 3 m 18 % after 300, 28 % after 900
+  c_updates: 900                  # actor-critic updates after imitation (paper: actor-critic alone)
+  c_critic_warmup: 50             #   the first 50 train the value alone
+  c_grad_clip: 0.5
+  c_success_bonus: 0.0            # reward: the paper's reduction of the Euclidean distance, plus this on arrival
+  c_step_cost: 0.0
   c_rollout_steps: 10
   c_budget_steps: 30              # (paper) Table 5: 30 steps
   c_max_distance_m: 5.0
@@ -186,9 +194,9 @@ profiles:
     explore: {sequences_per_house: 1, sequence_length: 300, lengths: [100, 200, 300], trajectories_per_house: 4,
               min_trajectory_distance_m: 2.5, max_trajectory_steps: 150}
     oracle: {calibration_pairs_per_house: 120, l_curve: params}  # 120 pairs fit a noisy tail: evaluate on tiny's fit
-    networks: {embedding: 32, encoder_width: 8, hidden: 64, heading_bins: 16, r_rounds: 2}
-    training: {encoder_samples: 800, encoder_epochs: 2, head_samples: 1000, head_epochs: 2, batch_size: 64, c_warm_start_samples: 1000,
-              c_warm_start_epochs: 1, c_envs: 8, c_updates: 20, l_label_pairs: 200, l_pretrain_samples: 2000,
+    networks: {embedding: 32, encoder_width: 8, hidden: 64, heading_bins: 16, c_directions: 8, r_rounds: 2}
+    training: {encoder_samples: 800, encoder_epochs: 2, head_samples: 1000, head_epochs: 2, batch_size: 64, c_imitation_rounds: 3,
+              c_imitation_steps: 1000, c_envs: 8, c_updates: 20, c_critic_warmup: 5, l_label_pairs: 200, l_pretrain_samples: 2000,
               table5_pairs_per_house: 40}
     thresholds: {}
     memory: {}
@@ -216,7 +224,7 @@ profiles:
     oracle: {}
     networks: {embedding: 1024, encoder_width: 32, hidden: 512}
     training: {encoder: end_to_end, encoder_samples: 500000, encoder_epochs: 10, head_samples: 1000000, head_epochs: 10,
-              c_warm_start_samples: 200000, c_envs: 128, c_updates: 20000, l_label_pairs: 200000,
+              c_imitation_steps: 200000, c_envs: 128, c_updates: 20000, l_label_pairs: 200000,
               table5_pairs_per_house: 2000, accelerator: auto, devices: auto}
     thresholds: {}
     memory: {}

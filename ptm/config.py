@@ -169,6 +169,11 @@ class NetworkParams(_Strict):
                                                 "4); 64 = 5.6 degrees, R's third-round spacing")
     l_directions: int = Field(ge=1, description="L compares two panoramas' mean embeddings over this many evenly "
                                                 "spaced view directions (a divisor of heading_bins)")
+    c_directions: int = Field(ge=4, description="C compares its panorama with the target's over this many evenly "
+                                                "spaced view directions each (a multiple of 4 dividing heading_bins; "
+                                                "every (directions / 4)-th is one of the paper's four views)")
+    c_raw_views: bool = Field(description="C also takes the two panoramas' four network views as they "
+                                                        "are (the paper's input), beside their comparison")
     r_rounds: int = Field(ge=1, le=4, description="R's narrowing rounds (paper: 3, to about 3 degrees)")
     r_matched_views: int = Field(ge=1, description="R estimates by matching this many evenly spaced views of the "
                                                    "other panorama each round, their scores summed (paper: 1, "
@@ -193,6 +198,9 @@ class NetworkParams(_Strict):
             raise ValueError("heading_bins must be a multiple of 4 (the four views lie 90 degrees apart)")
         if self.heading_bins % self.l_directions:
             raise ValueError(f"l_directions ({self.l_directions}) must divide heading_bins ({self.heading_bins})")
+        if self.c_directions % 4 or self.heading_bins % self.c_directions:
+            raise ValueError(f"c_directions ({self.c_directions}) must be a multiple of 4 dividing heading_bins "
+                             f"({self.heading_bins})")
         if self.heading_bins % self.r_matched_views:
             raise ValueError(f"r_matched_views ({self.r_matched_views}) must divide heading_bins ({self.heading_bins})")
         if self.heading_bins % 4 ** self.r_rounds:
@@ -215,10 +223,20 @@ class TrainingParams(_Strict):
                           "validation set stops; the best epoch's weights are kept (0: every epoch, the last kept)")
     batch_size: int = Field(ge=2)
     learning_rate: float = Field(gt=0.0)
-    c_warm_start_samples: int = Field(ge=0, description="expert (state, action) pairs for C's warm start; 0: none")
-    c_warm_start_epochs: int = Field(ge=0)
-    c_envs: int = Field(ge=1, description="local-control tasks run side by side in actor-critic")
-    c_updates: int = Field(ge=1, description="actor-critic updates (each over c_rollout_steps x c_envs steps)")
+    c_imitation_rounds: int = Field(ge=0, description="DAgger rounds of C imitating the local oracle C before "
+                                                       "actor-critic (0: none); round 0 lets the teacher drive")
+    c_imitation_steps: int = Field(ge=1, description="env steps labelled by the teacher per imitation round")
+    c_imitation_epochs: int = Field(ge=1, description="passes over the aggregated labels per imitation round")
+    c_imitation_mix: float = Field(ge=0.0, le=1.0, description="imitation round r lets the teacher drive a step "
+                                                               "with probability mix ** r (DAgger's beta)")
+    c_envs: int = Field(ge=1, description="local-control tasks run side by side (imitation and actor-critic)")
+    c_updates: int = Field(ge=0, description="actor-critic updates (each over c_rollout_steps x c_envs steps; "
+                                             "0: imitation alone)")
+    c_critic_warmup: int = Field(ge=0, description="actor-critic updates that train the value alone first")
+    c_grad_clip: float = Field(ge=0.0, description="actor-critic's gradient norm clip (0: none)")
+    c_success_bonus: float = Field(ge=0.0, description="reward on reaching the target, beside the paper's "
+                                                       "reduction of the distance (0: the paper's reward alone)")
+    c_step_cost: float = Field(ge=0.0, description="reward taken off every step (0: none)")
     c_rollout_steps: int = Field(ge=1)
     c_budget_steps: int = Field(ge=1, description="steps per local-control task (Table 5: 30)")
     c_max_distance_m: float = Field(gt=0.0, description="start and target lie at most this far apart")

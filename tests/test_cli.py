@@ -156,7 +156,7 @@ def test_a_bad_experiment_file_is_a_one_line_error_naming_file_and_key(data_dir,
         error = capsys.readouterr().err.strip()
         assert error.count("\n") == 0 and str(path) in error and expected in error, error
     assert main(["evaluate", "table9", "--params", str(REPO / "params.yaml"), "--data", str(data_dir)]) == 2
-    assert "table9.yaml: no such experiment (known: ablation, figure4, figure5, mesh_navigation, table1" in \
+    assert "table9.yaml: no such experiment (known: ablation, c_vision, figure4, figure5, mesh_navigation, table1" in \
         capsys.readouterr().err
     localization = (REPO / "experiments" / "table4.yaml").read_text().replace("builder: ptm}", "builder: ptm, oracles: [l]}", 1)
     path = tmp_path / "handed.yaml"

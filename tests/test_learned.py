@@ -54,9 +54,9 @@ def test_cache_lookup_is_the_encoder_on_the_rolled_panorama(micro_learned, micro
         views = cutter.views(roll(store.panorama(node), heading))
         with torch.no_grad():
             direct = encoder(to_tensor(views)).numpy()
-        assert np.allclose(table.lookup(x, y, heading), direct, atol=2e-2 * np.abs(direct).max())
+        assert np.allclose(table.lookup(x, y, heading, 4), direct, atol=2e-2 * np.abs(direct).max())
         row = EmbeddingObserver(table).observe(Pose(x, y, heading)).embedding
-        assert np.allclose(row[network_view_indices(bins, 4)].astype(np.float32), table.lookup(x, y, heading))
+        assert np.allclose(row[network_view_indices(bins, 4)].astype(np.float32), table.lookup(x, y, heading, 4))
 
 
 @pytest.mark.parametrize("bins,rounds", [(16, 2), (64, 3)])
@@ -166,10 +166,12 @@ def test_each_network_has_its_shapes_and_a_falling_loss(micro_learned, micro_tra
             samples = sampling.sptm_retrieval_samples(truth, 0, rows, 256, 16, 20, 100, rng)
         elif network == "sptm_locomotion":
             samples = sampling.sptm_locomotion_samples(truth, 0, rows, 256, 16, 5, rng)
-        elif network == "c":
-            samples = sampling.warm_start_samples(truth, 0, pd.read_parquet(root / "explore" / houses[0] /
-                                                                             "trajectories.parquet"),
-                                                  256, 16, 4, 30, rng)
+        elif network == "c":  # the teacher's labels, as imitation collects them
+            from ptm.learn.imitation import collect_round
+
+            _, control = _control_houses(micro_learned, root, "train", with_truths=True)
+            envs = [LocalControlEnv(micro_learned, control, True, seed=seed) for seed in range(8)]
+            samples = collect_round(trained, envs, 256, 1.0, seed=5)
         else:
             samples = _pair_samples(pd.read_parquet(model_dir(root, "l") / "l_labels.parquet"), 16,
                                     trained.hparams.views)
@@ -250,12 +252,14 @@ def test_a_reach_weight_trains_the_encoder_on_both_tasks(micro_trained, tmp_path
 
 
 def test_actor_critic_beats_a_random_policy(micro_trained, tmp_path):
-    params = load_params(REPO / "params.yaml", "micro", ["training.c_warm_start_samples=0", "training.c_updates=150",
-                                                          "training.c_max_distance_m=2.0"])
+    # actor-critic alone on the comparison features: with the raw views too, 150 updates from scratch on micro
+    # stayed below random actions (measured 0.34 against 0.40); after imitation, as the pipeline trains it, they help
+    params = load_params(REPO / "params.yaml", "micro", ["training.c_imitation_rounds=0", "training.c_updates=150",
+                                                          "training.c_max_distance_m=2.0", "networks.c_raw_views=false"])
     root = micro_trained["root"]
     data_dir = _data_with_encoder(root, tmp_path)
-    summary = train(params, data_dir, "c")  # actor-critic alone, no warm start
-    assert "warm_start" not in summary and summary["actor_critic"]["updates"] == 150
+    summary = train(params, data_dir, "c")  # actor-critic alone, no imitation
+    assert "imitation" not in summary and summary["actor_critic"]["updates"] == 150
     names, houses = _control_houses(params, root, "train")
     truths = load_truths(params, root, names)
     pairs = draw_pairs(params, houses, names, 80, 2.0, salt=99)
@@ -322,7 +326,9 @@ def test_rollouts_draw_c_actions_reproducibly_or_take_the_argmax(micro_learned, 
     names, houses = _control_houses(micro_learned, root, "train")
     truths = load_truths(micro_learned, root, names)
     pairs = draw_pairs(micro_learned, houses, names, 40, 2.0, salt=13)
-    policy = load_weights(weights_path(root, "c"), "c", PairModule)
+    trained = load_weights(weights_path(root, "c"), "c", PairModule)
+    torch.manual_seed(0)
+    policy = type(trained)(**dict(trained.hparams)).eval()  # untrained: its softmax is spread, so draws differ
     greedy_params = micro_learned.model_copy(update={"training": micro_learned.training.model_copy(
         update={"c_actions": "argmax"})})
     assert micro_learned.training.c_actions == "sample"

@@ -74,8 +74,8 @@ def test_dvc_repro_runs_every_stage_on_micro(tmp_path):
     assert {run.data.tags["stage"] for run in runs} == ({f"evaluate@{name}" for name in tables} |
                                                          {"envs", "render", "explore", "truth", "calibrate", "report",
                                                           "sweep@pipeline"} |
-                                                         {f"train@{name}" for name in ("encoder", "c", "c_warm",
-                                                          "c_nohint", "c_nohint_warm", "l_pretrain", "l", "r",
+                                                         {f"train@{name}" for name in ("encoder", "c", "c_imitation",
+                                                          "c_nohint", "c_nohint_imitation", "l_pretrain", "l", "r",
                                                           "sptm_retrieval",
                                                           "sptm_locomotion")})
     curves = client.get_metric_history(next(run.info.run_id for run in runs

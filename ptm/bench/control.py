@@ -1,6 +1,6 @@
 """`ptm bench control`: our C against a reference agent (Stable-Baselines3's A2C) on the same local-control task.
 
-Both train on `LocalControlEnv` over the training houses (ours: the `c` stage, warm start plus
+Both train on `LocalControlEnv` over the training houses (ours: the `c` stage, imitation plus
 actor-critic; SB3: A2C from scratch for the same number of environment steps as our actor-critic
 phase) and are scored on the same pairs of the test houses, with a uniformly random policy beside them.
 Needs the `rl` extra (`pip install -e '.[rl]'`).
@@ -45,7 +45,7 @@ def bench_control(params: Params, data_dir: Path, pairs_per_house: int = 100) ->
         from stable_baselines3.common.vec_env import DummyVecEnv
     except ImportError as exc:
         raise ValueError("ptm bench control needs stable-baselines3: pip install -e '.[rl]'") from exc
-    training, views = params.training, params.camera.network_views
+    training, views = params.training, params.networks.c_directions  # the env's views per panorama
     _, train_houses = _control_houses(params, data_dir, "train")
     steps = training.c_updates * training.c_rollout_steps * training.c_envs
     vec = DummyVecEnv([lambda index=index: LocalControlEnv(params, train_houses, True, seed=params.seed + index)

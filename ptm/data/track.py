@@ -1,8 +1,9 @@
 """A sequence's poses and odometry as arrays, for look-ups per pair of steps.
 
 Pair sampling asks a sequence for two poses and the odometry between them thousands of times (C's
-warm start and resets, L's labels, Table 5, the oracle's calibration); pandas row and column selection
-costs about a millisecond each time, an array row a microsecond. The values are the frame's own.
+tasks, L's labels, Table 5, the oracle's calibration); pandas row and column selection costs about a
+millisecond each time, an array row a microsecond. The values are the frame's own. `distance_pairs`
+draws Table 5's pairs (and `ptm diagnose c-vision`'s) from a track.
 """
 
 from __future__ import annotations
@@ -41,3 +42,24 @@ class Track:
         for dx, dy, dtheta in self.odometry[low + 1 : high + 1]:
             delta = delta.compose(Pose(dx, dy, dtheta))
         return delta if end >= start else Pose(0.0, 0.0, 0.0).relative_to(delta)
+
+
+ATTEMPTS = 50  # starts tried per pair before a distance is given up in a sequence
+
+
+def distance_pairs(track: Track, count: int, centre: float, tolerance: float, max_gap: int,
+                   rng: np.random.Generator, later: bool = True) -> list[tuple[int, int]]:
+    """Up to `count` (start, target) steps of a sequence whose straight distance is centre +- tolerance; with
+    `later`, the target comes after the start (the way the sequence travelled), else on either side."""
+    xy = track.poses[:, :2]
+    pairs: list[tuple[int, int]] = []
+    for _ in range(count * ATTEMPTS):
+        if len(pairs) == count:
+            break
+        start = int(rng.integers(len(xy)))
+        lo, hi = (start + 1 if later else max(0, start - max_gap)), min(len(xy), start + max_gap + 1)
+        gaps = np.abs(np.hypot(*(xy[lo:hi] - xy[start]).T) - centre)
+        choices = np.flatnonzero(gaps <= tolerance)
+        if len(choices):
+            pairs.append((start, lo + int(rng.choice(choices))))
+    return pairs

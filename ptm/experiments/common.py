@@ -216,10 +216,12 @@ class Evaluation:
                                self.params.nav.goal_distance_m, rng)
 
     def ptm_navigator(self, context: HouseContext, topo: TopoMap, reach: float | None = None) -> PTMNavigator:
-        """Section 4.3's agent on `topo` (theta_reach: `reach`, else the house context's default)."""
+        """Section 4.3's agent on `topo` (theta_reach: `reach`, else the house context's default); C without
+        delta p drives the last leg, from the goal vertex to the goal observation."""
         nav = self.params.nav
         return PTMNavigator(topo, context.reach(), context.rotation(), context.controller(),
-                            context.thresholds.reach if reach is None else reach, nav.weight, nav.mix, nav.fall_steps)
+                            context.thresholds.reach if reach is None else reach, nav.weight, nav.mix, nav.fall_steps,
+                            last_leg=context.components.controller(context, hint=False))
 
     def sptm_navigator(self, context: HouseContext, topo: TopoMap) -> SPTMNavigator:
         """SPTM's agent on `topo` with SPTM's L and C."""

@@ -1,7 +1,9 @@
 """Controller experiments (Table 5): the local controller with and without the pose hint delta p (section 5.5).
 
 Start and target are frames of the test houses' exploration sequences whose straight distance lies
-within the spec's tolerance of each of its distances (paper: 0.2 m of 0.5, 1, 3 or 5 m) (and at most `oracle.calibration_max_gap_steps` steps apart); the
+within the spec's tolerance of each of its distances (paper: 0.2 m of 0.5, 1, 3 or 5 m), at most
+`oracle.calibration_max_gap_steps` steps apart, the target after the start (`target_order: later`, the
+way the sequence travelled: our reading of "points randomly sampled on exploration trajectories"); the
 hint is the noisy odometry composed between them. Success: within `nav.success_radius_m` of the target
 in `training.c_budget_steps` steps (paper: 0.5 m in 30 steps, 2,000 pairs per test house; here
 `training.table5_pairs_per_house`, spread evenly over the four distances).
@@ -15,33 +17,13 @@ import numpy as np
 import pandas as pd
 
 from ptm.data.observations import load_sequence
-from ptm.data.track import Track
+from ptm.data.track import Track, distance_pairs
 from ptm.experiments.common import Evaluation
 from ptm.experiments.context import HouseContext
 from ptm.experiments.result import units_frame
 from ptm.experiments.spec import ExperimentSpec
 from ptm.models.calibration import rollout
 from ptm.models.components import PoseHint
-
-ATTEMPTS = 50  # starts tried per pair before a distance is given up in a sequence
-
-
-def distance_pairs(track: Track, count: int, centre: float, tolerance: float, max_gap: int,
-                   rng: np.random.Generator) -> list[tuple[int, int]]:
-    """Up to `count` (start, target) steps of a sequence whose straight distance is centre +- tolerance."""
-    xy = track.poses[:, :2]
-    pairs: list[tuple[int, int]] = []
-    for _ in range(count * ATTEMPTS):
-        if len(pairs) == count:
-            break
-        start = int(rng.integers(len(xy)))
-        lo, hi = max(0, start - max_gap), min(len(xy), start + max_gap + 1)
-        gaps = np.abs(np.hypot(*(xy[lo:hi] - xy[start]).T) - centre)
-        choices = np.flatnonzero(gaps <= tolerance)
-        if len(choices):
-            pairs.append((start, lo + int(rng.choice(choices))))
-    return pairs
-
 
 def house_rollouts(evaluation: Evaluation, context: HouseContext, spec: ExperimentSpec, per_distance: int) -> list[dict]:
     """One house's rollouts: every controller from the same starts to the same targets."""
@@ -56,7 +38,7 @@ def house_rollouts(evaluation: Evaluation, context: HouseContext, spec: Experime
             track = Track.of(load_sequence(context.explore_dir, context.name, sequence))
             count = len(range(sequence, per_distance, sequences))
             pairs = distance_pairs(track, count, centre, spec.tolerance_m, params.oracle.calibration_max_gap_steps,
-                                   rng)
+                                   rng, later=spec.target_order == "later")
             for number, (start, end) in enumerate(pairs):
                 here, there = track.pose(start), track.pose(end)
                 for method, (policy, with_hint) in controllers.items():

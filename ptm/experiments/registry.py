@@ -35,6 +35,8 @@ def evaluator(kind: str) -> Evaluator:
         from ptm.experiments.map_size import map_size as function
     elif kind == "maps":
         from ptm.experiments.maps import maps as function
+    elif kind == "vision":
+        from ptm.experiments.vision import vision as function
     else:
         raise ValueError(f"unknown evaluator {kind!r}")
     return function

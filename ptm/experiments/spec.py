@@ -16,7 +16,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 EVALUATORS = ("navigation", "connectivity", "localization", "controller", "map_size", "maps")
 BUILDERS = {"navigation": ("ptm", "sptm"), "connectivity": ("ptm", "sptm"), "localization": ("ptm", "sptm"),
-            "controller": ("c",), "map_size": ("ptm", "sptm"), "maps": ("ptm", "sptm")}
+            "controller": ("c",), "vision": ("c",), "map_size": ("ptm", "sptm"), "maps": ("ptm", "sptm")}
 
 
 class SpecError(ValueError):
@@ -50,7 +50,7 @@ class ExperimentSpec(_Strict):
 
     name: str
     title: str
-    evaluator: Literal["navigation", "connectivity", "localization", "controller", "map_size", "maps"]
+    evaluator: Literal["navigation", "connectivity", "localization", "controller", "map_size", "maps", "vision"]
     paper: str = Field(description="where in the paper it comes from")
     key: Literal["length", "r_m", "distance_m"] = Field(description="the column that varies along a row family")
     headline: str = Field(description="the column compared with the paper")
@@ -64,6 +64,10 @@ class ExperimentSpec(_Strict):
     radii_m: list[float] = Field(default=[0.2, 0.5, 1.0])
     distances_m: list[float] = Field(default=[0.5, 1.0, 3.0, 5.0])
     tolerance_m: float = Field(default=0.2, gt=0.0)
+    target_order: Literal["later", "either"] = Field(
+        default="later", description="controller: the target frame comes later in the sequence than the start "
+                                     "(along the exploration's travel, our reading of 'sampled on exploration "
+                                     "trajectories'), or either side of it")
     marks: int = Field(default=20, ge=2, description="map_size: points on the curve")
     thresholds_from: str | None = Field(default=None, description="a sweep's best.yaml, for the methods marked "
                                                                   "`swept`")

@@ -3,8 +3,15 @@
 Each training step is one advantage actor-critic update: every env runs `rollout_steps` actions sampled
 from the policy, returns are discounted rewards (reward = reduction of the distance to the target), the
 loss is policy gradient with the value as baseline, plus value regression, minus an entropy bonus. The
-policy is a `PairModule` (3 action logits and one value), so the network saved is the same one a
-warm start from the expert's actions trained first.
+policy is a `PairModule` (3 action logits and one value), so the network saved is the same one that
+imitation (`ptm.learn.imitation`) trained first.
+
+The mechanics: a task cut by its step budget is not a terminal state, so its return bootstraps from the
+value of its last observation (only reaching the target ends a return); the first `critic_warmup` updates
+train the value alone, so the policy gradient starts from a baseline that has seen the task; the policy
+acts and updates in eval mode, so its batch norms use the same statistics in both (imitation's, or, for
+a policy trained by actor-critic alone, ones estimated on its first rollout); the trainer clips the
+gradient norm (`training.c_grad_clip`).
 """
 
 from __future__ import annotations
@@ -29,11 +36,13 @@ class ActorCriticModule(pl.LightningModule):
     """Advantage actor-critic over a list of envs."""
 
     def __init__(self, policy: PairModule, envs: list[LocalControlEnv], updates: int, rollout_steps: int,
-                 gamma: float, entropy: float, learning_rate: float, seed: int = 0) -> None:
+                 gamma: float, entropy: float, learning_rate: float, seed: int = 0, critic_warmup: int = 0,
+                 recalibrate: bool = False) -> None:
         super().__init__()
         self.save_hyperparameters(ignore=["policy", "envs"])
         self.policy, self.envs = policy, envs
         self.updates, self.rollout_steps, self.gamma, self.entropy = updates, rollout_steps, gamma, entropy
+        self.critic_warmup, self.recalibrate = critic_warmup, recalibrate
         self.learning_rate = learning_rate
         self._observations = torch.from_numpy(np.stack([env.reset(seed=seed + index)[0]
                                                         for index, env in enumerate(envs)]))
@@ -44,46 +53,71 @@ class ActorCriticModule(pl.LightningModule):
         return self.policy(views, hint)
 
     def _rollout(self) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
-        states, actions, rewards, dones = [], [], [], []
-        self.policy.eval()
+        states, actions, rewards, dones, carried = [], [], [], [], []
+        self.policy.eval()  # and it stays so for the update: acting and updating share the batch norms' statistics
         with torch.no_grad():
             for _ in range(self.rollout_steps):
                 logits = self._logits(self._observations)[:, :3]
                 action = torch.distributions.Categorical(logits=logits).sample()
-                step_rewards, step_dones, following = [], [], []
-                for env, chosen in zip(self.envs, action.tolist()):
+                step_rewards, step_dones, following, cut = [], [], [], []
+                for index, (env, chosen) in enumerate(zip(self.envs, action.tolist())):
                     observation, reward, terminated, truncated, info = env.step(chosen)
+                    if truncated:
+                        cut.append((index, observation))
                     if terminated or truncated:
                         self._finished.append(float(info["reached"]))
                         observation, _ = env.reset()
                     step_rewards.append(reward)
                     step_dones.append(float(terminated or truncated))
                     following.append(observation)
+                beyond = torch.zeros(len(self.envs))
+                if cut:  # a time-out is no terminal state: its return goes on as the value of where it stopped
+                    last = self._logits(torch.from_numpy(np.stack([observation for _, observation in cut])))[:, 3]
+                    beyond[[index for index, _ in cut]] = self.gamma * last
                 states.append(self._observations)
                 actions.append(action)
                 rewards.append(torch.tensor(step_rewards))
+                carried.append(beyond)
                 dones.append(torch.tensor(step_dones))
                 self._observations = torch.from_numpy(np.stack(following))
             bootstrap = self._logits(self._observations)[:, 3]
-        self.policy.train()
         returns, running = [], bootstrap
-        for reward, done in zip(reversed(rewards), reversed(dones)):
-            running = reward + self.gamma * running * (1.0 - done)
+        for reward, beyond, done in zip(reversed(rewards), reversed(carried), reversed(dones)):
+            running = reward + beyond + self.gamma * running * (1.0 - done)
             returns.append(running)
         returns.reverse()
         return torch.cat(states), torch.cat(actions), torch.cat(returns).float(), torch.stack(rewards)
 
+    def on_train_start(self) -> None:
+        """With `recalibrate` (a policy no imitation trained first), estimate its batch norms' statistics on the
+        states of one rollout before the first update, so that acting and updating share meaningful ones."""
+        if not self.recalibrate or self.global_step > 0:
+            return
+        states = self._rollout()[0]
+        norms = [module for module in self.policy.modules() if isinstance(module, torch.nn.modules.batchnorm._BatchNorm)]
+        momenta = [norm.momentum for norm in norms]
+        for norm in norms:
+            norm.reset_running_stats()
+            norm.momentum = None  # a cumulative average over the batch
+        self.policy.train()
+        with torch.no_grad():
+            self._logits(states)
+        for norm, momentum in zip(norms, momenta):
+            norm.momentum = momentum
+        self.policy.eval()
+
     def training_step(self, batch: torch.Tensor, batch_index: int) -> torch.Tensor:
-        """One update over a fresh rollout of every env."""
+        """One update over a fresh rollout of every env (the value alone during the critic's warm-up)."""
         states, actions, returns, rewards = self._rollout()
         outputs = self._logits(states)
         distribution = torch.distributions.Categorical(logits=outputs[:, :3])
         values = outputs[:, 3]
         advantage = returns - values
-        policy_loss = -(distribution.log_prob(actions) * advantage.detach()).mean()
+        acting = float(self.global_step >= self.critic_warmup)
+        policy_loss = -acting * (distribution.log_prob(actions) * advantage.detach()).mean()
         value_loss = advantage.pow(2).mean()
         entropy = distribution.entropy().mean()
-        loss = policy_loss + 0.5 * value_loss - self.entropy * entropy
+        loss = policy_loss + 0.5 * value_loss - acting * self.entropy * entropy
         self.log("train_loss", loss, prog_bar=True)
         self.log("reward_per_step", rewards.mean(), prog_bar=True)
         self.log("entropy", entropy)

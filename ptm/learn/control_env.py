@@ -3,11 +3,13 @@
 Start and target are frames of the training houses' exploration sequences (at most
 `training.c_max_distance_m` apart and `oracle.calibration_max_gap_steps` steps apart, as for Table 5);
 the hint is the noisy odometry composed from start to target, updated by each step's odometry; motion is
-noisy against pybullet collisions. The reward is the reduction of the Euclidean distance to the target;
-an episode ends within `nav.success_radius_m` of the target (terminated) or after
-`training.c_budget_steps` steps (truncated). The observation is the flat vector
-[4 view embeddings now; 4 of the target; cos, sin of the hint's bearing, its distance] (zeros for the
-hint of C without delta p).
+noisy against pybullet collisions. The reward is the reduction of the Euclidean distance to the target
+(the paper's), plus `training.c_success_bonus` on arrival, less `training.c_step_cost` a step; an episode
+ends within `nav.success_radius_m` of the target (terminated) or after `training.c_budget_steps` steps
+(truncated). The observation is the flat vector [`networks.c_directions` view embeddings now; as many of
+the target; cos, sin of the hint's bearing, its distance] (zeros for the hint of C without delta p).
+A house opened with its ground truth also answers `teacher_action`: what the local oracle C (it knows the
+occupancy near it and sees its target only in sight and close) would do, for C's imitation.
 """
 
 from __future__ import annotations
@@ -21,12 +23,14 @@ import gymnasium as gym
 import numpy as np
 
 from ptm.config import Params
-from ptm.data.observations import load_sequence
+from ptm.data.ground_truth import GroundTruth
+from ptm.data.observations import Observation, load_sequence
 from ptm.data.track import Track
 from ptm.learn.embeddings import EmbeddingTable
 from ptm.models.calibration import sample_pairs
 from ptm.models.components import PoseHint
 from ptm.models.networks import POSE_FEATURES
+from ptm.models.oracles import LocalOracleController
 from ptm.nav.world import NavWorld
 from ptm.sim.geometry import Pose
 from ptm.sim.motion import Action, MotionModel
@@ -42,6 +46,7 @@ class ControlHouse:
     scene: Scene
     table: EmbeddingTable
     tracks: list[Track]  # its exploration sequences
+    truth: GroundTruth | None = None  # for the teacher (`LocalControlEnv.teacher_action`)
 
 
 def hint_vector(hint: PoseHint | None) -> np.ndarray:
@@ -58,8 +63,8 @@ class LocalControlEnv(gym.Env):
 
     def __init__(self, params: Params, houses: list[ControlHouse], with_hint: bool = True, seed: int = 0) -> None:
         self.params, self.houses, self.with_hint = params, houses, with_hint
-        views, dim = params.camera.network_views, houses[0].table.embeddings.shape[2]
-        size = 2 * views * dim + POSE_FEATURES
+        self.directions, dim = params.networks.c_directions, houses[0].table.embeddings.shape[2]
+        size = 2 * self.directions * dim + POSE_FEATURES
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (size,), np.float32)
         self.action_space = gym.spaces.Discrete(len(Action))
         self._rng = np.random.default_rng(seed)
@@ -69,20 +74,69 @@ class LocalControlEnv(gym.Env):
         self._target_views = np.zeros(0, np.float32)
         self._hint: PoseHint | None = None
         self._distance = 0.0
+        self._house_index = 0
+        self._teachers: dict[int, LocalOracleController] = {}
+
+    def _views(self, pose: Pose) -> np.ndarray:
+        return self._house.table.lookup(pose.x, pose.y, pose.theta, self.directions).ravel()
 
     def _observation(self) -> np.ndarray:
-        pose = self._world.pose
-        current = self._house.table.lookup(pose.x, pose.y, pose.theta).ravel()
-        return np.concatenate([current, self._target_views, hint_vector(self._hint)])
+        return np.concatenate([self._views(self._world.pose), self._target_views, hint_vector(self._hint)])
+
+    @property
+    def pose(self) -> Pose:
+        """The agent's true pose."""
+        return self._world.pose
+
+    @property
+    def house_index(self) -> int:
+        """Which of the env's houses the task runs in."""
+        return self._house_index
+
+    @property
+    def target(self) -> Pose:
+        """The target's true pose."""
+        return self._target
+
+    @property
+    def hint(self) -> PoseHint | None:
+        """The hint as it stands (None for C without delta p)."""
+        return self._hint
+
+    def show_target(self, x: float, y: float, theta: float) -> np.ndarray:
+        """Show the observation at another pose as the target (the task and its hint stay); the new observation."""
+        self._target_views = self._views(Pose(x, y, theta))
+        return self._observation()
+
+    def state(self) -> tuple[int, int, int, int, int, np.ndarray]:
+        """Where the observation is read from: house, (node, heading bin) now and of the target, and the hint vector."""
+        pose, target, table = self._world.pose, self._target, self._house.table
+        return (self._house_index, *table.request(pose.x, pose.y, pose.theta),
+                *table.request(target.x, target.y, target.theta), hint_vector(self._hint))
+
+    def teacher_action(self) -> int:
+        """What the local oracle C would do now (the house must be opened with its truth)."""
+        teacher = self._teachers.get(self._house_index)
+        if teacher is None:
+            truth = self._house.truth
+            if truth is None:
+                raise ValueError("LocalControlEnv.teacher_action: the control houses were opened without their truth")
+            params = self.params
+            teacher = LocalOracleController(truth, params.world, params.explore, params.motion,
+                                            params.oracle.c_sense_m, params.oracle.c_sight_m)
+            self._teachers[self._house_index] = teacher
+        return int(teacher.act(Observation(None, self._world.pose), Observation(None, self._target), self._hint))
 
     def start(self, house: int, start: Pose, target: Pose, relative: Pose | None) -> np.ndarray:
         """Begin a task with a chosen start, target and hint source (the odometry estimate of target in start)."""
-        self._house = self.houses[house]
+        self._house, self._house_index = self.houses[house], house
+        if house in self._teachers:
+            self._teachers[house].reset()
         motion = MotionModel(self.params.motion, np.random.default_rng(int(self._rng.integers(2**31))))
         self._world = NavWorld(self._house.scene, motion)
         self._world.reset(start)
         self._target = target
-        self._target_views = self._house.table.lookup(target.x, target.y, target.theta).ravel()
+        self._target_views = self._views(target)
         self._hint = PoseHint.towards(relative) if (self.with_hint and relative is not None) else None
         self._distance = start.distance(target)
         return self._observation()
@@ -114,30 +168,34 @@ class LocalControlEnv(gym.Env):
         return PoseHint(moved.bearing + turn, moved.distance)
 
     def step(self, action: int) -> tuple[np.ndarray, float, bool, bool, dict]:
-        """One action: reward = reduction of the distance to the target."""
+        """One action: reward = reduction of the distance to the target (with the bonus on arrival, less the step cost)."""
+        teacher = self._teachers.get(self._house_index)
+        if teacher is not None:  # the teacher judges being blocked by the action taken, not by its own proposal
+            teacher.executed(self._world.pose, Action(int(action)))
         _, odometry = self._world.step(Action(int(action)))
         if self._hint is not None:
             self._hint = self._hint.after(odometry)
-        distance = self._world.pose.distance(self._target)
-        reward, self._distance = self._distance - distance, distance
+        distance, training = self._world.pose.distance(self._target), self.params.training
+        reward, self._distance = self._distance - distance - training.c_step_cost, distance
         reached = distance <= self.params.nav.success_radius_m
+        reward += training.c_success_bonus if reached else 0.0
         truncated = self._world.steps >= self.params.training.c_budget_steps
         return self._observation(), float(reward), bool(reached), bool(truncated and not reached), {"reached": reached}
 
 
-def open_control_houses(params: Params, data_dir: Path, houses: list[str], tables: dict[str, EmbeddingTable]
-                        ) -> list[ControlHouse]:
-    """Scenes, caches and exploration sequences of `houses`."""
+def open_control_houses(params: Params, data_dir: Path, houses: list[str], tables: dict[str, EmbeddingTable],
+                        truths: list[GroundTruth] | None = None) -> list[ControlHouse]:
+    """Scenes, caches and exploration sequences of `houses` (and their truths, for the teacher)."""
     from ptm.sim.house import load_house
 
     out = []
-    for name in houses:
+    for index, name in enumerate(houses):
         spec, _ = load_house(Path(data_dir) / "envs", name)
         scene = Scene(spec, Path(data_dir) / "envs", params.world.agent_radius_m, params.world.agent_height_m,
                       params.camera.renderer)
         tracks = [Track.of(load_sequence(Path(data_dir) / "explore", name, number))
                   for number in range(params.explore.sequences_per_house)]
-        out.append(ControlHouse(scene, tables[name], tracks))
+        out.append(ControlHouse(scene, tables[name], tracks, truths[index] if truths is not None else None))
     return out
 
 

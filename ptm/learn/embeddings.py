@@ -44,7 +44,6 @@ class EmbeddingTable:
 
     lattice: Lattice
     embeddings: np.ndarray  # (nodes, bins, D) float16
-    views: int
 
     @property
     def bins(self) -> int:
@@ -54,7 +53,6 @@ class EmbeddingTable:
     def __post_init__(self) -> None:
         bins = self.bins
         self._turns = (np.arange(bins)[:, None] + np.arange(bins)[None, :]) % bins  # row f: bins from f on
-        self._view_offsets = network_view_indices(bins, self.views)
 
     def row_at(self, node: int, front: int) -> np.ndarray:
         """(bins, D) float16: the embeddings of a node's panorama, index 0 at bin `front`, then CCW."""
@@ -68,14 +66,19 @@ class EmbeddingTable:
         """`row_at` the lattice node nearest the pose and the heading's bin."""
         return self.row_at(*self._node_front(x, y, theta))
 
-    def lookup(self, x: float, y: float, theta: float) -> np.ndarray:
-        """The (views, D) float32 network-view embeddings of the observation at pose (x, y, theta): `row`'s
-        entries at the network views, read without the rest of the row."""
+    def lookup(self, x: float, y: float, theta: float, directions: int) -> np.ndarray:
+        """(directions, D) float32: the embeddings at `directions` evenly spaced directions of the observation at
+        pose (x, y, theta), its heading first, then clockwise (`row`'s entries at `network_view_indices`, read
+        without the rest of the row; 4 directions are the network views)."""
         node, front = self._node_front(x, y, theta)
-        return self.embeddings[node, (front + self._view_offsets) % self.bins].astype(np.float32)
+        return self.embeddings[node, (front + network_view_indices(self.bins, directions)) % self.bins].astype(np.float32)
+
+    def request(self, x: float, y: float, theta: float) -> tuple[int, int]:
+        """The (lattice node, heading bin) a pose's observation is read from."""
+        return self._node_front(x, y, theta)
 
     @classmethod
-    def load(cls, path: Path, lattice: Lattice, views: int, encoder_sha256: str, store_sha256: str) -> "EmbeddingTable":
+    def load(cls, path: Path, lattice: Lattice, encoder_sha256: str, store_sha256: str) -> "EmbeddingTable":
         """Read a cache written by `encode_house`, checking it belongs to this lattice, encoder and store."""
         arrays = read_npz(path, ("embeddings", "encoder_sha256", "store_sha256"))
         for what, stored, current in (("encoder", str(arrays["encoder_sha256"]), encoder_sha256),
@@ -85,7 +88,7 @@ class EmbeddingTable:
                                     f"{current[:12]} (run `ptm train embeddings`)")
         if arrays["embeddings"].shape[0] != len(lattice):
             raise ArtifactError(f"{path}: {arrays['embeddings'].shape[0]} nodes, the lattice has {len(lattice)}")
-        return cls(lattice, arrays["embeddings"], views)
+        return cls(lattice, arrays["embeddings"])
 
 
 @dataclass

@@ -15,7 +15,7 @@ from torch.utils.data import DataLoader, Dataset
 
 from ptm.learn.samples import Samples
 from ptm.learn.views import ViewSource
-from ptm.models.networks import POSE_FEATURES, ComparisonHead, PairHead, RotationHead, ViewEncoder
+from ptm.models.networks import POSE_FEATURES, ComparisonHead, ControlHead, PairHead, RotationHead, ViewEncoder
 
 
 R_VIEWS = 5  # an R sample's views: A's four candidates, then B's front view
@@ -169,21 +169,24 @@ class PairModule(ViewsModule):
     """A pair head over two observations' views: L (one logit), SPTM's nets, or C's policy and value.
 
     With `compare`, the head is a `ComparisonHead` over the two panoramas' descriptors (L), and `views`
-    counts the evenly spaced directions each descriptor averages.
+    counts the evenly spaced directions each descriptor averages. With `control`, it is C's `ControlHead`
+    and `views` counts the directions of each panorama it compares.
     """
 
     network = "pair"
 
     def __init__(self, network: str, views: int, embedding: int, hidden: int, outputs: int, pose: bool = False,
                  encoder_width: int = 16, end_to_end: bool = False, learning_rate: float = 1e-3,
-                 compare: bool = False) -> None:
+                 compare: bool = False, control: bool = False, raw_views: bool = True) -> None:
         super().__init__(embedding, encoder_width, end_to_end, learning_rate)
         self.save_hyperparameters()
         self.network = network
-        if compare and pose:
+        if compare and (pose or control):
             raise ValueError("a comparison head takes no pose input")
+        extra = POSE_FEATURES if pose else 0
         self.head = (ComparisonHead(embedding, outputs, hidden) if compare
-                     else PairHead(views, embedding, outputs, POSE_FEATURES if pose else 0, hidden))
+                     else ControlHead(views, embedding, outputs, extra, hidden, raw_views) if control
+                     else PairHead(views, embedding, outputs, extra, hidden))
 
     def forward(self, views: torch.Tensor, extra: torch.Tensor | None = None) -> torch.Tensor:
         """Logits from views (B, 2 * views, ...): the first observation's, then the other's."""

@@ -6,15 +6,12 @@
   positives, frames at least `sptm_negative_gap_steps` apart negatives (SPTM's rule).
 - SPTM's locomotion network: the action taken at a frame, given the frame and one up to
   `sptm_action_horizon` steps later (SPTM's self-supervised rule).
-- C's warm start: expert trajectory frames, a target up to 30 steps ahead, the odometry hint, the
-  expert's action.
 - L's pretraining: lattice node pairs at random headings, soft-labelled by the oracle L's calibrated
   curve (the local oracle C's measured success against distance).
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Callable
 
@@ -22,9 +19,7 @@ import numpy as np
 import pandas as pd
 
 from ptm.data.ground_truth import GroundTruth
-from ptm.data.track import Track
 from ptm.learn.embeddings import front_bin, network_view_indices, view_bins
-from ptm.models.components import PoseHint
 
 
 @dataclass
@@ -163,29 +158,6 @@ def sptm_locomotion_samples(truth: GroundTruth, house: int, rows: pd.DataFrame, 
                          np.stack([np.full(count, house), nodes[leads], fronts[leads]], axis=1)], axis=1)
     return Samples(requests.astype(np.int64), np.zeros((count, 0), np.float32),
                    actions[starts + 1].astype(np.int64), np.zeros(count, np.int64))
-
-
-def warm_start_samples(truth: GroundTruth, house: int, trajectories: pd.DataFrame, count: int, bins: int,
-                       views: int, max_lead: int, rng: np.random.Generator, with_hint: bool = True) -> Samples:
-    """Expert frames with a target up to `max_lead` steps ahead, the odometry hint and the expert's next action."""
-    groups = [group.reset_index(drop=True) for _, group in trajectories.groupby("trajectory", sort=True)]
-    groups = [group for group in groups if len(group) > 2]
-    tracks = [Track.of(group) for group in groups]
-    located = [sequence_nodes(truth, group, bins) for group in groups]
-    actions = [group["action"].to_numpy() for group in groups]
-    requests, extra, labels = [], [], []
-    for _ in range(count):
-        chosen = int(rng.integers(len(groups)))
-        (nodes, fronts), frames = located[chosen], len(tracks[chosen])
-        start = int(rng.integers(frames - 1))
-        end = int(min(frames - 1, start + rng.integers(1, max_lead + 1)))
-        hint = PoseHint.towards(tracks[chosen].odometry_between(start, end))
-        requests.append(np.concatenate([panorama_requests(house, nodes[start], fronts[start], bins, views),
-                                        panorama_requests(house, nodes[end], fronts[end], bins, views)]))
-        extra.append([math.cos(hint.bearing), math.sin(hint.bearing), hint.distance] if with_hint else [0.0] * 3)
-        labels.append(int(actions[chosen][start + 1]))
-    return Samples(np.array(requests, dtype=np.int64), np.array(extra, dtype=np.float32),
-                   np.array(labels, dtype=np.int64), np.zeros(count, np.int64))
 
 
 def reach_curve_samples(truth: GroundTruth, house: int, count: int, bins: int, views: int,

@@ -1,8 +1,8 @@
 """`ptm train <net>`: each network of section 4.1 trained with Lightning, in the pipeline's order.
 
 encoder (R's rotation task on pixels, end to end) -> embeddings (the frozen encoder's cache of every
-lattice node and direction) -> c, c_nohint (warm start from the expert's actions, then actor-critic in
-the simulator) -> l (labels from the trained C's own rollouts) ; r ; sptm_retrieval ; sptm_locomotion.
+lattice node and direction) -> c, c_nohint (imitation of the local oracle C, then actor-critic in the
+simulator) -> l (labels from the trained C's own rollouts) ; r ; sptm_retrieval ; sptm_locomotion.
 Every fit is seeded, logs to MLflow (the pipeline's sqlite store), checkpoints `last.ckpt` and resumes
 from it when a killed stage runs again; the finished network is `<data>/models/<net>/weights.pt`.
 A fit with a validation set (R and the encoder: the `val` houses' pairs; L: a tenth of its labels, by pair)
@@ -40,6 +40,7 @@ from ptm.learn import samples as sampling
 from ptm.learn.actor_critic import ActorCriticModule
 from ptm.learn.control_env import ControlHouse, LocalControlEnv, open_control_houses
 from ptm.learn.embeddings import encode_house
+from ptm.learn.imitation import ImitationData
 from ptm.learn.modules import REACH_VIEWS, PairModule, RotationModule, SamplesDataModule
 from ptm.learn.quality import reachability_auc, rotation_quality
 from ptm.learn.parallel_rollouts import RolloutSetting, run_pairs_in_workers
@@ -65,8 +66,10 @@ def rng_for(params: Params, network: str, salt: str = "") -> np.random.Generator
 
 
 def make_trainer(params: Params, data_dir: Path, network: str, max_epochs: int = 1,
-                 every_n_train_steps: int | None = None, callbacks: list[pl.Callback] | None = None) -> pl.Trainer:
-    """A Trainer with the params' hardware, MLflow logging and resumable checkpoints in `models/<net>/`."""
+                 every_n_train_steps: int | None = None, callbacks: list[pl.Callback] | None = None,
+                 **options: Any) -> pl.Trainer:
+    """A Trainer with the params' hardware, MLflow logging and resumable checkpoints in `models/<net>/`
+    (`options`: further Trainer arguments)."""
     training = params.training
     logger = MLFlowLogger(experiment_name=EXPERIMENT, tracking_uri=tracking_uri(), run_name=f"train-{network}-{params.profile}",
                           tags={**run_tags(f"train@{network}", params, "learned"), "encoder": training.encoder})
@@ -75,7 +78,8 @@ def make_trainer(params: Params, data_dir: Path, network: str, max_epochs: int =
     return pl.Trainer(accelerator=training.accelerator, devices=training.devices, strategy=training.strategy,
                       num_nodes=training.num_nodes, precision=training.precision, max_epochs=max_epochs,
                       logger=logger, callbacks=[checkpoint, *(callbacks or [])], deterministic=True, enable_progress_bar=not quiet(),
-                      enable_model_summary=False, log_every_n_steps=5, default_root_dir=str(model_dir(data_dir, network)))
+                      enable_model_summary=False, log_every_n_steps=5, default_root_dir=str(model_dir(data_dir, network)),
+                      **options)
 
 
 def training_key(params: Params, data_dir: Path, network: str, module: pl.LightningModule) -> str:
@@ -104,8 +108,9 @@ def resumable_checkpoint(params: Params, data_dir: Path, network: str, module: p
 
 def fit(params: Params, data_dir: Path, network: str, module: pl.LightningModule, datamodule=None,
         max_epochs: int = 1, every_n_train_steps: int | None = None,
-        callbacks: list[pl.Callback] | None = None) -> pl.Trainer:
-    """Fit, resuming from `last.ckpt` when an interrupted run of this stage (same params) left one."""
+        callbacks: list[pl.Callback] | None = None, **options: Any) -> pl.Trainer:
+    """Fit, resuming from `last.ckpt` when an interrupted run of this stage (same params) left one
+    (`options`: further Trainer arguments)."""
     pl.seed_everything(params.seed, workers=True, verbose=False)
     last = resumable_checkpoint(params, data_dir, network, module)
     selecting = (params.training.patience > 0 and max_epochs > 1
@@ -115,7 +120,7 @@ def fit(params: Params, data_dir: Path, network: str, module: pl.LightningModule
         best = ModelCheckpoint(dirpath=model_dir(data_dir, network) / "checkpoints", filename="best",
                                monitor="val_loss", mode="min", save_top_k=1)
         extra += [best, EarlyStopping(monitor="val_loss", mode="min", patience=params.training.patience)]
-    trainer = make_trainer(params, data_dir, network, max_epochs, every_n_train_steps, extra)
+    trainer = make_trainer(params, data_dir, network, max_epochs, every_n_train_steps, extra, **options)
     if last is not None:
         LOG.info("%s: resuming from %s", network, last)
     trainer.fit(module, datamodule=datamodule, ckpt_path=str(last) if last is not None else None, weights_only=True)
@@ -252,45 +257,50 @@ def build_embeddings(params: Params, data_dir: Path) -> dict[str, Any]:
             "views": int(sum(store.index["nodes"] for store in stores.values()) * bins)}
 
 
-def _control_houses(params: Params, data_dir: Path, split: str):
+def _control_houses(params: Params, data_dir: Path, split: str, with_truths: bool = False):
     names = split_houses(data_dir, split)
-    return names, open_control_houses(params, data_dir, names, embedding_tables(params, data_dir, names))
+    truths = load_truths(params, data_dir, names) if with_truths else None
+    return names, open_control_houses(params, data_dir, names, embedding_tables(params, data_dir, names), truths)
 
 
 def _controller_module(params: Params, network: str, pixels: bool) -> PairModule:
     networks = params.networks
-    return PairModule(network, params.camera.network_views, networks.embedding, networks.hidden, 4, pose=True,
+    return PairModule(network, networks.c_directions, networks.embedding, networks.hidden, 4, pose=True,
                       encoder_width=networks.encoder_width, end_to_end=pixels,
-                      learning_rate=params.training.learning_rate)
+                      learning_rate=params.training.learning_rate, control=True, raw_views=networks.c_raw_views)
 
 
 def train_controller(params: Params, data_dir: Path, network: str) -> dict[str, Any]:
-    """C (`c`) or C without delta p (`c_nohint`): warm start from the expert, then actor-critic."""
-    training, bins, views = params.training, params.networks.heading_bins, params.camera.network_views
+    """C (`c`) or C without delta p (`c_nohint`): imitation of the local oracle C (DAgger), then actor-critic."""
+    training = params.training
     with_hint = network == "c"
-    names, houses = _control_houses(params, data_dir, "train")
+    names, houses = _control_houses(params, data_dir, "train", with_truths=True)
     policy = _controller_module(params, network, pixels=False)
     summary: dict[str, Any] = {"network": network, "hint": with_hint}
-    if training.c_warm_start_samples and training.c_warm_start_epochs:
-        rng = rng_for(params, network, "warm")
-        truths = load_truths(params, data_dir, names)
-        parts = [sampling.warm_start_samples(truth, index, pd.read_parquet(Path(data_dir) / "explore" / name /
-                                                                          "trajectories.parquet"),
-                                             len(range(index, training.c_warm_start_samples, len(names))), bins,
-                                             views, training.c_budget_steps, rng, with_hint)
-                 for index, (truth, name) in enumerate(zip(truths, names))]
-        warm = sampling.Samples.concat(parts)
-        source = CachedViews([house.table for house in houses])
-        trainer = fit(params, data_dir, f"{network}_warm", policy, SamplesDataModule(warm, source, training.batch_size,
-                                                                                     seed=params.seed),
-                      training.c_warm_start_epochs)
-        summary["warm_start"] = {"samples": len(warm), "epochs": training.c_warm_start_epochs, **last_metrics(trainer)}
     envs = [LocalControlEnv(params, houses, with_hint, seed=params.seed * 1000 + index) for index in range(training.c_envs)]
-    module = ActorCriticModule(policy, envs, training.c_updates, training.c_rollout_steps, training.c_gamma,
-                               training.c_entropy, training.learning_rate, seed=params.seed)
-    trainer = fit(params, data_dir, network, module, max_epochs=1, every_n_train_steps=25)
-    summary["actor_critic"] = {"updates": training.c_updates, "env_steps": training.c_updates * training.c_rollout_steps
-                               * training.c_envs, **last_metrics(trainer)}
+    if training.c_imitation_rounds:
+        passes = training.c_imitation_epochs
+        data = ImitationData(policy, envs, training.c_imitation_steps, training.c_imitation_mix,
+                             CachedViews([house.table for house in houses]), training.batch_size,
+                             model_dir(data_dir, f"{network}_imitation") / "checkpoints" / "rounds", passes,
+                             params.seed)
+        trainer = fit(params, data_dir, f"{network}_imitation", policy, data, training.c_imitation_rounds * passes,
+                      reload_dataloaders_every_n_epochs=passes)
+        summary["imitation"] = {"rounds": training.c_imitation_rounds, "epochs_per_round": passes,
+                                "labels": len(data.samples),
+                                "teacher": "local oracle C", **last_metrics(trainer)}
+    if training.c_updates:
+        module = ActorCriticModule(policy, envs, training.c_updates, training.c_rollout_steps, training.c_gamma,
+                                   training.c_entropy, training.learning_rate, seed=params.seed,
+                                   critic_warmup=training.c_critic_warmup,
+                                   recalibrate=not training.c_imitation_rounds)
+        trainer = fit(params, data_dir, network, module, max_epochs=1, every_n_train_steps=25,
+                      gradient_clip_val=training.c_grad_clip or None)
+        summary["actor_critic"] = {"updates": training.c_updates, "critic_warmup": training.c_critic_warmup,
+                                   "env_steps": training.c_updates * training.c_rollout_steps * training.c_envs,
+                                   **last_metrics(trainer)}
+    for house in houses:
+        house.scene.close()
     return finish(data_dir, network, policy, dict(policy.hparams), summary)
 
 

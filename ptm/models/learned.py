@@ -12,6 +12,7 @@ import math
 from typing import Sequence
 
 import numpy as np
+import torch
 
 from ptm.data.observations import Observation
 from ptm.learn.control_env import hint_vector
@@ -184,13 +185,22 @@ class LearnedController:
         cumulative = (weights / weights.sum()).cumsum()  # Generator.choice(p=...)'s own draw, without its checks
         return int((cumulative / cumulative[-1]).searchsorted(self._rng.random(), side="right"))
 
-    def act(self, current: Observation, target: Observation, hint: PoseHint | None) -> Action:
-        """An action drawn from the policy (`sampled`) or its most probable one."""
+    def logits(self, current: Observation, target: Observation, hint: PoseHint | None) -> np.ndarray:
+        """The policy's three action logits (float64) for this observation, target and hint."""
         rows = [_embedding(current), _embedding(target)]
         if self._indices is None:
             self._indices = view_indices(self.module, len(rows[0]))
-        parts = [np.concatenate([row[self._indices] for row in rows]).astype(np.float32).ravel()]
-        if self.module.hparams.pose:
-            parts.append(hint_vector(hint if self.uses_hint else None))
-        logits = self.head(np.concatenate(parts)[None, :])[0, :3].astype(np.float64)
+        pose = [hint_vector(hint if self.uses_hint else None)] if self.module.hparams.pose else []
+        if self.module.hparams.get("control", False):  # C's head compares the two panoramas' directions first
+            now, there = (torch.from_numpy(row[self._indices].astype(np.float32))[None] for row in rows)
+            extra = torch.from_numpy(pose[0])[None] if pose else None
+            inputs = self.module.head.features(now, there, extra).numpy()
+        else:
+            inputs = np.concatenate([np.concatenate([row[self._indices] for row in rows]).astype(np.float32).ravel(),
+                                     *pose])[None, :]
+        return self.head(inputs)[0, :3].astype(np.float64)
+
+    def act(self, current: Observation, target: Observation, hint: PoseHint | None) -> Action:
+        """An action drawn from the policy (`sampled`) or its most probable one."""
+        logits = self.logits(current, target, hint)
         return Action(self._draw(logits, current.true_pose) if self.sampled else int(logits.argmax()))

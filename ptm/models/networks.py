@@ -2,8 +2,8 @@
 
 A panorama enters as its network views (four 120-degree crops, 90 degrees apart). The 5-layer CNN
 encoder turns each view into an embedding; the heads take concatenated embeddings:
-- C: [4 views now; 4 views of the target; pose hint] -> 4 FC layers with batch norm -> 3 action logits
-  (and, for actor-critic, one value);
+- C: [4 views now; 4 views of the target; their directions compared; pose hint] -> 4 FC layers with batch
+  norm -> 3 action logits and one value (`ControlHead`);
 - L: the same trunk without the pose -> one logit, over a comparison of the two panoramas (`ComparisonHead`);
 - R: [4 views of one panorama at candidate rotations; the front view of the other; round] -> 4 logits;
 - SPTM's retrieval and locomotion networks: [front view now; front view of the other] -> 1 or 3 logits.
@@ -48,6 +48,38 @@ def fc_trunk(hidden: int, outputs: int) -> nn.Sequential:
         nn.Linear(hidden, hidden), nn.BatchNorm1d(hidden), nn.ReLU(inplace=True),
         nn.Linear(hidden, outputs),
     )
+
+
+class ControlHead(nn.Module):
+    """C's four fully connected layers over the paper's inputs and a comparison of the two panoramas.
+
+    Each panorama enters as `directions` evenly spaced view embeddings (index 0 at its heading, then
+    clockwise); the paper's four network views are every (directions / 4)-th of them. The first layer takes
+    [A's four network views; B's four (both with `raw`); the cosine of every (A direction, B direction)
+    pair; the hint]. The cosine matrix is our addition: it tells C which of its directions look like which
+    of the target's (where their views align, and so where the target lies), which raw concatenated views
+    leave the trunk to discover and which the paper's C, trained on them, did not learn here.
+    """
+
+    def __init__(self, directions: int, embedding: int, outputs: int, extra: int = 0, hidden: int = 512,
+                 raw: bool = True) -> None:
+        super().__init__()
+        if directions % 4:
+            raise ValueError(f"C: {directions} directions per panorama, expected a multiple of 4 (its network views)")
+        self.directions, self.extra, self.raw = directions, extra, raw
+        self.first = nn.Linear(8 * embedding * raw + directions * directions + extra, hidden)
+        self.rest = fc_trunk(hidden, outputs)
+
+    def features(self, a: torch.Tensor, b: torch.Tensor, extra: torch.Tensor | None = None) -> torch.Tensor:
+        """The first layer's input for (B, directions, D) direction embeddings of A and B (and the extra input)."""
+        step = self.directions // 4
+        cosines = nn.functional.normalize(a, dim=2) @ nn.functional.normalize(b, dim=2).transpose(1, 2)
+        parts = ([a[:, ::step].flatten(1), b[:, ::step].flatten(1)] if self.raw else []) + [cosines.flatten(1)]
+        return torch.cat(parts + ([extra] if self.extra else []), dim=1)
+
+    def forward(self, a: torch.Tensor, b: torch.Tensor, extra: torch.Tensor | None = None) -> torch.Tensor:
+        """Logits (B, outputs)."""
+        return self.rest(self.first(self.features(a, b, extra)))
 
 
 class PairHead(nn.Module):

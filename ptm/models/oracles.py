@@ -247,6 +247,11 @@ class LocalOracleController:
             self._planned = planned[:4] + (planned[4] + 1,)
         return self._expert
 
+    def executed(self, pose: Pose, action: Action) -> None:
+        """Another driver took `action` at `pose` (imitation): a forward step that stays put is then blocked, not one
+        this controller only proposed."""
+        self._last = (pose.x, pose.y, Action(action))
+
     def act(self, current: Observation, target: Observation, hint: PoseHint | None) -> Action:
         """The next action towards `target`."""
         pose = current.true_pose

@@ -7,8 +7,9 @@ hint (theta_i + theta1_{i,i+1}, D_{i,i+1}) that odometry updates every step; a v
 L(O_current, O_next) > theta_reach, and R(O_current, O_vertex) re-anchors the heading there; when
 L(O_current, O_next) has fallen for more than `fall_steps` consecutive steps the agent re-localizes
 and re-plans if its vertex changed. After the goal vertex the target is the goal observation itself,
-with no metric hint. With no path to the goal vertex the agent has nothing to follow but the goal
-observation.
+with no metric hint, so `last_leg` drives it: C trained without delta p (our choice; the hinted C was
+never trained on the zero vector it would get). With no path to the goal vertex the agent has nothing to
+follow but the goal observation.
 
 SPTM: the goal is localized as the median (by memory index) of the `neighbours` best-scoring vertices
 and joined to the graph; every step the agent localizes along the prefix of its last shortest path
@@ -57,6 +58,7 @@ class PTMNavigator:
     weight: str = "euclidean"
     mix: float = 1.0
     fall_steps: int = 5
+    last_leg: Controller | None = None  # drives from the goal vertex to the goal (None: `controller`)
 
     def _hint(self, current: Observation, path: list[int], index: int) -> PoseHint | None:
         if index + 1 >= len(path):
@@ -69,7 +71,9 @@ class PTMNavigator:
     def run(self, world: NavWorld, observation: Observation, goal: Observation, budget: int) -> NavLog:
         """Navigate from `observation` (the world's current one) to `goal` within `budget` steps."""
         log = NavLog()
+        last_leg = self.last_leg or self.controller
         self.controller.reset()
+        last_leg.reset()
         goal_vertex, _ = localize(self.topo, self.reach, goal)
         vertex, _ = localize(self.topo, self.reach, observation)
         path = plan(self.topo, vertex, goal_vertex, self.weight, self.mix) or [vertex]
@@ -81,7 +85,8 @@ class PTMNavigator:
         while not world.done(budget):
             at_goal_vertex = index + 1 >= len(path)
             target = goal if at_goal_vertex else self.topo.observations[path[index + 1]]
-            observation, odometry = world.step(self.controller.act(observation, target, hint))
+            driver = last_leg if at_goal_vertex else self.controller
+            observation, odometry = world.step(driver.act(observation, target, hint))
             hint = hint.after(odometry) if hint is not None else None
             if at_goal_vertex:
                 continue

@@ -20,8 +20,8 @@ from ptm.report.differences import CHOICES, SCALE, description, evaluator_readin
 from ptm.report.document import Block, Heading, Image, Paragraph, Table, write_html, write_markdown
 from ptm.report.stats import cell_intervals, decide
 
-ORDER = ("table1", "table2", "table3", "table4", "table5", "figure4", "figure5", "mesh_navigation", "ablation",
-         "table1_swept")
+ORDER = ("table1", "table2", "table3", "table4", "table5", "c_vision", "figure4", "figure5", "mesh_navigation",
+         "ablation", "table1_swept")
 TITLE = "Factoring Metrics into Panoramic Topological Memory for Navigation: reproduction report"
 
 

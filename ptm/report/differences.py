@@ -19,7 +19,8 @@ CHOICES = ("components", "world.test_houses", "explore.sequences_per_house", "na
            "nav.goal_distance_m", "nav.step_budget", "nav.localization_samples", "nav.weight", "nav.mix",
            "nav.cross_check_tolerance_deg", "memory.elimination", "memory.min_gap", "motion.actuation_sigma_xy_m",
            "motion.odometry_sigma_xy_m", "motion.contact", "networks.embedding", "networks.heading_bins",
-           "networks.l_directions", "training.encoder", "training.c_actions", "training.l_label_pairs",
+           "networks.l_directions", "networks.c_directions", "networks.c_raw_views", "training.encoder",
+           "training.c_imitation_rounds", "training.c_updates", "training.c_actions", "training.l_label_pairs",
            "training.l_pretrain_samples", "training.table5_pairs_per_house", "oracle.l_curve", "oracle.r_overlap_m",
            "oracle.c_sight_m")
 

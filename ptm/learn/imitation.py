@@ -1,0 +1,99 @@
+"""C imitating the local oracle C (DAgger) before actor-critic: our addition to section 4.1.1.
+
+The teacher is the local oracle C (`ptm.models.oracles.LocalOracleController`): it knows the occupancy
+within `oracle.c_sense_m` of itself and sees its target only in line of sight within `oracle.c_sight_m`,
+else it follows the hint. That is what C could learn to see in its two panoramas, unlike the full-map
+expert, which knows the whole house (imitating that expert made C a hint follower). Each round the envs
+run `training.c_imitation_steps` steps; a step is driven by the teacher with probability
+`training.c_imitation_mix ** round` and by C otherwise (drawn from its softmax), and every state visited
+is labelled with the teacher's action. Each round C trains `training.c_imitation_epochs` passes over every
+round's labels so far (cross-entropy), so C learns the teacher's answers in the states its own mistakes
+lead to.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch.utils.data import DataLoader
+from tqdm import tqdm
+
+from ptm.io import read_npz, write_npz_atomic
+from ptm.learn.actor_critic import split_observation
+from ptm.learn.control_env import LocalControlEnv
+from ptm.learn.modules import PairModule, SamplesDataModule
+from ptm.learn.samples import Samples, pair_requests
+from ptm.learn.views import ViewSource
+from ptm.progress import quiet
+
+
+def collect_round(policy: PairModule, envs: list[LocalControlEnv], steps: int, teacher_share: float, seed: int
+                  ) -> Samples:
+    """`steps` env steps (spread over the envs) labelled by the teacher; the teacher drives with `teacher_share`."""
+    rng = np.random.default_rng(seed)
+    draws = torch.Generator().manual_seed(seed)
+    observations = np.stack([env.reset(seed=int(rng.integers(2**31)))[0] for env in envs])
+    states: list[tuple] = []
+    labels: list[int] = []
+    policy.eval()
+    with tqdm(total=steps, desc=f"imitate (teacher {teacher_share:.2f})", disable=quiet(), leave=False) as bar:
+        while len(labels) < steps:
+            with torch.no_grad():
+                views, hint = split_observation(torch.from_numpy(observations), policy.hparams.views)
+                own = torch.multinomial(torch.softmax(policy(views, hint)[:, :3], 1), 1, generator=draws)[:, 0]
+            for index, env in enumerate(envs):
+                taught = env.teacher_action()
+                states.append(env.state())
+                labels.append(taught)
+                chosen = taught if rng.random() < teacher_share else int(own[index])
+                observation, _, terminated, truncated, _ = env.step(chosen)
+                observations[index] = env.reset()[0] if terminated or truncated else observation
+            bar.update(len(envs))
+    policy.train()
+    house, node, front, target_node, target_front, hints = (np.array(column) for column in zip(*states))
+    table = envs[0].houses[0].table
+    requests = pair_requests(house, node, front, target_node, target_front, table.bins,
+                             envs[0].directions)
+    return Samples(requests, hints.astype(np.float32), np.array(labels, dtype=np.int64), np.zeros(len(labels), np.int64))
+
+
+SAMPLE_ARRAYS = ("requests", "extra", "labels", "rounds")
+
+
+class ImitationData(SamplesDataModule):
+    """DAgger's aggregate: each round first collects its labels with the policy as it is, then serves every
+    round's labels so far (the trainer reloads it every `passes` epochs: one round).
+
+    Each round's labels are kept in `folder` (`round-NNN.npz`, written atomically), so a run resumed from
+    its checkpoint reads the rounds it had collected instead of losing them.
+    """
+
+    def __init__(self, policy: PairModule, envs: list[LocalControlEnv], steps: int, mix: float, source: ViewSource,
+                 batch_size: int, folder: Path, passes: int = 1, seed: int = 0) -> None:
+        empty = Samples(np.zeros((0, 2, 3), np.int64), np.zeros((0, 3), np.float32), np.zeros(0, np.int64),
+                        np.zeros(0, np.int64))
+        super().__init__(empty, source, batch_size, seed=seed)
+        self.policy, self.envs, self.steps, self.mix = policy, envs, steps, mix
+        self.folder, self.passes = Path(folder), passes
+        self.rounds: list[Samples] = []
+
+    def _round(self, number: int) -> Samples:
+        path = self.folder / f"round-{number:03d}.npz"
+        if path.is_file():
+            return Samples(*(read_npz(path, SAMPLE_ARRAYS)[name] for name in SAMPLE_ARRAYS))
+        samples = collect_round(self.policy, self.envs, self.steps, self.mix ** number, self.seed * 7919 + number)
+        self.folder.mkdir(parents=True, exist_ok=True)
+        write_npz_atomic(path, {name: getattr(samples, name) for name in SAMPLE_ARRAYS})
+        return samples
+
+    def train_dataloader(self) -> DataLoader:
+        """The labels of every round so far: the kept ones, then the current round's (collected now if new)."""
+        number = self.trainer.current_epoch // self.passes if self.trainer is not None else len(self.rounds)
+        while len(self.rounds) <= number:
+            self.rounds.append(self._round(len(self.rounds)))
+        self.samples = Samples.concat(self.rounds)
+        generator = torch.Generator().manual_seed(self.seed + number)
+        return DataLoader(range(len(self.samples)), batch_size=self.batch_size, shuffle=True, drop_last=True,
+                          collate_fn=self._batch(self.samples, self.source), generator=generator)

@@ -1,0 +1,295 @@
+"""Does C use its images? `ptm diagnose c-vision`: C beside copies of it with an input replaced, and baselines.
+
+Every probe drives the same test-house pairs: Table 5's (frames of the exploration sequences whose
+straight distance lies within `tolerance_m` of 0.5, 1, 3 and 5 m, at most
+`oracle.calibration_max_gap_steps` steps apart, the target later in the sequence), the hint composed from the noisy odometry between them,
+success within `nav.success_radius_m` in `training.c_budget_steps` steps, the same motion noise stream
+per pair for every probe. The probes:
+- `c`: the trained C as it is;
+- `c_random_target`: C shown, as its target, the panorama of a random place of the house (a lattice
+  node at a random heading); its hint still points at the true target;
+- `c_frozen_view`: C keeps seeing the observation it started from;
+- `blind`: no images, the hint alone: turn towards its bearing when it lies more than half a turn off,
+  else forward;
+- `expert`: the full-map expert (true pose, the whole house's occupancy), on the geodesic path;
+- `teacher`: the local oracle C that C imitates (`ptm.learn.imitation`): it knows the occupancy near it and
+  sees its target only in sight and close;
+- `random`: uniformly random actions.
+C without delta p (it drives navigation's last leg) gets `nohint_c`, `nohint_c_random_target` and
+`nohint_c_frozen_view`, SPTM's locomotion network `sptm_c`, `sptm_c_random_target` and `sptm_c_frozen_view`
+(neither takes a hint).
+A C that scores as well with a random target or a frozen view as it does with its own has not learned
+from that input; one that scores no better than `blind` adds nothing to the hint.
+"""
+
+from __future__ import annotations
+
+import math
+import zlib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from ptm.config import Params
+from ptm.data.expert import Expert
+from ptm.data.ground_truth import GroundTruth
+from ptm.learn.actor_critic import split_observation
+from ptm.learn.control_env import ControlHouse, LocalControlEnv, open_control_houses
+from ptm.learn.modules import PairModule
+from ptm.learn.rollouts import ROLLOUT_THREADS
+from ptm.learn.store import embedding_tables, load_weights, weights_path
+from ptm.data.track import distance_pairs
+from ptm.data.truth import load_truths
+from ptm.parallel import torch_threads
+from ptm.progress import quiet
+from ptm.sim.geodesic import inflated_costs
+from ptm.sim.geometry import wrap_angle
+from ptm.sim.house import split_houses
+from ptm.sim.motion import Action
+
+DISTANCES_M = (0.5, 1.0, 3.0, 5.0)  # (paper) Table 5's goal distances
+TOLERANCE_M = 0.2  # (paper) +- 0.2 m
+C_PROBES = ("c", "c_random_target", "c_frozen_view")
+BASELINES = ("blind", "expert", "teacher", "random")
+
+
+@dataclass(frozen=True)
+class ProbePair:
+    """One task of the probe: house index, sequence, start and target steps, and its distance class."""
+
+    house: int
+    sequence: int
+    start: int
+    target: int
+    distance_m: float
+
+
+def probe_pairs(params: Params, houses: list[ControlHouse], names: list[str], per_distance: int) -> list[ProbePair]:
+    """Up to `per_distance` pairs per house and distance, spread over the sequences, seeded by house name."""
+    pairs = []
+    for index, (house, name) in enumerate(zip(houses, names)):
+        rng = np.random.default_rng(np.random.SeedSequence(params.seed, spawn_key=(61, zlib.crc32(name.encode()))))
+        for centre in DISTANCES_M:
+            for sequence, track in enumerate(house.tracks):
+                count = len(range(sequence, per_distance, len(house.tracks)))
+                pairs += [ProbePair(index, sequence, start, end, centre) for start, end in
+                          distance_pairs(track, count, centre, TOLERANCE_M, params.oracle.calibration_max_gap_steps,
+                                         rng)]
+    return pairs
+
+
+Policy = Callable[[list[LocalControlEnv], np.ndarray], list[int]]
+
+
+def network_policy(module: PairModule, sampled: bool, seed: int) -> Policy:
+    """A trained C (or SPTM's locomotion network, on the front views) acting on the envs' observations."""
+    module.eval()
+    draws = torch.Generator().manual_seed(seed)
+    uses_hint = module.hparams.network == "c"
+
+    def act(envs: list[LocalControlEnv], observations: np.ndarray) -> list[int]:
+        views, hint = split_observation(torch.from_numpy(observations), envs[0].directions)
+        if not uses_hint:
+            hint = torch.zeros_like(hint)
+        if not module.hparams.get("control", False):  # SPTM's locomotion: the front view of each
+            views = views[:, [0, envs[0].directions]]
+        with torch.no_grad():
+            logits = module(views, hint)[:, :3]
+        chosen = torch.multinomial(torch.softmax(logits, 1), 1, generator=draws)[:, 0] if sampled else logits.argmax(1)
+        return chosen.tolist()
+    return act
+
+
+def blind_policy(turn_deg: float) -> Policy:
+    """The hint alone: turn towards its bearing when it is more than half a turn off, else forward."""
+    half = math.radians(turn_deg) / 2
+
+    def act(envs: list[LocalControlEnv], observations: np.ndarray) -> list[int]:
+        out = []
+        for env in envs:
+            bearing = env.hint.bearing if env.hint is not None else 0.0
+            out.append(int(Action.FORWARD) if abs(bearing) <= half else int(Action.LEFT if bearing > 0 else Action.RIGHT))
+        return out
+    return act
+
+
+def teacher_policy(envs: list[LocalControlEnv], observations: np.ndarray) -> list[int]:
+    """The local oracle C's action in every env."""
+    return [env.teacher_action() for env in envs]
+
+
+def random_policy(seed: int) -> Policy:
+    """Uniformly random actions."""
+    rng = np.random.default_rng(seed)
+    return lambda envs, observations: [int(action) for action in rng.integers(len(Action), size=len(envs))]
+
+
+class ExpertPolicy:
+    """The full-map expert towards each env's target: true pose, the whole house's cost map."""
+
+    def __init__(self, params: Params, truths: list[GroundTruth]) -> None:
+        self.params = params
+        self.experts = [Expert(truth.grid, inflated_costs(truth.grid, params.world), params.explore, params.motion)
+                        for truth in truths]
+        self._last: dict[int, tuple[float, float, int]] = {}
+
+    def __call__(self, envs: list[LocalControlEnv], observations: np.ndarray) -> list[int]:
+        """The expert's next action in every env."""
+        out = []
+        for index, env in enumerate(envs):
+            expert, pose, target = self.experts[env.house_index], env.pose, env.target
+            if expert.goal != (target.x, target.y):
+                expert.set_goal(target.x, target.y)
+            last = self._last.get(index)
+            blocked = last is not None and last[2] == Action.FORWARD and math.hypot(pose.x - last[0], pose.y - last[1]) < 0.01
+            action = int(expert.act(pose, blocked))
+            self._last[index] = (pose.x, pose.y, action)
+            out.append(action)
+        return out
+
+
+def run_probe(params: Params, houses: list[ControlHouse], pairs: list[ProbePair], policy: Policy, with_hint: bool,
+              replace: str | None = None, desc: str = "probe") -> np.ndarray:
+    """Whether each pair was reached under `policy`; `replace`: "target" (a random place's panorama) or "view"
+    (the first observation kept). Env i's motion noise is seeded by pair i alone, so every probe meets the same."""
+    budget, radius = params.training.c_budget_steps, params.nav.success_radius_m
+    reached = np.zeros(len(pairs), dtype=bool)
+    chunk = 256
+    with torch_threads(ROLLOUT_THREADS), tqdm(total=len(pairs), desc=desc, disable=quiet(), leave=False) as bar:
+        for first in range(0, len(pairs), chunk):
+            batch = pairs[first : first + chunk]
+            envs = [LocalControlEnv(params, houses, with_hint, seed=params.seed + first + offset)
+                    for offset in range(len(batch))]
+            observations = []
+            for offset, (env, pair) in enumerate(zip(envs, batch)):
+                track = houses[pair.house].tracks[pair.sequence]
+                observation = env.start(pair.house, track.pose(pair.start), track.pose(pair.target),
+                                        track.odometry_between(pair.start, pair.target))
+                if replace == "target":
+                    rng = np.random.default_rng([params.seed, first + offset])
+                    nodes = houses[pair.house].table.lattice.positions
+                    x, y = nodes[int(rng.integers(len(nodes)))]
+                    observation = env.show_target(float(x), float(y), float(rng.uniform(-math.pi, math.pi)))
+                observations.append(observation)
+            state = np.stack(observations)
+            frozen = state[:, : state.shape[1] // 2 - 1].copy()  # the current views' half (the hint is last)
+            active = np.array([env.pose.distance(env.target) > radius for env in envs])
+            reached[first : first + len(batch)] = ~active
+            for _ in range(budget):
+                if not active.any():
+                    break
+                if replace == "view":
+                    state[:, : frozen.shape[1]] = frozen
+                indices = np.flatnonzero(active)
+                actions = policy([envs[i] for i in indices], state[indices])
+                for index, action in zip(indices, actions):
+                    state[index], _, done, truncated, _ = envs[index].step(action)
+                    if done or truncated:
+                        reached[first + index] = bool(done)
+                        active[index] = False
+            bar.update(len(batch))
+    return reached
+
+
+def wilson(successes: int, count: int, z: float = 1.96) -> tuple[float, float]:
+    """The Wilson score interval of a success rate, in percent."""
+    if count == 0:
+        return 0.0, 100.0
+    rate = successes / count
+    centre = (rate + z * z / (2 * count)) / (1 + z * z / count)
+    half = z * math.sqrt(rate * (1 - rate) / count + z * z / (4 * count * count)) / (1 + z * z / count)
+    return 100.0 * max(0.0, centre - half), 100.0 * min(1.0, centre + half)
+
+
+def summarize(pairs: list[ProbePair], reached: np.ndarray, ahead: np.ndarray) -> dict[str, Any]:
+    """Success in percent by distance (`"0.5"`, `"1"`, ...), with its 95 % interval and pair count, also split
+    by whether the target lay ahead of the start (within 90 degrees of its heading) or behind."""
+    distances = np.array([pair.distance_m for pair in pairs])
+    out: dict[str, Any] = {}
+    for centre in DISTANCES_M:
+        key = f"{centre:g}"
+        chosen = distances == centre
+        hits, count = int(reached[chosen].sum()), int(chosen.sum())
+        out[key] = 100.0 * hits / count if count else None
+        out[f"{key}_interval"] = list(wilson(hits, count))
+        out[f"{key}_pairs"] = count
+        for side, mask in (("ahead", ahead), ("behind", ~ahead)):
+            part = chosen & mask
+            out[f"{key}_{side}"] = 100.0 * float(reached[part].mean()) if part.any() else None
+    return out
+
+
+def target_ahead(houses: list[ControlHouse], pairs: list[ProbePair]) -> np.ndarray:
+    """Whether each pair's target lies within 90 degrees of the start's heading."""
+    ahead = []
+    for pair in pairs:
+        track = houses[pair.house].tracks[pair.sequence]
+        start, target = track.pose(pair.start), track.pose(pair.target)
+        bearing = wrap_angle(math.atan2(target.y - start.y, target.x - start.x) - start.theta)
+        ahead.append(abs(bearing) < math.pi / 2)
+    return np.array(ahead, dtype=bool)
+
+
+NETWORK_PROBES = {f"{prefix}{probe}": (network, replace)
+                  for network, prefix in (("c", ""), ("c_nohint", "nohint_"), ("sptm_locomotion", "sptm_"))
+                  for probe, replace in zip(C_PROBES, (None, "target", "view"))}
+PROBES = (*NETWORK_PROBES, *BASELINES)
+
+
+@dataclass
+class ProbeOutcomes:
+    """Every probe's outcome on the same pairs."""
+
+    names: list[str]  # the houses, by `ProbePair.house`
+    pairs: list[ProbePair]
+    ahead: np.ndarray  # whether each pair's target lies ahead of its start
+    reached: dict[str, np.ndarray]  # probe -> whether each pair was reached
+
+
+def probe_outcomes(params: Params, data_dir: Path, names: list[str], probes: tuple[str, ...] = PROBES,
+                   per_distance: int | None = None) -> ProbeOutcomes:
+    """Run `probes` (names from `PROBES`) on the houses `names`' probe pairs."""
+    unknown = [probe for probe in probes if probe not in PROBES]
+    if unknown:
+        raise ValueError(f"c-vision: unknown probe {unknown[0]!r} (expected some of {list(PROBES)})")
+    data_dir = Path(data_dir)
+    truths = load_truths(params, data_dir, names)
+    houses = open_control_houses(params, data_dir, names, embedding_tables(params, data_dir, names), truths)
+    per_distance = per_distance or max(1, params.training.table5_pairs_per_house // len(DISTANCES_M))
+    pairs = probe_pairs(params, houses, names, per_distance)
+    sampled, seed = params.training.samples_actions, params.seed
+    baselines = dict(zip(BASELINES, (blind_policy(params.motion.turn_deg), ExpertPolicy(params, truths),
+                                     teacher_policy, random_policy(seed))))
+    reached: dict[str, np.ndarray] = {}
+    modules: dict[str, PairModule] = {}
+    try:
+        for probe in probes:
+            if probe in baselines:
+                reached[probe] = run_probe(params, houses, pairs, baselines[probe], True, desc=probe)
+                continue
+            network, replace = NETWORK_PROBES[probe]
+            if network not in modules:
+                modules[network] = load_weights(weights_path(data_dir, network), network, PairModule)
+            reached[probe] = run_probe(params, houses, pairs, network_policy(modules[network], sampled, seed),
+                                       network == "c", replace, desc=probe)
+    finally:
+        for house in houses:
+            house.scene.close()
+    return ProbeOutcomes(names, pairs, target_ahead(houses, pairs), reached)
+
+
+def vision_diagnosis(params: Params, data_dir: Path, probes: tuple[str, ...] = PROBES,
+                     per_distance: int | None = None) -> dict[str, Any]:
+    """Every probe's success by distance on the test houses' pairs (see the module's docstring)."""
+    outcomes = probe_outcomes(params, data_dir, split_houses(Path(data_dir), "test"), probes, per_distance)
+    out: dict[str, Any] = {"houses": outcomes.names, "pairs": len(outcomes.pairs),
+                           "budget_steps": params.training.c_budget_steps,
+                           "success_radius_m": params.nav.success_radius_m, "tolerance_m": TOLERANCE_M,
+                           "target_ahead_fraction": float(outcomes.ahead.mean()) if len(outcomes.pairs) else None}
+    for probe, reached in outcomes.reached.items():
+        out[probe] = summarize(outcomes.pairs, reached, outcomes.ahead)
+    return out

@@ -1,0 +1,218 @@
+"""C's eyes: its comparison head, its teacher, the actor-critic's time-outs, the last leg of navigation and
+the probes that tell whether C uses its images."""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from ptm.config import load_params
+from ptm.data.observations import Observation
+from ptm.experiments.context import HouseContext
+from ptm.learn.actor_critic import ActorCriticModule
+from ptm.learn.control_env import LocalControlEnv
+from ptm.learn.modules import PairModule
+from ptm.learn.store import load_weights, weights_path
+from ptm.learn.train import _control_houses
+from ptm.learn.vision_probe import DISTANCES_M, probe_pairs, run_probe, vision_diagnosis
+from ptm.memory.graph import TopoMap
+from ptm.models.networks import ControlHead
+from ptm.nav.navigators import PTMNavigator
+from ptm.sim.geometry import Pose
+from ptm.sim.motion import Action
+from tests.conftest import REPO
+
+
+def test_control_head_compares_every_direction_of_one_panorama_with_every_direction_of_the_other():
+    rng = np.random.default_rng(3)
+    a, b = rng.normal(size=(2, 8, 5)), rng.normal(size=(2, 8, 5))
+    hint = rng.normal(size=(2, 3))
+    head = ControlHead(8, 5, 4, extra=3, hidden=16)
+    features = head.features(*(torch.tensor(x, dtype=torch.float32) for x in (a, b, hint))).numpy()
+    cosines = np.array([[[np.dot(a[n, i], b[n, j]) / np.linalg.norm(a[n, i]) / np.linalg.norm(b[n, j])
+                          for j in range(8)] for i in range(8)] for n in range(2)])
+    views = 2 * 4 * 5
+    assert np.allclose(features[:, :20], a[:, [0, 2, 4, 6]].reshape(2, -1), atol=1e-6)  # the four network views
+    assert np.allclose(features[:, 20:views], b[:, [0, 2, 4, 6]].reshape(2, -1), atol=1e-6)
+    assert np.allclose(features[:, views : views + 64], cosines.reshape(2, -1), atol=1e-5)
+    assert np.allclose(features[:, -3:], hint, atol=1e-6)
+    bare = ControlHead(8, 5, 4, extra=3, hidden=16, raw=False)
+    assert bare.features(*(torch.tensor(x, dtype=torch.float32) for x in (a, b, hint))).shape == (2, 64 + 3)
+
+
+def test_the_teacher_calls_a_step_blocked_only_when_the_step_taken_was_forward(micro, micro_world):
+    context = HouseContext.open(micro, micro_world["root"], micro_world["houses"][0], with_pixels=False)
+    try:
+        teacher = context.oracle_controller()
+        nodes, sight = context.truth.lattice.positions, micro.oracle.c_sight_m
+        pairs = [(i, j) for i in range(len(nodes)) for j in range(len(nodes))
+                 if 0.8 < np.hypot(*(nodes[i] - nodes[j])) < sight]
+        for i, j in pairs:
+            here = Pose(*nodes[i], math.atan2(*(nodes[j] - nodes[i])[::-1]))
+            target = Observation(None, Pose(*nodes[j], 0.0))
+            teacher.reset()
+            if teacher.act(Observation(None, here), target, None) == Action.FORWARD:
+                break
+        else:
+            pytest.fail("no pair in sight with a clear step forward")
+        teacher.executed(here, Action.LEFT)  # the learner turned instead; the same pose again: not blocked
+        assert teacher.act(Observation(None, here), target, None) == Action.FORWARD
+        teacher.executed(here, Action.FORWARD)  # a forward step that went nowhere: blocked, so it turns
+        assert teacher.act(Observation(None, here), target, None) != Action.FORWARD
+    finally:
+        context.close()
+
+
+class _ConstantValue(torch.nn.Module):
+    """A policy whose value is `value` everywhere (uniform actions), with a trained C's hyper-parameters."""
+
+    def __init__(self, like: PairModule, value: float) -> None:
+        super().__init__()
+        self.hparams, self.value = like.hparams, value
+        self.bias = torch.nn.Parameter(torch.zeros(1))
+
+    def forward(self, views, extra=None):
+        out = torch.zeros(len(views), 4) + self.bias
+        out[:, 3] = self.value
+        return out
+
+
+def test_a_time_out_bootstraps_from_the_value_where_the_task_stopped(micro_trained):
+    params = load_params(REPO / "params.yaml", "micro", ["training.c_budget_steps=1", "nav.success_radius_m=0.01"])
+    _, houses = _control_houses(params, micro_trained["root"], "train")
+    policy = _ConstantValue(load_weights(weights_path(micro_trained["root"], "c"), "c", PairModule), 2.0)
+    envs = [LocalControlEnv(params, houses, True, seed=index) for index in range(4)]
+    module = ActorCriticModule(policy, envs, 1, 3, gamma=0.5, entropy=0.0, learning_rate=1e-3)
+    _, _, returns, rewards = module._rollout()
+    # no task can reach a 1 cm radius, so every step ends its one-step task by time-out: its return is its reward
+    # plus gamma times the value there (2.0), not the reward alone as for a terminal state
+    assert torch.allclose(returns, rewards.flatten() + 0.5 * 2.0, atol=1e-6)
+
+
+class _Recording:
+    def __init__(self):
+        self.hints = []
+
+    def reset(self):
+        pass
+
+    def act(self, current, target, hint):
+        self.hints.append(hint)
+        return Action.LEFT
+
+
+class _ReachedAtOnce:
+    def scores(self, query, candidates):
+        return np.ones(len(candidates))
+
+
+def test_the_last_leg_is_driven_by_the_controller_trained_without_the_hint(micro, micro_world):
+    context = HouseContext.open(micro, micro_world["root"], micro_world["houses"][0], with_pixels=False)
+    try:
+        nodes = context.truth.lattice.positions
+        topo = TopoMap("ptm")
+        for vertex in range(2):
+            topo.add_vertex(vertex, Observation(None, Pose(*nodes[vertex], 0.0)))
+        topo.add_edge(0, 1, Pose(0.5, 0.0, 0.0), 0.9, "temporal")
+        hinted, unhinted = _Recording(), _Recording()
+        navigator = PTMNavigator(topo, _ScriptedLocalization([1, 0]), context.oracle_rotation(), hinted,
+                                 reach_threshold=0.5, last_leg=unhinted)
+        world = context.world(0)
+        start = world.reset(Pose(*nodes[0], 0.0))
+        navigator.run(world, start, world.observe_at(Pose(*nodes[-1], 0.0)), budget=6)
+        assert len(hinted.hints) == 1 and hinted.hints[0] is not None  # the leg to vertex 1, with its hint
+        assert len(unhinted.hints) == 5 and all(hint is None for hint in unhinted.hints)
+    finally:
+        context.close()
+
+
+class _ScriptedLocalization(_ReachedAtOnce):
+    """Localization picks the scripted vertex; the target check always says reached."""
+
+    def __init__(self, winners):
+        self.winners = list(winners)
+
+    def scores(self, query, candidates):
+        if len(candidates) == 1:
+            return np.ones(1)
+        winner = self.winners.pop(0)
+        return np.array([1.0 if index == winner else 0.0 for index in range(len(candidates))])
+
+
+def test_the_probes_replace_the_input_they_name(micro_learned, micro_trained):
+    root = micro_trained["root"]
+    names, houses = _control_houses(micro_learned, root, "test")
+    pairs = probe_pairs(micro_learned, houses, names, 4)
+    assert {pair.distance_m for pair in pairs} <= set(DISTANCES_M) and len(pairs) > 4
+    seen: dict[str, list[np.ndarray]] = {}
+
+    def recorder(name):
+        def act(envs, observations):
+            seen.setdefault(name, []).append(observations[0].copy())
+            return [int(Action.LEFT)] * len(envs)
+        return act
+
+    chosen = pairs[-1:]  # the farthest class: the task outlasts a few turns
+    for name, replace in (("own", None), ("target", "target"), ("view", "view")):
+        run_probe(micro_learned, houses, chosen, recorder(name), True, replace)
+    half = (len(seen["own"][0]) - 3) // 2
+    own, target, view = (np.stack(seen[name]) for name in ("own", "target", "view"))
+    assert len(own) > 2
+    assert not np.allclose(own[0, :half], own[-1, :half])  # turning changes what C sees ...
+    assert np.allclose(view[:, :half], view[0, :half])  # ... unless its view is frozen
+    assert np.allclose(view[:, half:], own[:, half:])  # the target and the hint stay
+    assert not np.allclose(target[0, half : 2 * half], own[0, half : 2 * half])  # another place's panorama
+    assert np.allclose(target[:, :half], own[:, :half]) and np.allclose(target[:, -3:], own[:, -3:])
+
+
+def test_c_vision_prints_every_probe_by_distance_and_the_expert_beats_random_actions(micro_learned, micro_trained):
+    result = vision_diagnosis(micro_learned, micro_trained["root"], per_distance=6)
+    for probe in ("c", "c_random_target", "c_frozen_view", "blind", "expert", "teacher", "random", "nohint_c",
+                  "nohint_c_random_target", "nohint_c_frozen_view", "sptm_c", "sptm_c_random_target",
+                  "sptm_c_frozen_view"):
+        assert {"0.5", "1", "3", "5"} <= set(result[probe])
+    assert result["expert"]["1"] > result["random"]["1"] + 20  # the full-map expert against coin flips
+    low, high = result["c"]["1_interval"]
+    assert low <= result["c"]["1"] <= high
+
+
+def test_c_acts_on_the_control_head_as_its_torch_module_does(micro_learned, micro_trained):
+    from ptm.models.learned import LearnedController
+
+    root = micro_trained["root"]
+    module = load_weights(weights_path(root, "c"), "c", PairModule).eval()
+    assert module.hparams.control and module.hparams.views == micro_learned.networks.c_directions
+    names, houses = _control_houses(micro_learned, root, "test")
+    controller = LearnedController(module)
+    table, track = houses[0].table, houses[0].tracks[0]
+    env = LocalControlEnv(micro_learned, houses, True, seed=0)
+    rng = np.random.default_rng(11)
+    for start, end in rng.integers(len(track), size=(20, 2)):
+        here, there = track.pose(int(start)), track.pose(int(end))
+        observation = torch.from_numpy(env.start(0, here, there, track.odometry_between(int(start), int(end))))[None]
+        views, hint = observation[:, :-3].reshape(1, 2 * env.directions, -1), observation[:, -3:]
+        with torch.no_grad():
+            expected = module(views, hint)[0, :3].double().numpy()  # the torch module on the env's observation
+        logits = controller.logits(Observation(None, here, table.row(here.x, here.y, here.theta)),
+                                   Observation(None, there, table.row(there.x, there.y, there.theta)), env.hint)
+        assert np.allclose(logits, expected, atol=1e-4), (logits, expected)
+
+
+def test_imitation_keeps_each_round_so_a_resumed_run_reads_it_back(micro_learned, micro_trained, tmp_path):
+    from ptm.learn.imitation import ImitationData
+    from ptm.learn.views import CachedViews
+
+    root = micro_trained["root"]
+    _, houses = _control_houses(micro_learned, root, "train", with_truths=True)
+    policy = load_weights(weights_path(root, "c"), "c", PairModule)
+    envs = [LocalControlEnv(micro_learned, houses, True, seed=seed) for seed in range(4)]
+    source = CachedViews([house.table for house in houses])
+    first = ImitationData(policy, envs, 64, 0.5, source, 16, tmp_path / "rounds")
+    first.train_dataloader()
+    assert (tmp_path / "rounds" / "round-000.npz").is_file() and len(first.samples) == 64
+    resumed = ImitationData(policy, [], 64, 0.5, source, 16, tmp_path / "rounds")  # no envs: it cannot collect
+    resumed.train_dataloader()
+    assert np.array_equal(resumed.samples.requests, first.samples.requests)
+    assert np.array_equal(resumed.samples.labels, first.samples.labels)
+    assert np.allclose(resumed.samples.extra, first.samples.extra)
