@@ -13,6 +13,20 @@ REPO = Path(__file__).resolve().parents[1]
 os.environ.setdefault("PTM_NO_PROGRESS", "1")
 
 
+def chain_map(nodes, count: int):
+    """A PTM map of the first `count` lattice `nodes` (heading 0), each joined to the next by a temporal edge."""
+    from ptm.data.observations import Observation
+    from ptm.memory.graph import TopoMap
+    from ptm.sim.geometry import Pose
+
+    topo = TopoMap("ptm")
+    for vertex in range(count):
+        topo.add_vertex(vertex, Observation(None, Pose(*nodes[vertex], 0.0)))
+    for vertex in range(count - 1):
+        topo.add_edge(vertex, vertex + 1, Pose(0.5, 0.0, 0.0), 0.9, "temporal")
+    return topo
+
+
 @pytest.fixture(scope="session")
 def micro() -> Params:
     """The micro profile of the repository's params.yaml, on oracle components (memory and navigation tests)."""

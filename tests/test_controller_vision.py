@@ -16,12 +16,11 @@ from ptm.learn.modules import PairModule
 from ptm.learn.store import load_weights, weights_path
 from ptm.learn.train import _control_houses
 from ptm.learn.vision_probe import DISTANCES_M, probe_pairs, run_probe, vision_diagnosis
-from ptm.memory.graph import TopoMap
 from ptm.models.networks import ControlHead
 from ptm.nav.navigators import PTMNavigator
 from ptm.sim.geometry import Pose
 from ptm.sim.motion import Action
-from tests.conftest import REPO
+from tests.conftest import REPO, chain_map
 
 
 def test_control_head_compares_every_direction_of_one_panorama_with_every_direction_of_the_other():
@@ -102,19 +101,11 @@ class _Recording:
         return Action.LEFT
 
 
-class _ReachedAtOnce:
-    def scores(self, query, candidates):
-        return np.ones(len(candidates))
-
-
 def test_the_last_leg_is_driven_by_the_controller_trained_without_the_hint(micro, micro_world):
     context = HouseContext.open(micro, micro_world["root"], micro_world["houses"][0], with_pixels=False)
     try:
         nodes = context.truth.lattice.positions
-        topo = TopoMap("ptm")
-        for vertex in range(2):
-            topo.add_vertex(vertex, Observation(None, Pose(*nodes[vertex], 0.0)))
-        topo.add_edge(0, 1, Pose(0.5, 0.0, 0.0), 0.9, "temporal")
+        topo = chain_map(nodes, 2)
         hinted, unhinted = _Recording(), _Recording()
         navigator = PTMNavigator(topo, _ScriptedLocalization([1, 0]), context.oracle_rotation(), hinted,
                                  reach_threshold=0.5, last_leg=unhinted)
@@ -127,7 +118,7 @@ def test_the_last_leg_is_driven_by_the_controller_trained_without_the_hint(micro
         context.close()
 
 
-class _ScriptedLocalization(_ReachedAtOnce):
+class _ScriptedLocalization:
     """Localization picks the scripted vertex; the target check always says reached."""
 
     def __init__(self, winners):

@@ -16,6 +16,7 @@ from ptm.nav.navigators import PTMNavigator, SPTMNavigator
 from ptm.nav.planner import edge_cost, plan
 from ptm.sim.geometry import Pose, wrap_angle
 from ptm.sim.motion import Action
+from tests.conftest import chain_map
 
 
 def test_pose_hint_follows_odometry():
@@ -88,11 +89,7 @@ def test_replanning_triggers_after_the_sixth_falling_step_not_before(micro, micr
     context = HouseContext.open(micro, micro_world["root"], micro_world["houses"][0], with_pixels=False)
     try:
         nodes = context.truth.lattice.positions
-        topo = TopoMap("ptm")
-        for vertex in range(3):
-            topo.add_vertex(vertex, Observation(None, Pose(*nodes[vertex], 0.0)))
-        topo.add_edge(0, 1, Pose(0.5, 0.0, 0.0), 0.9, "temporal")
-        topo.add_edge(1, 2, Pose(0.5, 0.0, 0.0), 0.9, "temporal")
+        topo = chain_map(nodes, 3)
         reach = ScriptedReach(winners=[2, 0, 1, 1, 1, 1, 1])  # goal, start, then re-localizations
         world = context.world(0)
         reach.world = world
