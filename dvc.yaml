@@ -158,6 +158,7 @@ stages:
       - ptm/learn
       - ptm/models/networks.py
       - ptm/models/calibration.py
+      - ptm/sim/occupancy.py  # the depth task's labels (networks.encoder_depth_weight)
     params:
       - profile
       - seed

@@ -101,21 +101,24 @@ networks:                         # section 4.1; paper sizes on the `paper` prof
   r_pair_distance_m: 1.0          # R's pairs: "close by" (nearer than 1 m: parallax stays small)
   contrastive_weight: 1.0         # the encoder also learns to match R's views across a batch (InfoNCE)
   encoder_reach_weight: 0.0       # the encoder also learns L's pretraining curve on lattice pairs (0: off; 1.0 measured, README)
+  encoder_depth_weight: 3.0       # the encoder also predicts each view's free distance (ray casts on the grid; ours)
+  encoder_depth_bins: 8           # ... at 8 bearings across the view
+  encoder_depth_max_m: 3.0        # ... capped at 3 m
   sptm_horizon_steps: 20          # SPTM: frames within 20 steps are "reachable" (retrieval positives)
   sptm_negative_gap_steps: 100    # SPTM: negatives at least 5 x 20 steps apart
   sptm_action_horizon: 5          # SPTM: locomotion learns the action towards a frame up to 5 steps ahead
 
 training:
   encoder: frozen                 # frozen encoder + cached embeddings (CPU); end_to_end on GPU machines
-  encoder_samples: 3000
-  encoder_epochs: 3
+  encoder_samples: 20000
+  encoder_epochs: 5
   head_samples: 20000
   head_epochs: 6                  # at most: a head stops when its validation loss has not fallen for `patience`
   patience: 1                     #   epochs, keeping its best epoch (0: all epochs, the last kept)
   batch_size: 256
   learning_rate: 0.001
   c_imitation_rounds: 8           # C first imitates the local oracle C (DAgger; our addition, docs/choices.md)
-  c_imitation_steps: 8000         #   teacher-labelled env steps per round
+  c_imitation_steps: 16000        #   teacher-labelled env steps per round
   c_imitation_epochs: 4           #   passes over every round's labels so far, per round
   c_imitation_mix: 0.5            #   round r: the teacher drives a step with probability 0.5 ** r
   c_envs: 32

@@ -275,13 +275,18 @@ def cmd_diagnose(args: argparse.Namespace, params: Params) -> None:
     """What limits a learned network: `l-ceiling` (how well any L could predict C's repeated outcomes),
     `r-alignment` (R beside the best-aligned roll of the embeddings, on training and test houses) or
     `c-vision` (C beside copies of it with a random target or a frozen view, a blind hint follower and the
-    full-map expert, on the same test-house pairs)."""
+    full-map expert, on the same test-house pairs) or `free-space` (whether the view embeddings tell a wall ahead
+    from free floor, on the training and the test houses)."""
     if args.what == "c-vision":
         from ptm.learn.vision_probe import vision_diagnosis
 
         if args.pairs is not None and args.pairs < 1:
             raise ValueError(f"--pairs {args.pairs}: expected at least 1 pair per house and distance")
         result = vision_diagnosis(params, args.data, per_distance=args.pairs)
+    elif args.what == "free-space":
+        from ptm.learn.free_space import free_space_diagnosis
+
+        result = free_space_diagnosis(params, args.data)
     elif args.what == "l-ceiling":
         from ptm.learn.ceiling import outcome_ceiling
 
@@ -368,10 +373,11 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.set_defaults(func=cmd_sweep)
 
     diagnose = verbs.add_parser("diagnose", parents=[common], help="what limits a learned network (prints JSON)")
-    diagnose.add_argument("what", choices=["c-vision", "l-ceiling", "r-alignment"],
+    diagnose.add_argument("what", choices=["c-vision", "free-space", "l-ceiling", "r-alignment"],
                           help="c-vision: C with a random target and with a frozen view beside C, a blind hint "
                                "follower, the full-map expert and random actions on Table 5's test-house pairs. "
-                               "l-ceiling: C rolled out again on L's test-house pairs; how well its outcomes predict "
+                               "free-space: whether a linear probe on the view embeddings tells a wall ahead from "
+                               "free floor (ROC AUC on training and test houses). l-ceiling: C rolled out again on L's test-house pairs; how well its outcomes predict "
                                "each other, beside L. r-alignment: R's error beside the roll that best aligns the "
                                "two panoramas' cached embeddings, on the same pairs of training and test houses")
     diagnose.add_argument("--pairs", type=int, default=None,

@@ -185,6 +185,11 @@ class NetworkParams(_Strict):
     encoder_reach_weight: float = Field(ge=0.0, description="encoder training: weight of a second task, L's "
                                                             "pretraining curve on lattice pairs through a comparison "
                                                             "head that is then dropped (0: off, our addition)")
+    encoder_depth_weight: float = Field(ge=0.0, description="encoder training: weight of a depth task, each view's "
+                                                            "floor-level free distance at encoder_depth_bins bearings "
+                                                            "through a linear head (0: off; our addition)")
+    encoder_depth_bins: int = Field(ge=1, description="encoder depth task: bearings per view, left edge to right")
+    encoder_depth_max_m: float = Field(gt=0.0, description="encoder depth task: distances are capped here (metres)")
     sptm_horizon_steps: int = Field(ge=1, description="SPTM retrieval: frames this close in time are positives "
                                                       "(SPTM: 20)")
     sptm_negative_gap_steps: int = Field(ge=1, description="SPTM retrieval: negatives at least this far apart "

@@ -236,6 +236,34 @@ def test_r_with_a_reach_weight_adds_the_comparison_head_s_loss(micro_learned, mi
         module._step(plain, "val")
 
 
+def test_r_with_a_depth_weight_adds_the_depth_head_s_error_on_r_s_five_views(micro_learned, micro_trained):
+    from ptm.learn.samples import view_depths
+    from ptm.learn.train import _rotation_set
+
+    root = micro_trained["root"]
+    networks = micro_learned.networks
+    houses, both = _rotation_set(micro_learned, root, "train", 128, "depth-loss", reach=True, depth=True)
+    truths = load_truths(micro_learned, root, houses)
+    bins = networks.encoder_depth_bins
+    assert both.extra.shape == (128, 1 + 5 * bins)
+    assert np.array_equal(both.extra[:, 1:], view_depths(truths, both.requests[:, :5], networks.heading_bins,
+                                                         micro_learned.camera.view_fov_deg, bins,
+                                                         networks.encoder_depth_max_m))
+    source = CachedViews([embedding_tables(micro_learned, root, houses)[name] for name in houses])
+    module = RotationModule(networks.embedding, networks.hidden, networks.r_rounds, networks.heading_bins,
+                            reach=0.5, depth=2.0, depth_bins=bins).eval()
+    batch = next(iter(SamplesDataModule(both, source, 64).train_dataloader()))
+    views, extra = batch["views"], batch["extra"]
+    with torch.no_grad():
+        total = module._step(batch, "val")
+        rotation = torch.nn.functional.cross_entropy(module(views[:, :5], batch["round"]), batch["label"])
+        reach = torch.nn.functional.binary_cross_entropy_with_logits(module.reach_head(views[:, 5:9], views[:, 9:])[:, 0],
+                                                                     extra[:, 0])
+        predicted = views[:, :5] @ module.depth_head.weight.T + module.depth_head.bias
+        depth = ((predicted - extra[:, 1:].reshape(-1, 5, bins)) ** 2).mean()
+    assert float(total) == pytest.approx(float(rotation + 0.5 * reach + 2.0 * depth), rel=1e-5)
+
+
 def test_a_reach_weight_trains_the_encoder_on_both_tasks(micro_trained, tmp_path):
     params = load_params(REPO / "params.yaml", "micro", ["networks.encoder_reach_weight=1.0"])
     root = micro_trained["root"]

@@ -53,7 +53,25 @@ def test_claims_are_decided_from_the_intervals():
     empty = decide(_claim(), clear.iloc[:0], True)
     assert empty.status == UNMEASURED and "has no units" in empty.detail
     assert decide(_claim(at=[1000.0]), clear, True).status == UNMEASURED  # a setting that was not run
+    partly = decide(_claim(at=[500.0, 1000.0]), clear, True)  # one of the two named settings was not run
+    assert partly.status == UNMEASURED and "1000" in partly.detail
     assert decide(_claim(second="nobody"), clear, True).status == UNMEASURED
+
+
+def test_a_claim_needs_three_independent_houses_or_sequences_on_each_side():
+    def units(method, share, sequences):  # 40 episodes per house, spread over `sequences` exploration sequences
+        rng = np.random.default_rng(len(method))
+        return units_frame([{"method": method, "setting": 500.0, "house": house, "unit": f"{index % sequences}/{index}",
+                             "value": 100.0 * float(rng.random() < share)}
+                            for house in ("a", "b") for index in range(40)])
+
+    one_sequence = pd.concat([units("ptm", 0.9, 1), units("sptm", 0.2, 1)])  # 2 houses x 1 sequence: 2 units
+    verdict = decide(_claim(), one_sequence, True)
+    assert verdict.status == UNMEASURED and "rests on 2 independent units" in verdict.detail
+    two_sequences = pd.concat([units("ptm", 0.9, 2), units("sptm", 0.2, 2)])  # 2 x 2 = 4
+    assert decide(_claim(), two_sequences, True).status == HOLDS
+    lopsided = pd.concat([units("ptm", 0.9, 2), units("sptm", 0.2, 1)])
+    assert "sptm rests on 2" in decide(_claim(), lopsided, True).detail
 
 
 def test_map_growth_claim_compares_growth_from_half_to_full_length():
@@ -129,8 +147,10 @@ def test_report_is_rebuilt_from_mlflow_alone(report):
     figure5 = next(run for run in runs if run.data.tags["stage"] == "evaluate@figure5")
     curve = client.get_metric_history(figure5.info.run_id, "figure5.sptm.vertices_mean")
     assert len(curve) >= 10 and sorted(point.step for point in curve)[-1] == 300  # one metric, step = length
-    assert re.search(r"the pose hint delta p helps C at 3 and 5 m \| table5 \| (holds|does not hold) \| c over c_no_hint",
-                     markdown)
+    # micro has one test house and one exploration sequence: too few independent units for any claim
+    assert re.search(r"the pose hint delta p helps C at 3 and 5 m \| table5 \| not measured \| c rests on 1 "
+                     r"independent units", markdown)
+    assert "fewer than 3 independent units" in markdown  # the rule is stated in words
     assert "PTM navigates more successfully than SPTM at every exploration length | table1 | not measured" in markdown
     assert "## Where we differ" in markdown and "| nav.step_budget | 300 |" in markdown
     page = (report["dir"] / "report.html").read_text()

@@ -96,7 +96,7 @@ def house_queries(evaluation: Evaluation, context: HouseContext, spec: Experimen
                         error = topo.observations[vertex].true_pose.distance(query.true_pose)
                         rows.append({"method": method.id, "length": length, "house": context.name,
                                      "sequence": sequence, "query": number, "space": space,
-                                     "correct": error <= nav.localization_radius_m, "error_m": error,
+                                     "error_m": error,
                                      "vertices": len(topo), "coverage_pct": coverage})
                         evaluation.advance()
     return rows
@@ -115,13 +115,20 @@ def localization(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int
     evaluation.expect(spec.name, params.explore.sequences_per_house * len(lengths) * len(spec.methods) * 2
                       * nav.localization_samples, "query")
     frame = pd.DataFrame(evaluation.per_house(house_queries, spec, lengths, by_sequence=True))
+    return accuracy_table(frame, nav.localization_radius_m)
+
+
+def accuracy_table(frame: pd.DataFrame, radius_m: float) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """`localization`'s table and units from its queries (`house_queries`' rows): a query is correct when the
+    chosen vertex lies within `radius_m` of it."""
+    frame = frame.assign(correct=frame["error_m"] <= radius_m)
     explored, house = frame[frame["space"] == "explored"], frame[frame["space"] == "house"]
     table = explored.groupby(["method", "length"], sort=False).agg(
         accuracy_pct=("correct", lambda s: 100.0 * s.mean()), median_error_m=("error_m", "median"),
         vertices=("vertices", "mean"), coverage_pct=("coverage_pct", "mean"),
         queries=("correct", "size")).reset_index()
     table["accuracy_house_pct"] = house.groupby(["method", "length"], sort=False)["correct"].mean().to_numpy() * 100
-    table["radius_m"] = nav.localization_radius_m
+    table["radius_m"] = radius_m
     table["queries_in"] = "explored space (accuracy_pct); whole house (accuracy_house_pct)"
     units = units_frame([{"method": row.method, "setting": row.length, "house": row.house,
                           "unit": f"{row.sequence}/{row.query}", "value": 100.0 * float(row.correct)}

@@ -20,6 +20,7 @@ from ptm.models.networks import POSE_FEATURES, ComparisonHead, ControlHead, Pair
 
 R_VIEWS = 5  # an R sample's views: A's four candidates, then B's front view
 REACH_VIEWS = 4  # the encoder's reach task: each panorama of the pair as its four network views
+GREY_SHARE = 0.3  # augmentation: the share of views turned grey
 
 
 class _Indices(Dataset):
@@ -79,8 +80,10 @@ class ViewsModule(pl.LightningModule):
     def embed(self, views: torch.Tensor, augment: bool = False) -> torch.Tensor:
         """(B, K, D) embeddings: cached ones as they are, pixels (B, K, 3, S, S) through the encoder.
 
-        `augment` (training only) jitters each view's colour (gain 0.7-1.3 and offset +-20 per channel), so
-        the encoder cannot lean on the training houses' textures.
+        `augment` (training only) jitters each view's colour (gain 0.7-1.3 and offset +-20 per channel), then
+        shuffles its channels and turns `GREY_SHARE` of the views grey, so the encoder cannot lean on the
+        training houses' colours (with four training houses, only the shuffle let its depth task carry over
+        to unseen houses: docs/choices.md).
         """
         if views.dtype != torch.uint8:
             return views
@@ -91,6 +94,10 @@ class ViewsModule(pl.LightningModule):
             gain = torch.empty(len(images), 3, 1, 1, device=images.device).uniform_(0.7, 1.3)
             offset = torch.empty(len(images), 3, 1, 1, device=images.device).uniform_(-20.0, 20.0)
             images = (images * gain + offset).clamp(0.0, 255.0)
+            order = torch.argsort(torch.rand(len(images), 3, device=images.device), dim=1)
+            images = images.gather(1, order[:, :, None, None].expand_as(images))
+            grey = torch.rand(len(images), 1, 1, 1, device=images.device) < GREY_SHARE
+            images = torch.where(grey, images.mean(1, keepdim=True).expand_as(images), images)
         return self.encoder(images).reshape(views.shape[0], views.shape[1], -1)
 
     def configure_optimizers(self) -> torch.optim.Optimizer:
@@ -110,19 +117,24 @@ class RotationModule(ViewsModule):
     With `reach` above 0 (the encoder's training), each sample also carries a lattice pair's two
     panoramas (four network views each, after R's five) and their soft label (`extra`), and a
     `ComparisonHead` learns L's pretraining curve on them beside R's task, weighted by `reach`.
+    With `depth` above 0, `extra` ends with R's five views' log free distances (`depth_bins` bearings
+    each, `ptm.learn.samples.view_depths`) and a linear head predicts them from each view's embedding,
+    so the embedding carries where the walls are (Mirowski et al., 2017's auxiliary depth).
     """
 
     network = "R"
 
     def __init__(self, embedding: int, hidden: int, rounds: int, bins: int, encoder_width: int = 16,
                  end_to_end: bool = False, learning_rate: float = 1e-3, contrastive: float = 0.0,
-                 augment: bool = False, temperature: float = 0.1, matched_views: int = 1, reach: float = 0.0) -> None:
+                 augment: bool = False, temperature: float = 0.1, matched_views: int = 1, reach: float = 0.0,
+                 depth: float = 0.0, depth_bins: int = 8) -> None:
         super().__init__(embedding, encoder_width, end_to_end, learning_rate)
         if matched_views < 1 or bins % matched_views:
             raise ValueError(f"R: matched_views {matched_views} must be at least 1 and divide its {bins} bins")
         self.save_hyperparameters()
         self.head = RotationHead(embedding, rounds, hidden)
         self.reach_head = ComparisonHead(embedding, 1, hidden) if reach > 0 else None
+        self.depth_head = nn.Linear(embedding, depth_bins) if depth > 0 else None
 
     def forward(self, views: torch.Tensor, round_index: torch.Tensor) -> torch.Tensor:
         """Logits (B, 4) from views (B, 5, ...): four candidates of A, then B's front view."""
@@ -133,8 +145,11 @@ class RotationModule(ViewsModule):
         embedded = self.embed(batch["views"], augment=self.hparams.augment and stage == "train")
         logits = self.head(embedded[:, :4], embedded[:, 4], batch["round"])
         loss = nn.functional.cross_entropy(logits, batch["label"])
+        reach_columns = 1 if self.reach_head is not None else 0
         if self.reach_head is not None:
-            loss = loss + self.hparams.reach * self._reach_loss(embedded, batch["extra"], stage)
+            loss = loss + self.hparams.reach * self._reach_loss(embedded, batch["extra"][:, :reach_columns], stage)
+        if self.depth_head is not None:
+            loss = loss + self.hparams.depth * self._depth_loss(embedded, batch["extra"][:, reach_columns:], stage)
         if self.hparams.contrastive > 0:
             matching = embedded[torch.arange(len(embedded)), batch["label"]]
             similarity = nn.functional.normalize(embedded[:, 4], dim=1) @ nn.functional.normalize(matching, dim=1).T
@@ -156,8 +171,20 @@ class RotationModule(ViewsModule):
         self.log(f"{stage}_reach_loss", reach_loss, on_epoch=True, on_step=False)
         return reach_loss
 
+    def _depth_loss(self, embedded: torch.Tensor, labels: torch.Tensor, stage: str) -> torch.Tensor:
+        """Mean squared error of the linear depth head on R's five views, against their log free distances."""
+        bins = self.hparams.depth_bins
+        if labels.shape[1] != R_VIEWS * bins:
+            raise ValueError(f"R with depth > 0: got {labels.shape[1]} depth labels per sample, expected "
+                             f"{R_VIEWS} views x {bins} bearings")
+        predicted = self.depth_head(embedded[:, :R_VIEWS])
+        depth_loss = nn.functional.mse_loss(predicted, labels.reshape(-1, R_VIEWS, bins))
+        self.log(f"{stage}_depth_loss", depth_loss, on_epoch=True, on_step=False)
+        return depth_loss
+
     def training_step(self, batch: dict[str, torch.Tensor], batch_index: int) -> torch.Tensor:
-        """Cross-entropy of the round's choice (and, with `reach`, the lattice pair's binary cross-entropy)."""
+        """Cross-entropy of the round's choice (with `reach`, plus the lattice pair's binary cross-entropy; with
+        `depth`, plus the views' depth error)."""
         return self._step(batch, "train")
 
     def validation_step(self, batch: dict[str, torch.Tensor], batch_index: int) -> None:

@@ -174,3 +174,20 @@ def reach_curve_samples(truth: GroundTruth, house: int, count: int, bins: int, v
     fronts = rng.integers(bins, size=(count, 2))
     requests = pair_requests(house, first, fronts[:, 0], second, fronts[:, 1], bins, views)
     return Samples(requests, np.zeros((count, 0), np.float32), labels, np.zeros(count, np.int64))
+
+
+def view_depths(truths: list[GroundTruth], requests: np.ndarray, bins: int, fov_deg: float, depth_bins: int,
+                max_m: float) -> np.ndarray:
+    """The encoder's depth labels: for each view request (house, node, bin) of `requests` (N, K, 3), the floor-level
+    free distance (`OccupancyGrid.free_distance`) at `depth_bins` bearings across the view, from its left edge
+    (heading + fov / 2) to its right, as log metres (at least 0.1 m): (N, K * depth_bins) float32."""
+    flat = requests.reshape(-1, 3)
+    offsets = np.radians(fov_deg) * (0.5 - (np.arange(depth_bins) + 0.5) / depth_bins)
+    out = np.empty((len(flat), depth_bins), np.float32)
+    for house in np.unique(flat[:, 0]):
+        rows = np.flatnonzero(flat[:, 0] == house)
+        truth = truths[int(house)]
+        points = truth.lattice.positions[flat[rows, 1]]
+        headings = 2 * np.pi * flat[rows, 2][:, None] / bins + offsets[None, :]
+        out[rows] = np.log(np.maximum(truth.grid.free_distance(points[:, 0], points[:, 1], headings, max_m), 0.1))
+    return out.reshape(len(requests), -1)

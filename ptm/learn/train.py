@@ -41,7 +41,7 @@ from ptm.learn.actor_critic import ActorCriticModule
 from ptm.learn.control_env import ControlHouse, LocalControlEnv, open_control_houses
 from ptm.learn.embeddings import encode_house
 from ptm.learn.imitation import ImitationData
-from ptm.learn.modules import REACH_VIEWS, PairModule, RotationModule, SamplesDataModule
+from ptm.learn.modules import R_VIEWS, REACH_VIEWS, PairModule, RotationModule, SamplesDataModule
 from ptm.learn.quality import reachability_auc, rotation_quality
 from ptm.learn.parallel_rollouts import RolloutSetting, run_pairs_in_workers
 from ptm.learn.rollouts import Pair, draw_pairs
@@ -170,8 +170,10 @@ def _per_house(count: int, houses: int) -> list[int]:
 
 
 def _rotation_set(params: Params, data_dir: Path, split: str, count: int, salt: str,
-                  truths: list[GroundTruth] | None = None, reach: bool = False) -> tuple[list[str], sampling.Samples]:
-    """R's samples over a split's houses; with `reach`, each carries the encoder's reach pair too."""
+                  truths: list[GroundTruth] | None = None, reach: bool = False,
+                  depth: bool = False) -> tuple[list[str], sampling.Samples]:
+    """R's samples over a split's houses; with `reach`, each carries the encoder's reach pair too, and with
+    `depth` its views' depth labels."""
     houses = split_houses(data_dir, split)
     rng = rng_for(params, "r", salt)
     truths = truths or load_truths(params, data_dir, houses)
@@ -179,7 +181,18 @@ def _rotation_set(params: Params, data_dir: Path, split: str, count: int, salt: 
                                        params.networks.r_pair_distance_m, rng)
              for index, (truth, size) in enumerate(zip(truths, _per_house(count, len(houses))))]
     samples = sampling.Samples.concat(parts)
-    return houses, _with_reach_pairs(params, data_dir, truths, samples, salt) if reach else samples
+    if reach:
+        samples = _with_reach_pairs(params, data_dir, truths, samples, salt)
+    return houses, _with_depths(params, truths, samples) if depth else samples
+
+
+def _with_depths(params: Params, truths: list[GroundTruth], samples: sampling.Samples) -> sampling.Samples:
+    """The samples with R's five views' depth labels appended to `extra` (the encoder's depth task)."""
+    networks = params.networks
+    depths = sampling.view_depths(truths, samples.requests[:, :R_VIEWS], networks.heading_bins,
+                                  params.camera.view_fov_deg, networks.encoder_depth_bins, networks.encoder_depth_max_m)
+    return sampling.Samples(samples.requests, np.concatenate([samples.extra, depths], axis=1), samples.labels,
+                            samples.rounds)
 
 
 def _with_reach_pairs(params: Params, data_dir: Path, truths: list[GroundTruth], samples: sampling.Samples,
@@ -201,7 +214,9 @@ def _rotation_module(params: Params, end_to_end: bool, pretrain: bool) -> Rotati
                           networks.encoder_width, end_to_end, params.training.learning_rate,
                           contrastive=networks.contrastive_weight if pretrain else 0.0, augment=pretrain,
                           matched_views=1 if pretrain else networks.r_matched_views,
-                          reach=networks.encoder_reach_weight if pretrain else 0.0)
+                          reach=networks.encoder_reach_weight if pretrain else 0.0,
+                          depth=networks.encoder_depth_weight if pretrain else 0.0,
+                          depth_bins=networks.encoder_depth_bins)
 
 
 def train_rotation(params: Params, data_dir: Path, network: str) -> dict[str, Any]:
@@ -212,9 +227,10 @@ def train_rotation(params: Params, data_dir: Path, network: str) -> dict[str, An
     count, epochs = ((training.encoder_samples, training.encoder_epochs) if pretrain
                      else (training.head_samples, training.head_epochs))
     reach = pretrain and params.networks.encoder_reach_weight > 0
-    houses, train_set = _rotation_set(params, data_dir, "train", count, "train", reach=reach)
+    depth = pretrain and params.networks.encoder_depth_weight > 0
+    houses, train_set = _rotation_set(params, data_dir, "train", count, "train", reach=reach, depth=depth)
     val_houses, val_set = _rotation_set(params, data_dir, "val", max(training.batch_size, count // 10), "val",
-                                        reach=reach)
+                                        reach=reach, depth=depth)
     module = _rotation_module(params, pixels, pretrain)
     if not pretrain:
         _initial_encoder(params, data_dir, module)

@@ -18,7 +18,7 @@ from ptm.experiments.result import setting_label
 from ptm.report.collect import EvaluationRun, Record, collect, metric_curve
 from ptm.report.differences import CHOICES, SCALE, description, evaluator_reading
 from ptm.report.document import Block, Heading, Image, Paragraph, Table, write_html, write_markdown
-from ptm.report.stats import cell_intervals, decide
+from ptm.report.stats import CLAIM_RULE, cell_intervals, decide
 
 ORDER = ("table1", "table2", "table3", "table4", "table5", "c_vision", "figure4", "figure5", "mesh_navigation",
          "ablation", "table1_swept")
@@ -215,7 +215,7 @@ def build_blocks(record: Record, paper: Paper) -> list[Block]:
         Paragraph(f"Profile {', '.join(profiles)}; git commit {', '.join(commits)}; MLflow store {record.uri}. "
                   "Every number below is read back from MLflow; the paper's numbers come from reports/paper.yaml. "
                   "Intervals: 95% bootstrap over episodes (queries, pairs, sequences), resampled within houses."),
-        Heading(2, "The paper's claims"), Table(claims_table(record, paper))]
+        Heading(2, "The paper's claims"), Paragraph(CLAIM_RULE), Table(claims_table(record, paper))]
     names = [name for name in ORDER if record.runs_of(name)]
     names += sorted({run.experiment for run in record.evaluations} - set(names))
     for name in names:

@@ -19,7 +19,14 @@ from ptm.experiments.paper import Claim
 
 RESAMPLES = 2000
 LEVEL = 0.95
+MIN_INDEPENDENT_UNITS = 3  # a claim's each side needs this many houses x exploration sequences
 HOLDS, FAILS, UNMEASURED = "holds", "does not hold", "not measured"
+CLAIM_RULE = (f"A claim holds when, at every setting it names (every one measured, if it names none), the "
+              f"{LEVEL:.0%} bootstrap interval of the difference lies wholly on the paper's side of 0; it does not "
+              f"hold when the interval reaches 0 or beyond anywhere. It is not measured when its experiment did not "
+              f"run, when a setting it names was not measured, or when either side rests on fewer than "
+              f"{MIN_INDEPENDENT_UNITS} independent units (houses x exploration sequences; pairs or episodes drawn "
+              f"from one sequence are not independent).")
 
 
 def _cell(units: pd.DataFrame, method: str, setting: float) -> pd.DataFrame:
@@ -93,6 +100,11 @@ def _format_interval(low: float, high: float) -> str:
     return f"[{low:+.1f}, {high:+.1f}]"
 
 
+def independent_units(units: pd.DataFrame) -> int:
+    """Distinct (house, exploration sequence) among units: a unit's id starts with its sequence ("3/17": sequence 3)."""
+    return len(set(zip(units["house"], units["unit"].astype(str).str.split("/").str[0])))
+
+
 def decide(claim: Claim, units: pd.DataFrame | None, higher_is_better: bool, seed: int = 0) -> Verdict:
     """Decide one claim from an evaluation's units (None: the experiment did not run)."""
     if units is None:
@@ -102,6 +114,11 @@ def decide(claim: Claim, units: pd.DataFrame | None, higher_is_better: bool, see
     methods = set(units["method"])
     if not {claim.first, claim.second} <= methods:
         return Verdict(UNMEASURED, f"{claim.experiment} has no {claim.first!r} or {claim.second!r} rows")
+    for method in (claim.first, claim.second):
+        independent = independent_units(units[units["method"] == method])
+        if independent < MIN_INDEPENDENT_UNITS:
+            return Verdict(UNMEASURED, f"{method} rests on {independent} independent units (houses x sequences); "
+                                       f"a claim needs at least {MIN_INDEPENDENT_UNITS}")
     rng = np.random.default_rng(seed)
     if claim.kind == "slower_growth":
         first, second = growth_samples(units, claim.first, rng), growth_samples(units, claim.second, rng)
@@ -117,9 +134,12 @@ def decide(claim: Claim, units: pd.DataFrame | None, higher_is_better: bool, see
                                f"{claim.second} x{np.nanmean(second):.2f}; difference {_format_interval(low, high)}{bound}")
     measured = sorted(set(units.loc[units["method"] == claim.first, "setting"].astype(float))
                       & set(units.loc[units["method"] == claim.second, "setting"].astype(float)))
-    settings = measured if claim.at is None else [s for s in claim.at if any(np.isclose(s, measured))]
+    missing = [] if claim.at is None else [s for s in claim.at if not any(np.isclose(s, measured))]
+    if missing:
+        return Verdict(UNMEASURED, f"setting {', '.join(f'{s:g}' for s in missing)} of {claim.at} was not measured")
+    settings = measured if claim.at is None else list(claim.at)
     if not settings:
-        return Verdict(UNMEASURED, f"none of the settings {claim.at} was measured")
+        return Verdict(UNMEASURED, "no setting measured for both methods")
     sign = 1.0 if higher_is_better else -1.0
     parts, shown, reversed_at = [], 0, []
     for setting in settings:

@@ -59,6 +59,25 @@ class OccupancyGrid:
             "free": self.free, "clearance": self.clearance, "navigable": self.navigable,
         })
 
+    def free_distance(self, x: np.ndarray, y: np.ndarray, headings: np.ndarray, max_m: float) -> np.ndarray:
+        """Metres from each point (x, y) along each heading (radians) to the first cell that is not free floor
+        (a wall, furniture or the outside), capped at `max_m`: the floor-level depth a camera there would see.
+        Points (P,) and headings (P, H) give (P, H); rays march in steps of half a cell."""
+        step = self.resolution / 2
+        distances = np.arange(step, max_m + step, step)
+        headings = np.asarray(headings, dtype=np.float64)
+        xs = np.asarray(x, dtype=np.float64)[:, None, None] + np.cos(headings)[..., None] * distances
+        ys = np.asarray(y, dtype=np.float64)[:, None, None] + np.sin(headings)[..., None] * distances
+        row, col = self.cell_of(xs, ys)
+        rows, cols = self.shape
+        inside = (row >= 0) & (row < rows) & (col >= 0) & (col < cols)
+        free = np.zeros(row.shape, dtype=bool)
+        free[inside] = self.free[row[inside], col[inside]]
+        blocked = ~free
+        first = np.where(blocked.any(axis=-1), blocked.argmax(axis=-1), len(distances))
+        reached = np.concatenate([[0.0], distances])[first]
+        return np.minimum(reached, max_m)
+
     @classmethod
     def load(cls, path: str | Path) -> "OccupancyGrid":
         """Read a grid written by `save`."""

@@ -1,0 +1,284 @@
+# The mutation check's mutants (tools/mutation_check.py): each one slip a reviewer might make, and the
+# tests that should fail for it. `find` must occur exactly once in `file`.
+
+# --- episode measures (ptm/nav/metrics.py) ---
+- id: success_exclusive
+  file: ptm/nav/metrics.py
+  find: "return distance_m <= radius_m"
+  replace: "return distance_m < radius_m"
+  tests: [tests/test_metrics.py]
+  why: "success radius made exclusive"
+- id: spl_over_path_only
+  file: ptm/nav/metrics.py
+  find: "return float(succeeded) * shortest_m / max(travelled_m, shortest_m, 1e-9)"
+  replace: "return float(succeeded) * shortest_m / max(travelled_m, 1e-9)"
+  tests: [tests/test_metrics.py]
+  why: "SPL divided by the path alone, not the longer of path and shortest path"
+- id: spl_ignores_failure
+  file: ptm/nav/metrics.py
+  find: "return float(succeeded) * shortest_m / max(travelled_m, shortest_m, 1e-9)"
+  replace: "return shortest_m / max(travelled_m, shortest_m, 1e-9)"
+  tests: [tests/test_metrics.py]
+  why: "SPL credits failed episodes"
+- id: soft_spl_negative_progress
+  file: ptm/nav/metrics.py
+  find: "progress = max(0.0, 1.0 - final_distance_m / max(start_distance_m, 1e-9))"
+  replace: "progress = 1.0 - final_distance_m / max(start_distance_m, 1e-9)"
+  tests: [tests/test_metrics.py]
+  why: "soft SPL's progress not clamped at 0"
+- id: soft_spl_progress_over_shortest
+  file: ptm/nav/metrics.py
+  find: "progress = max(0.0, 1.0 - final_distance_m / max(start_distance_m, 1e-9))"
+  replace: "progress = max(0.0, 1.0 - final_distance_m / max(shortest_m, 1e-9))"
+  tests: [tests/test_metrics.py]
+  why: "progress measured against the shortest path instead of the start distance"
+
+# --- table summaries ---
+- id: table1_success_max
+  file: ptm/experiments/navigation.py
+  find: 'success_pct=("success", lambda s: 100.0 * s.mean())'
+  replace: 'success_pct=("success", lambda s: 100.0 * s.max())'
+  tests: [tests/test_tables.py]
+  why: "success aggregated as a max over episodes"
+- id: table1_spl_max
+  file: ptm/experiments/navigation.py
+  find: 'spl=("spl", "mean")'
+  replace: 'spl=("spl", "max")'
+  tests: [tests/test_tables.py]
+  why: "SPL aggregated as a max"
+- id: table3_any_method_completed
+  file: ptm/experiments/navigation.py
+  find: "kept = paths[succeeded.all(axis=1)]"
+  replace: "kept = paths[succeeded.any(axis=1)]"
+  tests: [tests/test_tables.py]
+  why: "Table 3 over episodes any method completed"
+- id: table3_ratio_of_means
+  file: ptm/experiments/navigation.py
+  find: "relative = kept.div(kept[reference], axis=0) * 100.0"
+  replace: "relative = kept / kept[reference].mean() * 100.0"
+  tests: [tests/test_tables.py]
+  why: "Table 3 as a ratio to the reference's mean path"
+- id: table4_radius_exclusive
+  file: ptm/experiments/localization.py
+  find: 'frame = frame.assign(correct=frame["error_m"] <= radius_m)'
+  replace: 'frame = frame.assign(correct=frame["error_m"] < radius_m)'
+  tests: [tests/test_tables.py]
+  why: "Table 4's radius made exclusive"
+- id: table4_whole_house
+  file: ptm/experiments/localization.py
+  find: 'explored, house = frame[frame["space"] == "explored"], frame[frame["space"] == "house"]'
+  replace: 'house, explored = frame[frame["space"] == "explored"], frame[frame["space"] == "house"]'
+  tests: [tests/test_tables.py]
+  why: "Table 4 over the whole house instead of the explored space"
+- id: table2_temporal_neighbours
+  file: ptm/experiments/connectivity.py
+  find: "pairs = pairs[np.abs(pairs[:, 0] - pairs[:, 1]) > min_gap]"
+  replace: "pairs = pairs[np.abs(pairs[:, 0] - pairs[:, 1]) >= min_gap]"
+  tests: [tests/test_tables.py]
+  why: "Table 2 counts temporal neighbours"
+- id: table2_same_vertex_unconnected
+  file: ptm/experiments/connectivity.py
+  find: "    np.fill_diagonal(adjacency, True)\n"
+  replace: ""
+  tests: [tests/test_tables.py]
+  why: "two observations of one vertex not counted as connected"
+- id: table2_two_hops_one_hop
+  file: ptm/experiments/connectivity.py
+  find: "two_hops = (adjacency.astype(np.float32) @ adjacency.astype(np.float32)) > 0"
+  replace: "two_hops = adjacency"
+  tests: [tests/test_tables.py]
+  why: "two-hop connectivity counted as one hop"
+
+# --- the encoder's depth labels ---
+- id: depth_bearings_reversed
+  file: ptm/learn/samples.py
+  find: "offsets = np.radians(fov_deg) * (0.5 - (np.arange(depth_bins) + 0.5) / depth_bins)"
+  replace: "offsets = np.radians(fov_deg) * ((np.arange(depth_bins) + 0.5) / depth_bins - 0.5)"
+  tests: [tests/test_depth.py]
+  why: "depth bearings run right to left"
+- id: free_distance_first_blocked
+  file: ptm/sim/occupancy.py
+  find: "reached = np.concatenate([[0.0], distances])[first]"
+  replace: "reached = np.concatenate([distances, [max_m]])[first]"
+  tests: [tests/test_depth.py]
+  why: "free distance reported at the first blocked sample"
+
+# --- the PTM builder (ptm/memory/ptm_builder.py) ---
+- id: shortcut_threshold_inclusive
+  file: ptm/memory/ptm_builder.py
+  find: "if score > self.shortcut_threshold and not topo.graph.has_edge(t, vertex)]"
+  replace: "if score >= self.shortcut_threshold and not topo.graph.has_edge(t, vertex)]"
+  tests: [tests/test_memory.py]
+  why: "a shortcut at exactly theta_shortcut"
+- id: shortcut_min_gap
+  file: ptm/memory/ptm_builder.py
+  find: "older = [vertex for vertex in topo.vertices if vertex < t - self.min_gap]"
+  replace: "older = [vertex for vertex in topo.vertices if vertex <= t - self.min_gap]"
+  tests: [tests/test_memory.py]
+  why: "shortcuts to vertices only min_gap steps back"
+- id: shortcut_rotation_dropped
+  file: ptm/memory/ptm_builder.py
+  find: 'topo.add_edge(t, vertex, Pose(0.0, 0.0, turn), score, "shortcut")'
+  replace: 'topo.add_edge(t, vertex, Pose(0.0, 0.0, 0.0), score, "shortcut")'
+  tests: [tests/test_memory.py]
+  why: "a shortcut's R estimate not stored"
+- id: temporal_edge_skips_anchor
+  file: ptm/memory/ptm_builder.py
+  find: "relative = self.since_anchor.compose(step.odometry)"
+  replace: "relative = step.odometry"
+  tests: [tests/test_memory.py]
+  why: "the next temporal edge forgets the motion since a removed anchor"
+- id: single_neighbour_removed
+  file: ptm/memory/ptm_builder.py
+  find: "        if len(around) < 2:\n            return False\n"
+  replace: "        if len(around) < 1:\n            return False\n"
+  tests: [tests/test_memory.py]
+  why: "a vertex with one neighbour may go"
+- id: coverage_one_way
+  file: ptm/memory/ptm_builder.py
+  find: "            if to_vertex <= self.sparsify_threshold:\n                continue\n"
+  replace: ""
+  tests: [tests/test_memory.py]
+  why: "a stand-in need not reach the vertex back"
+- id: literal_some_pair
+  file: ptm/memory/ptm_builder.py
+  find: "            if (scores <= self.sparsify_threshold).any():\n                return None\n"
+  replace: "            if (scores <= self.sparsify_threshold).all():\n                return None\n"
+  tests: [tests/test_memory.py]
+  why: "literal rule satisfied by some pair of neighbours"
+- id: merged_edge_not_composed
+  file: ptm/memory/ptm_builder.py
+  find: 'topo.add_edge(j, k, topo.relative(j, vertex).compose(topo.relative(vertex, k)), score, "merged")'
+  replace: 'topo.add_edge(j, k, topo.relative(j, vertex), score, "merged")'
+  tests: [tests/test_memory.py]
+  why: "a merged edge keeps only the first half of its path"
+- id: newest_vertex_not_tested
+  file: ptm/memory/ptm_builder.py
+  find: "for vertex in topo.neighbours(t) + [t]:"
+  replace: "for vertex in topo.neighbours(t):"
+  tests: [tests/test_memory.py]
+  why: "the newest vertex never tested for elimination"
+- id: members_lost
+  file: ptm/memory/ptm_builder.py
+  find: "self.members[heir].extend(self.members.pop(vertex))"
+  replace: "self.members.pop(vertex)"
+  tests: [tests/test_memory.py]
+  why: "a removed vertex's steps lose their representative"
+
+# --- navigation (ptm/nav) ---
+- id: hint_not_composed
+  file: ptm/nav/navigators.py
+  find: "hint = hint.after(odometry) if hint is not None else None"
+  replace: "hint = hint"
+  tests: [tests/test_nav.py, tests/test_controller_vision.py]
+  why: "the pose hint never updated by odometry"
+- id: hint_not_anchored
+  file: ptm/nav/navigators.py
+  find: "return PoseHint(anchor + metric.theta1, metric.distance)"
+  replace: "return PoseHint(metric.theta1, metric.distance)"
+  tests: [tests/test_nav.py, tests/test_controller_vision.py]
+  why: "the hint not re-anchored by R at a vertex"
+- id: replan_one_step_early
+  file: ptm/nav/navigators.py
+  find: "if falling > self.fall_steps:"
+  replace: "if falling >= self.fall_steps:"
+  tests: [tests/test_nav.py]
+  why: "re-planning after 5 falling steps instead of more than 5"
+- id: sptm_nearest_waypoint
+  file: ptm/nav/navigators.py
+  find: "                best = ahead\n"
+  replace: "                best = ahead\n                break\n"
+  tests: [tests/test_nav.py]
+  why: "SPTM takes the nearest reachable waypoint, not the farthest"
+- id: sptm_lowest_not_median
+  file: ptm/nav/navigators.py
+  find: "return chosen[len(chosen) // 2] if chosen else None"
+  replace: "return chosen[0] if chosen else None"
+  tests: [tests/test_nav.py]
+  why: "SPTM localizes to the oldest of its best vertices, not their median"
+- id: pose_hint_odometry_ignored
+  file: ptm/models/components.py
+  find: "return PoseHint.towards(self.as_point().relative_to(odometry))"
+  replace: "return PoseHint.towards(self.as_point())"
+  tests: [tests/test_nav.py]
+  why: "PoseHint.after ignores the move"
+
+# --- oracles (ptm/models/oracles.py) ---
+- id: rotation_exact_anywhere
+  file: ptm/models/oracles.py
+  find: "close = np.hypot(*(a - b).T) <= self.overlap_m"
+  replace: "close = np.hypot(*(a - b).T) >= 0.0"
+  tests: [tests/test_oracles.py]
+  why: "R's oracle exact at any distance"
+- id: oracle_c_sees_farther
+  file: ptm/models/oracles.py
+  find: "if here.distance(there) > self.sight_m:"
+  replace: "if here.distance(there) > 2 * self.sight_m:"
+  tests: [tests/test_nav.py]
+  why: "the local oracle C sees its target twice as far"
+- id: narrow_views_overlap_wider
+  file: ptm/models/oracles.py
+  find: "return gap < math.radians(fov_deg)"
+  replace: "return gap < math.radians(2 * fov_deg)"
+  tests: [tests/test_oracles.py, tests/test_nav.py]
+  why: "narrow views overlap up to two fields of view apart"
+- id: l_curve_no_detour
+  file: ptm/models/oracles.py
+  find: "return base * np.exp(-(np.asarray(geodesic) - np.asarray(straight)) / self.detour_scale_m)"
+  replace: "return base"
+  tests: [tests/test_oracles.py]
+  why: "the oracle L ignores detours"
+
+# --- motion ---
+- id: no_turn_noise
+  file: ptm/sim/motion.py
+  find: "noise = self._noise(self.params.actuation_sigma_xy_m, self.params.actuation_sigma_theta_deg)"
+  replace: "noise = self._noise(self.params.actuation_sigma_xy_m, 0.0)"
+  tests: [tests/test_motion.py]
+  why: "actuation noise without its heading term"
+- id: noiseless_odometry
+  file: ptm/sim/motion.py
+  find: "reading = self._noise(self.params.odometry_sigma_xy_m, self.params.odometry_sigma_theta_deg)"
+  replace: "reading = self._noise(0.0, 0.0)"
+  tests: [tests/test_motion.py]
+  why: "odometry reads the true motion"
+
+# --- training ---
+- id: returns_not_cut_at_episode_ends
+  file: ptm/learn/actor_critic.py
+  find: "running = reward + beyond + self.gamma * running * (1.0 - done)"
+  replace: "running = reward + beyond + self.gamma * running"
+  tests: ["tests/test_controller_vision.py::test_a_time_out_bootstraps_from_the_value_where_the_task_stopped"]
+  why: "actor-critic returns run across episode ends"
+- id: l_labels_inverted
+  file: ptm/learn/train.py
+  find: 'np.tile(frame["reached"].to_numpy().astype(np.float32), len(fronts)),'
+  replace: 'np.tile(1.0 - frame["reached"].to_numpy().astype(np.float32), len(fronts)),'
+  tests: ["tests/test_learned.py::test_l_labels_are_the_trained_controllers_own_rollouts"]
+  why: "L trained on inverted labels"
+- id: dagger_mix_constant
+  file: ptm/learn/imitation.py
+  find: "samples = collect_round(self.policy, self.envs, self.steps, self.mix ** number, self.seed * 7919 + number)"
+  replace: "samples = collect_round(self.policy, self.envs, self.steps, 1.0, self.seed * 7919 + number)"
+  tests: ["tests/test_controller_vision.py::test_imitation_keeps_each_round_so_a_resumed_run_reads_it_back"]
+  why: "DAgger's teacher drives every round"
+
+# --- the report's claims (ptm/report/stats.py) ---
+- id: claim_by_mean
+  file: ptm/report/stats.py
+  find: "        shown += low > 0\n"
+  replace: "        shown += np.nanmean(sign * (first - second)) > 0\n"
+  tests: [tests/test_report.py]
+  why: "a claim decided by the mean difference, not its interval"
+- id: interval_90_percent
+  file: ptm/report/stats.py
+  find: "tail = 100.0 * (1.0 - LEVEL) / 2.0"
+  replace: "tail = 100.0 * (1.0 - LEVEL)"
+  tests: [tests/test_report.py]
+  why: "a 90 % interval reported as 95 %"
+- id: growth_by_mean
+  file: ptm/report/stats.py
+  find: "status = HOLDS if low > 0 and bounded else FAILS"
+  replace: "status = HOLDS if np.nanmean(second - first) > 0 and bounded else FAILS"
+  tests: [tests/test_report.py]
+  why: "the growth claim decided by its mean"
