@@ -108,61 +108,61 @@
   file: ptm/memory/ptm_builder.py
   find: "if score > self.shortcut_threshold and not topo.graph.has_edge(t, vertex)]"
   replace: "if score >= self.shortcut_threshold and not topo.graph.has_edge(t, vertex)]"
-  tests: [tests/test_memory.py]
+  tests: [tests/test_memory.py, "-k", "not maps_built_over_a_houses_steps"]
   why: "a shortcut at exactly theta_shortcut"
 - id: shortcut_min_gap
   file: ptm/memory/ptm_builder.py
   find: "older = [vertex for vertex in topo.vertices if vertex < t - self.min_gap]"
   replace: "older = [vertex for vertex in topo.vertices if vertex <= t - self.min_gap]"
-  tests: [tests/test_memory.py]
+  tests: [tests/test_memory.py, "-k", "not maps_built_over_a_houses_steps"]
   why: "shortcuts to vertices only min_gap steps back"
 - id: shortcut_rotation_dropped
   file: ptm/memory/ptm_builder.py
   find: 'topo.add_edge(t, vertex, Pose(0.0, 0.0, turn), score, "shortcut")'
   replace: 'topo.add_edge(t, vertex, Pose(0.0, 0.0, 0.0), score, "shortcut")'
-  tests: [tests/test_memory.py]
+  tests: [tests/test_memory.py, "-k", "not maps_built_over_a_houses_steps"]
   why: "a shortcut's R estimate not stored"
 - id: temporal_edge_skips_anchor
   file: ptm/memory/ptm_builder.py
   find: "relative = self.since_anchor.compose(step.odometry)"
   replace: "relative = step.odometry"
-  tests: [tests/test_memory.py]
+  tests: [tests/test_memory.py, "-k", "not maps_built_over_a_houses_steps"]
   why: "the next temporal edge forgets the motion since a removed anchor"
 - id: single_neighbour_removed
   file: ptm/memory/ptm_builder.py
   find: "        if len(around) < 2:\n            return False\n"
   replace: "        if len(around) < 1:\n            return False\n"
-  tests: [tests/test_memory.py]
+  tests: [tests/test_memory.py, "-k", "not maps_built_over_a_houses_steps"]
   why: "a vertex with one neighbour may go"
 - id: coverage_one_way
   file: ptm/memory/ptm_builder.py
   find: "            if to_vertex <= self.sparsify_threshold:\n                continue\n"
   replace: ""
-  tests: [tests/test_memory.py]
+  tests: [tests/test_memory.py, "-k", "not maps_built_over_a_houses_steps"]
   why: "a stand-in need not reach the vertex back"
 - id: literal_some_pair
   file: ptm/memory/ptm_builder.py
   find: "            if (scores <= self.sparsify_threshold).any():\n                return None\n"
   replace: "            if (scores <= self.sparsify_threshold).all():\n                return None\n"
-  tests: [tests/test_memory.py]
+  tests: [tests/test_memory.py, "-k", "not maps_built_over_a_houses_steps"]
   why: "literal rule satisfied by some pair of neighbours"
 - id: merged_edge_not_composed
   file: ptm/memory/ptm_builder.py
   find: 'topo.add_edge(j, k, topo.relative(j, vertex).compose(topo.relative(vertex, k)), score, "merged")'
   replace: 'topo.add_edge(j, k, topo.relative(j, vertex), score, "merged")'
-  tests: [tests/test_memory.py]
+  tests: [tests/test_memory.py, "-k", "not maps_built_over_a_houses_steps"]
   why: "a merged edge keeps only the first half of its path"
 - id: newest_vertex_not_tested
   file: ptm/memory/ptm_builder.py
   find: "for vertex in topo.neighbours(t) + [t]:"
   replace: "for vertex in topo.neighbours(t):"
-  tests: [tests/test_memory.py]
+  tests: [tests/test_memory.py, "-k", "not maps_built_over_a_houses_steps"]
   why: "the newest vertex never tested for elimination"
 - id: members_lost
   file: ptm/memory/ptm_builder.py
   find: "self.members[heir].extend(self.members.pop(vertex))"
   replace: "self.members.pop(vertex)"
-  tests: [tests/test_memory.py]
+  tests: [tests/test_memory.py, "-k", "not maps_built_over_a_houses_steps"]
   why: "a removed vertex's steps lose their representative"
 
 # --- navigation (ptm/nav) ---
@@ -268,17 +268,17 @@
   file: ptm/report/stats.py
   find: "        shown += low > 0\n"
   replace: "        shown += np.nanmean(sign * (first - second)) > 0\n"
-  tests: [tests/test_report.py]
+  tests: [tests/test_report.py, "-k", "bootstrap or claims or growth or independent"]
   why: "a claim decided by the mean difference, not its interval"
 - id: interval_90_percent
   file: ptm/report/stats.py
   find: "tail = 100.0 * (1.0 - LEVEL) / 2.0"
   replace: "tail = 100.0 * (1.0 - LEVEL)"
-  tests: [tests/test_report.py]
+  tests: [tests/test_report.py, "-k", "bootstrap or claims or growth or independent"]
   why: "a 90 % interval reported as 95 %"
 - id: growth_by_mean
   file: ptm/report/stats.py
   find: "status = HOLDS if low > 0 and bounded else FAILS"
   replace: "status = HOLDS if np.nanmean(second - first) > 0 and bounded else FAILS"
-  tests: [tests/test_report.py]
+  tests: [tests/test_report.py, "-k", "bootstrap or claims or growth or independent"]
   why: "the growth claim decided by its mean"
