@@ -93,6 +93,16 @@ def test_map_growth_claim_compares_growth_from_half_to_full_length():
     assert decide(_claim("slower_growth"), slower, False).status == HOLDS  # x1.8 is still slower than SPTM's x2 ...
     verdict = decide(_claim("slower_growth", max_growth=1.5), slower, False)
     assert verdict.status == FAILS and "converging: below x1.5" in verdict.detail  # ... but does not converge
+    # growths of x1.5 +- 0.4 (PTM) and x1.6 +- 0.4 (SPTM) over six sequences: SPTM grows more on average, but the
+    # interval of the difference includes 0, so the claim is not shown
+    noisy = []
+    for house in ("a", "b"):
+        for sequence, spread in enumerate((-0.4, 0.0, 0.4)):
+            for method, growth in (("ptm", 1.5 + spread), ("sptm", 1.6 - spread)):
+                noisy += [{"method": method, "setting": 100.0, "house": house, "unit": str(sequence), "value": 20.0},
+                          {"method": method, "setting": 200.0, "house": house, "unit": str(sequence),
+                           "value": 20.0 * growth}]
+    assert decide(_claim("slower_growth"), units_frame(noisy), False).status == FAILS
 
 
 def test_every_claim_of_the_paper_file_names_a_shipped_experiment_and_its_methods():
