@@ -53,7 +53,7 @@ def _steps(poses):
 def test_shortcut_appears_exactly_when_l_crosses_the_threshold():
     # A loop: walk 8 steps out, come back within a chosen distance of the start.
     reach = DistanceReach(near=0.0, far=1.0)  # L = 1 - d
-    for gap, expect in ((0.1 - 1e-9, True), (0.1 + 1e-6, False)):
+    for gap, expect in ((0.1 - 1e-9, True), (0.1, False), (0.1 + 1e-6, False)):  # L = 0.9 exactly: not above it
         poses = [Pose(0.25 * i, 0.0, 0.0) for i in range(6)] + [Pose(0.0, gap, math.pi)]
         builder = PTMBuilder(reach, OracleRotation(), shortcut_threshold=0.9, sparsify_threshold=None, min_gap=3)
         topo = builder.build(_steps(poses))
@@ -95,6 +95,24 @@ def test_elimination_keeps_the_map_connected_and_composes_poses(rule):
         assert wrap_angle(composed.theta - truth[v].theta) == pytest.approx(0.0, abs=1e-9)
     represents = topo.represents
     assert sorted(represents) == list(range(40)) and set(represents.values()) == set(topo.vertices)
+
+
+@pytest.mark.parametrize("rule", ["coverage", "literal"])
+def test_the_newest_vertex_is_contracted_and_the_next_temporal_edge_composes_through_it(rule):
+    # 0, 1, 2, 3 lie 1.5 m apart or more except 3, 0.7 m from 0 (L = 1 within 0.8 m, 0 beyond 1.2 m). Step 4
+    # returns beside 0, facing another way: a shortcut joins it to 0, and its neighbours 0 and 3 reach each other
+    # and it, so the newest vertex itself goes, into 0 (both rules: L(0, 4) = 1 ties L(3, 4); the first wins).
+    poses = [Pose(0.0, 0.0, 0.0), Pose(1.5, 0.0, 0.0), Pose(1.5, 1.5, 0.0), Pose(0.0, 0.7, 0.0),
+             Pose(0.0, 0.05, math.pi / 2), Pose(0.0, 0.30, math.pi / 2)]
+    builder = PTMBuilder(DistanceReach(near=0.8, far=1.2), OracleRotation(), 0.95, 0.9, min_gap=2, elimination=rule)
+    topo = builder.build(_steps(poses))
+    assert topo.vertices == [0, 1, 2, 3, 5] and builder.counts["removed"] == 1
+    assert topo.represents[4] == 0
+    # the edge from 0 to step 5 is the shortcut's turn (displacement 0, as shortcuts carry) then the odometry
+    # from 4 to 5 (0.25 m forward): (0, 0.25) at a quarter turn in 0's frame
+    relative = topo.relative(0, 5)
+    assert (relative.x, relative.y, relative.theta) == pytest.approx((0.0, 0.25, math.pi / 2), abs=1e-9)
+    assert topo.graph.edges[0, 5]["kind"] == "temporal"
 
 
 @pytest.mark.parametrize("rule", ["coverage", "literal"])
