@@ -108,6 +108,88 @@ def test_replanning_triggers_after_the_sixth_falling_step_not_before(micro, micr
         context.close()
 
 
+class ReachedOnStep:
+    """Localization from a script; the target check says "reached" on the given step numbers only."""
+
+    def __init__(self, winners, reached_on):
+        self.winners, self.reached_on, self.world = list(winners), set(reached_on), None
+
+    def scores(self, query, candidates):
+        if len(candidates) == 1:
+            return np.array([1.0 if self.world.steps in self.reached_on else 0.0])
+        winner = self.winners.pop(0)
+        return np.array([1.0 if index == winner else 0.0 for index in range(len(candidates))])
+
+
+class FixedTurn:
+    """R that always says 0.3 rad."""
+
+    def rotation(self, a, b):
+        return 0.3
+
+    def rotations(self, pairs):
+        return [0.3] * len(pairs)
+
+
+class ForwardRecording:
+    def __init__(self):
+        self.hints = []
+
+    def reset(self):
+        pass
+
+    def act(self, current, target, hint):
+        self.hints.append(hint)
+        return Action.FORWARD
+
+
+def _moved(point, odometry):
+    """A point of the agent's frame seen from its frame after moving by `odometry` (rotation matrices, by hand)."""
+    c, s = math.cos(odometry.theta), math.sin(odometry.theta)
+    dx, dy = point[0] - odometry.x, point[1] - odometry.y
+    return np.array([c * dx + s * dy, -s * dx + c * dy])
+
+
+def test_the_hint_is_composed_from_odometry_re_anchored_by_r_at_each_vertex_and_handed_to_c(micro, micro_world):
+    context = HouseContext.open(micro, micro_world["root"], micro_world["houses"][0], with_pixels=False)
+    try:
+        nodes = context.truth.lattice.positions
+        topo = chain_map(nodes, 3)
+        topo.add_edge(1, 2, Pose(0.3, 0.4, 0.0), 0.9, "temporal")  # vertex 2 lies 0.5 m away at atan2(0.4, 0.3)
+        reach = ReachedOnStep(winners=[2, 0], reached_on=[3])  # goal vertex 2, start vertex 0; vertex 1 on step 3
+        world = context.world(0)
+        reach.world = world
+        odometry = []
+        step = world.step
+
+        def recording_step(action):
+            observation, reading = step(action)
+            odometry.append(reading)
+            return observation, reading
+
+        world.step = recording_step
+        controller = ForwardRecording()
+        navigator = PTMNavigator(topo, reach, FixedTurn(), controller, reach_threshold=0.5, last_leg=controller)
+        start = world.reset(Pose(*nodes[0], 0.0))
+        navigator.run(world, start, world.observe_at(Pose(*nodes[2], 0.0)), budget=5)
+        hints = controller.hints
+        assert len(hints) == 5 and all(hint is not None for hint in hints)
+        # step 1: R's 0.3 rad plus edge 0-1's bearing 0, its 0.5 m
+        expected = 0.5 * np.array([math.cos(0.3), math.sin(0.3)])
+        for index in (0, 1, 2):  # before steps 1, 2, 3: the point moved by each odometry reading in turn
+            got = hints[index].distance * np.array([math.cos(hints[index].bearing), math.sin(hints[index].bearing)])
+            assert got == pytest.approx(expected, abs=1e-9), index
+            expected = _moved(expected, odometry[index])
+        # step 3 reached vertex 1: re-anchored there, R's 0.3 plus edge 1-2's bearing, its 0.5 m
+        anchored = 0.3 + math.atan2(0.4, 0.3)
+        assert (hints[3].bearing, hints[3].distance) == pytest.approx((anchored, 0.5), abs=1e-9)
+        after = _moved(0.5 * np.array([math.cos(anchored), math.sin(anchored)]), odometry[3])
+        assert hints[4].distance * np.array([math.cos(hints[4].bearing), math.sin(hints[4].bearing)]) == \
+            pytest.approx(after, abs=1e-9)
+    finally:
+        context.close()
+
+
 @pytest.fixture(scope="module")
 def micro_context(micro, micro_world):
     context = HouseContext.open(micro, micro_world["root"], micro_world["houses"][-1])
