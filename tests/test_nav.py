@@ -12,7 +12,7 @@ from ptm.memory.ptm_builder import PTMBuilder
 from ptm.memory.sptm_builder import SPTMBuilder
 from ptm.models.components import PoseHint
 from ptm.nav.episodes import run_episode, sample_episodes
-from ptm.nav.navigators import PTMNavigator, SPTMNavigator
+from ptm.nav.navigators import PTMNavigator, SPTMNavigator, farthest_waypoint, median_of_best
 from ptm.nav.planner import edge_cost, plan
 from ptm.sim.geometry import Pose, wrap_angle
 from ptm.sim.motion import Action
@@ -320,3 +320,23 @@ def test_a_cross_check_rejects_a_best_scoring_vertex_whose_rotation_does_not_fol
     for ways in (2, 4):
         assert localize_checked(topo, reach, _OverlapRotation(), query, ways, tolerance, 3) == 1
     assert localize_checked(topo, reach, _OverlapRotation(), query, 2, tolerance, 1) == 0  # none agrees: best L stands
+
+
+def test_sptm_localizes_to_the_median_of_its_best_vertices():
+    scores = np.array([0.99, 0.2, 0.99, 0.97, 0.1, 0.99])
+    vertices = [10, 11, 12, 13, 14, 15]
+    # the 3 best score 0.99 (10, 12, 15): their median by memory index is 12, not the first (10)
+    assert median_of_best(scores, vertices, 0.5, 3) == 12
+    # with 4 neighbours the 4th best (0.97) joins: 10, 12, 13, 15 -> index 2 of 4
+    assert median_of_best(scores, vertices, 0.5, 4) == 13
+    # the floor above every score leaves none
+    assert median_of_best(scores, vertices, 0.995, 3) is None
+
+
+def test_sptm_steers_to_the_farthest_reachable_waypoint_within_its_horizon():
+    path = [0, 1, 2, 3, 4, 5, 6]
+    scores = {1: 0.99, 2: 0.5, 3: 0.99, 4: 0.2, 5: 0.99, 6: 0.99}
+    assert farthest_waypoint(path, scores, 3, 0.95) == 3  # past the gap at 2; 5 lies beyond the horizon
+    assert farthest_waypoint(path, scores, 7, 0.95) == 6
+    assert farthest_waypoint(path, {1: 0.1, 2: 0.1, 3: 0.1, 4: 0.1, 5: 0.1, 6: 0.1}, 7, 0.95) == 1  # else the next
+    assert farthest_waypoint([4], {4: 0.1}, 7, 0.95) == 4  # at the goal's vertex

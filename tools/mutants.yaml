@@ -188,13 +188,13 @@
   file: ptm/nav/navigators.py
   find: "                best = ahead\n"
   replace: "                best = ahead\n                break\n"
-  tests: [tests/test_nav.py]
+  tests: [tests/test_nav.py, "-k", "sptm"]
   why: "SPTM takes the nearest reachable waypoint, not the farthest"
 - id: sptm_lowest_not_median
   file: ptm/nav/navigators.py
   find: "return chosen[len(chosen) // 2] if chosen else None"
   replace: "return chosen[0] if chosen else None"
-  tests: [tests/test_nav.py]
+  tests: [tests/test_nav.py, "-k", "sptm"]
   why: "SPTM localizes to the oldest of its best vertices, not their median"
 - id: pose_hint_odometry_ignored
   file: ptm/models/components.py

@@ -112,6 +112,26 @@ class PTMNavigator:
         return log
 
 
+def median_of_best(scores: np.ndarray, vertices: list[int], floor: float, neighbours: int) -> int | None:
+    """SPTM's knn-median: the median (by memory index) of the vertices scoring at least max(floor, the
+    `neighbours`-th best score); None when none does."""
+    k = min(neighbours, len(scores))
+    threshold = max(floor, float(np.partition(scores, len(scores) - k)[len(scores) - k]))
+    chosen = sorted(vertex for vertex, score in zip(vertices, scores) if score >= threshold)
+    return chosen[len(chosen) // 2] if chosen else None
+
+
+def farthest_waypoint(path: list[int], scores: dict[int, float], horizon: int, threshold: float) -> int:
+    """SPTM's waypoint on a path from the current vertex: the farthest of the next 1..`horizon` vertices
+    scoring at least `threshold`, else the next one (the current one when the path has no other)."""
+    upper = len(path) - 1
+    best = min(1, upper)
+    for ahead in range(min(1, upper), min(horizon, upper) + 1):
+        if scores[path[ahead]] >= threshold:
+            best = ahead
+    return path[best]
+
+
 @dataclass
 class SPTMNavigator:
     """SPTM's agent: re-localize and pick a waypoint every step."""
@@ -129,11 +149,7 @@ class SPTMNavigator:
     _last: int | None = field(default=None, init=False, repr=False)
 
     def _median_of_best(self, scores: np.ndarray, vertices: list[int], floor: float) -> int | None:
-        """SPTM's knn-median: the median (by memory index) of the vertices scoring at least max(floor, k-th best)."""
-        k = min(self.neighbours, len(scores))
-        threshold = max(floor, float(np.partition(scores, len(scores) - k)[len(scores) - k]))
-        chosen = sorted(vertex for vertex, score in zip(vertices, scores) if score >= threshold)
-        return chosen[len(chosen) // 2] if chosen else None
+        return median_of_best(scores, vertices, floor, self.neighbours)
 
     def _localize(self, scores: dict[int, float]) -> int | None:
         if self._last is not None:
@@ -146,13 +162,7 @@ class SPTMNavigator:
         return self._median_of_best(np.array([scores[v] for v in vertices]), vertices, self.waypoint_threshold)
 
     def _waypoint(self, vertex: int, scores: dict[int, float]) -> int:
-        path = self._paths[vertex]
-        upper = len(path) - 1
-        best = min(1, upper)
-        for ahead in range(min(1, upper), min(self.horizon, upper) + 1):
-            if scores[path[ahead]] >= self.waypoint_threshold:
-                best = ahead
-        return path[best]
+        return farthest_waypoint(self._paths[vertex], scores, self.horizon, self.waypoint_threshold)
 
     def run(self, world: NavWorld, observation: Observation, goal: Observation, budget: int) -> NavLog:
         """Navigate from `observation` to `goal` within `budget` steps."""
