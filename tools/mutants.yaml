@@ -186,8 +186,8 @@
   why: "re-planning after 5 falling steps instead of more than 5"
 - id: sptm_nearest_waypoint
   file: ptm/nav/navigators.py
-  find: "                best = ahead\n"
-  replace: "                best = ahead\n                break\n"
+  find: "            best = ahead\n"
+  replace: "            best = ahead\n            break\n"
   tests: [tests/test_nav.py, "-k", "sptm"]
   why: "SPTM takes the nearest reachable waypoint, not the farthest"
 - id: sptm_lowest_not_median
