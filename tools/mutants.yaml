@@ -208,25 +208,25 @@
   file: ptm/models/oracles.py
   find: "close = np.hypot(*(a - b).T) <= self.overlap_m"
   replace: "close = np.hypot(*(a - b).T) >= 0.0"
-  tests: [tests/test_oracles.py]
+  tests: [tests/test_oracle_limits.py]
   why: "R's oracle exact at any distance"
 - id: oracle_c_sees_farther
   file: ptm/models/oracles.py
   find: "if here.distance(there) > self.sight_m:"
   replace: "if here.distance(there) > 2 * self.sight_m:"
-  tests: [tests/test_nav.py]
+  tests: [tests/test_oracle_limits.py]
   why: "the local oracle C sees its target twice as far"
 - id: narrow_views_overlap_wider
   file: ptm/models/oracles.py
   find: "return gap < math.radians(fov_deg)"
   replace: "return gap < math.radians(2 * fov_deg)"
-  tests: [tests/test_oracles.py, tests/test_nav.py]
+  tests: [tests/test_oracle_limits.py]
   why: "narrow views overlap up to two fields of view apart"
 - id: l_curve_no_detour
   file: ptm/models/oracles.py
   find: "return base * np.exp(-(np.asarray(geodesic) - np.asarray(straight)) / self.detour_scale_m)"
   replace: "return base"
-  tests: [tests/test_oracles.py]
+  tests: [tests/test_oracle_limits.py]
   why: "the oracle L ignores detours"
 
 # --- motion ---
