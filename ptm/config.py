@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, ValidationInfo, field_validator, model_validator
 
 SECTIONS = ("world", "motion", "camera", "render", "explore", "oracle", "networks", "training", "thresholds", "memory",
             "nav")
@@ -26,6 +26,15 @@ class ParamsError(ValueError):
 
 class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
+
+    @field_validator("*", mode="before")
+    @classmethod
+    def _no_booleans_for_numbers(cls, value: Any, info: ValidationInfo) -> Any:
+        """YAML's `true` is not a count or a length (pydantic would read it as 1)."""
+        annotation = cls.model_fields[info.field_name].annotation
+        if isinstance(value, bool) and annotation in (int, float):
+            raise ValueError(f"expected {'an integer' if annotation is int else 'a number'}, got a boolean")
+        return value
 
 
 class MeshScene(_Strict):
@@ -106,6 +115,12 @@ class CameraParams(_Strict):
     near_m: float = Field(gt=0.0)
     far_m: float = Field(gt=0.0)
     renderer: Literal["tiny", "egl"]
+
+    @model_validator(mode="after")
+    def _near_before_far(self) -> "CameraParams":
+        if self.near_m >= self.far_m:
+            raise ValueError(f"near_m {self.near_m} must be below far_m {self.far_m}")
+        return self
 
 
 class RenderParams(_Strict):
@@ -324,6 +339,13 @@ class NavParams(_Strict):
     step_budget: int = Field(ge=1, description="paper: 90 s; no step rate is given, so we budget steps")
     success_radius_m: float = Field(gt=0.0)
     goal_distance_m: tuple[float, float] = Field(description="geodesic start-goal range (paper: about 15 m)")
+
+    @field_validator("goal_distance_m")
+    @classmethod
+    def _ordered_range(cls, value: tuple[float, float]) -> tuple[float, float]:
+        if not 0.0 <= value[0] <= value[1]:
+            raise ValueError(f"expected [low, high] metres with 0 <= low <= high, got {list(value)}")
+        return value
     episodes_per_house: int = Field(ge=1, description="navigation episodes per house (paper: 500 per test house)")
     sptm_waypoint_threshold: float = Field(gt=0.0, lt=1.0, description="SPTM: s_reach, a waypoint must score this")
     sptm_local_threshold: float = Field(gt=0.0, lt=1.0, description="SPTM: s_local, localization along the last path")
@@ -399,6 +421,8 @@ def _origin(loc: tuple[Any, ...], override: dict[str, Any], profile: str) -> str
         if not isinstance(node, dict) or key not in node:
             return ".".join(str(part) for part in loc)
         node = node[key]
+    if node == {}:  # the profile names the section but sets nothing in it: the base section is at fault
+        return ".".join(str(part) for part in loc)
     return f"profiles.{profile}." + ".".join(str(part) for part in loc)
 
 
@@ -408,7 +432,8 @@ def _format(exc: ValidationError, source: str, override: dict[str, Any], profile
         key = _origin(tuple(error["loc"]), override, profile)
         got = error.get("input")
         shown = "" if isinstance(got, dict) else f" (got {got!r})"
-        lines.append(f"{source}: {key}: {error['msg']}{shown}")
+        message = error["msg"].removeprefix("Value error, ")
+        lines.append(f"{source}: {key}: {message}{shown}")
     return ParamsError("\n".join(lines))
 
 

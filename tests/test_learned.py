@@ -320,6 +320,15 @@ def test_l_labels_are_the_trained_controllers_own_rollouts(micro_learned, micro_
     assert near["reached"].mean() > far["reached"].mean()
 
 
+def test_the_trained_l_and_r_beat_chance_on_the_test_houses(micro_trained):
+    # chance: an L that ignores its inputs has ROC AUC 0.5; a random rotation's median absolute error is 90 degrees
+    root = micro_trained["root"]
+    l_summary = read_json(model_dir(root, "l") / "summary.json")["test_houses"]
+    assert min(entry["roc_auc"] for entry in l_summary.values()) >= 0.6
+    r_summary = read_json(model_dir(root, "r") / "summary.json")["test_houses"]
+    assert r_summary["median_error_deg"] <= 45.0
+
+
 def test_far_pairs_join_frames_beyond_the_nearby_gap(micro_learned, micro_trained):
     names, houses = _control_houses(micro_learned, micro_trained["root"], "train")
     gap = micro_learned.oracle.calibration_max_gap_steps

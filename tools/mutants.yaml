@@ -254,7 +254,8 @@
   file: ptm/learn/train.py
   find: 'np.tile(frame["reached"].to_numpy().astype(np.float32), len(fronts)),'
   replace: 'np.tile(1.0 - frame["reached"].to_numpy().astype(np.float32), len(fronts)),'
-  tests: ["tests/test_learned.py::test_l_labels_are_the_trained_controllers_own_rollouts"]
+  tests: ["tests/test_learned.py::test_l_labels_are_the_trained_controllers_own_rollouts",
+          "tests/test_learned.py::test_the_trained_l_and_r_beat_chance_on_the_test_houses"]
   why: "L trained on inverted labels"
 - id: dagger_mix_constant
   file: ptm/learn/imitation.py
