@@ -80,3 +80,37 @@ def test_table4_counts_a_query_correct_within_the_radius_over_explored_space():
     assert row["median_error_m"] == pytest.approx(1.505)
     assert row["queries"] == 4 and row["radius_m"] == 1.5
     assert sorted(units["value"].tolist()) == [0.0, 0.0, 100.0, 100.0]
+
+
+class _Forward:
+    def reset(self):
+        pass
+
+    def act(self, current, target, hint):
+        return 0  # Action.FORWARD
+
+
+def test_table5_counts_arrival_within_the_radius_inside_the_step_budget(micro_world):
+    from tests.conftest import REPO
+    from ptm.config import load_params
+    from ptm.experiments.context import HouseContext
+    from ptm.models.calibration import rollout
+    from ptm.sim.geometry import Pose
+
+    # noise-free motion: every forward step is exactly 0.25 m, so a target 0.99 m straight ahead is 0.49 m away
+    # after 2 steps and 0.24 m after 3
+    params = load_params(REPO / "params.yaml", "micro", ["components=oracle", "motion.actuation_sigma_xy_m=0.0",
+                                                           "motion.actuation_sigma_theta_deg=0.0"])
+    context = HouseContext.open(params, micro_world["root"], micro_world["houses"][0], with_pixels=False)
+    try:
+        scene = context.scene
+        start = next(Pose(x, y, 0.0) for x, y in context.truth.lattice.positions
+                     if not any(scene.collides(x + 0.05 * k, y) for k in range(30)))
+        target = Pose(start.x + 0.99, start.y, 0.0)
+        assert rollout(context, _Forward(), start, target, None, 30, 0.5, seed=0) == (True, 2)
+        assert rollout(context, _Forward(), start, target, None, 30, 0.48, seed=0) == (True, 3)
+        assert rollout(context, _Forward(), start, target, None, 1, 0.5, seed=0) == (False, 1)  # out of budget
+        behind = Pose(start.x - 1.0, start.y, 0.0)
+        assert rollout(context, _Forward(), start, behind, None, 30, 0.5, seed=0)[0] is False  # driving away
+    finally:
+        context.close()

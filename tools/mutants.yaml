@@ -283,3 +283,9 @@
   replace: "status = HOLDS if np.nanmean(second - first) > 0 and bounded else FAILS"
   tests: [tests/test_report.py, "-k", "bootstrap or claims or growth or independent"]
   why: "the growth claim decided by its mean"
+- id: table5_budget_off_by_one
+  file: ptm/models/calibration.py
+  find: "    for _ in range(budget):\n"
+  replace: "    for _ in range(budget + 1):\n"
+  tests: [tests/test_tables.py]
+  why: "Table 5's rollouts get one step more than their budget"
