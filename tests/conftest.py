@@ -85,3 +85,12 @@ def micro_trained(tmp_path_factory: pytest.TempPathFactory, micro_world: dict[st
 
 
 NETWORK_ORDER = ("encoder", "embeddings", "c", "c_nohint", "l", "r", "sptm_retrieval", "sptm_locomotion")
+SLOW_FIXTURES = frozenset({"micro_trained", "report"})  # trains every micro network / runs evaluations for a report
+SLOW_FILES = frozenset({"test_pipeline.py"})  # a real `dvc repro` on micro
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Mark `slow` every test that needs a slow fixture or lives in a slow file (`pytest -m "not slow"`: the fast loop)."""
+    for item in items:
+        if SLOW_FIXTURES & set(getattr(item, "fixturenames", ())) or item.path.name in SLOW_FILES:
+            item.add_marker(pytest.mark.slow)
