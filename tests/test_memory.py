@@ -260,6 +260,44 @@ def test_map_io_round_trip_and_corruption(tmp_path):
         load_map(tmp_path / "notjson.json")
 
 
+
+@pytest.mark.parametrize("field, value, message", [
+    (5, float("nan"), r"edges\[0\] = .*: dx, dy, dtheta must be finite numbers and the score a number in 0..1"),
+    (2, float("inf"), r"edges\[0\] = .*must be finite numbers"),
+    (5, 1.5, r"the score a number in 0..1"),
+    (6, "teleport", r"edges\[0\]: unknown edge kind 'teleport'"),
+])
+def test_a_map_with_impossible_edges_is_refused_when_loaded(tmp_path, field, value, message):
+    import json
+
+    poses = [Pose(0.25 * i, 0.0, 0.0) for i in range(4)]
+    path = save_map(PTMBuilder(DistanceReach(0.3, 0.6), OracleRotation(), 0.99, None, 3).build(_steps(poses)),
+                    tmp_path / "map")
+    document = json.loads(path.read_text())
+    document["edges"][0][field] = value
+    path.write_text(json.dumps(document))  # json writes NaN and Infinity, and reads them back
+    with pytest.raises(ArtifactError, match=message):
+        load_map(path)
+
+
+def test_a_map_whose_poses_are_not_finite_is_refused(tmp_path):
+    import hashlib
+    import json
+
+    poses = [Pose(0.25 * i, 0.0, 0.0) for i in range(3)]
+    path = save_map(PTMBuilder(DistanceReach(0.3, 0.6), OracleRotation(), 0.99, None, 3).build(_steps(poses)),
+                    tmp_path / "map")
+    npz = path.with_suffix(".npz")
+    arrays = dict(np.load(npz))
+    arrays["truth"][1, 0] = np.nan
+    np.savez(npz, **arrays)
+    document = json.loads(path.read_text())
+    document["npz_sha256"] = hashlib.sha256(npz.read_bytes()).hexdigest()
+    path.write_text(json.dumps(document))
+    with pytest.raises(ArtifactError, match=r"map.npz: truth: NaN or infinite poses"):
+        load_map(path)
+
+
 def test_topomap_edges_are_direction_aware():
     topo = TopoMap("ptm")
     for vertex in (3, 7):

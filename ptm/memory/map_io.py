@@ -15,6 +15,7 @@ from ptm.memory.graph import TopoMap
 from ptm.sim.geometry import Pose
 
 FORMAT = "ptm-map/1"
+EDGE_KINDS = frozenset({"temporal", "shortcut", "merged"})  # what the PTM and SPTM builders write
 
 
 def save_map(topo: TopoMap, path: str | Path) -> Path:
@@ -54,6 +55,8 @@ def load_map(path: str | Path) -> TopoMap:
     arrays = read_npz(npz, ("vertices", "truth"))
     if arrays["vertices"].tolist() != document["vertices"]:
         raise ArtifactError(f"{path}: vertex list disagrees with {npz.name}")
+    if not np.isfinite(arrays["truth"]).all():
+        raise ArtifactError(f"{npz}: truth: NaN or infinite poses")
     topo = TopoMap(document["method"], info=document.get("info", {}))
     for index, vertex in enumerate(document["vertices"]):
         panorama = arrays["panoramas"][index] if "panoramas" in arrays else None
@@ -65,5 +68,13 @@ def load_map(path: str | Path) -> TopoMap:
             raise ArtifactError(f"{path}: edges[{number}] = {edge!r} is not [u, v, dx, dy, dtheta, score, kind]"
                                 " between known vertices u < v")
         u, v, dx, dy, dtheta, score, kind = edge
+        numbers = (dx, dy, dtheta, score)
+        if not all(isinstance(value, (int, float)) and not isinstance(value, bool) and np.isfinite(value)
+                   for value in numbers) or not 0.0 <= score <= 1.0:
+            raise ArtifactError(f"{path}: edges[{number}] = {edge!r}: dx, dy, dtheta must be finite numbers and the "
+                                "score a number in 0..1")
+        if kind not in EDGE_KINDS:
+            raise ArtifactError(f"{path}: edges[{number}]: unknown edge kind {kind!r} (expected one of "
+                                f"{sorted(EDGE_KINDS)})")
         topo.graph.add_edge(u, v, relative=Pose(dx, dy, dtheta), score=float(score), kind=kind)
     return topo
