@@ -807,3 +807,20 @@ def test_r_alignment_scores_r_on_the_pairs_its_summary_was_measured_on(micro_lea
             entry = result[split][estimate]
             assert 0.0 <= entry["median_error_deg"] <= 180.0 and 0.0 <= entry["within_10_deg"] <= 1.0
             assert set(entry["by_distance"]) == {"0 m", "(0, 0.3] m", "(0.3, 0.6] m", "(0.6, 1] m"}
+
+
+def test_an_unreadable_last_checkpoint_is_discarded_with_a_warning_and_training_starts_over(micro_learned, tmp_path,
+                                                                                           caplog):
+    from ptm.learn.train import resumable_checkpoint
+
+    networks = micro_learned.networks
+    module = RotationModule(networks.embedding, networks.hidden, networks.r_rounds, networks.heading_bins)
+    assert resumable_checkpoint(micro_learned, tmp_path, "encoder", module) is None  # nothing to resume
+    last = model_dir(tmp_path, "encoder") / "checkpoints" / "last.ckpt"
+    torch.save({"state_dict": module.state_dict()}, last)
+    assert resumable_checkpoint(micro_learned, tmp_path, "encoder", module) == last  # a readable one is resumed
+    last.write_bytes(last.read_bytes()[:300])  # killed while writing
+    with caplog.at_level("WARNING"):
+        assert resumable_checkpoint(micro_learned, tmp_path, "encoder", module) is None
+    assert "last.ckpt: unreadable checkpoint" in caplog.text and "trains from the start" in caplog.text
+    assert not last.exists()

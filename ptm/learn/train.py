@@ -103,7 +103,16 @@ def resumable_checkpoint(params: Params, data_dir: Path, network: str, module: p
     folder.mkdir(parents=True, exist_ok=True)
     write_json_atomic(key_file, {"key": key})
     last = folder / "last.ckpt"
-    return last if last.is_file() else None
+    if not last.is_file():
+        return None
+    try:
+        torch.load(last, map_location="cpu", weights_only=True)
+    except Exception as exc:  # any unreadable file (a truncated zip, a foreign pickle) is discarded
+        LOG.warning("%s: unreadable checkpoint (%s: %s), discarded; %s trains from the start", last,
+                    type(exc).__name__, str(exc).splitlines()[0] if str(exc) else "", network)
+        last.unlink()
+        return None
+    return last
 
 
 def fit(params: Params, data_dir: Path, network: str, module: pl.LightningModule, datamodule=None,
