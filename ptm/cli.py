@@ -34,7 +34,7 @@ def _common() -> argparse.ArgumentParser:
     parent.add_argument("--data", default="data", type=Path, help="artifact root (default: ./data)")
     parent.add_argument("--quiet", action="store_true", help="no progress bars (as PTM_NO_PROGRESS=1 does)")
     parent.add_argument("--no-mlflow", action="store_true", help="do not log this run to MLflow")
-    parent.add_argument("--tracking-uri", default=None,
+    parent.add_argument("--tracking-uri", default=None, type=tracking_uri_arg,
                         help="MLflow tracking URI (default: MLFLOW_TRACKING_URI, else sqlite:///./mlflow.db)")
     return parent
 
@@ -214,7 +214,10 @@ def cmd_sweep(args: argparse.Namespace, params: Params) -> None:
 
     sweep = load_sweep(args.spec)
     experiment = find_experiment(sweep.experiment, experiments_dir(args.params))
-    experiment.method(sweep.method)
+    try:
+        experiment.method(sweep.method)
+    except SpecError as exc:
+        raise SpecError(f"{args.spec}: method: {exc}") from None
     folder = Path(args.spec).resolve().parent
     storage = args.storage or default_storage(folder, sweep.name)
     paper = _paper(args)
@@ -301,6 +304,61 @@ def cmd_diagnose(args: argparse.Namespace, params: Params) -> None:
     print(json.dumps(result, indent=None if args.json else 1, sort_keys=True))
 
 
+TRACKING_SCHEMES = ("sqlite", "postgresql", "mysql", "mssql", "http", "https", "file", "databricks")
+
+
+def at_least_one(text: str) -> int:
+    """An argparse type: an integer of at least 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer of at least 1, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer of at least 1, got {value}")
+    return value
+
+
+def _sqlite_folder(url: str, what: str) -> None:
+    """A sqlite URL's folder must exist (sqlite would fail later with 'unable to open database file')."""
+    path = url.split(":///", 1)[1] if ":///" in url else ""
+    if path and path != ":memory:" and not Path(path).parent.is_dir():
+        raise argparse.ArgumentTypeError(f"{what} {url!r}: folder {Path(path).parent} does not exist")
+
+
+def tracking_uri_arg(text: str) -> str:
+    """An argparse type: an MLflow tracking URI with a scheme MLflow knows (sqlite:///..., http://..., ...)."""
+    scheme = text.split(":", 1)[0].split("+", 1)[0] if ":" in text else ""
+    if scheme not in TRACKING_SCHEMES:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a tracking URI (expected one of "
+                                         f"{', '.join(f'{name}:' for name in TRACKING_SCHEMES)}...)")
+    if scheme == "sqlite":
+        _sqlite_folder(text, "tracking URI")
+    return text
+
+
+def storage_arg(text: str) -> str:
+    """An argparse type: an Optuna storage, a journal file (*.log, journal:PATH) in an existing folder or a
+    SQLAlchemy URL."""
+    from ptm.sweeps.run import is_journal
+
+    if is_journal(text):
+        folder = Path(text.removeprefix("journal:")).parent
+        if not folder.is_dir():
+            raise argparse.ArgumentTypeError(f"journal {text!r}: folder {folder} does not exist")
+        return text
+    from sqlalchemy.engine import make_url
+    from sqlalchemy.exc import ArgumentError
+
+    try:
+        make_url(text)
+    except ArgumentError:
+        raise argparse.ArgumentTypeError(f"{text!r} is neither a SQLAlchemy URL (sqlite:///PATH, "
+                                         "postgresql://...) nor a journal file (*.log)") from None
+    if text.startswith("sqlite"):
+        _sqlite_folder(text, "storage")
+    return text
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every verb."""
     common = _common()
@@ -318,7 +376,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     render = verbs.add_parser("render", parents=[common], help="render the observation stores")
     render.add_argument("--houses", nargs="*", default=None, help="only these houses")
-    render.add_argument("--workers", type=int, default=None, help="pool size (default: render.workers)")
+    render.add_argument("--workers", type=at_least_one, default=None, help="pool size (default: render.workers)")
     render.set_defaults(func=cmd_render)
 
     explore = verbs.add_parser("explore", parents=[common], help="exploration sequences and expert trajectories")
@@ -327,7 +385,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     truth = verbs.add_parser("truth", parents=[common], help="geodesic and line-of-sight tables of every house")
     truth.add_argument("--houses", nargs="*", default=None, help="only these houses")
-    truth.add_argument("--workers", type=int, default=None, help="processes, one house each (default: one per core)")
+    truth.add_argument("--workers", type=at_least_one, default=None, help="processes, one house each (default: one per core)")
     truth.set_defaults(func=cmd_truth)
 
     calibrate = verbs.add_parser("calibrate", parents=[common],
@@ -356,7 +414,7 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--experiments", type=Path, default=None,
                           help="experiments folder (default: experiments/ beside --params)")
     evaluate.add_argument("--json", action="store_true", help="print the table as JSON records")
-    evaluate.add_argument("--workers", type=int, default=None,
+    evaluate.add_argument("--workers", type=at_least_one, default=None,
                           help="processes, one house each (default: one per core; the rows do not depend on it)")
     evaluate.set_defaults(func=cmd_evaluate)
 
@@ -366,10 +424,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     sweep = verbs.add_parser("sweep", parents=[common], help="an Optuna study of the thresholds (sweeps/*.yaml)")
     sweep.add_argument("spec", type=Path, help="the study spec, e.g. sweeps/ptm_success.yaml")
-    sweep.add_argument("--storage", default=None,
+    sweep.add_argument("--storage", default=None, type=storage_arg,
                        help="any SQLAlchemy URL (postgresql://... for many machines) or a journal file (*.log); "
                             "default: sqlite:///sweeps/<name>.db")
-    sweep.add_argument("--workers", type=int, default=1, help="worker processes on this machine (default 1)")
+    sweep.add_argument("--workers", type=at_least_one, default=1, help="worker processes on this machine (default 1)")
     sweep.set_defaults(func=cmd_sweep)
 
     diagnose = verbs.add_parser("diagnose", parents=[common], help="what limits a learned network (prints JSON)")
@@ -392,7 +450,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("what", choices=["render", "localize", "build-map", "train", "control", "evaluate", "sweep"])
     bench.add_argument("--json", action="store_true", help="print one JSON object on one line")
     bench.add_argument("--panoramas", type=int, default=240, help="render: panoramas per measurement")
-    bench.add_argument("--workers", type=int, default=None, help="render: pool size to compare with one worker; evaluate: processes (default: one per core)")
+    bench.add_argument("--workers", type=at_least_one, default=None, help="render: pool size to compare with one worker; evaluate: processes (default: one per core)")
     bench.add_argument("--vertices", type=int, default=2000, help="localize: vertices in the map")
     bench.add_argument("--steps", type=int, default=2000, help="build-map: exploration length")
     bench.add_argument("--sweep", type=Path, default=Path("sweeps/ptm_success.yaml"), help="sweep: the study spec")

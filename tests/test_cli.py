@@ -227,3 +227,46 @@ def test_an_experiment_runs_on_an_imported_mesh_scene(micro, micro_world, tmp_pa
     assert {row["method"] for row in rows} == {"ptm", "sptm"}
     assert all(row["episodes"] == micro.nav.episodes_per_house for row in rows)  # one house: the apartment
     assert max(row["success_pct"] for row in rows) > 0 and all(row["coverage_pct"] > 0 for row in rows)
+
+
+@pytest.mark.parametrize("flags, message", [
+    (["--workers", "0"], "argument --workers: expected an integer of at least 1, got 0"),
+    (["--workers", "two"], "argument --workers: expected an integer of at least 1, got 'two'"),
+    (["--storage", "notaurl"], "argument --storage: 'notaurl' is neither a SQLAlchemy URL"),
+    (["--storage", "sqlite:////no/such/folder/x.db"], "folder /no/such/folder does not exist"),
+    (["--storage", "/no/such/folder/study.log"], "journal '/no/such/folder/study.log': folder /no/such/folder"),
+    (["--tracking-uri", "::bad::"], "argument --tracking-uri: '::bad::' is not a tracking URI"),
+    (["--tracking-uri", "sqlite:////no/such/folder/m.db"], "tracking URI 'sqlite:////no/such/folder/m.db': folder"),
+])
+def test_bad_sweep_flags_are_one_line_errors_and_leave_nothing_behind(tmp_path, capsys, monkeypatch, flags, message):
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as exited:
+        main(["sweep", str(REPO / "sweeps" / "pipeline.yaml"), "--params", str(REPO / "params.yaml"),
+              "--data", str(tmp_path / "data"), *flags])
+    assert exited.value.code == 2
+    error = capsys.readouterr().err.strip().splitlines()
+    assert message in error[-1]
+    assert list(tmp_path.iterdir()) == []  # no mlruns/, no mlflow.db, no study
+
+
+def test_a_sweep_naming_an_unknown_method_names_the_file_and_the_methods(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    spec = (REPO / "sweeps" / "pipeline.yaml").read_text()
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("\n".join("method: nobody" if line.startswith("method:") else line for line in spec.splitlines()))
+    assert main(["sweep", str(bad), "--params", str(REPO / "params.yaml"), "--data", str(tmp_path / "data")]) == 2
+    error = capsys.readouterr().err.strip()
+    assert error.startswith(f"ptm: error: {bad}: method: ") and "no method 'nobody' (have [" in error
+    assert sorted(path.name for path in tmp_path.iterdir()) == ["bad.yaml"]
+
+
+def test_a_study_without_a_completed_trial_says_so():
+    import optuna
+
+    from ptm.sweeps.run import best_trial
+    from ptm.sweeps.spec import load_sweep
+
+    study = optuna.create_study(study_name="empty", storage=optuna.storages.InMemoryStorage())
+    study.tell(study.ask(), state=optuna.trial.TrialState.FAIL)
+    with pytest.raises(ValueError, match=r"study empty: none of its 1 trials completed \(states: FAIL\)"):
+        best_trial(study, load_sweep(REPO / "sweeps" / "pipeline.yaml"))

@@ -77,7 +77,7 @@ class ExperimentSpec(_Strict):
         for method in self.methods:
             if method.id == method_id:
                 return method
-        raise KeyError(f"{self.name}: no method {method_id!r}")
+        raise SpecError(f"{self.name}: no method {method_id!r} (have {[method.id for method in self.methods]})")
 
 
 def resolve_lengths(lengths: list[int] | str | None, profile_lengths: list[int]) -> list[int]:

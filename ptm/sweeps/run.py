@@ -320,6 +320,11 @@ def run_sweep(sweep: SweepSpec, experiment: ExperimentSpec, params: Params, data
 
 def best_trial(study: optuna.Study, sweep: SweepSpec) -> optuna.trial.FrozenTrial:
     """The best trial; with two objectives, the Pareto trial best on the first."""
+    complete = [trial for trial in study.trials if trial.state == optuna.trial.TrialState.COMPLETE]
+    if not complete:
+        states = sorted({trial.state.name for trial in study.trials})
+        raise ValueError(f"study {study.study_name}: none of its {len(study.trials)} trials completed "
+                         f"(states: {', '.join(states) or 'none'}); each failed trial's error is in the log above")
     if len(sweep.objectives) == 1:
         return study.best_trial
     sign = 1.0 if sweep.objectives[0].direction == "maximize" else -1.0
