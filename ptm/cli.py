@@ -10,6 +10,7 @@ import argparse
 import json
 import math
 import os
+import re
 import sys
 from pathlib import Path
 from typing import Any, Callable
@@ -68,8 +69,11 @@ def cmd_envs(args: argparse.Namespace, params: Params) -> None:
 
     dirs = _dirs(args)
     if args.mesh is not None:
-        spec = add_mesh_house(params, dirs["envs"], args.mesh, args.name or args.mesh.stem, args.split, args.floor_z,
-                              args.up)
+        name = args.name or args.mesh.stem
+        if not HOUSE_NAME.fullmatch(name):
+            raise ValueError(f"{args.mesh}: house name {name!r} (the file's stem): expected letters, digits, '_' and "
+                             "'-' only (give one with --name)")
+        spec = add_mesh_house(params, dirs["envs"], args.mesh, name, args.split, args.floor_z, args.up)
         _emit({"imported": spec["name"], **spec["occupancy"]})
         return
     index = generate_envs(params, dirs["envs"], base_dir=Path(args.params).resolve().parent)
@@ -304,6 +308,16 @@ def cmd_diagnose(args: argparse.Namespace, params: Params) -> None:
     print(json.dumps(result, indent=None if args.json else 1, sort_keys=True))
 
 
+HOUSE_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_-]*")  # a file name under <data>/envs: no '/', no '..'
+
+
+def house_name_arg(text: str) -> str:
+    """An argparse type: a house name (letters, digits, '_' and '-'), so nothing it names leaves the data folder."""
+    if not HOUSE_NAME.fullmatch(text):
+        raise argparse.ArgumentTypeError(f"{text!r}: expected letters, digits, '_' and '-' only")
+    return text
+
+
 TRACKING_SCHEMES = ("sqlite", "postgresql", "mysql", "mssql", "http", "https", "file", "databricks")
 
 
@@ -367,7 +381,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     envs = verbs.add_parser("envs", parents=[common], help="generate train and test houses")
     envs.add_argument("--mesh", type=Path, default=None, help="import this .obj mesh as a house instead")
-    envs.add_argument("--name", default=None, help="house name for --mesh (default: the file's stem)")
+    envs.add_argument("--name", default=None, type=house_name_arg, help="house name for --mesh (default: the file's stem)")
     envs.add_argument("--split", default="test", help="split for --mesh (train, test, or a name of its own)")
     envs.add_argument("--floor-z", type=float, default=None, help="floor height of --mesh (default: its lowest z)")
     envs.add_argument("--up", default="z", choices=["z", "y"],
@@ -399,7 +413,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     show = verbs.add_parser("show", parents=[common], help="write a preview PNG")
     show.add_argument("what", choices=["env", "pano", "map"])
-    show.add_argument("--house", default=None, help="house name (default: the first)")
+    show.add_argument("--house", default=None, type=house_name_arg, help="house name (default: the first)")
     show.add_argument("--out", type=Path, default=None, help="PNG path (default: outputs/<what>-<house>.png)")
     show.add_argument("--x", type=float, default=None, help="pano: position x (default: an open spot)")
     show.add_argument("--y", type=float, default=None, help="pano: position y")

@@ -270,3 +270,26 @@ def test_a_study_without_a_completed_trial_says_so():
     study.tell(study.ask(), state=optuna.trial.TrialState.FAIL)
     with pytest.raises(ValueError, match=r"study empty: none of its 1 trials completed \(states: FAIL\)"):
         best_trial(study, load_sweep(REPO / "sweeps" / "pipeline.yaml"))
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["envs", "--mesh", "flat.obj", "--name", "../escape"], "argument --name: '../escape': expected letters"),
+    (["envs", "--mesh", "flat.obj", "--name", "a/b"], "argument --name: 'a/b': expected letters"),
+    (["show", "env", "--house", ".."], "argument --house: '..': expected letters"),
+])
+def test_house_names_cannot_leave_the_data_folder(tmp_path, capsys, monkeypatch, argv, message):
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as exited:
+        main([*argv, "--params", str(REPO / "params.yaml"), "--data", str(tmp_path / "data")])
+    assert exited.value.code == 2 and message in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_mesh_whose_file_name_is_no_house_name_asks_for_one(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    mesh = tmp_path / "my flat.obj"
+    mesh.write_text("v 0 0 0\n")
+    assert main(["envs", "--mesh", str(mesh), "--params", str(REPO / "params.yaml"), "--data", str(tmp_path / "data")]) == 2
+    error = capsys.readouterr().err
+    assert "house name 'my flat' (the file's stem)" in error and "give one with --name" in error
+    assert not (tmp_path / "data").exists()
