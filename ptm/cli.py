@@ -22,8 +22,6 @@ from ptm.parallel import cpu_workers
 from ptm.progress import quiet, quiet_if
 from ptm.sim.house import all_houses
 
-METRICS_DIR = Path("metrics")
-RESULTS_DIR = Path("results")
 
 
 def _common() -> argparse.ArgumentParser:
@@ -37,18 +35,29 @@ def _common() -> argparse.ArgumentParser:
     parent.add_argument("--no-mlflow", action="store_true", help="do not log this run to MLflow")
     parent.add_argument("--tracking-uri", default=None, type=tracking_uri_arg,
                         help="MLflow tracking URI (default: MLFLOW_TRACKING_URI, else sqlite:///./mlflow.db)")
+    parent.add_argument("--outputs", default=None, type=Path,
+                        help="where metrics/ and results/ go (default: beside --data, in its parent folder: the "
+                             "pipeline's ./metrics and ./results for ./data)")
     return parent
+
+
+def outputs_dir(args: argparse.Namespace, kind: str) -> Path:
+    """`metrics` or `results` of this run: under --outputs, else beside the data folder, so a run on other data
+    never replaces the pipeline's files."""
+    return (args.outputs if args.outputs is not None else Path(args.data).parent) / kind
 
 
 def _dirs(args: argparse.Namespace) -> dict[str, Path]:
     return {"envs": args.data / "envs", "obs": args.data / "obs", "explore": args.data / "explore"}
 
 
-def _emit(summary: Any, stage: str | None = None, logged: tuple[argparse.Namespace, Params] | None = None,
+def _emit(summary: Any, stage: str | None = None, args: argparse.Namespace | None = None, params: Params | None = None,
           artifacts: tuple[Path, ...] = ()) -> None:
-    """Print a stage's summary, write it to metrics/<stage>.json and (with `logged`) log it as an MLflow run."""
-    if stage is not None:
-        write_json_atomic(METRICS_DIR / f"{stage}.json", summary)
+    """Print a stage's summary, write it to metrics/<stage>.json (with `args`) and (with `params` too) log it as an
+    MLflow run."""
+    if stage is not None and args is not None:
+        write_json_atomic(outputs_dir(args, "metrics") / f"{stage}.json", summary)
+    logged = (args, params) if args is not None and params is not None else None
     if logged is not None and not logged[0].no_mlflow:
         from ptm.tracking.runs import log_summary
 
@@ -81,7 +90,7 @@ def cmd_envs(args: argparse.Namespace, params: Params) -> None:
     _emit({"profile": params.profile, "houses": len(houses), "meshes": index.get("meshes", []),
            "mean_navigable_m2": sum(house["navigable_m2"] for house in houses) / len(houses),
            "min_free_m2": min(house["free_m2"] for house in houses),
-           "regions_at_agent_radius": max(house["regions_at_agent_radius"] for house in houses)}, "envs", (args, params))
+           "regions_at_agent_radius": max(house["regions_at_agent_radius"] for house in houses)}, "envs", args, params)
 
 
 def cmd_render(args: argparse.Namespace, params: Params) -> None:
@@ -96,7 +105,7 @@ def cmd_render(args: argparse.Namespace, params: Params) -> None:
     summary.update(profile=params.profile, renderer=params.camera.renderer)
     summary.pop("seconds")
     summary.pop("panoramas_per_s")
-    _emit(summary, "render", (args, params))
+    _emit(summary, "render", args, params)
 
 
 def cmd_explore(args: argparse.Namespace, params: Params) -> None:
@@ -112,7 +121,7 @@ def cmd_explore(args: argparse.Namespace, params: Params) -> None:
     _emit({"profile": params.profile, "houses": len(results),
            "exploration_steps": sum(result["exploration_steps"] for result in results),
            "trajectories": sum(result["trajectories"] for result in results),
-           "expert_success": sum(rates) / len(rates) if rates else None}, "explore", (args, params))
+           "expert_success": sum(rates) / len(rates) if rates else None}, "explore", args, params)
 
 
 def cmd_truth(args: argparse.Namespace, params: Params) -> None:
@@ -123,7 +132,7 @@ def cmd_truth(args: argparse.Namespace, params: Params) -> None:
     if not args.houses:
         remove_other_truths(args.data, houses)
     summary = write_truths(params, args.data, houses, workers=args.workers or cpu_workers())
-    _emit({"profile": params.profile, **summary}, "truth", (args, params))
+    _emit({"profile": params.profile, **summary}, "truth", args, params)
 
 
 def cmd_calibrate(args: argparse.Namespace, params: Params) -> None:
@@ -133,14 +142,14 @@ def cmd_calibrate(args: argparse.Namespace, params: Params) -> None:
 
     result = calibrate(params, args.data)
     summary = result["summary"]
-    with atomic_path(RESULTS_DIR / "calibration.csv") as tmp:
+    with atomic_path(outputs_dir(args, "results") / "calibration.csv") as tmp:
         result["pairs"].to_csv(tmp, index=False)
     figure = success_by_distance_figure(result["pairs"], result["curves"])
-    write_png_atomic(figure, RESULTS_DIR / "calibration.png")
+    write_png_atomic(figure, outputs_dir(args, "results") / "calibration.png")
     metrics = {"pairs": summary["pairs"], **{f"curve_{key}": value for key, value in summary["curve"].items()},
                **{f"curve_without_hint_{key}": value for key, value in summary["curve_without_hint"].items()},
                **{f"radius_m_at_{key}": value for key, value in summary["radius_m_at_threshold"].items()}}
-    _emit(metrics, "calibrate", (args, params))
+    _emit(metrics, "calibrate", args, params)
 
 
 TRAINABLE = ("encoder", "embeddings", "c", "c_nohint", "l", "r", "sptm_retrieval", "sptm_locomotion")
@@ -150,7 +159,7 @@ def cmd_train(args: argparse.Namespace, params: Params) -> None:
     """Train one network (or build the embedding cache); write metrics/train-<net>.json."""
     from ptm.learn.train import train
 
-    _emit(train(params, args.data, args.network), f"train-{args.network}")
+    _emit(train(params, args.data, args.network), f"train-{args.network}", args)
 
 
 def cmd_show(args: argparse.Namespace, params: Params) -> None:
@@ -187,11 +196,11 @@ def cmd_evaluate(args: argparse.Namespace, params: Params) -> None:
 
     spec = find_experiment(args.experiment, args.experiments or experiments_dir(args.params))
     result = evaluate(spec, params, args.data, _paper(args), progress=not quiet(), workers=args.workers or cpu_workers())
-    write_json_atomic(METRICS_DIR / f"{spec.name}.json", result.metrics())
-    with atomic_path(RESULTS_DIR / f"{spec.name}.csv") as tmp:
+    write_json_atomic(outputs_dir(args, "metrics") / f"{spec.name}.json", result.metrics())
+    with atomic_path(outputs_dir(args, "results") / f"{spec.name}.csv") as tmp:
         result.table.to_csv(tmp, index=False)
     for name, figure in result.figures.items():
-        write_png_atomic(figure, RESULTS_DIR / name)
+        write_png_atomic(figure, outputs_dir(args, "results") / name)
     if not args.no_mlflow:
         from ptm.tracking.runs import log_result
 
@@ -204,7 +213,7 @@ def cmd_report(args: argparse.Namespace, params: Params) -> None:
     from ptm.report.build import write_report
 
     written = write_report(params.profile, _paper(args), args.out)
-    _emit(written, "report", (args, params), (Path(written["markdown"]), Path(written["html"])))
+    _emit(written, "report", args, params, (Path(written["markdown"]), Path(written["html"])))
 
 
 def cmd_sweep(args: argparse.Namespace, params: Params) -> None:
@@ -234,7 +243,7 @@ def cmd_sweep(args: argparse.Namespace, params: Params) -> None:
     best = yaml.safe_load((folder / sweep.name / "best.yaml").read_text())
     _emit({"study": study.study_name, "storage": storage, "trials": len(study.trials),
            "states": {state.name: sum(trial.state == state for trial in study.trials)
-                      for state in {trial.state for trial in study.trials}}, "best": best}, f"sweep-{sweep.name}")
+                      for state in {trial.state for trial in study.trials}}, "best": best}, f"sweep-{sweep.name}", args)
 
 
 def cmd_bench(args: argparse.Namespace, params: Params) -> None:

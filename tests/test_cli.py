@@ -109,10 +109,14 @@ def test_evaluation_shows_a_progress_bar_unless_quiet(data_dir, tmp_path, capsys
     assert "PTM_NO_PROGRESS" not in os.environ  # --quiet holds for the verb only
 
 
-def test_evaluate_prints_json_records_and_writes_metrics(micro, data_dir, tmp_path, capsys, monkeypatch):
-    monkeypatch.chdir(tmp_path)
+def test_evaluate_prints_json_records_and_writes_metrics_beside_its_data(micro, data_dir, tmp_path, capsys, monkeypatch):
+    work, other = tmp_path / "work", tmp_path / "other"
+    work.mkdir()
+    other.mkdir()
+    (other / "data").symlink_to(data_dir)  # a user checking other houses from the pipeline's folder
+    monkeypatch.chdir(work)
     assert main(["evaluate", "figure5", "--params", str(REPO / "params.yaml"), "--profile", "micro",
-                 "--data", str(data_dir), "--json", "--no-mlflow", "--set", "components=oracle"]) == 0
+                 "--data", str(other / "data"), "--json", "--no-mlflow", "--set", "components=oracle"]) == 0
     records = json.loads(capsys.readouterr().out)
     assert {record["method"] for record in records} == {"ptm", "sptm", "sptm_sparse"}
     assert {record["label"] for record in records} == {"Ours", "SPTM", "SPTM p_sparsify=0.2"}
@@ -123,9 +127,14 @@ def test_evaluate_prints_json_records_and_writes_metrics(micro, data_dir, tmp_pa
     middle, longest = micro.explore.lengths[1], micro.explore.lengths[2]
     assert counts[longest] <= 1.3 * counts[middle], counts  # saturates
     assert min(record["coverage_pct"] for record in ours if record["length"] >= middle) >= 90, ours  # and covers
-    metrics = json.loads((tmp_path / "metrics" / "figure5.json").read_text())
+    assert list(work.iterdir()) == []  # the working folder's metrics/ and results/ (the pipeline's) are untouched
+    metrics = json.loads((other / "metrics" / "figure5.json").read_text())
     assert metrics["figure5"]["sptm"]["vertices_mean"]["300"] == 75  # <experiment>.<method id>.<metric>.<setting>
-    assert (tmp_path / "results" / "figure5.png").stat().st_size > 1000
+    assert (other / "results" / "figure5.png").stat().st_size > 1000
+    chosen = tmp_path / "chosen"
+    assert main(["evaluate", "figure5", "--params", str(REPO / "params.yaml"), "--profile", "micro", "--quiet",
+                 "--data", str(other / "data"), "--no-mlflow", "--set", "components=oracle", "--outputs", str(chosen)]) == 0
+    assert (chosen / "metrics" / "figure5.json").read_bytes() == (other / "metrics" / "figure5.json").read_bytes()
 
 
 def test_paper_numbers_match_by_setting_only(data_dir, tmp_path, capsys, monkeypatch):
