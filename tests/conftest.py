@@ -90,7 +90,8 @@ SLOW_FILES = frozenset({"test_pipeline.py"})  # a real `dvc repro` on micro
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    """Mark `slow` every test that needs a slow fixture or lives in a slow file (`pytest -m "not slow"`: the fast loop)."""
+    """Mark `slow` every test that needs a slow fixture or lives in a slow file (`pytest -m "not slow"`: the fast loop);
+    tests that start worker processes, a server or a sweep carry the mark themselves."""
     for item in items:
         if SLOW_FIXTURES & set(getattr(item, "fixturenames", ())) or item.path.name in SLOW_FILES:
             item.add_marker(pytest.mark.slow)

@@ -71,6 +71,7 @@ def test_envs_mesh_import_via_cli(tmp_path, capsys):
     assert index["meshes"] == ["flat"] and index["splits"] == {"train": [], "test": ["flat"]}
 
 
+@pytest.mark.slow  # worker processes, a server or a sweep: not in the fast loop
 def test_an_imported_y_up_mesh_renders_and_explores_in_its_own_data_dir(tmp_path, capsys, monkeypatch):
     import trimesh
 
@@ -211,6 +212,7 @@ def test_bench_build_map_reports_its_numbers(capsys):
     assert result["sptm_vertices"] == 30 and 1 <= result["vertices"] < 120 and result["seconds"] > 0
 
 
+@pytest.mark.slow  # worker processes, a server or a sweep: not in the fast loop
 def test_bench_evaluate_times_each_experiment_in_one_run(data_dir, capsys):
     assert main(["bench", "evaluate", "--params", str(REPO / "params.yaml"), "--profile", "micro", "--json",
                  "--data", str(data_dir), "--set", "components=oracle", "--only", "table1,table5"]) == 0

@@ -18,6 +18,7 @@ def _on_two_houses(micro_world, name):
     return spec.model_copy(update={"scenes": [micro_world["houses"][-1], micro_world["validation"][0]]})
 
 
+@pytest.mark.slow  # worker processes, a server or a sweep: not in the fast loop
 @pytest.mark.parametrize("name", ["table5", "figure4", "figure5"])
 def test_houses_in_two_worker_processes_give_one_process_rows_and_figures(micro, micro_world, name):
     spec = _on_two_houses(micro_world, name)

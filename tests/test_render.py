@@ -77,6 +77,7 @@ def test_changed_camera_params_rerender_everything(micro, micro_world, tmp_path)
     assert ObservationStore.open(tmp_path / house).panorama(0).shape[1] == 88
 
 
+@pytest.mark.slow  # worker processes, a server or a sweep: not in the fast loop
 def test_killed_render_resumes_where_it_stopped(micro_world, tmp_path):
     house = micro_world["houses"][0]
     data = tmp_path / "data"

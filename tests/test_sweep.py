@@ -31,6 +31,7 @@ def _spec(tmp_path, trials, **changes):
     return load_sweep(path)
 
 
+@pytest.mark.slow  # worker processes, a server or a sweep: not in the fast loop
 def test_two_workers_share_one_sqlite_study_and_best_thresholds_round_trip(micro, micro_world, tmp_path, capfd,
                                                                           monkeypatch):
     monkeypatch.delenv("PTM_NO_PROGRESS")
@@ -65,6 +66,7 @@ def test_two_workers_share_one_sqlite_study_and_best_thresholds_round_trip(micro
     assert sorted(trial.number for trial in again.trials) == list(range(6))  # resumed: two more, not six
 
 
+@pytest.mark.slow  # worker processes, a server or a sweep: not in the fast loop
 def test_the_pipeline_study_runs_the_same_trials_in_two_workers_as_in_one(micro, micro_world, tmp_path):
     """Trial k draws what it draws on one worker: NSGA-II's first generation seeds each trial by its number."""
     sweep = load_sweep(REPO / "sweeps" / "pipeline.yaml")
@@ -162,6 +164,7 @@ def test_a_study_can_rank_trials_by_soft_spl(micro_world, tmp_path, monkeypatch)
     assert all(0.0 <= soft_spl <= 1.0 for soft_spl, _ in values)
 
 
+@pytest.mark.slow  # worker processes, a server or a sweep: not in the fast loop
 @pytest.mark.parametrize("kind", ["sqlite", "journal"])
 def test_a_worker_killed_mid_trial_is_failed_retried_and_the_study_completes(micro, micro_world, tmp_path, kind):
     import os
@@ -202,6 +205,7 @@ def test_a_worker_killed_mid_trial_is_failed_retried_and_the_study_completes(mic
     assert any(optuna.storages.RetryHeartbeatStaleTrialCallback.retried_trial_number(trial) is not None for trial in study.trials)
 
 
+@pytest.mark.slow  # worker processes, a server or a sweep: not in the fast loop
 def test_bench_sweep_reports_trial_seconds_and_the_two_worker_speedup(micro_world, capsys):
     import json
 

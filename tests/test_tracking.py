@@ -52,6 +52,7 @@ def _post(url: str, path: str, body: dict) -> dict:
         return json.loads(answer.read())
 
 
+@pytest.mark.slow  # worker processes, a server or a sweep: not in the fast loop
 def test_an_evaluation_logs_to_a_real_server_and_reads_back_over_rest(mlflow_server, micro_world, tmp_path,
                                                                       monkeypatch):
     monkeypatch.chdir(tmp_path)
