@@ -207,3 +207,25 @@ def test_imitation_keeps_each_round_so_a_resumed_run_reads_it_back(micro_learned
     assert np.array_equal(resumed.samples.requests, first.samples.requests)
     assert np.array_equal(resumed.samples.labels, first.samples.labels)
     assert np.allclose(resumed.samples.extra, first.samples.extra)
+
+
+def test_dagger_round_r_lets_the_teacher_drive_with_probability_mix_to_the_r(micro_learned, micro_trained, tmp_path):
+    from ptm.learn.imitation import ImitationData, collect_round
+    from ptm.learn.views import CachedViews
+
+    root = micro_trained["root"]
+    _, houses = _control_houses(micro_learned, root, "train", with_truths=True)
+    policy = load_weights(weights_path(root, "c"), "c", PairModule)
+    source = CachedViews([house.table for house in houses])
+
+    def envs():
+        return [LocalControlEnv(micro_learned, houses, True, seed=seed) for seed in range(4)]
+
+    data = ImitationData(policy, envs(), 64, 0.5, source, 16, tmp_path / "rounds", seed=3)
+    data.train_dataloader()
+    data.train_dataloader()  # rounds 0 and 1
+    for number, share in ((0, 1.0), (1, 0.5)):  # 0.5 ** 0 and 0.5 ** 1
+        expected = collect_round(policy, envs(), 64, share, 3 * 7919 + number)
+        assert np.array_equal(data.rounds[number].requests, expected.requests), number
+    teacher_only = collect_round(policy, envs(), 64, 1.0, 3 * 7919 + 1)
+    assert not np.array_equal(data.rounds[1].requests, teacher_only.requests)  # C drove some of round 1's steps

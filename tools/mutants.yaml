@@ -261,7 +261,7 @@
   file: ptm/learn/imitation.py
   find: "samples = collect_round(self.policy, self.envs, self.steps, self.mix ** number, self.seed * 7919 + number)"
   replace: "samples = collect_round(self.policy, self.envs, self.steps, 1.0, self.seed * 7919 + number)"
-  tests: ["tests/test_controller_vision.py::test_imitation_keeps_each_round_so_a_resumed_run_reads_it_back"]
+  tests: ["tests/test_controller_vision.py::test_dagger_round_r_lets_the_teacher_drive_with_probability_mix_to_the_r"]
   why: "DAgger's teacher drives every round"
 
 # --- the report's claims (ptm/report/stats.py) ---
