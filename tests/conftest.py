@@ -13,6 +13,20 @@ REPO = Path(__file__).resolve().parents[1]
 os.environ.setdefault("PTM_NO_PROGRESS", "1")
 
 
+class RecordingController:
+    """A controller that always takes `action` and keeps every hint it is handed."""
+
+    def __init__(self, action):
+        self.action, self.hints = action, []
+
+    def reset(self):
+        pass
+
+    def act(self, current, target, hint):
+        self.hints.append(hint)
+        return self.action
+
+
 def chain_map(nodes, count: int):
     """A PTM map of the first `count` lattice `nodes` (heading 0), each joined to the next by a temporal edge."""
     from ptm.data.observations import Observation

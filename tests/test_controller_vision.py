@@ -20,7 +20,7 @@ from ptm.models.networks import ControlHead
 from ptm.nav.navigators import PTMNavigator
 from ptm.sim.geometry import Pose
 from ptm.sim.motion import Action
-from tests.conftest import REPO, chain_map
+from tests.conftest import REPO, RecordingController, chain_map
 
 
 def test_control_head_compares_every_direction_of_one_panorama_with_every_direction_of_the_other():
@@ -89,24 +89,12 @@ def test_a_time_out_bootstraps_from_the_value_where_the_task_stopped(micro_train
     assert torch.allclose(returns, rewards.flatten() + 0.5 * 2.0, atol=1e-6)
 
 
-class _Recording:
-    def __init__(self):
-        self.hints = []
-
-    def reset(self):
-        pass
-
-    def act(self, current, target, hint):
-        self.hints.append(hint)
-        return Action.LEFT
-
-
 def test_the_last_leg_is_driven_by_the_controller_trained_without_the_hint(micro, micro_world):
     context = HouseContext.open(micro, micro_world["root"], micro_world["houses"][0], with_pixels=False)
     try:
         nodes = context.truth.lattice.positions
         topo = chain_map(nodes, 2)
-        hinted, unhinted = _Recording(), _Recording()
+        hinted, unhinted = RecordingController(Action.LEFT), RecordingController(Action.LEFT)
         navigator = PTMNavigator(topo, _ScriptedLocalization([1, 0]), context.oracle_rotation(), hinted,
                                  reach_threshold=0.5, last_leg=unhinted)
         world = context.world(0)

@@ -16,7 +16,7 @@ from ptm.nav.navigators import PTMNavigator, SPTMNavigator, farthest_waypoint, m
 from ptm.nav.planner import edge_cost, plan
 from ptm.sim.geometry import Pose, wrap_angle
 from ptm.sim.motion import Action
-from tests.conftest import chain_map
+from tests.conftest import RecordingController, chain_map
 
 
 def test_pose_hint_follows_odometry():
@@ -131,18 +131,6 @@ class FixedTurn:
         return [0.3] * len(pairs)
 
 
-class ForwardRecording:
-    def __init__(self):
-        self.hints = []
-
-    def reset(self):
-        pass
-
-    def act(self, current, target, hint):
-        self.hints.append(hint)
-        return Action.FORWARD
-
-
 def _moved(point, odometry):
     """A point of the agent's frame seen from its frame after moving by `odometry` (rotation matrices, by hand)."""
     c, s = math.cos(odometry.theta), math.sin(odometry.theta)
@@ -168,7 +156,7 @@ def test_the_hint_is_composed_from_odometry_re_anchored_by_r_at_each_vertex_and_
             return observation, reading
 
         world.step = recording_step
-        controller = ForwardRecording()
+        controller = RecordingController(Action.FORWARD)
         navigator = PTMNavigator(topo, reach, FixedTurn(), controller, reach_threshold=0.5, last_leg=controller)
         start = world.reset(Pose(*nodes[0], 0.0))
         navigator.run(world, start, world.observe_at(Pose(*nodes[2], 0.0)), budget=5)
