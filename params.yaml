@@ -97,10 +97,10 @@ networks:                         # section 4.1; paper sizes on the `paper` prof
   c_raw_views: true               # C also takes the four network views of each as they are (the paper's input)
   l_directions: 16                # L compares panoramas by their mean embedding over 16 directions (our choice)
   r_rounds: 3                     # (paper) three rounds of 4-way narrowing
-  r_matched_views: 4              # R matches 4 of the other panorama's views each round (paper: 1; README)
+  r_matched_views: 4              # R matches 4 of the other panorama's views each round (paper: 1; docs/choices.md)
   r_pair_distance_m: 1.0          # R's pairs: "close by" (nearer than 1 m: parallax stays small)
   contrastive_weight: 1.0         # the encoder also learns to match R's views across a batch (InfoNCE)
-  encoder_reach_weight: 0.0       # the encoder also learns L's pretraining curve on lattice pairs (0: off; 1.0 measured, README)
+  encoder_reach_weight: 0.0       # the encoder also learns L's pretraining curve on lattice pairs (0: off; our addition, docs/choices.md)
   encoder_depth_weight: 3.0       # the encoder also predicts each view's free distance (ray casts on the grid; ours)
   encoder_depth_bins: 8           # ... at 8 bearings across the view
   encoder_depth_max_m: 3.0        # ... capped at 3 m
@@ -171,7 +171,7 @@ memory:
 
 nav:
   weight: mix                     # D + mix * -log L: shortcuts store D = 0, so plain Euclidean planning
-                                  #   rides long shortcuts blind (measured: README, "Choices")
+                                  #   rides long shortcuts blind (docs/choices.md)
   mix: 1.0
   fall_steps: 5                   # (paper) "continuously decreasing for more than 5 time steps"
   step_budget: 500                # (paper) 90 s; the paper gives no step rate

@@ -119,7 +119,7 @@ class ComparisonHead(nn.Module):
 
     Our departure from "the same trunk" on the eight raw views: fed the raw views, the trunk fits the
     training houses' appearance and, on unseen houses, ranks pairs by nearness worse than the plain
-    cosine of the descriptors does (README, "Choices"); comparing heading-invariant descriptors gives it
+    cosine of the descriptors does (docs/choices.md); comparing heading-invariant descriptors gives it
     what generalizes, the likeness of the two places, whatever the two headings.
     """
 
