@@ -292,7 +292,8 @@ def cmd_diagnose(args: argparse.Namespace, params: Params) -> None:
     `r-alignment` (R beside the best-aligned roll of the embeddings, on training and test houses) or
     `c-vision` (C beside copies of it with a random target or a frozen view, a blind hint follower and the
     full-map expert, on the same test-house pairs) or `free-space` (whether the view embeddings tell a wall ahead
-    from free floor, on the training and the test houses)."""
+    from free floor, on the training and the test houses) or `nav-trace` (C and the local oracle C driving PTM
+    with the oracle L and R, traced step by step)."""
     if args.what == "c-vision":
         from ptm.learn.vision_probe import vision_diagnosis
 
@@ -303,6 +304,10 @@ def cmd_diagnose(args: argparse.Namespace, params: Params) -> None:
         from ptm.learn.free_space import free_space_diagnosis
 
         result = free_space_diagnosis(params, args.data)
+    elif args.what == "nav-trace":
+        from ptm.experiments.nav_trace import navigation_trace
+
+        result = navigation_trace(params, args.data, args.episodes, args.length)
     elif args.what == "l-ceiling":
         from ptm.learn.ceiling import outcome_ceiling
 
@@ -454,16 +459,22 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.set_defaults(func=cmd_sweep)
 
     diagnose = verbs.add_parser("diagnose", parents=[common], help="what limits a learned network (prints JSON)")
-    diagnose.add_argument("what", choices=["c-vision", "free-space", "l-ceiling", "r-alignment"],
+    diagnose.add_argument("what", choices=["c-vision", "free-space", "l-ceiling", "nav-trace", "r-alignment"],
                           help="c-vision: C with a random target and with a frozen view beside C, a blind hint "
                                "follower, the full-map expert and random actions on Table 5's test-house pairs. "
                                "free-space: whether a linear probe on the view embeddings tells a wall ahead from "
-                               "free floor (ROC AUC on training and test houses). l-ceiling: C rolled out again on L's test-house pairs; how well its outcomes predict "
+                               "free floor (ROC AUC on training and test houses). nav-trace: PTM navigating with the oracle L and R, "
+                               "once with C and once with the local oracle C: success, collisions and how often each "
+                               "goes forward with a wall ahead. l-ceiling: C rolled out again on L's test-house pairs; how well its outcomes predict "
                                "each other, beside L. r-alignment: R's error beside the roll that best aligns the "
                                "two panoramas' cached embeddings, on the same pairs of training and test houses")
     diagnose.add_argument("--pairs", type=int, default=None,
                           help="c-vision: pairs per test house and distance (default: Table 5's)")
     diagnose.add_argument("--repeats", type=int, default=6, help="l-ceiling: runs of C on every pair (at least 2)")
+    diagnose.add_argument("--episodes", type=at_least_one, default=20,
+                          help="nav-trace: the first N fixed episodes of each test house (default 20)")
+    diagnose.add_argument("--length", type=at_least_one, default=2000,
+                          help="nav-trace: exploration steps the map is built from (default 2000)")
     diagnose.add_argument("--plot", type=Path, default=None,
                           help="r-alignment: also write a PNG of the median errors by distance band here")
     diagnose.add_argument("--json", action="store_true", help="print one JSON object on one line")
