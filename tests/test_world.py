@@ -95,13 +95,13 @@ def test_damaged_occupancy_is_detected(micro, micro_world, tmp_path):
         load_house(copy, micro_world["houses"][0])
 
 
-def _room_mesh(path):
+def _room_mesh(path, partition=([0.1, 2.6, 2.4], [3, 1.3, 1.2])):
+    """A 6 x 4 m flat, walled and roofed, with a partition wall (by default at x = 3 up to y = 2.6: a gap to pass)."""
     floor = trimesh.creation.box(extents=[6, 4, 0.1])
     floor.apply_translation([3, 2, -0.05])
     walls = []
     for extents, centre in (([6, 0.1, 2.4], [3, 0.05, 1.2]), ([6, 0.1, 2.4], [3, 3.95, 1.2]),
-                            ([0.1, 4, 2.4], [0.05, 2, 1.2]), ([0.1, 4, 2.4], [5.95, 2, 1.2]),
-                            ([0.1, 2.6, 2.4], [3, 1.3, 1.2])):
+                            ([0.1, 4, 2.4], [0.05, 2, 1.2]), ([0.1, 4, 2.4], [5.95, 2, 1.2]), partition):
         wall = trimesh.creation.box(extents=extents)
         wall.apply_translation(centre)
         walls.append(wall)
@@ -135,6 +135,33 @@ def test_mesh_materials_travel_with_the_house(micro, tmp_path):
     (tmp_path / "flat.mtl").unlink()
     with pytest.raises(FileNotFoundError, match="names material library flat.mtl, which is missing"):
         import_mesh(mesh, "flat2", "test", micro.world, tmp_path / "envs", floor_z=0.0)
+
+
+def test_a_failed_import_leaves_the_house_of_that_name_as_it_was(micro, tmp_path):
+    mesh = tmp_path / "flat.obj"
+    _room_mesh(mesh)
+    import_mesh(mesh, "flat", "test", micro.world, tmp_path / "envs", floor_z=0.0)
+    house = tmp_path / "envs" / "flat"
+    before = {path.name: path.read_bytes() for path in house.iterdir() if path.is_file()}
+    garbage = tmp_path / "garbage.obj"
+    garbage.write_text("this is not a mesh\n")
+    with pytest.raises(ValueError, match="garbage.obj"):
+        import_mesh(garbage, "flat", "test", micro.world, tmp_path / "envs")
+    assert {path.name: path.read_bytes() for path in house.iterdir() if path.is_file()} == before
+    assert sorted(path.name for path in (tmp_path / "envs").iterdir()) == ["flat"]  # no staging folder left
+    spec, _ = load_house(tmp_path / "envs", "flat")
+    assert spec["name"] == "flat" and spec["mesh"]["source"] == "flat.obj"
+
+
+def test_a_mesh_in_two_separate_rooms_keeps_the_larger_with_a_warning(micro, tmp_path, caplog):
+    mesh = tmp_path / "split.obj"
+    _room_mesh(mesh, partition=([0.1, 4, 2.4], [2, 2, 1.2]))  # closed wall at x = 2: rooms of 2 x 4 m and 4 x 4 m
+    with caplog.at_level("WARNING", logger="ptm.sim.house"):
+        spec, grid = import_mesh(mesh, "split", "test", micro.world, tmp_path / "envs", floor_z=0.0)
+    assert spec["occupancy"]["regions_at_agent_radius"] == 2
+    assert grid.is_navigable(4.0, 2.0) and not grid.is_navigable(1.0, 2.0)
+    assert "split.obj: free space falls into 2 separate regions" in caplog.text
+    assert load_house(tmp_path / "envs", "split")[0]["occupancy"]["regions_at_agent_radius"] == 2
 
 
 def test_missing_and_unreadable_meshes_are_clear_errors(micro, tmp_path):

@@ -90,8 +90,7 @@ def add_mesh_house(params: Params, envs_dir: Path, mesh_file: Path, name: str, s
     """Import a user's .obj as a house and register it in a split of the envs index (a fresh index when
     the data directory has none), so render, explore and the experiments take it like a generated house."""
     envs_dir = Path(envs_dir)
-    spec, grid = import_mesh(mesh_file, name, split, params.world, envs_dir, floor_z, up_axis)
-    save_house(envs_dir, spec, grid)
+    spec, _ = import_mesh(mesh_file, name, split, params.world, envs_dir, floor_z, up_axis)
     index_path = envs_dir / INDEX
     index = read_json(index_path) if index_path.is_file() else {"houses": [], "splits": {}}
     for names in index["splits"].values():

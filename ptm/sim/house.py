@@ -7,6 +7,7 @@ construction, and the final grid is ray-cast once more to confirm it.
 
 from __future__ import annotations
 
+import logging
 import shutil
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,6 +20,8 @@ from ptm.io import ArtifactError, read_json, sha256_file, write_bytes_atomic, wr
 from ptm.sim.layout import FloorPlan, Rect, door_keepouts, generate_plan, wall_boxes
 from ptm.sim.occupancy import OccupancyGrid, grid_frame, navigable_of, occupancy_from_scene, raycast_free
 from ptm.sim.scene import Scene, write_room_meshes
+
+LOG = logging.getLogger(__name__)
 
 SPLIT_KEYS = {"train": 0, "test": 1, "val": 2}  # generated splits: own layouts, own textures
 GENERATED_SPLITS = tuple(SPLIT_KEYS)
@@ -193,18 +196,42 @@ def z_up_obj(text: str, up_axis: str) -> str:
 
 def import_mesh(mesh_file: Path, name: str, split: str, params: WorldParams, envs_dir: Path,
                 floor_z: float | None = None, up_axis: str = "z") -> tuple[dict[str, Any], OccupancyGrid]:
-    """Turn a user's triangle mesh (.obj in metres, z or y up) into a house; occupancy by ray casting."""
-    import trimesh
+    """Turn a user's triangle mesh (.obj in metres, z or y up) into the house `name`, written under `envs_dir`
+    with its ray-cast occupancy.
 
-    mesh_file = Path(mesh_file)
+    The house is built in a staging folder beside it and takes the place of any house of that name only once
+    it is complete, so a failed import leaves an existing house as it was. Free space that falls into several
+    regions where the agent fits is reduced to the largest (navigable), with a warning naming the file.
+    """
+    mesh_file, envs_dir = Path(mesh_file), Path(envs_dir)
     if up_axis not in UP_AXES:
         raise ValueError(f"{mesh_file}: up axis {up_axis!r}, expected one of {UP_AXES}")
     if not mesh_file.is_file():
         raise FileNotFoundError(f"{mesh_file}: no such mesh file")
     if mesh_file.suffix.lower() != ".obj":
         raise ValueError(f"{mesh_file}: expected a Wavefront .obj triangle mesh")
-    house_dir = envs_dir / name
-    house_dir.mkdir(parents=True, exist_ok=True)
+    staging = envs_dir / f".importing-{name}"
+    shutil.rmtree(staging, ignore_errors=True)
+    staging.mkdir(parents=True)
+    try:
+        spec, grid = _ray_cast_mesh(mesh_file, staging, split, params, floor_z, up_axis)
+        spec["name"] = name
+        write_house(staging, spec, grid)
+        _replace_folder(staging, envs_dir / name)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    if spec["occupancy"]["regions_at_agent_radius"] > 1:
+        LOG.warning("%s: free space falls into %d separate regions where the agent fits; house %s keeps the "
+                    "largest (%.1f of %.1f m2 free)", mesh_file, spec["occupancy"]["regions_at_agent_radius"],
+                    name, spec["occupancy"]["navigable_m2"], spec["occupancy"]["free_m2"])
+    return spec, grid
+
+
+def _ray_cast_mesh(mesh_file: Path, house_dir: Path, split: str, params: WorldParams, floor_z: float | None,
+                   up_axis: str) -> tuple[dict[str, Any], OccupancyGrid]:
+    """The spec (named after `house_dir`) and grid of a mesh copied, z up, into `house_dir` with its materials."""
+    import trimesh
+
     write_bytes_atomic(house_dir / "mesh.obj", z_up_obj(mesh_file.read_text(errors="replace"), up_axis).encode())
     try:
         mesh = trimesh.load(house_dir / "mesh.obj", force="mesh", process=False)
@@ -218,12 +245,12 @@ def import_mesh(mesh_file: Path, name: str, split: str, params: WorldParams, env
     floor = float(z0 if floor_z is None else floor_z)
     _copy_materials(mesh_file, house_dir)
     spec: dict[str, Any] = {
-        "name": name, "split": split, "kind": "mesh",
+        "name": house_dir.name, "split": split, "kind": "mesh",
         "mesh": {"file": "mesh.obj", "source": mesh_file.name, "up_axis": up_axis},
         "footprint": [float(x0), float(y0), float(x1), float(y1)], "floor_z_m": floor,
         "ray_top_m": floor + params.agent_height_m, "furniture": [],
     }
-    with Scene(spec, envs_dir, params.agent_radius_m, params.agent_height_m) as scene:
+    with Scene(spec, house_dir.parent, params.agent_radius_m, params.agent_height_m) as scene:
         band = tuple(params.agent_height_m * fraction for fraction in (0.15, 0.5, 0.9))
         spec["band_heights_m"] = list(band)
         grid, regions = occupancy_from_scene(scene, tuple(spec["footprint"]), params.grid_resolution_m,
@@ -233,6 +260,18 @@ def import_mesh(mesh_file: Path, name: str, split: str, params: WorldParams, env
         raise ValueError(f"{mesh_file}: no floor where the agent (radius {params.agent_radius_m} m) fits{hint}")
     spec["occupancy"] = occupancy_summary(grid, regions)
     return spec, grid
+
+
+def _replace_folder(complete: Path, target: Path) -> None:
+    """Put the folder `complete` at `target`, removing what was there only after the new one is in place."""
+    if not target.exists():
+        complete.rename(target)
+        return
+    retired = target.with_name(f".replaced-{target.name}")
+    shutil.rmtree(retired, ignore_errors=True)
+    target.rename(retired)
+    complete.rename(target)
+    shutil.rmtree(retired)
 
 
 def _referenced(path: Path, keyword: str) -> list[str]:
@@ -259,8 +298,12 @@ def _copy_materials(mesh_file: Path, house_dir: Path) -> None:
 
 
 def save_house(envs_dir: Path, spec: dict[str, Any], grid: OccupancyGrid) -> None:
-    """Write occupancy.npz, then house.json (last, so a house.json means a complete house)."""
-    house_dir = envs_dir / spec["name"]
+    """Write the house `spec` names under `envs_dir` (`write_house`)."""
+    write_house(Path(envs_dir) / spec["name"], spec, grid)
+
+
+def write_house(house_dir: Path, spec: dict[str, Any], grid: OccupancyGrid) -> None:
+    """Write occupancy.npz, then house.json (last, so a house.json means a complete house) into `house_dir`."""
     spec = dict(spec, occupancy_sha256=grid.save(house_dir / "occupancy.npz"))
     write_json_atomic(house_dir / "house.json", spec)
 
