@@ -5,6 +5,7 @@ from __future__ import annotations
 import multiprocessing
 import os
 import queue
+import threading
 from concurrent.futures import ProcessPoolExecutor
 from contextlib import contextmanager
 from typing import Any, Callable, Iterator
@@ -55,17 +56,58 @@ def torch_threads(threads: int) -> Iterator[None]:
         torch.set_num_threads(before)
 
 
+@contextmanager
+def lifeline(context: multiprocessing.context.BaseContext) -> Iterator[Any]:
+    """The reading end of a pipe whose only writing end this process holds while the block runs: a child
+    that `tether`s itself to it ends once this process is gone (even by `kill -9`) or has left the block."""
+    reader, writer = context.Pipe(duplex=False)
+    try:
+        yield reader
+    finally:
+        writer.close()
+        reader.close()
+
+
+def tether(reader: Any) -> None:
+    """In a child process: end it once the parent's end of its `lifeline` closes."""
+    threading.Thread(target=_exit_with_parent, args=(reader,), daemon=True).start()
+
+
+def _exit_with_parent(reader: Any) -> None:
+    try:
+        reader.recv()
+    except (EOFError, OSError):
+        pass
+    os._exit(1)
+
+
+@contextmanager
+def process_pool(workers: int, preload: list[str], initializer: Callable[..., None] | None = None,
+                 initargs: tuple[Any, ...] = ()) -> Iterator[ProcessPoolExecutor]:
+    """A `ProcessPoolExecutor` of `workers` processes from `pool_context(preload)`, each set up by
+    `initializer(*initargs)` and tethered to this process (no worker outlives it)."""
+    context = pool_context(preload)
+    with lifeline(context) as reader, ProcessPoolExecutor(workers, mp_context=context,
+                                                          initializer=_start_tethered_worker,
+                                                          initargs=(reader, initializer, initargs)) as pool:
+        yield pool
+
+
+def _start_tethered_worker(reader: Any, initializer: Callable[..., None] | None, initargs: tuple[Any, ...]) -> None:
+    tether(reader)
+    if initializer is not None:
+        initializer(*initargs)
+
+
 def pool_results(function: Callable[..., Any], calls: list[tuple[Any, ...]], workers: int, preload: list[str],
                  threads: int, advance: Callable[[int], None]) -> list[Any]:
-    """`function(*call)` for every call, in call order, over `workers` processes of `pool_context(preload)`.
+    """`function(*call)` for every call, in call order, over `workers` processes of `process_pool`.
 
     Each worker runs its math libraries on `threads` threads; the counts it puts on `worker_updates()`
     go to `advance` while this process waits. The first call that fails stops the wait and raises.
     """
-    context = pool_context(preload)
-    updates = context.Queue()
-    with ProcessPoolExecutor(min(workers, len(calls)), mp_context=context, initializer=_start_pool_worker,
-                             initargs=(updates, threads)) as pool:
+    updates = pool_context(preload).Queue()
+    with process_pool(min(workers, len(calls)), preload, _start_pool_worker, (updates, threads)) as pool:
         futures = [pool.submit(function, *call) for call in calls]
         while not all(future.done() for future in futures):
             _drain_updates(updates, advance, wait_s=0.2)

@@ -1,6 +1,14 @@
 """Houses in worker processes: the same rows, figures and progress as one process."""
 
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+
 import pandas as pd
+import psutil
 import pytest
 
 from ptm.experiments.common import Evaluation
@@ -49,3 +57,36 @@ def test_worker_progress_reaches_the_parents_bar(micro, micro_world, monkeypatch
         evaluation.close()
     assert done == total == 2 * 2 * (micro.training.table5_pairs_per_house // 4) * 4
     assert f"{total}/{total}" in capsys.readouterr().err
+
+
+def _killed_mid_run(argv: list[str], wait_for_children: int) -> list:
+    """Start `ptm ARGV`, kill -9 it once it has `wait_for_children` child processes, and return those children
+    still running a few seconds later."""
+    process = subprocess.Popen([sys.executable, "-m", "ptm.cli", *argv], stdout=subprocess.DEVNULL,
+                               stderr=subprocess.DEVNULL)
+    parent = psutil.Process(process.pid)
+    deadline = time.monotonic() + 60
+    children = []
+    while len(children) < wait_for_children and time.monotonic() < deadline and process.poll() is None:
+        time.sleep(0.05)
+        children = parent.children(recursive=True)
+    assert process.poll() is None, "the verb ended before it could be killed"
+    assert len(children) >= wait_for_children, "the verb started no worker pool"
+    time.sleep(1.0)  # the workers are busy
+    children = parent.children(recursive=True)
+    os.kill(process.pid, signal.SIGKILL)
+    process.wait()
+    _, alive = psutil.wait_procs(children, timeout=10)
+    left = [child for child in alive if child.status() != psutil.STATUS_ZOMBIE]
+    for child in left:
+        child.kill()
+    return left
+
+
+@pytest.mark.slow  # worker processes, a server or a sweep: not in the fast loop
+def test_a_verb_killed_mid_pool_leaves_no_worker_running(micro_world, tmp_path):
+    data = tmp_path / "data"
+    shutil.copytree(micro_world["envs"], data / "envs")  # truth to build again, in two worker processes
+    left = _killed_mid_run(["truth", "--params", str(REPO / "params.yaml"), "--profile", "micro", "--data", str(data),
+                            "--workers", "2", "--quiet"], wait_for_children=3)
+    assert left == []

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import hashlib
 import time
+from concurrent.futures import as_completed
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable
@@ -21,7 +22,7 @@ from ptm.config import Params
 from ptm.data.lattice import build_lattice
 from ptm.data.obs_store import INDEX, LATTICE, PROGRESS, chunk_name, chunk_ranges, valid_chunks
 from ptm.io import read_json, read_npz, sha256_file, write_json_atomic, write_npz_atomic
-from ptm.parallel import pool_context
+from ptm.parallel import process_pool
 from ptm.progress import quiet
 from ptm.sim.camera import PanoramaCamera
 from ptm.sim.house import load_house
@@ -152,8 +153,9 @@ def _run(tasks: list[ChunkTask], params: Params, workers: int) -> Iterable[tuple
         for task in tasks:
             yield render_chunk(task)
         return
-    with pool_context(["ptm.data.render"]).Pool(workers, initializer=_worker_setup, initargs=(params,)) as pool:
-        yield from pool.imap_unordered(render_chunk, tasks)
+    with process_pool(workers, ["ptm.data.render"], _worker_setup, (params,)) as pool:
+        for done in as_completed([pool.submit(render_chunk, task) for task in tasks]):
+            yield done.result()
 
 
 def render_houses(params: Params, envs_dir: Path, obs_dir: Path, houses: list[str], workers: int | None = None,

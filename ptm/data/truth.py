@@ -8,7 +8,6 @@ an interrupted run resumes.
 
 from __future__ import annotations
 
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -19,7 +18,7 @@ from ptm.data.ground_truth import GroundTruth, truth_path, truth_source
 from ptm.data.lattice import Lattice, build_lattice
 from ptm.data.obs_store import ObservationStore
 from ptm.io import ArtifactError
-from ptm.parallel import limit_threads, pool_context
+from ptm.parallel import limit_threads, process_pool
 from ptm.progress import quiet
 from ptm.sim.house import load_house
 from ptm.sim.occupancy import OccupancyGrid
@@ -70,8 +69,7 @@ def write_truths(params: Params, data_dir: Path, houses: list[str], workers: int
                 results.append(house_truth(params, data_dir, house))
                 bar.update()
         else:
-            with ProcessPoolExecutor(min(workers, len(houses)), mp_context=pool_context(["ptm.data.truth"]),
-                                     initializer=_start_worker) as pool:
+            with process_pool(min(workers, len(houses)), ["ptm.data.truth"], _start_worker) as pool:
                 for result in pool.map(house_truth, [params] * len(houses), [data_dir] * len(houses), houses):
                     results.append(result)
                     bar.update()

@@ -36,7 +36,7 @@ from ptm.experiments.paper import Paper
 from ptm.experiments.registry import run_experiment
 from ptm.experiments.spec import ExperimentSpec, resolve_lengths
 from ptm.io import write_bytes_atomic
-from ptm.parallel import limit_threads, threads_per_worker
+from ptm.parallel import lifeline, limit_threads, tether, threads_per_worker
 from ptm.progress import bar
 from ptm.sweeps.samplers import make_pruner, make_sampler
 from ptm.sweeps.spec import SweepSpec
@@ -273,19 +273,27 @@ def work(sweep: SweepSpec, experiment: ExperimentSpec, params: Params, data_dir:
             evaluation.close()
 
 
+def _tethered_work(reader: Any, *args: Any) -> None:
+    """`work(*args)` in a worker process that ends once the sweep's own process is gone (`ptm.parallel.tether`)."""
+    tether(reader)
+    work(*args)
+
+
 def _run_workers(sweep: SweepSpec, experiment: ExperimentSpec, params: Params, data_dir: Path, paper: Paper,
                  storage: str, workers: int, parent_run: str | None, tracking: str | None,
                  tick: Callable[[], None]) -> None:
     """`workers` processes of `work` sharing one lock, `tick` called every few seconds until all exit."""
     context = multiprocessing.get_context("spawn")
     lock, threads = context.Lock(), threads_per_worker(workers)
-    processes = [context.Process(target=work, args=(sweep, experiment, params, data_dir, paper, storage, lock,
-                                                    parent_run, tracking, threads)) for _ in range(workers)]
-    for process in processes:
-        process.start()
-    while alive := [process.sentinel for process in processes if process.is_alive()]:
-        multiprocessing.connection.wait(alive, timeout=2.0)
-        tick()
+    with lifeline(context) as reader:
+        processes = [context.Process(target=_tethered_work, args=(reader, sweep, experiment, params, data_dir, paper,
+                                                                  storage, lock, parent_run, tracking, threads))
+                     for _ in range(workers)]
+        for process in processes:
+            process.start()
+        while alive := [process.sentinel for process in processes if process.is_alive()]:
+            multiprocessing.connection.wait(alive, timeout=2.0)
+            tick()
     tick()
     failed = [process.exitcode for process in processes if process.exitcode]
     if failed:
