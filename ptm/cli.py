@@ -7,6 +7,7 @@ Every verb takes --params FILE, --profile NAME and repeated --set section.key=va
 from __future__ import annotations
 
 import argparse
+import errno
 import json
 import math
 import os
@@ -30,12 +31,12 @@ def _common() -> argparse.ArgumentParser:
     parent.add_argument("--profile", default=None, help="profile name (default: the file's `profile`)")
     parent.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                         help="override one parameter, e.g. --set render.workers=1 (repeatable)")
-    parent.add_argument("--data", default="data", type=Path, help="artifact root (default: ./data)")
+    parent.add_argument("--data", default="data", type=folder_arg, help="artifact root (default: ./data)")
     parent.add_argument("--quiet", action="store_true", help="no progress bars (as PTM_NO_PROGRESS=1 does)")
     parent.add_argument("--no-mlflow", action="store_true", help="do not log this run to MLflow")
     parent.add_argument("--tracking-uri", default=None, type=tracking_uri_arg,
                         help="MLflow tracking URI (default: MLFLOW_TRACKING_URI, else sqlite:///./mlflow.db)")
-    parent.add_argument("--outputs", default=None, type=Path,
+    parent.add_argument("--outputs", default=None, type=folder_arg,
                         help="where metrics/ and results/ go (default: beside --data, in its parent folder: the "
                              "pipeline's ./metrics and ./results for ./data)")
     return parent
@@ -325,6 +326,14 @@ def cmd_diagnose(args: argparse.Namespace, params: Params) -> None:
 HOUSE_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_-]*")  # a file name under <data>/envs: no '/', no '..'
 
 
+def folder_arg(text: str) -> Path:
+    """An argparse type: a folder, present or to be made, but not a file."""
+    path = Path(text)
+    if path.exists() and not path.is_dir():
+        raise argparse.ArgumentTypeError(f"{text}: is a file, expected a folder")
+    return path
+
+
 def house_name_arg(text: str) -> str:
     """An argparse type: a house name (letters, digits, '_' and '-'), so nothing it names leaves the data folder."""
     if not HOUSE_NAME.fullmatch(text):
@@ -447,7 +456,7 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.set_defaults(func=cmd_evaluate)
 
     report = verbs.add_parser("report", parents=[common], help="write the report from MLflow (md + html)")
-    report.add_argument("--out", type=Path, default=Path("reports"), help="folder (default: reports/)")
+    report.add_argument("--out", type=folder_arg, default=Path("reports"), help="folder (default: reports/)")
     report.set_defaults(func=cmd_report)
 
     sweep = verbs.add_parser("sweep", parents=[common], help="an Optuna study of the thresholds (sweeps/*.yaml)")
@@ -495,6 +504,10 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+UNWRITABLE = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EROFS, errno.EACCES, errno.EPERM})  # a
+# write the machine refused (no room, a read-only or foreign folder), not a bug: one line, not a traceback
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the `ptm` console script."""
     args = build_parser().parse_args(argv)
@@ -508,6 +521,12 @@ def main(argv: list[str] | None = None) -> int:
             handler(args, params)
     except (ParamsError, ArtifactError, SpecError, FileNotFoundError, ValueError) as exc:
         print(f"ptm: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        if exc.errno not in UNWRITABLE:
+            raise
+        print(f"ptm: error: cannot write {exc.filename or 'a file'}: {exc.strerror}; what was finished is kept, "
+              "and a rerun resumes once there is room and permission", file=sys.stderr)
         return 2
     finally:
         if saved_uri is None:

@@ -24,7 +24,8 @@ class ArtifactError(ValueError):
 
 @contextmanager
 def atomic_path(path: str | Path) -> Iterator[Path]:
-    """Yield a temp path beside `path`; on success it is renamed onto `path`, on failure removed."""
+    """Yield a temp path beside `path`; on success it is renamed onto `path`, on failure removed (an OSError
+    that names no file, such as a full disk's, is raised again naming `path`)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
@@ -36,14 +37,27 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     try:
         yield tmp_path
         os.replace(tmp_path, path)
+    except OSError as exc:
+        if exc.filename is not None or exc.errno is None:
+            raise
+        raise type(exc)(exc.errno, exc.strerror, str(path)) from exc
     finally:
         tmp_path.unlink(missing_ok=True)
 
 
 def write_bytes_atomic(path: str | Path, data: bytes) -> None:
-    """Write `data` to `path` atomically."""
+    """Write `data` to `path` atomically; a file that already holds exactly `data` is left as it is, so a
+    complete store is never rewritten (and a read-only folder that holds one can still be run on)."""
+    if same_bytes(path, data):
+        return
     with atomic_path(path) as tmp:
         tmp.write_bytes(data)
+
+
+def same_bytes(path: str | Path, data: bytes) -> bool:
+    """Whether `path` is a file holding exactly `data`."""
+    path = Path(path)
+    return path.is_file() and path.stat().st_size == len(data) and path.read_bytes() == data
 
 
 def write_json_atomic(path: str | Path, obj: Any) -> None:

@@ -111,7 +111,8 @@ def _finished_chunks(house_dir: Path, key: str) -> dict[str, str]:
 
 def _prepare_house(params: Params, envs_dir: Path, obs_dir: Path, house: str,
                    node_limit: int | None) -> tuple[list[ChunkTask], dict[str, Any]]:
-    """Write the lattice, read what is already done and list the chunks left to render."""
+    """Read what is already done, list the chunks left to render and write the lattice (a complete store is
+    left as it is)."""
     spec, grid = load_house(envs_dir, house)
     house_dir = obs_dir / house
     key = store_key(params, envs_dir, house, spec) + (f"-first{node_limit}" if node_limit else "")
@@ -122,14 +123,15 @@ def _prepare_house(params: Params, envs_dir: Path, obs_dir: Path, house: str,
     if not state["chunks"]:
         for stale in house_dir.glob("chunk-*.npz"):
             stale.unlink()
-    (house_dir / INDEX).unlink(missing_ok=True)
-    write_npz_atomic(house_dir / LATTICE, {"positions": positions})
-    write_json_atomic(house_dir / PROGRESS, state)
     tasks = [
         ChunkTask(str(envs_dir), str(obs_dir), house, number, start, stop)
         for number, (start, stop) in enumerate(chunk_ranges(len(positions), params.render.chunk_size))
         if chunk_name(number) not in state["chunks"]
     ]
+    if tasks:  # a complete store under this key keeps its index, and its lattice holds these positions
+        (house_dir / INDEX).unlink(missing_ok=True)
+        write_json_atomic(house_dir / PROGRESS, state)
+    write_npz_atomic(house_dir / LATTICE, {"positions": positions})
     return tasks, state
 
 

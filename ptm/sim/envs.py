@@ -78,11 +78,12 @@ def generate_envs(params: Params, envs_dir: Path, progress: bool = True, base_di
         summary.append({"name": name, "split": split, "rooms": len(spec["rooms"]),
                         "furniture": len(spec["furniture"]), **spec["occupancy"]})
     index = {"houses": summary, "splits": names, "params_key": key}
-    write_json_atomic(envs_dir / INDEX, index)
     for mesh in params.world.meshes:
-        add_mesh_house(params, envs_dir, Path(base_dir or Path.cwd()) / mesh.file, mesh.name, mesh.split,
-                       mesh.floor_z, mesh.up)
-    return read_json(envs_dir / INDEX)
+        spec, _ = import_mesh(Path(base_dir or Path.cwd()) / mesh.file, mesh.name, mesh.split, params.world,
+                              envs_dir, mesh.floor_z, mesh.up)
+        index = registered(index, spec)
+    write_json_atomic(envs_dir / INDEX, index)
+    return index
 
 
 def add_mesh_house(params: Params, envs_dir: Path, mesh_file: Path, name: str, split: str,
@@ -92,15 +93,18 @@ def add_mesh_house(params: Params, envs_dir: Path, mesh_file: Path, name: str, s
     envs_dir = Path(envs_dir)
     spec, _ = import_mesh(mesh_file, name, split, params.world, envs_dir, floor_z, up_axis)
     index_path = envs_dir / INDEX
-    index = read_json(index_path) if index_path.is_file() else {"houses": [], "splits": {}}
-    for names in index["splits"].values():
-        if name in names:
-            names.remove(name)
-    for other in ("train", "test", split):
-        index["splits"].setdefault(other, [])
-    index["splits"][split].append(name)
-    index["houses"] = [house for house in index["houses"] if house["name"] != name] + [
-        {"name": name, "split": split, "rooms": 0, "furniture": 0, **spec["occupancy"]}]
-    index["meshes"] = sorted(set(index.get("meshes", [])) | {name})
-    write_json_atomic(index_path, index)
+    write_json_atomic(index_path, registered(read_json(index_path) if index_path.is_file() else
+                                             {"houses": [], "splits": {}}, spec))
     return spec
+
+
+def registered(index: dict[str, Any], spec: dict[str, Any]) -> dict[str, Any]:
+    """The envs index with the imported house `spec` in its split (and in no other), listed among the meshes."""
+    name, split = spec["name"], spec["split"]
+    splits = {other: [house for house in names if house != name] for other, names in index["splits"].items()}
+    for other in ("train", "test", split):
+        splits.setdefault(other, [])
+    splits[split].append(name)
+    houses = [house for house in index["houses"] if house["name"] != name] + [
+        {"name": name, "split": split, "rooms": 0, "furniture": 0, **spec["occupancy"]}]
+    return {**index, "splits": splits, "houses": houses, "meshes": sorted(set(index.get("meshes", [])) | {name})}

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import logging
 import shutil
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -16,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from ptm.config import WorldParams
-from ptm.io import ArtifactError, read_json, sha256_file, write_bytes_atomic, write_json_atomic
+from ptm.io import ArtifactError, read_json, same_bytes, sha256_file, write_bytes_atomic, write_json_atomic
 from ptm.sim.layout import FloorPlan, Rect, door_keepouts, generate_plan, wall_boxes
 from ptm.sim.occupancy import OccupancyGrid, grid_frame, navigable_of, occupancy_from_scene, raycast_free
 from ptm.sim.scene import Scene, write_room_meshes
@@ -210,16 +211,19 @@ def import_mesh(mesh_file: Path, name: str, split: str, params: WorldParams, env
         raise FileNotFoundError(f"{mesh_file}: no such mesh file")
     if mesh_file.suffix.lower() != ".obj":
         raise ValueError(f"{mesh_file}: expected a Wavefront .obj triangle mesh")
-    staging = envs_dir / f".importing-{name}"
-    shutil.rmtree(staging, ignore_errors=True)
-    staging.mkdir(parents=True)
-    try:
-        spec, grid = _ray_cast_mesh(mesh_file, staging, split, params, floor_z, up_axis)
-        spec["name"] = name
-        write_house(staging, spec, grid)
-        _replace_folder(staging, envs_dir / name)
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
+    with tempfile.TemporaryDirectory(prefix="ptm-import-") as scratch:
+        built = Path(scratch) / name
+        built.mkdir()
+        spec, grid = _ray_cast_mesh(mesh_file, built, split, params, floor_z, up_axis)
+        write_house(built, spec, grid)
+        if not _same_files(built, envs_dir / name):  # an unchanged house is left as it is
+            staging = envs_dir / f".importing-{name}"
+            shutil.rmtree(staging, ignore_errors=True)
+            try:
+                shutil.copytree(built, staging)
+                _replace_folder(staging, envs_dir / name)
+            finally:
+                shutil.rmtree(staging, ignore_errors=True)
     if spec["occupancy"]["regions_at_agent_radius"] > 1:
         LOG.warning("%s: free space falls into %d separate regions where the agent fits; house %s keeps the "
                     "largest (%.1f of %.1f m2 free)", mesh_file, spec["occupancy"]["regions_at_agent_radius"],
@@ -229,7 +233,8 @@ def import_mesh(mesh_file: Path, name: str, split: str, params: WorldParams, env
 
 def _ray_cast_mesh(mesh_file: Path, house_dir: Path, split: str, params: WorldParams, floor_z: float | None,
                    up_axis: str) -> tuple[dict[str, Any], OccupancyGrid]:
-    """The spec (named after `house_dir`) and grid of a mesh copied, z up, into `house_dir` with its materials."""
+    """The spec (the house named after `house_dir`) and grid of a mesh copied, z up, into `house_dir` with its
+    materials."""
     import trimesh
 
     write_bytes_atomic(house_dir / "mesh.obj", z_up_obj(mesh_file.read_text(errors="replace"), up_axis).encode())
@@ -260,6 +265,15 @@ def _ray_cast_mesh(mesh_file: Path, house_dir: Path, split: str, params: WorldPa
         raise ValueError(f"{mesh_file}: no floor where the agent (radius {params.agent_radius_m} m) fits{hint}")
     spec["occupancy"] = occupancy_summary(grid, regions)
     return spec, grid
+
+
+def _same_files(folder: Path, other: Path) -> bool:
+    """Whether two folders hold the same files with the same bytes."""
+    def files(root: Path) -> dict[str, Path]:
+        return {str(path.relative_to(root)): path for path in root.rglob("*") if path.is_file()}
+
+    mine, theirs = files(folder), files(other) if other.is_dir() else {}
+    return mine.keys() == theirs.keys() and all(same_bytes(theirs[name], path.read_bytes()) for name, path in mine.items())
 
 
 def _replace_folder(complete: Path, target: Path) -> None:
