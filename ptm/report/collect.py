@@ -13,6 +13,7 @@ from typing import Any
 import pandas as pd
 
 from ptm.tracking.runs import EXPERIMENT, tracking_uri
+from ptm.tracking.store import ensure_store
 
 LOSS_METRICS = ("train_loss_step", "train_loss")
 
@@ -89,7 +90,7 @@ def collect(profile: str, uri: str | None = None) -> Record:
 
     from mlflow.tracking import MlflowClient
 
-    uri = uri or tracking_uri()
+    uri = ensure_store(uri) if uri else tracking_uri()
     os.environ.setdefault("MLFLOW_ENABLE_ARTIFACTS_PROGRESS_BAR", "false")
     client = MlflowClient(tracking_uri=uri)
     experiment = client.get_experiment_by_name(EXPERIMENT)

@@ -19,13 +19,14 @@ import pandas as pd
 
 from ptm.config import Params
 from ptm.experiments.result import Result, setting_label
+from ptm.tracking.store import ensure_store
 
 EXPERIMENT = "ptm"
 
 
 def tracking_uri() -> str:
-    """MLFLOW_TRACKING_URI, or sqlite:///<cwd>/mlflow.db."""
-    return os.environ.get("MLFLOW_TRACKING_URI") or f"sqlite:///{(Path.cwd() / 'mlflow.db').resolve()}"
+    """MLFLOW_TRACKING_URI, or sqlite:///<cwd>/mlflow.db; a sqlite store is created first if missing (`ensure_store`)."""
+    return ensure_store(os.environ.get("MLFLOW_TRACKING_URI") or f"sqlite:///{(Path.cwd() / 'mlflow.db').resolve()}")
 
 
 def git_commit() -> str:
