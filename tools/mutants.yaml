@@ -289,3 +289,21 @@
   replace: "    for _ in range(budget + 1):\n"
   tests: [tests/test_tables.py]
   why: "Table 5's rollouts get one step more than their budget"
+- id: r_labels_shifted
+  file: ptm/learn/modules.py
+  find: 'loss = nn.functional.cross_entropy(logits, batch["label"])'
+  replace: 'loss = nn.functional.cross_entropy(logits, (batch["label"] + 1) % 4)'
+  tests: ["tests/test_learned.py::test_the_trained_l_and_r_beat_chance_on_the_test_houses"]
+  why: "R trained on labels shifted by one candidate"
+- id: checkpoint_weights_not_loaded
+  file: ptm/learn/store.py
+  find: 'module.load_state_dict(stored["state_dict"])'
+  replace: 'module.load_state_dict(module.state_dict())'
+  tests: ["tests/test_learned.py::test_actor_critic_beats_a_random_policy"]
+  why: "a network read back from its checkpoint keeps its random initial weights"
+- id: c_reward_sign
+  file: ptm/learn/control_env.py
+  find: "reward, self._distance = self._distance - distance - training.c_step_cost, distance"
+  replace: "reward, self._distance = distance - self._distance - training.c_step_cost, distance"
+  tests: ["tests/test_learned.py::test_actor_critic_beats_a_random_policy"]
+  why: "actor-critic rewarded for moving away from the target"
