@@ -5,6 +5,7 @@ import pandas as pd
 import pytest
 
 from ptm.data.explore import explore_houses
+from ptm.sim.geodesic import distance_field
 from ptm.sim.geometry import Pose, wrap_angle
 from ptm.sim.house import load_house
 from ptm.sim.scene import Scene
@@ -26,20 +27,30 @@ def test_sequences_have_the_profile_length_and_valid_actions(micro, tables):
     assert exploration["sequence"].nunique() == micro.explore.sequences_per_house
 
 
-def test_true_poses_never_collide_and_odometry_is_noisy_truth(micro, micro_world, tables):
+def test_true_poses_never_collide(micro, micro_world, tables):
     house, exploration, _ = tables
-    spec, grid = load_house(micro_world["envs"], house)
+    spec, _ = load_house(micro_world["envs"], house)
     sequence = exploration[exploration["sequence"] == 0]
     with Scene(spec, micro_world["envs"], micro.world.agent_radius_m, micro.world.agent_height_m) as scene:
         assert not any(scene.collides(x, y) for x, y in zip(sequence["x"], sequence["y"]))
-    poses = [Pose(*row) for row in sequence[["x", "y", "theta"]].to_numpy()]
+
+
+def test_odometry_is_the_true_motion_with_the_papers_noise(micro_world):
+    """Every house's sequences pooled (about 1,200 steps): odometry minus the true pose change has mean 0 and
+    the paper's deviations, 0.03 m on x and y and 3 degrees on the heading."""
     errors = []
-    for before, after, (_, odo) in zip(poses, poses[1:], sequence.iloc[1:].iterrows()):
-        true = after.relative_to(before)
-        errors.append([odo["odo_dx"] - true.x, odo["odo_dy"] - true.y, wrap_angle(odo["odo_dtheta"] - true.theta)])
-    spread = np.std(errors, axis=0)
-    assert spread[:2] == pytest.approx([micro.motion.odometry_sigma_xy_m] * 2, rel=0.25)
-    assert spread[2] == pytest.approx(math.radians(micro.motion.odometry_sigma_theta_deg), rel=0.25)
+    for house in micro_world["houses"] + micro_world["validation"] + micro_world["meshes"]:
+        exploration = pd.read_parquet(micro_world["explore"] / house / "exploration.parquet")
+        for _, sequence in exploration.groupby("sequence"):
+            poses = [Pose(*row) for row in sequence[["x", "y", "theta"]].to_numpy()]
+            odometry = sequence[["odo_dx", "odo_dy", "odo_dtheta"]].to_numpy()[1:]
+            for before, after, (dx, dy, dtheta) in zip(poses, poses[1:], odometry):
+                true = after.relative_to(before)
+                errors.append([dx - true.x, dy - true.y, wrap_angle(dtheta - true.theta)])
+    errors = np.array(errors)
+    assert len(errors) >= 1000
+    assert errors.std(axis=0) == pytest.approx([0.03, 0.03, math.radians(3.0)], rel=0.08)
+    assert np.abs(errors[:, :2].mean(axis=0)).max() < 0.004 and abs(errors[:, 2].mean()) < math.radians(0.4)
 
 
 def test_exploration_covers_most_of_the_house(micro, micro_world, tables):
@@ -54,11 +65,18 @@ def test_exploration_covers_most_of_the_house(micro, micro_world, tables):
     assert sequence["target"].nunique() >= 3
 
 
-def test_expert_trajectories_reach_distant_goals(micro, tables):
-    _, _, trajectories = tables
-    summary = trajectories.groupby("trajectory").agg(reached=("reached", "first"), geodesic=("geodesic_m", "first"))
-    assert len(summary) == micro.explore.trajectories_per_house
-    assert (summary["geodesic"] >= micro.explore.min_trajectory_distance_m).all()
+def test_expert_trajectories_reach_distant_goals(micro, micro_world, tables):
+    house, _, trajectories = tables
+    _, grid = load_house(micro_world["envs"], house)
+    summary = trajectories.groupby("trajectory").agg(reached=("reached", "first"), x=("x", "first"), y=("y", "first"),
+                                                     goal_x=("goal_x", "first"), goal_y=("goal_y", "first"),
+                                                     rows=("x", "size"))
+    assert len(summary) == micro.explore.trajectories_per_house == 4
+    for _, row in summary.iterrows():  # the goal's geodesic distance measured afresh: at least micro's 2.5 m
+        field = distance_field(grid, tuple(int(v) for v in grid.cell_of(row["goal_x"], row["goal_y"])))
+        start = tuple(int(v) for v in grid.cell_of(row["x"], row["y"]))
+        assert field[start] >= 2.5 - 2 * grid.resolution
+    assert (summary["rows"] <= 150 + 1).all()  # micro's max_trajectory_steps, plus the start row
     assert summary["reached"].mean() >= 0.75
     finals = trajectories.groupby("trajectory").tail(1)
     for _, row in finals[finals["reached"]].iterrows():

@@ -99,6 +99,63 @@ def test_inflation_pushes_paths_off_walls(micro):
     assert inflated[:, 0].mean() > plain[:, 0].mean() + 3
 
 
+def test_the_shipped_inflation_costs_five_at_the_agents_radius_and_one_past_its_reach(micro):
+    """params.yaml: agent radius 0.2 m, inflation 0.3 m of weight 4: cost 1 + 4 (1 - (clearance - 0.2) / 0.3)."""
+    assert (micro.world.agent_radius_m, micro.world.inflation_radius_m, micro.world.inflation_weight) == (0.2, 0.3, 4.0)
+    clearance = np.array([[0.2, 0.35, 0.45, 0.5, 0.9]], np.float32)
+    navigable = np.ones((1, 5), bool)
+    grid = OccupancyGrid((0.0, 0.0), 0.05, navigable, clearance, navigable)
+    assert inflated_costs(grid, micro.world)[0] == pytest.approx([5.0, 3.0, 1 + 4 * (1 - 0.25 / 0.3), 1.0, 1.0],
+                                                                  abs=1e-6)
+
+
+def _l_corridor() -> OccupancyGrid:
+    """A one-cell-wide L of 0.1 m cells: row 1 from column 0 to 28 (y = 0.15), then column 28 up to row 28."""
+    navigable = np.zeros((30, 30), dtype=bool)
+    navigable[1, :29] = True
+    navigable[1:29, 28] = True
+    return _grid(navigable)
+
+
+def test_ground_truth_of_an_l_corridor_goes_round_its_corner():
+    from ptm.data.ground_truth import GroundTruth
+    from ptm.data.lattice import Lattice
+
+    start, corner, end = (0.15, 0.15), (2.85, 0.15), (2.85, 2.85)  # cells (1, 1), (1, 28), (28, 28)
+    truth = GroundTruth.build(_l_corridor(), Lattice(0.1, np.array([start, corner, end])))
+    # 27 cells along the row, 27 up the column; the 8-connected path cuts the corner cell by one diagonal
+    round_the_corner = 26 * 0.1 + math.sqrt(2) * 0.1 + 26 * 0.1
+    assert truth.table[0, 1] == pytest.approx(2.7, abs=1e-5)
+    assert truth.table[0, 2] == pytest.approx(round_the_corner, abs=1e-5)
+    assert truth.visible[0, 1] and truth.visible[1, 2] and not truth.visible[0, 2]
+    g, e = truth.travel_distances(np.array([start]), np.array([end]))
+    assert (g[0], e[0]) == pytest.approx((round_the_corner, math.hypot(2.7, 2.7)), abs=1e-5)
+    g, e = truth.travel_distances(np.array([start]), np.array([corner]))
+    assert (g[0], e[0]) == pytest.approx((2.7, 2.7), abs=1e-5)
+    assert list(truth.line_of_sight(np.array([start, start]), np.array([corner, end]))) == [True, False]
+
+
+def test_in_sight_a_controller_covers_the_straight_line_not_the_grids_path():
+    from ptm.data.ground_truth import GroundTruth
+    from ptm.data.lattice import Lattice
+
+    a, b = (0.15, 0.15), (0.45, 1.15)  # 3 cells across and 10 up: 3 diagonal and 7 straight cell steps
+    truth = GroundTruth.build(_grid(np.ones((20, 20), dtype=bool)), Lattice(0.1, np.array([a, b])))
+    assert truth.table[0, 1] == pytest.approx(0.3 * math.sqrt(2) + 0.7, abs=1e-5) and truth.visible[0, 1]
+    g, e = truth.travel_distances(np.array([a]), np.array([b]))
+    assert (g[0], e[0]) == pytest.approx((math.hypot(0.3, 1.0), math.hypot(0.3, 1.0)), abs=1e-6)
+
+
+def test_lattice_points_sit_half_a_spacing_in_from_the_origin_on_navigable_floor():
+    from ptm.data.lattice import build_lattice
+
+    navigable = np.ones((20, 40), dtype=bool)  # 2 m x 1 m of 0.05 m cells
+    navigable[:, 20:30] = False  # x in 1.0 .. 1.5 m blocked
+    lattice = build_lattice(OccupancyGrid((0.0, 0.0), 0.05, navigable, clearance_of(navigable, 0.05), navigable), 0.5)
+    expected = sorted((x, y) for x in (0.25, 0.75, 1.75) for y in (0.25, 0.75))
+    assert sorted(map(tuple, lattice.positions.round(9).tolist())) == expected
+
+
 def test_nearest_navigable_snaps_onto_free_cells():
     navigable = np.zeros((10, 10), dtype=bool)
     navigable[7, 7] = True

@@ -13,7 +13,25 @@ def _never(x, y):
     return False
 
 
-def test_actuation_and_odometry_noise_match_params(micro):
+# section 3 and params.yaml: forward 0.25 m, turns of 15 degrees, actuation and odometry noise N(0, 0.03 m) on x and
+# y and N(0, 3 degrees) on the heading ("variance 0.03 m / 3 degree", read as standard deviations)
+FORWARD_M, TURN_RAD, SIGMA_XY_M, SIGMA_THETA_RAD = 0.25, math.radians(15.0), 0.03, math.radians(3.0)
+
+
+def _gaussian_shape(samples: np.ndarray, sigma: float) -> None:
+    """About 68.3 % of zero-mean Gaussian samples lie within one sigma and 95.4 % within two (+-2.5 points at 4000)."""
+    within = [float(np.mean(np.abs(samples) <= k * sigma)) for k in (1, 2)]
+    assert within == pytest.approx([0.683, 0.954], abs=0.025)
+
+
+def test_the_shipped_motion_is_the_papers(micro):
+    motion = micro.motion
+    assert (motion.forward_m, motion.turn_deg) == (FORWARD_M, 15.0)
+    assert (motion.actuation_sigma_xy_m, motion.actuation_sigma_theta_deg) == (SIGMA_XY_M, 3.0)
+    assert (motion.odometry_sigma_xy_m, motion.odometry_sigma_theta_deg) == (SIGMA_XY_M, 3.0)
+
+
+def test_actuation_and_odometry_noise_are_gaussian_of_the_papers_deviation(micro):
     model = MotionModel(micro.motion, np.random.default_rng(1))
     start = Pose(0.0, 0.0, 0.0)
     moved, errors = [], []
@@ -24,28 +42,38 @@ def test_actuation_and_odometry_noise_match_params(micro):
         errors.append([result.odometry.x - true.x, result.odometry.y - true.y,
                        wrap_angle(result.odometry.theta - true.theta)])
     moved, errors = np.array(moved), np.array(errors)
-    sigma = np.array([micro.motion.actuation_sigma_xy_m] * 2 + [math.radians(micro.motion.actuation_sigma_theta_deg)])
-    assert moved.mean(axis=0) == pytest.approx([micro.motion.forward_m, 0.0, 0.0], abs=3 * sigma.max() / 60)
+    sigma = np.array([SIGMA_XY_M, SIGMA_XY_M, SIGMA_THETA_RAD])
+    assert moved.mean(axis=0) == pytest.approx([FORWARD_M, 0.0, 0.0], abs=3 * sigma.max() / 60)
     assert moved.std(axis=0) == pytest.approx(sigma, rel=0.06)
-    odo_sigma = np.array([micro.motion.odometry_sigma_xy_m] * 2 + [math.radians(micro.motion.odometry_sigma_theta_deg)])
-    assert errors.std(axis=0) == pytest.approx(odo_sigma, rel=0.06)
+    assert errors.std(axis=0) == pytest.approx(sigma, rel=0.06)
     assert np.abs(errors.mean(axis=0)).max() < 0.005
+    for column in range(3):
+        _gaussian_shape(moved[:, column] - [FORWARD_M, 0.0, 0.0][column], sigma[column])
+        _gaussian_shape(errors[:, column], sigma[column])
 
 
-def test_turns_rotate_by_fifteen_degrees_on_average(micro):
+@pytest.mark.parametrize("action, sign", [(Action.LEFT, 1.0), (Action.RIGHT, -1.0)])
+def test_turns_rotate_by_fifteen_degrees_either_way_with_three_degrees_of_noise(micro, action, sign):
     model = MotionModel(micro.motion, np.random.default_rng(2))
-    turns = [model.step(Pose(0, 0, 0), Action.LEFT, _never).pose.theta for _ in range(2000)]
-    assert np.mean(turns) == pytest.approx(math.radians(15), abs=math.radians(0.3))
-    right = [model.step(Pose(0, 0, 0), Action.RIGHT, _never).pose for _ in range(50)]
-    assert all(math.hypot(pose.x, pose.y) < 0.2 for pose in right)
+    poses = [model.step(Pose(0, 0, 0), action, _never).pose for _ in range(4000)]
+    turns = np.array([pose.theta for pose in poses])
+    assert turns.mean() == pytest.approx(sign * TURN_RAD, abs=math.radians(0.3))
+    assert turns.std() == pytest.approx(SIGMA_THETA_RAD, rel=0.06)
+    shifts = np.array([[pose.x, pose.y] for pose in poses])
+    assert shifts.std(axis=0) == pytest.approx([SIGMA_XY_M, SIGMA_XY_M], rel=0.06)  # a turn moves by its noise only
+    assert np.abs(shifts.mean(axis=0)).max() < 0.003
 
 
 def test_noise_free_motion_is_exact(micro):
     quiet = micro.motion.model_copy(update={"actuation_sigma_xy_m": 0.0, "actuation_sigma_theta_deg": 0.0,
                                             "odometry_sigma_xy_m": 0.0, "odometry_sigma_theta_deg": 0.0})
-    result = MotionModel(quiet, np.random.default_rng(0)).step(Pose(1, 1, math.pi / 2), Action.FORWARD, _never)
+    model = MotionModel(quiet, np.random.default_rng(0))
+    result = model.step(Pose(1, 1, math.pi / 2), Action.FORWARD, _never)
     assert (result.pose.x, result.pose.y) == pytest.approx((1.0, 1.25))
     assert (result.odometry.x, result.odometry.y, result.odometry.theta) == pytest.approx((0.25, 0.0, 0.0))
+    for action, turn in ((Action.LEFT, TURN_RAD), (Action.RIGHT, -TURN_RAD)):
+        turned = model.step(Pose(1, 1, 0.0), action, _never)
+        assert (turned.pose.x, turned.pose.y, turned.pose.theta) == pytest.approx((1.0, 1.0, turn))
 
 
 def _west_wall(micro, spec: dict, scene: Scene) -> tuple[float, float, float]:

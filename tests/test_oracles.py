@@ -29,6 +29,9 @@ def test_fit_recovers_a_known_curve_from_binary_outcomes():
 def test_calibration_follows_the_controllers_measured_success(micro, micro_world):
     stored = json.loads((micro_world["root"] / "calibration" / "oracle_l.json").read_text())
     assert stored["pairs"] == micro.oracle.calibration_pairs_per_house * micro.world.train_houses
+    assert (stored["budget_steps"], stored["success_radius_m"]) == (30, 0.5)  # (paper) Table 5's protocol
+    for key in ("success_with_hint", "success_without_hint"):  # a target within 0.5 m is reached before any step
+        assert stored[key][0]["bin"] == "[0.0, 0.5)" and stored[key][0]["success"] == 1.0
     for key in ("success_with_hint", "success_without_hint"):
         for row in stored[key]:
             if row["pairs"] >= 15:  # the fit follows the measured rate where there is data

@@ -2,6 +2,7 @@
 from a real MLflow store (rendered in headless Chromium where it is installed; CI installs it)."""
 
 import base64
+import math
 import os
 import re
 import shutil
@@ -37,7 +38,8 @@ def test_bootstrap_resamples_within_houses():
     assert np.allclose(means, 50.0)  # each house keeps its 10 units: no resample can tilt towards one house
     blocks = units_frame([{"method": "m", "setting": 1.0, "house": "a", "unit": "0", "value": 30.0, "n": 1000}])
     low, high = cell_intervals(blocks).loc[0, ["ci_low", "ci_high"]]
-    assert 25 < low < 30 < high < 35  # a block of 1000 binary outcomes at 30 %: binomial width
+    half = 1.96 * math.sqrt(0.3 * 0.7 / 1000) * 100  # a block of 1000 binary outcomes at 30 %: 2.84 points
+    assert (low, high) == pytest.approx((30 - half, 30 + half), abs=0.4)
 
 
 def test_claims_are_decided_from_the_intervals():
