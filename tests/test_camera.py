@@ -57,6 +57,23 @@ def test_views_and_narrow_view_shapes_and_directions(micro):
     assert narrow[:, centre - 2 : centre + 2, 1].mean() > 100 and narrow[:, :, 0].max() == 0
 
 
+def test_views_are_120_degrees_wide_clockwise_from_the_front(micro):
+    """A red stripe over the panorama's first 10 of 84 columns (the back, 180 to 222.9 degrees clockwise of the
+    heading): view 2 (120..240 degrees) shows all 42.9 degrees of it in its right half, 42.9 / 120 x 32 = 11.43
+    of its 32 columns from its centre on; view 3 (210..330) the 12.9 degrees past 210 at its left edge, 3.43
+    columns; views 0 and 1 nothing."""
+    assert (micro.camera.view_fov_deg, micro.camera.network_views, micro.camera.pano_width) == (120.0, 4, 84)
+    height, width, size = micro.camera.pano_height, micro.camera.pano_width, micro.camera.view_size
+    pano = np.zeros((height, width, 3), np.uint8)
+    pano[:, :10, 0] = 255
+    red = ViewCutter(micro.camera).views(pano)[..., 0].mean(axis=1) / 255  # (view, column) red share
+    stripe_deg = 10 / width * 360
+    assert red[2].sum() == pytest.approx(stripe_deg / 120 * size, abs=0.05)
+    assert red[3].sum() == pytest.approx((stripe_deg - 30) / 120 * size, abs=0.05)
+    assert red[0].sum() == 0 and red[1].sum() == 0
+    assert red[2, : size // 2 - 1].sum() == 0 and red[3, size // 2 :].sum() == 0
+
+
 def test_panorama_has_the_profile_shape_and_is_not_blank(micro, scene_and_spot):
     scene, x, y = scene_and_spot
     pano = PanoramaCamera(micro.camera).panorama(scene, x, y, 0.3)

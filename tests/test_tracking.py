@@ -9,6 +9,7 @@ import time
 import urllib.request
 from pathlib import Path
 
+import pandas as pd
 import pytest
 
 from ptm.cli import main
@@ -58,7 +59,7 @@ def test_an_evaluation_logs_to_a_real_server_and_reads_back_over_rest(mlflow_ser
     monkeypatch.chdir(tmp_path)
     assert main(["evaluate", "table5", "--params", str(REPO / "params.yaml"), "--profile", "micro", "--data",
                  str(micro_world["root"]), "--set", "components=oracle", "--tracking-uri", mlflow_server,
-                 "--quiet"]) == 0
+                 "--outputs", str(tmp_path), "--quiet"]) == 0
     assert "MLFLOW_TRACKING_URI" not in os.environ or os.environ["MLFLOW_TRACKING_URI"] != mlflow_server
     with urllib.request.urlopen(f"{mlflow_server}/api/2.0/mlflow/experiments/get-by-name?experiment_name=ptm",
                                 timeout=30) as answer:
@@ -68,7 +69,10 @@ def test_an_evaluation_logs_to_a_real_server_and_reads_back_over_rest(mlflow_ser
     tags = {tag["key"]: tag["value"] for tag in runs[0]["data"]["tags"]}
     assert tags["stage"] == "evaluate@table5" and tags["profile"] == "micro" and tags["components"] == "oracle C, L, R"
     metrics = {metric["key"]: metric["value"] for metric in runs[0]["data"]["metrics"]}
-    assert 0 <= metrics["table5.c.success_pct.distance_m_0.5"] <= 100
+    written = pd.read_csv(tmp_path / "results" / "table5.csv")  # the table the same run wrote beside its data
+    for distance in (0.5, 1.0):
+        row = written[(written["method"] == "c") & (written["distance_m"] == distance)].iloc[0]
+        assert metrics[f"table5.c.success_pct.distance_m_{distance:g}"] == pytest.approx(row["success_pct"])
     params = {param["key"]: param["value"] for param in runs[0]["data"]["params"]}
     assert params["nav.success_radius_m"] == "0.5"
     run_id = runs[0]["info"]["run_id"]

@@ -39,6 +39,34 @@ def test_houses_have_rooms_doors_furniture_and_meet_the_area(micro, micro_world)
         assert spec["furniture"], "furniture from pybullet_data is placed"
 
 
+def test_generated_houses_keep_the_params_sizes(micro, micro_world):
+    """micro's 2 to 3 rooms, rooms at least 2.4 m a side, 1.3 m corridors, 1 m doors through 0.1 m walls (each
+    room holds its half, 0.05 m), at most 1 piece of furniture and 1 of clutter per room."""
+    assert (micro.world.min_rooms, micro.world.max_rooms, micro.world.room_min_side_m) == (2, 3, 2.4)
+    for house in micro_world["houses"] + micro_world["validation"]:
+        spec, grid = load_house(micro_world["envs"], house)
+        assert 2 <= len(spec["rooms"]) <= 3
+        for room in spec["rooms"]:
+            x0, y0, x1, y1 = room["rect"]
+            if room["kind"] == "room":
+                assert min(x1 - x0, y1 - y0) >= 2.4 - 1e-9
+            else:
+                assert min(x1 - x0, y1 - y0) == pytest.approx(1.3)
+            for wx0, wy0, wx1, wy1 in room["walls"]:
+                assert min(wx1 - wx0, wy1 - wy0) == pytest.approx(0.05)
+        assert len(spec["furniture"]) <= 2 * sum(room["kind"] == "room" for room in spec["rooms"])
+        for door in spec["doors"]:
+            assert door["width"] == 1.0
+            along = np.array([door["centre"], door["centre"] + 0.65, door["centre"] - 0.65])  # the gap, then the wall
+            across = np.full(3, door["position"])
+            x, y = (across, along) if door["axis"] == "x" else (along, across)
+            row, col = grid.cell_of(x, y)
+            inside = (row >= 0) & (row < grid.shape[0]) & (col >= 0) & (col < grid.shape[1])
+            free = np.where(inside, grid.free[np.clip(row, 0, grid.shape[0] - 1), np.clip(col, 0, grid.shape[1] - 1)],
+                            False)
+            assert list(free) == [True, False, False], (house, door)
+
+
 def test_tiny_layouts_have_corridors_and_loops(tmp_path):
     from ptm.config import load_params
     from tests.conftest import REPO
