@@ -14,6 +14,16 @@ from ptm.models.oracles import LCurve
 from ptm.sim.geometry import Pose
 
 
+def test_the_l_curve_by_hand():
+    """p / (1 + exp((g - reach) / width)) x exp(-(g - e) / detour), with p 1, reach 3, width 0.5, detour 1."""
+    curve = LCurve(1.0, 3.0, 0.5, 1.0)
+    assert curve(3.0, 3.0) == pytest.approx(0.5)
+    assert curve(4.0, 4.0) == pytest.approx(1 / (1 + math.e**2))  # 0.1192
+    assert curve(3.5, 3.0) == pytest.approx(1 / (1 + math.e) * math.exp(-0.5))  # a 0.5 m detour: 0.1631
+    assert curve.radius(0.5) == pytest.approx(3.0) and curve.radius(0.9) == pytest.approx(3.0 - 0.5 * math.log(9))
+    assert LCurve(0.8, 3.0, 0.5, 1.0).radius(0.9) == 0.0  # never that sure
+
+
 def test_fit_recovers_a_known_curve_from_binary_outcomes():
     truth = LCurve(1.0, 3.0, 0.4, 0.8)
     rng = np.random.default_rng(0)
