@@ -111,6 +111,8 @@ stages:
       - data/explore
       - data/truth
       - ptm/data/ground_truth.py
+      - ptm/data/track.py
+      - ptm/experiments/calibration.py
       - ptm/models/calibration.py
       - ptm/models/oracles.py
       - ptm/sim/motion.py
@@ -220,6 +222,7 @@ stages:
       - ptm/learn
       - ptm/models/networks.py
       - ptm/models/oracles.py  # the teacher C imitates
+      - ptm/data/track.py  # its tasks' start and target frames
       - ptm/data/expert.py
       - ptm/sim/geodesic.py
       - ptm/sim/motion.py
@@ -275,6 +278,7 @@ stages:
       - ptm/learn
       - ptm/models/networks.py
       - ptm/models/oracles.py  # the teacher C imitates
+      - ptm/data/track.py  # its tasks' start and target frames
       - ptm/data/expert.py
       - ptm/sim/geodesic.py
       - ptm/sim/motion.py
@@ -330,6 +334,7 @@ stages:
       - data/calibration
       - data/models/c
       - ptm/learn
+      - ptm/data/track.py  # the pairs C is rolled out on
       - ptm/models/calibration.py
       - ptm/models/networks.py
       - ptm/models/learned.py  # the test-house quality in its metrics

@@ -139,7 +139,7 @@ def cmd_truth(args: argparse.Namespace, params: Params) -> None:
 def cmd_calibrate(args: argparse.Namespace, params: Params) -> None:
     """Measure the local oracle C on the training houses and fit oracle L's curve to its success."""
     from ptm.io import atomic_path, write_png_atomic
-    from ptm.models.calibration import calibrate, success_by_distance_figure
+    from ptm.experiments.calibration import calibrate, success_by_distance_figure
 
     result = calibrate(params, args.data)
     summary = result["summary"]

@@ -94,7 +94,7 @@ def test_table5_counts_arrival_within_the_radius_inside_the_step_budget(micro_wo
     from tests.conftest import REPO
     from ptm.config import load_params
     from ptm.experiments.context import HouseContext
-    from ptm.models.calibration import rollout
+    from ptm.experiments.calibration import rollout
     from ptm.sim.geometry import Pose
 
     # noise-free motion: every forward step is exactly 0.25 m, so a target 0.99 m straight ahead is 0.49 m away

@@ -284,7 +284,7 @@
   tests: [tests/test_report.py, "-k", "bootstrap or claims or growth or independent"]
   why: "the growth claim decided by its mean"
 - id: table5_budget_off_by_one
-  file: ptm/models/calibration.py
+  file: ptm/experiments/calibration.py
   find: "    for _ in range(budget):\n"
   replace: "    for _ in range(budget + 1):\n"
   tests: [tests/test_tables.py]

@@ -63,3 +63,18 @@ def distance_pairs(track: Track, count: int, centre: float, tolerance: float, ma
         if len(choices):
             pairs.append((start, lo + int(rng.choice(choices))))
     return pairs
+
+
+def sample_pairs(track: Track, count: int, max_distance: float, max_gap: int,
+                 rng: np.random.Generator) -> list[tuple[int, int]]:
+    """`count` (start, target) step pairs of one sequence, straight distances spread evenly up to `max_distance`."""
+    xy = track.poses[:, :2]
+    pairs = []
+    for _ in range(count):
+        start = int(rng.integers(len(xy)))
+        lo, hi = max(0, start - max_gap), min(len(xy), start + max_gap + 1)
+        candidates = np.array([index for index in range(lo, hi) if index != start])
+        distances = np.hypot(*(xy[candidates] - xy[start]).T)
+        wanted = rng.uniform(0.0, max_distance)
+        pairs.append((start, int(candidates[np.argmin(np.abs(distances - wanted))])))
+    return pairs

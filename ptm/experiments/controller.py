@@ -22,7 +22,7 @@ from ptm.experiments.common import Evaluation
 from ptm.experiments.context import HouseContext
 from ptm.experiments.result import units_frame
 from ptm.experiments.spec import ExperimentSpec
-from ptm.models.calibration import rollout
+from ptm.experiments.calibration import rollout
 from ptm.models.components import PoseHint
 
 def house_rollouts(evaluation: Evaluation, context: HouseContext, spec: ExperimentSpec, per_distance: int) -> list[dict]:

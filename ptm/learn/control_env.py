@@ -25,9 +25,8 @@ import numpy as np
 from ptm.config import Params
 from ptm.data.ground_truth import GroundTruth
 from ptm.data.observations import Observation, load_sequence
-from ptm.data.track import Track
+from ptm.data.track import Track, sample_pairs
 from ptm.learn.embeddings import EmbeddingTable
-from ptm.models.calibration import sample_pairs
 from ptm.models.components import PoseHint
 from ptm.models.networks import POSE_FEATURES
 from ptm.models.oracles import LocalOracleController

@@ -1,7 +1,7 @@
 """Many local-control tasks run side by side with one network: L's labels (section 4.1.2) and Table 5.
 
 Pairs are (start, target) frames of exploration sequences drawn as for the oracle's calibration
-(`ptm.models.calibration.sample_pairs`); the hint is the noisy odometry composed between them. C acts as
+(`ptm.data.track.sample_pairs`); the hint is the noisy odometry composed between them. C acts as
 `training.c_actions` says (drawn from its softmax, seeded per batch of pairs, or the most probable action),
 as it does in navigation, for at most `budget` steps.
 """
@@ -18,11 +18,11 @@ from tqdm import tqdm
 
 from ptm.config import Params
 from ptm.data.ground_truth import GroundTruth
+from ptm.data.track import sample_pairs
 from ptm.learn.actor_critic import split_observation
 from ptm.learn.control_env import ControlHouse, LocalControlEnv
 from ptm.learn.modules import PairModule
 from ptm.learn.embeddings import front_bin
-from ptm.models.calibration import sample_pairs
 from ptm.parallel import torch_threads
 
 BATCH_PAIRS = 128  # pairs stepped side by side, C acting on all of them at once
