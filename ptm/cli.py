@@ -222,7 +222,7 @@ def cmd_sweep(args: argparse.Namespace, params: Params) -> None:
     from ptm.experiments.spec import experiments_dir, find_experiment
     from ptm.sweeps.run import default_storage, run_sweep
     from ptm.sweeps.spec import load_sweep
-    from ptm.tracking.runs import log_sweep
+    from ptm.sweeps.tracking import log_sweep
 
     import yaml
 

@@ -40,6 +40,7 @@ from ptm.parallel import lifeline, limit_threads, tether, threads_per_worker
 from ptm.progress import bar
 from ptm.sweeps.samplers import make_pruner, make_sampler
 from ptm.sweeps.spec import SweepSpec
+from ptm.tracking.runs import run_tags
 
 warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)  # heartbeats, retries, plots
 FINISHED = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED, optuna.trial.TrialState.FAIL)
@@ -239,8 +240,6 @@ class Objective:
         if self.parent_run is None:
             return
         import mlflow
-
-        from ptm.tracking.runs import run_tags
 
         tags = {**run_tags(f"sweep@{self.sweep.name}", self.params, self.params.components),
                 "trial": str(trial.number)}
