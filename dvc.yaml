@@ -159,6 +159,7 @@ stages:
       - data/calibration  # the reach task's labels (networks.encoder_reach_weight)
       - ptm/learn
       - ptm/models/networks.py
+      - ptm/models/inputs.py  # what the networks are fed
       - ptm/models/calibration.py
       - ptm/sim/occupancy.py  # the depth task's labels (networks.encoder_depth_weight)
     params:
@@ -194,6 +195,7 @@ stages:
       - data/models/encoder
       - ptm/learn
       - ptm/models/networks.py
+      - ptm/models/inputs.py  # what the networks are fed
     params:
       - profile
       - seed
@@ -221,6 +223,7 @@ stages:
       - data/embeddings
       - ptm/learn
       - ptm/models/networks.py
+      - ptm/models/inputs.py  # what the networks are fed
       - ptm/models/oracles.py  # the teacher C imitates
       - ptm/data/track.py  # its tasks' start and target frames
       - ptm/data/expert.py
@@ -277,6 +280,7 @@ stages:
       - data/embeddings
       - ptm/learn
       - ptm/models/networks.py
+      - ptm/models/inputs.py  # what the networks are fed
       - ptm/models/oracles.py  # the teacher C imitates
       - ptm/data/track.py  # its tasks' start and target frames
       - ptm/data/expert.py
@@ -337,6 +341,7 @@ stages:
       - ptm/data/track.py  # the pairs C is rolled out on
       - ptm/models/calibration.py
       - ptm/models/networks.py
+      - ptm/models/inputs.py  # what the networks are fed
       - ptm/models/learned.py  # the test-house quality in its metrics
       - ptm/sim/motion.py
     params:
@@ -379,6 +384,7 @@ stages:
       - data/embeddings
       - ptm/learn
       - ptm/models/networks.py
+      - ptm/models/inputs.py  # what the networks are fed
       - ptm/models/learned.py  # the test-house quality in its metrics
     params:
       - profile
@@ -411,6 +417,7 @@ stages:
       - data/embeddings
       - ptm/learn
       - ptm/models/networks.py
+      - ptm/models/inputs.py  # what the networks are fed
     params:
       - profile
       - seed
@@ -442,6 +449,7 @@ stages:
       - data/embeddings
       - ptm/learn
       - ptm/models/networks.py
+      - ptm/models/inputs.py  # what the networks are fed
     params:
       - profile
       - seed

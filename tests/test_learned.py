@@ -21,12 +21,13 @@ from ptm.io import ArtifactError, read_json, read_npz, write_json_atomic, write_
 from ptm.learn.alignment import aligned_rotation, pixel_aligned_rotation
 from ptm.learn.ceiling import outcome_ceiling
 from ptm.learn.control_env import ENV_ID, LocalControlEnv
-from ptm.learn.embeddings import EmbeddingObserver, network_view_indices, to_tensor
+from ptm.learn.embeddings import EmbeddingObserver, to_tensor
 from ptm.learn.modules import PairModule, RotationModule, SamplesDataModule
 from ptm.learn.quality import error_by_distance
 from ptm.learn.parallel_rollouts import RolloutSetting, run_pairs_in_workers
 from ptm.learn.rollouts import draw_pairs, run_pairs
-from ptm.learn.samples import panorama_requests, reach_curve_samples, round_offsets, teacher_path
+from ptm.learn.samples import panorama_requests, reach_curve_samples, teacher_path
+from ptm.models.inputs import network_view_indices, round_offsets
 from ptm.learn.store import embedding_tables, load_weights, model_dir, weights_path
 from ptm.learn.train import _control_houses, _pair_samples, fit, label_reachability, train
 from ptm.experiments.paper import load_paper

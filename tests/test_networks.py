@@ -89,7 +89,7 @@ def test_reachability_is_a_probability_per_pair():
 @pytest.mark.parametrize("matched", [1, 4])
 def test_folded_heads_act_as_the_torch_modules_do(matched):
     from ptm.learn.modules import RotationModule
-    from ptm.learn.samples import round_offsets
+    from ptm.models.inputs import round_offsets
     from ptm.models.learned import LearnedController, LearnedRotation
     from ptm.models.components import PoseHint
 

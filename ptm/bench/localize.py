@@ -11,7 +11,7 @@ import torch
 
 from ptm.config import Params
 from ptm.data.observations import Observation
-from ptm.learn.embeddings import network_view_indices
+from ptm.models.inputs import network_view_indices
 from ptm.learn.modules import PairModule
 from ptm.learn.store import embedding_tables, load_weights, weights_path
 from ptm.sim.house import split_houses

@@ -23,7 +23,7 @@ from torch.utils.data import DataLoader
 
 from ptm.learn.control_env import LocalControlEnv
 from ptm.learn.modules import PairModule, _Indices
-from ptm.models.networks import POSE_FEATURES
+from ptm.models.inputs import POSE_FEATURES
 
 
 def split_observation(observations: torch.Tensor, views: int) -> tuple[torch.Tensor, torch.Tensor]:

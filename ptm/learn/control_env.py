@@ -28,7 +28,7 @@ from ptm.data.observations import Observation, load_sequence
 from ptm.data.track import Track, sample_pairs
 from ptm.learn.embeddings import EmbeddingTable
 from ptm.models.components import PoseHint
-from ptm.models.networks import POSE_FEATURES
+from ptm.models.inputs import POSE_FEATURES, hint_vector
 from ptm.models.oracles import LocalOracleController
 from ptm.nav.world import NavWorld
 from ptm.sim.geometry import Pose
@@ -46,13 +46,6 @@ class ControlHouse:
     table: EmbeddingTable
     tracks: list[Track]  # its exploration sequences
     truth: GroundTruth | None = None  # for the teacher (`LocalControlEnv.teacher_action`)
-
-
-def hint_vector(hint: PoseHint | None) -> np.ndarray:
-    """C's pose input for a hint (zeros without one)."""
-    if hint is None:
-        return np.zeros(POSE_FEATURES, np.float32)
-    return np.array([math.cos(hint.bearing), math.sin(hint.bearing), hint.distance], np.float32)
 
 
 class LocalControlEnv(gym.Env):

@@ -24,6 +24,7 @@ from ptm.data.lattice import Lattice
 from ptm.data.obs_store import ObservationStore
 from ptm.data.observations import Observation
 from ptm.io import ArtifactError, read_npz, write_npz_atomic
+from ptm.models.inputs import network_view_indices
 from ptm.sim.camera import ViewCutter, roll
 from ptm.sim.geometry import Pose
 
@@ -103,11 +104,6 @@ class EmbeddingObserver:
         """The observation at `pose`."""
         panorama = self.store.observe(pose.x, pose.y, pose.theta) if self.store is not None else None
         return Observation(panorama, pose, self.table.row(pose.x, pose.y, pose.theta))
-
-
-def network_view_indices(bins: int, views: int) -> np.ndarray:
-    """Indices of the network views in an embedding row: view i lies i quarter turns clockwise."""
-    return (-np.arange(views) * (bins // views)) % bins
 
 
 def node_front_views(store: ObservationStore, cutter: ViewCutter, node: int, bins: int) -> np.ndarray:

@@ -15,7 +15,8 @@ from torch.utils.data import DataLoader, Dataset
 
 from ptm.learn.samples import Samples
 from ptm.learn.views import ViewSource
-from ptm.models.networks import POSE_FEATURES, ComparisonHead, ControlHead, PairHead, RotationHead, ViewEncoder
+from ptm.models.inputs import POSE_FEATURES
+from ptm.models.networks import ComparisonHead, ControlHead, PairHead, RotationHead, ViewEncoder
 
 
 R_VIEWS = 5  # an R sample's views: A's four candidates, then B's front view

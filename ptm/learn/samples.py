@@ -19,7 +19,8 @@ import numpy as np
 import pandas as pd
 
 from ptm.data.ground_truth import GroundTruth
-from ptm.learn.embeddings import front_bin, network_view_indices, view_bins
+from ptm.learn.embeddings import front_bin, view_bins
+from ptm.models.inputs import network_view_indices, round_offsets, round_spacing
 
 
 @dataclass
@@ -54,23 +55,6 @@ def pair_requests(house: int | np.ndarray, first: np.ndarray, front_first: np.nd
     ends = np.repeat(nodes[:, :, None], views, axis=2)
     houses = np.broadcast_to(np.asarray(house).reshape(-1, 1, 1), ends.shape)
     return np.stack([houses, ends, directions], axis=3).reshape(len(nodes), 2 * views, 3).astype(np.int64)
-
-
-def round_spacing(round_index: int, bins: int) -> int:
-    """Bins between the candidates of a narrowing round: a quarter turn, then a quarter of the last spacing."""
-    return bins // 4 ** (round_index + 1)
-
-
-def round_offsets(round_index: int, bins: int) -> np.ndarray:
-    """Candidate rotations (bins) of one narrowing round, relative to the previous round's choice.
-
-    Each candidate stands for the half-open interval [c - s/2, c + s/2) of its spacing s, and the four
-    candidates of the next round tile the chosen interval exactly, so every rotation is reachable.
-    """
-    spacing = round_spacing(round_index, bins)
-    if round_index == 0:
-        return np.arange(4) * spacing
-    return -2 * spacing + np.arange(4) * spacing + spacing // 2
 
 
 def correct_choice(rotation: int, centre: int, round_index: int, bins: int) -> int:

@@ -9,17 +9,14 @@ direction (R's candidate rotations).
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from typing import Any, Protocol, Sequence
 
 import numpy as np
 import torch
 
 from ptm.data.observations import Observation
-from ptm.learn.control_env import hint_vector
-from ptm.learn.embeddings import network_view_indices
-from ptm.learn.modules import PairModule, RotationModule
-from ptm.learn.samples import round_offsets
 from ptm.models.components import PoseHint
+from ptm.models.inputs import hint_vector, network_view_indices, round_offsets
 from ptm.models.networks import FoldedHead
 from ptm.sim.geometry import Pose, wrap_angle
 from ptm.sim.motion import Action
@@ -32,12 +29,23 @@ def _embedding(observation: Observation) -> np.ndarray:
     return observation.embedding
 
 
+class TrainedNetwork(Protocol):
+    """A trained network as its checkpoint gives it back (`ptm.learn.store.load_weights`): its hyperparameters
+    and its head (`ptm.models.networks`); the wrappers below run the head alone, on cached embeddings."""
+
+    hparams: Any
+    head: Any
+
+    def eval(self) -> "TrainedNetwork":
+        """The network in inference mode (batch norm on its running statistics)."""
+
+
 def unit_rows(vectors: np.ndarray) -> np.ndarray:
     """Each row of a 2-D array scaled to unit length (a zero row stays zero)."""
     return vectors / np.maximum(np.linalg.norm(vectors, axis=1, keepdims=True), 1e-12)
 
 
-def view_indices(module: PairModule, bins: int) -> np.ndarray:
+def view_indices(module: TrainedNetwork, bins: int) -> np.ndarray:
     """Which entries of an embedding row the pair network takes (4 network views, or the front view)."""
     views = module.hparams.views
     return network_view_indices(bins, views) if views > 1 else np.zeros(1, dtype=np.int64)
@@ -56,7 +64,7 @@ class LearnedReachability:
     same scores without a second pass.
     """
 
-    def __init__(self, module: PairModule) -> None:
+    def __init__(self, module: TrainedNetwork) -> None:
         self.module = module.eval()
         self.head = FoldedHead(module.head.first, module.head.rest)
         self.compares = bool(module.hparams.compare)
@@ -127,7 +135,7 @@ class LearnedRotation:
     the m softmaxes): our departure, read from the paper's "4-way cross matching ... more reliable".
     """
 
-    def __init__(self, module: RotationModule) -> None:
+    def __init__(self, module: TrainedNetwork) -> None:
         self.module = module.eval()
         self.bins, self.rounds = module.hparams.bins, module.hparams.rounds
         matched = module.hparams.matched_views
@@ -165,7 +173,7 @@ class LearnedController:
     they do not depend on which episodes ran before it in the same process.
     """
 
-    def __init__(self, module: PairModule, sampled: bool = False, seed: int = 0) -> None:
+    def __init__(self, module: TrainedNetwork, sampled: bool = False, seed: int = 0) -> None:
         self.module = module.eval()
         self.head = FoldedHead(module.head.first, module.head.rest)
         self.uses_hint = module.hparams.network == "c"

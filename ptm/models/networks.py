@@ -18,9 +18,6 @@ import numpy as np
 import torch
 from torch import nn
 
-POSE_FEATURES = 3  # cos(bearing), sin(bearing), distance (m) of the hint; zeros for C without delta p
-
-
 class ViewEncoder(nn.Module):
     """Five convolutions (stride 2) and a linear layer: (B, 3, S, S) uint8-range images -> (B, embedding)."""
 
