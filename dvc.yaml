@@ -507,6 +507,7 @@ stages:
         - ptm/experiments/${item.evaluator}.py
         - ptm/experiments/common.py
         - ptm/experiments/context.py
+        - ptm/experiments/factory.py
         - ptm/experiments/measures.py
         - ptm/experiments/paper.py
         - ptm/experiments/registry.py

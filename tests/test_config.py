@@ -103,7 +103,7 @@ def test_dvc_stage_params_exist_in_params_file():
 
 
 def test_components_are_named_by_the_roles_a_learned_run_hands_to_the_oracles(micro, micro_learned):
-    from ptm.models.factory import components_label
+    from ptm.experiments.factory import components_label
 
     assert components_label(micro_learned) == "learned C, L, R (frozen encoder)"
     assert components_label(micro_learned, ["r", "c"]) == "learned L (frozen encoder); oracle C, R"

@@ -27,7 +27,7 @@ from ptm.experiments.context import HouseContext
 from ptm.io import read_json, write_json_atomic
 from ptm.models.calibration import CURVE_FILE, curve_fields, fit_curve, params_curve
 from ptm.models.components import Controller, PoseHint
-from ptm.models.factory import OracleComponents
+from ptm.experiments.factory import OracleComponents
 from ptm.models.oracles import LCurve, LocalOracleController
 from ptm.progress import quiet
 from ptm.sim.geometry import Pose

@@ -5,7 +5,7 @@ and the rows come back in house order, the same rows as one process gives.
 
 Maps of the shorter exploration lengths are snapshots of one incremental PTM build (PTM) or builds on
 the sequence's prefix (SPTM), so every length sees the same first steps. Components are the ones
-params select (`components: oracle | learned`, ptm.models.factory); every table records them in `components`.
+params select (`components: oracle | learned`, ptm.experiments.factory); every table records them in `components`.
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ from ptm.io import read_json
 from ptm.memory.graph import TopoMap
 from ptm.memory.ptm_builder import PTMBuilder, raised_shortcut_threshold
 from ptm.memory.sptm_builder import SPTMBuilder
-from ptm.models.factory import LearnedComponents, OracleComponents, components_label, make_components
+from ptm.experiments.factory import LearnedComponents, OracleComponents, components_label, make_components
 from ptm.nav.episodes import EpisodeSpec, sample_episodes
 from ptm.nav.navigators import PTMNavigator, SPTMNavigator
 from ptm.parallel import pool_results, threads_per_worker, worker_updates

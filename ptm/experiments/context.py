@@ -1,6 +1,6 @@
 """Everything an experiment needs about one house: scene, truth, observations and its components.
 
-The components (`ptm.models.factory`) decide what observations carry: nothing but the truth for
+The components (`ptm.experiments.factory`) decide what observations carry: nothing but the truth for
 oracles, panoramas when pixels are asked for, the cached embeddings for learned networks.
 """
 
@@ -22,7 +22,7 @@ from ptm.experiments.measures import map_measures
 from ptm.memory.graph import TopoMap
 from ptm.models.calibration import load_curve
 from ptm.models.components import Controller, Reachability, Rotation
-from ptm.models.factory import LearnedComponents, OracleComponents, make_components
+from ptm.experiments.factory import LearnedComponents, OracleComponents, make_components
 from ptm.models.oracles import LCurve, LocalOracleController, OracleReachability, OracleRotation
 from ptm.nav.world import NavWorld
 from ptm.sim.house import load_house
