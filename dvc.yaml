@@ -508,6 +508,7 @@ stages:
         - ptm/experiments/common.py
         - ptm/experiments/context.py
         - ptm/experiments/factory.py
+        - ptm/experiments/tracking.py
         - ptm/experiments/measures.py
         - ptm/experiments/paper.py
         - ptm/experiments/registry.py

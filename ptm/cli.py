@@ -173,7 +173,7 @@ def cmd_show(args: argparse.Namespace, params: Params) -> None:
     house = args.house or (all_houses(args.data)[-1] if args.what == "map" else all_houses(args.data)[0])
     out = args.out or Path("outputs") / f"{args.what}-{house}.png"
     if args.what == "map":
-        from ptm.viz.map_view import show_map
+        from ptm.experiments.maps import show_map
 
         written = show_map(params, args.data, house, out, args.sequence, args.length)
     elif args.what == "env":
@@ -203,7 +203,7 @@ def cmd_evaluate(args: argparse.Namespace, params: Params) -> None:
     for name, figure in result.figures.items():
         write_png_atomic(figure, outputs_dir(args, "results") / name)
     if not args.no_mlflow:
-        from ptm.tracking.runs import log_result
+        from ptm.experiments.tracking import log_result
 
         log_result(result, params)
     print(result.table.to_json(orient="records", indent=1) if args.json else result.table.to_string(index=False))

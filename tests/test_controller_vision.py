@@ -14,7 +14,7 @@ from ptm.learn.actor_critic import ActorCriticModule
 from ptm.learn.control_env import LocalControlEnv
 from ptm.learn.modules import PairModule
 from ptm.learn.store import load_weights, weights_path
-from ptm.learn.train import _control_houses
+from ptm.learn.train import control_houses
 from ptm.learn.vision_probe import DISTANCES_M, probe_pairs, run_probe, vision_diagnosis
 from ptm.models.networks import ControlHead
 from ptm.nav.navigators import PTMNavigator
@@ -79,7 +79,7 @@ class _ConstantValue(torch.nn.Module):
 
 def test_a_time_out_bootstraps_from_the_value_where_the_task_stopped(micro_trained):
     params = load_params(REPO / "params.yaml", "micro", ["training.c_budget_steps=1", "nav.success_radius_m=0.01"])
-    _, houses = _control_houses(params, micro_trained["root"], "train")
+    _, houses = control_houses(params, micro_trained["root"], "train")
     policy = _ConstantValue(load_weights(weights_path(micro_trained["root"], "c"), "c", PairModule), 2.0)
     envs = [LocalControlEnv(params, houses, True, seed=index) for index in range(4)]
     module = ActorCriticModule(policy, envs, 1, 3, gamma=0.5, entropy=0.0, learning_rate=1e-3)
@@ -121,7 +121,7 @@ class _ScriptedLocalization:
 
 def test_the_probes_replace_the_input_they_name(micro_learned, micro_trained):
     root = micro_trained["root"]
-    names, houses = _control_houses(micro_learned, root, "test")
+    names, houses = control_houses(micro_learned, root, "test")
     pairs = probe_pairs(micro_learned, houses, names, 4)
     assert {pair.distance_m for pair in pairs} <= set(DISTANCES_M) and len(pairs) > 4
     seen: dict[str, list[np.ndarray]] = {}
@@ -162,7 +162,7 @@ def test_c_acts_on_the_control_head_as_its_torch_module_does(micro_learned, micr
     root = micro_trained["root"]
     module = load_weights(weights_path(root, "c"), "c", PairModule).eval()
     assert module.hparams.control and module.hparams.views == micro_learned.networks.c_directions
-    names, houses = _control_houses(micro_learned, root, "test")
+    names, houses = control_houses(micro_learned, root, "test")
     controller = LearnedController(module)
     table, track = houses[0].table, houses[0].tracks[0]
     env = LocalControlEnv(micro_learned, houses, True, seed=0)
@@ -183,7 +183,7 @@ def test_imitation_keeps_each_round_so_a_resumed_run_reads_it_back(micro_learned
     from ptm.learn.views import CachedViews
 
     root = micro_trained["root"]
-    _, houses = _control_houses(micro_learned, root, "train", with_truths=True)
+    _, houses = control_houses(micro_learned, root, "train", with_truths=True)
     policy = load_weights(weights_path(root, "c"), "c", PairModule)
     envs = [LocalControlEnv(micro_learned, houses, True, seed=seed) for seed in range(4)]
     source = CachedViews([house.table for house in houses])
@@ -202,7 +202,7 @@ def test_dagger_round_r_lets_the_teacher_drive_with_probability_mix_to_the_r(mic
     from ptm.learn.views import CachedViews
 
     root = micro_trained["root"]
-    _, houses = _control_houses(micro_learned, root, "train", with_truths=True)
+    _, houses = control_houses(micro_learned, root, "train", with_truths=True)
     policy = load_weights(weights_path(root, "c"), "c", PairModule)
     source = CachedViews([house.table for house in houses])
 

@@ -29,7 +29,7 @@ from ptm.learn.rollouts import draw_pairs, run_pairs
 from ptm.learn.samples import panorama_requests, reach_curve_samples, teacher_path
 from ptm.models.inputs import network_view_indices, round_offsets
 from ptm.learn.store import embedding_tables, load_weights, model_dir, weights_path
-from ptm.learn.train import _control_houses, _pair_samples, fit, label_reachability, train
+from ptm.learn.train import control_houses, pair_samples, fit, label_reachability, train
 from ptm.experiments.paper import load_paper
 from ptm.experiments.registry import evaluate
 from ptm.experiments.spec import load_experiment
@@ -153,10 +153,10 @@ def test_each_network_has_its_shapes_and_a_falling_loss(micro_learned, micro_tra
     houses = split_houses(root, "train")
     source = CachedViews([embedding_tables(micro_learned, root, houses)[name] for name in houses])
     if network == "r":
-        from ptm.learn.train import _rotation_set
+        from ptm.learn.train import rotation_set
 
         assert trained.hparams.matched_views == micro_learned.networks.r_matched_views == 4  # estimates as params say
-        _, samples = _rotation_set(micro_learned, root, "train", 256, "loss-test")
+        _, samples = rotation_set(micro_learned, root, "train", 256, "loss-test")
     else:
         from ptm.learn import samples as sampling
 
@@ -170,11 +170,11 @@ def test_each_network_has_its_shapes_and_a_falling_loss(micro_learned, micro_tra
         elif network == "c":  # the teacher's labels, as imitation collects them
             from ptm.learn.imitation import collect_round
 
-            _, control = _control_houses(micro_learned, root, "train", with_truths=True)
+            _, control = control_houses(micro_learned, root, "train", with_truths=True)
             envs = [LocalControlEnv(micro_learned, control, True, seed=seed) for seed in range(8)]
             samples = collect_round(trained, envs, 256, 1.0, seed=5)
         else:
-            samples = _pair_samples(pd.read_parquet(model_dir(root, "l") / "l_labels.parquet"), 16,
+            samples = pair_samples(pd.read_parquet(model_dir(root, "l") / "l_labels.parquet"), 16,
                                     trained.hparams.views)
     data = SamplesDataModule(samples, source, 64, seed=0)
     batch = next(iter(data.train_dataloader()))
@@ -194,11 +194,11 @@ def test_each_network_has_its_shapes_and_a_falling_loss(micro_learned, micro_tra
 
 def _reach_joined(params, root, count, salt):
     """R's training samples on micro's train houses with the encoder's reach pairs appended, and their views."""
-    from ptm.learn.train import _rotation_set
+    from ptm.learn.train import rotation_set
 
-    houses, samples = _rotation_set(params, root, "train", count, salt)
+    houses, samples = rotation_set(params, root, "train", count, salt)
     source = CachedViews([embedding_tables(params, root, houses)[name] for name in houses])
-    return houses, samples, _rotation_set(params, root, "train", count, salt, reach=True)[1], source
+    return houses, samples, rotation_set(params, root, "train", count, salt, reach=True)[1], source
 
 
 def test_the_encoder_s_reach_task_adds_a_lattice_pair_with_its_curve_label_to_each_r_sample(micro_learned,
@@ -239,11 +239,11 @@ def test_r_with_a_reach_weight_adds_the_comparison_head_s_loss(micro_learned, mi
 
 def test_r_with_a_depth_weight_adds_the_depth_head_s_error_on_r_s_five_views(micro_learned, micro_trained):
     from ptm.learn.samples import view_depths
-    from ptm.learn.train import _rotation_set
+    from ptm.learn.train import rotation_set
 
     root = micro_trained["root"]
     networks = micro_learned.networks
-    houses, both = _rotation_set(micro_learned, root, "train", 128, "depth-loss", reach=True, depth=True)
+    houses, both = rotation_set(micro_learned, root, "train", 128, "depth-loss", reach=True, depth=True)
     truths = load_truths(micro_learned, root, houses)
     bins = networks.encoder_depth_bins
     assert both.extra.shape == (128, 1 + 5 * bins)
@@ -289,7 +289,7 @@ def test_actor_critic_beats_a_random_policy(micro_trained, tmp_path):
     data_dir = _data_with_encoder(root, tmp_path)
     summary = train(params, data_dir, "c")  # actor-critic alone, no imitation
     assert "imitation" not in summary and summary["actor_critic"]["updates"] == 150
-    names, houses = _control_houses(params, root, "train")
+    names, houses = control_houses(params, root, "train")
     truths = load_truths(params, root, names)
     pairs = draw_pairs(params, houses, names, 80, 2.0, salt=99)
     trained = load_weights(weights_path(data_dir, "c"), "c", PairModule)
@@ -331,7 +331,7 @@ def test_the_trained_l_and_r_beat_chance_on_the_test_houses(micro_trained):
 
 
 def test_far_pairs_join_frames_beyond_the_nearby_gap(micro_learned, micro_trained):
-    names, houses = _control_houses(micro_learned, micro_trained["root"], "train")
+    names, houses = control_houses(micro_learned, micro_trained["root"], "train")
     gap = micro_learned.oracle.calibration_max_gap_steps
     near = draw_pairs(micro_learned, houses, names, 40, 6.0, salt=7)
     mixed = draw_pairs(micro_learned, houses, names, 40, 6.0, salt=7, far_fraction=0.5)
@@ -346,7 +346,7 @@ def test_far_pairs_join_frames_beyond_the_nearby_gap(micro_learned, micro_traine
 
 def test_pairs_out_of_the_budgets_reach_fail_without_stepping(micro_learned, micro_trained):
     root = micro_trained["root"]
-    names, houses = _control_houses(micro_learned, root, "train")
+    names, houses = control_houses(micro_learned, root, "train")
     pairs = draw_pairs(micro_learned, houses, names, 60, 6.0, salt=11)
     policy = load_weights(weights_path(root, "c"), "c", PairModule)
     frame = run_pairs(micro_learned, houses, load_truths(micro_learned, root, names), policy, pairs, 4, True,
@@ -361,7 +361,7 @@ def test_pairs_out_of_the_budgets_reach_fail_without_stepping(micro_learned, mic
 
 def test_rollouts_draw_c_actions_reproducibly_or_take_the_argmax(micro_learned, micro_trained):
     root = micro_trained["root"]
-    names, houses = _control_houses(micro_learned, root, "train")
+    names, houses = control_houses(micro_learned, root, "train")
     truths = load_truths(micro_learned, root, names)
     pairs = draw_pairs(micro_learned, houses, names, 40, 2.0, salt=13)
     trained = load_weights(weights_path(root, "c"), "c", PairModule)
@@ -381,7 +381,7 @@ def test_rollouts_draw_c_actions_reproducibly_or_take_the_argmax(micro_learned, 
 
 def test_rollouts_shared_out_to_workers_give_the_rows_of_one_process(micro_learned, micro_trained):
     root = micro_trained["root"]
-    names, houses = _control_houses(micro_learned, root, "train")
+    names, houses = control_houses(micro_learned, root, "train")
     pairs = draw_pairs(micro_learned, houses, names, 30, 3.0, salt=17)
     setting = RolloutSetting(micro_learned, root, tuple(names))
     alone = run_pairs_in_workers(setting, pairs, 12, True, workers=1, progress=False, batch=4)
@@ -408,7 +408,7 @@ def test_l_pretraining_pairs_carry_the_oracle_curve(micro_learned, micro_trained
 def test_l_labels_hold_for_any_target_heading():
     frame = pd.DataFrame({"house": [0, 0], "node_start": [3, 5], "front_start": [1, 2], "node_target": [4, 6],
                           "front_target": [0, 7], "reached": [True, False]})
-    samples = _pair_samples(frame, 16, 4, target_headings=3, rng=np.random.default_rng(1))
+    samples = pair_samples(frame, 16, 4, target_headings=3, rng=np.random.default_rng(1))
     assert len(samples) == 8 and samples.labels.tolist() == [1.0, 0.0] * 4
     assert (samples.requests[:, :4] == np.tile(samples.requests[:2, :4], (4, 1, 1))).all()  # the start stays
     assert len({int(front) for front in samples.requests[::2, 4, 2]}) > 1  # the target turns
@@ -462,11 +462,11 @@ def _data_with_encoder(root, tmp_path):
 
 def _rotation_fit_inputs(params, root, tmp_path, count, salt):
     """A data directory with micro's encoder, R's training pairs on the train houses and their cached views."""
-    from ptm.learn.train import _rotation_set
+    from ptm.learn.train import rotation_set
 
     houses = split_houses(root, "train")
     source = CachedViews([embedding_tables(params, root, houses)[name] for name in houses])
-    return _data_with_encoder(root, tmp_path), _rotation_set(params, root, "train", count, salt)[1], source
+    return _data_with_encoder(root, tmp_path), rotation_set(params, root, "train", count, salt)[1], source
 
 
 def test_checkpoints_resume_and_reload(micro_learned, micro_trained, tmp_path):
@@ -724,7 +724,7 @@ def test_a_house_with_l_handed_to_the_oracle_takes_its_thresholds_and_keeps_its_
 
 
 def test_ablation_methods_that_differ_only_in_c_share_the_map_their_own_l_and_r_build(micro_learned, micro_trained):
-    from ptm.experiments.common import _component_maps, method_maps
+    from ptm.experiments.common import component_maps, method_maps
     from ptm.experiments.context import HouseContext
 
     ablation = load_experiment(REPO / "experiments" / "ablation.yaml")
@@ -739,7 +739,7 @@ def test_ablation_methods_that_differ_only_in_c_share_the_map_their_own_l_and_r_
         assert maps[("ptm_oracle_cl", length)] is maps[("ptm_oracle_l", length)]
         for method, shared in (("ptm_oracle_c", "ptm"), ("ptm_oracle_cl", "ptm_oracle_l")):
             handed = ablation.method(method)  # built apart, on the context that also hands C over: the same map
-            alone = _component_maps(context.with_oracles(handed.oracles), steps, [handed], [length])[(method, length)]
+            alone = component_maps(context.with_oracles(handed.oracles), steps, [handed], [length])[(method, length)]
             edges = [sorted((u, v, data["kind"], round(data["score"], 12)) for u, v, data in topo.graph.edges(data=True))
                      for topo in (alone, maps[(shared, length)])]
             assert edges[0] == edges[1] and sorted(alone.vertices) == sorted(maps[(shared, length)].vertices)

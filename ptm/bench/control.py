@@ -21,7 +21,7 @@ from ptm.learn.control_env import LocalControlEnv
 from ptm.learn.modules import PairModule
 from ptm.learn.rollouts import draw_pairs, run_pairs
 from ptm.learn.store import load_weights, weights_path
-from ptm.learn.train import _control_houses
+from ptm.learn.train import control_houses
 
 
 class PolicyAdapter(torch.nn.Module):
@@ -46,7 +46,7 @@ def bench_control(params: Params, data_dir: Path, pairs_per_house: int = 100) ->
     except ImportError as exc:
         raise ValueError("ptm bench control needs stable-baselines3: pip install -e '.[rl]'") from exc
     training, views = params.training, params.networks.c_directions  # the env's views per panorama
-    _, train_houses = _control_houses(params, data_dir, "train")
+    _, train_houses = control_houses(params, data_dir, "train")
     steps = training.c_updates * training.c_rollout_steps * training.c_envs
     vec = DummyVecEnv([lambda index=index: LocalControlEnv(params, train_houses, True, seed=params.seed + index)
                        for index in range(training.c_envs)])
@@ -55,7 +55,7 @@ def bench_control(params: Params, data_dir: Path, pairs_per_house: int = 100) ->
                 seed=params.seed, device="cpu", verbose=0)
     agent.learn(total_timesteps=steps)
     sb3_seconds = time.perf_counter() - started
-    names, houses = _control_houses(params, data_dir, "test")
+    names, houses = control_houses(params, data_dir, "test")
     truths = load_truths(params, data_dir, names)
     pairs = draw_pairs(params, houses, names, pairs_per_house, training.c_max_distance_m, salt=59)
     generator = torch.Generator().manual_seed(params.seed)

@@ -12,7 +12,7 @@ from ptm.config import Params
 from ptm.learn.modules import RotationModule, SamplesDataModule
 from ptm.learn.store import embedding_tables
 from ptm.sim.house import split_houses
-from ptm.learn.train import _rotation_set, _source
+from ptm.learn.train import rotation_set, view_source
 
 
 def samples_per_second(module: RotationModule, data: SamplesDataModule, steps: int) -> float:
@@ -37,13 +37,13 @@ def bench_train(params: Params, data_dir: Path, steps: int = 10) -> dict[str, An
     houses = split_houses(data_dir, "train")
     embedding_tables(params, data_dir, houses)  # a clear error when the cache is missing
     batch = params.training.batch_size
-    _, samples = _rotation_set(params, data_dir, "train", batch * (steps + 1), "bench")
+    _, samples = rotation_set(params, data_dir, "train", batch * (steps + 1), "bench")
     networks, rate = params.networks, params.training.learning_rate
     results = {}
     for name, pixels in (("head", False), ("e2e", True)):
         module = RotationModule(networks.embedding, networks.hidden, networks.r_rounds, networks.heading_bins,
                                 networks.encoder_width, pixels, rate)
-        data = SamplesDataModule(samples, _source(params, data_dir, houses, pixels), batch)
+        data = SamplesDataModule(samples, view_source(params, data_dir, houses, pixels), batch)
         results[f"{name}_samples_per_s"] = samples_per_second(module, data, steps)
     return {**results, "ratio": results["head_samples_per_s"] / results["e2e_samples_per_s"], "batch_size": batch,
             "steps": steps, "views_per_sample": 5, "torch_threads": torch.get_num_threads(),

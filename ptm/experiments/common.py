@@ -66,12 +66,12 @@ def method_maps(context: HouseContext, steps: list[Step], methods: list[MethodSp
     maps = {}
     for roles in dict.fromkeys(frozenset(method.oracles) & MAP_ROLES for method in methods):
         group = [method for method in methods if frozenset(method.oracles) & MAP_ROLES == roles]
-        maps.update(_component_maps(context.with_oracles(roles), steps, group, lengths))
+        maps.update(component_maps(context.with_oracles(roles), steps, group, lengths))
     return maps
 
 
-def _component_maps(context: HouseContext, steps: list[Step], methods: list[MethodSpec],
-                    lengths: list[int]) -> dict[tuple[str, int], TopoMap]:
+def component_maps(context: HouseContext, steps: list[Step], methods: list[MethodSpec],
+                   lengths: list[int]) -> dict[tuple[str, int], TopoMap]:
     """`method_maps` of methods on one context's components.
 
     PTM methods with equal thresholds share a build, and unsparsified PTMs share the build at their

@@ -8,11 +8,15 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ptm.config import Params
 from ptm.data.obs_store import ObservationStore
-from ptm.experiments.common import Evaluation, method_maps
+from ptm.experiments.common import Evaluation, method_maps, ptm_snapshots, sptm_map
 from ptm.experiments.context import HouseContext
 from ptm.experiments.result import units_frame
 from ptm.experiments.spec import ExperimentSpec
+from ptm.memory.map_io import save_map
+from ptm.viz.map_view import maps_figure
+from ptm.viz.show import save_figure
 
 SAMPLE_PANORAMAS = 3
 
@@ -34,8 +38,6 @@ def panoramas_figure(store: ObservationStore, house: str, count: int = SAMPLE_PA
 
 def house_maps(evaluation: Evaluation, context: HouseContext, spec: ExperimentSpec, length: int) -> list[dict]:
     """One house's maps from its first sequence: their sizes, and their picture in `evaluation.figures`."""
-    from ptm.viz.map_view import maps_figure
-
     rows = []
     steps = context.steps(0, length)
     built = method_maps(context, steps, spec.methods, [length])
@@ -67,3 +69,30 @@ def maps(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int]) -> tu
     units = units_frame([{"method": row.method, "setting": row.length, "house": row.house, "unit": "0",
                           "value": float(row.vertices)} for row in frame.itertuples()])
     return table, units
+
+
+def show_map(params: Params, data_dir: Path, house: str, out: Path, sequence: int = 0,
+             length: int | None = None) -> Path:
+    """`ptm show map`: build both maps from one exploration (the components params select), save them beside
+    the PNG, draw them.
+
+    The saved maps hold each vertex's panorama (PTM) or narrow view (SPTM) when the house is rendered.
+    """
+    length = length or max(params.explore.lengths)
+    rendered = (Path(data_dir) / "obs" / house / "index.json").is_file()
+    context = HouseContext.open(params, data_dir, house, with_pixels=rendered)
+    components = context.components.label
+    try:
+        steps = context.steps(sequence, length)
+        theta = context.thresholds
+        ptm = ptm_snapshots(context, steps, theta.shortcut, theta.sparsify, [len(steps)])
+        maps = {"PTM": ptm[len(steps)], "SPTM": sptm_map(context, steps, 1.0)}
+    finally:
+        context.close()
+    out = Path(out)
+    for name, topo in maps.items():
+        save_map(topo, out.with_name(f"{out.stem}-{name.lower()}"))
+    labels = {"PTM": f"PTM (theta_shortcut {theta.shortcut:.4g}, theta_sparsify {theta.sparsify:.4g})", "SPTM": "SPTM"}
+    figure = maps_figure(data_dir, house, {labels[name]: topo for name, topo in maps.items()},
+                         f"{house}: maps from exploration sequence {sequence}, {len(steps)} steps ({components})")
+    return save_figure(figure, out)

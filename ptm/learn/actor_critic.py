@@ -22,7 +22,7 @@ import torch
 from torch.utils.data import DataLoader
 
 from ptm.learn.control_env import LocalControlEnv
-from ptm.learn.modules import PairModule, _Indices
+from ptm.learn.modules import PairModule
 from ptm.models.inputs import POSE_FEATURES
 
 
@@ -127,7 +127,7 @@ class ActorCriticModule(pl.LightningModule):
 
     def train_dataloader(self) -> DataLoader:
         """One item per update."""
-        return DataLoader(_Indices(self.updates), batch_size=1)
+        return DataLoader(range(self.updates), batch_size=1)
 
     def configure_optimizers(self) -> torch.optim.Optimizer:
         """Adam over the policy."""

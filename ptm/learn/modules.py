@@ -11,7 +11,7 @@ import numpy as np
 import pytorch_lightning as pl
 import torch
 from torch import nn
-from torch.utils.data import DataLoader, Dataset
+from torch.utils.data import DataLoader
 
 from ptm.learn.samples import Samples
 from ptm.learn.views import ViewSource
@@ -22,17 +22,6 @@ from ptm.models.networks import ComparisonHead, ControlHead, PairHead, RotationH
 R_VIEWS = 5  # an R sample's views: A's four candidates, then B's front view
 REACH_VIEWS = 4  # the encoder's reach task: each panorama of the pair as its four network views
 GREY_SHARE = 0.3  # augmentation: the share of views turned grey
-
-
-class _Indices(Dataset):
-    def __init__(self, size: int) -> None:
-        self.size = size
-
-    def __len__(self) -> int:
-        return self.size
-
-    def __getitem__(self, index: int) -> int:
-        return index
 
 
 class SamplesDataModule(pl.LightningDataModule):
@@ -58,14 +47,14 @@ class SamplesDataModule(pl.LightningDataModule):
     def train_dataloader(self) -> DataLoader:
         """Shuffled, seeded, last partial batch dropped (batch norm needs two samples)."""
         generator = torch.Generator().manual_seed(self.seed)
-        return DataLoader(_Indices(len(self.samples)), batch_size=self.batch_size, shuffle=True, drop_last=True,
+        return DataLoader(range(len(self.samples)), batch_size=self.batch_size, shuffle=True, drop_last=True,
                           collate_fn=self._batch(self.samples, self.source), generator=generator)
 
     def val_dataloader(self) -> DataLoader | list:
         """Held-out samples in order (none: no validation)."""
         if self.validation is None:
             return []
-        return DataLoader(_Indices(len(self.validation)), batch_size=self.batch_size,
+        return DataLoader(range(len(self.validation)), batch_size=self.batch_size,
                           collate_fn=self._batch(self.validation, self.validation_source))
 
 

@@ -156,7 +156,8 @@ def last_metrics(trainer: pl.Trainer) -> dict[str, float]:
     return {key: float(value) for key, value in trainer.callback_metrics.items()}
 
 
-def _source(params: Params, data_dir: Path, houses: list[str], pixels: bool) -> ViewSource:
+def view_source(params: Params, data_dir: Path, houses: list[str], pixels: bool) -> ViewSource:
+    """Where training batches read their views: the houses' rendered pixels, or their cached embeddings."""
     if pixels:
         return PixelViews([ObservationStore.open(Path(data_dir) / "obs" / name) for name in houses],
                           ViewCutter(params.camera), params.networks.heading_bins)
@@ -178,9 +179,9 @@ def _per_house(count: int, houses: int) -> list[int]:
     return [len(range(index, count, houses)) for index in range(houses)]
 
 
-def _rotation_set(params: Params, data_dir: Path, split: str, count: int, salt: str,
-                  truths: list[GroundTruth] | None = None, reach: bool = False,
-                  depth: bool = False) -> tuple[list[str], sampling.Samples]:
+def rotation_set(params: Params, data_dir: Path, split: str, count: int, salt: str,
+                 truths: list[GroundTruth] | None = None, reach: bool = False,
+                 depth: bool = False) -> tuple[list[str], sampling.Samples]:
     """R's samples over a split's houses; with `reach`, each carries the encoder's reach pair too, and with
     `depth` its views' depth labels."""
     houses = split_houses(data_dir, split)
@@ -237,14 +238,14 @@ def train_rotation(params: Params, data_dir: Path, network: str) -> dict[str, An
                      else (training.head_samples, training.head_epochs))
     reach = pretrain and params.networks.encoder_reach_weight > 0
     depth = pretrain and params.networks.encoder_depth_weight > 0
-    houses, train_set = _rotation_set(params, data_dir, "train", count, "train", reach=reach, depth=depth)
-    val_houses, val_set = _rotation_set(params, data_dir, "val", max(training.batch_size, count // 10), "val",
+    houses, train_set = rotation_set(params, data_dir, "train", count, "train", reach=reach, depth=depth)
+    val_houses, val_set = rotation_set(params, data_dir, "val", max(training.batch_size, count // 10), "val",
                                         reach=reach, depth=depth)
     module = _rotation_module(params, pixels, pretrain)
     if not pretrain:
         _initial_encoder(params, data_dir, module)
-    data = SamplesDataModule(train_set, _source(params, data_dir, houses, pixels), training.batch_size, val_set,
-                             params.seed, _source(params, data_dir, val_houses, pixels))
+    data = SamplesDataModule(train_set, view_source(params, data_dir, houses, pixels), training.batch_size, val_set,
+                             params.seed, view_source(params, data_dir, val_houses, pixels))
     trainer = fit(params, data_dir, network, module, data, epochs)
     summary = {"network": network, "samples": len(train_set), "epochs": epochs, "pixels": pixels, **last_metrics(trainer)}
     if not pixels:
@@ -282,7 +283,9 @@ def build_embeddings(params: Params, data_dir: Path) -> dict[str, Any]:
             "views": int(sum(store.index["nodes"] for store in stores.values()) * bins)}
 
 
-def _control_houses(params: Params, data_dir: Path, split: str, with_truths: bool = False):
+def control_houses(params: Params, data_dir: Path, split: str,
+                   with_truths: bool = False) -> tuple[list[str], list[ControlHouse]]:
+    """A split's house names and their control-task houses (with their truths, for the teacher)."""
     names = split_houses(data_dir, split)
     truths = load_truths(params, data_dir, names) if with_truths else None
     return names, open_control_houses(params, data_dir, names, embedding_tables(params, data_dir, names), truths)
@@ -299,7 +302,7 @@ def train_controller(params: Params, data_dir: Path, network: str) -> dict[str, 
     """C (`c`) or C without delta p (`c_nohint`): imitation of the local oracle C (DAgger), then actor-critic."""
     training = params.training
     with_hint = network == "c"
-    names, houses = _control_houses(params, data_dir, "train", with_truths=True)
+    names, houses = control_houses(params, data_dir, "train", with_truths=True)
     policy = _controller_module(params, network, pixels=False)
     summary: dict[str, Any] = {"network": network, "hint": with_hint}
     envs = [LocalControlEnv(params, houses, with_hint, seed=params.seed * 1000 + index) for index in range(training.c_envs)]
@@ -331,7 +334,7 @@ def train_controller(params: Params, data_dir: Path, network: str) -> dict[str, 
 
 def label_reachability(params: Params, data_dir: Path) -> pd.DataFrame:
     """L's training labels: the trained C's rollouts between sampled exploration pairs (1 = reached)."""
-    names, houses = _control_houses(params, data_dir, "train")
+    names, houses = control_houses(params, data_dir, "train")
     pairs = draw_pairs(params, houses, names, max(1, params.training.l_label_pairs // len(names)),
                        params.oracle.calibration_max_distance_m, salt=43, far_fraction=params.training.l_far_fraction)
     frame = run_pairs_in_workers(RolloutSetting(params, data_dir, tuple(names)), pairs, params.training.c_budget_steps,
@@ -343,8 +346,8 @@ def label_reachability(params: Params, data_dir: Path) -> pd.DataFrame:
     return frame
 
 
-def _pair_samples(frame: pd.DataFrame, bins: int, views: int, target_headings: int = 0,
-                  rng: np.random.Generator | None = None) -> sampling.Samples:
+def pair_samples(frame: pd.DataFrame, bins: int, views: int, target_headings: int = 0,
+                 rng: np.random.Generator | None = None) -> sampling.Samples:
     """L's samples from labelled rollouts; with `target_headings`, each label again that many times with the
     target's heading redrawn (C's success asks only to come near the target's position, so the label holds)."""
     fronts = [frame["front_target"].to_numpy()]
@@ -381,13 +384,13 @@ def train_reachability(params: Params, data_dir: Path) -> dict[str, Any]:
     order = rng_for(params, "l", "split").permutation(len(frame))
     held = max(1, len(frame) // 10)
     bins, views = networks.heading_bins, networks.l_directions
-    train_set = _pair_samples(frame.iloc[order[held:]], bins, views, training.l_target_headings,
+    train_set = pair_samples(frame.iloc[order[held:]], bins, views, training.l_target_headings,
                               rng_for(params, "l", "headings"))
-    val_set = _pair_samples(frame.iloc[order[:held]], bins, views)
+    val_set = pair_samples(frame.iloc[order[:held]], bins, views)
     module = PairModule("l", views, networks.embedding, networks.hidden, 1, encoder_width=networks.encoder_width,
                         end_to_end=_end_to_end(params), learning_rate=training.learning_rate, compare=True)
     _initial_encoder(params, data_dir, module)
-    source = _source(params, data_dir, names, _end_to_end(params))
+    source = view_source(params, data_dir, names, _end_to_end(params))
     summary: dict[str, Any] = {"network": "l", "labels": len(frame), "positive_fraction": float(frame["reached"].mean())}
     if training.l_pretrain_samples:
         pretraining = _reach_curve_set(params, data_dir, names, training.l_pretrain_samples)
@@ -430,7 +433,7 @@ class TestHousePairs:
     @classmethod
     def open(cls, params: Params, data_dir: Path) -> "TestHousePairs":
         """Open the test houses and draw both pair sets (seeded: the same pairs every time)."""
-        names, houses = _control_houses(params, data_dir, "test")
+        names, houses = control_houses(params, data_dir, "test")
         per_house = max(1, max(len(names), params.training.l_label_pairs // 10) // len(names))
         pair_sets = {name: draw_pairs(params, houses, names, per_house, params.oracle.calibration_max_distance_m,
                                       salt=salt, far_fraction=far_fraction)
@@ -474,7 +477,7 @@ def train_sptm(params: Params, data_dir: Path, network: str) -> dict[str, Any]:
                         encoder_width=networks.encoder_width, end_to_end=_end_to_end(params),
                         learning_rate=training.learning_rate)
     _initial_encoder(params, data_dir, module)
-    source = _source(params, data_dir, names, _end_to_end(params))
+    source = view_source(params, data_dir, names, _end_to_end(params))
     trainer = fit(params, data_dir, network, module, SamplesDataModule(samples, source, training.batch_size,
                                                                       seed=params.seed), training.head_epochs)
     return finish(data_dir, network, module, dict(module.hparams),

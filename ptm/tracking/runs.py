@@ -1,5 +1,6 @@
-"""MLflow: one run per stage, tagged with commit, profile, params hash, stage and components; tables, metrics
-(curves with step), units and figures.
+"""MLflow: one run per stage, tagged with commit, profile, params hash, stage and components, with every
+parameter logged flat; a data or report stage's summary as metrics (an evaluation's run:
+`ptm.experiments.tracking`, a sweep's: `ptm.sweeps.tracking`).
 
 The tracking URI defaults to an absolute sqlite file (`mlflow.db` in the working directory), since MLflow
 refuses the old ./mlruns file store; MLFLOW_TRACKING_URI overrides it.
@@ -10,15 +11,11 @@ from __future__ import annotations
 import json
 import os
 import subprocess
-import time
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Iterator
 
-import pandas as pd
-
 from ptm.config import Params
-from ptm.experiments.result import Result, setting_label
 from ptm.tracking.store import ensure_store
 
 EXPERIMENT = "ptm"
@@ -73,27 +70,6 @@ def stage_run(stage: str, params: Params, components: str, extra_tags: dict[str,
         yield run
 
 
-def result_metrics(result: Result) -> list[tuple[str, float, int]]:
-    """(key, value, step) for every numeric cell: `<experiment>.<method id>.<column>`, with step = exploration
-    length where the experiment varies it, else the setting in the key (`...connected_pct.r_m_0.2`)."""
-    spec, table = result.spec, result.table
-    columns = [column for column in table.columns if column not in ("method", spec.key)
-               and pd.api.types.is_numeric_dtype(table[column]) and not column.startswith("paper_")]
-    out = []
-    for row in table.to_dict("records"):
-        setting = row[spec.key]
-        for column in columns:
-            value = row[column]
-            if value is None or value != value:
-                continue
-            key = f"{spec.name}.{row['method']}.{column}"
-            if spec.key == "length":
-                out.append((key, float(value), int(setting)))
-            else:
-                out.append((f"{key}.{spec.key}_{setting_label(setting)}", float(value), 0))
-    return out
-
-
 def log_summary(stage: str, params: Params, summary: dict[str, Any], artifacts: tuple[Path, ...] = ()) -> str:
     """One MLflow run for a data or report stage: tags, flat params, its numeric summary as metrics, the
     whole summary as `summary.json` and any files; returns the run id."""
@@ -105,27 +81,4 @@ def log_summary(stage: str, params: Params, summary: dict[str, Any], artifacts: 
         mlflow.log_dict(summary, "summary.json")
         for path in artifacts:
             mlflow.log_artifact(str(path))
-        return run.info.run_id
-
-
-def log_result(result: Result, params: Params) -> str:
-    """One MLflow run for an evaluation: tags, flat params, metrics (curves with step), the table (log_table
-    and CSV), its units, the spec and every figure; returns the run id."""
-    import mlflow
-    from mlflow.entities import Metric
-
-    spec = result.spec
-    tags = {"experiment": spec.name, "evaluator": spec.evaluator, "components_kind": params.components}
-    with stage_run(f"evaluate@{spec.name}", params, str(result.table["components"].iloc[0]), tags) as run:
-        stamp = int(time.time() * 1000)
-        metrics = [Metric(key, value, stamp, step) for key, value, step in result_metrics(result)]
-        client = mlflow.tracking.MlflowClient()
-        for start in range(0, len(metrics), 500):
-            client.log_batch(run.info.run_id, metrics=metrics[start:start + 500])
-        mlflow.log_table(result.table, artifact_file=f"tables/{spec.name}.json")
-        mlflow.log_text(result.table.to_csv(index=False), f"tables/{spec.name}.csv")
-        mlflow.log_text(result.units.to_csv(index=False), f"units/{spec.name}.csv")
-        mlflow.log_dict(spec.model_dump(mode="json"), f"spec/{spec.name}.json")
-        for name, figure in result.figures.items():
-            mlflow.log_figure(figure, f"figures/{name}")
         return run.info.run_id

@@ -21,7 +21,7 @@ from ptm.sim.occupancy import OccupancyGrid  # noqa: E402
 from ptm.sim.scene import FLOOR_TILE_M, Scene  # noqa: E402
 
 
-def _floor_image(spec: dict, grid: OccupancyGrid, envs_dir: Path) -> np.ndarray:
+def floor_image(spec: dict, grid: OccupancyGrid, envs_dir: Path) -> np.ndarray:
     """RGB top-down picture: each room's floor painted with its own texture, obstacles dark."""
     rows, cols = grid.shape
     image = np.full((rows, cols, 3), 255, dtype=np.uint8)
@@ -42,7 +42,7 @@ def _floor_image(spec: dict, grid: OccupancyGrid, envs_dir: Path) -> np.ndarray:
 def show_env(params: Params, envs_dir: Path, house: str, out: Path, trajectory: pd.DataFrame | None) -> Path:
     """Write a PNG of `house` from above: rooms, furniture, navigable space and one trajectory."""
     spec, grid = load_house(envs_dir, house)
-    image = _floor_image(spec, grid, envs_dir)
+    image = floor_image(spec, grid, envs_dir)
     rows, cols = grid.shape
     x0, y0 = grid.origin
     extent = (x0, x0 + cols * grid.resolution, y0, y0 + rows * grid.resolution)
@@ -62,7 +62,7 @@ def show_env(params: Params, envs_dir: Path, house: str, out: Path, trajectory: 
                    f"{len(spec.get('rooms', []))} rooms, {len(spec.get('furniture', []))} objects")
     axes.set_xlabel("x (m)")
     axes.set_ylabel("y (m)")
-    return _save(figure, out)
+    return save_figure(figure, out)
 
 
 def show_pano(params: Params, envs_dir: Path, house: str, out: Path, x: float | None, y: float | None,
@@ -95,10 +95,11 @@ def show_pano(params: Params, envs_dir: Path, house: str, out: Path, x: float | 
     axes.imshow(cutter.narrow(panorama))
     axes.set_title(f"SPTM view ({params.camera.sptm_fov_deg:.0f} deg)", fontsize=8)
     axes.axis("off")
-    return _save(figure, out)
+    return save_figure(figure, out)
 
 
-def _save(figure: plt.Figure, out: Path) -> Path:
+def save_figure(figure: plt.Figure, out: Path) -> Path:
+    """Lay a figure out and write it as a PNG atomically; its path."""
     out = Path(out)
     figure.tight_layout()
     write_png_atomic(figure, out)
