@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import errno
 import json
+import logging
 import math
 import os
 import re
@@ -16,13 +17,15 @@ import sys
 from pathlib import Path
 from typing import Any, Callable
 
-from ptm.config import ParamsError, Params, load_params
+from ptm.config import Params, load_params
+from ptm.errors import InputError, PtmError
 from ptm.experiments.spec import SpecError
-from ptm.io import ArtifactError, remove_other_dirs, write_json_atomic
+from ptm.io import remove_other_dirs, write_json_atomic
 from ptm.parallel import cpu_workers
 from ptm.progress import quiet, quiet_if
 from ptm.sim.house import all_houses
 
+LOG = logging.getLogger("ptm")
 
 
 def _common() -> argparse.ArgumentParser:
@@ -33,6 +36,7 @@ def _common() -> argparse.ArgumentParser:
                         help="override one parameter, e.g. --set render.workers=1 (repeatable)")
     parent.add_argument("--data", default="data", type=folder_arg, help="artifact root (default: ./data)")
     parent.add_argument("--quiet", action="store_true", help="no progress bars (as PTM_NO_PROGRESS=1 does)")
+    parent.add_argument("--verbose", action="store_true", help="also print the stages' INFO log lines")
     parent.add_argument("--no-mlflow", action="store_true", help="do not log this run to MLflow")
     parent.add_argument("--tracking-uri", default=None, type=tracking_uri_arg,
                         help="MLflow tracking URI (default: MLFLOW_TRACKING_URI, else sqlite:///./mlflow.db)")
@@ -58,11 +62,12 @@ def _emit(summary: Any, stage: str | None = None, args: argparse.Namespace | Non
     MLflow run."""
     if stage is not None and args is not None:
         write_json_atomic(outputs_dir(args, "metrics") / f"{stage}.json", summary)
+        LOG.info("%s: summary written to %s", stage, outputs_dir(args, "metrics") / f"{stage}.json")
     logged = (args, params) if args is not None and params is not None else None
     if logged is not None and not logged[0].no_mlflow:
         from ptm.tracking.runs import log_summary
 
-        log_summary(stage or "", logged[1], summary, artifacts)
+        LOG.info("%s: logged as MLflow run %s", stage, log_summary(stage or "", logged[1], summary, artifacts))
     print(json.dumps(summary, indent=1, sort_keys=True))
 
 
@@ -81,7 +86,7 @@ def cmd_envs(args: argparse.Namespace, params: Params) -> None:
     if args.mesh is not None:
         name = args.name or args.mesh.stem
         if not HOUSE_NAME.fullmatch(name):
-            raise ValueError(f"{args.mesh}: house name {name!r} (the file's stem): expected letters, digits, '_' and "
+            raise InputError(f"{args.mesh}: house name {name!r} (the file's stem): expected letters, digits, '_' and "
                              "'-' only (give one with --name)")
         spec = add_mesh_house(params, dirs["envs"], args.mesh, name, args.split, args.floor_z, args.up)
         _emit({"imported": spec["name"], **spec["occupancy"]})
@@ -299,7 +304,7 @@ def cmd_diagnose(args: argparse.Namespace, params: Params) -> None:
         from ptm.learn.vision_probe import vision_diagnosis
 
         if args.pairs is not None and args.pairs < 1:
-            raise ValueError(f"--pairs {args.pairs}: expected at least 1 pair per house and distance")
+            raise InputError(f"--pairs {args.pairs}: expected at least 1 pair per house and distance")
         result = vision_diagnosis(params, args.data, per_distance=args.pairs)
     elif args.what == "free-space":
         from ptm.learn.free_space import free_space_diagnosis
@@ -511,6 +516,8 @@ UNWRITABLE = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EROFS, er
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the `ptm` console script."""
     args = build_parser().parse_args(argv)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+                        format="%(levelname)s %(name)s: %(message)s")
     handler: Callable[[argparse.Namespace, Params], None] = args.func
     saved_uri = os.environ.get("MLFLOW_TRACKING_URI")
     if args.tracking_uri:
@@ -519,7 +526,7 @@ def main(argv: list[str] | None = None) -> int:
         params = load_params(args.params, args.profile, args.overrides)
         with quiet_if(args.quiet):
             handler(args, params)
-    except (ParamsError, ArtifactError, SpecError, FileNotFoundError, ValueError) as exc:
+    except PtmError as exc:
         print(f"ptm: error: {exc}", file=sys.stderr)
         return 2
     except OSError as exc:

@@ -16,11 +16,13 @@ from typing import Any, Literal
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, ValidationInfo, field_validator, model_validator
 
+from ptm.errors import InputError
+
 SECTIONS = ("world", "motion", "camera", "render", "explore", "oracle", "networks", "training", "thresholds", "memory",
             "nav")
 
 
-class ParamsError(ValueError):
+class ParamsError(InputError):
     """A params file or override that does not fit the schema."""
 
 
@@ -33,7 +35,7 @@ class _Strict(BaseModel):
         """YAML's `true` is not a count or a length (pydantic would read it as 1)."""
         annotation = cls.model_fields[info.field_name].annotation
         if isinstance(value, bool) and annotation in (int, float):
-            raise ValueError(f"expected {'an integer' if annotation is int else 'a number'}, got a boolean")
+            raise InputError(f"expected {'an integer' if annotation is int else 'a number'}, got a boolean")
         return value
 
 
@@ -77,13 +79,13 @@ class WorldParams(_Strict):
     @model_validator(mode="after")
     def _ranges(self) -> "WorldParams":
         if self.max_area_m2 < self.min_area_m2:
-            raise ValueError("max_area_m2 must be >= min_area_m2")
+            raise InputError("max_area_m2 must be >= min_area_m2")
         if self.max_rooms < self.min_rooms:
-            raise ValueError("max_rooms must be >= min_rooms")
+            raise InputError("max_rooms must be >= min_rooms")
         for name in ("furniture_per_room", "clutter_per_room"):
             low, high = getattr(self, name)
             if not 0 <= low <= high:
-                raise ValueError(f"{name} must be [min, max] with 0 <= min <= max")
+                raise InputError(f"{name} must be [min, max] with 0 <= min <= max")
         return self
 
 
@@ -119,7 +121,7 @@ class CameraParams(_Strict):
     @model_validator(mode="after")
     def _near_before_far(self) -> "CameraParams":
         if self.near_m >= self.far_m:
-            raise ValueError(f"near_m {self.near_m} must be below far_m {self.far_m}")
+            raise InputError(f"near_m {self.near_m} must be below far_m {self.far_m}")
         return self
 
 
@@ -148,7 +150,7 @@ class ExploreParams(_Strict):
     @model_validator(mode="after")
     def _lengths(self) -> "ExploreParams":
         if max(self.lengths) > self.sequence_length:
-            raise ValueError("every entry of lengths must be <= sequence_length")
+            raise InputError("every entry of lengths must be <= sequence_length")
         return self
 
 
@@ -215,16 +217,16 @@ class NetworkParams(_Strict):
     @model_validator(mode="after")
     def _bins(self) -> "NetworkParams":
         if self.heading_bins % 4:
-            raise ValueError("heading_bins must be a multiple of 4 (the four views lie 90 degrees apart)")
+            raise InputError("heading_bins must be a multiple of 4 (the four views lie 90 degrees apart)")
         if self.heading_bins % self.l_directions:
-            raise ValueError(f"l_directions ({self.l_directions}) must divide heading_bins ({self.heading_bins})")
+            raise InputError(f"l_directions ({self.l_directions}) must divide heading_bins ({self.heading_bins})")
         if self.c_directions % 4 or self.heading_bins % self.c_directions:
-            raise ValueError(f"c_directions ({self.c_directions}) must be a multiple of 4 dividing heading_bins "
+            raise InputError(f"c_directions ({self.c_directions}) must be a multiple of 4 dividing heading_bins "
                              f"({self.heading_bins})")
         if self.heading_bins % self.r_matched_views:
-            raise ValueError(f"r_matched_views ({self.r_matched_views}) must divide heading_bins ({self.heading_bins})")
+            raise InputError(f"r_matched_views ({self.r_matched_views}) must divide heading_bins ({self.heading_bins})")
         if self.heading_bins % 4 ** self.r_rounds:
-            raise ValueError(f"heading_bins must be a multiple of 4 ** r_rounds = {4 ** self.r_rounds} (each round "
+            raise InputError(f"heading_bins must be a multiple of 4 ** r_rounds = {4 ** self.r_rounds} (each round "
                              "narrows by 4)")
         return self
 
@@ -344,7 +346,7 @@ class NavParams(_Strict):
     @classmethod
     def _ordered_range(cls, value: tuple[float, float]) -> tuple[float, float]:
         if not 0.0 <= value[0] <= value[1]:
-            raise ValueError(f"expected [low, high] metres with 0 <= low <= high, got {list(value)}")
+            raise InputError(f"expected [low, high] metres with 0 <= low <= high, got {list(value)}")
         return value
     episodes_per_house: int = Field(ge=1, description="navigation episodes per house (paper: 500 per test house)")
     sptm_waypoint_threshold: float = Field(gt=0.0, lt=1.0, description="SPTM: s_reach, a waypoint must score this")

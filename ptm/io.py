@@ -15,10 +15,12 @@ from typing import Any, Iterator
 
 import numpy as np
 
+from ptm.errors import InputError
+
 _FIXED_ZIP_TIME = (1980, 1, 1, 0, 0, 0)
 
 
-class ArtifactError(ValueError):
+class ArtifactError(InputError):
     """A stored artifact that is missing, truncated or altered."""
 
 

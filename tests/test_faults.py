@@ -63,3 +63,28 @@ def test_the_data_stages_leave_a_complete_data_folder_untouched(micro_world, tmp
                      "--quiet", "--outputs", str(tmp_path / "outputs")]) == 0
     capsys.readouterr()
     assert _files(data) == before
+
+
+def test_a_bug_keeps_its_traceback_while_bad_input_is_one_line(monkeypatch, tmp_path, capsys):
+    """The CLI turns PtmError (bad params, files, flags) into one line and exit 2; a ValueError of its own
+    making is a bug and reaches the caller with its traceback."""
+    import ptm.cli
+
+    assert main(["envs", "--profile", "micro", "--set", "world.min_rooms=zero", "--data", str(tmp_path)]) == 2
+    assert capsys.readouterr().err.startswith("ptm: error:")
+
+    def broken(args, params):
+        raise ValueError("a slip in the code")
+
+    monkeypatch.setattr(ptm.cli, "cmd_envs", broken)
+    with pytest.raises(ValueError, match="a slip in the code"):
+        main(["envs", "--profile", "micro", "--data", str(tmp_path)])
+
+
+def test_verbose_prints_the_info_lines(tmp_path):
+    command = [sys.executable, "-m", "ptm.cli", "envs", "--params", str(REPO / "params.yaml"), "--profile", "micro",
+               "--data", str(tmp_path / "data"), "--quiet", "--no-mlflow"]
+    plain = subprocess.run(command, capture_output=True, text=True, check=True)
+    verbose = subprocess.run(command + ["--verbose"], capture_output=True, text=True, check=True)
+    line = f"INFO ptm: envs: summary written to {tmp_path / 'metrics' / 'envs.json'}"
+    assert line in verbose.stderr and "INFO" not in plain.stderr

@@ -12,6 +12,7 @@ import networkx as nx
 import ptm
 
 LAYERS = (  # bottom first; a package may import its own modules and any package of a lower layer
+    ("ptm.errors",),
     ("ptm.io", "ptm.config", "ptm.progress", "ptm.parallel"),
     ("ptm.tracking",),
     ("ptm.sim",),

@@ -17,6 +17,7 @@ import torch
 
 from ptm.config import Params
 from ptm.data.truth import load_truths
+from ptm.errors import InputError
 from ptm.learn.control_env import LocalControlEnv
 from ptm.learn.modules import PairModule
 from ptm.learn.rollouts import draw_pairs, run_pairs
@@ -44,7 +45,7 @@ def bench_control(params: Params, data_dir: Path, pairs_per_house: int = 100) ->
         from stable_baselines3 import A2C
         from stable_baselines3.common.vec_env import DummyVecEnv
     except ImportError as exc:
-        raise ValueError("ptm bench control needs stable-baselines3: pip install -e '.[rl]'") from exc
+        raise InputError("ptm bench control needs stable-baselines3: pip install -e '.[rl]'") from exc
     training, views = params.training, params.networks.c_directions  # the env's views per panorama
     _, train_houses = control_houses(params, data_dir, "train")
     steps = training.c_updates * training.c_rollout_steps * training.c_envs

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
+from ptm.errors import InputError
 from ptm.sim.occupancy import OccupancyGrid
 
 
@@ -67,5 +68,5 @@ def build_lattice(grid: OccupancyGrid, spacing: float) -> Lattice:
     keep = np.zeros(len(row), dtype=bool)
     keep[inside] = grid.navigable[row[inside], col[inside]]
     if not keep.any():
-        raise ValueError(f"no lattice point at spacing {spacing} m falls on navigable floor")
+        raise InputError(f"no lattice point at spacing {spacing} m falls on navigable floor")
     return Lattice(spacing, np.stack([gx.ravel()[keep], gy.ravel()[keep]], axis=1))

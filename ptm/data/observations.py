@@ -15,6 +15,7 @@ import numpy as np
 import pandas as pd
 
 from ptm.data.obs_store import ObservationStore
+from ptm.errors import InputError
 from ptm.sim.geometry import Pose
 
 
@@ -66,7 +67,7 @@ def load_sequence(explore_dir: Path, house: str, sequence: int = 0) -> pd.DataFr
     frame = pd.read_parquet(Path(explore_dir) / house / "exploration.parquet")
     chosen = frame[frame["sequence"] == sequence]
     if chosen.empty:
-        raise ValueError(f"{explore_dir}/{house}/exploration.parquet: no sequence {sequence}")
+        raise InputError(f"{explore_dir}/{house}/exploration.parquet: no sequence {sequence}")
     return chosen.reset_index(drop=True)
 
 

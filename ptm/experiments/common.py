@@ -20,6 +20,7 @@ from tqdm import tqdm
 
 from ptm.config import Params, Thresholds
 from ptm.data.observations import Step
+from ptm.errors import InputError
 from ptm.experiments.context import HouseContext
 from ptm.experiments.spec import MethodSpec
 from ptm.io import read_json
@@ -42,7 +43,7 @@ def scene_houses(data_dir: Path, scenes: str | list[str]) -> list[str]:
     known = {name for names in read_json(Path(data_dir) / "envs" / "index.json")["splits"].values() for name in names}
     missing = [name for name in scenes if name not in known]
     if missing:
-        raise ValueError(f"{Path(data_dir) / 'envs' / 'index.json'}: no house {missing[0]!r} (have {sorted(known)})")
+        raise InputError(f"{Path(data_dir) / 'envs' / 'index.json'}: no house {missing[0]!r} (have {sorted(known)})")
     return list(scenes)
 
 

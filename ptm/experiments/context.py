@@ -18,6 +18,7 @@ from ptm.data.lattice import build_lattice
 from ptm.data.truth import load_truth
 from ptm.data.obs_store import ObservationStore
 from ptm.data.observations import BlindObserver, Observation, Observer, PanoramaObserver, Step, load_sequence, sequence_steps
+from ptm.errors import InputError
 from ptm.experiments.measures import map_measures
 from ptm.memory.graph import TopoMap
 from ptm.models.calibration import load_curve
@@ -93,7 +94,7 @@ class HouseContext:
         values = {name: curve.at(getattr(radii, f"{name}_m")) for name in ("shortcut", "sparsify", "reach")}
         at_one = [name for name, value in values.items() if value >= 1.0]
         if at_one:
-            raise ValueError(f"thresholds.oracle.{at_one[0]}_m: the oracle L curve is 1 at "
+            raise InputError(f"thresholds.oracle.{at_one[0]}_m: the oracle L curve is 1 at "
                              f"{getattr(radii, f'{at_one[0]}_m')} m (expected a radius where it falls below 1)")
         return Thresholds(**values)
 

@@ -17,6 +17,7 @@ from typing import Any
 
 from ptm.config import Params
 from ptm.data.observations import BlindObserver, Observer
+from ptm.errors import InputError
 from ptm.models.components import Controller, Reachability, Rotation
 
 
@@ -83,7 +84,7 @@ def _networks(data_dir: str, mtime_key: str) -> dict[str, Any]:
     nets["r"] = load_weights(weights_path(root, "r"), "r", RotationModule)
     for name, net in nets.items():
         if net.encoder is not None:
-            raise ValueError(f"{weights_path(root, name)}: trained end to end (its own encoder); navigating with it "
+            raise InputError(f"{weights_path(root, name)}: trained end to end (its own encoder); navigating with it "
                              "needs its encoder run on pixels, which the learned components do not do yet: evaluate "
                              "with training.encoder: frozen")
     return nets
@@ -109,7 +110,7 @@ class LearnedComponents:
     def __post_init__(self) -> None:
         unknown = set(self.oracles) - set(ROLES)
         if unknown:
-            raise ValueError(f"oracles: unknown role {sorted(unknown)[0]!r} (expected some of {list(ROLES)})")
+            raise InputError(f"oracles: unknown role {sorted(unknown)[0]!r} (expected some of {list(ROLES)})")
         self.nets = _networks(str(Path(self.data_dir).resolve()), _weights_key(Path(self.data_dir)))
         self._oracle = OracleComponents(self.params)
 

@@ -21,6 +21,7 @@ import numpy as np
 
 from ptm.config import Params
 from ptm.data.observations import Observation
+from ptm.errors import InputError
 from ptm.experiments.common import Evaluation, method_maps
 from ptm.experiments.spec import MethodSpec
 from ptm.models.components import Controller, PoseHint
@@ -72,7 +73,7 @@ def trace_summary(counts: Counter) -> dict[str, Any]:
 def navigation_trace(params: Params, data_dir: Path, episodes: int = 20, length: int = 2000) -> dict[str, Any]:
     """Per controller (`selected`: the params' C; `oracle`: the local oracle C) its trace's figures."""
     if episodes < 1 or length < 2:
-        raise ValueError(f"nav-trace: episodes {episodes} and length {length}: expected at least 1 and 2")
+        raise InputError(f"nav-trace: episodes {episodes} and length {length}: expected at least 1 and 2")
     evaluation = Evaluation(params, Path(data_dir), "test")
     method = MethodSpec(id="trace", label="trace", builder="ptm", sparsify=SPARSIFY, oracles=list(ORACLE_L_R))
     counts = {"selected": Counter(), "oracle": Counter()}

@@ -13,6 +13,7 @@ from typing import Any, Callable
 import pandas as pd
 
 from ptm.config import Params
+from ptm.errors import InputError
 from ptm.experiments.common import Evaluation
 from ptm.experiments.paper import Paper
 from ptm.experiments.result import Result, with_labels
@@ -38,7 +39,7 @@ def evaluator(kind: str) -> Evaluator:
     elif kind == "vision":
         from ptm.experiments.vision import vision as function
     else:
-        raise ValueError(f"unknown evaluator {kind!r}")
+        raise InputError(f"unknown evaluator {kind!r}")
     return function
 
 

@@ -14,12 +14,14 @@ from typing import Literal, TypeVar
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from ptm.errors import InputError
+
 EVALUATORS = ("navigation", "connectivity", "localization", "controller", "map_size", "maps")
 BUILDERS = {"navigation": ("ptm", "sptm"), "connectivity": ("ptm", "sptm"), "localization": ("ptm", "sptm"),
             "controller": ("c",), "vision": ("c",), "map_size": ("ptm", "sptm"), "maps": ("ptm", "sptm")}
 
 
-class SpecError(ValueError):
+class SpecError(InputError):
     """An experiment or paper file that does not fit its schema (one line: file, key, what was expected)."""
 
 

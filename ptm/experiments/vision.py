@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from ptm.errors import InputError
 from ptm.experiments.common import Evaluation
 from ptm.experiments.result import units_frame
 from ptm.experiments.spec import ExperimentSpec
@@ -22,7 +23,7 @@ def vision(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int]) -> 
     """Success per probe and goal distance, with the pair counts and the split by target ahead or behind."""
     params = evaluation.params
     if list(spec.distances_m) != list(DISTANCES_M) or spec.tolerance_m != TOLERANCE_M:
-        raise ValueError(f"{spec.name}: distances_m {spec.distances_m} +- {spec.tolerance_m}: the probes run "
+        raise InputError(f"{spec.name}: distances_m {spec.distances_m} +- {spec.tolerance_m}: the probes run "
                          f"Table 5's {list(DISTANCES_M)} +- {TOLERANCE_M}")
     probes = tuple(method.id for method in spec.methods
                    if params.components == "learned" or method.id in BASELINES)

@@ -20,6 +20,7 @@ from ptm.config import Params
 from ptm.data.obs_store import ObservationStore
 from ptm.data.observations import Observation
 from ptm.data.truth import load_truths
+from ptm.errors import InputError
 from ptm.learn.modules import RotationModule
 from ptm.learn.quality import estimate_quality, rotation_quality
 from ptm.learn.store import embedding_tables, load_weights, weights_path
@@ -47,7 +48,7 @@ def pixel_aligned_rotation(a: Observation, b: Observation) -> float:
 
 def _standardized(panorama: np.ndarray | None) -> np.ndarray:
     if panorama is None:
-        raise ValueError("pixel alignment needs the observations' panoramas (observation stores)")
+        raise InputError("pixel alignment needs the observations' panoramas (observation stores)")
     pixels = panorama.astype(np.float32)
     return (pixels - pixels.mean()) / max(float(pixels.std()), 1e-6)
 

@@ -16,6 +16,7 @@ import numpy as np
 from sklearn.metrics import roc_auc_score
 
 from ptm.config import Params
+from ptm.errors import InputError
 from ptm.learn.modules import PairModule
 from ptm.learn.quality import reachability_scores
 from ptm.learn.store import load_weights, weights_path
@@ -36,7 +37,7 @@ def _mean(values: list[float | None]) -> float | None:
 def outcome_ceiling(params: Params, data_dir: Path, repeats: int = 6) -> dict[str, Any]:
     """Per test-house pair set: how often C's runs disagree, the leave-one-out AUC and L's AUC per run."""
     if repeats < 2:
-        raise ValueError(f"repeats {repeats}: expected at least 2 (each run is predicted by the others)")
+        raise InputError(f"repeats {repeats}: expected at least 2 (each run is predicted by the others)")
     test = TestHousePairs.open(params, data_dir)
     l_module = load_weights(weights_path(data_dir, "l"), "l", PairModule)
     tables = [house.table for house in test.houses]

@@ -26,6 +26,7 @@ from ptm.config import Params
 from ptm.data.ground_truth import GroundTruth
 from ptm.data.observations import Observation, load_sequence
 from ptm.data.track import Track, sample_pairs
+from ptm.errors import InputError
 from ptm.learn.embeddings import EmbeddingTable
 from ptm.models.components import PoseHint
 from ptm.models.inputs import POSE_FEATURES, hint_vector
@@ -112,7 +113,7 @@ class LocalControlEnv(gym.Env):
         if teacher is None:
             truth = self._house.truth
             if truth is None:
-                raise ValueError("LocalControlEnv.teacher_action: the control houses were opened without their truth")
+                raise InputError("LocalControlEnv.teacher_action: the control houses were opened without their truth")
             params = self.params
             teacher = LocalOracleController(truth, params.world, params.explore, params.motion,
                                             params.oracle.c_sense_m, params.oracle.c_sight_m)

@@ -23,6 +23,7 @@ from sklearn.preprocessing import StandardScaler
 from ptm.config import Params
 from ptm.data.ground_truth import GroundTruth
 from ptm.data.truth import load_truths
+from ptm.errors import InputError
 from ptm.learn.embeddings import EmbeddingTable
 from ptm.learn.store import embedding_tables
 from ptm.sim.house import split_houses
@@ -61,7 +62,7 @@ def free_space_diagnosis(params: Params, data_dir: Path) -> dict[str, Any]:
     for radius in RADII_M:
         train_y, test_y = train_free < radius, test_free < radius
         if train_y.all() or not train_y.any():
-            raise ValueError(f"{data_dir}: every training-house view is {'blocked' if train_y.all() else 'free'} "
+            raise InputError(f"{data_dir}: every training-house view is {'blocked' if train_y.all() else 'free'} "
                              f"within {radius:g} m: nothing to fit the probe on")
         probe = make_pipeline(StandardScaler(), LogisticRegression(max_iter=2000)).fit(train_x, train_y)
         result["radii"][f"{radius:g}"] = {

@@ -13,6 +13,7 @@ import torch
 from torch import nn
 from torch.utils.data import DataLoader
 
+from ptm.errors import InputError
 from ptm.learn.samples import Samples
 from ptm.learn.views import ViewSource
 from ptm.models.inputs import POSE_FEATURES
@@ -78,7 +79,7 @@ class ViewsModule(pl.LightningModule):
         if views.dtype != torch.uint8:
             return views
         if self.encoder is None:
-            raise ValueError(f"{self.network}: got pixels but has no encoder (training.encoder: frozen)")
+            raise InputError(f"{self.network}: got pixels but has no encoder (training.encoder: frozen)")
         images = views.flatten(0, 1).float()
         if augment:
             gain = torch.empty(len(images), 3, 1, 1, device=images.device).uniform_(0.7, 1.3)
@@ -120,7 +121,7 @@ class RotationModule(ViewsModule):
                  depth: float = 0.0, depth_bins: int = 8) -> None:
         super().__init__(embedding, encoder_width, end_to_end, learning_rate)
         if matched_views < 1 or bins % matched_views:
-            raise ValueError(f"R: matched_views {matched_views} must be at least 1 and divide its {bins} bins")
+            raise InputError(f"R: matched_views {matched_views} must be at least 1 and divide its {bins} bins")
         self.save_hyperparameters()
         self.head = RotationHead(embedding, rounds, hidden)
         self.reach_head = ComparisonHead(embedding, 1, hidden) if reach > 0 else None
@@ -153,7 +154,7 @@ class RotationModule(ViewsModule):
     def _reach_loss(self, embedded: torch.Tensor, labels: torch.Tensor, stage: str) -> torch.Tensor:
         """Binary cross-entropy of the comparison head on the lattice pair after R's views, against its soft label."""
         if embedded.shape[1] != R_VIEWS + 2 * REACH_VIEWS or labels.shape[1] != 1:
-            raise ValueError(f"R with reach > 0: got {embedded.shape[1]} views and {labels.shape[1]} extra values per "
+            raise InputError(f"R with reach > 0: got {embedded.shape[1]} views and {labels.shape[1]} extra values per "
                              f"sample, expected {R_VIEWS} + 2 x {REACH_VIEWS} views and one soft label")
         pair = embedded[:, R_VIEWS:]
         logits = self.reach_head(pair[:, :REACH_VIEWS], pair[:, REACH_VIEWS:])[:, 0]
@@ -165,7 +166,7 @@ class RotationModule(ViewsModule):
         """Mean squared error of the linear depth head on R's five views, against their log free distances."""
         bins = self.hparams.depth_bins
         if labels.shape[1] != R_VIEWS * bins:
-            raise ValueError(f"R with depth > 0: got {labels.shape[1]} depth labels per sample, expected "
+            raise InputError(f"R with depth > 0: got {labels.shape[1]} depth labels per sample, expected "
                              f"{R_VIEWS} views x {bins} bearings")
         predicted = self.depth_head(embedded[:, :R_VIEWS])
         depth_loss = nn.functional.mse_loss(predicted, labels.reshape(-1, R_VIEWS, bins))
@@ -199,7 +200,7 @@ class PairModule(ViewsModule):
         self.save_hyperparameters()
         self.network = network
         if compare and (pose or control):
-            raise ValueError("a comparison head takes no pose input")
+            raise InputError("a comparison head takes no pose input")
         extra = POSE_FEATURES if pose else 0
         self.head = (ComparisonHead(embedding, outputs, hidden) if compare
                      else ControlHead(views, embedding, outputs, extra, hidden, raw_views) if control
@@ -210,7 +211,7 @@ class PairModule(ViewsModule):
         embedded = self.embed(views)
         half = self.hparams.views
         if embedded.shape[1] != 2 * half:
-            raise ValueError(f"{self.network}: got {embedded.shape[1]} views per pair, expected 2 x {half}")
+            raise InputError(f"{self.network}: got {embedded.shape[1]} views per pair, expected 2 x {half}")
         if self.hparams.compare:
             return self.head(embedded[:, :half], embedded[:, half:])
         return self.head(embedded[:, :half], embedded[:, half:], extra if self.hparams.pose else None)

@@ -35,6 +35,7 @@ from ptm.data.ground_truth import GroundTruth
 from ptm.data.obs_store import ObservationStore
 from ptm.data.observations import load_sequence
 from ptm.data.truth import load_truths
+from ptm.errors import InputError
 from ptm.io import ArtifactError, read_json, sha256_file, write_bytes_atomic, write_json_atomic
 from ptm.learn import samples as sampling
 from ptm.learn.actor_critic import ActorCriticModule
@@ -501,7 +502,7 @@ def train(params: Params, data_dir: Path, network: str) -> dict[str, Any]:
         return train_reachability(params, data_dir)
     if network in ("sptm_retrieval", "sptm_locomotion"):
         return train_sptm(params, data_dir, network)
-    raise ValueError(f"unknown network {network!r}")
+    raise InputError(f"unknown network {network!r}")
 
 
 def read_summary(data_dir: Path, network: str) -> dict[str, Any]:

@@ -37,6 +37,7 @@ from tqdm import tqdm
 from ptm.config import Params
 from ptm.data.expert import Expert
 from ptm.data.ground_truth import GroundTruth
+from ptm.errors import InputError
 from ptm.learn.actor_critic import split_observation
 from ptm.learn.control_env import ControlHouse, LocalControlEnv, open_control_houses
 from ptm.learn.modules import PairModule
@@ -255,7 +256,7 @@ def probe_outcomes(params: Params, data_dir: Path, names: list[str], probes: tup
     """Run `probes` (names from `PROBES`) on the houses `names`' probe pairs."""
     unknown = [probe for probe in probes if probe not in PROBES]
     if unknown:
-        raise ValueError(f"c-vision: unknown probe {unknown[0]!r} (expected some of {list(PROBES)})")
+        raise InputError(f"c-vision: unknown probe {unknown[0]!r} (expected some of {list(PROBES)})")
     data_dir = Path(data_dir)
     truths = load_truths(params, data_dir, names)
     houses = open_control_houses(params, data_dir, names, embedding_tables(params, data_dir, names), truths)

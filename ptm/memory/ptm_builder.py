@@ -48,6 +48,7 @@ import networkx as nx
 import numpy as np
 
 from ptm.data.observations import Observation, Step
+from ptm.errors import InputError
 from ptm.memory.graph import TopoMap
 from ptm.models.components import Reachability, Rotation
 from ptm.sim.geometry import Pose
@@ -76,7 +77,7 @@ class PTMBuilder:
 
     def __post_init__(self) -> None:
         if self.elimination not in ELIMINATION_RULES:
-            raise ValueError(f"elimination {self.elimination!r}: expected one of {ELIMINATION_RULES}")
+            raise InputError(f"elimination {self.elimination!r}: expected one of {ELIMINATION_RULES}")
 
     def add(self, step: Step) -> None:
         """Take one exploration step: its observation and the odometry since the previous step."""
@@ -254,9 +255,9 @@ def raised_shortcut_threshold(topo: TopoMap, threshold: float) -> TopoMap:
     """
     info = topo.info
     if info.get("sparsify_threshold") is not None or info.get("removed", 0):
-        raise ValueError("only an unsparsified PTM can be re-thresholded (elimination depends on its shortcuts)")
+        raise InputError("only an unsparsified PTM can be re-thresholded (elimination depends on its shortcuts)")
     if threshold < info["shortcut_threshold"]:
-        raise ValueError(f"theta_shortcut {threshold} is below the map's {info['shortcut_threshold']}: "
+        raise InputError(f"theta_shortcut {threshold} is below the map's {info['shortcut_threshold']}: "
                          "dropped pairs cannot be recovered")
     graph = nx.Graph()  # what graph.copy() less the weak shortcuts gives (same adjacency order), in one pass
     graph.add_nodes_from(topo.graph.nodes(data=True))

@@ -15,6 +15,7 @@ import numpy as np
 import torch
 
 from ptm.data.observations import Observation
+from ptm.errors import InputError
 from ptm.models.components import PoseHint
 from ptm.models.inputs import hint_vector, network_view_indices, round_offsets
 from ptm.models.networks import FoldedHead
@@ -24,7 +25,7 @@ from ptm.sim.motion import Action
 
 def _embedding(observation: Observation) -> np.ndarray:
     if observation.embedding is None:
-        raise ValueError("learned components need observations with embeddings (components: learned opens the "
+        raise InputError("learned components need observations with embeddings (components: learned opens the "
                          "embedding cache; an oracle-only context has none)")
     return observation.embedding
 

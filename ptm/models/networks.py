@@ -18,6 +18,8 @@ import numpy as np
 import torch
 from torch import nn
 
+from ptm.errors import InputError
+
 class ViewEncoder(nn.Module):
     """Five convolutions (stride 2) and a linear layer: (B, 3, S, S) uint8-range images -> (B, embedding)."""
 
@@ -62,7 +64,7 @@ class ControlHead(nn.Module):
                  raw: bool = True) -> None:
         super().__init__()
         if directions % 4:
-            raise ValueError(f"C: {directions} directions per panorama, expected a multiple of 4 (its network views)")
+            raise InputError(f"C: {directions} directions per panorama, expected a multiple of 4 (its network views)")
         self.directions, self.extra, self.raw = directions, extra, raw
         self.first = nn.Linear(8 * embedding * raw + directions * directions + extra, hidden)
         self.rest = fc_trunk(hidden, outputs)

@@ -14,6 +14,7 @@ import numpy as np
 
 from ptm.data.ground_truth import GroundTruth
 from ptm.data.observations import Observation
+from ptm.errors import InputError
 from ptm.nav import metrics
 from ptm.nav.navigators import NavLog
 from ptm.nav.world import NavWorld
@@ -56,7 +57,7 @@ def sample_episodes(truth: GroundTruth, world: NavWorld, count: int, distance_ra
         episodes.append(EpisodeSpec(len(episodes), Pose(*nodes[start], headings[0]), Pose(*nodes[goal], headings[1]),
                                     float(truth.table[start, goal])))
     if len(episodes) < count:
-        raise ValueError(f"only {len(episodes)} of {count} episodes with geodesic distance in {distance_range} m")
+        raise InputError(f"only {len(episodes)} of {count} episodes with geodesic distance in {distance_range} m")
     return episodes
 
 

@@ -13,6 +13,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from ptm.data.observations import Observation
+from ptm.errors import InputError
 from ptm.memory.graph import TopoMap
 from ptm.models.components import Reachability
 
@@ -31,7 +32,7 @@ def localize(topo: TopoMap, reach: Reachability, observation: Observation) -> tu
 def edge_cost(weight: str, mix: float = 1.0) -> Callable[[int, int, dict], float]:
     """Dijkstra edge weight: 'euclidean' (D), 'neglog' (-log L) or 'mix' (D + mix * -log L)."""
     if weight not in WEIGHTS:
-        raise ValueError(f"edge weight {weight!r}: expected one of {WEIGHTS}")
+        raise InputError(f"edge weight {weight!r}: expected one of {WEIGHTS}")
     distance_part = 0.0 if weight == "neglog" else 1.0
     surprise_part = {"euclidean": 0.0, "neglog": 1.0, "mix": mix}[weight]
 

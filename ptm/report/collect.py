@@ -12,6 +12,7 @@ from typing import Any
 
 import pandas as pd
 
+from ptm.errors import InputError
 from ptm.tracking.runs import EXPERIMENT, tracking_uri
 from ptm.tracking.store import ensure_store
 
@@ -95,7 +96,7 @@ def collect(profile: str, uri: str | None = None) -> Record:
     client = MlflowClient(tracking_uri=uri)
     experiment = client.get_experiment_by_name(EXPERIMENT)
     if experiment is None:
-        raise ValueError(f"{uri}: no MLflow experiment {EXPERIMENT!r} (run `dvc repro` or `ptm evaluate` first)")
+        raise InputError(f"{uri}: no MLflow experiment {EXPERIMENT!r} (run `dvc repro` or `ptm evaluate` first)")
     runs = client.search_runs([experiment.experiment_id], filter_string=f"tags.profile = '{profile}'",
                               order_by=["attributes.start_time DESC"], max_results=5000)
     evaluations, training, sweeps, seen = [], [], [], set()
@@ -131,7 +132,7 @@ def collect(profile: str, uri: str | None = None) -> Record:
             training.append(TrainingRun(stage.split("@", 1)[1], run.info.run_id, metric or "", sorted(curve),
                                         dict(tags)))
     if not evaluations:
-        raise ValueError(f"{uri}: no finished evaluation runs for profile {profile!r} (run `dvc repro` first)")
+        raise InputError(f"{uri}: no finished evaluation runs for profile {profile!r} (run `dvc repro` first)")
     return Record(uri, evaluations, sorted(training, key=lambda run: run.network), sweeps)
 
 

@@ -10,6 +10,7 @@ import numpy as np
 from skimage.graph import MCP_Geometric
 
 from ptm.config import WorldParams
+from ptm.errors import InputError
 from ptm.sim.occupancy import OccupancyGrid
 
 
@@ -51,7 +52,7 @@ class CostField:
     def path_from(self, row: int, col: int) -> np.ndarray:
         """Cells (K, 2) of the optimal path from (row, col) to the goal, inclusive."""
         if not np.isfinite(self.cost_from(row, col)):
-            raise ValueError(f"cell {(row, col)} cannot reach the goal {self.goal}")
+            raise InputError(f"cell {(row, col)} cannot reach the goal {self.goal}")
         assert self._mcp is not None
         return np.asarray(self._mcp.traceback((row, col)), dtype=int)[::-1]
 

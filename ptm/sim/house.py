@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from ptm.config import WorldParams
+from ptm.errors import InputError, MissingFile
 from ptm.io import ArtifactError, read_json, same_bytes, sha256_file, write_bytes_atomic, write_json_atomic
 from ptm.sim.layout import FloorPlan, Rect, door_keepouts, generate_plan, wall_boxes
 from ptm.sim.occupancy import OccupancyGrid, grid_frame, navigable_of, occupancy_from_scene, raycast_free
@@ -206,11 +207,11 @@ def import_mesh(mesh_file: Path, name: str, split: str, params: WorldParams, env
     """
     mesh_file, envs_dir = Path(mesh_file), Path(envs_dir)
     if up_axis not in UP_AXES:
-        raise ValueError(f"{mesh_file}: up axis {up_axis!r}, expected one of {UP_AXES}")
+        raise InputError(f"{mesh_file}: up axis {up_axis!r}, expected one of {UP_AXES}")
     if not mesh_file.is_file():
-        raise FileNotFoundError(f"{mesh_file}: no such mesh file")
+        raise MissingFile(f"{mesh_file}: no such mesh file")
     if mesh_file.suffix.lower() != ".obj":
-        raise ValueError(f"{mesh_file}: expected a Wavefront .obj triangle mesh")
+        raise InputError(f"{mesh_file}: expected a Wavefront .obj triangle mesh")
     with tempfile.TemporaryDirectory(prefix="ptm-import-") as scratch:
         built = Path(scratch) / name
         built.mkdir()
@@ -241,11 +242,11 @@ def _ray_cast_mesh(mesh_file: Path, house_dir: Path, split: str, params: WorldPa
     try:
         mesh = trimesh.load(house_dir / "mesh.obj", force="mesh", process=False)
     except Exception as exc:  # trimesh raises many types for unreadable files
-        raise ValueError(f"{mesh_file}: unreadable mesh ({exc})") from exc
+        raise InputError(f"{mesh_file}: unreadable mesh ({exc})") from exc
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
-        raise ValueError(f"{mesh_file}: the mesh has no triangle faces")
+        raise InputError(f"{mesh_file}: the mesh has no triangle faces")
     if not np.isfinite(mesh.vertices).all():
-        raise ValueError(f"{mesh_file}: the mesh has non-finite vertex coordinates")
+        raise InputError(f"{mesh_file}: the mesh has non-finite vertex coordinates")
     (x0, y0, z0), (x1, y1, _) = mesh.bounds
     floor = float(z0 if floor_z is None else floor_z)
     _copy_materials(mesh_file, house_dir)
@@ -262,7 +263,7 @@ def _ray_cast_mesh(mesh_file: Path, house_dir: Path, split: str, params: WorldPa
                                              params.agent_radius_m, spec["ray_top_m"], floor, band)
     if regions == 0:
         hint = " (is it y-up? try --up y)" if up_axis == "z" else ""
-        raise ValueError(f"{mesh_file}: no floor where the agent (radius {params.agent_radius_m} m) fits{hint}")
+        raise InputError(f"{mesh_file}: no floor where the agent (radius {params.agent_radius_m} m) fits{hint}")
     spec["occupancy"] = occupancy_summary(grid, regions)
     return spec, grid
 
@@ -303,7 +304,7 @@ def _copy_materials(mesh_file: Path, house_dir: Path) -> None:
     for library in _referenced(mesh_file, "mtllib"):
         source = mesh_file.parent / library
         if not source.is_file():
-            raise FileNotFoundError(f"{mesh_file}: names material library {library}, which is missing")
+            raise MissingFile(f"{mesh_file}: names material library {library}, which is missing")
         shutil.copyfile(source, house_dir / library)
         for texture in _referenced(source, "map_Kd"):
             if (source.parent / texture).is_file():

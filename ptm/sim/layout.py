@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ptm.config import WorldParams
+from ptm.errors import InputError
 
 _EPS = 1e-6
 DOOR_MARGIN_M = 0.3
@@ -128,7 +129,7 @@ def _place_doors(rooms: list[Rect], kinds: list[str], params: WorldParams, rng: 
         elif rng.random() < params.extra_door_prob:
             chosen.append((i, j))
     if len({find(index) for index in range(len(rooms))}) != 1:
-        raise ValueError("floor plan has rooms no door can reach")
+        raise InputError("floor plan has rooms no door can reach")
     doors = []
     half = params.door_width_m / 2
     for i, j in sorted(chosen):

@@ -16,6 +16,7 @@ import numpy as np
 import pybullet as p
 import pybullet_data
 
+from ptm.errors import InputError, MissingFile
 from ptm.io import write_bytes_atomic
 
 FLOOR_TOLERANCE_M = 0.02
@@ -133,7 +134,7 @@ class Scene:
         if name not in self._textures:
             path = self._envs_dir / "textures" / name
             if not path.is_file():
-                raise FileNotFoundError(f"{path}: texture named by house {self.spec['name']} is missing")
+                raise MissingFile(f"{path}: texture named by house {self.spec['name']} is missing")
             self._textures[name] = p.loadTexture(str(path), physicsClientId=self.client)
         return self._textures[name]
 
@@ -141,7 +142,7 @@ class Scene:
                      collide: bool) -> int:
         path = self._envs_dir / self.spec["name"] / mesh_file
         if not path.is_file():
-            raise FileNotFoundError(f"{path}: mesh named by house {self.spec['name']} is missing")
+            raise MissingFile(f"{path}: mesh named by house {self.spec['name']} is missing")
         visual = p.createVisualShape(p.GEOM_MESH, fileName=str(path), physicsClientId=self.client)
         collision = -1
         if collide:
@@ -171,7 +172,7 @@ class Scene:
                                            physicsClientId=self.client)
         visual = p.createVisualShape(p.GEOM_MESH, fileName=path, physicsClientId=self.client)
         if collision < 0 or visual < 0:
-            raise ValueError(f"{path}: pybullet could not load this mesh")
+            raise InputError(f"{path}: pybullet could not load this mesh")
         p.createMultiBody(0, collision, visual, [0, 0, 0], physicsClientId=self.client)
 
     def add_furniture(self, item: dict[str, Any]) -> list[int]:

@@ -31,6 +31,7 @@ import optuna
 import pandas as pd
 
 from ptm.config import Params
+from ptm.errors import InputError, PtmError
 from ptm.experiments.common import Evaluation, scene_houses
 from ptm.experiments.paper import Paper
 from ptm.experiments.registry import run_experiment
@@ -296,7 +297,7 @@ def _run_workers(sweep: SweepSpec, experiment: ExperimentSpec, params: Params, d
     tick()
     failed = [process.exitcode for process in processes if process.exitcode]
     if failed:
-        raise RuntimeError(f"{sweep.name}: {len(failed)} worker(s) exited with {failed}; run again to resume")
+        raise PtmError(f"{sweep.name}: {len(failed)} worker(s) exited with {failed}; run again to resume")
 
 
 def run_sweep(sweep: SweepSpec, experiment: ExperimentSpec, params: Params, data_dir: Path, paper: Paper,
@@ -330,7 +331,7 @@ def best_trial(study: optuna.Study, sweep: SweepSpec) -> optuna.trial.FrozenTria
     complete = [trial for trial in study.trials if trial.state == optuna.trial.TrialState.COMPLETE]
     if not complete:
         states = sorted({trial.state.name for trial in study.trials})
-        raise ValueError(f"study {study.study_name}: none of its {len(study.trials)} trials completed "
+        raise InputError(f"study {study.study_name}: none of its {len(study.trials)} trials completed "
                          f"(states: {', '.join(states) or 'none'}); each failed trial's error is in the log above")
     if len(sweep.objectives) == 1:
         return study.best_trial

@@ -12,6 +12,7 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from ptm.errors import InputError
 from ptm.experiments.spec import SpecError, load_named_spec
 
 
@@ -29,7 +30,7 @@ class Range(_Strict):
     @model_validator(mode="after")
     def _ordered(self) -> "Range":
         if not self.low < self.high:
-            raise ValueError(f"empty or inverted range: low {self.low} must be below high {self.high}")
+            raise InputError(f"empty or inverted range: low {self.low} must be below high {self.high}")
         return self
 
 
@@ -43,7 +44,7 @@ class Search(_Strict):
     @model_validator(mode="after")
     def _some(self) -> "Search":
         if not self.ranges():
-            raise ValueError("name at least one of shortcut, sparsify, reach")
+            raise InputError("name at least one of shortcut, sparsify, reach")
         return self
 
     def ranges(self) -> dict[str, Range]:
