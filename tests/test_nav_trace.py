@@ -50,12 +50,13 @@ def test_a_turn_at_a_wall_counts_the_wall_but_no_forward():
 
 def test_the_summary_divides_by_episodes_steps_and_wall_steps():
     counts = Counter(episodes=4, success=1, steps=50, collisions=10, wall_ahead_steps=8, forward_at_wall=2,
-                     planned_vertices=12, vertices_reached=7)
+                     planned_vertices=12, vertices_reached=7, last_leg_episodes=3, last_leg_goals=1)
     summary = trace_summary(counts)
     assert summary["success_percent"] == 25.0
     assert summary["collisions_per_step"] == 0.2
     assert summary["forward_at_wall_percent"] == 25.0
     assert (summary["goals"], summary["planned_vertices"], summary["vertices_reached"]) == (1, 12, 7)
+    assert (summary["last_leg_episodes"], summary["last_leg_goals"]) == (3, 1)
     assert trace_summary(Counter())["forward_at_wall_percent"] is None
 
 
@@ -71,3 +72,4 @@ def test_the_verb_traces_the_learned_and_the_oracle_c_on_micro(micro_trained, mi
         assert 0 < trace["steps"] <= trace["episodes"] * micro_learned.nav.step_budget
         assert 0 <= trace["wall_ahead_steps"] <= trace["steps"]
         assert trace["vertices_reached"] <= trace["planned_vertices"]
+        assert trace["last_leg_goals"] <= trace["last_leg_episodes"] <= trace["episodes"]

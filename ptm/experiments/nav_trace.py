@@ -7,7 +7,8 @@ local oracle C that C imitates. Every call to a controller is traced on the agen
 "has a wall ahead" when the floor-level free distance straight ahead (`OccupancyGrid.free_distance`)
 is below `WALL_AHEAD_M`, and going forward there is what a controller that sees the wall would not do.
 Per controller the trace gives the episodes' success, the planned and reached vertices, collisions per
-step, and the share of wall-ahead steps on which it went forward.
+step, the share of wall-ahead steps on which it went forward, and how many episodes came to the goal
+vertex and drove the last leg (`last_leg_episodes`) and how many of those reached the goal.
 """
 
 from __future__ import annotations
@@ -67,7 +68,8 @@ def trace_summary(counts: Counter) -> dict[str, Any]:
             "planned_vertices": counts["planned_vertices"], "vertices_reached": counts["vertices_reached"],
             "steps": steps, "collisions_per_step": counts["collisions"] / steps if steps else None,
             "wall_ahead_steps": walls,
-            "forward_at_wall_percent": 100.0 * counts["forward_at_wall"] / walls if walls else None}
+            "forward_at_wall_percent": 100.0 * counts["forward_at_wall"] / walls if walls else None,
+            "last_leg_episodes": counts["last_leg_episodes"], "last_leg_goals": counts["last_leg_goals"]}
 
 
 def navigation_trace(params: Params, data_dir: Path, episodes: int = 20, length: int = 2000) -> dict[str, Any]:
@@ -83,17 +85,22 @@ def navigation_trace(params: Params, data_dir: Path, episodes: int = 20, length:
             topo = method_maps(context, steps, [method], [len(steps)])[(method.id, len(steps))]
             for name, roles in (("selected", ORACLE_L_R), ("oracle", ("c", *ORACLE_L_R))):
                 driven = context.with_oracles(roles)
-                world, tally = driven.world(0), counts[name]
+                world, tally, last_leg = driven.world(0), counts[name], Counter()
                 navigator = evaluation.ptm_navigator(driven, topo)
                 navigator = replace(navigator,
                                     controller=TracedController(navigator.controller, world, context.truth.grid, tally),
                                     last_leg=TracedController(navigator.last_leg or navigator.controller, world,
-                                                              context.truth.grid, tally))
+                                                              context.truth.grid, last_leg))
                 for episode in evaluation.episodes(context)[:episodes]:
+                    before = last_leg["steps"]
                     row = run_episode(navigator, world, context.truth, episode, params.nav.step_budget,
                                       params.nav.success_radius_m)
+                    at_goal_vertex = last_leg["steps"] > before
                     tally.update(episodes=1, success=int(row["success"]), collisions=row["collisions"],
-                                 planned_vertices=row["planned_vertices"], vertices_reached=row["vertices_reached"])
+                                 planned_vertices=row["planned_vertices"], vertices_reached=row["vertices_reached"],
+                                 last_leg_episodes=int(at_goal_vertex),
+                                 last_leg_goals=int(at_goal_vertex and row["success"]))
+                tally.update(last_leg)
     finally:
         evaluation.close()
     return {"episodes_per_house": episodes, "length": length, "wall_ahead_m": WALL_AHEAD_M,
