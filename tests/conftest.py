@@ -83,13 +83,13 @@ def micro_learned() -> Params:
 def micro_trained(tmp_path_factory: pytest.TempPathFactory, micro_world: dict[str, Path],
                   micro_learned: Params) -> dict[str, Path]:
     """Every network of the micro profile trained on micro_world (MLflow on a throwaway sqlite file)."""
-    from ptm.learn.train import train
+    from ptm.learn.train import TRAINERS, train
 
     saved = os.environ.get("MLFLOW_TRACKING_URI")
     uri = f"sqlite:///{tmp_path_factory.mktemp('mlflow') / 'mlflow.db'}"
     os.environ["MLFLOW_TRACKING_URI"] = uri
     try:
-        summaries = {network: train(micro_learned, micro_world["root"], network) for network in NETWORK_ORDER}
+        summaries = {network: train(micro_learned, micro_world["root"], network) for network in TRAINERS}
     finally:
         if saved is None:
             os.environ.pop("MLFLOW_TRACKING_URI")
@@ -98,7 +98,6 @@ def micro_trained(tmp_path_factory: pytest.TempPathFactory, micro_world: dict[st
     return {**micro_world, "summaries": summaries, "tracking_uri": uri}
 
 
-NETWORK_ORDER = ("encoder", "embeddings", "c", "c_nohint", "l", "r", "sptm_retrieval", "sptm_locomotion")
 SLOW_FIXTURES = frozenset({"micro_trained", "report"})  # trains every micro network / runs evaluations for a report
 SLOW_FILES = frozenset({"test_pipeline.py"})  # a real `dvc repro` on micro
 

@@ -14,7 +14,7 @@ from ptm.learn.actor_critic import ActorCriticModule
 from ptm.learn.control_env import LocalControlEnv
 from ptm.learn.modules import PairModule
 from ptm.learn.store import load_weights, weights_path
-from ptm.learn.train import control_houses
+from ptm.learn.train_control import control_houses
 from ptm.learn.vision_probe import DISTANCES_M, probe_pairs, run_probe, vision_diagnosis
 from ptm.models.networks import ControlHead
 from ptm.nav.navigators import PTMNavigator

@@ -92,3 +92,12 @@ def test_no_module_takes_another_modules_private_names():
     taken = [f"{importer} takes {imported}.{name}" for importer, imported, names in _imports(modules)
              for name in names if name.startswith("_") and importer != imported]
     assert taken == []
+
+
+def test_the_cli_offers_every_network_the_trainers_register_in_their_order():
+    """`ptm train`'s choices are written in the CLI so that `ptm --help` needs no torch; they must be the
+    trainers' registry, in the pipeline's order."""
+    from ptm.cli import TRAINABLE
+    from ptm.learn.train import TRAINERS
+
+    assert TRAINABLE == tuple(TRAINERS)

@@ -29,7 +29,10 @@ from ptm.learn.rollouts import draw_pairs, run_pairs
 from ptm.learn.samples import panorama_requests, reach_curve_samples, teacher_path
 from ptm.models.inputs import network_view_indices, round_offsets
 from ptm.learn.store import embedding_tables, load_weights, model_dir, weights_path
-from ptm.learn.train import control_houses, pair_samples, fit, label_reachability, train
+from ptm.learn.fitting import fit
+from ptm.learn.train import train
+from ptm.learn.train_control import control_houses
+from ptm.learn.train_reach import label_reachability, pair_samples
 from ptm.experiments.paper import load_paper
 from ptm.experiments.registry import evaluate
 from ptm.experiments.spec import load_experiment
@@ -153,7 +156,7 @@ def test_each_network_has_its_shapes_and_a_falling_loss(micro_learned, micro_tra
     houses = split_houses(root, "train")
     source = CachedViews([embedding_tables(micro_learned, root, houses)[name] for name in houses])
     if network == "r":
-        from ptm.learn.train import rotation_set
+        from ptm.learn.train_rotation import rotation_set
 
         assert trained.hparams.matched_views == micro_learned.networks.r_matched_views == 4  # estimates as params say
         _, samples = rotation_set(micro_learned, root, "train", 256, "loss-test")
@@ -194,7 +197,7 @@ def test_each_network_has_its_shapes_and_a_falling_loss(micro_learned, micro_tra
 
 def _reach_joined(params, root, count, salt):
     """R's training samples on micro's train houses with the encoder's reach pairs appended, and their views."""
-    from ptm.learn.train import rotation_set
+    from ptm.learn.train_rotation import rotation_set
 
     houses, samples = rotation_set(params, root, "train", count, salt)
     source = CachedViews([embedding_tables(params, root, houses)[name] for name in houses])
@@ -239,7 +242,7 @@ def test_r_with_a_reach_weight_adds_the_comparison_head_s_loss(micro_learned, mi
 
 def test_r_with_a_depth_weight_adds_the_depth_head_s_error_on_r_s_five_views(micro_learned, micro_trained):
     from ptm.learn.samples import view_depths
-    from ptm.learn.train import rotation_set
+    from ptm.learn.train_rotation import rotation_set
 
     root = micro_trained["root"]
     networks = micro_learned.networks
@@ -462,7 +465,7 @@ def _data_with_encoder(root, tmp_path):
 
 def _rotation_fit_inputs(params, root, tmp_path, count, salt):
     """A data directory with micro's encoder, R's training pairs on the train houses and their cached views."""
-    from ptm.learn.train import rotation_set
+    from ptm.learn.train_rotation import rotation_set
 
     houses = split_houses(root, "train")
     source = CachedViews([embedding_tables(params, root, houses)[name] for name in houses])
@@ -812,7 +815,7 @@ def test_r_alignment_scores_r_on_the_pairs_its_summary_was_measured_on(micro_lea
 
 def test_an_unreadable_last_checkpoint_is_discarded_with_a_warning_and_training_starts_over(micro_learned, tmp_path,
                                                                                            caplog):
-    from ptm.learn.train import resumable_checkpoint
+    from ptm.learn.fitting import resumable_checkpoint
 
     networks = micro_learned.networks
     module = RotationModule(networks.embedding, networks.hidden, networks.r_rounds, networks.heading_bins)

@@ -251,7 +251,7 @@
   tests: ["tests/test_controller_vision.py::test_a_time_out_bootstraps_from_the_value_where_the_task_stopped"]
   why: "actor-critic returns run across episode ends"
 - id: l_labels_inverted
-  file: ptm/learn/train.py
+  file: ptm/learn/train_reach.py
   find: 'np.tile(frame["reached"].to_numpy().astype(np.float32), len(fronts)),'
   replace: 'np.tile(1.0 - frame["reached"].to_numpy().astype(np.float32), len(fronts)),'
   tests: ["tests/test_learned.py::test_l_labels_are_the_trained_controllers_own_rollouts",

@@ -22,7 +22,7 @@ from ptm.learn.control_env import LocalControlEnv
 from ptm.learn.modules import PairModule
 from ptm.learn.rollouts import draw_pairs, run_pairs
 from ptm.learn.store import load_weights, weights_path
-from ptm.learn.train import control_houses
+from ptm.learn.train_control import control_houses
 
 
 class PolicyAdapter(torch.nn.Module):

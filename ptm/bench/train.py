@@ -12,7 +12,8 @@ from ptm.config import Params
 from ptm.learn.modules import RotationModule, SamplesDataModule
 from ptm.learn.store import embedding_tables
 from ptm.sim.house import split_houses
-from ptm.learn.train import rotation_set, view_source
+from ptm.learn.fitting import view_source
+from ptm.learn.train_rotation import rotation_set
 
 
 def samples_per_second(module: RotationModule, data: SamplesDataModule, steps: int) -> float:

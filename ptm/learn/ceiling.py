@@ -20,7 +20,7 @@ from ptm.errors import InputError
 from ptm.learn.modules import PairModule
 from ptm.learn.quality import reachability_scores
 from ptm.learn.store import load_weights, weights_path
-from ptm.learn.train import TestHousePairs
+from ptm.learn.train_reach import TestHousePairs
 
 
 def _auc_per_run(outcomes: np.ndarray, score_of: Callable[[int], np.ndarray]) -> list[float | None]:
