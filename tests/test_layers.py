@@ -101,3 +101,12 @@ def test_the_cli_offers_every_network_the_trainers_register_in_their_order():
     from ptm.learn.train import TRAINERS
 
     assert TRAINABLE == tuple(TRAINERS)
+
+
+def test_every_registered_evaluator_is_the_function_of_its_own_module():
+    from ptm.experiments.evaluators import EVALUATORS, load_evaluator
+
+    for name in EVALUATORS:
+        function = load_evaluator(name)
+        assert function.__name__ == name and function.__module__ == f"ptm.experiments.{name}"
+        assert (ROOT / "experiments" / f"{name}.py").is_file()  # the file dvc.yaml's evaluate stage depends on

@@ -13,8 +13,8 @@ from typing import Any, Callable
 import pandas as pd
 
 from ptm.config import Params
-from ptm.errors import InputError
 from ptm.experiments.common import Evaluation
+from ptm.experiments.evaluators import load_evaluator
 from ptm.experiments.paper import Paper
 from ptm.experiments.result import Result, with_labels
 from ptm.experiments.spec import ExperimentSpec, resolve_lengths, with_swept_thresholds
@@ -23,24 +23,8 @@ Evaluator = Callable[[Evaluation, ExperimentSpec, list[int]], tuple[pd.DataFrame
 
 
 def evaluator(kind: str) -> Evaluator:
-    """The function behind an evaluator name."""
-    if kind == "navigation":
-        from ptm.experiments.navigation import navigation as function
-    elif kind == "connectivity":
-        from ptm.experiments.connectivity import connectivity as function
-    elif kind == "localization":
-        from ptm.experiments.localization import localization as function
-    elif kind == "controller":
-        from ptm.experiments.controller import controller as function
-    elif kind == "map_size":
-        from ptm.experiments.map_size import map_size as function
-    elif kind == "maps":
-        from ptm.experiments.maps import maps as function
-    elif kind == "vision":
-        from ptm.experiments.vision import vision as function
-    else:
-        raise InputError(f"unknown evaluator {kind!r}")
-    return function
+    """The function behind an evaluator name (`ptm.experiments.evaluators`)."""
+    return load_evaluator(kind)
 
 
 def run_experiment(spec: ExperimentSpec, evaluation: Evaluation, paper: Paper,

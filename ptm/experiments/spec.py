@@ -15,10 +15,8 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from ptm.errors import InputError
+from ptm.experiments.evaluators import EVALUATORS
 
-EVALUATORS = ("navigation", "connectivity", "localization", "controller", "map_size", "maps")
-BUILDERS = {"navigation": ("ptm", "sptm"), "connectivity": ("ptm", "sptm"), "localization": ("ptm", "sptm"),
-            "controller": ("c",), "vision": ("c",), "map_size": ("ptm", "sptm"), "maps": ("ptm", "sptm")}
 
 
 class SpecError(InputError):
@@ -52,7 +50,7 @@ class ExperimentSpec(_Strict):
 
     name: str
     title: str
-    evaluator: Literal["navigation", "connectivity", "localization", "controller", "map_size", "maps", "vision"]
+    evaluator: Literal[tuple(EVALUATORS)]  # type: ignore[valid-type]
     paper: str = Field(description="where in the paper it comes from")
     key: Literal["length", "r_m", "distance_m"] = Field(description="the column that varies along a row family")
     headline: str = Field(description="the column compared with the paper")
@@ -166,9 +164,9 @@ def load_experiment(path: str | Path) -> ExperimentSpec:
     path = Path(path)
     spec = load_named_spec(path, ExperimentSpec, "experiment (see experiments/ for the shipped ones)")
     for index, method in enumerate(spec.methods):
-        if method.builder not in BUILDERS[spec.evaluator]:
+        if method.builder not in EVALUATORS[spec.evaluator]:
             raise SpecError(f"{path}: methods[{index}].builder: {spec.evaluator} takes "
-                            f"{' or '.join(BUILDERS[spec.evaluator])} (got {method.builder!r})")
+                            f"{' or '.join(EVALUATORS[spec.evaluator])} (got {method.builder!r})")
         if method.oracles and spec.evaluator != "navigation":
             raise SpecError(f"{path}: methods[{index}].oracles: only the navigation evaluator hands networks to "
                             f"the oracles (this is {spec.evaluator})")
