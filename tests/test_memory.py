@@ -260,7 +260,6 @@ def test_map_io_round_trip_and_corruption(tmp_path):
         load_map(tmp_path / "notjson.json")
 
 
-
 @pytest.mark.parametrize("field, value, message", [
     (5, float("nan"), r"edges\[0\] = .*: dx, dy, dtheta must be finite numbers and the score a number in 0..1"),
     (2, float("inf"), r"edges\[0\] = .*must be finite numbers"),

@@ -25,6 +25,7 @@ from ptm.experiments.spec import ExperimentSpec
 from ptm.experiments.calibration import rollout
 from ptm.models.components import PoseHint
 
+
 def house_rollouts(evaluation: Evaluation, context: HouseContext, spec: ExperimentSpec, per_distance: int) -> list[dict]:
     """One house's rollouts: every controller from the same starts to the same targets."""
     params, distances = evaluation.params, spec.distances_m

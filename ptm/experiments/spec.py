@@ -18,7 +18,6 @@ from ptm.errors import InputError
 from ptm.experiments.evaluators import EVALUATORS
 
 
-
 class SpecError(InputError):
     """An experiment or paper file that does not fit its schema (one line: file, key, what was expected)."""
 

@@ -41,6 +41,7 @@ def rng_for(params: Params, network: str, salt: str = "") -> np.random.Generator
     """A generator seeded by the run's seed and the network's name."""
     return np.random.default_rng(np.random.SeedSequence(params.seed, spawn_key=(zlib.crc32(f"{network}{salt}".encode()),)))
 
+
 def make_trainer(params: Params, data_dir: Path, network: str, max_epochs: int = 1,
                  every_n_train_steps: int | None = None, callbacks: list[pl.Callback] | None = None,
                  **options: Any) -> pl.Trainer:
@@ -57,6 +58,7 @@ def make_trainer(params: Params, data_dir: Path, network: str, max_epochs: int =
                       enable_model_summary=False, log_every_n_steps=5, default_root_dir=str(model_dir(data_dir, network)),
                       **options)
 
+
 def training_key(params: Params, data_dir: Path, network: str, module: pl.LightningModule) -> str:
     """What a checkpoint was trained under: the params that shape training, the module's own hyper-parameters
     and the encoder it builds on."""
@@ -64,6 +66,7 @@ def training_key(params: Params, data_dir: Path, network: str, module: pl.Lightn
     architecture = hashlib.sha256(json.dumps(dict(module.hparams), sort_keys=True, default=str).encode()).hexdigest()
     return (f"{params.section_hash('seed', 'camera', 'networks', 'training', 'oracle', 'motion')}-"
             f"{architecture[:16]}-{encoder[:16]}")
+
 
 def resumable_checkpoint(params: Params, data_dir: Path, network: str, module: pl.LightningModule) -> Path | None:
     """`last.ckpt` of an interrupted run under the same training key; stale checkpoints are removed.
@@ -87,6 +90,7 @@ def resumable_checkpoint(params: Params, data_dir: Path, network: str, module: p
         last.unlink()
         return None
     return last
+
 
 def fit(params: Params, data_dir: Path, network: str, module: pl.LightningModule, datamodule=None,
         max_epochs: int = 1, every_n_train_steps: int | None = None,
@@ -116,15 +120,18 @@ def fit(params: Params, data_dir: Path, network: str, module: pl.LightningModule
     shutil.rmtree(model_dir(data_dir, network) / "checkpoints", ignore_errors=True)
     return trainer
 
+
 def finish(data_dir: Path, network: str, module: Any, hparams: dict[str, Any], summary: dict[str, Any]) -> dict[str, Any]:
     """Write the network's weights and its summary (`models/<net>/summary.json`)."""
     save_weights(module, network, hparams, weights_path(data_dir, network))
     write_json_atomic(model_dir(data_dir, network) / "summary.json", summary)
     return summary
 
+
 def last_metrics(trainer: pl.Trainer) -> dict[str, float]:
     """The trainer's last logged values."""
     return {key: float(value) for key, value in trainer.callback_metrics.items()}
+
 
 def view_source(params: Params, data_dir: Path, houses: list[str], pixels: bool) -> ViewSource:
     """Where training batches read their views: the houses' rendered pixels, or their cached embeddings."""
@@ -134,12 +141,17 @@ def view_source(params: Params, data_dir: Path, houses: list[str], pixels: bool)
     tables = embedding_tables(params, data_dir, houses)
     return CachedViews([tables[name] for name in houses])
 
+
 def end_to_end(params: Params) -> bool:
+    """Whether the heads train through an encoder of their own on pixels (`training.encoder: end_to_end`)."""
     return params.training.encoder == "end_to_end"
 
+
 def initial_encoder(params: Params, data_dir: Path, module: Any) -> None:
+    """Start a module's own encoder (end to end) from the trained shared encoder's weights."""
     if module.encoder is not None:
         module.encoder.load_state_dict(load_weights(weights_path(data_dir, "encoder"), "encoder", ViewEncoder).state_dict())
+
 
 def read_summary(data_dir: Path, network: str) -> dict[str, Any]:
     """A finished network's summary."""

@@ -26,11 +26,13 @@ def control_houses(params: Params, data_dir: Path, split: str,
     truths = load_truths(params, data_dir, names) if with_truths else None
     return names, open_control_houses(params, data_dir, names, embedding_tables(params, data_dir, names), truths)
 
+
 def _controller_module(params: Params, network: str, pixels: bool) -> PairModule:
     networks = params.networks
     return PairModule(network, networks.c_directions, networks.embedding, networks.hidden, 4, pose=True,
                       encoder_width=networks.encoder_width, end_to_end=pixels,
                       learning_rate=params.training.learning_rate, control=True, raw_views=networks.c_raw_views)
+
 
 def train_controller(params: Params, data_dir: Path, network: str) -> dict[str, Any]:
     """C (`c`) or C without delta p (`c_nohint`): imitation of the local oracle C (DAgger), then actor-critic."""

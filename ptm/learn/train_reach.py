@@ -44,6 +44,7 @@ def label_reachability(params: Params, data_dir: Path) -> pd.DataFrame:
     write_bytes_atomic(path, frame.to_parquet(index=False))
     return frame
 
+
 def pair_samples(frame: pd.DataFrame, bins: int, views: int, target_headings: int = 0,
                  rng: np.random.Generator | None = None) -> sampling.Samples:
     """L's samples from labelled rollouts; with `target_headings`, each label again that many times with the
@@ -58,6 +59,7 @@ def pair_samples(frame: pd.DataFrame, bins: int, views: int, target_headings: in
     return sampling.Samples(requests, np.zeros((count, 0), np.float32),
                             np.tile(frame["reached"].to_numpy().astype(np.float32), len(fronts)),
                             np.zeros(count, np.int64))
+
 
 def train_reachability(params: Params, data_dir: Path) -> dict[str, Any]:
     """L on the trained C's labels (a tenth held out, by pair)."""
@@ -104,6 +106,7 @@ def train_reachability(params: Params, data_dir: Path) -> dict[str, Any]:
         summary["test_houses"] = reachability_on_test_houses(params, data_dir, module)
     return finish(data_dir, "l", module, dict(module.hparams), summary)
 
+
 def _reach_curve_set(params: Params, data_dir: Path, names: list[str], count: int) -> sampling.Samples:
     """L's pretraining pairs over the training houses, soft-labelled by the oracle L's calibrated curve."""
     curve, rng, truths = load_curve(params, data_dir), rng_for(params, "l", "pretrain"), load_truths(params, data_dir, names)
@@ -111,6 +114,7 @@ def _reach_curve_set(params: Params, data_dir: Path, names: list[str], count: in
         sampling.reach_curve_samples(truth, index, count // len(names), params.networks.heading_bins,
                                      params.networks.l_directions, curve, params.oracle.calibration_max_distance_m, rng)
         for index, truth in enumerate(truths)])
+
 
 @dataclass
 class TestHousePairs:
@@ -140,6 +144,7 @@ class TestHousePairs:
         """The trained C (with the hint) rolled out on pair set `name`, as `run_pairs` does under `params`."""
         return run_pairs_in_workers(RolloutSetting(params, self.data_dir, tuple(self.names)), self.pair_sets[name],
                                     params.training.c_budget_steps, True, cpu_workers(), progress=not quiet(), desc=desc)
+
 
 def reachability_on_test_houses(params: Params, data_dir: Path, module: PairModule) -> dict[str, Any]:
     """L's ROC AUC on the test houses: `TestHousePairs` rolled out there with the trained C, scored by L."""

@@ -31,6 +31,7 @@ def _per_house(count: int, houses: int) -> list[int]:
     """`count` samples dealt round `houses` houses: how many each gets."""
     return [len(range(index, count, houses)) for index in range(houses)]
 
+
 def rotation_set(params: Params, data_dir: Path, split: str, count: int, salt: str,
                  truths: list[GroundTruth] | None = None, reach: bool = False,
                  depth: bool = False) -> tuple[list[str], sampling.Samples]:
@@ -47,6 +48,7 @@ def rotation_set(params: Params, data_dir: Path, split: str, count: int, salt: s
         samples = _with_reach_pairs(params, data_dir, truths, samples, salt)
     return houses, _with_depths(params, truths, samples) if depth else samples
 
+
 def _with_depths(params: Params, truths: list[GroundTruth], samples: sampling.Samples) -> sampling.Samples:
     """The samples with R's five views' depth labels appended to `extra` (the encoder's depth task)."""
     networks = params.networks
@@ -54,6 +56,7 @@ def _with_depths(params: Params, truths: list[GroundTruth], samples: sampling.Sa
                                   params.camera.view_fov_deg, networks.encoder_depth_bins, networks.encoder_depth_max_m)
     return sampling.Samples(samples.requests, np.concatenate([samples.extra, depths], axis=1), samples.labels,
                             samples.rounds)
+
 
 def _with_reach_pairs(params: Params, data_dir: Path, truths: list[GroundTruth], samples: sampling.Samples,
                       salt: str) -> sampling.Samples:
@@ -67,6 +70,7 @@ def _with_reach_pairs(params: Params, data_dir: Path, truths: list[GroundTruth],
     return sampling.Samples(np.concatenate([samples.requests, pairs.requests], axis=1), pairs.labels[:, None],
                             samples.labels, samples.rounds)
 
+
 def _rotation_module(params: Params, end_to_end: bool, pretrain: bool) -> RotationModule:
     networks = params.networks
     return RotationModule(networks.embedding, networks.hidden, networks.r_rounds, networks.heading_bins,
@@ -76,6 +80,7 @@ def _rotation_module(params: Params, end_to_end: bool, pretrain: bool) -> Rotati
                           reach=networks.encoder_reach_weight if pretrain else 0.0,
                           depth=networks.encoder_depth_weight if pretrain else 0.0,
                           depth_bins=networks.encoder_depth_bins)
+
 
 def train_rotation(params: Params, data_dir: Path, network: str) -> dict[str, Any]:
     """R (and, as `encoder`, R's task on pixels training the shared encoder)."""
@@ -106,6 +111,7 @@ def train_rotation(params: Params, data_dir: Path, network: str) -> dict[str, An
         return finish(data_dir, "encoder", encoder, {"embedding": params.networks.embedding,
                                                       "width": params.networks.encoder_width}, summary)
     return finish(data_dir, "r", module, dict(module.hparams), summary)
+
 
 def build_embeddings(params: Params, data_dir: Path) -> dict[str, Any]:
     """The frozen encoder's cache for every house (a house already cached with this encoder is kept)."""

@@ -20,6 +20,7 @@ from torch import nn
 
 from ptm.errors import InputError
 
+
 class ViewEncoder(nn.Module):
     """Five convolutions (stride 2) and a linear layer: (B, 3, S, S) uint8-range images -> (B, embedding)."""
 
