@@ -307,3 +307,9 @@
   replace: "reward, self._distance = distance - self._distance - training.c_step_cost, distance"
   tests: ["tests/test_learned.py::test_actor_critic_beats_a_random_policy"]
   why: "actor-critic rewarded for moving away from the target"
+- id: supervised_weights_untrained
+  file: ptm/learn/modules.py
+  find: "return torch.optim.Adam(self.parameters(), lr=self.hparams.learning_rate)"
+  replace: "return torch.optim.Adam(self.parameters(), lr=0.0)"
+  tests: ["tests/test_learned.py::test_the_trained_l_and_r_beat_chance_on_the_test_houses"]
+  why: "the supervised networks (encoder, L, R) keep their random initial weights"
