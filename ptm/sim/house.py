@@ -201,8 +201,9 @@ def import_mesh(mesh_file: Path, name: str, split: str, params: WorldParams, env
     """Turn a user's triangle mesh (.obj in metres, z or y up) into the house `name`, written under `envs_dir`
     with its ray-cast occupancy.
 
-    The house is built in a staging folder beside it and takes the place of any house of that name only once
-    it is complete, so a failed import leaves an existing house as it was. Free space that falls into several
+    The house is built in a temporary folder; only once it is complete, and only when its files differ from
+    those of a house of that name, is it copied beside that house and put in its place, so a failed import
+    leaves an existing house as it was and an unchanged one is not rewritten. Free space that falls into several
     regions where the agent fits is reduced to the largest (navigable), with a warning naming the file.
     """
     mesh_file, envs_dir = Path(mesh_file), Path(envs_dir)
