@@ -1,7 +1,17 @@
 # The ptm pipeline. Each stage calls the `ptm` verb a person would type; `profile` in params.yaml picks
-# the sizes (dvc exp run -S profile=micro runs everything small). Every stage lists the params it reads,
-# for every profile, so a change re-runs only what it touches.
+# the sizes (dvc exp run -S profile=micro runs everything small). The `params` stage writes the params as
+# that profile resolves them (data/params.yaml), and every stage lists the sections it reads from there, so
+# a change re-runs only the stages whose resolved values it changes (one of another profile re-runs none).
 stages:
+  params:
+    cmd: ptm params --out data/params.yaml
+    deps:
+      - params.yaml
+      - ptm/config.py
+    outs:
+      - data/params.yaml:
+          cache: false
+
   envs:
     cmd: ptm envs
     deps:
@@ -13,12 +23,10 @@ stages:
       - ptm/sim/textures.py
       - scenes
     params:
-      - profile
-      - seed
-      - world
-      - profiles.micro.world
-      - profiles.tiny.world
-      - profiles.paper.world
+      - data/params.yaml:
+          - profile
+          - seed
+          - world
     outs:
       - data/envs
     metrics:
@@ -35,15 +43,10 @@ stages:
       - ptm/data/obs_store.py
       - ptm/data/render.py
     params:
-      - profile
-      - camera
-      - render
-      - profiles.micro.camera
-      - profiles.tiny.camera
-      - profiles.paper.camera
-      - profiles.micro.render
-      - profiles.tiny.render
-      - profiles.paper.render
+      - data/params.yaml:
+          - profile
+          - camera
+          - render
     outs:
       - data/obs:
           persist: true  # resumable: finished chunks are kept and checked, not re-rendered
@@ -60,20 +63,12 @@ stages:
       - ptm/sim/geodesic.py
       - ptm/sim/motion.py
     params:
-      - profile
-      - seed
-      - world
-      - motion
-      - explore
-      - profiles.micro.world
-      - profiles.tiny.world
-      - profiles.paper.world
-      - profiles.micro.motion
-      - profiles.tiny.motion
-      - profiles.paper.motion
-      - profiles.micro.explore
-      - profiles.tiny.explore
-      - profiles.paper.explore
+      - data/params.yaml:
+          - profile
+          - seed
+          - world
+          - motion
+          - explore
     outs:
       - data/explore:
           persist: true  # resumable house by house
@@ -92,11 +87,9 @@ stages:
       - ptm/sim/geodesic.py
       - ptm/sim/occupancy.py
     params:
-      - profile
-      - render.lattice_spacing_m
-      - profiles.micro.render
-      - profiles.tiny.render
-      - profiles.paper.render
+      - data/params.yaml:
+          - profile
+          - render.lattice_spacing_m
     outs:
       - data/truth:
           persist: true  # a house whose tables are current is not rebuilt
@@ -117,25 +110,14 @@ stages:
       - ptm/models/oracles.py
       - ptm/sim/motion.py
     params:
-      - profile
-      - seed
-      - world
-      - oracle
-      - motion
-      - explore
-      - nav.success_radius_m
-      - profiles.micro.world
-      - profiles.tiny.world
-      - profiles.paper.world
-      - profiles.micro.explore
-      - profiles.tiny.explore
-      - profiles.paper.explore
-      - profiles.micro.oracle
-      - profiles.tiny.oracle
-      - profiles.paper.oracle
-      - profiles.micro.motion
-      - profiles.tiny.motion
-      - profiles.paper.motion
+      - data/params.yaml:
+          - profile
+          - seed
+          - world
+          - oracle
+          - motion
+          - explore
+          - nav.success_radius_m
     outs:
       - data/calibration
     metrics:
@@ -163,24 +145,13 @@ stages:
       - ptm/models/calibration.py
       - ptm/sim/occupancy.py  # the depth task's labels (networks.encoder_depth_weight)
     params:
-      - profile
-      - seed
-      - oracle
-      - profiles.micro.oracle
-      - profiles.tiny.oracle
-      - profiles.paper.oracle
-      - camera
-      - profiles.micro.camera
-      - profiles.tiny.camera
-      - profiles.paper.camera
-      - networks
-      - profiles.micro.networks
-      - profiles.tiny.networks
-      - profiles.paper.networks
-      - training
-      - profiles.micro.training
-      - profiles.tiny.training
-      - profiles.paper.training
+      - data/params.yaml:
+          - profile
+          - seed
+          - oracle
+          - camera
+          - networks
+          - training
     outs:
       - data/models/encoder:
           persist: true  # resumes from last.ckpt
@@ -197,16 +168,11 @@ stages:
       - ptm/models/networks.py
       - ptm/models/inputs.py  # what the networks are fed
     params:
-      - profile
-      - seed
-      - camera
-      - profiles.micro.camera
-      - profiles.tiny.camera
-      - profiles.paper.camera
-      - networks
-      - profiles.micro.networks
-      - profiles.tiny.networks
-      - profiles.paper.networks
+      - data/params.yaml:
+          - profile
+          - seed
+          - camera
+          - networks
     outs:
       - data/embeddings:
           persist: true  # houses already cached with this encoder are kept
@@ -230,38 +196,18 @@ stages:
       - ptm/sim/geodesic.py
       - ptm/sim/motion.py
     params:
-      - profile
-      - seed
-      - oracle
-      - profiles.micro.oracle
-      - profiles.tiny.oracle
-      - profiles.paper.oracle
-      - world
-      - profiles.micro.world
-      - profiles.tiny.world
-      - profiles.paper.world
-      - explore.goal_tolerance_m
-      - explore.lookahead_m
-      - profiles.micro.explore
-      - profiles.tiny.explore
-      - profiles.paper.explore
-      - nav.success_radius_m
-      - motion
-      - profiles.micro.motion
-      - profiles.tiny.motion
-      - profiles.paper.motion
-      - camera
-      - profiles.micro.camera
-      - profiles.tiny.camera
-      - profiles.paper.camera
-      - networks
-      - profiles.micro.networks
-      - profiles.tiny.networks
-      - profiles.paper.networks
-      - training
-      - profiles.micro.training
-      - profiles.tiny.training
-      - profiles.paper.training
+      - data/params.yaml:
+          - profile
+          - seed
+          - oracle
+          - world
+          - explore.goal_tolerance_m
+          - explore.lookahead_m
+          - nav.success_radius_m
+          - motion
+          - camera
+          - networks
+          - training
     outs:
       - data/models/c:
           persist: true  # resumes from last.ckpt
@@ -287,38 +233,18 @@ stages:
       - ptm/sim/geodesic.py
       - ptm/sim/motion.py
     params:
-      - profile
-      - seed
-      - oracle
-      - profiles.micro.oracle
-      - profiles.tiny.oracle
-      - profiles.paper.oracle
-      - world
-      - profiles.micro.world
-      - profiles.tiny.world
-      - profiles.paper.world
-      - explore.goal_tolerance_m
-      - explore.lookahead_m
-      - profiles.micro.explore
-      - profiles.tiny.explore
-      - profiles.paper.explore
-      - nav.success_radius_m
-      - motion
-      - profiles.micro.motion
-      - profiles.tiny.motion
-      - profiles.paper.motion
-      - camera
-      - profiles.micro.camera
-      - profiles.tiny.camera
-      - profiles.paper.camera
-      - networks
-      - profiles.micro.networks
-      - profiles.tiny.networks
-      - profiles.paper.networks
-      - training
-      - profiles.micro.training
-      - profiles.tiny.training
-      - profiles.paper.training
+      - data/params.yaml:
+          - profile
+          - seed
+          - oracle
+          - world
+          - explore.goal_tolerance_m
+          - explore.lookahead_m
+          - nav.success_radius_m
+          - motion
+          - camera
+          - networks
+          - training
     outs:
       - data/models/c_nohint:
           persist: true  # resumes from last.ckpt
@@ -345,29 +271,15 @@ stages:
       - ptm/models/learned.py  # the test-house quality in its metrics
       - ptm/sim/motion.py
     params:
-      - profile
-      - seed
-      - oracle
-      - profiles.micro.oracle
-      - profiles.tiny.oracle
-      - profiles.paper.oracle
-      - nav.success_radius_m
-      - motion
-      - profiles.micro.motion
-      - profiles.tiny.motion
-      - profiles.paper.motion
-      - camera
-      - profiles.micro.camera
-      - profiles.tiny.camera
-      - profiles.paper.camera
-      - networks
-      - profiles.micro.networks
-      - profiles.tiny.networks
-      - profiles.paper.networks
-      - training
-      - profiles.micro.training
-      - profiles.tiny.training
-      - profiles.paper.training
+      - data/params.yaml:
+          - profile
+          - seed
+          - oracle
+          - nav.success_radius_m
+          - motion
+          - camera
+          - networks
+          - training
     outs:
       - data/models/l:
           persist: true  # resumes from last.ckpt
@@ -387,20 +299,12 @@ stages:
       - ptm/models/inputs.py  # what the networks are fed
       - ptm/models/learned.py  # the test-house quality in its metrics
     params:
-      - profile
-      - seed
-      - camera
-      - profiles.micro.camera
-      - profiles.tiny.camera
-      - profiles.paper.camera
-      - networks
-      - profiles.micro.networks
-      - profiles.tiny.networks
-      - profiles.paper.networks
-      - training
-      - profiles.micro.training
-      - profiles.tiny.training
-      - profiles.paper.training
+      - data/params.yaml:
+          - profile
+          - seed
+          - camera
+          - networks
+          - training
     outs:
       - data/models/r:
           persist: true  # resumes from last.ckpt
@@ -419,20 +323,12 @@ stages:
       - ptm/models/networks.py
       - ptm/models/inputs.py  # what the networks are fed
     params:
-      - profile
-      - seed
-      - camera
-      - profiles.micro.camera
-      - profiles.tiny.camera
-      - profiles.paper.camera
-      - networks
-      - profiles.micro.networks
-      - profiles.tiny.networks
-      - profiles.paper.networks
-      - training
-      - profiles.micro.training
-      - profiles.tiny.training
-      - profiles.paper.training
+      - data/params.yaml:
+          - profile
+          - seed
+          - camera
+          - networks
+          - training
     outs:
       - data/models/sptm_retrieval:
           persist: true  # resumes from last.ckpt
@@ -451,20 +347,12 @@ stages:
       - ptm/models/networks.py
       - ptm/models/inputs.py  # what the networks are fed
     params:
-      - profile
-      - seed
-      - camera
-      - profiles.micro.camera
-      - profiles.tiny.camera
-      - profiles.paper.camera
-      - networks
-      - profiles.micro.networks
-      - profiles.tiny.networks
-      - profiles.paper.networks
-      - training
-      - profiles.micro.training
-      - profiles.tiny.training
-      - profiles.paper.training
+      - data/params.yaml:
+          - profile
+          - seed
+          - camera
+          - networks
+          - training
     outs:
       - data/models/sptm_locomotion:
           persist: true  # resumes from last.ckpt
@@ -522,56 +410,27 @@ stages:
         - ptm/viz
         - ptm/sim/motion.py
       params: &evaluation_params
-        - profile
-        - seed
-        - components
-        - training.encoder
-        - training.c_budget_steps
-        - training.c_actions
-        - training.table5_pairs_per_house
-        - networks.c_directions
-        - profiles.micro.networks
-        - profiles.tiny.networks
-        - profiles.paper.networks
-        - profiles.micro.training
-        - profiles.tiny.training
-        - profiles.paper.training
-        - world
-        - motion
-        - camera.sptm_fov_deg
-        - explore.lengths
-        - explore.sequences_per_house
-        - explore.explored_radius_m
-        - explore.goal_tolerance_m
-        - explore.lookahead_m
-        - oracle
-        - thresholds
-        - memory
-        - nav
-        - profiles.micro.thresholds
-        - profiles.tiny.thresholds
-        - profiles.paper.thresholds
-        - profiles.micro.world
-        - profiles.tiny.world
-        - profiles.paper.world
-        - profiles.micro.motion
-        - profiles.tiny.motion
-        - profiles.paper.motion
-        - profiles.micro.camera
-        - profiles.tiny.camera
-        - profiles.paper.camera
-        - profiles.micro.explore
-        - profiles.tiny.explore
-        - profiles.paper.explore
-        - profiles.micro.oracle
-        - profiles.tiny.oracle
-        - profiles.paper.oracle
-        - profiles.micro.memory
-        - profiles.tiny.memory
-        - profiles.paper.memory
-        - profiles.micro.nav
-        - profiles.tiny.nav
-        - profiles.paper.nav
+        - data/params.yaml:
+            - profile
+            - seed
+            - components
+            - training.encoder
+            - training.c_budget_steps
+            - training.c_actions
+            - training.table5_pairs_per_house
+            - networks.c_directions
+            - world
+            - motion
+            - camera.sptm_fov_deg
+            - explore.lengths
+            - explore.sequences_per_house
+            - explore.explored_radius_m
+            - explore.goal_tolerance_m
+            - explore.lookahead_m
+            - oracle
+            - thresholds
+            - memory
+            - nav
       metrics:
         - metrics/${key}.json:
             cache: false
@@ -673,7 +532,8 @@ stages:
       - metrics/table1_swept.json
       - metrics/sweep-pipeline.json
     params:
-      - profile
+      - data/params.yaml:
+          - profile
     outs:
       - reports/report.md:
           cache: false

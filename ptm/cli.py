@@ -214,6 +214,19 @@ def cmd_evaluate(args: argparse.Namespace, params: Params) -> None:
     print(result.table.to_json(orient="records", indent=1) if args.json else result.table.to_string(index=False))
 
 
+def cmd_params(args: argparse.Namespace, params: Params) -> None:
+    """Write the resolved params (profile and --set applied) to --out, or print them."""
+    from ptm.config import resolved_text
+    from ptm.io import write_bytes_atomic
+
+    text = resolved_text(params)
+    if args.out is None:
+        print(text, end="")
+        return
+    write_bytes_atomic(args.out, text.encode())
+    LOG.info("params: profile %s resolved into %s", params.profile, args.out)
+
+
 def cmd_report(args: argparse.Namespace, params: Params) -> None:
     """Write reports/report.md and reports/report.html from the MLflow store alone."""
     from ptm.report.build import write_report
@@ -298,7 +311,8 @@ def cmd_diagnose(args: argparse.Namespace, params: Params) -> None:
     `r-alignment` (R beside the best-aligned roll of the embeddings, on training and test houses) or
     `c-vision` (C beside copies of it with a random target or a frozen view, a blind hint follower and the
     full-map expert, on the same test-house pairs) or `free-space` (whether the view embeddings tell a wall ahead
-    from free floor, on the training and the test houses) or `nav-trace` (C and the local oracle C driving PTM
+    from free floor, on the training and the test houses) or `target-locator` (whether the two panoramas' embeddings
+    place a target in sight, on the training and the test houses) or `nav-trace` (C and the local oracle C driving PTM
     with the oracle L and R, traced step by step)."""
     if args.what == "c-vision":
         from ptm.learn.vision_probe import vision_diagnosis
@@ -310,6 +324,12 @@ def cmd_diagnose(args: argparse.Namespace, params: Params) -> None:
         from ptm.learn.free_space import free_space_diagnosis
 
         result = free_space_diagnosis(params, args.data)
+    elif args.what == "target-locator":
+        from ptm.learn.target_locator import target_locator_diagnosis
+
+        if args.pairs is not None and args.pairs < 1:
+            raise InputError(f"--pairs {args.pairs}: expected at least 1 pair per training house")
+        result = target_locator_diagnosis(params, args.data, **({"per_house": args.pairs} if args.pairs else {}))
     elif args.what == "nav-trace":
         from ptm.experiments.nav_trace import navigation_trace
 
@@ -460,6 +480,11 @@ def build_parser() -> argparse.ArgumentParser:
                           help="processes, one house each (default: one per core; the rows do not depend on it)")
     evaluate.set_defaults(func=cmd_evaluate)
 
+    resolved = verbs.add_parser("params", parents=[common],
+                                help="the params as resolved for one profile (DVC's record of what each stage read)")
+    resolved.add_argument("--out", type=Path, default=None, help="write them to this file (default: print them)")
+    resolved.set_defaults(func=cmd_params)
+
     report = verbs.add_parser("report", parents=[common], help="write the report from MLflow (md + html)")
     report.add_argument("--out", type=folder_arg, default=Path("reports"), help="folder (default: reports/)")
     report.set_defaults(func=cmd_report)
@@ -473,7 +498,7 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.set_defaults(func=cmd_sweep)
 
     diagnose = verbs.add_parser("diagnose", parents=[common], help="what limits a learned network (prints JSON)")
-    diagnose.add_argument("what", choices=["c-vision", "free-space", "l-ceiling", "nav-trace", "r-alignment"],
+    diagnose.add_argument("what", choices=["c-vision", "free-space", "l-ceiling", "nav-trace", "r-alignment", "target-locator"],
                           help="c-vision: C with a random target and with a frozen view beside C, a blind hint "
                                "follower, the full-map expert and random actions on Table 5's test-house pairs. "
                                "free-space: whether a linear probe on the view embeddings tells a wall ahead from "
@@ -481,9 +506,12 @@ def build_parser() -> argparse.ArgumentParser:
                                "once with C and once with the local oracle C: success, collisions and how often each "
                                "goes forward with a wall ahead. l-ceiling: C rolled out again on L's test-house pairs; how well its outcomes predict "
                                "each other, beside L. r-alignment: R's error beside the roll that best aligns the "
-                               "two panoramas' cached embeddings, on the same pairs of training and test houses")
+                               "two panoramas' cached embeddings, on the same pairs of training and test houses. "
+                               "target-locator: how well a head of C's shape, trained on the training houses, places "
+                               "a target in sight within 2 m from the two panoramas, beside a constant")
     diagnose.add_argument("--pairs", type=int, default=None,
-                          help="c-vision: pairs per test house and distance (default: Table 5's)")
+                          help="c-vision: pairs per test house and distance (default: Table 5's); target-locator: "
+                               "training pairs per training house, a fifth as many per test house (default 15000)")
     diagnose.add_argument("--repeats", type=int, default=6, help="l-ceiling: runs of C on every pair (at least 2)")
     diagnose.add_argument("--episodes", type=at_least_one, default=20,
                           help="nav-trace: the first N fixed episodes of each test house (default 20)")

@@ -384,6 +384,14 @@ class Params(_Strict):
         return hashlib.sha256(json.dumps(chosen, sort_keys=True).encode()).hexdigest()[:16]
 
 
+def resolved_text(params: Params) -> str:
+    """`params` as a params file of its one profile (sorted keys): `load_params` on it gives `params` back, and
+    DVC reads each stage's sections from it, whichever profile chose them."""
+    data = params.model_dump(mode="json")
+    data["profiles"] = {params.profile: {}}
+    return yaml.safe_dump(data, sort_keys=True)
+
+
 def _deep_merge(base: dict[str, Any], override: dict[str, Any]) -> dict[str, Any]:
     merged = copy.deepcopy(base)
     for key, value in override.items():

@@ -1,6 +1,7 @@
 import pytest
 import yaml
 
+from ptm.cli import main
 from ptm.config import ParamsError, load_params
 from tests.conftest import REPO
 
@@ -90,16 +91,25 @@ def test_unknown_profile_and_missing_file(tmp_path):
         load_params(tmp_path / "nope.yaml")
 
 
-def test_dvc_stage_params_exist_in_params_file():
+def test_dvc_stages_read_their_params_from_the_resolved_file_and_every_key_exists_in_every_profile(tmp_path):
     stages = yaml.safe_load((REPO / "dvc.yaml").read_text())["stages"]
-    data = yaml.safe_load((REPO / "params.yaml").read_text())
+    assert stages["params"]["cmd"] == "ptm params --out data/params.yaml"
+    resolved = {}
+    for profile in ("micro", "tiny", "paper"):
+        path = tmp_path / f"{profile}.yaml"
+        assert main(["params", "--profile", profile, "--out", str(path)]) == 0
+        resolved[profile] = yaml.safe_load(path.read_text())
+        assert load_params(path) == load_params(REPO / "params.yaml", profile)  # the file gives the same params back
     for name, stage in stages.items():
         stage = stage.get("do", stage)
-        for key in stage.get("params", []):
-            node = data
-            for part in key.split("."):
-                assert isinstance(node, dict) and part in node, f"stage {name}: param {key} missing"
-                node = node[part]
+        for entry in stage.get("params", []):
+            assert isinstance(entry, dict) and list(entry) == ["data/params.yaml"], f"stage {name}: {entry}"
+            for key in entry["data/params.yaml"]:
+                for profile, data in resolved.items():
+                    node = data
+                    for part in key.split("."):
+                        assert isinstance(node, dict) and part in node, f"stage {name}: {key} missing in {profile}"
+                        node = node[part]
 
 
 def test_components_are_named_by_the_roles_a_learned_run_hands_to_the_oracles(micro, micro_learned):

@@ -8,6 +8,7 @@ import pkgutil
 from pathlib import Path
 
 import networkx as nx
+import pytest
 
 import ptm
 
@@ -110,3 +111,16 @@ def test_every_registered_evaluator_is_the_function_of_its_own_module():
         function = load_evaluator(name)
         assert function.__name__ == name and function.__module__ == f"ptm.experiments.{name}"
         assert (ROOT / "experiments" / f"{name}.py").is_file()  # the file dvc.yaml's evaluate stage depends on
+
+
+def test_every_map_builder_is_a_registered_navigation_method_that_specs_accept():
+    from ptm.experiments.evaluators import EVALUATORS, MAP_BUILDERS, NAVIGATION_METHODS, load_method
+    from ptm.experiments.methods import NavigationMethod
+    from ptm.experiments.spec import MethodSpec
+
+    assert MAP_BUILDERS == tuple(NAVIGATION_METHODS) and set(EVALUATORS["navigation"]) == set(NAVIGATION_METHODS)
+    for name in NAVIGATION_METHODS:
+        assert isinstance(load_method(name), NavigationMethod)
+        assert MethodSpec(id=name, label=name, builder=name).builder == name
+    with pytest.raises(KeyError, match="unknown navigation method 'c'"):
+        load_method("c")

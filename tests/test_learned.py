@@ -727,7 +727,7 @@ def test_a_house_with_l_handed_to_the_oracle_takes_its_thresholds_and_keeps_its_
 
 
 def test_ablation_methods_that_differ_only_in_c_share_the_map_their_own_l_and_r_build(micro_learned, micro_trained):
-    from ptm.experiments.common import component_maps, method_maps
+    from ptm.experiments.methods import component_maps, method_maps
     from ptm.experiments.context import HouseContext
 
     ablation = load_experiment(REPO / "experiments" / "ablation.yaml")

@@ -1,5 +1,6 @@
 """The DVC stages run for real on the micro profile, in a throwaway git + DVC repository."""
 
+import copy
 import json
 import os
 import shutil
@@ -46,10 +47,10 @@ def test_dvc_repro_runs_every_stage_on_micro(tmp_path):
     tables = experiment_names(REPO / "experiments")
     training = ("train-encoder", "embeddings", "train-c", "train-c_nohint", "train-l", "train-r",
                 "train-sptm_retrieval", "train-sptm_locomotion")
-    assert set(lock["stages"]) == {"envs", "render", "explore", "truth", "calibrate", *training,
+    assert set(lock["stages"]) == {"params", "envs", "render", "explore", "truth", "calibrate", *training,
                                    *(f"evaluate@{name}" for name in tables if name != "table1_swept"),
                                    "sweep", "evaluate_swept@table1_swept", "report"}
-    assert lock["stages"]["envs"]["params"]["params.yaml"]["profile"] == "micro"
+    assert lock["stages"]["envs"]["params"]["data/params.yaml"]["profile"] == "micro"
     envs = json.loads((work / "metrics" / "envs.json").read_text())
     assert envs["houses"] == 4 and envs["meshes"] == ["apartment"] and envs["regions_at_agent_radius"] == 1
     assert json.loads((work / "metrics" / "explore.json").read_text())["exploration_steps"] == 1200
@@ -107,10 +108,29 @@ def test_dvc_repro_runs_every_stage_on_micro(tmp_path):
     stale = {line.strip().rstrip(":") for line in status.splitlines() if line and not line.startswith("\t")}
     assert stale == {"evaluate@table5"}, status  # one experiment's YAML re-runs that experiment (and then the report)
     spec.write_text(spec.read_text().replace("tolerance_m: 0.25", "tolerance_m: 0.2"))
-    params["profiles"]["micro"]["explore"]["trajectories_per_house"] = 3
-    (work / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
+    assert _stale_after(work, bin_dir, env, params, ("tiny", "explore", "trajectories_per_house", 3)) == set()
+    assert _stale_after(work, bin_dir, env, params, ("micro", "explore", "trajectories_per_house", 3)) == {
+        "explore", "calibrate"}  # the two stages that read the whole explore section
+    stages = yaml.safe_load((work / "dvc.yaml").read_text())["stages"]
+    evaluations = {f"{group}@{name}" for group in ("evaluate", "evaluate_swept") for name in stages[group]["foreach"]}
+    assert _stale_after(work, bin_dir, env, params, ("micro", "nav", "episodes_per_house", 5)) == evaluations | {
+        "sweep"}
+
+
+def _stale_after(work: Path, bin_dir: Path, env: dict, params: dict, change: tuple[str, str, str, object]) -> set[str]:
+    """The stages `dvc status` calls changed once the params stage has resolved params.yaml with one profile's
+    key changed (the file is put back afterwards)."""
+    profile, section, key, value = change
+    original = (work / "params.yaml").read_text()
+    changed = copy.deepcopy(params)
+    changed["profiles"][profile].setdefault(section, {})[key] = value
+    (work / "params.yaml").write_text(yaml.safe_dump(changed, sort_keys=False))
+    _run([str(bin_dir / "dvc"), "repro", "--single-item", "params"], work, env)
     status = _run([str(bin_dir / "dvc"), "status"], work, env)
-    assert "explore" in status and "envs:" not in status and "render:" not in status, status
+    (work / "params.yaml").write_text(original)
+    _run([str(bin_dir / "dvc"), "repro", "--single-item", "params"], work, env)
+    return {line.strip().rstrip(":") for line in status.splitlines() if line and not line.startswith("\t")
+            and "up to date" not in line}
 
 
 def test_the_pipeline_runs_every_shipped_experiment_with_its_own_evaluator():

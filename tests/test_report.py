@@ -175,6 +175,7 @@ def _chromium():
     return shutil.which("chromium") or shutil.which("chromium-browser")
 
 
+@pytest.mark.browser
 @pytest.mark.skipif(_chromium() is None and not os.environ.get("CI"),
                     reason="needs Debian's chromium (.ci/run installs it)")
 def test_report_renders_in_headless_chromium(report, tmp_path):

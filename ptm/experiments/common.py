@@ -25,7 +25,7 @@ from ptm.experiments.context import HouseContext
 from ptm.experiments.spec import MethodSpec
 from ptm.io import read_json
 from ptm.memory.graph import TopoMap
-from ptm.memory.ptm_builder import PTMBuilder, raised_shortcut_threshold
+from ptm.memory.ptm_builder import PTMBuilder
 from ptm.memory.sptm_builder import SPTMBuilder
 from ptm.experiments.factory import LearnedComponents, OracleComponents, components_label, make_components
 from ptm.nav.episodes import EpisodeSpec, sample_episodes
@@ -54,50 +54,6 @@ def method_thresholds(defaults: Thresholds, method: MethodSpec) -> tuple[float, 
     if method.unsparsified:
         return shortcut, None
     return shortcut, method.sparsify if method.sparsify is not None else defaults.sparsify
-
-
-MAP_ROLES = frozenset({"l", "r"})  # what a map is built with (and its default thresholds); C only drives on it
-
-
-def method_maps(context: HouseContext, steps: list[Step], methods: list[MethodSpec],
-                lengths: list[int]) -> dict[tuple[str, int], TopoMap]:
-    """{(method id, length): map} for the map-building methods, each built with its own L and R (methods
-    that hand L or R to the oracles build on `context.with_oracles`; methods that differ only in C share
-    their maps, which C does not touch)."""
-    maps = {}
-    for roles in dict.fromkeys(frozenset(method.oracles) & MAP_ROLES for method in methods):
-        group = [method for method in methods if frozenset(method.oracles) & MAP_ROLES == roles]
-        maps.update(component_maps(context.with_oracles(roles), steps, group, lengths))
-    return maps
-
-
-def component_maps(context: HouseContext, steps: list[Step], methods: list[MethodSpec],
-                   lengths: list[int]) -> dict[tuple[str, int], TopoMap]:
-    """`method_maps` of methods on one context's components.
-
-    PTM methods with equal thresholds share a build, and unsparsified PTMs share the build at their
-    lowest theta_shortcut (the others are that map less its weaker shortcuts: `raised_shortcut_threshold`).
-    """
-    builds: dict[tuple[float, float | None], dict[int, TopoMap]] = {}
-    lowest = (min((method_thresholds(context.thresholds, method)[0] for method in methods
-                   if method.builder == "ptm" and method.unsparsified), default=0.0), None)
-    maps = {}
-    for method in methods:
-        if method.builder == "ptm":
-            thresholds = method_thresholds(context.thresholds, method)
-            if thresholds not in builds:
-                if method.unsparsified and thresholds != lowest:
-                    if lowest not in builds:
-                        builds[lowest] = ptm_snapshots(context, steps, *lowest, lengths)
-                    builds[thresholds] = {length: raised_shortcut_threshold(topo, thresholds[0])
-                                          for length, topo in builds[lowest].items()}
-                else:
-                    builds[thresholds] = ptm_snapshots(context, steps, *thresholds, lengths)
-            maps.update({(method.id, length): builds[thresholds][length] for length in lengths})
-        elif method.builder == "sptm":
-            maps.update({(method.id, length): sptm_map(context, steps[:length], method.keep_fraction)
-                         for length in lengths})
-    return maps
 
 
 def ptm_builder(context: HouseContext, shortcut: float, sparsify: float | None,

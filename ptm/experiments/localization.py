@@ -20,7 +20,9 @@ import numpy as np
 import pandas as pd
 
 from ptm.data.observations import Observation
-from ptm.experiments.common import Evaluation, method_maps
+from ptm.experiments.common import Evaluation
+from ptm.experiments.evaluators import load_method
+from ptm.experiments.methods import method_maps
 from ptm.experiments.context import HouseContext
 from ptm.experiments.measures import explored_mask
 from ptm.experiments.result import units_frame
@@ -84,7 +86,7 @@ def house_queries(evaluation: Evaluation, context: HouseContext, spec: Experimen
             coverages: dict[int, float] = {}  # methods sharing a map (the cross-checks) measure it once
             for method in spec.methods:
                 topo = maps[(method.id, length)]
-                reach = context.reach(sptm=method.builder == "sptm")
+                reach = load_method(method.builder).localizer(context)
                 rotation = context.rotation(seed=sequence)
                 if id(topo) not in coverages:
                     coverages[id(topo)] = context.measures(topo, steps[:length])["coverage_pct"]

@@ -5,20 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from ptm.data.observations import Step
-from ptm.experiments.common import Evaluation, method_thresholds, ptm_builder
+from ptm.experiments.common import Evaluation
+from ptm.experiments.evaluators import load_method
 from ptm.experiments.context import HouseContext
 from ptm.experiments.result import units_frame
 from ptm.experiments.spec import ExperimentSpec
-from ptm.memory.graph import TopoMap
-
-
-def frames_map(steps: list[Step], stride: int) -> TopoMap:
-    """A map of every `stride`-th frame's observation, without edges (for size and coverage only)."""
-    topo = TopoMap("sptm")
-    for index in range(0, len(steps), stride):
-        topo.add_vertex(index, steps[index].observation)
-    return topo
 
 
 def curve_marks(longest: int, marks: int, lengths: list[int]) -> list[int]:
@@ -26,22 +17,20 @@ def curve_marks(longest: int, marks: int, lengths: list[int]) -> list[int]:
     return sorted(set(np.linspace(longest / marks, longest, marks).round().astype(int).tolist()) | set(lengths))
 
 
-def house_sizes(evaluation: Evaluation, context: HouseContext, spec: ExperimentSpec, marks: list[int],
-                strides: dict[str, int]) -> list[dict]:
-    """One house's map sizes and coverages at every mark, per sequence and method."""
+def house_sizes(evaluation: Evaluation, context: HouseContext, spec: ExperimentSpec, marks: list[int]) -> list[dict]:
+    """One house's map sizes and coverages at every mark, per sequence and method (each grown step by step by
+    its `NavigationMethod.growth`)."""
     rows = []
     for sequence, steps in evaluation.sequences(context):
-        builders = {method.id: ptm_builder(context, *method_thresholds(context.thresholds, method), steps)
-                    for method in spec.methods if method.builder == "ptm"}
+        growths = {method.id: load_method(method.builder).growth(context, steps, method) for method in spec.methods}
         for index, step in enumerate(steps[: marks[-1]], start=1):
-            for builder in builders.values():
-                builder.add(step)
+            for growth in growths.values():
+                growth.add(step)
             evaluation.advance()
             if index not in marks:
                 continue
-            maps = {method: builder.topo for method, builder in builders.items()}
-            maps.update({method: frames_map(steps[:index], stride) for method, stride in strides.items()})
-            for method, topo in maps.items():
+            for method, growth in growths.items():
+                topo = growth.topo
                 measures = context.measures(topo, steps[:index])
                 rows.append({"method": method, "length": index, "house": context.name, "sequence": sequence,
                              "vertices": measures["vertices"], "coverage_pct": measures["coverage_pct"],
@@ -57,10 +46,8 @@ def map_size(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int]) -
     """
     params = evaluation.params
     marks = curve_marks(params.explore.sequence_length, spec.marks, lengths)
-    strides = {method.id: params.memory.sptm_subsampling * max(1, round(1.0 / method.keep_fraction))
-               for method in spec.methods if method.builder == "sptm"}
     evaluation.expect(spec.name, params.explore.sequences_per_house * marks[-1], "step")
-    frame = pd.DataFrame(evaluation.per_house(house_sizes, spec, marks, strides, by_sequence=True))
+    frame = pd.DataFrame(evaluation.per_house(house_sizes, spec, marks, by_sequence=True))
     grouped = frame.groupby(["method", "length"], sort=False)
     table = grouped["vertices"].agg(["mean", "std", "min", "max"]).reset_index()
     table = table.rename(columns={"mean": "vertices_mean", "std": "vertices_std", "min": "vertices_min",

@@ -23,7 +23,8 @@ import numpy as np
 from ptm.config import Params
 from ptm.data.observations import Observation
 from ptm.errors import InputError
-from ptm.experiments.common import Evaluation, method_maps
+from ptm.experiments.common import Evaluation
+from ptm.experiments.methods import method_maps
 from ptm.experiments.spec import MethodSpec
 from ptm.models.components import Controller, PoseHint
 from ptm.nav.episodes import run_episode

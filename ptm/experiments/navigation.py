@@ -14,7 +14,9 @@ from __future__ import annotations
 
 import pandas as pd
 
-from ptm.experiments.common import Evaluation, method_maps, method_thresholds
+from ptm.experiments.common import Evaluation
+from ptm.experiments.evaluators import load_method
+from ptm.experiments.methods import method_maps
 from ptm.experiments.context import HouseContext
 from ptm.experiments.spec import ExperimentSpec
 from ptm.experiments.result import units_frame
@@ -38,12 +40,11 @@ def house_episodes(evaluation: Evaluation, context: HouseContext, spec: Experime
     for sequence, steps in evaluation.sequences(context):
         maps = method_maps(context, steps, spec.methods, lengths)
         for method in spec.methods:
-            method_context = context.with_oracles(method.oracles)
-            thresholds = method_thresholds(method_context.thresholds, method) if method.builder == "ptm" else (None, None)
+            method_context, kind = context.with_oracles(method.oracles), load_method(method.builder)
+            thresholds = kind.thresholds(method_context.thresholds, method)
             for length in lengths:
                 topo = maps[(method.id, length)]
-                navigator = (evaluation.ptm_navigator(method_context, topo, method.reach) if method.builder == "ptm"
-                             else evaluation.sptm_navigator(method_context, topo))
+                navigator = kind.navigator(evaluation, method_context, topo, method)
                 world = context.world(sequence)
                 measures = context.measures(topo, steps[:length])
                 for episode in episodes:

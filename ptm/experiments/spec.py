@@ -15,7 +15,7 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from ptm.errors import InputError
-from ptm.experiments.evaluators import EVALUATORS
+from ptm.experiments.evaluators import CONTROLLER_BUILDERS, EVALUATORS, MAP_BUILDERS
 
 
 class SpecError(InputError):
@@ -31,7 +31,7 @@ class MethodSpec(_Strict):
 
     id: str = Field(pattern=r"^[a-z][a-z0-9_]*$", description="stable key: metrics, paper numbers, sweeps")
     label: str = Field(min_length=1, description="what the report and the CSV call it")
-    builder: Literal["ptm", "sptm", "c"]
+    builder: Literal[MAP_BUILDERS + CONTROLLER_BUILDERS]  # type: ignore[valid-type]
     shortcut: float | None = Field(default=None, gt=0.0, lt=1.0, description="theta_shortcut (default: params)")
     sparsify: float | None = Field(default=None, gt=0.0, lt=1.0, description="theta_sparsify (default: params)")
     reach: float | None = Field(default=None, gt=0.0, lt=1.0, description="theta_reach (default: params)")

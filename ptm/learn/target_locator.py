@@ -1,0 +1,118 @@
+"""Can the frozen embeddings place a target that is in sight? `ptm diagnose target-locator`.
+
+The local oracle C owes its navigation to one skill: once its target is in line of sight and close
+(`oracle.c_sight_m`), it knows where the target is and stops trusting a hint that may be off by the
+error of the last arrival. A learned C can only learn that skill if the two panoramas' embeddings tell
+where the target lies. This probe asks them directly: for pairs of lattice nodes of one house, in line of
+sight and at most `MAX_DISTANCE_M` apart, each facing a random heading, a head of C's shape
+(`ControlHead`: both panoramas' views and their direction-by-direction cosines, no hint) is trained on the
+training houses to regress the target's position in the agent's frame. It is scored on the training and
+the test houses, by distance band, against the constant that best fits the training labels (their mean),
+as median position error and median bearing error. A locator no better than the constant on the test
+houses has nothing to teach C there.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+from ptm.config import Params
+from ptm.data.ground_truth import GroundTruth
+from ptm.data.truth import load_truths
+from ptm.learn.embeddings import EmbeddingTable
+from ptm.learn.store import embedding_tables
+from ptm.models.networks import ControlHead
+from ptm.sim.house import split_houses
+
+MAX_DISTANCE_M = 2.0
+BANDS_M = ((0.0, 1.0), (1.0, 1.5), (1.5, 2.0))
+EPOCHS = 15
+BATCH = 256
+
+
+def sighted_pairs(table: EmbeddingTable, truth: GroundTruth, count: int, directions: int,
+                  rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """`count` pairs of one house: agent and target direction embeddings (count, directions, D) each, and the
+    target's (x, y) in the agent's frame (count, 2), for nodes in line of sight within `MAX_DISTANCE_M`."""
+    positions = truth.lattice.positions
+    agents, targets, where = [], [], []
+    while len(where) < count:
+        node = int(rng.integers(len(positions)))
+        distance = np.hypot(*(positions - positions[node]).T)
+        near = np.flatnonzero((distance > 0) & (distance <= MAX_DISTANCE_M))
+        if not len(near):
+            continue
+        other = int(rng.choice(near))
+        if not truth.line_of_sight(positions[node : node + 1], positions[other : other + 1])[0]:
+            continue
+        heading, target_heading = rng.uniform(0.0, 2 * math.pi, 2)
+        agents.append(table.lookup(*positions[node], heading, directions))
+        targets.append(table.lookup(*positions[other], target_heading, directions))
+        dx, dy = positions[other] - positions[node]
+        cos, sin = math.cos(heading), math.sin(heading)
+        where.append((cos * dx + sin * dy, -sin * dx + cos * dy))
+    return np.stack(agents), np.stack(targets), np.asarray(where, np.float32)
+
+
+def _split(params: Params, data_dir: Path, split: str, per_house: int, seed: int) -> list[torch.Tensor]:
+    houses = split_houses(data_dir, split)
+    tables = embedding_tables(params, data_dir, houses)
+    parts = [sighted_pairs(tables[name], truth, per_house, params.networks.c_directions,
+                           np.random.default_rng([seed, index]))
+             for index, (name, truth) in enumerate(zip(houses, load_truths(params, data_dir, houses)))]
+    return [torch.from_numpy(np.concatenate([part[k] for part in parts])) for k in range(3)]
+
+
+def train_locator(agents: torch.Tensor, targets: torch.Tensor, where: torch.Tensor, hidden: int,
+                  learning_rate: float, seed: int, epochs: int = EPOCHS) -> ControlHead:
+    """A `ControlHead` regressing `where` (N, 2) from the direction embeddings (N, directions, D), in eval mode."""
+    torch.manual_seed(seed)
+    head = ControlHead(agents.shape[1], agents.shape[2], 2, 0, hidden, raw=True)
+    optimizer = torch.optim.Adam(head.parameters(), lr=learning_rate)
+    generator = torch.Generator().manual_seed(seed)
+    for _ in range(epochs):
+        head.train()
+        order = torch.randperm(len(where), generator=generator)
+        for start in range(0, len(order) - BATCH + 1, BATCH):
+            batch = order[start : start + BATCH]
+            loss = nn.functional.smooth_l1_loss(head(agents[batch], targets[batch]), where[batch])
+            optimizer.zero_grad()
+            loss.backward()
+            optimizer.step()
+    return head.eval()
+
+
+def locator_scores(head: ControlHead, constant: torch.Tensor, agents: torch.Tensor, targets: torch.Tensor,
+                   where: torch.Tensor) -> dict[str, Any]:
+    """Per distance band (`BANDS_M`): pairs, the head's and the constant's median position error, the head's
+    median bearing error."""
+    with torch.no_grad():
+        predicted = head(agents, targets)
+    error, baseline = (predicted - where).norm(dim=1), (constant - where).norm(dim=1)
+    turn = torch.atan2(predicted[:, 1], predicted[:, 0]) - torch.atan2(where[:, 1], where[:, 0])
+    bearing = torch.rad2deg(torch.atan2(torch.sin(turn), torch.cos(turn))).abs()
+    distance, out = where.norm(dim=1), {}
+    for low, high in BANDS_M:
+        band = (distance > low) & (distance <= high)
+        some = bool(band.any())
+        out[f"{low:g}-{high:g}"] = {"pairs": int(band.sum()),
+                                    "median_error_m": float(error[band].median()) if some else None,
+                                    "constant_median_error_m": float(baseline[band].median()) if some else None,
+                                    "median_bearing_error_deg": float(bearing[band].median()) if some else None}
+    return out
+
+
+def target_locator_diagnosis(params: Params, data_dir: Path, per_house: int = 15000) -> dict[str, Any]:
+    """Per split and distance band: the locator's and the constant's median position error, the bearing error."""
+    train = _split(params, data_dir, "train", per_house, params.seed)
+    test = _split(params, data_dir, "test", max(1, per_house // 5), params.seed + 1)
+    head = train_locator(*train, params.networks.hidden, params.training.learning_rate, params.seed)
+    constant = train[2].mean(0, keepdim=True)
+    return {"pairs": {"train": int(len(train[2])), "test": int(len(test[2]))}, "max_distance_m": MAX_DISTANCE_M,
+            **{split: locator_scores(head, constant, *pairs) for split, pairs in (("train", train), ("test", test))}}
