@@ -14,8 +14,9 @@ import math
 import os
 import re
 import sys
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 from ptm.config import Params, load_params
 from ptm.errors import InputError, PtmError
@@ -143,8 +144,8 @@ def cmd_truth(args: argparse.Namespace, params: Params) -> None:
 
 def cmd_calibrate(args: argparse.Namespace, params: Params) -> None:
     """Measure the local oracle C on the training houses and fit oracle L's curve to its success."""
-    from ptm.io import atomic_path, write_png_atomic
     from ptm.experiments.calibration import calibrate, success_by_distance_figure
+    from ptm.io import atomic_path, write_png_atomic
 
     result = calibrate(params, args.data)
     summary = result["summary"]
@@ -237,12 +238,12 @@ def cmd_report(args: argparse.Namespace, params: Params) -> None:
 
 def cmd_sweep(args: argparse.Namespace, params: Params) -> None:
     """Run (or resume) an Optuna study on the validation houses; write sweeps/<name>/best.yaml."""
+    import yaml
+
     from ptm.experiments.spec import experiments_dir, find_experiment
     from ptm.sweeps.run import default_storage, run_sweep
     from ptm.sweeps.spec import load_sweep
     from ptm.sweeps.tracking import log_sweep
-
-    import yaml
 
     sweep = load_sweep(args.spec)
     experiment = find_experiment(sweep.experiment, experiments_dir(args.params))
@@ -339,8 +340,8 @@ def cmd_diagnose(args: argparse.Namespace, params: Params) -> None:
 
         result = outcome_ceiling(params, args.data, args.repeats)
     else:
-        from ptm.learn.alignment import alignment_diagnosis, alignment_figure
         from ptm.io import write_png_atomic
+        from ptm.learn.alignment import alignment_diagnosis, alignment_figure
 
         result = alignment_diagnosis(params, args.data)
         if args.plot is not None:

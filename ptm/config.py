@@ -77,7 +77,7 @@ class WorldParams(_Strict):
     meshes: tuple[MeshScene, ...] = Field(default=(), description="meshes imported beside the generated houses")
 
     @model_validator(mode="after")
-    def _ranges(self) -> "WorldParams":
+    def _ranges(self) -> WorldParams:
         if self.max_area_m2 < self.min_area_m2:
             raise InputError("max_area_m2 must be >= min_area_m2")
         if self.max_rooms < self.min_rooms:
@@ -119,7 +119,7 @@ class CameraParams(_Strict):
     renderer: Literal["tiny", "egl"]
 
     @model_validator(mode="after")
-    def _near_before_far(self) -> "CameraParams":
+    def _near_before_far(self) -> CameraParams:
         if self.near_m >= self.far_m:
             raise InputError(f"near_m {self.near_m} must be below far_m {self.far_m}")
         return self
@@ -148,7 +148,7 @@ class ExploreParams(_Strict):
     lookahead_m: float = Field(gt=0.0, description="the expert steers towards the path point this far ahead")
 
     @model_validator(mode="after")
-    def _lengths(self) -> "ExploreParams":
+    def _lengths(self) -> ExploreParams:
         if max(self.lengths) > self.sequence_length:
             raise InputError("every entry of lengths must be <= sequence_length")
         return self
@@ -215,7 +215,7 @@ class NetworkParams(_Strict):
                                                        "steps ahead (SPTM: 5)")
 
     @model_validator(mode="after")
-    def _bins(self) -> "NetworkParams":
+    def _bins(self) -> NetworkParams:
         if self.heading_bins % 4:
             raise InputError("heading_bins must be a multiple of 4 (the four views lie 90 degrees apart)")
         if self.heading_bins % self.l_directions:

@@ -6,9 +6,10 @@ import multiprocessing
 import os
 import queue
 import threading
+from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor
 from contextlib import contextmanager
-from typing import Any, Callable, Iterator
+from typing import Any
 
 
 def pool_context(preload: list[str]) -> multiprocessing.context.BaseContext:

@@ -17,32 +17,32 @@ from ptm.config import load_params
 from ptm.data.obs_store import INDEX, ObservationStore
 from ptm.data.observations import Observation
 from ptm.data.truth import load_truths
+from ptm.experiments.paper import load_paper
+from ptm.experiments.registry import evaluate
+from ptm.experiments.spec import load_experiment
 from ptm.io import ArtifactError, read_json, read_npz, write_json_atomic, write_npz_atomic
 from ptm.learn.alignment import aligned_rotation, pixel_aligned_rotation
 from ptm.learn.ceiling import outcome_ceiling
 from ptm.learn.control_env import ENV_ID, LocalControlEnv
 from ptm.learn.embeddings import EmbeddingObserver, to_tensor
+from ptm.learn.fitting import fit
 from ptm.learn.modules import PairModule, RotationModule, SamplesDataModule
-from ptm.learn.quality import error_by_distance
 from ptm.learn.parallel_rollouts import RolloutSetting, run_pairs_in_workers
+from ptm.learn.quality import error_by_distance
 from ptm.learn.rollouts import draw_pairs, run_pairs
 from ptm.learn.samples import panorama_requests, reach_curve_samples, teacher_path
-from ptm.models.inputs import network_view_indices, round_offsets
 from ptm.learn.store import embedding_tables, load_weights, model_dir, weights_path
-from ptm.learn.fitting import fit
 from ptm.learn.train import train
 from ptm.learn.train_control import control_houses
 from ptm.learn.train_reach import label_reachability, pair_samples
-from ptm.experiments.paper import load_paper
-from ptm.experiments.registry import evaluate
-from ptm.experiments.spec import load_experiment
 from ptm.learn.views import CachedViews
-from ptm.sim.house import split_houses
 from ptm.models.calibration import load_curve
+from ptm.models.inputs import network_view_indices, round_offsets
 from ptm.models.learned import LearnedRotation
 from ptm.models.networks import ViewEncoder
 from ptm.sim.camera import ViewCutter, roll
 from ptm.sim.geometry import Pose, wrap_angle
+from ptm.sim.house import split_houses
 from tests.conftest import REPO
 
 
@@ -727,8 +727,8 @@ def test_a_house_with_l_handed_to_the_oracle_takes_its_thresholds_and_keeps_its_
 
 
 def test_ablation_methods_that_differ_only_in_c_share_the_map_their_own_l_and_r_build(micro_learned, micro_trained):
-    from ptm.experiments.methods import component_maps, method_maps
     from ptm.experiments.context import HouseContext
+    from ptm.experiments.methods import component_maps, method_maps
 
     ablation = load_experiment(REPO / "experiments" / "ablation.yaml")
     methods = [ablation.method(name) for name in ("ptm", "ptm_oracle_c", "ptm_oracle_l", "ptm_oracle_cl")]

@@ -7,12 +7,12 @@ import numpy as np
 import pytest
 
 from ptm.data.observations import Observation, Step
+from ptm.experiments.measures import covered_mask
 from ptm.io import ArtifactError
 from ptm.memory.graph import TopoMap, inverse, metric_of
 from ptm.memory.map_io import load_map, save_map
 from ptm.memory.ptm_builder import PTMBuilder, raised_shortcut_threshold, vertex_counts
 from ptm.memory.sptm_builder import SPTMBuilder, smoothed, top_pairs
-from ptm.experiments.measures import covered_mask
 from ptm.sim.geometry import Pose, wrap_angle
 
 

@@ -2,10 +2,10 @@ import numpy as np
 import pytest
 import torch
 
+from ptm.bench.localize import naive_scores
 from ptm.data.observations import Observation
 from ptm.learn.modules import PairModule
 from ptm.models.learned import LearnedReachability
-from ptm.bench.localize import naive_scores
 from ptm.sim.geometry import Pose
 
 
@@ -89,9 +89,9 @@ def test_reachability_is_a_probability_per_pair():
 @pytest.mark.parametrize("matched", [1, 4])
 def test_folded_heads_act_as_the_torch_modules_do(matched):
     from ptm.learn.modules import RotationModule
+    from ptm.models.components import PoseHint
     from ptm.models.inputs import round_offsets
     from ptm.models.learned import LearnedController, LearnedRotation
-    from ptm.models.components import PoseHint
 
     torch.manual_seed(0)
     controller = PairModule("c", views=4, embedding=16, hidden=32, outputs=4, pose=True)

@@ -136,6 +136,6 @@ def test_an_oracle_radius_where_the_curve_is_still_1_is_a_clear_error(micro, mic
                                 curves=(steep, steep))
     try:
         with pytest.raises(ValueError, match=r"thresholds.oracle.shortcut_m: .* is 1 at 0.2 m"):
-            context.thresholds
+            _ = context.thresholds
     finally:
         context.close()

@@ -91,11 +91,11 @@ class _Forward:
 
 
 def test_table5_counts_arrival_within_the_radius_inside_the_step_budget(micro_world):
-    from tests.conftest import REPO
     from ptm.config import load_params
-    from ptm.experiments.context import HouseContext
     from ptm.experiments.calibration import rollout
+    from ptm.experiments.context import HouseContext
     from ptm.sim.geometry import Pose
+    from tests.conftest import REPO
 
     # noise-free motion: every forward step is exactly 0.25 m, so a target 0.99 m straight ahead is 0.49 m away
     # after 2 steps and 0.24 m after 3

@@ -11,12 +11,12 @@ import torch
 
 from ptm.config import Params
 from ptm.data.observations import Observation
-from ptm.models.inputs import network_view_indices
 from ptm.learn.modules import PairModule
 from ptm.learn.store import embedding_tables, load_weights, weights_path
-from ptm.sim.house import split_houses
+from ptm.models.inputs import network_view_indices
 from ptm.models.learned import LearnedReachability
 from ptm.sim.geometry import Pose
+from ptm.sim.house import split_houses
 
 
 def naive_scores(module: PairModule, query: Observation, vertices: list[Observation], batch: int) -> np.ndarray:

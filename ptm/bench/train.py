@@ -9,11 +9,11 @@ from typing import Any
 import torch
 
 from ptm.config import Params
+from ptm.learn.fitting import view_source
 from ptm.learn.modules import RotationModule, SamplesDataModule
 from ptm.learn.store import embedding_tables
-from ptm.sim.house import split_houses
-from ptm.learn.fitting import view_source
 from ptm.learn.train_rotation import rotation_set
+from ptm.sim.house import split_houses
 
 
 def samples_per_second(module: RotationModule, data: SamplesDataModule, steps: int) -> float:

@@ -30,7 +30,7 @@ class GroundTruth:
     visible: np.ndarray  # (N, N) bool: the straight segment between two nodes stays navigable
 
     @classmethod
-    def build(cls, grid: OccupancyGrid, lattice: Lattice) -> "GroundTruth":
+    def build(cls, grid: OccupancyGrid, lattice: Lattice) -> GroundTruth:
         """One Dijkstra per lattice node over the navigable grid."""
         nodes = lattice.positions
         rows, cols = grid.cell_of(nodes[:, 0], nodes[:, 1])
@@ -49,7 +49,7 @@ class GroundTruth:
                                 "source": np.array(source)})
 
     @classmethod
-    def load(cls, path: Path, grid: OccupancyGrid, lattice: Lattice, source: str) -> "GroundTruth":
+    def load(cls, path: Path, grid: OccupancyGrid, lattice: Lattice, source: str) -> GroundTruth:
         """The tables `ptm truth` wrote from `source` (`truth_source`) for this house's grid and lattice."""
         if not Path(path).is_file():
             raise ArtifactError(f"{path}: missing; run `ptm truth` (DVC stage truth) after `ptm envs`")

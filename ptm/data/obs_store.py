@@ -52,7 +52,7 @@ class ObservationStore:
     _cache: dict[int, np.ndarray] = field(default_factory=dict, repr=False)
 
     @classmethod
-    def open(cls, house_dir: str | Path) -> "ObservationStore":
+    def open(cls, house_dir: str | Path) -> ObservationStore:
         """Open `obs/<house>`; the store must be complete (index.json present)."""
         house_dir = Path(house_dir)
         index = read_json(house_dir / INDEX, "observation store index (run `ptm render`)")

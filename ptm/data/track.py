@@ -24,7 +24,7 @@ class Track:
     odometry: np.ndarray  # (N, 3) the reading of the pose change into step i, in step i-1's frame
 
     @classmethod
-    def of(cls, rows: pd.DataFrame) -> "Track":
+    def of(cls, rows: pd.DataFrame) -> Track:
         """The arrays of a sequence's rows (columns x, y, theta, odo_dx, odo_dy, odo_dtheta)."""
         return cls(rows[["x", "y", "theta"]].to_numpy(), rows[["odo_dx", "odo_dy", "odo_dtheta"]].to_numpy())
 

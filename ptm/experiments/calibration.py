@@ -24,10 +24,10 @@ from ptm.config import Params
 from ptm.data.observations import load_sequence
 from ptm.data.track import Track, sample_pairs
 from ptm.experiments.context import HouseContext
+from ptm.experiments.factory import OracleComponents
 from ptm.io import read_json, write_json_atomic
 from ptm.models.calibration import CURVE_FILE, curve_fields, fit_curve, params_curve
 from ptm.models.components import Controller, PoseHint
-from ptm.experiments.factory import OracleComponents
 from ptm.models.oracles import LCurve, LocalOracleController
 from ptm.progress import quiet
 from ptm.sim.geometry import Pose

@@ -11,9 +11,10 @@ params select (`components: oracle | learned`, ptm.experiments.factory); every t
 from __future__ import annotations
 
 import zlib
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterator
+from typing import Any
 
 import numpy as np
 from tqdm import tqdm
@@ -22,18 +23,18 @@ from ptm.config import Params, Thresholds
 from ptm.data.observations import Step
 from ptm.errors import InputError
 from ptm.experiments.context import HouseContext
+from ptm.experiments.factory import LearnedComponents, OracleComponents, components_label, make_components
 from ptm.experiments.spec import MethodSpec
 from ptm.io import read_json
 from ptm.memory.graph import TopoMap
 from ptm.memory.ptm_builder import PTMBuilder
 from ptm.memory.sptm_builder import SPTMBuilder
-from ptm.experiments.factory import LearnedComponents, OracleComponents, components_label, make_components
 from ptm.nav.episodes import EpisodeSpec, sample_episodes
 from ptm.nav.navigators import PTMNavigator, SPTMNavigator
 from ptm.parallel import pool_results, threads_per_worker, worker_updates
 from ptm.progress import bar
-from ptm.sim.house import split_houses
 from ptm.sim.camera import ViewCutter
+from ptm.sim.house import split_houses
 
 
 def scene_houses(data_dir: Path, scenes: str | list[str]) -> list[str]:

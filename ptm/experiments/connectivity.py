@@ -17,8 +17,8 @@ from scipy.spatial import cKDTree
 
 from ptm.data.observations import Step
 from ptm.experiments.common import Evaluation
-from ptm.experiments.methods import method_maps
 from ptm.experiments.context import HouseContext
+from ptm.experiments.methods import method_maps
 from ptm.experiments.result import units_frame
 from ptm.experiments.spec import ExperimentSpec
 from ptm.memory.graph import TopoMap

@@ -15,20 +15,28 @@ import numpy as np
 from ptm.config import Params, Thresholds
 from ptm.data.ground_truth import GroundTruth
 from ptm.data.lattice import build_lattice
-from ptm.data.truth import load_truth
 from ptm.data.obs_store import ObservationStore
-from ptm.data.observations import BlindObserver, Observation, Observer, PanoramaObserver, Step, load_sequence, sequence_steps
+from ptm.data.observations import (
+    BlindObserver,
+    Observation,
+    Observer,
+    PanoramaObserver,
+    Step,
+    load_sequence,
+    sequence_steps,
+)
+from ptm.data.truth import load_truth
 from ptm.errors import InputError
+from ptm.experiments.factory import LearnedComponents, OracleComponents, make_components
 from ptm.experiments.measures import map_measures
 from ptm.memory.graph import TopoMap
 from ptm.models.calibration import load_curve
 from ptm.models.components import Controller, Reachability, Rotation
-from ptm.experiments.factory import LearnedComponents, OracleComponents, make_components
 from ptm.models.oracles import LCurve, LocalOracleController, OracleReachability, OracleRotation
 from ptm.nav.world import NavWorld
+from ptm.sim.geometry import Pose
 from ptm.sim.house import load_house
 from ptm.sim.motion import MotionModel
-from ptm.sim.geometry import Pose
 from ptm.sim.scene import Scene
 
 
@@ -40,7 +48,7 @@ class PairTables:
     turns: np.ndarray
 
     @classmethod
-    def empty(cls, steps: int) -> "PairTables":
+    def empty(cls, steps: int) -> PairTables:
         """Nothing asked yet, for `steps` steps."""
         return cls(np.full((steps, steps), np.nan), np.full((steps, steps), np.nan))
 
@@ -61,12 +69,12 @@ class HouseContext:
     observer: Observer
     _steps: dict[tuple[int, int | None], list[Step]] = field(default_factory=dict, repr=False)
     _pair_tables: dict[tuple[int, int | None], PairTables] = field(default_factory=dict, repr=False)
-    _variants: dict[frozenset[str], "HouseContext"] = field(default_factory=dict, repr=False)
+    _variants: dict[frozenset[str], HouseContext] = field(default_factory=dict, repr=False)
 
     @classmethod
     def open(cls, params: Params, data_dir: Path, name: str, with_pixels: bool = True,
              curves: tuple[LCurve, LCurve] | None = None,
-             components: OracleComponents | LearnedComponents | None = None) -> "HouseContext":
+             components: OracleComponents | LearnedComponents | None = None) -> HouseContext:
         """Load the house, its store (when `with_pixels`), its geodesic tables (`ptm truth`), oracle L's curve
         and the components (default: the ones params select)."""
         envs = Path(data_dir) / "envs"
@@ -98,7 +106,7 @@ class HouseContext:
                              f"{getattr(radii, f'{at_one[0]}_m')} m (expected a radius where it falls below 1)")
         return Thresholds(**values)
 
-    def with_oracles(self, roles: frozenset[str] | list[str]) -> "HouseContext":
+    def with_oracles(self, roles: frozenset[str] | list[str]) -> HouseContext:
         """This house with `roles` of its components handed to the oracles (itself when none): the same scene,
         observations and exploration steps, but L and R matrices of its own, since they hold other scores."""
         roles = frozenset(roles)

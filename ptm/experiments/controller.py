@@ -18,11 +18,11 @@ import pandas as pd
 
 from ptm.data.observations import load_sequence
 from ptm.data.track import Track, distance_pairs
+from ptm.experiments.calibration import rollout
 from ptm.experiments.common import Evaluation
 from ptm.experiments.context import HouseContext
 from ptm.experiments.result import units_frame
 from ptm.experiments.spec import ExperimentSpec
-from ptm.experiments.calibration import rollout
 from ptm.models.components import PoseHint
 
 

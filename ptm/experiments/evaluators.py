@@ -11,7 +11,8 @@ without importing what runs it.
 from __future__ import annotations
 
 import importlib
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 NAVIGATION_METHODS: dict[str, str] = {
     "ptm": "ptm.experiments.methods:PTM",  # section 4: PTM's maps, its navigator

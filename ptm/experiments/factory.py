@@ -20,7 +20,6 @@ from ptm.data.observations import BlindObserver, Observer
 from ptm.errors import InputError
 from ptm.models.components import Controller, Reachability, Rotation
 
-
 ROLES = ("c", "l", "r")  # the networks a learned run may hand to the oracles (SPTM's L and C included)
 
 
@@ -52,7 +51,7 @@ class OracleComponents:
         """Whose thresholds PTM's L takes (`thresholds.oracle`)."""
         return "oracle"
 
-    def with_oracles(self, roles: frozenset[str]) -> "OracleComponents":
+    def with_oracles(self, roles: frozenset[str]) -> OracleComponents:
         """Every role is an oracle already."""
         return self
 
@@ -124,7 +123,7 @@ class LearnedComponents:
         """Whose thresholds PTM's L takes: `thresholds.learned`, or the oracle's radii when L is handed over."""
         return "oracle" if "l" in self.oracles else "learned"
 
-    def with_oracles(self, roles: frozenset[str]) -> "LearnedComponents":
+    def with_oracles(self, roles: frozenset[str]) -> LearnedComponents:
         """The same networks with `roles` handed to the oracles."""
         return self if frozenset(roles) == self.oracles else replace(self, oracles=frozenset(roles))
 

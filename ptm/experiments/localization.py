@@ -21,10 +21,10 @@ import pandas as pd
 
 from ptm.data.observations import Observation
 from ptm.experiments.common import Evaluation
-from ptm.experiments.evaluators import load_method
-from ptm.experiments.methods import method_maps
 from ptm.experiments.context import HouseContext
+from ptm.experiments.evaluators import load_method
 from ptm.experiments.measures import explored_mask
+from ptm.experiments.methods import method_maps
 from ptm.experiments.result import units_frame
 from ptm.experiments.spec import ExperimentSpec
 from ptm.memory.graph import TopoMap

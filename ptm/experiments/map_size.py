@@ -6,8 +6,8 @@ import numpy as np
 import pandas as pd
 
 from ptm.experiments.common import Evaluation
-from ptm.experiments.evaluators import load_method
 from ptm.experiments.context import HouseContext
+from ptm.experiments.evaluators import load_method
 from ptm.experiments.result import units_frame
 from ptm.experiments.spec import ExperimentSpec
 

@@ -11,8 +11,8 @@ import pandas as pd
 from ptm.config import Params
 from ptm.data.obs_store import ObservationStore
 from ptm.experiments.common import Evaluation, ptm_snapshots, sptm_map
-from ptm.experiments.methods import method_maps
 from ptm.experiments.context import HouseContext
+from ptm.experiments.methods import method_maps
 from ptm.experiments.result import units_frame
 from ptm.experiments.spec import ExperimentSpec
 from ptm.memory.map_io import save_map

@@ -4,8 +4,9 @@ where each lives, so adding a method is that object and its one entry there."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable, Protocol
+from typing import Protocol
 
 from ptm.config import Thresholds
 from ptm.data.observations import Step

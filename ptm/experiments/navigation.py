@@ -15,11 +15,11 @@ from __future__ import annotations
 import pandas as pd
 
 from ptm.experiments.common import Evaluation
+from ptm.experiments.context import HouseContext
 from ptm.experiments.evaluators import load_method
 from ptm.experiments.methods import method_maps
-from ptm.experiments.context import HouseContext
-from ptm.experiments.spec import ExperimentSpec
 from ptm.experiments.result import units_frame
+from ptm.experiments.spec import ExperimentSpec
 from ptm.nav.episodes import run_episode
 
 

@@ -7,8 +7,9 @@ open `Evaluation`), then adds labels, the paper's numbers and the pictures.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import pandas as pd
 

@@ -7,8 +7,9 @@ successes). Every unit names its house, so resampling stays within houses.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any
 
 import pandas as pd
 

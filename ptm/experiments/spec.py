@@ -172,7 +172,7 @@ def load_experiment(path: str | Path) -> ExperimentSpec:
     if (spec.thresholds_from is not None) != any(method.swept for method in spec.methods):
         raise SpecError(f"{path}: thresholds_from: needed by, and only by, methods marked `swept`")
     if spec.thresholds_from is not None:
-        spec = spec.model_copy(update={"thresholds_from": str((path.resolve().parent.parent / spec.thresholds_from))})
+        spec = spec.model_copy(update={"thresholds_from": str(path.resolve().parent.parent / spec.thresholds_from)})
     ids = [method.id for method in spec.methods]
     if len(set(ids)) != len(ids):
         raise SpecError(f"{path}: methods: ids must be unique (got {ids})")

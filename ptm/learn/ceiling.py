@@ -9,8 +9,9 @@ that knew C's chance on every pair would come near; L's own AUC on the same runs
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 from sklearn.metrics import roc_auc_score
@@ -48,8 +49,8 @@ def outcome_ceiling(params: Params, data_dir: Path, repeats: int = 6) -> dict[st
         outcomes = np.stack([run["reached"].to_numpy().astype(bool) for run in runs])
         scores = reachability_scores(l_module, runs[0], tables)  # the same pairs (and panoramas) in every run
         totals = outcomes.sum(axis=0)  # successes per pair over all runs, summed once
-        leave_one_out = _auc_per_run(outcomes, lambda k: (totals - outcomes[k]) / (repeats - 1))
-        by_l = _auc_per_run(outcomes, lambda k: scores)
+        leave_one_out = _auc_per_run(outcomes, lambda k, totals=totals, outcomes=outcomes: (totals - outcomes[k]) / (repeats - 1))
+        by_l = _auc_per_run(outcomes, lambda k, scores=scores: scores)
         out[name] = {"pairs": int(outcomes.shape[1]), "positive_fraction": float(outcomes.mean()),
                      "mixed_outcome_fraction": float((outcomes.any(axis=0) & ~outcomes.all(axis=0)).mean()),
                      "leave_one_out_auc": _mean(leave_one_out), "l_auc": _mean(by_l),

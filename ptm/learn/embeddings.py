@@ -79,7 +79,7 @@ class EmbeddingTable:
         return self._node_front(x, y, theta)
 
     @classmethod
-    def load(cls, path: Path, lattice: Lattice, encoder_sha256: str, store_sha256: str) -> "EmbeddingTable":
+    def load(cls, path: Path, lattice: Lattice, encoder_sha256: str, store_sha256: str) -> EmbeddingTable:
         """Read a cache written by `encode_house`, checking it belongs to this lattice, encoder and store."""
         arrays = read_npz(path, ("embeddings", "encoder_sha256", "store_sha256"))
         for what, stored, current in (("encoder", str(arrays["encoder_sha256"]), encoder_sha256),

@@ -20,9 +20,9 @@ from typing import Any
 
 import numpy as np
 import pytorch_lightning as pl
+import torch
 from pytorch_lightning.callbacks import EarlyStopping, ModelCheckpoint
 from pytorch_lightning.loggers import MLFlowLogger
-import torch
 
 from ptm.config import Params
 from ptm.data.obs_store import ObservationStore

@@ -19,7 +19,6 @@ from ptm.learn.views import ViewSource
 from ptm.models.inputs import POSE_FEATURES
 from ptm.models.networks import ComparisonHead, ControlHead, PairHead, RotationHead, ViewEncoder
 
-
 R_VIEWS = 5  # an R sample's views: A's four candidates, then B's front view
 REACH_VIEWS = 4  # the encoder's reach task: each panorama of the pair as its four network views
 GREY_SHARE = 0.3  # augmentation: the share of views turned grey

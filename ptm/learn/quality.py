@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import math
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -18,7 +19,6 @@ from ptm.learn.modules import PairModule, RotationModule
 from ptm.learn.samples import nearby_pair
 from ptm.models.learned import LearnedReachability, LearnedRotation
 from ptm.sim.geometry import Pose, wrap_angle
-
 
 RotationEstimate = Callable[[Observation, Observation], float]  # (a, b) -> the rotation from a's heading to b's
 

@@ -21,8 +21,8 @@ from ptm.data.ground_truth import GroundTruth
 from ptm.data.track import sample_pairs
 from ptm.learn.actor_critic import split_observation
 from ptm.learn.control_env import ControlHouse, LocalControlEnv
-from ptm.learn.modules import PairModule
 from ptm.learn.embeddings import front_bin
+from ptm.learn.modules import PairModule
 from ptm.parallel import torch_threads
 
 BATCH_PAIRS = 128  # pairs stepped side by side, C acting on all of them at once

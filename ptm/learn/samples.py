@@ -12,8 +12,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 import pandas as pd
@@ -36,7 +36,7 @@ class Samples:
         return len(self.labels)
 
     @staticmethod
-    def concat(parts: list["Samples"]) -> "Samples":
+    def concat(parts: list[Samples]) -> Samples:
         """One set from several (houses)."""
         return Samples(*(np.concatenate([getattr(part, name) for part in parts])
                          for name in ("requests", "extra", "labels", "rounds")))

@@ -9,9 +9,10 @@ Each network's training lives in its own module (`train_rotation`, `train_contro
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from functools import partial
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import pytorch_lightning as pl
 
@@ -21,7 +22,6 @@ from ptm.learn.train_control import train_controller
 from ptm.learn.train_reach import train_reachability
 from ptm.learn.train_rotation import build_embeddings, train_rotation
 from ptm.learn.train_sptm import train_sptm
-
 
 TRAINERS: dict[str, Callable[[Params, Path], dict[str, Any]]] = {  # every network, in the pipeline's order
     "encoder": partial(train_rotation, network="encoder"),

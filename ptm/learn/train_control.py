@@ -6,17 +6,16 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-
 from ptm.config import Params
 from ptm.data.truth import load_truths
 from ptm.learn.actor_critic import ActorCriticModule
 from ptm.learn.control_env import ControlHouse, LocalControlEnv, open_control_houses
+from ptm.learn.fitting import finish, fit, last_metrics
 from ptm.learn.imitation import ImitationData
 from ptm.learn.modules import PairModule
 from ptm.learn.store import embedding_tables, model_dir
 from ptm.learn.views import CachedViews
 from ptm.sim.house import split_houses
-from ptm.learn.fitting import finish, fit, last_metrics
 
 
 def control_houses(params: Params, data_dir: Path, split: str,

@@ -16,17 +16,17 @@ from ptm.data.truth import load_truths
 from ptm.io import read_json, sha256_file, write_bytes_atomic, write_json_atomic
 from ptm.learn import samples as sampling
 from ptm.learn.control_env import ControlHouse
+from ptm.learn.fitting import end_to_end, finish, fit, initial_encoder, last_metrics, rng_for, view_source
 from ptm.learn.modules import PairModule, SamplesDataModule
-from ptm.learn.quality import reachability_auc
 from ptm.learn.parallel_rollouts import RolloutSetting, run_pairs_in_workers
+from ptm.learn.quality import reachability_auc
 from ptm.learn.rollouts import Pair, draw_pairs
 from ptm.learn.store import embedding_tables, model_dir, weights_path
+from ptm.learn.train_control import control_houses
 from ptm.models.calibration import load_curve
 from ptm.parallel import cpu_workers
 from ptm.progress import quiet
 from ptm.sim.house import split_houses
-from ptm.learn.fitting import end_to_end, finish, fit, initial_encoder, last_metrics, rng_for, view_source
-from ptm.learn.train_control import control_houses
 
 LABELS = "l_labels.parquet"
 
@@ -130,7 +130,7 @@ class TestHousePairs:
     pair_sets: dict[str, list[Pair]]
 
     @classmethod
-    def open(cls, params: Params, data_dir: Path) -> "TestHousePairs":
+    def open(cls, params: Params, data_dir: Path) -> TestHousePairs:
         """Open the test houses and draw both pair sets (seeded: the same pairs every time)."""
         names, houses = control_houses(params, data_dir, "test")
         per_house = max(1, max(len(names), params.training.l_label_pairs // 10) // len(names))

@@ -16,6 +16,7 @@ from ptm.data.truth import load_truths
 from ptm.io import ArtifactError
 from ptm.learn import samples as sampling
 from ptm.learn.embeddings import encode_house
+from ptm.learn.fitting import end_to_end, finish, fit, initial_encoder, last_metrics, rng_for, view_source
 from ptm.learn.modules import R_VIEWS, REACH_VIEWS, RotationModule, SamplesDataModule
 from ptm.learn.quality import rotation_quality
 from ptm.learn.store import embedding_path, embedding_tables, encoder_digest, load_weights, weights_path
@@ -24,7 +25,6 @@ from ptm.models.networks import ViewEncoder
 from ptm.progress import quiet
 from ptm.sim.camera import ViewCutter
 from ptm.sim.house import all_houses, split_houses
-from ptm.learn.fitting import end_to_end, finish, fit, initial_encoder, last_metrics, rng_for, view_source
 
 
 def _per_house(count: int, houses: int) -> list[int]:

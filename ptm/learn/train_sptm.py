@@ -6,14 +6,13 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-
 from ptm.config import Params
 from ptm.data.observations import load_sequence
 from ptm.data.truth import load_truths
 from ptm.learn import samples as sampling
+from ptm.learn.fitting import end_to_end, finish, fit, initial_encoder, last_metrics, rng_for, view_source
 from ptm.learn.modules import PairModule, SamplesDataModule
 from ptm.sim.house import split_houses
-from ptm.learn.fitting import end_to_end, finish, fit, initial_encoder, last_metrics, rng_for, view_source
 
 
 def train_sptm(params: Params, data_dir: Path, network: str) -> dict[str, Any]:

@@ -26,9 +26,10 @@ from __future__ import annotations
 
 import math
 import zlib
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 import torch
@@ -37,14 +38,14 @@ from tqdm import tqdm
 from ptm.config import Params
 from ptm.data.expert import Expert
 from ptm.data.ground_truth import GroundTruth
+from ptm.data.track import distance_pairs
+from ptm.data.truth import load_truths
 from ptm.errors import InputError
 from ptm.learn.actor_critic import split_observation
 from ptm.learn.control_env import ControlHouse, LocalControlEnv, open_control_houses
 from ptm.learn.modules import PairModule
 from ptm.learn.rollouts import ROLLOUT_THREADS
 from ptm.learn.store import embedding_tables, load_weights, weights_path
-from ptm.data.track import distance_pairs
-from ptm.data.truth import load_truths
 from ptm.parallel import torch_threads
 from ptm.progress import quiet
 from ptm.sim.geodesic import inflated_costs

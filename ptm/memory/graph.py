@@ -9,8 +9,9 @@ beside the map (`truth`) for evaluation and pictures only; the agent never reads
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass, field
-from typing import Any, Iterator
+from typing import Any
 
 import networkx as nx
 import numpy as np

@@ -41,8 +41,9 @@ Map sizes and coverage come from measurement, not from this docstring: `ptm eval
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any
 
 import networkx as nx
 import numpy as np

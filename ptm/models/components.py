@@ -10,8 +10,9 @@ only ever sees these protocols.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Protocol, Sequence
+from typing import Protocol
 
 import numpy as np
 
@@ -31,7 +32,7 @@ class PoseHint:
         object.__setattr__(self, "bearing", math.pi - (math.pi - self.bearing) % (2.0 * math.pi))
 
     @classmethod
-    def towards(cls, point: Pose) -> "PoseHint":
+    def towards(cls, point: Pose) -> PoseHint:
         """The hint pointing at a position expressed in the agent's frame."""
         return cls(math.atan2(point.y, point.x), math.hypot(point.x, point.y))
 
@@ -39,7 +40,7 @@ class PoseHint:
         """The target position in the agent's frame."""
         return Pose(self.distance * math.cos(self.bearing), self.distance * math.sin(self.bearing), 0.0)
 
-    def after(self, odometry: Pose) -> "PoseHint":
+    def after(self, odometry: Pose) -> PoseHint:
         """The hint after the agent moved by `odometry` (its own frame before the move)."""
         return PoseHint.towards(self.as_point().relative_to(odometry))
 

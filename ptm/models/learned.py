@@ -9,7 +9,8 @@ direction (R's candidate rotations).
 from __future__ import annotations
 
 import math
-from typing import Any, Protocol, Sequence
+from collections.abc import Sequence
+from typing import Any, Protocol
 
 import numpy as np
 import torch
@@ -37,7 +38,7 @@ class TrainedNetwork(Protocol):
     hparams: Any
     head: Any
 
-    def eval(self) -> "TrainedNetwork":
+    def eval(self) -> TrainedNetwork:
         """The network in inference mode (batch norm on its running statistics)."""
 
 

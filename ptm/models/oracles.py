@@ -24,9 +24,9 @@ otherwise. Its failure follows view overlap, not Table 4's 1.5 m success radius.
 from __future__ import annotations
 
 import math
-from itertools import chain
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Sequence
+from itertools import chain
 
 import numpy as np
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import math
 import weakref
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import networkx as nx
 import numpy as np
@@ -57,7 +57,7 @@ class CostMatrix:
     costs: csr_matrix
 
 
-_MATRICES: "weakref.WeakKeyDictionary[nx.Graph, dict[str, CostMatrix]]" = weakref.WeakKeyDictionary()
+_MATRICES: weakref.WeakKeyDictionary[nx.Graph, dict[str, CostMatrix]] = weakref.WeakKeyDictionary()
 
 
 def cost_matrix(topo: TopoMap, weight: str, mix: float) -> CostMatrix:

@@ -19,7 +19,7 @@ class Pose:
     y: float
     theta: float
 
-    def compose(self, delta: "Pose") -> "Pose":
+    def compose(self, delta: Pose) -> Pose:
         """Apply `delta`, expressed in this pose's own frame (forward = +x, left = +y)."""
         cos_t, sin_t = math.cos(self.theta), math.sin(self.theta)
         return Pose(
@@ -28,12 +28,12 @@ class Pose:
             wrap_angle(self.theta + delta.theta),
         )
 
-    def relative_to(self, origin: "Pose") -> "Pose":
+    def relative_to(self, origin: Pose) -> Pose:
         """This pose expressed in `origin`'s frame, so that `origin.compose(result) == self`."""
         dx, dy = self.x - origin.x, self.y - origin.y
         cos_t, sin_t = math.cos(origin.theta), math.sin(origin.theta)
         return Pose(cos_t * dx + sin_t * dy, -sin_t * dx + cos_t * dy, wrap_angle(self.theta - origin.theta))
 
-    def distance(self, other: "Pose") -> float:
+    def distance(self, other: Pose) -> float:
         """Euclidean distance between the positions."""
         return math.hypot(self.x - other.x, self.y - other.y)

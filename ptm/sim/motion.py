@@ -15,9 +15,9 @@ poses, one distance query instead of a contact query for each of those sub-steps
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from enum import IntEnum
-from typing import Callable
 
 import numpy as np
 

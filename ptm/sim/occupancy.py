@@ -79,7 +79,7 @@ class OccupancyGrid:
         return np.minimum(reached, max_m)
 
     @classmethod
-    def load(cls, path: str | Path) -> "OccupancyGrid":
+    def load(cls, path: str | Path) -> OccupancyGrid:
         """Read a grid written by `save`."""
         arrays = read_npz(path, ("origin", "resolution", "free", "clearance", "navigable"))
         return cls(tuple(arrays["origin"].tolist()), float(arrays["resolution"]), arrays["free"].astype(bool),

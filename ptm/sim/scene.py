@@ -273,7 +273,7 @@ class Scene:
             p.disconnect(self.client)
             self.client = -1
 
-    def __enter__(self) -> "Scene":
+    def __enter__(self) -> Scene:
         return self
 
     def __exit__(self, *exc: object) -> None:

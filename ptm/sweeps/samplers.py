@@ -9,7 +9,8 @@ machines, and trial k draws what it would draw on one worker, given the same fin
 
 from __future__ import annotations
 
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 import optuna

@@ -28,7 +28,7 @@ class Range(_Strict):
     log: bool = False
 
     @model_validator(mode="after")
-    def _ordered(self) -> "Range":
+    def _ordered(self) -> Range:
         if not self.low < self.high:
             raise InputError(f"empty or inverted range: low {self.low} must be below high {self.high}")
         return self
@@ -42,7 +42,7 @@ class Search(_Strict):
     reach: Range | None = None
 
     @model_validator(mode="after")
-    def _some(self) -> "Search":
+    def _some(self) -> Search:
         if not self.ranges():
             raise InputError("name at least one of shortcut, sparsify, reach")
         return self
