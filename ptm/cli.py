@@ -33,17 +33,31 @@ def _common() -> argparse.ArgumentParser:
     parent = argparse.ArgumentParser(add_help=False)
     parent.add_argument("--params", default="params.yaml", help="params file (default: params.yaml)")
     parent.add_argument("--profile", default=None, help="profile name (default: the file's `profile`)")
-    parent.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                        help="override one parameter, e.g. --set render.workers=1 (repeatable)")
+    parent.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override one parameter, e.g. --set render.workers=1 (repeatable)",
+    )
     parent.add_argument("--data", default="data", type=folder_arg, help="artifact root (default: ./data)")
     parent.add_argument("--quiet", action="store_true", help="no progress bars (as PTM_NO_PROGRESS=1 does)")
     parent.add_argument("--verbose", action="store_true", help="also print the stages' INFO log lines")
     parent.add_argument("--no-mlflow", action="store_true", help="do not log this run to MLflow")
-    parent.add_argument("--tracking-uri", default=None, type=tracking_uri_arg,
-                        help="MLflow tracking URI (default: MLFLOW_TRACKING_URI, else sqlite:///./mlflow.db)")
-    parent.add_argument("--outputs", default=None, type=folder_arg,
-                        help="where metrics/ and results/ go (default: beside --data, in its parent folder: the "
-                             "pipeline's ./metrics and ./results for ./data)")
+    parent.add_argument(
+        "--tracking-uri",
+        default=None,
+        type=tracking_uri_arg,
+        help="MLflow tracking URI (default: MLFLOW_TRACKING_URI, else sqlite:///./mlflow.db)",
+    )
+    parent.add_argument(
+        "--outputs",
+        default=None,
+        type=folder_arg,
+        help="where metrics/ and results/ go (default: beside --data, in its parent folder: the "
+        "pipeline's ./metrics and ./results for ./data)",
+    )
     return parent
 
 
@@ -57,8 +71,13 @@ def _dirs(args: argparse.Namespace) -> dict[str, Path]:
     return {"envs": args.data / "envs", "obs": args.data / "obs", "explore": args.data / "explore"}
 
 
-def _emit(summary: Any, stage: str | None = None, args: argparse.Namespace | None = None, params: Params | None = None,
-          artifacts: tuple[Path, ...] = ()) -> None:
+def _emit(
+    summary: Any,
+    stage: str | None = None,
+    args: argparse.Namespace | None = None,
+    params: Params | None = None,
+    artifacts: tuple[Path, ...] = (),
+) -> None:
     """Print a stage's summary, write it to metrics/<stage>.json (with `args`) and (with `params` too) log it as an
     MLflow run."""
     if stage is not None and args is not None:
@@ -87,17 +106,28 @@ def cmd_envs(args: argparse.Namespace, params: Params) -> None:
     if args.mesh is not None:
         name = args.name or args.mesh.stem
         if not HOUSE_NAME.fullmatch(name):
-            raise InputError(f"{args.mesh}: house name {name!r} (the file's stem): expected letters, digits, '_' and "
-                             "'-' only (give one with --name)")
+            raise InputError(
+                f"{args.mesh}: house name {name!r} (the file's stem): expected letters, digits, '_' and "
+                "'-' only (give one with --name)"
+            )
         spec = add_mesh_house(params, dirs["envs"], args.mesh, name, args.split, args.floor_z, args.up)
         _emit({"imported": spec["name"], **spec["occupancy"]})
         return
     index = generate_envs(params, dirs["envs"], base_dir=Path(args.params).resolve().parent)
     houses = index["houses"]
-    _emit({"profile": params.profile, "houses": len(houses), "meshes": index.get("meshes", []),
-           "mean_navigable_m2": sum(house["navigable_m2"] for house in houses) / len(houses),
-           "min_free_m2": min(house["free_m2"] for house in houses),
-           "regions_at_agent_radius": max(house["regions_at_agent_radius"] for house in houses)}, "envs", args, params)
+    _emit(
+        {
+            "profile": params.profile,
+            "houses": len(houses),
+            "meshes": index.get("meshes", []),
+            "mean_navigable_m2": sum(house["navigable_m2"] for house in houses) / len(houses),
+            "min_free_m2": min(house["free_m2"] for house in houses),
+            "regions_at_agent_radius": max(house["regions_at_agent_radius"] for house in houses),
+        },
+        "envs",
+        args,
+        params,
+    )
 
 
 def cmd_render(args: argparse.Namespace, params: Params) -> None:
@@ -125,10 +155,18 @@ def cmd_explore(args: argparse.Namespace, params: Params) -> None:
         remove_other_dirs(dirs["explore"], houses)
     results = explore_houses(params, dirs["envs"], dirs["explore"], houses)
     rates = [result["trajectory_success"] for result in results if result["trajectory_success"] is not None]
-    _emit({"profile": params.profile, "houses": len(results),
-           "exploration_steps": sum(result["exploration_steps"] for result in results),
-           "trajectories": sum(result["trajectories"] for result in results),
-           "expert_success": sum(rates) / len(rates) if rates else None}, "explore", args, params)
+    _emit(
+        {
+            "profile": params.profile,
+            "houses": len(results),
+            "exploration_steps": sum(result["exploration_steps"] for result in results),
+            "trajectories": sum(result["trajectories"] for result in results),
+            "expert_success": sum(rates) / len(rates) if rates else None,
+        },
+        "explore",
+        args,
+        params,
+    )
 
 
 def cmd_truth(args: argparse.Namespace, params: Params) -> None:
@@ -153,9 +191,12 @@ def cmd_calibrate(args: argparse.Namespace, params: Params) -> None:
         result["pairs"].to_csv(tmp, index=False)
     figure = success_by_distance_figure(result["pairs"], result["curves"])
     write_png_atomic(figure, outputs_dir(args, "results") / "calibration.png")
-    metrics = {"pairs": summary["pairs"], **{f"curve_{key}": value for key, value in summary["curve"].items()},
-               **{f"curve_without_hint_{key}": value for key, value in summary["curve_without_hint"].items()},
-               **{f"radius_m_at_{key}": value for key, value in summary["radius_m_at_threshold"].items()}}
+    metrics = {
+        "pairs": summary["pairs"],
+        **{f"curve_{key}": value for key, value in summary["curve"].items()},
+        **{f"curve_without_hint_{key}": value for key, value in summary["curve_without_hint"].items()},
+        **{f"radius_m_at_{key}": value for key, value in summary["radius_m_at_threshold"].items()},
+    }
     _emit(metrics, "calibrate", args, params)
 
 
@@ -202,7 +243,9 @@ def cmd_evaluate(args: argparse.Namespace, params: Params) -> None:
     from ptm.io import atomic_path, write_png_atomic
 
     spec = find_experiment(args.experiment, args.experiments or experiments_dir(args.params))
-    result = evaluate(spec, params, args.data, _paper(args), progress=not quiet(), workers=args.workers or cpu_workers())
+    result = evaluate(
+        spec, params, args.data, _paper(args), progress=not quiet(), workers=args.workers or cpu_workers()
+    )
     write_json_atomic(outputs_dir(args, "metrics") / f"{spec.name}.json", result.metrics())
     with atomic_path(outputs_dir(args, "results") / f"{spec.name}.csv") as tmp:
         result.table.to_csv(tmp, index=False)
@@ -256,14 +299,36 @@ def cmd_sweep(args: argparse.Namespace, params: Params) -> None:
     paper = _paper(args)
 
     def run(parent: str | None):
-        return run_sweep(sweep, experiment, params, args.data, paper, storage, args.workers, folder, parent,
-                         os.environ.get("MLFLOW_TRACKING_URI"), progress=not quiet())
+        return run_sweep(
+            sweep,
+            experiment,
+            params,
+            args.data,
+            paper,
+            storage,
+            args.workers,
+            folder,
+            parent,
+            os.environ.get("MLFLOW_TRACKING_URI"),
+            progress=not quiet(),
+        )
 
     study = run(None) if args.no_mlflow else log_sweep(sweep, params, run)
     best = yaml.safe_load((folder / sweep.name / "best.yaml").read_text())
-    _emit({"study": study.study_name, "storage": storage, "trials": len(study.trials),
-           "states": {state.name: sum(trial.state == state for trial in study.trials)
-                      for state in {trial.state for trial in study.trials}}, "best": best}, f"sweep-{sweep.name}", args)
+    _emit(
+        {
+            "study": study.study_name,
+            "storage": storage,
+            "trials": len(study.trials),
+            "states": {
+                state.name: sum(trial.state == state for trial in study.trials)
+                for state in {trial.state for trial in study.trials}
+            },
+            "best": best,
+        },
+        f"sweep-{sweep.name}",
+        args,
+    )
 
 
 def cmd_bench(args: argparse.Namespace, params: Params) -> None:
@@ -285,8 +350,11 @@ def cmd_bench(args: argparse.Namespace, params: Params) -> None:
         from ptm.experiments.spec import experiments_dir, find_experiment
 
         folder = experiments_dir(args.params)
-        specs = ([find_experiment(name, folder) for name in args.only.split(",")] if args.only
-                 else benched_experiments(folder))
+        specs = (
+            [find_experiment(name, folder) for name in args.only.split(",")]
+            if args.only
+            else benched_experiments(folder)
+        )
         result = bench_evaluate(params, args.data, specs, _paper(args), workers=args.workers or cpu_workers())
     elif args.what == "sweep":
         from ptm.bench.sweep import bench_sweep
@@ -294,8 +362,14 @@ def cmd_bench(args: argparse.Namespace, params: Params) -> None:
         from ptm.sweeps.spec import load_sweep
 
         sweep = load_sweep(args.sweep)
-        result = bench_sweep(sweep, find_experiment(sweep.experiment, experiments_dir(args.params)), params,
-                             args.data, _paper(args), args.trials)
+        result = bench_sweep(
+            sweep,
+            find_experiment(sweep.experiment, experiments_dir(args.params)),
+            params,
+            args.data,
+            _paper(args),
+            args.trials,
+        )
     elif args.what == "train":
         from ptm.bench.train import bench_train
 
@@ -392,8 +466,9 @@ def tracking_uri_arg(text: str) -> str:
     """An argparse type: an MLflow tracking URI with a scheme MLflow knows (sqlite:///..., http://..., ...)."""
     scheme = text.split(":", 1)[0].split("+", 1)[0] if ":" in text else ""
     if scheme not in TRACKING_SCHEMES:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a tracking URI (expected one of "
-                                         f"{', '.join(f'{name}:' for name in TRACKING_SCHEMES)}...)")
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not a tracking URI (expected one of {', '.join(f'{name}:' for name in TRACKING_SCHEMES)}...)"
+        )
     if scheme == "sqlite":
         _sqlite_folder(text, "tracking URI")
     return text
@@ -415,8 +490,9 @@ def storage_arg(text: str) -> str:
     try:
         make_url(text)
     except ArgumentError:
-        raise argparse.ArgumentTypeError(f"{text!r} is neither a SQLAlchemy URL (sqlite:///PATH, "
-                                         "postgresql://...) nor a journal file (*.log)") from None
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is neither a SQLAlchemy URL (sqlite:///PATH, postgresql://...) nor a journal file (*.log)"
+        ) from None
     if text.startswith("sqlite"):
         _sqlite_folder(text, "storage")
     return text
@@ -430,11 +506,17 @@ def build_parser() -> argparse.ArgumentParser:
 
     envs = verbs.add_parser("envs", parents=[common], help="generate train and test houses")
     envs.add_argument("--mesh", type=Path, default=None, help="import this .obj mesh as a house instead")
-    envs.add_argument("--name", default=None, type=house_name_arg, help="house name for --mesh (default: the file's stem)")
+    envs.add_argument(
+        "--name", default=None, type=house_name_arg, help="house name for --mesh (default: the file's stem)"
+    )
     envs.add_argument("--split", default="test", help="split for --mesh (train, test, or a name of its own)")
     envs.add_argument("--floor-z", type=float, default=None, help="floor height of --mesh (default: its lowest z)")
-    envs.add_argument("--up", default="z", choices=["z", "y"],
-                      help="which axis of --mesh points up (OBJ files often use y; default z)")
+    envs.add_argument(
+        "--up",
+        default="z",
+        choices=["z", "y"],
+        help="which axis of --mesh points up (OBJ files often use y; default z)",
+    )
     envs.set_defaults(func=cmd_envs)
 
     render = verbs.add_parser("render", parents=[common], help="render the observation stores")
@@ -448,16 +530,22 @@ def build_parser() -> argparse.ArgumentParser:
 
     truth = verbs.add_parser("truth", parents=[common], help="geodesic and line-of-sight tables of every house")
     truth.add_argument("--houses", nargs="*", default=None, help="only these houses")
-    truth.add_argument("--workers", type=at_least_one, default=None, help="processes, one house each (default: one per core)")
+    truth.add_argument(
+        "--workers", type=at_least_one, default=None, help="processes, one house each (default: one per core)"
+    )
     truth.set_defaults(func=cmd_truth)
 
-    calibrate = verbs.add_parser("calibrate", parents=[common],
-                                 help="fit oracle L's curve to the local oracle C's measured success")
+    calibrate = verbs.add_parser(
+        "calibrate", parents=[common], help="fit oracle L's curve to the local oracle C's measured success"
+    )
     calibrate.set_defaults(func=cmd_calibrate)
 
     trainer = verbs.add_parser("train", parents=[common], help="train one network of section 4.1 (Lightning)")
-    trainer.add_argument("network", choices=TRAINABLE,
-                         help="in pipeline order: encoder, embeddings, c, c_nohint, l, r, sptm_retrieval, sptm_locomotion")
+    trainer.add_argument(
+        "network",
+        choices=TRAINABLE,
+        help="in pipeline order: encoder, embeddings, c, c_nohint, l, r, sptm_retrieval, sptm_locomotion",
+    )
     trainer.set_defaults(func=cmd_train)
 
     show = verbs.add_parser("show", parents=[common], help="write a preview PNG")
@@ -472,17 +560,25 @@ def build_parser() -> argparse.ArgumentParser:
     show.set_defaults(func=cmd_show)
 
     evaluate = verbs.add_parser("evaluate", parents=[common], help="run an experiment: a paper table or figure")
-    evaluate.add_argument("experiment", help="a name from experiments/ (table1 ... table5, figure4, figure5) "
-                                             "or the path of an experiment YAML")
-    evaluate.add_argument("--experiments", type=Path, default=None,
-                          help="experiments folder (default: experiments/ beside --params)")
+    evaluate.add_argument(
+        "experiment",
+        help="a name from experiments/ (table1 ... table5, figure4, figure5) or the path of an experiment YAML",
+    )
+    evaluate.add_argument(
+        "--experiments", type=Path, default=None, help="experiments folder (default: experiments/ beside --params)"
+    )
     evaluate.add_argument("--json", action="store_true", help="print the table as JSON records")
-    evaluate.add_argument("--workers", type=at_least_one, default=None,
-                          help="processes, one house each (default: one per core; the rows do not depend on it)")
+    evaluate.add_argument(
+        "--workers",
+        type=at_least_one,
+        default=None,
+        help="processes, one house each (default: one per core; the rows do not depend on it)",
+    )
     evaluate.set_defaults(func=cmd_evaluate)
 
-    resolved = verbs.add_parser("params", parents=[common],
-                                help="the params as resolved for one profile (DVC's record of what each stage read)")
+    resolved = verbs.add_parser(
+        "params", parents=[common], help="the params as resolved for one profile (DVC's record of what each stage read)"
+    )
     resolved.add_argument("--out", type=Path, default=None, help="write them to this file (default: print them)")
     resolved.set_defaults(func=cmd_params)
 
@@ -492,34 +588,57 @@ def build_parser() -> argparse.ArgumentParser:
 
     sweep = verbs.add_parser("sweep", parents=[common], help="an Optuna study of the thresholds (sweeps/*.yaml)")
     sweep.add_argument("spec", type=Path, help="the study spec, e.g. sweeps/ptm_success.yaml")
-    sweep.add_argument("--storage", default=None, type=storage_arg,
-                       help="any SQLAlchemy URL (postgresql://... for many machines) or a journal file (*.log); "
-                            "default: sqlite:///sweeps/<name>.db")
+    sweep.add_argument(
+        "--storage",
+        default=None,
+        type=storage_arg,
+        help="any SQLAlchemy URL (postgresql://... for many machines) or a journal file (*.log); "
+        "default: sqlite:///sweeps/<name>.db",
+    )
     sweep.add_argument("--workers", type=at_least_one, default=1, help="worker processes on this machine (default 1)")
     sweep.set_defaults(func=cmd_sweep)
 
     diagnose = verbs.add_parser("diagnose", parents=[common], help="what limits a learned network (prints JSON)")
-    diagnose.add_argument("what", choices=["c-vision", "free-space", "l-ceiling", "nav-trace", "r-alignment", "target-locator"],
-                          help="c-vision: C with a random target and with a frozen view beside C, a blind hint "
-                               "follower, the full-map expert and random actions on Table 5's test-house pairs. "
-                               "free-space: whether a linear probe on the view embeddings tells a wall ahead from "
-                               "free floor (ROC AUC on training and test houses). nav-trace: PTM navigating with the oracle L and R, "
-                               "once with C and once with the local oracle C: success, collisions and how often each "
-                               "goes forward with a wall ahead. l-ceiling: C rolled out again on L's test-house pairs; how well its outcomes predict "
-                               "each other, beside L. r-alignment: R's error beside the roll that best aligns the "
-                               "two panoramas' cached embeddings, on the same pairs of training and test houses. "
-                               "target-locator: how well a head of C's shape, trained on the training houses, places "
-                               "a target in sight within 2 m from the two panoramas, beside a constant")
-    diagnose.add_argument("--pairs", type=int, default=None,
-                          help="c-vision: pairs per test house and distance (default: Table 5's); target-locator: "
-                               "training pairs per training house, a fifth as many per test house (default 15000)")
+    diagnose.add_argument(
+        "what",
+        choices=["c-vision", "free-space", "l-ceiling", "nav-trace", "r-alignment", "target-locator"],
+        help="c-vision: C with a random target and with a frozen view beside C, a blind hint "
+        "follower, the full-map expert and random actions on Table 5's test-house pairs. "
+        "free-space: whether a linear probe on the view embeddings tells a wall ahead from "
+        "free floor (ROC AUC on training and test houses). nav-trace: PTM navigating with the oracle L and R, "
+        "once with C and once with the local oracle C: success, collisions and how often each "
+        "goes forward with a wall ahead. l-ceiling: C rolled out again on L's test-house pairs; how well its outcomes predict "
+        "each other, beside L. r-alignment: R's error beside the roll that best aligns the "
+        "two panoramas' cached embeddings, on the same pairs of training and test houses. "
+        "target-locator: how well a head of C's shape, trained on the training houses, places "
+        "a target in sight within 2 m from the two panoramas, beside a constant",
+    )
+    diagnose.add_argument(
+        "--pairs",
+        type=int,
+        default=None,
+        help="c-vision: pairs per test house and distance (default: Table 5's); target-locator: "
+        "training pairs per training house, a fifth as many per test house (default 15000)",
+    )
     diagnose.add_argument("--repeats", type=int, default=6, help="l-ceiling: runs of C on every pair (at least 2)")
-    diagnose.add_argument("--episodes", type=at_least_one, default=20,
-                          help="nav-trace: the first N fixed episodes of each test house (default 20)")
-    diagnose.add_argument("--length", type=at_least_one, default=2000,
-                          help="nav-trace: exploration steps the map is built from (default 2000)")
-    diagnose.add_argument("--plot", type=Path, default=None,
-                          help="r-alignment: also write a PNG of the median errors by distance band here")
+    diagnose.add_argument(
+        "--episodes",
+        type=at_least_one,
+        default=20,
+        help="nav-trace: the first N fixed episodes of each test house (default 20)",
+    )
+    diagnose.add_argument(
+        "--length",
+        type=at_least_one,
+        default=2000,
+        help="nav-trace: exploration steps the map is built from (default 2000)",
+    )
+    diagnose.add_argument(
+        "--plot",
+        type=Path,
+        default=None,
+        help="r-alignment: also write a PNG of the median errors by distance band here",
+    )
     diagnose.add_argument("--json", action="store_true", help="print one JSON object on one line")
     diagnose.set_defaults(func=cmd_diagnose)
 
@@ -527,12 +646,19 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("what", choices=["render", "localize", "build-map", "train", "control", "evaluate", "sweep"])
     bench.add_argument("--json", action="store_true", help="print one JSON object on one line")
     bench.add_argument("--panoramas", type=int, default=240, help="render: panoramas per measurement")
-    bench.add_argument("--workers", type=at_least_one, default=None, help="render: pool size to compare with one worker; evaluate: processes (default: one per core)")
+    bench.add_argument(
+        "--workers",
+        type=at_least_one,
+        default=None,
+        help="render: pool size to compare with one worker; evaluate: processes (default: one per core)",
+    )
     bench.add_argument("--vertices", type=int, default=2000, help="localize: vertices in the map")
     bench.add_argument("--steps", type=int, default=2000, help="build-map: exploration length")
     bench.add_argument("--sweep", type=Path, default=Path("sweeps/ptm_success.yaml"), help="sweep: the study spec")
     bench.add_argument("--trials", type=int, default=4, help="sweep: trials per measurement")
-    bench.add_argument("--only", default=None, help="evaluate: comma-separated experiments (default: all but the swept ones)")
+    bench.add_argument(
+        "--only", default=None, help="evaluate: comma-separated experiments (default: all but the swept ones)"
+    )
     bench.add_argument("--train-steps", type=int, default=10, help="train: optimiser steps per measurement")
     bench.set_defaults(func=cmd_bench)
     return parser
@@ -545,8 +671,9 @@ UNWRITABLE = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EROFS, er
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the `ptm` console script."""
     args = build_parser().parse_args(argv)
-    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
-                        format="%(levelname)s %(name)s: %(message)s")
+    logging.basicConfig(
+        level=logging.INFO if args.verbose else logging.WARNING, format="%(levelname)s %(name)s: %(message)s"
+    )
     handler: Callable[[argparse.Namespace, Params], None] = args.func
     saved_uri = os.environ.get("MLFLOW_TRACKING_URI")
     if args.tracking_uri:
@@ -561,8 +688,11 @@ def main(argv: list[str] | None = None) -> int:
     except OSError as exc:
         if exc.errno not in UNWRITABLE:
             raise
-        print(f"ptm: error: cannot write {exc.filename or 'a file'}: {exc.strerror}; what was finished is kept, "
-              "and a rerun resumes once there is room and permission", file=sys.stderr)
+        print(
+            f"ptm: error: cannot write {exc.filename or 'a file'}: {exc.strerror}; what was finished is kept, "
+            "and a rerun resumes once there is room and permission",
+            file=sys.stderr,
+        )
         return 2
     finally:
         if saved_uri is None:

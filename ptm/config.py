@@ -18,8 +18,19 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, ValidationIn
 
 from ptm.errors import InputError
 
-SECTIONS = ("world", "motion", "camera", "render", "explore", "oracle", "networks", "training", "thresholds", "memory",
-            "nav")
+SECTIONS = (
+    "world",
+    "motion",
+    "camera",
+    "render",
+    "explore",
+    "oracle",
+    "networks",
+    "training",
+    "thresholds",
+    "memory",
+    "nav",
+)
 
 
 class ParamsError(InputError):
@@ -54,8 +65,11 @@ class WorldParams(_Strict):
 
     train_houses: int = Field(ge=1, description="number of training houses")
     test_houses: int = Field(ge=1, description="number of test houses, disjoint layouts and textures")
-    validation_houses: int = Field(ge=0, description="houses of the `val` split (sweeps tune on them, never on "
-                                                     "the test houses), disjoint layouts and textures")
+    validation_houses: int = Field(
+        ge=0,
+        description="houses of the `val` split (sweeps tune on them, never on "
+        "the test houses), disjoint layouts and textures",
+    )
     min_area_m2: float = Field(gt=4, description="smallest house footprint")
     max_area_m2: float = Field(gt=4, description="largest house footprint")
     min_rooms: int = Field(ge=1)
@@ -100,7 +114,8 @@ class MotionParams(_Strict):
     odometry_sigma_theta_deg: float = Field(ge=0.0)
     collision_substep_m: float = Field(gt=0.0, le=0.25)
     contact: Literal["stop", "slide"] = Field(
-        description="at contact forward motion stops, or slides along the blocking axis (habitat-sim's default)")
+        description="at contact forward motion stops, or slides along the blocking axis (habitat-sim's default)"
+    )
 
 
 class CameraParams(_Strict):
@@ -158,11 +173,14 @@ class OracleParams(_Strict):
     """Ground-truth components (ptm.models.oracles), each as limited as the network it stands for."""
 
     l_curve: Literal["fitted", "params"] = Field(
-        description="L's curve: fitted to the local oracle C's success by `ptm calibrate`, or the one below")
+        description="L's curve: fitted to the local oracle C's success by `ptm calibrate`, or the one below"
+    )
     max_probability: float = Field(gt=0.0, le=1.0, description="params curve: L's ceiling p_max (and the fit's start)")
     reach_m: float = Field(gt=0.0, description="params curve: geodesic distance where L = p_max / 2")
     width_m: float = Field(gt=0.0, description="params curve: logistic width")
-    detour_scale_m: float = Field(gt=0.0, description="L falls by e for each such metre of detour over the straight line")
+    detour_scale_m: float = Field(
+        gt=0.0, description="L falls by e for each such metre of detour over the straight line"
+    )
     nohint_reach_m: float = Field(gt=0.0, description="params curve of L for C without the hint (SPTM's)")
     nohint_width_m: float = Field(gt=0.0, description="its logistic width")
     l_noise_std: float = Field(ge=0.0, le=1.0)
@@ -182,37 +200,64 @@ class NetworkParams(_Strict):
     embedding: int = Field(ge=8, description="encoder output per view (paper: 1024)")
     encoder_width: int = Field(ge=4, description="channels of the first of the five convolutions")
     hidden: int = Field(ge=8, description="width of the heads' fully connected layers (the paper does not say)")
-    heading_bins: int = Field(ge=4, description="embedding cache: view directions per lattice node (a multiple of "
-                                                "4); 64 = 5.6 degrees, R's third-round spacing")
-    l_directions: int = Field(ge=1, description="L compares two panoramas' mean embeddings over this many evenly "
-                                                "spaced view directions (a divisor of heading_bins)")
-    c_directions: int = Field(ge=4, description="C compares its panorama with the target's over this many evenly "
-                                                "spaced view directions each (a multiple of 4 dividing heading_bins; "
-                                                "every (directions / 4)-th is one of the paper's four views)")
-    c_raw_views: bool = Field(description="C also takes the two panoramas' four network views as they "
-                                                        "are (the paper's input), beside their comparison")
+    heading_bins: int = Field(
+        ge=4,
+        description="embedding cache: view directions per lattice node (a multiple of "
+        "4); 64 = 5.6 degrees, R's third-round spacing",
+    )
+    l_directions: int = Field(
+        ge=1,
+        description="L compares two panoramas' mean embeddings over this many evenly "
+        "spaced view directions (a divisor of heading_bins)",
+    )
+    c_directions: int = Field(
+        ge=4,
+        description="C compares its panorama with the target's over this many evenly "
+        "spaced view directions each (a multiple of 4 dividing heading_bins; "
+        "every (directions / 4)-th is one of the paper's four views)",
+    )
+    c_raw_views: bool = Field(
+        description="C also takes the two panoramas' four network views as they "
+        "are (the paper's input), beside their comparison"
+    )
     r_rounds: int = Field(ge=1, le=4, description="R's narrowing rounds (paper: 3, to about 3 degrees)")
-    r_matched_views: int = Field(ge=1, description="R estimates by matching this many evenly spaced views of the "
-                                                   "other panorama each round, their scores summed (paper: 1, "
-                                                   "'1 from the other'; it trains on 1; a divisor of heading_bins)")
-    r_pair_distance_m: float = Field(gt=0.0, description="R (and the encoder) train on pairs in line of sight this "
-                                                         "close (paper: 'close by')")
-    contrastive_weight: float = Field(ge=0.0, description="encoder training: weight of the InfoNCE loss that pulls "
-                                                          "R's matching views together (0: R's loss alone)")
-    encoder_reach_weight: float = Field(ge=0.0, description="encoder training: weight of a second task, L's "
-                                                            "pretraining curve on lattice pairs through a comparison "
-                                                            "head that is then dropped (0: off, our addition)")
-    encoder_depth_weight: float = Field(ge=0.0, description="encoder training: weight of a depth task, each view's "
-                                                            "floor-level free distance at encoder_depth_bins bearings "
-                                                            "through a linear head (0: off; our addition)")
+    r_matched_views: int = Field(
+        ge=1,
+        description="R estimates by matching this many evenly spaced views of the "
+        "other panorama each round, their scores summed (paper: 1, "
+        "'1 from the other'; it trains on 1; a divisor of heading_bins)",
+    )
+    r_pair_distance_m: float = Field(
+        gt=0.0, description="R (and the encoder) train on pairs in line of sight this close (paper: 'close by')"
+    )
+    contrastive_weight: float = Field(
+        ge=0.0,
+        description="encoder training: weight of the InfoNCE loss that pulls "
+        "R's matching views together (0: R's loss alone)",
+    )
+    encoder_reach_weight: float = Field(
+        ge=0.0,
+        description="encoder training: weight of a second task, L's "
+        "pretraining curve on lattice pairs through a comparison "
+        "head that is then dropped (0: off, our addition)",
+    )
+    encoder_depth_weight: float = Field(
+        ge=0.0,
+        description="encoder training: weight of a depth task, each view's "
+        "floor-level free distance at encoder_depth_bins bearings "
+        "through a linear head (0: off; our addition)",
+    )
     encoder_depth_bins: int = Field(ge=1, description="encoder depth task: bearings per view, left edge to right")
     encoder_depth_max_m: float = Field(gt=0.0, description="encoder depth task: distances are capped here (metres)")
-    sptm_horizon_steps: int = Field(ge=1, description="SPTM retrieval: frames this close in time are positives "
-                                                      "(SPTM: 20)")
-    sptm_negative_gap_steps: int = Field(ge=1, description="SPTM retrieval: negatives at least this far apart "
-                                                           "(SPTM: 100)")
-    sptm_action_horizon: int = Field(ge=1, description="SPTM locomotion: the waypoint frame is up to this many "
-                                                       "steps ahead (SPTM: 5)")
+    sptm_horizon_steps: int = Field(
+        ge=1, description="SPTM retrieval: frames this close in time are positives (SPTM: 20)"
+    )
+    sptm_negative_gap_steps: int = Field(
+        ge=1, description="SPTM retrieval: negatives at least this far apart (SPTM: 100)"
+    )
+    sptm_action_horizon: int = Field(
+        ge=1, description="SPTM locomotion: the waypoint frame is up to this many steps ahead (SPTM: 5)"
+    )
 
     @model_validator(mode="after")
     def _bins(self) -> NetworkParams:
@@ -221,13 +266,16 @@ class NetworkParams(_Strict):
         if self.heading_bins % self.l_directions:
             raise InputError(f"l_directions ({self.l_directions}) must divide heading_bins ({self.heading_bins})")
         if self.c_directions % 4 or self.heading_bins % self.c_directions:
-            raise InputError(f"c_directions ({self.c_directions}) must be a multiple of 4 dividing heading_bins "
-                             f"({self.heading_bins})")
+            raise InputError(
+                f"c_directions ({self.c_directions}) must be a multiple of 4 dividing heading_bins "
+                f"({self.heading_bins})"
+            )
         if self.heading_bins % self.r_matched_views:
             raise InputError(f"r_matched_views ({self.r_matched_views}) must divide heading_bins ({self.heading_bins})")
-        if self.heading_bins % 4 ** self.r_rounds:
-            raise InputError(f"heading_bins must be a multiple of 4 ** r_rounds = {4 ** self.r_rounds} (each round "
-                             "narrows by 4)")
+        if self.heading_bins % 4**self.r_rounds:
+            raise InputError(
+                f"heading_bins must be a multiple of 4 ** r_rounds = {4**self.r_rounds} (each round narrows by 4)"
+            )
         return self
 
 
@@ -236,48 +284,74 @@ class TrainingParams(_Strict):
 
     encoder: Literal["frozen", "end_to_end"] = Field(
         description="frozen: train the encoder once, cache embeddings, train heads on them; end_to_end: heads "
-                    "train through the encoder on pixels (GPU machines)")
+        "train through the encoder on pixels (GPU machines)"
+    )
     encoder_samples: int = Field(ge=8, description="pixel pairs per encoder epoch")
     encoder_epochs: int = Field(ge=1)
     head_samples: int = Field(ge=8, description="pairs per epoch for the R, L and SPTM heads")
     head_epochs: int = Field(ge=1)
-    patience: int = Field(default=1, ge=0, description="epochs without a lower validation loss before a network with a "
-                          "validation set stops; the best epoch's weights are kept (0: every epoch, the last kept)")
+    patience: int = Field(
+        default=1,
+        ge=0,
+        description="epochs without a lower validation loss before a network with a "
+        "validation set stops; the best epoch's weights are kept (0: every epoch, the last kept)",
+    )
     batch_size: int = Field(ge=2)
     learning_rate: float = Field(gt=0.0)
-    c_imitation_rounds: int = Field(ge=0, description="DAgger rounds of C imitating the local oracle C before "
-                                                       "actor-critic (0: none); round 0 lets the teacher drive")
+    c_imitation_rounds: int = Field(
+        ge=0,
+        description="DAgger rounds of C imitating the local oracle C before "
+        "actor-critic (0: none); round 0 lets the teacher drive",
+    )
     c_imitation_steps: int = Field(ge=1, description="env steps labelled by the teacher per imitation round")
     c_imitation_epochs: int = Field(ge=1, description="passes over the aggregated labels per imitation round")
-    c_imitation_mix: float = Field(ge=0.0, le=1.0, description="imitation round r lets the teacher drive a step "
-                                                               "with probability mix ** r (DAgger's beta)")
+    c_imitation_mix: float = Field(
+        ge=0.0,
+        le=1.0,
+        description="imitation round r lets the teacher drive a step with probability mix ** r (DAgger's beta)",
+    )
     c_envs: int = Field(ge=1, description="local-control tasks run side by side (imitation and actor-critic)")
-    c_updates: int = Field(ge=0, description="actor-critic updates (each over c_rollout_steps x c_envs steps; "
-                                             "0: imitation alone)")
+    c_updates: int = Field(
+        ge=0, description="actor-critic updates (each over c_rollout_steps x c_envs steps; 0: imitation alone)"
+    )
     c_critic_warmup: int = Field(ge=0, description="actor-critic updates that train the value alone first")
     c_grad_clip: float = Field(ge=0.0, description="actor-critic's gradient norm clip (0: none)")
-    c_success_bonus: float = Field(ge=0.0, description="reward on reaching the target, beside the paper's "
-                                                       "reduction of the distance (0: the paper's reward alone)")
+    c_success_bonus: float = Field(
+        ge=0.0,
+        description="reward on reaching the target, beside the paper's "
+        "reduction of the distance (0: the paper's reward alone)",
+    )
     c_step_cost: float = Field(ge=0.0, description="reward taken off every step (0: none)")
     c_rollout_steps: int = Field(ge=1)
     c_budget_steps: int = Field(ge=1, description="steps per local-control task (Table 5: 30)")
     c_max_distance_m: float = Field(gt=0.0, description="start and target lie at most this far apart")
-    c_hint_noise_deg: float = Field(ge=0.0, description="actor-critic's tasks: the hint's first bearing is turned by "
-                                                         "Gaussian noise of this deviation (0: odometry's alone)")
-    c_hint_offset_m: float = Field(ge=0.0, description="actor-critic's tasks: the hint's first estimate is measured "
-                                                        "from a point this far off the agent per axis (Gaussian)")
+    c_hint_noise_deg: float = Field(
+        ge=0.0,
+        description="actor-critic's tasks: the hint's first bearing is turned by "
+        "Gaussian noise of this deviation (0: odometry's alone)",
+    )
+    c_hint_offset_m: float = Field(
+        ge=0.0,
+        description="actor-critic's tasks: the hint's first estimate is measured "
+        "from a point this far off the agent per axis (Gaussian)",
+    )
     c_gamma: float = Field(gt=0.0, le=1.0)
     c_entropy: float = Field(ge=0.0)
     c_actions: Literal["sample", "argmax"] = Field(
         description="how a learned C (and SPTM's locomotion network) acts wherever it runs (navigation, Table 5, "
-                    "L's labels): an action drawn from its softmax, as actor-critic trained it, or the most probable")
+        "L's labels): an action drawn from its softmax, as actor-critic trained it, or the most probable"
+    )
     l_label_pairs: int = Field(ge=8, description="pairs rolled out with the trained C to label L")
-    l_pretrain_samples: int = Field(ge=0, description="pairs labelled by the oracle L's curve that L learns "
-                                                       "from before C's own labels (0: none)")
-    l_target_headings: int = Field(ge=0, description="extra copies of each L label with the target's heading "
-                                                      "redrawn (the label does not depend on it)")
-    l_far_fraction: float = Field(ge=0.0, le=1.0, description="share of L's pairs joining any two frames of a "
-                                                               "sequence, not only nearby ones")
+    l_pretrain_samples: int = Field(
+        ge=0, description="pairs labelled by the oracle L's curve that L learns from before C's own labels (0: none)"
+    )
+    l_target_headings: int = Field(
+        ge=0,
+        description="extra copies of each L label with the target's heading redrawn (the label does not depend on it)",
+    )
+    l_far_fraction: float = Field(
+        ge=0.0, le=1.0, description="share of L's pairs joining any two frames of a sequence, not only nearby ones"
+    )
     table5_pairs_per_house: int = Field(ge=1, description="Table 5 (paper: 2,000 per test house)")
     accelerator: str = Field(description="Lightning accelerator: cpu, gpu, auto")
     devices: int | str = Field(description="Lightning devices: a count or 'auto'")
@@ -322,12 +396,17 @@ class MemoryParams(_Strict):
     shortcut_thresholds: tuple[float, ...] = Field(min_length=1, description="Table 2's theta_shortcut values")
     sparsify_thresholds: tuple[float, ...] = Field(min_length=1, description="Table 1's theta_sparsify values")
     elimination: Literal["coverage", "literal"] = Field(
-        description="vertex elimination: a neighbour stands in for the vertex (coverage) or section 4.2 read literally")
+        description="vertex elimination: a neighbour stands in for the vertex (coverage) or section 4.2 read literally"
+    )
     sptm_subsampling: int = Field(ge=1, description="SPTM keeps every n-th exploration frame (SPTM: 4)")
-    sptm_shortcuts_per_vertex: float = Field(ge=0.0, description="SPTM keeps the top N = this x memory size "
-                                                                 "smoothed scores as shortcuts (SPTM: 2000 of ~2500)")
+    sptm_shortcuts_per_vertex: float = Field(
+        ge=0.0,
+        description="SPTM keeps the top N = this x memory size smoothed scores as shortcuts (SPTM: 2000 of ~2500)",
+    )
     sptm_min_gap: int = Field(ge=0, description="SPTM: no shortcut between memory entries this close in time")
-    sptm_window: int = Field(ge=0, description="median smoothing half-window of SPTM's shortcut scores (memory entries)")
+    sptm_window: int = Field(
+        ge=0, description="median smoothing half-window of SPTM's shortcut scores (memory entries)"
+    )
     sptm_keep_fraction: float = Field(gt=0.0, le=1.0, description="Table 1's p_sparsify")
 
 
@@ -335,7 +414,8 @@ class NavParams(_Strict):
     """Navigation episodes (sections 4.3 and 5.1)."""
 
     weight: Literal["euclidean", "neglog", "mix"] = Field(
-        description="edge weight for planning: D, -log L, or D + mix x -log L (section 4.3 leaves the mix open)")
+        description="edge weight for planning: D, -log L, or D + mix x -log L (section 4.3 leaves the mix open)"
+    )
     mix: float = Field(ge=0.0, description="the weight given to -log L in `mix`")
     fall_steps: int = Field(ge=1, description="re-localize after L falls for more than this many steps")
     step_budget: int = Field(ge=1, description="paper: 90 s; no step rate is given, so we budget steps")
@@ -348,6 +428,7 @@ class NavParams(_Strict):
         if not 0.0 <= value[0] <= value[1]:
             raise InputError(f"expected [low, high] metres with 0 <= low <= high, got {list(value)}")
         return value
+
     episodes_per_house: int = Field(ge=1, description="navigation episodes per house (paper: 500 per test house)")
     sptm_waypoint_threshold: float = Field(gt=0.0, lt=1.0, description="SPTM: s_reach, a waypoint must score this")
     sptm_local_threshold: float = Field(gt=0.0, lt=1.0, description="SPTM: s_local, localization along the last path")

@@ -83,14 +83,18 @@ def _exit_with_parent(reader: Any) -> None:
 
 
 @contextmanager
-def process_pool(workers: int, preload: list[str], initializer: Callable[..., None] | None = None,
-                 initargs: tuple[Any, ...] = ()) -> Iterator[ProcessPoolExecutor]:
+def process_pool(
+    workers: int, preload: list[str], initializer: Callable[..., None] | None = None, initargs: tuple[Any, ...] = ()
+) -> Iterator[ProcessPoolExecutor]:
     """A `ProcessPoolExecutor` of `workers` processes from `pool_context(preload)`, each set up by
     `initializer(*initargs)` and tethered to this process (no worker outlives it)."""
     context = pool_context(preload)
-    with lifeline(context) as reader, ProcessPoolExecutor(workers, mp_context=context,
-                                                          initializer=_start_tethered_worker,
-                                                          initargs=(reader, initializer, initargs)) as pool:
+    with (
+        lifeline(context) as reader,
+        ProcessPoolExecutor(
+            workers, mp_context=context, initializer=_start_tethered_worker, initargs=(reader, initializer, initargs)
+        ) as pool,
+    ):
         yield pool
 
 
@@ -100,8 +104,14 @@ def _start_tethered_worker(reader: Any, initializer: Callable[..., None] | None,
         initializer(*initargs)
 
 
-def pool_results(function: Callable[..., Any], calls: list[tuple[Any, ...]], workers: int, preload: list[str],
-                 threads: int, advance: Callable[[int], None]) -> list[Any]:
+def pool_results(
+    function: Callable[..., Any],
+    calls: list[tuple[Any, ...]],
+    workers: int,
+    preload: list[str],
+    threads: int,
+    advance: Callable[[int], None],
+) -> list[Any]:
     """`function(*call)` for every call, in call order, over `workers` processes of `process_pool`.
 
     Each worker runs its math libraries on `threads` threads; the counts it puts on `worker_updates()`

@@ -69,8 +69,13 @@ def micro_world(tmp_path_factory: pytest.TempPathFactory, micro: Params) -> dict
     explore_houses(micro, dirs["envs"], dirs["explore"], every, progress=False)
     write_truths(micro, root, every, workers=2, progress=False)
     calibrate(micro, root, progress=False)
-    return {**dirs, "root": root, "houses": houses, "validation": index["splits"]["val"],
-            "meshes": index["splits"]["mesh"]}
+    return {
+        **dirs,
+        "root": root,
+        "houses": houses,
+        "validation": index["splits"]["val"],
+        "meshes": index["splits"]["mesh"],
+    }
 
 
 @pytest.fixture(scope="session")
@@ -80,8 +85,9 @@ def micro_learned() -> Params:
 
 
 @pytest.fixture(scope="session")
-def micro_trained(tmp_path_factory: pytest.TempPathFactory, micro_world: dict[str, Path],
-                  micro_learned: Params) -> dict[str, Path]:
+def micro_trained(
+    tmp_path_factory: pytest.TempPathFactory, micro_world: dict[str, Path], micro_learned: Params
+) -> dict[str, Path]:
     """Every network of the micro profile trained on micro_world (MLflow on a throwaway sqlite file)."""
     from ptm.learn.train import TRAINERS, train
 

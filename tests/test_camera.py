@@ -88,8 +88,9 @@ def test_egl_renderer_option_renders_the_same_scene(micro, micro_world, scene_an
     camera = PanoramaCamera(micro.camera)
     panoramas = {}
     for renderer in ("tiny", "egl"):
-        with Scene(spec, micro_world["envs"], micro.world.agent_radius_m, micro.world.agent_height_m,
-                   renderer) as scene:
+        with Scene(
+            spec, micro_world["envs"], micro.world.agent_radius_m, micro.world.agent_height_m, renderer
+        ) as scene:
             panoramas[renderer] = camera.panorama(scene, x, y, 0.0).astype(float).mean(axis=2)
     correlation = np.corrcoef(panoramas["tiny"].ravel(), panoramas["egl"].ravel())[0, 1]
     assert panoramas["egl"].std() > 10 and correlation > 0.7, correlation

@@ -56,12 +56,20 @@ def test_cross_field_rule(tmp_path):
         load_params(path, "tiny")
 
 
-@pytest.mark.parametrize("section,key,value,expected", [
-    ("camera", "near_m", 40.0, r"camera: near_m 40.0 must be below far_m 40.0"),
-    ("nav", "goal_distance_m", [6.0, 4.0], r"nav.goal_distance_m: expected \[low, high\] metres with 0 <= low <= high"),
-    ("explore", "sequences_per_house", True, r"explore.sequences_per_house: expected an integer, got a boolean"),
-    ("motion", "forward_m", False, r"motion.forward_m: expected a number, got a boolean"),
-])
+@pytest.mark.parametrize(
+    "section,key,value,expected",
+    [
+        ("camera", "near_m", 40.0, r"camera: near_m 40.0 must be below far_m 40.0"),
+        (
+            "nav",
+            "goal_distance_m",
+            [6.0, 4.0],
+            r"nav.goal_distance_m: expected \[low, high\] metres with 0 <= low <= high",
+        ),
+        ("explore", "sequences_per_house", True, r"explore.sequences_per_house: expected an integer, got a boolean"),
+        ("motion", "forward_m", False, r"motion.forward_m: expected a number, got a boolean"),
+    ],
+)
 def test_values_that_cannot_make_sense_are_refused_at_load_time_naming_the_key(tmp_path, section, key, value, expected):
     path = _write(tmp_path, lambda d: d[section].update({key: value}))
     with pytest.raises(ParamsError, match=rf"params.yaml: {expected}"):

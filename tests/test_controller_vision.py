@@ -29,8 +29,15 @@ def test_control_head_compares_every_direction_of_one_panorama_with_every_direct
     hint = rng.normal(size=(2, 3))
     head = ControlHead(8, 5, 4, extra=3, hidden=16)
     features = head.features(*(torch.tensor(x, dtype=torch.float32) for x in (a, b, hint))).numpy()
-    cosines = np.array([[[np.dot(a[n, i], b[n, j]) / np.linalg.norm(a[n, i]) / np.linalg.norm(b[n, j])
-                          for j in range(8)] for i in range(8)] for n in range(2)])
+    cosines = np.array(
+        [
+            [
+                [np.dot(a[n, i], b[n, j]) / np.linalg.norm(a[n, i]) / np.linalg.norm(b[n, j]) for j in range(8)]
+                for i in range(8)
+            ]
+            for n in range(2)
+        ]
+    )
     views = 2 * 4 * 5
     assert np.allclose(features[:, :20], a[:, [0, 2, 4, 6]].reshape(2, -1), atol=1e-6)  # the four network views
     assert np.allclose(features[:, 20:views], b[:, [0, 2, 4, 6]].reshape(2, -1), atol=1e-6)
@@ -45,8 +52,12 @@ def test_the_teacher_calls_a_step_blocked_only_when_the_step_taken_was_forward(m
     try:
         teacher = context.oracle_controller()
         nodes, sight = context.truth.lattice.positions, micro.oracle.c_sight_m
-        pairs = [(i, j) for i in range(len(nodes)) for j in range(len(nodes))
-                 if 0.8 < np.hypot(*(nodes[i] - nodes[j])) < sight]
+        pairs = [
+            (i, j)
+            for i in range(len(nodes))
+            for j in range(len(nodes))
+            if 0.8 < np.hypot(*(nodes[i] - nodes[j])) < sight
+        ]
         for i, j in pairs:
             here = Pose(*nodes[i], math.atan2(*(nodes[j] - nodes[i])[::-1]))
             target = Observation(None, Pose(*nodes[j], 0.0))
@@ -95,8 +106,14 @@ def test_the_last_leg_is_driven_by_the_controller_trained_without_the_hint(micro
         nodes = context.truth.lattice.positions
         topo = chain_map(nodes, 2)
         hinted, unhinted = RecordingController(Action.LEFT), RecordingController(Action.LEFT)
-        navigator = PTMNavigator(topo, _ScriptedLocalization([1, 0]), context.oracle_rotation(), hinted,
-                                 reach_threshold=0.5, last_leg=unhinted)
+        navigator = PTMNavigator(
+            topo,
+            _ScriptedLocalization([1, 0]),
+            context.oracle_rotation(),
+            hinted,
+            reach_threshold=0.5,
+            last_leg=unhinted,
+        )
         world = context.world(0)
         start = world.reset(Pose(*nodes[0], 0.0))
         navigator.run(world, start, world.observe_at(Pose(*nodes[-1], 0.0)), budget=6)
@@ -130,6 +147,7 @@ def test_the_probes_replace_the_input_they_name(micro_learned, micro_trained):
         def act(envs, observations):
             seen.setdefault(name, []).append(observations[0].copy())
             return [int(Action.LEFT)] * len(envs)
+
         return act
 
     chosen = pairs[-1:]  # the farthest class: the task outlasts a few turns
@@ -147,9 +165,21 @@ def test_the_probes_replace_the_input_they_name(micro_learned, micro_trained):
 
 def test_c_vision_prints_every_probe_by_distance_and_the_expert_beats_random_actions(micro_learned, micro_trained):
     result = vision_diagnosis(micro_learned, micro_trained["root"], per_distance=6)
-    for probe in ("c", "c_random_target", "c_frozen_view", "blind", "expert", "teacher", "random", "nohint_c",
-                  "nohint_c_random_target", "nohint_c_frozen_view", "sptm_c", "sptm_c_random_target",
-                  "sptm_c_frozen_view"):
+    for probe in (
+        "c",
+        "c_random_target",
+        "c_frozen_view",
+        "blind",
+        "expert",
+        "teacher",
+        "random",
+        "nohint_c",
+        "nohint_c_random_target",
+        "nohint_c_frozen_view",
+        "sptm_c",
+        "sptm_c_random_target",
+        "sptm_c_frozen_view",
+    ):
         assert {"0.5", "1", "3", "5"} <= set(result[probe])
     assert result["expert"]["1"] > result["random"]["1"] + 20  # the full-map expert against coin flips
     low, high = result["c"]["1_interval"]
@@ -173,8 +203,11 @@ def test_c_acts_on_the_control_head_as_its_torch_module_does(micro_learned, micr
         views, hint = observation[:, :-3].reshape(1, 2 * env.directions, -1), observation[:, -3:]
         with torch.no_grad():
             expected = module(views, hint)[0, :3].double().numpy()  # the torch module on the env's observation
-        logits = controller.logits(Observation(None, here, table.row(here.x, here.y, here.theta)),
-                                   Observation(None, there, table.row(there.x, there.y, there.theta)), env.hint)
+        logits = controller.logits(
+            Observation(None, here, table.row(here.x, here.y, here.theta)),
+            Observation(None, there, table.row(there.x, there.y, there.theta)),
+            env.hint,
+        )
         assert np.allclose(logits, expected, atol=1e-4), (logits, expected)
 
 

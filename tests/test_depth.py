@@ -64,7 +64,10 @@ def _brute_free(free: np.ndarray, resolution: float, x: float, y: float, heading
     distance = 0.0
     while distance < cap:
         ahead = distance + 0.01
-        col, row = int((x + ahead * math.cos(heading)) // resolution), int((y + ahead * math.sin(heading)) // resolution)
+        col, row = (
+            int((x + ahead * math.cos(heading)) // resolution),
+            int((y + ahead * math.sin(heading)) // resolution),
+        )
         if not (0 <= row < free.shape[0] and 0 <= col < free.shape[1]) or not free[row, col]:
             return distance
         distance = ahead
@@ -81,7 +84,9 @@ def test_the_free_space_probe_pairs_each_front_view_with_the_distance_ahead_of_i
     grid = _room(free)
     positions = np.array([[x, y] for x in np.arange(0.25, 1.9, 0.2) for y in np.arange(0.25, 2.1, 0.2)])
     lattice = Lattice(0.2, positions)
-    truth = GroundTruth(grid, lattice, np.zeros((len(positions),) * 2, np.float32), np.ones((len(positions),) * 2, bool))
+    truth = GroundTruth(
+        grid, lattice, np.zeros((len(positions),) * 2, np.float32), np.ones((len(positions),) * 2, bool)
+    )
     bins, cap = 16, max(RADII_M) + 0.5
     rng = np.random.default_rng(0)
     embeddings = rng.normal(size=(len(positions), bins, 4))

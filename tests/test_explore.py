@@ -59,8 +59,9 @@ def test_exploration_covers_most_of_the_house(micro, micro_world, tables):
     sequence = exploration[exploration["sequence"] == 0]
     cells = np.argwhere(grid.navigable)
     xs, ys = grid.centre_of(cells[:, 0], cells[:, 1])
-    nearest = np.min(np.hypot(xs[:, None] - sequence["x"].to_numpy()[None], ys[:, None] - sequence["y"].to_numpy()[None]),
-                     axis=1)
+    nearest = np.min(
+        np.hypot(xs[:, None] - sequence["x"].to_numpy()[None], ys[:, None] - sequence["y"].to_numpy()[None]), axis=1
+    )
     assert (nearest <= micro.explore.explored_radius_m).mean() > 0.9
     assert sequence["target"].nunique() >= 3
 
@@ -68,9 +69,14 @@ def test_exploration_covers_most_of_the_house(micro, micro_world, tables):
 def test_expert_trajectories_reach_distant_goals(micro, micro_world, tables):
     house, _, trajectories = tables
     _, grid = load_house(micro_world["envs"], house)
-    summary = trajectories.groupby("trajectory").agg(reached=("reached", "first"), x=("x", "first"), y=("y", "first"),
-                                                     goal_x=("goal_x", "first"), goal_y=("goal_y", "first"),
-                                                     rows=("x", "size"))
+    summary = trajectories.groupby("trajectory").agg(
+        reached=("reached", "first"),
+        x=("x", "first"),
+        y=("y", "first"),
+        goal_x=("goal_x", "first"),
+        goal_y=("goal_y", "first"),
+        rows=("x", "size"),
+    )
     assert len(summary) == micro.explore.trajectories_per_house == 4
     for _, row in summary.iterrows():  # the goal's geodesic distance measured afresh: at least micro's 2.5 m
         field = distance_field(grid, tuple(int(v) for v in grid.cell_of(row["goal_x"], row["goal_y"])))

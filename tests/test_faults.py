@@ -32,8 +32,21 @@ def _no_room() -> None:
 def test_a_disk_without_room_is_one_line_and_a_rerun_resumes_to_the_same_bytes(micro_world, tmp_path):
     data = tmp_path / "data"
     shutil.copytree(micro_world["envs"], data / "envs")
-    command = [sys.executable, "-m", "ptm.cli", "truth", "--params", str(REPO / "params.yaml"), "--profile", "micro",
-               "--data", str(data), "--workers", "2", "--quiet"]
+    command = [
+        sys.executable,
+        "-m",
+        "ptm.cli",
+        "truth",
+        "--params",
+        str(REPO / "params.yaml"),
+        "--profile",
+        "micro",
+        "--data",
+        str(data),
+        "--workers",
+        "2",
+        "--quiet",
+    ]
     refused = subprocess.run(command, preexec_fn=_no_room, capture_output=True, text=True)
     assert refused.returncode == 2 and "Traceback" not in refused.stderr
     last = refused.stderr.strip().splitlines()[-1]
@@ -47,8 +60,11 @@ def test_a_disk_without_room_is_one_line_and_a_rerun_resumes_to_the_same_bytes(m
 
 
 def _files(root):
-    return {str(path.relative_to(root)): (path.stat().st_mtime_ns, path.stat().st_ino)
-            for path in sorted(root.rglob("*")) if path.is_file()}
+    return {
+        str(path.relative_to(root)): (path.stat().st_mtime_ns, path.stat().st_ino)
+        for path in sorted(root.rglob("*"))
+        if path.is_file()
+    }
 
 
 def test_the_data_stages_leave_a_complete_data_folder_untouched(micro_world, tmp_path, capsys):
@@ -59,8 +75,23 @@ def test_the_data_stages_leave_a_complete_data_folder_untouched(micro_world, tmp
         shutil.copytree(micro_world["root"] / stage, data / stage)
     before = _files(data)
     for verb in ("envs", "render", "truth", "explore"):
-        assert main([verb, "--params", str(REPO / "params.yaml"), "--profile", "micro", "--data", str(data),
-                     "--quiet", "--outputs", str(tmp_path / "outputs")]) == 0
+        assert (
+            main(
+                [
+                    verb,
+                    "--params",
+                    str(REPO / "params.yaml"),
+                    "--profile",
+                    "micro",
+                    "--data",
+                    str(data),
+                    "--quiet",
+                    "--outputs",
+                    str(tmp_path / "outputs"),
+                ]
+            )
+            == 0
+        )
     capsys.readouterr()
     assert _files(data) == before
 
@@ -82,8 +113,20 @@ def test_a_bug_keeps_its_traceback_while_bad_input_is_one_line(monkeypatch, tmp_
 
 
 def test_verbose_prints_the_info_lines(tmp_path):
-    command = [sys.executable, "-m", "ptm.cli", "envs", "--params", str(REPO / "params.yaml"), "--profile", "micro",
-               "--data", str(tmp_path / "data"), "--quiet", "--no-mlflow"]
+    command = [
+        sys.executable,
+        "-m",
+        "ptm.cli",
+        "envs",
+        "--params",
+        str(REPO / "params.yaml"),
+        "--profile",
+        "micro",
+        "--data",
+        str(tmp_path / "data"),
+        "--quiet",
+        "--no-mlflow",
+    ]
     plain = subprocess.run(command, capture_output=True, text=True, check=True)
     verbose = subprocess.run(command + ["--verbose"], capture_output=True, text=True, check=True)
     line = f"INFO ptm: envs: summary written to {tmp_path / 'metrics' / 'envs.json'}"

@@ -105,8 +105,9 @@ def test_the_shipped_inflation_costs_five_at_the_agents_radius_and_one_past_its_
     clearance = np.array([[0.2, 0.35, 0.45, 0.5, 0.9]], np.float32)
     navigable = np.ones((1, 5), bool)
     grid = OccupancyGrid((0.0, 0.0), 0.05, navigable, clearance, navigable)
-    assert inflated_costs(grid, micro.world)[0] == pytest.approx([5.0, 3.0, 1 + 4 * (1 - 0.25 / 0.3), 1.0, 1.0],
-                                                                  abs=1e-6)
+    assert inflated_costs(grid, micro.world)[0] == pytest.approx(
+        [5.0, 3.0, 1 + 4 * (1 - 0.25 / 0.3), 1.0, 1.0], abs=1e-6
+    )
 
 
 def _l_corridor() -> OccupancyGrid:

@@ -90,8 +90,12 @@ def test_imports_point_down_and_run_in_no_circle():
 
 def test_no_module_takes_another_modules_private_names():
     modules = _modules()
-    taken = [f"{importer} takes {imported}.{name}" for importer, imported, names in _imports(modules)
-             for name in names if name.startswith("_") and importer != imported]
+    taken = [
+        f"{importer} takes {imported}.{name}"
+        for importer, imported, names in _imports(modules)
+        for name in names
+        if name.startswith("_") and importer != imported
+    ]
     assert taken == []
 
 

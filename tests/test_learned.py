@@ -88,6 +88,7 @@ def _matching_scorer(dim):
         candidate, front = stacked[:, :dim], stacked[:, dim : 2 * dim]
         nudged = (front.reshape(len(front), -1, 2) @ turn).reshape(front.shape)
         return -((candidate - nudged) ** 2).sum(1, keepdims=True)
+
     return score
 
 
@@ -131,8 +132,9 @@ def test_r_matched_views_must_divide_the_heading_bins():
 
 
 def test_rotation_errors_are_split_by_how_far_apart_the_panoramas_are():
-    errors = pd.DataFrame({"distance_m": [0.0, 0.0, 0.25, 0.3, 0.5, 0.9, 1.0],
-                           "error_deg": [1.0, 3.0, 10.0, 20.0, 7.0, 40.0, 60.0]})
+    errors = pd.DataFrame(
+        {"distance_m": [0.0, 0.0, 0.25, 0.3, 0.5, 0.9, 1.0], "error_deg": [1.0, 3.0, 10.0, 20.0, 7.0, 40.0, 60.0]}
+    )
     bands = error_by_distance(errors)
     assert list(bands) == ["0 m", "(0, 0.3] m", "(0.3, 0.6] m", "(0.6, 1] m"]
     assert [band["pairs"] for band in bands.values()] == [2, 2, 1, 2]
@@ -177,8 +179,9 @@ def test_each_network_has_its_shapes_and_a_falling_loss(micro_learned, micro_tra
             envs = [LocalControlEnv(micro_learned, control, True, seed=seed) for seed in range(8)]
             samples = collect_round(trained, envs, 256, 1.0, seed=5)
         else:
-            samples = pair_samples(pd.read_parquet(model_dir(root, "l") / "l_labels.parquet"), 16,
-                                    trained.hparams.views)
+            samples = pair_samples(
+                pd.read_parquet(model_dir(root, "l") / "l_labels.parquet"), 16, trained.hparams.views
+            )
     data = SamplesDataModule(samples, source, 64, seed=0)
     batch = next(iter(data.train_dataloader()))
     views = batch["views"]
@@ -204,8 +207,9 @@ def _reach_joined(params, root, count, salt):
     return houses, samples, rotation_set(params, root, "train", count, salt, reach=True)[1], source
 
 
-def test_the_encoder_s_reach_task_adds_a_lattice_pair_with_its_curve_label_to_each_r_sample(micro_learned,
-                                                                                           micro_trained):
+def test_the_encoder_s_reach_task_adds_a_lattice_pair_with_its_curve_label_to_each_r_sample(
+    micro_learned, micro_trained
+):
     root = micro_trained["root"]
     houses, samples, joined, _ = _reach_joined(micro_learned, root, 300, "reach-pairs")
     assert (joined.requests[:, :5] == samples.requests).all()  # R's sample as it was
@@ -215,9 +219,16 @@ def test_the_encoder_s_reach_task_adds_a_lattice_pair_with_its_curve_label_to_ea
     assert (ends[..., :2] == ends[:, :, :1, :2]).all()  # one house and node per panorama
     assert ((ends[..., 2] - ends[:, :, :1, 2]) % bins == network_view_indices(bins, 4)).all()  # its network views
     curve, truths = load_curve(micro_learned, root), load_truths(micro_learned, root, houses)
-    expected = np.array([curve(*truths[house].travel_distances(truths[house].lattice.positions[[a]],
-                                                               truths[house].lattice.positions[[b]]))[0]
-                         for house, a, b in zip(ends[:, 0, 0, 0], ends[:, 0, 0, 1], ends[:, 1, 0, 1])])
+    expected = np.array(
+        [
+            curve(
+                *truths[house].travel_distances(
+                    truths[house].lattice.positions[[a]], truths[house].lattice.positions[[b]]
+                )
+            )[0]
+            for house, a, b in zip(ends[:, 0, 0, 0], ends[:, 0, 0, 1], ends[:, 1, 0, 1])
+        ]
+    )
     assert joined.extra.shape == (300, 1) and np.allclose(joined.extra[:, 0], expected)
     assert joined.extra.min() < 0.2 < 0.8 < joined.extra.max()  # near and far pairs both
 
@@ -225,15 +236,17 @@ def test_the_encoder_s_reach_task_adds_a_lattice_pair_with_its_curve_label_to_ea
 def test_r_with_a_reach_weight_adds_the_comparison_head_s_loss(micro_learned, micro_trained):
     _, samples, joined, source = _reach_joined(micro_learned, micro_trained["root"], 128, "reach-loss")
     networks = micro_learned.networks
-    module = RotationModule(networks.embedding, networks.hidden, networks.r_rounds, networks.heading_bins,
-                            reach=0.5).eval()
+    module = RotationModule(
+        networks.embedding, networks.hidden, networks.r_rounds, networks.heading_bins, reach=0.5
+    ).eval()
     batch = next(iter(SamplesDataModule(joined, source, 64).train_dataloader()))
     views = batch["views"]
     with torch.no_grad():
         total = module._step(batch, "val")
         rotation = torch.nn.functional.cross_entropy(module(views[:, :5], batch["round"]), batch["label"])
-        reach = torch.nn.functional.binary_cross_entropy_with_logits(module.reach_head(views[:, 5:9], views[:, 9:])[:, 0],
-                                                                     batch["extra"][:, 0])
+        reach = torch.nn.functional.binary_cross_entropy_with_logits(
+            module.reach_head(views[:, 5:9], views[:, 9:])[:, 0], batch["extra"][:, 0]
+        )
     assert float(total) == pytest.approx(float(rotation + 0.5 * reach), rel=1e-5)
     plain = next(iter(SamplesDataModule(samples, source, 64).train_dataloader()))
     with pytest.raises(ValueError, match=r"got 5 views and 0 extra values per sample, expected 5 \+ 2 x 4 views"):
@@ -250,19 +263,35 @@ def test_r_with_a_depth_weight_adds_the_depth_head_s_error_on_r_s_five_views(mic
     truths = load_truths(micro_learned, root, houses)
     bins = networks.encoder_depth_bins
     assert both.extra.shape == (128, 1 + 5 * bins)
-    assert np.array_equal(both.extra[:, 1:], view_depths(truths, both.requests[:, :5], networks.heading_bins,
-                                                         micro_learned.camera.view_fov_deg, bins,
-                                                         networks.encoder_depth_max_m))
+    assert np.array_equal(
+        both.extra[:, 1:],
+        view_depths(
+            truths,
+            both.requests[:, :5],
+            networks.heading_bins,
+            micro_learned.camera.view_fov_deg,
+            bins,
+            networks.encoder_depth_max_m,
+        ),
+    )
     source = CachedViews([embedding_tables(micro_learned, root, houses)[name] for name in houses])
-    module = RotationModule(networks.embedding, networks.hidden, networks.r_rounds, networks.heading_bins,
-                            reach=0.5, depth=2.0, depth_bins=bins).eval()
+    module = RotationModule(
+        networks.embedding,
+        networks.hidden,
+        networks.r_rounds,
+        networks.heading_bins,
+        reach=0.5,
+        depth=2.0,
+        depth_bins=bins,
+    ).eval()
     batch = next(iter(SamplesDataModule(both, source, 64).train_dataloader()))
     views, extra = batch["views"], batch["extra"]
     with torch.no_grad():
         total = module._step(batch, "val")
         rotation = torch.nn.functional.cross_entropy(module(views[:, :5], batch["round"]), batch["label"])
-        reach = torch.nn.functional.binary_cross_entropy_with_logits(module.reach_head(views[:, 5:9], views[:, 9:])[:, 0],
-                                                                     extra[:, 0])
+        reach = torch.nn.functional.binary_cross_entropy_with_logits(
+            module.reach_head(views[:, 5:9], views[:, 9:])[:, 0], extra[:, 0]
+        )
         predicted = views[:, :5] @ module.depth_head.weight.T + module.depth_head.bias
         depth = ((predicted - extra[:, 1:].reshape(-1, 5, bins)) ** 2).mean()
     assert float(total) == pytest.approx(float(rotation + 0.5 * reach + 2.0 * depth), rel=1e-5)
@@ -286,8 +315,16 @@ def test_a_reach_weight_trains_the_encoder_on_both_tasks(micro_trained, tmp_path
 def test_actor_critic_beats_a_random_policy(micro_trained, tmp_path):
     # actor-critic alone on the comparison features: with the raw views too, 150 updates from scratch on micro
     # stayed below random actions (measured 0.34 against 0.40); after imitation, as the pipeline trains it, they help
-    params = load_params(REPO / "params.yaml", "micro", ["training.c_imitation_rounds=0", "training.c_updates=150",
-                                                          "training.c_max_distance_m=2.0", "networks.c_raw_views=false"])
+    params = load_params(
+        REPO / "params.yaml",
+        "micro",
+        [
+            "training.c_imitation_rounds=0",
+            "training.c_updates=150",
+            "training.c_max_distance_m=2.0",
+            "networks.c_raw_views=false",
+        ],
+    )
     root = micro_trained["root"]
     data_dir = _data_with_encoder(root, tmp_path)
     summary = train(params, data_dir, "c")  # actor-critic alone, no imitation
@@ -352,8 +389,9 @@ def test_pairs_out_of_the_budgets_reach_fail_without_stepping(micro_learned, mic
     names, houses = control_houses(micro_learned, root, "train")
     pairs = draw_pairs(micro_learned, houses, names, 60, 6.0, salt=11)
     policy = load_weights(weights_path(root, "c"), "c", PairModule)
-    frame = run_pairs(micro_learned, houses, load_truths(micro_learned, root, names), policy, pairs, 4, True,
-                      progress=False)
+    frame = run_pairs(
+        micro_learned, houses, load_truths(micro_learned, root, names), policy, pairs, 4, True, progress=False
+    )
     motion = micro_learned.motion
     farthest = 4 * motion.forward_m + micro_learned.nav.success_radius_m + 3 * motion.actuation_sigma_xy_m * 2
     beyond, within = frame[frame["straight_m"] > farthest], frame[frame["straight_m"] <= farthest]
@@ -370,8 +408,9 @@ def test_rollouts_draw_c_actions_reproducibly_or_take_the_argmax(micro_learned, 
     trained = load_weights(weights_path(root, "c"), "c", PairModule)
     torch.manual_seed(0)
     policy = type(trained)(**dict(trained.hparams)).eval()  # untrained: its softmax is spread, so draws differ
-    greedy_params = micro_learned.model_copy(update={"training": micro_learned.training.model_copy(
-        update={"c_actions": "argmax"})})
+    greedy_params = micro_learned.model_copy(
+        update={"training": micro_learned.training.model_copy(update={"c_actions": "argmax"})}
+    )
     assert micro_learned.training.c_actions == "sample"
 
     def steps(params) -> list[int]:
@@ -409,8 +448,16 @@ def test_l_pretraining_pairs_carry_the_oracle_curve(micro_learned, micro_trained
 
 
 def test_l_labels_hold_for_any_target_heading():
-    frame = pd.DataFrame({"house": [0, 0], "node_start": [3, 5], "front_start": [1, 2], "node_target": [4, 6],
-                          "front_target": [0, 7], "reached": [True, False]})
+    frame = pd.DataFrame(
+        {
+            "house": [0, 0],
+            "node_start": [3, 5],
+            "front_start": [1, 2],
+            "node_target": [4, 6],
+            "front_target": [0, 7],
+            "reached": [True, False],
+        }
+    )
     samples = pair_samples(frame, 16, 4, target_headings=3, rng=np.random.default_rng(1))
     assert len(samples) == 8 and samples.labels.tolist() == [1.0, 0.0] * 4
     assert (samples.requests[:, :4] == np.tile(samples.requests[:2, :4], (4, 1, 1))).all()  # the start stays
@@ -450,7 +497,7 @@ def test_a_cache_from_other_panoramas_is_refused_and_computed_again(micro_learne
     assert train(micro_learned, data_dir, "embeddings")["encoded"] == [house]
     after = embedding_tables(micro_learned, data_dir, [house])[house].embeddings
     assert not np.array_equal(after[first["start"]], before[first["start"]])
-    assert np.array_equal(after[first["stop"]:], before[first["stop"]:])
+    assert np.array_equal(after[first["stop"] :], before[first["stop"] :])
 
 
 def _data_with_encoder(root, tmp_path):
@@ -476,12 +523,28 @@ def test_checkpoints_resume_and_reload(micro_learned, micro_trained, tmp_path):
     data_dir, samples, source = _rotation_fit_inputs(micro_learned, micro_trained["root"], tmp_path, 256, "resume")
     crash = _CrashAfter(2)
     with pytest.raises(RuntimeError, match="killed"):
-        fit(micro_learned, data_dir, "r", RotationModule(32, 16, 2, 16), SamplesDataModule(samples, source, 64),
-            max_epochs=2, every_n_train_steps=1, callbacks=[crash])
+        fit(
+            micro_learned,
+            data_dir,
+            "r",
+            RotationModule(32, 16, 2, 16),
+            SamplesDataModule(samples, source, 64),
+            max_epochs=2,
+            every_n_train_steps=1,
+            callbacks=[crash],
+        )
     assert (model_dir(data_dir, "r") / "checkpoints" / "last.ckpt").is_file()
     counter = _CrashAfter(None)
-    resumed = fit(micro_learned, data_dir, "r", RotationModule(32, 16, 2, 16), SamplesDataModule(samples, source, 64),
-                  max_epochs=2, every_n_train_steps=1, callbacks=[counter])
+    resumed = fit(
+        micro_learned,
+        data_dir,
+        "r",
+        RotationModule(32, 16, 2, 16),
+        SamplesDataModule(samples, source, 64),
+        max_epochs=2,
+        every_n_train_steps=1,
+        callbacks=[counter],
+    )
     assert resumed.global_step == 8 and counter.batches < 8  # went on from step 2: a fresh fit takes 8 batches
     assert not (model_dir(data_dir, "r") / "checkpoints").exists()  # a finished fit leaves nothing to resume
 
@@ -557,8 +620,9 @@ def test_bad_checkpoints_are_one_line_errors_naming_the_file(micro_trained, tmp_
 def test_the_control_task_is_a_registered_gymnasium_env(micro_trained):
     from gymnasium.utils.env_checker import check_env
 
-    env = gym.make(ENV_ID, params_path=str(REPO / "params.yaml"), data_dir=str(micro_trained["root"]),
-                   profile="micro", seed=3)
+    env = gym.make(
+        ENV_ID, params_path=str(REPO / "params.yaml"), data_dir=str(micro_trained["root"]), profile="micro", seed=3
+    )
     check_env(env.unwrapped, skip_render_check=True)
     observation, info = env.reset(seed=4)
     assert observation.shape == env.observation_space.shape and info["distance_m"] > 0
@@ -598,10 +662,17 @@ def test_c_s_training_tasks_misplace_the_hint_as_much_as_asked(micro_trained):
 
 
 def test_learned_components_run_an_evaluation_and_say_so(micro_learned, micro_trained):
-    table = evaluate(load_experiment(REPO / "experiments" / "table4.yaml"), micro_learned, micro_trained["root"],
-                     load_paper(REPO / "reports" / "paper.yaml")).table
+    table = evaluate(
+        load_experiment(REPO / "experiments" / "table4.yaml"),
+        micro_learned,
+        micro_trained["root"],
+        load_paper(REPO / "reports" / "paper.yaml"),
+    ).table
     assert (table["components"] == "learned C, L, R (frozen encoder)").all()
-    assert table["accuracy_pct"].between(0, 100).all() and (table["queries"] == micro_learned.nav.localization_samples).all()
+    assert (
+        table["accuracy_pct"].between(0, 100).all()
+        and (table["queries"] == micro_learned.nav.localization_samples).all()
+    )
 
 
 def test_bench_localize_runs_the_trained_l_both_ways(micro_trained, capsys):
@@ -609,8 +680,24 @@ def test_bench_localize_runs_the_trained_l_both_ways(micro_trained, capsys):
 
     from ptm.cli import main
 
-    assert main(["bench", "localize", "--params", str(REPO / "params.yaml"), "--profile", "micro", "--json",
-                 "--data", str(micro_trained["root"]), "--vertices", "60"]) == 0
+    assert (
+        main(
+            [
+                "bench",
+                "localize",
+                "--params",
+                str(REPO / "params.yaml"),
+                "--profile",
+                "micro",
+                "--json",
+                "--data",
+                str(micro_trained["root"]),
+                "--vertices",
+                "60",
+            ]
+        )
+        == 0
+    )
     result = json.loads(capsys.readouterr().out)
     assert result["network"].endswith("models/l/weights.pt")
     assert result["max_abs_difference"] < 1e-4 and result["speedup"] > 1
@@ -619,8 +706,11 @@ def test_bench_localize_runs_the_trained_l_both_ways(micro_trained, capsys):
 def test_end_to_end_training_trains_the_heads_through_their_own_encoder(micro_trained, tmp_path):
     from ptm.config import load_params
 
-    params = load_params(REPO / "params.yaml", "micro", ["training.encoder=end_to_end", "training.head_samples=256",
-                                                          "training.head_epochs=1"])
+    params = load_params(
+        REPO / "params.yaml",
+        "micro",
+        ["training.encoder=end_to_end", "training.head_samples=256", "training.head_epochs=1"],
+    )
     data_dir = _data_with_encoder(micro_trained["root"], tmp_path)
     summary = train(params, data_dir, "r")
     assert summary["pixels"] is True and "test_houses" not in summary
@@ -641,17 +731,43 @@ def test_paper_sizes_build_and_take_one_step():
     assert (networks.embedding, camera.view_size) == (1024, 128)  # (paper)
     torch.manual_seed(0)
     modules = {
-        "r": RotationModule(networks.embedding, networks.hidden, networks.r_rounds, networks.heading_bins,
-                            networks.encoder_width, end_to_end=True),
-        "c": PairModule("c", 4, networks.embedding, networks.hidden, 4, pose=True,
-                        encoder_width=networks.encoder_width, end_to_end=True),
+        "r": RotationModule(
+            networks.embedding,
+            networks.hidden,
+            networks.r_rounds,
+            networks.heading_bins,
+            networks.encoder_width,
+            end_to_end=True,
+        ),
+        "c": PairModule(
+            "c",
+            4,
+            networks.embedding,
+            networks.hidden,
+            4,
+            pose=True,
+            encoder_width=networks.encoder_width,
+            end_to_end=True,
+        ),
     }
-    pixels = {"r": torch.randint(0, 256, (2, 5, 3, 128, 128), dtype=torch.uint8),
-              "c": torch.randint(0, 256, (2, 8, 3, 128, 128), dtype=torch.uint8)}
-    batches = {"r": {"views": pixels["r"], "label": torch.tensor([0, 3]), "round": torch.tensor([0, 2]),
-                     "extra": torch.zeros(2, 0)},
-               "c": {"views": pixels["c"], "label": torch.tensor([1, 2]), "round": torch.zeros(2, dtype=torch.long),
-                     "extra": torch.randn(2, 3)}}
+    pixels = {
+        "r": torch.randint(0, 256, (2, 5, 3, 128, 128), dtype=torch.uint8),
+        "c": torch.randint(0, 256, (2, 8, 3, 128, 128), dtype=torch.uint8),
+    }
+    batches = {
+        "r": {
+            "views": pixels["r"],
+            "label": torch.tensor([0, 3]),
+            "round": torch.tensor([0, 2]),
+            "extra": torch.zeros(2, 0),
+        },
+        "c": {
+            "views": pixels["c"],
+            "label": torch.tensor([1, 2]),
+            "round": torch.zeros(2, dtype=torch.long),
+            "extra": torch.randn(2, 3),
+        },
+    }
     for name, module in modules.items():
         optimiser = torch.optim.SGD(module.parameters(), lr=0.01)
         before = module.encoder.convs[0].weight.detach().clone()
@@ -668,29 +784,41 @@ def test_the_trained_rs_cross_check_can_fail_within_a_sector_but_not_over_half_t
     rotation = LearnedRotation(load_weights(weights_path(root, "r"), "r", RotationModule))
     observer, nodes = EmbeddingObserver(table), table.lattice.positions
     rng = np.random.default_rng(4)
-    pairs = [(observer.observe(Pose(*nodes[a], rng.uniform(-math.pi, math.pi))),
-              observer.observe(Pose(*nodes[b], rng.uniform(-math.pi, math.pi))))
-             for a, b in rng.integers(len(nodes), size=(40, 2))]
+    pairs = [
+        (
+            observer.observe(Pose(*nodes[a], rng.uniform(-math.pi, math.pi))),
+            observer.observe(Pose(*nodes[b], rng.uniform(-math.pi, math.pi))),
+        )
+        for a, b in rng.integers(len(nodes), size=(40, 2))
+    ]
 
     def spread(angles):
         """Per pair, how far R's roll-corrected estimates fall apart (radians)."""
-        estimates = [[wrap_angle(estimate + angle) for estimate in rotation.rotations([(rotated(q, angle), v)
-                                                                                       for q, v in pairs])]
-                     for angle in angles]
-        return [max(abs(wrap_angle(other[index] - estimates[0][index])) for other in estimates[1:])
-                for index in range(len(pairs))]
+        estimates = [
+            [
+                wrap_angle(estimate + angle)
+                for estimate in rotation.rotations([(rotated(q, angle), v) for q, v in pairs])
+            ]
+            for angle in angles
+        ]
+        return [
+            max(abs(wrap_angle(other[index] - estimates[0][index])) for other in estimates[1:])
+            for index in range(len(pairs))
+        ]
 
     assert max(spread([0.0, math.pi])) < 1e-9  # half turns: the same first-round views, the check is vacuous
     assert max(spread(cross_check_angles(2))) > math.radians(micro_learned.nav.cross_check_tolerance_deg)
     assert cross_check_angles(4)[:2] == pytest.approx([0.0, math.pi / 8])
 
 
-def test_the_ablation_hands_networks_to_their_oracles_and_all_three_give_the_oracle_row(micro, micro_learned,
-                                                                                         micro_trained):
+def test_the_ablation_hands_networks_to_their_oracles_and_all_three_give_the_oracle_row(
+    micro, micro_learned, micro_trained
+):
     paper = load_paper(REPO / "reports" / "paper.yaml")
     ablation = load_experiment(REPO / "experiments" / "ablation.yaml")
-    spec = ablation.model_copy(update={"methods": [ablation.method(name) for name in ("ptm", "ptm_oracle_l",
-                                                                                       "ptm_oracle_clr")]})
+    spec = ablation.model_copy(
+        update={"methods": [ablation.method(name) for name in ("ptm", "ptm_oracle_l", "ptm_oracle_clr")]}
+    )
     table = evaluate(spec, micro_learned, micro_trained["root"], paper).table.set_index("method")
     assert table.loc["ptm", "components"] == "learned C, L, R (frozen encoder)"
     assert table.loc["ptm_oracle_l", "components"] == "learned C, R (frozen encoder); oracle L"
@@ -703,8 +831,9 @@ def test_the_ablation_hands_networks_to_their_oracles_and_all_three_give_the_ora
         assert table.loc["ptm_oracle_clr", column] == pytest.approx(oracle_row[column]), column
 
 
-def test_a_house_with_l_handed_to_the_oracle_takes_its_thresholds_and_keeps_its_own_scores(micro_learned,
-                                                                                          micro_trained):
+def test_a_house_with_l_handed_to_the_oracle_takes_its_thresholds_and_keeps_its_own_scores(
+    micro_learned, micro_trained
+):
     from ptm.experiments.context import HouseContext
     from ptm.models.learned import LearnedReachability, LearnedRotation
     from ptm.models.oracles import OracleReachability
@@ -733,8 +862,9 @@ def test_ablation_methods_that_differ_only_in_c_share_the_map_their_own_l_and_r_
     ablation = load_experiment(REPO / "experiments" / "ablation.yaml")
     methods = [ablation.method(name) for name in ("ptm", "ptm_oracle_c", "ptm_oracle_l", "ptm_oracle_cl")]
     length = max(micro_learned.explore.lengths)
-    context = HouseContext.open(micro_learned, micro_trained["root"], split_houses(micro_trained["root"], "test")[0],
-                                with_pixels=False)
+    context = HouseContext.open(
+        micro_learned, micro_trained["root"], split_houses(micro_trained["root"], "test")[0], with_pixels=False
+    )
     try:
         steps = context.steps(0)
         maps = method_maps(context, steps, methods, [length])
@@ -743,8 +873,10 @@ def test_ablation_methods_that_differ_only_in_c_share_the_map_their_own_l_and_r_
         for method, shared in (("ptm_oracle_c", "ptm"), ("ptm_oracle_cl", "ptm_oracle_l")):
             handed = ablation.method(method)  # built apart, on the context that also hands C over: the same map
             alone = component_maps(context.with_oracles(handed.oracles), steps, [handed], [length])[(method, length)]
-            edges = [sorted((u, v, data["kind"], round(data["score"], 12)) for u, v, data in topo.graph.edges(data=True))
-                     for topo in (alone, maps[(shared, length)])]
+            edges = [
+                sorted((u, v, data["kind"], round(data["score"], 12)) for u, v, data in topo.graph.edges(data=True))
+                for topo in (alone, maps[(shared, length)])
+            ]
             assert edges[0] == edges[1] and sorted(alone.vertices) == sorted(maps[(shared, length)].vertices)
         learned, oracle = (maps[(name, length)] for name in ("ptm", "ptm_oracle_l"))
         assert sorted(learned.graph.edges) != sorted(oracle.graph.edges)  # a handed L builds another map
@@ -765,9 +897,22 @@ def test_l_ceiling_reruns_the_pairs_l_was_scored_on(micro_learned, micro_trained
         assert result[name]["l_auc_per_run"][0] == pytest.approx(scored[name]["roc_auc"])
         assert result[name]["pairs"] == scored[name]["pairs"]
         assert (result[name]["mixed_outcome_fraction"] > 0) == (result[name]["leave_one_out_auc"] < 1)  # 2 runs
-    still = load_params(REPO / "params.yaml", "micro", ["training.c_actions=argmax", *(
-        f"motion.{key}=0" for key in ("actuation_sigma_xy_m", "actuation_sigma_theta_deg", "odometry_sigma_xy_m",
-                                      "odometry_sigma_theta_deg"))])
+    still = load_params(
+        REPO / "params.yaml",
+        "micro",
+        [
+            "training.c_actions=argmax",
+            *(
+                f"motion.{key}=0"
+                for key in (
+                    "actuation_sigma_xy_m",
+                    "actuation_sigma_theta_deg",
+                    "odometry_sigma_xy_m",
+                    "odometry_sigma_theta_deg",
+                )
+            ),
+        ],
+    )
     steady = outcome_ceiling(still, root, repeats=3)
     for name in ("as_labelled", "near_pairs_only"):
         assert 0.0 < steady[name]["positive_fraction"] < 1.0
@@ -789,13 +934,11 @@ def test_both_aligned_rolls_recover_a_turn_at_one_node_exactly(micro_learned, mi
         assert aligned_rotation(a, b) == pytest.approx(2 * math.pi * turn_bins / bins)
     for turn_columns in (9, width - 31):
         first, second = Pose(x, y, 0.4), Pose(x, y, 0.4 + 2 * math.pi * turn_columns / width)
-        a, b = (Observation(store.observe(pose.x, pose.y, pose.theta), pose)
-                for pose in (first, second))
+        a, b = (Observation(store.observe(pose.x, pose.y, pose.theta), pose) for pose in (first, second))
         assert pixel_aligned_rotation(a, b) == pytest.approx(2 * math.pi * turn_columns / width)
 
 
-def test_r_alignment_scores_r_on_the_pairs_its_summary_was_measured_on(micro_learned, micro_trained, capsys,
-                                                                       tmp_path):
+def test_r_alignment_scores_r_on_the_pairs_its_summary_was_measured_on(micro_learned, micro_trained, capsys, tmp_path):
     """`ptm diagnose r-alignment`'s R on the test houses is R's summary (the same pairs); both aligned rolls
     are scored on them, on training and test houses, and `--plot` draws them."""
     root = micro_trained["root"]
@@ -813,8 +956,9 @@ def test_r_alignment_scores_r_on_the_pairs_its_summary_was_measured_on(micro_lea
             assert set(entry["by_distance"]) == {"0 m", "(0, 0.3] m", "(0.3, 0.6] m", "(0.6, 1] m"}
 
 
-def test_an_unreadable_last_checkpoint_is_discarded_with_a_warning_and_training_starts_over(micro_learned, tmp_path,
-                                                                                           caplog):
+def test_an_unreadable_last_checkpoint_is_discarded_with_a_warning_and_training_starts_over(
+    micro_learned, tmp_path, caplog
+):
     from ptm.learn.fitting import resumable_checkpoint
 
     networks = micro_learned.networks

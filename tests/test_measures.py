@@ -44,6 +44,7 @@ def test_edge_error_reads_each_displacement_in_its_first_vertexs_frame():
     topo.add_vertex(0, Observation(None, Pose(0.0, 0.0, math.pi / 2)))  # facing +y
     topo.add_vertex(1, Observation(None, Pose(0.0, 1.0, math.pi / 2)))
     topo.add_edge(0, 1, Pose(1.0, 0.0, 0.0), 0.9, "temporal")  # 1 m straight ahead of vertex 0: exact
-    measures = map_measures(topo, np.array([[0.0, 0.0]]), [Step(Observation(None, Pose(0, 0, 0)), Pose(0, 0, 0))],
-                            [], 0.5, 0.5)
+    measures = map_measures(
+        topo, np.array([[0.0, 0.0]]), [Step(Observation(None, Pose(0, 0, 0)), Pose(0, 0, 0))], [], 0.5, 0.5
+    )
     assert measures["edge_error_max_m"] == pytest.approx(0.0, abs=1e-12)

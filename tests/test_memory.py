@@ -102,8 +102,14 @@ def test_the_newest_vertex_is_contracted_and_the_next_temporal_edge_composes_thr
     # 0, 1, 2, 3 lie 1.5 m apart or more except 3, 0.7 m from 0 (L = 1 within 0.8 m, 0 beyond 1.2 m). Step 4
     # returns beside 0, facing another way: a shortcut joins it to 0, and its neighbours 0 and 3 reach each other
     # and it, so the newest vertex itself goes, into 0 (both rules: L(0, 4) = 1 ties L(3, 4); the first wins).
-    poses = [Pose(0.0, 0.0, 0.0), Pose(1.5, 0.0, 0.0), Pose(1.5, 1.5, 0.0), Pose(0.0, 0.7, 0.0),
-             Pose(0.0, 0.05, math.pi / 2), Pose(0.0, 0.30, math.pi / 2)]
+    poses = [
+        Pose(0.0, 0.0, 0.0),
+        Pose(1.5, 0.0, 0.0),
+        Pose(1.5, 1.5, 0.0),
+        Pose(0.0, 0.7, 0.0),
+        Pose(0.0, 0.05, math.pi / 2),
+        Pose(0.0, 0.30, math.pi / 2),
+    ]
     builder = PTMBuilder(DistanceReach(near=0.8, far=1.2), OracleRotation(), 0.95, 0.9, min_gap=2, elimination=rule)
     topo = builder.build(_steps(poses))
     assert topo.vertices == [0, 1, 2, 3, 5] and builder.counts["removed"] == 1
@@ -182,14 +188,16 @@ def test_metric_of_and_inverse():
 def test_sptm_subsamples_memory_and_sparsifies_uniformly():
     poses = [Pose(0.25 * (i % 20), 0.5 * (i // 20), 0.0) for i in range(100)]
     steps = _steps(poses)
-    full = SPTMBuilder(DistanceReach(0.3, 0.6), subsampling=4, shortcuts_per_vertex=0.5, min_gap=5,
-                       window=1).build(steps)
+    full = SPTMBuilder(DistanceReach(0.3, 0.6), subsampling=4, shortcuts_per_vertex=0.5, min_gap=5, window=1).build(
+        steps
+    )
     assert full.vertices == list(range(0, 100, 4))
     assert all(full.graph.has_edge(i, i + 4) for i in range(0, 96, 4))
     assert all(abs(u - v) > 5 * 4 for u, v, d in full.edges() if d["kind"] == "shortcut")
     assert full.represents[5] == 4 and full.represents[99] == 96
-    sparse = SPTMBuilder(DistanceReach(0.3, 0.6), 4, 0.5, 1, 1, keep_fraction=0.2,
-                         narrow_view=lambda panorama: panorama[:, :2]).build(steps)
+    sparse = SPTMBuilder(
+        DistanceReach(0.3, 0.6), 4, 0.5, 1, 1, keep_fraction=0.2, narrow_view=lambda panorama: panorama[:, :2]
+    ).build(steps)
     assert sparse.observations[0].panorama.shape == (2, 2, 3)  # vertices keep the narrow view
     assert sparse.vertices == list(range(0, 100, 20))
     relative = sparse.relative(0, 20)
@@ -260,18 +268,22 @@ def test_map_io_round_trip_and_corruption(tmp_path):
         load_map(tmp_path / "notjson.json")
 
 
-@pytest.mark.parametrize("field, value, message", [
-    (5, float("nan"), r"edges\[0\] = .*: dx, dy, dtheta must be finite numbers and the score a number in 0..1"),
-    (2, float("inf"), r"edges\[0\] = .*must be finite numbers"),
-    (5, 1.5, r"the score a number in 0..1"),
-    (6, "teleport", r"edges\[0\]: unknown edge kind 'teleport'"),
-])
+@pytest.mark.parametrize(
+    "field, value, message",
+    [
+        (5, float("nan"), r"edges\[0\] = .*: dx, dy, dtheta must be finite numbers and the score a number in 0..1"),
+        (2, float("inf"), r"edges\[0\] = .*must be finite numbers"),
+        (5, 1.5, r"the score a number in 0..1"),
+        (6, "teleport", r"edges\[0\]: unknown edge kind 'teleport'"),
+    ],
+)
 def test_a_map_with_impossible_edges_is_refused_when_loaded(tmp_path, field, value, message):
     import json
 
     poses = [Pose(0.25 * i, 0.0, 0.0) for i in range(4)]
-    path = save_map(PTMBuilder(DistanceReach(0.3, 0.6), OracleRotation(), 0.99, None, 3).build(_steps(poses)),
-                    tmp_path / "map")
+    path = save_map(
+        PTMBuilder(DistanceReach(0.3, 0.6), OracleRotation(), 0.99, None, 3).build(_steps(poses)), tmp_path / "map"
+    )
     document = json.loads(path.read_text())
     document["edges"][0][field] = value
     path.write_text(json.dumps(document))  # json writes NaN and Infinity, and reads them back
@@ -284,8 +296,9 @@ def test_a_map_whose_poses_are_not_finite_is_refused(tmp_path):
     import json
 
     poses = [Pose(0.25 * i, 0.0, 0.0) for i in range(3)]
-    path = save_map(PTMBuilder(DistanceReach(0.3, 0.6), OracleRotation(), 0.99, None, 3).build(_steps(poses)),
-                    tmp_path / "map")
+    path = save_map(
+        PTMBuilder(DistanceReach(0.3, 0.6), OracleRotation(), 0.99, None, 3).build(_steps(poses)), tmp_path / "map"
+    )
     npz = path.with_suffix(".npz")
     arrays = dict(np.load(npz))
     arrays["truth"][1, 0] = np.nan
@@ -306,8 +319,9 @@ def test_topomap_edges_are_direction_aware():
     assert topo.relative(3, 7).y == pytest.approx(1.0)
 
 
-@pytest.mark.parametrize(("rule", "seed", "count", "min_gap"),
-                         [("coverage", 3, 120, 3), ("literal", 3, 120, 3), ("literal", 17, 150, 1)])
+@pytest.mark.parametrize(
+    ("rule", "seed", "count", "min_gap"), [("coverage", 3, 120, 3), ("literal", 3, 120, 3), ("literal", 17, 150, 1)]
+)
 def test_retesting_only_what_is_new_gives_the_full_rules_map(rule, seed, count, min_gap):
     # (seed 17: a removal hands a neighbour a new neighbour in place of the removed one, so its record
     # no longer describes its neighbourhood: skipping its test there would keep a vertex the rule removes)
@@ -356,8 +370,7 @@ def test_l_between_two_vertices_is_asked_once_and_the_map_is_unchanged(rule):
 
 
 def _edge_table(topo):
-    return sorted((u, v, data["kind"], round(data["score"], 12), data["relative"])
-                  for u, v, data in topo.edges())
+    return sorted((u, v, data["kind"], round(data["score"], 12), data["relative"]) for u, v, data in topo.edges())
 
 
 def test_an_unsparsified_map_at_a_higher_shortcut_threshold_is_the_lower_ones_less_its_weaker_shortcuts():
@@ -371,10 +384,16 @@ def test_an_unsparsified_map_at_a_higher_shortcut_threshold_is_the_lower_ones_le
         assert _edge_table(derived) == _edge_table(built)
         assert derived.info == built.info and derived.represents == built.represents
         copied = low.graph.copy()  # what it stands for, neighbour order included (ties in path search follow it)
-        copied.remove_edges_from([(u, v) for u, v, data in low.graph.edges(data=True)
-                                  if data["kind"] == "shortcut" and data["score"] <= threshold])
-        assert [list(derived.graph.adj[vertex]) for vertex in derived.graph] == \
-            [list(copied.adj[vertex]) for vertex in copied]
+        copied.remove_edges_from(
+            [
+                (u, v)
+                for u, v, data in low.graph.edges(data=True)
+                if data["kind"] == "shortcut" and data["score"] <= threshold
+            ]
+        )
+        assert [list(derived.graph.adj[vertex]) for vertex in derived.graph] == [
+            list(copied.adj[vertex]) for vertex in copied
+        ]
     assert raised_shortcut_threshold(low, 0.9).info["shortcuts"] < low.info["shortcuts"]
     with pytest.raises(ValueError, match="below the map's 0.5"):
         raised_shortcut_threshold(low, 0.4)
@@ -412,8 +431,14 @@ def test_maps_built_over_a_houses_steps_share_their_l_and_r_matrices_and_stay_th
         length = len(steps)
         alone = {}
         for shortcut, sparsify in ((0.9, 0.9), (0.9, 0.6), (0.8, 0.9)):
-            builder = PTMBuilder(selected_reach(), selected_rotation(), shortcut, sparsify, micro.memory.min_gap,
-                                 micro.memory.elimination)
+            builder = PTMBuilder(
+                selected_reach(),
+                selected_rotation(),
+                shortcut,
+                sparsify,
+                micro.memory.min_gap,
+                micro.memory.elimination,
+            )
             alone[shortcut, sparsify] = builder.build(steps)
         counts = []
         for shortcut, sparsify in ((0.9, 0.9), (0.9, 0.9), (0.9, 0.6), (0.8, 0.9)):

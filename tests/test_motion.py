@@ -39,8 +39,9 @@ def test_actuation_and_odometry_noise_are_gaussian_of_the_papers_deviation(micro
         result = model.step(start, Action.FORWARD, _never)
         true = result.pose.relative_to(start)
         moved.append([true.x, true.y, true.theta])
-        errors.append([result.odometry.x - true.x, result.odometry.y - true.y,
-                       wrap_angle(result.odometry.theta - true.theta)])
+        errors.append(
+            [result.odometry.x - true.x, result.odometry.y - true.y, wrap_angle(result.odometry.theta - true.theta)]
+        )
     moved, errors = np.array(moved), np.array(errors)
     sigma = np.array([SIGMA_XY_M, SIGMA_XY_M, SIGMA_THETA_RAD])
     assert moved.mean(axis=0) == pytest.approx([FORWARD_M, 0.0, 0.0], abs=3 * sigma.max() / 60)
@@ -65,8 +66,14 @@ def test_turns_rotate_by_fifteen_degrees_either_way_with_three_degrees_of_noise(
 
 
 def test_noise_free_motion_is_exact(micro):
-    quiet = micro.motion.model_copy(update={"actuation_sigma_xy_m": 0.0, "actuation_sigma_theta_deg": 0.0,
-                                            "odometry_sigma_xy_m": 0.0, "odometry_sigma_theta_deg": 0.0})
+    quiet = micro.motion.model_copy(
+        update={
+            "actuation_sigma_xy_m": 0.0,
+            "actuation_sigma_theta_deg": 0.0,
+            "odometry_sigma_xy_m": 0.0,
+            "odometry_sigma_theta_deg": 0.0,
+        }
+    )
     model = MotionModel(quiet, np.random.default_rng(0))
     result = model.step(Pose(1, 1, math.pi / 2), Action.FORWARD, _never)
     assert (result.pose.x, result.pose.y) == pytest.approx((1.0, 1.25))
@@ -81,8 +88,11 @@ def _west_wall(micro, spec: dict, scene: Scene) -> tuple[float, float, float]:
     doors, with the agent free 1 m into the room."""
     x0, y0, x1, y1 = spec["rooms"][0]["rect"]
     wall_x = x0 + micro.world.wall_thickness_m / 2
-    y = next(y for y in np.linspace(y0 + 0.5, y1 - 0.5, 25)
-             if scene.collides(wall_x + 0.05, y) and not scene.collides(x0 + 1.0, y))
+    y = next(
+        y
+        for y in np.linspace(y0 + 0.5, y1 - 0.5, 25)
+        if scene.collides(wall_x + 0.05, y) and not scene.collides(x0 + 1.0, y)
+    )
     return x0, wall_x, y
 
 
@@ -107,15 +117,24 @@ def test_collisions_stop_the_agent_at_a_wall(micro, micro_world):
 @pytest.mark.parametrize("contact", ["slide", "stop"])
 def test_a_wall_met_at_an_angle_is_slid_along_or_stops_the_agent(micro, micro_world, contact):
     spec, grid = load_house(micro_world["envs"], micro_world["houses"][0])
-    quiet = micro.motion.model_copy(update={"actuation_sigma_xy_m": 0.0, "actuation_sigma_theta_deg": 0.0,
-                                            "odometry_sigma_xy_m": 0.0, "contact": contact})
+    quiet = micro.motion.model_copy(
+        update={
+            "actuation_sigma_xy_m": 0.0,
+            "actuation_sigma_theta_deg": 0.0,
+            "odometry_sigma_xy_m": 0.0,
+            "contact": contact,
+        }
+    )
     with Scene(spec, micro_world["envs"], micro.world.agent_radius_m, micro.world.agent_height_m) as scene:
         x0, y0, x1, y1 = spec["rooms"][0]["rect"]
         wall_x = x0 + micro.world.wall_thickness_m / 2
         # Along the west wall, a stretch of 1 m free of doors and furniture for a cylinder touching the wall.
         touching = wall_x + micro.world.agent_radius_m + 0.01
-        y = next(y for y in np.linspace(y0 + 0.4, y1 - 1.4, 25)
-                 if all(not scene.collides(touching, y + d) for d in np.linspace(0.0, 1.0, 21)))
+        y = next(
+            y
+            for y in np.linspace(y0 + 0.4, y1 - 1.4, 25)
+            if all(not scene.collides(touching, y + d) for d in np.linspace(0.0, 1.0, 21))
+        )
         pose = Pose(touching, y, math.radians(150.0))
         model = MotionModel(quiet, np.random.default_rng(4))
         results = []
@@ -152,7 +171,9 @@ def test_moves_that_skip_the_sub_step_checks_where_clear_end_where_checked_moves
         collisions = 0
         for row, col in cells[picks]:
             x, y = grid.centre_of(row, col)
-            pose = Pose(float(x), float(y), float(np.random.default_rng(int(row * 1000 + col)).uniform(-math.pi, math.pi)))
+            pose = Pose(
+                float(x), float(y), float(np.random.default_rng(int(row * 1000 + col)).uniform(-math.pi, math.pi))
+            )
             for _ in range(6):
                 slow = checked.step(pose, Action.FORWARD, scene.collides)
                 fast = skipping.step(pose, Action.FORWARD, scene.collides, scene.clearance)

@@ -93,8 +93,7 @@ def test_replanning_triggers_after_the_sixth_falling_step_not_before(micro, micr
         reach = ScriptedReach(winners=[2, 0, 1, 1, 1, 1, 1])  # goal, start, then re-localizations
         world = context.world(0)
         reach.world = world
-        navigator = PTMNavigator(topo, reach, context.oracle_rotation(), TurnLeft(), reach_threshold=0.99,
-                                 fall_steps=5)
+        navigator = PTMNavigator(topo, reach, context.oracle_rotation(), TurnLeft(), reach_threshold=0.99, fall_steps=5)
         start = world.reset(Pose(*nodes[0], 0.0))
         log = navigator.run(world, start, world.observe_at(Pose(*nodes[2], 0.0)), budget=14)
         assert reach.localized_at[2] == 7  # the target score fell on steps 2..7: six falls
@@ -172,8 +171,9 @@ def test_the_hint_is_composed_from_odometry_re_anchored_by_r_at_each_vertex_and_
         anchored = 0.3 + math.atan2(0.4, 0.3)
         assert (hints[3].bearing, hints[3].distance) == pytest.approx((anchored, 0.5), abs=1e-9)
         after = _moved(0.5 * np.array([math.cos(anchored), math.sin(anchored)]), odometry[3])
-        assert hints[4].distance * np.array([math.cos(hints[4].bearing), math.sin(hints[4].bearing)]) == \
-            pytest.approx(after, abs=1e-9)
+        assert hints[4].distance * np.array([math.cos(hints[4].bearing), math.sin(hints[4].bearing)]) == pytest.approx(
+            after, abs=1e-9
+        )
     finally:
         context.close()
 
@@ -192,28 +192,45 @@ def _edgeless(topo: TopoMap) -> TopoMap:
 
 
 def _run_all(navigator, context, world, episodes, budget, radius):
-    return pd.DataFrame([run_episode(navigator, world, context.truth, episode, budget, radius)
-                         for episode in episodes])
+    return pd.DataFrame([run_episode(navigator, world, context.truth, episode, budget, radius) for episode in episodes])
 
 
 @pytest.fixture(scope="module")
 def micro_episodes(micro, micro_context):
-    return sample_episodes(micro_context.truth, micro_context.world(0), micro.nav.episodes_per_house,
-                           micro.nav.goal_distance_m, np.random.default_rng(0))
+    return sample_episodes(
+        micro_context.truth,
+        micro_context.world(0),
+        micro.nav.episodes_per_house,
+        micro.nav.goal_distance_m,
+        np.random.default_rng(0),
+    )
 
 
 def test_ptm_navigation_needs_a_path_in_the_map(micro, micro_context, micro_episodes):
     context, nav = micro_context, micro.nav
     memory, theta = micro.memory, context.thresholds
-    topo = PTMBuilder(context.oracle_reach(), context.oracle_rotation(), theta.shortcut,
-                      theta.sparsify, memory.min_gap, memory.elimination).build(context.steps(0))
+    topo = PTMBuilder(
+        context.oracle_reach(),
+        context.oracle_rotation(),
+        theta.shortcut,
+        theta.sparsify,
+        memory.min_gap,
+        memory.elimination,
+    ).build(context.steps(0))
     assert nx.is_connected(topo.graph) and len(topo) < 300 / 3
     rows = {}
     for name, shown in (("full", topo), ("edgeless", _edgeless(topo))):
-        navigator = PTMNavigator(shown, context.oracle_reach(), context.oracle_rotation(),
-                                 context.oracle_controller(), theta.reach, nav.weight)
-        rows[name] = _run_all(navigator, context, context.world(7), micro_episodes, nav.step_budget,
-                              nav.success_radius_m)
+        navigator = PTMNavigator(
+            shown,
+            context.oracle_reach(),
+            context.oracle_rotation(),
+            context.oracle_controller(),
+            theta.reach,
+            nav.weight,
+        )
+        rows[name] = _run_all(
+            navigator, context, context.world(7), micro_episodes, nav.step_budget, nav.success_radius_m
+        )
     full, edgeless = rows["full"], rows["edgeless"]
     assert full["success"].mean() >= 0.8, full[["success", "final_distance_m", "steps"]]
     assert edgeless["success"].sum() == 0, edgeless[["success", "final_distance_m"]]
@@ -226,16 +243,28 @@ def test_ptm_navigation_needs_a_path_in_the_map(micro, micro_context, micro_epis
 def test_sptm_navigation_needs_its_graph(micro, micro_context, micro_episodes):
     context, nav = micro_context, micro.nav
     memory = micro.memory
-    topo = SPTMBuilder(context.oracle_reach(narrow=True), memory.sptm_subsampling, memory.sptm_shortcuts_per_vertex,
-                       memory.sptm_min_gap, memory.sptm_window).build(context.steps(0))
+    topo = SPTMBuilder(
+        context.oracle_reach(narrow=True),
+        memory.sptm_subsampling,
+        memory.sptm_shortcuts_per_vertex,
+        memory.sptm_min_gap,
+        memory.sptm_window,
+    ).build(context.steps(0))
     assert len(topo) == 300 // memory.sptm_subsampling
     rows = {}
     for name, shown in (("full", topo), ("edgeless", _edgeless(topo))):
-        navigator = SPTMNavigator(shown, context.oracle_reach(narrow=True), context.oracle_controller(narrow=True),
-                                  nav.sptm_waypoint_threshold, nav.sptm_local_threshold, nav.sptm_horizon,
-                                  nav.sptm_neighbours)
-        rows[name] = _run_all(navigator, context, context.world(8), micro_episodes, nav.step_budget,
-                              nav.success_radius_m)
+        navigator = SPTMNavigator(
+            shown,
+            context.oracle_reach(narrow=True),
+            context.oracle_controller(narrow=True),
+            nav.sptm_waypoint_threshold,
+            nav.sptm_local_threshold,
+            nav.sptm_horizon,
+            nav.sptm_neighbours,
+        )
+        rows[name] = _run_all(
+            navigator, context, context.world(8), micro_episodes, nav.step_budget, nav.success_radius_m
+        )
     full, edgeless = rows["full"], rows["edgeless"]
     assert full["success"].sum() > edgeless["success"].sum(), rows
     assert full["soft_spl"].mean() > edgeless["soft_spl"].mean() + 0.1, (full["soft_spl"], edgeless["soft_spl"])
@@ -281,8 +310,10 @@ class _OverlapRotation:
     """R that is exact for panoramas within 1 m and answers 0 whatever it is shown beyond (no shared view)."""
 
     def rotations(self, pairs):
-        return [wrap_angle(b.true_pose.theta - a.true_pose.theta) if a.true_pose.distance(b.true_pose) <= 1.0 else 0.0
-                for a, b in pairs]
+        return [
+            wrap_angle(b.true_pose.theta - a.true_pose.theta) if a.true_pose.distance(b.true_pose) <= 1.0 else 0.0
+            for a, b in pairs
+        ]
 
 
 class _TableReach:

@@ -49,8 +49,18 @@ def test_a_turn_at_a_wall_counts_the_wall_but_no_forward():
 
 
 def test_the_summary_divides_by_episodes_steps_and_wall_steps():
-    counts = Counter(episodes=4, success=1, steps=50, collisions=10, wall_ahead_steps=8, forward_at_wall=2,
-                     planned_vertices=12, vertices_reached=7, last_leg_episodes=3, last_leg_goals=1)
+    counts = Counter(
+        episodes=4,
+        success=1,
+        steps=50,
+        collisions=10,
+        wall_ahead_steps=8,
+        forward_at_wall=2,
+        planned_vertices=12,
+        vertices_reached=7,
+        last_leg_episodes=3,
+        last_leg_goals=1,
+    )
     summary = trace_summary(counts)
     assert summary["success_percent"] == 25.0
     assert summary["collisions_per_step"] == 0.2
@@ -62,8 +72,25 @@ def test_the_summary_divides_by_episodes_steps_and_wall_steps():
 
 def test_the_verb_traces_the_learned_and_the_oracle_c_on_micro(micro_trained, micro_learned, capsys):
     root = micro_trained["root"]
-    assert main(["diagnose", "nav-trace", "--params", str(REPO / "params.yaml"), "--profile", "micro",
-                 "--data", str(root), "--episodes", "2", "--json", "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "diagnose",
+                "nav-trace",
+                "--params",
+                str(REPO / "params.yaml"),
+                "--profile",
+                "micro",
+                "--data",
+                str(root),
+                "--episodes",
+                "2",
+                "--json",
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     result = json.loads(capsys.readouterr().out)
     test_houses = len(json.loads((root / "envs" / "index.json").read_text())["splits"]["test"])
     for name in ("selected", "oracle"):

@@ -11,8 +11,9 @@ from ptm.sim.geometry import Pose
 
 def _observations(count: int, bins: int, dim: int, seed: int) -> list[Observation]:
     rng = np.random.default_rng(seed)
-    return [Observation(None, Pose(0.0, 0.0, 0.0), rng.normal(size=(bins, dim)).astype(np.float16))
-            for _ in range(count)]
+    return [
+        Observation(None, Pose(0.0, 0.0, 0.0), rng.normal(size=(bins, dim)).astype(np.float16)) for _ in range(count)
+    ]
 
 
 @pytest.mark.parametrize("compare", [False, True])
@@ -105,8 +106,9 @@ def test_folded_heads_act_as_the_torch_modules_do(matched):
     act = LearnedController(controller)
     for now, target in zip(observations[::2], observations[1::2]):
         hint = PoseHint(0.7, 2.0)
-        views = torch.from_numpy(np.concatenate([now.embedding[[0, 12, 8, 4]], target.embedding[[0, 12, 8, 4]]])
-                                 .astype(np.float32)).unsqueeze(0)
+        views = torch.from_numpy(
+            np.concatenate([now.embedding[[0, 12, 8, 4]], target.embedding[[0, 12, 8, 4]]]).astype(np.float32)
+        ).unsqueeze(0)
         with torch.no_grad():
             expected = controller(views, torch.tensor([[np.cos(0.7), np.sin(0.7), 2.0]], dtype=torch.float32))
         assert int(act.act(now, target, hint)) == int(expected[0, :3].argmax())
@@ -118,9 +120,14 @@ def test_folded_heads_act_as_the_torch_modules_do(matched):
         for round_index in range(2):
             candidates = centre + round_offsets(round_index, 16)
             with torch.no_grad():
-                logits = sum(rotation.head(torch.from_numpy(a.embedding[(candidates + turn) % 16].astype(np.float32))
-                                           .unsqueeze(0), torch.from_numpy(b.embedding[[turn]].astype(np.float32)),
-                                           torch.tensor([round_index])) for turn in turns)
+                logits = sum(
+                    rotation.head(
+                        torch.from_numpy(a.embedding[(candidates + turn) % 16].astype(np.float32)).unsqueeze(0),
+                        torch.from_numpy(b.embedding[[turn]].astype(np.float32)),
+                        torch.tensor([round_index]),
+                    )
+                    for turn in turns
+                )
             centre = int(candidates[int(logits.argmax())])
         assert np.isclose(np.cos(estimate), np.cos(2 * np.pi * centre / 16))
 
@@ -131,8 +138,9 @@ def test_a_sampling_controller_draws_from_its_softmax_seeded_by_the_episode_star
     torch.manual_seed(0)
     controller = PairModule("c", views=4, embedding=16, hidden=32, outputs=4, pose=True).eval()
     now, target = _observations(2, bins=16, dim=16, seed=5)
-    views = torch.from_numpy(np.concatenate([now.embedding[[0, 12, 8, 4]], target.embedding[[0, 12, 8, 4]]])
-                             .astype(np.float32)).unsqueeze(0)
+    views = torch.from_numpy(
+        np.concatenate([now.embedding[[0, 12, 8, 4]], target.embedding[[0, 12, 8, 4]]]).astype(np.float32)
+    ).unsqueeze(0)
     with torch.no_grad():
         probabilities = torch.softmax(controller(views, torch.zeros(1, 3))[0, :3].double(), 0).numpy()
     sampling = LearnedController(controller, sampled=True, seed=3)

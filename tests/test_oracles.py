@@ -49,7 +49,9 @@ def test_calibration_follows_the_controllers_measured_success(micro, micro_world
     hinted = {row["bin"]: row["success"] for row in stored["success_with_hint"]}
     blind = {row["bin"]: row["success"] for row in stored["success_without_hint"]}
     far = [bin_ for bin_ in hinted if bin_.startswith(("[2.0", "[2.5", "[3.0")) and bin_ in blind]
-    assert far and sum(hinted[bin_] for bin_ in far) > sum(blind[bin_] for bin_ in far) + 0.5  # the hint helps beyond sight
+    assert (
+        far and sum(hinted[bin_] for bin_ in far) > sum(blind[bin_] for bin_ in far) + 0.5
+    )  # the hint helps beyond sight
     fitted = micro.model_copy(update={"oracle": micro.oracle.model_copy(update={"l_curve": "fitted"})})
     curve = load_curve(fitted, micro_world["root"])
     assert curve.reach_m == pytest.approx(stored["curve"]["reach_m"])
@@ -73,18 +75,24 @@ def test_rotation_is_exact_only_while_views_overlap(micro, micro_world):
         rotation = context.oracle_rotation()
         nodes = context.truth.lattice.positions
         here = Pose(*nodes[0], 0.3)
-        near = next(Pose(*node, -1.0) for node in nodes[1:]
-                    if 0.3 < math.dist(node, nodes[0]) < 1.0 and rotation.overlaps(nodes[:1], node[None, :])[0])
+        near = next(
+            Pose(*node, -1.0)
+            for node in nodes[1:]
+            if 0.3 < math.dist(node, nodes[0]) < 1.0 and rotation.overlaps(nodes[:1], node[None, :])[0]
+        )
         assert rotation.rotation(Observation(None, here), Observation(None, near)) == pytest.approx(-1.3)
         far_node = max(nodes, key=lambda node: math.dist(node, nodes[0]))
-        batch = [(Observation(None, here), Observation(None, near)),
-                 (Observation(None, here), Observation(None, Pose(*far_node, -1.0)))] * 2
+        batch = [
+            (Observation(None, here), Observation(None, near)),
+            (Observation(None, here), Observation(None, Pose(*far_node, -1.0))),
+        ] * 2
         turns = rotation.rotations(batch)
         assert turns[0] == turns[2] == pytest.approx(-1.3) and turns[1] != turns[3]  # exact, guesses drawn anew
         far = max(nodes, key=lambda node: math.dist(node, nodes[0]))
         assert math.dist(far, nodes[0]) > micro.oracle.r_overlap_m
-        answers = {round(rotation.rotation(Observation(None, here), Observation(None, Pose(*far, -1.0))), 6)
-                   for _ in range(5)}
+        answers = {
+            round(rotation.rotation(Observation(None, here), Observation(None, Pose(*far, -1.0))), 6) for _ in range(5)
+        }
         assert len(answers) == 5  # no overlap: a guess, not the truth
     finally:
         context.close()
@@ -98,8 +106,10 @@ def test_the_oracle_l_reads_a_kept_candidate_tuple_only_for_that_very_tuple(micr
         reach, fresh = context.oracle_reach(narrow=narrow), context.oracle_reach(narrow=narrow)  # fresh: lists only
         nodes = context.truth.lattice.positions
         rng = np.random.default_rng(3)
-        observations = [Observation(None, Pose(*nodes[index], float(rng.uniform(-math.pi, math.pi))))
-                        for index in rng.choice(len(nodes), 40, replace=False)]
+        observations = [
+            Observation(None, Pose(*nodes[index], float(rng.uniform(-math.pi, math.pi))))
+            for index in rng.choice(len(nodes), 40, replace=False)
+        ]
         first, second = tuple(observations[:20]), tuple(observations[20:])
         query = Observation(None, Pose(*nodes[0], 0.2))
         for candidates in (first, first, second, first):
@@ -114,8 +124,9 @@ def test_the_oracles_default_thresholds_keep_their_distances_when_the_curve_is_r
     radii = micro.thresholds.oracle
     kept = {}
     for curve in (LCurve(1.0, 3.3, 0.43, 1.3), LCurve(1.0, 3.6, 0.41, 0.87)):
-        context = HouseContext.open(micro, micro_world["root"], micro_world["houses"][-1], with_pixels=False,
-                                    curves=(curve, curve))
+        context = HouseContext.open(
+            micro, micro_world["root"], micro_world["houses"][-1], with_pixels=False, curves=(curve, curve)
+        )
         try:
             theta = context.thresholds
         finally:
@@ -130,10 +141,16 @@ def test_the_oracles_default_thresholds_keep_their_distances_when_the_curve_is_r
 
 def test_an_oracle_radius_where_the_curve_is_still_1_is_a_clear_error(micro, micro_world):
     steep = LCurve(1.0, 3.0, 0.01, 1.0)  # L rounds to exactly 1 well inside 3 m
-    near = micro.model_copy(update={"thresholds": micro.thresholds.model_copy(update={
-        "oracle": micro.thresholds.oracle.model_copy(update={"shortcut_m": 0.2})})})
-    context = HouseContext.open(near, micro_world["root"], micro_world["houses"][-1], with_pixels=False,
-                                curves=(steep, steep))
+    near = micro.model_copy(
+        update={
+            "thresholds": micro.thresholds.model_copy(
+                update={"oracle": micro.thresholds.oracle.model_copy(update={"shortcut_m": 0.2})}
+            )
+        }
+    )
+    context = HouseContext.open(
+        near, micro_world["root"], micro_world["houses"][-1], with_pixels=False, curves=(steep, steep)
+    )
     try:
         with pytest.raises(ValueError, match=r"thresholds.oracle.shortcut_m: .* is 1 at 0.2 m"):
             _ = context.thresholds

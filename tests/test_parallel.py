@@ -62,8 +62,9 @@ def test_worker_progress_reaches_the_parents_bar(micro, micro_world, monkeypatch
 def _killed_mid_run(argv: list[str], wait_for_children: int) -> list:
     """Start `ptm ARGV`, kill -9 it once it has `wait_for_children` child processes, and return those children
     still running a few seconds later."""
-    process = subprocess.Popen([sys.executable, "-m", "ptm.cli", *argv], stdout=subprocess.DEVNULL,
-                               stderr=subprocess.DEVNULL)
+    process = subprocess.Popen(
+        [sys.executable, "-m", "ptm.cli", *argv], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
     parent = psutil.Process(process.pid)
     deadline = time.monotonic() + 60
     children = []
@@ -87,6 +88,19 @@ def _killed_mid_run(argv: list[str], wait_for_children: int) -> list:
 def test_a_verb_killed_mid_pool_leaves_no_worker_running(micro_world, tmp_path):
     data = tmp_path / "data"
     shutil.copytree(micro_world["envs"], data / "envs")  # truth to build again, in two worker processes
-    left = _killed_mid_run(["truth", "--params", str(REPO / "params.yaml"), "--profile", "micro", "--data", str(data),
-                            "--workers", "2", "--quiet"], wait_for_children=3)
+    left = _killed_mid_run(
+        [
+            "truth",
+            "--params",
+            str(REPO / "params.yaml"),
+            "--profile",
+            "micro",
+            "--data",
+            str(data),
+            "--workers",
+            "2",
+            "--quiet",
+        ],
+        wait_for_children=3,
+    )
     assert left == []

@@ -23,9 +23,16 @@ def _run(command, cwd, env):
 
 def test_dvc_repro_runs_every_stage_on_micro(tmp_path):
     bin_dir = Path(sys.executable).parent
-    env = {**os.environ, "PATH": f"{bin_dir}{os.pathsep}{os.environ.get('PATH', '')}", "PTM_NO_PROGRESS": "1",
-           "MLFLOW_TRACKING_URI": f"sqlite:///{tmp_path / 'mlflow.db'}",
-           "GIT_AUTHOR_NAME": "t", "GIT_AUTHOR_EMAIL": "t@t", "GIT_COMMITTER_NAME": "t", "GIT_COMMITTER_EMAIL": "t@t"}
+    env = {
+        **os.environ,
+        "PATH": f"{bin_dir}{os.pathsep}{os.environ.get('PATH', '')}",
+        "PTM_NO_PROGRESS": "1",
+        "MLFLOW_TRACKING_URI": f"sqlite:///{tmp_path / 'mlflow.db'}",
+        "GIT_AUTHOR_NAME": "t",
+        "GIT_AUTHOR_EMAIL": "t@t",
+        "GIT_COMMITTER_NAME": "t",
+        "GIT_COMMITTER_EMAIL": "t@t",
+    }
     work = tmp_path / "repo"
     shutil.copytree(REPO / "ptm", work / "ptm", ignore=shutil.ignore_patterns("__pycache__"))
     params = yaml.safe_load((REPO / "params.yaml").read_text())
@@ -45,11 +52,29 @@ def test_dvc_repro_runs_every_stage_on_micro(tmp_path):
     _run([str(bin_dir / "dvc"), "repro"], work, env)
     lock = yaml.safe_load((work / "dvc.lock").read_text())
     tables = experiment_names(REPO / "experiments")
-    training = ("train-encoder", "embeddings", "train-c", "train-c_nohint", "train-l", "train-r",
-                "train-sptm_retrieval", "train-sptm_locomotion")
-    assert set(lock["stages"]) == {"params", "envs", "render", "explore", "truth", "calibrate", *training,
-                                   *(f"evaluate@{name}" for name in tables if name != "table1_swept"),
-                                   "sweep", "evaluate_swept@table1_swept", "report"}
+    training = (
+        "train-encoder",
+        "embeddings",
+        "train-c",
+        "train-c_nohint",
+        "train-l",
+        "train-r",
+        "train-sptm_retrieval",
+        "train-sptm_locomotion",
+    )
+    assert set(lock["stages"]) == {
+        "params",
+        "envs",
+        "render",
+        "explore",
+        "truth",
+        "calibrate",
+        *training,
+        *(f"evaluate@{name}" for name in tables if name != "table1_swept"),
+        "sweep",
+        "evaluate_swept@table1_swept",
+        "report",
+    }
     assert lock["stages"]["envs"]["params"]["data/params.yaml"]["profile"] == "micro"
     envs = json.loads((work / "metrics" / "envs.json").read_text())
     assert envs["houses"] == 4 and envs["meshes"] == ["apartment"] and envs["regions_at_agent_radius"] == 1
@@ -72,15 +97,28 @@ def test_dvc_repro_runs_every_stage_on_micro(tmp_path):
 
     client = MlflowClient(tracking_uri=env["MLFLOW_TRACKING_URI"])
     runs = client.search_runs([client.get_experiment_by_name("ptm").experiment_id])
-    assert {run.data.tags["stage"] for run in runs} == ({f"evaluate@{name}" for name in tables} |
-                                                         {"envs", "render", "explore", "truth", "calibrate", "report",
-                                                          "sweep@pipeline"} |
-                                                         {f"train@{name}" for name in ("encoder", "c", "c_imitation",
-                                                          "c_nohint", "c_nohint_imitation", "l_pretrain", "l", "r",
-                                                          "sptm_retrieval",
-                                                          "sptm_locomotion")})
-    curves = client.get_metric_history(next(run.info.run_id for run in runs
-                                            if run.data.tags["stage"] == "train@r"), "train_loss_step")
+    assert {run.data.tags["stage"] for run in runs} == (
+        {f"evaluate@{name}" for name in tables}
+        | {"envs", "render", "explore", "truth", "calibrate", "report", "sweep@pipeline"}
+        | {
+            f"train@{name}"
+            for name in (
+                "encoder",
+                "c",
+                "c_imitation",
+                "c_nohint",
+                "c_nohint_imitation",
+                "l_pretrain",
+                "l",
+                "r",
+                "sptm_retrieval",
+                "sptm_locomotion",
+            )
+        }
+    )
+    curves = client.get_metric_history(
+        next(run.info.run_id for run in runs if run.data.tags["stage"] == "train@r"), "train_loss_step"
+    )
     assert len(curves) >= 2  # training curves reach MLflow step by step
     assert all(run.data.tags["profile"] == "micro" and run.data.tags["git_commit"] for run in runs)
     markdown = (work / "reports" / "report.md").read_text()
@@ -110,11 +148,14 @@ def test_dvc_repro_runs_every_stage_on_micro(tmp_path):
     spec.write_text(spec.read_text().replace("tolerance_m: 0.25", "tolerance_m: 0.2"))
     assert _stale_after(work, bin_dir, env, params, ("tiny", "explore", "trajectories_per_house", 3)) == set()
     assert _stale_after(work, bin_dir, env, params, ("micro", "explore", "trajectories_per_house", 3)) == {
-        "explore", "calibrate"}  # the two stages that read the whole explore section
+        "explore",
+        "calibrate",
+    }  # the two stages that read the whole explore section
     stages = yaml.safe_load((work / "dvc.yaml").read_text())["stages"]
     evaluations = {f"{group}@{name}" for group in ("evaluate", "evaluate_swept") for name in stages[group]["foreach"]}
     assert _stale_after(work, bin_dir, env, params, ("micro", "nav", "episodes_per_house", 5)) == evaluations | {
-        "sweep"}
+        "sweep"
+    }
 
 
 def _stale_after(work: Path, bin_dir: Path, env: dict, params: dict, change: tuple[str, str, str, object]) -> set[str]:
@@ -129,8 +170,11 @@ def _stale_after(work: Path, bin_dir: Path, env: dict, params: dict, change: tup
     status = _run([str(bin_dir / "dvc"), "status"], work, env)
     (work / "params.yaml").write_text(original)
     _run([str(bin_dir / "dvc"), "repro", "--single-item", "params"], work, env)
-    return {line.strip().rstrip(":") for line in status.splitlines() if line and not line.startswith("\t")
-            and "up to date" not in line}
+    return {
+        line.strip().rstrip(":")
+        for line in status.splitlines()
+        if line and not line.startswith("\t") and "up to date" not in line
+    }
 
 
 def test_the_pipeline_runs_every_shipped_experiment_with_its_own_evaluator():
@@ -139,8 +183,10 @@ def test_the_pipeline_runs_every_shipped_experiment_with_its_own_evaluator():
     assert sorted(foreach) == experiment_names(REPO / "experiments")
     for name in stages["evaluate_swept"]["foreach"]:
         spec = load_experiment(REPO / "experiments" / f"{name}.yaml")
-        assert spec.thresholds_from.endswith("sweeps/pipeline/best.yaml") and "sweeps/pipeline/best.yaml" in \
-            stages["evaluate_swept"]["do"]["deps"]
+        assert (
+            spec.thresholds_from.endswith("sweeps/pipeline/best.yaml")
+            and "sweeps/pipeline/best.yaml" in stages["evaluate_swept"]["do"]["deps"]
+        )
     for name, item in foreach.items():
         assert load_experiment(REPO / "experiments" / f"{name}.yaml").evaluator == item["evaluator"], name
     assert {f"metrics/{name}.json" for name in foreach} <= set(stages["report"]["deps"])

@@ -82,10 +82,31 @@ def test_killed_render_resumes_where_it_stopped(micro_world, tmp_path):
     house = micro_world["houses"][0]
     data = tmp_path / "data"
     shutil.copytree(micro_world["envs"], data / "envs")
-    command = [sys.executable, "-m", "ptm.cli", "render", "--params", str(REPO / "params.yaml"), "--profile", "micro",
-               "--data", str(data), "--houses", house, "--workers", "1", "--set", "render.chunk_size=4"]
-    process = subprocess.Popen(command, cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                               env={**os.environ, "PTM_NO_PROGRESS": "1"})
+    command = [
+        sys.executable,
+        "-m",
+        "ptm.cli",
+        "render",
+        "--params",
+        str(REPO / "params.yaml"),
+        "--profile",
+        "micro",
+        "--data",
+        str(data),
+        "--houses",
+        house,
+        "--workers",
+        "1",
+        "--set",
+        "render.chunk_size=4",
+    ]
+    process = subprocess.Popen(
+        command,
+        cwd=tmp_path,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        env={**os.environ, "PTM_NO_PROGRESS": "1"},
+    )
     store_dir = data / "obs" / house
     deadline = time.time() + 120
     while time.time() < deadline and len(list(store_dir.glob("chunk-*.npz"))) < 3:
@@ -97,8 +118,9 @@ def test_killed_render_resumes_where_it_stopped(micro_world, tmp_path):
     done_before = {name: (store_dir / name).stat().st_mtime_ns for name in progress["chunks"]}
     assert len(done_before) >= 2
     total = -(-progress["nodes"] // 4)
-    result = subprocess.run(command, cwd=tmp_path, capture_output=True, text=True, check=True,
-                            env={**os.environ, "PTM_NO_PROGRESS": "1"})
+    result = subprocess.run(
+        command, cwd=tmp_path, capture_output=True, text=True, check=True, env={**os.environ, "PTM_NO_PROGRESS": "1"}
+    )
     assert f'"chunks_rendered": {total - len(done_before)}' in result.stdout
     for name, stamp in done_before.items():
         assert (store_dir / name).stat().st_mtime_ns == stamp

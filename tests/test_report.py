@@ -21,19 +21,36 @@ from tests.conftest import REPO
 
 def _units(method, share, episodes=40, houses=("a", "b"), settings=(500.0,)):
     rng = np.random.default_rng(len(method))
-    return units_frame([{"method": method, "setting": setting, "house": house, "unit": f"{index}",
-                         "value": 100.0 * float(rng.random() < share)}
-                        for setting in settings for house in houses for index in range(episodes)])
+    return units_frame(
+        [
+            {
+                "method": method,
+                "setting": setting,
+                "house": house,
+                "unit": f"{index}",
+                "value": 100.0 * float(rng.random() < share),
+            }
+            for setting in settings
+            for house in houses
+            for index in range(episodes)
+        ]
+    )
 
 
 def _claim(kind="better", **fields):
-    return Claim(**{"id": "x", "text": "x", "experiment": "table1", "kind": kind, "first": "ptm", "second": "sptm",
-                    **fields})
+    return Claim(
+        **{"id": "x", "text": "x", "experiment": "table1", "kind": kind, "first": "ptm", "second": "sptm", **fields}
+    )
 
 
 def test_bootstrap_resamples_within_houses():
-    units = units_frame([{"method": "m", "setting": 1.0, "house": house, "unit": str(index), "value": value}
-                         for house, value in (("a", 100.0), ("b", 0.0)) for index in range(10)])
+    units = units_frame(
+        [
+            {"method": "m", "setting": 1.0, "house": house, "unit": str(index), "value": value}
+            for house, value in (("a", 100.0), ("b", 0.0))
+            for index in range(10)
+        ]
+    )
     means = resample_means(units, np.random.default_rng(0))
     assert np.allclose(means, 50.0)  # each house keeps its 10 units: no resample can tilt towards one house
     blocks = units_frame([{"method": "m", "setting": 1.0, "house": "a", "unit": "0", "value": 30.0, "n": 1000}])
@@ -63,9 +80,19 @@ def test_claims_are_decided_from_the_intervals():
 def test_a_claim_needs_three_independent_houses_or_sequences_on_each_side():
     def units(method, share, sequences):  # 40 episodes per house, spread over `sequences` exploration sequences
         rng = np.random.default_rng(len(method))
-        return units_frame([{"method": method, "setting": 500.0, "house": house, "unit": f"{index % sequences}/{index}",
-                             "value": 100.0 * float(rng.random() < share)}
-                            for house in ("a", "b") for index in range(40)])
+        return units_frame(
+            [
+                {
+                    "method": method,
+                    "setting": 500.0,
+                    "house": house,
+                    "unit": f"{index % sequences}/{index}",
+                    "value": 100.0 * float(rng.random() < share),
+                }
+                for house in ("a", "b")
+                for index in range(40)
+            ]
+        )
 
     one_sequence = pd.concat([units("ptm", 0.9, 1), units("sptm", 0.2, 1)])  # 2 houses x 1 sequence: 2 units
     verdict = decide(_claim(), one_sequence, True)
@@ -81,17 +108,32 @@ def test_map_growth_claim_compares_growth_from_half_to_full_length():
     for house in ("a", "b"):
         for sequence in range(3):
             for length in (100.0, 200.0):
-                rows.append({"method": "ptm", "setting": length, "house": house, "unit": str(sequence),
-                             "value": 20.0 + sequence + (1.0 if length == 200 else 0.0)})
-                rows.append({"method": "sptm", "setting": length, "house": house, "unit": str(sequence),
-                             "value": length / 4 + sequence})
+                rows.append(
+                    {
+                        "method": "ptm",
+                        "setting": length,
+                        "house": house,
+                        "unit": str(sequence),
+                        "value": 20.0 + sequence + (1.0 if length == 200 else 0.0),
+                    }
+                )
+                rows.append(
+                    {
+                        "method": "sptm",
+                        "setting": length,
+                        "house": house,
+                        "unit": str(sequence),
+                        "value": length / 4 + sequence,
+                    }
+                )
     units = units_frame(rows)
     assert decide(_claim("slower_growth"), units, False).status == HOLDS
     swapped = units.assign(method=units["method"].map({"ptm": "sptm", "sptm": "ptm"}))
     assert decide(_claim("slower_growth"), swapped, False).status == FAILS
     assert decide(_claim("slower_growth", max_growth=1.5), units, False).status == HOLDS  # ptm grows about x1.05
-    slower = units.assign(value=np.where((units["method"] == "ptm") & (units["setting"] == 200.0),
-                                         units["value"] * 1.7, units["value"]))
+    slower = units.assign(
+        value=np.where((units["method"] == "ptm") & (units["setting"] == 200.0), units["value"] * 1.7, units["value"])
+    )
     assert decide(_claim("slower_growth"), slower, False).status == HOLDS  # x1.8 is still slower than SPTM's x2 ...
     verdict = decide(_claim("slower_growth", max_growth=1.5), slower, False)
     assert verdict.status == FAILS and "converging: below x1.5" in verdict.detail  # ... but does not converge
@@ -101,9 +143,10 @@ def test_map_growth_claim_compares_growth_from_half_to_full_length():
     for house in ("a", "b"):
         for sequence, spread in enumerate((-0.4, 0.0, 0.4)):
             for method, growth in (("ptm", 1.5 + spread), ("sptm", 1.6 - spread)):
-                noisy += [{"method": method, "setting": 100.0, "house": house, "unit": str(sequence), "value": 20.0},
-                          {"method": method, "setting": 200.0, "house": house, "unit": str(sequence),
-                           "value": 20.0 * growth}]
+                noisy += [
+                    {"method": method, "setting": 100.0, "house": house, "unit": str(sequence), "value": 20.0},
+                    {"method": method, "setting": 200.0, "house": house, "unit": str(sequence), "value": 20.0 * growth},
+                ]
     assert decide(_claim("slower_growth"), units_frame(noisy), False).status == FAILS
 
 
@@ -126,8 +169,17 @@ def report(micro_world, tmp_path_factory):
     """table5, table2 and figure5 on oracle components logged to a fresh sqlite MLflow store, then `ptm report`."""
     work = tmp_path_factory.mktemp("report")
     uri = f"sqlite:///{work / 'mlflow.db'}"
-    common = ["--params", str(REPO / "params.yaml"), "--profile", "micro", "--data", str(micro_world["root"]),
-              "--tracking-uri", uri, "--quiet"]
+    common = [
+        "--params",
+        str(REPO / "params.yaml"),
+        "--profile",
+        "micro",
+        "--data",
+        str(micro_world["root"]),
+        "--tracking-uri",
+        uri,
+        "--quiet",
+    ]
     cwd = os.getcwd()
     os.chdir(work)
     try:
@@ -144,8 +196,12 @@ def test_report_is_rebuilt_from_mlflow_alone(report):
 
     client = MlflowClient(tracking_uri=report["uri"])
     runs = client.search_runs([client.get_experiment_by_name("ptm").experiment_id])
-    assert {run.data.tags["stage"] for run in runs} == {"evaluate@table5", "evaluate@table2", "evaluate@figure5",
-                                                        "report"}
+    assert {run.data.tags["stage"] for run in runs} == {
+        "evaluate@table5",
+        "evaluate@table2",
+        "evaluate@figure5",
+        "report",
+    }
     markdown = (report["dir"] / "report.md").read_text()
     report_run = next(run for run in runs if run.data.tags["stage"] == "report")
     assert {entry.path for entry in client.list_artifacts(report_run.info.run_id)} >= {"report.md", "report.html"}
@@ -160,8 +216,11 @@ def test_report_is_rebuilt_from_mlflow_alone(report):
     curve = client.get_metric_history(figure5.info.run_id, "figure5.sptm.vertices_mean")
     assert len(curve) >= 10 and sorted(point.step for point in curve)[-1] == 300  # one metric, step = length
     # micro has one test house and one exploration sequence: too few independent units for any claim
-    assert re.search(r"the pose hint delta p helps C at 3 and 5 m \| table5 \| not measured \| c rests on 1 "
-                     r"independent units", markdown)
+    assert re.search(
+        r"the pose hint delta p helps C at 3 and 5 m \| table5 \| not measured \| c rests on 1 "
+        r"independent units",
+        markdown,
+    )
     assert "fewer than 3 independent units" in markdown  # the rule is stated in words
     assert "PTM navigates more successfully than SPTM at every exploration length | table1 | not measured" in markdown
     assert "## Where we differ" in markdown and "| nav.step_budget | 300 |" in markdown
@@ -176,8 +235,9 @@ def _chromium():
 
 
 @pytest.mark.browser
-@pytest.mark.skipif(_chromium() is None and not os.environ.get("CI"),
-                    reason="needs Debian's chromium (.ci/run installs it)")
+@pytest.mark.skipif(
+    _chromium() is None and not os.environ.get("CI"), reason="needs Debian's chromium (.ci/run installs it)"
+)
 def test_report_renders_in_headless_chromium(report, tmp_path):
     browser = _chromium()
     assert browser, "chromium is missing: .ci/run installs it with apt-get"
@@ -186,8 +246,9 @@ def test_report_renders_in_headless_chromium(report, tmp_path):
     dom = subprocess.run([*flags, "--dump-dom", page.as_uri()], capture_output=True, text=True, timeout=120).stdout
     assert dom.count("<table") >= 4 and dom.count("<img") >= 2 and "Table 5: local controller" in dom
     shot = tmp_path / "report.png"
-    subprocess.run([*flags, f"--screenshot={shot}", "--window-size=1200,2400", page.as_uri()], capture_output=True,
-                   timeout=120)
+    subprocess.run(
+        [*flags, f"--screenshot={shot}", "--window-size=1200,2400", page.as_uri()], capture_output=True, timeout=120
+    )
     import cv2
 
     image = cv2.imread(str(shot))
@@ -210,10 +271,21 @@ def test_a_single_length_is_drawn_as_bars_and_several_as_lines(tmp_path):
         run_id = client.create_run(experiment).info.run_id
         for number, method in enumerate(methods):
             for length in lengths:
-                client.log_metric(run_id, f"{name}.{method['id']}.success_pct", 10.0 * number + length / 1000,
-                                  step=length)
-        runs.append(EvaluationRun(name, "learned C, L, R", run_id, {}, {}, {"name": name, "methods": methods},
-                                  pd.DataFrame(), pd.DataFrame()))
+                client.log_metric(
+                    run_id, f"{name}.{method['id']}.success_pct", 10.0 * number + length / 1000, step=length
+                )
+        runs.append(
+            EvaluationRun(
+                name,
+                "learned C, L, R",
+                run_id,
+                {},
+                {},
+                {"name": name, "methods": methods},
+                pd.DataFrame(),
+                pd.DataFrame(),
+            )
+        )
     record = Record(uri, runs, [])
     bars = curve_figure(record, runs[:1], "success_pct", "success (%)", "ablation").axes[0]
     assert [patch.get_width() for patch in bars.patches] == [2.0, 12.0] and not bars.lines

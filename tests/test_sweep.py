@@ -32,28 +32,41 @@ def _spec(tmp_path, trials, **changes):
 
 
 @pytest.mark.slow  # worker processes, a server or a sweep: not in the fast loop
-def test_two_workers_share_one_sqlite_study_and_best_thresholds_round_trip(micro, micro_world, tmp_path, capfd,
-                                                                          monkeypatch):
+def test_two_workers_share_one_sqlite_study_and_best_thresholds_round_trip(
+    micro, micro_world, tmp_path, capfd, monkeypatch
+):
     monkeypatch.delenv("PTM_NO_PROGRESS")
     sweep = _spec(tmp_path, 4)
     storage = f"sqlite:///{tmp_path / 'study.db'}"
-    study = run_sweep(sweep, TABLE1, micro, micro_world["root"], PAPER, storage, workers=2, out_dir=tmp_path,
-                      progress=True)
+    study = run_sweep(
+        sweep, TABLE1, micro, micro_world["root"], PAPER, storage, workers=2, out_dir=tmp_path, progress=True
+    )
     shown = capfd.readouterr().err
     assert f"sweep {sweep.name}: 100%" in shown and "4/4 [" in shown  # the bar followed the workers' trials
     numbers = [trial.number for trial in study.trials]
     assert sorted(numbers) == list(range(4)) and counted(study) == 4  # every trial once, none lost or doubled
     states = optuna.trial.TrialState
-    assert {trial.state for trial in study.trials} <= {states.COMPLETE, states.PRUNED}  # the median pruner may stop some
+    assert {trial.state for trial in study.trials} <= {
+        states.COMPLETE,
+        states.PRUNED,
+    }  # the median pruner may stop some
     assert all(set(trial.params) == {"shortcut", "sparsify", "reach"} for trial in study.trials)
     assert len({tuple(sorted(trial.params.items())) for trial in study.trials}) == 4  # the workers drew apart
     best = yaml.safe_load((tmp_path / sweep.name / "best.yaml").read_text())
     assert best["values"]["success_pct"] == max(trial.value for trial in study.trials if trial.state == states.COMPLETE)
     (tmp_path / "experiments").mkdir()
     tuned = tmp_path / "experiments" / "tuned.yaml"
-    tuned.write_text(yaml.safe_dump({**yaml.safe_load((REPO / "experiments" / "table1.yaml").read_text()),
-                                     "scenes": "val", "lengths": [200], "thresholds_from": f"{sweep.name}/best.yaml",
-                                     "methods": [{"id": "ptm", "label": "Ours, swept", "builder": "ptm", "swept": True}]}))
+    tuned.write_text(
+        yaml.safe_dump(
+            {
+                **yaml.safe_load((REPO / "experiments" / "table1.yaml").read_text()),
+                "scenes": "val",
+                "lengths": [200],
+                "thresholds_from": f"{sweep.name}/best.yaml",
+                "methods": [{"id": "ptm", "label": "Ours, swept", "builder": "ptm", "swept": True}],
+            }
+        )
+    )
     evaluation = Evaluation(micro, micro_world["root"], "val")
     try:  # an experiment taking the best thresholds gives the best trial's number back
         table = run_experiment(load_experiment(tuned), evaluation, PAPER).table
@@ -72,8 +85,9 @@ def test_the_pipeline_study_runs_the_same_trials_in_two_workers_as_in_one(micro,
     sweep = load_sweep(REPO / "sweeps" / "pipeline.yaml")
     outcomes = []
     for workers in (1, 2):
-        study = run_sweep(sweep, TABLE1, micro, micro_world["root"], PAPER, f"sqlite:///{tmp_path / f'{workers}.db'}",
-                          workers=workers)
+        study = run_sweep(
+            sweep, TABLE1, micro, micro_world["root"], PAPER, f"sqlite:///{tmp_path / f'{workers}.db'}", workers=workers
+        )
         outcomes.append({trial.number: (trial.params, trial.values) for trial in study.trials})
     assert sorted(outcomes[0]) == list(range(sweep.trials))
     assert len({tuple(sorted(params.items())) for params, _ in outcomes[0].values()}) == sweep.trials  # drawn apart
@@ -91,22 +105,35 @@ def test_a_failing_trial_is_recorded_and_the_sweep_goes_on(micro, micro_world, t
         return real(spec, evaluation, paper)
 
     monkeypatch.setattr(sweep_run, "run_experiment", flaky)
-    study = run_sweep(_spec(tmp_path, 3, pruner={"name": "none"}), TABLE1, micro, micro_world["root"], PAPER,
-                      f"sqlite:///{tmp_path / 'fail.db'}", workers=1)
+    study = run_sweep(
+        _spec(tmp_path, 3, pruner={"name": "none"}),
+        TABLE1,
+        micro,
+        micro_world["root"],
+        PAPER,
+        f"sqlite:///{tmp_path / 'fail.db'}",
+        workers=1,
+    )
     states = [trial.state for trial in sorted(study.trials, key=lambda trial: trial.number)]
     assert states.count(optuna.trial.TrialState.FAIL) == 1 and states.count(optuna.trial.TrialState.COMPLETE) == 2
     failed = next(trial for trial in study.trials if trial.state == optuna.trial.TrialState.FAIL)
     assert failed.user_attrs["error"] == "RuntimeError: the map builder fell over"
 
 
-@pytest.mark.parametrize("change, expected", [
-    ({"search": {"theta_x": {"low": 0.5, "high": 0.9}}}, "search.theta_x: unknown field"),
-    ({"search": {"shortcut": {"low": 0.9, "high": 0.5}}}, "search.shortcut: Value error, empty or inverted range"),
-    ({"search": {"shortcut": {"low": 0.5, "high": 0.5}}}, "search.shortcut: Value error, empty or inverted range"),
-    ({"sampler": {"name": "grid"}}, "sampler.name: Input should be 'tpe', 'random' or 'nsga2'"),
-    ({"objectives": [{"metric": "path_length_m", "direction": "maximize"}]}, "objectives[0].metric: Input should be"),
-    ({"scenes": "test"}, "scenes: trials never run on the test houses"),
-])
+@pytest.mark.parametrize(
+    "change, expected",
+    [
+        ({"search": {"theta_x": {"low": 0.5, "high": 0.9}}}, "search.theta_x: unknown field"),
+        ({"search": {"shortcut": {"low": 0.9, "high": 0.5}}}, "search.shortcut: Value error, empty or inverted range"),
+        ({"search": {"shortcut": {"low": 0.5, "high": 0.5}}}, "search.shortcut: Value error, empty or inverted range"),
+        ({"sampler": {"name": "grid"}}, "sampler.name: Input should be 'tpe', 'random' or 'nsga2'"),
+        (
+            {"objectives": [{"metric": "path_length_m", "direction": "maximize"}]},
+            "objectives[0].metric: Input should be",
+        ),
+        ({"scenes": "test"}, "scenes: trials never run on the test houses"),
+    ],
+)
 def test_a_bad_study_spec_is_a_one_line_error_naming_file_and_key(tmp_path, capsys, change, expected):
     raw = yaml.safe_load((REPO / "sweeps" / "ptm_success.yaml").read_text())
     raw.update(change)
@@ -133,8 +160,26 @@ def test_a_sweep_logs_a_parent_run_with_one_nested_run_per_trial(micro_world, tm
     path = tmp_path / "pareto.yaml"
     path.write_text(yaml.safe_dump({**raw, "trials": 3, "lengths": [200]}))
     uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
-    assert main(["sweep", str(path), "--params", str(REPO / "params.yaml"), "--profile", "micro", "--data",
-                 str(micro_world["root"]), "--set", "components=oracle", "--tracking-uri", uri, "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "sweep",
+                str(path),
+                "--params",
+                str(REPO / "params.yaml"),
+                "--profile",
+                "micro",
+                "--data",
+                str(micro_world["root"]),
+                "--set",
+                "components=oracle",
+                "--tracking-uri",
+                uri,
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     client = MlflowClient(tracking_uri=uri)
     runs = client.search_runs([client.get_experiment_by_name("ptm").experiment_id])
     parent = next(run for run in runs if "mlflow.parentRunId" not in run.data.tags)
@@ -142,7 +187,10 @@ def test_a_sweep_logs_a_parent_run_with_one_nested_run_per_trial(micro_world, tm
     assert len(runs) == 4 and len(children) == 3 and parent.data.tags["stage"] == "sweep@pareto"
     assert all({"theta_shortcut", "theta_sparsify"} <= set(run.data.params) for run in children)
     assert {"best.json", "sweeps/pareto-trials.csv", "figures/pareto_front.png"} <= {
-        entry.path for folder in ("", "sweeps", "figures") for entry in client.list_artifacts(parent.info.run_id, folder)}
+        entry.path
+        for folder in ("", "sweeps", "figures")
+        for entry in client.list_artifacts(parent.info.run_id, folder)
+    }
     assert (tmp_path / "pareto" / "best.yaml").is_file() and (tmp_path / "pareto.db").is_file()
 
 
@@ -151,12 +199,40 @@ def test_a_study_can_rank_trials_by_soft_spl(micro_world, tmp_path, monkeypatch)
     monkeypatch.chdir(tmp_path)
     raw = yaml.safe_load((REPO / "sweeps" / "ptm_success.yaml").read_text())
     path = tmp_path / "soft.yaml"
-    path.write_text(yaml.safe_dump({**raw, "trials": 2, "lengths": [200], "pruner": {"name": "none"},
-                                    "objectives": [{"metric": "soft_spl", "direction": "maximize"},
-                                                   {"metric": "success_pct", "direction": "maximize"}],
-                                    "sampler": {"name": "nsga2", "seed": 0}}))
-    assert main(["sweep", str(path), "--params", str(REPO / "params.yaml"), "--profile", "micro", "--data",
-                 str(micro_world["root"]), "--set", "components=oracle", "--no-mlflow", "--quiet"]) == 0
+    path.write_text(
+        yaml.safe_dump(
+            {
+                **raw,
+                "trials": 2,
+                "lengths": [200],
+                "pruner": {"name": "none"},
+                "objectives": [
+                    {"metric": "soft_spl", "direction": "maximize"},
+                    {"metric": "success_pct", "direction": "maximize"},
+                ],
+                "sampler": {"name": "nsga2", "seed": 0},
+            }
+        )
+    )
+    assert (
+        main(
+            [
+                "sweep",
+                str(path),
+                "--params",
+                str(REPO / "params.yaml"),
+                "--profile",
+                "micro",
+                "--data",
+                str(micro_world["root"]),
+                "--set",
+                "components=oracle",
+                "--no-mlflow",
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     trials = optuna.load_study(study_name=None, storage=f"sqlite:///{tmp_path / 'soft.db'}").trials
     values = [trial.values for trial in trials if trial.state == optuna.trial.TrialState.COMPLETE]
     assert len(values) == 2
@@ -176,14 +252,40 @@ def test_a_worker_killed_mid_trial_is_failed_retried_and_the_study_completes(mic
 
     raw = yaml.safe_load((REPO / "sweeps" / "ptm_success.yaml").read_text())
     path = tmp_path / "killed.yaml"
-    path.write_text(yaml.safe_dump({**raw, "trials": 3, "lengths": [200], "pruner": {"name": "none"},  # every trial
-                                    "heartbeat": {"interval_s": 1, "grace_s": 2}}))  # runs to its end
+    path.write_text(
+        yaml.safe_dump(
+            {
+                **raw,
+                "trials": 3,
+                "lengths": [200],
+                "pruner": {"name": "none"},  # every trial
+                "heartbeat": {"interval_s": 1, "grace_s": 2},
+            }
+        )
+    )  # runs to its end
     sweep = load_sweep(path)
     storage = f"sqlite:///{tmp_path / 'killed.db'}" if kind == "sqlite" else f"journal:{tmp_path / 'killed.log'}"
-    worker = subprocess.Popen([str(Path(sys.executable).parent / "ptm"), "sweep", str(path), "--params",
-                               str(REPO / "params.yaml"), "--profile", "micro", "--data", str(micro_world["root"]),
-                               "--set", "components=oracle", "--no-mlflow", "--quiet", "--storage", storage],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    worker = subprocess.Popen(
+        [
+            str(Path(sys.executable).parent / "ptm"),
+            "sweep",
+            str(path),
+            "--params",
+            str(REPO / "params.yaml"),
+            "--profile",
+            "micro",
+            "--data",
+            str(micro_world["root"]),
+            "--set",
+            "components=oracle",
+            "--no-mlflow",
+            "--quiet",
+            "--storage",
+            storage,
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     running = False
     for _ in range(600):  # bounded: at most a minute
         time.sleep(0.1)
@@ -202,21 +304,44 @@ def test_a_worker_killed_mid_trial_is_failed_retried_and_the_study_completes(mic
     states = [trial.state for trial in study.trials]
     assert counted(study) == 3 and states.count(optuna.trial.TrialState.COMPLETE) == 3
     assert states.count(optuna.trial.TrialState.FAIL) == 1  # the killed trial
-    assert any(optuna.storages.RetryHeartbeatStaleTrialCallback.retried_trial_number(trial) is not None for trial in study.trials)
+    assert any(
+        optuna.storages.RetryHeartbeatStaleTrialCallback.retried_trial_number(trial) is not None
+        for trial in study.trials
+    )
 
 
 @pytest.mark.slow  # worker processes, a server or a sweep: not in the fast loop
 def test_bench_sweep_reports_trial_seconds_and_the_two_worker_speedup(micro_world, capsys):
     import json
 
-    assert main(["bench", "sweep", "--params", str(REPO / "params.yaml"), "--profile", "micro", "--json", "--data",
-                 str(micro_world["root"]), "--set", "components=oracle", "--sweep",
-                 str(REPO / "sweeps" / "ptm_success.yaml"), "--trials", "2"]) == 0
+    assert (
+        main(
+            [
+                "bench",
+                "sweep",
+                "--params",
+                str(REPO / "params.yaml"),
+                "--profile",
+                "micro",
+                "--json",
+                "--data",
+                str(micro_world["root"]),
+                "--set",
+                "components=oracle",
+                "--sweep",
+                str(REPO / "sweeps" / "ptm_success.yaml"),
+                "--trials",
+                "2",
+            ]
+        )
+        == 0
+    )
     result = json.loads(capsys.readouterr().out)
     assert result["trials"] == 2 and result["trial_seconds"] > 0 and result["speedup_2_workers"] > 0
     assert 0 < result["trial_seconds_median"] <= result["trial_seconds_max"] <= result["seconds_1_worker"]
-    assert result["speedup_2_workers"] == pytest.approx(result["seconds_1_worker"] / result["seconds_2_workers"],
-                                                        rel=0.02, abs=0.006)  # each figure is rounded to 0.01
+    assert result["speedup_2_workers"] == pytest.approx(
+        result["seconds_1_worker"] / result["seconds_2_workers"], rel=0.02, abs=0.006
+    )  # each figure is rounded to 0.01
 
 
 def test_a_worker_stops_once_the_study_has_its_total_whoever_ran_the_trials():
@@ -242,6 +367,7 @@ def test_a_worker_that_finishes_early_takes_the_next_trial_and_the_total_is_neve
             elif ran["fast"] == 5:
                 fast_done.set()
             return trial.suggest_float("x", 0, 1)
+
         return run
 
     slow = threading.Thread(target=take_trials, args=(study, objective("slow"), 6, lock))
@@ -266,8 +392,9 @@ def test_a_trial_taken_by_a_worker_killed_before_its_first_heartbeat_is_failed_a
     """Optuna calls a RUNNING trial stale only after a heartbeat; one taken by a worker killed before its first
     (a CI run killed one there) is failed and retried once it is older than the grace, and a live one is kept."""
     x = {"x": optuna.distributions.FloatDistribution(0.0, 1.0)}
-    storage = open_storage(f"sqlite:///{tmp_path / 'taken.db'}", _spec(tmp_path, 3, heartbeat={"interval_s": 1,
-                                                                                               "grace_s": 2}))
+    storage = open_storage(
+        f"sqlite:///{tmp_path / 'taken.db'}", _spec(tmp_path, 3, heartbeat={"interval_s": 1, "grace_s": 2})
+    )
     study = optuna.create_study(storage=storage, study_name="taken")
     taken = study.ask(x)  # its worker died before reaching the objective
     live = study.ask(x)
@@ -278,10 +405,13 @@ def test_a_trial_taken_by_a_worker_killed_before_its_first_heartbeat_is_failed_a
     assert study.trials[taken.number].state == optuna.trial.TrialState.RUNNING  # Optuna alone leaves it
     assert reclaim_dead_workers(study, grace_s=2) == [taken.number]
     states = {trial.number: trial.state for trial in study.trials}
-    assert states[taken.number] == optuna.trial.TrialState.FAIL and states[live.number] == optuna.trial.TrialState.RUNNING
+    assert (
+        states[taken.number] == optuna.trial.TrialState.FAIL and states[live.number] == optuna.trial.TrialState.RUNNING
+    )
     retried = [trial for trial in study.trials if trial.state == optuna.trial.TrialState.WAITING]
     assert [optuna.storages.RetryHeartbeatStaleTrialCallback.retried_trial_number(trial) for trial in retried] == [
-        taken.number]
+        taken.number
+    ]
 
 
 def test_a_storage_busy_while_another_machine_creates_the_tables_is_retried(tmp_path):
@@ -311,16 +441,25 @@ def test_workers_sharing_a_study_never_draw_the_same_thresholds(tmp_path, sample
     """Two workers, each with the spec's seeded sampler, asking in turn (optuna#4714: seeded alike, they drew alike)."""
     sweep = _spec(tmp_path, 6, sampler={"name": sampler, "seed": 0})
     storage = f"sqlite:///{tmp_path / 'shared.db'}"
-    workers = [optuna.create_study(study_name="shared", storage=storage, sampler=make_sampler(sweep),
-                                   directions=sweep.directions, load_if_exists=True) for _ in range(2)]
+    workers = [
+        optuna.create_study(
+            study_name="shared",
+            storage=storage,
+            sampler=make_sampler(sweep),
+            directions=sweep.directions,
+            load_if_exists=True,
+        )
+        for _ in range(2)
+    ]
     drawn = []
     for number in range(6):
         trial = workers[number % 2].ask()
         drawn.append(tuple(trial.suggest_float(name, 0.5, 0.99) for name in ("shortcut", "sparsify", "reach")))
         workers[number % 2].tell(trial, sum(drawn[-1]))
     assert len(set(drawn)) == 6
-    alone = optuna.create_study(study_name="alone", storage=storage, sampler=make_sampler(sweep),
-                                directions=sweep.directions)
+    alone = optuna.create_study(
+        study_name="alone", storage=storage, sampler=make_sampler(sweep), directions=sweep.directions
+    )
     trial = alone.ask()
     assert tuple(trial.suggest_float(name, 0.5, 0.99) for name in ("shortcut", "sparsify", "reach")) == drawn[0]
 

@@ -7,19 +7,39 @@ from ptm.experiments.navigation import relative_path_table, success_table
 
 
 def _episode(method, episode, success, path, *, length=100, house="h0", sequence=0, spl=0.0):
-    return {"method": method, "length": length, "house": house, "sequence": sequence, "episode": episode,
-            "success": success, "spl": spl, "soft_spl": spl, "path_length_m": path, "steps": 10, "replans": 0,
-            "vertices": 5, "coverage_pct": 50.0, "theta_shortcut": 0.9, "theta_sparsify": 0.9}
+    return {
+        "method": method,
+        "length": length,
+        "house": house,
+        "sequence": sequence,
+        "episode": episode,
+        "success": success,
+        "spl": spl,
+        "soft_spl": spl,
+        "path_length_m": path,
+        "steps": 10,
+        "replans": 0,
+        "vertices": 5,
+        "coverage_pct": 50.0,
+        "theta_shortcut": 0.9,
+        "theta_sparsify": 0.9,
+    }
 
 
 def test_success_is_the_share_of_episodes_per_method_and_length():
-    rows = pd.DataFrame([_episode("a", 0, True, 4.0, spl=0.8), _episode("a", 1, False, 9.0),
-                         _episode("a", 2, True, 5.0, spl=0.5), _episode("a", 3, False, 7.0),
-                         _episode("b", 0, True, 3.0, spl=1.0),
-                         _episode("a", 0, True, 4.0, length=200, spl=0.4)])
+    rows = pd.DataFrame(
+        [
+            _episode("a", 0, True, 4.0, spl=0.8),
+            _episode("a", 1, False, 9.0),
+            _episode("a", 2, True, 5.0, spl=0.5),
+            _episode("a", 3, False, 7.0),
+            _episode("b", 0, True, 3.0, spl=1.0),
+            _episode("a", 0, True, 4.0, length=200, spl=0.4),
+        ]
+    )
     table, units = success_table(rows)
     at = table.set_index(["method", "length"])
-    assert at.loc[("a", 100), "success_pct"] == 50.0          # 2 of 4 episodes
+    assert at.loc[("a", 100), "success_pct"] == 50.0  # 2 of 4 episodes
     assert at.loc[("a", 100), "spl"] == pytest.approx(0.325)  # (0.8 + 0 + 0.5 + 0) / 4: failures count as 0
     assert at.loc[("a", 100), "path_length_m"] == pytest.approx(6.25)
     assert at.loc[("a", 100), "episodes"] == 4
@@ -28,12 +48,18 @@ def test_success_is_the_share_of_episodes_per_method_and_length():
 
 
 def test_relative_path_is_a_mean_of_per_episode_ratios_over_episodes_every_method_completed():
-    rows = pd.DataFrame([
-        _episode("ref", 0, True, 2.0), _episode("ours", 0, True, 1.0),    # ratio 50 %
-        _episode("ref", 1, True, 10.0), _episode("ours", 1, True, 15.0),  # ratio 150 %
-        _episode("ref", 2, True, 4.0), _episode("ours", 2, False, 1.0),   # ours failed: left out
-        _episode("ref", 3, False, 1.0), _episode("ours", 3, True, 8.0),   # the reference failed: left out
-    ])
+    rows = pd.DataFrame(
+        [
+            _episode("ref", 0, True, 2.0),
+            _episode("ours", 0, True, 1.0),  # ratio 50 %
+            _episode("ref", 1, True, 10.0),
+            _episode("ours", 1, True, 15.0),  # ratio 150 %
+            _episode("ref", 2, True, 4.0),
+            _episode("ours", 2, False, 1.0),  # ours failed: left out
+            _episode("ref", 3, False, 1.0),
+            _episode("ours", 3, True, 8.0),  # the reference failed: left out
+        ]
+    )
     table, units = relative_path_table(rows, "ref")
     ours = table.set_index("method").loc["ours"]
     assert ours["relative_path_pct"] == pytest.approx(100.0)  # mean(50, 150); the ratio of means would be 16/12 = 133
@@ -68,15 +94,34 @@ def test_table4_counts_a_query_correct_within_the_radius_over_explored_space():
     from ptm.experiments.localization import accuracy_table
 
     def query(number, error, space="explored", method="ptm"):
-        return {"method": method, "length": 100, "house": "h0", "sequence": 0, "query": number, "space": space,
-                "error_m": error, "vertices": 7, "coverage_pct": 80.0}
+        return {
+            "method": method,
+            "length": 100,
+            "house": "h0",
+            "sequence": 0,
+            "query": number,
+            "space": space,
+            "error_m": error,
+            "vertices": 7,
+            "coverage_pct": 80.0,
+        }
 
-    frame = pd.DataFrame([query(0, 0.2), query(1, 1.5), query(2, 1.51), query(3, 4.0),
-                          query(0, 0.1, "house"), query(1, 9.0, "house"), query(2, 8.0, "house"), query(3, 7.0, "house")])
+    frame = pd.DataFrame(
+        [
+            query(0, 0.2),
+            query(1, 1.5),
+            query(2, 1.51),
+            query(3, 4.0),
+            query(0, 0.1, "house"),
+            query(1, 9.0, "house"),
+            query(2, 8.0, "house"),
+            query(3, 7.0, "house"),
+        ]
+    )
     table, units = accuracy_table(frame, 1.5)
     row = table.iloc[0]
-    assert row["accuracy_pct"] == 50.0          # 0.2 and 1.5 (inclusive) of the four explored-space queries
-    assert row["accuracy_house_pct"] == 25.0    # the whole-house queries are reported apart
+    assert row["accuracy_pct"] == 50.0  # 0.2 and 1.5 (inclusive) of the four explored-space queries
+    assert row["accuracy_house_pct"] == 25.0  # the whole-house queries are reported apart
     assert row["median_error_m"] == pytest.approx(1.505)
     assert row["queries"] == 4 and row["radius_m"] == 1.5
     assert sorted(units["value"].tolist()) == [0.0, 0.0, 100.0, 100.0]
@@ -99,13 +144,19 @@ def test_table5_counts_arrival_within_the_radius_inside_the_step_budget(micro_wo
 
     # noise-free motion: every forward step is exactly 0.25 m, so a target 0.99 m straight ahead is 0.49 m away
     # after 2 steps and 0.24 m after 3
-    params = load_params(REPO / "params.yaml", "micro", ["components=oracle", "motion.actuation_sigma_xy_m=0.0",
-                                                           "motion.actuation_sigma_theta_deg=0.0"])
+    params = load_params(
+        REPO / "params.yaml",
+        "micro",
+        ["components=oracle", "motion.actuation_sigma_xy_m=0.0", "motion.actuation_sigma_theta_deg=0.0"],
+    )
     context = HouseContext.open(params, micro_world["root"], micro_world["houses"][0], with_pixels=False)
     try:
         scene = context.scene
-        start = next(Pose(x, y, 0.0) for x, y in context.truth.lattice.positions
-                     if not any(scene.collides(x + 0.05 * k, y) for k in range(30)))
+        start = next(
+            Pose(x, y, 0.0)
+            for x, y in context.truth.lattice.positions
+            if not any(scene.collides(x + 0.05 * k, y) for k in range(30))
+        )
         target = Pose(start.x + 0.99, start.y, 0.0)
         assert rollout(context, _Forward(), start, target, None, 30, 0.5, seed=0) == (True, 2)
         assert rollout(context, _Forward(), start, target, None, 30, 0.48, seed=0) == (True, 3)

@@ -33,7 +33,9 @@ def _open_room(positions: np.ndarray) -> GroundTruth:
     free = np.ones((40, 40), bool)
     grid = OccupancyGrid((0.0, 0.0), 0.1, free, clearance_of(free, 0.1), free.copy())
     count = len(positions)
-    return GroundTruth(grid, Lattice(0.5, positions), np.zeros((count, count), np.float32), np.ones((count, count), bool))
+    return GroundTruth(
+        grid, Lattice(0.5, positions), np.zeros((count, count), np.float32), np.ones((count, count), bool)
+    )
 
 
 def test_a_target_east_of_an_agent_facing_north_lies_to_its_right_at_its_distance():
@@ -54,17 +56,37 @@ def test_the_locator_learns_where_the_target_is_from_embeddings_that_hold_it_and
 
     def views(xy: np.ndarray, theta: np.ndarray) -> torch.Tensor:  # each direction: position, its bearing's cos, sin
         angles = theta[:, None] - np.arange(directions) * 2 * math.pi / directions
-        return torch.tensor(np.stack([np.repeat(xy[:, :1], directions, 1), np.repeat(xy[:, 1:], directions, 1),
-                                      np.cos(angles), np.sin(angles)], axis=2), dtype=torch.float32)
+        return torch.tensor(
+            np.stack(
+                [
+                    np.repeat(xy[:, :1], directions, 1),
+                    np.repeat(xy[:, 1:], directions, 1),
+                    np.cos(angles),
+                    np.sin(angles),
+                ],
+                axis=2,
+            ),
+            dtype=torch.float32,
+        )
 
     offset = target_xy - agent_xy
-    where = torch.tensor(np.stack([np.cos(heading) * offset[:, 0] + np.sin(heading) * offset[:, 1],
-                                   -np.sin(heading) * offset[:, 0] + np.cos(heading) * offset[:, 1]], 1),
-                         dtype=torch.float32)
+    where = torch.tensor(
+        np.stack(
+            [
+                np.cos(heading) * offset[:, 0] + np.sin(heading) * offset[:, 1],
+                -np.sin(heading) * offset[:, 0] + np.cos(heading) * offset[:, 1],
+            ],
+            1,
+        ),
+        dtype=torch.float32,
+    )
     agents, targets = views(agent_xy, heading), views(target_xy, np.zeros(count))
     train, held = slice(0, 2500), slice(2500, None)
     constant = where[train].mean(0, keepdim=True)
-    for labels, learns in ((where, True), (where[torch.randperm(count, generator=torch.Generator().manual_seed(0))], False)):
+    for labels, learns in (
+        (where, True),
+        (where[torch.randperm(count, generator=torch.Generator().manual_seed(0))], False),
+    ):
         head = train_locator(agents[train], targets[train], labels[train], 128, 3e-3, seed=0, epochs=12)
         scores = locator_scores(head, constant, agents[held], targets[held], where[held])["1-1.5"]
         assert scores["pairs"] > 10

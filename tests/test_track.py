@@ -11,8 +11,10 @@ def _square_walk() -> pd.DataFrame:
     """Four readings of 'forward 1 m, then turn left a quarter', after a first row with no reading of its own."""
     readings = [(0.0, 0.0, 0.0)] + [(1.0, 0.0, math.pi / 2)] * 4
     poses = [(0.0, 0.0, 0.0), (1.0, 0.0, math.pi / 2), (1.0, 1.0, math.pi), (0.0, 1.0, -math.pi / 2), (0.0, 0.0, 0.0)]
-    return pd.DataFrame([(*pose, *reading) for pose, reading in zip(poses, readings)],
-                        columns=["x", "y", "theta", "odo_dx", "odo_dy", "odo_dtheta"])
+    return pd.DataFrame(
+        [(*pose, *reading) for pose, reading in zip(poses, readings)],
+        columns=["x", "y", "theta", "odo_dx", "odo_dy", "odo_dtheta"],
+    )
 
 
 def test_odometry_between_composes_the_readings_after_start_up_to_end():

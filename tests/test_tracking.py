@@ -25,9 +25,20 @@ def _free_port() -> int:
 @pytest.fixture()
 def mlflow_server(tmp_path):
     port = _free_port()
-    command = [str(Path(sys.executable).parent / "mlflow"), "server", "--host", "127.0.0.1", "--port", str(port),
-               "--backend-store-uri", f"sqlite:///{tmp_path / 'server.db'}",
-               "--artifacts-destination", str(tmp_path / "artifacts"), "--workers", "1"]
+    command = [
+        str(Path(sys.executable).parent / "mlflow"),
+        "server",
+        "--host",
+        "127.0.0.1",
+        "--port",
+        str(port),
+        "--backend-store-uri",
+        f"sqlite:///{tmp_path / 'server.db'}",
+        "--artifacts-destination",
+        str(tmp_path / "artifacts"),
+        "--workers",
+        "1",
+    ]
     server = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=tmp_path)
     url = f"http://127.0.0.1:{port}"
     try:
@@ -47,22 +58,44 @@ def mlflow_server(tmp_path):
 
 
 def _post(url: str, path: str, body: dict) -> dict:
-    request = urllib.request.Request(f"{url}{path}", data=json.dumps(body).encode(),
-                                     headers={"Content-Type": "application/json"})
+    request = urllib.request.Request(
+        f"{url}{path}", data=json.dumps(body).encode(), headers={"Content-Type": "application/json"}
+    )
     with urllib.request.urlopen(request, timeout=30) as answer:
         return json.loads(answer.read())
 
 
 @pytest.mark.slow  # worker processes, a server or a sweep: not in the fast loop
-def test_an_evaluation_logs_to_a_real_server_and_reads_back_over_rest(mlflow_server, micro_world, tmp_path,
-                                                                      monkeypatch):
+def test_an_evaluation_logs_to_a_real_server_and_reads_back_over_rest(
+    mlflow_server, micro_world, tmp_path, monkeypatch
+):
     monkeypatch.chdir(tmp_path)
-    assert main(["evaluate", "table5", "--params", str(REPO / "params.yaml"), "--profile", "micro", "--data",
-                 str(micro_world["root"]), "--set", "components=oracle", "--tracking-uri", mlflow_server,
-                 "--outputs", str(tmp_path), "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "evaluate",
+                "table5",
+                "--params",
+                str(REPO / "params.yaml"),
+                "--profile",
+                "micro",
+                "--data",
+                str(micro_world["root"]),
+                "--set",
+                "components=oracle",
+                "--tracking-uri",
+                mlflow_server,
+                "--outputs",
+                str(tmp_path),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     assert "MLFLOW_TRACKING_URI" not in os.environ or os.environ["MLFLOW_TRACKING_URI"] != mlflow_server
-    with urllib.request.urlopen(f"{mlflow_server}/api/2.0/mlflow/experiments/get-by-name?experiment_name=ptm",
-                                timeout=30) as answer:
+    with urllib.request.urlopen(
+        f"{mlflow_server}/api/2.0/mlflow/experiments/get-by-name?experiment_name=ptm", timeout=30
+    ) as answer:
         experiment = json.loads(answer.read())["experiment"]["experiment_id"]
     runs = _post(mlflow_server, "/api/2.0/mlflow/runs/search", {"experiment_ids": [experiment]})["runs"]
     assert len(runs) == 1
@@ -76,7 +109,8 @@ def test_an_evaluation_logs_to_a_real_server_and_reads_back_over_rest(mlflow_ser
     params = {param["key"]: param["value"] for param in runs[0]["data"]["params"]}
     assert params["nav.success_radius_m"] == "0.5"
     run_id = runs[0]["info"]["run_id"]
-    with urllib.request.urlopen(f"{mlflow_server}/api/2.0/mlflow/artifacts/list?run_id={run_id}&path=tables",
-                                timeout=30) as answer:
+    with urllib.request.urlopen(
+        f"{mlflow_server}/api/2.0/mlflow/artifacts/list?run_id={run_id}&path=tables", timeout=30
+    ) as answer:
         files = {entry["path"] for entry in json.loads(answer.read())["files"]}
     assert {"tables/table5.csv", "tables/table5.json"} <= files

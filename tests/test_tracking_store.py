@@ -22,8 +22,13 @@ with mlflow.start_run(run_name=sys.argv[1]):
 
 def _log_one_run(db, name: str, **popen) -> subprocess.Popen:
     """A process that logs one run named `name` to the sqlite store `db` (through the project's tracking URI)."""
-    return subprocess.Popen([sys.executable, "-c", LOG_ONE_RUN, name], cwd=db.parent, text=True,
-                            env={"PATH": "/usr/bin:/bin", "MLFLOW_TRACKING_URI": f"sqlite:///{db}"}, **popen)
+    return subprocess.Popen(
+        [sys.executable, "-c", LOG_ONE_RUN, name],
+        cwd=db.parent,
+        text=True,
+        env={"PATH": "/usr/bin:/bin", "MLFLOW_TRACKING_URI": f"sqlite:///{db}"},
+        **popen,
+    )
 
 
 def _run_names(db) -> list[str]:

@@ -19,8 +19,13 @@ def test_every_house_is_one_connected_region_by_a_fresh_ray_cast(micro, micro_wo
     for house in micro_world["houses"]:
         spec, stored = load_house(micro_world["envs"], house)
         with Scene(spec, micro_world["envs"], micro.world.agent_radius_m, micro.world.agent_height_m) as scene:
-            grid, regions = occupancy_from_scene(scene, tuple(spec["footprint"]), micro.world.grid_resolution_m,
-                                                 micro.world.agent_radius_m, spec["ray_top_m"])
+            grid, regions = occupancy_from_scene(
+                scene,
+                tuple(spec["footprint"]),
+                micro.world.grid_resolution_m,
+                micro.world.agent_radius_m,
+                spec["ray_top_m"],
+            )
         assert regions == 1
         assert np.array_equal(grid.free, stored.free)
         fits = stored.clearance >= micro.world.agent_radius_m
@@ -62,8 +67,9 @@ def test_generated_houses_keep_the_params_sizes(micro, micro_world):
             x, y = (across, along) if door["axis"] == "x" else (along, across)
             row, col = grid.cell_of(x, y)
             inside = (row >= 0) & (row < grid.shape[0]) & (col >= 0) & (col < grid.shape[1])
-            free = np.where(inside, grid.free[np.clip(row, 0, grid.shape[0] - 1), np.clip(col, 0, grid.shape[1] - 1)],
-                            False)
+            free = np.where(
+                inside, grid.free[np.clip(row, 0, grid.shape[0] - 1), np.clip(col, 0, grid.shape[1] - 1)], False
+            )
             assert list(free) == [True, False, False], (house, door)
 
 
@@ -90,8 +96,10 @@ def test_same_seed_gives_the_same_bytes(micro, micro_world, tmp_path):
 
 
 def test_train_validation_and_test_textures_and_layouts_are_disjoint(micro, micro_world):
-    banks = {split: bank_digests(texture_bank(micro.seed, split, micro.world.textures_per_split))
-             for split in ("train", "test", "val")}
+    banks = {
+        split: bank_digests(texture_bank(micro.seed, split, micro.world.textures_per_split))
+        for split in ("train", "test", "val")
+    }
     assert not banks["train"] & banks["test"] and not banks["val"] & (banks["train"] | banks["test"])
     assert len(banks["train"]) == micro.world.textures_per_split
     specs = [load_house(micro_world["envs"], house)[0] for house in micro_world["houses"] + micro_world["validation"]]
@@ -128,8 +136,13 @@ def _room_mesh(path, partition=([0.1, 2.6, 2.4], [3, 1.3, 1.2])):
     floor = trimesh.creation.box(extents=[6, 4, 0.1])
     floor.apply_translation([3, 2, -0.05])
     walls = []
-    for extents, centre in (([6, 0.1, 2.4], [3, 0.05, 1.2]), ([6, 0.1, 2.4], [3, 3.95, 1.2]),
-                            ([0.1, 4, 2.4], [0.05, 2, 1.2]), ([0.1, 4, 2.4], [5.95, 2, 1.2]), partition):
+    for extents, centre in (
+        ([6, 0.1, 2.4], [3, 0.05, 1.2]),
+        ([6, 0.1, 2.4], [3, 3.95, 1.2]),
+        ([0.1, 4, 2.4], [0.05, 2, 1.2]),
+        ([0.1, 4, 2.4], [5.95, 2, 1.2]),
+        partition,
+    ):
         wall = trimesh.creation.box(extents=extents)
         wall.apply_translation(centre)
         walls.append(wall)
@@ -208,7 +221,9 @@ def test_missing_and_unreadable_meshes_are_clear_errors(micro, tmp_path):
 def test_the_params_meshes_are_imported_beside_the_generated_houses_on_every_run(micro, micro_world, tmp_path):
     assert micro_world["meshes"] == ["apartment"]
     spec, grid = load_house(micro_world["envs"], "apartment")
-    assert spec["kind"] == "mesh" and spec["mesh"]["up_axis"] == "y" and spec["occupancy"]["regions_at_agent_radius"] == 1
+    assert (
+        spec["kind"] == "mesh" and spec["mesh"]["up_axis"] == "y" and spec["occupancy"]["regions_at_agent_radius"] == 1
+    )
     assert spec["footprint"] == pytest.approx([0.0, 0.0, 8.0, 6.0], abs=0.06)  # 8 x 6 m, y-up file read as z-up
     assert grid.is_navigable(2.0, 2.0) and not grid.is_navigable(4.0, 4.0)  # a room, and the wall at x = 4
     index = generate_envs(micro, tmp_path / "envs", progress=False, base_dir=REPO)

@@ -106,8 +106,8 @@
 # --- the PTM builder (ptm/memory/ptm_builder.py) ---
 - id: shortcut_threshold_inclusive
   file: ptm/memory/ptm_builder.py
-  find: "if score > self.shortcut_threshold and not topo.graph.has_edge(t, vertex)]"
-  replace: "if score >= self.shortcut_threshold and not topo.graph.has_edge(t, vertex)]"
+  find: "if score > self.shortcut_threshold and not topo.graph.has_edge(t, vertex)\n"
+  replace: "if score >= self.shortcut_threshold and not topo.graph.has_edge(t, vertex)\n"
   tests: [tests/test_memory.py, "-k", "not maps_built_over_a_houses_steps"]
   why: "a shortcut at exactly theta_shortcut"
 - id: shortcut_min_gap
@@ -259,7 +259,7 @@
   why: "L trained on inverted labels"
 - id: dagger_mix_constant
   file: ptm/learn/imitation.py
-  find: "samples = collect_round(self.policy, self.envs, self.steps, self.mix ** number, self.seed * 7919 + number)"
+  find: "samples = collect_round(self.policy, self.envs, self.steps, self.mix**number, self.seed * 7919 + number)"
   replace: "samples = collect_round(self.policy, self.envs, self.steps, 1.0, self.seed * 7919 + number)"
   tests: ["tests/test_controller_vision.py::test_dagger_round_r_lets_the_teacher_drive_with_probability_mix_to_the_r"]
   why: "DAgger's teacher drives every round"

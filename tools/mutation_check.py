@@ -45,8 +45,10 @@ def load_mutants(path: Path = MUTANTS) -> list[dict]:
         text = (ROOT / mutant["file"]).read_text()
         count = text.count(mutant["find"])
         if count != 1:
-            raise SystemExit(f"{path}: mutant {mutant['id']}: `find` occurs {count} times in {mutant['file']} "
-                             "(expected exactly once)")
+            raise SystemExit(
+                f"{path}: mutant {mutant['id']}: `find` occurs {count} times in {mutant['file']} "
+                "(expected exactly once)"
+            )
     return mutants
 
 
@@ -64,23 +66,36 @@ def run_mutant(mutant: dict) -> dict:
     started = time.monotonic()
     try:
         _write(path, original.replace(mutant["find"], mutant["replace"], 1))
-        result = subprocess.run([sys.executable, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider",
-                                 *mutant["tests"]], cwd=ROOT, capture_output=True, text=True, timeout=TIMEOUT_S)
+        result = subprocess.run(
+            [sys.executable, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider", *mutant["tests"]],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=TIMEOUT_S,
+        )
         outcome = "survived" if result.returncode == 0 else "killed"
         if result.returncode in (4, 5):  # usage error or no tests collected: the mutant list is wrong
-            raise SystemExit(f"mutant {mutant['id']}: pytest exit {result.returncode} for {mutant['tests']}\n"
-                             f"{result.stdout[-2000:]}")
+            raise SystemExit(
+                f"mutant {mutant['id']}: pytest exit {result.returncode} for {mutant['tests']}\n{result.stdout[-2000:]}"
+            )
     except subprocess.TimeoutExpired:
         outcome = "killed"  # a mutant that hangs the tests is caught too
     finally:
         _write(path, original)
-    return {"id": mutant["id"], "file": mutant["file"], "outcome": outcome,
-            "seconds": round(time.monotonic() - started, 1), "tests": mutant["tests"], "why": mutant["why"]}
+    return {
+        "id": mutant["id"],
+        "file": mutant["file"],
+        "outcome": outcome,
+        "seconds": round(time.monotonic() - started, 1),
+        "tests": mutant["tests"],
+        "why": mutant["why"],
+    }
 
 
 def _clean(files: set[str]) -> None:
-    changed = subprocess.run(["git", "status", "--porcelain", "--", *sorted(files)], cwd=ROOT, capture_output=True,
-                             text=True, check=True).stdout.strip()
+    changed = subprocess.run(
+        ["git", "status", "--porcelain", "--", *sorted(files)], cwd=ROOT, capture_output=True, text=True, check=True
+    ).stdout.strip()
     if changed:
         raise SystemExit(f"uncommitted changes in files under mutation (commit or stash them first):\n{changed}")
 
@@ -103,9 +118,13 @@ def main(argv: list[str] | None = None) -> int:
         results.append(result)
         print(f"[{number}/{len(mutants)}] {result['outcome']:8s} {mutant['id']} ({result['seconds']} s)", flush=True)
     killed = sum(result["outcome"] == "killed" for result in results)
-    score = {"mutants": len(results), "killed": killed, "score_pct": round(100.0 * killed / len(results), 1),
-             "survivors": [result["id"] for result in results if result["outcome"] == "survived"],
-             "results": results}
+    score = {
+        "mutants": len(results),
+        "killed": killed,
+        "score_pct": round(100.0 * killed / len(results), 1),
+        "survivors": [result["id"] for result in results if result["outcome"] == "survived"],
+        "results": results,
+    }
     print(f"score: {killed} of {len(results)} killed ({score['score_pct']} %)")
     if not args.only:
         _write(SCORE, json.dumps(score, indent=1) + "\n")

@@ -20,8 +20,18 @@ from ptm.sim.house import generate_house, house_name, save_house
 
 def bench_build_map(params: Params, steps: int) -> dict[str, Any]:
     """Seconds to build each map from a `steps`-long exploration (oracle L on the params curve, R), with the sizes."""
-    params = params.model_copy(update={"explore": params.explore.model_copy(update={
-        "sequence_length": steps, "lengths": (steps,), "sequences_per_house": 1, "trajectories_per_house": 0})})
+    params = params.model_copy(
+        update={
+            "explore": params.explore.model_copy(
+                update={
+                    "sequence_length": steps,
+                    "lengths": (steps,),
+                    "sequences_per_house": 1,
+                    "trajectories_per_house": 0,
+                }
+            )
+        }
+    )
     with tempfile.TemporaryDirectory(prefix="ptm-bench-map-") as work:
         data = Path(work)
         textures = write_textures(params, data / "envs")
@@ -30,9 +40,14 @@ def bench_build_map(params: Params, steps: int) -> dict[str, Any]:
         save_house(data / "envs", spec, grid)
         explore_house(params, data / "envs", data / "explore", name)
         house_truth(params, data, name)
-        context = HouseContext.open(params, data, name, with_pixels=False,
-                                    curves=(params_curve(params), params_curve(params, hint=False)),
-                                    components=OracleComponents(params))
+        context = HouseContext.open(
+            params,
+            data,
+            name,
+            with_pixels=False,
+            curves=(params_curve(params), params_curve(params, hint=False)),
+            components=OracleComponents(params),
+        )
         try:
             sequence = context.steps(0)
             theta = context.thresholds
@@ -44,7 +59,15 @@ def bench_build_map(params: Params, steps: int) -> dict[str, Any]:
             sptm_seconds = time.perf_counter() - started
         finally:
             context.close()
-    return {"profile": params.profile, "steps": steps, "seconds": ptm_seconds, "vertices": len(ptm),
-            "edges": ptm.graph.number_of_edges(), "sptm_seconds": sptm_seconds, "sptm_vertices": len(sptm),
-            "sptm_edges": sptm.graph.number_of_edges(), "components": "oracle L (params curve), R",
-            "target": {"seconds": "<= 60 for 2000 steps on tiny"}}
+    return {
+        "profile": params.profile,
+        "steps": steps,
+        "seconds": ptm_seconds,
+        "vertices": len(ptm),
+        "edges": ptm.graph.number_of_edges(),
+        "sptm_seconds": sptm_seconds,
+        "sptm_vertices": len(sptm),
+        "sptm_edges": sptm.graph.number_of_edges(),
+        "components": "oracle L (params curve), R",
+        "target": {"seconds": "<= 60 for 2000 steps on tiny"},
+    }

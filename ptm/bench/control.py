@@ -49,11 +49,23 @@ def bench_control(params: Params, data_dir: Path, pairs_per_house: int = 100) ->
     training, views = params.training, params.networks.c_directions  # the env's views per panorama
     _, train_houses = control_houses(params, data_dir, "train")
     steps = training.c_updates * training.c_rollout_steps * training.c_envs
-    vec = DummyVecEnv([lambda index=index: LocalControlEnv(params, train_houses, True, seed=params.seed + index)
-                       for index in range(training.c_envs)])
+    vec = DummyVecEnv(
+        [
+            lambda index=index: LocalControlEnv(params, train_houses, True, seed=params.seed + index)
+            for index in range(training.c_envs)
+        ]
+    )
     started = time.perf_counter()
-    agent = A2C("MlpPolicy", vec, n_steps=training.c_rollout_steps, gamma=training.c_gamma, ent_coef=training.c_entropy,
-                seed=params.seed, device="cpu", verbose=0)
+    agent = A2C(
+        "MlpPolicy",
+        vec,
+        n_steps=training.c_rollout_steps,
+        gamma=training.c_gamma,
+        ent_coef=training.c_entropy,
+        seed=params.seed,
+        device="cpu",
+        verbose=0,
+    )
     agent.learn(total_timesteps=steps)
     sb3_seconds = time.perf_counter() - started
     names, houses = control_houses(params, data_dir, "test")
@@ -64,11 +76,25 @@ def bench_control(params: Params, data_dir: Path, pairs_per_house: int = 100) ->
     def sb3_logits(flat: torch.Tensor) -> torch.Tensor:
         return agent.policy.get_distribution(flat).distribution.logits.detach()
 
-    policies = {"ours": load_weights(weights_path(data_dir, "c"), "c", PairModule),
-                "sb3_a2c": PolicyAdapter(sb3_logits, views),
-                "random": PolicyAdapter(lambda flat: torch.rand(len(flat), 3, generator=generator), views)}
-    success = {name: float(run_pairs(params, houses, truths, policy, pairs, training.c_budget_steps, True,
-                                     progress=False)["reached"].mean()) for name, policy in policies.items()}
-    return {"success": success, "pairs": len(pairs), "sb3_env_steps": steps, "sb3_train_seconds": sb3_seconds,
-            "straight_m_max": training.c_max_distance_m, "budget_steps": training.c_budget_steps,
-            "ours_over_sb3": success["ours"] / max(success["sb3_a2c"], 1e-9)}
+    policies = {
+        "ours": load_weights(weights_path(data_dir, "c"), "c", PairModule),
+        "sb3_a2c": PolicyAdapter(sb3_logits, views),
+        "random": PolicyAdapter(lambda flat: torch.rand(len(flat), 3, generator=generator), views),
+    }
+    success = {
+        name: float(
+            run_pairs(params, houses, truths, policy, pairs, training.c_budget_steps, True, progress=False)[
+                "reached"
+            ].mean()
+        )
+        for name, policy in policies.items()
+    }
+    return {
+        "success": success,
+        "pairs": len(pairs),
+        "sb3_env_steps": steps,
+        "sb3_train_seconds": sb3_seconds,
+        "straight_m_max": training.c_max_distance_m,
+        "budget_steps": training.c_budget_steps,
+        "ours_over_sb3": success["ours"] / max(success["sb3_a2c"], 1e-9),
+    }

@@ -19,8 +19,9 @@ def benched_experiments(folder: Path) -> list[ExperimentSpec]:
     return [spec for spec in specs if spec.thresholds_from is None]
 
 
-def bench_evaluate(params: Params, data_dir: Path, specs: list[ExperimentSpec], paper: Paper,
-                   workers: int = 1) -> dict[str, Any]:
+def bench_evaluate(
+    params: Params, data_dir: Path, specs: list[ExperimentSpec], paper: Paper, workers: int = 1
+) -> dict[str, Any]:
     """Time each experiment (houses over `workers` processes); navigation steps/s counts every step of the
     navigation experiments' episodes."""
     seconds, steps, navigating = {}, 0.0, 0.0
@@ -31,6 +32,11 @@ def bench_evaluate(params: Params, data_dir: Path, specs: list[ExperimentSpec], 
         if spec.evaluator == "navigation" and spec.summary == "success":
             steps += float((result.table["steps"] * result.table["episodes"]).sum())
             navigating += seconds[spec.name]
-    return {"profile": params.profile, "components": params.components, "workers": workers, "seconds": seconds,
-            "total_seconds": round(sum(seconds.values()), 2),
-            "navigation_steps_per_s": round(steps / navigating, 1) if navigating else None}
+    return {
+        "profile": params.profile,
+        "components": params.components,
+        "workers": workers,
+        "seconds": seconds,
+        "total_seconds": round(sum(seconds.values()), 2),
+        "navigation_steps_per_s": round(steps / navigating, 1) if navigating else None,
+    }

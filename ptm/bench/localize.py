@@ -26,14 +26,17 @@ def naive_scores(module: PairModule, query: Observation, vertices: list[Observat
     out = []
     with torch.no_grad():
         for start in range(0, len(vertices), batch):
-            chunk = torch.stack([torch.from_numpy(v.embedding[indices].astype(np.float32))
-                                 for v in vertices[start : start + batch]])
+            chunk = torch.stack(
+                [torch.from_numpy(v.embedding[indices].astype(np.float32)) for v in vertices[start : start + batch]]
+            )
             pairs = torch.cat([q.unsqueeze(0).expand(len(chunk), -1, -1), chunk], dim=1)
             out.append(torch.sigmoid(module(pairs)[:, 0]))
     return torch.cat(out).numpy()
 
 
-def bench_localize(params: Params, data_dir: Path, vertices: int = 2000, batch: int = 250, seed: int = 0) -> dict[str, Any]:
+def bench_localize(
+    params: Params, data_dir: Path, vertices: int = 2000, batch: int = 250, seed: int = 0
+) -> dict[str, Any]:
     """Time one localization of a query against `vertices` observations of a test house both ways."""
     module = load_weights(weights_path(data_dir, "l"), "l", PairModule)
     house = split_houses(data_dir, "test")[0]
@@ -55,8 +58,16 @@ def bench_localize(params: Params, data_dir: Path, vertices: int = 2000, batch: 
     for _ in range(repeats):
         fast = factorized.scores(query, memory)
     factorized_ms = (time.perf_counter() - started) * 1000 / repeats
-    return {"vertices": vertices, "house": house, "embedding": int(table.embeddings.shape[2]),
-            "torch_threads": torch.get_num_threads(), "naive_ms": naive_ms, "factorized_ms": factorized_ms,
-            "speedup": naive_ms / factorized_ms, "factorized_first_call_ms": setup_ms,
-            "max_abs_difference": float(np.abs(naive - fast).max()), "network": str(weights_path(data_dir, "l")),
-            "target": {"speedup": ">= 50 at 2000 vertices"}}
+    return {
+        "vertices": vertices,
+        "house": house,
+        "embedding": int(table.embeddings.shape[2]),
+        "torch_threads": torch.get_num_threads(),
+        "naive_ms": naive_ms,
+        "factorized_ms": factorized_ms,
+        "speedup": naive_ms / factorized_ms,
+        "factorized_first_call_ms": setup_ms,
+        "max_abs_difference": float(np.abs(naive - fast).max()),
+        "network": str(weights_path(data_dir, "l")),
+        "target": {"speedup": ">= 50 at 2000 vertices"},
+    }

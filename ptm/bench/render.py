@@ -21,16 +21,23 @@ from ptm.sim.house import generate_house, house_name, load_house, save_house
 from ptm.sim.scene import Scene
 
 
-def _raw_views_per_s(params: Params, envs_dir: Path, house: str, positions: list[tuple[float, float]],
-                     calls: int) -> float:
+def _raw_views_per_s(
+    params: Params, envs_dir: Path, house: str, positions: list[tuple[float, float]], calls: int
+) -> float:
     spec, _ = load_house(envs_dir, house)
     camera = PanoramaCamera(params.camera)
     width, height = camera.view_width, camera.view_height
     renderer = p.ER_BULLET_HARDWARE_OPENGL if params.camera.renderer == "egl" else p.ER_TINY_RENDERER
-    with Scene(spec, envs_dir, params.world.agent_radius_m, params.world.agent_height_m,
-               params.camera.renderer) as scene:
-        projection = p.computeProjectionMatrixFOV(camera.vertical_fov_deg, width / height, params.camera.near_m,
-                                                  params.camera.far_m, physicsClientId=scene.client)
+    with Scene(
+        spec, envs_dir, params.world.agent_radius_m, params.world.agent_height_m, params.camera.renderer
+    ) as scene:
+        projection = p.computeProjectionMatrixFOV(
+            camera.vertical_fov_deg,
+            width / height,
+            params.camera.near_m,
+            params.camera.far_m,
+            physicsClientId=scene.client,
+        )
         views = []
         for number in range(calls):
             x, y = positions[number % len(positions)]
@@ -40,8 +47,16 @@ def _raw_views_per_s(params: Params, envs_dir: Path, house: str, positions: list
             views.append(p.computeViewMatrix(eye, target, [0, 0, 1], physicsClientId=scene.client))
         started = time.perf_counter()
         for view in views:
-            p.getCameraImage(width, height, view, projection, renderer=renderer, shadow=0,
-                             flags=p.ER_NO_SEGMENTATION_MASK, physicsClientId=scene.client)
+            p.getCameraImage(
+                width,
+                height,
+                view,
+                projection,
+                renderer=renderer,
+                shadow=0,
+                flags=p.ER_NO_SEGMENTATION_MASK,
+                physicsClientId=scene.client,
+            )
         return calls / (time.perf_counter() - started)
 
 
@@ -64,21 +79,29 @@ def bench_render(params: Params, panoramas: int = 240, workers: int = 2) -> dict
         positions = build_lattice(grid, params.render.lattice_spacing_m).positions
         count = min(panoramas, len(positions))
         views_per_panorama = params.camera.render_views
-        raw = _raw_views_per_s(params, envs_dir, house, [tuple(map(float, xy)) for xy in positions[:count]],
-                               min(count * views_per_panorama, 400))
-        single = render_houses(params, envs_dir, obs_dir / "one", [house], workers=1, node_limit=count,
-                               progress=False)
-        cold = render_houses(params, envs_dir, obs_dir / "cold", [house], workers=workers, node_limit=count,
-                             progress=False)
-        pooled = render_houses(params, envs_dir, obs_dir / "pool", [house], workers=workers, node_limit=count,
-                               progress=False)
+        raw = _raw_views_per_s(
+            params,
+            envs_dir,
+            house,
+            [tuple(map(float, xy)) for xy in positions[:count]],
+            min(count * views_per_panorama, 400),
+        )
+        single = render_houses(params, envs_dir, obs_dir / "one", [house], workers=1, node_limit=count, progress=False)
+        cold = render_houses(
+            params, envs_dir, obs_dir / "cold", [house], workers=workers, node_limit=count, progress=False
+        )
+        pooled = render_houses(
+            params, envs_dir, obs_dir / "pool", [house], workers=workers, node_limit=count, progress=False
+        )
         index = read_json(obs_dir / "one" / house / INDEX)
         stored = sum((obs_dir / "one" / house / entry["file"]).stat().st_size for entry in index["chunks"])
     return {
-        "profile": params.profile, "renderer": params.camera.renderer,
+        "profile": params.profile,
+        "renderer": params.camera.renderer,
         "pano_shape": [params.camera.pano_height, params.camera.pano_width, 3],
         "view_shape": [camera.view_height, camera.view_width],
-        "panoramas": count, "views_per_panorama": views_per_panorama,
+        "panoramas": count,
+        "views_per_panorama": views_per_panorama,
         "raw_views_per_s": raw,
         "panoramas_per_s": pooled["panoramas_per_s"],
         "panoramas_per_s_one_worker": single["panoramas_per_s"],

@@ -15,8 +15,9 @@ from ptm.sweeps.run import run_sweep
 from ptm.sweeps.spec import SweepSpec
 
 
-def bench_sweep(sweep: SweepSpec, experiment: ExperimentSpec, params: Params, data_dir: Path, paper: Paper,
-                trials: int) -> dict[str, Any]:
+def bench_sweep(
+    sweep: SweepSpec, experiment: ExperimentSpec, params: Params, data_dir: Path, paper: Paper, trials: int
+) -> dict[str, Any]:
     """The same `trials`-trial study on a fresh sqlite file with 1 worker, then with 2 (worker start-up included);
     with the 1-worker study's median and longest trial, since a trial's cost follows its thresholds."""
     sweep = sweep.model_copy(update={"trials": trials})
@@ -29,8 +30,14 @@ def bench_sweep(sweep: SweepSpec, experiment: ExperimentSpec, params: Params, da
             seconds[workers] = time.perf_counter() - start
             if workers == 1:
                 durations = [trial.duration.total_seconds() for trial in study.trials]
-    return {"study": sweep.name, "trials": trials, "components": params.components,
-            "trial_seconds": round(seconds[1] / trials, 2), "seconds_1_worker": round(seconds[1], 2),
-            "trial_seconds_median": round(statistics.median(durations), 2),
-            "trial_seconds_max": round(max(durations), 2),
-            "seconds_2_workers": round(seconds[2], 2), "speedup_2_workers": round(seconds[1] / seconds[2], 2)}
+    return {
+        "study": sweep.name,
+        "trials": trials,
+        "components": params.components,
+        "trial_seconds": round(seconds[1] / trials, 2),
+        "seconds_1_worker": round(seconds[1], 2),
+        "trial_seconds_median": round(statistics.median(durations), 2),
+        "trial_seconds_max": round(max(durations), 2),
+        "seconds_2_workers": round(seconds[2], 2),
+        "speedup_2_workers": round(seconds[1] / seconds[2], 2),
+    }

@@ -42,10 +42,23 @@ def bench_train(params: Params, data_dir: Path, steps: int = 10) -> dict[str, An
     networks, rate = params.networks, params.training.learning_rate
     results = {}
     for name, pixels in (("head", False), ("e2e", True)):
-        module = RotationModule(networks.embedding, networks.hidden, networks.r_rounds, networks.heading_bins,
-                                networks.encoder_width, pixels, rate)
+        module = RotationModule(
+            networks.embedding,
+            networks.hidden,
+            networks.r_rounds,
+            networks.heading_bins,
+            networks.encoder_width,
+            pixels,
+            rate,
+        )
         data = SamplesDataModule(samples, view_source(params, data_dir, houses, pixels), batch)
         results[f"{name}_samples_per_s"] = samples_per_second(module, data, steps)
-    return {**results, "ratio": results["head_samples_per_s"] / results["e2e_samples_per_s"], "batch_size": batch,
-            "steps": steps, "views_per_sample": 5, "torch_threads": torch.get_num_threads(),
-            "target": {"head_samples_per_s": ">= 2000"}}
+    return {
+        **results,
+        "ratio": results["head_samples_per_s"] / results["e2e_samples_per_s"],
+        "batch_size": batch,
+        "steps": steps,
+        "views_per_sample": 5,
+        "torch_threads": torch.get_num_threads(),
+        "target": {"head_samples_per_s": ">= 2000"},
+    }

@@ -22,8 +22,14 @@ from ptm.sim.occupancy import OccupancyGrid
 class Expert:
     """Path-following policy over one house's grid and cost map."""
 
-    def __init__(self, grid: OccupancyGrid, costs: np.ndarray, explore: ExploreParams, motion: MotionParams,
-                 cached_goals: int = 64) -> None:
+    def __init__(
+        self,
+        grid: OccupancyGrid,
+        costs: np.ndarray,
+        explore: ExploreParams,
+        motion: MotionParams,
+        cached_goals: int = 64,
+    ) -> None:
         self.grid, self.costs, self.explore = grid, costs, explore
         self.half_turn = math.radians(motion.turn_deg) / 2
         self.field: CostField | None = None

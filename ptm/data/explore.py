@@ -45,8 +45,9 @@ class _Recorder:
         self.pose = pose
 
     def add(self, action: int, pose: Pose, odometry: Pose, collided: bool) -> None:
-        self.rows.append((len(self.rows), pose.x, pose.y, pose.theta, int(action), odometry.x, odometry.y,
-                          odometry.theta, collided))
+        self.rows.append(
+            (len(self.rows), pose.x, pose.y, pose.theta, int(action), odometry.x, odometry.y, odometry.theta, collided)
+        )
         self.pose = pose
 
     def frame(self, **columns: Any) -> pd.DataFrame:
@@ -91,8 +92,9 @@ def _stamp(explored: np.ndarray, grid: OccupancyGrid, rows: list[tuple], radius:
         cv2.circle(explored, (int(col), int(row)), radius, 1, thickness=-1)
 
 
-def exploration_sequence(scene: Scene, grid: OccupancyGrid, costs: np.ndarray, params: Params,
-                         rng: np.random.Generator) -> pd.DataFrame:
+def exploration_sequence(
+    scene: Scene, grid: OccupancyGrid, costs: np.ndarray, params: Params, rng: np.random.Generator
+) -> pd.DataFrame:
     """One exploration sequence of exactly `sequence_length` observations."""
     length = params.explore.sequence_length
     motion = MotionModel(params.motion, rng)
@@ -117,8 +119,9 @@ def exploration_sequence(scene: Scene, grid: OccupancyGrid, costs: np.ndarray, p
     return frame.iloc[:length]
 
 
-def expert_trajectory(scene: Scene, grid: OccupancyGrid, costs: np.ndarray, params: Params,
-                      rng: np.random.Generator) -> pd.DataFrame:
+def expert_trajectory(
+    scene: Scene, grid: OccupancyGrid, costs: np.ndarray, params: Params, rng: np.random.Generator
+) -> pd.DataFrame:
     """One expert trajectory between random points at least min_trajectory_distance_m apart."""
     motion = MotionModel(params.motion, rng)
     expert = Expert(grid, costs, params.explore, params.motion)
@@ -177,17 +180,22 @@ def explore_house(params: Params, envs_dir: Path, out_dir: Path, house: str) -> 
         files["trajectories.parquet"] = _write_parquet(house_dir / "trajectories.parquet", pd.concat(trajectories))
     frame = pd.concat(trajectories) if trajectories else None
     done = {
-        "key": key, "house": house, "files": files,
+        "key": key,
+        "house": house,
+        "files": files,
         "exploration_steps": int(sum(len(sequence) for sequence in sequences)),
         "trajectories": len(trajectories),
-        "trajectory_success": float(frame.groupby("trajectory")["reached"].first().mean()) if frame is not None else None,
+        "trajectory_success": float(frame.groupby("trajectory")["reached"].first().mean())
+        if frame is not None
+        else None,
     }
     write_json_atomic(done_path, done)
     return done
 
 
-def explore_houses(params: Params, envs_dir: Path, out_dir: Path, houses: list[str],
-                   progress: bool = True) -> list[dict[str, Any]]:
+def explore_houses(
+    params: Params, envs_dir: Path, out_dir: Path, houses: list[str], progress: bool = True
+) -> list[dict[str, Any]]:
     """Explore every house (resuming house by house)."""
     disable = not progress or quiet()
     return [explore_house(params, envs_dir, out_dir, house) for house in tqdm(houses, desc="explore", disable=disable)]

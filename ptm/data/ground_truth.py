@@ -45,8 +45,15 @@ class GroundTruth:
 
     def save(self, path: Path, source: str) -> None:
         """Write the tables, the lattice they index and `source` (what they were built from), byte-stable and atomic."""
-        write_npz_atomic(path, {"positions": self.lattice.positions, "table": self.table, "visible": self.visible,
-                                "source": np.array(source)})
+        write_npz_atomic(
+            path,
+            {
+                "positions": self.lattice.positions,
+                "table": self.table,
+                "visible": self.visible,
+                "source": np.array(source),
+            },
+        )
 
     @classmethod
     def load(cls, path: Path, grid: OccupancyGrid, lattice: Lattice, source: str) -> GroundTruth:
@@ -54,16 +61,21 @@ class GroundTruth:
         if not Path(path).is_file():
             raise ArtifactError(f"{path}: missing; run `ptm truth` (DVC stage truth) after `ptm envs`")
         arrays = read_npz(path, ("positions", "table", "visible", "source"))
-        if str(arrays["source"]) != source or arrays["positions"].shape != lattice.positions.shape or \
-                not np.array_equal(arrays["positions"], lattice.positions):
-            raise ArtifactError(f"{path}: built from {str(arrays['source'])!r} with {len(arrays['positions'])} "
-                                f"lattice nodes, expected {source!r} with {len(lattice)}; run `ptm truth` again")
+        if (
+            str(arrays["source"]) != source
+            or arrays["positions"].shape != lattice.positions.shape
+            or not np.array_equal(arrays["positions"], lattice.positions)
+        ):
+            raise ArtifactError(
+                f"{path}: built from {str(arrays['source'])!r} with {len(arrays['positions'])} "
+                f"lattice nodes, expected {source!r} with {len(lattice)}; run `ptm truth` again"
+            )
         return cls(grid, lattice, arrays["table"], arrays["visible"])
 
     def _nodes(self, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Nearest lattice nodes of each pair's ends, in one tree query."""
         both = self.lattice.nearest(*np.concatenate([a, b]).T)
-        return both[: len(a)], both[len(a):]
+        return both[: len(a)], both[len(a) :]
 
     def nodes_visible(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """Line of sight between the lattice nodes nearest each pair (a table look-up)."""
@@ -75,8 +87,9 @@ class GroundTruth:
         a, b = np.atleast_2d(a), np.atleast_2d(b)
         return np.maximum(self.table[self._nodes(a, b)], np.hypot(*(a - b).T))
 
-    def travel_distances(self, a: np.ndarray, b: np.ndarray,
-                         nodes: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def travel_distances(
+        self, a: np.ndarray, b: np.ndarray, nodes: tuple[np.ndarray, np.ndarray] | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """(g, e) per pair: the metres a local controller must cover (straight in line of sight, else the
         geodesic) and the straight ones; one point a (1, 2) pairs with every b. `nodes`: the lattice nodes
         of a and b when the caller has them."""

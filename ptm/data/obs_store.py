@@ -37,7 +37,8 @@ def chunk_ranges(nodes: int, chunk_size: int) -> list[tuple[int, int]]:
 def valid_chunks(house_dir: Path, recorded: dict[str, str]) -> dict[str, str]:
     """The recorded chunks whose files exist with the recorded sha256."""
     return {
-        name: digest for name, digest in recorded.items()
+        name: digest
+        for name, digest in recorded.items()
         if (house_dir / name).is_file() and sha256_file(house_dir / name) == digest
     }
 
@@ -67,8 +68,10 @@ class ObservationStore:
             arrays = read_npz(self.house_dir / entry["file"], ("panoramas",))
             expected = entry["stop"] - entry["start"]
             if arrays["panoramas"].shape[0] != expected:
-                raise ArtifactError(f"{self.house_dir / entry['file']}: holds {arrays['panoramas'].shape[0]} "
-                                    f"panoramas, expected {expected}")
+                raise ArtifactError(
+                    f"{self.house_dir / entry['file']}: holds {arrays['panoramas'].shape[0]} "
+                    f"panoramas, expected {expected}"
+                )
             self._cache[number] = arrays["panoramas"]
         return self._cache[number]
 

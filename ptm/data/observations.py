@@ -74,5 +74,7 @@ def load_sequence(explore_dir: Path, house: str, sequence: int = 0) -> pd.DataFr
 def sequence_steps(rows: pd.DataFrame, observer: Observer, length: int | None = None) -> list[Step]:
     """Steps of a sequence (its first `length`), each observation from `observer`."""
     rows = rows.iloc[:length] if length else rows
-    return [Step(observer.observe(Pose(x, y, theta)), Pose(dx, dy, dtheta))
-            for x, y, theta, dx, dy, dtheta in rows[["x", "y", "theta", "odo_dx", "odo_dy", "odo_dtheta"]].to_numpy()]
+    return [
+        Step(observer.observe(Pose(x, y, theta)), Pose(dx, dy, dtheta))
+        for x, y, theta, dx, dy, dtheta in rows[["x", "y", "theta", "odo_dx", "odo_dy", "odo_dtheta"]].to_numpy()
+    ]

@@ -57,8 +57,9 @@ def _worker_scene(task: ChunkTask) -> tuple[Scene, PanoramaCamera, np.ndarray]:
             _WORKER["scene"].close()
         params: Params = _WORKER["params"]
         spec, _ = load_house(Path(task.envs_dir), task.house)
-        _WORKER["scene"] = Scene(spec, Path(task.envs_dir), params.world.agent_radius_m, params.world.agent_height_m,
-                                 params.camera.renderer)
+        _WORKER["scene"] = Scene(
+            spec, Path(task.envs_dir), params.world.agent_radius_m, params.world.agent_height_m, params.camera.renderer
+        )
         _WORKER["camera"] = PanoramaCamera(params.camera)
         _WORKER["positions"] = read_npz(Path(task.obs_dir) / task.house / LATTICE, ("positions",))["positions"]
         _WORKER["house"] = task.house
@@ -68,7 +69,9 @@ def _worker_scene(task: ChunkTask) -> tuple[Scene, PanoramaCamera, np.ndarray]:
 def render_chunk(task: ChunkTask) -> tuple[ChunkTask, str]:
     """Render and write one chunk; returns the task and the chunk file's sha256."""
     scene, camera, positions = _worker_scene(task)
-    panoramas = np.stack([camera.panorama(scene, float(x), float(y), 0.0) for x, y in positions[task.start:task.stop]])
+    panoramas = np.stack(
+        [camera.panorama(scene, float(x), float(y), 0.0) for x, y in positions[task.start : task.stop]]
+    )
     nodes = np.arange(task.start, task.stop, dtype=np.int64)
     path = Path(task.obs_dir) / task.house / chunk_name(task.number)
     digest = write_npz_atomic(path, {"panoramas": panoramas, "nodes": nodes}, _WORKER["params"].render.compress_level)
@@ -110,8 +113,9 @@ def _finished_chunks(house_dir: Path, key: str) -> dict[str, str]:
     return valid_chunks(house_dir, recorded)
 
 
-def _prepare_house(params: Params, envs_dir: Path, obs_dir: Path, house: str,
-                   node_limit: int | None) -> tuple[list[ChunkTask], dict[str, Any]]:
+def _prepare_house(
+    params: Params, envs_dir: Path, obs_dir: Path, house: str, node_limit: int | None
+) -> tuple[list[ChunkTask], dict[str, Any]]:
     """Read what is already done, list the chunks left to render and write the lattice (a complete store is
     left as it is)."""
     spec, grid = load_house(envs_dir, house)
@@ -119,8 +123,13 @@ def _prepare_house(params: Params, envs_dir: Path, obs_dir: Path, house: str,
     key = store_key(params, envs_dir, house, spec) + (f"-first{node_limit}" if node_limit else "")
     lattice = build_lattice(grid, params.render.lattice_spacing_m)
     positions = lattice.positions[:node_limit] if node_limit else lattice.positions
-    state = {"key": key, "house": house, "nodes": len(positions), "chunk_size": params.render.chunk_size,
-             "chunks": _finished_chunks(house_dir, key)}
+    state = {
+        "key": key,
+        "house": house,
+        "nodes": len(positions),
+        "chunk_size": params.render.chunk_size,
+        "chunks": _finished_chunks(house_dir, key),
+    }
     if not state["chunks"]:
         for stale in house_dir.glob("chunk-*.npz"):
             stale.unlink()
@@ -139,11 +148,18 @@ def _prepare_house(params: Params, envs_dir: Path, obs_dir: Path, house: str,
 def _finish_house(params: Params, obs_dir: Path, state: dict[str, Any]) -> dict[str, Any]:
     ranges = chunk_ranges(state["nodes"], state["chunk_size"])
     index = {
-        "key": state["key"], "house": state["house"], "nodes": state["nodes"], "chunk_size": state["chunk_size"],
-        "lattice_spacing_m": params.render.lattice_spacing_m, "renderer": params.camera.renderer,
-        "pano_shape": [params.camera.pano_height, params.camera.pano_width, 3], "heading_at_centre": 0.0,
-        "chunks": [{"file": chunk_name(number), "start": start, "stop": stop,
-                    "sha256": state["chunks"][chunk_name(number)]} for number, (start, stop) in enumerate(ranges)],
+        "key": state["key"],
+        "house": state["house"],
+        "nodes": state["nodes"],
+        "chunk_size": state["chunk_size"],
+        "lattice_spacing_m": params.render.lattice_spacing_m,
+        "renderer": params.camera.renderer,
+        "pano_shape": [params.camera.pano_height, params.camera.pano_width, 3],
+        "heading_at_centre": 0.0,
+        "chunks": [
+            {"file": chunk_name(number), "start": start, "stop": stop, "sha256": state["chunks"][chunk_name(number)]}
+            for number, (start, stop) in enumerate(ranges)
+        ],
     }
     write_json_atomic(obs_dir / state["house"] / INDEX, index)
     (obs_dir / state["house"] / PROGRESS).unlink(missing_ok=True)
@@ -161,8 +177,15 @@ def _run(tasks: list[ChunkTask], params: Params, workers: int) -> Iterable[tuple
             yield done.result()
 
 
-def render_houses(params: Params, envs_dir: Path, obs_dir: Path, houses: list[str], workers: int | None = None,
-                  node_limit: int | None = None, progress: bool = True) -> dict[str, Any]:
+def render_houses(
+    params: Params,
+    envs_dir: Path,
+    obs_dir: Path,
+    houses: list[str],
+    workers: int | None = None,
+    node_limit: int | None = None,
+    progress: bool = True,
+) -> dict[str, Any]:
     """Render every house's store (resuming); returns counts and timing."""
     workers = workers or params.render.workers
     started = time.perf_counter()
@@ -188,6 +211,11 @@ def render_houses(params: Params, envs_dir: Path, obs_dir: Path, houses: list[st
             rendered += task.stop - task.start
             bar.update(task.stop - task.start)
     seconds = time.perf_counter() - started
-    return {"houses": len(houses), "panoramas_total": sum(state["nodes"] for state in states.values()),
-            "panoramas_rendered": rendered, "chunks_rendered": len(tasks),
-            "seconds": seconds, "panoramas_per_s": rendered / seconds if seconds > 0 else 0.0}
+    return {
+        "houses": len(houses),
+        "panoramas_total": sum(state["nodes"] for state in states.values()),
+        "panoramas_rendered": rendered,
+        "chunks_rendered": len(tasks),
+        "seconds": seconds,
+        "panoramas_per_s": rendered / seconds if seconds > 0 else 0.0,
+    }

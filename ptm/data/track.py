@@ -47,8 +47,15 @@ class Track:
 ATTEMPTS = 50  # starts tried per pair before a distance is given up in a sequence
 
 
-def distance_pairs(track: Track, count: int, centre: float, tolerance: float, max_gap: int,
-                   rng: np.random.Generator, later: bool = True) -> list[tuple[int, int]]:
+def distance_pairs(
+    track: Track,
+    count: int,
+    centre: float,
+    tolerance: float,
+    max_gap: int,
+    rng: np.random.Generator,
+    later: bool = True,
+) -> list[tuple[int, int]]:
     """Up to `count` (start, target) steps of a sequence whose straight distance is centre +- tolerance; with
     `later`, the target comes after the start (the way the sequence travelled), else on either side."""
     xy = track.poses[:, :2]
@@ -65,8 +72,9 @@ def distance_pairs(track: Track, count: int, centre: float, tolerance: float, ma
     return pairs
 
 
-def sample_pairs(track: Track, count: int, max_distance: float, max_gap: int,
-                 rng: np.random.Generator) -> list[tuple[int, int]]:
+def sample_pairs(
+    track: Track, count: int, max_distance: float, max_gap: int, rng: np.random.Generator
+) -> list[tuple[int, int]]:
     """`count` (start, target) step pairs of one sequence, straight distances spread evenly up to `max_distance`."""
     xy = track.poses[:, :2]
     pairs = []

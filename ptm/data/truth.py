@@ -24,11 +24,13 @@ from ptm.sim.house import load_house
 from ptm.sim.occupancy import OccupancyGrid
 
 
-def load_truth(params: Params, data_dir: Path, house: str, spec: dict[str, Any], grid: OccupancyGrid,
-               lattice: Lattice) -> GroundTruth:
+def load_truth(
+    params: Params, data_dir: Path, house: str, spec: dict[str, Any], grid: OccupancyGrid, lattice: Lattice
+) -> GroundTruth:
     """A house's tables as `ptm truth` wrote them (a clear error when missing or built from another grid)."""
-    return GroundTruth.load(truth_path(data_dir, house), grid, lattice,
-                            truth_source(spec, params.render.lattice_spacing_m))
+    return GroundTruth.load(
+        truth_path(data_dir, house), grid, lattice, truth_source(spec, params.render.lattice_spacing_m)
+    )
 
 
 def load_truths(params: Params, data_dir: Path, houses: list[str]) -> list[GroundTruth]:
@@ -59,8 +61,9 @@ def _start_worker() -> None:
     limit_threads(1)
 
 
-def write_truths(params: Params, data_dir: Path, houses: list[str], workers: int = 1,
-                 progress: bool = True) -> dict[str, Any]:
+def write_truths(
+    params: Params, data_dir: Path, houses: list[str], workers: int = 1, progress: bool = True
+) -> dict[str, Any]:
     """Every house's tables, `workers` houses at a time; counts of nodes and of houses built now."""
     results = []
     with tqdm(total=len(houses), desc="truth", unit="house", disable=not progress or quiet()) as bar:
@@ -73,8 +76,11 @@ def write_truths(params: Params, data_dir: Path, houses: list[str], workers: int
                 for result in pool.map(house_truth, [params] * len(houses), [data_dir] * len(houses), houses):
                     results.append(result)
                     bar.update()
-    return {"houses": len(results), "lattice_nodes": sum(nodes for _, nodes, _ in results),
-            "built": sum(built for *_, built in results)}
+    return {
+        "houses": len(results),
+        "lattice_nodes": sum(nodes for _, nodes, _ in results),
+        "built": sum(built for *_, built in results),
+    }
 
 
 def remove_other_truths(data_dir: Path, houses: list[str]) -> list[str]:

@@ -37,8 +37,16 @@ BIN_EDGES_M = (0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 4.0, 5.0, 6.0, 8.0)
 THRESHOLDS = (0.6, 0.7, 0.8, 0.9, 0.95, 0.99, 0.995, 0.997, 0.998, 0.9985, 0.999)  # the paper's, and ours
 
 
-def rollout(context: HouseContext, controller: Controller, start: Pose, target: Pose, hint: PoseHint | None,
-            budget: int, radius: float, seed: int) -> tuple[bool, int]:
+def rollout(
+    context: HouseContext,
+    controller: Controller,
+    start: Pose,
+    target: Pose,
+    hint: PoseHint | None,
+    budget: int,
+    radius: float,
+    seed: int,
+) -> tuple[bool, int]:
     """Run C from `start` towards `target` for at most `budget` steps: (came within `radius`, steps taken)."""
     world = context.world(seed)
     observation = world.reset(start)
@@ -52,8 +60,15 @@ def rollout(context: HouseContext, controller: Controller, start: Pose, target: 
     return world.pose.distance(target) <= radius, world.steps
 
 
-def pair_outcomes(params: Params, context: HouseContext, controller: LocalOracleController, track: Track,
-                  start: int, end: int, seed: int) -> list[dict[str, Any]]:
+def pair_outcomes(
+    params: Params,
+    context: HouseContext,
+    controller: LocalOracleController,
+    track: Track,
+    start: int,
+    end: int,
+    seed: int,
+) -> list[dict[str, Any]]:
     """C's rollouts from step `start` to step `end` of a sequence, with the odometry hint and without it."""
     here, there = track.pose(start), track.pose(end)
     g, e = context.truth.travel_distances(np.array([[here.x, here.y]]), np.array([[there.x, there.y]]))
@@ -61,10 +76,29 @@ def pair_outcomes(params: Params, context: HouseContext, controller: LocalOracle
     out = []
     for with_hint in (True, False):
         hint = PoseHint.towards(relative) if with_hint else None
-        reached, steps = rollout(context, controller, here, there, hint, params.oracle.calibration_budget_steps,
-                                 params.nav.success_radius_m, seed)
-        out.append({"house": context.name, "pair": seed, "start": start, "target": end, "geodesic_m": float(g[0]),
-                    "straight_m": float(e[0]), "hint": with_hint, "reached": reached, "steps": steps})
+        reached, steps = rollout(
+            context,
+            controller,
+            here,
+            there,
+            hint,
+            params.oracle.calibration_budget_steps,
+            params.nav.success_radius_m,
+            seed,
+        )
+        out.append(
+            {
+                "house": context.name,
+                "pair": seed,
+                "start": start,
+                "target": end,
+                "geodesic_m": float(g[0]),
+                "straight_m": float(e[0]),
+                "hint": with_hint,
+                "reached": reached,
+                "steps": steps,
+            }
+        )
     return out
 
 
@@ -74,9 +108,14 @@ def measure_success(params: Params, data_dir: Path, houses: list[str], progress:
     disable = not progress or quiet()
     bar = tqdm(total=len(houses) * oracle.calibration_pairs_per_house, desc="calibrate C", disable=disable)
     for house in houses:
-        context = HouseContext.open(params, data_dir, house, with_pixels=False,
-                                    curves=(params_curve(params), params_curve(params, hint=False)),
-                                    components=OracleComponents(params))
+        context = HouseContext.open(
+            params,
+            data_dir,
+            house,
+            with_pixels=False,
+            curves=(params_curve(params), params_curve(params, hint=False)),
+            components=OracleComponents(params),
+        )
         try:
             rng = np.random.default_rng(np.random.SeedSequence(params.seed, spawn_key=(41, zlib.crc32(house.encode()))))
             controller = context.oracle_controller()
@@ -85,8 +124,9 @@ def measure_success(params: Params, data_dir: Path, houses: list[str], progress:
             for sequence in range(sequences):
                 track = Track.of(load_sequence(context.explore_dir, house, sequence))
                 count = len(range(sequence, oracle.calibration_pairs_per_house, sequences))
-                for start, end in sample_pairs(track, count, oracle.calibration_max_distance_m,
-                                               oracle.calibration_max_gap_steps, rng):
+                for start, end in sample_pairs(
+                    track, count, oracle.calibration_max_distance_m, oracle.calibration_max_gap_steps, rng
+                ):
                     rows_out += pair_outcomes(params, context, controller, track, start, end, seed=number)
                     number += 1
                     bar.update()
@@ -99,8 +139,11 @@ def measure_success(params: Params, data_dir: Path, houses: list[str], progress:
 def binned(frame: pd.DataFrame, curve: LCurve | None = None) -> pd.DataFrame:
     """Success rate per distance bin (and the curve's mean prediction there)."""
     frame = frame.assign(bin=pd.cut(frame["geodesic_m"], BIN_EDGES_M, right=False))
-    table = frame.groupby("bin", observed=True).agg(pairs=("reached", "size"), success=("reached", "mean"),
-                                                    mean_geodesic_m=("geodesic_m", "mean")).reset_index()
+    table = (
+        frame.groupby("bin", observed=True)
+        .agg(pairs=("reached", "size"), success=("reached", "mean"), mean_geodesic_m=("geodesic_m", "mean"))
+        .reset_index()
+    )
     if curve is not None:
         predicted = curve(frame["geodesic_m"].to_numpy(), frame["straight_m"].to_numpy())
         table["predicted"] = frame.assign(p=predicted).groupby("bin", observed=True)["p"].mean().to_numpy()
@@ -113,14 +156,25 @@ def calibrate(params: Params, data_dir: Path, progress: bool = True) -> dict[str
     index = read_json(Path(data_dir) / "envs" / "index.json", "envs index (run `ptm envs`)")
     frame = measure_success(params, Path(data_dir), index["splits"]["train"], progress)
     hinted, blind = frame[frame["hint"]], frame[~frame["hint"]]
-    curve = fit_curve(hinted["geodesic_m"].to_numpy(), hinted["straight_m"].to_numpy(),
-                      hinted["reached"].to_numpy(), params_curve(params))
-    unhinted = fit_curve(blind["geodesic_m"].to_numpy(), blind["straight_m"].to_numpy(),
-                         blind["reached"].to_numpy(), params_curve(params, hint=False))
+    curve = fit_curve(
+        hinted["geodesic_m"].to_numpy(),
+        hinted["straight_m"].to_numpy(),
+        hinted["reached"].to_numpy(),
+        params_curve(params),
+    )
+    unhinted = fit_curve(
+        blind["geodesic_m"].to_numpy(),
+        blind["straight_m"].to_numpy(),
+        blind["reached"].to_numpy(),
+        params_curve(params, hint=False),
+    )
     summary: dict[str, Any] = {
-        "curve": curve_fields(curve), "curve_without_hint": curve_fields(unhinted),
-        "pairs": int(len(hinted)), "houses": index["splits"]["train"],
-        "budget_steps": params.oracle.calibration_budget_steps, "success_radius_m": params.nav.success_radius_m,
+        "curve": curve_fields(curve),
+        "curve_without_hint": curve_fields(unhinted),
+        "pairs": int(len(hinted)),
+        "houses": index["splits"]["train"],
+        "budget_steps": params.oracle.calibration_budget_steps,
+        "success_radius_m": params.nav.success_radius_m,
         "radius_m_at_threshold": {f"{threshold:g}": round(curve.radius(threshold), 3) for threshold in THRESHOLDS},
         "success_with_hint": binned(hinted, curve).to_dict(orient="records"),
         "success_without_hint": binned(blind, unhinted).to_dict(orient="records"),
@@ -131,16 +185,23 @@ def calibrate(params: Params, data_dir: Path, progress: bool = True) -> dict[str
     return {"summary": summary, "pairs": frame, "curves": (curve, unhinted)}
 
 
-def table5_like(frame: pd.DataFrame, centres: tuple[float, ...] = (0.5, 1.0, 3.0, 5.0),
-                tolerance: float = 0.2) -> list[dict[str, Any]]:
+def table5_like(
+    frame: pd.DataFrame, centres: tuple[float, ...] = (0.5, 1.0, 3.0, 5.0), tolerance: float = 0.2
+) -> list[dict[str, Any]]:
     """Success with and without the hint for straight distances within +-0.2 m of Table 5's goal distances."""
     out = []
     for centre in centres:
         near = frame[(frame["straight_m"] - centre).abs() <= tolerance]
         for with_hint in (True, False):
             chosen = near[near["hint"] == with_hint]
-            out.append({"distance_m": centre, "hint": with_hint, "pairs": int(len(chosen)),
-                        "success": float(chosen["reached"].mean()) if len(chosen) else None})
+            out.append(
+                {
+                    "distance_m": centre,
+                    "hint": with_hint,
+                    "pairs": int(len(chosen)),
+                    "success": float(chosen["reached"].mean()) if len(chosen) else None,
+                }
+            )
     return out
 
 
@@ -153,11 +214,14 @@ def success_by_distance_figure(frame: pd.DataFrame, curves: tuple[LCurve, LCurve
 
     figure, axes = plt.subplots(figsize=(6, 4), dpi=110)
     grid = np.linspace(0.0, BIN_EDGES_M[-1], 200)
-    for with_hint, label, fitted in ((True, "C with hint: PTM's L", curves[0]), (False, "C without hint: SPTM's L",
-                                                                                 curves[1])):
+    for with_hint, label, fitted in (
+        (True, "C with hint: PTM's L", curves[0]),
+        (False, "C without hint: SPTM's L", curves[1]),
+    ):
         table = binned(frame[frame["hint"] == with_hint])
-        line, = axes.plot(table["mean_geodesic_m"], table["success"], marker="o", linestyle="none",
-                          label=f"measured, {label}")
+        (line,) = axes.plot(
+            table["mean_geodesic_m"], table["success"], marker="o", linestyle="none", label=f"measured, {label}"
+        )
         axes.plot(grid, fitted(grid, grid), color=line.get_color(), label="fitted curve (no detour)")
     axes.set_xlabel("travel distance to target (m)")
     axes.set_ylabel("success within budget")

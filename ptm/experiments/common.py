@@ -57,8 +57,9 @@ def method_thresholds(defaults: Thresholds, method: MethodSpec) -> tuple[float, 
     return shortcut, method.sparsify if method.sparsify is not None else defaults.sparsify
 
 
-def ptm_builder(context: HouseContext, shortcut: float, sparsify: float | None,
-                steps: list[Step] | None = None) -> PTMBuilder:
+def ptm_builder(
+    context: HouseContext, shortcut: float, sparsify: float | None, steps: list[Step] | None = None
+) -> PTMBuilder:
     """A PTM builder with the house's L and R and the params' elimination rule; given the `steps` it will
     be fed (a list from `context.steps`), it reads and fills their L and R matrices, shared by every build over them."""
     memory = context.params.memory
@@ -66,12 +67,14 @@ def ptm_builder(context: HouseContext, shortcut: float, sparsify: float | None,
     if steps is not None:
         tables = context.pair_tables(steps)
         shared = {"known_scores": tables.scores, "known_turns": tables.turns}
-    return PTMBuilder(context.reach(), context.rotation(), shortcut, sparsify, memory.min_gap, memory.elimination,
-                      **shared)
+    return PTMBuilder(
+        context.reach(), context.rotation(), shortcut, sparsify, memory.min_gap, memory.elimination, **shared
+    )
 
 
-def ptm_snapshots(context: HouseContext, steps: list[Step], shortcut: float, sparsify: float | None,
-                  lengths: list[int]) -> dict[int, TopoMap]:
+def ptm_snapshots(
+    context: HouseContext, steps: list[Step], shortcut: float, sparsify: float | None, lengths: list[int]
+) -> dict[int, TopoMap]:
     """PTM maps after each of `lengths` steps, from one incremental build."""
     builder = ptm_builder(context, shortcut, sparsify, steps)
     snapshots = {}
@@ -85,9 +88,15 @@ def ptm_snapshots(context: HouseContext, steps: list[Step], shortcut: float, spa
 def sptm_map(context: HouseContext, steps: list[Step], keep_fraction: float) -> TopoMap:
     """SPTM's graph over `steps` (its own L), built as SPTM's code builds it."""
     memory = context.params.memory
-    return SPTMBuilder(context.reach(sptm=True), memory.sptm_subsampling, memory.sptm_shortcuts_per_vertex,
-                       memory.sptm_min_gap, memory.sptm_window, keep_fraction,
-                       ViewCutter(context.params.camera).narrow).build(steps)
+    return SPTMBuilder(
+        context.reach(sptm=True),
+        memory.sptm_subsampling,
+        memory.sptm_shortcuts_per_vertex,
+        memory.sptm_min_gap,
+        memory.sptm_window,
+        keep_fraction,
+        ViewCutter(context.params.camera).narrow,
+    ).build(steps)
 
 
 @dataclass
@@ -136,9 +145,14 @@ class Evaluation:
         workers = min(self.workers, len(shares))
         if workers <= 1:
             return [row for context in self.houses() for row in work(self, context, *args)]
-        results = pool_results(_share_rows, [(self.params, self.data_dir, name, sequence, work, args)
-                                             for name, sequence in shares],
-                               workers, ["ptm.experiments.common"], threads_per_worker(workers), self.advance)
+        results = pool_results(
+            _share_rows,
+            [(self.params, self.data_dir, name, sequence, work, args) for name, sequence in shares],
+            workers,
+            ["ptm.experiments.common"],
+            threads_per_worker(workers),
+            self.advance,
+        )
         for _, figures in results:
             self.figures.update(figures)
         return [row for rows, _ in results for row in rows]
@@ -157,8 +171,9 @@ class Evaluation:
         for name in self.names:
             if name not in self.contexts:
                 self.components = self.components or make_components(self.params, self.data_dir)
-                self.contexts[name] = HouseContext.open(self.params, self.data_dir, name, with_pixels=False,
-                                                        components=self.components)
+                self.contexts[name] = HouseContext.open(
+                    self.params, self.data_dir, name, with_pixels=False, components=self.components
+                )
             yield self.contexts[name]
 
     def sequences(self, context: HouseContext) -> Iterator[tuple[int, list[Step]]]:
@@ -169,24 +184,42 @@ class Evaluation:
 
     def episodes(self, context: HouseContext) -> list[EpisodeSpec]:
         """The house's fixed episodes (the same for every method)."""
-        rng = np.random.default_rng(np.random.SeedSequence(self.params.seed, spawn_key=(31, zlib.crc32(context.name.encode()))))
-        return sample_episodes(context.truth, context.world(0), self.params.nav.episodes_per_house,
-                               self.params.nav.goal_distance_m, rng)
+        rng = np.random.default_rng(
+            np.random.SeedSequence(self.params.seed, spawn_key=(31, zlib.crc32(context.name.encode())))
+        )
+        return sample_episodes(
+            context.truth, context.world(0), self.params.nav.episodes_per_house, self.params.nav.goal_distance_m, rng
+        )
 
     def ptm_navigator(self, context: HouseContext, topo: TopoMap, reach: float | None = None) -> PTMNavigator:
         """Section 4.3's agent on `topo` (theta_reach: `reach`, else the house context's default); C without
         delta p drives the last leg, from the goal vertex to the goal observation."""
         nav = self.params.nav
-        return PTMNavigator(topo, context.reach(), context.rotation(), context.controller(),
-                            context.thresholds.reach if reach is None else reach, nav.weight, nav.mix, nav.fall_steps,
-                            last_leg=context.components.controller(context, hint=False))
+        return PTMNavigator(
+            topo,
+            context.reach(),
+            context.rotation(),
+            context.controller(),
+            context.thresholds.reach if reach is None else reach,
+            nav.weight,
+            nav.mix,
+            nav.fall_steps,
+            last_leg=context.components.controller(context, hint=False),
+        )
 
     def sptm_navigator(self, context: HouseContext, topo: TopoMap) -> SPTMNavigator:
         """SPTM's agent on `topo` with SPTM's L and C."""
         nav = self.params.nav
-        return SPTMNavigator(topo, context.reach(sptm=True), context.controller(sptm=True),
-                             nav.sptm_waypoint_threshold, nav.sptm_local_threshold, nav.sptm_horizon,
-                             nav.sptm_neighbours, seed=self.params.seed)
+        return SPTMNavigator(
+            topo,
+            context.reach(sptm=True),
+            context.controller(sptm=True),
+            nav.sptm_waypoint_threshold,
+            nav.sptm_local_threshold,
+            nav.sptm_horizon,
+            nav.sptm_neighbours,
+            seed=self.params.seed,
+        )
 
     def close(self) -> None:
         """Release every house's pybullet client and end the progress bar."""
@@ -201,16 +234,18 @@ HouseWork = Callable[..., list[dict[str, Any]]]
 _WORKER: dict[str, Any] = {}
 
 
-def _share_rows(params: Params, data_dir: Path, name: str, sequence: int | None, work: HouseWork,
-                args: tuple[Any, ...]) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+def _share_rows(
+    params: Params, data_dir: Path, name: str, sequence: int | None, work: HouseWork, args: tuple[Any, ...]
+) -> tuple[list[dict[str, Any]], dict[str, Any]]:
     """One house's (or one of its sequences') rows and figures, in a worker: the components and each house
     are opened once per worker and kept for its next shares (the pool's end closes them)."""
     if "components" not in _WORKER:
         _WORKER["components"] = make_components(params, data_dir)
     evaluations = _WORKER.setdefault("evaluations", {})
     if name not in evaluations:
-        evaluations[name] = Evaluation(params, data_dir, [name], components=_WORKER["components"],
-                                       updates=worker_updates())
+        evaluations[name] = Evaluation(
+            params, data_dir, [name], components=_WORKER["components"], updates=worker_updates()
+        )
     evaluation = evaluations[name]
     evaluation.sequence, evaluation.figures = sequence, {}
     return [row for context in evaluation.houses() for row in work(evaluation, context, *args)], evaluation.figures

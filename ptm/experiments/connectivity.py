@@ -24,8 +24,7 @@ from ptm.experiments.spec import ExperimentSpec
 from ptm.memory.graph import TopoMap
 
 
-def pair_connectivity(topo: TopoMap, steps: list[Step], min_gap: int,
-                      radii: list[float]) -> list[dict]:
+def pair_connectivity(topo: TopoMap, steps: list[Step], min_gap: int, radii: list[float]) -> list[dict]:
     """For each r: close observation pairs, and the shares that one vertex, an edge or two hops join."""
     xy = np.array([[step.observation.true_pose.x, step.observation.true_pose.y] for step in steps])
     vertices = topo.vertices
@@ -41,8 +40,15 @@ def pair_connectivity(topo: TopoMap, steps: list[Step], min_gap: int,
         pairs = tree.query_pairs(radius, output_type="ndarray")
         pairs = pairs[np.abs(pairs[:, 0] - pairs[:, 1]) > min_gap] if len(pairs) else pairs.reshape(0, 2)
         a, b = rep[pairs[:, 0]], rep[pairs[:, 1]]
-        rows.append({"r_m": radius, "pairs": int(len(pairs)), "same_vertex": int((a == b).sum()),
-                     "connected": int(adjacency[a, b].sum()), "two_hop": int(two_hops[a, b].sum())})
+        rows.append(
+            {
+                "r_m": radius,
+                "pairs": int(len(pairs)),
+                "same_vertex": int((a == b).sum()),
+                "connected": int(adjacency[a, b].sum()),
+                "two_hop": int(two_hops[a, b].sum()),
+            }
+        )
     return rows
 
 
@@ -52,8 +58,9 @@ def house_pairs(evaluation: Evaluation, context: HouseContext, spec: ExperimentS
     for sequence, steps in evaluation.sequences(context):
         maps = method_maps(context, steps, spec.methods, [length])
         for method in spec.methods:
-            for row in pair_connectivity(maps[(method.id, length)], steps[:length], evaluation.params.memory.min_gap,
-                                         spec.radii_m):
+            for row in pair_connectivity(
+                maps[(method.id, length)], steps[:length], evaluation.params.memory.min_gap, spec.radii_m
+            ):
                 rows.append({"method": method.id, "house": context.name, "sequence": sequence, **row})
             evaluation.advance()
     return rows
@@ -74,7 +81,18 @@ def connectivity(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int
     table["exploration_length"] = length
     table["pairs_min_gap_steps"] = params.memory.min_gap
     table["ptm_map"] = "unsparsified (temporal edges and shortcuts)"
-    units = units_frame([{"method": row.method, "setting": row.r_m, "house": row.house, "unit": str(row.sequence),
-                          "value": 100.0 * row.connected / row.pairs, "n": row.pairs}
-                         for row in frame.itertuples() if row.pairs > 0])
+    units = units_frame(
+        [
+            {
+                "method": row.method,
+                "setting": row.r_m,
+                "house": row.house,
+                "unit": str(row.sequence),
+                "value": 100.0 * row.connected / row.pairs,
+                "n": row.pairs,
+            }
+            for row in frame.itertuples()
+            if row.pairs > 0
+        ]
+    )
     return table.drop(columns=["connected", "two_hop", "same_vertex"]), units

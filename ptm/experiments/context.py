@@ -72,9 +72,15 @@ class HouseContext:
     _variants: dict[frozenset[str], HouseContext] = field(default_factory=dict, repr=False)
 
     @classmethod
-    def open(cls, params: Params, data_dir: Path, name: str, with_pixels: bool = True,
-             curves: tuple[LCurve, LCurve] | None = None,
-             components: OracleComponents | LearnedComponents | None = None) -> HouseContext:
+    def open(
+        cls,
+        params: Params,
+        data_dir: Path,
+        name: str,
+        with_pixels: bool = True,
+        curves: tuple[LCurve, LCurve] | None = None,
+        components: OracleComponents | LearnedComponents | None = None,
+    ) -> HouseContext:
         """Load the house, its store (when `with_pixels`), its geodesic tables (`ptm truth`), oracle L's curve
         and the components (default: the ones params select)."""
         envs = Path(data_dir) / "envs"
@@ -83,11 +89,18 @@ class HouseContext:
         store = ObservationStore.open(Path(data_dir) / "obs" / name) if with_pixels else None
         lattice = store.lattice if store is not None else build_lattice(grid, params.render.lattice_spacing_m)
         components = components or make_components(params, Path(data_dir))
-        context = cls(params, name, scene, load_truth(params, data_dir, name, spec, grid, lattice), store,
-                      Path(data_dir) / "explore",
-                      curves or (load_curve(params, Path(data_dir)), load_curve(params, Path(data_dir), hint=False)),
-                      [room["rect"] for room in spec.get("rooms", [])], components, PanoramaObserver(store)
-                      if store is not None else BlindObserver())
+        context = cls(
+            params,
+            name,
+            scene,
+            load_truth(params, data_dir, name, spec, grid, lattice),
+            store,
+            Path(data_dir) / "explore",
+            curves or (load_curve(params, Path(data_dir)), load_curve(params, Path(data_dir), hint=False)),
+            [room["rect"] for room in spec.get("rooms", [])],
+            components,
+            PanoramaObserver(store) if store is not None else BlindObserver(),
+        )
         if components.kind == "learned":
             context.observer = components.observer(context)
         return context
@@ -102,8 +115,10 @@ class HouseContext:
         values = {name: curve.at(getattr(radii, f"{name}_m")) for name in ("shortcut", "sparsify", "reach")}
         at_one = [name for name, value in values.items() if value >= 1.0]
         if at_one:
-            raise InputError(f"thresholds.oracle.{at_one[0]}_m: the oracle L curve is 1 at "
-                             f"{getattr(radii, f'{at_one[0]}_m')} m (expected a radius where it falls below 1)")
+            raise InputError(
+                f"thresholds.oracle.{at_one[0]}_m: the oracle L curve is 1 at "
+                f"{getattr(radii, f'{at_one[0]}_m')} m (expected a radius where it falls below 1)"
+            )
         return Thresholds(**values)
 
     def with_oracles(self, roles: frozenset[str] | list[str]) -> HouseContext:
@@ -112,8 +127,11 @@ class HouseContext:
         roles = frozenset(roles)
         if roles not in self._variants:
             components = self.components.with_oracles(roles)
-            self._variants[roles] = (self if components is self.components else
-                                     replace(self, components=components, _pair_tables={}, _variants={}))
+            self._variants[roles] = (
+                self
+                if components is self.components
+                else replace(self, components=components, _pair_tables={}, _variants={})
+            )
         return self._variants[roles]
 
     def observe(self, pose: Pose) -> Observation:
@@ -124,8 +142,9 @@ class HouseContext:
         """The first `length` steps of an exploration sequence, with observations (read once, then kept)."""
         key = (sequence, length)
         if key not in self._steps:
-            self._steps[key] = sequence_steps(load_sequence(self.explore_dir, self.name, sequence), self.observer,
-                                              length)
+            self._steps[key] = sequence_steps(
+                load_sequence(self.explore_dir, self.name, sequence), self.observer, length
+            )
         return self._steps[key]
 
     def pair_tables(self, steps: list[Step]) -> PairTables:
@@ -154,9 +173,13 @@ class HouseContext:
 
     def oracle_reach(self, narrow: bool = False, seed: int = 0) -> OracleReachability:
         """L_oracle for PTM (C with the hint, panoramas), or for SPTM (C without it, narrow view)."""
-        return OracleReachability(self.truth, self.curves[1 if narrow else 0],
-                                  self.params.camera.sptm_fov_deg if narrow else None,
-                                  self.params.oracle.l_noise_std, np.random.default_rng(seed))
+        return OracleReachability(
+            self.truth,
+            self.curves[1 if narrow else 0],
+            self.params.camera.sptm_fov_deg if narrow else None,
+            self.params.oracle.l_noise_std,
+            np.random.default_rng(seed),
+        )
 
     def oracle_rotation(self, seed: int = 0) -> OracleRotation:
         """R_oracle: exact while the views overlap."""
@@ -166,13 +189,26 @@ class HouseContext:
     def oracle_controller(self, narrow: bool = False) -> LocalOracleController:
         """C_oracle: a local controller (for SPTM's narrow view it must face its target to see it)."""
         params = self.params
-        return LocalOracleController(self.truth, params.world, params.explore, params.motion, params.oracle.c_sense_m,
-                                     params.oracle.c_sight_m, params.camera.sptm_fov_deg if narrow else None)
+        return LocalOracleController(
+            self.truth,
+            params.world,
+            params.explore,
+            params.motion,
+            params.oracle.c_sense_m,
+            params.oracle.c_sight_m,
+            params.camera.sptm_fov_deg if narrow else None,
+        )
 
     def measures(self, topo: TopoMap, steps: list[Step]) -> dict[str, Any]:
         """Size, coverage and edge error of a map built from `steps` (ptm.experiments.measures)."""
-        return map_measures(topo, self.truth.lattice.positions, steps, self.rooms,
-                            self.params.explore.explored_radius_m, self.params.nav.localization_radius_m)
+        return map_measures(
+            topo,
+            self.truth.lattice.positions,
+            steps,
+            self.rooms,
+            self.params.explore.explored_radius_m,
+            self.params.nav.localization_radius_m,
+        )
 
     def world(self, seed: int) -> NavWorld:
         """A navigation world with its own motion noise stream."""

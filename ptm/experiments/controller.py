@@ -26,29 +26,56 @@ from ptm.experiments.spec import ExperimentSpec
 from ptm.models.components import PoseHint
 
 
-def house_rollouts(evaluation: Evaluation, context: HouseContext, spec: ExperimentSpec, per_distance: int) -> list[dict]:
+def house_rollouts(
+    evaluation: Evaluation, context: HouseContext, spec: ExperimentSpec, per_distance: int
+) -> list[dict]:
     """One house's rollouts: every controller from the same starts to the same targets."""
     params, distances = evaluation.params, spec.distances_m
     rows = []
-    controllers = {method.id: (context.components.controller(context, hint=method.hint), method.hint)
-                   for method in spec.methods}
+    controllers = {
+        method.id: (context.components.controller(context, hint=method.hint), method.hint) for method in spec.methods
+    }
     rng = np.random.default_rng(np.random.SeedSequence(params.seed, spawn_key=(47, zlib.crc32(context.name.encode()))))
     sequences = params.explore.sequences_per_house
     for centre in distances:
         for sequence in range(sequences):
             track = Track.of(load_sequence(context.explore_dir, context.name, sequence))
             count = len(range(sequence, per_distance, sequences))
-            pairs = distance_pairs(track, count, centre, spec.tolerance_m, params.oracle.calibration_max_gap_steps,
-                                   rng, later=spec.target_order == "later")
+            pairs = distance_pairs(
+                track,
+                count,
+                centre,
+                spec.tolerance_m,
+                params.oracle.calibration_max_gap_steps,
+                rng,
+                later=spec.target_order == "later",
+            )
             for number, (start, end) in enumerate(pairs):
                 here, there = track.pose(start), track.pose(end)
                 for method, (policy, with_hint) in controllers.items():
                     hint = PoseHint.towards(track.odometry_between(start, end)) if with_hint else None
-                    reached, steps = rollout(context, policy, here, there, hint, params.training.c_budget_steps,
-                                             params.nav.success_radius_m, seed=number)
-                    rows.append({"method": method, "distance_m": centre, "house": context.name,
-                                 "sequence": sequence, "pair": number, "straight_m": here.distance(there),
-                                 "reached": reached, "steps": steps})
+                    reached, steps = rollout(
+                        context,
+                        policy,
+                        here,
+                        there,
+                        hint,
+                        params.training.c_budget_steps,
+                        params.nav.success_radius_m,
+                        seed=number,
+                    )
+                    rows.append(
+                        {
+                            "method": method,
+                            "distance_m": centre,
+                            "house": context.name,
+                            "sequence": sequence,
+                            "pair": number,
+                            "straight_m": here.distance(there),
+                            "reached": reached,
+                            "steps": steps,
+                        }
+                    )
                     evaluation.advance()
     return rows
 
@@ -60,12 +87,25 @@ def controller(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int])
     per_distance = max(1, params.training.table5_pairs_per_house // len(distances))
     evaluation.expect(spec.name, len(spec.methods) * per_distance * len(distances), "rollout")
     frame = pd.DataFrame(evaluation.per_house(house_rollouts, spec, per_distance))
-    table = frame.groupby(["method", "distance_m"], sort=False).agg(
-        success_pct=("reached", lambda s: 100.0 * s.mean()), pairs=("reached", "size"),
-        mean_steps=("steps", "mean")).reset_index()
+    table = (
+        frame.groupby(["method", "distance_m"], sort=False)
+        .agg(
+            success_pct=("reached", lambda s: 100.0 * s.mean()), pairs=("reached", "size"), mean_steps=("steps", "mean")
+        )
+        .reset_index()
+    )
     table["tolerance_m"] = spec.tolerance_m
     table["budget_steps"] = params.training.c_budget_steps
-    units = units_frame([{"method": row.method, "setting": row.distance_m, "house": row.house,
-                          "unit": f"{row.sequence}/{row.pair}", "value": 100.0 * float(row.reached)}
-                         for row in frame.itertuples()])
+    units = units_frame(
+        [
+            {
+                "method": row.method,
+                "setting": row.distance_m,
+                "house": row.house,
+                "unit": f"{row.sequence}/{row.pair}",
+                "value": 100.0 * float(row.reached),
+            }
+            for row in frame.itertuples()
+        ]
+    )
     return table, units

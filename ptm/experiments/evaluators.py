@@ -22,8 +22,13 @@ MAP_BUILDERS = tuple(NAVIGATION_METHODS)
 CONTROLLER_BUILDERS = ("c",)  # a controller on its own (Table 5, the vision probes)
 
 EVALUATORS: dict[str, tuple[str, ...]] = {
-    "navigation": MAP_BUILDERS, "connectivity": MAP_BUILDERS, "localization": MAP_BUILDERS,
-    "controller": CONTROLLER_BUILDERS, "vision": CONTROLLER_BUILDERS, "map_size": MAP_BUILDERS, "maps": MAP_BUILDERS,
+    "navigation": MAP_BUILDERS,
+    "connectivity": MAP_BUILDERS,
+    "localization": MAP_BUILDERS,
+    "controller": CONTROLLER_BUILDERS,
+    "vision": CONTROLLER_BUILDERS,
+    "map_size": MAP_BUILDERS,
+    "maps": MAP_BUILDERS,
 }
 
 

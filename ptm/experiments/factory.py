@@ -78,22 +78,28 @@ def _networks(data_dir: str, mtime_key: str) -> dict[str, Any]:
     from ptm.learn.store import load_weights, weights_path
 
     root = Path(data_dir)
-    nets = {name: load_weights(weights_path(root, name), name, PairModule)
-            for name in ("c", "c_nohint", "l", "sptm_retrieval", "sptm_locomotion")}
+    nets = {
+        name: load_weights(weights_path(root, name), name, PairModule)
+        for name in ("c", "c_nohint", "l", "sptm_retrieval", "sptm_locomotion")
+    }
     nets["r"] = load_weights(weights_path(root, "r"), "r", RotationModule)
     for name, net in nets.items():
         if net.encoder is not None:
-            raise InputError(f"{weights_path(root, name)}: trained end to end (its own encoder); navigating with it "
-                             "needs its encoder run on pixels, which the learned components do not do yet: evaluate "
-                             "with training.encoder: frozen")
+            raise InputError(
+                f"{weights_path(root, name)}: trained end to end (its own encoder); navigating with it "
+                "needs its encoder run on pixels, which the learned components do not do yet: evaluate "
+                "with training.encoder: frozen"
+            )
     return nets
 
 
 def _weights_key(data_dir: Path) -> str:
     from ptm.learn.store import weights_path
 
-    return ",".join(str(weights_path(data_dir, name).stat().st_mtime_ns) if weights_path(data_dir, name).is_file()
-                    else "-" for name in ("c", "c_nohint", "l", "r", "sptm_retrieval", "sptm_locomotion"))
+    return ",".join(
+        str(weights_path(data_dir, name).stat().st_mtime_ns) if weights_path(data_dir, name).is_file() else "-"
+        for name in ("c", "c_nohint", "l", "r", "sptm_retrieval", "sptm_locomotion")
+    )
 
 
 @dataclass
@@ -157,8 +163,11 @@ class LearnedComponents:
 
         if "c" in self.oracles:
             return self._oracle.controller(context, sptm, hint)
-        return LearnedController(self.nets["sptm_locomotion" if sptm else ("c" if hint else "c_nohint")],
-                                 self.params.training.samples_actions, self.params.seed)
+        return LearnedController(
+            self.nets["sptm_locomotion" if sptm else ("c" if hint else "c_nohint")],
+            self.params.training.samples_actions,
+            self.params.seed,
+        )
 
 
 def make_components(params: Params, data_dir: Path) -> OracleComponents | LearnedComponents:
@@ -166,4 +175,3 @@ def make_components(params: Params, data_dir: Path) -> OracleComponents | Learne
     if params.components == "oracle":
         return OracleComponents(params)
     return LearnedComponents(params, Path(data_dir))
-

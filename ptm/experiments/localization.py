@@ -48,8 +48,15 @@ def cross_check_angles(ways: int) -> list[float]:
     return [0.5 * math.pi * k / ways for k in range(ways)]
 
 
-def localize_checked(topo: TopoMap, reach: Reachability, rotation: Rotation, query: Observation, ways: int,
-                     tolerance: float, candidates: int) -> int:
+def localize_checked(
+    topo: TopoMap,
+    reach: Reachability,
+    rotation: Rotation,
+    query: Observation,
+    ways: int,
+    tolerance: float,
+    candidates: int,
+) -> int:
     """The best-L vertex whose R estimates agree over `ways` rolls of the query (ways = 1: plain argmax)."""
     vertices = topo.vertices
     scores = reach.scores(query, [topo.observations[vertex] for vertex in vertices])
@@ -66,8 +73,9 @@ def localize_checked(topo: TopoMap, reach: Reachability, rotation: Rotation, que
     return order[0]
 
 
-def house_queries(evaluation: Evaluation, context: HouseContext, spec: ExperimentSpec,
-                  lengths: list[int]) -> list[dict]:
+def house_queries(
+    evaluation: Evaluation, context: HouseContext, spec: ExperimentSpec, lengths: list[int]
+) -> list[dict]:
     """One house's queries: every method at every length answers the same ones."""
     params = evaluation.params
     nav = params.nav
@@ -79,10 +87,14 @@ def house_queries(evaluation: Evaluation, context: HouseContext, spec: Experimen
         maps = method_maps(context, steps, spec.methods, lengths)
         for length in lengths:
             explored = np.flatnonzero(explored_mask(nodes, steps[:length], params.explore.explored_radius_m))
-            picks = {"explored": rng.choice(explored, size=nav.localization_samples),
-                     "house": rng.integers(len(nodes), size=nav.localization_samples)}
-            queries = {space: [context.observe(Pose(*nodes[pick], rng.uniform(-math.pi, math.pi)))
-                               for pick in chosen] for space, chosen in picks.items()}
+            picks = {
+                "explored": rng.choice(explored, size=nav.localization_samples),
+                "house": rng.integers(len(nodes), size=nav.localization_samples),
+            }
+            queries = {
+                space: [context.observe(Pose(*nodes[pick], rng.uniform(-math.pi, math.pi))) for pick in chosen]
+                for space, chosen in picks.items()
+            }
             coverages: dict[int, float] = {}  # methods sharing a map (the cross-checks) measure it once
             for method in spec.methods:
                 topo = maps[(method.id, length)]
@@ -93,13 +105,23 @@ def house_queries(evaluation: Evaluation, context: HouseContext, spec: Experimen
                 coverage = coverages[id(topo)]
                 for space, chosen in queries.items():
                     for number, query in enumerate(chosen):
-                        vertex = localize_checked(topo, reach, rotation, query, method.ways, tolerance,
-                                                  nav.cross_check_candidates)
+                        vertex = localize_checked(
+                            topo, reach, rotation, query, method.ways, tolerance, nav.cross_check_candidates
+                        )
                         error = topo.observations[vertex].true_pose.distance(query.true_pose)
-                        rows.append({"method": method.id, "length": length, "house": context.name,
-                                     "sequence": sequence, "query": number, "space": space,
-                                     "error_m": error,
-                                     "vertices": len(topo), "coverage_pct": coverage})
+                        rows.append(
+                            {
+                                "method": method.id,
+                                "length": length,
+                                "house": context.name,
+                                "sequence": sequence,
+                                "query": number,
+                                "space": space,
+                                "error_m": error,
+                                "vertices": len(topo),
+                                "coverage_pct": coverage,
+                            }
+                        )
                         evaluation.advance()
     return rows
 
@@ -114,8 +136,11 @@ def localization(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int
     """
     params = evaluation.params
     nav = params.nav
-    evaluation.expect(spec.name, params.explore.sequences_per_house * len(lengths) * len(spec.methods) * 2
-                      * nav.localization_samples, "query")
+    evaluation.expect(
+        spec.name,
+        params.explore.sequences_per_house * len(lengths) * len(spec.methods) * 2 * nav.localization_samples,
+        "query",
+    )
     frame = pd.DataFrame(evaluation.per_house(house_queries, spec, lengths, by_sequence=True))
     return accuracy_table(frame, nav.localization_radius_m)
 
@@ -125,14 +150,30 @@ def accuracy_table(frame: pd.DataFrame, radius_m: float) -> tuple[pd.DataFrame, 
     chosen vertex lies within `radius_m` of it."""
     frame = frame.assign(correct=frame["error_m"] <= radius_m)
     explored, house = frame[frame["space"] == "explored"], frame[frame["space"] == "house"]
-    table = explored.groupby(["method", "length"], sort=False).agg(
-        accuracy_pct=("correct", lambda s: 100.0 * s.mean()), median_error_m=("error_m", "median"),
-        vertices=("vertices", "mean"), coverage_pct=("coverage_pct", "mean"),
-        queries=("correct", "size")).reset_index()
+    table = (
+        explored.groupby(["method", "length"], sort=False)
+        .agg(
+            accuracy_pct=("correct", lambda s: 100.0 * s.mean()),
+            median_error_m=("error_m", "median"),
+            vertices=("vertices", "mean"),
+            coverage_pct=("coverage_pct", "mean"),
+            queries=("correct", "size"),
+        )
+        .reset_index()
+    )
     table["accuracy_house_pct"] = house.groupby(["method", "length"], sort=False)["correct"].mean().to_numpy() * 100
     table["radius_m"] = radius_m
     table["queries_in"] = "explored space (accuracy_pct); whole house (accuracy_house_pct)"
-    units = units_frame([{"method": row.method, "setting": row.length, "house": row.house,
-                          "unit": f"{row.sequence}/{row.query}", "value": 100.0 * float(row.correct)}
-                         for row in explored.itertuples()])
+    units = units_frame(
+        [
+            {
+                "method": row.method,
+                "setting": row.length,
+                "house": row.house,
+                "unit": f"{row.sequence}/{row.query}",
+                "value": 100.0 * float(row.correct),
+            }
+            for row in explored.itertuples()
+        ]
+    )
     return table, units

@@ -32,9 +32,17 @@ def house_sizes(evaluation: Evaluation, context: HouseContext, spec: ExperimentS
             for method, growth in growths.items():
                 topo = growth.topo
                 measures = context.measures(topo, steps[:index])
-                rows.append({"method": method, "length": index, "house": context.name, "sequence": sequence,
-                             "vertices": measures["vertices"], "coverage_pct": measures["coverage_pct"],
-                             "rooms_without_vertex": measures["rooms_without_vertex"]})
+                rows.append(
+                    {
+                        "method": method,
+                        "length": index,
+                        "house": context.name,
+                        "sequence": sequence,
+                        "vertices": measures["vertices"],
+                        "coverage_pct": measures["coverage_pct"],
+                        "rooms_without_vertex": measures["rooms_without_vertex"],
+                    }
+                )
     return rows
 
 
@@ -50,12 +58,23 @@ def map_size(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int]) -
     frame = pd.DataFrame(evaluation.per_house(house_sizes, spec, marks, by_sequence=True))
     grouped = frame.groupby(["method", "length"], sort=False)
     table = grouped["vertices"].agg(["mean", "std", "min", "max"]).reset_index()
-    table = table.rename(columns={"mean": "vertices_mean", "std": "vertices_std", "min": "vertices_min",
-                                  "max": "vertices_max"})
+    table = table.rename(
+        columns={"mean": "vertices_mean", "std": "vertices_std", "min": "vertices_min", "max": "vertices_max"}
+    )
     table["coverage_pct"] = grouped["coverage_pct"].mean().to_numpy()
     table["coverage_min_pct"] = grouped["coverage_pct"].min().to_numpy()
     table["rooms_without_vertex"] = grouped["rooms_without_vertex"].sum().to_numpy()
     table["elimination"] = params.memory.elimination
-    units = units_frame([{"method": row.method, "setting": row.length, "house": row.house, "unit": str(row.sequence),
-                          "value": float(row.vertices)} for row in frame.itertuples()])
+    units = units_frame(
+        [
+            {
+                "method": row.method,
+                "setting": row.length,
+                "house": row.house,
+                "unit": str(row.sequence),
+                "value": float(row.vertices),
+            }
+            for row in frame.itertuples()
+        ]
+    )
     return table, units

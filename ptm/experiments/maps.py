@@ -46,15 +46,25 @@ def house_maps(evaluation: Evaluation, context: HouseContext, spec: ExperimentSp
     for method in spec.methods:
         topo = built[(method.id, length)]
         measures = context.measures(topo, steps)
-        rows.append({"method": method.id, "length": length, "house": context.name, "vertices": len(topo),
-                     "edges": topo.graph.number_of_edges(), "coverage_pct": measures["coverage_pct"]})
+        rows.append(
+            {
+                "method": method.id,
+                "length": length,
+                "house": context.name,
+                "vertices": len(topo),
+                "edges": topo.graph.number_of_edges(),
+                "coverage_pct": measures["coverage_pct"],
+            }
+        )
     evaluation.figures[f"{spec.name}-{context.name}.png"] = maps_figure(
-        evaluation.data_dir, context.name, {labels[key[0]]: topo for key, topo in built.items()},
-        f"{context.name}: maps from exploration sequence 0, {length} steps ({evaluation.label})")
+        evaluation.data_dir,
+        context.name,
+        {labels[key[0]]: topo for key, topo in built.items()},
+        f"{context.name}: maps from exploration sequence 0, {length} steps ({evaluation.label})",
+    )
     obs = Path(evaluation.data_dir) / "obs" / context.name
     if (obs / "index.json").is_file():
-        evaluation.figures[f"panoramas-{context.name}.png"] = panoramas_figure(ObservationStore.open(obs),
-                                                                              context.name)
+        evaluation.figures[f"panoramas-{context.name}.png"] = panoramas_figure(ObservationStore.open(obs), context.name)
     evaluation.advance()
     return rows
 
@@ -64,16 +74,28 @@ def maps(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int]) -> tu
     length = max(lengths)
     evaluation.expect(spec.name, 1, "house")
     frame = pd.DataFrame(evaluation.per_house(house_maps, spec, length))
-    table = frame.groupby(["method", "length"], sort=False).agg(
-        vertices=("vertices", "mean"), edges=("edges", "mean"), coverage_pct=("coverage_pct", "mean"),
-        houses=("house", "size")).reset_index()
-    units = units_frame([{"method": row.method, "setting": row.length, "house": row.house, "unit": "0",
-                          "value": float(row.vertices)} for row in frame.itertuples()])
+    table = (
+        frame.groupby(["method", "length"], sort=False)
+        .agg(
+            vertices=("vertices", "mean"),
+            edges=("edges", "mean"),
+            coverage_pct=("coverage_pct", "mean"),
+            houses=("house", "size"),
+        )
+        .reset_index()
+    )
+    units = units_frame(
+        [
+            {"method": row.method, "setting": row.length, "house": row.house, "unit": "0", "value": float(row.vertices)}
+            for row in frame.itertuples()
+        ]
+    )
     return table, units
 
 
-def show_map(params: Params, data_dir: Path, house: str, out: Path, sequence: int = 0,
-             length: int | None = None) -> Path:
+def show_map(
+    params: Params, data_dir: Path, house: str, out: Path, sequence: int = 0, length: int | None = None
+) -> Path:
     """`ptm show map`: build both maps from one exploration (the components params select), save them beside
     the PNG, draw them.
 
@@ -94,6 +116,10 @@ def show_map(params: Params, data_dir: Path, house: str, out: Path, sequence: in
     for name, topo in maps.items():
         save_map(topo, out.with_name(f"{out.stem}-{name.lower()}"))
     labels = {"PTM": f"PTM (theta_shortcut {theta.shortcut:.4g}, theta_sparsify {theta.sparsify:.4g})", "SPTM": "SPTM"}
-    figure = maps_figure(data_dir, house, {labels[name]: topo for name, topo in maps.items()},
-                         f"{house}: maps from exploration sequence {sequence}, {len(steps)} steps ({components})")
+    figure = maps_figure(
+        data_dir,
+        house,
+        {labels[name]: topo for name, topo in maps.items()},
+        f"{house}: maps from exploration sequence {sequence}, {len(steps)} steps ({components})",
+    )
     return save_figure(figure, out)

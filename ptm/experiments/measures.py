@@ -52,16 +52,25 @@ def edge_displacement_errors(topo: TopoMap) -> np.ndarray:
     return np.array(errors)
 
 
-def map_measures(topo: TopoMap, nodes: np.ndarray, steps: list[Step], rooms: list[list[float]],
-                 explored_radius_m: float, localization_radius_m: float) -> dict[str, Any]:
+def map_measures(
+    topo: TopoMap,
+    nodes: np.ndarray,
+    steps: list[Step],
+    rooms: list[list[float]],
+    explored_radius_m: float,
+    localization_radius_m: float,
+) -> dict[str, Any]:
     """Size, coverage (explored space and whole house), empty rooms and edge displacement error of one map."""
     explored = explored_mask(nodes, steps, explored_radius_m)
     covered = covered_mask(topo, nodes, localization_radius_m)
     errors = edge_displacement_errors(topo)
-    return {"vertices": len(topo), "edges": topo.graph.number_of_edges(),
-            "coverage_pct": 100.0 * float(covered[explored].mean()) if explored.any() else float("nan"),
-            "coverage_house_pct": 100.0 * float(covered.mean()),
-            "explored_pct": 100.0 * float(explored.mean()),
-            "rooms_without_vertex": rooms_without_vertex(topo, rooms, nodes, explored),
-            "edge_error_median_m": float(np.median(errors)) if len(errors) else float("nan"),
-            "edge_error_max_m": float(errors.max()) if len(errors) else float("nan")}
+    return {
+        "vertices": len(topo),
+        "edges": topo.graph.number_of_edges(),
+        "coverage_pct": 100.0 * float(covered[explored].mean()) if explored.any() else float("nan"),
+        "coverage_house_pct": 100.0 * float(covered.mean()),
+        "explored_pct": 100.0 * float(explored.mean()),
+        "rooms_without_vertex": rooms_without_vertex(topo, rooms, nodes, explored),
+        "edge_error_median_m": float(np.median(errors)) if len(errors) else float("nan"),
+        "edge_error_max_m": float(errors.max()) if len(errors) else float("nan"),
+    }

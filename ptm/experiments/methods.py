@@ -42,12 +42,15 @@ class NavigationMethod:
     navigator: Callable[[Evaluation, HouseContext, TopoMap, MethodSpec], Navigator]
     growth: Callable[[HouseContext, list[Step], MethodSpec], MapGrowth]
     localizer: Callable[[HouseContext], Reachability]  # the L that places a query on its map
-    thresholds: Callable[[Thresholds, MethodSpec], tuple[float | None, float | None]] = \
-        lambda defaults, method: (None, None)  # (theta_shortcut, theta_sparsify) its table rows record
+    thresholds: Callable[[Thresholds, MethodSpec], tuple[float | None, float | None]] = lambda defaults, method: (
+        None,
+        None,
+    )  # (theta_shortcut, theta_sparsify) its table rows record
 
 
-def method_maps(context: HouseContext, steps: list[Step], methods: list[MethodSpec],
-                lengths: list[int]) -> dict[MapKey, TopoMap]:
+def method_maps(
+    context: HouseContext, steps: list[Step], methods: list[MethodSpec], lengths: list[int]
+) -> dict[MapKey, TopoMap]:
     """{(method id, length): map} for the map-building methods, each built with its own L and R (methods
     that hand L or R to the oracles build on `context.with_oracles`; methods that differ only in C share
     their maps, which C does not touch)."""
@@ -58,24 +61,33 @@ def method_maps(context: HouseContext, steps: list[Step], methods: list[MethodSp
     return maps
 
 
-def component_maps(context: HouseContext, steps: list[Step], methods: list[MethodSpec],
-                   lengths: list[int]) -> dict[MapKey, TopoMap]:
+def component_maps(
+    context: HouseContext, steps: list[Step], methods: list[MethodSpec], lengths: list[int]
+) -> dict[MapKey, TopoMap]:
     """`method_maps` of methods on one context's components: each builder's methods built together by its
     `NavigationMethod.maps`, returned in the methods' order."""
     built: dict[MapKey, TopoMap] = {}
     for builder in dict.fromkeys(method.builder for method in methods):
-        built.update(load_method(builder).maps(context, steps, [method for method in methods
-                                                                if method.builder == builder], lengths))
+        built.update(
+            load_method(builder).maps(
+                context, steps, [method for method in methods if method.builder == builder], lengths
+            )
+        )
     return {(method.id, length): built[(method.id, length)] for method in methods for length in lengths}
 
 
-def ptm_maps(context: HouseContext, steps: list[Step], methods: list[MethodSpec],
-             lengths: list[int]) -> dict[MapKey, TopoMap]:
+def ptm_maps(
+    context: HouseContext, steps: list[Step], methods: list[MethodSpec], lengths: list[int]
+) -> dict[MapKey, TopoMap]:
     """PTM maps: methods with equal thresholds share a build, and unsparsified PTMs share the build at their
     lowest theta_shortcut (the others are that map less its weaker shortcuts: `raised_shortcut_threshold`)."""
     builds: dict[tuple[float, float | None], dict[int, TopoMap]] = {}
-    lowest = (min((method_thresholds(context.thresholds, method)[0] for method in methods
-                   if method.unsparsified), default=0.0), None)
+    lowest = (
+        min(
+            (method_thresholds(context.thresholds, method)[0] for method in methods if method.unsparsified), default=0.0
+        ),
+        None,
+    )
     maps = {}
     for method in methods:
         thresholds = method_thresholds(context.thresholds, method)
@@ -83,19 +95,24 @@ def ptm_maps(context: HouseContext, steps: list[Step], methods: list[MethodSpec]
             if method.unsparsified and thresholds != lowest:
                 if lowest not in builds:
                     builds[lowest] = ptm_snapshots(context, steps, *lowest, lengths)
-                builds[thresholds] = {length: raised_shortcut_threshold(topo, thresholds[0])
-                                      for length, topo in builds[lowest].items()}
+                builds[thresholds] = {
+                    length: raised_shortcut_threshold(topo, thresholds[0]) for length, topo in builds[lowest].items()
+                }
             else:
                 builds[thresholds] = ptm_snapshots(context, steps, *thresholds, lengths)
         maps.update({(method.id, length): builds[thresholds][length] for length in lengths})
     return maps
 
 
-def sptm_maps(context: HouseContext, steps: list[Step], methods: list[MethodSpec],
-              lengths: list[int]) -> dict[MapKey, TopoMap]:
+def sptm_maps(
+    context: HouseContext, steps: list[Step], methods: list[MethodSpec], lengths: list[int]
+) -> dict[MapKey, TopoMap]:
     """SPTM's graphs, one build per method and length on the sequence's prefix."""
-    return {(method.id, length): sptm_map(context, steps[:length], method.keep_fraction)
-            for method in methods for length in lengths}
+    return {
+        (method.id, length): sptm_map(context, steps[:length], method.keep_fraction)
+        for method in methods
+        for length in lengths
+    }
 
 
 def frames_map(steps: list[Step], stride: int) -> TopoMap:
@@ -133,9 +150,11 @@ PTM = NavigationMethod(
     navigator=lambda evaluation, context, topo, method: evaluation.ptm_navigator(context, topo, method.reach),
     growth=lambda context, steps, method: ptm_builder(context, *method_thresholds(context.thresholds, method), steps),
     localizer=lambda context: context.reach(),
-    thresholds=method_thresholds)
+    thresholds=method_thresholds,
+)
 SPTM = NavigationMethod(
     maps=sptm_maps,
     navigator=lambda evaluation, context, topo, method: evaluation.sptm_navigator(context, topo),
     growth=sptm_growth,
-    localizer=lambda context: context.reach(sptm=True))
+    localizer=lambda context: context.reach(sptm=True),
+)

@@ -32,7 +32,9 @@ from ptm.nav.world import NavWorld
 from ptm.sim.motion import Action
 from ptm.sim.occupancy import OccupancyGrid
 
-WALL_AHEAD_M = 0.35  # a wall closer than the agent's radius (0.18 m) plus one forward step (0.25 m) would allow, less noise
+WALL_AHEAD_M = (
+    0.35  # a wall closer than the agent's radius (0.18 m) plus one forward step (0.25 m) would allow, less noise
+)
 SPARSIFY = 0.9  # Table 1's theta_sparsify
 ORACLE_L_R = ("l", "r")
 
@@ -52,8 +54,11 @@ class TracedController:
         """The inner controller's action, counted."""
         action = self.inner.act(current, target, hint)
         pose = self.world.pose
-        ahead = float(self.grid.free_distance(np.array([pose.x]), np.array([pose.y]), np.array([[pose.theta]]),
-                                              2 * WALL_AHEAD_M)[0, 0])
+        ahead = float(
+            self.grid.free_distance(np.array([pose.x]), np.array([pose.y]), np.array([[pose.theta]]), 2 * WALL_AHEAD_M)[
+                0, 0
+            ]
+        )
         self.counts["steps"] += 1
         if ahead < WALL_AHEAD_M:
             self.counts["wall_ahead_steps"] += 1
@@ -64,13 +69,19 @@ class TracedController:
 def trace_summary(counts: Counter) -> dict[str, Any]:
     """The figures of one controller's trace from its counts."""
     episodes, steps, walls = counts["episodes"], counts["steps"], counts["wall_ahead_steps"]
-    return {"episodes": episodes, "goals": counts["success"],
-            "success_percent": 100.0 * counts["success"] / episodes if episodes else None,
-            "planned_vertices": counts["planned_vertices"], "vertices_reached": counts["vertices_reached"],
-            "steps": steps, "collisions_per_step": counts["collisions"] / steps if steps else None,
-            "wall_ahead_steps": walls,
-            "forward_at_wall_percent": 100.0 * counts["forward_at_wall"] / walls if walls else None,
-            "last_leg_episodes": counts["last_leg_episodes"], "last_leg_goals": counts["last_leg_goals"]}
+    return {
+        "episodes": episodes,
+        "goals": counts["success"],
+        "success_percent": 100.0 * counts["success"] / episodes if episodes else None,
+        "planned_vertices": counts["planned_vertices"],
+        "vertices_reached": counts["vertices_reached"],
+        "steps": steps,
+        "collisions_per_step": counts["collisions"] / steps if steps else None,
+        "wall_ahead_steps": walls,
+        "forward_at_wall_percent": 100.0 * counts["forward_at_wall"] / walls if walls else None,
+        "last_leg_episodes": counts["last_leg_episodes"],
+        "last_leg_goals": counts["last_leg_goals"],
+    }
 
 
 def navigation_trace(params: Params, data_dir: Path, episodes: int = 20, length: int = 2000) -> dict[str, Any]:
@@ -88,21 +99,34 @@ def navigation_trace(params: Params, data_dir: Path, episodes: int = 20, length:
                 driven = context.with_oracles(roles)
                 world, tally, last_leg = driven.world(0), counts[name], Counter()
                 navigator = evaluation.ptm_navigator(driven, topo)
-                navigator = replace(navigator,
-                                    controller=TracedController(navigator.controller, world, context.truth.grid, tally),
-                                    last_leg=TracedController(navigator.last_leg or navigator.controller, world,
-                                                              context.truth.grid, last_leg))
+                navigator = replace(
+                    navigator,
+                    controller=TracedController(navigator.controller, world, context.truth.grid, tally),
+                    last_leg=TracedController(
+                        navigator.last_leg or navigator.controller, world, context.truth.grid, last_leg
+                    ),
+                )
                 for episode in evaluation.episodes(context)[:episodes]:
                     before = last_leg["steps"]
-                    row = run_episode(navigator, world, context.truth, episode, params.nav.step_budget,
-                                      params.nav.success_radius_m)
+                    row = run_episode(
+                        navigator, world, context.truth, episode, params.nav.step_budget, params.nav.success_radius_m
+                    )
                     at_goal_vertex = last_leg["steps"] > before
-                    tally.update(episodes=1, success=int(row["success"]), collisions=row["collisions"],
-                                 planned_vertices=row["planned_vertices"], vertices_reached=row["vertices_reached"],
-                                 last_leg_episodes=int(at_goal_vertex),
-                                 last_leg_goals=int(at_goal_vertex and row["success"]))
+                    tally.update(
+                        episodes=1,
+                        success=int(row["success"]),
+                        collisions=row["collisions"],
+                        planned_vertices=row["planned_vertices"],
+                        vertices_reached=row["vertices_reached"],
+                        last_leg_episodes=int(at_goal_vertex),
+                        last_leg_goals=int(at_goal_vertex and row["success"]),
+                    )
                 tally.update(last_leg)
     finally:
         evaluation.close()
-    return {"episodes_per_house": episodes, "length": length, "wall_ahead_m": WALL_AHEAD_M,
-            "controllers": {name: trace_summary(tally) for name, tally in counts.items()}}
+    return {
+        "episodes_per_house": episodes,
+        "length": length,
+        "wall_ahead_m": WALL_AHEAD_M,
+        "controllers": {name: trace_summary(tally) for name, tally in counts.items()},
+    }

@@ -26,13 +26,17 @@ from ptm.nav.episodes import run_episode
 def episode_rows(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int]) -> pd.DataFrame:
     """Every episode of every method, house, sequence and exploration length (with the map's measures)."""
     params, nav = evaluation.params, evaluation.params.nav
-    evaluation.expect(spec.name, params.explore.sequences_per_house * len(spec.methods) * len(lengths)
-                      * nav.episodes_per_house, "episode")
+    evaluation.expect(
+        spec.name,
+        params.explore.sequences_per_house * len(spec.methods) * len(lengths) * nav.episodes_per_house,
+        "episode",
+    )
     return pd.DataFrame(evaluation.per_house(house_episodes, spec, lengths, by_sequence=True))
 
 
-def house_episodes(evaluation: Evaluation, context: HouseContext, spec: ExperimentSpec,
-                   lengths: list[int]) -> list[dict]:
+def house_episodes(
+    evaluation: Evaluation, context: HouseContext, spec: ExperimentSpec, lengths: list[int]
+) -> list[dict]:
     """`episode_rows` of one house."""
     nav = evaluation.params.nav
     rows = []
@@ -48,27 +52,55 @@ def house_episodes(evaluation: Evaluation, context: HouseContext, spec: Experime
                 world = context.world(sequence)
                 measures = context.measures(topo, steps[:length])
                 for episode in episodes:
-                    row = run_episode(navigator, world, context.truth, episode, nav.step_budget,
-                                      nav.success_radius_m)
-                    rows.append({"method": method.id, "length": length, "house": context.name,
-                                 "sequence": sequence, "theta_shortcut": thresholds[0],
-                                 "theta_sparsify": thresholds[1], "vertices": measures["vertices"],
-                                 "coverage_pct": measures["coverage_pct"], **row})
+                    row = run_episode(navigator, world, context.truth, episode, nav.step_budget, nav.success_radius_m)
+                    rows.append(
+                        {
+                            "method": method.id,
+                            "length": length,
+                            "house": context.name,
+                            "sequence": sequence,
+                            "theta_shortcut": thresholds[0],
+                            "theta_sparsify": thresholds[1],
+                            "vertices": measures["vertices"],
+                            "coverage_pct": measures["coverage_pct"],
+                            **row,
+                        }
+                    )
                     evaluation.advance()
     return rows
 
 
 def success_table(rows: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Mean success (%), SPL and the rest per method and length; units: one per episode."""
-    table = rows.groupby(["method", "length"], sort=False).agg(
-        success_pct=("success", lambda s: 100.0 * s.mean()), spl=("spl", "mean"), soft_spl=("soft_spl", "mean"),
-        path_length_m=("path_length_m", "mean"), steps=("steps", "mean"), replans=("replans", "mean"),
-        vertices=("vertices", "mean"), coverage_pct=("coverage_pct", "mean"),
-        theta_shortcut=("theta_shortcut", "first"), theta_sparsify=("theta_sparsify", "first"),
-        episodes=("success", "size")).reset_index()
-    units = units_frame([{"method": row.method, "setting": row.length, "house": row.house,
-                          "unit": f"{row.sequence}/{row.episode}", "value": 100.0 * float(row.success)}
-                         for row in rows.itertuples()])
+    table = (
+        rows.groupby(["method", "length"], sort=False)
+        .agg(
+            success_pct=("success", lambda s: 100.0 * s.mean()),
+            spl=("spl", "mean"),
+            soft_spl=("soft_spl", "mean"),
+            path_length_m=("path_length_m", "mean"),
+            steps=("steps", "mean"),
+            replans=("replans", "mean"),
+            vertices=("vertices", "mean"),
+            coverage_pct=("coverage_pct", "mean"),
+            theta_shortcut=("theta_shortcut", "first"),
+            theta_sparsify=("theta_sparsify", "first"),
+            episodes=("success", "size"),
+        )
+        .reset_index()
+    )
+    units = units_frame(
+        [
+            {
+                "method": row.method,
+                "setting": row.length,
+                "house": row.house,
+                "unit": f"{row.sequence}/{row.episode}",
+                "value": 100.0 * float(row.success),
+            }
+            for row in rows.itertuples()
+        ]
+    )
     return table, units
 
 
@@ -82,21 +114,37 @@ def relative_path_table(rows: pd.DataFrame, reference: str) -> tuple[pd.DataFram
     records, units = [], []
     for method in rows["method"].unique():
         for length in sorted(rows["length"].unique()):
-            at = relative.xs(length, level="length")[method] if length in relative.index.get_level_values("length") \
+            at = (
+                relative.xs(length, level="length")[method]
+                if length in relative.index.get_level_values("length")
                 else pd.Series(dtype=float)
-            records.append({"method": method, "length": length, "relative_path_pct": float(at.mean()),
-                            "mean_path_m": float(kept.xs(length, level="length")[method].mean()) if len(at) else
-                            float("nan"), "episodes_all_succeeded": int(len(at))})
-            units += [{"method": method, "setting": length, "house": house, "unit": f"{sequence}/{episode}",
-                       "value": float(value)} for (house, sequence, episode), value in at.items()]
+            )
+            records.append(
+                {
+                    "method": method,
+                    "length": length,
+                    "relative_path_pct": float(at.mean()),
+                    "mean_path_m": float(kept.xs(length, level="length")[method].mean()) if len(at) else float("nan"),
+                    "episodes_all_succeeded": int(len(at)),
+                }
+            )
+            units += [
+                {
+                    "method": method,
+                    "setting": length,
+                    "house": house,
+                    "unit": f"{sequence}/{episode}",
+                    "value": float(value),
+                }
+                for (house, sequence, episode), value in at.items()
+            ]
     return pd.DataFrame(records), units_frame(units)
 
 
 def navigation(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int]) -> tuple[pd.DataFrame, pd.DataFrame]:
     """The table and its units, as the spec's summary asks."""
     rows = episode_rows(evaluation, spec, lengths)
-    table, units = (success_table(rows) if spec.summary == "success"
-                    else relative_path_table(rows, spec.reference))
+    table, units = success_table(rows) if spec.summary == "success" else relative_path_table(rows, spec.reference)
     nav = evaluation.params.nav
     table["success_radius_m"], table["step_budget"] = nav.success_radius_m, nav.step_budget
     table["distance_type"] = rows["distance_type"].iloc[0]

@@ -32,8 +32,12 @@ class Claim(_Strict):
     first: str
     second: str
     at: list[float] | None = Field(default=None, description="settings to check (default: every one measured)")
-    max_growth: float | None = Field(default=None, gt=1.0, description="slower_growth: the first method's growth "
-                                     "from half to full length must also stay below this (a map that converges)")
+    max_growth: float | None = Field(
+        default=None,
+        gt=1.0,
+        description="slower_growth: the first method's growth "
+        "from half to full length must also stay below this (a map that converges)",
+    )
 
 
 class Paper(_Strict):

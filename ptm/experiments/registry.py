@@ -28,8 +28,9 @@ def evaluator(kind: str) -> Evaluator:
     return load_evaluator(kind)
 
 
-def run_experiment(spec: ExperimentSpec, evaluation: Evaluation, paper: Paper,
-                   methods: list[str] | None = None) -> Result:
+def run_experiment(
+    spec: ExperimentSpec, evaluation: Evaluation, paper: Paper, methods: list[str] | None = None
+) -> Result:
     """Run `spec` (or only the named methods of it) on an open evaluation."""
     spec = with_swept_thresholds(spec)
     if methods is not None:
@@ -44,8 +45,9 @@ def run_experiment(spec: ExperimentSpec, evaluation: Evaluation, paper: Paper,
     return Result(spec, table, units, figures)
 
 
-def evaluate(spec: ExperimentSpec, params: Params, data_dir: Path, paper: Paper, progress: bool = False,
-             workers: int = 1) -> Result:
+def evaluate(
+    spec: ExperimentSpec, params: Params, data_dir: Path, paper: Paper, progress: bool = False, workers: int = 1
+) -> Result:
     """Open the spec's houses (in `workers` processes when there are several houses), run it, close them."""
     evaluation = Evaluation(params, Path(data_dir), spec.scenes, progress=progress, workers=workers)
     try:
@@ -63,10 +65,14 @@ def map_size_figure(table: pd.DataFrame, spec: ExperimentSpec) -> Any:
 
     figure, (axes, cover) = plt.subplots(1, 2, figsize=(11, 4), dpi=110)
     for label, rows in table.groupby("label", sort=False):
-        line, = axes.plot(rows["length"], rows["vertices_mean"], marker="o", markersize=3, label=label)
+        (line,) = axes.plot(rows["length"], rows["vertices_mean"], marker="o", markersize=3, label=label)
         if rows["vertices_std"].notna().any():
-            axes.fill_between(rows["length"], rows["vertices_mean"] - rows["vertices_std"].fillna(0),
-                              rows["vertices_mean"] + rows["vertices_std"].fillna(0), alpha=0.2)
+            axes.fill_between(
+                rows["length"],
+                rows["vertices_mean"] - rows["vertices_std"].fillna(0),
+                rows["vertices_mean"] + rows["vertices_std"].fillna(0),
+                alpha=0.2,
+            )
         cover.plot(rows["length"], rows["coverage_pct"], marker="o", markersize=3, color=line.get_color(), label=label)
     axes.set_xlabel("exploration length (steps)")
     axes.set_ylabel("vertices in memory")

@@ -42,15 +42,17 @@ def setting_label(setting: float) -> str:
     return f"{float(setting):g}"
 
 
-def with_labels(table: pd.DataFrame, spec: ExperimentSpec, paper: Paper,
-                components: Callable[[list[str]], str]) -> pd.DataFrame:
+def with_labels(
+    table: pd.DataFrame, spec: ExperimentSpec, paper: Paper, components: Callable[[list[str]], str]
+) -> pd.DataFrame:
     """Add each row's display label, the paper's number for its (method, setting) and the components
     (`components` names them from the roles a method hands to the oracles)."""
     table = table.copy()
     labels = {method.id: method.label for method in spec.methods}
     table.insert(1, "label", [labels[method] for method in table["method"]])
-    table[f"paper_{spec.headline}"] = [paper.value(spec.name, method, setting)
-                                       for method, setting in zip(table["method"], table[spec.key])]
+    table[f"paper_{spec.headline}"] = [
+        paper.value(spec.name, method, setting) for method, setting in zip(table["method"], table[spec.key])
+    ]
     by_method = {method.id: components(method.oracles) for method in spec.methods}
     table["components"] = [by_method[method] for method in table["method"]]
     return table
@@ -61,4 +63,3 @@ def units_frame(rows: list[dict[str, Any]]) -> pd.DataFrame:
     frame = pd.DataFrame(rows, columns=list(UNIT_COLUMNS))
     frame["n"] = frame["n"].fillna(1).astype(int)
     return frame
-

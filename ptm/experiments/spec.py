@@ -40,8 +40,9 @@ class MethodSpec(_Strict):
     ways: int = Field(default=1, ge=1, description="localization: k-way cross-check with R (1: none)")
     hint: bool = Field(default=True, description="controller: with the pose hint delta p")
     swept: bool = Field(default=False, description="takes the thresholds it leaves out from `thresholds_from`")
-    oracles: list[Literal["c", "l", "r"]] = Field(default=[], description="navigation, learned runs: these "
-                                                  "networks handed to their oracles (an ablation)")
+    oracles: list[Literal["c", "l", "r"]] = Field(
+        default=[], description="navigation, learned runs: these networks handed to their oracles (an ablation)"
+    )
 
 
 class ExperimentSpec(_Strict):
@@ -56,20 +57,22 @@ class ExperimentSpec(_Strict):
     higher_is_better: bool = True
     scenes: str | list[str] = Field(default="test", description="a split's name, or house names (meshes too)")
     methods: list[MethodSpec] = Field(min_length=1)
-    lengths: list[int] | Literal["longest"] | None = Field(default=None, description="exploration lengths "
-                                                           "(default: explore.lengths; `longest`: its longest)")
+    lengths: list[int] | Literal["longest"] | None = Field(
+        default=None, description="exploration lengths (default: explore.lengths; `longest`: its longest)"
+    )
     summary: Literal["success", "relative_path"] = "success"
     reference: str | None = Field(default=None, description="relative_path: the method others are relative to")
     radii_m: list[float] = Field(default=[0.2, 0.5, 1.0])
     distances_m: list[float] = Field(default=[0.5, 1.0, 3.0, 5.0])
     tolerance_m: float = Field(default=0.2, gt=0.0)
     target_order: Literal["later", "either"] = Field(
-        default="later", description="controller: the target frame comes later in the sequence than the start "
-                                     "(along the exploration's travel, our reading of 'sampled on exploration "
-                                     "trajectories'), or either side of it")
+        default="later",
+        description="controller: the target frame comes later in the sequence than the start "
+        "(along the exploration's travel, our reading of 'sampled on exploration "
+        "trajectories'), or either side of it",
+    )
     marks: int = Field(default=20, ge=2, description="map_size: points on the curve")
-    thresholds_from: str | None = Field(default=None, description="a sweep's best.yaml, for the methods marked "
-                                                                  "`swept`")
+    thresholds_from: str | None = Field(default=None, description="a sweep's best.yaml, for the methods marked `swept`")
 
     def method(self, method_id: str) -> MethodSpec:
         """The method with this id."""
@@ -99,9 +102,12 @@ def with_swept_thresholds(spec: ExperimentSpec) -> ExperimentSpec:
     unknown = set(thresholds) - {"shortcut", "sparsify", "reach"}
     if unknown:
         raise SpecError(f"{path}: thresholds: unknown {sorted(unknown)} (expected shortcut, sparsify, reach)")
-    methods = [method.model_copy(update={name: value for name, value in thresholds.items()
-                                         if getattr(method, name) is None}) if method.swept else method
-               for method in spec.methods]
+    methods = [
+        method.model_copy(update={name: value for name, value in thresholds.items() if getattr(method, name) is None})
+        if method.swept
+        else method
+        for method in spec.methods
+    ]
     return spec.model_copy(update={"methods": methods})
 
 
@@ -164,11 +170,15 @@ def load_experiment(path: str | Path) -> ExperimentSpec:
     spec = load_named_spec(path, ExperimentSpec, "experiment (see experiments/ for the shipped ones)")
     for index, method in enumerate(spec.methods):
         if method.builder not in EVALUATORS[spec.evaluator]:
-            raise SpecError(f"{path}: methods[{index}].builder: {spec.evaluator} takes "
-                            f"{' or '.join(EVALUATORS[spec.evaluator])} (got {method.builder!r})")
+            raise SpecError(
+                f"{path}: methods[{index}].builder: {spec.evaluator} takes "
+                f"{' or '.join(EVALUATORS[spec.evaluator])} (got {method.builder!r})"
+            )
         if method.oracles and spec.evaluator != "navigation":
-            raise SpecError(f"{path}: methods[{index}].oracles: only the navigation evaluator hands networks to "
-                            f"the oracles (this is {spec.evaluator})")
+            raise SpecError(
+                f"{path}: methods[{index}].oracles: only the navigation evaluator hands networks to "
+                f"the oracles (this is {spec.evaluator})"
+            )
     if (spec.thresholds_from is not None) != any(method.swept for method in spec.methods):
         raise SpecError(f"{path}: thresholds_from: needed by, and only by, methods marked `swept`")
     if spec.thresholds_from is not None:

@@ -16,8 +16,13 @@ def result_metrics(result: Result) -> list[tuple[str, float, int]]:
     """(key, value, step) for every numeric cell: `<experiment>.<method id>.<column>`, with step = exploration
     length where the experiment varies it, else the setting in the key (`...connected_pct.r_m_0.2`)."""
     spec, table = result.spec, result.table
-    columns = [column for column in table.columns if column not in ("method", spec.key)
-               and pd.api.types.is_numeric_dtype(table[column]) and not column.startswith("paper_")]
+    columns = [
+        column
+        for column in table.columns
+        if column not in ("method", spec.key)
+        and pd.api.types.is_numeric_dtype(table[column])
+        and not column.startswith("paper_")
+    ]
     out = []
     for row in table.to_dict("records"):
         setting = row[spec.key]
@@ -46,7 +51,7 @@ def log_result(result: Result, params: Params) -> str:
         metrics = [Metric(key, value, stamp, step) for key, value, step in result_metrics(result)]
         client = mlflow.tracking.MlflowClient()
         for start in range(0, len(metrics), 500):
-            client.log_batch(run.info.run_id, metrics=metrics[start:start + 500])
+            client.log_batch(run.info.run_id, metrics=metrics[start : start + 500])
         mlflow.log_table(result.table, artifact_file=f"tables/{spec.name}.json")
         mlflow.log_text(result.table.to_csv(index=False), f"tables/{spec.name}.csv")
         mlflow.log_text(result.units.to_csv(index=False), f"units/{spec.name}.csv")

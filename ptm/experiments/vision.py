@@ -23,10 +23,11 @@ def vision(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int]) -> 
     """Success per probe and goal distance, with the pair counts and the split by target ahead or behind."""
     params = evaluation.params
     if list(spec.distances_m) != list(DISTANCES_M) or spec.tolerance_m != TOLERANCE_M:
-        raise InputError(f"{spec.name}: distances_m {spec.distances_m} +- {spec.tolerance_m}: the probes run "
-                         f"Table 5's {list(DISTANCES_M)} +- {TOLERANCE_M}")
-    probes = tuple(method.id for method in spec.methods
-                   if params.components == "learned" or method.id in BASELINES)
+        raise InputError(
+            f"{spec.name}: distances_m {spec.distances_m} +- {spec.tolerance_m}: the probes run "
+            f"Table 5's {list(DISTANCES_M)} +- {TOLERANCE_M}"
+        )
+    probes = tuple(method.id for method in spec.methods if params.components == "learned" or method.id in BASELINES)
     per_distance = max(1, params.training.table5_pairs_per_house // len(DISTANCES_M))
     outcomes = probe_outcomes(params, evaluation.data_dir, evaluation.names, probes, per_distance)
     distances = np.array([pair.distance_m for pair in outcomes.pairs])
@@ -35,12 +36,26 @@ def vision(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int]) -> 
         for centre in DISTANCES_M:
             chosen = distances == centre
             ahead, behind = chosen & outcomes.ahead, chosen & ~outcomes.ahead
-            rows.append({"method": probe, "distance_m": centre, "success_pct": 100.0 * reached[chosen].mean(),
-                         "pairs": int(chosen.sum()),
-                         "ahead_pct": 100.0 * reached[ahead].mean() if ahead.any() else None,
-                         "behind_pct": 100.0 * reached[behind].mean() if behind.any() else None,
-                         "tolerance_m": spec.tolerance_m, "budget_steps": params.training.c_budget_steps})
-        units += [{"method": probe, "setting": pair.distance_m, "house": outcomes.names[pair.house],
-                   "unit": f"{pair.sequence}/{pair.start}/{pair.target}", "value": 100.0 * float(hit)}
-                  for pair, hit in zip(outcomes.pairs, reached)]
+            rows.append(
+                {
+                    "method": probe,
+                    "distance_m": centre,
+                    "success_pct": 100.0 * reached[chosen].mean(),
+                    "pairs": int(chosen.sum()),
+                    "ahead_pct": 100.0 * reached[ahead].mean() if ahead.any() else None,
+                    "behind_pct": 100.0 * reached[behind].mean() if behind.any() else None,
+                    "tolerance_m": spec.tolerance_m,
+                    "budget_steps": params.training.c_budget_steps,
+                }
+            )
+        units += [
+            {
+                "method": probe,
+                "setting": pair.distance_m,
+                "house": outcomes.names[pair.house],
+                "unit": f"{pair.sequence}/{pair.start}/{pair.target}",
+                "value": 100.0 * float(hit),
+            }
+            for pair, hit in zip(outcomes.pairs, reached)
+        ]
     return pd.DataFrame(rows), units_frame(units)

@@ -35,17 +35,28 @@ def split_observation(observations: torch.Tensor, views: int) -> tuple[torch.Ten
 class ActorCriticModule(pl.LightningModule):
     """Advantage actor-critic over a list of envs."""
 
-    def __init__(self, policy: PairModule, envs: list[LocalControlEnv], updates: int, rollout_steps: int,
-                 gamma: float, entropy: float, learning_rate: float, seed: int = 0, critic_warmup: int = 0,
-                 recalibrate: bool = False) -> None:
+    def __init__(
+        self,
+        policy: PairModule,
+        envs: list[LocalControlEnv],
+        updates: int,
+        rollout_steps: int,
+        gamma: float,
+        entropy: float,
+        learning_rate: float,
+        seed: int = 0,
+        critic_warmup: int = 0,
+        recalibrate: bool = False,
+    ) -> None:
         super().__init__()
         self.save_hyperparameters(ignore=["policy", "envs"])
         self.policy, self.envs = policy, envs
         self.updates, self.rollout_steps, self.gamma, self.entropy = updates, rollout_steps, gamma, entropy
         self.critic_warmup, self.recalibrate = critic_warmup, recalibrate
         self.learning_rate = learning_rate
-        self._observations = torch.from_numpy(np.stack([env.reset(seed=seed + index)[0]
-                                                        for index, env in enumerate(envs)]))
+        self._observations = torch.from_numpy(
+            np.stack([env.reset(seed=seed + index)[0] for index, env in enumerate(envs)])
+        )
         self._finished: list[float] = []
 
     def _logits(self, observations: torch.Tensor) -> torch.Tensor:
@@ -94,7 +105,9 @@ class ActorCriticModule(pl.LightningModule):
         if not self.recalibrate or self.global_step > 0:
             return
         states = self._rollout()[0]
-        norms = [module for module in self.policy.modules() if isinstance(module, torch.nn.modules.batchnorm._BatchNorm)]
+        norms = [
+            module for module in self.policy.modules() if isinstance(module, torch.nn.modules.batchnorm._BatchNorm)
+        ]
         momenta = [norm.momentum for norm in norms]
         for norm in norms:
             norm.reset_running_stats()

@@ -54,15 +54,19 @@ def _standardized(panorama: np.ndarray | None) -> np.ndarray:
 
 
 def _summary(quality: dict[str, Any]) -> dict[str, Any]:
-    return {"median_error_deg": quality["median_error_deg"], "within_10_deg": quality["within_10_deg"],
-            "by_distance": {band: entry["median_error_deg"] for band, entry in quality["by_distance"].items()}}
+    return {
+        "median_error_deg": quality["median_error_deg"],
+        "within_10_deg": quality["within_10_deg"],
+        "by_distance": {band: entry["median_error_deg"] for band, entry in quality["by_distance"].items()},
+    }
 
 
 SPLITS = ("train", "test", "val")  # the generated splits, in the order they are reported
 
 
-def alignment_diagnosis(params: Params, data_dir: Path, splits: tuple[str, ...] = SPLITS[:2],
-                        count: int = 400) -> dict[str, Any]:
+def alignment_diagnosis(
+    params: Params, data_dir: Path, splits: tuple[str, ...] = SPLITS[:2], count: int = 400
+) -> dict[str, Any]:
     """Per split: R's error and both aligned rolls' on the same pairs, overall and by distance band."""
     module = load_weights(weights_path(data_dir, "r"), "r", RotationModule)
     out: dict[str, Any] = {"pairs_per_split": count, "heading_bins": params.networks.heading_bins}
@@ -71,10 +75,13 @@ def alignment_diagnosis(params: Params, data_dir: Path, splits: tuple[str, ...] 
         tables = embedding_tables(params, data_dir, houses)
         truths, ordered = load_truths(params, data_dir, houses), [tables[name] for name in houses]
         stores = [ObservationStore.open(Path(data_dir) / "obs" / name) for name in houses]
-        out[split] = {"r": _summary(rotation_quality(module, truths, ordered, params, count)),
-                      "aligned_embeddings": _summary(estimate_quality(aligned_rotation, truths, ordered, params, count)),
-                      "aligned_pixels": _summary(estimate_quality(pixel_aligned_rotation, truths, ordered, params,
-                                                                  count, stores))}
+        out[split] = {
+            "r": _summary(rotation_quality(module, truths, ordered, params, count)),
+            "aligned_embeddings": _summary(estimate_quality(aligned_rotation, truths, ordered, params, count)),
+            "aligned_pixels": _summary(
+                estimate_quality(pixel_aligned_rotation, truths, ordered, params, count, stores)
+            ),
+        }
     return out
 
 
@@ -95,8 +102,12 @@ def alignment_figure(diagnosis: dict[str, Any]) -> Any:
         bands = list(diagnosis[split]["r"]["by_distance"])
         for number, (key, label) in enumerate(ESTIMATES.items()):
             medians = [diagnosis[split][key]["by_distance"][band] or 0.0 for band in bands]
-            axes.bar(np.arange(len(bands)) + (number - 1) * width, medians, width,
-                     label=f"{label}: {diagnosis[split][key]['median_error_deg']:.1f} overall")
+            axes.bar(
+                np.arange(len(bands)) + (number - 1) * width,
+                medians,
+                width,
+                label=f"{label}: {diagnosis[split][key]['median_error_deg']:.1f} overall",
+            )
         axes.axhline(3.0, color="black", linestyle="--", linewidth=0.8, label="3 degrees")
         axes.set_xticks(np.arange(len(bands)), bands)
         axes.set_xlabel("distance between the two panoramas")

@@ -26,8 +26,10 @@ from ptm.learn.train_reach import TestHousePairs
 
 def _auc_per_run(outcomes: np.ndarray, score_of: Callable[[int], np.ndarray]) -> list[float | None]:
     """ROC AUC of each run's outcomes against `score_of(run)` (None for a run whose pairs all agree)."""
-    return [float(roc_auc_score(outcomes[k], score_of(k))) if 0 < outcomes[k].mean() < 1 else None
-            for k in range(len(outcomes))]
+    return [
+        float(roc_auc_score(outcomes[k], score_of(k))) if 0 < outcomes[k].mean() < 1 else None
+        for k in range(len(outcomes))
+    ]
 
 
 def _mean(values: list[float | None]) -> float | None:
@@ -44,15 +46,26 @@ def outcome_ceiling(params: Params, data_dir: Path, repeats: int = 6) -> dict[st
     tables = [house.table for house in test.houses]
     out: dict[str, Any] = {"repeats": repeats, "seeds": [params.seed + k for k in range(repeats)]}
     for name in test.pair_sets:
-        runs = [test.roll_out(params.model_copy(update={"seed": params.seed + k}), name,
-                              f"C on {name}, run {k + 1} of {repeats}") for k in range(repeats)]
+        runs = [
+            test.roll_out(
+                params.model_copy(update={"seed": params.seed + k}), name, f"C on {name}, run {k + 1} of {repeats}"
+            )
+            for k in range(repeats)
+        ]
         outcomes = np.stack([run["reached"].to_numpy().astype(bool) for run in runs])
         scores = reachability_scores(l_module, runs[0], tables)  # the same pairs (and panoramas) in every run
         totals = outcomes.sum(axis=0)  # successes per pair over all runs, summed once
-        leave_one_out = _auc_per_run(outcomes, lambda k, totals=totals, outcomes=outcomes: (totals - outcomes[k]) / (repeats - 1))
+        leave_one_out = _auc_per_run(
+            outcomes, lambda k, totals=totals, outcomes=outcomes: (totals - outcomes[k]) / (repeats - 1)
+        )
         by_l = _auc_per_run(outcomes, lambda k, scores=scores: scores)
-        out[name] = {"pairs": int(outcomes.shape[1]), "positive_fraction": float(outcomes.mean()),
-                     "mixed_outcome_fraction": float((outcomes.any(axis=0) & ~outcomes.all(axis=0)).mean()),
-                     "leave_one_out_auc": _mean(leave_one_out), "l_auc": _mean(by_l),
-                     "leave_one_out_auc_per_run": leave_one_out, "l_auc_per_run": by_l}
+        out[name] = {
+            "pairs": int(outcomes.shape[1]),
+            "positive_fraction": float(outcomes.mean()),
+            "mixed_outcome_fraction": float((outcomes.any(axis=0) & ~outcomes.all(axis=0)).mean()),
+            "leave_one_out_auc": _mean(leave_one_out),
+            "l_auc": _mean(by_l),
+            "leave_one_out_auc_per_run": leave_one_out,
+            "l_auc_per_run": by_l,
+        }
     return out

@@ -104,8 +104,12 @@ class LocalControlEnv(gym.Env):
     def state(self) -> tuple[int, int, int, int, int, np.ndarray]:
         """Where the observation is read from: house, (node, heading bin) now and of the target, and the hint vector."""
         pose, target, table = self._world.pose, self._target, self._house.table
-        return (self._house_index, *table.request(pose.x, pose.y, pose.theta),
-                *table.request(target.x, target.y, target.theta), hint_vector(self._hint))
+        return (
+            self._house_index,
+            *table.request(pose.x, pose.y, pose.theta),
+            *table.request(target.x, target.y, target.theta),
+            hint_vector(self._hint),
+        )
 
     def teacher_action(self) -> int:
         """What the local oracle C would do now (the house must be opened with its truth)."""
@@ -115,8 +119,9 @@ class LocalControlEnv(gym.Env):
             if truth is None:
                 raise InputError("LocalControlEnv.teacher_action: the control houses were opened without their truth")
             params = self.params
-            teacher = LocalOracleController(truth, params.world, params.explore, params.motion,
-                                            params.oracle.c_sense_m, params.oracle.c_sight_m)
+            teacher = LocalOracleController(
+                truth, params.world, params.explore, params.motion, params.oracle.c_sense_m, params.oracle.c_sight_m
+            )
             self._teachers[self._house_index] = teacher
         return int(teacher.act(Observation(None, self._world.pose), Observation(None, self._target), self._hint))
 
@@ -143,8 +148,9 @@ class LocalControlEnv(gym.Env):
         tracks = self.houses[house].tracks
         track = tracks[int(self._rng.integers(len(tracks)))]
         oracle, training = self.params.oracle, self.params.training
-        (first, second), = sample_pairs(track, 1, training.c_max_distance_m,
-                                        oracle.calibration_max_gap_steps, self._rng)
+        ((first, second),) = sample_pairs(
+            track, 1, training.c_max_distance_m, oracle.calibration_max_gap_steps, self._rng
+        )
         observation = self.start(house, track.pose(first), track.pose(second), track.odometry_between(first, second))
         if self._hint is not None and (training.c_hint_noise_deg > 0 or training.c_hint_offset_m > 0):
             self._hint = self._misplaced(self._hint)
@@ -176,24 +182,42 @@ class LocalControlEnv(gym.Env):
         return self._observation(), float(reward), bool(reached), bool(truncated and not reached), {"reached": reached}
 
 
-def open_control_houses(params: Params, data_dir: Path, houses: list[str], tables: dict[str, EmbeddingTable],
-                        truths: list[GroundTruth] | None = None) -> list[ControlHouse]:
+def open_control_houses(
+    params: Params,
+    data_dir: Path,
+    houses: list[str],
+    tables: dict[str, EmbeddingTable],
+    truths: list[GroundTruth] | None = None,
+) -> list[ControlHouse]:
     """Scenes, caches and exploration sequences of `houses` (and their truths, for the teacher)."""
     from ptm.sim.house import load_house
 
     out = []
     for index, name in enumerate(houses):
         spec, _ = load_house(Path(data_dir) / "envs", name)
-        scene = Scene(spec, Path(data_dir) / "envs", params.world.agent_radius_m, params.world.agent_height_m,
-                      params.camera.renderer)
-        tracks = [Track.of(load_sequence(Path(data_dir) / "explore", name, number))
-                  for number in range(params.explore.sequences_per_house)]
+        scene = Scene(
+            spec,
+            Path(data_dir) / "envs",
+            params.world.agent_radius_m,
+            params.world.agent_height_m,
+            params.camera.renderer,
+        )
+        tracks = [
+            Track.of(load_sequence(Path(data_dir) / "explore", name, number))
+            for number in range(params.explore.sequences_per_house)
+        ]
         out.append(ControlHouse(scene, tables[name], tracks, truths[index] if truths is not None else None))
     return out
 
 
-def make_env(params_path: str = "params.yaml", data_dir: str = "data", split: str = "train", with_hint: bool = True,
-             seed: int = 0, profile: str | None = None) -> LocalControlEnv:
+def make_env(
+    params_path: str = "params.yaml",
+    data_dir: str = "data",
+    split: str = "train",
+    with_hint: bool = True,
+    seed: int = 0,
+    profile: str | None = None,
+) -> LocalControlEnv:
     """The registered entry point: the task on a data directory's houses of `split`, from its caches."""
     from ptm.config import load_params
     from ptm.learn.store import embedding_tables
@@ -201,9 +225,12 @@ def make_env(params_path: str = "params.yaml", data_dir: str = "data", split: st
 
     params = load_params(params_path, profile)
     names = split_houses(Path(data_dir), split)
-    return LocalControlEnv(params, open_control_houses(params, Path(data_dir), names,
-                                                       embedding_tables(params, Path(data_dir), names)),
-                           with_hint, seed)
+    return LocalControlEnv(
+        params,
+        open_control_houses(params, Path(data_dir), names, embedding_tables(params, Path(data_dir), names)),
+        with_hint,
+        seed,
+    )
 
 
 if ENV_ID not in gym.registry:

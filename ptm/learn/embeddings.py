@@ -72,7 +72,9 @@ class EmbeddingTable:
         pose (x, y, theta), its heading first, then clockwise (`row`'s entries at `network_view_indices`, read
         without the rest of the row; 4 directions are the network views)."""
         node, front = self._node_front(x, y, theta)
-        return self.embeddings[node, (front + network_view_indices(self.bins, directions)) % self.bins].astype(np.float32)
+        return self.embeddings[node, (front + network_view_indices(self.bins, directions)) % self.bins].astype(
+            np.float32
+        )
 
     def request(self, x: float, y: float, theta: float) -> tuple[int, int]:
         """The (lattice node, heading bin) a pose's observation is read from."""
@@ -82,11 +84,15 @@ class EmbeddingTable:
     def load(cls, path: Path, lattice: Lattice, encoder_sha256: str, store_sha256: str) -> EmbeddingTable:
         """Read a cache written by `encode_house`, checking it belongs to this lattice, encoder and store."""
         arrays = read_npz(path, ("embeddings", "encoder_sha256", "store_sha256"))
-        for what, stored, current in (("encoder", str(arrays["encoder_sha256"]), encoder_sha256),
-                                      ("observation store", str(arrays["store_sha256"]), store_sha256)):
+        for what, stored, current in (
+            ("encoder", str(arrays["encoder_sha256"]), encoder_sha256),
+            ("observation store", str(arrays["store_sha256"]), store_sha256),
+        ):
             if stored != current:
-                raise ArtifactError(f"{path}: computed from {what} {stored[:12]}, the current one is "
-                                    f"{current[:12]} (run `ptm train embeddings`)")
+                raise ArtifactError(
+                    f"{path}: computed from {what} {stored[:12]}, the current one is "
+                    f"{current[:12]} (run `ptm train embeddings`)"
+                )
         if arrays["embeddings"].shape[0] != len(lattice):
             raise ArtifactError(f"{path}: {arrays['embeddings'].shape[0]} nodes, the lattice has {len(lattice)}")
         return cls(lattice, arrays["embeddings"])
@@ -121,8 +127,16 @@ def to_tensor(views: np.ndarray) -> torch.Tensor:
     return torch.from_numpy(np.ascontiguousarray(np.moveaxis(views, -1, -3)))
 
 
-def encode_house(encoder: torch.nn.Module, store: ObservationStore, cutter: ViewCutter, bins: int, path: Path,
-                 encoder_sha256: str, batch_nodes: int = 16, progress=None) -> None:
+def encode_house(
+    encoder: torch.nn.Module,
+    store: ObservationStore,
+    cutter: ViewCutter,
+    bins: int,
+    path: Path,
+    encoder_sha256: str,
+    batch_nodes: int = 16,
+    progress=None,
+) -> None:
     """Compute and write the cache of one house (atomically)."""
     nodes = store.index["nodes"]
     chunks = []
@@ -135,5 +149,12 @@ def encode_house(encoder: torch.nn.Module, store: ObservationStore, cutter: View
             chunks.append(encoded.numpy().astype(np.float16))
             if progress is not None:
                 progress.update(stop - start)
-    write_npz_atomic(path, {"embeddings": np.concatenate(chunks), "encoder_sha256": np.array(encoder_sha256),
-                            "store_sha256": np.array(store.content_digest())}, compress_level=1)
+    write_npz_atomic(
+        path,
+        {
+            "embeddings": np.concatenate(chunks),
+            "encoder_sha256": np.array(encoder_sha256),
+            "store_sha256": np.array(store.content_digest()),
+        },
+        compress_level=1,
+    )

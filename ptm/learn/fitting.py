@@ -39,24 +39,51 @@ LOG = logging.getLogger(__name__)
 
 def rng_for(params: Params, network: str, salt: str = "") -> np.random.Generator:
     """A generator seeded by the run's seed and the network's name."""
-    return np.random.default_rng(np.random.SeedSequence(params.seed, spawn_key=(zlib.crc32(f"{network}{salt}".encode()),)))
+    return np.random.default_rng(
+        np.random.SeedSequence(params.seed, spawn_key=(zlib.crc32(f"{network}{salt}".encode()),))
+    )
 
 
-def make_trainer(params: Params, data_dir: Path, network: str, max_epochs: int = 1,
-                 every_n_train_steps: int | None = None, callbacks: list[pl.Callback] | None = None,
-                 **options: Any) -> pl.Trainer:
+def make_trainer(
+    params: Params,
+    data_dir: Path,
+    network: str,
+    max_epochs: int = 1,
+    every_n_train_steps: int | None = None,
+    callbacks: list[pl.Callback] | None = None,
+    **options: Any,
+) -> pl.Trainer:
     """A Trainer with the params' hardware, MLflow logging and resumable checkpoints in `models/<net>/`
     (`options`: further Trainer arguments)."""
     training = params.training
-    logger = MLFlowLogger(experiment_name=EXPERIMENT, tracking_uri=tracking_uri(), run_name=f"train-{network}-{params.profile}",
-                          tags={**run_tags(f"train@{network}", params, "learned"), "encoder": training.encoder})
-    checkpoint = ModelCheckpoint(dirpath=model_dir(data_dir, network) / "checkpoints", save_last=True,
-                                 save_top_k=0, every_n_train_steps=every_n_train_steps)
-    return pl.Trainer(accelerator=training.accelerator, devices=training.devices, strategy=training.strategy,
-                      num_nodes=training.num_nodes, precision=training.precision, max_epochs=max_epochs,
-                      logger=logger, callbacks=[checkpoint, *(callbacks or [])], deterministic=True, enable_progress_bar=not quiet(),
-                      enable_model_summary=False, log_every_n_steps=5, default_root_dir=str(model_dir(data_dir, network)),
-                      **options)
+    logger = MLFlowLogger(
+        experiment_name=EXPERIMENT,
+        tracking_uri=tracking_uri(),
+        run_name=f"train-{network}-{params.profile}",
+        tags={**run_tags(f"train@{network}", params, "learned"), "encoder": training.encoder},
+    )
+    checkpoint = ModelCheckpoint(
+        dirpath=model_dir(data_dir, network) / "checkpoints",
+        save_last=True,
+        save_top_k=0,
+        every_n_train_steps=every_n_train_steps,
+    )
+    return pl.Trainer(
+        accelerator=training.accelerator,
+        devices=training.devices,
+        strategy=training.strategy,
+        num_nodes=training.num_nodes,
+        precision=training.precision,
+        max_epochs=max_epochs,
+        logger=logger,
+        callbacks=[checkpoint, *(callbacks or [])],
+        deterministic=True,
+        enable_progress_bar=not quiet(),
+        enable_model_summary=False,
+        log_every_n_steps=5,
+        default_root_dir=str(model_dir(data_dir, network)),
+        **options,
+    )
 
 
 def training_key(params: Params, data_dir: Path, network: str, module: pl.LightningModule) -> str:
@@ -64,8 +91,10 @@ def training_key(params: Params, data_dir: Path, network: str, module: pl.Lightn
     and the encoder it builds on."""
     encoder = encoder_digest(data_dir) if network != "encoder" else ""
     architecture = hashlib.sha256(json.dumps(dict(module.hparams), sort_keys=True, default=str).encode()).hexdigest()
-    return (f"{params.section_hash('seed', 'camera', 'networks', 'training', 'oracle', 'motion')}-"
-            f"{architecture[:16]}-{encoder[:16]}")
+    return (
+        f"{params.section_hash('seed', 'camera', 'networks', 'training', 'oracle', 'motion')}-"
+        f"{architecture[:16]}-{encoder[:16]}"
+    )
 
 
 def resumable_checkpoint(params: Params, data_dir: Path, network: str, module: pl.LightningModule) -> Path | None:
@@ -85,26 +114,43 @@ def resumable_checkpoint(params: Params, data_dir: Path, network: str, module: p
     try:
         torch.load(last, map_location="cpu", weights_only=True)
     except Exception as exc:  # any unreadable file (a truncated zip, a foreign pickle) is discarded
-        LOG.warning("%s: unreadable checkpoint (%s: %s), discarded; %s trains from the start", last,
-                    type(exc).__name__, str(exc).splitlines()[0] if str(exc) else "", network)
+        LOG.warning(
+            "%s: unreadable checkpoint (%s: %s), discarded; %s trains from the start",
+            last,
+            type(exc).__name__,
+            str(exc).splitlines()[0] if str(exc) else "",
+            network,
+        )
         last.unlink()
         return None
     return last
 
 
-def fit(params: Params, data_dir: Path, network: str, module: pl.LightningModule, datamodule=None,
-        max_epochs: int = 1, every_n_train_steps: int | None = None,
-        callbacks: list[pl.Callback] | None = None, **options: Any) -> pl.Trainer:
+def fit(
+    params: Params,
+    data_dir: Path,
+    network: str,
+    module: pl.LightningModule,
+    datamodule=None,
+    max_epochs: int = 1,
+    every_n_train_steps: int | None = None,
+    callbacks: list[pl.Callback] | None = None,
+    **options: Any,
+) -> pl.Trainer:
     """Fit, resuming from `last.ckpt` when an interrupted run of this stage (same params) left one
     (`options`: further Trainer arguments)."""
     pl.seed_everything(params.seed, workers=True, verbose=False)
     last = resumable_checkpoint(params, data_dir, network, module)
-    selecting = (params.training.patience > 0 and max_epochs > 1
-                 and getattr(datamodule, "validation", None) is not None)
+    selecting = params.training.patience > 0 and max_epochs > 1 and getattr(datamodule, "validation", None) is not None
     extra = list(callbacks or [])
     if selecting:
-        best = ModelCheckpoint(dirpath=model_dir(data_dir, network) / "checkpoints", filename="best",
-                               monitor="val_loss", mode="min", save_top_k=1)
+        best = ModelCheckpoint(
+            dirpath=model_dir(data_dir, network) / "checkpoints",
+            filename="best",
+            monitor="val_loss",
+            mode="min",
+            save_top_k=1,
+        )
         extra += [best, EarlyStopping(monitor="val_loss", mode="min", patience=params.training.patience)]
     trainer = make_trainer(params, data_dir, network, max_epochs, every_n_train_steps, extra, **options)
     if last is not None:
@@ -113,15 +159,26 @@ def fit(params: Params, data_dir: Path, network: str, module: pl.LightningModule
     if selecting:
         kept = torch.load(best.best_model_path, weights_only=True)
         module.load_state_dict(kept["state_dict"])
-        trainer.callback_metrics.update({"kept_epoch": torch.tensor(float(kept["epoch"] + 1)),
-                                         "kept_val_loss": best.best_model_score.detach().cpu()})
-        LOG.info("%s: kept epoch %d of %d (lowest val_loss %.4f)", network, kept["epoch"] + 1, trainer.current_epoch,
-                 float(best.best_model_score))
+        trainer.callback_metrics.update(
+            {
+                "kept_epoch": torch.tensor(float(kept["epoch"] + 1)),
+                "kept_val_loss": best.best_model_score.detach().cpu(),
+            }
+        )
+        LOG.info(
+            "%s: kept epoch %d of %d (lowest val_loss %.4f)",
+            network,
+            kept["epoch"] + 1,
+            trainer.current_epoch,
+            float(best.best_model_score),
+        )
     shutil.rmtree(model_dir(data_dir, network) / "checkpoints", ignore_errors=True)
     return trainer
 
 
-def finish(data_dir: Path, network: str, module: Any, hparams: dict[str, Any], summary: dict[str, Any]) -> dict[str, Any]:
+def finish(
+    data_dir: Path, network: str, module: Any, hparams: dict[str, Any], summary: dict[str, Any]
+) -> dict[str, Any]:
     """Write the network's weights and its summary (`models/<net>/summary.json`)."""
     save_weights(module, network, hparams, weights_path(data_dir, network))
     write_json_atomic(model_dir(data_dir, network) / "summary.json", summary)
@@ -136,8 +193,11 @@ def last_metrics(trainer: pl.Trainer) -> dict[str, float]:
 def view_source(params: Params, data_dir: Path, houses: list[str], pixels: bool) -> ViewSource:
     """Where training batches read their views: the houses' rendered pixels, or their cached embeddings."""
     if pixels:
-        return PixelViews([ObservationStore.open(Path(data_dir) / "obs" / name) for name in houses],
-                          ViewCutter(params.camera), params.networks.heading_bins)
+        return PixelViews(
+            [ObservationStore.open(Path(data_dir) / "obs" / name) for name in houses],
+            ViewCutter(params.camera),
+            params.networks.heading_bins,
+        )
     tables = embedding_tables(params, data_dir, houses)
     return CachedViews([tables[name] for name in houses])
 
@@ -150,7 +210,9 @@ def end_to_end(params: Params) -> bool:
 def initial_encoder(params: Params, data_dir: Path, module: Any) -> None:
     """Start a module's own encoder (end to end) from the trained shared encoder's weights."""
     if module.encoder is not None:
-        module.encoder.load_state_dict(load_weights(weights_path(data_dir, "encoder"), "encoder", ViewEncoder).state_dict())
+        module.encoder.load_state_dict(
+            load_weights(weights_path(data_dir, "encoder"), "encoder", ViewEncoder).state_dict()
+        )
 
 
 def read_summary(data_dir: Path, network: str) -> dict[str, Any]:

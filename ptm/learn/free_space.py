@@ -33,8 +33,13 @@ MAX_NODES = 400  # nodes per house
 HEADINGS = 4  # cache directions per node
 
 
-def front_embeddings(table: EmbeddingTable, truth: GroundTruth, rng: np.random.Generator,
-                     max_nodes: int = MAX_NODES, headings: int = HEADINGS) -> tuple[np.ndarray, np.ndarray]:
+def front_embeddings(
+    table: EmbeddingTable,
+    truth: GroundTruth,
+    rng: np.random.Generator,
+    max_nodes: int = MAX_NODES,
+    headings: int = HEADINGS,
+) -> tuple[np.ndarray, np.ndarray]:
     """(embeddings (N, D) float32 of front views, free distance ahead (N,) metres) at navigable nodes of one house."""
     positions = truth.lattice.positions
     navigable = np.array([truth.grid.is_navigable(float(x), float(y)) for x, y in positions])
@@ -49,8 +54,10 @@ def front_embeddings(table: EmbeddingTable, truth: GroundTruth, rng: np.random.G
 def _split(params: Params, data_dir: Path, split: str, seed: int) -> tuple[np.ndarray, np.ndarray]:
     houses = split_houses(data_dir, split)
     tables = embedding_tables(params, data_dir, houses)
-    parts = [front_embeddings(tables[name], truth, np.random.default_rng([seed, index]))
-             for index, (name, truth) in enumerate(zip(houses, load_truths(params, data_dir, houses)))]
+    parts = [
+        front_embeddings(tables[name], truth, np.random.default_rng([seed, index]))
+        for index, (name, truth) in enumerate(zip(houses, load_truths(params, data_dir, houses)))
+    ]
     return np.concatenate([part[0] for part in parts]), np.concatenate([part[1] for part in parts])
 
 
@@ -62,13 +69,18 @@ def free_space_diagnosis(params: Params, data_dir: Path) -> dict[str, Any]:
     for radius in RADII_M:
         train_y, test_y = train_free < radius, test_free < radius
         if train_y.all() or not train_y.any():
-            raise InputError(f"{data_dir}: every training-house view is {'blocked' if train_y.all() else 'free'} "
-                             f"within {radius:g} m: nothing to fit the probe on")
+            raise InputError(
+                f"{data_dir}: every training-house view is {'blocked' if train_y.all() else 'free'} "
+                f"within {radius:g} m: nothing to fit the probe on"
+            )
         probe = make_pipeline(StandardScaler(), LogisticRegression(max_iter=2000)).fit(train_x, train_y)
         result["radii"][f"{radius:g}"] = {
             "blocked_share": {"train": float(train_y.mean()), "test": float(test_y.mean())},
-            "roc_auc": {"train": _auc(train_y, probe.predict_proba(train_x)[:, 1]),
-                        "test": _auc(test_y, probe.predict_proba(test_x)[:, 1])}}
+            "roc_auc": {
+                "train": _auc(train_y, probe.predict_proba(train_x)[:, 1]),
+                "test": _auc(test_y, probe.predict_proba(test_x)[:, 1]),
+            },
+        }
     return result
 
 

@@ -29,8 +29,9 @@ from ptm.learn.views import ViewSource
 from ptm.progress import quiet
 
 
-def collect_round(policy: PairModule, envs: list[LocalControlEnv], steps: int, teacher_share: float, seed: int
-                  ) -> Samples:
+def collect_round(
+    policy: PairModule, envs: list[LocalControlEnv], steps: int, teacher_share: float, seed: int
+) -> Samples:
     """`steps` env steps (spread over the envs) labelled by the teacher; the teacher drives with `teacher_share`."""
     rng = np.random.default_rng(seed)
     draws = torch.Generator().manual_seed(seed)
@@ -54,9 +55,10 @@ def collect_round(policy: PairModule, envs: list[LocalControlEnv], steps: int, t
     policy.train()
     house, node, front, target_node, target_front, hints = (np.array(column) for column in zip(*states))
     table = envs[0].houses[0].table
-    requests = pair_requests(house, node, front, target_node, target_front, table.bins,
-                             envs[0].directions)
-    return Samples(requests, hints.astype(np.float32), np.array(labels, dtype=np.int64), np.zeros(len(labels), np.int64))
+    requests = pair_requests(house, node, front, target_node, target_front, table.bins, envs[0].directions)
+    return Samples(
+        requests, hints.astype(np.float32), np.array(labels, dtype=np.int64), np.zeros(len(labels), np.int64)
+    )
 
 
 SAMPLE_ARRAYS = ("requests", "extra", "labels", "rounds")
@@ -70,10 +72,21 @@ class ImitationData(SamplesDataModule):
     its checkpoint reads the rounds it had collected instead of losing them.
     """
 
-    def __init__(self, policy: PairModule, envs: list[LocalControlEnv], steps: int, mix: float, source: ViewSource,
-                 batch_size: int, folder: Path, passes: int = 1, seed: int = 0) -> None:
-        empty = Samples(np.zeros((0, 2, 3), np.int64), np.zeros((0, 3), np.float32), np.zeros(0, np.int64),
-                        np.zeros(0, np.int64))
+    def __init__(
+        self,
+        policy: PairModule,
+        envs: list[LocalControlEnv],
+        steps: int,
+        mix: float,
+        source: ViewSource,
+        batch_size: int,
+        folder: Path,
+        passes: int = 1,
+        seed: int = 0,
+    ) -> None:
+        empty = Samples(
+            np.zeros((0, 2, 3), np.int64), np.zeros((0, 3), np.float32), np.zeros(0, np.int64), np.zeros(0, np.int64)
+        )
         super().__init__(empty, source, batch_size, seed=seed)
         self.policy, self.envs, self.steps, self.mix = policy, envs, steps, mix
         self.folder, self.passes = Path(folder), passes
@@ -83,7 +96,7 @@ class ImitationData(SamplesDataModule):
         path = self.folder / f"round-{number:03d}.npz"
         if path.is_file():
             return Samples(*(read_npz(path, SAMPLE_ARRAYS)[name] for name in SAMPLE_ARRAYS))
-        samples = collect_round(self.policy, self.envs, self.steps, self.mix ** number, self.seed * 7919 + number)
+        samples = collect_round(self.policy, self.envs, self.steps, self.mix**number, self.seed * 7919 + number)
         self.folder.mkdir(parents=True, exist_ok=True)
         write_npz_atomic(path, {name: getattr(samples, name) for name in SAMPLE_ARRAYS})
         return samples
@@ -95,5 +108,11 @@ class ImitationData(SamplesDataModule):
             self.rounds.append(self._round(len(self.rounds)))
         self.samples = Samples.concat(self.rounds)
         generator = torch.Generator().manual_seed(self.seed + number)
-        return DataLoader(range(len(self.samples)), batch_size=self.batch_size, shuffle=True, drop_last=True,
-                          collate_fn=self._batch(self.samples, self.source), generator=generator)
+        return DataLoader(
+            range(len(self.samples)),
+            batch_size=self.batch_size,
+            shuffle=True,
+            drop_last=True,
+            collate_fn=self._batch(self.samples, self.source),
+            generator=generator,
+        )

@@ -27,8 +27,15 @@ GREY_SHARE = 0.3  # augmentation: the share of views turned grey
 class SamplesDataModule(pl.LightningDataModule):
     """Train / validation batches of `Samples`, views gathered from a `ViewSource` per batch."""
 
-    def __init__(self, samples: Samples, source: ViewSource, batch_size: int, validation: Samples | None = None,
-                 seed: int = 0, validation_source: ViewSource | None = None) -> None:
+    def __init__(
+        self,
+        samples: Samples,
+        source: ViewSource,
+        batch_size: int,
+        validation: Samples | None = None,
+        seed: int = 0,
+        validation_source: ViewSource | None = None,
+    ) -> None:
         super().__init__()
         self.samples, self.validation, self.source = samples, validation, source
         self.validation_source = validation_source or source
@@ -38,24 +45,36 @@ class SamplesDataModule(pl.LightningDataModule):
     def _batch(samples: Samples, source: ViewSource):
         def collate(indices: list[int]) -> dict[str, torch.Tensor]:
             chosen = np.asarray(indices)
-            return {"views": source.gather(samples.requests[chosen]),
-                    "extra": torch.from_numpy(samples.extra[chosen]),
-                    "label": torch.from_numpy(samples.labels[chosen]),
-                    "round": torch.from_numpy(samples.rounds[chosen])}
+            return {
+                "views": source.gather(samples.requests[chosen]),
+                "extra": torch.from_numpy(samples.extra[chosen]),
+                "label": torch.from_numpy(samples.labels[chosen]),
+                "round": torch.from_numpy(samples.rounds[chosen]),
+            }
+
         return collate
 
     def train_dataloader(self) -> DataLoader:
         """Shuffled, seeded, last partial batch dropped (batch norm needs two samples)."""
         generator = torch.Generator().manual_seed(self.seed)
-        return DataLoader(range(len(self.samples)), batch_size=self.batch_size, shuffle=True, drop_last=True,
-                          collate_fn=self._batch(self.samples, self.source), generator=generator)
+        return DataLoader(
+            range(len(self.samples)),
+            batch_size=self.batch_size,
+            shuffle=True,
+            drop_last=True,
+            collate_fn=self._batch(self.samples, self.source),
+            generator=generator,
+        )
 
     def val_dataloader(self) -> DataLoader | list:
         """Held-out samples in order (none: no validation)."""
         if self.validation is None:
             return []
-        return DataLoader(range(len(self.validation)), batch_size=self.batch_size,
-                          collate_fn=self._batch(self.validation, self.validation_source))
+        return DataLoader(
+            range(len(self.validation)),
+            batch_size=self.batch_size,
+            collate_fn=self._batch(self.validation, self.validation_source),
+        )
 
 
 class ViewsModule(pl.LightningModule):
@@ -114,10 +133,23 @@ class RotationModule(ViewsModule):
 
     network = "R"
 
-    def __init__(self, embedding: int, hidden: int, rounds: int, bins: int, encoder_width: int = 16,
-                 end_to_end: bool = False, learning_rate: float = 1e-3, contrastive: float = 0.0,
-                 augment: bool = False, temperature: float = 0.1, matched_views: int = 1, reach: float = 0.0,
-                 depth: float = 0.0, depth_bins: int = 8) -> None:
+    def __init__(
+        self,
+        embedding: int,
+        hidden: int,
+        rounds: int,
+        bins: int,
+        encoder_width: int = 16,
+        end_to_end: bool = False,
+        learning_rate: float = 1e-3,
+        contrastive: float = 0.0,
+        augment: bool = False,
+        temperature: float = 0.1,
+        matched_views: int = 1,
+        reach: float = 0.0,
+        depth: float = 0.0,
+        depth_bins: int = 8,
+    ) -> None:
         super().__init__(embedding, encoder_width, end_to_end, learning_rate)
         if matched_views < 1 or bins % matched_views:
             raise InputError(f"R: matched_views {matched_views} must be at least 1 and divide its {bins} bins")
@@ -143,8 +175,9 @@ class RotationModule(ViewsModule):
         if self.hparams.contrastive > 0:
             matching = embedded[torch.arange(len(embedded)), batch["label"]]
             similarity = nn.functional.normalize(embedded[:, 4], dim=1) @ nn.functional.normalize(matching, dim=1).T
-            contrast = nn.functional.cross_entropy(similarity / self.hparams.temperature,
-                                                   torch.arange(len(embedded), device=similarity.device))
+            contrast = nn.functional.cross_entropy(
+                similarity / self.hparams.temperature, torch.arange(len(embedded), device=similarity.device)
+            )
             self.log(f"{stage}_contrastive_loss", contrast, on_epoch=True, on_step=False)
             loss = loss + self.hparams.contrastive * contrast
         self._log_step(stage, loss, (logits.argmax(1) == batch["label"]).float().mean())
@@ -153,8 +186,10 @@ class RotationModule(ViewsModule):
     def _reach_loss(self, embedded: torch.Tensor, labels: torch.Tensor, stage: str) -> torch.Tensor:
         """Binary cross-entropy of the comparison head on the lattice pair after R's views, against its soft label."""
         if embedded.shape[1] != R_VIEWS + 2 * REACH_VIEWS or labels.shape[1] != 1:
-            raise InputError(f"R with reach > 0: got {embedded.shape[1]} views and {labels.shape[1]} extra values per "
-                             f"sample, expected {R_VIEWS} + 2 x {REACH_VIEWS} views and one soft label")
+            raise InputError(
+                f"R with reach > 0: got {embedded.shape[1]} views and {labels.shape[1]} extra values per "
+                f"sample, expected {R_VIEWS} + 2 x {REACH_VIEWS} views and one soft label"
+            )
         pair = embedded[:, R_VIEWS:]
         logits = self.reach_head(pair[:, :REACH_VIEWS], pair[:, REACH_VIEWS:])[:, 0]
         reach_loss = nn.functional.binary_cross_entropy_with_logits(logits, labels[:, 0])
@@ -165,8 +200,10 @@ class RotationModule(ViewsModule):
         """Mean squared error of the linear depth head on R's five views, against their log free distances."""
         bins = self.hparams.depth_bins
         if labels.shape[1] != R_VIEWS * bins:
-            raise InputError(f"R with depth > 0: got {labels.shape[1]} depth labels per sample, expected "
-                             f"{R_VIEWS} views x {bins} bearings")
+            raise InputError(
+                f"R with depth > 0: got {labels.shape[1]} depth labels per sample, expected "
+                f"{R_VIEWS} views x {bins} bearings"
+            )
         predicted = self.depth_head(embedded[:, :R_VIEWS])
         depth_loss = nn.functional.mse_loss(predicted, labels.reshape(-1, R_VIEWS, bins))
         self.log(f"{stage}_depth_loss", depth_loss, on_epoch=True, on_step=False)
@@ -192,18 +229,34 @@ class PairModule(ViewsModule):
 
     network = "pair"
 
-    def __init__(self, network: str, views: int, embedding: int, hidden: int, outputs: int, pose: bool = False,
-                 encoder_width: int = 16, end_to_end: bool = False, learning_rate: float = 1e-3,
-                 compare: bool = False, control: bool = False, raw_views: bool = True) -> None:
+    def __init__(
+        self,
+        network: str,
+        views: int,
+        embedding: int,
+        hidden: int,
+        outputs: int,
+        pose: bool = False,
+        encoder_width: int = 16,
+        end_to_end: bool = False,
+        learning_rate: float = 1e-3,
+        compare: bool = False,
+        control: bool = False,
+        raw_views: bool = True,
+    ) -> None:
         super().__init__(embedding, encoder_width, end_to_end, learning_rate)
         self.save_hyperparameters()
         self.network = network
         if compare and (pose or control):
             raise InputError("a comparison head takes no pose input")
         extra = POSE_FEATURES if pose else 0
-        self.head = (ComparisonHead(embedding, outputs, hidden) if compare
-                     else ControlHead(views, embedding, outputs, extra, hidden, raw_views) if control
-                     else PairHead(views, embedding, outputs, extra, hidden))
+        self.head = (
+            ComparisonHead(embedding, outputs, hidden)
+            if compare
+            else ControlHead(views, embedding, outputs, extra, hidden, raw_views)
+            if control
+            else PairHead(views, embedding, outputs, extra, hidden)
+        )
 
     def forward(self, views: torch.Tensor, extra: torch.Tensor | None = None) -> torch.Tensor:
         """Logits from views (B, 2 * views, ...): the first observation's, then the other's."""

@@ -36,15 +36,24 @@ class RolloutSetting:
 
     def open(self) -> tuple[list[ControlHouse], list[GroundTruth], PairModule]:
         """The control houses, their truths and the policy."""
-        houses = open_control_houses(self.params, self.data_dir, list(self.names),
-                                     embedding_tables(self.params, self.data_dir, list(self.names)))
+        houses = open_control_houses(
+            self.params, self.data_dir, list(self.names), embedding_tables(self.params, self.data_dir, list(self.names))
+        )
         policy = load_weights(weights_path(self.data_dir, self.network), self.network, PairModule)
         return houses, load_truths(self.params, self.data_dir, list(self.names)), policy
 
 
-def run_pairs_in_workers(setting: RolloutSetting, pairs: list[Pair], budget: int, with_hint: bool, workers: int,
-                         progress: bool = True, desc: str = "rollouts", batch: int = BATCH_PAIRS,
-                         batches_per_share: int = BATCHES_PER_SHARE) -> pd.DataFrame:
+def run_pairs_in_workers(
+    setting: RolloutSetting,
+    pairs: list[Pair],
+    budget: int,
+    with_hint: bool,
+    workers: int,
+    progress: bool = True,
+    desc: str = "rollouts",
+    batch: int = BATCH_PAIRS,
+    batches_per_share: int = BATCHES_PER_SHARE,
+) -> pd.DataFrame:
     """`run_pairs` on `pairs` with C from `setting`, over `workers` processes (in this one for 1, or for pairs that
     make one share alone: starting workers would cost more than it saves)."""
     size = batch * batches_per_share
@@ -55,19 +64,20 @@ def run_pairs_in_workers(setting: RolloutSetting, pairs: list[Pair], budget: int
         finally:
             for house in houses:
                 house.scene.close()
-    calls = [(setting, pairs[first : first + size], first, batch, budget, with_hint)
-             for first in range(0, len(pairs), size)]
+    calls = [
+        (setting, pairs[first : first + size], first, batch, budget, with_hint) for first in range(0, len(pairs), size)
+    ]
     with tqdm(total=len(pairs), desc=desc, disable=not progress) as bar:
-        shares = pool_results(_share_rows, calls, workers, ["ptm.learn.parallel_rollouts"], ROLLOUT_THREADS,
-                              bar.update)
+        shares = pool_results(_share_rows, calls, workers, ["ptm.learn.parallel_rollouts"], ROLLOUT_THREADS, bar.update)
     return pd.DataFrame([row for rows in shares for row in rows])
 
 
 _WORKER: dict[str, Any] = {}
 
 
-def _share_rows(setting: RolloutSetting, share: list[Pair], first: int, batch: int, budget: int,
-                with_hint: bool) -> list[dict]:
+def _share_rows(
+    setting: RolloutSetting, share: list[Pair], first: int, batch: int, budget: int, with_hint: bool
+) -> list[dict]:
     """The rows of one share of pairs (from position `first`, `batch` at a time), in a worker that keeps what it
     opened."""
     if _WORKER.get("setting") != setting:

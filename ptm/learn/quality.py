@@ -23,9 +23,15 @@ from ptm.sim.geometry import Pose, wrap_angle
 RotationEstimate = Callable[[Observation, Observation], float]  # (a, b) -> the rotation from a's heading to b's
 
 
-def rotation_errors(estimate: RotationEstimate, truth: GroundTruth, table: EmbeddingTable, count: int,
-                    max_distance_m: float, rng: np.random.Generator,
-                    store: ObservationStore | None = None) -> pd.DataFrame:
+def rotation_errors(
+    estimate: RotationEstimate,
+    truth: GroundTruth,
+    table: EmbeddingTable,
+    count: int,
+    max_distance_m: float,
+    rng: np.random.Generator,
+    store: ObservationStore | None = None,
+) -> pd.DataFrame:
     """`estimate` on `count` pairs of nodes in line of sight within `max_distance_m`, at random headings: errors
     in degrees. The pairs depend on `rng` alone, so two estimators given equal generators see the same pairs;
     with a `store` the observations carry their panoramas too."""
@@ -34,8 +40,14 @@ def rotation_errors(estimate: RotationEstimate, truth: GroundTruth, table: Embed
     while len(rows) < count:
         a, b = nearby_pair(truth, max_distance_m, rng)
         poses = [Pose(*nodes[index], rng.uniform(-math.pi, math.pi)) for index in (a, b)]
-        first, second = (Observation(None if store is None else store.observe(pose.x, pose.y, pose.theta), pose,
-                                     table.row(pose.x, pose.y, pose.theta)) for pose in poses)
+        first, second = (
+            Observation(
+                None if store is None else store.observe(pose.x, pose.y, pose.theta),
+                pose,
+                table.row(pose.x, pose.y, pose.theta),
+            )
+            for pose in poses
+        )
         error = wrap_angle(estimate(first, second) - (poses[1].theta - poses[0].theta))
         rows.append({"distance_m": float(np.hypot(*(nodes[a] - nodes[b]))), "error_deg": abs(math.degrees(error))})
     return pd.DataFrame(rows)
@@ -50,31 +62,47 @@ def error_by_distance(errors: pd.DataFrame, bands_m: tuple[float, ...] = DISTANC
     for low, high in zip(edges, edges[1:]):
         inside = (distance > low + 1e-9) & (distance <= high + 1e-9)
         label = f"{high:g} m" if low < 0 else f"({low:g}, {high:g}] m"
-        out[label] = {"pairs": int(inside.sum()),
-                      "median_error_deg": float(errors.loc[inside, "error_deg"].median()) if inside.any() else None}
+        out[label] = {
+            "pairs": int(inside.sum()),
+            "median_error_deg": float(errors.loc[inside, "error_deg"].median()) if inside.any() else None,
+        }
     return out
 
 
-def rotation_quality(module: RotationModule, truths: list[GroundTruth], tables: list[EmbeddingTable],
-                     params: Params, count: int = 400) -> dict[str, Any]:
+def rotation_quality(
+    module: RotationModule, truths: list[GroundTruth], tables: list[EmbeddingTable], params: Params, count: int = 400
+) -> dict[str, Any]:
     """Median and 90th-percentile absolute error of R over houses (the target: median <= 3 degrees), and the
     median by distance between the panoramas (parallax grows with it)."""
     return estimate_quality(LearnedRotation(module).rotation, truths, tables, params, count)
 
 
-def estimate_quality(estimate: RotationEstimate, truths: list[GroundTruth], tables: list[EmbeddingTable],
-                     params: Params, count: int = 400,
-                     stores: list[ObservationStore] | None = None) -> dict[str, Any]:
+def estimate_quality(
+    estimate: RotationEstimate,
+    truths: list[GroundTruth],
+    tables: list[EmbeddingTable],
+    params: Params,
+    count: int = 400,
+    stores: list[ObservationStore] | None = None,
+) -> dict[str, Any]:
     """`rotation_quality` of any rotation estimate, on the same pairs (seeded by `params.seed`); `stores` give
     the observations their panoramas."""
     rng = np.random.default_rng(params.seed + 17)
     stores = stores or [None] * len(truths)
-    pairs = pd.concat([rotation_errors(estimate, truth, table, count // len(truths), params.networks.r_pair_distance_m,
-                                       rng, store) for truth, table, store in zip(truths, tables, stores)])
+    pairs = pd.concat(
+        [
+            rotation_errors(estimate, truth, table, count // len(truths), params.networks.r_pair_distance_m, rng, store)
+            for truth, table, store in zip(truths, tables, stores)
+        ]
+    )
     errors = pairs["error_deg"]
-    return {"pairs": int(len(errors)), "median_error_deg": float(errors.median()),
-            "p90_error_deg": float(errors.quantile(0.9)), "within_10_deg": float((errors <= 10).mean()),
-            "by_distance": error_by_distance(pairs)}
+    return {
+        "pairs": int(len(errors)),
+        "median_error_deg": float(errors.median()),
+        "p90_error_deg": float(errors.quantile(0.9)),
+        "within_10_deg": float((errors <= 10).mean()),
+        "by_distance": error_by_distance(pairs),
+    }
 
 
 def reachability_scores(module: PairModule, labels: pd.DataFrame, tables: list[EmbeddingTable]) -> np.ndarray:

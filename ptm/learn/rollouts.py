@@ -39,8 +39,15 @@ class Pair:
     target: int
 
 
-def draw_pairs(params: Params, houses: list[ControlHouse], names: list[str], per_house: int, max_distance_m: float,
-               salt: int, far_fraction: float = 0.0) -> list[Pair]:
+def draw_pairs(
+    params: Params,
+    houses: list[ControlHouse],
+    names: list[str],
+    per_house: int,
+    max_distance_m: float,
+    salt: int,
+    far_fraction: float = 0.0,
+) -> list[Pair]:
     """`per_house` pairs in each house, spread over its sequences, seeded by house name.
 
     A `far_fraction` of them join any two frames of a sequence (anywhere in the house), the rest lie
@@ -52,17 +59,30 @@ def draw_pairs(params: Params, houses: list[ControlHouse], names: list[str], per
         for sequence, track in enumerate(house.tracks):
             count = len(range(sequence, per_house, len(house.tracks)))
             far = int(round(count * far_fraction))
-            pairs += [Pair(index, sequence, start, target) for start, target in
-                      sample_pairs(track, count - far, max_distance_m, params.oracle.calibration_max_gap_steps, rng)]
+            pairs += [
+                Pair(index, sequence, start, target)
+                for start, target in sample_pairs(
+                    track, count - far, max_distance_m, params.oracle.calibration_max_gap_steps, rng
+                )
+            ]
             starts = rng.integers(len(track), size=far)
             targets = (starts + rng.integers(1, len(track), size=far)) % len(track)
             pairs += [Pair(index, sequence, int(start), int(target)) for start, target in zip(starts, targets)]
     return pairs
 
 
-def run_pairs(params: Params, houses: list[ControlHouse], truths: list[GroundTruth], policy: PairModule,
-              pairs: list[Pair], budget: int, with_hint: bool, batch: int = BATCH_PAIRS, progress: bool = True,
-              desc: str = "rollouts") -> pd.DataFrame:
+def run_pairs(
+    params: Params,
+    houses: list[ControlHouse],
+    truths: list[GroundTruth],
+    policy: PairModule,
+    pairs: list[Pair],
+    budget: int,
+    with_hint: bool,
+    batch: int = BATCH_PAIRS,
+    progress: bool = True,
+    desc: str = "rollouts",
+) -> pd.DataFrame:
     """Roll C out on every pair; one row per pair with distances, lattice nodes, front bins and the outcome.
 
     A pair farther apart than `budget` forward steps, the success radius and three standard deviations of
@@ -73,19 +93,29 @@ def run_pairs(params: Params, houses: list[ControlHouse], truths: list[GroundTru
     rows_out = []
     with tqdm(total=len(pairs), desc=desc, disable=not progress) as bar, torch_threads(ROLLOUT_THREADS):
         for first in range(0, len(pairs), batch):
-            rows_out += roll_batch(params, houses, truths, policy, pairs[first : first + batch], first, budget,
-                                   with_hint)
+            rows_out += roll_batch(
+                params, houses, truths, policy, pairs[first : first + batch], first, budget, with_hint
+            )
             bar.update(len(pairs[first : first + batch]))
     return pd.DataFrame(rows_out)
 
 
-def roll_batch(params: Params, houses: list[ControlHouse], truths: list[GroundTruth], policy: PairModule,
-               chunk: list[Pair], first: int, budget: int, with_hint: bool) -> list[dict]:
+def roll_batch(
+    params: Params,
+    houses: list[ControlHouse],
+    truths: list[GroundTruth],
+    policy: PairModule,
+    chunk: list[Pair],
+    first: int,
+    budget: int,
+    with_hint: bool,
+) -> list[dict]:
     """`run_pairs`'s rows for the batch of pairs that starts at position `first`."""
     policy.eval()
     bins, sampled = houses[0].table.bins, params.training.samples_actions
-    envs = [LocalControlEnv(params, houses, with_hint, seed=params.seed + first + offset)
-            for offset in range(len(chunk))]
+    envs = [
+        LocalControlEnv(params, houses, with_hint, seed=params.seed + first + offset) for offset in range(len(chunk))
+    ]
     observations, infos = [], []
     for env, pair in zip(envs, chunk):
         track = houses[pair.house].tracks[pair.sequence]
@@ -93,15 +123,27 @@ def roll_batch(params: Params, houses: list[ControlHouse], truths: list[GroundTr
         observations.append(env.start(pair.house, start, target, track.odometry_between(pair.start, pair.target)))
         truth = truths[pair.house]
         g, e = truth.travel_distances(np.array([[start.x, start.y]]), np.array([[target.x, target.y]]))
-        infos.append({"house": pair.house, "sequence": pair.sequence, "start": pair.start, "target": pair.target,
-                      "geodesic_m": float(g[0]), "straight_m": float(e[0]),
-                      "node_start": int(truth.lattice.nearest(start.x, start.y)[0]),
-                      "front_start": int(front_bin(start.theta, bins)),
-                      "node_target": int(truth.lattice.nearest(target.x, target.y)[0]),
-                      "front_target": int(front_bin(target.theta, bins)),
-                      "reached": start.distance(target) <= params.nav.success_radius_m, "steps": 0})
-    farthest = (budget * params.motion.forward_m + params.nav.success_radius_m
-                + 3.0 * params.motion.actuation_sigma_xy_m * budget ** 0.5)
+        infos.append(
+            {
+                "house": pair.house,
+                "sequence": pair.sequence,
+                "start": pair.start,
+                "target": pair.target,
+                "geodesic_m": float(g[0]),
+                "straight_m": float(e[0]),
+                "node_start": int(truth.lattice.nearest(start.x, start.y)[0]),
+                "front_start": int(front_bin(start.theta, bins)),
+                "node_target": int(truth.lattice.nearest(target.x, target.y)[0]),
+                "front_target": int(front_bin(target.theta, bins)),
+                "reached": start.distance(target) <= params.nav.success_radius_m,
+                "steps": 0,
+            }
+        )
+    farthest = (
+        budget * params.motion.forward_m
+        + params.nav.success_radius_m
+        + 3.0 * params.motion.actuation_sigma_xy_m * budget**0.5
+    )
     active = [not info["reached"] and info["straight_m"] <= farthest for info in infos]
     state = np.stack(observations)
     draws = torch.Generator().manual_seed(params.seed * 1_000_003 + first)
@@ -111,8 +153,9 @@ def roll_batch(params: Params, houses: list[ControlHouse], truths: list[GroundTr
         with torch.no_grad():
             views, hint = split_observation(torch.from_numpy(state), policy.hparams.views)
             logits = policy(views, hint)[:, :3]
-            actions = (torch.multinomial(torch.softmax(logits, 1), 1, generator=draws)[:, 0] if sampled
-                       else logits.argmax(1)).tolist()
+            actions = (
+                torch.multinomial(torch.softmax(logits, 1), 1, generator=draws)[:, 0] if sampled else logits.argmax(1)
+            ).tolist()
         for index, env in enumerate(envs):
             if not active[index]:
                 continue

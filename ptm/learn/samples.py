@@ -38,8 +38,12 @@ class Samples:
     @staticmethod
     def concat(parts: list[Samples]) -> Samples:
         """One set from several (houses)."""
-        return Samples(*(np.concatenate([getattr(part, name) for part in parts])
-                         for name in ("requests", "extra", "labels", "rounds")))
+        return Samples(
+            *(
+                np.concatenate([getattr(part, name) for part in parts])
+                for name in ("requests", "extra", "labels", "rounds")
+            )
+        )
 
 
 def panorama_requests(house: int, node: int, front: int, bins: int, views: int) -> np.ndarray:
@@ -47,8 +51,15 @@ def panorama_requests(house: int, node: int, front: int, bins: int, views: int) 
     return np.stack([np.full(views, house), np.full(views, node), view_bins(front, bins, views)], axis=1)
 
 
-def pair_requests(house: int | np.ndarray, first: np.ndarray, front_first: np.ndarray, second: np.ndarray,
-                  front_second: np.ndarray, bins: int, views: int) -> np.ndarray:
+def pair_requests(
+    house: int | np.ndarray,
+    first: np.ndarray,
+    front_first: np.ndarray,
+    second: np.ndarray,
+    front_second: np.ndarray,
+    bins: int,
+    views: int,
+) -> np.ndarray:
     """(N, 2 * views, 3) requests of N observation pairs: `panorama_requests` of each end, side by side."""
     nodes = np.stack([first, second], axis=1)
     directions = (np.stack([front_first, front_second], axis=1)[:, :, None] + network_view_indices(bins, views)) % bins
@@ -85,8 +96,9 @@ def nearby_pair(truth: GroundTruth, max_distance_m: float, rng: np.random.Genera
             return a, b
 
 
-def rotation_samples(truth: GroundTruth, house: int, count: int, bins: int, rounds: int, max_distance_m: float,
-                     rng: np.random.Generator) -> Samples:
+def rotation_samples(
+    truth: GroundTruth, house: int, count: int, bins: int, rounds: int, max_distance_m: float, rng: np.random.Generator
+) -> Samples:
     """R's samples in one house: A's four candidate views, B's front view, the round and its label."""
     requests, labels, round_of = [], [], []
     while len(labels) < count:
@@ -100,8 +112,12 @@ def rotation_samples(truth: GroundTruth, house: int, count: int, bins: int, roun
         requests.append(np.concatenate([candidate, [[house, b, front_b]]]))
         labels.append(choices[round_index])
         round_of.append(round_index)
-    return Samples(np.array(requests, dtype=np.int64), np.zeros((count, 0), np.float32),
-                   np.array(labels, dtype=np.int64), np.array(round_of, dtype=np.int64))
+    return Samples(
+        np.array(requests, dtype=np.int64),
+        np.zeros((count, 0), np.float32),
+        np.array(labels, dtype=np.int64),
+        np.array(round_of, dtype=np.int64),
+    )
 
 
 def sequence_nodes(truth: GroundTruth, rows: pd.DataFrame, bins: int) -> tuple[np.ndarray, np.ndarray]:
@@ -109,8 +125,16 @@ def sequence_nodes(truth: GroundTruth, rows: pd.DataFrame, bins: int) -> tuple[n
     return truth.lattice.nearest(rows["x"].to_numpy(), rows["y"].to_numpy()), front_bin(rows["theta"].to_numpy(), bins)
 
 
-def sptm_retrieval_samples(truth: GroundTruth, house: int, rows: pd.DataFrame, count: int, bins: int,
-                           positive_steps: int, negative_steps: int, rng: np.random.Generator) -> Samples:
+def sptm_retrieval_samples(
+    truth: GroundTruth,
+    house: int,
+    rows: pd.DataFrame,
+    count: int,
+    bins: int,
+    positive_steps: int,
+    negative_steps: int,
+    rng: np.random.Generator,
+) -> Samples:
     """SPTM's retrieval pairs from one exploration sequence, half positive, half negative."""
     nodes, fronts = sequence_nodes(truth, rows, bins)
     frames = len(rows)
@@ -120,33 +144,58 @@ def sptm_retrieval_samples(truth: GroundTruth, house: int, rows: pd.DataFrame, c
         if index % 2 == 0:
             second = int(np.clip(first + rng.integers(-positive_steps, positive_steps + 1), 0, frames - 1))
         else:
-            far = np.concatenate([np.arange(0, max(0, first - negative_steps + 1)),
-                                  np.arange(min(frames, first + negative_steps), frames)])
+            far = np.concatenate(
+                [
+                    np.arange(0, max(0, first - negative_steps + 1)),
+                    np.arange(min(frames, first + negative_steps), frames),
+                ]
+            )
             if not len(far):
                 continue
             second = int(rng.choice(far))
         requests.append([[house, nodes[first], fronts[first]], [house, nodes[second], fronts[second]]])
         labels.append(float(index % 2 == 0))
-    return Samples(np.array(requests, dtype=np.int64), np.zeros((len(labels), 0), np.float32),
-                   np.array(labels, dtype=np.float32), np.zeros(len(labels), np.int64))
+    return Samples(
+        np.array(requests, dtype=np.int64),
+        np.zeros((len(labels), 0), np.float32),
+        np.array(labels, dtype=np.float32),
+        np.zeros(len(labels), np.int64),
+    )
 
 
-def sptm_locomotion_samples(truth: GroundTruth, house: int, rows: pd.DataFrame, count: int, bins: int,
-                            horizon: int, rng: np.random.Generator) -> Samples:
+def sptm_locomotion_samples(
+    truth: GroundTruth, house: int, rows: pd.DataFrame, count: int, bins: int, horizon: int, rng: np.random.Generator
+) -> Samples:
     """SPTM's locomotion samples: (frame t, frame t + k), k in 1..horizon -> the action taken at t."""
     nodes, fronts = sequence_nodes(truth, rows, bins)
     actions = rows["action"].to_numpy()
     starts = rng.integers(len(rows) - 1, size=count)
     leads = np.minimum(starts + rng.integers(1, horizon + 1, size=count), len(rows) - 1)
-    requests = np.stack([np.stack([np.full(count, house), nodes[starts], fronts[starts]], axis=1),
-                         np.stack([np.full(count, house), nodes[leads], fronts[leads]], axis=1)], axis=1)
-    return Samples(requests.astype(np.int64), np.zeros((count, 0), np.float32),
-                   actions[starts + 1].astype(np.int64), np.zeros(count, np.int64))
+    requests = np.stack(
+        [
+            np.stack([np.full(count, house), nodes[starts], fronts[starts]], axis=1),
+            np.stack([np.full(count, house), nodes[leads], fronts[leads]], axis=1),
+        ],
+        axis=1,
+    )
+    return Samples(
+        requests.astype(np.int64),
+        np.zeros((count, 0), np.float32),
+        actions[starts + 1].astype(np.int64),
+        np.zeros(count, np.int64),
+    )
 
 
-def reach_curve_samples(truth: GroundTruth, house: int, count: int, bins: int, views: int,
-                        curve: Callable[[np.ndarray, np.ndarray], np.ndarray], max_distance_m: float,
-                        rng: np.random.Generator) -> Samples:
+def reach_curve_samples(
+    truth: GroundTruth,
+    house: int,
+    count: int,
+    bins: int,
+    views: int,
+    curve: Callable[[np.ndarray, np.ndarray], np.ndarray],
+    max_distance_m: float,
+    rng: np.random.Generator,
+) -> Samples:
     """L's pretraining pairs: half within `max_distance_m`, half anywhere, labelled curve(travel, straight)."""
     nodes = truth.lattice.positions
     first = rng.integers(len(nodes), size=count)
@@ -160,8 +209,9 @@ def reach_curve_samples(truth: GroundTruth, house: int, count: int, bins: int, v
     return Samples(requests, np.zeros((count, 0), np.float32), labels, np.zeros(count, np.int64))
 
 
-def view_depths(truths: list[GroundTruth], requests: np.ndarray, bins: int, fov_deg: float, depth_bins: int,
-                max_m: float) -> np.ndarray:
+def view_depths(
+    truths: list[GroundTruth], requests: np.ndarray, bins: int, fov_deg: float, depth_bins: int, max_m: float
+) -> np.ndarray:
     """The encoder's depth labels: for each view request (house, node, bin) of `requests` (N, K, 3), the floor-level
     free distance (`OccupancyGrid.free_distance`) at `depth_bins` bearings across the view, from its left edge
     (heading + fov / 2) to its right, as log metres (at least 0.1 m): (N, K * depth_bins) float32."""

@@ -81,6 +81,7 @@ def embedding_tables(params: Params, data_dir: Path, houses: list[str]) -> dict:
     tables = {}
     for house in houses:
         store = ObservationStore.open(Path(data_dir) / "obs" / house)
-        tables[house] = EmbeddingTable.load(embedding_path(data_dir, house), store.lattice, digest,
-                                            store.content_digest())
+        tables[house] = EmbeddingTable.load(
+            embedding_path(data_dir, house), store.lattice, digest, store.content_digest()
+        )
     return tables

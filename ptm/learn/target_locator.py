@@ -36,8 +36,9 @@ EPOCHS = 15
 BATCH = 256
 
 
-def sighted_pairs(table: EmbeddingTable, truth: GroundTruth, count: int, directions: int,
-                  rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def sighted_pairs(
+    table: EmbeddingTable, truth: GroundTruth, count: int, directions: int, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """`count` pairs of one house: agent and target direction embeddings (count, directions, D) each, and the
     target's (x, y) in the agent's frame (count, 2), for nodes in line of sight within `MAX_DISTANCE_M`."""
     positions = truth.lattice.positions
@@ -63,14 +64,24 @@ def sighted_pairs(table: EmbeddingTable, truth: GroundTruth, count: int, directi
 def _split(params: Params, data_dir: Path, split: str, per_house: int, seed: int) -> list[torch.Tensor]:
     houses = split_houses(data_dir, split)
     tables = embedding_tables(params, data_dir, houses)
-    parts = [sighted_pairs(tables[name], truth, per_house, params.networks.c_directions,
-                           np.random.default_rng([seed, index]))
-             for index, (name, truth) in enumerate(zip(houses, load_truths(params, data_dir, houses)))]
+    parts = [
+        sighted_pairs(
+            tables[name], truth, per_house, params.networks.c_directions, np.random.default_rng([seed, index])
+        )
+        for index, (name, truth) in enumerate(zip(houses, load_truths(params, data_dir, houses)))
+    ]
     return [torch.from_numpy(np.concatenate([part[k] for part in parts])) for k in range(3)]
 
 
-def train_locator(agents: torch.Tensor, targets: torch.Tensor, where: torch.Tensor, hidden: int,
-                  learning_rate: float, seed: int, epochs: int = EPOCHS) -> ControlHead:
+def train_locator(
+    agents: torch.Tensor,
+    targets: torch.Tensor,
+    where: torch.Tensor,
+    hidden: int,
+    learning_rate: float,
+    seed: int,
+    epochs: int = EPOCHS,
+) -> ControlHead:
     """A `ControlHead` regressing `where` (N, 2) from the direction embeddings (N, directions, D), in eval mode."""
     torch.manual_seed(seed)
     head = ControlHead(agents.shape[1], agents.shape[2], 2, 0, hidden, raw=True)
@@ -88,8 +99,9 @@ def train_locator(agents: torch.Tensor, targets: torch.Tensor, where: torch.Tens
     return head.eval()
 
 
-def locator_scores(head: ControlHead, constant: torch.Tensor, agents: torch.Tensor, targets: torch.Tensor,
-                   where: torch.Tensor) -> dict[str, Any]:
+def locator_scores(
+    head: ControlHead, constant: torch.Tensor, agents: torch.Tensor, targets: torch.Tensor, where: torch.Tensor
+) -> dict[str, Any]:
     """Per distance band (`BANDS_M`): pairs, the head's and the constant's median position error, the head's
     median bearing error."""
     with torch.no_grad():
@@ -101,10 +113,12 @@ def locator_scores(head: ControlHead, constant: torch.Tensor, agents: torch.Tens
     for low, high in BANDS_M:
         band = (distance > low) & (distance <= high)
         some = bool(band.any())
-        out[f"{low:g}-{high:g}"] = {"pairs": int(band.sum()),
-                                    "median_error_m": float(error[band].median()) if some else None,
-                                    "constant_median_error_m": float(baseline[band].median()) if some else None,
-                                    "median_bearing_error_deg": float(bearing[band].median()) if some else None}
+        out[f"{low:g}-{high:g}"] = {
+            "pairs": int(band.sum()),
+            "median_error_m": float(error[band].median()) if some else None,
+            "constant_median_error_m": float(baseline[band].median()) if some else None,
+            "median_bearing_error_deg": float(bearing[band].median()) if some else None,
+        }
     return out
 
 
@@ -114,5 +128,8 @@ def target_locator_diagnosis(params: Params, data_dir: Path, per_house: int = 15
     test = _split(params, data_dir, "test", max(1, per_house // 5), params.seed + 1)
     head = train_locator(*train, params.networks.hidden, params.training.learning_rate, params.seed)
     constant = train[2].mean(0, keepdim=True)
-    return {"pairs": {"train": int(len(train[2])), "test": int(len(test[2]))}, "max_distance_m": MAX_DISTANCE_M,
-            **{split: locator_scores(head, constant, *pairs) for split, pairs in (("train", train), ("test", test))}}
+    return {
+        "pairs": {"train": int(len(train[2])), "test": int(len(test[2]))},
+        "max_distance_m": MAX_DISTANCE_M,
+        **{split: locator_scores(head, constant, *pairs) for split, pairs in (("train", train), ("test", test))},
+    }

@@ -18,8 +18,9 @@ from ptm.learn.views import CachedViews
 from ptm.sim.house import split_houses
 
 
-def control_houses(params: Params, data_dir: Path, split: str,
-                   with_truths: bool = False) -> tuple[list[str], list[ControlHouse]]:
+def control_houses(
+    params: Params, data_dir: Path, split: str, with_truths: bool = False
+) -> tuple[list[str], list[ControlHouse]]:
     """A split's house names and their control-task houses (with their truths, for the teacher)."""
     names = split_houses(data_dir, split)
     truths = load_truths(params, data_dir, names) if with_truths else None
@@ -28,9 +29,19 @@ def control_houses(params: Params, data_dir: Path, split: str,
 
 def _controller_module(params: Params, network: str, pixels: bool) -> PairModule:
     networks = params.networks
-    return PairModule(network, networks.c_directions, networks.embedding, networks.hidden, 4, pose=True,
-                      encoder_width=networks.encoder_width, end_to_end=pixels,
-                      learning_rate=params.training.learning_rate, control=True, raw_views=networks.c_raw_views)
+    return PairModule(
+        network,
+        networks.c_directions,
+        networks.embedding,
+        networks.hidden,
+        4,
+        pose=True,
+        encoder_width=networks.encoder_width,
+        end_to_end=pixels,
+        learning_rate=params.training.learning_rate,
+        control=True,
+        raw_views=networks.c_raw_views,
+    )
 
 
 def train_controller(params: Params, data_dir: Path, network: str) -> dict[str, Any]:
@@ -40,28 +51,66 @@ def train_controller(params: Params, data_dir: Path, network: str) -> dict[str, 
     names, houses = control_houses(params, data_dir, "train", with_truths=True)
     policy = _controller_module(params, network, pixels=False)
     summary: dict[str, Any] = {"network": network, "hint": with_hint}
-    envs = [LocalControlEnv(params, houses, with_hint, seed=params.seed * 1000 + index) for index in range(training.c_envs)]
+    envs = [
+        LocalControlEnv(params, houses, with_hint, seed=params.seed * 1000 + index) for index in range(training.c_envs)
+    ]
     if training.c_imitation_rounds:
         passes = training.c_imitation_epochs
-        data = ImitationData(policy, envs, training.c_imitation_steps, training.c_imitation_mix,
-                             CachedViews([house.table for house in houses]), training.batch_size,
-                             model_dir(data_dir, f"{network}_imitation") / "checkpoints" / "rounds", passes,
-                             params.seed)
-        trainer = fit(params, data_dir, f"{network}_imitation", policy, data, training.c_imitation_rounds * passes,
-                      reload_dataloaders_every_n_epochs=passes)
-        summary["imitation"] = {"rounds": training.c_imitation_rounds, "epochs_per_round": passes,
-                                "labels": len(data.samples),
-                                "teacher": "local oracle C", **last_metrics(trainer)}
+        data = ImitationData(
+            policy,
+            envs,
+            training.c_imitation_steps,
+            training.c_imitation_mix,
+            CachedViews([house.table for house in houses]),
+            training.batch_size,
+            model_dir(data_dir, f"{network}_imitation") / "checkpoints" / "rounds",
+            passes,
+            params.seed,
+        )
+        trainer = fit(
+            params,
+            data_dir,
+            f"{network}_imitation",
+            policy,
+            data,
+            training.c_imitation_rounds * passes,
+            reload_dataloaders_every_n_epochs=passes,
+        )
+        summary["imitation"] = {
+            "rounds": training.c_imitation_rounds,
+            "epochs_per_round": passes,
+            "labels": len(data.samples),
+            "teacher": "local oracle C",
+            **last_metrics(trainer),
+        }
     if training.c_updates:
-        module = ActorCriticModule(policy, envs, training.c_updates, training.c_rollout_steps, training.c_gamma,
-                                   training.c_entropy, training.learning_rate, seed=params.seed,
-                                   critic_warmup=training.c_critic_warmup,
-                                   recalibrate=not training.c_imitation_rounds)
-        trainer = fit(params, data_dir, network, module, max_epochs=1, every_n_train_steps=25,
-                      gradient_clip_val=training.c_grad_clip or None)
-        summary["actor_critic"] = {"updates": training.c_updates, "critic_warmup": training.c_critic_warmup,
-                                   "env_steps": training.c_updates * training.c_rollout_steps * training.c_envs,
-                                   **last_metrics(trainer)}
+        module = ActorCriticModule(
+            policy,
+            envs,
+            training.c_updates,
+            training.c_rollout_steps,
+            training.c_gamma,
+            training.c_entropy,
+            training.learning_rate,
+            seed=params.seed,
+            critic_warmup=training.c_critic_warmup,
+            recalibrate=not training.c_imitation_rounds,
+        )
+        trainer = fit(
+            params,
+            data_dir,
+            network,
+            module,
+            max_epochs=1,
+            every_n_train_steps=25,
+            gradient_clip_val=training.c_grad_clip or None,
+        )
+        summary["actor_critic"] = {
+            "updates": training.c_updates,
+            "critic_warmup": training.c_critic_warmup,
+            "env_steps": training.c_updates * training.c_rollout_steps * training.c_envs,
+            **last_metrics(trainer),
+        }
     for house in houses:
         house.scene.close()
     return finish(data_dir, network, policy, dict(policy.hparams), summary)

@@ -34,10 +34,24 @@ LABELS = "l_labels.parquet"
 def label_reachability(params: Params, data_dir: Path) -> pd.DataFrame:
     """L's training labels: the trained C's rollouts between sampled exploration pairs (1 = reached)."""
     names, houses = control_houses(params, data_dir, "train")
-    pairs = draw_pairs(params, houses, names, max(1, params.training.l_label_pairs // len(names)),
-                       params.oracle.calibration_max_distance_m, salt=43, far_fraction=params.training.l_far_fraction)
-    frame = run_pairs_in_workers(RolloutSetting(params, data_dir, tuple(names)), pairs, params.training.c_budget_steps,
-                                 True, cpu_workers(), progress=not quiet(), desc="label L")
+    pairs = draw_pairs(
+        params,
+        houses,
+        names,
+        max(1, params.training.l_label_pairs // len(names)),
+        params.oracle.calibration_max_distance_m,
+        salt=43,
+        far_fraction=params.training.l_far_fraction,
+    )
+    frame = run_pairs_in_workers(
+        RolloutSetting(params, data_dir, tuple(names)),
+        pairs,
+        params.training.c_budget_steps,
+        True,
+        cpu_workers(),
+        progress=not quiet(),
+        desc="label L",
+    )
     frame["house_name"] = [names[index] for index in frame["house"]]
     path = model_dir(data_dir, "l") / LABELS
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -45,20 +59,35 @@ def label_reachability(params: Params, data_dir: Path) -> pd.DataFrame:
     return frame
 
 
-def pair_samples(frame: pd.DataFrame, bins: int, views: int, target_headings: int = 0,
-                 rng: np.random.Generator | None = None) -> sampling.Samples:
+def pair_samples(
+    frame: pd.DataFrame, bins: int, views: int, target_headings: int = 0, rng: np.random.Generator | None = None
+) -> sampling.Samples:
     """L's samples from labelled rollouts; with `target_headings`, each label again that many times with the
     target's heading redrawn (C's success asks only to come near the target's position, so the label holds)."""
     fronts = [frame["front_target"].to_numpy()]
     if target_headings:
         fronts += list((rng or np.random.default_rng(0)).integers(bins, size=(target_headings, len(frame))))
-    requests = np.concatenate([sampling.pair_requests(frame["house"].to_numpy(), frame["node_start"].to_numpy(),
-                                                      frame["front_start"].to_numpy(), frame["node_target"].to_numpy(),
-                                                      target_fronts, bins, views) for target_fronts in fronts])
+    requests = np.concatenate(
+        [
+            sampling.pair_requests(
+                frame["house"].to_numpy(),
+                frame["node_start"].to_numpy(),
+                frame["front_start"].to_numpy(),
+                frame["node_target"].to_numpy(),
+                target_fronts,
+                bins,
+                views,
+            )
+            for target_fronts in fronts
+        ]
+    )
     count = len(frame) * len(fronts)
-    return sampling.Samples(requests, np.zeros((count, 0), np.float32),
-                            np.tile(frame["reached"].to_numpy().astype(np.float32), len(fronts)),
-                            np.zeros(count, np.int64))
+    return sampling.Samples(
+        requests,
+        np.zeros((count, 0), np.float32),
+        np.tile(frame["reached"].to_numpy().astype(np.float32), len(fronts)),
+        np.zeros(count, np.int64),
+    )
 
 
 def train_reachability(params: Params, data_dir: Path) -> dict[str, Any]:
@@ -67,14 +96,25 @@ def train_reachability(params: Params, data_dir: Path) -> dict[str, Any]:
     names = split_houses(data_dir, "train")
     path = model_dir(data_dir, "l") / LABELS
     labelled_by = model_dir(data_dir, "l") / "labels.json"
-    labelling = {"c_sha256": sha256_file(weights_path(data_dir, "c")),
-                 "params": {"seed": params.seed, "pairs": params.training.l_label_pairs,
-                            "far_fraction": params.training.l_far_fraction,
-                            "budget_steps": params.training.c_budget_steps, "c_actions": params.training.c_actions,
-                            "max_distance_m": params.oracle.calibration_max_distance_m,
-                            "max_gap_steps": params.oracle.calibration_max_gap_steps,
-                            "success_radius_m": params.nav.success_radius_m, "motion": params.motion.model_dump()}}
-    if path.is_file() and labelled_by.is_file() and {key: read_json(labelled_by).get(key) for key in labelling} == labelling:
+    labelling = {
+        "c_sha256": sha256_file(weights_path(data_dir, "c")),
+        "params": {
+            "seed": params.seed,
+            "pairs": params.training.l_label_pairs,
+            "far_fraction": params.training.l_far_fraction,
+            "budget_steps": params.training.c_budget_steps,
+            "c_actions": params.training.c_actions,
+            "max_distance_m": params.oracle.calibration_max_distance_m,
+            "max_gap_steps": params.oracle.calibration_max_gap_steps,
+            "success_radius_m": params.nav.success_radius_m,
+            "motion": params.motion.model_dump(),
+        },
+    }
+    if (
+        path.is_file()
+        and labelled_by.is_file()
+        and {key: read_json(labelled_by).get(key) for key in labelling} == labelling
+    ):
         frame = pd.read_parquet(path)
     else:
         frame = label_reachability(params, data_dir)
@@ -83,22 +123,47 @@ def train_reachability(params: Params, data_dir: Path) -> dict[str, Any]:
     order = rng_for(params, "l", "split").permutation(len(frame))
     held = max(1, len(frame) // 10)
     bins, views = networks.heading_bins, networks.l_directions
-    train_set = pair_samples(frame.iloc[order[held:]], bins, views, training.l_target_headings,
-                              rng_for(params, "l", "headings"))
+    train_set = pair_samples(
+        frame.iloc[order[held:]], bins, views, training.l_target_headings, rng_for(params, "l", "headings")
+    )
     val_set = pair_samples(frame.iloc[order[:held]], bins, views)
-    module = PairModule("l", views, networks.embedding, networks.hidden, 1, encoder_width=networks.encoder_width,
-                        end_to_end=end_to_end(params), learning_rate=training.learning_rate, compare=True)
+    module = PairModule(
+        "l",
+        views,
+        networks.embedding,
+        networks.hidden,
+        1,
+        encoder_width=networks.encoder_width,
+        end_to_end=end_to_end(params),
+        learning_rate=training.learning_rate,
+        compare=True,
+    )
     initial_encoder(params, data_dir, module)
     source = view_source(params, data_dir, names, end_to_end(params))
-    summary: dict[str, Any] = {"network": "l", "labels": len(frame), "positive_fraction": float(frame["reached"].mean())}
+    summary: dict[str, Any] = {
+        "network": "l",
+        "labels": len(frame),
+        "positive_fraction": float(frame["reached"].mean()),
+    }
     if training.l_pretrain_samples:
         pretraining = _reach_curve_set(params, data_dir, names, training.l_pretrain_samples)
-        trainer = fit(params, data_dir, "l_pretrain", module,
-                      SamplesDataModule(pretraining, source, training.batch_size, val_set, params.seed),
-                      training.head_epochs)
+        trainer = fit(
+            params,
+            data_dir,
+            "l_pretrain",
+            module,
+            SamplesDataModule(pretraining, source, training.batch_size, val_set, params.seed),
+            training.head_epochs,
+        )
         summary["pretraining"] = {"samples": len(pretraining), **last_metrics(trainer)}
-    trainer = fit(params, data_dir, "l", module, SamplesDataModule(train_set, source, training.batch_size, val_set,
-                                                                  params.seed), training.head_epochs)
+    trainer = fit(
+        params,
+        data_dir,
+        "l",
+        module,
+        SamplesDataModule(train_set, source, training.batch_size, val_set, params.seed),
+        training.head_epochs,
+    )
     summary.update(last_metrics(trainer))
     if not end_to_end(params):
         tables = embedding_tables(params, data_dir, names)
@@ -109,11 +174,26 @@ def train_reachability(params: Params, data_dir: Path) -> dict[str, Any]:
 
 def _reach_curve_set(params: Params, data_dir: Path, names: list[str], count: int) -> sampling.Samples:
     """L's pretraining pairs over the training houses, soft-labelled by the oracle L's calibrated curve."""
-    curve, rng, truths = load_curve(params, data_dir), rng_for(params, "l", "pretrain"), load_truths(params, data_dir, names)
-    return sampling.Samples.concat([
-        sampling.reach_curve_samples(truth, index, count // len(names), params.networks.heading_bins,
-                                     params.networks.l_directions, curve, params.oracle.calibration_max_distance_m, rng)
-        for index, truth in enumerate(truths)])
+    curve, rng, truths = (
+        load_curve(params, data_dir),
+        rng_for(params, "l", "pretrain"),
+        load_truths(params, data_dir, names),
+    )
+    return sampling.Samples.concat(
+        [
+            sampling.reach_curve_samples(
+                truth,
+                index,
+                count // len(names),
+                params.networks.heading_bins,
+                params.networks.l_directions,
+                curve,
+                params.oracle.calibration_max_distance_m,
+                rng,
+            )
+            for index, truth in enumerate(truths)
+        ]
+    )
 
 
 @dataclass
@@ -134,21 +214,41 @@ class TestHousePairs:
         """Open the test houses and draw both pair sets (seeded: the same pairs every time)."""
         names, houses = control_houses(params, data_dir, "test")
         per_house = max(1, max(len(names), params.training.l_label_pairs // 10) // len(names))
-        pair_sets = {name: draw_pairs(params, houses, names, per_house, params.oracle.calibration_max_distance_m,
-                                      salt=salt, far_fraction=far_fraction)
-                     for name, far_fraction, salt in (("as_labelled", params.training.l_far_fraction, 53),
-                                                      ("near_pairs_only", 0.0, 54))}
+        pair_sets = {
+            name: draw_pairs(
+                params,
+                houses,
+                names,
+                per_house,
+                params.oracle.calibration_max_distance_m,
+                salt=salt,
+                far_fraction=far_fraction,
+            )
+            for name, far_fraction, salt in (
+                ("as_labelled", params.training.l_far_fraction, 53),
+                ("near_pairs_only", 0.0, 54),
+            )
+        }
         return cls(Path(data_dir), names, houses, pair_sets)
 
     def roll_out(self, params: Params, name: str, desc: str) -> pd.DataFrame:
         """The trained C (with the hint) rolled out on pair set `name`, as `run_pairs` does under `params`."""
-        return run_pairs_in_workers(RolloutSetting(params, self.data_dir, tuple(self.names)), self.pair_sets[name],
-                                    params.training.c_budget_steps, True, cpu_workers(), progress=not quiet(), desc=desc)
+        return run_pairs_in_workers(
+            RolloutSetting(params, self.data_dir, tuple(self.names)),
+            self.pair_sets[name],
+            params.training.c_budget_steps,
+            True,
+            cpu_workers(),
+            progress=not quiet(),
+            desc=desc,
+        )
 
 
 def reachability_on_test_houses(params: Params, data_dir: Path, module: PairModule) -> dict[str, Any]:
     """L's ROC AUC on the test houses: `TestHousePairs` rolled out there with the trained C, scored by L."""
     test = TestHousePairs.open(params, data_dir)
     tables = [house.table for house in test.houses]
-    return {name: reachability_auc(module, test.roll_out(params, name, f"L on test houses ({name})"), tables)
-            for name in test.pair_sets}
+    return {
+        name: reachability_auc(module, test.roll_out(params, name, f"L on test houses ({name})"), tables)
+        for name in test.pair_sets
+    }

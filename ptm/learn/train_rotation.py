@@ -32,17 +32,33 @@ def _per_house(count: int, houses: int) -> list[int]:
     return [len(range(index, count, houses)) for index in range(houses)]
 
 
-def rotation_set(params: Params, data_dir: Path, split: str, count: int, salt: str,
-                 truths: list[GroundTruth] | None = None, reach: bool = False,
-                 depth: bool = False) -> tuple[list[str], sampling.Samples]:
+def rotation_set(
+    params: Params,
+    data_dir: Path,
+    split: str,
+    count: int,
+    salt: str,
+    truths: list[GroundTruth] | None = None,
+    reach: bool = False,
+    depth: bool = False,
+) -> tuple[list[str], sampling.Samples]:
     """R's samples over a split's houses; with `reach`, each carries the encoder's reach pair too, and with
     `depth` its views' depth labels."""
     houses = split_houses(data_dir, split)
     rng = rng_for(params, "r", salt)
     truths = truths or load_truths(params, data_dir, houses)
-    parts = [sampling.rotation_samples(truth, index, size, params.networks.heading_bins, params.networks.r_rounds,
-                                       params.networks.r_pair_distance_m, rng)
-             for index, (truth, size) in enumerate(zip(truths, _per_house(count, len(houses))))]
+    parts = [
+        sampling.rotation_samples(
+            truth,
+            index,
+            size,
+            params.networks.heading_bins,
+            params.networks.r_rounds,
+            params.networks.r_pair_distance_m,
+            rng,
+        )
+        for index, (truth, size) in enumerate(zip(truths, _per_house(count, len(houses))))
+    ]
     samples = sampling.Samples.concat(parts)
     if reach:
         samples = _with_reach_pairs(params, data_dir, truths, samples, salt)
@@ -52,34 +68,65 @@ def rotation_set(params: Params, data_dir: Path, split: str, count: int, salt: s
 def _with_depths(params: Params, truths: list[GroundTruth], samples: sampling.Samples) -> sampling.Samples:
     """The samples with R's five views' depth labels appended to `extra` (the encoder's depth task)."""
     networks = params.networks
-    depths = sampling.view_depths(truths, samples.requests[:, :R_VIEWS], networks.heading_bins,
-                                  params.camera.view_fov_deg, networks.encoder_depth_bins, networks.encoder_depth_max_m)
-    return sampling.Samples(samples.requests, np.concatenate([samples.extra, depths], axis=1), samples.labels,
-                            samples.rounds)
+    depths = sampling.view_depths(
+        truths,
+        samples.requests[:, :R_VIEWS],
+        networks.heading_bins,
+        params.camera.view_fov_deg,
+        networks.encoder_depth_bins,
+        networks.encoder_depth_max_m,
+    )
+    return sampling.Samples(
+        samples.requests, np.concatenate([samples.extra, depths], axis=1), samples.labels, samples.rounds
+    )
 
 
-def _with_reach_pairs(params: Params, data_dir: Path, truths: list[GroundTruth], samples: sampling.Samples,
-                      salt: str) -> sampling.Samples:
+def _with_reach_pairs(
+    params: Params, data_dir: Path, truths: list[GroundTruth], samples: sampling.Samples, salt: str
+) -> sampling.Samples:
     """R's samples, each with a lattice pair of the same houses appended for the encoder's reach task:
     its two panoramas' network views after R's five, and the oracle L's calibrated curve as its label."""
     curve, rng = load_curve(params, data_dir), rng_for(params, "encoder", f"reach{salt}")
-    pairs = sampling.Samples.concat([
-        sampling.reach_curve_samples(truth, index, size, params.networks.heading_bins, REACH_VIEWS, curve,
-                                     params.oracle.calibration_max_distance_m, rng)
-        for index, (truth, size) in enumerate(zip(truths, _per_house(len(samples), len(truths))))])
-    return sampling.Samples(np.concatenate([samples.requests, pairs.requests], axis=1), pairs.labels[:, None],
-                            samples.labels, samples.rounds)
+    pairs = sampling.Samples.concat(
+        [
+            sampling.reach_curve_samples(
+                truth,
+                index,
+                size,
+                params.networks.heading_bins,
+                REACH_VIEWS,
+                curve,
+                params.oracle.calibration_max_distance_m,
+                rng,
+            )
+            for index, (truth, size) in enumerate(zip(truths, _per_house(len(samples), len(truths))))
+        ]
+    )
+    return sampling.Samples(
+        np.concatenate([samples.requests, pairs.requests], axis=1),
+        pairs.labels[:, None],
+        samples.labels,
+        samples.rounds,
+    )
 
 
 def _rotation_module(params: Params, end_to_end: bool, pretrain: bool) -> RotationModule:
     networks = params.networks
-    return RotationModule(networks.embedding, networks.hidden, networks.r_rounds, networks.heading_bins,
-                          networks.encoder_width, end_to_end, params.training.learning_rate,
-                          contrastive=networks.contrastive_weight if pretrain else 0.0, augment=pretrain,
-                          matched_views=1 if pretrain else networks.r_matched_views,
-                          reach=networks.encoder_reach_weight if pretrain else 0.0,
-                          depth=networks.encoder_depth_weight if pretrain else 0.0,
-                          depth_bins=networks.encoder_depth_bins)
+    return RotationModule(
+        networks.embedding,
+        networks.hidden,
+        networks.r_rounds,
+        networks.heading_bins,
+        networks.encoder_width,
+        end_to_end,
+        params.training.learning_rate,
+        contrastive=networks.contrastive_weight if pretrain else 0.0,
+        augment=pretrain,
+        matched_views=1 if pretrain else networks.r_matched_views,
+        reach=networks.encoder_reach_weight if pretrain else 0.0,
+        depth=networks.encoder_depth_weight if pretrain else 0.0,
+        depth_bins=networks.encoder_depth_bins,
+    )
 
 
 def train_rotation(params: Params, data_dir: Path, network: str) -> dict[str, Any]:
@@ -87,29 +134,51 @@ def train_rotation(params: Params, data_dir: Path, network: str) -> dict[str, An
     training = params.training
     pretrain = network == "encoder"
     pixels = pretrain or end_to_end(params)
-    count, epochs = ((training.encoder_samples, training.encoder_epochs) if pretrain
-                     else (training.head_samples, training.head_epochs))
+    count, epochs = (
+        (training.encoder_samples, training.encoder_epochs)
+        if pretrain
+        else (training.head_samples, training.head_epochs)
+    )
     reach = pretrain and params.networks.encoder_reach_weight > 0
     depth = pretrain and params.networks.encoder_depth_weight > 0
     houses, train_set = rotation_set(params, data_dir, "train", count, "train", reach=reach, depth=depth)
-    val_houses, val_set = rotation_set(params, data_dir, "val", max(training.batch_size, count // 10), "val",
-                                        reach=reach, depth=depth)
+    val_houses, val_set = rotation_set(
+        params, data_dir, "val", max(training.batch_size, count // 10), "val", reach=reach, depth=depth
+    )
     module = _rotation_module(params, pixels, pretrain)
     if not pretrain:
         initial_encoder(params, data_dir, module)
-    data = SamplesDataModule(train_set, view_source(params, data_dir, houses, pixels), training.batch_size, val_set,
-                             params.seed, view_source(params, data_dir, val_houses, pixels))
+    data = SamplesDataModule(
+        train_set,
+        view_source(params, data_dir, houses, pixels),
+        training.batch_size,
+        val_set,
+        params.seed,
+        view_source(params, data_dir, val_houses, pixels),
+    )
     trainer = fit(params, data_dir, network, module, data, epochs)
-    summary = {"network": network, "samples": len(train_set), "epochs": epochs, "pixels": pixels, **last_metrics(trainer)}
+    summary = {
+        "network": network,
+        "samples": len(train_set),
+        "epochs": epochs,
+        "pixels": pixels,
+        **last_metrics(trainer),
+    }
     if not pixels:
         test_houses = split_houses(data_dir, "test")
         tables = embedding_tables(params, data_dir, test_houses)
-        summary["test_houses"] = rotation_quality(module, load_truths(params, data_dir, test_houses),
-                                                  [tables[name] for name in test_houses], params)
+        summary["test_houses"] = rotation_quality(
+            module, load_truths(params, data_dir, test_houses), [tables[name] for name in test_houses], params
+        )
     if pretrain:
         encoder = module.encoder
-        return finish(data_dir, "encoder", encoder, {"embedding": params.networks.embedding,
-                                                      "width": params.networks.encoder_width}, summary)
+        return finish(
+            data_dir,
+            "encoder",
+            encoder,
+            {"embedding": params.networks.embedding, "width": params.networks.encoder_width},
+            summary,
+        )
     return finish(data_dir, "r", module, dict(module.hparams), summary)
 
 
@@ -120,8 +189,7 @@ def build_embeddings(params: Params, data_dir: Path) -> dict[str, Any]:
     houses = all_houses(data_dir)
     cutter, bins = ViewCutter(params.camera), params.networks.heading_bins
     stores = {name: ObservationStore.open(Path(data_dir) / "obs" / name) for name in houses}
-    bar = tqdm(total=sum(store.index["nodes"] for store in stores.values()), desc="embed", unit="node",
-               disable=quiet())
+    bar = tqdm(total=sum(store.index["nodes"] for store in stores.values()), desc="embed", unit="node", disable=quiet())
     done = []
     for name, store in stores.items():
         path = embedding_path(data_dir, name)
@@ -132,5 +200,9 @@ def build_embeddings(params: Params, data_dir: Path) -> dict[str, Any]:
             encode_house(encoder, store, cutter, bins, path, digest, progress=bar)
             done.append(name)
     bar.close()
-    return {"houses": len(houses), "encoded": done, "bins": bins,
-            "views": int(sum(store.index["nodes"] for store in stores.values()) * bins)}
+    return {
+        "houses": len(houses),
+        "encoded": done,
+        "bins": bins,
+        "views": int(sum(store.index["nodes"] for store in stores.values()) * bins),
+    }

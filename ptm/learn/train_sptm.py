@@ -26,19 +26,49 @@ def train_sptm(params: Params, data_dir: Path, network: str) -> dict[str, Any]:
         rows = load_sequence(Path(data_dir) / "explore", name, 0)
         count = len(range(index, training.head_samples, len(names)))
         if network == "sptm_retrieval":
-            parts.append(sampling.sptm_retrieval_samples(truth, index, rows, count, networks.heading_bins,
-                                                         networks.sptm_horizon_steps, networks.sptm_negative_gap_steps,
-                                                         rng))
+            parts.append(
+                sampling.sptm_retrieval_samples(
+                    truth,
+                    index,
+                    rows,
+                    count,
+                    networks.heading_bins,
+                    networks.sptm_horizon_steps,
+                    networks.sptm_negative_gap_steps,
+                    rng,
+                )
+            )
         else:
-            parts.append(sampling.sptm_locomotion_samples(truth, index, rows, count, networks.heading_bins,
-                                                          networks.sptm_action_horizon, rng))
+            parts.append(
+                sampling.sptm_locomotion_samples(
+                    truth, index, rows, count, networks.heading_bins, networks.sptm_action_horizon, rng
+                )
+            )
     samples = sampling.Samples.concat(parts)
-    module = PairModule(network, 1, networks.embedding, networks.hidden, 1 if network == "sptm_retrieval" else 3,
-                        encoder_width=networks.encoder_width, end_to_end=end_to_end(params),
-                        learning_rate=training.learning_rate)
+    module = PairModule(
+        network,
+        1,
+        networks.embedding,
+        networks.hidden,
+        1 if network == "sptm_retrieval" else 3,
+        encoder_width=networks.encoder_width,
+        end_to_end=end_to_end(params),
+        learning_rate=training.learning_rate,
+    )
     initial_encoder(params, data_dir, module)
     source = view_source(params, data_dir, names, end_to_end(params))
-    trainer = fit(params, data_dir, network, module, SamplesDataModule(samples, source, training.batch_size,
-                                                                      seed=params.seed), training.head_epochs)
-    return finish(data_dir, network, module, dict(module.hparams),
-                  {"network": network, "samples": len(samples), **last_metrics(trainer)})
+    trainer = fit(
+        params,
+        data_dir,
+        network,
+        module,
+        SamplesDataModule(samples, source, training.batch_size, seed=params.seed),
+        training.head_epochs,
+    )
+    return finish(
+        data_dir,
+        network,
+        module,
+        dict(module.hparams),
+        {"network": network, "samples": len(samples), **last_metrics(trainer)},
+    )

@@ -53,7 +53,12 @@ class PixelViews:
     def gather(self, requests: np.ndarray) -> torch.Tensor:
         """(B, K, 3, S, S) uint8 front views at each requested direction."""
         flat = requests.reshape(-1, 3)
-        views = np.stack([self.cutter.front(roll(self.stores[house].panorama(int(node)),
-                                                 2 * math.pi * int(direction) / self.bins))
-                          for house, node, direction in flat])
+        views = np.stack(
+            [
+                self.cutter.front(
+                    roll(self.stores[house].panorama(int(node)), 2 * math.pi * int(direction) / self.bins)
+                )
+                for house, node, direction in flat
+            ]
+        )
         return to_tensor(views).reshape(*requests.shape[:-1], *to_tensor(views[:1]).shape[1:])

@@ -78,9 +78,12 @@ def probe_pairs(params: Params, houses: list[ControlHouse], names: list[str], pe
         for centre in DISTANCES_M:
             for sequence, track in enumerate(house.tracks):
                 count = len(range(sequence, per_distance, len(house.tracks)))
-                pairs += [ProbePair(index, sequence, start, end, centre) for start, end in
-                          distance_pairs(track, count, centre, TOLERANCE_M, params.oracle.calibration_max_gap_steps,
-                                         rng)]
+                pairs += [
+                    ProbePair(index, sequence, start, end, centre)
+                    for start, end in distance_pairs(
+                        track, count, centre, TOLERANCE_M, params.oracle.calibration_max_gap_steps, rng
+                    )
+                ]
     return pairs
 
 
@@ -103,6 +106,7 @@ def network_policy(module: PairModule, sampled: bool, seed: int) -> Policy:
             logits = module(views, hint)[:, :3]
         chosen = torch.multinomial(torch.softmax(logits, 1), 1, generator=draws)[:, 0] if sampled else logits.argmax(1)
         return chosen.tolist()
+
     return act
 
 
@@ -114,8 +118,11 @@ def blind_policy(turn_deg: float) -> Policy:
         out = []
         for env in envs:
             bearing = env.hint.bearing if env.hint is not None else 0.0
-            out.append(int(Action.FORWARD) if abs(bearing) <= half else int(Action.LEFT if bearing > 0 else Action.RIGHT))
+            out.append(
+                int(Action.FORWARD) if abs(bearing) <= half else int(Action.LEFT if bearing > 0 else Action.RIGHT)
+            )
         return out
+
     return act
 
 
@@ -135,8 +142,10 @@ class ExpertPolicy:
 
     def __init__(self, params: Params, truths: list[GroundTruth]) -> None:
         self.params = params
-        self.experts = [Expert(truth.grid, inflated_costs(truth.grid, params.world), params.explore, params.motion)
-                        for truth in truths]
+        self.experts = [
+            Expert(truth.grid, inflated_costs(truth.grid, params.world), params.explore, params.motion)
+            for truth in truths
+        ]
         self._last: dict[int, tuple[float, float, int]] = {}
 
     def __call__(self, envs: list[LocalControlEnv], observations: np.ndarray) -> list[int]:
@@ -147,15 +156,24 @@ class ExpertPolicy:
             if expert.goal != (target.x, target.y):
                 expert.set_goal(target.x, target.y)
             last = self._last.get(index)
-            blocked = last is not None and last[2] == Action.FORWARD and math.hypot(pose.x - last[0], pose.y - last[1]) < 0.01
+            blocked = (
+                last is not None and last[2] == Action.FORWARD and math.hypot(pose.x - last[0], pose.y - last[1]) < 0.01
+            )
             action = int(expert.act(pose, blocked))
             self._last[index] = (pose.x, pose.y, action)
             out.append(action)
         return out
 
 
-def run_probe(params: Params, houses: list[ControlHouse], pairs: list[ProbePair], policy: Policy, with_hint: bool,
-              replace: str | None = None, desc: str = "probe") -> np.ndarray:
+def run_probe(
+    params: Params,
+    houses: list[ControlHouse],
+    pairs: list[ProbePair],
+    policy: Policy,
+    with_hint: bool,
+    replace: str | None = None,
+    desc: str = "probe",
+) -> np.ndarray:
     """Whether each pair was reached under `policy`; `replace`: "target" (a random place's panorama) or "view"
     (the first observation kept). Env i's motion noise is seeded by pair i alone, so every probe meets the same."""
     budget, radius = params.training.c_budget_steps, params.nav.success_radius_m
@@ -164,13 +182,19 @@ def run_probe(params: Params, houses: list[ControlHouse], pairs: list[ProbePair]
     with torch_threads(ROLLOUT_THREADS), tqdm(total=len(pairs), desc=desc, disable=quiet(), leave=False) as bar:
         for first in range(0, len(pairs), chunk):
             batch = pairs[first : first + chunk]
-            envs = [LocalControlEnv(params, houses, with_hint, seed=params.seed + first + offset)
-                    for offset in range(len(batch))]
+            envs = [
+                LocalControlEnv(params, houses, with_hint, seed=params.seed + first + offset)
+                for offset in range(len(batch))
+            ]
             observations = []
             for offset, (env, pair) in enumerate(zip(envs, batch)):
                 track = houses[pair.house].tracks[pair.sequence]
-                observation = env.start(pair.house, track.pose(pair.start), track.pose(pair.target),
-                                        track.odometry_between(pair.start, pair.target))
+                observation = env.start(
+                    pair.house,
+                    track.pose(pair.start),
+                    track.pose(pair.target),
+                    track.odometry_between(pair.start, pair.target),
+                )
                 if replace == "target":
                     rng = np.random.default_rng([params.seed, first + offset])
                     nodes = houses[pair.house].table.lattice.positions
@@ -236,9 +260,11 @@ def target_ahead(houses: list[ControlHouse], pairs: list[ProbePair]) -> np.ndarr
     return np.array(ahead, dtype=bool)
 
 
-NETWORK_PROBES = {f"{prefix}{probe}": (network, replace)
-                  for network, prefix in (("c", ""), ("c_nohint", "nohint_"), ("sptm_locomotion", "sptm_"))
-                  for probe, replace in zip(C_PROBES, (None, "target", "view"))}
+NETWORK_PROBES = {
+    f"{prefix}{probe}": (network, replace)
+    for network, prefix in (("c", ""), ("c_nohint", "nohint_"), ("sptm_locomotion", "sptm_"))
+    for probe, replace in zip(C_PROBES, (None, "target", "view"))
+}
 PROBES = (*NETWORK_PROBES, *BASELINES)
 
 
@@ -252,8 +278,9 @@ class ProbeOutcomes:
     reached: dict[str, np.ndarray]  # probe -> whether each pair was reached
 
 
-def probe_outcomes(params: Params, data_dir: Path, names: list[str], probes: tuple[str, ...] = PROBES,
-                   per_distance: int | None = None) -> ProbeOutcomes:
+def probe_outcomes(
+    params: Params, data_dir: Path, names: list[str], probes: tuple[str, ...] = PROBES, per_distance: int | None = None
+) -> ProbeOutcomes:
     """Run `probes` (names from `PROBES`) on the houses `names`' probe pairs."""
     unknown = [probe for probe in probes if probe not in PROBES]
     if unknown:
@@ -264,8 +291,12 @@ def probe_outcomes(params: Params, data_dir: Path, names: list[str], probes: tup
     per_distance = per_distance or max(1, params.training.table5_pairs_per_house // len(DISTANCES_M))
     pairs = probe_pairs(params, houses, names, per_distance)
     sampled, seed = params.training.samples_actions, params.seed
-    baselines = dict(zip(BASELINES, (blind_policy(params.motion.turn_deg), ExpertPolicy(params, truths),
-                                     teacher_policy, random_policy(seed))))
+    baselines = dict(
+        zip(
+            BASELINES,
+            (blind_policy(params.motion.turn_deg), ExpertPolicy(params, truths), teacher_policy, random_policy(seed)),
+        )
+    )
     reached: dict[str, np.ndarray] = {}
     modules: dict[str, PairModule] = {}
     try:
@@ -276,22 +307,34 @@ def probe_outcomes(params: Params, data_dir: Path, names: list[str], probes: tup
             network, replace = NETWORK_PROBES[probe]
             if network not in modules:
                 modules[network] = load_weights(weights_path(data_dir, network), network, PairModule)
-            reached[probe] = run_probe(params, houses, pairs, network_policy(modules[network], sampled, seed),
-                                       network == "c", replace, desc=probe)
+            reached[probe] = run_probe(
+                params,
+                houses,
+                pairs,
+                network_policy(modules[network], sampled, seed),
+                network == "c",
+                replace,
+                desc=probe,
+            )
     finally:
         for house in houses:
             house.scene.close()
     return ProbeOutcomes(names, pairs, target_ahead(houses, pairs), reached)
 
 
-def vision_diagnosis(params: Params, data_dir: Path, probes: tuple[str, ...] = PROBES,
-                     per_distance: int | None = None) -> dict[str, Any]:
+def vision_diagnosis(
+    params: Params, data_dir: Path, probes: tuple[str, ...] = PROBES, per_distance: int | None = None
+) -> dict[str, Any]:
     """Every probe's success by distance on the test houses' pairs (see the module's docstring)."""
     outcomes = probe_outcomes(params, data_dir, split_houses(Path(data_dir), "test"), probes, per_distance)
-    out: dict[str, Any] = {"houses": outcomes.names, "pairs": len(outcomes.pairs),
-                           "budget_steps": params.training.c_budget_steps,
-                           "success_radius_m": params.nav.success_radius_m, "tolerance_m": TOLERANCE_M,
-                           "target_ahead_fraction": float(outcomes.ahead.mean()) if len(outcomes.pairs) else None}
+    out: dict[str, Any] = {
+        "houses": outcomes.names,
+        "pairs": len(outcomes.pairs),
+        "budget_steps": params.training.c_budget_steps,
+        "success_radius_m": params.nav.success_radius_m,
+        "tolerance_m": TOLERANCE_M,
+        "target_ahead_fraction": float(outcomes.ahead.mean()) if len(outcomes.pairs) else None,
+    }
     for probe, reached in outcomes.reached.items():
         out[probe] = summarize(outcomes.pairs, reached, outcomes.ahead)
     return out

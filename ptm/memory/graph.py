@@ -39,8 +39,9 @@ def metric_of(relative: Pose) -> EdgeMetric:
 def inverse(relative: Pose) -> Pose:
     """The pose of u in v's frame, given the pose of v in u's frame (the origin's pose relative to it)."""
     cos_t, sin_t = math.cos(relative.theta), math.sin(relative.theta)
-    return Pose(-(cos_t * relative.x + sin_t * relative.y), sin_t * relative.x - cos_t * relative.y,
-                wrap_angle(-relative.theta))
+    return Pose(
+        -(cos_t * relative.x + sin_t * relative.y), sin_t * relative.x - cos_t * relative.y, wrap_angle(-relative.theta)
+    )
 
 
 @dataclass

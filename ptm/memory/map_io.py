@@ -22,9 +22,12 @@ def save_map(topo: TopoMap, path: str | Path) -> Path:
     """Write `path`.json and `path`.npz; returns the JSON path."""
     path = Path(path)
     vertices = topo.vertices
-    arrays = {"vertices": np.array(vertices, dtype=np.int64),
-              "truth": np.array([[p.x, p.y, p.theta] for p in (topo.observations[v].true_pose for v in vertices)],
-                                dtype=np.float64).reshape(-1, 3)}
+    arrays = {
+        "vertices": np.array(vertices, dtype=np.int64),
+        "truth": np.array(
+            [[p.x, p.y, p.theta] for p in (topo.observations[v].true_pose for v in vertices)], dtype=np.float64
+        ).reshape(-1, 3),
+    }
     panoramas = [topo.observations[v].panorama for v in vertices]
     if vertices and all(panorama is not None for panorama in panoramas):
         arrays["panoramas"] = np.stack(panoramas)
@@ -32,10 +35,18 @@ def save_map(topo: TopoMap, path: str | Path) -> Path:
     if vertices and all(embedding is not None for embedding in embeddings):
         arrays["embeddings"] = np.stack(embeddings)
     digest = write_npz_atomic(path.with_suffix(".npz"), arrays)
-    edges = [[u, v, data["relative"].x, data["relative"].y, data["relative"].theta, data["score"], data["kind"]]
-             for u, v, data in topo.edges()]
-    document = {"format": FORMAT, "method": topo.method, "info": topo.info, "vertices": vertices, "edges": edges,
-                "npz_sha256": digest}
+    edges = [
+        [u, v, data["relative"].x, data["relative"].y, data["relative"].theta, data["score"], data["kind"]]
+        for u, v, data in topo.edges()
+    ]
+    document = {
+        "format": FORMAT,
+        "method": topo.method,
+        "info": topo.info,
+        "vertices": vertices,
+        "edges": edges,
+        "npz_sha256": digest,
+    }
     write_json_atomic(path.with_suffix(".json"), document)
     return path.with_suffix(".json")
 
@@ -65,16 +76,26 @@ def load_map(path: str | Path) -> TopoMap:
     known = set(document["vertices"])
     for number, edge in enumerate(document["edges"]):
         if len(edge) != 7 or edge[0] not in known or edge[1] not in known or edge[0] >= edge[1]:
-            raise ArtifactError(f"{path}: edges[{number}] = {edge!r} is not [u, v, dx, dy, dtheta, score, kind]"
-                                " between known vertices u < v")
+            raise ArtifactError(
+                f"{path}: edges[{number}] = {edge!r} is not [u, v, dx, dy, dtheta, score, kind]"
+                " between known vertices u < v"
+            )
         u, v, dx, dy, dtheta, score, kind = edge
         numbers = (dx, dy, dtheta, score)
-        if not all(isinstance(value, (int, float)) and not isinstance(value, bool) and np.isfinite(value)
-                   for value in numbers) or not 0.0 <= score <= 1.0:
-            raise ArtifactError(f"{path}: edges[{number}] = {edge!r}: dx, dy, dtheta must be finite numbers and the "
-                                "score a number in 0..1")
+        if (
+            not all(
+                isinstance(value, (int, float)) and not isinstance(value, bool) and np.isfinite(value)
+                for value in numbers
+            )
+            or not 0.0 <= score <= 1.0
+        ):
+            raise ArtifactError(
+                f"{path}: edges[{number}] = {edge!r}: dx, dy, dtheta must be finite numbers and the "
+                "score a number in 0..1"
+            )
         if kind not in EDGE_KINDS:
-            raise ArtifactError(f"{path}: edges[{number}]: unknown edge kind {kind!r} (expected one of "
-                                f"{sorted(EDGE_KINDS)})")
+            raise ArtifactError(
+                f"{path}: edges[{number}]: unknown edge kind {kind!r} (expected one of {sorted(EDGE_KINDS)})"
+            )
         topo.graph.add_edge(u, v, relative=Pose(dx, dy, dtheta), score=float(score), kind=kind)
     return topo

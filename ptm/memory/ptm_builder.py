@@ -95,8 +95,11 @@ class PTMBuilder:
         older = [vertex for vertex in topo.vertices if vertex < t - self.min_gap]
         if older:
             scores = self._scores(t, older)
-            linked = [(vertex, score) for vertex, score in zip(older, scores)
-                      if score > self.shortcut_threshold and not topo.graph.has_edge(t, vertex)]
+            linked = [
+                (vertex, score)
+                for vertex, score in zip(older, scores)
+                if score > self.shortcut_threshold and not topo.graph.has_edge(t, vertex)
+            ]
             if linked:
                 turns = self._turns(t, [vertex for vertex, _ in linked])
                 for (vertex, score), turn in zip(linked, turns):
@@ -119,14 +122,15 @@ class PTMBuilder:
             return True
         return False
 
-    def _literal_plan(self, vertex: int, around: list[int], fresh: set[int] | None
-                      ) -> tuple[int, dict[tuple[int, int], float]] | None:
+    def _literal_plan(
+        self, vertex: int, around: list[int], fresh: set[int] | None
+    ) -> tuple[int, dict[tuple[int, int], float]] | None:
         """Section 4.2: every pair of neighbours mutually reachable; the heir is the best-scoring neighbour."""
         if fresh is not None:
             return None  # a superset of neighbours that already failed: some pair still fails
         topo, pair_scores = self.topo, {}
         for index, j in enumerate(around[:-1]):
-            later = around[index + 1:]
+            later = around[index + 1 :]
             scores = self._scores(j, later)
             if (scores <= self.sparsify_threshold).any():
                 return None
@@ -134,8 +138,9 @@ class PTMBuilder:
         heir = max(around, key=lambda other: topo.graph.edges[vertex, other]["score"])
         return heir, pair_scores
 
-    def _coverage_plan(self, vertex: int, around: list[int], fresh: set[int] | None
-                       ) -> tuple[int, dict[tuple[int, int], float]] | None:
+    def _coverage_plan(
+        self, vertex: int, around: list[int], fresh: set[int] | None
+    ) -> tuple[int, dict[tuple[int, int], float]] | None:
         """One neighbour j reaches the vertex and every other neighbour: the best such j stands in.
 
         Only neighbours in `fresh` can newly stand in when the neighbourhood grew from one that failed.
@@ -148,8 +153,10 @@ class PTMBuilder:
         columns = np.concatenate([[vertex], neighbours])
         known_to_fail = self.known_scores[np.ix_(standing, columns)] <= self.sparsify_threshold  # NaN: unknown
         known_to_fail[standing[:, None] == columns[None, :]] = False  # j is not asked about itself
-        viable = [(int(j), np.concatenate([[vertex], neighbours[neighbours != j]]))
-                  for j in standing[~known_to_fail.any(axis=1)]]  # no pair of j's already known to fail
+        viable = [
+            (int(j), np.concatenate([[vertex], neighbours[neighbours != j]]))
+            for j in standing[~known_to_fail.any(axis=1)]
+        ]  # no pair of j's already known to fail
         if not viable:
             return None
         reach_vertex = self._scores(vertex, [j for j, _ in viable])
@@ -176,11 +183,20 @@ class PTMBuilder:
 
     def _turns(self, vertex: int, others: list[int]) -> np.ndarray:
         """R(O_vertex, O_k) for each k, asking R only for pairs not already known."""
-        return self._remembered(self.known_turns, vertex, others, lambda query, candidates: self.rotation.rotations(
-            [(query, candidate) for candidate in candidates]))
+        return self._remembered(
+            self.known_turns,
+            vertex,
+            others,
+            lambda query, candidates: self.rotation.rotations([(query, candidate) for candidate in candidates]),
+        )
 
-    def _remembered(self, known: np.ndarray, vertex: int, others: list[int] | np.ndarray,
-                    ask: Callable[[Observation, list[Observation]], Any]) -> np.ndarray:
+    def _remembered(
+        self,
+        known: np.ndarray,
+        vertex: int,
+        others: list[int] | np.ndarray,
+        ask: Callable[[Observation, list[Observation]], Any],
+    ) -> np.ndarray:
         """Row `vertex` of `known` at `others`, filled first by `ask(O_vertex, [O_k ...])` where still NaN."""
         others = np.asarray(others, dtype=np.int64)
         row = known[vertex]
@@ -220,9 +236,14 @@ class PTMBuilder:
         return {step: vertex for vertex, steps in self.members.items() for step in steps}
 
     def _info(self) -> dict[str, Any]:
-        return {**self.counts, "shortcut_threshold": self.shortcut_threshold,
-                "sparsify_threshold": self.sparsify_threshold, "min_gap": self.min_gap,
-                "elimination": self.elimination, "length": self.counts["steps"]}
+        return {
+            **self.counts,
+            "shortcut_threshold": self.shortcut_threshold,
+            "sparsify_threshold": self.sparsify_threshold,
+            "min_gap": self.min_gap,
+            "elimination": self.elimination,
+            "length": self.counts["steps"],
+        }
 
     def snapshot(self) -> TopoMap:
         """A copy of the map as it is now (later steps do not change it), with its settings and counts."""
@@ -258,16 +279,26 @@ def raised_shortcut_threshold(topo: TopoMap, threshold: float) -> TopoMap:
     if info.get("sparsify_threshold") is not None or info.get("removed", 0):
         raise InputError("only an unsparsified PTM can be re-thresholded (elimination depends on its shortcuts)")
     if threshold < info["shortcut_threshold"]:
-        raise InputError(f"theta_shortcut {threshold} is below the map's {info['shortcut_threshold']}: "
-                         "dropped pairs cannot be recovered")
+        raise InputError(
+            f"theta_shortcut {threshold} is below the map's {info['shortcut_threshold']}: "
+            "dropped pairs cannot be recovered"
+        )
     graph = nx.Graph()  # what graph.copy() less the weak shortcuts gives (same adjacency order), in one pass
     graph.add_nodes_from(topo.graph.nodes(data=True))
-    graph.add_edges_from((u, v, data.copy()) for u, neighbours in topo.graph.adjacency()
-                         for v, data in neighbours.items()
-                         if data["kind"] != "shortcut" or data["score"] > threshold)
+    graph.add_edges_from(
+        (u, v, data.copy())
+        for u, neighbours in topo.graph.adjacency()
+        for v, data in neighbours.items()
+        if data["kind"] != "shortcut" or data["score"] > threshold
+    )
     shortcuts = sum(1 for *_, kind in graph.edges(data="kind") if kind == "shortcut")
-    return TopoMap("ptm", graph, dict(topo.observations),
-                   {**info, "shortcut_threshold": threshold, "shortcuts": shortcuts}, dict(topo.represents))
+    return TopoMap(
+        "ptm",
+        graph,
+        dict(topo.observations),
+        {**info, "shortcut_threshold": threshold, "shortcuts": shortcuts},
+        dict(topo.represents),
+    )
 
 
 def vertex_counts(builder: PTMBuilder, steps: list[Step], lengths: list[int]) -> list[int]:

@@ -73,9 +73,17 @@ class SPTMBuilder:
         """The graph over SPTM's memory of the steps (subsampled, then uniformly sparsified)."""
         stride = self.subsampling * max(1, round(1.0 / self.keep_fraction))
         kept = list(range(0, len(steps), stride))
-        topo = TopoMap("sptm", info={"subsampling": self.subsampling, "shortcuts_per_vertex": self.shortcuts_per_vertex,
-                                     "min_gap": self.min_gap, "window": self.window,
-                                     "keep_fraction": self.keep_fraction, "steps": len(steps)})
+        topo = TopoMap(
+            "sptm",
+            info={
+                "subsampling": self.subsampling,
+                "shortcuts_per_vertex": self.shortcuts_per_vertex,
+                "min_gap": self.min_gap,
+                "window": self.window,
+                "keep_fraction": self.keep_fraction,
+                "steps": len(steps),
+            },
+        )
         memory = [steps[index] for index in kept]
         raw = score_matrix(self.reach, memory)
         quality = smoothed((raw + raw.T) / 2.0, self.window)

@@ -30,8 +30,12 @@ def params_curve(params: Params, hint: bool = True) -> LCurve:
 
 def curve_fields(curve: LCurve) -> dict[str, float]:
     """The curve as JSON fields."""
-    return {"max_probability": curve.max_probability, "reach_m": curve.reach_m, "width_m": curve.width_m,
-            "detour_scale_m": curve.detour_scale_m}
+    return {
+        "max_probability": curve.max_probability,
+        "reach_m": curve.reach_m,
+        "width_m": curve.width_m,
+        "detour_scale_m": curve.detour_scale_m,
+    }
 
 
 def fit_curve(geodesic: np.ndarray, straight: np.ndarray, reached: np.ndarray, start: LCurve) -> LCurve:
@@ -43,8 +47,10 @@ def fit_curve(geodesic: np.ndarray, straight: np.ndarray, reached: np.ndarray, s
         return float(-(y * np.log(p) + (1 - y) * np.log(1 - p)).sum())
 
     bounds = [(0.05, 30.0), (0.05, 10.0), (0.05, 50.0)]
-    x0 = [min(max(value, low), high) for value, (low, high) in
-          zip((start.reach_m, start.width_m, start.detour_scale_m), bounds)]
+    x0 = [
+        min(max(value, low), high)
+        for value, (low, high) in zip((start.reach_m, start.width_m, start.detour_scale_m), bounds)
+    ]
     result = minimize(negative_log_likelihood, x0, method="L-BFGS-B", bounds=bounds)
     return LCurve(start.max_probability, *(float(value) for value in result.x))
 
@@ -61,8 +67,13 @@ def load_curve(params: Params, data_dir: Path, hint: bool = True) -> LCurve:
     key = "curve" if hint else "curve_without_hint"
     try:
         curve = stored[key]
-        return LCurve(float(curve["max_probability"]), float(curve["reach_m"]), float(curve["width_m"]),
-                      float(curve["detour_scale_m"]))
+        return LCurve(
+            float(curve["max_probability"]),
+            float(curve["reach_m"]),
+            float(curve["width_m"]),
+            float(curve["detour_scale_m"]),
+        )
     except (KeyError, TypeError, ValueError) as exc:
-        raise ArtifactError(f"{path}: {key}: expected max_probability, reach_m, width_m, detour_scale_m "
-                            f"({exc!r})") from exc
+        raise ArtifactError(
+            f"{path}: {key}: expected max_probability, reach_m, width_m, detour_scale_m ({exc!r})"
+        ) from exc

@@ -26,8 +26,10 @@ from ptm.sim.motion import Action
 
 def _embedding(observation: Observation) -> np.ndarray:
     if observation.embedding is None:
-        raise InputError("learned components need observations with embeddings (components: learned opens the "
-                         "embedding cache; an oracle-only context has none)")
+        raise InputError(
+            "learned components need observations with embeddings (components: learned opens the "
+            "embedding cache; an oracle-only context has none)"
+        )
     return observation.embedding
 
 
@@ -96,8 +98,7 @@ class LearnedReachability:
         missing = [obs for obs in candidates if id(obs) not in self._parts]
         if missing:
             views = np.stack([self._views(obs) for obs in missing])
-            parts = (self._descriptors(views) if self.compares
-                     else views.reshape(len(missing), -1) @ self._w_candidate)
+            parts = self._descriptors(views) if self.compares else views.reshape(len(missing), -1) @ self._w_candidate
             for obs, part in zip(missing, parts):
                 self._parts[id(obs)] = (obs, part)
         stacked = np.stack([self._parts[id(obs)][1] for obs in candidates])
@@ -118,8 +119,9 @@ class LearnedReachability:
             known = self._parts.get(id(query))  # a map vertex asking about others: its descriptor is kept
             query_part = known[1][None] if known is not None else self._descriptors(views[None])
             product = query_part * parts
-            logits = self.head(np.concatenate([product, np.abs(query_part - parts), product.sum(1, keepdims=True)],
-                                              axis=1))
+            logits = self.head(
+                np.concatenate([product, np.abs(query_part - parts), product.sum(1, keepdims=True)], axis=1)
+            )
         else:
             logits = self.head.after_first(parts + views.ravel() @ self._w_query + self._bias)
         scores = 1.0 / (1.0 + np.exp(-logits[:, 0].astype(np.float64)))
@@ -206,8 +208,9 @@ class LearnedController:
             extra = torch.from_numpy(pose[0])[None] if pose else None
             inputs = self.module.head.features(now, there, extra).numpy()
         else:
-            inputs = np.concatenate([np.concatenate([row[self._indices] for row in rows]).astype(np.float32).ravel(),
-                                     *pose])[None, :]
+            inputs = np.concatenate(
+                [np.concatenate([row[self._indices] for row in rows]).astype(np.float32).ravel(), *pose]
+            )[None, :]
         return self.head(inputs)[0, :3].astype(np.float64)
 
     def act(self, current: Observation, target: Observation, hint: PoseHint | None) -> Action:

@@ -43,9 +43,14 @@ class ViewEncoder(nn.Module):
 def fc_trunk(hidden: int, outputs: int) -> nn.Sequential:
     """Layers 2-4 of a head (batch norm and ReLU after each hidden layer); layer 1 is the caller's."""
     return nn.Sequential(
-        nn.BatchNorm1d(hidden), nn.ReLU(inplace=True),
-        nn.Linear(hidden, hidden), nn.BatchNorm1d(hidden), nn.ReLU(inplace=True),
-        nn.Linear(hidden, hidden), nn.BatchNorm1d(hidden), nn.ReLU(inplace=True),
+        nn.BatchNorm1d(hidden),
+        nn.ReLU(inplace=True),
+        nn.Linear(hidden, hidden),
+        nn.BatchNorm1d(hidden),
+        nn.ReLU(inplace=True),
+        nn.Linear(hidden, hidden),
+        nn.BatchNorm1d(hidden),
+        nn.ReLU(inplace=True),
         nn.Linear(hidden, outputs),
     )
 
@@ -61,8 +66,9 @@ class ControlHead(nn.Module):
     leave the trunk to discover and which the paper's C, trained on them, did not learn here.
     """
 
-    def __init__(self, directions: int, embedding: int, outputs: int, extra: int = 0, hidden: int = 512,
-                 raw: bool = True) -> None:
+    def __init__(
+        self, directions: int, embedding: int, outputs: int, extra: int = 0, hidden: int = 512, raw: bool = True
+    ) -> None:
         super().__init__()
         if directions % 4:
             raise InputError(f"C: {directions} directions per panorama, expected a multiple of 4 (its network views)")

@@ -45,8 +45,9 @@ NEGLIGIBLE_WIDTHS = 7.0  # beyond reach + 7 widths L < 0.001: scored 0 without a
 
 def _positions(observations: Sequence[Observation]) -> np.ndarray:
     poses = [obs.true_pose for obs in observations]
-    return np.fromiter(chain.from_iterable((pose.x, pose.y) for pose in poses), np.float64,
-                       2 * len(poses)).reshape(-1, 2)
+    return np.fromiter(chain.from_iterable((pose.x, pose.y) for pose in poses), np.float64, 2 * len(poses)).reshape(
+        -1, 2
+    )
 
 
 def views_overlap(a: np.ndarray, b: np.ndarray, fov_deg: float) -> np.ndarray:
@@ -93,7 +94,8 @@ class OracleReachability:
     noise_std: float = 0.0
     rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng(0))
     _kept: tuple[tuple[Observation, ...], np.ndarray, np.ndarray | None, np.ndarray] | None = field(
-        default=None, init=False, repr=False)
+        default=None, init=False, repr=False
+    )
 
     def _candidates(self, candidates: Sequence[Observation]) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
         """Positions, headings (for a narrow view) and lattice nodes of the candidates; those of a tuple are
@@ -154,8 +156,9 @@ class OracleRotation:
         if not pairs:
             return []
         truths = [obs.true_pose for pair in pairs for obs in pair]
-        poses = np.fromiter(chain.from_iterable((pose.x, pose.y, pose.theta) for pose in truths), np.float64,
-                            3 * len(truths)).reshape(len(pairs), 2, 3)
+        poses = np.fromiter(
+            chain.from_iterable((pose.x, pose.y, pose.theta) for pose in truths), np.float64, 3 * len(truths)
+        ).reshape(len(pairs), 2, 3)
         turns = []
         for overlap, (a, b) in zip(self.overlaps(poses[:, 0, :2], poses[:, 1, :2]), poses[:, :, 2]):
             if not overlap:
@@ -166,8 +169,9 @@ class OracleRotation:
         return turns
 
 
-def local_window(grid: OccupancyGrid, costs: np.ndarray, centre: Pose, sense_m: float,
-                 goal: tuple[float, float]) -> tuple[OccupancyGrid, np.ndarray]:
+def local_window(
+    grid: OccupancyGrid, costs: np.ndarray, centre: Pose, sense_m: float, goal: tuple[float, float]
+) -> tuple[OccupancyGrid, np.ndarray]:
     """The grid as a local controller knows it: true occupancy within `sense_m` of `centre`, free beyond.
 
     The window spans the sensed disc and the goal (with half a metre around it), clipped to the grid.
@@ -192,8 +196,17 @@ def local_window(grid: OccupancyGrid, costs: np.ndarray, centre: Pose, sense_m: 
 class LocalOracleController:
     """C with a local controller's knowledge: own pose, nearby occupancy, the target only in sight or by hint."""
 
-    def __init__(self, truth: GroundTruth, world: WorldParams, explore: ExploreParams, motion: MotionParams,
-                 sense_m: float, sight_m: float, fov_deg: float | None = None, replan_steps: int = 4) -> None:
+    def __init__(
+        self,
+        truth: GroundTruth,
+        world: WorldParams,
+        explore: ExploreParams,
+        motion: MotionParams,
+        sense_m: float,
+        sight_m: float,
+        fov_deg: float | None = None,
+        replan_steps: int = 4,
+    ) -> None:
         self.truth, self.explore, self.motion = truth, explore, motion
         self.sense_m, self.sight_m, self.fov_deg, self.replan_steps = sense_m, sight_m, fov_deg, replan_steps
         self.costs = inflated_costs(truth.grid, world)
@@ -215,7 +228,9 @@ class LocalOracleController:
             return False
         return bool(self.truth.line_of_sight(np.array([[here.x, here.y]]), np.array([[there.x, there.y]]))[0])
 
-    def belief(self, current: Observation, target: Observation, hint: PoseHint | None) -> tuple[tuple[float, float] | None, bool]:
+    def belief(
+        self, current: Observation, target: Observation, hint: PoseHint | None
+    ) -> tuple[tuple[float, float] | None, bool]:
         """Where C thinks the target is (world x, y; None: no idea) and whether it sees it.
 
         A target once seen keeps its fix for the episode (C tracks its own motion), so turning away
@@ -235,9 +250,13 @@ class LocalOracleController:
 
     def _plan(self, pose: Pose, goal: tuple[float, float], blocked: bool) -> Expert:
         planned = self._planned
-        stale = (planned is None or blocked or planned[4] >= self.replan_steps
-                 or math.hypot(goal[0] - planned[0], goal[1] - planned[1]) > 0.2
-                 or math.hypot(pose.x - planned[2], pose.y - planned[3]) > self.sense_m / 2)
+        stale = (
+            planned is None
+            or blocked
+            or planned[4] >= self.replan_steps
+            or math.hypot(goal[0] - planned[0], goal[1] - planned[1]) > 0.2
+            or math.hypot(pose.x - planned[2], pose.y - planned[3]) > self.sense_m / 2
+        )
         if stale or self._expert is None:
             window, costs = local_window(self.truth.grid, self.costs, pose, self.sense_m, goal)
             self._expert = Expert(window, costs, self.explore, self.motion, cached_goals=1)
@@ -256,8 +275,11 @@ class LocalOracleController:
         """The next action towards `target`."""
         pose = current.true_pose
         goal, seen = self.belief(current, target, hint)
-        blocked = self._last is not None and self._last[2] == Action.FORWARD and \
-            math.hypot(pose.x - self._last[0], pose.y - self._last[1]) < 0.01
+        blocked = (
+            self._last is not None
+            and self._last[2] == Action.FORWARD
+            and math.hypot(pose.x - self._last[0], pose.y - self._last[1]) < 0.01
+        )
         if goal is None:
             action = Action.LEFT
         elif math.hypot(goal[0] - pose.x, goal[1] - pose.y) <= self.explore.goal_tolerance_m:

@@ -38,8 +38,9 @@ class EpisodeSpec:
     geodesic_m: float
 
 
-def sample_episodes(truth: GroundTruth, world: NavWorld, count: int, distance_range: tuple[float, float],
-                    rng: np.random.Generator) -> list[EpisodeSpec]:
+def sample_episodes(
+    truth: GroundTruth, world: NavWorld, count: int, distance_range: tuple[float, float], rng: np.random.Generator
+) -> list[EpisodeSpec]:
     """`count` start/goal pairs on collision-free lattice nodes, geodesic distance within the range."""
     nodes = truth.lattice.positions
     free = np.array([not world.scene.collides(float(x), float(y)) for x, y in nodes])
@@ -54,30 +55,45 @@ def sample_episodes(truth: GroundTruth, world: NavWorld, count: int, distance_ra
             continue
         goal = int(rng.choice(choices))
         headings = rng.uniform(-math.pi, math.pi, 2)
-        episodes.append(EpisodeSpec(len(episodes), Pose(*nodes[start], headings[0]), Pose(*nodes[goal], headings[1]),
-                                    float(truth.table[start, goal])))
+        episodes.append(
+            EpisodeSpec(
+                len(episodes),
+                Pose(*nodes[start], headings[0]),
+                Pose(*nodes[goal], headings[1]),
+                float(truth.table[start, goal]),
+            )
+        )
     if len(episodes) < count:
         raise InputError(f"only {len(episodes)} of {count} episodes with geodesic distance in {distance_range} m")
     return episodes
 
 
-def run_episode(navigator: Navigator, world: NavWorld, truth: GroundTruth, episode: EpisodeSpec, budget: int,
-                radius_m: float) -> dict[str, Any]:
+def run_episode(
+    navigator: Navigator, world: NavWorld, truth: GroundTruth, episode: EpisodeSpec, budget: int, radius_m: float
+) -> dict[str, Any]:
     """Run one episode and measure it."""
     goal = world.observe_at(episode.goal)
     start = world.reset(episode.start, episode.goal, radius_m)
     log = navigator.run(world, start, goal, budget)
     final = world.pose
     final_euclid = math.hypot(final.x - episode.goal.x, final.y - episode.goal.y)
-    final_geodesic = float(truth.geodesic(np.array([[final.x, final.y]]), np.array([[episode.goal.x, episode.goal.y]]))[0])
+    final_geodesic = float(
+        truth.geodesic(np.array([[final.x, final.y]]), np.array([[episode.goal.x, episode.goal.y]]))[0]
+    )
     succeeded = world.reached
     return {
-        "episode": episode.number, "success": succeeded,
+        "episode": episode.number,
+        "success": succeeded,
         "spl": metrics.spl(succeeded, episode.geodesic_m, world.travelled),
         "soft_spl": metrics.soft_spl(episode.geodesic_m, final_geodesic, episode.geodesic_m, world.travelled),
-        "path_length_m": world.travelled, "shortest_m": episode.geodesic_m, "steps": world.steps,
-        "replans": log.replans, "vertices_reached": log.vertices_reached, "planned_vertices": log.planned_vertices,
-        "collisions": world.collisions, "final_distance_m": final_euclid,
+        "path_length_m": world.travelled,
+        "shortest_m": episode.geodesic_m,
+        "steps": world.steps,
+        "replans": log.replans,
+        "vertices_reached": log.vertices_reached,
+        "planned_vertices": log.planned_vertices,
+        "collisions": world.collisions,
+        "final_distance_m": final_euclid,
         "success_radius_m": radius_m,
         "distance_type": "euclidean, reached at any step (episode ends there); SPL over geodesic shortest path",
         "step_budget": budget,

@@ -20,8 +20,19 @@ from ptm.report.differences import CHOICES, SCALE, description, evaluator_readin
 from ptm.report.document import Block, Heading, Image, Paragraph, Table, write_html, write_markdown
 from ptm.report.stats import CLAIM_RULE, cell_intervals, decide
 
-ORDER = ("table1", "table2", "table3", "table4", "table5", "c_vision", "figure4", "figure5", "mesh_navigation",
-         "ablation", "table1_swept")
+ORDER = (
+    "table1",
+    "table2",
+    "table3",
+    "table4",
+    "table5",
+    "c_vision",
+    "figure4",
+    "figure5",
+    "mesh_navigation",
+    "ablation",
+    "table1_swept",
+)
 TITLE = "Factoring Metrics into Panoramic Topological Memory for Navigation: reproduction report"
 
 
@@ -46,19 +57,29 @@ def comparison(runs: list[EvaluationRun], paper: Paper) -> pd.DataFrame:
     cells = {run.components: cell_intervals(run.units).set_index(["method", "setting"]) for run in runs}
     rows = []
     for method in labels:
-        settings = sorted({float(setting) for run in runs for setting in
-                           run.table.loc[run.table["method"] == method, key]})
+        settings = sorted(
+            {float(setting) for run in runs for setting in run.table.loc[run.table["method"] == method, key]}
+        )
         for setting in settings:
-            row = {"method": labels[method], key: setting_label(setting),
-                   "paper": _number(paper.value(spec["name"], method, setting))}
+            row = {
+                "method": labels[method],
+                key: setting_label(setting),
+                "paper": _number(paper.value(spec["name"], method, setting)),
+            }
             for run in runs:
                 table = run.table[(run.table["method"] == method) & (run.table[key].astype(float) == setting)]
                 ours = float(table[spec["headline"]].iloc[0]) if len(table) else None
-                cell = cells[run.components].loc[(method, setting)] if (method, setting) in cells[run.components].index \
+                cell = (
+                    cells[run.components].loc[(method, setting)]
+                    if (method, setting) in cells[run.components].index
                     else None
+                )
                 row[f"ours ({run.components})"] = _number(ours)
-                row[f"95% CI ({run.components})"] = ("" if cell is None or math.isnan(cell["ci_low"])
-                                                     else f"{cell['ci_low']:.1f} to {cell['ci_high']:.1f}")
+                row[f"95% CI ({run.components})"] = (
+                    ""
+                    if cell is None or math.isnan(cell["ci_low"])
+                    else f"{cell['ci_low']:.1f} to {cell['ci_high']:.1f}"
+                )
                 row[f"n ({run.components})"] = "" if cell is None else str(int(cell["n"]))
             rows.append(row)
     return pd.DataFrame(rows)
@@ -87,9 +108,12 @@ def curve_figure(record: Record, runs: list[EvaluationRun], metric: str, ylabel:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    curves = [(method["label"] if len(runs) == 1 else f"{method['label']} ({run.components})", curve)
-              for run in runs for method in run.spec["methods"]
-              if (curve := metric_curve(record.uri, run.run_id, f"{run.spec['name']}.{method['id']}.{metric}"))]
+    curves = [
+        (method["label"] if len(runs) == 1 else f"{method['label']} ({run.components})", curve)
+        for run in runs
+        for method in run.spec["methods"]
+        if (curve := metric_curve(record.uri, run.run_id, f"{run.spec['name']}.{method['id']}.{metric}"))
+    ]
     if curves and all(len(curve) == 1 for _, curve in curves):
         figure, axes = plt.subplots(figsize=(8, 1.2 + 0.35 * len(curves)), dpi=110)
         values = [curve[0][1] for _, curve in curves]
@@ -132,7 +156,7 @@ def training_figure(record: Record):
         axis.set_title(f"{run.network} ({run.metric})", fontsize=8)
         axis.set_xlabel("step", fontsize=7)
         axis.tick_params(labelsize=7)
-    for axis in list(axes.flat)[len(curves):]:
+    for axis in list(axes.flat)[len(curves) :]:
         axis.axis("off")
     figure.tight_layout()
     return figure
@@ -142,26 +166,44 @@ def _experiment_blocks(record: Record, name: str, paper: Paper) -> list[Block]:
     runs = record.runs_of(name)
     spec = runs[0].spec
     source = paper.experiments[name].source if name in paper.experiments else f"{spec['paper']} (no numbers to compare)"
-    blocks: list[Block] = [Heading(2, spec["title"]),
-                           Paragraph(f"Paper: {source}. Ours: {spec['headline']} by {spec['key']}, from MLflow runs "
-                                     + ", ".join(f"{run.run_id} ({run.components})" for run in runs) + "."),
-                           Paragraph(evaluator_reading(spec["evaluator"]))]
+    blocks: list[Block] = [
+        Heading(2, spec["title"]),
+        Paragraph(
+            f"Paper: {source}. Ours: {spec['headline']} by {spec['key']}, from MLflow runs "
+            + ", ".join(f"{run.run_id} ({run.components})" for run in runs)
+            + "."
+        ),
+        Paragraph(evaluator_reading(spec["evaluator"])),
+    ]
     if spec["evaluator"] != "maps":
         blocks.append(Table(comparison(runs, paper)))
     if spec["evaluator"] == "map_size":
-        for metric, ylabel in (("vertices_mean", "vertices in memory"), ("coverage_pct", "coverage of explored space (%)")):
-            blocks.append(Image(f"{name}-{metric}.png", _png(curve_figure(record, runs, metric, ylabel, spec["title"])),
-                                f"{spec['title']}: {ylabel} (MLflow metric history)"))
+        for metric, ylabel in (
+            ("vertices_mean", "vertices in memory"),
+            ("coverage_pct", "coverage of explored space (%)"),
+        ):
+            blocks.append(
+                Image(
+                    f"{name}-{metric}.png",
+                    _png(curve_figure(record, runs, metric, ylabel, spec["title"])),
+                    f"{spec['title']}: {ylabel} (MLflow metric history)",
+                )
+            )
     elif spec["key"] == "length" and spec["evaluator"] == "navigation" and spec.get("summary") == "success":
         against = "by method" if spec.get("lengths") == "longest" else "against exploration length"
-        blocks.append(Image(f"{name}-success.png", _png(curve_figure(record, runs, "success_pct", "success (%)",
-                                                                      spec["title"])),
-                            f"{spec['title']}: success {against} (MLflow metric history)"))
+        blocks.append(
+            Image(
+                f"{name}-success.png",
+                _png(curve_figure(record, runs, "success_pct", "success (%)", spec["title"])),
+                f"{spec['title']}: success {against} (MLflow metric history)",
+            )
+        )
     for run in runs:
         for figure_name, png in sorted(run.figures.items()):
             if spec["evaluator"] != "map_size":
-                blocks.append(Image(f"{run.components.split()[0]}-{figure_name}", png,
-                                    f"{figure_name} ({run.components})"))
+                blocks.append(
+                    Image(f"{run.components.split()[0]}-{figure_name}", png, f"{figure_name} ({run.components})")
+                )
     return blocks
 
 
@@ -174,36 +216,58 @@ def _sweep_blocks(record: Record) -> list[Block]:
     blocks: list[Block] = [Heading(2, "Threshold sweeps (validation houses)")]
     for sweep in record.sweeps:
         spec = sweep.spec
-        rows = [{"threshold": f"theta_{name}", "best (validation houses)": f"{value:.4f}",
-                 "params / paper": first.params.get(f"thresholds.{kind}.{name}",
-                                                    f"L at {first.params.get(f'thresholds.{kind}.{name}_m', '?')} m")}
-                for name, value in sorted(sweep.best.get("thresholds", {}).items())]
-        values = ", ".join(f"{metric} {value:.1f}" for metric, value in zip(
-            [objective["metric"] for objective in spec.get("objectives", [])], sweep.best.get("values", [])))
+        rows = [
+            {
+                "threshold": f"theta_{name}",
+                "best (validation houses)": f"{value:.4f}",
+                "params / paper": first.params.get(
+                    f"thresholds.{kind}.{name}", f"L at {first.params.get(f'thresholds.{kind}.{name}_m', '?')} m"
+                ),
+            }
+            for name, value in sorted(sweep.best.get("thresholds", {}).items())
+        ]
+        values = ", ".join(
+            f"{metric} {value:.1f}"
+            for metric, value in zip(
+                [objective["metric"] for objective in spec.get("objectives", [])], sweep.best.get("values", [])
+            )
+        )
         states = sweep.trials["state"].value_counts().to_dict() if "state" in sweep.trials else {}
-        blocks += [Heading(3, f"{sweep.name}: {spec.get('experiment')} / {spec.get('method')}"),
-                   Paragraph(f"MLflow run {sweep.run_id}; {len(sweep.trials)} trials ({states}); best trial "
-                             f"{sweep.best.get('trial')}: {values}. Test-house results with these thresholds, if "
-                             "an experiment takes them (`thresholds_from`), are under that experiment above."),
-                   Table(pd.DataFrame(rows))]
-        blocks += [Image(f"{sweep.name}-{name}", png, f"{sweep.name}: {name} (Optuna)")
-                   for name, png in sorted(sweep.figures.items())]
+        blocks += [
+            Heading(3, f"{sweep.name}: {spec.get('experiment')} / {spec.get('method')}"),
+            Paragraph(
+                f"MLflow run {sweep.run_id}; {len(sweep.trials)} trials ({states}); best trial "
+                f"{sweep.best.get('trial')}: {values}. Test-house results with these thresholds, if "
+                "an experiment takes them (`thresholds_from`), are under that experiment above."
+            ),
+            Table(pd.DataFrame(rows)),
+        ]
+        blocks += [
+            Image(f"{sweep.name}-{name}", png, f"{sweep.name}: {name} (Optuna)")
+            for name, png in sorted(sweep.figures.items())
+        ]
     return blocks
 
 
 def _differences(record: Record) -> list[Block]:
     first = record.evaluations[0]
-    rows = [{"parameter": key, "value": first.params.get(key, ""), "what it is": description(key)}
-            for key in CHOICES]
+    rows = [{"parameter": key, "value": first.params.get(key, ""), "what it is": description(key)} for key in CHOICES]
     kinds = sorted({run.components for run in record.evaluations})
-    return [Heading(2, "Where we differ"), Paragraph(SCALE),
-            Paragraph(f"Noise: {description('motion.actuation_sigma_xy_m')}; odometry likewise "
-                      f"({first.params.get('motion.odometry_sigma_xy_m', '')} m, "
-                      f"{first.params.get('motion.odometry_sigma_theta_deg', '')} degrees)."),
-            Paragraph("Components in this report: " + "; ".join(kinds) + ". Oracle rows are upper bounds: each "
-                      "oracle is as limited as the network it stands for (ptm/models/oracles.py)."),
-            Table(pd.DataFrame(rows)),
-            Paragraph("How each table reads the paper where it is silent: under each table above.")]
+    return [
+        Heading(2, "Where we differ"),
+        Paragraph(SCALE),
+        Paragraph(
+            f"Noise: {description('motion.actuation_sigma_xy_m')}; odometry likewise "
+            f"({first.params.get('motion.odometry_sigma_xy_m', '')} m, "
+            f"{first.params.get('motion.odometry_sigma_theta_deg', '')} degrees)."
+        ),
+        Paragraph(
+            "Components in this report: " + "; ".join(kinds) + ". Oracle rows are upper bounds: each "
+            "oracle is as limited as the network it stands for (ptm/models/oracles.py)."
+        ),
+        Table(pd.DataFrame(rows)),
+        Paragraph("How each table reads the paper where it is silent: under each table above."),
+    ]
 
 
 def build_blocks(record: Record, paper: Paper) -> list[Block]:
@@ -212,18 +276,25 @@ def build_blocks(record: Record, paper: Paper) -> list[Block]:
     profiles = sorted({run.tags.get("profile", "") for run in record.evaluations})
     blocks: list[Block] = [
         Heading(1, TITLE),
-        Paragraph(f"Profile {', '.join(profiles)}; git commit {', '.join(commits)}; MLflow store {record.uri}. "
-                  "Every number below is read back from MLflow; the paper's numbers come from reports/paper.yaml. "
-                  "Intervals: 95% bootstrap over episodes (queries, pairs, sequences), resampled within houses."),
-        Heading(2, "The paper's claims"), Paragraph(CLAIM_RULE), Table(claims_table(record, paper))]
+        Paragraph(
+            f"Profile {', '.join(profiles)}; git commit {', '.join(commits)}; MLflow store {record.uri}. "
+            "Every number below is read back from MLflow; the paper's numbers come from reports/paper.yaml. "
+            "Intervals: 95% bootstrap over episodes (queries, pairs, sequences), resampled within houses."
+        ),
+        Heading(2, "The paper's claims"),
+        Paragraph(CLAIM_RULE),
+        Table(claims_table(record, paper)),
+    ]
     names = [name for name in ORDER if record.runs_of(name)]
     names += sorted({run.experiment for run in record.evaluations} - set(names))
     for name in names:
         blocks += _experiment_blocks(record, name, paper)
     if any(run.curve for run in record.training):
-        blocks += [Heading(2, "Training curves"),
-                   Image("training.png", _png(training_figure(record)), "training loss per network (MLflow)"),
-                   Paragraph("Training runs: " + ", ".join(f"{run.network} {run.run_id}" for run in record.training))]
+        blocks += [
+            Heading(2, "Training curves"),
+            Image("training.png", _png(training_figure(record)), "training loss per network (MLflow)"),
+            Paragraph("Training runs: " + ", ".join(f"{run.network} {run.run_id}" for run in record.training)),
+        ]
     return blocks + _sweep_blocks(record) + _differences(record)
 
 
@@ -235,5 +306,9 @@ def write_report(profile: str, paper: Paper, out_dir: Path, uri: str | None = No
     markdown, page = out_dir / "report.md", out_dir / "report.html"
     write_markdown(blocks, markdown)
     write_html(blocks, page, TITLE)
-    return {"markdown": str(markdown), "html": str(page), "experiments": str(len({r.experiment for r in record.evaluations})),
-            "runs": str(len(record.evaluations))}
+    return {
+        "markdown": str(markdown),
+        "html": str(page),
+        "experiments": str(len({r.experiment for r in record.evaluations})),
+        "runs": str(len(record.evaluations)),
+    }

@@ -68,8 +68,10 @@ class Record:
 
     def runs_of(self, experiment: str) -> list[EvaluationRun]:
         """The experiment's runs, oracle components first."""
-        return sorted((run for run in self.evaluations if run.experiment == experiment),
-                      key=lambda run: (run.tags.get("components_kind") != "oracle", run.components))
+        return sorted(
+            (run for run in self.evaluations if run.experiment == experiment),
+            key=lambda run: (run.tags.get("components_kind") != "oracle", run.components),
+        )
 
 
 def _text(client: Any, run_id: str, path: str) -> str:
@@ -97,8 +99,12 @@ def collect(profile: str, uri: str | None = None) -> Record:
     experiment = client.get_experiment_by_name(EXPERIMENT)
     if experiment is None:
         raise InputError(f"{uri}: no MLflow experiment {EXPERIMENT!r} (run `dvc repro` or `ptm evaluate` first)")
-    runs = client.search_runs([experiment.experiment_id], filter_string=f"tags.profile = '{profile}'",
-                              order_by=["attributes.start_time DESC"], max_results=5000)
+    runs = client.search_runs(
+        [experiment.experiment_id],
+        filter_string=f"tags.profile = '{profile}'",
+        order_by=["attributes.start_time DESC"],
+        max_results=5000,
+    )
     evaluations, training, sweeps, seen = [], [], [], set()
     for run in runs:
         tags, stage = run.data.tags, run.data.tags.get("stage", "")
@@ -111,26 +117,43 @@ def collect(profile: str, uri: str | None = None) -> Record:
             seen.add(key)
             name = stage.split("@", 1)[1]
             run_id = run.info.run_id
-            evaluations.append(EvaluationRun(
-                name, tags.get("components", ""), run_id, dict(tags), dict(run.data.params),
-                json.loads(_text(client, run_id, f"spec/{name}.json")),
-                pd.read_csv(io.StringIO(_text(client, run_id, f"tables/{name}.csv"))),
-                pd.read_csv(io.StringIO(_text(client, run_id, f"units/{name}.csv")), dtype={"unit": str}),
-                _figures(client, run.info.run_id)))
+            evaluations.append(
+                EvaluationRun(
+                    name,
+                    tags.get("components", ""),
+                    run_id,
+                    dict(tags),
+                    dict(run.data.params),
+                    json.loads(_text(client, run_id, f"spec/{name}.json")),
+                    pd.read_csv(io.StringIO(_text(client, run_id, f"tables/{name}.csv"))),
+                    pd.read_csv(io.StringIO(_text(client, run_id, f"units/{name}.csv")), dtype={"unit": str}),
+                    _figures(client, run.info.run_id),
+                )
+            )
         elif stage.startswith("sweep@") and "mlflow.parentRunId" not in tags and stage not in seen:
             seen.add(stage)
             name = stage.split("@", 1)[1]
-            sweeps.append(SweepRun(name, run.info.run_id, json.loads(run.data.params.get("sweep.spec", "{}")),
-                                   json.loads(_text(client, run.info.run_id, "best.json")),
-                                   pd.read_csv(io.StringIO(_text(client, run.info.run_id, f"sweeps/{name}-trials.csv"))),
-                                   _figures(client, run.info.run_id)))
+            sweeps.append(
+                SweepRun(
+                    name,
+                    run.info.run_id,
+                    json.loads(run.data.params.get("sweep.spec", "{}")),
+                    json.loads(_text(client, run.info.run_id, "best.json")),
+                    pd.read_csv(io.StringIO(_text(client, run.info.run_id, f"sweeps/{name}-trials.csv"))),
+                    _figures(client, run.info.run_id),
+                )
+            )
         elif stage.startswith("train@") and stage not in seen:
             seen.add(stage)
             metric = next((name for name in LOSS_METRICS if name in run.data.metrics), None)
-            curve = ([(point.step, point.value) for point in client.get_metric_history(run.info.run_id, metric)]
-                     if metric else [])
-            training.append(TrainingRun(stage.split("@", 1)[1], run.info.run_id, metric or "", sorted(curve),
-                                        dict(tags)))
+            curve = (
+                [(point.step, point.value) for point in client.get_metric_history(run.info.run_id, metric)]
+                if metric
+                else []
+            )
+            training.append(
+                TrainingRun(stage.split("@", 1)[1], run.info.run_id, metric or "", sorted(curve), dict(tags))
+            )
     if not evaluations:
         raise InputError(f"{uri}: no finished evaluation runs for profile {profile!r} (run `dvc repro` first)")
     return Record(uri, evaluations, sorted(training, key=lambda run: run.network), sweeps)

@@ -11,18 +11,44 @@ from typing import Any
 
 from ptm.config import Params
 
-SCALE = ("Simulator: procedurally generated houses rendered with pybullet's TinyRenderer, not Gibson / "
-         "Stanford2D3DS reconstructions; houses, sequences, episodes and networks are smaller than the "
-         "paper's on the CPU profiles (the `paper` profile restores its sizes).")
+SCALE = (
+    "Simulator: procedurally generated houses rendered with pybullet's TinyRenderer, not Gibson / "
+    "Stanford2D3DS reconstructions; houses, sequences, episodes and networks are smaller than the "
+    "paper's on the CPU profiles (the `paper` profile restores its sizes)."
+)
 
-CHOICES = ("components", "world.test_houses", "explore.sequences_per_house", "nav.episodes_per_house",
-           "nav.goal_distance_m", "nav.step_budget", "nav.localization_samples", "nav.weight", "nav.mix",
-           "nav.cross_check_tolerance_deg", "memory.elimination", "memory.min_gap", "motion.actuation_sigma_xy_m",
-           "motion.odometry_sigma_xy_m", "motion.contact", "networks.embedding", "networks.heading_bins",
-           "networks.l_directions", "networks.c_directions", "networks.c_raw_views", "training.encoder",
-           "training.c_imitation_rounds", "training.c_updates", "training.c_actions", "training.l_label_pairs",
-           "training.l_pretrain_samples", "training.table5_pairs_per_house", "oracle.l_curve", "oracle.r_overlap_m",
-           "oracle.c_sight_m")
+CHOICES = (
+    "components",
+    "world.test_houses",
+    "explore.sequences_per_house",
+    "nav.episodes_per_house",
+    "nav.goal_distance_m",
+    "nav.step_budget",
+    "nav.localization_samples",
+    "nav.weight",
+    "nav.mix",
+    "nav.cross_check_tolerance_deg",
+    "memory.elimination",
+    "memory.min_gap",
+    "motion.actuation_sigma_xy_m",
+    "motion.odometry_sigma_xy_m",
+    "motion.contact",
+    "networks.embedding",
+    "networks.heading_bins",
+    "networks.l_directions",
+    "networks.c_directions",
+    "networks.c_raw_views",
+    "training.encoder",
+    "training.c_imitation_rounds",
+    "training.c_updates",
+    "training.c_actions",
+    "training.l_label_pairs",
+    "training.l_pretrain_samples",
+    "training.table5_pairs_per_house",
+    "oracle.l_curve",
+    "oracle.r_overlap_m",
+    "oracle.c_sight_m",
+)
 
 
 def description(key: str) -> str:

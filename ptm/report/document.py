@@ -11,11 +11,13 @@ import pandas as pd
 
 from ptm.io import write_bytes_atomic
 
-STYLE = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto;line-height:1.4;color:#222}"
-         "table{border-collapse:collapse;margin:0.6em 0;font-size:0.9em}"
-         "td,th{border:1px solid #bbb;padding:3px 7px;text-align:left}th{background:#eee}"
-         "td:first-child,th:first-child{text-align:left}img{max-width:100%;border:1px solid #ddd}"
-         ".holds{color:#176117;font-weight:bold}.fails{color:#a31515;font-weight:bold}.unmeasured{color:#777}")
+STYLE = (
+    "body{font-family:sans-serif;max-width:1100px;margin:2em auto;line-height:1.4;color:#222}"
+    "table{border-collapse:collapse;margin:0.6em 0;font-size:0.9em}"
+    "td,th{border:1px solid #bbb;padding:3px 7px;text-align:left}th{background:#eee}"
+    "td:first-child,th:first-child{text-align:left}img{max-width:100%;border:1px solid #ddd}"
+    ".holds{color:#176117;font-weight:bold}.fails{color:#a31515;font-weight:bold}.unmeasured{color:#777}"
+)
 
 
 @dataclass(frozen=True)
@@ -46,8 +48,10 @@ Block = Heading | Paragraph | Table | Image
 
 def _markdown_table(frame: pd.DataFrame) -> str:
     cells = frame.astype(object).where(frame.notna(), "")
-    lines = ["| " + " | ".join(str(column) for column in frame.columns) + " |",
-             "| " + " | ".join("---" for _ in frame.columns) + " |"]
+    lines = [
+        "| " + " | ".join(str(column) for column in frame.columns) + " |",
+        "| " + " | ".join("---" for _ in frame.columns) + " |",
+    ]
     lines += ["| " + " | ".join(str(value).replace("|", "/") for value in row) + " |" for row in cells.to_numpy()]
     return "\n".join(lines)
 
@@ -98,8 +102,12 @@ def write_html(blocks: list[Block], path: Path, title: str) -> None:
             parts.append(_html_table(block.frame))
         else:
             data = base64.b64encode(block.png).decode()
-            parts.append(f'<figure><img alt="{html.escape(block.caption)}" src="data:image/png;base64,{data}">'
-                         f"<figcaption>{html.escape(block.caption)}</figcaption></figure>")
-    page = (f"<!DOCTYPE html><html><head><meta charset=\"utf-8\"><title>{html.escape(title)}</title>"
-            f"<style>{STYLE}</style></head><body>{''.join(parts)}</body></html>\n")
+            parts.append(
+                f'<figure><img alt="{html.escape(block.caption)}" src="data:image/png;base64,{data}">'
+                f"<figcaption>{html.escape(block.caption)}</figcaption></figure>"
+            )
+    page = (
+        f'<!DOCTYPE html><html><head><meta charset="utf-8"><title>{html.escape(title)}</title>'
+        f"<style>{STYLE}</style></head><body>{''.join(parts)}</body></html>\n"
+    )
     write_bytes_atomic(path, page.encode())

@@ -21,12 +21,14 @@ RESAMPLES = 2000
 LEVEL = 0.95
 MIN_INDEPENDENT_UNITS = 3  # a claim's each side needs this many houses x exploration sequences
 HOLDS, FAILS, UNMEASURED = "holds", "does not hold", "not measured"
-CLAIM_RULE = (f"A claim holds when, at every setting it names (every one measured, if it names none), the "
-              f"{LEVEL:.0%} bootstrap interval of the difference lies wholly on the paper's side of 0; it does not "
-              f"hold when the interval reaches 0 or beyond anywhere. It is not measured when its experiment did not "
-              f"run, when a setting it names was not measured, or when either side rests on fewer than "
-              f"{MIN_INDEPENDENT_UNITS} independent units (houses x exploration sequences; pairs or episodes drawn "
-              f"from one sequence are not independent).")
+CLAIM_RULE = (
+    f"A claim holds when, at every setting it names (every one measured, if it names none), the "
+    f"{LEVEL:.0%} bootstrap interval of the difference lies wholly on the paper's side of 0; it does not "
+    f"hold when the interval reaches 0 or beyond anywhere. It is not measured when its experiment did not "
+    f"run, when a setting it names was not measured, or when either side rests on fewer than "
+    f"{MIN_INDEPENDENT_UNITS} independent units (houses x exploration sequences; pairs or episodes drawn "
+    f"from one sequence are not independent)."
+)
 
 
 def _cell(units: pd.DataFrame, method: str, setting: float) -> pd.DataFrame:
@@ -65,8 +67,16 @@ def cell_intervals(units: pd.DataFrame, seed: int = 0) -> pd.DataFrame:
         rng = np.random.default_rng([seed, zlib.crc32(str(method).encode()), int(round(float(setting) * 1000))])
         low, high = interval(resample_means(cell, rng))
         mean = float((cell["value"] * cell["n"]).sum() / cell["n"].sum())
-        rows.append({"method": method, "setting": float(setting), "mean": mean, "ci_low": low, "ci_high": high,
-                     "n": int(cell["n"].sum())})
+        rows.append(
+            {
+                "method": method,
+                "setting": float(setting),
+                "mean": mean,
+                "ci_low": low,
+                "ci_high": high,
+                "n": int(cell["n"].sum()),
+            }
+        )
     return pd.DataFrame(rows, columns=["method", "setting", "mean", "ci_low", "ci_high", "n"])
 
 
@@ -110,15 +120,20 @@ def decide(claim: Claim, units: pd.DataFrame | None, higher_is_better: bool, see
     if units is None:
         return Verdict(UNMEASURED, f"no {claim.experiment} run")
     if units.empty:
-        return Verdict(UNMEASURED, f"the {claim.experiment} run has no units (e.g. no episode every method succeeded in)")
+        return Verdict(
+            UNMEASURED, f"the {claim.experiment} run has no units (e.g. no episode every method succeeded in)"
+        )
     methods = set(units["method"])
     if not {claim.first, claim.second} <= methods:
         return Verdict(UNMEASURED, f"{claim.experiment} has no {claim.first!r} or {claim.second!r} rows")
     for method in (claim.first, claim.second):
         independent = independent_units(units[units["method"] == method])
         if independent < MIN_INDEPENDENT_UNITS:
-            return Verdict(UNMEASURED, f"{method} rests on {independent} independent units (houses x sequences); "
-                                       f"a claim needs at least {MIN_INDEPENDENT_UNITS}")
+            return Verdict(
+                UNMEASURED,
+                f"{method} rests on {independent} independent units (houses x sequences); "
+                f"a claim needs at least {MIN_INDEPENDENT_UNITS}",
+            )
     rng = np.random.default_rng(seed)
     if claim.kind == "slower_growth":
         first, second = growth_samples(units, claim.first, rng), growth_samples(units, claim.second, rng)
@@ -128,12 +143,23 @@ def decide(claim: Claim, units: pd.DataFrame | None, higher_is_better: bool, see
         growth_high = interval(first)[1]
         bounded = claim.max_growth is None or growth_high < claim.max_growth
         status = HOLDS if low > 0 and bounded else FAILS
-        bound = "" if claim.max_growth is None else (f"; {claim.first}'s growth interval ends at x{growth_high:.2f} "
-                                                     f"(converging: below x{claim.max_growth:g})")
-        return Verdict(status, f"growth from half to full length: {claim.first} x{np.nanmean(first):.2f}, "
-                               f"{claim.second} x{np.nanmean(second):.2f}; difference {_format_interval(low, high)}{bound}")
-    measured = sorted(set(units.loc[units["method"] == claim.first, "setting"].astype(float))
-                      & set(units.loc[units["method"] == claim.second, "setting"].astype(float)))
+        bound = (
+            ""
+            if claim.max_growth is None
+            else (
+                f"; {claim.first}'s growth interval ends at x{growth_high:.2f} "
+                f"(converging: below x{claim.max_growth:g})"
+            )
+        )
+        return Verdict(
+            status,
+            f"growth from half to full length: {claim.first} x{np.nanmean(first):.2f}, "
+            f"{claim.second} x{np.nanmean(second):.2f}; difference {_format_interval(low, high)}{bound}",
+        )
+    measured = sorted(
+        set(units.loc[units["method"] == claim.first, "setting"].astype(float))
+        & set(units.loc[units["method"] == claim.second, "setting"].astype(float))
+    )
     missing = [] if claim.at is None else [s for s in claim.at if not any(np.isclose(s, measured))]
     if missing:
         return Verdict(UNMEASURED, f"setting {', '.join(f'{s:g}' for s in missing)} of {claim.at} was not measured")
@@ -151,7 +177,9 @@ def decide(claim: Claim, units: pd.DataFrame | None, higher_is_better: bool, see
         shown += low > 0
         if high < 0:
             reversed_at.append(f"{setting:g}")
-        parts.append(f"{setting:g}: {sign * (np.nanmean(first) - np.nanmean(second)):+.1f} {_format_interval(low, high)}")
+        parts.append(
+            f"{setting:g}: {sign * (np.nanmean(first) - np.nanmean(second)):+.1f} {_format_interval(low, high)}"
+        )
     detail = f"{claim.first} over {claim.second}, advantage (95% CI) at " + "; ".join(parts)
     if shown == len(settings):
         return Verdict(HOLDS, detail)

@@ -44,15 +44,23 @@ class PanoramaCamera:
         """The K raw pinhole renders of a panorama, left to right."""
         eye = (x, y, self.params.camera_height_m)
         return [
-            scene.render(eye, heading - offset, self.view_width, self.view_height, self.vertical_fov_deg,
-                         self.params.near_m, self.params.far_m)
+            scene.render(
+                eye,
+                heading - offset,
+                self.view_width,
+                self.view_height,
+                self.vertical_fov_deg,
+                self.params.near_m,
+                self.params.far_m,
+            )
             for offset in self.view_offsets
         ]
 
     def stitch(self, views: list[np.ndarray]) -> np.ndarray:
         """Warp K pinhole renders into the cylinder."""
-        return cv2.remap(np.concatenate(views, axis=1), self._map_x, self._map_y, cv2.INTER_LINEAR,
-                         borderMode=cv2.BORDER_REPLICATE)
+        return cv2.remap(
+            np.concatenate(views, axis=1), self._map_x, self._map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
+        )
 
     def panorama(self, scene: Scene, x: float, y: float, heading: float = 0.0) -> np.ndarray:
         """An RGB panorama (pano_height, pano_width, 3) at (x, y) centred on `heading` (radians, CCW)."""
@@ -67,12 +75,15 @@ def roll(panorama: np.ndarray, delta_theta: float) -> np.ndarray:
     frac = shift - whole
     if frac < 1e-6:
         return np.roll(panorama, whole, axis=1)
-    mixed = (1.0 - frac) * np.roll(panorama, whole, axis=1).astype(np.float32) + \
-        frac * np.roll(panorama, whole + 1, axis=1).astype(np.float32)
+    mixed = (1.0 - frac) * np.roll(panorama, whole, axis=1).astype(np.float32) + frac * np.roll(
+        panorama, whole + 1, axis=1
+    ).astype(np.float32)
     return np.rint(mixed).astype(panorama.dtype) if panorama.dtype == np.uint8 else mixed.astype(panorama.dtype)
 
 
-def _crop_maps(pano_height: int, pano_width: int, centre: float, fov: float, size: int) -> tuple[np.ndarray, np.ndarray]:
+def _crop_maps(
+    pano_height: int, pano_width: int, centre: float, fov: float, size: int
+) -> tuple[np.ndarray, np.ndarray]:
     focal = pano_width / (2 * math.pi)
     angles = centre + (np.arange(size) + 0.5 - size / 2) * fov / size
     cols = (angles * focal + pano_width / 2 - 0.5) % pano_width
@@ -97,8 +108,9 @@ class ViewCutter:
             _crop_maps(params.pano_height, params.pano_width, index * spacing, fov, params.view_size)
             for index in range(params.network_views)
         ]
-        self._narrow = _crop_maps(params.pano_height, params.pano_width, 0.0, math.radians(params.sptm_fov_deg),
-                                  params.view_size)
+        self._narrow = _crop_maps(
+            params.pano_height, params.pano_width, 0.0, math.radians(params.sptm_fov_deg), params.view_size
+        )
 
     @staticmethod
     def _cut(panorama: np.ndarray, maps: tuple[np.ndarray, np.ndarray]) -> np.ndarray:

@@ -39,8 +39,11 @@ def write_textures(params: Params, envs_dir: Path) -> dict[str, list[str]]:
 
 def house_names(params: Params) -> dict[str, list[str]]:
     """The names of a profile's houses per split."""
-    counts = {"train": params.world.train_houses, "test": params.world.test_houses,
-              "val": params.world.validation_houses}
+    counts = {
+        "train": params.world.train_houses,
+        "test": params.world.test_houses,
+        "val": params.world.validation_houses,
+    }
     return {split: [house_name(split, index) for index in range(counts[split])] for split in GENERATED_SPLITS}
 
 
@@ -58,7 +61,9 @@ def generated_key(params: Params) -> str:
     return hashlib.sha256(json.dumps({"seed": params.seed, "world": world}, sort_keys=True).encode()).hexdigest()[:16]
 
 
-def generate_envs(params: Params, envs_dir: Path, progress: bool = True, base_dir: Path | None = None) -> dict[str, Any]:
+def generate_envs(
+    params: Params, envs_dir: Path, progress: bool = True, base_dir: Path | None = None
+) -> dict[str, Any]:
     """Generate every house of the profile that is not already there with the same parameters, then import
     the meshes of `world.meshes` (their paths relative to `base_dir`, default the working directory)."""
     envs_dir = Path(envs_dir)
@@ -75,26 +80,42 @@ def generate_envs(params: Params, envs_dir: Path, progress: bool = True, base_di
             spec["params_key"] = key
             save_house(envs_dir, spec, grid)
         spec, _ = load_house(envs_dir, name)
-        summary.append({"name": name, "split": split, "rooms": len(spec["rooms"]),
-                        "furniture": len(spec["furniture"]), **spec["occupancy"]})
+        summary.append(
+            {
+                "name": name,
+                "split": split,
+                "rooms": len(spec["rooms"]),
+                "furniture": len(spec["furniture"]),
+                **spec["occupancy"],
+            }
+        )
     index = {"houses": summary, "splits": names, "params_key": key}
     for mesh in params.world.meshes:
-        spec, _ = import_mesh(Path(base_dir or Path.cwd()) / mesh.file, mesh.name, mesh.split, params.world,
-                              envs_dir, mesh.floor_z, mesh.up)
+        spec, _ = import_mesh(
+            Path(base_dir or Path.cwd()) / mesh.file,
+            mesh.name,
+            mesh.split,
+            params.world,
+            envs_dir,
+            mesh.floor_z,
+            mesh.up,
+        )
         index = registered(index, spec)
     write_json_atomic(envs_dir / INDEX, index)
     return index
 
 
-def add_mesh_house(params: Params, envs_dir: Path, mesh_file: Path, name: str, split: str,
-                   floor_z: float | None, up_axis: str = "z") -> dict[str, Any]:
+def add_mesh_house(
+    params: Params, envs_dir: Path, mesh_file: Path, name: str, split: str, floor_z: float | None, up_axis: str = "z"
+) -> dict[str, Any]:
     """Import a user's .obj as a house and register it in a split of the envs index (a fresh index when
     the data directory has none), so render, explore and the experiments take it like a generated house."""
     envs_dir = Path(envs_dir)
     spec, _ = import_mesh(mesh_file, name, split, params.world, envs_dir, floor_z, up_axis)
     index_path = envs_dir / INDEX
-    write_json_atomic(index_path, registered(read_json(index_path) if index_path.is_file() else
-                                             {"houses": [], "splits": {}}, spec))
+    write_json_atomic(
+        index_path, registered(read_json(index_path) if index_path.is_file() else {"houses": [], "splits": {}}, spec)
+    )
     return spec
 
 
@@ -106,5 +127,6 @@ def registered(index: dict[str, Any], spec: dict[str, Any]) -> dict[str, Any]:
         splits.setdefault(other, [])
     splits[split].append(name)
     houses = [house for house in index["houses"] if house["name"] != name] + [
-        {"name": name, "split": split, "rooms": 0, "furniture": 0, **spec["occupancy"]}]
+        {"name": name, "split": split, "rooms": 0, "furniture": 0, **spec["occupancy"]}
+    ]
     return {**index, "splits": splits, "houses": houses, "meshes": sorted(set(index.get("meshes", [])) | {name})}

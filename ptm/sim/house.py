@@ -63,14 +63,16 @@ def _room_specs(plan: FloorPlan, params: WorldParams, textures: list[str], rng: 
     rooms = []
     for index, rect in enumerate(plan.rooms):
         walls = wall_boxes(plan, index, params.wall_thickness_m)
-        rooms.append({
-            "rect": [rect.x0, rect.y0, rect.x1, rect.y1],
-            "kind": plan.kinds[index],
-            "walls": [[box.x0, box.y0, box.x1, box.y1] for box in walls],
-            "wall_texture": textures[picks[3 * index]],
-            "floor_texture": textures[picks[3 * index + 1]],
-            "ceiling_texture": textures[picks[3 * index + 2]],
-        })
+        rooms.append(
+            {
+                "rect": [rect.x0, rect.y0, rect.x1, rect.y1],
+                "kind": plan.kinds[index],
+                "walls": [[box.x0, box.y0, box.x1, box.y1] for box in walls],
+                "wall_texture": textures[picks[3 * index]],
+                "floor_texture": textures[picks[3 * index + 1]],
+                "ceiling_texture": textures[picks[3 * index + 2]],
+            }
+        )
     return rooms
 
 
@@ -84,10 +86,10 @@ class _Furnisher:
     def __init__(self, scene: Scene, plan: FloorPlan, params: WorldParams, ray_top: float) -> None:
         self.scene, self.plan, self.params, self.ray_top = scene, plan, params, ray_top
         footprint = plan.footprint
-        self.origin, rows, cols = grid_frame((footprint.x0, footprint.y0, footprint.x1, footprint.y1),
-                                             params.grid_resolution_m)
-        self.free = raycast_free(scene, self.origin, params.grid_resolution_m, slice(0, rows), slice(0, cols),
-                                 ray_top)
+        self.origin, rows, cols = grid_frame(
+            (footprint.x0, footprint.y0, footprint.x1, footprint.y1), params.grid_resolution_m
+        )
+        self.free = raycast_free(scene, self.origin, params.grid_resolution_m, slice(0, rows), slice(0, cols), ray_top)
         self.keepouts = door_keepouts(plan, depth=params.agent_radius_m * 2 + 0.4)
         self.placed: list[Rect] = []
 
@@ -113,8 +115,12 @@ class _Furnisher:
             lows, highs = zip(*(self.scene.body_aabb(body) for body in bodies))
             low, high = np.min(lows, axis=0), np.max(highs, axis=0)
             box = (low[0], low[1], high[0], high[1])
-            inside = room.x0 + margin <= low[0] and high[0] <= room.x1 - margin and \
-                room.y0 + margin <= low[1] and high[1] <= room.y1 - margin
+            inside = (
+                room.x0 + margin <= low[0]
+                and high[0] <= room.x1 - margin
+                and room.y0 + margin <= low[1]
+                and high[1] <= room.y1 - margin
+            )
             clash = any(_overlaps(box, other) for other in self.keepouts + self.placed)
             if not inside or clash or high[2] - low[2] < 0.02:
                 self.scene.remove_bodies(bodies)
@@ -123,8 +129,9 @@ class _Furnisher:
             self.scene.place(bodies, item["position"], yaw)
             window = self._window(low, high)
             before = self.free[window].copy()
-            self.free[window] = raycast_free(self.scene, self.origin, self.params.grid_resolution_m, *window,
-                                             self.ray_top)
+            self.free[window] = raycast_free(
+                self.scene, self.origin, self.params.grid_resolution_m, *window, self.ray_top
+            )
             _, _, regions = navigable_of(self.free, self.params.grid_resolution_m, self.params.agent_radius_m)
             if regions == 1:
                 self.placed.append(Rect(*box))
@@ -134,19 +141,34 @@ class _Furnisher:
         return None
 
 
-def generate_house(params: WorldParams, seed: int, split: str, index: int, textures: list[str],
-                   envs_dir: Path) -> tuple[dict[str, Any], OccupancyGrid]:
+def generate_house(
+    params: WorldParams, seed: int, split: str, index: int, textures: list[str], envs_dir: Path
+) -> tuple[dict[str, Any], OccupancyGrid]:
     """Build one house from (seed, split, index); returns its JSON spec and its occupancy grid."""
     rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(11, SPLIT_KEYS[split], index)))
     plan = generate_plan(params, rng)
     footprint = plan.footprint
     spec: dict[str, Any] = {
-        "name": house_name(split, index), "split": split, "kind": "procedural", "seed": seed, "index": index,
+        "name": house_name(split, index),
+        "split": split,
+        "kind": "procedural",
+        "seed": seed,
+        "index": index,
         "footprint": [footprint.x0, footprint.y0, footprint.x1, footprint.y1],
-        "wall_height_m": params.wall_height_m, "ray_top_m": params.wall_height_m + 0.1, "floor_z_m": 0.0,
+        "wall_height_m": params.wall_height_m,
+        "ray_top_m": params.wall_height_m + 0.1,
+        "floor_z_m": 0.0,
         "rooms": _room_specs(plan, params, textures, rng),
-        "doors": [{"rooms": [door.a, door.b], "axis": door.axis, "position": door.position, "centre": door.centre,
-                   "width": door.width} for door in plan.doors],
+        "doors": [
+            {
+                "rooms": [door.a, door.b],
+                "axis": door.axis,
+                "position": door.position,
+                "centre": door.centre,
+                "width": door.width,
+            }
+            for door in plan.doors
+        ],
         "furniture": [],
     }
     write_room_meshes(spec, envs_dir / spec["name"])
@@ -163,8 +185,9 @@ def generate_house(params: WorldParams, seed: int, split: str, index: int, textu
                 item = furnisher.try_place(asset, room, rng)
                 if item is not None:
                     spec["furniture"].append(item)
-        grid, regions = occupancy_from_scene(scene, tuple(spec["footprint"]), params.grid_resolution_m,
-                                             params.agent_radius_m, spec["ray_top_m"])
+        grid, regions = occupancy_from_scene(
+            scene, tuple(spec["footprint"]), params.grid_resolution_m, params.agent_radius_m, spec["ray_top_m"]
+        )
     if regions != 1:
         raise RuntimeError(f"house {spec['name']}: free space has {regions} regions after furnishing")
     spec["occupancy"] = occupancy_summary(grid, regions)
@@ -174,8 +197,12 @@ def generate_house(params: WorldParams, seed: int, split: str, index: int, textu
 def occupancy_summary(grid: OccupancyGrid, regions: int) -> dict[str, float]:
     """Areas of a grid, written into the house spec."""
     cell = grid.resolution**2
-    return {"free_m2": float(grid.free.sum() * cell), "navigable_m2": float(grid.navigable.sum() * cell),
-            "regions_at_agent_radius": regions, "resolution_m": grid.resolution}
+    return {
+        "free_m2": float(grid.free.sum() * cell),
+        "navigable_m2": float(grid.navigable.sum() * cell),
+        "regions_at_agent_radius": regions,
+        "resolution_m": grid.resolution,
+    }
 
 
 UP_AXES = ("z", "y")
@@ -196,8 +223,15 @@ def z_up_obj(text: str, up_axis: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-def import_mesh(mesh_file: Path, name: str, split: str, params: WorldParams, envs_dir: Path,
-                floor_z: float | None = None, up_axis: str = "z") -> tuple[dict[str, Any], OccupancyGrid]:
+def import_mesh(
+    mesh_file: Path,
+    name: str,
+    split: str,
+    params: WorldParams,
+    envs_dir: Path,
+    floor_z: float | None = None,
+    up_axis: str = "z",
+) -> tuple[dict[str, Any], OccupancyGrid]:
     """Turn a user's triangle mesh (.obj in metres, z or y up) into the house `name`, written under `envs_dir`
     with its ray-cast occupancy.
 
@@ -227,14 +261,21 @@ def import_mesh(mesh_file: Path, name: str, split: str, params: WorldParams, env
             finally:
                 shutil.rmtree(staging, ignore_errors=True)
     if spec["occupancy"]["regions_at_agent_radius"] > 1:
-        LOG.warning("%s: free space falls into %d separate regions where the agent fits; house %s keeps the "
-                    "largest (%.1f of %.1f m2 free)", mesh_file, spec["occupancy"]["regions_at_agent_radius"],
-                    name, spec["occupancy"]["navigable_m2"], spec["occupancy"]["free_m2"])
+        LOG.warning(
+            "%s: free space falls into %d separate regions where the agent fits; house %s keeps the "
+            "largest (%.1f of %.1f m2 free)",
+            mesh_file,
+            spec["occupancy"]["regions_at_agent_radius"],
+            name,
+            spec["occupancy"]["navigable_m2"],
+            spec["occupancy"]["free_m2"],
+        )
     return spec, grid
 
 
-def _ray_cast_mesh(mesh_file: Path, house_dir: Path, split: str, params: WorldParams, floor_z: float | None,
-                   up_axis: str) -> tuple[dict[str, Any], OccupancyGrid]:
+def _ray_cast_mesh(
+    mesh_file: Path, house_dir: Path, split: str, params: WorldParams, floor_z: float | None, up_axis: str
+) -> tuple[dict[str, Any], OccupancyGrid]:
     """The spec (the house named after `house_dir`) and grid of a mesh copied, z up, into `house_dir` with its
     materials."""
     import trimesh
@@ -252,16 +293,27 @@ def _ray_cast_mesh(mesh_file: Path, house_dir: Path, split: str, params: WorldPa
     floor = float(z0 if floor_z is None else floor_z)
     _copy_materials(mesh_file, house_dir)
     spec: dict[str, Any] = {
-        "name": house_dir.name, "split": split, "kind": "mesh",
+        "name": house_dir.name,
+        "split": split,
+        "kind": "mesh",
         "mesh": {"file": "mesh.obj", "source": mesh_file.name, "up_axis": up_axis},
-        "footprint": [float(x0), float(y0), float(x1), float(y1)], "floor_z_m": floor,
-        "ray_top_m": floor + params.agent_height_m, "furniture": [],
+        "footprint": [float(x0), float(y0), float(x1), float(y1)],
+        "floor_z_m": floor,
+        "ray_top_m": floor + params.agent_height_m,
+        "furniture": [],
     }
     with Scene(spec, house_dir.parent, params.agent_radius_m, params.agent_height_m) as scene:
         band = tuple(params.agent_height_m * fraction for fraction in (0.15, 0.5, 0.9))
         spec["band_heights_m"] = list(band)
-        grid, regions = occupancy_from_scene(scene, tuple(spec["footprint"]), params.grid_resolution_m,
-                                             params.agent_radius_m, spec["ray_top_m"], floor, band)
+        grid, regions = occupancy_from_scene(
+            scene,
+            tuple(spec["footprint"]),
+            params.grid_resolution_m,
+            params.agent_radius_m,
+            spec["ray_top_m"],
+            floor,
+            band,
+        )
     if regions == 0:
         hint = " (is it y-up? try --up y)" if up_axis == "z" else ""
         raise InputError(f"{mesh_file}: no floor where the agent (radius {params.agent_radius_m} m) fits{hint}")
@@ -271,11 +323,14 @@ def _ray_cast_mesh(mesh_file: Path, house_dir: Path, split: str, params: WorldPa
 
 def _same_files(folder: Path, other: Path) -> bool:
     """Whether two folders hold the same files with the same bytes."""
+
     def files(root: Path) -> dict[str, Path]:
         return {str(path.relative_to(root)): path for path in root.rglob("*") if path.is_file()}
 
     mine, theirs = files(folder), files(other) if other.is_dir() else {}
-    return mine.keys() == theirs.keys() and all(same_bytes(theirs[name], path.read_bytes()) for name, path in mine.items())
+    return mine.keys() == theirs.keys() and all(
+        same_bytes(theirs[name], path.read_bytes()) for name, path in mine.items()
+    )
 
 
 def _replace_folder(complete: Path, target: Path) -> None:

@@ -54,14 +54,22 @@ class MotionModel:
     def commanded(self, action: Action) -> Pose:
         """The noiseless pose change of an action, in the agent's frame."""
         turn = math.radians(self.params.turn_deg)
-        return {Action.FORWARD: Pose(self.params.forward_m, 0.0, 0.0), Action.LEFT: Pose(0.0, 0.0, turn),
-                Action.RIGHT: Pose(0.0, 0.0, -turn)}[Action(action)]
+        return {
+            Action.FORWARD: Pose(self.params.forward_m, 0.0, 0.0),
+            Action.LEFT: Pose(0.0, 0.0, turn),
+            Action.RIGHT: Pose(0.0, 0.0, -turn),
+        }[Action(action)]
 
     def _noise(self, sigma_xy: float, sigma_theta_deg: float) -> np.ndarray:
         return self.rng.normal(0.0, 1.0, 3) * np.array([sigma_xy, sigma_xy, math.radians(sigma_theta_deg)])
 
-    def step(self, pose: Pose, action: Action, collides: Callable[[float, float], bool],
-             clearance: Callable[[float, float, float], float] | None = None) -> StepResult:
+    def step(
+        self,
+        pose: Pose,
+        action: Action,
+        collides: Callable[[float, float], bool],
+        clearance: Callable[[float, float, float], float] | None = None,
+    ) -> StepResult:
         """Execute `action` from `pose`; `clearance(x, y, reach)`, when given, is how far (x, y) is from anything,
         up to `reach`."""
         command = self.commanded(action)
@@ -74,8 +82,13 @@ class MotionModel:
         odometry = Pose(true_delta.x + reading[0], true_delta.y + reading[1], wrap_angle(true_delta.theta + reading[2]))
         return StepResult(final, odometry, collided)
 
-    def _translate(self, pose: Pose, target: Pose, collides: Callable[[float, float], bool],
-                   clearance: Callable[[float, float, float], float] | None) -> tuple[float, float, bool]:
+    def _translate(
+        self,
+        pose: Pose,
+        target: Pose,
+        collides: Callable[[float, float], bool],
+        clearance: Callable[[float, float, float], float] | None,
+    ) -> tuple[float, float, bool]:
         """Where the agent's centre ends moving from `pose` towards `target`, and whether it met anything."""
         distance = pose.distance(target)
         if distance <= 1e-9:
@@ -88,8 +101,11 @@ class MotionModel:
         if clearance is not None:
             reach = distance + CLEAR_MARGIN_M
             free = clearance(pose.x, pose.y, reach)
-            unchecked = substeps if free >= reach else min(substeps, max(0, math.floor(
-                (free - CLEAR_MARGIN_M) / (distance / substeps))))
+            unchecked = (
+                substeps
+                if free >= reach
+                else min(substeps, max(0, math.floor((free - CLEAR_MARGIN_M) / (distance / substeps))))
+            )
         for _ in range(unchecked):
             x, y = x + dx, y + dy
         for _ in range(substeps - unchecked):

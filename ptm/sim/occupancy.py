@@ -53,11 +53,16 @@ class OccupancyGrid:
 
     def save(self, path: str | Path) -> str:
         """Write as a byte-stable npz; returns its sha256."""
-        return write_npz_atomic(path, {
-            "origin": np.array(self.origin, dtype=np.float64),
-            "resolution": np.array(self.resolution, dtype=np.float64),
-            "free": self.free, "clearance": self.clearance, "navigable": self.navigable,
-        })
+        return write_npz_atomic(
+            path,
+            {
+                "origin": np.array(self.origin, dtype=np.float64),
+                "resolution": np.array(self.resolution, dtype=np.float64),
+                "free": self.free,
+                "clearance": self.clearance,
+                "navigable": self.navigable,
+            },
+        )
 
     def free_distance(self, x: np.ndarray, y: np.ndarray, headings: np.ndarray, max_m: float) -> np.ndarray:
         """Metres from each point (x, y) along each heading (radians) to the first cell that is not free floor
@@ -82,8 +87,13 @@ class OccupancyGrid:
     def load(cls, path: str | Path) -> OccupancyGrid:
         """Read a grid written by `save`."""
         arrays = read_npz(path, ("origin", "resolution", "free", "clearance", "navigable"))
-        return cls(tuple(arrays["origin"].tolist()), float(arrays["resolution"]), arrays["free"].astype(bool),
-                   arrays["clearance"], arrays["navigable"].astype(bool))
+        return cls(
+            tuple(arrays["origin"].tolist()),
+            float(arrays["resolution"]),
+            arrays["free"].astype(bool),
+            arrays["clearance"],
+            arrays["navigable"].astype(bool),
+        )
 
 
 def free_components(mask: np.ndarray) -> tuple[int, np.ndarray]:
@@ -118,8 +128,15 @@ def grid_frame(bounds: tuple[float, float, float, float], resolution: float) -> 
     return origin, rows, cols
 
 
-def raycast_free(scene: Scene, origin: tuple[float, float], resolution: float, rows: slice, cols: slice,
-                 ray_top: float, floor_z: float = 0.0) -> np.ndarray:
+def raycast_free(
+    scene: Scene,
+    origin: tuple[float, float],
+    resolution: float,
+    rows: slice,
+    cols: slice,
+    ray_top: float,
+    floor_z: float = 0.0,
+) -> np.ndarray:
     """Free-floor mask of a window of the grid, by one vertical ray per cell."""
     row_index, col_index = np.mgrid[rows, cols]
     xs = origin[0] + (col_index.ravel() + 0.5) * resolution
@@ -132,8 +149,9 @@ def raycast_free(scene: Scene, origin: tuple[float, float], resolution: float, r
 MAX_SURFACE_HITS = 64
 
 
-def raycast_surfaces(scene: Scene, origin: tuple[float, float], resolution: float, shape: tuple[int, int],
-                     heights: tuple[float, ...]) -> np.ndarray:
+def raycast_surfaces(
+    scene: Scene, origin: tuple[float, float], resolution: float, shape: tuple[int, int], heights: tuple[float, ...]
+) -> np.ndarray:
     """Cells crossed by any surface at the given heights: horizontal rays along every row and column.
 
     Vertical rays cannot see a wall whose inside they start in, or a wall that is a bare vertical sheet;
@@ -147,8 +165,14 @@ def raycast_surfaces(scene: Scene, origin: tuple[float, float], resolution: floa
     xs = x0 + (np.arange(cols) + 0.5) * resolution
     starts, ends = [], []
     for z in heights:
-        starts += [np.stack([np.full(rows, x0), ys, np.full(rows, z)], 1), np.stack([xs, np.full(cols, y0), np.full(cols, z)], 1)]
-        ends += [np.stack([np.full(rows, x1), ys, np.full(rows, z)], 1), np.stack([xs, np.full(cols, y1), np.full(cols, z)], 1)]
+        starts += [
+            np.stack([np.full(rows, x0), ys, np.full(rows, z)], 1),
+            np.stack([xs, np.full(cols, y0), np.full(cols, z)], 1),
+        ]
+        ends += [
+            np.stack([np.full(rows, x1), ys, np.full(rows, z)], 1),
+            np.stack([xs, np.full(cols, y1), np.full(cols, z)], 1),
+        ]
     starts, ends = np.concatenate(starts), np.concatenate(ends)
     surfaces = np.zeros(shape, dtype=bool)
     for hit_number in range(MAX_SURFACE_HITS):
@@ -156,16 +180,24 @@ def raycast_surfaces(scene: Scene, origin: tuple[float, float], resolution: floa
         found = np.isfinite(points[:, 0])
         if not found.any():
             break
-        row, col = np.floor((points[found, 1] - y0) / resolution).astype(int), \
-            np.floor((points[found, 0] - x0) / resolution).astype(int)
+        row, col = (
+            np.floor((points[found, 1] - y0) / resolution).astype(int),
+            np.floor((points[found, 0] - x0) / resolution).astype(int),
+        )
         keep = (row >= 0) & (row < rows) & (col >= 0) & (col < cols)
         surfaces[row[keep], col[keep]] = True
     return surfaces
 
 
-def occupancy_from_scene(scene: Scene, bounds: tuple[float, float, float, float], resolution: float,
-                         agent_radius: float, ray_top: float, floor_z: float = 0.0,
-                         band_heights: tuple[float, ...] = ()) -> tuple[OccupancyGrid, int]:
+def occupancy_from_scene(
+    scene: Scene,
+    bounds: tuple[float, float, float, float],
+    resolution: float,
+    agent_radius: float,
+    ray_top: float,
+    floor_z: float = 0.0,
+    band_heights: tuple[float, ...] = (),
+) -> tuple[OccupancyGrid, int]:
     """Ray-cast a whole scene; returns the grid and the number of separate regions the agent fits in.
 
     `band_heights` (above the floor) adds horizontal rays at those heights (see `raycast_surfaces`).

@@ -25,7 +25,12 @@ WALL_TILE_M = 1.25
 FLOOR_TILE_M = 1.0
 
 _FACES = (  # (normal axis, sign): the six faces of a box
-    (0, 1), (0, -1), (1, 1), (1, -1), (2, 1), (2, -1),
+    (0, 1),
+    (0, -1),
+    (1, 1),
+    (1, -1),
+    (2, 1),
+    (2, -1),
 )
 
 
@@ -64,7 +69,7 @@ def obj_text(boxes: list[tuple[np.ndarray, np.ndarray]], tile: float) -> str:
         lines += [f"vt {u:.6f} {v:.6f}" for u, v in uvs]
         lines += [f"vn {x:.1f} {y:.1f} {z:.1f}" for x, y, z in normals]
         for first in range(0, len(indices), 3):
-            corners = [offset + index for index in indices[first:first + 3]]
+            corners = [offset + index for index in indices[first : first + 3]]
             lines.append("f " + " ".join(f"{corner}/{corner}/{corner}" for corner in corners))
         offset += len(vertices)
     return "\n".join(lines) + "\n"
@@ -99,8 +104,9 @@ def write_room_meshes(spec: dict[str, Any], house_dir: Path) -> None:
 class Scene:
     """One house in one pybullet DIRECT client."""
 
-    def __init__(self, spec: dict[str, Any], envs_dir: Path, agent_radius: float, agent_height: float,
-                 renderer: str = "tiny") -> None:
+    def __init__(
+        self, spec: dict[str, Any], envs_dir: Path, agent_radius: float, agent_height: float, renderer: str = "tiny"
+    ) -> None:
         self.spec = spec
         self.client = p.connect(p.DIRECT)
         p.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=self.client)
@@ -118,8 +124,9 @@ class Scene:
                 self.add_furniture(item)
         self.agent_radius = agent_radius
         self.agent_height = agent_height
-        shape = p.createCollisionShape(p.GEOM_CYLINDER, radius=agent_radius, height=agent_height,
-                                       physicsClientId=self.client)
+        shape = p.createCollisionShape(
+            p.GEOM_CYLINDER, radius=agent_radius, height=agent_height, physicsClientId=self.client
+        )
         self.agent = p.createMultiBody(0, shape, -1, [0, 0, -10], physicsClientId=self.client)
 
     def _load_egl(self) -> None:
@@ -138,8 +145,9 @@ class Scene:
             self._textures[name] = p.loadTexture(str(path), physicsClientId=self.client)
         return self._textures[name]
 
-    def _static_body(self, mesh_file: str, boxes: list[tuple[np.ndarray, np.ndarray]], texture: str,
-                     collide: bool) -> int:
+    def _static_body(
+        self, mesh_file: str, boxes: list[tuple[np.ndarray, np.ndarray]], texture: str, collide: bool
+    ) -> int:
         path = self._envs_dir / self.spec["name"] / mesh_file
         if not path.is_file():
             raise MissingFile(f"{path}: mesh named by house {self.spec['name']} is missing")
@@ -153,23 +161,26 @@ class Scene:
                 physicsClientId=self.client,
             )
         body = p.createMultiBody(0, collision, visual, [0, 0, 0], physicsClientId=self.client)
-        p.changeVisualShape(body, -1, textureUniqueId=self._texture(texture), rgbaColor=[1, 1, 1, 1],
-                            physicsClientId=self.client)
+        p.changeVisualShape(
+            body, -1, textureUniqueId=self._texture(texture), rgbaColor=[1, 1, 1, 1], physicsClientId=self.client
+        )
         return body
 
     def _load_rooms(self, spec: dict[str, Any]) -> None:
         for room in spec["rooms"]:
             for part, boxes in room_boxes(spec, room).items():
                 if boxes:
-                    body = self._static_body(room["meshes"][part], boxes, room[SURFACE_TEXTURES[part]],
-                                             collide=part != "ceiling")
+                    body = self._static_body(
+                        room["meshes"][part], boxes, room[SURFACE_TEXTURES[part]], collide=part != "ceiling"
+                    )
                     if part == "floor":
                         self.floor_bodies.add(body)
 
     def _load_mesh(self, mesh: dict[str, Any]) -> None:
         path = str(self._envs_dir / self.spec["name"] / mesh["file"])
-        collision = p.createCollisionShape(p.GEOM_MESH, fileName=path, flags=p.GEOM_FORCE_CONCAVE_TRIMESH,
-                                           physicsClientId=self.client)
+        collision = p.createCollisionShape(
+            p.GEOM_MESH, fileName=path, flags=p.GEOM_FORCE_CONCAVE_TRIMESH, physicsClientId=self.client
+        )
         visual = p.createVisualShape(p.GEOM_MESH, fileName=path, physicsClientId=self.client)
         if collision < 0 or visual < 0:
             raise InputError(f"{path}: pybullet could not load this mesh")
@@ -180,8 +191,9 @@ class Scene:
         if item["loader"] == "sdf":
             bodies = list(p.loadSDF(item["asset"], globalScaling=item["scale"], physicsClientId=self.client))
         else:
-            bodies = [p.loadURDF(item["asset"], useFixedBase=True, globalScaling=item["scale"],
-                                 physicsClientId=self.client)]
+            bodies = [
+                p.loadURDF(item["asset"], useFixedBase=True, globalScaling=item["scale"], physicsClientId=self.client)
+            ]
         self.place(bodies, item["position"], item["yaw"])
         return bodies
 
@@ -207,23 +219,36 @@ class Scene:
 
     def collides(self, x: float, y: float) -> bool:
         """Whether the agent's cylinder, standing at (x, y), touches a wall, furniture or mesh."""
-        return any(p.getClosestPoints(self.agent, body, 0.0, physicsClientId=self.client)
-                   for body in self._bodies_near(x, y, 0.0))
+        return any(
+            p.getClosestPoints(self.agent, body, 0.0, physicsClientId=self.client)
+            for body in self._bodies_near(x, y, 0.0)
+        )
 
     def clearance(self, x: float, y: float, reach: float) -> float:
         """How far the agent's cylinder, standing at (x, y), is from the nearest thing it can touch, or `reach`
         when nothing comes within `reach` metres: the cylinder moves that far sideways without touching anything."""
-        return min((point[8] for body in self._bodies_near(x, y, reach)
-                    for point in p.getClosestPoints(self.agent, body, reach, physicsClientId=self.client)),
-                   default=reach)
+        return min(
+            (
+                point[8]
+                for body in self._bodies_near(x, y, reach)
+                for point in p.getClosestPoints(self.agent, body, reach, physicsClientId=self.client)
+            ),
+            default=reach,
+        )
 
     def _bodies_near(self, x: float, y: float, reach: float) -> set[int]:
         """Stand the agent at (x, y); the bodies (floors aside) whose bounding boxes come within `reach` of it."""
         z = FLOOR_TOLERANCE_M + self.agent_height / 2
         p.resetBasePositionAndOrientation(self.agent, [x, y, z], [0, 0, 0, 1], physicsClientId=self.client)
         r = self.agent_radius + reach
-        nearby = p.getOverlappingObjects([x - r, y - r, FLOOR_TOLERANCE_M], [x + r, y + r, z + self.agent_height / 2],
-                                         physicsClientId=self.client) or []
+        nearby = (
+            p.getOverlappingObjects(
+                [x - r, y - r, FLOOR_TOLERANCE_M],
+                [x + r, y + r, z + self.agent_height / 2],
+                physicsClientId=self.client,
+            )
+            or []
+        )
         return {body for body, _ in nearby} - {self.agent} - self.floor_bodies
 
     def ray_hits(self, starts: np.ndarray, ends: np.ndarray, hit_number: int = 0) -> np.ndarray:
@@ -235,8 +260,12 @@ class Scene:
         points = np.full((len(starts), 3), np.nan)
         batch = 16384
         for first in range(0, len(starts), batch):
-            hits = p.rayTestBatch(starts[first:first + batch].tolist(), ends[first:first + batch].tolist(),
-                                  reportHitNumber=hit_number, physicsClientId=self.client)
+            hits = p.rayTestBatch(
+                starts[first : first + batch].tolist(),
+                ends[first : first + batch].tolist(),
+                reportHitNumber=hit_number,
+                physicsClientId=self.client,
+            )
             for offset, hit in enumerate(hits):
                 if hit[0] >= 0 and hit[0] != self.agent:
                     points[first + offset] = hit[3]
@@ -252,18 +281,36 @@ class Scene:
         ends = np.stack([xs, ys, np.full(len(xs), bottom)], axis=1)
         return self.ray_hits(starts, ends, CLOSEST)[:, 2]
 
-    def render(self, eye: tuple[float, float, float], yaw: float, width: int, height: int,
-               vertical_fov_deg: float, near: float, far: float) -> np.ndarray:
+    def render(
+        self,
+        eye: tuple[float, float, float],
+        yaw: float,
+        width: int,
+        height: int,
+        vertical_fov_deg: float,
+        near: float,
+        far: float,
+    ) -> np.ndarray:
         """One pinhole RGB image (height, width, 3) looking along `yaw`, level with the floor."""
         target = (eye[0] + math.cos(yaw), eye[1] + math.sin(yaw), eye[2])
         view = p.computeViewMatrix(eye, target, [0, 0, 1], physicsClientId=self.client)
-        projection = p.computeProjectionMatrixFOV(vertical_fov_deg, width / height, near, far,
-                                                  physicsClientId=self.client)
+        projection = p.computeProjectionMatrixFOV(
+            vertical_fov_deg, width / height, near, far, physicsClientId=self.client
+        )
         renderer = p.ER_BULLET_HARDWARE_OPENGL if self.renderer == "egl" else p.ER_TINY_RENDERER
         _, _, rgba, _, _ = p.getCameraImage(
-            width, height, view, projection, renderer=renderer, shadow=0, lightDirection=[0.3, 0.5, 1.0],
-            lightAmbientCoeff=0.65, lightDiffuseCoeff=0.4, lightSpecularCoeff=0.0,
-            flags=p.ER_NO_SEGMENTATION_MASK, physicsClientId=self.client,
+            width,
+            height,
+            view,
+            projection,
+            renderer=renderer,
+            shadow=0,
+            lightDirection=[0.3, 0.5, 1.0],
+            lightAmbientCoeff=0.65,
+            lightDiffuseCoeff=0.4,
+            lightSpecularCoeff=0.0,
+            flags=p.ER_NO_SEGMENTATION_MASK,
+            physicsClientId=self.client,
         )
         return np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3]
 

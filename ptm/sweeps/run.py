@@ -53,8 +53,9 @@ LOCK_WAIT_S = 60.0  # a check and a trial's start take well under a second; long
 def study_name(sweep: SweepSpec, params: Params) -> str:
     """`<spec name>-<hash>`: one study per spec and params, so a resumed study never mixes settings and every
     machine running the same spec and params joins the same study."""
-    digest = hashlib.sha256(json.dumps([sweep.model_dump(mode="json", exclude={"trials"}), params.section_hash()],
-                                       sort_keys=True).encode()).hexdigest()
+    digest = hashlib.sha256(
+        json.dumps([sweep.model_dump(mode="json", exclude={"trials"}), params.section_hash()], sort_keys=True).encode()
+    ).hexdigest()
     return f"{sweep.name}-{digest[:10]}"
 
 
@@ -85,8 +86,11 @@ def open_storage(url: str, sweep: SweepSpec) -> Any:
     while True:
         try:
             return optuna.storages.RDBStorage(
-                url, heartbeat_interval=sweep.heartbeat.interval_s, grace_period=sweep.heartbeat.grace_s,
-                heartbeat_stale_trial_callback=retry_once())
+                url,
+                heartbeat_interval=sweep.heartbeat.interval_s,
+                grace_period=sweep.heartbeat.grace_s,
+                heartbeat_stale_trial_callback=retry_once(),
+            )
         except (sqlalchemy.exc.IntegrityError, sqlalchemy.exc.ProgrammingError, sqlalchemy.exc.OperationalError):
             attempt += 1  # machines starting together on an empty database race to create Optuna's tables
             if attempt == SCHEMA_ATTEMPTS:  # (optuna#1092); a moment later the tables are there
@@ -97,7 +101,9 @@ def open_storage(url: str, sweep: SweepSpec) -> Any:
 def counted(study: optuna.Study) -> int:
     """Trials that count towards the study's total: finished ones, less those a retry replaced."""
     trials = study.get_trials(deepcopy=False)
-    retried = {optuna.storages.RetryHeartbeatStaleTrialCallback.retried_trial_number(trial) for trial in trials} - {None}
+    retried = {optuna.storages.RetryHeartbeatStaleTrialCallback.retried_trial_number(trial) for trial in trials} - {
+        None
+    }
     return sum(trial.state in FINISHED and trial.number not in retried for trial in trials)
 
 
@@ -168,8 +174,9 @@ class _Turn:
         return self.objective(trial)
 
 
-def take_trials(study: optuna.Study, objective: Any, total: int, lock: Any,
-                after_trial: Callable[[], None] | None = None) -> int:
+def take_trials(
+    study: optuna.Study, objective: Any, total: int, lock: Any, after_trial: Callable[[], None] | None = None
+) -> int:
     """Run trials one at a time until the study has `total`, whoever runs them; the number this worker ran.
 
     Each check of what is owed and the start of the trial it allows happen under `lock`, so workers sharing
@@ -193,8 +200,9 @@ def take_trials(study: optuna.Study, objective: Any, total: int, lock: Any,
             after_trial()
 
 
-def trial_spec(sweep: SweepSpec, experiment: ExperimentSpec, values: dict[str, float],
-               params: Params) -> ExperimentSpec:
+def trial_spec(
+    sweep: SweepSpec, experiment: ExperimentSpec, values: dict[str, float], params: Params
+) -> ExperimentSpec:
     """The experiment with only the swept method, its thresholds set to `values`."""
     method = experiment.method(sweep.method).model_copy(update=values)
     lengths = resolve_lengths(sweep.lengths or experiment.lengths, params.explore.lengths)
@@ -204,8 +212,14 @@ def trial_spec(sweep: SweepSpec, experiment: ExperimentSpec, values: dict[str, f
 class Objective:
     """Runs one trial on the worker's open houses (one `Evaluation` per house, so a pruner sees each)."""
 
-    def __init__(self, sweep: SweepSpec, experiment: ExperimentSpec, evaluations: dict[str, Evaluation],
-                 paper: Paper, parent_run: str | None) -> None:
+    def __init__(
+        self,
+        sweep: SweepSpec,
+        experiment: ExperimentSpec,
+        evaluations: dict[str, Evaluation],
+        paper: Paper,
+        parent_run: str | None,
+    ) -> None:
         self.sweep, self.experiment, self.evaluations = sweep, experiment, evaluations
         self.paper, self.parent_run = paper, parent_run
         self.params = next(iter(evaluations.values())).params
@@ -221,8 +235,10 @@ class Objective:
             raise
 
     def _run(self, trial: optuna.Trial) -> float | tuple[float, ...]:
-        values = {name: trial.suggest_float(name, bounds.low, bounds.high, log=bounds.log)
-                  for name, bounds in self.sweep.search.ranges().items()}
+        values = {
+            name: trial.suggest_float(name, bounds.low, bounds.high, log=bounds.log)
+            for name, bounds in self.sweep.search.ranges().items()
+        }
         spec = trial_spec(self.sweep, self.experiment, values, self.params)
         per_house = []
         for step, (house, evaluation) in enumerate(self.evaluations.items()):
@@ -233,8 +249,9 @@ class Objective:
                 trial.report(sum(row[0] for row in per_house) / len(per_house), step)
                 if trial.should_prune():
                     raise optuna.TrialPruned(f"pruned after {house}")
-        means = tuple(sum(row[index] for row in per_house) / len(per_house)
-                      for index in range(len(self.sweep.objectives)))
+        means = tuple(
+            sum(row[index] for row in per_house) / len(per_house) for index in range(len(self.sweep.objectives))
+        )
         self._log(trial, values, means)
         return means[0] if len(means) == 1 else means
 
@@ -243,17 +260,27 @@ class Objective:
             return
         import mlflow
 
-        tags = {**run_tags(f"sweep@{self.sweep.name}", self.params, self.params.components),
-                "trial": str(trial.number)}
-        with mlflow.start_run(run_name=f"{self.sweep.name}-trial-{trial.number}", parent_run_id=self.parent_run,
-                              nested=True, tags=tags):
+        tags = {**run_tags(f"sweep@{self.sweep.name}", self.params, self.params.components), "trial": str(trial.number)}
+        with mlflow.start_run(
+            run_name=f"{self.sweep.name}-trial-{trial.number}", parent_run_id=self.parent_run, nested=True, tags=tags
+        ):
             mlflow.log_params({f"theta_{name}": value for name, value in values.items()})
             mlflow.log_metrics({objective.metric: value for objective, value in zip(self.sweep.objectives, means)})
 
 
-def work(sweep: SweepSpec, experiment: ExperimentSpec, params: Params, data_dir: Path, paper: Paper, storage: str,
-         lock: Any, parent_run: str | None, tracking: str | None, threads: int | None = None,
-         after_trial: Callable[[], None] | None = None) -> None:
+def work(
+    sweep: SweepSpec,
+    experiment: ExperimentSpec,
+    params: Params,
+    data_dir: Path,
+    paper: Paper,
+    storage: str,
+    lock: Any,
+    parent_run: str | None,
+    tracking: str | None,
+    threads: int | None = None,
+    after_trial: Callable[[], None] | None = None,
+) -> None:
     """One worker: open the houses once, then take trials of the shared study until it has its total
     (`take_trials` under this machine's `lock`), its math libraries capped at `threads`, so workers
     sharing the machine's cores do not oversubscribe them."""
@@ -262,13 +289,18 @@ def work(sweep: SweepSpec, experiment: ExperimentSpec, params: Params, data_dir:
     if tracking:
         os.environ["MLFLOW_TRACKING_URI"] = tracking
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    study = optuna.load_study(study_name=study_name(sweep, params), storage=open_storage(storage, sweep),
-                              sampler=make_sampler(sweep), pruner=make_pruner(sweep))
+    study = optuna.load_study(
+        study_name=study_name(sweep, params),
+        storage=open_storage(storage, sweep),
+        sampler=make_sampler(sweep),
+        pruner=make_pruner(sweep),
+    )
     houses = scene_houses(data_dir, sweep.scenes)
     evaluations = {house: Evaluation(params, data_dir, [house]) for house in houses}
     try:
-        take_trials(study, Objective(sweep, experiment, evaluations, paper, parent_run), sweep.trials, lock,
-                    after_trial)
+        take_trials(
+            study, Objective(sweep, experiment, evaluations, paper, parent_run), sweep.trials, lock, after_trial
+        )
     finally:
         for evaluation in evaluations.values():
             evaluation.close()
@@ -280,16 +312,29 @@ def _tethered_work(reader: Any, *args: Any) -> None:
     work(*args)
 
 
-def _run_workers(sweep: SweepSpec, experiment: ExperimentSpec, params: Params, data_dir: Path, paper: Paper,
-                 storage: str, workers: int, parent_run: str | None, tracking: str | None,
-                 tick: Callable[[], None]) -> None:
+def _run_workers(
+    sweep: SweepSpec,
+    experiment: ExperimentSpec,
+    params: Params,
+    data_dir: Path,
+    paper: Paper,
+    storage: str,
+    workers: int,
+    parent_run: str | None,
+    tracking: str | None,
+    tick: Callable[[], None],
+) -> None:
     """`workers` processes of `work` sharing one lock, `tick` called every few seconds until all exit."""
     context = multiprocessing.get_context("spawn")
     lock, threads = context.Lock(), threads_per_worker(workers)
     with lifeline(context) as reader:
-        processes = [context.Process(target=_tethered_work, args=(reader, sweep, experiment, params, data_dir, paper,
-                                                                  storage, lock, parent_run, tracking, threads))
-                     for _ in range(workers)]
+        processes = [
+            context.Process(
+                target=_tethered_work,
+                args=(reader, sweep, experiment, params, data_dir, paper, storage, lock, parent_run, tracking, threads),
+            )
+            for _ in range(workers)
+        ]
         for process in processes:
             process.start()
         while alive := [process.sentinel for process in processes if process.is_alive()]:
@@ -301,24 +346,50 @@ def _run_workers(sweep: SweepSpec, experiment: ExperimentSpec, params: Params, d
         raise PtmError(f"{sweep.name}: {len(failed)} worker(s) exited with {failed}; run again to resume")
 
 
-def run_sweep(sweep: SweepSpec, experiment: ExperimentSpec, params: Params, data_dir: Path, paper: Paper,
-              storage: str, workers: int = 1, out_dir: Path | None = None, parent_run: str | None = None,
-              tracking: str | None = None, progress: bool = False) -> optuna.Study:
+def run_sweep(
+    sweep: SweepSpec,
+    experiment: ExperimentSpec,
+    params: Params,
+    data_dir: Path,
+    paper: Paper,
+    storage: str,
+    workers: int = 1,
+    out_dir: Path | None = None,
+    parent_run: str | None = None,
+    tracking: str | None = None,
+    progress: bool = False,
+) -> optuna.Study:
     """Create or resume the study, run the trials still owed with `workers` processes (a progress bar of the
     study's finished trials when `progress`), write best.yaml."""
-    study = optuna.create_study(study_name=study_name(sweep, params), storage=open_storage(storage, sweep),
-                                directions=sweep.directions, sampler=make_sampler(sweep), pruner=make_pruner(sweep),
-                                load_if_exists=True)
+    study = optuna.create_study(
+        study_name=study_name(sweep, params),
+        storage=open_storage(storage, sweep),
+        directions=sweep.directions,
+        sampler=make_sampler(sweep),
+        pruner=make_pruner(sweep),
+        load_if_exists=True,
+    )
     reclaim_dead_workers(study, sweep.heartbeat.grace_s)
     owed, before = owed_now(study, sweep.trials), counted(study)
     workers = min(max(1, workers), owed)
     with bar(total=max(0, owed), desc=f"sweep {sweep.name}", unit="trial", progress=progress) as trials:
+
         def advance() -> None:
             trials.update(counted(study) - before - trials.n)
 
         if workers == 1:
-            work(sweep, experiment, params, data_dir, paper, storage, threading.Lock(), parent_run, tracking,
-                 after_trial=advance)
+            work(
+                sweep,
+                experiment,
+                params,
+                data_dir,
+                paper,
+                storage,
+                threading.Lock(),
+                parent_run,
+                tracking,
+                after_trial=advance,
+            )
         elif workers > 1:
             _run_workers(sweep, experiment, params, data_dir, paper, storage, workers, parent_run, tracking, advance)
     study = optuna.load_study(study_name=study_name(sweep, params), storage=open_storage(storage, sweep))
@@ -332,8 +403,10 @@ def best_trial(study: optuna.Study, sweep: SweepSpec) -> optuna.trial.FrozenTria
     complete = [trial for trial in study.trials if trial.state == optuna.trial.TrialState.COMPLETE]
     if not complete:
         states = sorted({trial.state.name for trial in study.trials})
-        raise InputError(f"study {study.study_name}: none of its {len(study.trials)} trials completed "
-                         f"(states: {', '.join(states) or 'none'}); each failed trial's error is in the log above")
+        raise InputError(
+            f"study {study.study_name}: none of its {len(study.trials)} trials completed "
+            f"(states: {', '.join(states) or 'none'}); each failed trial's error is in the log above"
+        )
     if len(sweep.objectives) == 1:
         return study.best_trial
     sign = 1.0 if sweep.objectives[0].direction == "maximize" else -1.0
@@ -345,9 +418,14 @@ def write_best(study: optuna.Study, sweep: SweepSpec, path: Path) -> dict[str, A
     import yaml
 
     trial = best_trial(study, sweep)
-    best = {"study": study.study_name, "experiment": sweep.experiment, "method": sweep.method, "trial": trial.number,
-            "thresholds": {name: float(value) for name, value in sorted(trial.params.items())},
-            "values": {objective.metric: float(value) for objective, value in zip(sweep.objectives, trial.values)}}
+    best = {
+        "study": study.study_name,
+        "experiment": sweep.experiment,
+        "method": sweep.method,
+        "trial": trial.number,
+        "thresholds": {name: float(value) for name, value in sorted(trial.params.items())},
+        "values": {objective.metric: float(value) for objective, value in zip(sweep.objectives, trial.values)},
+    }
     write_bytes_atomic(path, yaml.safe_dump(best, sort_keys=True).encode())
     return best
 

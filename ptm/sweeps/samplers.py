@@ -49,18 +49,21 @@ class PerTrialSeedSampler(optuna.samplers.BaseSampler):
         """The inner sampler's relative search space."""
         return self._inner.infer_relative_search_space(study, trial)
 
-    def sample_relative(self, study: optuna.Study, trial: FrozenTrial,
-                        search_space: dict[str, BaseDistribution]) -> dict[str, Any]:
+    def sample_relative(
+        self, study: optuna.Study, trial: FrozenTrial, search_space: dict[str, BaseDistribution]
+    ) -> dict[str, Any]:
         """The inner sampler's relative draws."""
         return self._inner.sample_relative(study, trial, search_space)
 
-    def sample_independent(self, study: optuna.Study, trial: FrozenTrial, param_name: str,
-                           param_distribution: BaseDistribution) -> Any:
+    def sample_independent(
+        self, study: optuna.Study, trial: FrozenTrial, param_name: str, param_distribution: BaseDistribution
+    ) -> Any:
         """The inner sampler's independent draw."""
         return self._inner.sample_independent(study, trial, param_name, param_distribution)
 
-    def after_trial(self, study: optuna.Study, trial: FrozenTrial, state: TrialState,
-                    values: list[float] | None) -> None:
+    def after_trial(
+        self, study: optuna.Study, trial: FrozenTrial, state: TrialState, values: list[float] | None
+    ) -> None:
         """The inner sampler's bookkeeping."""
         self._inner.after_trial(study, trial, state, values)
 
@@ -77,4 +80,6 @@ def make_sampler(spec: SweepSpec) -> optuna.samplers.BaseSampler:
 
 def make_pruner(spec: SweepSpec) -> optuna.pruners.BasePruner:
     """Median pruning over houses, or none."""
-    return optuna.pruners.MedianPruner(n_startup_trials=2) if spec.pruner.name == "median" else optuna.pruners.NopPruner()
+    return (
+        optuna.pruners.MedianPruner(n_startup_trials=2) if spec.pruner.name == "median" else optuna.pruners.NopPruner()
+    )

@@ -49,8 +49,11 @@ class Search(_Strict):
 
     def ranges(self) -> dict[str, Range]:
         """The searched thresholds by name."""
-        return {name: value for name, value in (("shortcut", self.shortcut), ("sparsify", self.sparsify),
-                                                ("reach", self.reach)) if value is not None}
+        return {
+            name: value
+            for name, value in (("shortcut", self.shortcut), ("sparsify", self.sparsify), ("reach", self.reach))
+            if value is not None
+        }
 
 
 class Objective(_Strict):
@@ -86,7 +89,8 @@ class SweepSpec(_Strict):
     method: str = Field(description="the id of the PTM method whose thresholds a trial sets")
     scenes: str | list[str] = Field(default="val", description="where trials run: the validation split")
     lengths: list[int] | Literal["longest"] | None = Field(
-        default=None, description="exploration lengths: a list, `longest` (the profile's longest), or the experiment's")
+        default=None, description="exploration lengths: a list, `longest` (the profile's longest), or the experiment's"
+    )
     search: Search
     objectives: list[Objective] = Field(min_length=1, max_length=2)
     sampler: Sampler = Sampler()
@@ -104,8 +108,12 @@ def load_sweep(path: str | Path) -> SweepSpec:
     """Read and check a study spec; every problem is one line naming the file and key."""
     path = Path(path)
     spec = load_named_spec(path, SweepSpec, "study spec (see sweeps/ for the shipped ones)")
-    if spec.scenes == "test" or (isinstance(spec.scenes, list) and any(name.startswith("test_") for name in spec.scenes)):
-        raise SpecError(f"{path}: scenes: trials never run on the test houses the report's tables use (got {spec.scenes!r})")
+    if spec.scenes == "test" or (
+        isinstance(spec.scenes, list) and any(name.startswith("test_") for name in spec.scenes)
+    ):
+        raise SpecError(
+            f"{path}: scenes: trials never run on the test houses the report's tables use (got {spec.scenes!r})"
+        )
     if spec.pruner.name != "none" and len(spec.objectives) > 1:
         raise SpecError(f"{path}: pruner: Optuna prunes single-objective studies only (use name: none)")
     return spec

@@ -19,15 +19,23 @@ def log_sweep(sweep: SweepSpec, params: Params, run: Callable[[str], optuna.Stud
     table, best thresholds and Optuna's figures to that run."""
     import mlflow
 
-    with stage_run(f"sweep@{sweep.name}", params, params.components,
-                   extra_params={"sweep.spec": json.dumps(sweep.model_dump(mode="json"))}) as parent:
+    with stage_run(
+        f"sweep@{sweep.name}",
+        params,
+        params.components,
+        extra_params={"sweep.spec": json.dumps(sweep.model_dump(mode="json"))},
+    ) as parent:
         study = run(parent.info.run_id)
         table = trials_table(study)
         mlflow.log_text(table.to_csv(index=False), f"sweeps/{sweep.name}-trials.csv")
         best = best_trial(study, sweep)
-        mlflow.log_dict({"trial": best.number, "thresholds": best.params, "values": best.values,
-                         "study": study.study_name}, "best.json")
-        mlflow.log_metrics({f"best.{objective.metric}": value for objective, value in zip(sweep.objectives, best.values)})
+        mlflow.log_dict(
+            {"trial": best.number, "thresholds": best.params, "values": best.values, "study": study.study_name},
+            "best.json",
+        )
+        mlflow.log_metrics(
+            {f"best.{objective.metric}": value for objective, value in zip(sweep.objectives, best.values)}
+        )
         for name, figure in sweep_figures(study, sweep).items():
             mlflow.log_figure(figure, f"figures/{name}")
         return study

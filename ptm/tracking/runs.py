@@ -30,16 +30,22 @@ def tracking_uri() -> str:
 def git_commit() -> str:
     """The checkout's commit (or 'unknown' outside git)."""
     try:
-        return subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=True,
-                              timeout=10).stdout.strip()
+        return subprocess.run(
+            ["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=True, timeout=10
+        ).stdout.strip()
     except (OSError, subprocess.SubprocessError):
         return "unknown"
 
 
 def run_tags(stage: str, params: Params, components: str) -> dict[str, str]:
     """The tags every run of the project carries."""
-    return {"stage": stage, "profile": params.profile, "params_hash": params.section_hash(), "git_commit": git_commit(),
-            "components": components}
+    return {
+        "stage": stage,
+        "profile": params.profile,
+        "params_hash": params.section_hash(),
+        "git_commit": git_commit(),
+        "components": components,
+    }
 
 
 def flat_params(params: Params) -> dict[str, Any]:
@@ -52,13 +58,19 @@ def flat_params(params: Params) -> dict[str, Any]:
                 walk(f"{prefix}.{key}" if prefix else str(key), inner)
         else:
             out[prefix] = json.dumps(value) if isinstance(value, (list, tuple)) else value
+
     walk("", params.model_dump(mode="json"))
     return out
 
 
 @contextmanager
-def stage_run(stage: str, params: Params, components: str, extra_tags: dict[str, str] | None = None,
-              extra_params: dict[str, Any] | None = None) -> Iterator[Any]:
+def stage_run(
+    stage: str,
+    params: Params,
+    components: str,
+    extra_tags: dict[str, str] | None = None,
+    extra_params: dict[str, Any] | None = None,
+) -> Iterator[Any]:
     """An MLflow run `<stage>-<profile>` in the project's experiment, tagged (`run_tags`) and with every
     parameter logged flat; yields the active run."""
     import mlflow
@@ -77,8 +89,13 @@ def log_summary(stage: str, params: Params, summary: dict[str, Any], artifacts: 
     import mlflow
 
     with stage_run(stage, params, params.components) as run:
-        mlflow.log_metrics({key: float(value) for key, value in summary.items()
-                            if isinstance(value, (int, float)) and not isinstance(value, bool) and value == value})
+        mlflow.log_metrics(
+            {
+                key: float(value)
+                for key, value in summary.items()
+                if isinstance(value, (int, float)) and not isinstance(value, bool) and value == value
+            }
+        )
         mlflow.log_dict(summary, "summary.json")
         for path in artifacts:
             mlflow.log_artifact(str(path))

@@ -20,8 +20,9 @@ EDGE_COLOURS = {"temporal": "#555555", "shortcut": "#1f77b4", "merged": "#2ca02c
 def _draw(axes: plt.Axes, topo: TopoMap, title: str) -> None:
     truth = topo.truth()
     for kind, colour in EDGE_COLOURS.items():
-        segments = [[(truth[u].x, truth[u].y), (truth[v].x, truth[v].y)] for u, v, data in topo.edges()
-                    if data["kind"] == kind]
+        segments = [
+            [(truth[u].x, truth[u].y), (truth[v].x, truth[v].y)] for u, v, data in topo.edges() if data["kind"] == kind
+        ]
         if segments:
             axes.add_collection(LineCollection(segments, colors=colour, linewidths=0.6, alpha=0.7, label=kind))
     xs = [truth[v].x for v in topo.vertices]
@@ -38,8 +39,9 @@ def maps_figure(data_dir: Path, house: str, maps: dict[str, TopoMap], title: str
     rows, cols = grid.shape
     x0, y0 = grid.origin
     extent = (x0, x0 + cols * grid.resolution, y0, y0 + rows * grid.resolution)
-    figure, axes = plt.subplots(1, len(maps), figsize=(6.5 * len(maps), 6.5 * rows / cols + 1.0), dpi=110,
-                                squeeze=False)
+    figure, axes = plt.subplots(
+        1, len(maps), figsize=(6.5 * len(maps), 6.5 * rows / cols + 1.0), dpi=110, squeeze=False
+    )
     for axis, (label, topo) in zip(axes[0], maps.items()):
         axis.imshow(image, origin="lower", extent=extent, interpolation="nearest")
         _draw(axis, topo, label)

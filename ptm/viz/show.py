@@ -50,23 +50,39 @@ def show_env(params: Params, envs_dir: Path, house: str, out: Path, trajectory: 
     axes.imshow(image, origin="lower", extent=extent, interpolation="nearest")
     for number, room in enumerate(spec.get("rooms", [])):
         cx, cy = (room["rect"][0] + room["rect"][2]) / 2, (room["rect"][1] + room["rect"][3]) / 2
-        axes.text(cx, cy, f"{room['kind']} {number}", ha="center", va="center", fontsize=8,
-                  bbox={"facecolor": "white", "alpha": 0.7, "linewidth": 0})
+        axes.text(
+            cx,
+            cy,
+            f"{room['kind']} {number}",
+            ha="center",
+            va="center",
+            fontsize=8,
+            bbox={"facecolor": "white", "alpha": 0.7, "linewidth": 0},
+        )
     if trajectory is not None and len(trajectory):
-        axes.plot(trajectory["x"], trajectory["y"], color="crimson", linewidth=1.0, alpha=0.85,
-                  label=f"exploration, {len(trajectory)} steps")
+        axes.plot(
+            trajectory["x"],
+            trajectory["y"],
+            color="crimson",
+            linewidth=1.0,
+            alpha=0.85,
+            label=f"exploration, {len(trajectory)} steps",
+        )
         axes.scatter(trajectory["x"].iloc[:1], trajectory["y"].iloc[:1], color="crimson", marker="o", zorder=3)
         axes.legend(loc="upper right", fontsize=8)
     occupancy = spec["occupancy"]
-    axes.set_title(f"{house} ({spec['split']}): {occupancy['navigable_m2']:.0f} m$^2$ navigable, "
-                   f"{len(spec.get('rooms', []))} rooms, {len(spec.get('furniture', []))} objects")
+    axes.set_title(
+        f"{house} ({spec['split']}): {occupancy['navigable_m2']:.0f} m$^2$ navigable, "
+        f"{len(spec.get('rooms', []))} rooms, {len(spec.get('furniture', []))} objects"
+    )
     axes.set_xlabel("x (m)")
     axes.set_ylabel("y (m)")
     return save_figure(figure, out)
 
 
-def show_pano(params: Params, envs_dir: Path, house: str, out: Path, x: float | None, y: float | None,
-              theta: float) -> Path:
+def show_pano(
+    params: Params, envs_dir: Path, house: str, out: Path, x: float | None, y: float | None, theta: float
+) -> Path:
     """Write a PNG of a freshly rendered panorama at (x, y, theta), its network views and SPTM's view."""
     spec, grid = load_house(envs_dir, house)
     if x is None or y is None:
@@ -74,16 +90,19 @@ def show_pano(params: Params, envs_dir: Path, house: str, out: Path, x: float | 
         row, col = cells[len(cells) // 2]
         x, y = (float(value) for value in grid.centre_of(row, col))
     camera, cutter = PanoramaCamera(params.camera), ViewCutter(params.camera)
-    with Scene(spec, envs_dir, params.world.agent_radius_m, params.world.agent_height_m,
-               params.camera.renderer) as scene:
+    with Scene(
+        spec, envs_dir, params.world.agent_radius_m, params.world.agent_height_m, params.camera.renderer
+    ) as scene:
         panorama = camera.panorama(scene, x, y, theta)
     views = cutter.views(panorama)
     count = len(views) + 1
     figure = plt.figure(figsize=(2.4 * count, 5.2), dpi=110)
     top = figure.add_subplot(2, 1, 1)
     top.imshow(panorama)
-    top.set_title(f"{house}: panorama at x={x:.2f} m, y={y:.2f} m, heading {math.degrees(theta):.0f} deg "
-                  f"(centre column = heading)")
+    top.set_title(
+        f"{house}: panorama at x={x:.2f} m, y={y:.2f} m, heading {math.degrees(theta):.0f} deg "
+        f"(centre column = heading)"
+    )
     top.axis("off")
     spacing = 360 / len(views)
     for number, view in enumerate(views):
