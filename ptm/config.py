@@ -11,7 +11,7 @@ import copy
 import hashlib
 import json
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, cast
 
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, ValidationInfo, field_validator, model_validator
@@ -44,7 +44,7 @@ class _Strict(BaseModel):
     @classmethod
     def _no_booleans_for_numbers(cls, value: Any, info: ValidationInfo) -> Any:
         """YAML's `true` is not a count or a length (pydantic would read it as 1)."""
-        annotation = cls.model_fields[info.field_name].annotation
+        annotation = cls.model_fields[cast(str, info.field_name)].annotation  # a field validator: always a field's name
         if isinstance(value, bool) and annotation in (int, float):
             raise InputError(f"expected {'an integer' if annotation is int else 'a number'}, got a boolean")
         return value

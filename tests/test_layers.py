@@ -128,3 +128,21 @@ def test_every_map_builder_is_a_registered_navigation_method_that_specs_accept()
         assert MethodSpec(id=name, label=name, builder=name).builder == name
     with pytest.raises(KeyError, match="unknown navigation method 'c'"):
         load_method("c")
+
+
+def test_lightning_is_imported_under_one_namespace_only():
+    """pytorch_lightning throughout: its siblings `lightning.pytorch` and `lightning_fabric` are other module trees,
+    and a module from one does not register with a Trainer from the other."""
+    files = [*_modules().values(), *(ROOT.parent / "tests").glob("*.py")]
+    others = []
+    for path in files:
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = (
+                [alias.name for alias in node.names]
+                if isinstance(node, ast.Import)
+                else ([node.module] if isinstance(node, ast.ImportFrom) and node.module else [])
+            )
+            others += [
+                f"{path.name}: {name}" for name in names if name.split(".")[0] in ("lightning", "lightning_fabric")
+            ]
+    assert others == []

@@ -309,7 +309,7 @@
   why: "actor-critic rewarded for moving away from the target"
 - id: supervised_weights_untrained
   file: ptm/learn/modules.py
-  find: "return torch.optim.Adam(self.parameters(), lr=self.hparams.learning_rate)"
+  find: "return torch.optim.Adam(self.parameters(), lr=cast(AttributeDict, self.hparams).learning_rate)"
   replace: "return torch.optim.Adam(self.parameters(), lr=0.0)"
   tests: ["tests/test_learned.py::test_the_trained_l_and_r_beat_chance_on_the_test_houses"]
   why: "the supervised networks (encoder, L, R) keep their random initial weights"

@@ -11,7 +11,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 from types import SimpleNamespace
-from typing import Any
+from typing import Any, cast
 
 import torch
 
@@ -34,7 +34,7 @@ class PolicyAdapter(torch.nn.Module):
 
     def forward(self, views: torch.Tensor, extra: torch.Tensor | None = None) -> torch.Tensor:
         """(B, 4) scores: three action logits and a zero."""
-        flat = torch.cat([views.flatten(1), extra], dim=1)
+        flat = torch.cat([views.flatten(1), cast(torch.Tensor, extra)], dim=1)  # run_pairs hands the hint
         logits = self.logits_of(flat)
         return torch.cat([logits, torch.zeros(len(logits), 1)], dim=1)
 
@@ -83,9 +83,10 @@ def bench_control(params: Params, data_dir: Path, pairs_per_house: int = 100) ->
     }
     success = {
         name: float(
-            run_pairs(params, houses, truths, policy, pairs, training.c_budget_steps, True, progress=False)[
-                "reached"
-            ].mean()
+            # a PolicyAdapter has what run_pairs uses of C: eval(), hparams.views and the forward pass
+            run_pairs(
+                params, houses, truths, cast(PairModule, policy), pairs, training.c_budget_steps, True, progress=False
+            )["reached"].mean()
         )
         for name, policy in policies.items()
     }

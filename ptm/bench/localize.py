@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import torch
+from pytorch_lightning.utilities import AttributeDict
 
 from ptm.config import Params
 from ptm.data.observations import Observation
@@ -21,13 +22,15 @@ from ptm.sim.house import split_houses
 
 def naive_scores(module: PairModule, query: Observation, vertices: list[Observation], batch: int) -> np.ndarray:
     """L(query, v) with the whole head run on every pair."""
-    indices = network_view_indices(len(query.embedding), module.hparams.views)
-    q = torch.from_numpy(query.embedding[indices].astype(np.float32))
+    embedding_of = [cast(np.ndarray, obs.embedding) for obs in vertices]  # all built with their embedding
+    query_embedding = cast(np.ndarray, query.embedding)
+    indices = network_view_indices(len(query_embedding), cast(AttributeDict, module.hparams).views)
+    q = torch.from_numpy(query_embedding[indices].astype(np.float32))
     out = []
     with torch.no_grad():
         for start in range(0, len(vertices), batch):
             chunk = torch.stack(
-                [torch.from_numpy(v.embedding[indices].astype(np.float32)) for v in vertices[start : start + batch]]
+                [torch.from_numpy(v[indices].astype(np.float32)) for v in embedding_of[start : start + batch]]
             )
             pairs = torch.cat([q.unsqueeze(0).expand(len(chunk), -1, -1), chunk], dim=1)
             out.append(torch.sigmoid(module(pairs)[:, 0]))

@@ -83,7 +83,7 @@ def bench_render(params: Params, panoramas: int = 240, workers: int = 2) -> dict
             params,
             envs_dir,
             house,
-            [tuple(map(float, xy)) for xy in positions[:count]],
+            [(float(x), float(y)) for x, y in positions[:count]],
             min(count * views_per_panorama, 400),
         )
         single = render_houses(params, envs_dir, obs_dir / "one", [house], workers=1, node_limit=count, progress=False)

@@ -5,8 +5,9 @@ from __future__ import annotations
 import statistics
 import tempfile
 import time
+from datetime import timedelta
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 from ptm.config import Params
 from ptm.experiments.paper import Paper
@@ -29,7 +30,8 @@ def bench_sweep(
             study = run_sweep(sweep, experiment, params, data_dir, paper, storage, workers)
             seconds[workers] = time.perf_counter() - start
             if workers == 1:
-                durations = [trial.duration.total_seconds() for trial in study.trials]
+                # run_sweep runs the study to its end: every trial has finished, so has its duration
+                durations = [cast(timedelta, trial.duration).total_seconds() for trial in study.trials]
     return {
         "study": sweep.name,
         "trials": trials,

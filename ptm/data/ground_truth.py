@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 
@@ -110,7 +111,7 @@ class GroundTruth:
         inside = (row >= 0) & (row < rows) & (col >= 0) & (col < cols)
         ok = np.zeros(row.shape, dtype=bool)
         ok[inside] = self.grid.navigable[row[inside], col[inside]]
-        return ok.all(axis=1)
+        return cast(np.ndarray, ok.all(axis=1))  # a 2-d array's rows: an array
 
 
 def truth_path(data_dir: Path, house: str) -> Path:

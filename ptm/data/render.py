@@ -123,7 +123,7 @@ def _prepare_house(
     key = store_key(params, envs_dir, house, spec) + (f"-first{node_limit}" if node_limit else "")
     lattice = build_lattice(grid, params.render.lattice_spacing_m)
     positions = lattice.positions[:node_limit] if node_limit else lattice.positions
-    state = {
+    state: dict[str, Any] = {
         "key": key,
         "house": house,
         "nodes": len(positions),

@@ -11,7 +11,7 @@ params select (`components: oracle | learned`, ptm.experiments.factory); every t
 from __future__ import annotations
 
 import zlib
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -63,7 +63,7 @@ def ptm_builder(
     """A PTM builder with the house's L and R and the params' elimination rule; given the `steps` it will
     be fed (a list from `context.steps`), it reads and fills their L and R matrices, shared by every build over them."""
     memory = context.params.memory
-    shared = {}
+    shared: dict[str, Any] = {}
     if steps is not None:
         tables = context.pair_tables(steps)
         shared = {"known_scores": tables.scores, "known_turns": tables.turns}
@@ -162,7 +162,7 @@ class Evaluation:
         """Which components produce this evaluation's rows (read from params: nothing is loaded for it)."""
         return components_label(self.params)
 
-    def label_for(self, oracles: list[str]) -> str:
+    def label_for(self, oracles: Sequence[str]) -> str:
         """`label` for a method that hands the `oracles` roles to the oracles."""
         return components_label(self.params, frozenset(oracles))
 

@@ -78,7 +78,7 @@ def _networks(data_dir: str, mtime_key: str) -> dict[str, Any]:
     from ptm.learn.store import load_weights, weights_path
 
     root = Path(data_dir)
-    nets = {
+    nets: dict[str, PairModule | RotationModule] = {
         name: load_weights(weights_path(root, name), name, PairModule)
         for name in ("c", "c_nohint", "l", "sptm_retrieval", "sptm_locomotion")
     }

@@ -92,7 +92,7 @@ def house_queries(
                 "house": rng.integers(len(nodes), size=nav.localization_samples),
             }
             queries = {
-                space: [context.observe(Pose(*nodes[pick], rng.uniform(-math.pi, math.pi))) for pick in chosen]
+                space: [context.observe(Pose(x, y, rng.uniform(-math.pi, math.pi))) for x, y in nodes[chosen]]
                 for space, chosen in picks.items()
             }
             coverages: dict[int, float] = {}  # methods sharing a map (the cross-checks) measure it once

@@ -16,7 +16,7 @@ from __future__ import annotations
 from collections import Counter
 from dataclasses import replace
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -36,7 +36,7 @@ WALL_AHEAD_M = (
     0.35  # a wall closer than the agent's radius (0.18 m) plus one forward step (0.25 m) would allow, less noise
 )
 SPARSIFY = 0.9  # Table 1's theta_sparsify
-ORACLE_L_R = ("l", "r")
+ORACLE_L_R: tuple[Literal["l", "r"], ...] = ("l", "r")
 
 
 class TracedController:
@@ -90,14 +90,15 @@ def navigation_trace(params: Params, data_dir: Path, episodes: int = 20, length:
         raise InputError(f"nav-trace: episodes {episodes} and length {length}: expected at least 1 and 2")
     evaluation = Evaluation(params, Path(data_dir), "test")
     method = MethodSpec(id="trace", label="trace", builder="ptm", sparsify=SPARSIFY, oracles=list(ORACLE_L_R))
-    counts = {"selected": Counter(), "oracle": Counter()}
+    counts: dict[str, Counter[str]] = {"selected": Counter(), "oracle": Counter()}
     try:
         for context in evaluation.houses():
             steps = context.steps(0, length)
             topo = method_maps(context, steps, [method], [len(steps)])[(method.id, len(steps))]
             for name, roles in (("selected", ORACLE_L_R), ("oracle", ("c", *ORACLE_L_R))):
-                driven = context.with_oracles(roles)
-                world, tally, last_leg = driven.world(0), counts[name], Counter()
+                driven = context.with_oracles(frozenset(roles))
+                world, tally = driven.world(0), counts[name]
+                last_leg: Counter[str] = Counter()
                 navigator = evaluation.ptm_navigator(driven, topo)
                 navigator = replace(
                     navigator,

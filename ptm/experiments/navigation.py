@@ -12,6 +12,8 @@ the same episodes, and its rows name the mix in `components`.
 
 from __future__ import annotations
 
+from typing import cast
+
 import pandas as pd
 
 from ptm.experiments.common import Evaluation
@@ -44,7 +46,7 @@ def house_episodes(
     for sequence, steps in evaluation.sequences(context):
         maps = method_maps(context, steps, spec.methods, lengths)
         for method in spec.methods:
-            method_context, kind = context.with_oracles(method.oracles), load_method(method.builder)
+            method_context, kind = context.with_oracles(frozenset(method.oracles)), load_method(method.builder)
             thresholds = kind.thresholds(method_context.thresholds, method)
             for length in lengths:
                 topo = maps[(method.id, length)]
@@ -144,7 +146,8 @@ def relative_path_table(rows: pd.DataFrame, reference: str) -> tuple[pd.DataFram
 def navigation(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int]) -> tuple[pd.DataFrame, pd.DataFrame]:
     """The table and its units, as the spec's summary asks."""
     rows = episode_rows(evaluation, spec, lengths)
-    table, units = success_table(rows) if spec.summary == "success" else relative_path_table(rows, spec.reference)
+    reference = cast(str, spec.reference)  # the spec check gives relative_path a reference (success needs none)
+    table, units = success_table(rows) if spec.summary == "success" else relative_path_table(rows, reference)
     nav = evaluation.params.nav
     table["success_radius_m"], table["step_budget"] = nav.success_radius_m, nav.step_budget
     table["distance_type"] = rows["distance_type"].iloc[0]

@@ -7,7 +7,7 @@ successes). Every unit names its house, so resampling stays within houses.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -30,7 +30,8 @@ class Result:
 
     def metrics(self) -> dict[str, dict[str, dict[str, dict[str, float | None]]]]:
         """{experiment: {method id: {headline: {setting: value}}}}: stable keys for DVC metrics."""
-        spec, out = self.spec, {}
+        spec = self.spec
+        out: dict[str, dict[str, dict[str, float | None]]] = {}
         for method, setting, value in zip(self.table["method"], self.table[spec.key], self.table[spec.headline]):
             cell = None if value is None or value != value else round(float(value), 4)
             out.setdefault(str(method), {}).setdefault(spec.headline, {})[setting_label(setting)] = cell
@@ -43,7 +44,7 @@ def setting_label(setting: float) -> str:
 
 
 def with_labels(
-    table: pd.DataFrame, spec: ExperimentSpec, paper: Paper, components: Callable[[list[str]], str]
+    table: pd.DataFrame, spec: ExperimentSpec, paper: Paper, components: Callable[[Sequence[str]], str]
 ) -> pd.DataFrame:
     """Add each row's display label, the paper's number for its (method, setting) and the components
     (`components` names them from the roles a method hands to the oracles)."""

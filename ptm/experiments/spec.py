@@ -8,6 +8,7 @@ live beside params.yaml (`experiments/`), and so does `reports/paper.yaml`.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Literal, TypeVar
 
@@ -82,7 +83,7 @@ class ExperimentSpec(_Strict):
         raise SpecError(f"{self.name}: no method {method_id!r} (have {[method.id for method in self.methods]})")
 
 
-def resolve_lengths(lengths: list[int] | str | None, profile_lengths: list[int]) -> list[int]:
+def resolve_lengths(lengths: Sequence[int] | Literal["longest"] | None, profile_lengths: Sequence[int]) -> list[int]:
     """Exploration lengths as a spec gives them (a list, `longest` or None: the profile's) made a list."""
     if lengths == "longest":
         return [max(profile_lengths)]

@@ -16,10 +16,13 @@ gradient norm (`training.c_grad_clip`).
 
 from __future__ import annotations
 
+from typing import cast
+
 import numpy as np
 import pytorch_lightning as pl
 import torch
-from torch.utils.data import DataLoader
+from pytorch_lightning.utilities import AttributeDict
+from torch.utils.data import DataLoader, Dataset
 
 from ptm.learn.control_env import LocalControlEnv
 from ptm.learn.modules import PairModule
@@ -60,7 +63,7 @@ class ActorCriticModule(pl.LightningModule):
         self._finished: list[float] = []
 
     def _logits(self, observations: torch.Tensor) -> torch.Tensor:
-        views, hint = split_observation(observations, self.policy.hparams.views)
+        views, hint = split_observation(observations, cast(AttributeDict, self.policy.hparams).views)
         return self.policy(views, hint)
 
     def _rollout(self) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -72,13 +75,13 @@ class ActorCriticModule(pl.LightningModule):
                 action = torch.distributions.Categorical(logits=logits).sample()
                 step_rewards, step_dones, following, cut = [], [], [], []
                 for index, (env, chosen) in enumerate(zip(self.envs, action.tolist())):
-                    observation, reward, terminated, truncated, info = env.step(chosen)
+                    observation, gained, terminated, truncated, info = env.step(chosen)
                     if truncated:
                         cut.append((index, observation))
                     if terminated or truncated:
                         self._finished.append(float(info["reached"]))
                         observation, _ = env.reset()
-                    step_rewards.append(reward)
+                    step_rewards.append(gained)
                     step_dones.append(float(terminated or truncated))
                     following.append(observation)
                 beyond = torch.zeros(len(self.envs))
@@ -140,7 +143,7 @@ class ActorCriticModule(pl.LightningModule):
 
     def train_dataloader(self) -> DataLoader:
         """One item per update."""
-        return DataLoader(range(self.updates), batch_size=1)
+        return DataLoader(cast(Dataset[int], range(self.updates)), batch_size=1)  # a sequence serves as a dataset
 
     def configure_optimizers(self) -> torch.optim.Optimizer:
         """Adam over the policy."""

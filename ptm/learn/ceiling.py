@@ -55,10 +55,15 @@ def outcome_ceiling(params: Params, data_dir: Path, repeats: int = 6) -> dict[st
         outcomes = np.stack([run["reached"].to_numpy().astype(bool) for run in runs])
         scores = reachability_scores(l_module, runs[0], tables)  # the same pairs (and panoramas) in every run
         totals = outcomes.sum(axis=0)  # successes per pair over all runs, summed once
-        leave_one_out = _auc_per_run(
-            outcomes, lambda k, totals=totals, outcomes=outcomes: (totals - outcomes[k]) / (repeats - 1)
-        )
-        by_l = _auc_per_run(outcomes, lambda k, scores=scores: scores)
+
+        def others_share(k: int, totals: np.ndarray = totals, outcomes: np.ndarray = outcomes) -> np.ndarray:
+            return (totals - outcomes[k]) / (repeats - 1)
+
+        def l_scores(k: int, scores: np.ndarray = scores) -> np.ndarray:
+            return scores
+
+        leave_one_out = _auc_per_run(outcomes, others_share)
+        by_l = _auc_per_run(outcomes, l_scores)
         out[name] = {
             "pairs": int(outcomes.shape[1]),
             "positive_fraction": float(outcomes.mean()),

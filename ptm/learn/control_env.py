@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import gymnasium as gym
 import numpy as np
@@ -70,16 +70,24 @@ class LocalControlEnv(gym.Env):
         self._house_index = 0
         self._teachers: dict[int, LocalOracleController] = {}
 
+    @property
+    def _task_world(self) -> NavWorld:
+        return cast(NavWorld, self._world)  # set by `start`, which every task begins with
+
+    @property
+    def _task_house(self) -> ControlHouse:
+        return cast(ControlHouse, self._house)  # set by `start`, which every task begins with
+
     def _views(self, pose: Pose) -> np.ndarray:
-        return self._house.table.lookup(pose.x, pose.y, pose.theta, self.directions).ravel()
+        return self._task_house.table.lookup(pose.x, pose.y, pose.theta, self.directions).ravel()
 
     def _observation(self) -> np.ndarray:
-        return np.concatenate([self._views(self._world.pose), self._target_views, hint_vector(self._hint)])
+        return np.concatenate([self._views(self._task_world.pose), self._target_views, hint_vector(self._hint)])
 
     @property
     def pose(self) -> Pose:
         """The agent's true pose."""
-        return self._world.pose
+        return self._task_world.pose
 
     @property
     def house_index(self) -> int:
@@ -103,7 +111,7 @@ class LocalControlEnv(gym.Env):
 
     def state(self) -> tuple[int, int, int, int, int, np.ndarray]:
         """Where the observation is read from: house, (node, heading bin) now and of the target, and the hint vector."""
-        pose, target, table = self._world.pose, self._target, self._house.table
+        pose, target, table = self._task_world.pose, self._target, self._task_house.table
         return (
             self._house_index,
             *table.request(pose.x, pose.y, pose.theta),
@@ -115,7 +123,7 @@ class LocalControlEnv(gym.Env):
         """What the local oracle C would do now (the house must be opened with its truth)."""
         teacher = self._teachers.get(self._house_index)
         if teacher is None:
-            truth = self._house.truth
+            truth = self._task_house.truth
             if truth is None:
                 raise InputError("LocalControlEnv.teacher_action: the control houses were opened without their truth")
             params = self.params
@@ -123,7 +131,7 @@ class LocalControlEnv(gym.Env):
                 truth, params.world, params.explore, params.motion, params.oracle.c_sense_m, params.oracle.c_sight_m
             )
             self._teachers[self._house_index] = teacher
-        return int(teacher.act(Observation(None, self._world.pose), Observation(None, self._target), self._hint))
+        return int(teacher.act(Observation(None, self._task_world.pose), Observation(None, self._target), self._hint))
 
     def start(self, house: int, start: Pose, target: Pose, relative: Pose | None) -> np.ndarray:
         """Begin a task with a chosen start, target and hint source (the odometry estimate of target in start)."""
@@ -170,15 +178,15 @@ class LocalControlEnv(gym.Env):
         """One action: reward = reduction of the distance to the target (with the bonus on arrival, less the step cost)."""
         teacher = self._teachers.get(self._house_index)
         if teacher is not None:  # the teacher judges being blocked by the action taken, not by its own proposal
-            teacher.executed(self._world.pose, Action(int(action)))
-        _, odometry = self._world.step(Action(int(action)))
+            teacher.executed(self._task_world.pose, Action(int(action)))
+        _, odometry = self._task_world.step(Action(int(action)))
         if self._hint is not None:
             self._hint = self._hint.after(odometry)
-        distance, training = self._world.pose.distance(self._target), self.params.training
+        distance, training = self._task_world.pose.distance(self._target), self.params.training
         reward, self._distance = self._distance - distance - training.c_step_cost, distance
         reached = distance <= self.params.nav.success_radius_m
         reward += training.c_success_bonus if reached else 0.0
-        truncated = self._world.steps >= self.params.training.c_budget_steps
+        truncated = self._task_world.steps >= self.params.training.c_budget_steps
         return self._observation(), float(reward), bool(reached), bool(truncated and not reached), {"reached": reached}
 
 

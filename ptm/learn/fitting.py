@@ -16,7 +16,7 @@ import logging
 import shutil
 import zlib
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import pytorch_lightning as pl
@@ -73,7 +73,7 @@ def make_trainer(
         devices=training.devices,
         strategy=training.strategy,
         num_nodes=training.num_nodes,
-        precision=training.precision,
+        precision=cast(Any, training.precision),  # a string Lightning checks (its Literal names the values)
         max_epochs=max_epochs,
         logger=logger,
         callbacks=[checkpoint, *(callbacks or [])],
@@ -158,11 +158,12 @@ def fit(
     trainer.fit(module, datamodule=datamodule, ckpt_path=str(last) if last is not None else None, weights_only=True)
     if selecting:
         kept = torch.load(best.best_model_path, weights_only=True)
+        score = cast(torch.Tensor, best.best_model_score)  # the best checkpoint just loaded has its score
         module.load_state_dict(kept["state_dict"])
         trainer.callback_metrics.update(
             {
                 "kept_epoch": torch.tensor(float(kept["epoch"] + 1)),
-                "kept_val_loss": best.best_model_score.detach().cpu(),
+                "kept_val_loss": score.detach().cpu(),
             }
         )
         LOG.info(
@@ -170,7 +171,7 @@ def fit(
             network,
             kept["epoch"] + 1,
             trainer.current_epoch,
-            float(best.best_model_score),
+            float(score),
         )
     shutil.rmtree(model_dir(data_dir, network) / "checkpoints", ignore_errors=True)
     return trainer

@@ -14,10 +14,12 @@ lead to.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 import torch
-from torch.utils.data import DataLoader
+from pytorch_lightning.utilities import AttributeDict
+from torch.utils.data import DataLoader, Dataset
 from tqdm import tqdm
 
 from ptm.io import read_npz, write_npz_atomic
@@ -42,7 +44,9 @@ def collect_round(
     with tqdm(total=steps, desc=f"imitate (teacher {teacher_share:.2f})", disable=quiet(), leave=False) as bar:
         while len(labels) < steps:
             with torch.no_grad():
-                views, hint = split_observation(torch.from_numpy(observations), policy.hparams.views)
+                views, hint = split_observation(
+                    torch.from_numpy(observations), cast(AttributeDict, policy.hparams).views
+                )
                 own = torch.multinomial(torch.softmax(policy(views, hint)[:, :3], 1), 1, generator=draws)[:, 0]
             for index, env in enumerate(envs):
                 taught = env.teacher_action()
@@ -109,7 +113,7 @@ class ImitationData(SamplesDataModule):
         self.samples = Samples.concat(self.rounds)
         generator = torch.Generator().manual_seed(self.seed + number)
         return DataLoader(
-            range(len(self.samples)),
+            cast(Dataset[int], range(len(self.samples))),  # a sequence of sample indices serves as a dataset
             batch_size=self.batch_size,
             shuffle=True,
             drop_last=True,

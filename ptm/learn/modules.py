@@ -7,11 +7,14 @@ parameters, so a checkpoint says which network it holds.
 
 from __future__ import annotations
 
+from typing import cast
+
 import numpy as np
 import pytorch_lightning as pl
 import torch
+from pytorch_lightning.utilities import AttributeDict
 from torch import nn
-from torch.utils.data import DataLoader
+from torch.utils.data import DataLoader, Dataset
 
 from ptm.errors import InputError
 from ptm.learn.samples import Samples
@@ -58,7 +61,7 @@ class SamplesDataModule(pl.LightningDataModule):
         """Shuffled, seeded, last partial batch dropped (batch norm needs two samples)."""
         generator = torch.Generator().manual_seed(self.seed)
         return DataLoader(
-            range(len(self.samples)),
+            cast(Dataset[int], range(len(self.samples))),  # a sequence of sample indices serves as a dataset
             batch_size=self.batch_size,
             shuffle=True,
             drop_last=True,
@@ -71,7 +74,7 @@ class SamplesDataModule(pl.LightningDataModule):
         if self.validation is None:
             return []
         return DataLoader(
-            range(len(self.validation)),
+            cast(Dataset[int], range(len(self.validation))),
             batch_size=self.batch_size,
             collate_fn=self._batch(self.validation, self.validation_source),
         )
@@ -111,7 +114,7 @@ class ViewsModule(pl.LightningModule):
 
     def configure_optimizers(self) -> torch.optim.Optimizer:
         """Adam at the params' learning rate."""
-        return torch.optim.Adam(self.parameters(), lr=self.hparams.learning_rate)
+        return torch.optim.Adam(self.parameters(), lr=cast(AttributeDict, self.hparams).learning_rate)
 
     def _log_step(self, stage: str, loss: torch.Tensor, accuracy: torch.Tensor) -> None:
         self.log(f"{stage}_loss", loss, prog_bar=True, on_epoch=True, on_step=stage == "train")
@@ -164,22 +167,23 @@ class RotationModule(ViewsModule):
         return self.head(embedded[:, :4], embedded[:, 4], round_index)
 
     def _step(self, batch: dict[str, torch.Tensor], stage: str) -> torch.Tensor:
-        embedded = self.embed(batch["views"], augment=self.hparams.augment and stage == "train")
+        hparams = cast(AttributeDict, self.hparams)
+        embedded = self.embed(batch["views"], augment=hparams.augment and stage == "train")
         logits = self.head(embedded[:, :4], embedded[:, 4], batch["round"])
         loss = nn.functional.cross_entropy(logits, batch["label"])
         reach_columns = 1 if self.reach_head is not None else 0
         if self.reach_head is not None:
-            loss = loss + self.hparams.reach * self._reach_loss(embedded, batch["extra"][:, :reach_columns], stage)
+            loss = loss + hparams.reach * self._reach_loss(embedded, batch["extra"][:, :reach_columns], stage)
         if self.depth_head is not None:
-            loss = loss + self.hparams.depth * self._depth_loss(embedded, batch["extra"][:, reach_columns:], stage)
-        if self.hparams.contrastive > 0:
+            loss = loss + hparams.depth * self._depth_loss(embedded, batch["extra"][:, reach_columns:], stage)
+        if hparams.contrastive > 0:
             matching = embedded[torch.arange(len(embedded)), batch["label"]]
             similarity = nn.functional.normalize(embedded[:, 4], dim=1) @ nn.functional.normalize(matching, dim=1).T
             contrast = nn.functional.cross_entropy(
-                similarity / self.hparams.temperature, torch.arange(len(embedded), device=similarity.device)
+                similarity / hparams.temperature, torch.arange(len(embedded), device=similarity.device)
             )
             self.log(f"{stage}_contrastive_loss", contrast, on_epoch=True, on_step=False)
-            loss = loss + self.hparams.contrastive * contrast
+            loss = loss + hparams.contrastive * contrast
         self._log_step(stage, loss, (logits.argmax(1) == batch["label"]).float().mean())
         return loss
 
@@ -191,20 +195,22 @@ class RotationModule(ViewsModule):
                 f"sample, expected {R_VIEWS} + 2 x {REACH_VIEWS} views and one soft label"
             )
         pair = embedded[:, R_VIEWS:]
-        logits = self.reach_head(pair[:, :REACH_VIEWS], pair[:, REACH_VIEWS:])[:, 0]
+        reach_head = cast(ComparisonHead, self.reach_head)  # `_step` asks for this loss only with a reach head
+        logits = reach_head(pair[:, :REACH_VIEWS], pair[:, REACH_VIEWS:])[:, 0]
         reach_loss = nn.functional.binary_cross_entropy_with_logits(logits, labels[:, 0])
         self.log(f"{stage}_reach_loss", reach_loss, on_epoch=True, on_step=False)
         return reach_loss
 
     def _depth_loss(self, embedded: torch.Tensor, labels: torch.Tensor, stage: str) -> torch.Tensor:
         """Mean squared error of the linear depth head on R's five views, against their log free distances."""
-        bins = self.hparams.depth_bins
+        bins = cast(AttributeDict, self.hparams).depth_bins
         if labels.shape[1] != R_VIEWS * bins:
             raise InputError(
                 f"R with depth > 0: got {labels.shape[1]} depth labels per sample, expected "
                 f"{R_VIEWS} views x {bins} bearings"
             )
-        predicted = self.depth_head(embedded[:, :R_VIEWS])
+        depth_head = cast(nn.Linear, self.depth_head)  # `_step` asks for this loss only with a depth head
+        predicted = depth_head(embedded[:, :R_VIEWS])
         depth_loss = nn.functional.mse_loss(predicted, labels.reshape(-1, R_VIEWS, bins))
         self.log(f"{stage}_depth_loss", depth_loss, on_epoch=True, on_step=False)
         return depth_loss
@@ -261,16 +267,17 @@ class PairModule(ViewsModule):
     def forward(self, views: torch.Tensor, extra: torch.Tensor | None = None) -> torch.Tensor:
         """Logits from views (B, 2 * views, ...): the first observation's, then the other's."""
         embedded = self.embed(views)
-        half = self.hparams.views
+        hparams = cast(AttributeDict, self.hparams)
+        half = hparams.views
         if embedded.shape[1] != 2 * half:
             raise InputError(f"{self.network}: got {embedded.shape[1]} views per pair, expected 2 x {half}")
-        if self.hparams.compare:
+        if hparams.compare:
             return self.head(embedded[:, :half], embedded[:, half:])
-        return self.head(embedded[:, :half], embedded[:, half:], extra if self.hparams.pose else None)
+        return self.head(embedded[:, :half], embedded[:, half:], extra if hparams.pose else None)
 
     def _step(self, batch: dict[str, torch.Tensor], stage: str) -> torch.Tensor:
         logits = self(batch["views"], batch["extra"])
-        if self.hparams.outputs == 1:
+        if cast(AttributeDict, self.hparams).outputs == 1:
             loss = nn.functional.binary_cross_entropy_with_logits(logits[:, 0], batch["label"].float())
             accuracy = ((logits[:, 0] > 0) == (batch["label"] > 0.5)).float().mean()  # labels may be soft
         else:

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -36,10 +36,10 @@ def rotation_errors(
     in degrees. The pairs depend on `rng` alone, so two estimators given equal generators see the same pairs;
     with a `store` the observations carry their panoramas too."""
     nodes = truth.lattice.positions
-    rows = []
+    rows: list[dict[str, float]] = []
     while len(rows) < count:
         a, b = nearby_pair(truth, max_distance_m, rng)
-        poses = [Pose(*nodes[index], rng.uniform(-math.pi, math.pi)) for index in (a, b)]
+        poses = [Pose(x, y, rng.uniform(-math.pi, math.pi)) for x, y in (nodes[a], nodes[b])]
         first, second = (
             Observation(
                 None if store is None else store.observe(pose.x, pose.y, pose.theta),
@@ -88,11 +88,11 @@ def estimate_quality(
     """`rotation_quality` of any rotation estimate, on the same pairs (seeded by `params.seed`); `stores` give
     the observations their panoramas."""
     rng = np.random.default_rng(params.seed + 17)
-    stores = stores or [None] * len(truths)
+    house_stores: Sequence[ObservationStore | None] = stores or [None] * len(truths)
     pairs = pd.concat(
         [
             rotation_errors(estimate, truth, table, count // len(truths), params.networks.r_pair_distance_m, rng, store)
-            for truth, table, store in zip(truths, tables, stores)
+            for truth, table, store in zip(truths, tables, house_stores)
         ]
     )
     errors = pairs["error_deg"]

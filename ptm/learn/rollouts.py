@@ -10,10 +10,12 @@ from __future__ import annotations
 
 import zlib
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 import pandas as pd
 import torch
+from pytorch_lightning.utilities import AttributeDict
 from tqdm import tqdm
 
 from ptm.config import Params
@@ -151,7 +153,7 @@ def roll_batch(
         if not any(active):
             break
         with torch.no_grad():
-            views, hint = split_observation(torch.from_numpy(state), policy.hparams.views)
+            views, hint = split_observation(torch.from_numpy(state), cast(AttributeDict, policy.hparams).views)
             logits = policy(views, hint)[:, :3]
             actions = (
                 torch.multinomial(torch.softmax(logits, 1), 1, generator=draws)[:, 0] if sampled else logits.argmax(1)

@@ -100,7 +100,9 @@ def rotation_samples(
     truth: GroundTruth, house: int, count: int, bins: int, rounds: int, max_distance_m: float, rng: np.random.Generator
 ) -> Samples:
     """R's samples in one house: A's four candidate views, B's front view, the round and its label."""
-    requests, labels, round_of = [], [], []
+    requests: list[np.ndarray] = []
+    labels: list[int] = []
+    round_of: list[int] = []
     while len(labels) < count:
         a, b = nearby_pair(truth, max_distance_m, rng)
         front_a, front_b = (int(value) for value in rng.integers(bins, size=2))

@@ -42,7 +42,9 @@ def sighted_pairs(
     """`count` pairs of one house: agent and target direction embeddings (count, directions, D) each, and the
     target's (x, y) in the agent's frame (count, 2), for nodes in line of sight within `MAX_DISTANCE_M`."""
     positions = truth.lattice.positions
-    agents, targets, where = [], [], []
+    agents: list[np.ndarray] = []
+    targets: list[np.ndarray] = []
+    where: list[tuple[float, float]] = []
     while len(where) < count:
         node = int(rng.integers(len(positions)))
         distance = np.hypot(*(positions - positions[node]).T)
@@ -53,8 +55,9 @@ def sighted_pairs(
         if not truth.line_of_sight(positions[node : node + 1], positions[other : other + 1])[0]:
             continue
         heading, target_heading = rng.uniform(0.0, 2 * math.pi, 2)
-        agents.append(table.lookup(*positions[node], heading, directions))
-        targets.append(table.lookup(*positions[other], target_heading, directions))
+        (x, y), (target_x, target_y) = positions[node], positions[other]
+        agents.append(table.lookup(x, y, heading, directions))
+        targets.append(table.lookup(target_x, target_y, target_heading, directions))
         dx, dy = positions[other] - positions[node]
         cos, sin = math.cos(heading), math.sin(heading)
         where.append((cos * dx + sin * dy, -sin * dx + cos * dy))
@@ -126,7 +129,8 @@ def target_locator_diagnosis(params: Params, data_dir: Path, per_house: int = 15
     """Per split and distance band: the locator's and the constant's median position error, the bearing error."""
     train = _split(params, data_dir, "train", per_house, params.seed)
     test = _split(params, data_dir, "test", max(1, per_house // 5), params.seed + 1)
-    head = train_locator(*train, params.networks.hidden, params.training.learning_rate, params.seed)
+    agents, targets, where = train
+    head = train_locator(agents, targets, where, params.networks.hidden, params.training.learning_rate, params.seed)
     constant = train[2].mean(0, keepdim=True)
     return {
         "pairs": {"train": int(len(train[2])), "test": int(len(test[2]))},

@@ -29,10 +29,11 @@ import zlib
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import torch
+from pytorch_lightning.utilities import AttributeDict
 from tqdm import tqdm
 
 from ptm.config import Params
@@ -94,7 +95,7 @@ def network_policy(module: PairModule, sampled: bool, seed: int) -> Policy:
     """A trained C (or SPTM's locomotion network, on the front views) acting on the envs' observations."""
     module.eval()
     draws = torch.Generator().manual_seed(seed)
-    uses_hint = module.hparams.network == "c"
+    uses_hint = cast(AttributeDict, module.hparams).network == "c"
 
     def act(envs: list[LocalControlEnv], observations: np.ndarray) -> list[int]:
         views, hint = split_observation(torch.from_numpy(observations), envs[0].directions)
@@ -291,7 +292,7 @@ def probe_outcomes(
     per_distance = per_distance or max(1, params.training.table5_pairs_per_house // len(DISTANCES_M))
     pairs = probe_pairs(params, houses, names, per_distance)
     sampled, seed = params.training.samples_actions, params.seed
-    baselines = dict(
+    baselines: dict[str, Policy] = dict(
         zip(
             BASELINES,
             (blind_policy(params.motion.turn_deg), ExpertPolicy(params, truths), teacher_policy, random_policy(seed)),

@@ -6,6 +6,7 @@ No pickle. The JSON records the npz's sha256, so a truncated or altered pair is 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 
@@ -30,10 +31,10 @@ def save_map(topo: TopoMap, path: str | Path) -> Path:
     }
     panoramas = [topo.observations[v].panorama for v in vertices]
     if vertices and all(panorama is not None for panorama in panoramas):
-        arrays["panoramas"] = np.stack(panoramas)
+        arrays["panoramas"] = np.stack(cast(list[np.ndarray], panoramas))  # none is None
     embeddings = [topo.observations[v].embedding for v in vertices]
     if vertices and all(embedding is not None for embedding in embeddings):
-        arrays["embeddings"] = np.stack(embeddings)
+        arrays["embeddings"] = np.stack(cast(list[np.ndarray], embeddings))  # none is None
     digest = write_npz_atomic(path.with_suffix(".npz"), arrays)
     edges = [
         [u, v, data["relative"].x, data["relative"].y, data["relative"].theta, data["score"], data["kind"]]

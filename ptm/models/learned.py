@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import Any, Protocol
+from typing import Any, Protocol, cast
 
 import numpy as np
 import torch
@@ -37,8 +37,11 @@ class TrainedNetwork(Protocol):
     """A trained network as its checkpoint gives it back (`ptm.learn.store.load_weights`): its hyperparameters
     and its head (`ptm.models.networks`); the wrappers below run the head alone, on cached embeddings."""
 
-    hparams: Any
     head: Any
+
+    @property
+    def hparams(self) -> Any:
+        """The hyperparameters it was built with (attribute access: `hparams.views`)."""
 
     def eval(self) -> TrainedNetwork:
         """The network in inference mode (batch norm on its running statistics)."""
@@ -94,7 +97,7 @@ class LearnedReachability:
 
     def _candidate_parts(self, candidates: Sequence[Observation]) -> np.ndarray:
         if candidates is self._stacked[0]:  # SPTM's navigator hands the same tuple every step
-            return self._stacked[1]
+            return cast(np.ndarray, self._stacked[1])  # set with the tuple
         missing = [obs for obs in candidates if id(obs) not in self._parts]
         if missing:
             views = np.stack([self._views(obs) for obs in missing])

@@ -14,6 +14,8 @@ per vertex, `PairHead.split_first`; L keeps each vertex's panorama descriptor).
 
 from __future__ import annotations
 
+from typing import cast
+
 import numpy as np
 import torch
 from torch import nn
@@ -81,7 +83,8 @@ class ControlHead(nn.Module):
         step = self.directions // 4
         cosines = nn.functional.normalize(a, dim=2) @ nn.functional.normalize(b, dim=2).transpose(1, 2)
         parts = ([a[:, ::step].flatten(1), b[:, ::step].flatten(1)] if self.raw else []) + [cosines.flatten(1)]
-        return torch.cat(parts + ([extra] if self.extra else []), dim=1)
+        # a head with an extra input is always called with it
+        return torch.cat(parts + ([cast(torch.Tensor, extra)] if self.extra else []), dim=1)
 
     def forward(self, a: torch.Tensor, b: torch.Tensor, extra: torch.Tensor | None = None) -> torch.Tensor:
         """Logits (B, outputs)."""
@@ -180,9 +183,11 @@ class FoldedHead:
         weight, bias = first.weight.detach(), first.bias.detach()
         folded = []
         for index in range(0, len(layers) - 1, 3):
-            norm, linear = layers[index], layers[index + 2]
-            scale = norm.weight.detach() / torch.sqrt(norm.running_var + norm.eps)
-            folded.append((scale[:, None] * weight, scale * bias + norm.bias.detach() - norm.running_mean * scale))
+            norm, linear = cast(nn.BatchNorm1d, layers[index]), cast(nn.Linear, layers[index + 2])  # fc_trunk's
+            # fc_trunk's batch norms track running statistics, so they have them
+            mean, var = cast(torch.Tensor, norm.running_mean), cast(torch.Tensor, norm.running_var)
+            scale = norm.weight.detach() / torch.sqrt(var + norm.eps)
+            folded.append((scale[:, None] * weight, scale * bias + norm.bias.detach() - mean * scale))
             weight, bias = linear.weight.detach(), linear.bias.detach()
         folded.append((weight, bias))
         self.layers = [(w.T.contiguous().numpy().astype(np.float32), b.numpy().astype(np.float32)) for w, b in folded]

@@ -27,6 +27,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from itertools import chain
+from typing import cast
 
 import numpy as np
 
@@ -50,7 +51,7 @@ def _positions(observations: Sequence[Observation]) -> np.ndarray:
     )
 
 
-def views_overlap(a: np.ndarray, b: np.ndarray, fov_deg: float) -> np.ndarray:
+def views_overlap(a: np.ndarray | float, b: np.ndarray | float, fov_deg: float) -> np.ndarray:
     """Whether two narrow views with headings a and b (radians) share part of what they see.
 
     Two views of `fov_deg` share a fraction 1 - |a - b| / fov of their field, so anything closer than
@@ -69,7 +70,7 @@ class LCurve:
     width_m: float
     detour_scale_m: float
 
-    def __call__(self, geodesic: np.ndarray, straight: np.ndarray) -> np.ndarray:
+    def __call__(self, geodesic: np.ndarray | float, straight: np.ndarray | float) -> np.ndarray:
         base = self.max_probability / (1.0 + np.exp((np.asarray(geodesic) - self.reach_m) / self.width_m))
         return base * np.exp(-(np.asarray(geodesic) - np.asarray(straight)) / self.detour_scale_m)
 
@@ -119,7 +120,7 @@ class OracleReachability:
         score = np.zeros(len(others))
         seen = np.ones(len(others), dtype=bool)
         if headings is not None:
-            seen = views_overlap(query.true_pose.theta, headings, self.fov_deg)
+            seen = views_overlap(query.true_pose.theta, headings, cast(float, self.fov_deg))  # headings come with a fov
         euclidean = np.hypot(*(others - here).T)
         near = seen & (euclidean < self.curve.reach_m + NEGLIGIBLE_WIDTHS * self.curve.width_m)
         if near.any():
@@ -262,7 +263,8 @@ class LocalOracleController:
             self._expert = Expert(window, costs, self.explore, self.motion, cached_goals=1)
             self._expert.set_goal(*goal)
             self._planned = (goal[0], goal[1], pose.x, pose.y, 0)
-        else:
+        else:  # not stale, so there is a plan
+            planned = cast(tuple[float, float, float, float, int], planned)
             self._planned = planned[:4] + (planned[4] + 1,)
         return self._expert
 

@@ -45,7 +45,7 @@ def sample_episodes(
     nodes = truth.lattice.positions
     free = np.array([not world.scene.collides(float(x), float(y)) for x, y in nodes])
     low, high = distance_range
-    episodes = []
+    episodes: list[EpisodeSpec] = []
     for _ in range(200 * count):
         if len(episodes) == count:
             break
@@ -55,11 +55,12 @@ def sample_episodes(
             continue
         goal = int(rng.choice(choices))
         headings = rng.uniform(-math.pi, math.pi, 2)
+        (start_x, start_y), (goal_x, goal_y) = nodes[start], nodes[goal]
         episodes.append(
             EpisodeSpec(
                 len(episodes),
-                Pose(*nodes[start], headings[0]),
-                Pose(*nodes[goal], headings[1]),
+                Pose(start_x, start_y, headings[0]),
+                Pose(goal_x, goal_y, headings[1]),
                 float(truth.table[start, goal]),
             )
         )

@@ -129,8 +129,8 @@ def curve_figure(record: Record, runs: list[EvaluationRun], metric: str, ylabel:
         return figure
     figure, axes = plt.subplots(figsize=(8, 4), dpi=110)
     for label, curve in curves:
-        steps, values = zip(*curve)
-        axes.plot(steps, values, marker="o", markersize=3, label=label)
+        steps, measured = zip(*curve)
+        axes.plot(steps, measured, marker="o", markersize=3, label=label)
     axes.set_xlabel("exploration length (steps)")
     axes.set_ylabel(ylabel)
     axes.set_title(title)

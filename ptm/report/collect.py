@@ -105,7 +105,8 @@ def collect(profile: str, uri: str | None = None) -> Record:
         order_by=["attributes.start_time DESC"],
         max_results=5000,
     )
-    evaluations, training, sweeps, seen = [], [], [], set()
+    evaluations, training, sweeps = [], [], []
+    seen: set[tuple[str, str | None] | str] = set()  # (stage, components) of evaluations, stages of the others
     for run in runs:
         tags, stage = run.data.tags, run.data.tags.get("stage", "")
         if run.info.status != "FINISHED":

@@ -110,7 +110,13 @@ class _Furnisher:
         for _ in range(PLACEMENT_TRIES):
             x = float(rng.uniform(room.x0 + margin, room.x1 - margin))
             y = float(rng.uniform(room.y0 + margin, room.y1 - margin))
-            item = {"asset": asset.path, "loader": asset.loader, "scale": scale, "position": [x, y, 0.0], "yaw": yaw}
+            item: dict[str, Any] = {
+                "asset": asset.path,
+                "loader": asset.loader,
+                "scale": scale,
+                "position": [x, y, 0.0],
+                "yaw": yaw,
+            }
             bodies = self.scene.add_furniture(item)
             lows, highs = zip(*(self.scene.body_aabb(body) for body in bodies))
             low, high = np.min(lows, axis=0), np.max(highs, axis=0)

@@ -163,17 +163,18 @@ def raycast_surfaces(
     x1, y1 = x0 + cols * resolution, y0 + rows * resolution
     ys = y0 + (np.arange(rows) + 0.5) * resolution
     xs = x0 + (np.arange(cols) + 0.5) * resolution
-    starts, ends = [], []
+    start_parts: list[np.ndarray] = []
+    end_parts: list[np.ndarray] = []
     for z in heights:
-        starts += [
+        start_parts += [
             np.stack([np.full(rows, x0), ys, np.full(rows, z)], 1),
             np.stack([xs, np.full(cols, y0), np.full(cols, z)], 1),
         ]
-        ends += [
+        end_parts += [
             np.stack([np.full(rows, x1), ys, np.full(rows, z)], 1),
             np.stack([xs, np.full(cols, y1), np.full(cols, z)], 1),
         ]
-    starts, ends = np.concatenate(starts), np.concatenate(ends)
+    starts, ends = np.concatenate(start_parts), np.concatenate(end_parts)
     surfaces = np.zeros(shape, dtype=bool)
     for hit_number in range(MAX_SURFACE_HITS):
         points = scene.ray_hits(starts, ends, hit_number)

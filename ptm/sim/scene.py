@@ -9,8 +9,9 @@ touches anything at a position.
 from __future__ import annotations
 
 import math
+from importlib.machinery import ExtensionFileLoader
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import pybullet as p
@@ -36,7 +37,10 @@ _FACES = (  # (normal axis, sign): the six faces of a box
 
 def box_mesh(lo: np.ndarray, hi: np.ndarray, tile: float) -> tuple[list, list, list, list]:
     """Vertices, triangle indices, uvs and normals of a box with outward faces, uvs in units of `tile` m."""
-    vertices, indices, uvs, normals = [], [], [], []
+    vertices: list[list[float]] = []
+    indices: list[int] = []
+    uvs: list[list[float]] = []
+    normals: list[list[float]] = []
     for axis, sign in _FACES:
         u_axis, v_axis = (axis + 1) % 3, (axis + 2) % 3
         if sign < 0:
@@ -135,7 +139,9 @@ class Scene:
         loader = pkgutil.get_loader("eglRenderer")
         if loader is None:
             raise RuntimeError("renderer 'egl' asked for, but pybullet's eglRenderer plugin is not installed")
-        p.loadPlugin(loader.get_filename(), "_eglRendererPlugin", physicsClientId=self.client)
+        # an extension module's loader, which has get_filename (pkgutil's protocol leaves it out)
+        filename = cast(ExtensionFileLoader, loader).get_filename()
+        p.loadPlugin(filename, "_eglRendererPlugin", physicsClientId=self.client)
 
     def _texture(self, name: str) -> int:
         if name not in self._textures:

@@ -99,7 +99,7 @@ class SweepSpec(_Strict):
     heartbeat: Heartbeat = Heartbeat()
 
     @property
-    def directions(self) -> list[str]:
+    def directions(self) -> list[Literal["maximize", "minimize"]]:
         """Optuna's study directions."""
         return [objective.direction for objective in self.objectives]
 

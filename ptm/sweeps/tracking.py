@@ -52,7 +52,7 @@ def sweep_figures(study: optuna.Study, sweep: SweepSpec) -> dict[str, Any]:
     if len(complete) < 2:
         return {}
     if len(sweep.objectives) == 2:
-        names = [objective.metric for objective in sweep.objectives]
+        names: list[str] = [objective.metric for objective in sweep.objectives]
         return {"pareto_front.png": plots.plot_pareto_front(study, target_names=names).figure}
     figures = {"optimization_history.png": plots.plot_optimization_history(study).figure}
     if len(sweep.search.ranges()) > 1:

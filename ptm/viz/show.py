@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import cast
 
 import cv2
 import matplotlib
@@ -27,7 +28,7 @@ def floor_image(spec: dict, grid: OccupancyGrid, envs_dir: Path) -> np.ndarray:
     image = np.full((rows, cols, 3), 255, dtype=np.uint8)
     tile_px = max(2, int(round(FLOOR_TILE_M / grid.resolution)))
     for room in spec.get("rooms", []):
-        tile = cv2.imread(str(envs_dir / "textures" / room["floor_texture"]))[:, :, ::-1]
+        tile = cast(np.ndarray, cv2.imread(str(envs_dir / "textures" / room["floor_texture"])))[:, :, ::-1]
         tile = cv2.resize(tile, (tile_px, tile_px), interpolation=cv2.INTER_AREA)
         (r0, c0), (r1, c1) = [np.array(grid.cell_of(x, y)) for x, y in (room["rect"][:2], room["rect"][2:])]
         r0, c0, r1, c1 = max(r0, 0), max(c0, 0), min(r1, rows), min(c1, cols)
