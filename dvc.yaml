@@ -518,6 +518,7 @@ stages:
     cmd: ptm report --quiet
     deps:
       - reports/paper.yaml
+      - docs/choices.md
       - ptm/report
       - metrics/table1.json
       - metrics/table2.json

@@ -274,8 +274,9 @@ def cmd_params(args: argparse.Namespace, params: Params) -> None:
 def cmd_report(args: argparse.Namespace, params: Params) -> None:
     """Write reports/report.md and reports/report.html from the MLflow store alone."""
     from ptm.report.build import write_report
+    from ptm.report.differences import choices_path
 
-    written = write_report(params.profile, _paper(args), args.out)
+    written = write_report(params.profile, _paper(args), args.out, choices=choices_path(args.params))
     _emit(written, "report", args, params, (Path(written["markdown"]), Path(written["html"])))
 
 

@@ -224,6 +224,8 @@ def test_report_is_rebuilt_from_mlflow_alone(report):
     assert "fewer than 3 independent units" in markdown  # the rule is stated in words
     assert "PTM navigates more successfully than SPTM at every exploration length | table1 | not measured" in markdown
     assert "## Where we differ" in markdown and "| nav.step_budget | 300 |" in markdown
+    assert "### The local controller C (section 4.1.1)" in markdown  # docs/choices.md closes it, section by section
+    assert "**C compares its two panoramas before its trunk** (`ptm/models/networks.py`" in markdown
     page = (report["dir"] / "report.html").read_text()
     images = re.findall(r'src="data:image/png;base64,([A-Za-z0-9+/=]+)"', page)
     assert len(images) >= 2 and all(base64.b64decode(image)[:4] == b"\x89PNG" for image in images)
@@ -293,3 +295,17 @@ def test_a_single_length_is_drawn_as_bars_and_several_as_lines(tmp_path):
     lines = curve_figure(record, runs[1:], "success_pct", "success (%)", "table1").axes[0]
     assert len(lines.lines) == 2 and not lines.patches
     assert list(lines.lines[1].get_xdata()) == [500, 1000, 2000]
+
+
+def test_a_choices_file_is_read_as_sections_of_bullets_with_their_continuation_lines(tmp_path):
+    from ptm.report.differences import read_choices
+
+    path = tmp_path / "choices.md"
+    path.write_text(
+        "# Title\n\nintro line\n\n## World\n\n- **Houses** are procedural,\n  with seeds.\n"
+        "- Noise is Gaussian.\n\n## Memory\n\n- Shortcuts store D = 0.\n"
+    )
+    assert read_choices(path) == [
+        ("World", ["**Houses** are procedural, with seeds.", "Noise is Gaussian."]),
+        ("Memory", ["Shortcuts store D = 0."]),
+    ]

@@ -16,7 +16,7 @@ import pandas as pd
 from ptm.experiments.paper import Paper
 from ptm.experiments.result import setting_label
 from ptm.report.collect import EvaluationRun, Record, collect, metric_curve
-from ptm.report.differences import CHOICES, SCALE, description, evaluator_reading
+from ptm.report.differences import CHOICES, SCALE, description, evaluator_reading, read_choices
 from ptm.report.document import Block, Heading, Image, Paragraph, Table, write_html, write_markdown
 from ptm.report.stats import CLAIM_RULE, cell_intervals, decide
 
@@ -249,7 +249,7 @@ def _sweep_blocks(record: Record) -> list[Block]:
     return blocks
 
 
-def _differences(record: Record) -> list[Block]:
+def _differences(record: Record, choices: Path | None) -> list[Block]:
     first = record.evaluations[0]
     rows = [{"parameter": key, "value": first.params.get(key, ""), "what it is": description(key)} for key in CHOICES]
     kinds = sorted({run.components for run in record.evaluations})
@@ -267,10 +267,20 @@ def _differences(record: Record) -> list[Block]:
         ),
         Table(pd.DataFrame(rows)),
         Paragraph("How each table reads the paper where it is silent: under each table above."),
-    ]
+    ] + _choice_blocks(choices)
 
 
-def build_blocks(record: Record, paper: Paper) -> list[Block]:
+def _choice_blocks(choices: Path | None) -> list[Block]:
+    """docs/choices.md, section by section (or a line saying where it was looked for)."""
+    if choices is None or not choices.is_file():
+        return [Paragraph(f"Our choices and departures are listed in docs/choices.md (not found at {choices}).")]
+    blocks: list[Block] = [Paragraph(f"Our choices where the paper is silent, and our departures ({choices.name}):")]
+    for title, bullets in read_choices(choices):
+        blocks += [Heading(3, title), *(Paragraph(bullet) for bullet in bullets)]
+    return blocks
+
+
+def build_blocks(record: Record, paper: Paper, choices: Path | None = None) -> list[Block]:
     """The whole report."""
     commits = sorted({run.tags.get("git_commit", "") for run in record.evaluations})
     profiles = sorted({run.tags.get("profile", "") for run in record.evaluations})
@@ -295,13 +305,16 @@ def build_blocks(record: Record, paper: Paper) -> list[Block]:
             Image("training.png", _png(training_figure(record)), "training loss per network (MLflow)"),
             Paragraph("Training runs: " + ", ".join(f"{run.network} {run.run_id}" for run in record.training)),
         ]
-    return blocks + _sweep_blocks(record) + _differences(record)
+    return blocks + _sweep_blocks(record) + _differences(record, choices)
 
 
-def write_report(profile: str, paper: Paper, out_dir: Path, uri: str | None = None) -> dict[str, str]:
-    """Write `report.md` (figures beside it) and a self-contained `report.html` into `out_dir`."""
+def write_report(
+    profile: str, paper: Paper, out_dir: Path, uri: str | None = None, choices: Path | None = None
+) -> dict[str, str]:
+    """Write `report.md` (figures beside it) and a self-contained `report.html` into `out_dir`; `choices`
+    (docs/choices.md) closes its "Where we differ"."""
     record = collect(profile, uri)
-    blocks = build_blocks(record, paper)
+    blocks = build_blocks(record, paper, choices)
     out_dir = Path(out_dir)
     markdown, page = out_dir / "report.md", out_dir / "report.html"
     write_markdown(blocks, markdown)

@@ -7,6 +7,7 @@ each evaluator's reading of its table is its module's docstring. Nothing here re
 from __future__ import annotations
 
 import importlib
+from pathlib import Path
 from typing import Any
 
 from ptm.config import Params
@@ -64,3 +65,21 @@ def evaluator_reading(evaluator: str) -> str:
     """The evaluator module's docstring, joined into one paragraph per blank line."""
     doc = importlib.import_module(f"ptm.experiments.{evaluator}").__doc__ or ""
     return "\n\n".join(" ".join(block.split()) for block in doc.strip().split("\n\n"))
+
+
+def choices_path(params_path: str | Path) -> Path:
+    """`docs/choices.md` beside the params file: our choices where the paper is silent, and our departures."""
+    return Path(params_path).resolve().parent / "docs" / "choices.md"
+
+
+def read_choices(path: Path) -> list[tuple[str, list[str]]]:
+    """The sections of a choices file (its `## ` headings) with their bullets, each bullet's lines joined."""
+    sections: list[tuple[str, list[str]]] = []
+    for line in path.read_text().splitlines():
+        if line.startswith("## "):
+            sections.append((line[3:].strip(), []))
+        elif sections and line.startswith("- "):
+            sections[-1][1].append(line[2:].strip())
+        elif sections and sections[-1][1] and line.startswith("  ") and line.strip():
+            sections[-1][1][-1] += " " + line.strip()
+    return sections

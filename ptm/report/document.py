@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import base64
 import html
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -90,6 +91,13 @@ def _html_table(frame: pd.DataFrame) -> str:
     return f"<table><thead><tr>{head}</tr></thead><tbody>{''.join(rows)}</tbody></table>"
 
 
+def inline_html(text: str) -> str:
+    """A paragraph's Markdown inline marks as HTML: `code` and **bold**, the rest escaped."""
+    escaped = html.escape(text)
+    escaped = re.sub(r"`([^`]+)`", r"<code>\1</code>", escaped)
+    return re.sub(r"\*\*(.+?)\*\*", r"<strong>\1</strong>", escaped)
+
+
 def write_html(blocks: list[Block], path: Path, title: str) -> None:
     """One HTML file with every image embedded."""
     parts = []
@@ -97,7 +105,7 @@ def write_html(blocks: list[Block], path: Path, title: str) -> None:
         if isinstance(block, Heading):
             parts.append(f"<h{block.level}>{html.escape(block.text)}</h{block.level}>")
         elif isinstance(block, Paragraph):
-            parts.append(f"<p>{html.escape(block.text)}</p>")
+            parts.append(f"<p>{inline_html(block.text)}</p>")
         elif isinstance(block, Table):
             parts.append(_html_table(block.frame))
         else:
