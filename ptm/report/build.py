@@ -253,7 +253,7 @@ def _differences(record: Record, choices: Path | None) -> list[Block]:
     first = record.evaluations[0]
     rows = [{"parameter": key, "value": first.params.get(key, ""), "what it is": description(key)} for key in CHOICES]
     kinds = sorted({run.components for run in record.evaluations})
-    return [
+    blocks: list[Block] = [
         Heading(2, "Where we differ"),
         Paragraph(SCALE),
         Paragraph(
@@ -267,7 +267,8 @@ def _differences(record: Record, choices: Path | None) -> list[Block]:
         ),
         Table(pd.DataFrame(rows)),
         Paragraph("How each table reads the paper where it is silent: under each table above."),
-    ] + _choice_blocks(choices)
+    ]
+    return blocks + _choice_blocks(choices)
 
 
 def _choice_blocks(choices: Path | None) -> list[Block]:
