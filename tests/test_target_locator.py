@@ -94,3 +94,16 @@ def test_the_locator_learns_where_the_target_is_from_embeddings_that_hold_it_and
             assert scores["median_error_m"] < 0.5 * scores["constant_median_error_m"], scores
         else:
             assert scores["median_error_m"] > 0.8 * scores["constant_median_error_m"], scores
+
+
+def test_an_aligned_pair_reads_the_targets_panorama_at_the_agents_heading():
+    positions = np.array([[1.0, 1.0], [1.5, 1.0]])
+    truth = _open_room(positions)
+    bins = 16
+    rows = np.broadcast_to(np.arange(bins, dtype=np.float16)[None, :, None], (2, bins, 1)).copy()
+    table = EmbeddingTable(truth.lattice, rows)  # each direction's embedding is its bin's number
+    headings = (math.pi / 2, math.pi)  # the agent faces bin 4, the target's own heading is bin 8
+    agents, targets, _ = sighted_pairs(table, truth, 1, 4, _Scripted(0, 1, headings), aligned=True)
+    assert targets[0, 0, 0] == 4 and agents[0, 0, 0] == 4  # both read from the agent's heading
+    _, targets, _ = sighted_pairs(table, truth, 1, 4, _Scripted(0, 1, headings))
+    assert targets[0, 0, 0] == 8  # unaligned: the target's own heading

@@ -2,15 +2,17 @@
 
 The local oracle C owes its navigation to one skill: once its target is in line of sight and close
 (`oracle.c_sight_m`), it knows where the target is and stops trusting a hint that may be off by the
-error of the last arrival. A learned C can only learn that skill if the two panoramas' embeddings tell
-where the target lies. This probe asks them directly: for pairs of lattice nodes of one house, in line of
-sight and at most `MAX_DISTANCE_M` apart, each facing a random heading, a head of C's shape
-(`ControlHead`: both panoramas' views and their direction-by-direction cosines, no hint) is trained on the
-training houses to regress the target's position in the agent's frame. It is scored on the training and
-the test houses, by distance band, against the constant that best fits the training labels (their mean),
-as median position error and median bearing error. A locator no better than the constant on the test
-houses has nothing to teach C there.
-"""
+error of the last arrival (`ptm diagnose nav-trace --set oracle.c_sight_m=0.01` takes that skill away).
+A learned C can only learn it if the two panoramas' embeddings tell where the target lies. This probe
+asks them directly: for pairs of lattice nodes of one house, in line of sight and at most
+`MAX_DISTANCE_M` apart, the agent facing a random heading, a head of C's shape (`ControlHead`: both
+panoramas' views and their direction-by-direction cosines, no hint) is trained on the training houses to
+regress the target's position in the agent's frame. The target's panorama is read either at a heading of
+its own (`unaligned`, as C sees it) or at the agent's heading (`aligned`: as it looks once R's estimate
+of the rotation between the two turns it). Each locator is scored on the training and the test houses,
+by distance band, against the constant that best fits the training labels (their mean), as median
+position error and median bearing error. A locator no better than the constant on the test houses has
+nothing to teach C there."""
 
 from __future__ import annotations
 
@@ -28,6 +30,7 @@ from ptm.data.truth import load_truths
 from ptm.learn.embeddings import EmbeddingTable
 from ptm.learn.store import embedding_tables
 from ptm.models.networks import ControlHead
+from ptm.sim.geometry import Pose
 from ptm.sim.house import split_houses
 
 MAX_DISTANCE_M = 2.0
@@ -37,10 +40,17 @@ BATCH = 256
 
 
 def sighted_pairs(
-    table: EmbeddingTable, truth: GroundTruth, count: int, directions: int, rng: np.random.Generator
+    table: EmbeddingTable,
+    truth: GroundTruth,
+    count: int,
+    directions: int,
+    rng: np.random.Generator,
+    aligned: bool = False,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """`count` pairs of one house: agent and target direction embeddings (count, directions, D) each, and the
-    target's (x, y) in the agent's frame (count, 2), for nodes in line of sight within `MAX_DISTANCE_M`."""
+    target's (x, y) in the agent's frame (count, 2), for nodes in line of sight within `MAX_DISTANCE_M`.
+    `aligned` reads the target's panorama at the agent's heading (as an exact R would turn it), else at a
+    heading of its own."""
     positions = truth.lattice.positions
     agents: list[np.ndarray] = []
     targets: list[np.ndarray] = []
@@ -57,19 +67,27 @@ def sighted_pairs(
         heading, target_heading = rng.uniform(0.0, 2 * math.pi, 2)
         (x, y), (target_x, target_y) = positions[node], positions[other]
         agents.append(table.lookup(x, y, heading, directions))
-        targets.append(table.lookup(target_x, target_y, target_heading, directions))
+        targets.append(table.lookup(target_x, target_y, heading if aligned else target_heading, directions))
         dx, dy = positions[other] - positions[node]
         cos, sin = math.cos(heading), math.sin(heading)
         where.append((cos * dx + sin * dy, -sin * dx + cos * dy))
     return np.stack(agents), np.stack(targets), np.asarray(where, np.float32)
 
 
-def _split(params: Params, data_dir: Path, split: str, per_house: int, seed: int) -> list[torch.Tensor]:
+def sighted_split(
+    params: Params, data_dir: Path, split: str, per_house: int, seed: int, aligned: bool = False
+) -> list[torch.Tensor]:
+    """`sighted_pairs` of every house of a split, concatenated: agents, targets, where (tensors)."""
     houses = split_houses(data_dir, split)
     tables = embedding_tables(params, data_dir, houses)
     parts = [
         sighted_pairs(
-            tables[name], truth, per_house, params.networks.c_directions, np.random.default_rng([seed, index])
+            tables[name],
+            truth,
+            per_house,
+            params.networks.c_directions,
+            np.random.default_rng([seed, index]),
+            aligned,
         )
         for index, (name, truth) in enumerate(zip(houses, load_truths(params, data_dir, houses)))
     ]
@@ -125,15 +143,34 @@ def locator_scores(
     return out
 
 
+def fitted_locator(params: Params, data_dir: Path, per_house: int, aligned: bool) -> ControlHead:
+    """A locator trained on the training houses' sighted pairs."""
+    agents, targets, where = sighted_split(params, data_dir, "train", per_house, params.seed, aligned)
+    return train_locator(agents, targets, where, params.networks.hidden, params.training.learning_rate, params.seed)
+
+
+def locate(head: ControlHead, table: EmbeddingTable, here: Pose, there: Pose, directions: int) -> Pose:
+    """Where an aligned locator places the target observed at `there`, in the frame of the agent at `here` (the
+    target's panorama read at the agent's heading, as an exact R turns it)."""
+    agent = torch.from_numpy(table.lookup(here.x, here.y, here.theta, directions))[None]
+    target = torch.from_numpy(table.lookup(there.x, there.y, here.theta, directions))[None]
+    with torch.no_grad():
+        x, y = head(agent, target)[0].tolist()
+    return Pose(x, y, 0.0)
+
+
 def target_locator_diagnosis(params: Params, data_dir: Path, per_house: int = 15000) -> dict[str, Any]:
-    """Per split and distance band: the locator's and the constant's median position error, the bearing error."""
-    train = _split(params, data_dir, "train", per_house, params.seed)
-    test = _split(params, data_dir, "test", max(1, per_house // 5), params.seed + 1)
-    agents, targets, where = train
-    head = train_locator(agents, targets, where, params.networks.hidden, params.training.learning_rate, params.seed)
-    constant = train[2].mean(0, keepdim=True)
-    return {
-        "pairs": {"train": int(len(train[2])), "test": int(len(test[2]))},
-        "max_distance_m": MAX_DISTANCE_M,
-        **{split: locator_scores(head, constant, *pairs) for split, pairs in (("train", train), ("test", test))},
-    }
+    """Per reading of the target's panorama (`unaligned`: at its own heading; `aligned`: at the agent's), split
+    and distance band: the locator's and the constant's median position error, the bearing error."""
+    out: dict[str, Any] = {"max_distance_m": MAX_DISTANCE_M}
+    for name, aligned in (("unaligned", False), ("aligned", True)):
+        train = sighted_split(params, data_dir, "train", per_house, params.seed, aligned)
+        test = sighted_split(params, data_dir, "test", max(1, per_house // 5), params.seed + 1, aligned)
+        agents, targets, where = train
+        head = train_locator(agents, targets, where, params.networks.hidden, params.training.learning_rate, params.seed)
+        constant = train[2].mean(0, keepdim=True)
+        out[name] = {
+            "pairs": {"train": int(len(train[2])), "test": int(len(test[2]))},
+            **{split: locator_scores(head, constant, *pairs) for split, pairs in (("train", train), ("test", test))},
+        }
+    return out
