@@ -110,7 +110,6 @@ class Evaluation:
     components: OracleComponents | LearnedComponents | None = None
     progress: bool = False
     workers: int = 1
-    figures: dict[str, Any] = field(default_factory=dict)
     updates: Any = None  # a worker's queue of finished-unit counts for the parent's progress bar
     sequence: int | None = None  # a worker's share: only this exploration sequence of each house
     _bar: tqdm | None = field(default=None, init=False, repr=False)
@@ -131,8 +130,8 @@ class Evaluation:
         if self._bar is not None:
             self._bar.update(count)
 
-    def per_house(self, work: HouseWork, *args: Any, by_sequence: bool = False) -> list[dict[str, Any]]:
-        """The rows of `work(evaluation, context, *args)` for every house, in house order.
+    def per_house(self, work: HouseWork, *args: Any, by_sequence: bool = False) -> HouseOutput:
+        """The rows (and figures) of `work(evaluation, context, *args)` for every house, in house order.
 
         With more than one worker, houses run in worker processes (each opens a house and the components
         once); `work` must then be a module-level function and its rows and figures picklable. With
@@ -144,7 +143,7 @@ class Evaluation:
         shares = [(name, sequence) for name in self.names for sequence in sequences]
         workers = min(self.workers, len(shares))
         if workers <= 1:
-            return [row for context in self.houses() for row in work(self, context, *args)]
+            return joined([house_output(work(self, context, *args)) for context in self.houses()])
         results = pool_results(
             _share_rows,
             [(self.params, self.data_dir, name, sequence, work, args) for name, sequence in shares],
@@ -153,9 +152,7 @@ class Evaluation:
             threads_per_worker(workers),
             self.advance,
         )
-        for _, figures in results:
-            self.figures.update(figures)
-        return [row for rows, _ in results for row in rows]
+        return joined(results)
 
     @property
     def label(self) -> str:
@@ -230,13 +227,34 @@ class Evaluation:
             self._bar.close()
 
 
-HouseWork = Callable[..., list[dict[str, Any]]]
+@dataclass
+class HouseOutput:
+    """What a house's work gives: its rows and, for evaluators that draw them, its figures by file name."""
+
+    rows: list[dict[str, Any]]
+    figures: dict[str, Any] = field(default_factory=dict)
+
+
+def house_output(output: list[dict[str, Any]] | HouseOutput) -> HouseOutput:
+    """A house's work's rows as a `HouseOutput` (work that draws nothing returns its rows alone)."""
+    return output if isinstance(output, HouseOutput) else HouseOutput(output)
+
+
+def joined(outputs: list[HouseOutput]) -> HouseOutput:
+    """The houses' outputs in order: their rows one after another, their figures together."""
+    return HouseOutput(
+        [row for output in outputs for row in output.rows],
+        {name: figure for output in outputs for name, figure in output.figures.items()},
+    )
+
+
+HouseWork = Callable[..., list[dict[str, Any]] | HouseOutput]
 _WORKER: dict[str, Any] = {}
 
 
 def _share_rows(
     params: Params, data_dir: Path, name: str, sequence: int | None, work: HouseWork, args: tuple[Any, ...]
-) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+) -> HouseOutput:
     """One house's (or one of its sequences') rows and figures, in a worker: the components and each house
     are opened once per worker and kept for its next shares (the pool's end closes them)."""
     if "components" not in _WORKER:
@@ -247,5 +265,5 @@ def _share_rows(
             params, data_dir, [name], components=_WORKER["components"], updates=worker_updates()
         )
     evaluation = evaluations[name]
-    evaluation.sequence, evaluation.figures = sequence, {}
-    return [row for context in evaluation.houses() for row in work(evaluation, context, *args)], evaluation.figures
+    evaluation.sequence = sequence
+    return joined([house_output(work(evaluation, context, *args)) for context in evaluation.houses()])

@@ -19,7 +19,7 @@ from ptm.data.observations import Step
 from ptm.experiments.common import Evaluation
 from ptm.experiments.context import HouseContext
 from ptm.experiments.methods import method_maps
-from ptm.experiments.result import units_frame
+from ptm.experiments.result import Outcome, units_frame
 from ptm.experiments.spec import ExperimentSpec
 from ptm.memory.graph import TopoMap
 
@@ -66,13 +66,13 @@ def house_pairs(evaluation: Evaluation, context: HouseContext, spec: ExperimentS
     return rows
 
 
-def connectivity(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int]) -> tuple[pd.DataFrame, pd.DataFrame]:
+def connectivity(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int]) -> Outcome:
     """The table (pairs pooled over houses and sequences, maps from the longest exploration) and its units
     (one block of pairs per house, sequence, method and r)."""
     params = evaluation.params
     length = max(lengths)
     evaluation.expect(spec.name, params.explore.sequences_per_house * len(spec.methods), "map")
-    frame = pd.DataFrame(evaluation.per_house(house_pairs, spec, length, by_sequence=True))
+    frame = pd.DataFrame(evaluation.per_house(house_pairs, spec, length, by_sequence=True).rows)
     table = frame.groupby(["method", "r_m"], sort=False)[["pairs", "same_vertex", "connected", "two_hop"]].sum()
     table = table.reset_index()
     pairs = table["pairs"].where(table["pairs"] > 0)
@@ -95,4 +95,4 @@ def connectivity(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int
             if row.pairs > 0
         ]
     )
-    return table.drop(columns=["connected", "two_hop", "same_vertex"]), units
+    return Outcome(table.drop(columns=["connected", "two_hop", "same_vertex"]), units)

@@ -21,7 +21,7 @@ from ptm.data.track import Track, distance_pairs
 from ptm.experiments.calibration import rollout
 from ptm.experiments.common import Evaluation
 from ptm.experiments.context import HouseContext
-from ptm.experiments.result import units_frame
+from ptm.experiments.result import Outcome, units_frame
 from ptm.experiments.spec import ExperimentSpec
 from ptm.models.components import PoseHint
 
@@ -80,13 +80,13 @@ def house_rollouts(
     return rows
 
 
-def controller(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int]) -> tuple[pd.DataFrame, pd.DataFrame]:
+def controller(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int]) -> Outcome:
     """Success per controller and goal distance, with the pair counts; units: one per rollout."""
     params = evaluation.params
     distances = spec.distances_m
     per_distance = max(1, params.training.table5_pairs_per_house // len(distances))
     evaluation.expect(spec.name, len(spec.methods) * per_distance * len(distances), "rollout")
-    frame = pd.DataFrame(evaluation.per_house(house_rollouts, spec, per_distance))
+    frame = pd.DataFrame(evaluation.per_house(house_rollouts, spec, per_distance).rows)
     table = (
         frame.groupby(["method", "distance_m"], sort=False)
         .agg(
@@ -108,4 +108,4 @@ def controller(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int])
             for row in frame.itertuples()
         ]
     )
-    return table, units
+    return Outcome(table, units)

@@ -25,7 +25,7 @@ from ptm.experiments.context import HouseContext
 from ptm.experiments.evaluators import load_method
 from ptm.experiments.measures import explored_mask
 from ptm.experiments.methods import method_maps
-from ptm.experiments.result import units_frame
+from ptm.experiments.result import Outcome, units_frame
 from ptm.experiments.spec import ExperimentSpec
 from ptm.memory.graph import TopoMap
 from ptm.models.components import Reachability, Rotation
@@ -126,7 +126,7 @@ def house_queries(
     return rows
 
 
-def localization(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int]) -> tuple[pd.DataFrame, pd.DataFrame]:
+def localization(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int]) -> Outcome:
     """The table (one row per method and exploration length) and its units (one per query in explored space).
 
     Queries are lattice nodes at random headings, drawn among the places the exploration prefix has
@@ -141,8 +141,8 @@ def localization(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int
         params.explore.sequences_per_house * len(lengths) * len(spec.methods) * 2 * nav.localization_samples,
         "query",
     )
-    frame = pd.DataFrame(evaluation.per_house(house_queries, spec, lengths, by_sequence=True))
-    return accuracy_table(frame, nav.localization_radius_m)
+    frame = pd.DataFrame(evaluation.per_house(house_queries, spec, lengths, by_sequence=True).rows)
+    return Outcome(*accuracy_table(frame, nav.localization_radius_m))
 
 
 def accuracy_table(frame: pd.DataFrame, radius_m: float) -> tuple[pd.DataFrame, pd.DataFrame]:

@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pandas as pd
 
 from ptm.experiments.common import Evaluation
 from ptm.experiments.context import HouseContext
 from ptm.experiments.evaluators import load_method
-from ptm.experiments.result import units_frame
+from ptm.experiments.result import Outcome, units_frame
 from ptm.experiments.spec import ExperimentSpec
 
 
@@ -46,7 +48,7 @@ def house_sizes(evaluation: Evaluation, context: HouseContext, spec: ExperimentS
     return rows
 
 
-def map_size(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int]) -> tuple[pd.DataFrame, pd.DataFrame]:
+def map_size(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int]) -> Outcome:
     """Mean and spread of the vertex count and the coverage at each mark, per method; units: one per sequence.
 
     SPTM's memory is every `sptm_subsampling`-th frame (and one in round(1/keep_fraction) of that when
@@ -55,7 +57,7 @@ def map_size(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int]) -
     params = evaluation.params
     marks = curve_marks(params.explore.sequence_length, spec.marks, lengths)
     evaluation.expect(spec.name, params.explore.sequences_per_house * marks[-1], "step")
-    frame = pd.DataFrame(evaluation.per_house(house_sizes, spec, marks, by_sequence=True))
+    frame = pd.DataFrame(evaluation.per_house(house_sizes, spec, marks, by_sequence=True).rows)
     grouped = frame.groupby(["method", "length"], sort=False)
     table = grouped["vertices"].agg(["mean", "std", "min", "max"]).reset_index()
     table = table.rename(
@@ -77,4 +79,39 @@ def map_size(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int]) -
             for row in frame.itertuples()
         ]
     )
-    return table, units
+    figure = map_size_figure(table, spec, evaluation.label_for(spec.methods[0].oracles))
+    return Outcome(table, units, {f"{spec.name}.png": figure})
+
+
+def map_size_figure(table: pd.DataFrame, spec: ExperimentSpec, components: str) -> Any:
+    """Figure 5: vertices (log scale, +-1 std) and coverage against exploration length, one line per method
+    (labelled as the spec labels it); `components` names what built the maps."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, (axes, cover) = plt.subplots(1, 2, figsize=(11, 4), dpi=110)
+    labels = {method.id: method.label for method in spec.methods}
+    for method, rows in table.groupby("method", sort=False):
+        label = labels[str(method)]
+        (line,) = axes.plot(rows["length"], rows["vertices_mean"], marker="o", markersize=3, label=label)
+        if rows["vertices_std"].notna().any():
+            axes.fill_between(
+                rows["length"],
+                rows["vertices_mean"] - rows["vertices_std"].fillna(0),
+                rows["vertices_mean"] + rows["vertices_std"].fillna(0),
+                alpha=0.2,
+            )
+        cover.plot(rows["length"], rows["coverage_pct"], marker="o", markersize=3, color=line.get_color(), label=label)
+    axes.set_xlabel("exploration length (steps)")
+    axes.set_ylabel("vertices in memory")
+    axes.set_yscale("log")
+    axes.set_title(spec.title)
+    axes.legend(fontsize=8)
+    cover.set_xlabel("exploration length (steps)")
+    cover.set_ylabel("coverage (%)")
+    cover.set_title("explored places with a vertex within the localization radius")
+    figure.suptitle(f"{components}; elimination: {table['elimination'].iloc[0]}", fontsize=9)
+    figure.tight_layout(rect=(0, 0, 1, 0.95))
+    return figure

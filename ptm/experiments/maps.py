@@ -10,10 +10,10 @@ import pandas as pd
 
 from ptm.config import Params
 from ptm.data.obs_store import ObservationStore
-from ptm.experiments.common import Evaluation, ptm_snapshots, sptm_map
+from ptm.experiments.common import Evaluation, HouseOutput, ptm_snapshots, sptm_map
 from ptm.experiments.context import HouseContext
 from ptm.experiments.methods import method_maps
-from ptm.experiments.result import units_frame
+from ptm.experiments.result import Outcome, units_frame
 from ptm.experiments.spec import ExperimentSpec
 from ptm.memory.map_io import save_map
 from ptm.viz.map_view import maps_figure
@@ -37,8 +37,8 @@ def panoramas_figure(store: ObservationStore, house: str, count: int = SAMPLE_PA
     return figure
 
 
-def house_maps(evaluation: Evaluation, context: HouseContext, spec: ExperimentSpec, length: int) -> list[dict]:
-    """One house's maps from its first sequence: their sizes, and their picture in `evaluation.figures`."""
+def house_maps(evaluation: Evaluation, context: HouseContext, spec: ExperimentSpec, length: int) -> HouseOutput:
+    """One house's maps from its first sequence: their sizes, their picture and the house's panoramas."""
     rows = []
     steps = context.steps(0, length)
     built = method_maps(context, steps, spec.methods, [length])
@@ -56,7 +56,8 @@ def house_maps(evaluation: Evaluation, context: HouseContext, spec: ExperimentSp
                 "coverage_pct": measures["coverage_pct"],
             }
         )
-    evaluation.figures[f"{spec.name}-{context.name}.png"] = maps_figure(
+    figures = {}
+    figures[f"{spec.name}-{context.name}.png"] = maps_figure(
         evaluation.data_dir,
         context.name,
         {labels[key[0]]: topo for key, topo in built.items()},
@@ -64,16 +65,17 @@ def house_maps(evaluation: Evaluation, context: HouseContext, spec: ExperimentSp
     )
     obs = Path(evaluation.data_dir) / "obs" / context.name
     if (obs / "index.json").is_file():
-        evaluation.figures[f"panoramas-{context.name}.png"] = panoramas_figure(ObservationStore.open(obs), context.name)
+        figures[f"panoramas-{context.name}.png"] = panoramas_figure(ObservationStore.open(obs), context.name)
     evaluation.advance()
-    return rows
+    return HouseOutput(rows, figures)
 
 
-def maps(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int]) -> tuple[pd.DataFrame, pd.DataFrame]:
+def maps(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int]) -> Outcome:
     """Each method's map from each house's first exploration sequence at the longest length, drawn per house."""
     length = max(lengths)
     evaluation.expect(spec.name, 1, "house")
-    frame = pd.DataFrame(evaluation.per_house(house_maps, spec, length))
+    output = evaluation.per_house(house_maps, spec, length)
+    frame = pd.DataFrame(output.rows)
     table = (
         frame.groupby(["method", "length"], sort=False)
         .agg(
@@ -90,7 +92,7 @@ def maps(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int]) -> tu
             for row in frame.itertuples()
         ]
     )
-    return table, units
+    return Outcome(table, units, output.figures)
 
 
 def show_map(

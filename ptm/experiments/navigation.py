@@ -20,7 +20,7 @@ from ptm.experiments.common import Evaluation
 from ptm.experiments.context import HouseContext
 from ptm.experiments.evaluators import load_method
 from ptm.experiments.methods import method_maps
-from ptm.experiments.result import units_frame
+from ptm.experiments.result import Outcome, units_frame
 from ptm.experiments.spec import ExperimentSpec
 from ptm.nav.episodes import run_episode
 
@@ -33,7 +33,7 @@ def episode_rows(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int
         params.explore.sequences_per_house * len(spec.methods) * len(lengths) * nav.episodes_per_house,
         "episode",
     )
-    return pd.DataFrame(evaluation.per_house(house_episodes, spec, lengths, by_sequence=True))
+    return pd.DataFrame(evaluation.per_house(house_episodes, spec, lengths, by_sequence=True).rows)
 
 
 def house_episodes(
@@ -143,7 +143,7 @@ def relative_path_table(rows: pd.DataFrame, reference: str) -> tuple[pd.DataFram
     return pd.DataFrame(records), units_frame(units)
 
 
-def navigation(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int]) -> tuple[pd.DataFrame, pd.DataFrame]:
+def navigation(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int]) -> Outcome:
     """The table and its units, as the spec's summary asks."""
     rows = episode_rows(evaluation, spec, lengths)
     reference = cast(str, spec.reference)  # the spec check gives relative_path a reference (success needs none)
@@ -151,4 +151,4 @@ def navigation(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int])
     nav = evaluation.params.nav
     table["success_radius_m"], table["step_budget"] = nav.success_radius_m, nav.step_budget
     table["distance_type"] = rows["distance_type"].iloc[0]
-    return table, units
+    return Outcome(table, units)

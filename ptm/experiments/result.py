@@ -20,6 +20,16 @@ UNIT_COLUMNS = ("method", "setting", "house", "unit", "value", "n")
 
 
 @dataclass
+class Outcome:
+    """What an evaluator returns: its table (one row per method and setting), the units its intervals
+    resample, and the figures it draws (by file name)."""
+
+    table: pd.DataFrame
+    units: pd.DataFrame
+    figures: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
 class Result:
     """One experiment's outcome."""
 

@@ -14,12 +14,12 @@ import pandas as pd
 
 from ptm.errors import InputError
 from ptm.experiments.common import Evaluation
-from ptm.experiments.result import units_frame
+from ptm.experiments.result import Outcome, units_frame
 from ptm.experiments.spec import ExperimentSpec
 from ptm.learn.vision_probe import BASELINES, DISTANCES_M, TOLERANCE_M, probe_outcomes
 
 
-def vision(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int]) -> tuple[pd.DataFrame, pd.DataFrame]:
+def vision(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int]) -> Outcome:
     """Success per probe and goal distance, with the pair counts and the split by target ahead or behind."""
     params = evaluation.params
     if list(spec.distances_m) != list(DISTANCES_M) or spec.tolerance_m != TOLERANCE_M:
@@ -58,4 +58,4 @@ def vision(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int]) -> 
             }
             for pair, hit in zip(outcomes.pairs, reached)
         ]
-    return pd.DataFrame(rows), units_frame(units)
+    return Outcome(pd.DataFrame(rows), units_frame(units))
