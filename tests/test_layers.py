@@ -146,3 +146,14 @@ def test_lightning_is_imported_under_one_namespace_only():
                 f"{path.name}: {name}" for name in names if name.split(".")[0] in ("lightning", "lightning_fabric")
             ]
     assert others == []
+
+
+def test_the_components_are_built_from_a_houses_inputs_and_never_from_an_experiment_context():
+    import typing
+
+    from ptm.experiments.factory import HouseInputs, LearnedComponents, OracleComponents
+
+    for kind in (OracleComponents, LearnedComponents):
+        for name in ("observer", "reach", "rotation", "controller"):
+            hints = typing.get_type_hints(getattr(kind, name))
+            assert hints.get("house") is HouseInputs and "context" not in hints, f"{kind.__name__}.{name}"

@@ -201,7 +201,7 @@ class Evaluation:
             nav.weight,
             nav.mix,
             nav.fall_steps,
-            last_leg=context.components.controller(context, hint=False),
+            last_leg=context.controller(hint=False),
         )
 
     def sptm_navigator(self, context: HouseContext, topo: TopoMap) -> SPTMNavigator:

@@ -27,7 +27,7 @@ from ptm.data.observations import (
 )
 from ptm.data.truth import load_truth
 from ptm.errors import InputError
-from ptm.experiments.factory import LearnedComponents, OracleComponents, make_components
+from ptm.experiments.factory import HouseInputs, LearnedComponents, OracleComponents, make_components
 from ptm.experiments.measures import map_measures
 from ptm.memory.graph import TopoMap
 from ptm.models.calibration import load_curve
@@ -89,21 +89,25 @@ class HouseContext:
         store = ObservationStore.open(Path(data_dir) / "obs" / name) if with_pixels else None
         lattice = store.lattice if store is not None else build_lattice(grid, params.render.lattice_spacing_m)
         components = components or make_components(params, Path(data_dir))
-        context = cls(
+        truth = load_truth(params, data_dir, name, spec, grid, lattice)
+        curves = curves or (load_curve(params, Path(data_dir)), load_curve(params, Path(data_dir), hint=False))
+        inputs = HouseInputs(name, truth, curves, store)
+        if components.kind == "learned":
+            observer = components.observer(inputs)
+        else:  # oracles need no pixels; pictures of maps still show the panoramas
+            observer = PanoramaObserver(store) if store is not None else BlindObserver()
+        return cls(
             params,
             name,
             scene,
-            load_truth(params, data_dir, name, spec, grid, lattice),
+            truth,
             store,
             Path(data_dir) / "explore",
-            curves or (load_curve(params, Path(data_dir)), load_curve(params, Path(data_dir), hint=False)),
+            curves,
             [room["rect"] for room in spec.get("rooms", [])],
             components,
-            PanoramaObserver(store) if store is not None else BlindObserver(),
+            observer,
         )
-        if components.kind == "learned":
-            context.observer = components.observer(context)
-        return context
 
     @property
     def thresholds(self) -> Thresholds:
@@ -159,45 +163,35 @@ class HouseContext:
             self._pair_tables[key] = PairTables.empty(len(steps))
         return self._pair_tables[key]
 
+    @property
+    def inputs(self) -> HouseInputs:
+        """What the components are built from."""
+        return HouseInputs(self.name, self.truth, self.curves, self.store)
+
     def reach(self, sptm: bool = False, seed: int = 0) -> Reachability:
         """The selected L for PTM, or SPTM's (its retrieval network, or the narrow-view oracle)."""
-        return self.components.reach(self, sptm, seed)
+        return self.components.reach(self.inputs, sptm, seed)
 
     def rotation(self, seed: int = 0) -> Rotation:
         """The selected R."""
-        return self.components.rotation(self, seed)
+        return self.components.rotation(self.inputs, seed)
 
-    def controller(self, sptm: bool = False) -> Controller:
-        """The selected C for PTM, or SPTM's (its locomotion network, or the narrow-view oracle)."""
-        return self.components.controller(self, sptm)
+    def controller(self, sptm: bool = False, hint: bool = True) -> Controller:
+        """The selected C for PTM (without delta p: `hint=False`), or SPTM's (its locomotion network, or the
+        narrow-view oracle)."""
+        return self.components.controller(self.inputs, sptm, hint)
 
     def oracle_reach(self, narrow: bool = False, seed: int = 0) -> OracleReachability:
         """L_oracle for PTM (C with the hint, panoramas), or for SPTM (C without it, narrow view)."""
-        return OracleReachability(
-            self.truth,
-            self.curves[1 if narrow else 0],
-            self.params.camera.sptm_fov_deg if narrow else None,
-            self.params.oracle.l_noise_std,
-            np.random.default_rng(seed),
-        )
+        return OracleComponents(self.params).reach(self.inputs, narrow, seed)
 
     def oracle_rotation(self, seed: int = 0) -> OracleRotation:
         """R_oracle: exact while the views overlap."""
-        oracle = self.params.oracle
-        return OracleRotation(self.truth, oracle.r_overlap_m, oracle.r_noise_deg, np.random.default_rng(seed))
+        return OracleComponents(self.params).rotation(self.inputs, seed)
 
     def oracle_controller(self, narrow: bool = False) -> LocalOracleController:
         """C_oracle: a local controller (for SPTM's narrow view it must face its target to see it)."""
-        params = self.params
-        return LocalOracleController(
-            self.truth,
-            params.world,
-            params.explore,
-            params.motion,
-            params.oracle.c_sense_m,
-            params.oracle.c_sight_m,
-            params.camera.sptm_fov_deg if narrow else None,
-        )
+        return OracleComponents(self.params).controller(self.inputs, narrow)
 
     def measures(self, topo: TopoMap, steps: list[Step]) -> dict[str, Any]:
         """Size, coverage and edge error of a map built from `steps` (ptm.experiments.measures)."""

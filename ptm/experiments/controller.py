@@ -32,9 +32,7 @@ def house_rollouts(
     """One house's rollouts: every controller from the same starts to the same targets."""
     params, distances = evaluation.params, spec.distances_m
     rows = []
-    controllers = {
-        method.id: (context.components.controller(context, hint=method.hint), method.hint) for method in spec.methods
-    }
+    controllers = {method.id: (context.controller(hint=method.hint), method.hint) for method in spec.methods}
     rng = np.random.default_rng(np.random.SeedSequence(params.seed, spawn_key=(47, zlib.crc32(context.name.encode()))))
     sequences = params.explore.sequences_per_house
     for centre in distances:

@@ -15,10 +15,15 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from ptm.config import Params
+from ptm.data.ground_truth import GroundTruth
+from ptm.data.obs_store import ObservationStore
 from ptm.data.observations import BlindObserver, Observer
 from ptm.errors import InputError
 from ptm.models.components import Controller, Reachability, Rotation
+from ptm.models.oracles import LCurve, LocalOracleController, OracleReachability, OracleRotation
 
 ROLES = ("c", "l", "r")  # the networks a learned run may hand to the oracles (SPTM's L and C included)
 
@@ -32,6 +37,16 @@ def components_label(params: Params, oracles: frozenset[str] | list[str] = froze
     label = f"learned {', '.join(learned)} ({params.training.encoder} encoder)"
     swapped = [role.upper() for role in ROLES if role in oracles]
     return f"{label}; oracle {', '.join(swapped)}" if swapped else label
+
+
+@dataclass(frozen=True)
+class HouseInputs:
+    """What the components need of one house; they are built from it and never call back into an experiment."""
+
+    name: str
+    truth: GroundTruth
+    curves: tuple[LCurve, LCurve]  # oracle L for C with the hint (PTM) and without it (SPTM)
+    store: ObservationStore | None = None  # the panoramas, when pixels were asked for
 
 
 @dataclass
@@ -55,21 +70,39 @@ class OracleComponents:
         """Every role is an oracle already."""
         return self
 
-    def observer(self, context: Any) -> Observer:
+    def observer(self, house: HouseInputs) -> Observer:
         """Oracles need no pixels."""
         return BlindObserver()
 
-    def reach(self, context: Any, sptm: bool = False, seed: int = 0) -> Reachability:
-        """Oracle L for PTM (C with the hint) or SPTM (C without it, narrow view)."""
-        return context.oracle_reach(narrow=sptm, seed=seed)
+    def reach(self, house: HouseInputs, sptm: bool = False, seed: int = 0) -> OracleReachability:
+        """Oracle L for PTM (C with the hint, panoramas) or SPTM (C without it, narrow view)."""
+        params = self.params
+        return OracleReachability(
+            house.truth,
+            house.curves[1 if sptm else 0],
+            params.camera.sptm_fov_deg if sptm else None,
+            params.oracle.l_noise_std,
+            np.random.default_rng(seed),
+        )
 
-    def rotation(self, context: Any, seed: int = 0) -> Rotation:
-        """Oracle R."""
-        return context.oracle_rotation(seed=seed)
+    def rotation(self, house: HouseInputs, seed: int = 0) -> OracleRotation:
+        """Oracle R: exact while the views overlap."""
+        oracle = self.params.oracle
+        return OracleRotation(house.truth, oracle.r_overlap_m, oracle.r_noise_deg, np.random.default_rng(seed))
 
-    def controller(self, context: Any, sptm: bool = False, hint: bool = True) -> Controller:
-        """The local oracle C (narrow view for SPTM); without a hint it acts on what it sees."""
-        return context.oracle_controller(narrow=sptm)
+    def controller(self, house: HouseInputs, sptm: bool = False, hint: bool = True) -> LocalOracleController:
+        """The local oracle C (for SPTM's narrow view it must face its target to see it); without a hint it acts
+        on what it sees."""
+        params = self.params
+        return LocalOracleController(
+            house.truth,
+            params.world,
+            params.explore,
+            params.motion,
+            params.oracle.c_sense_m,
+            params.oracle.c_sight_m,
+            params.camera.sptm_fov_deg if sptm else None,
+        )
 
 
 @lru_cache(maxsize=4)
@@ -133,36 +166,36 @@ class LearnedComponents:
         """The same networks with `roles` handed to the oracles."""
         return self if frozenset(roles) == self.oracles else replace(self, oracles=frozenset(roles))
 
-    def observer(self, context: Any) -> Observer:
-        """Observations carry the house's cached embeddings (and panoramas when the context has the store open)."""
+    def observer(self, house: HouseInputs) -> Observer:
+        """Observations carry the house's cached embeddings (and panoramas when its store is open)."""
         from ptm.learn.embeddings import EmbeddingObserver
         from ptm.learn.store import embedding_tables
 
-        table = embedding_tables(self.params, self.data_dir, [context.name])[context.name]
-        return EmbeddingObserver(table, context.store)
+        table = embedding_tables(self.params, self.data_dir, [house.name])[house.name]
+        return EmbeddingObserver(table, house.store)
 
-    def reach(self, context: Any, sptm: bool = False, seed: int = 0) -> Reachability:
+    def reach(self, house: HouseInputs, sptm: bool = False, seed: int = 0) -> Reachability:
         """L (PTM) or SPTM's retrieval network."""
         from ptm.models.learned import LearnedReachability
 
         if "l" in self.oracles:
-            return self._oracle.reach(context, sptm, seed)
+            return self._oracle.reach(house, sptm, seed)
         return LearnedReachability(self.nets["sptm_retrieval" if sptm else "l"])
 
-    def rotation(self, context: Any, seed: int = 0) -> Rotation:
+    def rotation(self, house: HouseInputs, seed: int = 0) -> Rotation:
         """R."""
         from ptm.models.learned import LearnedRotation
 
         if "r" in self.oracles:
-            return self._oracle.rotation(context, seed)
+            return self._oracle.rotation(house, seed)
         return LearnedRotation(self.nets["r"])
 
-    def controller(self, context: Any, sptm: bool = False, hint: bool = True) -> Controller:
+    def controller(self, house: HouseInputs, sptm: bool = False, hint: bool = True) -> Controller:
         """C (PTM), C trained without delta p (`hint=False`) or SPTM's locomotion network."""
         from ptm.models.learned import LearnedController
 
         if "c" in self.oracles:
-            return self._oracle.controller(context, sptm, hint)
+            return self._oracle.controller(house, sptm, hint)
         return LearnedController(
             self.nets["sptm_locomotion" if sptm else ("c" if hint else "c_nohint")],
             self.params.training.samples_actions,
