@@ -93,16 +93,7 @@ class OracleComponents:
     def controller(self, house: HouseInputs, sptm: bool = False, hint: bool = True) -> LocalOracleController:
         """The local oracle C (for SPTM's narrow view it must face its target to see it); without a hint it acts
         on what it sees."""
-        params = self.params
-        return LocalOracleController(
-            house.truth,
-            params.world,
-            params.explore,
-            params.motion,
-            params.oracle.c_sense_m,
-            params.oracle.c_sight_m,
-            params.camera.sptm_fov_deg if sptm else None,
-        )
+        return LocalOracleController.of(house.truth, self.params, self.params.camera.sptm_fov_deg if sptm else None)
 
 
 @lru_cache(maxsize=4)

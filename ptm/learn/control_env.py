@@ -126,10 +126,7 @@ class LocalControlEnv(gym.Env):
             truth = self._task_house.truth
             if truth is None:
                 raise InputError("LocalControlEnv.teacher_action: the control houses were opened without their truth")
-            params = self.params
-            teacher = LocalOracleController(
-                truth, params.world, params.explore, params.motion, params.oracle.c_sense_m, params.oracle.c_sight_m
-            )
+            teacher = LocalOracleController.of(truth, self.params)
             self._teachers[self._house_index] = teacher
         return int(teacher.act(Observation(None, self._task_world.pose), Observation(None, self._target), self._hint))
 

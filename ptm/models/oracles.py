@@ -31,7 +31,7 @@ from typing import cast
 
 import numpy as np
 
-from ptm.config import ExploreParams, MotionParams, WorldParams
+from ptm.config import ExploreParams, MotionParams, Params, WorldParams
 from ptm.data.expert import Expert
 from ptm.data.ground_truth import GroundTruth
 from ptm.data.observations import Observation
@@ -215,6 +215,19 @@ class LocalOracleController:
         self._planned: tuple[float, float, float, float, int] | None = None  # goal x, y, centre x, y, age
         self._last: tuple[float, float, Action] | None = None
         self._fixes: dict[tuple[float, float, float], tuple[float, float]] = {}
+
+    @classmethod
+    def of(cls, truth: GroundTruth, params: Params, fov_deg: float | None = None) -> LocalOracleController:
+        """The local oracle C that params describe (`oracle.c_sense_m`, `oracle.c_sight_m`)."""
+        return cls(
+            truth,
+            params.world,
+            params.explore,
+            params.motion,
+            params.oracle.c_sense_m,
+            params.oracle.c_sight_m,
+            fov_deg,
+        )
 
     def reset(self) -> None:
         """Forget the last episode's visual fixes, plan and last move."""
