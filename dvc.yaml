@@ -312,6 +312,27 @@ stages:
       - metrics/train-r.json:
           cache: false
 
+  train-locator:
+    cmd: ptm train locator
+    deps:
+      - data/truth
+      - data/embeddings
+      - ptm/learn
+      - ptm/models/networks.py
+      - ptm/models/inputs.py
+    params:
+      - data/params.yaml:
+          - profile
+          - seed
+          - networks
+          - training
+    outs:
+      - data/models/locator:
+          persist: true  # resumes from last.ckpt
+    metrics:
+      - metrics/train-locator.json:
+          cache: false
+
   train-sptm_retrieval:
     cmd: ptm train sptm_retrieval
     deps:
@@ -389,6 +410,7 @@ stages:
         - data/models/c_nohint
         - data/models/l
         - data/models/r
+        - data/models/locator
         - data/models/sptm_retrieval
         - data/models/sptm_locomotion
         - ptm/data/ground_truth.py
@@ -456,6 +478,7 @@ stages:
       - data/models/c
       - data/models/l
       - data/models/r
+      - data/models/locator
       - ptm/sweeps
       - ptm/experiments
       - ptm/memory
@@ -494,6 +517,7 @@ stages:
         - data/models/c_nohint
         - data/models/l
         - data/models/r
+        - data/models/locator
         - data/models/sptm_retrieval
         - data/models/sptm_locomotion
         - ptm/experiments

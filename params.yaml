@@ -142,6 +142,8 @@ training:
   l_far_fraction: 0.25            # "random sampling observations from space": a quarter of L's pairs anywhere in the house
   l_label_pairs: 20000            # C rollouts labelling L (raw-view L, test-house AUC 0.75 at 4000, 0.80 at 12000, 0.82 at 40000)
   table5_pairs_per_house: 400     # paper: 2,000 per test house
+  locator_pairs_per_house: 8000   # C's visual fix (ours): sighted pairs per training house
+  locator_epochs: 20
   accelerator: cpu
   devices: 1
   strategy: auto
@@ -186,6 +188,9 @@ nav:
   localization_radius_m: 1.5      # (paper)
   cross_check_tolerance_deg: 10.0
   cross_check_candidates: 5
+  visual_fix: true                # ours: near the next vertex, the learned C's hint is placed from the panoramas
+  visual_fix_m: 1.5               # ... gated by the oracle L's value at 1.5 m (oracle.c_sight_m)
+  visual_fix_l: 0.5               # ... or by the learned L above 0.5
 
 profiles:
   micro:
@@ -200,7 +205,7 @@ profiles:
     networks: {embedding: 32, encoder_width: 8, hidden: 64, heading_bins: 16, c_directions: 8, r_rounds: 2}
     training: {encoder_samples: 800, encoder_epochs: 2, head_samples: 1000, head_epochs: 2, batch_size: 64, c_imitation_rounds: 3,
               c_imitation_steps: 1000, c_envs: 8, c_updates: 20, c_critic_warmup: 5, l_label_pairs: 200, l_pretrain_samples: 2000,
-              table5_pairs_per_house: 40}
+              table5_pairs_per_house: 40, locator_pairs_per_house: 500, locator_epochs: 3}
     thresholds: {}
     memory: {}
     nav: {goal_distance_m: [2.5, 6.0], episodes_per_house: 6, step_budget: 300, localization_samples: 40}

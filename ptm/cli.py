@@ -200,7 +200,7 @@ def cmd_calibrate(args: argparse.Namespace, params: Params) -> None:
     _emit(metrics, "calibrate", args, params)
 
 
-TRAINABLE = ("encoder", "embeddings", "c", "c_nohint", "l", "r", "sptm_retrieval", "sptm_locomotion")
+TRAINABLE = ("encoder", "embeddings", "c", "c_nohint", "l", "r", "locator", "sptm_retrieval", "sptm_locomotion")
 
 
 def cmd_train(args: argparse.Namespace, params: Params) -> None:

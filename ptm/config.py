@@ -353,6 +353,10 @@ class TrainingParams(_Strict):
         ge=0.0, le=1.0, description="share of L's pairs joining any two frames of a sequence, not only nearby ones"
     )
     table5_pairs_per_house: int = Field(ge=1, description="Table 5 (paper: 2,000 per test house)")
+    locator_pairs_per_house: int = Field(
+        ge=8, description="C's visual fix (ours): sighted lattice pairs per training house for its locator"
+    )
+    locator_epochs: int = Field(ge=1, description="C's visual fix: the locator's epochs")
     accelerator: str = Field(description="Lightning accelerator: cpu, gpu, auto")
     devices: int | str = Field(description="Lightning devices: a count or 'auto'")
     strategy: str = Field(description="Lightning strategy: auto, ddp, ...")
@@ -438,6 +442,14 @@ class NavParams(_Strict):
     localization_radius_m: float = Field(gt=0.0, description="Table 4: a localization within this is correct")
     cross_check_tolerance_deg: float = Field(gt=0.0, description="Table 4: R estimates must agree this well")
     cross_check_candidates: int = Field(ge=1, description="Table 4: best-L vertices tried in turn")
+    visual_fix: bool = Field(
+        description="ours: while L says the next vertex is near, the learned C's hint is re-estimated from the two "
+        "panoramas (its locator, the target's turned by R), as the local oracle C places a target it sees"
+    )
+    visual_fix_m: float = Field(
+        gt=0.0, description="visual fix with the oracle L: its gate, L's value at this distance"
+    )
+    visual_fix_l: float = Field(gt=0.0, lt=1.0, description="visual fix with the learned L: its gate, an L value")
 
 
 class Params(_Strict):

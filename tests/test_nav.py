@@ -359,3 +359,52 @@ def test_sptm_steers_to_the_farthest_reachable_waypoint_within_its_horizon():
     assert farthest_waypoint(path, scores, 7, 0.95) == 6
     assert farthest_waypoint(path, {1: 0.1, 2: 0.1, 3: 0.1, 4: 0.1, 5: 0.1, 6: 0.1}, 7, 0.95) == 1  # else the next
     assert farthest_waypoint([4], {4: 0.1}, 7, 0.95) == 4  # at the goal's vertex
+
+
+class RecordingLeft(TurnLeft):
+    """Turns left and keeps every hint it is handed."""
+
+    def __init__(self):
+        self.hints = []
+
+    def act(self, current, target, hint):
+        self.hints.append(hint)
+        return Action.LEFT
+
+
+class FixedFix:
+    """A visual fix that always places the target 2 m straight ahead."""
+
+    def locate(self, current, target):
+        return Pose(2.0, 0.0, 0.0)
+
+
+@pytest.mark.parametrize("threshold, fixed", [(0.3, True), (0.6, False)])
+def test_the_visual_fix_replaces_the_hint_while_l_scores_the_next_vertex_above_its_gate(
+    micro, micro_world, threshold, fixed
+):
+    context = HouseContext.open(micro, micro_world["root"], micro_world["houses"][0], with_pixels=False)
+    try:
+        nodes = context.truth.lattice.positions
+        topo = chain_map(nodes, 3)
+        reach = ScriptedReach(winners=[2, 0, 0, 0])  # goal, start; the target's score falls from 0.49
+        controller = RecordingLeft()
+        navigator = PTMNavigator(
+            topo,
+            reach,
+            context.oracle_rotation(),
+            controller,
+            reach_threshold=0.99,
+            fall_steps=50,
+            fix=FixedFix(),
+            fix_threshold=threshold,
+        )
+        world = context.world(0)
+        start = world.reset(Pose(*nodes[0], 0.0))
+        navigator.run(world, start, world.observe_at(Pose(*nodes[2], 0.0)), budget=6)
+        later = controller.hints[1:]  # the first action comes before any score
+        assert len(later) == 5
+        placed = [abs(hint.distance - 2.0) < 1e-9 and abs(hint.bearing) < 1e-9 for hint in later]
+        assert all(placed) if fixed else not any(placed)  # scores 0.49 .. 0.45: above 0.3, below 0.6
+    finally:
+        context.close()

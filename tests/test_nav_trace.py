@@ -93,8 +93,8 @@ def test_the_verb_traces_the_learned_and_the_oracle_c_on_micro(micro_trained, mi
     )
     result = json.loads(capsys.readouterr().out)
     test_houses = len(json.loads((root / "envs" / "index.json").read_text())["splits"]["test"])
-    assert set(result["controllers"]) == {"selected", "selected_visual_fix", "oracle"}
-    for name in ("selected", "selected_visual_fix", "oracle"):
+    assert set(result["controllers"]) == {"selected", "selected_without_fix", "oracle"}
+    for name in ("selected", "selected_without_fix", "oracle"):
         trace = result["controllers"][name]
         assert trace["episodes"] == 2 * test_houses
         assert 0 < trace["steps"] <= trace["episodes"] * micro_learned.nav.step_budget

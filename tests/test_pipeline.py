@@ -45,6 +45,8 @@ def test_dvc_repro_runs_every_stage_on_micro(tmp_path):
     shutil.copy(REPO / "sweeps" / "pipeline.yaml", work / "sweeps" / "pipeline.yaml")
     (work / "reports").mkdir()
     shutil.copy(REPO / "reports" / "paper.yaml", work / "reports" / "paper.yaml")
+    (work / "docs").mkdir()
+    shutil.copy(REPO / "docs" / "choices.md", work / "docs" / "choices.md")
     _run(["git", "init", "-q"], work, env)
     _run([str(bin_dir / "dvc"), "init", "-q"], work, env)
     _run([str(bin_dir / "dvc"), "config", "core.analytics", "false"], work, env)
@@ -59,6 +61,7 @@ def test_dvc_repro_runs_every_stage_on_micro(tmp_path):
         "train-c_nohint",
         "train-l",
         "train-r",
+        "train-locator",
         "train-sptm_retrieval",
         "train-sptm_locomotion",
     )
@@ -91,7 +94,7 @@ def test_dvc_repro_runs_every_stage_on_micro(tmp_path):
     assert (work / "results" / "figure5.csv").is_file() and (work / "results" / "figure5.png").is_file()
     table5 = pd.read_csv(work / "results" / "table5.csv")
     assert set(table5["method"]) == {"c", "c_no_hint"} and table5["pairs"].sum() > 0
-    for network in ("encoder", "c", "c_nohint", "l", "r", "sptm_retrieval", "sptm_locomotion"):
+    for network in ("encoder", "c", "c_nohint", "l", "r", "locator", "sptm_retrieval", "sptm_locomotion"):
         assert (work / "data" / "models" / network / "weights.pt").is_file(), network
     from mlflow.tracking import MlflowClient
 
@@ -110,6 +113,7 @@ def test_dvc_repro_runs_every_stage_on_micro(tmp_path):
                 "c_nohint_imitation",
                 "l_pretrain",
                 "l",
+                "locator",
                 "r",
                 "sptm_retrieval",
                 "sptm_locomotion",

@@ -9,6 +9,7 @@ from ptm.data.ground_truth import GroundTruth
 from ptm.data.lattice import Lattice
 from ptm.learn.embeddings import EmbeddingTable
 from ptm.learn.target_locator import locator_scores, sighted_pairs, train_locator
+from ptm.sim.geometry import Pose
 from ptm.sim.occupancy import OccupancyGrid, clearance_of
 
 
@@ -107,3 +108,50 @@ def test_an_aligned_pair_reads_the_targets_panorama_at_the_agents_heading():
     assert targets[0, 0, 0] == 4 and agents[0, 0, 0] == 4  # both read from the agent's heading
     _, targets, _ = sighted_pairs(table, truth, 1, 4, _Scripted(0, 1, headings))
     assert targets[0, 0, 0] == 8  # unaligned: the target's own heading
+
+
+class _Turn:
+    """An R that answers one rotation (the target's heading less the agent's)."""
+
+    def __init__(self, turn: float) -> None:
+        self.turn = turn
+
+    def rotation(self, a, b) -> float:
+        return self.turn
+
+
+class _RecordingHead:
+    """The locator's head, keeping what it is fed and placing every target 1 m ahead."""
+
+    def __init__(self, visible: float) -> None:
+        self.fed, self.visible = [], visible
+
+    def __call__(self, agents, targets):
+        self.fed.append((agents.numpy().copy(), targets.numpy().copy()))
+        return torch.tensor([[1.0, 0.0, self.visible]])
+
+
+class _Locator:
+    def __init__(self, visible: float = 3.0) -> None:
+        self.head, self.hparams = _RecordingHead(visible), {"directions": 4}
+
+    def eval(self):
+        return self
+
+
+def test_the_learned_fix_turns_the_targets_panorama_to_the_agents_heading_by_rs_estimate():
+    from ptm.data.observations import Observation
+    from ptm.models.learned import LearnedTargetFix
+
+    bins = 16
+    row = np.arange(bins, dtype=np.float32)[:, None]  # entry i: the direction i bins counter-clockwise of the heading
+    agent = Observation(None, Pose(0.0, 0.0, 0.0), row)
+    target = Observation(None, Pose(1.0, 0.0, math.pi / 2), row)
+    locator = _Locator()
+    placed = LearnedTargetFix(locator, _Turn(math.pi / 2)).locate(agent, target)
+    fed_agent, fed_target = locator.head.fed[0]
+    assert placed == Pose(1.0, 0.0, 0.0)
+    assert fed_agent[0, :, 0].tolist() == [0, 12, 8, 4]  # the network views: ahead, then quarter turns clockwise
+    # the target faces a quarter turn left of the agent: the agent's heading is 4 bins clockwise of the target's
+    assert fed_target[0, :, 0].tolist() == [12, 8, 4, 0]
+    assert LearnedTargetFix(_Locator(visible=-3.0), _Turn(0.0)).locate(agent, target) is None  # not in sight

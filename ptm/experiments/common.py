@@ -202,6 +202,8 @@ class Evaluation:
             nav.mix,
             nav.fall_steps,
             last_leg=context.controller(hint=False),
+            fix=context.fix(),
+            fix_threshold=context.fix_threshold,
         )
 
     def sptm_navigator(self, context: HouseContext, topo: TopoMap) -> SPTMNavigator:

@@ -31,7 +31,7 @@ from ptm.experiments.factory import HouseInputs, LearnedComponents, OracleCompon
 from ptm.experiments.measures import map_measures
 from ptm.memory.graph import TopoMap
 from ptm.models.calibration import load_curve
-from ptm.models.components import Controller, Reachability, Rotation
+from ptm.models.components import Controller, Reachability, Rotation, TargetFix
 from ptm.models.oracles import LCurve, LocalOracleController, OracleReachability, OracleRotation
 from ptm.nav.world import NavWorld
 from ptm.sim.geometry import Pose
@@ -180,6 +180,17 @@ class HouseContext:
         """The selected C for PTM (without delta p: `hint=False`), or SPTM's (its locomotion network, or the
         narrow-view oracle)."""
         return self.components.controller(self.inputs, sptm, hint)
+
+    def fix(self) -> TargetFix | None:
+        """C's visual fix, when the selected C has one (`nav.visual_fix`)."""
+        return self.components.fix(self.inputs)
+
+    @property
+    def fix_threshold(self) -> float:
+        """The L value above which the visual fix places the next vertex: the learned L's `nav.visual_fix_l`, or
+        the oracle L's value at `nav.visual_fix_m` on its fitted curve."""
+        nav = self.params.nav
+        return nav.visual_fix_l if self.components.l_kind == "learned" else self.curves[0].at(nav.visual_fix_m)
 
     def oracle_reach(self, narrow: bool = False, seed: int = 0) -> OracleReachability:
         """L_oracle for PTM (C with the hint, panoramas), or for SPTM (C without it, narrow view)."""

@@ -22,7 +22,7 @@ from ptm.data.ground_truth import GroundTruth
 from ptm.data.obs_store import ObservationStore
 from ptm.data.observations import BlindObserver, Observer
 from ptm.errors import InputError
-from ptm.models.components import Controller, Reachability, Rotation
+from ptm.models.components import Controller, Reachability, Rotation, TargetFix
 from ptm.models.oracles import LCurve, LocalOracleController, OracleReachability, OracleRotation
 
 ROLES = ("c", "l", "r")  # the networks a learned run may hand to the oracles (SPTM's L and C included)
@@ -95,20 +95,29 @@ class OracleComponents:
         on what it sees."""
         return LocalOracleController.of(house.truth, self.params, self.params.camera.sptm_fov_deg if sptm else None)
 
+    def fix(self, house: HouseInputs) -> TargetFix | None:
+        """None: the local oracle C places a target it sees by itself."""
+        return None
+
+
+NETWORKS = ("c", "c_nohint", "l", "r", "locator", "sptm_retrieval", "sptm_locomotion")  # what navigation loads
+
 
 @lru_cache(maxsize=4)
 def _networks(data_dir: str, mtime_key: str) -> dict[str, Any]:
     from ptm.learn.modules import PairModule, RotationModule
     from ptm.learn.store import load_weights, weights_path
+    from ptm.learn.train_locator import LocatorModule
 
     root = Path(data_dir)
-    nets: dict[str, PairModule | RotationModule] = {
+    nets: dict[str, Any] = {
         name: load_weights(weights_path(root, name), name, PairModule)
         for name in ("c", "c_nohint", "l", "sptm_retrieval", "sptm_locomotion")
     }
     nets["r"] = load_weights(weights_path(root, "r"), "r", RotationModule)
+    nets["locator"] = load_weights(weights_path(root, "locator"), "locator", LocatorModule)
     for name, net in nets.items():
-        if net.encoder is not None:
+        if getattr(net, "encoder", None) is not None:
             raise InputError(
                 f"{weights_path(root, name)}: trained end to end (its own encoder); navigating with it "
                 "needs its encoder run on pixels, which the learned components do not do yet: evaluate "
@@ -122,7 +131,7 @@ def _weights_key(data_dir: Path) -> str:
 
     return ",".join(
         str(weights_path(data_dir, name).stat().st_mtime_ns) if weights_path(data_dir, name).is_file() else "-"
-        for name in ("c", "c_nohint", "l", "r", "sptm_retrieval", "sptm_locomotion")
+        for name in NETWORKS
     )
 
 
@@ -192,6 +201,15 @@ class LearnedComponents:
             self.params.training.samples_actions,
             self.params.seed,
         )
+
+    def fix(self, house: HouseInputs) -> TargetFix | None:
+        """C's visual fix (`nav.visual_fix`): the trained locator with the selected R; None when C is the local
+        oracle C (it places a target it sees by itself) or the fix is off."""
+        from ptm.models.learned import LearnedTargetFix
+
+        if "c" in self.oracles or not self.params.nav.visual_fix:
+            return None
+        return LearnedTargetFix(self.nets["locator"], self.rotation(house))
 
 
 def make_components(params: Params, data_dir: Path) -> OracleComponents | LearnedComponents:

@@ -3,10 +3,8 @@
 PTM (theta_sparsify 0.9) navigates the first `episodes` fixed episodes of each test house on the map
 built from exploration sequence 0's first `length` steps, with the oracle L and R, so that only the
 controller changes: once with the selected C (and C without delta p on the last leg), once with the
-local oracle C that C imitates, and once with the selected C whose hint, while its target is in line of
-sight within `oracle.c_sight_m`, is an aligned locator's estimate of where the target lies
-(`selected_visual_fix`: the visual fix the local oracle C makes, from the embeddings; the locator is
-`ptm diagnose target-locator`'s, trained on the training houses). Every call to a controller is traced on the agent's true pose: a step
+local oracle C that C imitates, and once with the selected C without its visual fix
+(`selected_without_fix`: the hint is the paper's alone, from R and the edge; `nav.visual_fix`). Every call to a controller is traced on the agent's true pose: a step
 "has a wall ahead" when the floor-level free distance straight ahead (`OccupancyGrid.free_distance`)
 is below `WALL_AHEAD_M`, and going forward there is what a controller that sees the wall would not do.
 Per controller the trace gives the episodes' success, the planned and reached vertices, collisions per
@@ -24,17 +22,12 @@ from typing import Any, Literal
 import numpy as np
 
 from ptm.config import Params
-from ptm.data.ground_truth import GroundTruth
 from ptm.data.observations import Observation
 from ptm.errors import InputError
 from ptm.experiments.common import Evaluation
 from ptm.experiments.methods import method_maps
 from ptm.experiments.spec import MethodSpec
-from ptm.learn.embeddings import EmbeddingTable
-from ptm.learn.store import embedding_tables
-from ptm.learn.target_locator import fitted_locator, locate
 from ptm.models.components import Controller, PoseHint
-from ptm.models.networks import ControlHead
 from ptm.nav.episodes import run_episode
 from ptm.nav.world import NavWorld
 from ptm.sim.motion import Action
@@ -45,7 +38,6 @@ WALL_AHEAD_M = (
 )
 SPARSIFY = 0.9  # Table 1's theta_sparsify
 ORACLE_L_R: tuple[Literal["l", "r"], ...] = ("l", "r")
-LOCATOR_PAIRS = 8000  # the visual fix's locator: sighted pairs per training house
 
 
 class TracedController:
@@ -75,37 +67,6 @@ class TracedController:
         return action
 
 
-class VisualFixController:
-    """A controller that acts as `inner` does, but while its target is in line of sight within `sight_m` (the
-    local oracle C's own rule for seeing it) its hint is the aligned locator's estimate of where the target is
-    (`ptm.learn.target_locator.locate`), read on the agent's true pose as the local oracle C's fix is."""
-
-    def __init__(
-        self,
-        inner: Controller,
-        world: NavWorld,
-        truth: GroundTruth,
-        table: EmbeddingTable,
-        locator: ControlHead,
-        directions: int,
-        sight_m: float,
-    ) -> None:
-        self.inner, self.world, self.truth, self.table = inner, world, truth, table
-        self.locator, self.directions, self.sight_m = locator, directions, sight_m
-
-    def reset(self) -> None:
-        """Reset the inner controller."""
-        self.inner.reset()
-
-    def act(self, current: Observation, target: Observation, hint: PoseHint | None) -> Action:
-        """The inner controller's action on the locator's hint when the target is in sight, else on `hint`."""
-        here, there = self.world.pose, target.true_pose
-        if hint is not None and here.distance(there) <= self.sight_m:
-            if self.truth.line_of_sight(np.array([[here.x, here.y]]), np.array([[there.x, there.y]]))[0]:
-                hint = PoseHint.towards(locate(self.locator, self.table, here, there, self.directions))
-        return self.inner.act(current, target, hint)
-
-
 def trace_summary(counts: Counter) -> dict[str, Any]:
     """The figures of one controller's trace from its counts."""
     episodes, steps, walls = counts["episodes"], counts["steps"], counts["wall_ahead_steps"]
@@ -130,10 +91,8 @@ def navigation_trace(params: Params, data_dir: Path, episodes: int = 20, length:
         raise InputError(f"nav-trace: episodes {episodes} and length {length}: expected at least 1 and 2")
     evaluation = Evaluation(params, Path(data_dir), "test")
     method = MethodSpec(id="trace", label="trace", builder="ptm", sparsify=SPARSIFY, oracles=list(ORACLE_L_R))
-    drivers = (("selected", ORACLE_L_R), ("selected_visual_fix", ORACLE_L_R), ("oracle", ("c", *ORACLE_L_R)))
+    drivers = (("selected", ORACLE_L_R), ("selected_without_fix", ORACLE_L_R), ("oracle", ("c", *ORACLE_L_R)))
     counts: dict[str, Counter[str]] = {name: Counter() for name, _ in drivers}
-    locator = fitted_locator(params, Path(data_dir), LOCATOR_PAIRS, aligned=True)
-    tables = embedding_tables(params, Path(data_dir), [context.name for context in evaluation.houses()])
     try:
         for context in evaluation.houses():
             steps = context.steps(0, length)
@@ -143,17 +102,9 @@ def navigation_trace(params: Params, data_dir: Path, episodes: int = 20, length:
                 world, tally = driven.world(0), counts[name]
                 last_leg: Counter[str] = Counter()
                 navigator = evaluation.ptm_navigator(driven, topo)
+                if name == "selected_without_fix":
+                    navigator = replace(navigator, fix=None)
                 controller = navigator.controller
-                if name == "selected_visual_fix":
-                    controller = VisualFixController(
-                        controller,
-                        world,
-                        context.truth,
-                        tables[context.name],
-                        locator,
-                        params.networks.c_directions,
-                        params.oracle.c_sight_m,
-                    )
                 navigator = replace(
                     navigator,
                     controller=TracedController(controller, world, context.truth.grid, tally),

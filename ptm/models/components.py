@@ -3,6 +3,7 @@
 C (`Controller`): current observation, target observation, pose hint -> action.
 L (`Reachability`): probability that C can travel between two observations.
 R (`Rotation`): rotation between two panoramas.
+C's visual fix (`TargetFix`, ours): where a target in sight lies, from the two panoramas.
 Oracles (ptm.models.oracles) and, later, learned networks implement these; memory and navigation code
 only ever sees these protocols.
 """
@@ -70,3 +71,12 @@ class Controller(Protocol):
 
     def act(self, current: Observation, target: Observation, hint: PoseHint | None) -> Action:
         """The next action towards `target`."""
+
+
+class TargetFix(Protocol):
+    """C's visual fix: where a target that is in sight lies in the agent's frame, from the two observations."""
+
+    def locate(self, current: Observation, target: Observation) -> Pose | None:
+        """The target's position (x, y; heading 0) in the frame of the agent that observes `current`; None
+        when the target is not in sight."""
+        ...

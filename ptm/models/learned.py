@@ -17,7 +17,7 @@ import torch
 
 from ptm.data.observations import Observation
 from ptm.errors import InputError
-from ptm.models.components import PoseHint
+from ptm.models.components import PoseHint, Rotation
 from ptm.models.inputs import hint_vector, network_view_indices, round_offsets
 from ptm.models.networks import FoldedHead
 from ptm.sim.geometry import Pose, wrap_angle
@@ -220,3 +220,29 @@ class LearnedController:
         """An action drawn from the policy (`sampled`) or its most probable one."""
         logits = self.logits(current, target, hint)
         return Action(self._draw(logits, current.true_pose) if self.sampled else int(logits.argmax()))
+
+
+class LearnedTargetFix:
+    """C's visual fix: the trained locator places a target in sight from the two panoramas, the target's turned
+    to the agent's heading by R's estimate of the rotation between them."""
+
+    def __init__(self, module: TrainedNetwork, rotation: Rotation) -> None:
+        self.module = module.eval()
+        self.rotation = rotation
+        self._indices: np.ndarray | None = None
+
+    def locate(self, current: Observation, target: Observation) -> Pose | None:
+        """The target's (x, y) in the agent's frame (heading 0); None when the locator says it is not in sight."""
+        now, there = _embedding(current), _embedding(target)
+        bins = len(there)
+        if self._indices is None:
+            self._indices = network_view_indices(bins, self.module.hparams["directions"])
+        turn = self.rotation.rotation(current, target)  # the target's heading less the agent's
+        shift = round(-turn / (2 * math.pi) * bins) % bins
+        aligned = there[(shift + self._indices) % bins]  # the target's panorama at the agent's heading
+        with torch.no_grad():
+            x, y, visible = self.module.head(
+                torch.from_numpy(now[self._indices].astype(np.float32))[None],
+                torch.from_numpy(aligned.astype(np.float32))[None],
+            )[0].tolist()
+        return Pose(x, y, 0.0) if visible > 0 else None

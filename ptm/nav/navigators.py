@@ -9,7 +9,9 @@ L(O_current, O_next) has fallen for more than `fall_steps` consecutive steps the
 and re-plans if its vertex changed. After the goal vertex the target is the goal observation itself,
 with no metric hint, so `last_leg` drives it: C trained without delta p (our choice; the hinted C was
 never trained on the zero vector it would get). With no path to the goal vertex the agent has nothing to
-follow but the goal observation.
+follow but the goal observation. Ours: with a `fix` (C's visual fix), each step on which L scores the next
+vertex above `fix_threshold` but below theta_reach, the hint becomes where the fix places that vertex from
+the two panoramas, as the local oracle C places a target it sees; odometry updates it from there.
 
 SPTM: the goal is localized as the median (by memory index) of the `neighbours` best-scoring vertices
 and joined to the graph; every step the agent localizes along the prefix of its last shortest path
@@ -29,7 +31,7 @@ import numpy as np
 
 from ptm.data.observations import Observation
 from ptm.memory.graph import TopoMap
-from ptm.models.components import Controller, PoseHint, Reachability, Rotation
+from ptm.models.components import Controller, PoseHint, Reachability, Rotation, TargetFix
 from ptm.nav.planner import localize, plan
 from ptm.nav.world import NavWorld
 from ptm.sim.motion import Action
@@ -59,6 +61,8 @@ class PTMNavigator:
     mix: float = 1.0
     fall_steps: int = 5
     last_leg: Controller | None = None  # drives from the goal vertex to the goal (None: `controller`)
+    fix: TargetFix | None = None  # ours: places the next vertex from the panoramas while L says it is near
+    fix_threshold: float = 1.0  # ... above this L
 
     def _hint(self, current: Observation, path: list[int], index: int) -> PoseHint | None:
         if index + 1 >= len(path):
@@ -99,6 +103,9 @@ class PTMNavigator:
                 hint = self._hint(observation, path, index)
                 previous_score, falling = -1.0, 0
                 continue
+            if self.fix is not None and score > self.fix_threshold:
+                located = self.fix.locate(observation, target)
+                hint = PoseHint.towards(located) if located is not None else hint
             falling = falling + 1 if score < previous_score else 0
             previous_score = score
             if falling > self.fall_steps:

@@ -29,6 +29,7 @@ CHOICES = (
     "nav.weight",
     "nav.mix",
     "nav.cross_check_tolerance_deg",
+    "nav.visual_fix",
     "memory.elimination",
     "memory.min_gap",
     "motion.actuation_sigma_xy_m",
