@@ -313,3 +313,22 @@
   replace: "return torch.optim.Adam(self.parameters(), lr=0.0)"
   tests: ["tests/test_learned.py::test_the_trained_l_and_r_beat_chance_on_the_test_houses"]
   why: "the supervised networks (encoder, L, R) keep their random initial weights"
+# --- C's visual fix ---
+- id: visual_fix_gate_inverted
+  file: ptm/nav/navigators.py
+  find: "if self.fix is not None and score > self.fix_threshold:"
+  replace: "if self.fix is not None and score < self.fix_threshold:"
+  tests: [tests/test_nav.py, "-k", "visual_fix"]
+  why: "the fix places the next vertex while L says it is far, not near"
+- id: visual_fix_turned_the_wrong_way
+  file: ptm/models/learned.py
+  find: "shift = round(-turn / (2 * math.pi) * bins) % bins"
+  replace: "shift = round(turn / (2 * math.pi) * bins) % bins"
+  tests: [tests/test_target_locator.py]
+  why: "the target's panorama turned by minus R's estimate"
+- id: visual_fix_ignores_visibility
+  file: ptm/models/learned.py
+  find: "return Pose(x, y, 0.0) if visible > 0 else None"
+  replace: "return Pose(x, y, 0.0)"
+  tests: [tests/test_target_locator.py]
+  why: "a target the locator says is out of sight is placed anyway"
