@@ -127,3 +127,12 @@ def test_components_are_named_by_the_roles_a_learned_run_hands_to_the_oracles(mi
     assert components_label(micro_learned, ["r", "c"]) == "learned L (frozen encoder); oracle C, R"
     assert components_label(micro_learned, ["c", "l", "r"]) == "oracle C, L, R"
     assert components_label(micro, ["l"]) == "oracle C, L, R"
+
+
+def test_git_ignores_none_of_the_files_dvc_must_read_or_write_in_the_repository():
+    """`dvc repro` refuses to run when git ignores dvc.lock (a fresh clone would fail at once)."""
+    import subprocess
+
+    for name in ("dvc.yaml", "dvc.lock", "params.yaml"):
+        ignored = subprocess.run(["git", "check-ignore", "-q", name], cwd=REPO).returncode
+        assert ignored == 1, f"{name} is ignored by git"
