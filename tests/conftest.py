@@ -27,6 +27,11 @@ class RecordingController:
         return self.action
 
 
+def micro_cli(data_dir: Path | str) -> list[str]:
+    """A verb's arguments for the repository's params on the micro profile, with `data_dir` as --data."""
+    return ["--params", str(REPO / "params.yaml"), "--profile", "micro", "--data", str(data_dir)]
+
+
 def chain_map(nodes, count: int):
     """A PTM map of the first `count` lattice `nodes` (heading 0), each joined to the next by a temporal edge."""
     from ptm.data.observations import Observation

@@ -6,7 +6,7 @@ import pytest
 
 from ptm.cli import main
 from ptm.sim.house import load_house
-from tests.conftest import REPO
+from tests.conftest import REPO, micro_cli
 
 
 @pytest.fixture()
@@ -20,12 +20,7 @@ def test_show_env_writes_a_top_down_picture(data_dir, tmp_path, capsys):
         [
             "show",
             "env",
-            "--params",
-            str(REPO / "params.yaml"),
-            "--profile",
-            "micro",
-            "--data",
-            str(data_dir),
+            *micro_cli(data_dir),
             "--out",
             str(out),
         ]
@@ -44,12 +39,7 @@ def test_show_pano_writes_panorama_and_views(data_dir, tmp_path):
             [
                 "show",
                 "pano",
-                "--params",
-                str(REPO / "params.yaml"),
-                "--profile",
-                "micro",
-                "--data",
-                str(data_dir),
+                *micro_cli(data_dir),
                 "--out",
                 str(out),
                 "--theta-deg",
@@ -100,12 +90,7 @@ def test_bad_params_exit_with_a_clear_message(tmp_path, capsys):
         main(
             [
                 "envs",
-                "--params",
-                str(REPO / "params.yaml"),
-                "--profile",
-                "micro",
-                "--data",
-                str(tmp_path),
+                *micro_cli(tmp_path),
                 "--set",
                 "world.agent_radius_m=-1",
             ]
@@ -171,12 +156,7 @@ def test_evaluation_shows_a_progress_bar_unless_quiet(data_dir, tmp_path, capsys
     argv = [
         "evaluate",
         "table5",
-        "--params",
-        str(REPO / "params.yaml"),
-        "--profile",
-        "micro",
-        "--data",
-        str(data_dir),
+        *micro_cli(data_dir),
         "--no-mlflow",
         "--set",
         "components=oracle",
@@ -200,12 +180,7 @@ def test_evaluate_prints_json_records_and_writes_metrics_beside_its_data(
             [
                 "evaluate",
                 "figure5",
-                "--params",
-                str(REPO / "params.yaml"),
-                "--profile",
-                "micro",
-                "--data",
-                str(other / "data"),
+                *micro_cli(other / "data"),
                 "--json",
                 "--no-mlflow",
                 "--set",
@@ -256,12 +231,7 @@ def test_evaluate_prints_json_records_and_writes_metrics_beside_its_data(
 def test_paper_numbers_match_by_setting_only(data_dir, tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
     argv = [
-        "--params",
-        str(REPO / "params.yaml"),
-        "--profile",
-        "micro",
-        "--data",
-        str(data_dir),
+        *micro_cli(data_dir),
         "--json",
         "--no-mlflow",
         "--set",
@@ -295,12 +265,7 @@ def test_a_bad_experiment_file_is_a_one_line_error_naming_file_and_key(data_dir,
                 [
                     "evaluate",
                     str(path),
-                    "--params",
-                    str(REPO / "params.yaml"),
-                    "--profile",
-                    "micro",
-                    "--data",
-                    str(data_dir),
+                    *micro_cli(data_dir),
                     "--no-mlflow",
                 ]
             )
@@ -323,12 +288,7 @@ def test_a_bad_experiment_file_is_a_one_line_error_naming_file_and_key(data_dir,
             [
                 "evaluate",
                 str(path),
-                "--params",
-                str(REPO / "params.yaml"),
-                "--profile",
-                "micro",
-                "--data",
-                str(data_dir),
+                *micro_cli(data_dir),
                 "--no-mlflow",
             ]
         )
@@ -349,12 +309,7 @@ def test_learned_components_without_trained_networks_are_a_one_line_error(micro_
             [
                 "evaluate",
                 "table4",
-                "--params",
-                str(REPO / "params.yaml"),
-                "--profile",
-                "micro",
-                "--data",
-                str(data),
+                *micro_cli(data),
                 "--no-mlflow",
             ]
         )
@@ -371,12 +326,7 @@ def test_show_map_draws_both_maps_and_saves_them(micro, data_dir, tmp_path):
             [
                 "show",
                 "map",
-                "--params",
-                str(REPO / "params.yaml"),
-                "--profile",
-                "micro",
-                "--data",
-                str(data_dir),
+                *micro_cli(data_dir),
                 "--out",
                 str(out),
                 "--set",
@@ -460,12 +410,7 @@ def test_an_experiment_runs_on_an_imported_mesh_scene(micro, micro_world, tmp_pa
             [
                 "evaluate",
                 "mesh_navigation",
-                "--params",
-                str(REPO / "params.yaml"),
-                "--profile",
-                "micro",
-                "--data",
-                str(micro_world["root"]),
+                *micro_cli(micro_world["root"]),
                 "--json",
                 "--no-mlflow",
                 "--set",

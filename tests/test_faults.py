@@ -9,7 +9,7 @@ import sys
 import pytest
 
 from ptm.cli import main
-from tests.conftest import REPO
+from tests.conftest import micro_cli
 
 
 def test_a_data_folder_that_is_a_file_is_one_line_naming_it(tmp_path, capsys):
@@ -37,12 +37,7 @@ def test_a_disk_without_room_is_one_line_and_a_rerun_resumes_to_the_same_bytes(m
         "-m",
         "ptm.cli",
         "truth",
-        "--params",
-        str(REPO / "params.yaml"),
-        "--profile",
-        "micro",
-        "--data",
-        str(data),
+        *micro_cli(data),
         "--workers",
         "2",
         "--quiet",
@@ -79,12 +74,7 @@ def test_the_data_stages_leave_a_complete_data_folder_untouched(micro_world, tmp
             main(
                 [
                     verb,
-                    "--params",
-                    str(REPO / "params.yaml"),
-                    "--profile",
-                    "micro",
-                    "--data",
-                    str(data),
+                    *micro_cli(data),
                     "--quiet",
                     "--outputs",
                     str(tmp_path / "outputs"),
@@ -118,12 +108,7 @@ def test_verbose_prints_the_info_lines(tmp_path):
         "-m",
         "ptm.cli",
         "envs",
-        "--params",
-        str(REPO / "params.yaml"),
-        "--profile",
-        "micro",
-        "--data",
-        str(tmp_path / "data"),
+        *micro_cli(tmp_path / "data"),
         "--quiet",
         "--no-mlflow",
     ]

@@ -12,7 +12,7 @@ from ptm.nav.world import NavWorld
 from ptm.sim.geometry import Pose
 from ptm.sim.motion import Action
 from ptm.sim.occupancy import OccupancyGrid, clearance_of
-from tests.conftest import REPO, RecordingController
+from tests.conftest import RecordingController, micro_cli
 
 
 def _walled_grid() -> OccupancyGrid:
@@ -77,12 +77,7 @@ def test_the_verb_traces_the_learned_and_the_oracle_c_on_micro(micro_trained, mi
             [
                 "diagnose",
                 "nav-trace",
-                "--params",
-                str(REPO / "params.yaml"),
-                "--profile",
-                "micro",
-                "--data",
-                str(root),
+                *micro_cli(root),
                 "--episodes",
                 "2",
                 "--json",

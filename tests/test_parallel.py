@@ -15,7 +15,7 @@ from ptm.experiments.common import Evaluation
 from ptm.experiments.paper import load_paper
 from ptm.experiments.registry import run_experiment
 from ptm.experiments.spec import load_experiment
-from tests.conftest import REPO
+from tests.conftest import REPO, micro_cli
 
 PAPER = load_paper(REPO / "reports" / "paper.yaml")
 
@@ -91,12 +91,7 @@ def test_a_verb_killed_mid_pool_leaves_no_worker_running(micro_world, tmp_path):
     left = _killed_mid_run(
         [
             "truth",
-            "--params",
-            str(REPO / "params.yaml"),
-            "--profile",
-            "micro",
-            "--data",
-            str(data),
+            *micro_cli(data),
             "--workers",
             "2",
             "--quiet",

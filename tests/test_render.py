@@ -15,7 +15,7 @@ from ptm.io import ArtifactError, read_json, write_json_atomic
 from ptm.sim.camera import PanoramaCamera, roll
 from ptm.sim.house import load_house
 from ptm.sim.scene import Scene
-from tests.conftest import REPO
+from tests.conftest import REPO, micro_cli
 
 
 def test_store_holds_one_panorama_per_lattice_node(micro, micro_world):
@@ -87,12 +87,7 @@ def test_killed_render_resumes_where_it_stopped(micro_world, tmp_path):
         "-m",
         "ptm.cli",
         "render",
-        "--params",
-        str(REPO / "params.yaml"),
-        "--profile",
-        "micro",
-        "--data",
-        str(data),
+        *micro_cli(data),
         "--houses",
         house,
         "--workers",

@@ -16,7 +16,7 @@ from ptm.cli import main
 from ptm.experiments.paper import Claim, load_paper
 from ptm.experiments.result import units_frame
 from ptm.report.stats import FAILS, HOLDS, UNMEASURED, cell_intervals, decide, resample_means
-from tests.conftest import REPO
+from tests.conftest import REPO, micro_cli
 
 
 def _units(method, share, episodes=40, houses=("a", "b"), settings=(500.0,)):
@@ -170,12 +170,7 @@ def report(micro_world, tmp_path_factory):
     work = tmp_path_factory.mktemp("report")
     uri = f"sqlite:///{work / 'mlflow.db'}"
     common = [
-        "--params",
-        str(REPO / "params.yaml"),
-        "--profile",
-        "micro",
-        "--data",
-        str(micro_world["root"]),
+        *micro_cli(micro_world["root"]),
         "--tracking-uri",
         uri,
         "--quiet",

@@ -17,7 +17,7 @@ from ptm.sweeps import run as sweep_run
 from ptm.sweeps.run import counted, open_storage, reclaim_dead_workers, run_sweep, study_name, take_trials, worker_id
 from ptm.sweeps.samplers import make_sampler
 from ptm.sweeps.spec import load_sweep
-from tests.conftest import REPO
+from tests.conftest import REPO, micro_cli
 
 PAPER = load_paper(REPO / "reports" / "paper.yaml")
 TABLE1 = load_experiment(REPO / "experiments" / "table1.yaml")
@@ -165,12 +165,7 @@ def test_a_sweep_logs_a_parent_run_with_one_nested_run_per_trial(micro_world, tm
             [
                 "sweep",
                 str(path),
-                "--params",
-                str(REPO / "params.yaml"),
-                "--profile",
-                "micro",
-                "--data",
-                str(micro_world["root"]),
+                *micro_cli(micro_world["root"]),
                 "--set",
                 "components=oracle",
                 "--tracking-uri",
@@ -219,12 +214,7 @@ def test_a_study_can_rank_trials_by_soft_spl(micro_world, tmp_path, monkeypatch)
             [
                 "sweep",
                 str(path),
-                "--params",
-                str(REPO / "params.yaml"),
-                "--profile",
-                "micro",
-                "--data",
-                str(micro_world["root"]),
+                *micro_cli(micro_world["root"]),
                 "--set",
                 "components=oracle",
                 "--no-mlflow",
@@ -270,12 +260,7 @@ def test_a_worker_killed_mid_trial_is_failed_retried_and_the_study_completes(mic
             str(Path(sys.executable).parent / "ptm"),
             "sweep",
             str(path),
-            "--params",
-            str(REPO / "params.yaml"),
-            "--profile",
-            "micro",
-            "--data",
-            str(micro_world["root"]),
+            *micro_cli(micro_world["root"]),
             "--set",
             "components=oracle",
             "--no-mlflow",

@@ -13,7 +13,7 @@ import pandas as pd
 import pytest
 
 from ptm.cli import main
-from tests.conftest import REPO
+from tests.conftest import micro_cli
 
 
 def _free_port() -> int:
@@ -75,12 +75,7 @@ def test_an_evaluation_logs_to_a_real_server_and_reads_back_over_rest(
             [
                 "evaluate",
                 "table5",
-                "--params",
-                str(REPO / "params.yaml"),
-                "--profile",
-                "micro",
-                "--data",
-                str(micro_world["root"]),
+                *micro_cli(micro_world["root"]),
                 "--set",
                 "components=oracle",
                 "--tracking-uri",
