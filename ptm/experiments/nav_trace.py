@@ -4,8 +4,8 @@ PTM (theta_sparsify 0.9) navigates the first `episodes` fixed episodes of each t
 built from exploration sequence 0's first `length` steps, with the oracle L and R, so that only the
 controller changes: once with the selected C (and C without delta p on the last leg), once with the
 local oracle C that C imitates, and once with the selected C without its visual fix
-(`selected_without_fix`: the hint is the paper's alone, from R and the edge; `nav.visual_fix`). Every call to a controller is traced on the agent's true pose: a step
-"has a wall ahead" when the floor-level free distance straight ahead (`OccupancyGrid.free_distance`)
+(`selected_without_fix`: the hint is the paper's alone, from R and the edge; `nav.visual_fix`). Every
+call to a controller is traced on the agent's true pose: a step "has a wall ahead" when the floor-level free distance straight ahead (`OccupancyGrid.free_distance`)
 is below `WALL_AHEAD_M`, and going forward there is what a controller that sees the wall would not do.
 Per controller the trace gives the episodes' success, the planned and reached vertices, collisions per
 step, the share of wall-ahead steps on which it went forward, and how many episodes came to the goal

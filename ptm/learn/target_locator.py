@@ -31,7 +31,6 @@ from ptm.data.truth import load_truths
 from ptm.learn.embeddings import EmbeddingTable
 from ptm.learn.store import embedding_tables
 from ptm.models.networks import ControlHead
-from ptm.sim.geometry import Pose
 from ptm.sim.house import split_houses
 
 MAX_DISTANCE_M = 2.0
@@ -184,22 +183,6 @@ def locator_scores(
             "median_bearing_error_deg": float(bearing[band].median()) if some else None,
         }
     return out
-
-
-def fitted_locator(params: Params, data_dir: Path, per_house: int, aligned: bool) -> ControlHead:
-    """A locator trained on the training houses' sighted pairs."""
-    agents, targets, where = sighted_split(params, data_dir, "train", per_house, params.seed, aligned)
-    return train_locator(agents, targets, where, params.networks.hidden, params.training.learning_rate, params.seed)
-
-
-def locate(head: ControlHead, table: EmbeddingTable, here: Pose, there: Pose, directions: int) -> Pose:
-    """Where an aligned locator places the target observed at `there`, in the frame of the agent at `here` (the
-    target's panorama read at the agent's heading, as an exact R turns it)."""
-    agent = torch.from_numpy(table.lookup(here.x, here.y, here.theta, directions))[None]
-    target = torch.from_numpy(table.lookup(there.x, there.y, here.theta, directions))[None]
-    with torch.no_grad():
-        x, y = head(agent, target)[0].tolist()
-    return Pose(x, y, 0.0)
 
 
 def target_locator_diagnosis(params: Params, data_dir: Path, per_house: int = 15000) -> dict[str, Any]:
