@@ -379,32 +379,56 @@ class FixedFix:
         return Pose(2.0, 0.0, 0.0)
 
 
+def _fixed_run(context, winners, controller, threshold, last_leg=None):
+    """PTM with `FixedFix` on a 3-vertex chain, from lattice node 0 to node 2 for 6 steps; its log."""
+    nodes = context.truth.lattice.positions
+    navigator = PTMNavigator(
+        chain_map(nodes, 3),
+        ScriptedReach(winners),
+        context.oracle_rotation(),
+        controller,
+        reach_threshold=0.99,
+        fall_steps=50,
+        last_leg=last_leg,
+        fix=FixedFix(),
+        fix_threshold=threshold,
+    )
+    world = context.world(0)
+    start = world.reset(Pose(*nodes[0], 0.0))
+    return navigator.run(world, start, world.observe_at(Pose(*nodes[2], 0.0)), budget=6)
+
+
+def _placed(hint):
+    return abs(hint.distance - 2.0) < 1e-9 and abs(hint.bearing) < 1e-9
+
+
 @pytest.mark.parametrize("threshold, fixed", [(0.3, True), (0.6, False)])
 def test_the_visual_fix_replaces_the_hint_while_l_scores_the_next_vertex_above_its_gate(
     micro, micro_world, threshold, fixed
 ):
     context = HouseContext.open(micro, micro_world["root"], micro_world["houses"][0], with_pixels=False)
     try:
-        nodes = context.truth.lattice.positions
-        topo = chain_map(nodes, 3)
-        reach = ScriptedReach(winners=[2, 0, 0, 0])  # goal, start; the target's score falls from 0.49
         controller = RecordingLeft()
-        navigator = PTMNavigator(
-            topo,
-            reach,
-            context.oracle_rotation(),
-            controller,
-            reach_threshold=0.99,
-            fall_steps=50,
-            fix=FixedFix(),
-            fix_threshold=threshold,
-        )
-        world = context.world(0)
-        start = world.reset(Pose(*nodes[0], 0.0))
-        navigator.run(world, start, world.observe_at(Pose(*nodes[2], 0.0)), budget=6)
+        _fixed_run(context, [2, 0, 0, 0], controller, threshold)  # goal, start; the target's score falls from 0.49
         later = controller.hints[1:]  # the first action comes before any score
         assert len(later) == 5
-        placed = [abs(hint.distance - 2.0) < 1e-9 and abs(hint.bearing) < 1e-9 for hint in later]
+        placed = [_placed(hint) for hint in later]
         assert all(placed) if fixed else not any(placed)  # scores 0.49 .. 0.45: above 0.3, below 0.6
+    finally:
+        context.close()
+
+
+@pytest.mark.parametrize("threshold, fixed", [(0.3, True), (0.6, False)])
+def test_on_the_last_leg_the_hinted_c_drives_on_the_fix_while_l_scores_the_goal_above_its_gate(
+    micro, micro_world, threshold, fixed
+):
+    context = HouseContext.open(micro, micro_world["root"], micro_world["houses"][0], with_pixels=False)
+    try:
+        hinted, unhinted = RecordingLeft(), RecordingLeft()
+        log = _fixed_run(context, [2, 2], hinted, threshold, last_leg=unhinted)  # goal and start at vertex 2
+        assert log.last_leg_steps == 6
+        assert unhinted.hints == ([None] if fixed else [None] * 6)  # no hint before the first score
+        assert len(hinted.hints) == (5 if fixed else 0)  # scores 0.49 .. 0.45: above 0.3, below 0.6
+        assert all(_placed(hint) for hint in hinted.hints)
     finally:
         context.close()

@@ -316,8 +316,8 @@
 # --- C's visual fix ---
 - id: visual_fix_gate_inverted
   file: ptm/nav/navigators.py
-  find: "if self.fix is not None and score > self.fix_threshold:"
-  replace: "if self.fix is not None and score < self.fix_threshold:"
+  find: "if self.fix is None or score <= self.fix_threshold:"
+  replace: "if self.fix is None or score >= self.fix_threshold:"
   tests: [tests/test_nav.py, "-k", "visual_fix"]
   why: "the fix places the next vertex while L says it is far, not near"
 - id: visual_fix_turned_the_wrong_way
@@ -332,3 +332,9 @@
   replace: "return Pose(x, y, 0.0)"
   tests: [tests/test_target_locator.py]
   why: "a target the locator says is out of sight is placed anyway"
+- id: last_leg_no_fix
+  file: ptm/nav/navigators.py
+  find: "            if at_goal_vertex and self.fix is None:\n"
+  replace: "            if at_goal_vertex:\n"
+  tests: [tests/test_nav.py, "-k", "fix"]
+  why: "the visual fix never asked on the last leg, so the no-hint C drives it blind"

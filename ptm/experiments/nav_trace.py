@@ -113,11 +113,10 @@ def navigation_trace(params: Params, data_dir: Path, episodes: int = 20, length:
                     ),
                 )
                 for episode in evaluation.episodes(context)[:episodes]:
-                    before = last_leg["steps"]
                     row = run_episode(
                         navigator, world, context.truth, episode, params.nav.step_budget, params.nav.success_radius_m
                     )
-                    at_goal_vertex = last_leg["steps"] > before
+                    at_goal_vertex = row["last_leg_steps"] > 0
                     tally.update(
                         episodes=1,
                         success=int(row["success"]),

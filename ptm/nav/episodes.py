@@ -93,6 +93,7 @@ def run_episode(
         "replans": log.replans,
         "vertices_reached": log.vertices_reached,
         "planned_vertices": log.planned_vertices,
+        "last_leg_steps": log.last_leg_steps,
         "collisions": world.collisions,
         "final_distance_m": final_euclid,
         "success_radius_m": radius_m,

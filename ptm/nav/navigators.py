@@ -11,7 +11,9 @@ with no metric hint, so `last_leg` drives it: C trained without delta p (our cho
 never trained on the zero vector it would get). With no path to the goal vertex the agent has nothing to
 follow but the goal observation. Ours: with a `fix` (C's visual fix), each step on which L scores the next
 vertex above `fix_threshold` but below theta_reach, the hint becomes where the fix places that vertex from
-the two panoramas, as the local oracle C places a target it sees; odometry updates it from there.
+the two panoramas, as the local oracle C places a target it sees; odometry updates it from there. The
+fix treats the goal observation of the last leg the same way, L scoring the goal: once it places the
+goal, the hinted C drives there on that hint, and the C without delta p only while there is none.
 
 SPTM: the goal is localized as the median (by memory index) of the `neighbours` best-scoring vertices
 and joined to the graph; every step the agent localizes along the prefix of its last shortest path
@@ -46,6 +48,7 @@ class NavLog:
     replans: int = 0
     vertices_reached: int = 0
     planned_vertices: int = 0
+    last_leg_steps: int = 0  # PTM: steps driven towards the goal observation after the goal vertex
 
 
 @dataclass
@@ -72,6 +75,15 @@ class PTMNavigator:
         metric = self.topo.metric(here, after)
         return PoseHint(anchor + metric.theta1, metric.distance)
 
+    def _fixed(
+        self, hint: PoseHint | None, score: float, observation: Observation, target: Observation
+    ) -> PoseHint | None:
+        """The hint, placed by the visual fix instead while L's `score` of the target lies above its gate."""
+        if self.fix is None or score <= self.fix_threshold:
+            return hint
+        located = self.fix.locate(observation, target)
+        return PoseHint.towards(located) if located is not None else hint
+
     def run(self, world: NavWorld, observation: Observation, goal: Observation, budget: int) -> NavLog:
         """Navigate from `observation` (the world's current one) to `goal` within `budget` steps."""
         log = NavLog()
@@ -89,23 +101,25 @@ class PTMNavigator:
         while not world.done(budget):
             at_goal_vertex = index + 1 >= len(path)
             target = goal if at_goal_vertex else self.topo.observations[path[index + 1]]
-            driver = last_leg if at_goal_vertex else self.controller
+            driver = last_leg if at_goal_vertex and hint is None else self.controller
             observation, odometry = world.step(driver.act(observation, target, hint))
             hint = hint.after(odometry) if hint is not None else None
-            if at_goal_vertex:
+            log.last_leg_steps += at_goal_vertex
+            if at_goal_vertex and self.fix is None:
                 continue
             if not asked or asked[0] is not target:
                 asked = (target,)
             score = float(self.reach.scores(observation, asked)[0])
+            if at_goal_vertex:
+                hint = self._fixed(hint, score, observation, goal)
+                continue
             if score > self.reach_threshold:
                 index += 1
                 log.vertices_reached += 1
                 hint = self._hint(observation, path, index)
                 previous_score, falling = -1.0, 0
                 continue
-            if self.fix is not None and score > self.fix_threshold:
-                located = self.fix.locate(observation, target)
-                hint = PoseHint.towards(located) if located is not None else hint
+            hint = self._fixed(hint, score, observation, target)
             falling = falling + 1 if score < previous_score else 0
             previous_score = score
             if falling > self.fall_steps:
