@@ -192,6 +192,10 @@ nav:
   visual_fix_m: 1.5               # ... gated by the oracle L's value at 1.5 m (oracle.c_sight_m)
   visual_fix_l: 0.5               # ... or by the learned L above 0.5
 
+parallel:                         # where the stages that fan out run (the same bytes either way; no stage depends on it)
+  backend: local                  # this machine's process pool; `ray`: a Ray cluster's tasks (docs/cluster.md)
+  ray_address: local              # ray: `local` starts Ray here, `auto` joins this machine's cluster, or HOST:PORT
+
 profiles:
   micro:
     world: {train_houses: 1, test_houses: 1, min_area_m2: 24.0, max_area_m2: 30.0, min_rooms: 2, max_rooms: 3,

@@ -18,7 +18,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from ptm.config import Params, load_params
+from ptm.config import Params, ParamsError, load_params
 from ptm.errors import InputError, PtmError
 from ptm.experiments.spec import SpecError
 from ptm.io import remove_other_dirs, write_json_atomic
@@ -41,6 +41,18 @@ def _common() -> argparse.ArgumentParser:
         metavar="KEY=VALUE",
         help="override one parameter, e.g. --set render.workers=1 (repeatable)",
     )
+    parent.add_argument(
+        "--backend",
+        choices=["local", "ray"],
+        default=None,
+        help="where the work fans out: this machine's process pool or a Ray cluster (default: parallel.backend)",
+    )
+    parent.add_argument(
+        "--ray-address",
+        default=None,
+        metavar="ADDRESS",
+        help="fan out on Ray (parallel.backend: ray): `auto` (this machine's cluster), HOST:PORT, or `local`",
+    )
     parent.add_argument("--data", default="data", type=folder_arg, help="artifact root (default: ./data)")
     parent.add_argument("--quiet", action="store_true", help="no progress bars (as PTM_NO_PROGRESS=1 does)")
     parent.add_argument("--verbose", action="store_true", help="also print the stages' INFO log lines")
@@ -59,6 +71,16 @@ def _common() -> argparse.ArgumentParser:
         "pipeline's ./metrics and ./results for ./data)",
     )
     return parent
+
+
+def backend_overrides(args: argparse.Namespace) -> list[str]:
+    """The `--set`s that --backend and --ray-address stand for (an address alone means Ray)."""
+    out = [f"parallel.backend={args.backend or 'ray'}"] if args.backend or args.ray_address else []
+    if args.ray_address:
+        if args.backend == "local":
+            raise ParamsError(f"--ray-address {args.ray_address}: given with --backend local (drop one)")
+        out.append(f"parallel.ray_address={json.dumps(args.ray_address)}")
+    return out
 
 
 def outputs_dir(args: argparse.Namespace, kind: str) -> Path:
@@ -371,6 +393,14 @@ def cmd_bench(args: argparse.Namespace, params: Params) -> None:
             _paper(args),
             args.trials,
         )
+    elif args.what == "parallel":
+        from ptm.bench.parallel import bench_parallel
+        from ptm.experiments.spec import experiments_dir, find_experiment
+
+        spec = find_experiment(args.only or "table1", experiments_dir(args.params))
+        result = bench_parallel(
+            params, args.data, spec, _paper(args), args.workers or 2, args.panoramas, args.bench_episodes
+        )
     elif args.what == "train":
         from ptm.bench.train import bench_train
 
@@ -596,7 +626,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="any SQLAlchemy URL (postgresql://... for many machines) or a journal file (*.log); "
         "default: sqlite:///sweeps/<name>.db",
     )
-    sweep.add_argument("--workers", type=at_least_one, default=1, help="worker processes on this machine (default 1)")
+    sweep.add_argument(
+        "--workers", type=at_least_one, default=1, help="worker processes on this machine, or Ray tasks (default 1)"
+    )
     sweep.set_defaults(func=cmd_sweep)
 
     diagnose = verbs.add_parser("diagnose", parents=[common], help="what limits a learned network (prints JSON)")
@@ -644,21 +676,30 @@ def build_parser() -> argparse.ArgumentParser:
     diagnose.set_defaults(func=cmd_diagnose)
 
     bench = verbs.add_parser("bench", parents=[common], help="benchmarks")
-    bench.add_argument("what", choices=["render", "localize", "build-map", "train", "control", "evaluate", "sweep"])
+    bench.add_argument(
+        "what", choices=["render", "localize", "build-map", "train", "control", "evaluate", "sweep", "parallel"]
+    )
     bench.add_argument("--json", action="store_true", help="print one JSON object on one line")
     bench.add_argument("--panoramas", type=int, default=240, help="render: panoramas per measurement")
     bench.add_argument(
         "--workers",
         type=at_least_one,
         default=None,
-        help="render: pool size to compare with one worker; evaluate: processes (default: one per core)",
+        help="render: pool size to compare with one worker; evaluate: processes (default: one per core); "
+        "parallel: local workers and Ray nodes (default 2)",
+    )
+    bench.add_argument(
+        "--episodes", dest="bench_episodes", type=at_least_one, default=4, help="parallel: episodes per house"
     )
     bench.add_argument("--vertices", type=int, default=2000, help="localize: vertices in the map")
     bench.add_argument("--steps", type=int, default=2000, help="build-map: exploration length")
     bench.add_argument("--sweep", type=Path, default=Path("sweeps/ptm_success.yaml"), help="sweep: the study spec")
     bench.add_argument("--trials", type=int, default=4, help="sweep: trials per measurement")
     bench.add_argument(
-        "--only", default=None, help="evaluate: comma-separated experiments (default: all but the swept ones)"
+        "--only",
+        default=None,
+        help="evaluate: comma-separated experiments (default: all but the swept ones); parallel: the experiment "
+        "(default table1)",
     )
     bench.add_argument("--train-steps", type=int, default=10, help="train: optimiser steps per measurement")
     bench.set_defaults(func=cmd_bench)
@@ -680,7 +721,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.tracking_uri:
         os.environ["MLFLOW_TRACKING_URI"] = args.tracking_uri
     try:
-        params = load_params(args.params, args.profile, args.overrides)
+        params = load_params(args.params, args.profile, [*args.overrides, *backend_overrides(args)])
         with quiet_if(args.quiet):
             handler(args, params)
     except PtmError as exc:

@@ -452,6 +452,20 @@ class NavParams(_Strict):
     visual_fix_l: float = Field(gt=0.0, lt=1.0, description="visual fix with the learned L: its gate, an L value")
 
 
+class ParallelParams(_Strict):
+    """Where the stages that fan out run; their outputs are the same bytes on either backend, so no stage
+    depends on this section (and `section_hash` leaves it out)."""
+
+    backend: Literal["local", "ray"] = Field(
+        description="local: this machine's process pool; ray: tasks on a Ray cluster (pip install -e '.[ray]')"
+    )
+    ray_address: str = Field(
+        min_length=1,
+        description="ray: `local` starts Ray on this machine, `auto` joins the cluster this machine belongs to, "
+        "or HOST:PORT of its head",
+    )
+
+
 class Params(_Strict):
     """All parameters of one resolved profile."""
 
@@ -469,6 +483,7 @@ class Params(_Strict):
     thresholds: ThresholdParams
     memory: MemoryParams
     nav: NavParams
+    parallel: ParallelParams
 
     def section_hash(self, *names: str) -> str:
         """A short, stable hash of the named sections (all when none are named)."""
@@ -553,7 +568,7 @@ def load_params(
         raise ParamsError(f"{path}: not valid YAML: {exc}") from exc
     if not isinstance(raw, dict):
         raise ParamsError(f"{path}: expected a mapping at the top level")
-    allowed = {"profile", "seed", "components", "profiles", *SECTIONS}
+    allowed = {"profile", "seed", "components", "profiles", "parallel", *SECTIONS}
     for key in raw:
         if key not in allowed:
             raise ParamsError(f"{path}: {key}: unknown top-level key (expected one of {sorted(allowed)})")

@@ -296,7 +296,7 @@ def test_a_worker_killed_mid_trial_is_failed_retried_and_the_study_completes(mic
 
 
 @pytest.mark.slow  # worker processes, a server or a sweep: not in the fast loop
-def test_bench_sweep_reports_trial_seconds_and_the_two_worker_speedup(micro_world, capsys):
+def test_bench_sweep_reports_trial_seconds_and_the_one_thread_two_worker_speedup(micro_world, capsys):
     import json
 
     assert (
@@ -322,9 +322,9 @@ def test_bench_sweep_reports_trial_seconds_and_the_two_worker_speedup(micro_worl
         == 0
     )
     result = json.loads(capsys.readouterr().out)
-    assert result["trials"] == 2 and result["trial_seconds"] > 0 and result["speedup_2_workers"] > 0
+    assert result["trials"] == 2 and result["trial_seconds"] > 0 and result["speedup_2_workers_one_thread"] > 0
     assert 0 < result["trial_seconds_median"] <= result["trial_seconds_max"] <= result["seconds_1_worker"]
-    assert result["speedup_2_workers"] == pytest.approx(
+    assert result["speedup_2_workers_one_thread"] == pytest.approx(
         result["seconds_1_worker"] / result["seconds_2_workers"], rel=0.02, abs=0.006
     )  # each figure is rounded to 0.01
 

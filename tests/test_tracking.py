@@ -1,60 +1,30 @@
-"""A real `mlflow server` on 127.0.0.1: a micro evaluation logs to it, and its REST API gives the run back."""
+"""A real `mlflow server` on 127.0.0.1, on a sqlite file or a PostgreSQL server: a micro evaluation logs to it,
+and its REST API gives the run back."""
 
 import json
 import os
-import socket
-import subprocess
-import sys
-import time
 import urllib.request
-from pathlib import Path
+from contextlib import ExitStack
 
 import pandas as pd
 import pytest
 
 from ptm.cli import main
 from tests.conftest import micro_cli
+from tests.servers import mlflow_server as mlflow_server_at
+from tests.servers import postgres_server
 
 
-def _free_port() -> int:
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        return probe.getsockname()[1]
-
-
-@pytest.fixture()
-def mlflow_server(tmp_path):
-    port = _free_port()
-    command = [
-        str(Path(sys.executable).parent / "mlflow"),
-        "server",
-        "--host",
-        "127.0.0.1",
-        "--port",
-        str(port),
-        "--backend-store-uri",
-        f"sqlite:///{tmp_path / 'server.db'}",
-        "--artifacts-destination",
-        str(tmp_path / "artifacts"),
-        "--workers",
-        "1",
-    ]
-    server = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=tmp_path)
-    url = f"http://127.0.0.1:{port}"
-    try:
-        for _ in range(120):  # bounded: at most a minute
-            try:
-                with urllib.request.urlopen(f"{url}/health", timeout=2) as answer:
-                    if answer.status == 200:
-                        break
-            except OSError:
-                time.sleep(0.5)
-        else:
-            pytest.fail("mlflow server did not answer /health within a minute")
-        yield url
-    finally:
-        server.terminate()
-        server.wait(timeout=30)
+@pytest.fixture(params=["sqlite", "postgresql"])
+def mlflow_server(request, tmp_path):
+    """A real tracking server on a sqlite file, or on a PostgreSQL server of its own."""
+    with ExitStack() as stack:
+        store = (
+            f"sqlite:///{tmp_path / 'server.db'}"
+            if request.param == "sqlite"
+            else stack.enter_context(postgres_server("mlflow"))
+        )
+        yield stack.enter_context(mlflow_server_at(store, tmp_path / "artifacts", tmp_path))
 
 
 def _post(url: str, path: str, body: dict) -> dict:
@@ -109,3 +79,32 @@ def test_an_evaluation_logs_to_a_real_server_and_reads_back_over_rest(
     ) as answer:
         files = {entry["path"] for entry in json.loads(answer.read())["files"]}
     assert {"tables/table5.csv", "tables/table5.json"} <= files
+
+
+@pytest.mark.slow  # a server or a sweep: not in the fast loop
+def test_an_evaluation_a_sweep_and_the_report_work_against_a_server_on_postgresql(micro_world, tmp_path, monkeypatch):
+    import yaml
+
+    from tests.conftest import REPO
+
+    monkeypatch.chdir(tmp_path)
+    spec = yaml.safe_load((REPO / "sweeps" / "ptm_success.yaml").read_text())
+    spec.update({"name": "pgstudy", "trials": 2, "lengths": [200], "pruner": {"name": "none"}})
+    (tmp_path / "pgstudy.yaml").write_text(yaml.safe_dump(spec))
+    with postgres_server("mlflow") as store, mlflow_server_at(store, tmp_path / "artifacts", tmp_path) as url:
+        common = [*micro_cli(micro_world["root"]), "--set", "components=oracle", "--tracking-uri", url, "--quiet"]
+        assert main(["evaluate", "table5", *common, "--outputs", str(tmp_path)]) == 0
+        assert main(["sweep", str(tmp_path / "pgstudy.yaml"), *common]) == 0
+        assert main(["report", *common, "--out", str(tmp_path / "reports")]) == 0
+        from mlflow.tracking import MlflowClient
+
+        client = MlflowClient(tracking_uri=url)
+        runs = client.search_runs([client.get_experiment_by_name("ptm").experiment_id])
+    stages = [run.data.tags["stage"] for run in runs]
+    assert sorted(set(stages)) == ["evaluate@table5", "report", "sweep@pgstudy"]
+    assert sum(run.data.tags.get("mlflow.parentRunId") is not None for run in runs) == 2  # one nested run per trial
+    markdown = (tmp_path / "reports" / "report.md").read_text()
+    for run in runs:
+        if run.data.tags["stage"] != "report" and "mlflow.parentRunId" not in run.data.tags:
+            assert run.info.run_id in markdown  # the report read the evaluation and the study back from the server
+    assert "Threshold sweeps (validation houses)" in markdown

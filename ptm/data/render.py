@@ -1,4 +1,4 @@
-"""`ptm render`: fill each house's observation store, chunk by chunk, with a process pool.
+"""`ptm render`: fill each house's observation store, chunk by chunk, over `ptm.parallel.fan_out`'s workers.
 
 Each worker holds one pybullet DIRECT client with the house loaded and writes its chunk files itself
 (atomically); the parent records finished chunks in progress.json, so a killed render resumes where it
@@ -10,7 +10,6 @@ from __future__ import annotations
 import hashlib
 import time
 from collections.abc import Iterable
-from concurrent.futures import as_completed
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -23,7 +22,7 @@ from ptm.config import Params
 from ptm.data.lattice import build_lattice
 from ptm.data.obs_store import INDEX, LATTICE, PROGRESS, chunk_name, chunk_ranges, valid_chunks
 from ptm.io import read_json, read_npz, sha256_file, write_json_atomic, write_npz_atomic
-from ptm.parallel import process_pool
+from ptm.parallel import fan_out
 from ptm.progress import quiet
 from ptm.sim.camera import PanoramaCamera
 from ptm.sim.house import load_house
@@ -47,6 +46,8 @@ _WORKER: dict[str, Any] = {}
 
 def _worker_setup(params: Params) -> None:
     cv2.setNumThreads(1)
+    if "scene" in _WORKER:  # a Ray worker outlives its fan-out: the last one's house
+        _WORKER["scene"].close()
     _WORKER.clear()
     _WORKER["params"] = params
 
@@ -172,9 +173,18 @@ def _run(tasks: list[ChunkTask], params: Params, workers: int) -> Iterable[tuple
         for task in tasks:
             yield render_chunk(task)
         return
-    with process_pool(workers, ["ptm.data.render"], _worker_setup, (params,)) as pool:
-        for done in as_completed([pool.submit(render_chunk, task) for task in tasks]):
-            yield done.result()
+    calls = [(task,) for task in tasks]
+    for _, done in fan_out(
+        render_chunk,
+        calls,
+        workers,
+        ["ptm.data.render"],
+        0,
+        backend=params.parallel,
+        setup=_worker_setup,
+        setup_args=(params,),
+    ):
+        yield done
 
 
 def render_houses(

@@ -18,7 +18,7 @@ from ptm.data.ground_truth import GroundTruth, truth_path, truth_source
 from ptm.data.lattice import Lattice, build_lattice
 from ptm.data.obs_store import ObservationStore
 from ptm.io import ArtifactError
-from ptm.parallel import limit_threads, process_pool
+from ptm.parallel import fan_out
 from ptm.progress import quiet
 from ptm.sim.house import load_house
 from ptm.sim.occupancy import OccupancyGrid
@@ -57,10 +57,6 @@ def house_truth(params: Params, data_dir: Path, house: str) -> tuple[str, int, b
     return house, len(lattice), True
 
 
-def _start_worker() -> None:
-    limit_threads(1)
-
-
 def write_truths(
     params: Params, data_dir: Path, houses: list[str], workers: int = 1, progress: bool = True
 ) -> dict[str, Any]:
@@ -72,10 +68,10 @@ def write_truths(
                 results.append(house_truth(params, data_dir, house))
                 bar.update()
         else:
-            with process_pool(min(workers, len(houses)), ["ptm.data.truth"], _start_worker) as pool:
-                for result in pool.map(house_truth, [params] * len(houses), [data_dir] * len(houses), houses):
-                    results.append(result)
-                    bar.update()
+            calls = [(params, data_dir, house) for house in houses]
+            for _, result in fan_out(house_truth, calls, workers, ["ptm.data.truth"], 1, backend=params.parallel):
+                results.append(result)
+                bar.update()
     return {
         "houses": len(results),
         "lattice_nodes": sum(nodes for _, nodes, _ in results),

@@ -151,6 +151,7 @@ class Evaluation:
             ["ptm.experiments.common"],
             threads_per_worker(workers),
             self.advance,
+            self.params.parallel,
         )
         return joined(results)
 
@@ -258,14 +259,16 @@ def _share_rows(
     params: Params, data_dir: Path, name: str, sequence: int | None, work: HouseWork, args: tuple[Any, ...]
 ) -> HouseOutput:
     """One house's (or one of its sequences') rows and figures, in a worker: the components and each house
-    are opened once per worker and kept for its next shares (the pool's end closes them)."""
-    if "components" not in _WORKER:
-        _WORKER["components"] = make_components(params, data_dir)
-    evaluations = _WORKER.setdefault("evaluations", {})
+    are opened once per worker and params and kept for its next shares (the pool's end closes them; a Ray
+    worker, which outlives its fan-out, closes them when a share of other params or data comes)."""
+    if _WORKER.get("key") != (params, str(data_dir)):
+        for stale in _WORKER.get("evaluations", {}).values():
+            stale.close()
+        _WORKER.clear()
+        _WORKER.update(key=(params, str(data_dir)), components=make_components(params, data_dir), evaluations={})
+    evaluations = _WORKER["evaluations"]
     if name not in evaluations:
-        evaluations[name] = Evaluation(
-            params, data_dir, [name], components=_WORKER["components"], updates=worker_updates()
-        )
+        evaluations[name] = Evaluation(params, data_dir, [name], components=_WORKER["components"])
     evaluation = evaluations[name]
-    evaluation.sequence = sequence
+    evaluation.sequence, evaluation.updates = sequence, worker_updates()  # this fan-out's queue
     return joined([house_output(work(evaluation, context, *args)) for context in evaluation.houses()])

@@ -68,7 +68,15 @@ def run_pairs_in_workers(
         (setting, pairs[first : first + size], first, batch, budget, with_hint) for first in range(0, len(pairs), size)
     ]
     with tqdm(total=len(pairs), desc=desc, disable=not progress) as bar:
-        shares = pool_results(_share_rows, calls, workers, ["ptm.learn.parallel_rollouts"], ROLLOUT_THREADS, bar.update)
+        shares = pool_results(
+            _share_rows,
+            calls,
+            workers,
+            ["ptm.learn.parallel_rollouts"],
+            ROLLOUT_THREADS,
+            bar.update,
+            setting.params.parallel,
+        )
     return pd.DataFrame([row for rows in shares for row in rows])
 
 

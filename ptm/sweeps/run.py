@@ -323,10 +323,12 @@ def _run_workers(
     parent_run: str | None,
     tracking: str | None,
     tick: Callable[[], None],
+    threads: int | None = None,
 ) -> None:
-    """`workers` processes of `work` sharing one lock, `tick` called every few seconds until all exit."""
+    """`workers` processes of `work` sharing one lock, each on `threads` threads (default: this machine's cores
+    shared among them), `tick` called every few seconds until all exit."""
     context = multiprocessing.get_context("spawn")
-    lock, threads = context.Lock(), threads_per_worker(workers)
+    lock, threads = context.Lock(), threads or threads_per_worker(workers)
     with lifeline(context) as reader:
         processes = [
             context.Process(
@@ -358,9 +360,11 @@ def run_sweep(
     parent_run: str | None = None,
     tracking: str | None = None,
     progress: bool = False,
+    threads: int | None = None,
 ) -> optuna.Study:
     """Create or resume the study, run the trials still owed with `workers` processes (a progress bar of the
-    study's finished trials when `progress`), write best.yaml."""
+    study's finished trials when `progress`), write best.yaml. `threads` caps each worker process's math
+    libraries (default: the cores shared among them; one worker then runs in this process, uncapped)."""
     study = optuna.create_study(
         study_name=study_name(sweep, params),
         storage=open_storage(storage, sweep),
@@ -377,7 +381,13 @@ def run_sweep(
         def advance() -> None:
             trials.update(counted(study) - before - trials.n)
 
-        if workers == 1:
+        if params.parallel.backend == "ray":
+            from ptm.parallel.ray_backend import RayLock, connect, ray_workers
+
+            connect(params.parallel.ray_address)
+            call = (sweep, experiment, params, data_dir, paper, storage, RayLock(), parent_run, tracking, 1)
+            ray_workers(work, [call] * workers, params.parallel.ray_address, 1, advance)
+        elif workers == 1 and threads is None:
             work(
                 sweep,
                 experiment,
@@ -390,8 +400,10 @@ def run_sweep(
                 tracking,
                 after_trial=advance,
             )
-        elif workers > 1:
-            _run_workers(sweep, experiment, params, data_dir, paper, storage, workers, parent_run, tracking, advance)
+        elif workers >= 1:
+            _run_workers(
+                sweep, experiment, params, data_dir, paper, storage, workers, parent_run, tracking, advance, threads
+            )
     study = optuna.load_study(study_name=study_name(sweep, params), storage=open_storage(storage, sweep))
     if out_dir is not None:
         write_best(study, sweep, Path(out_dir) / sweep.name / "best.yaml")

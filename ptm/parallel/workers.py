@@ -1,0 +1,69 @@
+"""What every fan-out worker does, on either backend: its threads, and the counts it reports to the bar."""
+
+from __future__ import annotations
+
+import os
+import queue
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from typing import Any
+
+
+def cpu_workers() -> int:
+    """One worker per core of this machine."""
+    return os.cpu_count() or 1
+
+
+def threads_per_worker(workers: int) -> int:
+    """This machine's cores shared among `workers` processes (at least one each)."""
+    return max(1, cpu_workers() // max(1, workers))
+
+
+def limit_threads(threads: int) -> None:
+    """Cap this process's math libraries (BLAS, OpenMP, torch) at `threads` threads, so workers do not oversubscribe."""
+    import torch
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(threads)
+    torch.set_num_threads(threads)
+
+
+@contextmanager
+def torch_threads(threads: int) -> Iterator[None]:
+    """Run torch's operators on `threads` threads inside the block (its own count again after it)."""
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
+
+
+_POOL_WORKER: dict[str, Any] = {}
+
+
+def start_worker(updates: Any, threads: int, setup: Callable[..., None] | None, setup_args: tuple[Any, ...]) -> None:
+    """Set up a `fan_out` worker of either backend: its math libraries' threads (left alone for 0), its updates
+    queue, then `setup(*setup_args)`."""
+    if threads > 0:
+        limit_threads(threads)
+    _POOL_WORKER["updates"] = updates
+    if setup is not None:
+        setup(*setup_args)
+
+
+def worker_updates() -> Any:
+    """In a `pool_results` worker, the queue its finished-unit counts go on."""
+    return _POOL_WORKER["updates"]
+
+
+def drain_updates(updates: Any, advance: Callable[[int], None], wait_s: float) -> None:
+    """Pass every count the workers have put on `updates` to `advance`, waiting up to `wait_s` for the first."""
+    try:
+        advance(updates.get(timeout=wait_s) if wait_s else updates.get_nowait())
+        while True:
+            advance(updates.get_nowait())
+    except queue.Empty:
+        pass
