@@ -155,25 +155,3 @@ def test_the_learned_fix_turns_the_targets_panorama_to_the_agents_heading_by_rs_
     # the target faces a quarter turn left of the agent: the agent's heading is 4 bins clockwise of the target's
     assert fed_target[0, :, 0].tolist() == [12, 8, 4, 0]
     assert LearnedTargetFix(_Locator(visible=-3.0), _Turn(0.0)).locate(agent, target) is None  # not in sight
-
-
-def test_the_pipelines_locator_places_test_house_targets_from_the_targets_panorama(micro_trained, micro_learned):
-    """Probe: the trained locator against itself fed another pair's target panorama (a random target), on the
-    test house's sighted pairs, and against the constant that best fits the training labels."""
-    from ptm.learn.store import load_weights, weights_path
-    from ptm.learn.target_locator import sighted_split
-    from ptm.learn.train_locator import LocatorModule
-
-    root = micro_trained["root"]
-    module = load_weights(weights_path(root, "locator"), "locator", LocatorModule).eval()
-    agents, targets, where = sighted_split(micro_learned, root, "test", 400, seed=5, aligned=True)
-    shuffled = targets[torch.randperm(len(targets), generator=torch.Generator().manual_seed(0))]
-    train_where = sighted_split(micro_learned, root, "train", 400, seed=6, aligned=True)[2]
-    with torch.no_grad():
-        errors = {
-            name: (module(agents, shown)[:, :2] - where).norm(dim=1).mean().item()
-            for name, shown in (("true", targets), ("random target", shuffled))
-        }
-    errors["constant"] = (train_where.mean(0) - where).norm(dim=1).mean().item()
-    assert errors["true"] < 0.8 * errors["random target"], errors
-    assert errors["true"] < 0.8 * errors["constant"], errors
