@@ -465,7 +465,7 @@ stages:
 
   sweep:
     # a small Optuna study on the validation houses (sweeps/pipeline.yaml); resumable from its sqlite file
-    cmd: ptm sweep sweeps/pipeline.yaml --quiet
+    cmd: ptm sweep sweeps/pipeline.yaml --workers 2 --quiet  # the same trials as one worker (tests/test_sweep.py)
     deps:
       - sweeps/pipeline.yaml
       - experiments/table1.yaml

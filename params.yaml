@@ -190,7 +190,7 @@ nav:
   cross_check_candidates: 5
   visual_fix: true                # ours: near the next vertex, the learned C's hint is placed from the panoramas
   visual_fix_m: 1.5               # ... gated by the oracle L's value at 1.5 m (oracle.c_sight_m)
-  visual_fix_l: 0.5               # ... or by the learned L above 0.5
+  visual_fix_l: 0.1               # ... or by the learned L above 0.1, chosen on the validation house (docs/choices.md)
 
 parallel:                         # where the stages that fan out run (the same bytes either way; no stage depends on it)
   backend: local                  # this machine's process pool; `ray`: a Ray cluster's tasks (docs/cluster.md)

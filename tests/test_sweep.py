@@ -323,6 +323,7 @@ def test_bench_sweep_reports_trial_seconds_and_the_one_thread_two_worker_speedup
     )
     result = json.loads(capsys.readouterr().out)
     assert result["trials"] == 2 and result["trial_seconds"] > 0 and result["speedup_2_workers_one_thread"] > 0
+    assert result["same_trials"]  # the two workers ran the lone worker's thresholds
     assert 0 < result["trial_seconds_median"] <= result["trial_seconds_max"] <= result["seconds_1_worker"]
     assert result["speedup_2_workers_one_thread"] == pytest.approx(
         result["seconds_1_worker"] / result["seconds_2_workers"], rel=0.02, abs=0.006
