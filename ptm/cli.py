@@ -276,7 +276,7 @@ def cmd_evaluate(args: argparse.Namespace, params: Params) -> None:
     if not args.no_mlflow:
         from ptm.experiments.tracking import log_result
 
-        log_result(result, params)
+        log_result(result, params, args.data)
     print(result.table.to_json(orient="records", indent=1) if args.json else result.table.to_string(index=False))
 
 

@@ -363,6 +363,12 @@ class TrainingParams(_Strict):
     num_nodes: int = Field(ge=1)
     precision: str = Field(description="Lightning precision: 32-true, 16-mixed, bf16-mixed")
 
+    @model_validator(mode="after")
+    def _c_trains(self) -> TrainingParams:
+        if self.c_imitation_rounds == 0 and self.c_updates == 0:
+            raise InputError("c_imitation_rounds and c_updates are both 0: C would not train at all (set one above 0)")
+        return self
+
     @property
     def samples_actions(self) -> bool:
         """Whether a learned C draws its actions from its softmax (`c_actions: sample`)."""

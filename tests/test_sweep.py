@@ -10,14 +10,25 @@ import yaml
 
 from ptm.cli import main
 from ptm.experiments.common import Evaluation
+from ptm.experiments.context import HouseContext
+from ptm.experiments.evaluators import load_method
 from ptm.experiments.paper import load_paper
 from ptm.experiments.registry import run_experiment
-from ptm.experiments.spec import load_experiment
+from ptm.experiments.spec import load_experiment, with_swept_thresholds
 from ptm.sweeps import run as sweep_run
-from ptm.sweeps.run import counted, open_storage, reclaim_dead_workers, run_sweep, study_name, take_trials, worker_id
+from ptm.sweeps.run import (
+    counted,
+    open_storage,
+    reclaim_dead_workers,
+    run_sweep,
+    study_name,
+    take_trials,
+    trial_spec,
+    worker_id,
+)
 from ptm.sweeps.samplers import make_sampler
 from ptm.sweeps.spec import load_sweep
-from tests.conftest import REPO, micro_cli
+from tests.conftest import REPO, chain_map, micro_cli
 
 PAPER = load_paper(REPO / "reports" / "paper.yaml")
 TABLE1 = load_experiment(REPO / "experiments" / "table1.yaml")
@@ -92,6 +103,33 @@ def test_the_pipeline_study_runs_the_same_trials_in_two_workers_as_in_one(micro,
     assert sorted(outcomes[0]) == list(range(sweep.trials))
     assert len({tuple(sorted(params.items())) for params, _ in outcomes[0].values()}) == sweep.trials  # drawn apart
     assert outcomes[1] == outcomes[0]
+
+
+def test_a_swept_visual_fix_gate_reaches_the_navigator_and_a_method_without_one_keeps_the_default(
+    micro, micro_world, tmp_path
+):
+    (tmp_path / "best.yaml").write_text(yaml.safe_dump({"thresholds": {"fix": 0.37, "sparsify": 0.8}}))
+    raw = yaml.safe_load((REPO / "experiments" / "table1_swept.yaml").read_text())
+    raw["thresholds_from"] = str(tmp_path / "best.yaml")
+    (tmp_path / "swept.yaml").write_text(yaml.safe_dump(raw))
+    spec = with_swept_thresholds(load_experiment(tmp_path / "swept.yaml"))
+    swept, fixed = spec.method("ptm_swept"), spec.method("ptm_sparsify_09")
+    assert (swept.fix, swept.sparsify, fixed.fix, fixed.sparsify) == (0.37, 0.8, None, 0.9)
+    evaluation = Evaluation(micro, micro_world["root"], "val")
+    context = HouseContext.open(micro, micro_world["root"], micro_world["houses"][0], with_pixels=False)
+    try:
+        topo = chain_map(context.truth.lattice.positions, 2)
+        gates = [
+            load_method("ptm").navigator(evaluation, context, topo, method).fix_threshold for method in (swept, fixed)
+        ]
+        oracle_gate = context.curves[0].at(micro.nav.visual_fix_m)  # the oracle L's value at the fix's radius
+    finally:
+        context.close()
+        evaluation.close()
+    assert gates == [0.37, pytest.approx(oracle_gate)] and 0.0 < oracle_gate < 1.0
+    sweep = _spec(tmp_path, 1, search={"fix": {"low": 0.02, "high": 0.9, "log": True}})
+    assert list(sweep.search.ranges()) == ["fix"]
+    assert trial_spec(sweep, TABLE1, {"fix": 0.5}, micro).method("ptm_sparsify_09").fix == 0.5
 
 
 def test_a_failing_trial_is_recorded_and_the_sweep_goes_on(micro, micro_world, tmp_path, monkeypatch):

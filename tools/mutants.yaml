@@ -338,3 +338,21 @@
   replace: "            if at_goal_vertex:\n"
   tests: [tests/test_nav.py, "-k", "fix"]
   why: "the visual fix never asked on the last leg, so the no-hint C drives it blind"
+- id: swept_fix_gate_dropped
+  file: ptm/experiments/common.py
+  find: "fix_threshold=context.fix_threshold if fix is None else fix,"
+  replace: "fix_threshold=context.fix_threshold,"
+  tests: [tests/test_sweep.py, "-k", "visual_fix_gate"]
+  why: "a method's swept theta_fix never reaches the navigator, so the study searches a knob that does nothing"
+- id: registry_version_by_name_only
+  file: ptm/tracking/models.py
+  find: "found = client.search_model_versions(f\"name = '{name}' and tags.{DIGEST_TAG} = '{digest}'\")"
+  replace: "found = client.search_model_versions(f\"name = '{name}'\")"
+  tests: [tests/test_registry.py, "-k", "evaluation_run"]
+  why: "the report names the latest version of a network, not the one whose weights made the table"
+- id: registry_digest_of_nothing
+  file: ptm/learn/fitting.py
+  find: "DIGEST_TAG: sha256_file(path)}"
+  replace: "DIGEST_TAG: sha256_file(path)[:16]}"
+  tests: [tests/test_registry.py, "-k", "registered_from"]
+  why: "a version's digest tag no longer names the weights file it was logged from"

@@ -189,9 +189,12 @@ class Evaluation:
             context.truth, context.world(0), self.params.nav.episodes_per_house, self.params.nav.goal_distance_m, rng
         )
 
-    def ptm_navigator(self, context: HouseContext, topo: TopoMap, reach: float | None = None) -> PTMNavigator:
-        """Section 4.3's agent on `topo` (theta_reach: `reach`, else the house context's default); C without
-        delta p drives the last leg, from the goal vertex to the goal observation."""
+    def ptm_navigator(
+        self, context: HouseContext, topo: TopoMap, reach: float | None = None, fix: float | None = None
+    ) -> PTMNavigator:
+        """Section 4.3's agent on `topo` (theta_reach: `reach`, the visual fix's gate: `fix`, else the house
+        context's defaults); C without delta p drives the last leg, from the goal vertex to the goal
+        observation."""
         nav = self.params.nav
         return PTMNavigator(
             topo,
@@ -204,7 +207,7 @@ class Evaluation:
             nav.fall_steps,
             last_leg=context.controller(hint=False),
             fix=context.fix(),
-            fix_threshold=context.fix_threshold,
+            fix_threshold=context.fix_threshold if fix is None else fix,
         )
 
     def sptm_navigator(self, context: HouseContext, topo: TopoMap) -> SPTMNavigator:

@@ -147,7 +147,9 @@ def sptm_growth(context: HouseContext, steps: list[Step], method: MethodSpec) ->
 
 PTM = NavigationMethod(
     maps=ptm_maps,
-    navigator=lambda evaluation, context, topo, method: evaluation.ptm_navigator(context, topo, method.reach),
+    navigator=lambda evaluation, context, topo, method: evaluation.ptm_navigator(
+        context, topo, method.reach, method.fix
+    ),
     growth=lambda context, steps, method: ptm_builder(context, *method_thresholds(context.thresholds, method), steps),
     localizer=lambda context: context.reach(),
     thresholds=method_thresholds,

@@ -23,6 +23,9 @@ class SpecError(InputError):
     """An experiment or paper file that does not fit its schema (one line: file, key, what was expected)."""
 
 
+SWEPT_THRESHOLDS = ("shortcut", "sparsify", "reach", "fix")  # a method's thresholds a sweep may set
+
+
 class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
@@ -36,6 +39,13 @@ class MethodSpec(_Strict):
     shortcut: float | None = Field(default=None, gt=0.0, lt=1.0, description="theta_shortcut (default: params)")
     sparsify: float | None = Field(default=None, gt=0.0, lt=1.0, description="theta_sparsify (default: params)")
     reach: float | None = Field(default=None, gt=0.0, lt=1.0, description="theta_reach (default: params)")
+    fix: float | None = Field(
+        default=None,
+        gt=0.0,
+        lt=1.0,
+        description="theta_fix, the L value above which C's visual fix places the target (default: "
+        "nav.visual_fix_l for the learned L, the oracle L at nav.visual_fix_m for the oracle's)",
+    )
     unsparsified: bool = Field(default=False, description="PTM with every observation kept (Table 2)")
     keep_fraction: float = Field(default=1.0, gt=0.0, le=1.0, description="SPTM: share of its memory kept")
     ways: int = Field(default=1, ge=1, description="localization: k-way cross-check with R (1: none)")
@@ -100,9 +110,11 @@ def with_swept_thresholds(spec: ExperimentSpec) -> ExperimentSpec:
         thresholds = {name: float(value) for name, value in best["thresholds"].items()}
     except (KeyError, AttributeError, TypeError, ValueError):
         raise SpecError(f"{path}: thresholds: expected a mapping of threshold names to numbers") from None
-    unknown = set(thresholds) - {"shortcut", "sparsify", "reach"}
+    unknown = set(thresholds) - set(SWEPT_THRESHOLDS)
     if unknown:
-        raise SpecError(f"{path}: thresholds: unknown {sorted(unknown)} (expected shortcut, sparsify, reach)")
+        raise SpecError(
+            f"{path}: thresholds: unknown {sorted(unknown)} (expected some of {', '.join(SWEPT_THRESHOLDS)})"
+        )
     methods = [
         method.model_copy(update={name: value for name, value in thresholds.items() if getattr(method, name) is None})
         if method.swept

@@ -4,11 +4,16 @@ units, spec and figures (`ptm.tracking.runs` gives the run, its tags and params)
 from __future__ import annotations
 
 import time
+from pathlib import Path
 
 import pandas as pd
 
 from ptm.config import Params
+from ptm.experiments.factory import NETWORKS
 from ptm.experiments.result import Result, setting_label
+from ptm.io import sha256_file
+from ptm.learn.store import weights_path
+from ptm.tracking.models import weights_tags
 from ptm.tracking.runs import stage_run
 
 
@@ -38,14 +43,28 @@ def result_metrics(result: Result) -> list[tuple[str, float, int]]:
     return out
 
 
-def log_result(result: Result, params: Params) -> str:
-    """One MLflow run for an evaluation: tags, flat params, metrics (curves with step), the table (log_table
-    and CSV), its units, the spec and every figure; returns the run id."""
+def loaded_weights(params: Params, data_dir: Path) -> dict[str, str]:
+    """sha256 of each network's weights an evaluation with learned components loads (none for the oracles)."""
+    if params.components != "learned":
+        return {}
+    paths = {network: weights_path(data_dir, network) for network in ("encoder", *NETWORKS)}
+    return {network: sha256_file(path) for network, path in paths.items() if path.is_file()}
+
+
+def log_result(result: Result, params: Params, data_dir: Path) -> str:
+    """One MLflow run for an evaluation: tags (with the digests of the weights it loaded, which name their
+    registered model versions), flat params, metrics (curves with step), the table (log_table and CSV), its
+    units, the spec and every figure; returns the run id."""
     import mlflow
     from mlflow.entities import Metric
 
     spec = result.spec
-    tags = {"experiment": spec.name, "evaluator": spec.evaluator, "components_kind": params.components}
+    tags = {
+        "experiment": spec.name,
+        "evaluator": spec.evaluator,
+        "components_kind": params.components,
+        **weights_tags(loaded_weights(params, data_dir)),
+    }
     with stage_run(f"evaluate@{spec.name}", params, str(result.table["components"].iloc[0]), tags) as run:
         stamp = int(time.time() * 1000)
         metrics = [Metric(key, value, stamp, step) for key, value, step in result_metrics(result)]

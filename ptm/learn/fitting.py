@@ -26,12 +26,13 @@ from pytorch_lightning.loggers import MLFlowLogger
 
 from ptm.config import Params
 from ptm.data.obs_store import ObservationStore
-from ptm.io import read_json, write_json_atomic
+from ptm.io import read_json, sha256_file, write_json_atomic
 from ptm.learn.store import embedding_tables, encoder_digest, load_weights, model_dir, save_weights, weights_path
 from ptm.learn.views import CachedViews, PixelViews, ViewSource
 from ptm.models.networks import ViewEncoder
 from ptm.progress import quiet
 from ptm.sim.camera import ViewCutter
+from ptm.tracking.models import DIGEST_TAG, register_network
 from ptm.tracking.runs import EXPERIMENT, run_tags, tracking_uri
 
 LOG = logging.getLogger(__name__)
@@ -178,10 +179,26 @@ def fit(
 
 
 def finish(
-    data_dir: Path, network: str, module: Any, hparams: dict[str, Any], summary: dict[str, Any]
+    params: Params,
+    data_dir: Path,
+    network: str,
+    module: Any,
+    hparams: dict[str, Any],
+    summary: dict[str, Any],
+    trainer: pl.Trainer,
 ) -> dict[str, Any]:
-    """Write the network's weights and its summary (`models/<net>/summary.json`)."""
-    save_weights(module, network, hparams, weights_path(data_dir, network))
+    """Write the network's weights and its summary (`models/<net>/summary.json`), and register the network in
+    MLflow's model registry from the run of its last fit (`ptm.tracking.models`)."""
+    path = weights_path(data_dir, network)
+    save_weights(module, network, hparams, path)
+    logger = cast(MLFlowLogger, trainer.logger)
+    register_network(
+        cast(str, logger.run_id),  # the fit has logged to it, so the run exists
+        network,
+        module,
+        params.camera.view_size,
+        {**run_tags(f"train@{network}", params, "learned"), DIGEST_TAG: sha256_file(path)},
+    )
     write_json_atomic(model_dir(data_dir, network) / "summary.json", summary)
     return summary
 

@@ -116,6 +116,12 @@ class ViewsModule(pl.LightningModule):
         """Adam at the params' learning rate."""
         return torch.optim.Adam(self.parameters(), lr=cast(AttributeDict, self.hparams).learning_rate)
 
+    def example_views(self, count: int, view_size: int) -> torch.Tensor:
+        """Two samples of `count` views as `forward` takes them: pixels with an encoder, else embeddings."""
+        if self.encoder is not None:
+            return torch.zeros(2, count, 3, view_size, view_size, dtype=torch.uint8)
+        return torch.zeros(2, count, cast(AttributeDict, self.hparams).embedding)
+
     def _log_step(self, stage: str, loss: torch.Tensor, accuracy: torch.Tensor) -> None:
         self.log(f"{stage}_loss", loss, prog_bar=True, on_epoch=True, on_step=stage == "train")
         self.log(f"{stage}_accuracy", accuracy, prog_bar=True, on_epoch=True, on_step=False)
@@ -165,6 +171,10 @@ class RotationModule(ViewsModule):
         """Logits (B, 4) from views (B, 5, ...): four candidates of A, then B's front view."""
         embedded = self.embed(views)
         return self.head(embedded[:, :4], embedded[:, 4], round_index)
+
+    def example_inputs(self, view_size: int) -> tuple[torch.Tensor, ...]:
+        """`forward`'s inputs for two samples, to trace it with (`ptm.tracking.models`)."""
+        return self.example_views(R_VIEWS, view_size), torch.zeros(2, dtype=torch.long)
 
     def _step(self, batch: dict[str, torch.Tensor], stage: str) -> torch.Tensor:
         hparams = cast(AttributeDict, self.hparams)
@@ -274,6 +284,12 @@ class PairModule(ViewsModule):
         if hparams.compare:
             return self.head(embedded[:, :half], embedded[:, half:])
         return self.head(embedded[:, :half], embedded[:, half:], extra if hparams.pose else None)
+
+    def example_inputs(self, view_size: int) -> tuple[torch.Tensor, ...]:
+        """`forward`'s inputs for two samples (the pose hint when it takes one), to trace it with."""
+        hparams = cast(AttributeDict, self.hparams)
+        views = self.example_views(2 * hparams.views, view_size)
+        return (views, torch.zeros(2, POSE_FEATURES)) if hparams.pose else (views,)
 
     def _step(self, batch: dict[str, torch.Tensor], stage: str) -> torch.Tensor:
         logits = self(batch["views"], batch["extra"])

@@ -113,4 +113,4 @@ def train_controller(params: Params, data_dir: Path, network: str) -> dict[str, 
         }
     for house in houses:
         house.scene.close()
-    return finish(data_dir, network, policy, dict(policy.hparams), summary)
+    return finish(params, data_dir, network, policy, dict(policy.hparams), summary, trainer)

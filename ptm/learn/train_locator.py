@@ -42,6 +42,11 @@ class LocatorModule(pl.LightningModule):
         aligned target's panorama."""
         return self.head(agents, targets)
 
+    def example_inputs(self, view_size: int) -> tuple[torch.Tensor, ...]:
+        """Two samples' agent and target embeddings, to trace `forward` with (`view_size` is not used)."""
+        shape = (2, self.hparams["directions"], self.hparams["embedding"])
+        return torch.zeros(shape), torch.zeros(shape)
+
     def _step(self, batch: list[torch.Tensor], stage: str) -> torch.Tensor:
         agents, targets, where, visible = batch
         out = self(agents, targets)
@@ -124,4 +129,4 @@ def train_locator_network(params: Params, data_dir: Path) -> dict[str, Any]:
         "epochs": training.locator_epochs,
         **last_metrics(trainer),
     }
-    return finish(data_dir, "locator", module, dict(module.hparams), summary)
+    return finish(params, data_dir, "locator", module, dict(module.hparams), summary, trainer)

@@ -169,7 +169,7 @@ def train_reachability(params: Params, data_dir: Path) -> dict[str, Any]:
         tables = embedding_tables(params, data_dir, names)
         summary["held_out_train_pairs"] = reachability_auc(module, frame.iloc[order[:held]], [tables[n] for n in names])
         summary["test_houses"] = reachability_on_test_houses(params, data_dir, module)
-    return finish(data_dir, "l", module, dict(module.hparams), summary)
+    return finish(params, data_dir, "l", module, dict(module.hparams), summary, trainer)
 
 
 def _reach_curve_set(params: Params, data_dir: Path, names: list[str], count: int) -> sampling.Samples:

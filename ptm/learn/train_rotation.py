@@ -173,13 +173,15 @@ def train_rotation(params: Params, data_dir: Path, network: str) -> dict[str, An
     if pretrain:
         encoder = module.encoder
         return finish(
+            params,
             data_dir,
             "encoder",
             encoder,
             {"embedding": params.networks.embedding, "width": params.networks.encoder_width},
             summary,
+            trainer,
         )
-    return finish(data_dir, "r", module, dict(module.hparams), summary)
+    return finish(params, data_dir, "r", module, dict(module.hparams), summary, trainer)
 
 
 def build_embeddings(params: Params, data_dir: Path) -> dict[str, Any]:

@@ -66,9 +66,11 @@ def train_sptm(params: Params, data_dir: Path, network: str) -> dict[str, Any]:
         training.head_epochs,
     )
     return finish(
+        params,
         data_dir,
         network,
         module,
         dict(module.hparams),
         {"network": network, "samples": len(samples), **last_metrics(trainer)},
+        trainer,
     )

@@ -19,6 +19,7 @@ from ptm.report.collect import EvaluationRun, Record, collect, metric_curve
 from ptm.report.differences import CHOICES, SCALE, description, evaluator_reading, read_choices
 from ptm.report.document import Block, Heading, Image, Paragraph, Table, write_html, write_markdown
 from ptm.report.stats import CLAIM_RULE, cell_intervals, decide
+from ptm.tracking.models import ModelVersion
 
 ORDER = (
     "table1",
@@ -162,6 +163,22 @@ def training_figure(record: Record):
     return figure
 
 
+def model_link(uri: str, version: ModelVersion) -> str:
+    """A registered version as Markdown: a link into the tracking server's UI, or its `models:/` URI."""
+    if uri.startswith(("http://", "https://")):
+        return (
+            f"[{version.name} v{version.version}]({uri.rstrip('/')}/#/models/{version.name}/versions/{version.version})"
+        )
+    return f"`{version.uri}`"
+
+
+def models_line(uri: str, run: EvaluationRun) -> str:
+    """Which registered model versions a run's table came from."""
+    return (
+        f"Models ({run.components}): " + ", ".join(model_link(uri, run.models[key]) for key in sorted(run.models)) + "."
+    )
+
+
 def _experiment_blocks(record: Record, name: str, paper: Paper) -> list[Block]:
     runs = record.runs_of(name)
     spec = runs[0].spec
@@ -174,6 +191,7 @@ def _experiment_blocks(record: Record, name: str, paper: Paper) -> list[Block]:
             + "."
         ),
         Paragraph(evaluator_reading(spec["evaluator"])),
+        *[Paragraph(models_line(record.uri, run)) for run in runs if run.models],
     ]
     if spec["evaluator"] != "maps":
         blocks.append(Table(comparison(runs, paper)))
@@ -207,6 +225,14 @@ def _experiment_blocks(record: Record, name: str, paper: Paper) -> list[Block]:
     return blocks
 
 
+def params_threshold(params: dict[str, str], kind: str, name: str) -> str:
+    """A threshold as the evaluations' params set it: `thresholds.<kind>.<name>`, the oracle's radius, or for
+    the visual fix's gate `nav.visual_fix_l` (the learned L) or the oracle L at `nav.visual_fix_m`."""
+    if name == "fix":
+        return params.get("nav.visual_fix_l", "?") if kind == "learned" else f"L at {params.get('nav.visual_fix_m')} m"
+    return params.get(f"thresholds.{kind}.{name}", f"L at {params.get(f'thresholds.{kind}.{name}_m', '?')} m")
+
+
 def _sweep_blocks(record: Record) -> list[Block]:
     """Each sweep: its best thresholds beside the params' (the paper's where it gives them), its trials, figures."""
     if not record.sweeps:
@@ -220,9 +246,7 @@ def _sweep_blocks(record: Record) -> list[Block]:
             {
                 "threshold": f"theta_{name}",
                 "best (validation houses)": f"{value:.4f}",
-                "params / paper": first.params.get(
-                    f"thresholds.{kind}.{name}", f"L at {first.params.get(f'thresholds.{kind}.{name}_m', '?')} m"
-                ),
+                "params / paper": params_threshold(first.params, kind, name),
             }
             for name, value in sorted(sweep.best.get("thresholds", {}).items())
         ]

@@ -13,6 +13,7 @@ from typing import Any
 import pandas as pd
 
 from ptm.errors import InputError
+from ptm.tracking.models import ModelVersion, versions_by_digest
 from ptm.tracking.runs import EXPERIMENT, tracking_uri
 from ptm.tracking.store import ensure_store
 
@@ -32,6 +33,7 @@ class EvaluationRun:
     table: pd.DataFrame
     units: pd.DataFrame
     figures: dict[str, bytes] = field(default_factory=dict)
+    models: dict[str, ModelVersion] = field(default_factory=dict)  # the registered versions of the weights it loaded
 
 
 @dataclass
@@ -129,6 +131,7 @@ def collect(profile: str, uri: str | None = None) -> Record:
                     pd.read_csv(io.StringIO(_text(client, run_id, f"tables/{name}.csv"))),
                     pd.read_csv(io.StringIO(_text(client, run_id, f"units/{name}.csv")), dtype={"unit": str}),
                     _figures(client, run.info.run_id),
+                    versions_by_digest(client, tags),
                 )
             )
         elif stage.startswith("sweep@") and "mlflow.parentRunId" not in tags and stage not in seen:

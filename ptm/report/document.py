@@ -92,9 +92,10 @@ def _html_table(frame: pd.DataFrame) -> str:
 
 
 def inline_html(text: str) -> str:
-    """A paragraph's Markdown inline marks as HTML: `code` and **bold**, the rest escaped."""
+    """A paragraph's Markdown inline marks as HTML: `code`, **bold** and [links](url), the rest escaped."""
     escaped = html.escape(text)
     escaped = re.sub(r"`([^`]+)`", r"<code>\1</code>", escaped)
+    escaped = re.sub(r"\[([^\]]+)\]\(([^)\s]+)\)", r'<a href="\2">\1</a>', escaped)
     return re.sub(r"\*\*(.+?)\*\*", r"<strong>\1</strong>", escaped)
 
 

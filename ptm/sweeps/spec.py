@@ -1,6 +1,7 @@
 """Study specs (`sweeps/<name>.yaml`): which experiment and method a trial runs, what it searches and optimises.
 
-A trial sets the method's thresholds (theta_shortcut, theta_sparsify, theta_reach) to sampled values and
+A trial sets the method's thresholds (theta_shortcut, theta_sparsify, theta_reach, and the visual fix's gate
+theta_fix) to sampled values and
 runs the experiment's evaluator on the validation houses (`scenes: val`), never on the test houses the
 report's tables use.
 """
@@ -13,7 +14,7 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from ptm.errors import InputError
-from ptm.experiments.spec import SpecError, load_named_spec
+from ptm.experiments.spec import SWEPT_THRESHOLDS, SpecError, load_named_spec
 
 
 class _Strict(BaseModel):
@@ -40,20 +41,17 @@ class Search(_Strict):
     shortcut: Range | None = None
     sparsify: Range | None = None
     reach: Range | None = None
+    fix: Range | None = None  # the visual fix's gate, an L value (nav.visual_fix_l for the learned L)
 
     @model_validator(mode="after")
     def _some(self) -> Search:
         if not self.ranges():
-            raise InputError("name at least one of shortcut, sparsify, reach")
+            raise InputError(f"name at least one of {', '.join(SWEPT_THRESHOLDS)}")
         return self
 
     def ranges(self) -> dict[str, Range]:
         """The searched thresholds by name."""
-        return {
-            name: value
-            for name, value in (("shortcut", self.shortcut), ("sparsify", self.sparsify), ("reach", self.reach))
-            if value is not None
-        }
+        return {name: value for name in SWEPT_THRESHOLDS if (value := getattr(self, name)) is not None}
 
 
 class Objective(_Strict):
