@@ -119,8 +119,7 @@ training:
   learning_rate: 0.001
   c_imitation_rounds: 8           # C first imitates the local oracle C (DAgger; our addition, docs/choices.md)
   c_imitation_steps: 16000        #   teacher-labelled env steps per round
-  c_imitation_epochs: 2           #   passes over every round's labels so far, per round (4 before; on the same data
-                                  #   Table 5's C: 90.5 / 43 % at 1 / 3 m with 2, 89.5 / 29 % with 4)
+  c_imitation_epochs: 4           #   passes over every round's labels so far, per round
   c_imitation_mix: 0.5            #   round r: the teacher drives a step with probability 0.5 ** r
   c_envs: 32
   c_updates: 900                  # actor-critic updates after imitation (paper: actor-critic alone)

@@ -366,6 +366,7 @@ def test_bench_sweep_reports_trial_seconds_and_the_one_thread_two_worker_speedup
     assert result["speedup_2_workers_one_thread"] == pytest.approx(
         result["seconds_1_worker"] / result["seconds_2_workers"], rel=0.02, abs=0.006
     )  # each figure is rounded to 0.01
+    assert result["trial_slowdown_2_workers_median"] > 0  # the two studies' trials were matched by thresholds
 
 
 def test_a_worker_stops_once_the_study_has_its_total_whoever_ran_the_trials():

@@ -20,7 +20,16 @@ from ptm.sweeps.spec import SweepSpec
 
 def _drawn(study: optuna.Study) -> list[str]:
     """Each trial's thresholds, as sorted text."""
-    return sorted(str(sorted(trial.params.items())) for trial in study.trials)
+    return sorted(_key(trial) for trial in study.trials)
+
+
+def _key(trial: optuna.trial.FrozenTrial) -> str:
+    """A trial's thresholds as sorted text (the same trial in either study)."""
+    return str(sorted(trial.params.items()))
+
+
+def _seconds(trial: optuna.trial.FrozenTrial) -> float:
+    return cast(timedelta, trial.duration).total_seconds()
 
 
 def bench_sweep(
@@ -29,7 +38,8 @@ def bench_sweep(
     """A `trials`-trial study on a fresh sqlite file with 1 worker, then the same trials (its thresholds
     enqueued in its order) with 2 workers (worker start-up included), each worker on one thread, so that the
     lone worker's matrix products do not already use both cores; with the 1-worker study's median and
-    longest trial, since a trial's cost follows its thresholds."""
+    longest trial, since a trial's cost follows its thresholds, and the median of each trial's time with two
+    workers over its time alone (how much the two slow each other down on the shared cores)."""
     sweep = sweep.model_copy(update={"trials": trials})
     with tempfile.TemporaryDirectory(prefix="ptm-bench-sweep-") as folder:
         storage = f"sqlite:///{Path(folder) / 'workers1.db'}"
@@ -44,7 +54,9 @@ def bench_sweep(
         pair = run_sweep(sweep, experiment, params, data_dir, paper, storage, 2, threads=1)
         seconds_2 = time.perf_counter() - start
     # run_sweep runs the study to its end: every trial has finished, so has its duration
-    durations = [cast(timedelta, trial.duration).total_seconds() for trial in lone.trials]
+    durations = [_seconds(trial) for trial in lone.trials]
+    alone = {_key(trial): _seconds(trial) for trial in lone.trials}
+    slowdown = [_seconds(trial) / alone[_key(trial)] for trial in pair.trials if _key(trial) in alone]
     return {
         "study": sweep.name,
         "trials": trials,
@@ -56,5 +68,6 @@ def bench_sweep(
         "seconds_2_workers": round(seconds_2, 2),
         "same_trials": _drawn(pair) == _drawn(lone),
         "speedup_2_workers_one_thread": round(seconds_1 / seconds_2, 2),
+        "trial_slowdown_2_workers_median": round(statistics.median(slowdown), 2) if slowdown else None,
         "targets": {"speedup_2_workers_one_thread": ">= 1.7 (2 cores)"},
     }
