@@ -28,7 +28,7 @@ from ptm.learn.embeddings import EmbeddingObserver, to_tensor
 from ptm.learn.fitting import fit
 from ptm.learn.modules import PairModule, RotationModule, SamplesDataModule
 from ptm.learn.parallel_rollouts import RolloutSetting, run_pairs_in_workers
-from ptm.learn.quality import error_by_distance
+from ptm.learn.quality import error_by_distance, reachability_auc
 from ptm.learn.rollouts import draw_pairs, run_pairs
 from ptm.learn.samples import panorama_requests, reach_curve_samples, teacher_path
 from ptm.learn.store import embedding_tables, load_weights, model_dir, weights_path
@@ -359,6 +359,22 @@ def test_l_labels_are_the_trained_controllers_own_rollouts(micro_learned, micro_
     assert again["reached"].tolist() == labels["reached"].tolist()  # the same C, pairs and noise: the same labels
     near, far = labels[labels["straight_m"] < 1.0], labels[labels["straight_m"] > 3.0]
     assert near["reached"].mean() > far["reached"].mean()
+
+
+def test_l_trained_on_the_rollout_labels_alone_ranks_them(micro_learned, micro_trained, tmp_path):
+    """Without the pretraining on the oracle curve, L fits C's own outcomes: it ranks the pairs C reached above
+    those it did not (labels read back from the parquet file; inverted labels would rank them below)."""
+    root = tmp_path / "data"
+    shutil.copytree(micro_trained["root"], root)
+    params = load_params(REPO / "params.yaml", "micro", ["training.l_pretrain_samples=0", "training.patience=0"])
+    train(params, root, "l")
+    labels = pd.read_parquet(model_dir(root, "l") / "l_labels.parquet")
+    names = control_houses(params, root, "train")[0]  # the order the labels' house numbers index
+    tables = embedding_tables(params, root, names)
+    fitted = reachability_auc(
+        load_weights(weights_path(root, "l"), "l", PairModule), labels, [tables[n] for n in names]
+    )
+    assert fitted["roc_auc"] >= 0.7, fitted
 
 
 def test_the_trained_l_and_r_beat_chance_on_the_test_houses(micro_trained):

@@ -255,7 +255,8 @@
   find: 'np.tile(frame["reached"].to_numpy().astype(np.float32), len(fronts)),'
   replace: 'np.tile(1.0 - frame["reached"].to_numpy().astype(np.float32), len(fronts)),'
   tests: ["tests/test_learned.py::test_l_labels_are_the_trained_controllers_own_rollouts",
-          "tests/test_learned.py::test_the_trained_l_and_r_beat_chance_on_the_test_houses"]
+          "tests/test_learned.py::test_the_trained_l_and_r_beat_chance_on_the_test_houses",
+          "tests/test_learned.py::test_l_trained_on_the_rollout_labels_alone_ranks_them"]
   why: "L trained on inverted labels"
 - id: dagger_mix_constant
   file: ptm/learn/imitation.py
