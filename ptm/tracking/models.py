@@ -14,7 +14,6 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, Protocol
 
-import numpy as np
 import torch
 
 LOG = logging.getLogger(__name__)
@@ -36,11 +35,10 @@ class Exportable(Protocol):
 
 @dataclass(frozen=True)
 class ModelVersion:
-    """One registered version: its name, number and the run that logged it."""
+    """One registered version: its name and number."""
 
     name: str
     version: str
-    run_id: str
 
     @property
     def uri(self) -> str:
@@ -62,7 +60,7 @@ def tensor_signature(module: Exportable, example: tuple[torch.Tensor, ...]) -> A
         output = module.eval()(*example)
 
     def spec(tensor: torch.Tensor, name: str | None = None) -> TensorSpec:
-        return TensorSpec(np.dtype(str(tensor.numpy().dtype)), (-1, *tensor.shape[1:]), name)
+        return TensorSpec(tensor.numpy().dtype, (-1, *tensor.shape[1:]), name)
 
     return ModelSignature(
         inputs=Schema([spec(tensor, f"input_{index}") for index, tensor in enumerate(example)]),
@@ -98,7 +96,7 @@ def register_network(
     for key, value in tags.items():
         client.set_model_version_tag(name, version, key, value)
     LOG.info("%s: registered as %s version %s", network, name, version)
-    return ModelVersion(name, version, run_id)
+    return ModelVersion(name, version)
 
 
 def weights_tags(digests: Mapping[str, str]) -> dict[str, str]:
@@ -118,5 +116,5 @@ def versions_by_digest(client: Any, tags: Mapping[str, str]) -> dict[str, ModelV
         found = client.search_model_versions(f"name = '{name}' and tags.{DIGEST_TAG} = '{digest}'")
         if found:
             latest = max(found, key=lambda version: int(version.version))
-            out[network] = ModelVersion(name, str(latest.version), latest.run_id)
+            out[network] = ModelVersion(name, str(latest.version))
     return out
