@@ -76,6 +76,13 @@ def test_values_that_cannot_make_sense_are_refused_at_load_time_naming_the_key(t
         load_params(path, "tiny")
 
 
+def test_a_c_that_would_not_train_at_all_is_refused():
+    overrides = ["training.c_imitation_rounds=0", "training.c_updates=0"]
+    with pytest.raises(ParamsError, match=r"training: .*c_imitation_rounds and c_updates are both 0"):
+        load_params(REPO / "params.yaml", "micro", overrides)
+    assert load_params(REPO / "params.yaml", "micro", overrides[:1]).training.c_updates > 0  # one of them suffices
+
+
 @pytest.mark.parametrize("key,value", [("l_directions", 24), ("r_matched_views", 3)])
 def test_view_counts_must_divide_the_heading_bins(tmp_path, key, value):
     path = _write(tmp_path, lambda d: d["networks"].update({key: value}))
