@@ -269,6 +269,7 @@ stages:
       - ptm/models/networks.py
       - ptm/models/inputs.py  # what the networks are fed
       - ptm/models/learned.py  # the test-house quality in its metrics
+      - ptm/models/score_calibration.py  # L's Platt scaling on the validation house
       - ptm/sim/motion.py
     params:
       - data/params.yaml:
@@ -439,6 +440,7 @@ stages:
             - training.encoder
             - training.c_budget_steps
             - training.c_actions
+            - training.l_calibration_pairs
             - training.table5_pairs_per_house
             - networks.c_directions
             - world

@@ -141,6 +141,7 @@ training:
                                   #   descriptors barely change with the heading; 4 copies made it more sure of near pairs)
   l_far_fraction: 0.25            # "random sampling observations from space": a quarter of L's pairs anywhere in the house
   l_label_pairs: 20000            # C rollouts labelling L (raw-view L, test-house AUC 0.75 at 4000, 0.80 at 12000, 0.82 at 40000)
+  l_calibration_pairs: 2000       # ours: C rollouts on the validation house that calibrate L as C's success probability
   table5_pairs_per_house: 400     # paper: 2,000 per test house
   locator_pairs_per_house: 8000   # C's visual fix (ours): sighted pairs per training house
   locator_epochs: 20
@@ -155,10 +156,10 @@ thresholds:                       # theta where a table does not vary it (the pa
     shortcut_m: 0.4               #   is flat near 1, so the values sit close to 1 and move with every refit;
     sparsify_m: 0.85              #   data/calibration/oracle_l.json has the curve)
     reach_m: 0.55
-  learned:                        # the learned L: chosen on the validation house by sweeps/learned_l_thresholds.yaml
-    shortcut: 0.9876              #   (30 TPE trials, tiny, f0bb611's L: the best trial's values to 4 places); the
-    sparsify: 0.8242              #   paper's 0.95 / 0.9 (and 0.9 for theta_reach, which it does not give) admit
-    reach: 0.9556                 #   pairs too far apart for a shortcut with D = 0 or an arrival
+  learned:                        # the learned L, calibrated as C's success probability (docs/choices.md), chosen
+    shortcut: 0.93                #   on the validation house by sweeps/learned_l_thresholds.yaml: its 30-trial
+    sparsify: 0.85                #   studies on two fresh pipelines' Ls (94ca80f, 0dc0613) both rank shortcut
+    reach: 0.8                    #   0.91-0.94 best; reach 0.7-0.92 and sparsify matter less (one house, 40 episodes)
 
 memory:
   min_gap: 10
@@ -190,7 +191,8 @@ nav:
   cross_check_candidates: 5
   visual_fix: true                # ours: near the next vertex, the learned C's hint is placed from the panoramas
   visual_fix_m: 1.5               # ... gated by the oracle L's value at 1.5 m (oracle.c_sight_m)
-  visual_fix_l: 0.1               # ... or by the learned L above 0.1, chosen on the validation house (docs/choices.md)
+  visual_fix_l: 0.2               # ... or by the calibrated learned L above 0.2 (the raw 0.1 chosen on the validation
+                                  #   house, through both calibrations above; docs/choices.md)
 
 parallel:                         # where the stages that fan out run (the same bytes either way; no stage depends on it)
   backend: local                  # this machine's process pool; `ray`: a Ray cluster's tasks (docs/cluster.md)
@@ -208,7 +210,7 @@ profiles:
     oracle: {calibration_pairs_per_house: 120, l_curve: params}  # 120 pairs fit a noisy tail: evaluate on tiny's fit
     networks: {embedding: 32, encoder_width: 8, hidden: 64, heading_bins: 16, c_directions: 8, r_rounds: 2}
     training: {encoder_samples: 800, encoder_epochs: 2, head_samples: 1000, head_epochs: 2, batch_size: 64, c_imitation_rounds: 3,
-              c_imitation_steps: 1000, c_envs: 8, c_updates: 20, c_critic_warmup: 5, l_label_pairs: 200, l_pretrain_samples: 2000,
+              c_imitation_steps: 1000, c_envs: 8, c_updates: 20, c_critic_warmup: 5, l_label_pairs: 200, l_calibration_pairs: 200, l_pretrain_samples: 2000,
               table5_pairs_per_house: 40, locator_pairs_per_house: 500, locator_epochs: 3}
     thresholds: {}
     memory: {}
@@ -236,7 +238,7 @@ profiles:
     oracle: {}
     networks: {embedding: 1024, encoder_width: 32, hidden: 512}
     training: {encoder: end_to_end, encoder_samples: 500000, encoder_epochs: 10, head_samples: 1000000, head_epochs: 10,
-              c_imitation_steps: 200000, c_envs: 128, c_updates: 20000, l_label_pairs: 200000,
+              c_imitation_steps: 200000, c_envs: 128, c_updates: 20000, l_label_pairs: 200000, l_calibration_pairs: 20000,
               table5_pairs_per_house: 2000, accelerator: auto, devices: auto}
     thresholds: {}
     memory: {}

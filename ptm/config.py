@@ -349,6 +349,11 @@ class TrainingParams(_Strict):
         ge=0,
         description="extra copies of each L label with the target's heading redrawn (the label does not depend on it)",
     )
+    l_calibration_pairs: int = Field(
+        ge=0,
+        description="pairs rolled out with the trained C on the validation houses to calibrate L's scores as C's "
+        "success probability (Platt scaling; 0: L's raw sigmoid, and thresholds.learned must be chosen for it)",
+    )
     l_far_fraction: float = Field(
         ge=0.0, le=1.0, description="share of L's pairs joining any two frames of a sequence, not only nearby ones"
     )

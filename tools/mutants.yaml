@@ -357,3 +357,21 @@
   replace: "DIGEST_TAG: sha256_file(path)[:16]}"
   tests: [tests/test_registry.py, "-k", "registered_from"]
   why: "a version's digest tag no longer names the weights file it was logged from"
+- id: l_calibration_ignored
+  file: ptm/experiments/factory.py
+  find: "return LearnedReachability(self.nets[\"l\"], self.calibration)"
+  replace: "return LearnedReachability(self.nets[\"l\"])"
+  tests: [tests/test_l_calibration.py, "-k", "navigation"]
+  why: "navigators read L's raw sigmoid, so the calibrated thresholds mean other distances again"
+- id: l_calibrated_on_test_houses
+  file: ptm/learn/train_reach.py
+  find: "\"val\",\n        params.training.l_calibration_pairs,"
+  replace: "\"test\",\n        params.training.l_calibration_pairs,"
+  tests: [tests/test_l_calibration.py, "-k", "maximum_likelihood"]
+  why: "L calibrated on the test houses it is then scored on"
+- id: platt_without_intercept
+  file: ptm/models/score_calibration.py
+  find: "return ScoreCalibration(slope, float(model.intercept_[0]))"
+  replace: "return ScoreCalibration(slope, 0.0)"
+  tests: [tests/test_l_calibration.py, "-k", "logistic or maximum_likelihood"]
+  why: "Platt scaling fitted with its intercept dropped"

@@ -24,6 +24,7 @@ from ptm.data.observations import BlindObserver, Observer
 from ptm.errors import InputError
 from ptm.models.components import Controller, Reachability, Rotation, TargetFix
 from ptm.models.oracles import LCurve, LocalOracleController, OracleReachability, OracleRotation
+from ptm.models.score_calibration import CALIBRATION_FILE, ScoreCalibration, read_calibration
 
 ROLES = ("c", "l", "r")  # the networks a learned run may hand to the oracles (SPTM's L and C included)
 
@@ -135,6 +136,15 @@ def _weights_key(data_dir: Path) -> str:
     )
 
 
+def l_calibration(params: Params, data_dir: Path) -> ScoreCalibration:
+    """L's Platt scaling as `ptm train l` fitted it, or L's own sigmoid with `training.l_calibration_pairs: 0`."""
+    from ptm.learn.store import model_dir
+
+    if not params.training.l_calibration_pairs:
+        return ScoreCalibration()
+    return read_calibration(model_dir(data_dir, "l") / CALIBRATION_FILE)
+
+
 @dataclass
 class LearnedComponents:
     """The trained networks on the frozen encoder's embeddings."""
@@ -144,12 +154,14 @@ class LearnedComponents:
     kind: str = "learned"
     nets: dict[str, Any] = field(default_factory=dict)
     oracles: frozenset[str] = frozenset()  # roles handed to the oracles (an ablation)
+    calibration: ScoreCalibration = field(default_factory=ScoreCalibration)  # L's, read with the networks
 
     def __post_init__(self) -> None:
         unknown = set(self.oracles) - set(ROLES)
         if unknown:
             raise InputError(f"oracles: unknown role {sorted(unknown)[0]!r} (expected some of {list(ROLES)})")
         self.nets = _networks(str(Path(self.data_dir).resolve()), _weights_key(Path(self.data_dir)))
+        self.calibration = l_calibration(self.params, Path(self.data_dir))
         self._oracle = OracleComponents(self.params)
 
     @property
@@ -180,7 +192,9 @@ class LearnedComponents:
 
         if "l" in self.oracles:
             return self._oracle.reach(house, sptm, seed)
-        return LearnedReachability(self.nets["sptm_retrieval" if sptm else "l"])
+        if sptm:
+            return LearnedReachability(self.nets["sptm_retrieval"])
+        return LearnedReachability(self.nets["l"], self.calibration)
 
     def rotation(self, house: HouseInputs, seed: int = 0) -> Rotation:
         """R."""

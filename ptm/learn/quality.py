@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
-from sklearn.metrics import roc_auc_score
+from sklearn.metrics import brier_score_loss, roc_auc_score
 
 from ptm.config import Params
 from ptm.data.ground_truth import GroundTruth
@@ -18,6 +18,7 @@ from ptm.learn.embeddings import EmbeddingTable
 from ptm.learn.modules import PairModule, RotationModule
 from ptm.learn.samples import nearby_pair
 from ptm.models.learned import LearnedReachability, LearnedRotation
+from ptm.models.score_calibration import ScoreCalibration
 from ptm.sim.geometry import Pose, wrap_angle
 
 RotationEstimate = Callable[[Observation, Observation], float]  # (a, b) -> the rotation from a's heading to b's
@@ -105,21 +106,40 @@ def estimate_quality(
     }
 
 
-def reachability_scores(module: PairModule, labels: pd.DataFrame, tables: list[EmbeddingTable]) -> np.ndarray:
-    """L's score of each labelled pair (start and target panoramas from the embedding cache)."""
+def reachability_logits(module: PairModule, labels: pd.DataFrame, tables: list[EmbeddingTable]) -> np.ndarray:
+    """L's logit for each labelled pair (start and target panoramas from the embedding cache)."""
     reach = LearnedReachability(module)
-    scores = []
+    logits = []
     for row in labels.itertuples():
         table = tables[row.house]
         first = Observation(None, Pose(0, 0, 0), table.row_at(row.node_start, row.front_start))
         second = Observation(None, Pose(0, 0, 0), table.row_at(row.node_target, row.front_target))
-        scores.append(float(reach.scores(first, [second])[0]))
-    return np.array(scores)
+        logits.append(float(reach.logits(first, [second])[0]))
+    return np.array(logits)
 
 
-def reachability_auc(module: PairModule, labels: pd.DataFrame, tables: list[EmbeddingTable]) -> dict[str, Any]:
-    """ROC AUC of L's scores against the controller's outcomes on held-out pairs."""
-    scores = reachability_scores(module, labels, tables)
+def reachability_scores(
+    module: PairModule, labels: pd.DataFrame, tables: list[EmbeddingTable], calibration: ScoreCalibration | None = None
+) -> np.ndarray:
+    """L's score of each labelled pair, through `calibration` (None: L's own sigmoid)."""
+    return (calibration or ScoreCalibration())(reachability_logits(module, labels, tables))
+
+
+def reachability_auc(
+    module: PairModule, labels: pd.DataFrame, tables: list[EmbeddingTable], calibration: ScoreCalibration | None = None
+) -> dict[str, Any]:
+    """ROC AUC of L's scores against the controller's outcomes on held-out pairs, and the Brier score of its
+    probabilities (raw, and through `calibration` when given)."""
+    logits = reachability_logits(module, labels, tables)
+    scores = ScoreCalibration()(logits)
     reached = labels["reached"].to_numpy().astype(bool)
     auc = float(roc_auc_score(reached, scores)) if 0 < reached.mean() < 1 else float("nan")
-    return {"pairs": int(len(labels)), "roc_auc": auc, "positive_fraction": float(reached.mean())}
+    quality = {
+        "pairs": int(len(labels)),
+        "roc_auc": auc,
+        "positive_fraction": float(reached.mean()),
+        "brier_raw": float(brier_score_loss(reached, scores)),
+    }
+    if calibration is not None:
+        quality["brier_calibrated"] = float(brier_score_loss(reached, calibration(logits)))
+    return quality

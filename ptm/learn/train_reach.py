@@ -3,6 +3,7 @@ curve, and scored on the test houses."""
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -10,6 +11,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 import pytorch_lightning as pl
+from sklearn.metrics import brier_score_loss
 
 from ptm.config import Params
 from ptm.data.truth import load_truths
@@ -19,28 +21,34 @@ from ptm.learn.control_env import ControlHouse
 from ptm.learn.fitting import end_to_end, finish, fit, initial_encoder, last_metrics, rng_for, view_source
 from ptm.learn.modules import PairModule, SamplesDataModule
 from ptm.learn.parallel_rollouts import RolloutSetting, run_pairs_in_workers
-from ptm.learn.quality import reachability_auc
+from ptm.learn.quality import reachability_auc, reachability_logits
 from ptm.learn.rollouts import Pair, draw_pairs
 from ptm.learn.store import embedding_tables, model_dir, weights_path
 from ptm.learn.train_control import control_houses
 from ptm.models.calibration import load_curve
+from ptm.models.score_calibration import CALIBRATION_FILE, ScoreCalibration, fit_platt, write_calibration
 from ptm.parallel import cpu_workers
 from ptm.progress import quiet
 from ptm.sim.house import split_houses
 
+LOG = logging.getLogger(__name__)
 LABELS = "l_labels.parquet"
+CALIBRATION_ROLLOUTS = "calibration_rollouts.parquet"  # the validation-house outcomes L's calibration is fitted to
 
 
-def label_reachability(params: Params, data_dir: Path) -> pd.DataFrame:
-    """L's training labels: the trained C's rollouts between sampled exploration pairs (1 = reached)."""
-    names, houses = control_houses(params, data_dir, "train")
+def roll_out_labels(
+    params: Params, data_dir: Path, split: str, pairs_total: int, salt: int, path: Path, desc: str
+) -> tuple[pd.DataFrame, list[str], list[ControlHouse]]:
+    """The trained C's rollouts between about `pairs_total` exploration pairs of a split's houses, drawn as
+    L's labels are (1 = reached), written to `path` as parquet; with the houses' names and control houses."""
+    names, houses = control_houses(params, data_dir, split)
     pairs = draw_pairs(
         params,
         houses,
         names,
-        max(1, params.training.l_label_pairs // len(names)),
+        max(1, pairs_total // len(names)),
         params.oracle.calibration_max_distance_m,
-        salt=43,
+        salt=salt,
         far_fraction=params.training.l_far_fraction,
     )
     frame = run_pairs_in_workers(
@@ -50,13 +58,18 @@ def label_reachability(params: Params, data_dir: Path) -> pd.DataFrame:
         True,
         cpu_workers(),
         progress=not quiet(),
-        desc="label L",
+        desc=desc,
     )
     frame["house_name"] = [names[index] for index in frame["house"]]
-    path = model_dir(data_dir, "l") / LABELS
     path.parent.mkdir(parents=True, exist_ok=True)
     write_bytes_atomic(path, frame.to_parquet(index=False))
-    return frame
+    return frame, names, houses
+
+
+def label_reachability(params: Params, data_dir: Path) -> pd.DataFrame:
+    """L's training labels: the trained C's rollouts between sampled training-house pairs (1 = reached)."""
+    path = model_dir(data_dir, "l") / LABELS
+    return roll_out_labels(params, data_dir, "train", params.training.l_label_pairs, 43, path, "label L")[0]
 
 
 def pair_samples(
@@ -168,8 +181,57 @@ def train_reachability(params: Params, data_dir: Path) -> dict[str, Any]:
     if not end_to_end(params):
         tables = embedding_tables(params, data_dir, names)
         summary["held_out_train_pairs"] = reachability_auc(module, frame.iloc[order[:held]], [tables[n] for n in names])
-        summary["test_houses"] = reachability_on_test_houses(params, data_dir, module)
+        calibration = calibrate_on_validation(params, data_dir, module)
+        summary["calibration"] = read_json(calibration_path(data_dir)) if calibration else "none"
+        summary["test_houses"] = reachability_on_test_houses(params, data_dir, module, calibration)
     return finish(params, data_dir, "l", module, dict(module.hparams), summary, trainer)
+
+
+def calibration_path(data_dir: Path) -> Path:
+    """Where `ptm train l` writes L's Platt scaling."""
+    return model_dir(data_dir, "l") / CALIBRATION_FILE
+
+
+def calibrate_on_validation(params: Params, data_dir: Path, module: PairModule) -> ScoreCalibration | None:
+    """L's Platt scaling on the trained C's rollouts between validation-house pairs drawn as L's labels are,
+    written beside L's weights with the rollouts; None (and no files) with `training.l_calibration_pairs: 0`.
+    Where the fit fails (one outcome only, or L ranking the outcomes backwards) L stays raw, and the file's
+    `fallback` says why."""
+    path = calibration_path(data_dir)
+    if not params.training.l_calibration_pairs:
+        path.unlink(missing_ok=True)
+        path.with_name(CALIBRATION_ROLLOUTS).unlink(missing_ok=True)
+        return None
+    frame, names, houses = roll_out_labels(
+        params,
+        data_dir,
+        "val",
+        params.training.l_calibration_pairs,
+        63,
+        path.with_name(CALIBRATION_ROLLOUTS),
+        "calibrate L",
+    )
+    logits = reachability_logits(module, frame, [house.table for house in houses])
+    fallback: dict[str, str] = {}
+    try:
+        calibration = fit_platt(logits, frame["reached"].to_numpy())
+    except ValueError as exc:  # an L that does not rank C's outcomes there: kept raw, and said so
+        LOG.warning("L is not calibrated on houses %s (%s); it is read raw", names, exc)
+        calibration, fallback = ScoreCalibration(), {"fallback": f"raw sigmoid: {exc}"}
+    reached = frame["reached"].to_numpy().astype(bool)
+    write_calibration(
+        path,
+        calibration,
+        {
+            **fallback,
+            "houses": names,
+            "pairs": int(len(frame)),
+            "positive_fraction": float(reached.mean()),
+            "brier_raw": float(brier_score_loss(reached, ScoreCalibration()(logits))),
+            "brier_calibrated": float(brier_score_loss(reached, calibration(logits))),
+        },
+    )
+    return calibration
 
 
 def _reach_curve_set(params: Params, data_dir: Path, names: list[str], count: int) -> sampling.Samples:
@@ -244,11 +306,14 @@ class TestHousePairs:
         )
 
 
-def reachability_on_test_houses(params: Params, data_dir: Path, module: PairModule) -> dict[str, Any]:
-    """L's ROC AUC on the test houses: `TestHousePairs` rolled out there with the trained C, scored by L."""
+def reachability_on_test_houses(
+    params: Params, data_dir: Path, module: PairModule, calibration: ScoreCalibration | None = None
+) -> dict[str, Any]:
+    """L's ROC AUC and Brier scores on the test houses: `TestHousePairs` rolled out there with the trained C,
+    scored by L (raw, and through `calibration`)."""
     test = TestHousePairs.open(params, data_dir)
     tables = [house.table for house in test.houses]
     return {
-        name: reachability_auc(module, test.roll_out(params, name, f"L on test houses ({name})"), tables)
+        name: reachability_auc(module, test.roll_out(params, name, f"L on test houses ({name})"), tables, calibration)
         for name in test.pair_sets
     }

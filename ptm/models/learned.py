@@ -20,6 +20,7 @@ from ptm.errors import InputError
 from ptm.models.components import PoseHint, Rotation
 from ptm.models.inputs import hint_vector, network_view_indices, round_offsets
 from ptm.models.networks import FoldedHead
+from ptm.models.score_calibration import ScoreCalibration
 from ptm.sim.geometry import Pose, wrap_angle
 from ptm.sim.motion import Action
 
@@ -59,7 +60,8 @@ def view_indices(module: TrainedNetwork, bins: int) -> np.ndarray:
 
 
 class LearnedReachability:
-    """L (or SPTM's retrieval network): scores against candidates, each candidate's own part computed once.
+    """L (or SPTM's retrieval network): scores against candidates, each candidate's own part computed once;
+    L's logits go through its `calibration` (`ptm.models.score_calibration`), SPTM's through a plain sigmoid.
 
     A candidate's part is kept per observation, so a map growing during exploration or localization over
     N vertices costs one small batched pass per query: for a split first layer, W [e_q; e_v] = W1 e_q +
@@ -71,8 +73,9 @@ class LearnedReachability:
     same scores without a second pass.
     """
 
-    def __init__(self, module: TrainedNetwork) -> None:
+    def __init__(self, module: TrainedNetwork, calibration: ScoreCalibration | None = None) -> None:
         self.module = module.eval()
+        self.calibration = calibration or ScoreCalibration()
         self.head = FoldedHead(module.head.first, module.head.rest)
         self.compares = bool(module.hparams.compare)
         if not self.compares:  # the split first layer: query and candidate halves, and its bias
@@ -81,7 +84,7 @@ class LearnedReachability:
             self._w_query, self._w_candidate = first[:width], first[width : 2 * width]
         self._parts: dict[int, tuple[Observation, np.ndarray]] = {}
         self._stacked: tuple[tuple[Observation, ...] | None, np.ndarray | None] = (None, None)  # last tuple's parts
-        self._answers: dict[bytes, np.ndarray] = {}  # the last tuple's scores, by the query's view embeddings
+        self._answers: dict[bytes, np.ndarray] = {}  # the last tuple's logits, by the query's view embeddings
         self._indices: np.ndarray | None = None
 
     def _views(self, observation: Observation) -> np.ndarray:
@@ -110,7 +113,11 @@ class LearnedReachability:
         return stacked
 
     def scores(self, query: Observation, candidates: Sequence[Observation]) -> np.ndarray:
-        """L(query, candidate) for every candidate."""
+        """L(query, candidate) for every candidate: the calibrated probabilities of `logits`."""
+        return self.calibration(self.logits(query, candidates))
+
+    def logits(self, query: Observation, candidates: Sequence[Observation]) -> np.ndarray:
+        """The network's logit for every candidate (float64), before any calibration."""
         if not len(candidates):
             return np.zeros(0)
         parts = self._candidate_parts(candidates)
@@ -127,10 +134,10 @@ class LearnedReachability:
             )
         else:
             logits = self.head.after_first(parts + views.ravel() @ self._w_query + self._bias)
-        scores = 1.0 / (1.0 + np.exp(-logits[:, 0].astype(np.float64)))
+        answer = logits[:, 0].astype(np.float64)
         if key is not None:
-            self._answers[key] = scores.copy()
-        return scores
+            self._answers[key] = answer.copy()
+        return answer
 
 
 class LearnedRotation:
