@@ -14,6 +14,7 @@ import math
 import os
 import re
 import sys
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -23,6 +24,7 @@ from ptm.errors import InputError, PtmError
 from ptm.experiments.spec import SpecError
 from ptm.io import remove_other_dirs, write_json_atomic
 from ptm.parallel import cpu_workers
+from ptm.plan.timings import Timing, cpu_seconds, machine_cpus, write_timing
 from ptm.progress import quiet, quiet_if
 from ptm.sim.house import all_houses
 
@@ -103,6 +105,7 @@ def _emit(
     """Print a stage's summary, write it to metrics/<stage>.json (with `args`) and (with `params` too) log it as an
     MLflow run."""
     if stage is not None and args is not None:
+        args.timed_stage = stage
         write_json_atomic(outputs_dir(args, "metrics") / f"{stage}.json", summary)
         LOG.info("%s: summary written to %s", stage, outputs_dir(args, "metrics") / f"{stage}.json")
     logged = (args, params) if args is not None and params is not None else None
@@ -268,6 +271,7 @@ def cmd_evaluate(args: argparse.Namespace, params: Params) -> None:
     result = evaluate(
         spec, params, args.data, _paper(args), progress=not quiet(), workers=args.workers or cpu_workers()
     )
+    args.timed_stage = spec.name
     write_json_atomic(outputs_dir(args, "metrics") / f"{spec.name}.json", result.metrics())
     with atomic_path(outputs_dir(args, "results") / f"{spec.name}.csv") as tmp:
         result.table.to_csv(tmp, index=False)
@@ -352,6 +356,37 @@ def cmd_sweep(args: argparse.Namespace, params: Params) -> None:
         f"sweep-{sweep.name}",
         args,
     )
+
+
+def cmd_plan(args: argparse.Namespace, params: Params) -> None:
+    """Each stage's work, bytes, CPU-seconds and wall time under the profile, scaled from a measured run."""
+    import pandas as pd
+
+    from ptm.experiments.spec import experiments_dir
+    from ptm.plan.predict import MeasuredRun, plan_stages, plan_table
+    from ptm.plan.timings import read_timings
+    from ptm.plan.work import profile_work
+
+    experiments = args.experiments or experiments_dir(args.params)
+    sweeps = Path(args.params).resolve().parent / "sweeps"
+    runs = []
+    for root in map(Path, args.measured):
+        measured_params = load_params(root / "data" / "params.yaml")
+        work = {stage.stage: stage for stage in profile_work(measured_params, experiments, sweeps)}
+        runs.append(MeasuredRun(measured_params, work, read_timings(root / "metrics"), root / "data"))
+    plans = plan_stages(profile_work(params, experiments, sweeps), runs, params, args.cpus, args.gpus, args.gpu_speedup)
+    rows = plan_table(plans)
+    if args.json:
+        print(
+            json.dumps(
+                {"profile": params.profile, "measured": measured_params.profile, "cpus": args.cpus, "stages": rows}
+            )
+        )
+        return
+    print(
+        f"plan for profile {params.profile} on {args.cpus} CPUs, scaled from the measured {measured_params.profile} run"
+    )
+    print(pd.DataFrame(rows).to_string(index=False, na_rep=""))
 
 
 def cmd_bench(args: argparse.Namespace, params: Params) -> None:
@@ -675,6 +710,23 @@ def build_parser() -> argparse.ArgumentParser:
     diagnose.add_argument("--json", action="store_true", help="print one JSON object on one line")
     diagnose.set_defaults(func=cmd_diagnose)
 
+    plan = verbs.add_parser(
+        "plan", parents=[common], help="a profile's work, bytes and time per stage, scaled from a measured run"
+    )
+    plan.add_argument(
+        "--measured",
+        nargs="+",
+        default=["."],
+        help="measured runs' roots, each with data/params.yaml and metrics/timings (default: this pipeline's); "
+        "two or more of different sizes split each stage's fixed cost from its per-work cost",
+    )
+    plan.add_argument("--cpus", type=at_least_one, default=2, help="CPUs (Ray's, or this machine's) to plan for")
+    plan.add_argument("--gpus", type=int, default=0, help="GPUs for the training stages")
+    plan.add_argument("--gpu-speedup", type=float, default=None, help="a training stage's speed-up on a GPU")
+    plan.add_argument("--experiments", type=Path, default=None, help="experiments folder (default: beside --params)")
+    plan.add_argument("--json", action="store_true", help="print one JSON object")
+    plan.set_defaults(func=cmd_plan)
+
     bench = verbs.add_parser("bench", parents=[common], help="benchmarks")
     bench.add_argument(
         "what", choices=["render", "localize", "build-map", "train", "control", "evaluate", "sweep", "parallel"]
@@ -722,8 +774,18 @@ def main(argv: list[str] | None = None) -> int:
         os.environ["MLFLOW_TRACKING_URI"] = args.tracking_uri
     try:
         params = load_params(args.params, args.profile, [*args.overrides, *backend_overrides(args)])
+        started, cpu_started = time.perf_counter(), cpu_seconds()
         with quiet_if(args.quiet):
             handler(args, params)
+        if getattr(args, "timed_stage", None):  # a stage that wrote its metrics: its time, for `ptm plan`
+            timing = Timing(
+                args.timed_stage,
+                params.profile,
+                time.perf_counter() - started,
+                cpu_seconds() - cpu_started,
+                machine_cpus(),
+            )
+            write_timing(outputs_dir(args, "metrics"), timing)
     except PtmError as exc:
         print(f"ptm: error: {exc}", file=sys.stderr)
         return 2

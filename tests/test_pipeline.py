@@ -92,6 +92,16 @@ def test_dvc_repro_runs_every_stage_on_micro(tmp_path):
     assert table1["coverage_pct"].between(0, 100).all() and table1["success_pct"].between(0, 100).all()
     assert (table1["components"] == "learned C, L, R (frozen encoder)").all()  # the default components
     assert (work / "results" / "figure5.csv").is_file() and (work / "results" / "figure5.png").is_file()
+    metrics = {path.stem for path in (work / "metrics").glob("*.json")}
+    assert {path.stem for path in (work / "metrics" / "timings").glob("*.json")} == metrics  # each stage timed
+    planned = json.loads(_run([str(bin_dir / "ptm"), "plan", "--measured", ".", "--json"], work, env).splitlines()[-1])
+    rows = {row["stage"]: row for row in planned["stages"]}
+    explored = json.loads((work / "metrics" / "explore.json").read_text())
+    assert rows["explore"]["exploration_steps"] == explored["exploration_steps"]
+    assert rows["explore"]["trajectories"] == explored["trajectories"]
+    assert rows["calibrate"]["pairs"] == calibration["pairs"]
+    assert rows["train-l"]["labels"] == json.loads((work / "metrics" / "train-l.json").read_text())["labels"]
+    assert rows["table1"]["episodes"] == table1["episodes"].sum()  # the plan's work is the work the run did
     table5 = pd.read_csv(work / "results" / "table5.csv")
     assert set(table5["method"]) == {"c", "c_no_hint"} and table5["pairs"].sum() > 0
     for network in ("encoder", "c", "c_nohint", "l", "r", "locator", "sptm_retrieval", "sptm_locomotion"):

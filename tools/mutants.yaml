@@ -375,3 +375,15 @@
   replace: "return ScoreCalibration(slope, 0.0)"
   tests: [tests/test_l_calibration.py, "-k", "logistic or maximum_likelihood"]
   why: "Platt scaling fitted with its intercept dropped"
+- id: plan_ignores_target_cpus
+  file: ptm/plan/predict.py
+  find: "measured if work.parallel == 1 and measured is not None else min(cpus, work.parallel)"
+  replace: "measured if work.parallel == 1 and measured is not None else work.parallel"
+  tests: [tests/test_plan.py]
+  why: "a fan-out stage planned over all its items at once, whatever CPUs it is given"
+- id: plan_fixed_cost_dropped
+  file: ptm/plan/predict.py
+  find: "                a + variable,"
+  replace: "                variable,"
+  tests: [tests/test_plan.py]
+  why: "a stage's fixed cost (start-up, set-up) left out of its planned wall time"

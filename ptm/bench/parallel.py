@@ -8,13 +8,12 @@ import time
 from pathlib import Path
 from typing import Any
 
+from ptm.bench.render import bench_house
 from ptm.config import Params
 from ptm.data.render import render_houses
 from ptm.experiments.paper import Paper
 from ptm.experiments.registry import evaluate
 from ptm.experiments.spec import ExperimentSpec
-from ptm.sim.envs import write_textures
-from ptm.sim.house import generate_house, house_name, save_house
 
 NODE_MEMORY = 200 * 2**20  # each node's object store: the fan-outs pass small inputs and rows only
 
@@ -36,10 +35,7 @@ def _render(backends: dict[str, Params], workers: int, panoramas: int) -> dict[s
     rates, stores = {}, {}
     with tempfile.TemporaryDirectory(prefix="ptm-bench-parallel-") as work:
         envs_dir = Path(work) / "envs"
-        textures = write_textures(params, envs_dir)
-        spec, grid = generate_house(params.world, params.seed, "train", 0, textures["train"], envs_dir)
-        save_house(envs_dir, spec, grid)
-        house = house_name("train", 0)
+        house = bench_house(params, envs_dir)[0]
         for name, chosen in backends.items():
             chosen = chosen.model_copy(update={"render": chosen.render.model_copy(update={"chunk_size": chunk})})
             warm = Path(work) / f"warm-{name}"

@@ -18,7 +18,16 @@ from ptm.io import read_json
 from ptm.sim.camera import PanoramaCamera
 from ptm.sim.envs import write_textures
 from ptm.sim.house import generate_house, house_name, load_house, save_house
+from ptm.sim.occupancy import OccupancyGrid
 from ptm.sim.scene import Scene
+
+
+def bench_house(params: Params, envs_dir: Path) -> tuple[str, OccupancyGrid]:
+    """One generated training house (and the textures it needs) under `envs_dir`: its name and grid."""
+    textures = write_textures(params, envs_dir)
+    spec, grid = generate_house(params.world, params.seed, "train", 0, textures["train"], envs_dir)
+    save_house(envs_dir, spec, grid)
+    return house_name("train", 0), grid
 
 
 def _raw_views_per_s(
@@ -72,10 +81,7 @@ def bench_render(params: Params, panoramas: int = 240, workers: int = 2) -> dict
     params = params.model_copy(update={"render": params.render.model_copy(update={"chunk_size": chunk})})
     with tempfile.TemporaryDirectory(prefix="ptm-bench-render-") as work:
         envs_dir, obs_dir = Path(work) / "envs", Path(work) / "obs"
-        textures = write_textures(params, envs_dir)
-        house = house_name("train", 0)
-        spec, grid = generate_house(params.world, params.seed, "train", 0, textures["train"], envs_dir)
-        save_house(envs_dir, spec, grid)
+        house, grid = bench_house(params, envs_dir)
         positions = build_lattice(grid, params.render.lattice_spacing_m).positions
         count = min(panoramas, len(positions))
         views_per_panorama = params.camera.render_views
