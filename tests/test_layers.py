@@ -25,7 +25,7 @@ LAYERS = (  # bottom first; a package may import its own modules and any package
     ("ptm.learn",),
     ("ptm.experiments",),
     ("ptm.report", "ptm.sweeps"),
-    ("ptm.bench",),
+    ("ptm.bench", "ptm.plan"),
     ("ptm.cli",),
 )
 ROOT = Path(ptm.__file__).parent
