@@ -379,13 +379,17 @@ def cmd_plan(args: argparse.Namespace, params: Params) -> None:
     if args.json:
         print(
             json.dumps(
-                {"profile": params.profile, "measured": measured_params.profile, "cpus": args.cpus, "stages": rows}
+                {
+                    "profile": params.profile,
+                    "measured": [run.params.profile for run in runs],
+                    "cpus": args.cpus,
+                    "stages": rows,
+                }
             )
         )
         return
-    print(
-        f"plan for profile {params.profile} on {args.cpus} CPUs, scaled from the measured {measured_params.profile} run"
-    )
+    measured = ", ".join(f"{run.params.profile} ({run.data_dir.parent})" for run in runs)
+    print(f"plan for profile {params.profile} on {args.cpus} CPUs, from the measured runs {measured}")
     print(pd.DataFrame(rows).to_string(index=False, na_rep=""))
 
 

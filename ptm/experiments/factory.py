@@ -24,7 +24,7 @@ from ptm.data.observations import BlindObserver, Observer
 from ptm.errors import InputError
 from ptm.models.components import Controller, Reachability, Rotation, TargetFix
 from ptm.models.oracles import LCurve, LocalOracleController, OracleReachability, OracleRotation
-from ptm.models.score_calibration import CALIBRATION_FILE, ScoreCalibration, read_calibration
+from ptm.models.score_calibration import ScoreCalibration, read_calibration
 
 ROLES = ("c", "l", "r")  # the networks a learned run may hand to the oracles (SPTM's L and C included)
 
@@ -138,11 +138,11 @@ def _weights_key(data_dir: Path) -> str:
 
 def l_calibration(params: Params, data_dir: Path) -> ScoreCalibration:
     """L's Platt scaling as `ptm train l` fitted it, or L's own sigmoid with `training.l_calibration_pairs: 0`."""
-    from ptm.learn.store import model_dir
+    from ptm.learn.store import calibration_path
 
     if not params.training.l_calibration_pairs:
         return ScoreCalibration()
-    return read_calibration(model_dir(data_dir, "l") / CALIBRATION_FILE)
+    return read_calibration(calibration_path(data_dir))
 
 
 @dataclass

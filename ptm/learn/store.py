@@ -15,6 +15,7 @@ import torch
 
 from ptm.config import Params
 from ptm.io import ArtifactError, sha256_file, write_bytes_atomic
+from ptm.models.score_calibration import CALIBRATION_FILE
 
 WEIGHTS = "weights.pt"
 
@@ -29,6 +30,11 @@ def model_dir(data_dir: Path, network: str) -> Path:
 def weights_path(data_dir: Path, network: str) -> Path:
     """The finished network's file."""
     return model_dir(data_dir, network) / WEIGHTS
+
+
+def calibration_path(data_dir: Path) -> Path:
+    """Where `ptm train l` writes L's Platt scaling."""
+    return model_dir(data_dir, "l") / CALIBRATION_FILE
 
 
 def save_weights(module: torch.nn.Module, network: str, hparams: dict[str, Any], path: Path) -> None:

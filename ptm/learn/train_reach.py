@@ -23,10 +23,10 @@ from ptm.learn.modules import PairModule, SamplesDataModule
 from ptm.learn.parallel_rollouts import RolloutSetting, run_pairs_in_workers
 from ptm.learn.quality import reachability_auc, reachability_logits
 from ptm.learn.rollouts import Pair, draw_pairs
-from ptm.learn.store import embedding_tables, model_dir, weights_path
+from ptm.learn.store import calibration_path, embedding_tables, model_dir, weights_path
 from ptm.learn.train_control import control_houses
 from ptm.models.calibration import load_curve
-from ptm.models.score_calibration import CALIBRATION_FILE, ScoreCalibration, fit_platt, write_calibration
+from ptm.models.score_calibration import ScoreCalibration, fit_platt, write_calibration
 from ptm.parallel import cpu_workers
 from ptm.progress import quiet
 from ptm.sim.house import split_houses
@@ -187,11 +187,6 @@ def train_reachability(params: Params, data_dir: Path) -> dict[str, Any]:
     return finish(params, data_dir, "l", module, dict(module.hparams), summary, trainer)
 
 
-def calibration_path(data_dir: Path) -> Path:
-    """Where `ptm train l` writes L's Platt scaling."""
-    return model_dir(data_dir, "l") / CALIBRATION_FILE
-
-
 def calibrate_on_validation(params: Params, data_dir: Path, module: PairModule) -> ScoreCalibration | None:
     """L's Platt scaling on the trained C's rollouts between validation-house pairs drawn as L's labels are,
     written beside L's weights with the rollouts; None (and no files) with `training.l_calibration_pairs: 0`.
@@ -212,13 +207,13 @@ def calibrate_on_validation(params: Params, data_dir: Path, module: PairModule) 
         "calibrate L",
     )
     logits = reachability_logits(module, frame, [house.table for house in houses])
+    reached = frame["reached"].to_numpy().astype(bool)
     fallback: dict[str, str] = {}
     try:
-        calibration = fit_platt(logits, frame["reached"].to_numpy())
+        calibration = fit_platt(logits, reached)
     except ValueError as exc:  # an L that does not rank C's outcomes there: kept raw, and said so
         LOG.warning("L is not calibrated on houses %s (%s); it is read raw", names, exc)
         calibration, fallback = ScoreCalibration(), {"fallback": f"raw sigmoid: {exc}"}
-    reached = frame["reached"].to_numpy().astype(bool)
     write_calibration(
         path,
         calibration,
