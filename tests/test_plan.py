@@ -71,6 +71,7 @@ def test_the_work_model_counts_what_params_ask_for(micro):
         stage.stage: stage
         for stage in profile_work(load_params(REPO / "params.yaml", "tiny"), REPO / "experiments", REPO / "sweeps")
     }
+    assert tiny["explore"].counts["exploration_steps"] == 8 * 2 * 2000  # 2 sequences a house (tiny's metrics: 32000)
     # tiny's panoramas: 8 houses x 75 m^2 / 0.25^2 at 64 x 171 pixels; micro's 4 x 27 m^2 / 0.5^2 at 32 x 84
     assert tiny["render"].driver / work["render"].driver == pytest.approx(
         (8 * 75 / 0.0625 * 64 * 171) / (4 * 27 / 0.25 * 32 * 84)
