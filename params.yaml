@@ -95,7 +95,7 @@ networks:                         # section 4.1; paper sizes on the `paper` prof
   heading_bins: 64                # embedding cache: 5.6-degree view directions (heading error <= 2.8 deg)
   c_directions: 16                # C compares its panorama with the target's over 16 directions (our addition)
   c_raw_views: true               # C also takes the four network views of each as they are (the paper's input)
-  l_directions: 16                # L compares panoramas by their mean embedding over 16 directions (our choice)
+  l_directions: 16                # L compares panoramas direction by direction over 16 directions (our choice)
   r_rounds: 3                     # (paper) three rounds of 4-way narrowing
   r_matched_views: 4              # R matches 4 of the other panorama's views each round (paper: 1; docs/choices.md)
   r_pair_distance_m: 1.0          # R's pairs: "close by" (nearer than 1 m: parallax stays small)
@@ -157,9 +157,9 @@ thresholds:                       # theta where a table does not vary it (the pa
     sparsify_m: 0.85              #   data/calibration/oracle_l.json has the curve)
     reach_m: 0.55
   learned:                        # the learned L, calibrated as C's success probability (docs/choices.md), chosen
-    shortcut: 0.93                #   on the validation house by sweeps/learned_l_thresholds.yaml: its 30-trial
-    sparsify: 0.85                #   studies on two fresh pipelines' Ls (94ca80f, 0dc0613) both rank shortcut
-    reach: 0.8                    #   0.91-0.94 best; reach 0.7-0.92 and sparsify matter less (one house, 40 episodes)
+    shortcut: 0.99                #   on the validation house by sweeps/learned_l_thresholds.yaml: its 30-trial study
+    sparsify: 0.8                 #   on a fresh pipeline's L (46d2c38 data, L retrained at this commit) ranks
+    reach: 0.95                   #   shortcut 0.97-0.99 and reach 0.93-0.98 best; sparsify matters less
 
 memory:
   min_gap: 10

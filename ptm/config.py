@@ -207,8 +207,8 @@ class NetworkParams(_Strict):
     )
     l_directions: int = Field(
         ge=1,
-        description="L compares two panoramas' mean embeddings over this many evenly "
-        "spaced view directions (a divisor of heading_bins)",
+        description="L compares two panoramas direction by direction (cosines at every "
+        "rotation) over this many evenly spaced view directions (a divisor of heading_bins)",
     )
     c_directions: int = Field(
         ge=4,

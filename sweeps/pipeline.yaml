@@ -8,9 +8,9 @@ method: ptm_sparsify_09
 scenes: val
 lengths: longest
 search:
-  shortcut: {low: 0.8, high: 0.99}
+  shortcut: {low: 0.9, high: 0.999}
   sparsify: {low: 0.6, high: 0.99}
-  reach: {low: 0.6, high: 0.99}
+  reach: {low: 0.8, high: 0.995}
   fix: {low: 0.02, high: 0.9, log: true}
 objectives:
   - {metric: success_pct, direction: maximize}

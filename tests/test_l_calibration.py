@@ -110,7 +110,9 @@ def test_navigation_reads_the_learned_l_through_its_calibration(micro_learned, m
                 for obs in observations[1:]
             ]
         )
-    assert scores == pytest.approx(sigmoid(calibration.slope * logits + calibration.intercept), abs=1e-4)
+    # compared as calibrated logits: the float32 heads agree to about 1e-6 per logit, which the slope scales
+    expected = calibration.slope * logits + calibration.intercept
+    assert np.log(scores / (1 - scores)) == pytest.approx(expected, abs=1e-5 * max(1.0, abs(calibration.slope)))
 
 
 def test_an_l_that_ranks_c_s_outcomes_backwards_is_read_raw_and_the_file_says_why(

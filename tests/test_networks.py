@@ -166,3 +166,56 @@ def test_a_pair_network_rejects_a_wrong_number_of_views():
     module = PairModule("l", views=4, embedding=8, hidden=8, outputs=1, compare=True).eval()
     with pytest.raises(ValueError, match=r"l: got 6 views per pair, expected 2 x 4"):
         module(torch.zeros(2, 6, 8))
+
+
+def _alignment_by_loops(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """`alignment_features` of one pair (K, D) worked out with plain loops over rotations and directions."""
+    count = len(a)
+    ua = a / np.linalg.norm(a, axis=1, keepdims=True)
+    ub = b / np.linalg.norm(b, axis=1, keepdims=True)
+    cosine = [[float(ua[k] @ ub[j]) for j in range(count)] for k in range(count)]
+    profile = [sum(cosine[k][(k + s) % count] for k in range(count)) / count for s in range(count)]
+    best = max(range(count), key=lambda s: profile[s])
+    mean_a, mean_b = a.mean(0), b.mean(0)
+    descriptors = float(mean_a @ mean_b / np.linalg.norm(mean_a) / np.linalg.norm(mean_b))
+    return np.array(
+        sorted(profile, reverse=True)
+        + [cosine[k][(k + best) % count] for k in range(count)]
+        + [descriptors]
+        + sorted(max(row) for row in cosine)
+        + sorted(max(cosine[k][j] for k in range(count)) for j in range(count))
+    )
+
+
+def test_alignment_features_match_the_cosines_worked_out_by_loops():
+    from ptm.models.networks import alignment_features
+
+    rng = np.random.default_rng(11)
+    a, b = rng.normal(size=(2, 6, 5))
+    got = alignment_features(torch.tensor(a)[None], torch.tensor(b)[None])[0].numpy()
+    assert got.shape == (4 * 6 + 1,)
+    assert np.allclose(got, _alignment_by_loops(a, b), atol=1e-12)
+
+
+def test_alignment_features_find_a_turned_copy_of_a_panorama():
+    from ptm.models.networks import alignment_features
+
+    rng = np.random.default_rng(12)
+    a = rng.normal(size=(8, 4))
+    turned = np.roll(a, -3, axis=0)  # B's direction j is A's direction j + 3: the best rotation is 3
+    features = alignment_features(torch.tensor(a)[None], torch.tensor(turned)[None])[0].numpy()
+    profile, at_best = features[:8], features[8:16]
+    assert profile[0] == pytest.approx(1.0) and (profile[1:] < 1.0 - 1e-6).all()  # one rotation matches exactly
+    assert np.allclose(at_best, 1.0)  # every direction matched at that rotation
+    assert features[16] == pytest.approx(1.0)  # the same mean embedding
+    assert np.allclose(features[17:], 1.0)  # each direction found in the other panorama
+
+
+def test_alignment_features_score_many_candidates_as_each_alone():
+    from ptm.models.networks import alignment_features
+
+    rng = np.random.default_rng(13)
+    query, candidates = torch.tensor(rng.normal(size=(1, 4, 3))), torch.tensor(rng.normal(size=(5, 4, 3)))
+    together = alignment_features(query, candidates)
+    alone = torch.cat([alignment_features(query, candidate[None]) for candidate in candidates])
+    assert torch.allclose(together, alone)

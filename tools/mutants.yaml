@@ -387,3 +387,15 @@
   replace: "                variable,"
   tests: [tests/test_plan.py]
   why: "a stage's fixed cost (start-up, set-up) left out of its planned wall time"
+- id: l_alignment_worst_rotation
+  file: ptm/models/networks.py
+  find: "profile.argmax(1)[:, None, None]"
+  replace: "profile.argmin(1)[:, None, None]"
+  tests: [tests/test_networks.py, "-k", "alignment"]
+  why: "L reads the two panoramas' direction cosines at their worst rotation instead of their best"
+- id: l_alignment_maxima_swapped
+  file: ptm/models/networks.py
+  find: "cosines.amax(2).sort(1).values, cosines.amax(1).sort(1).values"
+  replace: "cosines.amax(1).sort(1).values, cosines.amax(2).sort(1).values"
+  tests: [tests/test_networks.py, "-k", "alignment"]
+  why: "each of A's directions' best match in B read as B's in A"

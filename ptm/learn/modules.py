@@ -164,7 +164,7 @@ class RotationModule(ViewsModule):
             raise InputError(f"R: matched_views {matched_views} must be at least 1 and divide its {bins} bins")
         self.save_hyperparameters()
         self.head = RotationHead(embedding, rounds, hidden)
-        self.reach_head = ComparisonHead(embedding, 1, hidden) if reach > 0 else None
+        self.reach_head = ComparisonHead(REACH_VIEWS, 1, hidden) if reach > 0 else None
         self.depth_head = nn.Linear(embedding, depth_bins) if depth > 0 else None
 
     def forward(self, views: torch.Tensor, round_index: torch.Tensor) -> torch.Tensor:
@@ -238,8 +238,8 @@ class RotationModule(ViewsModule):
 class PairModule(ViewsModule):
     """A pair head over two observations' views: L (one logit), SPTM's nets, or C's policy and value.
 
-    With `compare`, the head is a `ComparisonHead` over the two panoramas' descriptors (L), and `views`
-    counts the evenly spaced directions each descriptor averages. With `control`, it is C's `ControlHead`
+    With `compare`, the head is a `ComparisonHead` over the two panoramas' direction cosines (L), and `views`
+    counts the evenly spaced directions of each it compares. With `control`, it is C's `ControlHead`
     and `views` counts the directions of each panorama it compares.
     """
 
@@ -267,7 +267,7 @@ class PairModule(ViewsModule):
             raise InputError("a comparison head takes no pose input")
         extra = POSE_FEATURES if pose else 0
         self.head = (
-            ComparisonHead(embedding, outputs, hidden)
+            ComparisonHead(views, outputs, hidden)
             if compare
             else ControlHead(views, embedding, outputs, extra, hidden, raw_views)
             if control

@@ -65,7 +65,7 @@ class LearnedReachability:
 
     A candidate's part is kept per observation, so a map growing during exploration or localization over
     N vertices costs one small batched pass per query: for a split first layer, W [e_q; e_v] = W1 e_q +
-    W2 e_v, the part is W2 e_v; for L's comparison head, the candidate's panorama descriptor.
+    W2 e_v, the part is W2 e_v; for L's comparison head, the candidate's direction embeddings.
 
     Candidates handed as one tuple again and again (SPTM's navigator its memory, PTM's its next vertex,
     every step) also keep their scores per query, by the query's network-view embeddings: an agent
@@ -93,18 +93,13 @@ class LearnedReachability:
             self._indices = view_indices(self.module, len(row))
         return row[self._indices].astype(np.float32)
 
-    @staticmethod
-    def _descriptors(views: np.ndarray) -> np.ndarray:
-        """`panorama_descriptor` of each observation's (views, D) row of `views`, in numpy (no torch call)."""
-        return unit_rows(views.mean(axis=1))
-
     def _candidate_parts(self, candidates: Sequence[Observation]) -> np.ndarray:
         if candidates is self._stacked[0]:  # SPTM's navigator hands the same tuple every step
             return cast(np.ndarray, self._stacked[1])  # set with the tuple
         missing = [obs for obs in candidates if id(obs) not in self._parts]
         if missing:
             views = np.stack([self._views(obs) for obs in missing])
-            parts = self._descriptors(views) if self.compares else views.reshape(len(missing), -1) @ self._w_candidate
+            parts = views if self.compares else views.reshape(len(missing), -1) @ self._w_candidate
             for obs, part in zip(missing, parts):
                 self._parts[id(obs)] = (obs, part)
         stacked = np.stack([self._parts[id(obs)][1] for obs in candidates])
@@ -125,13 +120,10 @@ class LearnedReachability:
         key = views.tobytes() if candidates is self._stacked[0] else None
         if key in self._answers:
             return self._answers[key].copy()
-        if self.compares:  # `comparison_features` of the query's descriptor and each candidate's, in numpy
-            known = self._parts.get(id(query))  # a map vertex asking about others: its descriptor is kept
-            query_part = known[1][None] if known is not None else self._descriptors(views[None])
-            product = query_part * parts
-            logits = self.head(
-                np.concatenate([product, np.abs(query_part - parts), product.sum(1, keepdims=True)], axis=1)
-            )
+        if self.compares:  # the comparison head's features of the query against every candidate at once
+            with torch.no_grad():
+                features = self.module.head.features(torch.from_numpy(views)[None], torch.from_numpy(parts))
+            logits = self.head(features.numpy())
         else:
             logits = self.head.after_first(parts + views.ravel() @ self._w_query + self._bias)
         answer = logits[:, 0].astype(np.float64)

@@ -9,7 +9,7 @@ encoder turns each view into an embedding; the heads take concatenated embedding
 - SPTM's retrieval and locomotion networks: [front view now; front view of the other] -> 1 or 3 logits.
 Localization over N vertices needs one encoder pass, not N: each vertex's panorama is encoded once and
 its part kept (C's and SPTM's first layer splits, W [e_cur; e_v] = W1 e_cur + W2 e_v, so W2 e_v is kept
-per vertex, `PairHead.split_first`; L keeps each vertex's panorama descriptor).
+per vertex, `PairHead.split_first`; L keeps each vertex's direction embeddings).
 """
 
 from __future__ import annotations
@@ -122,29 +122,48 @@ def panorama_descriptor(views: torch.Tensor) -> torch.Tensor:
     return nn.functional.normalize(views.mean(1), dim=1)
 
 
-def comparison_features(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
-    """Two panoramas' descriptors (B, D) compared: [a * b; |a - b|; cosine] (B, 2 D + 1); either may be (1, D)."""
-    product = a * b
-    return torch.cat([product, (a - b).abs(), product.sum(1, keepdim=True)], dim=1)
+def alignment_features(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """Two panoramas' K direction embeddings (B, K, D) compared by cosines alone -> (B, 4 K + 1); either may
+    have batch 1.
+
+    With C the matrix of cosines between A's direction k and B's direction j: the mean cosine at each of the
+    K rotations of B against A, sorted; the K cosines at the best rotation, from A's heading on; the
+    cosine of the two `panorama_descriptor`s; the best cosine of each of A's directions anywhere in B, and
+    of each of B's in A, each sorted. Turning B's panorama leaves them unchanged; turning A's only rolls
+    the best rotation's cosines (where A faces matters to a controller starting there).
+    """
+    count = a.shape[1]
+    cosines = nn.functional.normalize(a, dim=2) @ nn.functional.normalize(b, dim=2).transpose(1, 2)
+    directions = torch.arange(count)
+    by_rotation = cosines[:, directions[None, :], (directions[:, None] + directions[None, :]) % count]  # [s, k]
+    profile = by_rotation.mean(2)
+    at_best = by_rotation.gather(1, profile.argmax(1)[:, None, None].expand(-1, 1, count))[:, 0]  # free batch size
+    descriptors = (panorama_descriptor(a) * panorama_descriptor(b)).sum(1, keepdim=True)
+    best_in_b, best_in_a = cosines.amax(2).sort(1).values, cosines.amax(1).sort(1).values
+    return torch.cat([profile.sort(1, descending=True).values, at_best, descriptors, best_in_b, best_in_a], dim=1)
 
 
 class ComparisonHead(nn.Module):
-    """L's four fully connected layers over `comparison_features` of the two panoramas' descriptors.
+    """L's four fully connected layers over `alignment_features` of the two panoramas' K directions.
 
     Our departure from "the same trunk" on the eight raw views: fed the raw views, the trunk fits the
     training houses' appearance and, on unseen houses, ranks pairs by nearness worse than the plain
-    cosine of the descriptors does (docs/choices.md); comparing heading-invariant descriptors gives it
-    what generalizes, the likeness of the two places, whatever the two headings.
+    cosine of the descriptors does (docs/choices.md). Cosines alone carry no house's look, only how
+    alike the two places are direction by direction, which is what tells a near pair from a far one.
     """
 
-    def __init__(self, embedding: int, outputs: int, hidden: int = 512) -> None:
+    def __init__(self, directions: int, outputs: int, hidden: int = 512) -> None:
         super().__init__()
-        self.first = nn.Linear(2 * embedding + 1, hidden)
+        self.first = nn.Linear(4 * directions + 1, hidden)
         self.rest = fc_trunk(hidden, outputs)
+
+    def features(self, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+        """The first layer's inputs for (B, K, D) direction embeddings of each panorama."""
+        return alignment_features(a, b)
 
     def forward(self, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
         """Logits for pairs of (B, K, D) direction embeddings."""
-        return self.rest(self.first(comparison_features(panorama_descriptor(a), panorama_descriptor(b))))
+        return self.rest(self.first(self.features(a, b)))
 
 
 class RotationHead(nn.Module):
