@@ -399,3 +399,9 @@
   replace: "cosines.amax(1).sort(1).values, cosines.amax(2).sort(1).values"
   tests: [tests/test_networks.py, "-k", "alignment"]
   why: "each of A's directions' best match in B read as B's in A"
+- id: l_numpy_alignment_worst_rotation
+  file: ptm/models/learned.py
+  find: "at_best = by_rotation[np.arange(len(cosines)), profile.argmax(1)]"
+  replace: "at_best = by_rotation[np.arange(len(cosines)), profile.argmin(1)]"
+  tests: [tests/test_networks.py]
+  why: "the navigators' numpy L reads the cosines at the worst rotation, unlike the network it stands for"

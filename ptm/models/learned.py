@@ -53,6 +53,36 @@ def unit_rows(vectors: np.ndarray) -> np.ndarray:
     return vectors / np.maximum(np.linalg.norm(vectors, axis=1, keepdims=True), 1e-12)
 
 
+def alignment_parts(views: np.ndarray) -> np.ndarray:
+    """(N, K, D) direction embeddings -> (N, K + 1, D): each direction's unit vector, then the unit mean
+    (`panorama_descriptor`), what `alignment_rows` compares."""
+    return np.concatenate(
+        [unit_rows(views.reshape(-1, views.shape[2])).reshape(views.shape), unit_rows(views.mean(1))[:, None]], axis=1
+    )
+
+
+def alignment_rows(query: np.ndarray, candidates: np.ndarray) -> np.ndarray:
+    """`ptm.models.networks.alignment_features` of one query against N candidates, in numpy, from their
+    `alignment_parts` ((K + 1, D) and (N, K + 1, D)) -> (N, 4 K + 1) float32."""
+    count = query.shape[0] - 1
+    cosines = np.matmul(candidates[:, :count], query[:count].T).transpose(0, 2, 1)  # [n, k, j]: A's k, B's j
+    directions = np.arange(count)
+    by_rotation = cosines[:, directions[None, :], (directions[:, None] + directions[None, :]) % count]
+    profile = by_rotation.mean(2)
+    at_best = by_rotation[np.arange(len(cosines)), profile.argmax(1)]
+    descriptors = candidates[:, count] @ query[count]
+    return np.concatenate(
+        [
+            np.sort(profile, 1)[:, ::-1],
+            at_best,
+            descriptors[:, None],
+            np.sort(cosines.max(2), 1),
+            np.sort(cosines.max(1), 1),
+        ],
+        axis=1,
+    ).astype(np.float32)
+
+
 def view_indices(module: TrainedNetwork, bins: int) -> np.ndarray:
     """Which entries of an embedding row the pair network takes (4 network views, or the front view)."""
     views = module.hparams.views
@@ -65,7 +95,7 @@ class LearnedReachability:
 
     A candidate's part is kept per observation, so a map growing during exploration or localization over
     N vertices costs one small batched pass per query: for a split first layer, W [e_q; e_v] = W1 e_q +
-    W2 e_v, the part is W2 e_v; for L's comparison head, the candidate's direction embeddings.
+    W2 e_v, the part is W2 e_v; for L's comparison head, the candidate's `alignment_parts`.
 
     Candidates handed as one tuple again and again (SPTM's navigator its memory, PTM's its next vertex,
     every step) also keep their scores per query, by the query's network-view embeddings: an agent
@@ -99,7 +129,7 @@ class LearnedReachability:
         missing = [obs for obs in candidates if id(obs) not in self._parts]
         if missing:
             views = np.stack([self._views(obs) for obs in missing])
-            parts = views if self.compares else views.reshape(len(missing), -1) @ self._w_candidate
+            parts = alignment_parts(views) if self.compares else views.reshape(len(missing), -1) @ self._w_candidate
             for obs, part in zip(missing, parts):
                 self._parts[id(obs)] = (obs, part)
         stacked = np.stack([self._parts[id(obs)][1] for obs in candidates])
@@ -120,10 +150,11 @@ class LearnedReachability:
         key = views.tobytes() if candidates is self._stacked[0] else None
         if key in self._answers:
             return self._answers[key].copy()
-        if self.compares:  # the comparison head's features of the query against every candidate at once
-            with torch.no_grad():
-                features = self.module.head.features(torch.from_numpy(views)[None], torch.from_numpy(parts))
-            logits = self.head(features.numpy())
+        if self.compares:  # the comparison head's features of the query against every candidate, in numpy
+            known = self._parts.get(id(query))  # a map vertex asking about others: its parts are kept
+            logits = self.head(
+                alignment_rows(known[1] if known is not None else alignment_parts(views[None])[0], parts)
+            )
         else:
             logits = self.head.after_first(parts + views.ravel() @ self._w_query + self._bias)
         answer = logits[:, 0].astype(np.float64)
