@@ -9,7 +9,7 @@ encoder turns each view into an embedding; the heads take concatenated embedding
 - SPTM's retrieval and locomotion networks: [front view now; front view of the other] -> 1 or 3 logits.
 Localization over N vertices needs one encoder pass, not N: each vertex's panorama is encoded once and
 its part kept (C's and SPTM's first layer splits, W [e_cur; e_v] = W1 e_cur + W2 e_v, so W2 e_v is kept
-per vertex, `PairHead.split_first`; L keeps each vertex's direction embeddings).
+per vertex, `PairHead.split_first`; L keeps each vertex's unit directions and descriptor).
 """
 
 from __future__ import annotations
@@ -157,13 +157,9 @@ class ComparisonHead(nn.Module):
         self.first = nn.Linear(4 * directions + 1, hidden)
         self.rest = fc_trunk(hidden, outputs)
 
-    def features(self, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
-        """The first layer's inputs for (B, K, D) direction embeddings of each panorama."""
-        return alignment_features(a, b)
-
     def forward(self, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
         """Logits for pairs of (B, K, D) direction embeddings."""
-        return self.rest(self.first(self.features(a, b)))
+        return self.rest(self.first(alignment_features(a, b)))
 
 
 class RotationHead(nn.Module):
