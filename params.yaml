@@ -95,6 +95,7 @@ networks:                         # section 4.1; paper sizes on the `paper` prof
   heading_bins: 64                # embedding cache: 5.6-degree view directions (heading error <= 2.8 deg)
   c_directions: 16                # C compares its panorama with the target's over 16 directions (our addition)
   c_raw_views: true               # C also takes the four network views of each as they are (the paper's input)
+  c_depth_weight: 0.0             # C reads its directions' free distances, trained on ray casts beside imitation (0: off)
   l_directions: 16                # L compares panoramas direction by direction over 16 directions (our choice)
   r_rounds: 3                     # (paper) three rounds of 4-way narrowing
   r_matched_views: 4              # R matches 4 of the other panorama's views each round (paper: 1; docs/choices.md)
@@ -121,6 +122,7 @@ training:
   c_imitation_steps: 16000        #   teacher-labelled env steps per round
   c_imitation_epochs: 4           #   passes over every round's labels so far, per round
   c_imitation_mix: 0.5            #   round r: the teacher drives a step with probability 0.5 ** r
+  c_imitation_validation_steps: 2000  # after each round C drives the validation house alone: its agreement with the teacher
   c_envs: 32
   c_updates: 900                  # actor-critic updates after imitation (paper: actor-critic alone)
   c_critic_warmup: 50             #   the first 50 train the value alone
@@ -210,7 +212,7 @@ profiles:
     oracle: {calibration_pairs_per_house: 120, l_curve: params}  # 120 pairs fit a noisy tail: evaluate on tiny's fit
     networks: {embedding: 32, encoder_width: 8, hidden: 64, heading_bins: 16, c_directions: 8, r_rounds: 2}
     training: {encoder_samples: 800, encoder_epochs: 2, head_samples: 1000, head_epochs: 2, batch_size: 64, c_imitation_rounds: 3,
-              c_imitation_steps: 1000, c_envs: 8, c_updates: 20, c_critic_warmup: 5, l_label_pairs: 200, l_calibration_pairs: 200, l_pretrain_samples: 2000,
+              c_imitation_steps: 1000, c_imitation_validation_steps: 200, c_envs: 8, c_updates: 20, c_critic_warmup: 5, l_label_pairs: 200, l_calibration_pairs: 200, l_pretrain_samples: 2000,
               table5_pairs_per_house: 40, locator_pairs_per_house: 500, locator_epochs: 3}
     thresholds: {}
     memory: {}

@@ -220,6 +220,11 @@ class NetworkParams(_Strict):
         description="C also takes the two panoramas' four network views as they "
         "are (the paper's input), beside their comparison"
     )
+    c_depth_weight: float = Field(
+        ge=0.0,
+        description="C reads each of its directions' free distances (encoder_depth_bins bearings, capped at "
+        "encoder_depth_max_m) through a linear layer trained beside imitation with this weight (0: off; ours)",
+    )
     r_rounds: int = Field(ge=1, le=4, description="R's narrowing rounds (paper: 3, to about 3 degrees)")
     r_matched_views: int = Field(
         ge=1,
@@ -309,6 +314,11 @@ class TrainingParams(_Strict):
         ge=0.0,
         le=1.0,
         description="imitation round r lets the teacher drive a step with probability mix ** r (DAgger's beta)",
+    )
+    c_imitation_validation_steps: int = Field(
+        ge=0,
+        description="steps C drives alone on the validation houses after each imitation round, labelled by "
+        "the teacher: val_accuracy is its held-out agreement (0: none)",
     )
     c_envs: int = Field(ge=1, description="local-control tasks run side by side (imitation and actor-critic)")
     c_updates: int = Field(

@@ -250,3 +250,95 @@ def test_dagger_round_r_lets_the_teacher_drive_with_probability_mix_to_the_r(mic
         assert np.array_equal(data.rounds[number].requests, expected.requests), number
     teacher_only = collect_round(policy, envs(), 64, 1.0, 3 * 7919 + 1)
     assert not np.array_equal(data.rounds[1].requests, teacher_only.requests)  # C drove some of round 1's steps
+
+
+def test_held_out_agreement_is_c_s_match_with_its_teacher_on_the_validation_house_c_drove(
+    micro_learned, micro_trained, tmp_path
+):
+    import pytorch_lightning as pl
+
+    from ptm.io import read_npz
+    from ptm.learn.imitation import SAMPLE_ARRAYS, ImitationData, collect_round
+    from ptm.learn.views import CachedViews
+
+    root = micro_trained["root"]
+    _, houses = control_houses(micro_learned, root, "train", with_truths=True)
+    _, held_out = control_houses(micro_learned, root, "val", with_truths=True)
+    policy = load_weights(weights_path(root, "c"), "c", PairModule).train()
+    envs = [LocalControlEnv(micro_learned, houses, True, seed=seed) for seed in range(4)]
+    validation_envs = [LocalControlEnv(micro_learned, held_out, True, seed=seed) for seed in range(4)]
+    data = ImitationData(
+        policy,
+        envs,
+        64,
+        0.5,
+        CachedViews([house.table for house in houses]),
+        16,
+        tmp_path / "rounds",
+        passes=2,
+        validation_envs=validation_envs,
+        validation_source=CachedViews([house.table for house in held_out]),
+        validation_steps=48,
+    )
+    trainer = pl.Trainer(
+        max_epochs=4,
+        reload_dataloaders_every_n_epochs=2,
+        check_val_every_n_epoch=2,
+        num_sanity_val_steps=0,
+        logger=False,
+        enable_checkpointing=False,
+        enable_progress_bar=False,
+    )
+    trainer.fit(policy, datamodule=data)
+    kept = sorted(path.name for path in (tmp_path / "rounds").glob("validation-*.npz"))
+    assert kept == ["validation-000.npz", "validation-001.npz"]  # one held-out round after each round's training
+    last = read_npz(tmp_path / "rounds" / "validation-001.npz", SAMPLE_ARRAYS)
+    assert len(last["labels"]) == 48
+    valid = held_out[0].table.embeddings.shape[0]
+    assert last["requests"][..., 1].max() < valid  # nodes of the validation house's lattice
+    policy.eval()
+    views = CachedViews([house.table for house in held_out]).gather(last["requests"])
+    with torch.no_grad():
+        chosen = policy(views, torch.from_numpy(last["extra"]))[:, :3].argmax(1).numpy()
+    assert abs(float(trainer.callback_metrics["val_accuracy"]) - float(np.mean(chosen == last["labels"]))) < 1e-6
+
+    # the last held-out round was collected after all training, so the final C driving alone repeats it
+    def fresh():
+        return [LocalControlEnv(micro_learned, held_out, True, seed=seed) for seed in range(4)]
+
+    alone = collect_round(policy, fresh(), 48, 0.0, 104729 + 1)
+    assert np.array_equal(alone.requests, last["requests"]) and np.array_equal(alone.labels, last["labels"])
+    assert not np.array_equal(collect_round(policy, fresh(), 48, 1.0, 104729 + 1).requests, last["requests"])
+
+
+def test_c_reads_each_direction_s_free_distances_through_one_shared_layer():
+    rng = np.random.default_rng(4)
+    a, b, hint = rng.normal(size=(2, 8, 5)), rng.normal(size=(2, 8, 5)), rng.normal(size=(2, 3))
+    head = ControlHead(8, 5, 4, extra=3, hidden=16, raw=False, depth_bins=2)
+    weight, bias = head.depth.weight.detach().numpy(), head.depth.bias.detach().numpy()
+    features = head.features(*(torch.tensor(x, dtype=torch.float32) for x in (a, b, hint))).detach().numpy()
+    expected = np.array([[a[n, i] @ weight[k] + bias[k] for i in range(8) for k in range(2)] for n in range(2)])
+    assert features.shape == (2, 64 + 16 + 3)
+    assert np.allclose(features[:, 64:80], expected, atol=1e-5)  # after the cosines, before the hint
+    assert np.allclose(features[:, -3:], hint, atol=1e-6)
+
+
+def test_c_s_depth_loss_adds_the_weighted_squared_error_of_its_free_distances():
+    torch.manual_seed(0)
+    module = PairModule("c", 4, 6, 16, 4, pose=True, control=True, raw_views=False, depth=0.5, depth_bins=3).eval()
+    rng = np.random.default_rng(5)
+    batch = {
+        "views": torch.tensor(rng.normal(size=(5, 8, 6)), dtype=torch.float32),
+        "extra": torch.tensor(rng.normal(size=(5, 3)), dtype=torch.float32),
+        "label": torch.tensor([0, 1, 2, 1, 0]),
+        "round": torch.zeros(5, dtype=torch.long),
+        "depth": torch.tensor(rng.normal(size=(5, 4, 3)), dtype=torch.float32),
+    }
+    with torch.no_grad():
+        logits = module(batch["views"], batch["extra"])[:, :3].numpy()
+        predicted = (batch["views"][:, :4] @ module.head.depth.weight.T + module.head.depth.bias).numpy()
+        loss = float(module._step(batch, "val"))
+    shifted = logits - logits.max(1, keepdims=True)
+    cross_entropy = float(np.mean(np.log(np.exp(shifted).sum(1)) - shifted[np.arange(5), batch["label"].numpy()]))
+    squared = float(np.mean((predicted - batch["depth"].numpy()) ** 2))
+    assert abs(loss - (cross_entropy + 0.5 * squared)) < 1e-5

@@ -98,3 +98,26 @@ def test_the_free_space_probe_pairs_each_front_view_with_the_distance_ahead_of_i
     assert views.shape == (150, 4) and ahead.shape == (150,)
     assert np.abs(views[:, 0] - ahead).max() <= 0.05 + 0.01  # half a cell of march, float16 rounding
     assert ahead.min() < 0.5 < 2.0 < ahead.max()  # views facing a wall near and far
+
+
+def test_a_view_depth_table_holds_every_node_and_heading_across_chunks(monkeypatch):
+    import ptm.learn.samples as sampling
+    from ptm.learn.views import ViewDepths
+
+    grid = _room(_walled())
+    lattice = Lattice(0.1, np.array([[0.55, 0.15], [0.65, 0.15], [0.25, 0.55]]))
+    truth = GroundTruth(grid, lattice, np.zeros((3, 3), np.float32), np.ones((3, 3), bool))
+    monkeypatch.setattr(sampling, "DEPTH_TABLE_CHUNK", 2)  # nodes 0-1, then node 2
+    table = sampling.view_depth_table(truth, 16, 120.0, 2, 3.0)
+    assert table.shape == (3, 16, 2)
+    # the hand-worked values of test_view_depths_run_from_the_views_left_edge_to_its_right
+    assert abs(np.exp(table[0, 4, 0]) - 0.866) <= 0.05 and abs(np.exp(table[0, 4, 1]) - 0.30) <= 0.05
+    assert abs(np.exp(table[1, 4, 1]) - 0.10) <= 0.05 + 1e-6
+    # node 2 (0.25, 0.55) facing south (bin 12), bearings 30 degrees either side: left (300 deg) meets the floor's
+    # edge (y 0) after 0.55 / sin(60) = 0.635 m, right (240 deg) the west edge (x 0) after 0.25 / cos(60) = 0.50 m
+    assert abs(np.exp(table[2, 12, 0]) - 0.635) <= 0.05 and abs(np.exp(table[2, 12, 1]) - 0.50) <= 0.05
+    shifted = table.copy() + 1.0
+    labels = ViewDepths([table, shifted]).gather(np.array([[[0, 2, 12], [1, 2, 12]], [[1, 0, 4], [0, 1, 4]]]))
+    assert labels.shape == (2, 2, 2)
+    assert np.allclose(labels[0, 0].numpy(), table[2, 12]) and np.allclose(labels[0, 1].numpy(), table[2, 12] + 1)
+    assert np.allclose(labels[1, 0].numpy(), table[0, 4] + 1) and np.allclose(labels[1, 1].numpy(), table[1, 4])

@@ -260,10 +260,28 @@
   why: "L trained on inverted labels"
 - id: dagger_mix_constant
   file: ptm/learn/imitation.py
-  find: "samples = collect_round(self.policy, self.envs, self.steps, self.mix**number, self.seed * 7919 + number)"
-  replace: "samples = collect_round(self.policy, self.envs, self.steps, 1.0, self.seed * 7919 + number)"
+  find: "collect_round(self.policy, self.envs, self.steps, self.mix**number, self.seed * 7919 + number)"
+  replace: "collect_round(self.policy, self.envs, self.steps, 1.0, self.seed * 7919 + number)"
   tests: ["tests/test_controller_vision.py::test_dagger_round_r_lets_the_teacher_drive_with_probability_mix_to_the_r"]
   why: "DAgger's teacher drives every round"
+- id: held_out_teacher_drives
+  file: ptm/learn/imitation.py
+  find: "self.policy, self.validation_envs, self.validation_steps, 0.0,"
+  replace: "self.policy, self.validation_envs, self.validation_steps, 1.0,"
+  tests: ["tests/test_controller_vision.py::test_held_out_agreement_is_c_s_match_with_its_teacher_on_the_validation_house_c_drove"]
+  why: "the held-out agreement measured on states the teacher drove to, not C"
+- id: c_depth_loss_unweighted
+  file: ptm/learn/modules.py
+  find: "loss = loss + cast(AttributeDict, self.hparams).depth * self._depth_loss(batch, stage)"
+  replace: "loss = loss + self._depth_loss(batch, stage)"
+  tests: ["tests/test_controller_vision.py::test_c_s_depth_loss_adds_the_weighted_squared_error_of_its_free_distances"]
+  why: "C's depth loss added without its weight"
+- id: depth_table_chunk_offset
+  file: ptm/learn/samples.py
+  find: "chunk = np.arange(start, min(start + DEPTH_TABLE_CHUNK, nodes))"
+  replace: "chunk = np.arange(min(start + DEPTH_TABLE_CHUNK, nodes) - start)"
+  tests: ["tests/test_depth.py::test_a_view_depth_table_holds_every_node_and_heading_across_chunks"]
+  why: "every chunk of the depth table ray-casts the first nodes again"
 
 # --- the report's claims (ptm/report/stats.py) ---
 - id: claim_by_mean

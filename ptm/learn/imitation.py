@@ -8,11 +8,14 @@ run `training.c_imitation_steps` steps; a step is driven by the teacher with pro
 `training.c_imitation_mix ** round` and by C otherwise (drawn from its softmax), and every state visited
 is labelled with the teacher's action. Each round C trains `training.c_imitation_epochs` passes over every
 round's labels so far (cross-entropy), so C learns the teacher's answers in the states its own mistakes
-lead to.
+lead to. After each round, C drives `training.c_imitation_validation_steps` steps on the validation
+houses alone and the teacher labels them: `val_accuracy` is C's held-out agreement with its teacher on
+the states C itself reaches in unseen houses (logged per round, never used to stop or select).
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 from typing import cast
 
@@ -87,27 +90,44 @@ class ImitationData(SamplesDataModule):
         folder: Path,
         passes: int = 1,
         seed: int = 0,
+        validation_envs: list[LocalControlEnv] | None = None,
+        validation_source: ViewSource | None = None,
+        validation_steps: int = 0,
+        depths: ViewSource | None = None,
+        validation_depths: ViewSource | None = None,
     ) -> None:
         empty = Samples(
             np.zeros((0, 2, 3), np.int64), np.zeros((0, 3), np.float32), np.zeros(0, np.int64), np.zeros(0, np.int64)
         )
-        super().__init__(empty, source, batch_size, seed=seed)
+        super().__init__(empty, source, batch_size, seed=seed, validation_source=validation_source)
         self.policy, self.envs, self.steps, self.mix = policy, envs, steps, mix
         self.folder, self.passes = Path(folder), passes
+        self.validation_envs, self.validation_steps = validation_envs or [], validation_steps
+        self.depths, self.validation_depths = depths, validation_depths
         self.rounds: list[Samples] = []
 
-    def _round(self, number: int) -> Samples:
-        path = self.folder / f"round-{number:03d}.npz"
+    def _kept(self, name: str, collect: Callable[[], Samples]) -> Samples:
+        """The round kept as `name` in the folder, else collected now and kept."""
+        path = self.folder / name
         if path.is_file():
-            return Samples(*(read_npz(path, SAMPLE_ARRAYS)[name] for name in SAMPLE_ARRAYS))
-        samples = collect_round(self.policy, self.envs, self.steps, self.mix**number, self.seed * 7919 + number)
+            return Samples(*(read_npz(path, SAMPLE_ARRAYS)[key] for key in SAMPLE_ARRAYS))
+        samples = collect()
         self.folder.mkdir(parents=True, exist_ok=True)
-        write_npz_atomic(path, {name: getattr(samples, name) for name in SAMPLE_ARRAYS})
+        write_npz_atomic(path, {key: getattr(samples, key) for key in SAMPLE_ARRAYS})
         return samples
+
+    def _round(self, number: int) -> Samples:
+        return self._kept(
+            f"round-{number:03d}.npz",
+            lambda: collect_round(self.policy, self.envs, self.steps, self.mix**number, self.seed * 7919 + number),
+        )
+
+    def _round_number(self) -> int:
+        return self.trainer.current_epoch // self.passes if self.trainer is not None else len(self.rounds)
 
     def train_dataloader(self) -> DataLoader:
         """The labels of every round so far: the kept ones, then the current round's (collected now if new)."""
-        number = self.trainer.current_epoch // self.passes if self.trainer is not None else len(self.rounds)
+        number = self._round_number()
         while len(self.rounds) <= number:
             self.rounds.append(self._round(len(self.rounds)))
         self.samples = Samples.concat(self.rounds)
@@ -117,6 +137,24 @@ class ImitationData(SamplesDataModule):
             batch_size=self.batch_size,
             shuffle=True,
             drop_last=True,
-            collate_fn=self._batch(self.samples, self.source),
+            collate_fn=self._batch(self.samples, self.source, self.depths),
             generator=generator,
+        )
+
+    def val_dataloader(self) -> DataLoader | list:
+        """The teacher's labels on `validation_steps` steps that C drove alone on the validation houses, after
+        the current round's training (none without validation envs)."""
+        if not self.validation_envs or not self.validation_steps:
+            return []
+        number = self._round_number()
+        held_out = self._kept(
+            f"validation-{number:03d}.npz",
+            lambda: collect_round(
+                self.policy, self.validation_envs, self.validation_steps, 0.0, self.seed * 7919 + 104729 + number
+            ),
+        )
+        return DataLoader(
+            cast(Dataset[int], range(len(held_out))),
+            batch_size=self.batch_size,
+            collate_fn=self._batch(held_out, self.validation_source, self.validation_depths),
         )

@@ -45,15 +45,21 @@ class SamplesDataModule(pl.LightningDataModule):
         self.batch_size, self.seed = batch_size, seed
 
     @staticmethod
-    def _batch(samples: Samples, source: ViewSource):
+    def _batch(samples: Samples, source: ViewSource, depths: ViewSource | None = None):
+        """A collate function; with `depths`, each batch also holds the first observation's views' depth labels."""
+
         def collate(indices: list[int]) -> dict[str, torch.Tensor]:
             chosen = np.asarray(indices)
-            return {
-                "views": source.gather(samples.requests[chosen]),
+            requests = samples.requests[chosen]
+            batch = {
+                "views": source.gather(requests),
                 "extra": torch.from_numpy(samples.extra[chosen]),
                 "label": torch.from_numpy(samples.labels[chosen]),
                 "round": torch.from_numpy(samples.rounds[chosen]),
             }
+            if depths is not None:
+                batch["depth"] = depths.gather(requests[:, : requests.shape[1] // 2])
+            return batch
 
         return collate
 
@@ -240,7 +246,9 @@ class PairModule(ViewsModule):
 
     With `compare`, the head is a `ComparisonHead` over the two panoramas' direction cosines (L), and `views`
     counts the evenly spaced directions of each it compares. With `control`, it is C's `ControlHead`
-    and `views` counts the directions of each panorama it compares.
+    and `views` counts the directions of each panorama it compares; with `depth` above 0 as well, the head
+    reads each current direction's free distances (`depth_bins` bearings) through a linear layer shared by
+    the directions, and a batch holding their labels (`depth`) adds their squared error, weighted by `depth`.
     """
 
     network = "pair"
@@ -259,17 +267,21 @@ class PairModule(ViewsModule):
         compare: bool = False,
         control: bool = False,
         raw_views: bool = True,
+        depth: float = 0.0,
+        depth_bins: int = 8,
     ) -> None:
         super().__init__(embedding, encoder_width, end_to_end, learning_rate)
         self.save_hyperparameters()
         self.network = network
         if compare and (pose or control):
             raise InputError("a comparison head takes no pose input")
+        if depth > 0 and not control:
+            raise InputError(f"{network}: only C's head reads free distances (depth {depth} without control)")
         extra = POSE_FEATURES if pose else 0
         self.head = (
             ComparisonHead(views, outputs, hidden)
             if compare
-            else ControlHead(views, embedding, outputs, extra, hidden, raw_views)
+            else ControlHead(views, embedding, outputs, extra, hidden, raw_views, depth_bins if depth > 0 else 0)
             if control
             else PairHead(views, embedding, outputs, extra, hidden)
         )
@@ -300,8 +312,18 @@ class PairModule(ViewsModule):
             actions = logits[:, :3]
             loss = nn.functional.cross_entropy(actions, batch["label"])
             accuracy = (actions.argmax(1) == batch["label"]).float().mean()
+            if "depth" in batch and cast(AttributeDict, self.hparams).depth > 0:
+                loss = loss + cast(AttributeDict, self.hparams).depth * self._depth_loss(batch, stage)
         self._log_step(stage, loss, accuracy)
         return loss
+
+    def _depth_loss(self, batch: dict[str, torch.Tensor], stage: str) -> torch.Tensor:
+        """Squared error of C's free-distance layer on the current observation's directions, against their labels."""
+        head = cast(ControlHead, self.head)  # `_step` asks for this loss only for C with depth > 0
+        current = self.embed(batch["views"])[:, : cast(AttributeDict, self.hparams).views]
+        depth_loss = nn.functional.mse_loss(head.free_distances(current), batch["depth"])
+        self.log(f"{stage}_depth_loss", depth_loss, on_epoch=True, on_step=False)
+        return depth_loss
 
     def training_step(self, batch: dict[str, torch.Tensor], batch_index: int) -> torch.Tensor:
         """Binary cross-entropy (one logit) or cross-entropy over the three actions."""

@@ -227,3 +227,27 @@ def view_depths(
         headings = 2 * np.pi * flat[rows, 2][:, None] / bins + offsets[None, :]
         out[rows] = np.log(np.maximum(truth.grid.free_distance(points[:, 0], points[:, 1], headings, max_m), 0.1))
     return out.reshape(len(requests), -1)
+
+
+DEPTH_TABLE_CHUNK = 64  # lattice nodes ray-cast at a time (bounds the ray march's memory)
+
+
+def view_depth_table(truth: GroundTruth, bins: int, fov_deg: float, depth_bins: int, max_m: float) -> np.ndarray:
+    """`view_depths` of every (lattice node, heading bin) of one house: (nodes, bins, depth_bins) float32, so
+    that a batch's labels are a lookup."""
+    nodes = len(truth.lattice.positions)
+    out = np.empty((nodes, bins, depth_bins), np.float32)
+    for start in range(0, nodes, DEPTH_TABLE_CHUNK):
+        chunk = np.arange(start, min(start + DEPTH_TABLE_CHUNK, nodes))
+        requests = np.stack(
+            [
+                np.zeros((len(chunk), bins), np.int64),
+                np.repeat(chunk[:, None], bins, 1),
+                np.tile(np.arange(bins), (len(chunk), 1)),
+            ],
+            axis=2,
+        )
+        out[chunk] = view_depths([truth], requests, bins, fov_deg, depth_bins, max_m).reshape(
+            len(chunk), bins, depth_bins
+        )
+    return out

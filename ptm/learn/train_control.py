@@ -4,17 +4,19 @@ the simulator."""
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 from ptm.config import Params
+from ptm.data.ground_truth import GroundTruth
 from ptm.data.truth import load_truths
 from ptm.learn.actor_critic import ActorCriticModule
 from ptm.learn.control_env import ControlHouse, LocalControlEnv, open_control_houses
 from ptm.learn.fitting import finish, fit, last_metrics
 from ptm.learn.imitation import ImitationData
 from ptm.learn.modules import PairModule
+from ptm.learn.samples import view_depth_table
 from ptm.learn.store import embedding_tables, model_dir
-from ptm.learn.views import CachedViews
+from ptm.learn.views import CachedViews, ViewDepths
 from ptm.sim.house import split_houses
 
 
@@ -41,6 +43,27 @@ def _controller_module(params: Params, network: str, pixels: bool) -> PairModule
         learning_rate=params.training.learning_rate,
         control=True,
         raw_views=networks.c_raw_views,
+        depth=networks.c_depth_weight,
+        depth_bins=networks.encoder_depth_bins,
+    )
+
+
+def depth_labels(params: Params, houses: list[ControlHouse]) -> ViewDepths | None:
+    """The houses' view depth labels when C reads free distances (`networks.c_depth_weight` above 0), else None."""
+    networks = params.networks
+    if not networks.c_depth_weight:
+        return None
+    return ViewDepths(
+        [
+            view_depth_table(
+                cast(GroundTruth, house.truth),  # imitation opens its houses with their truths
+                networks.heading_bins,
+                params.camera.view_fov_deg,
+                networks.encoder_depth_bins,
+                networks.encoder_depth_max_m,
+            )
+            for house in houses
+        ]
     )
 
 
@@ -54,8 +77,12 @@ def train_controller(params: Params, data_dir: Path, network: str) -> dict[str, 
     envs = [
         LocalControlEnv(params, houses, with_hint, seed=params.seed * 1000 + index) for index in range(training.c_envs)
     ]
+    houses_held_out: list[ControlHouse] = []
     if training.c_imitation_rounds:
         passes = training.c_imitation_epochs
+        held_out_names = split_houses(data_dir, "val") if training.c_imitation_validation_steps else []
+        if held_out_names:
+            houses_held_out += control_houses(params, data_dir, "val", with_truths=True)[1]
         data = ImitationData(
             policy,
             envs,
@@ -66,6 +93,14 @@ def train_controller(params: Params, data_dir: Path, network: str) -> dict[str, 
             model_dir(data_dir, f"{network}_imitation") / "checkpoints" / "rounds",
             passes,
             params.seed,
+            [
+                LocalControlEnv(params, houses_held_out, with_hint, seed=params.seed * 1000 + 500 + index)
+                for index in range(min(training.c_envs, 16) if houses_held_out else 0)
+            ],
+            CachedViews([house.table for house in houses_held_out]) if houses_held_out else None,
+            training.c_imitation_validation_steps,
+            depth_labels(params, houses),
+            depth_labels(params, houses_held_out) if houses_held_out else None,
         )
         trainer = fit(
             params,
@@ -75,12 +110,15 @@ def train_controller(params: Params, data_dir: Path, network: str) -> dict[str, 
             data,
             training.c_imitation_rounds * passes,
             reload_dataloaders_every_n_epochs=passes,
+            check_val_every_n_epoch=passes,
+            num_sanity_val_steps=0,  # a sanity pass would collect round 0's held-out states before any training
         )
         summary["imitation"] = {
             "rounds": training.c_imitation_rounds,
             "epochs_per_round": passes,
             "labels": len(data.samples),
             "teacher": "local oracle C",
+            "validation_houses": held_out_names,
             **last_metrics(trainer),
         }
     if training.c_updates:
@@ -111,6 +149,6 @@ def train_controller(params: Params, data_dir: Path, network: str) -> dict[str, 
             "env_steps": training.c_updates * training.c_rollout_steps * training.c_envs,
             **last_metrics(trainer),
         }
-    for house in houses:
+    for house in houses + houses_held_out:
         house.scene.close()
     return finish(params, data_dir, network, policy, dict(policy.hparams), summary, trainer)

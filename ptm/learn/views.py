@@ -43,6 +43,21 @@ class CachedViews:
 
 
 @dataclass
+class ViewDepths:
+    """Depth labels of views by (house, node, bin), from each house's `view_depth_table` (house = position)."""
+
+    tables: list[np.ndarray]  # (nodes, bins, depth_bins) log free distances per house
+
+    def gather(self, requests: np.ndarray) -> torch.Tensor:
+        """requests (B, K, 3) -> (B, K, depth_bins) float32."""
+        out = np.empty((*requests.shape[:-1], self.tables[0].shape[2]), np.float32)
+        for house in np.unique(requests[..., 0]):
+            chosen = requests[..., 0] == house
+            out[chosen] = self.tables[int(house)][requests[..., 1][chosen], requests[..., 2][chosen]]
+        return torch.from_numpy(out)
+
+
+@dataclass
 class PixelViews:
     """Views cut from the observation stores (for end-to-end training)."""
 

@@ -70,24 +70,41 @@ class ControlHead(nn.Module):
     [A's four network views; B's four (both with `raw`); the cosine of every (A direction, B direction)
     pair; the hint]. The cosine matrix is our addition: it tells C which of its directions look like which
     of the target's (where their views align, and so where the target lies), which raw concatenated views
-    leave the trunk to discover and which the paper's C, trained on them, did not learn here.
+    leave the trunk to discover and which the paper's C, trained on them, did not learn here. With
+    `depth_bins`, it also takes A's free distances: a linear layer shared by A's directions reads
+    `depth_bins` log free distances from each direction's embedding (trained against ray-cast labels beside
+    the policy), so that where C can drive enters the trunk in a form no training house's look shapes.
     """
 
     def __init__(
-        self, directions: int, embedding: int, outputs: int, extra: int = 0, hidden: int = 512, raw: bool = True
+        self,
+        directions: int,
+        embedding: int,
+        outputs: int,
+        extra: int = 0,
+        hidden: int = 512,
+        raw: bool = True,
+        depth_bins: int = 0,
     ) -> None:
         super().__init__()
         if directions % 4:
             raise InputError(f"C: {directions} directions per panorama, expected a multiple of 4 (its network views)")
         self.directions, self.extra, self.raw = directions, extra, raw
-        self.first = nn.Linear(8 * embedding * raw + directions * directions + extra, hidden)
+        self.depth = nn.Linear(embedding, depth_bins) if depth_bins else None
+        self.first = nn.Linear(8 * embedding * raw + directions * directions + directions * depth_bins + extra, hidden)
         self.rest = fc_trunk(hidden, outputs)
+
+    def free_distances(self, a: torch.Tensor) -> torch.Tensor:
+        """(B, directions, depth_bins) log free distances that the shared linear layer reads from A's directions."""
+        return cast(nn.Linear, self.depth)(a)  # called only on a head built with depth_bins
 
     def features(self, a: torch.Tensor, b: torch.Tensor, extra: torch.Tensor | None = None) -> torch.Tensor:
         """The first layer's input for (B, directions, D) direction embeddings of A and B (and the extra input)."""
         step = self.directions // 4
         cosines = nn.functional.normalize(a, dim=2) @ nn.functional.normalize(b, dim=2).transpose(1, 2)
         parts = ([a[:, ::step].flatten(1), b[:, ::step].flatten(1)] if self.raw else []) + [cosines.flatten(1)]
+        if self.depth is not None:
+            parts.append(self.free_distances(a).flatten(1))
         # a head with an extra input is always called with it
         return torch.cat(parts + ([cast(torch.Tensor, extra)] if self.extra else []), dim=1)
 
