@@ -314,13 +314,14 @@ def test_a_reach_weight_trains_the_encoder_on_both_tasks(micro_trained, tmp_path
 
 def test_actor_critic_beats_a_random_policy(micro_trained, tmp_path):
     # actor-critic alone on the comparison features: with the raw views too, 150 updates from scratch on micro
-    # stayed below random actions (measured 0.34 against 0.40); after imitation, as the pipeline trains it, they help
+    # stayed below random actions (measured 0.34 against 0.40); after imitation, as the pipeline trains it, they help.
+    # Without them, 150 updates sat on the margin (0.39 against 0.40 on one machine); 300 reach 0.85
     params = load_params(
         REPO / "params.yaml",
         "micro",
         [
             "training.c_imitation_rounds=0",
-            "training.c_updates=150",
+            "training.c_updates=300",
             "training.c_max_distance_m=2.0",
             "networks.c_raw_views=false",
         ],
@@ -328,7 +329,7 @@ def test_actor_critic_beats_a_random_policy(micro_trained, tmp_path):
     root = micro_trained["root"]
     data_dir = _data_with_encoder(root, tmp_path)
     summary = train(params, data_dir, "c")  # actor-critic alone, no imitation
-    assert "imitation" not in summary and summary["actor_critic"]["updates"] == 150
+    assert "imitation" not in summary and summary["actor_critic"]["updates"] == 300
     names, houses = control_houses(params, root, "train")
     truths = load_truths(params, root, names)
     pairs = draw_pairs(params, houses, names, 80, 2.0, salt=99)
