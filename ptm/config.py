@@ -188,6 +188,9 @@ class OracleParams(_Strict):
     r_overlap_m: float = Field(gt=0.0, description="R is exact only for panoramas in line of sight this close")
     c_sense_m: float = Field(gt=0.0, description="C knows the occupancy within this radius of itself")
     c_sight_m: float = Field(gt=0.0, description="C places a target in line of sight this close (a visual match)")
+    c_steer_tolerance_deg: float = Field(
+        gt=0.0, le=90.0, description="C goes forward while its path lies within this of its heading (else it turns)"
+    )
     calibration_pairs_per_house: int = Field(ge=1, description="start/target pairs per training house")
     calibration_budget_steps: int = Field(ge=1, description="steps C gets per pair (Table 5: 30)")
     calibration_max_distance_m: float = Field(gt=0.0, description="pairs are drawn up to this straight distance")
@@ -332,6 +335,11 @@ class TrainingParams(_Strict):
         "reduction of the distance (0: the paper's reward alone)",
     )
     c_step_cost: float = Field(ge=0.0, description="reward taken off every step (0: none)")
+    c_reward: Literal["euclidean", "geodesic"] = Field(
+        description="the progress actor-critic rewards: the reduction of the straight distance to the target (the "
+        "paper's) or of the distance a controller must cover (straight in line of sight, else the geodesic)"
+    )
+    c_collision_cost: float = Field(ge=0.0, description="reward taken off a step that meets an obstacle (0: none)")
     c_rollout_steps: int = Field(ge=1)
     c_budget_steps: int = Field(ge=1, description="steps per local-control task (Table 5: 30)")
     c_max_distance_m: float = Field(gt=0.0, description="start and target lie at most this far apart")

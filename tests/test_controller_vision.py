@@ -100,6 +100,50 @@ def test_a_time_out_bootstraps_from_the_value_where_the_task_stopped(micro_train
     assert torch.allclose(returns, rewards.flatten() + 0.5 * 2.0, atol=1e-6)
 
 
+def _reward_env(root, overrides: list[str]) -> LocalControlEnv:
+    params = load_params(REPO / "params.yaml", "micro", overrides)
+    return LocalControlEnv(params, control_houses(params, root, "train", with_truths=True)[1], True, seed=5)
+
+
+def test_the_geodesic_reward_is_progress_on_the_distance_round_the_walls(micro_trained):
+    root = micro_trained["root"]
+    geodesic, straight = _reward_env(root, ["training.c_reward=geodesic"]), _reward_env(root, [])
+    truth = geodesic.houses[0].truth
+    nodes = truth.lattice.positions
+    apart = np.hypot(*(nodes[:, None] - nodes[None]).transpose(2, 0, 1))
+    # two nodes out of each other's sight, the way round at least 1.3 times the straight line
+    a, b = np.argwhere(~truth.visible & (truth.table > 1.3 * apart) & (apart > 1.0))[0]
+    start, target = Pose(*nodes[a], math.atan2(*(nodes[b] - nodes[a])[::-1])), Pose(*nodes[b], 0.0)
+    totals = []
+    for env in (geodesic, straight):
+        env.start(0, start, target, None)
+        totals.append(sum(env.step(int(Action.FORWARD))[1] for _ in range(4)))
+    end = straight.pose  # both envs drew the same motion noise
+    node = truth.lattice.nearest(end.x, end.y)[0]
+    left = math.hypot(end.x - target.x, end.y - target.y)
+    to_go = left if truth.visible[node, b] else max(float(truth.table[node, b]), left)
+    assert totals[0] == pytest.approx(float(truth.table[a, b]) - to_go, abs=1e-5)
+    assert totals[1] == pytest.approx(apart[a, b] - left, abs=1e-5)
+    assert abs(totals[0] - totals[1]) > 0.1
+
+
+def test_a_step_that_meets_an_obstacle_costs_the_collision_cost(micro_trained):
+    root = micro_trained["root"]
+    costly, free = _reward_env(root, ["training.c_collision_cost=0.5"]), _reward_env(root, [])
+    costly.reset(seed=11), free.reset(seed=11)
+    actions = np.random.default_rng(0).choice(3, size=300, p=[0.8, 0.1, 0.1])
+    differences, met = [], []
+    for action in actions:
+        *_, costly_info = outcome = costly.step(int(action))
+        free_outcome = free.step(int(action))
+        differences.append(free_outcome[1] - outcome[1])
+        met.append(costly_info["collided"])
+        if outcome[2] or outcome[3]:
+            costly.reset(), free.reset()
+    assert 0 < sum(met) < len(met)  # some steps met an obstacle, others did not
+    assert np.allclose(differences, 0.5 * np.array(met), atol=1e-9)
+
+
 def test_the_last_leg_is_driven_by_the_controller_trained_without_the_hint(micro, micro_world):
     context = HouseContext.open(micro, micro_world["root"], micro_world["houses"][0], with_pixels=False)
     try:

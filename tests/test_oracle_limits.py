@@ -5,13 +5,16 @@ import math
 import numpy as np
 import pytest
 
+from ptm.config import load_params
 from ptm.data.ground_truth import GroundTruth
 from ptm.data.lattice import Lattice
 from ptm.data.observations import Observation
 from ptm.models.components import PoseHint
 from ptm.models.oracles import LCurve, LocalOracleController, OracleRotation, views_overlap
 from ptm.sim.geometry import Pose
+from ptm.sim.motion import Action
 from ptm.sim.occupancy import OccupancyGrid, clearance_of
+from tests.conftest import REPO
 
 
 def _open_room(points, hidden=()):
@@ -72,3 +75,20 @@ def test_the_local_oracle_c_sees_its_target_only_in_sight_and_close(micro):
     assert believed == pytest.approx((3.0, 1.0)) and not seen
     believed, seen = controller.belief(_at(1.0, 1.0), _at(2.0, 1.0), PoseHint(0.0, 2.0))
     assert believed == pytest.approx((2.0, 1.0)) and seen
+
+
+@pytest.mark.parametrize(
+    ("bearing_deg", "tolerance", "expected"),
+    [(10.0, 7.5, Action.LEFT), (-10.0, 7.5, Action.RIGHT), (10.0, 15.0, Action.FORWARD), (20.0, 15.0, Action.LEFT)],
+)
+def test_the_local_oracle_c_goes_forward_only_while_its_target_lies_within_its_steer_tolerance(
+    micro, bearing_deg, tolerance, expected
+):
+    truth = _open_room([(1.0, 1.0)])
+    params = load_params(REPO / "params.yaml", "micro", [f"oracle.c_steer_tolerance_deg={tolerance}"])
+    controller = LocalOracleController.of(truth, params)
+    # a target in sight 0.4 m away (closer than the 0.5 m look-ahead, so the controller steers at it) and
+    # `bearing_deg` off the heading: beyond half a turn (7.5 degrees), within one turn (15 degrees)
+    angle = math.radians(bearing_deg)
+    target = _at(1.0 + 0.4 * math.cos(angle), 1.0 + 0.4 * math.sin(angle))
+    assert controller.act(_at(1.0, 1.0), target, None) == expected

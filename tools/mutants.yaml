@@ -272,8 +272,8 @@
   why: "the held-out agreement measured on states the teacher drove to, not C"
 - id: c_depth_loss_unweighted
   file: ptm/learn/modules.py
-  find: "loss = loss + cast(AttributeDict, self.hparams).depth * self._depth_loss(batch, stage)"
-  replace: "loss = loss + self._depth_loss(batch, stage)"
+  find: 'loss = loss + hparams.depth * self._depth_loss(embedded, batch["depth"], stage)'
+  replace: 'loss = loss + self._depth_loss(embedded, batch["depth"], stage)'
   tests: ["tests/test_controller_vision.py::test_c_s_depth_loss_adds_the_weighted_squared_error_of_its_free_distances"]
   why: "C's depth loss added without its weight"
 - id: depth_table_chunk_offset
@@ -322,8 +322,8 @@
   why: "a network read back from its checkpoint keeps its random initial weights"
 - id: c_reward_sign
   file: ptm/learn/control_env.py
-  find: "reward, self._distance = self._distance - distance - training.c_step_cost, distance"
-  replace: "reward, self._distance = distance - self._distance - training.c_step_cost, distance"
+  find: "reward, self._distance = self._distance - to_go - training.c_step_cost, to_go"
+  replace: "reward, self._distance = to_go - self._distance - training.c_step_cost, to_go"
   tests: ["tests/test_learned.py::test_actor_critic_beats_a_random_policy"]
   why: "actor-critic rewarded for moving away from the target"
 - id: supervised_weights_untrained
@@ -423,3 +423,27 @@
   replace: "at_best = by_rotation[np.arange(len(cosines)), profile.argmin(1)]"
   tests: [tests/test_networks.py]
   why: "the navigators' numpy L reads the cosines at the worst rotation, unlike the network it stands for"
+- id: geodesic_reward_ignored
+  file: ptm/learn/control_env.py
+  find: 'if self.params.training.c_reward == "euclidean":'
+  replace: 'if True:'
+  tests: ["tests/test_controller_vision.py::test_the_geodesic_reward_is_progress_on_the_distance_round_the_walls"]
+  why: "actor-critic rewarded on the straight distance when the geodesic was asked for"
+- id: collision_cost_ignored
+  file: ptm/learn/control_env.py
+  find: "reward -= training.c_collision_cost if collided else 0.0"
+  replace: "reward -= 0.0"
+  tests: ["tests/test_controller_vision.py::test_a_step_that_meets_an_obstacle_costs_the_collision_cost"]
+  why: "a step into an obstacle costs nothing whatever training.c_collision_cost says"
+- id: steer_tolerance_dropped
+  file: ptm/models/oracles.py
+  find: "steer_tolerance_deg=params.oracle.c_steer_tolerance_deg,"
+  replace: "steer_tolerance_deg=None,"
+  tests: ["tests/test_oracle_limits.py::test_the_local_oracle_c_goes_forward_only_while_its_target_lies_within_its_steer_tolerance"]
+  why: "the local oracle C steers with half a turn whatever oracle.c_steer_tolerance_deg says"
+- id: expert_tolerance_ignored
+  file: ptm/data/expert.py
+  find: "self.tolerance = math.radians(motion.turn_deg / 2 if tolerance_deg is None else tolerance_deg)"
+  replace: "self.tolerance = math.radians(motion.turn_deg / 2)"
+  tests: ["tests/test_oracle_limits.py::test_the_local_oracle_c_goes_forward_only_while_its_target_lies_within_its_steer_tolerance"]
+  why: "the expert ignores the steer tolerance it is given"

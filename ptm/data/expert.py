@@ -2,7 +2,7 @@
 
 It sees the true pose, as the paper's expert-guided traverse does. Each step it looks `lookahead_m`
 along the path from its current cell and turns until that point lies within half a turn of its
-heading, then goes forward.
+heading (or the `tolerance_deg` it is given), then goes forward.
 """
 
 from __future__ import annotations
@@ -29,9 +29,10 @@ class Expert:
         explore: ExploreParams,
         motion: MotionParams,
         cached_goals: int = 64,
+        tolerance_deg: float | None = None,
     ) -> None:
         self.grid, self.costs, self.explore = grid, costs, explore
-        self.half_turn = math.radians(motion.turn_deg) / 2
+        self.tolerance = math.radians(motion.turn_deg / 2 if tolerance_deg is None else tolerance_deg)
         self.field: CostField | None = None
         self.goal: tuple[float, float] | None = None
         self._fields: OrderedDict[tuple[int, int], CostField] = OrderedDict()
@@ -86,6 +87,6 @@ class Expert:
         """The next action; after a blocked forward step it turns instead of pushing on."""
         x, y = self.steer_point(pose)
         error = wrap_angle(math.atan2(y - pose.y, x - pose.x) - pose.theta)
-        if abs(error) > self.half_turn or blocked:
+        if abs(error) > self.tolerance or blocked:
             return Action.LEFT if error >= 0 else Action.RIGHT
         return Action.FORWARD

@@ -3,10 +3,12 @@
 Start and target are frames of the training houses' exploration sequences (at most
 `training.c_max_distance_m` apart and `oracle.calibration_max_gap_steps` steps apart, as for Table 5);
 the hint is the noisy odometry composed from start to target, updated by each step's odometry; motion is
-noisy against pybullet collisions. The reward is the reduction of the Euclidean distance to the target
-(the paper's), plus `training.c_success_bonus` on arrival, less `training.c_step_cost` a step; an episode
-ends within `nav.success_radius_m` of the target (terminated) or after `training.c_budget_steps` steps
-(truncated). The observation is the flat vector [`networks.c_directions` view embeddings now; as many of
+noisy against pybullet collisions. The reward is the reduction of the distance to the target: the
+Euclidean one (the paper's; `training.c_reward: euclidean`) or the distance a controller must cover
+(`geodesic`: straight while the two are in line of sight, else the lattice geodesic; the houses must be
+opened with their truths), plus `training.c_success_bonus` on arrival, less `training.c_step_cost` a step
+and `training.c_collision_cost` a step that meets an obstacle; an episode ends within
+`nav.success_radius_m` of the target (terminated) or after `training.c_budget_steps` steps (truncated). The observation is the flat vector [`networks.c_directions` view embeddings now; as many of
 the target; cos, sin of the hint's bearing, its distance] (zeros for the hint of C without delta p).
 A house opened with its ground truth also answers `teacher_action`: what the local oracle C (it knows the
 occupancy near it and sees its target only in sight and close) would do, for C's imitation.
@@ -141,8 +143,20 @@ class LocalControlEnv(gym.Env):
         self._target = target
         self._target_views = self._views(target)
         self._hint = PoseHint.towards(relative) if (self.with_hint and relative is not None) else None
-        self._distance = start.distance(target)
+        self._distance = self._to_go(start)
         return self._observation()
+
+    def _to_go(self, pose: Pose) -> float:
+        """The distance to the target that the reward measures progress on (`training.c_reward`)."""
+        if self.params.training.c_reward == "euclidean":
+            return pose.distance(self._target)
+        truth = self._task_house.truth
+        if truth is None:
+            raise InputError(
+                "LocalControlEnv: training.c_reward is geodesic, but the control houses were opened without their truth"
+            )
+        to_go, _ = truth.travel_distances(np.array([[pose.x, pose.y]]), np.array([[self._target.x, self._target.y]]))
+        return float(to_go[0])
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
         """A new task: a random training house, start and target frames of one of its sequences."""
@@ -160,7 +174,7 @@ class LocalControlEnv(gym.Env):
         if self._hint is not None and (training.c_hint_noise_deg > 0 or training.c_hint_offset_m > 0):
             self._hint = self._misplaced(self._hint)
             observation = self._observation()
-        return observation, {"distance_m": self._distance}
+        return observation, {"distance_m": self._task_world.pose.distance(self._target)}
 
     def _misplaced(self, hint: PoseHint) -> PoseHint:
         """The hint as navigation hands it over: measured from a point off the agent and turned a little."""
@@ -172,19 +186,30 @@ class LocalControlEnv(gym.Env):
         return PoseHint(moved.bearing + turn, moved.distance)
 
     def step(self, action: int) -> tuple[np.ndarray, float, bool, bool, dict]:
-        """One action: reward = reduction of the distance to the target (with the bonus on arrival, less the step cost)."""
+        """One action: reward = reduction of the distance to the target (with the bonus on arrival, less the step
+        and collision costs)."""
         teacher = self._teachers.get(self._house_index)
         if teacher is not None:  # the teacher judges being blocked by the action taken, not by its own proposal
             teacher.executed(self._task_world.pose, Action(int(action)))
-        _, odometry = self._task_world.step(Action(int(action)))
+        world, training = self._task_world, self.params.training
+        collisions = world.collisions
+        _, odometry = world.step(Action(int(action)))
         if self._hint is not None:
             self._hint = self._hint.after(odometry)
-        distance, training = self._task_world.pose.distance(self._target), self.params.training
-        reward, self._distance = self._distance - distance - training.c_step_cost, distance
-        reached = distance <= self.params.nav.success_radius_m
+        to_go = self._to_go(world.pose)
+        reward, self._distance = self._distance - to_go - training.c_step_cost, to_go
+        collided = world.collisions > collisions
+        reward -= training.c_collision_cost if collided else 0.0
+        reached = world.pose.distance(self._target) <= self.params.nav.success_radius_m
         reward += training.c_success_bonus if reached else 0.0
         truncated = self._task_world.steps >= self.params.training.c_budget_steps
-        return self._observation(), float(reward), bool(reached), bool(truncated and not reached), {"reached": reached}
+        return (
+            self._observation(),
+            float(reward),
+            bool(reached),
+            bool(truncated and not reached),
+            {"reached": reached, "collided": collided},
+        )
 
 
 def open_control_houses(

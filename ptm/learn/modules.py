@@ -288,7 +288,9 @@ class PairModule(ViewsModule):
 
     def forward(self, views: torch.Tensor, extra: torch.Tensor | None = None) -> torch.Tensor:
         """Logits from views (B, 2 * views, ...): the first observation's, then the other's."""
-        embedded = self.embed(views)
+        return self._head_logits(self.embed(views), extra)
+
+    def _head_logits(self, embedded: torch.Tensor, extra: torch.Tensor | None) -> torch.Tensor:
         hparams = cast(AttributeDict, self.hparams)
         half = hparams.views
         if embedded.shape[1] != 2 * half:
@@ -304,24 +306,27 @@ class PairModule(ViewsModule):
         return (views, torch.zeros(2, POSE_FEATURES)) if hparams.pose else (views,)
 
     def _step(self, batch: dict[str, torch.Tensor], stage: str) -> torch.Tensor:
-        logits = self(batch["views"], batch["extra"])
-        if cast(AttributeDict, self.hparams).outputs == 1:
+        embedded = self.embed(batch["views"])
+        logits = self._head_logits(embedded, batch["extra"])
+        hparams = cast(AttributeDict, self.hparams)
+        if hparams.outputs == 1:
             loss = nn.functional.binary_cross_entropy_with_logits(logits[:, 0], batch["label"].float())
             accuracy = ((logits[:, 0] > 0) == (batch["label"] > 0.5)).float().mean()  # labels may be soft
         else:
             actions = logits[:, :3]
             loss = nn.functional.cross_entropy(actions, batch["label"])
             accuracy = (actions.argmax(1) == batch["label"]).float().mean()
-            if "depth" in batch and cast(AttributeDict, self.hparams).depth > 0:
-                loss = loss + cast(AttributeDict, self.hparams).depth * self._depth_loss(batch, stage)
+            if "depth" in batch and hparams.depth > 0:
+                loss = loss + hparams.depth * self._depth_loss(embedded, batch["depth"], stage)
         self._log_step(stage, loss, accuracy)
         return loss
 
-    def _depth_loss(self, batch: dict[str, torch.Tensor], stage: str) -> torch.Tensor:
-        """Squared error of C's free-distance layer on the current observation's directions, against their labels."""
+    def _depth_loss(self, embedded: torch.Tensor, labels: torch.Tensor, stage: str) -> torch.Tensor:
+        """Squared error of C's free-distance layer on the current observation's embedded directions, against their
+        labels."""
         head = cast(ControlHead, self.head)  # `_step` asks for this loss only for C with depth > 0
-        current = self.embed(batch["views"])[:, : cast(AttributeDict, self.hparams).views]
-        depth_loss = nn.functional.mse_loss(head.free_distances(current), batch["depth"])
+        current = embedded[:, : cast(AttributeDict, self.hparams).views]
+        depth_loss = nn.functional.mse_loss(head.free_distances(current), labels)
         self.log(f"{stage}_depth_loss", depth_loss, on_epoch=True, on_step=False)
         return depth_loss
 

@@ -11,7 +11,8 @@ per pair for every probe. The probes:
 - `c_frozen_view`: C keeps seeing the observation it started from;
 - `blind`: no images, the hint alone: turn towards its bearing when it lies more than half a turn off,
   else forward;
-- `expert`: the full-map expert (true pose, the whole house's occupancy), on the geodesic path;
+- `expert`: the full-map expert (true pose, the whole house's occupancy), on the geodesic path, steering
+  as the local oracle C does (`oracle.c_steer_tolerance_deg`);
 - `teacher`: the local oracle C that C imitates (`ptm.learn.imitation`): it knows the occupancy near it and
   sees its target only in sight and close;
 - `random`: uniformly random actions.
@@ -139,12 +140,19 @@ def random_policy(seed: int) -> Policy:
 
 
 class ExpertPolicy:
-    """The full-map expert towards each env's target: true pose, the whole house's cost map."""
+    """The full-map expert towards each env's target: true pose, the whole house's cost map, the local oracle C's
+    steer tolerance."""
 
     def __init__(self, params: Params, truths: list[GroundTruth]) -> None:
         self.params = params
         self.experts = [
-            Expert(truth.grid, inflated_costs(truth.grid, params.world), params.explore, params.motion)
+            Expert(
+                truth.grid,
+                inflated_costs(truth.grid, params.world),
+                params.explore,
+                params.motion,
+                tolerance_deg=params.oracle.c_steer_tolerance_deg,
+            )
             for truth in truths
         ]
         self._last: dict[int, tuple[float, float, int]] = {}

@@ -2,7 +2,8 @@
 as the network it stands for (docs/ARCHITECTURE.md section 4).
 
 C (`LocalOracleController`): knows its own true pose and the occupancy within `sense_m` of it, plans
-on that local map (unknown cells count as free) and steers like the expert. It learns where its target
+on that local map (unknown cells count as free) and steers like the expert (going forward while its path
+lies within `steer_tolerance_deg` of its heading; the expert's half a turn by default). It learns where its target
 is only the way a learned C could: the target's true position when the target is in sight (line of
 sight, within `sight_m`, and for a narrow view sharing part of the target's view (headings less than
 one field of view apart): what a visual match gives, kept for the episode once made), the pose hint otherwise, and
@@ -207,8 +208,10 @@ class LocalOracleController:
         sight_m: float,
         fov_deg: float | None = None,
         replan_steps: int = 4,
+        steer_tolerance_deg: float | None = None,
     ) -> None:
         self.truth, self.explore, self.motion = truth, explore, motion
+        self.steer_tolerance_deg = steer_tolerance_deg
         self.sense_m, self.sight_m, self.fov_deg, self.replan_steps = sense_m, sight_m, fov_deg, replan_steps
         self.costs = inflated_costs(truth.grid, world)
         self._expert: Expert | None = None
@@ -218,7 +221,8 @@ class LocalOracleController:
 
     @classmethod
     def of(cls, truth: GroundTruth, params: Params, fov_deg: float | None = None) -> LocalOracleController:
-        """The local oracle C that params describe (`oracle.c_sense_m`, `oracle.c_sight_m`)."""
+        """The local oracle C that params describe (`oracle.c_sense_m`, `oracle.c_sight_m`,
+        `oracle.c_steer_tolerance_deg`)."""
         return cls(
             truth,
             params.world,
@@ -227,6 +231,7 @@ class LocalOracleController:
             params.oracle.c_sense_m,
             params.oracle.c_sight_m,
             fov_deg,
+            steer_tolerance_deg=params.oracle.c_steer_tolerance_deg,
         )
 
     def reset(self) -> None:
@@ -273,7 +278,9 @@ class LocalOracleController:
         )
         if stale or self._expert is None:
             window, costs = local_window(self.truth.grid, self.costs, pose, self.sense_m, goal)
-            self._expert = Expert(window, costs, self.explore, self.motion, cached_goals=1)
+            self._expert = Expert(
+                window, costs, self.explore, self.motion, cached_goals=1, tolerance_deg=self.steer_tolerance_deg
+            )
             self._expert.set_goal(*goal)
             self._planned = (goal[0], goal[1], pose.x, pose.y, 0)
         else:  # not stale, so there is a plan
