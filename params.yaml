@@ -83,7 +83,7 @@ oracle:                           # each oracle is as limited as the network it 
   r_overlap_m: 3.0                # R is exact for panoramas in line of sight within 3 m, random otherwise
   c_sense_m: 2.0                  # C knows the occupancy within 2 m of itself
   c_sight_m: 1.5                  # C sees its target (in line of sight) within 1.5 m; beyond it follows the hint
-  c_steer_tolerance_deg: 15.0     # C goes forward while its path lies within one turn (ours; the expert: half a turn)
+  c_steer_tolerance_deg: 15.0     # C goes forward while its path lies within 15 degrees, one turn (ours; the expert: half)
   calibration_pairs_per_house: 300
   calibration_budget_steps: 30    # (paper) Table 5: success within 0.5 m in 30 steps
   calibration_max_distance_m: 6.0
@@ -128,7 +128,7 @@ training:
   c_updates: 900                  # actor-critic updates after imitation (paper: actor-critic alone)
   c_critic_warmup: 50             #   the first 50 train the value alone
   c_grad_clip: 0.5
-  c_success_bonus: 0.0            # reward: the paper's reduction of the Euclidean distance, plus this on arrival
+  c_success_bonus: 0.0            # reward: the reduction of the distance c_reward names, plus this on arrival
   c_step_cost: 0.0
   c_reward: euclidean             # progress rewarded: euclidean (the paper's) or geodesic (in sight: straight)
   c_collision_cost: 0.0           # reward taken off a step that meets an obstacle

@@ -189,7 +189,10 @@ class OracleParams(_Strict):
     c_sense_m: float = Field(gt=0.0, description="C knows the occupancy within this radius of itself")
     c_sight_m: float = Field(gt=0.0, description="C places a target in line of sight this close (a visual match)")
     c_steer_tolerance_deg: float = Field(
-        gt=0.0, le=90.0, description="C goes forward while its path lies within this of its heading (else it turns)"
+        gt=0.0,
+        le=90.0,
+        description="C goes forward while its path lies within this of its heading, else it turns (at least half "
+        "of motion.turn_deg)",
     )
     calibration_pairs_per_house: int = Field(ge=1, description="start/target pairs per training house")
     calibration_budget_steps: int = Field(ge=1, description="steps C gets per pair (Table 5: 30)")
@@ -514,6 +517,16 @@ class Params(_Strict):
     nav: NavParams
     parallel: ParallelParams
 
+    @model_validator(mode="after")
+    def _steer_tolerance_reachable(self) -> Params:
+        half_turn = self.motion.turn_deg / 2
+        if self.oracle.c_steer_tolerance_deg < half_turn:
+            raise ValueError(
+                f"oracle.c_steer_tolerance_deg ({self.oracle.c_steer_tolerance_deg}) must be at least half of "
+                f"motion.turn_deg ({half_turn}): no turn brings the path closer, so C would turn back and forth"
+            )
+        return self
+
     def section_hash(self, *names: str) -> str:
         """A short, stable hash of the named sections (all when none are named)."""
         data = self.model_dump(mode="json")
@@ -563,6 +576,8 @@ def _apply_set(data: dict[str, Any], path: list[str], value: Any, item: str) -> 
 
 
 def _origin(loc: tuple[Any, ...], override: dict[str, Any], profile: str) -> str:
+    if not loc:  # a rule across sections: its message names the keys
+        return f"profile {profile}"
     node: Any = override
     for key in loc:
         if not isinstance(node, dict) or key not in node:

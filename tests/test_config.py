@@ -143,3 +143,12 @@ def test_git_ignores_none_of_the_files_dvc_must_read_or_write_in_the_repository(
     for name in ("dvc.yaml", "dvc.lock", "params.yaml"):
         ignored = subprocess.run(["git", "check-ignore", "-q", name], cwd=REPO).returncode
         assert ignored == 1, f"{name} is ignored by git"
+
+
+def test_a_steer_tolerance_finer_than_half_a_turn_is_refused():
+    with pytest.raises(
+        ParamsError,
+        match=r"params.yaml: profile micro: oracle.c_steer_tolerance_deg \(5.0\) must be at least half of motion.turn_deg",
+    ):
+        load_params(REPO / "params.yaml", "micro", ["oracle.c_steer_tolerance_deg=5"])
+    assert load_params(REPO / "params.yaml", "micro", ["oracle.c_steer_tolerance_deg=7.5"]).oracle  # half a turn: fine

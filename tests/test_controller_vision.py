@@ -11,14 +11,15 @@ from ptm.config import load_params
 from ptm.data.observations import Observation
 from ptm.experiments.context import HouseContext
 from ptm.learn.actor_critic import ActorCriticModule
-from ptm.learn.control_env import LocalControlEnv
+from ptm.learn.control_env import LocalControlEnv, open_control_houses
 from ptm.learn.modules import PairModule
-from ptm.learn.store import load_weights, weights_path
+from ptm.learn.store import embedding_tables, load_weights, weights_path
 from ptm.learn.train_control import control_houses
 from ptm.learn.vision_probe import DISTANCES_M, probe_pairs, run_probe, vision_diagnosis
 from ptm.models.networks import ControlHead
 from ptm.nav.navigators import PTMNavigator
 from ptm.sim.geometry import Pose
+from ptm.sim.house import split_houses
 from ptm.sim.motion import Action
 from tests.conftest import REPO, RecordingController, chain_map
 
@@ -101,25 +102,37 @@ def test_a_time_out_bootstraps_from_the_value_where_the_task_stopped(micro_train
 
 
 def _reward_env(root, overrides: list[str]) -> LocalControlEnv:
+    """The control task on micro's training houses, opened without their truths (as L's rollouts open it)."""
     params = load_params(REPO / "params.yaml", "micro", overrides)
-    return LocalControlEnv(params, control_houses(params, root, "train", with_truths=True)[1], True, seed=5)
+    names = split_houses(root, "train")
+    return LocalControlEnv(params, open_control_houses(params, root, names, embedding_tables(params, root, names)))
 
 
 def test_the_geodesic_reward_is_progress_on_the_distance_round_the_walls(micro_trained):
     root = micro_trained["root"]
     geodesic, straight = _reward_env(root, ["training.c_reward=geodesic"]), _reward_env(root, [])
-    truth = geodesic.houses[0].truth
+    truth = geodesic.houses[0].truth  # loaded for the geodesic reward
     nodes = truth.lattice.positions
     apart = np.hypot(*(nodes[:, None] - nodes[None]).transpose(2, 0, 1))
-    # two nodes out of each other's sight, the way round at least 1.3 times the straight line
-    a, b = np.argwhere(~truth.visible & (truth.table > 1.3 * apart) & (apart > 1.0))[0]
+    # two nodes out of each other's sight, the way round at least 1.3 times the straight line, the first metre
+    # from one towards the other in the open (so that four steps forward leave its node)
+    towards = nodes[None] + (nodes[:, None] - nodes[None]) / np.maximum(apart, 1e-9)[..., None]
+    candidates = [
+        (a, b)
+        for a, b in np.argwhere(~truth.visible & (truth.table > 1.3 * apart) & (apart > 1.0))
+        if truth.line_of_sight(nodes[a : a + 1], towards[b, a][None])[0]
+    ]
+    assert candidates, "micro's first training house has no pair round a wall with an open first metre"
+    a, b = candidates[0]
     start, target = Pose(*nodes[a], math.atan2(*(nodes[b] - nodes[a])[::-1])), Pose(*nodes[b], 0.0)
     totals = []
     for env in (geodesic, straight):
         env.start(0, start, target, None)
         totals.append(sum(env.step(int(Action.FORWARD))[1] for _ in range(4)))
-    end = straight.pose  # both envs drew the same motion noise
+    end = straight.pose
+    assert (geodesic.pose.x, geodesic.pose.y) == (end.x, end.y)  # both envs drew the same motion noise
     node = truth.lattice.nearest(end.x, end.y)[0]
+    assert node != a
     left = math.hypot(end.x - target.x, end.y - target.y)
     to_go = left if truth.visible[node, b] else max(float(truth.table[node, b]), left)
     assert totals[0] == pytest.approx(float(truth.table[a, b]) - to_go, abs=1e-5)
@@ -132,14 +145,17 @@ def test_a_step_that_meets_an_obstacle_costs_the_collision_cost(micro_trained):
     costly, free = _reward_env(root, ["training.c_collision_cost=0.5"]), _reward_env(root, [])
     costly.reset(seed=11), free.reset(seed=11)
     actions = np.random.default_rng(0).choice(3, size=300, p=[0.8, 0.1, 0.1])
-    differences, met = [], []
+    differences, met, episode = [], [], []
     for action in actions:
         *_, costly_info = outcome = costly.step(int(action))
         free_outcome = free.step(int(action))
         differences.append(free_outcome[1] - outcome[1])
         met.append(costly_info["collided"])
+        episode.append(costly_info["collided"])
         if outcome[2] or outcome[3]:
+            assert sum(episode) == costly.collisions  # the flags are the world's own collision count
             costly.reset(), free.reset()
+            episode = []
     assert 0 < sum(met) < len(met)  # some steps met an obstacle, others did not
     assert np.allclose(differences, 0.5 * np.array(met), atol=1e-9)
 

@@ -447,3 +447,9 @@
   replace: "self.tolerance = math.radians(motion.turn_deg / 2)"
   tests: ["tests/test_oracle_limits.py::test_the_local_oracle_c_goes_forward_only_while_its_target_lies_within_its_steer_tolerance"]
   why: "the expert ignores the steer tolerance it is given"
+- id: collided_inverted
+  file: ptm/learn/control_env.py
+  find: "collided = world.collisions > collisions"
+  replace: "collided = world.collisions == collisions"
+  tests: ["tests/test_controller_vision.py::test_a_step_that_meets_an_obstacle_costs_the_collision_cost"]
+  why: "the steps that met no obstacle are the ones charged the collision cost"

@@ -8,8 +8,9 @@ Euclidean one (the paper's; `training.c_reward: euclidean`) or the distance a co
 (`geodesic`: straight while the two are in line of sight, else the lattice geodesic; the houses must be
 opened with their truths), plus `training.c_success_bonus` on arrival, less `training.c_step_cost` a step
 and `training.c_collision_cost` a step that meets an obstacle; an episode ends within
-`nav.success_radius_m` of the target (terminated) or after `training.c_budget_steps` steps (truncated). The observation is the flat vector [`networks.c_directions` view embeddings now; as many of
-the target; cos, sin of the hint's bearing, its distance] (zeros for the hint of C without delta p).
+`nav.success_radius_m` of the target (terminated) or after `training.c_budget_steps` steps (truncated).
+The observation is the flat vector [`networks.c_directions` view embeddings now; as many of the target;
+cos, sin of the hint's bearing, its distance] (zeros for the hint of C without delta p).
 A house opened with its ground truth also answers `teacher_action`: what the local oracle C (it knows the
 occupancy near it and sees its target only in sight and close) would do, for C's imitation.
 """
@@ -28,6 +29,7 @@ from ptm.config import Params
 from ptm.data.ground_truth import GroundTruth
 from ptm.data.observations import Observation, load_sequence
 from ptm.data.track import Track, sample_pairs
+from ptm.data.truth import load_truths
 from ptm.errors import InputError
 from ptm.learn.embeddings import EmbeddingTable
 from ptm.models.components import PoseHint
@@ -90,6 +92,11 @@ class LocalControlEnv(gym.Env):
     def pose(self) -> Pose:
         """The agent's true pose."""
         return self._task_world.pose
+
+    @property
+    def collisions(self) -> int:
+        """Steps of the task so far that met an obstacle."""
+        return self._task_world.collisions
 
     @property
     def house_index(self) -> int:
@@ -219,8 +226,12 @@ def open_control_houses(
     tables: dict[str, EmbeddingTable],
     truths: list[GroundTruth] | None = None,
 ) -> list[ControlHouse]:
-    """Scenes, caches and exploration sequences of `houses` (and their truths, for the teacher)."""
+    """Scenes, caches and exploration sequences of `houses`, and their truths: those given (for the teacher), else
+    loaded when the reward measures geodesic progress (`training.c_reward`)."""
     from ptm.sim.house import load_house
+
+    if truths is None and params.training.c_reward == "geodesic":
+        truths = load_truths(params, Path(data_dir), houses)
 
     out = []
     for index, name in enumerate(houses):

@@ -2,8 +2,9 @@
 as the network it stands for (docs/ARCHITECTURE.md section 4).
 
 C (`LocalOracleController`): knows its own true pose and the occupancy within `sense_m` of it, plans
-on that local map (unknown cells count as free) and steers like the expert (going forward while its path
-lies within `steer_tolerance_deg` of its heading; the expert's half a turn by default). It learns where its target
+on that local map (unknown cells count as free) and steers like the expert, going forward while its path
+lies within `steer_tolerance_deg` of its heading (`oracle.c_steer_tolerance_deg` through `of`; half a turn,
+the expert's own, when none is given). It learns where its target
 is only the way a learned C could: the target's true position when the target is in sight (line of
 sight, within `sight_m`, and for a narrow view sharing part of the target's view (headings less than
 one field of view apart): what a visual match gives, kept for the episode once made), the pose hint otherwise, and

@@ -50,6 +50,7 @@ CHOICES = (
     "oracle.l_curve",
     "oracle.r_overlap_m",
     "oracle.c_sight_m",
+    "oracle.c_steer_tolerance_deg",
 )
 
 
