@@ -440,6 +440,11 @@ def cmd_bench(args: argparse.Namespace, params: Params) -> None:
         result = bench_parallel(
             params, args.data, spec, _paper(args), args.workers or 2, args.panoramas, args.bench_episodes
         )
+    elif args.what == "slice":
+        from ptm.bench.slice import run_slice
+
+        out = args.out or Path("outputs") / f"{params.profile}_slice_run"
+        result = run_slice(Path(args.params).resolve().parent, args.params, params.profile, args.fraction, out)
     elif args.what == "train":
         from ptm.bench.train import bench_train
 
@@ -733,7 +738,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     bench = verbs.add_parser("bench", parents=[common], help="benchmarks")
     bench.add_argument(
-        "what", choices=["render", "localize", "build-map", "train", "control", "evaluate", "sweep", "parallel"]
+        "what",
+        choices=["render", "localize", "build-map", "train", "control", "evaluate", "sweep", "parallel", "slice"],
     )
     bench.add_argument("--json", action="store_true", help="print one JSON object on one line")
     bench.add_argument("--panoramas", type=int, default=240, help="render: panoramas per measurement")
@@ -758,6 +764,12 @@ def build_parser() -> argparse.ArgumentParser:
         "(default table1)",
     )
     bench.add_argument("--train-steps", type=int, default=10, help="train: optimiser steps per measurement")
+    bench.add_argument(
+        "--fraction", type=float, default=0.25, help="slice: the share of the profile's counts its pipeline runs"
+    )
+    bench.add_argument(
+        "--out", type=Path, default=None, help="slice: the run's folder (default: outputs/PROFILE_slice_run; resumed)"
+    )
     bench.set_defaults(func=cmd_bench)
     return parser
 

@@ -3,7 +3,6 @@
 import copy
 import json
 import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -11,6 +10,7 @@ from pathlib import Path
 import pytest
 import yaml
 
+from ptm.bench.slice import pipeline_workspace
 from ptm.experiments.spec import experiment_names, load_experiment
 from tests.conftest import REPO
 
@@ -28,29 +28,11 @@ def test_dvc_repro_runs_every_stage_on_micro(tmp_path):
         "PATH": f"{bin_dir}{os.pathsep}{os.environ.get('PATH', '')}",
         "PTM_NO_PROGRESS": "1",
         "MLFLOW_TRACKING_URI": f"sqlite:///{tmp_path / 'mlflow.db'}",
-        "GIT_AUTHOR_NAME": "t",
-        "GIT_AUTHOR_EMAIL": "t@t",
-        "GIT_COMMITTER_NAME": "t",
-        "GIT_COMMITTER_EMAIL": "t@t",
     }
     work = tmp_path / "repo"
-    shutil.copytree(REPO / "ptm", work / "ptm", ignore=shutil.ignore_patterns("__pycache__"))
     params = yaml.safe_load((REPO / "params.yaml").read_text())
     params["profile"] = "micro"
-    (work / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
-    shutil.copy(REPO / "dvc.yaml", work / "dvc.yaml")
-    shutil.copytree(REPO / "experiments", work / "experiments")
-    shutil.copytree(REPO / "scenes", work / "scenes")
-    (work / "sweeps").mkdir()
-    shutil.copy(REPO / "sweeps" / "pipeline.yaml", work / "sweeps" / "pipeline.yaml")
-    (work / "reports").mkdir()
-    shutil.copy(REPO / "reports" / "paper.yaml", work / "reports" / "paper.yaml")
-    (work / "docs").mkdir()
-    shutil.copy(REPO / "docs" / "choices.md", work / "docs" / "choices.md")
-    _run(["git", "init", "-q"], work, env)
-    _run([str(bin_dir / "dvc"), "init", "-q"], work, env)
-    _run([str(bin_dir / "dvc"), "config", "core.analytics", "false"], work, env)
-    shutil.copytree(REPO / ".dvc" / "plots", work / ".dvc" / "plots")
+    pipeline_workspace(REPO, work, params)
     _run([str(bin_dir / "dvc"), "repro"], work, env)
     lock = yaml.safe_load((work / "dvc.lock").read_text())
     tables = experiment_names(REPO / "experiments")

@@ -5,7 +5,9 @@ from __future__ import annotations
 import json
 
 import pytest
+import yaml
 
+from ptm.bench.slice import run_slice, slice_document
 from ptm.cli import main
 from ptm.config import load_params
 from ptm.errors import InputError
@@ -65,6 +67,7 @@ def test_the_work_model_counts_what_params_ask_for(micro):
     assert work["explore"].counts["exploration_steps"] == houses * 1 * 300
     assert work["calibrate"].counts["pairs"] == 1 * 120
     assert work["table1"].counts["episodes"] == 5 * 3 * 1 * 6  # methods x lengths x test houses x episodes
+    assert work["figure4"].parallel == 1 and work["table1"].parallel == 1 * 1  # houses x sequences (micro: 1 x 1)
     assert work["ablation"].counts["episodes"] == 8 * 1 * 1 * 6  # the longest length only
     assert work["sweep-pipeline"].counts["trials"] == 4 and work["sweep-pipeline"].parallel == 4
     tiny = {
@@ -72,6 +75,8 @@ def test_the_work_model_counts_what_params_ask_for(micro):
         for stage in profile_work(load_params(REPO / "params.yaml", "tiny"), REPO / "experiments", REPO / "sweeps")
     }
     assert tiny["explore"].counts["exploration_steps"] == 8 * 2 * 2000  # 2 sequences a house (tiny's metrics: 32000)
+    assert tiny["table1"].counts["episodes"] == 5 * 3 * 2 * 2 * 20  # methods x lengths x houses x sequences x episodes
+    assert tiny["figure4"].parallel == 2 and tiny["table4"].parallel == 4  # figure4 draws sequence 0 alone
     # tiny's panoramas: 8 houses x 75 m^2 / 0.25^2 at 64 x 171 pixels; micro's 4 x 27 m^2 / 0.5^2 at 32 x 84
     assert tiny["render"].driver / work["render"].driver == pytest.approx(
         (8 * 75 / 0.0625 * 64 * 171) / (4 * 27 / 0.25 * 32 * 84)
@@ -92,3 +97,48 @@ def test_a_verb_that_writes_its_metrics_writes_its_time(micro_world, tmp_path):
     timing = json.loads((outputs / "metrics" / TIMINGS / "truth.json").read_text())
     assert timing["stage"] == "truth" and timing["profile"] == "micro"
     assert 0 < timing["wall_s"] < 600 and timing["cpu_s"] >= 0 and timing["cpus"] >= 1
+
+
+def test_a_slice_keeps_the_profile_s_sizes_and_scales_only_its_counts(tmp_path):
+    document = slice_document(REPO / "params.yaml", "tiny", 0.25)
+    path = tmp_path / "params.yaml"
+    path.write_text(yaml.safe_dump(document, sort_keys=False))
+    sliced, tiny = load_params(path), load_params(REPO / "params.yaml", "tiny")
+    assert sliced.profile == "tiny_slice" and document["profile"] == "tiny_slice"
+    # tiny's counts (params.yaml's base sections) by hand: 20000 / 4, 900 / 4, 50 / 4 = 12.5 (rounds to even),
+    # 2 sequences / 4 = 0.5 (rounds to 0: at least 1); episodes stay 20
+    assert sliced.training.encoder_samples == 5000 and sliced.training.c_updates == 225
+    assert sliced.training.c_critic_warmup == 12 and sliced.explore.sequences_per_house == 1
+    assert sliced.nav.episodes_per_house == 20
+    assert sliced.explore.trajectories_per_house == 15 and sliced.oracle.calibration_pairs_per_house == 75
+    for section in ("world", "camera", "render", "networks", "memory"):
+        assert getattr(sliced, section) == getattr(tiny, section), section  # sizes are the target's
+    assert sliced.training.encoder_epochs == 5 and sliced.explore.lengths == (500, 1000, 2000)
+    work = {stage.stage: stage for stage in profile_work(sliced, REPO / "experiments", REPO / "sweeps")}
+    full = {stage.stage: stage for stage in profile_work(tiny, REPO / "experiments", REPO / "sweeps")}
+    assert work["train-encoder"].driver / full["train-encoder"].driver == pytest.approx(0.25)
+    assert work["render"].driver == full["render"].driver  # the same houses at the same resolution
+    # table1 on one sequence of each test house instead of two: its maps and episodes both halve
+    assert work["table1"].driver / full["table1"].driver == pytest.approx(0.5)
+    assert (work["table1"].parallel, full["table1"].parallel) == (2, 4)  # shares: 2 test houses x 1 or 2 sequences
+    one = slice_document(REPO / "params.yaml", "micro", 0.05)["profiles"]["micro_slice"]
+    assert one["training"]["c_updates"] == 1 and one["training"]["c_critic_warmup"] == 1  # 20, 5 x 0.05: at least 1
+    with pytest.raises(InputError, match=r"--fraction 0.01 leaves counts .*training\.l_label_pairs.*got 2"):
+        slice_document(REPO / "params.yaml", "micro", 0.01)  # micro's 200 labelled pairs x 0.01
+    for fraction in (0.0, 1.5):
+        with pytest.raises(InputError, match=f"--fraction {fraction:g}: expected a share"):
+            slice_document(REPO / "params.yaml", "tiny", fraction)
+
+
+def test_a_slice_run_refuses_a_folder_that_holds_something_else(tmp_path):
+    (tmp_path / "other").mkdir()
+    (tmp_path / "other" / "notes.txt").write_text("mine")
+    with pytest.raises(InputError, match="not empty and not a whole slice workspace"):
+        run_slice(REPO, REPO / "params.yaml", "micro", 0.5, tmp_path / "other")
+    (tmp_path / "half").mkdir()
+    (tmp_path / "half" / "params.yaml").write_text(
+        yaml.safe_dump(slice_document(REPO / "params.yaml", "micro", 0.5), sort_keys=False)
+    )
+    with pytest.raises(InputError, match="holds a run of another slice"):
+        run_slice(REPO, REPO / "params.yaml", "micro", 0.25, tmp_path / "half")
+    assert (tmp_path / "other" / "notes.txt").read_text() == "mine"  # nothing was touched

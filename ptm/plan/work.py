@@ -18,6 +18,8 @@ from ptm.experiments.spec import ExperimentSpec, load_experiment, resolve_length
 from ptm.sweeps.spec import load_sweep
 
 TRAINED_HEADS = ("train-r", "train-sptm_retrieval", "train-sptm_locomotion")  # head_samples x head_epochs each
+BY_SEQUENCE = frozenset({"navigation", "connectivity", "localization", "map_size"})  # evaluators that repeat their
+# work on every exploration sequence of a house, each sequence a share of its own (`Evaluation.per_house`)
 
 
 @dataclass(frozen=True)
@@ -51,10 +53,15 @@ def _scene_houses(scenes: str | list[str], sizes: Mapping[str, int]) -> int:
     return len(scenes) if isinstance(scenes, list) else sizes.get(scenes, 0)
 
 
+def evaluation_shares(spec: ExperimentSpec, params: Params, houses: int) -> int:
+    """The independent shares an evaluation fans out over: its houses, or each house's sequences."""
+    return houses * (params.explore.sequences_per_house if spec.evaluator in BY_SEQUENCE else 1)
+
+
 def evaluation_work(
     spec: ExperimentSpec, params: Params, sizes: Mapping[str, int], scenes: str | list[str] | None = None
 ) -> float:
-    """An experiment's cost driver over its methods and houses: the maps it builds (each new vertex is scored
+    """An experiment's cost driver over its methods and shares: the maps it builds (each new vertex is scored
     against every earlier one, so a map of length T costs about T^2), plus what its evaluator repeats on
     them (episodes x step budget for navigation, controller pairs x step budget for Table 5 and c_vision)."""
     houses = _scene_houses(scenes or spec.scenes, sizes)
@@ -62,9 +69,10 @@ def evaluation_work(
     methods = len(spec.methods)
     if spec.evaluator in ("controller", "vision"):
         return methods * houses * params.training.table5_pairs_per_house * params.training.c_budget_steps
-    maps = methods * houses * sum(length**2 for length in lengths)
+    shares = evaluation_shares(spec, params, houses)
+    maps = methods * shares * sum(length**2 for length in lengths)
     if spec.evaluator == "navigation":
-        return maps + methods * len(lengths) * houses * params.nav.episodes_per_house * params.nav.step_budget
+        return maps + methods * len(lengths) * shares * params.nav.episodes_per_house * params.nav.step_budget
     return maps
 
 
@@ -140,18 +148,15 @@ def profile_work(params: Params, experiments: Path, sweeps: Path) -> list[StageW
     ]
     specs = {path.stem: load_experiment(path) for path in sorted(Path(experiments).glob("*.yaml"))}
     for name, spec in specs.items():
+        shares = evaluation_shares(spec, params, _scene_houses(spec.scenes, sizes))
         episodes = (
             len(spec.methods)
             * len(resolve_lengths(spec.lengths, explore.lengths))
-            * _scene_houses(spec.scenes, sizes)
+            * shares
             * params.nav.episodes_per_house
         )
         counts = {"episodes": episodes} if spec.evaluator == "navigation" else {}
-        stages.append(
-            StageWork(
-                name, evaluation_work(spec, params, sizes), "evaluated steps", _scene_houses(spec.scenes, sizes), counts
-            )
-        )
+        stages.append(StageWork(name, evaluation_work(spec, params, sizes), "evaluated steps", shares, counts))
     stages.append(StageWork("report", 1.0, "report", 1))  # reads MLflow and draws: about the same on any profile
     sweep = load_sweep(Path(sweeps) / "pipeline.yaml")
     swept = specs[sweep.experiment]

@@ -1,0 +1,125 @@
+"""`ptm bench slice`: a profile's pipeline run for real on a slice of its counts, for `ptm plan` to scale from.
+
+A plan scaled from a smaller profile carries that profile's cost per item over to another's items: micro's
+32-pixel panoramas and 64-wide heads cost a different share of start-up than tiny's. A slice keeps the target
+profile's sizes (its houses, resolution, networks, exploration lengths, step budgets and epochs) and multiplies
+only how many of each item it makes (training samples, labelled pairs, imitation and actor-critic steps,
+exploration sequences, trajectories, calibration pairs and Table 5 pairs) by `fraction`. `dvc repro` of it, in a throwaway
+git + DVC repository, leaves a measured run (`data/params.yaml`, `metrics/timings/`) whose stages cost what the
+target's items cost, so `ptm plan --measured` extrapolates only the number of items.
+"""
+
+from __future__ import annotations
+
+import copy
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from ptm.config import ParamsError, load_params
+from ptm.errors import InputError
+from ptm.io import write_bytes_atomic
+from ptm.plan.timings import read_timings
+
+SCALED_COUNTS = {  # section -> the keys that count items; every other key (a size) is the target's
+    "explore": ("sequences_per_house", "trajectories_per_house"),
+    "oracle": ("calibration_pairs_per_house",),
+    "training": (
+        "encoder_samples",
+        "head_samples",
+        "c_imitation_steps",
+        "c_imitation_validation_steps",
+        "c_updates",
+        "c_critic_warmup",
+        "l_pretrain_samples",
+        "l_label_pairs",
+        "l_calibration_pairs",
+        "table5_pairs_per_house",
+        "locator_pairs_per_house",
+    ),
+}  # not nav.episodes_per_house: an evaluation's maps and episodes both grow with the sequences, so scaling
+# the sequences alone keeps their mix, which one measured time cannot split
+PIPELINE_FILES = ("dvc.yaml", "sweeps/pipeline.yaml", "reports/paper.yaml", "docs/choices.md")
+PIPELINE_FOLDERS = ("ptm", "experiments", "scenes")
+
+
+def slice_document(params_path: Path, profile: str, fraction: float) -> dict[str, Any]:
+    """`params_path` as a params document whose chosen profile, `<profile>_slice`, is `profile` with each
+    count of `SCALED_COUNTS` multiplied by `fraction` (rounded, at least 1)."""
+    if not 0 < fraction <= 1:
+        raise InputError(f"--fraction {fraction:g}: expected a share of the profile's counts in (0, 1]")
+    resolved = load_params(params_path, profile)
+    scaled = {
+        (section, key): max(1, round(getattr(getattr(resolved, section), key) * fraction))
+        for section, keys in SCALED_COUNTS.items()
+        for key in keys
+    }
+    try:
+        load_params(params_path, profile, [f"{section}.{key}={value}" for (section, key), value in scaled.items()])
+    except ParamsError as exc:
+        raise InputError(f"--fraction {fraction:g} leaves counts that {profile} cannot run with: {exc}") from None
+    document = yaml.safe_load(Path(params_path).read_text())
+    block = copy.deepcopy(document["profiles"][profile] or {})
+    for (section, key), value in scaled.items():
+        block[section] = {**(block.get(section) or {}), key: value}
+    name = f"{profile}_slice"
+    document["profiles"][name] = block
+    document["profile"] = name
+    return document
+
+
+def pipeline_workspace(repo: Path, work: Path, document: dict[str, Any]) -> None:
+    """A git + DVC repository at `work` holding the pipeline of `repo` (its code, stages, experiments, scenes,
+    pipeline sweep and report spec) and `document` as its params.yaml, written last: a folder with a
+    params.yaml is a whole workspace."""
+    for folder in PIPELINE_FOLDERS:
+        shutil.copytree(repo / folder, work / folder, ignore=shutil.ignore_patterns("__pycache__"))
+    for name in PIPELINE_FILES:
+        (work / name).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy(repo / name, work / name)
+    dvc = str(Path(sys.executable).parent / "dvc")
+    for command in (["git", "init", "-q"], [dvc, "init", "-q"], [dvc, "config", "core.analytics", "false"]):
+        subprocess.run(command, cwd=work, check=True, capture_output=True)
+    shutil.copytree(repo / ".dvc" / "plots", work / ".dvc" / "plots")
+    write_bytes_atomic(work / "params.yaml", yaml.safe_dump(document, sort_keys=False).encode())
+
+
+def run_slice(repo: Path, params_path: Path, profile: str, fraction: float, out: Path) -> dict[str, Any]:
+    """`dvc repro` of `profile`'s slice in `out` (resumed where a run of the same slice stopped): its stage
+    timings and the command that plans from them."""
+    document = slice_document(params_path, profile, fraction)
+    text = yaml.safe_dump(document, sort_keys=False)
+    out = Path(out).resolve()
+    if (out / "params.yaml").exists():
+        if (out / "params.yaml").read_text() != text:
+            raise InputError(f"{out}: holds a run of another slice (its params.yaml differs); choose another --out")
+    elif out.exists() and any(out.iterdir()):
+        raise InputError(f"{out}: not empty and not a whole slice workspace; choose another --out, or empty it")
+    else:
+        pipeline_workspace(Path(repo), out, document)
+    bin_dir = str(Path(sys.executable).parent)
+    env = {
+        **os.environ,
+        "PATH": f"{bin_dir}{os.pathsep}{os.environ.get('PATH', '')}",
+        "PTM_NO_PROGRESS": "1",
+        "MLFLOW_TRACKING_URI": f"sqlite:///{out / 'mlflow.db'}",
+    }
+    started = time.perf_counter()
+    done = subprocess.run([str(Path(bin_dir) / "dvc"), "repro"], cwd=out, env=env, stdout=sys.stderr, stderr=sys.stderr)
+    if done.returncode != 0:  # dvc's own lines (each stage as it starts, and the failure) went to stderr above
+        raise InputError(f"{out}: dvc repro of the slice failed (rc {done.returncode}); run it again to resume")
+    timings = read_timings(out / "metrics")
+    return {
+        "profile": profile,
+        "fraction": fraction,
+        "run": str(out),
+        "repro_wall_s": round(time.perf_counter() - started, 1),
+        "stages_wall_s": {stage: round(timing.wall_s, 1) for stage, timing in sorted(timings.items())},
+        "plan": f"ptm plan --profile {profile} --measured {out}",
+    }
