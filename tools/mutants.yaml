@@ -453,3 +453,15 @@
   replace: "collided = world.collisions == collisions"
   tests: ["tests/test_controller_vision.py::test_a_step_that_meets_an_obstacle_costs_the_collision_cost"]
   why: "the steps that met no obstacle are the ones charged the collision cost"
+- id: plan_sequences_ignored
+  file: ptm/plan/work.py
+  find: "    return houses * (params.explore.sequences_per_house if spec.evaluator in BY_SEQUENCE else 1)"
+  replace: "    return houses"
+  tests: [tests/test_plan.py]
+  why: "an evaluation that repeats on every exploration sequence planned as if it ran on one"
+- id: slice_counts_unscaled
+  file: ptm/bench/slice.py
+  find: "round(getattr(getattr(resolved, section), key) * fraction)"
+  replace: "round(getattr(getattr(resolved, section), key))"
+  tests: [tests/test_plan.py]
+  why: "a slice that runs the whole profile's counts, so the plan scales a full run by the fraction again"
