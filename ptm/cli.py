@@ -441,7 +441,7 @@ def cmd_bench(args: argparse.Namespace, params: Params) -> None:
             params, args.data, spec, _paper(args), args.workers or 2, args.panoramas, args.bench_episodes
         )
     elif args.what == "slice":
-        from ptm.bench.slice import run_slice
+        from ptm.plan.slice import run_slice
 
         out = args.out or Path("outputs") / f"{params.profile}_slice_run"
         result = run_slice(Path(args.params).resolve().parent, args.params, params.profile, args.fraction, out)

@@ -10,8 +10,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from ptm.bench.slice import pipeline_workspace
 from ptm.experiments.spec import experiment_names, load_experiment
+from ptm.plan.slice import pipeline_workspace
 from tests.conftest import REPO
 
 

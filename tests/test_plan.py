@@ -7,12 +7,12 @@ import json
 import pytest
 import yaml
 
-from ptm.bench.slice import run_slice, slice_document
 from ptm.cli import main
 from ptm.config import load_params
 from ptm.errors import InputError
 from ptm.io import ArtifactError, write_json_atomic
 from ptm.plan.predict import MeasuredRun, plan_stages
+from ptm.plan.slice import run_slice, slice_document
 from ptm.plan.timings import TIMINGS, Timing, read_timings
 from ptm.plan.work import StageWork, profile_work
 from tests.conftest import REPO, micro_cli

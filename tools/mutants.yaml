@@ -460,7 +460,7 @@
   tests: [tests/test_plan.py]
   why: "an evaluation that repeats on every exploration sequence planned as if it ran on one"
 - id: slice_counts_unscaled
-  file: ptm/bench/slice.py
+  file: ptm/plan/slice.py
   find: "round(getattr(getattr(resolved, section), key) * fraction)"
   replace: "round(getattr(getattr(resolved, section), key))"
   tests: [tests/test_plan.py]
