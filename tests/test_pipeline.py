@@ -2,7 +2,6 @@
 
 import copy
 import json
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -11,7 +10,7 @@ import pytest
 import yaml
 
 from ptm.experiments.spec import experiment_names, load_experiment
-from ptm.plan.slice import pipeline_workspace
+from ptm.plan.slice import pipeline_env, pipeline_workspace
 from tests.conftest import REPO
 
 
@@ -23,12 +22,7 @@ def _run(command, cwd, env):
 
 def test_dvc_repro_runs_every_stage_on_micro(tmp_path):
     bin_dir = Path(sys.executable).parent
-    env = {
-        **os.environ,
-        "PATH": f"{bin_dir}{os.pathsep}{os.environ.get('PATH', '')}",
-        "PTM_NO_PROGRESS": "1",
-        "MLFLOW_TRACKING_URI": f"sqlite:///{tmp_path / 'mlflow.db'}",
-    }
+    env = pipeline_env(tmp_path / "mlflow.db")
     work = tmp_path / "repo"
     params = yaml.safe_load((REPO / "params.yaml").read_text())
     params["profile"] = "micro"

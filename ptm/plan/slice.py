@@ -90,6 +90,18 @@ def pipeline_workspace(repo: Path, work: Path, document: dict[str, Any]) -> None
     write_bytes_atomic(work / "params.yaml", yaml.safe_dump(document, sort_keys=False).encode())
 
 
+def pipeline_env(store: Path) -> dict[str, str]:
+    """The environment a workspace's `dvc repro` runs in: this interpreter's tools first on PATH, no progress
+    bars, MLflow on the sqlite file `store`."""
+    bin_dir = str(Path(sys.executable).parent)
+    return {
+        **os.environ,
+        "PATH": f"{bin_dir}{os.pathsep}{os.environ.get('PATH', '')}",
+        "PTM_NO_PROGRESS": "1",
+        "MLFLOW_TRACKING_URI": f"sqlite:///{store}",
+    }
+
+
 def run_slice(repo: Path, params_path: Path, profile: str, fraction: float, out: Path) -> dict[str, Any]:
     """`dvc repro` of `profile`'s slice in `out` (resumed where a run of the same slice stopped): its stage
     timings and the command that plans from them."""
@@ -103,15 +115,11 @@ def run_slice(repo: Path, params_path: Path, profile: str, fraction: float, out:
         raise InputError(f"{out}: not empty and not a whole slice workspace; choose another --out, or empty it")
     else:
         pipeline_workspace(Path(repo), out, document)
-    bin_dir = str(Path(sys.executable).parent)
-    env = {
-        **os.environ,
-        "PATH": f"{bin_dir}{os.pathsep}{os.environ.get('PATH', '')}",
-        "PTM_NO_PROGRESS": "1",
-        "MLFLOW_TRACKING_URI": f"sqlite:///{out / 'mlflow.db'}",
-    }
     started = time.perf_counter()
-    done = subprocess.run([str(Path(bin_dir) / "dvc"), "repro"], cwd=out, env=env, stdout=sys.stderr, stderr=sys.stderr)
+    dvc = str(Path(sys.executable).parent / "dvc")
+    done = subprocess.run(
+        [dvc, "repro"], cwd=out, env=pipeline_env(out / "mlflow.db"), stdout=sys.stderr, stderr=sys.stderr
+    )
     if done.returncode != 0:  # dvc's own lines (each stage as it starts, and the failure) went to stderr above
         raise InputError(f"{out}: dvc repro of the slice failed (rc {done.returncode}); run it again to resume")
     timings = read_timings(out / "metrics")
