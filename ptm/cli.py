@@ -393,12 +393,16 @@ def cmd_plan(args: argparse.Namespace, params: Params) -> None:
     print(pd.DataFrame(rows).to_string(index=False, na_rep=""))
 
 
+RENDER_PANORAMAS = 240  # `ptm bench render`: panoramas per measurement
+PARALLEL_PANORAMAS = 960  # `ptm bench parallel`: 240 render in about 5 s per backend on tiny, short beside Ray's start
+
+
 def cmd_bench(args: argparse.Namespace, params: Params) -> None:
     """Benchmarks that report ratios measured in one run."""
     if args.what == "render":
         from ptm.bench.render import bench_render
 
-        result = bench_render(params, panoramas=args.panoramas, workers=args.workers or 2)
+        result = bench_render(params, panoramas=args.panoramas or RENDER_PANORAMAS, workers=args.workers or 2)
     elif args.what == "localize":
         from ptm.bench.localize import bench_localize
 
@@ -438,7 +442,13 @@ def cmd_bench(args: argparse.Namespace, params: Params) -> None:
 
         spec = find_experiment(args.only or "table1", experiments_dir(args.params))
         result = bench_parallel(
-            params, args.data, spec, _paper(args), args.workers or 2, args.panoramas, args.bench_episodes
+            params,
+            args.data,
+            spec,
+            _paper(args),
+            args.workers or 2,
+            args.panoramas or PARALLEL_PANORAMAS,
+            args.bench_episodes,
         )
     elif args.what == "slice":
         from ptm.plan.slice import run_slice
@@ -458,6 +468,7 @@ def cmd_bench(args: argparse.Namespace, params: Params) -> None:
 
 def cmd_diagnose(args: argparse.Namespace, params: Params) -> None:
     """What limits a learned network: `l-ceiling` (how well any L could predict C's repeated outcomes),
+    `c-teacher` (which of C's inputs predict its teacher's action, beside C's own agreement),
     `r-alignment` (R beside the best-aligned roll of the embeddings, on training and test houses) or
     `c-vision` (C beside copies of it with a random target or a frozen view, a blind hint follower and the
     full-map expert, on the same test-house pairs) or `free-space` (whether the view embeddings tell a wall ahead
@@ -470,6 +481,10 @@ def cmd_diagnose(args: argparse.Namespace, params: Params) -> None:
         if args.pairs is not None and args.pairs < 1:
             raise InputError(f"--pairs {args.pairs}: expected at least 1 pair per house and distance")
         result = vision_diagnosis(params, args.data, per_distance=args.pairs)
+    elif args.what == "c-teacher":
+        from ptm.learn.teacher_probe import teacher_diagnosis
+
+        result = teacher_diagnosis(params, args.data)
     elif args.what == "free-space":
         from ptm.learn.free_space import free_space_diagnosis
 
@@ -678,8 +693,11 @@ def build_parser() -> argparse.ArgumentParser:
     diagnose = verbs.add_parser("diagnose", parents=[common], help="what limits a learned network (prints JSON)")
     diagnose.add_argument(
         "what",
-        choices=["c-vision", "free-space", "l-ceiling", "nav-trace", "r-alignment", "target-locator"],
-        help="c-vision: C with a random target and with a frozen view beside C, a blind hint "
+        choices=["c-teacher", "c-vision", "free-space", "l-ceiling", "nav-trace", "r-alignment", "target-locator"],
+        help="c-teacher: how well the hint, the ray-cast free distances around C, and those distances as read "
+        "from the frozen embeddings each predict the local oracle C's action C imitates (held-out agreement on "
+        "the validation house), beside C's own. "
+        "c-vision: C with a random target and with a frozen view beside C, a blind hint "
         "follower, the full-map expert and random actions on Table 5's test-house pairs. "
         "free-space: whether a linear probe on the view embeddings tells a wall ahead from "
         "free floor (ROC AUC on training and test houses). nav-trace: PTM navigating with the oracle L and R, "
@@ -742,7 +760,13 @@ def build_parser() -> argparse.ArgumentParser:
         choices=["render", "localize", "build-map", "train", "control", "evaluate", "sweep", "parallel", "slice"],
     )
     bench.add_argument("--json", action="store_true", help="print one JSON object on one line")
-    bench.add_argument("--panoramas", type=int, default=240, help="render: panoramas per measurement")
+    bench.add_argument(
+        "--panoramas",
+        type=at_least_one,
+        default=None,
+        help=f"render, parallel: panoramas per measurement (default: render {RENDER_PANORAMAS}, parallel "
+        f"{PARALLEL_PANORAMAS}: a few seconds of rendering per backend leaves the ratio to Ray's start-up)",
+    )
     bench.add_argument(
         "--workers",
         type=at_least_one,

@@ -402,3 +402,45 @@ def test_c_s_depth_loss_adds_the_weighted_squared_error_of_its_free_distances():
     cross_entropy = float(np.mean(np.log(np.exp(shifted).sum(1)) - shifted[np.arange(5), batch["label"].numpy()]))
     squared = float(np.mean((predicted - batch["depth"].numpy()) ** 2))
     assert abs(loss - (cross_entropy + 0.5 * squared)) < 1e-5
+
+
+def test_the_teacher_probe_credits_the_input_that_decides_the_action_and_only_it():
+    from ptm.learn.teacher_probe import agreement
+
+    rng = np.random.default_rng(5)
+    hint, free = rng.normal(size=(2, 4000, 3)), rng.normal(size=(2, 4000, 8))
+
+    def rule(hint_rows: np.ndarray, free_rows: np.ndarray) -> np.ndarray:
+        """Forward while the way ahead is free, else turn to the hint's side."""
+        return np.where(free_rows[:, 0] > 0, 0, np.where(hint_rows[:, 1] > 0, 1, 2))
+
+    labels = [rule(hint[i], free[i]) for i in range(2)]
+    both = agreement(np.hstack([hint[0], free[0]]), labels[0], np.hstack([hint[1], free[1]]), labels[1], 0)
+    blind = agreement(hint[0], labels[0], hint[1], labels[1], 0)
+    assert both > 0.95
+    assert 0.4 < blind < 0.6  # half the rows go forward whatever the hint: the hint alone gets half right
+
+
+def test_the_teacher_probe_reads_each_direction_with_one_shared_reader():
+    from ptm.learn.teacher_probe import fit_reader, r_squared, read_distances
+
+    rng = np.random.default_rng(6)
+    weights = rng.normal(size=(5, 2))
+    embeddings = rng.normal(size=(2, 300, 4, 5))
+    free = (embeddings @ weights).reshape(2, 300, 8)  # each direction's two distances, directions side by side
+    reader = fit_reader(embeddings[0], free[0], 0)
+    assert np.allclose(read_distances(reader, embeddings[1]), free[1], atol=0.05)
+    assert r_squared(read_distances(reader, embeddings[1]), free[1]) > 0.99
+    assert abs(r_squared(np.full_like(free[1], free[1].mean()), free[1])) < 1e-9  # the mean explains nothing
+
+
+def test_c_teacher_scores_every_input_on_states_held_out_on_the_validation_house(micro_learned, micro_trained):
+    from ptm.learn.teacher_probe import teacher_diagnosis
+
+    result = teacher_diagnosis(micro_learned, micro_trained["root"])
+    training = micro_learned.training
+    assert result["states"] == {"train": 4 * training.c_imitation_steps, "held_out": 608}  # 3 x 200, 16 envs a step
+    for name in ("hint", "hint_free_distances", "hint_read_distances", "c", "majority"):
+        assert 0.0 <= result[name] <= 1.0
+    assert result["majority"] >= 1 / 3
+    assert result["reader_r2"]["train"] > 0.0

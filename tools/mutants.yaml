@@ -465,3 +465,9 @@
   replace: "round(getattr(getattr(resolved, section), key))"
   tests: [tests/test_plan.py]
   why: "a slice that runs the whole profile's counts, so the plan scales a full run by the fraction again"
+- id: teacher_reader_misaligned
+  file: ptm/learn/teacher_probe.py
+  find: "return reader.predict(embeddings.reshape(-1, embeddings.shape[-1])).reshape(len(embeddings), -1)"
+  replace: "return reader.predict(embeddings.transpose(1, 0, 2).reshape(-1, embeddings.shape[-1])).reshape(len(embeddings), -1)"
+  tests: ["tests/test_controller_vision.py::test_the_teacher_probe_reads_each_direction_with_one_shared_reader"]
+  why: "the read free distances are laid out direction-major, so each state's column holds another state's reading"
