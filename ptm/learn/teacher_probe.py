@@ -33,15 +33,13 @@ from sklearn.ensemble import HistGradientBoostingClassifier
 from sklearn.linear_model import Ridge
 
 from ptm.config import Params
-from ptm.data.ground_truth import GroundTruth
 from ptm.errors import InputError
 from ptm.learn.control_env import LocalControlEnv
 from ptm.learn.imitation import collect_round
 from ptm.learn.modules import PairModule
-from ptm.learn.samples import view_depth_table
 from ptm.learn.store import load_weights, weights_path
-from ptm.learn.train_control import control_houses
-from ptm.learn.views import CachedViews, ViewDepths
+from ptm.learn.train_control import control_houses, view_depths
+from ptm.learn.views import CachedViews
 from ptm.sim.house import split_houses
 
 TRAINING_ROUNDS = 4  # training states: this many imitation rounds' steps (`training.c_imitation_steps`)
@@ -67,23 +65,11 @@ def teacher_states(
     params: Params, data_dir: Path, split: str, policy: PairModule, steps: int, seed: int
 ) -> TeacherStates:
     """`steps` states on `split`'s houses, C and the teacher sharing the wheel, labelled by the teacher."""
-    networks = params.networks
     _, houses = control_houses(params, data_dir, split, with_truths=True)
     try:
         envs = [LocalControlEnv(params, houses, True, seed=seed * 1000 + index) for index in range(ENVS)]
         samples = collect_round(policy, envs, steps, TEACHER_SHARE, seed)
-        depths = ViewDepths(
-            [
-                view_depth_table(
-                    cast(GroundTruth, house.truth),
-                    networks.heading_bins,
-                    params.camera.view_fov_deg,
-                    networks.encoder_depth_bins,
-                    networks.encoder_depth_max_m,
-                )
-                for house in houses
-            ]
-        )
+        depths = view_depths(params, houses)
         directions = cast(AttributeDict, policy.hparams).views
         views = CachedViews([house.table for house in houses]).gather(samples.requests)
         with torch.no_grad():

@@ -50,9 +50,12 @@ def _controller_module(params: Params, network: str, pixels: bool) -> PairModule
 
 def depth_labels(params: Params, houses: list[ControlHouse]) -> ViewDepths | None:
     """The houses' view depth labels when C reads free distances (`networks.c_depth_weight` above 0), else None."""
+    return view_depths(params, houses) if params.networks.c_depth_weight else None
+
+
+def view_depths(params: Params, houses: list[ControlHouse]) -> ViewDepths:
+    """The houses' view depth labels (the encoder's: `networks.encoder_depth_*`) by (house, node, bin)."""
     networks = params.networks
-    if not networks.c_depth_weight:
-        return None
     return ViewDepths(
         [
             view_depth_table(

@@ -47,6 +47,7 @@ SCALED_COUNTS = {  # section -> the keys that count items; every other key (a si
 # the sequences alone keeps their mix, which one measured time cannot split
 PIPELINE_FILES = ("dvc.yaml", "sweeps/pipeline.yaml", "reports/paper.yaml", "docs/choices.md")
 PIPELINE_FOLDERS = ("ptm", "experiments", "scenes")
+TOOLS = Path(sys.executable).parent  # this virtual environment's commands (dvc), beside the interpreter
 
 
 def slice_document(params_path: Path, profile: str, fraction: float) -> dict[str, Any]:
@@ -83,7 +84,7 @@ def pipeline_workspace(repo: Path, work: Path, document: dict[str, Any]) -> None
     for name in PIPELINE_FILES:
         (work / name).parent.mkdir(parents=True, exist_ok=True)
         shutil.copy(repo / name, work / name)
-    dvc = str(Path(sys.executable).parent / "dvc")
+    dvc = str(TOOLS / "dvc")
     for command in (["git", "init", "-q"], [dvc, "init", "-q"], [dvc, "config", "core.analytics", "false"]):
         subprocess.run(command, cwd=work, check=True, capture_output=True)
     shutil.copytree(repo / ".dvc" / "plots", work / ".dvc" / "plots")
@@ -93,10 +94,9 @@ def pipeline_workspace(repo: Path, work: Path, document: dict[str, Any]) -> None
 def pipeline_env(store: Path) -> dict[str, str]:
     """The environment a workspace's `dvc repro` runs in: this interpreter's tools first on PATH, no progress
     bars, MLflow on the sqlite file `store`."""
-    bin_dir = str(Path(sys.executable).parent)
     return {
         **os.environ,
-        "PATH": f"{bin_dir}{os.pathsep}{os.environ.get('PATH', '')}",
+        "PATH": f"{TOOLS}{os.pathsep}{os.environ.get('PATH', '')}",
         "PTM_NO_PROGRESS": "1",
         "MLFLOW_TRACKING_URI": f"sqlite:///{store}",
     }
@@ -116,9 +116,12 @@ def run_slice(repo: Path, params_path: Path, profile: str, fraction: float, out:
     else:
         pipeline_workspace(Path(repo), out, document)
     started = time.perf_counter()
-    dvc = str(Path(sys.executable).parent / "dvc")
     done = subprocess.run(
-        [dvc, "repro"], cwd=out, env=pipeline_env(out / "mlflow.db"), stdout=sys.stderr, stderr=sys.stderr
+        [str(TOOLS / "dvc"), "repro"],
+        cwd=out,
+        env=pipeline_env(out / "mlflow.db"),
+        stdout=sys.stderr,
+        stderr=sys.stderr,
     )
     if done.returncode != 0:  # dvc's own lines (each stage as it starts, and the failure) went to stderr above
         raise InputError(f"{out}: dvc repro of the slice failed (rc {done.returncode}); run it again to resume")
