@@ -212,7 +212,9 @@ def test_the_probes_replace_the_input_they_name(micro_learned, micro_trained):
 
     chosen = pairs[-1:]  # the farthest class: the task outlasts a few turns
     for name, replace in (("own", None), ("target", "target"), ("view", "view")):
-        run_probe(micro_learned, houses, chosen, recorder(name), True, replace)
+        turned = run_probe(micro_learned, houses, chosen, recorder(name), True, replace)
+        # turning in place never meets an obstacle, and a 5 m target is never reached by it: the whole budget
+        assert turned.collided.tolist() == [0] and turned.steps.tolist() == [micro_learned.training.c_budget_steps]
     half = (len(seen["own"][0]) - 3) // 2
     own, target, view = (np.stack(seen[name]) for name in ("own", "target", "view"))
     assert len(own) > 2
@@ -221,6 +223,28 @@ def test_the_probes_replace_the_input_they_name(micro_learned, micro_trained):
     assert np.allclose(view[:, half:], own[:, half:])  # the target and the hint stay
     assert not np.allclose(target[0, half : 2 * half], own[0, half : 2 * half])  # another place's panorama
     assert np.allclose(target[:, :half], own[:, :half]) and np.allclose(target[:, -3:], own[:, -3:])
+
+
+def test_the_probes_count_the_steps_that_met_an_obstacle(micro_learned, micro_trained):
+    names, houses = control_houses(micro_learned, micro_trained["root"], "test")
+    far = [pair for pair in probe_pairs(micro_learned, houses, names, 4) if pair.distance_m == max(DISTANCES_M)]
+    poses: dict[int, list[Pose]] = {}
+
+    def forward(envs, observations):
+        for env in envs:
+            poses.setdefault(id(env), []).append(env.pose)
+        return [int(Action.FORWARD)] * len(envs)
+
+    pushed = run_probe(micro_learned, houses, far, forward, True)
+    # by hand: a free forward step moves 0.25 m give or take the actuation noise (0.03 m), so one that moves
+    # less than 0.05 m met an obstacle; 30 steps of 0.25 m outrun any free straight line of a micro house
+    stalled = sum(
+        int(np.sum(np.hypot(*np.diff([[p.x, p.y] for p in trace], axis=0).T) < 0.05)) for trace in poses.values()
+    )
+    assert stalled > 0
+    assert stalled <= pushed.collided.sum() <= pushed.steps.sum()
+    assert pushed.collisions_per_step(np.ones(len(far), bool)) == pushed.collided.sum() / pushed.steps.sum()
+    assert pushed.collisions_per_step(np.zeros(len(far), bool)) is None
 
 
 def test_c_vision_prints_every_probe_by_distance_and_the_expert_beats_random_actions(micro_learned, micro_trained):
@@ -244,6 +268,7 @@ def test_c_vision_prints_every_probe_by_distance_and_the_expert_beats_random_act
     assert result["expert"]["1"] > result["random"]["1"] + 20  # the full-map expert against coin flips
     low, high = result["c"]["1_interval"]
     assert low <= result["c"]["1"] <= high
+    assert result["expert"]["3_collisions_per_step"] < result["blind"]["3_collisions_per_step"]  # the map shows walls
 
 
 def test_c_acts_on_the_control_head_as_its_torch_module_does(micro_learned, micro_trained):

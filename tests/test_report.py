@@ -304,3 +304,27 @@ def test_a_choices_file_is_read_as_sections_of_bullets_with_their_continuation_l
         ("World", ["**Houses** are procedural, with seeds.", "Noise is Gaussian."]),
         ("Memory", ["Shortcuts store D = 0."]),
     ]
+
+
+def test_the_vision_probes_collisions_are_tabled_by_method_and_distance_in_percent():
+    from ptm.report.build import collisions_table
+    from ptm.report.collect import EvaluationRun
+
+    spec = {"methods": [{"id": "c", "label": "C"}, {"id": "blind", "label": "blind"}, {"id": "gone", "label": "x"}]}
+    table = pd.DataFrame(
+        [
+            {"method": method, "distance_m": distance, "collisions_per_step": share}
+            for method, distance, share in (
+                ("blind", 1.0, 0.5),
+                ("c", 3.0, 0.125),
+                ("c", 1.0, 0.0),
+                ("blind", 3.0, 0.2),
+            )
+        ]
+    )
+    run = EvaluationRun("c_vision", "learned", "r", {}, {}, spec, table, pd.DataFrame())
+    # by hand: 0.125 of the steps is 12.5 %; the methods in the spec's order, a method never run left out
+    assert collisions_table(run).to_dict("records") == [
+        {"method": "C", "1 m": "0.0", "3 m": "12.5"},
+        {"method": "blind", "1 m": "50.0", "3 m": "20.0"},
+    ]

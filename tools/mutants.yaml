@@ -471,3 +471,15 @@
   replace: "return reader.predict(embeddings.transpose(1, 0, 2).reshape(-1, embeddings.shape[-1])).reshape(len(embeddings), -1)"
   tests: ["tests/test_controller_vision.py::test_the_teacher_probe_reads_each_direction_with_one_shared_reader"]
   why: "the read free distances are laid out direction-major, so each state's column holds another state's reading"
+- id: probe_collisions_uncounted
+  file: ptm/learn/vision_probe.py
+  find: "collided[first + index] += bool(info[\"collided\"])"
+  replace: "collided[first + index] += bool(done)"
+  tests: ["tests/test_controller_vision.py::test_the_probes_count_the_steps_that_met_an_obstacle"]
+  why: "the probes count the steps that ended a task instead of those that met an obstacle"
+- id: collisions_tabled_as_shares
+  file: ptm/report/build.py
+  find: "collided_pct=100.0 * run.table[\"collisions_per_step\"]"
+  replace: "collided_pct=run.table[\"collisions_per_step\"]"
+  tests: ["tests/test_report.py::test_the_vision_probes_collisions_are_tabled_by_method_and_distance_in_percent"]
+  why: "the report's collision table prints shares under a percent heading"

@@ -2,7 +2,8 @@
 
 Each method id names a probe (`c`, `c_random_target`, `c_frozen_view`, `sptm_c...`, `blind`, `expert`,
 `teacher`, `random`); every probe drives the same pairs of the spec's houses, and a row gives its success
-per goal distance with the share reached when the target lay ahead of the start and behind it. With
+per goal distance with the share reached when the target lay ahead of the start and behind it, and the
+share of its steps that met an obstacle (`collisions_per_step`). With
 `components: oracle` only the baselines run (the network probes need trained networks). Units: one per
 pair, so the report's intervals resample pairs within houses.
 """
@@ -32,7 +33,8 @@ def vision(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int]) -> 
     outcomes = probe_outcomes(params, evaluation.data_dir, evaluation.names, probes, per_distance)
     distances = np.array([pair.distance_m for pair in outcomes.pairs])
     rows, units = [], []
-    for probe, reached in outcomes.reached.items():
+    for probe, run in outcomes.runs.items():
+        reached = run.reached
         for centre in DISTANCES_M:
             chosen = distances == centre
             ahead, behind = chosen & outcomes.ahead, chosen & ~outcomes.ahead
@@ -44,6 +46,7 @@ def vision(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int]) -> 
                     "pairs": int(chosen.sum()),
                     "ahead_pct": 100.0 * reached[ahead].mean() if ahead.any() else None,
                     "behind_pct": 100.0 * reached[behind].mean() if behind.any() else None,
+                    "collisions_per_step": run.collisions_per_step(chosen),
                     "tolerance_m": spec.tolerance_m,
                     "budget_steps": params.training.c_budget_steps,
                 }

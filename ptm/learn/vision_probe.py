@@ -20,7 +20,9 @@ C without delta p (it drives navigation's last leg) gets `nohint_c`, `nohint_c_r
 `nohint_c_frozen_view`, SPTM's locomotion network `sptm_c`, `sptm_c_random_target` and `sptm_c_frozen_view`
 (neither takes a hint).
 A C that scores as well with a random target or a frozen view as it does with its own has not learned
-from that input; one that scores no better than `blind` adds nothing to the hint.
+from that input; one that scores no better than `blind` adds nothing to the hint. Beside success, each
+probe reports by distance the share of its steps that met an obstacle (`<distance>_collisions_per_step`):
+a controller that sees walls seldom drives into them, whatever its hint says.
 """
 
 from __future__ import annotations
@@ -70,6 +72,21 @@ class ProbePair:
     start: int
     target: int
     distance_m: float
+
+
+@dataclass(frozen=True)
+class ProbeRun:
+    """One probe's outcome per pair: whether it reached its target, the steps it took and how many met an
+    obstacle."""
+
+    reached: np.ndarray  # (pairs,) bool
+    steps: np.ndarray  # (pairs,) int
+    collided: np.ndarray  # (pairs,) int
+
+    def collisions_per_step(self, chosen: np.ndarray) -> float | None:
+        """The chosen pairs' steps that met an obstacle, as a share of all their steps (None: no steps)."""
+        taken = int(self.steps[chosen].sum())
+        return float(self.collided[chosen].sum()) / taken if taken else None
 
 
 def probe_pairs(params: Params, houses: list[ControlHouse], names: list[str], per_distance: int) -> list[ProbePair]:
@@ -182,11 +199,12 @@ def run_probe(
     with_hint: bool,
     replace: str | None = None,
     desc: str = "probe",
-) -> np.ndarray:
-    """Whether each pair was reached under `policy`; `replace`: "target" (a random place's panorama) or "view"
-    (the first observation kept). Env i's motion noise is seeded by pair i alone, so every probe meets the same."""
+) -> ProbeRun:
+    """Each pair's outcome under `policy`; `replace`: "target" (a random place's panorama) or "view" (the first
+    observation kept). Env i's motion noise is seeded by pair i alone, so every probe meets the same."""
     budget, radius = params.training.c_budget_steps, params.nav.success_radius_m
     reached = np.zeros(len(pairs), dtype=bool)
+    steps, collided = np.zeros(len(pairs), dtype=np.int64), np.zeros(len(pairs), dtype=np.int64)
     chunk = 256
     with torch_threads(ROLLOUT_THREADS), tqdm(total=len(pairs), desc=desc, disable=quiet(), leave=False) as bar:
         for first in range(0, len(pairs), chunk):
@@ -222,12 +240,14 @@ def run_probe(
                 indices = np.flatnonzero(active)
                 actions = policy([envs[i] for i in indices], state[indices])
                 for index, action in zip(indices, actions):
-                    state[index], _, done, truncated, _ = envs[index].step(action)
+                    state[index], _, done, truncated, info = envs[index].step(action)
+                    steps[first + index] += 1
+                    collided[first + index] += bool(info["collided"])
                     if done or truncated:
                         reached[first + index] = bool(done)
                         active[index] = False
             bar.update(len(batch))
-    return reached
+    return ProbeRun(reached, steps, collided)
 
 
 def wilson(successes: int, count: int, z: float = 1.96) -> tuple[float, float]:
@@ -240,10 +260,12 @@ def wilson(successes: int, count: int, z: float = 1.96) -> tuple[float, float]:
     return 100.0 * max(0.0, centre - half), 100.0 * min(1.0, centre + half)
 
 
-def summarize(pairs: list[ProbePair], reached: np.ndarray, ahead: np.ndarray) -> dict[str, Any]:
+def summarize(pairs: list[ProbePair], run: ProbeRun, ahead: np.ndarray) -> dict[str, Any]:
     """Success in percent by distance (`"0.5"`, `"1"`, ...), with its 95 % interval and pair count, also split
-    by whether the target lay ahead of the start (within 90 degrees of its heading) or behind."""
+    by whether the target lay ahead of the start (within 90 degrees of its heading) or behind, and the share of
+    steps that met an obstacle."""
     distances = np.array([pair.distance_m for pair in pairs])
+    reached = run.reached
     out: dict[str, Any] = {}
     for centre in DISTANCES_M:
         key = f"{centre:g}"
@@ -252,6 +274,7 @@ def summarize(pairs: list[ProbePair], reached: np.ndarray, ahead: np.ndarray) ->
         out[key] = 100.0 * hits / count if count else None
         out[f"{key}_interval"] = list(wilson(hits, count))
         out[f"{key}_pairs"] = count
+        out[f"{key}_collisions_per_step"] = run.collisions_per_step(chosen)
         for side, mask in (("ahead", ahead), ("behind", ~ahead)):
             part = chosen & mask
             out[f"{key}_{side}"] = 100.0 * float(reached[part].mean()) if part.any() else None
@@ -284,7 +307,7 @@ class ProbeOutcomes:
     names: list[str]  # the houses, by `ProbePair.house`
     pairs: list[ProbePair]
     ahead: np.ndarray  # whether each pair's target lies ahead of its start
-    reached: dict[str, np.ndarray]  # probe -> whether each pair was reached
+    runs: dict[str, ProbeRun]  # probe -> its outcome per pair
 
 
 def probe_outcomes(
@@ -306,17 +329,17 @@ def probe_outcomes(
             (blind_policy(params.motion.turn_deg), ExpertPolicy(params, truths), teacher_policy, random_policy(seed)),
         )
     )
-    reached: dict[str, np.ndarray] = {}
+    runs: dict[str, ProbeRun] = {}
     modules: dict[str, PairModule] = {}
     try:
         for probe in probes:
             if probe in baselines:
-                reached[probe] = run_probe(params, houses, pairs, baselines[probe], True, desc=probe)
+                runs[probe] = run_probe(params, houses, pairs, baselines[probe], True, desc=probe)
                 continue
             network, replace = NETWORK_PROBES[probe]
             if network not in modules:
                 modules[network] = load_weights(weights_path(data_dir, network), network, PairModule)
-            reached[probe] = run_probe(
+            runs[probe] = run_probe(
                 params,
                 houses,
                 pairs,
@@ -328,7 +351,7 @@ def probe_outcomes(
     finally:
         for house in houses:
             house.scene.close()
-    return ProbeOutcomes(names, pairs, target_ahead(houses, pairs), reached)
+    return ProbeOutcomes(names, pairs, target_ahead(houses, pairs), runs)
 
 
 def vision_diagnosis(
@@ -344,6 +367,6 @@ def vision_diagnosis(
         "tolerance_m": TOLERANCE_M,
         "target_ahead_fraction": float(outcomes.ahead.mean()) if len(outcomes.pairs) else None,
     }
-    for probe, reached in outcomes.reached.items():
-        out[probe] = summarize(outcomes.pairs, reached, outcomes.ahead)
+    for probe, run in outcomes.runs.items():
+        out[probe] = summarize(outcomes.pairs, run, outcomes.ahead)
     return out

@@ -140,6 +140,20 @@ def curve_figure(record: Record, runs: list[EvaluationRun], metric: str, ylabel:
     return figure
 
 
+def collisions_table(run: EvaluationRun) -> pd.DataFrame:
+    """Method x goal distance: the share of a vision probe's steps that met an obstacle, in percent."""
+    labels = {method["id"]: method["label"] for method in run.spec["methods"]}
+    table = run.table.assign(collided_pct=100.0 * run.table["collisions_per_step"].astype(float))
+    wide = table.pivot(index="method", columns="distance_m", values="collided_pct")
+    return pd.DataFrame(
+        [
+            {"method": labels[method], **{f"{distance:g} m": _number(wide.loc[method, distance]) for distance in wide}}
+            for method in labels
+            if method in wide.index
+        ]
+    )
+
+
 def training_figure(record: Record):
     """Each network's training loss against its step, from MLflow."""
     import matplotlib
@@ -195,6 +209,13 @@ def _experiment_blocks(record: Record, name: str, paper: Paper) -> list[Block]:
     ]
     if spec["evaluator"] != "maps":
         blocks.append(Table(comparison(runs, paper)))
+    if spec["evaluator"] == "vision":
+        for run in runs:
+            if "collisions_per_step" in run.table:
+                blocks += [
+                    Paragraph(f"Steps that met an obstacle, in percent of each probe's steps ({run.components}):"),
+                    Table(collisions_table(run)),
+                ]
     if spec["evaluator"] == "map_size":
         for metric, ylabel in (
             ("vertices_mean", "vertices in memory"),
