@@ -50,10 +50,15 @@ def _number(value: float | None, digits: int = 1) -> str:
     return "" if value is None or (isinstance(value, float) and math.isnan(value)) else f"{value:.{digits}f}"
 
 
+def method_labels(spec: dict) -> dict[str, str]:
+    """An experiment spec's method labels by method id, in the spec's order."""
+    return {method["id"]: method["label"] for method in spec["methods"]}
+
+
 def comparison(runs: list[EvaluationRun], paper: Paper) -> pd.DataFrame:
     """Method x setting: the paper's number, then ours, its 95% CI and n for each run (components)."""
     spec = runs[0].spec
-    labels = {method["id"]: method["label"] for method in spec["methods"]}
+    labels = method_labels(spec)
     key = spec["key"]
     cells = {run.components: cell_intervals(run.units).set_index(["method", "setting"]) for run in runs}
     rows = []
@@ -142,7 +147,7 @@ def curve_figure(record: Record, runs: list[EvaluationRun], metric: str, ylabel:
 
 def collisions_table(run: EvaluationRun) -> pd.DataFrame:
     """Method x goal distance: the share of a vision probe's steps that met an obstacle, in percent."""
-    labels = {method["id"]: method["label"] for method in run.spec["methods"]}
+    labels = method_labels(run.spec)
     table = run.table.assign(collided_pct=100.0 * run.table["collisions_per_step"].astype(float))
     wide = table.pivot(index="method", columns="distance_m", values="collided_pct")
     return pd.DataFrame(
