@@ -483,3 +483,9 @@
   replace: "collided_pct=run.table[\"collisions_per_step\"]"
   tests: ["tests/test_report.py::test_the_vision_probes_collisions_are_tabled_by_method_and_distance_in_percent"]
   why: "the report's collision table prints shares under a percent heading"
+- id: head_loaded_in_training_mode
+  file: ptm/models/trained.py
+  find: "    return TrainedHead(network, hparams, head.eval())"
+  replace: "    return TrainedHead(network, hparams, head)"
+  tests: ["tests/test_trained_heads.py::test_each_network_loads_as_its_head_alone_and_computes_what_its_module_computes"]
+  why: "navigation's heads keep batch norm in training mode, normalising by each batch"

@@ -13,7 +13,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -25,6 +24,7 @@ from ptm.errors import InputError
 from ptm.models.components import Controller, Reachability, Rotation, TargetFix
 from ptm.models.oracles import LCurve, LocalOracleController, OracleReachability, OracleRotation
 from ptm.models.score_calibration import ScoreCalibration, read_calibration
+from ptm.models.trained import HEADS, TrainedHead, load_head
 
 ROLES = ("c", "l", "r")  # the networks a learned run may hand to the oracles (SPTM's L and C included)
 
@@ -101,30 +101,14 @@ class OracleComponents:
         return None
 
 
-NETWORKS = ("c", "c_nohint", "l", "r", "locator", "sptm_retrieval", "sptm_locomotion")  # what navigation loads
+NETWORKS = tuple(HEADS)  # what navigation loads
 
 
 @lru_cache(maxsize=4)
-def _networks(data_dir: str, mtime_key: str) -> dict[str, Any]:
-    from ptm.learn.modules import PairModule, RotationModule
-    from ptm.learn.store import load_weights, weights_path
-    from ptm.learn.train_locator import LocatorModule
+def _networks(data_dir: str, mtime_key: str) -> dict[str, TrainedHead]:
+    from ptm.learn.store import weights_path
 
-    root = Path(data_dir)
-    nets: dict[str, Any] = {
-        name: load_weights(weights_path(root, name), name, PairModule)
-        for name in ("c", "c_nohint", "l", "sptm_retrieval", "sptm_locomotion")
-    }
-    nets["r"] = load_weights(weights_path(root, "r"), "r", RotationModule)
-    nets["locator"] = load_weights(weights_path(root, "locator"), "locator", LocatorModule)
-    for name, net in nets.items():
-        if getattr(net, "encoder", None) is not None:
-            raise InputError(
-                f"{weights_path(root, name)}: trained end to end (its own encoder); navigating with it "
-                "needs its encoder run on pixels, which the learned components do not do yet: evaluate "
-                "with training.encoder: frozen"
-            )
-    return nets
+    return {name: load_head(weights_path(Path(data_dir), name), name) for name in NETWORKS}
 
 
 def _weights_key(data_dir: Path) -> str:
@@ -152,7 +136,7 @@ class LearnedComponents:
     params: Params
     data_dir: Path
     kind: str = "learned"
-    nets: dict[str, Any] = field(default_factory=dict)
+    nets: dict[str, TrainedHead] = field(default_factory=dict)
     oracles: frozenset[str] = frozenset()  # roles handed to the oracles (an ablation)
     calibration: ScoreCalibration = field(default_factory=ScoreCalibration)  # L's, read with the networks
 

@@ -24,15 +24,8 @@ import torch
 from pytorch_lightning.utilities import AttributeDict
 from torch.utils.data import DataLoader, Dataset
 
-from ptm.learn.control_env import LocalControlEnv
+from ptm.learn.control_env import LocalControlEnv, split_observation
 from ptm.learn.modules import PairModule
-from ptm.models.inputs import POSE_FEATURES
-
-
-def split_observation(observations: torch.Tensor, views: int) -> tuple[torch.Tensor, torch.Tensor]:
-    """Flat env observations -> (views (B, 2 * views, D), hint (B, 3))."""
-    flat = observations[:, :-POSE_FEATURES]
-    return flat.reshape(len(observations), 2 * views, -1), observations[:, -POSE_FEATURES:]
 
 
 class ActorCriticModule(pl.LightningModule):

@@ -24,6 +24,7 @@ from typing import Any, cast
 
 import gymnasium as gym
 import numpy as np
+import torch
 
 from ptm.config import Params
 from ptm.data.ground_truth import GroundTruth
@@ -41,6 +42,13 @@ from ptm.sim.motion import Action, MotionModel
 from ptm.sim.scene import Scene
 
 ENV_ID = "ptm/LocalControl-v0"
+ROLLOUT_THREADS = 1  # torch threads C acts on in rollouts, in this process or a worker (rows do not depend on workers)
+
+
+def split_observation(observations: torch.Tensor, views: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """Flat env observations -> (views (B, 2 * views, D), hint (B, 3))."""
+    flat = observations[:, :-POSE_FEATURES]
+    return flat.reshape(len(observations), 2 * views, -1), observations[:, -POSE_FEATURES:]
 
 
 @dataclass

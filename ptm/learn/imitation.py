@@ -26,8 +26,7 @@ from torch.utils.data import DataLoader, Dataset
 from tqdm import tqdm
 
 from ptm.io import read_npz, write_npz_atomic
-from ptm.learn.actor_critic import split_observation
-from ptm.learn.control_env import LocalControlEnv
+from ptm.learn.control_env import LocalControlEnv, split_observation
 from ptm.learn.modules import PairModule, SamplesDataModule
 from ptm.learn.samples import Samples, pair_requests
 from ptm.learn.views import ViewSource

@@ -20,7 +20,8 @@ from ptm.errors import InputError
 from ptm.learn.samples import Samples
 from ptm.learn.views import ViewSource
 from ptm.models.inputs import POSE_FEATURES
-from ptm.models.networks import ComparisonHead, ControlHead, PairHead, RotationHead, ViewEncoder
+from ptm.models.networks import ComparisonHead, ControlHead, ViewEncoder
+from ptm.models.trained import pair_head, pair_logits, rotation_head
 
 R_VIEWS = 5  # an R sample's views: A's four candidates, then B's front view
 REACH_VIEWS = 4  # the encoder's reach task: each panorama of the pair as its four network views
@@ -169,7 +170,7 @@ class RotationModule(ViewsModule):
         if matched_views < 1 or bins % matched_views:
             raise InputError(f"R: matched_views {matched_views} must be at least 1 and divide its {bins} bins")
         self.save_hyperparameters()
-        self.head = RotationHead(embedding, rounds, hidden)
+        self.head = rotation_head(self.hparams)
         self.reach_head = ComparisonHead(REACH_VIEWS, 1, hidden) if reach > 0 else None
         self.depth_head = nn.Linear(embedding, depth_bins) if depth > 0 else None
 
@@ -273,31 +274,14 @@ class PairModule(ViewsModule):
         super().__init__(embedding, encoder_width, end_to_end, learning_rate)
         self.save_hyperparameters()
         self.network = network
-        if compare and (pose or control):
-            raise InputError("a comparison head takes no pose input")
-        if depth > 0 and not control:
-            raise InputError(f"{network}: only C's head reads free distances (depth {depth} without control)")
-        extra = POSE_FEATURES if pose else 0
-        self.head = (
-            ComparisonHead(views, outputs, hidden)
-            if compare
-            else ControlHead(views, embedding, outputs, extra, hidden, raw_views, depth_bins if depth > 0 else 0)
-            if control
-            else PairHead(views, embedding, outputs, extra, hidden)
-        )
+        self.head = pair_head(self.hparams)
 
     def forward(self, views: torch.Tensor, extra: torch.Tensor | None = None) -> torch.Tensor:
         """Logits from views (B, 2 * views, ...): the first observation's, then the other's."""
         return self._head_logits(self.embed(views), extra)
 
     def _head_logits(self, embedded: torch.Tensor, extra: torch.Tensor | None) -> torch.Tensor:
-        hparams = cast(AttributeDict, self.hparams)
-        half = hparams.views
-        if embedded.shape[1] != 2 * half:
-            raise InputError(f"{self.network}: got {embedded.shape[1]} views per pair, expected 2 x {half}")
-        if hparams.compare:
-            return self.head(embedded[:, :half], embedded[:, half:])
-        return self.head(embedded[:, :half], embedded[:, half:], extra if hparams.pose else None)
+        return pair_logits(self.head, self.hparams, embedded, extra)
 
     def example_inputs(self, view_size: int) -> tuple[torch.Tensor, ...]:
         """`forward`'s inputs for two samples (the pose hint when it takes one), to trace it with."""

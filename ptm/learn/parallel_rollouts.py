@@ -16,9 +16,9 @@ from tqdm import tqdm
 from ptm.config import Params
 from ptm.data.ground_truth import GroundTruth
 from ptm.data.truth import load_truths
-from ptm.learn.control_env import ControlHouse, open_control_houses
+from ptm.learn.control_env import ROLLOUT_THREADS, ControlHouse, open_control_houses
 from ptm.learn.modules import PairModule
-from ptm.learn.rollouts import BATCH_PAIRS, ROLLOUT_THREADS, Pair, roll_batch, run_pairs
+from ptm.learn.rollouts import BATCH_PAIRS, Pair, roll_batch, run_pairs
 from ptm.learn.store import embedding_tables, load_weights, weights_path
 from ptm.parallel import pool_results, worker_updates
 

@@ -21,14 +21,12 @@ from tqdm import tqdm
 from ptm.config import Params
 from ptm.data.ground_truth import GroundTruth
 from ptm.data.track import sample_pairs
-from ptm.learn.actor_critic import split_observation
-from ptm.learn.control_env import ControlHouse, LocalControlEnv
+from ptm.learn.control_env import ROLLOUT_THREADS, ControlHouse, LocalControlEnv, split_observation
 from ptm.learn.embeddings import front_bin
 from ptm.learn.modules import PairModule
 from ptm.parallel import torch_threads
 
 BATCH_PAIRS = 128  # pairs stepped side by side, C acting on all of them at once
-ROLLOUT_THREADS = 1  # torch threads C acts on in rollouts, in this process or a worker (rows do not depend on workers)
 
 
 @dataclass(frozen=True)

@@ -16,6 +16,7 @@ import torch
 from ptm.config import Params
 from ptm.io import ArtifactError, sha256_file, write_bytes_atomic
 from ptm.models.score_calibration import CALIBRATION_FILE
+from ptm.models.trained import read_checkpoint
 
 WEIGHTS = "weights.pt"
 
@@ -45,18 +46,9 @@ def save_weights(module: torch.nn.Module, network: str, hparams: dict[str, Any],
 
 
 def load_weights(path: Path, network: str, cls: type[Module]) -> Module:
-    """The network in `path`, rebuilt as `cls(**hparams)`; a one-line error for a missing, broken or wrong file."""
-    path = Path(path)
-    if not path.is_file():
-        raise ArtifactError(f"{path}: no such checkpoint (run `ptm train {network}`)")
-    try:
-        stored = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:  # torch raises several types for truncated or foreign files
-        raise ArtifactError(f"{path}: not a readable checkpoint ({type(exc).__name__}: {str(exc)[:120]})") from None
-    if not isinstance(stored, dict) or "state_dict" not in stored or "network" not in stored:
-        raise ArtifactError(f"{path}: not a ptm network checkpoint (expected network, hparams, state_dict)")
-    if stored["network"] != network:
-        raise ArtifactError(f"{path}: holds network {stored['network']!r}, expected {network!r}")
+    """The network in `path`, rebuilt as `cls(**hparams)` (`ptm.models.trained.load_head` loads a head alone);
+    a one-line error for a missing, broken or wrong file."""
+    stored = read_checkpoint(path, network)
     module = cls(**stored["hparams"])
     try:
         module.load_state_dict(stored["state_dict"])

@@ -23,7 +23,7 @@ from torch.utils.data import DataLoader, TensorDataset
 from ptm.config import Params
 from ptm.learn.fitting import finish, fit, last_metrics
 from ptm.learn.target_locator import hidden_pairs, house_pairs, sighted_split
-from ptm.models.networks import ControlHead
+from ptm.models.trained import locator_head
 
 
 class LocatorModule(pl.LightningModule):
@@ -35,7 +35,7 @@ class LocatorModule(pl.LightningModule):
     def __init__(self, directions: int, embedding: int, hidden: int, learning_rate: float) -> None:
         super().__init__()
         self.save_hyperparameters()
-        self.head = ControlHead(directions, embedding, 3, 0, hidden, raw=True)
+        self.head = locator_head(self.hparams)
 
     def forward(self, agents: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:
         """(B, 3): position and visibility logit from (B, directions, D) embeddings of the agent's and the

@@ -32,11 +32,10 @@ import zlib
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, cast
+from typing import Any
 
 import numpy as np
 import torch
-from pytorch_lightning.utilities import AttributeDict
 from tqdm import tqdm
 
 from ptm.config import Params
@@ -45,11 +44,9 @@ from ptm.data.ground_truth import GroundTruth
 from ptm.data.track import distance_pairs
 from ptm.data.truth import load_truths
 from ptm.errors import InputError
-from ptm.learn.actor_critic import split_observation
-from ptm.learn.control_env import ControlHouse, LocalControlEnv, open_control_houses
-from ptm.learn.modules import PairModule
-from ptm.learn.rollouts import ROLLOUT_THREADS
-from ptm.learn.store import embedding_tables, load_weights, weights_path
+from ptm.learn.control_env import ROLLOUT_THREADS, ControlHouse, LocalControlEnv, open_control_houses, split_observation
+from ptm.learn.store import embedding_tables, weights_path
+from ptm.models.trained import TrainedHead, load_head
 from ptm.parallel import torch_threads
 from ptm.progress import quiet
 from ptm.sim.geodesic import inflated_costs
@@ -109,17 +106,17 @@ def probe_pairs(params: Params, houses: list[ControlHouse], names: list[str], pe
 Policy = Callable[[list[LocalControlEnv], np.ndarray], list[int]]
 
 
-def network_policy(module: PairModule, sampled: bool, seed: int) -> Policy:
+def network_policy(module: TrainedHead, sampled: bool, seed: int) -> Policy:
     """A trained C (or SPTM's locomotion network, on the front views) acting on the envs' observations."""
     module.eval()
     draws = torch.Generator().manual_seed(seed)
-    uses_hint = cast(AttributeDict, module.hparams).network == "c"
+    uses_hint = module.hparams["network"] == "c"
 
     def act(envs: list[LocalControlEnv], observations: np.ndarray) -> list[int]:
         views, hint = split_observation(torch.from_numpy(observations), envs[0].directions)
         if not uses_hint:
             hint = torch.zeros_like(hint)
-        if not module.hparams.get("control", False):  # SPTM's locomotion: the front view of each
+        if not module.hparams["control"]:  # SPTM's locomotion: the front view of each
             views = views[:, [0, envs[0].directions]]
         with torch.no_grad():
             logits = module(views, hint)[:, :3]
@@ -330,7 +327,7 @@ def probe_outcomes(
         )
     )
     runs: dict[str, ProbeRun] = {}
-    modules: dict[str, PairModule] = {}
+    modules: dict[str, TrainedHead] = {}
     try:
         for probe in probes:
             if probe in baselines:
@@ -338,7 +335,7 @@ def probe_outcomes(
                 continue
             network, replace = NETWORK_PROBES[probe]
             if network not in modules:
-                modules[network] = load_weights(weights_path(data_dir, network), network, PairModule)
+                modules[network] = load_head(weights_path(data_dir, network), network)
             runs[probe] = run_probe(
                 params,
                 houses,

@@ -9,7 +9,7 @@ direction (R's candidate rotations).
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any, Protocol, cast
 
 import numpy as np
@@ -35,16 +35,17 @@ def _embedding(observation: Observation) -> np.ndarray:
 
 
 class TrainedNetwork(Protocol):
-    """A trained network as its checkpoint gives it back (`ptm.learn.store.load_weights`): its hyperparameters
-    and its head (`ptm.models.networks`); the wrappers below run the head alone, on cached embeddings."""
+    """A trained network with its head (`ptm.models.networks`) and its hyperparameters: a
+    `ptm.models.trained.TrainedHead`, or the Lightning module that trained it; the wrappers below run the head
+    alone, on cached embeddings."""
 
     head: Any
 
     @property
-    def hparams(self) -> Any:
-        """The hyperparameters it was built with (attribute access: `hparams.views`)."""
+    def hparams(self) -> Mapping[str, Any]:
+        """The hyperparameters it was built with."""
 
-    def eval(self) -> TrainedNetwork:
+    def eval(self) -> Any:
         """The network in inference mode (batch norm on its running statistics)."""
 
 
@@ -85,7 +86,7 @@ def alignment_rows(query: np.ndarray, candidates: np.ndarray) -> np.ndarray:
 
 def view_indices(module: TrainedNetwork, bins: int) -> np.ndarray:
     """Which entries of an embedding row the pair network takes (4 network views, or the front view)."""
-    views = module.hparams.views
+    views = module.hparams["views"]
     return network_view_indices(bins, views) if views > 1 else np.zeros(1, dtype=np.int64)
 
 
@@ -107,9 +108,9 @@ class LearnedReachability:
         self.module = module.eval()
         self.calibration = calibration or ScoreCalibration()
         self.head = FoldedHead(module.head.first, module.head.rest)
-        self.compares = bool(module.hparams.compare)
+        self.compares = bool(module.hparams["compare"])
         if not self.compares:  # the split first layer: query and candidate halves, and its bias
-            width = module.hparams.views * module.hparams.embedding
+            width = module.hparams["views"] * module.hparams["embedding"]
             first, self._bias = self.head.layers[0]
             self._w_query, self._w_candidate = first[:width], first[width : 2 * width]
         self._parts: dict[int, tuple[Observation, np.ndarray]] = {}
@@ -174,8 +175,8 @@ class LearnedRotation:
 
     def __init__(self, module: TrainedNetwork) -> None:
         self.module = module.eval()
-        self.bins, self.rounds = module.hparams.bins, module.hparams.rounds
-        matched = module.hparams.matched_views
+        self.bins, self.rounds = module.hparams["bins"], module.hparams["rounds"]
+        matched = module.hparams["matched_views"]
         self.matched = np.arange(matched) * (self.bins // matched)  # B's directions, in bins
         self.scorer = FoldedHead(module.head.first, module.head.rest)  # stacked (candidate, B view) rows -> score
 
@@ -213,7 +214,7 @@ class LearnedController:
     def __init__(self, module: TrainedNetwork, sampled: bool = False, seed: int = 0) -> None:
         self.module = module.eval()
         self.head = FoldedHead(module.head.first, module.head.rest)
-        self.uses_hint = module.hparams.network == "c"
+        self.uses_hint = module.hparams["network"] == "c"
         self.sampled, self.seed = sampled, seed
         self._indices: np.ndarray | None = None
         self._rng: np.random.Generator | None = None
@@ -235,8 +236,8 @@ class LearnedController:
         rows = [_embedding(current), _embedding(target)]
         if self._indices is None:
             self._indices = view_indices(self.module, len(rows[0]))
-        pose = [hint_vector(hint if self.uses_hint else None)] if self.module.hparams.pose else []
-        if self.module.hparams.get("control", False):  # C's head compares the two panoramas' directions first
+        pose = [hint_vector(hint if self.uses_hint else None)] if self.module.hparams["pose"] else []
+        if self.module.hparams["control"]:  # C's head compares the two panoramas' directions first
             now, there = (torch.from_numpy(row[self._indices].astype(np.float32))[None] for row in rows)
             extra = torch.from_numpy(pose[0])[None] if pose else None
             inputs = self.module.head.features(now, there, extra).numpy()
