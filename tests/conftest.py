@@ -11,6 +11,13 @@ from ptm.config import Params, load_params
 
 REPO = Path(__file__).resolve().parents[1]
 os.environ.setdefault("PTM_NO_PROGRESS", "1")
+if os.environ.get("PYTEST_XDIST_WORKER"):  # two test workers share the cores: torch on one thread in each, and in
+    os.environ.setdefault(
+        "OMP_NUM_THREADS", "1"
+    )  # the verbs they start (two threads each would spin against the other)
+    import torch
+
+    torch.set_num_threads(1)
 
 
 class RecordingController:
@@ -115,7 +122,9 @@ SLOW_FILES = frozenset({"test_pipeline.py"})  # a real `dvc repro` on micro
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     """Mark `slow` every test that needs a slow fixture or lives in a slow file (`pytest -m "not slow"`: the fast loop);
-    tests that start worker processes, a server or a sweep carry the mark themselves."""
+    tests that start worker processes, a server or a sweep carry the mark themselves. The slow files run first, so
+    that with two workers (`-n 2 --dist loadfile`) one takes the micro `dvc repro` while the other runs the rest."""
     for item in items:
         if SLOW_FIXTURES & set(getattr(item, "fixturenames", ())) or item.path.name in SLOW_FILES:
             item.add_marker(pytest.mark.slow)
+    items.sort(key=lambda item: item.path.name not in SLOW_FILES)  # stable: the rest keep their order
