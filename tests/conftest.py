@@ -11,10 +11,10 @@ from ptm.config import Params, load_params
 
 REPO = Path(__file__).resolve().parents[1]
 os.environ.setdefault("PTM_NO_PROGRESS", "1")
-if os.environ.get("PYTEST_XDIST_WORKER"):  # two test workers share the cores: torch on one thread in each, and in
-    os.environ.setdefault(
-        "OMP_NUM_THREADS", "1"
-    )  # the verbs they start (two threads each would spin against the other)
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    # two test workers share the cores: torch on one thread in each and in the verbs they start (two threads
+    # each would spin against the other's)
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
     import torch
 
     torch.set_num_threads(1)
