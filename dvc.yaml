@@ -180,8 +180,10 @@ stages:
       - metrics/train-embeddings.json:
           cache: false
 
-  train-c:
-    cmd: ptm train c
+  train-controllers:
+    # C and C w/o delta p side by side, one process each (each keeps about one core busy); each one's metrics
+    # and timing are its own
+    cmd: ptm train c c_nohint
     deps:
       - data/envs
       - data/truth
@@ -213,44 +215,13 @@ stages:
           persist: true  # resumes from last.ckpt
       - data/models/c_imitation:
           persist: true  # resumes from last.ckpt and the rounds it kept
+      - data/models/c_nohint:
+          persist: true
+      - data/models/c_nohint_imitation:
+          persist: true
     metrics:
       - metrics/train-c.json:
           cache: false
-
-  train-c_nohint:
-    cmd: ptm train c_nohint
-    deps:
-      - data/envs
-      - data/truth
-      - data/explore
-      - data/embeddings
-      - ptm/learn
-      - ptm/models/networks.py
-      - ptm/models/inputs.py  # what the networks are fed
-      - ptm/models/oracles.py  # the teacher C imitates
-      - ptm/data/track.py  # its tasks' start and target frames
-      - ptm/data/expert.py
-      - ptm/sim/geodesic.py
-      - ptm/sim/motion.py
-    params:
-      - data/params.yaml:
-          - profile
-          - seed
-          - oracle
-          - world
-          - explore.goal_tolerance_m
-          - explore.lookahead_m
-          - nav.success_radius_m
-          - motion
-          - camera
-          - networks
-          - training
-    outs:
-      - data/models/c_nohint:
-          persist: true  # resumes from last.ckpt
-      - data/models/c_nohint_imitation:
-          persist: true  # resumes from last.ckpt and the rounds it kept
-    metrics:
       - metrics/train-c_nohint.json:
           cache: false
 

@@ -10,6 +10,7 @@ from typing import Any
 from tqdm import tqdm
 
 QUIET_ENV = "PTM_NO_PROGRESS"
+SLOT_ENV = "PTM_BAR_SLOT"  # set in each of the processes that work side by side, so their bars keep apart
 
 
 def quiet() -> bool:
@@ -32,6 +33,11 @@ def quiet_if(silent: bool) -> Iterator[None]:
             os.environ[QUIET_ENV] = saved
 
 
+def bar_slot() -> int:
+    """Which pair of terminal lines this process's bars take: 0, unless it runs beside others (`PTM_BAR_SLOT`)."""
+    return int(os.environ.get(SLOT_ENV, "0"))
+
+
 def bar(*args: Any, progress: bool = True, **kwargs: Any) -> tqdm:
-    """A tqdm bar, silent when `progress` is False or bars are off."""
-    return tqdm(*args, disable=not progress or quiet(), **kwargs)
+    """A tqdm bar, silent when `progress` is False or bars are off, on this process's `bar_slot` lines."""
+    return tqdm(*args, disable=not progress or quiet(), position=2 * bar_slot() or None, **kwargs)

@@ -9,6 +9,9 @@ w = a + b * d / p and CPU-seconds as c = a_c + b_c * d:
   its size (starting Python, importing torch and pybullet, Lightning's and MLflow's set-up);
 - from one run, a is the smallest time any measured stage took, and b follows from that run alone.
 
+Stages that run side by side (C and C w/o delta p, one process each, on a CPU of as many cores) count once in
+the total: the longer of them.
+
 Bytes: a data stage's outputs scale with the driver from the largest measured run; a network's with its
 hidden width squared. With `gpus`, training stages run `gpu_speedup` times faster: no GPU is measured
 here, so that factor is the caller's (from `ptm bench train` on a GPU machine).
@@ -16,7 +19,8 @@ here, so that factor is the caller's (from `ptm bench train` on a GPU machine).
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections import Counter
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -48,6 +52,7 @@ class StagePlan:
     cpu_s: float
     wall_s: float
     measured_wall_s: float  # in the largest measured run
+    beside: str = ""  # the stages it runs side by side with, under this name ("": one after the other)
 
 
 def folder_bytes(path: Path) -> int:
@@ -105,6 +110,7 @@ def plan_stages(
         raise InputError("no measured stage timings to plan from")
     floor_wall = min(timing.wall_s for run in runs for timing in run.timings.values())
     floor_cpu = min(timing.cpu_s for run in runs for timing in run.timings.values())
+    groups = Counter(work.beside for work in target if work.beside)
     plans = []
     for work in target:
         measured = [
@@ -139,9 +145,20 @@ def plan_stages(
                 a_cpu + b_cpu * work.driver,
                 a + variable,
                 largest_timing.wall_s,
+                work.beside if not gpus and cpus >= groups[work.beside] else "",
             )
         )
     return plans
+
+
+def overlapped_sum(plans: list[StagePlan], seconds: Callable[[StagePlan], float]) -> float:
+    """The total of `seconds` over the plans, each group that runs side by side counted as its longest member."""
+    alone = sum(seconds(plan) for plan in plans if not plan.beside)
+    longest: dict[str, float] = {}
+    for plan in plans:
+        if plan.beside:
+            longest[plan.beside] = max(longest.get(plan.beside, 0.0), seconds(plan))
+    return alone + sum(longest.values())
 
 
 def plan_table(plans: list[StagePlan]) -> list[dict[str, object]]:
@@ -155,6 +172,7 @@ def plan_table(plans: list[StagePlan]) -> list[dict[str, object]]:
             "cpu_s": round(plan.cpu_s, 1),
             "wall_s": round(plan.wall_s, 1),
             "measured_wall_s": round(plan.measured_wall_s, 1),
+            "beside": plan.beside or None,
         }
         for plan in plans
     ]
@@ -163,8 +181,8 @@ def plan_table(plans: list[StagePlan]) -> list[dict[str, object]]:
             "stage": "total",
             "bytes": round(sum(plan.bytes or 0.0 for plan in plans)),
             "cpu_s": round(sum(plan.cpu_s for plan in plans), 1),
-            "wall_s": round(sum(plan.wall_s for plan in plans), 1),
-            "measured_wall_s": round(sum(plan.measured_wall_s for plan in plans), 1),
+            "wall_s": round(overlapped_sum(plans, lambda plan: plan.wall_s), 1),
+            "measured_wall_s": round(overlapped_sum(plans, lambda plan: plan.measured_wall_s), 1),
         }
     )
     return rows

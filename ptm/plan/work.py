@@ -17,6 +17,7 @@ from ptm.config import Params
 from ptm.experiments.spec import ExperimentSpec, load_experiment, resolve_lengths
 from ptm.sweeps.spec import load_sweep
 
+CONTROLLERS = "train-controllers"  # the pipeline stage that trains C and C w/o delta p side by side
 TRAINED_HEADS = ("train-r", "train-sptm_retrieval", "train-sptm_locomotion")  # head_samples x head_epochs each
 BY_SEQUENCE = frozenset({"navigation", "connectivity", "localization", "map_size"})  # evaluators that repeat their
 # work on every exploration sequence of a house, each sequence a share of its own (`Evaluation.per_house`)
@@ -31,6 +32,7 @@ class StageWork:
     driver_unit: str
     parallel: int  # independent items it fans out over (1: one process, or torch's threads)
     counts: Mapping[str, float] = field(default_factory=dict)
+    beside: str = ""  # the pipeline stage it runs in side by side with others (`ptm train c c_nohint`), or ""
 
 
 def split_sizes(params: Params) -> dict[str, int]:
@@ -124,6 +126,7 @@ def profile_work(params: Params, experiments: Path, sweeps: Path) -> list[StageW
                 "labels passed + env steps",
                 1,
                 {"imitation_labels": imitation_labels, "actor_critic_steps": actor_critic_steps},
+                beside=CONTROLLERS,
             )
             for stage in ("train-c", "train-c_nohint")
         ),
