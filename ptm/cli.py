@@ -490,7 +490,7 @@ def cmd_diagnose(args: argparse.Namespace, params: Params) -> None:
 
         if args.pairs is not None and args.pairs < 1:
             raise InputError(f"--pairs {args.pairs}: expected at least 1 pair per house and distance")
-        result = vision_diagnosis(params, args.data, per_distance=args.pairs)
+        result = vision_diagnosis(params, args.data, per_distance=args.pairs, workers=cpu_workers())
     elif args.what == "c-teacher":
         from ptm.learn.teacher_probe import teacher_diagnosis
 

@@ -15,7 +15,7 @@ from ptm.learn.control_env import LocalControlEnv, open_control_houses
 from ptm.learn.modules import PairModule
 from ptm.learn.store import embedding_tables, load_weights, weights_path
 from ptm.learn.train_control import control_houses
-from ptm.learn.vision_probe import DISTANCES_M, probe_pairs, run_probe, vision_diagnosis
+from ptm.learn.vision_probe import DISTANCES_M, probe_outcomes, probe_pairs, run_probe, vision_diagnosis
 from ptm.models.networks import ControlHead
 from ptm.nav.navigators import PTMNavigator
 from ptm.sim.geometry import Pose
@@ -469,3 +469,15 @@ def test_c_teacher_scores_every_input_on_states_held_out_on_the_validation_house
         assert 0.0 <= result[name] <= 1.0
     assert result["majority"] >= 1 / 3
     assert result["reader_r2"]["train"] > 0.0
+
+
+def test_probes_shared_out_to_workers_give_the_outcomes_of_one_process(micro_learned, micro_trained):
+    probes = ("c", "c_random_target", "blind")
+    names = split_houses(micro_trained["root"], "test")
+    alone = probe_outcomes(micro_learned, micro_trained["root"], names, probes, per_distance=3)
+    shared = probe_outcomes(micro_learned, micro_trained["root"], names, probes, per_distance=3, workers=2)
+    assert list(shared.runs) == list(probes) and shared.pairs == alone.pairs
+    for probe in probes:
+        for field in ("reached", "steps", "collided"):
+            assert np.array_equal(getattr(shared.runs[probe], field), getattr(alone.runs[probe], field)), (probe, field)
+    assert not np.array_equal(alone.runs["c_random_target"].steps, alone.runs["blind"].steps)  # the probes differ

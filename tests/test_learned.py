@@ -104,6 +104,8 @@ def test_learned_rotation_recovers_known_rolls_exactly(matched):
     for shift, b in zip(shifts, others):
         assert math.isclose(rotation.rotation(a, b) % (2 * math.pi), 2 * math.pi * shift / bins, abs_tol=1e-9)
     assert rotation.rotations([(a, b) for b in others]) == [rotation.rotation(a, b) for b in others]  # batched
+    for shift, b in zip(shifts, others):  # the other way round: one b asked about by many views, and kept by them
+        assert math.isclose(wrap_angle(rotation.rotation(b, a) + 2 * math.pi * shift / bins), 0.0, abs_tol=1e-9)
 
 
 def test_matched_views_find_a_roll_that_b_s_front_view_alone_cannot_show():

@@ -155,3 +155,20 @@ def test_the_learned_fix_turns_the_targets_panorama_to_the_agents_heading_by_rs_
     # the target faces a quarter turn left of the agent: the agent's heading is 4 bins clockwise of the target's
     assert fed_target[0, :, 0].tolist() == [12, 8, 4, 0]
     assert LearnedTargetFix(_Locator(visible=-3.0), _Turn(0.0)).locate(agent, target) is None  # not in sight
+
+
+def test_the_fix_answers_a_view_seen_again_at_the_same_turn_without_the_locator_and_asks_it_at_another():
+    from ptm.data.observations import Observation
+    from ptm.models.learned import LearnedTargetFix
+
+    row = np.arange(16, dtype=np.float32)[:, None]
+    agent, target = Observation(None, Pose(0.0, 0.0, 0.0), row), Observation(None, Pose(1.0, 0.0, 0.0), row)
+    locator, turn = _Locator(), _Turn(math.pi / 2)
+    fix = LearnedTargetFix(locator, turn)
+    assert fix.locate(agent, target) == fix.locate(agent, target) == Pose(1.0, 0.0, 0.0)
+    assert len(locator.head.fed) == 1  # the same view and turn: the kept answer
+    turn.turn = 0.0  # an oracle R answers from true poses: the same view can come with another turn
+    fix.locate(agent, target)
+    fix.locate(Observation(None, Pose(0.5, 0.0, 0.0), row + 1.0), target)  # another view
+    fix.locate(agent, Observation(None, Pose(1.0, 0.0, 0.0), row))  # another target
+    assert len(locator.head.fed) == 4

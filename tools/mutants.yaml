@@ -501,3 +501,21 @@
   replace: "    return sum(seconds(plan) for plan in plans)"
   tests: ["tests/test_plan.py::test_stages_trained_side_by_side_count_once_in_the_total_where_the_cores_allow"]
   why: "the plan adds up stages that run at the same time"
+- id: fix_answer_kept_whatever_the_turn
+  file: ptm/models/learned.py
+  find: "        key = (_embedding(current).tobytes(), shift)"
+  replace: "        key = (_embedding(current).tobytes(), 0)"
+  tests: ["tests/test_target_locator.py::test_the_fix_answers_a_view_seen_again_at_the_same_turn_without_the_locator_and_asks_it_at_another"]
+  why: "an oracle R's other turn for a view seen before gets the old placement"
+- id: rotation_kept_for_the_first_b
+  file: ptm/models/learned.py
+  find: "        if b is not self._b:"
+  replace: "        if self._b is None:"
+  tests: ["tests/test_learned.py::test_learned_rotation_recovers_known_rolls_exactly"]
+  why: "R answers every later b with the first b's rotations"
+- id: probe_shares_merged_in_share_order
+  file: ptm/learn/vision_probe.py
+  find: "{probe: shared[probe] for probe in probes})"
+  replace: "dict(zip(probes, shared.values())))"
+  tests: ["tests/test_controller_vision.py::test_probes_shared_out_to_workers_give_the_outcomes_of_one_process"]
+  why: "probes shared out come back under each other's names"

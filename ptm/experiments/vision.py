@@ -30,7 +30,7 @@ def vision(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int]) -> 
         )
     probes = tuple(method.id for method in spec.methods if params.components == "learned" or method.id in BASELINES)
     per_distance = max(1, params.training.table5_pairs_per_house // len(DISTANCES_M))
-    outcomes = probe_outcomes(params, evaluation.data_dir, evaluation.names, probes, per_distance)
+    outcomes = probe_outcomes(params, evaluation.data_dir, evaluation.names, probes, per_distance, evaluation.workers)
     distances = np.array([pair.distance_m for pair in outcomes.pairs])
     rows, units = [], []
     for probe, run in outcomes.runs.items():

@@ -28,6 +28,7 @@ a controller that sees walls seldom drives into them, whatever its hint says.
 from __future__ import annotations
 
 import math
+import os
 import zlib
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -36,7 +37,6 @@ from typing import Any
 
 import numpy as np
 import torch
-from tqdm import tqdm
 
 from ptm.config import Params
 from ptm.data.expert import Expert
@@ -47,8 +47,8 @@ from ptm.errors import InputError
 from ptm.learn.control_env import ROLLOUT_THREADS, ControlHouse, LocalControlEnv, open_control_houses, split_observation
 from ptm.learn.store import embedding_tables, weights_path
 from ptm.models.trained import TrainedHead, load_head
-from ptm.parallel import torch_threads
-from ptm.progress import quiet
+from ptm.parallel import pool_results, torch_threads
+from ptm.progress import QUIET_ENV, SLOT_ENV, bar
 from ptm.sim.geodesic import inflated_costs
 from ptm.sim.geometry import wrap_angle
 from ptm.sim.house import split_houses
@@ -203,7 +203,7 @@ def run_probe(
     reached = np.zeros(len(pairs), dtype=bool)
     steps, collided = np.zeros(len(pairs), dtype=np.int64), np.zeros(len(pairs), dtype=np.int64)
     chunk = 256
-    with torch_threads(ROLLOUT_THREADS), tqdm(total=len(pairs), desc=desc, disable=quiet(), leave=False) as bar:
+    with torch_threads(ROLLOUT_THREADS), bar(total=len(pairs), desc=desc, leave=False) as progress:
         for first in range(0, len(pairs), chunk):
             batch = pairs[first : first + chunk]
             envs = [
@@ -243,7 +243,7 @@ def run_probe(
                     if done or truncated:
                         reached[first + index] = bool(done)
                         active[index] = False
-            bar.update(len(batch))
+            progress.update(len(batch))
     return ProbeRun(reached, steps, collided)
 
 
@@ -308,12 +308,39 @@ class ProbeOutcomes:
 
 
 def probe_outcomes(
-    params: Params, data_dir: Path, names: list[str], probes: tuple[str, ...] = PROBES, per_distance: int | None = None
+    params: Params,
+    data_dir: Path,
+    names: list[str],
+    probes: tuple[str, ...] = PROBES,
+    per_distance: int | None = None,
+    workers: int = 1,
 ) -> ProbeOutcomes:
-    """Run `probes` (names from `PROBES`) on the houses `names`' probe pairs."""
+    """Run `probes` (names from `PROBES`) on the houses `names`' probe pairs; with `workers` > 1, the probes
+    shared out over that many worker processes (each probe's outcome depends on its pairs alone, so they are
+    the same)."""
     unknown = [probe for probe in probes if probe not in PROBES]
     if unknown:
         raise InputError(f"c-vision: unknown probe {unknown[0]!r} (expected some of {list(PROBES)})")
+    workers = min(workers, len(probes))
+    if workers > 1:
+        environment = {QUIET_ENV: os.environ[QUIET_ENV]} if QUIET_ENV in os.environ else {}
+        groups = [probes[slot::workers] for slot in range(workers)]
+        calls = [
+            (params, data_dir, names, group, per_distance, {**environment, SLOT_ENV: str(slot)})
+            for slot, group in enumerate(groups)
+        ]
+        shares = pool_results(
+            _probe_share,
+            calls,
+            workers,
+            ["ptm.learn.vision_probe"],
+            ROLLOUT_THREADS,
+            lambda count: None,
+            params.parallel,
+        )
+        shared = {probe: run for share in shares for probe, run in share.runs.items()}
+        first = shares[0]
+        return ProbeOutcomes(first.names, first.pairs, first.ahead, {probe: shared[probe] for probe in probes})
     data_dir = Path(data_dir)
     truths = load_truths(params, data_dir, names)
     houses = open_control_houses(params, data_dir, names, embedding_tables(params, data_dir, names), truths)
@@ -351,11 +378,29 @@ def probe_outcomes(
     return ProbeOutcomes(names, pairs, target_ahead(houses, pairs), runs)
 
 
+def _probe_share(
+    params: Params,
+    data_dir: Path,
+    names: list[str],
+    probes: tuple[str, ...],
+    per_distance: int | None,
+    environment: dict[str, str],
+) -> ProbeOutcomes:
+    """In a worker: `probe_outcomes` of its share of the probes, its bars on its own slot."""
+    os.environ.update(environment)
+    return probe_outcomes(params, data_dir, names, probes, per_distance)
+
+
 def vision_diagnosis(
-    params: Params, data_dir: Path, probes: tuple[str, ...] = PROBES, per_distance: int | None = None
+    params: Params,
+    data_dir: Path,
+    probes: tuple[str, ...] = PROBES,
+    per_distance: int | None = None,
+    workers: int = 1,
 ) -> dict[str, Any]:
     """Every probe's success by distance on the test houses' pairs (see the module's docstring)."""
-    outcomes = probe_outcomes(params, data_dir, split_houses(Path(data_dir), "test"), probes, per_distance)
+    houses = split_houses(Path(data_dir), "test")
+    outcomes = probe_outcomes(params, data_dir, houses, probes, per_distance, workers)
     out: dict[str, Any] = {
         "houses": outcomes.names,
         "pairs": len(outcomes.pairs),

@@ -179,10 +179,19 @@ class LearnedRotation:
         matched = module.hparams["matched_views"]
         self.matched = np.arange(matched) * (self.bins // matched)  # B's directions, in bins
         self.scorer = FoldedHead(module.head.first, module.head.rest)  # stacked (candidate, B view) rows -> score
+        self._b: Observation | None = None  # held, so that its identity is not another object's later
+        self._turns: dict[bytes, float] = {}  # the last b's rotations, by a's view embeddings
 
     def rotation(self, a: Observation, b: Observation) -> float:
-        """The counter-clockwise rotation from a's heading to b's."""
-        return self.rotations([(a, b)])[0]
+        """The counter-clockwise rotation from a's heading to b's (the last b's answers kept by a's embeddings:
+        the navigator asks about one b step after step, and an agent that turns on the spot or meets a wall
+        sees a lattice node's cached view again)."""
+        if b is not self._b:
+            self._b, self._turns = b, {}
+        key = _embedding(a).tobytes()
+        if key not in self._turns:
+            self._turns[key] = self.rotations([(a, b)])[0]
+        return self._turns[key]
 
     def rotations(self, pairs: Sequence[tuple[Observation, Observation]]) -> list[float]:
         """`rotation` of many pairs, narrowed side by side (one head pass per round for all of them)."""
@@ -255,21 +264,37 @@ class LearnedController:
 
 class LearnedTargetFix:
     """C's visual fix: the trained locator places a target in sight from the two panoramas, the target's turned
-    to the agent's heading by R's estimate of the rotation between them."""
+    to the agent's heading by R's estimate of the rotation between them.
+
+    The navigator asks about one target step after step, and an agent turning on the spot or pushing against
+    a wall sees a lattice node's cached view again: the last target's answers are kept by the agent's view
+    embeddings and R's turn, and a view seen again at the same turn gets its answer without the locator's pass.
+    """
 
     def __init__(self, module: TrainedNetwork, rotation: Rotation) -> None:
         self.module = module.eval()
         self.rotation = rotation
         self._indices: np.ndarray | None = None
+        self._target: Observation | None = None  # held, so that its identity is not another object's later
+        self._answers: dict[tuple[bytes, int], Pose | None] = {}  # the last target's, by view embeddings and turn
 
     def locate(self, current: Observation, target: Observation) -> Pose | None:
         """The target's (x, y) in the agent's frame (heading 0); None when the locator says it is not in sight."""
+        bins = len(_embedding(target))
+        turn = self.rotation.rotation(current, target)  # the target's heading less the agent's
+        shift = round(-turn / (2 * math.pi) * bins) % bins
+        if target is not self._target:
+            self._target, self._answers = target, {}
+        key = (_embedding(current).tobytes(), shift)
+        if key not in self._answers:
+            self._answers[key] = self._placed(current, target, shift)
+        return self._answers[key]
+
+    def _placed(self, current: Observation, target: Observation, shift: int) -> Pose | None:
         now, there = _embedding(current), _embedding(target)
         bins = len(there)
         if self._indices is None:
             self._indices = network_view_indices(bins, self.module.hparams["directions"])
-        turn = self.rotation.rotation(current, target)  # the target's heading less the agent's
-        shift = round(-turn / (2 * math.pi) * bins) % bins
         aligned = there[(shift + self._indices) % bins]  # the target's panorama at the agent's heading
         with torch.no_grad():
             x, y, visible = self.module.head(
