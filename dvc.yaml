@@ -180,12 +180,14 @@ stages:
       - metrics/train-embeddings.json:
           cache: false
 
-  train-controllers:
-    # C and C w/o delta p side by side, one process each (each keeps about one core busy); each one's metrics
-    # and timing are its own
-    cmd: ptm train c c_nohint
+  train-networks:
+    # C and C w/o delta p side by side, one worker process per core (C's training keeps about one core busy);
+    # R, the locator and SPTM's two networks, which do not need C, on the worker C w/o delta p frees. Each
+    # network's metrics and timing are its own, and its bytes do not depend on what trained beside it
+    cmd: ptm train c c_nohint r sptm_retrieval sptm_locomotion locator
     deps:
       - data/envs
+      - data/obs
       - data/truth
       - data/explore
       - data/embeddings
@@ -193,7 +195,8 @@ stages:
       - ptm/models/networks.py
       - ptm/models/inputs.py  # what the networks are fed
       - ptm/models/oracles.py  # the teacher C imitates
-      - ptm/data/track.py  # its tasks' start and target frames
+      - ptm/models/learned.py  # R's test-house quality in its metrics
+      - ptm/data/track.py  # C's tasks' start and target frames
       - ptm/data/expert.py
       - ptm/sim/geodesic.py
       - ptm/sim/motion.py
@@ -212,17 +215,33 @@ stages:
           - training
     outs:
       - data/models/c:
-          persist: true  # resumes from last.ckpt
+          persist: true  # each network resumes from its last.ckpt
       - data/models/c_imitation:
           persist: true  # resumes from last.ckpt and the rounds it kept
       - data/models/c_nohint:
           persist: true
       - data/models/c_nohint_imitation:
           persist: true
+      - data/models/r:
+          persist: true
+      - data/models/sptm_retrieval:
+          persist: true
+      - data/models/sptm_locomotion:
+          persist: true
+      - data/models/locator:
+          persist: true
     metrics:
       - metrics/train-c.json:
           cache: false
       - metrics/train-c_nohint.json:
+          cache: false
+      - metrics/train-r.json:
+          cache: false
+      - metrics/train-sptm_retrieval.json:
+          cache: false
+      - metrics/train-sptm_locomotion.json:
+          cache: false
+      - metrics/train-locator.json:
           cache: false
 
   train-l:
@@ -257,100 +276,6 @@ stages:
           persist: true  # resumes from last.ckpt
     metrics:
       - metrics/train-l.json:
-          cache: false
-
-  train-r:
-    cmd: ptm train r
-    deps:
-      - data/envs
-      - data/truth
-      - data/obs
-      - data/embeddings
-      - ptm/learn
-      - ptm/models/networks.py
-      - ptm/models/inputs.py  # what the networks are fed
-      - ptm/models/learned.py  # the test-house quality in its metrics
-    params:
-      - data/params.yaml:
-          - profile
-          - seed
-          - camera
-          - networks
-          - training
-    outs:
-      - data/models/r:
-          persist: true  # resumes from last.ckpt
-    metrics:
-      - metrics/train-r.json:
-          cache: false
-
-  train-locator:
-    cmd: ptm train locator
-    deps:
-      - data/truth
-      - data/embeddings
-      - ptm/learn
-      - ptm/models/networks.py
-      - ptm/models/inputs.py
-    params:
-      - data/params.yaml:
-          - profile
-          - seed
-          - networks
-          - training
-    outs:
-      - data/models/locator:
-          persist: true  # resumes from last.ckpt
-    metrics:
-      - metrics/train-locator.json:
-          cache: false
-
-  train-sptm_retrieval:
-    cmd: ptm train sptm_retrieval
-    deps:
-      - data/envs
-      - data/truth
-      - data/explore
-      - data/embeddings
-      - ptm/learn
-      - ptm/models/networks.py
-      - ptm/models/inputs.py  # what the networks are fed
-    params:
-      - data/params.yaml:
-          - profile
-          - seed
-          - camera
-          - networks
-          - training
-    outs:
-      - data/models/sptm_retrieval:
-          persist: true  # resumes from last.ckpt
-    metrics:
-      - metrics/train-sptm_retrieval.json:
-          cache: false
-
-  train-sptm_locomotion:
-    cmd: ptm train sptm_locomotion
-    deps:
-      - data/envs
-      - data/truth
-      - data/explore
-      - data/embeddings
-      - ptm/learn
-      - ptm/models/networks.py
-      - ptm/models/inputs.py  # what the networks are fed
-    params:
-      - data/params.yaml:
-          - profile
-          - seed
-          - camera
-          - networks
-          - training
-    outs:
-      - data/models/sptm_locomotion:
-          persist: true  # resumes from last.ckpt
-    metrics:
-      - metrics/train-sptm_locomotion.json:
           cache: false
 
   evaluate:

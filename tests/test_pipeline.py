@@ -33,12 +33,8 @@ def test_dvc_repro_runs_every_stage_on_micro(tmp_path):
     training = (
         "train-encoder",
         "embeddings",
-        "train-controllers",
+        "train-networks",
         "train-l",
-        "train-r",
-        "train-locator",
-        "train-sptm_retrieval",
-        "train-sptm_locomotion",
     )
     assert set(lock["stages"]) == {
         "params",
@@ -127,7 +123,7 @@ def test_dvc_repro_runs_every_stage_on_micro(tmp_path):
     assert {row["method"] for row in success["data"]["values"]} == set(table1["method"])  # one line per method
     again = _run([str(bin_dir / "dvc"), "repro"], work, env)
     assert all(
-        f"Stage '{stage}' didn't change" in again for stage in ("envs", "render", "explore", "train-controllers")
+        f"Stage '{stage}' didn't change" in again for stage in ("envs", "render", "explore", "train-networks")
     ), again
     status = _run([str(bin_dir / "dvc"), "status"], work, env)
     assert "up to date" in status.lower() or "unchanged" in status.lower(), status

@@ -497,9 +497,9 @@
   why: "trainings side by side each take every core, so their bytes depend on what trains beside them"
 - id: side_by_side_counted_in_turn
   file: ptm/plan/predict.py
-  find: "    return alone + sum(longest.values())"
-  replace: "    return sum(seconds(plan) for plan in plans)"
-  tests: ["tests/test_plan.py::test_stages_trained_side_by_side_count_once_in_the_total_where_the_cores_allow"]
+  find: "        free[free.index(min(free))] += duration"
+  replace: "        free[0] += duration"
+  tests: ["tests/test_plan.py::test_stages_trained_side_by_side_count_as_their_workers_take_them"]
   why: "the plan adds up stages that run at the same time"
 - id: fix_answer_kept_whatever_the_turn
   file: ptm/models/learned.py

@@ -6,10 +6,11 @@ simulator) -> l (labels from the trained C's own rollouts) ; r ; locator (C's vi
 sptm_locomotion. Each network's training lives in its own module (`train_rotation`, `train_control`,
 `train_reach`, `train_locator`, `train_sptm`); what they share is in `fitting`.
 
-`train_networks` trains several at once, one process each, where they train on the CPU: C's training keeps
-about one core busy (its simulator steps and small batches), so on a machine of two cores C and C w/o delta p
-side by side take about as long as C alone. Each process keeps to its share of the cores, so a network's bytes
-depend on the threads it had (`threads_per_worker`), not on what trained beside it.
+`train_networks` trains several at once, one worker process per core, where they train on the CPU: C's
+training keeps about one core busy (its simulator steps and small batches), so on a machine of two cores C and
+C w/o delta p side by side take about as long as C alone, and the small heads that do not need C (R, the
+locator, SPTM's two) train on the core C w/o delta p frees. Each process keeps to its share of the cores, so a
+network's bytes depend on the threads it had (`threads_per_worker`), not on what trained beside it.
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ from ptm.learn.train_locator import train_locator_network
 from ptm.learn.train_reach import train_reachability
 from ptm.learn.train_rotation import build_embeddings, train_rotation
 from ptm.learn.train_sptm import train_sptm
-from ptm.parallel import cpu_seconds, pool_results, threads_per_worker
+from ptm.parallel import cpu_seconds, cpu_workers, pool_results, threads_per_worker
 from ptm.progress import QUIET_ENV, SLOT_ENV
 
 TRAINERS: dict[str, Callable[[Params, Path], dict[str, Any]]] = {  # every network, in the pipeline's order
@@ -79,9 +80,10 @@ def trains_on_cpu(training: TrainingParams) -> bool:
 
 
 def train_networks(params: Params, data_dir: Path, networks: Sequence[str]) -> list[TrainedNetwork]:
-    """Train each of `networks` (as `train` does), in their order: side by side, one process each on the
-    `parallel` backend, where there are several and they train on the CPU; else one after the other here
-    (a GPU's trainings, or Lightning's strategies over several devices, keep the devices to themselves)."""
+    """Train each of `networks` (as `train` does), taken in their order: side by side on the `parallel`
+    backend's workers, one per core (at most one per network), where there are several and they train on the
+    CPU; else one after the other here (a GPU's trainings, or Lightning's strategies over several devices, keep
+    the devices to themselves)."""
     unknown = [network for network in networks if network not in TRAINERS]
     if unknown or len(set(networks)) < len(networks):
         raise InputError(f"networks {', '.join(networks)}: expected distinct names among {', '.join(TRAINERS)}")
@@ -90,9 +92,9 @@ def train_networks(params: Params, data_dir: Path, networks: Sequence[str]) -> l
     _create_experiment()
     environment = {name: os.environ[name] for name in ("MLFLOW_TRACKING_URI", QUIET_ENV) if name in os.environ}
     calls = [(params, data_dir, network, {**environment, SLOT_ENV: str(slot)}) for slot, network in enumerate(networks)]
-    threads = threads_per_worker(len(networks))
+    workers = min(len(networks), cpu_workers())
     return pool_results(
-        _train_beside, calls, len(networks), ["ptm.learn.train"], threads, lambda count: None, params.parallel
+        _train_beside, calls, workers, ["ptm.learn.train"], threads_per_worker(workers), lambda c: None, params.parallel
     )
 
 

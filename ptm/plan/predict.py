@@ -9,8 +9,9 @@ w = a + b * d / p and CPU-seconds as c = a_c + b_c * d:
   its size (starting Python, importing torch and pybullet, Lightning's and MLflow's set-up);
 - from one run, a is the smallest time any measured stage took, and b follows from that run alone.
 
-Stages that run side by side (C and C w/o delta p, one process each, on a CPU of as many cores) count once in
-the total: the longer of them.
+Stages that train side by side in one pipeline stage (C, C w/o delta p and the heads that do not need C, on one
+worker per CPU) count in the total as that stage takes them: in order, each on the first worker free. On a GPU
+they train one after the other.
 
 Bytes: a data stage's outputs scale with the driver from the largest measured run; a network's with its
 hidden width squared. With `gpus`, training stages run `gpu_speedup` times faster: no GPU is measured
@@ -52,7 +53,8 @@ class StagePlan:
     cpu_s: float
     wall_s: float
     measured_wall_s: float  # in the largest measured run
-    beside: str = ""  # the stages it runs side by side with, under this name ("": one after the other)
+    beside: str = ""  # the pipeline stage it trains in side by side with others ("": one after the other)
+    workers: int = 1  # the processes that stage trains its networks on
 
 
 def folder_bytes(path: Path) -> int:
@@ -145,20 +147,29 @@ def plan_stages(
                 a_cpu + b_cpu * work.driver,
                 a + variable,
                 largest_timing.wall_s,
-                work.beside if not gpus and cpus >= groups[work.beside] else "",
+                "" if gpus else work.beside,
+                min(cpus, groups[work.beside]) if work.beside else 1,
             )
         )
     return plans
 
 
 def overlapped_sum(plans: list[StagePlan], seconds: Callable[[StagePlan], float]) -> float:
-    """The total of `seconds` over the plans, each group that runs side by side counted as its longest member."""
+    """The total of `seconds` over the plans, the stages trained side by side counted as their pipeline stage
+    takes them: in order, each to the first of its workers that is free (as the pool hands them out)."""
     alone = sum(seconds(plan) for plan in plans if not plan.beside)
-    longest: dict[str, float] = {}
+    groups: dict[str, list[StagePlan]] = {}
     for plan in plans:
         if plan.beside:
-            longest[plan.beside] = max(longest.get(plan.beside, 0.0), seconds(plan))
-    return alone + sum(longest.values())
+            groups.setdefault(plan.beside, []).append(plan)
+    return alone + sum(_makespan([seconds(plan) for plan in group], group[0].workers) for group in groups.values())
+
+
+def _makespan(durations: list[float], workers: int) -> float:
+    free = [0.0] * workers
+    for duration in durations:
+        free[free.index(min(free))] += duration
+    return max(free)
 
 
 def plan_table(plans: list[StagePlan]) -> list[dict[str, object]]:

@@ -17,7 +17,7 @@ from ptm.config import Params
 from ptm.experiments.spec import ExperimentSpec, load_experiment, resolve_lengths
 from ptm.sweeps.spec import load_sweep
 
-CONTROLLERS = "train-controllers"  # the pipeline stage that trains C and C w/o delta p side by side
+TRAINED_BESIDE = "train-networks"  # the pipeline stage that trains C, C w/o delta p and the heads side by side
 TRAINED_HEADS = ("train-r", "train-sptm_retrieval", "train-sptm_locomotion")  # head_samples x head_epochs each
 BY_SEQUENCE = frozenset({"navigation", "connectivity", "localization", "map_size"})  # evaluators that repeat their
 # work on every exploration sequence of a house, each sequence a share of its own (`Evaluation.per_house`)
@@ -126,7 +126,7 @@ def profile_work(params: Params, experiments: Path, sweeps: Path) -> list[StageW
                 "labels passed + env steps",
                 1,
                 {"imitation_labels": imitation_labels, "actor_critic_steps": actor_critic_steps},
-                beside=CONTROLLERS,
+                beside=TRAINED_BESIDE,
             )
             for stage in ("train-c", "train-c_nohint")
         ),
@@ -138,7 +138,7 @@ def profile_work(params: Params, experiments: Path, sweeps: Path) -> list[StageW
             {"labels": training.l_label_pairs, "calibration_pairs": training.l_calibration_pairs},
         ),
         *(
-            StageWork(stage, head_passes, "samples passed", 1, {"samples": training.head_samples})
+            StageWork(stage, head_passes, "samples passed", 1, {"samples": training.head_samples}, TRAINED_BESIDE)
             for stage in TRAINED_HEADS
         ),
         StageWork(
@@ -147,6 +147,7 @@ def profile_work(params: Params, experiments: Path, sweeps: Path) -> list[StageW
             "samples passed",
             1,
             {"samples": train * training.locator_pairs_per_house},
+            TRAINED_BESIDE,
         ),
     ]
     specs = {path.stem: load_experiment(path) for path in sorted(Path(experiments).glob("*.yaml"))}
