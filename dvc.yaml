@@ -180,14 +180,10 @@ stages:
       - metrics/train-embeddings.json:
           cache: false
 
-  train-networks:
-    # C and C w/o delta p side by side, one worker process per core (C's training keeps about one core busy);
-    # R, the locator and SPTM's two networks, which do not need C, on the worker C w/o delta p frees. Each
-    # network's metrics and timing are its own, and its bytes do not depend on what trained beside it
-    cmd: ptm train c c_nohint r sptm_retrieval sptm_locomotion locator
+  train-c:
+    cmd: ptm train c
     deps:
       - data/envs
-      - data/obs
       - data/truth
       - data/explore
       - data/embeddings
@@ -195,8 +191,7 @@ stages:
       - ptm/models/networks.py
       - ptm/models/inputs.py  # what the networks are fed
       - ptm/models/oracles.py  # the teacher C imitates
-      - ptm/models/learned.py  # R's test-house quality in its metrics
-      - ptm/data/track.py  # C's tasks' start and target frames
+      - ptm/data/track.py  # its tasks' start and target frames
       - ptm/data/expert.py
       - ptm/sim/geodesic.py
       - ptm/sim/motion.py
@@ -215,33 +210,48 @@ stages:
           - training
     outs:
       - data/models/c:
-          persist: true  # each network resumes from its last.ckpt
+          persist: true  # resumes from last.ckpt
       - data/models/c_imitation:
           persist: true  # resumes from last.ckpt and the rounds it kept
-      - data/models/c_nohint:
-          persist: true
-      - data/models/c_nohint_imitation:
-          persist: true
-      - data/models/r:
-          persist: true
-      - data/models/sptm_retrieval:
-          persist: true
-      - data/models/sptm_locomotion:
-          persist: true
-      - data/models/locator:
-          persist: true
     metrics:
       - metrics/train-c.json:
           cache: false
+
+  train-c_nohint:
+    cmd: ptm train c_nohint
+    deps:
+      - data/envs
+      - data/truth
+      - data/explore
+      - data/embeddings
+      - ptm/learn
+      - ptm/models/networks.py
+      - ptm/models/inputs.py  # what the networks are fed
+      - ptm/models/oracles.py  # the teacher C imitates
+      - ptm/data/track.py  # its tasks' start and target frames
+      - ptm/data/expert.py
+      - ptm/sim/geodesic.py
+      - ptm/sim/motion.py
+    params:
+      - data/params.yaml:
+          - profile
+          - seed
+          - oracle
+          - world
+          - explore.goal_tolerance_m
+          - explore.lookahead_m
+          - nav.success_radius_m
+          - motion
+          - camera
+          - networks
+          - training
+    outs:
+      - data/models/c_nohint:
+          persist: true  # resumes from last.ckpt
+      - data/models/c_nohint_imitation:
+          persist: true  # resumes from last.ckpt and the rounds it kept
+    metrics:
       - metrics/train-c_nohint.json:
-          cache: false
-      - metrics/train-r.json:
-          cache: false
-      - metrics/train-sptm_retrieval.json:
-          cache: false
-      - metrics/train-sptm_locomotion.json:
-          cache: false
-      - metrics/train-locator.json:
           cache: false
 
   train-l:
@@ -276,6 +286,100 @@ stages:
           persist: true  # resumes from last.ckpt
     metrics:
       - metrics/train-l.json:
+          cache: false
+
+  train-r:
+    cmd: ptm train r
+    deps:
+      - data/envs
+      - data/truth
+      - data/obs
+      - data/embeddings
+      - ptm/learn
+      - ptm/models/networks.py
+      - ptm/models/inputs.py  # what the networks are fed
+      - ptm/models/learned.py  # the test-house quality in its metrics
+    params:
+      - data/params.yaml:
+          - profile
+          - seed
+          - camera
+          - networks
+          - training
+    outs:
+      - data/models/r:
+          persist: true  # resumes from last.ckpt
+    metrics:
+      - metrics/train-r.json:
+          cache: false
+
+  train-locator:
+    cmd: ptm train locator
+    deps:
+      - data/truth
+      - data/embeddings
+      - ptm/learn
+      - ptm/models/networks.py
+      - ptm/models/inputs.py
+    params:
+      - data/params.yaml:
+          - profile
+          - seed
+          - networks
+          - training
+    outs:
+      - data/models/locator:
+          persist: true  # resumes from last.ckpt
+    metrics:
+      - metrics/train-locator.json:
+          cache: false
+
+  train-sptm_retrieval:
+    cmd: ptm train sptm_retrieval
+    deps:
+      - data/envs
+      - data/truth
+      - data/explore
+      - data/embeddings
+      - ptm/learn
+      - ptm/models/networks.py
+      - ptm/models/inputs.py  # what the networks are fed
+    params:
+      - data/params.yaml:
+          - profile
+          - seed
+          - camera
+          - networks
+          - training
+    outs:
+      - data/models/sptm_retrieval:
+          persist: true  # resumes from last.ckpt
+    metrics:
+      - metrics/train-sptm_retrieval.json:
+          cache: false
+
+  train-sptm_locomotion:
+    cmd: ptm train sptm_locomotion
+    deps:
+      - data/envs
+      - data/truth
+      - data/explore
+      - data/embeddings
+      - ptm/learn
+      - ptm/models/networks.py
+      - ptm/models/inputs.py  # what the networks are fed
+    params:
+      - data/params.yaml:
+          - profile
+          - seed
+          - camera
+          - networks
+          - training
+    outs:
+      - data/models/sptm_locomotion:
+          persist: true  # resumes from last.ckpt
+    metrics:
+      - metrics/train-sptm_locomotion.json:
           cache: false
 
   evaluate:

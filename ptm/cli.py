@@ -23,8 +23,8 @@ from ptm.config import Params, ParamsError, load_params
 from ptm.errors import InputError, PtmError
 from ptm.experiments.spec import SpecError
 from ptm.io import remove_other_dirs, write_json_atomic
-from ptm.parallel import cpu_seconds, cpu_workers, machine_cpus
-from ptm.plan.timings import Timing, write_timing
+from ptm.parallel import cpu_workers
+from ptm.plan.timings import Timing, cpu_seconds, machine_cpus, write_timing
 from ptm.progress import quiet, quiet_if
 from ptm.sim.house import all_houses
 
@@ -229,20 +229,10 @@ TRAINABLE = ("encoder", "embeddings", "c", "c_nohint", "l", "r", "locator", "spt
 
 
 def cmd_train(args: argparse.Namespace, params: Params) -> None:
-    """Train one network (or build the embedding cache), or several side by side; write metrics/train-<net>.json
-    (and, for several, each one's timing)."""
-    if len(args.network) == 1:
-        from ptm.learn.train import train
+    """Train one network (or build the embedding cache); write metrics/train-<net>.json."""
+    from ptm.learn.train import train
 
-        _emit(train(params, args.data, args.network[0]), f"train-{args.network[0]}", args)
-        return
-    from ptm.learn.train import train_networks
-
-    for trained in train_networks(params, args.data, args.network):
-        _emit(trained.summary, f"train-{trained.network}", args)
-        timing = Timing(f"train-{trained.network}", params.profile, trained.wall_s, trained.cpu_s, machine_cpus())
-        write_timing(outputs_dir(args, "metrics"), timing)
-    args.timed_stage = None  # each network's own time is written above
+    _emit(train(params, args.data, args.network), f"train-{args.network}", args)
 
 
 def cmd_show(args: argparse.Namespace, params: Params) -> None:
@@ -640,12 +630,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     calibrate.set_defaults(func=cmd_calibrate)
 
-    trainer = verbs.add_parser(
-        "train", parents=[common], help="train networks of section 4.1 (Lightning); several train side by side on a CPU"
-    )
+    trainer = verbs.add_parser("train", parents=[common], help="train one network of section 4.1 (Lightning)")
     trainer.add_argument(
         "network",
-        nargs="+",
         choices=TRAINABLE,
         help="in pipeline order: encoder, embeddings, c, c_nohint, l, r, sptm_retrieval, sptm_locomotion",
     )

@@ -43,7 +43,7 @@ from ptm.models.networks import ViewEncoder
 from ptm.sim.camera import ViewCutter, roll
 from ptm.sim.geometry import Pose, wrap_angle
 from ptm.sim.house import split_houses
-from tests.conftest import REPO, micro_cli
+from tests.conftest import REPO
 
 
 def test_cache_lookup_is_the_encoder_on_the_rolled_panorama(micro_learned, micro_trained):
@@ -991,34 +991,3 @@ def test_an_unreadable_last_checkpoint_is_discarded_with_a_warning_and_training_
         assert resumable_checkpoint(micro_learned, tmp_path, "encoder", module) is None
     assert "last.ckpt: unreadable checkpoint" in caplog.text and "trains from the start" in caplog.text
     assert not last.exists()
-
-
-def test_networks_trained_side_by_side_overlap_and_come_out_as_each_trained_alone(micro_trained, tmp_path):
-    """`ptm train r sptm_locomotion`: one process each, at the same time (their MLflow runs overlap), each
-    network's weights those of a training alone on the threads its process had, each one's metrics and timing."""
-    from mlflow.tracking import MlflowClient
-
-    from ptm.parallel import threads_per_worker, torch_threads
-
-    root = micro_trained["root"]
-    networks = ("r", "sptm_locomotion")
-    alone = _data_with_encoder(root, tmp_path / "alone")
-    with torch_threads(threads_per_worker(len(networks))):
-        for network in networks:
-            train(load_params(REPO / "params.yaml", "micro"), alone, network)
-    beside = _data_with_encoder(root, tmp_path / "beside")
-    uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
-    assert main(["train", *networks, *micro_cli(beside), "--tracking-uri", uri]) == 0
-    metrics = beside.parent / "metrics"
-    for network, module in zip(networks, (RotationModule, PairModule), strict=True):
-        trained = load_weights(weights_path(beside, network), network, module).state_dict()
-        reference = load_weights(weights_path(alone, network), network, module).state_dict()
-        assert all(torch.equal(trained[key], reference[key]) for key in reference), network
-        assert read_json(metrics / f"train-{network}.json")["network"] == network
-        timing = read_json(metrics / "timings" / f"train-{network}.json")
-        assert timing["stage"] == f"train-{network}" and 0 < timing["wall_s"] and 0 < timing["cpu_s"]
-    client = MlflowClient(uri)
-    runs = client.search_runs([client.get_experiment_by_name("ptm").experiment_id])
-    spans = {run.data.tags["stage"]: (run.info.start_time, run.info.end_time) for run in runs}
-    (first_start, first_end), (second_start, second_end) = (spans[f"train@{network}"] for network in networks)
-    assert first_start < second_end and second_start < first_end  # the two trainings ran at the same time

@@ -33,8 +33,13 @@ def test_dvc_repro_runs_every_stage_on_micro(tmp_path):
     training = (
         "train-encoder",
         "embeddings",
-        "train-networks",
+        "train-c",
+        "train-c_nohint",
         "train-l",
+        "train-r",
+        "train-locator",
+        "train-sptm_retrieval",
+        "train-sptm_locomotion",
     )
     assert set(lock["stages"]) == {
         "params",
@@ -122,9 +127,7 @@ def test_dvc_repro_runs_every_stage_on_micro(tmp_path):
     assert success["encoding"]["x"]["field"] == "length" and success["encoding"]["color"]["field"] == "method"
     assert {row["method"] for row in success["data"]["values"]} == set(table1["method"])  # one line per method
     again = _run([str(bin_dir / "dvc"), "repro"], work, env)
-    assert all(
-        f"Stage '{stage}' didn't change" in again for stage in ("envs", "render", "explore", "train-networks")
-    ), again
+    assert all(f"Stage '{stage}' didn't change" in again for stage in ("envs", "render", "explore", "train-c")), again
     status = _run([str(bin_dir / "dvc"), "status"], work, env)
     assert "up to date" in status.lower() or "unchanged" in status.lower(), status
     spec = work / "experiments" / "table5.yaml"

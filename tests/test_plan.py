@@ -11,7 +11,7 @@ from ptm.cli import main
 from ptm.config import load_params
 from ptm.errors import InputError
 from ptm.io import ArtifactError, write_json_atomic
-from ptm.plan.predict import MeasuredRun, plan_stages, plan_table
+from ptm.plan.predict import MeasuredRun, plan_stages
 from ptm.plan.slice import run_slice, slice_document
 from ptm.plan.timings import TIMINGS, Timing, read_timings
 from ptm.plan.work import StageWork, profile_work
@@ -57,27 +57,6 @@ def test_two_measured_runs_split_a_stage_s_fixed_cost_from_its_cost_per_work(mic
     plans = plan_stages([StageWork("train-r", 100.0, "samples", 1)], [small, large], micro, cpus=2)
     assert plans[0].wall_s == pytest.approx(2 + 0.6 * 100)
     assert plans[0].cpu_s == pytest.approx(10 + 1 * 100)
-
-
-def test_stages_trained_side_by_side_count_as_their_workers_take_them(micro, tmp_path):
-    # envs 2 s alone, then c 40 s, c_nohint 30 s and r 25 s handed in that order to the first free worker:
-    # on 2 CPUs one worker takes c (40 s), the other c_nohint and then r (55 s): 2 + 55 = 57 s; on 4 CPUs, three
-    # workers: 2 + 40 = 42 s; on one CPU, or on a GPU (each training keeps the device), one after the other: 97 s
-    stages = {"envs": 2.0, "train-c": 40.0, "train-c_nohint": 30.0, "train-r": 25.0}
-    work = {"envs": StageWork("envs", 1.0, "", 1)}
-    work |= {stage: StageWork(stage, 1.0, "steps", 1, beside="networks") for stage in stages if stage != "envs"}
-    timings = {stage: Timing(stage, "micro", wall, wall, 2) for stage, wall in stages.items()}
-    run = MeasuredRun(micro, work, timings, tmp_path)
-
-    def total(**hardware) -> float:
-        return plan_table(plan_stages(list(work.values()), [run], micro, **hardware))[-1]["wall_s"]
-
-    assert total(cpus=2) == pytest.approx(57.0)
-    assert total(cpus=4) == pytest.approx(42.0)
-    assert total(cpus=1) == pytest.approx(97.0)
-    assert total(cpus=2, gpus=1, gpu_speedup=1.0) == pytest.approx(97.0)
-    rows = plan_table(plan_stages(list(work.values()), [run], micro, cpus=2))
-    assert [row["beside"] for row in rows[:-1]] == [None, "networks", "networks", "networks"]
 
 
 def test_the_work_model_counts_what_params_ask_for(micro):

@@ -489,18 +489,6 @@
   replace: "    return TrainedHead(network, hparams, head)"
   tests: ["tests/test_trained_heads.py::test_each_network_loads_as_its_head_alone_and_computes_what_its_module_computes"]
   why: "navigation's heads keep batch norm in training mode, normalising by each batch"
-- id: trainings_beside_share_all_cores
-  file: ptm/learn/train.py
-  find: "    threads = threads_per_worker(len(networks))"
-  replace: "    threads = 0"
-  tests: ["tests/test_learned.py::test_networks_trained_side_by_side_overlap_and_come_out_as_each_trained_alone"]
-  why: "trainings side by side each take every core, so their bytes depend on what trains beside them"
-- id: side_by_side_counted_in_turn
-  file: ptm/plan/predict.py
-  find: "        free[free.index(min(free))] += duration"
-  replace: "        free[0] += duration"
-  tests: ["tests/test_plan.py::test_stages_trained_side_by_side_count_as_their_workers_take_them"]
-  why: "the plan adds up stages that run at the same time"
 - id: fix_answer_kept_whatever_the_turn
   file: ptm/models/learned.py
   find: "        key = (_embedding(current).tobytes(), shift)"

@@ -21,7 +21,7 @@ from typing import Any, cast
 import numpy as np
 import pytorch_lightning as pl
 import torch
-from pytorch_lightning.callbacks import EarlyStopping, ModelCheckpoint, TQDMProgressBar
+from pytorch_lightning.callbacks import EarlyStopping, ModelCheckpoint
 from pytorch_lightning.loggers import MLFlowLogger
 
 from ptm.config import Params
@@ -30,7 +30,7 @@ from ptm.io import read_json, sha256_file, write_json_atomic
 from ptm.learn.store import embedding_tables, encoder_digest, load_weights, model_dir, save_weights, weights_path
 from ptm.learn.views import CachedViews, PixelViews, ViewSource
 from ptm.models.networks import ViewEncoder
-from ptm.progress import bar_slot, quiet
+from ptm.progress import quiet
 from ptm.sim.camera import ViewCutter
 from ptm.tracking.models import DIGEST_TAG, register_network
 from ptm.tracking.runs import EXPERIMENT, run_tags, tracking_uri
@@ -77,11 +77,7 @@ def make_trainer(
         precision=cast(Any, training.precision),  # a string Lightning checks (its Literal names the values)
         max_epochs=max_epochs,
         logger=logger,
-        callbacks=[
-            checkpoint,
-            *([] if quiet() else [TQDMProgressBar(process_position=bar_slot())]),
-            *(callbacks or []),
-        ],
+        callbacks=[checkpoint, *(callbacks or [])],
         deterministic=True,
         enable_progress_bar=not quiet(),
         enable_model_summary=False,

@@ -23,13 +23,14 @@ import numpy as np
 import torch
 from pytorch_lightning.utilities import AttributeDict
 from torch.utils.data import DataLoader, Dataset
+from tqdm import tqdm
 
 from ptm.io import read_npz, write_npz_atomic
 from ptm.learn.control_env import LocalControlEnv, split_observation
 from ptm.learn.modules import PairModule, SamplesDataModule
 from ptm.learn.samples import Samples, pair_requests
 from ptm.learn.views import ViewSource
-from ptm.progress import bar as progress_bar
+from ptm.progress import quiet
 
 
 def collect_round(
@@ -42,7 +43,7 @@ def collect_round(
     states: list[tuple] = []
     labels: list[int] = []
     policy.eval()
-    with progress_bar(total=steps, desc=f"imitate (teacher {teacher_share:.2f})", leave=False) as bar:
+    with tqdm(total=steps, desc=f"imitate (teacher {teacher_share:.2f})", disable=quiet(), leave=False) as bar:
         while len(labels) < steps:
             with torch.no_grad():
                 views, hint = split_observation(

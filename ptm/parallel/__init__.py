@@ -9,11 +9,9 @@ from typing import TYPE_CHECKING, Any
 
 from ptm.parallel.pool import lifeline, pool_context, process_pool, tether
 from ptm.parallel.workers import (
-    cpu_seconds,
     cpu_workers,
     drain_updates,
     limit_threads,
-    machine_cpus,
     start_worker,
     threads_per_worker,
     torch_threads,
@@ -24,12 +22,10 @@ if TYPE_CHECKING:
     from ptm.config import ParallelParams
 
 __all__ = [
-    "cpu_seconds",
     "cpu_workers",
     "fan_out",
     "lifeline",
     "limit_threads",
-    "machine_cpus",
     "pool_results",
     "process_pool",
     "tether",

@@ -1,10 +1,9 @@
-"""What every fan-out worker does, on either backend: its threads, the counts it reports, the CPU time it takes."""
+"""What every fan-out worker does, on either backend: its threads, and the counts it reports to the bar."""
 
 from __future__ import annotations
 
 import os
 import queue
-import resource
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import Any
@@ -13,17 +12,6 @@ from typing import Any
 def cpu_workers() -> int:
     """One worker per core of this machine."""
     return os.cpu_count() or 1
-
-
-def cpu_seconds() -> float:
-    """User and system seconds of this process and its reaped children so far."""
-    own, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
-    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
-
-
-def machine_cpus() -> int:
-    """The cores this process may run on."""
-    return len(os.sched_getaffinity(0))
 
 
 def threads_per_worker(workers: int) -> int:

@@ -9,10 +9,6 @@ w = a + b * d / p and CPU-seconds as c = a_c + b_c * d:
   its size (starting Python, importing torch and pybullet, Lightning's and MLflow's set-up);
 - from one run, a is the smallest time any measured stage took, and b follows from that run alone.
 
-Stages that train side by side in one pipeline stage (C, C w/o delta p and the heads that do not need C, on one
-worker per CPU) count in the total as that stage takes them: in order, each on the first worker free. On a GPU
-they train one after the other.
-
 Bytes: a data stage's outputs scale with the driver from the largest measured run; a network's with its
 hidden width squared. With `gpus`, training stages run `gpu_speedup` times faster: no GPU is measured
 here, so that factor is the caller's (from `ptm bench train` on a GPU machine).
@@ -20,8 +16,7 @@ here, so that factor is the caller's (from `ptm bench train` on a GPU machine).
 
 from __future__ import annotations
 
-from collections import Counter
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -53,8 +48,6 @@ class StagePlan:
     cpu_s: float
     wall_s: float
     measured_wall_s: float  # in the largest measured run
-    beside: str = ""  # the pipeline stage it trains in side by side with others ("": one after the other)
-    workers: int = 1  # the processes that stage trains its networks on
 
 
 def folder_bytes(path: Path) -> int:
@@ -112,7 +105,6 @@ def plan_stages(
         raise InputError("no measured stage timings to plan from")
     floor_wall = min(timing.wall_s for run in runs for timing in run.timings.values())
     floor_cpu = min(timing.cpu_s for run in runs for timing in run.timings.values())
-    groups = Counter(work.beside for work in target if work.beside)
     plans = []
     for work in target:
         measured = [
@@ -147,29 +139,9 @@ def plan_stages(
                 a_cpu + b_cpu * work.driver,
                 a + variable,
                 largest_timing.wall_s,
-                "" if gpus else work.beside,
-                min(cpus, groups[work.beside]) if work.beside else 1,
             )
         )
     return plans
-
-
-def overlapped_sum(plans: list[StagePlan], seconds: Callable[[StagePlan], float]) -> float:
-    """The total of `seconds` over the plans, the stages trained side by side counted as their pipeline stage
-    takes them: in order, each to the first of its workers that is free (as the pool hands them out)."""
-    alone = sum(seconds(plan) for plan in plans if not plan.beside)
-    groups: dict[str, list[StagePlan]] = {}
-    for plan in plans:
-        if plan.beside:
-            groups.setdefault(plan.beside, []).append(plan)
-    return alone + sum(_makespan([seconds(plan) for plan in group], group[0].workers) for group in groups.values())
-
-
-def _makespan(durations: list[float], workers: int) -> float:
-    free = [0.0] * workers
-    for duration in durations:
-        free[free.index(min(free))] += duration
-    return max(free)
 
 
 def plan_table(plans: list[StagePlan]) -> list[dict[str, object]]:
@@ -183,7 +155,6 @@ def plan_table(plans: list[StagePlan]) -> list[dict[str, object]]:
             "cpu_s": round(plan.cpu_s, 1),
             "wall_s": round(plan.wall_s, 1),
             "measured_wall_s": round(plan.measured_wall_s, 1),
-            "beside": plan.beside or None,
         }
         for plan in plans
     ]
@@ -192,8 +163,8 @@ def plan_table(plans: list[StagePlan]) -> list[dict[str, object]]:
             "stage": "total",
             "bytes": round(sum(plan.bytes or 0.0 for plan in plans)),
             "cpu_s": round(sum(plan.cpu_s for plan in plans), 1),
-            "wall_s": round(overlapped_sum(plans, lambda plan: plan.wall_s), 1),
-            "measured_wall_s": round(overlapped_sum(plans, lambda plan: plan.measured_wall_s), 1),
+            "wall_s": round(sum(plan.wall_s for plan in plans), 1),
+            "measured_wall_s": round(sum(plan.measured_wall_s for plan in plans), 1),
         }
     )
     return rows

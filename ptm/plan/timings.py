@@ -6,6 +6,8 @@ work done on a Ray cluster's nodes is not counted there, so plans are measured o
 
 from __future__ import annotations
 
+import os
+import resource
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -23,6 +25,17 @@ class Timing:
     wall_s: float
     cpu_s: float
     cpus: int  # the machine's cores
+
+
+def cpu_seconds() -> float:
+    """User and system seconds of this process and its reaped children so far."""
+    own, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
+
+
+def machine_cpus() -> int:
+    """The cores this process may run on."""
+    return len(os.sched_getaffinity(0))
 
 
 def write_timing(metrics_dir: Path, timing: Timing) -> None:

@@ -17,7 +17,6 @@ from ptm.config import Params
 from ptm.experiments.spec import ExperimentSpec, load_experiment, resolve_lengths
 from ptm.sweeps.spec import load_sweep
 
-TRAINED_BESIDE = "train-networks"  # the pipeline stage that trains C, C w/o delta p and the heads side by side
 TRAINED_HEADS = ("train-r", "train-sptm_retrieval", "train-sptm_locomotion")  # head_samples x head_epochs each
 BY_SEQUENCE = frozenset({"navigation", "connectivity", "localization", "map_size"})  # evaluators that repeat their
 # work on every exploration sequence of a house, each sequence a share of its own (`Evaluation.per_house`)
@@ -32,7 +31,6 @@ class StageWork:
     driver_unit: str
     parallel: int  # independent items it fans out over (1: one process, or torch's threads)
     counts: Mapping[str, float] = field(default_factory=dict)
-    beside: str = ""  # the pipeline stage it runs in side by side with others (`ptm train c c_nohint`), or ""
 
 
 def split_sizes(params: Params) -> dict[str, int]:
@@ -126,7 +124,6 @@ def profile_work(params: Params, experiments: Path, sweeps: Path) -> list[StageW
                 "labels passed + env steps",
                 1,
                 {"imitation_labels": imitation_labels, "actor_critic_steps": actor_critic_steps},
-                beside=TRAINED_BESIDE,
             )
             for stage in ("train-c", "train-c_nohint")
         ),
@@ -138,7 +135,7 @@ def profile_work(params: Params, experiments: Path, sweeps: Path) -> list[StageW
             {"labels": training.l_label_pairs, "calibration_pairs": training.l_calibration_pairs},
         ),
         *(
-            StageWork(stage, head_passes, "samples passed", 1, {"samples": training.head_samples}, TRAINED_BESIDE)
+            StageWork(stage, head_passes, "samples passed", 1, {"samples": training.head_samples})
             for stage in TRAINED_HEADS
         ),
         StageWork(
@@ -147,7 +144,6 @@ def profile_work(params: Params, experiments: Path, sweeps: Path) -> list[StageW
             "samples passed",
             1,
             {"samples": train * training.locator_pairs_per_house},
-            TRAINED_BESIDE,
         ),
     ]
     specs = {path.stem: load_experiment(path) for path in sorted(Path(experiments).glob("*.yaml"))}
