@@ -127,6 +127,8 @@ training:
   c_envs: 32
   c_updates: 900                  # actor-critic updates after imitation (paper: actor-critic alone)
   c_critic_warmup: 50             #   the first 50 train the value alone
+  c_validation_pairs: 400         #   every 100 updates C drives 400 validation-house pairs alone; the update
+  c_validation_every: 100         #   with the highest success is kept (ours; 0 pairs: the last update)
   c_grad_clip: 0.5
   c_success_bonus: 0.0            # reward: the reduction of the distance c_reward names, plus this on arrival
   c_step_cost: 0.0
@@ -215,7 +217,7 @@ profiles:
     oracle: {calibration_pairs_per_house: 120, l_curve: params}  # 120 pairs fit a noisy tail: evaluate on tiny's fit
     networks: {embedding: 32, encoder_width: 8, hidden: 64, heading_bins: 16, c_directions: 8, r_rounds: 2}
     training: {encoder_samples: 800, encoder_epochs: 2, head_samples: 1000, head_epochs: 2, batch_size: 64, c_imitation_rounds: 3,
-              c_imitation_steps: 1000, c_imitation_validation_steps: 200, c_envs: 8, c_updates: 20, c_critic_warmup: 5, l_label_pairs: 200, l_calibration_pairs: 200, l_pretrain_samples: 2000,
+              c_imitation_steps: 1000, c_imitation_validation_steps: 200, c_envs: 8, c_updates: 20, c_critic_warmup: 5, c_validation_pairs: 40, c_validation_every: 10, l_label_pairs: 200, l_calibration_pairs: 200, l_pretrain_samples: 2000,
               table5_pairs_per_house: 40, locator_pairs_per_house: 500, locator_epochs: 3}
     thresholds: {}
     memory: {}
@@ -243,7 +245,7 @@ profiles:
     oracle: {}
     networks: {embedding: 1024, encoder_width: 32, hidden: 512}
     training: {encoder: end_to_end, encoder_samples: 500000, encoder_epochs: 10, head_samples: 1000000, head_epochs: 10,
-              c_imitation_steps: 200000, c_envs: 128, c_updates: 20000, l_label_pairs: 200000, l_calibration_pairs: 20000,
+              c_imitation_steps: 200000, c_envs: 128, c_updates: 20000, c_validation_every: 1000, l_label_pairs: 200000, l_calibration_pairs: 20000,
               table5_pairs_per_house: 2000, accelerator: auto, devices: auto}
     thresholds: {}
     memory: {}

@@ -331,6 +331,12 @@ class TrainingParams(_Strict):
         ge=0, description="actor-critic updates (each over c_rollout_steps x c_envs steps; 0: imitation alone)"
     )
     c_critic_warmup: int = Field(ge=0, description="actor-critic updates that train the value alone first")
+    c_validation_pairs: int = Field(
+        ge=0,
+        description="validation-house pairs C drives alone during actor-critic; the update with the highest "
+        "success on them is kept (0: none, the last update is kept)",
+    )
+    c_validation_every: int = Field(ge=1, description="actor-critic updates between two validations")
     c_grad_clip: float = Field(ge=0.0, description="actor-critic's gradient norm clip (0: none)")
     c_success_bonus: float = Field(
         ge=0.0,

@@ -33,7 +33,7 @@ from ptm.learn.rollouts import draw_pairs, run_pairs
 from ptm.learn.samples import panorama_requests, reach_curve_samples, teacher_path
 from ptm.learn.store import embedding_tables, load_weights, model_dir, weights_path
 from ptm.learn.train import train
-from ptm.learn.train_control import control_houses
+from ptm.learn.train_control import control_houses, validation_tasks
 from ptm.learn.train_reach import label_reachability, pair_samples
 from ptm.learn.views import CachedViews
 from ptm.models.calibration import load_curve
@@ -579,6 +579,83 @@ def test_a_fit_with_validation_stops_early_and_keeps_its_best_epoch(micro_learne
     assert best < last
     again = trainer.validate(module, datamodule=data, verbose=False)[0]["val_loss"]
     assert again == pytest.approx(best, rel=1e-5)  # the module holds the best epoch's weights
+
+
+class _PeakedValidation(pl.LightningModule):
+    """Counts its updates in a buffer; its validation score peaks after `peak` updates (-|updates - peak|)."""
+
+    def __init__(self, peak):
+        super().__init__()
+        self.peak = peak
+        self.weight = torch.nn.Parameter(torch.zeros(1))
+        self.register_buffer("updates", torch.zeros(()))
+
+    def training_step(self, batch, batch_index):
+        self.updates += 1
+        return (self.weight - 1.0).pow(2).sum()
+
+    def validation_step(self, batch, batch_index):
+        self.log("val_score", -abs(float(self.updates) - self.peak))
+
+    def train_dataloader(self):
+        return torch.utils.data.DataLoader(range(60), batch_size=1)
+
+    def val_dataloader(self):
+        return torch.utils.data.DataLoader(range(1), batch_size=1)
+
+    def configure_optimizers(self):
+        return torch.optim.SGD(self.parameters(), lr=0.01)
+
+
+def test_a_fit_keeping_its_best_validation_holds_the_weights_of_that_update(micro_learned, tmp_path, monkeypatch):
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", f"sqlite:///{tmp_path / 'mlflow.db'}")
+    encoder = weights_path(tmp_path, "encoder")  # the training key names the encoder a network builds on
+    encoder.parent.mkdir(parents=True)
+    encoder.write_bytes(b"an encoder")
+    module = _PeakedValidation(peak=30)
+    trainer = fit(
+        micro_learned,
+        tmp_path,
+        "c",
+        module,
+        keep_best=("val_score", "max"),
+        val_check_interval=10,
+        num_sanity_val_steps=0,
+    )
+    assert trainer.global_step == 60  # trained to the end: no early stop
+    # validations after 10, 20, ..., 60 updates score -20, -10, 0, -10, -20, -30: the third is kept
+    assert float(module.updates) == 30.0
+    assert float(trainer.callback_metrics["kept_step"]) == 30.0
+    assert float(trainer.callback_metrics["kept_val_score"]) == 0.0
+    assert float(trainer.callback_metrics["val_score"]) == -30.0  # the last validation, not the kept one
+
+
+def test_actor_critic_keeps_the_update_that_drove_the_validation_house_best(micro_learned, micro_trained):
+    import mlflow
+
+    summary = micro_trained["summaries"]["c"]["actor_critic"]
+    client = mlflow.MlflowClient(micro_trained["tracking_uri"])
+    (run,) = client.search_runs(
+        [client.get_experiment_by_name("ptm").experiment_id],
+        "attributes.run_name = 'train-c-micro' and metrics.val_success >= 0",
+    )
+    history = sorted((point.step, point.value) for point in client.get_metric_history(run.info.run_id, "val_success"))
+    training = micro_learned.training
+    every = training.c_validation_every
+    # Lightning logs what it measures after update n at step n - 1 (as it logs update n's training loss)
+    assert [step + 1 for step, _ in history] == list(range(every, training.c_updates + 1, every))
+    best = max(value for _, value in history)
+    assert summary["kept_val_success"] == pytest.approx(best)
+    assert summary["kept_step"] == next(step + 1 for step, value in history if value == best)  # the first of equals
+    root = micro_trained["root"]
+    names, houses = control_houses(micro_learned, root, "val", with_truths=True)
+    tasks = validation_tasks(micro_learned, houses, names, with_hint=True)
+    assert tasks is not None and len(tasks.pairs) == training.c_validation_pairs
+    policy = load_weights(weights_path(root, "c"), "c", PairModule)
+    rows = run_pairs(micro_learned, houses, tasks.truths, policy, tasks.pairs, tasks.budget, True, progress=False)
+    for house in houses:
+        house.scene.close()
+    assert rows["reached"].mean() == pytest.approx(best)  # the shipped weights are the kept update's
 
 
 class _CrashAfter(pl.Callback):

@@ -507,3 +507,15 @@
   replace: "dict(zip(probes, shared.values())))"
   tests: ["tests/test_controller_vision.py::test_probes_shared_out_to_workers_give_the_outcomes_of_one_process"]
   why: "probes shared out come back under each other's names"
+- id: best_validation_not_reloaded
+  file: ptm/learn/fitting.py
+  find: "        module.load_state_dict(kept[\"state_dict\"])"
+  replace: "        kept.pop(\"state_dict\")"
+  tests: ["tests/test_learned.py::test_a_fit_keeping_its_best_validation_holds_the_weights_of_that_update"]
+  why: "a fit that keeps its best validation ships its last update's weights"
+- id: actor_critic_keeps_its_worst_validation
+  file: ptm/learn/train_control.py
+  find: "keep_best=(\"val_success\", \"max\")"
+  replace: "keep_best=(\"val_success\", \"min\")"
+  tests: ["tests/test_learned.py::test_actor_critic_keeps_the_update_that_drove_the_validation_house_best"]
+  why: "C keeps the update that drove the validation house worst"

@@ -12,6 +12,10 @@ train the value alone, so the policy gradient starts from a baseline that has se
 acts and updates in eval mode, so its batch norms use the same statistics in both (imitation's, or, for
 a policy trained by actor-critic alone, ones estimated on its first rollout); the trainer clips the
 gradient norm (`training.c_grad_clip`).
+
+With validation pairs (`training.c_validation_pairs` on the validation house), every
+`training.c_validation_every` updates C drives each of them alone, as Table 5 runs it (`run_pairs`), and logs
+`val_success`; the trainer keeps the update with the highest (`ptm.learn.fitting.fit`'s `keep_best`).
 """
 
 from __future__ import annotations
@@ -26,6 +30,7 @@ from torch.utils.data import DataLoader, Dataset
 
 from ptm.learn.control_env import LocalControlEnv, split_observation
 from ptm.learn.modules import PairModule
+from ptm.learn.rollouts import PairTasks, run_pairs
 
 
 class ActorCriticModule(pl.LightningModule):
@@ -43,10 +48,11 @@ class ActorCriticModule(pl.LightningModule):
         seed: int = 0,
         critic_warmup: int = 0,
         recalibrate: bool = False,
+        validation: PairTasks | None = None,
     ) -> None:
         super().__init__()
-        self.save_hyperparameters(ignore=["policy", "envs"])
-        self.policy, self.envs = policy, envs
+        self.save_hyperparameters(ignore=["policy", "envs", "validation"])
+        self.policy, self.envs, self.validation = policy, envs, validation
         self.updates, self.rollout_steps, self.gamma, self.entropy = updates, rollout_steps, gamma, entropy
         self.critic_warmup, self.recalibrate = critic_warmup, recalibrate
         self.learning_rate = learning_rate
@@ -133,6 +139,25 @@ class ActorCriticModule(pl.LightningModule):
         if self._finished:
             self.log("success", float(np.mean(self._finished[-200:])), prog_bar=True)
         return loss
+
+    def validation_step(self, batch: torch.Tensor, batch_index: int) -> None:
+        """C alone on every validation pair: `val_success`, the share it reaches."""
+        tasks = cast(PairTasks, self.validation)  # Lightning validates only when val_dataloader serves an item
+        rows = run_pairs(
+            tasks.params,
+            tasks.houses,
+            tasks.truths,
+            self.policy,
+            tasks.pairs,
+            tasks.budget,
+            tasks.with_hint,
+            progress=False,
+        )
+        self.log("val_success", float(rows["reached"].mean()), prog_bar=True)
+
+    def val_dataloader(self) -> DataLoader | list:
+        """One item per validation (none without validation pairs)."""
+        return DataLoader(cast(Dataset[int], range(1)), batch_size=1) if self.validation is not None else []
 
     def train_dataloader(self) -> DataLoader:
         """One item per update."""

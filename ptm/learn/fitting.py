@@ -5,7 +5,8 @@ Every fit is seeded, logs to MLflow (the pipeline's sqlite store), checkpoints `
 from it when a killed stage runs again; the finished network is `<data>/models/<net>/weights.pt`.
 A fit with a validation set (R and the encoder: the `val` houses' pairs; L: a tenth of its labels, by pair)
 stops once its validation loss has not fallen for `training.patience` epochs and keeps its best epoch's
-weights (`kept_epoch` in the summary).
+weights (`kept_epoch` in the summary); C's actor-critic keeps its update with the highest success on the
+validation house (`keep_best`).
 """
 
 from __future__ import annotations
@@ -136,42 +137,57 @@ def fit(
     max_epochs: int = 1,
     every_n_train_steps: int | None = None,
     callbacks: list[pl.Callback] | None = None,
+    keep_best: tuple[str, str] | None = None,
     **options: Any,
 ) -> pl.Trainer:
     """Fit, resuming from `last.ckpt` when an interrupted run of this stage (same params) left one
-    (`options`: further Trainer arguments)."""
+    (`options`: further Trainer arguments).
+
+    A datamodule with a validation set, over several epochs, stops early on `val_loss` and keeps its best
+    epoch; `keep_best` (a logged metric and "min" or "max") keeps the best validation of a module that
+    validates itself, without stopping early. Either way the summary gains `kept_epoch`, `kept_step` and
+    `kept_<metric>`.
+    """
     pl.seed_everything(params.seed, workers=True, verbose=False)
     last = resumable_checkpoint(params, data_dir, network, module)
-    selecting = params.training.patience > 0 and max_epochs > 1 and getattr(datamodule, "validation", None) is not None
+    stopping = params.training.patience > 0 and max_epochs > 1 and getattr(datamodule, "validation", None) is not None
+    monitor = ("val_loss", "min") if stopping else keep_best
     extra = list(callbacks or [])
-    if selecting:
+    if monitor is not None:
         best = ModelCheckpoint(
             dirpath=model_dir(data_dir, network) / "checkpoints",
             filename="best",
-            monitor="val_loss",
-            mode="min",
+            monitor=monitor[0],
+            mode=monitor[1],
             save_top_k=1,
         )
-        extra += [best, EarlyStopping(monitor="val_loss", mode="min", patience=params.training.patience)]
+        extra.append(best)
+    if stopping:
+        extra.append(EarlyStopping(monitor="val_loss", mode="min", patience=params.training.patience))
     trainer = make_trainer(params, data_dir, network, max_epochs, every_n_train_steps, extra, **options)
     if last is not None:
         LOG.info("%s: resuming from %s", network, last)
     trainer.fit(module, datamodule=datamodule, ckpt_path=str(last) if last is not None else None, weights_only=True)
-    if selecting:
+    if monitor is not None:
         kept = torch.load(best.best_model_path, weights_only=True)
         score = cast(torch.Tensor, best.best_model_score)  # the best checkpoint just loaded has its score
         module.load_state_dict(kept["state_dict"])
         trainer.callback_metrics.update(
             {
                 "kept_epoch": torch.tensor(float(kept["epoch"] + 1)),
-                "kept_val_loss": score.detach().cpu(),
+                "kept_step": torch.tensor(float(kept["global_step"])),
+                f"kept_{monitor[0]}": score.detach().cpu(),
             }
         )
         LOG.info(
-            "%s: kept epoch %d of %d (lowest val_loss %.4f)",
+            "%s: kept epoch %d of %d, step %d of %d (%s %s %.4f)",
             network,
             kept["epoch"] + 1,
             trainer.current_epoch,
+            kept["global_step"],
+            trainer.global_step,
+            "lowest" if monitor[1] == "min" else "highest",
+            monitor[0],
             float(score),
         )
     shutil.rmtree(model_dir(data_dir, network) / "checkpoints", ignore_errors=True)

@@ -39,6 +39,18 @@ class Pair:
     target: int
 
 
+@dataclass(frozen=True)
+class PairTasks:
+    """Pairs and what `run_pairs` needs to roll a policy out on them."""
+
+    params: Params
+    houses: list[ControlHouse]
+    truths: list[GroundTruth]
+    pairs: list[Pair]
+    budget: int
+    with_hint: bool
+
+
 def draw_pairs(
     params: Params,
     houses: list[ControlHouse],

@@ -14,6 +14,7 @@ from ptm.learn.control_env import ControlHouse, LocalControlEnv, open_control_ho
 from ptm.learn.fitting import finish, fit, last_metrics
 from ptm.learn.imitation import ImitationData
 from ptm.learn.modules import PairModule
+from ptm.learn.rollouts import PairTasks, draw_pairs
 from ptm.learn.samples import view_depth_table
 from ptm.learn.store import embedding_tables, model_dir
 from ptm.learn.views import CachedViews, ViewDepths
@@ -70,6 +71,21 @@ def view_depths(params: Params, houses: list[ControlHouse]) -> ViewDepths:
     )
 
 
+VALIDATION_SALT = 0xC0DE  # the validation pairs' draw, apart from every other draw of pairs
+
+
+def validation_tasks(params: Params, houses: list[ControlHouse], names: list[str], with_hint: bool) -> PairTasks | None:
+    """Actor-critic's validation: `training.c_validation_pairs` pairs on the validation houses, drawn as C's
+    tasks are (at most `training.c_max_distance_m` apart), run as Table 5 runs them (None: no validation)."""
+    training = params.training
+    if not (training.c_updates and training.c_validation_pairs and houses):
+        return None
+    per_house = -(-training.c_validation_pairs // len(houses))
+    pairs = draw_pairs(params, houses, names, per_house, training.c_max_distance_m, VALIDATION_SALT)
+    truths = [cast(GroundTruth, house.truth) for house in houses]  # opened with their truths
+    return PairTasks(params, houses, truths, pairs, training.c_budget_steps, with_hint)
+
+
 def train_controller(params: Params, data_dir: Path, network: str) -> dict[str, Any]:
     """C (`c`) or C without delta p (`c_nohint`): imitation of the local oracle C (DAgger), then actor-critic."""
     training = params.training
@@ -80,12 +96,13 @@ def train_controller(params: Params, data_dir: Path, network: str) -> dict[str, 
     envs = [
         LocalControlEnv(params, houses, with_hint, seed=params.seed * 1000 + index) for index in range(training.c_envs)
     ]
-    houses_held_out: list[ControlHouse] = []
+    validating = (training.c_imitation_rounds and training.c_imitation_validation_steps) or (
+        training.c_updates and training.c_validation_pairs
+    )
+    held_out_names = split_houses(data_dir, "val") if validating else []
+    houses_held_out = control_houses(params, data_dir, "val", with_truths=True)[1] if held_out_names else []
     if training.c_imitation_rounds:
         passes = training.c_imitation_epochs
-        held_out_names = split_houses(data_dir, "val") if training.c_imitation_validation_steps else []
-        if held_out_names:
-            houses_held_out += control_houses(params, data_dir, "val", with_truths=True)[1]
         data = ImitationData(
             policy,
             envs,
@@ -136,7 +153,9 @@ def train_controller(params: Params, data_dir: Path, network: str) -> dict[str, 
             seed=params.seed,
             critic_warmup=training.c_critic_warmup,
             recalibrate=not training.c_imitation_rounds,
+            validation=validation_tasks(params, houses_held_out, held_out_names, with_hint),
         )
+        selecting = module.validation is not None
         trainer = fit(
             params,
             data_dir,
@@ -144,12 +163,22 @@ def train_controller(params: Params, data_dir: Path, network: str) -> dict[str, 
             module,
             max_epochs=1,
             every_n_train_steps=25,
+            keep_best=("val_success", "max") if selecting else None,
             gradient_clip_val=training.c_grad_clip or None,
+            val_check_interval=min(training.c_validation_every, training.c_updates) if selecting else None,
+            num_sanity_val_steps=0,
         )
         summary["actor_critic"] = {
             "updates": training.c_updates,
             "critic_warmup": training.c_critic_warmup,
             "env_steps": training.c_updates * training.c_rollout_steps * training.c_envs,
+            "validation": {
+                "houses": held_out_names,
+                "pairs": training.c_validation_pairs,
+                "every": training.c_validation_every,
+            }
+            if selecting
+            else None,
             **last_metrics(trainer),
         }
     for house in houses + houses_held_out:

@@ -37,6 +37,8 @@ SCALED_COUNTS = {  # section -> the keys that count items; every other key (a si
         "c_imitation_validation_steps",
         "c_updates",
         "c_critic_warmup",
+        "c_validation_pairs",
+        "c_validation_every",
         "l_pretrain_samples",
         "l_label_pairs",
         "l_calibration_pairs",
