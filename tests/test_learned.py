@@ -630,29 +630,37 @@ def test_a_fit_keeping_its_best_validation_holds_the_weights_of_that_update(micr
     assert float(trainer.callback_metrics["val_score"]) == -30.0  # the last validation, not the kept one
 
 
-def test_actor_critic_keeps_the_update_that_drove_the_validation_house_best(micro_learned, micro_trained):
+def test_actor_critic_keeps_the_update_that_drove_the_validation_house_best(micro_trained, tmp_path, monkeypatch):
     import mlflow
 
-    summary = micro_trained["summaries"]["c"]["actor_critic"]
-    client = mlflow.MlflowClient(micro_trained["tracking_uri"])
-    (run,) = client.search_runs(
-        [client.get_experiment_by_name("ptm").experiment_id],
-        "attributes.run_name = 'train-c-micro' and metrics.val_success >= 0",
-    )
+    uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", uri)
+    root = micro_trained["root"]
+    data_dir = _data_with_encoder(root, tmp_path)
+    overrides = [  # actor-critic alone, validated every 4 of 40 updates: a policy that moves between validations
+        "training.c_imitation_rounds=0",
+        "training.c_updates=40",
+        "training.c_critic_warmup=2",
+        "training.c_validation_every=4",
+        "training.learning_rate=0.01",
+    ]
+    params = load_params(REPO / "params.yaml", "micro", overrides)
+    summary = train(params, data_dir, "c")["actor_critic"]
+    client = mlflow.MlflowClient(uri)
+    (run,) = client.search_runs([client.get_experiment_by_name("ptm").experiment_id])
     history = sorted((point.step, point.value) for point in client.get_metric_history(run.info.run_id, "val_success"))
-    training = micro_learned.training
-    every = training.c_validation_every
     # Lightning logs what it measures after update n at step n - 1 (as it logs update n's training loss)
-    assert [step + 1 for step, _ in history] == list(range(every, training.c_updates + 1, every))
-    best = max(value for _, value in history)
+    assert [step + 1 for step, _ in history] == list(range(4, 41, 4))
+    values = [value for _, value in history]
+    assert len(set(values)) > 1  # the validations tell updates apart, so keeping the best is a choice
+    best = max(values)
     assert summary["kept_val_success"] == pytest.approx(best)
     assert summary["kept_step"] == next(step + 1 for step, value in history if value == best)  # the first of equals
-    root = micro_trained["root"]
-    names, houses = control_houses(micro_learned, root, "val", with_truths=True)
-    tasks = validation_tasks(micro_learned, houses, names, with_hint=True)
-    assert tasks is not None and len(tasks.pairs) == training.c_validation_pairs
-    policy = load_weights(weights_path(root, "c"), "c", PairModule)
-    rows = run_pairs(micro_learned, houses, tasks.truths, policy, tasks.pairs, tasks.budget, True, progress=False)
+    names, houses = control_houses(params, data_dir, "val", with_truths=True)
+    tasks = validation_tasks(params, houses, names, with_hint=True)
+    assert tasks is not None and len(tasks.pairs) == params.training.c_validation_pairs
+    policy = load_weights(weights_path(data_dir, "c"), "c", PairModule)
+    rows = run_pairs(params, houses, tasks.truths, policy, tasks.pairs, tasks.budget, True, progress=False)
     for house in houses:
         house.scene.close()
     assert rows["reached"].mean() == pytest.approx(best)  # the shipped weights are the kept update's
