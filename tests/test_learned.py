@@ -666,6 +666,20 @@ def test_actor_critic_keeps_the_update_that_drove_the_validation_house_best(micr
     assert rows["reached"].mean() == pytest.approx(best)  # the shipped weights are the kept update's
 
 
+def test_c_summary_names_the_validation_houses_of_each_stage_that_validates(micro_trained, tmp_path):
+    root = micro_trained["root"]
+    val_houses = read_json(root / "envs" / "index.json")["splits"]["val"]
+    assert val_houses
+    pipeline = read_json(root / "models" / "c" / "summary.json")  # micro validates both stages
+    assert pipeline["imitation"]["validation_houses"] == val_houses
+    assert pipeline["actor_critic"]["validation"]["houses"] == val_houses
+    overrides = ["training.c_imitation_rounds=1", "training.c_imitation_validation_steps=0", "training.c_updates=4"]
+    params = load_params(REPO / "params.yaml", "micro", overrides + ["training.c_validation_every=2"])
+    summary = train(params, _data_with_encoder(root, tmp_path), "c")
+    assert summary["imitation"]["validation_houses"] == []  # imitation drove no validation house
+    assert summary["actor_critic"]["validation"]["houses"] == val_houses
+
+
 class _CrashAfter(pl.Callback):
     """Counts training batches; raises after `steps` of them (a killed stage)."""
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, cast
 
-from ptm.config import Params
+from ptm.config import Params, TrainingParams
 from ptm.data.ground_truth import GroundTruth
 from ptm.data.truth import load_truths
 from ptm.learn.actor_critic import ActorCriticModule
@@ -74,11 +74,21 @@ def view_depths(params: Params, houses: list[ControlHouse]) -> ViewDepths:
 VALIDATION_SALT = 0xC0DE  # the validation pairs' draw, apart from every other draw of pairs
 
 
+def imitation_validates(training: TrainingParams) -> bool:
+    """Whether imitation's rounds are followed by a drive on the validation houses."""
+    return bool(training.c_imitation_rounds and training.c_imitation_validation_steps)
+
+
+def actor_critic_validates(training: TrainingParams) -> bool:
+    """Whether actor-critic keeps its update with the best validation-house success."""
+    return bool(training.c_updates and training.c_validation_pairs)
+
+
 def validation_tasks(params: Params, houses: list[ControlHouse], names: list[str], with_hint: bool) -> PairTasks | None:
     """Actor-critic's validation: `training.c_validation_pairs` pairs on the validation houses, drawn as C's
     tasks are (at most `training.c_max_distance_m` apart), run as Table 5 runs them (None: no validation)."""
     training = params.training
-    if not (training.c_updates and training.c_validation_pairs and houses):
+    if not (actor_critic_validates(training) and houses):
         return None
     per_house = -(-training.c_validation_pairs // len(houses))
     pairs = draw_pairs(params, houses, names, per_house, training.c_max_distance_m, VALIDATION_SALT)
@@ -96,9 +106,7 @@ def train_controller(params: Params, data_dir: Path, network: str) -> dict[str, 
     envs = [
         LocalControlEnv(params, houses, with_hint, seed=params.seed * 1000 + index) for index in range(training.c_envs)
     ]
-    validating = (training.c_imitation_rounds and training.c_imitation_validation_steps) or (
-        training.c_updates and training.c_validation_pairs
-    )
+    validating = imitation_validates(training) or actor_critic_validates(training)
     held_out_names = split_houses(data_dir, "val") if validating else []
     houses_held_out = control_houses(params, data_dir, "val", with_truths=True)[1] if held_out_names else []
     if training.c_imitation_rounds:
@@ -138,7 +146,7 @@ def train_controller(params: Params, data_dir: Path, network: str) -> dict[str, 
             "epochs_per_round": passes,
             "labels": len(data.samples),
             "teacher": "local oracle C",
-            "validation_houses": held_out_names,
+            "validation_houses": held_out_names if imitation_validates(training) else [],
             **last_metrics(trainer),
         }
     if training.c_updates:
