@@ -121,7 +121,7 @@ training:
   learning_rate: 0.001
   c_imitation_rounds: 8           # C first imitates the local oracle C (DAgger; our addition, docs/choices.md)
   c_imitation_steps: 16000        #   teacher-labelled env steps per round
-  c_imitation_epochs: 4           #   passes over every round's labels so far, per round
+  c_imitation_epochs: 2           #   passes over every round's labels so far, per round (4 fit no better: docs/choices.md)
   c_imitation_mix: 0.5            #   round r: the teacher drives a step with probability 0.5 ** r
   c_imitation_validation_steps: 2000  # after each round C drives the validation house alone: its agreement with the teacher
   c_envs: 32
