@@ -10,6 +10,7 @@ import time
 import pandas as pd
 import psutil
 import pytest
+import torch
 
 from ptm.experiments.common import Evaluation
 from ptm.experiments.paper import load_paper
@@ -27,7 +28,7 @@ def _on_two_houses(micro_world, name):
 
 
 @pytest.mark.slow  # worker processes, a server or a sweep: not in the fast loop
-@pytest.mark.parametrize("name", ["table5", "figure4", "figure5"])
+@pytest.mark.parametrize("name", ["table1", "table5", "figure4", "figure5"])
 def test_houses_in_two_worker_processes_give_one_process_rows_and_figures(micro, micro_world, name):
     spec = _on_two_houses(micro_world, name)
     results, opened = {}, {}
@@ -44,6 +45,25 @@ def test_houses_in_two_worker_processes_give_one_process_rows_and_figures(micro,
     pd.testing.assert_frame_equal(results[1].units, results[2].units)
     assert list(results[2].units["house"].unique()) == spec.scenes  # rows in house order
     assert sorted(results[1].figures) == sorted(results[2].figures)
+
+
+def _torch_threads_row(evaluation, context):
+    return [{"house": context.name, "threads": torch.get_num_threads()}]
+
+
+def test_houses_in_this_process_run_their_networks_on_one_torch_thread(micro, micro_world):
+    houses = [micro_world["houses"][-1], micro_world["validation"][0]]
+    evaluation = Evaluation(micro, micro_world["root"], houses, workers=1)
+    own = torch.get_num_threads()
+    try:
+        torch.set_num_threads(2)  # what an in-process evaluation starts with on two cores
+        rows = evaluation.per_house(_torch_threads_row).rows
+        after = torch.get_num_threads()
+    finally:
+        torch.set_num_threads(own)
+        evaluation.close()
+    assert rows == [{"house": name, "threads": 1} for name in houses]
+    assert after == 2  # the process's own count again afterwards
 
 
 def test_worker_progress_reaches_the_parents_bar(micro, micro_world, monkeypatch, capsys):

@@ -31,7 +31,7 @@ from ptm.memory.ptm_builder import PTMBuilder
 from ptm.memory.sptm_builder import SPTMBuilder
 from ptm.nav.episodes import EpisodeSpec, sample_episodes
 from ptm.nav.navigators import PTMNavigator, SPTMNavigator
-from ptm.parallel import pool_results, threads_per_worker, worker_updates
+from ptm.parallel import STEP_THREADS, pool_results, threads_per_worker, torch_threads, worker_updates
 from ptm.progress import bar
 from ptm.sim.camera import ViewCutter
 from ptm.sim.house import split_houses
@@ -143,7 +143,7 @@ class Evaluation:
         shares = [(name, sequence) for name in self.names for sequence in sequences]
         workers = min(self.workers, len(shares))
         if workers <= 1:
-            return joined([house_output(work(self, context, *args)) for context in self.houses()])
+            return self.house_rows(work, args)
         results = pool_results(
             _share_rows,
             [(self.params, self.data_dir, name, sequence, work, args) for name, sequence in shares],
@@ -154,6 +154,12 @@ class Evaluation:
             self.params.parallel,
         )
         return joined(results)
+
+    def house_rows(self, work: HouseWork, args: tuple[Any, ...]) -> HouseOutput:
+        """`work`'s rows and figures for each of this evaluation's houses, in this process, its networks on
+        `STEP_THREADS` torch threads (as in a worker: more threads made one process's episodes twice as slow)."""
+        with torch_threads(STEP_THREADS):
+            return joined([house_output(work(self, context, *args)) for context in self.houses()])
 
     @property
     def label(self) -> str:
@@ -274,4 +280,4 @@ def _share_rows(
         evaluations[name] = Evaluation(params, data_dir, [name], components=_WORKER["components"])
     evaluation = evaluations[name]
     evaluation.sequence, evaluation.updates = sequence, worker_updates()  # this fan-out's queue
-    return joined([house_output(work(evaluation, context, *args)) for context in evaluation.houses()])
+    return evaluation.house_rows(work, args)

@@ -42,7 +42,6 @@ from ptm.sim.motion import Action, MotionModel
 from ptm.sim.scene import Scene
 
 ENV_ID = "ptm/LocalControl-v0"
-ROLLOUT_THREADS = 1  # torch threads C acts on in rollouts, in this process or a worker (rows do not depend on workers)
 
 
 def split_observation(observations: torch.Tensor, views: int) -> tuple[torch.Tensor, torch.Tensor]:

@@ -1,6 +1,6 @@
 """`run_pairs` spread over worker processes: each opens the houses and C once, then rolls out whole batches.
 
-A batch is seeded by its first pair's position alone and C acts on `ROLLOUT_THREADS` torch threads
+A batch is seeded by its first pair's position alone and C acts on `STEP_THREADS` torch threads
 everywhere, so the rows are the same bytes however the batches are shared out (one process included).
 """
 
@@ -16,11 +16,11 @@ from tqdm import tqdm
 from ptm.config import Params
 from ptm.data.ground_truth import GroundTruth
 from ptm.data.truth import load_truths
-from ptm.learn.control_env import ROLLOUT_THREADS, ControlHouse, open_control_houses
+from ptm.learn.control_env import ControlHouse, open_control_houses
 from ptm.learn.modules import PairModule
 from ptm.learn.rollouts import BATCH_PAIRS, Pair, roll_batch, run_pairs
 from ptm.learn.store import embedding_tables, load_weights, weights_path
-from ptm.parallel import pool_results, worker_updates
+from ptm.parallel import STEP_THREADS, pool_results, worker_updates
 
 BATCHES_PER_SHARE = 4  # a worker's unit of work: small enough to keep every worker busy to the end
 
@@ -73,7 +73,7 @@ def run_pairs_in_workers(
             calls,
             workers,
             ["ptm.learn.parallel_rollouts"],
-            ROLLOUT_THREADS,
+            STEP_THREADS,
             bar.update,
             setting.params.parallel,
         )

@@ -21,10 +21,10 @@ from tqdm import tqdm
 from ptm.config import Params
 from ptm.data.ground_truth import GroundTruth
 from ptm.data.track import sample_pairs
-from ptm.learn.control_env import ROLLOUT_THREADS, ControlHouse, LocalControlEnv, split_observation
+from ptm.learn.control_env import ControlHouse, LocalControlEnv, split_observation
 from ptm.learn.embeddings import front_bin
 from ptm.learn.modules import PairModule
-from ptm.parallel import torch_threads
+from ptm.parallel import STEP_THREADS, torch_threads
 
 BATCH_PAIRS = 128  # pairs stepped side by side, C acting on all of them at once
 
@@ -100,10 +100,10 @@ def run_pairs(
     A pair farther apart than `budget` forward steps, the success radius and three standard deviations of
     the accumulated motion noise is failed without stepping: no sequence of actions reaches it. Pairs
     run `batch` at a time, each batch seeded by its first pair's position alone, and C acts on one torch
-    thread (`ROLLOUT_THREADS`): its sums round the same way in every process, whatever the cores.
+    thread (`STEP_THREADS`): its sums round the same way in every process, whatever the cores.
     """
     rows_out = []
-    with tqdm(total=len(pairs), desc=desc, disable=not progress) as bar, torch_threads(ROLLOUT_THREADS):
+    with tqdm(total=len(pairs), desc=desc, disable=not progress) as bar, torch_threads(STEP_THREADS):
         for first in range(0, len(pairs), batch):
             rows_out += roll_batch(
                 params, houses, truths, policy, pairs[first : first + batch], first, budget, with_hint

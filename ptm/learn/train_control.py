@@ -111,6 +111,7 @@ def train_controller(params: Params, data_dir: Path, network: str) -> dict[str, 
     houses_held_out = control_houses(params, data_dir, "val", with_truths=True)[1] if held_out_names else []
     if training.c_imitation_rounds:
         passes = training.c_imitation_epochs
+        driven = houses_held_out if imitation_validates(training) else []  # the houses C drives after each round
         data = ImitationData(
             policy,
             envs,
@@ -122,13 +123,13 @@ def train_controller(params: Params, data_dir: Path, network: str) -> dict[str, 
             passes,
             params.seed,
             [
-                LocalControlEnv(params, houses_held_out, with_hint, seed=params.seed * 1000 + 500 + index)
-                for index in range(min(training.c_envs, 16) if houses_held_out else 0)
+                LocalControlEnv(params, driven, with_hint, seed=params.seed * 1000 + 500 + index)
+                for index in range(min(training.c_envs, 16) if driven else 0)
             ],
-            CachedViews([house.table for house in houses_held_out]) if houses_held_out else None,
+            CachedViews([house.table for house in driven]) if driven else None,
             training.c_imitation_validation_steps,
             depth_labels(params, houses),
-            depth_labels(params, houses_held_out) if houses_held_out else None,
+            depth_labels(params, driven) if driven else None,
         )
         trainer = fit(
             params,

@@ -44,10 +44,10 @@ from ptm.data.ground_truth import GroundTruth
 from ptm.data.track import distance_pairs
 from ptm.data.truth import load_truths
 from ptm.errors import InputError
-from ptm.learn.control_env import ROLLOUT_THREADS, ControlHouse, LocalControlEnv, open_control_houses, split_observation
+from ptm.learn.control_env import ControlHouse, LocalControlEnv, open_control_houses, split_observation
 from ptm.learn.store import embedding_tables, weights_path
 from ptm.models.trained import TrainedHead, load_head
-from ptm.parallel import pool_results, torch_threads
+from ptm.parallel import STEP_THREADS, pool_results, torch_threads
 from ptm.progress import QUIET_ENV, SLOT_ENV, bar
 from ptm.sim.geodesic import inflated_costs
 from ptm.sim.geometry import wrap_angle
@@ -203,7 +203,7 @@ def run_probe(
     reached = np.zeros(len(pairs), dtype=bool)
     steps, collided = np.zeros(len(pairs), dtype=np.int64), np.zeros(len(pairs), dtype=np.int64)
     chunk = 256
-    with torch_threads(ROLLOUT_THREADS), bar(total=len(pairs), desc=desc, leave=False) as progress:
+    with torch_threads(STEP_THREADS), bar(total=len(pairs), desc=desc, leave=False) as progress:
         for first in range(0, len(pairs), chunk):
             batch = pairs[first : first + chunk]
             envs = [
@@ -334,7 +334,7 @@ def probe_outcomes(
             calls,
             workers,
             ["ptm.learn.vision_probe"],
-            ROLLOUT_THREADS,
+            STEP_THREADS,
             lambda count: None,
             params.parallel,
         )

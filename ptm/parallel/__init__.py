@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING, Any
 
 from ptm.parallel.pool import lifeline, pool_context, process_pool, tether
 from ptm.parallel.workers import (
+    STEP_THREADS,
     cpu_workers,
     drain_updates,
     limit_threads,
@@ -22,6 +23,7 @@ if TYPE_CHECKING:
     from ptm.config import ParallelParams
 
 __all__ = [
+    "STEP_THREADS",
     "cpu_workers",
     "fan_out",
     "lifeline",

@@ -8,6 +8,9 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import Any
 
+STEP_THREADS = 1  # torch threads for networks that act a step at a time (rollouts, evaluation episodes): more only
+# contend on batches this small, and one thread's sums round alike in every process (rows do not depend on workers)
+
 
 def cpu_workers() -> int:
     """One worker per core of this machine."""
