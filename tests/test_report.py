@@ -77,6 +77,36 @@ def test_claims_are_decided_from_the_intervals():
     assert decide(_claim(second="nobody"), clear, True).status == UNMEASURED
 
 
+def test_methods_run_on_the_same_episodes_are_compared_paired():
+    spread = np.random.default_rng(3).uniform(20.0, 180.0, size=(2, 30))  # episodes far apart in difficulty
+
+    def cell(method, offset, episodes=30):
+        return units_frame(
+            [
+                {
+                    "method": method,
+                    "setting": 500.0,
+                    "house": house,
+                    "unit": f"{index % 3}/{index}",
+                    "value": spread[number, index] + offset,
+                }
+                for number, house in enumerate(("a", "b"))
+                for index in range(episodes)
+            ]
+        )
+
+    same_episodes = pd.concat([cell("ptm", 5.0), cell("sptm", 0.0)])
+    verdict = decide(_claim(), same_episodes, True)
+    # ptm is 5 ahead on every episode, so every paired resample's difference is 5 exactly
+    assert verdict.status == HOLDS and "500: +5.0 [+5.0, +5.0]" in verdict.detail
+    # not the same units, so each method's spread (sd about 46 over 60 units) counts: one episode short, or
+    # as many episodes with one of another id
+    renamed = cell("sptm", 0.0).replace({"unit": {"0/0": "0/99"}})
+    for other in (cell("sptm", 0.0, episodes=29), renamed):
+        unpaired = decide(_claim(), pd.concat([cell("ptm", 5.0), other]), True)
+        assert unpaired.status == FAILS and "interval includes 0" in unpaired.detail
+
+
 def test_a_claim_needs_three_independent_houses_or_sequences_on_each_side():
     def units(method, share, sequences):  # 40 episodes per house, spread over `sequences` exploration sequences
         rng = np.random.default_rng(len(method))

@@ -287,7 +287,7 @@
 - id: claim_by_mean
   file: ptm/report/stats.py
   find: "        shown += low > 0\n"
-  replace: "        shown += np.nanmean(sign * (first - second)) > 0\n"
+  replace: "        shown += sign * (_mean(first) - _mean(second)) > 0\n"
   tests: [tests/test_report.py, "-k", "bootstrap or claims or growth or independent"]
   why: "a claim decided by the mean difference, not its interval"
 - id: interval_90_percent
@@ -296,6 +296,18 @@
   replace: "tail = 100.0 * (1.0 - LEVEL)"
   tests: [tests/test_report.py, "-k", "bootstrap or claims or growth or independent"]
   why: "a 90 % interval reported as 95 %"
+- id: differences_never_paired
+  file: ptm/report/stats.py
+  find: "    if not same_units:\n"
+  replace: "    if True:\n"
+  tests: [tests/test_report.py, "-k", "paired"]
+  why: "two methods on the same episodes resampled as if independent: their shared spread counted twice"
+- id: paired_on_other_units
+  file: ptm/report/stats.py
+  find: "        and set(zip(first[\"house\"], first[\"unit\"])) == set(zip(second[\"house\"], second[\"unit\"]))\n"
+  replace: "\n"
+  tests: [tests/test_report.py, "-k", "paired"]
+  why: "cells of as many but different units paired on the ones they share"
 - id: growth_by_mean
   file: ptm/report/stats.py
   find: "status = HOLDS if low > 0 and bounded else FAILS"
@@ -357,6 +369,12 @@
   replace: "            if at_goal_vertex:\n"
   tests: [tests/test_nav.py, "-k", "fix"]
   why: "the visual fix never asked on the last leg, so the no-hint C drives it blind"
+- id: in_process_houses_on_every_thread
+  file: ptm/experiments/common.py
+  find: "        with torch_threads(STEP_THREADS):\n"
+  replace: "        if True:\n"
+  tests: [tests/test_parallel.py, "-k", "one_torch_thread"]
+  why: "an evaluation in one process runs its networks on torch's every thread (twice as slow as in workers)"
 - id: swept_fix_gate_dropped
   file: ptm/experiments/common.py
   find: "fix_threshold=context.fix_threshold if fix is None else fix,"

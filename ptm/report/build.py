@@ -340,7 +340,8 @@ def build_blocks(record: Record, paper: Paper, choices: Path | None = None) -> l
         Paragraph(
             f"Profile {', '.join(profiles)}; git commit {', '.join(commits)}; MLflow store {record.uri}. "
             "Every number below is read back from MLflow; the paper's numbers come from reports/paper.yaml. "
-            "Intervals: 95% bootstrap over episodes (queries, pairs, sequences), resampled within houses."
+            "Intervals: 95% bootstrap over episodes (queries, pairs, sequences), resampled within houses; "
+            "differences of two methods on the same episodes are resampled paired."
         ),
         Heading(2, "The paper's claims"),
         Paragraph(CLAIM_RULE),

@@ -5,6 +5,10 @@ resample keeps each house's share of the episodes (a stratified bootstrap: with 
 bootstrap over houses would have two clusters to draw from). A unit that stands for a block of `n`
 binary outcomes (Table 2's pairs of one sequence) is resampled as Binomial(n, its share). Intervals
 are the 2.5 and 97.5 percentiles of `RESAMPLES` resamples, seeded.
+
+Two methods run on the same units (every navigation method on one house's episodes, both controllers on
+Table 5's pairs) are compared paired: a resample draws units and takes the difference of the two methods
+on each, so the spread between easy and hard episodes, which both methods share, is not counted twice.
 """
 
 from __future__ import annotations
@@ -23,7 +27,8 @@ MIN_INDEPENDENT_UNITS = 3  # a claim's each side needs this many houses x explor
 HOLDS, FAILS, UNMEASURED = "holds", "does not hold", "not measured"
 CLAIM_RULE = (
     f"A claim holds when, at every setting it names (every one measured, if it names none), the "
-    f"{LEVEL:.0%} bootstrap interval of the difference lies wholly on the paper's side of 0; it does not "
+    f"{LEVEL:.0%} bootstrap interval of the difference (paired where both methods ran the same episodes, "
+    f"queries or pairs) lies wholly on the paper's side of 0; it does not "
     f"hold when the interval reaches 0 or beyond anywhere. It is not measured when its experiment did not "
     f"run, when a setting it names was not measured, or when either side rests on fewer than "
     f"{MIN_INDEPENDENT_UNITS} independent units (houses x exploration sequences; pairs or episodes drawn "
@@ -51,6 +56,26 @@ def resample_means(cell: pd.DataFrame, rng: np.random.Generator, resamples: int 
     return totals / weights if weights else np.full(resamples, np.nan)
 
 
+def resample_differences(
+    first: pd.DataFrame, second: pd.DataFrame, rng: np.random.Generator, resamples: int = RESAMPLES
+) -> np.ndarray:
+    """Bootstrap means of `first` - `second` (two cells): paired where both hold the same single-outcome units,
+    else each cell resampled on its own."""
+    keys = ["house", "unit"]
+    same_units = (
+        len(first) == len(second)
+        and (first["n"] == 1).all()
+        and (second["n"] == 1).all()
+        and not first.duplicated(keys).any()
+        and set(zip(first["house"], first["unit"])) == set(zip(second["house"], second["unit"]))
+    )
+    if not same_units:
+        return resample_means(first, rng, resamples) - resample_means(second, rng, resamples)
+    both = first.merge(second, on=keys, suffixes=("_first", "_second"))
+    both = both.assign(value=both["value_first"] - both["value_second"], n=1)
+    return resample_means(both.sort_values(keys), rng, resamples)
+
+
 def interval(samples: np.ndarray) -> tuple[float, float]:
     """The central LEVEL percentile interval."""
     if np.isnan(samples).all():
@@ -60,13 +85,18 @@ def interval(samples: np.ndarray) -> tuple[float, float]:
     return float(low), float(high)
 
 
+def _mean(cell: pd.DataFrame) -> float:
+    """A cell's mean over its units, each weighted by its n."""
+    return float((cell["value"] * cell["n"]).sum() / cell["n"].sum()) if len(cell) else float("nan")
+
+
 def cell_intervals(units: pd.DataFrame, seed: int = 0) -> pd.DataFrame:
     """method, setting, mean, ci_low, ci_high, n for every cell of an evaluation's units."""
     rows = []
     for (method, setting), cell in units.groupby(["method", "setting"], sort=False):
         rng = np.random.default_rng([seed, zlib.crc32(str(method).encode()), int(round(float(setting) * 1000))])
         low, high = interval(resample_means(cell, rng))
-        mean = float((cell["value"] * cell["n"]).sum() / cell["n"].sum())
+        mean = _mean(cell)
         rows.append(
             {
                 "method": method,
@@ -169,17 +199,14 @@ def decide(claim: Claim, units: pd.DataFrame | None, higher_is_better: bool, see
     sign = 1.0 if higher_is_better else -1.0
     parts, shown, reversed_at = [], 0, []
     for setting in settings:
-        first = resample_means(_cell(units, claim.first, setting), rng)
-        second = resample_means(_cell(units, claim.second, setting), rng)
-        low, high = interval(sign * (first - second))
+        first, second = _cell(units, claim.first, setting), _cell(units, claim.second, setting)
+        low, high = interval(sign * resample_differences(first, second, rng))
         if np.isnan(low):
             return Verdict(UNMEASURED, f"no units at {setting:g}")
         shown += low > 0
         if high < 0:
             reversed_at.append(f"{setting:g}")
-        parts.append(
-            f"{setting:g}: {sign * (np.nanmean(first) - np.nanmean(second)):+.1f} {_format_interval(low, high)}"
-        )
+        parts.append(f"{setting:g}: {sign * (_mean(first) - _mean(second)):+.1f} {_format_interval(low, high)}")
     detail = f"{claim.first} over {claim.second}, advantage (95% CI) at " + "; ".join(parts)
     if shown == len(settings):
         return Verdict(HOLDS, detail)
