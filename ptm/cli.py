@@ -469,6 +469,7 @@ def cmd_bench(args: argparse.Namespace, params: Params) -> None:
 def cmd_diagnose(args: argparse.Namespace, params: Params) -> None:
     """What limits a learned network: `l-ceiling` (how well any L could predict C's repeated outcomes),
     `c-teacher` (which of C's inputs predict its teacher's action, beside C's own agreement),
+    `c-true-depth` (C trained and probed in a scratch folder on views that carry their exact free distances),
     `r-alignment` (R beside the best-aligned roll of the embeddings, on training and test houses) or
     `c-vision` (C beside copies of it with a random target or a frozen view, a blind hint follower and the
     full-map expert, on the same test-house pairs) or `free-space` (whether the view embeddings tell a wall ahead
@@ -485,6 +486,10 @@ def cmd_diagnose(args: argparse.Namespace, params: Params) -> None:
         from ptm.learn.teacher_probe import teacher_diagnosis
 
         result = teacher_diagnosis(params, args.data)
+    elif args.what == "c-true-depth":
+        from ptm.learn.true_depth import true_depth_diagnosis
+
+        result = true_depth_diagnosis(params, args.data, workers=cpu_workers())
     elif args.what == "free-space":
         from ptm.learn.free_space import free_space_diagnosis
 
@@ -693,10 +698,21 @@ def build_parser() -> argparse.ArgumentParser:
     diagnose = verbs.add_parser("diagnose", parents=[common], help="what limits a learned network (prints JSON)")
     diagnose.add_argument(
         "what",
-        choices=["c-teacher", "c-vision", "free-space", "l-ceiling", "nav-trace", "r-alignment", "target-locator"],
+        choices=[
+            "c-teacher",
+            "c-true-depth",
+            "c-vision",
+            "free-space",
+            "l-ceiling",
+            "nav-trace",
+            "r-alignment",
+            "target-locator",
+        ],
         help="c-teacher: how well the hint, the ray-cast free distances around C, and those distances as read "
         "from the frozen embeddings each predict the local oracle C's action C imitates (held-out agreement on "
         "the validation house), beside C's own. "
+        "c-true-depth: C trained, in <data>/diagnostics/c-true-depth with an MLflow store of its own, on views "
+        "followed by their exact ray-cast free distances, and probed as c-vision probes C. "
         "c-vision: C with a random target and with a frozen view beside C, a blind hint "
         "follower, the full-map expert and random actions on Table 5's test-house pairs. "
         "free-space: whether a linear probe on the view embeddings tells a wall ahead from "

@@ -537,3 +537,15 @@
   replace: "keep_best=(\"val_success\", \"min\")"
   tests: ["tests/test_learned.py::test_actor_critic_keeps_the_update_that_drove_the_validation_house_best"]
   why: "C keeps the update that drove the validation house worst"
+- id: true_depth_of_the_next_heading
+  file: ptm/learn/true_depth.py
+  find: "np.concatenate([table, depths.astype(table.dtype)], axis=2)"
+  replace: "np.concatenate([table, np.roll(depths, 1, axis=1).astype(table.dtype)], axis=2)"
+  tests: [tests/test_true_depth.py]
+  why: "each row followed by the free distances of the next heading's view, not its own"
+- id: true_depth_c_in_the_pipeline_store
+  file: ptm/learn/true_depth.py
+  find: "    with tracking_in(scratch):\n        summary = train(widened, scratch, \"c\")\n"
+  replace: "    summary = train(widened, scratch, \"c\")\n"
+  tests: [tests/test_true_depth.py]
+  why: "the scratch C registered as a version of the pipeline's ptm-c"
