@@ -4,6 +4,7 @@ free distances."""
 import math
 
 import numpy as np
+import pytest
 from mlflow.tracking import MlflowClient
 
 from ptm.data.truth import load_truths
@@ -77,3 +78,20 @@ def test_c_trained_on_exact_free_distances_reads_them_the_same_way_twice_and_lea
         for distance in DISTANCES_M:
             key = f"{distance:g}"
             assert 0.0 <= result[probe][key] <= 100.0 and result[probe][f"{key}_pairs"] > 0, (probe, key)
+
+
+def test_a_scratch_folder_holding_a_folder_of_its_own_where_a_link_goes_is_refused_by_name(tmp_path):
+    from ptm.errors import InputError
+    from ptm.learn.true_depth import LINKED, link_inputs
+
+    for name in LINKED:
+        (tmp_path / "data" / name).mkdir(parents=True)
+    kept = tmp_path / "scratch" / "explore" / "sequence.npz"
+    kept.parent.mkdir(parents=True)
+    kept.write_bytes(b"not ours")
+    with pytest.raises(InputError, match=r"scratch/explore: a folder or file of its own"):
+        link_inputs(tmp_path / "data", tmp_path / "scratch")
+    assert kept.read_bytes() == b"not ours"
+    link_inputs(tmp_path / "data", tmp_path / "other")  # a fresh folder: every input linked, twice over
+    link_inputs(tmp_path / "data", tmp_path / "other")
+    assert all((tmp_path / "other" / name).resolve() == (tmp_path / "data" / name).resolve() for name in LINKED)

@@ -83,8 +83,11 @@ def link_inputs(data_dir: Path, scratch: Path) -> None:
     for name, target in targets.items():
         link = scratch / name
         link.parent.mkdir(parents=True, exist_ok=True)
-        if link.is_symlink() or link.exists():
-            link.unlink()
+        if link.exists() and not link.is_symlink():
+            raise InputError(
+                f"{link}: a folder or file of its own, expected the link to {target} this diagnostic makes"
+            )
+        link.unlink(missing_ok=True)
         link.symlink_to(target.resolve(), target_is_directory=True)
 
 
