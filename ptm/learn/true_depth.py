@@ -25,11 +25,12 @@ import numpy as np
 from ptm.config import Params
 from ptm.data.truth import load_truths
 from ptm.errors import InputError
-from ptm.io import read_json, read_npz, write_npz_atomic
+from ptm.io import read_npz, write_npz_atomic
 from ptm.learn.samples import view_depth_table
 from ptm.learn.store import embedding_path, model_dir
 from ptm.learn.train import train
 from ptm.learn.vision_probe import C_PROBES, vision_diagnosis
+from ptm.sim.house import split_houses
 
 SPLITS = ("train", "val", "test")  # C trains, is validated and is probed on these
 LINKED = ("envs", "obs", "truth", "explore")  # what C's training and probes read besides the embeddings
@@ -110,8 +111,7 @@ def true_depth_diagnosis(
 ) -> dict[str, Any]:
     """C trained and probed on views that carry their exact free distances (see the module's docstring)."""
     scratch = Path(scratch) if scratch is not None else scratch_folder(data_dir)
-    splits = read_json(Path(data_dir) / "envs" / "index.json", "envs index (run `ptm envs`)")["splits"]
-    houses = [house for split in SPLITS for house in splits.get(split, [])]
+    houses = [house for split in SPLITS for house in split_houses(Path(data_dir), split)]
     scratch.mkdir(parents=True, exist_ok=True)
     link_inputs(data_dir, scratch)
     write_true_depth_tables(params, data_dir, scratch, houses)
