@@ -22,4 +22,6 @@ methods:
   - {id: blind, label: "blind hint follower (no images)", builder: c}
   - {id: teacher, label: "local oracle C (C's teacher)", builder: c}
   - {id: expert, label: "full-map expert", builder: c}
+  - {id: teacher_at_node, label: "local oracle C, acting from the lattice node C's views are read at", builder: c}
+  - {id: expert_at_node, label: "full-map expert, acting from the lattice node C's views are read at", builder: c}
   - {id: random, label: "random actions", builder: c}

@@ -471,8 +471,8 @@ def cmd_diagnose(args: argparse.Namespace, params: Params) -> None:
     `c-teacher` (which of C's inputs predict its teacher's action, beside C's own agreement),
     `c-true-depth` (C trained and probed in a scratch folder on views that carry their exact free distances),
     `r-alignment` (R beside the best-aligned roll of the embeddings, on training and test houses) or
-    `c-vision` (C beside copies of it with a random target or a frozen view, a blind hint follower and the
-    full-map expert, on the same test-house pairs) or `free-space` (whether the view embeddings tell a wall ahead
+    `c-vision` (C beside copies of it with a random target or a frozen view, a blind hint follower, the local oracle
+    C and the full-map expert, also from the lattice node C's views are read at, on the same test-house pairs) or `free-space` (whether the view embeddings tell a wall ahead
     from free floor, on the training and the test houses) or `target-locator` (whether the two panoramas' embeddings
     place a target in sight, on the training and the test houses) or `nav-trace` (C and the local oracle C driving PTM
     with the oracle L and R, traced step by step)."""
@@ -714,7 +714,8 @@ def build_parser() -> argparse.ArgumentParser:
         "c-true-depth: C trained, in <data>/diagnostics/c-true-depth with an MLflow store of its own, on views "
         "followed by their exact ray-cast free distances, and probed as c-vision probes C. "
         "c-vision: C with a random target and with a frozen view beside C, a blind hint "
-        "follower, the full-map expert and random actions on Table 5's test-house pairs. "
+        "follower, the local oracle C and the full-map expert (also acting from the lattice node C's views are "
+        "read at) and random actions on Table 5's test-house pairs. "
         "free-space: whether a linear probe on the view embeddings tells a wall ahead from "
         "free floor (ROC AUC on training and test houses). nav-trace: PTM navigating with the oracle L and R, "
         "once with C and once with the local oracle C: success, collisions and how often each "

@@ -257,6 +257,8 @@ def test_c_vision_prints_every_probe_by_distance_and_the_expert_beats_random_act
         "expert",
         "teacher",
         "random",
+        "expert_at_node",
+        "teacher_at_node",
         "nohint_c",
         "nohint_c_random_target",
         "nohint_c_frozen_view",
@@ -481,3 +483,35 @@ def test_probes_shared_out_to_workers_give_the_outcomes_of_one_process(micro_lea
         for field in ("reached", "steps", "collided"):
             assert np.array_equal(getattr(shared.runs[probe], field), getattr(alone.runs[probe], field)), (probe, field)
     assert not np.array_equal(alone.runs["c_random_target"].steps, alone.runs["blind"].steps)  # the probes differ
+
+
+def test_the_expert_probe_judges_a_blocked_step_by_the_env_that_took_it(micro, micro_world):
+    from ptm.data.truth import load_truths
+    from ptm.learn.embeddings import EmbeddingTable
+    from ptm.learn.vision_probe import ExpertPolicy
+
+    name = micro_world["houses"][0]
+    truths = load_truths(micro, micro_world["root"], [name])
+    lattice = truths[0].lattice
+    tables = {name: EmbeddingTable(lattice, np.zeros((len(lattice), micro.networks.heading_bins, 4), np.float16))}
+    houses = open_control_houses(micro, micro_world["root"], [name], tables, truths)
+    try:
+        policy, nodes = ExpertPolicy(micro, truths), lattice.positions
+        starts = []
+        for i, j in ((i, j) for i in range(len(nodes)) for j in range(len(nodes)) if i != j):
+            here = Pose(*nodes[i], math.atan2(*(nodes[j] - nodes[i])[::-1]))  # facing a node in sight
+            env = LocalControlEnv(micro, houses, False, seed=len(starts))
+            env.start(0, here, Pose(*nodes[j], 0.0), None)
+            apart = not starts or starts[0].pose.distance(here) > 0.1  # the two start at different nodes
+            if apart and np.hypot(*(nodes[j] - nodes[i])) > 0.8 and policy([env], np.zeros((1, 1))) == [0]:
+                starts.append(env)
+                if len(starts) == 2:
+                    break
+        first, second = starts
+        policy = ExpertPolicy(micro, truths)  # one that has not seen them act
+        assert policy([first, second], np.zeros((2, 1))) == [int(Action.FORWARD)] * 2  # neither has stepped yet
+        # the first has reached its target and left the batch; the second's forward step went nowhere: blocked
+        assert policy([second], np.zeros((1, 1))) != [int(Action.FORWARD)]
+    finally:
+        for house in houses:
+            house.scene.close()

@@ -92,3 +92,20 @@ def test_the_local_oracle_c_goes_forward_only_while_its_target_lies_within_its_s
     angle = math.radians(bearing_deg)
     target = _at(1.0 + 0.4 * math.cos(angle), 1.0 + 0.4 * math.sin(angle))
     assert controller.act(_at(1.0, 1.0), target, None) == expected
+
+
+def test_the_local_oracle_c_plans_from_the_pose_it_is_given_and_judges_a_blocked_step_by_its_true_one(micro):
+    truth = _open_room([(1.0, 1.0)])
+    params = load_params(REPO / "params.yaml", "micro", ["oracle.c_steer_tolerance_deg=15"])
+    target = _at(1.4, 1.0)  # in sight, 0.4 m straight ahead of the true pose (1, 1) facing +x
+    controller = LocalOracleController.of(truth, params)
+    assert controller.act(_at(1.0, 1.0), target, None) == Action.FORWARD
+    # planned from 0.1 m further up, facing 45 degrees left of +x: the target lies 59 degrees to its right
+    assert controller.act(_at(1.0, 1.0), target, None, plan_from=Pose(1.0, 1.1, math.radians(45))) == Action.RIGHT
+    controller = LocalOracleController.of(truth, params)
+    controller.executed(Pose(1.0, 1.0, 0.0), Action.FORWARD)  # a forward step from (1, 1) that left it there
+    # blocked at its true pose, though the pose it plans from is 0.1 m away: it turns instead of pushing on
+    assert controller.act(_at(1.0, 1.0), target, None, plan_from=Pose(1.1, 1.0, 0.0)) != Action.FORWARD
+    controller = LocalOracleController.of(truth, params)
+    controller.executed(Pose(1.1, 1.0, 0.0), Action.FORWARD)  # a forward step from where it plans from: it moved
+    assert controller.act(_at(1.0, 1.0), target, None, plan_from=Pose(1.1, 1.0, 0.0)) == Action.FORWARD

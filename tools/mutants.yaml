@@ -549,3 +549,21 @@
   replace: "    summary = train(widened, scratch, \"c\")\n"
   tests: [tests/test_true_depth.py]
   why: "the scratch C registered as a version of the pipeline's ptm-c"
+- id: teacher_blocked_judged_where_it_plans
+  file: ptm/models/oracles.py
+  find: "and math.hypot(true_pose.x - self._last[0], true_pose.y - self._last[1]) < 0.01"
+  replace: "and math.hypot(pose.x - self._last[0], pose.y - self._last[1]) < 0.01"
+  tests: ["tests/test_oracle_limits.py::test_the_local_oracle_c_plans_from_the_pose_it_is_given_and_judges_a_blocked_step_by_its_true_one"]
+  why: "the local oracle C judges a blocked step by the pose it plans from, not by where it stands"
+- id: view_pose_keeps_the_true_heading
+  file: ptm/learn/embeddings.py
+  find: "wrap_angle(2 * math.pi * front / self.bins)"
+  replace: "wrap_angle(theta)"
+  tests: [tests/test_view_pose.py]
+  why: "the pose an observation is read from keeps the agent's heading instead of its heading bin's"
+- id: expert_probe_blocked_by_batch_place
+  file: ptm/learn/vision_probe.py
+  find: "            self._last[env] = (pose.x, pose.y, action)"
+  replace: "            self._last[envs[0]] = (pose.x, pose.y, action)"
+  tests: ["tests/test_controller_vision.py::test_the_expert_probe_judges_a_blocked_step_by_the_env_that_took_it"]
+  why: "the expert probe keeps every env's last step under the batch's first env"

@@ -135,8 +135,15 @@ class LocalControlEnv(gym.Env):
             hint_vector(self._hint),
         )
 
-    def teacher_action(self) -> int:
-        """What the local oracle C would do now (the house must be opened with its truth)."""
+    @property
+    def view_pose(self) -> Pose:
+        """Where the agent's observation is read from: the lattice node nearest it, facing its heading bin."""
+        pose = self._task_world.pose
+        return self._task_house.table.view_pose(pose.x, pose.y, pose.theta)
+
+    def teacher_action(self, at_view_pose: bool = False) -> int:
+        """What the local oracle C would do now (the house must be opened with its truth); `at_view_pose`: planned and
+        steered from `view_pose`, where C's observation is read, instead of the true pose."""
         teacher = self._teachers.get(self._house_index)
         if teacher is None:
             truth = self._task_house.truth
@@ -144,7 +151,8 @@ class LocalControlEnv(gym.Env):
                 raise InputError("LocalControlEnv.teacher_action: the control houses were opened without their truth")
             teacher = LocalOracleController.of(truth, self.params)
             self._teachers[self._house_index] = teacher
-        return int(teacher.act(Observation(None, self._task_world.pose), Observation(None, self._target), self._hint))
+        here, target = Observation(None, self._task_world.pose), Observation(None, self._target)
+        return int(teacher.act(here, target, self._hint, self.view_pose if at_view_pose else None))
 
     def start(self, house: int, start: Pose, target: Pose, relative: Pose | None) -> np.ndarray:
         """Begin a task with a chosen start, target and hint source (the odometry estimate of target in start)."""

@@ -26,7 +26,7 @@ from ptm.data.observations import Observation
 from ptm.io import ArtifactError, read_npz, write_npz_atomic
 from ptm.models.inputs import network_view_indices
 from ptm.sim.camera import ViewCutter, roll
-from ptm.sim.geometry import Pose
+from ptm.sim.geometry import Pose, wrap_angle
 
 
 def front_bin(theta: float | np.ndarray, bins: int) -> np.ndarray:
@@ -75,6 +75,12 @@ class EmbeddingTable:
         return self.embeddings[node, (front + network_view_indices(self.bins, directions)) % self.bins].astype(
             np.float32
         )
+
+    def view_pose(self, x: float, y: float, theta: float) -> Pose:
+        """Where a pose's observation is read from: its lattice node, facing its heading bin's direction."""
+        node, front = self._node_front(x, y, theta)
+        node_x, node_y = self.lattice.positions[node]
+        return Pose(float(node_x), float(node_y), wrap_angle(2 * math.pi * front / self.bins))
 
     def request(self, x: float, y: float, theta: float) -> tuple[int, int]:
         """The (lattice node, heading bin) a pose's observation is read from."""

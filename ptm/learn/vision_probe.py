@@ -15,6 +15,10 @@ per pair for every probe. The probes:
   as the local oracle C does (`oracle.c_steer_tolerance_deg`);
 - `teacher`: the local oracle C that C imitates (`ptm.learn.imitation`): it knows the occupancy near it and
   sees its target only in sight and close;
+- `expert_at_node`, `teacher_at_node`: the same two planning and steering as if they stood where C's
+  observation is read, the lattice node nearest the agent facing its heading bin (they still know the
+  target's true position, and judge a blocked step by the true pose): what the cached views' resolution
+  leaves a controller that knows the walls;
 - `random`: uniformly random actions.
 C without delta p (it drives navigation's last leg) gets `nohint_c`, `nohint_c_random_target` and
 `nohint_c_frozen_view`, SPTM's locomotion network `sptm_c`, `sptm_c_random_target` and `sptm_c_frozen_view`
@@ -29,6 +33,7 @@ from __future__ import annotations
 
 import math
 import os
+import weakref
 import zlib
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -57,7 +62,7 @@ from ptm.sim.motion import Action
 DISTANCES_M = (0.5, 1.0, 3.0, 5.0)  # (paper) Table 5's goal distances
 TOLERANCE_M = 0.2  # (paper) +- 0.2 m
 C_PROBES = ("c", "c_random_target", "c_frozen_view")
-BASELINES = ("blind", "expert", "teacher", "random")
+BASELINES = ("blind", "expert", "teacher", "random", "expert_at_node", "teacher_at_node")
 
 
 @dataclass(frozen=True)
@@ -142,9 +147,9 @@ def blind_policy(turn_deg: float) -> Policy:
     return act
 
 
-def teacher_policy(envs: list[LocalControlEnv], observations: np.ndarray) -> list[int]:
-    """The local oracle C's action in every env."""
-    return [env.teacher_action() for env in envs]
+def teacher_policy(at_node: bool) -> Policy:
+    """The local oracle C's action in every env; `at_node`: planned from where the env's observation is read."""
+    return lambda envs, observations: [env.teacher_action(at_node) for env in envs]
 
 
 def random_policy(seed: int) -> Policy:
@@ -154,11 +159,11 @@ def random_policy(seed: int) -> Policy:
 
 
 class ExpertPolicy:
-    """The full-map expert towards each env's target: true pose, the whole house's cost map, the local oracle C's
-    steer tolerance."""
+    """The full-map expert towards each env's target: true pose (`at_node`: the pose the env's observation is read
+    at), the whole house's cost map, the local oracle C's steer tolerance."""
 
-    def __init__(self, params: Params, truths: list[GroundTruth]) -> None:
-        self.params = params
+    def __init__(self, params: Params, truths: list[GroundTruth], at_node: bool = False) -> None:
+        self.params, self.at_node = params, at_node
         self.experts = [
             Expert(
                 truth.grid,
@@ -169,21 +174,21 @@ class ExpertPolicy:
             )
             for truth in truths
         ]
-        self._last: dict[int, tuple[float, float, int]] = {}
+        self._last: weakref.WeakKeyDictionary[LocalControlEnv, tuple[float, float, int]] = weakref.WeakKeyDictionary()
 
     def __call__(self, envs: list[LocalControlEnv], observations: np.ndarray) -> list[int]:
-        """The expert's next action in every env."""
+        """The expert's next action in every env (a forward step that left the env where it was is blocked)."""
         out = []
-        for index, env in enumerate(envs):
+        for env in envs:
             expert, pose, target = self.experts[env.house_index], env.pose, env.target
             if expert.goal != (target.x, target.y):
                 expert.set_goal(target.x, target.y)
-            last = self._last.get(index)
+            last = self._last.get(env)
             blocked = (
                 last is not None and last[2] == Action.FORWARD and math.hypot(pose.x - last[0], pose.y - last[1]) < 0.01
             )
-            action = int(expert.act(pose, blocked))
-            self._last[index] = (pose.x, pose.y, action)
+            action = int(expert.act(env.view_pose if self.at_node else pose, blocked))
+            self._last[env] = (pose.x, pose.y, action)
             out.append(action)
         return out
 
@@ -350,7 +355,14 @@ def probe_outcomes(
     baselines: dict[str, Policy] = dict(
         zip(
             BASELINES,
-            (blind_policy(params.motion.turn_deg), ExpertPolicy(params, truths), teacher_policy, random_policy(seed)),
+            (
+                blind_policy(params.motion.turn_deg),
+                ExpertPolicy(params, truths),
+                teacher_policy(False),
+                random_policy(seed),
+                ExpertPolicy(params, truths, at_node=True),
+                teacher_policy(True),
+            ),
         )
     )
     runs: dict[str, ProbeRun] = {}

@@ -294,15 +294,19 @@ class LocalOracleController:
         this controller only proposed."""
         self._last = (pose.x, pose.y, Action(action))
 
-    def act(self, current: Observation, target: Observation, hint: PoseHint | None) -> Action:
-        """The next action towards `target`."""
-        pose = current.true_pose
+    def act(
+        self, current: Observation, target: Observation, hint: PoseHint | None, plan_from: Pose | None = None
+    ) -> Action:
+        """The next action towards `target`; with `plan_from`, planned and steered as if the agent stood there (where
+        it believes the target is, and whether its last step was blocked, are still judged at its true pose)."""
         goal, seen = self.belief(current, target, hint)
+        true_pose = current.true_pose
         blocked = (
             self._last is not None
             and self._last[2] == Action.FORWARD
-            and math.hypot(pose.x - self._last[0], pose.y - self._last[1]) < 0.01
+            and math.hypot(true_pose.x - self._last[0], true_pose.y - self._last[1]) < 0.01
         )
+        pose = plan_from or true_pose
         if goal is None:
             action = Action.LEFT
         elif math.hypot(goal[0] - pose.x, goal[1] - pose.y) <= self.explore.goal_tolerance_m:
@@ -313,5 +317,5 @@ class LocalOracleController:
                 action = self._plan(pose, goal, blocked).act(pose, blocked)
             except ValueError:  # walled off from the believed goal within what it knows: turn and look again
                 self._planned, action = None, Action.LEFT
-        self._last = (pose.x, pose.y, action)
+        self._last = (true_pose.x, true_pose.y, action)
         return action
