@@ -141,9 +141,9 @@ class LocalControlEnv(gym.Env):
         pose = self._task_world.pose
         return self._task_house.table.view_pose(pose.x, pose.y, pose.theta)
 
-    def teacher_action(self, at_view_pose: bool = False) -> int:
-        """What the local oracle C would do now (the house must be opened with its truth); `at_view_pose`: planned and
-        steered from `view_pose`, where C's observation is read, instead of the true pose."""
+    def teacher_action(self, at_node: bool = False) -> int:
+        """What the local oracle C would do now (the house must be opened with its truth); `at_node`: planned and
+        steered from `view_pose`, the lattice node C's observation is read at, instead of the true pose."""
         teacher = self._teachers.get(self._house_index)
         if teacher is None:
             truth = self._task_house.truth
@@ -152,7 +152,7 @@ class LocalControlEnv(gym.Env):
             teacher = LocalOracleController.of(truth, self.params)
             self._teachers[self._house_index] = teacher
         here, target = Observation(None, self._task_world.pose), Observation(None, self._target)
-        return int(teacher.act(here, target, self._hint, self.view_pose if at_view_pose else None))
+        return int(teacher.act(here, target, self._hint, self.view_pose if at_node else None))
 
     def start(self, house: int, start: Pose, target: Pose, relative: Pose | None) -> np.ndarray:
         """Begin a task with a chosen start, target and hint source (the odometry estimate of target in start)."""
