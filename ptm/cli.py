@@ -27,6 +27,7 @@ from ptm.parallel import cpu_workers
 from ptm.plan.timings import Timing, cpu_seconds, machine_cpus, write_timing
 from ptm.progress import quiet, quiet_if
 from ptm.sim.house import all_houses
+from ptm.tracking.runs import tracking_at
 
 LOG = logging.getLogger("ptm")
 
@@ -472,8 +473,9 @@ def cmd_diagnose(args: argparse.Namespace, params: Params) -> None:
     `c-true-depth` (C trained and probed in a scratch folder on views that carry their exact free distances),
     `r-alignment` (R beside the best-aligned roll of the embeddings, on training and test houses) or
     `c-vision` (C beside copies of it with a random target or a frozen view, a blind hint follower, the local oracle
-    C and the full-map expert, also from the lattice node C's views are read at, on the same test-house pairs) or `free-space` (whether the view embeddings tell a wall ahead
-    from free floor, on the training and the test houses) or `target-locator` (whether the two panoramas' embeddings
+    C and the full-map expert, also from the lattice node C's views are read at, on the same test-house pairs) or
+    `free-space` (whether the view embeddings tell a wall ahead from free floor, on the training and the test
+    houses) or `target-locator` (whether the two panoramas' embeddings
     place a target in sight, on the training and the test houses) or `nav-trace` (C and the local oracle C driving PTM
     with the oracle L and R, traced step by step)."""
     if args.what == "c-vision":
@@ -826,40 +828,33 @@ def main(argv: list[str] | None = None) -> int:
         level=logging.INFO if args.verbose else logging.WARNING, format="%(levelname)s %(name)s: %(message)s"
     )
     handler: Callable[[argparse.Namespace, Params], None] = args.func
-    saved_uri = os.environ.get("MLFLOW_TRACKING_URI")
-    if args.tracking_uri:
-        os.environ["MLFLOW_TRACKING_URI"] = args.tracking_uri
-    try:
-        params = load_params(args.params, args.profile, [*args.overrides, *backend_overrides(args)])
-        started, cpu_started = time.perf_counter(), cpu_seconds()
-        with quiet_if(args.quiet):
-            handler(args, params)
-        if getattr(args, "timed_stage", None):  # a stage that wrote its metrics: its time, for `ptm plan`
-            timing = Timing(
-                args.timed_stage,
-                params.profile,
-                time.perf_counter() - started,
-                cpu_seconds() - cpu_started,
-                machine_cpus(),
+    with tracking_at(args.tracking_uri):
+        try:
+            params = load_params(args.params, args.profile, [*args.overrides, *backend_overrides(args)])
+            started, cpu_started = time.perf_counter(), cpu_seconds()
+            with quiet_if(args.quiet):
+                handler(args, params)
+            if getattr(args, "timed_stage", None):  # a stage that wrote its metrics: its time, for `ptm plan`
+                timing = Timing(
+                    args.timed_stage,
+                    params.profile,
+                    time.perf_counter() - started,
+                    cpu_seconds() - cpu_started,
+                    machine_cpus(),
+                )
+                write_timing(outputs_dir(args, "metrics"), timing)
+        except PtmError as exc:
+            print(f"ptm: error: {exc}", file=sys.stderr)
+            return 2
+        except OSError as exc:
+            if exc.errno not in UNWRITABLE:
+                raise
+            print(
+                f"ptm: error: cannot write {exc.filename or 'a file'}: {exc.strerror}; what was finished is kept, "
+                "and a rerun resumes once there is room and permission",
+                file=sys.stderr,
             )
-            write_timing(outputs_dir(args, "metrics"), timing)
-    except PtmError as exc:
-        print(f"ptm: error: {exc}", file=sys.stderr)
-        return 2
-    except OSError as exc:
-        if exc.errno not in UNWRITABLE:
-            raise
-        print(
-            f"ptm: error: cannot write {exc.filename or 'a file'}: {exc.strerror}; what was finished is kept, "
-            "and a rerun resumes once there is room and permission",
-            file=sys.stderr,
-        )
-        return 2
-    finally:
-        if saved_uri is None:
-            os.environ.pop("MLFLOW_TRACKING_URI", None)
-        else:
-            os.environ["MLFLOW_TRACKING_URI"] = saved_uri
+            return 2
     return 0
 
 

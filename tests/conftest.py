@@ -102,17 +102,11 @@ def micro_trained(
 ) -> dict[str, Path]:
     """Every network of the micro profile trained on micro_world (MLflow on a throwaway sqlite file)."""
     from ptm.learn.train import TRAINERS, train
+    from ptm.tracking.runs import tracking_at
 
-    saved = os.environ.get("MLFLOW_TRACKING_URI")
     uri = f"sqlite:///{tmp_path_factory.mktemp('mlflow') / 'mlflow.db'}"
-    os.environ["MLFLOW_TRACKING_URI"] = uri
-    try:
+    with tracking_at(uri):
         summaries = {network: train(micro_learned, micro_world["root"], network) for network in TRAINERS}
-    finally:
-        if saved is None:
-            os.environ.pop("MLFLOW_TRACKING_URI")
-        else:
-            os.environ["MLFLOW_TRACKING_URI"] = saved
     return {**micro_world, "summaries": summaries, "tracking_uri": uri}
 
 

@@ -545,14 +545,14 @@
   why: "each row followed by the free distances of the next heading's view, not its own"
 - id: true_depth_c_in_the_pipeline_store
   file: ptm/learn/true_depth.py
-  find: "    with tracking_in(scratch):\n        summary = train(widened, scratch, \"c\")\n"
+  find: "    with tracking_at(f\"sqlite:///{(scratch / 'mlflow.db').resolve()}\"):\n        summary = train(widened, scratch, \"c\")\n"
   replace: "    summary = train(widened, scratch, \"c\")\n"
   tests: [tests/test_true_depth.py]
   why: "the scratch C registered as a version of the pipeline's ptm-c"
 - id: teacher_blocked_judged_where_it_plans
   file: ptm/models/oracles.py
-  find: "and math.hypot(true_pose.x - self._last[0], true_pose.y - self._last[1]) < 0.01"
-  replace: "and math.hypot(pose.x - self._last[0], pose.y - self._last[1]) < 0.01"
+  find: "blocked = stayed_put(self._last, true_pose)"
+  replace: "blocked = stayed_put(self._last, plan_from or true_pose)"
   tests: ["tests/test_oracle_limits.py::test_the_local_oracle_c_plans_from_the_pose_it_is_given_and_judges_a_blocked_step_by_its_true_one"]
   why: "the local oracle C judges a blocked step by the pose it plans from, not by where it stands"
 - id: view_pose_keeps_the_true_heading

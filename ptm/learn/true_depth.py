@@ -14,9 +14,6 @@ runs and its model registry are untouched. Each call trains C again; an interrup
 
 from __future__ import annotations
 
-import os
-from collections.abc import Iterator
-from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -31,6 +28,7 @@ from ptm.learn.store import embedding_path, model_dir
 from ptm.learn.train import train
 from ptm.learn.vision_probe import C_PROBES, vision_diagnosis
 from ptm.sim.house import split_houses
+from ptm.tracking.runs import tracking_at
 
 SPLITS = ("train", "val", "test")  # C trains, is validated and is probed on these
 LINKED = ("envs", "obs", "truth", "explore")  # what C's training and probes read besides the embeddings
@@ -92,20 +90,6 @@ def link_inputs(data_dir: Path, scratch: Path) -> None:
         link.symlink_to(target.resolve(), target_is_directory=True)
 
 
-@contextmanager
-def tracking_in(folder: Path) -> Iterator[None]:
-    """MLflow pointed at a sqlite store in `folder` for the block, then back at what it was."""
-    saved = os.environ.get("MLFLOW_TRACKING_URI")
-    os.environ["MLFLOW_TRACKING_URI"] = f"sqlite:///{(folder / 'mlflow.db').resolve()}"
-    try:
-        yield
-    finally:
-        if saved is None:
-            os.environ.pop("MLFLOW_TRACKING_URI")
-        else:
-            os.environ["MLFLOW_TRACKING_URI"] = saved
-
-
 def true_depth_diagnosis(
     params: Params, data_dir: Path, workers: int = 1, scratch: Path | None = None
 ) -> dict[str, Any]:
@@ -116,7 +100,7 @@ def true_depth_diagnosis(
     link_inputs(data_dir, scratch)
     write_true_depth_tables(params, data_dir, scratch, houses)
     widened = true_depth_params(params)
-    with tracking_in(scratch):
+    with tracking_at(f"sqlite:///{(scratch / 'mlflow.db').resolve()}"):
         summary = train(widened, scratch, "c")
     result = vision_diagnosis(widened, scratch, C_PROBES, workers=workers)
     networks = widened.networks

@@ -57,7 +57,7 @@ from ptm.progress import QUIET_ENV, SLOT_ENV, bar
 from ptm.sim.geodesic import inflated_costs
 from ptm.sim.geometry import wrap_angle
 from ptm.sim.house import split_houses
-from ptm.sim.motion import Action
+from ptm.sim.motion import Action, stayed_put
 
 DISTANCES_M = (0.5, 1.0, 3.0, 5.0)  # (paper) Table 5's goal distances
 TOLERANCE_M = 0.2  # (paper) +- 0.2 m
@@ -183,10 +183,7 @@ class ExpertPolicy:
             expert, pose, target = self.experts[env.house_index], env.pose, env.target
             if expert.goal != (target.x, target.y):
                 expert.set_goal(target.x, target.y)
-            last = self._last.get(env)
-            blocked = (
-                last is not None and last[2] == Action.FORWARD and math.hypot(pose.x - last[0], pose.y - last[1]) < 0.01
-            )
+            blocked = stayed_put(self._last.get(env), pose)
             action = int(expert.act(env.view_pose if self.at_node else pose, blocked))
             self._last[env] = (pose.x, pose.y, action)
             out.append(action)

@@ -40,7 +40,7 @@ from ptm.data.observations import Observation
 from ptm.models.components import PoseHint
 from ptm.sim.geodesic import inflated_costs
 from ptm.sim.geometry import Pose, wrap_angle
-from ptm.sim.motion import Action
+from ptm.sim.motion import Action, stayed_put
 from ptm.sim.occupancy import OccupancyGrid
 
 NEGLIGIBLE_WIDTHS = 7.0  # beyond reach + 7 widths L < 0.001: scored 0 without a line-of-sight test
@@ -301,11 +301,7 @@ class LocalOracleController:
         it believes the target is, and whether its last step was blocked, are still judged at its true pose)."""
         goal, seen = self.belief(current, target, hint)
         true_pose = current.true_pose
-        blocked = (
-            self._last is not None
-            and self._last[2] == Action.FORWARD
-            and math.hypot(true_pose.x - self._last[0], true_pose.y - self._last[1]) < 0.01
-        )
+        blocked = stayed_put(self._last, true_pose)
         pose = plan_from or true_pose
         if goal is None:
             action = Action.LEFT

@@ -35,6 +35,16 @@ class Action(IntEnum):
     RIGHT = 2
 
 
+STAYED_PUT_M = 0.01  # a forward step that moved the agent less than this went nowhere
+
+
+def stayed_put(last: tuple[float, float, int] | None, pose: Pose) -> bool:
+    """Whether the last step, (x, y, action) where it was taken, was a forward one that left the agent at `pose`."""
+    return (
+        last is not None and last[2] == Action.FORWARD and math.hypot(pose.x - last[0], pose.y - last[1]) < STAYED_PUT_M
+    )
+
+
 @dataclass(frozen=True)
 class StepResult:
     """What one action did: the new true pose, the odometry reading and whether a collision stopped it."""

@@ -27,6 +27,21 @@ def tracking_uri() -> str:
     return ensure_store(os.environ.get("MLFLOW_TRACKING_URI") or f"sqlite:///{(Path.cwd() / 'mlflow.db').resolve()}")
 
 
+@contextmanager
+def tracking_at(uri: str | None) -> Iterator[None]:
+    """MLFLOW_TRACKING_URI set to `uri` for the block (None: left as it is), then back to what it was."""
+    saved = os.environ.get("MLFLOW_TRACKING_URI")
+    if uri:
+        os.environ["MLFLOW_TRACKING_URI"] = uri
+    try:
+        yield
+    finally:
+        if saved is None:
+            os.environ.pop("MLFLOW_TRACKING_URI", None)
+        else:
+            os.environ["MLFLOW_TRACKING_URI"] = saved
+
+
 def git_commit() -> str:
     """The checkout's commit (or 'unknown' outside git)."""
     try:
