@@ -239,7 +239,8 @@ profiles:
             furniture_per_room: [2, 4], clutter_per_room: [2, 6], textures_per_split: 64}
     motion: {}
     camera: {pano_height: 128, pano_width: 342, view_size: 128}
-    render: {lattice_spacing_m: 0.25, chunk_size: 512, workers: 8}
+    render: {lattice_spacing_m: 0.125, chunk_size: 512, workers: 8}  # views read within 9 cm of the agent: at tiny's
+                                  #   0.25 m the lattice caps even the full-map expert at 3 m (docs/choices.md)
     explore: {sequences_per_house: 100, trajectories_per_house: 2500, min_trajectory_distance_m: 8.0,
               max_trajectory_steps: 900}
     oracle: {}

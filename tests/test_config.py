@@ -32,6 +32,28 @@ def test_paper_profile_keeps_paper_sizes():
     assert tiny.world.train_houses >= 4 and tiny.world.test_houses >= 2 and tiny.world.min_area_m2 >= 60
 
 
+def test_paper_profile_reads_views_within_nine_centimetres_of_the_agent():
+    import numpy as np
+
+    from ptm.data.lattice import build_lattice
+    from ptm.sim.occupancy import OccupancyGrid, clearance_of
+
+    navigable = np.ones((40, 40), dtype=bool)  # 2 m x 2 m of open floor in 0.05 m cells
+    grid = OccupancyGrid((0.0, 0.0), 0.05, navigable, clearance_of(navigable, 0.05), navigable)
+    xs, ys = (np.linspace(0.0, 2.0, 201) for _ in range(2))
+    x, y = (axis.ravel() for axis in np.meshgrid(xs, ys))  # every 1 cm of the floor
+
+    def farthest(profile: str) -> float:
+        lattice = build_lattice(grid, load_params(REPO / "params.yaml", profile).render.lattice_spacing_m)
+        nodes = lattice.positions[lattice.nearest(x, y)]
+        return float(np.hypot(nodes[:, 0] - x, nodes[:, 1] - y).max())
+
+    # by hand: a point is at most half a cell's diagonal from its node, 0.125 * sqrt(2) / 2 = 0.088 m on the paper
+    # profile, where the cache's views lift the full-map expert's cap at 3 m; tiny's 0.25 m leaves up to 0.177 m
+    assert farthest("paper") <= 0.09
+    assert farthest("tiny") > 0.17
+
+
 def test_unknown_key_names_file_and_key(tmp_path):
     path = _write(tmp_path, lambda d: d["world"].update(wal_height_m=3.0))
     with pytest.raises(ParamsError, match=r"params.yaml: world.wal_height_m: Extra inputs"):
