@@ -40,8 +40,8 @@ def test_paper_profile_reads_views_within_nine_centimetres_of_the_agent():
 
     navigable = np.ones((40, 40), dtype=bool)  # 2 m x 2 m of open floor in 0.05 m cells
     grid = OccupancyGrid((0.0, 0.0), 0.05, navigable, clearance_of(navigable, 0.05), navigable)
-    xs, ys = (np.linspace(0.0, 2.0, 201) for _ in range(2))
-    x, y = (axis.ravel() for axis in np.meshgrid(xs, ys))  # every 1 cm of the floor
+    centimetres = np.linspace(0.0, 2.0, 201)
+    x, y = (axis.ravel() for axis in np.meshgrid(centimetres, centimetres))  # every 1 cm of the floor
 
     def farthest(profile: str) -> float:
         lattice = build_lattice(grid, load_params(REPO / "params.yaml", profile).render.lattice_spacing_m)
