@@ -1,8 +1,11 @@
+import numpy as np
 import pytest
 import yaml
 
 from ptm.cli import main
 from ptm.config import ParamsError, load_params
+from ptm.data.lattice import build_lattice
+from ptm.sim.occupancy import OccupancyGrid, clearance_of
 from tests.conftest import REPO
 
 
@@ -33,11 +36,6 @@ def test_paper_profile_keeps_paper_sizes():
 
 
 def test_paper_profile_reads_views_within_nine_centimetres_of_the_agent():
-    import numpy as np
-
-    from ptm.data.lattice import build_lattice
-    from ptm.sim.occupancy import OccupancyGrid, clearance_of
-
     navigable = np.ones((40, 40), dtype=bool)  # 2 m x 2 m of open floor in 0.05 m cells
     grid = OccupancyGrid((0.0, 0.0), 0.05, navigable, clearance_of(navigable, 0.05), navigable)
     centimetres = np.linspace(0.0, 2.0, 201)
