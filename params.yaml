@@ -200,6 +200,8 @@ nav:
   visual_fix_m: 1.5               # ... gated by the oracle L's value at 1.5 m (oracle.c_sight_m)
   visual_fix_l: 0.2               # ... or by the calibrated learned L above 0.2 (the raw 0.1 chosen on the validation
                                   #   house, through both calibrations above; docs/choices.md)
+  fix_bearing: flow                # ours: the fix's bearing from how the two panoramas' directions are displaced
+  fix_flow_window_deg: 22.5       # ... each direction matched within 22.5 degrees either way (docs/choices.md)
 
 parallel:                         # where the stages that fan out run (the same bytes either way; no stage depends on it)
   backend: local                  # this machine's process pool; `ray`: a Ray cluster's tasks (docs/cluster.md)

@@ -488,6 +488,13 @@ class NavParams(_Strict):
         gt=0.0, description="visual fix with the oracle L: its gate, L's value at this distance"
     )
     visual_fix_l: float = Field(gt=0.0, lt=1.0, description="visual fix with the learned L: its gate, an L value")
+    fix_bearing: Literal["flow", "locator"] = Field(
+        description="visual fix: the target's bearing from the two panoramas' direction offsets (flow, ours; "
+        "ptm/models/flow_bearing.py) or the locator's own placement (locator)"
+    )
+    fix_flow_window_deg: float = Field(
+        gt=0.0, lt=90.0, description="flow bearing: each direction is matched within this many degrees either way"
+    )
 
 
 class ParallelParams(_Strict):
@@ -532,6 +539,21 @@ class Params(_Strict):
                 f"motion.turn_deg ({half_turn}): no turn brings the path closer, so C would turn back and forth"
             )
         return self
+
+    @model_validator(mode="after")
+    def _flow_window_spans_a_bin(self) -> Params:
+        if self.nav.fix_bearing == "flow" and self.flow_window_bins < 1:
+            raise ValueError(
+                f"nav.fix_flow_window_deg ({self.nav.fix_flow_window_deg}) is under half of one heading bin "
+                f"({360.0 / self.networks.heading_bins:g} degrees at networks.heading_bins {self.networks.heading_bins}): "
+                "the flow bearing would match every direction only with itself"
+            )
+        return self
+
+    @property
+    def flow_window_bins(self) -> int:
+        """The flow bearing's window (`nav.fix_flow_window_deg`) in heading bins of the embedding cache."""
+        return round(self.nav.fix_flow_window_deg * self.networks.heading_bins / 360.0)
 
     def section_hash(self, *names: str) -> str:
         """A short, stable hash of the named sections (all when none are named)."""

@@ -201,13 +201,15 @@ class LearnedComponents:
         )
 
     def fix(self, house: HouseInputs) -> TargetFix | None:
-        """C's visual fix (`nav.visual_fix`): the trained locator with the selected R; None when C is the local
-        oracle C (it places a target it sees by itself) or the fix is off."""
+        """C's visual fix (`nav.visual_fix`): the trained locator with the selected R, its bearing the flow
+        bearing's with `nav.fix_bearing: flow`; None when C is the local oracle C (it places a target it sees by
+        itself) or the fix is off."""
         from ptm.models.learned import LearnedTargetFix
 
         if "c" in self.oracles or not self.params.nav.visual_fix:
             return None
-        return LearnedTargetFix(self.nets["locator"], self.rotation(house))
+        window = self.params.flow_window_bins if self.params.nav.fix_bearing == "flow" else 0
+        return LearnedTargetFix(self.nets["locator"], self.rotation(house), window)
 
 
 def make_components(params: Params, data_dir: Path) -> OracleComponents | LearnedComponents:

@@ -18,6 +18,7 @@ import torch
 from ptm.data.observations import Observation
 from ptm.errors import InputError
 from ptm.models.components import PoseHint, Rotation
+from ptm.models.flow_bearing import flow_bearing
 from ptm.models.inputs import hint_vector, network_view_indices, round_offsets
 from ptm.models.networks import FoldedHead
 from ptm.models.score_calibration import ScoreCalibration
@@ -264,16 +265,18 @@ class LearnedController:
 
 class LearnedTargetFix:
     """C's visual fix: the trained locator places a target in sight from the two panoramas, the target's turned
-    to the agent's heading by R's estimate of the rotation between them.
+    to the agent's heading by R's estimate of the rotation between them. With `flow_window`, the locator says
+    whether the target is in sight and how far it is, and `flow_bearing` says in which direction.
 
     The navigator asks about one target step after step, and an agent turning on the spot or pushing against
     a wall sees a lattice node's cached view again: the last target's answers are kept by the agent's view
     embeddings and R's turn, and a view seen again at the same turn gets its answer without the locator's pass.
     """
 
-    def __init__(self, module: TrainedNetwork, rotation: Rotation) -> None:
+    def __init__(self, module: TrainedNetwork, rotation: Rotation, flow_window: int = 0) -> None:
         self.module = module.eval()
         self.rotation = rotation
+        self.flow_window = flow_window  # > 0: the bearing is `flow_bearing`'s over this many bins each way
         self._indices: np.ndarray | None = None
         self._target: Observation | None = None  # held, so that its identity is not another object's later
         self._answers: dict[tuple[bytes, int], Pose | None] = {}  # the last target's, by view embeddings and turn
@@ -301,4 +304,10 @@ class LearnedTargetFix:
                 torch.from_numpy(now[self._indices].astype(np.float32))[None],
                 torch.from_numpy(aligned.astype(np.float32))[None],
             )[0].tolist()
-        return Pose(x, y, 0.0) if visible > 0 else None
+        if visible <= 0:
+            return None
+        if not self.flow_window:
+            return Pose(x, y, 0.0)
+        turned = there[(shift + np.arange(bins)) % bins].astype(np.float32)  # the whole row at the agent's heading
+        bearing, distance = flow_bearing(now.astype(np.float32), turned, self.flow_window), math.hypot(x, y)
+        return Pose(distance * math.cos(bearing), distance * math.sin(bearing), 0.0)

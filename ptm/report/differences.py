@@ -30,6 +30,7 @@ CHOICES = (
     "nav.mix",
     "nav.cross_check_tolerance_deg",
     "nav.visual_fix",
+    "nav.fix_bearing",
     "memory.elimination",
     "memory.min_gap",
     "motion.actuation_sigma_xy_m",
