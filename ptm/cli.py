@@ -725,7 +725,8 @@ def build_parser() -> argparse.ArgumentParser:
         "each other, beside L. r-alignment: R's error beside the roll that best aligns the "
         "two panoramas' cached embeddings, on the same pairs of training and test houses. "
         "target-locator: how well a head of C's shape, trained on the training houses, places "
-        "a target in sight within 2 m from the two panoramas, beside a constant",
+        "a target in sight within 2 m from the two panoramas, beside a constant, and the flow bearing's "
+        "bearing error (nothing trained: the visual fix's bearing)",
     )
     diagnose.add_argument(
         "--pairs",

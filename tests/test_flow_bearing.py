@@ -123,3 +123,31 @@ def test_a_flow_window_under_half_a_heading_bin_is_refused_naming_its_key():
     with pytest.raises(ParamsError, match="nav.fix_flow_window_deg"):
         load_params(params, "micro", ["nav.fix_flow_window_deg=10"])  # micro: 16 bins of 22.5 degrees
     assert load_params(params, "micro", ["nav.fix_bearing=locator", "nav.fix_flow_window_deg=10"])
+
+
+def test_the_diagnostic_scores_the_flow_bearing_on_sighted_pairs_of_a_house_against_straight_ahead():
+    from ptm.data.ground_truth import GroundTruth
+    from ptm.data.lattice import Lattice
+    from ptm.learn.embeddings import EmbeddingTable
+    from ptm.learn.target_locator import flow_pairs, flow_scores
+    from ptm.sim.occupancy import OccupancyGrid, clearance_of
+
+    grid_xy = np.arange(0.5, 2.51, 0.5)
+    positions = np.array([(x, y) for x in grid_xy for y in grid_xy])  # inside the round room, all in sight
+    free = np.ones((40, 40), bool)
+    grid = OccupancyGrid((0.0, 0.0), 0.1, free, clearance_of(free, 0.1), free.copy())
+    count = len(positions)
+    truth = GroundTruth(
+        grid, Lattice(0.5, positions), np.zeros((count, count), np.float32), np.ones((count, count), bool)
+    )
+    table = EmbeddingTable(truth.lattice, np.stack([_row(x, y, 0.0) for x, y in positions]).astype(np.float16))
+    agents, targets, where = flow_pairs(table, truth, 300, np.random.default_rng(0))
+    assert agents.shape == targets.shape == (300, BINS, RAYS) and where.shape == (300, 2)
+    scores = flow_scores(agents, targets, where, window=4)
+    assert sum(band["pairs"] for band in scores.values()) == 300
+    for band in scores.values():  # a constant bearing straight ahead: 90 degrees off on the median, all round
+        assert band["constant_median_bearing_error_deg"] > 60.0, band
+    # the first-order flow model bends as the target's distance nears the wall's (2 to 3.5 m here)
+    assert scores["0-1"]["median_bearing_error_deg"] < 10.0 and scores["1.5-2"]["median_bearing_error_deg"] < 20.0, (
+        scores
+    )

@@ -12,7 +12,9 @@ its own (`unaligned`, as C sees it) or at the agent's heading (`aligned`: as it 
 of the rotation between the two turns it). Each locator is scored on the training and the test houses,
 by distance band, against the constant that best fits the training labels (their mean), as median
 position error and median bearing error. A locator no better than the constant on the test houses has
-nothing to teach C there."""
+nothing to teach C there. Beside them, `flow` scores the visual fix's bearing (`ptm.models.flow_bearing`,
+nothing trained, the window `nav.fix_flow_window_deg`) on aligned pairs of the training, validation and
+test houses, against the constant bearing straight ahead."""
 
 from __future__ import annotations
 
@@ -30,12 +32,14 @@ from ptm.data.ground_truth import GroundTruth
 from ptm.data.truth import load_truths
 from ptm.learn.embeddings import EmbeddingTable
 from ptm.learn.store import embedding_tables
+from ptm.models.flow_bearing import flow_bearing
 from ptm.models.networks import ControlHead
 from ptm.sim.house import split_houses
 
 MAX_DISTANCE_M = 2.0
 BANDS_M = ((0.0, 1.0), (1.0, 1.5), (1.5, 2.0))
 EPOCHS = 15
+FLOW_PAIRS = 1000  # sighted pairs per house the flow bearing is scored on
 BATCH = 256
 
 
@@ -65,6 +69,24 @@ def sighted_pairs(
     target's (x, y) in the agent's frame (count, 2), for nodes in line of sight within `MAX_DISTANCE_M`.
     `aligned` reads the target's panorama at the agent's heading (as an exact R would turn it), else at a
     heading of its own."""
+    return _sighted(truth, count, rng, lambda x, y, theta: table.lookup(x, y, theta, directions), aligned)
+
+
+def flow_pairs(
+    table: EmbeddingTable, truth: GroundTruth, count: int, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """`sighted_pairs`, aligned, with each panorama's whole embedding row (count, bins, D) for the flow bearing."""
+    return _sighted(truth, count, rng, lambda x, y, theta: table.row(x, y, theta).astype(np.float32), True)
+
+
+def _sighted(
+    truth: GroundTruth,
+    count: int,
+    rng: np.random.Generator,
+    read: Callable[[float, float, float], np.ndarray],
+    aligned: bool,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """`count` sighted pairs, each panorama as `read(x, y, heading)` gives it (see `sighted_pairs`)."""
     positions = truth.lattice.positions
     agents: list[np.ndarray] = []
     targets: list[np.ndarray] = []
@@ -76,8 +98,8 @@ def sighted_pairs(
         node, other = pair
         heading, target_heading = rng.uniform(0.0, 2 * math.pi, 2)
         (x, y), (target_x, target_y) = positions[node], positions[other]
-        agents.append(table.lookup(x, y, heading, directions))
-        targets.append(table.lookup(target_x, target_y, heading if aligned else target_heading, directions))
+        agents.append(read(float(x), float(y), float(heading)))
+        targets.append(read(float(target_x), float(target_y), float(heading if aligned else target_heading)))
         dx, dy = positions[other] - positions[node]
         cos, sin = math.cos(heading), math.sin(heading)
         where.append((cos * dx + sin * dy, -sin * dx + cos * dy))
@@ -185,9 +207,28 @@ def locator_scores(
     return out
 
 
+def flow_scores(agents: np.ndarray, targets: np.ndarray, where: np.ndarray, window: int) -> dict[str, Any]:
+    """Per distance band (`BANDS_M`): pairs, `flow_bearing`'s median bearing error and a constant bearing's
+    (straight ahead), in degrees."""
+    estimates = np.array([flow_bearing(agent, target, window) for agent, target in zip(agents, targets)])
+    truth = np.arctan2(where[:, 1], where[:, 0])
+    error = np.degrees(np.abs(np.angle(np.exp(1j * (estimates - truth)))))
+    ahead, distance, out = np.degrees(np.abs(truth)), np.hypot(where[:, 0], where[:, 1]), {}
+    for low, high in BANDS_M:
+        band = (distance > low) & (distance <= high)
+        some = bool(band.any())
+        out[f"{low:g}-{high:g}"] = {
+            "pairs": int(band.sum()),
+            "median_bearing_error_deg": float(np.median(error[band])) if some else None,
+            "constant_median_bearing_error_deg": float(np.median(ahead[band])) if some else None,
+        }
+    return out
+
+
 def target_locator_diagnosis(params: Params, data_dir: Path, per_house: int = 15000) -> dict[str, Any]:
     """Per reading of the target's panorama (`unaligned`: at its own heading; `aligned`: at the agent's), split
-    and distance band: the locator's and the constant's median position error, the bearing error."""
+    and distance band: the locator's and the constant's median position error, the bearing error; and `flow`:
+    the flow bearing's median bearing error on `FLOW_PAIRS` aligned pairs per house of every split."""
     out: dict[str, Any] = {"max_distance_m": MAX_DISTANCE_M}
     for name, aligned in (("unaligned", False), ("aligned", True)):
         train = sighted_split(params, data_dir, "train", per_house, params.seed, aligned)
@@ -199,4 +240,15 @@ def target_locator_diagnosis(params: Params, data_dir: Path, per_house: int = 15
             "pairs": {"train": int(len(train[2])), "test": int(len(test[2]))},
             **{split: locator_scores(head, constant, *pairs) for split, pairs in (("train", train), ("test", test))},
         }
+    out["flow"] = {}
+    for split in ("train", "val", "test"):
+        pairs = house_pairs(
+            params,
+            data_dir,
+            split,
+            params.seed + 3,
+            lambda table, truth, rng: flow_pairs(table, truth, FLOW_PAIRS, rng),
+        )
+        rows, turned, placed = (part.numpy() for part in pairs)
+        out["flow"][split] = flow_scores(rows, turned, placed, params.flow_window_bins)
     return out
