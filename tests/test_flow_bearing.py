@@ -18,41 +18,45 @@ HALF_VIEW = math.radians(45.0)  # each direction's embedding: the texture across
 RAYS = 24
 
 
-def _texture(angle: np.ndarray) -> np.ndarray:
-    """The wall's texture at an angle about the room's centre (fixed random harmonics)."""
+def _texture(angle: np.ndarray, bare: bool = False) -> np.ndarray:
+    """The wall's texture at an angle about the room's centre (fixed random harmonics); `bare`: one even grey
+    over the 120 degrees of wall about 1 rad."""
     rng = np.random.default_rng(7)
     orders = np.arange(1, 25)
     amplitudes, phases = rng.uniform(0.5, 1.0, len(orders)), rng.uniform(0, 2 * math.pi, len(orders))
-    return (amplitudes * np.cos(orders * angle[..., None] + phases)).sum(-1)
+    texture = (amplitudes * np.cos(orders * angle[..., None] + phases)).sum(-1)
+    return np.where(np.cos(angle - 1.0) > 0.5, 0.3, texture) if bare else texture
 
 
-def _row(x: float, y: float, heading: float) -> np.ndarray:
+def _row(x: float, y: float, heading: float, bare: bool = False) -> np.ndarray:
     """The embedding row (BINS, RAYS) seen from (x, y): index 0 at `heading`, then counter-clockwise; each entry
     is the texture where its view's rays meet the wall."""
     angles = heading + 2 * math.pi * np.arange(BINS)[:, None] / BINS + np.linspace(-HALF_VIEW, HALF_VIEW, RAYS)
     ux, uy = np.cos(angles), np.sin(angles)
     along = x * ux + y * uy
     reach = -along + np.sqrt(along**2 - (x * x + y * y) + ROOM_M**2)  # the ray's distance to the wall
-    return _texture(np.arctan2(y + reach * uy, x + reach * ux))
+    return _texture(np.arctan2(y + reach * uy, x + reach * ux), bare)
 
 
-def _pair(bearing: float, distance: float, turn_error_bins: int = 0) -> tuple[np.ndarray, np.ndarray]:
+def _pair(
+    bearing: float, distance: float, turn_error_bins: int = 0, bare: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
     """An agent at (0.5, -0.3) facing 0.4 rad, and the target's row from `distance` away at `bearing` (agent's
     frame), read at the agent's heading as an R off by `turn_error_bins` would turn it."""
     x, y, heading = 0.5, -0.3, 0.4
     target_x, target_y = x + distance * math.cos(heading + bearing), y + distance * math.sin(heading + bearing)
-    return _row(x, y, heading), np.roll(_row(target_x, target_y, heading), -turn_error_bins, axis=0)
+    return _row(x, y, heading, bare), np.roll(_row(target_x, target_y, heading, bare), -turn_error_bins, axis=0)
 
 
 def _error_deg(estimate: float, truth: float) -> float:
     return abs(math.degrees(wrap_angle(estimate - truth)))
 
 
-def _errors(turn_error_bins: int = 0) -> np.ndarray:
+def _errors(turn_error_bins: int = 0, bare: bool = False) -> np.ndarray:
     """The flow bearing's error (degrees) for targets every 30 degrees round the agent, 0.5, 1 and 1.5 m away."""
     return np.array(
         [
-            _error_deg(flow_bearing(*_pair(bearing, distance, turn_error_bins), window=4), bearing)
+            _error_deg(flow_bearing(*_pair(bearing, distance, turn_error_bins, bare), window=4), bearing)
             for distance in (0.5, 1.0, 1.5)
             for bearing in np.radians(np.arange(0, 360, 30))
         ]
@@ -70,6 +74,11 @@ def test_the_flow_bearing_points_at_the_target_all_round():
 def test_a_turn_r_left_off_by_a_bin_leaves_the_bearing_where_it_was(turn_error_bins):
     errors = _errors(turn_error_bins)
     assert np.median(errors) < 10.0 and (errors < 25.0).mean() >= 0.95, errors.round(1)
+
+
+def test_directions_that_see_only_bare_wall_do_not_pull_the_bearing():
+    errors = _errors(bare=True)  # their matches tie, so their best offset says nothing
+    assert np.median(errors) < 10.0 and errors.max() < 40.0, errors.round(1)  # 40: under half a constant's 90
 
 
 def test_directions_stream_away_from_the_bearing_travelled():

@@ -359,8 +359,8 @@
   why: "the target's panorama turned by minus R's estimate"
 - id: visual_fix_ignores_visibility
   file: ptm/models/learned.py
-  find: "return Pose(x, y, 0.0) if visible > 0 else None"
-  replace: "return Pose(x, y, 0.0)"
+  find: "        if visible <= 0:\n            return None\n"
+  replace: ""
   tests: [tests/test_target_locator.py]
   why: "a target the locator says is out of sight is placed anyway"
 - id: last_leg_no_fix
@@ -567,3 +567,35 @@
   replace: "            self._last[envs[0]] = (pose.x, pose.y, action)"
   tests: ["tests/test_controller_vision.py::test_the_expert_probe_judges_a_blocked_step_by_the_env_that_took_it"]
   why: "the expert probe keeps every env's last step under the batch's first env"
+
+# --- the visual fix's flow bearing (ptm/models/flow_bearing.py, ptm/models/learned.py, ptm/config.py) ---
+- id: flow_bearing_mirrored
+  file: ptm/models/flow_bearing.py
+  find: "return math.atan2(-q, p)"
+  replace: "return math.atan2(q, p)"
+  tests: [tests/test_flow_bearing.py]
+  why: "the fitted sine read with the wrong sign: the bearing mirrored about the heading"
+- id: flow_bearing_unweighted
+  file: ptm/models/flow_bearing.py
+  find: "np.linalg.lstsq(design * weights[:, None], offsets * weights, rcond=None)"
+  replace: "np.linalg.lstsq(design, offsets, rcond=None)"
+  tests: [tests/test_flow_bearing.py]
+  why: "every direction's offset counted alike, however poorly it matched"
+- id: flow_offsets_from_worst_match
+  file: ptm/models/flow_bearing.py
+  find: "return offsets[matches.argmax(1)].astype(np.float64)"
+  replace: "return offsets[matches.argmin(1)].astype(np.float64)"
+  tests: [tests/test_flow_bearing.py]
+  why: "each direction's offset taken at its worst match"
+- id: fix_ignores_flow_window
+  file: ptm/models/learned.py
+  find: "        if not self.flow_window:\n"
+  replace: "        if self.flow_window:\n"
+  tests: [tests/test_flow_bearing.py]
+  why: "the fix takes the flow bearing exactly when it was not asked to"
+- id: flow_window_check_off_by_one
+  file: ptm/config.py
+  find: "self.flow_window_bins < 1:"
+  replace: "self.flow_window_bins < 0:"
+  tests: [tests/test_flow_bearing.py]
+  why: "a flow window that rounds to no bin let through"
