@@ -6,8 +6,9 @@ bearing travelled and close up behind it. So with both panoramas' embedding rows
 (the target's turned by R's estimate), each agent direction b is matched against the target's directions
 b - K .. b + K; its best match's offset k(b) is fitted, weighted by how clearly that match stands out, as
 c + p sin(phi_b) + q cos(phi_b) = c + a sin(phi_b - beta), with a = t / d > 0. beta = atan2(-q, p); the
-constant c takes up what R's turn left over. No training: the fit holds in any house the embeddings
-match views in, where a head trained on four houses' pairs placed targets barely better than a constant.
+constant c takes up what R's turn left over. Nothing is trained, so nothing is fitted to four houses'
+look or to exactly aligned pairs, as the locator is (why the fix takes its bearing from here:
+docs/choices.md). Rows whose matches all tie give no direction: the fit then answers straight ahead.
 """
 
 from __future__ import annotations
