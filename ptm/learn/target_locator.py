@@ -34,6 +34,7 @@ from ptm.learn.embeddings import EmbeddingTable
 from ptm.learn.store import embedding_tables
 from ptm.models.flow_bearing import flow_bearing
 from ptm.models.networks import ControlHead
+from ptm.sim.geometry import wrap_angle
 from ptm.sim.house import split_houses
 
 MAX_DISTANCE_M = 2.0
@@ -212,7 +213,7 @@ def flow_scores(agents: np.ndarray, targets: np.ndarray, where: np.ndarray, wind
     (straight ahead), in degrees."""
     estimates = np.array([flow_bearing(agent, target, window) for agent, target in zip(agents, targets)])
     truth = np.arctan2(where[:, 1], where[:, 0])
-    error = np.degrees(np.abs(np.angle(np.exp(1j * (estimates - truth)))))
+    error = np.degrees(np.abs([wrap_angle(float(turn)) for turn in estimates - truth]))
     ahead, distance, out = np.degrees(np.abs(truth)), np.hypot(where[:, 0], where[:, 1]), {}
     for low, high in BANDS_M:
         band = (distance > low) & (distance <= high)
