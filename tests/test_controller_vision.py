@@ -15,7 +15,7 @@ from ptm.learn.control_env import LocalControlEnv, open_control_houses
 from ptm.learn.modules import PairModule
 from ptm.learn.store import embedding_tables, load_weights, weights_path
 from ptm.learn.train_control import control_houses
-from ptm.learn.vision_probe import DISTANCES_M, probe_outcomes, probe_pairs, run_probe, vision_diagnosis
+from ptm.learn.vision_probe import DISTANCES_M, probe_outcomes, probe_pairs, run_probe, vision_diagnosis, wilson
 from ptm.models.networks import ControlHead
 from ptm.nav.navigators import PTMNavigator
 from ptm.sim.geometry import Pose
@@ -271,6 +271,23 @@ def test_c_vision_prints_every_probe_by_distance_and_the_expert_beats_random_act
     low, high = result["c"]["1_interval"]
     assert low <= result["c"]["1"] <= high
     assert result["expert"]["3_collisions_per_step"] < result["blind"]["3_collisions_per_step"]  # the map shows walls
+
+
+def test_the_wilson_interval_matches_a_hand_computed_one_and_holds_a_rate_of_all_or_none():
+    # by hand, 8 of 10 at z = 1.96: centre (0.8 + 0.19208) / 1.38416 = 0.71675, half 0.22658
+    low, high = wilson(8, 10)
+    assert abs(low - 49.02) < 0.01 and abs(high - 94.33) < 0.01
+    for hits, count in ((6, 6), (21, 21), (0, 11), (0, 22), (1, 1)):  # 6, 21, 11, 22: where rounding missed an end
+        low, high = wilson(hits, count)
+        assert low <= 100.0 * hits / count <= high and 0.0 <= low < high <= 100.0
+
+
+def test_c_trained_on_micro_reaches_near_targets_far_more_often_than_random_actions(micro_learned, micro_trained):
+    # micro's imitation runs a few dozen updates a round; acting on its batch norms' lagging running averages,
+    # that C always turned (0 % at 1 m, random actions 47 %) until each round re-estimated them (ptm.learn.norms)
+    result = vision_diagnosis(micro_learned, micro_trained["root"], probes=("c", "random"), per_distance=40)
+    assert result["c"]["1_pairs"] >= 30
+    assert result["c"]["1"] >= result["random"]["1"] + 25
 
 
 def test_c_acts_on_the_control_head_as_its_torch_module_does(micro_learned, micro_trained):

@@ -30,6 +30,7 @@ from torch.utils.data import DataLoader, Dataset
 
 from ptm.learn.control_env import LocalControlEnv, split_observation
 from ptm.learn.modules import PairModule
+from ptm.learn.norms import recalibrate_norms
 from ptm.learn.rollouts import PairTasks, run_pairs
 
 
@@ -106,20 +107,7 @@ class ActorCriticModule(pl.LightningModule):
         states of one rollout before the first update, so that acting and updating share meaningful ones."""
         if not self.recalibrate or self.global_step > 0:
             return
-        states = self._rollout()[0]
-        norms = [
-            module for module in self.policy.modules() if isinstance(module, torch.nn.modules.batchnorm._BatchNorm)
-        ]
-        momenta = [norm.momentum for norm in norms]
-        for norm in norms:
-            norm.reset_running_stats()
-            norm.momentum = None  # a cumulative average over the batch
-        self.policy.train()
-        with torch.no_grad():
-            self._logits(states)
-        for norm, momentum in zip(norms, momenta):
-            norm.momentum = momentum
-        self.policy.eval()
+        recalibrate_norms(self.policy, [self._rollout()[0]], self._logits)  # acts in eval mode, as after a rollout
 
     def training_step(self, batch: torch.Tensor, batch_index: int) -> torch.Tensor:
         """One update over a fresh rollout of every env (the value alone during the critic's warm-up)."""

@@ -17,9 +17,10 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from pathlib import Path
-from typing import cast
+from typing import Any, cast
 
 import numpy as np
+import pytorch_lightning as pl
 import torch
 from pytorch_lightning.utilities import AttributeDict
 from torch.utils.data import DataLoader, Dataset
@@ -28,6 +29,7 @@ from tqdm import tqdm
 from ptm.io import read_npz, write_npz_atomic
 from ptm.learn.control_env import LocalControlEnv, split_observation
 from ptm.learn.modules import PairModule, SamplesDataModule
+from ptm.learn.norms import recalibrate_norms
 from ptm.learn.samples import Samples, pair_requests
 from ptm.learn.views import ViewSource
 from ptm.progress import quiet
@@ -140,6 +142,15 @@ class ImitationData(SamplesDataModule):
             generator=generator,
         )
 
+    def ordered_batches(self) -> DataLoader:
+        """Every round's labels so far in their order, in training-size batches (the last partial one dropped)."""
+        return DataLoader(
+            cast(Dataset[int], range(len(self.samples))),
+            batch_size=self.batch_size,
+            drop_last=True,
+            collate_fn=self._batch(self.samples, self.source, self.depths),
+        )
+
     def val_dataloader(self) -> DataLoader | list:
         """The teacher's labels on `validation_steps` steps that C drove alone on the validation houses, after
         the current round's training (none without validation envs)."""
@@ -156,4 +167,23 @@ class ImitationData(SamplesDataModule):
             cast(Dataset[int], range(len(held_out))),
             batch_size=self.batch_size,
             collate_fn=self._batch(held_out, self.validation_source, self.validation_depths),
+        )
+
+
+class RoundNorms(pl.Callback):
+    """After each round's last pass, C's batch norms are re-estimated on every round's labels so far
+    (`ptm.learn.norms`): the next round's collection, the held-out check and the saved C then act on
+    statistics of the weights they act with, not on a lagging average of earlier ones."""
+
+    def __init__(self, data: ImitationData) -> None:
+        self.data = data
+
+    def on_train_batch_end(
+        self, trainer: pl.Trainer, pl_module: pl.LightningModule, outputs: Any, batch: Any, batch_idx: int
+    ) -> None:
+        """Recalibrate after the last batch of a round (before its validation)."""
+        if batch_idx + 1 < trainer.num_training_batches or (trainer.current_epoch + 1) % self.data.passes:
+            return
+        recalibrate_norms(
+            pl_module, self.data.ordered_batches(), lambda batch: pl_module(batch["views"], batch["extra"])
         )

@@ -12,7 +12,7 @@ from ptm.data.truth import load_truths
 from ptm.learn.actor_critic import ActorCriticModule
 from ptm.learn.control_env import ControlHouse, LocalControlEnv, open_control_houses
 from ptm.learn.fitting import finish, fit, last_metrics
-from ptm.learn.imitation import ImitationData
+from ptm.learn.imitation import ImitationData, RoundNorms
 from ptm.learn.modules import PairModule
 from ptm.learn.rollouts import PairTasks, draw_pairs
 from ptm.learn.samples import view_depth_table
@@ -138,6 +138,7 @@ def train_controller(params: Params, data_dir: Path, network: str) -> dict[str, 
             policy,
             data,
             training.c_imitation_rounds * passes,
+            callbacks=[RoundNorms(data)],
             reload_dataloaders_every_n_epochs=passes,
             check_val_every_n_epoch=passes,
             num_sanity_val_steps=0,  # a sanity pass would collect round 0's held-out states before any training

@@ -256,7 +256,8 @@ def wilson(successes: int, count: int, z: float = 1.96) -> tuple[float, float]:
     rate = successes / count
     centre = (rate + z * z / (2 * count)) / (1 + z * z / count)
     half = z * math.sqrt(rate * (1 - rate) / count + z * z / (4 * count * count)) / (1 + z * z / count)
-    return 100.0 * max(0.0, centre - half), 100.0 * min(1.0, centre + half)
+    # it holds the rate (at 0 or 1 an end meets it exactly, which floating point can miss by a rounding)
+    return 100.0 * max(0.0, min(rate, centre - half)), 100.0 * min(1.0, max(rate, centre + half))
 
 
 def summarize(pairs: list[ProbePair], run: ProbeRun, ahead: np.ndarray) -> dict[str, Any]:
