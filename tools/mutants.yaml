@@ -599,3 +599,21 @@
   replace: "self.flow_window_bins < 0:"
   tests: [tests/test_flow_bearing.py]
   why: "a flow window that rounds to no bin let through"
+- id: norms_keep_lagging_statistics
+  file: ptm/learn/train_control.py
+  find: "callbacks=[RoundNorms(data)],"
+  replace: "callbacks=[],"
+  tests: ["tests/test_controller_vision.py::test_c_trained_on_micro_reaches_near_targets_far_more_often_than_random_actions"]
+  why: "imitation's C acts on its batch norms' lagging running averages (micro's C then always turns)"
+- id: norms_recalibrated_in_eval_mode
+  file: ptm/learn/norms.py
+  find: "        self.train(module.training)  # update_bn restores the wrapper's mode, so the module keeps its own\n"
+  replace: "        self.train(True)\n"
+  tests: [tests/test_norms.py]
+  why: "a module in eval mode is left training after its batch norms are re-estimated"
+- id: wilson_rounds_past_its_rate
+  file: ptm/learn/vision_probe.py
+  find: "100.0 * min(1.0, max(rate, centre + half))"
+  replace: "100.0 * min(1.0, centre + half)"
+  tests: ["tests/test_controller_vision.py::test_the_wilson_interval_matches_a_hand_computed_one_and_holds_a_rate_of_all_or_none"]
+  why: "an all-success rate left above its interval's upper end by a rounding"
