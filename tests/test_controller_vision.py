@@ -2,6 +2,8 @@
 the probes that tell whether C uses its images."""
 
 import math
+import shutil
+from collections import Counter
 
 import numpy as np
 import pytest
@@ -14,6 +16,7 @@ from ptm.learn.actor_critic import ActorCriticModule
 from ptm.learn.control_env import LocalControlEnv, open_control_houses
 from ptm.learn.modules import PairModule
 from ptm.learn.store import embedding_tables, load_weights, weights_path
+from ptm.learn.train import train
 from ptm.learn.train_control import control_houses
 from ptm.learn.vision_probe import DISTANCES_M, probe_outcomes, probe_pairs, run_probe, vision_diagnosis, wilson
 from ptm.models.networks import ControlHead
@@ -282,13 +285,20 @@ def test_the_wilson_interval_matches_a_hand_computed_one_and_holds_a_rate_of_all
         assert low <= 100.0 * hits / count <= high and 0.0 <= low < high <= 100.0
 
 
-def test_c_trained_on_micro_reaches_near_targets_far_more_often_than_random_actions(micro_learned, micro_trained):
+def test_c_imitated_on_micro_reaches_near_targets_more_often_than_random_actions(
+    micro_learned, micro_trained, tmp_path
+):
     # micro's imitation runs a few dozen updates a round; acting on its batch norms' lagging running averages,
-    # that C always turned (2.5 % at 1 m against random actions' 57.5) until each round re-estimated them
-    # (ptm.learn.norms); re-estimated, micro's Cs read 72.5 to 96 % there
-    result = vision_diagnosis(micro_learned, micro_trained["root"], probes=("c", "random"), per_distance=100)
+    # that C always turned (0 and 1 % at 1 m on two micro worlds, random actions 47) until each round
+    # re-estimated them (ptm.learn.norms: 84 and 78 %). Imitation alone, because micro's 20 actor-critic
+    # updates can collapse C's policy whatever it starts from (entropy 0.008 after them on one micro world)
+    root = tmp_path / "data"
+    shutil.copytree(micro_trained["root"], root)
+    params = load_params(REPO / "params.yaml", "micro", ["training.c_updates=0"])
+    train(params, root, "c")
+    result = vision_diagnosis(params, root, probes=("c", "random"), per_distance=100)
     assert result["c"]["1_pairs"] >= 60
-    assert result["c"]["1"] >= result["random"]["1"] + 5
+    assert result["c"]["1"] >= result["random"]["1"] + 20
 
 
 def test_c_acts_on_the_control_head_as_its_torch_module_does(micro_learned, micro_trained):
@@ -333,6 +343,29 @@ def test_imitation_keeps_each_round_so_a_resumed_run_reads_it_back(micro_learned
     assert np.array_equal(resumed.samples.requests, first.samples.requests)
     assert np.array_equal(resumed.samples.labels, first.samples.labels)
     assert np.allclose(resumed.samples.extra, first.samples.extra)
+
+
+def test_the_norms_re_estimate_serves_the_round_s_labels_shuffled_and_draws_nothing_from_torch_s_generator(
+    micro_learned, micro_trained, tmp_path
+):
+    from ptm.learn.imitation import ImitationData
+    from ptm.learn.views import CachedViews
+
+    root = micro_trained["root"]
+    _, houses = control_houses(micro_learned, root, "train", with_truths=True)
+    policy = load_weights(weights_path(root, "c"), "c", PairModule)
+    envs = [LocalControlEnv(micro_learned, houses, True, seed=seed) for seed in range(4)]
+    data = ImitationData(policy, envs, 72, 0.5, CachedViews([house.table for house in houses]), 16, tmp_path / "r")
+    data.train_dataloader()
+    torch.manual_seed(5)
+    state = torch.get_rng_state()
+    hints = torch.cat([batch["extra"] for batch in data.norm_batches()]).numpy()
+    assert torch.equal(torch.get_rng_state(), state)  # the actor-critic's next draw is where it was
+    # 64 of the 72 stored labels (a step that went nowhere repeats its state's hint), out of their order
+    stored = Counter(map(tuple, data.samples.extra.tolist()))
+    served = Counter(map(tuple, hints.tolist()))
+    assert sum(served.values()) == 64 and not served - stored
+    assert not np.array_equal(hints, data.samples.extra[:64])  # shuffled: consecutive steps would share a batch
 
 
 def test_dagger_round_r_lets_the_teacher_drive_with_probability_mix_to_the_r(micro_learned, micro_trained, tmp_path):

@@ -603,7 +603,7 @@
   file: ptm/learn/train_control.py
   find: "callbacks=[RoundNorms(data)],"
   replace: "callbacks=[],"
-  tests: ["tests/test_controller_vision.py::test_c_trained_on_micro_reaches_near_targets_far_more_often_than_random_actions"]
+  tests: ["tests/test_controller_vision.py::test_c_imitated_on_micro_reaches_near_targets_more_often_than_random_actions"]
   why: "imitation's C acts on its batch norms' lagging running averages (micro's C then always turns)"
 - id: norms_recalibrated_in_eval_mode
   file: ptm/learn/norms.py
@@ -617,3 +617,9 @@
   replace: "100.0 * min(1.0, centre + half)"
   tests: ["tests/test_controller_vision.py::test_the_wilson_interval_matches_a_hand_computed_one_and_holds_a_rate_of_all_or_none"]
   why: "an all-success rate left above its interval's upper end by a rounding"
+- id: norms_draw_from_the_global_generator
+  file: ptm/learn/imitation.py
+  find: "            generator=torch.Generator().manual_seed(self.seed + number),\n"
+  replace: ""
+  tests: ["tests/test_controller_vision.py::test_the_norms_re_estimate_serves_the_round_s_labels_shuffled_and_draws_nothing_from_torch_s_generator"]
+  why: "the re-estimate's loader draws from torch's global generator and shifts the actor-critic's action draws"

@@ -132,23 +132,24 @@ class ImitationData(SamplesDataModule):
         while len(self.rounds) <= number:
             self.rounds.append(self._round(len(self.rounds)))
         self.samples = Samples.concat(self.rounds)
-        generator = torch.Generator().manual_seed(self.seed + number)
+        return self._shuffled(number)
+
+    def norm_batches(self) -> DataLoader:
+        """The current round's training batches again, in its first pass's order: what its batch norms are
+        re-estimated on (batches of consecutive steps would hold a few episodes each and understate the
+        variances)."""
+        return self._shuffled(self._round_number())
+
+    def _shuffled(self, number: int) -> DataLoader:
+        """Every round's labels so far, shuffled by a generator of round `number`'s own: one on torch's global
+        generator would shift every later draw from it, the actor-critic's actions among them."""
         return DataLoader(
             cast(Dataset[int], range(len(self.samples))),  # a sequence of sample indices serves as a dataset
             batch_size=self.batch_size,
             shuffle=True,
             drop_last=True,
             collate_fn=self._batch(self.samples, self.source, self.depths),
-            generator=generator,
-        )
-
-    def ordered_batches(self) -> DataLoader:
-        """Every round's labels so far in their order, in training-size batches (the last partial one dropped)."""
-        return DataLoader(
-            cast(Dataset[int], range(len(self.samples))),
-            batch_size=self.batch_size,
-            drop_last=True,
-            collate_fn=self._batch(self.samples, self.source, self.depths),
+            generator=torch.Generator().manual_seed(self.seed + number),
         )
 
     def val_dataloader(self) -> DataLoader | list:
@@ -184,6 +185,4 @@ class RoundNorms(pl.Callback):
         """Recalibrate after the last batch of a round (before its validation)."""
         if batch_idx + 1 < trainer.num_training_batches or (trainer.current_epoch + 1) % self.data.passes:
             return
-        recalibrate_norms(
-            pl_module, self.data.ordered_batches(), lambda batch: pl_module(batch["views"], batch["extra"])
-        )
+        recalibrate_norms(pl_module, self.data.norm_batches(), lambda batch: pl_module(batch["views"], batch["extra"]))
