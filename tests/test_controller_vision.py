@@ -285,9 +285,7 @@ def test_the_wilson_interval_matches_a_hand_computed_one_and_holds_a_rate_of_all
         assert low <= 100.0 * hits / count <= high and 0.0 <= low < high <= 100.0
 
 
-def test_c_imitated_on_micro_reaches_near_targets_more_often_than_random_actions(
-    micro_learned, micro_trained, tmp_path
-):
+def test_c_imitated_on_micro_reaches_near_targets_more_often_than_random_actions(micro_trained, tmp_path):
     # micro's imitation runs a few dozen updates a round; acting on its batch norms' lagging running averages,
     # that C always turned (0 and 1 % at 1 m on two micro worlds, random actions 47) until each round
     # re-estimated them (ptm.learn.norms: 84 and 78 %). Imitation alone, because micro's 20 actor-critic
