@@ -126,7 +126,7 @@ training:
   c_imitation_validation_steps: 2000  # after each round C drives the validation house alone: its agreement with the teacher
   c_envs: 32
   c_updates: 900                  # actor-critic updates after imitation (paper: actor-critic alone)
-  c_critic_warmup: 50             #   the first 50 train the value alone
+  c_critic_warmup: 50             #   the first 50 train the value alone (the last layer: C stays as imitated)
   c_validation_pairs: 400         #   every 100 updates C drives 400 validation-house pairs alone; the update
   c_validation_every: 100         #   with the highest success is kept (ours; 0 pairs: the last update)
   c_grad_clip: 0.5

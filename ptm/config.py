@@ -330,7 +330,9 @@ class TrainingParams(_Strict):
     c_updates: int = Field(
         ge=0, description="actor-critic updates (each over c_rollout_steps x c_envs steps; 0: imitation alone)"
     )
-    c_critic_warmup: int = Field(ge=0, description="actor-critic updates that train the value alone first")
+    c_critic_warmup: int = Field(
+        ge=0, description="actor-critic updates that train the value alone first (the head's last layer alone)"
+    )
     c_validation_pairs: int = Field(
         ge=0,
         description="validation-house pairs C drives alone during actor-critic; the update with the highest "

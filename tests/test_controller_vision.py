@@ -7,6 +7,7 @@ from collections import Counter
 
 import numpy as np
 import pytest
+import pytorch_lightning as pl
 import torch
 
 from ptm.config import load_params
@@ -102,6 +103,36 @@ def test_a_time_out_bootstraps_from_the_value_where_the_task_stopped(micro_train
     # no task can reach a 1 cm radius, so every step ends its one-step task by time-out: its return is its reward
     # plus gamma times the value there (2.0), not the reward alone as for a terminal state
     assert torch.allclose(returns, rewards.flatten() + 0.5 * 2.0, atol=1e-6)
+
+
+def _updated_after(micro_trained, updates: int, warmup: int) -> tuple[dict, dict]:
+    """The trained micro C's weights before and after `updates` actor-critic updates, the first `warmup` the
+    critic's, at a learning rate high enough to move every weight a gradient reaches."""
+    params = load_params(REPO / "params.yaml", "micro")
+    _, houses = control_houses(params, micro_trained["root"], "train")
+    policy = load_weights(weights_path(micro_trained["root"], "c"), "c", PairModule)
+    before = {name: value.clone() for name, value in policy.state_dict().items()}
+    envs = [LocalControlEnv(params, houses, True, seed=index) for index in range(4)]
+    module = ActorCriticModule(
+        policy, envs, updates, 3, gamma=0.9, entropy=0.01, learning_rate=0.05, critic_warmup=warmup
+    )
+    pl.Trainer(max_epochs=1, logger=False, enable_checkpointing=False, enable_progress_bar=False).fit(module)
+    for house in houses:
+        house.scene.close()
+    return before, policy.state_dict()
+
+
+def test_the_critic_s_warm_up_moves_the_value_alone_and_the_first_acting_update_moves_the_trunk(micro_trained):
+    before, warmed = _updated_after(micro_trained, 3, 3)
+    changed = {name for name in before if not torch.equal(before[name], warmed[name])}
+    last = "head.rest.8"  # fc_trunk's last Linear: rows 0-2 the actions' logits, row 3 the value
+    assert changed == {f"{last}.weight", f"{last}.bias"}  # no other weight, and no batch-norm statistic
+    for name in changed:
+        assert torch.equal(before[name][:3], warmed[name][:3])  # the actions' rows as imitation left them
+        assert not torch.equal(before[name][3], warmed[name][3])
+    before, acted = _updated_after(micro_trained, 4, 3)
+    assert not torch.equal(before["head.first.weight"], acted["head.first.weight"])  # the policy gradient's update
+    assert not torch.equal(before[f"{last}.weight"][:3], acted[f"{last}.weight"][:3])
 
 
 def _reward_env(root, overrides: list[str]) -> LocalControlEnv:

@@ -623,3 +623,15 @@
   replace: ""
   tests: ["tests/test_controller_vision.py::test_the_norms_re_estimate_serves_the_round_s_labels_shuffled_and_draws_nothing_from_torch_s_generator"]
   why: "the re-estimate's loader draws from torch's global generator and shifts the actor-critic's action draws"
+- id: critic_warm_up_moves_the_trunk
+  file: ptm/learn/actor_critic.py
+  find: "        self._train_trunk(self.global_step >= self.critic_warmup)\n"
+  replace: ""
+  tests: ["tests/test_controller_vision.py::test_the_critic_s_warm_up_moves_the_value_alone_and_the_first_acting_update_moves_the_trunk"]
+  why: "the critic's warm-up trains the shared trunk on the value's loss alone and moves the imitated C's actions"
+- id: trunk_stays_frozen_after_the_warm_up
+  file: ptm/learn/actor_critic.py
+  find: "            self._train_trunk(True)\n"
+  replace: "            pass\n"
+  tests: ["tests/test_controller_vision.py::test_the_critic_s_warm_up_moves_the_value_alone_and_the_first_acting_update_moves_the_trunk"]
+  why: "the policy gradient never reaches the trunk after the critic's warm-up"

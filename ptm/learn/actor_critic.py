@@ -8,7 +8,11 @@ imitation (`ptm.learn.imitation`) trained first.
 
 The mechanics: a task cut by its step budget is not a terminal state, so its return bootstraps from the
 value of its last observation (only reaching the target ends a return); the first `critic_warmup` updates
-train the value alone, so the policy gradient starts from a baseline that has seen the task; the policy
+train the value alone, so the policy gradient starts from a baseline that has seen the task, and they move
+the head's last layer alone (`PairModule.output_layer`; its value row is all the value's loss reaches
+there), so the policy that imitation trained leaves the warm-up as it entered it: C and its value share
+the trunk, and warm-up's updates of it moved C's actions (on tiny, 50 of them took the imitated C's
+validation success from 44.75 to 38.75 %); the policy
 acts and updates in eval mode, so its batch norms use the same statistics in both (imitation's, or, for
 a policy trained by actor-critic alone, ones estimated on its first rollout); the trainer clips the
 gradient norm (`training.c_grad_clip`).
@@ -102,12 +106,25 @@ class ActorCriticModule(pl.LightningModule):
         returns.reverse()
         return torch.cat(states), torch.cat(actions), torch.cat(returns).float(), torch.stack(rewards)
 
+    def _train_trunk(self, trained: bool) -> None:
+        """Let the updates reach the whole policy, or (during the critic's warm-up) its last layer alone."""
+        output = {id(parameter) for parameter in self.policy.output_layer().parameters()}
+        for parameter in self.policy.parameters():
+            parameter.requires_grad_(trained or id(parameter) in output)
+
     def on_train_start(self) -> None:
-        """With `recalibrate` (a policy no imitation trained first), estimate its batch norms' statistics on the
-        states of one rollout before the first update, so that acting and updating share meaningful ones."""
+        """Freeze all but the last layer while the critic warms up; with `recalibrate` (a policy no imitation
+        trained first), estimate its batch norms' statistics on the states of one rollout before the first
+        update, so that acting and updating share meaningful ones."""
+        self._train_trunk(self.global_step >= self.critic_warmup)
         if not self.recalibrate or self.global_step > 0:
             return
         recalibrate_norms(self.policy, [self._rollout()[0]], self._logits)  # acts in eval mode, as after a rollout
+
+    def on_train_batch_start(self, batch: torch.Tensor, batch_index: int) -> None:
+        """The warm-up's last update done, the updates reach the whole policy."""
+        if self.global_step == self.critic_warmup:
+            self._train_trunk(True)
 
     def training_step(self, batch: torch.Tensor, batch_index: int) -> torch.Tensor:
         """One update over a fresh rollout of every env (the value alone during the critic's warm-up)."""

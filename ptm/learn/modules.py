@@ -283,6 +283,10 @@ class PairModule(ViewsModule):
     def _head_logits(self, embedded: torch.Tensor, extra: torch.Tensor | None) -> torch.Tensor:
         return pair_logits(self.head, self.hparams, embedded, extra)
 
+    def output_layer(self) -> nn.Linear:
+        """The head's last layer: one row per output (C: its three actions' logits, then the value)."""
+        return cast(nn.Linear, cast(nn.Sequential, self.head.rest)[-1])  # every pair head ends in an fc_trunk
+
     def example_inputs(self, view_size: int) -> tuple[torch.Tensor, ...]:
         """`forward`'s inputs for two samples (the pose hint when it takes one), to trace it with."""
         hparams = cast(AttributeDict, self.hparams)
