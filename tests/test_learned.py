@@ -642,7 +642,7 @@ def test_actor_critic_keeps_the_update_that_drove_the_validation_house_best(micr
         "training.c_updates=40",
         "training.c_critic_warmup=2",
         "training.c_validation_every=4",
-        "training.learning_rate=0.01",
+        "training.learning_rate=0.0003",  # at 0.001 its entropy is under 0.4 by update 5, every validation alike
     ]
     params = load_params(REPO / "params.yaml", "micro", overrides)
     summary = train(params, data_dir, "c")["actor_critic"]
