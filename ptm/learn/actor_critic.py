@@ -8,11 +8,9 @@ imitation (`ptm.learn.imitation`) trained first.
 
 The mechanics: a task cut by its step budget is not a terminal state, so its return bootstraps from the
 value of its last observation (only reaching the target ends a return); the first `critic_warmup` updates
-train the value alone, so the policy gradient starts from a baseline that has seen the task, and they move
-the head's last layer alone (`PairModule.output_layer`; its value row is all the value's loss reaches
-there), so the policy that imitation trained leaves the warm-up as it entered it: C and its value share
-the trunk, and warm-up's updates of it moved C's actions (on tiny, 50 of them took the imitated C's
-validation success from 44.75 to 38.75 %); the policy
+train the value alone, so the policy gradient starts from a baseline that has seen the task; they reach
+the head's last layer alone (`PairModule.output_layer`), because C's actions and its value share the
+trunk and a warm-up that trained it would move the actions imitation taught (docs/choices.md); the policy
 acts and updates in eval mode, so its batch norms use the same statistics in both (imitation's, or, for
 a policy trained by actor-critic alone, ones estimated on its first rollout); the trainer clips the
 gradient norm (`training.c_grad_clip`).
