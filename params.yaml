@@ -72,6 +72,7 @@ explore:
 
 oracle:                           # each oracle is as limited as the network it stands for (ptm/models/oracles.py)
   l_curve: fitted                 # L follows the local oracle C's measured success (`ptm calibrate`); `params`: the curve below
+  l_follows: driving_c            # beside a learned C (an ablation), L follows that C's own rollouts instead (ours)
   max_probability: 1.0            # params curve, used by benches and `l_curve: params` (and the fit's start):
   reach_m: 3.34                   #   L = p_max * sigmoid((reach - g) / width) * exp(-detour / detour_scale);
   width_m: 0.43                   #   these are `ptm calibrate`'s fit on tiny (1200 pairs, 2026-12-13),

@@ -1,7 +1,8 @@
 # Which learned network costs PTM its success: Table 1's theta_sparsify 0.9 row at the longest exploration
 # length, with each subset of C, L and R handed to its oracle (learned runs; the rest stay learned).
 # A handed-over L takes the oracle's thresholds (thresholds.oracle) where the method leaves them out, and
-# it is the oracle L fitted to the local oracle C, not to the learned C it may sit beside. With all three
+# it follows the measured success of the C that drives: fitted to the learned C's own rollouts while the
+# learned C drives (oracle.l_follows), to the local oracle C's with C handed over too. With all three
 # handed over, the row is the oracle run's Table 1 row.
 title: "Ablation: learned PTM with networks handed to their oracles"
 evaluator: navigation

@@ -175,6 +175,10 @@ class OracleParams(_Strict):
     l_curve: Literal["fitted", "params"] = Field(
         description="L's curve: fitted to the local oracle C's success by `ptm calibrate`, or the one below"
     )
+    l_follows: Literal["driving_c", "local_oracle_c"] = Field(
+        description="beside a learned C, L's curve is fitted to that C's own rollouts (`ptm train l`), or it stays"
+        " the local oracle C's"
+    )
     max_probability: float = Field(gt=0.0, le=1.0, description="params curve: L's ceiling p_max (and the fit's start)")
     reach_m: float = Field(gt=0.0, description="params curve: geodesic distance where L = p_max / 2")
     width_m: float = Field(gt=0.0, description="params curve: logistic width")

@@ -973,6 +973,38 @@ def test_a_house_with_l_handed_to_the_oracle_takes_its_thresholds_and_keeps_its_
         context.close()
 
 
+def test_an_oracle_l_beside_the_learned_c_follows_that_c_s_own_rollouts(micro_learned, micro_trained):
+    """Handed L alone, the oracle L's curve is the one fitted to the learned C's rollouts (L's labels): over those
+    pairs, near and far, it predicts the success rate counted in them; handed C too, or with
+    `oracle.l_follows: local_oracle_c`, it stays the local oracle C's."""
+    import pandas as pd
+
+    from ptm.experiments.context import HouseContext
+    from ptm.learn.store import model_dir
+
+    root = micro_trained["root"]
+    rollouts = pd.read_parquet(model_dir(root, "l") / "l_labels.parquet")
+    name = split_houses(root, "test")[0]
+    kept = micro_learned.model_copy(
+        update={"oracle": micro_learned.oracle.model_copy(update={"l_follows": "local_oracle_c"})}
+    )
+    context = HouseContext.open(micro_learned, root, name, with_pixels=False)
+    unchanged = HouseContext.open(kept, root, name, with_pixels=False)
+    try:
+        own, local = context.with_oracles(["l"]).curves, context.curves
+        assert context.with_oracles(["c", "l"]).curves == local and unchanged.with_oracles(["l"]).curves == local
+        assert own[1] == local[1] and own[0] != local[0]
+        predicted = own[0](rollouts["geodesic_m"].to_numpy(), rollouts["straight_m"].to_numpy())
+        near = (rollouts["geodesic_m"] <= rollouts["geodesic_m"].median()).to_numpy()
+        for part in (near, ~near):
+            assert predicted[part].mean() == pytest.approx(rollouts["reached"].to_numpy()[part].mean(), abs=0.05)
+        radius = micro_learned.thresholds.oracle.reach_m
+        assert context.with_oracles(["l"]).thresholds.reach == pytest.approx(own[0].at(radius))
+    finally:
+        context.close()
+        unchanged.close()
+
+
 def test_ablation_methods_that_differ_only_in_c_share_the_map_their_own_l_and_r_build(micro_learned, micro_trained):
     from ptm.experiments.context import HouseContext
     from ptm.experiments.methods import component_maps, method_maps

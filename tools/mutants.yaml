@@ -635,3 +635,15 @@
   replace: "            pass\n"
   tests: ["tests/test_controller_vision.py::test_the_critic_s_warm_up_moves_the_value_alone_and_the_first_acting_update_moves_the_trunk"]
   why: "the policy gradient never reaches the trunk after the critic's warm-up"
+- id: oracle_l_beside_the_learned_c_keeps_the_oracle_c_s_curve
+  file: ptm/experiments/context.py
+  find: "                    curves=components.oracle_l_curves(self.curves),\n"
+  replace: ""
+  tests: ["tests/test_learned.py::test_an_oracle_l_beside_the_learned_c_follows_that_c_s_own_rollouts"]
+  why: "the ablation's oracle L beside the learned C follows the local oracle C's reach, not the C that drives"
+- id: controller_curve_fitted_to_the_far_pairs_alone
+  file: ptm/learn/train_reach.py
+  find: "    curve = fit_rollouts(frame, params_curve(params))\n"
+  replace: "    curve = fit_rollouts(frame[frame[\"geodesic_m\"] > frame[\"geodesic_m\"].median()], params_curve(params))\n"
+  tests: ["tests/test_learned.py::test_an_oracle_l_beside_the_learned_c_follows_that_c_s_own_rollouts"]
+  why: "the oracle L's curve for the trained C is fitted to part of its rollouts and mispredicts the near ones"

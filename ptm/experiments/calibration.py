@@ -6,7 +6,7 @@ exploration sequences (targets at a uniform straight distance up to `calibration
 most `calibration_max_gap_steps` steps apart); C starts at the start's true pose with the hint that the
 map's temporal chain would give (the noisy odometry composed from start to target), and succeeds when
 it comes within the success radius in `calibration_budget_steps` steps (Table 5's protocol). The curve
-is fitted by `ptm.models.calibration.fit_curve` and written to `<data>/calibration/oracle_l.json`.
+is fitted by `ptm.models.calibration.fit_rollouts` and written to `<data>/calibration/oracle_l.json`.
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ from ptm.data.track import Track, sample_pairs
 from ptm.experiments.context import HouseContext
 from ptm.experiments.factory import OracleComponents
 from ptm.io import read_json, write_json_atomic
-from ptm.models.calibration import CURVE_FILE, curve_fields, fit_curve, params_curve
+from ptm.models.calibration import CURVE_FILE, curve_fields, fit_rollouts, params_curve
 from ptm.models.components import Controller, PoseHint
 from ptm.models.oracles import LCurve, LocalOracleController
 from ptm.progress import quiet
@@ -156,18 +156,8 @@ def calibrate(params: Params, data_dir: Path, progress: bool = True) -> dict[str
     index = read_json(Path(data_dir) / "envs" / "index.json", "envs index (run `ptm envs`)")
     frame = measure_success(params, Path(data_dir), index["splits"]["train"], progress)
     hinted, blind = frame[frame["hint"]], frame[~frame["hint"]]
-    curve = fit_curve(
-        hinted["geodesic_m"].to_numpy(),
-        hinted["straight_m"].to_numpy(),
-        hinted["reached"].to_numpy(),
-        params_curve(params),
-    )
-    unhinted = fit_curve(
-        blind["geodesic_m"].to_numpy(),
-        blind["straight_m"].to_numpy(),
-        blind["reached"].to_numpy(),
-        params_curve(params, hint=False),
-    )
+    curve = fit_rollouts(hinted, params_curve(params))
+    unhinted = fit_rollouts(blind, params_curve(params, hint=False))
     summary: dict[str, Any] = {
         "curve": curve_fields(curve),
         "curve_without_hint": curve_fields(unhinted),

@@ -127,14 +127,21 @@ class HouseContext:
 
     def with_oracles(self, roles: frozenset[str] | list[str]) -> HouseContext:
         """This house with `roles` of its components handed to the oracles (itself when none): the same scene,
-        observations and exploration steps, but L and R matrices of its own, since they hold other scores."""
+        observations and exploration steps, but L and R matrices of its own, since they hold other scores, and
+        the oracle L's curves for the C that drives (`oracle_l_curves`)."""
         roles = frozenset(roles)
         if roles not in self._variants:
             components = self.components.with_oracles(roles)
             self._variants[roles] = (
                 self
                 if components is self.components
-                else replace(self, components=components, _pair_tables={}, _variants={})
+                else replace(
+                    self,
+                    components=components,
+                    curves=components.oracle_l_curves(self.curves),
+                    _pair_tables={},
+                    _variants={},
+                )
             )
         return self._variants[roles]
 

@@ -4,8 +4,8 @@ Every experiment, `ptm show map`, the benches and the navigators take their comp
 every result row records `label`. Oracles read the true pose (ptm.models.oracles); learned components
 read the observations' embeddings and need the trained networks (`ptm train ...`). For an ablation,
 learned components can hand some of their roles (C, L, R) to the oracles (`with_oracles`): each such
-oracle reads the true pose, and PTM's oracle L is the one fitted to the local oracle C, not to the
-learned C beside it.
+oracle reads the true pose, and PTM's oracle L follows the measured success of the C that drives: the
+local oracle C's, or beside the learned C that C's own (`oracle_l_curves`, `oracle.l_follows`).
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ from ptm.data.ground_truth import GroundTruth
 from ptm.data.obs_store import ObservationStore
 from ptm.data.observations import BlindObserver, Observer
 from ptm.errors import InputError
+from ptm.models.calibration import read_curve
 from ptm.models.components import Controller, Reachability, Rotation, TargetFix
 from ptm.models.oracles import LCurve, LocalOracleController, OracleReachability, OracleRotation
 from ptm.models.score_calibration import ScoreCalibration, read_calibration
@@ -70,6 +71,10 @@ class OracleComponents:
     def with_oracles(self, roles: frozenset[str]) -> OracleComponents:
         """Every role is an oracle already."""
         return self
+
+    def oracle_l_curves(self, curves: tuple[LCurve, LCurve]) -> tuple[LCurve, LCurve]:
+        """The curves the oracle L takes beside this C: the local oracle C's."""
+        return curves
 
     def observer(self, house: HouseInputs) -> Observer:
         """Oracles need no pixels."""
@@ -161,6 +166,16 @@ class LearnedComponents:
     def with_oracles(self, roles: frozenset[str]) -> LearnedComponents:
         """The same networks with `roles` handed to the oracles."""
         return self if frozenset(roles) == self.oracles else replace(self, oracles=frozenset(roles))
+
+    def oracle_l_curves(self, curves: tuple[LCurve, LCurve]) -> tuple[LCurve, LCurve]:
+        """The curves the oracle L takes beside this C: PTM's fitted to the learned C's own rollouts while that C
+        drives (`oracle.l_follows: driving_c`), else `curves` (the local oracle C's); SPTM's stay `curves`'."""
+        if "c" in self.oracles or "l" not in self.oracles or self.params.oracle.l_follows != "driving_c":
+            return curves
+        from ptm.learn.store import controller_curve_path
+
+        path = controller_curve_path(self.data_dir)
+        return read_curve(path, missing="the oracle L's curve for the trained C (run `ptm train l`)"), curves[1]
 
     def observer(self, house: HouseInputs) -> Observer:
         """Observations carry the house's cached embeddings (and panoramas when its store is open)."""

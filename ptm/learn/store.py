@@ -19,6 +19,7 @@ from ptm.models.score_calibration import CALIBRATION_FILE
 from ptm.models.trained import read_checkpoint
 
 WEIGHTS = "weights.pt"
+CONTROLLER_CURVE_FILE = "c_reach_curve.json"
 
 Module = TypeVar("Module", bound=torch.nn.Module)
 
@@ -36,6 +37,11 @@ def weights_path(data_dir: Path, network: str) -> Path:
 def calibration_path(data_dir: Path) -> Path:
     """Where `ptm train l` writes L's Platt scaling."""
     return model_dir(data_dir, "l") / CALIBRATION_FILE
+
+
+def controller_curve_path(data_dir: Path) -> Path:
+    """Where `ptm train l` writes the oracle L's curve fitted to the trained C's own rollouts (L's labels)."""
+    return model_dir(data_dir, "l") / CONTROLLER_CURVE_FILE
 
 
 def save_weights(module: torch.nn.Module, network: str, hparams: dict[str, Any], path: Path) -> None:

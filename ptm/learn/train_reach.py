@@ -23,9 +23,9 @@ from ptm.learn.modules import PairModule, SamplesDataModule
 from ptm.learn.parallel_rollouts import RolloutSetting, run_pairs_in_workers
 from ptm.learn.quality import reachability_auc, reachability_logits
 from ptm.learn.rollouts import Pair, draw_pairs
-from ptm.learn.store import calibration_path, embedding_tables, model_dir, weights_path
+from ptm.learn.store import calibration_path, controller_curve_path, embedding_tables, model_dir, weights_path
 from ptm.learn.train_control import control_houses
-from ptm.models.calibration import load_curve
+from ptm.models.calibration import curve_fields, fit_rollouts, load_curve, params_curve
 from ptm.models.score_calibration import ScoreCalibration, fit_platt, write_calibration
 from ptm.parallel import cpu_workers
 from ptm.progress import quiet
@@ -133,6 +133,7 @@ def train_reachability(params: Params, data_dir: Path) -> dict[str, Any]:
         frame = label_reachability(params, data_dir)
         write_json_atomic(labelled_by, {**labelling, "pairs": len(frame)})
         pl.seed_everything(params.seed, workers=True, verbose=False)  # building C drew from the generator
+    controller_curve = write_controller_curve(params, data_dir, frame, str(labelling["c_sha256"]))
     order = rng_for(params, "l", "split").permutation(len(frame))
     held = max(1, len(frame) // 10)
     bins, views = networks.heading_bins, networks.l_directions
@@ -157,6 +158,7 @@ def train_reachability(params: Params, data_dir: Path) -> dict[str, Any]:
         "network": "l",
         "labels": len(frame),
         "positive_fraction": float(frame["reached"].mean()),
+        "c_reach_curve": controller_curve,
     }
     if training.l_pretrain_samples:
         pretraining = _reach_curve_set(params, data_dir, names, training.l_pretrain_samples)
@@ -185,6 +187,17 @@ def train_reachability(params: Params, data_dir: Path) -> dict[str, Any]:
         summary["calibration"] = read_json(calibration_path(data_dir)) if calibration else "none"
         summary["test_houses"] = reachability_on_test_houses(params, data_dir, module, calibration)
     return finish(params, data_dir, "l", module, dict(module.hparams), summary, trainer)
+
+
+def write_controller_curve(params: Params, data_dir: Path, frame: pd.DataFrame, c_sha256: str) -> dict[str, Any]:
+    """The oracle L's curve for the trained C: fitted to its rollouts between L's labelled pairs, as
+    `ptm calibrate` fits the local oracle C's, and written beside L; its fields."""
+    curve = fit_rollouts(frame, params_curve(params))
+    write_json_atomic(
+        controller_curve_path(data_dir), {"curve": curve_fields(curve), "pairs": len(frame), "c_sha256": c_sha256}
+    )
+    LOG.info("oracle L for the trained C fitted on %d pairs: %s", len(frame), curve)
+    return curve_fields(curve)
 
 
 def calibrate_on_validation(params: Params, data_dir: Path, module: PairModule) -> ScoreCalibration | None:

@@ -1,5 +1,6 @@
 """Oracle L's curve: the one params.yaml writes, or the one `ptm calibrate` fits to the local oracle C's
-measured success (`ptm.experiments.calibration`), as JSON fields, fitted and loaded.
+measured success (`ptm.experiments.calibration`), or the one `ptm train l` fits to the trained C's own
+rollouts (the oracle L beside a learned C), as JSON fields, fitted and loaded.
 
 The curve's reach, width and detour scale are the maximum-likelihood fit of binary outcomes against the
 travel distance g and the detour g - e (ptm.models.oracles.LCurve); its ceiling p_max stays at
@@ -11,6 +12,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 from scipy.optimize import minimize
 
 from ptm.config import Params
@@ -55,6 +57,13 @@ def fit_curve(geodesic: np.ndarray, straight: np.ndarray, reached: np.ndarray, s
     return LCurve(start.max_probability, *(float(value) for value in result.x))
 
 
+def fit_rollouts(rollouts: pd.DataFrame, start: LCurve) -> LCurve:
+    """`fit_curve` on a frame of rollouts (columns geodesic_m, straight_m, reached)."""
+    return fit_curve(
+        rollouts["geodesic_m"].to_numpy(), rollouts["straight_m"].to_numpy(), rollouts["reached"].to_numpy(), start
+    )
+
+
 def load_curve(params: Params, data_dir: Path, hint: bool = True) -> LCurve:
     """The curve the oracle L uses: the fitted one (`oracle.l_curve: fitted`) or params'.
 
@@ -62,9 +71,12 @@ def load_curve(params: Params, data_dir: Path, hint: bool = True) -> LCurve:
     """
     if params.oracle.l_curve == "params":
         return params_curve(params, hint)
-    path = Path(data_dir) / "calibration" / CURVE_FILE
-    stored = read_json(path, "oracle L calibration (run `ptm calibrate`)")
-    key = "curve" if hint else "curve_without_hint"
+    return read_curve(Path(data_dir) / "calibration" / CURVE_FILE, "curve" if hint else "curve_without_hint")
+
+
+def read_curve(path: Path, key: str = "curve", missing: str = "oracle L calibration (run `ptm calibrate`)") -> LCurve:
+    """The curve stored under `key` of a JSON file (`curve_fields`); `missing` says what makes the file."""
+    stored = read_json(path, missing)
     try:
         curve = stored[key]
         return LCurve(

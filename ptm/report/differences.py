@@ -49,6 +49,7 @@ CHOICES = (
     "training.l_pretrain_samples",
     "training.table5_pairs_per_house",
     "oracle.l_curve",
+    "oracle.l_follows",
     "oracle.r_overlap_m",
     "oracle.c_sight_m",
     "oracle.c_steer_tolerance_deg",
