@@ -3,7 +3,8 @@
 # A handed-over L takes the oracle's thresholds (thresholds.oracle) where the method leaves them out, and
 # it follows the measured success of the C that drives: fitted to the learned C's own rollouts while the
 # learned C drives (oracle.l_follows), to the local oracle C's with C handed over too. With all three
-# handed over, the row is the oracle run's Table 1 row.
+# handed over, the row is the oracle run's Table 1 row. The last row drives the local oracle C on the
+# learned C's oracle L and R (`l_of_learned_c`), the map of "oracle L and R": only C differs between them.
 title: "Ablation: learned PTM with networks handed to their oracles"
 evaluator: navigation
 paper: "none (ours): Table 1's theta_sparsify = 0.9 row, components swapped one by one"
@@ -20,3 +21,5 @@ methods:
   - {id: ptm_oracle_lr, label: "Ours, oracle L and R", builder: ptm, sparsify: 0.9, oracles: [l, r]}
   - {id: ptm_oracle_cr, label: "Ours, oracle C and R", builder: ptm, sparsify: 0.9, oracles: [c, r]}
   - {id: ptm_oracle_clr, label: "Ours, oracle C, L and R", builder: ptm, sparsify: 0.9, oracles: [c, l, r]}
+  - {id: ptm_oracle_clr_learned_l, label: "Ours, oracle C, L and R, L of the learned C", builder: ptm, sparsify: 0.9,
+     oracles: [c, l, r], l_of_learned_c: true}

@@ -253,6 +253,9 @@ def test_a_bad_experiment_file_is_a_one_line_error_naming_file_and_key(data_dir,
         "evaluator: navigatoin": "evaluator: Input should be",
         "methods:\n  - {id: sptm, label: SPTM, builder: sptm, shortcutt: 0.9}": "methods[0].shortcutt: unknown field",
         "methods:\n  - {id: c, label: C, builder: c}": "methods[0].builder: navigation takes ptm or sptm",
+        "methods:\n  - {id: p, label: P, builder: ptm, oracles: [c, r], l_of_learned_c: true}": (
+            "methods[0].l_of_learned_c: needs `l` among its oracles"
+        ),
     }
     base = (REPO / "experiments" / "table1.yaml").read_text()
     for number, (change, expected) in enumerate(cases.items()):

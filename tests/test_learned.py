@@ -994,6 +994,8 @@ def test_an_oracle_l_beside_the_learned_c_follows_that_c_s_own_rollouts(micro_le
         own, local = context.with_oracles(["l"]).curves, context.curves
         assert context.with_oracles(["c", "l"]).curves == local and unchanged.with_oracles(["l"]).curves == local
         assert own[1] == local[1] and own[0] != local[0]
+        assert context.with_oracles(["c", "l"], l_of_learned_c=True).curves == own
+        assert unchanged.with_oracles(["c", "l"], l_of_learned_c=True).curves == own
         predicted = own[0](rollouts["geodesic_m"].to_numpy(), rollouts["straight_m"].to_numpy())
         near = (rollouts["geodesic_m"] <= rollouts["geodesic_m"].median()).to_numpy()
         for part in (near, ~near):
@@ -1005,29 +1007,41 @@ def test_an_oracle_l_beside_the_learned_c_follows_that_c_s_own_rollouts(micro_le
         unchanged.close()
 
 
-def test_ablation_methods_that_differ_only_in_c_share_the_map_their_own_l_and_r_build(micro_learned, micro_trained):
+@pytest.mark.parametrize("follows", ["driving_c", "local_oracle_c"])
+def test_ablation_methods_that_differ_only_in_c_share_the_map_their_own_l_and_r_build(
+    follows, micro_learned, micro_trained
+):
+    """...unless their oracle L follows the C that drives: then handing C beside L changes L, and the map."""
     from ptm.experiments.context import HouseContext
     from ptm.experiments.methods import component_maps, method_maps
 
+    params = micro_learned.model_copy(update={"oracle": micro_learned.oracle.model_copy(update={"l_follows": follows})})
     ablation = load_experiment(REPO / "experiments" / "ablation.yaml")
-    methods = [ablation.method(name) for name in ("ptm", "ptm_oracle_c", "ptm_oracle_l", "ptm_oracle_cl")]
-    length = max(micro_learned.explore.lengths)
+    names = ("ptm", "ptm_oracle_c", "ptm_oracle_l", "ptm_oracle_cl", "ptm_oracle_lr", "ptm_oracle_clr_learned_l")
+    methods = [ablation.method(name) for name in names]
+    length = max(params.explore.lengths)
     context = HouseContext.open(
-        micro_learned, micro_trained["root"], split_houses(micro_trained["root"], "test")[0], with_pixels=False
+        params, micro_trained["root"], split_houses(micro_trained["root"], "test")[0], with_pixels=False
     )
+    follows_c = follows == "driving_c"
+
+    def edges(topo):
+        return sorted((u, v, data["kind"], round(data["score"], 12)) for u, v, data in topo.graph.edges(data=True))
+
     try:
         steps = context.steps(0)
         maps = method_maps(context, steps, methods, [length])
         assert maps[("ptm_oracle_c", length)] is maps[("ptm", length)]
-        assert maps[("ptm_oracle_cl", length)] is maps[("ptm_oracle_l", length)]
+        assert (maps[("ptm_oracle_cl", length)] is maps[("ptm_oracle_l", length)]) is not follows_c
+        assert (maps[("ptm_oracle_clr_learned_l", length)] is maps[("ptm_oracle_lr", length)]) is follows_c
         for method, shared in (("ptm_oracle_c", "ptm"), ("ptm_oracle_cl", "ptm_oracle_l")):
-            handed = ablation.method(method)  # built apart, on the context that also hands C over: the same map
+            handed = ablation.method(method)  # built apart, on the context that also hands C over
             alone = component_maps(context.with_oracles(handed.oracles), steps, [handed], [length])[(method, length)]
-            edges = [
-                sorted((u, v, data["kind"], round(data["score"], 12)) for u, v, data in topo.graph.edges(data=True))
-                for topo in (alone, maps[(shared, length)])
-            ]
-            assert edges[0] == edges[1] and sorted(alone.vertices) == sorted(maps[(shared, length)].vertices)
+            assert edges(alone) == edges(maps[(method, length)])
+            same = method == "ptm_oracle_c" or not follows_c
+            assert (edges(alone) == edges(maps[(shared, length)])) is same
+            if same:
+                assert sorted(alone.vertices) == sorted(maps[(shared, length)].vertices)
         learned, oracle = (maps[(name, length)] for name in ("ptm", "ptm_oracle_l"))
         assert sorted(learned.graph.edges) != sorted(oracle.graph.edges)  # a handed L builds another map
     finally:

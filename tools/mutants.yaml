@@ -647,3 +647,9 @@
   replace: "    curve = fit_rollouts(frame[frame[\"geodesic_m\"] > frame[\"geodesic_m\"].median()], params_curve(params))\n"
   tests: ["tests/test_learned.py::test_an_oracle_l_beside_the_learned_c_follows_that_c_s_own_rollouts"]
   why: "the oracle L's curve for the trained C is fitted to part of its rollouts and mispredicts the near ones"
+- id: oracle_c_and_l_share_the_map_of_the_oracle_l_beside_the_learned_c
+  file: ptm/experiments/methods.py
+  find: "        groups.setdefault((frozenset(method.oracles) & MAP_ROLES, handed.curves), (handed, []))[1].append(method)\n"
+  replace: "        groups.setdefault((frozenset(method.oracles) & MAP_ROLES, context.curves), (handed, []))[1].append(method)\n"
+  tests: ["tests/test_learned.py::test_ablation_methods_that_differ_only_in_c_share_the_map_their_own_l_and_r_build"]
+  why: "the ablation's oracle C and L row navigates on the map of the oracle L fitted to the learned C"

@@ -69,7 +69,7 @@ class HouseContext:
     observer: Observer
     _steps: dict[tuple[int, int | None], list[Step]] = field(default_factory=dict, repr=False)
     _pair_tables: dict[tuple[int, int | None], PairTables] = field(default_factory=dict, repr=False)
-    _variants: dict[frozenset[str], HouseContext] = field(default_factory=dict, repr=False)
+    _variants: dict[tuple[frozenset[str], bool], HouseContext] = field(default_factory=dict, repr=False)
 
     @classmethod
     def open(
@@ -125,25 +125,21 @@ class HouseContext:
             )
         return Thresholds(**values)
 
-    def with_oracles(self, roles: frozenset[str] | list[str]) -> HouseContext:
+    def with_oracles(self, roles: frozenset[str] | list[str], l_of_learned_c: bool = False) -> HouseContext:
         """This house with `roles` of its components handed to the oracles (itself when none): the same scene,
         observations and exploration steps, but L and R matrices of its own, since they hold other scores, and
-        the oracle L's curves for the C that drives (`oracle_l_curves`)."""
-        roles = frozenset(roles)
-        if roles not in self._variants:
-            components = self.components.with_oracles(roles)
-            self._variants[roles] = (
+        the oracle L's curves for the C that drives, or for the learned C with `l_of_learned_c`
+        (`oracle_l_curves`)."""
+        key = (frozenset(roles), l_of_learned_c)
+        if key not in self._variants:
+            components = self.components.with_oracles(key[0])
+            curves = components.oracle_l_curves(self.curves, l_of_learned_c)
+            self._variants[key] = (
                 self
-                if components is self.components
-                else replace(
-                    self,
-                    components=components,
-                    curves=components.oracle_l_curves(self.curves),
-                    _pair_tables={},
-                    _variants={},
-                )
+                if components is self.components and curves == self.curves
+                else replace(self, components=components, curves=curves, _pair_tables={}, _variants={})
             )
-        return self._variants[roles]
+        return self._variants[key]
 
     def observe(self, pose: Pose) -> Observation:
         """What the agent sees at `pose` (as the components need it)."""

@@ -72,8 +72,8 @@ class OracleComponents:
         """Every role is an oracle already."""
         return self
 
-    def oracle_l_curves(self, curves: tuple[LCurve, LCurve]) -> tuple[LCurve, LCurve]:
-        """The curves the oracle L takes beside this C: the local oracle C's."""
+    def oracle_l_curves(self, curves: tuple[LCurve, LCurve], of_learned_c: bool = False) -> tuple[LCurve, LCurve]:
+        """The curves the oracle L takes: the local oracle C's (an oracle run has no learned C)."""
         return curves
 
     def observer(self, house: HouseInputs) -> Observer:
@@ -167,10 +167,12 @@ class LearnedComponents:
         """The same networks with `roles` handed to the oracles."""
         return self if frozenset(roles) == self.oracles else replace(self, oracles=frozenset(roles))
 
-    def oracle_l_curves(self, curves: tuple[LCurve, LCurve]) -> tuple[LCurve, LCurve]:
-        """The curves the oracle L takes beside this C: PTM's fitted to the learned C's own rollouts while that C
-        drives (`oracle.l_follows: driving_c`), else `curves` (the local oracle C's); SPTM's stay `curves`'."""
-        if "c" in self.oracles or "l" not in self.oracles or self.params.oracle.l_follows != "driving_c":
+    def oracle_l_curves(self, curves: tuple[LCurve, LCurve], of_learned_c: bool = False) -> tuple[LCurve, LCurve]:
+        """The curves the oracle L takes: PTM's fitted to the learned C's own rollouts while that C drives
+        (`oracle.l_follows: driving_c`) or when asked (`of_learned_c`, with C handed over too), else `curves`
+        (the local oracle C's); SPTM's stay `curves`'."""
+        follows_learned = of_learned_c or ("c" not in self.oracles and self.params.oracle.l_follows == "driving_c")
+        if "l" not in self.oracles or not follows_learned:
             return curves
         from ptm.learn.store import controller_curve_path
 

@@ -17,6 +17,7 @@ from ptm.experiments.spec import MethodSpec
 from ptm.memory.graph import TopoMap
 from ptm.memory.ptm_builder import raised_shortcut_threshold
 from ptm.models.components import Reachability
+from ptm.models.oracles import LCurve
 from ptm.nav.episodes import Navigator
 
 MapKey = tuple[str, int]  # (method id, exploration length)
@@ -52,13 +53,21 @@ def method_maps(
     context: HouseContext, steps: list[Step], methods: list[MethodSpec], lengths: list[int]
 ) -> dict[MapKey, TopoMap]:
     """{(method id, length): map} for the map-building methods, each built with its own L and R (methods
-    that hand L or R to the oracles build on `context.with_oracles`; methods that differ only in C share
-    their maps, which C does not touch)."""
+    that hand L or R to the oracles build on `method_context`); methods that differ only in C share their
+    maps, which C does not touch, unless their oracle L follows that C (its curves then differ)."""
+    groups: dict[tuple[frozenset[str], tuple[LCurve, LCurve]], tuple[HouseContext, list[MethodSpec]]] = {}
+    for method in methods:
+        handed = method_context(context, method)
+        groups.setdefault((frozenset(method.oracles) & MAP_ROLES, handed.curves), (handed, []))[1].append(method)
     maps = {}
-    for roles in dict.fromkeys(frozenset(method.oracles) & MAP_ROLES for method in methods):
-        group = [method for method in methods if frozenset(method.oracles) & MAP_ROLES == roles]
-        maps.update(component_maps(context.with_oracles(roles), steps, group, lengths))
+    for handed, group in groups.values():
+        maps.update(component_maps(handed, steps, group, lengths))
     return maps
+
+
+def method_context(context: HouseContext, method: MethodSpec) -> HouseContext:
+    """The house with the method's networks handed to their oracles (`oracles`, `l_of_learned_c`)."""
+    return context.with_oracles(frozenset(method.oracles), method.l_of_learned_c)
 
 
 def component_maps(

@@ -19,7 +19,7 @@ import pandas as pd
 from ptm.experiments.common import Evaluation
 from ptm.experiments.context import HouseContext
 from ptm.experiments.evaluators import load_method
-from ptm.experiments.methods import method_maps
+from ptm.experiments.methods import method_context, method_maps
 from ptm.experiments.result import Outcome, units_frame
 from ptm.experiments.spec import ExperimentSpec
 from ptm.nav.episodes import run_episode
@@ -46,11 +46,11 @@ def house_episodes(
     for sequence, steps in evaluation.sequences(context):
         maps = method_maps(context, steps, spec.methods, lengths)
         for method in spec.methods:
-            method_context, kind = context.with_oracles(frozenset(method.oracles)), load_method(method.builder)
-            thresholds = kind.thresholds(method_context.thresholds, method)
+            handed, kind = method_context(context, method), load_method(method.builder)
+            thresholds = kind.thresholds(handed.thresholds, method)
             for length in lengths:
                 topo = maps[(method.id, length)]
-                navigator = kind.navigator(evaluation, method_context, topo, method)
+                navigator = kind.navigator(evaluation, handed, topo, method)
                 world = context.world(sequence)
                 measures = context.measures(topo, steps[:length])
                 for episode in episodes:

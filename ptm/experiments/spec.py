@@ -54,6 +54,11 @@ class MethodSpec(_Strict):
     oracles: list[Literal["c", "l", "r"]] = Field(
         default=[], description="navigation, learned runs: these networks handed to their oracles (an ablation)"
     )
+    l_of_learned_c: bool = Field(
+        default=False,
+        description="with L handed over: the oracle L follows the learned C's measured success even where C is "
+        "handed over too (the local oracle C driving on the learned C's oracle L and map)",
+    )
 
 
 class ExperimentSpec(_Strict):
@@ -192,6 +197,8 @@ def load_experiment(path: str | Path) -> ExperimentSpec:
                 f"{path}: methods[{index}].oracles: only the navigation evaluator hands networks to "
                 f"the oracles (this is {spec.evaluator})"
             )
+        if method.l_of_learned_c and "l" not in method.oracles:
+            raise SpecError(f"{path}: methods[{index}].l_of_learned_c: needs `l` among its oracles")
     if (spec.thresholds_from is not None) != any(method.swept for method in spec.methods):
         raise SpecError(f"{path}: thresholds_from: needed by, and only by, methods marked `swept`")
     if spec.thresholds_from is not None:
