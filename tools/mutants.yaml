@@ -637,8 +637,8 @@
   why: "the policy gradient never reaches the trunk after the critic's warm-up"
 - id: oracle_l_beside_the_learned_c_keeps_the_oracle_c_s_curve
   file: ptm/experiments/context.py
-  find: "                    curves=components.oracle_l_curves(self.curves),\n"
-  replace: ""
+  find: "            curves = components.oracle_l_curves(self.curves, l_of_learned_c)\n"
+  replace: "            curves = self.curves\n"
   tests: ["tests/test_learned.py::test_an_oracle_l_beside_the_learned_c_follows_that_c_s_own_rollouts"]
   why: "the ablation's oracle L beside the learned C follows the local oracle C's reach, not the C that drives"
 - id: controller_curve_fitted_to_the_far_pairs_alone
