@@ -1,9 +1,10 @@
 """Where does C fail inside navigation? `ptm diagnose nav-trace`.
 
 PTM (theta_sparsify 0.9) navigates the first `episodes` fixed episodes of each test house on the map
-built from exploration sequence 0's first `length` steps, with the oracle L and R, so that only the
-controller changes: once with the selected C (and C without delta p on the last leg), once with the
-local oracle C that C imitates, and once with the selected C without its visual fix
+built from exploration sequence 0's first `length` steps, with the oracle R and the oracle L fitted to the
+learned C (`l_of_learned_c`; the local oracle C's on an oracle run), so that only the controller changes:
+once with the selected C (and C without delta p on the last leg), once with the local oracle C that C
+imitates, and once with the selected C without its visual fix
 (`selected_without_fix`: the hint is the paper's alone, from R and the edge; `nav.visual_fix`). Every
 call to a controller is traced on the agent's true pose: a step "has a wall ahead" when the floor-level free distance straight ahead (`OccupancyGrid.free_distance`)
 is below `WALL_AHEAD_M`, and going forward there is what a controller that sees the wall would not do.
@@ -90,7 +91,9 @@ def navigation_trace(params: Params, data_dir: Path, episodes: int = 20, length:
     if episodes < 1 or length < 2:
         raise InputError(f"nav-trace: episodes {episodes} and length {length}: expected at least 1 and 2")
     evaluation = Evaluation(params, Path(data_dir), "test")
-    method = MethodSpec(id="trace", label="trace", builder="ptm", sparsify=SPARSIFY, oracles=list(ORACLE_L_R))
+    method = MethodSpec(
+        id="trace", label="trace", builder="ptm", sparsify=SPARSIFY, oracles=list(ORACLE_L_R), l_of_learned_c=True
+    )
     drivers = (("selected", ORACLE_L_R), ("selected_without_fix", ORACLE_L_R), ("oracle", ("c", *ORACLE_L_R)))
     counts: dict[str, Counter[str]] = {name: Counter() for name, _ in drivers}
     try:
@@ -98,7 +101,7 @@ def navigation_trace(params: Params, data_dir: Path, episodes: int = 20, length:
             steps = context.steps(0, length)
             topo = method_maps(context, steps, [method], [len(steps)])[(method.id, len(steps))]
             for name, roles in drivers:
-                driven = context.with_oracles(frozenset(roles))
+                driven = context.with_oracles(frozenset(roles), l_of_learned_c=True)  # the map's L for every driver
                 world, tally = driven.world(0), counts[name]
                 last_leg: Counter[str] = Counter()
                 navigator = evaluation.ptm_navigator(driven, topo)
