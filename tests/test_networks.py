@@ -219,3 +219,16 @@ def test_alignment_features_score_many_candidates_as_each_alone():
     together = alignment_features(query, candidates)
     alone = torch.cat([alignment_features(query, candidate[None]) for candidate in candidates])
     assert torch.allclose(together, alone)
+
+
+@pytest.mark.parametrize("compare", [False, True])
+def test_l_scores_a_candidate_alike_whatever_candidates_are_scored_beside_it(compare):
+    """A map built after asking L about other pairs first must score each pair as a map that did not: with
+    float32 products a row's logit moved by about 1e-6 with the batch's size, enough to flip a threshold."""
+    torch.manual_seed(3)
+    module = PairModule("l", views=4, embedding=32, hidden=256, outputs=1, compare=compare).eval()
+    query, *candidates = _observations(301, bins=16, dim=32, seed=4)
+    together = LearnedReachability(module).logits(query, candidates)
+    for count in (1, 2, 5, 17, 64, 150):
+        alone = LearnedReachability(module).logits(query, candidates[:count])
+        assert np.abs(alone - together[:count]).max() < 1e-10, count

@@ -72,7 +72,7 @@ def alignment_rows(query: np.ndarray, candidates: np.ndarray) -> np.ndarray:
     by_rotation = cosines[:, directions[None, :], (directions[:, None] + directions[None, :]) % count]
     profile = by_rotation.mean(2)
     at_best = by_rotation[np.arange(len(cosines)), profile.argmax(1)]
-    descriptors = candidates[:, count] @ query[count]
+    descriptors = (candidates[:, count] * query[count]).sum(1)  # per row: a matrix-vector product's rows move with N
     return np.concatenate(
         [
             np.sort(profile, 1)[:, ::-1],

@@ -211,8 +211,10 @@ class FoldedHead:
     """An eval-mode head (its first layer, then `fc_trunk`) as numpy matrices with batch norm folded in.
 
     In eval mode each batch norm is affine, so it folds into the linear layer before it; navigation
-    then calls a few float32 matrix products instead of a dozen torch modules per step (the same numbers
-    to float precision).
+    then calls a few matrix products instead of a dozen torch modules per step. They run in float64, so
+    that a row's output does not depend on the rows scored beside it: float32 products differ by up to
+    5e-5 with the batch's size, which moved a map's vertex between two experiments that build the same map
+    after asking L about different pairs first.
     """
 
     def __init__(self, first: nn.Linear, rest: nn.Sequential) -> None:
@@ -227,7 +229,7 @@ class FoldedHead:
             folded.append((scale[:, None] * weight, scale * bias + norm.bias.detach() - mean * scale))
             weight, bias = linear.weight.detach(), linear.bias.detach()
         folded.append((weight, bias))
-        self.layers = [(w.T.contiguous().numpy().astype(np.float32), b.numpy().astype(np.float32)) for w, b in folded]
+        self.layers = [(w.T.contiguous().numpy().astype(np.float64), b.numpy().astype(np.float64)) for w, b in folded]
 
     def after_first(self, hidden: np.ndarray) -> np.ndarray:
         """The outputs from the first layer's pre-activation (B, hidden)."""
