@@ -5,7 +5,7 @@ import torch
 from ptm.bench.localize import naive_scores
 from ptm.data.observations import Observation
 from ptm.learn.modules import PairModule
-from ptm.models.learned import LearnedReachability
+from ptm.models.learned import LearnedReachability, alignment_parts, alignment_rows
 from ptm.sim.geometry import Pose
 
 
@@ -226,9 +226,23 @@ def test_l_scores_a_candidate_alike_whatever_candidates_are_scored_beside_it(com
     """A map built after asking L about other pairs first must score each pair as a map that did not: with
     float32 products a row's logit moved by about 1e-6 with the batch's size, enough to flip a threshold."""
     torch.manual_seed(3)
-    module = PairModule("l", views=4, embedding=32, hidden=256, outputs=1, compare=compare).eval()
-    query, *candidates = _observations(301, bins=16, dim=32, seed=4)
+    module = PairModule("l", views=16, embedding=128, hidden=256, outputs=1, compare=compare).eval()  # tiny's L
+    query, *candidates = _observations(301, bins=64, dim=128, seed=4)
     together = LearnedReachability(module).logits(query, candidates)
     for count in (1, 2, 5, 17, 64, 150):
         alone = LearnedReachability(module).logits(query, candidates[:count])
         assert np.abs(alone - together[:count]).max() < 1e-10, count
+
+
+def test_l_s_panorama_comparison_reads_a_pair_alike_however_many_pairs_are_compared_at_once():
+    """A trained L's logit moves by its weights times its features' error: on tiny's shapes (16 directions of
+    128), float32 cosines moved by up to 4e-7 with the batch's size and with where the query's parts lay
+    (a row kept from a batch, or computed alone), and one map's edge scores differed between Table 1 and
+    the ablation."""
+    views = np.random.default_rng(5).normal(size=(301, 16, 128)).astype(np.float16).astype(np.float32)
+    parts = alignment_parts(views)  # every panorama's parts from one batch: the query's is a row of it
+    together = alignment_rows(parts[0], parts[1:])
+    alone_query = alignment_parts(views[:1])[0]
+    for count in (1, 2, 3, 7, 50):
+        alone = alignment_rows(alone_query, alignment_parts(views[1 : 1 + count]))
+        assert np.abs(alone - together[:count]).max() < 1e-12, count

@@ -56,8 +56,10 @@ def unit_rows(vectors: np.ndarray) -> np.ndarray:
 
 
 def alignment_parts(views: np.ndarray) -> np.ndarray:
-    """(N, K, D) direction embeddings -> (N, K + 1, D): each direction's unit vector, then the unit mean
-    (`panorama_descriptor`), what `alignment_rows` compares."""
+    """(N, K, D) direction embeddings -> (N, K + 1, D) float64: each direction's unit vector, then the unit
+    mean (`panorama_descriptor`), what `alignment_rows` compares; in float64, so that a pair's cosines do not
+    move with how many pairs are compared at once (docs/choices.md, "The learned networks")."""
+    views = views.astype(np.float64)
     return np.concatenate(
         [unit_rows(views.reshape(-1, views.shape[2])).reshape(views.shape), unit_rows(views.mean(1))[:, None]], axis=1
     )
@@ -65,7 +67,7 @@ def alignment_parts(views: np.ndarray) -> np.ndarray:
 
 def alignment_rows(query: np.ndarray, candidates: np.ndarray) -> np.ndarray:
     """`ptm.models.networks.alignment_features` of one query against N candidates, in numpy, from their
-    `alignment_parts` ((K + 1, D) and (N, K + 1, D)) -> (N, 4 K + 1) float32."""
+    `alignment_parts` ((K + 1, D) and (N, K + 1, D)) -> (N, 4 K + 1) float64."""
     count = query.shape[0] - 1
     cosines = np.matmul(candidates[:, :count], query[:count].T).transpose(0, 2, 1)  # [n, k, j]: A's k, B's j
     directions = np.arange(count)
@@ -82,7 +84,7 @@ def alignment_rows(query: np.ndarray, candidates: np.ndarray) -> np.ndarray:
             np.sort(cosines.max(1), 1),
         ],
         axis=1,
-    ).astype(np.float32)
+    )
 
 
 def view_indices(module: TrainedNetwork, bins: int) -> np.ndarray:
