@@ -75,7 +75,8 @@ def test_worker_progress_reaches_the_parents_bar(micro, micro_world, monkeypatch
         done, total = evaluation._bar.n, evaluation._bar.total
     finally:
         evaluation.close()
-    assert done == total == 2 * 2 * (micro.training.table5_pairs_per_house // 4) * 4
+    # three controllers (C, C w/o delta p, and that with the visual fix), two houses, four distances
+    assert done == total == 3 * 2 * (micro.training.table5_pairs_per_house // 4) * 4
     assert f"{total}/{total}" in capsys.readouterr().err
 
 

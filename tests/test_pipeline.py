@@ -79,7 +79,7 @@ def test_dvc_repro_runs_every_stage_on_micro(tmp_path):
     assert rows["train-l"]["labels"] == json.loads((work / "metrics" / "train-l.json").read_text())["labels"]
     assert rows["table1"]["episodes"] == table1["episodes"].sum()  # the plan's work is the work the run did
     table5 = pd.read_csv(work / "results" / "table5.csv")
-    assert set(table5["method"]) == {"c", "c_no_hint"} and table5["pairs"].sum() > 0
+    assert set(table5["method"]) == {"c", "c_no_hint", "c_no_hint_fix"} and table5["pairs"].sum() > 0
     for network in ("encoder", "c", "c_nohint", "l", "r", "locator", "sptm_retrieval", "sptm_locomotion"):
         assert (work / "data" / "models" / network / "weights.pt").is_file(), network
     from mlflow.tracking import MlflowClient

@@ -653,3 +653,21 @@
   replace: "        groups.setdefault((frozenset(method.oracles) & MAP_ROLES, context.curves), (handed, []))[1].append(method)\n"
   tests: ["tests/test_learned.py::test_ablation_methods_that_differ_only_in_c_share_the_map_their_own_l_and_r_build"]
   why: "the ablation's oracle C and L row navigates on the map of the oracle L fitted to the learned C"
+- id: sighted_c_asks_the_fix_at_the_gate
+  file: ptm/models/sighted.py
+  find: "        if float(self.reach.scores(current, self._asked)[0]) <= self.fix_threshold:\n"
+  replace: "        if float(self.reach.scores(current, self._asked)[0]) < self.fix_threshold:\n"
+  tests: ["tests/test_sighted.py::test_c_without_delta_p_drives_with_no_hint_while_the_fix_sees_nothing_or_l_is_at_or_below_the_gate"]
+  why: "C w/o delta p with the visual fix places its target where L scores it only at the gate"
+- id: sighted_c_keeps_c_without_delta_p_when_the_fix_sees
+  file: ptm/models/sighted.py
+  find: "        return self.hinted.act(current, target, placed)\n"
+  replace: "        return self.blind.act(current, target, None)\n"
+  tests: ["tests/test_sighted.py::test_the_hinted_c_drives_on_the_fix_s_placement_while_l_is_above_the_gate_and_the_fix_sees"]
+  why: "the fix's placement never reaches the hinted C: Table 5's fix row is C w/o delta p"
+- id: table5_ignores_the_visual_fix
+  file: ptm/experiments/controller.py
+  find: "    fix = context.fix() if method.visual_fix else None\n"
+  replace: "    fix = None\n"
+  tests: ["tests/test_sighted.py::test_table5_s_fix_method_is_the_sighted_controller_on_the_learned_networks_and_plain_c_without_the_fix"]
+  why: "Table 5's visual-fix row runs C w/o delta p"

@@ -6,7 +6,9 @@ within the spec's tolerance of each of its distances (paper: 0.2 m of 0.5, 1, 3 
 way the sequence travelled: our reading of "points randomly sampled on exploration trajectories"); the
 hint is the noisy odometry composed between them. Success: within `nav.success_radius_m` of the target
 in `training.c_budget_steps` steps (paper: 0.5 m in 30 steps, 2,000 pairs per test house; here
-`training.table5_pairs_per_house`, spread evenly over the four distances).
+`training.table5_pairs_per_house`, spread evenly over the four distances). A method with `visual_fix`
+drives without delta p on what C's visual fix places (`ptm.models.sighted`); where the selected C has no fix
+(the local oracle C places a target it sees by itself, or `nav.visual_fix` is off) it is C w/o delta p.
 """
 
 from __future__ import annotations
@@ -22,8 +24,19 @@ from ptm.experiments.calibration import rollout
 from ptm.experiments.common import Evaluation
 from ptm.experiments.context import HouseContext
 from ptm.experiments.result import Outcome, units_frame
-from ptm.experiments.spec import ExperimentSpec
-from ptm.models.components import PoseHint
+from ptm.experiments.spec import ExperimentSpec, MethodSpec
+from ptm.models.components import Controller, PoseHint
+from ptm.models.sighted import SightedController
+
+
+def method_controller(context: HouseContext, method: MethodSpec) -> Controller:
+    """The controller a Table 5 method names: C with or without delta p, or C placing its target by its fix."""
+    fix = context.fix() if method.visual_fix else None
+    if fix is None:
+        return context.controller(hint=method.hint)
+    return SightedController(
+        context.controller(), context.controller(hint=False), context.reach(), fix, context.fix_threshold
+    )
 
 
 def house_rollouts(
@@ -32,7 +45,7 @@ def house_rollouts(
     """One house's rollouts: every controller from the same starts to the same targets."""
     params, distances = evaluation.params, spec.distances_m
     rows = []
-    controllers = {method.id: (context.controller(hint=method.hint), method.hint) for method in spec.methods}
+    controllers = {method.id: (method_controller(context, method), method.hint) for method in spec.methods}
     rng = np.random.default_rng(np.random.SeedSequence(params.seed, spawn_key=(47, zlib.crc32(context.name.encode()))))
     sequences = params.explore.sequences_per_house
     for centre in distances:

@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Literal, TypeVar
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from ptm.errors import InputError
 from ptm.experiments.evaluators import CONTROLLER_BUILDERS, EVALUATORS, MAP_BUILDERS
@@ -50,6 +50,11 @@ class MethodSpec(_Strict):
     keep_fraction: float = Field(default=1.0, gt=0.0, le=1.0, description="SPTM: share of its memory kept")
     ways: int = Field(default=1, ge=1, description="localization: k-way cross-check with R (1: none)")
     hint: bool = Field(default=True, description="controller: with the pose hint delta p")
+    visual_fix: bool = Field(
+        default=False,
+        description="controller without delta p: C's visual fix places a target it sees every step and the "
+        "hinted C drives on that, C w/o delta p while it sees none (ptm.models.sighted; ours)",
+    )
     swept: bool = Field(default=False, description="takes the thresholds it leaves out from `thresholds_from`")
     oracles: list[Literal["c", "l", "r"]] = Field(
         default=[], description="navigation, learned runs: these networks handed to their oracles (an ablation)"
@@ -59,6 +64,12 @@ class MethodSpec(_Strict):
         description="with L handed over: the oracle L follows the learned C's measured success even where C is "
         "handed over too (the local oracle C driving on the learned C's oracle L and map)",
     )
+
+    @model_validator(mode="after")
+    def _fix_without_hint(self) -> MethodSpec:
+        if self.visual_fix and self.hint:
+            raise ValueError("visual_fix: the fix stands in for delta p, so the method needs hint: false")
+        return self
 
 
 class ExperimentSpec(_Strict):
