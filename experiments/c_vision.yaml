@@ -19,6 +19,9 @@ methods:
   - {id: sptm_c, label: "SPTM's locomotion", builder: c, hint: false}
   - {id: sptm_c_random_target, label: "SPTM's locomotion, random target", builder: c, hint: false}
   - {id: sptm_c_frozen_view, label: "SPTM's locomotion, first view kept", builder: c, hint: false}
+  - {id: sighted_c, label: "C w/o delta p, target placed by the visual fix", builder: c, hint: false}
+  - {id: sighted_c_random_target, label: "C w/o delta p with the fix, random target", builder: c, hint: false}
+  - {id: sighted_c_frozen_view, label: "C w/o delta p with the fix, first view kept", builder: c, hint: false}
   - {id: blind, label: "blind hint follower (no images)", builder: c}
   - {id: teacher, label: "local oracle C (C's teacher)", builder: c}
   - {id: expert, label: "full-map expert", builder: c}

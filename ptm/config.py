@@ -561,6 +561,11 @@ class Params(_Strict):
         """The flow bearing's window (`nav.fix_flow_window_deg`) in heading bins of the embedding cache."""
         return round(self.nav.fix_flow_window_deg * self.networks.heading_bins / 360.0)
 
+    @property
+    def fix_window_bins(self) -> int:
+        """The visual fix's flow window in bins with `nav.fix_bearing: flow`, else 0 (the locator's own bearing)."""
+        return self.flow_window_bins if self.nav.fix_bearing == "flow" else 0
+
     def section_hash(self, *names: str) -> str:
         """A short, stable hash of the named sections (all when none are named)."""
         data = self.model_dump(mode="json")

@@ -20,6 +20,7 @@ from ptm.learn.store import embedding_tables, load_weights, weights_path
 from ptm.learn.train import train
 from ptm.learn.train_control import control_houses
 from ptm.learn.vision_probe import DISTANCES_M, probe_outcomes, probe_pairs, run_probe, vision_diagnosis, wilson
+from ptm.models.components import PoseHint
 from ptm.models.networks import ControlHead
 from ptm.nav.navigators import PTMNavigator
 from ptm.sim.geometry import Pose
@@ -236,10 +237,12 @@ def test_the_probes_replace_the_input_they_name(micro_learned, micro_trained):
     pairs = probe_pairs(micro_learned, houses, names, 4)
     assert {pair.distance_m for pair in pairs} <= set(DISTANCES_M) and len(pairs) > 4
     seen: dict[str, list[np.ndarray]] = {}
+    rows: dict[str, list[tuple[Observation, Observation]]] = {}  # what the sighted probes' L, R and locator read
 
     def recorder(name):
         def act(envs, observations):
             seen.setdefault(name, []).append(observations[0].copy())
+            rows.setdefault(name, []).append(envs[0].observations())
             return [int(Action.LEFT)] * len(envs)
 
         return act
@@ -257,6 +260,19 @@ def test_the_probes_replace_the_input_they_name(micro_learned, micro_trained):
     assert np.allclose(view[:, half:], own[:, half:])  # the target and the hint stay
     assert not np.allclose(target[0, half : 2 * half], own[0, half : 2 * half])  # another place's panorama
     assert np.allclose(target[:, :half], own[:, :half]) and np.allclose(target[:, -3:], own[:, -3:])
+    table = houses[chosen[0].house].table
+    start = houses[chosen[0].house].tracks[chosen[0].sequence].pose(chosen[0].start)
+    at_start = table.row(start.x, start.y, start.theta)
+    own_rows, target_rows, view_rows = (rows[name] for name in ("own", "target", "view"))
+    assert np.array_equal(own_rows[0][0].embedding, at_start) and not np.array_equal(
+        own_rows[-1][0].embedding, at_start
+    )
+    assert all(np.array_equal(current.embedding, at_start) for current, _ in view_rows)  # the frozen view's row
+    assert all(a.true_pose == b.true_pose for (a, _), (b, _) in zip(view_rows, own_rows))  # the agent still turns
+    assert all(np.array_equal(a.embedding, b.embedding) for (_, a), (_, b) in zip(view_rows, own_rows))
+    assert not np.array_equal(target_rows[0][1].embedding, own_rows[0][1].embedding)  # the shown place's row
+    shown = target_rows[0][1].true_pose
+    assert np.array_equal(target_rows[0][1].embedding, table.row(shown.x, shown.y, shown.theta))
 
 
 def test_the_probes_count_the_steps_that_met_an_obstacle(micro_learned, micro_trained):
@@ -299,12 +315,69 @@ def test_c_vision_prints_every_probe_by_distance_and_the_expert_beats_random_act
         "sptm_c",
         "sptm_c_random_target",
         "sptm_c_frozen_view",
+        "sighted_c",
+        "sighted_c_random_target",
+        "sighted_c_frozen_view",
     ):
         assert {"0.5", "1", "3", "5"} <= set(result[probe])
     assert result["expert"]["1"] > result["random"]["1"] + 20  # the full-map expert against coin flips
     low, high = result["c"]["1_interval"]
     assert low <= result["c"]["1"] <= high
     assert result["expert"]["3_collisions_per_step"] < result["blind"]["3_collisions_per_step"]  # the map shows walls
+
+
+class _RowsOf:
+    """An env stand-in: the sighted policy asks it only for its two observations."""
+
+    def __init__(self, x):
+        self.x = x
+
+    def observations(self):
+        return Observation(None, Pose(self.x, 0.0, 0.0)), Observation(None, Pose(self.x + 1.0, 0.0, 0.0))
+
+
+class _PlacesBeyond:
+    """A placer that places the target 1 m to the left wherever the agent stands beyond x = 0.5."""
+
+    def placed(self, current, target):
+        return PoseHint(math.pi / 2, 1.0) if current.true_pose.x > 0.5 else None
+
+
+def test_the_sighted_probe_hands_c_the_fix_s_placement_as_its_hint_and_the_rest_to_c_without_delta_p():
+    from ptm.learn.vision_probe import sighted_policy
+
+    handed: dict[str, tuple[list, np.ndarray]] = {}
+
+    def recording(name, action):
+        def act(envs, observations):
+            handed[name] = (envs, observations.copy())
+            return [action] * len(envs)
+
+        return act
+
+    envs = [_RowsOf(x) for x in (0.0, 1.0, 0.2, 2.0)]
+    observations = np.arange(4 * 7, dtype=np.float32).reshape(4, 7)  # 4 features of views, then the hint's 3
+    policy = sighted_policy(recording("c", int(Action.LEFT)), recording("nohint", int(Action.RIGHT)), _PlacesBeyond())
+    assert policy(envs, observations) == [int(Action.RIGHT), int(Action.LEFT), int(Action.RIGHT), int(Action.LEFT)]
+    hinted_envs, hinted = handed["c"]
+    assert [env.x for env in hinted_envs] == [1.0, 2.0] and [env.x for env in handed["nohint"][0]] == [0.0, 0.2]
+    assert np.array_equal(hinted[:, :4], observations[[1, 3], :4])  # the views as the probe shows them
+    assert np.allclose(hinted[:, 4:], [[0.0, 1.0, 1.0]] * 2, atol=1e-7)  # cos, sin of the bearing; the distance
+    assert np.array_equal(handed["nohint"][1], observations[[0, 2]])
+    handed.clear()
+    nothing = sighted_policy(recording("c", int(Action.LEFT)), recording("nohint", int(Action.RIGHT)), None)
+    assert nothing(envs, observations) == [int(Action.RIGHT)] * 4 and list(handed) == ["nohint"]
+
+
+def test_without_the_visual_fix_the_sighted_probes_are_c_without_delta_p(micro_learned, micro_trained):
+    params = load_params(REPO / "params.yaml", "micro", ["nav.visual_fix=false"])
+    names = split_houses(micro_trained["root"], "test")
+    probes = ("nohint_c", "sighted_c", "nohint_c_random_target", "sighted_c_random_target")
+    outcomes = probe_outcomes(params, micro_trained["root"], names, probes, per_distance=4)
+    for probe in ("c", "c_random_target"):
+        for field in ("reached", "steps", "collided"):
+            ran = [getattr(outcomes.runs[f"{family}_{probe}"], field) for family in ("nohint", "sighted")]
+            assert np.array_equal(*ran), (probe, field)
 
 
 def test_the_wilson_interval_matches_a_hand_computed_one_and_holds_a_rate_of_all_or_none():

@@ -9,7 +9,7 @@ import pytest
 from ptm.data.observations import Observation
 from ptm.errors import InputError
 from ptm.models.components import PoseHint
-from ptm.models.sighted import SightedController
+from ptm.models.sighted import FixPlacer, SightedController
 from ptm.sim.geometry import Pose
 from ptm.sim.motion import Action
 from tests.conftest import RecordingController
@@ -39,7 +39,7 @@ class _Fix:
 
 def _sighted(score, point, gate=0.3):
     hinted, blind = RecordingController(Action.LEFT), RecordingController(Action.RIGHT)
-    return SightedController(hinted, blind, _Score(score), _Fix(point), gate), hinted, blind
+    return SightedController(hinted, blind, FixPlacer(_Score(score), _Fix(point), gate)), hinted, blind
 
 
 def _observation(x=0.0):
@@ -62,7 +62,7 @@ def test_c_without_delta_p_drives_with_no_hint_while_the_fix_sees_nothing_or_l_i
     controller, hinted, blind = _sighted(score, point)
     assert controller.act(_observation(), _observation(1.0), None) == Action.RIGHT
     assert hinted.hints == [] and blind.hints == [None]
-    assert controller.fix.calls == asked_fix  # L at the gate (0.3) or below it: the fix is not asked
+    assert controller.placer.fix.calls == asked_fix  # L at the gate (0.3) or below it: the fix is not asked
 
 
 def test_nothing_carries_over_between_steps_and_l_is_asked_with_one_tuple_per_target():
@@ -70,10 +70,10 @@ def test_nothing_carries_over_between_steps_and_l_is_asked_with_one_tuple_per_ta
     first, second = _observation(1.0), _observation(2.0)
     for target in (first, first, second):
         controller.act(_observation(), target, None)
-    controller.fix.point = None
+    controller.placer.fix.point = None
     controller.act(_observation(), second, None)
     assert [hint.distance for hint in hinted.hints] == [2.0, 2.0, 2.0] and blind.hints == [None]
-    asked = controller.reach.asked
+    asked = controller.placer.reach.asked
     assert asked[0] == (first,) and asked[1] is asked[0] and asked[2] == (second,) and asked[3] is asked[2]
 
 
@@ -119,7 +119,8 @@ def test_table5_s_fix_method_is_the_sighted_controller_on_the_learned_networks_a
             return
         assert isinstance(controller, SightedController)
         assert controller.hinted.uses_hint and not controller.blind.uses_hint
-        assert isinstance(controller.reach, LearnedReachability) and isinstance(controller.fix, LearnedTargetFix)
-        assert controller.fix_threshold == params.nav.visual_fix_l
+        placer = controller.placer
+        assert isinstance(placer.reach, LearnedReachability) and isinstance(placer.fix, LearnedTargetFix)
+        assert placer.fix_threshold == params.nav.visual_fix_l
     finally:
         context.close()

@@ -671,3 +671,21 @@
   replace: "    fix = None\n"
   tests: ["tests/test_sighted.py::test_table5_s_fix_method_is_the_sighted_controller_on_the_learned_networks_and_plain_c_without_the_fix"]
   why: "Table 5's visual-fix row runs C w/o delta p"
+- id: frozen_view_rows_follow_the_agent
+  file: ptm/learn/control_env.py
+  find: "            Observation(None, self._task_world.pose, table.row(seen.x, seen.y, seen.theta)),\n"
+  replace: "            Observation(None, self._task_world.pose, table.row(self.pose.x, self.pose.y, self.pose.theta)),\n"
+  tests: ["tests/test_controller_vision.py::test_the_probes_replace_the_input_they_name"]
+  why: "the sighted probe's fix reads the agent's moving view while C's views stay frozen"
+- id: sighted_probe_drops_the_fix_s_placement
+  file: ptm/learn/vision_probe.py
+  find: "            inputs[:, -POSE_FEATURES:] = np.stack([hint_vector(hint) for hint in placed if hint is not None])\n"
+  replace: "            pass\n"
+  tests: ["tests/test_controller_vision.py::test_the_sighted_probe_hands_c_the_fix_s_placement_as_its_hint_and_the_rest_to_c_without_delta_p"]
+  why: "the hinted C drives the sighted probe on C w/o delta p's zero hint instead of the fix's placement"
+- id: sighted_probe_fixes_with_the_fix_off
+  file: ptm/learn/vision_probe.py
+  find: "    if not params.nav.visual_fix:\n        return None\n"
+  replace: "    if False:\n        return None\n"
+  tests: ["tests/test_controller_vision.py::test_without_the_visual_fix_the_sighted_probes_are_c_without_delta_p"]
+  why: "nav.visual_fix: false leaves the sighted probes placing targets by the fix"

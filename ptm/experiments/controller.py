@@ -26,7 +26,7 @@ from ptm.experiments.context import HouseContext
 from ptm.experiments.result import Outcome, units_frame
 from ptm.experiments.spec import ExperimentSpec, MethodSpec
 from ptm.models.components import Controller, PoseHint
-from ptm.models.sighted import SightedController
+from ptm.models.sighted import FixPlacer, SightedController
 
 
 def method_controller(context: HouseContext, method: MethodSpec) -> Controller:
@@ -34,9 +34,8 @@ def method_controller(context: HouseContext, method: MethodSpec) -> Controller:
     fix = context.fix() if method.visual_fix else None
     if fix is None:
         return context.controller(hint=method.hint)
-    return SightedController(
-        context.controller(), context.controller(hint=False), context.reach(), fix, context.fix_threshold
-    )
+    placer = FixPlacer(context.reach(), fix, context.fix_threshold)
+    return SightedController(context.controller(), context.controller(hint=False), placer)
 
 
 def house_rollouts(

@@ -24,7 +24,7 @@ from ptm.errors import InputError
 from ptm.models.calibration import read_curve
 from ptm.models.components import Controller, Reachability, Rotation, TargetFix
 from ptm.models.oracles import LCurve, LocalOracleController, OracleReachability, OracleRotation
-from ptm.models.score_calibration import ScoreCalibration, read_calibration
+from ptm.models.score_calibration import ScoreCalibration
 from ptm.models.trained import HEADS, TrainedHead, load_head
 
 ROLES = ("c", "l", "r")  # the networks a learned run may hand to the oracles (SPTM's L and C included)
@@ -125,15 +125,6 @@ def _weights_key(data_dir: Path) -> str:
     )
 
 
-def l_calibration(params: Params, data_dir: Path) -> ScoreCalibration:
-    """L's Platt scaling as `ptm train l` fitted it, or L's own sigmoid with `training.l_calibration_pairs: 0`."""
-    from ptm.learn.store import calibration_path
-
-    if not params.training.l_calibration_pairs:
-        return ScoreCalibration()
-    return read_calibration(calibration_path(data_dir))
-
-
 @dataclass
 class LearnedComponents:
     """The trained networks on the frozen encoder's embeddings."""
@@ -150,6 +141,8 @@ class LearnedComponents:
         if unknown:
             raise InputError(f"oracles: unknown role {sorted(unknown)[0]!r} (expected some of {list(ROLES)})")
         self.nets = _networks(str(Path(self.data_dir).resolve()), _weights_key(Path(self.data_dir)))
+        from ptm.learn.store import l_calibration
+
         self.calibration = l_calibration(self.params, Path(self.data_dir))
         self._oracle = OracleComponents(self.params)
 
@@ -225,8 +218,7 @@ class LearnedComponents:
 
         if "c" in self.oracles or not self.params.nav.visual_fix:
             return None
-        window = self.params.flow_window_bins if self.params.nav.fix_bearing == "flow" else 0
-        return LearnedTargetFix(self.nets["locator"], self.rotation(house), window)
+        return LearnedTargetFix(self.nets["locator"], self.rotation(house), self.params.fix_window_bins)
 
 
 def make_components(params: Params, data_dir: Path) -> OracleComponents | LearnedComponents:

@@ -76,6 +76,8 @@ class LocalControlEnv(gym.Env):
         self._house: ControlHouse | None = None
         self._target = Pose(0.0, 0.0, 0.0)
         self._target_views = np.zeros(0, np.float32)
+        self._shown = self._target  # where the target's panorama is read (`show_target` moves it)
+        self._seen_from: Pose | None = None  # with `freeze_view`, where the agent's own views stay read
         self._hint: PoseHint | None = None
         self._distance = 0.0
         self._house_index = 0
@@ -92,8 +94,20 @@ class LocalControlEnv(gym.Env):
     def _views(self, pose: Pose) -> np.ndarray:
         return self._task_house.table.lookup(pose.x, pose.y, pose.theta, self.directions).ravel()
 
+    def _seen_pose(self) -> Pose:
+        return self._seen_from or self._task_world.pose
+
     def _observation(self) -> np.ndarray:
-        return np.concatenate([self._views(self._task_world.pose), self._target_views, hint_vector(self._hint)])
+        return np.concatenate([self._views(self._seen_pose()), self._target_views, hint_vector(self._hint)])
+
+    def observations(self) -> tuple[Observation, Observation]:
+        """The agent's and the target's observations as the learned components take them: the true pose and the
+        embedding row at the pose each is read from (the frozen view's and the shown target's, where set)."""
+        table, seen = self._task_house.table, self._seen_pose()
+        return (
+            Observation(None, self._task_world.pose, table.row(seen.x, seen.y, seen.theta)),
+            Observation(None, self._shown, table.row(self._shown.x, self._shown.y, self._shown.theta)),
+        )
 
     @property
     def pose(self) -> Pose:
@@ -122,7 +136,14 @@ class LocalControlEnv(gym.Env):
 
     def show_target(self, x: float, y: float, theta: float) -> np.ndarray:
         """Show the observation at another pose as the target (the task and its hint stay); the new observation."""
-        self._target_views = self._views(Pose(x, y, theta))
+        self._shown = Pose(x, y, theta)
+        self._target_views = self._views(self._shown)
+        return self._observation()
+
+    def freeze_view(self) -> np.ndarray:
+        """From now until the next task the agent keeps seeing what it sees now (the hint still moves); the
+        observation."""
+        self._seen_from = self._task_world.pose
         return self._observation()
 
     def state(self) -> tuple[int, int, int, int, int, np.ndarray]:
@@ -162,8 +183,9 @@ class LocalControlEnv(gym.Env):
         motion = MotionModel(self.params.motion, np.random.default_rng(int(self._rng.integers(2**31))))
         self._world = NavWorld(self._house.scene, motion)
         self._world.reset(start)
-        self._target = target
+        self._target = self._shown = target
         self._target_views = self._views(target)
+        self._seen_from = None
         self._hint = PoseHint.towards(relative) if (self.with_hint and relative is not None) else None
         self._distance = self._to_go(start)
         return self._observation()

@@ -15,7 +15,7 @@ import torch
 
 from ptm.config import Params
 from ptm.io import ArtifactError, sha256_file, write_bytes_atomic
-from ptm.models.score_calibration import CALIBRATION_FILE
+from ptm.models.score_calibration import CALIBRATION_FILE, ScoreCalibration, read_calibration
 from ptm.models.trained import read_checkpoint
 
 WEIGHTS = "weights.pt"
@@ -37,6 +37,13 @@ def weights_path(data_dir: Path, network: str) -> Path:
 def calibration_path(data_dir: Path) -> Path:
     """Where `ptm train l` writes L's Platt scaling."""
     return model_dir(data_dir, "l") / CALIBRATION_FILE
+
+
+def l_calibration(params: Params, data_dir: Path) -> ScoreCalibration:
+    """L's Platt scaling as `ptm train l` fitted it, or L's own sigmoid with `training.l_calibration_pairs: 0`."""
+    if not params.training.l_calibration_pairs:
+        return ScoreCalibration()
+    return read_calibration(calibration_path(data_dir))
 
 
 def controller_curve_path(data_dir: Path) -> Path:

@@ -22,7 +22,9 @@ per pair for every probe. The probes:
 - `random`: uniformly random actions.
 C without delta p (it drives navigation's last leg) gets `nohint_c`, `nohint_c_random_target` and
 `nohint_c_frozen_view`, SPTM's locomotion network `sptm_c`, `sptm_c_random_target` and `sptm_c_frozen_view`
-(neither takes a hint).
+(neither takes a hint), and C w/o delta p placing its target by the visual fix (`ptm.models.sighted`: C drives
+on the fix's placement where it places one, from the views as the probe shows them) `sighted_c`,
+`sighted_c_random_target` and `sighted_c_frozen_view`.
 A C that scores as well with a random target or a frozen view as it does with its own has not learned
 from that input; one that scores no better than `blind` adds nothing to the hint. Beside success, each
 probe reports by distance the share of its steps that met an obstacle (`<distance>_collisions_per_step`):
@@ -50,7 +52,10 @@ from ptm.data.track import distance_pairs
 from ptm.data.truth import load_truths
 from ptm.errors import InputError
 from ptm.learn.control_env import ControlHouse, LocalControlEnv, open_control_houses, split_observation
-from ptm.learn.store import embedding_tables, weights_path
+from ptm.learn.store import embedding_tables, l_calibration, weights_path
+from ptm.models.inputs import POSE_FEATURES, hint_vector
+from ptm.models.learned import LearnedReachability, LearnedRotation, LearnedTargetFix
+from ptm.models.sighted import FixPlacer
 from ptm.models.trained import TrainedHead, load_head
 from ptm.parallel import STEP_THREADS, pool_results, torch_threads
 from ptm.progress import QUIET_ENV, SLOT_ENV, bar
@@ -129,6 +134,35 @@ def network_policy(module: TrainedHead, sampled: bool, seed: int) -> Policy:
         return chosen.tolist()
 
     return act
+
+
+def sighted_policy(hinted: Policy, blind: Policy, placer: FixPlacer | None) -> Policy:
+    """C w/o delta p with the visual fix (`ptm.models.sighted`): in each env where `placer` places the target,
+    `hinted` (C) acts on that placement as its hint; elsewhere, and everywhere without a placer, `blind` (C w/o
+    delta p) acts."""
+
+    def act(envs: list[LocalControlEnv], observations: np.ndarray) -> list[int]:
+        placed = [placer.placed(*env.observations()) if placer is not None else None for env in envs]
+        sighted = np.array([hint is not None for hint in placed])
+        out = np.zeros(len(envs), dtype=np.int64)
+        if sighted.any():
+            inputs = observations[sighted].copy()
+            inputs[:, -POSE_FEATURES:] = np.stack([hint_vector(hint) for hint in placed if hint is not None])
+            out[sighted] = hinted([env for env, seen in zip(envs, sighted) if seen], inputs)
+        if not sighted.all():
+            out[~sighted] = blind([env for env, seen in zip(envs, sighted) if not seen], observations[~sighted])
+        return out.tolist()
+
+    return act
+
+
+def fix_placer(params: Params, data_dir: Path, modules: dict[str, TrainedHead]) -> FixPlacer | None:
+    """The visual fix of the learned networks in `modules` (l, r, locator) with L's gate, as navigation builds it;
+    None with `nav.visual_fix: false`."""
+    if not params.nav.visual_fix:
+        return None
+    fix = LearnedTargetFix(modules["locator"], LearnedRotation(modules["r"]), params.fix_window_bins)
+    return FixPlacer(LearnedReachability(modules["l"], l_calibration(params, data_dir)), fix, params.nav.visual_fix_l)
 
 
 def blind_policy(turn_deg: float) -> Policy:
@@ -226,16 +260,15 @@ def run_probe(
                     nodes = houses[pair.house].table.lattice.positions
                     x, y = nodes[int(rng.integers(len(nodes)))]
                     observation = env.show_target(float(x), float(y), float(rng.uniform(-math.pi, math.pi)))
+                elif replace == "view":
+                    observation = env.freeze_view()
                 observations.append(observation)
             state = np.stack(observations)
-            frozen = state[:, : state.shape[1] // 2 - 1].copy()  # the current views' half (the hint is last)
             active = np.array([env.pose.distance(env.target) > radius for env in envs])
             reached[first : first + len(batch)] = ~active
             for _ in range(budget):
                 if not active.any():
                     break
-                if replace == "view":
-                    state[:, : frozen.shape[1]] = frozen
                 indices = np.flatnonzero(active)
                 actions = policy([envs[i] for i in indices], state[indices])
                 for index, action in zip(indices, actions):
@@ -292,9 +325,11 @@ def target_ahead(houses: list[ControlHouse], pairs: list[ProbePair]) -> np.ndarr
     return np.array(ahead, dtype=bool)
 
 
+SIGHTED_NETWORKS = ("c", "c_nohint", "l", "r", "locator")  # what the sighted probes are made of
+SIGHTED = "sighted"  # not a network: C w/o delta p placing its target by the visual fix (`sighted_policy`)
 NETWORK_PROBES = {
     f"{prefix}{probe}": (network, replace)
-    for network, prefix in (("c", ""), ("c_nohint", "nohint_"), ("sptm_locomotion", "sptm_"))
+    for network, prefix in (("c", ""), ("c_nohint", "nohint_"), ("sptm_locomotion", "sptm_"), (SIGHTED, "sighted_"))
     for probe, replace in zip(C_PROBES, (None, "target", "view"))
 }
 PROBES = (*NETWORK_PROBES, *BASELINES)
@@ -371,17 +406,18 @@ def probe_outcomes(
                 runs[probe] = run_probe(params, houses, pairs, baselines[probe], True, desc=probe)
                 continue
             network, replace = NETWORK_PROBES[probe]
-            if network not in modules:
-                modules[network] = load_head(weights_path(data_dir, network), network)
-            runs[probe] = run_probe(
-                params,
-                houses,
-                pairs,
-                network_policy(modules[network], sampled, seed),
-                network == "c",
-                replace,
-                desc=probe,
-            )
+            for name in SIGHTED_NETWORKS if network == SIGHTED else (network,):
+                if name not in modules:
+                    modules[name] = load_head(weights_path(data_dir, name), name)
+            if network == SIGHTED:
+                policy = sighted_policy(
+                    network_policy(modules["c"], sampled, seed),
+                    network_policy(modules["c_nohint"], sampled, seed),
+                    fix_placer(params, data_dir, modules),
+                )
+            else:
+                policy = network_policy(modules[network], sampled, seed)
+            runs[probe] = run_probe(params, houses, pairs, policy, network == "c", replace, desc=probe)
     finally:
         for house in houses:
             house.scene.close()

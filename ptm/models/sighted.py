@@ -19,21 +19,13 @@ from ptm.sim.motion import Action
 
 
 @dataclass
-class SightedController:
-    """C w/o delta p with the visual fix: `hinted` drives on the fix's placement while L scores the target
-    above `fix_threshold` and the fix places it, `blind` (C trained without delta p) drives otherwise."""
+class FixPlacer:
+    """Where C's visual fix places a target from two observations, while L scores it above `fix_threshold`."""
 
-    hinted: Controller
-    blind: Controller
     reach: Reachability
     fix: TargetFix
     fix_threshold: float
     _asked: tuple[Observation, ...] = field(default=(), init=False, repr=False)  # one tuple per target: L's cache
-
-    def reset(self) -> None:
-        """A new episode for both controllers."""
-        self.hinted.reset()
-        self.blind.reset()
 
     def placed(self, current: Observation, target: Observation) -> PoseHint | None:
         """The hint the fix gives from these two observations, or None (L at or below the gate, or not in sight)."""
@@ -44,11 +36,26 @@ class SightedController:
         located = self.fix.locate(current, target)
         return PoseHint.towards(located) if located is not None else None
 
+
+@dataclass
+class SightedController:
+    """C w/o delta p with the visual fix: `hinted` drives on what `placer` places, `blind` (C trained without
+    delta p) drives while it places nothing."""
+
+    hinted: Controller
+    blind: Controller
+    placer: FixPlacer
+
+    def reset(self) -> None:
+        """A new episode for both controllers."""
+        self.hinted.reset()
+        self.blind.reset()
+
     def act(self, current: Observation, target: Observation, hint: PoseHint | None) -> Action:
         """The next action from the two observations alone."""
         if hint is not None:
             raise InputError("the sighted controller takes no pose hint: it places its target from its images")
-        placed = self.placed(current, target)
+        placed = self.placer.placed(current, target)
         if placed is None:
             return self.blind.act(current, target, None)
         return self.hinted.act(current, target, placed)
