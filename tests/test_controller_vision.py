@@ -271,6 +271,7 @@ def test_the_probes_replace_the_input_they_name(micro_learned, micro_trained):
     assert all(a.true_pose == b.true_pose for (a, _), (b, _) in zip(view_rows, own_rows))  # the agent still turns
     assert all(np.array_equal(a.embedding, b.embedding) for (_, a), (_, b) in zip(view_rows, own_rows))
     assert not np.array_equal(target_rows[0][1].embedding, own_rows[0][1].embedding)  # the shown place's row
+    assert all(target is own_rows[0][1] for _, target in own_rows)  # one target object a task: the caches hold it
     shown = target_rows[0][1].true_pose
     assert np.array_equal(target_rows[0][1].embedding, table.row(shown.x, shown.y, shown.theta))
 

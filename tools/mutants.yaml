@@ -673,8 +673,8 @@
   why: "Table 5's visual-fix row runs C w/o delta p"
 - id: frozen_view_rows_follow_the_agent
   file: ptm/learn/control_env.py
-  find: "            Observation(None, self._task_world.pose, table.row(seen.x, seen.y, seen.theta)),\n"
-  replace: "            Observation(None, self._task_world.pose, table.row(self.pose.x, self.pose.y, self.pose.theta)),\n"
+  find: "        table, seen, shown = self._task_house.table, self._seen_pose(), self._shown\n"
+  replace: "        table, seen, shown = self._task_house.table, self.pose, self._shown\n"
   tests: ["tests/test_controller_vision.py::test_the_probes_replace_the_input_they_name"]
   why: "the sighted probe's fix reads the agent's moving view while C's views stay frozen"
 - id: sighted_probe_drops_the_fix_s_placement
@@ -689,3 +689,9 @@
   replace: "    if False:\n        return None\n"
   tests: ["tests/test_controller_vision.py::test_without_the_visual_fix_the_sighted_probes_are_c_without_delta_p"]
   why: "nav.visual_fix: false leaves the sighted probes placing targets by the fix"
+- id: probe_target_observation_made_anew_each_step
+  file: ptm/learn/control_env.py
+  find: "        if self._shown_observation is None:\n"
+  replace: "        if True:\n"
+  tests: ["tests/test_controller_vision.py::test_the_probes_replace_the_input_they_name"]
+  why: "every step hands the sighted probe's L a new target object, whose parts it keeps: memory grows with the steps"

@@ -77,6 +77,9 @@ class LocalControlEnv(gym.Env):
         self._target = Pose(0.0, 0.0, 0.0)
         self._target_views = np.zeros(0, np.float32)
         self._shown = self._target  # where the target's panorama is read (`show_target` moves it)
+        self._shown_observation: Observation | None = (
+            None  # its observation, one object per task (components cache by it)
+        )
         self._seen_from: Pose | None = None  # with `freeze_view`, where the agent's own views stay read
         self._hint: PoseHint | None = None
         self._distance = 0.0
@@ -102,12 +105,13 @@ class LocalControlEnv(gym.Env):
 
     def observations(self) -> tuple[Observation, Observation]:
         """The agent's and the target's observations as the learned components take them: the true pose and the
-        embedding row at the pose each is read from (the frozen view's and the shown target's, where set)."""
-        table, seen = self._task_house.table, self._seen_pose()
-        return (
-            Observation(None, self._task_world.pose, table.row(seen.x, seen.y, seen.theta)),
-            Observation(None, self._shown, table.row(self._shown.x, self._shown.y, self._shown.theta)),
-        )
+        embedding row at the pose each is read from (the frozen view's and the shown target's, where set). The
+        target's is one object for the task, as a navigator hands its target, so that the components' caches
+        hold one entry per task."""
+        table, seen, shown = self._task_house.table, self._seen_pose(), self._shown
+        if self._shown_observation is None:
+            self._shown_observation = Observation(None, shown, table.row(shown.x, shown.y, shown.theta))
+        return Observation(None, self._task_world.pose, table.row(seen.x, seen.y, seen.theta)), self._shown_observation
 
     @property
     def pose(self) -> Pose:
@@ -136,7 +140,7 @@ class LocalControlEnv(gym.Env):
 
     def show_target(self, x: float, y: float, theta: float) -> np.ndarray:
         """Show the observation at another pose as the target (the task and its hint stay); the new observation."""
-        self._shown = Pose(x, y, theta)
+        self._shown, self._shown_observation = Pose(x, y, theta), None
         self._target_views = self._views(self._shown)
         return self._observation()
 
@@ -184,6 +188,7 @@ class LocalControlEnv(gym.Env):
         self._world = NavWorld(self._house.scene, motion)
         self._world.reset(start)
         self._target = self._shown = target
+        self._shown_observation = None
         self._target_views = self._views(target)
         self._seen_from = None
         self._hint = PoseHint.towards(relative) if (self.with_hint and relative is not None) else None
