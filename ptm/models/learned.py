@@ -125,7 +125,7 @@ class LearnedReachability:
         row = _embedding(observation)
         if self._indices is None:
             self._indices = view_indices(self.module, len(row))
-        return row[self._indices].astype(np.float32)
+        return row[self._indices]  # float16 as cached: the float64 parts and products take it exactly
 
     def _candidate_parts(self, candidates: Sequence[Observation]) -> np.ndarray:
         if candidates is self._stacked[0]:  # SPTM's navigator hands the same tuple every step
@@ -161,7 +161,7 @@ class LearnedReachability:
             )
         else:
             logits = self.head.after_first(parts + views.ravel() @ self._w_query + self._bias)
-        answer = logits[:, 0].astype(np.float64)
+        answer = logits[:, 0]  # the folded head's float64
         if key is not None:
             self._answers[key] = answer.copy()
         return answer
@@ -257,7 +257,7 @@ class LearnedController:
             inputs = np.concatenate(
                 [np.concatenate([row[self._indices] for row in rows]).astype(np.float32).ravel(), *pose]
             )[None, :]
-        return self.head(inputs)[0, :3].astype(np.float64)
+        return self.head(inputs)[0, :3]  # the folded head's float64
 
     def act(self, current: Observation, target: Observation, hint: PoseHint | None) -> Action:
         """An action drawn from the policy (`sampled`) or its most probable one."""
