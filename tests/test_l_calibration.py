@@ -99,18 +99,20 @@ def test_navigation_reads_the_learned_l_through_its_calibration(micro_learned, m
     module = load_weights(weights_path(root, "l"), "l", PairModule)
     query = observations[0].embedding
     pick = view_indices(module, len(query))
+    head = module.head.double()  # navigation's folded heads run in float64: so does the module they are held to
     with torch.no_grad():
         logits = np.array(
             [
                 float(
-                    module.head(
-                        torch.tensor(query[pick]).float()[None], torch.tensor(obs.embedding[pick]).float()[None]
-                    )[0, 0]
+                    head(torch.tensor(query[pick]).double()[None], torch.tensor(obs.embedding[pick]).double()[None])[
+                        0, 0
+                    ]
                 )
                 for obs in observations[1:]
             ]
         )
-    # compared as calibrated logits: the float32 heads agree to about 1e-6 per logit, which the slope scales
+    # compared as calibrated logits: the folded heads' weights were folded in float32, about 1e-7 off per logit
+    # here (a float32 module was 6e-5 off on one CI run), and the slope scales what is left
     expected = calibration.slope * logits + calibration.intercept
     assert np.log(scores / (1 - scores)) == pytest.approx(expected, abs=1e-5 * max(1.0, abs(calibration.slope)))
 
