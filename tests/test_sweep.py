@@ -310,7 +310,10 @@ def test_a_worker_killed_mid_trial_is_failed_retried_and_the_study_completes(mic
         stderr=subprocess.DEVNULL,
     )
     running = False
-    for _ in range(600):  # bounded: at most a minute
+    # bounded by five minutes: the worker imports torch, MLflow and Optuna on two cores that the micro `dvc repro`
+    # shares (one fresh-clone CI run saw no trial start within the minute this bound was)
+    deadline = time.monotonic() + 300
+    while time.monotonic() < deadline and worker.poll() is None:
         time.sleep(0.1)
         try:
             trials = optuna.load_study(study_name=study_name(sweep, micro), storage=open_storage(storage, sweep)).trials
@@ -321,7 +324,7 @@ def test_a_worker_killed_mid_trial_is_failed_retried_and_the_study_completes(mic
             break
     os.kill(worker.pid, signal.SIGKILL)
     worker.wait(timeout=30)
-    assert running, "no trial started within a minute"
+    assert running, "no trial started within five minutes, or the worker ended first"
     time.sleep(sweep.heartbeat.grace_s + 1)  # the dead worker's heartbeat goes stale (journal: its pid is gone)
     study = run_sweep(sweep, TABLE1, micro, micro_world["root"], PAPER, storage, workers=1)
     states = [trial.state for trial in study.trials]
