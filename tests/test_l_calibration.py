@@ -100,17 +100,10 @@ def test_navigation_reads_the_learned_l_through_its_calibration(micro_learned, m
     query = observations[0].embedding
     pick = view_indices(module, len(query))
     head = module.head.double()  # navigation's folded heads run in float64: so does the module they are held to
+    candidates = np.stack([obs.embedding[pick] for obs in observations[1:]])
     with torch.no_grad():
-        logits = np.array(
-            [
-                float(
-                    head(torch.tensor(query[pick]).double()[None], torch.tensor(obs.embedding[pick]).double()[None])[
-                        0, 0
-                    ]
-                )
-                for obs in observations[1:]
-            ]
-        )
+        queries = torch.tensor(query[pick]).double()[None].expand(len(candidates), *query[pick].shape)
+        logits = head(queries, torch.tensor(candidates).double())[:, 0].numpy()
     # compared as calibrated logits: the folded heads' weights were folded in float32, about 1e-7 off per logit
     # here (a float32 module was 6e-5 off on one CI run), and the slope scales what is left
     expected = calibration.slope * logits + calibration.intercept

@@ -271,8 +271,6 @@ def test_a_study_can_rank_trials_by_soft_spl(micro_world, tmp_path, monkeypatch)
 @pytest.mark.slow  # worker processes, a server or a sweep: not in the fast loop
 @pytest.mark.parametrize("kind", ["sqlite", "journal"])
 def test_a_worker_killed_mid_trial_is_failed_retried_and_the_study_completes(micro, micro_world, tmp_path, kind):
-    import os
-    import signal
     import subprocess
     import sys
     import time
@@ -322,7 +320,7 @@ def test_a_worker_killed_mid_trial_is_failed_retried_and_the_study_completes(mic
         if any(trial.state == optuna.trial.TrialState.RUNNING for trial in trials):
             running = True
             break
-    os.kill(worker.pid, signal.SIGKILL)
+    worker.kill()  # SIGKILL; nothing to send once a worker that ended is reaped
     worker.wait(timeout=30)
     assert running, "no trial started within five minutes, or the worker ended first"
     time.sleep(sweep.heartbeat.grace_s + 1)  # the dead worker's heartbeat goes stale (journal: its pid is gone)
