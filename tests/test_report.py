@@ -133,6 +133,15 @@ def test_a_claim_needs_three_independent_houses_or_sequences_on_each_side():
     assert "sptm rests on 2" in decide(_claim(), lopsided, True).detail
 
 
+def test_a_claim_on_fewer_units_than_its_experiment_needs_is_not_measured():
+    clear = pd.concat([_units("ptm", 0.9, episodes=15), _units("sptm", 0.2, episodes=15)])  # 2 houses x 15: 30
+    assert decide(_claim(), clear, True, min_units=30).status == HOLDS
+    short = decide(_claim(), clear, True, min_units=31)
+    assert short.status == UNMEASURED and "30 units at 500; the experiment needs 31" in short.detail
+    lopsided = pd.concat([_units("ptm", 0.9, episodes=15), _units("sptm", 0.2, episodes=14)])  # sptm holds 28
+    assert "28 units at 500" in decide(_claim(), lopsided, True, min_units=30).detail
+
+
 def test_map_growth_claim_compares_growth_from_half_to_full_length():
     rows = []
     for house in ("a", "b"):
@@ -236,7 +245,10 @@ def test_report_is_rebuilt_from_mlflow_alone(report):
         assert run.data.tags["git_commit"]
     table5 = next(run for run in runs if run.data.tags["stage"] == "evaluate@table5")
     success = table5.data.metrics["table5.c.success_pct.distance_m_0.5"]
-    assert re.search(rf"\| C \| 0.5 \| 97.9 \| {success:.1f} \| [0-9.]+ to [0-9.]+ \| \d+ \|", markdown), markdown
+    ratio = f"{success / 97.9:.2f}"  # ours over the paper's 97.9, by hand
+    assert re.search(rf"\| C \| 0.5 \| 97.9 \| {success:.1f} \| {ratio} \| [0-9.]+ to [0-9.]+ \| \d+ \|", markdown), (
+        markdown
+    )
     figure5 = next(run for run in runs if run.data.tags["stage"] == "evaluate@figure5")
     curve = client.get_metric_history(figure5.info.run_id, "figure5.sptm.vertices_mean")
     assert len(curve) >= 10 and sorted(point.step for point in curve)[-1] == 300  # one metric, step = length
@@ -357,4 +369,64 @@ def test_the_vision_probes_collisions_are_tabled_by_method_and_distance_in_perce
     assert collisions_table(run).to_dict("records") == [
         {"method": "C", "1 m": "0.0", "3 m": "12.5"},
         {"method": "blind", "1 m": "50.0", "3 m": "20.0"},
+    ]
+
+
+def test_the_comparison_gives_ours_over_the_paper_and_marks_cells_below_the_experiment_s_minimum():
+    from ptm.experiments.paper import Paper, PaperTable
+    from ptm.report.build import comparison
+    from ptm.report.collect import EvaluationRun
+
+    spec = {
+        "name": "table3",
+        "key": "length",
+        "headline": "relative_path_pct",
+        "min_units": 3,
+        "methods": [{"id": "sptm", "label": "SPTM"}, {"id": "ptm", "label": "Ours"}],
+    }
+    table = pd.DataFrame(
+        [
+            {"method": "sptm", "length": 500, "relative_path_pct": 100.0},
+            {"method": "ptm", "length": 500, "relative_path_pct": 80.0},
+            {"method": "sptm", "length": 1000, "relative_path_pct": 100.0},
+            {"method": "ptm", "length": 1000, "relative_path_pct": 60.0},
+        ]
+    )
+    per_episode = {(500, "sptm"): [100.0] * 3, (500, "ptm"): [70.0, 80.0, 90.0], (1000, "sptm"): [100.0] * 2}
+    per_episode[(1000, "ptm")] = [50.0, 70.0]  # two episodes both completed at 1000 steps: under the minimum
+    units = units_frame(
+        [
+            {"method": method, "setting": float(length), "house": "a", "unit": f"0/{index}", "value": value}
+            for (length, method), values in per_episode.items()
+            for index, value in enumerate(values)
+        ]
+    )
+    values = {"sptm": {500.0: 100.0, 1000.0: 100.0}, "ptm": {500.0: 73.7, 1000.0: 84.6}}
+    paper = Paper(experiments={"table3": PaperTable(source="Table 3", values=values)}, claims=[])
+    run = EvaluationRun("table3", "learned", "r", {}, {}, spec, table, units)
+    rows = {(row["method"], row["length"]): row for row in comparison([run], paper).to_dict("records")}
+    assert rows[("Ours", "500")]["ours (learned)"] == "80.0"
+    assert rows[("Ours", "500")]["ours / paper (learned)"] == "1.09"  # 80 / 73.7, by hand
+    assert rows[("Ours", "500")]["n (learned)"] == "3"
+    assert rows[("Ours", "1000")]["ours (learned)"] == "not measured (2 < 3)"
+    assert rows[("Ours", "1000")]["ours / paper (learned)"] == "" and rows[("Ours", "1000")]["95% CI (learned)"] == ""
+
+
+def test_table3_s_own_success_table_reads_each_method_s_row_in_the_spec_s_labels():
+    from ptm.report.build import own_success_table
+    from ptm.report.collect import EvaluationRun
+
+    spec = {"methods": [{"id": "sptm", "label": "SPTM"}]}
+    row = {"method": "sptm", "length": 500, "success_pct": 12.5, "own_successes": 10}
+    table = pd.DataFrame([{**row, "path_over_shortest_pct": 131.25, "spl": 0.0953}, {**row, "method": "gone"}])
+    run = EvaluationRun("table3", "learned", "r", {}, {}, spec, table, pd.DataFrame())
+    assert own_success_table(run).to_dict("records") == [
+        {
+            "method": "SPTM",
+            "length": "500",
+            "success (%)": "12.5",
+            "successes": "10",
+            "path / shortest on its successes (%)": "131.2",
+            "SPL": "0.095",
+        }
     ]

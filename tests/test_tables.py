@@ -6,7 +6,7 @@ import pytest
 from ptm.experiments.navigation import relative_path_table, success_table
 
 
-def _episode(method, episode, success, path, *, length=100, house="h0", sequence=0, spl=0.0):
+def _episode(method, episode, success, path, *, length=100, house="h0", sequence=0, spl=0.0, shortest=1.0):
     return {
         "method": method,
         "length": length,
@@ -17,6 +17,7 @@ def _episode(method, episode, success, path, *, length=100, house="h0", sequence
         "spl": spl,
         "soft_spl": spl,
         "path_length_m": path,
+        "shortest_m": shortest,
         "steps": 10,
         "replans": 0,
         "vertices": 5,
@@ -67,6 +68,28 @@ def test_relative_path_is_a_mean_of_per_episode_ratios_over_episodes_every_metho
     assert ours["mean_path_m"] == pytest.approx(8.0)
     assert table.set_index("method").loc["ref", "relative_path_pct"] == pytest.approx(100.0)
     assert sorted(units.loc[units["method"] == "ours", "value"].tolist()) == pytest.approx([50.0, 150.0])
+
+
+def test_table3_reads_each_method_on_its_own_successes_against_the_shortest_path():
+    rows = pd.DataFrame(
+        [
+            _episode("ref", 0, True, 3.0, shortest=2.0, spl=2 / 3),  # 150 % of the shortest path
+            _episode("ref", 1, False, 9.0, shortest=3.0),
+            _episode("ours", 0, True, 2.0, shortest=2.0, spl=1.0),  # 100 %
+            _episode("ours", 1, True, 6.0, shortest=3.0, spl=0.5),  # 200 %
+            _episode("ours", 0, False, 1.0, length=200, shortest=2.0),  # no success at 200 steps
+            _episode("ref", 0, False, 1.0, length=200, shortest=2.0),
+        ]
+    )
+    table, _ = relative_path_table(rows, "ref")
+    at = table.set_index(["method", "length"])
+    assert at.loc[("ours", 100), "episodes_all_succeeded"] == 1  # episode 0 alone: ref failed episode 1
+    assert at.loc[("ours", 100), "own_successes"] == 2 and at.loc[("ref", 100), "own_successes"] == 1
+    assert at.loc[("ours", 100), "path_over_shortest_pct"] == pytest.approx(150.0)  # mean(100, 200)
+    assert at.loc[("ref", 100), "path_over_shortest_pct"] == pytest.approx(150.0)  # 3 / 2, its one success
+    assert at.loc[("ours", 100), "spl"] == pytest.approx(0.75) and at.loc[("ref", 100), "spl"] == pytest.approx(1 / 3)
+    assert at.loc[("ours", 100), "success_pct"] == 100.0 and at.loc[("ref", 100), "success_pct"] == 50.0
+    assert at.loc[("ours", 200), "own_successes"] == 0 and pd.isna(at.loc[("ours", 200), "path_over_shortest_pct"])
 
 
 def test_table2_counts_close_pairs_by_one_vertex_an_edge_and_two_hops():

@@ -3,7 +3,9 @@
 `summary: success` gives success (%), SPL and the rest per method and length (Table 1);
 `summary: relative_path` gives, on the episodes where every method succeeded, the mean over episodes
 of 100 x path / the reference method's path (Table 3; our reading of "length of executed path compared
-to the baseline": a per-episode ratio, so long episodes do not dominate).
+to the baseline": a per-episode ratio, so long episodes do not dominate), how many episodes that is, and
+each method's paths over its own successes against the shortest path, with its SPL, for where few
+episodes succeed for every method.
 
 A method of a learned run may hand some of its networks to their oracles (`oracles: [c, l, r]`, the
 ablation experiment): it then builds its map and navigates with those oracles and the rest learned, on
@@ -106,13 +108,31 @@ def success_table(rows: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
     return table, units
 
 
+def own_success_paths(rows: pd.DataFrame) -> pd.DataFrame:
+    """Per method and length, each method on its own episodes: success (%), its successes, the mean over them
+    of 100 x path / shortest path, and SPL over every episode (failures 0): Table 3's paths read where few
+    episodes succeed for every method."""
+    successes = rows[rows["success"].astype(bool)]
+    stretch = (100.0 * successes["path_length_m"] / successes["shortest_m"]).groupby(
+        [successes["method"], successes["length"]], sort=False
+    )
+    table = (
+        rows.groupby(["method", "length"], sort=False)
+        .agg(success_pct=("success", lambda s: 100.0 * s.mean()), spl=("spl", "mean"), episodes=("success", "size"))
+        .join(stretch.agg(["size", "mean"]).rename(columns={"size": "own_successes", "mean": "path_over_shortest_pct"}))
+    )
+    return table.fillna({"own_successes": 0}).astype({"own_successes": int})
+
+
 def relative_path_table(rows: pd.DataFrame, reference: str) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """On episodes every method succeeded in: mean per-episode path relative to `reference` (%)."""
+    """On episodes every method succeeded in: mean per-episode path relative to `reference` (%); beside it each
+    method's own successes (`own_success_paths`)."""
     key = ["length", "house", "sequence", "episode"]
     paths = rows.pivot_table(index=key, columns="method", values="path_length_m", aggfunc="first")
     succeeded = rows.pivot_table(index=key, columns="method", values="success", aggfunc="first").astype(bool)
     kept = paths[succeeded.all(axis=1)]
     relative = kept.div(kept[reference], axis=0) * 100.0
+    own = own_success_paths(rows)
     records, units = [], []
     for method in rows["method"].unique():
         for length in sorted(rows["length"].unique()):
@@ -128,6 +148,7 @@ def relative_path_table(rows: pd.DataFrame, reference: str) -> tuple[pd.DataFram
                     "relative_path_pct": float(at.mean()),
                     "mean_path_m": float(kept.xs(length, level="length")[method].mean()) if len(at) else float("nan"),
                     "episodes_all_succeeded": int(len(at)),
+                    **own.loc[(method, length)].to_dict(),
                 }
             )
             units += [

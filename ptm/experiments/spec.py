@@ -99,6 +99,12 @@ class ExperimentSpec(_Strict):
         "trajectories'), or either side of it",
     )
     marks: int = Field(default=20, ge=2, description="map_size: points on the curve")
+    min_units: int = Field(
+        default=0,
+        ge=0,
+        description="the fewest units (episodes, queries, pairs) a cell needs: the report marks a cell with fewer, "
+        "and a claim resting on one, not measured",
+    )
     thresholds_from: str | None = Field(default=None, description="a sweep's best.yaml, for the methods marked `swept`")
 
     def method(self, method_id: str) -> MethodSpec:

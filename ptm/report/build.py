@@ -55,11 +55,19 @@ def method_labels(spec: dict) -> dict[str, str]:
     return {method["id"]: method["label"] for method in spec["methods"]}
 
 
+def ratio(ours: float | None, theirs: float | None) -> str:
+    """Ours over the paper's number, to two places ('' where either is missing or the paper's is 0)."""
+    if ours is None or theirs is None or math.isnan(ours) or theirs == 0:
+        return ""
+    return f"{ours / theirs:.2f}"
+
+
 def comparison(runs: list[EvaluationRun], paper: Paper) -> pd.DataFrame:
-    """Method x setting: the paper's number, then ours, its 95% CI and n for each run (components)."""
+    """Method x setting: the paper's number, then for each run (components) ours, ours over the paper's, its 95%
+    CI and n; a cell with fewer units than the experiment's `min_units` reads not measured."""
     spec = runs[0].spec
     labels = method_labels(spec)
-    key = spec["key"]
+    key, fewest = spec["key"], int(spec.get("min_units", 0))
     cells = {run.components: cell_intervals(run.units).set_index(["method", "setting"]) for run in runs}
     rows = []
     for method in labels:
@@ -67,11 +75,8 @@ def comparison(runs: list[EvaluationRun], paper: Paper) -> pd.DataFrame:
             {float(setting) for run in runs for setting in run.table.loc[run.table["method"] == method, key]}
         )
         for setting in settings:
-            row = {
-                "method": labels[method],
-                key: setting_label(setting),
-                "paper": _number(paper.value(spec["name"], method, setting)),
-            }
+            theirs = paper.value(spec["name"], method, setting)
+            row = {"method": labels[method], key: setting_label(setting), "paper": _number(theirs)}
             for run in runs:
                 table = run.table[(run.table["method"] == method) & (run.table[key].astype(float) == setting)]
                 ours = float(table[spec["headline"]].iloc[0]) if len(table) else None
@@ -80,15 +85,50 @@ def comparison(runs: list[EvaluationRun], paper: Paper) -> pd.DataFrame:
                     if (method, setting) in cells[run.components].index
                     else None
                 )
-                row[f"ours ({run.components})"] = _number(ours)
+                count = 0 if cell is None else int(cell["n"])
+                if count < fewest:
+                    ours, cell = None, None
+                    row[f"ours ({run.components})"] = f"not measured ({count} < {fewest})"
+                else:
+                    row[f"ours ({run.components})"] = _number(ours)
+                row[f"ours / paper ({run.components})"] = ratio(ours, theirs)
                 row[f"95% CI ({run.components})"] = (
                     ""
                     if cell is None or math.isnan(cell["ci_low"])
                     else f"{cell['ci_low']:.1f} to {cell['ci_high']:.1f}"
                 )
-                row[f"n ({run.components})"] = "" if cell is None else str(int(cell["n"]))
+                row[f"n ({run.components})"] = str(count)
             rows.append(row)
     return pd.DataFrame(rows)
+
+
+OWN_SUCCESS_COLUMNS = {  # Table 3's columns of each method on its own episodes, as the report names them
+    "success_pct": "success (%)",
+    "own_successes": "successes",
+    "path_over_shortest_pct": "path / shortest on its successes (%)",
+    "spl": "SPL",
+}
+
+
+def own_success_table(run: EvaluationRun) -> pd.DataFrame:
+    """Method x length: each method's paths over its own successes against the shortest path, and its SPL."""
+    labels = method_labels(run.spec)
+    return pd.DataFrame(
+        [
+            {
+                "method": labels[row["method"]],
+                "length": setting_label(float(row["length"])),
+                **{
+                    title: _number(float(row[column]), 3 if column == "spl" else 1)
+                    if column != "own_successes"
+                    else str(int(row[column]))
+                    for column, title in OWN_SUCCESS_COLUMNS.items()
+                },
+            }
+            for _, row in run.table.iterrows()
+            if row["method"] in labels
+        ]
+    )
 
 
 def claims_table(record: Record, paper: Paper) -> pd.DataFrame:
@@ -99,7 +139,11 @@ def claims_table(record: Record, paper: Paper) -> pd.DataFrame:
         row = {"claim": claim.text, "table": claim.experiment}
         for label in components:
             run = next((run for run in record.runs_of(claim.experiment) if run.components == label), None)
-            verdict = decide(claim, run.units if run else None, run.spec.get("higher_is_better", True) if run else True)
+            verdict = (
+                decide(claim, run.units, run.spec.get("higher_is_better", True), min_units=run.spec.get("min_units", 0))
+                if run
+                else decide(claim, None, True)
+            )
             row[label] = verdict.status
             row[f"evidence ({label})"] = verdict.detail
         rows.append(row)
@@ -214,6 +258,17 @@ def _experiment_blocks(record: Record, name: str, paper: Paper) -> list[Block]:
     ]
     if spec["evaluator"] != "maps":
         blocks.append(Table(comparison(runs, paper)))
+    if spec.get("summary") == "relative_path":
+        for run in runs:
+            if "own_successes" in run.table:
+                blocks += [
+                    Paragraph(
+                        f"Each method on its own episodes ({run.components}): its successes, the mean over them of "
+                        "its path against the shortest path, and SPL over every episode; this reads where few "
+                        "episodes succeed for every method."
+                    ),
+                    Table(own_success_table(run)),
+                ]
     if spec["evaluator"] == "vision":
         for run in runs:
             if "collisions_per_step" in run.table:

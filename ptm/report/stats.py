@@ -145,8 +145,11 @@ def independent_units(units: pd.DataFrame) -> int:
     return len(set(zip(units["house"], units["unit"].astype(str).str.split("/").str[0])))
 
 
-def decide(claim: Claim, units: pd.DataFrame | None, higher_is_better: bool, seed: int = 0) -> Verdict:
-    """Decide one claim from an evaluation's units (None: the experiment did not run)."""
+def decide(
+    claim: Claim, units: pd.DataFrame | None, higher_is_better: bool, seed: int = 0, min_units: int = 0
+) -> Verdict:
+    """Decide one claim from an evaluation's units (None: the experiment did not run); a setting where either
+    method's cell holds fewer than `min_units` units (the experiment's `min_units`) leaves it not measured."""
     if units is None:
         return Verdict(UNMEASURED, f"no {claim.experiment} run")
     if units.empty:
@@ -200,6 +203,9 @@ def decide(claim: Claim, units: pd.DataFrame | None, higher_is_better: bool, see
     parts, shown, reversed_at = [], 0, []
     for setting in settings:
         first, second = _cell(units, claim.first, setting), _cell(units, claim.second, setting)
+        fewest = min(int(first["n"].sum()), int(second["n"].sum()))
+        if fewest < min_units:
+            return Verdict(UNMEASURED, f"{fewest} units at {setting:g}; the experiment needs {min_units} a cell")
         low, high = interval(sign * resample_differences(first, second, rng))
         if np.isnan(low):
             return Verdict(UNMEASURED, f"no units at {setting:g}")
