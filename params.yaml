@@ -110,6 +110,7 @@ networks:                         # section 4.1; paper sizes on the `paper` prof
   sptm_horizon_steps: 20          # SPTM: frames within 20 steps are "reachable" (retrieval positives)
   sptm_negative_gap_steps: 100    # SPTM: negatives at least 5 x 20 steps apart
   sptm_action_horizon: 5          # SPTM: locomotion learns the action towards a frame up to 5 steps ahead
+  sptm_frames: every_run          # SPTM's networks learn from every exploration sequence and expert trajectory
 
 training:
   encoder: frozen                 # frozen encoder + cached embeddings (CPU); end_to_end on GPU machines

@@ -273,6 +273,11 @@ class NetworkParams(_Strict):
     sptm_action_horizon: int = Field(
         ge=1, description="SPTM locomotion: the waypoint frame is up to this many steps ahead (SPTM: 5)"
     )
+    sptm_frames: Literal["every_run", "first_sequence"] = Field(
+        default="every_run",
+        description="what SPTM's networks learn from in each training house: every exploration sequence and "
+        "expert trajectory, or its first exploration sequence alone",
+    )
 
     @model_validator(mode="after")
     def _bins(self) -> NetworkParams:

@@ -695,3 +695,29 @@
   replace: "        if True:\n"
   tests: ["tests/test_controller_vision.py::test_the_probes_replace_the_input_they_name"]
   why: "every step hands the sighted probe's L a new target object, whose parts it keeps: memory grows with the steps"
+
+# --- Table 3 like with like, SPTM's training frames ---
+- id: table3_own_paths_over_failures_too
+  file: ptm/experiments/navigation.py
+  find: 'successes = rows[rows["success"].astype(bool)]'
+  replace: "successes = rows"
+  tests: [tests/test_tables.py]
+  why: "each method's path over the shortest path averaged over its failures as well as its successes"
+- id: report_min_units_ignored
+  file: ptm/report/build.py
+  find: "if count < fewest:"
+  replace: "if count < 0:"
+  tests: [tests/test_report.py]
+  why: "a table cell on fewer units than its experiment needs printed as measured"
+- id: claim_min_units_ignored
+  file: ptm/report/stats.py
+  find: "if fewest < min_units:"
+  replace: "if fewest < 0:"
+  tests: [tests/test_report.py]
+  why: "a claim decided on fewer units than its experiment needs"
+- id: sptm_runs_without_trajectories
+  file: ptm/data/observations.py
+  find: 'if (house_dir / "trajectories.parquet").is_file():'
+  replace: "if False:"
+  tests: [tests/test_sptm_frames.py]
+  why: "SPTM's networks never see the expert trajectories"

@@ -71,6 +71,19 @@ def load_sequence(explore_dir: Path, house: str, sequence: int = 0) -> pd.DataFr
     return chosen.reset_index(drop=True)
 
 
+def load_runs(explore_dir: Path, house: str) -> list[pd.DataFrame]:
+    """Every exploration sequence of a house, then every expert trajectory it has, each a run of frames in time order."""
+    house_dir = Path(explore_dir) / house
+    runs = [
+        rows.reset_index(drop=True)
+        for _, rows in pd.read_parquet(house_dir / "exploration.parquet").groupby("sequence")
+    ]
+    if (house_dir / "trajectories.parquet").is_file():
+        trajectories = pd.read_parquet(house_dir / "trajectories.parquet").groupby("trajectory")
+        runs += [rows.reset_index(drop=True) for _, rows in trajectories]
+    return runs
+
+
 def sequence_steps(rows: pd.DataFrame, observer: Observer, length: int | None = None) -> list[Step]:
     """Steps of a sequence (its first `length`), each observation from `observer`."""
     rows = rows.iloc[:length] if length else rows

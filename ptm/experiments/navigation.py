@@ -117,8 +117,8 @@ def own_success_paths(rows: pd.DataFrame) -> pd.DataFrame:
         [successes["method"], successes["length"]], sort=False
     )
     table = (
-        rows.groupby(["method", "length"], sort=False)
-        .agg(success_pct=("success", lambda s: 100.0 * s.mean()), spl=("spl", "mean"), episodes=("success", "size"))
+        success_table(rows)[0]
+        .set_index(["method", "length"])[["success_pct", "spl", "episodes"]]
         .join(stretch.agg(["size", "mean"]).rename(columns={"size": "own_successes", "mean": "path_over_shortest_pct"}))
     )
     return table.fillna({"own_successes": 0}).astype({"own_successes": int})

@@ -6,13 +6,28 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+import pandas as pd
+
 from ptm.config import Params
-from ptm.data.observations import load_sequence
+from ptm.data.observations import load_runs, load_sequence
 from ptm.data.truth import load_truths
 from ptm.learn import samples as sampling
 from ptm.learn.fitting import end_to_end, finish, fit, initial_encoder, last_metrics, rng_for, view_source
 from ptm.learn.modules import PairModule, SamplesDataModule
 from ptm.sim.house import split_houses
+
+
+def training_runs(explore_dir: Path, house: str, frames: str) -> list[pd.DataFrame]:
+    """The runs of frames SPTM's networks learn from in one house (`networks.sptm_frames`): every exploration
+    sequence and expert trajectory, or the first exploration sequence alone."""
+    return load_runs(explore_dir, house) if frames == "every_run" else [load_sequence(explore_dir, house, 0)]
+
+
+def run_shares(runs: list[pd.DataFrame]) -> np.ndarray:
+    """Each run's share of a house's samples: its share of the frames from which a sample can start."""
+    starts = np.array([max(len(rows) - 1, 0) for rows in runs], dtype=float)
+    return starts / starts.sum()
 
 
 def train_sptm(params: Params, data_dir: Path, network: str) -> dict[str, Any]:
@@ -23,27 +38,30 @@ def train_sptm(params: Params, data_dir: Path, network: str) -> dict[str, Any]:
     rng = rng_for(params, network)
     parts = []
     for index, (truth, name) in enumerate(zip(truths, names)):
-        rows = load_sequence(Path(data_dir) / "explore", name, 0)
-        count = len(range(index, training.head_samples, len(names)))
-        if network == "sptm_retrieval":
-            parts.append(
-                sampling.sptm_retrieval_samples(
-                    truth,
-                    index,
-                    rows,
-                    count,
-                    networks.heading_bins,
-                    networks.sptm_horizon_steps,
-                    networks.sptm_negative_gap_steps,
-                    rng,
+        runs = training_runs(Path(data_dir) / "explore", name, networks.sptm_frames)
+        counts = rng.multinomial(len(range(index, training.head_samples, len(names))), run_shares(runs))
+        for rows, count in zip(runs, counts):
+            if not count:
+                continue
+            if network == "sptm_retrieval":
+                parts.append(
+                    sampling.sptm_retrieval_samples(
+                        truth,
+                        index,
+                        rows,
+                        int(count),
+                        networks.heading_bins,
+                        networks.sptm_horizon_steps,
+                        networks.sptm_negative_gap_steps,
+                        rng,
+                    )
                 )
-            )
-        else:
-            parts.append(
-                sampling.sptm_locomotion_samples(
-                    truth, index, rows, count, networks.heading_bins, networks.sptm_action_horizon, rng
+            else:
+                parts.append(
+                    sampling.sptm_locomotion_samples(
+                        truth, index, rows, int(count), networks.heading_bins, networks.sptm_action_horizon, rng
+                    )
                 )
-            )
     samples = sampling.Samples.concat(parts)
     module = PairModule(
         network,

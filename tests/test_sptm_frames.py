@@ -1,0 +1,31 @@
+"""What SPTM's networks learn from: every exploration sequence and expert trajectory of a house, by hand."""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from ptm.learn.train_sptm import run_shares, training_runs
+
+
+def _house(tmp_path):
+    house = tmp_path / "explore" / "train_0"
+    house.mkdir(parents=True)
+    sequences = pd.DataFrame({"sequence": [0, 0, 0, 1, 1, 1, 1, 1], "t": [0, 1, 2, 0, 1, 2, 3, 4]})
+    pd.concat([sequences.iloc[3:], sequences.iloc[:3]]).assign(x=0.5).to_parquet(house / "exploration.parquet")
+    pd.DataFrame({"trajectory": [0, 0, 1], "t": [0, 1, 0], "x": 1.5}).to_parquet(house / "trajectories.parquet")
+    return tmp_path / "explore"
+
+
+def test_every_run_is_each_sequence_then_each_trajectory_in_time_order(tmp_path):
+    runs = training_runs(_house(tmp_path), "train_0", "every_run")
+    assert [len(rows) for rows in runs] == [3, 5, 2, 1]  # sequences 0 and 1, then trajectories 0 and 1
+    assert [rows["t"].tolist() for rows in runs[:2]] == [[0, 1, 2], [0, 1, 2, 3, 4]]
+    assert [rows["x"].iloc[0] for rows in runs] == [0.5, 0.5, 1.5, 1.5]
+    first = training_runs(tmp_path / "explore", "train_0", "first_sequence")
+    assert [rows["t"].tolist() for rows in first] == [[0, 1, 2]]
+
+
+def test_a_run_s_share_of_samples_is_its_share_of_frames_a_sample_can_start_from(tmp_path):
+    runs = training_runs(_house(tmp_path), "train_0", "every_run")
+    # starts: 2, 4, 1 and 0 (a one-frame trajectory has no frame after it), of 7
+    assert run_shares(runs) == pytest.approx(np.array([2, 4, 1, 0]) / 7)
