@@ -499,15 +499,48 @@ stages:
       - metrics/sweep-pipeline.json:
           cache: false
 
+  sweep_sptm:
+    # SPTM's s_reach and s_local chosen on the validation houses as PTM's thresholds are (sweeps/sptm.yaml)
+    cmd: ptm sweep sweeps/sptm.yaml --workers 2 --quiet
+    deps:
+      - sweeps/sptm.yaml
+      - experiments/table1.yaml
+      - data/envs
+      - data/obs
+      - data/explore
+      - data/truth
+      - data/calibration
+      - data/embeddings
+      - data/models/sptm_retrieval
+      - data/models/sptm_locomotion
+      - ptm/sweeps
+      - ptm/experiments
+      - ptm/memory
+      - ptm/models
+      - ptm/nav
+      - ptm/learn
+      - ptm/sim/motion.py
+    params: *evaluation_params
+    outs:
+      - sweeps/sptm/best.yaml:
+          cache: false
+      - sweeps/sptm.db:
+          cache: false
+          persist: true
+    metrics:
+      - metrics/sweep-sptm.json:
+          cache: false
+
   evaluate_swept:
-    # experiments that take a sweep's best thresholds (their own stage: they depend on best.yaml)
+    # experiments that take a sweep's best thresholds (their own stage: they depend on that sweep's best.yaml)
     foreach:
-      table1_swept: {evaluator: navigation, x: length, y: success_pct}
+      table1_swept: {evaluator: navigation, x: length, y: success_pct, sweep: pipeline}
+      table1_sptm_swept: {evaluator: navigation, x: length, y: success_pct, sweep: sptm}
     do:
       cmd: ptm evaluate ${key} --quiet
       deps:
         - experiments/${key}.yaml
-        - sweeps/pipeline/best.yaml
+        - sweeps/${item.sweep}/best.yaml
         - reports/paper.yaml
         - data/envs
         - data/obs
@@ -557,7 +590,9 @@ stages:
       - metrics/mesh_navigation.json
       - metrics/ablation.json
       - metrics/table1_swept.json
+      - metrics/table1_sptm_swept.json
       - metrics/sweep-pipeline.json
+      - metrics/sweep-sptm.json
     params:
       - data/params.yaml:
           - profile

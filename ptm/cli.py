@@ -477,8 +477,15 @@ def cmd_diagnose(args: argparse.Namespace, params: Params) -> None:
     `free-space` (whether the view embeddings tell a wall ahead from free floor, on the training and the test
     houses) or `target-locator` (whether the two panoramas' embeddings
     place a target in sight, on the training and the test houses) or `nav-trace` (C and the local oracle C driving PTM
-    with the oracle L and R, traced step by step)."""
-    if args.what == "c-vision":
+    with the oracle L and R, traced step by step) or `sptm` (SPTM's retrieval and locomotion networks on its own
+    kinds of pairs of the test houses, beside each with an input replaced and a rule with nothing trained)."""
+    if args.what == "sptm":
+        from ptm.diagnose.sptm import PAIRS_PER_SEQUENCE, sptm_diagnosis
+
+        if args.pairs is not None and args.pairs < 2:
+            raise InputError(f"--pairs {args.pairs}: expected at least 2 pairs per test-house sequence")
+        result = sptm_diagnosis(params, args.data, args.pairs or PAIRS_PER_SEQUENCE)
+    elif args.what == "c-vision":
         from ptm.learn.vision_probe import vision_diagnosis
 
         if args.pairs is not None and args.pairs < 1:
@@ -708,6 +715,7 @@ def build_parser() -> argparse.ArgumentParser:
             "l-ceiling",
             "nav-trace",
             "r-alignment",
+            "sptm",
             "target-locator",
         ],
         help="c-teacher: how well the hint, the ray-cast free distances around C, and those distances as read "
@@ -724,6 +732,9 @@ def build_parser() -> argparse.ArgumentParser:
         "goes forward with a wall ahead. l-ceiling: C rolled out again on L's test-house pairs; how well its outcomes predict "
         "each other, beside L. r-alignment: R's error beside the roll that best aligns the "
         "two panoramas' cached embeddings, on the same pairs of training and test houses. "
+        "sptm: SPTM's retrieval network on its own temporal pairs of the test houses' sequences (ROC AUC, the "
+        "shares above s_reach and s_local, beside a random first frame and the embeddings' cosine) and its "
+        "locomotion network's agreement with the action taken (beside a random target and the commonest action). "
         "target-locator: how well a head of C's shape, trained on the training houses, places "
         "a target in sight within 2 m from the two panoramas, beside a constant, and the flow bearing's "
         "bearing error (nothing trained: the visual fix's bearing)",
@@ -732,7 +743,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--pairs",
         type=int,
         default=None,
-        help="c-vision: pairs per test house and distance (default: Table 5's); target-locator: "
+        help="c-vision: pairs per test house and distance (default: Table 5's); sptm: pairs per test-house "
+        "sequence (default 400); target-locator: "
         "training pairs per training house, a fifth as many per test house (default 15000)",
     )
     diagnose.add_argument("--repeats", type=int, default=6, help="l-ceiling: runs of C on every pair (at least 2)")

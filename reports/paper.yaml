@@ -13,6 +13,9 @@ experiments:
   table1_swept:
     source: "Table 1: navigation success rate (%), the theta_sparsify = 0.9 row"
     same_as: table1
+  table1_sptm_swept:
+    source: "Table 1: navigation success rate (%), the SPTM row"
+    same_as: table1
   table2:
     source: "Table 2: learned map connectivity (%), r = 0.2 / 0.5 / 1.0 m, exploration length 2000"
     values:

@@ -24,7 +24,7 @@ LAYERS = (  # bottom first; a package may import its own modules and any package
     ("ptm.nav", "ptm.viz"),
     ("ptm.learn",),
     ("ptm.experiments",),
-    ("ptm.report", "ptm.sweeps"),
+    ("ptm.report", "ptm.sweeps", "ptm.diagnose"),
     ("ptm.bench", "ptm.plan"),
     ("ptm.cli",),
 )

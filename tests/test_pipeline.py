@@ -49,9 +49,11 @@ def test_dvc_repro_runs_every_stage_on_micro(tmp_path):
         "truth",
         "calibrate",
         *training,
-        *(f"evaluate@{name}" for name in tables if name != "table1_swept"),
+        *(f"evaluate@{name}" for name in tables if name not in ("table1_swept", "table1_sptm_swept")),
         "sweep",
+        "sweep_sptm",
         "evaluate_swept@table1_swept",
+        "evaluate_swept@table1_sptm_swept",
         "report",
     }
     assert lock["stages"]["envs"]["params"]["data/params.yaml"]["profile"] == "micro"
@@ -88,7 +90,7 @@ def test_dvc_repro_runs_every_stage_on_micro(tmp_path):
     runs = client.search_runs([client.get_experiment_by_name("ptm").experiment_id])
     assert {run.data.tags["stage"] for run in runs} == (
         {f"evaluate@{name}" for name in tables}
-        | {"envs", "render", "explore", "truth", "calibrate", "report", "sweep@pipeline"}
+        | {"envs", "render", "explore", "truth", "calibrate", "report", "sweep@pipeline", "sweep@sptm"}
         | {
             f"train@{name}"
             for name in (
@@ -121,6 +123,7 @@ def test_dvc_repro_runs_every_stage_on_micro(tmp_path):
     swept = pd.read_csv(work / "results" / "table1_swept.csv")
     ours = swept[swept["method"] == "ptm_swept"]
     assert ours["theta_sparsify"].tolist() == pytest.approx([best["thresholds"]["sparsify"]] * len(ours))
+    assert "## Table 1's SPTM with swept thresholds" in markdown and "| s_reach |" in markdown  # SPTM's own sweep
     assert (work / "reports" / "report.html").stat().st_size > 50_000  # figures embedded
     plots = json.loads(_run([str(bin_dir / "dvc"), "plots", "show", "--json"], work, env))["data"]
     success = plots["results/table1.csv"][0]["content"]
@@ -144,7 +147,8 @@ def test_dvc_repro_runs_every_stage_on_micro(tmp_path):
     stages = yaml.safe_load((work / "dvc.yaml").read_text())["stages"]
     evaluations = {f"{group}@{name}" for group in ("evaluate", "evaluate_swept") for name in stages[group]["foreach"]}
     assert _stale_after(work, bin_dir, env, params, ("micro", "nav", "episodes_per_house", 5)) == evaluations | {
-        "sweep"
+        "sweep",
+        "sweep_sptm",
     }
 
 
@@ -171,12 +175,12 @@ def test_the_pipeline_runs_every_shipped_experiment_with_its_own_evaluator():
     stages = yaml.safe_load((REPO / "dvc.yaml").read_text())["stages"]
     foreach = {**stages["evaluate"]["foreach"], **stages["evaluate_swept"]["foreach"]}
     assert sorted(foreach) == experiment_names(REPO / "experiments")
-    for name in stages["evaluate_swept"]["foreach"]:
+    assert "sweeps/${item.sweep}/best.yaml" in stages["evaluate_swept"]["do"]["deps"]
+    for name, item in stages["evaluate_swept"]["foreach"].items():
         spec = load_experiment(REPO / "experiments" / f"{name}.yaml")
-        assert (
-            spec.thresholds_from.endswith("sweeps/pipeline/best.yaml")
-            and "sweeps/pipeline/best.yaml" in stages["evaluate_swept"]["do"]["deps"]
-        )
+        assert spec.thresholds_from.endswith(f"sweeps/{item['sweep']}/best.yaml"), name
+        sweep = "sweep" if item["sweep"] == "pipeline" else f"sweep_{item['sweep']}"
+        assert f"sweeps/{item['sweep']}/best.yaml" in stages[sweep]["outs"][0], name  # the stage that writes it
     for name, item in foreach.items():
         assert load_experiment(REPO / "experiments" / f"{name}.yaml").evaluator == item["evaluator"], name
     assert {f"metrics/{name}.json" for name in foreach} <= set(stages["report"]["deps"])

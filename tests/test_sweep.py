@@ -105,31 +105,55 @@ def test_the_pipeline_study_runs_the_same_trials_in_two_workers_as_in_one(micro,
     assert outcomes[1] == outcomes[0]
 
 
-def test_a_swept_visual_fix_gate_reaches_the_navigator_and_a_method_without_one_keeps_the_default(
-    micro, micro_world, tmp_path
-):
-    (tmp_path / "best.yaml").write_text(yaml.safe_dump({"thresholds": {"fix": 0.37, "sparsify": 0.8}}))
-    raw = yaml.safe_load((REPO / "experiments" / "table1_swept.yaml").read_text())
+def _swept(tmp_path, experiment: str, thresholds: dict[str, float]):
+    """A shipped experiment that takes `thresholds` as its sweep's best, with its swept methods filled in."""
+    (tmp_path / "best.yaml").write_text(yaml.safe_dump({"thresholds": thresholds}))
+    raw = yaml.safe_load((REPO / "experiments" / f"{experiment}.yaml").read_text())
     raw["thresholds_from"] = str(tmp_path / "best.yaml")
     (tmp_path / "swept.yaml").write_text(yaml.safe_dump(raw))
-    spec = with_swept_thresholds(load_experiment(tmp_path / "swept.yaml"))
-    swept, fixed = spec.method("ptm_swept"), spec.method("ptm_sparsify_09")
-    assert (swept.fix, swept.sparsify, fixed.fix, fixed.sparsify) == (0.37, 0.8, None, 0.9)
+    return with_swept_thresholds(load_experiment(tmp_path / "swept.yaml"))
+
+
+def _navigators(micro, micro_world, builder: str, methods: list) -> tuple[list, HouseContext]:
+    """`builder`'s navigators for `methods` on a two-vertex map of the first micro house (its context closed)."""
     evaluation = Evaluation(micro, micro_world["root"], "val")
     context = HouseContext.open(micro, micro_world["root"], micro_world["houses"][0], with_pixels=False)
     try:
         topo = chain_map(context.truth.lattice.positions, 2)
-        gates = [
-            load_method("ptm").navigator(evaluation, context, topo, method).fix_threshold for method in (swept, fixed)
-        ]
-        oracle_gate = context.curves[0].at(micro.nav.visual_fix_m)  # the oracle L's value at the fix's radius
+        return [load_method(builder).navigator(evaluation, context, topo, method) for method in methods], context
     finally:
         context.close()
         evaluation.close()
-    assert gates == [0.37, pytest.approx(oracle_gate)] and 0.0 < oracle_gate < 1.0
+
+
+def test_a_swept_visual_fix_gate_reaches_the_navigator_and_a_method_without_one_keeps_the_default(
+    micro, micro_world, tmp_path
+):
+    spec = _swept(tmp_path, "table1_swept", {"fix": 0.37, "sparsify": 0.8})
+    swept, fixed = spec.method("ptm_swept"), spec.method("ptm_sparsify_09")
+    assert (swept.fix, swept.sparsify, fixed.fix, fixed.sparsify) == (0.37, 0.8, None, 0.9)
+    navigators, context = _navigators(micro, micro_world, "ptm", [swept, fixed])
+    oracle_gate = context.curves[0].at(micro.nav.visual_fix_m)  # the oracle L's value at the fix's radius
+    assert [navigator.fix_threshold for navigator in navigators] == [0.37, pytest.approx(oracle_gate)]
+    assert 0.0 < oracle_gate < 1.0
     sweep = _spec(tmp_path, 1, search={"fix": {"low": 0.02, "high": 0.9, "log": True}})
     assert list(sweep.search.ranges()) == ["fix"]
     assert trial_spec(sweep, TABLE1, {"fix": 0.5}, micro).method("ptm_sparsify_09").fix == 0.5
+
+
+def test_swept_sptm_thresholds_reach_its_navigator_and_its_published_ones_stay_the_default(
+    micro, micro_world, tmp_path
+):
+    from ptm.experiments.spec import MethodSpec
+
+    spec = _swept(tmp_path, "table1_sptm_swept", {"reach": 0.61, "local": 0.42})
+    navigators, _ = _navigators(micro, micro_world, "sptm", [spec.method("sptm_swept"), spec.method("sptm")])
+    thresholds = [(navigator.waypoint_threshold, navigator.local_threshold) for navigator in navigators]
+    assert thresholds == [(0.61, 0.42), (0.95, 0.7)]  # SPTM's published s_reach and s_local, params' defaults
+    sweep = load_sweep(REPO / "sweeps" / "sptm.yaml")
+    assert sweep.method == "sptm" and sorted(sweep.search.ranges()) == ["local", "reach"]
+    with pytest.raises(ValueError, match="local: SPTM's s_local, for builder sptm only"):
+        MethodSpec(id="p", label="p", builder="ptm", local=0.5)
 
 
 def test_a_failing_trial_is_recorded_and_the_sweep_goes_on(micro, micro_world, tmp_path, monkeypatch):
@@ -497,4 +521,7 @@ def test_every_shipped_study_names_a_method_of_its_experiment(name):
 
     sweep = load_sweep(REPO / "sweeps" / name)
     experiment = find_experiment(sweep.experiment, REPO / "experiments")
-    assert experiment.method(sweep.method).builder == "ptm"
+    method = experiment.method(sweep.method)
+    searched = set(sweep.search.ranges())
+    # PTM's thresholds, or SPTM's s_reach and s_local: a sweep searches what its method's navigator reads
+    assert searched <= ({"reach", "local"} if method.builder == "sptm" else {"shortcut", "sparsify", "reach", "fix"})

@@ -721,3 +721,15 @@
   replace: "if False:"
   tests: [tests/test_sptm_frames.py]
   why: "SPTM's networks never see the expert trajectories"
+- id: sptm_swept_reach_ignored
+  file: ptm/experiments/common.py
+  find: "nav.sptm_waypoint_threshold if reach is None else reach,"
+  replace: "nav.sptm_waypoint_threshold,"
+  tests: [tests/test_sweep.py]
+  why: "a swept s_reach never reaches SPTM's navigator"
+- id: sptm_probe_random_first_is_first
+  file: ptm/diagnose/sptm.py
+  find: 'out["random_first"].append(float(reach.scores(random_observation(context, rng), [second])[0]))'
+  replace: 'out["random_first"].append(float(reach.scores(first, [second])[0]))'
+  tests: [tests/test_diagnose_sptm.py]
+  why: "the probe's replaced input is the input itself"

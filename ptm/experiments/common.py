@@ -216,15 +216,17 @@ class Evaluation:
             fix_threshold=context.fix_threshold if fix is None else fix,
         )
 
-    def sptm_navigator(self, context: HouseContext, topo: TopoMap) -> SPTMNavigator:
-        """SPTM's agent on `topo` with SPTM's L and C."""
+    def sptm_navigator(
+        self, context: HouseContext, topo: TopoMap, reach: float | None = None, local: float | None = None
+    ) -> SPTMNavigator:
+        """SPTM's agent on `topo` with SPTM's L and C (s_reach: `reach`, s_local: `local`, else params')."""
         nav = self.params.nav
         return SPTMNavigator(
             topo,
             context.reach(sptm=True),
             context.controller(sptm=True),
-            nav.sptm_waypoint_threshold,
-            nav.sptm_local_threshold,
+            nav.sptm_waypoint_threshold if reach is None else reach,
+            nav.sptm_local_threshold if local is None else local,
             nav.sptm_horizon,
             nav.sptm_neighbours,
             seed=self.params.seed,

@@ -165,7 +165,9 @@ PTM = NavigationMethod(
 )
 SPTM = NavigationMethod(
     maps=sptm_maps,
-    navigator=lambda evaluation, context, topo, method: evaluation.sptm_navigator(context, topo),
+    navigator=lambda evaluation, context, topo, method: evaluation.sptm_navigator(
+        context, topo, method.reach, method.local
+    ),
     growth=sptm_growth,
     localizer=lambda context: context.reach(sptm=True),
 )

@@ -23,7 +23,7 @@ class SpecError(InputError):
     """An experiment or paper file that does not fit its schema (one line: file, key, what was expected)."""
 
 
-SWEPT_THRESHOLDS = ("shortcut", "sparsify", "reach", "fix")  # a method's thresholds a sweep may set
+SWEPT_THRESHOLDS = ("shortcut", "sparsify", "reach", "fix", "local")  # a method's thresholds a sweep may set
 
 
 class _Strict(BaseModel):
@@ -38,7 +38,19 @@ class MethodSpec(_Strict):
     builder: Literal[MAP_BUILDERS + CONTROLLER_BUILDERS]  # type: ignore[valid-type]
     shortcut: float | None = Field(default=None, gt=0.0, lt=1.0, description="theta_shortcut (default: params)")
     sparsify: float | None = Field(default=None, gt=0.0, lt=1.0, description="theta_sparsify (default: params)")
-    reach: float | None = Field(default=None, gt=0.0, lt=1.0, description="theta_reach (default: params)")
+    reach: float | None = Field(
+        default=None,
+        gt=0.0,
+        lt=1.0,
+        description="theta_reach; for SPTM its s_reach, a waypoint's score (default: params; SPTM: "
+        "nav.sptm_waypoint_threshold)",
+    )
+    local: float | None = Field(
+        default=None,
+        gt=0.0,
+        lt=1.0,
+        description="SPTM: s_local, localization along the last path (default: nav.sptm_local_threshold)",
+    )
     fix: float | None = Field(
         default=None,
         gt=0.0,
@@ -69,6 +81,8 @@ class MethodSpec(_Strict):
     def _fix_without_hint(self) -> MethodSpec:
         if self.visual_fix and self.hint:
             raise ValueError("visual_fix: the fix stands in for delta p, so the method needs hint: false")
+        if self.local is not None and self.builder != "sptm":
+            raise ValueError(f"local: SPTM's s_local, for builder sptm only (got builder {self.builder})")
         return self
 
 

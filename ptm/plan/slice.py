@@ -26,6 +26,7 @@ from ptm.config import ParamsError, load_params
 from ptm.errors import InputError
 from ptm.io import write_bytes_atomic
 from ptm.plan.timings import read_timings
+from ptm.plan.work import PIPELINE_SWEEPS
 
 SCALED_COUNTS = {  # section -> the keys that count items; every other key (a size) is the target's
     "explore": ("sequences_per_house", "trajectories_per_house"),
@@ -47,7 +48,12 @@ SCALED_COUNTS = {  # section -> the keys that count items; every other key (a si
     ),
 }  # not nav.episodes_per_house: an evaluation's maps and episodes both grow with the sequences, so scaling
 # the sequences alone keeps their mix, which one measured time cannot split
-PIPELINE_FILES = ("dvc.yaml", "sweeps/pipeline.yaml", "reports/paper.yaml", "docs/choices.md")
+PIPELINE_FILES = (
+    "dvc.yaml",
+    *(f"sweeps/{name}.yaml" for name in PIPELINE_SWEEPS),
+    "reports/paper.yaml",
+    "docs/choices.md",
+)
 PIPELINE_FOLDERS = ("ptm", "experiments", "scenes")
 TOOLS = Path(sys.executable).parent  # this virtual environment's commands (dvc), beside the interpreter
 

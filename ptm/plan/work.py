@@ -17,6 +17,7 @@ from ptm.config import Params
 from ptm.experiments.spec import ExperimentSpec, load_experiment, resolve_lengths
 from ptm.sweeps.spec import load_sweep
 
+PIPELINE_SWEEPS = ("pipeline", "sptm")  # the studies dvc.yaml runs: its stages `sweep` and `sweep_sptm`
 TRAINED_HEADS = ("train-r", "train-sptm_retrieval", "train-sptm_locomotion")  # head_samples x head_epochs each
 BY_SEQUENCE = frozenset({"navigation", "connectivity", "localization", "map_size"})  # evaluators that repeat their
 # work on every exploration sequence of a house, each sequence a share of its own (`Evaluation.per_house`)
@@ -158,16 +159,19 @@ def profile_work(params: Params, experiments: Path, sweeps: Path) -> list[StageW
         counts = {"episodes": episodes} if spec.evaluator == "navigation" else {}
         stages.append(StageWork(name, evaluation_work(spec, params, sizes), "evaluated steps", shares, counts))
     stages.append(StageWork("report", 1.0, "report", 1))  # reads MLflow and draws: about the same on any profile
-    sweep = load_sweep(Path(sweeps) / "pipeline.yaml")
-    swept = specs[sweep.experiment]
-    one = swept.model_copy(update={"methods": [swept.method(sweep.method)], "lengths": sweep.lengths or swept.lengths})
-    stages.append(
-        StageWork(
-            "sweep-pipeline",
-            sweep.trials * evaluation_work(one, params, sizes, sweep.scenes),
-            "vertex pairs + steps",
-            sweep.trials,
-            {"trials": sweep.trials},
+    for name in PIPELINE_SWEEPS:
+        sweep = load_sweep(Path(sweeps) / f"{name}.yaml")
+        swept = specs[sweep.experiment]
+        one = swept.model_copy(
+            update={"methods": [swept.method(sweep.method)], "lengths": sweep.lengths or swept.lengths}
         )
-    )
+        stages.append(
+            StageWork(
+                f"sweep-{name}",
+                sweep.trials * evaluation_work(one, params, sizes, sweep.scenes),
+                "vertex pairs + steps",
+                sweep.trials,
+                {"trials": sweep.trials},
+            )
+        )
     return stages

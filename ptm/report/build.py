@@ -33,6 +33,7 @@ ORDER = (
     "mesh_navigation",
     "ablation",
     "table1_swept",
+    "table1_sptm_swept",
 )
 TITLE = "Factoring Metrics into Panoramic Topological Memory for Navigation: reproduction report"
 
@@ -306,9 +307,15 @@ def _experiment_blocks(record: Record, name: str, paper: Paper) -> list[Block]:
     return blocks
 
 
-def params_threshold(params: dict[str, str], kind: str, name: str) -> str:
+SPTM_THRESHOLDS = {"reach": "nav.sptm_waypoint_threshold", "local": "nav.sptm_local_threshold"}  # its s_reach, s_local
+
+
+def params_threshold(params: dict[str, str], kind: str, name: str, builder: str = "ptm") -> str:
     """A threshold as the evaluations' params set it: `thresholds.<kind>.<name>`, the oracle's radius, or for
-    the visual fix's gate `nav.visual_fix_l` (the learned L) or the oracle L at `nav.visual_fix_m`."""
+    the visual fix's gate `nav.visual_fix_l` (the learned L) or the oracle L at `nav.visual_fix_m`; SPTM's
+    s_reach and s_local are its published values in `nav`."""
+    if builder == "sptm":
+        return f"{params.get(SPTM_THRESHOLDS[name], '?')} (SPTM's published)"
     if name == "fix":
         return params.get("nav.visual_fix_l", "?") if kind == "learned" else f"L at {params.get('nav.visual_fix_m')} m"
     return params.get(f"thresholds.{kind}.{name}", f"L at {params.get(f'thresholds.{kind}.{name}_m', '?')} m")
@@ -323,11 +330,20 @@ def _sweep_blocks(record: Record) -> list[Block]:
     blocks: list[Block] = [Heading(2, "Threshold sweeps (validation houses)")]
     for sweep in record.sweeps:
         spec = sweep.spec
+        builder = next(
+            (
+                method.get("builder", "ptm")
+                for run in record.runs_of(str(spec.get("experiment")))
+                for method in run.spec["methods"]
+                if method["id"] == spec.get("method")
+            ),
+            "ptm",
+        )
         rows = [
             {
-                "threshold": f"theta_{name}",
+                "threshold": f"s_{name}" if builder == "sptm" else f"theta_{name}",
                 "best (validation houses)": f"{value:.4f}",
-                "params / paper": params_threshold(first.params, kind, name),
+                "params / paper": params_threshold(first.params, kind, name, builder),
             }
             for name, value in sorted(sweep.best.get("thresholds", {}).items())
         ]

@@ -1,7 +1,7 @@
 """Study specs (`sweeps/<name>.yaml`): which experiment and method a trial runs, what it searches and optimises.
 
 A trial sets the method's thresholds (theta_shortcut, theta_sparsify, theta_reach, and the visual fix's gate
-theta_fix) to sampled values and
+theta_fix; for SPTM s_reach as `reach` and s_local as `local`) to sampled values and
 runs the experiment's evaluator on the validation houses (`scenes: val`), never on the test houses the
 report's tables use.
 """
@@ -42,6 +42,7 @@ class Search(_Strict):
     sparsify: Range | None = None
     reach: Range | None = None
     fix: Range | None = None  # the visual fix's gate, an L value (nav.visual_fix_l for the learned L)
+    local: Range | None = None  # SPTM's s_local (its s_reach is `reach`)
 
     @model_validator(mode="after")
     def _some(self) -> Search:
