@@ -465,6 +465,31 @@ stages:
             y: ${item.y}
             template: by_method  # .dvc/plots/by_method.json: one line per method
 
+  evaluate_oracle:
+    # Tables 1-5 again with every network handed to its oracle (components: oracle): the report prints each
+    # beside the learned table, so a reader sees what PTM and SPTM reach in our world with perfect networks
+    foreach: [table1, table2, table3, table4, table5]
+    do:
+      cmd: ptm evaluate ${item} --set components=oracle --outputs oracle --quiet
+      deps:
+        - experiments/${item}.yaml
+        - reports/paper.yaml
+        - data/envs
+        - data/explore
+        - data/truth
+        - data/calibration
+        - ptm/data/ground_truth.py
+        - ptm/experiments
+        - ptm/memory
+        - ptm/models
+        - ptm/nav
+        - ptm/tracking
+        - ptm/sim/motion.py
+      params: *evaluation_params
+      metrics:
+        - oracle/metrics/${item}.json:
+            cache: false
+
   sweep:
     # a small Optuna study on the validation houses (sweeps/pipeline.yaml); resumable from its sqlite file
     cmd: ptm sweep sweeps/pipeline.yaml --workers 2 --quiet  # the same trials as one worker (tests/test_sweep.py)
@@ -593,6 +618,11 @@ stages:
       - metrics/table1_sptm_swept.json
       - metrics/sweep-pipeline.json
       - metrics/sweep-sptm.json
+      - oracle/metrics/table1.json
+      - oracle/metrics/table2.json
+      - oracle/metrics/table3.json
+      - oracle/metrics/table4.json
+      - oracle/metrics/table5.json
     params:
       - data/params.yaml:
           - profile

@@ -54,6 +54,7 @@ def test_dvc_repro_runs_every_stage_on_micro(tmp_path):
         "sweep_sptm",
         "evaluate_swept@table1_swept",
         "evaluate_swept@table1_sptm_swept",
+        *(f"evaluate_oracle@{name}" for name in ("table1", "table2", "table3", "table4", "table5")),
         "report",
     }
     assert lock["stages"]["envs"]["params"]["data/params.yaml"]["profile"] == "micro"
@@ -67,6 +68,9 @@ def test_dvc_repro_runs_every_stage_on_micro(tmp_path):
 
     table1 = pd.read_csv(work / "results" / "table1.csv")
     assert len(table1) == 5 * 3 and (table1["episodes"] == 6).all()  # methods x lengths, every episode run
+    oracle = pd.read_csv(work / "oracle" / "results" / "table1.csv")  # the same table on the oracles
+    assert oracle["components"].str.startswith("oracle").all() and len(oracle) == len(table1)
+    assert not table1["components"].str.startswith("oracle").any()
     assert table1["coverage_pct"].between(0, 100).all() and table1["success_pct"].between(0, 100).all()
     assert (table1["components"] == "learned C, L, R (frozen encoder)").all()  # the default components
     assert (work / "results" / "figure5.csv").is_file() and (work / "results" / "figure5.png").is_file()
@@ -137,7 +141,8 @@ def test_dvc_repro_runs_every_stage_on_micro(tmp_path):
     spec.write_text(spec.read_text().replace("tolerance_m: 0.2", "tolerance_m: 0.25"))
     status = _run([str(bin_dir / "dvc"), "status"], work, env)
     stale = {line.strip().rstrip(":") for line in status.splitlines() if line and not line.startswith("\t")}
-    assert stale == {"evaluate@table5"}, status  # one experiment's YAML re-runs that experiment (and then the report)
+    # one experiment's YAML re-runs that experiment, on the learned networks and on the oracles (and then the report)
+    assert stale == {"evaluate@table5", "evaluate_oracle@table5"}, status
     spec.write_text(spec.read_text().replace("tolerance_m: 0.25", "tolerance_m: 0.2"))
     assert _stale_after(work, bin_dir, env, params, ("tiny", "explore", "trajectories_per_house", 3)) == set()
     assert _stale_after(work, bin_dir, env, params, ("micro", "explore", "trajectories_per_house", 3)) == {
@@ -146,6 +151,7 @@ def test_dvc_repro_runs_every_stage_on_micro(tmp_path):
     }  # the two stages that read the whole explore section
     stages = yaml.safe_load((work / "dvc.yaml").read_text())["stages"]
     evaluations = {f"{group}@{name}" for group in ("evaluate", "evaluate_swept") for name in stages[group]["foreach"]}
+    evaluations |= {f"evaluate_oracle@{name}" for name in stages["evaluate_oracle"]["foreach"]}
     assert _stale_after(work, bin_dir, env, params, ("micro", "nav", "episodes_per_house", 5)) == evaluations | {
         "sweep",
         "sweep_sptm",

@@ -430,3 +430,38 @@ def test_table3_s_own_success_table_reads_each_method_s_row_in_the_spec_s_labels
             "SPL": "0.095",
         }
     ]
+
+
+def test_a_curve_figure_draws_the_paper_dashed_and_our_band_in_the_line_s_colour(tmp_path):
+    from mlflow.tracking import MlflowClient
+
+    from ptm.experiments.paper import Paper, PaperTable
+    from ptm.report.build import curve_figure
+    from ptm.report.collect import EvaluationRun, Record
+
+    uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
+    client = MlflowClient(tracking_uri=uri)
+    run_id = client.create_run(client.create_experiment("ptm")).info.run_id
+    for length, value in ((500, 40.0), (1000, 60.0)):
+        client.log_metric(run_id, "table1.sptm.success_pct", value, step=length)
+    units = units_frame(  # four episodes a length in one house, all alike: the band is the mean itself
+        [
+            {"method": "sptm", "setting": float(length), "house": "a", "unit": f"0/{index}", "value": value}
+            for length, value in ((500, 40.0), (1000, 60.0))
+            for index in range(4)
+        ]
+    )
+    spec = {"name": "table1", "headline": "success_pct", "methods": [{"id": "sptm", "label": "SPTM"}]}
+    run = EvaluationRun("table1", "learned", run_id, {}, {}, spec, pd.DataFrame(), units)
+    paper = Paper(
+        experiments={"table1": PaperTable(source="t", values={"sptm": {500.0: 49.7, 2000.0: 69.2}})}, claims=[]
+    )
+    axes = curve_figure(Record(uri, [run], []), [run], "success_pct", "success (%)", "t", paper).axes[0]
+    ours, theirs = axes.lines
+    assert list(ours.get_ydata()) == [40.0, 60.0] and ours.get_linestyle() == "-"
+    assert list(theirs.get_xdata()) == [500] and list(theirs.get_ydata()) == [49.7]  # the paper at our lengths only
+    assert theirs.get_linestyle() == "--" and theirs.get_color() == ours.get_color()
+    (band,) = axes.collections
+    assert band.get_paths()[0].vertices[:, 1].min() == pytest.approx(40.0)
+    assert band.get_paths()[0].vertices[:, 1].max() == pytest.approx(60.0)
+    assert theirs.get_label() == "SPTM (paper)"

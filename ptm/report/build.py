@@ -151,20 +151,24 @@ def claims_table(record: Record, paper: Paper) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def curve_figure(record: Record, runs: list[EvaluationRun], metric: str, ylabel: str, title: str):
-    """One line per method and components from the runs' metric histories (step = exploration length);
+def curve_figure(
+    record: Record, runs: list[EvaluationRun], metric: str, ylabel: str, title: str, paper: Paper | None = None
+):
+    """One line per method and components from the runs' metric histories (step = exploration length), with
+    its 95% band where the metric is the experiment's headline and the paper's values dashed in its colour;
     one bar each where every history holds a single length (nothing to draw a line through)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    curves = [
-        (method["label"] if len(runs) == 1 else f"{method['label']} ({run.components})", curve)
+    lines = [
+        (run, method, method["label"] if len(runs) == 1 else f"{method['label']} ({run.components})", curve)
         for run in runs
         for method in run.spec["methods"]
         if (curve := metric_curve(record.uri, run.run_id, f"{run.spec['name']}.{method['id']}.{metric}"))
     ]
+    curves = [(label, curve) for _, _, label, curve in lines]
     if curves and all(len(curve) == 1 for _, curve in curves):
         figure, axes = plt.subplots(figsize=(8, 1.2 + 0.35 * len(curves)), dpi=110)
         values = [curve[0][1] for _, curve in curves]
@@ -179,9 +183,22 @@ def curve_figure(record: Record, runs: list[EvaluationRun], metric: str, ylabel:
         figure.tight_layout()
         return figure
     figure, axes = plt.subplots(figsize=(8, 4), dpi=110)
-    for label, curve in curves:
+    bands = {
+        run.run_id: cell_intervals(run.units) for run in runs if metric == run.spec.get("headline") and len(run.units)
+    }
+    drawn_paper: set[str] = set()
+    for run, method, label, curve in lines:
         steps, measured = zip(*curve)
-        axes.plot(steps, measured, marker="o", markersize=3, label=label)
+        (line,) = axes.plot(steps, measured, marker="o", markersize=3, label=label)
+        if run.run_id in bands:
+            cells = bands[run.run_id]
+            cell = cells[cells["method"] == method["id"]].sort_values("setting")
+            axes.fill_between(cell["setting"], cell["ci_low"], cell["ci_high"], color=line.get_color(), alpha=0.15)
+        printed = {} if paper is None else {step: paper.value(run.spec["name"], method["id"], step) for step in steps}
+        theirs = [(step, number) for step, number in printed.items() if number is not None]
+        if theirs and method["id"] not in drawn_paper:
+            drawn_paper.add(method["id"])
+            axes.plot(*zip(*theirs), linestyle="--", color=line.get_color(), label=f"{method['label']} (paper)")
     axes.set_xlabel("exploration length (steps)")
     axes.set_ylabel(ylabel)
     axes.set_title(title)
@@ -285,7 +302,7 @@ def _experiment_blocks(record: Record, name: str, paper: Paper) -> list[Block]:
             blocks.append(
                 Image(
                     f"{name}-{metric}.png",
-                    _png(curve_figure(record, runs, metric, ylabel, spec["title"])),
+                    _png(curve_figure(record, runs, metric, ylabel, spec["title"], paper)),
                     f"{spec['title']}: {ylabel} (MLflow metric history)",
                 )
             )
@@ -294,7 +311,7 @@ def _experiment_blocks(record: Record, name: str, paper: Paper) -> list[Block]:
         blocks.append(
             Image(
                 f"{name}-success.png",
-                _png(curve_figure(record, runs, "success_pct", "success (%)", spec["title"])),
+                _png(curve_figure(record, runs, "success_pct", "success (%)", spec["title"], paper)),
                 f"{spec['title']}: success {against} (MLflow metric history)",
             )
         )
