@@ -5,7 +5,10 @@
 # learned C drives (oracle.l_follows), to the local oracle C's with C handed over too. With all three
 # handed over, the row is the oracle run's Table 1 row. The last row drives the local oracle C on the
 # learned C's oracle L and R (`l_of_learned_c`), the map of "oracle L and R": only C differs between them.
-title: "Ablation: learned PTM with networks handed to their oracles"
+# SPTM's rows do the same for the baseline: its retrieval network (its L) and its locomotion network (its C)
+# handed to SPTM's oracles (the narrow-view L and the local oracle C that must face its target), one at a
+# time and both; with both handed over the row is the oracle run's Table 1 SPTM row.
+title: "Ablation: learned PTM and SPTM with networks handed to their oracles"
 evaluator: navigation
 paper: "none (ours): Table 1's theta_sparsify = 0.9 row, components swapped one by one"
 key: length
@@ -23,3 +26,7 @@ methods:
   - {id: ptm_oracle_clr, label: "Ours, oracle C, L and R", builder: ptm, sparsify: 0.9, oracles: [c, l, r]}
   - {id: ptm_oracle_clr_learned_l, label: "Ours, oracle C, L and R, L of the learned C", builder: ptm, sparsify: 0.9,
      oracles: [c, l, r], l_of_learned_c: true}
+  - {id: sptm, label: "SPTM, learned retrieval and locomotion", builder: sptm}
+  - {id: sptm_oracle_l, label: "SPTM, oracle retrieval", builder: sptm, oracles: [l]}
+  - {id: sptm_oracle_c, label: "SPTM, oracle locomotion", builder: sptm, oracles: [c]}
+  - {id: sptm_oracle_cl, label: "SPTM, oracle retrieval and locomotion", builder: sptm, oracles: [c, l]}

@@ -934,19 +934,21 @@ def test_the_ablation_hands_networks_to_their_oracles_and_all_three_give_the_ora
 ):
     paper = load_paper(REPO / "reports" / "paper.yaml")
     ablation = load_experiment(REPO / "experiments" / "ablation.yaml")
-    spec = ablation.model_copy(
-        update={"methods": [ablation.method(name) for name in ("ptm", "ptm_oracle_l", "ptm_oracle_clr")]}
-    )
+    names = ("ptm", "ptm_oracle_l", "ptm_oracle_clr", "sptm_oracle_l", "sptm_oracle_cl")
+    spec = ablation.model_copy(update={"methods": [ablation.method(name) for name in names]})
     table = evaluate(spec, micro_learned, micro_trained["root"], paper).table.set_index("method")
     assert table.loc["ptm", "components"] == "learned C, L, R (frozen encoder)"
     assert table.loc["ptm_oracle_l", "components"] == "learned C, R (frozen encoder); oracle L"
     assert table.loc["ptm_oracle_clr", "components"] == "oracle C, L, R"
     assert (table["length"] == max(micro_learned.explore.lengths)).all()
     table1 = load_experiment(REPO / "experiments" / "table1.yaml")
-    oracle_spec = table1.model_copy(update={"methods": [table1.method("ptm_sparsify_09")], "lengths": "longest"})
-    oracle_row = evaluate(oracle_spec, micro, micro_trained["root"], paper).table.iloc[0]
+    assert table.loc["sptm_oracle_l", "components"] == "learned C, R (frozen encoder); oracle L"
+    methods = [table1.method("ptm_sparsify_09"), table1.method("sptm")]
+    oracle_spec = table1.model_copy(update={"methods": methods, "lengths": "longest"})
+    oracle_rows = evaluate(oracle_spec, micro, micro_trained["root"], paper).table.set_index("method")
     for column in ("success_pct", "path_length_m", "steps", "vertices"):
-        assert table.loc["ptm_oracle_clr", column] == pytest.approx(oracle_row[column]), column
+        assert table.loc["ptm_oracle_clr", column] == pytest.approx(oracle_rows.loc["ptm_sparsify_09", column]), column
+        assert table.loc["sptm_oracle_cl", column] == pytest.approx(oracle_rows.loc["sptm", column]), column
 
 
 def test_a_house_with_l_handed_to_the_oracle_takes_its_thresholds_and_keeps_its_own_scores(
