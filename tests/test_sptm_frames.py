@@ -29,3 +29,28 @@ def test_a_run_s_share_of_samples_is_its_share_of_frames_a_sample_can_start_from
     runs = training_runs(_house(tmp_path), "train_0", "every_run")
     # starts: 2, 4, 1 and 0 (a one-frame trajectory has no frame after it), of 7
     assert run_shares(runs) == pytest.approx(np.array([2, 4, 1, 0]) / 7)
+    assert run_shares(runs, 3) == pytest.approx(np.array([2, 4, 0, 0]) / 6)  # runs of 3 frames or more
+    assert run_shares(runs, 4) == pytest.approx(np.array([0, 1, 0, 0]))
+
+
+def test_retrieval_pairs_stay_half_positive_as_they_come_from_runs_long_enough_for_negatives(
+    micro_world, micro_learned, tmp_path
+):
+    from ptm.data.truth import load_truths
+    from ptm.learn.train_sptm import retrieval_and_locomotion_samples
+    from ptm.sim.house import split_houses
+
+    root = micro_world["root"]
+    names = split_houses(root, "train")
+    truths = load_truths(micro_learned, root, names)
+    retrieval = retrieval_and_locomotion_samples(
+        micro_learned, root, names, truths, "sptm_retrieval", np.random.default_rng(0)
+    )
+    # micro's trajectories (at most 150 steps) are shorter than twice the 100-step negative gap: every pair
+    # comes from the 300-step exploration sequence, half of them positive, and none is lost
+    assert len(retrieval) == micro_learned.training.head_samples
+    assert retrieval.labels.mean() == pytest.approx(0.5, abs=0.01)
+    moves = retrieval_and_locomotion_samples(
+        micro_learned, root, names, truths, "sptm_locomotion", np.random.default_rng(0)
+    )
+    assert len(moves) == micro_learned.training.head_samples

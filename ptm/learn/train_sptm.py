@@ -10,6 +10,7 @@ import numpy as np
 import pandas as pd
 
 from ptm.config import Params
+from ptm.data.ground_truth import GroundTruth
 from ptm.data.observations import load_runs, load_sequence
 from ptm.data.truth import load_truths
 from ptm.learn import samples as sampling
@@ -24,22 +25,25 @@ def training_runs(explore_dir: Path, house: str, frames: str) -> list[pd.DataFra
     return load_runs(explore_dir, house) if frames == "every_run" else [load_sequence(explore_dir, house, 0)]
 
 
-def run_shares(runs: list[pd.DataFrame]) -> np.ndarray:
-    """Each run's share of a house's samples: its share of the frames from which a sample can start."""
-    starts = np.array([max(len(rows) - 1, 0) for rows in runs], dtype=float)
+def run_shares(runs: list[pd.DataFrame], min_frames: int = 2) -> np.ndarray:
+    """Each run's share of a house's samples: its share of the frames from which a sample can start, among the
+    runs of at least `min_frames` frames (shorter ones get none)."""
+    starts = np.array([len(rows) - 1 if len(rows) >= max(min_frames, 2) else 0 for rows in runs], dtype=float)
     return starts / starts.sum()
 
 
-def train_sptm(params: Params, data_dir: Path, network: str) -> dict[str, Any]:
-    """SPTM's retrieval (temporal closeness) or locomotion (action to a frame ahead) network on forward views."""
+def retrieval_and_locomotion_samples(
+    params: Params, data_dir: Path, names: list[str], truths: list[GroundTruth], network: str, rng: np.random.Generator
+) -> sampling.Samples:
+    """`network`'s training samples (`sptm_retrieval` or `sptm_locomotion`) from the runs of the houses `names`."""
     training, networks = params.training, params.networks
-    names = split_houses(data_dir, "train")
-    truths = load_truths(params, data_dir, names)
-    rng = rng_for(params, network)
+    # a retrieval pair's first frame needs frames sptm_negative_gap_steps away on either side of it: runs
+    # shorter than twice that (the expert trajectories) would give positives alone
+    shortest = 2 * networks.sptm_negative_gap_steps if network == "sptm_retrieval" else 2
     parts = []
     for index, (truth, name) in enumerate(zip(truths, names)):
         runs = training_runs(Path(data_dir) / "explore", name, networks.sptm_frames)
-        counts = rng.multinomial(len(range(index, training.head_samples, len(names))), run_shares(runs))
+        counts = rng.multinomial(len(range(index, training.head_samples, len(names))), run_shares(runs, shortest))
         for rows, count in zip(runs, counts):
             if not count:
                 continue
@@ -62,7 +66,15 @@ def train_sptm(params: Params, data_dir: Path, network: str) -> dict[str, Any]:
                         truth, index, rows, int(count), networks.heading_bins, networks.sptm_action_horizon, rng
                     )
                 )
-    samples = sampling.Samples.concat(parts)
+    return sampling.Samples.concat(parts)
+
+
+def train_sptm(params: Params, data_dir: Path, network: str) -> dict[str, Any]:
+    """SPTM's retrieval (temporal closeness) or locomotion (action to a frame ahead) network on forward views."""
+    training, networks = params.training, params.networks
+    names = split_houses(data_dir, "train")
+    truths = load_truths(params, data_dir, names)
+    samples = retrieval_and_locomotion_samples(params, data_dir, names, truths, network, rng_for(params, network))
     module = PairModule(
         network,
         1,
