@@ -273,6 +273,11 @@ class NetworkParams(_Strict):
     sptm_action_horizon: int = Field(
         ge=1, description="SPTM locomotion: the waypoint frame is up to this many steps ahead (SPTM: 5)"
     )
+    sptm_retrieval_top: Literal["siamese", "concat"] = Field(
+        default="siamese",
+        description="SPTM's retrieval network over the frozen encoder's two views: siamese features "
+        "[a; b; a * b; |a - b|], or their concatenation (SPTM's top over its end-to-end encoder)",
+    )
     sptm_frames: Literal["every_run", "first_sequence"] = Field(
         default="every_run",
         description="what SPTM's networks learn from in each training house: every exploration sequence and "

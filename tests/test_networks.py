@@ -31,6 +31,26 @@ def test_factorized_localization_equals_the_whole_network_on_every_pair(compare)
     assert np.allclose(grown[:37], fast, atol=1e-6) and len(grown) == 40
 
 
+def test_siamese_features_are_both_views_their_product_and_their_distance():
+    from ptm.models.networks import siamese_features
+
+    a, b = torch.tensor([[1.0, 2.0]]), torch.tensor([[3.0, -1.0]])
+    assert siamese_features(a, b).tolist() == [[1.0, 2.0, 3.0, -1.0, 3.0, -2.0, 2.0, 3.0]]
+
+
+def test_sptm_s_siamese_retrieval_scores_as_its_whole_network_on_every_pair():
+    torch.manual_seed(0)
+    module = PairModule("sptm_retrieval", views=1, embedding=16, hidden=32, outputs=1, siamese=True).eval()
+    query, *vertices = _observations(21, bins=16, dim=16, seed=3)
+    with torch.no_grad():  # the front view (entry 0) of each, through the torch module
+        front = torch.tensor(np.stack([obs.embedding[:1] for obs in vertices]).astype(np.float32))
+        pairs = torch.cat([torch.tensor(query.embedding[:1].astype(np.float32)).expand(20, 1, 16), front], dim=1)
+        whole = torch.sigmoid(module(pairs)[:, 0]).numpy()
+    reach = LearnedReachability(module)
+    assert np.allclose(reach.scores(query, vertices), whole, atol=1e-5) and whole.std() > 0
+    assert np.allclose(reach.scores(query, tuple(vertices)), whole, atol=1e-5)  # a kept tuple: its views kept
+
+
 def test_comparison_l_sees_a_panorama_the_same_whatever_its_heading():
     torch.manual_seed(0)
     module = PairModule("l", views=4, embedding=16, hidden=32, outputs=1, compare=True).eval()

@@ -54,3 +54,21 @@ def test_retrieval_pairs_stay_half_positive_as_they_come_from_runs_long_enough_f
         micro_learned, root, names, truths, "sptm_locomotion", np.random.default_rng(0)
     )
     assert len(moves) == micro_learned.training.head_samples
+
+
+def test_sptm_s_networks_stop_on_the_validation_houses_and_retrieval_reads_siamese_features(
+    micro_trained, micro_learned
+):
+    from ptm.learn.store import weights_path
+    from ptm.models.trained import read_checkpoint
+
+    root = micro_trained["root"]
+    for network in ("sptm_retrieval", "sptm_locomotion"):
+        summary = micro_trained["summaries"][network]
+        assert {"kept_epoch", "kept_val_loss", "val_loss"} <= set(summary), network  # a validation set was fitted on
+        assert summary["kept_epoch"] in (1.0, 2.0)  # one of micro's two head epochs, counted from 1
+    retrieval = read_checkpoint(weights_path(root, "sptm_retrieval"), "sptm_retrieval")
+    locomotion = read_checkpoint(weights_path(root, "sptm_locomotion"), "sptm_locomotion")
+    assert retrieval["hparams"]["siamese"] and not locomotion["hparams"]["siamese"]
+    first = retrieval["state_dict"]["head.first.weight"]
+    assert first.shape[1] == 4 * micro_learned.networks.embedding  # [a; b; a * b; |a - b|] of one front view

@@ -733,3 +733,9 @@
   replace: 'out["random_first"].append(float(reach.scores(first, [second])[0]))'
   tests: [tests/test_diagnose_sptm.py]
   why: "the probe's replaced input is the input itself"
+- id: sptm_siamese_distance_signed
+  file: ptm/models/learned.py
+  find: "mine * parts, np.abs(mine - parts)]"
+  replace: "mine * parts, mine - parts]"
+  tests: [tests/test_networks.py]
+  why: "navigation's siamese retrieval reads a signed difference where the network learned its size"

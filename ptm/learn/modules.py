@@ -250,6 +250,7 @@ class PairModule(ViewsModule):
     and `views` counts the directions of each panorama it compares; with `depth` above 0 as well, the head
     reads each current direction's free distances (`depth_bins` bearings) through a linear layer shared by
     the directions, and a batch holding their labels (`depth`) adds their squared error, weighted by `depth`.
+    With `siamese` (SPTM's retrieval network), a plain pair head reads `siamese_features` of the two.
     """
 
     network = "pair"
@@ -270,6 +271,7 @@ class PairModule(ViewsModule):
         raw_views: bool = True,
         depth: float = 0.0,
         depth_bins: int = 8,
+        siamese: bool = False,
     ) -> None:
         super().__init__(embedding, encoder_width, end_to_end, learning_rate)
         self.save_hyperparameters()

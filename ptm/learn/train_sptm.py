@@ -33,17 +33,25 @@ def run_shares(runs: list[pd.DataFrame], min_frames: int = 2) -> np.ndarray:
 
 
 def retrieval_and_locomotion_samples(
-    params: Params, data_dir: Path, names: list[str], truths: list[GroundTruth], network: str, rng: np.random.Generator
+    params: Params,
+    data_dir: Path,
+    names: list[str],
+    truths: list[GroundTruth],
+    network: str,
+    rng: np.random.Generator,
+    total: int | None = None,
 ) -> sampling.Samples:
-    """`network`'s training samples (`sptm_retrieval` or `sptm_locomotion`) from the runs of the houses `names`."""
-    training, networks = params.training, params.networks
+    """`network`'s samples (`sptm_retrieval` or `sptm_locomotion`) from the runs of the houses `names`, `total`
+    of them (default `training.head_samples`) shared between the houses."""
+    networks = params.networks
+    total = params.training.head_samples if total is None else total
     # a retrieval pair's first frame needs frames sptm_negative_gap_steps away on either side of it: runs
     # shorter than twice that (the expert trajectories) would give positives alone
     shortest = 2 * networks.sptm_negative_gap_steps if network == "sptm_retrieval" else 2
     parts = []
     for index, (truth, name) in enumerate(zip(truths, names)):
         runs = training_runs(Path(data_dir) / "explore", name, networks.sptm_frames)
-        counts = rng.multinomial(len(range(index, training.head_samples, len(names))), run_shares(runs, shortest))
+        counts = rng.multinomial(len(range(index, total, len(names))), run_shares(runs, shortest))
         for rows, count in zip(runs, counts):
             if not count:
                 continue
@@ -74,7 +82,18 @@ def train_sptm(params: Params, data_dir: Path, network: str) -> dict[str, Any]:
     training, networks = params.training, params.networks
     names = split_houses(data_dir, "train")
     truths = load_truths(params, data_dir, names)
-    samples = retrieval_and_locomotion_samples(params, data_dir, names, truths, network, rng_for(params, network))
+    rng = rng_for(params, network)
+    samples = retrieval_and_locomotion_samples(params, data_dir, names, truths, network, rng)
+    val_names = split_houses(data_dir, "val")  # stops the fit once its validation loss stops falling, as R's and L's
+    validation = retrieval_and_locomotion_samples(
+        params,
+        data_dir,
+        val_names,
+        load_truths(params, data_dir, val_names),
+        network,
+        rng,
+        max(training.batch_size, training.head_samples // 10),
+    )
     module = PairModule(
         network,
         1,
@@ -84,6 +103,7 @@ def train_sptm(params: Params, data_dir: Path, network: str) -> dict[str, Any]:
         encoder_width=networks.encoder_width,
         end_to_end=end_to_end(params),
         learning_rate=training.learning_rate,
+        siamese=network == "sptm_retrieval" and networks.sptm_retrieval_top == "siamese",
     )
     initial_encoder(params, data_dir, module)
     source = view_source(params, data_dir, names, end_to_end(params))
@@ -92,7 +112,14 @@ def train_sptm(params: Params, data_dir: Path, network: str) -> dict[str, Any]:
         data_dir,
         network,
         module,
-        SamplesDataModule(samples, source, training.batch_size, seed=params.seed),
+        SamplesDataModule(
+            samples,
+            source,
+            training.batch_size,
+            validation,
+            params.seed,
+            view_source(params, data_dir, val_names, end_to_end(params)),
+        ),
         training.head_epochs,
     )
     return finish(

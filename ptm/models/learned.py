@@ -99,7 +99,8 @@ class LearnedReachability:
 
     A candidate's part is kept per observation, so a map growing during exploration or localization over
     N vertices costs one small batched pass per query: for a split first layer, W [e_q; e_v] = W1 e_q +
-    W2 e_v, the part is W2 e_v; for L's comparison head, the candidate's `alignment_parts`.
+    W2 e_v, the part is W2 e_v; for L's comparison head, the candidate's `alignment_parts`; for a siamese head
+    (SPTM's retrieval), the candidate's views.
 
     Candidates handed as one tuple again and again (SPTM's navigator its memory, PTM's its next vertex,
     every step) also keep their scores per query, by the query's network-view embeddings: an agent
@@ -112,7 +113,8 @@ class LearnedReachability:
         self.calibration = calibration or ScoreCalibration()
         self.head = FoldedHead(module.head.first, module.head.rest)
         self.compares = bool(module.hparams["compare"])
-        if not self.compares:  # the split first layer: query and candidate halves, and its bias
+        self.siamese = bool(module.hparams.get("siamese", False))
+        if not self.compares and not self.siamese:  # the split first layer: query and candidate halves, and its bias
             width = module.hparams["views"] * module.hparams["embedding"]
             first, self._bias = self.head.layers[0]
             self._w_query, self._w_candidate = first[:width], first[width : 2 * width]
@@ -133,7 +135,12 @@ class LearnedReachability:
         missing = [obs for obs in candidates if id(obs) not in self._parts]
         if missing:
             views = np.stack([self._views(obs) for obs in missing])
-            parts = alignment_parts(views) if self.compares else views.reshape(len(missing), -1) @ self._w_candidate
+            if self.compares:
+                parts = alignment_parts(views)
+            elif self.siamese:  # siamese features need the candidate's views themselves
+                parts = views.reshape(len(missing), -1).astype(np.float64)
+            else:
+                parts = views.reshape(len(missing), -1) @ self._w_candidate
             for obs, part in zip(missing, parts):
                 self._parts[id(obs)] = (obs, part)
         stacked = np.stack([self._parts[id(obs)][1] for obs in candidates])
@@ -159,6 +166,9 @@ class LearnedReachability:
             logits = self.head(
                 alignment_rows(known[1] if known is not None else alignment_parts(views[None])[0], parts)
             )
+        elif self.siamese:
+            mine = np.broadcast_to(views.ravel().astype(np.float64), parts.shape)
+            logits = self.head(np.concatenate([mine, parts, mine * parts, np.abs(mine - parts)], axis=1))
         else:
             logits = self.head.after_first(parts + views.ravel() @ self._w_query + self._bias)
         answer = logits[:, 0]  # the folded head's float64

@@ -113,18 +113,30 @@ class ControlHead(nn.Module):
         return self.rest(self.first(self.features(a, b, extra)))
 
 
-class PairHead(nn.Module):
-    """Four fully connected layers over [views of A; views of B (; extra)] -> `outputs` logits."""
+def siamese_features(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """(B, W) and (B, W) -> (B, 4 W): [a; b; a * b; |a - b|], the pair features of a siamese network's top (R's
+    rounds compare their views the same way)."""
+    return torch.cat([a, b, a * b, (a - b).abs()], dim=1)
 
-    def __init__(self, views: int, embedding: int, outputs: int, extra: int = 0, hidden: int = 512) -> None:
+
+class PairHead(nn.Module):
+    """Four fully connected layers over [views of A; views of B (; extra)] -> `outputs` logits; with `siamese`,
+    over `siamese_features` of the two (and the extra)."""
+
+    def __init__(
+        self, views: int, embedding: int, outputs: int, extra: int = 0, hidden: int = 512, siamese: bool = False
+    ) -> None:
         super().__init__()
-        self.views, self.embedding, self.extra = views, embedding, extra
-        self.first = nn.Linear(2 * views * embedding + extra, hidden)
+        self.views, self.embedding, self.extra, self.siamese = views, embedding, extra, siamese
+        self.first = nn.Linear((4 if siamese else 2) * views * embedding + extra, hidden)
         self.rest = fc_trunk(hidden, outputs)
 
     def forward(self, a: torch.Tensor, b: torch.Tensor, extra: torch.Tensor | None = None) -> torch.Tensor:
         """Logits for pairs: a and b are (B, views, embedding) or (B, views * embedding)."""
-        parts = [a.flatten(1), b.flatten(1)] + ([extra] if extra is not None else [])
+        pair = (
+            siamese_features(a.flatten(1), b.flatten(1)) if self.siamese else torch.cat([a.flatten(1), b.flatten(1)], 1)
+        )
+        parts = [pair] + ([extra] if extra is not None else [])
         return self.rest(self.first(torch.cat(parts, dim=1)))
 
     def split_first(self) -> tuple[torch.Tensor, torch.Tensor]:

@@ -39,7 +39,7 @@ def pair_head(hparams: Mapping[str, Any]) -> nn.Module:
     if hparams["control"]:
         depth_bins = hparams["depth_bins"] if hparams["depth"] > 0 else 0
         return ControlHead(views, embedding, outputs, extra, hidden, hparams["raw_views"], depth_bins)
-    return PairHead(views, embedding, outputs, extra, hidden)
+    return PairHead(views, embedding, outputs, extra, hidden, bool(hparams.get("siamese", False)))
 
 
 def rotation_head(hparams: Mapping[str, Any]) -> nn.Module:
