@@ -103,14 +103,6 @@ def comparison(runs: list[EvaluationRun], paper: Paper) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-OWN_SUCCESS_COLUMNS = {  # Table 3's columns of each method on its own episodes, as the report names them
-    "success_pct": "success (%)",
-    "own_successes": "successes",
-    "path_over_shortest_pct": "path / shortest on its successes (%)",
-    "spl": "SPL",
-}
-
-
 def own_success_table(run: EvaluationRun) -> pd.DataFrame:
     """Method x length: each method's paths over its own successes against the shortest path, and its SPL."""
     labels = method_labels(run.spec)
@@ -119,12 +111,10 @@ def own_success_table(run: EvaluationRun) -> pd.DataFrame:
             {
                 "method": labels[row["method"]],
                 "length": setting_label(float(row["length"])),
-                **{
-                    title: _number(float(row[column]), 3 if column == "spl" else 1)
-                    if column != "own_successes"
-                    else str(int(row[column]))
-                    for column, title in OWN_SUCCESS_COLUMNS.items()
-                },
+                "success (%)": _number(float(row["success_pct"])),
+                "successes": str(int(row["own_successes"])),
+                "path / shortest on its successes (%)": _number(float(row["path_over_shortest_pct"])),
+                "SPL": _number(float(row["spl"]), 3),
             }
             for _, row in run.table.iterrows()
             if row["method"] in labels
