@@ -25,6 +25,7 @@ from ptm.experiments.spec import SpecError
 from ptm.io import remove_other_dirs, write_json_atomic
 from ptm.parallel import cpu_workers
 from ptm.plan.timings import Timing, cpu_seconds, machine_cpus, write_timing
+from ptm.profiling import profile_process
 from ptm.progress import quiet, quiet_if
 from ptm.sim.house import all_houses
 from ptm.tracking.runs import tracking_at
@@ -456,6 +457,12 @@ def cmd_bench(args: argparse.Namespace, params: Params) -> None:
 
         out = args.out or Path("outputs") / f"{params.profile}_slice_run"
         result = run_slice(Path(args.params).resolve().parent, args.params, params.profile, args.fraction, out)
+    elif args.what == "pipeline":
+        from ptm.bench.pipeline import bench_pipeline
+
+        stages = [name for name in args.stages.split(",") if name] if args.stages else None
+        repo = Path(args.params).resolve().parent
+        result = bench_pipeline(repo, params.profile, stages, args.against, args.top, args.out)
     elif args.what == "train":
         from ptm.bench.train import bench_train
 
@@ -789,7 +796,18 @@ def build_parser() -> argparse.ArgumentParser:
     bench = verbs.add_parser("bench", parents=[common], help="benchmarks")
     bench.add_argument(
         "what",
-        choices=["render", "localize", "build-map", "train", "control", "evaluate", "sweep", "parallel", "slice"],
+        choices=[
+            "render",
+            "localize",
+            "build-map",
+            "train",
+            "control",
+            "evaluate",
+            "sweep",
+            "parallel",
+            "slice",
+            "pipeline",
+        ],
     )
     bench.add_argument("--json", action="store_true", help="print one JSON object on one line")
     bench.add_argument(
@@ -824,7 +842,29 @@ def build_parser() -> argparse.ArgumentParser:
         "--fraction", type=float, default=0.25, help="slice: the share of the profile's counts its pipeline runs"
     )
     bench.add_argument(
-        "--out", type=Path, default=None, help="slice: the run's folder (default: outputs/PROFILE_slice_run; resumed)"
+        "--out",
+        type=Path,
+        default=None,
+        help="slice: the run's folder (default: outputs/PROFILE_slice_run; resumed); pipeline: an empty folder to "
+        "build and keep the workspaces in (default: a temporary one, removed)",
+    )
+    bench.add_argument(
+        "--stages",
+        default=None,
+        help="pipeline: comma-separated DVC stages to time, with what they need (default: every stage)",
+    )
+    bench.add_argument(
+        "--against",
+        default=None,
+        metavar="REV",
+        help="pipeline: also time the same stages at commit REV, alternating stage by stage, and print the ratios",
+    )
+    bench.add_argument(
+        "--top",
+        type=int,
+        default=0,
+        metavar="N",
+        help="pipeline: from a separate profiled run, each stage's N functions with the most cumulative time",
     )
     bench.set_defaults(func=cmd_bench)
     return parser
@@ -836,6 +876,7 @@ UNWRITABLE = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EROFS, er
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the `ptm` console script."""
+    profile_process()
     args = build_parser().parse_args(argv)
     logging.basicConfig(
         level=logging.INFO if args.verbose else logging.WARNING, format="%(levelname)s %(name)s: %(message)s"

@@ -739,3 +739,23 @@
   replace: "mine * parts, mine - parts]"
   tests: [tests/test_networks.py]
   why: "navigation's siamese retrieval reads a signed difference where the network learned its size"
+
+# --- the pipeline bench (ptm/bench/pipeline.py) ---
+- id: bench_ratio_inverted
+  file: ptm/bench/pipeline.py
+  find: "return round(this / other, 3) if other > 0 else None"
+  replace: "return round(other / this, 3) if this > 0 else None"
+  tests: [tests/test_bench_pipeline.py]
+  why: "the ratio printed as the other commit's time over this tree's"
+- id: bench_this_tree_is_head
+  file: ptm/bench/pipeline.py
+  find: "        copy_tree_files(repo, root)\n"
+  replace: "        extract_commit(repo, 'HEAD', root)\n"
+  tests: [tests/test_bench_pipeline.py]
+  why: "this tree benched as its last commit, leaving out the changes not yet committed"
+- id: bench_upstream_dropped
+  file: ptm/bench/pipeline.py
+  find: "                frontier += upstream[stage]"
+  replace: "                frontier += []"
+  tests: [tests/test_bench_pipeline.py]
+  why: "a named stage run without the stages it needs"

@@ -8,6 +8,8 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import Any
 
+from ptm.profiling import profile_process
+
 STEP_THREADS = 1  # torch threads for networks that act a step at a time (rollouts, evaluation episodes): more only
 # contend on batches this small, and one thread's sums round alike in every process (rows do not depend on workers)
 
@@ -50,6 +52,7 @@ _POOL_WORKER: dict[str, Any] = {}
 def start_worker(updates: Any, threads: int, setup: Callable[..., None] | None, setup_args: tuple[Any, ...]) -> None:
     """Set up a `fan_out` worker of either backend: its math libraries' threads (left alone for 0), its updates
     queue, then `setup(*setup_args)`."""
+    profile_process()
     if threads > 0:
         limit_threads(threads)
     _POOL_WORKER["updates"] = updates

@@ -1,0 +1,83 @@
+"""`ptm bench pipeline`: the stages it runs, in which order, in which tree, and the ratios it prints."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+import yaml
+
+from ptm.bench.pipeline import bench_pipeline, copy_tree_files, parse_dag, stages_to_run
+from ptm.errors import InputError
+from tests.conftest import REPO
+
+DOT = """strict digraph {
+"params";
+"envs";
+"render";
+"explore";
+"report";
+"params" -> "envs";
+"envs" -> "render";
+"envs" -> "explore";
+"render" -> "report";
+"explore" -> "report";
+}
+"""
+
+
+def test_a_target_brings_what_it_needs_upstream_first_and_nothing_else():
+    upstream = parse_dag(DOT)
+    assert upstream == {
+        "params": set(),
+        "envs": {"params"},
+        "render": {"envs"},
+        "explore": {"envs"},
+        "report": {"render", "explore"},
+    }
+    assert stages_to_run(upstream, ["render"]) == ["params", "envs", "render"]
+    assert stages_to_run(upstream, None) == ["params", "envs", "explore", "render", "report"]  # ties by name
+
+
+def test_an_unknown_stage_is_refused_by_name():
+    with pytest.raises(InputError, match="no stage 'evaluate@table9'"):
+        stages_to_run(parse_dag(DOT), ["render", "evaluate@table9"])
+
+
+@pytest.mark.slow
+def test_this_tree_runs_beside_its_commit_with_ratios_of_their_seconds(tmp_path):
+    clone = tmp_path / "clone"  # this checkout as a commit of its own
+    clone.mkdir()
+    copy_tree_files(REPO, clone)
+    for command in (["init", "-q"], ["add", "-A"], ["-c", "user.name=t", "-c", "user.email=t@t", "commit", "-qm", "c"]):
+        subprocess.run(["git", *command], cwd=clone, check=True, capture_output=True)
+    document = yaml.safe_load((clone / "params.yaml").read_text())
+    document["seed"] = 4321  # an uncommitted change: the tree has it, its commit does not
+    (clone / "params.yaml").write_text(yaml.safe_dump(document, sort_keys=False))
+    out = tmp_path / "bench"
+    result = bench_pipeline(clone, "micro", ["params"], "HEAD", top=2, out=out)
+
+    assert result["commit"].endswith("+changes") and not result["against"]["commit"].endswith("+changes")
+    assert yaml.safe_load((out / "this" / "data" / "params.yaml").read_text())["seed"] == 4321
+    assert yaml.safe_load((out / "against" / "data" / "params.yaml").read_text())["seed"] != 4321
+    for run in (result, result["against"]):
+        assert run["order"] == ["params"] and list(run["stages"]) == ["params"]
+        assert run["total_wall_s"] == run["stages"]["params"]["wall_s"] > 0
+        assert run["stages"]["params"]["cpu_s"] > 0  # dvc's and the verb's, children of the bench
+    assert result["ratio_total"] == round(result["total_wall_s"] / result["against"]["total_wall_s"], 3)
+    assert result["ratio_by_stage"] == {"params": result["ratio_total"]}
+    functions = result["top"]["params"]
+    assert len(functions) == 2 and functions[0]["cumulative_s"] >= functions[1]["cumulative_s"]
+    assert all(row["function"].startswith("ptm/") and "cli.py" not in row["function"] for row in functions)
+    assert any(row["function"].startswith("ptm/config.py") for row in functions)  # `ptm params` resolves params
+
+
+@pytest.mark.slow
+def test_the_verb_prints_one_json_line_and_the_stages_a_target_needs(tmp_path):
+    command = [sys.executable, "-m", "ptm.cli", "bench", "pipeline", "--profile", "micro", "--stages", "envs"]
+    done = subprocess.run([*command, "--json", "--out", str(tmp_path / "b")], cwd=REPO, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    result = json.loads(done.stdout)
+    assert result["order"] == ["params", "envs"] and set(result["stages"]) == {"params", "envs"}
+    assert "against" not in result
+    assert (tmp_path / "b" / "this" / "data" / "envs" / "index.json").is_file()  # the stage ran for real
