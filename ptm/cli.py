@@ -462,7 +462,7 @@ def cmd_bench(args: argparse.Namespace, params: Params) -> None:
 
         stages = [name for name in args.stages.split(",") if name] if args.stages else None
         repo = Path(args.params).resolve().parent
-        result = bench_pipeline(repo, params.profile, stages, args.against, args.top, args.out)
+        result = bench_pipeline(repo, params.profile, stages, args.against, args.top, args.out, args.data_from)
     elif args.what == "train":
         from ptm.bench.train import bench_train
 
@@ -858,6 +858,13 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         metavar="REV",
         help="pipeline: also time the same stages at commit REV, alternating stage by stage, and print the ratios",
+    )
+    bench.add_argument(
+        "--data-from",
+        type=Path,
+        default=None,
+        metavar="ROOT",
+        help="pipeline: run only --stages, on a copy of the data/ of the finished run at ROOT (upstream skipped)",
     )
     bench.add_argument(
         "--top",

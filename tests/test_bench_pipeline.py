@@ -81,3 +81,20 @@ def test_the_verb_prints_one_json_line_and_the_stages_a_target_needs(tmp_path):
     assert result["order"] == ["params", "envs"] and set(result["stages"]) == {"params", "envs"}
     assert "against" not in result
     assert (tmp_path / "b" / "this" / "data" / "envs" / "index.json").is_file()  # the stage ran for real
+
+
+@pytest.mark.slow
+def test_a_finished_runs_data_lets_the_named_stage_run_alone_in_both_trees(tmp_path):
+    first = bench_pipeline(REPO, "micro", ["envs"], None, top=0, out=tmp_path / "first")
+    assert first["order"] == ["params", "envs"]
+    with pytest.raises(InputError, match="a run of profile 'micro', not 'tiny'"):
+        bench_pipeline(
+            REPO, "tiny", ["explore"], None, top=0, out=tmp_path / "wrong", data_from=tmp_path / "first" / "this"
+        )
+    result = bench_pipeline(
+        REPO, "micro", ["explore"], "HEAD", top=0, out=tmp_path / "b", data_from=tmp_path / "first" / "this"
+    )
+    assert result["order"] == result["against"]["order"] == ["explore"]  # params and envs came with the data
+    for tree in ("this", "against"):
+        assert (tmp_path / "b" / tree / "data" / "explore").is_dir()
+    assert result["ratio_by_stage"] == {"explore": result["ratio_total"]}

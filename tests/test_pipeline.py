@@ -10,7 +10,8 @@ import pytest
 import yaml
 
 from ptm.experiments.spec import experiment_names, load_experiment
-from ptm.plan.slice import pipeline_env, pipeline_workspace
+from ptm.plan.slice import pipeline_workspace
+from ptm.workspace_env import pipeline_env
 from tests.conftest import REPO
 
 

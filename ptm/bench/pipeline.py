@@ -9,6 +9,10 @@ over the hour falls on both alike. A stage's seconds are its wall time and the C
 it waited for (dvc, the verb and its pool workers). `top` runs the stages again after the timed runs, in a
 third workspace of this tree (a resumable stage rerun in place would find its work done), under cProfile in
 every process (PTM_PROFILE_DIR), so that profiling never weighs on the timings.
+
+With `data_from` (a finished run's root), each workspace starts from a copy of that run's `data/` and only
+the named stages run: an evaluation's cost is then measured in minutes, without the trainings before it,
+on the same inputs for both trees (which must both read that run's files).
 """
 
 from __future__ import annotations
@@ -33,8 +37,8 @@ import yaml
 
 from ptm.errors import InputError
 from ptm.io import write_bytes_atomic
-from ptm.plan.slice import TOOLS, pipeline_env
 from ptm.profiling import PROFILE_ENV
+from ptm.workspace_env import TOOLS, pipeline_env
 
 EDGE = re.compile(r'^"(?P<up>[^"]+)" -> "(?P<down>[^"]+)";$')
 NODE = re.compile(r'^"(?P<name>[^"]+)";$')
@@ -88,8 +92,9 @@ def extract_commit(repo: Path, commit: str, root: Path) -> None:
         tar.extractall(root, filter="data")
 
 
-def make_workspace(repo: Path, against: str | None, root: Path, profile: str) -> Workspace:
-    """A scratch repository at `root` holding this checkout's tree (`against` None) or `against`'s."""
+def make_workspace(repo: Path, against: str | None, root: Path, profile: str, data_from: Path | None) -> Workspace:
+    """A scratch repository at `root` holding this checkout's tree (`against` None) or `against`'s, and a copy of
+    `data_from`'s data when given."""
     root.mkdir(parents=True)
     if against is None:
         copy_tree_files(repo, root)
@@ -107,7 +112,10 @@ def make_workspace(repo: Path, against: str | None, root: Path, profile: str) ->
     subprocess.run(["git", "init", "-q"], cwd=root, check=True, capture_output=True)
     env = {**pipeline_env(root / "mlflow.db"), "PYTHONPATH": str(root), "DVC_NO_ANALYTICS": "1"}
     env.pop(PROFILE_ENV, None)
-    return Workspace("this" if against is None else against, commit, root, env)
+    space = Workspace("this" if against is None else against, commit, root, env)
+    if data_from is not None:
+        seed_data(space, data_from, profile)
+    return space
 
 
 def parse_dag(dot: str) -> dict[str, set[str]]:
@@ -148,12 +156,24 @@ def stages_to_run(upstream: dict[str, set[str]], targets: list[str] | None) -> l
     return order
 
 
-def workspace_stages(space: Workspace, targets: list[str] | None) -> list[str]:
-    """The stages `targets` need in `space`'s dvc.yaml, upstream first."""
+def workspace_stages(space: Workspace, targets: list[str] | None, upstream_done: bool = False) -> list[str]:
+    """The stages `targets` need in `space`'s dvc.yaml, upstream first (the targets alone when `upstream_done`)."""
     dag = space.dvc("dag", "--dot")
     if dag.returncode != 0:
         raise InputError(f"{space.label}: dvc dag failed: {dag.stderr.strip()}")
-    return stages_to_run(parse_dag(dag.stdout), targets)
+    order = stages_to_run(parse_dag(dag.stdout), targets)
+    return [stage for stage in order if stage in (targets or ())] if upstream_done else order
+
+
+def seed_data(space: Workspace, data_from: Path, profile: str) -> None:
+    """A copy of the finished run's `data/` (its params among them) in the workspace."""
+    source = Path(data_from) / "data"
+    if not (source / "params.yaml").is_file():
+        raise InputError(f"--data-from {data_from}: no data/params.yaml there (expected a finished pipeline run)")
+    ran = (yaml.safe_load((source / "params.yaml").read_text()) or {}).get("profile")
+    if ran != profile:
+        raise InputError(f"--data-from {data_from}: a run of profile {ran!r}, not {profile!r}; pass --profile {ran}")
+    shutil.copytree(source, space.root / "data", symlinks=True)
 
 
 def children_cpu_s() -> float:
@@ -207,27 +227,41 @@ def timed_summary(times: dict[str, dict[str, float]], space: Workspace) -> dict[
 
 
 def bench_pipeline(
-    repo: Path, profile: str, targets: list[str] | None, against: str | None, top: int, out: Path | None
+    repo: Path,
+    profile: str,
+    targets: list[str] | None,
+    against: str | None,
+    top: int,
+    out: Path | None,
+    data_from: Path | None = None,
 ) -> dict[str, Any]:
     """Time `targets` (and what they need; every stage without them) of `profile`'s pipeline for this tree and,
-    with `against`, for that commit too; with `top`, each stage's `top` costliest functions of this tree's code."""
+    with `against`, for that commit too; with `top`, each stage's `top` costliest functions of this tree's code;
+    with `data_from`, the targets alone on a copy of that run's data."""
     if top < 0:
         raise InputError(f"--top {top}: expected a count of functions, 0 or more")
+    if data_from is not None and not targets:
+        raise InputError("--data-from needs --stages: the stages to time on the finished run's data")
     scratch = Path(tempfile.mkdtemp(prefix="ptm-bench-pipeline-")) if out is None else Path(out).resolve()
     if out is not None and scratch.exists() and any(scratch.iterdir()):
         raise InputError(f"--out {scratch}: not empty; the bench builds its workspaces in an empty folder")
     try:
-        spaces = [make_workspace(repo, None, scratch / "this", profile)]
+        spaces = [make_workspace(repo, None, scratch / "this", profile, data_from)]
         if against is not None:
-            spaces.append(make_workspace(repo, against, scratch / "against", profile))
-        orders = [workspace_stages(space, targets) for space in spaces]
+            spaces.append(make_workspace(repo, against, scratch / "against", profile, data_from))
+        orders = [workspace_stages(space, targets, data_from is not None) for space in spaces]
         times: list[dict[str, dict[str, float]]] = [{} for _ in spaces]
         for stage in sorted(set().union(*orders), key=lambda name: min(o.index(name) for o in orders if name in o)):
             for index, space in enumerate(spaces):
                 if stage in orders[index]:
                     print(f"bench pipeline: {space.label}: {stage}", file=sys.stderr, flush=True)
                     times[index][stage] = run_stage(space, stage)
-        result: dict[str, Any] = {"profile": profile, "cpus": os.cpu_count(), **timed_summary(times[0], spaces[0])}
+        result: dict[str, Any] = {
+            "profile": profile,
+            "cpus": os.cpu_count(),
+            "data_from": None if data_from is None else str(Path(data_from).resolve()),
+            **timed_summary(times[0], spaces[0]),
+        }
         if against is not None:
             result["against"] = timed_summary(times[1], spaces[1])
             result["ratio_total"] = ratio(result["total_wall_s"], result["against"]["total_wall_s"])
@@ -236,7 +270,7 @@ def bench_pipeline(
                 stage: ratio(times[0][stage]["wall_s"], times[1][stage]["wall_s"]) for stage in shared
             }
         if top:
-            profiled = make_workspace(repo, None, scratch / "profiled", profile)
+            profiled = make_workspace(repo, None, scratch / "profiled", profile, data_from)
             result["top"] = profiled_stages(profiled, orders[0], top, scratch / "profiles")
         return result
     finally:

@@ -12,7 +12,6 @@ target's items cost, so `ptm plan --measured` extrapolates only the number of it
 from __future__ import annotations
 
 import copy
-import os
 import shutil
 import subprocess
 import sys
@@ -27,6 +26,7 @@ from ptm.errors import InputError
 from ptm.io import write_bytes_atomic
 from ptm.plan.timings import read_timings
 from ptm.plan.work import PIPELINE_SWEEPS
+from ptm.workspace_env import TOOLS, pipeline_env
 
 SCALED_COUNTS = {  # section -> the keys that count items; every other key (a size) is the target's
     "explore": ("sequences_per_house", "trajectories_per_house"),
@@ -55,7 +55,6 @@ PIPELINE_FILES = (
     "docs/choices.md",
 )
 PIPELINE_FOLDERS = ("ptm", "experiments", "scenes")
-TOOLS = Path(sys.executable).parent  # this virtual environment's commands (dvc), beside the interpreter
 
 
 def slice_document(params_path: Path, profile: str, fraction: float) -> dict[str, Any]:
@@ -97,17 +96,6 @@ def pipeline_workspace(repo: Path, work: Path, document: dict[str, Any]) -> None
         subprocess.run(command, cwd=work, check=True, capture_output=True)
     shutil.copytree(repo / ".dvc" / "plots", work / ".dvc" / "plots")
     write_bytes_atomic(work / "params.yaml", yaml.safe_dump(document, sort_keys=False).encode())
-
-
-def pipeline_env(store: Path) -> dict[str, str]:
-    """The environment a workspace's `dvc repro` runs in: this interpreter's tools first on PATH, no progress
-    bars, MLflow on the sqlite file `store`."""
-    return {
-        **os.environ,
-        "PATH": f"{TOOLS}{os.pathsep}{os.environ.get('PATH', '')}",
-        "PTM_NO_PROGRESS": "1",
-        "MLFLOW_TRACKING_URI": f"sqlite:///{store}",
-    }
 
 
 def run_slice(repo: Path, params_path: Path, profile: str, fraction: float, out: Path) -> dict[str, Any]:
