@@ -1,15 +1,25 @@
-"""Opt-in profiles of a verb and of every worker it starts: with PTM_PROFILE_DIR set, each process writes its
-cProfile statistics to `<dir>/<pid>.prof` as it exits (`ptm bench pipeline --top` sets it, one folder a stage)."""
+"""Opt-in records of a verb's processes, for `ptm bench pipeline`: with PTM_PROFILE_DIR set, each process
+writes its cProfile statistics to `<dir>/<pid>.prof` as it exits; with PTM_CPU_DIR set, each worker that
+no parent waits for (a fork server's child: its CPU time reaches no one's RUSAGE_CHILDREN) writes its user
+and system seconds to `<dir>/<pid>.cpu`."""
 
 from __future__ import annotations
 
 import cProfile
+import multiprocessing
 import os
-from multiprocessing import util
+import resource
+from collections.abc import Callable
 from pathlib import Path
 
 PROFILE_ENV = "PTM_PROFILE_DIR"
+CPU_ENV = "PTM_CPU_DIR"
 _PROFILERS: dict[int, cProfile.Profile] = {}  # by process id: a forked child starts its own
+
+
+def _at_exit(callback: Callable[[], None]) -> None:
+    """Run `callback` as this process exits: a pool worker's exit, or the verb's via atexit."""
+    multiprocessing.util.Finalize(None, callback, exitpriority=100)
 
 
 def profile_process() -> None:
@@ -28,5 +38,29 @@ def profile_process() -> None:
         target.parent.mkdir(parents=True, exist_ok=True)
         profiler.dump_stats(target)
 
-    util.Finalize(None, dump, exitpriority=100)  # runs at a pool worker's exit and, via atexit, at the verb's
+    _at_exit(dump)
     profiler.enable()
+
+
+def record_unwaited_cpu() -> None:
+    """In a worker whose parent is not the process that asked for it (a fork server's child), write its CPU
+    seconds to PTM_CPU_DIR as it exits; workers their requester waits for are counted there already."""
+    folder = os.environ.get(CPU_ENV)
+    requester = multiprocessing.parent_process()
+    if not folder or (requester is not None and requester.pid == os.getppid()):
+        return
+    target_pid = os.getpid()
+
+    def write() -> None:
+        if os.getpid() != target_pid:
+            return
+        usage = resource.getrusage(resource.RUSAGE_SELF)
+        Path(folder).mkdir(parents=True, exist_ok=True)
+        (Path(folder) / f"{target_pid}.cpu").write_text(f"{usage.ru_utime + usage.ru_stime:.6f}\n")
+
+    _at_exit(write)
+
+
+def recorded_cpu_s(folder: Path) -> float:
+    """The CPU seconds the unwaited workers recorded in `folder`."""
+    return sum(float(path.read_text()) for path in Path(folder).glob("*.cpu"))

@@ -1,14 +1,17 @@
 """`ptm bench pipeline`: the stages it runs, in which order, in which tree, and the ratios it prints."""
 
 import json
+import os
 import subprocess
 import sys
+import time
 
 import pytest
 import yaml
 
 from ptm.bench.pipeline import bench_pipeline, copy_tree_files, parse_dag, stages_to_run
 from ptm.errors import InputError
+from ptm.profiling import CPU_ENV, recorded_cpu_s
 from tests.conftest import REPO
 
 DOT = """strict digraph {
@@ -98,3 +101,29 @@ def test_a_finished_runs_data_lets_the_named_stage_run_alone_in_both_trees(tmp_p
     for tree in ("this", "against"):
         assert (tmp_path / "b" / tree / "data" / "explore").is_dir()
     assert result["ratio_by_stage"] == {"explore": result["ratio_total"]}
+
+
+WORKER_CPU = """
+import sys, time
+from ptm.parallel import fan_out
+from tests.test_bench_pipeline import burn
+for _ in fan_out(burn, [(0.4,)] * 4, workers=2, preload=[], threads=1):
+    pass
+"""
+
+
+def burn(seconds: float) -> float:
+    """Spin on this process's CPU for `seconds`."""
+    start = time.process_time()
+    while time.process_time() - start < seconds:
+        pass
+    return seconds
+
+
+@pytest.mark.slow
+def test_fork_server_workers_record_the_cpu_seconds_no_parent_counts(tmp_path):
+    env = {**os.environ, CPU_ENV: str(tmp_path / "cpu"), "PYTHONPATH": str(REPO)}
+    done = subprocess.run([sys.executable, "-c", WORKER_CPU], cwd=REPO, env=env, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert len(list((tmp_path / "cpu").glob("*.cpu"))) == 2  # one file per worker, none from the requester
+    assert recorded_cpu_s(tmp_path / "cpu") >= 4 * 0.4  # the spinning, at least, that RUSAGE_CHILDREN misses

@@ -765,3 +765,9 @@
   replace: "if stage in (targets or ()) or True] if upstream_done else order"
   tests: [tests/test_bench_pipeline.py]
   why: "with a finished run's data, the stages before the named ones run again and count in its time"
+- id: worker_cpu_unrecorded
+  file: ptm/profiling.py
+  find: "requester is not None and requester.pid == os.getppid()"
+  replace: "requester is None or requester.pid != os.getppid()"
+  tests: [tests/test_bench_pipeline.py]
+  why: "the fork server's workers leave their CPU seconds out of a stage's"

@@ -6,7 +6,8 @@ other commit) with its params.yaml set to the profile, its own MLflow sqlite sto
 PYTHONPATH, so the `ptm` that its stages call is its own. Stages run in topological order with
 `dvc repro --single-item`; with two workspaces they alternate stage by stage, so that the machine's drift
 over the hour falls on both alike. A stage's seconds are its wall time and the CPU time of every process
-it waited for (dvc, the verb and its pool workers). `top` runs the stages again after the timed runs, in a
+it ran: those waited for (dvc, the verb, its subprocesses) and the pool workers a fork server started, which
+record their own (PTM_CPU_DIR). `top` runs the stages again after the timed runs, in a
 third workspace of this tree (a resumable stage rerun in place would find its work done), under cProfile in
 every process (PTM_PROFILE_DIR), so that profiling never weighs on the timings.
 
@@ -37,7 +38,7 @@ import yaml
 
 from ptm.errors import InputError
 from ptm.io import write_bytes_atomic
-from ptm.profiling import PROFILE_ENV
+from ptm.profiling import CPU_ENV, PROFILE_ENV, recorded_cpu_s
 from ptm.workspace_env import TOOLS, pipeline_env
 
 EDGE = re.compile(r'^"(?P<up>[^"]+)" -> "(?P<down>[^"]+)";$')
@@ -184,9 +185,11 @@ def children_cpu_s() -> float:
 
 def run_stage(space: Workspace, stage: str, extra_env: dict[str, str] | None = None) -> dict[str, float]:
     """Run one stage in `space` alone; its wall and CPU seconds. A failure is an InputError quoting its output."""
-    started, cpu_started = time.perf_counter(), children_cpu_s()
-    done = space.dvc("repro", "--single-item", stage, extra_env=extra_env)
-    wall, cpu = time.perf_counter() - started, children_cpu_s() - cpu_started
+    with tempfile.TemporaryDirectory(prefix="cpu-", dir=space.root) as workers:
+        started, cpu_started = time.perf_counter(), children_cpu_s()
+        done = space.dvc("repro", "--single-item", stage, extra_env={CPU_ENV: workers, **(extra_env or {})})
+        wall = time.perf_counter() - started
+        cpu = children_cpu_s() - cpu_started + recorded_cpu_s(Path(workers))
     if done.returncode != 0:
         tail = "\n".join((done.stdout + done.stderr).splitlines()[-LOG_TAIL:])
         raise InputError(f"{space.label} ({space.root}): stage {stage} failed (rc {done.returncode}):\n{tail}")

@@ -8,7 +8,7 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import Any
 
-from ptm.profiling import profile_process
+from ptm.profiling import profile_process, record_unwaited_cpu
 
 STEP_THREADS = 1  # torch threads for networks that act a step at a time (rollouts, evaluation episodes): more only
 # contend on batches this small, and one thread's sums round alike in every process (rows do not depend on workers)
@@ -53,6 +53,7 @@ def start_worker(updates: Any, threads: int, setup: Callable[..., None] | None, 
     """Set up a `fan_out` worker of either backend: its math libraries' threads (left alone for 0), its updates
     queue, then `setup(*setup_args)`."""
     profile_process()
+    record_unwaited_cpu()
     if threads > 0:
         limit_threads(threads)
     _POOL_WORKER["updates"] = updates
