@@ -457,6 +457,10 @@ def cmd_bench(args: argparse.Namespace, params: Params) -> None:
 
         out = args.out or Path("outputs") / f"{params.profile}_slice_run"
         result = run_slice(Path(args.params).resolve().parent, args.params, params.profile, args.fraction, out)
+    elif args.what == "heads":
+        from ptm.bench.heads import bench_heads
+
+        result = bench_heads(args.data)
     elif args.what == "pipeline":
         from ptm.bench.pipeline import bench_pipeline
 
@@ -807,6 +811,7 @@ def build_parser() -> argparse.ArgumentParser:
             "parallel",
             "slice",
             "pipeline",
+            "heads",
         ],
     )
     bench.add_argument("--json", action="store_true", help="print one JSON object on one line")

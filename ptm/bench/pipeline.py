@@ -196,21 +196,30 @@ def run_stage(space: Workspace, stage: str, extra_env: dict[str, str] | None = N
     return {"wall_s": round(wall, 2), "cpu_s": round(cpu, 2)}
 
 
-def top_functions(folder: Path, count: int, code_root: Path) -> list[dict[str, Any]]:
-    """The `count` functions of the workspace's own code with the most cumulative time over every process's
-    profile in `folder` (the verb's entry point left out: it holds everything)."""
+def function_name(filename: str, line: int, function: str, code_root: Path) -> str:
+    """`path:line(function)`, the path relative to the workspace for its own code, else the file's name."""
+    path = Path(filename)
+    shown = path.relative_to(code_root) if path.is_relative_to(code_root) else path.name
+    return f"{shown}:{line}({function})"
+
+
+def top_functions(folder: Path, count: int, code_root: Path) -> dict[str, list[dict[str, Any]]]:
+    """Over every process's profile in `folder`: the `count` functions of the workspace's own code with the
+    most cumulative time (the verb's entry point left out: it holds everything), and the `count` functions of
+    any code with the most time of their own (numpy's products, pybullet's calls)."""
     files = sorted(str(path) for path in folder.glob("*.prof"))
     if not files:
-        return []
-    stats = pstats.Stats(*files, stream=io.StringIO())
-    rows = []
-    for (filename, line, function), (_, calls, _, cumulative, _) in stats.stats.items():  # type: ignore[attr-defined]
-        path = Path(filename)
-        if path.is_relative_to(code_root / "ptm") and path.name != "cli.py":
-            where = f"{path.relative_to(code_root)}:{line}({function})"
-            rows.append({"function": where, "calls": calls, "cumulative_s": round(cumulative, 2)})
-    rows.sort(key=lambda row: (-row["cumulative_s"], row["function"]))
-    return rows[:count]
+        return {"cumulative": [], "self": []}
+    stats = pstats.Stats(*files, stream=io.StringIO()).stats  # type: ignore[attr-defined]
+    cumulative, own = [], []
+    for (filename, line, function), (_, calls, self_s, cumulative_s, _) in stats.items():
+        row = {"function": function_name(filename, line, function, code_root), "calls": calls}
+        own.append({**row, "self_s": round(self_s, 2)})
+        if Path(filename).is_relative_to(code_root / "ptm") and Path(filename).name != "cli.py":
+            cumulative.append({**row, "cumulative_s": round(cumulative_s, 2)})
+    cumulative.sort(key=lambda row: (-row["cumulative_s"], row["function"]))
+    own.sort(key=lambda row: (-row["self_s"], row["function"]))
+    return {"cumulative": cumulative[:count], "self": own[:count]}
 
 
 def ratio(this: float, other: float) -> float | None:
@@ -281,7 +290,9 @@ def bench_pipeline(
             shutil.rmtree(scratch, ignore_errors=True)
 
 
-def profiled_stages(space: Workspace, order: list[str], count: int, folder: Path) -> dict[str, list[dict[str, Any]]]:
+def profiled_stages(
+    space: Workspace, order: list[str], count: int, folder: Path
+) -> dict[str, dict[str, list[dict[str, Any]]]]:
     """Each stage run in `space` under cProfile in every process: its `count` costliest functions."""
     profiles = {}
     for stage in order:
