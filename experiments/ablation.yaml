@@ -7,7 +7,9 @@
 # learned C's oracle L and R (`l_of_learned_c`), the map of "oracle L and R": only C differs between them.
 # SPTM's rows do the same for the baseline: its retrieval network (its L) and its locomotion network (its C)
 # handed to SPTM's oracles (the narrow-view L and the local oracle C that must face its target), one at a
-# time and both; with both handed over the row is the oracle run's Table 1 SPTM row.
+# time and both; with both handed over the row is the oracle run's Table 1 SPTM row. The swapped rows keep
+# every network and map but show the navigator a random place's panorama at each vertex: the success they
+# lose is what the map's pictures are worth to each method.
 title: "Ablation: learned PTM and SPTM with networks handed to their oracles"
 evaluator: navigation
 paper: "none (ours): Table 1's theta_sparsify = 0.9 row, components swapped one by one"
@@ -30,3 +32,7 @@ methods:
   - {id: sptm_oracle_l, label: "SPTM, oracle retrieval", builder: sptm, oracles: [l]}
   - {id: sptm_oracle_c, label: "SPTM, oracle locomotion", builder: sptm, oracles: [c]}
   - {id: sptm_oracle_cl, label: "SPTM, oracle retrieval and locomotion", builder: sptm, oracles: [c, l]}
+  - {id: ptm_swapped_panoramas, label: "Ours, learned, each vertex showing a random place", builder: ptm,
+     sparsify: 0.9, swapped_panoramas: true}
+  - {id: sptm_swapped_panoramas, label: "SPTM, learned, each vertex showing a random place", builder: sptm,
+     swapped_panoramas: true}

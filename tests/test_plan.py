@@ -68,7 +68,7 @@ def test_the_work_model_counts_what_params_ask_for(micro):
     assert work["calibrate"].counts["pairs"] == 1 * 120
     assert work["table1"].counts["episodes"] == 5 * 3 * 1 * 6  # methods x lengths x test houses x episodes
     assert work["figure4"].parallel == 1 and work["table1"].parallel == 1 * 1  # houses x sequences (micro: 1 x 1)
-    assert work["ablation"].counts["episodes"] == (9 + 4) * 1 * 1 * 6  # PTM's 9 and SPTM's 4, the longest length
+    assert work["ablation"].counts["episodes"] == (10 + 5) * 1 * 1 * 6  # PTM's 10 and SPTM's 5, the longest length
     assert work["sweep-pipeline"].counts["trials"] == 4 and work["sweep-pipeline"].parallel == 4
     assert work["sweep-sptm"].counts["trials"] == 4  # sweeps/sptm.yaml's four trials of SPTM
     assert work["table1_sptm_swept"].counts["episodes"] == 2 * 1 * 1 * 6  # two methods, the longest length only

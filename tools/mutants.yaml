@@ -729,7 +729,7 @@
   why: "a swept s_reach never reaches SPTM's navigator"
 - id: sptm_probe_random_first_is_first
   file: ptm/diagnose/sptm.py
-  find: 'out["random_first"].append(float(reach.scores(random_observation(context, rng), [second])[0]))'
+  find: 'out["random_first"].append(float(reach.scores(context.random_observation(rng), [second])[0]))'
   replace: 'out["random_first"].append(float(reach.scores(first, [second])[0]))'
   tests: [tests/test_diagnose_sptm.py]
   why: "the probe's replaced input is the input itself"
@@ -771,3 +771,17 @@
   replace: "requester is None or requester.pid != os.getppid()"
   tests: [tests/test_bench_pipeline.py]
   why: "the fork server's workers leave their CPU seconds out of a stage's"
+
+# --- the swapped-panorama probe (ptm/experiments/navigation.py) ---
+- id: swapped_panoramas_not_applied
+  file: ptm/experiments/navigation.py
+  find: "shown = swapped_panoramas(topo, context, sequence, length) if method.swapped_panoramas else topo"
+  replace: "shown = topo"
+  tests: [tests/test_swapped_panoramas.py]
+  why: "the probe's rows navigate the map as it is, so they read as the learned row"
+- id: swapped_panoramas_same_places_every_length
+  file: ptm/experiments/navigation.py
+  find: "spawn_key=(37, zlib.crc32(context.name.encode()), sequence, length)"
+  replace: "spawn_key=(37, zlib.crc32(context.name.encode()), sequence)"
+  tests: [tests/test_swapped_panoramas.py]
+  why: "every exploration length's map shows the same random places"

@@ -40,12 +40,6 @@ def request_observation(context: HouseContext, request: np.ndarray, bins: int) -
     return context.observe(Pose(float(x), float(y), 2 * np.pi * int(request[2]) / bins))
 
 
-def random_observation(context: HouseContext, rng: np.random.Generator) -> Observation:
-    """What the agent sees at a random lattice node of the house, facing a random direction."""
-    x, y = context.truth.lattice.positions[int(rng.integers(len(context.truth.lattice.positions)))]
-    return context.observe(Pose(float(x), float(y), float(rng.uniform(-np.pi, np.pi))))
-
-
 def cosine(first: Observation, second: Observation) -> float:
     """The cosine of the two observations' front-view embeddings (nothing trained; NaN for the oracles' bare
     observations)."""
@@ -71,7 +65,7 @@ def retrieval_rows(context: HouseContext, samples: Samples, bins: int, rng: np.r
         out["temporal"].append(bool(label > 0.5))
         out["distance_m"].append(first.true_pose.distance(second.true_pose))
         out["score"].append(float(reach.scores(first, [second])[0]))
-        out["random_first"].append(float(reach.scores(random_observation(context, rng), [second])[0]))
+        out["random_first"].append(float(reach.scores(context.random_observation(rng), [second])[0]))
         out["cosine"].append(cosine(first, second))
     return out
 
@@ -92,7 +86,7 @@ def locomotion_rows(context: HouseContext, samples: Samples, bins: int, rng: np.
         now, ahead = (request_observation(context, part, bins) for part in request)
         out["taken"].append(int(label))
         out["action"].append(action(now, ahead))
-        out["random_target"].append(action(now, random_observation(context, rng)))
+        out["random_target"].append(action(now, context.random_observation(rng)))
     return out
 
 

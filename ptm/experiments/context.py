@@ -145,6 +145,12 @@ class HouseContext:
         """What the agent sees at `pose` (as the components need it)."""
         return self.observer.observe(pose)
 
+    def random_observation(self, rng: np.random.Generator) -> Observation:
+        """What the agent sees at a random lattice node of the house, facing a random direction."""
+        positions = self.truth.lattice.positions
+        x, y = positions[int(rng.integers(len(positions)))]
+        return self.observe(Pose(float(x), float(y), float(rng.uniform(-np.pi, np.pi))))
+
     def steps(self, sequence: int, length: int | None = None) -> list[Step]:
         """The first `length` steps of an exploration sequence, with observations (read once, then kept)."""
         key = (sequence, length)

@@ -9,13 +9,17 @@ episodes succeed for every method.
 
 A method of a learned run may hand some of its networks to their oracles (`oracles: [c, l, r]`, the
 ablation experiment): it then builds its map and navigates with those oracles and the rest learned, on
-the same episodes, and its rows name the mix in `components`.
+the same episodes, and its rows name the mix in `components`. With `swapped_panoramas` it navigates its
+own map with each vertex's panorama swapped for a random place's: what the map's pictures are worth.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import zlib
 from typing import cast
 
+import numpy as np
 import pandas as pd
 
 from ptm.experiments.common import Evaluation
@@ -24,6 +28,7 @@ from ptm.experiments.evaluators import load_method
 from ptm.experiments.methods import method_context, method_maps
 from ptm.experiments.result import Outcome, units_frame
 from ptm.experiments.spec import ExperimentSpec
+from ptm.memory.graph import TopoMap
 from ptm.nav.episodes import run_episode
 
 
@@ -52,7 +57,8 @@ def house_episodes(
             thresholds = kind.thresholds(handed.thresholds, method)
             for length in lengths:
                 topo = maps[(method.id, length)]
-                navigator = kind.navigator(evaluation, handed, topo, method)
+                shown = swapped_panoramas(topo, context, sequence, length) if method.swapped_panoramas else topo
+                navigator = kind.navigator(evaluation, handed, shown, method)
                 world = context.world(sequence)
                 measures = context.measures(topo, steps[:length])
                 for episode in episodes:
@@ -72,6 +78,17 @@ def house_episodes(
                     )
                     evaluation.advance()
     return rows
+
+
+def swapped_panoramas(topo: TopoMap, context: HouseContext, sequence: int, length: int) -> TopoMap:
+    """`topo` with each vertex's observation replaced by a random place's, drawn from the house, sequence and
+    length alone (no other row's draws move it), its graph shared."""
+    seed = np.random.SeedSequence(
+        context.params.seed, spawn_key=(37, zlib.crc32(context.name.encode()), sequence, length)
+    )
+    rng = np.random.default_rng(seed)
+    shown = {vertex: context.random_observation(rng) for vertex in sorted(topo.observations)}
+    return dataclasses.replace(topo, observations=shown)
 
 
 def success_table(rows: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:

@@ -71,6 +71,11 @@ class MethodSpec(_Strict):
     oracles: list[Literal["c", "l", "r"]] = Field(
         default=[], description="navigation, learned runs: these networks handed to their oracles (an ablation)"
     )
+    swapped_panoramas: bool = Field(
+        default=False,
+        description="navigation: every panorama the navigator reads of its map is a random place's instead (the "
+        "graph and its metric edges unchanged): how much navigation relies on what the map shows",
+    )
     l_of_learned_c: bool = Field(
         default=False,
         description="with L handed over: the oracle L follows the learned C's measured success even where C is "

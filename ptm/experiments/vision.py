@@ -1,6 +1,6 @@
 """`ptm evaluate c_vision`: does C use its images? `ptm.learn.vision_probe`'s probes as an experiment.
 
-Each method id names a probe (`c`, `c_random_target`, `c_frozen_view`, `sptm_c...`, `blind`, `expert`,
+Each method id names a probe (`c`, `nohint_c_random_target`, `nohint_c_frozen_view`, `sptm_c...`, `blind`, `expert`,
 `teacher`, `random`); every probe drives the same pairs of the spec's houses, and a row gives its success
 per goal distance with the share reached when the target lay ahead of the start and behind it, and the
 share of its steps that met an obstacle (`collisions_per_step`). With
