@@ -25,7 +25,7 @@ from ptm.experiments.spec import SpecError
 from ptm.io import remove_other_dirs, write_json_atomic
 from ptm.parallel import cpu_workers
 from ptm.plan.timings import Timing, cpu_seconds, machine_cpus, write_timing
-from ptm.profiling import profile_process
+from ptm.profiling import profile_process, unwaited_cpu
 from ptm.progress import quiet, quiet_if
 from ptm.sim.house import all_houses
 from ptm.tracking.runs import tracking_at
@@ -894,7 +894,7 @@ def main(argv: list[str] | None = None) -> int:
         level=logging.INFO if args.verbose else logging.WARNING, format="%(levelname)s %(name)s: %(message)s"
     )
     handler: Callable[[argparse.Namespace, Params], None] = args.func
-    with tracking_at(args.tracking_uri):
+    with tracking_at(args.tracking_uri), unwaited_cpu() as workers_cpu_s:
         try:
             params = load_params(args.params, args.profile, [*args.overrides, *backend_overrides(args)])
             started, cpu_started = time.perf_counter(), cpu_seconds()
@@ -905,7 +905,7 @@ def main(argv: list[str] | None = None) -> int:
                     args.timed_stage,
                     params.profile,
                     time.perf_counter() - started,
-                    cpu_seconds() - cpu_started,
+                    cpu_seconds() - cpu_started + workers_cpu_s(),
                     machine_cpus(),
                 )
                 write_timing(outputs_dir(args, "metrics"), timing)

@@ -1,7 +1,7 @@
 """Opt-in records of a verb's processes, for `ptm bench pipeline`: with PTM_PROFILE_DIR set, each process
 writes its cProfile statistics to `<dir>/<pid>.prof` as it exits; with PTM_CPU_DIR set, each worker that
 no parent waits for (a fork server's child: its CPU time reaches no one's RUSAGE_CHILDREN) writes its user
-and system seconds to `<dir>/<pid>.cpu`."""
+and system seconds to `<dir>/<pid>.cpu`, which every verb adds to its stage's CPU seconds (`unwaited_cpu`)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,9 @@ import cProfile
 import multiprocessing
 import os
 import resource
-from collections.abc import Callable
+import tempfile
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 PROFILE_ENV = "PTM_PROFILE_DIR"
@@ -64,3 +66,22 @@ def record_unwaited_cpu() -> None:
 def recorded_cpu_s(folder: Path) -> float:
     """The CPU seconds the unwaited workers recorded in `folder`."""
     return sum(float(path.read_text()) for path in Path(folder).glob("*.cpu"))
+
+
+@contextmanager
+def unwaited_cpu() -> Iterator[Callable[[], float]]:
+    """Inside the block, the workers this process starts record their CPU seconds in a folder of the block's
+    own: yields a function giving their sum so far. At the end that sum goes on, as this process's record,
+    to the PTM_CPU_DIR it was started with (a bench's, or an outer verb's), which is restored."""
+    outer = os.environ.get(CPU_ENV)
+    with tempfile.TemporaryDirectory(prefix="ptm-cpu-") as own:
+        os.environ[CPU_ENV] = own
+        try:
+            yield lambda: recorded_cpu_s(Path(own))
+        finally:
+            if outer:
+                os.environ[CPU_ENV] = outer
+                Path(outer).mkdir(parents=True, exist_ok=True)
+                (Path(outer) / f"{os.getpid()}.cpu").write_text(f"{recorded_cpu_s(Path(own)):.6f}\n")
+            else:
+                del os.environ[CPU_ENV]

@@ -2,6 +2,7 @@
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 import time
@@ -129,3 +130,18 @@ def test_fork_server_workers_record_the_cpu_seconds_no_parent_counts(tmp_path):
     assert done.returncode == 0, done.stderr
     assert len(list((tmp_path / "cpu").glob("*.cpu"))) == 2  # one file per worker, none from the requester
     assert recorded_cpu_s(tmp_path / "cpu") >= 4 * 0.4  # the spinning, at least, that RUSAGE_CHILDREN misses
+
+
+@pytest.mark.slow
+def test_a_verb_counts_its_pool_workers_cpu_seconds_in_its_stage_timing(micro_world, tmp_path):
+    """`ptm render` on one worker does its work in its own process; on two, in fork-server workers."""
+    seconds = {}
+    for workers in (1, 2):
+        data = tmp_path / f"data{workers}"
+        shutil.copytree(micro_world["root"] / "envs", data / "envs")
+        command = ["render", "--params", str(REPO / "params.yaml"), "--profile", "micro", "--data", str(data)]
+        command += ["--outputs", str(tmp_path / f"out{workers}"), "--workers", str(workers), "--no-mlflow", "--quiet"]
+        done = subprocess.run([sys.executable, "-m", "ptm.cli", *command], capture_output=True, text=True)
+        assert done.returncode == 0, done.stderr
+        seconds[workers] = json.loads((tmp_path / f"out{workers}" / "metrics" / "timings" / "render.json").read_text())
+    assert seconds[2]["cpu_s"] >= 0.6 * seconds[1]["cpu_s"]  # not the parent's waiting alone

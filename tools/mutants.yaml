@@ -785,3 +785,9 @@
   replace: "spawn_key=(37, zlib.crc32(context.name.encode()), sequence)"
   tests: [tests/test_swapped_panoramas.py]
   why: "every exploration length's map shows the same random places"
+- id: timing_leaves_out_workers_cpu
+  file: ptm/cli.py
+  find: "cpu_seconds() - cpu_started + workers_cpu_s(),"
+  replace: "cpu_seconds() - cpu_started,"
+  tests: [tests/test_bench_pipeline.py]
+  why: "a stage's timing counts the verb's process alone, not the pool workers that did its work"
