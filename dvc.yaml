@@ -340,6 +340,7 @@ stages:
       - data/envs
       - data/truth
       - data/explore
+      - data/obs  # the pixels its own encoder trains on and caches (networks.sptm_encoder: own)
       - data/embeddings
       - ptm/learn
       - ptm/models/networks.py
@@ -364,6 +365,7 @@ stages:
       - data/envs
       - data/truth
       - data/explore
+      - data/obs  # the pixels its own encoder trains on and caches (networks.sptm_encoder: own)
       - data/embeddings
       - ptm/learn
       - ptm/models/networks.py

@@ -112,6 +112,7 @@ networks:                         # section 4.1; paper sizes on the `paper` prof
   sptm_action_horizon: 5          # SPTM: locomotion learns the action towards a frame up to 5 steps ahead
   sptm_frames: every_run          # SPTM's networks learn from every exploration sequence and expert trajectory
   sptm_retrieval_top: siamese     # SPTM's retrieval reads [a; b; a * b; |a - b|] of the frozen views (docs/choices.md)
+  sptm_encoder: shared            # SPTM's networks read the shared frozen encoder (own: each trains its own, end to end)
 
 training:
   encoder: frozen                 # frozen encoder + cached embeddings (CPU); end_to_end on GPU machines

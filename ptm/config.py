@@ -283,6 +283,12 @@ class NetworkParams(_Strict):
         description="what SPTM's networks learn from in each training house: every exploration sequence and "
         "expert trajectory, or its first exploration sequence alone",
     )
+    sptm_encoder: Literal["shared", "own"] = Field(
+        default="shared",
+        description="what SPTM's networks see through: the shared frozen encoder's cached embeddings, or an "
+        "encoder of each network's own, trained end to end on pixels with its task (started from the shared "
+        "encoder's weights); navigation then reads that network's own embedding cache",
+    )
 
     @model_validator(mode="after")
     def _bins(self) -> NetworkParams:

@@ -791,3 +791,17 @@
   replace: "cpu_seconds() - cpu_started,"
   tests: [tests/test_bench_pipeline.py]
   why: "a stage's timing counts the verb's process alone, not the pool workers that did its work"
+
+# --- SPTM's own encoders (ptm/learn/train_sptm.py, ptm/models/learned.py) ---
+- id: own_encoder_rows_not_read
+  file: ptm/models/learned.py
+  find: "return str(module.hparams[\"network\"]) if module.hparams.get(\"end_to_end\") else None"
+  replace: "return None"
+  tests: [tests/test_sptm_own_encoder.py]
+  why: "SPTM's networks trained on their own encoders' views navigate on the shared encoder's rows"
+- id: own_cache_through_shared_encoder
+  file: ptm/learn/train_sptm.py
+  find: "encoder = cast(ViewEncoder, module.encoder)  # built with end_to_end"
+  replace: "from ptm.learn.store import load_weights, weights_path; encoder = load_weights(weights_path(data_dir, \"encoder\"), \"encoder\", ViewEncoder)"
+  tests: [tests/test_sptm_own_encoder.py]
+  why: "the own cache is computed with the shared encoder the network started from, not the one it trained"

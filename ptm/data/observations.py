@@ -7,7 +7,8 @@ oracle components and evaluation code read `true_pose`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol
 
@@ -25,7 +26,8 @@ class Observation:
 
     panorama: np.ndarray | None
     true_pose: Pose
-    embedding: np.ndarray | None = None
+    embedding: np.ndarray | None = None  # the shared frozen encoder's row (`ptm.learn.embeddings`)
+    own_embeddings: Mapping[str, np.ndarray] = field(default_factory=dict)  # rows of networks with their own encoder
 
 
 class Observer(Protocol):

@@ -25,7 +25,7 @@ from ptm.models.calibration import read_curve
 from ptm.models.components import Controller, Reachability, Rotation, TargetFix
 from ptm.models.oracles import LCurve, LocalOracleController, OracleReachability, OracleRotation
 from ptm.models.score_calibration import ScoreCalibration
-from ptm.models.trained import HEADS, TrainedHead, load_head
+from ptm.models.trained import HEADS, OWN_CACHE_NETWORKS, TrainedHead, load_head
 
 ROLES = ("c", "l", "r")  # the networks a learned run may hand to the oracles (SPTM's L and C included)
 
@@ -173,12 +173,20 @@ class LearnedComponents:
         return read_curve(path, missing="the oracle L's curve for the trained C (run `ptm train l`)"), curves[1]
 
     def observer(self, house: HouseInputs) -> Observer:
-        """Observations carry the house's cached embeddings (and panoramas when its store is open)."""
+        """Observations carry the house's cached embeddings, the rows of SPTM's networks' own caches where they
+        were trained with encoders of their own and cached this house (`ptm.learn.train_sptm`), and panoramas
+        when the house's store is open."""
         from ptm.learn.embeddings import EmbeddingObserver
-        from ptm.learn.store import embedding_tables
+        from ptm.learn.store import embedding_tables, own_embedding_path, own_embedding_table
 
         table = embedding_tables(self.params, self.data_dir, [house.name])[house.name]
-        return EmbeddingObserver(table, house.store)
+        own = {
+            name: own_embedding_table(self.data_dir, name, house.name)
+            for name in OWN_CACHE_NETWORKS
+            if self.nets[name].hparams.get("end_to_end")
+            and own_embedding_path(self.data_dir, name, house.name).is_file()
+        }
+        return EmbeddingObserver(table, house.store, own)
 
     def reach(self, house: HouseInputs, sptm: bool = False, seed: int = 0) -> Reachability:
         """L (PTM) or SPTM's retrieval network."""

@@ -14,7 +14,7 @@ table from another encoder or from other panoramas is refused).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -87,8 +87,11 @@ class EmbeddingTable:
         return self._node_front(x, y, theta)
 
     @classmethod
-    def load(cls, path: Path, lattice: Lattice, encoder_sha256: str, store_sha256: str) -> EmbeddingTable:
-        """Read a cache written by `encode_house`, checking it belongs to this lattice, encoder and store."""
+    def load(
+        cls, path: Path, lattice: Lattice, encoder_sha256: str, store_sha256: str, remedy: str = "ptm train embeddings"
+    ) -> EmbeddingTable:
+        """Read a cache written by `encode_house`, checking it belongs to this lattice, encoder and store (a stale
+        one's error names `remedy`, the command that writes it anew)."""
         arrays = read_npz(path, ("embeddings", "encoder_sha256", "store_sha256"))
         for what, stored, current in (
             ("encoder", str(arrays["encoder_sha256"]), encoder_sha256),
@@ -96,8 +99,7 @@ class EmbeddingTable:
         ):
             if stored != current:
                 raise ArtifactError(
-                    f"{path}: computed from {what} {stored[:12]}, the current one is "
-                    f"{current[:12]} (run `ptm train embeddings`)"
+                    f"{path}: computed from {what} {stored[:12]}, the current one is {current[:12]} (run `{remedy}`)"
                 )
         if arrays["embeddings"].shape[0] != len(lattice):
             raise ArtifactError(f"{path}: {arrays['embeddings'].shape[0]} nodes, the lattice has {len(lattice)}")
@@ -107,15 +109,18 @@ class EmbeddingTable:
 @dataclass
 class EmbeddingObserver:
     """Observations as the frozen encoder sees them: each carries its embedding row (`EmbeddingTable.row`),
-    and its panorama too when a store is given (for saved maps and pictures)."""
+    the rows of the networks with an encoder of their own (`own`, by network), and its panorama too when a
+    store is given (for saved maps and pictures)."""
 
     table: EmbeddingTable
     store: ObservationStore | None = None
+    own: dict[str, EmbeddingTable] = field(default_factory=dict)
 
     def observe(self, pose: Pose) -> Observation:
         """The observation at `pose`."""
         panorama = self.store.observe(pose.x, pose.y, pose.theta) if self.store is not None else None
-        return Observation(panorama, pose, self.table.row(pose.x, pose.y, pose.theta))
+        own = {network: table.row(pose.x, pose.y, pose.theta) for network, table in self.own.items()}
+        return Observation(panorama, pose, self.table.row(pose.x, pose.y, pose.theta), own)
 
 
 def node_front_views(store: ObservationStore, cutter: ViewCutter, node: int, bins: int) -> np.ndarray:

@@ -250,7 +250,9 @@ class PairModule(ViewsModule):
     and `views` counts the directions of each panorama it compares; with `depth` above 0 as well, the head
     reads each current direction's free distances (`depth_bins` bearings) through a linear layer shared by
     the directions, and a batch holding their labels (`depth`) adds their squared error, weighted by `depth`.
-    With `siamese` (SPTM's retrieval network), a plain pair head reads `siamese_features` of the two.
+    With `siamese` (SPTM's retrieval network), a plain pair head reads `siamese_features` of the two. With
+    `augment` (a module with its own encoder), training batches' pixels are jittered as the shared encoder's are
+    (`ViewsModule.embed`).
     """
 
     network = "pair"
@@ -272,6 +274,7 @@ class PairModule(ViewsModule):
         depth: float = 0.0,
         depth_bins: int = 8,
         siamese: bool = False,
+        augment: bool = False,
     ) -> None:
         super().__init__(embedding, encoder_width, end_to_end, learning_rate)
         self.save_hyperparameters()
@@ -296,9 +299,9 @@ class PairModule(ViewsModule):
         return (views, torch.zeros(2, POSE_FEATURES)) if hparams.pose else (views,)
 
     def _step(self, batch: dict[str, torch.Tensor], stage: str) -> torch.Tensor:
-        embedded = self.embed(batch["views"])
-        logits = self._head_logits(embedded, batch["extra"])
         hparams = cast(AttributeDict, self.hparams)
+        embedded = self.embed(batch["views"], augment=hparams.augment and stage == "train")
+        logits = self._head_logits(embedded, batch["extra"])
         if hparams.outputs == 1:
             loss = nn.functional.binary_cross_entropy_with_logits(logits[:, 0], batch["label"].float())
             accuracy = ((logits[:, 0] > 0) == (batch["label"] > 0.5)).float().mean()  # labels may be soft

@@ -83,6 +83,11 @@ def embedding_path(data_dir: Path, house: str) -> Path:
     return Path(data_dir) / "embeddings" / f"{house}.npz"
 
 
+def own_embedding_path(data_dir: Path, network: str, house: str) -> Path:
+    """`<data>/models/<network>/embeddings/<house>.npz`: the cache of a network trained with its own encoder."""
+    return model_dir(data_dir, network) / "embeddings" / f"{house}.npz"
+
+
 def embedding_tables(params: Params, data_dir: Path, houses: list[str]) -> dict:
     """The embedding caches of `houses`, checked against the encoder checkpoint and the observation stores."""
     from ptm.data.obs_store import ObservationStore
@@ -96,3 +101,22 @@ def embedding_tables(params: Params, data_dir: Path, houses: list[str]) -> dict:
             embedding_path(data_dir, house), store.lattice, digest, store.content_digest()
         )
     return tables
+
+
+def own_embedding_table(data_dir: Path, network: str, house: str) -> Any:
+    """The `EmbeddingTable` of one house through `network`'s own encoder, checked against that network's weights
+    and the house's observation store."""
+    from ptm.data.obs_store import ObservationStore
+    from ptm.learn.embeddings import EmbeddingTable
+
+    store = ObservationStore.open(Path(data_dir) / "obs" / house)
+    path = own_embedding_path(data_dir, network, house)
+    if not path.is_file():
+        raise ArtifactError(f"{path}: no such cache ({network} has its own encoder; run `ptm train {network}`)")
+    return EmbeddingTable.load(
+        path,
+        store.lattice,
+        sha256_file(weights_path(data_dir, network)),
+        store.content_digest(),
+        f"ptm train {network}",
+    )

@@ -26,13 +26,27 @@ from ptm.sim.geometry import Pose, wrap_angle
 from ptm.sim.motion import Action
 
 
-def _embedding(observation: Observation) -> np.ndarray:
+def _embedding(observation: Observation, own: str | None = None) -> np.ndarray:
+    """The observation's row of cached embeddings: the shared encoder's, or network `own`'s own encoder's."""
+    if own is not None:
+        if own not in observation.own_embeddings:
+            raise InputError(
+                f"{own} has an encoder of its own, but this observation carries no row of its cache: `ptm train "
+                f"{own}` caches the houses SPTM navigates in (every split but train)"
+            )
+        return observation.own_embeddings[own]
     if observation.embedding is None:
         raise InputError(
             "learned components need observations with embeddings (components: learned opens the "
             "embedding cache; an oracle-only context has none)"
         )
     return observation.embedding
+
+
+def own_encoder_of(module: TrainedNetwork) -> str | None:
+    """The network's name when it was trained through an encoder of its own (its rows come from its own cache),
+    else None (the shared encoder's)."""
+    return str(module.hparams["network"]) if module.hparams.get("end_to_end") else None
 
 
 class TrainedNetwork(Protocol):
@@ -122,9 +136,10 @@ class LearnedReachability:
         self._stacked: tuple[tuple[Observation, ...] | None, np.ndarray | None] = (None, None)  # last tuple's parts
         self._answers: dict[bytes, np.ndarray] = {}  # the last tuple's logits, by the query's view embeddings
         self._indices: np.ndarray | None = None
+        self._own = own_encoder_of(module)
 
     def _views(self, observation: Observation) -> np.ndarray:
-        row = _embedding(observation)
+        row = _embedding(observation, self._own)
         if self._indices is None:
             self._indices = view_indices(self.module, len(row))
         return row[self._indices]  # float16 as cached: the float64 parts and products take it exactly
@@ -240,6 +255,7 @@ class LearnedController:
         self.sampled, self.seed = sampled, seed
         self._indices: np.ndarray | None = None
         self._rng: np.random.Generator | None = None
+        self._own = own_encoder_of(module)
 
     def reset(self) -> None:
         """A new episode: its draws are seeded by its first pose."""
@@ -255,7 +271,7 @@ class LearnedController:
 
     def logits(self, current: Observation, target: Observation, hint: PoseHint | None) -> np.ndarray:
         """The policy's three action logits (float64) for this observation, target and hint."""
-        rows = [_embedding(current), _embedding(target)]
+        rows = [_embedding(current, self._own), _embedding(target, self._own)]
         if self._indices is None:
             self._indices = view_indices(self.module, len(rows[0]))
         pose = [hint_vector(hint if self.uses_hint else None)] if self.module.hparams["pose"] else []

@@ -52,6 +52,7 @@ def locator_head(hparams: Mapping[str, Any]) -> nn.Module:
     return ControlHead(hparams["directions"], hparams["embedding"], 3, 0, hparams["hidden"], raw=True)
 
 
+OWN_CACHE_NETWORKS = ("sptm_retrieval", "sptm_locomotion")  # trained with an encoder of their own, they cache it
 HEADS = {  # each network navigation loads, and the builder of its head
     **dict.fromkeys(("c", "c_nohint", "l", "sptm_retrieval", "sptm_locomotion"), pair_head),
     "r": rotation_head,
@@ -112,10 +113,10 @@ def load_head(path: Path, network: str) -> TrainedHead:
         raise InputError(f"{network}: no such network to navigate with (expected one of {', '.join(HEADS)})")
     stored = read_checkpoint(path, network)
     hparams = dict(stored["hparams"])
-    if hparams.get("end_to_end"):
+    if hparams.get("end_to_end") and network not in OWN_CACHE_NETWORKS:
         raise InputError(
-            f"{path}: trained end to end (its own encoder); navigating with it needs its encoder run on pixels, "
-            "which the learned components do not do yet: evaluate with training.encoder: frozen"
+            f"{path}: trained end to end (its own encoder); navigating with it needs its encoder's cache, which "
+            f"only {' and '.join(OWN_CACHE_NETWORKS)} write yet: evaluate with training.encoder: frozen"
         )
     try:
         head = HEADS[network](hparams)
