@@ -152,6 +152,10 @@ def test_components_are_named_by_the_roles_a_learned_run_hands_to_the_oracles(mi
 
     assert components_label(micro_learned) == "learned C, L, R (frozen encoder)"
     assert components_label(micro_learned, ["r", "c"]) == "learned L (frozen encoder); oracle C, R"
+    own = micro_learned.model_copy(
+        update={"networks": micro_learned.networks.model_copy(update={"sptm_encoder": "own"})}
+    )
+    assert components_label(own, ["c"]) == "learned L, R (frozen encoder; SPTM's own encoders); oracle C"
     assert components_label(micro_learned, ["c", "l", "r"]) == "oracle C, L, R"
     assert components_label(micro, ["l"]) == "oracle C, L, R"
 

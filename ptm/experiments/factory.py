@@ -36,7 +36,10 @@ def components_label(params: Params, oracles: frozenset[str] | list[str] = froze
     learned = [role.upper() for role in ROLES if role not in oracles]
     if params.components == "oracle" or not learned:
         return "oracle C, L, R"
-    label = f"learned {', '.join(learned)} ({params.training.encoder} encoder)"
+    encoder = f"{params.training.encoder} encoder"
+    if params.networks.sptm_encoder == "own" and params.training.encoder != "end_to_end":
+        encoder += "; SPTM's own encoders"
+    label = f"learned {', '.join(learned)} ({encoder})"
     swapped = [role.upper() for role in ROLES if role in oracles]
     return f"{label}; oracle {', '.join(swapped)}" if swapped else label
 
