@@ -260,6 +260,7 @@ stages:
       - data/envs
       - data/truth
       - data/explore
+      - data/obs  # the pixels it trains on and caches end to end (training.encoder: end_to_end)
       - data/embeddings
       - data/calibration
       - data/models/c

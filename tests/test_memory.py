@@ -455,3 +455,28 @@ def test_maps_built_over_a_houses_steps_share_their_l_and_r_matrices_and_stay_th
         assert np.isnan(tables.scores).all() and np.isnan(tables.turns).all()
     finally:
         context.close()
+
+
+def test_a_saved_map_keeps_each_vertex_s_own_encoder_rows(tmp_path):
+    topo = TopoMap("sptm")
+    rows = {vertex: np.full((4, 3), vertex, np.float16) for vertex in (0, 3, 7)}
+    for vertex, row in rows.items():
+        own = {"sptm_retrieval": row + 1, "sptm_locomotion": row + 2}
+        topo.add_vertex(vertex, Observation(None, Pose(float(vertex), 0.0, 0.0), row, own))
+    again = load_map(save_map(topo, tmp_path / "map"))
+    for vertex, row in rows.items():
+        loaded = again.observations[vertex]
+        assert np.array_equal(loaded.embedding, row)
+        assert sorted(loaded.own_embeddings) == ["sptm_locomotion", "sptm_retrieval"]
+        assert np.array_equal(loaded.own_embeddings["sptm_retrieval"], np.full((4, 3), vertex + 1, np.float16))
+        assert np.array_equal(loaded.own_embeddings["sptm_locomotion"], np.full((4, 3), vertex + 2, np.float16))
+
+
+def test_a_query_turned_for_the_cross_check_turns_its_own_encoder_rows_too():
+    from ptm.experiments.localization import rotated
+
+    row = np.arange(8, dtype=np.float16)[:, None] * np.ones((1, 2), np.float16)  # bin b holds b
+    query = Observation(None, Pose(0.0, 0.0, 0.0), row, {"r": row + 10})
+    turned = rotated(query, math.pi / 2)  # a quarter turn CCW: index 0 is now the old bin 2 of 8
+    assert turned.embedding[:, 0].tolist() == [2, 3, 4, 5, 6, 7, 0, 1]
+    assert turned.own_embeddings["r"][:, 0].tolist() == [12, 13, 14, 15, 16, 17, 10, 11]

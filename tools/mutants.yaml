@@ -795,7 +795,7 @@
 # --- SPTM's own encoders (ptm/learn/train_sptm.py, ptm/models/learned.py) ---
 - id: own_encoder_rows_not_read
   file: ptm/models/learned.py
-  find: "return str(module.hparams[\"network\"]) if module.hparams.get(\"end_to_end\") else None"
+  find: "return (network or str(module.hparams[\"network\"])) if module.hparams.get(\"end_to_end\") else None"
   replace: "return None"
   tests: [tests/test_sptm_own_encoder.py]
   why: "SPTM's networks trained on their own encoders' views navigate on the shared encoder's rows"
@@ -805,3 +805,27 @@
   replace: "from ptm.learn.store import load_weights, weights_path; encoder = load_weights(weights_path(data_dir, \"encoder\"), \"encoder\", ViewEncoder)"
   tests: [tests/test_sptm_own_encoder.py]
   why: "the own cache is computed with the shared encoder the network started from, not the one it trained"
+- id: own_rows_not_turned_for_cross_check
+  file: ptm/experiments/localization.py
+  find: "own = {network: turned(row) for network, row in observation.own_embeddings.items()}"
+  replace: "own = dict(observation.own_embeddings)"
+  tests: [tests/test_memory.py]
+  why: "a query turned for R's cross-check keeps its own-encoder rows facing the old way"
+- id: own_rows_not_saved_with_map
+  file: ptm/memory/map_io.py
+  find: "    for network in sorted(owners):  # the rows of networks with encoders of their own (`ptm.learn.own_cache`)"
+  replace: "    for network in sorted(owners)[:0]:"
+  tests: [tests/test_memory.py]
+  why: "a saved map drops its vertices' own-encoder rows, so SPTM with its own encoders cannot read a loaded map"
+- id: end_to_end_l_calibrated_on_shared_cache
+  file: ptm/learn/train_reach.py
+  find: "summary.update(calibrated_quality(params, data_dir, module, lambda names, houses: own_tables(data_dir, names)))"
+  replace: "summary.update(calibrated_quality(params, data_dir, module, shared_tables))"
+  tests: [tests/test_end_to_end_navigation.py]
+  why: "an L trained end to end is calibrated on the shared encoder's rows instead of its own"
+- id: end_to_end_r_reads_shared_rows
+  file: ptm/models/learned.py
+  find: "self._own = own_encoder_of(module, \"r\")"
+  replace: "self._own = None"
+  tests: [tests/test_end_to_end_navigation.py]
+  why: "R trained end to end navigates on the shared encoder's rows"

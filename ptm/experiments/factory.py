@@ -176,9 +176,9 @@ class LearnedComponents:
         return read_curve(path, missing="the oracle L's curve for the trained C (run `ptm train l`)"), curves[1]
 
     def observer(self, house: HouseInputs) -> Observer:
-        """Observations carry the house's cached embeddings, the rows of SPTM's networks' own caches where they
-        were trained with encoders of their own and cached this house (`ptm.learn.train_sptm`), and panoramas
-        when the house's store is open."""
+        """Observations carry the house's cached embeddings, the rows of the own caches of the networks trained
+        with encoders of their own that cached this house (`ptm.learn.own_cache`), and panoramas when the
+        house's store is open."""
         from ptm.learn.embeddings import EmbeddingObserver
         from ptm.learn.store import embedding_tables, own_embedding_path, own_embedding_table
 

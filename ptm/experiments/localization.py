@@ -34,13 +34,16 @@ from ptm.sim.geometry import Pose, wrap_angle
 
 
 def rotated(observation: Observation, angle: float) -> Observation:
-    """The observation after turning in place by `angle` (its panorama and embedding row rolled)."""
+    """The observation after turning in place by `angle` (its panorama and embedding rows rolled)."""
     pose = observation.true_pose
     panorama = roll(observation.panorama, angle) if observation.panorama is not None else None
-    embedding = observation.embedding
-    if embedding is not None:
-        embedding = np.roll(embedding, -int(round(angle / (2 * math.pi) * len(embedding))), axis=0)
-    return Observation(panorama, Pose(pose.x, pose.y, wrap_angle(pose.theta + angle)), embedding)
+
+    def turned(row: np.ndarray) -> np.ndarray:
+        return np.roll(row, -int(round(angle / (2 * math.pi) * len(row))), axis=0)
+
+    embedding = turned(observation.embedding) if observation.embedding is not None else None
+    own = {network: turned(row) for network, row in observation.own_embeddings.items()}
+    return Observation(panorama, Pose(pose.x, pose.y, wrap_angle(pose.theta + angle)), embedding, own)
 
 
 def cross_check_angles(ways: int) -> list[float]:

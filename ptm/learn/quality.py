@@ -107,13 +107,14 @@ def estimate_quality(
 
 
 def reachability_logits(module: PairModule, labels: pd.DataFrame, tables: list[EmbeddingTable]) -> np.ndarray:
-    """L's logit for each labelled pair (start and target panoramas from the embedding cache)."""
-    reach = LearnedReachability(module)
+    """L's logit for each labelled pair (start and target panoramas from `tables`, L's caches of the houses)."""
+    reach, network = LearnedReachability(module), str(module.hparams["network"])
     logits = []
     for row in labels.itertuples():
-        table = tables[row.house]
-        first = Observation(None, Pose(0, 0, 0), table.row_at(row.node_start, row.front_start))
-        second = Observation(None, Pose(0, 0, 0), table.row_at(row.node_target, row.front_target))
+        table = tables[row.house]  # the shared cache, or the network's own when it has an encoder of its own
+        start, target = table.row_at(row.node_start, row.front_start), table.row_at(row.node_target, row.front_target)
+        first = Observation(None, Pose(0, 0, 0), start, {network: start})
+        second = Observation(None, Pose(0, 0, 0), target, {network: target})
         logits.append(float(reach.logits(first, [second])[0]))
     return np.array(logits)
 

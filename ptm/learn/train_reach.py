@@ -4,9 +4,10 @@ curve, and scored on the test houses."""
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import pandas as pd
@@ -18,14 +19,24 @@ from ptm.data.truth import load_truths
 from ptm.io import read_json, sha256_file, write_bytes_atomic, write_json_atomic
 from ptm.learn import samples as sampling
 from ptm.learn.control_env import ControlHouse
+from ptm.learn.embeddings import EmbeddingTable
 from ptm.learn.fitting import end_to_end, finish, fit, initial_encoder, last_metrics, rng_for, view_source
 from ptm.learn.modules import PairModule, SamplesDataModule
+from ptm.learn.own_cache import write_own_tables
 from ptm.learn.parallel_rollouts import RolloutSetting, run_pairs_in_workers
 from ptm.learn.quality import reachability_auc, reachability_logits
 from ptm.learn.rollouts import Pair, draw_pairs
-from ptm.learn.store import calibration_path, controller_curve_path, embedding_tables, model_dir, weights_path
+from ptm.learn.store import (
+    calibration_path,
+    controller_curve_path,
+    embedding_tables,
+    model_dir,
+    own_embedding_table,
+    weights_path,
+)
 from ptm.learn.train_control import control_houses
 from ptm.models.calibration import curve_fields, fit_rollouts, load_curve, params_curve
+from ptm.models.networks import ViewEncoder
 from ptm.models.score_calibration import ScoreCalibration, fit_platt, write_calibration
 from ptm.parallel import cpu_workers
 from ptm.progress import quiet
@@ -180,13 +191,39 @@ def train_reachability(params: Params, data_dir: Path) -> dict[str, Any]:
         training.head_epochs,
     )
     summary.update(last_metrics(trainer))
-    if not end_to_end(params):
-        tables = embedding_tables(params, data_dir, names)
-        summary["held_out_train_pairs"] = reachability_auc(module, frame.iloc[order[:held]], [tables[n] for n in names])
-        calibration = calibrate_on_validation(params, data_dir, module)
-        summary["calibration"] = read_json(calibration_path(data_dir)) if calibration else "none"
-        summary["test_houses"] = reachability_on_test_houses(params, data_dir, module, calibration)
+    if end_to_end(params):  # L sees through its own encoder: its cache, from its finished weights, comes first
+        finish(params, data_dir, "l", module, dict(module.hparams), summary, trainer)
+        write_own_tables(params, data_dir, "l", cast(ViewEncoder, module.encoder))
+        summary.update(calibrated_quality(params, data_dir, module, lambda names, houses: own_tables(data_dir, names)))
+        write_json_atomic(model_dir(data_dir, "l") / "summary.json", summary)
+        return summary
+    tables = embedding_tables(params, data_dir, names)
+    summary["held_out_train_pairs"] = reachability_auc(module, frame.iloc[order[:held]], [tables[n] for n in names])
+    summary.update(calibrated_quality(params, data_dir, module, shared_tables))
     return finish(params, data_dir, "l", module, dict(module.hparams), summary, trainer)
+
+
+TablesOf = Callable[[list[str], list[ControlHouse]], list[EmbeddingTable]]  # L's caches of these houses
+
+
+def shared_tables(names: list[str], houses: list[ControlHouse]) -> list[EmbeddingTable]:
+    """The control houses' caches: the shared encoder's."""
+    return [house.table for house in houses]
+
+
+def own_tables(data_dir: Path, names: list[str]) -> list[EmbeddingTable]:
+    """L's own encoder's caches of the houses `names`."""
+    return [own_embedding_table(data_dir, "l", name) for name in names]
+
+
+def calibrated_quality(params: Params, data_dir: Path, module: PairModule, tables_of: TablesOf) -> dict[str, Any]:
+    """L's calibration on the validation houses and its quality on the test houses, L's views read from
+    `tables_of`'s caches."""
+    calibration = calibrate_on_validation(params, data_dir, module, tables_of)
+    return {
+        "calibration": read_json(calibration_path(data_dir)) if calibration else "none",
+        "test_houses": reachability_on_test_houses(params, data_dir, module, calibration, tables_of),
+    }
 
 
 def write_controller_curve(params: Params, data_dir: Path, frame: pd.DataFrame, c_sha256: str) -> dict[str, Any]:
@@ -200,7 +237,9 @@ def write_controller_curve(params: Params, data_dir: Path, frame: pd.DataFrame, 
     return curve_fields(curve)
 
 
-def calibrate_on_validation(params: Params, data_dir: Path, module: PairModule) -> ScoreCalibration | None:
+def calibrate_on_validation(
+    params: Params, data_dir: Path, module: PairModule, tables_of: TablesOf = shared_tables
+) -> ScoreCalibration | None:
     """L's Platt scaling on the trained C's rollouts between validation-house pairs drawn as L's labels are,
     written beside L's weights with the rollouts; None (and no files) with `training.l_calibration_pairs: 0`.
     Where the fit fails (one outcome only, or L ranking the outcomes backwards) L stays raw, and the file's
@@ -219,7 +258,7 @@ def calibrate_on_validation(params: Params, data_dir: Path, module: PairModule) 
         path.with_name(CALIBRATION_ROLLOUTS),
         "calibrate L",
     )
-    logits = reachability_logits(module, frame, [house.table for house in houses])
+    logits = reachability_logits(module, frame, tables_of(names, houses))
     reached = frame["reached"].to_numpy().astype(bool)
     fallback: dict[str, str] = {}
     try:
@@ -315,12 +354,16 @@ class TestHousePairs:
 
 
 def reachability_on_test_houses(
-    params: Params, data_dir: Path, module: PairModule, calibration: ScoreCalibration | None = None
+    params: Params,
+    data_dir: Path,
+    module: PairModule,
+    calibration: ScoreCalibration | None = None,
+    tables_of: TablesOf = shared_tables,
 ) -> dict[str, Any]:
     """L's ROC AUC and Brier scores on the test houses: `TestHousePairs` rolled out there with the trained C,
-    scored by L (raw, and through `calibration`)."""
+    scored by L (raw, and through `calibration`) on `tables_of`'s caches."""
     test = TestHousePairs.open(params, data_dir)
-    tables = [house.table for house in test.houses]
+    tables = tables_of(test.names, test.houses)
     return {
         name: reachability_auc(module, test.roll_out(params, name, f"L on test houses ({name})"), tables, calibration)
         for name in test.pair_sets

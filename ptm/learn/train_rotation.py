@@ -4,7 +4,7 @@ reach and depth tasks beside it), and the frozen encoder's cache of every lattic
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from tqdm import tqdm
@@ -18,6 +18,7 @@ from ptm.learn import samples as sampling
 from ptm.learn.embeddings import encode_house
 from ptm.learn.fitting import end_to_end, finish, fit, initial_encoder, last_metrics, rng_for, view_source
 from ptm.learn.modules import R_VIEWS, REACH_VIEWS, RotationModule, SamplesDataModule
+from ptm.learn.own_cache import write_own_tables
 from ptm.learn.quality import rotation_quality
 from ptm.learn.store import embedding_path, embedding_tables, encoder_digest, load_weights, weights_path
 from ptm.models.calibration import load_curve
@@ -181,7 +182,10 @@ def train_rotation(params: Params, data_dir: Path, network: str) -> dict[str, An
             summary,
             trainer,
         )
-    return finish(params, data_dir, "r", module, dict(module.hparams), summary, trainer)
+    summary = finish(params, data_dir, "r", module, dict(module.hparams), summary, trainer)
+    if pixels:  # R reads its views through its own encoder in navigation: cache them
+        write_own_tables(params, data_dir, "r", cast(ViewEncoder, module.encoder))
+    return summary
 
 
 def build_embeddings(params: Params, data_dir: Path) -> dict[str, Any]:

@@ -8,23 +8,17 @@ from typing import Any, cast
 
 import numpy as np
 import pandas as pd
-from tqdm import tqdm
 
 from ptm.config import Params
 from ptm.data.ground_truth import GroundTruth
-from ptm.data.obs_store import ObservationStore
 from ptm.data.observations import load_runs, load_sequence
 from ptm.data.truth import load_truths
-from ptm.io import ArtifactError, sha256_file
 from ptm.learn import samples as sampling
-from ptm.learn.embeddings import encode_house
 from ptm.learn.fitting import end_to_end, finish, fit, initial_encoder, last_metrics, rng_for, view_source
 from ptm.learn.modules import PairModule, SamplesDataModule
-from ptm.learn.store import own_embedding_path, own_embedding_table, weights_path
+from ptm.learn.own_cache import write_own_tables
 from ptm.models.networks import ViewEncoder
-from ptm.progress import quiet
-from ptm.sim.camera import ViewCutter
-from ptm.sim.house import all_houses, split_houses
+from ptm.sim.house import split_houses
 
 
 def training_runs(explore_dir: Path, house: str, frames: str) -> list[pd.DataFrame]:
@@ -143,7 +137,7 @@ def train_sptm(params: Params, data_dir: Path, network: str) -> dict[str, Any]:
     )
     if pixels:  # navigation reads the network's views through its own encoder: cache them where it navigates
         encoder = cast(ViewEncoder, module.encoder)  # built with end_to_end
-        write_own_tables(params, data_dir, network, encoder, navigated_houses(data_dir))
+        write_own_tables(params, data_dir, network, encoder)
     return summary
 
 
@@ -151,37 +145,3 @@ def own_encoder(params: Params) -> bool:
     """Whether SPTM's networks train an encoder of their own on pixels (`networks.sptm_encoder: own`, or every
     network end to end)."""
     return end_to_end(params) or params.networks.sptm_encoder == "own"
-
-
-def navigated_houses(data_dir: Path) -> list[str]:
-    """The houses SPTM builds memories and navigates in: every split but the training houses."""
-    training = set(split_houses(data_dir, "train"))
-    return [name for name in all_houses(data_dir) if name not in training]
-
-
-def write_own_tables(
-    params: Params, data_dir: Path, network: str, encoder: ViewEncoder, houses: list[str]
-) -> list[str]:
-    """Cache `houses`' views through `network`'s own encoder (`own_embedding_path`), recording the sha256 of the
-    network's finished weights; returns the houses written (a house cached by these weights already is kept)."""
-    digest = sha256_file(weights_path(data_dir, network))
-    cutter, bins = ViewCutter(params.camera), params.networks.heading_bins
-    stores = {name: ObservationStore.open(Path(data_dir) / "obs" / name) for name in houses}
-    bar = tqdm(
-        total=sum(store.index["nodes"] for store in stores.values()),
-        desc=f"embed {network}",
-        unit="node",
-        disable=quiet(),
-    )
-    written = []
-    for name, store in stores.items():
-        try:  # a house cached by these weights already (an interrupted run) is kept
-            own_embedding_table(data_dir, network, name)
-            bar.update(store.index["nodes"])
-        except ArtifactError:
-            encode_house(
-                encoder, store, cutter, bins, own_embedding_path(data_dir, network, name), digest, progress=bar
-            )
-            written.append(name)
-    bar.close()
-    return written

@@ -1,4 +1,4 @@
-"""Maps on disk: `<name>.json` (graph, metrics, info) + `<name>.npz` (panoramas, embeddings, truth).
+"""Maps on disk: `<name>.json` (graph, metrics, info) + `<name>.npz` (panoramas, embeddings, own-encoder rows, truth).
 
 No pickle. The JSON records the npz's sha256, so a truncated or altered pair is a clear error.
 """
@@ -16,6 +16,7 @@ from ptm.memory.graph import TopoMap
 from ptm.sim.geometry import Pose
 
 FORMAT = "ptm-map/1"
+OWN_PREFIX = "own_"  # npz keys of the own-encoder rows: own_<network>
 EDGE_KINDS = frozenset({"temporal", "shortcut", "merged"})  # what the PTM and SPTM builders write
 
 
@@ -35,6 +36,9 @@ def save_map(topo: TopoMap, path: str | Path) -> Path:
     embeddings = [topo.observations[v].embedding for v in vertices]
     if vertices and all(embedding is not None for embedding in embeddings):
         arrays["embeddings"] = np.stack(cast(list[np.ndarray], embeddings))  # none is None
+    owners = set.intersection(*(set(topo.observations[v].own_embeddings) for v in vertices)) if vertices else set()
+    for network in sorted(owners):  # the rows of networks with encoders of their own (`ptm.learn.own_cache`)
+        arrays[f"{OWN_PREFIX}{network}"] = np.stack([topo.observations[v].own_embeddings[network] for v in vertices])
     digest = write_npz_atomic(path.with_suffix(".npz"), arrays)
     edges = [
         [u, v, data["relative"].x, data["relative"].y, data["relative"].theta, data["score"], data["kind"]]
@@ -73,7 +77,8 @@ def load_map(path: str | Path) -> TopoMap:
     for index, vertex in enumerate(document["vertices"]):
         panorama = arrays["panoramas"][index] if "panoramas" in arrays else None
         embedding = arrays["embeddings"][index] if "embeddings" in arrays else None
-        topo.add_vertex(int(vertex), Observation(panorama, Pose(*arrays["truth"][index]), embedding))
+        own = {key[len(OWN_PREFIX) :]: rows[index] for key, rows in arrays.items() if key.startswith(OWN_PREFIX)}
+        topo.add_vertex(int(vertex), Observation(panorama, Pose(*arrays["truth"][index]), embedding, own))
     known = set(document["vertices"])
     for number, edge in enumerate(document["edges"]):
         if len(edge) != 7 or edge[0] not in known or edge[1] not in known or edge[0] >= edge[1]:

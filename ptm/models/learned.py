@@ -43,10 +43,10 @@ def _embedding(observation: Observation, own: str | None = None) -> np.ndarray:
     return observation.embedding
 
 
-def own_encoder_of(module: TrainedNetwork) -> str | None:
-    """The network's name when it was trained through an encoder of its own (its rows come from its own cache),
-    else None (the shared encoder's)."""
-    return str(module.hparams["network"]) if module.hparams.get("end_to_end") else None
+def own_encoder_of(module: TrainedNetwork, network: str | None = None) -> str | None:
+    """The network's name (`network`, or its hyperparameters') when it was trained through an encoder of its own
+    (its rows come from its own cache), else None (the shared encoder's)."""
+    return (network or str(module.hparams["network"])) if module.hparams.get("end_to_end") else None
 
 
 class TrainedNetwork(Protocol):
@@ -209,6 +209,7 @@ class LearnedRotation:
         self.scorer = FoldedHead(module.head.first, module.head.rest)  # stacked (candidate, B view) rows -> score
         self._b: Observation | None = None  # held, so that its identity is not another object's later
         self._turns: dict[bytes, float] = {}  # the last b's rotations, by a's view embeddings
+        self._own = own_encoder_of(module, "r")
 
     def rotation(self, a: Observation, b: Observation) -> float:
         """The counter-clockwise rotation from a's heading to b's (the last b's answers kept by a's embeddings:
@@ -216,16 +217,16 @@ class LearnedRotation:
         sees a lattice node's cached view again)."""
         if b is not self._b:
             self._b, self._turns = b, {}
-        key = _embedding(a).tobytes()
+        key = _embedding(a, self._own).tobytes()
         if key not in self._turns:
             self._turns[key] = self.rotations([(a, b)])[0]
         return self._turns[key]
 
     def rotations(self, pairs: Sequence[tuple[Observation, Observation]]) -> list[float]:
         """`rotation` of many pairs, narrowed side by side (one head pass per round for all of them)."""
-        rows_a = np.stack([_embedding(a) for a, _ in pairs]).astype(np.float32)
+        rows_a = np.stack([_embedding(a, self._own) for a, _ in pairs]).astype(np.float32)
         matched = len(self.matched)
-        views_b = np.stack([_embedding(b)[self.matched] for _, b in pairs]).astype(np.float32)[:, None]
+        views_b = np.stack([_embedding(b, self._own)[self.matched] for _, b in pairs]).astype(np.float32)[:, None]
         views_b = views_b.repeat(4, axis=1)  # (pairs, 4 candidates, matched, D)
         centres, every = np.zeros(len(pairs), dtype=np.int64), np.arange(len(pairs))
         for round_index in range(self.rounds):

@@ -52,7 +52,7 @@ def locator_head(hparams: Mapping[str, Any]) -> nn.Module:
     return ControlHead(hparams["directions"], hparams["embedding"], 3, 0, hparams["hidden"], raw=True)
 
 
-OWN_CACHE_NETWORKS = ("sptm_retrieval", "sptm_locomotion")  # trained with an encoder of their own, they cache it
+OWN_CACHE_NETWORKS = ("l", "r", "sptm_retrieval", "sptm_locomotion")  # with an encoder of their own, they cache it
 HEADS = {  # each network navigation loads, and the builder of its head
     **dict.fromkeys(("c", "c_nohint", "l", "sptm_retrieval", "sptm_locomotion"), pair_head),
     "r": rotation_head,
@@ -116,7 +116,7 @@ def load_head(path: Path, network: str) -> TrainedHead:
     if hparams.get("end_to_end") and network not in OWN_CACHE_NETWORKS:
         raise InputError(
             f"{path}: trained end to end (its own encoder); navigating with it needs its encoder's cache, which "
-            f"only {' and '.join(OWN_CACHE_NETWORKS)} write yet: evaluate with training.encoder: frozen"
+            f"only {', '.join(OWN_CACHE_NETWORKS)} write (C and the locator train on the shared encoder's cache)"
         )
     try:
         head = HEADS[network](hparams)
