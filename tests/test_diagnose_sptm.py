@@ -15,6 +15,7 @@ def test_the_summaries_count_each_share_by_hand(micro_learned):
     rows = {
         "temporal": [True, True, True, False, False],
         "distance_m": [0.5, 1.0, 3.0, 1.4, 6.0],  # within 1.5 m: the first, second and fourth
+        "turn_deg": [10.0, 100.0, 20.0, 45.0, 180.0],  # 0-45: the first and third; 45-90: the fourth; 90-180: 2, 5
         "score": [0.99, 0.8, 0.3, 0.96, 0.1],
         "random_first": [0.5, 0.5, 0.5, 0.5, 0.5],
         "cosine": [0.9, 0.7, 0.2, 0.95, 0.1],
@@ -32,6 +33,12 @@ def test_the_summaries_count_each_share_by_hand(micro_learned):
     assert summary["auc_temporal_random_first"] == pytest.approx(0.5)  # every score tied
     # spatial: near 0.99, 0.8, 0.96 against far 0.3, 0.1: all 6 ranked right
     assert summary["auc_spatial"] == pytest.approx(1.0)
+    # the distance alone: positives 0.5, 1.0, 3.0 m against negatives 1.4, 6.0 m; only 3.0 > 1.4 ranked wrong
+    assert summary["auc_temporal_place"] == pytest.approx(5 / 6)
+    by_turn = summary["auc_temporal_by_turn"]
+    assert [by_turn[band]["pairs"] for band in ("0-45", "45-90", "90-180")] == [2, 1, 2]
+    assert np.isnan(by_turn["0-45"]["auc"]) and np.isnan(by_turn["45-90"]["auc"])  # positives alone, a negative alone
+    assert by_turn["90-180"]["auc"] == pytest.approx(1.0)  # 0.8 (positive) above 0.1
     moves = locomotion_summary({"taken": [0, 0, 1, 2], "action": [0, 1, 1, 0], "random_target": [2, 2, 2, 2]})
     assert moves == {"samples": 4, "agreement": 0.5, "agreement_random_target": 0.25, "commonest_action_share": 0.5}
 

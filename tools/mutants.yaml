@@ -829,3 +829,15 @@
   replace: "self._own = None"
   tests: [tests/test_end_to_end_navigation.py]
   why: "R trained end to end navigates on the shared encoder's rows"
+- id: sptm_probe_place_ceiling_reversed
+  file: ptm/diagnose/sptm.py
+  find: "\"auc_temporal_place\": auc(temporal, -distance),"
+  replace: "\"auc_temporal_place\": auc(temporal, distance),"
+  tests: [tests/test_diagnose_sptm.py]
+  why: "the place ceiling ranks far pairs as the likelier positives"
+- id: sptm_probe_turn_band_drops_its_top
+  file: ptm/diagnose/sptm.py
+  find: "for chosen in [(turn >= low) & ((turn < high) | (high == TURN_BANDS_DEG[-1][1]))]"
+  replace: "for chosen in [(turn >= low) & (turn < high)]"
+  tests: [tests/test_diagnose_sptm.py]
+  why: "pairs facing exactly opposite ways fall out of every heading band"

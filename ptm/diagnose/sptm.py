@@ -9,7 +9,10 @@ On each test house's exploration sequences, pairs are drawn by SPTM's own traini
   `nav.localization_radius_m`); the share of positives and of negatives scoring at least s_reach
   (`nav.sptm_waypoint_threshold`) and s_local (`nav.sptm_local_threshold`); beside it the same network with
   its first frame replaced by a random place of the house (an input it does not use leaves its AUC where it
-  was; one it uses drops to 0.5) and the cosine of the two front-view embeddings (nothing trained).
+  was; one it uses drops to 0.5) and the cosine of the two front-view embeddings (nothing trained). Two
+  ceilings: the temporal AUC of the pairs' distance alone (a perfect place recogniser, blind to heading),
+  and the network's AUC within bands of the two views' heading difference (`TURN_BANDS_DEG`), since one
+  front view cannot match another facing away from it.
 - locomotion: how often its most probable action is the one taken towards a frame up to
   `networks.sptm_action_horizon` ahead, beside the same network shown a random place as its target and the
   commonest action's share.
@@ -17,6 +20,7 @@ On each test house's exploration sequences, pairs are drawn by SPTM's own traini
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
@@ -29,9 +33,10 @@ from ptm.experiments.common import scene_houses
 from ptm.experiments.context import HouseContext
 from ptm.learn.samples import Samples, sptm_locomotion_samples, sptm_retrieval_samples
 from ptm.models.learned import LearnedController
-from ptm.sim.geometry import Pose
+from ptm.sim.geometry import Pose, wrap_angle
 
 PAIRS_PER_SEQUENCE = 400  # retrieval pairs and locomotion samples drawn from each test-house sequence
+TURN_BANDS_DEG = ((0, 45), (45, 90), (90, 180))  # heading differences of a pair's two views, upper bound included
 
 
 def request_observation(context: HouseContext, request: np.ndarray, bins: int) -> Observation:
@@ -51,19 +56,28 @@ def cosine(first: Observation, second: Observation) -> float:
 
 def auc(labels: np.ndarray, scores: np.ndarray) -> float:
     """ROC AUC, NaN where the labels hold one class or a score is missing."""
-    if not 0 < labels.mean() < 1 or np.isnan(scores).any():
+    if not len(labels) or not 0 < labels.mean() < 1 or np.isnan(scores).any():
         return float("nan")
     return float(roc_auc_score(labels, scores))
 
 
 def retrieval_rows(context: HouseContext, samples: Samples, bins: int, rng: np.random.Generator) -> dict[str, list]:
-    """Each pair's temporal label, spatial distance, score, score with a random first frame, and cosine."""
+    """Each pair's temporal label, spatial distance, heading difference, score, score with a random first frame,
+    and cosine."""
     reach = context.reach(sptm=True)
-    out: dict[str, list] = {"temporal": [], "distance_m": [], "score": [], "random_first": [], "cosine": []}
+    out: dict[str, list] = {
+        "temporal": [],
+        "distance_m": [],
+        "turn_deg": [],
+        "score": [],
+        "random_first": [],
+        "cosine": [],
+    }
     for request, label in zip(samples.requests, samples.labels):
         first, second = (request_observation(context, part, bins) for part in request)
         out["temporal"].append(bool(label > 0.5))
         out["distance_m"].append(first.true_pose.distance(second.true_pose))
+        out["turn_deg"].append(abs(math.degrees(wrap_angle(first.true_pose.theta - second.true_pose.theta))))
         out["score"].append(float(reach.scores(first, [second])[0]))
         out["random_first"].append(float(reach.scores(context.random_observation(rng), [second])[0]))
         out["cosine"].append(cosine(first, second))
@@ -93,7 +107,8 @@ def locomotion_rows(context: HouseContext, samples: Samples, bins: int, rng: np.
 def retrieval_summary(rows: dict[str, list], params: Params) -> dict[str, Any]:
     """The retrieval figures of the module docstring, from every house's pairs."""
     temporal, score = np.array(rows["temporal"]), np.array(rows["score"])
-    near = np.array(rows["distance_m"]) <= params.nav.localization_radius_m
+    distance, turn = np.array(rows["distance_m"]), np.array(rows["turn_deg"])
+    near = distance <= params.nav.localization_radius_m
     nav = params.nav
     above = {
         f"{name}_{which}": float((score[chosen] >= threshold).mean()) if chosen.any() else float("nan")
@@ -108,6 +123,12 @@ def retrieval_summary(rows: dict[str, list], params: Params) -> dict[str, Any]:
         "auc_temporal_cosine": auc(temporal, np.array(rows["cosine"])),
         "auc_spatial": auc(near, score),
         "auc_spatial_cosine": auc(near, np.array(rows["cosine"])),
+        "auc_temporal_place": auc(temporal, -distance),
+        "auc_temporal_by_turn": {
+            f"{low}-{high}": {"pairs": int(chosen.sum()), "auc": auc(temporal[chosen], score[chosen])}
+            for low, high in TURN_BANDS_DEG
+            for chosen in [(turn >= low) & ((turn < high) | (high == TURN_BANDS_DEG[-1][1]))]
+        },
         "score_quantiles": {f"{q:g}": float(np.quantile(score, q)) for q in (0.1, 0.5, 0.9)},
         "share_above": above,
     }
