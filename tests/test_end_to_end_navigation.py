@@ -26,7 +26,8 @@ def end_to_end(micro_trained, tmp_path_factory):
         "micro",
         ["training.encoder=end_to_end", "training.head_samples=256", "training.head_epochs=1"],
     )
-    with tracking_at(micro_trained["tracking_uri"]):
+    uri = f"sqlite:///{tmp_path_factory.mktemp('mlflow') / 'mlflow.db'}"  # not the session's registry
+    with tracking_at(uri):
         summaries = {network: train(params, root, network) for network in ("l", "r")}
     return {"root": root, "params": params, "summaries": summaries}
 

@@ -22,7 +22,8 @@ def own_sptm(micro_trained, tmp_path_factory):
     root = tmp_path_factory.mktemp("own_sptm") / "data"
     shutil.copytree(micro_trained["root"], root)
     params = load_params(REPO / "params.yaml", "micro", ["networks.sptm_encoder=own"])
-    with tracking_at(micro_trained["tracking_uri"]):
+    uri = f"sqlite:///{tmp_path_factory.mktemp('mlflow') / 'mlflow.db'}"  # not the session's registry
+    with tracking_at(uri):
         summaries = {network: train(params, root, network) for network in ("sptm_retrieval", "sptm_locomotion")}
     return {"root": root, "params": params, "summaries": summaries}
 
