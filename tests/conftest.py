@@ -39,6 +39,24 @@ def micro_cli(data_dir: Path | str) -> list[str]:
     return ["--params", str(REPO / "params.yaml"), "--profile", "micro", "--data", str(data_dir)]
 
 
+def observe_in_test_house(params: Params, root: Path, views, components):
+    """Observations at (lattice node, heading) `views` of the first test house and `components(context)`, read
+    through the learned components' observer, the house's context closed after."""
+    from ptm.experiments.context import HouseContext
+    from ptm.sim.geometry import Pose
+    from ptm.sim.house import split_houses
+
+    context = HouseContext.open(params, root, split_houses(root, "test")[0])
+    try:
+        positions = context.truth.lattice.positions
+        seen = [
+            context.observe(Pose(float(positions[node][0]), float(positions[node][1]), theta)) for node, theta in views
+        ]
+        return seen, components(context)
+    finally:
+        context.close()
+
+
 def chain_map(nodes, count: int):
     """A PTM map of the first `count` lattice `nodes` (heading 0), each joined to the next by a temporal edge."""
     from ptm.data.observations import Observation

@@ -10,7 +10,7 @@ import pytest
 import torch
 
 from ptm.config import load_params
-from tests.conftest import REPO
+from tests.conftest import REPO, observe_in_test_house
 
 
 @pytest.fixture(scope="module")
@@ -72,24 +72,15 @@ def test_l_and_r_cache_the_houses_navigation_reads_and_l_is_calibrated_on_its_ow
 
 
 def test_navigation_reads_l_and_r_from_their_own_caches(end_to_end):
-    from ptm.experiments.context import HouseContext
     from ptm.learn.modules import PairModule
     from ptm.learn.store import load_weights, weights_path
     from ptm.models.learned import LearnedRotation
     from ptm.models.trained import TrainedHead
-    from ptm.sim.geometry import Pose
-    from ptm.sim.house import split_houses
 
     root, params = end_to_end["root"], end_to_end["params"]
-    name = split_houses(root, "test")[0]
-    context = HouseContext.open(params, root, name)
-    try:
-        x, y = context.truth.lattice.positions[2]
-        u, v = context.truth.lattice.positions[6]
-        query, target = context.observe(Pose(float(x), float(y), 0.4)), context.observe(Pose(float(u), float(v), 2.5))
-        reach, rotation = context.reach(), context.rotation()
-    finally:
-        context.close()
+    (query, target), (reach, rotation) = observe_in_test_house(
+        params, root, [(2, 0.4), (6, 2.5)], lambda context: (context.reach(), context.rotation())
+    )
     assert {"l", "r"} <= set(query.own_embeddings)
     module = load_weights(weights_path(root, "l"), "l", PairModule).eval()
     bins, directions = params.networks.heading_bins, params.networks.l_directions

@@ -10,7 +10,7 @@ import pytest
 import torch
 
 from ptm.config import load_params
-from tests.conftest import REPO
+from tests.conftest import REPO, observe_in_test_house
 
 
 @pytest.fixture(scope="module")
@@ -60,22 +60,14 @@ def test_each_network_caches_the_houses_it_navigates_through_its_own_trained_enc
 
 
 def test_navigation_scores_sptm_on_its_own_rows_as_the_trained_module_does(own_sptm):
-    from ptm.experiments.context import HouseContext
     from ptm.learn.modules import PairModule
     from ptm.learn.store import load_weights, weights_path
     from ptm.models.learned import LearnedController, LearnedReachability
-    from ptm.sim.geometry import Pose
-    from ptm.sim.house import split_houses
 
     root, params = own_sptm["root"], own_sptm["params"]
-    name = split_houses(root, "test")[0]
-    context = HouseContext.open(params, root, name)
-    try:
-        x, y = context.truth.lattice.positions[4]
-        query, target = context.observe(Pose(float(x), float(y), 0.3)), context.observe(Pose(float(x), float(y), 2.0))
-        reach, control = context.reach(sptm=True), context.controller(sptm=True)
-    finally:
-        context.close()
+    (query, target), (reach, control) = observe_in_test_house(
+        params, root, [(4, 0.3), (4, 2.0)], lambda context: (context.reach(sptm=True), context.controller(sptm=True))
+    )
     assert isinstance(reach, LearnedReachability) and isinstance(control, LearnedController)
     for network in ("sptm_retrieval", "sptm_locomotion"):
         assert set(query.own_embeddings) == {"sptm_retrieval", "sptm_locomotion"}
