@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from ptm.data.observations import Observation, Step
+from ptm.errors import InputError
 from ptm.experiments.measures import covered_mask
 from ptm.io import ArtifactError
 from ptm.memory.graph import TopoMap, inverse, metric_of
@@ -68,6 +69,27 @@ def test_shortcut_metrics_are_rotation_with_zero_displacement():
     assert metric.distance == 0.0
     assert wrap_angle(metric.theta1 + metric.theta2) == pytest.approx(-math.pi / 2)
     assert topo.graph.edges[0, 6]["kind"] == "shortcut" and topo.graph.edges[0, 6]["score"] > 0.5
+
+
+def test_a_graph_built_without_r_has_the_same_edges_and_no_rotation_on_its_shortcuts():
+    reach = DistanceReach(near=0.3, far=0.6)
+    poses = [Pose(0.25 * i, 0.0, 0.0) for i in range(6)] + [Pose(0.05, 0.0, math.pi / 2), Pose(0.3, 0.0, 1.0)]
+    turned = PTMBuilder(reach, OracleRotation(), 0.5, None, min_gap=3).build(_steps(poses))
+    graph = PTMBuilder(reach, None, 0.5, None, min_gap=3).build(_steps(poses))
+
+    def edges(topo):
+        return sorted((u, v, data["kind"], data["score"]) for u, v, data in topo.graph.edges(data=True))
+
+    assert edges(graph) == edges(turned)
+    shortcuts = [(u, v) for u, v, kind, _ in edges(turned) if kind == "shortcut"]
+    assert len(shortcuts) >= 2  # 6 and 7 reach back to the start
+    for edge in shortcuts:
+        assert math.isnan(graph.relative(*edge).theta) and math.isfinite(turned.relative(*edge).theta)
+    for u, v, kind, _ in edges(turned):
+        if kind == "temporal":
+            assert graph.relative(u, v) == turned.relative(u, v)
+    with pytest.raises(InputError, match="cannot be sparsified"):
+        PTMBuilder(reach, None, 0.5, 0.9, min_gap=3)
 
 
 def test_temporal_edges_carry_the_odometry():

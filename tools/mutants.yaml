@@ -841,3 +841,27 @@
   replace: "for chosen in [(turn >= low) & (turn < high)]"
   tests: [tests/test_diagnose_sptm.py]
   why: "pairs facing exactly opposite ways fall out of every heading band"
+- id: pair_cache_never_read
+  file: ptm/experiments/pair_cache.py
+  find: "    if not path.is_file():\n        return\n    try:"
+  replace: "    if path.is_file() or not path.is_file():\n        return\n    try:"
+  tests: [tests/test_pair_cache.py]
+  why: "kept pairs are never read: every later build asks L and R again"
+- id: pair_cache_keeps_only_this_process
+  file: ptm/experiments/pair_cache.py
+  find: "    fill_from(path, scores, turns)\n    arrays"
+  replace: "    arrays"
+  tests: [tests/test_pair_cache.py]
+  why: "a process writing its pairs drops those another process kept since"
+- id: pair_cache_key_ignores_the_steps
+  file: ptm/experiments/pair_cache.py
+  find: "        digest.update(observation.embedding.tobytes())"
+  replace: "        digest.update(b\"\")"
+  tests: [tests/test_pair_cache.py]
+  why: "two sequences of equal length share one file of pairs"
+- id: graph_without_r_drops_shortcuts
+  file: ptm/memory/ptm_builder.py
+  find: "            return np.full(len(others), np.nan)"
+  replace: "            return np.full(len(others), 0.0)"
+  tests: [tests/test_memory.py]
+  why: "a graph built without R gives its shortcuts a made-up rotation of 0"

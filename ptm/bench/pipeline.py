@@ -37,6 +37,7 @@ from typing import Any
 import yaml
 
 from ptm.errors import InputError
+from ptm.experiments.pair_cache import CACHE_ROOT
 from ptm.io import write_bytes_atomic
 from ptm.profiling import CPU_ENV, PROFILE_ENV, recorded_cpu_s
 from ptm.workspace_env import TOOLS, pipeline_env
@@ -167,14 +168,20 @@ def workspace_stages(space: Workspace, targets: list[str] | None, upstream_done:
 
 
 def seed_data(space: Workspace, data_from: Path, profile: str) -> None:
-    """A copy of the finished run's `data/` (its params among them) in the workspace."""
+    """A copy of the finished run's `data/` (its params among them) in the workspace, less its cache of learned L
+    and R (`ptm.experiments.pair_cache`): every workspace computes its pairs itself, as a fresh run does."""
     source = Path(data_from) / "data"
     if not (source / "params.yaml").is_file():
         raise InputError(f"--data-from {data_from}: no data/params.yaml there (expected a finished pipeline run)")
     ran = (yaml.safe_load((source / "params.yaml").read_text()) or {}).get("profile")
     if ran != profile:
         raise InputError(f"--data-from {data_from}: a run of profile {ran!r}, not {profile!r}; pass --profile {ran}")
-    shutil.copytree(source, space.root / "data", symlinks=True)
+    shutil.copytree(
+        source,
+        space.root / "data",
+        symlinks=True,
+        ignore=lambda folder, _: [CACHE_ROOT] if Path(folder) == source else [],
+    )
 
 
 def children_cpu_s() -> float:

@@ -58,25 +58,41 @@ def method_thresholds(defaults: Thresholds, method: MethodSpec) -> tuple[float, 
 
 
 def ptm_builder(
-    context: HouseContext, shortcut: float, sparsify: float | None, steps: list[Step] | None = None
+    context: HouseContext,
+    shortcut: float,
+    sparsify: float | None,
+    steps: list[Step] | None = None,
+    turned: bool = True,
 ) -> PTMBuilder:
-    """A PTM builder with the house's L and R and the params' elimination rule; given the `steps` it will
-    be fed (a list from `context.steps`), it reads and fills their L and R matrices, shared by every build over them."""
+    """A PTM builder with the house's L and R (without `turned`, L alone: an unsparsified graph whose shortcuts
+    carry no rotation) and the params' elimination rule; given the `steps` it will be fed (a list from
+    `context.steps`), it reads and fills their L and R matrices, shared by every build over them."""
     memory = context.params.memory
     shared: dict[str, Any] = {}
     if steps is not None:
         tables = context.pair_tables(steps)
         shared = {"known_scores": tables.scores, "known_turns": tables.turns}
     return PTMBuilder(
-        context.reach(), context.rotation(), shortcut, sparsify, memory.min_gap, memory.elimination, **shared
+        context.reach(),
+        context.rotation() if turned else None,
+        shortcut,
+        sparsify,
+        memory.min_gap,
+        memory.elimination,
+        **shared,
     )
 
 
 def ptm_snapshots(
-    context: HouseContext, steps: list[Step], shortcut: float, sparsify: float | None, lengths: list[int]
+    context: HouseContext,
+    steps: list[Step],
+    shortcut: float,
+    sparsify: float | None,
+    lengths: list[int],
+    turned: bool = True,
 ) -> dict[int, TopoMap]:
-    """PTM maps after each of `lengths` steps, from one incremental build."""
-    builder = ptm_builder(context, shortcut, sparsify, steps)
+    """PTM maps after each of `lengths` steps, from one incremental build (`turned`: as `ptm_builder`)."""
+    builder = ptm_builder(context, shortcut, sparsify, steps, turned)
     snapshots = {}
     for index, step in enumerate(steps[: max(lengths)], start=1):
         builder.add(step)
@@ -158,8 +174,12 @@ class Evaluation:
     def house_rows(self, work: HouseWork, args: tuple[Any, ...]) -> HouseOutput:
         """`work`'s rows and figures for each of this evaluation's houses, in this process, its networks on
         `STEP_THREADS` torch threads (as in a worker: more threads made one process's episodes twice as slow)."""
+        outputs = []
         with torch_threads(STEP_THREADS):
-            return joined([house_output(work(self, context, *args)) for context in self.houses()])
+            for context in self.houses():
+                outputs.append(house_output(work(self, context, *args)))
+                context.keep_pair_tables()
+        return joined(outputs)
 
     @property
     def label(self) -> str:

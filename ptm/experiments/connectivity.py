@@ -56,7 +56,7 @@ def house_pairs(evaluation: Evaluation, context: HouseContext, spec: ExperimentS
     """One house's blocks of pairs: per sequence, method and r."""
     rows = []
     for sequence, steps in evaluation.sequences(context):
-        maps = method_maps(context, steps, spec.methods, [length])
+        maps = method_maps(context, steps, spec.methods, [length], turned=False)  # adjacency alone is read
         for method in spec.methods:
             for row in pair_connectivity(
                 maps[(method.id, length)], steps[:length], evaluation.params.memory.min_gap, spec.radii_m

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -29,6 +29,7 @@ from ptm.data.truth import load_truth
 from ptm.errors import InputError
 from ptm.experiments.factory import HouseInputs, LearnedComponents, OracleComponents, make_components
 from ptm.experiments.measures import map_measures
+from ptm.experiments.pair_cache import cache_path, fill_from, keep, known_entries, tables_key
 from ptm.memory.graph import TopoMap
 from ptm.models.calibration import load_curve
 from ptm.models.components import Controller, Reachability, Rotation, TargetFix
@@ -52,6 +53,11 @@ class PairTables:
         """Nothing asked yet, for `steps` steps."""
         return cls(np.full((steps, steps), np.nan), np.full((steps, steps), np.nan))
 
+    @property
+    def known(self) -> int:
+        """How many entries of both matrices have been asked."""
+        return known_entries(self.scores) + known_entries(self.turns)
+
 
 @dataclass
 class HouseContext:
@@ -67,9 +73,11 @@ class HouseContext:
     rooms: list[list[float]]  # room rectangles (x0, y0, x1, y1); none for an imported mesh
     components: OracleComponents | LearnedComponents
     observer: Observer
+    pair_cache: Path | None = None  # the data folder whose cache keeps learned L and R (`ptm.experiments.pair_cache`)
     _steps: dict[tuple[int, int | None], list[Step]] = field(default_factory=dict, repr=False)
     _pair_tables: dict[tuple[int, int | None], PairTables] = field(default_factory=dict, repr=False)
     _variants: dict[tuple[frozenset[str], bool], HouseContext] = field(default_factory=dict, repr=False)
+    _kept_pairs: dict[tuple[int, int | None], tuple[Path, int]] = field(default_factory=dict, repr=False)
 
     @classmethod
     def open(
@@ -107,6 +115,7 @@ class HouseContext:
             [room["rect"] for room in spec.get("rooms", [])],
             components,
             observer,
+            Path(data_dir) if params.memory.pair_cache else None,
         )
 
     @property
@@ -137,7 +146,7 @@ class HouseContext:
             self._variants[key] = (
                 self
                 if components is self.components and curves == self.curves
-                else replace(self, components=components, curves=curves, _pair_tables={}, _variants={})
+                else replace(self, components=components, curves=curves, _pair_tables={}, _variants={}, _kept_pairs={})
             )
         return self._variants[key]
 
@@ -164,13 +173,31 @@ class HouseContext:
         """PTM's L and R between the observations of `steps` by step number (NaN: not asked yet), for steps
         this context gave out: one pair of matrices per step list, which every PTM built over those steps
         reads and fills, since neither network depends on the thresholds (a noisy oracle then draws once per
-        pair for all of them). Other steps get matrices of their own."""
+        pair for all of them). Learned networks' matrices start from what earlier processes kept
+        (`pair_cache`; `keep_pair_tables` writes them back). Other steps get matrices of their own."""
         key = next((key for key, kept in self._steps.items() if kept is steps), None)
         if key is None:
             return PairTables.empty(len(steps))
         if key not in self._pair_tables:
-            self._pair_tables[key] = PairTables.empty(len(steps))
+            tables = self._pair_tables[key] = PairTables.empty(len(steps))
+            name = tables_key(self.reach(), self.rotation(), steps) if self.pair_cache is not None else None
+            if name is not None:
+                path = cache_path(cast(Path, self.pair_cache), name)
+                fill_from(path, tables.scores, tables.turns)
+                self._kept_pairs[key] = (path, tables.known)
         return self._pair_tables[key]
+
+    def keep_pair_tables(self) -> None:
+        """Write back the learned L and R matrices that gained entries since they were read, this house's and
+        its variants'."""
+        for key, (path, known) in self._kept_pairs.items():
+            tables = self._pair_tables[key]
+            if tables.known > known:
+                keep(path, tables.scores, tables.turns)
+                self._kept_pairs[key] = (path, tables.known)
+        for variant in self._variants.values():
+            if variant is not self:
+                variant.keep_pair_tables()
 
     @property
     def inputs(self) -> HouseInputs:

@@ -39,7 +39,7 @@ class MapGrowth(Protocol):
 class NavigationMethod:
     """What one builder name does, on one house's components."""
 
-    maps: Callable[[HouseContext, list[Step], list[MethodSpec], list[int]], dict[MapKey, TopoMap]]
+    maps: Callable[[HouseContext, list[Step], list[MethodSpec], list[int], bool], dict[MapKey, TopoMap]]
     navigator: Callable[[Evaluation, HouseContext, TopoMap, MethodSpec], Navigator]
     growth: Callable[[HouseContext, list[Step], MethodSpec], MapGrowth]
     localizer: Callable[[HouseContext], Reachability]  # the L that places a query on its map
@@ -50,18 +50,19 @@ class NavigationMethod:
 
 
 def method_maps(
-    context: HouseContext, steps: list[Step], methods: list[MethodSpec], lengths: list[int]
+    context: HouseContext, steps: list[Step], methods: list[MethodSpec], lengths: list[int], turned: bool = True
 ) -> dict[MapKey, TopoMap]:
     """{(method id, length): map} for the map-building methods, each built with its own L and R (methods
     that hand L or R to the oracles build on `method_context`); methods that differ only in C share their
-    maps, which C does not touch, unless their oracle L follows that C (its curves then differ)."""
+    maps, which C does not touch, unless their oracle L follows that C (its curves then differ). Without
+    `turned`, unsparsified PTMs are graphs alone: R is never asked, their shortcuts' rotations are NaN."""
     groups: dict[tuple[frozenset[str], tuple[LCurve, LCurve]], tuple[HouseContext, list[MethodSpec]]] = {}
     for method in methods:
         handed = method_context(context, method)
         groups.setdefault((frozenset(method.oracles) & MAP_ROLES, handed.curves), (handed, []))[1].append(method)
     maps = {}
     for handed, group in groups.values():
-        maps.update(component_maps(handed, steps, group, lengths))
+        maps.update(component_maps(handed, steps, group, lengths, turned))
     return maps
 
 
@@ -71,7 +72,7 @@ def method_context(context: HouseContext, method: MethodSpec) -> HouseContext:
 
 
 def component_maps(
-    context: HouseContext, steps: list[Step], methods: list[MethodSpec], lengths: list[int]
+    context: HouseContext, steps: list[Step], methods: list[MethodSpec], lengths: list[int], turned: bool = True
 ) -> dict[MapKey, TopoMap]:
     """`method_maps` of methods on one context's components: each builder's methods built together by its
     `NavigationMethod.maps`, returned in the methods' order."""
@@ -79,17 +80,18 @@ def component_maps(
     for builder in dict.fromkeys(method.builder for method in methods):
         built.update(
             load_method(builder).maps(
-                context, steps, [method for method in methods if method.builder == builder], lengths
+                context, steps, [method for method in methods if method.builder == builder], lengths, turned
             )
         )
     return {(method.id, length): built[(method.id, length)] for method in methods for length in lengths}
 
 
 def ptm_maps(
-    context: HouseContext, steps: list[Step], methods: list[MethodSpec], lengths: list[int]
+    context: HouseContext, steps: list[Step], methods: list[MethodSpec], lengths: list[int], turned: bool = True
 ) -> dict[MapKey, TopoMap]:
     """PTM maps: methods with equal thresholds share a build, and unsparsified PTMs share the build at their
-    lowest theta_shortcut (the others are that map less its weaker shortcuts: `raised_shortcut_threshold`)."""
+    lowest theta_shortcut (the others are that map less its weaker shortcuts: `raised_shortcut_threshold`);
+    without `turned` those are built without R."""
     builds: dict[tuple[float, float | None], dict[int, TopoMap]] = {}
     lowest = (
         min(
@@ -103,20 +105,23 @@ def ptm_maps(
         if thresholds not in builds:
             if method.unsparsified and thresholds != lowest:
                 if lowest not in builds:
-                    builds[lowest] = ptm_snapshots(context, steps, *lowest, lengths)
+                    builds[lowest] = ptm_snapshots(context, steps, *lowest, lengths, turned)
                 builds[thresholds] = {
                     length: raised_shortcut_threshold(topo, thresholds[0]) for length, topo in builds[lowest].items()
                 }
             else:
-                builds[thresholds] = ptm_snapshots(context, steps, *thresholds, lengths)
+                builds[thresholds] = ptm_snapshots(
+                    context, steps, *thresholds, lengths, turned or not method.unsparsified
+                )
         maps.update({(method.id, length): builds[thresholds][length] for length in lengths})
     return maps
 
 
 def sptm_maps(
-    context: HouseContext, steps: list[Step], methods: list[MethodSpec], lengths: list[int]
+    context: HouseContext, steps: list[Step], methods: list[MethodSpec], lengths: list[int], turned: bool = True
 ) -> dict[MapKey, TopoMap]:
-    """SPTM's graphs, one build per method and length on the sequence's prefix."""
+    """SPTM's graphs, one build per method and length on the sequence's prefix (its edges carry no rotation:
+    `turned` changes nothing)."""
     return {
         (method.id, length): sptm_map(context, steps[:length], method.keep_fraction)
         for method in methods

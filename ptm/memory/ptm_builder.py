@@ -62,7 +62,7 @@ class PTMBuilder:
     """Builds a PTM one exploration step at a time."""
 
     reach: Reachability
-    rotation: Rotation
+    rotation: Rotation | None  # None: a graph alone, unsparsified, its shortcuts' rotations NaN (R never asked)
     shortcut_threshold: float
     sparsify_threshold: float | None
     min_gap: int = 10
@@ -79,6 +79,8 @@ class PTMBuilder:
     def __post_init__(self) -> None:
         if self.elimination not in ELIMINATION_RULES:
             raise InputError(f"elimination {self.elimination!r}: expected one of {ELIMINATION_RULES}")
+        if self.rotation is None and self.sparsify_threshold is not None:
+            raise InputError("a PTM built without R cannot be sparsified: a removal composes its edges' rotations")
 
     def add(self, step: Step) -> None:
         """Take one exploration step: its observation and the odometry since the previous step."""
@@ -182,12 +184,15 @@ class PTMBuilder:
         return self._remembered(self.known_scores, vertex, others, self.reach.scores)
 
     def _turns(self, vertex: int, others: list[int]) -> np.ndarray:
-        """R(O_vertex, O_k) for each k, asking R only for pairs not already known."""
+        """R(O_vertex, O_k) for each k, asking R only for pairs not already known (NaN without R)."""
+        rotation = self.rotation
+        if rotation is None:
+            return np.full(len(others), np.nan)
         return self._remembered(
             self.known_turns,
             vertex,
             others,
-            lambda query, candidates: self.rotation.rotations([(query, candidate) for candidate in candidates]),
+            lambda query, candidates: rotation.rotations([(query, candidate) for candidate in candidates]),
         )
 
     def _remembered(

@@ -8,6 +8,8 @@ direction (R's candidate rotations).
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 from collections.abc import Mapping, Sequence
 from typing import Any, Protocol, cast
@@ -47,6 +49,16 @@ def own_encoder_of(module: TrainedNetwork, network: str | None = None) -> str | 
     """The network's name (`network`, or its hyperparameters') when it was trained through an encoder of its own
     (its rows come from its own cache), else None (the shared encoder's)."""
     return (network or str(module.hparams["network"])) if module.hparams.get("end_to_end") else None
+
+
+def head_digest(head: FoldedHead, *settings: Any) -> str:
+    """sha256 of a folded head's float64 layers and the settings a wrapper reads its inputs with: two wrappers
+    with equal digests give equal answers for equal observations."""
+    digest = hashlib.sha256(json.dumps([str(setting) for setting in settings]).encode())
+    for weight, bias in head.layers:
+        digest.update(weight.tobytes())
+        digest.update(bias.tobytes())
+    return digest.hexdigest()
 
 
 class TrainedNetwork(Protocol):
@@ -138,6 +150,14 @@ class LearnedReachability:
         self._indices: np.ndarray | None = None
         self._own = own_encoder_of(module)
 
+    @property
+    def fingerprint(self) -> str:
+        """What fixes its answers: the folded head, its calibration and how it reads the embedding rows."""
+        hparams = self.module.hparams
+        return head_digest(
+            self.head, "reach", self.calibration, self.compares, self.siamese, self._own, hparams["views"]
+        )
+
     def _views(self, observation: Observation) -> np.ndarray:
         row = _embedding(observation, self._own)
         if self._indices is None:
@@ -210,6 +230,11 @@ class LearnedRotation:
         self._b: Observation | None = None  # held, so that its identity is not another object's later
         self._turns: dict[bytes, float] = {}  # the last b's rotations, by a's view embeddings
         self._own = own_encoder_of(module, "r")
+
+    @property
+    def fingerprint(self) -> str:
+        """What fixes its answers: the folded scorer and its rounds, bins, matched views and encoder."""
+        return head_digest(self.scorer, "rotation", self.bins, self.rounds, self.matched.tolist(), self._own)
 
     def rotation(self, a: Observation, b: Observation) -> float:
         """The counter-clockwise rotation from a's heading to b's (the last b's answers kept by a's embeddings:
