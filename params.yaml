@@ -182,8 +182,6 @@ memory:
   sptm_min_gap: 5                         # SPTM's MIN_SHORTCUT_DISTANCE (memory entries)
   sptm_window: 10                         # SPTM's SHORTCUT_WINDOW (memory entries)
   sptm_keep_fraction: 0.2                 # (paper) Table 1's p_sparsify = 0.2: one in five of SPTM's memory kept
-  pair_cache: true                        # learned L and R between exploration steps kept for every later build
-                                          #   (data/cache/pairs; speed only, the same maps either way)
 
 nav:
   weight: mix                     # D + mix * -log L: shortcuts store D = 0, so plain Euclidean planning
@@ -212,6 +210,8 @@ nav:
 parallel:                         # where the stages that fan out run (the same bytes either way; no stage depends on it)
   backend: local                  # this machine's process pool; `ray`: a Ray cluster's tasks (docs/cluster.md)
   ray_address: local              # ray: `local` starts Ray here, `auto` joins this machine's cluster, or HOST:PORT
+  reuse: true                     # stages read what earlier ones computed (data/cache: learned L and R between
+                                  #   exploration steps, navigation episodes)
 
 profiles:
   micro:

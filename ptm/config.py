@@ -472,11 +472,6 @@ class MemoryParams(_Strict):
         ge=0, description="median smoothing half-window of SPTM's shortcut scores (memory entries)"
     )
     sptm_keep_fraction: float = Field(gt=0.0, le=1.0, description="Table 1's p_sparsify")
-    pair_cache: bool = Field(
-        default=True,
-        description="learned L and R between exploration steps kept in <data>/cache/pairs for every later build "
-        "(speed only: the same maps either way)",
-    )
 
 
 class NavParams(_Strict):
@@ -535,6 +530,11 @@ class ParallelParams(_Strict):
         min_length=1,
         description="ray: `local` starts Ray on this machine, `auto` joins the cluster this machine belongs to, "
         "or HOST:PORT of its head",
+    )
+    reuse: bool = Field(
+        default=True,
+        description="stages read what earlier stages computed (<data>/cache: learned L and R between exploration "
+        "steps, navigation episodes); the same bytes either way",
     )
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import logging
 from pathlib import Path
 
@@ -71,7 +72,7 @@ def _table2(params, root: Path) -> pd.DataFrame:
 
 def test_a_later_run_reads_the_kept_pairs_and_builds_the_same_maps(micro_trained, tmp_path):
     root = _linked_data(micro_trained["root"], tmp_path / "data")
-    uncached = _table2(load_params(REPO / "params.yaml", "micro", ["memory.pair_cache=false"]), root)
+    uncached = _table2(load_params(REPO / "params.yaml", "micro", ["parallel.reuse=false"]), root)
     assert not (root / CACHE_DIR).exists()
     params = load_params(REPO / "params.yaml", "micro")
     first = _table2(params, root)
@@ -120,3 +121,60 @@ def test_the_key_names_the_networks_and_the_steps(micro_learned, micro_trained, 
         assert tables_key(context.oracle_reach(), rotation, steps) is None
     finally:
         context.close()
+
+
+def _navigation(params, root: Path, name: str, methods: list[str]) -> pd.DataFrame:
+    spec = load_experiment(REPO / "experiments" / f"{name}.yaml")
+    spec = spec.model_copy(update={"methods": [spec.method(method) for method in methods]})
+    return evaluate(spec, params, root, load_paper(REPO / "reports" / "paper.yaml")).table
+
+
+def test_table3_reads_the_episodes_table1_ran_and_gives_the_same_rows(micro_trained, tmp_path):
+    from ptm.experiments.episode_cache import CACHE_DIR as EPISODES
+
+    root = _linked_data(micro_trained["root"], tmp_path / "data")
+    off = load_params(REPO / "params.yaml", "micro", ["parallel.reuse=false"])
+    first = ["sptm", "ptm_sparsify_09"]
+    table1_alone = _navigation(off, root, "table1", first)
+    table3_alone = _navigation(off, root, "table3", ["sptm", "ptm_shortcut_09"])
+    assert not (root / EPISODES).exists()
+    params = load_params(REPO / "params.yaml", "micro")
+    pd.testing.assert_frame_equal(_navigation(params, root, "table1", first), table1_alone)
+    groups = len(params.explore.lengths) * params.explore.sequences_per_house * len(split_houses(root, "test"))
+    kept = {path: path.stat().st_mtime_ns for path in (root / EPISODES).glob("*.json")}
+    assert len(kept) == 2 * groups  # one file per method, length, house and sequence
+    table3 = _navigation(params, root, "table3", ["sptm", "ptm_shortcut_09"])
+    pd.testing.assert_frame_equal(table3, table3_alone)
+    now = {path: path.stat().st_mtime_ns for path in (root / EPISODES).glob("*.json")}
+    assert len(now) == 3 * groups and all(now[path] == stamp for path, stamp in kept.items())  # SPTM's were read
+    for path in now:  # every kept episode now says it succeeded
+        group = json.loads(path.read_text())
+        path.write_text(json.dumps({**group, "rows": [{**row, "success": True} for row in group["rows"]]}))
+    poisoned = _navigation(params, root, "table3", ["sptm", "ptm_shortcut_09"])
+    assert (table3_alone["success_pct"] < 100).any() and (poisoned["success_pct"] == 100).all()
+
+
+def test_the_episodes_key_reads_the_data_s_contents_and_the_method(micro_learned, micro_trained, tmp_path):
+    import shutil
+
+    from ptm.experiments.episode_cache import group_key
+
+    method = load_experiment(REPO / "experiments" / "table1.yaml").method("sptm")
+    same = _linked_data(micro_trained["root"], tmp_path / "same")
+    changed = _linked_data(micro_trained["root"], tmp_path / "changed")
+    for root in (same, changed):  # a copy of its own of L's calibration folder, the same bytes
+        (root / "calibration").unlink()
+        shutil.copytree(micro_trained["root"] / "calibration", root / "calibration")
+    first = next(path for path in sorted((changed / "calibration").rglob("*")) if path.is_file())
+    first.write_bytes(first.read_bytes() + b" ")
+    key = group_key(micro_learned, micro_trained["root"], "test_000", 0, method, 300)
+    assert key is not None and group_key(micro_learned, same, "test_000", 0, method, 300) == key
+    assert group_key(micro_learned, changed, "test_000", 0, method, 300) != key
+    assert group_key(micro_learned, same, "test_000", 0, method, 200) != key
+    assert group_key(micro_learned, same, "test_000", 1, method, 300) != key
+    other = method.model_copy(update={"keep_fraction": 0.5})
+    assert group_key(micro_learned, same, "test_000", 0, other, 300) != key
+    relabelled = method.model_copy(update={"id": "baseline", "label": "Baseline"})
+    assert group_key(micro_learned, same, "test_000", 0, relabelled, 300) == key  # the same episodes, named apart
+    handed = method.model_copy(update={"oracles": ["c"]})
+    assert group_key(micro_learned, same, "test_000", 0, handed, 300) is None

@@ -865,3 +865,21 @@
   replace: "            return np.full(len(others), 0.0)"
   tests: [tests/test_memory.py]
   why: "a graph built without R gives its shortcuts a made-up rotation of 0"
+- id: episode_cache_never_read
+  file: ptm/experiments/episode_cache.py
+  find: "    if not path.is_file():\n        return None"
+  replace: "    if path.is_file() or not path.is_file():\n        return None"
+  tests: [tests/test_pair_cache.py]
+  why: "kept navigation episodes are never read: Table 3 runs Table 1's SPTM episodes again"
+- id: episode_key_ignores_the_data
+  file: ptm/experiments/episode_cache.py
+  find: "        \"data\": data_digest(str(Path(data_dir).resolve())),"
+  replace: "        \"data\": \"\","
+  tests: [tests/test_pair_cache.py]
+  why: "episodes kept for one set of networks are read for retrained ones"
+- id: episode_key_ignores_the_method
+  file: ptm/experiments/episode_cache.py
+  find: "        \"method\": method.model_dump(mode=\"json\", exclude={\"id\", \"label\"}),"
+  replace: "        \"method\": method.builder,"
+  tests: [tests/test_pair_cache.py]
+  why: "two methods of one builder read each other's episodes"

@@ -115,7 +115,7 @@ class HouseContext:
             [room["rect"] for room in spec.get("rooms", [])],
             components,
             observer,
-            Path(data_dir) if params.memory.pair_cache else None,
+            Path(data_dir) if params.parallel.reuse else None,
         )
 
     @property

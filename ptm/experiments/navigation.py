@@ -17,19 +17,21 @@ from __future__ import annotations
 
 import dataclasses
 import zlib
-from typing import cast
+from typing import Any, cast
 
 import numpy as np
 import pandas as pd
 
+from ptm.data.observations import Step
 from ptm.experiments.common import Evaluation
 from ptm.experiments.context import HouseContext
+from ptm.experiments.episode_cache import group_key, keep_group, read_group
 from ptm.experiments.evaluators import load_method
-from ptm.experiments.methods import method_context, method_maps
+from ptm.experiments.methods import MapKey, method_context, method_maps
 from ptm.experiments.result import Outcome, units_frame
-from ptm.experiments.spec import ExperimentSpec
+from ptm.experiments.spec import ExperimentSpec, MethodSpec
 from ptm.memory.graph import TopoMap
-from ptm.nav.episodes import run_episode
+from ptm.nav.episodes import EpisodeSpec, run_episode
 
 
 def episode_rows(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int]) -> pd.DataFrame:
@@ -46,38 +48,77 @@ def episode_rows(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int
 def house_episodes(
     evaluation: Evaluation, context: HouseContext, spec: ExperimentSpec, lengths: list[int]
 ) -> list[dict]:
-    """`episode_rows` of one house."""
-    nav = evaluation.params.nav
+    """`episode_rows` of one house; groups an earlier experiment ran are read from `ptm.experiments.episode_cache`
+    (their maps are not built)."""
     rows = []
     episodes = evaluation.episodes(context)
     for sequence, steps in evaluation.sequences(context):
-        maps = method_maps(context, steps, spec.methods, lengths)
+        keys = {
+            (method.id, length): group_key(
+                evaluation.params, evaluation.data_dir, context.name, sequence, method, length
+            )
+            for method in spec.methods
+            for length in lengths
+        }
+        kept = {
+            mapped: group
+            for mapped, key in keys.items()
+            if key is not None and (group := read_group(evaluation.data_dir, key)) is not None
+        }
+        building = [method for method in spec.methods if any((method.id, length) not in kept for length in lengths)]
+        maps = method_maps(context, steps, building, lengths) if building else {}
         for method in spec.methods:
             handed, kind = method_context(context, method), load_method(method.builder)
             thresholds = kind.thresholds(handed.thresholds, method)
             for length in lengths:
-                topo = maps[(method.id, length)]
-                shown = swapped_panoramas(topo, context, sequence, length) if method.swapped_panoramas else topo
-                navigator = kind.navigator(evaluation, handed, shown, method)
-                world = context.world(sequence)
-                measures = context.measures(topo, steps[:length])
-                for episode in episodes:
-                    row = run_episode(navigator, world, context.truth, episode, nav.step_budget, nav.success_radius_m)
-                    rows.append(
-                        {
-                            "method": method.id,
-                            "length": length,
-                            "house": context.name,
-                            "sequence": sequence,
-                            "theta_shortcut": thresholds[0],
-                            "theta_sparsify": thresholds[1],
-                            "vertices": measures["vertices"],
-                            "coverage_pct": measures["coverage_pct"],
-                            **row,
-                        }
-                    )
-                    evaluation.advance()
+                group = kept.get((method.id, length))
+                if group is None:
+                    group = _run_group(evaluation, context, method, sequence, steps, length, maps, episodes)
+                    key = keys[(method.id, length)]
+                    if key is not None:
+                        keep_group(evaluation.data_dir, key, group["rows"], group["measures"])
+                else:
+                    evaluation.advance(len(group["rows"]))
+                measures = group["measures"]
+                rows += [
+                    {
+                        "method": method.id,
+                        "length": length,
+                        "house": context.name,
+                        "sequence": sequence,
+                        "theta_shortcut": thresholds[0],
+                        "theta_sparsify": thresholds[1],
+                        "vertices": measures["vertices"],
+                        "coverage_pct": measures["coverage_pct"],
+                        **row,
+                    }
+                    for row in group["rows"]
+                ]
     return rows
+
+
+def _run_group(
+    evaluation: Evaluation,
+    context: HouseContext,
+    method: MethodSpec,
+    sequence: int,
+    steps: list[Step],
+    length: int,
+    maps: dict[MapKey, TopoMap],
+    episodes: list[EpisodeSpec],
+) -> dict[str, Any]:
+    """One method's episodes on its map of the first `length` steps: their rows and the map's measures."""
+    nav = evaluation.params.nav
+    topo = maps[(method.id, length)]
+    shown = swapped_panoramas(topo, context, sequence, length) if method.swapped_panoramas else topo
+    navigator = load_method(method.builder).navigator(evaluation, method_context(context, method), shown, method)
+    world = context.world(sequence)
+    measures = context.measures(topo, steps[:length])
+    rows = []
+    for episode in episodes:
+        rows.append(run_episode(navigator, world, context.truth, episode, nav.step_budget, nav.success_radius_m))
+        evaluation.advance()
+    return {"rows": rows, "measures": {"vertices": measures["vertices"], "coverage_pct": measures["coverage_pct"]}}
 
 
 def swapped_panoramas(topo: TopoMap, context: HouseContext, sequence: int, length: int) -> TopoMap:

@@ -6,7 +6,7 @@ every experiment of a pipeline run: Tables 1 to 4, Figures 4 and 5, the ablation
 maps over the same sequences. So they are kept in `<data>/cache/pairs/`, each file named by a digest of what
 fixes its entries: the two networks' `fingerprint`s, the steps' embedding rows and the package's source. A
 build then asks L and R only for the pairs that no earlier build, of any stage, asked. Oracle components draw
-their noise in the order pairs are asked, so their matrices are never kept; `memory.pair_cache: false` keeps
+their noise in the order pairs are asked, so their matrices are never kept; `parallel.reuse: false` keeps
 none at all.
 """
 
