@@ -178,3 +178,8 @@ def test_the_episodes_key_reads_the_data_s_contents_and_the_method(micro_learned
     assert group_key(micro_learned, same, "test_000", 0, relabelled, 300) == key  # the same episodes, named apart
     handed = method.model_copy(update={"oracles": ["c"]})
     assert group_key(micro_learned, same, "test_000", 0, handed, 300) is None
+    kept = next(path for path in sorted((same / "calibration").rglob("*")) if path.is_file())
+    kept.write_bytes(kept.read_bytes() + b" ")  # rewritten while this process runs, as a retraining would
+    assert group_key(micro_learned, same, "test_000", 0, method, 300) == group_key(
+        micro_learned, changed, "test_000", 0, method, 300
+    )

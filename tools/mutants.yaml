@@ -883,3 +883,9 @@
   replace: "        \"method\": method.builder,"
   tests: [tests/test_pair_cache.py]
   why: "two methods of one builder read each other's episodes"
+- id: episode_key_misses_a_rewritten_file
+  file: ptm/experiments/episode_cache.py
+  find: "    stamps = tuple((path.relative_to(root).as_posix(), path.stat().st_size, path.stat().st_mtime_ns) for path in files)"
+  replace: "    stamps = tuple((path.relative_to(root).as_posix(), 0, 0) for path in files)"
+  tests: [tests/test_pair_cache.py]
+  why: "a process that outlives a retraining reads the episodes kept for the old networks"

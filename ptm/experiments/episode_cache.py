@@ -32,16 +32,26 @@ DATA_FOLDERS = ("envs", "truth", "explore", "embeddings", "models", "calibration
 LOG = logging.getLogger(__name__)
 
 
-@lru_cache(maxsize=4)
 def data_digest(data_dir: str) -> str:
-    """sha256 of the contents of every file navigation reads under `data_dir` (training checkpoints aside)."""
+    """sha256 of the contents of every file navigation reads under `data_dir` (training checkpoints aside),
+    read again whenever one of them is written, removed or added (a process may outlive a retraining)."""
     root = Path(data_dir)
+    files = [
+        path
+        for folder in DATA_FOLDERS
+        for path in sorted((root / folder).rglob("*"))
+        if path.is_file() and "checkpoints" not in path.relative_to(root).parts
+    ]
+    stamps = tuple((path.relative_to(root).as_posix(), path.stat().st_size, path.stat().st_mtime_ns) for path in files)
+    return _contents_digest(data_dir, stamps)
+
+
+@lru_cache(maxsize=4)
+def _contents_digest(data_dir: str, stamps: tuple[tuple[str, int, int], ...]) -> str:
     digest = hashlib.sha256()
-    for folder in DATA_FOLDERS:
-        for path in sorted((root / folder).rglob("*")):
-            if path.is_file() and "checkpoints" not in path.relative_to(root).parts:
-                digest.update(path.relative_to(root).as_posix().encode())
-                digest.update(hashlib.sha256(path.read_bytes()).digest())
+    for name, _, _ in stamps:
+        digest.update(name.encode())
+        digest.update(hashlib.sha256((Path(data_dir) / name).read_bytes()).digest())
     return digest.hexdigest()
 
 
