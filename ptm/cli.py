@@ -19,6 +19,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from ptm.allocator import keep_freed_memory
 from ptm.config import Params, ParamsError, load_params
 from ptm.errors import InputError, PtmError
 from ptm.experiments.spec import SpecError
@@ -888,6 +889,7 @@ UNWRITABLE = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EROFS, er
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the `ptm` console script."""
+    keep_freed_memory()
     profile_process()
     args = build_parser().parse_args(argv)
     logging.basicConfig(

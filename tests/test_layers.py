@@ -14,7 +14,7 @@ import ptm
 
 LAYERS = (  # bottom first; a package may import its own modules and any package of a lower layer
     ("ptm.errors",),
-    ("ptm.io", "ptm.config", "ptm.progress", "ptm.profiling", "ptm.workspace_env"),
+    ("ptm.io", "ptm.config", "ptm.progress", "ptm.profiling", "ptm.allocator", "ptm.workspace_env"),
     ("ptm.parallel",),
     ("ptm.tracking",),
     ("ptm.sim",),

@@ -889,3 +889,21 @@
   replace: "    stamps = tuple((path.relative_to(root).as_posix(), 0, 0) for path in files)"
   tests: [tests/test_pair_cache.py]
   why: "a process that outlives a retraining reads the episodes kept for the old networks"
+- id: verbs_leave_the_allocator_alone
+  file: ptm/cli.py
+  find: "    keep_freed_memory()\n    profile_process()"
+  replace: "    profile_process()"
+  tests: [tests/test_allocator.py]
+  why: "every verb maps and faults in each large batch afresh: half the embeddings stage is system time"
+- id: workers_leave_the_allocator_alone
+  file: ptm/parallel/workers.py
+  find: "    keep_freed_memory()\n    profile_process()"
+  replace: "    profile_process()"
+  tests: [tests/test_allocator.py]
+  why: "pool and Ray workers map and fault in each large block afresh"
+- id: mallopt_keeps_nothing
+  file: ptm/allocator.py
+  find: "    return bool(libc.mallopt(M_MMAP_MAX, 0)) and"
+  replace: "    return bool(libc.mallopt(M_MMAP_MAX, 65536)) and"
+  tests: [tests/test_allocator.py]
+  why: "large blocks are still mapped afresh"

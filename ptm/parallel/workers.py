@@ -8,6 +8,7 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import Any
 
+from ptm.allocator import keep_freed_memory
 from ptm.profiling import profile_process, record_unwaited_cpu
 
 STEP_THREADS = 1  # torch threads for networks that act a step at a time (rollouts, evaluation episodes): more only
@@ -52,6 +53,7 @@ _POOL_WORKER: dict[str, Any] = {}
 def start_worker(updates: Any, threads: int, setup: Callable[..., None] | None, setup_args: tuple[Any, ...]) -> None:
     """Set up a `fan_out` worker of either backend: its math libraries' threads (left alone for 0), its updates
     queue, then `setup(*setup_args)`."""
+    keep_freed_memory()
     profile_process()
     record_unwaited_cpu()
     if threads > 0:
