@@ -536,6 +536,12 @@ class ParallelParams(_Strict):
         description="stages read what earlier stages computed (<data>/cache: learned L and R between exploration "
         "steps, navigation episodes); the same bytes either way",
     )
+    env_workers: int = Field(
+        default=0,
+        ge=0,
+        description="processes that step C's training environments, on either backend (0: one per core; 1: in "
+        "the training's own process); the same bytes for any count",
+    )
 
 
 class Params(_Strict):

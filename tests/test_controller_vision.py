@@ -14,11 +14,10 @@ from ptm.config import load_params
 from ptm.data.observations import Observation
 from ptm.experiments.context import HouseContext
 from ptm.learn.actor_critic import ActorCriticModule
-from ptm.learn.control_env import LocalControlEnv, open_control_houses
+from ptm.learn.control_env import LocalControlEnv, control_houses, open_control_houses
 from ptm.learn.modules import PairModule
 from ptm.learn.store import embedding_tables, load_weights, weights_path
 from ptm.learn.train import train
-from ptm.learn.train_control import control_houses
 from ptm.learn.vision_probe import DISTANCES_M, probe_outcomes, probe_pairs, run_probe, vision_diagnosis, wilson
 from ptm.models.components import PoseHint
 from ptm.models.networks import ControlHead
@@ -669,3 +668,81 @@ def test_the_expert_probe_judges_a_blocked_step_by_the_env_that_took_it(micro, m
     finally:
         for house in houses:
             house.scene.close()
+
+
+def _four_envs(params, root, houses):
+    """Four environments on micro's training houses: in this process, and the same four over two workers."""
+    from ptm.learn.env_group import ControlEnvs, EnvGroup
+
+    local = [LocalControlEnv(params, houses, True, seed=seed) for seed in range(4)]
+    return local, EnvGroup.started(ControlEnvs(params, root, "train", True, (0, 1, 2, 3)), houses, 2)
+
+
+def test_imitation_over_two_env_workers_labels_what_it_labels_in_one_process(micro_learned, micro_trained):
+    from ptm.learn.imitation import collect_round
+
+    root = micro_trained["root"]
+    _, houses = control_houses(micro_learned, root, "train", with_truths=True)
+    policy = load_weights(weights_path(root, "c"), "c", PairModule)
+    local, group = _four_envs(micro_learned, root, houses)
+    with group:
+        assert len(group) == 4 and (group.bins, group.directions) == (local[0].houses[0].table.bins, 8)
+        for share in (1.0, 0.5):  # the teacher alone, then C driving about half the steps
+            alone, shared = (collect_round(policy, envs, 60, share, seed=11) for envs in (local, group))
+            assert np.array_equal(alone.requests, shared.requests)
+            assert np.array_equal(alone.labels, shared.labels) and np.array_equal(alone.extra, shared.extra)
+    assert len(set(alone.labels.tolist())) > 1  # the teacher chose more than one action
+
+
+def test_actor_critic_rollouts_over_two_env_workers_are_one_process_s(micro_trained):
+    root = micro_trained["root"]
+    params = load_params(REPO / "params.yaml", "micro", ["training.c_budget_steps=5"])  # tasks end within a rollout
+    _, houses = control_houses(params, root, "train", with_truths=True)
+    local, group = _four_envs(params, root, houses)
+    rollouts = []
+    with group:
+        for envs in (local, group):
+            policy = load_weights(weights_path(root, "c"), "c", PairModule)
+            module = ActorCriticModule(policy, envs, 1, 6, gamma=0.9, entropy=0.0, learning_rate=1e-3, seed=3)
+            torch.manual_seed(0)
+            rollouts.append((module._rollout(), module._rollout(), module._finished))
+    (first, second, finished), (first_shared, second_shared, finished_shared) = rollouts
+    for alone, shared in zip(first + second, first_shared + second_shared):
+        assert torch.equal(alone, shared)
+    assert finished == finished_shared and len(finished) >= 4  # every task ended (and restarted) in 12 steps
+    for house in houses:
+        house.scene.close()
+
+
+def _live_grandchildren() -> set[int]:
+    """This process's live descendants below its own children: the workers a fork server started for it."""
+    import psutil
+
+    me = psutil.Process()
+    below = set(me.children(recursive=True)) - set(me.children())
+    return {process.pid for process in below if process.status() != psutil.STATUS_ZOMBIE}
+
+
+def test_an_env_worker_s_error_reaches_the_training_with_its_traceback_and_no_worker_outlives_it(
+    micro_learned, micro_trained
+):
+    from ptm.learn.env_group import EnvWorkerError, restarted
+
+    root = micro_trained["root"]
+    _, houses = control_houses(micro_learned, root, "train", with_truths=True)
+    before = _live_grandchildren()
+    local, group = _four_envs(micro_learned, root, houses)
+    assert len(_live_grandchildren() - before) == 2
+    with group:
+        group.apply(restarted, [(seed,) for seed in range(4)])
+        with pytest.raises(EnvWorkerError, match="is not a valid Action"):
+            group.apply(LocalControlEnv.step, [(0,), (0,), (0,), (7,)])  # three actions: 0, 1, 2
+        stepped = group.apply(LocalControlEnv.step, [(0,)] * 4)  # the next answers, none left from the failed call
+    for seed, env in enumerate(local):  # the same calls in this process: env 3's failed step changed nothing
+        env.reset(seed=seed)
+        if seed < 3:
+            env.step(0)
+        assert np.array_equal(env.step(0)[0], stepped[seed][0])
+    assert not _live_grandchildren() - before
+    for house in houses:
+        house.scene.close()

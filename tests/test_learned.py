@@ -23,7 +23,7 @@ from ptm.experiments.spec import load_experiment
 from ptm.io import ArtifactError, read_json, read_npz, write_json_atomic, write_npz_atomic
 from ptm.learn.alignment import aligned_rotation, pixel_aligned_rotation
 from ptm.learn.ceiling import outcome_ceiling
-from ptm.learn.control_env import ENV_ID, LocalControlEnv
+from ptm.learn.control_env import ENV_ID, LocalControlEnv, control_houses
 from ptm.learn.embeddings import EmbeddingObserver, to_tensor
 from ptm.learn.fitting import fit
 from ptm.learn.modules import PairModule, RotationModule, SamplesDataModule
@@ -33,7 +33,7 @@ from ptm.learn.rollouts import draw_pairs, run_pairs
 from ptm.learn.samples import panorama_requests, reach_curve_samples, teacher_path
 from ptm.learn.store import embedding_tables, load_weights, model_dir, weights_path
 from ptm.learn.train import train
-from ptm.learn.train_control import control_houses, validation_tasks
+from ptm.learn.train_control import validation_tasks
 from ptm.learn.train_reach import label_reachability, pair_samples
 from ptm.learn.views import CachedViews
 from ptm.models.calibration import load_curve

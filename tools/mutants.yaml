@@ -907,3 +907,21 @@
   replace: "    return bool(libc.mallopt(M_MMAP_MAX, 65536)) and"
   tests: [tests/test_allocator.py]
   why: "large blocks are still mapped afresh"
+- id: env_workers_get_each_other_s_actions
+  file: ptm/learn/env_group.py
+  find: "        for connection, share in zip(self._connections, self._shares):"
+  replace: "        for connection, share in zip(self._connections, self._shares[::-1]):"
+  tests: [tests/test_controller_vision.py]
+  why: "each worker steps its environments with the other share's actions"
+- id: env_workers_never_start
+  file: ptm/learn/env_group.py
+  find: "        if workers <= 1:\n            return cls(envs.build(houses, range(count)), [], [])"
+  replace: "        if workers <= 99:\n            return cls(envs.build(houses, range(count)), [], [])"
+  tests: [tests/test_controller_vision.py]
+  why: "parallel.env_workers is ignored: C's environments step in the training's process"
+- id: env_workers_seed_alike
+  file: ptm/learn/env_group.py
+  find: "seed=self.seeds[index]) for index in indices]"
+  replace: "seed=self.seeds[0]) for index in indices]"
+  tests: [tests/test_controller_vision.py]
+  why: "every worker environment draws the first environment's tasks"

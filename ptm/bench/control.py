@@ -18,11 +18,10 @@ import torch
 from ptm.config import Params
 from ptm.data.truth import load_truths
 from ptm.errors import InputError
-from ptm.learn.control_env import LocalControlEnv
+from ptm.learn.control_env import LocalControlEnv, control_houses
 from ptm.learn.modules import PairModule
 from ptm.learn.rollouts import draw_pairs, run_pairs
 from ptm.learn.store import load_weights, weights_path
-from ptm.learn.train_control import control_houses
 
 
 class PolicyAdapter(torch.nn.Module):

@@ -22,6 +22,7 @@ With validation pairs (`training.c_validation_pairs` on the validation house), e
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import cast
 
 import numpy as np
@@ -31,18 +32,27 @@ from pytorch_lightning.utilities import AttributeDict
 from torch.utils.data import DataLoader, Dataset
 
 from ptm.learn.control_env import LocalControlEnv, split_observation
+from ptm.learn.env_group import EnvGroup, restarted
 from ptm.learn.modules import PairModule
 from ptm.learn.norms import recalibrate_norms
 from ptm.learn.rollouts import PairTasks, run_pairs
 
 
+def step_and_restart(env: LocalControlEnv, action: int) -> tuple[np.ndarray, float, bool, bool, float, np.ndarray]:
+    """`env.step(action)` as (observation, reward, terminated, truncated, reached), then the observation C acts
+    on next: a new task's first one where the task ended."""
+    observation, gained, terminated, truncated, info = env.step(action)
+    after = restarted(env) if terminated or truncated else observation
+    return observation, gained, terminated, truncated, float(info["reached"]), after
+
+
 class ActorCriticModule(pl.LightningModule):
-    """Advantage actor-critic over a list of envs."""
+    """Advantage actor-critic over a list (or an `EnvGroup`) of envs."""
 
     def __init__(
         self,
         policy: PairModule,
-        envs: list[LocalControlEnv],
+        envs: Sequence[LocalControlEnv] | EnvGroup,
         updates: int,
         rollout_steps: int,
         gamma: float,
@@ -55,12 +65,12 @@ class ActorCriticModule(pl.LightningModule):
     ) -> None:
         super().__init__()
         self.save_hyperparameters(ignore=["policy", "envs", "validation"])
-        self.policy, self.envs, self.validation = policy, envs, validation
+        self.policy, self.envs, self.validation = policy, EnvGroup.local(envs), validation
         self.updates, self.rollout_steps, self.gamma, self.entropy = updates, rollout_steps, gamma, entropy
         self.critic_warmup, self.recalibrate = critic_warmup, recalibrate
         self.learning_rate = learning_rate
         self._observations = torch.from_numpy(
-            np.stack([env.reset(seed=seed + index)[0] for index, env in enumerate(envs)])
+            np.stack(self.envs.apply(restarted, [(seed + index,) for index in range(len(self.envs))]))
         )
         self._finished: list[float] = []
 
@@ -76,16 +86,15 @@ class ActorCriticModule(pl.LightningModule):
                 logits = self._logits(self._observations)[:, :3]
                 action = torch.distributions.Categorical(logits=logits).sample()
                 step_rewards, step_dones, following, cut = [], [], [], []
-                for index, (env, chosen) in enumerate(zip(self.envs, action.tolist())):
-                    observation, gained, terminated, truncated, info = env.step(chosen)
+                stepped = self.envs.apply(step_and_restart, [(chosen,) for chosen in action.tolist()])
+                for index, (observation, gained, terminated, truncated, reached, after) in enumerate(stepped):
                     if truncated:
                         cut.append((index, observation))
                     if terminated or truncated:
-                        self._finished.append(float(info["reached"]))
-                        observation, _ = env.reset()
+                        self._finished.append(reached)
                     step_rewards.append(gained)
                     step_dones.append(float(terminated or truncated))
-                    following.append(observation)
+                    following.append(after)
                 beyond = torch.zeros(len(self.envs))
                 if cut:  # a time-out is no terminal state: its return goes on as the value of where it stopped
                     last = self._logits(torch.from_numpy(np.stack([observation for _, observation in cut])))[:, 3]

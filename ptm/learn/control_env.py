@@ -33,11 +33,13 @@ from ptm.data.track import Track, sample_pairs
 from ptm.data.truth import load_truths
 from ptm.errors import InputError
 from ptm.learn.embeddings import EmbeddingTable
+from ptm.learn.store import embedding_tables
 from ptm.models.components import PoseHint
 from ptm.models.inputs import POSE_FEATURES, hint_vector
 from ptm.models.oracles import LocalOracleController
 from ptm.nav.world import NavWorld
 from ptm.sim.geometry import Pose
+from ptm.sim.house import split_houses
 from ptm.sim.motion import Action, MotionModel
 from ptm.sim.scene import Scene
 
@@ -293,6 +295,15 @@ def open_control_houses(
     return out
 
 
+def control_houses(
+    params: Params, data_dir: Path, split: str, with_truths: bool = False
+) -> tuple[list[str], list[ControlHouse]]:
+    """A split's house names and their control-task houses (with their truths, for the teacher)."""
+    names = split_houses(data_dir, split)
+    truths = load_truths(params, data_dir, names) if with_truths else None
+    return names, open_control_houses(params, data_dir, names, embedding_tables(params, data_dir, names), truths)
+
+
 def make_env(
     params_path: str = "params.yaml",
     data_dir: str = "data",
@@ -303,17 +314,9 @@ def make_env(
 ) -> LocalControlEnv:
     """The registered entry point: the task on a data directory's houses of `split`, from its caches."""
     from ptm.config import load_params
-    from ptm.learn.store import embedding_tables
-    from ptm.sim.house import split_houses
 
     params = load_params(params_path, profile)
-    names = split_houses(Path(data_dir), split)
-    return LocalControlEnv(
-        params,
-        open_control_houses(params, Path(data_dir), names, embedding_tables(params, Path(data_dir), names)),
-        with_hint,
-        seed,
-    )
+    return LocalControlEnv(params, control_houses(params, Path(data_dir), split)[1], with_hint, seed)
 
 
 if ENV_ID not in gym.registry:

@@ -15,7 +15,7 @@ the states C itself reaches in unseen houses (logged per round, never used to st
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, cast
 
@@ -28,6 +28,7 @@ from tqdm import tqdm
 
 from ptm.io import read_npz, write_npz_atomic
 from ptm.learn.control_env import LocalControlEnv, split_observation
+from ptm.learn.env_group import EnvGroup, restarted
 from ptm.learn.modules import PairModule, SamplesDataModule
 from ptm.learn.norms import recalibrate_norms
 from ptm.learn.samples import Samples, pair_requests
@@ -35,13 +36,23 @@ from ptm.learn.views import ViewSource
 from ptm.progress import quiet
 
 
+def taught_step(env: LocalControlEnv, own: int, teacher_drives: bool) -> tuple[int, tuple, np.ndarray]:
+    """The teacher's action, the state it labels, and the observation after the step the teacher (or C, with
+    `own`) drove: a new task's first one where the task ended."""
+    taught = env.teacher_action()
+    state = env.state()
+    observation, _, terminated, truncated, _ = env.step(taught if teacher_drives else own)
+    return taught, state, restarted(env) if terminated or truncated else observation
+
+
 def collect_round(
-    policy: PairModule, envs: list[LocalControlEnv], steps: int, teacher_share: float, seed: int
+    policy: PairModule, envs: Sequence[LocalControlEnv] | EnvGroup, steps: int, teacher_share: float, seed: int
 ) -> Samples:
     """`steps` env steps (spread over the envs) labelled by the teacher; the teacher drives with `teacher_share`."""
+    group = EnvGroup.local(envs)
     rng = np.random.default_rng(seed)
     draws = torch.Generator().manual_seed(seed)
-    observations = np.stack([env.reset(seed=int(rng.integers(2**31)))[0] for env in envs])
+    observations = np.stack(group.apply(restarted, [(int(rng.integers(2**31)),) for _ in range(len(group))]))
     states: list[tuple] = []
     labels: list[int] = []
     policy.eval()
@@ -52,18 +63,15 @@ def collect_round(
                     torch.from_numpy(observations), cast(AttributeDict, policy.hparams).views
                 )
                 own = torch.multinomial(torch.softmax(policy(views, hint)[:, :3], 1), 1, generator=draws)[:, 0]
-            for index, env in enumerate(envs):
-                taught = env.teacher_action()
-                states.append(env.state())
+            driven = [(int(own[index]), bool(rng.random() < teacher_share)) for index in range(len(group))]
+            for index, (taught, state, observation) in enumerate(group.apply(taught_step, driven)):
+                states.append(state)
                 labels.append(taught)
-                chosen = taught if rng.random() < teacher_share else int(own[index])
-                observation, _, terminated, truncated, _ = env.step(chosen)
-                observations[index] = env.reset()[0] if terminated or truncated else observation
-            bar.update(len(envs))
+                observations[index] = observation
+            bar.update(len(group))
     policy.train()
     house, node, front, target_node, target_front, hints = (np.array(column) for column in zip(*states))
-    table = envs[0].houses[0].table
-    requests = pair_requests(house, node, front, target_node, target_front, table.bins, envs[0].directions)
+    requests = pair_requests(house, node, front, target_node, target_front, group.bins, group.directions)
     return Samples(
         requests, hints.astype(np.float32), np.array(labels, dtype=np.int64), np.zeros(len(labels), np.int64)
     )
@@ -83,7 +91,7 @@ class ImitationData(SamplesDataModule):
     def __init__(
         self,
         policy: PairModule,
-        envs: list[LocalControlEnv],
+        envs: Sequence[LocalControlEnv] | EnvGroup,
         steps: int,
         mix: float,
         source: ViewSource,
@@ -91,7 +99,7 @@ class ImitationData(SamplesDataModule):
         folder: Path,
         passes: int = 1,
         seed: int = 0,
-        validation_envs: list[LocalControlEnv] | None = None,
+        validation_envs: Sequence[LocalControlEnv] | EnvGroup | None = None,
         validation_source: ViewSource | None = None,
         validation_steps: int = 0,
         depths: ViewSource | None = None,

@@ -34,11 +34,11 @@ from sklearn.linear_model import Ridge
 
 from ptm.config import Params
 from ptm.errors import InputError
-from ptm.learn.control_env import LocalControlEnv
+from ptm.learn.control_env import LocalControlEnv, control_houses
 from ptm.learn.imitation import collect_round
 from ptm.learn.modules import PairModule
 from ptm.learn.store import load_weights, weights_path
-from ptm.learn.train_control import control_houses, view_depths
+from ptm.learn.train_control import view_depths
 from ptm.learn.views import CachedViews
 from ptm.sim.house import split_houses
 

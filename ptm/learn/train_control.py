@@ -3,31 +3,24 @@ the simulator."""
 
 from __future__ import annotations
 
+from contextlib import ExitStack
 from pathlib import Path
 from typing import Any, cast
 
+import pytorch_lightning as pl
+
 from ptm.config import Params, TrainingParams
 from ptm.data.ground_truth import GroundTruth
-from ptm.data.truth import load_truths
 from ptm.learn.actor_critic import ActorCriticModule
-from ptm.learn.control_env import ControlHouse, LocalControlEnv, open_control_houses
+from ptm.learn.control_env import ControlHouse, control_houses
+from ptm.learn.env_group import ControlEnvs, EnvGroup, env_workers
 from ptm.learn.fitting import finish, fit, last_metrics
 from ptm.learn.imitation import ImitationData, RoundNorms
 from ptm.learn.modules import PairModule
 from ptm.learn.rollouts import PairTasks, draw_pairs
 from ptm.learn.samples import view_depth_table
-from ptm.learn.store import embedding_tables, model_dir
+from ptm.learn.store import model_dir
 from ptm.learn.views import CachedViews, ViewDepths
-from ptm.sim.house import split_houses
-
-
-def control_houses(
-    params: Params, data_dir: Path, split: str, with_truths: bool = False
-) -> tuple[list[str], list[ControlHouse]]:
-    """A split's house names and their control-task houses (with their truths, for the teacher)."""
-    names = split_houses(data_dir, split)
-    truths = load_truths(params, data_dir, names) if with_truths else None
-    return names, open_control_houses(params, data_dir, names, embedding_tables(params, data_dir, names), truths)
 
 
 def _controller_module(params: Params, network: str, pixels: bool) -> PairModule:
@@ -99,19 +92,51 @@ def validation_tasks(params: Params, houses: list[ControlHouse], names: list[str
 def train_controller(params: Params, data_dir: Path, network: str) -> dict[str, Any]:
     """C (`c`) or C without delta p (`c_nohint`): imitation of the local oracle C (DAgger), then actor-critic."""
     training = params.training
-    with_hint = network == "c"
-    names, houses = control_houses(params, data_dir, "train", with_truths=True)
+    _, houses = control_houses(params, data_dir, "train", with_truths=True)
     policy = _controller_module(params, network, pixels=False)
-    summary: dict[str, Any] = {"network": network, "hint": with_hint}
-    envs = [
-        LocalControlEnv(params, houses, with_hint, seed=params.seed * 1000 + index) for index in range(training.c_envs)
-    ]
     validating = imitation_validates(training) or actor_critic_validates(training)
-    held_out_names = split_houses(data_dir, "val") if validating else []
-    houses_held_out = control_houses(params, data_dir, "val", with_truths=True)[1] if held_out_names else []
+    held_out = control_houses(params, data_dir, "val", with_truths=True) if validating else ([], [])
+    with ExitStack() as groups:
+        summary, trainer = _imitate_then_refine(params, data_dir, network, policy, houses, held_out, groups)
+    for house in houses + held_out[1]:
+        house.scene.close()
+    return finish(params, data_dir, network, policy, dict(policy.hparams), summary, trainer)
+
+
+def _env_group(
+    params: Params,
+    data_dir: Path,
+    split: str,
+    with_hint: bool,
+    seeds: range,
+    houses: list[ControlHouse],
+    groups: ExitStack,
+) -> EnvGroup:
+    """C's training environments of a split, one per seed, stepped by `parallel.env_workers` processes."""
+    envs = ControlEnvs(params, data_dir, split, with_hint, tuple(seeds))
+    return groups.enter_context(EnvGroup.started(envs, houses, env_workers(params)))
+
+
+def _imitate_then_refine(
+    params: Params,
+    data_dir: Path,
+    network: str,
+    policy: PairModule,
+    houses: list[ControlHouse],
+    held_out: tuple[list[str], list[ControlHouse]],
+    groups: ExitStack,
+) -> tuple[dict[str, Any], pl.Trainer]:
+    """Imitation's rounds, then actor-critic, on environments that live as long as `groups`; the summary of
+    both and the last fit's trainer."""
+    training, with_hint = params.training, network == "c"
+    held_out_names, houses_held_out = held_out
+    summary: dict[str, Any] = {"network": network, "hint": with_hint}
+    first = params.seed * 1000
+    envs = _env_group(params, data_dir, "train", with_hint, range(first, first + training.c_envs), houses, groups)
     if training.c_imitation_rounds:
         passes = training.c_imitation_epochs
         driven = houses_held_out if imitation_validates(training) else []  # the houses C drives after each round
+        driven_seeds = range(first + 500, first + 500 + (min(training.c_envs, 16) if driven else 0))
         data = ImitationData(
             policy,
             envs,
@@ -122,10 +147,7 @@ def train_controller(params: Params, data_dir: Path, network: str) -> dict[str, 
             model_dir(data_dir, f"{network}_imitation") / "checkpoints" / "rounds",
             passes,
             params.seed,
-            [
-                LocalControlEnv(params, driven, with_hint, seed=params.seed * 1000 + 500 + index)
-                for index in range(min(training.c_envs, 16) if driven else 0)
-            ],
+            _env_group(params, data_dir, "val", with_hint, driven_seeds, driven, groups) if driven else None,
             CachedViews([house.table for house in driven]) if driven else None,
             training.c_imitation_validation_steps,
             depth_labels(params, houses),
@@ -191,6 +213,4 @@ def train_controller(params: Params, data_dir: Path, network: str) -> dict[str, 
             else None,
             **last_metrics(trainer),
         }
-    for house in houses + houses_held_out:
-        house.scene.close()
-    return finish(params, data_dir, network, policy, dict(policy.hparams), summary, trainer)
+    return summary, trainer

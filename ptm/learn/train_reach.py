@@ -18,7 +18,7 @@ from ptm.config import Params
 from ptm.data.truth import load_truths
 from ptm.io import read_json, sha256_file, write_bytes_atomic, write_json_atomic
 from ptm.learn import samples as sampling
-from ptm.learn.control_env import ControlHouse
+from ptm.learn.control_env import ControlHouse, control_houses
 from ptm.learn.embeddings import EmbeddingTable
 from ptm.learn.fitting import end_to_end, finish, fit, initial_encoder, last_metrics, rng_for, view_source
 from ptm.learn.modules import PairModule, SamplesDataModule
@@ -34,7 +34,6 @@ from ptm.learn.store import (
     own_embedding_table,
     weights_path,
 )
-from ptm.learn.train_control import control_houses
 from ptm.models.calibration import curve_fields, fit_rollouts, load_curve, params_curve
 from ptm.models.networks import ViewEncoder
 from ptm.models.score_calibration import ScoreCalibration, fit_platt, write_calibration
