@@ -537,10 +537,10 @@ class ParallelParams(_Strict):
         "steps, navigation episodes); the same bytes either way",
     )
     env_workers: int = Field(
-        default=0,
+        default=1,
         ge=0,
-        description="processes that step C's training environments, on either backend (0: one per core; 1: in "
-        "the training's own process); the same bytes for any count",
+        description="processes that step C's training environments, on either backend (1: in the training's own "
+        "process; 0: one per core); the same bytes for any count",
     )
 
 

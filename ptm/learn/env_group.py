@@ -55,7 +55,7 @@ def restarted(env: LocalControlEnv, seed: int | None = None) -> np.ndarray:
 
 
 def env_workers(params: Params) -> int:
-    """Processes that step C's training environments (`parallel.env_workers`; 0: one per core)."""
+    """Processes that step C's training environments (`parallel.env_workers`: 1 this one, 0 one per core)."""
     return params.parallel.env_workers or cpu_workers()
 
 
