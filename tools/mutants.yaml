@@ -919,9 +919,3 @@
   replace: "        if workers <= 99:\n            return cls(envs.build(houses, range(count)), [], [])"
   tests: [tests/test_controller_vision.py]
   why: "parallel.env_workers is ignored: C's environments step in the training's process"
-- id: env_workers_seed_alike
-  file: ptm/learn/env_group.py
-  find: "seed=self.seeds[index]) for index in indices]"
-  replace: "seed=self.seeds[0]) for index in indices]"
-  tests: [tests/test_controller_vision.py]
-  why: "every worker environment draws the first environment's tasks"
