@@ -2,7 +2,7 @@
 VENV ?= .venv
 BIN := $(VENV)/bin
 
-.PHONY: setup fast test lint format typecheck check repro report
+.PHONY: setup fast test lint format typecheck check repro report docs
 
 setup:  ## the virtual environment with the package and its test tools
 	python3 -m venv $(VENV) && $(BIN)/pip install -q -e '.[test]'
@@ -29,3 +29,6 @@ repro:  ## the main job: the pipeline on params.yaml's profile
 
 report:  ## the report from the MLflow store alone (reports/report.md, reports/report.html)
 	$(BIN)/ptm report
+
+docs:  ## docs/cli.md generated again from the parser (a test fails while it is stale)
+	$(BIN)/python -m ptm.cli.reference docs/cli.md

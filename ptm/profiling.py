@@ -6,7 +6,7 @@ and system seconds to `<dir>/<pid>.cpu`, which every verb adds to its stage's CP
 from __future__ import annotations
 
 import cProfile
-import multiprocessing
+import multiprocessing.util
 import os
 import resource
 import tempfile

@@ -72,7 +72,7 @@ def test_this_tree_runs_beside_its_commit_with_ratios_of_their_seconds(tmp_path)
     assert result["ratio_by_stage"] == {"params": result["ratio_total"]}
     functions = result["top"]["params"]["cumulative"]
     assert len(functions) == 2 and functions[0]["cumulative_s"] >= functions[1]["cumulative_s"]
-    assert all(row["function"].startswith("ptm/") and "cli.py" not in row["function"] for row in functions)
+    assert all(row["function"].startswith("ptm/") and not row["function"].startswith("ptm/cli/") for row in functions)
     assert any(row["function"].startswith("ptm/config.py") for row in functions)  # `ptm params` resolves params
     own = result["top"]["params"]["self"]
     assert len(own) == 2 and own[0]["self_s"] >= own[1]["self_s"] >= 0  # `ptm params` runs for milliseconds

@@ -89,15 +89,15 @@ def test_the_data_stages_leave_a_complete_data_folder_untouched(micro_world, tmp
 def test_a_bug_keeps_its_traceback_while_bad_input_is_one_line(monkeypatch, tmp_path, capsys):
     """The CLI turns PtmError (bad params, files, flags) into one line and exit 2; a ValueError of its own
     making is a bug and reaches the caller with its traceback."""
-    import ptm.cli
+    import ptm.sim.envs
 
     assert main(["envs", "--profile", "micro", "--set", "world.min_rooms=zero", "--data", str(tmp_path)]) == 2
     assert capsys.readouterr().err.startswith("ptm: error:")
 
-    def broken(args, params):
+    def broken(*args, **kwargs):
         raise ValueError("a slip in the code")
 
-    monkeypatch.setattr(ptm.cli, "cmd_envs", broken)
+    monkeypatch.setattr(ptm.sim.envs, "generate_envs", broken)
     with pytest.raises(ValueError, match="a slip in the code"):
         main(["envs", "--profile", "micro", "--data", str(tmp_path)])
 

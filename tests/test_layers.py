@@ -100,13 +100,19 @@ def test_no_module_takes_another_modules_private_names():
     assert taken == []
 
 
-def test_the_cli_offers_every_network_the_trainers_register_in_their_order():
-    """`ptm train`'s choices are written in the CLI so that `ptm --help` needs no torch; they must be the
-    trainers' registry, in the pipeline's order."""
-    from ptm.cli import TRAINABLE
+def test_every_registered_trainer_is_a_function_of_its_learn_module():
+    """`ptm train`'s choices are the registry's names; each names a function under ptm.learn that takes the
+    network's name exactly when the registry passes it."""
+    import inspect
+
     from ptm.learn.train import TRAINERS
 
-    assert TRAINABLE == tuple(TRAINERS)
+    assert list(TRAINERS)[:2] == ["encoder", "embeddings"]  # the pipeline's order: the cache needs the encoder
+    for name, trainer in TRAINERS.items():
+        module, function = trainer.target.split(":")
+        found = getattr(importlib.import_module(f"ptm.learn.{module}"), function)
+        assert list(inspect.signature(found).parameters)[:3] == ["params", "data_dir", "network"][: 2 + trainer.by_name]
+        assert len(inspect.signature(found).parameters) == 2 + trainer.by_name, name
 
 
 def test_every_registered_evaluator_is_the_function_of_its_own_module():

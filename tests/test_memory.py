@@ -12,7 +12,7 @@ from ptm.experiments.measures import covered_mask
 from ptm.io import ArtifactError
 from ptm.memory.graph import TopoMap, inverse, metric_of
 from ptm.memory.map_io import load_map, save_map
-from ptm.memory.ptm_builder import PTMBuilder, raised_shortcut_threshold, vertex_counts
+from ptm.memory.ptm_builder import PTMBuilder, raised_shortcut_threshold
 from ptm.memory.sptm_builder import SPTMBuilder, smoothed, top_pairs
 from ptm.sim.geometry import Pose, wrap_angle
 
@@ -249,6 +249,17 @@ def test_sptm_smoothing_is_a_diagonal_median():
     end = np.zeros((5, 5))
     end[0, 1] = end[1, 2] = 1.0  # at the corner the window is truncated, not padded: median of (1, 1)
     assert smoothed(end, 1)[0, 1] == 1.0
+
+
+def vertex_counts(builder, steps, lengths):
+    """Vertex count after each of `lengths` steps (Figure 5), building once."""
+    marks, counts = sorted(lengths), []
+    for index, step in enumerate(steps, start=1):
+        builder.add(step)
+        while marks and marks[0] == index:
+            counts.append(len(builder.topo))
+            marks.pop(0)
+    return counts + [len(builder.topo)] * len(marks)
 
 
 @pytest.mark.parametrize("rule, covers", [("coverage", True), ("literal", False)])

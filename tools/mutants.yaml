@@ -786,9 +786,9 @@
   tests: [tests/test_swapped_panoramas.py]
   why: "every exploration length's map shows the same random places"
 - id: timing_leaves_out_workers_cpu
-  file: ptm/cli.py
-  find: "cpu_seconds() - cpu_started + workers_cpu_s(),"
-  replace: "cpu_seconds() - cpu_started,"
+  file: ptm/cli/output.py
+  find: "cpu_seconds() - cpu_started + workers_cpu_s()"
+  replace: "cpu_seconds() - cpu_started"
   tests: [tests/test_bench_pipeline.py]
   why: "a stage's timing counts the verb's process alone, not the pool workers that did its work"
 
@@ -890,7 +890,7 @@
   tests: [tests/test_pair_cache.py]
   why: "a process that outlives a retraining reads the episodes kept for the old networks"
 - id: verbs_leave_the_allocator_alone
-  file: ptm/cli.py
+  file: ptm/cli/__init__.py
   find: "    keep_freed_memory()\n    profile_process()"
   replace: "    profile_process()"
   tests: [tests/test_allocator.py]

@@ -212,8 +212,9 @@ def function_name(filename: str, line: int, function: str, code_root: Path) -> s
 
 def top_functions(folder: Path, count: int, code_root: Path) -> dict[str, list[dict[str, Any]]]:
     """Over every process's profile in `folder`: the `count` functions of the workspace's own code with the
-    most cumulative time (the verb's entry point left out: it holds everything), and the `count` functions of
-    any code with the most time of their own (numpy's products, pybullet's calls)."""
+    most cumulative time (the verb's entry point and run function, `ptm/cli/`, left out: they hold
+    everything), and the `count` functions of any code with the most time of their own (numpy's products,
+    pybullet's calls)."""
     files = sorted(str(path) for path in folder.glob("*.prof"))
     if not files:
         return {"cumulative": [], "self": []}
@@ -222,7 +223,8 @@ def top_functions(folder: Path, count: int, code_root: Path) -> dict[str, list[d
     for (filename, line, function), (_, calls, self_s, cumulative_s, _) in stats.items():
         row = {"function": function_name(filename, line, function, code_root), "calls": calls}
         own.append({**row, "self_s": round(self_s, 2)})
-        if Path(filename).is_relative_to(code_root / "ptm") and Path(filename).name != "cli.py":
+        ours = Path(filename).is_relative_to(code_root / "ptm")
+        if ours and not Path(filename).is_relative_to(code_root / "ptm" / "cli"):
             cumulative.append({**row, "cumulative_s": round(cumulative_s, 2)})
     cumulative.sort(key=lambda row: (-row["cumulative_s"], row["function"]))
     own.sort(key=lambda row: (-row["self_s"], row["function"]))

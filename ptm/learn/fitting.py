@@ -247,8 +247,3 @@ def initial_encoder(params: Params, data_dir: Path, module: Any) -> None:
         module.encoder.load_state_dict(
             load_weights(weights_path(data_dir, "encoder"), "encoder", ViewEncoder).state_dict()
         )
-
-
-def read_summary(data_dir: Path, network: str) -> dict[str, Any]:
-    """A finished network's summary."""
-    return read_json(model_dir(data_dir, network) / "summary.json", f"{network} summary (run `ptm train {network}`)")

@@ -4,36 +4,40 @@ encoder (R's rotation task on pixels, end to end) -> embeddings (the frozen enco
 lattice node and direction) -> c, c_nohint (imitation of the local oracle C, then actor-critic in the
 simulator) -> l (labels from the trained C's own rollouts) ; r ; locator (C's visual fix) ; sptm_retrieval ;
 sptm_locomotion. Each network's training lives in its own module (`train_rotation`, `train_control`,
-`train_reach`, `train_locator`, `train_sptm`); what they share is in `fitting`.
+`train_reach`, `train_locator`, `train_sptm`); what they share is in `fitting`. The registry names them as
+"module:function" and imports a trainer only when it runs, so that reading it (`ptm --help`) needs no torch.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from functools import partial
+import importlib
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import pytorch_lightning as pl
-
 from ptm.config import Params
 from ptm.errors import InputError
-from ptm.learn.train_control import train_controller
-from ptm.learn.train_locator import train_locator_network
-from ptm.learn.train_reach import train_reachability
-from ptm.learn.train_rotation import build_embeddings, train_rotation
-from ptm.learn.train_sptm import train_sptm
 
-TRAINERS: dict[str, Callable[[Params, Path], dict[str, Any]]] = {  # every network, in the pipeline's order
-    "encoder": partial(train_rotation, network="encoder"),
-    "embeddings": build_embeddings,
-    "c": partial(train_controller, network="c"),
-    "c_nohint": partial(train_controller, network="c_nohint"),
-    "l": train_reachability,
-    "r": partial(train_rotation, network="r"),
-    "locator": train_locator_network,
-    "sptm_retrieval": partial(train_sptm, network="sptm_retrieval"),
-    "sptm_locomotion": partial(train_sptm, network="sptm_locomotion"),
+
+@dataclass(frozen=True)
+class Trainer:
+    """The function that trains a network: "module:function" under ptm.learn, called with the network's name
+    when `by_name` (one function training two networks)."""
+
+    target: str
+    by_name: bool = False
+
+
+TRAINERS: dict[str, Trainer] = {  # every network, in the pipeline's order
+    "encoder": Trainer("train_rotation:train_rotation", by_name=True),
+    "embeddings": Trainer("train_rotation:build_embeddings"),
+    "c": Trainer("train_control:train_controller", by_name=True),
+    "c_nohint": Trainer("train_control:train_controller", by_name=True),
+    "l": Trainer("train_reach:train_reachability"),
+    "r": Trainer("train_rotation:train_rotation", by_name=True),
+    "locator": Trainer("train_locator:train_locator_network"),
+    "sptm_retrieval": Trainer("train_sptm:train_sptm", by_name=True),
+    "sptm_locomotion": Trainer("train_sptm:train_sptm", by_name=True),
 }
 
 
@@ -45,5 +49,10 @@ def train(params: Params, data_dir: Path, network: str) -> dict[str, Any]:
     """
     if network not in TRAINERS:
         raise InputError(f"unknown network {network!r} (have {', '.join(TRAINERS)})")
+    import pytorch_lightning as pl
+
+    trainer = TRAINERS[network]
+    module, function = trainer.target.split(":")
+    run = getattr(importlib.import_module(f"ptm.learn.{module}"), function)
     pl.seed_everything(params.seed, workers=True, verbose=False)
-    return TRAINERS[network](params, data_dir)
+    return run(params, data_dir, network) if trainer.by_name else run(params, data_dir)

@@ -304,14 +304,3 @@ def raised_shortcut_threshold(topo: TopoMap, threshold: float) -> TopoMap:
         {**info, "shortcut_threshold": threshold, "shortcuts": shortcuts},
         dict(topo.represents),
     )
-
-
-def vertex_counts(builder: PTMBuilder, steps: list[Step], lengths: list[int]) -> list[int]:
-    """Vertex count after each of `lengths` steps (Figure 5), building once."""
-    marks, counts = sorted(lengths), []
-    for index, step in enumerate(steps, start=1):
-        builder.add(step)
-        while marks and marks[0] == index:
-            counts.append(len(builder.topo))
-            marks.pop(0)
-    return counts + [len(builder.topo)] * len(marks)

@@ -214,11 +214,6 @@ class RotationHead(nn.Module):
         return self.rest(self.first(stacked.flatten(0, 1))).reshape(-1, 4)
 
 
-def hint_features(bearing: torch.Tensor, distance: torch.Tensor) -> torch.Tensor:
-    """The hint as C's pose input: (B, 3)."""
-    return torch.stack([torch.cos(bearing), torch.sin(bearing), distance], dim=1)
-
-
 class FoldedHead:
     """An eval-mode head (its first layer, then `fc_trunk`) as numpy matrices with batch norm folded in.
 
