@@ -161,6 +161,7 @@ training:
   strategy: auto
   num_nodes: 1
   precision: 32-true
+  threads: 0                      # torch threads of a training process (0: one per core, torch's default)
 
 thresholds:                       # theta where a table does not vary it (the paper does not say), per component kind:
   oracle:                         #   as distances: theta = the fitted oracle L at that straight-line distance (its curve

@@ -416,6 +416,12 @@ class TrainingParams(_Strict):
     strategy: str = Field(description="Lightning strategy: auto, ddp, ...")
     num_nodes: int = Field(ge=1)
     precision: str = Field(description="Lightning precision: 32-true, 16-mixed, bf16-mixed")
+    threads: int = Field(
+        default=0,
+        ge=0,
+        description="torch threads of a training process (0: torch's default, one per core); a count of its own "
+        "gives the same weights on any machine, since torch's sums round by how they are split over threads",
+    )
 
     @model_validator(mode="after")
     def _c_trains(self) -> TrainingParams:

@@ -919,3 +919,9 @@
   replace: "        if workers <= 99:\n            return cls(envs.build(houses, range(count)), [], [])"
   tests: [tests/test_controller_vision.py]
   why: "parallel.env_workers is ignored: C's environments step in the training's process"
+- id: training_ignores_its_threads
+  file: ptm/learn/train.py
+  find: "    with torch_threads(params.training.threads or torch.get_num_threads()):"
+  replace: "    with torch_threads(torch.get_num_threads()):"
+  tests: [tests/test_training_threads.py]
+  why: "a training's sums split over as many threads as the machine has cores, so its weights differ by machine"

@@ -146,7 +146,7 @@ def fit(
     A datamodule with a validation set, over several epochs, stops early on `val_loss` and keeps its best
     epoch; `keep_best` (a logged metric and "min" or "max") keeps the best validation of a module that
     validates itself, without stopping early. Either way the summary gains `kept_epoch`, `kept_step` and
-    `kept_<metric>`.
+    `kept_<metric>`; every fit's metrics name the torch threads it ran on (`torch_threads`).
     """
     pl.seed_everything(params.seed, workers=True, verbose=False)
     last = resumable_checkpoint(params, data_dir, network, module)
@@ -168,6 +168,7 @@ def fit(
     if last is not None:
         LOG.info("%s: resuming from %s", network, last)
     trainer.fit(module, datamodule=datamodule, ckpt_path=str(last) if last is not None else None, weights_only=True)
+    trainer.callback_metrics["torch_threads"] = torch.tensor(float(torch.get_num_threads()))  # what the sums ran on
     if monitor is not None:
         kept = torch.load(best.best_model_path, weights_only=True)
         score = cast(torch.Tensor, best.best_model_score)  # the best checkpoint just loaded has its score

@@ -17,6 +17,7 @@ from typing import Any
 
 from ptm.config import Params
 from ptm.errors import InputError
+from ptm.parallel import torch_threads
 
 
 @dataclass(frozen=True)
@@ -45,14 +46,17 @@ def train(params: Params, data_dir: Path, network: str) -> dict[str, Any]:
     """Train one network (or build the embedding cache) and return its summary.
 
     Torch's global generator is seeded first: modules draw their initial weights when they are built,
-    before `fit` seeds again for the data order.
+    before `fit` seeds again for the data order. It runs on `training.threads` torch threads (0: as many as
+    torch takes by default); the rollouts and episodes inside it keep their own one thread (`STEP_THREADS`).
     """
     if network not in TRAINERS:
         raise InputError(f"unknown network {network!r} (have {', '.join(TRAINERS)})")
     import pytorch_lightning as pl
+    import torch
 
     trainer = TRAINERS[network]
     module, function = trainer.target.split(":")
     run = getattr(importlib.import_module(f"ptm.learn.{module}"), function)
     pl.seed_everything(params.seed, workers=True, verbose=False)
-    return run(params, data_dir, network) if trainer.by_name else run(params, data_dir)
+    with torch_threads(params.training.threads or torch.get_num_threads()):
+        return run(params, data_dir, network) if trainer.by_name else run(params, data_dir)
