@@ -505,10 +505,13 @@ stages:
       - data/truth
       - data/calibration
       - data/embeddings
-      - data/models/c
+      - data/models/c  # every network navigation loads (ptm.experiments.factory.NETWORKS)
+      - data/models/c_nohint
       - data/models/l
       - data/models/r
       - data/models/locator
+      - data/models/sptm_retrieval
+      - data/models/sptm_locomotion
       - ptm/sweeps
       - ptm/experiments
       - ptm/memory
@@ -539,6 +542,11 @@ stages:
       - data/truth
       - data/calibration
       - data/embeddings
+      - data/models/c  # every network navigation loads (ptm.experiments.factory.NETWORKS)
+      - data/models/c_nohint
+      - data/models/l
+      - data/models/r
+      - data/models/locator
       - data/models/sptm_retrieval
       - data/models/sptm_locomotion
       - ptm/sweeps

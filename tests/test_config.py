@@ -176,3 +176,20 @@ def test_a_steer_tolerance_finer_than_half_a_turn_is_refused():
     ):
         load_params(REPO / "params.yaml", "micro", ["oracle.c_steer_tolerance_deg=5"])
     assert load_params(REPO / "params.yaml", "micro", ["oracle.c_steer_tolerance_deg=7.5"]).oracle  # half a turn: fine
+
+
+def test_every_stage_that_loads_the_learned_components_depends_on_every_network_they_load():
+    """A stage that navigates loads every network of `NETWORKS` (`LearnedComponents`), so DVC must run it after
+    each of their trainings: a missing dependency let a sweep run before L existed."""
+    from ptm.experiments.factory import NETWORKS
+
+    stages = yaml.safe_load((REPO / "dvc.yaml").read_text())["stages"]
+    navigating = {
+        name: stage.get("do", stage) for name, stage in stages.items() if name.startswith(("evaluate", "sweep"))
+    }
+    assert {"evaluate", "evaluate_swept", "sweep", "sweep_sptm"} <= set(navigating)
+    for name, stage in navigating.items():
+        if "components=oracle" in stage["cmd"]:
+            continue  # the oracle tables load no network
+        missing = [net for net in NETWORKS if f"data/models/{net}" not in stage["deps"]]
+        assert missing == [], f"stage {name} lacks {missing}"
