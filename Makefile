@@ -1,17 +1,20 @@
-# The everyday commands. `make setup` once, then `make fast` while editing and `make check` before a commit.
+# The everyday commands. `make ci` is the README's test command (and `.ci/run`): it installs what the tests
+# need, then lints, type-checks and runs the whole suite. While editing: `make fast`; before a commit: `make check`.
 VENV ?= .venv
 BIN := $(VENV)/bin
+# the tests' subprocesses call the venv's ptm and dvc
+export PATH := $(abspath $(BIN)):$(PATH)
 
-.PHONY: setup fast test lint format typecheck check repro report docs
+.PHONY: ci system setup lint format typecheck suite fast check test repro report docs
+
+ci: system setup lint typecheck suite  ## what CI runs, in this order
+
+system:  ## Debian's chromium and postgresql when missing (the browser and tracking-server tests)
+	(command -v chromium >/dev/null && (command -v initdb || ls /usr/lib/postgresql/*/bin/initdb) >/dev/null 2>&1) || (apt-get update -qq && apt-get install -y -qq chromium postgresql >/dev/null)
 
 setup:  ## the virtual environment with the package and its test tools
-	python3 -m venv $(VENV) && $(BIN)/pip install -q -e '.[test]'
-
-fast:  ## the sub-minute loop: every test that needs no trained network, pipeline run, browser or server
-	$(BIN)/pytest -q -m "not slow and not browser"
-
-test:  ## the whole suite, as CI runs it (after lint and typecheck)
-	.ci/run
+	test -x $(BIN)/python || python3 -m venv $(VENV)
+	$(BIN)/pip install -q -e '.[test]'
 
 lint:  ## ruff's lint rules and its formatting, checked
 	$(BIN)/ruff check ptm tests tools && $(BIN)/ruff format --check ptm tests tools
@@ -19,10 +22,18 @@ lint:  ## ruff's lint rules and its formatting, checked
 format:  ## apply ruff's fixes and formatting
 	$(BIN)/ruff check --fix ptm tests tools && $(BIN)/ruff format ptm tests tools
 
-typecheck:  ## mypy on the package (pyproject.toml says how strict)
-	$(BIN)/mypy ptm
+typecheck:  ## mypy on the package (pyproject.toml says which files and how strict)
+	$(BIN)/mypy
+
+suite:  ## the whole suite on two workers, as CI runs it
+	$(BIN)/pytest -q -n 2 --dist loadfile --no-loadscope-reorder
+
+fast:  ## the minute-long loop: every test that needs no trained network, pipeline run, browser or server
+	$(BIN)/pytest -q -m "not slow and not browser"
 
 check: lint typecheck fast
+
+test: ci
 
 repro:  ## the main job: the pipeline on params.yaml's profile
 	$(BIN)/dvc repro
