@@ -105,8 +105,8 @@ stages:
       - data/truth
       - ptm/data/ground_truth.py
       - ptm/data/track.py
-      - ptm/experiments/calibration.py
-      - ptm/models/calibration.py
+      - ptm/experiments/calibrate.py
+      - ptm/models/l_curve.py
       - ptm/models/oracles.py
       - ptm/sim/motion.py
     params:
@@ -142,7 +142,7 @@ stages:
       - ptm/learn
       - ptm/models/networks.py
       - ptm/models/inputs.py  # what the networks are fed
-      - ptm/models/calibration.py
+      - ptm/models/l_curve.py
       - ptm/sim/occupancy.py  # the depth task's labels (networks.encoder_depth_weight)
     params:
       - data/params.yaml:
@@ -266,11 +266,11 @@ stages:
       - data/models/c
       - ptm/learn
       - ptm/data/track.py  # the pairs C is rolled out on
-      - ptm/models/calibration.py
+      - ptm/models/l_curve.py
       - ptm/models/networks.py
       - ptm/models/inputs.py  # what the networks are fed
       - ptm/models/learned.py  # the test-house quality in its metrics
-      - ptm/models/score_calibration.py  # L's Platt scaling on the validation house
+      - ptm/models/platt.py  # L's Platt scaling on the validation house
       - ptm/sim/motion.py
     params:
       - data/params.yaml:
@@ -422,7 +422,7 @@ stages:
         - ptm/experiments/common.py
         - ptm/experiments/context.py
         - ptm/experiments/factory.py
-        - ptm/experiments/tracking.py
+        - ptm/experiments/result_run.py
         - ptm/experiments/measures.py
         - ptm/experiments/paper.py
         - ptm/experiments/registry.py

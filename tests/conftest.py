@@ -87,7 +87,7 @@ def micro_world(tmp_path_factory: pytest.TempPathFactory, micro: Params) -> dict
     from ptm.data.explore import explore_houses
     from ptm.data.render import render_houses
     from ptm.data.truth import write_truths
-    from ptm.experiments.calibration import calibrate
+    from ptm.experiments.calibrate import calibrate
     from ptm.sim.envs import generate_envs
 
     root = tmp_path_factory.mktemp("micro")

@@ -15,7 +15,7 @@ from ptm.learn.modules import PairModule
 from ptm.learn.store import embedding_tables, load_weights, model_dir, weights_path
 from ptm.learn.train_reach import CALIBRATION_ROLLOUTS, calibrate_on_validation
 from ptm.models.learned import view_indices
-from ptm.models.score_calibration import CALIBRATION_FILE, ScoreCalibration, fit_platt, read_calibration
+from ptm.models.platt import CALIBRATION_FILE, ScoreCalibration, fit_platt, read_calibration
 from ptm.sim.house import split_houses
 
 

@@ -36,8 +36,8 @@ from ptm.learn.train import train
 from ptm.learn.train_control import validation_tasks
 from ptm.learn.train_reach import label_reachability, pair_samples
 from ptm.learn.views import CachedViews
-from ptm.models.calibration import load_curve
 from ptm.models.inputs import network_view_indices, round_offsets
+from ptm.models.l_curve import load_curve
 from ptm.models.learned import LearnedRotation
 from ptm.models.networks import ViewEncoder
 from ptm.sim.camera import ViewCutter, roll

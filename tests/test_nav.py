@@ -13,7 +13,7 @@ from ptm.memory.sptm_builder import SPTMBuilder
 from ptm.models.components import PoseHint
 from ptm.nav.episodes import run_episode, sample_episodes
 from ptm.nav.navigators import PTMNavigator, SPTMNavigator, farthest_waypoint, median_of_best
-from ptm.nav.planner import edge_cost, plan
+from ptm.nav.route import edge_cost, plan
 from ptm.sim.geometry import Pose, wrap_angle
 from ptm.sim.motion import Action
 from tests.conftest import RecordingController, chain_map

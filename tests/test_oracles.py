@@ -9,7 +9,7 @@ import pytest
 from ptm.data.observations import Observation
 from ptm.experiments.context import HouseContext
 from ptm.io import ArtifactError
-from ptm.models.calibration import fit_curve, load_curve, params_curve
+from ptm.models.l_curve import fit_curve, load_curve, params_curve
 from ptm.models.oracles import LCurve
 from ptm.sim.geometry import Pose
 

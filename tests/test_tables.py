@@ -160,7 +160,7 @@ class _Forward:
 
 def test_table5_counts_arrival_within_the_radius_inside_the_step_budget(micro_world):
     from ptm.config import load_params
-    from ptm.experiments.calibration import rollout
+    from ptm.experiments.calibrate import rollout
     from ptm.experiments.context import HouseContext
     from ptm.sim.geometry import Pose
     from tests.conftest import REPO

@@ -315,7 +315,7 @@
   tests: [tests/test_report.py, "-k", "bootstrap or claims or growth or independent"]
   why: "the growth claim decided by its mean"
 - id: table5_budget_off_by_one
-  file: ptm/experiments/calibration.py
+  file: ptm/experiments/calibrate.py
   find: "    for _ in range(budget):\n"
   replace: "    for _ in range(budget + 1):\n"
   tests: [tests/test_tables.py]
@@ -406,7 +406,7 @@
   tests: [tests/test_l_calibration.py, "-k", "maximum_likelihood"]
   why: "L calibrated on the test houses it is then scored on"
 - id: platt_without_intercept
-  file: ptm/models/score_calibration.py
+  file: ptm/models/platt.py
   find: "return ScoreCalibration(slope, float(model.intercept_[0]))"
   replace: "return ScoreCalibration(slope, 0.0)"
   tests: [tests/test_l_calibration.py, "-k", "logistic or maximum_likelihood"]

@@ -13,7 +13,7 @@ from ptm.data.truth import house_truth
 from ptm.experiments.common import ptm_builder, sptm_map
 from ptm.experiments.context import HouseContext
 from ptm.experiments.factory import OracleComponents
-from ptm.models.calibration import params_curve
+from ptm.models.l_curve import params_curve
 from ptm.sim.envs import write_textures
 from ptm.sim.house import generate_house, house_name, save_house
 

@@ -125,7 +125,7 @@ def run_truth(args: argparse.Namespace, params: Params) -> str | None:
 
 def run_calibrate(args: argparse.Namespace, params: Params) -> str | None:
     """Measure the local oracle C on the training houses and fit oracle L's curve to its success."""
-    from ptm.experiments.calibration import calibrate, success_by_distance_figure
+    from ptm.experiments.calibrate import calibrate, success_by_distance_figure
     from ptm.io import atomic_path, write_png_atomic
 
     result = calibrate(params, args.data)

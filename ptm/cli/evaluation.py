@@ -49,7 +49,7 @@ def run_evaluate(args: argparse.Namespace, params: Params) -> str | None:
     for name, figure in result.figures.items():
         write_png_atomic(figure, outputs_dir(args, "results") / name)
     if not args.no_mlflow:
-        from ptm.experiments.tracking import log_result
+        from ptm.experiments.result_run import log_result
 
         log_result(result, params, args.data)
     print(result.table.to_json(orient="records", indent=1) if args.json else result.table.to_string(index=False))

@@ -34,7 +34,7 @@ def run_sweep_verb(args: argparse.Namespace, params: Params) -> str | None:
     from ptm.progress import quiet
     from ptm.sweeps.run import default_storage, run_sweep
     from ptm.sweeps.spec import load_sweep
-    from ptm.sweeps.tracking import log_sweep
+    from ptm.sweeps.study_run import log_sweep
 
     sweep = load_sweep(args.spec)
     experiment = find_experiment(sweep.experiment, experiments_dir(args.params))

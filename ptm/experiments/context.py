@@ -31,8 +31,8 @@ from ptm.experiments.factory import HouseInputs, LearnedComponents, OracleCompon
 from ptm.experiments.measures import map_measures
 from ptm.experiments.pair_cache import cache_path, fill_from, keep, known_entries, tables_key
 from ptm.memory.graph import TopoMap
-from ptm.models.calibration import load_curve
 from ptm.models.components import Controller, Reachability, Rotation, TargetFix
+from ptm.models.l_curve import load_curve
 from ptm.models.oracles import LCurve, LocalOracleController, OracleReachability, OracleRotation
 from ptm.nav.world import NavWorld
 from ptm.sim.geometry import Pose

@@ -20,7 +20,7 @@ import pandas as pd
 
 from ptm.data.observations import load_sequence
 from ptm.data.track import Track, distance_pairs
-from ptm.experiments.calibration import rollout
+from ptm.experiments.calibrate import rollout
 from ptm.experiments.common import Evaluation
 from ptm.experiments.context import HouseContext
 from ptm.experiments.result import Outcome, units_frame

@@ -21,10 +21,10 @@ from ptm.data.ground_truth import GroundTruth
 from ptm.data.obs_store import ObservationStore
 from ptm.data.observations import BlindObserver, Observer
 from ptm.errors import InputError
-from ptm.models.calibration import read_curve
 from ptm.models.components import Controller, Reachability, Rotation, TargetFix
+from ptm.models.l_curve import read_curve
 from ptm.models.oracles import LCurve, LocalOracleController, OracleReachability, OracleRotation
-from ptm.models.score_calibration import ScoreCalibration
+from ptm.models.platt import ScoreCalibration
 from ptm.models.trained import HEADS, OWN_CACHE_NETWORKS, TrainedHead, load_head
 
 ROLES = ("c", "l", "r")  # the networks a learned run may hand to the oracles (SPTM's L and C included)

@@ -18,7 +18,7 @@ from ptm.learn.embeddings import EmbeddingTable
 from ptm.learn.modules import PairModule, RotationModule
 from ptm.learn.samples import nearby_pair
 from ptm.models.learned import LearnedReachability, LearnedRotation
-from ptm.models.score_calibration import ScoreCalibration
+from ptm.models.platt import ScoreCalibration
 from ptm.sim.geometry import Pose, wrap_angle
 
 RotationEstimate = Callable[[Observation, Observation], float]  # (a, b) -> the rotation from a's heading to b's

@@ -15,7 +15,7 @@ import torch
 
 from ptm.config import Params
 from ptm.io import ArtifactError, sha256_file, write_bytes_atomic
-from ptm.models.score_calibration import CALIBRATION_FILE, ScoreCalibration, read_calibration
+from ptm.models.platt import CALIBRATION_FILE, ScoreCalibration, read_calibration
 from ptm.models.trained import read_checkpoint
 
 WEIGHTS = "weights.pt"

@@ -34,9 +34,9 @@ from ptm.learn.store import (
     own_embedding_table,
     weights_path,
 )
-from ptm.models.calibration import curve_fields, fit_rollouts, load_curve, params_curve
+from ptm.models.l_curve import curve_fields, fit_rollouts, load_curve, params_curve
 from ptm.models.networks import ViewEncoder
-from ptm.models.score_calibration import ScoreCalibration, fit_platt, write_calibration
+from ptm.models.platt import ScoreCalibration, fit_platt, write_calibration
 from ptm.parallel import cpu_workers
 from ptm.progress import quiet
 from ptm.sim.house import split_houses

@@ -21,7 +21,7 @@ from ptm.learn.modules import R_VIEWS, REACH_VIEWS, RotationModule, SamplesDataM
 from ptm.learn.own_cache import write_own_tables
 from ptm.learn.quality import rotation_quality
 from ptm.learn.store import embedding_path, embedding_tables, encoder_digest, load_weights, weights_path
-from ptm.models.calibration import load_curve
+from ptm.models.l_curve import load_curve
 from ptm.models.networks import ViewEncoder
 from ptm.progress import quiet
 from ptm.sim.camera import ViewCutter

@@ -23,7 +23,7 @@ from ptm.models.components import PoseHint, Rotation
 from ptm.models.flow_bearing import flow_bearing
 from ptm.models.inputs import hint_vector, network_view_indices, round_offsets
 from ptm.models.networks import FoldedHead
-from ptm.models.score_calibration import ScoreCalibration
+from ptm.models.platt import ScoreCalibration
 from ptm.sim.geometry import Pose, wrap_angle
 from ptm.sim.motion import Action
 
@@ -121,7 +121,7 @@ def view_indices(module: TrainedNetwork, bins: int) -> np.ndarray:
 
 class LearnedReachability:
     """L (or SPTM's retrieval network): scores against candidates, each candidate's own part computed once;
-    L's logits go through its `calibration` (`ptm.models.score_calibration`), SPTM's through a plain sigmoid.
+    L's logits go through its `calibration` (`ptm.models.platt`), SPTM's through a plain sigmoid.
 
     A candidate's part is kept per observation, so a map growing during exploration or localization over
     N vertices costs one small batched pass per query: for a split first layer, W [e_q; e_v] = W1 e_q +

@@ -14,7 +14,7 @@ target or an obstacle it meets too late, and a map that gives no path gives it n
 L (`OracleReachability`): L(a, b) = p_max * sigmoid((reach_m - g) / width_m) * exp(-(g - e) /
 detour_scale_m), e the straight distance, g the geodesic one (g = e in line of sight, else the lattice
 geodesic table). The curve (`LCurve`) is fitted to the local oracle C's own measured success against
-distance (`ptm calibrate`, ptm.experiments.calibration), as section 4.1.2 labels L by C's success; the params
+distance (`ptm calibrate`, ptm.experiments.calibrate), as section 4.1.2 labels L by C's success; the params
 curve is the fallback (`oracle.l_curve: params`). For SPTM's narrow view the two views must also
 overlap (headings less than one field of view apart), else L = 0.
 

@@ -34,7 +34,7 @@ import numpy as np
 from ptm.data.observations import Observation
 from ptm.memory.graph import TopoMap
 from ptm.models.components import Controller, PoseHint, Reachability, Rotation, TargetFix
-from ptm.nav.planner import localize, plan
+from ptm.nav.route import localize, plan
 from ptm.nav.world import NavWorld
 from ptm.sim.motion import Action
 

@@ -1,6 +1,6 @@
 """MLflow: one run per stage, tagged with commit, profile, params hash, stage and components, with every
 parameter logged flat; a data or report stage's summary as metrics (an evaluation's run:
-`ptm.experiments.tracking`, a sweep's: `ptm.sweeps.tracking`).
+`ptm.experiments.result_run`, a sweep's: `ptm.sweeps.study_run`).
 
 The tracking URI defaults to an absolute sqlite file (`mlflow.db` in the working directory), since MLflow
 refuses the old ./mlruns file store; MLFLOW_TRACKING_URI overrides it.

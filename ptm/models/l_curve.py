@@ -1,5 +1,5 @@
 """Oracle L's curve: the one params.yaml writes, or the one `ptm calibrate` fits to the local oracle C's
-measured success (`ptm.experiments.calibration`), or the one `ptm train l` fits to the trained C's own
+measured success (`ptm.experiments.calibrate`), or the one `ptm train l` fits to the trained C's own
 rollouts (the oracle L beside a learned C), as JSON fields, fitted and loaded.
 
 The curve's reach, width and detour scale are the maximum-likelihood fit of binary outcomes against the

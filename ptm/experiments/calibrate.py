@@ -6,7 +6,7 @@ exploration sequences (targets at a uniform straight distance up to `calibration
 most `calibration_max_gap_steps` steps apart); C starts at the start's true pose with the hint that the
 map's temporal chain would give (the noisy odometry composed from start to target), and succeeds when
 it comes within the success radius in `calibration_budget_steps` steps (Table 5's protocol). The curve
-is fitted by `ptm.models.calibration.fit_rollouts` and written to `<data>/calibration/oracle_l.json`.
+is fitted by `ptm.models.l_curve.fit_rollouts` and written to `<data>/calibration/oracle_l.json`.
 """
 
 from __future__ import annotations
@@ -26,8 +26,8 @@ from ptm.data.track import Track, sample_pairs
 from ptm.experiments.context import HouseContext
 from ptm.experiments.factory import OracleComponents
 from ptm.io import read_json, write_json_atomic
-from ptm.models.calibration import CURVE_FILE, curve_fields, fit_rollouts, params_curve
 from ptm.models.components import Controller, PoseHint
+from ptm.models.l_curve import CURVE_FILE, curve_fields, fit_rollouts, params_curve
 from ptm.models.oracles import LCurve, LocalOracleController
 from ptm.progress import quiet
 from ptm.sim.geometry import Pose
