@@ -10,7 +10,7 @@ import time
 import pytest
 import yaml
 
-from ptm.bench.pipeline import bench_pipeline, copy_tree_files, parse_dag, stages_to_run
+from ptm.bench.pipeline import bench_pipeline, copy_tree_files, interleaved, parse_dag, stages_to_run
 from ptm.errors import InputError
 from ptm.profiling import CPU_ENV, recorded_cpu_s
 from tests.conftest import REPO
@@ -41,6 +41,16 @@ def test_a_target_brings_what_it_needs_upstream_first_and_nothing_else():
     }
     assert stages_to_run(upstream, ["render"]) == ["params", "envs", "render"]
     assert stages_to_run(upstream, None) == ["params", "envs", "explore", "render", "report"]  # ties by name
+
+
+def test_two_commits_whose_stages_depend_differently_each_run_theirs_after_their_upstream():
+    """This tree's sweep needs L; the other commit's sweep did not say so and sorts before `train-l` by name:
+    the one order runs `train-l` first for both."""
+    this = {"params": set(), "train-l": {"params"}, "sweep_sptm": {"params", "train-l"}}
+    other = {"params": set(), "train-l": {"params"}, "sweep_sptm": {"params"}}
+    assert interleaved([this, other]) == ["params", "train-l", "sweep_sptm"]
+    assert interleaved([other]) == ["params", "sweep_sptm", "train-l"]  # alone, name order breaks the tie
+    assert interleaved([other, {"report": {"sweep_sptm"}}]) == ["params", "sweep_sptm", "train-l", "report"]
 
 
 def test_an_unknown_stage_is_refused_by_name():

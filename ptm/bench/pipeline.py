@@ -148,7 +148,12 @@ def stages_to_run(upstream: dict[str, set[str]], targets: list[str] | None) -> l
             if stage not in wanted:
                 wanted.add(stage)
                 frontier += upstream[stage]
-    sorter = graphlib.TopologicalSorter({stage: upstream[stage] & wanted for stage in wanted})
+    return upstream_first({stage: upstream[stage] & wanted for stage in wanted})
+
+
+def upstream_first(upstream: dict[str, set[str]]) -> list[str]:
+    """The stages of a dependency map, each after its upstream ones; ties in name order."""
+    sorter = graphlib.TopologicalSorter(upstream)
     sorter.prepare()
     order: list[str] = []
     while sorter.is_active():
@@ -158,13 +163,26 @@ def stages_to_run(upstream: dict[str, set[str]], targets: list[str] | None) -> l
     return order
 
 
-def workspace_stages(space: Workspace, targets: list[str] | None, upstream_done: bool = False) -> list[str]:
-    """The stages `targets` need in `space`'s dvc.yaml, upstream first (the targets alone when `upstream_done`)."""
+def workspace_stages(space: Workspace, targets: list[str] | None, upstream_done: bool = False) -> dict[str, set[str]]:
+    """The stages `targets` need in `space`'s dvc.yaml (the targets alone when `upstream_done`), each with its
+    upstream stages among them."""
     dag = space.dvc("dag", "--dot")
     if dag.returncode != 0:
         raise InputError(f"{space.label}: dvc dag failed: {dag.stderr.strip()}")
-    order = stages_to_run(parse_dag(dag.stdout), targets)
-    return [stage for stage in order if stage in (targets or ())] if upstream_done else order
+    upstream = parse_dag(dag.stdout)
+    order = stages_to_run(upstream, targets)
+    kept = set(order) & set(targets or ()) if upstream_done else set(order)
+    return {stage: upstream[stage] & kept for stage in kept}
+
+
+def interleaved(plans: list[dict[str, set[str]]]) -> list[str]:
+    """One order for the workspaces' stages in which each stage comes after its upstream ones in every workspace
+    (two commits' dvc.yaml may order them differently: each must still run its own in a valid order)."""
+    merged: dict[str, set[str]] = {}
+    for plan in plans:
+        for stage, upstream in plan.items():
+            merged.setdefault(stage, set()).update(upstream)
+    return upstream_first(merged)
 
 
 def seed_data(space: Workspace, data_from: Path, profile: str) -> None:
@@ -270,11 +288,13 @@ def bench_pipeline(
         spaces = [make_workspace(repo, None, scratch / "this", profile, data_from)]
         if against is not None:
             spaces.append(make_workspace(repo, against, scratch / "against", profile, data_from))
-        orders = [workspace_stages(space, targets, data_from is not None) for space in spaces]
+        plans = [workspace_stages(space, targets, data_from is not None) for space in spaces]
+        merged = interleaved(plans)
+        orders = [[stage for stage in merged if stage in plan] for plan in plans]
         times: list[dict[str, dict[str, float]]] = [{} for _ in spaces]
-        for stage in sorted(set().union(*orders), key=lambda name: min(o.index(name) for o in orders if name in o)):
+        for stage in merged:
             for index, space in enumerate(spaces):
-                if stage in orders[index]:
+                if stage in plans[index]:
                     print(f"bench pipeline: {space.label}: {stage}", file=sys.stderr, flush=True)
                     times[index][stage] = run_stage(space, stage)
         result: dict[str, Any] = {
