@@ -761,8 +761,8 @@
   why: "a named stage run without the stages it needs"
 - id: bench_data_from_runs_upstream
   file: ptm/bench/pipeline.py
-  find: "if stage in (targets or ())] if upstream_done else order"
-  replace: "if stage in (targets or ()) or True] if upstream_done else order"
+  find: "kept = set(order) & set(targets or ()) if upstream_done else set(order)"
+  replace: "kept = set(order)"
   tests: [tests/test_bench_pipeline.py]
   why: "with a finished run's data, the stages before the named ones run again and count in its time"
 - id: worker_cpu_unrecorded
