@@ -192,7 +192,7 @@ def _arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--stages",
         default=None,
-        help="pipeline: comma-separated DVC stages to time, with what they need (default: all)",
+        help="pipeline: comma-separated DVC stages to time, with what they need (default: every stage)",
     )
     parser.add_argument(
         "--against",

@@ -144,17 +144,31 @@ PROBES: dict[str, Choice] = {
 
 def _arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "--pairs", type=int, default=None, help="c-vision, sptm, target-locator: pairs per unit (see above)"
+        "--pairs",
+        type=int,
+        default=None,
+        help="c-vision: pairs per test house and distance (default: Table 5's); sptm: pairs per test-house "
+        "sequence (default 400); target-locator: training pairs per training house, a fifth as many per test "
+        "house (default 15000)",
     )
     parser.add_argument("--repeats", type=int, default=6, help="l-ceiling: runs of C on every pair (at least 2)")
     parser.add_argument(
-        "--episodes", type=at_least_one, default=20, help="nav-trace: the first N fixed episodes of each test house"
+        "--episodes",
+        type=at_least_one,
+        default=20,
+        help="nav-trace: the first N fixed episodes of each test house (default 20)",
     )
     parser.add_argument(
-        "--length", type=at_least_one, default=2000, help="nav-trace: exploration steps the map is built from"
+        "--length",
+        type=at_least_one,
+        default=2000,
+        help="nav-trace: exploration steps the map is built from (default 2000)",
     )
     parser.add_argument(
-        "--plot", type=Path, default=None, help="r-alignment: also write a PNG of the median errors by band here"
+        "--plot",
+        type=Path,
+        default=None,
+        help="r-alignment: also write a PNG of the median errors by distance band here",
     )
 
 

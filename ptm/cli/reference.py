@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import textwrap
 from pathlib import Path
 
 from ptm.cli import VERBS
@@ -21,15 +22,15 @@ so `ptm VERB --help` says the same.
 
 
 def _invocation(action: argparse.Action) -> str:
-    """How an argument is written: `--out OUT`, `--json`, `{a,b}`, `spec`."""
+    """How an argument is written: `--out OUT`, `--json`, `--houses [HOUSES ...]`, `{a,b}`, `spec`."""
     if action.choices is not None:
         value = "{" + ",".join(map(str, action.choices)) + "}"
     else:
         value = str(action.metavar or (action.dest.upper() if action.option_strings else action.dest))
+    value = {"*": f"[{value} ...]", "+": f"{value} [{value} ...]", "?": f"[{value}]"}.get(str(action.nargs), value)
     if not action.option_strings:
         return value
-    takes_value = action.nargs != 0
-    return ", ".join(action.option_strings) + (f" {value}" if takes_value else "")
+    return ", ".join(action.option_strings) + (f" {value}" if action.nargs != 0 else "")
 
 
 def _cell(text: str) -> str:
@@ -62,7 +63,7 @@ def _verb_section(verb: Verb) -> list[str]:
         formatter_class=lambda prog: argparse.HelpFormatter(prog, width=HELP_WIDTH),
     )
     verb.arguments(parser)
-    usage = parser.format_usage().removeprefix("usage: ").strip()
+    usage = textwrap.dedent(" " * len("usage: ") + parser.format_usage().removeprefix("usage: ")).strip()
     return [f"## `ptm {verb.name}`: {verb.summary}", "", *_markdown(verb.description), "```", usage, "```", ""] + (
         [*_arguments_table(parser), ""] if parser._actions else []
     )

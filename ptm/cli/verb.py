@@ -92,7 +92,7 @@ def table_verb(
     one line); its description lists the entries."""
 
     def add_arguments(parser: argparse.ArgumentParser) -> None:
-        parser.add_argument("what", choices=list(table))
+        parser.add_argument("what", choices=list(table), help=f"which {name} to run (listed above)")
         parser.add_argument("--json", action="store_true", help="print one JSON object on one line")
         arguments(parser)
 
