@@ -585,7 +585,7 @@ def test_c_s_depth_loss_adds_the_weighted_squared_error_of_its_free_distances():
 
 
 def test_the_teacher_probe_credits_the_input_that_decides_the_action_and_only_it():
-    from ptm.learn.teacher_probe import agreement
+    from ptm.diagnose.c_teacher import agreement
 
     rng = np.random.default_rng(5)
     hint, free = rng.normal(size=(2, 4000, 3)), rng.normal(size=(2, 4000, 8))
@@ -602,7 +602,7 @@ def test_the_teacher_probe_credits_the_input_that_decides_the_action_and_only_it
 
 
 def test_the_teacher_probe_reads_each_direction_with_one_shared_reader():
-    from ptm.learn.teacher_probe import fit_reader, r_squared, read_distances
+    from ptm.diagnose.c_teacher import fit_reader, r_squared, read_distances
 
     rng = np.random.default_rng(6)
     weights = rng.normal(size=(5, 2))
@@ -615,7 +615,7 @@ def test_the_teacher_probe_reads_each_direction_with_one_shared_reader():
 
 
 def test_c_teacher_scores_every_input_on_states_held_out_on_the_validation_house(micro_learned, micro_trained):
-    from ptm.learn.teacher_probe import teacher_diagnosis
+    from ptm.diagnose.c_teacher import teacher_diagnosis
 
     result = teacher_diagnosis(micro_learned, micro_trained["root"])
     training = micro_learned.training

@@ -75,8 +75,8 @@ def _brute_free(free: np.ndarray, resolution: float, x: float, y: float, heading
 
 
 def test_the_free_space_probe_pairs_each_front_view_with_the_distance_ahead_of_it():
+    from ptm.diagnose.free_space import RADII_M, front_embeddings
     from ptm.learn.embeddings import EmbeddingTable
-    from ptm.learn.free_space import RADII_M, front_embeddings
 
     free = np.ones((30, 30), bool)
     free[:, 20] = False

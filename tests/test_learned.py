@@ -17,12 +17,12 @@ from ptm.config import load_params
 from ptm.data.obs_store import INDEX, ObservationStore
 from ptm.data.observations import Observation
 from ptm.data.truth import load_truths
+from ptm.diagnose.l_ceiling import outcome_ceiling
+from ptm.diagnose.r_alignment import aligned_rotation, pixel_aligned_rotation
 from ptm.experiments.paper import load_paper
 from ptm.experiments.registry import evaluate
 from ptm.experiments.spec import load_experiment
 from ptm.io import ArtifactError, read_json, read_npz, write_json_atomic, write_npz_atomic
-from ptm.learn.alignment import aligned_rotation, pixel_aligned_rotation
-from ptm.learn.ceiling import outcome_ceiling
 from ptm.learn.control_env import ENV_ID, LocalControlEnv, control_houses
 from ptm.learn.embeddings import EmbeddingObserver, to_tensor
 from ptm.learn.fitting import fit

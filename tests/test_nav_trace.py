@@ -7,7 +7,7 @@ from collections import Counter
 import numpy as np
 
 from ptm.cli import main
-from ptm.experiments.nav_trace import TracedController, trace_summary
+from ptm.diagnose.nav_trace import TracedController, trace_summary
 from ptm.nav.world import NavWorld
 from ptm.sim.geometry import Pose
 from ptm.sim.motion import Action

@@ -8,10 +8,10 @@ import pytest
 from mlflow.tracking import MlflowClient
 
 from ptm.data.truth import load_truths
+from ptm.diagnose.c_true_depth import true_depth_diagnosis
 from ptm.io import read_npz, sha256_file
 from ptm.learn.modules import PairModule
 from ptm.learn.store import embedding_path, load_weights, weights_path
-from ptm.learn.true_depth import true_depth_diagnosis
 from ptm.learn.vision_probe import C_PROBES, DISTANCES_M
 from ptm.sim.house import split_houses
 from ptm.sim.occupancy import OccupancyGrid
@@ -81,8 +81,8 @@ def test_c_trained_on_exact_free_distances_reads_them_the_same_way_twice_and_lea
 
 
 def test_a_scratch_folder_holding_a_folder_of_its_own_where_a_link_goes_is_refused_by_name(tmp_path):
+    from ptm.diagnose.c_true_depth import LINKED, link_inputs
     from ptm.errors import InputError
-    from ptm.learn.true_depth import LINKED, link_inputs
 
     for name in LINKED:
         (tmp_path / "data" / name).mkdir(parents=True)

@@ -484,7 +484,7 @@
   tests: [tests/test_plan.py]
   why: "a slice that runs the whole profile's counts, so the plan scales a full run by the fraction again"
 - id: teacher_reader_misaligned
-  file: ptm/learn/teacher_probe.py
+  file: ptm/diagnose/c_teacher.py
   find: "return reader.predict(embeddings.reshape(-1, embeddings.shape[-1])).reshape(len(embeddings), -1)"
   replace: "return reader.predict(embeddings.transpose(1, 0, 2).reshape(-1, embeddings.shape[-1])).reshape(len(embeddings), -1)"
   tests: ["tests/test_controller_vision.py::test_the_teacher_probe_reads_each_direction_with_one_shared_reader"]
@@ -538,13 +538,13 @@
   tests: ["tests/test_learned.py::test_actor_critic_keeps_the_update_that_drove_the_validation_house_best"]
   why: "C keeps the update that drove the validation house worst"
 - id: true_depth_of_the_next_heading
-  file: ptm/learn/true_depth.py
+  file: ptm/diagnose/c_true_depth.py
   find: "np.concatenate([table, depths.astype(table.dtype)], axis=2)"
   replace: "np.concatenate([table, np.roll(depths, 1, axis=1).astype(table.dtype)], axis=2)"
   tests: [tests/test_true_depth.py]
   why: "each row followed by the free distances of the next heading's view, not its own"
 - id: true_depth_c_in_the_pipeline_store
-  file: ptm/learn/true_depth.py
+  file: ptm/diagnose/c_true_depth.py
   find: "    with tracking_at(f\"sqlite:///{(scratch / 'mlflow.db').resolve()}\"):\n        summary = train(widened, scratch, \"c\")\n"
   replace: "    summary = train(widened, scratch, \"c\")\n"
   tests: [tests/test_true_depth.py]

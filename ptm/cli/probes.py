@@ -35,20 +35,20 @@ def _c_vision(args: argparse.Namespace, params: Params) -> dict[str, Any]:
 
 
 def _c_teacher(args: argparse.Namespace, params: Params) -> dict[str, Any]:
-    from ptm.learn.teacher_probe import teacher_diagnosis
+    from ptm.diagnose.c_teacher import teacher_diagnosis
 
     return teacher_diagnosis(params, args.data)
 
 
 def _c_true_depth(args: argparse.Namespace, params: Params) -> dict[str, Any]:
-    from ptm.learn.true_depth import true_depth_diagnosis
+    from ptm.diagnose.c_true_depth import true_depth_diagnosis
     from ptm.parallel import cpu_workers
 
     return true_depth_diagnosis(params, args.data, workers=cpu_workers())
 
 
 def _free_space(args: argparse.Namespace, params: Params) -> dict[str, Any]:
-    from ptm.learn.free_space import free_space_diagnosis
+    from ptm.diagnose.free_space import free_space_diagnosis
 
     return free_space_diagnosis(params, args.data)
 
@@ -61,20 +61,20 @@ def _target_locator(args: argparse.Namespace, params: Params) -> dict[str, Any]:
 
 
 def _nav_trace(args: argparse.Namespace, params: Params) -> dict[str, Any]:
-    from ptm.experiments.nav_trace import navigation_trace
+    from ptm.diagnose.nav_trace import navigation_trace
 
     return navigation_trace(params, args.data, args.episodes, args.length)
 
 
 def _l_ceiling(args: argparse.Namespace, params: Params) -> dict[str, Any]:
-    from ptm.learn.ceiling import outcome_ceiling
+    from ptm.diagnose.l_ceiling import outcome_ceiling
 
     return outcome_ceiling(params, args.data, args.repeats)
 
 
 def _r_alignment(args: argparse.Namespace, params: Params) -> dict[str, Any]:
+    from ptm.diagnose.r_alignment import alignment_diagnosis, alignment_figure
     from ptm.io import write_png_atomic
-    from ptm.learn.alignment import alignment_diagnosis, alignment_figure
 
     result = alignment_diagnosis(params, args.data)
     if args.plot is not None:
