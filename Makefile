@@ -1,5 +1,5 @@
-# The everyday commands. `make ci` is the README's test command (and `.ci/run`): it installs what the tests
-# need, then lints, type-checks and runs the whole suite. While editing: `make fast`; before a commit: `make check`.
+# The everyday commands. `make ci` runs the steps of the README's test command (`.ci/run`) as named targets:
+# what the tests need, then lint, types and the whole suite. While editing: `make fast`; before a commit: `make check`.
 VENV ?= .venv
 BIN := $(VENV)/bin
 # the tests' subprocesses call the venv's ptm and dvc
