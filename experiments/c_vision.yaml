@@ -1,6 +1,6 @@
 # Does C use its images? (not in the paper; issue: a controller that uses its eyes) The trained C beside
 # copies of it with one input replaced, SPTM's locomotion network likewise, and baselines, all on the same
-# test-house pairs as Table 5 (ptm/learn/vision_probe.py). A C that scores as well with a random target or a
+# test-house pairs as Table 5 (ptm/experiments/control_probes.py). A C that scores as well with a random target or a
 # frozen view as with its own has not learned from that input. The hinted C's random-target and frozen-view
 # rows are retired: with an exact hint over these pairs a hint follower loses little to either, so they
 # showed nothing (`ptm diagnose vision` still runs them). The controllers without a hint keep theirs, and

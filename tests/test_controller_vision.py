@@ -12,13 +12,22 @@ import torch
 
 from ptm.config import load_params
 from ptm.data.observations import Observation
+from ptm.diagnose.c_vision import summarize, vision_diagnosis
 from ptm.experiments.context import HouseContext
+from ptm.experiments.control_probes import (
+    DISTANCES_M,
+    ProbeOutcomes,
+    ProbePair,
+    ProbeRun,
+    probe_outcomes,
+    probe_pairs,
+    run_probe,
+)
 from ptm.learn.actor_critic import ActorCriticModule
 from ptm.learn.control_env import LocalControlEnv, control_houses, open_control_houses
 from ptm.learn.modules import PairModule
 from ptm.learn.store import embedding_tables, load_weights, weights_path
 from ptm.learn.train import train
-from ptm.learn.vision_probe import DISTANCES_M, probe_outcomes, probe_pairs, run_probe, vision_diagnosis, wilson
 from ptm.models.components import PoseHint
 from ptm.models.networks import ControlHead
 from ptm.nav.navigators import PTMNavigator
@@ -344,7 +353,7 @@ class _PlacesBeyond:
 
 
 def test_the_sighted_probe_hands_c_the_fix_s_placement_as_its_hint_and_the_rest_to_c_without_delta_p():
-    from ptm.learn.vision_probe import sighted_policy
+    from ptm.experiments.control_probes import sighted_policy
 
     handed: dict[str, tuple[list, np.ndarray]] = {}
 
@@ -380,13 +389,20 @@ def test_without_the_visual_fix_the_sighted_probes_are_c_without_delta_p(micro_l
             assert np.array_equal(*ran), (probe, field)
 
 
-def test_the_wilson_interval_matches_a_hand_computed_one_and_holds_a_rate_of_all_or_none():
-    # by hand, 8 of 10 at z = 1.96: centre (0.8 + 0.19208) / 1.38416 = 0.71675, half 0.22658
-    low, high = wilson(8, 10)
-    assert abs(low - 49.02) < 0.01 and abs(high - 94.33) < 0.01
-    for hits, count in ((6, 6), (21, 21), (0, 11), (0, 22), (1, 1)):  # 6, 21, 11, 22: where rounding missed an end
-        low, high = wilson(hits, count)
-        assert low <= 100.0 * hits / count <= high and 0.0 <= low < high <= 100.0
+def test_a_probe_s_interval_is_the_bootstrap_over_its_pairs_at_that_distance():
+    # 400 pairs at 1 m over two houses, 200 each, with 50 % and 90 % reached; 100 pairs at 3 m, all reached. By
+    # hand (normal approximation of a stratified mean): 70 %, standard error 100 * sqrt(0.25 / 200 + 0.09 / 200)
+    # / 2 = 2.06 points, so the 95 % interval is about 70 +- 4.0; at 3 m every resample reaches 100 %
+    pairs = [ProbePair(house, 0, n, n + 1, 1.0) for house in (0, 1) for n in range(200)]
+    pairs += [ProbePair(0, 0, n, n + 1, 3.0) for n in range(100)]
+    reached = np.array([n % 2 == 0 for n in range(200)] + [n % 10 != 0 for n in range(200)] + [True] * 100)
+    run = ProbeRun(reached, np.ones(len(pairs), dtype=np.int64), np.zeros(len(pairs), dtype=np.int64))
+    outcomes = ProbeOutcomes(["a", "b"], pairs, np.ones(len(pairs), dtype=bool), {"c": run})
+    summary = summarize(outcomes, "c")
+    low, high = summary["1_interval"]
+    assert summary["1"] == 70.0 and summary["1_pairs"] == 400
+    assert 65.0 < low < 67.0 and 73.0 < high < 75.0
+    assert summary["3_interval"] == [100.0, 100.0] and summary["0.5_interval"] is None
 
 
 def test_c_imitated_on_micro_reaches_near_targets_more_often_than_random_actions(micro_trained, tmp_path):
@@ -640,8 +656,8 @@ def test_probes_shared_out_to_workers_give_the_outcomes_of_one_process(micro_lea
 
 def test_the_expert_probe_judges_a_blocked_step_by_the_env_that_took_it(micro, micro_world):
     from ptm.data.truth import load_truths
+    from ptm.experiments.control_probes import ExpertPolicy
     from ptm.learn.embeddings import EmbeddingTable
-    from ptm.learn.vision_probe import ExpertPolicy
 
     name = micro_world["houses"][0]
     truths = load_truths(micro, micro_world["root"], [name])

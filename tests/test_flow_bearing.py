@@ -137,8 +137,9 @@ def test_a_flow_window_under_half_a_heading_bin_is_refused_naming_its_key():
 def test_the_diagnostic_scores_the_flow_bearing_on_sighted_pairs_of_a_house_against_straight_ahead():
     from ptm.data.ground_truth import GroundTruth
     from ptm.data.lattice import Lattice
+    from ptm.diagnose.target_locator import flow_scores
     from ptm.learn.embeddings import EmbeddingTable
-    from ptm.learn.target_locator import flow_pairs, flow_scores
+    from ptm.learn.locator_pairs import flow_pairs
     from ptm.sim.occupancy import OccupancyGrid, clearance_of
 
     grid_xy = np.arange(0.5, 2.51, 0.5)

@@ -26,9 +26,9 @@ from ptm.io import ArtifactError, read_json, read_npz, write_json_atomic, write_
 from ptm.learn.control_env import ENV_ID, LocalControlEnv, control_houses
 from ptm.learn.embeddings import EmbeddingObserver, to_tensor
 from ptm.learn.fitting import fit
+from ptm.learn.held_out import error_by_distance, reachability_auc
 from ptm.learn.modules import PairModule, RotationModule, SamplesDataModule
 from ptm.learn.parallel_rollouts import RolloutSetting, run_pairs_in_workers
-from ptm.learn.quality import error_by_distance, reachability_auc
 from ptm.learn.rollouts import draw_pairs, run_pairs
 from ptm.learn.samples import panorama_requests, reach_curve_samples, teacher_path
 from ptm.learn.store import embedding_tables, load_weights, model_dir, weights_path

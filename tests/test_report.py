@@ -13,9 +13,10 @@ import pandas as pd
 import pytest
 
 from ptm.cli import main
+from ptm.experiments.intervals import cell_intervals, resample_means
 from ptm.experiments.paper import Claim, load_paper
 from ptm.experiments.result import units_frame
-from ptm.report.stats import FAILS, HOLDS, UNMEASURED, cell_intervals, decide, resample_means
+from ptm.report.stats import FAILS, HOLDS, UNMEASURED, decide
 from tests.conftest import REPO, micro_cli
 
 

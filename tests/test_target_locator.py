@@ -7,8 +7,9 @@ import torch
 
 from ptm.data.ground_truth import GroundTruth
 from ptm.data.lattice import Lattice
+from ptm.diagnose.target_locator import locator_scores, train_locator
 from ptm.learn.embeddings import EmbeddingTable
-from ptm.learn.target_locator import locator_scores, sighted_pairs, train_locator
+from ptm.learn.locator_pairs import sighted_pairs
 from ptm.sim.geometry import Pose
 from ptm.sim.occupancy import OccupancyGrid, clearance_of
 

@@ -9,10 +9,10 @@ from mlflow.tracking import MlflowClient
 
 from ptm.data.truth import load_truths
 from ptm.diagnose.c_true_depth import true_depth_diagnosis
+from ptm.experiments.control_probes import C_PROBES, DISTANCES_M
 from ptm.io import read_npz, sha256_file
 from ptm.learn.modules import PairModule
 from ptm.learn.store import embedding_path, load_weights, weights_path
-from ptm.learn.vision_probe import C_PROBES, DISTANCES_M
 from ptm.sim.house import split_houses
 from ptm.sim.occupancy import OccupancyGrid
 

@@ -287,23 +287,23 @@
 - id: claim_by_mean
   file: ptm/report/stats.py
   find: "        shown += low > 0\n"
-  replace: "        shown += sign * (_mean(first) - _mean(second)) > 0\n"
+  replace: "        shown += sign * (cell_mean(first) - cell_mean(second)) > 0\n"
   tests: [tests/test_report.py, "-k", "bootstrap or claims or growth or independent"]
   why: "a claim decided by the mean difference, not its interval"
 - id: interval_90_percent
-  file: ptm/report/stats.py
+  file: ptm/experiments/intervals.py
   find: "tail = 100.0 * (1.0 - LEVEL) / 2.0"
   replace: "tail = 100.0 * (1.0 - LEVEL)"
   tests: [tests/test_report.py, "-k", "bootstrap or claims or growth or independent"]
   why: "a 90 % interval reported as 95 %"
 - id: differences_never_paired
-  file: ptm/report/stats.py
+  file: ptm/experiments/intervals.py
   find: "    if not same_units:\n"
   replace: "    if True:\n"
   tests: [tests/test_report.py, "-k", "paired"]
   why: "two methods on the same episodes resampled as if independent: their shared spread counted twice"
 - id: paired_on_other_units
-  file: ptm/report/stats.py
+  file: ptm/experiments/intervals.py
   find: "        and set(zip(first[\"house\"], first[\"unit\"])) == set(zip(second[\"house\"], second[\"unit\"]))\n"
   replace: "\n"
   tests: [tests/test_report.py, "-k", "paired"]
@@ -490,7 +490,7 @@
   tests: ["tests/test_controller_vision.py::test_the_teacher_probe_reads_each_direction_with_one_shared_reader"]
   why: "the read free distances are laid out direction-major, so each state's column holds another state's reading"
 - id: probe_collisions_uncounted
-  file: ptm/learn/vision_probe.py
+  file: ptm/experiments/control_probes.py
   find: "collided[first + index] += bool(info[\"collided\"])"
   replace: "collided[first + index] += bool(done)"
   tests: ["tests/test_controller_vision.py::test_the_probes_count_the_steps_that_met_an_obstacle"]
@@ -520,7 +520,7 @@
   tests: ["tests/test_learned.py::test_learned_rotation_recovers_known_rolls_exactly"]
   why: "R answers every later b with the first b's rotations"
 - id: probe_shares_merged_in_share_order
-  file: ptm/learn/vision_probe.py
+  file: ptm/experiments/control_probes.py
   find: "{probe: shared[probe] for probe in probes})"
   replace: "dict(zip(probes, shared.values())))"
   tests: ["tests/test_controller_vision.py::test_probes_shared_out_to_workers_give_the_outcomes_of_one_process"]
@@ -562,7 +562,7 @@
   tests: [tests/test_view_pose.py]
   why: "the pose an observation is read from keeps the agent's heading instead of its heading bin's"
 - id: expert_probe_blocked_by_batch_place
-  file: ptm/learn/vision_probe.py
+  file: ptm/experiments/control_probes.py
   find: "            self._last[env] = (pose.x, pose.y, action)"
   replace: "            self._last[envs[0]] = (pose.x, pose.y, action)"
   tests: ["tests/test_controller_vision.py::test_the_expert_probe_judges_a_blocked_step_by_the_env_that_took_it"]
@@ -611,12 +611,12 @@
   replace: "        self.train(True)\n"
   tests: [tests/test_norms.py]
   why: "a module in eval mode is left training after its batch norms are re-estimated"
-- id: wilson_rounds_past_its_rate
-  file: ptm/learn/vision_probe.py
-  find: "100.0 * min(1.0, max(rate, centre + half))"
-  replace: "100.0 * min(1.0, centre + half)"
-  tests: ["tests/test_controller_vision.py::test_the_wilson_interval_matches_a_hand_computed_one_and_holds_a_rate_of_all_or_none"]
-  why: "an all-success rate left above its interval's upper end by a rounding"
+- id: probe_interval_from_another_distance
+  file: ptm/diagnose/c_vision.py
+  find: "        cell = intervals[np.isclose(intervals[\"setting\"], centre)]\n"
+  replace: "        cell = intervals\n"
+  tests: ["tests/test_controller_vision.py::test_a_probe_s_interval_is_the_bootstrap_over_its_pairs_at_that_distance"]
+  why: "every distance of a probe gets the interval of its first distance"
 - id: norms_draw_from_the_global_generator
   file: ptm/learn/imitation.py
   find: "            generator=torch.Generator().manual_seed(self.seed + number),\n"
@@ -673,25 +673,25 @@
   why: "Table 5's visual-fix row runs C w/o delta p"
 - id: frozen_view_rows_follow_the_agent
   file: ptm/learn/control_env.py
-  find: "        table, seen, shown = self._task_house.table, self._seen_pose(), self._shown\n"
-  replace: "        table, seen, shown = self._task_house.table, self.pose, self._shown\n"
+  find: "        table, seen, shown = self._task_house.table, self.agent_view_pose(), self.target_view_pose()\n"
+  replace: "        table, seen, shown = self._task_house.table, self.pose, self.target_view_pose()\n"
   tests: ["tests/test_controller_vision.py::test_the_probes_replace_the_input_they_name"]
   why: "the sighted probe's fix reads the agent's moving view while C's views stay frozen"
 - id: sighted_probe_drops_the_fix_s_placement
-  file: ptm/learn/vision_probe.py
+  file: ptm/experiments/control_probes.py
   find: "            inputs[:, -POSE_FEATURES:] = np.stack([hint_vector(hint) for hint in placed if hint is not None])\n"
   replace: "            pass\n"
   tests: ["tests/test_controller_vision.py::test_the_sighted_probe_hands_c_the_fix_s_placement_as_its_hint_and_the_rest_to_c_without_delta_p"]
   why: "the hinted C drives the sighted probe on C w/o delta p's zero hint instead of the fix's placement"
 - id: sighted_probe_fixes_with_the_fix_off
-  file: ptm/learn/vision_probe.py
+  file: ptm/experiments/control_probes.py
   find: "    if not params.nav.visual_fix:\n        return None\n"
   replace: "    if False:\n        return None\n"
   tests: ["tests/test_controller_vision.py::test_without_the_visual_fix_the_sighted_probes_are_c_without_delta_p"]
   why: "nav.visual_fix: false leaves the sighted probes placing targets by the fix"
 - id: probe_target_observation_made_anew_each_step
   file: ptm/learn/control_env.py
-  find: "        if self._shown_observation is None:\n"
+  find: "        if self._target_observation is None:\n"
   replace: "        if True:\n"
   tests: ["tests/test_controller_vision.py::test_the_probes_replace_the_input_they_name"]
   why: "every step hands the sighted probe's L a new target object, whose parts it keeps: memory grows with the steps"

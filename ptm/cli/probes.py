@@ -28,7 +28,7 @@ def _sptm(args: argparse.Namespace, params: Params) -> dict[str, Any]:
 
 
 def _c_vision(args: argparse.Namespace, params: Params) -> dict[str, Any]:
-    from ptm.learn.vision_probe import vision_diagnosis
+    from ptm.diagnose.c_vision import vision_diagnosis
     from ptm.parallel import cpu_workers
 
     return vision_diagnosis(params, args.data, per_distance=_pairs(args, "house and distance"), workers=cpu_workers())
@@ -54,7 +54,7 @@ def _free_space(args: argparse.Namespace, params: Params) -> dict[str, Any]:
 
 
 def _target_locator(args: argparse.Namespace, params: Params) -> dict[str, Any]:
-    from ptm.learn.target_locator import target_locator_diagnosis
+    from ptm.diagnose.target_locator import target_locator_diagnosis
 
     pairs = _pairs(args, "training house")
     return target_locator_diagnosis(params, args.data, **({"per_house": pairs} if pairs else {}))

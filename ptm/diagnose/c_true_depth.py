@@ -21,12 +21,13 @@ import numpy as np
 
 from ptm.config import Params
 from ptm.data.truth import load_truths
+from ptm.diagnose.c_vision import vision_diagnosis
 from ptm.errors import InputError
+from ptm.experiments.control_probes import C_PROBES
 from ptm.io import read_npz, write_npz_atomic
 from ptm.learn.samples import view_depth_table
 from ptm.learn.store import embedding_path, model_dir
 from ptm.learn.train import train
-from ptm.learn.vision_probe import C_PROBES, vision_diagnosis
 from ptm.sim.house import split_houses
 from ptm.tracking.runs import tracking_at
 

@@ -18,8 +18,8 @@ from sklearn.metrics import roc_auc_score
 
 from ptm.config import Params
 from ptm.errors import InputError
+from ptm.learn.held_out import reachability_scores
 from ptm.learn.modules import PairModule
-from ptm.learn.quality import reachability_scores
 from ptm.learn.store import load_weights, weights_path
 from ptm.learn.train_reach import TestHousePairs
 

@@ -21,8 +21,8 @@ from ptm.data.obs_store import ObservationStore
 from ptm.data.observations import Observation
 from ptm.data.truth import load_truths
 from ptm.errors import InputError
+from ptm.learn.held_out import estimate_quality, rotation_quality
 from ptm.learn.modules import RotationModule
-from ptm.learn.quality import estimate_quality, rotation_quality
 from ptm.learn.store import embedding_tables, load_weights, weights_path
 from ptm.models.learned import unit_rows
 from ptm.sim.house import split_houses

@@ -1,4 +1,4 @@
-"""`ptm evaluate c_vision`: does C use its images? `ptm.learn.vision_probe`'s probes as an experiment.
+"""`ptm evaluate c_vision`: does C use its images? `ptm.experiments.control_probes` as an experiment.
 
 Each method id names a probe (`c`, `nohint_c_random_target`, `nohint_c_frozen_view`, `sptm_c...`, `blind`, `expert`,
 `teacher`, `random`); every probe drives the same pairs of the spec's houses, and a row gives its success
@@ -15,9 +15,9 @@ import pandas as pd
 
 from ptm.errors import InputError
 from ptm.experiments.common import Evaluation
+from ptm.experiments.control_probes import BASELINES, DISTANCES_M, TOLERANCE_M, probe_outcomes, probe_units
 from ptm.experiments.result import Outcome, units_frame
 from ptm.experiments.spec import ExperimentSpec
-from ptm.learn.vision_probe import BASELINES, DISTANCES_M, TOLERANCE_M, probe_outcomes
 
 
 def vision(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int]) -> Outcome:
@@ -51,14 +51,5 @@ def vision(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int]) -> 
                     "budget_steps": params.training.c_budget_steps,
                 }
             )
-        units += [
-            {
-                "method": probe,
-                "setting": pair.distance_m,
-                "house": outcomes.names[pair.house],
-                "unit": f"{pair.sequence}/{pair.start}/{pair.target}",
-                "value": 100.0 * float(hit),
-            }
-            for pair, hit in zip(outcomes.pairs, reached)
-        ]
+        units += probe_units(outcomes, probe)
     return Outcome(pd.DataFrame(rows), units_frame(units))

@@ -78,11 +78,7 @@ class LocalControlEnv(gym.Env):
         self._house: ControlHouse | None = None
         self._target = Pose(0.0, 0.0, 0.0)
         self._target_views = np.zeros(0, np.float32)
-        self._shown = self._target  # where the target's panorama is read (`show_target` moves it)
-        self._shown_observation: Observation | None = (
-            None  # its observation, one object per task (components cache by it)
-        )
-        self._seen_from: Pose | None = None  # with `freeze_view`, where the agent's own views stay read
+        self._target_observation: Observation | None = None  # one object per task (components cache by it)
         self._hint: PoseHint | None = None
         self._distance = 0.0
         self._house_index = 0
@@ -99,21 +95,26 @@ class LocalControlEnv(gym.Env):
     def _views(self, pose: Pose) -> np.ndarray:
         return self._task_house.table.lookup(pose.x, pose.y, pose.theta, self.directions).ravel()
 
-    def _seen_pose(self) -> Pose:
-        return self._seen_from or self._task_world.pose
+    def agent_view_pose(self) -> Pose:
+        """Where the agent's views are read from: its true pose."""
+        return self._task_world.pose
+
+    def target_view_pose(self) -> Pose:
+        """Where the target's views are read from: the target's pose."""
+        return self._target
 
     def _observation(self) -> np.ndarray:
-        return np.concatenate([self._views(self._seen_pose()), self._target_views, hint_vector(self._hint)])
+        return np.concatenate([self._views(self.agent_view_pose()), self._target_views, hint_vector(self._hint)])
 
     def observations(self) -> tuple[Observation, Observation]:
         """The agent's and the target's observations as the learned components take them: the true pose and the
-        embedding row at the pose each is read from (the frozen view's and the shown target's, where set). The
-        target's is one object for the task, as a navigator hands its target, so that the components' caches
-        hold one entry per task."""
-        table, seen, shown = self._task_house.table, self._seen_pose(), self._shown
-        if self._shown_observation is None:
-            self._shown_observation = Observation(None, shown, table.row(shown.x, shown.y, shown.theta))
-        return Observation(None, self._task_world.pose, table.row(seen.x, seen.y, seen.theta)), self._shown_observation
+        embedding row at the pose each is read from (`agent_view_pose`, `target_view_pose`). The target's is one
+        object for the task, as a navigator hands its target, so that the components' caches hold one entry per
+        task."""
+        table, seen, shown = self._task_house.table, self.agent_view_pose(), self.target_view_pose()
+        if self._target_observation is None:
+            self._target_observation = Observation(None, shown, table.row(shown.x, shown.y, shown.theta))
+        return Observation(None, self._task_world.pose, table.row(seen.x, seen.y, seen.theta)), self._target_observation
 
     @property
     def pose(self) -> Pose:
@@ -140,18 +141,6 @@ class LocalControlEnv(gym.Env):
         """The hint as it stands (None for C without delta p)."""
         return self._hint
 
-    def show_target(self, x: float, y: float, theta: float) -> np.ndarray:
-        """Show the observation at another pose as the target (the task and its hint stay); the new observation."""
-        self._shown, self._shown_observation = Pose(x, y, theta), None
-        self._target_views = self._views(self._shown)
-        return self._observation()
-
-    def freeze_view(self) -> np.ndarray:
-        """From now until the next task the agent keeps seeing what it sees now (the hint still moves); the
-        observation."""
-        self._seen_from = self._task_world.pose
-        return self._observation()
-
     def state(self) -> tuple[int, int, int, int, int, np.ndarray]:
         """Where the observation is read from: house, (node, heading bin) now and of the target, and the hint vector."""
         pose, target, table = self._task_world.pose, self._target, self._task_house.table
@@ -162,15 +151,8 @@ class LocalControlEnv(gym.Env):
             hint_vector(self._hint),
         )
 
-    @property
-    def view_pose(self) -> Pose:
-        """Where the agent's observation is read from: the lattice node nearest it, facing its heading bin."""
-        pose = self._task_world.pose
-        return self._task_house.table.view_pose(pose.x, pose.y, pose.theta)
-
-    def teacher_action(self, at_node: bool = False) -> int:
-        """What the local oracle C would do now (the house must be opened with its truth); `at_node`: planned and
-        steered from `view_pose`, the lattice node C's observation is read at, instead of the true pose."""
+    def teacher_action(self) -> int:
+        """What the local oracle C would do now (the house must be opened with its truth)."""
         teacher = self._teachers.get(self._house_index)
         if teacher is None:
             truth = self._task_house.truth
@@ -179,7 +161,7 @@ class LocalControlEnv(gym.Env):
             teacher = LocalOracleController.of(truth, self.params)
             self._teachers[self._house_index] = teacher
         here, target = Observation(None, self._task_world.pose), Observation(None, self._target)
-        return int(teacher.act(here, target, self._hint, self.view_pose if at_node else None))
+        return int(teacher.act(here, target, self._hint))
 
     def start(self, house: int, start: Pose, target: Pose, relative: Pose | None) -> np.ndarray:
         """Begin a task with a chosen start, target and hint source (the odometry estimate of target in start)."""
@@ -189,10 +171,8 @@ class LocalControlEnv(gym.Env):
         motion = MotionModel(self.params.motion, np.random.default_rng(int(self._rng.integers(2**31))))
         self._world = NavWorld(self._house.scene, motion)
         self._world.reset(start)
-        self._target = self._shown = target
-        self._shown_observation = None
-        self._target_views = self._views(target)
-        self._seen_from = None
+        self._target, self._target_observation = target, None
+        self._target_views = self._views(self.target_view_pose())
         self._hint = PoseHint.towards(relative) if (self.with_hint and relative is not None) else None
         self._distance = self._to_go(start)
         return self._observation()

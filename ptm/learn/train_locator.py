@@ -3,7 +3,7 @@
 The local oracle C navigates because, once its target is in line of sight and close, it knows where the
 target is and stops trusting a hint that is off by the last arrival's error (`ptm diagnose nav-trace`
 shows both). The learned C's own trunk does not learn that from four training houses; this head does,
-supervised: on sighted pairs of lattice nodes of the training houses (`ptm.learn.target_locator`), the
+supervised: on sighted pairs of lattice nodes of the training houses (`ptm.learn.locator_pairs`), the
 target's panorama read at the agent's heading (as R's estimate of the rotation between them turns it),
 it regresses the target's position in the agent's frame; on pairs as near with a wall between them it
 learns to say the target is not in sight (a visibility logit), so that the fix leaves the hint alone there.
@@ -22,7 +22,7 @@ from torch.utils.data import DataLoader, TensorDataset
 
 from ptm.config import Params
 from ptm.learn.fitting import finish, fit, last_metrics
-from ptm.learn.target_locator import hidden_pairs, house_pairs, sighted_split
+from ptm.learn.locator_pairs import hidden_pairs, house_pairs, sighted_split
 from ptm.models.trained import locator_head
 
 

@@ -21,10 +21,10 @@ from ptm.learn import samples as sampling
 from ptm.learn.control_env import ControlHouse, control_houses
 from ptm.learn.embeddings import EmbeddingTable
 from ptm.learn.fitting import end_to_end, finish, fit, initial_encoder, last_metrics, rng_for, view_source
+from ptm.learn.held_out import reachability_auc, reachability_logits
 from ptm.learn.modules import PairModule, SamplesDataModule
 from ptm.learn.own_cache import write_own_tables
 from ptm.learn.parallel_rollouts import RolloutSetting, run_pairs_in_workers
-from ptm.learn.quality import reachability_auc, reachability_logits
 from ptm.learn.rollouts import Pair, draw_pairs
 from ptm.learn.store import (
     calibration_path,

@@ -17,9 +17,9 @@ from ptm.io import ArtifactError
 from ptm.learn import samples as sampling
 from ptm.learn.embeddings import encode_house
 from ptm.learn.fitting import end_to_end, finish, fit, initial_encoder, last_metrics, rng_for, view_source
+from ptm.learn.held_out import rotation_quality
 from ptm.learn.modules import R_VIEWS, REACH_VIEWS, RotationModule, SamplesDataModule
 from ptm.learn.own_cache import write_own_tables
-from ptm.learn.quality import rotation_quality
 from ptm.learn.store import embedding_path, embedding_tables, encoder_digest, load_weights, weights_path
 from ptm.models.l_curve import load_curve
 from ptm.models.networks import ViewEncoder

@@ -13,12 +13,13 @@ from pathlib import Path
 
 import pandas as pd
 
+from ptm.experiments.intervals import cell_intervals
 from ptm.experiments.paper import Paper
 from ptm.experiments.result import setting_label
 from ptm.report.collect import EvaluationRun, Record, collect, metric_curve
 from ptm.report.differences import CHOICES, SCALE, description, evaluator_reading, read_choices
 from ptm.report.document import Block, Heading, Image, Paragraph, Table, write_html, write_markdown
-from ptm.report.stats import CLAIM_RULE, cell_intervals, decide
+from ptm.report.stats import CLAIM_RULE, decide
 from ptm.tracking.models import ModelVersion
 
 ORDER = (

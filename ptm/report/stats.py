@@ -1,28 +1,15 @@
-"""Bootstrap intervals over an evaluation's units, resampled within houses, and the paper's claims decided from them.
-
-Units of one cell (method, setting) are resampled with replacement inside each house, so every
-resample keeps each house's share of the episodes (a stratified bootstrap: with two test houses, a
-bootstrap over houses would have two clusters to draw from). A unit that stands for a block of `n`
-binary outcomes (Table 2's pairs of one sequence) is resampled as Binomial(n, its share). Intervals
-are the 2.5 and 97.5 percentiles of `RESAMPLES` resamples, seeded.
-
-Two methods run on the same units (every navigation method on one house's episodes, both controllers on
-Table 5's pairs) are compared paired: a resample draws units and takes the difference of the two methods
-on each, so the spread between easy and hard episodes, which both methods share, is not counted twice.
-"""
+"""The paper's claims decided from bootstrap intervals over an evaluation's units (`ptm.experiments.intervals`)."""
 
 from __future__ import annotations
 
-import zlib
 from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
 
+from ptm.experiments.intervals import LEVEL, RESAMPLES, cell_mean, cell_of, interval, resample_differences
 from ptm.experiments.paper import Claim
 
-RESAMPLES = 2000
-LEVEL = 0.95
 MIN_INDEPENDENT_UNITS = 3  # a claim's each side needs this many houses x exploration sequences
 HOLDS, FAILS, UNMEASURED = "holds", "does not hold", "not measured"
 CLAIM_RULE = (
@@ -34,80 +21,6 @@ CLAIM_RULE = (
     f"{MIN_INDEPENDENT_UNITS} independent units (houses x exploration sequences; pairs or episodes drawn "
     f"from one sequence are not independent)."
 )
-
-
-def _cell(units: pd.DataFrame, method: str, setting: float) -> pd.DataFrame:
-    return units[(units["method"] == method) & np.isclose(units["setting"].astype(float), float(setting))]
-
-
-def resample_means(cell: pd.DataFrame, rng: np.random.Generator, resamples: int = RESAMPLES) -> np.ndarray:
-    """`resamples` bootstrap means of one cell's units (weighted by n), stratified by house."""
-    totals, weights = np.zeros(resamples), 0.0
-    for _, rows in cell.groupby("house", sort=True):
-        values, counts = rows["value"].to_numpy(float), rows["n"].to_numpy(int)
-        if (counts > 1).any():
-            successes = rng.binomial(counts, np.clip(values / 100.0, 0.0, 1.0), size=(resamples, len(rows)))
-            totals += 100.0 * successes.sum(axis=1)
-            weights += counts.sum()
-        else:
-            picks = rng.integers(len(rows), size=(resamples, len(rows)))
-            totals += values[picks].sum(axis=1)
-            weights += len(rows)
-    return totals / weights if weights else np.full(resamples, np.nan)
-
-
-def resample_differences(
-    first: pd.DataFrame, second: pd.DataFrame, rng: np.random.Generator, resamples: int = RESAMPLES
-) -> np.ndarray:
-    """Bootstrap means of `first` - `second` (two cells): paired where both hold the same single-outcome units,
-    else each cell resampled on its own."""
-    keys = ["house", "unit"]
-    same_units = (
-        len(first) == len(second)
-        and (first["n"] == 1).all()
-        and (second["n"] == 1).all()
-        and not first.duplicated(keys).any()
-        and set(zip(first["house"], first["unit"])) == set(zip(second["house"], second["unit"]))
-    )
-    if not same_units:
-        return resample_means(first, rng, resamples) - resample_means(second, rng, resamples)
-    both = first.merge(second, on=keys, suffixes=("_first", "_second"))
-    both = both.assign(value=both["value_first"] - both["value_second"], n=1)
-    return resample_means(both.sort_values(keys), rng, resamples)
-
-
-def interval(samples: np.ndarray) -> tuple[float, float]:
-    """The central LEVEL percentile interval."""
-    if np.isnan(samples).all():
-        return float("nan"), float("nan")
-    tail = 100.0 * (1.0 - LEVEL) / 2.0
-    low, high = np.nanpercentile(samples, [tail, 100.0 - tail])
-    return float(low), float(high)
-
-
-def _mean(cell: pd.DataFrame) -> float:
-    """A cell's mean over its units, each weighted by its n."""
-    return float((cell["value"] * cell["n"]).sum() / cell["n"].sum()) if len(cell) else float("nan")
-
-
-def cell_intervals(units: pd.DataFrame, seed: int = 0) -> pd.DataFrame:
-    """method, setting, mean, ci_low, ci_high, n for every cell of an evaluation's units."""
-    rows = []
-    for (method, setting), cell in units.groupby(["method", "setting"], sort=False):
-        rng = np.random.default_rng([seed, zlib.crc32(str(method).encode()), int(round(float(setting) * 1000))])
-        low, high = interval(resample_means(cell, rng))
-        mean = _mean(cell)
-        rows.append(
-            {
-                "method": method,
-                "setting": float(setting),
-                "mean": mean,
-                "ci_low": low,
-                "ci_high": high,
-                "n": int(cell["n"].sum()),
-            }
-        )
-    return pd.DataFrame(rows, columns=["method", "setting", "mean", "ci_low", "ci_high", "n"])
 
 
 def growth_samples(units: pd.DataFrame, method: str, rng: np.random.Generator) -> np.ndarray:
@@ -202,7 +115,7 @@ def decide(
     sign = 1.0 if higher_is_better else -1.0
     parts, shown, reversed_at = [], 0, []
     for setting in settings:
-        first, second = _cell(units, claim.first, setting), _cell(units, claim.second, setting)
+        first, second = cell_of(units, claim.first, setting), cell_of(units, claim.second, setting)
         fewest = min(int(first["n"].sum()), int(second["n"].sum()))
         if fewest < min_units:
             return Verdict(UNMEASURED, f"{fewest} units at {setting:g}; the experiment needs {min_units} a cell")
@@ -212,7 +125,7 @@ def decide(
         shown += low > 0
         if high < 0:
             reversed_at.append(f"{setting:g}")
-        parts.append(f"{setting:g}: {sign * (_mean(first) - _mean(second)):+.1f} {_format_interval(low, high)}")
+        parts.append(f"{setting:g}: {sign * (cell_mean(first) - cell_mean(second)):+.1f} {_format_interval(low, high)}")
     detail = f"{claim.first} over {claim.second}, advantage (95% CI) at " + "; ".join(parts)
     if shown == len(settings):
         return Verdict(HOLDS, detail)

@@ -1,4 +1,4 @@
-"""Held-out quality of the trained networks: R's angle error, L's ROC AUC (the issue's targets)."""
+"""Held-out quality of the trained networks, as each trainer records it in its summary: R's angle error, L's ROC AUC."""
 
 from __future__ import annotations
 

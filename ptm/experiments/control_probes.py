@@ -1,4 +1,5 @@
-"""Does C use its images? `ptm diagnose c-vision`: C beside copies of it with an input replaced, and baselines.
+"""Controllers with an input replaced, and baselines, on Table 5's pairs: the `c_vision` experiment's runs
+(`ptm.experiments.vision`), which `ptm diagnose c-vision` prints as JSON (`ptm.diagnose.c_vision`).
 
 Every probe drives the same test-house pairs: Table 5's (frames of the exploration sequences whose
 straight distance lies within `tolerance_m` of 0.5, 1, 3 and 5 m, at most
@@ -48,6 +49,7 @@ import torch
 from ptm.config import Params
 from ptm.data.expert import Expert
 from ptm.data.ground_truth import GroundTruth
+from ptm.data.observations import Observation
 from ptm.data.track import distance_pairs
 from ptm.data.truth import load_truths
 from ptm.errors import InputError
@@ -55,13 +57,13 @@ from ptm.learn.control_env import ControlHouse, LocalControlEnv, open_control_ho
 from ptm.learn.store import embedding_tables, l_calibration, weights_path
 from ptm.models.inputs import POSE_FEATURES, hint_vector
 from ptm.models.learned import LearnedReachability, LearnedRotation, LearnedTargetFix
+from ptm.models.oracles import LocalOracleController
 from ptm.models.sighted import FixPlacer
 from ptm.models.trained import TrainedHead, load_head
 from ptm.parallel import STEP_THREADS, pool_results, torch_threads
 from ptm.progress import QUIET_ENV, SLOT_ENV, bar
 from ptm.sim.geodesic import inflated_costs
-from ptm.sim.geometry import wrap_angle
-from ptm.sim.house import split_houses
+from ptm.sim.geometry import Pose, wrap_angle
 from ptm.sim.motion import Action, stayed_put
 
 DISTANCES_M = (0.5, 1.0, 3.0, 5.0)  # (paper) Table 5's goal distances
@@ -181,9 +183,30 @@ def blind_policy(turn_deg: float) -> Policy:
     return act
 
 
-def teacher_policy(at_node: bool) -> Policy:
-    """The local oracle C's action in every env; `at_node`: planned from where the env's observation is read."""
-    return lambda envs, observations: [env.teacher_action(at_node) for env in envs]
+def view_pose(env: LocalControlEnv) -> Pose:
+    """Where the env's observation of the agent is read from: the lattice node nearest it, facing its heading bin."""
+    pose = env.pose
+    return env.houses[env.house_index].table.view_pose(pose.x, pose.y, pose.theta)
+
+
+class TeacherPolicy:
+    """The local oracle C that C imitates, one of its own in every env (as the env's teacher is);
+    `at_node`: planned and steered from `view_pose`, the lattice node C's observation is read at."""
+
+    def __init__(self, params: Params, truths: list[GroundTruth], at_node: bool = False) -> None:
+        self.params, self.truths, self.at_node = params, truths, at_node
+        self._teachers: weakref.WeakKeyDictionary[LocalControlEnv, LocalOracleController] = weakref.WeakKeyDictionary()
+
+    def __call__(self, envs: list[LocalControlEnv], observations: np.ndarray) -> list[int]:
+        """The teacher's action in every env (it remembers it, to tell a blocked step on the next)."""
+        out = []
+        for env in envs:
+            teacher = self._teachers.get(env)
+            if teacher is None:
+                teacher = self._teachers[env] = LocalOracleController.of(self.truths[env.house_index], self.params)
+            here, target = Observation(None, env.pose), Observation(None, env.target)
+            out.append(int(teacher.act(here, target, env.hint, view_pose(env) if self.at_node else None)))
+        return out
 
 
 def random_policy(seed: int) -> Policy:
@@ -218,10 +241,50 @@ class ExpertPolicy:
             if expert.goal != (target.x, target.y):
                 expert.set_goal(target.x, target.y)
             blocked = stayed_put(self._last.get(env), pose)
-            action = int(expert.act(env.view_pose if self.at_node else pose, blocked))
+            action = int(expert.act(view_pose(env) if self.at_node else pose, blocked))
             self._last[env] = (pose.x, pose.y, action)
             out.append(action)
         return out
+
+
+class ReplacedInputEnv(LocalControlEnv):
+    """The control env with one of C's inputs replaced: `frozen_view`, the agent keeps seeing what it saw at the
+    start (the hint still moves); `shown_target`, the panorama of that pose is shown as the target (the task and
+    its hint stay)."""
+
+    def __init__(
+        self,
+        params: Params,
+        houses: list[ControlHouse],
+        with_hint: bool,
+        seed: int,
+        frozen_view: bool = False,
+        shown_target: Pose | None = None,
+    ) -> None:
+        super().__init__(params, houses, with_hint, seed)
+        self.frozen_view, self.shown_target = frozen_view, shown_target
+        self._first: Pose | None = None
+
+    def start(self, house: int, start: Pose, target: Pose, relative: Pose | None) -> np.ndarray:
+        """Begin the task (see `LocalControlEnv.start`), remembering where it starts."""
+        self._first = start
+        return super().start(house, start, target, relative)
+
+    def agent_view_pose(self) -> Pose:
+        """The start's pose with `frozen_view`, else the agent's."""
+        return self._first if self.frozen_view and self._first is not None else super().agent_view_pose()
+
+    def target_view_pose(self) -> Pose:
+        """`shown_target`, else the target's pose."""
+        return self.shown_target or super().target_view_pose()
+
+
+def random_place(params: Params, house: ControlHouse, number: int) -> Pose:
+    """A random place of the house for pair `number` (a lattice node at a random heading), seeded by the pair."""
+    rng = np.random.default_rng([params.seed, number])
+    nodes = house.table.lattice.positions
+    x, y = nodes[int(rng.integers(len(nodes)))]
+    return Pose(float(x), float(y), float(rng.uniform(-math.pi, math.pi)))
 
 
 def run_probe(
@@ -243,26 +306,29 @@ def run_probe(
         for first in range(0, len(pairs), chunk):
             batch = pairs[first : first + chunk]
             envs = [
-                LocalControlEnv(params, houses, with_hint, seed=params.seed + first + offset)
-                for offset in range(len(batch))
+                ReplacedInputEnv(
+                    params,
+                    houses,
+                    with_hint,
+                    params.seed + first + offset,
+                    frozen_view=replace == "view",
+                    shown_target=random_place(params, houses[pair.house], first + offset)
+                    if replace == "target"
+                    else None,
+                )
+                for offset, pair in enumerate(batch)
             ]
             observations = []
-            for offset, (env, pair) in enumerate(zip(envs, batch)):
+            for env, pair in zip(envs, batch):
                 track = houses[pair.house].tracks[pair.sequence]
-                observation = env.start(
-                    pair.house,
-                    track.pose(pair.start),
-                    track.pose(pair.target),
-                    track.odometry_between(pair.start, pair.target),
+                observations.append(
+                    env.start(
+                        pair.house,
+                        track.pose(pair.start),
+                        track.pose(pair.target),
+                        track.odometry_between(pair.start, pair.target),
+                    )
                 )
-                if replace == "target":
-                    rng = np.random.default_rng([params.seed, first + offset])
-                    nodes = houses[pair.house].table.lattice.positions
-                    x, y = nodes[int(rng.integers(len(nodes)))]
-                    observation = env.show_target(float(x), float(y), float(rng.uniform(-math.pi, math.pi)))
-                elif replace == "view":
-                    observation = env.freeze_view()
-                observations.append(observation)
             state = np.stack(observations)
             active = np.array([env.pose.distance(env.target) > radius for env in envs])
             reached[first : first + len(batch)] = ~active
@@ -282,38 +348,6 @@ def run_probe(
     return ProbeRun(reached, steps, collided)
 
 
-def wilson(successes: int, count: int, z: float = 1.96) -> tuple[float, float]:
-    """The Wilson score interval of a success rate, in percent."""
-    if count == 0:
-        return 0.0, 100.0
-    rate = successes / count
-    centre = (rate + z * z / (2 * count)) / (1 + z * z / count)
-    half = z * math.sqrt(rate * (1 - rate) / count + z * z / (4 * count * count)) / (1 + z * z / count)
-    # it holds the rate (at 0 or 1 an end meets it exactly, which floating point can miss by a rounding)
-    return 100.0 * max(0.0, min(rate, centre - half)), 100.0 * min(1.0, max(rate, centre + half))
-
-
-def summarize(pairs: list[ProbePair], run: ProbeRun, ahead: np.ndarray) -> dict[str, Any]:
-    """Success in percent by distance (`"0.5"`, `"1"`, ...), with its 95 % interval and pair count, also split
-    by whether the target lay ahead of the start (within 90 degrees of its heading) or behind, and the share of
-    steps that met an obstacle."""
-    distances = np.array([pair.distance_m for pair in pairs])
-    reached = run.reached
-    out: dict[str, Any] = {}
-    for centre in DISTANCES_M:
-        key = f"{centre:g}"
-        chosen = distances == centre
-        hits, count = int(reached[chosen].sum()), int(chosen.sum())
-        out[key] = 100.0 * hits / count if count else None
-        out[f"{key}_interval"] = list(wilson(hits, count))
-        out[f"{key}_pairs"] = count
-        out[f"{key}_collisions_per_step"] = run.collisions_per_step(chosen)
-        for side, mask in (("ahead", ahead), ("behind", ~ahead)):
-            part = chosen & mask
-            out[f"{key}_{side}"] = 100.0 * float(reached[part].mean()) if part.any() else None
-    return out
-
-
 def target_ahead(houses: list[ControlHouse], pairs: list[ProbePair]) -> np.ndarray:
     """Whether each pair's target lies within 90 degrees of the start's heading."""
     ahead = []
@@ -325,11 +359,26 @@ def target_ahead(houses: list[ControlHouse], pairs: list[ProbePair]) -> np.ndarr
     return np.array(ahead, dtype=bool)
 
 
+@dataclass(frozen=True)
+class ControllerProbe:
+    """A probe of a trained controller: the networks it is made of, whether it takes the hint, and what it
+    replaces (None, "target" or "view")."""
+
+    networks: tuple[str, ...]
+    with_hint: bool
+    replace: str | None
+    sighted: bool = False  # C w/o delta p placing its target by the visual fix (`sighted_policy`)
+
+
 SIGHTED_NETWORKS = ("c", "c_nohint", "l", "r", "locator")  # what the sighted probes are made of
-SIGHTED = "sighted"  # not a network: C w/o delta p placing its target by the visual fix (`sighted_policy`)
 NETWORK_PROBES = {
-    f"{prefix}{probe}": (network, replace)
-    for network, prefix in (("c", ""), ("c_nohint", "nohint_"), ("sptm_locomotion", "sptm_"), (SIGHTED, "sighted_"))
+    f"{prefix}{probe}": ControllerProbe(networks, networks == ("c",), replace, sighted)
+    for networks, prefix, sighted in (
+        (("c",), "", False),
+        (("c_nohint",), "nohint_", False),
+        (("sptm_locomotion",), "sptm_", False),
+        (SIGHTED_NETWORKS, "sighted_", True),
+    )
     for probe, replace in zip(C_PROBES, (None, "target", "view"))
 }
 PROBES = (*NETWORK_PROBES, *BASELINES)
@@ -371,7 +420,7 @@ def probe_outcomes(
             _probe_share,
             calls,
             workers,
-            ["ptm.learn.vision_probe"],
+            ["ptm.experiments.control_probes"],
             STEP_THREADS,
             lambda count: None,
             params.parallel,
@@ -391,10 +440,10 @@ def probe_outcomes(
             (
                 blind_policy(params.motion.turn_deg),
                 ExpertPolicy(params, truths),
-                teacher_policy(False),
+                TeacherPolicy(params, truths),
                 random_policy(seed),
                 ExpertPolicy(params, truths, at_node=True),
-                teacher_policy(True),
+                TeacherPolicy(params, truths, at_node=True),
             ),
         )
     )
@@ -405,19 +454,19 @@ def probe_outcomes(
             if probe in baselines:
                 runs[probe] = run_probe(params, houses, pairs, baselines[probe], True, desc=probe)
                 continue
-            network, replace = NETWORK_PROBES[probe]
-            for name in SIGHTED_NETWORKS if network == SIGHTED else (network,):
+            spec = NETWORK_PROBES[probe]
+            for name in spec.networks:
                 if name not in modules:
                     modules[name] = load_head(weights_path(data_dir, name), name)
-            if network == SIGHTED:
+            if spec.sighted:
                 policy = sighted_policy(
                     network_policy(modules["c"], sampled, seed),
                     network_policy(modules["c_nohint"], sampled, seed),
                     fix_placer(params, data_dir, modules),
                 )
             else:
-                policy = network_policy(modules[network], sampled, seed)
-            runs[probe] = run_probe(params, houses, pairs, policy, network == "c", replace, desc=probe)
+                policy = network_policy(modules[spec.networks[0]], sampled, seed)
+            runs[probe] = run_probe(params, houses, pairs, policy, spec.with_hint, spec.replace, desc=probe)
     finally:
         for house in houses:
             house.scene.close()
@@ -437,24 +486,15 @@ def _probe_share(
     return probe_outcomes(params, data_dir, names, probes, per_distance)
 
 
-def vision_diagnosis(
-    params: Params,
-    data_dir: Path,
-    probes: tuple[str, ...] = PROBES,
-    per_distance: int | None = None,
-    workers: int = 1,
-) -> dict[str, Any]:
-    """Every probe's success by distance on the test houses' pairs (see the module's docstring)."""
-    houses = split_houses(Path(data_dir), "test")
-    outcomes = probe_outcomes(params, data_dir, houses, probes, per_distance, workers)
-    out: dict[str, Any] = {
-        "houses": outcomes.names,
-        "pairs": len(outcomes.pairs),
-        "budget_steps": params.training.c_budget_steps,
-        "success_radius_m": params.nav.success_radius_m,
-        "tolerance_m": TOLERANCE_M,
-        "target_ahead_fraction": float(outcomes.ahead.mean()) if len(outcomes.pairs) else None,
-    }
-    for probe, run in outcomes.runs.items():
-        out[probe] = summarize(outcomes.pairs, run, outcomes.ahead)
-    return out
+def probe_units(outcomes: ProbeOutcomes, probe: str) -> list[dict[str, Any]]:
+    """A probe's units, one per pair: its distance class as the setting, 100 where it reached its target, else 0."""
+    return [
+        {
+            "method": probe,
+            "setting": pair.distance_m,
+            "house": outcomes.names[pair.house],
+            "unit": f"{pair.sequence}/{pair.start}/{pair.target}",
+            "value": 100.0 * float(hit),
+        }
+        for pair, hit in zip(outcomes.pairs, outcomes.runs[probe].reached)
+    ]
