@@ -341,7 +341,7 @@ stages:
       - data/envs
       - data/truth
       - data/explore
-      - data/obs  # the pixels its own encoder trains on and caches (networks.sptm_encoder: own)
+      - data/obs  # the pixels its own encoder trains on and caches (networks.sptm.encoder: own)
       - data/embeddings
       - ptm/learn
       - ptm/models/networks.py
@@ -366,7 +366,7 @@ stages:
       - data/envs
       - data/truth
       - data/explore
-      - data/obs  # the pixels its own encoder trains on and caches (networks.sptm_encoder: own)
+      - data/obs  # the pixels its own encoder trains on and caches (networks.sptm.encoder: own)
       - data/embeddings
       - ptm/learn
       - ptm/models/networks.py
@@ -441,9 +441,9 @@ stages:
             - seed
             - components
             - training.encoder
-            - training.c_budget_steps
-            - training.c_actions
-            - training.l_calibration_pairs
+            - training.c.budget_steps
+            - training.c.actions
+            - training.l.calibration_pairs
             - training.table5_pairs_per_house
             - networks.c_directions
             - world

@@ -107,12 +107,13 @@ networks:                         # section 4.1; paper sizes on the `paper` prof
   encoder_depth_weight: 3.0       # the encoder also predicts each view's free distance (ray casts on the grid; ours)
   encoder_depth_bins: 8           # ... at 8 bearings across the view
   encoder_depth_max_m: 3.0        # ... capped at 3 m
-  sptm_horizon_steps: 20          # SPTM: frames within 20 steps are "reachable" (retrieval positives)
-  sptm_negative_gap_steps: 100    # SPTM: negatives at least 5 x 20 steps apart
-  sptm_action_horizon: 5          # SPTM: locomotion learns the action towards a frame up to 5 steps ahead
-  sptm_frames: every_run          # SPTM's networks learn from every exploration sequence and expert trajectory
-  sptm_retrieval_top: siamese     # SPTM's retrieval reads [a; b; a * b; |a - b|] of the frozen views (docs/choices.md)
-  sptm_encoder: shared            # SPTM's networks read the shared frozen encoder (own: each trains its own, end to end)
+  sptm:                           # SPTM's retrieval and locomotion networks
+    horizon_steps: 20             # frames within 20 steps are "reachable" (retrieval positives)
+    negative_gap_steps: 100       # negatives at least 5 x 20 steps apart
+    action_horizon: 5             # locomotion learns the action towards a frame up to 5 steps ahead
+    frames: every_run             # SPTM's networks learn from every exploration sequence and expert trajectory
+    retrieval_top: siamese        # retrieval reads [a; b; a * b; |a - b|] of the frozen views (docs/choices.md)
+    encoder: shared               # they read the shared frozen encoder (own: each trains its own, end to end)
 
 training:
   encoder: frozen                 # frozen encoder + cached embeddings (CPU); end_to_end on GPU machines
@@ -123,39 +124,44 @@ training:
   patience: 1                     #   epochs, keeping its best epoch (0: all epochs, the last kept)
   batch_size: 256
   learning_rate: 0.001
-  c_imitation_rounds: 8           # C first imitates the local oracle C (DAgger; our addition, docs/choices.md)
-  c_imitation_steps: 16000        #   teacher-labelled env steps per round
-  c_imitation_epochs: 2           #   passes over every round's labels so far, per round (4 fit no better: docs/choices.md)
-  c_imitation_mix: 0.5            #   round r: the teacher drives a step with probability 0.5 ** r
-  c_imitation_validation_steps: 2000  # after each round C drives the validation house alone: its agreement with the teacher
-  c_envs: 32
-  c_updates: 900                  # actor-critic updates after imitation (paper: actor-critic alone)
-  c_critic_warmup: 50             #   the first 50 train the value alone (the last layer: C stays as imitated)
-  c_validation_pairs: 400         #   every 100 updates C drives 400 validation-house pairs alone; the update
-  c_validation_every: 100         #   with the highest success is kept (ours; 0 pairs: the last update)
-  c_grad_clip: 0.5
-  c_success_bonus: 0.0            # reward: the reduction of the distance c_reward names, plus this on arrival
-  c_step_cost: 0.0
-  c_reward: euclidean             # progress rewarded: euclidean (the paper's) or geodesic (in sight: straight)
-  c_collision_cost: 0.0           # reward taken off a step that meets an obstacle
-  c_rollout_steps: 10
-  c_budget_steps: 30              # (paper) Table 5: 30 steps
-  c_max_distance_m: 5.0
-  c_hint_noise_deg: 0.0           # actor-critic's tasks keep the odometry's hint as it is (no turn,
-  c_hint_offset_m: 0.0            #   no offset)
-  c_gamma: 0.95
-  c_entropy: 0.01
-  c_actions: sample               # C acts by drawing from its softmax (seeded per episode); `argmax`: greedy
-  l_pretrain_samples: 200000      # our choice (the paper had 1M labelled pairs): L first learns the oracle L's curve on
+  c:                              # C, the local controller
+    envs: 32                      # tasks side by side
+    budget_steps: 30              # (paper) Table 5: 30 steps
+    max_distance_m: 5.0
+    actions: sample               # C acts by drawing from its softmax (seeded per episode); `argmax`: greedy
+    imitation:                    # C first imitates the local oracle C (DAgger; our addition, docs/choices.md)
+      rounds: 8
+      steps: 16000                # teacher-labelled env steps per round
+      epochs: 2                   # passes over every round's labels so far, per round (4 fit no better: docs/choices.md)
+      mix: 0.5                    # round r: the teacher drives a step with probability 0.5 ** r
+      validation_steps: 2000      # after each round C drives the validation house alone: its agreement with the teacher
+    actor_critic:                 # after imitation (paper: actor-critic alone)
+      updates: 900
+      critic_warmup: 50           # the first 50 train the value alone (the last layer: C stays as imitated)
+      validation_pairs: 400       # every 100 updates C drives 400 validation-house pairs alone; the update
+      validation_every: 100       #   with the highest success is kept (ours; 0 pairs: the last update)
+      grad_clip: 0.5
+      success_bonus: 0.0          # reward: the reduction of the distance `reward` names, plus this on arrival
+      step_cost: 0.0
+      reward: euclidean           # progress rewarded: euclidean (the paper's) or geodesic (in sight: straight)
+      collision_cost: 0.0         # reward taken off a step that meets an obstacle
+      rollout_steps: 10
+      hint_noise_deg: 0.0         # the tasks keep the odometry's hint as it is (no turn,
+      hint_offset_m: 0.0          #   no offset)
+      gamma: 0.95
+      entropy: 0.01
+  l:                              # L, the reachability network
+    pretrain_samples: 200000      # our choice (the paper had 1M labelled pairs): L first learns the oracle L's curve on
                                   #   free lattice pairs, then C's own rollouts (data/calibration's fitted curve)
-  l_target_headings: 0            # each label again this many times with the target turned at random (L's panorama
+    target_headings: 0            # each label again this many times with the target turned at random (L's panorama
                                   #   descriptors barely change with the heading; 4 copies made it more sure of near pairs)
-  l_far_fraction: 0.25            # "random sampling observations from space": a quarter of L's pairs anywhere in the house
-  l_label_pairs: 20000            # C rollouts labelling L (raw-view L, test-house AUC 0.75 at 4000, 0.80 at 12000, 0.82 at 40000)
-  l_calibration_pairs: 2000       # ours: C rollouts on the validation house that calibrate L as C's success probability
+    far_fraction: 0.25            # "random sampling observations from space": a quarter of L's pairs anywhere in the house
+    label_pairs: 20000            # C rollouts labelling L (raw-view L, test-house AUC 0.75 at 4000, 0.80 at 12000, 0.82 at 40000)
+    calibration_pairs: 2000       # ours: C rollouts on the validation house that calibrate L as C's success probability
+  locator:                        # C's visual fix (ours)
+    pairs_per_house: 8000         # sighted pairs per training house
+    epochs: 20
   table5_pairs_per_house: 400     # paper: 2,000 per test house
-  locator_pairs_per_house: 8000   # C's visual fix (ours): sighted pairs per training house
-  locator_epochs: 20
   accelerator: cpu
   devices: 1
   strategy: auto
@@ -178,11 +184,12 @@ memory:
   shortcut_thresholds: [0.8, 0.9, 0.95]   # (paper) Table 2
   sparsify_thresholds: [0.6, 0.8, 0.9]    # (paper) Table 1
   elimination: coverage                   # a neighbour must stand in for a removed vertex; `literal`: section 4.2 as written
-  sptm_subsampling: 4                     # SPTM's MEMORY_SUBSAMPLING
-  sptm_shortcuts_per_vertex: 0.8          # SPTM keeps its top 2000 shortcuts for memories of ~2500 frames
-  sptm_min_gap: 5                         # SPTM's MIN_SHORTCUT_DISTANCE (memory entries)
-  sptm_window: 10                         # SPTM's SHORTCUT_WINDOW (memory entries)
-  sptm_keep_fraction: 0.2                 # (paper) Table 1's p_sparsify = 0.2: one in five of SPTM's memory kept
+  sptm:                                   # SPTM's memory, as its code builds it
+    subsampling: 4                        # MEMORY_SUBSAMPLING
+    shortcuts_per_vertex: 0.8             # SPTM keeps its top 2000 shortcuts for memories of ~2500 frames
+    min_gap: 5                            # MIN_SHORTCUT_DISTANCE (memory entries)
+    window: 10                            # SHORTCUT_WINDOW (memory entries)
+    keep_fraction: 0.2                    # (paper) Table 1's p_sparsify = 0.2: one in five of SPTM's memory kept
 
 nav:
   weight: mix                     # D + mix * -log L: shortcuts store D = 0, so plain Euclidean planning
@@ -193,20 +200,23 @@ nav:
   success_radius_m: 0.5           # (paper)
   goal_distance_m: [4.0, 10.0]    # paper: about 15 m in 294 m^2 houses; tiny houses are smaller
   episodes_per_house: 20
-  sptm_waypoint_threshold: 0.95   # SPTM's s_reach (INTERMEDIATE_REACHABLE_GOAL_THRESHOLD)
-  sptm_local_threshold: 0.7       # SPTM's s_local (WEAK_INTERMEDIATE_REACHABLE_GOAL_THRESHOLD)
-  sptm_horizon: 7                 # SPTM's MAX_LOOK_AHEAD
-  sptm_neighbours: 5              # SPTM's NUMBER_OF_NEAREST_NEIGHBOURS
-  localization_samples: 200       # paper: 500
-  localization_radius_m: 1.5      # (paper)
-  cross_check_tolerance_deg: 10.0
-  cross_check_candidates: 5
-  visual_fix: true                # ours: near the next vertex, the learned C's hint is placed from the panoramas
-  visual_fix_m: 1.5               # ... gated by the oracle L's value at 1.5 m (oracle.c_sight_m)
-  visual_fix_l: 0.2               # ... or by the calibrated learned L above 0.2 (the raw 0.1 chosen on the validation
+  sptm:                           # SPTM's navigator
+    waypoint_threshold: 0.95      # s_reach (INTERMEDIATE_REACHABLE_GOAL_THRESHOLD)
+    local_threshold: 0.7          # s_local (WEAK_INTERMEDIATE_REACHABLE_GOAL_THRESHOLD)
+    horizon: 7                    # MAX_LOOK_AHEAD
+    neighbours: 5                 # NUMBER_OF_NEAREST_NEIGHBOURS
+  localization:                   # Table 4
+    samples: 200                  # paper: 500
+    radius_m: 1.5                 # (paper)
+    cross_check_tolerance_deg: 10.0
+    cross_check_candidates: 5
+  fix:                            # ours: near the next vertex, the learned C's hint is placed from the panoramas
+    enabled: true
+    gate_m: 1.5                   # gated by the oracle L's value at 1.5 m (oracle.c_sight_m)
+    gate_l: 0.2                   # ... or by the calibrated learned L above 0.2 (the raw 0.1 chosen on the validation
                                   #   house, through both calibrations above; docs/choices.md)
-  fix_bearing: flow                # ours: the fix's bearing from how the two panoramas' directions are displaced
-  fix_flow_window_deg: 22.5       # ... each direction matched within 22.5 degrees either way (docs/choices.md)
+    bearing: flow                 # the bearing from how the two panoramas' directions are displaced
+    flow_window_deg: 22.5         # each direction matched within 22.5 degrees either way (docs/choices.md)
 
 parallel:                         # where the stages that fan out run (the same bytes either way; no stage depends on it)
   backend: local                  # this machine's process pool; `ray`: a Ray cluster's tasks (docs/cluster.md)
@@ -227,12 +237,15 @@ profiles:
               min_trajectory_distance_m: 2.5, max_trajectory_steps: 150}
     oracle: {calibration_pairs_per_house: 120, l_curve: params}  # 120 pairs fit a noisy tail: evaluate on tiny's fit
     networks: {embedding: 32, encoder_width: 8, hidden: 64, heading_bins: 16, c_directions: 8, r_rounds: 2}
-    training: {encoder_samples: 800, encoder_epochs: 2, head_samples: 1000, head_epochs: 2, batch_size: 64, c_imitation_rounds: 3,
-              c_imitation_steps: 1000, c_imitation_validation_steps: 200, c_envs: 8, c_updates: 20, c_critic_warmup: 5, c_validation_pairs: 40, c_validation_every: 10, l_label_pairs: 200, l_calibration_pairs: 200, l_pretrain_samples: 2000,
-              table5_pairs_per_house: 40, locator_pairs_per_house: 500, locator_epochs: 3}
+    training: {encoder_samples: 800, encoder_epochs: 2, head_samples: 1000, head_epochs: 2, batch_size: 64,
+               table5_pairs_per_house: 40,
+               c: {envs: 8, imitation: {rounds: 3, steps: 1000, validation_steps: 200},
+                   actor_critic: {updates: 20, critic_warmup: 5, validation_pairs: 40, validation_every: 10}},
+               l: {label_pairs: 200, calibration_pairs: 200, pretrain_samples: 2000},
+               locator: {pairs_per_house: 500, epochs: 3}}
     thresholds: {}
     memory: {}
-    nav: {goal_distance_m: [2.5, 6.0], episodes_per_house: 6, step_budget: 300, localization_samples: 40}
+    nav: {goal_distance_m: [2.5, 6.0], episodes_per_house: 6, step_budget: 300, localization: {samples: 40}}
   tiny:
     world: {}
     motion: {}
@@ -257,8 +270,9 @@ profiles:
     oracle: {}
     networks: {embedding: 1024, encoder_width: 32, hidden: 512}
     training: {encoder: end_to_end, encoder_samples: 500000, encoder_epochs: 10, head_samples: 1000000, head_epochs: 10,
-              c_imitation_steps: 200000, c_envs: 128, c_updates: 20000, c_validation_every: 1000, l_label_pairs: 200000, l_calibration_pairs: 20000,
-              table5_pairs_per_house: 2000, accelerator: auto, devices: auto}
+               table5_pairs_per_house: 2000, accelerator: auto, devices: auto,
+               c: {envs: 128, imitation: {steps: 200000}, actor_critic: {updates: 20000, validation_every: 1000}},
+               l: {label_pairs: 200000, calibration_pairs: 20000}}
     thresholds: {}
     memory: {}
-    nav: {goal_distance_m: [13.0, 17.0], episodes_per_house: 500, step_budget: 900, localization_samples: 500}
+    nav: {goal_distance_m: [13.0, 17.0], episodes_per_house: 500, step_budget: 900, localization: {samples: 500}}

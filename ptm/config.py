@@ -204,6 +204,32 @@ class OracleParams(_Strict):
     calibration_max_gap_steps: int = Field(ge=1, description="pairs lie at most this many exploration steps apart")
 
 
+class SPTMNetworkParams(_Strict):
+    """SPTM's retrieval and locomotion networks."""
+
+    horizon_steps: int = Field(ge=1, description="retrieval: frames this close in time are positives (SPTM: 20)")
+    negative_gap_steps: int = Field(ge=1, description="retrieval: negatives at least this far apart (SPTM: 100)")
+    action_horizon: int = Field(
+        ge=1, description="locomotion: the waypoint frame is up to this many steps ahead (SPTM: 5)"
+    )
+    retrieval_top: Literal["siamese", "concat"] = Field(
+        default="siamese",
+        description="the retrieval network over the frozen encoder's two views: siamese features "
+        "[a; b; a * b; |a - b|], or their concatenation (SPTM's top over its end-to-end encoder)",
+    )
+    frames: Literal["every_run", "first_sequence"] = Field(
+        default="every_run",
+        description="what SPTM's networks learn from in each training house: every exploration sequence and "
+        "expert trajectory, or its first exploration sequence alone",
+    )
+    encoder: Literal["shared", "own"] = Field(
+        default="shared",
+        description="what SPTM's networks see through: the shared frozen encoder's cached embeddings, or an "
+        "encoder of each network's own, trained end to end on pixels with its task (started from the shared "
+        "encoder's weights); navigation then reads that network's own embedding cache",
+    )
+
+
 class NetworkParams(_Strict):
     """Sizes of the networks of section 4.1 (paper: 128 x 128 views, 1024-d embeddings)."""
 
@@ -264,31 +290,7 @@ class NetworkParams(_Strict):
     )
     encoder_depth_bins: int = Field(ge=1, description="encoder depth task: bearings per view, left edge to right")
     encoder_depth_max_m: float = Field(gt=0.0, description="encoder depth task: distances are capped here (metres)")
-    sptm_horizon_steps: int = Field(
-        ge=1, description="SPTM retrieval: frames this close in time are positives (SPTM: 20)"
-    )
-    sptm_negative_gap_steps: int = Field(
-        ge=1, description="SPTM retrieval: negatives at least this far apart (SPTM: 100)"
-    )
-    sptm_action_horizon: int = Field(
-        ge=1, description="SPTM locomotion: the waypoint frame is up to this many steps ahead (SPTM: 5)"
-    )
-    sptm_retrieval_top: Literal["siamese", "concat"] = Field(
-        default="siamese",
-        description="SPTM's retrieval network over the frozen encoder's two views: siamese features "
-        "[a; b; a * b; |a - b|], or their concatenation (SPTM's top over its end-to-end encoder)",
-    )
-    sptm_frames: Literal["every_run", "first_sequence"] = Field(
-        default="every_run",
-        description="what SPTM's networks learn from in each training house: every exploration sequence and "
-        "expert trajectory, or its first exploration sequence alone",
-    )
-    sptm_encoder: Literal["shared", "own"] = Field(
-        default="shared",
-        description="what SPTM's networks see through: the shared frozen encoder's cached embeddings, or an "
-        "encoder of each network's own, trained end to end on pixels with its task (started from the shared "
-        "encoder's weights); navigation then reads that network's own embedding cache",
-    )
+    sptm: SPTMNetworkParams
 
     @model_validator(mode="after")
     def _bins(self) -> NetworkParams:
@@ -310,6 +312,115 @@ class NetworkParams(_Strict):
         return self
 
 
+class ImitationParams(_Strict):
+    """C imitating the local oracle C (DAgger; our addition) before actor-critic."""
+
+    rounds: int = Field(ge=0, description="DAgger rounds before actor-critic (0: none); round 0 lets the teacher drive")
+    steps: int = Field(ge=1, description="env steps labelled by the teacher per round")
+    epochs: int = Field(ge=1, description="passes over the aggregated labels per round")
+    mix: float = Field(
+        ge=0.0, le=1.0, description="round r lets the teacher drive a step with probability mix ** r (DAgger's beta)"
+    )
+    validation_steps: int = Field(
+        ge=0,
+        description="steps C drives alone on the validation houses after each round, labelled by the teacher: "
+        "val_accuracy is its held-out agreement (0: none)",
+    )
+
+
+class ActorCriticParams(_Strict):
+    """C's actor-critic (section 4.1.1): updates, validation, the reward and the tasks' hint."""
+
+    updates: int = Field(
+        ge=0, description="updates (each over rollout_steps x training.c.envs steps; 0: imitation alone)"
+    )
+    critic_warmup: int = Field(
+        ge=0, description="updates that train the value alone first (the head's last layer alone)"
+    )
+    validation_pairs: int = Field(
+        ge=0,
+        description="validation-house pairs C drives alone; the update with the highest success on them is kept "
+        "(0: none, the last update is kept)",
+    )
+    validation_every: int = Field(ge=1, description="updates between two validations")
+    grad_clip: float = Field(ge=0.0, description="gradient norm clip (0: none)")
+    success_bonus: float = Field(
+        ge=0.0, description="reward on reaching the target, beside the paper's reduction of the distance (0: none)"
+    )
+    step_cost: float = Field(ge=0.0, description="reward taken off every step (0: none)")
+    reward: Literal["euclidean", "geodesic"] = Field(
+        description="the progress rewarded: the reduction of the straight distance to the target (the paper's) or "
+        "of the distance a controller must cover (straight in line of sight, else the geodesic)"
+    )
+    collision_cost: float = Field(ge=0.0, description="reward taken off a step that meets an obstacle (0: none)")
+    rollout_steps: int = Field(ge=1)
+    hint_noise_deg: float = Field(
+        ge=0.0,
+        description="the hint's first bearing is turned by Gaussian noise of this deviation (0: odometry's alone)",
+    )
+    hint_offset_m: float = Field(
+        ge=0.0,
+        description="the hint's first estimate is measured from a point this far off the agent per axis (Gaussian)",
+    )
+    gamma: float = Field(gt=0.0, le=1.0)
+    entropy: float = Field(ge=0.0)
+
+
+class ControlTrainingParams(_Strict):
+    """C's training: its local-control tasks, then imitation and actor-critic."""
+
+    envs: int = Field(ge=1, description="local-control tasks run side by side (imitation and actor-critic)")
+    budget_steps: int = Field(ge=1, description="steps per local-control task (Table 5: 30)")
+    max_distance_m: float = Field(gt=0.0, description="start and target lie at most this far apart")
+    actions: Literal["sample", "argmax"] = Field(
+        description="how a learned C (and SPTM's locomotion network) acts wherever it runs (navigation, Table 5, "
+        "L's labels): an action drawn from its softmax, as actor-critic trained it, or the most probable"
+    )
+    imitation: ImitationParams
+    actor_critic: ActorCriticParams
+
+    @model_validator(mode="after")
+    def _c_trains(self) -> ControlTrainingParams:
+        if self.imitation.rounds == 0 and self.actor_critic.updates == 0:
+            raise InputError(
+                "imitation.rounds and actor_critic.updates are both 0: C would not train at all (set one above 0)"
+            )
+        return self
+
+    @property
+    def samples_actions(self) -> bool:
+        """Whether a learned C draws its actions from its softmax (`actions: sample`)."""
+        return self.actions == "sample"
+
+
+class ReachTrainingParams(_Strict):
+    """L's training: pretraining on the oracle L's curve, then C's own rollouts, then its calibration."""
+
+    label_pairs: int = Field(ge=8, description="pairs rolled out with the trained C to label L")
+    pretrain_samples: int = Field(
+        ge=0, description="pairs labelled by the oracle L's curve that L learns from before C's own labels (0: none)"
+    )
+    target_headings: int = Field(
+        ge=0,
+        description="extra copies of each label with the target's heading redrawn (the label does not depend on it)",
+    )
+    calibration_pairs: int = Field(
+        ge=0,
+        description="pairs rolled out with the trained C on the validation houses to calibrate L's scores as C's "
+        "success probability (Platt scaling; 0: L's raw sigmoid, and thresholds.learned must be chosen for it)",
+    )
+    far_fraction: float = Field(
+        ge=0.0, le=1.0, description="share of L's pairs joining any two frames of a sequence, not only nearby ones"
+    )
+
+
+class LocatorTrainingParams(_Strict):
+    """C's visual fix (ours): its locator's training."""
+
+    pairs_per_house: int = Field(ge=8, description="sighted lattice pairs per training house")
+    epochs: int = Field(ge=1)
+
+
 class TrainingParams(_Strict):
     """How the networks are trained (Lightning): data sizes, optimisation and the hardware."""
 
@@ -329,88 +440,10 @@ class TrainingParams(_Strict):
     )
     batch_size: int = Field(ge=2)
     learning_rate: float = Field(gt=0.0)
-    c_imitation_rounds: int = Field(
-        ge=0,
-        description="DAgger rounds of C imitating the local oracle C before "
-        "actor-critic (0: none); round 0 lets the teacher drive",
-    )
-    c_imitation_steps: int = Field(ge=1, description="env steps labelled by the teacher per imitation round")
-    c_imitation_epochs: int = Field(ge=1, description="passes over the aggregated labels per imitation round")
-    c_imitation_mix: float = Field(
-        ge=0.0,
-        le=1.0,
-        description="imitation round r lets the teacher drive a step with probability mix ** r (DAgger's beta)",
-    )
-    c_imitation_validation_steps: int = Field(
-        ge=0,
-        description="steps C drives alone on the validation houses after each imitation round, labelled by "
-        "the teacher: val_accuracy is its held-out agreement (0: none)",
-    )
-    c_envs: int = Field(ge=1, description="local-control tasks run side by side (imitation and actor-critic)")
-    c_updates: int = Field(
-        ge=0, description="actor-critic updates (each over c_rollout_steps x c_envs steps; 0: imitation alone)"
-    )
-    c_critic_warmup: int = Field(
-        ge=0, description="actor-critic updates that train the value alone first (the head's last layer alone)"
-    )
-    c_validation_pairs: int = Field(
-        ge=0,
-        description="validation-house pairs C drives alone during actor-critic; the update with the highest "
-        "success on them is kept (0: none, the last update is kept)",
-    )
-    c_validation_every: int = Field(ge=1, description="actor-critic updates between two validations")
-    c_grad_clip: float = Field(ge=0.0, description="actor-critic's gradient norm clip (0: none)")
-    c_success_bonus: float = Field(
-        ge=0.0,
-        description="reward on reaching the target, beside the paper's "
-        "reduction of the distance (0: the paper's reward alone)",
-    )
-    c_step_cost: float = Field(ge=0.0, description="reward taken off every step (0: none)")
-    c_reward: Literal["euclidean", "geodesic"] = Field(
-        description="the progress actor-critic rewards: the reduction of the straight distance to the target (the "
-        "paper's) or of the distance a controller must cover (straight in line of sight, else the geodesic)"
-    )
-    c_collision_cost: float = Field(ge=0.0, description="reward taken off a step that meets an obstacle (0: none)")
-    c_rollout_steps: int = Field(ge=1)
-    c_budget_steps: int = Field(ge=1, description="steps per local-control task (Table 5: 30)")
-    c_max_distance_m: float = Field(gt=0.0, description="start and target lie at most this far apart")
-    c_hint_noise_deg: float = Field(
-        ge=0.0,
-        description="actor-critic's tasks: the hint's first bearing is turned by "
-        "Gaussian noise of this deviation (0: odometry's alone)",
-    )
-    c_hint_offset_m: float = Field(
-        ge=0.0,
-        description="actor-critic's tasks: the hint's first estimate is measured "
-        "from a point this far off the agent per axis (Gaussian)",
-    )
-    c_gamma: float = Field(gt=0.0, le=1.0)
-    c_entropy: float = Field(ge=0.0)
-    c_actions: Literal["sample", "argmax"] = Field(
-        description="how a learned C (and SPTM's locomotion network) acts wherever it runs (navigation, Table 5, "
-        "L's labels): an action drawn from its softmax, as actor-critic trained it, or the most probable"
-    )
-    l_label_pairs: int = Field(ge=8, description="pairs rolled out with the trained C to label L")
-    l_pretrain_samples: int = Field(
-        ge=0, description="pairs labelled by the oracle L's curve that L learns from before C's own labels (0: none)"
-    )
-    l_target_headings: int = Field(
-        ge=0,
-        description="extra copies of each L label with the target's heading redrawn (the label does not depend on it)",
-    )
-    l_calibration_pairs: int = Field(
-        ge=0,
-        description="pairs rolled out with the trained C on the validation houses to calibrate L's scores as C's "
-        "success probability (Platt scaling; 0: L's raw sigmoid, and thresholds.learned must be chosen for it)",
-    )
-    l_far_fraction: float = Field(
-        ge=0.0, le=1.0, description="share of L's pairs joining any two frames of a sequence, not only nearby ones"
-    )
+    c: ControlTrainingParams
+    l: ReachTrainingParams  # noqa: E741 (the network L, named as `ptm train l` names it)
+    locator: LocatorTrainingParams
     table5_pairs_per_house: int = Field(ge=1, description="Table 5 (paper: 2,000 per test house)")
-    locator_pairs_per_house: int = Field(
-        ge=8, description="C's visual fix (ours): sighted lattice pairs per training house for its locator"
-    )
-    locator_epochs: int = Field(ge=1, description="C's visual fix: the locator's epochs")
     accelerator: str = Field(description="Lightning accelerator: cpu, gpu, auto")
     devices: int | str = Field(description="Lightning devices: a count or 'auto'")
     strategy: str = Field(description="Lightning strategy: auto, ddp, ...")
@@ -422,17 +455,6 @@ class TrainingParams(_Strict):
         description="torch threads of a training process (0: torch's default, one per core); a count of its own "
         "gives the same weights on any machine, since torch's sums round by how they are split over threads",
     )
-
-    @model_validator(mode="after")
-    def _c_trains(self) -> TrainingParams:
-        if self.c_imitation_rounds == 0 and self.c_updates == 0:
-            raise InputError("c_imitation_rounds and c_updates are both 0: C would not train at all (set one above 0)")
-        return self
-
-    @property
-    def samples_actions(self) -> bool:
-        """Whether a learned C draws its actions from its softmax (`c_actions: sample`)."""
-        return self.c_actions == "sample"
 
 
 class Thresholds(_Strict):
@@ -459,6 +481,19 @@ class ThresholdParams(_Strict):
     learned: Thresholds
 
 
+class SPTMMemoryParams(_Strict):
+    """SPTM's memory, as its code builds it."""
+
+    subsampling: int = Field(ge=1, description="SPTM keeps every n-th exploration frame (SPTM: 4)")
+    shortcuts_per_vertex: float = Field(
+        ge=0.0,
+        description="SPTM keeps the top N = this x memory size smoothed scores as shortcuts (SPTM: 2000 of ~2500)",
+    )
+    min_gap: int = Field(ge=0, description="no shortcut between memory entries this close in time")
+    window: int = Field(ge=0, description="median smoothing half-window of SPTM's shortcut scores (memory entries)")
+    keep_fraction: float = Field(gt=0.0, le=1.0, description="Table 1's p_sparsify")
+
+
 class MemoryParams(_Strict):
     """Map building (section 4.2) and the SPTM baseline."""
 
@@ -468,16 +503,41 @@ class MemoryParams(_Strict):
     elimination: Literal["coverage", "literal"] = Field(
         description="vertex elimination: a neighbour stands in for the vertex (coverage) or section 4.2 read literally"
     )
-    sptm_subsampling: int = Field(ge=1, description="SPTM keeps every n-th exploration frame (SPTM: 4)")
-    sptm_shortcuts_per_vertex: float = Field(
-        ge=0.0,
-        description="SPTM keeps the top N = this x memory size smoothed scores as shortcuts (SPTM: 2000 of ~2500)",
+    sptm: SPTMMemoryParams
+
+
+class SPTMNavParams(_Strict):
+    """SPTM's navigator (Savinov et al., 2018), with its published values."""
+
+    waypoint_threshold: float = Field(gt=0.0, lt=1.0, description="s_reach: a waypoint must score this")
+    local_threshold: float = Field(gt=0.0, lt=1.0, description="s_local: localization along the last path")
+    horizon: int = Field(ge=1, description="waypoints up to this many path vertices ahead (SPTM: 7)")
+    neighbours: int = Field(ge=1, description="global localization takes the median of this many best")
+
+
+class LocalizationParams(_Strict):
+    """Table 4: localization queries and what counts as correct."""
+
+    samples: int = Field(ge=1, description="query locations per house and length")
+    radius_m: float = Field(gt=0.0, description="a localization within this is correct")
+    cross_check_tolerance_deg: float = Field(gt=0.0, description="R estimates must agree this well")
+    cross_check_candidates: int = Field(ge=1, description="best-L vertices tried in turn")
+
+
+class FixParams(_Strict):
+    """C's visual fix (ours): while L says the next vertex is near, the learned C's hint is re-estimated from the
+    two panoramas (its locator, the target's turned by R), as the local oracle C places a target it sees."""
+
+    enabled: bool = Field(description="whether navigation and the sighted controllers use the fix")
+    gate_m: float = Field(gt=0.0, description="with the oracle L: the gate is L's value at this distance")
+    gate_l: float = Field(gt=0.0, lt=1.0, description="with the learned L: the gate, an L value")
+    bearing: Literal["flow", "locator"] = Field(
+        description="the target's bearing from the two panoramas' direction offsets (flow, ours; "
+        "ptm/models/flow_bearing.py) or the locator's own placement (locator)"
     )
-    sptm_min_gap: int = Field(ge=0, description="SPTM: no shortcut between memory entries this close in time")
-    sptm_window: int = Field(
-        ge=0, description="median smoothing half-window of SPTM's shortcut scores (memory entries)"
+    flow_window_deg: float = Field(
+        gt=0.0, lt=90.0, description="flow bearing: each direction is matched within this many degrees either way"
     )
-    sptm_keep_fraction: float = Field(gt=0.0, le=1.0, description="Table 1's p_sparsify")
 
 
 class NavParams(_Strict):
@@ -500,29 +560,9 @@ class NavParams(_Strict):
         return value
 
     episodes_per_house: int = Field(ge=1, description="navigation episodes per house (paper: 500 per test house)")
-    sptm_waypoint_threshold: float = Field(gt=0.0, lt=1.0, description="SPTM: s_reach, a waypoint must score this")
-    sptm_local_threshold: float = Field(gt=0.0, lt=1.0, description="SPTM: s_local, localization along the last path")
-    sptm_horizon: int = Field(ge=1, description="SPTM: waypoints up to this many path vertices ahead (SPTM: 7)")
-    sptm_neighbours: int = Field(ge=1, description="SPTM: global localization takes the median of this many best")
-    localization_samples: int = Field(ge=1, description="Table 4: query locations per house and length")
-    localization_radius_m: float = Field(gt=0.0, description="Table 4: a localization within this is correct")
-    cross_check_tolerance_deg: float = Field(gt=0.0, description="Table 4: R estimates must agree this well")
-    cross_check_candidates: int = Field(ge=1, description="Table 4: best-L vertices tried in turn")
-    visual_fix: bool = Field(
-        description="ours: while L says the next vertex is near, the learned C's hint is re-estimated from the two "
-        "panoramas (its locator, the target's turned by R), as the local oracle C places a target it sees"
-    )
-    visual_fix_m: float = Field(
-        gt=0.0, description="visual fix with the oracle L: its gate, L's value at this distance"
-    )
-    visual_fix_l: float = Field(gt=0.0, lt=1.0, description="visual fix with the learned L: its gate, an L value")
-    fix_bearing: Literal["flow", "locator"] = Field(
-        description="visual fix: the target's bearing from the two panoramas' direction offsets (flow, ours; "
-        "ptm/models/flow_bearing.py) or the locator's own placement (locator)"
-    )
-    fix_flow_window_deg: float = Field(
-        gt=0.0, lt=90.0, description="flow bearing: each direction is matched within this many degrees either way"
-    )
+    sptm: SPTMNavParams
+    localization: LocalizationParams
+    fix: FixParams
 
 
 class ParallelParams(_Strict):
@@ -581,9 +621,9 @@ class Params(_Strict):
 
     @model_validator(mode="after")
     def _flow_window_spans_a_bin(self) -> Params:
-        if self.nav.fix_bearing == "flow" and self.flow_window_bins < 1:
+        if self.nav.fix.bearing == "flow" and self.flow_window_bins < 1:
             raise ValueError(
-                f"nav.fix_flow_window_deg ({self.nav.fix_flow_window_deg}) is under half of one heading bin "
+                f"nav.fix.flow_window_deg ({self.nav.fix.flow_window_deg}) is under half of one heading bin "
                 f"({360.0 / self.networks.heading_bins:g} degrees at networks.heading_bins {self.networks.heading_bins}): "
                 "the flow bearing would match every direction only with itself"
             )
@@ -591,19 +631,38 @@ class Params(_Strict):
 
     @property
     def flow_window_bins(self) -> int:
-        """The flow bearing's window (`nav.fix_flow_window_deg`) in heading bins of the embedding cache."""
-        return round(self.nav.fix_flow_window_deg * self.networks.heading_bins / 360.0)
+        """The flow bearing's window (`nav.fix.flow_window_deg`) in heading bins of the embedding cache."""
+        return round(self.nav.fix.flow_window_deg * self.networks.heading_bins / 360.0)
 
     @property
     def fix_window_bins(self) -> int:
-        """The visual fix's flow window in bins with `nav.fix_bearing: flow`, else 0 (the locator's own bearing)."""
-        return self.flow_window_bins if self.nav.fix_bearing == "flow" else 0
+        """The visual fix's flow window in bins with `nav.fix.bearing: flow`, else 0 (the locator's own bearing)."""
+        return self.flow_window_bins if self.nav.fix.bearing == "flow" else 0
 
     def section_hash(self, *names: str) -> str:
         """A short, stable hash of the named sections (all when none are named)."""
         data = self.model_dump(mode="json")
         chosen = {name: data[name] for name in (names or ("seed", "components") + SECTIONS)}
         return hashlib.sha256(json.dumps(chosen, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def value_at(params: Params, key: str) -> Any:
+    """The value of a dotted key (`training.c.actor_critic.updates`)."""
+    node: Any = params
+    for part in key.split("."):
+        node = getattr(node, part)
+    return node
+
+
+def updated(params: Params, changes: dict[str, Any]) -> Params:
+    """`params` with each dotted key of `changes` set to its value, validated as a params file's values are."""
+    data = params.model_dump()
+    for key, value in changes.items():
+        _apply_set(data, key.split("."), value, f"{key}={value!r}")
+    try:
+        return Params.model_validate(data)
+    except ValidationError as exc:
+        raise _format(exc, "updated params", {}, params.profile) from None
 
 
 def resolved_text(params: Params) -> str:

@@ -1,6 +1,6 @@
 # The pipeline's small study (DVC stage `sweep`, default profile): Table 1's PTM on the validation
 # houses at the longest exploration length, four trials over the three thresholds and the visual fix's
-# gate (theta_fix, an L value: nav.visual_fix_l), two objectives (success up, map size down), so
+# gate (theta_fix, an L value: nav.fix.gate_l), two objectives (success up, map size down), so
 # the report shows a Pareto front of success against vertices; best.yaml holds the Pareto trial with the
 # highest success, which experiments/table1_swept.yaml takes to the test houses beside the paper's thresholds.
 experiment: table1

@@ -3,7 +3,7 @@ import pytest
 import yaml
 
 from ptm.cli import main
-from ptm.config import ParamsError, load_params
+from ptm.config import ParamsError, load_params, updated
 from ptm.data.lattice import build_lattice
 from ptm.sim.occupancy import OccupancyGrid, clearance_of
 from tests.conftest import REPO
@@ -97,10 +97,12 @@ def test_values_that_cannot_make_sense_are_refused_at_load_time_naming_the_key(t
 
 
 def test_a_c_that_would_not_train_at_all_is_refused():
-    overrides = ["training.c_imitation_rounds=0", "training.c_updates=0"]
-    with pytest.raises(ParamsError, match=r"training: .*c_imitation_rounds and c_updates are both 0"):
+    overrides = ["training.c.imitation.rounds=0", "training.c.actor_critic.updates=0"]
+    with pytest.raises(ParamsError, match=r"training.c: .*imitation.rounds and actor_critic.updates are both 0"):
         load_params(REPO / "params.yaml", "micro", overrides)
-    assert load_params(REPO / "params.yaml", "micro", overrides[:1]).training.c_updates > 0  # one of them suffices
+    assert (
+        load_params(REPO / "params.yaml", "micro", overrides[:1]).training.c.actor_critic.updates > 0
+    )  # one of them suffices
 
 
 @pytest.mark.parametrize("key,value", [("l_directions", 24), ("r_matched_views", 3)])
@@ -152,9 +154,7 @@ def test_components_are_named_by_the_roles_a_learned_run_hands_to_the_oracles(mi
 
     assert components_label(micro_learned) == "learned C, L, R (frozen encoder)"
     assert components_label(micro_learned, ["r", "c"]) == "learned L (frozen encoder); oracle C, R"
-    own = micro_learned.model_copy(
-        update={"networks": micro_learned.networks.model_copy(update={"sptm_encoder": "own"})}
-    )
+    own = updated(micro_learned, {"networks.sptm.encoder": "own"})
     assert components_label(own, ["c"]) == "learned L, R (frozen encoder; SPTM's own encoders); oracle C"
     assert components_label(micro_learned, ["c", "l", "r"]) == "oracle C, L, R"
     assert components_label(micro, ["l"]) == "oracle C, L, R"

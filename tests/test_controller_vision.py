@@ -103,7 +103,7 @@ class _ConstantValue(torch.nn.Module):
 
 
 def test_a_time_out_bootstraps_from_the_value_where_the_task_stopped(micro_trained):
-    params = load_params(REPO / "params.yaml", "micro", ["training.c_budget_steps=1", "nav.success_radius_m=0.01"])
+    params = load_params(REPO / "params.yaml", "micro", ["training.c.budget_steps=1", "nav.success_radius_m=0.01"])
     _, houses = control_houses(params, micro_trained["root"], "train")
     policy = _ConstantValue(load_weights(weights_path(micro_trained["root"], "c"), "c", PairModule), 2.0)
     envs = [LocalControlEnv(params, houses, True, seed=index) for index in range(4)]
@@ -153,7 +153,7 @@ def _reward_env(root, overrides: list[str]) -> LocalControlEnv:
 
 def test_the_geodesic_reward_is_progress_on_the_distance_round_the_walls(micro_trained):
     root = micro_trained["root"]
-    geodesic, straight = _reward_env(root, ["training.c_reward=geodesic"]), _reward_env(root, [])
+    geodesic, straight = _reward_env(root, ["training.c.actor_critic.reward=geodesic"]), _reward_env(root, [])
     truth = geodesic.houses[0].truth  # loaded for the geodesic reward
     nodes = truth.lattice.positions
     apart = np.hypot(*(nodes[:, None] - nodes[None]).transpose(2, 0, 1))
@@ -185,7 +185,7 @@ def test_the_geodesic_reward_is_progress_on_the_distance_round_the_walls(micro_t
 
 def test_a_step_that_meets_an_obstacle_costs_the_collision_cost(micro_trained):
     root = micro_trained["root"]
-    costly, free = _reward_env(root, ["training.c_collision_cost=0.5"]), _reward_env(root, [])
+    costly, free = _reward_env(root, ["training.c.actor_critic.collision_cost=0.5"]), _reward_env(root, [])
     costly.reset(seed=11), free.reset(seed=11)
     actions = np.random.default_rng(0).choice(3, size=300, p=[0.8, 0.1, 0.1])
     differences, met, episode = [], [], []
@@ -259,7 +259,7 @@ def test_the_probes_replace_the_input_they_name(micro_learned, micro_trained):
     for name, replace in (("own", None), ("target", "target"), ("view", "view")):
         turned = run_probe(micro_learned, houses, chosen, recorder(name), True, replace)
         # turning in place never meets an obstacle, and a 5 m target is never reached by it: the whole budget
-        assert turned.collided.tolist() == [0] and turned.steps.tolist() == [micro_learned.training.c_budget_steps]
+        assert turned.collided.tolist() == [0] and turned.steps.tolist() == [micro_learned.training.c.budget_steps]
     half = (len(seen["own"][0]) - 3) // 2
     own, target, view = (np.stack(seen[name]) for name in ("own", "target", "view"))
     assert len(own) > 2
@@ -379,7 +379,7 @@ def test_the_sighted_probe_hands_c_the_fix_s_placement_as_its_hint_and_the_rest_
 
 
 def test_without_the_visual_fix_the_sighted_probes_are_c_without_delta_p(micro_learned, micro_trained):
-    params = load_params(REPO / "params.yaml", "micro", ["nav.visual_fix=false"])
+    params = load_params(REPO / "params.yaml", "micro", ["nav.fix.enabled=false"])
     names = split_houses(micro_trained["root"], "test")
     probes = ("nohint_c", "sighted_c", "nohint_c_random_target", "sighted_c_random_target")
     outcomes = probe_outcomes(params, micro_trained["root"], names, probes, per_distance=4)
@@ -412,7 +412,7 @@ def test_c_imitated_on_micro_reaches_near_targets_more_often_than_random_actions
     # updates can collapse C's policy whatever it starts from (entropy 0.008 after them on one micro world)
     root = tmp_path / "data"
     shutil.copytree(micro_trained["root"], root)
-    params = load_params(REPO / "params.yaml", "micro", ["training.c_updates=0"])
+    params = load_params(REPO / "params.yaml", "micro", ["training.c.actor_critic.updates=0"])
     train(params, root, "c")
     result = vision_diagnosis(params, root, probes=("c", "random"), per_distance=100)
     assert result["c"]["1_pairs"] >= 60
@@ -635,7 +635,7 @@ def test_c_teacher_scores_every_input_on_states_held_out_on_the_validation_house
 
     result = teacher_diagnosis(micro_learned, micro_trained["root"])
     training = micro_learned.training
-    assert result["states"] == {"train": 4 * training.c_imitation_steps, "held_out": 608}  # 3 x 200, 16 envs a step
+    assert result["states"] == {"train": 4 * training.c.imitation.steps, "held_out": 608}  # 3 x 200, 16 envs a step
     for name in ("hint", "hint_free_distances", "hint_read_distances", "c", "majority"):
         assert 0.0 <= result[name] <= 1.0
     assert result["majority"] >= 1 / 3
@@ -712,7 +712,7 @@ def test_imitation_over_two_env_workers_labels_what_it_labels_in_one_process(mic
 
 def test_actor_critic_rollouts_over_two_env_workers_are_one_process_s(micro_trained):
     root = micro_trained["root"]
-    params = load_params(REPO / "params.yaml", "micro", ["training.c_budget_steps=5"])  # tasks end within a rollout
+    params = load_params(REPO / "params.yaml", "micro", ["training.c.budget_steps=5"])  # tasks end within a rollout
     _, houses = control_houses(params, root, "train", with_truths=True)
     local, group = _four_envs(params, root, houses)
     rollouts = []

@@ -11,7 +11,7 @@ from ptm.learn.samples import sptm_locomotion_samples, sptm_retrieval_samples
 
 def test_the_summaries_count_each_share_by_hand(micro_learned):
     nav = micro_learned.nav
-    reach, local = nav.sptm_waypoint_threshold, nav.sptm_local_threshold  # 0.95 and 0.7
+    reach, local = nav.sptm.waypoint_threshold, nav.sptm.local_threshold  # 0.95 and 0.7
     rows = {
         "temporal": [True, True, True, False, False],
         "distance_m": [0.5, 1.0, 3.0, 1.4, 6.0],  # within 1.5 m: the first, second and fourth

@@ -116,4 +116,4 @@ def test_an_evaluation_runs_on_l_and_r_trained_end_to_end(end_to_end):
         load_paper(REPO / "reports" / "paper.yaml"),
     ).table
     assert (table["components"] == "learned C, L, R (end_to_end encoder)").all()
-    assert (table["queries"] == params.nav.localization_samples).all() and table["accuracy_pct"].between(0, 100).all()
+    assert (table["queries"] == params.nav.localization.samples).all() and table["accuracy_pct"].between(0, 100).all()

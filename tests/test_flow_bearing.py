@@ -129,9 +129,9 @@ def test_the_fix_keeps_the_locators_distance_and_takes_the_flow_bearing():
 
 def test_a_flow_window_under_half_a_heading_bin_is_refused_naming_its_key():
     params = Path(__file__).parent.parent / "params.yaml"
-    with pytest.raises(ParamsError, match="nav.fix_flow_window_deg"):
-        load_params(params, "micro", ["nav.fix_flow_window_deg=10"])  # micro: 16 bins of 22.5 degrees
-    assert load_params(params, "micro", ["nav.fix_bearing=locator", "nav.fix_flow_window_deg=10"])
+    with pytest.raises(ParamsError, match="nav.fix.flow_window_deg"):
+        load_params(params, "micro", ["nav.fix.flow_window_deg=10"])  # micro: 16 bins of 22.5 degrees
+    assert load_params(params, "micro", ["nav.fix.bearing=locator", "nav.fix.flow_window_deg=10"])
 
 
 def test_the_diagnostic_scores_the_flow_bearing_on_sighted_pairs_of_a_house_against_straight_ahead():

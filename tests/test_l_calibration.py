@@ -74,7 +74,7 @@ def test_l_s_calibration_is_the_maximum_likelihood_fit_to_c_s_validation_outcome
     frame = pd.read_parquet(model_dir(root, "l") / CALIBRATION_ROLLOUTS)
     names = split_houses(root, "val")
     assert stored["houses"] == names and sorted(set(frame["house_name"])) == sorted(names)
-    assert stored["pairs"] == len(frame) == micro_learned.training.l_calibration_pairs
+    assert stored["pairs"] == len(frame) == micro_learned.training.l.calibration_pairs
     reached = frame["reached"].to_numpy().astype(float)
     assert 0 < reached.mean() < 1
     module = load_weights(weights_path(root, "l"), "l", PairModule)

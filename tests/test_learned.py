@@ -13,7 +13,7 @@ import pytorch_lightning as pl
 import torch
 
 from ptm.cli import main
-from ptm.config import load_params
+from ptm.config import load_params, updated
 from ptm.data.obs_store import INDEX, ObservationStore
 from ptm.data.observations import Observation
 from ptm.data.truth import load_truths
@@ -322,9 +322,9 @@ def test_actor_critic_beats_a_random_policy(micro_trained, tmp_path):
         REPO / "params.yaml",
         "micro",
         [
-            "training.c_imitation_rounds=0",
-            "training.c_updates=300",
-            "training.c_max_distance_m=2.0",
+            "training.c.imitation.rounds=0",
+            "training.c.actor_critic.updates=300",
+            "training.c.max_distance_m=2.0",
             "networks.c_raw_views=false",
         ],
     )
@@ -356,7 +356,7 @@ class _RandomPolicy(torch.nn.Module):
 def test_l_labels_are_the_trained_controllers_own_rollouts(micro_learned, micro_trained):
     root = micro_trained["root"]
     labels = pd.read_parquet(model_dir(root, "l") / "l_labels.parquet")
-    assert len(labels) >= micro_learned.training.l_label_pairs - 1
+    assert len(labels) >= micro_learned.training.l.label_pairs - 1
     assert 0 < labels["reached"].mean() < 1  # both outcomes occur
     again = label_reachability(micro_learned, root)
     assert again["reached"].tolist() == labels["reached"].tolist()  # the same C, pairs and noise: the same labels
@@ -369,7 +369,7 @@ def test_l_trained_on_the_rollout_labels_alone_ranks_them(micro_learned, micro_t
     those it did not (labels read back from the parquet file; inverted labels would rank them below)."""
     root = tmp_path / "data"
     shutil.copytree(micro_trained["root"], root)
-    params = load_params(REPO / "params.yaml", "micro", ["training.l_pretrain_samples=0", "training.patience=0"])
+    params = load_params(REPO / "params.yaml", "micro", ["training.l.pretrain_samples=0", "training.patience=0"])
     train(params, root, "l")
     labels = pd.read_parquet(model_dir(root, "l") / "l_labels.parquet")
     names = control_houses(params, root, "train")[0]  # the order the labels' house numbers index
@@ -427,10 +427,8 @@ def test_rollouts_draw_c_actions_reproducibly_or_take_the_argmax(micro_learned, 
     trained = load_weights(weights_path(root, "c"), "c", PairModule)
     torch.manual_seed(0)
     policy = type(trained)(**dict(trained.hparams)).eval()  # untrained: its softmax is spread, so draws differ
-    greedy_params = micro_learned.model_copy(
-        update={"training": micro_learned.training.model_copy(update={"c_actions": "argmax"})}
-    )
-    assert micro_learned.training.c_actions == "sample"
+    greedy_params = updated(micro_learned, {"training.c.actions": "argmax"})
+    assert micro_learned.training.c.actions == "sample"
 
     def steps(params) -> list[int]:
         return run_pairs(params, houses, truths, policy, pairs, 12, True, progress=False)["steps"].tolist()
@@ -463,7 +461,7 @@ def test_l_pretraining_pairs_carry_the_oracle_curve(micro_learned, micro_trained
     assert (np.hypot(*(nodes[a] - nodes[b]).T)[::2] <= 2.0).all()  # half the pairs nearby
     assert samples.labels.min() < 0.1 and samples.labels.max() > 0.9
     assert (samples.requests[3, 4:] == panorama_requests(0, b[3], samples.requests[3, 4, 2], 16, 4)).all()
-    assert micro_trained["summaries"]["l"]["pretraining"]["samples"] == micro_learned.training.l_pretrain_samples
+    assert micro_trained["summaries"]["l"]["pretraining"]["samples"] == micro_learned.training.l.pretrain_samples
 
 
 def test_l_labels_hold_for_any_target_heading():
@@ -489,7 +487,7 @@ def test_l_is_relabelled_when_the_labelling_params_change(micro_learned, micro_t
     labels = data_dir / "models" / "l" / "l_labels.parquet"
     train(micro_learned, data_dir, "l")
     first = pd.read_parquet(labels)
-    fewer = load_params(REPO / "params.yaml", "micro", ["training.l_label_pairs=120"])
+    fewer = load_params(REPO / "params.yaml", "micro", ["training.l.label_pairs=120"])
     train(fewer, data_dir, "l")
     assert len(pd.read_parquet(labels)) < len(first)
 
@@ -638,10 +636,10 @@ def test_actor_critic_keeps_the_update_that_drove_the_validation_house_best(micr
     root = micro_trained["root"]
     data_dir = _data_with_encoder(root, tmp_path)
     overrides = [  # actor-critic alone, validated every 4 of 40 updates: a policy that moves between validations
-        "training.c_imitation_rounds=0",
-        "training.c_updates=40",
-        "training.c_critic_warmup=2",
-        "training.c_validation_every=4",
+        "training.c.imitation.rounds=0",
+        "training.c.actor_critic.updates=40",
+        "training.c.actor_critic.critic_warmup=2",
+        "training.c.actor_critic.validation_every=4",
         "training.learning_rate=0.0003",  # at 0.001 its entropy is under 0.4 by update 5, every validation alike
     ]
     params = load_params(REPO / "params.yaml", "micro", overrides)
@@ -658,7 +656,7 @@ def test_actor_critic_keeps_the_update_that_drove_the_validation_house_best(micr
     assert summary["kept_step"] == next(step + 1 for step, value in history if value == best)  # the first of equals
     names, houses = control_houses(params, data_dir, "val", with_truths=True)
     tasks = validation_tasks(params, houses, names, with_hint=True)
-    assert tasks is not None and len(tasks.pairs) == params.training.c_validation_pairs
+    assert tasks is not None and len(tasks.pairs) == params.training.c.actor_critic.validation_pairs
     policy = load_weights(weights_path(data_dir, "c"), "c", PairModule)
     rows = run_pairs(params, houses, tasks.truths, policy, tasks.pairs, tasks.budget, True, progress=False)
     for house in houses:
@@ -673,8 +671,12 @@ def test_c_summary_names_the_validation_houses_of_each_stage_that_validates(micr
     pipeline = read_json(root / "models" / "c" / "summary.json")  # micro validates both stages
     assert pipeline["imitation"]["validation_houses"] == val_houses
     assert pipeline["actor_critic"]["validation"]["houses"] == val_houses
-    overrides = ["training.c_imitation_rounds=1", "training.c_imitation_validation_steps=0", "training.c_updates=4"]
-    params = load_params(REPO / "params.yaml", "micro", overrides + ["training.c_validation_every=2"])
+    overrides = [
+        "training.c.imitation.rounds=1",
+        "training.c.imitation.validation_steps=0",
+        "training.c.actor_critic.updates=4",
+    ]
+    params = load_params(REPO / "params.yaml", "micro", overrides + ["training.c.actor_critic.validation_every=2"])
     summary = train(params, _data_with_encoder(root, tmp_path), "c")
     assert summary["imitation"]["validation_houses"] == []  # imitation drove no validation house
     assert summary["actor_critic"]["validation"]["houses"] == val_houses
@@ -750,7 +752,7 @@ def test_the_control_task_is_a_registered_gymnasium_env(micro_trained):
         total, steps = total + reward, steps + 1
         if terminated or truncated:
             break
-    assert steps <= 30  # the task's budget (training.c_budget_steps)
+    assert steps <= 30  # the task's budget (training.c.budget_steps)
     assert isinstance(env.unwrapped, LocalControlEnv)
 
 
@@ -769,8 +771,8 @@ def _first_hints(root: Path, overrides: list[str], tasks: int = 200) -> np.ndarr
 def test_c_s_training_tasks_misplace_the_hint_as_much_as_asked(micro_trained):
     root = micro_trained["root"]
     plain = _first_hints(root, [])
-    turned = _first_hints(root, ["training.c_hint_noise_deg=30"])
-    moved = _first_hints(root, ["training.c_hint_offset_m=0.3"])
+    turned = _first_hints(root, ["training.c.actor_critic.hint_noise_deg=30"])
+    moved = _first_hints(root, ["training.c.actor_critic.hint_offset_m=0.3"])
     assert np.allclose(np.hypot(*turned.T), np.hypot(*plain.T), atol=1e-5)  # the same tasks, turned only
     turns = np.degrees(np.angle((turned[:, 0] + 1j * turned[:, 1]) / (plain[:, 0] + 1j * plain[:, 1])))
     assert 22.0 < turns.std() < 38.0 and abs(np.median(turns)) < 6.0
@@ -789,7 +791,7 @@ def test_learned_components_run_an_evaluation_and_say_so(micro_learned, micro_tr
     assert (table["components"] == "learned C, L, R (frozen encoder)").all()
     assert (
         table["accuracy_pct"].between(0, 100).all()
-        and (table["queries"] == micro_learned.nav.localization_samples).all()
+        and (table["queries"] == micro_learned.nav.localization.samples).all()
     )
 
 
@@ -925,7 +927,7 @@ def test_the_trained_rs_cross_check_can_fail_within_a_sector_but_not_over_half_t
         ]
 
     assert max(spread([0.0, math.pi])) < 1e-9  # half turns: the same first-round views, the check is vacuous
-    assert max(spread(cross_check_angles(2))) > math.radians(micro_learned.nav.cross_check_tolerance_deg)
+    assert max(spread(cross_check_angles(2))) > math.radians(micro_learned.nav.localization.cross_check_tolerance_deg)
     assert cross_check_angles(4)[:2] == pytest.approx([0.0, math.pi / 8])
 
 
@@ -1067,7 +1069,7 @@ def test_l_ceiling_reruns_the_pairs_l_was_scored_on(micro_learned, micro_trained
         REPO / "params.yaml",
         "micro",
         [
-            "training.c_actions=argmax",
+            "training.c.actions=argmax",
             *(
                 f"motion.{key}=0"
                 for key in (

@@ -245,22 +245,22 @@ def test_sptm_navigation_needs_its_graph(micro, micro_context, micro_episodes):
     memory = micro.memory
     topo = SPTMBuilder(
         context.oracle_reach(narrow=True),
-        memory.sptm_subsampling,
-        memory.sptm_shortcuts_per_vertex,
-        memory.sptm_min_gap,
-        memory.sptm_window,
+        memory.sptm.subsampling,
+        memory.sptm.shortcuts_per_vertex,
+        memory.sptm.min_gap,
+        memory.sptm.window,
     ).build(context.steps(0))
-    assert len(topo) == 300 // memory.sptm_subsampling
+    assert len(topo) == 300 // memory.sptm.subsampling
     rows = {}
     for name, shown in (("full", topo), ("edgeless", _edgeless(topo))):
         navigator = SPTMNavigator(
             shown,
             context.oracle_reach(narrow=True),
             context.oracle_controller(narrow=True),
-            nav.sptm_waypoint_threshold,
-            nav.sptm_local_threshold,
-            nav.sptm_horizon,
-            nav.sptm_neighbours,
+            nav.sptm.waypoint_threshold,
+            nav.sptm.local_threshold,
+            nav.sptm.horizon,
+            nav.sptm.neighbours,
         )
         rows[name] = _run_all(
             navigator, context, context.world(8), micro_episodes, nav.step_budget, nav.success_radius_m

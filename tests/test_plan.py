@@ -109,8 +109,8 @@ def test_a_slice_keeps_the_profile_s_sizes_and_scales_only_its_counts(tmp_path):
     assert sliced.profile == "tiny_slice" and document["profile"] == "tiny_slice"
     # tiny's counts (params.yaml's base sections) by hand: 20000 / 4, 900 / 4, 50 / 4 = 12.5 (rounds to even),
     # 2 sequences / 4 = 0.5 (rounds to 0: at least 1); episodes stay 20
-    assert sliced.training.encoder_samples == 5000 and sliced.training.c_updates == 225
-    assert sliced.training.c_critic_warmup == 12 and sliced.explore.sequences_per_house == 1
+    assert sliced.training.encoder_samples == 5000 and sliced.training.c.actor_critic.updates == 225
+    assert sliced.training.c.actor_critic.critic_warmup == 12 and sliced.explore.sequences_per_house == 1
     assert sliced.nav.episodes_per_house == 20
     assert sliced.explore.trajectories_per_house == 15 and sliced.oracle.calibration_pairs_per_house == 75
     for section in ("world", "camera", "render", "networks", "memory"):
@@ -124,8 +124,11 @@ def test_a_slice_keeps_the_profile_s_sizes_and_scales_only_its_counts(tmp_path):
     assert work["table1"].driver / full["table1"].driver == pytest.approx(0.5)
     assert (work["table1"].parallel, full["table1"].parallel) == (2, 4)  # shares: 2 test houses x 1 or 2 sequences
     one = slice_document(REPO / "params.yaml", "micro", 0.05)["profiles"]["micro_slice"]
-    assert one["training"]["c_updates"] == 1 and one["training"]["c_critic_warmup"] == 1  # 20, 5 x 0.05: at least 1
-    with pytest.raises(InputError, match=r"--fraction 0.01 leaves counts .*training\.l_label_pairs.*got 2"):
+    assert (
+        one["training"]["c"]["actor_critic"]["updates"] == 1
+        and one["training"]["c"]["actor_critic"]["critic_warmup"] == 1
+    )  # 20, 5 x 0.05: at least 1
+    with pytest.raises(InputError, match=r"--fraction 0.01 leaves counts .*training\.l\.label_pairs.*got 2"):
         slice_document(REPO / "params.yaml", "micro", 0.01)  # micro's 200 labelled pairs x 0.01
     for fraction in (0.0, 1.5):
         with pytest.raises(InputError, match=f"--fraction {fraction:g}: expected a share"):

@@ -6,6 +6,7 @@ import math
 import numpy as np
 import pytest
 
+from ptm.config import updated
 from ptm.data.observations import Observation
 from ptm.errors import InputError
 from ptm.models.components import PoseHint
@@ -109,7 +110,7 @@ def test_table5_s_fix_method_is_the_sighted_controller_on_the_learned_networks_a
     from tests.conftest import REPO
 
     method = load_experiment(REPO / "experiments" / "table5.yaml").method("c_no_hint_fix")
-    params = micro_learned.model_copy(update={"nav": micro_learned.nav.model_copy(update={"visual_fix": visual_fix})})
+    params = updated(micro_learned, {"nav.fix.enabled": visual_fix})
     root = micro_trained["root"]
     context = HouseContext.open(params, root, split_houses(root, "test")[0], with_pixels=False)
     try:
@@ -121,6 +122,6 @@ def test_table5_s_fix_method_is_the_sighted_controller_on_the_learned_networks_a
         assert controller.hinted.uses_hint and not controller.blind.uses_hint
         placer = controller.placer
         assert isinstance(placer.reach, LearnedReachability) and isinstance(placer.fix, LearnedTargetFix)
-        assert placer.fix_threshold == params.nav.visual_fix_l
+        assert placer.fix_threshold == params.nav.fix.gate_l
     finally:
         context.close()

@@ -1,4 +1,4 @@
-"""SPTM's networks with encoders of their own (`networks.sptm_encoder: own`): trained end to end on pixels,
+"""SPTM's networks with encoders of their own (`networks.sptm.encoder: own`): trained end to end on pixels,
 their caches worked out again from the panoramas by hand, and navigation reading those rows, not the shared
 encoder's."""
 
@@ -21,7 +21,7 @@ def own_sptm(micro_trained, tmp_path_factory):
 
     root = tmp_path_factory.mktemp("own_sptm") / "data"
     shutil.copytree(micro_trained["root"], root)
-    params = load_params(REPO / "params.yaml", "micro", ["networks.sptm_encoder=own"])
+    params = load_params(REPO / "params.yaml", "micro", ["networks.sptm.encoder=own"])
     uri = f"sqlite:///{tmp_path_factory.mktemp('mlflow') / 'mlflow.db'}"  # not the session's registry
     with tracking_at(uri):
         summaries = {network: train(params, root, network) for network in ("sptm_retrieval", "sptm_locomotion")}

@@ -133,7 +133,7 @@ def test_a_swept_visual_fix_gate_reaches_the_navigator_and_a_method_without_one_
     swept, fixed = spec.method("ptm_swept"), spec.method("ptm_sparsify_09")
     assert (swept.fix, swept.sparsify, fixed.fix, fixed.sparsify) == (0.37, 0.8, None, 0.9)
     navigators, context = _navigators(micro, micro_world, "ptm", [swept, fixed])
-    oracle_gate = context.curves[0].at(micro.nav.visual_fix_m)  # the oracle L's value at the fix's radius
+    oracle_gate = context.curves[0].at(micro.nav.fix.gate_m)  # the oracle L's value at the fix's radius
     assert [navigator.fix_threshold for navigator in navigators] == [0.37, pytest.approx(oracle_gate)]
     assert 0.0 < oracle_gate < 1.0
     sweep = _spec(tmp_path, 1, search={"fix": {"low": 0.02, "high": 0.9, "log": True}})

@@ -334,8 +334,8 @@
   why: "a network read back from its checkpoint keeps its random initial weights"
 - id: c_reward_sign
   file: ptm/learn/control_env.py
-  find: "reward, self._distance = self._distance - to_go - training.c_step_cost, to_go"
-  replace: "reward, self._distance = to_go - self._distance - training.c_step_cost, to_go"
+  find: "reward, self._distance = self._distance - to_go - training.c.actor_critic.step_cost, to_go"
+  replace: "reward, self._distance = to_go - self._distance - training.c.actor_critic.step_cost, to_go"
   tests: ["tests/test_learned.py::test_actor_critic_beats_a_random_policy"]
   why: "actor-critic rewarded for moving away from the target"
 - id: supervised_weights_untrained
@@ -401,8 +401,8 @@
   why: "navigators read L's raw sigmoid, so the calibrated thresholds mean other distances again"
 - id: l_calibrated_on_test_houses
   file: ptm/learn/train_reach.py
-  find: "\"val\",\n        params.training.l_calibration_pairs,"
-  replace: "\"test\",\n        params.training.l_calibration_pairs,"
+  find: "\"val\",\n        params.training.l.calibration_pairs,"
+  replace: "\"test\",\n        params.training.l.calibration_pairs,"
   tests: [tests/test_l_calibration.py, "-k", "maximum_likelihood"]
   why: "L calibrated on the test houses it is then scored on"
 - id: platt_without_intercept
@@ -443,16 +443,16 @@
   why: "the navigators' numpy L reads the cosines at the worst rotation, unlike the network it stands for"
 - id: geodesic_reward_ignored
   file: ptm/learn/control_env.py
-  find: 'if self.params.training.c_reward == "euclidean":'
+  find: 'if self.params.training.c.actor_critic.reward == "euclidean":'
   replace: 'if True:'
   tests: ["tests/test_controller_vision.py::test_the_geodesic_reward_is_progress_on_the_distance_round_the_walls"]
   why: "actor-critic rewarded on the straight distance when the geodesic was asked for"
 - id: collision_cost_ignored
   file: ptm/learn/control_env.py
-  find: "reward -= training.c_collision_cost if collided else 0.0"
+  find: "reward -= training.c.actor_critic.collision_cost if collided else 0.0"
   replace: "reward -= 0.0"
   tests: ["tests/test_controller_vision.py::test_a_step_that_meets_an_obstacle_costs_the_collision_cost"]
-  why: "a step into an obstacle costs nothing whatever training.c_collision_cost says"
+  why: "a step into an obstacle costs nothing whatever training.c.actor_critic.collision_cost says"
 - id: steer_tolerance_dropped
   file: ptm/models/oracles.py
   find: "steer_tolerance_deg=params.oracle.c_steer_tolerance_deg,"
@@ -479,8 +479,8 @@
   why: "an evaluation that repeats on every exploration sequence planned as if it ran on one"
 - id: slice_counts_unscaled
   file: ptm/plan/slice.py
-  find: "round(getattr(getattr(resolved, section), key) * fraction)"
-  replace: "round(getattr(getattr(resolved, section), key))"
+  find: "round(value_at(resolved, key) * fraction)"
+  replace: "round(value_at(resolved, key))"
   tests: [tests/test_plan.py]
   why: "a slice that runs the whole profile's counts, so the plan scales a full run by the fraction again"
 - id: teacher_reader_misaligned
@@ -685,10 +685,10 @@
   why: "the hinted C drives the sighted probe on C w/o delta p's zero hint instead of the fix's placement"
 - id: sighted_probe_fixes_with_the_fix_off
   file: ptm/experiments/control_probes.py
-  find: "    if not params.nav.visual_fix:\n        return None\n"
+  find: "    if not params.nav.fix.enabled:\n        return None\n"
   replace: "    if False:\n        return None\n"
   tests: ["tests/test_controller_vision.py::test_without_the_visual_fix_the_sighted_probes_are_c_without_delta_p"]
-  why: "nav.visual_fix: false leaves the sighted probes placing targets by the fix"
+  why: "nav.fix.enabled: false leaves the sighted probes placing targets by the fix"
 - id: probe_target_observation_made_anew_each_step
   file: ptm/learn/control_env.py
   find: "        if self._target_observation is None:\n"
@@ -723,8 +723,8 @@
   why: "SPTM's networks never see the expert trajectories"
 - id: sptm_swept_reach_ignored
   file: ptm/experiments/common.py
-  find: "nav.sptm_waypoint_threshold if reach is None else reach,"
-  replace: "nav.sptm_waypoint_threshold,"
+  find: "nav.sptm.waypoint_threshold if reach is None else reach,"
+  replace: "nav.sptm.waypoint_threshold,"
   tests: [tests/test_sweep.py]
   why: "a swept s_reach never reaches SPTM's navigator"
 - id: sptm_probe_random_first_is_first

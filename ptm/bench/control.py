@@ -47,20 +47,20 @@ def bench_control(params: Params, data_dir: Path, pairs_per_house: int = 100) ->
         raise InputError("ptm bench control needs stable-baselines3: pip install -e '.[rl]'") from exc
     training, views = params.training, params.networks.c_directions  # the env's views per panorama
     _, train_houses = control_houses(params, data_dir, "train")
-    steps = training.c_updates * training.c_rollout_steps * training.c_envs
+    steps = training.c.actor_critic.updates * training.c.actor_critic.rollout_steps * training.c.envs
     vec = DummyVecEnv(
         [
             lambda index=index: LocalControlEnv(params, train_houses, True, seed=params.seed + index)
-            for index in range(training.c_envs)
+            for index in range(training.c.envs)
         ]
     )
     started = time.perf_counter()
     agent = A2C(
         "MlpPolicy",
         vec,
-        n_steps=training.c_rollout_steps,
-        gamma=training.c_gamma,
-        ent_coef=training.c_entropy,
+        n_steps=training.c.actor_critic.rollout_steps,
+        gamma=training.c.actor_critic.gamma,
+        ent_coef=training.c.actor_critic.entropy,
         seed=params.seed,
         device="cpu",
         verbose=0,
@@ -69,7 +69,7 @@ def bench_control(params: Params, data_dir: Path, pairs_per_house: int = 100) ->
     sb3_seconds = time.perf_counter() - started
     names, houses = control_houses(params, data_dir, "test")
     truths = load_truths(params, data_dir, names)
-    pairs = draw_pairs(params, houses, names, pairs_per_house, training.c_max_distance_m, salt=59)
+    pairs = draw_pairs(params, houses, names, pairs_per_house, training.c.max_distance_m, salt=59)
     generator = torch.Generator().manual_seed(params.seed)
 
     def sb3_logits(flat: torch.Tensor) -> torch.Tensor:
@@ -84,7 +84,7 @@ def bench_control(params: Params, data_dir: Path, pairs_per_house: int = 100) ->
         name: float(
             # a PolicyAdapter has what run_pairs uses of C: eval(), hparams.views and the forward pass
             run_pairs(
-                params, houses, truths, cast(PairModule, policy), pairs, training.c_budget_steps, True, progress=False
+                params, houses, truths, cast(PairModule, policy), pairs, training.c.budget_steps, True, progress=False
             )["reached"].mean()
         )
         for name, policy in policies.items()
@@ -94,7 +94,7 @@ def bench_control(params: Params, data_dir: Path, pairs_per_house: int = 100) ->
         "pairs": len(pairs),
         "sb3_env_steps": steps,
         "sb3_train_seconds": sb3_seconds,
-        "straight_m_max": training.c_max_distance_m,
-        "budget_steps": training.c_budget_steps,
+        "straight_m_max": training.c.max_distance_m,
+        "budget_steps": training.c.budget_steps,
         "ours_over_sb3": success["ours"] / max(success["sb3_a2c"], 1e-9),
     }

@@ -42,8 +42,8 @@ from ptm.learn.train_control import view_depths
 from ptm.learn.views import CachedViews
 from ptm.sim.house import split_houses
 
-TRAINING_ROUNDS = 4  # training states: this many imitation rounds' steps (`training.c_imitation_steps`)
-HELD_OUT_ROUNDS = 3  # held-out states: this many validation rounds' steps (`training.c_imitation_validation_steps`)
+TRAINING_ROUNDS = 4  # training states: this many imitation rounds' steps (`training.c.imitation.steps`)
+HELD_OUT_ROUNDS = 3  # held-out states: this many validation rounds' steps (`training.c.imitation.validation_steps`)
 TEACHER_SHARE = 0.5  # the teacher drives half the steps, C the rest (DAgger's second round)
 ENVS = 16
 READER_ROWS = 200_000  # direction rows the ridge reader is fitted on, at most
@@ -113,9 +113,9 @@ def teacher_diagnosis(params: Params, data_dir: Path) -> dict[str, Any]:
         raise InputError(f"{data_dir}: c-teacher holds its states out on the validation houses, and there are none")
     training = params.training
     policy = load_weights(weights_path(data_dir, "c"), "c", PairModule).eval()
-    train = teacher_states(params, data_dir, "train", policy, TRAINING_ROUNDS * training.c_imitation_steps, params.seed)
+    train = teacher_states(params, data_dir, "train", policy, TRAINING_ROUNDS * training.c.imitation.steps, params.seed)
     held = teacher_states(
-        params, data_dir, "val", policy, HELD_OUT_ROUNDS * training.c_imitation_validation_steps, params.seed + 1
+        params, data_dir, "val", policy, HELD_OUT_ROUNDS * training.c.imitation.validation_steps, params.seed + 1
     )
     reader = fit_reader(train.embeddings, train.free, params.seed)
     columns = {

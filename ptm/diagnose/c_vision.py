@@ -62,7 +62,7 @@ def vision_diagnosis(
     out: dict[str, Any] = {
         "houses": outcomes.names,
         "pairs": len(outcomes.pairs),
-        "budget_steps": params.training.c_budget_steps,
+        "budget_steps": params.training.c.budget_steps,
         "success_radius_m": params.nav.success_radius_m,
         "tolerance_m": TOLERANCE_M,
         "target_ahead_fraction": float(outcomes.ahead.mean()) if len(outcomes.pairs) else None,

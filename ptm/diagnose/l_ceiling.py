@@ -1,6 +1,6 @@
 """How well could any L predict the trained C? C rolled out again and again on L's test-house pairs.
 
-L's labels are C's outcomes, and C acts by sampling (`training.c_actions`) under motion noise, so the
+L's labels are C's outcomes, and C acts by sampling (`training.c.actions`) under motion noise, so the
 same pair can succeed once and fail the next time. This diagnostic runs C `repeats` times on the pairs
 `ptm train l` scores L on (run k under seed `seed + k`, so run 0 is the one in L's summary) and
 predicts each run's outcomes by the mean of the other runs: that leave-one-out ROC AUC is what an L

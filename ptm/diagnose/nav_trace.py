@@ -5,7 +5,7 @@ built from exploration sequence 0's first `length` steps, with the oracle R and 
 learned C (`l_of_learned_c`; the local oracle C's on an oracle run), so that only the controller changes:
 once with the selected C (and C without delta p on the last leg), once with the local oracle C that C
 imitates, and once with the selected C without its visual fix
-(`selected_without_fix`: the hint is the paper's alone, from R and the edge; `nav.visual_fix`). Every
+(`selected_without_fix`: the hint is the paper's alone, from R and the edge; `nav.fix.enabled`). Every
 call to a controller is traced on the agent's true pose: a step "has a wall ahead" when the floor-level free distance straight ahead (`OccupancyGrid.free_distance`)
 is below `WALL_AHEAD_M`, and going forward there is what a controller that sees the wall would not do.
 Per controller the trace gives the episodes' success, the planned and reached vertices, collisions per

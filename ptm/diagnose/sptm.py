@@ -4,17 +4,17 @@ On each test house's exploration sequences, pairs are drawn by SPTM's own traini
 (`ptm.learn.samples`) and read through the components navigation uses (`HouseContext.reach(sptm=True)`,
 `HouseContext.controller(sptm=True)`), so a figure here is what the navigator sees:
 
-- retrieval: ROC AUC on SPTM's temporal labels (frames within `networks.sptm_horizon_steps` against frames
-  `networks.sptm_negative_gap_steps` or more apart) and on Table 4's spatial one (the two places within
-  `nav.localization_radius_m`); the share of positives and of negatives scoring at least s_reach
-  (`nav.sptm_waypoint_threshold`) and s_local (`nav.sptm_local_threshold`); beside it the same network with
+- retrieval: ROC AUC on SPTM's temporal labels (frames within `networks.sptm.horizon_steps` against frames
+  `networks.sptm.negative_gap_steps` or more apart) and on Table 4's spatial one (the two places within
+  `nav.localization.radius_m`); the share of positives and of negatives scoring at least s_reach
+  (`nav.sptm.waypoint_threshold`) and s_local (`nav.sptm.local_threshold`); beside it the same network with
   its first frame replaced by a random place of the house (an input it does not use leaves its AUC where it
   was; one it uses drops to 0.5) and the cosine of the two front-view embeddings (nothing trained). Two
   ceilings: the temporal AUC of the pairs' distance alone (a perfect place recogniser, blind to heading),
   and the network's AUC within bands of the two views' heading difference (`TURN_BANDS_DEG`), since one
   front view cannot match another facing away from it.
 - locomotion: how often its most probable action is the one taken towards a frame up to
-  `networks.sptm_action_horizon` ahead, beside the same network shown a random place as its target and the
+  `networks.sptm.action_horizon` ahead, beside the same network shown a random place as its target and the
   commonest action's share.
 """
 
@@ -108,11 +108,11 @@ def retrieval_summary(rows: dict[str, list], params: Params) -> dict[str, Any]:
     """The retrieval figures of the module docstring, from every house's pairs."""
     temporal, score = np.array(rows["temporal"]), np.array(rows["score"])
     distance, turn = np.array(rows["distance_m"]), np.array(rows["turn_deg"])
-    near = distance <= params.nav.localization_radius_m
+    near = distance <= params.nav.localization.radius_m
     nav = params.nav
     above = {
         f"{name}_{which}": float((score[chosen] >= threshold).mean()) if chosen.any() else float("nan")
-        for name, threshold in (("s_reach", nav.sptm_waypoint_threshold), ("s_local", nav.sptm_local_threshold))
+        for name, threshold in (("s_reach", nav.sptm.waypoint_threshold), ("s_local", nav.sptm.local_threshold))
         for which, chosen in (("positives", temporal), ("negatives", ~temporal))
     }
     return {
@@ -163,13 +163,13 @@ def sptm_diagnosis(params: Params, data_dir: Path, pairs: int = PAIRS_PER_SEQUEN
                     rows,
                     pairs,
                     bins,
-                    networks.sptm_horizon_steps,
-                    networks.sptm_negative_gap_steps,
+                    networks.sptm.horizon_steps,
+                    networks.sptm.negative_gap_steps,
                     rng,
                 )
                 for key, values in retrieval_rows(context, drawn, bins, rng).items():
                     retrieval.setdefault(key, []).extend(values)
-                moves = sptm_locomotion_samples(context.truth, 0, rows, pairs, bins, networks.sptm_action_horizon, rng)
+                moves = sptm_locomotion_samples(context.truth, 0, rows, pairs, bins, networks.sptm.action_horizon, rng)
                 for key, values in locomotion_rows(context, moves, bins, rng).items():
                     locomotion.setdefault(key, []).extend(values)
         finally:

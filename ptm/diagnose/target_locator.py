@@ -13,7 +13,7 @@ of the rotation between the two turns it). Each locator is scored on the trainin
 by distance band, against the constant that best fits the training labels (their mean), as median
 position error and median bearing error. A locator no better than the constant on the test houses has
 nothing to teach C there. Beside them, `flow` scores the visual fix's bearing (`ptm.models.flow_bearing`,
-nothing trained, the window `nav.fix_flow_window_deg`) on aligned pairs of the training, validation and
+nothing trained, the window `nav.fix.flow_window_deg`) on aligned pairs of the training, validation and
 test houses, against the constant bearing straight ahead."""
 
 from __future__ import annotations

@@ -106,10 +106,10 @@ def sptm_map(context: HouseContext, steps: list[Step], keep_fraction: float) -> 
     memory = context.params.memory
     return SPTMBuilder(
         context.reach(sptm=True),
-        memory.sptm_subsampling,
-        memory.sptm_shortcuts_per_vertex,
-        memory.sptm_min_gap,
-        memory.sptm_window,
+        memory.sptm.subsampling,
+        memory.sptm.shortcuts_per_vertex,
+        memory.sptm.min_gap,
+        memory.sptm.window,
         keep_fraction,
         ViewCutter(context.params.camera).narrow,
     ).build(steps)
@@ -245,10 +245,10 @@ class Evaluation:
             topo,
             context.reach(sptm=True),
             context.controller(sptm=True),
-            nav.sptm_waypoint_threshold if reach is None else reach,
-            nav.sptm_local_threshold if local is None else local,
-            nav.sptm_horizon,
-            nav.sptm_neighbours,
+            nav.sptm.waypoint_threshold if reach is None else reach,
+            nav.sptm.local_threshold if local is None else local,
+            nav.sptm.horizon,
+            nav.sptm.neighbours,
             seed=self.params.seed,
         )
 

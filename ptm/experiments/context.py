@@ -218,15 +218,15 @@ class HouseContext:
         return self.components.controller(self.inputs, sptm, hint)
 
     def fix(self) -> TargetFix | None:
-        """C's visual fix, when the selected C has one (`nav.visual_fix`)."""
+        """C's visual fix, when the selected C has one (`nav.fix.enabled`)."""
         return self.components.fix(self.inputs)
 
     @property
     def fix_threshold(self) -> float:
-        """The L value above which the visual fix places the next vertex: the learned L's `nav.visual_fix_l`, or
-        the oracle L's value at `nav.visual_fix_m` on its fitted curve."""
+        """The L value above which the visual fix places the next vertex: the learned L's `nav.fix.gate_l`, or
+        the oracle L's value at `nav.fix.gate_m` on its fitted curve."""
         nav = self.params.nav
-        return nav.visual_fix_l if self.components.l_kind == "learned" else self.curves[0].at(nav.visual_fix_m)
+        return nav.fix.gate_l if self.components.l_kind == "learned" else self.curves[0].at(nav.fix.gate_m)
 
     def oracle_reach(self, narrow: bool = False, seed: int = 0) -> OracleReachability:
         """L_oracle for PTM (C with the hint, panoramas), or for SPTM (C without it, narrow view)."""
@@ -248,7 +248,7 @@ class HouseContext:
             steps,
             self.rooms,
             self.params.explore.explored_radius_m,
-            self.params.nav.localization_radius_m,
+            self.params.nav.localization.radius_m,
         )
 
     def world(self, seed: int) -> NavWorld:

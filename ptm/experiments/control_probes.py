@@ -4,7 +4,7 @@
 Every probe drives the same test-house pairs: Table 5's (frames of the exploration sequences whose
 straight distance lies within `tolerance_m` of 0.5, 1, 3 and 5 m, at most
 `oracle.calibration_max_gap_steps` steps apart, the target later in the sequence), the hint composed from the noisy odometry between them,
-success within `nav.success_radius_m` in `training.c_budget_steps` steps, the same motion noise stream
+success within `nav.success_radius_m` in `training.c.budget_steps` steps, the same motion noise stream
 per pair for every probe. The probes:
 - `c`: the trained C as it is;
 - `c_random_target`: C shown, as its target, the panorama of a random place of the house (a lattice
@@ -160,11 +160,11 @@ def sighted_policy(hinted: Policy, blind: Policy, placer: FixPlacer | None) -> P
 
 def fix_placer(params: Params, data_dir: Path, modules: dict[str, TrainedHead]) -> FixPlacer | None:
     """The visual fix of the learned networks in `modules` (l, r, locator) with L's gate, as navigation builds it;
-    None with `nav.visual_fix: false`."""
-    if not params.nav.visual_fix:
+    None with `nav.fix.enabled: false`."""
+    if not params.nav.fix.enabled:
         return None
     fix = LearnedTargetFix(modules["locator"], LearnedRotation(modules["r"]), params.fix_window_bins)
-    return FixPlacer(LearnedReachability(modules["l"], l_calibration(params, data_dir)), fix, params.nav.visual_fix_l)
+    return FixPlacer(LearnedReachability(modules["l"], l_calibration(params, data_dir)), fix, params.nav.fix.gate_l)
 
 
 def blind_policy(turn_deg: float) -> Policy:
@@ -298,7 +298,7 @@ def run_probe(
 ) -> ProbeRun:
     """Each pair's outcome under `policy`; `replace`: "target" (a random place's panorama) or "view" (the first
     observation kept). Env i's motion noise is seeded by pair i alone, so every probe meets the same."""
-    budget, radius = params.training.c_budget_steps, params.nav.success_radius_m
+    budget, radius = params.training.c.budget_steps, params.nav.success_radius_m
     reached = np.zeros(len(pairs), dtype=bool)
     steps, collided = np.zeros(len(pairs), dtype=np.int64), np.zeros(len(pairs), dtype=np.int64)
     chunk = 256
@@ -433,7 +433,7 @@ def probe_outcomes(
     houses = open_control_houses(params, data_dir, names, embedding_tables(params, data_dir, names), truths)
     per_distance = per_distance or max(1, params.training.table5_pairs_per_house // len(DISTANCES_M))
     pairs = probe_pairs(params, houses, names, per_distance)
-    sampled, seed = params.training.samples_actions, params.seed
+    sampled, seed = params.training.c.samples_actions, params.seed
     baselines: dict[str, Policy] = dict(
         zip(
             BASELINES,

@@ -5,10 +5,10 @@ within the spec's tolerance of each of its distances (paper: 0.2 m of 0.5, 1, 3 
 `oracle.calibration_max_gap_steps` steps apart, the target after the start (`target_order: later`, the
 way the sequence travelled: our reading of "points randomly sampled on exploration trajectories"); the
 hint is the noisy odometry composed between them. Success: within `nav.success_radius_m` of the target
-in `training.c_budget_steps` steps (paper: 0.5 m in 30 steps, 2,000 pairs per test house; here
+in `training.c.budget_steps` steps (paper: 0.5 m in 30 steps, 2,000 pairs per test house; here
 `training.table5_pairs_per_house`, spread evenly over the four distances). A method with `visual_fix`
 drives without delta p on what C's visual fix places (`ptm.models.sighted`); where the selected C has no fix
-(the local oracle C places a target it sees by itself, or `nav.visual_fix` is off) it is C w/o delta p.
+(the local oracle C places a target it sees by itself, or `nav.fix.enabled` is off) it is C w/o delta p.
 """
 
 from __future__ import annotations
@@ -70,7 +70,7 @@ def house_rollouts(
                         here,
                         there,
                         hint,
-                        params.training.c_budget_steps,
+                        params.training.c.budget_steps,
                         params.nav.success_radius_m,
                         seed=number,
                     )
@@ -105,7 +105,7 @@ def controller(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int])
         .reset_index()
     )
     table["tolerance_m"] = spec.tolerance_m
-    table["budget_steps"] = params.training.c_budget_steps
+    table["budget_steps"] = params.training.c.budget_steps
     units = units_frame(
         [
             {

@@ -37,7 +37,7 @@ def components_label(params: Params, oracles: frozenset[str] | list[str] = froze
     if params.components == "oracle" or not learned:
         return "oracle C, L, R"
     encoder = f"{params.training.encoder} encoder"
-    if params.networks.sptm_encoder == "own" and params.training.encoder != "end_to_end":
+    if params.networks.sptm.encoder == "own" and params.training.encoder != "end_to_end":
         encoder += "; SPTM's own encoders"
     label = f"learned {', '.join(learned)} ({encoder})"
     swapped = [role.upper() for role in ROLES if role in oracles]
@@ -217,17 +217,17 @@ class LearnedComponents:
             return self._oracle.controller(house, sptm, hint)
         return LearnedController(
             self.nets["sptm_locomotion" if sptm else ("c" if hint else "c_nohint")],
-            self.params.training.samples_actions,
+            self.params.training.c.samples_actions,
             self.params.seed,
         )
 
     def fix(self, house: HouseInputs) -> TargetFix | None:
-        """C's visual fix (`nav.visual_fix`): the trained locator with the selected R, its bearing the flow
-        bearing's with `nav.fix_bearing: flow`; None when C is the local oracle C (it places a target it sees by
+        """C's visual fix (`nav.fix.enabled`): the trained locator with the selected R, its bearing the flow
+        bearing's with `nav.fix.bearing: flow`; None when C is the local oracle C (it places a target it sees by
         itself) or the fix is off."""
         from ptm.models.learned import LearnedTargetFix
 
-        if "c" in self.oracles or not self.params.nav.visual_fix:
+        if "c" in self.oracles or not self.params.nav.fix.enabled:
             return None
         return LearnedTargetFix(self.nets["locator"], self.rotation(house), self.params.fix_window_bins)
 

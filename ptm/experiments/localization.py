@@ -82,7 +82,7 @@ def house_queries(
     """One house's queries: every method at every length answers the same ones."""
     params = evaluation.params
     nav = params.nav
-    tolerance = math.radians(nav.cross_check_tolerance_deg)
+    tolerance = math.radians(nav.localization.cross_check_tolerance_deg)
     rows = []
     nodes = context.truth.lattice.positions
     for sequence, steps in evaluation.sequences(context):
@@ -91,8 +91,8 @@ def house_queries(
         for length in lengths:
             explored = np.flatnonzero(explored_mask(nodes, steps[:length], params.explore.explored_radius_m))
             picks = {
-                "explored": rng.choice(explored, size=nav.localization_samples),
-                "house": rng.integers(len(nodes), size=nav.localization_samples),
+                "explored": rng.choice(explored, size=nav.localization.samples),
+                "house": rng.integers(len(nodes), size=nav.localization.samples),
             }
             queries = {
                 space: [context.observe(Pose(x, y, rng.uniform(-math.pi, math.pi))) for x, y in nodes[chosen]]
@@ -109,7 +109,13 @@ def house_queries(
                 for space, chosen in queries.items():
                     for number, query in enumerate(chosen):
                         vertex = localize_checked(
-                            topo, reach, rotation, query, method.ways, tolerance, nav.cross_check_candidates
+                            topo,
+                            reach,
+                            rotation,
+                            query,
+                            method.ways,
+                            tolerance,
+                            nav.localization.cross_check_candidates,
                         )
                         error = topo.observations[vertex].true_pose.distance(query.true_pose)
                         rows.append(
@@ -141,11 +147,11 @@ def localization(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int
     nav = params.nav
     evaluation.expect(
         spec.name,
-        params.explore.sequences_per_house * len(lengths) * len(spec.methods) * 2 * nav.localization_samples,
+        params.explore.sequences_per_house * len(lengths) * len(spec.methods) * 2 * nav.localization.samples,
         "query",
     )
     frame = pd.DataFrame(evaluation.per_house(house_queries, spec, lengths, by_sequence=True).rows)
-    return Outcome(*accuracy_table(frame, nav.localization_radius_m))
+    return Outcome(*accuracy_table(frame, nav.localization.radius_m))
 
 
 def accuracy_table(frame: pd.DataFrame, radius_m: float) -> tuple[pd.DataFrame, pd.DataFrame]:

@@ -51,7 +51,7 @@ def house_sizes(evaluation: Evaluation, context: HouseContext, spec: ExperimentS
 def map_size(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int]) -> Outcome:
     """Mean and spread of the vertex count and the coverage at each mark, per method; units: one per sequence.
 
-    SPTM's memory is every `sptm_subsampling`-th frame (and one in round(1/keep_fraction) of that when
+    SPTM's memory is every `memory.sptm.subsampling`-th frame (and one in round(1/keep_fraction) of that when
     sparsified): its size and coverage follow from the kept frames, without building its shortcuts.
     """
     params = evaluation.params

@@ -156,7 +156,7 @@ class FramesGrowth:
 
 def sptm_growth(context: HouseContext, steps: list[Step], method: MethodSpec) -> FramesGrowth:
     """Every `sptm_subsampling`-th frame, and one in round(1 / keep_fraction) of those when sparsified."""
-    return FramesGrowth(context.params.memory.sptm_subsampling * max(1, round(1.0 / method.keep_fraction)))
+    return FramesGrowth(context.params.memory.sptm.subsampling * max(1, round(1.0 / method.keep_fraction)))
 
 
 PTM = NavigationMethod(

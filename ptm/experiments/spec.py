@@ -43,20 +43,20 @@ class MethodSpec(_Strict):
         gt=0.0,
         lt=1.0,
         description="theta_reach; for SPTM its s_reach, a waypoint's score (default: params; SPTM: "
-        "nav.sptm_waypoint_threshold)",
+        "nav.sptm.waypoint_threshold)",
     )
     local: float | None = Field(
         default=None,
         gt=0.0,
         lt=1.0,
-        description="SPTM: s_local, localization along the last path (default: nav.sptm_local_threshold)",
+        description="SPTM: s_local, localization along the last path (default: nav.sptm.local_threshold)",
     )
     fix: float | None = Field(
         default=None,
         gt=0.0,
         lt=1.0,
         description="theta_fix, the L value above which C's visual fix places the target (default: "
-        "nav.visual_fix_l for the learned L, the oracle L at nav.visual_fix_m for the oracle's)",
+        "nav.fix.gate_l for the learned L, the oracle L at nav.fix.gate_m for the oracle's)",
     )
     unsparsified: bool = Field(default=False, description="PTM with every observation kept (Table 2)")
     keep_fraction: float = Field(default=1.0, gt=0.0, le=1.0, description="SPTM: share of its memory kept")

@@ -48,7 +48,7 @@ def vision(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int]) -> 
                     "behind_pct": 100.0 * reached[behind].mean() if behind.any() else None,
                     "collisions_per_step": run.collisions_per_step(chosen),
                     "tolerance_m": spec.tolerance_m,
-                    "budget_steps": params.training.c_budget_steps,
+                    "budget_steps": params.training.c.budget_steps,
                 }
             )
         units += probe_units(outcomes, probe)

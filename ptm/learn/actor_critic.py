@@ -13,10 +13,10 @@ the head's last layer alone (`PairModule.output_layer`), because C's actions and
 trunk and a warm-up that trained it would move the actions imitation taught (docs/choices.md); the policy
 acts and updates in eval mode, so its batch norms use the same statistics in both (imitation's, or, for
 a policy trained by actor-critic alone, ones estimated on its first rollout); the trainer clips the
-gradient norm (`training.c_grad_clip`).
+gradient norm (`training.c.actor_critic.grad_clip`).
 
-With validation pairs (`training.c_validation_pairs` on the validation house), every
-`training.c_validation_every` updates C drives each of them alone, as Table 5 runs it (`run_pairs`), and logs
+With validation pairs (`training.c.actor_critic.validation_pairs` on the validation house), every
+`training.c.actor_critic.validation_every` updates C drives each of them alone, as Table 5 runs it (`run_pairs`), and logs
 `val_success`; the trainer keeps the update with the highest (`ptm.learn.fitting.fit`'s `keep_best`).
 """
 

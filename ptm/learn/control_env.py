@@ -1,14 +1,14 @@
 """The local-control task of section 4.1.1 as a registered `gymnasium.Env` ("ptm/LocalControl-v0").
 
 Start and target are frames of the training houses' exploration sequences (at most
-`training.c_max_distance_m` apart and `oracle.calibration_max_gap_steps` steps apart, as for Table 5);
+`training.c.max_distance_m` apart and `oracle.calibration_max_gap_steps` steps apart, as for Table 5);
 the hint is the noisy odometry composed from start to target, updated by each step's odometry; motion is
 noisy against pybullet collisions. The reward is the reduction of the distance to the target: the
-Euclidean one (the paper's; `training.c_reward: euclidean`) or the distance a controller must cover
+Euclidean one (the paper's; `training.c.actor_critic.reward: euclidean`) or the distance a controller must cover
 (`geodesic`: straight while the two are in line of sight, else the lattice geodesic; the houses must be
-opened with their truths), plus `training.c_success_bonus` on arrival, less `training.c_step_cost` a step
-and `training.c_collision_cost` a step that meets an obstacle; an episode ends within
-`nav.success_radius_m` of the target (terminated) or after `training.c_budget_steps` steps (truncated).
+opened with their truths), plus `training.c.actor_critic.success_bonus` on arrival, less `training.c.actor_critic.step_cost` a step
+and `training.c.actor_critic.collision_cost` a step that meets an obstacle; an episode ends within
+`nav.success_radius_m` of the target (terminated) or after `training.c.budget_steps` steps (truncated).
 The observation is the flat vector [`networks.c_directions` view embeddings now; as many of the target;
 cos, sin of the hint's bearing, its distance] (zeros for the hint of C without delta p).
 A house opened with its ground truth also answers `teacher_action`: what the local oracle C (it knows the
@@ -178,13 +178,13 @@ class LocalControlEnv(gym.Env):
         return self._observation()
 
     def _to_go(self, pose: Pose) -> float:
-        """The distance to the target that the reward measures progress on (`training.c_reward`)."""
-        if self.params.training.c_reward == "euclidean":
+        """The distance to the target that the reward measures progress on (`training.c.actor_critic.reward`)."""
+        if self.params.training.c.actor_critic.reward == "euclidean":
             return pose.distance(self._target)
         truth = self._task_house.truth
         if truth is None:
             raise InputError(
-                "LocalControlEnv: training.c_reward is geodesic, but the control houses were opened without their truth"
+                "LocalControlEnv: training.c.actor_critic.reward is geodesic, but the control houses were opened without their truth"
             )
         to_go, _ = truth.travel_distances(np.array([[pose.x, pose.y]]), np.array([[self._target.x, self._target.y]]))
         return float(to_go[0])
@@ -199,10 +199,12 @@ class LocalControlEnv(gym.Env):
         track = tracks[int(self._rng.integers(len(tracks)))]
         oracle, training = self.params.oracle, self.params.training
         ((first, second),) = sample_pairs(
-            track, 1, training.c_max_distance_m, oracle.calibration_max_gap_steps, self._rng
+            track, 1, training.c.max_distance_m, oracle.calibration_max_gap_steps, self._rng
         )
         observation = self.start(house, track.pose(first), track.pose(second), track.odometry_between(first, second))
-        if self._hint is not None and (training.c_hint_noise_deg > 0 or training.c_hint_offset_m > 0):
+        if self._hint is not None and (
+            training.c.actor_critic.hint_noise_deg > 0 or training.c.actor_critic.hint_offset_m > 0
+        ):
             self._hint = self._misplaced(self._hint)
             observation = self._observation()
         return observation, {"distance_m": self._task_world.pose.distance(self._target)}
@@ -210,8 +212,16 @@ class LocalControlEnv(gym.Env):
     def _misplaced(self, hint: PoseHint) -> PoseHint:
         """The hint as navigation hands it over: measured from a point off the agent and turned a little."""
         training = self.params.training
-        offset = self._rng.normal(0.0, training.c_hint_offset_m, size=2) if training.c_hint_offset_m > 0 else (0, 0)
-        turn = math.radians(self._rng.normal(0.0, training.c_hint_noise_deg)) if training.c_hint_noise_deg > 0 else 0
+        offset = (
+            self._rng.normal(0.0, training.c.actor_critic.hint_offset_m, size=2)
+            if training.c.actor_critic.hint_offset_m > 0
+            else (0, 0)
+        )
+        turn = (
+            math.radians(self._rng.normal(0.0, training.c.actor_critic.hint_noise_deg))
+            if training.c.actor_critic.hint_noise_deg > 0
+            else 0
+        )
         point = hint.as_point()
         moved = PoseHint.towards(Pose(point.x - offset[0], point.y - offset[1], 0.0))
         return PoseHint(moved.bearing + turn, moved.distance)
@@ -228,12 +238,12 @@ class LocalControlEnv(gym.Env):
         if self._hint is not None:
             self._hint = self._hint.after(odometry)
         to_go = self._to_go(world.pose)
-        reward, self._distance = self._distance - to_go - training.c_step_cost, to_go
+        reward, self._distance = self._distance - to_go - training.c.actor_critic.step_cost, to_go
         collided = world.collisions > collisions
-        reward -= training.c_collision_cost if collided else 0.0
+        reward -= training.c.actor_critic.collision_cost if collided else 0.0
         reached = world.pose.distance(self._target) <= self.params.nav.success_radius_m
-        reward += training.c_success_bonus if reached else 0.0
-        truncated = self._task_world.steps >= self.params.training.c_budget_steps
+        reward += training.c.actor_critic.success_bonus if reached else 0.0
+        truncated = self._task_world.steps >= self.params.training.c.budget_steps
         return (
             self._observation(),
             float(reward),
@@ -251,10 +261,10 @@ def open_control_houses(
     truths: list[GroundTruth] | None = None,
 ) -> list[ControlHouse]:
     """Scenes, caches and exploration sequences of `houses`, and their truths: those given (for the teacher), else
-    loaded when the reward measures geodesic progress (`training.c_reward`)."""
+    loaded when the reward measures geodesic progress (`training.c.actor_critic.reward`)."""
     from ptm.sim.house import load_house
 
-    if truths is None and params.training.c_reward == "geodesic":
+    if truths is None and params.training.c.actor_critic.reward == "geodesic":
         truths = load_truths(params, Path(data_dir), houses)
 
     out = []

@@ -4,11 +4,11 @@ The teacher is the local oracle C (`ptm.models.oracles.LocalOracleController`): 
 within `oracle.c_sense_m` of itself and sees its target only in line of sight within `oracle.c_sight_m`,
 else it follows the hint. That is what C could learn to see in its two panoramas, unlike the full-map
 expert, which knows the whole house (imitating that expert made C a hint follower). Each round the envs
-run `training.c_imitation_steps` steps; a step is driven by the teacher with probability
-`training.c_imitation_mix ** round` and by C otherwise (drawn from its softmax), and every state visited
-is labelled with the teacher's action. Each round C trains `training.c_imitation_epochs` passes over every
+run `training.c.imitation.steps` steps; a step is driven by the teacher with probability
+`training.c.imitation.mix ** round` and by C otherwise (drawn from its softmax), and every state visited
+is labelled with the teacher's action. Each round C trains `training.c.imitation.epochs` passes over every
 round's labels so far (cross-entropy), so C learns the teacher's answers in the states its own mistakes
-lead to. After each round, C drives `training.c_imitation_validation_steps` steps on the validation
+lead to. After each round, C drives `training.c.imitation.validation_steps` steps on the validation
 houses alone and the teacher labels them: `val_accuracy` is C's held-out agreement with its teacher on
 the states C itself reaches in unseen houses (logged per round, never used to stop or select).
 """

@@ -1,5 +1,5 @@
 """The embedding caches of networks trained through an encoder of their own (SPTM's with
-`networks.sptm_encoder: own`, L and R with `training.encoder: end_to_end`).
+`networks.sptm.encoder: own`, L and R with `training.encoder: end_to_end`).
 
 Such a network sees its views through its own encoder, so navigation cannot read them from the shared cache:
 once trained, it caches the houses navigation reads (every split but the training houses) in

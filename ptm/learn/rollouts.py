@@ -2,7 +2,7 @@
 
 Pairs are (start, target) frames of exploration sequences drawn as for the oracle's calibration
 (`ptm.data.track.sample_pairs`); the hint is the noisy odometry composed between them. C acts as
-`training.c_actions` says (drawn from its softmax, seeded per batch of pairs, or the most probable action),
+`training.c.actions` says (drawn from its softmax, seeded per batch of pairs, or the most probable action),
 as it does in navigation, for at most `budget` steps.
 """
 
@@ -124,7 +124,7 @@ def roll_batch(
 ) -> list[dict]:
     """`run_pairs`'s rows for the batch of pairs that starts at position `first`."""
     policy.eval()
-    bins, sampled = houses[0].table.bins, params.training.samples_actions
+    bins, sampled = houses[0].table.bins, params.training.c.samples_actions
     envs = [
         LocalControlEnv(params, houses, with_hint, seed=params.seed + first + offset) for offset in range(len(chunk))
     ]

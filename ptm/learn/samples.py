@@ -2,10 +2,10 @@
 
 - R (section 4.1.3): pairs of nearby nodes in line of sight at random headings; the label of each
   narrowing round is the candidate rotation nearest the true one (labels come free from panorama rolls).
-- SPTM's retrieval network: frames of one exploration sequence within `sptm_horizon_steps` are
-  positives, frames at least `sptm_negative_gap_steps` apart negatives (SPTM's rule).
+- SPTM's retrieval network: frames of one exploration sequence within `networks.sptm.horizon_steps` are
+  positives, frames at least `networks.sptm.negative_gap_steps` apart negatives (SPTM's rule).
 - SPTM's locomotion network: the action taken at a frame, given the frame and one up to
-  `sptm_action_horizon` steps later (SPTM's self-supervised rule).
+  `networks.sptm.action_horizon` steps later (SPTM's self-supervised rule).
 - L's pretraining: lattice node pairs at random headings, soft-labelled by the oracle L's calibrated
   curve (the local oracle C's measured success against distance).
 """

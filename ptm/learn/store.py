@@ -40,8 +40,8 @@ def calibration_path(data_dir: Path) -> Path:
 
 
 def l_calibration(params: Params, data_dir: Path) -> ScoreCalibration:
-    """L's Platt scaling as `ptm train l` fitted it, or L's own sigmoid with `training.l_calibration_pairs: 0`."""
-    if not params.training.l_calibration_pairs:
+    """L's Platt scaling as `ptm train l` fitted it, or L's own sigmoid with `training.l.calibration_pairs: 0`."""
+    if not params.training.l.calibration_pairs:
         return ScoreCalibration()
     return read_calibration(calibration_path(data_dir))
 

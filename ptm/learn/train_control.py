@@ -69,24 +69,24 @@ VALIDATION_SALT = 0xC0DE  # the validation pairs' draw, apart from every other d
 
 def imitation_validates(training: TrainingParams) -> bool:
     """Whether imitation's rounds are followed by a drive on the validation houses."""
-    return bool(training.c_imitation_rounds and training.c_imitation_validation_steps)
+    return bool(training.c.imitation.rounds and training.c.imitation.validation_steps)
 
 
 def actor_critic_validates(training: TrainingParams) -> bool:
     """Whether actor-critic keeps its update with the best validation-house success."""
-    return bool(training.c_updates and training.c_validation_pairs)
+    return bool(training.c.actor_critic.updates and training.c.actor_critic.validation_pairs)
 
 
 def validation_tasks(params: Params, houses: list[ControlHouse], names: list[str], with_hint: bool) -> PairTasks | None:
-    """Actor-critic's validation: `training.c_validation_pairs` pairs on the validation houses, drawn as C's
-    tasks are (at most `training.c_max_distance_m` apart), run as Table 5 runs them (None: no validation)."""
+    """Actor-critic's validation: `training.c.actor_critic.validation_pairs` pairs on the validation houses, drawn as C's
+    tasks are (at most `training.c.max_distance_m` apart), run as Table 5 runs them (None: no validation)."""
     training = params.training
     if not (actor_critic_validates(training) and houses):
         return None
-    per_house = -(-training.c_validation_pairs // len(houses))
-    pairs = draw_pairs(params, houses, names, per_house, training.c_max_distance_m, VALIDATION_SALT)
+    per_house = -(-training.c.actor_critic.validation_pairs // len(houses))
+    pairs = draw_pairs(params, houses, names, per_house, training.c.max_distance_m, VALIDATION_SALT)
     truths = [cast(GroundTruth, house.truth) for house in houses]  # opened with their truths
-    return PairTasks(params, houses, truths, pairs, training.c_budget_steps, with_hint)
+    return PairTasks(params, houses, truths, pairs, training.c.budget_steps, with_hint)
 
 
 def train_controller(params: Params, data_dir: Path, network: str) -> dict[str, Any]:
@@ -132,16 +132,16 @@ def _imitate_then_refine(
     held_out_names, houses_held_out = held_out
     summary: dict[str, Any] = {"network": network, "hint": with_hint}
     first = params.seed * 1000
-    envs = _env_group(params, data_dir, "train", with_hint, range(first, first + training.c_envs), houses, groups)
-    if training.c_imitation_rounds:
-        passes = training.c_imitation_epochs
+    envs = _env_group(params, data_dir, "train", with_hint, range(first, first + training.c.envs), houses, groups)
+    if training.c.imitation.rounds:
+        passes = training.c.imitation.epochs
         driven = houses_held_out if imitation_validates(training) else []  # the houses C drives after each round
-        driven_seeds = range(first + 500, first + 500 + (min(training.c_envs, 16) if driven else 0))
+        driven_seeds = range(first + 500, first + 500 + (min(training.c.envs, 16) if driven else 0))
         data = ImitationData(
             policy,
             envs,
-            training.c_imitation_steps,
-            training.c_imitation_mix,
+            training.c.imitation.steps,
+            training.c.imitation.mix,
             CachedViews([house.table for house in houses]),
             training.batch_size,
             model_dir(data_dir, f"{network}_imitation") / "checkpoints" / "rounds",
@@ -149,7 +149,7 @@ def _imitate_then_refine(
             params.seed,
             _env_group(params, data_dir, "val", with_hint, driven_seeds, driven, groups) if driven else None,
             CachedViews([house.table for house in driven]) if driven else None,
-            training.c_imitation_validation_steps,
+            training.c.imitation.validation_steps,
             depth_labels(params, houses),
             depth_labels(params, driven) if driven else None,
         )
@@ -159,32 +159,32 @@ def _imitate_then_refine(
             f"{network}_imitation",
             policy,
             data,
-            training.c_imitation_rounds * passes,
+            training.c.imitation.rounds * passes,
             callbacks=[RoundNorms(data)],
             reload_dataloaders_every_n_epochs=passes,
             check_val_every_n_epoch=passes,
             num_sanity_val_steps=0,  # a sanity pass would collect round 0's held-out states before any training
         )
         summary["imitation"] = {
-            "rounds": training.c_imitation_rounds,
+            "rounds": training.c.imitation.rounds,
             "epochs_per_round": passes,
             "labels": len(data.samples),
             "teacher": "local oracle C",
             "validation_houses": held_out_names if imitation_validates(training) else [],
             **last_metrics(trainer),
         }
-    if training.c_updates:
+    if training.c.actor_critic.updates:
         module = ActorCriticModule(
             policy,
             envs,
-            training.c_updates,
-            training.c_rollout_steps,
-            training.c_gamma,
-            training.c_entropy,
+            training.c.actor_critic.updates,
+            training.c.actor_critic.rollout_steps,
+            training.c.actor_critic.gamma,
+            training.c.actor_critic.entropy,
             training.learning_rate,
             seed=params.seed,
-            critic_warmup=training.c_critic_warmup,
-            recalibrate=not training.c_imitation_rounds,
+            critic_warmup=training.c.actor_critic.critic_warmup,
+            recalibrate=not training.c.imitation.rounds,
             validation=validation_tasks(params, houses_held_out, held_out_names, with_hint),
         )
         selecting = module.validation is not None
@@ -196,18 +196,20 @@ def _imitate_then_refine(
             max_epochs=1,
             every_n_train_steps=25,
             keep_best=("val_success", "max") if selecting else None,
-            gradient_clip_val=training.c_grad_clip or None,
-            val_check_interval=min(training.c_validation_every, training.c_updates) if selecting else None,
+            gradient_clip_val=training.c.actor_critic.grad_clip or None,
+            val_check_interval=min(training.c.actor_critic.validation_every, training.c.actor_critic.updates)
+            if selecting
+            else None,
             num_sanity_val_steps=0,
         )
         summary["actor_critic"] = {
-            "updates": training.c_updates,
-            "critic_warmup": training.c_critic_warmup,
-            "env_steps": training.c_updates * training.c_rollout_steps * training.c_envs,
+            "updates": training.c.actor_critic.updates,
+            "critic_warmup": training.c.actor_critic.critic_warmup,
+            "env_steps": training.c.actor_critic.updates * training.c.actor_critic.rollout_steps * training.c.envs,
             "validation": {
                 "houses": held_out_names,
-                "pairs": training.c_validation_pairs,
-                "every": training.c_validation_every,
+                "pairs": training.c.actor_critic.validation_pairs,
+                "every": training.c.actor_critic.validation_every,
             }
             if selecting
             else None,

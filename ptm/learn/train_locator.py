@@ -115,18 +115,18 @@ def fix_pairs(params: Params, data_dir: Path, split: str, per_house: int, seed: 
 def train_locator_network(params: Params, data_dir: Path) -> dict[str, Any]:
     """The locator on the training houses' pairs, its epoch chosen on the validation houses'."""
     training = params.training
-    pairs = training.locator_pairs_per_house
+    pairs = training.locator.pairs_per_house
     train = fix_pairs(params, data_dir, "train", pairs, params.seed)
     validation = fix_pairs(params, data_dir, "val", max(1, pairs // 4), params.seed + 2)
     module = LocatorModule(
         params.networks.c_directions, train[0].shape[2], params.networks.hidden, training.learning_rate
     )
     data = LocatorData(train, validation, training.batch_size, params.seed)
-    trainer = fit(params, data_dir, "locator", module, data, max_epochs=training.locator_epochs)
+    trainer = fit(params, data_dir, "locator", module, data, max_epochs=training.locator.epochs)
     summary = {
         "network": "locator",
         "pairs": {"train": len(train[0]), "validation": len(validation[0]), "hidden_train": int((train[3] == 0).sum())},
-        "epochs": training.locator_epochs,
+        "epochs": training.locator.epochs,
         **last_metrics(trainer),
     }
     return finish(params, data_dir, "locator", module, dict(module.hparams), summary, trainer)

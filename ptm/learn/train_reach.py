@@ -59,12 +59,12 @@ def roll_out_labels(
         max(1, pairs_total // len(names)),
         params.oracle.calibration_max_distance_m,
         salt=salt,
-        far_fraction=params.training.l_far_fraction,
+        far_fraction=params.training.l.far_fraction,
     )
     frame = run_pairs_in_workers(
         RolloutSetting(params, data_dir, tuple(names)),
         pairs,
-        params.training.c_budget_steps,
+        params.training.c.budget_steps,
         True,
         cpu_workers(),
         progress=not quiet(),
@@ -79,7 +79,7 @@ def roll_out_labels(
 def label_reachability(params: Params, data_dir: Path) -> pd.DataFrame:
     """L's training labels: the trained C's rollouts between sampled training-house pairs (1 = reached)."""
     path = model_dir(data_dir, "l") / LABELS
-    return roll_out_labels(params, data_dir, "train", params.training.l_label_pairs, 43, path, "label L")[0]
+    return roll_out_labels(params, data_dir, "train", params.training.l.label_pairs, 43, path, "label L")[0]
 
 
 def pair_samples(
@@ -123,10 +123,10 @@ def train_reachability(params: Params, data_dir: Path) -> dict[str, Any]:
         "c_sha256": sha256_file(weights_path(data_dir, "c")),
         "params": {
             "seed": params.seed,
-            "pairs": params.training.l_label_pairs,
-            "far_fraction": params.training.l_far_fraction,
-            "budget_steps": params.training.c_budget_steps,
-            "c_actions": params.training.c_actions,
+            "pairs": params.training.l.label_pairs,
+            "far_fraction": params.training.l.far_fraction,
+            "budget_steps": params.training.c.budget_steps,
+            "c_actions": params.training.c.actions,
             "max_distance_m": params.oracle.calibration_max_distance_m,
             "max_gap_steps": params.oracle.calibration_max_gap_steps,
             "success_radius_m": params.nav.success_radius_m,
@@ -148,7 +148,7 @@ def train_reachability(params: Params, data_dir: Path) -> dict[str, Any]:
     held = max(1, len(frame) // 10)
     bins, views = networks.heading_bins, networks.l_directions
     train_set = pair_samples(
-        frame.iloc[order[held:]], bins, views, training.l_target_headings, rng_for(params, "l", "headings")
+        frame.iloc[order[held:]], bins, views, training.l.target_headings, rng_for(params, "l", "headings")
     )
     val_set = pair_samples(frame.iloc[order[:held]], bins, views)
     module = PairModule(
@@ -170,8 +170,8 @@ def train_reachability(params: Params, data_dir: Path) -> dict[str, Any]:
         "positive_fraction": float(frame["reached"].mean()),
         "c_reach_curve": controller_curve,
     }
-    if training.l_pretrain_samples:
-        pretraining = _reach_curve_set(params, data_dir, names, training.l_pretrain_samples)
+    if training.l.pretrain_samples:
+        pretraining = _reach_curve_set(params, data_dir, names, training.l.pretrain_samples)
         trainer = fit(
             params,
             data_dir,
@@ -240,11 +240,11 @@ def calibrate_on_validation(
     params: Params, data_dir: Path, module: PairModule, tables_of: TablesOf = shared_tables
 ) -> ScoreCalibration | None:
     """L's Platt scaling on the trained C's rollouts between validation-house pairs drawn as L's labels are,
-    written beside L's weights with the rollouts; None (and no files) with `training.l_calibration_pairs: 0`.
+    written beside L's weights with the rollouts; None (and no files) with `training.l.calibration_pairs: 0`.
     Where the fit fails (one outcome only, or L ranking the outcomes backwards) L stays raw, and the file's
     `fallback` says why."""
     path = calibration_path(data_dir)
-    if not params.training.l_calibration_pairs:
+    if not params.training.l.calibration_pairs:
         path.unlink(missing_ok=True)
         path.with_name(CALIBRATION_ROLLOUTS).unlink(missing_ok=True)
         return None
@@ -252,7 +252,7 @@ def calibrate_on_validation(
         params,
         data_dir,
         "val",
-        params.training.l_calibration_pairs,
+        params.training.l.calibration_pairs,
         63,
         path.with_name(CALIBRATION_ROLLOUTS),
         "calibrate L",
@@ -321,7 +321,7 @@ class TestHousePairs:
     def open(cls, params: Params, data_dir: Path) -> TestHousePairs:
         """Open the test houses and draw both pair sets (seeded: the same pairs every time)."""
         names, houses = control_houses(params, data_dir, "test")
-        per_house = max(1, max(len(names), params.training.l_label_pairs // 10) // len(names))
+        per_house = max(1, max(len(names), params.training.l.label_pairs // 10) // len(names))
         pair_sets = {
             name: draw_pairs(
                 params,
@@ -333,7 +333,7 @@ class TestHousePairs:
                 far_fraction=far_fraction,
             )
             for name, far_fraction, salt in (
-                ("as_labelled", params.training.l_far_fraction, 53),
+                ("as_labelled", params.training.l.far_fraction, 53),
                 ("near_pairs_only", 0.0, 54),
             )
         }
@@ -344,7 +344,7 @@ class TestHousePairs:
         return run_pairs_in_workers(
             RolloutSetting(params, self.data_dir, tuple(self.names)),
             self.pair_sets[name],
-            params.training.c_budget_steps,
+            params.training.c.budget_steps,
             True,
             cpu_workers(),
             progress=not quiet(),

@@ -22,7 +22,7 @@ from ptm.sim.house import split_houses
 
 
 def training_runs(explore_dir: Path, house: str, frames: str) -> list[pd.DataFrame]:
-    """The runs of frames SPTM's networks learn from in one house (`networks.sptm_frames`): every exploration
+    """The runs of frames SPTM's networks learn from in one house (`networks.sptm.frames`): every exploration
     sequence and expert trajectory, or the first exploration sequence alone."""
     return load_runs(explore_dir, house) if frames == "every_run" else [load_sequence(explore_dir, house, 0)]
 
@@ -47,12 +47,12 @@ def retrieval_and_locomotion_samples(
     of them (default `training.head_samples`) shared between the houses."""
     networks = params.networks
     total = params.training.head_samples if total is None else total
-    # a retrieval pair's first frame needs frames sptm_negative_gap_steps away on either side of it: runs
+    # a retrieval pair's first frame needs frames networks.sptm.negative_gap_steps away on either side of it: runs
     # shorter than twice that (the expert trajectories) would give positives alone
-    shortest = 2 * networks.sptm_negative_gap_steps if network == "sptm_retrieval" else 2
+    shortest = 2 * networks.sptm.negative_gap_steps if network == "sptm_retrieval" else 2
     parts = []
     for index, (truth, name) in enumerate(zip(truths, names)):
-        runs = training_runs(Path(data_dir) / "explore", name, networks.sptm_frames)
+        runs = training_runs(Path(data_dir) / "explore", name, networks.sptm.frames)
         counts = rng.multinomial(len(range(index, total, len(names))), run_shares(runs, shortest))
         for rows, count in zip(runs, counts):
             if not count:
@@ -65,15 +65,15 @@ def retrieval_and_locomotion_samples(
                         rows,
                         int(count),
                         networks.heading_bins,
-                        networks.sptm_horizon_steps,
-                        networks.sptm_negative_gap_steps,
+                        networks.sptm.horizon_steps,
+                        networks.sptm.negative_gap_steps,
                         rng,
                     )
                 )
             else:
                 parts.append(
                     sampling.sptm_locomotion_samples(
-                        truth, index, rows, int(count), networks.heading_bins, networks.sptm_action_horizon, rng
+                        truth, index, rows, int(count), networks.heading_bins, networks.sptm.action_horizon, rng
                     )
                 )
     return sampling.Samples.concat(parts)
@@ -106,7 +106,7 @@ def train_sptm(params: Params, data_dir: Path, network: str) -> dict[str, Any]:
         encoder_width=networks.encoder_width,
         end_to_end=pixels,
         learning_rate=training.learning_rate,
-        siamese=network == "sptm_retrieval" and networks.sptm_retrieval_top == "siamese",
+        siamese=network == "sptm_retrieval" and networks.sptm.retrieval_top == "siamese",
         augment=pixels,
     )
     initial_encoder(params, data_dir, module)
@@ -142,6 +142,6 @@ def train_sptm(params: Params, data_dir: Path, network: str) -> dict[str, Any]:
 
 
 def own_encoder(params: Params) -> bool:
-    """Whether SPTM's networks train an encoder of their own on pixels (`networks.sptm_encoder: own`, or every
+    """Whether SPTM's networks train an encoder of their own on pixels (`networks.sptm.encoder: own`, or every
     network end to end)."""
-    return end_to_end(params) or params.networks.sptm_encoder == "own"
+    return end_to_end(params) or params.networks.sptm.encoder == "own"

@@ -21,32 +21,31 @@ from typing import Any
 
 import yaml
 
-from ptm.config import ParamsError, load_params
+from ptm.config import ParamsError, load_params, value_at
 from ptm.errors import InputError
 from ptm.io import write_bytes_atomic
 from ptm.plan.timings import read_timings
 from ptm.plan.work import PIPELINE_SWEEPS
 from ptm.workspace_env import TOOLS, pipeline_env
 
-SCALED_COUNTS = {  # section -> the keys that count items; every other key (a size) is the target's
-    "explore": ("sequences_per_house", "trajectories_per_house"),
-    "oracle": ("calibration_pairs_per_house",),
-    "training": (
-        "encoder_samples",
-        "head_samples",
-        "c_imitation_steps",
-        "c_imitation_validation_steps",
-        "c_updates",
-        "c_critic_warmup",
-        "c_validation_pairs",
-        "c_validation_every",
-        "l_pretrain_samples",
-        "l_label_pairs",
-        "l_calibration_pairs",
-        "table5_pairs_per_house",
-        "locator_pairs_per_house",
-    ),
-}  # not nav.episodes_per_house: an evaluation's maps and episodes both grow with the sequences, so scaling
+SCALED_COUNTS = (  # the keys that count items; every other key (a size) is the target's
+    "explore.sequences_per_house",
+    "explore.trajectories_per_house",
+    "oracle.calibration_pairs_per_house",
+    "training.encoder_samples",
+    "training.head_samples",
+    "training.c.imitation.steps",
+    "training.c.imitation.validation_steps",
+    "training.c.actor_critic.updates",
+    "training.c.actor_critic.critic_warmup",
+    "training.c.actor_critic.validation_pairs",
+    "training.c.actor_critic.validation_every",
+    "training.l.pretrain_samples",
+    "training.l.label_pairs",
+    "training.l.calibration_pairs",
+    "training.table5_pairs_per_house",
+    "training.locator.pairs_per_house",
+)  # not nav.episodes_per_house: an evaluation's maps and episodes both grow with the sequences, so scaling
 # the sequences alone keeps their mix, which one measured time cannot split
 PIPELINE_FILES = (
     "dvc.yaml",
@@ -63,19 +62,21 @@ def slice_document(params_path: Path, profile: str, fraction: float) -> dict[str
     if not 0 < fraction <= 1:
         raise InputError(f"--fraction {fraction:g}: expected a share of the profile's counts in (0, 1]")
     resolved = load_params(params_path, profile)
-    scaled = {
-        (section, key): max(1, round(getattr(getattr(resolved, section), key) * fraction))
-        for section, keys in SCALED_COUNTS.items()
-        for key in keys
-    }
+    scaled = {key: max(1, round(value_at(resolved, key) * fraction)) for key in SCALED_COUNTS}
     try:
-        load_params(params_path, profile, [f"{section}.{key}={value}" for (section, key), value in scaled.items()])
+        load_params(params_path, profile, [f"{key}={value}" for key, value in scaled.items()])
     except ParamsError as exc:
         raise InputError(f"--fraction {fraction:g} leaves counts that {profile} cannot run with: {exc}") from None
     document = yaml.safe_load(Path(params_path).read_text())
     block = copy.deepcopy(document["profiles"][profile] or {})
-    for (section, key), value in scaled.items():
-        block[section] = {**(block.get(section) or {}), key: value}
+    for key, value in scaled.items():
+        *sections, last = key.split(".")
+        node = block
+        for section in sections:
+            if not isinstance(node.get(section), dict):
+                node[section] = {}
+            node = node[section]
+        node[last] = value
     name = f"{profile}_slice"
     document["profiles"][name] = block
     document["profile"] = name

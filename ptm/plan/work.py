@@ -69,7 +69,7 @@ def evaluation_work(
     lengths = resolve_lengths(spec.lengths, params.explore.lengths)
     methods = len(spec.methods)
     if spec.evaluator in ("controller", "vision"):
-        return methods * houses * params.training.table5_pairs_per_house * params.training.c_budget_steps
+        return methods * houses * params.training.table5_pairs_per_house * params.training.c.budget_steps
     shares = evaluation_shares(spec, params, houses)
     maps = methods * shares * sum(length**2 for length in lengths)
     if spec.evaluator == "navigation":
@@ -87,10 +87,10 @@ def profile_work(params: Params, experiments: Path, sweeps: Path) -> list[StageW
     pano_pixels, view_pixels = camera.pano_height * camera.pano_width, camera.view_size**2
     exploration_steps = houses * explore.sequences_per_house * explore.sequence_length
     trajectory_steps = houses * explore.trajectories_per_house * explore.max_trajectory_steps
-    imitation_labels = training.c_imitation_rounds * training.c_imitation_steps
-    imitation_passes = training.c_imitation_epochs * imitation_labels * (training.c_imitation_rounds + 1) / 2
-    actor_critic_steps = training.c_updates * training.c_envs * training.c_rollout_steps
-    l_rollout_steps = (training.l_label_pairs + training.l_calibration_pairs) * training.c_budget_steps
+    imitation_labels = training.c.imitation.rounds * training.c.imitation.steps
+    imitation_passes = training.c.imitation.epochs * imitation_labels * (training.c.imitation.rounds + 1) / 2
+    actor_critic_steps = training.c.actor_critic.updates * training.c.envs * training.c.actor_critic.rollout_steps
+    l_rollout_steps = (training.l.label_pairs + training.l.calibration_pairs) * training.c.budget_steps
     head_passes = training.head_samples * training.head_epochs
     stages = [
         StageWork("envs", houses, "houses", houses, {"houses": houses}),
@@ -105,7 +105,7 @@ def profile_work(params: Params, experiments: Path, sweeps: Path) -> list[StageW
         StageWork("truth", houses * nodes_per_house(params) ** 2, "node pairs", houses, {"lattice_nodes": nodes}),
         StageWork(
             "calibrate",
-            train * params.oracle.calibration_pairs_per_house * training.c_budget_steps,
+            train * params.oracle.calibration_pairs_per_house * training.c.budget_steps,
             "rollout steps",
             train,
             {"pairs": train * params.oracle.calibration_pairs_per_house},
@@ -130,10 +130,10 @@ def profile_work(params: Params, experiments: Path, sweeps: Path) -> list[StageW
         ),
         StageWork(
             "train-l",
-            l_rollout_steps + (training.l_pretrain_samples + training.l_label_pairs) * training.head_epochs,
+            l_rollout_steps + (training.l.pretrain_samples + training.l.label_pairs) * training.head_epochs,
             "rollout steps + samples passed",
             1,
-            {"labels": training.l_label_pairs, "calibration_pairs": training.l_calibration_pairs},
+            {"labels": training.l.label_pairs, "calibration_pairs": training.l.calibration_pairs},
         ),
         *(
             StageWork(stage, head_passes, "samples passed", 1, {"samples": training.head_samples})
@@ -141,10 +141,10 @@ def profile_work(params: Params, experiments: Path, sweeps: Path) -> list[StageW
         ),
         StageWork(
             "train-locator",
-            train * training.locator_pairs_per_house * training.locator_epochs,
+            train * training.locator.pairs_per_house * training.locator.epochs,
             "samples passed",
             1,
-            {"samples": train * training.locator_pairs_per_house},
+            {"samples": train * training.locator.pairs_per_house},
         ),
     ]
     specs = {path.stem: load_experiment(path) for path in sorted(Path(experiments).glob("*.yaml"))}

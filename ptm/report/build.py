@@ -315,17 +315,17 @@ def _experiment_blocks(record: Record, name: str, paper: Paper) -> list[Block]:
     return blocks
 
 
-SPTM_THRESHOLDS = {"reach": "nav.sptm_waypoint_threshold", "local": "nav.sptm_local_threshold"}  # its s_reach, s_local
+SPTM_THRESHOLDS = {"reach": "nav.sptm.waypoint_threshold", "local": "nav.sptm.local_threshold"}  # its s_reach, s_local
 
 
 def params_threshold(params: dict[str, str], kind: str, name: str, builder: str = "ptm") -> str:
     """A threshold as the evaluations' params set it: `thresholds.<kind>.<name>`, the oracle's radius, or for
-    the visual fix's gate `nav.visual_fix_l` (the learned L) or the oracle L at `nav.visual_fix_m`; SPTM's
+    the visual fix's gate `nav.fix.gate_l` (the learned L) or the oracle L at `nav.fix.gate_m`; SPTM's
     s_reach and s_local are its published values in `nav`."""
     if builder == "sptm":
         return f"{params.get(SPTM_THRESHOLDS[name], '?')} (SPTM's published)"
     if name == "fix":
-        return params.get("nav.visual_fix_l", "?") if kind == "learned" else f"L at {params.get('nav.visual_fix_m')} m"
+        return params.get("nav.fix.gate_l", "?") if kind == "learned" else f"L at {params.get('nav.fix.gate_m')} m"
     return params.get(f"thresholds.{kind}.{name}", f"L at {params.get(f'thresholds.{kind}.{name}_m', '?')} m")
 
 

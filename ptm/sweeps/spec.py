@@ -41,7 +41,7 @@ class Search(_Strict):
     shortcut: Range | None = None
     sparsify: Range | None = None
     reach: Range | None = None
-    fix: Range | None = None  # the visual fix's gate, an L value (nav.visual_fix_l for the learned L)
+    fix: Range | None = None  # the visual fix's gate, an L value (nav.fix.gate_l for the learned L)
     local: Range | None = None  # SPTM's s_local (its s_reach is `reach`)
 
     @model_validator(mode="after")
