@@ -3,7 +3,7 @@ import pytest
 import yaml
 
 from ptm.cli import main
-from ptm.config import ParamsError, load_params, updated
+from ptm.config import ParamsError, load_params, updated, value_at
 from ptm.data.lattice import build_lattice
 from ptm.sim.occupancy import OccupancyGrid, clearance_of
 from tests.conftest import REPO
@@ -193,3 +193,19 @@ def test_every_stage_that_loads_the_learned_components_depends_on_every_network_
             continue  # the oracle tables load no network
         missing = [net for net in NETWORKS if f"data/models/{net}" not in stage["deps"]]
         assert missing == [], f"stage {name} lacks {missing}"
+
+
+def test_updated_sets_a_dotted_key_validated_and_leaves_the_rest(micro):
+    changed = updated(micro, {"training.c.actor_critic.gamma": 0.5, "nav.fix.enabled": False})
+    assert changed.training.c.actor_critic.gamma == 0.5 and changed.nav.fix.enabled is False
+    assert changed.training.c.actor_critic.entropy == micro.training.c.actor_critic.entropy  # untouched: params.yaml's
+    assert micro.training.c.actor_critic.gamma == 0.95  # the original is left as it was
+    with pytest.raises(ParamsError, match=r"training\.c\.actor_critic\.gamma.*less than or equal to 1"):
+        updated(micro, {"training.c.actor_critic.gamma": 2.0})
+    with pytest.raises(ParamsError, match=r"unknown key 'training\.c\.gama'"):
+        updated(micro, {"training.c.gama": 0.5})
+
+
+def test_value_at_reads_a_dotted_key(micro):
+    assert value_at(micro, "training.c.imitation.rounds") == 3  # micro's profile sets 3
+    assert value_at(micro, "memory.sptm.subsampling") == 4  # params.yaml's base value

@@ -10,7 +10,7 @@ import pytest
 import pytorch_lightning as pl
 import torch
 
-from ptm.config import load_params
+from ptm.config import ActorCriticParams, ImitationParams, load_params
 from ptm.data.observations import Observation
 from ptm.diagnose.c_vision import summarize, vision_diagnosis
 from ptm.experiments.context import HouseContext
@@ -25,7 +25,7 @@ from ptm.experiments.control_probes import (
 )
 from ptm.learn.actor_critic import ActorCriticModule
 from ptm.learn.control_env import LocalControlEnv, control_houses, open_control_houses
-from ptm.learn.modules import PairModule
+from ptm.learn.modules import PairModule, PairSpec
 from ptm.learn.store import embedding_tables, load_weights, weights_path
 from ptm.learn.train import train
 from ptm.models.components import PoseHint
@@ -102,12 +102,24 @@ class _ConstantValue(torch.nn.Module):
         return out
 
 
+def _imitation(steps: int, epochs: int = 1, validation_steps: int = 0) -> ImitationParams:
+    """Imitation rounds of `steps` labelled steps each, round r's teacher driving with probability 0.5 ** r."""
+    return ImitationParams(rounds=1, steps=steps, epochs=epochs, mix=0.5, validation_steps=validation_steps)
+
+
+def _schedule(params, updates: int, rollout_steps: int, **changes) -> ActorCriticParams:
+    """The profile's actor-critic section with these updates, rollout steps and other changes (critic warm-up 0
+    unless changed)."""
+    update = {"updates": updates, "rollout_steps": rollout_steps, "critic_warmup": 0, **changes}
+    return params.training.c.actor_critic.model_copy(update=update)
+
+
 def test_a_time_out_bootstraps_from_the_value_where_the_task_stopped(micro_trained):
     params = load_params(REPO / "params.yaml", "micro", ["training.c.budget_steps=1", "nav.success_radius_m=0.01"])
     _, houses = control_houses(params, micro_trained["root"], "train")
     policy = _ConstantValue(load_weights(weights_path(micro_trained["root"], "c"), "c", PairModule), 2.0)
     envs = [LocalControlEnv(params, houses, True, seed=index) for index in range(4)]
-    module = ActorCriticModule(policy, envs, 1, 3, gamma=0.5, entropy=0.0, learning_rate=1e-3)
+    module = ActorCriticModule(policy, envs, _schedule(params, 1, 3, gamma=0.5, entropy=0.0), learning_rate=1e-3)
     _, _, returns, rewards = module._rollout()
     # no task can reach a 1 cm radius, so every step ends its one-step task by time-out: its return is its reward
     # plus gamma times the value there (2.0), not the reward alone as for a terminal state
@@ -122,9 +134,8 @@ def _updated_after(micro_trained, updates: int, warmup: int) -> tuple[dict, dict
     policy = load_weights(weights_path(micro_trained["root"], "c"), "c", PairModule)
     before = {name: value.clone() for name, value in policy.state_dict().items()}
     envs = [LocalControlEnv(params, houses, True, seed=index) for index in range(4)]
-    module = ActorCriticModule(
-        policy, envs, updates, 3, gamma=0.9, entropy=0.01, learning_rate=0.05, critic_warmup=warmup
-    )
+    schedule = _schedule(params, updates, 3, gamma=0.9, entropy=0.01, critic_warmup=warmup)
+    module = ActorCriticModule(policy, envs, schedule, learning_rate=0.05)
     pl.Trainer(max_epochs=1, logger=False, enable_checkpointing=False, enable_progress_bar=False).fit(module)
     for house in houses:
         house.scene.close()
@@ -445,7 +456,7 @@ def test_c_acts_on_the_control_head_as_its_torch_module_does(micro_learned, micr
 
 
 def test_imitation_keeps_each_round_so_a_resumed_run_reads_it_back(micro_learned, micro_trained, tmp_path):
-    from ptm.learn.imitation import ImitationData
+    from ptm.learn.imitation import DrivenHouses, ImitationData
     from ptm.learn.views import CachedViews
 
     root = micro_trained["root"]
@@ -453,10 +464,12 @@ def test_imitation_keeps_each_round_so_a_resumed_run_reads_it_back(micro_learned
     policy = load_weights(weights_path(root, "c"), "c", PairModule)
     envs = [LocalControlEnv(micro_learned, houses, True, seed=seed) for seed in range(4)]
     source = CachedViews([house.table for house in houses])
-    first = ImitationData(policy, envs, 64, 0.5, source, 16, tmp_path / "rounds")
+    first = ImitationData(policy, DrivenHouses(envs, source), _imitation(64), 16, tmp_path / "rounds")
     first.train_dataloader()
     assert (tmp_path / "rounds" / "round-000.npz").is_file() and len(first.samples) == 64
-    resumed = ImitationData(policy, [], 64, 0.5, source, 16, tmp_path / "rounds")  # no envs: it cannot collect
+    resumed = ImitationData(
+        policy, DrivenHouses([], source), _imitation(64), 16, tmp_path / "rounds"
+    )  # no envs: it cannot collect
     resumed.train_dataloader()
     assert np.array_equal(resumed.samples.requests, first.samples.requests)
     assert np.array_equal(resumed.samples.labels, first.samples.labels)
@@ -466,14 +479,16 @@ def test_imitation_keeps_each_round_so_a_resumed_run_reads_it_back(micro_learned
 def test_the_norms_re_estimate_serves_the_round_s_labels_shuffled_and_draws_nothing_from_torch_s_generator(
     micro_learned, micro_trained, tmp_path
 ):
-    from ptm.learn.imitation import ImitationData
+    from ptm.learn.imitation import DrivenHouses, ImitationData
     from ptm.learn.views import CachedViews
 
     root = micro_trained["root"]
     _, houses = control_houses(micro_learned, root, "train", with_truths=True)
     policy = load_weights(weights_path(root, "c"), "c", PairModule)
     envs = [LocalControlEnv(micro_learned, houses, True, seed=seed) for seed in range(4)]
-    data = ImitationData(policy, envs, 72, 0.5, CachedViews([house.table for house in houses]), 16, tmp_path / "r")
+    data = ImitationData(
+        policy, DrivenHouses(envs, CachedViews([house.table for house in houses])), _imitation(72), 16, tmp_path / "r"
+    )
     data.train_dataloader()
     torch.manual_seed(5)
     state = torch.get_rng_state()
@@ -487,7 +502,7 @@ def test_the_norms_re_estimate_serves_the_round_s_labels_shuffled_and_draws_noth
 
 
 def test_dagger_round_r_lets_the_teacher_drive_with_probability_mix_to_the_r(micro_learned, micro_trained, tmp_path):
-    from ptm.learn.imitation import ImitationData, collect_round
+    from ptm.learn.imitation import DrivenHouses, ImitationData, collect_round
     from ptm.learn.views import CachedViews
 
     root = micro_trained["root"]
@@ -498,7 +513,7 @@ def test_dagger_round_r_lets_the_teacher_drive_with_probability_mix_to_the_r(mic
     def envs():
         return [LocalControlEnv(micro_learned, houses, True, seed=seed) for seed in range(4)]
 
-    data = ImitationData(policy, envs(), 64, 0.5, source, 16, tmp_path / "rounds", seed=3)
+    data = ImitationData(policy, DrivenHouses(envs(), source), _imitation(64), 16, tmp_path / "rounds", seed=3)
     data.train_dataloader()
     data.train_dataloader()  # rounds 0 and 1
     for number, share in ((0, 1.0), (1, 0.5)):  # 0.5 ** 0 and 0.5 ** 1
@@ -514,7 +529,7 @@ def test_held_out_agreement_is_c_s_match_with_its_teacher_on_the_validation_hous
     import pytorch_lightning as pl
 
     from ptm.io import read_npz
-    from ptm.learn.imitation import SAMPLE_ARRAYS, ImitationData, collect_round
+    from ptm.learn.imitation import SAMPLE_ARRAYS, DrivenHouses, ImitationData, collect_round
     from ptm.learn.views import CachedViews
 
     root = micro_trained["root"]
@@ -525,16 +540,11 @@ def test_held_out_agreement_is_c_s_match_with_its_teacher_on_the_validation_hous
     validation_envs = [LocalControlEnv(micro_learned, held_out, True, seed=seed) for seed in range(4)]
     data = ImitationData(
         policy,
-        envs,
-        64,
-        0.5,
-        CachedViews([house.table for house in houses]),
+        DrivenHouses(envs, CachedViews([house.table for house in houses])),
+        _imitation(64, epochs=2, validation_steps=48),
         16,
         tmp_path / "rounds",
-        passes=2,
-        validation_envs=validation_envs,
-        validation_source=CachedViews([house.table for house in held_out]),
-        validation_steps=48,
+        validation=DrivenHouses(validation_envs, CachedViews([house.table for house in held_out])),
     )
     trainer = pl.Trainer(
         max_epochs=4,
@@ -581,7 +591,9 @@ def test_c_reads_each_direction_s_free_distances_through_one_shared_layer():
 
 def test_c_s_depth_loss_adds_the_weighted_squared_error_of_its_free_distances():
     torch.manual_seed(0)
-    module = PairModule("c", 4, 6, 16, 4, pose=True, control=True, raw_views=False, depth=0.5, depth_bins=3).eval()
+    module = PairModule(
+        PairSpec("c", 4, 6, 16, 4, pose=True, control=True, raw_views=False, depth=0.5, depth_bins=3)
+    ).eval()
     rng = np.random.default_rng(5)
     batch = {
         "views": torch.tensor(rng.normal(size=(5, 8, 6)), dtype=torch.float32),
@@ -719,7 +731,7 @@ def test_actor_critic_rollouts_over_two_env_workers_are_one_process_s(micro_trai
     with group:
         for envs in (local, group):
             policy = load_weights(weights_path(root, "c"), "c", PairModule)
-            module = ActorCriticModule(policy, envs, 1, 6, gamma=0.9, entropy=0.0, learning_rate=1e-3, seed=3)
+            module = ActorCriticModule(policy, envs, _schedule(params, 1, 6, gamma=0.9, entropy=0.0), 1e-3, seed=3)
             torch.manual_seed(0)
             rollouts.append((module._rollout(), module._rollout(), module._finished))
     (first, second, finished), (first_shared, second_shared, finished_shared) = rollouts

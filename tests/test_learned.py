@@ -25,11 +25,11 @@ from ptm.experiments.spec import load_experiment
 from ptm.io import ArtifactError, read_json, read_npz, write_json_atomic, write_npz_atomic
 from ptm.learn.control_env import ENV_ID, LocalControlEnv, control_houses
 from ptm.learn.embeddings import EmbeddingObserver, to_tensor
-from ptm.learn.fitting import fit
+from ptm.learn.fitting import Saving, fit
 from ptm.learn.held_out import error_by_distance, reachability_auc
-from ptm.learn.modules import PairModule, RotationModule, SamplesDataModule
+from ptm.learn.modules import PairModule, PairSpec, RotationModule, RotationSpec, SamplesDataModule
 from ptm.learn.parallel_rollouts import RolloutSetting, run_pairs_in_workers
-from ptm.learn.rollouts import draw_pairs, run_pairs
+from ptm.learn.rollouts import PairTasks, draw_pairs, run_pairs
 from ptm.learn.samples import panorama_requests, reach_curve_samples, teacher_path
 from ptm.learn.store import embedding_tables, load_weights, model_dir, weights_path
 from ptm.learn.train import train
@@ -95,7 +95,9 @@ def _matching_scorer(dim):
 @pytest.mark.parametrize("matched", [1, 2, 4])
 def test_learned_rotation_recovers_known_rolls_exactly(matched):
     bins = 64
-    rotation = LearnedRotation(RotationModule(embedding=8, hidden=8, rounds=3, bins=bins, matched_views=matched))
+    rotation = LearnedRotation(
+        RotationModule(RotationSpec(embedding=8, hidden=8, rounds=3, bins=bins, matched_views=matched))
+    )
     rotation.scorer = _matching_scorer(8)
     panorama = _smooth_row(bins)
     a = Observation(None, Pose(0, 0, 0), panorama)
@@ -120,7 +122,9 @@ def test_matched_views_find_a_roll_that_b_s_front_view_alone_cannot_show():
         others.append(Observation(None, Pose(0, 0, 0), row))
     estimates = {}
     for matched in (1, 4):
-        rotation = LearnedRotation(RotationModule(embedding=8, hidden=8, rounds=3, bins=bins, matched_views=matched))
+        rotation = LearnedRotation(
+            RotationModule(RotationSpec(embedding=8, hidden=8, rounds=3, bins=bins, matched_views=matched))
+        )
         rotation.scorer = _matching_scorer(8)
         estimates[matched] = [estimate % (2 * math.pi) for estimate in rotation.rotations([(a, b) for b in others])]
     truth = [2 * math.pi * shift / bins for shift in shifts]
@@ -130,7 +134,7 @@ def test_matched_views_find_a_roll_that_b_s_front_view_alone_cannot_show():
 
 def test_r_matched_views_must_divide_the_heading_bins():
     with pytest.raises(ValueError, match="matched_views"):
-        RotationModule(embedding=8, hidden=8, rounds=2, bins=16, matched_views=3)
+        RotationModule(RotationSpec(embedding=8, hidden=8, rounds=2, bins=16, matched_views=3))
 
 
 def test_rotation_errors_are_split_by_how_far_apart_the_panoramas_are():
@@ -156,7 +160,7 @@ def _loss(module, data):
 def test_each_network_has_its_shapes_and_a_falling_loss(micro_learned, micro_trained, tmp_path, network):
     root = micro_trained["root"]
     trained = load_weights(weights_path(root, network), network, RotationModule if network == "r" else PairModule)
-    fresh = type(trained)(**dict(trained.hparams))
+    fresh = type(trained).from_hparams(trained.hparams)
     houses = split_houses(root, "train")
     source = CachedViews([embedding_tables(micro_learned, root, houses)[name] for name in houses])
     if network == "r":
@@ -239,7 +243,7 @@ def test_r_with_a_reach_weight_adds_the_comparison_head_s_loss(micro_learned, mi
     _, samples, joined, source = _reach_joined(micro_learned, micro_trained["root"], 128, "reach-loss")
     networks = micro_learned.networks
     module = RotationModule(
-        networks.embedding, networks.hidden, networks.r_rounds, networks.heading_bins, reach=0.5
+        RotationSpec(networks.embedding, networks.hidden, networks.r_rounds, networks.heading_bins, reach=0.5)
     ).eval()
     batch = next(iter(SamplesDataModule(joined, source, 64).train_dataloader()))
     views = batch["views"]
@@ -278,13 +282,15 @@ def test_r_with_a_depth_weight_adds_the_depth_head_s_error_on_r_s_five_views(mic
     )
     source = CachedViews([embedding_tables(micro_learned, root, houses)[name] for name in houses])
     module = RotationModule(
-        networks.embedding,
-        networks.hidden,
-        networks.r_rounds,
-        networks.heading_bins,
-        reach=0.5,
-        depth=2.0,
-        depth_bins=bins,
+        RotationSpec(
+            networks.embedding,
+            networks.hidden,
+            networks.r_rounds,
+            networks.heading_bins,
+            reach=0.5,
+            depth=2.0,
+            depth_bins=bins,
+        )
     ).eval()
     batch = next(iter(SamplesDataModule(both, source, 64).train_dataloader()))
     views, extra = batch["views"], batch["extra"]
@@ -336,8 +342,9 @@ def test_actor_critic_beats_a_random_policy(micro_trained, tmp_path):
     truths = load_truths(params, root, names)
     pairs = draw_pairs(params, houses, names, 80, 2.0, salt=99)
     trained = load_weights(weights_path(data_dir, "c"), "c", PairModule)
-    ours = run_pairs(params, houses, truths, trained, pairs, 30, True, progress=False)
-    chance = run_pairs(params, houses, truths, _RandomPolicy(trained), pairs, 30, True, progress=False)
+    tasks = PairTasks(params, houses, truths, pairs, 30, True)
+    ours = run_pairs(tasks, trained, desc=None)
+    chance = run_pairs(tasks, _RandomPolicy(trained), desc=None)
     assert ours["reached"].mean() > chance["reached"].mean() + 0.1, (ours["reached"].mean(), chance["reached"].mean())
 
 
@@ -408,9 +415,8 @@ def test_pairs_out_of_the_budgets_reach_fail_without_stepping(micro_learned, mic
     names, houses = control_houses(micro_learned, root, "train")
     pairs = draw_pairs(micro_learned, houses, names, 60, 6.0, salt=11)
     policy = load_weights(weights_path(root, "c"), "c", PairModule)
-    frame = run_pairs(
-        micro_learned, houses, load_truths(micro_learned, root, names), policy, pairs, 4, True, progress=False
-    )
+    tasks = PairTasks(micro_learned, houses, load_truths(micro_learned, root, names), pairs, 4, True)
+    frame = run_pairs(tasks, policy, desc=None)
     motion = micro_learned.motion
     farthest = 4 * motion.forward_m + micro_learned.nav.success_radius_m + 3 * motion.actuation_sigma_xy_m * 2
     beyond, within = frame[frame["straight_m"] > farthest], frame[frame["straight_m"] <= farthest]
@@ -426,12 +432,12 @@ def test_rollouts_draw_c_actions_reproducibly_or_take_the_argmax(micro_learned, 
     pairs = draw_pairs(micro_learned, houses, names, 40, 2.0, salt=13)
     trained = load_weights(weights_path(root, "c"), "c", PairModule)
     torch.manual_seed(0)
-    policy = type(trained)(**dict(trained.hparams)).eval()  # untrained: its softmax is spread, so draws differ
+    policy = type(trained).from_hparams(trained.hparams).eval()  # untrained: its softmax is spread, so draws differ
     greedy_params = updated(micro_learned, {"training.c.actions": "argmax"})
     assert micro_learned.training.c.actions == "sample"
 
     def steps(params) -> list[int]:
-        return run_pairs(params, houses, truths, policy, pairs, 12, True, progress=False)["steps"].tolist()
+        return run_pairs(PairTasks(params, houses, truths, pairs, 12, True), policy, desc=None)["steps"].tolist()
 
     sampled = steps(micro_learned)
     assert steps(micro_learned) == sampled  # seeded: the same draws again
@@ -443,8 +449,8 @@ def test_rollouts_shared_out_to_workers_give_the_rows_of_one_process(micro_learn
     names, houses = control_houses(micro_learned, root, "train")
     pairs = draw_pairs(micro_learned, houses, names, 30, 3.0, salt=17)
     setting = RolloutSetting(micro_learned, root, tuple(names))
-    alone = run_pairs_in_workers(setting, pairs, 12, True, workers=1, progress=False, batch=4)
-    shared = run_pairs_in_workers(setting, pairs, 12, True, workers=2, progress=False, batch=4, batches_per_share=2)
+    alone = run_pairs_in_workers(setting, pairs, 12, True, workers=1, desc=None, batch=4)
+    shared = run_pairs_in_workers(setting, pairs, 12, True, workers=2, desc=None, batch=4, batches_per_share=2)
     assert len(pairs) > 4 * 2 * 2  # more shares than workers, each of several batches
     assert alone["steps"].sum() > 0 and 0 < alone["reached"].mean() < 1
     pd.testing.assert_frame_equal(shared, alone)
@@ -544,10 +550,10 @@ def test_checkpoints_resume_and_reload(micro_learned, micro_trained, tmp_path):
             micro_learned,
             data_dir,
             "r",
-            RotationModule(32, 16, 2, 16),
+            RotationModule(RotationSpec(32, 16, 2, 16)),
             SamplesDataModule(samples, source, 64),
             max_epochs=2,
-            every_n_train_steps=1,
+            saving=Saving(every_n_train_steps=1),
             callbacks=[crash],
         )
     assert (model_dir(data_dir, "r") / "checkpoints" / "last.ckpt").is_file()
@@ -556,10 +562,10 @@ def test_checkpoints_resume_and_reload(micro_learned, micro_trained, tmp_path):
         micro_learned,
         data_dir,
         "r",
-        RotationModule(32, 16, 2, 16),
+        RotationModule(RotationSpec(32, 16, 2, 16)),
         SamplesDataModule(samples, source, 64),
         max_epochs=2,
-        every_n_train_steps=1,
+        saving=Saving(every_n_train_steps=1),
         callbacks=[counter],
     )
     assert resumed.global_step == 8 and counter.batches < 8  # went on from step 2: a fresh fit takes 8 batches
@@ -570,7 +576,7 @@ def test_a_fit_with_validation_stops_early_and_keeps_its_best_epoch(micro_learne
     data_dir, samples, source = _rotation_fit_inputs(micro_learned, micro_trained["root"], tmp_path, 512, "early")
     opposite = type(samples)(samples.requests, samples.extra, (samples.labels + 2) % 4, samples.rounds)
     data = SamplesDataModule(samples, source, 64, opposite)  # learning the training set raises this validation loss
-    module = RotationModule(32, 16, 2, 16)
+    module = RotationModule(RotationSpec(32, 16, 2, 16))
     trainer = fit(micro_learned, data_dir, "r", module, data, max_epochs=6)
     kept, best, last = (float(trainer.callback_metrics[key]) for key in ("kept_epoch", "kept_val_loss", "val_loss"))
     assert trainer.current_epoch == kept + micro_learned.training.patience < 6  # stopped early
@@ -616,7 +622,7 @@ def test_a_fit_keeping_its_best_validation_holds_the_weights_of_that_update(micr
         tmp_path,
         "c",
         module,
-        keep_best=("val_score", "max"),
+        saving=Saving(keep_best=("val_score", "max")),
         val_check_interval=10,
         num_sanity_val_steps=0,
     )
@@ -658,7 +664,7 @@ def test_actor_critic_keeps_the_update_that_drove_the_validation_house_best(micr
     tasks = validation_tasks(params, houses, names, with_hint=True)
     assert tasks is not None and len(tasks.pairs) == params.training.c.actor_critic.validation_pairs
     policy = load_weights(weights_path(data_dir, "c"), "c", PairModule)
-    rows = run_pairs(params, houses, tasks.truths, policy, tasks.pairs, tasks.budget, True, progress=False)
+    rows = run_pairs(tasks, policy, desc=None)
     for house in houses:
         house.scene.close()
     assert rows["reached"].mean() == pytest.approx(best)  # the shipped weights are the kept update's
@@ -845,29 +851,25 @@ def test_end_to_end_training_trains_the_heads_through_their_own_encoder(micro_tr
 
 def test_paper_sizes_build_and_take_one_step():
     from ptm.config import load_params
+    from ptm.learn.train_rotation import rotation_module
 
     params = load_params(REPO / "params.yaml", "paper")
     networks, camera = params.networks, params.camera
     assert (networks.embedding, camera.view_size) == (1024, 128)  # (paper)
     torch.manual_seed(0)
     modules = {
-        "r": RotationModule(
-            networks.embedding,
-            networks.hidden,
-            networks.r_rounds,
-            networks.heading_bins,
-            networks.encoder_width,
-            end_to_end=True,
-        ),
+        "r": rotation_module(params, end_to_end=True),
         "c": PairModule(
-            "c",
-            4,
-            networks.embedding,
-            networks.hidden,
-            4,
-            pose=True,
-            encoder_width=networks.encoder_width,
-            end_to_end=True,
+            PairSpec(
+                "c",
+                4,
+                networks.embedding,
+                networks.hidden,
+                4,
+                pose=True,
+                encoder_width=networks.encoder_width,
+                end_to_end=True,
+            )
         ),
     }
     pixels = {
@@ -1130,7 +1132,7 @@ def test_an_unreadable_last_checkpoint_is_discarded_with_a_warning_and_training_
     from ptm.learn.fitting import resumable_checkpoint
 
     networks = micro_learned.networks
-    module = RotationModule(networks.embedding, networks.hidden, networks.r_rounds, networks.heading_bins)
+    module = RotationModule(RotationSpec(networks.embedding, networks.hidden, networks.r_rounds, networks.heading_bins))
     assert resumable_checkpoint(micro_learned, tmp_path, "encoder", module) is None  # nothing to resume
     last = model_dir(tmp_path, "encoder") / "checkpoints" / "last.ckpt"
     torch.save({"state_dict": module.state_dict()}, last)

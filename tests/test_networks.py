@@ -4,7 +4,7 @@ import torch
 
 from ptm.bench.localize import naive_scores
 from ptm.data.observations import Observation
-from ptm.learn.modules import PairModule
+from ptm.learn.modules import PairModule, PairSpec
 from ptm.models.learned import LearnedReachability, alignment_parts, alignment_rows
 from ptm.sim.geometry import Pose
 
@@ -19,7 +19,7 @@ def _observations(count: int, bins: int, dim: int, seed: int) -> list[Observatio
 @pytest.mark.parametrize("compare", [False, True])
 def test_factorized_localization_equals_the_whole_network_on_every_pair(compare):
     torch.manual_seed(0)
-    module = PairModule("l", views=4, embedding=16, hidden=32, outputs=1, compare=compare).eval()
+    module = PairModule(PairSpec("l", views=4, embedding=16, hidden=32, outputs=1, compare=compare)).eval()
     query, *vertices = _observations(38, bins=16, dim=16, seed=1)
     naive = naive_scores(module, query, vertices, batch=10)
     reach = LearnedReachability(module)
@@ -40,7 +40,7 @@ def test_siamese_features_are_both_views_their_product_and_their_distance():
 
 def test_sptm_s_siamese_retrieval_scores_as_its_whole_network_on_every_pair():
     torch.manual_seed(0)
-    module = PairModule("sptm_retrieval", views=1, embedding=16, hidden=32, outputs=1, siamese=True).eval()
+    module = PairModule(PairSpec("sptm_retrieval", views=1, embedding=16, hidden=32, outputs=1, siamese=True)).eval()
     query, *vertices = _observations(21, bins=16, dim=16, seed=3)
     with torch.no_grad():  # the front view (entry 0) of each, through the torch module
         front = torch.tensor(np.stack([obs.embedding[:1] for obs in vertices]).astype(np.float32))
@@ -53,7 +53,7 @@ def test_sptm_s_siamese_retrieval_scores_as_its_whole_network_on_every_pair():
 
 def test_comparison_l_sees_a_panorama_the_same_whatever_its_heading():
     torch.manual_seed(0)
-    module = PairModule("l", views=4, embedding=16, hidden=32, outputs=1, compare=True).eval()
+    module = PairModule(PairSpec("l", views=4, embedding=16, hidden=32, outputs=1, compare=True)).eval()
     query, vertex, other = _observations(3, bins=16, dim=16, seed=5)
     turned = Observation(None, Pose(0.0, 0.0, 1.0), np.roll(vertex.embedding, 4, axis=0))  # a quarter turn
     scores = LearnedReachability(module).scores(query, [vertex, turned, other])
@@ -63,7 +63,7 @@ def test_comparison_l_sees_a_panorama_the_same_whatever_its_heading():
 
 @pytest.mark.parametrize("compare", [False, True])
 def test_a_kept_candidate_tuple_scores_as_a_fresh_list_of_it_does(compare):
-    module = PairModule("l", views=4, embedding=8, hidden=8, outputs=1, compare=compare).eval()
+    module = PairModule(PairSpec("l", views=4, embedding=8, hidden=8, outputs=1, compare=compare)).eval()
     query, *others = _observations(7, bins=8, dim=8, seed=6)
     first, second = tuple(others[:3]), tuple(others[3:])
     reach, fresh = LearnedReachability(module), LearnedReachability(module)
@@ -73,7 +73,7 @@ def test_a_kept_candidate_tuple_scores_as_a_fresh_list_of_it_does(compare):
 
 @pytest.mark.parametrize("compare", [False, True])
 def test_a_kept_tuple_answers_a_query_seen_before_without_a_pass_and_a_new_one_afresh(compare):
-    module = PairModule("l", views=4, embedding=8, hidden=8, outputs=1, compare=compare).eval()
+    module = PairModule(PairSpec("l", views=4, embedding=8, hidden=8, outputs=1, compare=compare)).eval()
     first_query, second_query, *others = _observations(8, bins=8, dim=8, seed=7)
     same_views = Observation(None, Pose(1.0, 0.0, 0.0), first_query.embedding.copy())  # another pose, one cache row
     candidates = tuple(others)
@@ -91,7 +91,7 @@ def test_a_kept_tuple_answers_a_query_seen_before_without_a_pass_and_a_new_one_a
 
 
 def test_a_candidate_asking_about_the_others_scores_as_a_stranger_with_its_views_does():
-    module = PairModule("l", views=4, embedding=8, hidden=8, outputs=1, compare=True).eval()
+    module = PairModule(PairSpec("l", views=4, embedding=8, hidden=8, outputs=1, compare=True)).eval()
     observations = _observations(6, bins=8, dim=8, seed=8)
     reach = LearnedReachability(module)
     reach.scores(observations[0], observations[1:])  # every other observation's descriptor is kept now
@@ -101,7 +101,7 @@ def test_a_candidate_asking_about_the_others_scores_as_a_stranger_with_its_views
 
 
 def test_reachability_is_a_probability_per_pair():
-    module = PairModule("l", views=4, embedding=8, hidden=8, outputs=1).eval()
+    module = PairModule(PairSpec("l", views=4, embedding=8, hidden=8, outputs=1)).eval()
     query, *vertices = _observations(4, bins=8, dim=8, seed=3)
     out = LearnedReachability(module).scores(query, vertices)
     assert out.shape == (3,) and ((out > 0) & (out < 1)).all()
@@ -109,14 +109,14 @@ def test_reachability_is_a_probability_per_pair():
 
 @pytest.mark.parametrize("matched", [1, 4])
 def test_folded_heads_act_as_the_torch_modules_do(matched):
-    from ptm.learn.modules import RotationModule
+    from ptm.learn.modules import RotationModule, RotationSpec
     from ptm.models.components import PoseHint
     from ptm.models.inputs import round_offsets
     from ptm.models.learned import LearnedController, LearnedRotation
 
     torch.manual_seed(0)
-    controller = PairModule("c", views=4, embedding=16, hidden=32, outputs=4, pose=True)
-    rotation = RotationModule(embedding=16, hidden=32, rounds=2, bins=16, matched_views=matched)
+    controller = PairModule(PairSpec("c", views=4, embedding=16, hidden=32, outputs=4, pose=True))
+    rotation = RotationModule(RotationSpec(embedding=16, hidden=32, rounds=2, bins=16, matched_views=matched))
     for module in (controller, rotation):  # batch norm with statistics of its own, as after training
         for norm in (m for m in module.modules() if isinstance(m, torch.nn.BatchNorm1d)):
             norm.running_mean.normal_()
@@ -156,7 +156,7 @@ def test_a_sampling_controller_draws_from_its_softmax_seeded_by_the_episode_star
     from ptm.models.learned import LearnedController
 
     torch.manual_seed(0)
-    controller = PairModule("c", views=4, embedding=16, hidden=32, outputs=4, pose=True).eval()
+    controller = PairModule(PairSpec("c", views=4, embedding=16, hidden=32, outputs=4, pose=True)).eval()
     now, target = _observations(2, bins=16, dim=16, seed=5)
     views = torch.from_numpy(
         np.concatenate([now.embedding[[0, 12, 8, 4]], target.embedding[[0, 12, 8, 4]]]).astype(np.float32)
@@ -183,7 +183,7 @@ def test_a_sampling_controller_draws_from_its_softmax_seeded_by_the_episode_star
 
 
 def test_a_pair_network_rejects_a_wrong_number_of_views():
-    module = PairModule("l", views=4, embedding=8, hidden=8, outputs=1, compare=True).eval()
+    module = PairModule(PairSpec("l", views=4, embedding=8, hidden=8, outputs=1, compare=True)).eval()
     with pytest.raises(ValueError, match=r"l: got 6 views per pair, expected 2 x 4"):
         module(torch.zeros(2, 6, 8))
 
@@ -246,7 +246,9 @@ def test_l_scores_a_candidate_alike_whatever_candidates_are_scored_beside_it(com
     """A map built after asking L about other pairs first must score each pair as a map that did not: with
     float32 products a row's logit moved by about 1e-6 with the batch's size, enough to flip a threshold."""
     torch.manual_seed(3)
-    module = PairModule("l", views=16, embedding=128, hidden=256, outputs=1, compare=compare).eval()  # tiny's L
+    module = PairModule(
+        PairSpec("l", views=16, embedding=128, hidden=256, outputs=1, compare=compare)
+    ).eval()  # tiny's L
     query, *candidates = _observations(301, bins=64, dim=128, seed=4)
     together = LearnedReachability(module).logits(query, candidates)
     for count in (1, 2, 5, 17, 64, 150):

@@ -10,7 +10,7 @@ from ptm.data.ground_truth import GroundTruth
 from ptm.data.lattice import Lattice
 from ptm.data.observations import Observation
 from ptm.models.components import PoseHint
-from ptm.models.oracles import LCurve, LocalOracleController, OracleRotation, views_overlap
+from ptm.models.oracles import LCurve, LocalKnowledge, LocalOracleController, OracleRotation, views_overlap
 from ptm.sim.geometry import Pose
 from ptm.sim.motion import Action
 from ptm.sim.occupancy import OccupancyGrid, clearance_of
@@ -62,12 +62,12 @@ def test_the_l_curve_falls_with_distance_and_with_the_detour():
 
 def test_the_local_oracle_c_sees_its_target_only_in_sight_and_close(micro):
     truth = _open_room([(1.0, 1.0), (2.49, 1.0), (2.51, 1.0), (5.5, 1.0), (6.6, 1.0)])
-    controller = LocalOracleController(truth, micro.world, micro.explore, micro.motion, sense_m=2.0, sight_m=1.5)
+    controller = LocalOracleController(truth, micro.world, micro.explore, micro.motion, LocalKnowledge(2.0, 1.5))
     here = Pose(1.0, 1.0, 0.0)
     assert controller.sees(here, Pose(2.49, 1.0, 0.0))  # 1.49 m in the open
     assert not controller.sees(here, Pose(2.51, 1.0, 0.0))  # 1.51 m
     assert not controller.sees(Pose(5.5, 1.0, 0.0), Pose(6.6, 1.0, 0.0))  # 1.1 m, through the wall at x = 6
-    narrow = LocalOracleController(truth, micro.world, micro.explore, micro.motion, 2.0, 1.5, fov_deg=90.0)
+    narrow = LocalOracleController(truth, micro.world, micro.explore, micro.motion, LocalKnowledge(2.0, 1.5, 90.0))
     assert narrow.sees(here, Pose(2.0, 1.0, math.radians(80.0)))
     assert not narrow.sees(here, Pose(2.0, 1.0, math.radians(100.0)))  # views 100 degrees apart share nothing
     # a target out of sight is believed where the hint puts it; one in sight where it truly is

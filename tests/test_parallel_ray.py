@@ -115,7 +115,7 @@ def test_the_pipeline_study_on_two_ray_workers_runs_the_trials_of_one_local_work
 ):
     """Two Optuna workers placed on the cluster share one sqlite study; NSGA-II seeds trial k by its number."""
     from ptm.experiments.spec import load_experiment
-    from ptm.sweeps.run import counted, run_sweep
+    from ptm.sweeps.run import SweepJob, counted, run_sweep
     from ptm.sweeps.spec import load_sweep
     from tests.conftest import REPO
 
@@ -123,7 +123,7 @@ def test_the_pipeline_study_on_two_ray_workers_runs_the_trials_of_one_local_work
     outcomes, workers = [], set()
     for params, count in ((micro, 1), (_on_ray(micro, cluster), 2)):
         storage = f"sqlite:///{tmp_path / f'{params.parallel.backend}.db'}"
-        study = run_sweep(sweep, table1, params, micro_world["root"], PAPER, storage, workers=count)
+        study = run_sweep(SweepJob(sweep, table1, params, micro_world["root"], PAPER, storage), workers=count)
         assert counted(study) == sweep.trials  # every trial once, none lost or doubled
         outcomes.append({trial.number: (trial.params, trial.values) for trial in study.trials})
         workers = {trial.user_attrs["worker"] for trial in study.trials}

@@ -17,6 +17,7 @@ from ptm.experiments.registry import run_experiment
 from ptm.experiments.spec import load_experiment, with_swept_thresholds
 from ptm.sweeps import run as sweep_run
 from ptm.sweeps.run import (
+    SweepJob,
     counted,
     open_storage,
     reclaim_dead_workers,
@@ -50,7 +51,7 @@ def test_two_workers_share_one_sqlite_study_and_best_thresholds_round_trip(
     sweep = _spec(tmp_path, 4)
     storage = f"sqlite:///{tmp_path / 'study.db'}"
     study = run_sweep(
-        sweep, TABLE1, micro, micro_world["root"], PAPER, storage, workers=2, out_dir=tmp_path, progress=True
+        SweepJob(sweep, TABLE1, micro, micro_world["root"], PAPER, storage), workers=2, out_dir=tmp_path, progress=True
     )
     shown = capfd.readouterr().err
     assert f"sweep {sweep.name}: 100%" in shown and "4/4 [" in shown  # the bar followed the workers' trials
@@ -86,7 +87,7 @@ def test_two_workers_share_one_sqlite_study_and_best_thresholds_round_trip(
     assert table["success_pct"].mean() == pytest.approx(best["values"]["success_pct"])
     assert table["theta_sparsify"].tolist() == pytest.approx([best["thresholds"]["sparsify"]] * len(table))
     assert table["theta_shortcut"].tolist() == pytest.approx([best["thresholds"]["shortcut"]] * len(table))
-    again = run_sweep(_spec(tmp_path, 6), TABLE1, micro, micro_world["root"], PAPER, storage, workers=1)
+    again = run_sweep(SweepJob(_spec(tmp_path, 6), TABLE1, micro, micro_world["root"], PAPER, storage), workers=1)
     assert sorted(trial.number for trial in again.trials) == list(range(6))  # resumed: two more, not six
 
 
@@ -97,7 +98,8 @@ def test_the_pipeline_study_runs_the_same_trials_in_two_workers_as_in_one(micro,
     outcomes = []
     for workers in (1, 2):
         study = run_sweep(
-            sweep, TABLE1, micro, micro_world["root"], PAPER, f"sqlite:///{tmp_path / f'{workers}.db'}", workers=workers
+            SweepJob(sweep, TABLE1, micro, micro_world["root"], PAPER, f"sqlite:///{tmp_path / f'{workers}.db'}"),
+            workers=workers,
         )
         outcomes.append({trial.number: (trial.params, trial.values) for trial in study.trials})
     assert sorted(outcomes[0]) == list(range(sweep.trials))
@@ -168,12 +170,14 @@ def test_a_failing_trial_is_recorded_and_the_sweep_goes_on(micro, micro_world, t
 
     monkeypatch.setattr(sweep_run, "run_experiment", flaky)
     study = run_sweep(
-        _spec(tmp_path, 3, pruner={"name": "none"}),
-        TABLE1,
-        micro,
-        micro_world["root"],
-        PAPER,
-        f"sqlite:///{tmp_path / 'fail.db'}",
+        SweepJob(
+            _spec(tmp_path, 3, pruner={"name": "none"}),
+            TABLE1,
+            micro,
+            micro_world["root"],
+            PAPER,
+            f"sqlite:///{tmp_path / 'fail.db'}",
+        ),
         workers=1,
     )
     states = [trial.state for trial in sorted(study.trials, key=lambda trial: trial.number)]
@@ -348,7 +352,7 @@ def test_a_worker_killed_mid_trial_is_failed_retried_and_the_study_completes(mic
     worker.wait(timeout=30)
     assert running, "no trial started within five minutes, or the worker ended first"
     time.sleep(sweep.heartbeat.grace_s + 1)  # the dead worker's heartbeat goes stale (journal: its pid is gone)
-    study = run_sweep(sweep, TABLE1, micro, micro_world["root"], PAPER, storage, workers=1)
+    study = run_sweep(SweepJob(sweep, TABLE1, micro, micro_world["root"], PAPER, storage), workers=1)
     states = [trial.state for trial in study.trials]
     assert counted(study) == 3 and states.count(optuna.trial.TrialState.COMPLETE) == 3
     assert states.count(optuna.trial.TrialState.FAIL) == 1  # the killed trial

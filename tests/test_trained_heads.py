@@ -10,7 +10,7 @@ import torch
 from ptm.errors import InputError
 from ptm.experiments.factory import NETWORKS
 from ptm.io import ArtifactError
-from ptm.learn.modules import PairModule, RotationModule
+from ptm.learn.modules import PairModule, PairSpec, RotationModule
 from ptm.learn.store import load_weights, save_weights, weights_path
 from ptm.learn.train_locator import LocatorModule
 from ptm.models.trained import load_head
@@ -56,7 +56,9 @@ def test_an_evaluation_on_learned_components_never_imports_lightning(micro_train
 
 def test_a_head_trained_end_to_end_or_saved_as_another_network_is_refused_by_name(tmp_path):
     path = tmp_path / "weights.pt"
-    module = PairModule("c", views=8, embedding=4, hidden=8, outputs=4, pose=True, control=True, end_to_end=True)
+    module = PairModule(
+        PairSpec("c", views=8, embedding=4, hidden=8, outputs=4, pose=True, control=True, end_to_end=True)
+    )
     save_weights(module, "c", dict(module.hparams), path)
     with pytest.raises(InputError, match=rf"{path}: trained end to end"):
         load_head(path, "c")

@@ -455,8 +455,8 @@
   why: "a step into an obstacle costs nothing whatever training.c.actor_critic.collision_cost says"
 - id: steer_tolerance_dropped
   file: ptm/models/oracles.py
-  find: "steer_tolerance_deg=params.oracle.c_steer_tolerance_deg,"
-  replace: "steer_tolerance_deg=None,"
+  find: "knowledge = LocalKnowledge(oracle.c_sense_m, oracle.c_sight_m, fov_deg, oracle.c_steer_tolerance_deg)"
+  replace: "knowledge = LocalKnowledge(oracle.c_sense_m, oracle.c_sight_m, fov_deg, None)"
   tests: ["tests/test_oracle_limits.py::test_the_local_oracle_c_goes_forward_only_while_its_target_lies_within_its_steer_tolerance"]
   why: "the local oracle C steers with half a turn whatever oracle.c_steer_tolerance_deg says"
 - id: expert_tolerance_ignored
@@ -527,8 +527,8 @@
   why: "probes shared out come back under each other's names"
 - id: best_validation_not_reloaded
   file: ptm/learn/fitting.py
-  find: "        module.load_state_dict(kept[\"state_dict\"])"
-  replace: "        kept.pop(\"state_dict\")"
+  find: "    module.load_state_dict(kept[\"state_dict\"])"
+  replace: "    kept.pop(\"state_dict\")"
   tests: ["tests/test_learned.py::test_a_fit_keeping_its_best_validation_holds_the_weights_of_that_update"]
   why: "a fit that keeps its best validation ships its last update's weights"
 - id: actor_critic_keeps_its_worst_validation
@@ -925,3 +925,9 @@
   replace: "    with torch_threads(torch.get_num_threads()):"
   tests: [tests/test_training_threads.py]
   why: "a training's sums split over as many threads as the machine has cores, so its weights differ by machine"
+- id: updated_params_unvalidated
+  file: ptm/config.py
+  find: "        return Params.model_validate(data)\n    except ValidationError as exc:\n        raise _format(exc, \"updated params\", {}, params.profile) from None\n"
+  replace: "        return Params.model_construct(**data)\n    except ValidationError as exc:\n        raise _format(exc, \"updated params\", {}, params.profile) from None\n"
+  tests: ["tests/test_config.py::test_updated_sets_a_dotted_key_validated_and_leaves_the_rest"]
+  why: "a changed value skips the checks a params file's values get"

@@ -20,7 +20,7 @@ from ptm.data.truth import load_truths
 from ptm.errors import InputError
 from ptm.learn.control_env import LocalControlEnv, control_houses
 from ptm.learn.modules import PairModule
-from ptm.learn.rollouts import draw_pairs, run_pairs
+from ptm.learn.rollouts import PairTasks, draw_pairs, run_pairs
 from ptm.learn.store import load_weights, weights_path
 
 
@@ -70,6 +70,7 @@ def bench_control(params: Params, data_dir: Path, pairs_per_house: int = 100) ->
     names, houses = control_houses(params, data_dir, "test")
     truths = load_truths(params, data_dir, names)
     pairs = draw_pairs(params, houses, names, pairs_per_house, training.c.max_distance_m, salt=59)
+    tasks = PairTasks(params, houses, truths, pairs, training.c.budget_steps, True)
     generator = torch.Generator().manual_seed(params.seed)
 
     def sb3_logits(flat: torch.Tensor) -> torch.Tensor:
@@ -83,9 +84,7 @@ def bench_control(params: Params, data_dir: Path, pairs_per_house: int = 100) ->
     success = {
         name: float(
             # a PolicyAdapter has what run_pairs uses of C: eval(), hparams.views and the forward pass
-            run_pairs(
-                params, houses, truths, cast(PairModule, policy), pairs, training.c.budget_steps, True, progress=False
-            )["reached"].mean()
+            run_pairs(tasks, cast(PairModule, policy), desc=None)["reached"].mean()
         )
         for name, policy in policies.items()
     }

@@ -14,7 +14,7 @@ import optuna
 from ptm.config import Params
 from ptm.experiments.paper import Paper
 from ptm.experiments.spec import ExperimentSpec
-from ptm.sweeps.run import run_sweep, study_name
+from ptm.sweeps.run import SweepJob, run_sweep, study_name
 from ptm.sweeps.spec import SweepSpec
 
 
@@ -44,14 +44,14 @@ def bench_sweep(
     with tempfile.TemporaryDirectory(prefix="ptm-bench-sweep-") as folder:
         storage = f"sqlite:///{Path(folder) / 'workers1.db'}"
         start = time.perf_counter()
-        lone = run_sweep(sweep, experiment, params, data_dir, paper, storage, 1, threads=1)
+        lone = run_sweep(SweepJob(sweep, experiment, params, data_dir, paper, storage), 1, threads=1)
         seconds_1 = time.perf_counter() - start
         storage = f"sqlite:///{Path(folder) / 'workers2.db'}"
         again = optuna.create_study(study_name=study_name(sweep, params), storage=storage, directions=sweep.directions)
         for trial in sorted(lone.trials, key=lambda trial: trial.number):
             again.enqueue_trial(trial.params)
         start = time.perf_counter()
-        pair = run_sweep(sweep, experiment, params, data_dir, paper, storage, 2, threads=1)
+        pair = run_sweep(SweepJob(sweep, experiment, params, data_dir, paper, storage), 2, threads=1)
         seconds_2 = time.perf_counter() - start
     # run_sweep runs the study to its end: every trial has finished, so has its duration
     durations = [_seconds(trial) for trial in lone.trials]

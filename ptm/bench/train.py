@@ -12,7 +12,7 @@ from ptm.config import Params
 from ptm.learn.fitting import view_source
 from ptm.learn.modules import RotationModule, SamplesDataModule
 from ptm.learn.store import embedding_tables
-from ptm.learn.train_rotation import rotation_set
+from ptm.learn.train_rotation import rotation_module, rotation_set
 from ptm.sim.house import split_houses
 
 
@@ -39,18 +39,9 @@ def bench_train(params: Params, data_dir: Path, steps: int = 10) -> dict[str, An
     embedding_tables(params, data_dir, houses)  # a clear error when the cache is missing
     batch = params.training.batch_size
     _, samples = rotation_set(params, data_dir, "train", batch * (steps + 1), "bench")
-    networks, rate = params.networks, params.training.learning_rate
     results = {}
     for name, pixels in (("head", False), ("e2e", True)):
-        module = RotationModule(
-            networks.embedding,
-            networks.hidden,
-            networks.r_rounds,
-            networks.heading_bins,
-            networks.encoder_width,
-            pixels,
-            rate,
-        )
+        module = rotation_module(params, pixels)
         data = SamplesDataModule(samples, view_source(params, data_dir, houses, pixels), batch)
         results[f"{name}_samples_per_s"] = samples_per_second(module, data, steps)
     return {

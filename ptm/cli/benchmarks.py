@@ -179,6 +179,11 @@ def _arguments(parser: argparse.ArgumentParser) -> None:
         "(default table1)",
     )
     parser.add_argument("--train-steps", type=int, default=10, help="train: optimiser steps per measurement")
+    _pipeline_arguments(parser)
+
+
+def _pipeline_arguments(parser: argparse.ArgumentParser) -> None:
+    """The arguments of the benches that run a pipeline: slice and pipeline."""
     parser.add_argument(
         "--fraction", type=float, default=0.25, help="slice: the share of the profile's counts its pipeline runs"
     )

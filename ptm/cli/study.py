@@ -32,7 +32,7 @@ def run_sweep_verb(args: argparse.Namespace, params: Params) -> str | None:
 
     from ptm.experiments.spec import SpecError, experiments_dir, find_experiment
     from ptm.progress import quiet
-    from ptm.sweeps.run import default_storage, run_sweep
+    from ptm.sweeps.run import SweepJob, default_storage, run_sweep
     from ptm.sweeps.spec import load_sweep
     from ptm.sweeps.study_run import log_sweep
 
@@ -47,19 +47,10 @@ def run_sweep_verb(args: argparse.Namespace, params: Params) -> str | None:
     paper = paper_beside(args)
 
     def run(parent: str | None):
-        return run_sweep(
-            sweep,
-            experiment,
-            params,
-            args.data,
-            paper,
-            storage,
-            args.workers,
-            folder,
-            parent,
-            os.environ.get("MLFLOW_TRACKING_URI"),
-            progress=not quiet(),
+        job = SweepJob(
+            sweep, experiment, params, args.data, paper, storage, parent, os.environ.get("MLFLOW_TRACKING_URI")
         )
+        return run_sweep(job, args.workers, folder, progress=not quiet())
 
     study = run(None) if args.no_mlflow else log_sweep(sweep, params, run)
     best = yaml.safe_load((folder / sweep.name / "best.yaml").read_text())

@@ -7,6 +7,7 @@ stopped, and a chunk whose bytes no longer match is rendered again.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import time
 from collections.abc import Iterable
@@ -181,8 +182,7 @@ def _run(tasks: list[ChunkTask], params: Params, workers: int) -> Iterable[tuple
         ["ptm.data.render"],
         0,
         backend=params.parallel,
-        setup=_worker_setup,
-        setup_args=(params,),
+        setup=functools.partial(_worker_setup, params),
     ):
         yield done
 

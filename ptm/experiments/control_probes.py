@@ -409,44 +409,66 @@ def probe_outcomes(
     if unknown:
         raise InputError(f"c-vision: unknown probe {unknown[0]!r} (expected some of {list(PROBES)})")
     workers = min(workers, len(probes))
-    if workers > 1:
-        environment = {QUIET_ENV: os.environ[QUIET_ENV]} if QUIET_ENV in os.environ else {}
-        groups = [probes[slot::workers] for slot in range(workers)]
-        calls = [
-            (params, data_dir, names, group, per_distance, {**environment, SLOT_ENV: str(slot)})
-            for slot, group in enumerate(groups)
-        ]
-        shares = pool_results(
-            _probe_share,
-            calls,
-            workers,
-            ["ptm.experiments.control_probes"],
-            STEP_THREADS,
-            lambda count: None,
-            params.parallel,
+    if workers <= 1:
+        return _probes_here(params, Path(data_dir), names, probes, per_distance)
+    environment = {QUIET_ENV: os.environ[QUIET_ENV]} if QUIET_ENV in os.environ else {}
+    groups = [probes[slot::workers] for slot in range(workers)]
+    calls = [
+        (params, data_dir, names, group, per_distance, {**environment, SLOT_ENV: str(slot)})
+        for slot, group in enumerate(groups)
+    ]
+    shares = pool_results(
+        _probe_share,
+        calls,
+        workers,
+        ["ptm.experiments.control_probes"],
+        STEP_THREADS,
+        lambda count: None,
+        params.parallel,
+    )
+    shared = {probe: run for share in shares for probe, run in share.runs.items()}
+    first = shares[0]
+    return ProbeOutcomes(first.names, first.pairs, first.ahead, {probe: shared[probe] for probe in probes})
+
+
+def _baselines(params: Params, truths: list[GroundTruth]) -> dict[str, Policy]:
+    """The baseline policies by name (`BASELINES`)."""
+    seed = params.seed
+    policies = (
+        blind_policy(params.motion.turn_deg),
+        ExpertPolicy(params, truths),
+        TeacherPolicy(params, truths),
+        random_policy(seed),
+        ExpertPolicy(params, truths, at_node=True),
+        TeacherPolicy(params, truths, at_node=True),
+    )
+    return dict(zip(BASELINES, policies))
+
+
+def _network_policy(params: Params, data_dir: Path, spec: ControllerProbe, modules: dict[str, TrainedHead]) -> Policy:
+    """The trained controller a probe drives (its networks loaded into `modules` once)."""
+    for name in spec.networks:
+        if name not in modules:
+            modules[name] = load_head(weights_path(data_dir, name), name)
+    sampled, seed = params.training.c.samples_actions, params.seed
+    if spec.sighted:
+        return sighted_policy(
+            network_policy(modules["c"], sampled, seed),
+            network_policy(modules["c_nohint"], sampled, seed),
+            fix_placer(params, data_dir, modules),
         )
-        shared = {probe: run for share in shares for probe, run in share.runs.items()}
-        first = shares[0]
-        return ProbeOutcomes(first.names, first.pairs, first.ahead, {probe: shared[probe] for probe in probes})
-    data_dir = Path(data_dir)
+    return network_policy(modules[spec.networks[0]], sampled, seed)
+
+
+def _probes_here(
+    params: Params, data_dir: Path, names: list[str], probes: tuple[str, ...], per_distance: int | None
+) -> ProbeOutcomes:
+    """`probe_outcomes` in this process."""
     truths = load_truths(params, data_dir, names)
     houses = open_control_houses(params, data_dir, names, embedding_tables(params, data_dir, names), truths)
     per_distance = per_distance or max(1, params.training.table5_pairs_per_house // len(DISTANCES_M))
     pairs = probe_pairs(params, houses, names, per_distance)
-    sampled, seed = params.training.c.samples_actions, params.seed
-    baselines: dict[str, Policy] = dict(
-        zip(
-            BASELINES,
-            (
-                blind_policy(params.motion.turn_deg),
-                ExpertPolicy(params, truths),
-                TeacherPolicy(params, truths),
-                random_policy(seed),
-                ExpertPolicy(params, truths, at_node=True),
-                TeacherPolicy(params, truths, at_node=True),
-            ),
-        )
-    )
+    baselines = _baselines(params, truths)
     runs: dict[str, ProbeRun] = {}
     modules: dict[str, TrainedHead] = {}
     try:
@@ -455,17 +477,7 @@ def probe_outcomes(
                 runs[probe] = run_probe(params, houses, pairs, baselines[probe], True, desc=probe)
                 continue
             spec = NETWORK_PROBES[probe]
-            for name in spec.networks:
-                if name not in modules:
-                    modules[name] = load_head(weights_path(data_dir, name), name)
-            if spec.sighted:
-                policy = sighted_policy(
-                    network_policy(modules["c"], sampled, seed),
-                    network_policy(modules["c_nohint"], sampled, seed),
-                    fix_placer(params, data_dir, modules),
-                )
-            else:
-                policy = network_policy(modules[spec.networks[0]], sampled, seed)
+            policy = _network_policy(params, data_dir, spec, modules)
             runs[probe] = run_probe(params, houses, pairs, policy, spec.with_hint, spec.replace, desc=probe)
     finally:
         for house in houses:

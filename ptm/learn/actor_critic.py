@@ -31,6 +31,7 @@ import torch
 from pytorch_lightning.utilities import AttributeDict
 from torch.utils.data import DataLoader, Dataset
 
+from ptm.config import ActorCriticParams
 from ptm.learn.control_env import LocalControlEnv, split_observation
 from ptm.learn.env_group import EnvGroup, restarted
 from ptm.learn.modules import PairModule
@@ -53,22 +54,31 @@ class ActorCriticModule(pl.LightningModule):
         self,
         policy: PairModule,
         envs: Sequence[LocalControlEnv] | EnvGroup,
-        updates: int,
-        rollout_steps: int,
-        gamma: float,
-        entropy: float,
+        schedule: ActorCriticParams,
         learning_rate: float,
         seed: int = 0,
-        critic_warmup: int = 0,
         recalibrate: bool = False,
         validation: PairTasks | None = None,
     ) -> None:
+        """`schedule`: `training.c.actor_critic` (its updates, rollout steps, gamma, entropy and critic warm-up; the
+        rest is the env's reward and the trainer's clip and validation)."""
         super().__init__()
-        self.save_hyperparameters(ignore=["policy", "envs", "validation"])
         self.policy, self.envs, self.validation = policy, EnvGroup.local(envs), validation
-        self.updates, self.rollout_steps, self.gamma, self.entropy = updates, rollout_steps, gamma, entropy
-        self.critic_warmup, self.recalibrate = critic_warmup, recalibrate
-        self.learning_rate = learning_rate
+        self.updates, self.rollout_steps = schedule.updates, schedule.rollout_steps
+        self.gamma, self.entropy, self.critic_warmup = schedule.gamma, schedule.entropy, schedule.critic_warmup
+        self.recalibrate, self.learning_rate = recalibrate, learning_rate
+        self.save_hyperparameters(
+            {
+                "updates": self.updates,
+                "rollout_steps": self.rollout_steps,
+                "gamma": self.gamma,
+                "entropy": self.entropy,
+                "learning_rate": learning_rate,
+                "seed": seed,
+                "critic_warmup": self.critic_warmup,
+                "recalibrate": recalibrate,
+            }
+        )
         self._observations = torch.from_numpy(
             np.stack(self.envs.apply(restarted, [(seed + index,) for index in range(len(self.envs))]))
         )
@@ -155,16 +165,7 @@ class ActorCriticModule(pl.LightningModule):
     def validation_step(self, batch: torch.Tensor, batch_index: int) -> None:
         """C alone on every validation pair: `val_success`, the share it reaches."""
         tasks = cast(PairTasks, self.validation)  # Lightning validates only when val_dataloader serves an item
-        rows = run_pairs(
-            tasks.params,
-            tasks.houses,
-            tasks.truths,
-            self.policy,
-            tasks.pairs,
-            tasks.budget,
-            tasks.with_hint,
-            progress=False,
-        )
+        rows = run_pairs(tasks, self.policy, desc=None)
         self.log("val_success", float(rows["reached"].mean()), prog_bar=True)
 
     def val_dataloader(self) -> DataLoader | list:

@@ -62,7 +62,7 @@ def env_workers(params: Params) -> int:
 def _serve(connection: Connection, reader: Connection, envs: ControlEnvs, indices: range) -> None:
     """A worker: build its share of the environments, then run each (function, arguments) it is sent on them."""
     tether(reader)
-    start_worker(None, STEP_THREADS, None, ())
+    start_worker(None, STEP_THREADS, None)
     try:
         houses = control_houses(envs.params, envs.data_dir, envs.split, with_truths=True)[1]
         built = envs.build(houses, indices)

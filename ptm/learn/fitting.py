@@ -16,6 +16,7 @@ import json
 import logging
 import shutil
 import zlib
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, cast
 
@@ -128,6 +129,15 @@ def resumable_checkpoint(params: Params, data_dir: Path, network: str, module: p
     return last
 
 
+@dataclass(frozen=True)
+class Saving:
+    """How a fit checkpoints: every so many training steps (None: per epoch), and which validation it keeps
+    (`keep_best`: a logged metric and "min" or "max"; None: the last, or the best `val_loss` when it stops early)."""
+
+    every_n_train_steps: int | None = None
+    keep_best: tuple[str, str] | None = None
+
+
 def fit(
     params: Params,
     data_dir: Path,
@@ -135,23 +145,22 @@ def fit(
     module: pl.LightningModule,
     datamodule=None,
     max_epochs: int = 1,
-    every_n_train_steps: int | None = None,
+    saving: Saving = Saving(),
     callbacks: list[pl.Callback] | None = None,
-    keep_best: tuple[str, str] | None = None,
     **options: Any,
 ) -> pl.Trainer:
     """Fit, resuming from `last.ckpt` when an interrupted run of this stage (same params) left one
     (`options`: further Trainer arguments).
 
     A datamodule with a validation set, over several epochs, stops early on `val_loss` and keeps its best
-    epoch; `keep_best` (a logged metric and "min" or "max") keeps the best validation of a module that
+    epoch; `saving.keep_best` (a logged metric and "min" or "max") keeps the best validation of a module that
     validates itself, without stopping early. Either way the summary gains `kept_epoch`, `kept_step` and
     `kept_<metric>`; every fit's metrics name the torch threads it ran on (`torch_threads`).
     """
     pl.seed_everything(params.seed, workers=True, verbose=False)
     last = resumable_checkpoint(params, data_dir, network, module)
     stopping = params.training.patience > 0 and max_epochs > 1 and getattr(datamodule, "validation", None) is not None
-    monitor = ("val_loss", "min") if stopping else keep_best
+    monitor = ("val_loss", "min") if stopping else saving.keep_best
     extra = list(callbacks or [])
     if monitor is not None:
         best = ModelCheckpoint(
@@ -164,35 +173,42 @@ def fit(
         extra.append(best)
     if stopping:
         extra.append(EarlyStopping(monitor="val_loss", mode="min", patience=params.training.patience))
-    trainer = make_trainer(params, data_dir, network, max_epochs, every_n_train_steps, extra, **options)
+    trainer = make_trainer(params, data_dir, network, max_epochs, saving.every_n_train_steps, extra, **options)
     if last is not None:
         LOG.info("%s: resuming from %s", network, last)
     trainer.fit(module, datamodule=datamodule, ckpt_path=str(last) if last is not None else None, weights_only=True)
     trainer.callback_metrics["torch_threads"] = torch.tensor(float(torch.get_num_threads()))  # what the sums ran on
     if monitor is not None:
-        kept = torch.load(best.best_model_path, weights_only=True)
-        score = cast(torch.Tensor, best.best_model_score)  # the best checkpoint just loaded has its score
-        module.load_state_dict(kept["state_dict"])
-        trainer.callback_metrics.update(
-            {
-                "kept_epoch": torch.tensor(float(kept["epoch"] + 1)),
-                "kept_step": torch.tensor(float(kept["global_step"])),
-                f"kept_{monitor[0]}": score.detach().cpu(),
-            }
-        )
-        LOG.info(
-            "%s: kept epoch %d of %d, step %d of %d (%s %s %.4f)",
-            network,
-            kept["epoch"] + 1,
-            trainer.current_epoch,
-            kept["global_step"],
-            trainer.global_step,
-            "lowest" if monitor[1] == "min" else "highest",
-            monitor[0],
-            float(score),
-        )
+        _restore_best(trainer, module, best, network, monitor)
     shutil.rmtree(model_dir(data_dir, network) / "checkpoints", ignore_errors=True)
     return trainer
+
+
+def _restore_best(
+    trainer: pl.Trainer, module: pl.LightningModule, best: ModelCheckpoint, network: str, monitor: tuple[str, str]
+) -> None:
+    """Load the best checkpoint's weights into `module`, its epoch, step and score into the trainer's metrics."""
+    kept = torch.load(best.best_model_path, weights_only=True)
+    score = cast(torch.Tensor, best.best_model_score)  # the best checkpoint just loaded has its score
+    module.load_state_dict(kept["state_dict"])
+    trainer.callback_metrics.update(
+        {
+            "kept_epoch": torch.tensor(float(kept["epoch"] + 1)),
+            "kept_step": torch.tensor(float(kept["global_step"])),
+            f"kept_{monitor[0]}": score.detach().cpu(),
+        }
+    )
+    LOG.info(
+        "%s: kept epoch %d of %d, step %d of %d (%s %s %.4f)",
+        network,
+        kept["epoch"] + 1,
+        trainer.current_epoch,
+        kept["global_step"],
+        trainer.global_step,
+        "lowest" if monitor[1] == "min" else "highest",
+        monitor[0],
+        float(score),
+    )
 
 
 def finish(

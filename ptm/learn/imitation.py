@@ -16,6 +16,7 @@ the states C itself reaches in unseen houses (logged per round, never used to st
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, cast
 
@@ -26,6 +27,7 @@ from pytorch_lightning.utilities import AttributeDict
 from torch.utils.data import DataLoader, Dataset
 from tqdm import tqdm
 
+from ptm.config import ImitationParams
 from ptm.io import read_npz, write_npz_atomic
 from ptm.learn.control_env import LocalControlEnv, split_observation
 from ptm.learn.env_group import EnvGroup, restarted
@@ -80,6 +82,16 @@ def collect_round(
 SAMPLE_ARRAYS = ("requests", "extra", "labels", "rounds")
 
 
+@dataclass(frozen=True)
+class DrivenHouses:
+    """Envs a policy drives, with where their observations' views come from and, for a C that reads free
+    distances, their depth labels."""
+
+    envs: Sequence[LocalControlEnv] | EnvGroup
+    source: ViewSource
+    depths: ViewSource | None = None
+
+
 class ImitationData(SamplesDataModule):
     """DAgger's aggregate: each round first collects its labels with the policy as it is, then serves every
     round's labels so far (the trainer reloads it every `passes` epochs: one round).
@@ -91,28 +103,25 @@ class ImitationData(SamplesDataModule):
     def __init__(
         self,
         policy: PairModule,
-        envs: Sequence[LocalControlEnv] | EnvGroup,
-        steps: int,
-        mix: float,
-        source: ViewSource,
+        driven: DrivenHouses,
+        imitation: ImitationParams,
         batch_size: int,
         folder: Path,
-        passes: int = 1,
         seed: int = 0,
-        validation_envs: Sequence[LocalControlEnv] | EnvGroup | None = None,
-        validation_source: ViewSource | None = None,
-        validation_steps: int = 0,
-        depths: ViewSource | None = None,
-        validation_depths: ViewSource | None = None,
+        validation: DrivenHouses | None = None,
     ) -> None:
+        """`imitation`: `training.c.imitation` (its steps, mix and epochs per round; `validation` is driven for its
+        validation steps after each round)."""
         empty = Samples(
             np.zeros((0, 2, 3), np.int64), np.zeros((0, 3), np.float32), np.zeros(0, np.int64), np.zeros(0, np.int64)
         )
-        super().__init__(empty, source, batch_size, seed=seed, validation_source=validation_source)
-        self.policy, self.envs, self.steps, self.mix = policy, envs, steps, mix
-        self.folder, self.passes = Path(folder), passes
-        self.validation_envs, self.validation_steps = validation_envs or [], validation_steps
-        self.depths, self.validation_depths = depths, validation_depths
+        validation_source = validation.source if validation is not None else None
+        super().__init__(empty, driven.source, batch_size, seed=seed, validation_source=validation_source)
+        self.policy, self.envs, self.steps, self.mix = policy, driven.envs, imitation.steps, imitation.mix
+        self.folder, self.passes = Path(folder), imitation.epochs
+        self.validation_envs = validation.envs if validation is not None else []
+        self.validation_steps = imitation.validation_steps
+        self.depths, self.validation_depths = driven.depths, validation.depths if validation is not None else None
         self.rounds: list[Samples] = []
 
     def _kept(self, name: str, collect: Callable[[], Samples]) -> Samples:

@@ -7,7 +7,9 @@ parameters, so a checkpoint says which network it holds.
 
 from __future__ import annotations
 
-from typing import cast
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass
+from typing import Any, cast
 
 import numpy as np
 import pytorch_lightning as pl
@@ -134,6 +136,48 @@ class ViewsModule(pl.LightningModule):
         self.log(f"{stage}_accuracy", accuracy, prog_bar=True, on_epoch=True, on_step=False)
 
 
+@dataclass(frozen=True)
+class RotationSpec:
+    """R's hyperparameters (`RotationModule`; its checkpoint records them by these names)."""
+
+    embedding: int
+    hidden: int
+    rounds: int
+    bins: int
+    encoder_width: int = 16
+    end_to_end: bool = False
+    learning_rate: float = 1e-3
+    contrastive: float = 0.0
+    augment: bool = False
+    temperature: float = 0.1
+    matched_views: int = 1
+    reach: float = 0.0
+    depth: float = 0.0
+    depth_bins: int = 8
+
+
+@dataclass(frozen=True)
+class PairSpec:
+    """A pair head's hyperparameters (`PairModule`; its checkpoint records them by these names)."""
+
+    network: str
+    views: int
+    embedding: int
+    hidden: int
+    outputs: int
+    pose: bool = False
+    encoder_width: int = 16
+    end_to_end: bool = False
+    learning_rate: float = 1e-3
+    compare: bool = False
+    control: bool = False
+    raw_views: bool = True
+    depth: float = 0.0
+    depth_bins: int = 8
+    siamese: bool = False
+    augment: bool = False
+
+
 class RotationModule(ViewsModule):
     """R (section 4.1.3): one narrowing round as a 4-way choice; `estimate` runs all rounds.
 
@@ -149,30 +193,21 @@ class RotationModule(ViewsModule):
 
     network = "R"
 
-    def __init__(
-        self,
-        embedding: int,
-        hidden: int,
-        rounds: int,
-        bins: int,
-        encoder_width: int = 16,
-        end_to_end: bool = False,
-        learning_rate: float = 1e-3,
-        contrastive: float = 0.0,
-        augment: bool = False,
-        temperature: float = 0.1,
-        matched_views: int = 1,
-        reach: float = 0.0,
-        depth: float = 0.0,
-        depth_bins: int = 8,
-    ) -> None:
-        super().__init__(embedding, encoder_width, end_to_end, learning_rate)
-        if matched_views < 1 or bins % matched_views:
-            raise InputError(f"R: matched_views {matched_views} must be at least 1 and divide its {bins} bins")
-        self.save_hyperparameters()
+    def __init__(self, spec: RotationSpec) -> None:
+        super().__init__(spec.embedding, spec.encoder_width, spec.end_to_end, spec.learning_rate)
+        if spec.matched_views < 1 or spec.bins % spec.matched_views:
+            raise InputError(
+                f"R: matched_views {spec.matched_views} must be at least 1 and divide its {spec.bins} bins"
+            )
+        self.save_hyperparameters(asdict(spec))
         self.head = rotation_head(self.hparams)
-        self.reach_head = ComparisonHead(REACH_VIEWS, 1, hidden) if reach > 0 else None
-        self.depth_head = nn.Linear(embedding, depth_bins) if depth > 0 else None
+        self.reach_head = ComparisonHead(REACH_VIEWS, 1, spec.hidden) if spec.reach > 0 else None
+        self.depth_head = nn.Linear(spec.embedding, spec.depth_bins) if spec.depth > 0 else None
+
+    @classmethod
+    def from_hparams(cls, hparams: Mapping[str, Any]) -> RotationModule:
+        """The module a checkpoint's hyperparameters describe."""
+        return cls(RotationSpec(**hparams))
 
     def forward(self, views: torch.Tensor, round_index: torch.Tensor) -> torch.Tensor:
         """Logits (B, 4) from views (B, 5, ...): four candidates of A, then B's front view."""
@@ -257,29 +292,16 @@ class PairModule(ViewsModule):
 
     network = "pair"
 
-    def __init__(
-        self,
-        network: str,
-        views: int,
-        embedding: int,
-        hidden: int,
-        outputs: int,
-        pose: bool = False,
-        encoder_width: int = 16,
-        end_to_end: bool = False,
-        learning_rate: float = 1e-3,
-        compare: bool = False,
-        control: bool = False,
-        raw_views: bool = True,
-        depth: float = 0.0,
-        depth_bins: int = 8,
-        siamese: bool = False,
-        augment: bool = False,
-    ) -> None:
-        super().__init__(embedding, encoder_width, end_to_end, learning_rate)
-        self.save_hyperparameters()
-        self.network = network
+    def __init__(self, spec: PairSpec) -> None:
+        super().__init__(spec.embedding, spec.encoder_width, spec.end_to_end, spec.learning_rate)
+        self.save_hyperparameters(asdict(spec))
+        self.network = spec.network
         self.head = pair_head(self.hparams)
+
+    @classmethod
+    def from_hparams(cls, hparams: Mapping[str, Any]) -> PairModule:
+        """The module a checkpoint's hyperparameters describe."""
+        return cls(PairSpec(**hparams))
 
     def forward(self, views: torch.Tensor, extra: torch.Tensor | None = None) -> torch.Tensor:
         """Logits from views (B, 2 * views, ...): the first observation's, then the other's."""

@@ -18,7 +18,7 @@ from ptm.data.ground_truth import GroundTruth
 from ptm.data.truth import load_truths
 from ptm.learn.control_env import ControlHouse, open_control_houses
 from ptm.learn.modules import PairModule
-from ptm.learn.rollouts import BATCH_PAIRS, Pair, roll_batch, run_pairs
+from ptm.learn.rollouts import BATCH_PAIRS, Pair, PairTasks, roll_batch, run_pairs
 from ptm.learn.store import embedding_tables, load_weights, weights_path
 from ptm.parallel import STEP_THREADS, pool_results, worker_updates
 
@@ -49,8 +49,7 @@ def run_pairs_in_workers(
     budget: int,
     with_hint: bool,
     workers: int,
-    progress: bool = True,
-    desc: str = "rollouts",
+    desc: str | None = "rollouts",
     batch: int = BATCH_PAIRS,
     batches_per_share: int = BATCHES_PER_SHARE,
 ) -> pd.DataFrame:
@@ -60,14 +59,14 @@ def run_pairs_in_workers(
     if workers <= 1 or len(pairs) <= size:
         houses, truths, policy = setting.open()
         try:
-            return run_pairs(setting.params, houses, truths, policy, pairs, budget, with_hint, batch, progress, desc)
+            return run_pairs(PairTasks(setting.params, houses, truths, pairs, budget, with_hint), policy, batch, desc)
         finally:
             for house in houses:
                 house.scene.close()
     calls = [
         (setting, pairs[first : first + size], first, batch, budget, with_hint) for first in range(0, len(pairs), size)
     ]
-    with tqdm(total=len(pairs), desc=desc, disable=not progress) as bar:
+    with tqdm(total=len(pairs), desc=desc, disable=desc is None) as bar:
         shares = pool_results(
             _share_rows,
             calls,
@@ -91,9 +90,9 @@ def _share_rows(
     if _WORKER.get("setting") != setting:
         _WORKER["setting"], _WORKER["opened"] = setting, setting.open()
     houses, truths, policy = _WORKER["opened"]
-    rows = []
+    tasks, rows = PairTasks(setting.params, houses, truths, share, budget, with_hint), []
     for offset in range(0, len(share), batch):
         chunk = share[offset : offset + batch]
-        rows += roll_batch(setting.params, houses, truths, policy, chunk, first + offset, budget, with_hint)
+        rows += roll_batch(tasks, policy, chunk, first + offset)
         worker_updates().put(len(chunk))
     return rows

@@ -25,6 +25,7 @@ from ptm.learn.control_env import ControlHouse, LocalControlEnv, split_observati
 from ptm.learn.embeddings import front_bin
 from ptm.learn.modules import PairModule
 from ptm.parallel import STEP_THREADS, torch_threads
+from ptm.sim.geometry import Pose
 
 BATCH_PAIRS = 128  # pairs stepped side by side, C acting on all of them at once
 
@@ -84,73 +85,58 @@ def draw_pairs(
 
 
 def run_pairs(
-    params: Params,
-    houses: list[ControlHouse],
-    truths: list[GroundTruth],
-    policy: PairModule,
-    pairs: list[Pair],
-    budget: int,
-    with_hint: bool,
-    batch: int = BATCH_PAIRS,
-    progress: bool = True,
-    desc: str = "rollouts",
+    tasks: PairTasks, policy: PairModule, batch: int = BATCH_PAIRS, desc: str | None = "rollouts"
 ) -> pd.DataFrame:
-    """Roll C out on every pair; one row per pair with distances, lattice nodes, front bins and the outcome.
+    """Roll C out on every pair of `tasks`; one row per pair with distances, lattice nodes, front bins and the outcome
+    (a bar named `desc`; None: no bar).
 
     A pair farther apart than `budget` forward steps, the success radius and three standard deviations of
     the accumulated motion noise is failed without stepping: no sequence of actions reaches it. Pairs
     run `batch` at a time, each batch seeded by its first pair's position alone, and C acts on one torch
     thread (`STEP_THREADS`): its sums round the same way in every process, whatever the cores.
     """
-    rows_out = []
-    with tqdm(total=len(pairs), desc=desc, disable=not progress) as bar, torch_threads(STEP_THREADS):
+    rows_out, pairs = [], tasks.pairs
+    with tqdm(total=len(pairs), desc=desc, disable=desc is None) as bar, torch_threads(STEP_THREADS):
         for first in range(0, len(pairs), batch):
-            rows_out += roll_batch(
-                params, houses, truths, policy, pairs[first : first + batch], first, budget, with_hint
-            )
+            rows_out += roll_batch(tasks, policy, pairs[first : first + batch], first)
             bar.update(len(pairs[first : first + batch]))
     return pd.DataFrame(rows_out)
 
 
-def roll_batch(
-    params: Params,
-    houses: list[ControlHouse],
-    truths: list[GroundTruth],
-    policy: PairModule,
-    chunk: list[Pair],
-    first: int,
-    budget: int,
-    with_hint: bool,
-) -> list[dict]:
-    """`run_pairs`'s rows for the batch of pairs that starts at position `first`."""
+def _pair_row(params: Params, truth: GroundTruth, pair: Pair, start: Pose, target: Pose, bins: int) -> dict:
+    """A pair's row before its rollout: where it starts and ends, its distances, and whether it starts there."""
+    geodesic, straight = truth.travel_distances(np.array([[start.x, start.y]]), np.array([[target.x, target.y]]))
+    return {
+        "house": pair.house,
+        "sequence": pair.sequence,
+        "start": pair.start,
+        "target": pair.target,
+        "geodesic_m": float(geodesic[0]),
+        "straight_m": float(straight[0]),
+        "node_start": int(truth.lattice.nearest(start.x, start.y)[0]),
+        "front_start": int(front_bin(start.theta, bins)),
+        "node_target": int(truth.lattice.nearest(target.x, target.y)[0]),
+        "front_target": int(front_bin(target.theta, bins)),
+        "reached": start.distance(target) <= params.nav.success_radius_m,
+        "steps": 0,
+    }
+
+
+def roll_batch(tasks: PairTasks, policy: PairModule, chunk: list[Pair], first: int) -> list[dict]:
+    """`run_pairs`'s rows for the batch `chunk` of `tasks`' pairs that starts at position `first`."""
+    params, houses, budget = tasks.params, tasks.houses, tasks.budget
     policy.eval()
     bins, sampled = houses[0].table.bins, params.training.c.samples_actions
     envs = [
-        LocalControlEnv(params, houses, with_hint, seed=params.seed + first + offset) for offset in range(len(chunk))
+        LocalControlEnv(params, houses, tasks.with_hint, seed=params.seed + first + offset)
+        for offset in range(len(chunk))
     ]
     observations, infos = [], []
     for env, pair in zip(envs, chunk):
         track = houses[pair.house].tracks[pair.sequence]
         start, target = track.pose(pair.start), track.pose(pair.target)
         observations.append(env.start(pair.house, start, target, track.odometry_between(pair.start, pair.target)))
-        truth = truths[pair.house]
-        g, e = truth.travel_distances(np.array([[start.x, start.y]]), np.array([[target.x, target.y]]))
-        infos.append(
-            {
-                "house": pair.house,
-                "sequence": pair.sequence,
-                "start": pair.start,
-                "target": pair.target,
-                "geodesic_m": float(g[0]),
-                "straight_m": float(e[0]),
-                "node_start": int(truth.lattice.nearest(start.x, start.y)[0]),
-                "front_start": int(front_bin(start.theta, bins)),
-                "node_target": int(truth.lattice.nearest(target.x, target.y)[0]),
-                "front_target": int(front_bin(target.theta, bins)),
-                "reached": start.distance(target) <= params.nav.success_radius_m,
-                "steps": 0,
-            }
-        )
+        infos.append(_pair_row(params, tasks.truths[pair.house], pair, start, target, bins))
     farthest = (
         budget * params.motion.forward_m
         + params.nav.success_radius_m

@@ -59,10 +59,12 @@ def save_weights(module: torch.nn.Module, network: str, hparams: dict[str, Any],
 
 
 def load_weights(path: Path, network: str, cls: type[Module]) -> Module:
-    """The network in `path`, rebuilt as `cls(**hparams)` (`ptm.models.trained.load_head` loads a head alone);
-    a one-line error for a missing, broken or wrong file."""
+    """The network in `path`, rebuilt from its hyperparameters (`cls.from_hparams`, or `cls(**hparams)` for a class
+    without it; `ptm.models.trained.load_head` loads a head alone); a one-line error for a missing, broken or
+    wrong file."""
     stored = read_checkpoint(path, network)
-    module = cls(**stored["hparams"])
+    build = getattr(cls, "from_hparams", None)
+    module = build(stored["hparams"]) if build is not None else cls(**stored["hparams"])
     try:
         module.load_state_dict(stored["state_dict"])
     except RuntimeError as exc:

@@ -4,6 +4,7 @@ the simulator."""
 from __future__ import annotations
 
 from contextlib import ExitStack
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, cast
 
@@ -14,9 +15,9 @@ from ptm.data.ground_truth import GroundTruth
 from ptm.learn.actor_critic import ActorCriticModule
 from ptm.learn.control_env import ControlHouse, control_houses
 from ptm.learn.env_group import ControlEnvs, EnvGroup, env_workers
-from ptm.learn.fitting import finish, fit, last_metrics
-from ptm.learn.imitation import ImitationData, RoundNorms
-from ptm.learn.modules import PairModule
+from ptm.learn.fitting import Saving, finish, fit, last_metrics
+from ptm.learn.imitation import DrivenHouses, ImitationData, RoundNorms
+from ptm.learn.modules import PairModule, PairSpec
 from ptm.learn.rollouts import PairTasks, draw_pairs
 from ptm.learn.samples import view_depth_table
 from ptm.learn.store import model_dir
@@ -26,19 +27,21 @@ from ptm.learn.views import CachedViews, ViewDepths
 def _controller_module(params: Params, network: str, pixels: bool) -> PairModule:
     networks = params.networks
     return PairModule(
-        network,
-        networks.c_directions,
-        networks.embedding,
-        networks.hidden,
-        4,
-        pose=True,
-        encoder_width=networks.encoder_width,
-        end_to_end=pixels,
-        learning_rate=params.training.learning_rate,
-        control=True,
-        raw_views=networks.c_raw_views,
-        depth=networks.c_depth_weight,
-        depth_bins=networks.encoder_depth_bins,
+        PairSpec(
+            network,
+            networks.c_directions,
+            networks.embedding,
+            networks.hidden,
+            4,
+            pose=True,
+            encoder_width=networks.encoder_width,
+            end_to_end=pixels,
+            learning_rate=params.training.learning_rate,
+            control=True,
+            raw_views=networks.c_raw_views,
+            depth=networks.c_depth_weight,
+            depth_bins=networks.encoder_depth_bins,
+        )
     )
 
 
@@ -117,6 +120,24 @@ def _env_group(
     return groups.enter_context(EnvGroup.started(envs, houses, env_workers(params)))
 
 
+@dataclass(frozen=True)
+class ControlFit:
+    """What C's two fits share: the network, its training houses and environments, and the held-out houses."""
+
+    params: Params
+    data_dir: Path
+    network: str
+    policy: PairModule
+    houses: list[ControlHouse]
+    envs: EnvGroup
+    held_out: tuple[list[str], list[ControlHouse]]  # the validation houses' names and the houses
+
+    @property
+    def with_hint(self) -> bool:
+        """Whether this C takes delta p."""
+        return self.network == "c"
+
+
 def _imitate_then_refine(
     params: Params,
     data_dir: Path,
@@ -128,91 +149,98 @@ def _imitate_then_refine(
 ) -> tuple[dict[str, Any], pl.Trainer]:
     """Imitation's rounds, then actor-critic, on environments that live as long as `groups`; the summary of
     both and the last fit's trainer."""
-    training, with_hint = params.training, network == "c"
-    held_out_names, houses_held_out = held_out
-    summary: dict[str, Any] = {"network": network, "hint": with_hint}
-    first = params.seed * 1000
-    envs = _env_group(params, data_dir, "train", with_hint, range(first, first + training.c.envs), houses, groups)
+    training, first = params.training, params.seed * 1000
+    envs = _env_group(params, data_dir, "train", network == "c", range(first, first + training.c.envs), houses, groups)
+    job = ControlFit(params, data_dir, network, policy, houses, envs, held_out)
+    summary: dict[str, Any] = {"network": network, "hint": job.with_hint}
     if training.c.imitation.rounds:
-        passes = training.c.imitation.epochs
-        driven = houses_held_out if imitation_validates(training) else []  # the houses C drives after each round
-        driven_seeds = range(first + 500, first + 500 + (min(training.c.envs, 16) if driven else 0))
-        data = ImitationData(
-            policy,
-            envs,
-            training.c.imitation.steps,
-            training.c.imitation.mix,
-            CachedViews([house.table for house in houses]),
-            training.batch_size,
-            model_dir(data_dir, f"{network}_imitation") / "checkpoints" / "rounds",
-            passes,
-            params.seed,
-            _env_group(params, data_dir, "val", with_hint, driven_seeds, driven, groups) if driven else None,
-            CachedViews([house.table for house in driven]) if driven else None,
-            training.c.imitation.validation_steps,
-            depth_labels(params, houses),
-            depth_labels(params, driven) if driven else None,
-        )
-        trainer = fit(
-            params,
-            data_dir,
-            f"{network}_imitation",
-            policy,
-            data,
-            training.c.imitation.rounds * passes,
-            callbacks=[RoundNorms(data)],
-            reload_dataloaders_every_n_epochs=passes,
-            check_val_every_n_epoch=passes,
-            num_sanity_val_steps=0,  # a sanity pass would collect round 0's held-out states before any training
-        )
-        summary["imitation"] = {
-            "rounds": training.c.imitation.rounds,
-            "epochs_per_round": passes,
-            "labels": len(data.samples),
-            "teacher": "local oracle C",
-            "validation_houses": held_out_names if imitation_validates(training) else [],
-            **last_metrics(trainer),
-        }
+        summary["imitation"], trainer = _imitate(job, groups)
     if training.c.actor_critic.updates:
-        module = ActorCriticModule(
-            policy,
-            envs,
-            training.c.actor_critic.updates,
-            training.c.actor_critic.rollout_steps,
-            training.c.actor_critic.gamma,
-            training.c.actor_critic.entropy,
-            training.learning_rate,
-            seed=params.seed,
-            critic_warmup=training.c.actor_critic.critic_warmup,
-            recalibrate=not training.c.imitation.rounds,
-            validation=validation_tasks(params, houses_held_out, held_out_names, with_hint),
+        summary["actor_critic"], trainer = _refine(job)
+    return summary, trainer
+
+
+def _imitate(job: ControlFit, groups: ExitStack) -> tuple[dict[str, Any], pl.Trainer]:
+    """Imitation's rounds (DAgger on the local oracle C), each followed by a drive on the validation houses when
+    they are asked for; its summary and trainer."""
+    params, training = job.params, job.params.training
+    held_out_names, houses_held_out = job.held_out
+    passes, first = training.c.imitation.epochs, params.seed * 1000
+    driven = houses_held_out if imitation_validates(training) else []  # the houses C drives after each round
+    driven_seeds = range(first + 500, first + 500 + (min(training.c.envs, 16) if driven else 0))
+    validation = (
+        DrivenHouses(
+            _env_group(params, job.data_dir, "val", job.with_hint, driven_seeds, driven, groups),
+            CachedViews([house.table for house in driven]),
+            depth_labels(params, driven),
         )
-        selecting = module.validation is not None
-        trainer = fit(
-            params,
-            data_dir,
-            network,
-            module,
-            max_epochs=1,
-            every_n_train_steps=25,
-            keep_best=("val_success", "max") if selecting else None,
-            gradient_clip_val=training.c.actor_critic.grad_clip or None,
-            val_check_interval=min(training.c.actor_critic.validation_every, training.c.actor_critic.updates)
-            if selecting
-            else None,
-            num_sanity_val_steps=0,
-        )
-        summary["actor_critic"] = {
-            "updates": training.c.actor_critic.updates,
-            "critic_warmup": training.c.actor_critic.critic_warmup,
-            "env_steps": training.c.actor_critic.updates * training.c.actor_critic.rollout_steps * training.c.envs,
-            "validation": {
-                "houses": held_out_names,
-                "pairs": training.c.actor_critic.validation_pairs,
-                "every": training.c.actor_critic.validation_every,
-            }
-            if selecting
-            else None,
-            **last_metrics(trainer),
-        }
+        if driven
+        else None
+    )
+    data = ImitationData(
+        job.policy,
+        DrivenHouses(job.envs, CachedViews([house.table for house in job.houses]), depth_labels(params, job.houses)),
+        training.c.imitation,
+        training.batch_size,
+        model_dir(job.data_dir, f"{job.network}_imitation") / "checkpoints" / "rounds",
+        params.seed,
+        validation,
+    )
+    trainer = fit(
+        params,
+        job.data_dir,
+        f"{job.network}_imitation",
+        job.policy,
+        data,
+        training.c.imitation.rounds * passes,
+        callbacks=[RoundNorms(data)],
+        reload_dataloaders_every_n_epochs=passes,
+        check_val_every_n_epoch=passes,
+        num_sanity_val_steps=0,  # a sanity pass would collect round 0's held-out states before any training
+    )
+    summary = {
+        "rounds": training.c.imitation.rounds,
+        "epochs_per_round": passes,
+        "labels": len(data.samples),
+        "teacher": "local oracle C",
+        "validation_houses": held_out_names if imitation_validates(training) else [],
+        **last_metrics(trainer),
+    }
+    return summary, trainer
+
+
+def _refine(job: ControlFit) -> tuple[dict[str, Any], pl.Trainer]:
+    """Actor-critic after imitation (or alone), keeping its best validated update when it validates; its summary
+    and trainer."""
+    params, schedule = job.params, job.params.training.c.actor_critic
+    held_out_names, houses_held_out = job.held_out
+    module = ActorCriticModule(
+        job.policy,
+        job.envs,
+        schedule,
+        params.training.learning_rate,
+        seed=params.seed,
+        recalibrate=not params.training.c.imitation.rounds,
+        validation=validation_tasks(params, houses_held_out, held_out_names, job.with_hint),
+    )
+    selecting = module.validation is not None
+    trainer = fit(
+        params,
+        job.data_dir,
+        job.network,
+        module,
+        max_epochs=1,
+        saving=Saving(every_n_train_steps=25, keep_best=("val_success", "max") if selecting else None),
+        gradient_clip_val=schedule.grad_clip or None,
+        val_check_interval=min(schedule.validation_every, schedule.updates) if selecting else None,
+        num_sanity_val_steps=0,
+    )
+    validation = {"houses": held_out_names, "pairs": schedule.validation_pairs, "every": schedule.validation_every}
+    summary = {
+        "updates": schedule.updates,
+        "critic_warmup": schedule.critic_warmup,
+        "env_steps": schedule.updates * schedule.rollout_steps * params.training.c.envs,
+        "validation": validation if selecting else None,
+        **last_metrics(trainer),
+    }
     return summary, trainer

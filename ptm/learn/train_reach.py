@@ -22,7 +22,7 @@ from ptm.learn.control_env import ControlHouse, control_houses
 from ptm.learn.embeddings import EmbeddingTable
 from ptm.learn.fitting import end_to_end, finish, fit, initial_encoder, last_metrics, rng_for, view_source
 from ptm.learn.held_out import reachability_auc, reachability_logits
-from ptm.learn.modules import PairModule, SamplesDataModule
+from ptm.learn.modules import PairModule, PairSpec, SamplesDataModule
 from ptm.learn.own_cache import write_own_tables
 from ptm.learn.parallel_rollouts import RolloutSetting, run_pairs_in_workers
 from ptm.learn.rollouts import Pair, draw_pairs
@@ -67,8 +67,7 @@ def roll_out_labels(
         params.training.c.budget_steps,
         True,
         cpu_workers(),
-        progress=not quiet(),
-        desc=desc,
+        desc=None if quiet() else desc,
     )
     frame["house_name"] = [names[index] for index in frame["house"]]
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -113,10 +112,9 @@ def pair_samples(
     )
 
 
-def train_reachability(params: Params, data_dir: Path) -> dict[str, Any]:
-    """L on the trained C's labels (a tenth held out, by pair)."""
-    training, networks = params.training, params.networks
-    names = split_houses(data_dir, "train")
+def _kept_labels(params: Params, data_dir: Path) -> tuple[pd.DataFrame, str]:
+    """L's labels, read back when the same C and params labelled them, else rolled out now and kept; with the
+    digest of the C that labelled them."""
     path = model_dir(data_dir, "l") / LABELS
     labelled_by = model_dir(data_dir, "l") / "labels.json"
     labelling = {
@@ -138,12 +136,37 @@ def train_reachability(params: Params, data_dir: Path) -> dict[str, Any]:
         and labelled_by.is_file()
         and {key: read_json(labelled_by).get(key) for key in labelling} == labelling
     ):
-        frame = pd.read_parquet(path)
-    else:
-        frame = label_reachability(params, data_dir)
-        write_json_atomic(labelled_by, {**labelling, "pairs": len(frame)})
-        pl.seed_everything(params.seed, workers=True, verbose=False)  # building C drew from the generator
-    controller_curve = write_controller_curve(params, data_dir, frame, str(labelling["c_sha256"]))
+        return pd.read_parquet(path), str(labelling["c_sha256"])
+    frame = label_reachability(params, data_dir)
+    write_json_atomic(labelled_by, {**labelling, "pairs": len(frame)})
+    pl.seed_everything(params.seed, workers=True, verbose=False)  # building C drew from the generator
+    return frame, str(labelling["c_sha256"])
+
+
+def _reach_module(params: Params) -> PairModule:
+    """L as the params size it: a comparison head over `networks.l_directions` directions of each panorama."""
+    networks = params.networks
+    return PairModule(
+        PairSpec(
+            "l",
+            networks.l_directions,
+            networks.embedding,
+            networks.hidden,
+            1,
+            encoder_width=networks.encoder_width,
+            end_to_end=end_to_end(params),
+            learning_rate=params.training.learning_rate,
+            compare=True,
+        )
+    )
+
+
+def train_reachability(params: Params, data_dir: Path) -> dict[str, Any]:
+    """L on the trained C's labels (a tenth held out, by pair)."""
+    training, networks = params.training, params.networks
+    names = split_houses(data_dir, "train")
+    frame, c_sha256 = _kept_labels(params, data_dir)
+    controller_curve = write_controller_curve(params, data_dir, frame, c_sha256)
     order = rng_for(params, "l", "split").permutation(len(frame))
     held = max(1, len(frame) // 10)
     bins, views = networks.heading_bins, networks.l_directions
@@ -151,17 +174,7 @@ def train_reachability(params: Params, data_dir: Path) -> dict[str, Any]:
         frame.iloc[order[held:]], bins, views, training.l.target_headings, rng_for(params, "l", "headings")
     )
     val_set = pair_samples(frame.iloc[order[:held]], bins, views)
-    module = PairModule(
-        "l",
-        views,
-        networks.embedding,
-        networks.hidden,
-        1,
-        encoder_width=networks.encoder_width,
-        end_to_end=end_to_end(params),
-        learning_rate=training.learning_rate,
-        compare=True,
-    )
+    module = _reach_module(params)
     initial_encoder(params, data_dir, module)
     source = view_source(params, data_dir, names, end_to_end(params))
     summary: dict[str, Any] = {
@@ -347,8 +360,7 @@ class TestHousePairs:
             params.training.c.budget_steps,
             True,
             cpu_workers(),
-            progress=not quiet(),
-            desc=desc,
+            desc=None if quiet() else desc,
         )
 
 

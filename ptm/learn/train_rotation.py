@@ -18,7 +18,7 @@ from ptm.learn import samples as sampling
 from ptm.learn.embeddings import encode_house
 from ptm.learn.fitting import end_to_end, finish, fit, initial_encoder, last_metrics, rng_for, view_source
 from ptm.learn.held_out import rotation_quality
-from ptm.learn.modules import R_VIEWS, REACH_VIEWS, RotationModule, SamplesDataModule
+from ptm.learn.modules import R_VIEWS, REACH_VIEWS, RotationModule, RotationSpec, SamplesDataModule
 from ptm.learn.own_cache import write_own_tables
 from ptm.learn.store import embedding_path, embedding_tables, encoder_digest, load_weights, weights_path
 from ptm.models.l_curve import load_curve
@@ -111,22 +111,25 @@ def _with_reach_pairs(
     )
 
 
-def _rotation_module(params: Params, end_to_end: bool, pretrain: bool) -> RotationModule:
+def rotation_module(params: Params, end_to_end: bool, pretrain: bool = False) -> RotationModule:
+    """R as the params size it (`pretrain`: the encoder's training, with its extra tasks and colour jitter)."""
     networks = params.networks
     return RotationModule(
-        networks.embedding,
-        networks.hidden,
-        networks.r_rounds,
-        networks.heading_bins,
-        networks.encoder_width,
-        end_to_end,
-        params.training.learning_rate,
-        contrastive=networks.contrastive_weight if pretrain else 0.0,
-        augment=pretrain,
-        matched_views=1 if pretrain else networks.r_matched_views,
-        reach=networks.encoder_reach_weight if pretrain else 0.0,
-        depth=networks.encoder_depth_weight if pretrain else 0.0,
-        depth_bins=networks.encoder_depth_bins,
+        RotationSpec(
+            networks.embedding,
+            networks.hidden,
+            networks.r_rounds,
+            networks.heading_bins,
+            networks.encoder_width,
+            end_to_end,
+            params.training.learning_rate,
+            contrastive=networks.contrastive_weight if pretrain else 0.0,
+            augment=pretrain,
+            matched_views=1 if pretrain else networks.r_matched_views,
+            reach=networks.encoder_reach_weight if pretrain else 0.0,
+            depth=networks.encoder_depth_weight if pretrain else 0.0,
+            depth_bins=networks.encoder_depth_bins,
+        )
     )
 
 
@@ -146,7 +149,7 @@ def train_rotation(params: Params, data_dir: Path, network: str) -> dict[str, An
     val_houses, val_set = rotation_set(
         params, data_dir, "val", max(training.batch_size, count // 10), "val", reach=reach, depth=depth
     )
-    module = _rotation_module(params, pixels, pretrain)
+    module = rotation_module(params, pixels, pretrain)
     if not pretrain:
         initial_encoder(params, data_dir, module)
     data = SamplesDataModule(

@@ -15,7 +15,7 @@ from ptm.data.observations import load_runs, load_sequence
 from ptm.data.truth import load_truths
 from ptm.learn import samples as sampling
 from ptm.learn.fitting import end_to_end, finish, fit, initial_encoder, last_metrics, rng_for, view_source
-from ptm.learn.modules import PairModule, SamplesDataModule
+from ptm.learn.modules import PairModule, PairSpec, SamplesDataModule
 from ptm.learn.own_cache import write_own_tables
 from ptm.models.networks import ViewEncoder
 from ptm.sim.house import split_houses
@@ -79,9 +79,29 @@ def retrieval_and_locomotion_samples(
     return sampling.Samples.concat(parts)
 
 
+def _sptm_module(params: Params, network: str, pixels: bool) -> PairModule:
+    """SPTM's retrieval network (one logit) or locomotion network (three actions) over the front view, through an
+    encoder of its own with `pixels`."""
+    networks = params.networks
+    return PairModule(
+        PairSpec(
+            network,
+            1,
+            networks.embedding,
+            networks.hidden,
+            1 if network == "sptm_retrieval" else 3,
+            encoder_width=networks.encoder_width,
+            end_to_end=pixels,
+            learning_rate=params.training.learning_rate,
+            siamese=network == "sptm_retrieval" and networks.sptm.retrieval_top == "siamese",
+            augment=pixels,
+        )
+    )
+
+
 def train_sptm(params: Params, data_dir: Path, network: str) -> dict[str, Any]:
     """SPTM's retrieval (temporal closeness) or locomotion (action to a frame ahead) network on forward views."""
-    training, networks = params.training, params.networks
+    training = params.training
     names = split_houses(data_dir, "train")
     truths = load_truths(params, data_dir, names)
     rng = rng_for(params, network)
@@ -97,18 +117,7 @@ def train_sptm(params: Params, data_dir: Path, network: str) -> dict[str, Any]:
         max(training.batch_size, training.head_samples // 10),
     )
     pixels = own_encoder(params)
-    module = PairModule(
-        network,
-        1,
-        networks.embedding,
-        networks.hidden,
-        1 if network == "sptm_retrieval" else 3,
-        encoder_width=networks.encoder_width,
-        end_to_end=pixels,
-        learning_rate=training.learning_rate,
-        siamese=network == "sptm_retrieval" and networks.sptm.retrieval_top == "siamese",
-        augment=pixels,
-    )
+    module = _sptm_module(params, network, pixels)
     initial_encoder(params, data_dir, module)
     source = view_source(params, data_dir, names, pixels)
     trainer = fit(

@@ -196,6 +196,18 @@ def local_window(
     return window, window_costs
 
 
+@dataclass(frozen=True)
+class LocalKnowledge:
+    """What the local oracle C knows and sees: the occupancy within `sense_m` of itself, its target in line of sight
+    within `sight_m` (and within a view of `fov_deg` when set), and how far off its heading a path may lie before
+    it turns (None: the expert's half a turn)."""
+
+    sense_m: float
+    sight_m: float
+    fov_deg: float | None = None
+    steer_tolerance_deg: float | None = None
+
+
 class LocalOracleController:
     """C with a local controller's knowledge: own pose, nearby occupancy, the target only in sight or by hint."""
 
@@ -205,15 +217,13 @@ class LocalOracleController:
         world: WorldParams,
         explore: ExploreParams,
         motion: MotionParams,
-        sense_m: float,
-        sight_m: float,
-        fov_deg: float | None = None,
+        knowledge: LocalKnowledge,
         replan_steps: int = 4,
-        steer_tolerance_deg: float | None = None,
     ) -> None:
         self.truth, self.explore, self.motion = truth, explore, motion
-        self.steer_tolerance_deg = steer_tolerance_deg
-        self.sense_m, self.sight_m, self.fov_deg, self.replan_steps = sense_m, sight_m, fov_deg, replan_steps
+        self.steer_tolerance_deg = knowledge.steer_tolerance_deg
+        self.sense_m, self.sight_m, self.fov_deg = knowledge.sense_m, knowledge.sight_m, knowledge.fov_deg
+        self.replan_steps = replan_steps
         self.costs = inflated_costs(truth.grid, world)
         self._expert: Expert | None = None
         self._planned: tuple[float, float, float, float, int] | None = None  # goal x, y, centre x, y, age
@@ -224,16 +234,9 @@ class LocalOracleController:
     def of(cls, truth: GroundTruth, params: Params, fov_deg: float | None = None) -> LocalOracleController:
         """The local oracle C that params describe (`oracle.c_sense_m`, `oracle.c_sight_m`,
         `oracle.c_steer_tolerance_deg`)."""
-        return cls(
-            truth,
-            params.world,
-            params.explore,
-            params.motion,
-            params.oracle.c_sense_m,
-            params.oracle.c_sight_m,
-            fov_deg,
-            steer_tolerance_deg=params.oracle.c_steer_tolerance_deg,
-        )
+        oracle = params.oracle
+        knowledge = LocalKnowledge(oracle.c_sense_m, oracle.c_sight_m, fov_deg, oracle.c_steer_tolerance_deg)
+        return cls(truth, params.world, params.explore, params.motion, knowledge)
 
     def reset(self) -> None:
         """Forget the last episode's visual fixes, plan and last move."""

@@ -45,13 +45,12 @@ def fan_out(
     threads: int,
     advance: Callable[[int], None] | None = None,
     backend: ParallelParams | None = None,
-    setup: Callable[..., None] | None = None,
-    setup_args: tuple[Any, ...] = (),
+    setup: Callable[[], None] | None = None,
 ) -> Iterator[tuple[int, Any]]:
     """`(i, function(*calls[i]))` for every call, as each finishes, over `workers` workers of the `backend`
     (this machine's `process_pool`, or Ray tasks: `ptm.parallel.ray_backend`).
 
-    Each worker first runs `setup(*setup_args)` and caps its math libraries at `threads` threads; the counts
+    Each worker first runs `setup()` (a module-level function, or a `functools.partial` of one) and caps its math libraries at `threads` threads; the counts
     it puts on `worker_updates()` go to `advance` while this process waits. The first call that fails
     stops the wait and raises.
     """
@@ -59,10 +58,10 @@ def fan_out(
     if backend is not None and backend.backend == "ray":
         from ptm.parallel.ray_backend import ray_fan_out
 
-        yield from ray_fan_out(function, calls, workers, threads, advance, backend.ray_address, setup, setup_args)
+        yield from ray_fan_out(function, calls, workers, threads, advance, backend.ray_address, setup)
         return
     updates = pool_context(preload).Queue()
-    initargs = (updates, threads, setup, setup_args)
+    initargs = (updates, threads, setup)
     with process_pool(min(workers, len(calls)), preload, start_worker, initargs) as pool:
         futures = {pool.submit(function, *call): index for index, call in enumerate(calls)}
         while futures:

@@ -84,8 +84,7 @@ def ray_fan_out(
     threads: int,
     advance: Callable[[int], None],
     address: str,
-    setup: Callable[..., None] | None = None,
-    setup_args: tuple[Any, ...] = (),
+    setup: Callable[[], None] | None = None,
 ) -> Iterator[tuple[int, Any]]:
     """`(i, function(*calls[i]))` as each task finishes, at most `workers` in flight."""
     connect(address)
@@ -94,7 +93,7 @@ def ray_fan_out(
 
     task = _task(threads)
     updates = Queue(actor_options=on_this_node())
-    fan, worker = uuid.uuid4().hex, ray.put((updates, threads, setup, setup_args))
+    fan, worker = uuid.uuid4().hex, ray.put((updates, threads, setup))
     pending: dict[Any, int] = {}
     submitted = 0
     try:
@@ -165,7 +164,7 @@ def ray_workers(
     import ray
 
     task = _task(threads)
-    fan, worker = uuid.uuid4().hex, ray.put((None, threads, None, ()))
+    fan, worker = uuid.uuid4().hex, ray.put((None, threads, None))
     pending = [task.remote(function, call, fan, os.getcwd(), worker) for call in calls]
     try:
         while pending:

@@ -50,9 +50,9 @@ def torch_threads(threads: int) -> Iterator[None]:
 _POOL_WORKER: dict[str, Any] = {}
 
 
-def start_worker(updates: Any, threads: int, setup: Callable[..., None] | None, setup_args: tuple[Any, ...]) -> None:
+def start_worker(updates: Any, threads: int, setup: Callable[[], None] | None) -> None:
     """Set up a `fan_out` worker of either backend: its math libraries' threads (left alone for 0), its updates
-    queue, then `setup(*setup_args)`."""
+    queue, then `setup()`."""
     keep_freed_memory()
     profile_process()
     record_unwaited_cpu()
@@ -60,7 +60,7 @@ def start_worker(updates: Any, threads: int, setup: Callable[..., None] | None, 
         limit_threads(threads)
     _POOL_WORKER["updates"] = updates
     if setup is not None:
-        setup(*setup_args)
+        setup()
 
 
 def worker_updates() -> Any:

@@ -77,24 +77,18 @@ def evaluation_work(
     return maps
 
 
-def profile_work(params: Params, experiments: Path, sweeps: Path) -> list[StageWork]:
-    """Every stage's work under `params`: `experiments/*.yaml` and `sweeps/pipeline.yaml` as the pipeline runs."""
-    sizes = split_sizes(params)
-    houses = sum(sizes.values())
-    train = sizes["train"]
+def _data_work(params: Params, sizes: Mapping[str, int]) -> list[StageWork]:
+    """The stages that build the houses and their data: envs, render, explore, truth, calibrate."""
+    houses, train = sum(sizes.values()), sizes["train"]
     nodes = houses * nodes_per_house(params)
-    camera, explore, training = params.camera, params.explore, params.training
-    pano_pixels, view_pixels = camera.pano_height * camera.pano_width, camera.view_size**2
+    camera, explore, budget = params.camera, params.explore, params.training.c.budget_steps
     exploration_steps = houses * explore.sequences_per_house * explore.sequence_length
     trajectory_steps = houses * explore.trajectories_per_house * explore.max_trajectory_steps
-    imitation_labels = training.c.imitation.rounds * training.c.imitation.steps
-    imitation_passes = training.c.imitation.epochs * imitation_labels * (training.c.imitation.rounds + 1) / 2
-    actor_critic_steps = training.c.actor_critic.updates * training.c.envs * training.c.actor_critic.rollout_steps
-    l_rollout_steps = (training.l.label_pairs + training.l.calibration_pairs) * training.c.budget_steps
-    head_passes = training.head_samples * training.head_epochs
-    stages = [
+    return [
         StageWork("envs", houses, "houses", houses, {"houses": houses}),
-        StageWork("render", nodes * pano_pixels, "panorama pixels", houses, {"panoramas": nodes}),
+        StageWork(
+            "render", nodes * camera.pano_height * camera.pano_width, "panorama pixels", houses, {"panoramas": nodes}
+        ),
         StageWork(
             "explore",
             exploration_steps + trajectory_steps,
@@ -105,11 +99,24 @@ def profile_work(params: Params, experiments: Path, sweeps: Path) -> list[StageW
         StageWork("truth", houses * nodes_per_house(params) ** 2, "node pairs", houses, {"lattice_nodes": nodes}),
         StageWork(
             "calibrate",
-            train * params.oracle.calibration_pairs_per_house * training.c.budget_steps,
+            train * params.oracle.calibration_pairs_per_house * budget,
             "rollout steps",
             train,
             {"pairs": train * params.oracle.calibration_pairs_per_house},
         ),
+    ]
+
+
+def _training_work(params: Params, sizes: Mapping[str, int]) -> list[StageWork]:
+    """The training stages: the encoder, its embeddings, C (with and without the hint), L, the heads, the locator."""
+    training, view_pixels, train = params.training, params.camera.view_size**2, sizes["train"]
+    nodes = sum(sizes.values()) * nodes_per_house(params)
+    imitation_labels = training.c.imitation.rounds * training.c.imitation.steps
+    imitation_passes = training.c.imitation.epochs * imitation_labels * (training.c.imitation.rounds + 1) / 2
+    actor_critic_steps = training.c.actor_critic.updates * training.c.envs * training.c.actor_critic.rollout_steps
+    l_rollout_steps = (training.l.label_pairs + training.l.calibration_pairs) * training.c.budget_steps
+    head_passes = training.head_samples * training.head_epochs
+    return [
         StageWork(
             "train-encoder",
             training.encoder_samples * training.encoder_epochs * view_pixels,
@@ -147,15 +154,16 @@ def profile_work(params: Params, experiments: Path, sweeps: Path) -> list[StageW
             {"samples": train * training.locator.pairs_per_house},
         ),
     ]
+
+
+def _evaluation_work(params: Params, sizes: Mapping[str, int], experiments: Path, sweeps: Path) -> list[StageWork]:
+    """One stage per experiment of `experiments`, the report, then the pipeline's sweeps."""
+    stages = []
     specs = {path.stem: load_experiment(path) for path in sorted(Path(experiments).glob("*.yaml"))}
     for name, spec in specs.items():
         shares = evaluation_shares(spec, params, _scene_houses(spec.scenes, sizes))
-        episodes = (
-            len(spec.methods)
-            * len(resolve_lengths(spec.lengths, explore.lengths))
-            * shares
-            * params.nav.episodes_per_house
-        )
+        lengths = len(resolve_lengths(spec.lengths, params.explore.lengths))
+        episodes = len(spec.methods) * lengths * shares * params.nav.episodes_per_house
         counts = {"episodes": episodes} if spec.evaluator == "navigation" else {}
         stages.append(StageWork(name, evaluation_work(spec, params, sizes), "evaluated steps", shares, counts))
     stages.append(StageWork("report", 1.0, "report", 1))  # reads MLflow and draws: about the same on any profile
@@ -175,3 +183,13 @@ def profile_work(params: Params, experiments: Path, sweeps: Path) -> list[StageW
             )
         )
     return stages
+
+
+def profile_work(params: Params, experiments: Path, sweeps: Path) -> list[StageWork]:
+    """Every stage's work under `params`: `experiments/*.yaml` and `sweeps/pipeline.yaml` as the pipeline runs."""
+    sizes = split_sizes(params)
+    return [
+        *_data_work(params, sizes),
+        *_training_work(params, sizes),
+        *_evaluation_work(params, sizes, experiments, sweeps),
+    ]

@@ -10,6 +10,7 @@ import io
 import math
 import textwrap
 from pathlib import Path
+from typing import Any
 
 import pandas as pd
 
@@ -251,22 +252,9 @@ def models_line(uri: str, run: EvaluationRun) -> str:
     )
 
 
-def _experiment_blocks(record: Record, name: str, paper: Paper) -> list[Block]:
-    runs = record.runs_of(name)
-    spec = runs[0].spec
-    source = paper.experiments[name].source if name in paper.experiments else f"{spec['paper']} (no numbers to compare)"
-    blocks: list[Block] = [
-        Heading(2, spec["title"]),
-        Paragraph(
-            f"Paper: {source}. Ours: {spec['headline']} by {spec['key']}, from MLflow runs "
-            + ", ".join(f"{run.run_id} ({run.components})" for run in runs)
-            + "."
-        ),
-        Paragraph(evaluator_reading(spec["evaluator"])),
-        *[Paragraph(models_line(record.uri, run)) for run in runs if run.models],
-    ]
-    if spec["evaluator"] != "maps":
-        blocks.append(Table(comparison(runs, paper)))
+def _detail_tables(runs: list[EvaluationRun], spec: dict[str, Any]) -> list[Block]:
+    """The tables beside an experiment's comparison: Table 3's own successes, the vision probes' collisions."""
+    blocks: list[Block] = []
     if spec.get("summary") == "relative_path":
         for run in runs:
             if "own_successes" in run.table:
@@ -285,6 +273,13 @@ def _experiment_blocks(record: Record, name: str, paper: Paper) -> list[Block]:
                     Paragraph(f"Steps that met an obstacle, in percent of each probe's steps ({run.components}):"),
                     Table(collisions_table(run)),
                 ]
+    return blocks
+
+
+def _curve_images(record: Record, runs: list[EvaluationRun], name: str, paper: Paper) -> list[Block]:
+    """An experiment's curves from MLflow's metric histories: Figure 5's two, or success by length."""
+    spec = runs[0].spec
+    blocks: list[Block] = []
     if spec["evaluator"] == "map_size":
         for metric, ylabel in (
             ("vertices_mean", "vertices in memory"),
@@ -306,6 +301,26 @@ def _experiment_blocks(record: Record, name: str, paper: Paper) -> list[Block]:
                 f"{spec['title']}: success {against} (MLflow metric history)",
             )
         )
+    return blocks
+
+
+def _experiment_blocks(record: Record, name: str, paper: Paper) -> list[Block]:
+    runs = record.runs_of(name)
+    spec = runs[0].spec
+    source = paper.experiments[name].source if name in paper.experiments else f"{spec['paper']} (no numbers to compare)"
+    blocks: list[Block] = [
+        Heading(2, spec["title"]),
+        Paragraph(
+            f"Paper: {source}. Ours: {spec['headline']} by {spec['key']}, from MLflow runs "
+            + ", ".join(f"{run.run_id} ({run.components})" for run in runs)
+            + "."
+        ),
+        Paragraph(evaluator_reading(spec["evaluator"])),
+        *[Paragraph(models_line(record.uri, run)) for run in runs if run.models],
+    ]
+    if spec["evaluator"] != "maps":
+        blocks.append(Table(comparison(runs, paper)))
+    blocks += _detail_tables(runs, spec) + _curve_images(record, runs, name, paper)
     for run in runs:
         for figure_name, png in sorted(run.figures.items()):
             if spec["evaluator"] != "map_size":

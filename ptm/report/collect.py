@@ -4,11 +4,12 @@ its table, units, spec and figures (artifacts), its curves (metric history), the
 from __future__ import annotations
 
 import io
+import json
 import os
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import pandas as pd
 
@@ -16,6 +17,10 @@ from ptm.errors import InputError
 from ptm.tracking.models import ModelVersion, versions_by_digest
 from ptm.tracking.runs import EXPERIMENT, tracking_uri
 from ptm.tracking.store import ensure_store
+
+if TYPE_CHECKING:
+    from mlflow.entities import Run
+    from mlflow.tracking import MlflowClient
 
 LOSS_METRICS = ("train_loss_step", "train_loss")
 
@@ -76,12 +81,12 @@ class Record:
         )
 
 
-def _text(client: Any, run_id: str, path: str) -> str:
+def _text(client: MlflowClient, run_id: str, path: str) -> str:
     with tempfile.TemporaryDirectory() as folder:
         return Path(client.download_artifacts(run_id, path, folder)).read_text()
 
 
-def _figures(client: Any, run_id: str) -> dict[str, bytes]:
+def _figures(client: MlflowClient, run_id: str) -> dict[str, bytes]:
     out = {}
     with tempfile.TemporaryDirectory() as folder:
         for entry in client.list_artifacts(run_id, "figures"):
@@ -89,10 +94,50 @@ def _figures(client: Any, run_id: str) -> dict[str, bytes]:
     return out
 
 
+def _evaluation_run(client: MlflowClient, run: Run) -> EvaluationRun:
+    """An evaluation's run, read back: its tags, params, spec, table, units, figures and model versions."""
+    tags, run_id = run.data.tags, run.info.run_id
+    name = tags["stage"].split("@", 1)[1]
+    return EvaluationRun(
+        name,
+        tags.get("components", ""),
+        run_id,
+        dict(tags),
+        dict(run.data.params),
+        json.loads(_text(client, run_id, f"spec/{name}.json")),
+        pd.read_csv(io.StringIO(_text(client, run_id, f"tables/{name}.csv"))),
+        pd.read_csv(io.StringIO(_text(client, run_id, f"units/{name}.csv")), dtype={"unit": str}),
+        _figures(client, run_id),
+        versions_by_digest(client, tags),
+    )
+
+
+def _sweep_run(client: MlflowClient, run: Run) -> SweepRun:
+    """A study's parent run, read back: its spec, best trial, trials and figures."""
+    run_id = run.info.run_id
+    name = run.data.tags["stage"].split("@", 1)[1]
+    return SweepRun(
+        name,
+        run_id,
+        json.loads(run.data.params.get("sweep.spec", "{}")),
+        json.loads(_text(client, run_id, "best.json")),
+        pd.read_csv(io.StringIO(_text(client, run_id, f"sweeps/{name}-trials.csv"))),
+        _figures(client, run_id),
+    )
+
+
+def _training_run(client: MlflowClient, run: Run) -> TrainingRun:
+    """A training's run, read back: its loss curve (the first of `LOSS_METRICS` it logged) and tags."""
+    metric = next((name for name in LOSS_METRICS if name in run.data.metrics), None)
+    curve = (
+        [(point.step, point.value) for point in client.get_metric_history(run.info.run_id, metric)] if metric else []
+    )
+    stage = run.data.tags["stage"]
+    return TrainingRun(stage.split("@", 1)[1], run.info.run_id, metric or "", sorted(curve), dict(run.data.tags))
+
+
 def collect(profile: str, uri: str | None = None) -> Record:
     """The latest run of every evaluation (per experiment and components) and training stage of `profile`."""
-    import json
-
     from mlflow.tracking import MlflowClient
 
     uri = ensure_store(uri) if uri else tracking_uri()
@@ -115,49 +160,15 @@ def collect(profile: str, uri: str | None = None) -> Record:
             continue
         if stage.startswith("evaluate@"):
             key = (stage, tags.get("components"))
-            if key in seen:
-                continue
-            seen.add(key)
-            name = stage.split("@", 1)[1]
-            run_id = run.info.run_id
-            evaluations.append(
-                EvaluationRun(
-                    name,
-                    tags.get("components", ""),
-                    run_id,
-                    dict(tags),
-                    dict(run.data.params),
-                    json.loads(_text(client, run_id, f"spec/{name}.json")),
-                    pd.read_csv(io.StringIO(_text(client, run_id, f"tables/{name}.csv"))),
-                    pd.read_csv(io.StringIO(_text(client, run_id, f"units/{name}.csv")), dtype={"unit": str}),
-                    _figures(client, run.info.run_id),
-                    versions_by_digest(client, tags),
-                )
-            )
+            if key not in seen:
+                seen.add(key)
+                evaluations.append(_evaluation_run(client, run))
         elif stage.startswith("sweep@") and "mlflow.parentRunId" not in tags and stage not in seen:
             seen.add(stage)
-            name = stage.split("@", 1)[1]
-            sweeps.append(
-                SweepRun(
-                    name,
-                    run.info.run_id,
-                    json.loads(run.data.params.get("sweep.spec", "{}")),
-                    json.loads(_text(client, run.info.run_id, "best.json")),
-                    pd.read_csv(io.StringIO(_text(client, run.info.run_id, f"sweeps/{name}-trials.csv"))),
-                    _figures(client, run.info.run_id),
-                )
-            )
+            sweeps.append(_sweep_run(client, run))
         elif stage.startswith("train@") and stage not in seen:
             seen.add(stage)
-            metric = next((name for name in LOSS_METRICS if name in run.data.metrics), None)
-            curve = (
-                [(point.step, point.value) for point in client.get_metric_history(run.info.run_id, metric)]
-                if metric
-                else []
-            )
-            training.append(
-                TrainingRun(stage.split("@", 1)[1], run.info.run_id, metric or "", sorted(curve), dict(tags))
-            )
+            training.append(_training_run(client, run))
     if not evaluations:
         raise InputError(f"{uri}: no finished evaluation runs for profile {profile!r} (run `dvc repro` first)")
     return Record(uri, evaluations, sorted(training, key=lambda run: run.network), sweeps)

@@ -82,26 +82,7 @@ def decide(
             )
     rng = np.random.default_rng(seed)
     if claim.kind == "slower_growth":
-        first, second = growth_samples(units, claim.first, rng), growth_samples(units, claim.second, rng)
-        low, high = interval(second - first)
-        if np.isnan(low):
-            return Verdict(UNMEASURED, "fewer than two exploration lengths")
-        growth_high = interval(first)[1]
-        bounded = claim.max_growth is None or growth_high < claim.max_growth
-        status = HOLDS if low > 0 and bounded else FAILS
-        bound = (
-            ""
-            if claim.max_growth is None
-            else (
-                f"; {claim.first}'s growth interval ends at x{growth_high:.2f} "
-                f"(converging: below x{claim.max_growth:g})"
-            )
-        )
-        return Verdict(
-            status,
-            f"growth from half to full length: {claim.first} x{np.nanmean(first):.2f}, "
-            f"{claim.second} x{np.nanmean(second):.2f}; difference {_format_interval(low, high)}{bound}",
-        )
+        return _decide_growth(claim, units, rng)
     measured = sorted(
         set(units.loc[units["method"] == claim.first, "setting"].astype(float))
         & set(units.loc[units["method"] == claim.second, "setting"].astype(float))
@@ -131,3 +112,25 @@ def decide(
         return Verdict(HOLDS, detail)
     why = f"reversed at {', '.join(reversed_at)}" if reversed_at else "elsewhere the interval includes 0"
     return Verdict(FAILS, f"{detail} (shown at {shown} of {len(settings)} settings; {why})")
+
+
+def _decide_growth(claim: Claim, units: pd.DataFrame, rng: np.random.Generator) -> Verdict:
+    """A `slower_growth` claim: the first method's vertices grow less from half to full length than the second's
+    (and converge below `max_growth` when it is set)."""
+    first, second = growth_samples(units, claim.first, rng), growth_samples(units, claim.second, rng)
+    low, high = interval(second - first)
+    if np.isnan(low):
+        return Verdict(UNMEASURED, "fewer than two exploration lengths")
+    growth_high = interval(first)[1]
+    bounded = claim.max_growth is None or growth_high < claim.max_growth
+    status = HOLDS if low > 0 and bounded else FAILS
+    bound = (
+        ""
+        if claim.max_growth is None
+        else (f"; {claim.first}'s growth interval ends at x{growth_high:.2f} (converging: below x{claim.max_growth:g})")
+    )
+    return Verdict(
+        status,
+        f"growth from half to full length: {claim.first} x{np.nanmean(first):.2f}, "
+        f"{claim.second} x{np.nanmean(second):.2f}; difference {_format_interval(low, high)}{bound}",
+    )

@@ -25,6 +25,7 @@ import threading
 import time
 import warnings
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -268,63 +269,54 @@ class Objective:
             mlflow.log_metrics({objective.metric: value for objective, value in zip(self.sweep.objectives, means)})
 
 
-def work(
-    sweep: SweepSpec,
-    experiment: ExperimentSpec,
-    params: Params,
-    data_dir: Path,
-    paper: Paper,
-    storage: str,
-    lock: Any,
-    parent_run: str | None,
-    tracking: str | None,
-    threads: int | None = None,
-    after_trial: Callable[[], None] | None = None,
-) -> None:
+@dataclass(frozen=True)
+class SweepJob:
+    """One study to run: the sweep, the experiment its trials evaluate, the params and data they read, the paper
+    it compares with, the Optuna storage, and where its trials' MLflow runs go."""
+
+    sweep: SweepSpec
+    experiment: ExperimentSpec
+    params: Params
+    data_dir: Path
+    paper: Paper
+    storage: str
+    parent_run: str | None = None  # the study's MLflow run, whose nested runs the trials log
+    tracking: str | None = None  # the MLflow tracking URI the workers log to
+
+
+def work(job: SweepJob, lock: Any, threads: int | None = None, after_trial: Callable[[], None] | None = None) -> None:
     """One worker: open the houses once, then take trials of the shared study until it has its total
     (`take_trials` under this machine's `lock`), its math libraries capped at `threads`, so workers
     sharing the machine's cores do not oversubscribe them."""
+    sweep, params = job.sweep, job.params
     if threads is not None:
         limit_threads(threads)
-    if tracking:
-        os.environ["MLFLOW_TRACKING_URI"] = tracking
+    if job.tracking:
+        os.environ["MLFLOW_TRACKING_URI"] = job.tracking
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     study = optuna.load_study(
         study_name=study_name(sweep, params),
-        storage=open_storage(storage, sweep),
+        storage=open_storage(job.storage, sweep),
         sampler=make_sampler(sweep),
         pruner=make_pruner(sweep),
     )
-    houses = scene_houses(data_dir, sweep.scenes)
-    evaluations = {house: Evaluation(params, data_dir, [house]) for house in houses}
+    houses = scene_houses(job.data_dir, sweep.scenes)
+    evaluations = {house: Evaluation(params, job.data_dir, [house]) for house in houses}
     try:
-        take_trials(
-            study, Objective(sweep, experiment, evaluations, paper, parent_run), sweep.trials, lock, after_trial
-        )
+        objective = Objective(sweep, job.experiment, evaluations, job.paper, job.parent_run)
+        take_trials(study, objective, sweep.trials, lock, after_trial)
     finally:
         for evaluation in evaluations.values():
             evaluation.close()
 
 
-def _tethered_work(reader: Any, *args: Any) -> None:
-    """`work(*args)` in a worker process that ends once the sweep's own process is gone (`ptm.parallel.tether`)."""
+def _tethered_work(reader: Any, job: SweepJob, lock: Any, threads: int) -> None:
+    """`work` in a worker process that ends once the sweep's own process is gone (`ptm.parallel.tether`)."""
     tether(reader)
-    work(*args)
+    work(job, lock, threads)
 
 
-def _run_workers(
-    sweep: SweepSpec,
-    experiment: ExperimentSpec,
-    params: Params,
-    data_dir: Path,
-    paper: Paper,
-    storage: str,
-    workers: int,
-    parent_run: str | None,
-    tracking: str | None,
-    tick: Callable[[], None],
-    threads: int | None = None,
-) -> None:
+def _run_workers(job: SweepJob, workers: int, tick: Callable[[], None], threads: int | None = None) -> None:
     """`workers` processes of `work` sharing one lock, each on `threads` threads (default: this machine's cores
     shared among them), `tick` called every few seconds until all exit."""
     context = multiprocessing.get_context("spawn")
@@ -333,7 +325,7 @@ def _run_workers(
         processes = [
             context.Process(
                 target=_tethered_work,
-                args=(reader, sweep, experiment, params, data_dir, paper, storage, lock, parent_run, tracking, threads),
+                args=(reader, job, lock, threads),
             )
             for _ in range(workers)
         ]
@@ -345,26 +337,20 @@ def _run_workers(
     tick()
     failed = [process.exitcode for process in processes if process.exitcode]
     if failed:
-        raise PtmError(f"{sweep.name}: {len(failed)} worker(s) exited with {failed}; run again to resume")
+        raise PtmError(f"{job.sweep.name}: {len(failed)} worker(s) exited with {failed}; run again to resume")
 
 
 def run_sweep(
-    sweep: SweepSpec,
-    experiment: ExperimentSpec,
-    params: Params,
-    data_dir: Path,
-    paper: Paper,
-    storage: str,
+    job: SweepJob,
     workers: int = 1,
     out_dir: Path | None = None,
-    parent_run: str | None = None,
-    tracking: str | None = None,
     progress: bool = False,
     threads: int | None = None,
 ) -> optuna.Study:
     """Create or resume the study, run the trials still owed with `workers` processes (a progress bar of the
     study's finished trials when `progress`), write best.yaml. `threads` caps each worker process's math
     libraries (default: the cores shared among them; one worker then runs in this process, uncapped)."""
+    sweep, params, storage = job.sweep, job.params, job.storage
     study = optuna.create_study(
         study_name=study_name(sweep, params),
         storage=open_storage(storage, sweep),
@@ -385,25 +371,11 @@ def run_sweep(
             from ptm.parallel.ray_backend import RayLock, connect, ray_workers
 
             connect(params.parallel.ray_address)
-            call = (sweep, experiment, params, data_dir, paper, storage, RayLock(), parent_run, tracking, 1)
-            ray_workers(work, [call] * workers, params.parallel.ray_address, 1, advance)
+            ray_workers(work, [(job, RayLock(), 1)] * workers, params.parallel.ray_address, 1, advance)
         elif workers == 1 and threads is None:
-            work(
-                sweep,
-                experiment,
-                params,
-                data_dir,
-                paper,
-                storage,
-                threading.Lock(),
-                parent_run,
-                tracking,
-                after_trial=advance,
-            )
+            work(job, threading.Lock(), after_trial=advance)
         elif workers >= 1:
-            _run_workers(
-                sweep, experiment, params, data_dir, paper, storage, workers, parent_run, tracking, advance, threads
-            )
+            _run_workers(job, workers, advance, threads)
     study = optuna.load_study(study_name=study_name(sweep, params), storage=open_storage(storage, sweep))
     if out_dir is not None:
         write_best(study, sweep, Path(out_dir) / sweep.name / "best.yaml")
