@@ -12,11 +12,14 @@ import zipfile
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ptm.errors import InputError
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 _FIXED_ZIP_TIME = (1980, 1, 1, 0, 0, 0)
 
@@ -93,7 +96,7 @@ def npz_bytes(arrays: dict[str, np.ndarray], compress_level: int = 6) -> bytes:
     return buffer.getvalue()
 
 
-def write_png_atomic(figure: Any, path: str | Path) -> Path:
+def write_png_atomic(figure: Figure, path: str | Path) -> Path:
     """Save a matplotlib figure as a PNG atomically; returns the path."""
     with atomic_path(path) as tmp:
         figure.savefig(tmp, format="png")

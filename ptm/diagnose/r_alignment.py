@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -26,6 +26,9 @@ from ptm.learn.modules import RotationModule
 from ptm.learn.store import embedding_tables, load_weights, weights_path
 from ptm.models.learned import unit_rows
 from ptm.sim.house import split_houses
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 
 def aligned_rotation(a: Observation, b: Observation) -> float:
@@ -88,7 +91,7 @@ def alignment_diagnosis(
 ESTIMATES = {"r": "R (learned)", "aligned_embeddings": "embeddings' best roll", "aligned_pixels": "pixels' best roll"}
 
 
-def alignment_figure(diagnosis: dict[str, Any]) -> Any:
+def alignment_figure(diagnosis: dict[str, Any]) -> Figure:
     """Median error by distance band of R and both aligned rolls, one panel per split, the 3-degree target drawn."""
     import matplotlib
 

@@ -14,7 +14,7 @@ from __future__ import annotations
 import logging
 import zlib
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
@@ -31,6 +31,9 @@ from ptm.models.l_curve import CURVE_FILE, curve_fields, fit_rollouts, params_cu
 from ptm.models.oracles import LCurve, LocalOracleController
 from ptm.progress import quiet
 from ptm.sim.geometry import Pose
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 LOG = logging.getLogger(__name__)
 BIN_EDGES_M = (0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 4.0, 5.0, 6.0, 8.0)
@@ -195,7 +198,7 @@ def table5_like(
     return out
 
 
-def success_by_distance_figure(frame: pd.DataFrame, curves: tuple[LCurve, LCurve]) -> Any:
+def success_by_distance_figure(frame: pd.DataFrame, curves: tuple[LCurve, LCurve]) -> Figure:
     """Measured success of C (with and without the hint) against distance, and the fitted L curve."""
     import matplotlib
 

@@ -31,7 +31,7 @@ from ptm.memory.ptm_builder import PTMBuilder
 from ptm.memory.sptm_builder import SPTMBuilder
 from ptm.nav.episodes import EpisodeSpec, sample_episodes
 from ptm.nav.navigators import PTMNavigator, SPTMNavigator
-from ptm.parallel import STEP_THREADS, pool_results, threads_per_worker, torch_threads, worker_updates
+from ptm.parallel import STEP_THREADS, CountQueue, pool_results, threads_per_worker, torch_threads, worker_updates
 from ptm.progress import bar
 from ptm.sim.camera import ViewCutter
 from ptm.sim.house import split_houses
@@ -126,7 +126,7 @@ class Evaluation:
     components: OracleComponents | LearnedComponents | None = None
     progress: bool = False
     workers: int = 1
-    updates: Any = None  # a worker's queue of finished-unit counts for the parent's progress bar
+    updates: CountQueue | None = None  # a worker's queue of finished-unit counts for the parent's progress bar
     sequence: int | None = None  # a worker's share: only this exploration sequence of each house
     _bar: tqdm | None = field(default=None, init=False, repr=False)
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
@@ -12,6 +12,9 @@ from ptm.experiments.context import HouseContext
 from ptm.experiments.evaluators import load_method
 from ptm.experiments.result import Outcome, units_frame
 from ptm.experiments.spec import ExperimentSpec
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 
 def curve_marks(longest: int, marks: int, lengths: list[int]) -> list[int]:
@@ -83,7 +86,7 @@ def map_size(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int]) -
     return Outcome(table, units, {f"{spec.name}.png": figure})
 
 
-def map_size_figure(table: pd.DataFrame, spec: ExperimentSpec, components: str) -> Any:
+def map_size_figure(table: pd.DataFrame, spec: ExperimentSpec, components: str) -> Figure:
     """Figure 5: vertices (log scale, +-1 std) and coverage against exploration length, one line per method
     (labelled as the spec labels it); `components` names what built the maps."""
     import matplotlib

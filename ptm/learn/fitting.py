@@ -29,12 +29,13 @@ from pytorch_lightning.loggers import MLFlowLogger
 from ptm.config import Params
 from ptm.data.obs_store import ObservationStore
 from ptm.io import read_json, sha256_file, write_json_atomic
+from ptm.learn.modules import ViewsModule
 from ptm.learn.store import embedding_tables, encoder_digest, load_weights, model_dir, save_weights, weights_path
 from ptm.learn.views import CachedViews, PixelViews, ViewSource
 from ptm.models.networks import ViewEncoder
 from ptm.progress import quiet
 from ptm.sim.camera import ViewCutter
-from ptm.tracking.models import DIGEST_TAG, register_network
+from ptm.tracking.models import DIGEST_TAG, Exportable, register_network
 from ptm.tracking.runs import EXPERIMENT, run_tags, tracking_uri
 
 LOG = logging.getLogger(__name__)
@@ -215,7 +216,7 @@ def finish(
     params: Params,
     data_dir: Path,
     network: str,
-    module: Any,
+    module: torch.nn.Module,
     hparams: dict[str, Any],
     summary: dict[str, Any],
     trainer: pl.Trainer,
@@ -228,7 +229,7 @@ def finish(
     register_network(
         cast(str, logger.run_id),  # the fit has logged to it, so the run exists
         network,
-        module,
+        cast(Exportable, module),  # every network's module names the inputs to trace it with
         params.camera.view_size,
         {**run_tags(f"train@{network}", params, "learned"), DIGEST_TAG: sha256_file(path)},
     )
@@ -258,7 +259,7 @@ def end_to_end(params: Params) -> bool:
     return params.training.encoder == "end_to_end"
 
 
-def initial_encoder(params: Params, data_dir: Path, module: Any) -> None:
+def initial_encoder(params: Params, data_dir: Path, module: ViewsModule) -> None:
     """Start a module's own encoder (end to end) from the trained shared encoder's weights."""
     if module.encoder is not None:
         module.encoder.load_state_dict(

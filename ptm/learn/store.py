@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import io
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import torch
 
@@ -17,6 +17,9 @@ from ptm.config import Params
 from ptm.io import ArtifactError, sha256_file, write_bytes_atomic
 from ptm.models.platt import CALIBRATION_FILE, ScoreCalibration, read_calibration
 from ptm.models.trained import read_checkpoint
+
+if TYPE_CHECKING:
+    from ptm.learn.embeddings import EmbeddingTable
 
 WEIGHTS = "weights.pt"
 CONTROLLER_CURVE_FILE = "c_reach_curve.json"
@@ -105,7 +108,7 @@ def embedding_tables(params: Params, data_dir: Path, houses: list[str]) -> dict:
     return tables
 
 
-def own_embedding_table(data_dir: Path, network: str, house: str) -> Any:
+def own_embedding_table(data_dir: Path, network: str, house: str) -> EmbeddingTable:
     """The `EmbeddingTable` of one house through `network`'s own encoder, checked against that network's weights
     and the house's observation store."""
     from ptm.data.obs_store import ObservationStore

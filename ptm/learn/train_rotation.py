@@ -175,7 +175,7 @@ def train_rotation(params: Params, data_dir: Path, network: str) -> dict[str, An
             module, load_truths(params, data_dir, test_houses), [tables[name] for name in test_houses], params
         )
     if pretrain:
-        encoder = module.encoder
+        encoder = cast(ViewEncoder, module.encoder)  # the encoder's training builds R around one
         return finish(
             params,
             data_dir,

@@ -4,12 +4,13 @@ process pool (`ptm.parallel.pool`), or a Ray cluster's tasks (`ptm.parallel.ray_
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
-from typing import TYPE_CHECKING, Any
+from collections.abc import Callable, Iterator, Sequence
+from typing import TYPE_CHECKING, TypeVar
 
 from ptm.parallel.pool import lifeline, pool_context, process_pool, tether
 from ptm.parallel.workers import (
     STEP_THREADS,
+    CountQueue,
     cpu_workers,
     drain_updates,
     limit_threads,
@@ -22,8 +23,11 @@ from ptm.parallel.workers import (
 if TYPE_CHECKING:
     from ptm.config import ParallelParams
 
+Result = TypeVar("Result")
+
 __all__ = [
     "STEP_THREADS",
+    "CountQueue",
     "cpu_workers",
     "fan_out",
     "lifeline",
@@ -38,15 +42,15 @@ __all__ = [
 
 
 def fan_out(
-    function: Callable[..., Any],
-    calls: list[tuple[Any, ...]],
+    function: Callable[..., Result],
+    calls: Sequence[tuple[object, ...]],
     workers: int,
     preload: list[str],
     threads: int,
     advance: Callable[[int], None] | None = None,
     backend: ParallelParams | None = None,
     setup: Callable[[], None] | None = None,
-) -> Iterator[tuple[int, Any]]:
+) -> Iterator[tuple[int, Result]]:
     """`(i, function(*calls[i]))` for every call, as each finishes, over `workers` workers of the `backend`
     (this machine's `process_pool`, or Ray tasks: `ptm.parallel.ray_backend`).
 
@@ -73,16 +77,14 @@ def fan_out(
 
 
 def pool_results(
-    function: Callable[..., Any],
-    calls: list[tuple[Any, ...]],
+    function: Callable[..., Result],
+    calls: Sequence[tuple[object, ...]],
     workers: int,
     preload: list[str],
     threads: int,
     advance: Callable[[int], None],
     backend: ParallelParams | None = None,
-) -> list[Any]:
+) -> list[Result]:
     """`function(*call)` for every call, in call order (`fan_out`'s results, gathered)."""
-    results: list[Any] = [None] * len(calls)
-    for index, result in fan_out(function, calls, workers, preload, threads, advance, backend):
-        results[index] = result
-    return results
+    results = dict(fan_out(function, calls, workers, preload, threads, advance, backend))
+    return [results[index] for index in range(len(calls))]

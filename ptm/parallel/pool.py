@@ -8,6 +8,7 @@ import threading
 from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor
 from contextlib import contextmanager
+from multiprocessing.connection import Connection
 from typing import Any
 
 
@@ -25,7 +26,7 @@ def pool_context(preload: list[str]) -> multiprocessing.context.BaseContext:
 
 
 @contextmanager
-def lifeline(context: multiprocessing.context.BaseContext) -> Iterator[Any]:
+def lifeline(context: multiprocessing.context.BaseContext) -> Iterator[Connection]:
     """The reading end of a pipe whose only writing end this process holds while the block runs: a child
     that `tether`s itself to it ends once this process is gone (even by `kill -9`) or has left the block."""
     reader, writer = context.Pipe(duplex=False)
@@ -36,12 +37,12 @@ def lifeline(context: multiprocessing.context.BaseContext) -> Iterator[Any]:
         reader.close()
 
 
-def tether(reader: Any) -> None:
+def tether(reader: Connection) -> None:
     """In a child process: end it once the parent's end of its `lifeline` closes."""
     threading.Thread(target=_exit_with_parent, args=(reader,), daemon=True).start()
 
 
-def _exit_with_parent(reader: Any) -> None:
+def _exit_with_parent(reader: Connection) -> None:
     try:
         reader.recv()
     except (EOFError, OSError):
@@ -65,7 +66,9 @@ def process_pool(
         yield pool
 
 
-def _start_tethered_worker(reader: Any, initializer: Callable[..., None] | None, initargs: tuple[Any, ...]) -> None:
+def _start_tethered_worker(
+    reader: Connection, initializer: Callable[..., None] | None, initargs: tuple[Any, ...]
+) -> None:
     tether(reader)
     if initializer is not None:
         initializer(*initargs)

@@ -14,11 +14,13 @@ from __future__ import annotations
 import os
 import time
 import uuid
-from collections.abc import Callable, Iterator
-from typing import Any
+from collections.abc import Callable, Iterator, Sequence
+from typing import Any, TypeVar
 
 from ptm.errors import InputError
-from ptm.parallel.workers import drain_updates, start_worker
+from ptm.parallel.workers import CountQueue, drain_updates, start_worker
+
+Result = TypeVar("Result")
 
 RETRIES = 3  # runs of a task after its worker died, before the stage fails
 _REMOTE: dict[str, Any] = {}  # the remote function, defined once per driver process
@@ -58,7 +60,13 @@ def on_this_node() -> dict[str, Any]:
     return {"num_cpus": 0, "scheduling_strategy": NodeAffinitySchedulingStrategy(node, soft=False)}
 
 
-def _run_call(function: Callable[..., Any], call: tuple[Any, ...], fan: str, cwd: str, worker: tuple[Any, ...]) -> Any:
+def _run_call(
+    function: Callable[..., Result],
+    call: tuple[object, ...],
+    fan: str,
+    cwd: str,
+    worker: tuple[CountQueue | None, int, Callable[[], None] | None],
+) -> Result:
     """In a Ray worker: in the driver's folder (relative paths mean the same there), set up as a pool worker
     is (`start_worker(*worker)`, once per fan-out `fan`), then `function(*call)`."""
     os.chdir(cwd)
@@ -78,14 +86,14 @@ def _task(threads: int) -> Any:
 
 
 def ray_fan_out(
-    function: Callable[..., Any],
-    calls: list[tuple[Any, ...]],
+    function: Callable[..., Result],
+    calls: Sequence[tuple[object, ...]],
     workers: int,
     threads: int,
     advance: Callable[[int], None],
     address: str,
     setup: Callable[[], None] | None = None,
-) -> Iterator[tuple[int, Any]]:
+) -> Iterator[tuple[int, Result]]:
     """`(i, function(*calls[i]))` as each task finishes, at most `workers` in flight."""
     connect(address)
     import ray
@@ -156,7 +164,11 @@ class _Flag:
 
 
 def ray_workers(
-    function: Callable[..., Any], calls: list[tuple[Any, ...]], address: str, threads: int, tick: Callable[[], None]
+    function: Callable[..., None],
+    calls: Sequence[tuple[object, ...]],
+    address: str,
+    threads: int,
+    tick: Callable[[], None],
 ) -> None:
     """`function(*call)` for every call, each a long-running Ray task reserving `threads` CPUs (its math
     libraries capped at as many), `tick` called every two seconds until all have returned; a failure raises."""

@@ -6,7 +6,7 @@ import os
 import queue
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from typing import Any
+from typing import Protocol
 
 from ptm.allocator import keep_freed_memory
 from ptm.profiling import profile_process, record_unwaited_cpu
@@ -47,10 +47,24 @@ def torch_threads(threads: int) -> Iterator[None]:
         torch.set_num_threads(before)
 
 
-_POOL_WORKER: dict[str, Any] = {}
+class CountQueue(Protocol):
+    """A queue of finished-unit counts that workers put on and the waiting process drains: a multiprocessing
+    queue on this machine's pool, a Ray queue on a cluster."""
+
+    def put(self, item: int) -> None:
+        """Add a count."""
+
+    def get(self, block: bool = True, timeout: float | None = None) -> int:
+        """The next count, waiting up to `timeout` (queue.Empty when none comes)."""
+
+    def get_nowait(self) -> int:
+        """The next count if one is there (queue.Empty when none is)."""
 
 
-def start_worker(updates: Any, threads: int, setup: Callable[[], None] | None) -> None:
+_POOL_WORKER: dict[str, CountQueue | None] = {}
+
+
+def start_worker(updates: CountQueue | None, threads: int, setup: Callable[[], None] | None) -> None:
     """Set up a `fan_out` worker of either backend: its math libraries' threads (left alone for 0), its updates
     queue, then `setup()`."""
     keep_freed_memory()
@@ -63,12 +77,15 @@ def start_worker(updates: Any, threads: int, setup: Callable[[], None] | None) -
         setup()
 
 
-def worker_updates() -> Any:
-    """In a `pool_results` worker, the queue its finished-unit counts go on."""
-    return _POOL_WORKER["updates"]
+def worker_updates() -> CountQueue:
+    """In a `fan_out` worker, the queue its finished-unit counts go on."""
+    updates = _POOL_WORKER.get("updates")
+    if updates is None:
+        raise RuntimeError("worker_updates: this process is not a fan_out worker (it has no updates queue)")
+    return updates
 
 
-def drain_updates(updates: Any, advance: Callable[[int], None], wait_s: float) -> None:
+def drain_updates(updates: CountQueue, advance: Callable[[int], None], wait_s: float) -> None:
     """Pass every count the workers have put on `updates` to `advance`, waiting up to `wait_s` for the first."""
     try:
         advance(updates.get(timeout=wait_s) if wait_s else updates.get_nowait())

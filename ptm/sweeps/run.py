@@ -26,8 +26,9 @@ import time
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
+from multiprocessing.connection import Connection
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import optuna
 import pandas as pd
@@ -75,7 +76,7 @@ def is_journal(url: str) -> bool:
     return url.startswith("journal:") or url.endswith(".log")
 
 
-def open_storage(url: str, sweep: SweepSpec) -> Any:
+def open_storage(url: str, sweep: SweepSpec) -> optuna.storages.BaseStorage:
     """An Optuna storage: a journal file (`*.log`, `journal:PATH`) or any SQLAlchemy URL, with heartbeats."""
     if is_journal(url):
         from optuna.storages.journal import JournalFileBackend
@@ -158,10 +159,24 @@ def owed_now(study: optuna.Study, total: int) -> int:
     return total - counted(study) - running
 
 
+class TrialLock(Protocol):
+    """What a study's workers share to check what is owed one at a time: a multiprocessing or threading lock on
+    one machine, a `RayLock` on a cluster."""
+
+    def acquire(self, *, timeout: float) -> bool:
+        """Take the lock, waiting up to `timeout` seconds; whether it was taken."""
+
+    def release(self) -> None:
+        """Give the lock back."""
+
+
+TrialObjective = Callable[[optuna.Trial], float | tuple[float, ...]]
+
+
 class _Turn:
     """The objective behind a lock held from the check of what is owed until its trial is RUNNING."""
 
-    def __init__(self, objective: Any, lock: Any, held: bool) -> None:
+    def __init__(self, objective: TrialObjective, lock: TrialLock, held: bool) -> None:
         self.objective, self.lock, self.held = objective, lock, held
 
     def release(self) -> None:
@@ -170,13 +185,17 @@ class _Turn:
             self.held = False
             self.lock.release()
 
-    def __call__(self, trial: optuna.Trial) -> Any:
+    def __call__(self, trial: optuna.Trial) -> float | tuple[float, ...]:
         self.release()
         return self.objective(trial)
 
 
 def take_trials(
-    study: optuna.Study, objective: Any, total: int, lock: Any, after_trial: Callable[[], None] | None = None
+    study: optuna.Study,
+    objective: TrialObjective,
+    total: int,
+    lock: TrialLock,
+    after_trial: Callable[[], None] | None = None,
 ) -> int:
     """Run trials one at a time until the study has `total`, whoever runs them; the number this worker ran.
 
@@ -284,7 +303,9 @@ class SweepJob:
     tracking: str | None = None  # the MLflow tracking URI the workers log to
 
 
-def work(job: SweepJob, lock: Any, threads: int | None = None, after_trial: Callable[[], None] | None = None) -> None:
+def work(
+    job: SweepJob, lock: TrialLock, threads: int | None = None, after_trial: Callable[[], None] | None = None
+) -> None:
     """One worker: open the houses once, then take trials of the shared study until it has its total
     (`take_trials` under this machine's `lock`), its math libraries capped at `threads`, so workers
     sharing the machine's cores do not oversubscribe them."""
@@ -310,7 +331,7 @@ def work(job: SweepJob, lock: Any, threads: int | None = None, after_trial: Call
             evaluation.close()
 
 
-def _tethered_work(reader: Any, job: SweepJob, lock: Any, threads: int) -> None:
+def _tethered_work(reader: Connection, job: SweepJob, lock: TrialLock, threads: int) -> None:
     """`work` in a worker process that ends once the sweep's own process is gone (`ptm.parallel.tether`)."""
     tether(reader)
     work(job, lock, threads)

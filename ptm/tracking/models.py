@@ -12,9 +12,12 @@ from __future__ import annotations
 import logging
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import torch
+
+if TYPE_CHECKING:
+    from mlflow.tracking import MlflowClient
 
 LOG = logging.getLogger(__name__)
 
@@ -104,7 +107,7 @@ def weights_tags(digests: Mapping[str, str]) -> dict[str, str]:
     return {f"{WEIGHTS_TAG_PREFIX}{network}": digest for network, digest in digests.items()}
 
 
-def versions_by_digest(client: Any, tags: Mapping[str, str]) -> dict[str, ModelVersion]:
+def versions_by_digest(client: MlflowClient, tags: Mapping[str, str]) -> dict[str, ModelVersion]:
     """For each `weights.<network>` tag of a run, the registered version logged from those weights (the
     latest, should the same weights be registered twice); networks with none are left out."""
     out = {}

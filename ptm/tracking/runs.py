@@ -14,10 +14,13 @@ import subprocess
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ptm.config import Params
 from ptm.tracking.store import ensure_store
+
+if TYPE_CHECKING:
+    from mlflow import ActiveRun
 
 EXPERIMENT = "ptm"
 
@@ -85,7 +88,7 @@ def stage_run(
     components: str,
     extra_tags: dict[str, str] | None = None,
     extra_params: dict[str, Any] | None = None,
-) -> Iterator[Any]:
+) -> Iterator[ActiveRun]:
     """An MLflow run `<stage>-<profile>` in the project's experiment, tagged (`run_tags`) and with every
     parameter logged flat; yields the active run."""
     import mlflow
