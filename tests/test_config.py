@@ -209,3 +209,17 @@ def test_updated_sets_a_dotted_key_validated_and_leaves_the_rest(micro):
 def test_value_at_reads_a_dotted_key(micro):
     assert value_at(micro, "training.c.imitation.rounds") == 3  # micro's profile sets 3
     assert value_at(micro, "memory.sptm.subsampling") == 4  # params.yaml's base value
+
+
+def test_ptm_params_prints_the_nested_profile_and_it_loads_back_as_itself(tmp_path, capsys):
+    from ptm.cli import main
+
+    assert main(["params", "--params", str(REPO / "params.yaml"), "--profile", "micro"]) in (0, None)
+    printed = yaml.safe_load(capsys.readouterr().out)
+    # micro's own values, nested by concern as params.yaml writes them
+    assert printed["training"]["c"]["imitation"]["rounds"] == 3
+    assert printed["training"]["c"]["actor_critic"]["updates"] == 20
+    assert printed["nav"]["localization"]["samples"] == 40 and printed["nav"]["fix"]["enabled"] is True
+    assert "c_updates" not in printed["training"] and "sptm_horizon" not in printed["nav"]
+    (tmp_path / "resolved.yaml").write_text(yaml.safe_dump(printed))
+    assert load_params(tmp_path / "resolved.yaml") == load_params(REPO / "params.yaml", "micro")
