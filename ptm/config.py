@@ -665,6 +665,37 @@ def updated(params: Params, changes: dict[str, Any]) -> Params:
         raise _format(exc, "updated params", {}, params.profile) from None
 
 
+def _leaves(data: Any, prefix: str = "") -> dict[str, Any]:
+    """A nested mapping's values by dotted key (lists and other values are leaves)."""
+    if not isinstance(data, dict):
+        return {prefix: data}
+    found: dict[str, Any] = {}
+    for key, value in data.items():
+        found.update(_leaves(value, f"{prefix}{key}."))
+    return {key.rstrip("."): value for key, value in found.items()}
+
+
+def shadowed_edits(text: str, committed: str, profile: str, source: str) -> list[str]:
+    """Base keys whose value `text` (a params file) changes from `committed` (the same file as committed) while
+    `profile` sets that key, so the change does nothing: one line per key, naming both keys (`dvc exp run -S
+    section.key=...` edits the base section)."""
+    now, before = yaml.safe_load(text) or {}, yaml.safe_load(committed) or {}
+    if not isinstance(now, dict) or not isinstance(before, dict):
+        return []
+    override = _leaves((now.get("profiles") or {}).get(profile) or {})
+    base = {key: value for key, value in now.items() if key not in ("profile", "profiles")}
+    old = _leaves({key: value for key, value in before.items() if key not in ("profile", "profiles")})
+    lines = []
+    for key, value in _leaves(base).items():
+        if key in override and key in old and old[key] != value:
+            lines.append(
+                f"{source}: {key} is {value!r} (committed: {old[key]!r}), but profile {profile} sets "
+                f"profiles.{profile}.{key}: {override[key]!r}, which wins; change that key instead "
+                f"(dvc exp run -S profiles.{profile}.{key}={value}), or commit the change if it is for other profiles"
+            )
+    return lines
+
+
 def resolved_text(params: Params) -> str:
     """`params` as a params file of its one profile (sorted keys): `load_params` on it gives `params` back, and
     DVC reads each stage's sections from it, whichever profile chose them."""

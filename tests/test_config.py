@@ -1,9 +1,11 @@
+from pathlib import Path
+
 import numpy as np
 import pytest
 import yaml
 
 from ptm.cli import main
-from ptm.config import ParamsError, load_params, updated, value_at
+from ptm.config import ParamsError, load_params, shadowed_edits, updated, value_at
 from ptm.data.lattice import build_lattice
 from ptm.sim.occupancy import OccupancyGrid, clearance_of
 from tests.conftest import REPO
@@ -223,3 +225,63 @@ def test_ptm_params_prints_the_nested_profile_and_it_loads_back_as_itself(tmp_pa
     assert "c_updates" not in printed["training"] and "sptm_horizon" not in printed["nav"]
     (tmp_path / "resolved.yaml").write_text(yaml.safe_dump(printed))
     assert load_params(tmp_path / "resolved.yaml") == load_params(REPO / "params.yaml", "micro")
+
+
+BASE_AND_PROFILE = """profile: micro
+nav: {episodes_per_house: 20, step_budget: 500}
+profiles:
+  micro: {nav: {episodes_per_house: 6}}
+"""
+
+
+def test_an_edit_of_a_base_key_the_profile_sets_is_named_with_the_profile_s_key():
+    changed = BASE_AND_PROFILE.replace("episodes_per_house: 20", "episodes_per_house: 4")
+    (line,) = shadowed_edits(changed, BASE_AND_PROFILE, "micro", "params.yaml")
+    assert line.startswith("params.yaml: nav.episodes_per_house is 4 (committed: 20)")
+    assert "profiles.micro.nav.episodes_per_house: 6" in line
+    assert "dvc exp run -S profiles.micro.nav.episodes_per_house=4" in line
+    # a base key the profile leaves alone takes effect; so does the profile's own key; and another profile's run
+    assert shadowed_edits(BASE_AND_PROFILE.replace("500", "900"), BASE_AND_PROFILE, "micro", "p") == []
+    assert (
+        shadowed_edits(
+            BASE_AND_PROFILE.replace("episodes_per_house: 6", "episodes_per_house: 4"), BASE_AND_PROFILE, "micro", "p"
+        )
+        == []
+    )
+    assert shadowed_edits(changed, BASE_AND_PROFILE, "tiny", "p") == []
+    assert shadowed_edits(BASE_AND_PROFILE, BASE_AND_PROFILE, "micro", "p") == []
+
+
+@pytest.mark.slow  # a DVC workspace and two `dvc exp run`s of its first stage
+def test_dvc_exp_run_refuses_a_set_the_profile_overrides_and_takes_the_profile_s_key(tmp_path):
+    import subprocess
+    import sys
+
+    from ptm.plan.slice import pipeline_workspace
+    from ptm.workspace_env import pipeline_env
+
+    dvc, work = str(Path(sys.executable).parent / "dvc"), tmp_path / "repo"
+    document = yaml.safe_load((REPO / "params.yaml").read_text())
+    pipeline_workspace(REPO, work, {**document, "profile": "micro"})
+    env = {
+        **pipeline_env(tmp_path / "mlflow.db"),
+        "GIT_AUTHOR_NAME": "t",
+        "GIT_AUTHOR_EMAIL": "t@t",
+        "GIT_COMMITTER_NAME": "t",
+        "GIT_COMMITTER_EMAIL": "t@t",
+    }
+    for command in (["git", "add", "-A"], ["git", "commit", "-qm", "micro"]):
+        subprocess.run(command, cwd=work, env=env, check=True, capture_output=True)
+
+    def exp_run(setting: str) -> subprocess.CompletedProcess[str]:
+        return subprocess.run(
+            [dvc, "exp", "run", "-S", setting, "params"], cwd=work, env=env, capture_output=True, text=True
+        )
+
+    refused = exp_run("nav.episodes_per_house=4")
+    assert refused.returncode != 0
+    assert "nav.episodes_per_house is 4 (committed: 20), but profile micro sets " in refused.stdout + refused.stderr
+    subprocess.run(["git", "checkout", "params.yaml"], cwd=work, env=env, check=True, capture_output=True)
+    taken = exp_run("profiles.micro.nav.episodes_per_house=4")
+    assert taken.returncode == 0, taken.stdout + taken.stderr
+    assert yaml.safe_load((work / "data" / "params.yaml").read_text())["nav"]["episodes_per_house"] == 4

@@ -931,3 +931,9 @@
   replace: "        return Params.model_construct(**data)\n    except ValidationError as exc:\n        raise _format(exc, \"updated params\", {}, params.profile) from None\n"
   tests: ["tests/test_config.py::test_updated_sets_a_dotted_key_validated_and_leaves_the_rest"]
   why: "a changed value skips the checks a params file's values get"
+- id: shadowed_edit_taken_silently
+  file: ptm/config.py
+  find: "        if key in override and key in old and old[key] != value:\n"
+  replace: "        if False:\n"
+  tests: ["tests/test_config.py::test_an_edit_of_a_base_key_the_profile_sets_is_named_with_the_profile_s_key"]
+  why: "a -S of a base key the profile sets passes and does nothing (issue 66)"

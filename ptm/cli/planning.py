@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import subprocess
 from pathlib import Path
 
 from ptm.cli.arguments import at_least_one
@@ -18,11 +19,26 @@ def _params_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=None, help="write them to this file (default: print them)")
 
 
+def committed_text(path: Path) -> str | None:
+    """The file as the checkout's last commit holds it (None outside git, or for a file it does not hold)."""
+    path = Path(path).resolve()
+    done = subprocess.run(
+        ["git", "-C", str(path.parent), "show", f"HEAD:./{path.name}"], capture_output=True, text=True
+    )
+    return done.stdout if done.returncode == 0 else None
+
+
 def run_params(args: argparse.Namespace, params: Params) -> str | None:
-    """Write the resolved params (profile and --set applied) to --out, or print them."""
-    from ptm.config import resolved_text
+    """Write the resolved params (profile and --set applied) to --out, or print them; refuse an edit of a base key
+    that the profile sets (it would do nothing)."""
+    from ptm.config import ParamsError, resolved_text, shadowed_edits
     from ptm.io import write_bytes_atomic
 
+    committed = committed_text(args.params)
+    if committed is not None:
+        shadowed = shadowed_edits(Path(args.params).read_text(), committed, params.profile, str(args.params))
+        if shadowed:
+            raise ParamsError("\n".join(shadowed))
     text = resolved_text(params)
     if args.out is None:
         print(text, end="")
