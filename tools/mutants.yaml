@@ -937,3 +937,9 @@
   replace: "        if False:\n"
   tests: ["tests/test_config.py::test_an_edit_of_a_base_key_the_profile_sets_is_named_with_the_profile_s_key"]
   why: "a -S of a base key the profile sets passes and does nothing (issue 66)"
+- id: spec_error_keeps_the_union_tag
+  file: ptm/experiments/spec.py
+  find: "        raise spec_error(path, exc, tagged=True) from None\n"
+  replace: "        raise spec_error(path, exc) from None\n"
+  tests: ["tests/test_cli.py::test_a_bad_experiment_file_is_a_one_line_error_naming_file_and_key"]
+  why: "a bad evaluator is reported at no key, a bad option under the evaluator's tag"

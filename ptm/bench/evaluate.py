@@ -10,7 +10,7 @@ from typing import Any
 from ptm.config import Params
 from ptm.experiments.paper import Paper
 from ptm.experiments.registry import evaluate
-from ptm.experiments.spec import ExperimentSpec, experiment_names, find_experiment
+from ptm.experiments.spec import ExperimentSpec, NavigationSpec, experiment_names, find_experiment
 
 
 def benched_experiments(folder: Path) -> list[ExperimentSpec]:
@@ -29,7 +29,7 @@ def bench_evaluate(
         start = time.perf_counter()
         result = evaluate(spec, params, data_dir, paper, workers=workers)
         seconds[spec.name] = round(time.perf_counter() - start, 2)
-        if spec.evaluator == "navigation" and spec.summary == "success":
+        if isinstance(spec, NavigationSpec) and spec.summary == "success":
             steps += float((result.table["steps"] * result.table["episodes"]).sum())
             navigating += seconds[spec.name]
     return {

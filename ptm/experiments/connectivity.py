@@ -20,7 +20,7 @@ from ptm.experiments.common import Evaluation
 from ptm.experiments.context import HouseContext
 from ptm.experiments.methods import method_maps
 from ptm.experiments.result import Outcome, units_frame
-from ptm.experiments.spec import ExperimentSpec
+from ptm.experiments.spec import ConnectivitySpec
 from ptm.memory.graph import TopoMap
 
 
@@ -52,7 +52,7 @@ def pair_connectivity(topo: TopoMap, steps: list[Step], min_gap: int, radii: lis
     return rows
 
 
-def house_pairs(evaluation: Evaluation, context: HouseContext, spec: ExperimentSpec, length: int) -> list[dict]:
+def house_pairs(evaluation: Evaluation, context: HouseContext, spec: ConnectivitySpec, length: int) -> list[dict]:
     """One house's blocks of pairs: per sequence, method and r."""
     rows = []
     for sequence, steps in evaluation.sequences(context):
@@ -66,7 +66,7 @@ def house_pairs(evaluation: Evaluation, context: HouseContext, spec: ExperimentS
     return rows
 
 
-def connectivity(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int]) -> Outcome:
+def connectivity(evaluation: Evaluation, spec: ConnectivitySpec, lengths: list[int]) -> Outcome:
     """The table (pairs pooled over houses and sequences, maps from the longest exploration) and its units
     (one block of pairs per house, sequence, method and r)."""
     params = evaluation.params

@@ -24,7 +24,7 @@ from ptm.experiments.calibrate import rollout
 from ptm.experiments.common import Evaluation
 from ptm.experiments.context import HouseContext
 from ptm.experiments.result import Outcome, units_frame
-from ptm.experiments.spec import ExperimentSpec, MethodSpec
+from ptm.experiments.spec import ControllerSpec, MethodSpec
 from ptm.models.components import Controller, PoseHint
 from ptm.models.sighted import FixPlacer, SightedController
 
@@ -39,7 +39,7 @@ def method_controller(context: HouseContext, method: MethodSpec) -> Controller:
 
 
 def house_rollouts(
-    evaluation: Evaluation, context: HouseContext, spec: ExperimentSpec, per_distance: int
+    evaluation: Evaluation, context: HouseContext, spec: ControllerSpec, per_distance: int
 ) -> list[dict]:
     """One house's rollouts: every controller from the same starts to the same targets."""
     params, distances = evaluation.params, spec.distances_m
@@ -90,7 +90,7 @@ def house_rollouts(
     return rows
 
 
-def controller(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int]) -> Outcome:
+def controller(evaluation: Evaluation, spec: ControllerSpec, lengths: list[int]) -> Outcome:
     """Success per controller and goal distance, with the pair counts; units: one per rollout."""
     params = evaluation.params
     distances = spec.distances_m

@@ -11,7 +11,7 @@ from ptm.experiments.common import Evaluation
 from ptm.experiments.context import HouseContext
 from ptm.experiments.evaluators import load_method
 from ptm.experiments.result import Outcome, units_frame
-from ptm.experiments.spec import ExperimentSpec
+from ptm.experiments.spec import MapSizeSpec
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -22,7 +22,7 @@ def curve_marks(longest: int, marks: int, lengths: list[int]) -> list[int]:
     return sorted(set(np.linspace(longest / marks, longest, marks).round().astype(int).tolist()) | set(lengths))
 
 
-def house_sizes(evaluation: Evaluation, context: HouseContext, spec: ExperimentSpec, marks: list[int]) -> list[dict]:
+def house_sizes(evaluation: Evaluation, context: HouseContext, spec: MapSizeSpec, marks: list[int]) -> list[dict]:
     """One house's map sizes and coverages at every mark, per sequence and method (each grown step by step by
     its `NavigationMethod.growth`)."""
     rows = []
@@ -51,7 +51,7 @@ def house_sizes(evaluation: Evaluation, context: HouseContext, spec: ExperimentS
     return rows
 
 
-def map_size(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int]) -> Outcome:
+def map_size(evaluation: Evaluation, spec: MapSizeSpec, lengths: list[int]) -> Outcome:
     """Mean and spread of the vertex count and the coverage at each mark, per method; units: one per sequence.
 
     SPTM's memory is every `memory.sptm.subsampling`-th frame (and one in round(1/keep_fraction) of that when
@@ -86,7 +86,7 @@ def map_size(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int]) -
     return Outcome(table, units, {f"{spec.name}.png": figure})
 
 
-def map_size_figure(table: pd.DataFrame, spec: ExperimentSpec, components: str) -> Figure:
+def map_size_figure(table: pd.DataFrame, spec: MapSizeSpec, components: str) -> Figure:
     """Figure 5: vertices (log scale, +-1 std) and coverage against exploration length, one line per method
     (labelled as the spec labels it); `components` names what built the maps."""
     import matplotlib

@@ -29,12 +29,12 @@ from ptm.experiments.episode_cache import group_key, keep_group, read_group
 from ptm.experiments.evaluators import load_method
 from ptm.experiments.methods import MapKey, method_context, method_maps
 from ptm.experiments.result import Outcome, units_frame
-from ptm.experiments.spec import ExperimentSpec, MethodSpec
+from ptm.experiments.spec import MethodSpec, NavigationSpec
 from ptm.memory.graph import TopoMap
 from ptm.nav.episodes import EpisodeSpec, run_episode
 
 
-def episode_rows(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int]) -> pd.DataFrame:
+def episode_rows(evaluation: Evaluation, spec: NavigationSpec, lengths: list[int]) -> pd.DataFrame:
     """Every episode of every method, house, sequence and exploration length (with the map's measures)."""
     params, nav = evaluation.params, evaluation.params.nav
     evaluation.expect(
@@ -46,7 +46,7 @@ def episode_rows(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int
 
 
 def house_episodes(
-    evaluation: Evaluation, context: HouseContext, spec: ExperimentSpec, lengths: list[int]
+    evaluation: Evaluation, context: HouseContext, spec: NavigationSpec, lengths: list[int]
 ) -> list[dict]:
     """`episode_rows` of one house; groups an earlier experiment ran are read from `ptm.experiments.episode_cache`
     (their maps are not built)."""
@@ -222,7 +222,7 @@ def relative_path_table(rows: pd.DataFrame, reference: str) -> tuple[pd.DataFram
     return pd.DataFrame(records), units_frame(units)
 
 
-def navigation(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int]) -> Outcome:
+def navigation(evaluation: Evaluation, spec: NavigationSpec, lengths: list[int]) -> Outcome:
     """The table and its units, as the spec's summary asks."""
     rows = episode_rows(evaluation, spec, lengths)
     reference = cast(str, spec.reference)  # the spec check gives relative_path a reference (success needs none)

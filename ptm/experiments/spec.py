@@ -10,10 +10,10 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Literal, TypeVar
+from typing import Annotated, Literal, TypeVar
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError, model_validator
 
 from ptm.errors import InputError
 from ptm.experiments.evaluators import CONTROLLER_BUILDERS, EVALUATORS, MAP_BUILDERS
@@ -92,7 +92,8 @@ class MethodSpec(_Strict):
 
 
 class ExperimentSpec(_Strict):
-    """One table or figure of the paper."""
+    """One table or figure of the paper: what every evaluator's spec holds (`load_experiment` reads the
+    evaluator's own, a subclass below with its options)."""
 
     name: str
     title: str
@@ -106,18 +107,6 @@ class ExperimentSpec(_Strict):
     lengths: list[int] | Literal["longest"] | None = Field(
         default=None, description="exploration lengths (default: explore.lengths; `longest`: its longest)"
     )
-    summary: Literal["success", "relative_path"] = "success"
-    reference: str | None = Field(default=None, description="relative_path: the method others are relative to")
-    radii_m: list[float] = Field(default=[0.2, 0.5, 1.0])
-    distances_m: list[float] = Field(default=[0.5, 1.0, 3.0, 5.0])
-    tolerance_m: float = Field(default=0.2, gt=0.0)
-    target_order: Literal["later", "either"] = Field(
-        default="later",
-        description="controller: the target frame comes later in the sequence than the start "
-        "(along the exploration's travel, our reading of 'sampled on exploration "
-        "trajectories'), or either side of it",
-    )
-    marks: int = Field(default=20, ge=2, description="map_size: points on the curve")
     min_units: int = Field(
         default=0,
         ge=0,
@@ -132,6 +121,78 @@ class ExperimentSpec(_Strict):
             if method.id == method_id:
                 return method
         raise SpecError(f"{self.name}: no method {method_id!r} (have {[method.id for method in self.methods]})")
+
+
+class NavigationSpec(ExperimentSpec):
+    """Navigation episodes on every method's maps (Tables 1 and 3, the ablation)."""
+
+    evaluator: Literal["navigation"]
+    summary: Literal["success", "relative_path"] = "success"
+    reference: str | None = Field(default=None, description="relative_path: the method others are relative to")
+
+
+class ConnectivitySpec(ExperimentSpec):
+    """Map connectivity of close pairs (Table 2)."""
+
+    evaluator: Literal["connectivity"]
+    radii_m: list[float] = Field(default=[0.2, 0.5, 1.0], description="pairs of vertices this close (paper: Table 2)")
+
+
+class LocalizationSpec(ExperimentSpec):
+    """Localization queries against every method's maps (Table 4)."""
+
+    evaluator: Literal["localization"]
+
+
+class ControllerSpec(ExperimentSpec):
+    """The local controller on pairs of exploration frames (Table 5)."""
+
+    evaluator: Literal["controller"]
+    distances_m: list[float] = Field(default=[0.5, 1.0, 3.0, 5.0])
+    tolerance_m: float = Field(default=0.2, gt=0.0)
+    target_order: Literal["later", "either"] = Field(
+        default="later",
+        description="the target frame comes later in the sequence than the start (along the exploration's "
+        "travel, our reading of 'sampled on exploration trajectories'), or either side of it",
+    )
+
+
+class VisionSpec(ExperimentSpec):
+    """The controllers with an input replaced, on Table 5's pairs (`ptm.experiments.control_probes`)."""
+
+    evaluator: Literal["vision"]
+    distances_m: list[float] = Field(default=[0.5, 1.0, 3.0, 5.0])
+    tolerance_m: float = Field(default=0.2, gt=0.0)
+
+
+class MapSizeSpec(ExperimentSpec):
+    """Map size and coverage as exploration goes on (Figure 5)."""
+
+    evaluator: Literal["map_size"]
+    marks: int = Field(default=20, ge=2, description="points on the curve")
+
+
+class MapsSpec(ExperimentSpec):
+    """Pictures of each method's maps (Figure 4)."""
+
+    evaluator: Literal["maps"]
+
+
+EVALUATOR_SPECS = (
+    NavigationSpec,
+    ConnectivitySpec,
+    LocalizationSpec,
+    ControllerSpec,
+    VisionSpec,
+    MapSizeSpec,
+    MapsSpec,
+)
+ANY_EXPERIMENT: TypeAdapter[ExperimentSpec] = TypeAdapter(
+    Annotated[
+        NavigationSpec | ConnectivitySpec | LocalizationSpec | ControllerSpec | VisionSpec | MapSizeSpec | MapsSpec,
+        Field(discriminator="evaluator"),
+    ]
+)
 
 
 def resolve_lengths(lengths: Sequence[int] | Literal["longest"] | None, profile_lengths: Sequence[int]) -> list[int]:
@@ -182,13 +243,17 @@ def _location(loc: tuple) -> str:
     return out
 
 
-def spec_error(path: Path, exc: ValidationError) -> SpecError:
-    """The first schema error as one line: file, key, what was wrong."""
+def spec_error(path: Path, exc: ValidationError, tagged: bool = False) -> SpecError:
+    """The first schema error as one line: file, key, what was wrong (`tagged`: a discriminated union's, whose
+    locations start with the member's tag)."""
     error = exc.errors()[0]
     got = error.get("input")
     shown = "" if isinstance(got, (dict, list)) else f" (got {got!r})"
     message = "unknown field" if error["type"] == "extra_forbidden" else error["msg"]
-    return SpecError(f"{path}: {_location(tuple(error['loc']))}: {message}{shown}")
+    loc = tuple(error["loc"])
+    if tagged:
+        loc = ("evaluator",) if error["type"].startswith("union_tag") else loc[1:]
+    return SpecError(f"{path}: {_location(loc)}: {message}{shown}")
 
 
 def read_yaml(path: Path, what: str) -> dict:
@@ -221,7 +286,12 @@ def load_named_spec(path: str | Path, model: type[Model], what: str) -> Model:
 def load_experiment(path: str | Path) -> ExperimentSpec:
     """Read and check one experiment file; every problem is one line naming the file and key."""
     path = Path(path)
-    spec = load_named_spec(path, ExperimentSpec, "experiment (see experiments/ for the shipped ones)")
+    raw = read_yaml(path, "experiment (see experiments/ for the shipped ones)")
+    raw.setdefault("name", path.stem)
+    try:
+        spec = ANY_EXPERIMENT.validate_python(raw)
+    except ValidationError as exc:
+        raise spec_error(path, exc, tagged=True) from None
     for index, method in enumerate(spec.methods):
         if method.builder not in EVALUATORS[spec.evaluator]:
             raise SpecError(
@@ -242,7 +312,7 @@ def load_experiment(path: str | Path) -> ExperimentSpec:
     ids = [method.id for method in spec.methods]
     if len(set(ids)) != len(ids):
         raise SpecError(f"{path}: methods: ids must be unique (got {ids})")
-    if spec.summary == "relative_path" and spec.reference not in ids:
+    if isinstance(spec, NavigationSpec) and spec.summary == "relative_path" and spec.reference not in ids:
         raise SpecError(f"{path}: reference: expected one of the method ids {ids} (got {spec.reference!r})")
     return spec
 

@@ -17,10 +17,10 @@ from ptm.errors import InputError
 from ptm.experiments.common import Evaluation
 from ptm.experiments.control_probes import BASELINES, DISTANCES_M, TOLERANCE_M, probe_outcomes, probe_units
 from ptm.experiments.result import Outcome, units_frame
-from ptm.experiments.spec import ExperimentSpec
+from ptm.experiments.spec import VisionSpec
 
 
-def vision(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int]) -> Outcome:
+def vision(evaluation: Evaluation, spec: VisionSpec, lengths: list[int]) -> Outcome:
     """Success per probe and goal distance, with the pair counts and the split by target ahead or behind."""
     params = evaluation.params
     if list(spec.distances_m) != list(DISTANCES_M) or spec.tolerance_m != TOLERANCE_M:
