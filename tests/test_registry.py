@@ -42,6 +42,10 @@ def test_each_network_is_registered_from_its_weights_and_loads_back_as_the_same_
     assert tags["stage"] == f"train@{network}"
     run = client.get_run(versions[0].run_id)
     assert run.data.tags["stage"] == f"train@{network}"  # logged into the network's training run
+    aliased = client.get_model_version_by_alias(f"ptm-{network}", "micro")  # the profile's alias names it
+    assert aliased.version == versions[0].version
+    assert aliased.description.startswith(f"ptm network {network} (stage train@{network}, profile micro, commit ")
+    assert aliased.description.endswith(f"; weights.pt sha256 {digest}")
 
     module = load_weights(path, network, CLASSES.get(network, PairModule))
     mlflow.set_tracking_uri(micro_trained["tracking_uri"])

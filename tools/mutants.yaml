@@ -943,3 +943,9 @@
   replace: "        raise spec_error(path, exc) from None\n"
   tests: ["tests/test_cli.py::test_a_bad_experiment_file_is_a_one_line_error_naming_file_and_key"]
   why: "a bad evaluator is reported at no key, a bad option under the evaluator's tag"
+- id: registry_alias_unset
+  file: ptm/tracking/models.py
+  find: "        client.set_registered_model_alias(name, tags[\"profile\"], version)\n"
+  replace: "        pass\n"
+  tests: ["tests/test_registry.py::test_each_network_is_registered_from_its_weights_and_loads_back_as_the_same_function"]
+  why: "models:/ptm-<network>@<profile> names no version (issue 66)"

@@ -98,8 +98,32 @@ def register_network(
     client = MlflowClient()
     for key, value in tags.items():
         client.set_model_version_tag(name, version, key, value)
+    client.update_model_version(name, version, description=version_description(network, tags))
+    if "profile" in tags:  # `models:/ptm-<network>@<profile>`: the profile's latest pipeline-trained version
+        client.set_registered_model_alias(name, tags["profile"], version)
     LOG.info("%s: registered as %s version %s", network, name, version)
     return ModelVersion(name, version)
+
+
+def version_description(network: str, tags: Mapping[str, str]) -> str:
+    """What a registered version is, from its tags: the network, the stage and profile that trained it, the
+    commit and params, and the weights file it was logged from."""
+    where = ", ".join(
+        f"{label} {tags[key]}"
+        for key, label in (
+            ("stage", "stage"),
+            ("profile", "profile"),
+            ("git_commit", "commit"),
+            ("params_hash", "params"),
+        )
+        if key in tags
+    )
+    digest = tags.get(DIGEST_TAG)
+    return (
+        f"ptm network {network}"
+        + (f" ({where})" if where else "")
+        + (f"; weights.pt sha256 {digest}" if digest else "")
+    )
 
 
 def weights_tags(digests: Mapping[str, str]) -> dict[str, str]:
