@@ -38,7 +38,7 @@ class ParamsError(InputError):
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)  # no key means "unbounded"
 
     @field_validator("*", mode="before")
     @classmethod
@@ -665,6 +665,22 @@ def updated(params: Params, changes: dict[str, Any]) -> Params:
         raise _format(exc, "updated params", {}, params.profile) from None
 
 
+class UniqueKeyLoader(yaml.SafeLoader):
+    """YAML's safe loader, refusing a mapping that names a key twice (the safe loader keeps the last silently)."""
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
+        """The mapping, once every key is seen to be new."""
+        seen = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if key in seen:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"key {key!r} appears twice in one mapping", key_node.start_mark
+                )
+            seen.add(key)
+        return super().construct_mapping(node, deep)
+
+
 def _leaves(data: Any, prefix: str = "") -> dict[str, Any]:
     """A nested mapping's values by dotted key (lists and other values are leaves)."""
     if not isinstance(data, dict):
@@ -767,11 +783,11 @@ def load_params(
     """Read `path`, apply the chosen profile (default: its top-level `profile`) and `--set` overrides."""
     path = Path(path)
     try:
-        raw = yaml.safe_load(path.read_text())
+        raw = yaml.load(path.read_text(), Loader=UniqueKeyLoader)
     except FileNotFoundError as exc:
         raise ParamsError(f"{path}: no such params file") from exc
     except yaml.YAMLError as exc:
-        raise ParamsError(f"{path}: not valid YAML: {exc}") from exc
+        raise ParamsError(f"{path}: not valid YAML: {' '.join(str(exc).split())}") from exc
     if not isinstance(raw, dict):
         raise ParamsError(f"{path}: expected a mapping at the top level")
     allowed = {"profile", "seed", "components", "profiles", "parallel", *SECTIONS}
@@ -792,6 +808,11 @@ def load_params(
     merged["profile"] = chosen
     for item in overrides:
         keys, value = _parse_set(item)
+        if keys == ["profile"]:
+            raise ParamsError(
+                f"--set {item}: the profile is chosen by --profile (or the file's `profile`), not by --set: the "
+                f"sections would keep profile {chosen}'s values"
+            )
         _apply_set(merged, keys, value, item)
     try:
         return Params.model_validate(merged)

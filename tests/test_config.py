@@ -285,3 +285,18 @@ def test_dvc_exp_run_refuses_a_set_the_profile_overrides_and_takes_the_profile_s
     taken = exp_run("profiles.micro.nav.episodes_per_house=4")
     assert taken.returncode == 0, taken.stdout + taken.stderr
     assert yaml.safe_load((work / "data" / "params.yaml").read_text())["nav"]["episodes_per_house"] == 4
+
+
+def test_a_key_twice_an_infinite_value_or_a_profile_by_set_is_refused_naming_it(tmp_path):
+    text = (REPO / "params.yaml").read_text()
+    twice = tmp_path / "twice.yaml"
+    twice.write_text(text.replace("  success_radius_m: 0.5", "  success_radius_m: 0.5\n  success_radius_m: 90.0", 1))
+    line = text[: text.index("  success_radius_m: 0.5")].count("\n") + 2  # the second one, 1-based
+    with pytest.raises(
+        ParamsError, match=rf"twice\.yaml: not valid YAML: key 'success_radius_m' appears twice .*line {line},"
+    ):
+        load_params(twice)
+    with pytest.raises(ParamsError, match=r"nav\.success_radius_m: Input should be a finite number"):
+        load_params(REPO / "params.yaml", "micro", ["nav.success_radius_m=.inf"])
+    with pytest.raises(ParamsError, match=r"--set profile=paper: the profile is chosen by --profile"):
+        load_params(REPO / "params.yaml", "micro", ["profile=paper"])

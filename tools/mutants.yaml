@@ -949,3 +949,9 @@
   replace: "        pass\n"
   tests: ["tests/test_registry.py::test_each_network_is_registered_from_its_weights_and_loads_back_as_the_same_function"]
   why: "models:/ptm-<network>@<profile> names no version (issue 66)"
+- id: params_key_twice_taken
+  file: ptm/config.py
+  find: "            if key in seen:\n"
+  replace: "            if False:\n"
+  tests: ["tests/test_config.py::test_a_key_twice_an_infinite_value_or_a_profile_by_set_is_refused_naming_it"]
+  why: "a key written twice in params.yaml is read as its last value, silently (issue 67)"
