@@ -250,8 +250,9 @@ def test_paper_numbers_match_by_setting_only(data_dir, tmp_path, capsys, monkeyp
 
 def test_a_bad_experiment_file_is_a_one_line_error_naming_file_and_key(data_dir, tmp_path, capsys):
     cases = {
+        "title: a\ntitle: b": "not valid YAML: key 'title' appears twice in one mapping",
         "evaluator: navigatoin": "evaluator: Input tag 'navigatoin' found using 'evaluator' does not match any",
-        "radii_m: [0.5]\nmethods:\n  - {id: p, label: P, builder: ptm}": "radii_m: unknown field",  # Table 2's
+        "methods:\n  - {id: p, label: P, builder: ptm}\nradii_m: [0.5]": "radii_m: unknown field",  # Table 2's
         "methods:\n  - {id: sptm, label: SPTM, builder: sptm, shortcutt: 0.9}": "methods[0].shortcutt: unknown field",
         "methods:\n  - {id: c, label: C, builder: c}": "methods[0].builder: navigation takes ptm or sptm",
         "methods:\n  - {id: p, label: P, builder: ptm, oracles: [c, r], l_of_learned_c: true}": (

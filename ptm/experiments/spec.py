@@ -15,6 +15,7 @@ from typing import Annotated, Literal, TypeVar
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError, model_validator
 
+from ptm.config import UniqueKeyLoader
 from ptm.errors import InputError
 from ptm.experiments.evaluators import CONTROLLER_BUILDERS, EVALUATORS, MAP_BUILDERS
 
@@ -259,7 +260,7 @@ def spec_error(path: Path, exc: ValidationError, tagged: bool = False) -> SpecEr
 def read_yaml(path: Path, what: str) -> dict:
     """A YAML mapping, with errors that name the file."""
     try:
-        raw = yaml.safe_load(path.read_text())
+        raw = yaml.load(path.read_text(), Loader=UniqueKeyLoader)
     except FileNotFoundError:
         raise SpecError(f"{path}: no such {what}") from None
     except yaml.YAMLError as exc:
