@@ -10,6 +10,7 @@ from __future__ import annotations
 import copy
 import hashlib
 import json
+import re
 from pathlib import Path
 from typing import Any, Literal, cast
 
@@ -31,6 +32,9 @@ SECTIONS = (
     "memory",
     "nav",
 )
+
+
+HOUSE_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_-]*")  # a house's folder under <data>: no '/', no '..'
 
 
 class ParamsError(InputError):

@@ -955,3 +955,9 @@
   replace: "            if False:\n"
   tests: ["tests/test_config.py::test_a_key_twice_an_infinite_value_or_a_profile_by_set_is_refused_naming_it"]
   why: "a key written twice in params.yaml is read as its last value, silently (issue 67)"
+- id: index_names_unchecked
+  file: ptm/sim/house.py
+  find: "        if unsafe:\n            raise ArtifactError(f\"{index}: splits.{split}: {unsafe[0]!r} is no house name"
+  replace: "        if False:\n            raise ArtifactError(f\"{index}: splits.{split}: {unsafe[0]!r} is no house name"
+  tests: [tests/test_bad_names.py]
+  why: "a crafted envs/index.json names houses outside the data folder (issue 67)"

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import re
 from pathlib import Path
 
-from ptm.config import ParamsError
+from ptm.config import HOUSE_NAME, ParamsError
 
-HOUSE_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_-]*")  # a file name under <data>/envs: no '/', no '..'
 TRACKING_SCHEMES = ("sqlite", "postgresql", "mysql", "mssql", "http", "https", "file", "databricks")
 
 
@@ -28,12 +28,33 @@ def house_name_arg(text: str) -> str:
     return text
 
 
+def split_name_arg(text: str) -> str:
+    """An argparse type: a split's name (lowercase letters), as an imported mesh's `split` in params."""
+    if not re.fullmatch(r"[a-z]+", text):
+        raise argparse.ArgumentTypeError(f"{text!r}: expected lowercase letters only (train, test, val, mesh, ...)")
+    return text
+
+
+def _number(text: str, kind: type[int] | type[float], what: str) -> int | float:
+    """`text` read as `kind`, or an argparse error saying `what` was expected."""
+    try:
+        value = kind(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
+    return value
+
+
+def positive_number(text: str) -> float:
+    """An argparse type: a finite number above 0."""
+    value = float(_number(text, float, "a finite number above 0"))
+    if not math.isfinite(value) or value <= 0:
+        raise argparse.ArgumentTypeError(f"expected a finite number above 0, got {text}")
+    return value
+
+
 def at_least_one(text: str) -> int:
     """An argparse type: an integer of at least 1."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer of at least 1, got {text!r}") from None
+    value = int(_number(text, int, "an integer of at least 1"))
     if value < 1:
         raise argparse.ArgumentTypeError(f"expected an integer of at least 1, got {value}")
     return value

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ptm.cli.arguments import HOUSE_NAME, at_least_one, house_name_arg
+from ptm.cli.arguments import HOUSE_NAME, at_least_one, house_name_arg, split_name_arg
 from ptm.cli.output import data_dirs, emit, outputs_dir
 from ptm.cli.verb import Verb, no_arguments
 from ptm.config import Params
@@ -17,7 +17,12 @@ def _envs_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--name", default=None, type=house_name_arg, help="house name for --mesh (default: the file's stem)"
     )
-    parser.add_argument("--split", default="test", help="split for --mesh (train, test, or a name of its own)")
+    parser.add_argument(
+        "--split",
+        default="test",
+        type=split_name_arg,
+        help="split for --mesh (train, test, or a name of its own: lowercase letters)",
+    )
     parser.add_argument("--floor-z", type=float, default=None, help="floor height of --mesh (default: its lowest z)")
     parser.add_argument(
         "--up",
@@ -55,7 +60,7 @@ def run_envs(args: argparse.Namespace, params: Params) -> str | None:
 
 
 def _houses_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--houses", nargs="*", default=None, help="only these houses")
+    parser.add_argument("--houses", nargs="*", type=house_name_arg, default=None, help="only these houses")
 
 
 def _pool_arguments(parser: argparse.ArgumentParser) -> None:

@@ -8,7 +8,7 @@ import logging
 import subprocess
 from pathlib import Path
 
-from ptm.cli.arguments import at_least_one
+from ptm.cli.arguments import at_least_one, positive_number
 from ptm.cli.verb import Verb
 from ptm.config import Params, load_params
 
@@ -58,7 +58,9 @@ def _plan_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--cpus", type=at_least_one, default=2, help="CPUs (Ray's, or this machine's) to plan for")
     parser.add_argument("--gpus", type=int, default=0, help="GPUs for the training stages")
-    parser.add_argument("--gpu-speedup", type=float, default=None, help="a training stage's speed-up on a GPU")
+    parser.add_argument(
+        "--gpu-speedup", type=positive_number, default=None, help="a training stage's speed-up on a GPU (above 0)"
+    )
     parser.add_argument("--experiments", type=Path, default=None, help="experiments folder (default: beside --params)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 

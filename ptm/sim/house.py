@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from ptm.config import WorldParams
+from ptm.config import HOUSE_NAME, WorldParams
 from ptm.errors import InputError, MissingFile
 from ptm.io import ArtifactError, read_json, same_bytes, sha256_file, write_bytes_atomic, write_json_atomic
 from ptm.sim.layout import FloorPlan, Rect, door_keepouts, generate_plan, wall_boxes
@@ -395,9 +395,20 @@ def load_house(envs_dir: Path, name: str) -> tuple[dict[str, Any], OccupancyGrid
     return spec, OccupancyGrid.load(grid_path)
 
 
+def index_splits(data_dir: Path) -> dict[str, list[str]]:
+    """The envs index's houses by split, each name checked to stay inside the data folder."""
+    index = Path(data_dir) / "envs" / "index.json"
+    splits = read_json(index, "envs index (run `ptm envs`)")["splits"]
+    for split, names in splits.items():
+        unsafe = [name for name in names if not isinstance(name, str) or not HOUSE_NAME.fullmatch(name)]
+        if unsafe:
+            raise ArtifactError(f"{index}: splits.{split}: {unsafe[0]!r} is no house name (letters, digits, '_', '-')")
+    return splits
+
+
 def split_houses(data_dir: Path, split: str) -> list[str]:
     """The houses of a split, from the envs index."""
-    splits = read_json(Path(data_dir) / "envs" / "index.json", "envs index (run `ptm envs`)")["splits"]
+    splits = index_splits(data_dir)
     if split not in splits:
         raise ArtifactError(f"{Path(data_dir) / 'envs' / 'index.json'}: no split {split!r} (have {sorted(splits)})")
     return splits[split]
@@ -405,5 +416,4 @@ def split_houses(data_dir: Path, split: str) -> list[str]:
 
 def all_houses(data_dir: Path) -> list[str]:
     """Every house of the envs index, split by split (generated houses and imported meshes)."""
-    splits = read_json(Path(data_dir) / "envs" / "index.json", "envs index (run `ptm envs`)")["splits"]
-    return [name for names in splits.values() for name in names]
+    return [name for names in index_splits(data_dir).values() for name in names]
