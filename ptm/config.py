@@ -685,14 +685,19 @@ class UniqueKeyLoader(yaml.SafeLoader):
         return super().construct_mapping(node, deep)
 
 
-def _leaves(data: Any, prefix: str = "") -> dict[str, Any]:
-    """A nested mapping's values by dotted key (lists and other values are leaves)."""
-    if not isinstance(data, dict):
-        return {prefix: data}
+def dotted_leaves(data: dict[str, Any]) -> dict[str, Any]:
+    """A nested mapping's values by dotted key, `section.key` (lists and other values are leaves)."""
     found: dict[str, Any] = {}
-    for key, value in data.items():
-        found.update(_leaves(value, f"{prefix}{key}."))
-    return {key.rstrip("."): value for key, value in found.items()}
+
+    def walk(prefix: str, value: Any) -> None:
+        if isinstance(value, dict):
+            for key, inner in value.items():
+                walk(f"{prefix}.{key}" if prefix else str(key), inner)
+        else:
+            found[prefix] = value
+
+    walk("", data)
+    return found
 
 
 def shadowed_edits(text: str, committed: str, profile: str, source: str) -> list[str]:
@@ -702,11 +707,11 @@ def shadowed_edits(text: str, committed: str, profile: str, source: str) -> list
     now, before = yaml.safe_load(text) or {}, yaml.safe_load(committed) or {}
     if not isinstance(now, dict) or not isinstance(before, dict):
         return []
-    override = _leaves((now.get("profiles") or {}).get(profile) or {})
+    override = dotted_leaves((now.get("profiles") or {}).get(profile) or {})
     base = {key: value for key, value in now.items() if key not in ("profile", "profiles")}
-    old = _leaves({key: value for key, value in before.items() if key not in ("profile", "profiles")})
+    old = dotted_leaves({key: value for key, value in before.items() if key not in ("profile", "profiles")})
     lines = []
-    for key, value in _leaves(base).items():
+    for key, value in dotted_leaves(base).items():
         if key in override and key in old and old[key] != value:
             lines.append(
                 f"{source}: {key} is {value!r} (committed: {old[key]!r}), but profile {profile} sets "

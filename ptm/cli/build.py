@@ -5,10 +5,10 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ptm.cli.arguments import HOUSE_NAME, at_least_one, house_name_arg, split_name_arg
+from ptm.cli.arguments import at_least_one, house_name_arg, split_name_arg
 from ptm.cli.output import data_dirs, emit, outputs_dir
 from ptm.cli.verb import Verb, no_arguments
-from ptm.config import Params
+from ptm.config import HOUSE_NAME, Params
 from ptm.errors import InputError
 
 

@@ -16,7 +16,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from ptm.config import Params
+from ptm.config import Params, dotted_leaves
 from ptm.tracking.store import ensure_store
 
 if TYPE_CHECKING:
@@ -68,17 +68,8 @@ def run_tags(stage: str, params: Params, components: str) -> dict[str, str]:
 
 def flat_params(params: Params) -> dict[str, Any]:
     """Every parameter of the resolved profile as `section.key` (lists as their JSON text)."""
-    out: dict[str, Any] = {}
-
-    def walk(prefix: str, value: Any) -> None:
-        if isinstance(value, dict):
-            for key, inner in value.items():
-                walk(f"{prefix}.{key}" if prefix else str(key), inner)
-        else:
-            out[prefix] = json.dumps(value) if isinstance(value, (list, tuple)) else value
-
-    walk("", params.model_dump(mode="json"))
-    return out
+    leaves = dotted_leaves(params.model_dump(mode="json"))
+    return {key: json.dumps(value) if isinstance(value, (list, tuple)) else value for key, value in leaves.items()}
 
 
 @contextmanager
