@@ -223,6 +223,7 @@ parallel:                         # where the stages that fan out run (the same 
   ray_address: local              # ray: `local` starts Ray here, `auto` joins this machine's cluster, or HOST:PORT
   reuse: true                     # stages read what earlier ones computed (data/cache: learned L and R between
                                   #   exploration steps, navigation episodes)
+  lockstep: true                  # the episodes of learned networks step side by side, their products batched
   env_workers: 1                  # processes stepping C's training environments (1: the training's own;
                                   #   0: one per core; no faster on 2 cores, docs/choices.md)
 

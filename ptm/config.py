@@ -586,6 +586,11 @@ class ParallelParams(_Strict):
         description="stages read what earlier stages computed (<data>/cache: learned L and R between exploration "
         "steps, navigation episodes); the same bytes either way",
     )
+    lockstep: bool = Field(
+        default=True,
+        description="navigation steps the episodes of a sequence whose networks are all learned side by side, "
+        "their networks' products batched (ptm.models.lockstep); the same rows either way",
+    )
     env_workers: int = Field(
         default=1,
         ge=0,

@@ -78,8 +78,8 @@ def test_a_kept_tuple_answers_a_query_seen_before_without_a_pass_and_a_new_one_a
     same_views = Observation(None, Pose(1.0, 0.0, 0.0), first_query.embedding.copy())  # another pose, one cache row
     candidates = tuple(others)
     reach, fresh = LearnedReachability(module), LearnedReachability(module)
-    passes, after_first = [], reach.head.after_first
-    reach.head.after_first = lambda hidden: passes.append(len(hidden)) or after_first(hidden)
+    passes, after_first = [], reach.head._after_first  # every pass of either path runs the layers after the first
+    reach.head._after_first = lambda hidden: passes.append(len(hidden)) or after_first(hidden)
     for query in (first_query, second_query, same_views, first_query, second_query):
         scores = reach.scores(query, candidates)
         assert np.array_equal(scores, fresh.scores(query, list(candidates)))

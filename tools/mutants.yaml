@@ -775,7 +775,7 @@
 # --- the swapped-panorama probe (ptm/experiments/navigation.py) ---
 - id: swapped_panoramas_not_applied
   file: ptm/experiments/navigation.py
-  find: "shown = swapped_panoramas(topo, context, sequence, length) if method.swapped_panoramas else topo"
+  find: "shown = swapped_panoramas(topo, context, source.sequence, length) if method.swapped_panoramas else topo"
   replace: "shown = topo"
   tests: [tests/test_swapped_panoramas.py]
   why: "the probe's rows navigate the map as it is, so they read as the learned row"
@@ -961,3 +961,21 @@
   replace: "        if False:\n            raise ArtifactError(f\"{index}: splits.{split}: {unsafe[0]!r} is no house name"
   tests: [tests/test_bad_names.py]
   why: "a crafted envs/index.json names houses outside the data folder (issue 67)"
+- id: episode_noise_shared_by_every_episode
+  file: ptm/experiments/context.py
+  find: "spawn_key=(43, zlib.crc32(self.name.encode()), sequence, episode)"
+  replace: "spawn_key=(43, zlib.crc32(self.name.encode()), sequence)"
+  tests: [tests/test_lockstep.py]
+  why: "every episode of a sequence meets the same motion noise"
+- id: lockstep_rounds_answer_one_task_each
+  file: ptm/models/lockstep.py
+  find: "        batches, round_ = list(round_.waiting.values()), _Round()"
+  replace: "        batches, round_ = [[request] for requests in round_.waiting.values() for request in requests], _Round()"
+  tests: [tests/test_lockstep.py]
+  why: "lockstep runs each task's product alone: the same answers, nothing batched"
+- id: lockstep_answers_in_another_order
+  file: ptm/models/lockstep.py
+  find: "    return [(index, answer[bounds[at] : bounds[at + 1]]) for at, (index, _) in enumerate(requests)]"
+  replace: "    return [(index, answer[bounds[at] : bounds[at + 1]]) for at, (index, _) in zip(range(len(requests))[::-1], requests)]"
+  tests: [tests/test_lockstep.py]
+  why: "each task gets another task's rows of a batched product"

@@ -6,6 +6,7 @@ oracles, panoramas when pixels are asked for, the cached embeddings for learned 
 
 from __future__ import annotations
 
+import zlib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, cast
@@ -253,6 +254,14 @@ class HouseContext:
 
     def world(self, seed: int) -> NavWorld:
         """A navigation world with its own motion noise stream."""
+        return NavWorld(self.scene, MotionModel(self.params.motion, np.random.default_rng(seed)), self.observer)
+
+    def episode_world(self, sequence: int, episode: int) -> NavWorld:
+        """The world of one navigation episode, its motion noise drawn from the house, sequence and episode alone:
+        no other episode's steps move it, and every method meets the same noise in the same episode."""
+        seed = np.random.SeedSequence(
+            self.params.seed, spawn_key=(43, zlib.crc32(self.name.encode()), sequence, episode)
+        )
         return NavWorld(self.scene, MotionModel(self.params.motion, np.random.default_rng(seed)), self.observer)
 
     def close(self) -> None:

@@ -17,6 +17,9 @@ from __future__ import annotations
 
 import dataclasses
 import zlib
+from collections.abc import Callable
+from dataclasses import dataclass
+from functools import partial
 from typing import Any, cast
 
 import numpy as np
@@ -31,7 +34,8 @@ from ptm.experiments.methods import MapKey, method_context, method_maps
 from ptm.experiments.result import Outcome, units_frame
 from ptm.experiments.spec import MethodSpec, NavigationSpec
 from ptm.memory.graph import TopoMap
-from ptm.nav.episodes import EpisodeSpec, run_episode
+from ptm.models.lockstep import in_lockstep
+from ptm.nav.episodes import EpisodeSpec, Navigator, run_episode
 
 
 def episode_rows(evaluation: Evaluation, spec: NavigationSpec, lengths: list[int]) -> pd.DataFrame:
@@ -49,7 +53,7 @@ def house_episodes(
     evaluation: Evaluation, context: HouseContext, spec: NavigationSpec, lengths: list[int]
 ) -> list[dict]:
     """`episode_rows` of one house; groups an earlier experiment ran are read from `ptm.experiments.episode_cache`
-    (their maps are not built)."""
+    (their maps are not built), the others run (`_run_groups`) and are kept."""
     rows = []
     episodes = evaluation.episodes(context)
     for sequence, steps in evaluation.sequences(context):
@@ -60,25 +64,26 @@ def house_episodes(
             for method in spec.methods
             for length in lengths
         }
-        kept = {
+        groups = {
             mapped: group
             for mapped, key in keys.items()
             if key is not None and (group := read_group(evaluation.data_dir, key)) is not None
         }
-        building = [method for method in spec.methods if any((method.id, length) not in kept for length in lengths)]
+        evaluation.advance(sum(len(group["rows"]) for group in groups.values()))
+        pending = [
+            (method, length) for method in spec.methods for length in lengths if (method.id, length) not in groups
+        ]
+        building = list({method.id: method for method, _ in pending}.values())
         maps = method_maps(context, steps, building, lengths) if building else {}
+        ran = _run_groups(evaluation, GroupSource(context, sequence, steps, maps, episodes), pending)
+        for mapped, group in ran.items():
+            if keys[mapped] is not None:
+                keep_group(evaluation.data_dir, cast(str, keys[mapped]), group["rows"], group["measures"])
+        groups.update(ran)
         for method in spec.methods:
-            handed, kind = method_context(context, method), load_method(method.builder)
-            thresholds = kind.thresholds(handed.thresholds, method)
+            thresholds = load_method(method.builder).thresholds(method_context(context, method).thresholds, method)
             for length in lengths:
-                group = kept.get((method.id, length))
-                if group is None:
-                    group = _run_group(evaluation, context, method, sequence, steps, length, maps, episodes)
-                    key = keys[(method.id, length)]
-                    if key is not None:
-                        keep_group(evaluation.data_dir, key, group["rows"], group["measures"])
-                else:
-                    evaluation.advance(len(group["rows"]))
+                group = groups[(method.id, length)]
                 measures = group["measures"]
                 rows += [
                     {
@@ -97,28 +102,77 @@ def house_episodes(
     return rows
 
 
-def _run_group(
-    evaluation: Evaluation,
-    context: HouseContext,
-    method: MethodSpec,
-    sequence: int,
-    steps: list[Step],
-    length: int,
-    maps: dict[MapKey, TopoMap],
-    episodes: list[EpisodeSpec],
+@dataclass(frozen=True)
+class GroupSource:
+    """What a sequence's groups of episodes run on: the house, the sequence's steps, its maps, the episodes."""
+
+    context: HouseContext
+    sequence: int
+    steps: list[Step]
+    maps: dict[MapKey, TopoMap]
+    episodes: list[EpisodeSpec]
+
+
+def _run_groups(
+    evaluation: Evaluation, source: GroupSource, pending: list[tuple[MethodSpec, int]]
+) -> dict[MapKey, dict[str, Any]]:
+    """Each pending (method, length) group's rows and its map's measures. With `parallel.lockstep`, the groups
+    whose components are all learned run their episodes side by side, the networks' products batched
+    (`ptm.models.lockstep`); each episode gets a navigator of its own, so what one keeps never reaches another.
+    Groups with an oracle run one episode after another on one navigator (an oracle's noise is drawn in asking
+    order)."""
+    side_by_side = evaluation.params.parallel.lockstep and source.context.components.kind == "learned"
+    together = [(method.id, length) for method, length in pending if side_by_side and not method.oracles]
+    runs: dict[MapKey, list[Callable[[], dict[str, Any]]]] = {}
+    for method, length in pending:
+        make = _navigator_maker(evaluation, source, method, length)
+        if (method.id, length) not in together:
+            make = partial(lambda kept: kept, make())  # one navigator for the whole group
+        runs[(method.id, length)] = [
+            partial(_episode_row, evaluation, source, make, episode) for episode in source.episodes
+        ]
+    stepped = dict(zip(together, _batched_rows([runs[mapped] for mapped in together])))
+    groups = {}
+    for method, length in pending:
+        mapped = (method.id, length)
+        rows = stepped[mapped] if mapped in stepped else [run() for run in runs[mapped]]
+        measures = source.context.measures(source.maps[mapped], source.steps[:length])
+        groups[mapped] = {
+            "rows": rows,
+            "measures": {"vertices": measures["vertices"], "coverage_pct": measures["coverage_pct"]},
+        }
+    return groups
+
+
+def _batched_rows(groups: list[list[Callable[[], dict[str, Any]]]]) -> list[list[dict]]:
+    """Each group's rows, every episode of every group in one lockstep run."""
+    tasks = [run for runs in groups for run in runs]
+    rows = in_lockstep(tasks)
+    bounds = np.cumsum([0, *(len(runs) for runs in groups)])
+    return [rows[bounds[at] : bounds[at + 1]] for at in range(len(groups))]
+
+
+def _navigator_maker(
+    evaluation: Evaluation, source: GroupSource, method: MethodSpec, length: int
+) -> Callable[[], Navigator]:
+    """A function building the method's navigator on its map of the first `length` steps (the map's panoramas
+    swapped for random places' with `swapped_panoramas`)."""
+    context = source.context
+    topo = source.maps[(method.id, length)]
+    shown = swapped_panoramas(topo, context, source.sequence, length) if method.swapped_panoramas else topo
+    navigation = load_method(method.builder)
+    return lambda: navigation.navigator(evaluation, method_context(context, method), shown, method)
+
+
+def _episode_row(
+    evaluation: Evaluation, source: GroupSource, navigator: Callable[[], Navigator], episode: EpisodeSpec
 ) -> dict[str, Any]:
-    """One method's episodes on its map of the first `length` steps: their rows and the map's measures."""
-    nav = evaluation.params.nav
-    topo = maps[(method.id, length)]
-    shown = swapped_panoramas(topo, context, sequence, length) if method.swapped_panoramas else topo
-    navigator = load_method(method.builder).navigator(evaluation, method_context(context, method), shown, method)
-    world = context.world(sequence)
-    measures = context.measures(topo, steps[:length])
-    rows = []
-    for episode in episodes:
-        rows.append(run_episode(navigator, world, context.truth, episode, nav.step_budget, nav.success_radius_m))
-        evaluation.advance()
-    return {"rows": rows, "measures": {"vertices": measures["vertices"], "coverage_pct": measures["coverage_pct"]}}
+    """One episode's row, in its own world (`HouseContext.episode_world`)."""
+    nav, context = evaluation.params.nav, source.context
+    world = context.episode_world(source.sequence, episode.number)
+    row = run_episode(navigator(), world, context.truth, episode, nav.step_budget, nav.success_radius_m)
+    evaluation.advance()
+    return row
 
 
 def swapped_panoramas(topo: TopoMap, context: HouseContext, sequence: int, length: int) -> TopoMap:

@@ -24,6 +24,7 @@ from ptm.models.flow_bearing import flow_bearing
 from ptm.models.inputs import hint_vector, network_view_indices, round_offsets
 from ptm.models.networks import FoldedHead
 from ptm.models.platt import ScoreCalibration
+from ptm.models.trained import TrainedHead
 from ptm.sim.geometry import Pose, wrap_angle
 from ptm.sim.motion import Action
 
@@ -74,6 +75,14 @@ class TrainedNetwork(Protocol):
 
     def eval(self) -> Any:
         """The network in inference mode (batch norm on its running statistics)."""
+
+
+def folded_head(module: TrainedNetwork) -> FoldedHead:
+    """The network's head as `FoldedHead`: a loaded network's one shared fold (`TrainedHead.folded`), a Lightning
+    module's folded afresh (its weights may have moved since)."""
+    if isinstance(module, TrainedHead):
+        return module.folded
+    return FoldedHead(module.head.first, module.head.rest)
 
 
 def unit_rows(vectors: np.ndarray) -> np.ndarray:
@@ -137,7 +146,7 @@ class LearnedReachability:
     def __init__(self, module: TrainedNetwork, calibration: ScoreCalibration | None = None) -> None:
         self.module = module.eval()
         self.calibration = calibration or ScoreCalibration()
-        self.head = FoldedHead(module.head.first, module.head.rest)
+        self.head = folded_head(module)
         self.compares = bool(module.hparams["compare"])
         self.siamese = bool(module.hparams.get("siamese", False))
         if not self.compares and not self.siamese:  # the split first layer: query and candidate halves, and its bias
@@ -226,7 +235,7 @@ class LearnedRotation:
         self.bins, self.rounds = module.hparams["bins"], module.hparams["rounds"]
         matched = module.hparams["matched_views"]
         self.matched = np.arange(matched) * (self.bins // matched)  # B's directions, in bins
-        self.scorer = FoldedHead(module.head.first, module.head.rest)  # stacked (candidate, B view) rows -> score
+        self.scorer = folded_head(module)  # stacked (candidate, B view) rows -> score
         self._b: Observation | None = None  # held, so that its identity is not another object's later
         self._turns: dict[bytes, float] = {}  # the last b's rotations, by a's view embeddings
         self._own = own_encoder_of(module, "r")
@@ -276,7 +285,7 @@ class LearnedController:
 
     def __init__(self, module: TrainedNetwork, sampled: bool = False, seed: int = 0) -> None:
         self.module = module.eval()
-        self.head = FoldedHead(module.head.first, module.head.rest)
+        self.head = folded_head(module)
         self.uses_hint = module.hparams["network"] == "c"
         self.sampled, self.seed = sampled, seed
         self._indices: np.ndarray | None = None

@@ -21,6 +21,7 @@ import torch
 from torch import nn
 
 from ptm.errors import InputError
+from ptm.models.lockstep import product
 
 
 class ViewEncoder(nn.Module):
@@ -239,7 +240,15 @@ class FoldedHead:
         self.layers = [(w.T.contiguous().numpy().astype(np.float64), b.numpy().astype(np.float64)) for w, b in folded]
 
     def after_first(self, hidden: np.ndarray) -> np.ndarray:
-        """The outputs from the first layer's pre-activation (B, hidden)."""
+        """The outputs from the first layer's pre-activation (B, hidden); batched with other tasks' rows in
+        lockstep (`ptm.models.lockstep`)."""
+        return product((self, "after_first"), self._after_first, hidden)
+
+    def __call__(self, inputs: np.ndarray) -> np.ndarray:
+        """The head's outputs for (B, inputs) rows; batched with other tasks' rows in lockstep."""
+        return product((self, "call"), self._outputs, inputs)
+
+    def _after_first(self, hidden: np.ndarray) -> np.ndarray:
         out = np.maximum(hidden, 0.0)
         for number, (weight, bias) in enumerate(self.layers[1:], start=1):
             out = out @ weight + bias
@@ -247,7 +256,6 @@ class FoldedHead:
                 np.maximum(out, 0.0, out=out)
         return out
 
-    def __call__(self, inputs: np.ndarray) -> np.ndarray:
-        """The head's outputs for (B, inputs) rows."""
+    def _outputs(self, inputs: np.ndarray) -> np.ndarray:
         weight, bias = self.layers[0]
-        return self.after_first(inputs @ weight + bias)
+        return self._after_first(inputs @ weight + bias)

@@ -11,8 +11,9 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import torch
 from torch import nn
@@ -20,7 +21,7 @@ from torch import nn
 from ptm.errors import InputError
 from ptm.io import ArtifactError
 from ptm.models.inputs import POSE_FEATURES
-from ptm.models.networks import ComparisonHead, ControlHead, PairHead, RotationHead
+from ptm.models.networks import ComparisonHead, ControlHead, FoldedHead, PairHead, RotationHead
 
 HEAD_PREFIX = "head."  # the head's entries in a module's state dict
 
@@ -101,6 +102,12 @@ class TrainedHead:
         """The head in inference mode (batch norm on its running statistics); it loads in that mode."""
         self.head.eval()
         return self
+
+    @cached_property
+    def folded(self) -> FoldedHead:
+        """The head with its batch norms folded in (`FoldedHead`), folded once: a loaded head's weights never
+        change, so every wrapper of this network shares one, and episodes in lockstep batch its products."""
+        return FoldedHead(cast(nn.Linear, self.head.first), cast(nn.Sequential, self.head.rest))
 
     def __call__(self, views: torch.Tensor, extra: torch.Tensor | None = None) -> torch.Tensor:
         """A pair network's logits from (B, 2 x views, D) embeddings (and the pose hint when it takes one)."""

@@ -1,0 +1,142 @@
+"""Episodes in lockstep (`ptm.models.lockstep`): the same answers as one task after another, fewer products;
+and every navigation episode's motion noise its own (`HouseContext.episode_world`)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from ptm.config import load_params
+from ptm.experiments.common import Evaluation
+from ptm.experiments.methods import method_maps
+from ptm.experiments.navigation import GroupSource, _run_groups
+from ptm.experiments.paper import load_paper
+from ptm.experiments.registry import evaluate
+from ptm.experiments.spec import load_experiment
+from ptm.models.lockstep import in_lockstep, product
+from ptm.models.networks import FoldedHead
+from ptm.sim.motion import Action
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+class Doubler:
+    """A product that records the rows of every call it computes."""
+
+    def __init__(self) -> None:
+        self.calls: list[list[float]] = []
+
+    def __call__(self, rows: np.ndarray) -> np.ndarray:
+        self.calls.append(rows[:, 0].tolist())
+        return 2.0 * rows
+
+
+def test_outside_lockstep_a_product_is_computed_at_once():
+    doubler = Doubler()
+    assert product("x", doubler, np.array([[1.0], [2.0]])).tolist() == [[2.0], [4.0]]
+    assert doubler.calls == [[1.0, 2.0]]
+
+
+def test_tasks_get_their_own_rows_and_each_round_is_one_product_per_key():
+    doubler, squares = Doubler(), Doubler()
+
+    def task(start: float, asks: int):
+        def run():
+            answers = []
+            for step in range(asks):
+                rows = np.array([[start + step], [start + step + 0.5]])
+                answers.append(product("double", doubler, rows)[:, 0].tolist())
+                answers.append(product("square", squares, rows)[:, 0].tolist())
+            return answers
+
+        return run
+
+    results = in_lockstep([task(0.0, 2), task(10.0, 1), task(20.0, 3)])
+    assert results[1] == [[20.0, 21.0], [20.0, 21.0]]  # by hand: 2 x (10, 10.5), twice
+    assert results[2][-2:] == [[44.0, 45.0], [44.0, 45.0]]  # its third step, 2 x (22, 22.5)
+    # the first round: every task's first rows in task order in one product; later rounds: the tasks still asking
+    assert doubler.calls == [
+        [0.0, 0.5, 10.0, 10.5, 20.0, 20.5],
+        [1.0, 1.5, 21.0, 21.5],
+        [22.0, 22.5],
+    ]
+    assert len(squares.calls) == 3
+
+
+def test_a_task_s_exception_reaches_the_caller():
+    def fails():
+        product("double", Doubler(), np.ones((1, 1)))
+        raise ValueError("episode 3 broke")
+
+    with pytest.raises(ValueError, match="episode 3 broke"):
+        in_lockstep([lambda: 1, fails])
+
+
+def _table1(params, root: Path) -> pd.DataFrame:
+    spec = load_experiment(REPO / "experiments" / "table1.yaml")
+    spec = spec.model_copy(update={"methods": [spec.method(method) for method in ("sptm", "ptm_sparsify_09")]})
+    return evaluate(spec, params, root, load_paper(REPO / "reports" / "paper.yaml")).table
+
+
+def _counted_products(monkeypatch) -> list[int]:
+    """Every folded head's products, counted (the real products still run)."""
+    counts = [0]
+    outputs, after_first = FoldedHead._outputs, FoldedHead._after_first
+
+    def counted(method):
+        def run(self, rows):
+            counts[0] += 1
+            return method(self, rows)
+
+        return run
+
+    monkeypatch.setattr(FoldedHead, "_outputs", counted(outputs))
+    monkeypatch.setattr(FoldedHead, "_after_first", counted(after_first))
+    return counts
+
+
+def test_lockstep_navigation_gives_the_rows_of_one_episode_after_another(micro_trained, monkeypatch):
+    root = micro_trained["root"]
+    counts = _counted_products(monkeypatch)
+    tables = {}
+    for lockstep in (False, True):
+        params = load_params(REPO / "params.yaml", "micro", ["parallel.reuse=false", f"parallel.lockstep={lockstep}"])
+        counts[0] = 0
+        tables[lockstep] = (_table1(params, root), counts[0])
+    (alone, products_alone), (together, products_together) = tables[False], tables[True]
+    pd.testing.assert_frame_equal(together, alone)
+    assert 0 < alone["success_pct"].mean() < 100  # rows that a change of one episode would move
+    # micro: 6 episodes x 3 lengths per method and sequence step side by side; maps cost the same either way
+    assert products_together < 0.6 * products_alone, (products_together, products_alone)
+
+
+def test_an_episode_meets_the_same_noise_whatever_ran_before_it(micro_trained):
+    params = load_params(REPO / "params.yaml", "micro", ["parallel.reuse=false", "parallel.lockstep=false"])
+    spec = load_experiment(REPO / "experiments" / "table1.yaml")
+    method = spec.method("ptm_sparsify_09")
+    evaluation = Evaluation(params, micro_trained["root"])
+    try:
+        context = next(evaluation.houses())
+        steps = context.steps(0)
+        length = len(steps)
+        maps = method_maps(context, steps, [method], [length])
+        episodes = evaluation.episodes(context)
+        rows = {}
+        for name, chosen in (("all", episodes), ("later", episodes[2:])):
+            source = GroupSource(context, 0, steps, maps, chosen)
+            rows[name] = _run_groups(evaluation, source, [(method, length)])[(method.id, length)]["rows"]
+        moved = {}
+        for key in ((0, 0), (0, 0), (0, 1), (1, 0)):  # (sequence, episode); the first twice
+            world = context.episode_world(*key)
+            world.reset(episodes[0].start)
+            moved.setdefault(key, []).append([world.step(Action.FORWARD)[1].x for _ in range(3)])
+    finally:
+        evaluation.close()
+    assert len(rows["later"]) == len(episodes) - 2
+    assert rows["later"] == rows["all"][2:]
+    assert len({row["path_length_m"] for row in rows["all"]}) > 1  # episodes that moved, differently
+    assert moved[(0, 0)][0] == moved[(0, 0)][1]  # an episode's noise is fixed by its sequence and number ...
+    assert moved[(0, 1)][0] != moved[(0, 0)][0] and moved[(1, 0)][0] != moved[(0, 0)][0]  # ... and its own
