@@ -173,9 +173,12 @@ class Evaluation:
 
     def house_rows(self, work: HouseWork, args: tuple[Any, ...]) -> HouseOutput:
         """`work`'s rows and figures for each of this evaluation's houses, in this process, its networks on
-        `STEP_THREADS` torch threads (as in a worker: more threads made one process's episodes twice as slow)."""
+        `STEP_THREADS` torch and BLAS threads (as in a worker: more threads made one process's episodes twice as
+        slow, and a batched head's product on two BLAS threads three times as slow beside other work)."""
+        from threadpoolctl import threadpool_limits
+
         outputs = []
-        with torch_threads(STEP_THREADS):
+        with torch_threads(STEP_THREADS), threadpool_limits(STEP_THREADS):
             for context in self.houses():
                 outputs.append(house_output(work(self, context, *args)))
                 context.keep_pair_tables()

@@ -21,7 +21,8 @@ from ptm.data.observations import Observation
 from ptm.errors import InputError
 from ptm.models.components import PoseHint, Rotation
 from ptm.models.flow_bearing import flow_bearing
-from ptm.models.inputs import hint_vector, network_view_indices, round_offsets
+from ptm.models.inputs import POSE_FEATURES, hint_vector, network_view_indices, round_offsets
+from ptm.models.lockstep import product
 from ptm.models.networks import FoldedHead
 from ptm.models.platt import ScoreCalibration
 from ptm.models.trained import TrainedHead
@@ -310,15 +311,25 @@ class LearnedController:
         if self._indices is None:
             self._indices = view_indices(self.module, len(rows[0]))
         pose = [hint_vector(hint if self.uses_hint else None)] if self.module.hparams["pose"] else []
+        inputs = np.concatenate(
+            [np.concatenate([row[self._indices] for row in rows]).astype(np.float32).ravel(), *pose]
+        )[None, :]
         if self.module.hparams["control"]:  # C's head compares the two panoramas' directions first
-            now, there = (torch.from_numpy(row[self._indices].astype(np.float32))[None] for row in rows)
-            extra = torch.from_numpy(pose[0])[None] if pose else None
-            inputs = self.module.head.features(now, there, extra).numpy()
-        else:
-            inputs = np.concatenate(
-                [np.concatenate([row[self._indices] for row in rows]).astype(np.float32).ravel(), *pose]
-            )[None, :]
+            return product((self.module.head, "control"), self._control_logits, inputs)[0, :3]
         return self.head(inputs)[0, :3]  # the folded head's float64
+
+    def _control_logits(self, inputs: np.ndarray) -> np.ndarray:
+        """The folded head's outputs for rows of [A's views; B's views; the pose input] (float32): the control
+        head's features of them first (torch, row by row the same in any batch)."""
+        views, pose = len(cast(np.ndarray, self._indices)), bool(self.module.hparams["pose"])
+        width = (inputs.shape[1] - POSE_FEATURES * pose) // 2
+        now, there = (
+            torch.from_numpy(inputs[:, at * width : (at + 1) * width]).reshape(len(inputs), views, -1) for at in (0, 1)
+        )
+        extra = torch.from_numpy(inputs[:, 2 * width :]) if pose else None
+        with torch.no_grad():
+            features = self.module.head.features(now, there, extra).numpy()
+        return self.head(features)
 
     def act(self, current: Observation, target: Observation, hint: PoseHint | None) -> Action:
         """An action drawn from the policy (`sampled`) or its most probable one."""
@@ -356,17 +367,19 @@ class LearnedTargetFix:
             self._answers[key] = self._placed(current, target, shift)
         return self._answers[key]
 
+    def _located(self, pairs: np.ndarray) -> np.ndarray:
+        """The locator's (x, y, visibility logit) for (B, 2, directions, D) pairs of (agent's, target's) views."""
+        with torch.no_grad():
+            return self.module.head(torch.from_numpy(pairs[:, 0]), torch.from_numpy(pairs[:, 1])).numpy()
+
     def _placed(self, current: Observation, target: Observation, shift: int) -> Pose | None:
         now, there = _embedding(current), _embedding(target)
         bins = len(there)
         if self._indices is None:
             self._indices = network_view_indices(bins, self.module.hparams["directions"])
         aligned = there[(shift + self._indices) % bins]  # the target's panorama at the agent's heading
-        with torch.no_grad():
-            x, y, visible = self.module.head(
-                torch.from_numpy(now[self._indices].astype(np.float32))[None],
-                torch.from_numpy(aligned.astype(np.float32))[None],
-            )[0].tolist()
+        pair = np.stack([now[self._indices], aligned]).astype(np.float32)[None]  # (1, 2, directions, D)
+        x, y, visible = product((self.module.head, "locate"), self._located, pair)[0].tolist()
         if visible <= 0:
             return None
         if not self.flow_window:
