@@ -66,6 +66,16 @@ def test_tasks_get_their_own_rows_and_each_round_is_one_product_per_key():
     assert len(squares.calls) == 3
 
 
+def test_a_product_batches_the_rows_of_its_own_cohort_alone():
+    doubler = Doubler()
+
+    def task(value: float):
+        return lambda: product("double", doubler, np.array([[value]]))[0, 0]
+
+    assert in_lockstep([task(1.0), task(2.0), task(3.0), task(4.0)], cohorts=["a", "b", "a", "b"]) == [2, 4, 6, 8]
+    assert doubler.calls == [[1.0, 3.0], [2.0, 4.0]]  # cohort a's rows in task order, then cohort b's
+
+
 def test_a_task_s_exception_reaches_the_caller():
     def fails():
         product("double", Doubler(), np.ones((1, 1)))
@@ -75,10 +85,14 @@ def test_a_task_s_exception_reaches_the_caller():
         in_lockstep([lambda: 1, fails])
 
 
-def _table1(params, root: Path) -> pd.DataFrame:
-    spec = load_experiment(REPO / "experiments" / "table1.yaml")
-    spec = spec.model_copy(update={"methods": [spec.method(method) for method in ("sptm", "ptm_sparsify_09")]})
+def _table(params, root: Path, name: str, methods: tuple[str, ...]) -> pd.DataFrame:
+    spec = load_experiment(REPO / "experiments" / f"{name}.yaml")
+    spec = spec.model_copy(update={"methods": [spec.method(method) for method in methods]})
     return evaluate(spec, params, root, load_paper(REPO / "reports" / "paper.yaml")).table
+
+
+def _table1(params, root: Path) -> pd.DataFrame:
+    return _table(params, root, "table1", ("sptm", "ptm_sparsify_09"))
 
 
 def _counted_products(monkeypatch) -> list[int]:
@@ -111,6 +125,40 @@ def test_lockstep_navigation_gives_the_rows_of_one_episode_after_another(micro_t
     assert 0 < alone["success_pct"].mean() < 100  # rows that a change of one episode would move
     # micro: 6 episodes x 3 lengths per method and sequence step side by side; maps cost the same either way
     assert products_together < 0.6 * products_alone, (products_together, products_alone)
+
+
+def test_table4_s_queries_in_lockstep_place_as_one_after_another(micro_trained, monkeypatch):
+    counts = _counted_products(monkeypatch)
+    tables = {}
+    for lockstep in (False, True):
+        params = load_params(REPO / "params.yaml", "micro", [f"parallel.lockstep={lockstep}"])
+        counts[0] = 0
+        tables[lockstep] = (_table(params, micro_trained["root"], "table4", ("sptm", "ptm_cross_2")), counts[0])
+    (alone, products_alone), (together, products_together) = tables[False], tables[True]
+    columns = ["method", "length", "accuracy_pct", "accuracy_house_pct", "vertices"]
+    pd.testing.assert_frame_equal(together[columns], alone[columns])
+    assert alone["accuracy_pct"].between(1, 99).all()  # queries placed right and wrong
+    assert products_together < 0.2 * products_alone, (products_together, products_alone)
+
+
+def test_a_group_s_rows_do_not_depend_on_the_groups_run_beside_it(micro_trained):
+    params = load_params(REPO / "params.yaml", "micro", ["parallel.reuse=false"])
+    spec = load_experiment(REPO / "experiments" / "table1.yaml")
+    alone, beside = spec.method("ptm_sparsify_09"), spec.method("ptm_sparsify_06")
+    evaluation = Evaluation(params, micro_trained["root"])
+    try:
+        context = next(evaluation.houses())
+        steps = context.steps(0)
+        lengths = params.explore.lengths
+        maps = method_maps(context, steps, [alone, beside], lengths)
+        source = GroupSource(context, 0, steps, maps, evaluation.episodes(context))
+        by_itself = _run_groups(evaluation, source, [(alone, lengths[-1])])
+        together = _run_groups(evaluation, source, [(beside, length) for length in lengths] + [(alone, lengths[-1])])
+    finally:
+        evaluation.close()
+    key = (alone.id, lengths[-1])
+    assert together[key] == by_itself[key]
+    assert together[(beside.id, lengths[-1])]["rows"] != by_itself[key]["rows"]  # another method, other episodes
 
 
 def test_an_episode_meets_the_same_noise_whatever_ran_before_it(micro_trained):

@@ -48,21 +48,27 @@ def test_houses_in_two_worker_processes_give_one_process_rows_and_figures(micro,
 
 
 def _torch_threads_row(evaluation, context):
-    return [{"house": context.name, "threads": torch.get_num_threads()}]
+    from threadpoolctl import threadpool_info
+
+    blas = {pool["num_threads"] for pool in threadpool_info() if pool["user_api"] == "blas"}
+    return [{"house": context.name, "threads": torch.get_num_threads(), "blas": blas}]
 
 
-def test_houses_in_this_process_run_their_networks_on_one_torch_thread(micro, micro_world):
+def test_houses_in_this_process_run_their_networks_on_one_torch_and_blas_thread(micro, micro_world):
+    from threadpoolctl import threadpool_limits
+
     houses = [micro_world["houses"][-1], micro_world["validation"][0]]
     evaluation = Evaluation(micro, micro_world["root"], houses, workers=1)
     own = torch.get_num_threads()
     try:
         torch.set_num_threads(2)  # what an in-process evaluation starts with on two cores
-        rows = evaluation.per_house(_torch_threads_row).rows
+        with threadpool_limits(2, user_api="blas"):
+            rows = evaluation.per_house(_torch_threads_row).rows
         after = torch.get_num_threads()
     finally:
         torch.set_num_threads(own)
         evaluation.close()
-    assert rows == [{"house": name, "threads": 1} for name in houses]
+    assert rows == [{"house": name, "threads": 1, "blas": {1}} for name in houses]
     assert after == 2  # the process's own count again afterwards
 
 

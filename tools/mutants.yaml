@@ -371,10 +371,16 @@
   why: "the visual fix never asked on the last leg, so the no-hint C drives it blind"
 - id: in_process_houses_on_every_thread
   file: ptm/experiments/common.py
-  find: "        with torch_threads(STEP_THREADS):\n"
-  replace: "        if True:\n"
-  tests: [tests/test_parallel.py, "-k", "one_torch_thread"]
+  find: "        with torch_threads(STEP_THREADS), threadpool_limits(STEP_THREADS):\n"
+  replace: "        with threadpool_limits(STEP_THREADS):\n"
+  tests: [tests/test_parallel.py, "-k", "one_torch_and_blas_thread"]
   why: "an evaluation in one process runs its networks on torch's every thread (twice as slow as in workers)"
+- id: in_process_houses_on_every_blas_thread
+  file: ptm/experiments/common.py
+  find: "        with torch_threads(STEP_THREADS), threadpool_limits(STEP_THREADS):\n"
+  replace: "        with torch_threads(STEP_THREADS):\n"
+  tests: [tests/test_parallel.py, "-k", "one_torch_and_blas_thread"]
+  why: "an evaluation in one process runs its batched heads on every BLAS thread (three times as slow beside other work)"
 - id: swept_fix_gate_dropped
   file: ptm/experiments/common.py
   find: "fix_threshold=context.fix_threshold if fix is None else fix,"
@@ -979,3 +985,9 @@
   replace: "    return [(index, answer[bounds[at] : bounds[at + 1]]) for at, (index, _) in zip(range(len(requests))[::-1], requests)]"
   tests: [tests/test_lockstep.py]
   why: "each task gets another task's rows of a batched product"
+- id: lockstep_batches_across_cohorts
+  file: ptm/models/lockstep.py
+  find: "            round_.add(index, cohort_of[index], outcome)"
+  replace: "            round_.add(index, 0, outcome)"
+  tests: [tests/test_lockstep.py]
+  why: "a group's products batch other groups' rows, so its rows hang on what runs beside it"

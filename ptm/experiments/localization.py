@@ -15,11 +15,14 @@ R other views in every round.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from functools import partial
+from typing import Any
 
 import numpy as np
 import pandas as pd
 
-from ptm.data.observations import Observation
+from ptm.data.observations import Observation, Step
 from ptm.experiments.common import Evaluation
 from ptm.experiments.context import HouseContext
 from ptm.experiments.evaluators import load_method
@@ -29,6 +32,7 @@ from ptm.experiments.result import Outcome, units_frame
 from ptm.experiments.spec import ExperimentSpec
 from ptm.memory.graph import TopoMap
 from ptm.models.components import Reachability, Rotation
+from ptm.models.lockstep import in_lockstep
 from ptm.sim.camera import roll
 from ptm.sim.geometry import Pose, wrap_angle
 
@@ -79,60 +83,88 @@ def localize_checked(
 def house_queries(
     evaluation: Evaluation, context: HouseContext, spec: ExperimentSpec, lengths: list[int]
 ) -> list[dict]:
-    """One house's queries: every method at every length answers the same ones."""
+    """One house's queries: every method at every length answers the same ones. With learned components and
+    `parallel.lockstep`, a sequence's queries are answered side by side, their networks' products batched
+    (`ptm.models.lockstep`); an oracle draws its noise in the order asked, so oracle queries go one by one."""
+    params = evaluation.params
+    side_by_side = params.parallel.lockstep and context.components.kind == "learned"
+    rows = []
+    for sequence, steps in evaluation.sequences(context):
+        tasks = _sequence_queries(evaluation, context, spec, lengths, sequence, steps)
+        rows += in_lockstep(tasks) if side_by_side else [task() for task in tasks]
+    return rows
+
+
+def _sequence_queries(
+    evaluation: Evaluation,
+    context: HouseContext,
+    spec: ExperimentSpec,
+    lengths: list[int],
+    sequence: int,
+    steps: list[Step],
+) -> list[Callable[[], dict[str, Any]]]:
+    """One sequence's queries, each a function giving its row: the same queries at each length for every
+    method (on the first `length` steps' maps)."""
     params = evaluation.params
     nav = params.nav
     tolerance = math.radians(nav.localization.cross_check_tolerance_deg)
-    rows = []
     nodes = context.truth.lattice.positions
-    for sequence, steps in evaluation.sequences(context):
-        rng = np.random.default_rng(np.random.SeedSequence(params.seed, spawn_key=(37, sequence)))
-        maps = method_maps(context, steps, spec.methods, lengths)
-        for length in lengths:
-            explored = np.flatnonzero(explored_mask(nodes, steps[:length], params.explore.explored_radius_m))
-            picks = {
-                "explored": rng.choice(explored, size=nav.localization.samples),
-                "house": rng.integers(len(nodes), size=nav.localization.samples),
-            }
-            queries = {
-                space: [context.observe(Pose(x, y, rng.uniform(-math.pi, math.pi))) for x, y in nodes[chosen]]
-                for space, chosen in picks.items()
-            }
-            coverages: dict[int, float] = {}  # methods sharing a map (the cross-checks) measure it once
-            for method in spec.methods:
-                topo = maps[(method.id, length)]
-                reach = load_method(method.builder).localizer(context)
-                rotation = context.rotation(seed=sequence)
-                if id(topo) not in coverages:
-                    coverages[id(topo)] = context.measures(topo, steps[:length])["coverage_pct"]
-                coverage = coverages[id(topo)]
-                for space, chosen in queries.items():
-                    for number, query in enumerate(chosen):
-                        vertex = localize_checked(
-                            topo,
-                            reach,
-                            rotation,
-                            query,
-                            method.ways,
-                            tolerance,
-                            nav.localization.cross_check_candidates,
-                        )
-                        error = topo.observations[vertex].true_pose.distance(query.true_pose)
-                        rows.append(
-                            {
-                                "method": method.id,
-                                "length": length,
-                                "house": context.name,
-                                "sequence": sequence,
-                                "query": number,
-                                "space": space,
-                                "error_m": error,
-                                "vertices": len(topo),
-                                "coverage_pct": coverage,
-                            }
-                        )
-                        evaluation.advance()
-    return rows
+    rng = np.random.default_rng(np.random.SeedSequence(params.seed, spawn_key=(37, sequence)))
+    maps = method_maps(context, steps, spec.methods, lengths)
+    tasks: list[Callable[[], dict[str, Any]]] = []
+    for length in lengths:
+        explored = np.flatnonzero(explored_mask(nodes, steps[:length], params.explore.explored_radius_m))
+        picks = {
+            "explored": rng.choice(explored, size=nav.localization.samples),
+            "house": rng.integers(len(nodes), size=nav.localization.samples),
+        }
+        queries = {
+            space: [context.observe(Pose(x, y, rng.uniform(-math.pi, math.pi))) for x, y in nodes[chosen]]
+            for space, chosen in picks.items()
+        }
+        coverages: dict[int, float] = {}  # methods sharing a map (the cross-checks) measure it once
+        for method in spec.methods:
+            topo = maps[(method.id, length)]
+            if id(topo) not in coverages:
+                coverages[id(topo)] = context.measures(topo, steps[:length])["coverage_pct"]
+            known = {"method": method.id, "length": length, "house": context.name, "sequence": sequence}
+            measured = {"vertices": len(topo), "coverage_pct": coverages[id(topo)]}
+            checked = partial(
+                localize_checked,
+                topo,
+                load_method(method.builder).localizer(context),
+                context.rotation(seed=sequence),
+                ways=method.ways,
+                tolerance=tolerance,
+                candidates=nav.localization.cross_check_candidates,
+            )
+            for space, chosen in queries.items():
+                tasks += [
+                    partial(
+                        _query_row,
+                        evaluation,
+                        topo,
+                        checked,
+                        query,
+                        ({**known, "query": number, "space": space}, measured),
+                    )
+                    for number, query in enumerate(chosen)
+                ]
+    return tasks
+
+
+def _query_row(
+    evaluation: Evaluation,
+    topo: TopoMap,
+    checked: Callable[[Observation], int],
+    query: Observation,
+    known: tuple[dict[str, Any], dict[str, Any]],
+) -> dict[str, Any]:
+    """One query's row: which query it is (`known[0]`), how far from it `checked` places it on `topo`, and the
+    map's measures (`known[1]`)."""
+    vertex = checked(query)
+    evaluation.advance()
+    return {**known[0], "error_m": topo.observations[vertex].true_pose.distance(query.true_pose), **known[1]}
 
 
 def localization(evaluation: Evaluation, spec: ExperimentSpec, lengths: list[int]) -> Outcome:

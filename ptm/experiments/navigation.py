@@ -145,9 +145,11 @@ def _run_groups(
 
 
 def _batched_rows(groups: list[list[Callable[[], dict[str, Any]]]]) -> list[list[dict]]:
-    """Each group's rows, every episode of every group in one lockstep run."""
+    """Each group's rows, every episode of every group in one lockstep run, each group a cohort of its own: its
+    products batch its own episodes alone, so its rows do not depend on which other groups run beside it (the
+    kept groups of `ptm.experiments.episode_cache` then read as they would run)."""
     tasks = [run for runs in groups for run in runs]
-    rows = in_lockstep(tasks)
+    rows = in_lockstep(tasks, [number for number, runs in enumerate(groups) for _ in runs])
     bounds = np.cumsum([0, *(len(runs) for runs in groups)])
     return [rows[bounds[at] : bounds[at + 1]] for at in range(len(groups))]
 

@@ -2,15 +2,16 @@
 
 `in_lockstep` runs each task in a greenlet of its own, one at a time, in order. A task that needs a product
 (`product`: a folded head's layers, say) pauses there; once every task has paused or ended, each kind of
-product is computed once over the rows of all tasks that asked for it, in the tasks' order, and each task
-goes on with its own rows of the answer. Navigation runs the episodes that share networks this way
+product is computed once over the rows of all tasks of one cohort that asked for it, in the tasks' order, and
+each task goes on with its own rows of the answer. Navigation runs the episodes that share networks this way
 (`ptm.experiments.navigation`): a head's product over a hundred rows costs about a third of a hundred
 products of one row (docs/lab-notes/2026-12-24-speed.md).
 
-What a task computes is what it would compute alone: its rows of a batched product are its own rows' answer
-to within the last bit of a float64 sum (docs/choices.md, "Episodes in lockstep"), and the batches are
-formed in the same order for the same tasks on any machine and worker count. Outside `in_lockstep`,
-`product` computes at once.
+A batched product's rows equal the rows computed alone only to within the last bit of a float64 sum, and
+where two candidates tie exactly, that bit can decide between them (docs/choices.md, "Episodes in
+lockstep"). So a task's answers are fixed by its cohort: the same tasks in the same cohorts give the same
+bytes on any machine and worker count, and a cohort's answers do not depend on what other cohorts run
+beside it. Outside `in_lockstep`, `product` computes at once.
 """
 
 from __future__ import annotations
@@ -54,8 +55,8 @@ class _Round:
 
     waiting: dict[Hashable, list[tuple[int, Request]]] = field(default_factory=dict)
 
-    def add(self, index: int, request: Request) -> None:
-        self.waiting.setdefault(request.key, []).append((index, request))
+    def add(self, index: int, cohort: Hashable, request: Request) -> None:
+        self.waiting.setdefault((cohort, request.key), []).append((index, request))
 
 
 def _answers(requests: Sequence[tuple[int, Request]]) -> list[tuple[int, np.ndarray]]:
@@ -66,9 +67,11 @@ def _answers(requests: Sequence[tuple[int, Request]]) -> list[tuple[int, np.ndar
     return [(index, answer[bounds[at] : bounds[at + 1]]) for at, (index, _) in enumerate(requests)]
 
 
-def in_lockstep(tasks: Sequence[Callable[[], T]]) -> list[T]:
-    """Each task's result, in order, the tasks run side by side with their `product`s batched. A task's
-    exception is raised here, and the other tasks are dropped."""
+def in_lockstep(tasks: Sequence[Callable[[], T]], cohorts: Sequence[Hashable] | None = None) -> list[T]:
+    """Each task's result, in order, the tasks run side by side with their `product`s batched among the tasks
+    of the same cohort (`cohorts[i]`: task i's; default: one cohort). A task's exception is raised here, and the
+    other tasks are dropped."""
+    cohort_of = list(cohorts) if cohorts is not None else [0] * len(tasks)
     lanes = [_Lane(task) for task in tasks]
     results: list[Any] = [None] * len(tasks)
     round_ = _Round()
@@ -78,7 +81,7 @@ def in_lockstep(tasks: Sequence[Callable[[], T]]) -> list[T]:
         if lanes[index].dead:
             results[index] = outcome
         else:
-            round_.add(index, outcome)
+            round_.add(index, cohort_of[index], outcome)
 
     for index in range(len(lanes)):
         resume(index)
