@@ -371,16 +371,10 @@
   why: "the visual fix never asked on the last leg, so the no-hint C drives it blind"
 - id: in_process_houses_on_every_thread
   file: ptm/experiments/common.py
-  find: "        with torch_threads(STEP_THREADS), threadpool_limits(STEP_THREADS):\n"
-  replace: "        with threadpool_limits(STEP_THREADS):\n"
+  find: "        with threadpool_limits(STEP_THREADS):\n"
+  replace: "        if True:\n"
   tests: [tests/test_parallel.py, "-k", "one_torch_and_blas_thread"]
-  why: "an evaluation in one process runs its networks on torch's every thread (twice as slow as in workers)"
-- id: in_process_houses_on_every_blas_thread
-  file: ptm/experiments/common.py
-  find: "        with torch_threads(STEP_THREADS), threadpool_limits(STEP_THREADS):\n"
-  replace: "        with torch_threads(STEP_THREADS):\n"
-  tests: [tests/test_parallel.py, "-k", "one_torch_and_blas_thread"]
-  why: "an evaluation in one process runs its batched heads on every BLAS thread (three times as slow beside other work)"
+  why: "an evaluation in one process runs its networks on every torch and BLAS thread (two to three times as slow)"
 - id: swept_fix_gate_dropped
   file: ptm/experiments/common.py
   find: "fix_threshold=context.fix_threshold if fix is None else fix,"

@@ -31,7 +31,7 @@ from ptm.memory.ptm_builder import PTMBuilder
 from ptm.memory.sptm_builder import SPTMBuilder
 from ptm.nav.episodes import EpisodeSpec, sample_episodes
 from ptm.nav.navigators import PTMNavigator, SPTMNavigator
-from ptm.parallel import STEP_THREADS, CountQueue, pool_results, threads_per_worker, torch_threads, worker_updates
+from ptm.parallel import STEP_THREADS, CountQueue, pool_results, threads_per_worker, worker_updates
 from ptm.progress import bar
 from ptm.sim.camera import ViewCutter
 from ptm.sim.house import split_houses
@@ -173,12 +173,13 @@ class Evaluation:
 
     def house_rows(self, work: HouseWork, args: tuple[Any, ...]) -> HouseOutput:
         """`work`'s rows and figures for each of this evaluation's houses, in this process, its networks on
-        `STEP_THREADS` torch and BLAS threads (as in a worker: more threads made one process's episodes twice as
-        slow, and a batched head's product on two BLAS threads three times as slow beside other work)."""
+        `STEP_THREADS` threads of BLAS and of OpenMP, torch's (as in a worker: more torch threads made one process's
+        episodes twice as slow, and a batched head's product on two BLAS threads three times as slow beside other
+        work)."""
         from threadpoolctl import threadpool_limits
 
         outputs = []
-        with torch_threads(STEP_THREADS), threadpool_limits(STEP_THREADS):
+        with threadpool_limits(STEP_THREADS):
             for context in self.houses():
                 outputs.append(house_output(work(self, context, *args)))
                 context.keep_pair_tables()
