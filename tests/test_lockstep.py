@@ -66,6 +66,20 @@ def test_tasks_get_their_own_rows_and_each_round_is_one_product_per_key():
     assert len(squares.calls) == 3
 
 
+def test_the_kind_most_tasks_wait_for_goes_first_so_that_tasks_gather():
+    calls: list[tuple[str, list[float]]] = []
+
+    def kind(name: str):
+        return lambda rows: calls.append((name, rows[:, 0].tolist())) or rows
+
+    def task(value: float, order: str):
+        return lambda: [product(name, kind(name), np.array([[value]]))[0, 0] for name in order]
+
+    assert in_lockstep([task(0.0, "ab"), task(1.0, "ba"), task(2.0, "ba")]) == [[0.0, 0.0], [1.0, 1.0], [2.0, 2.0]]
+    # waiting at first: a for task 0, b for tasks 1 and 2; b goes first, then all three meet at a
+    assert calls == [("b", [1.0, 2.0]), ("a", [0.0, 1.0, 2.0]), ("b", [0.0])]
+
+
 def test_a_product_batches_the_rows_of_its_own_cohort_alone():
     doubler = Doubler()
 
@@ -74,6 +88,21 @@ def test_a_product_batches_the_rows_of_its_own_cohort_alone():
 
     assert in_lockstep([task(1.0), task(2.0), task(3.0), task(4.0)], cohorts=["a", "b", "a", "b"]) == [2, 4, 6, 8]
     assert doubler.calls == [[1.0, 3.0], [2.0, 4.0]]  # cohort a's rows in task order, then cohort b's
+
+
+def test_at_most_width_tasks_of_a_cohort_run_at_once_and_the_next_starts_as_one_ends():
+    doubler = Doubler()
+
+    def task(value: float, asks: int):
+        def run():
+            return [product("double", doubler, np.array([[value + step]]))[0, 0] for step in range(asks)]
+
+        return run
+
+    tasks = [task(0.0, 1), task(10.0, 3), task(20.0, 1), task(30.0, 1)]
+    assert in_lockstep(tasks, width=2) == [[0.0], [20.0, 22.0, 24.0], [40.0], [60.0]]
+    # tasks 0 and 1 first; task 0 ends, task 2 joins task 1; then task 3 joins task 1's last step
+    assert doubler.calls == [[0.0, 10.0], [11.0, 20.0], [12.0, 30.0]]
 
 
 def test_a_task_s_exception_reaches_the_caller():

@@ -967,21 +967,33 @@
   replace: "spawn_key=(43, zlib.crc32(self.name.encode()), sequence)"
   tests: [tests/test_lockstep.py]
   why: "every episode of a sequence meets the same motion noise"
-- id: lockstep_rounds_answer_one_task_each
+- id: lockstep_answers_one_task_at_a_time
   file: ptm/models/lockstep.py
-  find: "        batches, round_ = list(round_.waiting.values()), _Round()"
-  replace: "        batches, round_ = [[request] for requests in round_.waiting.values() for request in requests], _Round()"
-  tests: [tests/test_lockstep.py]
+  find: "        return self.requests.pop(key)"
+  replace: "        return [self.requests[key].pop(0)] if len(self.requests[key]) > 1 else self.requests.pop(key)"
+  tests: [tests/test_lockstep.py, "-k", "not micro and not table and not group and not noise and not navigation"]
   why: "lockstep runs each task's product alone: the same answers, nothing batched"
+- id: lockstep_takes_the_first_kind_not_the_largest
+  file: ptm/models/lockstep.py
+  find: "        key = max(self.requests, key=lambda kind: len(self.requests[kind]))"
+  replace: "        key = next(iter(self.requests))"
+  tests: [tests/test_lockstep.py, "-k", "not micro and not table and not group and not noise and not navigation"]
+  why: "tasks that alternate between kinds split among them instead of gathering at each"
 - id: lockstep_answers_in_another_order
   file: ptm/models/lockstep.py
   find: "    return [(index, answer[bounds[at] : bounds[at + 1]]) for at, (index, _) in enumerate(requests)]"
   replace: "    return [(index, answer[bounds[at] : bounds[at + 1]]) for at, (index, _) in zip(range(len(requests))[::-1], requests)]"
-  tests: [tests/test_lockstep.py]
+  tests: [tests/test_lockstep.py, "-k", "not micro and not table and not group and not noise and not navigation"]
   why: "each task gets another task's rows of a batched product"
 - id: lockstep_batches_across_cohorts
   file: ptm/models/lockstep.py
-  find: "            round_.add(index, cohort_of[index], outcome)"
-  replace: "            round_.add(index, 0, outcome)"
-  tests: [tests/test_lockstep.py]
+  find: "                waiting.add(index, cohort_of[index], outcome)"
+  replace: "                waiting.add(index, 0, outcome)"
+  tests: [tests/test_lockstep.py, "-k", "not micro and not table and not group and not noise and not navigation"]
   why: "a group's products batch other groups' rows, so its rows hang on what runs beside it"
+- id: lockstep_starts_every_task_at_once
+  file: ptm/models/lockstep.py
+  find: "        for _ in range(width):"
+  replace: "        for _ in range(len(tasks)):"
+  tests: [tests/test_lockstep.py, "-k", "not micro and not table and not group and not noise and not navigation"]
+  why: "every task of a cohort starts at once: a sequence's queries hold their rows together (a tiny Table 4 worker ran out of memory)"

@@ -1,9 +1,11 @@
 """Tasks stepped side by side, their network products answered in batches.
 
 `in_lockstep` runs each task in a greenlet of its own, one at a time, in order. A task that needs a product
-(`product`: a folded head's layers, say) pauses there; once every task has paused or ended, each kind of
-product is computed once over the rows of all tasks of one cohort that asked for it, in the tasks' order, and
-each task goes on with its own rows of the answer. Navigation runs the episodes that share networks this way
+(`product`: a folded head's layers, say) pauses there. Once every task has paused or ended, the kind of
+product (a key within a cohort) that most tasks wait for is computed once over all their rows, in the order
+they asked, and each of them goes on with its own rows of the answer until it pauses again; then the most
+awaited kind again. Tasks that alternate between kinds (a controller, then a reachability score) so gather
+at each kind, rather than split among them. Navigation runs the episodes that share networks this way
 (`ptm.experiments.navigation`): a head's product over a hundred rows costs about a third of a hundred
 products of one row (docs/lab-notes/2026-12-24-speed.md).
 
@@ -16,6 +18,7 @@ beside it. Outside `in_lockstep`, `product` computes at once.
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Callable, Hashable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, TypeVar
@@ -24,6 +27,7 @@ import greenlet
 import numpy as np
 
 T = TypeVar("T")
+LANES = 64  # tasks of one cohort in flight at once: a hundred rows a product gain most of what batching gives
 Compute = Callable[[np.ndarray], np.ndarray]
 
 
@@ -50,13 +54,18 @@ def product(key: Hashable, compute: Compute, rows: np.ndarray) -> np.ndarray:
 
 
 @dataclass
-class _Round:
-    """The requests waiting for their products, by key in the order first asked."""
+class _Waiting:
+    """The requests waiting for their products, by (cohort, key) in the order first asked."""
 
-    waiting: dict[Hashable, list[tuple[int, Request]]] = field(default_factory=dict)
+    requests: dict[Hashable, list[tuple[int, Request]]] = field(default_factory=dict)
 
     def add(self, index: int, cohort: Hashable, request: Request) -> None:
-        self.waiting.setdefault((cohort, request.key), []).append((index, request))
+        self.requests.setdefault((cohort, request.key), []).append((index, request))
+
+    def largest(self) -> list[tuple[int, Request]]:
+        """The most numerous kind of waiting request (the first asked of equals), taken out."""
+        key = max(self.requests, key=lambda kind: len(self.requests[kind]))
+        return self.requests.pop(key)
 
 
 def _answers(requests: Sequence[tuple[int, Request]]) -> list[tuple[int, np.ndarray]]:
@@ -67,27 +76,44 @@ def _answers(requests: Sequence[tuple[int, Request]]) -> list[tuple[int, np.ndar
     return [(index, answer[bounds[at] : bounds[at + 1]]) for at, (index, _) in enumerate(requests)]
 
 
-def in_lockstep(tasks: Sequence[Callable[[], T]], cohorts: Sequence[Hashable] | None = None) -> list[T]:
+def in_lockstep(
+    tasks: Sequence[Callable[[], T]], cohorts: Sequence[Hashable] | None = None, width: int = LANES
+) -> list[T]:
     """Each task's result, in order, the tasks run side by side with their `product`s batched among the tasks
-    of the same cohort (`cohorts[i]`: task i's; default: one cohort). A task's exception is raised here, and the
-    other tasks are dropped."""
+    of the same cohort (`cohorts[i]`: task i's; default: one cohort), at most `width` tasks of a cohort at a
+    time (the next in order starts as one ends), so that the rows waiting at once stay within memory. A task's
+    exception is raised here, and the other tasks are dropped."""
     cohort_of = list(cohorts) if cohorts is not None else [0] * len(tasks)
-    lanes = [_Lane(task) for task in tasks]
+    queued: dict[Hashable, deque[int]] = {}
+    for index, cohort in enumerate(cohort_of):
+        queued.setdefault(cohort, deque()).append(index)
+    lanes: dict[int, _Lane] = {}
     results: list[Any] = [None] * len(tasks)
-    round_ = _Round()
+    ready: deque[tuple[int, tuple[np.ndarray, ...]]] = deque()  # lanes to resume, with their answers
+    waiting = _Waiting()
 
-    def resume(index: int, *answer: np.ndarray) -> None:
-        outcome = lanes[index].switch(*answer)  # a lane starts with no answer
-        if lanes[index].dead:
-            results[index] = outcome
-        else:
-            round_.add(index, cohort_of[index], outcome)
+    def start_next(cohort: Hashable) -> None:
+        if queued[cohort]:
+            index = queued[cohort].popleft()
+            lanes[index] = _Lane(tasks[index])
+            ready.append((index, ()))  # a lane starts with no answer
 
-    for index in range(len(lanes)):
-        resume(index)
-    while round_.waiting:
-        batches, round_ = list(round_.waiting.values()), _Round()
-        for requests in batches:
-            for index, answer in _answers(requests):
-                resume(index, answer)
+    def run_ready() -> None:
+        while ready:
+            index, answer = ready.popleft()
+            outcome = lanes[index].switch(*answer)
+            if lanes[index].dead:
+                results[index] = outcome
+                del lanes[index]
+                start_next(cohort_of[index])
+            else:
+                waiting.add(index, cohort_of[index], outcome)
+
+    for cohort in queued:
+        for _ in range(width):
+            start_next(cohort)
+    run_ready()
+    while waiting.requests:
+        ready.extend((index, (answer,)) for index, answer in _answers(waiting.largest()))
+        run_ready()
     return results
