@@ -11,6 +11,7 @@ import pytest
 
 from ptm.config import load_params
 from ptm.experiments.common import Evaluation
+from ptm.experiments.context import HouseContext
 from ptm.experiments.methods import method_maps
 from ptm.experiments.navigation import GroupSource, _run_groups
 from ptm.experiments.paper import load_paper
@@ -125,13 +126,14 @@ def _table1(params, root: Path) -> pd.DataFrame:
 
 
 def _counted_products(monkeypatch) -> list[int]:
-    """Every folded head's products, counted (the real products still run)."""
-    counts = [0]
+    """Every folded head's products, counted, and their rows (the real products still run)."""
+    counts = [0, 0]
     outputs, after_first = FoldedHead._outputs, FoldedHead._after_first
 
     def counted(method):
         def run(self, rows):
             counts[0] += 1
+            counts[1] += len(rows)
             return method(self, rows)
 
         return run
@@ -154,6 +156,18 @@ def test_lockstep_navigation_gives_the_rows_of_one_episode_after_another(micro_t
     assert 0 < alone["success_pct"].mean() < 100  # rows that a change of one episode would move
     # micro: 6 episodes x 3 lengths per method and sequence step side by side; maps cost the same either way
     assert products_together < 0.6 * products_alone, (products_together, products_alone)
+
+
+def test_a_group_s_episodes_share_what_their_networks_answered(micro_trained, monkeypatch):
+    params = load_params(REPO / "params.yaml", "micro", ["parallel.reuse=false"])
+    counts = _counted_products(monkeypatch)
+    shared = _table1(params, micro_trained["root"]), counts[1]
+    counts[1] = 0
+    monkeypatch.setattr(HouseContext, "for_group", lambda context: context)  # each navigator its own L, R and fix
+    apart = _table1(params, micro_trained["root"]), counts[1]
+    pd.testing.assert_frame_equal(shared[0], apart[0])
+    # micro: 6 episodes a group; the maps' rows, the same either way, are most of them
+    assert shared[1] < 0.95 * apart[1], (shared[1], apart[1])
 
 
 def test_table4_s_queries_in_lockstep_place_as_one_after_another(micro_trained, monkeypatch):

@@ -268,3 +268,19 @@ def test_l_s_panorama_comparison_reads_a_pair_alike_however_many_pairs_are_compa
     for count in (1, 2, 3, 7, 50):
         alone = alignment_rows(alone_query, alignment_parts(views[1 : 1 + count]))
         assert np.abs(alone - together[:count]).max() < 1e-12, count
+
+
+def test_another_tuple_of_the_same_views_reads_the_first_one_s_answers_and_other_views_get_a_pass():
+    module = PairModule(PairSpec("sptm_retrieval", views=1, embedding=8, hidden=8, outputs=1, siamese=True)).eval()
+    query, *others = _observations(7, bins=8, dim=8, seed=9)
+    episode_memory = tuple(others)  # another episode of the group builds its own tuple of the same vertices
+    copies = tuple(Observation(None, Pose(2.0, 0.0, 0.0), obs.embedding.copy()) for obs in others)
+    changed = tuple(Observation(None, obs.true_pose, obs.embedding + np.float16(1)) for obs in others)
+    reach, fresh = LearnedReachability(module), LearnedReachability(module)
+    passes, outputs = [], reach.head._outputs
+    reach.head._outputs = lambda rows: passes.append(len(rows)) or outputs(rows)
+    for candidates in (tuple(others), episode_memory, copies):
+        assert np.array_equal(reach.scores(query, candidates), fresh.scores(query, list(candidates)))
+    assert passes == [6]
+    assert np.array_equal(reach.scores(query, changed), fresh.scores(query, list(changed)))
+    assert passes == [6, 6]

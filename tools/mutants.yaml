@@ -192,8 +192,8 @@
   why: "SPTM takes the nearest reachable waypoint, not the farthest"
 - id: sptm_lowest_not_median
   file: ptm/nav/navigators.py
-  find: "return chosen[len(chosen) // 2] if chosen else None"
-  replace: "return chosen[0] if chosen else None"
+  find: "return int(chosen[len(chosen) // 2]) if len(chosen) else None"
+  replace: "return int(chosen[0]) if len(chosen) else None"
   tests: [tests/test_nav.py, "-k", "sptm"]
   why: "SPTM localizes to the oldest of its best vertices, not their median"
 - id: pose_hint_odometry_ignored
@@ -509,14 +509,14 @@
   why: "navigation's heads keep batch norm in training mode, normalising by each batch"
 - id: fix_answer_kept_whatever_the_turn
   file: ptm/models/learned.py
-  find: "        key = (_embedding(current).tobytes(), shift)"
-  replace: "        key = (_embedding(current).tobytes(), 0)"
+  find: "        key = (digest(_embedding(current), _embedding(target)), shift)"
+  replace: "        key = (digest(_embedding(current), _embedding(target)), 0)"
   tests: ["tests/test_target_locator.py::test_the_fix_answers_a_view_seen_again_at_the_same_turn_without_the_locator_and_asks_it_at_another"]
   why: "an oracle R's other turn for a view seen before gets the old placement"
 - id: rotation_kept_for_the_first_b
   file: ptm/models/learned.py
-  find: "        if b is not self._b:"
-  replace: "        if self._b is None:"
+  find: "        key = digest(_embedding(a, self._own), _embedding(b, self._own))"
+  replace: "        key = digest(_embedding(a, self._own))"
   tests: ["tests/test_learned.py::test_learned_rotation_recovers_known_rolls_exactly"]
   why: "R answers every later b with the first b's rotations"
 - id: probe_shares_merged_in_share_order
@@ -775,7 +775,7 @@
 # --- the swapped-panorama probe (ptm/experiments/navigation.py) ---
 - id: swapped_panoramas_not_applied
   file: ptm/experiments/navigation.py
-  find: "shown = swapped_panoramas(topo, context, source.sequence, length) if method.swapped_panoramas else topo"
+  find: "shown = swapped_panoramas(topo, source.context, source.sequence, length) if method.swapped_panoramas else topo"
   replace: "shown = topo"
   tests: [tests/test_swapped_panoramas.py]
   why: "the probe's rows navigate the map as it is, so they read as the learned row"
@@ -997,3 +997,27 @@
   replace: "        for _ in range(len(tasks)):"
   tests: [tests/test_lockstep.py, "-k", "not micro and not table and not group and not noise and not navigation"]
   why: "every task of a cohort starts at once: a sequence's queries hold their rows together (a tiny Table 4 worker ran out of memory)"
+- id: memo_keeps_the_last_answer
+  file: ptm/models/memo.py
+  find: "        if key in self._answers:\n            return self._answers[key]\n        size"
+  replace: "        size"
+  tests: [tests/test_memo.py]
+  why: "tasks in lockstep that computed one key each keep their own answer, so later readers get the last one's"
+- id: memo_keeps_past_its_capacity
+  file: ptm/models/memo.py
+  find: "        if self._bytes + size <= self.capacity:"
+  replace: "        if True:"
+  tests: [tests/test_memo.py]
+  why: "a memo grows without bound (an SPTM memory's rows for every view of a long run)"
+- id: reach_memo_keyed_by_the_tuple_not_its_views
+  file: ptm/models/learned.py
+  find: "        views_digest = digest(*(self._views(obs) for obs in candidates))"
+  replace: "        views_digest = str(id(candidates)).encode()"
+  tests: [tests/test_networks.py, "-k", "tuple"]
+  why: "another episode's tuple of the same vertices scores them again instead of reading the memo"
+- id: group_context_hands_out_new_components
+  file: ptm/experiments/context.py
+  find: "        if self._handed is None:\n            return build()"
+  replace: "        if True:\n            return build()"
+  tests: [tests/test_lockstep.py, "-k", "share"]
+  why: "each episode's navigator gets an L, R and fix of its own, so a group's episodes share none of their answers"

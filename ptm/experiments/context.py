@@ -7,9 +7,10 @@ oracles, panoramas when pixels are asked for, the cached embeddings for learned 
 from __future__ import annotations
 
 import zlib
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, cast
+from typing import Any, TypeVar, cast
 
 import numpy as np
 
@@ -40,6 +41,8 @@ from ptm.sim.geometry import Pose
 from ptm.sim.house import load_house
 from ptm.sim.motion import MotionModel
 from ptm.sim.scene import Scene
+
+T = TypeVar("T")
 
 
 @dataclass(frozen=True)
@@ -79,6 +82,7 @@ class HouseContext:
     _pair_tables: dict[tuple[int, int | None], PairTables] = field(default_factory=dict, repr=False)
     _variants: dict[tuple[frozenset[str], bool], HouseContext] = field(default_factory=dict, repr=False)
     _kept_pairs: dict[tuple[int, int | None], tuple[Path, int]] = field(default_factory=dict, repr=False)
+    _handed: dict[tuple[Any, ...], Any] | None = field(default=None, repr=False)  # `for_group`'s components
 
     @classmethod
     def open(
@@ -205,13 +209,26 @@ class HouseContext:
         """What the components are built from."""
         return HouseInputs(self.name, self.truth, self.curves, self.store)
 
+    def for_group(self) -> HouseContext:
+        """This house handing out one L, R and visual fix to every caller (a new C each), so that the episodes of
+        a group that step side by side share what their networks answered (`ptm.models.memo`). Only for learned
+        components: an oracle's noise would be drawn in the order its episodes ask."""
+        return replace(self, _handed={})
+
+    def _handing(self, key: tuple[Any, ...], build: Callable[[], T]) -> T:
+        if self._handed is None:
+            return build()
+        if key not in self._handed:
+            self._handed[key] = build()
+        return cast(T, self._handed[key])
+
     def reach(self, sptm: bool = False, seed: int = 0) -> Reachability:
         """The selected L for PTM, or SPTM's (its retrieval network, or the narrow-view oracle)."""
-        return self.components.reach(self.inputs, sptm, seed)
+        return self._handing(("reach", sptm, seed), lambda: self.components.reach(self.inputs, sptm, seed))
 
     def rotation(self, seed: int = 0) -> Rotation:
         """The selected R."""
-        return self.components.rotation(self.inputs, seed)
+        return self._handing(("rotation", seed), lambda: self.components.rotation(self.inputs, seed))
 
     def controller(self, sptm: bool = False, hint: bool = True) -> Controller:
         """The selected C for PTM (without delta p: `hint=False`), or SPTM's (its locomotion network, or the
@@ -220,7 +237,7 @@ class HouseContext:
 
     def fix(self) -> TargetFix | None:
         """C's visual fix, when the selected C has one (`nav.fix.enabled`)."""
-        return self.components.fix(self.inputs)
+        return self._handing(("fix",), lambda: self.components.fix(self.inputs))
 
     @property
     def fix_threshold(self) -> float:

@@ -125,7 +125,7 @@ def _run_groups(
     together = [(method.id, length) for method, length in pending if side_by_side and not method.oracles]
     runs: dict[MapKey, list[Callable[[], dict[str, Any]]]] = {}
     for method, length in pending:
-        make = _navigator_maker(evaluation, source, method, length)
+        make = _navigator_maker(evaluation, source, method, length, (method.id, length) in together)
         if (method.id, length) not in together:
             make = partial(lambda kept: kept, make())  # one navigator for the whole group
         runs[(method.id, length)] = [
@@ -155,15 +155,17 @@ def _batched_rows(groups: list[list[Callable[[], dict[str, Any]]]]) -> list[list
 
 
 def _navigator_maker(
-    evaluation: Evaluation, source: GroupSource, method: MethodSpec, length: int
+    evaluation: Evaluation, source: GroupSource, method: MethodSpec, length: int, side_by_side: bool
 ) -> Callable[[], Navigator]:
     """A function building the method's navigator on its map of the first `length` steps (the map's panoramas
-    swapped for random places' with `swapped_panoramas`)."""
-    context = source.context
+    swapped for random places' with `swapped_panoramas`); `side_by_side`, the navigators it builds share one L,
+    R and fix, and with them what those answered (`HouseContext.for_group`)."""
+    context = method_context(source.context, method)
+    grouped = context.for_group() if side_by_side else context
     topo = source.maps[(method.id, length)]
-    shown = swapped_panoramas(topo, context, source.sequence, length) if method.swapped_panoramas else topo
+    shown = swapped_panoramas(topo, source.context, source.sequence, length) if method.swapped_panoramas else topo
     navigation = load_method(method.builder)
-    return lambda: navigation.navigator(evaluation, method_context(context, method), shown, method)
+    return lambda: navigation.navigator(evaluation, grouped, shown, method)
 
 
 def _episode_row(

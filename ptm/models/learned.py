@@ -23,11 +23,14 @@ from ptm.models.components import PoseHint, Rotation
 from ptm.models.flow_bearing import flow_bearing
 from ptm.models.inputs import POSE_FEATURES, hint_vector, network_view_indices, round_offsets
 from ptm.models.lockstep import product
+from ptm.models.memo import Memo, digest
 from ptm.models.networks import FoldedHead
 from ptm.models.platt import ScoreCalibration
 from ptm.models.trained import TrainedHead
 from ptm.sim.geometry import Pose, wrap_angle
 from ptm.sim.motion import Action
+
+TUPLES_KEPT = 256  # candidate tuples whose digests and parts a `LearnedReachability` keeps by id (then it starts over)
 
 
 def _embedding(observation: Observation, own: str | None = None) -> np.ndarray:
@@ -138,15 +141,16 @@ class LearnedReachability:
     W2 e_v, the part is W2 e_v; for L's comparison head, the candidate's `alignment_parts`; for a siamese head
     (SPTM's retrieval), the candidate's views.
 
-    Candidates handed as one tuple again and again (SPTM's navigator its memory, PTM's its next vertex,
-    every step) also keep their scores per query, by the query's network-view embeddings: an agent
-    standing, turning back or stuck against a wall sees a lattice node's cached view again, and gets the
-    same scores without a second pass.
+    Candidates handed as a tuple (SPTM's navigator its memory, PTM's its next vertex, every step) also keep
+    their scores per query in `memo`, by digests of the candidates' and the query's network views: an agent
+    standing, turning back or stuck against a wall, or another episode of its group passing by, sees a
+    lattice node's cached view again and gets the same scores without a second pass (`ptm.models.memo`).
     """
 
     def __init__(self, module: TrainedNetwork, calibration: ScoreCalibration | None = None) -> None:
         self.module = module.eval()
         self.calibration = calibration or ScoreCalibration()
+        self.memo: Memo[np.ndarray] = Memo()
         self.head = folded_head(module)
         self.compares = bool(module.hparams["compare"])
         self.siamese = bool(module.hparams.get("siamese", False))
@@ -155,8 +159,7 @@ class LearnedReachability:
             first, self._bias = self.head.layers[0]
             self._w_query, self._w_candidate = first[:width], first[width : 2 * width]
         self._parts: dict[int, tuple[Observation, np.ndarray]] = {}
-        self._stacked: tuple[tuple[Observation, ...] | None, np.ndarray | None] = (None, None)  # last tuple's parts
-        self._answers: dict[bytes, np.ndarray] = {}  # the last tuple's logits, by the query's view embeddings
+        self._tuples: dict[int, tuple[tuple[Observation, ...], bytes, np.ndarray]] = {}  # by id: digest, parts
         self._indices: np.ndarray | None = None
         self._own = own_encoder_of(module)
 
@@ -174,9 +177,11 @@ class LearnedReachability:
             self._indices = view_indices(self.module, len(row))
         return row[self._indices]  # float16 as cached: the float64 parts and products take it exactly
 
-    def _candidate_parts(self, candidates: Sequence[Observation]) -> np.ndarray:
-        if candidates is self._stacked[0]:  # SPTM's navigator hands the same tuple every step
-            return cast(np.ndarray, self._stacked[1])  # set with the tuple
+    def _candidate_parts(self, candidates: Sequence[Observation]) -> tuple[np.ndarray, bytes | None]:
+        """The candidates' stacked parts, and for a tuple the digest of their views (kept by the tuple's id)."""
+        kept = self._tuples.get(id(candidates))
+        if kept is not None and kept[0] is candidates:  # SPTM's navigator hands the same tuple every step
+            return kept[2], kept[1]
         missing = [obs for obs in candidates if id(obs) not in self._parts]
         if missing:
             views = np.stack([self._views(obs) for obs in missing])
@@ -189,9 +194,13 @@ class LearnedReachability:
             for obs, part in zip(missing, parts):
                 self._parts[id(obs)] = (obs, part)
         stacked = np.stack([self._parts[id(obs)][1] for obs in candidates])
-        if isinstance(candidates, tuple):
-            self._stacked, self._answers = (candidates, stacked), {}
-        return stacked
+        if not isinstance(candidates, tuple):
+            return stacked, None
+        if len(self._tuples) >= TUPLES_KEPT:
+            self._tuples.clear()
+        views_digest = digest(*(self._views(obs) for obs in candidates))
+        self._tuples[id(candidates)] = (candidates, views_digest, stacked)
+        return stacked, views_digest
 
     def scores(self, query: Observation, candidates: Sequence[Observation]) -> np.ndarray:
         """L(query, candidate) for every candidate: the calibrated probabilities of `logits`."""
@@ -201,11 +210,14 @@ class LearnedReachability:
         """The network's logit for every candidate (float64), before any calibration."""
         if not len(candidates):
             return np.zeros(0)
-        parts = self._candidate_parts(candidates)
+        parts, candidates_digest = self._candidate_parts(candidates)
         views = self._views(query)
-        key = views.tobytes() if candidates is self._stacked[0] else None
-        if key in self._answers:
-            return self._answers[key].copy()
+        if candidates_digest is None:
+            return self._logits(query, views, parts)
+        return self.memo.get((candidates_digest, digest(views)), lambda: self._logits(query, views, parts)).copy()
+
+    def _logits(self, query: Observation, views: np.ndarray, parts: np.ndarray) -> np.ndarray:
+        """The head's logits (float64) of the query's `views` against the candidates' stacked `parts`."""
         if self.compares:  # the comparison head's features of the query against every candidate, in numpy
             known = self._parts.get(id(query))  # a map vertex asking about others: its parts are kept
             logits = self.head(
@@ -216,10 +228,7 @@ class LearnedReachability:
             logits = self.head(np.concatenate([mine, parts, mine * parts, np.abs(mine - parts)], axis=1))
         else:
             logits = self.head.after_first(parts + views.ravel() @ self._w_query + self._bias)
-        answer = logits[:, 0]  # the folded head's float64
-        if key is not None:
-            self._answers[key] = answer.copy()
-        return answer
+        return logits[:, 0]  # the folded head's float64
 
 
 class LearnedRotation:
@@ -237,8 +246,7 @@ class LearnedRotation:
         matched = module.hparams["matched_views"]
         self.matched = np.arange(matched) * (self.bins // matched)  # B's directions, in bins
         self.scorer = folded_head(module)  # stacked (candidate, B view) rows -> score
-        self._b: Observation | None = None  # held, so that its identity is not another object's later
-        self._turns: dict[bytes, float] = {}  # the last b's rotations, by a's view embeddings
+        self.memo: Memo[float] = Memo()  # rotations by digests of a's and b's embedding rows
         self._own = own_encoder_of(module, "r")
 
     @property
@@ -247,15 +255,11 @@ class LearnedRotation:
         return head_digest(self.scorer, "rotation", self.bins, self.rounds, self.matched.tolist(), self._own)
 
     def rotation(self, a: Observation, b: Observation) -> float:
-        """The counter-clockwise rotation from a's heading to b's (the last b's answers kept by a's embeddings:
-        the navigator asks about one b step after step, and an agent that turns on the spot or meets a wall
-        sees a lattice node's cached view again)."""
-        if b is not self._b:
-            self._b, self._turns = b, {}
-        key = _embedding(a, self._own).tobytes()
-        if key not in self._turns:
-            self._turns[key] = self.rotations([(a, b)])[0]
-        return self._turns[key]
+        """The counter-clockwise rotation from a's heading to b's, kept in `memo` by the two embedding rows: an
+        agent that turns on the spot or meets a wall, or another episode of its group, sees a lattice node's
+        cached view again."""
+        key = digest(_embedding(a, self._own), _embedding(b, self._own))
+        return self.memo.get(key, lambda: self.rotations([(a, b)])[0])
 
     def rotations(self, pairs: Sequence[tuple[Observation, Observation]]) -> list[float]:
         """`rotation` of many pairs, narrowed side by side (one head pass per round for all of them)."""
@@ -343,8 +347,9 @@ class LearnedTargetFix:
     whether the target is in sight and how far it is, and `flow_bearing` says in which direction.
 
     The navigator asks about one target step after step, and an agent turning on the spot or pushing against
-    a wall sees a lattice node's cached view again: the last target's answers are kept by the agent's view
-    embeddings and R's turn, and a view seen again at the same turn gets its answer without the locator's pass.
+    a wall, or another episode of its group, sees a lattice node's cached view again: answers are kept in
+    `memo` by both embedding rows and R's turn, and a view seen again at the same turn gets its answer without
+    the locator's pass.
     """
 
     def __init__(self, module: TrainedNetwork, rotation: Rotation, flow_window: int = 0) -> None:
@@ -352,20 +357,15 @@ class LearnedTargetFix:
         self.rotation = rotation
         self.flow_window = flow_window  # > 0: the bearing is `flow_bearing`'s over this many bins each way
         self._indices: np.ndarray | None = None
-        self._target: Observation | None = None  # held, so that its identity is not another object's later
-        self._answers: dict[tuple[bytes, int], Pose | None] = {}  # the last target's, by view embeddings and turn
+        self.memo: Memo[Pose | None] = Memo()
 
     def locate(self, current: Observation, target: Observation) -> Pose | None:
         """The target's (x, y) in the agent's frame (heading 0); None when the locator says it is not in sight."""
         bins = len(_embedding(target))
         turn = self.rotation.rotation(current, target)  # the target's heading less the agent's
         shift = round(-turn / (2 * math.pi) * bins) % bins
-        if target is not self._target:
-            self._target, self._answers = target, {}
-        key = (_embedding(current).tobytes(), shift)
-        if key not in self._answers:
-            self._answers[key] = self._placed(current, target, shift)
-        return self._answers[key]
+        key = (digest(_embedding(current), _embedding(target)), shift)
+        return self.memo.get(key, lambda: self._placed(current, target, shift))
 
     def _located(self, pairs: np.ndarray) -> np.ndarray:
         """The locator's (x, y, visibility logit) for (B, 2, directions, D) pairs of (agent's, target's) views."""

@@ -96,21 +96,25 @@ class OracleReachability:
     fov_deg: float | None = None
     noise_std: float = 0.0
     rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng(0))
-    _kept: tuple[tuple[Observation, ...], np.ndarray, np.ndarray | None, np.ndarray] | None = field(
-        default=None, init=False, repr=False
+    _kept: dict[int, tuple[tuple[Observation, ...], np.ndarray, np.ndarray | None, np.ndarray]] = field(
+        default_factory=dict, init=False, repr=False
     )
 
     def _candidates(self, candidates: Sequence[Observation]) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
-        """Positions, headings (for a narrow view) and lattice nodes of the candidates; those of a tuple are
-        kept for the next call, so asking about the same tuple every step (SPTM's vertices) reads them again."""
-        if self._kept is not None and self._kept[0] is candidates:
-            return self._kept[1:]
+        """Positions, headings (for a narrow view) and lattice nodes of the candidates; those of the last two
+        tuples are kept by id, so asking about the same tuples every step (SPTM's vertices, then its goal)
+        reads them again."""
+        kept = self._kept.get(id(candidates))
+        if kept is not None and kept[0] is candidates:
+            return kept[1:]
         positions, headings = _positions(candidates), None
         if self.fov_deg is not None:
             headings = np.fromiter((obs.true_pose.theta for obs in candidates), np.float64, len(candidates))
         nodes = self.truth.lattice.nearest(*positions.T)
         if isinstance(candidates, tuple):
-            self._kept = (candidates, positions, headings, nodes)
+            if len(self._kept) >= 2:
+                self._kept.pop(next(iter(self._kept)))
+            self._kept[id(candidates)] = (candidates, positions, headings, nodes)
         return positions, headings, nodes
 
     def scores(self, query: Observation, candidates: Sequence[Observation]) -> np.ndarray:

@@ -138,8 +138,8 @@ def median_of_best(scores: np.ndarray, vertices: list[int], floor: float, neighb
     `neighbours`-th best score); None when none does."""
     k = min(neighbours, len(scores))
     threshold = max(floor, float(np.partition(scores, len(scores) - k)[len(scores) - k]))
-    chosen = sorted(vertex for vertex, score in zip(vertices, scores) if score >= threshold)
-    return chosen[len(chosen) // 2] if chosen else None
+    chosen = np.sort(np.asarray(vertices)[scores >= threshold])
+    return int(chosen[len(chosen) // 2]) if len(chosen) else None
 
 
 def farthest_waypoint(path: list[int], scores: dict[int, float], horizon: int, threshold: float) -> int:
@@ -172,18 +172,20 @@ class SPTMNavigator:
     def _median_of_best(self, scores: np.ndarray, vertices: list[int], floor: float) -> int | None:
         return median_of_best(scores, vertices, floor, self.neighbours)
 
-    def _localize(self, scores: dict[int, float]) -> int | None:
+    def _localize(self, scores: np.ndarray, position: dict[int, int], vertices: list[int]) -> int | None:
+        """The vertex the agent stands at (`scores` by `position`: the memory's in `vertices`' order, the goal's last)."""
         if self._last is not None:
             prefix = [vertex for vertex in self._paths[self._last][: self.horizon + 1] if vertex != GOAL]
             if prefix:
-                best = max(prefix, key=lambda vertex: scores[vertex])
-                if scores[best] >= self.local_threshold:
+                best = max(prefix, key=lambda vertex: scores[position[vertex]])
+                if scores[position[best]] >= self.local_threshold:
                     return best
-        vertices = self.topo.vertices
-        return self._median_of_best(np.array([scores[v] for v in vertices]), vertices, self.waypoint_threshold)
+        return self._median_of_best(scores[: len(vertices)], vertices, self.waypoint_threshold)
 
-    def _waypoint(self, vertex: int, scores: dict[int, float]) -> int:
-        return farthest_waypoint(self._paths[vertex], scores, self.horizon, self.waypoint_threshold)
+    def _waypoint(self, vertex: int, scores: np.ndarray, position: dict[int, int]) -> int:
+        path = self._paths[vertex]
+        ahead = {name: float(scores[position[name]]) for name in path[1 : self.horizon + 1]}
+        return farthest_waypoint(path, ahead, self.horizon, self.waypoint_threshold)
 
     def run(self, world: NavWorld, observation: Observation, goal: Observation, budget: int) -> NavLog:
         """Navigate from `observation` to `goal` within `budget` steps."""
@@ -191,19 +193,17 @@ class SPTMNavigator:
         self.controller.reset()
         rng = np.random.default_rng(self.seed)
         vertices = self.topo.vertices
-        observations = [self.topo.observations[vertex] for vertex in vertices]
-        goal_scores = self.reach.scores(goal, observations)
-        goal_vertex = self._median_of_best(goal_scores, vertices, 0.0)
+        memory, goals = tuple(self.topo.observations[vertex] for vertex in vertices), (goal,)  # the same tuples
+        goal_vertex = self._median_of_best(self.reach.scores(goal, memory), vertices, 0.0)  # every step: L keeps them
         graph = self.topo.graph.copy()
         graph.add_edge(goal_vertex, GOAL)
         self._paths = nx.shortest_path(graph, target=GOAL)
         self._last = None
         last_waypoint = None
-        candidates = tuple(observations + [goal])  # the same tuple every step: L may keep what it read of them
-        names = vertices + [GOAL]
+        position = {name: at for at, name in enumerate([*vertices, GOAL])}
         while not world.done(budget):
-            scores = dict(zip(names, self.reach.scores(observation, candidates).tolist()))
-            vertex = self._localize(scores)
+            scores = np.concatenate([self.reach.scores(observation, memory), self.reach.scores(observation, goals)])
+            vertex = self._localize(scores, position, vertices)
             self._last = vertex if vertex in self._paths else None
             if self._last is None:
                 for _ in range(self.explore_actions):
@@ -211,7 +211,7 @@ class SPTMNavigator:
                         break
                     observation, _ = world.step(Action(int(rng.integers(len(Action)))))
                 continue
-            waypoint = self._waypoint(self._last, scores)
+            waypoint = self._waypoint(self._last, scores, position)
             target = goal if waypoint == GOAL else self.topo.observations[waypoint]
             if waypoint != last_waypoint:
                 log.vertices_reached += last_waypoint is not None
