@@ -13,7 +13,7 @@ from ptm.config import load_params
 from ptm.experiments.common import Evaluation
 from ptm.experiments.context import HouseContext
 from ptm.experiments.methods import method_maps
-from ptm.experiments.navigation import GroupSource, _run_groups
+from ptm.experiments.navigation import GroupSource, _navigator_maker, _run_groups
 from ptm.experiments.paper import load_paper
 from ptm.experiments.registry import evaluate
 from ptm.experiments.spec import load_experiment
@@ -231,3 +231,30 @@ def test_an_episode_meets_the_same_noise_whatever_ran_before_it(micro_trained):
     assert len({row["path_length_m"] for row in rows["all"]}) > 1  # episodes that moved, differently
     assert moved[(0, 0)][0] == moved[(0, 0)][1]  # an episode's noise is fixed by its sequence and number ...
     assert moved[(0, 1)][0] != moved[(0, 0)][0] and moved[(1, 0)][0] != moved[(0, 0)][0]  # ... and its own
+
+
+def test_an_episode_s_oracles_draw_from_its_own_seed_and_learned_networks_are_the_group_s(micro_trained):
+    params = load_params(REPO / "params.yaml", "micro", ["parallel.reuse=false"])
+    ablation = load_experiment(REPO / "experiments" / "ablation.yaml")
+    oracle_r, learned = ablation.method("ptm_oracle_r"), ablation.method("ptm")
+    evaluation = Evaluation(params, micro_trained["root"])
+    try:
+        context = next(evaluation.houses())
+        steps = context.steps(0)
+        length = len(steps)
+        maps = method_maps(context, steps, [oracle_r, learned], [length])
+        episodes = evaluation.episodes(context)
+        source = GroupSource(context, 0, steps, maps, episodes)
+        make = _navigator_maker(evaluation, source, oracle_r, length)
+        first, again, second = make(episodes[0]), make(episodes[0]), make(episodes[1])
+        draws = [navigator.rotation.rng.random(4).tolist() for navigator in (first, again, second)]
+        fix_draws = [navigator.fix.rotation.rng.random(4).tolist() for navigator in (first, second)]
+        shared = _navigator_maker(evaluation, source, learned, length)
+        one, other = shared(episodes[0]), shared(episodes[1])
+    finally:
+        evaluation.close()
+    assert draws[0] == draws[1] and draws[2] != draws[0]  # fixed by the episode, its own for each
+    assert fix_draws[0] != draws[0] and fix_draws[1] != draws[2]  # the fix's oracle R draws apart from the navigator's
+    assert first.reach is second.reach and first.fix is not second.fix  # learned L shared; a fix with an oracle R not
+    assert one.reach is other.reach and one.rotation is other.rotation and one.fix is other.fix
+    assert one.controller is not other.controller  # C keeps an episode's state: never shared

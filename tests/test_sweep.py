@@ -122,7 +122,7 @@ def _navigators(micro, micro_world, builder: str, methods: list) -> tuple[list, 
     context = HouseContext.open(micro, micro_world["root"], micro_world["houses"][0], with_pixels=False)
     try:
         topo = chain_map(context.truth.lattice.positions, 2)
-        return [load_method(builder).navigator(evaluation, context, topo, method) for method in methods], context
+        return [load_method(builder).navigator(evaluation, context, topo, method, 0) for method in methods], context
     finally:
         context.close()
         evaluation.close()

@@ -171,5 +171,7 @@ def test_the_fix_answers_a_view_seen_again_at_the_same_turn_without_the_locator_
     turn.turn = 0.0  # an oracle R answers from true poses: the same view can come with another turn
     fix.locate(agent, target)
     fix.locate(Observation(None, Pose(0.5, 0.0, 0.0), row + 1.0), target)  # another view
-    fix.locate(agent, Observation(None, Pose(1.0, 0.0, 0.0), row))  # another target
+    fix.locate(agent, Observation(None, Pose(1.0, 0.0, 0.0), row))  # another target showing the same views
+    assert len(locator.head.fed) == 3  # the kept answer: an answer is fixed by the two views and the turn
+    fix.locate(agent, Observation(None, Pose(1.0, 0.0, 0.0), row + 2.0))  # a target showing other views
     assert len(locator.head.fed) == 4

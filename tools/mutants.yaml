@@ -1017,7 +1017,19 @@
   why: "another episode's tuple of the same vertices scores them again instead of reading the memo"
 - id: group_context_hands_out_new_components
   file: ptm/experiments/context.py
-  find: "        if self._handed is None:\n            return build()"
-  replace: "        if True:\n            return build()"
+  find: "        if self._handed is None or set(roles) & self.components.oracles:"
+  replace: "        if True:"
   tests: [tests/test_lockstep.py, "-k", "share"]
   why: "each episode's navigator gets an L, R and fix of its own, so a group's episodes share none of their answers"
+- id: oracles_share_one_seed_across_episodes
+  file: ptm/experiments/navigation.py
+  find: "        evaluation, context, shown, method, context.episode_seed(source.sequence, episode.number)"
+  replace: "        evaluation, context, shown, method, 0"
+  tests: [tests/test_lockstep.py, "-k", "oracles_draw"]
+  why: "every episode's oracle R draws the same random angles, not its own"
+- id: fix_oracle_r_draws_as_the_navigator_s
+  file: ptm/experiments/factory.py
+  find: "self.rotation(house, seed + 1)"
+  replace: "self.rotation(house, seed)"
+  tests: [tests/test_lockstep.py, "-k", "oracles_draw"]
+  why: "the visual fix's oracle R draws the very angles of the navigator's own R"

@@ -220,34 +220,45 @@ class Evaluation:
         )
 
     def ptm_navigator(
-        self, context: HouseContext, topo: TopoMap, reach: float | None = None, fix: float | None = None
+        self,
+        context: HouseContext,
+        topo: TopoMap,
+        reach: float | None = None,
+        fix: float | None = None,
+        seed: int = 0,
     ) -> PTMNavigator:
         """Section 4.3's agent on `topo` (theta_reach: `reach`, the visual fix's gate: `fix`, else the house
-        context's defaults); C without delta p drives the last leg, from the goal vertex to the goal
-        observation."""
+        context's defaults; oracles drawing from `seed`); C without delta p drives the last leg, from the goal
+        vertex to the goal observation."""
         nav = self.params.nav
         return PTMNavigator(
             topo,
-            context.reach(),
-            context.rotation(),
+            context.reach(seed=seed),
+            context.rotation(seed),
             context.controller(),
             context.thresholds.reach if reach is None else reach,
             nav.weight,
             nav.mix,
             nav.fall_steps,
             last_leg=context.controller(hint=False),
-            fix=context.fix(),
+            fix=context.fix(seed),
             fix_threshold=context.fix_threshold if fix is None else fix,
         )
 
     def sptm_navigator(
-        self, context: HouseContext, topo: TopoMap, reach: float | None = None, local: float | None = None
+        self,
+        context: HouseContext,
+        topo: TopoMap,
+        reach: float | None = None,
+        local: float | None = None,
+        seed: int = 0,
     ) -> SPTMNavigator:
-        """SPTM's agent on `topo` with SPTM's L and C (s_reach: `reach`, s_local: `local`, else params')."""
+        """SPTM's agent on `topo` with SPTM's L and C (s_reach: `reach`, s_local: `local`, else params'; oracles
+        drawing from `seed`)."""
         nav = self.params.nav
         return SPTMNavigator(
             topo,
-            context.reach(sptm=True),
+            context.reach(sptm=True, seed=seed),
             context.controller(sptm=True),
             nav.sptm.waypoint_threshold if reach is None else reach,
             nav.sptm.local_threshold if local is None else local,

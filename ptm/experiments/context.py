@@ -210,34 +210,36 @@ class HouseContext:
         return HouseInputs(self.name, self.truth, self.curves, self.store)
 
     def for_group(self) -> HouseContext:
-        """This house handing out one L, R and visual fix to every caller (a new C each), so that the episodes of
-        a group that step side by side share what their networks answered (`ptm.models.memo`). Only for learned
-        components: an oracle's noise would be drawn in the order its episodes ask."""
+        """This house handing out one learned L, R and visual fix to every caller, so that the episodes of a group
+        share what those networks answered (`ptm.models.memo`). C, and any role played by an oracle, is built anew
+        for each caller: an oracle draws from the seed it is given."""
         return replace(self, _handed={})
 
-    def _handing(self, key: tuple[Any, ...], build: Callable[[], T]) -> T:
-        if self._handed is None:
+    def _handing(self, roles: str, key: tuple[Any, ...], build: Callable[[], T]) -> T:
+        """`build()`, or with `for_group` and learned `roles` (each letter a role), the one built first for `key`."""
+        if self._handed is None or set(roles) & self.components.oracles:
             return build()
         if key not in self._handed:
             self._handed[key] = build()
         return cast(T, self._handed[key])
 
     def reach(self, sptm: bool = False, seed: int = 0) -> Reachability:
-        """The selected L for PTM, or SPTM's (its retrieval network, or the narrow-view oracle)."""
-        return self._handing(("reach", sptm, seed), lambda: self.components.reach(self.inputs, sptm, seed))
+        """The selected L for PTM, or SPTM's (its retrieval network, or the narrow-view oracle); an oracle's noise
+        drawn from `seed`."""
+        return self._handing("l", ("reach", sptm), lambda: self.components.reach(self.inputs, sptm, seed))
 
     def rotation(self, seed: int = 0) -> Rotation:
-        """The selected R."""
-        return self._handing(("rotation", seed), lambda: self.components.rotation(self.inputs, seed))
+        """The selected R (an oracle's random angles drawn from `seed`)."""
+        return self._handing("r", ("rotation",), lambda: self.components.rotation(self.inputs, seed))
 
     def controller(self, sptm: bool = False, hint: bool = True) -> Controller:
         """The selected C for PTM (without delta p: `hint=False`), or SPTM's (its locomotion network, or the
         narrow-view oracle)."""
         return self.components.controller(self.inputs, sptm, hint)
 
-    def fix(self) -> TargetFix | None:
-        """C's visual fix, when the selected C has one (`nav.fix.enabled`)."""
-        return self._handing(("fix",), lambda: self.components.fix(self.inputs))
+    def fix(self, seed: int = 0) -> TargetFix | None:
+        """C's visual fix, when the selected C has one (`nav.fix.enabled`; an oracle R's angles drawn from `seed`)."""
+        return self._handing("cr", ("fix",), lambda: self.components.fix(self.inputs, seed))
 
     @property
     def fix_threshold(self) -> float:
@@ -280,6 +282,14 @@ class HouseContext:
             self.params.seed, spawn_key=(43, zlib.crc32(self.name.encode()), sequence, episode)
         )
         return NavWorld(self.scene, MotionModel(self.params.motion, np.random.default_rng(seed)), self.observer)
+
+    def episode_seed(self, sequence: int, episode: int) -> int:
+        """The seed of one navigation episode's oracles, from the house, sequence and episode alone (as its motion
+        noise): an oracle's draws then do not hang on the episodes before it, and episodes can step side by side."""
+        seed = np.random.SeedSequence(
+            self.params.seed, spawn_key=(47, zlib.crc32(self.name.encode()), sequence, episode)
+        )
+        return int(seed.generate_state(1)[0])
 
     def close(self) -> None:
         """Release the pybullet client."""

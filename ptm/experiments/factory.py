@@ -71,6 +71,11 @@ class OracleComponents:
         """Whose thresholds PTM's L takes (`thresholds.oracle`)."""
         return "oracle"
 
+    @property
+    def oracles(self) -> frozenset[str]:
+        """The roles the oracles play: every one."""
+        return frozenset(ROLES)
+
     def with_oracles(self, roles: frozenset[str]) -> OracleComponents:
         """Every role is an oracle already."""
         return self
@@ -104,7 +109,7 @@ class OracleComponents:
         on what it sees."""
         return LocalOracleController.of(house.truth, self.params, self.params.camera.sptm_fov_deg if sptm else None)
 
-    def fix(self, house: HouseInputs) -> TargetFix | None:
+    def fix(self, house: HouseInputs, seed: int = 0) -> TargetFix | None:
         """None: the local oracle C places a target it sees by itself."""
         return None
 
@@ -221,15 +226,15 @@ class LearnedComponents:
             self.params.seed,
         )
 
-    def fix(self, house: HouseInputs) -> TargetFix | None:
+    def fix(self, house: HouseInputs, seed: int = 0) -> TargetFix | None:
         """C's visual fix (`nav.fix.enabled`): the trained locator with the selected R, its bearing the flow
         bearing's with `nav.fix.bearing: flow`; None when C is the local oracle C (it places a target it sees by
-        itself) or the fix is off."""
+        itself) or the fix is off. An oracle R draws from `seed` + 1, apart from the navigator's own R's `seed`."""
         from ptm.models.learned import LearnedTargetFix
 
         if "c" in self.oracles or not self.params.nav.fix.enabled:
             return None
-        return LearnedTargetFix(self.nets["locator"], self.rotation(house), self.params.fix_window_bins)
+        return LearnedTargetFix(self.nets["locator"], self.rotation(house, seed + 1), self.params.fix_window_bins)
 
 
 def make_components(params: Params, data_dir: Path) -> OracleComponents | LearnedComponents:

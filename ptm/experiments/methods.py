@@ -40,7 +40,7 @@ class NavigationMethod:
     """What one builder name does, on one house's components."""
 
     maps: Callable[[HouseContext, list[Step], list[MethodSpec], list[int], bool], dict[MapKey, TopoMap]]
-    navigator: Callable[[Evaluation, HouseContext, TopoMap, MethodSpec], Navigator]
+    navigator: Callable[[Evaluation, HouseContext, TopoMap, MethodSpec, int], Navigator]  # int: the oracles' seed
     growth: Callable[[HouseContext, list[Step], MethodSpec], MapGrowth]
     localizer: Callable[[HouseContext], Reachability]  # the L that places a query on its map
     thresholds: Callable[[Thresholds, MethodSpec], tuple[float | None, float | None]] = lambda defaults, method: (
@@ -161,8 +161,8 @@ def sptm_growth(context: HouseContext, steps: list[Step], method: MethodSpec) ->
 
 PTM = NavigationMethod(
     maps=ptm_maps,
-    navigator=lambda evaluation, context, topo, method: evaluation.ptm_navigator(
-        context, topo, method.reach, method.fix
+    navigator=lambda evaluation, context, topo, method, seed: evaluation.ptm_navigator(
+        context, topo, method.reach, method.fix, seed
     ),
     growth=lambda context, steps, method: ptm_builder(context, *method_thresholds(context.thresholds, method), steps),
     localizer=lambda context: context.reach(),
@@ -170,8 +170,8 @@ PTM = NavigationMethod(
 )
 SPTM = NavigationMethod(
     maps=sptm_maps,
-    navigator=lambda evaluation, context, topo, method: evaluation.sptm_navigator(
-        context, topo, method.reach, method.local
+    navigator=lambda evaluation, context, topo, method, seed: evaluation.sptm_navigator(
+        context, topo, method.reach, method.local, seed
     ),
     growth=sptm_growth,
     localizer=lambda context: context.reach(sptm=True),

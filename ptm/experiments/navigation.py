@@ -116,27 +116,23 @@ class GroupSource:
 def _run_groups(
     evaluation: Evaluation, source: GroupSource, pending: list[tuple[MethodSpec, int]]
 ) -> dict[MapKey, dict[str, Any]]:
-    """Each pending (method, length) group's rows and its map's measures. With `parallel.lockstep`, the groups
-    whose components are all learned run their episodes side by side, the networks' products batched
-    (`ptm.models.lockstep`); each episode gets a navigator of its own, so what one keeps never reaches another.
-    Groups with an oracle run one episode after another on one navigator (an oracle's noise is drawn in asking
-    order)."""
-    side_by_side = evaluation.params.parallel.lockstep and source.context.components.kind == "learned"
-    together = [(method.id, length) for method, length in pending if side_by_side and not method.oracles]
+    """Each pending (method, length) group's rows and its map's measures. Each episode gets a navigator of its own,
+    its oracles seeded by the episode (`HouseContext.episode_seed`), and a group's navigators share its learned
+    L, R and fix (`HouseContext.for_group`). With `parallel.lockstep` and learned components, the episodes run
+    side by side, the networks' products batched (`ptm.models.lockstep`); else one after another."""
     runs: dict[MapKey, list[Callable[[], dict[str, Any]]]] = {}
     for method, length in pending:
-        make = _navigator_maker(evaluation, source, method, length, (method.id, length) in together)
-        if (method.id, length) not in together:
-            make = partial(lambda kept: kept, make())  # one navigator for the whole group
+        make = _navigator_maker(evaluation, source, method, length)  # one per group: its navigators share L, R, fix
         runs[(method.id, length)] = [
             partial(_episode_row, evaluation, source, make, episode) for episode in source.episodes
         ]
-    stepped = dict(zip(together, _batched_rows([runs[mapped] for mapped in together])))
+    if evaluation.params.parallel.lockstep and source.context.components.kind == "learned":
+        stepped = dict(zip(runs, _batched_rows(list(runs.values()))))
+    else:
+        stepped = {mapped: [run() for run in group] for mapped, group in runs.items()}
     groups = {}
-    for method, length in pending:
-        mapped = (method.id, length)
-        rows = stepped[mapped] if mapped in stepped else [run() for run in runs[mapped]]
-        measures = source.context.measures(source.maps[mapped], source.steps[:length])
+    for mapped, rows in stepped.items():
+        measures = source.context.measures(source.maps[mapped], source.steps[: mapped[1]])
         groups[mapped] = {
             "rows": rows,
             "measures": {"vertices": measures["vertices"], "coverage_pct": measures["coverage_pct"]},
@@ -155,26 +151,31 @@ def _batched_rows(groups: list[list[Callable[[], dict[str, Any]]]]) -> list[list
 
 
 def _navigator_maker(
-    evaluation: Evaluation, source: GroupSource, method: MethodSpec, length: int, side_by_side: bool
-) -> Callable[[], Navigator]:
-    """A function building the method's navigator on its map of the first `length` steps (the map's panoramas
-    swapped for random places' with `swapped_panoramas`); `side_by_side`, the navigators it builds share one L,
-    R and fix, and with them what those answered (`HouseContext.for_group`)."""
-    context = method_context(source.context, method)
-    grouped = context.for_group() if side_by_side else context
+    evaluation: Evaluation, source: GroupSource, method: MethodSpec, length: int
+) -> Callable[[EpisodeSpec], Navigator]:
+    """A function building the method's navigator for an episode on its map of the first `length` steps (the
+    map's panoramas swapped for random places' with `swapped_panoramas`): the navigators it builds share one
+    learned L, R and fix, and with them what those answered (`HouseContext.for_group`); oracles draw from the
+    episode's seed."""
+    context = method_context(source.context, method).for_group()
     topo = source.maps[(method.id, length)]
     shown = swapped_panoramas(topo, source.context, source.sequence, length) if method.swapped_panoramas else topo
     navigation = load_method(method.builder)
-    return lambda: navigation.navigator(evaluation, grouped, shown, method)
+    return lambda episode: navigation.navigator(
+        evaluation, context, shown, method, context.episode_seed(source.sequence, episode.number)
+    )
 
 
 def _episode_row(
-    evaluation: Evaluation, source: GroupSource, navigator: Callable[[], Navigator], episode: EpisodeSpec
+    evaluation: Evaluation,
+    source: GroupSource,
+    navigator: Callable[[EpisodeSpec], Navigator],
+    episode: EpisodeSpec,
 ) -> dict[str, Any]:
     """One episode's row, in its own world (`HouseContext.episode_world`)."""
     nav, context = evaluation.params.nav, source.context
     world = context.episode_world(source.sequence, episode.number)
-    row = run_episode(navigator(), world, context.truth, episode, nav.step_budget, nav.success_radius_m)
+    row = run_episode(navigator(episode), world, context.truth, episode, nav.step_budget, nav.success_radius_m)
     evaluation.advance()
     return row
 
