@@ -432,3 +432,52 @@ def test_on_the_last_leg_the_hinted_c_drives_on_the_fix_while_l_scores_the_goal_
         assert all(_placed(hint) for hint in hinted.hints)
     finally:
         context.close()
+
+
+class _CountedReach:
+    """A reachability that counts the candidates it is asked about (the real oracle answers)."""
+
+    def __init__(self, reach) -> None:
+        self.reach, self.asked = reach, 0
+
+    def scores(self, query, candidates):
+        self.asked += len(candidates)
+        return self.reach.scores(query, candidates)
+
+
+class _WholeMemoryEveryStep(SPTMNavigator):
+    """SPTM as its code runs it: the whole memory scored every step, before anything is read."""
+
+    def _localize(self, scores):
+        scores.whole_memory()
+        return super()._localize(scores)
+
+
+def test_sptm_scores_its_whole_memory_only_when_its_last_path_does_not_place_it(micro, micro_context, micro_episodes):
+    context, nav, memory = micro_context, micro.nav, micro.memory
+    topo = SPTMBuilder(
+        context.oracle_reach(narrow=True),
+        memory.sptm.subsampling,
+        memory.sptm.shortcuts_per_vertex,
+        memory.sptm.min_gap,
+        memory.sptm.window,
+    ).build(context.steps(0))
+    rows, asked = {}, {}
+    for kind in (SPTMNavigator, _WholeMemoryEveryStep):
+        reach = _CountedReach(context.oracle_reach(narrow=True))
+        navigator = kind(
+            topo,
+            reach,
+            context.oracle_controller(narrow=True),
+            nav.sptm.waypoint_threshold,
+            nav.sptm.local_threshold,
+            nav.sptm.horizon,
+            nav.sptm.neighbours,
+        )
+        rows[kind] = _run_all(
+            navigator, context, context.world(8), micro_episodes, nav.step_budget, nav.success_radius_m
+        )
+        asked[kind] = reach.asked
+    pd.testing.assert_frame_equal(rows[SPTMNavigator], rows[_WholeMemoryEveryStep])
+    assert rows[SPTMNavigator]["success"].any() and rows[SPTMNavigator]["steps"].sum() > 100
+    assert asked[SPTMNavigator] < 0.8 * asked[_WholeMemoryEveryStep], asked

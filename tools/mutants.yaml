@@ -1033,3 +1033,9 @@
   replace: "self.rotation(house, seed)"
   tests: [tests/test_lockstep.py, "-k", "oracles_draw"]
   why: "the visual fix's oracle R draws the very angles of the navigator's own R"
+- id: sptm_scores_its_whole_memory_every_step
+  file: ptm/nav/navigators.py
+  find: "        missing = [name for name in names if name not in self._known]"
+  replace: "        self.whole_memory()\n        missing = [name for name in names if name not in self._known]"
+  tests: [tests/test_nav.py, "-k", "whole_memory"]
+  why: "SPTM scores all of its memory on steps its last path already places it (twice the head's rows)"

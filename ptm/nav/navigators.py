@@ -154,6 +154,39 @@ def farthest_waypoint(path: list[int], scores: dict[int, float], horizon: int, t
 
 
 @dataclass
+class StepScores:
+    """L's scores of one SPTM step's observation against its memory (`vertices`, observed as `memory`) and its goal,
+    asked only as the navigator needs them: the few vertices near its last path first, the whole memory (as one
+    tuple, which L keeps answers for) only when those do not place the agent. SPTM's code scores the whole memory
+    every step; the decisions are the same, since a vertex's score does not depend on the others scored beside it
+    (to within the last bit of a float64 sum)."""
+
+    reach: Reachability
+    observation: Observation
+    vertices: list[int]
+    memory: tuple[Observation, ...]
+    goals: tuple[Observation]
+    position: dict[int, int]  # vertex -> its place in `vertices`
+    _known: dict[int, float] = field(default_factory=dict)
+    _whole: np.ndarray | None = None
+
+    def of(self, names: list[int]) -> dict[int, float]:
+        """The scores of memory vertices (and GOAL) by name: the whole memory's once scored, else asked of L."""
+        missing = [name for name in names if name not in self._known]
+        if missing:
+            shown = [self.goals[0] if name == GOAL else self.memory[self.position[name]] for name in missing]
+            self._known.update(zip(missing, self.reach.scores(self.observation, shown).tolist()))
+        return {name: self._known[name] for name in names}
+
+    def whole_memory(self) -> np.ndarray:
+        """The whole memory's scores, in `vertices`' order; later asks read these."""
+        if self._whole is None:
+            self._whole = self.reach.scores(self.observation, self.memory)
+            self._known.update(zip(self.vertices, self._whole.tolist()))
+        return self._whole
+
+
+@dataclass
 class SPTMNavigator:
     """SPTM's agent: re-localize and pick a waypoint every step."""
 
@@ -172,20 +205,21 @@ class SPTMNavigator:
     def _median_of_best(self, scores: np.ndarray, vertices: list[int], floor: float) -> int | None:
         return median_of_best(scores, vertices, floor, self.neighbours)
 
-    def _localize(self, scores: np.ndarray, position: dict[int, int], vertices: list[int]) -> int | None:
-        """The vertex the agent stands at (`scores` by `position`: the memory's in `vertices`' order, the goal's last)."""
+    def _localize(self, scores: StepScores) -> int | None:
+        """The vertex the agent stands at: the best of its last path's prefix while that scores s_local, else
+        the median of the memory's best (the whole memory scored only then)."""
         if self._last is not None:
             prefix = [vertex for vertex in self._paths[self._last][: self.horizon + 1] if vertex != GOAL]
             if prefix:
-                best = max(prefix, key=lambda vertex: scores[position[vertex]])
-                if scores[position[best]] >= self.local_threshold:
+                near = scores.of(prefix)
+                best = max(prefix, key=lambda vertex: near[vertex])
+                if near[best] >= self.local_threshold:
                     return best
-        return self._median_of_best(scores[: len(vertices)], vertices, self.waypoint_threshold)
+        return self._median_of_best(scores.whole_memory(), scores.vertices, self.waypoint_threshold)
 
-    def _waypoint(self, vertex: int, scores: np.ndarray, position: dict[int, int]) -> int:
+    def _waypoint(self, vertex: int, scores: StepScores) -> int:
         path = self._paths[vertex]
-        ahead = {name: float(scores[position[name]]) for name in path[1 : self.horizon + 1]}
-        return farthest_waypoint(path, ahead, self.horizon, self.waypoint_threshold)
+        return farthest_waypoint(path, scores.of(path[1 : self.horizon + 1]), self.horizon, self.waypoint_threshold)
 
     def run(self, world: NavWorld, observation: Observation, goal: Observation, budget: int) -> NavLog:
         """Navigate from `observation` to `goal` within `budget` steps."""
@@ -200,10 +234,10 @@ class SPTMNavigator:
         self._paths = nx.shortest_path(graph, target=GOAL)
         self._last = None
         last_waypoint = None
-        position = {name: at for at, name in enumerate([*vertices, GOAL])}
+        position = {name: at for at, name in enumerate(vertices)}
         while not world.done(budget):
-            scores = np.concatenate([self.reach.scores(observation, memory), self.reach.scores(observation, goals)])
-            vertex = self._localize(scores, position, vertices)
+            scores = StepScores(self.reach, observation, vertices, memory, goals, position)
+            vertex = self._localize(scores)
             self._last = vertex if vertex in self._paths else None
             if self._last is None:
                 for _ in range(self.explore_actions):
@@ -211,7 +245,7 @@ class SPTMNavigator:
                         break
                     observation, _ = world.step(Action(int(rng.integers(len(Action)))))
                 continue
-            waypoint = self._waypoint(self._last, scores, position)
+            waypoint = self._waypoint(self._last, scores)
             target = goal if waypoint == GOAL else self.topo.observations[waypoint]
             if waypoint != last_waypoint:
                 log.vertices_reached += last_waypoint is not None
