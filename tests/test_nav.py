@@ -240,28 +240,30 @@ def test_ptm_navigation_needs_a_path_in_the_map(micro, micro_context, micro_epis
     assert (full.loc[~full["success"], "steps"] == nav.step_budget).all()
 
 
+def _oracle_sptm_map(context, memory) -> TopoMap:
+    """SPTM's graph over the first sequence, built with the narrow-view oracle L."""
+    sptm = memory.sptm
+    builder = SPTMBuilder(
+        context.oracle_reach(narrow=True), sptm.subsampling, sptm.shortcuts_per_vertex, sptm.min_gap, sptm.window
+    )
+    return builder.build(context.steps(0))
+
+
+def _oracle_sptm_navigator(kind, topo, context, reach, nav):
+    """`kind` (SPTM's navigator) on `topo` with `reach` and the narrow-view local oracle C, params' thresholds."""
+    sptm = nav.sptm
+    controller = context.oracle_controller(narrow=True)
+    return kind(topo, reach, controller, sptm.waypoint_threshold, sptm.local_threshold, sptm.horizon, sptm.neighbours)
+
+
 def test_sptm_navigation_needs_its_graph(micro, micro_context, micro_episodes):
     context, nav = micro_context, micro.nav
     memory = micro.memory
-    topo = SPTMBuilder(
-        context.oracle_reach(narrow=True),
-        memory.sptm.subsampling,
-        memory.sptm.shortcuts_per_vertex,
-        memory.sptm.min_gap,
-        memory.sptm.window,
-    ).build(context.steps(0))
+    topo = _oracle_sptm_map(context, memory)
     assert len(topo) == 300 // memory.sptm.subsampling
     rows = {}
     for name, shown in (("full", topo), ("edgeless", _edgeless(topo))):
-        navigator = SPTMNavigator(
-            shown,
-            context.oracle_reach(narrow=True),
-            context.oracle_controller(narrow=True),
-            nav.sptm.waypoint_threshold,
-            nav.sptm.local_threshold,
-            nav.sptm.horizon,
-            nav.sptm.neighbours,
-        )
+        navigator = _oracle_sptm_navigator(SPTMNavigator, shown, context, context.oracle_reach(narrow=True), nav)
         rows[name] = _run_all(
             navigator, context, context.world(8), micro_episodes, nav.step_budget, nav.success_radius_m
         )
@@ -455,25 +457,11 @@ class _WholeMemoryEveryStep(SPTMNavigator):
 
 def test_sptm_scores_its_whole_memory_only_when_its_last_path_does_not_place_it(micro, micro_context, micro_episodes):
     context, nav, memory = micro_context, micro.nav, micro.memory
-    topo = SPTMBuilder(
-        context.oracle_reach(narrow=True),
-        memory.sptm.subsampling,
-        memory.sptm.shortcuts_per_vertex,
-        memory.sptm.min_gap,
-        memory.sptm.window,
-    ).build(context.steps(0))
+    topo = _oracle_sptm_map(context, memory)
     rows, asked = {}, {}
     for kind in (SPTMNavigator, _WholeMemoryEveryStep):
         reach = _CountedReach(context.oracle_reach(narrow=True))
-        navigator = kind(
-            topo,
-            reach,
-            context.oracle_controller(narrow=True),
-            nav.sptm.waypoint_threshold,
-            nav.sptm.local_threshold,
-            nav.sptm.horizon,
-            nav.sptm.neighbours,
-        )
+        navigator = _oracle_sptm_navigator(kind, topo, context, reach, nav)
         rows[kind] = _run_all(
             navigator, context, context.world(8), micro_episodes, nav.step_budget, nav.success_radius_m
         )
