@@ -3,6 +3,7 @@ and every navigation episode's motion noise its own (`HouseContext.episode_world
 
 from __future__ import annotations
 
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -184,37 +185,41 @@ def test_table4_s_queries_in_lockstep_place_as_one_after_another(micro_trained, 
     assert products_together < 0.2 * products_alone, (products_together, products_alone)
 
 
-def test_a_group_s_rows_do_not_depend_on_the_groups_run_beside_it(micro_trained):
-    params = load_params(REPO / "params.yaml", "micro", ["parallel.reuse=false"])
-    spec = load_experiment(REPO / "experiments" / "table1.yaml")
-    alone, beside = spec.method("ptm_sparsify_09"), spec.method("ptm_sparsify_06")
-    evaluation = Evaluation(params, micro_trained["root"])
+@contextmanager
+def _first_sequence(root: Path, overrides: list[str], methods: list, lengths: list[int] | None = None):
+    """(evaluation, context, steps, maps, episodes) of the first micro test house's first sequence, the maps of
+    `methods` at `lengths` (default: the sequence's whole length) built; the evaluation closed after."""
+    params = load_params(REPO / "params.yaml", "micro", overrides)
+    evaluation = Evaluation(params, root)
     try:
         context = next(evaluation.houses())
         steps = context.steps(0)
-        lengths = params.explore.lengths
-        maps = method_maps(context, steps, [alone, beside], lengths)
-        source = GroupSource(context, 0, steps, maps, evaluation.episodes(context))
-        by_itself = _run_groups(evaluation, source, [(alone, lengths[-1])])
-        together = _run_groups(evaluation, source, [(beside, length) for length in lengths] + [(alone, lengths[-1])])
+        maps = method_maps(context, steps, methods, lengths or [len(steps)])
+        yield evaluation, context, steps, maps, evaluation.episodes(context)
     finally:
         evaluation.close()
+
+
+def test_a_group_s_rows_do_not_depend_on_the_groups_run_beside_it(micro_trained):
+    spec = load_experiment(REPO / "experiments" / "table1.yaml")
+    alone, beside = spec.method("ptm_sparsify_09"), spec.method("ptm_sparsify_06")
+    lengths = load_params(REPO / "params.yaml", "micro").explore.lengths
+    with _first_sequence(micro_trained["root"], ["parallel.reuse=false"], [alone, beside], lengths) as shared:
+        evaluation, context, steps, maps, episodes = shared
+        source = GroupSource(context, 0, steps, maps, episodes)
+        by_itself = _run_groups(evaluation, source, [(alone, lengths[-1])])
+        together = _run_groups(evaluation, source, [(beside, length) for length in lengths] + [(alone, lengths[-1])])
     key = (alone.id, lengths[-1])
     assert together[key] == by_itself[key]
     assert together[(beside.id, lengths[-1])]["rows"] != by_itself[key]["rows"]  # another method, other episodes
 
 
 def test_an_episode_meets_the_same_noise_whatever_ran_before_it(micro_trained):
-    params = load_params(REPO / "params.yaml", "micro", ["parallel.reuse=false", "parallel.lockstep=false"])
-    spec = load_experiment(REPO / "experiments" / "table1.yaml")
-    method = spec.method("ptm_sparsify_09")
-    evaluation = Evaluation(params, micro_trained["root"])
-    try:
-        context = next(evaluation.houses())
-        steps = context.steps(0)
+    method = load_experiment(REPO / "experiments" / "table1.yaml").method("ptm_sparsify_09")
+    overrides = ["parallel.reuse=false", "parallel.lockstep=false"]
+    with _first_sequence(micro_trained["root"], overrides, [method]) as shared:
+        evaluation, context, steps, maps, episodes = shared
         length = len(steps)
-        maps = method_maps(context, steps, [method], [length])
-        episodes = evaluation.episodes(context)
         rows = {}
         for name, chosen in (("all", episodes), ("later", episodes[2:])):
             source = GroupSource(context, 0, steps, maps, chosen)
@@ -224,8 +229,6 @@ def test_an_episode_meets_the_same_noise_whatever_ran_before_it(micro_trained):
             world = context.episode_world(*key)
             world.reset(episodes[0].start)
             moved.setdefault(key, []).append([world.step(Action.FORWARD)[1].x for _ in range(3)])
-    finally:
-        evaluation.close()
     assert len(rows["later"]) == len(episodes) - 2
     assert rows["later"] == rows["all"][2:]
     assert len({row["path_length_m"] for row in rows["all"]}) > 1  # episodes that moved, differently
@@ -234,25 +237,18 @@ def test_an_episode_meets_the_same_noise_whatever_ran_before_it(micro_trained):
 
 
 def test_an_episode_s_oracles_draw_from_its_own_seed_and_learned_networks_are_the_group_s(micro_trained):
-    params = load_params(REPO / "params.yaml", "micro", ["parallel.reuse=false"])
     ablation = load_experiment(REPO / "experiments" / "ablation.yaml")
     oracle_r, learned = ablation.method("ptm_oracle_r"), ablation.method("ptm")
-    evaluation = Evaluation(params, micro_trained["root"])
-    try:
-        context = next(evaluation.houses())
-        steps = context.steps(0)
+    with _first_sequence(micro_trained["root"], ["parallel.reuse=false"], [oracle_r, learned]) as shared:
+        evaluation, context, steps, maps, episodes = shared
         length = len(steps)
-        maps = method_maps(context, steps, [oracle_r, learned], [length])
-        episodes = evaluation.episodes(context)
         source = GroupSource(context, 0, steps, maps, episodes)
         make = _navigator_maker(evaluation, source, oracle_r, length)
         first, again, second = make(episodes[0]), make(episodes[0]), make(episodes[1])
         draws = [navigator.rotation.rng.random(4).tolist() for navigator in (first, again, second)]
         fix_draws = [navigator.fix.rotation.rng.random(4).tolist() for navigator in (first, second)]
-        shared = _navigator_maker(evaluation, source, learned, length)
-        one, other = shared(episodes[0]), shared(episodes[1])
-    finally:
-        evaluation.close()
+        grouped = _navigator_maker(evaluation, source, learned, length)
+        one, other = grouped(episodes[0]), grouped(episodes[1])
     assert draws[0] == draws[1] and draws[2] != draws[0]  # fixed by the episode, its own for each
     assert fix_draws[0] != draws[0] and fix_draws[1] != draws[2]  # the fix's oracle R draws apart from the navigator's
     assert first.reach is second.reach and first.fix is not second.fix  # learned L shared; a fix with an oracle R not
